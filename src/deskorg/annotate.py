@@ -1,0 +1,64 @@
+"""The positional annotator: from a placed desk to its spatial relations.
+
+Definitions (also in ``docs/format.md``):
+
+* ``quad``: 1 if x >= 0 and y >= 0; 2 if x < 0 and y >= 0; 3 if x < 0 and
+  y < 0; 4 if x >= 0 and y < 0 (of the object's centre).
+* ``dir (a, b)``: **IN** if a's footprint is smaller than b's and at least
+  half of a's footprint lies on b's; else **NONE** if b is IN a; else **NONE**
+  if a and b are in different quadrants; else the 8-way direction of a's
+  centre seen from b's centre (E covers (-22.5 deg, 22.5 deg], then NE, N, ...
+  counter-clockwise).  Coincident centres have no direction and give NONE.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Iterable, Iterator
+
+from .domain import Relations, Scene
+from .geometry import area, centre, direction, overlap_area, quadrant
+
+#: fraction of the smaller footprint that must lie on the larger for IN
+IN_FRACTION = 0.5
+
+
+def is_in(a, b) -> bool:
+    """Whether object a is IN object b (a smaller, and at least half of a on b)."""
+    aa, ab = area(a), area(b)
+    return aa < ab and overlap_area(a, b) >= IN_FRACTION * aa
+
+
+def relations(scene: Scene) -> Relations:
+    """The relations of a placed scene; raises ``ValueError`` naming an unplaced object."""
+    objs = scene.objects
+    for o in objs:
+        if not o.placed and o.polygon is None:
+            raise ValueError(f"scene {scene.scene} object {o.id}: not placed (no x/y), cannot annotate")
+    centres = {o.id: centre(o) for o in objs}
+    quad = {o.id: quadrant(*centres[o.id]) for o in objs}
+    inside = {(a.id, b.id) for a in objs for b in objs if a.id != b.id and is_in(a, b)}
+    rel: dict[tuple[str, str], str] = {}
+    for a in objs:
+        for b in objs:
+            if a.id == b.id:
+                continue
+            if (a.id, b.id) in inside:
+                rel[(a.id, b.id)] = "IN"
+            elif (b.id, a.id) in inside or quad[a.id] != quad[b.id]:
+                rel[(a.id, b.id)] = "NONE"
+            else:
+                (ax, ay), (bx, by) = centres[a.id], centres[b.id]
+                rel[(a.id, b.id)] = direction(ax - bx, ay - by) or "NONE"
+    return Relations(quad=quad, dir=rel)
+
+
+def annotate(scene: Scene) -> Scene:
+    """The scene with its ``relations`` (re)computed from the positions."""
+    return replace(scene, relations=relations(scene))
+
+
+def annotate_all(scenes: Iterable[Scene]) -> Iterator[Scene]:
+    """Annotate every scene, lazily."""
+    for s in scenes:
+        yield annotate(s)

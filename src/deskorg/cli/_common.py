@@ -1,0 +1,57 @@
+"""Shared CLI plumbing: error reporting, progress bars and the ``--seed`` option."""
+
+from __future__ import annotations
+
+import functools
+import sys
+from typing import Iterable, Iterator, TypeVar
+
+import click
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from ..scenefile import SceneFileError
+
+T = TypeVar("T")
+err_console = Console(stderr=True)
+
+seed_option = click.option("--seed", type=int, default=0, show_default=True,
+                           help="Random seed; the same seed reproduces the same output.")
+
+
+def friendly_errors(fn):
+    """Turn validation and value errors into messages on stderr and exit status 2 (nothing written)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except SceneFileError as e:
+            for p in e.problems:
+                click.echo(f"error: {p}", err=True)
+            n = len(e.problems)
+            click.echo(f"{n} problem{'s' if n != 1 else ''} found; nothing was written.", err=True)
+            sys.exit(2)
+        except (ValueError, KeyError, FileNotFoundError, RuntimeError) as e:
+            msg = e.args[0] if isinstance(e, KeyError) and e.args else e
+            click.echo(f"error: {msg}", err=True)
+            sys.exit(2)
+
+    return wrapper
+
+
+def progress(items: Iterable[T], description: str, total: int | None = None) -> Iterator[T]:
+    """Iterate with a progress bar on stderr (hidden when stderr is not a terminal)."""
+    items = list(items) if total is None and not hasattr(items, "__len__") else items
+    total = len(items) if total is None else total
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(*columns, console=err_console, transient=True, disable=not err_console.is_terminal) as bar:
+        task = bar.add_task(description, total=total)
+        for item in items:
+            yield item
+            bar.advance(task)
+
+
+def info(message: str) -> None:
+    """A status line on stderr, so stdout stays clean for pipes."""
+    err_console.print(message, highlight=False)

@@ -1,0 +1,102 @@
+"""Foundation commands: annotate, simulate, render."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from .. import annotate as annotate_mod
+from .. import render as render_mod
+from ..catalogue import load_catalogue
+from ..scenefile import read_scenes, write_scenes
+from ..simulate import simulate_study, simulate_synthetic
+from . import main
+from ._common import friendly_errors, info, progress, seed_option
+
+
+@main.command()
+@click.argument("scenes", type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
+              help="Where to write the annotated scenes ('-' for stdout).")
+@friendly_errors
+def annotate(scenes: str, output: str) -> None:
+    """Add spatial relations (quadrants and pairwise directions) to placed SCENES.
+
+    Relations follow docs/format.md. Unplaced scenes are an error.
+    """
+    data = read_scenes(scenes)
+    out = [annotate_mod.annotate(s) for s in progress(data, "annotating")]
+    n = write_scenes(output, out)
+    if output != "-":
+        info(f"annotated {n} scenes -> {output}")
+
+
+@main.group()
+def simulate() -> None:
+    """Generate data sets: the study's synthetic scenes or simulated study participants."""
+
+
+@simulate.command("synthetic")
+@click.option("--scenes", default=30, show_default=True, type=click.IntRange(1), help="Number of scenes.")
+@click.option("--noise", default=0.0, show_default=True, type=click.FloatRange(0, 1),
+              help="Stochasticity p: each attribute is replaced by another value with probability p.")
+@click.option("--catalogue", type=click.Path(exists=True, dir_okay=False), help="Object catalogue (JSON).")
+@seed_option
+@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True))
+@friendly_errors
+def simulate_synthetic_cmd(scenes: int, noise: float, catalogue: str | None, seed: int, output: str) -> None:
+    """The study's synthetic data: 6-9 objects per scene placed by fixed rules (docs/simulate.md)."""
+    data = simulate_synthetic(scenes, noise=noise, seed=seed, catalogue=load_catalogue(catalogue) if catalogue else None)
+    n = write_scenes(output, data)
+    if output != "-":
+        info(f"wrote {n} synthetic scenes (noise {noise:g}, seed {seed}) -> {output}")
+
+
+@simulate.command("study")
+@click.option("--participants", default=11, show_default=True, type=click.IntRange(1))
+@click.option("--scenes", default=30, show_default=True, type=click.IntRange(1), help="Scenes per participant.")
+@click.option("--objects", default=7, show_default=True, type=click.IntRange(1), help="Objects per scene.")
+@click.option("--catalogue", type=click.Path(exists=True, dir_okay=False), help="Object catalogue (JSON).")
+@seed_option
+@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True))
+@friendly_errors
+def simulate_study_cmd(participants: int, scenes: int, objects: int, catalogue: str | None, seed: int,
+                       output: str) -> None:
+    """Data shaped like the study's: simulated participants with their own habits (docs/simulate.md)."""
+    data = simulate_study(participants, scenes, objects, seed=seed,
+                          catalogue=load_catalogue(catalogue) if catalogue else None)
+    n = write_scenes(output, data)
+    if output != "-":
+        info(f"wrote {n} scenes for {participants} participants (seed {seed}) -> {output}")
+
+
+@main.command()
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("-o", "--output", "outdir", required=True, type=click.Path(file_okay=False),
+              help="Directory for the PNG files.")
+@click.option("--compare", is_flag=True,
+              help="Draw the scenes the FILES share side by side, one row per file (like Truth / RF / Random).")
+@click.option("--title", "titles", multiple=True, help="Row title per file with --compare (default: file name).")
+@click.option("--limit", default=None, type=click.IntRange(1),
+              help="Draw at most this many scenes (default: all; 5 with --compare).")
+@friendly_errors
+def render(files: tuple[str, ...], outdir: str, compare: bool, titles: tuple[str, ...], limit: int | None) -> None:
+    """Draw scenes top-down: one PNG per scene, or several FILES side by side with --compare.
+
+    \b
+    deskorg render scenes.jsonl -o pics/
+    deskorg render -o pics/ --compare truth.jsonl forest.jsonl random.jsonl
+    """
+    out = Path(outdir)
+    if compare:
+        if len(titles) not in (0, len(files)):
+            raise ValueError(f"--title given {len(titles)} times for {len(files)} files; give one per file or none")
+        rows = [(titles[i] if titles else Path(f).stem, read_scenes(f)) for i, f in enumerate(files)]
+        chosen = render_mod.render_compare(rows, out / "compare.png", max_scenes=limit or 5)
+        info(f"drew scenes {', '.join(chosen)} from {len(files)} files -> {out / 'compare.png'}")
+        return
+    data = [s for f in files for s in read_scenes(f)][:limit]
+    for s in progress(data, "rendering"):
+        render_mod.render_scene(s, out / f"{render_mod.safe_name(s.scene)}.png")
+    info(f"drew {len(data)} scenes -> {out}/")

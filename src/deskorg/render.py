@@ -1,0 +1,132 @@
+"""Top-down pictures of scenes (matplotlib, headless).
+
+:func:`draw_scene` draws one scene onto an axes so that other modules (reports,
+the study app, robot plans) can reuse it; :func:`render_scene` and
+:func:`render_compare` write PNG files atomically.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless: never needs a display
+import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.patheffects as pe  # noqa: E402
+from matplotlib.patches import Polygon as MplPolygon  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
+
+from .annotate import is_in  # noqa: E402
+from .domain import Scene  # noqa: E402
+from .files import atomic_write_bytes  # noqa: E402
+
+#: fill colour per colour attribute (``other`` and unknown are grey)
+FILL = {"red": "#d62728", "blue": "#1f77b4", "black": "#333333", "green": "#2ca02c",
+        "yellow": "#f2c80f", "other": "#a0a0a0", None: "#d9d9d9"}
+# Labels are black with a white halo so that they read on any fill and on the desk.
+_HALO = [pe.withStroke(linewidth=2, foreground="white")]
+
+
+def draw_scene(ax, scene: Scene, title: str | None = None, labels: bool = True) -> None:
+    """Draw ``scene`` top-down on ``ax``: desk to scale, quadrants, footprints, names.
+
+    Objects IN a container are drawn after (on top of) it.  Unplaced objects
+    are skipped.
+    """
+    hw, hd = scene.desk.width / 2, scene.desk.depth / 2
+    ax.add_patch(Rectangle((-hw, -hd), 2 * hw, 2 * hd, facecolor="#f3ead8", edgecolor="#8b6f47", lw=1.5))
+    ax.axhline(0, color="#8b6f47", lw=0.8, ls="--")
+    ax.axvline(0, color="#8b6f47", lw=0.8, ls="--")
+    for q, (qx, qy) in {1: (1, 1), 2: (-1, 1), 3: (-1, -1), 4: (1, -1)}.items():
+        ax.text(qx * hw * 0.93, qy * hd * 0.9, str(q), ha="center", va="center", fontsize=11,
+                color="#8b6f47", alpha=0.7, fontweight="bold")
+    placed = [o for o in scene.objects if o.placed]
+    inner = {a.id for a in placed for b in placed if a.id != b.id and is_in(a, b)}
+    for o in sorted(placed, key=lambda o: o.id in inner):
+        fill = FILL.get(o.color, FILL["other"])
+        if o.polygon is not None:
+            patch = MplPolygon(o.polygon, closed=True)
+        else:
+            patch = Rectangle((o.x - o.w / 2, o.y - o.d / 2), o.w, o.d)
+        patch.set(facecolor=fill, edgecolor="black", lw=0.6, alpha=0.9, zorder=3 if o.id in inner else 2)
+        if o.shape == "cylinder" and o.polygon is None:
+            patch.set(joinstyle="round")
+        ax.add_patch(patch)
+        if labels:
+            ax.text(o.x, o.y + (0 if o.id not in inner else o.d), o.label, ha="center", va="center",
+                    fontsize=6, zorder=4, color="black", path_effects=_HALO, clip_on=True)
+    ax.set_xlim(-hw * 1.03, hw * 1.03)
+    ax.set_ylim(-hd * 1.06, hd * 1.06)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    if title:
+        ax.set_title(title, fontsize=9)
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def scene_png(scene: Scene, title: str | None = None) -> bytes:
+    """One scene as PNG bytes."""
+    aspect = scene.desk.depth / scene.desk.width
+    fig, ax = plt.subplots(figsize=(6, 6 * aspect + 0.4))
+    draw_scene(ax, scene, title if title is not None else scene.scene)
+    return _png(fig)
+
+
+def safe_name(scene_id: str) -> str:
+    """A file-name-safe version of a scene id."""
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in scene_id)
+
+
+def render_scene(scene: Scene, path: str | os.PathLike, title: str | None = None) -> None:
+    """Write one scene's picture to ``path`` (PNG)."""
+    atomic_write_bytes(path, scene_png(scene, title))
+
+
+def compare_png(rows: Sequence[tuple[str, Sequence[Scene]]], col_titles: Sequence[str] | None = None) -> bytes:
+    """A grid: one row per (title, scenes), scenes side by side, like the study's Truth/RF/Random figure."""
+    if not rows or not rows[0][1]:
+        raise ValueError("compare: expected at least one row with at least one scene")
+    ncols = max(len(s) for _, s in rows)
+    d0 = rows[0][1][0].desk
+    fig, axes = plt.subplots(len(rows), ncols, squeeze=False,
+                             figsize=(2.8 * ncols + 0.8, 2.8 * d0.depth / d0.width * len(rows) + 0.6))
+    for r, (title, scenes) in enumerate(rows):
+        for c in range(ncols):
+            ax = axes[r][c]
+            if c < len(scenes):
+                head = (col_titles[c] if col_titles else scenes[c].scene) if r == 0 else None
+                draw_scene(ax, scenes[c], head, labels=ncols <= 6)
+            else:
+                ax.axis("off")
+        axes[r][0].set_ylabel(title, fontsize=10, rotation=90)
+    fig.tight_layout()
+    return _png(fig)
+
+
+def render_compare(files: Sequence[tuple[str, Sequence[Scene]]], path: str | os.PathLike,
+                   max_scenes: int = 5) -> list[str]:
+    """Draw the scenes that all ``files`` share (up to ``max_scenes``) in one grid; returns their ids.
+
+    ``files`` is a list of (title, scenes).  Raises ``ValueError`` when the
+    files have no scene id in common.
+    """
+    common = [s.scene for s in files[0][1]]
+    for _, scenes in files[1:]:
+        ids = {s.scene for s in scenes}
+        common = [c for c in common if c in ids]
+    if not common:
+        raise ValueError("compare: the files share no scene id, so nothing can be drawn side by side")
+    chosen = common[:max_scenes]
+    rows = [(title, [next(s for s in scenes if s.scene == sid) for sid in chosen]) for title, scenes in files]
+    atomic_write_bytes(path, compare_png(rows, chosen))
+    return chosen

@@ -1,0 +1,307 @@
+"""The scene file format (JSON Lines, one scene per line; see ``docs/format.md``).
+
+Readers check a file whole before returning anything: every problem found is
+collected into one :class:`SceneFileError` whose lines each name the file,
+line, scene, object and field, what was found and what was expected.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from .domain import DOMAINS, QUADRANTS, RELATIONS, Desk, DeskObject, Relations, Scene
+from .files import atomic_open
+
+#: keys the format defines on an object; anything else goes to ``extra``
+OBJECT_KEYS = ("id", "name", *DOMAINS, "x", "y", "w", "d", "h", "mass", "polygon")
+SCENE_KEYS = ("scene", "person", "desk", "objects", "relations")
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One validation problem, located as precisely as the input allows."""
+
+    file: str
+    line: int | None
+    message: str
+    scene: str | None = None
+    object: str | None = None
+
+    def __str__(self) -> str:
+        where = self.file if self.line is None else f"{self.file}:{self.line}"
+        if self.scene is not None:
+            where += f" scene {self.scene}"
+        if self.object is not None:
+            where += f" object {self.object}"
+        return f"{where}: {self.message}"
+
+
+class SceneFileError(ValueError):
+    """A file failed validation; ``problems`` lists every problem found."""
+
+    def __init__(self, problems: list[Problem]):
+        self.problems = list(problems)
+        super().__init__("\n".join(str(p) for p in self.problems))
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _fmt(v: Any) -> str:
+    return json.dumps(v) if not isinstance(v, str) else repr(v)
+
+
+class _Checker:
+    """Collects problems for one file while converting JSON values to domain types."""
+
+    def __init__(self, file: str):
+        self.file = file
+        self.problems: list[Problem] = []
+
+    def add(self, line, message, scene=None, obj=None):
+        self.problems.append(Problem(self.file, line, message, scene, obj))
+
+    def object(self, raw: Any, line, scene, index: int, require_id: bool = True) -> DeskObject | None:
+        if not isinstance(raw, Mapping):
+            self.add(line, f"objects[{index}] is {_fmt(raw)}, expected a JSON object", scene)
+            return None
+        oid = raw.get("id")
+        label = oid if isinstance(oid, str) and oid else f"#{index + 1}"
+        n_before = len(self.problems)
+
+        def bad(msg):
+            self.add(line, msg, scene, label)
+
+        if not isinstance(oid, str) or not oid:
+            if require_id:
+                bad(f"id {_fmt(oid)} is not a non-empty string" if "id" in raw
+                    else "id is missing, expected a non-empty string")
+            oid = None
+        name = raw.get("name")
+        if name is not None and not isinstance(name, str):
+            bad(f"name {_fmt(name)} is not a string")
+        values: dict[str, Any] = {}
+        for attr, domain in DOMAINS.items():
+            v = raw.get(attr)
+            if v is None:
+                continue
+            if attr == "utility":
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or v != int(v) or int(v) not in domain:
+                    bad(f"utility {_fmt(v)} is not an integer from 1 to 7")
+                    continue
+                v = int(v)
+            elif v not in domain:
+                bad(f"{attr} {_fmt(v)} is not one of {', '.join(domain)}")
+                continue
+            values[attr] = v
+        for key in ("x", "y", "w", "d", "h", "mass"):
+            v = raw.get(key)
+            if v is None:
+                continue
+            if not _is_number(v):
+                bad(f"{key} {_fmt(v)} is not a finite number")
+            elif key in ("w", "d", "h", "mass") and v <= 0:
+                bad(f"{key} {_fmt(v)} must be positive")
+            else:
+                values[key] = float(v)
+        for a, b in (("x", "y"), ("w", "d")):
+            if (raw.get(a) is None) != (raw.get(b) is None):
+                missing = a if raw.get(a) is None else b
+                bad(f"{missing} is missing: {a} and {b} come together")
+        poly = raw.get("polygon")
+        polygon = None
+        if poly is not None:
+            if (not isinstance(poly, list) or len(poly) < 3
+                    or not all(isinstance(p, list) and len(p) == 2 and all(_is_number(c) for c in p) for p in poly)):
+                bad("polygon is not a list of at least 3 [x, y] number pairs")
+            else:
+                polygon = tuple((float(p[0]), float(p[1])) for p in poly)
+        if len(self.problems) > n_before:
+            return None
+        if "x" in values and "w" not in values and polygon is None:
+            bad("placed (has x, y) but has no footprint: expected w and d, or a polygon")
+            return None
+        extra = {k: v for k, v in raw.items() if k not in OBJECT_KEYS}
+        return DeskObject(id=oid or "", name=name, polygon=polygon, extra=extra, **values)
+
+    def scene(self, raw: Any, line: int) -> Scene | None:
+        if not isinstance(raw, Mapping):
+            self.add(line, f"line is {type(raw).__name__}, expected a JSON object (one scene)")
+            return None
+        n_before = len(self.problems)
+        sid = raw.get("scene")
+        if not isinstance(sid, str) or not sid:
+            self.add(line, f"scene {_fmt(sid)} is not a non-empty string id" if "scene" in raw
+                     else "scene is missing, expected a non-empty string id")
+            sid_label = None
+        else:
+            sid_label = sid
+        person = raw.get("person")
+        if person is not None and not isinstance(person, str):
+            self.add(line, f"person {_fmt(person)} is not a string", sid_label)
+        desk = Desk()
+        rd = raw.get("desk")
+        if rd is not None:
+            if not isinstance(rd, Mapping):
+                self.add(line, f"desk {_fmt(rd)} is not an object with width and depth", sid_label)
+            else:
+                dims = {}
+                for key in ("width", "depth"):
+                    v = rd.get(key, 1.0)
+                    if not _is_number(v) or v <= 0:
+                        self.add(line, f"desk.{key} {_fmt(v)} is not a positive number", sid_label)
+                    else:
+                        dims[key] = float(v)
+                if len(dims) == 2:
+                    desk = Desk(**dims)
+        objs_raw = raw.get("objects")
+        objects: list[DeskObject] = []
+        if not isinstance(objs_raw, list) or not objs_raw:
+            self.add(line, "objects is missing, expected a non-empty list of objects" if objs_raw is None
+                     else f"objects {_fmt(objs_raw)[:40]} is not a non-empty list of objects", sid_label)
+        else:
+            seen: set[str] = set()
+            for i, ro in enumerate(objs_raw):
+                o = self.object(ro, line, sid_label, i)
+                if o is None:
+                    continue
+                if o.id in seen:
+                    self.add(line, f"id {o.id!r} appears twice in the scene, expected unique ids", sid_label, o.id)
+                    continue
+                seen.add(o.id)
+                if o.placed and not desk.contains(o.x, o.y):
+                    self.add(line, f"x, y ({o.x:g}, {o.y:g}) is off the desk, expected |x| <= {desk.width / 2:g} "
+                                   f"and |y| <= {desk.depth / 2:g}", sid_label, o.id)
+                    continue
+                objects.append(o)
+        relations = None
+        rr = raw.get("relations")
+        if rr is not None and objects:
+            relations = self.relations(rr, line, sid_label, {o.id for o in objects})
+        if len(self.problems) > n_before:
+            return None
+        extra = {k: v for k, v in raw.items() if k not in SCENE_KEYS}
+        return Scene(scene=sid, objects=tuple(objects), desk=desk, person=person, relations=relations, extra=extra)
+
+    def relations(self, rr: Any, line, sid, ids: set[str]) -> Relations | None:
+        if not isinstance(rr, Mapping) or not isinstance(rr.get("quad", {}), Mapping) \
+                or not isinstance(rr.get("dir", {}), Mapping):
+            self.add(line, "relations is not an object with 'quad' and 'dir' objects", sid)
+            return None
+        quad: dict[str, int] = {}
+        for oid, q in rr.get("quad", {}).items():
+            if oid not in ids:
+                self.add(line, f"relations.quad names unknown object {oid!r}", sid)
+            elif isinstance(q, bool) or q not in QUADRANTS:
+                self.add(line, f"relations.quad {_fmt(q)} is not one of 1, 2, 3, 4", sid, oid)
+            else:
+                quad[oid] = int(q)
+        rel: dict[tuple[str, str], str] = {}
+        for key, r in rr.get("dir", {}).items():
+            parts = key.split(" ") if isinstance(key, str) else []
+            if len(parts) != 2 or parts[0] not in ids or parts[1] not in ids or parts[0] == parts[1]:
+                self.add(line, f"relations.dir key {key!r} is not 'A B' with two distinct object ids of the scene", sid)
+            elif r not in RELATIONS:
+                self.add(line, f"relations.dir[{key!r}] {_fmt(r)} is not one of {', '.join(RELATIONS)}", sid)
+            else:
+                rel[(parts[0], parts[1])] = r
+        return Relations(quad=quad, dir=rel)
+
+
+def parse_scenes(lines: Iterable[str], file: str = "<input>") -> list[Scene]:
+    """Parse and validate scene lines; raise :class:`SceneFileError` listing every problem."""
+    chk = _Checker(file)
+    scenes: list[Scene] = []
+    seen: dict[str, int] = {}
+    for n, text in enumerate(lines, start=1):
+        if not text.strip():
+            continue
+        try:
+            raw = json.loads(text)
+        except json.JSONDecodeError as e:
+            chk.add(n, f"not valid JSON ({e.msg} at column {e.colno})")
+            continue
+        s = chk.scene(raw, n)
+        if s is None:
+            continue
+        if s.scene in seen:
+            chk.add(n, f"scene id {s.scene!r} already used on line {seen[s.scene]}, expected unique scene ids", s.scene)
+            continue
+        seen[s.scene] = n
+        scenes.append(s)
+    if chk.problems:
+        raise SceneFileError(chk.problems)
+    if not scenes:
+        raise SceneFileError([Problem(file, None, "no scenes found, expected one JSON scene per line")])
+    return scenes
+
+
+def read_scenes(path: str | os.PathLike) -> list[Scene]:
+    """Read and validate a scene file (``"-"`` reads standard input)."""
+    if str(path) == "-":
+        return parse_scenes(sys.stdin.read().splitlines(), "<stdin>")
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SceneFileError([Problem(str(path), None, "file not found")]) from None
+    except UnicodeDecodeError as e:
+        raise SceneFileError([Problem(str(path), None, f"not UTF-8 text ({e.reason} at byte {e.start})")]) from None
+    except IsADirectoryError:
+        raise SceneFileError([Problem(str(path), None, "is a directory, expected a .jsonl file")]) from None
+    return parse_scenes(text.splitlines(), p.name if len(str(path)) > 60 else str(path))
+
+
+def object_to_dict(o: DeskObject) -> dict[str, Any]:
+    """An object as its JSON mapping (``None`` fields omitted, extras kept)."""
+    out: dict[str, Any] = {"id": o.id}
+    if o.name is not None:
+        out["name"] = o.name
+    for key in OBJECT_KEYS[2:]:
+        v = getattr(o, key)
+        if v is None:
+            continue
+        out[key] = [list(p) for p in v] if key == "polygon" else v
+    for k, v in o.extra.items():
+        out.setdefault(k, v)
+    return out
+
+
+def relations_to_dict(r: Relations) -> dict[str, Any]:
+    return {"quad": dict(r.quad), "dir": {f"{a} {b}": v for (a, b), v in r.dir.items()}}
+
+
+def scene_to_dict(s: Scene) -> dict[str, Any]:
+    """A scene as its JSON mapping, in the documented key order."""
+    out: dict[str, Any] = {"scene": s.scene}
+    if s.person is not None:
+        out["person"] = s.person
+    out["desk"] = {"width": s.desk.width, "depth": s.desk.depth}
+    out["objects"] = [object_to_dict(o) for o in s.objects]
+    if s.relations is not None:
+        out["relations"] = relations_to_dict(s.relations)
+    for k, v in s.extra.items():
+        out.setdefault(k, v)
+    return out
+
+
+def dumps_scene(s: Scene) -> str:
+    """One scene as one JSON line (no trailing newline)."""
+    return json.dumps(scene_to_dict(s), ensure_ascii=False, separators=(", ", ": "))
+
+
+def write_scenes(path: str | os.PathLike, scenes: Iterable[Scene]) -> int:
+    """Write scenes atomically (``"-"`` writes standard output); returns how many were written."""
+    n = 0
+    with atomic_open(path, "w") as fh:
+        for s in scenes:
+            fh.write(dumps_scene(s) + "\n")
+            n += 1
+    return n
