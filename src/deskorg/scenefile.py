@@ -256,7 +256,7 @@ def read_scenes(path: str | os.PathLike) -> list[Scene]:
         raise SceneFileError([Problem(str(path), None, f"not UTF-8 text ({e.reason} at byte {e.start})")]) from None
     except IsADirectoryError:
         raise SceneFileError([Problem(str(path), None, "is a directory, expected a .jsonl file")]) from None
-    return parse_scenes(text.splitlines(), p.name if len(str(path)) > 60 else str(path))
+    return parse_scenes(text.splitlines(), str(path))
 
 
 def object_to_dict(o: DeskObject) -> dict[str, Any]:

@@ -189,7 +189,9 @@ def simulate_synthetic(n_scenes: int = 30, noise: float = 0.0, seed: int = 0, ca
     if not 1 <= min_objects <= max_objects:
         raise ValueError(f"objects: expected 1 <= min_objects ({min_objects}) <= max_objects ({max_objects})")
     catalogue = load_catalogue() if catalogue is None else catalogue
-    rng = np.random.default_rng(seed)
+    # Separate streams: the same seed gives the same desks at every noise level.
+    scene_seq, noise_seq = np.random.SeedSequence(seed).spawn(2)
+    rng, noise_rng = np.random.default_rng(scene_seq), np.random.default_rng(noise_seq)
     scenes = []
     for n in range(1, n_scenes + 1):
         for _attempt in range(100):
@@ -206,7 +208,7 @@ def simulate_synthetic(n_scenes: int = 30, noise: float = 0.0, seed: int = 0, ca
         scene = annotate(Scene(scene=f"syn-s{n:02d}", objects=tuple(placed), desk=desk, person="synthetic",
                                extra={"noise": noise}))
         if noise > 0:
-            scene = replace(scene, objects=tuple(corrupt(o, noise, rng) for o in scene.objects))
+            scene = replace(scene, objects=tuple(corrupt(o, noise, noise_rng) for o in scene.objects))
         scenes.append(scene)
     return scenes
 

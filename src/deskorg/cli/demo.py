@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from .. import render as render_mod
+from ..render import render_scene, safe_name
 from ..annotate import annotate
 from ..datasets import STUDY_SEED, STUDY_SHAPE, load_study
 from ..describe import summarize, summary_markdown
@@ -45,5 +45,5 @@ def demo(outdir: str, seed: int, quick: bool, pictures: int) -> None:
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     atomic_write_text(out / "summary.md", summary_markdown(summary, "deskorg demo: simulated study data"))
     for s in progress(scenes[:pictures], "drawing"):
-        render_mod.render_scene(s, out / "scenes" / f"{render_mod.safe_name(s.scene)}.png")
+        render_scene(s, out / "scenes" / f"{safe_name(s.scene)}.png")
     info(f"wrote data.jsonl, summary.json, summary.md and {min(pictures, len(scenes))} pictures -> {out}/")

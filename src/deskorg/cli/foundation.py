@@ -6,8 +6,8 @@ from pathlib import Path
 
 import click
 
-from .. import annotate as annotate_mod
-from .. import render as render_mod
+from ..annotate import annotate as annotate_scene
+from ..render import render_compare, render_scene, safe_name
 from ..catalogue import load_catalogue
 from ..scenefile import read_scenes, write_scenes
 from ..simulate import simulate_study, simulate_synthetic
@@ -26,7 +26,7 @@ def annotate(scenes: str, output: str) -> None:
     Relations follow docs/format.md. Unplaced scenes are an error.
     """
     data = read_scenes(scenes)
-    out = [annotate_mod.annotate(s) for s in progress(data, "annotating")]
+    out = [annotate_scene(s) for s in progress(data, "annotating")]
     n = write_scenes(output, out)
     if output != "-":
         info(f"annotated {n} scenes -> {output}")
@@ -93,10 +93,10 @@ def render(files: tuple[str, ...], outdir: str, compare: bool, titles: tuple[str
         if len(titles) not in (0, len(files)):
             raise ValueError(f"--title given {len(titles)} times for {len(files)} files; give one per file or none")
         rows = [(titles[i] if titles else Path(f).stem, read_scenes(f)) for i, f in enumerate(files)]
-        chosen = render_mod.render_compare(rows, out / "compare.png", max_scenes=limit or 5)
+        chosen = render_compare(rows, out / "compare.png", max_scenes=limit or 5)
         info(f"drew scenes {', '.join(chosen)} from {len(files)} files -> {out / 'compare.png'}")
         return
     data = [s for f in files for s in read_scenes(f)][:limit]
     for s in progress(data, "rendering"):
-        render_mod.render_scene(s, out / f"{render_mod.safe_name(s.scene)}.png")
+        render_scene(s, out / f"{safe_name(s.scene)}.png")
     info(f"drew {len(data)} scenes -> {out}/")

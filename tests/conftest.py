@@ -1,0 +1,21 @@
+"""Shared fixtures: small scenes built by hand, and the bundled data."""
+
+from __future__ import annotations
+
+import pytest
+
+from deskorg.domain import Desk, Scene
+
+from tests.helpers import box
+
+
+@pytest.fixture
+def make_box():
+    return box
+
+
+@pytest.fixture
+def three_scene() -> Scene:
+    """Three objects: a and b in quadrant 1 (a east of b), c in quadrant 3."""
+    return Scene(scene="s1", person="p1", desk=Desk(1.6, 0.9),
+                 objects=(box("a", 0.5, 0.2), box("b", 0.2, 0.2), box("c", -0.3, -0.2)))

@@ -1,0 +1,31 @@
+import pytest
+
+from deskorg.render import compare_png, render_compare, render_scene, safe_name
+from deskorg.simulate import simulate_study
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def test_render_scene_writes_a_png(tmp_path):
+    s = simulate_study(participants=1, scenes=1, seed=0)[0]
+    p = tmp_path / "x" / "s.png"
+    render_scene(s, p)
+    data = p.read_bytes()
+    assert data.startswith(PNG) and len(data) > 5000
+
+
+def test_compare_draws_shared_scenes_and_rejects_disjoint_files(tmp_path):
+    a = simulate_study(participants=1, scenes=3, seed=0)
+    b = simulate_study(participants=1, scenes=3, seed=1)
+    chosen = render_compare([("Truth", a), ("Other", b[1:])], tmp_path / "c.png")
+    assert chosen == ["p01-s02", "p01-s03"]
+    assert (tmp_path / "c.png").read_bytes().startswith(PNG)
+    renamed = [s.__class__(**{**s.__dict__, "scene": "zz" + s.scene}) for s in b]
+    with pytest.raises(ValueError, match="share no scene id"):
+        render_compare([("a", a), ("b", renamed)], tmp_path / "d.png")
+    with pytest.raises(ValueError):
+        compare_png([])
+
+
+def test_safe_name():
+    assert safe_name("p01/s:1") == "p01_s_1"
