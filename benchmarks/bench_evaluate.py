@@ -1,0 +1,81 @@
+"""Benchmark: the full tailored grid on the bundled data (`python benchmarks/run.py evaluate`).
+
+Target: forest and random x 7 modality sets x 11 people x 5 folds (770 fits) in under 60 s on
+a 2-core machine, with joblib on every core.  Baseline measured in the same run: the same grid
+for the first person only, serially (n_jobs=1), scaled by the number of people -- the serial
+time the parallel grid replaces.  Also prints the accuracies per modality set, and the MLN
+grid's time when "mln" is registered.
+
+The forest decodes with the study's procedure by default (``--decode study``); ``--decode joint``
+times the exact MILP decoder instead (much slower: see the printed per-fit predict time).
+
+Options: --people N (fewer people, for a quick look), --jobs N, --decode joint|study, --no-mln.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from deskorg.datasets import load_study
+from deskorg.domain import MODALITY_SETS
+from deskorg.evaluate import run_experiment
+from deskorg.models import MODELS
+
+TARGET_S = 60.0
+
+
+def _grid(scenes, models, people, n_jobs, params=None):
+    t0 = time.perf_counter()
+    r = run_experiment(scenes, "tailored", models, MODALITY_SETS, folds=5, seed=0, n_jobs=n_jobs, people=people,
+                       model_params=params)
+    return time.perf_counter() - t0, r
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--people", type=int, default=11)
+    ap.add_argument("--jobs", type=int, default=-1)
+    ap.add_argument("--decode", choices=("study", "joint"), default="study")
+    ap.add_argument("--no-mln", action="store_true")
+    args = ap.parse_args(argv)
+    scenes = load_study()
+    models = ["forest", "random"]
+
+    params = {"forest": {"decode": args.decode}}
+    serial1, _ = _grid(scenes, models, 1, 1, params)
+    wall, r = _grid(scenes, models, args.people, args.jobs, params)
+    fits = r.run["fits"]
+    est_serial = serial1 * args.people
+    print(f"tailored grid (forest decode={args.decode}): {len(models)} models x {len(MODALITY_SETS)} modality sets x {args.people} people x "
+          f"5 folds = {fits} fits ({len(r.skipped)} skipped)")
+    print(f"  parallel (n_jobs={args.jobs}): {wall:.1f} s  [target < {TARGET_S:.0f} s for 11 people: "
+          f"{'met' if wall < TARGET_S and args.people == 11 else 'NOT met' if args.people == 11 else 'n/a'}]")
+    print(f"  baseline serial, 1 person x {args.people}: {est_serial:.1f} s  -> speed-up x{est_serial / wall:.2f}")
+    fit_s = r.run["fit_seconds"]
+    pred_s = sum(t["predict_seconds"] for t in r.run["timings"])
+    print(f"  inside the fits: fit {fit_s:.1f} s, predict {pred_s:.1f} s (summed over workers)")
+    print("  accuracy (mean over person x fold, 95% CI):")
+    for model in models:
+        cells = []
+        for mods in MODALITY_SETS:
+            a = r.aggregate("tailored", model, mods)
+            cells.append(f"{mods} {100 * a['accuracy']:.1f}%" if a else f"{mods} -")
+        print(f"    {model:7s} " + "  ".join(cells))
+    if "mln" in MODELS and not args.no_mln:
+        wall_m, rm = _grid(scenes, ["mln"], args.people, args.jobs)
+        print(f"mln tailored grid: {rm.run['fits']} fits ({len(rm.skipped)} skipped) in {wall_m:.1f} s "
+              f"(x{wall_m / wall:.2f} the forest+random grid)")
+        cells = []
+        for mods in MODALITY_SETS:
+            a = rm.aggregate("tailored", "mln", mods)
+            cells.append(f"{mods} {100 * a['accuracy']:.1f}%" if a else f"{mods} -")
+        print("    mln     " + "  ".join(cells))
+    else:
+        print("mln: not registered (or --no-mln); no MLN grid time")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

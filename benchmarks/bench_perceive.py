@@ -1,0 +1,63 @@
+"""Perception accuracy and speed on synthetic photos: `python benchmarks/bench_perceive.py [--photos N]`.
+
+For each of N photos (10 objects each, seeds 0..N-1) it runs the pipeline
+with the true corners and with corners found automatically, matches perceived
+objects to the truth by nearest centre, and prints colour / shape / size
+accuracy, objects found, the largest and mean position error and wrong
+quadrants.  Speed: seconds per photo, against the baseline of drawing the
+photo itself (measured in the same run), as a ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from deskorg.geometry import quadrant
+from deskorg.perceive import perceive
+from deskorg.perceive.synth import synth_photo
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--photos", type=int, default=30)
+    ap.add_argument("--objects", type=int, default=10)
+    n = ap.parse_args()
+    photos, t_synth = [], 0.0
+    for seed in range(n.photos):
+        t = time.perf_counter()
+        photos.append(synth_photo(n.objects, seed=seed))
+        t_synth += time.perf_counter() - t
+    for label, auto in (("given corners", False), ("found corners", True)):
+        ok = {"color": 0, "shape": 0, "size": 0}
+        total = found = extra = wrong_quad = 0
+        errs: list[float] = []
+        t = time.perf_counter()
+        scenes = [perceive(p.image, p.scene.desk, None if auto else p.corners) for p in photos]
+        t_run = time.perf_counter() - t
+        for p, s in zip(photos, scenes):
+            extra += max(0, s.k - p.scene.k)
+            for tr in p.scene.objects:
+                total += 1
+                d = [math.hypot(o.x - tr.x, o.y - tr.y) for o in s.objects]
+                j = int(np.argmin(d))
+                if d[j] > 0.03:
+                    continue
+                o = s.objects[j]
+                found += 1
+                errs.append(d[j])
+                wrong_quad += quadrant(o.x, o.y) != quadrant(tr.x, tr.y)
+                for a in ok:
+                    ok[a] += getattr(o, a) == getattr(tr, a)
+        acc = "  ".join(f"{a} {ok[a] / max(found, 1):.1%}" for a in ok)
+        print(f"{label}: {acc}  found {found}/{total} (+{extra} extra)  position error max "
+              f"{max(errs) * 100:.2f} cm mean {np.mean(errs) * 100:.2f} cm  wrong quadrants {wrong_quad}")
+        print(f"  {t_run / len(photos):.3f} s per photo; drawing the photo (baseline) "
+              f"{t_synth / len(photos):.3f} s; ratio {t_run / t_synth:.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,128 @@
+"""``deskorg evaluate``: run the study's protocols and write results, figures and a report."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from pathlib import Path
+
+import click
+
+from ..datasets import load_study, study_path
+from ..evaluate import NOISE_LEVELS, QUICK, PROTOCOLS, parse_protocols, run_experiment
+from ..report import pct, write_report
+from ..scenefile import read_scenes
+from . import main
+from ._common import friendly_errors, info, progress, seed_option
+
+
+def _floats(spec: str) -> tuple[float, ...]:
+    try:
+        out = tuple(float(x) for x in spec.split(",") if x.strip())
+    except ValueError:
+        raise ValueError(f"--noise-levels {spec!r}: expected comma-separated probabilities, e.g. 0,0.05,0.15") from None
+    if not out:
+        raise ValueError("--noise-levels: expected at least one probability")
+    return out
+
+
+def _params(specs) -> dict[str, dict]:
+    """``forest.decode=study`` -> {"forest": {"decode": "study"}} (values read as JSON when they parse)."""
+    out: dict[str, dict] = {}
+    for spec in specs:
+        key, sep, raw = spec.partition("=")
+        model, dot, name = key.partition(".")
+        if not sep or not dot or not model.strip() or not name.strip():
+            raise ValueError(f"--param {spec!r}: expected MODEL.NAME=VALUE, e.g. forest.decode=study")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        out.setdefault(model.strip(), {})[name.strip()] = value
+    return out
+
+
+def _people(spec: str | None):
+    if spec is None:
+        return None
+    spec = spec.strip()
+    if spec.isdigit():
+        return int(spec)
+    return [p.strip() for p in spec.split(",") if p.strip()]
+
+
+@main.command()
+@click.argument("data", required=False, type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("--protocol", default="tailored", show_default=True,
+              help=f"{'|'.join(PROTOCOLS)}, or several comma-separated.")
+@click.option("--models", default="forest,random", show_default=True, help="Comma-separated model names.")
+@click.option("--modalities", default="all", show_default=True,
+              help="'all' (H,U,V,HU,HV,UV,HUV) or a comma-separated list such as V,HV,HUV.")
+@click.option("--folds", default=5, show_default=True, type=click.IntRange(2), help="k of the k-fold splits.")
+@seed_option
+@click.option("-o", "--output", "outdir", default="results", show_default=True,
+              type=click.Path(file_okay=False), help="Directory for results, figures and the report.")
+@click.option("--json", "as_json", is_flag=True, help="Also print the aggregates as JSON on stdout.")
+@click.option("--jobs", default=-1, show_default=True, type=int,
+              help="Local worker processes (-1: every core; 1: serial).")
+@click.option("--backend", type=click.Choice(["local", "dask"]), default="local", show_default=True,
+              help="local: joblib on this machine; dask: a Dask distributed cluster (needs --scheduler).")
+@click.option("--scheduler", metavar="tcp://HOST:PORT", help="The Dask scheduler's address.")
+@click.option("--noise-levels", default=",".join(f"{p:g}" for p in NOISE_LEVELS), show_default=True,
+              help="Stochasticities for the noise protocol.")
+@click.option("--noise-scenes", default=30, show_default=True, type=click.IntRange(2),
+              help="Synthetic scenes per noise level (noise protocol without DATA).")
+@click.option("--people", help="Only these people (comma-separated), or the first N.")
+@click.option("--compare", "compare", multiple=True, metavar="MODEL:MODS,MODEL:MODS",
+              help="A Welch test to run instead of the defaults, e.g. forest:V,forest:HV (repeatable).")
+@click.option("--param", "params", multiple=True, metavar="MODEL.NAME=VALUE",
+              help="A model hyper-parameter for the whole grid, e.g. forest.decode=study (repeatable).")
+@click.option("--quick", is_flag=True,
+              help=f"A small grid: modalities {','.join(QUICK['modalities'])}, {QUICK['folds']} folds, "
+                   f"the first {QUICK['people']} people.")
+@friendly_errors
+def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, jobs, backend, scheduler,
+             noise_levels, noise_scenes, people, compare, params, quick) -> None:
+    """Evaluate models on DATA (scenes with relations) under the study's protocols.
+
+    Writes results.json, results.csv, figures, report.md and report.html to the output directory
+    (docs/results.md). Without DATA the noise protocol simulates the study's synthetic data at each
+    noise level, and the other protocols use the bundled study data set.
+    """
+    protocols = parse_protocols(protocol)
+    if backend == "dask" and not scheduler:
+        raise ValueError("--backend dask needs --scheduler tcp://HOST:PORT")
+    if data is not None:
+        scenes, source = read_scenes(data), data
+    elif protocols == ("noise",):
+        scenes, source = None, None
+    else:
+        scenes, source = load_study(), str(study_path())
+        info(f"no DATA given: using the bundled study data ({len(scenes)} scenes)")
+    comparisons = None
+    if compare:
+        comparisons = []
+        for c in compare:
+            parts = [p for p in c.split(",") if p.strip()]
+            if len(parts) != 2:
+                raise ValueError(f"--compare {c!r}: expected two conditions, e.g. forest:V,forest:HV")
+            comparisons.append(tuple(parts))
+    grid = dict(modalities=modalities, folds=folds, people=_people(people))
+    if quick:
+        grid.update(QUICK)
+    results = run_experiment(scenes, protocols, models, seed=seed, n_jobs=jobs, progress=progress, backend=backend,
+                             scheduler=scheduler, noise_levels=_floats(noise_levels), noise_scenes=noise_scenes,
+                             comparisons=comparisons, model_params=_params(params), source=source, **grid)
+    write_report(results, outdir)
+    if results.skipped:
+        why = Counter((s["model"], s["protocol"], s["error"]) for s in results.skipped)
+        for (model, proto, error), n in why.items():
+            info(f"[yellow]skipped[/] {n} {model} fits ({proto}): {error}")
+    for a in results.aggregates:
+        if a["person"] is None and a["modalities"] == results.config["modalities"][-1]:
+            noise = "" if a["noise"] is None else f" p={a['noise']:g}"
+            info(f"{a['protocol']}{noise} {a['model']} {a['modalities']}: {pct(a['accuracy'])}")
+    info(f"{results.run['fits']} fits in {results.run['seconds']:.1f} s; wrote results.json, results.csv, "
+         f"report.md, report.html and figures -> {Path(outdir)}/")
+    if as_json:
+        click.echo(json.dumps(json.loads(results.to_json())["aggregates"], indent=1))

@@ -1,0 +1,186 @@
+"""``deskorg explain`` and ``deskorg mln ...``: read, learn, query and export Markov logic networks."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from ..files import atomic_write_text
+from . import main
+from ._common import friendly_errors, info, seed_option
+
+
+@main.command()
+@click.argument("model_path", metavar="MODEL", type=click.Path(dir_okay=False))
+@click.option("--top", default=10, show_default=True, type=int, help="How many formulas (or features) to list.")
+@friendly_errors
+def explain(model_path: str, top: int) -> None:
+    """List the strongest reasons of a trained MODEL: formulas with the largest weights (mln) or the
+    most used features (forests), each with a plain sentence.
+
+    \b
+    deskorg train study.jsonl --model mln --person p01 -o p01-mln.model
+    deskorg explain p01-mln.model --top 5
+    """
+    from ..explain import explain as explain_fn
+    from ..models import load_model
+
+    model = load_model(model_path)
+    for e in explain_fn(model, top):
+        click.echo(f"{e.weight:9.3f}  {e.formula}")
+        click.echo(f"           {e.sentence}")
+
+
+@main.group()
+def mln() -> None:
+    """Markov logic networks: the desk MLN, learning and querying .mln/.db files, pracmln export.
+
+    Formats: docs/mln-format.md.
+    """
+
+
+def _write(text: str, output: str | None) -> None:
+    if output in (None, "-"):
+        sys.stdout.write(text)
+    else:
+        atomic_write_text(output, text)
+        info(f"wrote {output}")
+
+
+@mln.command("desk")
+@click.option("--modalities", default="HUV", show_default=True, help="Any of H, U, V.")
+@click.option("--formulas", "formulas_path", type=click.Path(exists=True, dir_okay=False),
+              help="A file of extra formula lines to add.")
+@click.option("-o", "--output", default=None, help="File to write (default: stdout).")
+@friendly_errors
+def desk_cmd(modalities: str, formulas_path: str | None, output: str | None) -> None:
+    """Print the study's desk MLN for a modality set (unlearned: all weights 0)."""
+    from ..mln.desk import desk_mln
+
+    extra = open(formulas_path, encoding="utf-8").read() if formulas_path else None
+    _write(desk_mln(modalities, extra, formulas_path or "<formulas>").text(), output)
+
+
+@mln.command("export")
+@click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False),
+              help="A trained mln model: write its learned MLN (every +? expanded, weights filled in).")
+@click.option("--scenes", "scenes_path", type=click.Path(allow_dash=True, dir_okay=False),
+              help="Scenes to write as evidence databases (one per scene, separated by ---).")
+@click.option("--modalities", default=None, help="Attributes written for --scenes (default: the model's, or HUV).")
+@click.option("--no-truth", is_flag=True, help="Write only the attributes, not the quadrants and relations.")
+@click.option("--mln-out", default=None, type=click.Path(dir_okay=False), help=".mln file to write.")
+@click.option("--db-out", default=None, type=click.Path(dir_okay=False), help=".db file to write.")
+@friendly_errors
+def export_cmd(model_path, scenes_path, modalities, no_truth, mln_out, db_out) -> None:
+    """Write a trained MLN and/or a scene set as .mln/.db files that pracmln reads.
+
+    \b
+    deskorg mln export --model p01-mln.model --mln-out p01.mln
+    deskorg mln export --scenes study.jsonl --modalities HUV --db-out study.db
+    """
+    from ..mln.desk import desk_mln, scene_database
+    from ..mln.export import pracmln_db_text, pracmln_mln_text
+    from ..models import load_model, model_name
+    from ..scenefile import read_scenes
+
+    if not model_path and not scenes_path:
+        raise click.UsageError("give --model, --scenes or both")
+    model = None
+    if model_path:
+        model = load_model(model_path)
+        if model_name(model) != "mln":
+            raise ValueError(f"{model_path}: is a {model_name(model)!r} model; only mln models have formulas")
+        if not mln_out:
+            raise click.UsageError("--model needs --mln-out")
+    if scenes_path and not db_out:
+        raise click.UsageError("--scenes needs --db-out")
+    mods = modalities or (model.modalities_ if model is not None else "HUV")
+    texts = []
+    if model is not None:
+        texts.append((pracmln_mln_text(model.learned_mln()), mln_out))
+    if scenes_path:
+        scenes = read_scenes(scenes_path)
+        desk = desk_mln(mods)
+        # pracmln needs a value for every dir(o, o, ?) block in training data: NONE
+        dbs = [scene_database(s, desk, mods, truth=not no_truth, self_relation="NONE") for s in scenes]
+        texts.append((pracmln_db_text(dbs), db_out))
+    for text, out in texts:  # everything is built before anything is written
+        _write(text, out)
+
+
+@mln.command("import")
+@click.argument("mln_path", metavar="MLN", type=click.Path(exists=True, dir_okay=False))
+@click.option("--modalities", default=None, help="Default: inferred from the attribute predicates declared.")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Model file to write.")
+@friendly_errors
+def import_cmd(mln_path: str, modalities: str | None, output: str) -> None:
+    """Make an mln model from a learned desk MLN file (e.g. one exported for pracmln, or learned by it)."""
+    from ..mln.desk import organizer_from_mln
+    from ..mln.parse import read_mln
+    from ..models import save_model
+
+    model = organizer_from_mln(read_mln(mln_path), modalities)
+    save_model(model, output)
+    info(f"imported {len(model.weights_)} formula weights ({model.modalities_}) -> {output}")
+
+
+@mln.command("learn")
+@click.argument("mln_path", metavar="MLN", type=click.Path(exists=True, dir_okay=False))
+@click.argument("db_path", metavar="DB", type=click.Path(exists=True, dir_okay=False))
+@click.option("--query", required=True, help="Comma-separated query predicates (all others are evidence).")
+@click.option("--sigma", default=1.0, show_default=True, type=float, help="Gaussian prior standard deviation.")
+@click.option("-o", "--output", default=None, help="Learned .mln to write (default: stdout).")
+@friendly_errors
+def learn_cmd(mln_path: str, db_path: str, query: str, sigma: float, output: str | None) -> None:
+    """Learn the weights of any MLN from training databases; writes the MLN with +? expanded and weights set."""
+    from ..mln.export import expanded_mln
+    from ..mln.learn import learn
+    from ..mln.parse import read_db, read_mln
+
+    m = read_mln(mln_path)
+    dbs = read_db(db_path, m)
+    compiled, res = learn(m, dbs, [q.strip() for q in query.split(",") if q.strip()], sigma=sigma)
+    info(f"{res.method}: {res.n_blocks} query blocks in {len(dbs)} databases, {res.n_iter} iterations, "
+         f"{res.seconds:.2f} s, log-likelihood {res.log_likelihood:.3f}"
+         + ("" if res.converged else f" (not converged: {res.message})"))
+    _write(expanded_mln(compiled, res.weights).text(), output)
+
+
+@mln.command("query")
+@click.argument("mln_path", metavar="MLN", type=click.Path(exists=True, dir_okay=False))
+@click.argument("db_path", metavar="DB", type=click.Path(exists=True, dir_okay=False))
+@click.option("--query", required=True, help="Comma-separated query predicates (all others are evidence).")
+@click.option("--map", "map_", is_flag=True, help="Print the most probable world (integer programming) instead.")
+@seed_option
+@friendly_errors
+def query_cmd(mln_path: str, db_path: str, query: str, map_: bool, seed: int) -> None:
+    """Marginal probability of every query atom (exact where the network decomposes, else Gibbs sampling)."""
+    from ..mln.ground import Compiled, ground
+    from ..mln.infer import map_state, marginals
+    from ..mln.parse import read_db, read_mln
+
+    m = read_mln(mln_path)
+    dbs = read_db(db_path, m)
+    compiled = Compiled(m, [q.strip() for q in query.split(",") if q.strip()], dbs)
+    for db in dbs:
+        if len(dbs) > 1:
+            click.echo(f"--- {db.name}")
+        net = ground(compiled, db)
+        if not net.decomposable and not map_:
+            info(f"{db.name}: formulas tie query blocks together; marginals by Gibbs sampling")
+        if map_:
+            state = map_state(net, compiled.init_weights)
+        else:
+            probs = marginals(net, compiled.init_weights, random_state=seed)
+        for b in range(net.n_blocks):
+            label = net.block_label(b)
+            q = next(q for q in net.preds.values() if q.offset <= b < q.offset + q.count)
+            if map_:
+                click.echo(f"{label.replace('?', q.values[state[b]])}" if q.functional
+                           else f"{'' if state[b] else '!'}{label}")
+            elif q.functional:
+                for v, val in enumerate(q.values):
+                    click.echo(f"{probs[b, v]:.6f}  {label.replace('?', val)}")
+            else:
+                click.echo(f"{probs[b, 1]:.6f}  {label}")

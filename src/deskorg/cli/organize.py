@@ -1,0 +1,135 @@
+"""``deskorg train`` and ``deskorg organize``: learn a person's desk, then organise new desks."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import click
+
+from .. import render as render_mod
+from ..domain import Scene
+from ..geometry import bounds
+from ..models import MODELS, load_model, make_model, model_name, save_model
+from ..scenefile import read_scenes, write_scenes
+from . import main
+from ._common import friendly_errors, info, progress, seed_option
+
+
+@main.command()
+@click.argument("data", type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("--model", "model", default="forest", show_default=True, type=click.Choice(list(MODELS)),
+              help="Model to train (docs/model-format.md lists them).")
+@click.option("--modalities", default="HUV", show_default=True,
+              help="Attributes to learn from: any of H (weight, rigidity), U (utility), V (color, shape, size).")
+@click.option("--person", default=None, help="Train a tailored model on this person's scenes only "
+                                              "(default: a generalized model on everyone's).")
+@click.option("--decode", type=click.Choice(["joint", "study"]), default=None,
+              help="Decoder stored with the model (default: joint); `organize --decode` overrides it.")
+@seed_option
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Model file to write.")
+@friendly_errors
+def train(data: str, model: str, modalities: str, person: str | None, decode: str | None, seed: int,
+          output: str) -> None:
+    """Learn how a person (or everyone) organises a desk from placed scenes in DATA.
+
+    \b
+    deskorg train study.jsonl --model forest --modalities HUV --person p01 -o p01.model
+    deskorg train study.jsonl --model forest-anyk -o everyone.model
+    """
+    scenes = read_scenes(data)
+    if person is not None:
+        known = sorted({s.person for s in scenes if s.person is not None})
+        scenes = [s for s in scenes if s.person == person]
+        if not scenes:
+            raise ValueError(f"--person {person!r}: no scenes of that person in {data}; "
+                             f"known people: {', '.join(known) if known else 'none (the scenes name no person)'}")
+    params = {"modalities": modalities, "random_state": seed}
+    if decode is not None:
+        params["decode"] = decode
+    m = make_model(model, **params)
+    info(f"training {model} ({m.get_params()['modalities']}) on {len(scenes)} scenes "
+         f"({'tailored to ' + person if person else 'generalized'})")
+    m.fit(scenes)
+    save_model(m, output)
+    info(f"wrote {output}")
+
+
+@main.command()
+@click.argument("objects", type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("--model", "model_path", required=True, type=click.Path(dir_okay=False),
+              help="Model file written by `deskorg train`.")
+@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
+              help="Where to write the organised scenes ('-' for stdout).")
+@click.option("--png", "png_dir", default=None, type=click.Path(file_okay=False),
+              help="Also draw each organised scene into this directory.")
+@click.option("--decode", type=click.Choice(["joint", "study"]), default=None,
+              help="How predictions become consistent relations (default: the model's own setting).")
+@click.option("--keep-going", is_flag=True,
+              help="Leave out (and report) scenes whose objects cannot be laid out instead of stopping; "
+                   "exit status 1 if any was left out.")
+@friendly_errors
+def organize(objects: str, model_path: str, output: str, png_dir: str | None, decode: str | None,
+             keep_going: bool) -> None:
+    """Organise the scenes in OBJECTS: write them placed (x, y) with their relations.
+
+    Positions already in OBJECTS are ignored. Conflicts between predictions that the
+    decoder met and resolved are counted on stderr.
+
+    \b
+    deskorg organize --model p01.model new-desks.jsonl -o organised.jsonl --png pictures/
+    cat new-desks.jsonl | deskorg organize --model p01.model - > organised.jsonl
+    """
+    model = load_model(model_path)
+    name = model_name(model)
+    scenes = [_unplaced(s) for s in read_scenes(objects)]
+    skipped: list[str] = []
+    if "decode" in model.get_params():
+        from ..decode import decode as decode_fn
+        from ..layout import layout
+
+        method = decode or model.decode
+        # Predict every scene first: attribute and size problems surface before any decoding or writing.
+        probs = model.predict_proba(scenes)
+        out, met, resolved = [], 0, 0
+        for s, p in progress(list(zip(scenes, probs)), "organizing"):
+            r = decode_fn(p, s, method)
+            met += r.conflicts
+            resolved += r.resolved
+            try:
+                out.append(layout(s, r.relations))
+            except ValueError as e:
+                if not keep_going:
+                    raise
+                skipped.append(s.scene)
+                info(f"left out: {e}")
+        info(f"organised {len(out)} scenes with {name} ({method} decoding): {met} conflicts met, {resolved} resolved")
+    else:
+        if decode is not None:
+            info(f"note: model {name!r} does not decode predictions; --decode {decode} is ignored")
+        out = model.organize(scenes)
+        info(f"organised {len(out)} scenes with {name}: 0 conflicts met, 0 resolved")
+    write_scenes(output, out)
+    if output != "-":
+        info(f"wrote {output}")
+    if skipped:
+        info(f"{len(skipped)} scenes left out (could not be laid out): {', '.join(skipped)}")
+    if png_dir is not None:
+        d = Path(png_dir)
+        for s in progress(out, "drawing"):
+            render_mod.render_scene(s, d / f"{render_mod.safe_name(s.scene)}.png", title=f"{s.scene} ({name})")
+        info(f"drew {len(out)} scenes -> {d}/")
+    if skipped:
+        sys.exit(1)
+
+
+def _unplaced(scene: Scene) -> Scene:
+    """The scene without positions or relations; a polygon-only footprint (e.g. from a photo) becomes w x d."""
+    objs = []
+    for o in scene.objects:
+        if (o.w is None or o.d is None) and o.polygon is not None:
+            x0, y0, x1, y1 = bounds(o)
+            o = replace(o, w=x1 - x0, d=y1 - y0)
+        objs.append(o.unplaced())
+    return scene.with_objects(objs)

@@ -1,0 +1,124 @@
+"""Perception and haptics commands: perceive (photo -> scene), haptics (measurements -> scene)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from ..domain import Desk
+from ..files import atomic_write_bytes
+from ..haptics import MASS_THRESHOLD, haptics_scene, merge_haptics, read_measurements
+from ..scenefile import read_scenes, write_scenes
+from . import main
+from ._common import friendly_errors, info
+
+
+def _desk_size(text: str) -> Desk:
+    parts = text.lower().replace("×", "x").split("x")
+    try:
+        w, d = (float(p) for p in parts)
+        if not (w > 0 and d > 0):
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"--desk-size {text!r} is not WIDTHxDEPTH in metres, e.g. 1.6x0.9") from None
+    return Desk(w, d)
+
+
+def _categories(path: str | None) -> dict | None:
+    if path is None:
+        return None
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}:{e.lineno}: not valid JSON ({e.msg})") from None
+    if isinstance(data, dict) and isinstance(data.get("categories"), list):
+        return {c["id"]: c["name"] for c in data["categories"] if isinstance(c, dict) and "id" in c and "name" in c}
+    if isinstance(data, dict) and all(isinstance(v, str) for v in data.values()):
+        try:
+            return {int(k): v for k, v in data.items()}
+        except ValueError:
+            pass
+    raise ValueError(f"{path}: expected a COCO file with 'categories' or a JSON object of id -> name")
+
+
+@main.command()
+@click.argument("photo", type=click.Path(dir_okay=False))
+@click.option("--desk-size", required=True, metavar="WxD", help="Desk width x depth in metres, e.g. 1.6x0.9.")
+@click.option("--desk-corners", metavar="'x,y;x,y;x,y;x,y'",
+              help="Desk corners in pixels: near-left, near-right, far-right, far-left (default: find the desk "
+                   "as the largest quadrilateral, the person at the bottom of the photo).")
+@click.option("--detections", type=click.Path(dir_okay=False),
+              help="Instance masks from a detector, COCO results JSON (default: the built-in plain-desk segmenter).")
+@click.option("--categories", type=click.Path(exists=True, dir_okay=False),
+              help="Category names for --detections: a COCO file with 'categories', or {\"id\": \"name\"}.")
+@click.option("--min-score", default=0.5, show_default=True, type=click.FloatRange(0, 1),
+              help="Drop detections scored below this.")
+@click.option("--image-id", help="Which image of a multi-image detections file.")
+@click.option("--size-threshold", default=0.006, show_default=True, type=float,
+              help="Footprint area (m^2) from which an object is large.")
+@click.option("--scene-id", help="Scene id (default: the photo's file name without extension).")
+@click.option("--overlay", type=click.Path(dir_okay=False), help="Also write the photo with what was found drawn on.")
+@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
+              help="Where to write the scene ('-' for stdout).")
+@friendly_errors
+def perceive(photo, desk_size, desk_corners, detections, categories, min_score, image_id, size_threshold,
+             scene_id, overlay, output) -> None:
+    """Read an overhead PHOTO of a desk into a scene: colour, shape, size and position of every object.
+
+    \b
+    deskorg perceive desk.jpg --desk-size 1.6x0.9 -o scene.jsonl
+    deskorg perceive desk.jpg --desk-size 1.6x0.9 --desk-corners "62,690;938,695;842,85;180,95" \\
+        --detections coco_instances_results.json --categories instances_val.json -o scene.jsonl
+
+    Weight and rigidity are not visible: add them with `deskorg haptics`. See docs/perception.md.
+    """
+    desk = _desk_size(desk_size)
+    cats = _categories(categories)
+    from .. import perceive as perceive_mod  # OpenCV loads only for this command
+
+    if image_id is not None and image_id.lstrip("-").isdigit():
+        image_id = int(image_id)
+    scene = perceive_mod.perceive(photo, desk, desk_corners, detections, scene_id=scene_id,
+                                  size_threshold=size_threshold, min_score=min_score, categories=cats,
+                                  image_id=image_id)
+    if overlay:
+        png = perceive_mod.overlay_png(photo, scene)
+        atomic_write_bytes(overlay, png)
+    write_scenes(output, [scene])
+    low = sum(bool(o.extra.get("low_confidence")) for o in scene.objects)
+    corners = "found" if scene.extra["perception"]["corners_found"] else "given"
+    info(f"{scene.k} objects ({low} with a low-confidence attribute), desk corners {corners}"
+         + (f" -> {output}" if output != "-" else "") + (f", overlay -> {overlay}" if overlay else ""))
+
+
+@main.command()
+@click.argument("measurements", type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("--scene", "scene_file", type=click.Path(dir_okay=False, allow_dash=True),
+              help="Scenes to merge into (matched by object id, else name); default: a scene of the measured objects.")
+@click.option("--rigidity-threshold", type=float, default=None,
+              help="Stiffness (N/mm) from which an object is hard (default: the median over the measured objects).")
+@click.option("--mass-threshold", type=float, default=MASS_THRESHOLD, show_default=True,
+              help="Mass (kg) from which an object is heavy, for objects without light/heavy judgments.")
+@click.option("--scene-id", default="haptics", show_default=True, help="Scene id without --scene.")
+@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True))
+@friendly_errors
+def haptics(measurements, scene_file, rigidity_threshold, mass_threshold, scene_id, output) -> None:
+    """Add rigidity and weight from MEASUREMENTS (CSV: stiffness, mass, light/heavy judgments).
+
+    \b
+    deskorg haptics measurements.csv --scene scene.jsonl -o full.jsonl
+
+    The CSV format and the decision rules are in docs/haptics.md.
+    """
+    rows = read_measurements(measurements)
+    if scene_file is not None:
+        if scene_file == "-" and measurements == "-":
+            raise ValueError("MEASUREMENTS and --scene cannot both be standard input")
+        scenes = merge_haptics(read_scenes(scene_file), rows, measurements, rigidity_threshold, mass_threshold)
+    else:
+        scenes = [haptics_scene(rows, scene_id, rigidity_threshold, mass_threshold)]
+    write_scenes(output, scenes)
+    n = sum(1 for s in scenes for o in s.objects if o.rigidity is not None or o.weight is not None)
+    info(f"{len(rows)} measurements -> {n} objects annotated" + (f" -> {output}" if output != "-" else ""))

@@ -1,0 +1,129 @@
+"""Robot commands: ``deskorg plan`` (pick-and-place steps) and ``deskorg simulate-robot`` (MuJoCo check)."""
+
+from __future__ import annotations
+
+import json
+
+import click
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from ..domain import Scene
+from ..files import atomic_write_text
+from ..plan import make_plan, parse_pose, read_plan, write_plan
+from ..scenefile import read_scenes
+from . import main
+from ._common import err_console, friendly_errors, info, seed_option
+
+
+def _pick_scene(scenes: list[Scene], scene_id: str | None, path: str) -> Scene:
+    if scene_id is not None:
+        for s in scenes:
+            if s.scene == scene_id:
+                return s
+        raise ValueError(f"{path}: no scene {scene_id!r} (scenes: {', '.join(s.scene for s in scenes[:10])})")
+    if len(scenes) != 1:
+        raise ValueError(f"{path} has {len(scenes)} scenes; choose one with --scene")
+    return scenes[0]
+
+
+@main.command("plan")
+@click.option("--current", "current_path", required=True, type=click.Path(dir_okay=False, allow_dash=True),
+              help="The desk as it is now (scene file, placed).")
+@click.option("--goal", "goal_path", required=True, type=click.Path(dir_okay=False, allow_dash=True),
+              help="The organised desk (scene file, placed; e.g. from organize).")
+@click.option("--scene", "scene_id", default=None,
+              help="Scene id to plan for when a file holds several (both files must have it).")
+@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
+              help="PLAN.json, or PLAN.yaml/.yml for YAML ('-' writes JSON to stdout).")
+@click.option("--desk-pose", default=None, metavar="x,y,z,yaw",
+              help="The desk frame's pose in the robot base frame (m, rad): poses are then written in the base frame.")
+@click.option("--tolerance", default=0.005, show_default=True, type=click.FloatRange(min=0, min_open=True),
+              help="An object within this distance (m) of its goal is left alone.")
+@click.option("--approach", default=0.10, show_default=True, type=click.FloatRange(min=0, min_open=True),
+              help="Lift above pick and place poses (m); raised where needed to clear the tallest object.")
+@friendly_errors
+def plan_cmd(current_path: str, goal_path: str, scene_id: str | None, output: str, desk_pose: str | None,
+             tolerance: float, approach: float) -> None:
+    """Plan the pick-and-place steps that take the CURRENT desk to the GOAL (docs/plan.md).
+
+    \b
+    deskorg plan --current now.jsonl --goal organised.jsonl -o plan.json
+    deskorg plan --current now.jsonl --goal organised.jsonl --desk-pose 0.6,0,0.72,1.5708 -o plan.yaml
+    """
+    pose = parse_pose(desk_pose) if desk_pose is not None else None
+    current = _pick_scene(read_scenes(current_path), scene_id, current_path)
+    goal = _pick_scene(read_scenes(goal_path), scene_id if scene_id is not None else None, goal_path)
+    plan = make_plan(current, goal, tolerance=tolerance, approach_height=approach, desk_pose=pose,
+                     where=(current_path, goal_path))
+    write_plan(plan, output)
+    n_buf = sum(s.kind == "buffer" for s in plan.steps)
+    if output != "-":
+        info(f"planned {len(plan.steps)} steps ({n_buf} via a buffer spot, {len(plan.unchanged)} objects left "
+             f"alone) -> {output}")
+
+
+@main.command("simulate-robot")
+@click.argument("plan_path", metavar="PLAN.json", type=click.Path(dir_okay=False))
+@click.option("--video", default=None, type=click.Path(dir_okay=False), help="Write an mp4 of the run.")
+@click.option("--frames", "frames_dir", default=None, type=click.Path(file_okay=False),
+              help="Write PNG frames to this directory.")
+@click.option("--report", "report_path", default=None, type=click.Path(dir_okay=False, allow_dash=True),
+              help="Write the per-object errors and the relations check as JSON ('-' for stdout).")
+@click.option("--fps", default=10, show_default=True, type=click.IntRange(1, 60), help="Frames per simulated second.")
+@click.option("--size", default="480x320", show_default=True, metavar="WxH", help="Frame size in pixels.")
+@click.option("--place-noise", default=0.0, show_default=True, type=click.FloatRange(min=0),
+              help="Model an imprecise arm: each set-down lands off by this standard deviation (m) per axis.")
+@seed_option
+@friendly_errors
+def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None, report_path: str | None,
+                       fps: int, size: str, place_noise: float, seed: int) -> None:
+    """Execute PLAN.json in a MuJoCo physics scene and report where every object ended up.
+
+    The plan is validated whole first; a bad plan is refused before anything is simulated.
+    Exit status 1 when an object ends more than 2 cm from its goal or the goal relations do not hold.
+
+    \b
+    deskorg simulate-robot plan.json --frames frames/ --report report.json
+    """
+    if video and frames_dir:
+        raise ValueError("give --video or --frames, not both")
+    try:
+        width, height = (int(v) for v in size.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--size {size!r} is not WxH, e.g. 480x320") from None
+    plan = read_plan(plan_path)
+    from ..robotsim import FrameWriter, VideoWriter, gl_backend, simulate_plan
+
+    sink, video_fps = None, fps
+    if video or frames_dir:
+        if gl_backend() is None:
+            info("no MuJoCo GL backend works here (try MUJOCO_GL=egl or osmesa): drawing one top-down frame "
+                 "per step with deskorg.render instead")
+            video_fps = 1
+        sink = VideoWriter(video, video_fps) if video else FrameWriter(frames_dir)
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    try:
+        with Progress(*columns, console=err_console, transient=True, disable=not err_console.is_terminal) as bar:
+            task = bar.add_task("simulating steps", total=len(plan.steps))
+            result = simulate_plan(plan, fps=fps if sink else 0, size=(width, height), place_noise=place_noise,
+                                   random_state=seed, on_step=lambda done, total: bar.update(task, completed=done),
+                                   on_frame=sink)
+    except BaseException:
+        if isinstance(sink, VideoWriter):
+            sink.abort()
+        raise
+    if isinstance(sink, VideoWriter):
+        sink.close()
+    if sink is not None:
+        info(f"wrote {result.n_frames} frames ({result.renderer}) -> {video or frames_dir}")
+    report = result.report()
+    if report_path:
+        atomic_write_text(report_path, json.dumps(report, indent=2) + "\n")
+    for o in report["objects"]:
+        info(f"  {o['id']:>12}: error {o['error_m'] * 1000:.2f} mm, tilt {o['tilt_deg']:.1f} deg")
+    rel = "match" if report["relations_match"] else "DO NOT match: " + "; ".join(report["mismatches"][:5])
+    info(f"max error {report['max_error_m'] * 1000:.2f} mm (limit {report['error_limit_m'] * 1000:g} mm); "
+         f"goal relations {rel}")
+    if not result.ok:
+        raise SystemExit(1)
+

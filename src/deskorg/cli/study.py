@@ -1,0 +1,88 @@
+"""``deskorg study``: serve the study app, export what it collected (docs/study-app.md)."""
+
+from __future__ import annotations
+
+import os
+
+import click
+
+from . import main
+from ._common import friendly_errors, info
+
+
+@main.group()
+def study() -> None:
+    """Run a study in the browser: collect organised desks and satisfaction ratings (docs/study-app.md)."""
+
+
+@study.command("serve")
+@click.option("--db", "db_path", default="study.sqlite", show_default=True, type=click.Path(dir_okay=False),
+              help="SQLite database (created, and its schema migrated, on start).")
+@click.option("--host", default="127.0.0.1", show_default=True, help="Interface to listen on.")
+@click.option("--port", default=8000, show_default=True, type=click.IntRange(1, 65535))
+@click.option("--admin-token", envvar="DESKORG_ADMIN_TOKEN", default=None,
+              help="Token for the researcher pages under /admin/ (or env DESKORG_ADMIN_TOKEN); "
+                   "without it they answer 403.")
+@click.option("--https-only", is_flag=True, help="Mark the session cookie Secure (when served behind HTTPS).")
+@friendly_errors
+def serve(db_path: str, host: str, port: int, admin_token: str | None, https_only: bool) -> None:
+    """Serve the study app: participants at /p/<token>/, the researcher at /admin/."""
+    try:
+        import uvicorn
+
+        from ..web import create_app
+    except ImportError as e:  # the web extra is missing
+        raise click.ClickException(f"the study app needs the web extra: pip install 'deskorg[web]' ({e})")
+    from ..web.db import DatabaseError
+
+    try:
+        app = create_app(db_path, admin_token, https_only=https_only)
+    except DatabaseError as e:
+        raise click.ClickException(str(e))
+    if admin_token:
+        info(f"researcher pages: http://{host}:{port}/admin/ (token from "
+             f"{'DESKORG_ADMIN_TOKEN' if os.environ.get('DESKORG_ADMIN_TOKEN') == admin_token else '--admin-token'})")
+    else:
+        info("no --admin-token: the researcher pages are off (they answer 403)")
+    info(f"database: {db_path}")
+    uvicorn.run(app, host=host, port=port, log_level="info")
+
+
+@study.command("export")
+@click.option("--db", "db_path", default="study.sqlite", show_default=True,
+              type=click.Path(exists=True, dir_okay=False), help="The study database.")
+@click.option("--study", "study_id", type=int, default=None,
+              help="Which study (id); needed when the database holds several.")
+@click.option("-o", "--output", "outdir", required=True, type=click.Path(file_okay=False),
+              help="Directory for scenes.jsonl, ratings.csv, summary.md, ...")
+@friendly_errors
+def export(db_path: str, study_id: int | None, outdir: str) -> None:
+    """Export a study: scenes for `deskorg train`/`evaluate`, ratings CSV and a summary."""
+    from ..web.db import Database, DatabaseError
+    from ..web.export import export_study
+
+    db = Database(db_path)
+    try:
+        db.migrate()
+    except DatabaseError as e:
+        raise click.ClickException(str(e))
+    studies = db.studies()
+    if study_id is None:
+        if len(studies) != 1:
+            listed = ", ".join(f"{s.id} ({s.name})" for s in studies) or "none"
+            raise click.UsageError(f"the database holds {len(studies)} studies ({listed}); choose one with --study")
+        chosen = studies[0]
+    else:
+        chosen = db.study(study_id)
+        if chosen is None:
+            raise click.UsageError(f"--study {study_id}: no such study; the database holds "
+                                   f"{', '.join(str(s.id) for s in studies) or 'none'}")
+    s = export_study(db, chosen, outdir)
+    info(f"study {chosen.id} ({chosen.name}): {s['scenes']} scenes from {s['participants']} participants, "
+         f"{s['survey_rated']} survey ratings -> {outdir}")
+    for cond, r in s["ratings"]["conditions"].items():
+        if r["n"]:
+            info(f"  {cond}: mean {r['mean']:.2f} over {r['n']} ratings")
+    w = s["ratings"]["welch_model_vs_random"]
+    if w and w["t"] is not None:
+        info(f"  Welch model vs random: t = {w['t']:.3f}, dof = {w['dof']:.2f}, p = {w['p']:.3g}")

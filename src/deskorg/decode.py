@@ -1,0 +1,549 @@
+"""Decoding: a model's probabilities to one consistent, realisable set of relations.
+
+A model gives, independently, P(quadrant) per object and P(relation) per
+ordered pair (:class:`~deskorg.domain.RelationProbs`); the argmax of those
+may be contradictory (``dir(a, b) = N`` and ``dir(b, a) = N``, a direction
+between objects in different quadrants, an east-west cycle, ...).
+:func:`decode` turns them into a complete :class:`~deskorg.domain.Relations`
+that :func:`deskorg.layout.layout` can place.  ``docs/decoding.md`` has the
+details; in short:
+
+*Consistent* means: converses agree (opposite directions, IN <-> NONE,
+NONE <-> NONE); objects in different quadrants are NONE to each other and
+objects in one quadrant have a direction or IN; an object is IN at most one
+container, into a footprint that holds it (upright for writing tools), and
+never IN something that is itself IN something or holds something (no chains).
+*Realisable* means: there are centres inside each object's quadrant (with the
+layout's margin) such that every direction lies in its compass sector
+(narrowed by :data:`~deskorg.layout.ANGLE_MARGIN` degrees, at least
+:data:`SECTOR_CLEARANCE` from its edges) and every IN object's footprint lies
+inside its container.  That is a linear feasibility problem (each sector is a
+cone), so it is decided exactly by an LP; it implies the east-west and
+north-south orders are acyclic, and is stronger (it also rules out
+"a E of b E of c, a N of c").  Whether the footprints can then be packed
+without overlap is the layout's question.
+
+``method="study"``: the study's procedure (quadrant argmax; for pairs in one
+quadrant the relation argmax, most confident first; a relation that conflicts
+with those already accepted is dropped and replaced by that ordered pair's next
+most probable relation that is consistent).
+
+``method="joint"``: the maximum of the summed log-probabilities
+``sum_i log P(quad_i) + sum_{a<b} [log P(a, b, r) + log P(b, a, conv r)]``
+over realisable scenes, solved exactly as a mixed-integer program by HiGHS
+(:func:`scipy.optimize.milp`).  Why a MILP: realisability couples every pair
+of a quadrant through shared centre variables, which a MILP states directly
+(one binary per quadrant choice and per pair option, continuous centres, the
+convex-hull formulation of each pair's disjunction, which keeps the LP
+relaxation tight), and HiGHS ships with SciPy.  Two exact short cuts keep it
+fast: when the unconstrained argmax is already realisable it is the optimum
+and no MILP is built; otherwise a greedy decode gives a feasible score F, and
+any option whose loss against its own best exceeds (unconstrained max - F)
+cannot be in an optimum, so it is left out of the program.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import numpy as np
+from scipy.optimize import Bounds, milp
+
+from .domain import DIRECTIONS, QUADRANTS, REL_INDEX, RELATIONS, DeskObject, RelationProbs, Relations, Scene
+from .layout import (ANGLE_MARGIN, IN_CLEARANCE, MAX_SLACK, _Rows, can_contain, in_footprint, relation_problems,
+                     sector_halfplanes)
+from .simulate import quadrant_region
+
+#: the decoders :func:`decode` accepts
+DECODERS: tuple[str, ...] = ("joint", "study")
+#: probabilities are floored here before taking logs (forests give exact zeros)
+PROB_FLOOR = 1e-6
+#: a direction's offset must keep this far (desk units) inside its narrowed sector
+SECTOR_CLEARANCE = 1e-3
+#: the quadrant margin realisability assumes (the layout's default)
+DECODE_MARGIN = 0.02
+#: wall-clock budget of the joint decoder's cutting-plane loop (seconds); past it the greedy decode is used
+JOINT_TIME_LIMIT = 20.0
+
+# A pair option is (relation of a to b, relation of b to a).
+_DIR_OPTIONS = tuple((r, DIRECTIONS[(i + 4) % 8]) for i, r in enumerate(DIRECTIONS))
+_IN_AB = ("IN", "NONE")
+_IN_BA = ("NONE", "IN")
+_NONE = ("NONE", "NONE")
+
+
+@dataclass(frozen=True)
+class DecodeResult:
+    """A decoded scene: complete, consistent ``relations``; ``conflicts``: how many of the raw
+    argmax predictions (object quadrants and unordered-pair relations) had to change;
+    ``resolved``: how many of those now hold a consistent value (the rest were left NONE);
+    ``score``: the decoded scene's summed log-probability; ``method``: the decoder used."""
+
+    relations: Relations
+    conflicts: int
+    resolved: int
+    method: str
+    score: float
+
+
+# --- checks -----------------------------------------------------------------------------
+
+def _check(probs: RelationProbs, scene: Scene, method: str) -> None:
+    if method not in DECODERS:
+        raise ValueError(f"decode method {method!r} is not known; expected one of {', '.join(DECODERS)}")
+    if tuple(probs.ids) != tuple(scene.ids):
+        raise ValueError(f"scene {scene.scene}: probabilities are for objects {', '.join(probs.ids)} but the scene "
+                         f"has {', '.join(scene.ids)}; rows must follow scene.ids")
+    for name, arr in (("quad", probs.quad), ("dir", probs.dir)):
+        a = np.asarray(arr, dtype=float)
+        if not np.all(np.isfinite(a)) or np.any(a < 0):
+            raise ValueError(f"scene {scene.scene}: {name} probabilities must be finite and non-negative")
+
+
+def _footprint(o: DeskObject, contained: bool) -> tuple[float, float]:
+    if contained:
+        f = in_footprint(o)
+        if f is not None:
+            return f
+    return (float(o.w), float(o.d)) if o.w is not None and o.d is not None else (0.0, 0.0)
+
+
+class _Geometry:
+    """The fixed geometry of one scene: regions per quadrant and object footprints."""
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        self.ids = scene.ids
+        self.objects = {o.id: o for o in scene.objects}
+        self.regions = {q: quadrant_region(scene.desk, q, DECODE_MARGIN) for q in QUADRANTS}
+        self.cones = {r: sector_halfplanes(r) for r in DIRECTIONS}
+
+    def witness(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]],
+                members: Sequence[str] | None = None) -> np.ndarray | None:
+        """Centres (one row per member) realising ``pairs`` with ``quad``, or ``None``.
+
+        ``pairs`` (pair -> option) must only name ``members`` (default: every
+        object).  The LP maximises a common extra clearance inside the sectors,
+        so the witness is interior and tends to satisfy further relations too.
+        """
+        ids = self.ids if members is None else tuple(members)
+        k = len(ids)
+        col = {i: n for n, i in enumerate(ids)}
+        inside = {a if o == _IN_AB else b: (b if o == _IN_AB else a) for (a, b), o in pairs.items()
+                  if o in (_IN_AB, _IN_BA)}
+        lo, hi = np.zeros(2 * k + 1), np.zeros(2 * k + 1)
+        for i in ids:
+            x0, y0, x1, y1 = self.regions[quad[i]]
+            w, d = _footprint(self.objects[i], i in inside)
+            n = col[i]
+            lo[n], hi[n], lo[k + n], hi[k + n] = x0 + w / 2, x1 - w / 2, y0 + d / 2, y1 - d / 2
+            if lo[n] > hi[n] or lo[k + n] > hi[k + n]:
+                return None
+        T = 2 * k
+        lo[T], hi[T] = 0.0, MAX_SLACK
+        rows = _Rows()
+        for (a, b), o in pairs.items():
+            ia, ib = col[a], col[b]
+            if o in (_IN_AB, _IN_BA):
+                inner, outer = (a, b) if o == _IN_AB else (b, a)
+                hx, hy = self._in_box(inner, outer)
+                rows.add({col[inner]: 1.0, col[outer]: -1.0}, -hx, hx)
+                rows.add({k + col[inner]: 1.0, k + col[outer]: -1.0}, -hy, hy)
+            elif o != _NONE:
+                for nrm in self.cones[o[0]]:
+                    rows.add({ia: nrm[0], ib: -nrm[0], k + ia: nrm[1], k + ib: -nrm[1], T: -1.0}, SECTOR_CLEARANCE)
+        c = np.zeros(2 * k + 1)
+        c[T] = -1.0
+        cons = [rows.constraint(2 * k + 1)] if rows.lb else []
+        res = milp(c, constraints=cons, bounds=Bounds(lo, hi))
+        if res.x is None:
+            return None
+        return np.c_[res.x[:k], res.x[k:2 * k]]
+
+    def _in_box(self, inner: str, outer: str) -> tuple[float, float]:
+        """Half-extents of the box the inner centre may take around the outer centre."""
+        wi, di = _footprint(self.objects[inner], True)
+        o = self.objects[outer]
+        if o.w is None or o.d is None or (wi, di) == (0.0, 0.0):
+            r = self.regions[1]
+            return r[2] - r[0], r[3] - r[1]
+        return max((o.w - wi) / 2 - IN_CLEARANCE, 0.0), max((o.d - di) / 2 - IN_CLEARANCE, 0.0)
+
+    def holds(self, pos: np.ndarray, a: str, b: str, option: tuple[str, str]) -> bool:
+        """Whether the witness ``pos`` already satisfies ``option`` for the pair (a, b)."""
+        ia, ib = self.ids.index(a), self.ids.index(b)
+        delta = pos[ia] - pos[ib]
+        if option in (_IN_AB, _IN_BA):
+            inner, outer = (ia, ib) if option == _IN_AB else (ib, ia)
+            hx, hy = self._in_box(self.ids[inner], self.ids[outer])
+            dd = np.abs(pos[inner] - pos[outer])
+            # the region bound for a contained object is looser, so containment alone suffices
+            return bool(dd[0] <= hx - 1e-9 and dd[1] <= hy - 1e-9)
+        if option == _NONE:
+            return False  # NONE within a quadrant is never realisable
+        return bool(np.all(self.cones[option[0]] @ delta >= SECTOR_CLEARANCE + 1e-9))
+
+
+def _star_ok(inside: Mapping[str, str], holds: Mapping[str, int], inner: str, outer: str) -> bool:
+    """Whether adding ``inner IN outer`` keeps IN a set of stars (one container each, no chains)."""
+    return inner not in inside and inner not in holds and outer not in inside
+
+
+def _to_relations(ids: Sequence[str], quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]]
+                  ) -> Relations:
+    rel: dict[tuple[str, str], str] = {}
+    for (a, b), (rab, rba) in pairs.items():
+        rel[(a, b)], rel[(b, a)] = rab, rba
+    ordered = {(a, b): rel[(a, b)] for a in ids for b in ids if a != b}
+    return Relations(quad={i: int(quad[i]) for i in ids}, dir=ordered)
+
+
+def realisable(scene: Scene, relations: Relations) -> bool:
+    """Whether ``relations`` is consistent and realisable for ``scene``'s objects (see the module doc)."""
+    ids = scene.ids
+    if relation_problems(ids, relations, {o.id: o for o in scene.objects}):
+        return False
+    pairs = {(a, b): (relations.dir[(a, b)], relations.dir[(b, a)])
+             for n, a in enumerate(ids) for b in ids[n + 1:]}
+    return _Geometry(scene).witness(relations.quad, pairs) is not None
+
+
+# --- scores -----------------------------------------------------------------------------
+
+class _Scores:
+    """Log-probabilities of quadrants and of pair options, with the raw argmax."""
+
+    def __init__(self, probs: RelationProbs, scene: Scene):
+        self.ids = scene.ids
+        k = len(self.ids)
+        self.pq = np.asarray(probs.quad, dtype=float)
+        self.pd = np.asarray(probs.dir, dtype=float)
+        self.lq = np.log(np.maximum(self.pq, PROB_FLOOR))
+        self.ld = np.log(np.maximum(self.pd, PROB_FLOOR))
+        self.raw_quad = {self.ids[i]: QUADRANTS[int(np.argmax(self.pq[i]))] for i in range(k)}
+        self.raw_rel = {(self.ids[i], self.ids[j]): RELATIONS[int(np.argmax(self.pd[i, j]))]
+                        for i in range(k) for j in range(k) if i != j}
+        objects = {o.id: o for o in scene.objects}
+        self.options: dict[tuple[str, str], list[tuple[tuple[str, str], float]]] = {}
+        for i in range(k):
+            for j in range(i + 1, k):
+                a, b = self.ids[i], self.ids[j]
+                opts = list(_DIR_OPTIONS)
+                if can_contain(objects[a], objects[b]):
+                    opts.append(_IN_AB)
+                if can_contain(objects[b], objects[a]):
+                    opts.append(_IN_BA)
+                opts.append(_NONE)
+                self.options[(a, b)] = [(o, float(self.ld[i, j, REL_INDEX[o[0]]] + self.ld[j, i, REL_INDEX[o[1]]]))
+                                        for o in opts]
+
+    def score(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]]) -> float:
+        idx = {i: n for n, i in enumerate(self.ids)}
+        s = sum(float(self.lq[idx[i], quad[i] - 1]) for i in self.ids)
+        for (a, b), (rab, rba) in pairs.items():
+            s += float(self.ld[idx[a], idx[b], REL_INDEX[rab]] + self.ld[idx[b], idx[a], REL_INDEX[rba]])
+        return s
+
+    def changes(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]]) -> int:
+        """How many raw argmax groundings (quadrants, unordered pairs) the decoded scene differs from."""
+        n = sum(quad[i] != self.raw_quad[i] for i in self.ids)
+        return n + sum((self.raw_rel[(a, b)], self.raw_rel[(b, a)]) != o for (a, b), o in pairs.items())
+
+
+# --- the study's procedure, and the greedy it generalises ------------------------------
+
+def _greedy(geo: _Geometry, quad: Mapping[str, int],
+            queue: Sequence[tuple[tuple[str, str], list[tuple[str, str]]]]
+            ) -> tuple[dict[tuple[str, str], tuple[str, str]], int]:
+    """Decide the pairs of ``queue`` in order, each to its first option consistent with those before.
+
+    Pairs not in ``queue`` are NONE (different quadrants).  Consistency is
+    exact: an option is accepted when the current witness placement already
+    satisfies it, else when an LP finds a placement satisfying it together
+    with everything accepted.  Returns the pair options and how many pairs got
+    no consistent option (left NONE).
+    """
+    ids = geo.ids
+    pairs: dict[tuple[str, str], tuple[str, str]] = {}
+    inside: dict[str, str] = {}
+    holds: dict[str, int] = {}
+    queued = {p for p, _ in queue}
+    for n, a in enumerate(ids):
+        for b in ids[n + 1:]:
+            if (a, b) not in queued:
+                pairs[(a, b)] = _NONE
+    pos = None
+    unresolved = 0
+    for (a, b), options in queue:
+        for opt in options:
+            if opt == _NONE:
+                continue
+            if opt in (_IN_AB, _IN_BA):
+                inner, outer = (a, b) if opt == _IN_AB else (b, a)
+                if not (_star_ok(inside, holds, inner, outer)
+                        and can_contain(geo.objects[inner], geo.objects[outer])):
+                    continue
+            if pos is not None and geo.holds(pos, a, b, opt):
+                break
+            trial = dict(pairs)
+            trial[(a, b)] = opt
+            w = geo.witness(quad, {p: o for p, o in trial.items() if o != _NONE})
+            if w is not None:
+                pos = w
+                break
+        else:
+            opt = _NONE
+            unresolved += 1
+        pairs[(a, b)] = opt
+        if opt in (_IN_AB, _IN_BA):
+            inner, outer = (a, b) if opt == _IN_AB else (b, a)
+            inside[inner] = outer
+            holds[outer] = holds.get(outer, 0) + 1
+    return pairs, unresolved
+
+
+def _option_for(rel: str, forward: bool) -> tuple[str, str]:
+    """The pair option meaning ``rel`` for (a, b) (``forward``) or for (b, a)."""
+    if rel in DIRECTIONS:
+        opp = DIRECTIONS[(DIRECTIONS.index(rel) + 4) % 8]
+        return (rel, opp) if forward else (opp, rel)
+    if rel == "IN":
+        return _IN_AB if forward else _IN_BA
+    return _IN_BA if forward else _IN_AB  # NONE in one quadrant: the other one is IN this one
+
+
+def _decode_study(sc: _Scores, geo: _Geometry) -> DecodeResult:
+    ids = sc.ids
+    idx = {i: n for n, i in enumerate(ids)}
+    quad = dict(sc.raw_quad)
+    # every ordered pair in one quadrant proposes its argmax; most confident first (ties: id order)
+    cands = []
+    for (a, b), r in sc.raw_rel.items():
+        if quad[a] == quad[b]:
+            cands.append((-float(sc.pd[idx[a], idx[b], REL_INDEX[r]]), idx[a], idx[b], a, b))
+    cands.sort()
+    queue = []
+    seen = set()
+    for _, _, _, a, b in cands:
+        key = (a, b) if idx[a] < idx[b] else (b, a)
+        if key in seen:
+            continue  # the pair's converse was decided by a more confident proposal
+        seen.add(key)
+        forward = key == (a, b)
+        order = np.argsort(-sc.pd[idx[a], idx[b]], kind="stable")
+        queue.append((key, [_option_for(RELATIONS[int(r)], forward) for r in order]))
+    pairs, unresolved = _greedy(geo, quad, queue)
+    conflicts = sc.changes(quad, pairs)
+    return DecodeResult(_to_relations(ids, quad, pairs), conflicts, conflicts - unresolved, "study",
+                        sc.score(quad, pairs))
+
+
+# --- the joint decoder --------------------------------------------------------------------
+
+def _triangle_table() -> np.ndarray:
+    """``T[d_ab, d_bc, d_ac]``: whether three points can have these directions (narrowed sectors).
+
+    p_a - p_c = (p_a - p_b) + (p_b - p_c): the sum of vectors from two sectors
+    of half-width w covers the shortest arc holding both (the whole plane once
+    that arc exceeds 180 degrees), so the third sector must overlap that arc.
+    """
+    w = 22.5 - ANGLE_MARGIN
+    t = np.zeros((8, 8, 8), dtype=bool)
+    for d1 in range(8):
+        for d2 in range(8):
+            diff = ((45.0 * (d2 - d1) + 180.0) % 360.0) - 180.0
+            if abs(diff) + 2 * w > 180.0:
+                t[d1, d2, :] = True
+                continue
+            mid, half = 45.0 * d1 + diff / 2, abs(diff) / 2 + w
+            for d3 in range(8):
+                dist = abs(((45.0 * d3 - mid + 180.0) % 360.0) - 180.0)
+                t[d1, d2, d3] = dist < half + w - 1e-9
+    return t
+
+
+_TRIANGLES = _triangle_table()
+_DIR_INDEX = {r: i for i, r in enumerate(DIRECTIONS)}
+
+
+class _Master:
+    """The joint problem without geometry, as a MILP; geometry enters lazily as cuts.
+
+    Variables: one binary per (object, quadrant) and per (pair, option), and
+    for each pair and quadrant a continuous |u_aq - u_bq|.  Constraints: one
+    quadrant per object, one option per pair, NONE exactly when the quadrants
+    differ (the metric-labelling form NONE >= 1/2 sum_q |u_aq - u_bq|, tight
+    for the LP relaxation), IN as stars.  Every cut says "not all of these
+    pair options together"; a set of directions that no positions realise is
+    unrealisable in any quadrant (all quadrants are equal boxes and sectors
+    are translation-invariant), so the cuts are valid and the master's
+    optimum is an upper bound until it is realisable, and then optimal.
+    """
+
+    def __init__(self, sc: "_Scores"):
+        self.sc = sc
+        ids = sc.ids
+        k = len(ids)
+        self.cost: list[float] = []
+        self.lo: list[float] = []
+        self.hi: list[float] = []
+        self.integ: list[int] = []
+        self.rows = _Rows()
+        self.u = [[self._var(-float(sc.lq[i, q]), True) for q in range(len(QUADRANTS))] for i in range(k)]
+        for i in range(k):
+            self.rows.add({self.u[i][q]: 1.0 for q in range(len(QUADRANTS))}, 1.0, 1.0)
+        self.z: dict[tuple[str, str], dict[tuple[str, str], int]] = {}
+        idx = {oid: n for n, oid in enumerate(ids)}
+        ins: dict[str, list[int]] = {}
+        holds_in: list[tuple[str, str, int]] = []
+        for (a, b), opts in sc.options.items():
+            ia, ib = idx[a], idx[b]
+            zs = {o: self._var(-s, True) for o, s in opts}
+            self.z[(a, b)] = zs
+            self.rows.add({z: 1.0 for z in zs.values()}, 1.0, 1.0)
+            znone = zs[_NONE]
+            diff = {znone: -2.0}
+            for q in range(len(QUADRANTS)):
+                t = self._var(0.0, False)
+                ua, ub = self.u[ia][q], self.u[ib][q]
+                self.rows.add({t: 1.0, ua: -1.0, ub: 1.0}, 0.0)
+                self.rows.add({t: 1.0, ua: 1.0, ub: -1.0}, 0.0)
+                self.rows.add({ua: 1.0, ub: 1.0, znone: 1.0}, ub=2.0)
+                diff[t] = 1.0
+            self.rows.add(diff, ub=0.0)  # sum_q |u_aq - u_bq| <= 2 NONE
+            for o, inner, outer in ((_IN_AB, a, b), (_IN_BA, b, a)):
+                if o in zs:
+                    ins.setdefault(inner, []).append(zs[o])
+                    holds_in.append((inner, outer, zs[o]))
+        for zlist in ins.values():
+            if len(zlist) > 1:
+                self.rows.add({z: 1.0 for z in zlist}, ub=1.0)  # one container at most
+        for inner, outer, z in holds_in:
+            chain = {z2: 1.0 for z2 in ins.get(outer, [])}
+            if chain:  # a contained object is not itself in something
+                chain[z] = 1.0
+                self.rows.add(chain, ub=1.0)
+        self.cuts = 0
+
+    def _var(self, c: float, integer: bool) -> int:
+        self.cost.append(c)
+        self.lo.append(0.0)
+        self.hi.append(1.0 if integer else 2.0)
+        self.integ.append(1 if integer else 0)
+        return len(self.cost) - 1
+
+    def forbid(self, choice: Sequence[tuple[tuple[str, str], tuple[str, str]]]) -> None:
+        """Add the cut: these (pair, option) choices are not all taken together."""
+        self.rows.add({self.z[p][o]: 1.0 for p, o in choice}, ub=len(choice) - 1.0)
+        self.cuts += 1
+
+    def solve(self, time_limit: float):
+        n = len(self.cost)
+        res = milp(np.array(self.cost), constraints=[self.rows.constraint(n)], integrality=np.array(self.integ),
+                   bounds=Bounds(np.array(self.lo), np.array(self.hi)),
+                   options={"time_limit": time_limit, "mip_rel_gap": 1e-9})
+        if res.x is None:
+            return None
+        x = res.x
+        ids = self.sc.ids
+        quad = {oid: QUADRANTS[int(np.argmax([x[v] for v in self.u[i]]))] for i, oid in enumerate(ids)}
+        pairs = {p: max(zs.items(), key=lambda t: x[t[1]])[0] for p, zs in self.z.items()}
+        return quad, pairs
+
+
+def _pair_of(a: str, b: str, idx: Mapping[str, int]) -> tuple[tuple[str, str], bool]:
+    return ((a, b), True) if idx[a] < idx[b] else ((b, a), False)
+
+
+def _geometry_cuts(geo: _Geometry, quad, pairs) -> list[list[tuple[tuple[str, str], tuple[str, str]]]]:
+    """Sets of pair options that no positions realise, one or more per unrealisable quadrant.
+
+    Three-object conflicts come from the triangle table; a quadrant whose
+    triangles are all fine but whose LP fails gets a minimal infeasible set by
+    deletion filtering (drop each option in turn; keep it only if needed).
+    """
+    ids = geo.ids
+    idx = {oid: n for n, oid in enumerate(ids)}
+    cuts = []
+    for q in QUADRANTS:
+        members = [i for i in ids if quad[i] == q]
+        if len(members) < 2:
+            continue
+        local = {p: o for p, o in pairs.items() if quad[p[0]] == q and quad[p[1]] == q}
+        found = False
+        for a, b, c in itertools.combinations(members, 3):  # members are in id order
+            oab, obc, oac = local[(a, b)], local[(b, c)], local[(a, c)]
+            if oab[0] in _DIR_INDEX and obc[0] in _DIR_INDEX and oac[0] in _DIR_INDEX:
+                if not _TRIANGLES[_DIR_INDEX[oab[0]], _DIR_INDEX[obc[0]], _DIR_INDEX[oac[0]]]:
+                    cuts.append([((a, b), oab), ((b, c), obc), ((a, c), oac)])
+                    found = True
+        if found or geo.witness(quad, local, members) is not None:
+            continue
+        needed = dict(local)
+        for p in list(local):
+            trial = {pp: o for pp, o in needed.items() if pp != p}
+            if geo.witness(quad, trial, members) is None:
+                needed = trial
+        cuts.append(list(needed.items()))
+    return cuts
+
+
+def _decode_joint(sc: _Scores, geo: _Geometry) -> DecodeResult:
+    quad = dict(sc.raw_quad)
+    best = {p: max(opts, key=lambda t: t[1])[0] for p, opts in sc.options.items()}
+    # the unconstrained optimum: if it is realisable it is the answer
+    if _consistent(geo, quad, best):
+        return _result(sc, quad, best, 0)
+    master = _Master(sc)
+    deadline = time.monotonic() + JOINT_TIME_LIMIT
+    while True:
+        left = deadline - time.monotonic()
+        found = master.solve(max(left, 0.1)) if left > 0 else None
+        if found is None:
+            break
+        cuts = _geometry_cuts(geo, *found)
+        if not cuts:
+            return _result(sc, found[0], found[1], 0)
+        for cut in cuts:
+            master.forbid(cut)
+    # out of time (never seen in the benchmarks): the greedy decode on pair scores
+    queue = [(p, [o for o, _ in sorted(opts, key=lambda t: -t[1])])
+             for p, opts in sorted(sc.options.items(), key=lambda t: -max(s for _, s in t[1]))
+             if quad[p[0]] == quad[p[1]]]
+    pairs, unresolved = _greedy(geo, quad, queue)
+    return _result(sc, quad, pairs, unresolved)
+
+
+def _consistent(geo: _Geometry, quad, pairs) -> bool:
+    rel = _to_relations(geo.ids, quad, pairs)
+    if relation_problems(geo.ids, rel, geo.objects):
+        return False
+    return geo.witness(quad, {p: o for p, o in pairs.items() if o != _NONE}) is not None
+
+
+def _result(sc: _Scores, quad, pairs, unresolved: int) -> DecodeResult:
+    conflicts = sc.changes(quad, pairs)
+    return DecodeResult(_to_relations(sc.ids, quad, pairs), conflicts, conflicts - unresolved, "joint",
+                        sc.score(quad, pairs))
+
+
+# --- entry point ------------------------------------------------------------------------
+
+def decode(probs: RelationProbs, scene: Scene, method: str = "joint") -> DecodeResult:
+    """Turn ``probs`` (rows following ``scene.ids``) into complete, consistent relations.
+
+    ``method`` is ``"joint"`` (the exact most probable realisable scene) or
+    ``"study"`` (the study's greedy procedure).  Raises ``ValueError`` for an
+    unknown method, probabilities for other objects, or invalid probabilities.
+    """
+    _check(probs, scene, method)
+    sc = _Scores(probs, scene)
+    geo = _Geometry(scene)
+    if scene.k < 2:
+        quad = dict(sc.raw_quad)
+        return DecodeResult(_to_relations(scene.ids, quad, {}), 0, 0, method, sc.score(quad, {}))
+    return _decode_study(sc, geo) if method == "study" else _decode_joint(sc, geo)

@@ -1,0 +1,373 @@
+"""Layout: from decoded relations to goal positions on a desk.
+
+:func:`layout` places every object of a scene so that annotating the result
+(:func:`deskorg.annotate.relations`) gives back exactly the relations asked
+for.  Each quadrant is an independent mixed-integer program solved by SciPy's
+HiGHS (:func:`scipy.optimize.milp`):
+
+* variables: each object's centre ``x, y`` and one slack ``t`` (the common
+  extra gap between neighbours, maximised so the desk is not cramped);
+* the footprint lies inside the quadrant, ``margin`` away from the desk edge
+  and the quadrant lines;
+* a direction ``dir(a, b) = r`` puts ``a - b`` inside r's compass sector,
+  narrowed by :data:`ANGLE_MARGIN` degrees on each side (a sector is a linear
+  cone, so this is two linear inequalities);
+* two objects that are not IN one another do not overlap: they are separated
+  by at least :data:`GAP` ``+ t`` along x or along y, one binary per side the
+  sector allows (the only disjunction, hence a MILP rather than an LP);
+* ``a IN b`` puts a's footprint wholly inside b's (a writing tool stands
+  upright: its ``extra["upright"]`` footprint replaces w x d).
+
+Quadrants do not interact (every cross-quadrant pair is NONE), so a K = 30
+desk is four problems of about eight objects each.  The result is checked by
+re-annotating it, so a returned scene always reproduces the relations.
+The geometric helpers here (sector cones, IN footprints, the consistency
+rules) are shared with :mod:`deskorg.decode`, whose "realisable" means
+realisable under the same cones and containment rules.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Mapping, Sequence
+
+import numpy as np
+from scipy.optimize import Bounds, LinearConstraint, milp
+from scipy.sparse import coo_matrix
+
+from .annotate import relations as annotate_relations
+from .domain import DIRECTIONS, QUADRANTS, RELATIONS, DeskObject, Relations, Scene, opposite
+from .simulate import quadrant_region
+
+#: degrees kept clear of each sector boundary, so that floating-point annotation is unambiguous
+ANGLE_MARGIN = 1.0
+#: minimum clearance between footprints that are not IN one another (desk units)
+GAP = 0.005
+#: clearance between a contained footprint and its container's edge
+IN_CLEARANCE = 0.001
+#: the largest extra gap the layout spreads objects by
+MAX_SLACK = 0.05
+
+
+class LayoutError(ValueError):
+    """The relations cannot be laid out on the desk (the message names the objects)."""
+
+
+# --- geometry shared with the decoder -------------------------------------------------
+
+def sector_halfplanes(rel: str, angle_margin: float = ANGLE_MARGIN) -> np.ndarray:
+    """Two rows ``n`` with ``n @ (dx, dy) >= 0`` iff (dx, dy) lies in ``rel``'s narrowed sector.
+
+    Sector s (counter-clockwise from east) covers angles (45 s - 22.5, 45 s + 22.5];
+    ``angle_margin`` degrees are cut from both sides.
+    """
+    s = DIRECTIONS.index(rel)
+    lo = math.radians(45.0 * s - 22.5 + angle_margin)
+    hi = math.radians(45.0 * s + 22.5 - angle_margin)
+    return np.array([[-math.sin(lo), math.cos(lo)], [math.sin(hi), -math.cos(hi)]])
+
+
+def sector_axis(rel: str) -> np.ndarray:
+    """The unit vector through the middle of ``rel``'s sector."""
+    a = math.radians(45.0 * DIRECTIONS.index(rel))
+    return np.array([math.cos(a), math.sin(a)])
+
+
+#: separation sides: unit normal n with n @ (a - b) >= clearance
+_SIDES = {"R": (1.0, 0.0), "L": (-1.0, 0.0), "A": (0.0, 1.0), "B": (0.0, -1.0)}
+
+
+def separation_sides(rel: str) -> tuple[str, ...]:
+    """The sides (R/L along x, A/B along y) on which a can clear b when ``dir(a, b) = rel``."""
+    # the narrowed sector's boundary rays; a side is usable iff one ray points into it
+    s = DIRECTIONS.index(rel)
+    rays = [np.array([math.cos(math.radians(45.0 * s + sgn * (22.5 - ANGLE_MARGIN))),
+                      math.sin(math.radians(45.0 * s + sgn * (22.5 - ANGLE_MARGIN)))]) for sgn in (-1, 1)]
+    return tuple(k for k, n in _SIDES.items() if max(float(np.dot(n, r)) for r in rays) > 1e-9)
+
+
+def converse(rel: str) -> str:
+    """The relation of b to a implied by ``dir(a, b) = rel``: opposite direction, IN -> NONE, NONE -> NONE.
+
+    (NONE within a quadrant means "b IN a", whose converse is IN; that case is
+    resolved by the caller, which knows the quadrants.)
+    """
+    if rel in DIRECTIONS:
+        return opposite(rel)
+    return "NONE"
+
+
+def in_footprint(obj: DeskObject) -> tuple[float, float] | None:
+    """(w, d) of ``obj`` standing in a container: ``extra["upright"]`` when given, else w x d."""
+    up = obj.extra.get("upright") if obj.extra else None
+    if up is not None:
+        return float(up[0]), float(up[1])
+    if obj.w is None or obj.d is None:
+        return None
+    return float(obj.w), float(obj.d)
+
+
+def can_contain(inner: DeskObject, outer: DeskObject) -> bool:
+    """Whether ``inner`` (upright if it can stand) fits strictly inside ``outer``'s footprint.
+
+    Unknown footprints (no w/d) do not rule IN out.  Fitting also makes the
+    annotator's IN rule hold: a smaller area, wholly on the container.
+    """
+    fin = in_footprint(inner)
+    if fin is None or outer.w is None or outer.d is None:
+        return True
+    w, d = fin
+    return (w <= outer.w - 2 * IN_CLEARANCE and d <= outer.d - 2 * IN_CLEARANCE and w * d < outer.w * outer.d)
+
+
+def relation_problems(ids: Sequence[str], rel: Relations, objects: Mapping[str, DeskObject] | None = None
+                      ) -> list[str]:
+    """Everything that makes ``rel`` inconsistent, pair by pair (an empty list when it is consistent).
+
+    Checks completeness, converses (opposite directions, IN <-> NONE, NONE <-> NONE),
+    agreement with quadrants (different quadrants -> NONE; same quadrant -> a
+    direction or IN), and IN's structure: into at most one container, no
+    chains, into a footprint that can hold it (when ``objects`` gives sizes).
+    Geometric realisability (cones) is checked by :func:`deskorg.decode.realisable`.
+    """
+    problems: list[str] = []
+    idset = set(ids)
+    missing_q = [i for i in ids if i not in rel.quad]
+    if missing_q:
+        problems.append(f"no quadrant for {', '.join(missing_q)}")
+    for i in ids:
+        if i in rel.quad and rel.quad[i] not in QUADRANTS:
+            problems.append(f"object {i}: quadrant {rel.quad[i]!r} is not one of 1, 2, 3, 4")
+    extra = sorted(set(rel.quad) - idset)
+    if extra:
+        problems.append(f"quadrants given for unknown objects {', '.join(map(str, extra))}")
+    if problems:
+        return problems
+    container: dict[str, list[str]] = {}
+    for ai, a in enumerate(ids):
+        for b in ids[ai + 1:]:
+            ab, ba = rel.dir.get((a, b)), rel.dir.get((b, a))
+            if ab is None or ba is None:
+                problems.append(f"pair ({a}, {b}): relation missing")
+                continue
+            if ab not in RELATIONS or ba not in RELATIONS:
+                problems.append(f"pair ({a}, {b}): relation {ab!r}/{ba!r} is not one of {', '.join(RELATIONS)}")
+                continue
+            same = rel.quad[a] == rel.quad[b]
+            if not same:
+                if ab != "NONE" or ba != "NONE":
+                    problems.append(f"pair ({a}, {b}): {ab}/{ba} across quadrants {rel.quad[a]} and "
+                                    f"{rel.quad[b]}, expected NONE")
+                continue
+            if ab in DIRECTIONS or ba in DIRECTIONS:
+                if ab not in DIRECTIONS or ba != opposite(ab):
+                    problems.append(f"pair ({a}, {b}): {ab} and {ba} are not opposite directions")
+                continue
+            if {ab, ba} != {"IN", "NONE"}:
+                problems.append(f"pair ({a}, {b}): {ab}/{ba} in one quadrant, expected a direction or IN/NONE")
+                continue
+            inner, outer = (a, b) if ab == "IN" else (b, a)
+            if objects is not None and not can_contain(objects[inner], objects[outer]):
+                problems.append(f"{inner} IN {outer}: {inner} does not fit inside {outer}")
+            container.setdefault(inner, []).append(outer)
+    for inner, outers in container.items():
+        if len(outers) > 1:
+            problems.append(f"{inner} is IN several objects ({', '.join(outers)}), expected at most one")
+        for o in outers:
+            if o in container:
+                problems.append(f"IN chain: {inner} IN {o} IN {', '.join(container[o])}")
+    return problems
+
+
+def containers(ids: Sequence[str], rel: Relations) -> dict[str, str]:
+    """inner id -> its container's id, for a consistent ``rel``."""
+    return {a: b for a in ids for b in ids if a != b and rel.dir[(a, b)] == "IN"}
+
+
+# --- the layout ------------------------------------------------------------------------
+
+class _Rows:
+    """Sparse constraint rows ``lb <= A x <= ub`` built one at a time."""
+
+    def __init__(self):
+        self.r: list[int] = []
+        self.c: list[int] = []
+        self.v: list[float] = []
+        self.lb: list[float] = []
+        self.ub: list[float] = []
+
+    def add(self, coefs: Mapping[int, float] | Sequence[tuple[int, float]], lb: float = -np.inf,
+            ub: float = np.inf) -> None:
+        row = len(self.lb)
+        for col, val in (coefs.items() if isinstance(coefs, dict) else coefs):
+            if val != 0.0:
+                self.r.append(row)
+                self.c.append(col)
+                self.v.append(float(val))
+        self.lb.append(lb)
+        self.ub.append(ub)
+
+    def constraint(self, ncols: int) -> LinearConstraint:
+        a = coo_matrix((self.v, (self.r, self.c)), shape=(len(self.lb), ncols)).tocsr()
+        return LinearConstraint(a, np.array(self.lb), np.array(self.ub))
+
+
+def _sizes(scene: Scene, inside: Mapping[str, str]) -> dict[str, tuple[float, float]]:
+    missing = [o.id for o in scene.objects if o.w is None or o.d is None]
+    if missing:
+        raise LayoutError(f"scene {scene.scene}: objects {', '.join(missing)} have no footprint (w, d); "
+                          "layout needs every object's w and d")
+    out = {}
+    for o in scene.objects:
+        out[o.id] = in_footprint(o) if o.id in inside else (float(o.w), float(o.d))
+    return out
+
+
+def _preferred_side(rel: str, sx: float, sy: float, extent_x: float, extent_y: float) -> str:
+    """The one separation side tried first: along the sector's axis, or for a diagonal the cheaper one."""
+    sides = separation_sides(rel)
+    axis = sector_axis(rel)
+    aligned = [k for k in sides if np.dot(_SIDES[k], axis) > 0.9]
+    if aligned:
+        return aligned[0]
+    return min((k for k in sides if np.dot(_SIDES[k], axis) > 0),
+               key=lambda k: (sx / extent_x) if _SIDES[k][0] else (sy / extent_y))
+
+
+def _solve_quadrant(scene: Scene, q: int, members: list[str], rel: Relations, inside: Mapping[str, str],
+                    size: Mapping[str, tuple[float, float]], margin: float, free_sides: bool,
+                    time_limit: float) -> dict[str, tuple[float, float]] | None:
+    """Centres for one quadrant's objects, or ``None`` when the program is infeasible.
+
+    With ``free_sides`` every allowed separation side gets a binary (exact);
+    without, each pair uses its preferred side and the program is an LP (fast,
+    but may miss a layout that exists).
+    """
+    x0, y0, x1, y1 = quadrant_region(scene.desk, q, margin)
+    n = len(members)
+    col = {m: i for i, m in enumerate(members)}
+    nx = 2 * n + 1  # x's, y's, t
+    T = 2 * n
+    lo = np.zeros(nx)
+    hi = np.zeros(nx)
+    for m in members:
+        w, d = size[m]
+        i = col[m]
+        lo[i], hi[i] = x0 + w / 2, x1 - w / 2
+        lo[n + i], hi[n + i] = y0 + d / 2, y1 - d / 2
+    lo[T], hi[T] = 0.0, MAX_SLACK
+    rows = _Rows()
+    side_rows: list[tuple[list[tuple[int, float]], float, float]] = []  # (coefs without binary, rhs, big-M)
+    groups: list[list[int]] = []
+    extent_x, extent_y = x1 - x0, y1 - y0
+    for ai, a in enumerate(members):
+        for b in members[ai + 1:]:
+            ia, ib = col[a], col[b]
+            r = rel.dir[(a, b)]
+            if r in ("IN", "NONE"):
+                inner, outer = (a, b) if r == "IN" else (b, a)
+                (wi, di), (wo, do) = size[inner], size[outer]
+                ci, co = col[inner], col[outer]
+                hx, hy = (wo - wi) / 2 - IN_CLEARANCE, (do - di) / 2 - IN_CLEARANCE
+                rows.add({ci: 1.0, co: -1.0}, -hx, hx)
+                rows.add({n + ci: 1.0, n + co: -1.0}, -hy, hy)
+                continue
+            for nrm in sector_halfplanes(r):
+                rows.add({ia: nrm[0], ib: -nrm[0], n + ia: nrm[1], n + ib: -nrm[1]}, 0.0)
+            # a content clears outsiders through its container; only co-contents need their own clearance
+            ca, cb = inside.get(a), inside.get(b)
+            if (ca is not None or cb is not None) and ca != cb:
+                continue
+            sx = (size[a][0] + size[b][0]) / 2 + GAP
+            sy = (size[a][1] + size[b][1]) / 2 + GAP
+            sides = separation_sides(r) if free_sides else (_preferred_side(r, sx, sy, extent_x, extent_y),)
+            grp = []
+            for side in sides:
+                nvec = _SIDES[side]
+                s = sx if nvec[0] else sy
+                coefs = [(ia, nvec[0]), (ib, -nvec[0]), (n + ia, nvec[1]), (n + ib, -nvec[1]), (T, -1.0)]
+                if not free_sides:
+                    rows.add(coefs, s)
+                    continue
+                grp.append(len(side_rows))
+                side_rows.append((coefs, s, (extent_x if nvec[0] else extent_y) + s + MAX_SLACK))
+            if grp:
+                groups.append(grp)
+    nb = len(side_rows)
+    ncols = nx + nb
+    for k, (coefs, s, big) in enumerate(side_rows):
+        # n.(a - b) - t >= s - M (1 - z)   <=>   n.(a - b) - t - M z >= s - M
+        rows.add(list(coefs) + [(nx + k, -big)], s - big)
+    for grp in groups:
+        rows.add({nx + k: 1.0 for k in grp}, 1.0, 1.0)
+    c = np.zeros(ncols)
+    c[T] = -1.0  # maximise the common slack
+    integrality = np.r_[np.zeros(nx), np.ones(nb)]
+    bounds = Bounds(np.r_[lo, np.zeros(nb)], np.r_[hi, np.ones(nb)])
+    cons = [rows.constraint(ncols)] if rows.lb else []
+    res = milp(c, constraints=cons, integrality=integrality, bounds=bounds,
+               options={"time_limit": time_limit, "presolve": True})
+    if res.x is None:
+        return None
+    return {m: (float(res.x[col[m]]), float(res.x[n + col[m]])) for m in members}
+
+
+def _layout_quadrant(scene: Scene, q: int, members: list[str], rel: Relations, inside: Mapping[str, str],
+                     size: Mapping[str, tuple[float, float]], margin: float,
+                     time_limit: float) -> dict[str, tuple[float, float]]:
+    x0, y0, x1, y1 = quadrant_region(scene.desk, q, margin)
+    too_big = [m for m in members if size[m][0] > x1 - x0 or size[m][1] > y1 - y0]
+    if x1 <= x0 or y1 <= y0 or too_big:
+        raise LayoutError(f"scene {scene.scene}: objects {', '.join(too_big or members)} do not fit in quadrant {q} "
+                          f"({max(x1 - x0, 0):g} x {max(y1 - y0, 0):g} after a {margin:g} margin)")
+    if len(members) == 1:
+        return {members[0]: ((x0 + x1) / 2, (y0 + y1) / 2)}
+    # An LP with one separation side per pair usually succeeds; the exact MILP settles the rest.
+    pos = _solve_quadrant(scene, q, members, rel, inside, size, margin, False, time_limit)
+    if pos is None:
+        pos = _solve_quadrant(scene, q, members, rel, inside, size, margin, True, time_limit)
+    if pos is None:
+        raise LayoutError(f"scene {scene.scene}: objects {', '.join(members)} do not fit in quadrant {q} with the "
+                          f"decoded relations ({x1 - x0:g} x {y1 - y0:g} after a {margin:g} margin, gap {GAP:g})")
+    return pos
+
+
+def layout(scene: Scene, relations: Relations, margin: float = 0.02, time_limit: float = 20.0) -> Scene:
+    """Place ``scene``'s objects on ``scene.desk`` so that they realise ``relations``.
+
+    Every footprint (w x d; an object IN a container uses its ``extra["upright"]``
+    footprint when it has one, and the returned object carries that footprint)
+    lies inside its quadrant, ``margin`` from the desk edge and from the
+    quadrant lines; footprints do not overlap except an object IN its
+    container, which lies wholly inside it.  The returned scene has positions,
+    ``relations`` set, polygons dropped, and annotating it gives back exactly
+    ``relations``.  Raises :class:`LayoutError` (a ``ValueError``) naming the
+    objects when the relations are inconsistent, an object has no w/d, or the
+    objects do not fit.
+    """
+    ids = scene.ids
+    if margin < 0 or not math.isfinite(margin):
+        raise ValueError(f"margin {margin!r}: expected a non-negative number")
+    objects = {o.id: o for o in scene.objects}
+    problems = relation_problems(ids, relations, objects)
+    if problems:
+        raise LayoutError(f"scene {scene.scene}: relations are not consistent: " + "; ".join(problems))
+    inside = containers(ids, relations)
+    size = _sizes(scene, inside)
+    pos: dict[str, tuple[float, float]] = {}
+    for q in QUADRANTS:
+        members = [i for i in ids if relations.quad[i] == q]
+        if members:
+            pos.update(_layout_quadrant(scene, q, members, relations, inside, size, margin, time_limit))
+    placed = []
+    for o in scene.objects:
+        w, d = size[o.id]
+        placed.append(replace(o, x=pos[o.id][0], y=pos[o.id][1], w=w, d=d, polygon=None))
+    out = scene.with_objects(placed, relations=Relations(quad=dict(relations.quad), dir=dict(relations.dir)))
+    got = annotate_relations(out)
+    wrong = [f"{a}/{b}: {got.dir[(a, b)]} instead of {r}" for (a, b), r in relations.dir.items() if got.dir[(a, b)] != r]
+    wrong += [f"{i}: quadrant {got.quad[i]} instead of {relations.quad[i]}" for i in ids if got.quad[i] != relations.quad[i]]
+    if wrong:  # pragma: no cover - a solver tolerance problem, never expected
+        raise LayoutError(f"scene {scene.scene}: the layout does not reproduce the relations ({'; '.join(wrong[:5])})")
+    return out

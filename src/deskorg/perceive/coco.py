@@ -1,0 +1,275 @@
+"""Instance masks from any detector, read from the COCO results format.
+
+Mask R-CNN / Detectron2 (``coco_instances_results.json``), YOLO-seg exports
+and MMDetection write a JSON list of detections::
+
+    [{"image_id": 1, "category_id": 44, "score": 0.97,
+      "segmentation": {"size": [750, 1000], "counts": "Yk`02..."}}, ...]
+
+``segmentation`` is either polygons (a list of flat ``[x1, y1, x2, y2, ...]``
+lists in pixels) or run-length encoded (RLE): ``counts`` a list of run lengths
+(uncompressed) or COCO's compressed string, column-major, starting with a run
+of zeros.  A COCO *dataset* file (a dict with ``annotations``, ``images`` and
+``categories``) is read too, and its category names name the objects.  The
+RLE codec is implemented here with numpy: no pycocotools needed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from .homography import PerceptionError
+
+
+class DetectionError(PerceptionError):
+    """A detections file that is not valid COCO results for the photo; lists every problem."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        super().__init__("\n".join(self.problems) if len(self.problems) < 2 else
+                         f"{len(self.problems)} problems in the detections:\n  " + "\n  ".join(self.problems))
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One instance: ``index`` in the file, boolean ``mask`` (image-sized), score and category."""
+
+    index: int
+    mask: np.ndarray
+    score: float | None = None
+    category_id: int | None = None
+    category: str | None = None
+
+
+def rle_decode_counts(s: str) -> list[int]:
+    """COCO's compressed RLE string -> run lengths (the inverse of :func:`rle_encode_counts`).
+
+    Each run is a signed number in 5-bit groups (6th bit = more to come,
+    offset by 48 into printable ASCII); from the third run on it is stored as
+    the difference to the run two before.
+    """
+    counts: list[int] = []
+    p = 0
+    while p < len(s):
+        x, k, more = 0, 0, True
+        while more:
+            if p >= len(s):
+                raise ValueError(f"compressed RLE ends inside a number at character {p}")
+            c = ord(s[p]) - 48
+            if not 0 <= c < 64:
+                raise ValueError(f"compressed RLE has character {s[p]!r} at {p}, outside '0'..'o'")
+            x |= (c & 0x1F) << (5 * k)
+            more = bool(c & 0x20)
+            p += 1
+            k += 1
+            if not more and (c & 0x10):
+                x |= -1 << (5 * k)
+        if len(counts) > 2:
+            x += counts[-2]
+        counts.append(x)
+    return counts
+
+
+def rle_encode_counts(counts: list[int]) -> str:
+    """Run lengths -> COCO's compressed RLE string."""
+    out = []
+    for i, cnt in enumerate(counts):
+        x = int(cnt) - (int(counts[i - 2]) if i > 2 else 0)
+        more = True
+        while more:
+            c = x & 0x1F
+            x >>= 5
+            more = (x != -1) if (c & 0x10) else (x != 0)
+            if more:
+                c |= 0x20
+            out.append(chr(c + 48))
+    return "".join(out)
+
+
+def mask_to_counts(mask: np.ndarray) -> list[int]:
+    """A boolean mask -> uncompressed COCO run lengths (column-major, zeros first)."""
+    flat = np.asarray(mask, dtype=bool).ravel(order="F")
+    change = np.flatnonzero(np.diff(flat.astype(np.int8))) + 1
+    edges = np.concatenate([[0], change, [flat.size]])
+    runs = np.diff(edges).tolist()
+    if flat.size and flat[0]:
+        runs = [0] + runs
+    return [int(r) for r in runs]
+
+
+def encode_rle(mask: np.ndarray, compressed: bool = True) -> dict:
+    """A boolean mask as a COCO RLE ``{"size": [h, w], "counts": ...}`` (for tools that write masks)."""
+    h, w = mask.shape
+    counts = mask_to_counts(mask)
+    return {"size": [int(h), int(w)], "counts": rle_encode_counts(counts) if compressed else counts}
+
+
+def decode_rle(rle: dict) -> np.ndarray:
+    """A COCO RLE dict -> boolean mask of shape ``size`` ([h, w]); raises ``ValueError`` if inconsistent."""
+    h, w = (int(v) for v in rle["size"])
+    counts = rle["counts"]
+    if isinstance(counts, (bytes, bytearray)):
+        counts = counts.decode("ascii")
+    runs = rle_decode_counts(counts) if isinstance(counts, str) else [int(c) for c in counts]
+    if any(r < 0 for r in runs):
+        raise ValueError("RLE has a negative run length")
+    total = sum(runs)
+    if total != h * w:
+        raise ValueError(f"RLE run lengths sum to {total}, expected height x width = {h} x {w} = {h * w}")
+    values = np.zeros(len(runs), dtype=bool)
+    values[1::2] = True
+    flat = np.repeat(values, runs)
+    return flat.reshape((h, w), order="F")
+
+
+def _is_num(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _polygon_mask(polys: list, hw: tuple[int, int]) -> np.ndarray:
+    h, w = hw
+    m = np.zeros((h, w), np.uint8)
+    pts = [np.round(np.asarray(p, float).reshape(-1, 2) * 16).astype(np.int32) for p in polys]
+    cv2.fillPoly(m, pts, 1, cv2.LINE_8, shift=4)
+    return m.astype(bool)
+
+
+def _read(source: Any) -> tuple[Any, str]:
+    if isinstance(source, (str, os.PathLike)):
+        name = str(source)
+        p = Path(source)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise DetectionError([f"{name}: file not found"]) from None
+        except (UnicodeDecodeError, IsADirectoryError):
+            raise DetectionError([f"{name}: not a UTF-8 JSON file"]) from None
+        try:
+            return json.loads(text), name
+        except json.JSONDecodeError as e:
+            raise DetectionError([f"{name}:{e.lineno}: not valid JSON ({e.msg} at column {e.colno})"]) from None
+    return source, "<detections>"
+
+
+def load_detections(source: Any, image_hw: tuple[int, int], min_score: float = 0.5, categories: dict | None = None,
+                    image_id: Any = None, image_name: str | None = None) -> list[Detection]:
+    """The instance masks for one photo of size ``image_hw`` (height, width) from COCO results.
+
+    ``source`` is a path or the parsed JSON (a results list, or a dataset dict
+    with ``annotations``).  Every detection is checked first -- a segmentation
+    that is neither polygons nor RLE, an RLE of another size than the photo, a
+    polygon point outside it -- and all problems raise one
+    :class:`DetectionError`.  Detections below ``min_score`` are dropped.
+    When the file covers several images, ``image_id`` picks one, else the
+    dataset's ``images`` entry whose ``file_name`` matches ``image_name``.
+    ``categories`` maps category ids to names (overriding the file's).
+    """
+    data, name = _read(source)
+    h, w = int(image_hw[0]), int(image_hw[1])
+    cats: dict[int, str] = {}
+    images: list = []
+    if isinstance(data, dict):
+        if not isinstance(data.get("annotations"), list):
+            raise DetectionError([f"{name}: a JSON object without an 'annotations' list; expected COCO results "
+                                  "(a list of detections) or a COCO dataset"])
+        for c in data.get("categories") or []:
+            if isinstance(c, dict) and "id" in c and isinstance(c.get("name"), str):
+                cats[c["id"]] = c["name"]
+        images = [i for i in data.get("images") or [] if isinstance(i, dict)]
+        anns = data["annotations"]
+    elif isinstance(data, list):
+        anns = data
+    else:
+        raise DetectionError([f"{name}: JSON {type(data).__name__}, expected a list of detections (COCO results)"])
+    if categories:
+        cats.update({int(k): str(v) for k, v in categories.items()})
+
+    problems: list[str] = []
+    ids = []
+    for i, a in enumerate(anns):
+        if not isinstance(a, dict):
+            problems.append(f"{name}: detection {i} is {json.dumps(a)[:40]}, expected a JSON object")
+            continue
+        ids.append(a.get("image_id"))
+    chosen = image_id
+    distinct = list(dict.fromkeys(ids))
+    if chosen is None and len(distinct) > 1:
+        match = [im.get("id") for im in images if image_name and
+                 os.path.basename(str(im.get("file_name", ""))) == image_name]
+        if len(match) == 1:
+            chosen = match[0]
+        else:
+            shown = ", ".join(json.dumps(d) for d in distinct[:8]) + (" ..." if len(distinct) > 8 else "")
+            raise DetectionError([f"{name}: detections for {len(distinct)} images (image_id {shown}); "
+                                  "choose one with --image-id"])
+    if chosen is not None and str(chosen) not in {str(d) for d in distinct}:
+        raise DetectionError([f"{name}: no detection has image_id {chosen!r}; the file has "
+                              + ", ".join(json.dumps(d) for d in distinct[:8])])
+
+    out: list[Detection] = []
+    for i, a in enumerate(anns):
+        if not isinstance(a, dict) or (chosen is not None and str(a.get("image_id")) != str(chosen)):
+            continue
+        where = f"{name}: detection {i}"
+        score = a.get("score")
+        if score is not None and not _is_num(score):
+            problems.append(f"{where}: score {json.dumps(score)} is not a number")
+            continue
+        cid = a.get("category_id")
+        if cid is not None and (isinstance(cid, bool) or not isinstance(cid, (int, str))):
+            problems.append(f"{where}: category_id {json.dumps(cid)} is not an integer or string id")
+            continue
+        seg = a.get("segmentation")
+        try:
+            mask = _mask(seg, (h, w))
+        except ValueError as e:
+            problems.append(f"{where}: segmentation {e}")
+            continue
+        if score is not None and score < min_score:
+            continue
+        out.append(Detection(index=i, mask=mask, score=None if score is None else float(score),
+                             category_id=cid, category=cats.get(cid) if cid is not None else None))
+    if problems:
+        raise DetectionError(problems)
+    return out
+
+
+def _mask(seg: Any, hw: tuple[int, int]) -> np.ndarray:
+    h, w = hw
+    if seg is None:
+        raise ValueError("is missing; expected polygons or an RLE dict")
+    if isinstance(seg, dict):
+        size, counts = seg.get("size"), seg.get("counts")
+        if not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, int) and v > 0 for v in size)):
+            raise ValueError(f"RLE size {json.dumps(size)} is not [height, width]")
+        if list(size) != [h, w]:
+            raise ValueError(f"RLE size [{size[0]}, {size[1]}] (height, width) does not match the photo's "
+                             f"[{h}, {w}]: the mask lies outside the image")
+        if not (isinstance(counts, str) or (isinstance(counts, list) and all(
+                isinstance(c, int) and not isinstance(c, bool) for c in counts))):
+            raise ValueError("RLE counts is neither a compressed string nor a list of run lengths")
+        mask = decode_rle(seg)
+    elif isinstance(seg, list) and seg:
+        polys = seg if all(isinstance(p, list) for p in seg) else [seg]
+        for p in polys:
+            if len(p) < 6 or len(p) % 2 or not all(_is_num(v) for v in p):
+                raise ValueError(f"polygon {json.dumps(p)[:50]} is not a flat list of at least 3 x, y pairs")
+            xy = np.asarray(p, float).reshape(-1, 2)
+            bad = (xy[:, 0] < -1) | (xy[:, 0] > w) | (xy[:, 1] < -1) | (xy[:, 1] > h)
+            if bad.any():
+                x, y = xy[np.argmax(bad)]
+                raise ValueError(f"polygon point ({x:g}, {y:g}) is outside the {w}x{h} photo")
+        mask = _polygon_mask(polys, hw)
+    else:
+        raise ValueError(f"{json.dumps(seg)[:40]} is neither polygons nor an RLE dict")
+    if not mask.any():
+        raise ValueError("is an empty mask")
+    return mask

@@ -1,0 +1,215 @@
+"""Synthetic overhead photos of a desk with known objects: test data and demos for perception.
+
+:func:`synth_photo` draws a textured desk under uneven light, objects of every
+colour and shape at random positions and rotations with shading, highlights
+and soft shadows, then views it through a random perspective (a tilted
+camera), blurs it and adds sensor noise.  It returns the photo, the desk's
+corners in it and the true scene (positions, footprints and attributes), so
+that the whole perception pipeline can be scored against the truth.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..domain import COLORS, SHAPES, Desk, DeskObject, Scene
+
+#: the size threshold the truth uses (m^2), the annotator's default
+SIZE_THRESHOLD = 0.006
+
+#: albedo (B, G, R) per colour; "other" is drawn as one of several other hues
+PALETTE = {
+    "red": [(40, 35, 200), (60, 50, 185), (30, 20, 160)],
+    "blue": [(190, 90, 30), (170, 70, 20), (210, 120, 50)],
+    "black": [(30, 30, 30), (40, 38, 36), (22, 24, 28)],
+    "green": [(60, 160, 40), (80, 140, 30), (50, 180, 90)],
+    "yellow": [(40, 210, 235), (20, 200, 220), (60, 225, 240)],
+    "other": [(160, 50, 130), (30, 130, 240), (235, 235, 235), (200, 120, 220)],  # purple, orange, white, pink
+}
+OTHER_NAMES = ("purple", "orange", "white", "pink")
+
+
+@dataclass(frozen=True)
+class SynthPhoto:
+    """A synthetic photo: ``image`` (BGR uint8), the desk ``corners`` in it and the true ``scene``."""
+
+    image: np.ndarray
+    corners: np.ndarray
+    scene: Scene
+
+
+def _outline(shape: str, rng: np.random.Generator, kind_other: str | None = None) -> tuple[np.ndarray, str]:
+    """An outline (N, 2) in metres centred on its centroid, and the variant drawn."""
+    if shape == "cylinder":
+        r = rng.uniform(0.028, 0.055)
+        t = np.linspace(0, 2 * np.pi, 96, endpoint=False)
+        return np.stack([r * np.cos(t), r * np.sin(t)], 1), "disc"
+    if shape == "cube":
+        s = rng.uniform(0.05, 0.1) / 2
+        return np.array([(-s, -s), (s, -s), (s, s), (-s, s)]), "square"
+    if shape == "rectangle":
+        w = rng.uniform(0.035, 0.1)
+        length = min(0.26, w * rng.uniform(1.7, 3.5))
+        return np.array([(-length / 2, -w / 2), (length / 2, -w / 2), (length / 2, w / 2), (-length / 2, w / 2)]), "bar"
+    kind = kind_other or rng.choice(["triangle", "ellipse", "ell"])
+    if kind == "triangle":
+        s = rng.uniform(0.08, 0.13)
+        pts = np.array([(0, 0), (s, 0), (s / 2, s * math.sqrt(3) / 2)])
+    elif kind == "ellipse":
+        a = rng.uniform(0.05, 0.08)
+        b = a / rng.uniform(1.8, 2.3)
+        t = np.linspace(0, 2 * np.pi, 96, endpoint=False)
+        pts = np.stack([a * np.cos(t), b * np.sin(t)], 1)
+    else:  # an L-shaped block
+        s, t_ = rng.uniform(0.08, 0.13), rng.uniform(0.035, 0.05)
+        pts = np.array([(0, 0), (s, 0), (s, t_), (t_, t_), (t_, s), (0, s)])
+    return pts - _centroid(pts), str(kind)
+
+
+def _centroid(pts: np.ndarray) -> np.ndarray:
+    x, y = pts[:, 0], pts[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cr = x * yn - xn * y
+    a = cr.sum() / 2
+    return np.array([((x + xn) * cr).sum() / (6 * a), ((y + yn) * cr).sum() / (6 * a)])
+
+
+def _area(pts: np.ndarray) -> float:
+    x, y = pts[:, 0], pts[:, 1]
+    return abs(float((x * np.roll(y, -1) - np.roll(x, -1) * y).sum())) / 2
+
+
+def _layout(n: int, desk: Desk, rng: np.random.Generator, shapes, colors):
+    """Non-overlapping objects with a gap, away from the desk's edges and from the quadrant axes."""
+    objs = []
+    for i in range(n):
+        shape, color = shapes[i], colors[i]
+        for _ in range(400):
+            pts, variant = _outline(shape, rng)
+            a = _area(pts)
+            if abs(math.log(a / SIZE_THRESHOLD)) < math.log(1.2):
+                continue  # keep the true size clear of the threshold
+            ang = rng.uniform(0, np.pi)
+            rot = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
+            local = pts @ rot.T
+            rad = float(np.max(np.hypot(local[:, 0], local[:, 1])))
+            x = rng.uniform(-desk.width / 2 + rad + 0.03, desk.width / 2 - rad - 0.03)
+            y = rng.uniform(-desk.depth / 2 + rad + 0.03, desk.depth / 2 - rad - 0.03)
+            if abs(x) < 0.03 or abs(y) < 0.03:
+                continue  # quadrant of a centre on an axis is a coin toss at 1 cm accuracy
+            if all(math.hypot(x - ox, y - oy) > rad + orad + 0.04 for ox, oy, orad, *_ in objs):
+                objs.append((x, y, rad, local + (x, y), shape, color, variant, a))
+                break
+        else:
+            raise RuntimeError(f"could not place {n} objects on a {desk.width:g} x {desk.depth:g} m desk")
+    return objs
+
+
+def synth_photo(n_objects: int = 8, seed: int = 0, desk: Desk = Desk(1.6, 0.9), width: int = 1000,
+                height: int = 750, perspective: float = 1.0, noise: float = 3.0, blur: float = 1.0,
+                shadows: bool = True) -> SynthPhoto:
+    """A photo-like overhead image of ``n_objects`` random objects on ``desk``.
+
+    Colours and shapes cycle through every value of the domains (shuffled) so
+    that every class appears; ``perspective`` scales how far the desk's far
+    edge is foreshortened (0 = a camera straight above).  Reproducible from
+    ``seed``.
+    """
+    rng = np.random.default_rng(seed)
+    shapes = [SHAPES[i % len(SHAPES)] for i in rng.permutation(n_objects)]
+    colors = [COLORS[i % len(COLORS)] for i in rng.permutation(n_objects)]
+    objs = _layout(n_objects, desk, rng, shapes, colors)
+
+    ppm = 1000.0  # the canvas is drawn finer than the photo and then viewed through the camera
+    cw, ch = int(round(desk.width * ppm)), int(round(desk.depth * ppm))
+    yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
+    # Desk albedo: light wood with grain (stripes along x, wobbling) and fine noise.
+    base = np.array(rng.choice([(120, 150, 175), (150, 160, 165), (110, 135, 160)]), np.float32)
+    wobble = 6 * np.sin(xx / rng.uniform(90, 160) + rng.uniform(0, 6)) + 3 * np.sin(xx / 37.0)
+    grain = 0.04 * np.sin((yy + wobble) / rng.uniform(5, 9)) + 0.02 * np.sin((yy + 2 * wobble) / 2.3)
+    fine = cv2.GaussianBlur(rng.normal(0, 0.03, (ch, cw)).astype(np.float32), (0, 0), 2)
+    albedo = base[None, None, :] * (1 + grain + fine)[..., None]
+
+    to_px = lambda p: np.stack([(p[:, 0] + desk.width / 2) * ppm, (desk.depth / 2 - p[:, 1]) * ppm], 1)
+    masks = []
+    lit = np.zeros((ch, cw), np.float32)  # per-object highlights
+    for x, y, rad, poly, shape, color, variant, _ in objs:
+        m = np.zeros((ch, cw), np.uint8)
+        cv2.fillPoly(m, [np.round(to_px(poly) * 16).astype(np.int32)], 255, cv2.LINE_AA, shift=4)
+        masks.append(m)
+        # work in the object's bounding window only: the rest of the canvas is untouched
+        cx, cy = to_px(np.array([[x, y]]))[0]
+        r = int(rad * ppm) + 3
+        x0, x1, y0, y1 = max(0, int(cx) - r), min(cw, int(cx) + r + 1), max(0, int(cy) - r), min(ch, int(cy) + r + 1)
+        win = (slice(y0, y1), slice(x0, x1))
+        mf = m[win].astype(np.float32)[..., None] / 255
+        wy, wx = yy[win], xx[win]
+        tint = np.array(PALETTE[color][rng.integers(len(PALETTE[color]))], np.float32)
+        tint = np.clip(tint * rng.uniform(0.9, 1.1) * rng.uniform(0.97, 1.03, 3), 0, 255)
+        # shading across the object: a linear ramp in a random direction
+        th = rng.uniform(0, 2 * np.pi)
+        ramp = 1 + 0.15 * ((wx - cx) * math.cos(th) + (wy - cy) * math.sin(th)) / (rad * ppm)
+        obj = tint[None, None, :] * ramp[..., None]
+        albedo[win] = albedo[win] * (1 - mf) + obj * mf
+        if rng.random() < 0.6:  # a specular highlight: a small soft bright spot
+            r_spot = min(rad, 0.035) * ppm  # a reflection of the lamp: its size does not grow with the object
+            hx, hy = cx + rng.uniform(-0.3, 0.3) * r_spot, cy + rng.uniform(-0.3, 0.3) * r_spot
+            spot = np.exp(-((wx - hx) ** 2 + (wy - hy) ** 2) / (2 * (0.18 * r_spot) ** 2))
+            lit[win] += 0.7 * spot * mf[..., 0]
+
+    # Light: a broad gradient and vignette, soft shadows cast by the objects onto the desk.
+    gx, gy = rng.uniform(-0.25, 0.25, 2)
+    illum = 1.0 + gx * (xx / cw - 0.5) + gy * (yy / ch - 0.5)
+    illum *= 1 - 0.25 * (((xx / cw - 0.5) ** 2 + (yy / ch - 0.5) ** 2) / 0.5)
+    if shadows and masks:
+        allm = np.max(masks, axis=0).astype(np.float32) / 255
+        dx, dy = rng.uniform(-15, 15, 2)
+        shifted = cv2.warpAffine(allm, np.float32([[1, 0, dx], [0, 1, dy]]), (cw, ch))
+        soft = cv2.GaussianBlur(shifted, (0, 0), 9)
+        illum *= 1 - 0.3 * soft * (1 - allm)
+    canvas = albedo * illum[..., None]
+    canvas = canvas + (255 - canvas) * np.clip(lit, 0, 1)[..., None]
+    canvas = np.clip(canvas, 0, 255).astype(np.uint8)
+
+    # The camera: the desk's canvas seen through a random perspective inside a floor.
+    floor = np.array(rng.choice([(60, 55, 50), (45, 50, 60), (80, 70, 75)]), np.float32)
+    floor_img = floor[None, None, :] * (1 + cv2.GaussianBlur(rng.normal(0, 0.15, (height, width)).astype(np.float32),
+                                                             (0, 0), 3))[..., None]
+    img = np.clip(floor_img, 0, 255).astype(np.uint8)
+    mx, inset = 0.07 * width, perspective * rng.uniform(0.08, 0.14) * width
+    j = lambda s: rng.uniform(-s, s)
+    # the desk fits the frame at its aspect ratio: near edge at the bottom, far edge higher and narrower
+    near_y, far_y = height - 0.07 * height + j(8), 0.12 * height + j(10)
+    corners = np.array([
+        (mx + j(15), near_y + j(6)),
+        (width - mx + j(15), near_y + j(6)),
+        (width - mx - inset + j(15), far_y + j(6)),
+        (mx + inset + j(15), far_y + j(6)),
+    ], dtype=np.float64)
+    src = np.float32([(0, ch), (cw, ch), (cw, 0), (0, 0)])
+    hmg = cv2.getPerspectiveTransform(src, corners.astype(np.float32))
+    soft_canvas = cv2.GaussianBlur(canvas, (0, 0), 0.8)  # anti-alias before the camera downsamples
+    warped = cv2.warpPerspective(soft_canvas, hmg, (width, height), flags=cv2.INTER_AREA)
+    cover = cv2.warpPerspective(np.full((ch, cw), 255, np.uint8), hmg, (width, height), flags=cv2.INTER_LINEAR)
+    a = (cover.astype(np.float32) / 255)[..., None]
+    img = (warped * a + img * (1 - a))
+    if blur > 0:
+        img = cv2.GaussianBlur(img, (0, 0), blur)
+    img = img + rng.normal(0, noise, img.shape)
+    img = np.clip(img, 0, 255).astype(np.uint8)
+
+    objects = []
+    for i, (x, y, rad, poly, shape, color, variant, area) in enumerate(objs, start=1):
+        xs, ys = poly[:, 0], poly[:, 1]
+        objects.append(DeskObject(
+            id=f"o{i}", name=f"{color} {variant}", color=color, shape=shape,
+            size="large" if area >= SIZE_THRESHOLD else "small",
+            x=float(x), y=float(y), w=float(xs.max() - xs.min()), d=float(ys.max() - ys.min()),
+            polygon=tuple((float(px), float(py)) for px, py in poly),
+            extra={"variant": variant, "area": area}))
+    scene = Scene(scene=f"synth-{seed}", objects=tuple(objects), desk=desk)
+    return SynthPhoto(image=img, corners=corners, scene=scene)

@@ -1,0 +1,19 @@
+"""The study app: collect organised desks and satisfaction ratings from people in a browser.
+
+Only this package imports the web framework, and only in :mod:`deskorg.web.app`:
+the database (:mod:`.db`), the placement rules (:mod:`.rules`), the survey
+(:mod:`.survey`) and the export (:mod:`.export`) work without it, so that
+``deskorg study export`` needs no web extra.  See ``docs/study-app.md``.
+"""
+
+from __future__ import annotations
+
+
+def create_app(db_path, admin_token=None, **kwargs):
+    """The ASGI app over the SQLite database at ``db_path`` (see :func:`deskorg.web.app.create_app`)."""
+    from .app import create_app as _create_app
+
+    return _create_app(db_path, admin_token, **kwargs)
+
+
+__all__ = ["create_app"]

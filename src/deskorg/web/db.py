@@ -1,0 +1,514 @@
+"""The study database: SQLite, schema migrated on open, every write one transaction.
+
+All SQL is parameterised.  Each call opens its own connection (cheap for
+SQLite) so that request threads never share one; the database runs in WAL
+mode so that readers never wait for a writer and writers wait (``timeout``)
+for each other instead of failing.
+
+Tables (version 1): ``studies``, ``participants``, ``object_ratings`` (one
+row per participant and catalogue item), ``scenes`` (the items drawn for
+each participant's scene n), ``placements`` (one row per submitted scene:
+primary key (participant, n), which makes a repeated submit idempotent),
+``survey_items`` (the follow-up survey's desks and their 1-5 ratings) and
+``meta`` (the session-signing secret).
+"""
+
+from __future__ import annotations
+
+import json
+import secrets
+import sqlite3
+from contextlib import contextmanager
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Iterator, Sequence
+
+import numpy as np
+
+from ..catalogue import load_catalogue
+from ..domain import Desk, DeskObject
+from ..scenefile import OBJECT_KEYS, object_to_dict
+from ..simulate import STUDY_DESK
+
+#: the schema, one script per version; a database at version v gets scripts v+1.. applied in order
+MIGRATIONS: tuple[str, ...] = (
+    """
+    CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+    CREATE TABLE studies (
+        id INTEGER PRIMARY KEY,
+        name TEXT NOT NULL,
+        created_at TEXT NOT NULL,
+        catalogue_json TEXT NOT NULL,
+        scenes_per_participant INTEGER NOT NULL CHECK (scenes_per_participant >= 1),
+        objects_per_scene INTEGER NOT NULL CHECK (objects_per_scene >= 1),
+        survey_scenes INTEGER NOT NULL CHECK (survey_scenes >= 0),
+        seed INTEGER NOT NULL,
+        desk_width REAL NOT NULL,
+        desk_depth REAL NOT NULL
+    );
+    CREATE TABLE participants (
+        id INTEGER PRIMARY KEY,
+        study_id INTEGER NOT NULL REFERENCES studies(id),
+        token TEXT NOT NULL UNIQUE,
+        label TEXT NOT NULL,
+        position INTEGER NOT NULL,
+        created_at TEXT NOT NULL,
+        consented_at TEXT,
+        rated_at TEXT,
+        UNIQUE (study_id, label),
+        UNIQUE (study_id, position)
+    );
+    CREATE TABLE object_ratings (
+        participant_id INTEGER NOT NULL REFERENCES participants(id),
+        item TEXT NOT NULL,
+        utility INTEGER NOT NULL CHECK (utility BETWEEN 1 AND 7),
+        weight TEXT NOT NULL CHECK (weight IN ('light', 'heavy')),
+        size TEXT NOT NULL CHECK (size IN ('small', 'large')),
+        PRIMARY KEY (participant_id, item)
+    );
+    CREATE TABLE scenes (
+        participant_id INTEGER NOT NULL REFERENCES participants(id),
+        n INTEGER NOT NULL,
+        items_json TEXT NOT NULL,
+        PRIMARY KEY (participant_id, n)
+    );
+    CREATE TABLE placements (
+        participant_id INTEGER NOT NULL,
+        n INTEGER NOT NULL,
+        positions_json TEXT NOT NULL,
+        submitted_at TEXT NOT NULL,
+        updated_at TEXT NOT NULL,
+        PRIMARY KEY (participant_id, n),
+        FOREIGN KEY (participant_id, n) REFERENCES scenes(participant_id, n)
+    );
+    CREATE TABLE survey_items (
+        id INTEGER PRIMARY KEY,
+        participant_id INTEGER NOT NULL REFERENCES participants(id),
+        position INTEGER NOT NULL,
+        n INTEGER NOT NULL,
+        condition TEXT NOT NULL CHECK (condition IN ('own', 'model', 'random')),
+        method TEXT NOT NULL,
+        scene_json TEXT NOT NULL,
+        png BLOB NOT NULL,
+        rating INTEGER CHECK (rating BETWEEN 1 AND 5),
+        rated_at TEXT,
+        UNIQUE (participant_id, position)
+    );
+    """,
+)
+SCHEMA_VERSION = len(MIGRATIONS)
+
+
+class DatabaseError(RuntimeError):
+    """The database cannot be used (newer schema, not a database, unreadable)."""
+
+
+def now() -> str:
+    """The current UTC time, ISO 8601 to the second."""
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+@dataclass(frozen=True)
+class Study:
+    id: int
+    name: str
+    created_at: str
+    catalogue: tuple[DeskObject, ...]
+    scenes_per_participant: int
+    objects_per_scene: int
+    survey_scenes: int
+    seed: int
+    desk: Desk
+
+    def item(self, item_id: str) -> DeskObject:
+        for it in self.catalogue:
+            if it.id == item_id:
+                return it
+        raise KeyError(f"study {self.id}: no catalogue item {item_id!r}")
+
+
+@dataclass(frozen=True)
+class Participant:
+    id: int
+    study_id: int
+    token: str
+    label: str
+    position: int
+    created_at: str
+    consented_at: str | None
+    rated_at: str | None
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Where a participant stands: what is done and what comes next."""
+
+    consented: bool
+    rated: bool
+    scenes_total: int
+    scenes_done: int
+    next_scene: int | None  # the first scene not yet submitted
+    survey_total: int
+    survey_done: int
+    next_survey: int | None  # the first survey desk not yet rated
+
+    @property
+    def scenes_complete(self) -> bool:
+        return self.scenes_done >= self.scenes_total
+
+
+def _item_to_json(it: DeskObject) -> dict[str, Any]:
+    return object_to_dict(it)
+
+
+def _item_from_json(raw: dict[str, Any]) -> DeskObject:
+    # Items were validated by load_catalogue when the study was created; this only rebuilds them.
+    known = {k: raw[k] for k in OBJECT_KEYS if k in raw and k != "polygon"}
+    extra = {k: v for k, v in raw.items() if k not in OBJECT_KEYS}
+    return DeskObject(**known, extra=extra)
+
+
+class Database:
+    """The study database at ``path``; :meth:`migrate` brings its schema up to date."""
+
+    def __init__(self, path: str | Path, timeout: float = 30.0):
+        self.path = str(path)
+        self.timeout = timeout
+
+    # --- connections and transactions -------------------------------------------------
+
+    def connect(self) -> sqlite3.Connection:
+        # isolation_level=None: we issue BEGIN/COMMIT ourselves, so a transaction is exactly one `write()`.
+        conn = sqlite3.connect(self.path, timeout=self.timeout, isolation_level=None, check_same_thread=False)
+        conn.row_factory = sqlite3.Row
+        conn.execute("PRAGMA foreign_keys = ON")
+        conn.execute(f"PRAGMA busy_timeout = {int(self.timeout * 1000)}")
+        return conn
+
+    @contextmanager
+    def read(self) -> Iterator[sqlite3.Connection]:
+        """A connection for reading (each statement sees committed data)."""
+        conn = self.connect()
+        try:
+            yield conn
+        finally:
+            conn.close()
+
+    @contextmanager
+    def write(self) -> Iterator[sqlite3.Connection]:
+        """One transaction: committed when the block ends, rolled back (nothing changed) on any exception."""
+        conn = self.connect()
+        try:
+            # IMMEDIATE takes the write lock up front, so read-then-write blocks cannot interleave.
+            conn.execute("BEGIN IMMEDIATE")
+            try:
+                yield conn
+            except BaseException:
+                conn.execute("ROLLBACK")
+                raise
+            conn.execute("COMMIT")
+        finally:
+            conn.close()
+
+    def migrate(self) -> int:
+        """Create or upgrade the schema; returns the version.  Raises :class:`DatabaseError` when unusable."""
+        parent = Path(self.path).parent
+        if not parent.exists():
+            raise DatabaseError(f"database {self.path}: directory {parent} does not exist")
+        try:
+            conn = self.connect()
+        except sqlite3.Error as e:
+            raise DatabaseError(f"database {self.path}: cannot open ({e})") from None
+        try:
+            conn.execute("PRAGMA journal_mode = WAL")
+            conn.execute("BEGIN IMMEDIATE")
+            try:
+                conn.execute("CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)")
+                row = conn.execute("SELECT version FROM schema_version").fetchone()
+                version = row[0] if row else 0
+                if row is None:
+                    conn.execute("INSERT INTO schema_version (version) VALUES (0)")
+                if version > SCHEMA_VERSION:
+                    raise DatabaseError(f"database {self.path}: schema version {version} is newer than this "
+                                        f"deskorg understands ({SCHEMA_VERSION}); upgrade deskorg")
+                for v in range(version, SCHEMA_VERSION):
+                    for stmt in _statements(MIGRATIONS[v]):
+                        conn.execute(stmt)
+                conn.execute("UPDATE schema_version SET version = ?", (SCHEMA_VERSION,))
+                if conn.execute("SELECT 1 FROM meta WHERE key = 'session_secret'").fetchone() is None:
+                    conn.execute("INSERT INTO meta (key, value) VALUES ('session_secret', ?)",
+                                 (secrets.token_urlsafe(32),))
+            except BaseException:
+                conn.execute("ROLLBACK")
+                raise
+            conn.execute("COMMIT")
+            return SCHEMA_VERSION
+        except sqlite3.DatabaseError as e:
+            raise DatabaseError(f"database {self.path}: {e}") from None
+        finally:
+            conn.close()
+
+    def ping(self) -> bool:
+        """Whether the database answers a query."""
+        try:
+            with self.read() as conn:
+                conn.execute("SELECT version FROM schema_version").fetchone()
+            return True
+        except sqlite3.Error:
+            return False
+
+    def meta(self, key: str) -> str | None:
+        with self.read() as conn:
+            row = conn.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        return row[0] if row else None
+
+    # --- studies ----------------------------------------------------------------------
+
+    def create_study(self, name: str, catalogue: Sequence[DeskObject] | None = None, scenes_per_participant: int = 30,
+                     objects_per_scene: int = 7, survey_scenes: int = 5, seed: int = 0,
+                     desk: Desk = STUDY_DESK) -> int:
+        """Create a study; returns its id.  Raises ``ValueError`` naming a bad setting."""
+        name = name.strip()
+        if not name or len(name) > 200:
+            raise ValueError(f"study name {name!r}: expected 1-200 characters")
+        for field, value, low in (("scenes per participant", scenes_per_participant, 1),
+                                  ("objects per scene", objects_per_scene, 1), ("survey scenes", survey_scenes, 0)):
+            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= 1000:
+                raise ValueError(f"{field} {value!r}: expected a whole number from {low} to 1000")
+        if survey_scenes > scenes_per_participant:
+            raise ValueError(f"survey scenes {survey_scenes}: expected at most the scenes per participant "
+                             f"({scenes_per_participant})")
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+            raise ValueError(f"seed {seed!r}: expected a non-negative whole number")
+        catalogue = tuple(load_catalogue() if catalogue is None else catalogue)
+        cat_json = json.dumps([_item_to_json(it) for it in catalogue], ensure_ascii=False)
+        with self.write() as conn:
+            cur = conn.execute(
+                "INSERT INTO studies (name, created_at, catalogue_json, scenes_per_participant, objects_per_scene,"
+                " survey_scenes, seed, desk_width, desk_depth) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (name, now(), cat_json, scenes_per_participant, objects_per_scene, survey_scenes, seed,
+                 desk.width, desk.depth))
+            return int(cur.lastrowid)
+
+    @staticmethod
+    def _study(row) -> Study:
+        cat = tuple(_item_from_json(r) for r in json.loads(row["catalogue_json"]))
+        return Study(id=row["id"], name=row["name"], created_at=row["created_at"], catalogue=cat,
+                     scenes_per_participant=row["scenes_per_participant"], objects_per_scene=row["objects_per_scene"],
+                     survey_scenes=row["survey_scenes"], seed=row["seed"],
+                     desk=Desk(row["desk_width"], row["desk_depth"]))
+
+    def study(self, study_id: int) -> Study | None:
+        with self.read() as conn:
+            row = conn.execute("SELECT * FROM studies WHERE id = ?", (study_id,)).fetchone()
+        return self._study(row) if row else None
+
+    def studies(self) -> list[Study]:
+        with self.read() as conn:
+            rows = conn.execute("SELECT * FROM studies ORDER BY id").fetchall()
+        return [self._study(r) for r in rows]
+
+    # --- participants -----------------------------------------------------------------
+
+    def invite(self, study_id: int, count: int = 1, labels: Sequence[str] | None = None) -> list[Participant]:
+        """Add participants (``labels`` or ``count`` numbered ones), each with an unguessable token.
+
+        Each participant's scenes are drawn here, from the study's seed and the
+        participant's position, so a study's scenes are reproducible.
+        """
+        study = self.study(study_id)
+        if study is None:
+            raise KeyError(f"no study {study_id}")
+        labels = [lb.strip() for lb in labels if lb.strip()] if labels else None
+        if labels is None and (isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= 1000):
+            raise ValueError(f"count {count!r}: expected a whole number from 1 to 1000")
+        if labels is not None:
+            bad = [lb for lb in labels if len(lb) > 100]
+            if bad:
+                raise ValueError(f"participant label {bad[0][:40]!r}...: expected at most 100 characters")
+            dup = sorted({lb for lb in labels if labels.count(lb) > 1})
+            if dup:
+                raise ValueError(f"participant labels {', '.join(dup)} appear twice; expected unique labels")
+        out = []
+        with self.write() as conn:
+            start = conn.execute("SELECT COALESCE(MAX(position), 0) FROM participants WHERE study_id = ?",
+                                 (study_id,)).fetchone()[0]
+            taken = {r[0] for r in conn.execute("SELECT label FROM participants WHERE study_id = ?", (study_id,))}
+            names = labels if labels is not None else [None] * count
+            clash = sorted(set(n for n in names if n is not None) & taken)
+            if clash:
+                raise ValueError(f"participant labels {', '.join(clash)} are already used in this study")
+            for i, label in enumerate(names):
+                pos = start + i + 1
+                if label is None:
+                    label = f"p{pos:02d}"
+                    while label in taken:
+                        label += "x"
+                taken.add(label)
+                token = secrets.token_urlsafe(24)
+                created = now()
+                cur = conn.execute(
+                    "INSERT INTO participants (study_id, token, label, position, created_at) VALUES (?, ?, ?, ?, ?)",
+                    (study_id, token, label, pos, created))
+                pid = int(cur.lastrowid)
+                rng = np.random.default_rng([study.seed, pos])
+                for n in range(1, study.scenes_per_participant + 1):
+                    idx = rng.integers(0, len(study.catalogue), size=study.objects_per_scene)
+                    items = [study.catalogue[i].id for i in idx]
+                    conn.execute("INSERT INTO scenes (participant_id, n, items_json) VALUES (?, ?, ?)",
+                                 (pid, n, json.dumps(items)))
+                out.append(Participant(pid, study_id, token, label, pos, created, None, None))
+        return out
+
+    @staticmethod
+    def _participant(row) -> Participant:
+        return Participant(**{k: row[k] for k in Participant.__dataclass_fields__})
+
+    def participant_by_token(self, token: str) -> Participant | None:
+        with self.read() as conn:
+            row = conn.execute("SELECT * FROM participants WHERE token = ?", (token,)).fetchone()
+        return self._participant(row) if row else None
+
+    def participants(self, study_id: int) -> list[Participant]:
+        with self.read() as conn:
+            rows = conn.execute("SELECT * FROM participants WHERE study_id = ? ORDER BY position",
+                                (study_id,)).fetchall()
+        return [self._participant(r) for r in rows]
+
+    def consent(self, participant_id: int) -> None:
+        """Record consent (the first time only)."""
+        with self.write() as conn:
+            conn.execute("UPDATE participants SET consented_at = COALESCE(consented_at, ?) WHERE id = ?",
+                         (now(), participant_id))
+
+    def progress(self, participant_id: int) -> Progress:
+        with self.read() as conn:
+            p = conn.execute("SELECT consented_at, rated_at FROM participants WHERE id = ?",
+                             (participant_id,)).fetchone()
+            total = conn.execute("SELECT COUNT(*) FROM scenes WHERE participant_id = ?", (participant_id,)).fetchone()[0]
+            done = {r[0] for r in conn.execute("SELECT n FROM placements WHERE participant_id = ?", (participant_id,))}
+            survey = conn.execute("SELECT position, rating FROM survey_items WHERE participant_id = ? ORDER BY position",
+                                  (participant_id,)).fetchall()
+        nxt = next((n for n in range(1, total + 1) if n not in done), None)
+        open_items = [r["position"] for r in survey if r["rating"] is None]
+        return Progress(consented=p["consented_at"] is not None, rated=p["rated_at"] is not None, scenes_total=total,
+                        scenes_done=len(done), next_scene=nxt, survey_total=len(survey),
+                        survey_done=len(survey) - len(open_items), next_survey=open_items[0] if open_items else None)
+
+    # --- object ratings ---------------------------------------------------------------
+
+    def save_ratings(self, participant_id: int, ratings: dict[str, dict[str, Any]]) -> None:
+        """Store a participant's ratings of every catalogue item (already checked) in one transaction."""
+        with self.write() as conn:
+            for item, r in ratings.items():
+                conn.execute(
+                    "INSERT INTO object_ratings (participant_id, item, utility, weight, size) VALUES (?, ?, ?, ?, ?)"
+                    " ON CONFLICT (participant_id, item) DO UPDATE SET utility = excluded.utility,"
+                    " weight = excluded.weight, size = excluded.size",
+                    (participant_id, item, int(r["utility"]), r["weight"], r["size"]))
+            conn.execute("UPDATE participants SET rated_at = COALESCE(rated_at, ?) WHERE id = ?",
+                         (now(), participant_id))
+
+    def ratings(self, participant_id: int) -> dict[str, dict[str, Any]]:
+        with self.read() as conn:
+            rows = conn.execute("SELECT item, utility, weight, size FROM object_ratings WHERE participant_id = ?",
+                                (participant_id,)).fetchall()
+        return {r["item"]: {"utility": r["utility"], "weight": r["weight"], "size": r["size"]} for r in rows}
+
+    def study_ratings(self, study_id: int) -> dict[int, dict[str, dict[str, Any]]]:
+        """participant id -> item -> ratings, for participants who finished rating."""
+        with self.read() as conn:
+            rows = conn.execute(
+                "SELECT r.participant_id, r.item, r.utility, r.weight, r.size FROM object_ratings r"
+                " JOIN participants p ON p.id = r.participant_id WHERE p.study_id = ? AND p.rated_at IS NOT NULL",
+                (study_id,)).fetchall()
+        out: dict[int, dict[str, dict[str, Any]]] = {}
+        for r in rows:
+            out.setdefault(r["participant_id"], {})[r["item"]] = {"utility": r["utility"], "weight": r["weight"],
+                                                                  "size": r["size"]}
+        return out
+
+    # --- scenes -----------------------------------------------------------------------
+
+    def scene_items(self, participant_id: int, n: int) -> list[str] | None:
+        with self.read() as conn:
+            row = conn.execute("SELECT items_json FROM scenes WHERE participant_id = ? AND n = ?",
+                               (participant_id, n)).fetchone()
+        return json.loads(row[0]) if row else None
+
+    def placement(self, participant_id: int, n: int) -> dict | None:
+        with self.read() as conn:
+            row = conn.execute("SELECT positions_json FROM placements WHERE participant_id = ? AND n = ?",
+                               (participant_id, n)).fetchone()
+        return json.loads(row[0]) if row else None
+
+    def submit_scene(self, participant_id: int, n: int, positions: dict) -> bool:
+        """Store a checked placement of scene n; returns whether anything changed.
+
+        A repeated submit of the same placement changes nothing; a different
+        one replaces the stored placement (the participant redid the scene).
+        The (participant, scene) primary key keeps exactly one row either way.
+        """
+        text = json.dumps(positions, sort_keys=True)
+        stamp = now()
+        with self.write() as conn:
+            row = conn.execute("SELECT positions_json FROM placements WHERE participant_id = ? AND n = ?",
+                               (participant_id, n)).fetchone()
+            if row is not None and row[0] == text:
+                return False
+            conn.execute(
+                "INSERT INTO placements (participant_id, n, positions_json, submitted_at, updated_at)"
+                " VALUES (?, ?, ?, ?, ?) ON CONFLICT (participant_id, n) DO UPDATE SET"
+                " positions_json = excluded.positions_json, updated_at = excluded.updated_at",
+                (participant_id, n, text, stamp, stamp))
+            return True
+
+    def study_placements(self, study_id: int) -> list[sqlite3.Row]:
+        """Every submitted scene of a study: participant id, label, n, items_json, positions_json."""
+        with self.read() as conn:
+            return conn.execute(
+                "SELECT p.id AS participant_id, p.label, p.position, s.n, s.items_json, pl.positions_json,"
+                " pl.submitted_at FROM placements pl"
+                " JOIN scenes s ON s.participant_id = pl.participant_id AND s.n = pl.n"
+                " JOIN participants p ON p.id = pl.participant_id WHERE p.study_id = ? ORDER BY p.position, s.n",
+                (study_id,)).fetchall()
+
+    # --- the follow-up survey ---------------------------------------------------------
+
+    def add_survey(self, participant_id: int, items: Sequence[dict[str, Any]]) -> None:
+        """Store a participant's survey desks (``position, n, condition, method, scene_json, png``), all or none."""
+        with self.write() as conn:
+            if conn.execute("SELECT 1 FROM survey_items WHERE participant_id = ?", (participant_id,)).fetchone():
+                raise ValueError(f"participant {participant_id} already has a survey")
+            for it in items:
+                conn.execute(
+                    "INSERT INTO survey_items (participant_id, position, n, condition, method, scene_json, png)"
+                    " VALUES (?, ?, ?, ?, ?, ?, ?)",
+                    (participant_id, it["position"], it["n"], it["condition"], it["method"], it["scene_json"],
+                     it["png"]))
+
+    def survey_item(self, participant_id: int, position: int) -> sqlite3.Row | None:
+        with self.read() as conn:
+            return conn.execute("SELECT * FROM survey_items WHERE participant_id = ? AND position = ?",
+                                (participant_id, position)).fetchone()
+
+    def rate_survey(self, participant_id: int, position: int, rating: int) -> None:
+        with self.write() as conn:
+            cur = conn.execute("UPDATE survey_items SET rating = ?, rated_at = ? WHERE participant_id = ? AND position = ?",
+                               (rating, now(), participant_id, position))
+            if cur.rowcount != 1:
+                raise KeyError(f"no survey desk {position}")
+
+    def study_survey(self, study_id: int) -> list[sqlite3.Row]:
+        """Every survey desk of a study (without the picture), in participant and position order."""
+        with self.read() as conn:
+            return conn.execute(
+                "SELECT p.label, p.id AS participant_id, si.position, si.n, si.condition, si.method, si.scene_json,"
+                " si.rating, si.rated_at FROM survey_items si JOIN participants p ON p.id = si.participant_id"
+                " WHERE p.study_id = ? ORDER BY p.position, si.position", (study_id,)).fetchall()
+
+
+def _statements(script: str) -> list[str]:
+    """Split a migration script into statements (the scripts contain no ';' inside literals)."""
+    return [s.strip() for s in script.split(";") if s.strip()]

@@ -1,0 +1,91 @@
+"""The follow-up survey: each participant rates some of their scenes organised three ways.
+
+For every participant who has submitted all their scenes, ``survey_scenes``
+of them are drawn at random and shown three ways, in random order:
+
+* ``own``: as the participant organised it;
+* ``model``: organised by a generalised model trained on every *other*
+  participant's scenes (leave-one-participant-out: the study trained on
+  everyone's non-survey scenes, this never shows a person a desk learned
+  from their own answers); by default ``deskorg.models.make_model("forest")``;
+* ``random``: every object placed uniformly at random on the desk
+  (:func:`deskorg.baseline.place_uniform`, the study's random positioner).
+
+Pictures are rendered once, here, and stored with the survey so that pages
+serve them without drawing.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Callable
+
+import numpy as np
+
+from ..baseline import place_uniform
+from ..render import scene_png
+from ..scenefile import dumps_scene
+from .db import Database, Study
+from .scenes import collected_scenes
+
+#: pyplot keeps global state, so pictures are drawn one at a time even under a threaded server
+_RENDER_LOCK = threading.Lock()
+
+CONDITIONS = ("own", "model", "random")
+
+
+def default_organizer(study: Study):
+    """The generalised model of the study: the random forest organiser."""
+    from ..models import make_model
+
+    return make_model("forest", random_state=study.seed)
+
+
+def picture(scene) -> bytes:
+    """The survey's PNG of ``scene``, without a title (which would give the condition away)."""
+    with _RENDER_LOCK:
+        return scene_png(scene, title="")
+
+
+def prepare_survey(db: Database, study: Study, organizer: Callable[[Study], object] | None = None) -> list[str]:
+    """Create the survey of every participant who finished their scenes and has none yet.
+
+    ``organizer(study)`` makes an unfitted model with ``fit``/``organize``
+    (default :func:`default_organizer`).  Returns the labels of the
+    participants whose survey was created.  Raises ``ValueError`` when a
+    participant's model would have no one else's scenes to learn from.
+    """
+    organizer = organizer or default_organizer
+    scenes = collected_scenes(db, study)
+    done = []
+    for p in db.participants(study.id):
+        prog = db.progress(p.id)
+        if not prog.scenes_complete or prog.survey_total or study.survey_scenes == 0:
+            continue
+        own = [s for s in scenes if s.person == p.label]
+        others = [s for s in scenes if s.person != p.label]
+        if not others:
+            raise ValueError(f"participant {p.label}: the model condition is trained on the other participants' "
+                             "scenes, and no other participant has submitted any yet")
+        rng = np.random.default_rng([study.seed, p.position, 5])
+        chosen = [own[i] for i in sorted(rng.choice(len(own), size=min(study.survey_scenes, len(own)),
+                                                    replace=False))]
+        model = organizer(study)
+        model.fit(others)
+        model_name = type(model).__name__
+        by_model = model.organize([s.unplaced() for s in chosen])
+        desks = []
+        for s, m in zip(chosen, by_model):
+            n = int(s.scene.rsplit("-s", 1)[1])
+            desks.append((n, "own", "participant", s))
+            desks.append((n, "model", model_name, m))
+            desks.append((n, "random", "place_uniform", place_uniform(s.unplaced(), rng)))
+        order = rng.permutation(len(desks))
+        items = []
+        for position, i in enumerate(order, start=1):
+            n, cond, method, scene = desks[i]
+            items.append({"position": position, "n": n, "condition": cond, "method": method,
+                          "scene_json": dumps_scene(scene), "png": picture(scene)})
+        db.add_survey(p.id, items)
+        done.append(p.label)
+    return done

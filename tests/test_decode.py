@@ -1,0 +1,199 @@
+"""Decoding model probabilities into consistent, realisable relations (both decoders)."""
+
+from __future__ import annotations
+
+import itertools
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from deskorg import DecodeResult, decode, layout, relations
+from deskorg.decode import DECODERS, realisable
+from deskorg.domain import QUAD_INDEX, REL_INDEX, RELATIONS, RelationProbs, Relations, Scene
+from deskorg.layout import relation_problems
+from deskorg.simulate import STUDY_DESK
+
+from tests.helpers import box
+from tests.test_layout import random_scene
+
+_decode_module = sys.modules["deskorg.decode"]
+
+
+def probs_from(scene: Scene, rng: np.random.Generator | None = None, noise: float = 0.0) -> RelationProbs:
+    """One-hot probabilities of the scene's true relations, mixed with Dirichlet noise."""
+    ids, r = scene.ids, scene.relations
+    k = len(ids)
+    q = np.zeros((k, 4))
+    d = np.zeros((k, k, len(RELATIONS)))
+    for i, a in enumerate(ids):
+        q[i, QUAD_INDEX[r.quad[a]]] = 1.0
+        for j, b in enumerate(ids):
+            if i != j:
+                d[i, j, REL_INDEX[r.dir[(a, b)]]] = 1.0
+    if noise:
+        q = (1 - noise) * q + noise * rng.dirichlet(np.full(4, 0.3), size=k)
+        d = (1 - noise) * d + noise * rng.dirichlet(np.full(len(RELATIONS), 0.3), size=(k, k))
+    return RelationProbs(ids, q, d)
+
+
+def assert_consistent(scene: Scene, rel: Relations) -> None:
+    ids = scene.ids
+    assert set(rel.quad) == set(ids)
+    assert set(rel.dir) == {(a, b) for a in ids for b in ids if a != b}
+    assert relation_problems(ids, rel, {o.id: o for o in scene.objects}) == []
+    assert realisable(scene, rel)
+
+
+@pytest.mark.parametrize("method", DECODERS)
+def test_true_probabilities_give_the_truth(method):
+    for seed in range(5):
+        truth, unplaced = random_scene(seed, 8)
+        res = decode(probs_from(truth), unplaced, method)
+        assert isinstance(res, DecodeResult) and res.method == method
+        assert res.relations == truth.relations
+        assert (res.conflicts, res.resolved) == (0, 0)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10**6), k=st.integers(2, 7), noise=st.floats(0.3, 0.7))
+def test_noisy_probabilities_decode_consistently(seed, k, noise):
+    truth, unplaced = random_scene(seed, k)
+    probs = probs_from(truth, np.random.default_rng(seed), noise)
+    study = decode(probs, unplaced, "study")
+    joint = decode(probs, unplaced, "joint")
+    for res in (study, joint):
+        assert_consistent(unplaced, res.relations)
+        assert 0 <= res.resolved <= res.conflicts <= unplaced.k + unplaced.k * (unplaced.k - 1) // 2
+    # the joint decoder maximises the score the study's procedure only approximates
+    assert joint.score >= study.score - 1e-6
+    assert joint.resolved == joint.conflicts
+
+
+def test_the_study_example_conflict():
+    # the study's example: both objects in quadrant 3 and each predicted N of the other
+    scene = Scene("s", (box("o1", 0, 0), box("o2", 0, 0)), STUDY_DESK)
+    q = np.zeros((2, 4))
+    q[:, QUAD_INDEX[3]] = 1.0
+    d = np.full((2, 2, len(RELATIONS)), 0.01)
+    d[0, 1, REL_INDEX["N"]] = 0.9
+    d[1, 0, REL_INDEX["N"]] = 0.6
+    d[1, 0, REL_INDEX["S"]] = 0.3
+    probs = RelationProbs(scene.ids, q, d / d.sum(axis=2, keepdims=True))
+    for method in DECODERS:
+        res = decode(probs, scene, method)
+        assert res.relations.dir[("o1", "o2")] == "N" and res.relations.dir[("o2", "o1")] == "S"
+        assert (res.conflicts, res.resolved) == (1, 1)
+
+
+def test_joint_fixes_a_quadrant_the_study_keeps():
+    # o2 leans to quadrant 2 but every relation says it shares quadrant 1 with o1, east of it
+    scene = Scene("s", (box("o1", 0, 0), box("o2", 0, 0)), STUDY_DESK)
+    q = np.array([[0.9, 0.04, 0.03, 0.03], [0.45, 0.55, 0.0, 0.0]])
+    d = np.full((2, 2, len(RELATIONS)), 0.001)
+    d[0, 1, REL_INDEX["W"]] = 0.99
+    d[1, 0, REL_INDEX["E"]] = 0.99
+    probs = RelationProbs(scene.ids, q, d)
+    study, joint = decode(probs, scene, "study"), decode(probs, scene, "joint")
+    assert study.relations.quad == {"o1": 1, "o2": 2} and study.relations.dir[("o2", "o1")] == "NONE"
+    assert joint.relations.quad == {"o1": 1, "o2": 1} and joint.relations.dir[("o2", "o1")] == "E"
+    assert joint.score > study.score
+
+
+def test_cycle_is_broken_at_its_weakest_link():
+    # a E b, b E c, c E a around a cycle: the least probable link gives way
+    scene = Scene("s", tuple(box(i, 0, 0, w=0.05, d=0.05) for i in "abc"), STUDY_DESK)
+    q = np.zeros((3, 4))
+    q[:, 0] = 1.0
+    d = np.full((3, 3, len(RELATIONS)), 0.005)
+    idx = {"a": 0, "b": 1, "c": 2}
+    for (x, y), p in {("a", "b"): 0.9, ("b", "c"): 0.8, ("c", "a"): 0.6}.items():
+        d[idx[x], idx[y], REL_INDEX["E"]] = p
+        d[idx[y], idx[x], REL_INDEX["W"]] = p
+        d[idx[x], idx[y], REL_INDEX["W"]] = 1 - p
+        d[idx[y], idx[x], REL_INDEX["E"]] = 1 - p
+    probs = RelationProbs(scene.ids, q, d)
+    for method in DECODERS:
+        res = decode(probs, scene, method)
+        assert_consistent(scene, res.relations)
+        assert res.relations.dir[("a", "b")] == "E" and res.relations.dir[("b", "c")] == "E"
+        assert res.relations.dir[("c", "a")] != "E"
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_joint_matches_brute_force_on_three_objects(seed):
+    rng = np.random.default_rng(seed)
+    scene = Scene("s", (box("a", 0, 0, w=0.2, d=0.2), box("b", 0, 0, w=0.05, d=0.05), box("c", 0, 0, w=0.1, d=0.1)),
+                  STUDY_DESK)
+    # probability mass on few values, so that the brute force stays small but conflicts are likely
+    q = rng.dirichlet(np.full(4, 0.4), size=3)
+    q[:, 2:] = 0.0
+    q /= q.sum(axis=1, keepdims=True)
+    d = np.zeros((3, 3, len(RELATIONS)))
+    for i in range(3):
+        for j in range(3):
+            if i != j:
+                support = rng.choice([0, 2, 4, 8, 9], size=2, replace=False)  # E, N, W, IN, NONE
+                d[i, j, support] = rng.dirichlet(np.ones(2))
+    probs = RelationProbs(scene.ids, q, d)
+    # exhaustive search over the support only (other values score the floor and cannot win here)
+    joint = decode(probs, scene, "joint")
+    assert_consistent(scene, joint.relations)
+    assert joint.score == pytest.approx(_brute_force_support(probs, scene), abs=1e-6)
+
+
+def _brute_force_support(probs: RelationProbs, scene: Scene) -> float:
+    """The best score over every consistent, realisable scene with quadrants 1 and 2 (the others have
+    probability 0 here), trying every option of every pair."""
+    ids = scene.ids
+    objects = {o.id: o for o in scene.objects}
+    lq = np.log(np.maximum(probs.quad, _decode_module.PROB_FLOOR))
+    ld = np.log(np.maximum(probs.dir, _decode_module.PROB_FLOOR))
+    options = list(_decode_module._DIR_OPTIONS) + [("IN", "NONE"), ("NONE", "IN"), ("NONE", "NONE")]
+    pairs = [(0, 1), (0, 2), (1, 2)]
+    best = -np.inf
+    for quads in itertools.product((1, 2), repeat=3):
+        base = sum(lq[i, quads[i] - 1] for i in range(3))
+        for choice in itertools.product(options, repeat=3):
+            dirs = {}
+            s = base
+            for (i, j), (rab, rba) in zip(pairs, choice):
+                dirs[(ids[i], ids[j])], dirs[(ids[j], ids[i])] = rab, rba
+                s += ld[i, j, REL_INDEX[rab]] + ld[j, i, REL_INDEX[rba]]
+            if s <= best + 1e-12:
+                continue
+            rel = Relations(quad=dict(zip(ids, quads)), dir=dirs)
+            if not relation_problems(ids, rel, objects) and realisable(scene, rel):
+                best = s
+    return best
+
+
+def test_decoded_scene_lays_out():
+    for seed in range(4):
+        truth, unplaced = random_scene(seed, 7)
+        res = decode(probs_from(truth, np.random.default_rng(seed), 0.5), unplaced)
+        out = layout(unplaced, res.relations)
+        assert relations(out) == res.relations
+
+
+def test_errors_are_clear():
+    truth, unplaced = random_scene(0, 3)
+    probs = probs_from(truth)
+    with pytest.raises(ValueError, match=r"'greedy' is not known; expected one of joint, study"):
+        decode(probs, unplaced, "greedy")
+    other = RelationProbs(tuple(reversed(probs.ids)), probs.quad, probs.dir)
+    with pytest.raises(ValueError, match="rows must follow scene.ids"):
+        decode(other, unplaced)
+    bad = RelationProbs(probs.ids, probs.quad * np.nan, probs.dir)
+    with pytest.raises(ValueError, match="finite"):
+        decode(bad, unplaced)
+
+
+def test_single_object():
+    scene = Scene("s", (box("a", 0, 0),), STUDY_DESK)
+    probs = RelationProbs(("a",), np.array([[0.1, 0.2, 0.6, 0.1]]), np.zeros((1, 1, len(RELATIONS))))
+    for method in DECODERS:
+        res = decode(probs, scene, method)
+        assert res.relations.quad == {"a": 3} and dict(res.relations.dir) == {}
