@@ -64,14 +64,15 @@ t1 = time.perf_counter()
 learned = mln.learn(dbs, method=DBPLL_CG, qpreds=["quad", "dir"], prior_stdev=args["sigma"],
                     multicore=False, verbose=False)
 t2 = time.perf_counter()
-out = {"load_s": t1 - t0, "learn_s": t2 - t1, "weights": [float(f.weight) for f in learned.formulas],
-       "scenes": []}
+print("LEARNED " + json.dumps({"load_s": t1 - t0, "learn_s": t2 - t1, "n_weights": len(learned.formulas)}),
+      flush=True)
+scenes = []
 for db in Database.load(learned, args["test"]):
     t3 = time.perf_counter()
     res = WCSPInference(learned.ground(db), queries=["quad", "dir"]).run()
-    out["scenes"].append({"seconds": time.perf_counter() - t3,
-                          "true": [str(a) for a, v in res.results.items() if v > 0.5]})
-print("RESULT " + json.dumps(out))
+    scenes.append({"seconds": time.perf_counter() - t3,
+                   "true": [str(a) for a, v in res.results.items() if v > 0.5]})
+print("INFERRED " + json.dumps(scenes), flush=True)
 '''
 
 
@@ -156,8 +157,8 @@ def pracmln_python() -> tuple[Path | None, str]:
             tail = (r.stderr or r.stdout).strip().splitlines()[-1:] or ["?"]
             return None, f"`{' '.join(cmd[2:])}` failed: {tail[0]}"
     # mlnquery.py imports StringVar from tkinter.filedialog, which Python 3.11 no longer re-exports
-    r = subprocess.run([str(py), "-c", "import importlib.util as u; print(u.find_spec('pracmln').submodule_search_locations[0])"],
-                       capture_output=True, text=True)
+    where = "import importlib.util as u; print(u.find_spec('pracmln').submodule_search_locations[0])"
+    r = subprocess.run([str(py), "-c", where], capture_output=True, text=True)
     if r.returncode != 0:
         return None, "pracmln installed but cannot be located"
     q = Path(r.stdout.strip()) / "mlnquery.py"
@@ -191,15 +192,24 @@ def pracmln_figures(py: Path, scenes, mods: str, timeout: float) -> dict:
         t0 = time.perf_counter()
         try:
             r = subprocess.run([str(py), str(d / "runner.py"), args], capture_output=True, text=True,
-                               timeout=timeout, cwd=d, env=dict(os.environ, XDG_DATA_DIRS=str(py.parent.parent / "xdg")))
-        except subprocess.TimeoutExpired:
-            return {"error": f"did not finish in {timeout:.0f} s"}
+                               timeout=timeout, cwd=d,
+                               env=dict(os.environ, XDG_DATA_DIRS=str(py.parent.parent / "xdg")))
+        except subprocess.TimeoutExpired as e:
+            r = subprocess.CompletedProcess(e.cmd, -9, (e.stdout or b"").decode(errors="replace"),
+                                            f"did not finish in {timeout:.0f} s")
         wall = time.perf_counter() - t0
-    line = next((ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")), None)
-    if r.returncode != 0 or line is None:
-        err = [ln for ln in (r.stderr or "").strip().splitlines() if ln.strip()]
-        return {"error": f"crashed after {wall:.0f} s: {err[-1] if err else 'no output'}"}
-    res = json.loads(line[len("RESULT "):])
+    found = {ln.split(" ", 1)[0]: json.loads(ln.split(" ", 1)[1]) for ln in r.stdout.splitlines()
+             if ln.startswith(("LEARNED ", "INFERRED "))}
+    err = [ln for ln in (r.stderr or "").strip().splitlines() if ln.strip()]
+    err = err[-1] if err else "no output"
+    if "toulbar2" in err:
+        err += " (pracmln's WCSP MAP runs the toulbar2 program: apt-get install toulbar2)"
+    if "LEARNED" not in found:
+        return {"error": f"learning crashed after {wall:.0f} s: {err}"}
+    learned = found["LEARNED"]
+    if "INFERRED" not in found:
+        return {"learn24_s": learned["learn_s"], "error": f"WCSP inference failed: {err}"}
+    res = {"learn_s": learned["learn_s"], "scenes": found["INFERRED"]}
     preds = []
     for s, got in zip(test, res["scenes"]):
         name = {pracmln_constant(o): o for o in s.ids}
@@ -232,7 +242,8 @@ def main() -> int:
         d = deskorg_figures(scenes, mods)
         print(f"\n[{mods}] deskorg mln ({d['n_weights']} weights, {d['method']})")
         print(f"  parse+ground+learn, 30 scenes : {d['learn30_s'] * 1000:8.1f} ms   "
-              f"(forest: {d['forest_learn30_s'] * 1000:.1f} ms, ratio mln/forest {d['learn30_s'] / d['forest_learn30_s']:.2f})")
+              f"(forest: {d['forest_learn30_s'] * 1000:.1f} ms, "
+              f"ratio mln/forest {d['learn30_s'] / d['forest_learn30_s']:.2f})")
         print(f"  inference per 7-object scene  : {d['infer_ms']:8.2f} ms   "
               f"(forest: {d['forest_infer_ms']:.2f} ms)")
         print(f"  5-fold accuracy               : raw MAP {d['cv_raw']:.3f}, decoded (joint) {d['cv_decoded']:.3f}")
@@ -244,12 +255,13 @@ def main() -> int:
                 print(f"  target {what} < {target:g} {unit}: {'met' if hit else 'MISSED'} ({val:.3g} {unit})")
         if py is not None and mods in pm_sets:
             p = pracmln_figures(py, scenes, mods, timeout)
+            if "learn24_s" in p:
+                print(f"  learn on 24 scenes            : deskorg {d['learn24_s'] * 1000:.1f} ms, pracmln "
+                      f"{p['learn24_s']:.1f} s -> {p['learn24_s'] / d['learn24_s']:.0f}x faster"
+                      f" (target >= {TARGET_SPEEDUP:g}x)")
             if "error" in p:
                 print(f"  pracmln 1.2.4 (DBPLL_CG, 24 scenes): {p['error']}")
                 continue
-            print(f"  learn on 24 scenes            : deskorg {d['learn24_s'] * 1000:.1f} ms, pracmln "
-                  f"{p['learn24_s']:.1f} s -> {p['learn24_s'] / d['learn24_s']:.0f}x faster"
-                  f" (target >= {TARGET_SPEEDUP:g}x)")
             print(f"  MAP per scene                 : deskorg {d['infer_ms']:.2f} ms, pracmln WCSP "
                   f"{p['infer_ms']:.0f} ms -> {p['infer_ms'] / d['infer_ms']:.0f}x faster")
             print(f"  accuracy on the 6 held-out    : deskorg {d['split_raw']:.3f}, pracmln {p['split_raw']:.3f}")

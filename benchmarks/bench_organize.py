@@ -9,8 +9,8 @@ Every ratio compares against a baseline measured in this same run:
   (targets: < 50 ms at K = 7, < 2 s at K = 30); ratio against the study decoder on the same
   predictions (predict + study decoding + layout);
 * accuracy: 5-fold cross-validation per person (tailored, as in the study) on the bundled
-  7-object scenes, combined accuracy (quadrants weighted K, pairs K(K-1)/2), both undecoded
-  (each classifier's argmax: how the study scored its forests) and after study decoding.
+  7-object scenes, combined accuracy (quadrants weighted K, pairs K(K-1)/2): undecoded
+  (each classifier's argmax: how the study scored its forests), after study and after joint decoding.
 """
 
 from __future__ import annotations
@@ -84,18 +84,18 @@ def organise_times(model, scenes, method):
     return times, failures, conflicts
 
 
-def cv_accuracy(make, scenes_by_person, decoder=None):
-    """Pooled combined accuracy of 5-fold CV inside each person's scenes: (undecoded, decoded or None)."""
-    raw, dec = Tally(), Tally()
+def cv_accuracy(make, scenes_by_person, decoders=("study", "joint")):
+    """Pooled combined accuracy of 5-fold CV inside each person's scenes: undecoded, then per decoder."""
+    tallies = [Tally() for _ in range(1 + len(decoders))]
     for scenes in scenes_by_person:
         for train, test in KFold(5, shuffle=True, random_state=0).split(scenes):
             m = make().fit([scenes[i] for i in train])
             held = [scenes[i] for i in test]
             probs = m.predict_proba(held)
-            raw = raw + score_scenes(held, [argmax_relations(p) for p in probs])
-            if decoder:
-                dec = dec + score_scenes(held, [decode(p, s, decoder).relations for p, s in zip(probs, held)])
-    return raw.accuracy, (dec.accuracy if decoder else None)
+            preds = [[argmax_relations(p) for p in probs]]
+            preds += [[decode(p, s, d).relations for p, s in zip(probs, held)] for d in decoders]
+            tallies = [t + score_scenes(held, pr) for t, pr in zip(tallies, preds)]
+    return [t.accuracy for t in tallies]
 
 
 def main(argv):
@@ -142,14 +142,16 @@ def main(argv):
                      f"conflicts joint {cj} study {cs}"))
     print_table(rows)
 
-    print(f"\naccuracy: tailored 5-fold CV on 7-object scenes, {len(people)} people pooled; "
-          "combined accuracy undecoded (the study's measure) / after study decoding")
+    print(f"\naccuracy: tailored 5-fold CV on 7-object scenes, {len(people)} people pooled; combined accuracy "
+          "undecoded (each classifier's argmax: the study's measure) / study decoding / joint decoding")
     rows = []
     for mods in args.modalities.split(","):
-        f_raw, f_dec = cv_accuracy(lambda: ForestOrganizer(modalities=mods), by_person, "study")
-        a_raw, a_dec = cv_accuracy(lambda: AnyKForestOrganizer(modalities=mods), by_person, "study")
-        rows.append((f"{mods:>3}", f"forest {f_raw:6.1%} / {f_dec:6.1%}", f"forest-anyk {a_raw:6.1%} / {a_dec:6.1%}",
-                     f"anyk - forest {100 * (a_raw - f_raw):+5.1f} pts (undecoded)"))
+        f = cv_accuracy(lambda: ForestOrganizer(modalities=mods), by_person)
+        a = cv_accuracy(lambda: AnyKForestOrganizer(modalities=mods), by_person)
+        rows.append((f"{mods:>3}", "forest " + " / ".join(f"{v:6.1%}" for v in f),
+                     "forest-anyk " + " / ".join(f"{v:6.1%}" for v in a),
+                     f"anyk - forest {100 * (a[0] - f[0]):+5.1f} / {100 * (a[1] - f[1]):+5.1f} / "
+                     f"{100 * (a[2] - f[2]):+5.1f} pts"))
     print_table(rows)
     return 0
 

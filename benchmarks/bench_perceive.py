@@ -3,8 +3,8 @@
 For each of N photos (10 objects each, seeds 0..N-1) it runs the pipeline
 with the true corners and with corners found automatically, matches perceived
 objects to the truth by nearest centre, and prints colour / shape / size
-accuracy, objects found, the largest and mean position error and wrong
-quadrants.  Speed: seconds per photo, against the baseline of drawing the
+accuracy, objects found, the largest and mean position error, wrong
+quadrants and the footprint area's relative error.  Speed: seconds per photo, against the baseline of drawing the
 photo itself (measured in the same run), as a ratio.
 """
 
@@ -35,6 +35,7 @@ def main() -> None:
         ok = {"color": 0, "shape": 0, "size": 0}
         total = found = extra = wrong_quad = 0
         errs: list[float] = []
+        area_err: list[float] = []
         t = time.perf_counter()
         scenes = [perceive(p.image, p.scene.desk, None if auto else p.corners) for p in photos]
         t_run = time.perf_counter() - t
@@ -49,12 +50,14 @@ def main() -> None:
                 o = s.objects[j]
                 found += 1
                 errs.append(d[j])
+                area_err.append(o.extra["features"]["area"] / tr.extra["area"] - 1)
                 wrong_quad += quadrant(o.x, o.y) != quadrant(tr.x, tr.y)
                 for a in ok:
                     ok[a] += getattr(o, a) == getattr(tr, a)
         acc = "  ".join(f"{a} {ok[a] / max(found, 1):.1%}" for a in ok)
         print(f"{label}: {acc}  found {found}/{total} (+{extra} extra)  position error max "
-              f"{max(errs) * 100:.2f} cm mean {np.mean(errs) * 100:.2f} cm  wrong quadrants {wrong_quad}")
+              f"{max(errs) * 100:.2f} cm mean {np.mean(errs) * 100:.2f} cm  wrong quadrants {wrong_quad}  "
+              f"area error median {np.median(area_err):+.1%} range {min(area_err):+.1%}..{max(area_err):+.1%}")
         print(f"  {t_run / len(photos):.3f} s per photo; drawing the photo (baseline) "
               f"{t_synth / len(photos):.3f} s; ratio {t_run / t_synth:.2f}")
 

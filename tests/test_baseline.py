@@ -81,3 +81,10 @@ def test_random_organizer_is_a_scikit_learn_estimator():
         RandomOrganizer(modalities="X").fit([])
     with pytest.raises(ValueError, match="random_state -1"):
         RandomOrganizer(random_state=-1).fit([])
+
+
+def test_random_organizer_cross_validates():
+    from sklearn.model_selection import cross_val_score
+    scenes = load_study()[:12]
+    scores = cross_val_score(RandomOrganizer(), np.array(scenes, dtype=object), cv=3)
+    assert scores.shape == (3,) and ((scores >= 0) & (scores <= 1)).all()

@@ -203,3 +203,13 @@ def test_input_checks():
         ForestOrganizer().fit(catalogue_scenes(3, 1)[0])
     with pytest.raises(ValueError, match="neither relations nor positions"):
         ForestOrganizer().fit(catalogue_scenes(3, 2))
+
+
+def test_decode_scenes_reports_conflicts_and_agrees_with_predict(study, decoding):
+    m = ForestOrganizer(modalities="V", decode="study").fit(study[:30])
+    held = study[30:36]
+    results = m.decode_scenes(held)
+    assert [r.relations for r in results] == m.predict(held)
+    assert all(0 <= r.resolved <= r.conflicts for r in results)
+    with pytest.raises(ValueError, match="decode 'best'"):
+        m.decode_scenes(held, method="best")

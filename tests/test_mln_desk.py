@@ -154,6 +154,9 @@ def test_pracmln_export_reads_back(fitted, person):
     assert db_text.count("---") == 1 and "color(O1, " in db_text
     dbs = parse_db(db_text, parse_mln(text))
     assert len(dbs) == 2 and len(dbs[0].atoms) == 7 * 6 + 7 + 42  # no self-relations unless asked
+    with_self = scene_database(person[0], desk, "HUV", self_relation="NONE")
+    assert with_self.atoms[("dir", ("o1", "o1", "NONE"))] is True
+    assert [a for (p, a) in with_self.atoms if p == "dir" and a[0] == a[1] and a[2] != "NONE"] == []
     assert pracmln_constant("p01-o3") == "P01-o3" and pracmln_constant("12") == "12"
     assert pracmln_constant("my cup") == "My_cup"
 
@@ -200,3 +203,12 @@ def test_cli_train_explain_export_import(person, tmp_path):
     bad.write_text("t = {A}\np(t)\n1 p(?x) ^ q(?x)\n")
     res = r.invoke(main, ["mln", "learn", str(bad), str(db), "--query", "p"])
     assert res.exit_code == 2 and f"{bad}:3:11: predicate 'q' is not declared" in res.output
+
+
+def test_organize_places_the_predicted_relations(fitted, person):
+    from deskorg import annotate
+
+    s = person[25].unplaced()
+    out = fitted.organize([s])[0]
+    assert out.placed
+    assert annotate(out).relations == fitted.predict([s])[0]

@@ -10,8 +10,8 @@ import pytest
 from deskorg.mln.ground import Compiled, ground
 from deskorg.mln.infer import by_predicate, gibbs_marginals, map_state, marginals
 from deskorg.mln.learn import EXACT, PLL, learn, log_likelihood, stack
-from deskorg.mln.parse import (And, Atom, Const, Database, Equal, Equiv, Implies, Not, Or, Var, parse_db,
-                               parse_mln, read_db, read_mln)
+from deskorg.mln.parse import (And, Atom, Database, Equal, Implies, Not, Or, Var, parse_db, parse_mln, read_db,
+                               read_mln)
 
 DATA = Path(__file__).parent / "data" / "mln"
 
@@ -326,3 +326,25 @@ def test_no_overflow_with_huge_weights():
             assert np.isfinite(ll) and np.isfinite(g).all()
             assert np.isfinite(p).all()
             assert np.allclose(np.where(net.allowed, p, 0).sum(1), 1.0)
+
+
+def test_equality_constraints_against_enumeration():
+    mln = parse_mln("""
+shape = {Round, Long}
+class = {Cup, Spoon}
+shape(obj, shape)
+is_a(obj, class!)
+0 shape(?o, +?s) ^ is_a(?o, +?c) ^ ?o =/= O1
+0.8 is_a(?a, Cup) ^ is_a(?b, Cup) ^ ?a = ?b
+-0.3 is_a(?o, Spoon) ^ !(?o = O2)
+""")
+    db = parse_db("shape(O1, Round)\nshape(O2, Long)\nshape(O3, Round)\n", mln)[0]
+    compiled = Compiled(mln, ["is_a"], [db])
+    w = _rand_weights(compiled, 3)
+    w[-2:] = [0.8, -0.3]
+    net = ground(compiled, db)
+    assert net.decomposable  # ?a = ?b keeps the second formula on one block
+    brute = Brute(compiled, db, w)
+    probs = marginals(net, w)
+    for atom in _all_query_atoms(brute):
+        assert _engine_marginal(net, probs, atom, compiled) == pytest.approx(brute.prob(atom), abs=1e-10)

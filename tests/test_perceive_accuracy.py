@@ -64,6 +64,12 @@ def test_positions_within_1cm_and_quadrants_all_correct(given_corners):
     assert all(quadrant(o.x, o.y) == quadrant(t.x, t.y) for t, o in pairs)
 
 
+def test_footprint_areas_within_15_percent(given_corners):
+    pairs, _ = given_corners
+    ratio = [o.extra["features"]["area"] / t.extra["area"] for t, o in pairs]
+    assert 0.85 < min(ratio) and max(ratio) < 1.15, (min(ratio), max(ratio))
+
+
 def test_auto_corners_same_accuracy():
     pairs, counts = _score(range(200, 203), auto=True)
     assert all(found == true for found, true in counts)
@@ -87,9 +93,9 @@ def test_scene_carries_confidences_footprints_and_no_haptics():
         assert min(xs) <= o.x <= max(xs) and min(ys) <= o.y <= max(ys)
 
 
-def test_top_view_camera_and_noisier_photo():
-    # straight overhead (no foreshortening) and a noisier, blurrier sensor
-    for kw in ({"perspective": 0.0}, {"noise": 6.0, "blur": 1.5}):
+def test_top_view_camera_noisier_photo_and_dark_desk():
+    # straight overhead (no foreshortening), a noisier, blurrier sensor, a dark wood desk
+    for kw in ({"perspective": 0.0}, {"noise": 6.0, "blur": 1.5}, {"desk_color": (55, 75, 105)}):
         p = synth_photo(8, seed=11, **kw)
         pairs = _match(p.scene, perceive(p.image, p.scene.desk, p.corners))
         assert np.mean([t.color == o.color and t.shape == o.shape for t, o in pairs]) >= 0.85, kw

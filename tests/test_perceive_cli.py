@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import pytest
 from click.testing import CliRunner
@@ -96,7 +94,6 @@ def test_photo_to_organised_desk_end_to_end(photo, tmp_path):
     """perceive -> haptics -> organize (the forest engineer's model), as docs/perception.md shows."""
     pytest.importorskip("deskorg.models")
     d, _, corners = photo
-    exe = [sys.executable, "-m", "deskorg"]
     data = tmp_path / "study.jsonl"
     steps = [
         ["simulate", "study", "--participants", "2", "--scenes", "12", "--objects", "6", "-o", data],
@@ -109,8 +106,8 @@ def test_photo_to_organised_desk_end_to_end(photo, tmp_path):
     ]
     (d / "m.csv").write_text(MEASUREMENTS)
     for step in steps:
-        r = subprocess.run(exe + [str(a) for a in step], capture_output=True, text=True, timeout=300)
-        assert r.returncode == 0, (step[0], r.stderr)
+        r = _run(*step)
+        assert r.exit_code == 0, (step[0], r.output)
     (organised,) = read_scenes(tmp_path / "organised.jsonl")
     assert organised.k == 6 and organised.placed and organised.relations is not None
     assert list((tmp_path / "pics").glob("*.png"))

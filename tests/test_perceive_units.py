@@ -95,6 +95,13 @@ def test_find_desk_corners_finds_the_desk():
         assert np.max(np.hypot(*(found - p.corners).T)) < 3.0, (found, p.corners)
 
 
+def test_a_desk_cut_off_by_the_frame_is_refused():
+    p = synth_photo(4, seed=5)
+    cropped = p.image[:660].copy()  # the near edge is out of the picture
+    with pytest.raises(CornerError, match="cut.png: the desk's near-left corner .* is on the edge of the photo"):
+        find_desk_corners(cropped, source="cut.png")
+
+
 def test_no_desk_in_view_is_a_clear_error():
     rng = np.random.default_rng(0)
     noise = rng.integers(0, 255, (300, 400, 3), dtype=np.uint8)

@@ -301,3 +301,40 @@ def test_follow_up_survey_three_conditions_in_random_order(app, admin):
     # the model's desk was learned from p02's scenes only: it differs from a uniform random one
     row = stored(app, "SELECT scene_json FROM survey_items WHERE participant_id = 1 AND condition = 'model'")[0]
     assert json.loads(row[0])["relations"]["quad"]
+
+
+def test_survey_with_the_default_generalised_model(tmp_path):
+    pytest.importorskip("deskorg.layout")
+    app = create_app(tmp_path / "study.sqlite", TOKEN)  # the random forest organiser
+    adm = client(app)
+    sid = create_study(adm, scenes="4", objects="5", survey_scenes="2")
+    toks = invite(adm, sid, 3)
+    for i, tok in enumerate(toks):
+        complete(client(app), tok, seed=i)
+    r = adm.post(f"/admin/studies/{sid}/survey", headers=ADMIN)
+    assert r.status_code == 200, r.text
+    assert sorted(r.json()["prepared"]) == ["p01", "p02", "p03"]
+    rows = stored(app, "SELECT condition, method, scene_json FROM survey_items WHERE condition = 'model'")
+    assert len(rows) == 6 and {m for _, m, _ in rows} == {"ForestOrganizer"}
+    for _, _, js in rows:
+        objs = json.loads(js)["objects"]
+        assert len(objs) == 5 and all("x" in o and "y" in o for o in objs)
+
+
+def test_a_failing_model_is_reported_and_nothing_half_made(tmp_path):
+    class Broken:
+        def fit(self, scenes, y=None):
+            return self
+
+        def organize(self, scenes):
+            raise RuntimeError("no layout today")
+
+    app = create_app(tmp_path / "study.sqlite", TOKEN, organizer=lambda study: Broken())
+    adm = client(app)
+    sid = create_study(adm)
+    for i, tok in enumerate(invite(adm, sid, 2)):
+        complete(client(app), tok, seed=i)
+    r = adm.post(f"/admin/studies/{sid}/survey", headers=ADMIN)
+    assert r.status_code == 422 and "participant p01: the model could not organise" in r.text
+    assert "no layout today" in r.text
+    assert stored(app, "SELECT COUNT(*) FROM survey_items")[0][0] == 0

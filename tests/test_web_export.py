@@ -149,3 +149,12 @@ def test_export_needs_a_study_choice_when_there_are_several(tmp_path):
     bad.write_text("hello, I am not a database" * 100)
     r = CliRunner().invoke(main, ["study", "export", "--db", str(bad), "-o", str(tmp_path / "o2")])
     assert r.exit_code != 0 and "not a database" in r.output and not (tmp_path / "o2").exists()
+
+
+def test_exported_scenes_train_a_tailored_model(finished, tmp_path):
+    pytest.importorskip("deskorg.forest")
+    out = tmp_path / "export"
+    CliRunner().invoke(main, ["study", "export", "--db", str(finished["path"]), "-o", str(out)])
+    r = CliRunner().invoke(main, ["train", str(out / "scenes.jsonl"), "--person", "p02", "-o", str(tmp_path / "m")])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "m").stat().st_size > 0

@@ -51,6 +51,7 @@ def test_researcher_pages_need_the_token(app):
         assert c.get(path).status_code == 401, path
         assert c.get(path, headers={"Authorization": "Bearer wrong"}).status_code == 401, path
         assert c.get(path, headers={"Authorization": f"Basic {TOKEN}"}).status_code == 401, path
+        assert c.get(path, headers={"Authorization": "Bearer t\u00f6ken".encode()}).status_code == 401, path
         assert c.get(path, headers=ADMIN).status_code == 200, path
     r = c.post(f"/admin/studies/{sid}/invite", data={"count": "3"}, headers={"Authorization": "Bearer wrong"})
     assert r.status_code == 401
@@ -109,7 +110,7 @@ def test_csrf_is_required_on_every_cookie_authenticated_post(app):
     c = client(app)
     r = c.get(f"/p/{tok}/")
     csrf = csrf_of(r.text)
-    for sent in (None, "", "forged", csrf[:-1]):
+    for sent in (None, "", "forged", csrf[:-1], "f\u00f6rged \u2603"):
         data = {"agree": "yes"} if sent is None else {"agree": "yes", "csrf_token": sent}
         assert c.post(f"/p/{tok}/consent", data=data).status_code == 403
     assert app.state.db.participants(sid)[0].consented_at is None

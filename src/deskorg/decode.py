@@ -67,7 +67,9 @@ SECTOR_CLEARANCE = 1e-3
 #: the quadrant margin realisability assumes (the layout's default)
 DECODE_MARGIN = 0.02
 #: wall-clock budget of the joint decoder's cutting-plane loop (seconds); past it the greedy decode is used
-JOINT_TIME_LIMIT = 20.0
+JOINT_TIME_LIMIT = 10.0
+#: node budget of the joint decoder's branch and bound over quadrant assignments
+MAX_NODES = 200_000
 
 # A pair option is (relation of a to b, relation of b to a).
 _DIR_OPTIONS = tuple((r, DIRECTIONS[(i + 4) % 8]) for i, r in enumerate(DIRECTIONS))
@@ -81,13 +83,16 @@ class DecodeResult:
     """A decoded scene: complete, consistent ``relations``; ``conflicts``: how many of the raw
     argmax predictions (object quadrants and unordered-pair relations) had to change;
     ``resolved``: how many of those now hold a consistent value (the rest were left NONE);
-    ``score``: the decoded scene's summed log-probability; ``method``: the decoder used."""
+    ``score``: the decoded scene's summed log-probability; ``method``: the decoder used;
+    ``optimal``: whether the joint decoder proved ``relations`` the most probable realisable scene
+    (False only when it ran out of its time or node budget, and always False for "study")."""
 
     relations: Relations
     conflicts: int
     resolved: int
     method: str
     score: float
+    optimal: bool = False
 
 
 # --- checks -----------------------------------------------------------------------------
@@ -140,9 +145,9 @@ class _Geometry:
             x0, y0, x1, y1 = self.regions[quad[i]]
             w, d = _footprint(self.objects[i], i in inside)
             n = col[i]
+            # an object too big for a quadrant is treated as a point here; the layout will name it
+            w, d = min(w, x1 - x0), min(d, y1 - y0)
             lo[n], hi[n], lo[k + n], hi[k + n] = x0 + w / 2, x1 - w / 2, y0 + d / 2, y1 - d / 2
-            if lo[n] > hi[n] or lo[k + n] > hi[k + n]:
-                return None
         T = 2 * k
         lo[T], hi[T] = 0.0, MAX_SLACK
         rows = _Rows()
@@ -173,13 +178,13 @@ class _Geometry:
             return r[2] - r[0], r[3] - r[1]
         return max((o.w - wi) / 2 - IN_CLEARANCE, 0.0), max((o.d - di) / 2 - IN_CLEARANCE, 0.0)
 
-    def holds(self, pos: np.ndarray, a: str, b: str, option: tuple[str, str]) -> bool:
-        """Whether the witness ``pos`` already satisfies ``option`` for the pair (a, b)."""
-        ia, ib = self.ids.index(a), self.ids.index(b)
+    def holds(self, pos: np.ndarray, a: str, b: str, option: tuple[str, str], ids: Sequence[str]) -> bool:
+        """Whether the witness ``pos`` (rows following ``ids``) already satisfies ``option`` for (a, b)."""
+        ia, ib = ids.index(a), ids.index(b)
         delta = pos[ia] - pos[ib]
         if option in (_IN_AB, _IN_BA):
             inner, outer = (ia, ib) if option == _IN_AB else (ib, ia)
-            hx, hy = self._in_box(self.ids[inner], self.ids[outer])
+            hx, hy = self._in_box(ids[inner], ids[outer])
             dd = np.abs(pos[inner] - pos[outer])
             # the region bound for a contained object is looser, so containment alone suffices
             return bool(dd[0] <= hx - 1e-9 and dd[1] <= hy - 1e-9)
@@ -257,17 +262,18 @@ class _Scores:
 # --- the study's procedure, and the greedy it generalises ------------------------------
 
 def _greedy(geo: _Geometry, quad: Mapping[str, int],
-            queue: Sequence[tuple[tuple[str, str], list[tuple[str, str]]]]
-            ) -> tuple[dict[tuple[str, str], tuple[str, str]], int]:
+            queue: Sequence[tuple[tuple[str, str], list[tuple[str, str]]]],
+            members: Sequence[str] | None = None) -> tuple[dict[tuple[str, str], tuple[str, str]], int]:
     """Decide the pairs of ``queue`` in order, each to its first option consistent with those before.
 
-    Pairs not in ``queue`` are NONE (different quadrants).  Consistency is
+    ``members`` (default: all objects, in id order) are the objects concerned;
+    their pairs not in ``queue`` are NONE (different quadrants).  Consistency is
     exact: an option is accepted when the current witness placement already
     satisfies it, else when an LP finds a placement satisfying it together
     with everything accepted.  Returns the pair options and how many pairs got
     no consistent option (left NONE).
     """
-    ids = geo.ids
+    ids = tuple(geo.ids if members is None else members)
     pairs: dict[tuple[str, str], tuple[str, str]] = {}
     inside: dict[str, str] = {}
     holds: dict[str, int] = {}
@@ -287,11 +293,11 @@ def _greedy(geo: _Geometry, quad: Mapping[str, int],
                 if not (_star_ok(inside, holds, inner, outer)
                         and can_contain(geo.objects[inner], geo.objects[outer])):
                     continue
-            if pos is not None and geo.holds(pos, a, b, opt):
+            if pos is not None and geo.holds(pos, a, b, opt, ids):
                 break
             trial = dict(pairs)
             trial[(a, b)] = opt
-            w = geo.witness(quad, {p: o for p, o in trial.items() if o != _NONE})
+            w = geo.witness(quad, {p: o for p, o in trial.items() if o != _NONE}, ids)
             if w is not None:
                 pos = w
                 break
@@ -336,13 +342,33 @@ def _decode_study(sc: _Scores, geo: _Geometry) -> DecodeResult:
         forward = key == (a, b)
         order = np.argsort(-sc.pd[idx[a], idx[b]], kind="stable")
         queue.append((key, [_option_for(RELATIONS[int(r)], forward) for r in order]))
-    pairs, unresolved = _greedy(geo, quad, queue)
+    # quadrants do not interact: one greedy (and smaller LPs) per quadrant
+    pairs = {p: _NONE for p in sc.options}
+    unresolved = 0
+    for q in QUADRANTS:
+        members = [i for i in ids if quad[i] == q]
+        if len(members) >= 2:
+            got, unres = _greedy(geo, quad, [(p, o) for p, o in queue if quad[p[0]] == q], members)
+            pairs.update(got)
+            unresolved += unres
     conflicts = sc.changes(quad, pairs)
     return DecodeResult(_to_relations(ids, quad, pairs), conflicts, conflicts - unresolved, "study",
                         sc.score(quad, pairs))
 
 
 # --- the joint decoder --------------------------------------------------------------------
+#
+# Exact, in two nested searches.  For a quadrant assignment Q the objective is
+#     J(Q) = sum_i log P(quad_i) + sum_{pairs across quadrants} s_NONE + sum_q G(members of q)
+# where G(M) is the best realisable choice of options for the pairs of M.  G(M) is at most
+# the sum of each pair's best non-NONE option, which gives the geometry-free bound R(Q) >= J(Q):
+# a Potts-type function of Q.  The outer search is a depth-first branch and bound over Q with
+# that bound; at a leaf it evaluates J(Q) exactly (cached per member set).  The inner problem
+# G(M) is usually its unconstrained optimum (checked by one LP); otherwise a small MILP over
+# pair options (HiGHS), with geometry added lazily as cuts.  Why not one MILP over everything:
+# HiGHS takes seconds on the Potts part (objects attracted to and repelled from each other's
+# quadrant), while the branch and bound settles it in milliseconds for the usual, mostly
+# confident, quadrant probabilities.
 
 def _triangle_table() -> np.ndarray:
     """``T[d_ab, d_bc, d_ac]``: whether three points can have these directions (narrowed sectors).
@@ -370,152 +396,219 @@ _TRIANGLES = _triangle_table()
 _DIR_INDEX = {r: i for i, r in enumerate(DIRECTIONS)}
 
 
-class _Master:
-    """The joint problem without geometry, as a MILP; geometry enters lazily as cuts.
+def _geometry_cuts(geo: _Geometry, quad, local, members) -> list[list[tuple[tuple[str, str], tuple[str, str]]]]:
+    """Sets of pair options (of one quadrant's ``members``) that no positions realise; empty if realisable.
 
-    Variables: one binary per (object, quadrant) and per (pair, option), and
-    for each pair and quadrant a continuous |u_aq - u_bq|.  Constraints: one
-    quadrant per object, one option per pair, NONE exactly when the quadrants
-    differ (the metric-labelling form NONE >= 1/2 sum_q |u_aq - u_bq|, tight
-    for the LP relaxation), IN as stars.  Every cut says "not all of these
-    pair options together"; a set of directions that no positions realise is
-    unrealisable in any quadrant (all quadrants are equal boxes and sectors
-    are translation-invariant), so the cuts are valid and the master's
-    optimum is an upper bound until it is realisable, and then optimal.
+    Three-object conflicts come from the triangle table; when the triangles
+    are fine but the LP fails, a minimal infeasible set is found by deletion
+    filtering (drop each option in turn; keep it only if it is needed).
     """
+    cuts = []
+    for a, b, c in itertools.combinations(members, 3):  # members are in id order
+        oab, obc, oac = local[(a, b)], local[(b, c)], local[(a, c)]
+        if oab[0] in _DIR_INDEX and obc[0] in _DIR_INDEX and oac[0] in _DIR_INDEX:
+            if not _TRIANGLES[_DIR_INDEX[oab[0]], _DIR_INDEX[obc[0]], _DIR_INDEX[oac[0]]]:
+                cuts.append([((a, b), oab), ((b, c), obc), ((a, c), oac)])
+    if cuts:
+        return cuts
+    # up to three objects without IN, the triangle table is exact (points can shrink to fit)
+    if len(members) <= 3 and all(o[0] in _DIR_INDEX for o in local.values()):
+        return cuts
+    if geo.witness(quad, local, members) is not None:
+        return cuts
+    needed = dict(local)
+    for p in list(local):
+        trial = {pp: o for pp, o in needed.items() if pp != p}
+        if geo.witness(quad, trial, members) is None:
+            needed = trial
+    return [list(needed.items())]
 
-    def __init__(self, sc: "_Scores"):
-        self.sc = sc
-        ids = sc.ids
-        k = len(ids)
-        self.cost: list[float] = []
-        self.lo: list[float] = []
-        self.hi: list[float] = []
-        self.integ: list[int] = []
-        self.rows = _Rows()
-        self.u = [[self._var(-float(sc.lq[i, q]), True) for q in range(len(QUADRANTS))] for i in range(k)]
-        for i in range(k):
-            self.rows.add({self.u[i][q]: 1.0 for q in range(len(QUADRANTS))}, 1.0, 1.0)
-        self.z: dict[tuple[str, str], dict[tuple[str, str], int]] = {}
-        idx = {oid: n for n, oid in enumerate(ids)}
+
+def _stars_ok(local: Mapping[tuple[str, str], tuple[str, str]]) -> bool:
+    inside: dict[str, str] = {}
+    for (a, b), o in local.items():
+        if o in (_IN_AB, _IN_BA):
+            inner, outer = (a, b) if o == _IN_AB else (b, a)
+            if inner in inside:
+                return False
+            inside[inner] = outer
+    return not any(outer in inside for outer in inside.values())
+
+
+class _Inner:
+    """G(M): the best realisable options for the pairs of one quadrant's members (cached)."""
+
+    def __init__(self, sc: "_Scores", geo: _Geometry, deadline: float):
+        self.sc, self.geo, self.deadline = sc, geo, deadline
+        self.cache: dict[tuple[str, ...], tuple[float, dict, bool]] = {}
+        # each pair's options within a quadrant (NONE excluded), best first
+        self.opts = {p: sorted(((o, s) for o, s in opts if o != _NONE), key=lambda t: -t[1])
+                     for p, opts in sc.options.items()}
+
+    def best(self, members: tuple[str, ...]) -> tuple[float, dict, bool]:
+        """(G, options, proven optimal) for ``members`` (in id order) sharing a quadrant."""
+        hit = self.cache.get(members)
+        if hit is None:
+            hit = self.cache[members] = self._solve(members)
+        return hit
+
+    @staticmethod
+    def _triangle_rows(rows: _Rows, z, tri: Sequence[tuple[str, str]]) -> None:
+        """Forbid every unrealisable direction triple of one triangle (pairs ab, bc, ac) at once:
+        for each choice of ab and bc, at most one of "ab", "bc", "an ac that cannot go with them"."""
+        ab, bc, ac = tri
+        for o1, v1 in z[ab].items():
+            if o1[0] not in _DIR_INDEX:
+                continue
+            for o2, v2 in z[bc].items():
+                if o2[0] not in _DIR_INDEX:
+                    continue
+                bad = [v3 for o3, v3 in z[ac].items() if o3[0] in _DIR_INDEX
+                       and not _TRIANGLES[_DIR_INDEX[o1[0]], _DIR_INDEX[o2[0]], _DIR_INDEX[o3[0]]]]
+                if bad:
+                    rows.add({v1: 1.0, v2: 1.0, **{v3: 1.0 for v3 in bad}}, ub=2.0)
+
+    def _solve(self, members: tuple[str, ...]) -> tuple[float, dict, bool]:
+        pairs = list(itertools.combinations(members, 2))
+        local = {p: self.opts[p][0][0] for p in pairs}
+        quad = {m: 1 for m in members}  # quadrants are equal boxes: any one will do
+        if _stars_ok(local) and not _geometry_cuts(self.geo, quad, local, members):
+            return sum(self.opts[p][0][1] for p in pairs), local, True
+        # a MILP over the options: one binary each, IN as stars, geometry as lazy cuts
+        rows = _Rows()
+        cost: list[float] = []
+        z: dict[tuple[str, str], dict[tuple[str, str], int]] = {}
+        for p in pairs:
+            z[p] = {}
+            for o, sc in self.opts[p]:
+                z[p][o] = len(cost)
+                cost.append(-sc)
+            rows.add({v: 1.0 for v in z[p].values()}, 1.0, 1.0)
         ins: dict[str, list[int]] = {}
-        holds_in: list[tuple[str, str, int]] = []
-        for (a, b), opts in sc.options.items():
-            ia, ib = idx[a], idx[b]
-            zs = {o: self._var(-s, True) for o, s in opts}
-            self.z[(a, b)] = zs
-            self.rows.add({z: 1.0 for z in zs.values()}, 1.0, 1.0)
-            znone = zs[_NONE]
-            diff = {znone: -2.0}
-            for q in range(len(QUADRANTS)):
-                t = self._var(0.0, False)
-                ua, ub = self.u[ia][q], self.u[ib][q]
-                self.rows.add({t: 1.0, ua: -1.0, ub: 1.0}, 0.0)
-                self.rows.add({t: 1.0, ua: 1.0, ub: -1.0}, 0.0)
-                self.rows.add({ua: 1.0, ub: 1.0, znone: 1.0}, ub=2.0)
-                diff[t] = 1.0
-            self.rows.add(diff, ub=0.0)  # sum_q |u_aq - u_bq| <= 2 NONE
+        links = []
+        for (a, b), zs in z.items():
             for o, inner, outer in ((_IN_AB, a, b), (_IN_BA, b, a)):
                 if o in zs:
                     ins.setdefault(inner, []).append(zs[o])
-                    holds_in.append((inner, outer, zs[o]))
-        for zlist in ins.values():
-            if len(zlist) > 1:
-                self.rows.add({z: 1.0 for z in zlist}, ub=1.0)  # one container at most
-        for inner, outer, z in holds_in:
-            chain = {z2: 1.0 for z2 in ins.get(outer, [])}
-            if chain:  # a contained object is not itself in something
-                chain[z] = 1.0
-                self.rows.add(chain, ub=1.0)
-        self.cuts = 0
-
-    def _var(self, c: float, integer: bool) -> int:
-        self.cost.append(c)
-        self.lo.append(0.0)
-        self.hi.append(1.0 if integer else 2.0)
-        self.integ.append(1 if integer else 0)
-        return len(self.cost) - 1
-
-    def forbid(self, choice: Sequence[tuple[tuple[str, str], tuple[str, str]]]) -> None:
-        """Add the cut: these (pair, option) choices are not all taken together."""
-        self.rows.add({self.z[p][o]: 1.0 for p, o in choice}, ub=len(choice) - 1.0)
-        self.cuts += 1
-
-    def solve(self, time_limit: float):
-        n = len(self.cost)
-        res = milp(np.array(self.cost), constraints=[self.rows.constraint(n)], integrality=np.array(self.integ),
-                   bounds=Bounds(np.array(self.lo), np.array(self.hi)),
-                   options={"time_limit": time_limit, "mip_rel_gap": 1e-9})
-        if res.x is None:
-            return None
-        x = res.x
-        ids = self.sc.ids
-        quad = {oid: QUADRANTS[int(np.argmax([x[v] for v in self.u[i]]))] for i, oid in enumerate(ids)}
-        pairs = {p: max(zs.items(), key=lambda t: x[t[1]])[0] for p, zs in self.z.items()}
-        return quad, pairs
-
-
-def _pair_of(a: str, b: str, idx: Mapping[str, int]) -> tuple[tuple[str, str], bool]:
-    return ((a, b), True) if idx[a] < idx[b] else ((b, a), False)
-
-
-def _geometry_cuts(geo: _Geometry, quad, pairs) -> list[list[tuple[tuple[str, str], tuple[str, str]]]]:
-    """Sets of pair options that no positions realise, one or more per unrealisable quadrant.
-
-    Three-object conflicts come from the triangle table; a quadrant whose
-    triangles are all fine but whose LP fails gets a minimal infeasible set by
-    deletion filtering (drop each option in turn; keep it only if needed).
-    """
-    ids = geo.ids
-    idx = {oid: n for n, oid in enumerate(ids)}
-    cuts = []
-    for q in QUADRANTS:
-        members = [i for i in ids if quad[i] == q]
-        if len(members) < 2:
-            continue
-        local = {p: o for p, o in pairs.items() if quad[p[0]] == q and quad[p[1]] == q}
-        found = False
-        for a, b, c in itertools.combinations(members, 3):  # members are in id order
-            oab, obc, oac = local[(a, b)], local[(b, c)], local[(a, c)]
-            if oab[0] in _DIR_INDEX and obc[0] in _DIR_INDEX and oac[0] in _DIR_INDEX:
-                if not _TRIANGLES[_DIR_INDEX[oab[0]], _DIR_INDEX[obc[0]], _DIR_INDEX[oac[0]]]:
-                    cuts.append([((a, b), oab), ((b, c), obc), ((a, c), oac)])
-                    found = True
-        if found or geo.witness(quad, local, members) is not None:
-            continue
-        needed = dict(local)
-        for p in list(local):
-            trial = {pp: o for pp, o in needed.items() if pp != p}
-            if geo.witness(quad, trial, members) is None:
-                needed = trial
-        cuts.append(list(needed.items()))
-    return cuts
+                    links.append((outer, zs[o]))
+        for zl in ins.values():
+            if len(zl) > 1:
+                rows.add({v: 1.0 for v in zl}, ub=1.0)  # one container at most
+        for outer, v in links:
+            if outer in ins:  # no chains: whatever holds something is not itself in something
+                rows.add({v: 1.0, **{v2: 1.0 for v2 in ins[outer]}}, ub=1.0)
+        n = len(cost)
+        optimal = True
+        while True:
+            left = self.deadline - time.monotonic()
+            res = milp(np.array(cost), constraints=[rows.constraint(n)], integrality=np.ones(n),
+                       bounds=Bounds(np.zeros(n), np.ones(n)),
+                       options={"time_limit": max(left, 0.05), "mip_rel_gap": 1e-9})
+            if res.x is None:  # out of time (or nothing realisable): fall back to the greedy
+                break
+            local = {p: max(zs.items(), key=lambda t: res.x[t[1]])[0] for p, zs in z.items()}
+            cuts = _geometry_cuts(self.geo, quad, local, members)
+            if not cuts:
+                if res.status != 0:
+                    optimal = False
+                return -float(res.fun), local, optimal
+            for cut in cuts:
+                if len(cut) == 3 and all(o[0] in _DIR_INDEX for _, o in cut):
+                    self._triangle_rows(rows, z, [p for p, _ in cut])
+                else:
+                    rows.add({z[p][o]: 1.0 for p, o in cut}, ub=len(cut) - 1.0)
+            if left <= 0:
+                break
+        queue = [(p, [o for o, _ in self.opts[p]]) for p in pairs]
+        got, unresolved = _greedy(self.geo, quad, queue, members)
+        score = sum(dict(self.sc.options[p])[o] for p, o in got.items()) if not unresolved else -math.inf
+        return score, got, False
 
 
 def _decode_joint(sc: _Scores, geo: _Geometry) -> DecodeResult:
-    quad = dict(sc.raw_quad)
-    best = {p: max(opts, key=lambda t: t[1])[0] for p, opts in sc.options.items()}
+    ids = sc.ids
+    k = len(ids)
+    quad0 = dict(sc.raw_quad)
+    best_opts = {p: max(opts, key=lambda t: t[1])[0] for p, opts in sc.options.items()}
     # the unconstrained optimum: if it is realisable it is the answer
-    if _consistent(geo, quad, best):
-        return _result(sc, quad, best, 0)
-    master = _Master(sc)
+    if _consistent(geo, quad0, best_opts):
+        return _result(sc, quad0, best_opts, 0, True)
     deadline = time.monotonic() + JOINT_TIME_LIMIT
-    while True:
-        left = deadline - time.monotonic()
-        found = master.solve(max(left, 0.1)) if left > 0 else None
-        if found is None:
-            break
-        cuts = _geometry_cuts(geo, *found)
-        if not cuts:
-            return _result(sc, found[0], found[1], 0)
-        for cut in cuts:
-            master.forbid(cut)
-    # out of time (never seen in the benchmarks): the greedy decode on pair scores
-    queue = [(p, [o for o, _ in sorted(opts, key=lambda t: -t[1])])
-             for p, opts in sorted(sc.options.items(), key=lambda t: -max(s for _, s in t[1]))
-             if quad[p[0]] == quad[p[1]]]
-    pairs, unresolved = _greedy(geo, quad, queue)
-    return _result(sc, quad, pairs, unresolved)
+    inner = _Inner(sc, geo, deadline)
+    idx = {oid: n for n, oid in enumerate(ids)}
+    none = np.zeros((k, k))
+    same = np.zeros((k, k))
+    for (a, b), opts in sc.options.items():
+        d = dict(opts)
+        none[idx[a], idx[b]] = none[idx[b], idx[a]] = d[_NONE]
+        same[idx[a], idx[b]] = same[idx[b], idx[a]] = max(s for o, s in opts if o != _NONE)
+    W = same - none  # the bonus of sharing a quadrant, before geometry
+    const = float(np.triu(none, 1).sum())
+    lq = sc.lq
+
+    def value(assign: Sequence[int]) -> tuple[float, dict, bool]:
+        """J(Q) for a complete assignment (quadrant indices in id order)."""
+        total = const + float(sum(lq[i, assign[i]] for i in range(k)))
+        pairs: dict[tuple[str, str], tuple[str, str]] = {}
+        proven = True
+        for q in range(len(QUADRANTS)):
+            members = tuple(ids[i] for i in range(k) if assign[i] == q)
+            for a, b in itertools.combinations(members, 2):
+                total -= none[idx[a], idx[b]]
+            if len(members) >= 2:
+                g, local, ok = inner.best(members)
+                total += g
+                pairs.update(local)
+                proven &= ok
+        for p in sc.options:
+            pairs.setdefault(p, _NONE)
+        return total, pairs, proven
+
+    # incumbent: the argmax quadrants
+    start = [QUADRANTS.index(quad0[i]) for i in ids]
+    best_val, best_pairs, proven = value(start)
+    best_assign = list(start)
+    # branch and bound, most confident objects first
+    order = sorted(range(k), key=lambda i: -(np.sort(lq[i])[-1] - np.sort(lq[i])[-2]))
+    pos_w = np.maximum(W, 0.0)
+    assign = [-1] * k
+    gain = lq.copy()  # gain[i, q]: lq + bonuses from assigned objects sharing q
+    nodes = 0
+    budget_hit = False
+
+    def rest_bound(depth: int) -> float:
+        un = order[depth:]
+        if not un:
+            return 0.0
+        sub = pos_w[np.ix_(un, un)]
+        return float(gain[un].max(axis=1).sum() + np.triu(sub, 1).sum())
+
+    def search(depth: int, fixed: float) -> None:
+        nonlocal best_val, best_pairs, best_assign, nodes, budget_hit, proven
+        nodes += 1
+        if depth == k:
+            val, pairs, ok = value(assign)
+            if val > best_val + 1e-12:
+                best_val, best_pairs, best_assign, proven = val, pairs, list(assign), ok
+            return
+        if nodes > MAX_NODES or time.monotonic() > deadline:
+            budget_hit = True
+            return
+        i = order[depth]
+        for q in np.argsort(-gain[i], kind="stable"):
+            q = int(q)
+            assign[i] = q
+            col = W[:, i]
+            gain[:, q] += col
+            bound = const + fixed + gain[i, q] - col[i] + rest_bound(depth + 1)
+            if bound > best_val + 1e-9:
+                search(depth + 1, fixed + gain[i, q] - col[i])
+            gain[:, q] -= col
+            assign[i] = -1
+
+    search(0, 0.0)
+    quad = {ids[i]: QUADRANTS[best_assign[i]] for i in range(k)}
+    return _result(sc, quad, best_pairs, 0, proven and not budget_hit)
 
 
 def _consistent(geo: _Geometry, quad, pairs) -> bool:
@@ -525,10 +618,10 @@ def _consistent(geo: _Geometry, quad, pairs) -> bool:
     return geo.witness(quad, {p: o for p, o in pairs.items() if o != _NONE}) is not None
 
 
-def _result(sc: _Scores, quad, pairs, unresolved: int) -> DecodeResult:
+def _result(sc: _Scores, quad, pairs, unresolved: int, exact: bool) -> DecodeResult:
     conflicts = sc.changes(quad, pairs)
     return DecodeResult(_to_relations(sc.ids, quad, pairs), conflicts, conflicts - unresolved, "joint",
-                        sc.score(quad, pairs))
+                        sc.score(quad, pairs), exact)
 
 
 # --- entry point ------------------------------------------------------------------------
@@ -545,5 +638,5 @@ def decode(probs: RelationProbs, scene: Scene, method: str = "joint") -> DecodeR
     geo = _Geometry(scene)
     if scene.k < 2:
         quad = dict(sc.raw_quad)
-        return DecodeResult(_to_relations(scene.ids, quad, {}), 0, 0, method, sc.score(quad, {}))
+        return DecodeResult(_to_relations(scene.ids, quad, {}), 0, 0, method, sc.score(quad, {}), method == "joint")
     return _decode_study(sc, geo) if method == "study" else _decode_joint(sc, geo)

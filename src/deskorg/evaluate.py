@@ -222,6 +222,10 @@ def _run_job(job: _Job, train: list[Scene], test: list[Scene], prototype) -> lis
     return out
 
 
+def _run_indexed(n: int, job: _Job, train: list[Scene], test: list[Scene], prototype) -> tuple[int, list[dict]]:
+    return n, _run_job(job, train, test, prototype)
+
+
 def _run_job_in_group(job: _Job, group: list[Scene], prototype) -> list[dict]:
     return _run_job(job, [group[i] for i in job.train], [group[i] for i in job.test], prototype)
 
@@ -248,7 +252,7 @@ def _noise_data(scenes: Sequence[Scene] | None, p: float, seed: int, n_scenes: i
     return [s.with_objects([corrupt(o, p, rng) for o in s.objects], s.relations) for s in scenes]
 
 
-def plan(scenes: Sequence[Scene] | None, protocols: Sequence[str], models: Sequence[str],
+def _plan(scenes: Sequence[Scene] | None, protocols: Sequence[str], models: Sequence[str],
          modalities: Sequence[str], folds: int, seed: int, noise_levels: Sequence[float] = NOISE_LEVELS,
          noise_scenes: int = 30, people: int | Sequence[str] | None = None
          ) -> tuple[list[_Job], dict[str, list[Scene]]]:
@@ -319,10 +323,15 @@ def _execute(jobs: list[_Job], groups: dict[str, list[Scene]], prototypes: Mappi
     desc = f"evaluating {len(jobs)} jobs x {len(jobs[0].modalities) if jobs else 0} modality sets"
     if backend == "local":
         from joblib import Parallel, delayed
-        calls = (delayed(_run_job)(j, [groups[j.group][i] for i in j.train], [groups[j.group][i] for i in j.test],
-                                   prototypes.get(j.model)) for j in jobs)
-        runner = Parallel(n_jobs=n_jobs, return_as="generator")
-        return list(wrap(runner(calls), desc, total=len(jobs)))
+        calls = (delayed(_run_indexed)(n, j, [groups[j.group][i] for i in j.train],
+                                       [groups[j.group][i] for i in j.test], prototypes.get(j.model))
+                 for n, j in enumerate(jobs))
+        # Unordered, so that the progress bar moves as jobs finish; put back in job order after.
+        runner = Parallel(n_jobs=n_jobs, return_as="generator_unordered")
+        out: list[list[dict] | None] = [None] * len(jobs)
+        for n, recs in wrap(runner(calls), desc, total=len(jobs)):
+            out[n] = recs
+        return out  # type: ignore[return-value]
     if backend == "dask":
         return _execute_dask(jobs, groups, prototypes, scheduler, wrap, desc)
     raise ValueError(f"backend {backend!r} is not known; expected local or dask")
@@ -571,7 +580,7 @@ def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str]
         if bad:
             raise ValueError(f"comparison condition {', '.join(bad)} is not in the run "
                              f"(models {', '.join(names)}; modalities {', '.join(mods)})")
-    jobs, groups = plan(scenes, protocols, names, mods, folds, seed, noise_levels, noise_scenes, people)
+    jobs, groups = _plan(scenes, protocols, names, mods, folds, seed, noise_levels, noise_scenes, people)
 
     t0 = time.perf_counter()
     done = _execute(jobs, groups, prototypes, n_jobs, backend, scheduler, progress)

@@ -29,7 +29,8 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-from ..domain import (DOMAINS, MODALITY_ATTRIBUTES, QUADRANTS, RELATIONS, RelationProbs, Relations, Scene, modality_attributes,
+from ..domain import (DOMAINS, MODALITY_ATTRIBUTES, QUADRANTS, RELATIONS, RelationProbs, Relations, Scene,
+                      modality_attributes,
                       parse_modalities)
 from .ground import Compiled, ground
 from .infer import by_predicate, marginals

@@ -110,7 +110,10 @@ def _var_types(node: Node, mln: MLN) -> dict[str, str]:
 
 @dataclass
 class Factor:
-    """Ground formulas touching ``m >= 2`` blocks: ``truth[g, a]`` for joint value ``a`` (digit j = value of blocks[g, j])."""
+    """Ground formulas touching ``m >= 2`` blocks: ``truth[g, a]`` for joint value ``a``.
+
+    Digit j of ``a`` in base ``vmax`` is the value of block ``blocks[g, j]``.
+    """
 
     formula: np.ndarray  # (G,)
     blocks: np.ndarray   # (G, m)

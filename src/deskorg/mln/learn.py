@@ -120,7 +120,8 @@ def stack(nets: Sequence[GroundNetwork]) -> Stacked:
     x = cat(xs, int)
     bad = ~allowed[np.arange(len(x)), x]
     if bad.any():
-        raise ValueError(f"{int(bad.sum())} observed query value(s) violate a hard formula; the data contradicts the MLN")
+        raise ValueError(f"{int(bad.sum())} observed query value(s) violate a hard formula; "
+                         "the data contradicts the MLN")
     return Stacked(U, allowed, x, vmax, exact)
 
 

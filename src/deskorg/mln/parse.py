@@ -524,12 +524,14 @@ def parse_mln(text: str, file: str = "<mln>") -> MLN:
             raise MLNParseError(file, lineno, col0, "formula has no weight: expected a number before it, "
                                 "or '.' after it for a hard formula")
         if weight is not None and body and body[-1].kind == ".":
-            raise MLNParseError(file, lineno, body[-1].col, "a formula has either a weight or a final '.' (hard), not both")
+            raise MLNParseError(file, lineno, body[-1].col,
+                                "a formula has either a weight or a final '.' (hard), not both")
         p = _Parser(body, file, lineno, len(line) + 1)
         node = p.formula()
         if p.peek() is not None:
             t = p.peek()
-            raise MLNParseError(file, lineno, t.col, f"expected an operator (^ v => <=>) or end of formula, got {t.text!r}")
+            raise MLNParseError(file, lineno, t.col,
+                                f"expected an operator (^ v => <=>) or end of formula, got {t.text!r}")
         pending.append((lineno, col0, node, weight))
     for lineno, col0, node, weight in pending:
         _typecheck(node, mln, file, lineno, col0)

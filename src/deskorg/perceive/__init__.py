@@ -15,7 +15,6 @@ a confidence.  docs/perception.md documents every threshold.
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 from typing import Any

@@ -210,7 +210,13 @@ def find_desk_corners(image: np.ndarray, min_fraction: float = 0.15, source: str
     if best is None:
         raise CornerError(f"{source}: found no desk (no convex quadrilateral covering at least "
                           f"{min_fraction:.0%} of the image); give the corners with --desk-corners")
-    return check_corners(_refine(image, order_corners(best)), image.shape, source=f"{source}: detected corners")
+    corners = _refine(image, order_corners(best))
+    # A desk cut off by the frame still looks like a quadrilateral, with corners on the border: refuse it.
+    for name, (x, y) in zip(CORNER_ORDER, corners):
+        if min(x, y, w - 1 - x, h - 1 - y) < 3:
+            raise CornerError(f"{source}: the desk's {name} corner ({x:.0f}, {y:.0f}) is on the edge of the "
+                              "photo, so the desk may be cut off; photograph the whole desk or give --desk-corners")
+    return check_corners(corners, image.shape, source=f"{source}: detected corners")
 
 
 def _refine(image: np.ndarray, corners: np.ndarray) -> np.ndarray:

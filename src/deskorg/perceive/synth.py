@@ -17,9 +17,7 @@ import cv2
 import numpy as np
 
 from ..domain import COLORS, SHAPES, Desk, DeskObject, Scene
-
-#: the size threshold the truth uses (m^2), the annotator's default
-SIZE_THRESHOLD = 0.006
+from .annotators import SIZE_THRESHOLD  # the truth's sizes use the annotator's default threshold
 
 #: albedo (B, G, R) per colour; "other" is drawn as one of several other hues
 PALETTE = {
@@ -111,13 +109,13 @@ def _layout(n: int, desk: Desk, rng: np.random.Generator, shapes, colors):
 
 def synth_photo(n_objects: int = 8, seed: int = 0, desk: Desk = Desk(1.6, 0.9), width: int = 1000,
                 height: int = 750, perspective: float = 1.0, noise: float = 3.0, blur: float = 1.0,
-                shadows: bool = True) -> SynthPhoto:
+                shadows: bool = True, desk_color: tuple[int, int, int] | None = None) -> SynthPhoto:
     """A photo-like overhead image of ``n_objects`` random objects on ``desk``.
 
     Colours and shapes cycle through every value of the domains (shuffled) so
     that every class appears; ``perspective`` scales how far the desk's far
-    edge is foreshortened (0 = a camera straight above).  Reproducible from
-    ``seed``.
+    edge is foreshortened (0 = a camera straight above); ``desk_color`` (B, G, R)
+    replaces the light wood tones drawn at random.  Reproducible from ``seed``.
     """
     rng = np.random.default_rng(seed)
     shapes = [SHAPES[i % len(SHAPES)] for i in rng.permutation(n_objects)]
@@ -128,7 +126,8 @@ def synth_photo(n_objects: int = 8, seed: int = 0, desk: Desk = Desk(1.6, 0.9), 
     cw, ch = int(round(desk.width * ppm)), int(round(desk.depth * ppm))
     yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
     # Desk albedo: light wood with grain (stripes along x, wobbling) and fine noise.
-    base = np.array(rng.choice([(120, 150, 175), (150, 160, 165), (110, 135, 160)]), np.float32)
+    base = np.array(desk_color if desk_color is not None else
+                    rng.choice([(120, 150, 175), (150, 160, 165), (110, 135, 160)]), np.float32)
     wobble = 6 * np.sin(xx / rng.uniform(90, 160) + rng.uniform(0, 6)) + 3 * np.sin(xx / 37.0)
     grain = 0.04 * np.sin((yy + wobble) / rng.uniform(5, 9)) + 0.02 * np.sin((yy + 2 * wobble) / 2.3)
     fine = cv2.GaussianBlur(rng.normal(0, 0.03, (ch, cw)).astype(np.float32), (0, 0), 2)

@@ -15,6 +15,7 @@ requests authenticated by a bearer token carry no cookie and need none.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import hmac
 import io
@@ -117,7 +118,7 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
 
     def check_csrf(request: Request, sent: str | None) -> None:
         expected = request.session.get("csrf")
-        if not expected or not sent or not hmac.compare_digest(str(sent), str(expected)):
+        if not expected or not sent or not hmac.compare_digest(str(sent).encode(), str(expected).encode()):
             if request.headers.get("content-type", "").startswith("application/json"):
                 raise _Refused(JSONResponse({"error": "the page's security token is missing or out of date; "
                                                       "reload the page and try again"}, status_code=403))
@@ -141,7 +142,7 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
             raise _Refused(JSONResponse({"error": "wrong token"}, status_code=401,
                                         headers={"WWW-Authenticate": "Bearer"}))
         mark = request.session.get("admin")
-        if mark and hmac.compare_digest(str(mark), admin_mark):
+        if mark and hmac.compare_digest(str(mark).encode(), admin_mark.encode()):
             return False
         resp = page(request, "admin_login.html", status=401, errors=[])
         resp.headers["WWW-Authenticate"] = "Bearer"
@@ -186,7 +187,6 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
 
     def handle(fn):
         """Answer a refusal raised inside a handler with its response."""
-        import functools
 
         @functools.wraps(fn)
         async def wrapper(*args, **kwargs):

@@ -272,10 +272,11 @@ class Database:
         name = name.strip()
         if not name or len(name) > 200:
             raise ValueError(f"study name {name!r}: expected 1-200 characters")
-        for field, value, low in (("scenes per participant", scenes_per_participant, 1),
-                                  ("objects per scene", objects_per_scene, 1), ("survey scenes", survey_scenes, 0)):
-            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= 1000:
-                raise ValueError(f"{field} {value!r}: expected a whole number from {low} to 1000")
+        for field, value, low, high in (("scenes per participant", scenes_per_participant, 1, 1000),
+                                        ("objects per scene", objects_per_scene, 1, 50),
+                                        ("survey scenes", survey_scenes, 0, 1000)):
+            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+                raise ValueError(f"{field} {value!r}: expected a whole number from {low} to {high}")
         if survey_scenes > scenes_per_participant:
             raise ValueError(f"survey scenes {survey_scenes}: expected at most the scenes per participant "
                              f"({scenes_per_participant})")

@@ -52,8 +52,9 @@ def prepare_survey(db: Database, study: Study, organizer: Callable[[Study], obje
 
     ``organizer(study)`` makes an unfitted model with ``fit``/``organize``
     (default :func:`default_organizer`).  Returns the labels of the
-    participants whose survey was created.  Raises ``ValueError`` when a
-    participant's model would have no one else's scenes to learn from.
+    participants whose survey was created.  Raises ``ValueError`` naming the
+    participant when their model would have no one else's scenes to learn from
+    or fails; the surveys created before it are kept (each is one transaction).
     """
     organizer = organizer or default_organizer
     scenes = collected_scenes(db, study)
@@ -70,10 +71,14 @@ def prepare_survey(db: Database, study: Study, organizer: Callable[[Study], obje
         rng = np.random.default_rng([study.seed, p.position, 5])
         chosen = [own[i] for i in sorted(rng.choice(len(own), size=min(study.survey_scenes, len(own)),
                                                     replace=False))]
-        model = organizer(study)
-        model.fit(others)
+        try:
+            model = organizer(study)
+            model.fit(others)
+            by_model = model.organize([s.unplaced() for s in chosen])
+        except Exception as e:  # any model failure becomes one message naming the participant
+            raise ValueError(f"participant {p.label}: the model could not organise their scenes "
+                             f"({type(e).__name__}: {e})") from e
         model_name = type(model).__name__
-        by_model = model.organize([s.unplaced() for s in chosen])
         desks = []
         for s, m in zip(chosen, by_model):
             n = int(s.scene.rsplit("-s", 1)[1])
