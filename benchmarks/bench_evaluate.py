@@ -9,12 +9,18 @@ grid's time when "mln" is registered.
 The forest decodes with the study's procedure by default (``--decode study``); ``--decode joint``
 times the exact MILP decoder instead (much slower: see the printed per-fit predict time).
 
-Options: --people N (fewer people, for a quick look), --jobs N, --decode joint|study, --no-mln.
+The MLN grid is timed on --mln-people people (default 1: an MLN fit runs an external learner
+and takes seconds to minutes) and scaled to 11.  The load average is printed: on a shared machine
+the wall times are only as good as the share of the cores the run got.
+
+Options: --people N (fewer people, for a quick look), --jobs N, --decode joint|study,
+--mln-people N, --no-mln.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 
@@ -38,12 +44,14 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--people", type=int, default=11)
     ap.add_argument("--jobs", type=int, default=-1)
     ap.add_argument("--decode", choices=("study", "joint"), default="study")
+    ap.add_argument("--mln-people", type=int, default=1)
     ap.add_argument("--no-mln", action="store_true")
     args = ap.parse_args(argv)
     scenes = load_study()
     models = ["forest", "random"]
 
     params = {"forest": {"decode": args.decode}}
+    print(f"load average before: {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
     serial1, _ = _grid(scenes, models, 1, 1, params)
     wall, r = _grid(scenes, models, args.people, args.jobs, params)
     fits = r.run["fits"]
@@ -64,9 +72,11 @@ def main(argv: list[str]) -> int:
             cells.append(f"{mods} {100 * a['accuracy']:.1f}%" if a else f"{mods} -")
         print(f"    {model:7s} " + "  ".join(cells))
     if "mln" in MODELS and not args.no_mln:
-        wall_m, rm = _grid(scenes, ["mln"], args.people, args.jobs)
-        print(f"mln tailored grid: {rm.run['fits']} fits ({len(rm.skipped)} skipped) in {wall_m:.1f} s "
-              f"(x{wall_m / wall:.2f} the forest+random grid)")
+        wall_m, rm = _grid(scenes, ["mln"], args.mln_people, args.jobs)
+        est = wall_m * 11 / args.mln_people
+        print(f"mln tailored grid, {args.mln_people} people: {rm.run['fits']} fits ({len(rm.skipped)} skipped) in "
+              f"{wall_m:.1f} s; scaled to 11 people ~{est:.0f} s (x{est / (wall * 11 / args.people):.1f} the "
+              "forest+random grid)")
         cells = []
         for mods in MODALITY_SETS:
             a = rm.aggregate("tailored", "mln", mods)

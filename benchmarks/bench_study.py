@@ -34,22 +34,19 @@ from deskorg.annotate import is_in
 from deskorg.catalogue import is_container, load_catalogue
 from deskorg.domain import Desk, DeskObject
 from deskorg.simulate import place_by_quadrant
+from deskorg.web.db import Database
+from deskorg.web.scenes import scene_objects
 
 TOKEN = "bench-token"
 ADMIN = {"Authorization": f"Bearer {TOKEN}"}
 CSRF = re.compile(r'name="csrf_token" value="([^"]+)"')
-DATA = re.compile(r'<script type="application/json" id="scene-data">(.*?)</script>', re.S)
 
 
-def legal(data: dict, seed: int) -> dict:
-    """A rule-abiding placement of the page's scene (writing tools IN a container)."""
-    objs = [DeskObject(id=o["id"], name=o["name"], w=o["w"], d=o["d"],
-                       extra={"container": o["container"], "writing": o["writing"], "upright": o["upright"]})
-            for o in data["objects"]]
+def legal(objs: list[DeskObject], desk: Desk, seed: int) -> dict:
+    """A rule-abiding placement of a scene's objects (writing tools IN a container)."""
     rng = np.random.default_rng(seed)
     quads = {o.id: int(rng.integers(1, 5)) for o in objs}
-    placed = place_by_quadrant(Desk(data["desk"]["width"], data["desk"]["depth"]), objs, quads, lambda o: (o.id,),
-                               False, rng, into_container=True)
+    placed = place_by_quadrant(desk, objs, quads, lambda o: (o.id,), False, rng, into_container=True)
     return {o.id: {"x": round(o.x, 4), "y": round(o.y, 4),
                    "in": next((c.id for c in placed if c.id != o.id and is_container(c) and is_in(o, c)), None)}
             for o in placed}
@@ -73,7 +70,7 @@ def start(db: Path) -> tuple[subprocess.Popen, str, object]:
     raise SystemExit("the server did not start")
 
 
-def prepare(url: str, clients: int, scenes: int) -> list[dict]:
+def prepare(url: str, db_path: Path, clients: int, scenes: int) -> list[dict]:
     """Invite one participant per client; consent, rate and fetch their scenes (not timed)."""
     with httpx.Client(base_url=url, timeout=120) as adm:
         r = adm.post("/admin/studies", headers=ADMIN, data={"name": "bench", "scenes": str(scenes), "objects": "7",
@@ -82,6 +79,8 @@ def prepare(url: str, clients: int, scenes: int) -> list[dict]:
         tokens = [p["token"] for p in adm.post(f"/admin/studies/{sid}/invite", headers=ADMIN,
                                                data={"count": str(clients)}).json()["participants"]]
     cat = load_catalogue()
+    db = Database(db_path)  # later scenes' pages open only after the earlier ones: read their objects here
+    study = db.study(int(sid))
     out = []
     for i, tok in enumerate(tokens):
         c = httpx.Client(base_url=url, timeout=120, follow_redirects=True)
@@ -92,9 +91,10 @@ def prepare(url: str, clients: int, scenes: int) -> list[dict]:
             form.update({f"utility-{it.id}": str(it.utility), f"weight-{it.id}": it.weight, f"size-{it.id}": it.size})
         c.post(f"/p/{tok}/ratings", data=form)
         bodies = []
+        pid = db.participant_by_token(tok).id
         for n in range(1, scenes + 1):
-            data = json.loads(DATA.search(c.get(f"/p/{tok}/scene/{n}").text).group(1))
-            bodies.append(json.dumps({"positions": legal(data, 1000 * i + n)}))
+            objs = scene_objects(study, db.scene_items(pid, n))
+            bodies.append(json.dumps({"positions": legal(objs, study.desk, 1000 * i + n)}))
         out.append({"client": c, "token": tok, "csrf": csrf, "bodies": bodies})
     return out
 
@@ -137,7 +137,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         proc, url, log = start(Path(tmp) / "bench.sqlite")
         try:
-            workers = prepare(url, args.clients, args.scenes)
+            workers = prepare(url, Path(tmp) / "bench.sqlite", args.clients, args.scenes)
             print(f"{args.clients} concurrent clients, {args.scenes} scenes each, 7 objects per scene")
             wall, lat = run(workers, lambda w: [lambda: w["client"].get("/healthz")] * args.scenes)
             base = report("GET /healthz", wall, lat)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import sys
-import types
 
 import pytest
 from click.testing import CliRunner
@@ -14,16 +13,6 @@ from deskorg.cli import main
 from deskorg.datasets import study_path
 from deskorg.models import read_meta
 from deskorg.scenefile import dumps_scene, parse_scenes
-
-from tests.test_forest import _fake_decode
-
-
-@pytest.fixture(autouse=True)
-def decoding(monkeypatch):
-    try:
-        import deskorg.decode  # noqa: F401
-    except ImportError:
-        monkeypatch.setitem(sys.modules, "deskorg.decode", types.SimpleNamespace(decode=_fake_decode))
 
 
 @pytest.fixture(scope="module")

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import sys
-import types
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -17,37 +15,8 @@ from deskorg.annotate import relations as annotate_relations
 from deskorg.baseline import RandomOrganizer
 from deskorg.catalogue import instance, load_catalogue
 from deskorg.datasets import load_study
-from deskorg.domain import QUAD_INDEX, QUADRANTS, RELATIONS, Desk, Relations, Scene
+from deskorg.domain import QUAD_INDEX, QUADRANTS, RELATIONS, Desk, Scene
 from deskorg.forest import AnyKForestOrganizer, ForestOrganizer
-
-
-# -- a stand-in for deskorg.decode while it does not exist (the real one is used when it does) -------------
-@dataclass
-class _Result:
-    relations: Relations
-    conflicts: int = 0
-    resolved: int = 0
-
-
-def _fake_decode(probs, scene, method="joint"):
-    """Argmax quadrants; relations of points spread along a row in each quadrant (always consistent)."""
-    quad = {o: QUADRANTS[int(np.argmax(probs.quad[i]))] for i, o in enumerate(probs.ids)}
-    objs = []
-    for q in QUADRANTS:
-        members = [o for o in scene.objects if quad[o.id] == q]
-        sx, sy = (1 if q in (1, 4) else -1), (1 if q in (1, 2) else -1)
-        for n, o in enumerate(members):
-            x = sx * scene.desk.width / 2 * (n + 1) / (len(members) + 1)
-            objs.append(replace(o, x=x, y=sy * scene.desk.depth / 4, w=1e-4, d=1e-4, polygon=None))
-    return _Result(annotate_relations(scene.with_objects(objs)))
-
-
-@pytest.fixture
-def decoding(monkeypatch):
-    try:
-        import deskorg.decode  # noqa: F401
-    except ImportError:
-        monkeypatch.setitem(sys.modules, "deskorg.decode", types.SimpleNamespace(decode=_fake_decode))
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +73,7 @@ def catalogue_scenes_placed(k):
     return simulate_study(1, 2, k, seed=5)
 
 
-def test_any_k_forest_trains_on_mixed_sizes_and_organises_2_to_40_objects(study, decoding):
+def test_any_k_forest_trains_on_mixed_sizes_and_organises_2_to_40_objects(study):
     from deskorg.simulate import simulate_study
     mixed = study[:30] + simulate_study(2, 5, 4, seed=1) + simulate_study(2, 5, 10, seed=2)
     m = AnyKForestOrganizer(modalities="HUV").fit(mixed)
@@ -118,7 +87,7 @@ def test_any_k_forest_trains_on_mixed_sizes_and_organises_2_to_40_objects(study,
     assert all(set(r.quad) == set(s.ids) for r, s in zip(rels, scenes))
 
 
-def test_organize_places_objects_that_show_the_predicted_relations(study, decoding):
+def test_organize_places_objects_that_show_the_predicted_relations(study):
     m = AnyKForestOrganizer(modalities="HUV").fit(study[3:30])
     scenes = [s.unplaced() for s in study[:3]] + catalogue_scenes(3, 1)
     out = m.organize(scenes)
@@ -159,7 +128,7 @@ def test_forests_learn_a_persons_quadrants_far_better_than_chance(study, cls):
     assert acc > 0.6 and acc > rand + 0.25
 
 
-def test_scikit_learn_clone_params_and_cross_validation(study, decoding):
+def test_scikit_learn_clone_params_and_cross_validation(study):
     m = ForestOrganizer(modalities="UV", n_estimators=5, decode="study", random_state=7)
     c = clone(m)
     assert c.get_params() == {"modalities": "UV", "n_estimators": 5, "decode": "study", "random_state": 7}
@@ -205,7 +174,7 @@ def test_input_checks():
         ForestOrganizer().fit(catalogue_scenes(3, 2))
 
 
-def test_decode_scenes_reports_conflicts_and_agrees_with_predict(study, decoding):
+def test_decode_scenes_reports_conflicts_and_agrees_with_predict(study):
     m = ForestOrganizer(modalities="V", decode="study").fit(study[:30])
     held = study[30:36]
     results = m.decode_scenes(held)

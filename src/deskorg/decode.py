@@ -51,7 +51,7 @@ from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
-from scipy.optimize import Bounds, milp
+from scipy.optimize import Bounds, linprog, milp
 
 from .domain import DIRECTIONS, QUADRANTS, REL_INDEX, RELATIONS, DeskObject, RelationProbs, Relations, Scene
 from .layout import (ANGLE_MARGIN, IN_CLEARANCE, MAX_SLACK, _Rows, can_contain, in_footprint, relation_problems,
@@ -168,6 +168,57 @@ class _Geometry:
         if res.x is None:
             return None
         return np.c_[res.x[:k], res.x[k:2 * k]]
+
+    def conflict(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]],
+                 members: Sequence[str]) -> list[tuple[str, str]] | None:
+        """The pairs of an unrealisable subset of ``pairs`` (a Farkas certificate), or ``None`` if realisable.
+
+        The LP of :meth:`witness` with the common clearance t free: t < 0 at the
+        optimum means the sectors cannot all be met, and the rows with non-zero
+        duals alone already force that, so their pairs form an unrealisable set.
+        """
+        ids = tuple(members)
+        k = len(ids)
+        col = {i: n for n, i in enumerate(ids)}
+        inside = {a if o == _IN_AB else b for (a, b), o in pairs.items() if o in (_IN_AB, _IN_BA)}
+        bounds = []
+        for i in ids:
+            x0, y0, x1, y1 = self.regions[quad[i]]
+            w, d = _footprint(self.objects[i], i in inside)
+            w, d = min(w, x1 - x0), min(d, y1 - y0)
+            bounds.append((x0 + w / 2, x1 - w / 2, y0 + d / 2, y1 - d / 2))
+        T = 2 * k
+        a_ub, b_ub, owner = [], [], []
+        for (a, b), o in pairs.items():
+            ia, ib = col[a], col[b]
+            if o in (_IN_AB, _IN_BA):
+                inner, outer = (a, b) if o == _IN_AB else (b, a)
+                hx, hy = self._in_box(inner, outer)
+                for c, h in ((col[inner], hx), (k + col[inner], hy)):
+                    oc = col[outer] if c < k else k + col[outer]
+                    for sgn in (1.0, -1.0):
+                        row = np.zeros(2 * k + 1)
+                        row[c], row[oc] = sgn, -sgn
+                        a_ub.append(row)
+                        b_ub.append(h)
+                        owner.append((a, b))
+            elif o != _NONE:
+                for nrm in self.cones[o[0]]:
+                    row = np.zeros(2 * k + 1)  # -(n.(pa - pb)) + t <= -clearance
+                    row[ia], row[ib], row[k + ia], row[k + ib], row[T] = -nrm[0], nrm[0], -nrm[1], nrm[1], 1.0
+                    a_ub.append(row)
+                    b_ub.append(-SECTOR_CLEARANCE)
+                    owner.append((a, b))
+        if not a_ub:
+            return None
+        c = np.zeros(2 * k + 1)
+        c[T] = -1.0
+        bnds = [(b[0], b[1]) for b in bounds] + [(b[2], b[3]) for b in bounds] + [(None, MAX_SLACK)]
+        res = linprog(c, A_ub=np.array(a_ub), b_ub=np.array(b_ub), bounds=bnds, method="highs")
+        if res.status != 0 or res.x[T] >= -1e-9:
+            return None
+        marg = np.abs(res.ineqlin.marginals)
+        return sorted({owner[n] for n in np.flatnonzero(marg > 1e-9)})
 
     def _in_box(self, inner: str, outer: str) -> tuple[float, float]:
         """Half-extents of the box the inner centre may take around the outer centre."""
@@ -400,8 +451,7 @@ def _geometry_cuts(geo: _Geometry, quad, local, members) -> list[list[tuple[tupl
     """Sets of pair options (of one quadrant's ``members``) that no positions realise; empty if realisable.
 
     Three-object conflicts come from the triangle table; when the triangles
-    are fine but the LP fails, a minimal infeasible set is found by deletion
-    filtering (drop each option in turn; keep it only if it is needed).
+    are fine but the LP fails, its dual gives an unrealisable subset.
     """
     cuts = []
     for a, b, c in itertools.combinations(members, 3):  # members are in id order
@@ -414,14 +464,8 @@ def _geometry_cuts(geo: _Geometry, quad, local, members) -> list[list[tuple[tupl
     # up to three objects without IN, the triangle table is exact (points can shrink to fit)
     if len(members) <= 3 and all(o[0] in _DIR_INDEX for o in local.values()):
         return cuts
-    if geo.witness(quad, local, members) is not None:
-        return cuts
-    needed = dict(local)
-    for p in list(local):
-        trial = {pp: o for pp, o in needed.items() if pp != p}
-        if geo.witness(quad, trial, members) is None:
-            needed = trial
-    return [list(needed.items())]
+    core = geo.conflict(quad, local, members)
+    return [] if core is None else [[(p, local[p]) for p in core]]
 
 
 def _stars_ok(local: Mapping[tuple[str, str], tuple[str, str]]) -> bool:

@@ -24,10 +24,11 @@ from sklearn.utils.validation import check_is_fitted
 
 from . import features as F
 from .annotate import annotate
+from .decode import DECODERS
+from .decode import decode as decode_fn
 from .domain import QUAD_INDEX, QUADRANTS, REL_INDEX, RELATIONS, RelationProbs, Relations, Scene, parse_modalities
+from .layout import layout
 from .metrics import score_scenes
-
-DECODERS = ("joint", "study")
 
 
 class TreeEnsemble:
@@ -257,8 +258,6 @@ class _ForestOrganizer(BaseEstimator):
 
     def decode_scenes(self, scenes: Sequence[Scene], method: str | None = None) -> list:
         """Decoded results (``.relations``, ``.conflicts``, ``.resolved``) per scene, by ``method`` or ``decode``."""
-        from .decode import decode as decode_fn
-
         method = self.decode if method is None else method
         if method not in DECODERS:
             raise ValueError(f"decode {method!r}: expected one of {', '.join(DECODERS)}")
@@ -272,8 +271,6 @@ class _ForestOrganizer(BaseEstimator):
 
     def organize(self, scenes: Sequence[Scene]) -> list[Scene]:
         """The scenes placed on their desks (x, y) so that they show the predicted relations."""
-        from .layout import layout
-
         data = _as_scenes(scenes, f"{self._name}.organize")
         return [layout(s, rel) for s, rel in zip(data, self.predict(data))]
 

@@ -9,8 +9,11 @@ from pathlib import Path
 import click
 
 from .. import render as render_mod
+from ..decode import DECODERS
+from ..decode import decode as decode_fn
 from ..domain import Scene
 from ..geometry import bounds
+from ..layout import layout
 from ..models import MODELS, load_model, make_model, model_name, save_model
 from ..scenefile import read_scenes, write_scenes
 from . import main
@@ -25,7 +28,7 @@ from ._common import friendly_errors, info, progress, seed_option
               help="Attributes to learn from: any of H (weight, rigidity), U (utility), V (color, shape, size).")
 @click.option("--person", default=None, help="Train a tailored model on this person's scenes only "
                                               "(default: a generalized model on everyone's).")
-@click.option("--decode", type=click.Choice(["joint", "study"]), default=None,
+@click.option("--decode", type=click.Choice(list(DECODERS)), default=None,
               help="Decoder stored with the model (default: joint); `organize --decode` overrides it.")
 @seed_option
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Model file to write.")
@@ -64,7 +67,7 @@ def train(data: str, model: str, modalities: str, person: str | None, decode: st
               help="Where to write the organised scenes ('-' for stdout).")
 @click.option("--png", "png_dir", default=None, type=click.Path(file_okay=False),
               help="Also draw each organised scene into this directory.")
-@click.option("--decode", type=click.Choice(["joint", "study"]), default=None,
+@click.option("--decode", type=click.Choice(list(DECODERS)), default=None,
               help="How predictions become consistent relations (default: the model's own setting).")
 @click.option("--keep-going", is_flag=True,
               help="Leave out (and report) scenes whose objects cannot be laid out instead of stopping; "
@@ -86,9 +89,6 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
     scenes = [_unplaced(s) for s in read_scenes(objects)]
     skipped: list[str] = []
     if "decode" in model.get_params():
-        from ..decode import decode as decode_fn
-        from ..layout import layout
-
         method = decode or model.decode
         # Predict every scene first: attribute and size problems surface before any decoding or writing.
         probs = model.predict_proba(scenes)

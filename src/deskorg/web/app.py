@@ -231,7 +231,7 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
         if form.get("agree") != "yes":
             return page(request, "consent.html", status=422, p=p, study=study_of(p), progress=db.progress(p.id),
                         errors=["Please tick the box to confirm that you agree to take part."])
-        db.consent(p.id)
+        await run_in_threadpool(db.consent, p.id)
         return see_other(next_url(p))
 
     def ratings_page(request, p, values, errors, status=200):
@@ -278,8 +278,8 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
                 errors.append(f"{it.label}: {'; '.join(bad)}")
         if errors:
             return ratings_page(request, p, values, errors, status=422)
-        db.save_ratings(p.id, {k: {"utility": int(v["utility"]), "weight": v["weight"], "size": v["size"]}
-                               for k, v in values.items()})
+        await run_in_threadpool(db.save_ratings, p.id, {
+            k: {"utility": int(v["utility"]), "weight": v["weight"], "size": v["size"]} for k, v in values.items()})
         return see_other(next_url(p))
 
     def scene_allowed(p: Participant, n: int) -> str | None:
@@ -341,7 +341,7 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
         except PlacementRejected as e:
             return JSONResponse({"error": "This desk breaks the study's rules: " + "; ".join(e.problems),
                                  "problems": e.problems}, status_code=422)
-        changed = db.submit_scene(p.id, n, clean)
+        changed = await run_in_threadpool(db.submit_scene, p.id, n, clean)
         return JSONResponse({"ok": True, "changed": changed, "next": next_url(p)})
 
     @app.get("/p/{token}/survey/{i}", response_class=HTMLResponse)
@@ -376,7 +376,7 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
             return page(request, "survey.html", status=422, p=p, study=study_of(p), item=item,
                         progress=db.progress(p.id),
                         errors=["Please choose a rating from 1 (not at all satisfied) to 5 (very satisfied)."])
-        db.rate_survey(p.id, i, int(r))
+        await run_in_threadpool(db.rate_survey, p.id, i, int(r))
         return see_other(next_url(p))
 
     @app.get("/p/{token}/done", response_class=HTMLResponse)
@@ -458,7 +458,7 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
                     errors += [str(replace(pr, file=upload.filename)) for pr in e.problems]
         if not errors:
             try:
-                sid = db.create_study(values["name"], catalogue, nums["scenes"], nums["objects"],
+                sid = await run_in_threadpool(db.create_study, values["name"], catalogue, nums["scenes"], nums["objects"],
                                       nums["survey_scenes"], nums["seed"])
             except ValueError as e:
                 errors.append(str(e))
@@ -510,7 +510,7 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
         try:
             if not labels and not raw.isdigit():
                 raise ValueError(f"number of participants {raw[:20]!r} is not a whole number")
-            made = db.invite(sid, int(raw) if not labels else 0, labels or None)
+            made = await run_in_threadpool(db.invite, sid, int(raw) if not labels else 0, labels or None)
         except ValueError as e:
             return study_page(request, study, [str(e)], status=422)
         if bearer(request) is not None:
