@@ -6,8 +6,7 @@ for the first person only, serially (n_jobs=1), scaled by the number of people -
 time the parallel grid replaces.  Also prints the accuracies per modality set, and the MLN
 grid's time when "mln" is registered.
 
-The forest decodes with the study's procedure by default (``--decode study``); ``--decode joint``
-times the exact MILP decoder instead (much slower: see the printed per-fit predict time).
+The forest runs with its default decoder; ``--decode joint|study`` picks one.
 
 The MLN grid is timed on --mln-people people (default 1: an MLN fit runs an external learner
 and takes seconds to minutes) and scaled to 11.  The load average is printed: on a shared machine
@@ -27,7 +26,7 @@ import time
 from deskorg.datasets import load_study
 from deskorg.domain import MODALITY_SETS
 from deskorg.evaluate import run_experiment
-from deskorg.models import MODELS
+from deskorg.models import MODELS, make_model
 
 TARGET_S = 60.0
 
@@ -43,20 +42,21 @@ def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--people", type=int, default=11)
     ap.add_argument("--jobs", type=int, default=-1)
-    ap.add_argument("--decode", choices=("study", "joint"), default="study")
+    ap.add_argument("--decode", choices=("study", "joint"), default=None)
     ap.add_argument("--mln-people", type=int, default=1)
     ap.add_argument("--no-mln", action="store_true")
     args = ap.parse_args(argv)
     scenes = load_study()
     models = ["forest", "random"]
 
-    params = {"forest": {"decode": args.decode}}
+    params = {"forest": {"decode": args.decode}} if args.decode else None
+    decode = args.decode or make_model("forest").decode
     print(f"load average before: {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
     serial1, _ = _grid(scenes, models, 1, 1, params)
     wall, r = _grid(scenes, models, args.people, args.jobs, params)
     fits = r.run["fits"]
     est_serial = serial1 * args.people
-    print(f"tailored grid (forest decode={args.decode}): {len(models)} models x {len(MODALITY_SETS)} modality sets x {args.people} people x "
+    print(f"tailored grid (forest decode={decode}): {len(models)} models x {len(MODALITY_SETS)} modality sets x {args.people} people x "
           f"5 folds = {fits} fits ({len(r.skipped)} skipped)")
     print(f"  parallel (n_jobs={args.jobs}): {wall:.1f} s  [target < {TARGET_S:.0f} s for 11 people: "
           f"{'met' if wall < TARGET_S and args.people == 11 else 'NOT met' if args.people == 11 else 'n/a'}]")

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -134,7 +135,7 @@ def pracmln_python() -> tuple[Path | None, str]:
     py = root / "bin" / "python"
     xdg = root / "xdg"
     if (root / "ready").exists():
-        return py, "ready"
+        return _link_toulbar2(root, py)
     shim = root / "shim"
     steps = [
         [sys.executable, "-m", "venv", str(root)],
@@ -172,7 +173,24 @@ def pracmln_python() -> tuple[Path | None, str]:
     if r.returncode != 0:
         return None, f"`import pracmln` fails: {(r.stderr.strip().splitlines() or ['?'])[-1]}"
     (root / "ready").write_text("ok\n")
-    return py, "installed"
+    return _link_toulbar2(root, py)
+
+
+def _link_toulbar2(root: Path, py: Path) -> tuple[Path | None, str]:
+    """pracmln's WCSP MAP runs toulbar2 but only looks for it in its data folder (its PATH lookup is
+    broken on Linux): link the system's (Debian: apt-get install toulbar2) there."""
+    tb2 = shutil.which("toulbar2")
+    if tb2 is None:
+        return None, "its WCSP MAP needs the toulbar2 program, which is not installed (apt-get install toulbar2)"
+    r = subprocess.run([str(py), "-c", "from pracmln.wcsp import wcsp; print(wcsp.toulbar2_path())"],
+                       capture_output=True, text=True, env=dict(os.environ, XDG_DATA_DIRS=str(root / "xdg")))
+    rel = r.stdout.strip().splitlines()[-1] if r.returncode == 0 and r.stdout.strip() else ""
+    if rel and not os.path.isabs(rel):
+        link = root / "xdg" / "pracmln" / rel
+        link.parent.mkdir(parents=True, exist_ok=True)
+        if not link.exists():
+            link.symlink_to(tb2)
+    return py, "ready"
 
 
 def pracmln_figures(py: Path, scenes, mods: str, timeout: float) -> dict:

@@ -197,3 +197,27 @@ def test_single_object():
     for method in DECODERS:
         res = decode(probs, scene, method)
         assert res.relations.quad == {"a": 3} and dict(res.relations.dir) == {}
+
+
+def test_triangle_table_agrees_with_the_lp():
+    geo = _decode_module._Geometry(Scene("s", tuple(box(i, 0, 0, w=0.0001, d=0.0001) for i in "abc"), STUDY_DESK))
+    dirs = _decode_module.DIRECTIONS
+    rng = np.random.default_rng(0)
+    for d1, d2, d3 in rng.integers(0, 8, size=(80, 3)):
+        pairs = {("a", "b"): (dirs[d1], dirs[(d1 + 4) % 8]), ("b", "c"): (dirs[d2], dirs[(d2 + 4) % 8]),
+                 ("a", "c"): (dirs[d3], dirs[(d3 + 4) % 8])}
+        lp = geo.witness({"a": 1, "b": 1, "c": 1}, pairs) is not None
+        assert lp == bool(_decode_module._TRIANGLES[d1, d2, d3]), (d1, d2, d3)
+
+
+def test_noisy_scenes_meet_and_resolve_conflicts():
+    met = 0
+    for seed in range(6):
+        truth, unplaced = random_scene(seed, 7)
+        probs = probs_from(truth, np.random.default_rng(seed), 0.6)
+        joint, study = decode(probs, unplaced, "joint"), decode(probs, unplaced, "study")
+        met += joint.conflicts
+        assert joint.optimal and not study.optimal
+        assert joint.score >= study.score - 1e-9
+        assert_consistent(unplaced, joint.relations)
+    assert met > 0

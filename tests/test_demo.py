@@ -19,8 +19,21 @@ def test_demo_quick_writes_data_summary_and_pictures(tmp_path):
     assert r.returncode == 0, r.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["scenes"] == summary["annotated"] > 0
-    assert len(summary["persons"]) == 11
+    assert len(summary["persons"]) == 4
     assert (out / "summary.md").read_text().startswith("# deskorg demo")
     pngs = list((out / "scenes").glob("*.png"))
     assert len(pngs) == 5 and all(p.read_bytes()[:4] == b"\x89PNG" for p in pngs)
     assert sum(1 for _ in (out / "data.jsonl").open()) == summary["scenes"]
+    results = json.loads((out / "evaluation" / "results.json").read_text())
+    pooled = {(a["protocol"], a["model"], a["modalities"]): a["accuracy"] for a in results["aggregates"]
+              if a["person"] is None}
+    for protocol in ("tailored", "generalized"):
+        for mods in ("V", "HV", "HUV"):
+            assert 0 <= pooled[(protocol, "random", mods)] <= 1
+            # a model that learns beats random placement on its own people's desks
+        assert pooled[("tailored", "forest", "HUV")] > pooled[("tailored", "random", "HUV")]
+    for name in ("report.md", "report.html", "results.csv"):
+        assert (out / "evaluation" / name).stat().st_size > 0
+    for name in ("truth", "forest", "random"):
+        assert sum(1 for _ in (out / "organised" / f"{name}.jsonl").open()) == 4  # one held-out scene per person
+    assert (out / "organised" / "compare.png").read_bytes()[:4] == b"\x89PNG"

@@ -180,7 +180,7 @@ def test_people_restricts_the_grid(study):
 
 def test_quick_preset_is_small(study):
     r = run_experiment(study, "tailored", DOUBLES, seed=0, n_jobs=1, **QUICK)
-    assert len(r.folds) == 3 * 3 * 2 * 3
+    assert len(r.folds) == QUICK["people"] * QUICK["folds"] * len(DOUBLES) * len(QUICK["modalities"]) <= 24
 
 
 # --- statistics ------------------------------------------------------------------------------

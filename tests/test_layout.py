@@ -186,3 +186,16 @@ def test_margin_respected_and_checked():
     _check_geometry(out, truth.relations, margin=0.05)
     with pytest.raises(ValueError, match="margin"):
         layout(unplaced, truth.relations, margin=-1)
+
+
+def test_staircase_needs_the_exact_program():
+    # five lying pencils, each E of the previous: side by side they need 0.98 m, more than a
+    # quadrant, so only a staircase (separated along y) realises them
+    pencil = next(c for c in CATALOGUE if c.id == "pencil")
+    objs = tuple(instance(pencil, f"p{i}").unplaced() for i in range(5))
+    ids = [o.id for o in objs]
+    dirs = {(a, b): ("E" if i > j else "W") for i, a in enumerate(ids) for j, b in enumerate(ids) if i != j}
+    r = Relations(quad={i: 4 for i in ids}, dir=dirs)
+    out = layout(Scene("s", objs, STUDY_DESK), r)
+    assert relations(out) == r
+    _check_geometry(out, r)

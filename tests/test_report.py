@@ -73,3 +73,13 @@ def test_undefined_figures_show_as_na():
 
 def test_report_markdown_is_deterministic(results):
     assert report_markdown(results).split("Run:")[0] == report_markdown(results).split("Run:")[0]
+
+
+def test_study_reference_only_for_forest_conditions_in_the_run(tmp_path):
+    scenes = deskorg.simulate_study(participants=2, scenes=4, objects=4, seed=3)
+    r = run_experiment(scenes, "tailored", ["forest", "random"], ("HV",), folds=2, seed=0, n_jobs=1,
+                       model_params={"forest": {"decode": "study", "n_estimators": 4}})
+    md = report_markdown(r)
+    assert "| HV | 92% |" in md and "| V | 83% |" not in md
+    assert "study's random forest" not in report_markdown(run_experiment(
+        scenes, "tailored", DOUBLES, ("HV",), folds=2, seed=0, n_jobs=1))

@@ -20,6 +20,7 @@ from tests.test_web_support import (
     legal_positions,
     rate,
     ratings_form,
+    ready,
     scene_data,
     submit,
 )
@@ -97,11 +98,7 @@ def test_participant_completes_scenes_and_resumes_in_a_new_browser(app, admin):
 
 
 def test_scene_submit_is_idempotent_and_a_change_replaces_it(app, admin):
-    sid = create_study(admin)
-    (tok,) = invite(admin, sid)
-    c = client(app)
-    csrf = consent(c, tok)
-    rate(c, tok, csrf)
+    c, tok, csrf = ready(app, admin)
     data = scene_data(c, tok, 1)
     pos = legal_positions(data, 0)
     assert submit(c, tok, 1, pos, csrf).json()["changed"] is True
@@ -146,11 +143,7 @@ def _broken(data, kind):
     ("infinite", "not finite numbers"), ("in a non-container", "not a container"),
 ])
 def test_rule_breaking_scenes_are_refused_and_nothing_saved_is_lost(app, admin, kind, says):
-    sid = create_study(admin, objects="6")
-    (tok,) = invite(admin, sid)
-    c = client(app)
-    csrf = consent(c, tok)
-    rate(c, tok, csrf)
+    c, tok, csrf = ready(app, admin, objects="6")
     data = scene_data(c, tok, 1)
     good = legal_positions(data, 0)
     assert submit(c, tok, 1, good, csrf).status_code == 200
@@ -164,11 +157,7 @@ def test_rule_breaking_scenes_are_refused_and_nothing_saved_is_lost(app, admin, 
 
 
 def test_malformed_scene_requests_are_refused(app, admin):
-    sid = create_study(admin)
-    (tok,) = invite(admin, sid)
-    c = client(app)
-    csrf = consent(c, tok)
-    rate(c, tok, csrf)
+    c, tok, csrf = ready(app, admin)
     h = {"X-CSRF-Token": csrf, "Content-Type": "application/json"}
     assert c.post(f"/p/{tok}/scene/1", content=b"{not json", headers=h).status_code == 400
     assert c.post(f"/p/{tok}/scene/1", json={"pos": {}}, headers={"X-CSRF-Token": csrf}).status_code == 422

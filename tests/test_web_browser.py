@@ -74,6 +74,7 @@ def new_page(browser):
 
 
 def desk_frame(page):
+    page.wait_for_selector(".obj")  # the desk script has run
     return page.evaluate("""() => { const d = document.getElementById('desk'), r = d.getBoundingClientRect();
         const data = JSON.parse(document.getElementById('scene-data').textContent);
         return {left: r.left + d.clientLeft, top: r.top + d.clientTop, scale: d.clientWidth / data.desk.width,
@@ -112,12 +113,23 @@ def organise(page, seed=0):
 
 
 def fill_ratings(page, skip=None):
+    page.wait_for_selector("tr[data-item]")
     for row in page.locator("tr[data-item]").all():
         if row.get_attribute("data-item") == skip:
             continue
         row.locator("td.scale input[value='5']").check()
         row.locator("input[value='heavy']").check()
         row.locator("input[value='small']").check()
+
+
+def to_first_desk(page, url, tok):
+    """Open the link, consent and rate every object: the page shows desk 1."""
+    page.goto(f"{url}/p/{tok}/")
+    page.check("#agree")
+    page.click("#consent-submit")
+    fill_ratings(page)
+    page.click("#ratings-submit")
+    page.wait_for_url("**/scene/1")
 
 
 def test_participant_drags_a_desk_reloads_resumes_and_the_export_has_it(site, new_page, tmp_path):
@@ -132,14 +144,14 @@ def test_participant_drags_a_desk_reloads_resumes_and_the_export_has_it(site, ne
     assert "tick the box" in page.inner_text("#errors")
     page.check("#agree")
     page.click("#consent-submit")
-    assert page.url.endswith("/ratings")
+    page.wait_for_url("**/ratings")
     fill_ratings(page, skip="mug")
     page.click("#ratings-submit")
     assert "coffee mug: choose a usefulness" in page.inner_text("#errors")
     assert page.locator("tr[data-item='mouse'] td.scale input[value='5']").is_checked()  # answers kept
     fill_ratings(page)
     page.click("#ratings-submit")
-    assert page.url.endswith("/scene/1")
+    page.wait_for_url("**/scene/1")
 
     assert page.is_disabled("#submit-scene")
     target, f = organise(page, seed=3)
@@ -183,11 +195,7 @@ def test_rule_breaking_desk_shows_the_servers_message_and_saves_nothing(site, ne
     sid = create_study(adm, scenes="1", objects="3")
     (tok,) = invite(adm, sid)
     page = new_page()
-    page.goto(f"{url}/p/{tok}/")
-    page.check("#agree")
-    page.click("#consent-submit")
-    fill_ratings(page)
-    page.click("#ratings-submit")
+    to_first_desk(page, url, tok)
     target, f = organise(page, seed=1)
     first = sorted(t for t in target if not target[t]["in"])[0]
     drag(page, first, *to_screen(f, 0.0, 0.2))  # onto the line between quadrants 1 and 2
@@ -217,6 +225,7 @@ def test_researcher_flow_in_the_browser(site, new_page, tmp_path):
     assert page.inner_text("#study-title") == name  # shown as text, not markup
     page.fill("#invite-labels", "anna\n<i>ben</i>")
     page.click("#invite-submit")
+    page.wait_for_selector("#participants")
     cells = page.locator("#participants tbody tr td:first-child").all_inner_texts()
     assert cells == ["anna", "<i>ben</i>"]
     page.click("#survey-submit")
@@ -252,7 +261,8 @@ def test_follow_up_survey_in_the_browser(site, new_page):
         assert "choose a rating" in page.inner_text("#errors")
         page.check(f"input[name=rating][value='{i + 2}']")
         page.click("#survey-submit")
-    assert page.url.endswith("/done") and "including the follow-up survey" in page.inner_text("main")
+    page.wait_for_url("**/done")
+    assert "including the follow-up survey" in page.inner_text("main")
     with app.state.db.read() as conn:
         got = [r[0] for r in conn.execute("SELECT rating FROM survey_items WHERE participant_id = 1 ORDER BY position")]
     assert got == [3, 4, 5]
@@ -319,7 +329,34 @@ def test_security_rules_in_the_browser(site, new_page):
     page.check("input[name='weight-evil'][value='light']")
     page.check("input[name='size-evil'][value='small']")
     page.click("#ratings-submit")
-    assert page.url.endswith("/scene/1")
+    page.wait_for_url("**/scene/1")
+    page.wait_for_selector(".obj .label")
     labels = page.locator(".obj .label").all_inner_texts()
     assert labels == ['<img src=x onerror="alert(1)">'] * 2
     assert page.locator("img").count() == 0
+
+
+def test_turning_an_object_swaps_its_footprint(site, new_page, tmp_path):
+    app, url = site
+    adm = client(app)
+    cat = {"objects": [{"id": "notebook", "name": "notebook", "color": "blue", "shape": "rectangle", "size": "large",
+                        "weight": "heavy", "rigidity": "soft", "utility": 5, "w": 0.15, "d": 0.2}]}
+    r = adm.post("/admin/studies", data={"name": "turn", "scenes": "1", "objects": "1", "survey_scenes": "0"},
+                 files={"catalogue": ("c.json", json.dumps(cat).encode(), "application/json")}, headers=ADMIN)
+    assert r.status_code == 200
+    (tok,) = invite(adm, 1)
+    page = new_page()
+    to_first_desk(page, url, tok)
+    f = desk_frame(page)
+    drag(page, "o1", *to_screen(f, 0.4, 0.2))
+    box = page.locator('.obj[data-id="o1"]').bounding_box()
+    page.dblclick('.obj[data-id="o1"]')
+    turned = page.locator('.obj[data-id="o1"]').bounding_box()
+    assert turned["width"] == pytest.approx(box["height"], abs=1) and turned["height"] == pytest.approx(box["width"], abs=1)
+    page.click("#submit-scene")
+    page.wait_for_url("**/done")
+    export_study(app.state.db, app.state.db.study(1), tmp_path / "export")
+    (scene,) = read_scenes(tmp_path / "export" / "scenes.jsonl")
+    (o,) = scene.objects
+    assert (o.w, o.d) == (0.2, 0.15)
+    assert abs(o.x - 0.4) < 2 / f["scale"] and abs(o.y - 0.2) < 2 / f["scale"]

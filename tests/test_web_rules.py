@@ -99,3 +99,18 @@ def test_whatever_is_accepted_obeys_the_study_rules(draws):
     for a, pos in clean.items():
         if pos["in"]:
             assert rel.dir[(a, pos["in"])] == "IN"
+
+
+def test_a_turned_object_has_its_footprint_swapped():
+    (nb,) = objs("notebook")  # 0.15 wide, 0.2 deep
+    at = {"x": 0.09, "y": 0.3}  # flat it clears x = 0 (0.09 - 0.075 > 0); turned it does not (0.09 - 0.1 < 0)
+    _, (flat,) = check_placement([nb], {"o1": at}, STUDY_DESK)
+    assert (flat.w, flat.d) == (0.15, 0.2)
+    with pytest.raises(PlacementRejected, match="spans the quadrant line x = 0"):
+        check_placement([nb], {"o1": dict(at, rot=90)}, STUDY_DESK)
+    clean, (turned,) = check_placement([nb], {"o1": {"x": 0.2, "y": 0.3, "rot": 90}}, STUDY_DESK)
+    assert (turned.w, turned.d) == (0.2, 0.15) and clean["o1"]["rot"] == 90
+    assert "rot" not in check_placement([nb], {"o1": {"x": 0.2, "y": 0.3, "rot": 0}}, STUDY_DESK)[0]["o1"]
+    for bad in (45, "90", True, None):
+        with pytest.raises(PlacementRejected, match="is not 0 or 90"):
+            check_placement([nb], {"o1": {"x": 0.2, "y": 0.3, "rot": bad}}, STUDY_DESK)

@@ -9,11 +9,10 @@ import warnings
 import numpy as np
 import pytest
 
-from deskorg.annotate import is_in
-from deskorg.baseline import place_uniform
-from deskorg.catalogue import is_container, load_catalogue
+from deskorg.catalogue import load_catalogue
 from deskorg.domain import Desk, DeskObject
 from deskorg.simulate import place_by_quadrant
+from deskorg.web.rules import sample_placement
 
 pytest.importorskip("fastapi")
 with warnings.catch_warnings():
@@ -105,6 +104,16 @@ def rate(c: TestClient, token: str, csrf: str, seed: int = 0) -> dict[str, str]:
     return form
 
 
+def ready(app, admin: TestClient, **study) -> tuple[TestClient, str, str]:
+    """A new study (``create_study`` fields) and one participant who consented and rated: client, token, CSRF."""
+    sid = create_study(admin, **study)
+    (tok,) = invite(admin, sid)
+    c = client(app)
+    csrf = consent(c, tok)
+    rate(c, tok, csrf)
+    return c, tok, csrf
+
+
 def scene_data(c: TestClient, token: str, n: int) -> dict:
     r = c.get(f"/p/{token}/scene/{n}")
     assert r.status_code == 200, r.text
@@ -123,26 +132,8 @@ def objects_of(data: dict) -> list[DeskObject]:
 
 def legal_positions(data: dict, seed: int = 0) -> dict:
     """A placement of the page's scene that follows the study's rules (writing tools IN a container)."""
-    objs = objects_of(data)
     desk = Desk(data["desk"]["width"], data["desk"]["depth"])
-    rng = np.random.default_rng(seed)
-    quads = {o.id: int(rng.integers(1, 5)) for o in objs}
-    placed = place_by_quadrant(desk, objs, quads, lambda o: (o.id,), False, rng, into_container=True)
-    out = {}
-    for o in placed:
-        into = next((c.id for c in placed if c.id != o.id and is_container(c) and is_in(o, c)), None)
-        out[o.id] = {"x": round(o.x, 4), "y": round(o.y, 4), "in": into}
-    return out
-
-
-def random_positions(data: dict, seed: int = 0) -> dict:
-    """Uniformly random positions (usually breaking the rules)."""
-    from deskorg.domain import Scene
-
-    objs = objects_of(data)
-    s = place_uniform(Scene("x", tuple(objs), Desk(data["desk"]["width"], data["desk"]["depth"])),
-                      np.random.default_rng(seed))
-    return {o.id: {"x": o.x, "y": o.y, "in": None} for o in s.objects}
+    return sample_placement(objects_of(data), desk, np.random.default_rng(seed))
 
 
 def submit(c: TestClient, token: str, n: int, positions: dict, csrf: str):

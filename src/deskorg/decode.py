@@ -54,8 +54,8 @@ import numpy as np
 from scipy.optimize import Bounds, linprog, milp
 
 from .domain import DIRECTIONS, QUADRANTS, REL_INDEX, RELATIONS, DeskObject, RelationProbs, Relations, Scene
-from .layout import (ANGLE_MARGIN, IN_CLEARANCE, MAX_SLACK, _Rows, can_contain, in_footprint, relation_problems,
-                     sector_halfplanes)
+from .layout import (_SIDES, ANGLE_MARGIN, GAP, IN_CLEARANCE, MAX_SLACK, _preferred_side, _Rows, can_contain,
+                     in_footprint, relation_problems, sector_halfplanes)
 from .simulate import quadrant_region
 
 #: the decoders :func:`decode` accepts
@@ -67,7 +67,7 @@ SECTOR_CLEARANCE = 1e-3
 #: the quadrant margin realisability assumes (the layout's default)
 DECODE_MARGIN = 0.02
 #: wall-clock budget of the joint decoder's cutting-plane loop (seconds); past it the greedy decode is used
-JOINT_TIME_LIMIT = 10.0
+JOINT_TIME_LIMIT = 2.0
 #: node budget of the joint decoder's branch and bound over quadrant assignments
 MAX_NODES = 200_000
 
@@ -127,6 +127,75 @@ class _Geometry:
         self.regions = {q: quadrant_region(scene.desk, q, DECODE_MARGIN) for q in QUADRANTS}
         self.cones = {r: sector_halfplanes(r) for r in DIRECTIONS}
 
+    def separation(self, a: str, b: str, rel: str, inside: Mapping[str, str]) -> tuple[np.ndarray, float] | None:
+        """The layout's preferred clearance for ``dir(a, b) = rel`` as (n, s): n . (p_a - p_b) >= s.
+
+        ``None`` when the pair needs none of its own: exactly one of them stands
+        in a container (it clears outsiders through the container).
+        """
+        ca, cb = inside.get(a), inside.get(b)
+        if (ca is not None or cb is not None) and ca != cb:
+            return None
+        (wa, da), (wb, db) = _footprint(self.objects[a], a in inside), _footprint(self.objects[b], b in inside)
+        sx, sy = (wa + wb) / 2 + GAP, (da + db) / 2 + GAP
+        r = self.regions[1]
+        side = _preferred_side(rel, sx, sy, r[2] - r[0], r[3] - r[1])
+        n = np.array(_SIDES[side])
+        return n, (sx if n[0] else sy)
+
+    def _lp(self, quad, pairs, members, free_t: bool):
+        """The realisability LP: maximise the common clearance t (added to every sector clearance and
+        separation); returns (linprog result or None without constraints, row owners, members)."""
+        ids = tuple(members)
+        k = len(ids)
+        col = {i: n for n, i in enumerate(ids)}
+        inside = {a if o == _IN_AB else b: (b if o == _IN_AB else a) for (a, b), o in pairs.items()
+                  if o in (_IN_AB, _IN_BA)}
+        xb, yb = [], []
+        for i in ids:
+            x0, y0, x1, y1 = self.regions[quad[i]]
+            w, d = _footprint(self.objects[i], i in inside)
+            # an object too big for a quadrant is treated as fitting here; the layout will name it
+            w, d = min(w, x1 - x0), min(d, y1 - y0)
+            xb.append((x0 + w / 2, x1 - w / 2))
+            yb.append((y0 + d / 2, y1 - d / 2))
+        T = 2 * k
+        a_ub: list[np.ndarray] = []
+        b_ub: list[float] = []
+        owner: list[tuple[str, str]] = []
+
+        def row(coefs: Mapping[int, float], bound: float, pair) -> None:
+            r = np.zeros(2 * k + 1)
+            for c, v in coefs.items():
+                r[c] += v
+            a_ub.append(r)
+            b_ub.append(bound)
+            owner.append(pair)
+
+        for (a, b), o in pairs.items():
+            ia, ib = col[a], col[b]
+            if o in (_IN_AB, _IN_BA):
+                inner, outer = (a, b) if o == _IN_AB else (b, a)
+                hx, hy = self._in_box(inner, outer)
+                ci, co = col[inner], col[outer]
+                for sgn in (1.0, -1.0):
+                    row({ci: sgn, co: -sgn}, hx, (a, b))
+                    row({k + ci: sgn, k + co: -sgn}, hy, (a, b))
+            elif o != _NONE:
+                for nrm in self.cones[o[0]]:  # n . (pa - pb) - t >= clearance
+                    row({ia: -nrm[0], ib: nrm[0], k + ia: -nrm[1], k + ib: nrm[1], T: 1.0}, -SECTOR_CLEARANCE, (a, b))
+                sep = self.separation(a, b, o[0], inside)
+                if sep is not None:
+                    n, gap = sep
+                    row({ia: -n[0], ib: n[0], k + ia: -n[1], k + ib: n[1], T: 1.0}, -gap, (a, b))
+        if not a_ub:
+            return None, owner, ids
+        c = np.zeros(2 * k + 1)
+        c[T] = -1.0
+        bnds = xb + yb + [(None if free_t else 0.0, MAX_SLACK)]
+        res = linprog(c, A_ub=np.array(a_ub), b_ub=np.array(b_ub), bounds=bnds, method="highs")
+        return res, owner, ids
+
     def witness(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]],
                 members: Sequence[str] | None = None) -> np.ndarray | None:
         """Centres (one row per member) realising ``pairs`` with ``quad``, or ``None``.
@@ -135,38 +204,14 @@ class _Geometry:
         object).  The LP maximises a common extra clearance inside the sectors,
         so the witness is interior and tends to satisfy further relations too.
         """
-        ids = self.ids if members is None else tuple(members)
-        k = len(ids)
-        col = {i: n for n, i in enumerate(ids)}
-        inside = {a if o == _IN_AB else b: (b if o == _IN_AB else a) for (a, b), o in pairs.items()
-                  if o in (_IN_AB, _IN_BA)}
-        lo, hi = np.zeros(2 * k + 1), np.zeros(2 * k + 1)
-        for i in ids:
-            x0, y0, x1, y1 = self.regions[quad[i]]
-            w, d = _footprint(self.objects[i], i in inside)
-            n = col[i]
-            # an object too big for a quadrant is treated as a point here; the layout will name it
-            w, d = min(w, x1 - x0), min(d, y1 - y0)
-            lo[n], hi[n], lo[k + n], hi[k + n] = x0 + w / 2, x1 - w / 2, y0 + d / 2, y1 - d / 2
-        T = 2 * k
-        lo[T], hi[T] = 0.0, MAX_SLACK
-        rows = _Rows()
-        for (a, b), o in pairs.items():
-            ia, ib = col[a], col[b]
-            if o in (_IN_AB, _IN_BA):
-                inner, outer = (a, b) if o == _IN_AB else (b, a)
-                hx, hy = self._in_box(inner, outer)
-                rows.add({col[inner]: 1.0, col[outer]: -1.0}, -hx, hx)
-                rows.add({k + col[inner]: 1.0, k + col[outer]: -1.0}, -hy, hy)
-            elif o != _NONE:
-                for nrm in self.cones[o[0]]:
-                    rows.add({ia: nrm[0], ib: -nrm[0], k + ia: nrm[1], k + ib: -nrm[1], T: -1.0}, SECTOR_CLEARANCE)
-        c = np.zeros(2 * k + 1)
-        c[T] = -1.0
-        cons = [rows.constraint(2 * k + 1)] if rows.lb else []
-        res = milp(c, constraints=cons, bounds=Bounds(lo, hi))
-        if res.x is None:
+        members = self.ids if members is None else tuple(members)
+        res, _, ids = self._lp(quad, pairs, members, False)
+        if res is None:  # no constraints: any point of each region
+            return np.array([[(self.regions[quad[i]][0] + self.regions[quad[i]][2]) / 2,
+                              (self.regions[quad[i]][1] + self.regions[quad[i]][3]) / 2] for i in ids])
+        if res.status != 0:
             return None
+        k = len(ids)
         return np.c_[res.x[:k], res.x[k:2 * k]]
 
     def conflict(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]],
@@ -174,48 +219,16 @@ class _Geometry:
         """The pairs of an unrealisable subset of ``pairs`` (a Farkas certificate), or ``None`` if realisable.
 
         The LP of :meth:`witness` with the common clearance t free: t < 0 at the
-        optimum means the sectors cannot all be met, and the rows with non-zero
-        duals alone already force that, so their pairs form an unrealisable set.
+        optimum means the constraints cannot all be met, and the rows with
+        non-zero duals alone already force that, so their pairs form an
+        unrealisable set.
         """
-        ids = tuple(members)
-        k = len(ids)
-        col = {i: n for n, i in enumerate(ids)}
-        inside = {a if o == _IN_AB else b for (a, b), o in pairs.items() if o in (_IN_AB, _IN_BA)}
-        bounds = []
-        for i in ids:
-            x0, y0, x1, y1 = self.regions[quad[i]]
-            w, d = _footprint(self.objects[i], i in inside)
-            w, d = min(w, x1 - x0), min(d, y1 - y0)
-            bounds.append((x0 + w / 2, x1 - w / 2, y0 + d / 2, y1 - d / 2))
-        T = 2 * k
-        a_ub, b_ub, owner = [], [], []
-        for (a, b), o in pairs.items():
-            ia, ib = col[a], col[b]
-            if o in (_IN_AB, _IN_BA):
-                inner, outer = (a, b) if o == _IN_AB else (b, a)
-                hx, hy = self._in_box(inner, outer)
-                for c, h in ((col[inner], hx), (k + col[inner], hy)):
-                    oc = col[outer] if c < k else k + col[outer]
-                    for sgn in (1.0, -1.0):
-                        row = np.zeros(2 * k + 1)
-                        row[c], row[oc] = sgn, -sgn
-                        a_ub.append(row)
-                        b_ub.append(h)
-                        owner.append((a, b))
-            elif o != _NONE:
-                for nrm in self.cones[o[0]]:
-                    row = np.zeros(2 * k + 1)  # -(n.(pa - pb)) + t <= -clearance
-                    row[ia], row[ib], row[k + ia], row[k + ib], row[T] = -nrm[0], nrm[0], -nrm[1], nrm[1], 1.0
-                    a_ub.append(row)
-                    b_ub.append(-SECTOR_CLEARANCE)
-                    owner.append((a, b))
-        if not a_ub:
+        res, owner, ids = self._lp(quad, pairs, members, True)
+        if res is None:
             return None
-        c = np.zeros(2 * k + 1)
-        c[T] = -1.0
-        bnds = [(b[0], b[1]) for b in bounds] + [(b[2], b[3]) for b in bounds] + [(None, MAX_SLACK)]
-        res = linprog(c, A_ub=np.array(a_ub), b_ub=np.array(b_ub), bounds=bnds, method="highs")
-        if res.status != 0 or res.x[T] >= -1e-9:
+        if res.status != 0:  # not expected (t free keeps it feasible): blame every pair
+            return sorted(pairs)
+        if res.x[-1] >= -1e-9:
             return None
         marg = np.abs(res.ineqlin.marginals)
         return sorted({owner[n] for n in np.flatnonzero(marg > 1e-9)})
@@ -229,19 +242,22 @@ class _Geometry:
             return r[2] - r[0], r[3] - r[1]
         return max((o.w - wi) / 2 - IN_CLEARANCE, 0.0), max((o.d - di) / 2 - IN_CLEARANCE, 0.0)
 
-    def holds(self, pos: np.ndarray, a: str, b: str, option: tuple[str, str], ids: Sequence[str]) -> bool:
-        """Whether the witness ``pos`` (rows following ``ids``) already satisfies ``option`` for (a, b)."""
+    def holds(self, pos: np.ndarray, a: str, b: str, option: tuple[str, str], ids: Sequence[str],
+              inside: Mapping[str, str]) -> bool:
+        """Whether the witness ``pos`` (rows following ``ids``) already satisfies ``option`` for (a, b).
+
+        Never for IN: a new content must also clear its container's other contents, so that takes an LP.
+        """
         ia, ib = ids.index(a), ids.index(b)
         delta = pos[ia] - pos[ib]
         if option in (_IN_AB, _IN_BA):
-            inner, outer = (ia, ib) if option == _IN_AB else (ib, ia)
-            hx, hy = self._in_box(ids[inner], ids[outer])
-            dd = np.abs(pos[inner] - pos[outer])
-            # the region bound for a contained object is looser, so containment alone suffices
-            return bool(dd[0] <= hx - 1e-9 and dd[1] <= hy - 1e-9)
+            return False
         if option == _NONE:
             return False  # NONE within a quadrant is never realisable
-        return bool(np.all(self.cones[option[0]] @ delta >= SECTOR_CLEARANCE + 1e-9))
+        if not np.all(self.cones[option[0]] @ delta >= SECTOR_CLEARANCE + 1e-9):
+            return False
+        sep = self.separation(a, b, option[0], inside)
+        return sep is None or float(sep[0] @ delta) >= sep[1] + 1e-9
 
 
 def _star_ok(inside: Mapping[str, str], holds: Mapping[str, int], inner: str, outer: str) -> bool:
@@ -344,7 +360,7 @@ def _greedy(geo: _Geometry, quad: Mapping[str, int],
                 if not (_star_ok(inside, holds, inner, outer)
                         and can_contain(geo.objects[inner], geo.objects[outer])):
                     continue
-            if pos is not None and geo.holds(pos, a, b, opt, ids):
+            if pos is not None and geo.holds(pos, a, b, opt, ids, inside):
                 break
             trial = dict(pairs)
             trial[(a, b)] = opt
@@ -461,11 +477,17 @@ def _geometry_cuts(geo: _Geometry, quad, local, members) -> list[list[tuple[tupl
                 cuts.append([((a, b), oab), ((b, c), obc), ((a, c), oac)])
     if cuts:
         return cuts
-    # up to three objects without IN, the triangle table is exact (points can shrink to fit)
-    if len(members) <= 3 and all(o[0] in _DIR_INDEX for o in local.values()):
-        return cuts
     core = geo.conflict(quad, local, members)
-    return [] if core is None else [[(p, local[p]) for p in core]]
+    if core is None:
+        return []
+    if len(core) <= 12:  # shrink a small core to a minimal one: shorter cuts cut deeper
+        needed = {p: local[p] for p in core}
+        for p in core:
+            trial = {pp: o for pp, o in needed.items() if pp != p}
+            if geo.witness(quad, trial, members) is None:
+                needed = trial
+        core = list(needed)
+    return [[(p, local[p]) for p in core]]
 
 
 def _stars_ok(local: Mapping[tuple[str, str], tuple[str, str]]) -> bool:
@@ -543,7 +565,7 @@ class _Inner:
                 rows.add({v: 1.0, **{v2: 1.0 for v2 in ins[outer]}}, ub=1.0)
         n = len(cost)
         optimal = True
-        while True:
+        while time.monotonic() < self.deadline:
             left = self.deadline - time.monotonic()
             res = milp(np.array(cost), constraints=[rows.constraint(n)], integrality=np.ones(n),
                        bounds=Bounds(np.zeros(n), np.ones(n)),
@@ -590,33 +612,63 @@ def _decode_joint(sc: _Scores, geo: _Geometry) -> DecodeResult:
     const = float(np.triu(none, 1).sum())
     lq = sc.lq
 
-    def value(assign: Sequence[int]) -> tuple[float, dict, bool]:
-        """J(Q) for a complete assignment (quadrant indices in id order)."""
-        total = const + float(sum(lq[i, assign[i]] for i in range(k)))
-        pairs: dict[tuple[str, str], tuple[str, str]] = {}
-        proven = True
-        for q in range(len(QUADRANTS)):
-            members = tuple(ids[i] for i in range(k) if assign[i] == q)
-            for a, b in itertools.combinations(members, 2):
-                total -= none[idx[a], idx[b]]
-            if len(members) >= 2:
-                g, local, ok = inner.best(members)
-                total += g
-                pairs.update(local)
-                proven &= ok
-        for p in sc.options:
-            pairs.setdefault(p, _NONE)
-        return total, pairs, proven
+    def groups(assign: Sequence[int]) -> list[tuple[str, ...]]:
+        """Each quadrant's assigned members, in id order."""
+        out: list[list[str]] = [[] for _ in QUADRANTS]
+        for i in range(k):
+            if assign[i] >= 0:
+                out[assign[i]].append(ids[i])
+        return [tuple(g) for g in out]
 
-    # incumbent: the argmax quadrants
-    start = [QUADRANTS.index(quad0[i]) for i in ids]
-    best_val, best_pairs, proven = value(start)
-    best_assign = list(start)
-    # branch and bound, most confident objects first
+    def loss(members: tuple[str, ...], solve: bool) -> float | None:
+        """What geometry costs the members of one quadrant against their pairs' best options.
+
+        A superset of members loses at least as much (restricting a realisable
+        scene to fewer objects keeps it realisable), so cached losses of the
+        objects assigned so far bound every completion.
+        """
+        if len(members) < 2:
+            return 0.0
+        if not solve and members not in inner.cache:
+            return None
+        g = inner.best(members)[0]
+        rows = [idx[m] for m in members]
+        return float(np.triu(same[np.ix_(rows, rows)], 1).sum()) - g
+
+    def cached_losses(assign: Sequence[int]) -> float:
+        return sum(v for m in groups(assign) if len(m) >= 2 and (v := loss(m, False)) is not None)
+
+    def leaf(assign: Sequence[int], r_value: float) -> None:
+        """Evaluate J(Q) = R(Q) - sum of losses, solving uncached quadrants only while Q can still win."""
+        nonlocal best_val, best_pairs, best_assign, proven
+        members = [m for m in groups(assign) if len(m) >= 2]
+        known = {m: loss(m, False) for m in members}
+        bound = r_value - sum(v for v in known.values() if v is not None)
+        if bound <= best_val + 1e-9:
+            return
+        late = best_pairs is not None and time.monotonic() > deadline
+        for m in members:
+            if known[m] is None:
+                if late:  # out of time: only leaves already evaluated cheaply compete
+                    return
+                known[m] = loss(m, True)
+                bound -= known[m]
+                if bound <= best_val + 1e-9:
+                    return
+        pairs: dict[tuple[str, str], tuple[str, str]] = {p: _NONE for p in sc.options}
+        ok = True
+        for m in members:
+            _, local, good = inner.best(m)
+            pairs.update(local)
+            ok &= good
+        best_val, best_pairs, best_assign, proven = bound, pairs, list(assign), ok
+
+    # branch and bound, most confident objects first; the first leaf is the argmax quadrants
     order = sorted(range(k), key=lambda i: -(np.sort(lq[i])[-1] - np.sort(lq[i])[-2]))
     pos_w = np.maximum(W, 0.0)
     assign = [-1] * k
     gain = lq.copy()  # gain[i, q]: lq + bonuses from assigned objects sharing q
+    best_val, best_pairs, best_assign, proven = -math.inf, None, None, False
     nodes = 0
     budget_hit = False
 
@@ -628,12 +680,10 @@ def _decode_joint(sc: _Scores, geo: _Geometry) -> DecodeResult:
         return float(gain[un].max(axis=1).sum() + np.triu(sub, 1).sum())
 
     def search(depth: int, fixed: float) -> None:
-        nonlocal best_val, best_pairs, best_assign, nodes, budget_hit, proven
+        nonlocal nodes, budget_hit
         nodes += 1
         if depth == k:
-            val, pairs, ok = value(assign)
-            if val > best_val + 1e-12:
-                best_val, best_pairs, best_assign, proven = val, pairs, list(assign), ok
+            leaf(assign, const + fixed)
             return
         if nodes > MAX_NODES or time.monotonic() > deadline:
             budget_hit = True
@@ -643,14 +693,18 @@ def _decode_joint(sc: _Scores, geo: _Geometry) -> DecodeResult:
             q = int(q)
             assign[i] = q
             col = W[:, i]
+            step = gain[i, q]
             gain[:, q] += col
-            bound = const + fixed + gain[i, q] - col[i] + rest_bound(depth + 1)
-            if bound > best_val + 1e-9:
-                search(depth + 1, fixed + gain[i, q] - col[i])
+            bound = const + fixed + step + rest_bound(depth + 1)
+            if bound > best_val + 1e-9 and (depth + 1 == k or bound - cached_losses(assign) > best_val + 1e-9):
+                search(depth + 1, fixed + step)
             gain[:, q] -= col
             assign[i] = -1
 
     search(0, 0.0)
+    if best_pairs is None:  # nothing realisable was found in time: the study's procedure
+        res = _decode_study(sc, geo)
+        return DecodeResult(res.relations, res.conflicts, res.resolved, "joint", res.score, False)
     quad = {ids[i]: QUADRANTS[best_assign[i]] for i in range(k)}
     return _result(sc, quad, best_pairs, 0, proven and not budget_hit)
 

@@ -63,7 +63,7 @@ MODALITY_TESTS: tuple[tuple[str, str], ...] = (("V", "HV"), ("HV", "HUV"), ("U",
 #: the baseline every other model is compared with
 BASELINE = "random"
 #: a cheap grid for demos and tests: ``run_experiment(scenes, ..., **QUICK)``
-QUICK: Mapping[str, Any] = {"modalities": ("V", "HV", "HUV"), "folds": 3, "people": 3}
+QUICK: Mapping[str, Any] = {"modalities": ("V", "HV", "HUV"), "folds": 2, "people": 2}
 
 #: errors that mean "this model cannot handle this condition": recorded as skipped, the grid goes on.
 #: Anything else (TypeError, ImportError, ...) is a bug and stops the run.

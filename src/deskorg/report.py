@@ -211,19 +211,21 @@ def _blocks(results: Results, images: dict[str, bytes]) -> list[tuple]:
             b.append(("table", ["person"] + models,
                       [[p] + [f"{pct(cell[(p, m)]['accuracy'])} {_ci_text(cell[(p, m)]['ci95'])}"
                               if (p, m) in cell else "-" for m in models] for p in people]))
-        if protocol == "tailored" and "forest" in cfg["models"]:
+        if protocol == "tailored" and any(a["model"] == "forest" and a["modalities"] in STUDY_FOREST_TAILORED
+                                          for a in _pooled(results, protocol)):
             ours = {a["modalities"]: a for a in _pooled(results, protocol) if a["model"] == "forest"}
-            rows = [[m, f"{100 * v:.0f}%", pct(ours[m]["accuracy"]) if m in ours else "-"]
-                    for m, v in STUDY_FOREST_TAILORED.items()]
+            rows = [[m, f"{100 * v:.0f}%", pct(ours[m]["accuracy"])]
+                    for m, v in STUDY_FOREST_TAILORED.items() if m in ours]
             b.append(("p", "For reference, the study's random forest (tailored, 5-fold, human data, not public):"))
             b.append(("table", ["modalities", "study", "this run"], rows))
     if results.skipped:
         b.append(("h", 2, "Skipped fits"))
         b.append(("p", "These fits raised an error for their condition; they are listed in results.json "
                        "(`skipped`) and left out of the aggregates and tests."))
-        reasons = Counter((s["protocol"], s["model"], s["modalities"], s["error"]) for s in results.skipped)
-        b.append(("table", ["protocol", "model", "modalities", "fits", "error"],
-                  [[p, m, s, str(n), e] for (p, m, s, e), n in reasons.items()]))
+        count = Counter((s["protocol"], s["model"], s["modalities"]) for s in results.skipped)
+        first = {(s["protocol"], s["model"], s["modalities"]): s["error"] for s in reversed(results.skipped)}
+        b.append(("table", ["protocol", "model", "modalities", "fits", "first error"],
+                  [[p, m, s, str(n), first[(p, m, s)]] for (p, m, s), n in count.items()]))
     run = results.run
     if run:
         b.append(("p", f"Run: {run.get('fits')} fits in {_num(run.get('seconds'), '{:.1f}')} s "

@@ -1,4 +1,4 @@
-"""``deskorg demo``: the main job on the bundled data."""
+"""``deskorg demo``: the study end to end on the bundled data."""
 
 from __future__ import annotations
 
@@ -7,43 +7,102 @@ from pathlib import Path
 
 import click
 
-from ..render import render_scene, safe_name
 from ..annotate import annotate
 from ..datasets import STUDY_SEED, STUDY_SHAPE, load_study
 from ..describe import summarize, summary_markdown
+from ..domain import MODALITY_SETS
 from ..files import atomic_write_text
+from ..render import render_compare, render_scene, safe_name
 from ..scenefile import write_scenes
 from ..simulate import simulate_study
 from . import main
 from ._common import friendly_errors, info, progress, seed_option
+
+#: what --quick shrinks the run to: enough to exercise every stage in well under a minute
+QUICK = {"participants": 4, "scenes": 10, "modalities": ("V", "HV", "HUV"), "folds": 3}
+
+
+def _evaluation_models() -> tuple[str, ...]:
+    from ..models import MODEL_NAMES
+    return tuple(m for m in ("forest", "mln", "random") if m in MODEL_NAMES)
+
+
+def _held_out(scenes, per_person: int = 1):
+    """The last ``per_person`` scenes of every person, and the rest."""
+    by_person: dict = {}
+    for s in scenes:
+        by_person.setdefault(s.person, []).append(s)
+    test = [s for group in by_person.values() for s in group[-per_person:]]
+    ids = {s.scene for s in test}
+    return [s for s in scenes if s.scene not in ids], test
 
 
 @main.command()
 @click.option("-o", "--output", "outdir", default="demo-out", show_default=True, type=click.Path(file_okay=False),
               help="Directory for everything the demo writes.")
 @seed_option
-@click.option("--quick", is_flag=True, help="A smaller run for tests and a first look.")
+@click.option("--quick", is_flag=True,
+              help="A smaller run (4 people x 10 scenes, V/HV/HUV, 3 folds) for tests and a first look.")
 @click.option("--pictures", default=5, show_default=True, type=click.IntRange(0), help="Scenes to draw.")
+@click.option("--jobs", default=-1, show_default=True, type=int, help="Parallel processes (-1: all cores).")
 @friendly_errors
-def demo(outdir: str, seed: int, quick: bool, pictures: int) -> None:
+def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int) -> None:
     """Run the study end to end on the bundled data and write everything to a directory.
 
-    Simulates the bundled study data set (11 participants x 30 scenes x 7 objects), annotates it,
-    and writes data.jsonl, summary.json, summary.md and pictures of a few scenes.
+    \b
+    1. simulate the bundled data set (11 participants x 30 scenes x 7 objects) and annotate it;
+    2. evaluate tailored and generalized 5-fold cross-validation for every modality set and every
+       model (forest, mln when available, random), with confidence intervals and Welch's t-tests;
+    3. train a generalised forest, organise each person's held-out scene with it and at random,
+       and draw Truth / forest / random side by side;
+    4. write report.md / report.html with the tables, tests and figures.
     """
+    from ..evaluate import run_experiment
+    from ..models import make_model
+    from ..report import write_report
+
     out = Path(outdir)
-    shape = dict(STUDY_SHAPE, scenes=6) if quick else STUDY_SHAPE
-    info(f"simulating {shape['participants']} participants x {shape['scenes']} scenes x {shape['objects']} objects")
+    shape = dict(STUDY_SHAPE, participants=QUICK["participants"], scenes=QUICK["scenes"]) if quick else STUDY_SHAPE
+    modalities = QUICK["modalities"] if quick else MODALITY_SETS
+    folds = QUICK["folds"] if quick else 5
+
+    info(f"1/4 simulating {shape['participants']} participants x {shape['scenes']} scenes x "
+         f"{shape['objects']} objects (seed {seed})")
     scenes = simulate_study(**shape, seed=seed)
     scenes = [annotate(s) for s in progress(scenes, "annotating")]
     if not quick and seed == STUDY_SEED:
-        bundled = load_study()
-        same = [a == b and a.relations == b.relations for a, b in zip(scenes, bundled)]
-        info(f"bundled data set reproduced: {'yes' if all(same) and len(same) == len(scenes) else 'NO'}")
+        same = len(scenes) == len(load_study()) and all(
+            a == b and a.relations == b.relations for a, b in zip(scenes, load_study()))
+        info(f"    bundled data set reproduced: {'yes' if same else 'NO'}")
     write_scenes(out / "data.jsonl", scenes)
     summary = summarize(scenes)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     atomic_write_text(out / "summary.md", summary_markdown(summary, "deskorg demo: simulated study data"))
-    for s in progress(scenes[:pictures], "drawing"):
+    for s in progress(scenes[:pictures], "drawing scenes"):
         render_scene(s, out / "scenes" / f"{safe_name(s.scene)}.png")
-    info(f"wrote data.jsonl, summary.json, summary.md and {min(pictures, len(scenes))} pictures -> {out}/")
+
+    models = _evaluation_models()
+    info(f"2/4 evaluating {', '.join(models)} x {len(modalities)} modality sets, tailored and generalized, "
+         f"{folds}-fold")
+    results = run_experiment(scenes, ("tailored", "generalized"), models, modalities=modalities, folds=folds,
+                             seed=seed, n_jobs=jobs, progress=progress, source="deskorg demo")
+
+    info("3/4 organising each person's held-out scene with a generalised forest and at random")
+    train, test = _held_out(scenes)
+    inputs = [s.unplaced() for s in test]
+    forest = make_model("forest", modalities="HUV", random_state=seed).fit(train)
+    organised = {"Truth": test,
+                 "forest": forest.organize(inputs),
+                 "random": make_model("random", random_state=seed).fit(train).organize(inputs)}
+    for name, data in organised.items():
+        write_scenes(out / "organised" / f"{name.lower()}.jsonl", data)
+    chosen = render_compare(list(organised.items()), out / "organised" / "compare.png", max_scenes=max(pictures, 1))
+
+    info("4/4 writing the report")
+    write_report(results, out / "evaluation")
+    info(f"    held-out scenes drawn: {', '.join(chosen)}")
+    for a in results.aggregates:
+        if a["person"] is None and a["modalities"] in ("V", "HV", "HUV") and a.get("noise") is None:
+            info(f"    {a['protocol']:<11} {a['model']:<7} {a['modalities']:<4} accuracy {a['accuracy']:.1%}")
+    info(f"wrote data.jsonl, summary.*, scenes/, evaluation/ (results.json, results.csv, report.md, report.html) "
+         f"and organised/ (compare.png) -> {out}/")

@@ -115,9 +115,10 @@ def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, j
                              comparisons=comparisons, model_params=_params(params), source=source, **grid)
     write_report(results, outdir)
     if results.skipped:
-        why = Counter((s["model"], s["protocol"], s["error"]) for s in results.skipped)
-        for (model, proto, error), n in why.items():
-            info(f"[yellow]skipped[/] {n} {model} fits ({proto}): {error}")
+        count = Counter((s["model"], s["protocol"]) for s in results.skipped)
+        first = {(s["model"], s["protocol"]): s["error"] for s in reversed(results.skipped)}
+        for (model, proto), n in count.items():
+            info(f"[yellow]skipped[/] {n} {model} fits ({proto}; see results.json), e.g. {first[(model, proto)]}")
     for a in results.aggregates:
         if a["person"] is None and a["modalities"] == results.config["modalities"][-1]:
             noise = "" if a["noise"] is None else f" p={a['noise']:g}"

@@ -11,6 +11,10 @@ Routes (see ``docs/study-app.md``):
 Every POST made with the session cookie carries the session's CSRF token (a
 form field ``csrf_token`` or the ``X-CSRF-Token`` header), checked here;
 requests authenticated by a bearer token carry no cookie and need none.
+
+Writes (each one durable transaction, fsync'd) and the heavy work (the
+survey's models and pictures, the export) run in the thread pool, so that
+reads keep being served while a commit waits for the disk.
 """
 
 from __future__ import annotations
@@ -126,6 +130,16 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
                                    "The page's security token is missing or out of date (this protects you from "
                                    "forged requests). Go back, reload the page and try again.", 403))
 
+    async def checked_form(request: Request):
+        """The posted form, once its CSRF token has been checked."""
+        form = await request.form()
+        check_csrf(request, form.get("csrf_token"))
+        return form
+
+    def admin_off(request: Request) -> HTMLResponse:
+        return message(request, "Researcher pages are off",
+                       "Start the server with --admin-token or DESKORG_ADMIN_TOKEN to use them.", 403)
+
     def bearer(request: Request) -> str | None:
         auth = request.headers.get("authorization", "")
         return auth[7:].strip() if auth[:7].lower() == "bearer " else None
@@ -133,8 +147,7 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
     def require_admin(request: Request) -> bool:
         """Raise the refusal unless the request is a researcher's; returns whether it used a bearer token."""
         if admin_token is None:
-            raise _Refused(message(request, "Researcher pages are off",
-                                   "Start the server with --admin-token or DESKORG_ADMIN_TOKEN to use them.", 403))
+            raise _Refused(admin_off(request))
         sent = bearer(request)
         if sent is not None:
             if hmac.compare_digest(sent.encode(), admin_token.encode()):
@@ -226,8 +239,7 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
     @handle
     async def p_consent_post(request: Request, token: str):
         p = participant(token)
-        form = await request.form()
-        check_csrf(request, form.get("csrf_token"))
+        form = await checked_form(request)
         if form.get("agree") != "yes":
             return page(request, "consent.html", status=422, p=p, study=study_of(p), progress=db.progress(p.id),
                         errors=["Please tick the box to confirm that you agree to take part."])
@@ -252,8 +264,7 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
     @handle
     async def p_ratings_post(request: Request, token: str):
         p = participant(token)
-        form = await request.form()
-        check_csrf(request, form.get("csrf_token"))
+        form = await checked_form(request)
         if not db.progress(p.id).consented:
             return see_other(base(p) + "consent")
         study = study_of(p)
@@ -366,8 +377,7 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
     @handle
     async def p_survey_post(request: Request, token: str, i: int):
         p = participant(token)
-        form = await request.form()
-        check_csrf(request, form.get("csrf_token"))
+        form = await checked_form(request)
         item = db.survey_item(p.id, i)
         if item is None:
             return message(request, "No such desk", f"There is no survey desk {i}.", 404)
@@ -393,18 +403,15 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
     @app.get("/admin/login", response_class=HTMLResponse)
     async def admin_login(request: Request):
         if admin_token is None:
-            return message(request, "Researcher pages are off",
-                           "Start the server with --admin-token or DESKORG_ADMIN_TOKEN to use them.", 403)
+            return admin_off(request)
         return page(request, "admin_login.html")
 
     @app.post("/admin/login")
     @handle
     async def admin_login_post(request: Request):
         if admin_token is None:
-            return message(request, "Researcher pages are off",
-                           "Start the server with --admin-token or DESKORG_ADMIN_TOKEN to use them.", 403)
-        form = await request.form()
-        check_csrf(request, form.get("csrf_token"))
+            return admin_off(request)
+        form = await checked_form(request)
         sent = str(form.get("token") or "")
         if not hmac.compare_digest(sent.encode(), admin_token.encode()):
             return page(request, "admin_login.html", status=401, errors=["That token is not right."])
@@ -415,8 +422,7 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
     @app.post("/admin/logout")
     @handle
     async def admin_logout(request: Request):
-        form = await request.form()
-        check_csrf(request, form.get("csrf_token"))
+        form = await checked_form(request)
         request.session.clear()
         return see_other("/admin/login")
 
@@ -458,8 +464,8 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
                     errors += [str(replace(pr, file=upload.filename)) for pr in e.problems]
         if not errors:
             try:
-                sid = await run_in_threadpool(db.create_study, values["name"], catalogue, nums["scenes"], nums["objects"],
-                                      nums["survey_scenes"], nums["seed"])
+                sid = await run_in_threadpool(db.create_study, values["name"], catalogue, nums["scenes"],
+                                              nums["objects"], nums["survey_scenes"], nums["seed"])
             except ValueError as e:
                 errors.append(str(e))
         if errors:

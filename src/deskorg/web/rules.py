@@ -1,7 +1,8 @@
 """The study's placement rules, checked on the server for every submitted scene.
 
-A placement maps each object id of the scene to ``{"x": .., "y": .., "in": null | container id}``
-(desk frame, metres, centre of the footprint).  It is accepted when
+A placement maps each object id of the scene to ``{"x": .., "y": .., "in": null | container id,
+"rot": 0 | 90}`` (desk frame, metres, centre of the footprint; ``rot`` 90 turns the object a
+quarter turn, swapping its footprint's w and d; ``in`` and ``rot`` may be left out).  It is accepted when
 
 * every object of the scene is placed, and no other id appears;
 * every footprint lies on the desk;
@@ -25,6 +26,7 @@ from ..annotate import is_in
 from ..catalogue import is_container, is_writing_tool
 from ..domain import Desk, DeskObject
 from ..geometry import overlap_area
+from ..simulate import place_by_quadrant
 
 #: tolerance for "touching" a line or another footprint (desk units)
 EPS = 1e-9
@@ -52,7 +54,7 @@ def check_placement(objects: Sequence[DeskObject], raw: Any, desk: Desk) -> tupl
     """Check ``raw`` (parsed JSON) against the rules for the unplaced ``objects``.
 
     Returns the clean placement (rounded to 0.1 mm) and the placed objects
-    (upright footprints for those IN a container).  Raises
+    (upright footprints for those IN a container, w and d swapped when turned).  Raises
     :class:`PlacementRejected` listing every problem.
     """
     problems: list[str] = []
@@ -70,17 +72,22 @@ def check_placement(objects: Sequence[DeskObject], raw: Any, desk: Desk) -> tupl
         if oid not in by_id:
             continue
         o = by_id[oid]
-        if not isinstance(pos, dict) or set(pos) - {"x", "y", "in"} or not {"x", "y"} <= set(pos):
-            problems.append(f"{_name(o)}: position {str(pos)[:60]!r} is not {{x, y[, in]}}")
+        if not isinstance(pos, dict) or set(pos) - {"x", "y", "in", "rot"} or not {"x", "y"} <= set(pos):
+            problems.append(f"{_name(o)}: position {str(pos)[:60]!r} is not {{x, y[, in, rot]}}")
             continue
-        x, y, into = pos["x"], pos["y"], pos.get("in")
+        x, y, into, rot = pos["x"], pos["y"], pos.get("in"), pos.get("rot", 0)
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in (x, y)):
             problems.append(f"{_name(o)}: x {x!r}, y {y!r} are not finite numbers")
             continue
         if into is not None and not isinstance(into, str):
             problems.append(f"{_name(o)}: in {into!r} is not a container id")
             continue
+        if rot not in (0, 90) or isinstance(rot, bool):
+            problems.append(f"{_name(o)}: rot {str(rot)[:20]!r} is not 0 or 90")
+            continue
         clean[oid] = {"x": round(float(x), 4), "y": round(float(y), 4), "in": into}
+        if rot == 90:  # stored only when turned, so an unturned placement reads as before
+            clean[oid]["rot"] = 90
     if problems:
         raise PlacementRejected(problems)
 
@@ -103,6 +110,8 @@ def check_placement(objects: Sequence[DeskObject], raw: Any, desk: Desk) -> tupl
                 problems.append(f"{_name(c)} is itself IN something, so {_name(o)} cannot go IN it")
                 continue
             o = upright(o)
+        elif pos.get("rot") == 90:
+            o = replace(o, w=o.d, d=o.w)
         placed[oid] = replace(o, x=pos["x"], y=pos["y"])
     if problems:
         raise PlacementRejected(problems)
@@ -132,3 +141,18 @@ def check_placement(objects: Sequence[DeskObject], raw: Any, desk: Desk) -> tupl
     if problems:
         raise PlacementRejected(problems)
     return clean, [placed[o.id] for o in objects]
+
+
+def sample_placement(objects: Sequence[DeskObject], desk: Desk, rng) -> dict:
+    """A random placement that follows the rules, e.g. to simulate participants.
+
+    Each object goes to a random quadrant, laid out in rows there
+    (:func:`deskorg.simulate.place_by_quadrant`); writing tools sharing a
+    quadrant with a container stand IN it.  Raises
+    :class:`deskorg.simulate.PlacementError` when a quadrant's objects do not fit.
+    """
+    quads = {o.id: int(rng.integers(1, 5)) for o in objects}
+    placed = place_by_quadrant(desk, objects, quads, lambda o: (o.id,), False, rng, into_container=True)
+    return {o.id: {"x": round(o.x, 4), "y": round(o.y, 4),
+                   "in": next((c.id for c in placed if c.id != o.id and is_container(c) and is_in(o, c)), None)}
+            for o in placed}

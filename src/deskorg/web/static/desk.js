@@ -26,6 +26,7 @@
   function dims(id) {
     const o = objs[id];
     if (state[id] && state[id].in) return [o.upright[0], o.upright[1]];
+    if (state[id] && state[id].rot === 90) return [o.d, o.w];
     return [o.w, o.d];
   }
 
@@ -48,6 +49,8 @@
     label.textContent = o.name;  // textContent: names are never parsed as HTML
     el.appendChild(label);
     el.addEventListener("pointerdown", startDrag);
+    el.tabIndex = 0;
+    el.addEventListener("keydown", function (ev) { if (ev.key === "r" || ev.key === "R") turn(o.id); });
     return el;
   }
 
@@ -160,13 +163,14 @@
   }
 
   let drag = null;
+  let lastClick = null;
 
   function startDrag(ev) {
     if (ev.button !== 0) return;
     ev.preventDefault();
     const el = ev.currentTarget, r = el.getBoundingClientRect();
     drag = {id: el.dataset.id, el: el, dx: ev.clientX - (r.left + r.width / 2), dy: ev.clientY - (r.top + r.height / 2),
-            w: r.width, h: r.height};
+            w: r.width, h: r.height, x0: ev.clientX, y0: ev.clientY};
     document.body.appendChild(el);
     el.classList.add("dragging");
     el.style.position = "fixed";
@@ -192,7 +196,17 @@
     const c = toDesk(ev.clientX - drag.dx, ev.clientY - drag.dy);
     const old = state[id];
     const onDesk = Math.abs(c[0]) <= W / 2 && Math.abs(c[1]) <= D / 2;
+    // A press without a move is a click; two clicks on the same object make a double-click, which turns it.
+    // (Native dblclick does not survive the element being lifted out of the page during a press.)
+    const still = Math.abs(ev.clientX - drag.x0) < 4 && Math.abs(ev.clientY - drag.y0) < 4;
     drag = null;
+    if (still && old) {
+      const now = Date.now();
+      const twice = lastClick && lastClick.id === id && now - lastClick.t < 500;
+      lastClick = twice ? null : {id: id, t: now};
+      if (twice) turn(id); else drawAll();
+      return;
+    }
     if (!onDesk) {
       delete state[id];
       Object.keys(state).forEach(function (k) { if (state[k].in === id) delete state[k]; });
@@ -203,6 +217,7 @@
         state[id] = {x: slot[0], y: slot[1], in: cid};
       } else {
         state[id] = {x: c[0], y: c[1], in: null};
+        if (old && old.rot === 90 && !old.in) state[id].rot = 90;  // moving keeps the turn
         const wd = dims(id);  // keep the whole footprint on the desk
         state[id].x = Math.max(-W / 2 + wd[0] / 2, Math.min(W / 2 - wd[0] / 2, state[id].x));
         state[id].y = Math.max(-D / 2 + wd[1] / 2, Math.min(D / 2 - wd[1] / 2, state[id].y));
@@ -218,6 +233,18 @@
       state[k].x = Math.round(state[k].x * 10000) / 10000;
       state[k].y = Math.round(state[k].y * 10000) / 10000;
     });
+    saveDraft();
+    drawAll();
+  }
+
+  // A quarter turn (double-click or the R key) of an object lying on the desk.
+  function turn(id) {
+    const s = state[id];
+    if (!s || s.in) return;
+    if (s.rot === 90) delete s.rot; else s.rot = 90;
+    const wd = dims(id);
+    s.x = Math.max(-W / 2 + wd[0] / 2, Math.min(W / 2 - wd[0] / 2, s.x));
+    s.y = Math.max(-D / 2 + wd[1] / 2, Math.min(D / 2 - wd[1] / 2, s.y));
     saveDraft();
     drawAll();
   }
@@ -255,8 +282,10 @@
     if (!saved) return;
     Object.keys(saved).forEach(function (id) {
       const s = saved[id];
-      if (objs[id] && s && typeof s.x === "number" && typeof s.y === "number")
+      if (objs[id] && s && typeof s.x === "number" && typeof s.y === "number") {
         state[id] = {x: s.x, y: s.y, in: objs[s.in] ? s.in : null};
+        if (s.rot === 90) state[id].rot = 90;
+      }
     });
   }
 

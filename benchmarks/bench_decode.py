@@ -1,0 +1,86 @@
+"""Decode + layout latency and conflict handling: `python benchmarks/run.py decode`.
+
+For K = 7, 15, 30 it simulates study-shaped scenes, blurs their true relations
+into noisy probabilities (one-hot truth mixed with Dirichlet noise, so that
+argmaxes flip and conflict), decodes them with "study" and "joint", lays the
+result out, and prints per method: decode and layout latency (mean / max),
+conflicts met / resolved, layout failures, and relation accuracy against the
+truth; then joint/study latency ratios measured in the same run.
+Targets (docs/decoding.md): joint decode + layout under 50 ms for K = 7 and
+under 2 s for K = 30.  Runs in well under a minute.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from deskorg import LayoutError, decode, layout, simulate_study
+from deskorg.domain import QUAD_INDEX, REL_INDEX, RELATIONS, Desk, RelationProbs
+
+NOISE = 0.65
+CASES = ((7, 20, Desk(1.6, 0.9)), (15, 6, Desk(1.6, 0.9)), (30, 4, Desk(2.0, 1.2)))
+TARGET_MS = {7: 50.0, 30: 2000.0}
+
+
+def noisy_probs(scene, rng) -> RelationProbs:
+    ids, r = scene.ids, scene.relations
+    k = len(ids)
+    q = np.zeros((k, 4))
+    d = np.zeros((k, k, len(RELATIONS)))
+    for i, a in enumerate(ids):
+        q[i, QUAD_INDEX[r.quad[a]]] = 1.0
+        for j, b in enumerate(ids):
+            if i != j:
+                d[i, j, REL_INDEX[r.dir[(a, b)]]] = 1.0
+    q = (1 - NOISE) * q + NOISE * rng.dirichlet(np.full(4, 0.3), size=k)
+    d = (1 - NOISE) * d + NOISE * rng.dirichlet(np.full(len(RELATIONS), 0.3), size=(k, k))
+    return RelationProbs(ids, q, d)
+
+
+def main() -> int:
+    print(f"noise {NOISE}; times are wall-clock on this machine; latency = decode + layout per scene")
+    print(f"{'K':>3} {'method':>6} {'scenes':>6} {'decode ms':>16} {'layout ms':>14} {'total ms':>9} "
+          f"{'conflicts':>9} {'resolved':>8} {'optimal':>7} {'lay.fail':>8} {'rel.acc':>7}")
+    ok = True
+    for k, n, desk in CASES:
+        scenes = simulate_study(participants=1, scenes=n, objects=k, seed=100 + k, desk=desk)
+        rng = np.random.default_rng(k)
+        probs = [noisy_probs(s, rng) for s in scenes]
+        inputs = [s.unplaced() for s in scenes]
+        decode(probs[0], inputs[0], "joint")  # warm-up (imports, HiGHS)
+        totals = {}
+        for method in ("study", "joint"):
+            dec, lay, conf, res, fails, acc, opt = [], [], 0, 0, 0, [], 0
+            for s, p, x in zip(scenes, probs, inputs):
+                t0 = time.perf_counter()
+                out = decode(p, x, method)
+                t1 = time.perf_counter()
+                try:
+                    layout(x, out.relations)
+                except LayoutError:
+                    fails += 1
+                t2 = time.perf_counter()
+                dec.append(t1 - t0)
+                lay.append(t2 - t1)
+                conf += out.conflicts
+                res += out.resolved
+                opt += out.optimal
+                acc.append(np.mean([out.relations.dir[kk] == v for kk, v in s.relations.dir.items()]))
+            total = 1000 * (np.mean(dec) + np.mean(lay))
+            totals[method] = total
+            print(f"{k:>3} {method:>6} {n:>6} {1000 * np.mean(dec):>8.1f} / {1000 * max(dec):>5.0f} "
+                  f"{1000 * np.mean(lay):>6.1f} / {1000 * max(lay):>5.0f} {total:>9.1f} {conf:>9} {res:>8} "
+                  f"{opt:>7} {fails:>8} {np.mean(acc):>7.3f}")
+        target = TARGET_MS.get(k)
+        verdict = "" if target is None else (f"; target {target:g} ms: "
+                                              f"{'met' if totals['joint'] < target else 'MISSED'}")
+        print(f"    K={k}: joint/study latency ratio {totals['joint'] / totals['study']:.2f}{verdict}")
+        ok &= target is None or totals["joint"] < target
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
