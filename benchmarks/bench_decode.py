@@ -6,8 +6,10 @@ argmaxes flip and conflict), decodes them with "study" and "joint", lays the
 result out, and prints per method: decode and layout latency (mean / max),
 conflicts met / resolved, layout failures, and relation accuracy against the
 truth; then joint/study latency ratios measured in the same run.
-Targets (docs/decoding.md): joint decode + layout under 50 ms for K = 7 and
-under 2 s for K = 30.  Runs in well under a minute.
+A last block does the same on real model output: the study's forest trained on
+ten bundled participants, decoding the eleventh's desks (accuracy there is the
+model's, not the decoder's).  Targets (docs/decoding.md): joint decode + layout
+under 50 ms for K = 7 and under 2 s for K = 30.  Runs in well under a minute.
 """
 
 from __future__ import annotations
@@ -40,15 +42,30 @@ def noisy_probs(scene, rng) -> RelationProbs:
     return RelationProbs(ids, q, d)
 
 
+def forest_case():
+    """Real model output: the study's forest trained on ten bundled participants, on the eleventh's desks."""
+    from deskorg import ForestOrganizer, load_study
+    study = load_study()
+    held = sorted({s.person for s in study})[-1]
+    model = ForestOrganizer(random_state=0).fit([s for s in study if s.person != held])
+    scenes = [s for s in study if s.person == held][:20]
+    return scenes, model.predict_proba(scenes)
+
+
 def main() -> int:
     print(f"noise {NOISE}; times are wall-clock on this machine; latency = decode + layout per scene")
     print(f"{'K':>3} {'method':>6} {'scenes':>6} {'decode ms':>16} {'layout ms':>14} {'total ms':>9} "
           f"{'conflicts':>9} {'resolved':>8} {'optimal':>7} {'lay.fail':>8} {'rel.acc':>7}")
     ok = True
-    for k, n, desk in CASES:
-        scenes = simulate_study(participants=1, scenes=n, objects=k, seed=100 + k, desk=desk)
-        rng = np.random.default_rng(k)
-        probs = [noisy_probs(s, rng) for s in scenes]
+    for k, n, desk in CASES + ((7, "forest", None),):
+        if n == "forest":
+            print("  K=7 forest: probabilities from the study's forest on a held-out bundled participant")
+            scenes, probs = forest_case()
+            n = len(scenes)
+        else:
+            scenes = simulate_study(participants=1, scenes=n, objects=k, seed=100 + k, desk=desk)
+            rng = np.random.default_rng(k)
+            probs = [noisy_probs(s, rng) for s in scenes]
         inputs = [s.unplaced() for s in scenes]
         decode(probs[0], inputs[0], "joint")  # warm-up (imports, HiGHS)
         totals = {}

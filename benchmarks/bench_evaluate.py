@@ -2,8 +2,8 @@
 
 Target: forest and random x 7 modality sets x 11 people x 5 folds (770 fits) in under 60 s on
 a 2-core machine, with joblib on every core.  Baseline measured in the same run: the same grid
-for the first person only, serially (n_jobs=1), scaled by the number of people -- the serial
-time the parallel grid replaces.  Also prints the accuracies per modality set, and the MLN
+serially (n_jobs=1) for every fourth person (p01, p05, p09: people differ a lot in decoding
+cost), scaled to the number of people -- the serial time the parallel grid replaces.  Also prints the accuracies per modality set, and the MLN
 grid's time when "mln" is registered.
 
 The forest runs with its default decoder; ``--decode joint|study`` picks one.
@@ -52,15 +52,18 @@ def main(argv: list[str]) -> int:
     params = {"forest": {"decode": args.decode}} if args.decode else None
     decode = args.decode or make_model("forest").decode
     print(f"load average before: {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
-    serial1, _ = _grid(scenes, models, 1, 1, params)
-    wall, r = _grid(scenes, models, args.people, args.jobs, params)
+    people = sorted({s.person for s in scenes})[:args.people]
+    sample = people[::4]
+    serial_s, _ = _grid(scenes, models, sample, 1, params)
+    wall, r = _grid(scenes, models, people, args.jobs, params)
     fits = r.run["fits"]
-    est_serial = serial1 * args.people
+    est_serial = serial_s * len(people) / len(sample)
     print(f"tailored grid (forest decode={decode}): {len(models)} models x {len(MODALITY_SETS)} modality sets x {args.people} people x "
           f"5 folds = {fits} fits ({len(r.skipped)} skipped)")
     print(f"  parallel (n_jobs={args.jobs}): {wall:.1f} s  [target < {TARGET_S:.0f} s for 11 people: "
           f"{'met' if wall < TARGET_S and args.people == 11 else 'NOT met' if args.people == 11 else 'n/a'}]")
-    print(f"  baseline serial, 1 person x {args.people}: {est_serial:.1f} s  -> speed-up x{est_serial / wall:.2f}")
+    print(f"  baseline serial (n_jobs=1), {', '.join(sample)} x {len(people)}/{len(sample)}: {est_serial:.1f} s  "
+          f"-> speed-up x{est_serial / wall:.2f}")
     fit_s = r.run["fit_seconds"]
     pred_s = sum(t["predict_seconds"] for t in r.run["timings"])
     print(f"  inside the fits: fit {fit_s:.1f} s, predict {pred_s:.1f} s (summed over workers)")
@@ -74,6 +77,7 @@ def main(argv: list[str]) -> int:
     if "mln" in MODELS and not args.no_mln:
         wall_m, rm = _grid(scenes, ["mln"], args.mln_people, args.jobs)
         est = wall_m * 11 / args.mln_people
+        print(f"load average now: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
         print(f"mln tailored grid, {args.mln_people} people: {rm.run['fits']} fits ({len(rm.skipped)} skipped) in "
               f"{wall_m:.1f} s; scaled to 11 people ~{est:.0f} s (x{est / (wall * 11 / args.people):.1f} the "
               "forest+random grid)")

@@ -47,6 +47,17 @@ def assert_consistent(scene: Scene, rel: Relations) -> None:
     assert realisable(scene, rel)
 
 
+def assert_study_result(scene: Scene, res: DecodeResult) -> None:
+    """Consistent when everything was resolved; otherwise only the unresolved pairs are NONE/NONE in a quadrant."""
+    if res.resolved == res.conflicts:
+        assert_consistent(scene, res.relations)
+        return
+    rel = res.relations
+    problems = relation_problems(scene.ids, rel, {o.id: o for o in scene.objects})
+    assert problems and all("NONE/NONE in one quadrant" in p for p in problems)
+    assert len(problems) == res.conflicts - res.resolved
+
+
 @pytest.mark.parametrize("method", DECODERS)
 def test_true_probabilities_give_the_truth(method):
     for seed in range(5):
@@ -57,7 +68,7 @@ def test_true_probabilities_give_the_truth(method):
         assert (res.conflicts, res.resolved) == (0, 0)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10**6), k=st.integers(2, 7), noise=st.floats(0.3, 0.7))
 def test_noisy_probabilities_decode_consistently(seed, k, noise):
     truth, unplaced = random_scene(seed, k)
@@ -65,8 +76,9 @@ def test_noisy_probabilities_decode_consistently(seed, k, noise):
     study = decode(probs, unplaced, "study")
     joint = decode(probs, unplaced, "joint")
     for res in (study, joint):
-        assert_consistent(unplaced, res.relations)
         assert 0 <= res.resolved <= res.conflicts <= unplaced.k + unplaced.k * (unplaced.k - 1) // 2
+    assert_consistent(unplaced, joint.relations)
+    assert_study_result(unplaced, study)
     # the joint decoder maximises the score the study's procedure only approximates
     assert joint.score >= study.score - 1e-6
     assert joint.resolved == joint.conflicts
@@ -221,3 +233,14 @@ def test_noisy_scenes_meet_and_resolve_conflicts():
         assert joint.score >= study.score - 1e-9
         assert_consistent(unplaced, joint.relations)
     assert met > 0
+
+
+def test_joint_out_of_budget_still_answers(monkeypatch):
+    monkeypatch.setattr(_decode_module, "JOINT_TIME_LIMIT", 0.0)
+    truth, unplaced = random_scene(4, 7)
+    probs = probs_from(truth, np.random.default_rng(4), 0.65)
+    res = decode(probs, unplaced, "joint")
+    full = decode(probs, unplaced, "study")
+    if res.conflicts:  # the fast path needs no budget
+        assert not res.optimal and res.relations == full.relations
+    assert set(res.relations.dir) == set(full.relations.dir)

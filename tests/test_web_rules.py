@@ -70,17 +70,21 @@ def test_touching_a_line_or_a_neighbour_is_allowed():
 
 
 items = st.sampled_from(sorted(CAT))
-coords = st.tuples(st.floats(-0.9, 0.9), st.floats(-0.5, 0.5))
+# Centres drawn per quadrant and tools aimed at a container, so that many draws are accepted
+# (and some are refused on a line, an edge or an overlap).
+spots = st.tuples(st.sampled_from([(1, 1), (-1, 1), (-1, -1), (1, -1)]), st.floats(0.09, 0.72), st.floats(0.09, 0.38),
+                  st.booleans(), st.floats(-0.03, 0.03), st.floats(-0.03, 0.03))
 
 
-@settings(max_examples=150, deadline=None)
-@given(st.lists(st.tuples(items, coords, st.booleans()), min_size=1, max_size=6))
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(items, spots), min_size=1, max_size=5))
 def test_whatever_is_accepted_obeys_the_study_rules(draws):
     os_ = objs(*(d[0] for d in draws))
     cups = [o.id for o in os_ if o.extra.get("container")]
-    raw = {}
-    for o, (_, (x, y), into) in zip(os_, draws):
-        raw[o.id] = {"x": x, "y": y, "in": cups[0] if into and cups and cups[0] != o.id else None}
+    raw = {o.id: {"x": sx * fx, "y": sy * fy, "in": None} for o, (_, ((sx, sy), fx, fy, _i, _x, _y)) in zip(os_, draws)}
+    for o, (_, (_q, _fx, _fy, into, dx, dy)) in zip(os_, draws):
+        if into and cups and o.extra.get("writing"):
+            raw[o.id] = {"x": raw[cups[0]]["x"] + dx, "y": raw[cups[0]]["y"] + dy, "in": cups[0]}
     try:
         clean, placed = check_placement(os_, raw, STUDY_DESK)
     except PlacementRejected as e:

@@ -16,30 +16,29 @@ never IN something that is itself IN something or holds something (no chains).
 *Realisable* means: there are centres inside each object's quadrant (with the
 layout's margin) such that every direction lies in its compass sector
 (narrowed by :data:`~deskorg.layout.ANGLE_MARGIN` degrees, at least
-:data:`SECTOR_CLEARANCE` from its edges) and every IN object's footprint lies
-inside its container.  That is a linear feasibility problem (each sector is a
-cone), so it is decided exactly by an LP; it implies the east-west and
-north-south orders are acyclic, and is stronger (it also rules out
-"a E of b E of c, a N of c").  Whether the footprints can then be packed
-without overlap is the layout's question.
+:data:`SECTOR_CLEARANCE` from its edges), every IN object's footprint lies
+inside its container, and the other pairs are :data:`~deskorg.layout.GAP`
+apart along their sector's main axis.  That is one LP (each sector is a
+cone), so it is decided exactly; it implies acyclic east-west and north-south
+orders and is stronger, and it is exactly the layout's first LP, so a decoded
+scene always lays out.
 
 ``method="study"``: the study's procedure (quadrant argmax; for pairs in one
 quadrant the relation argmax, most confident first; a relation that conflicts
 with those already accepted is dropped and replaced by that ordered pair's next
-most probable relation that is consistent).
+most probable relation that is consistent, else NONE).
 
 ``method="joint"``: the maximum of the summed log-probabilities
 ``sum_i log P(quad_i) + sum_{a<b} [log P(a, b, r) + log P(b, a, conv r)]``
-over realisable scenes, solved exactly as a mixed-integer program by HiGHS
-(:func:`scipy.optimize.milp`).  Why a MILP: realisability couples every pair
-of a quadrant through shared centre variables, which a MILP states directly
-(one binary per quadrant choice and per pair option, continuous centres, the
-convex-hull formulation of each pair's disjunction, which keeps the LP
-relaxation tight), and HiGHS ships with SciPy.  Two exact short cuts keep it
-fast: when the unconstrained argmax is already realisable it is the optimum
-and no MILP is built; otherwise a greedy decode gives a feasible score F, and
-any option whose loss against its own best exceeds (unconstrained max - F)
-cannot be in an optimum, so it is left out of the program.
+over realisable scenes, found exactly: the unconstrained argmax when it is
+realisable (one LP); otherwise a branch and bound over quadrant assignments
+(bounded by the geometry-free optimum) whose leaves solve each quadrant's
+pair options exactly, by a small MILP (HiGHS, :func:`scipy.optimize.milp`)
+with geometry added lazily as cuts.  Why this split rather than one MILP:
+HiGHS needs seconds on the quadrant part (objects pulled into and pushed out
+of each other's quadrant), which the branch and bound settles in
+milliseconds; the geometric MILPs left are small.  ``docs/decoding.md`` has
+the details, the budget and what happens past it.
 """
 
 from __future__ import annotations
@@ -702,9 +701,9 @@ def _decode_joint(sc: _Scores, geo: _Geometry) -> DecodeResult:
             assign[i] = -1
 
     search(0, 0.0)
-    if best_pairs is None:  # nothing realisable was found in time: the study's procedure
-        res = _decode_study(sc, geo)
-        return DecodeResult(res.relations, res.conflicts, res.resolved, "joint", res.score, False)
+    if best_pairs is None:  # nothing realisable was found in time: the study's procedure, as it is
+        study = _decode_study(sc, geo)
+        return DecodeResult(study.relations, study.conflicts, study.resolved, "joint", study.score, False)
     quad = {ids[i]: QUADRANTS[best_assign[i]] for i in range(k)}
     return _result(sc, quad, best_pairs, 0, proven and not budget_hit)
 
