@@ -13,17 +13,20 @@ HiGHS (:func:`scipy.optimize.milp`):
   narrowed by :data:`ANGLE_MARGIN` degrees on each side (a sector is a linear
   cone, so this is two linear inequalities);
 * two objects that are not IN one another do not overlap: they are separated
-  by at least :data:`GAP` ``+ t`` along x or along y, one binary per side the
-  sector allows (the only disjunction, hence a MILP rather than an LP);
+  by at least :data:`GAP` ``+ t`` along x or along y.  First each pair gets
+  one side (its sector's main axis; for a diagonal the cheaper one), which
+  makes the program an LP; only if that is infeasible does every side the
+  sector allows get a binary (the only disjunction, so an exact MILP);
 * ``a IN b`` puts a's footprint wholly inside b's (a writing tool stands
   upright: its ``extra["upright"]`` footprint replaces w x d).
 
 Quadrants do not interact (every cross-quadrant pair is NONE), so a K = 30
 desk is four problems of about eight objects each.  The result is checked by
 re-annotating it, so a returned scene always reproduces the relations.
-The geometric helpers here (sector cones, IN footprints, the consistency
-rules) are shared with :mod:`deskorg.decode`, whose "realisable" means
-realisable under the same cones and containment rules.
+The geometric helpers here (sector cones, separation sides, IN footprints,
+the consistency rules) are shared with :mod:`deskorg.decode`, whose
+"realisable" is exactly the feasibility of the first LP, so every scene it
+decodes lays out.
 """
 
 from __future__ import annotations
@@ -85,17 +88,6 @@ def separation_sides(rel: str) -> tuple[str, ...]:
     rays = [np.array([math.cos(math.radians(45.0 * s + sgn * (22.5 - ANGLE_MARGIN))),
                       math.sin(math.radians(45.0 * s + sgn * (22.5 - ANGLE_MARGIN)))]) for sgn in (-1, 1)]
     return tuple(k for k, n in _SIDES.items() if max(float(np.dot(n, r)) for r in rays) > 1e-9)
-
-
-def converse(rel: str) -> str:
-    """The relation of b to a implied by ``dir(a, b) = rel``: opposite direction, IN -> NONE, NONE -> NONE.
-
-    (NONE within a quadrant means "b IN a", whose converse is IN; that case is
-    resolved by the caller, which knows the quadrants.)
-    """
-    if rel in DIRECTIONS:
-        return opposite(rel)
-    return "NONE"
 
 
 def in_footprint(obj: DeskObject) -> tuple[float, float] | None:
@@ -344,7 +336,8 @@ def layout(scene: Scene, relations: Relations, margin: float = 0.02, time_limit:
     ``relations`` set, polygons dropped, and annotating it gives back exactly
     ``relations``.  Raises :class:`LayoutError` (a ``ValueError``) naming the
     objects when the relations are inconsistent, an object has no w/d, or the
-    objects do not fit.
+    objects do not fit (or HiGHS finds no layout within ``time_limit`` seconds
+    per quadrant, never seen in practice).
     """
     ids = scene.ids
     if margin < 0 or not math.isfinite(margin):
