@@ -3,13 +3,12 @@
 Target: forest and random x 7 modality sets x 11 people x 5 folds (770 fits) in under 60 s on
 a 2-core machine, with joblib on every core.  Baseline measured in the same run: the same grid
 serially (n_jobs=1) for every fourth person (p01, p05, p09: people differ a lot in decoding
-cost), scaled to the number of people -- the serial time the parallel grid replaces.  Also prints the accuracies per modality set, and the MLN
-grid's time when "mln" is registered.
+cost), scaled to the number of people -- the serial time the parallel grid replaces.  Also prints
+the accuracies per modality set, and the MLN grid's time when "mln" is registered.
 
 The forest runs with its default decoder; ``--decode joint|study`` picks one.
 
-The MLN grid is timed on --mln-people people (default 1: an MLN fit runs an external learner
-and takes seconds to minutes) and scaled to 11.  The load average is printed: on a shared machine
+The MLN grid is timed on --mln-people people (default 1, to keep the run short) and scaled to 11.  The load average is printed: on a shared machine
 the wall times are only as good as the share of the cores the run got.
 
 Options: --people N (fewer people, for a quick look), --jobs N, --decode joint|study,
@@ -58,7 +57,8 @@ def main(argv: list[str]) -> int:
     wall, r = _grid(scenes, models, people, args.jobs, params)
     fits = r.run["fits"]
     est_serial = serial_s * len(people) / len(sample)
-    print(f"tailored grid (forest decode={decode}): {len(models)} models x {len(MODALITY_SETS)} modality sets x {args.people} people x "
+    print(f"tailored grid (forest decode={decode}): {len(models)} models x {len(MODALITY_SETS)} modality sets x "
+          f"{args.people} people x "
           f"5 folds = {fits} fits ({len(r.skipped)} skipped)")
     print(f"  parallel (n_jobs={args.jobs}): {wall:.1f} s  [target < {TARGET_S:.0f} s for 11 people: "
           f"{'met' if wall < TARGET_S and args.people == 11 else 'NOT met' if args.people == 11 else 'n/a'}]")
