@@ -21,7 +21,7 @@ from .scenefile import Problem, SceneFileError, _Checker
 DEFAULT_CATALOGUE = "catalogue.json"
 
 
-def _check_flags(chk: _Checker, obj: DeskObject, index: int) -> None:
+def _check_flags(chk: _Checker, obj: DeskObject) -> None:
     for flag in ("container", "writing"):
         if flag in obj.extra and not isinstance(obj.extra[flag], bool):
             chk.add(None, f"{flag} {obj.extra[flag]!r} is not true or false", None, obj.id)
@@ -57,18 +57,9 @@ def load_catalogue(path: str | os.PathLike | None = None) -> tuple[DeskObject, .
     items = raw.get("objects") if isinstance(raw, dict) else None
     if not isinstance(items, list) or not items:
         raise SceneFileError([Problem(name, None, "expected an object with a non-empty 'objects' list")])
-    out: list[DeskObject] = []
-    seen: set[str] = set()
-    for i, r in enumerate(items):
-        o = chk.object(r, None, None, i)
-        if o is None:
-            continue
-        if o.id in seen:
-            chk.add(None, f"id {o.id!r} appears twice, expected unique catalogue ids", None, o.id)
-            continue
-        seen.add(o.id)
-        _check_flags(chk, o, i)
-        out.append(o)
+    out = chk.unique_objects(items, None, None, "in the catalogue")
+    for o in out:
+        _check_flags(chk, o)
     if chk.problems:
         raise SceneFileError(chk.problems)
     return tuple(out)

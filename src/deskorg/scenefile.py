@@ -131,6 +131,21 @@ class _Checker:
         extra = {k: v for k, v in raw.items() if k not in OBJECT_KEYS}
         return DeskObject(id=oid or "", name=name, polygon=polygon, extra=extra, **values)
 
+    def unique_objects(self, items: list, line, scene, where: str) -> list[DeskObject]:
+        """The valid objects of ``items``; bad ones and repeated ids are reported and left out."""
+        out: list[DeskObject] = []
+        seen: set[str] = set()
+        for i, ro in enumerate(items):
+            o = self.object(ro, line, scene, i)
+            if o is None:
+                continue
+            if o.id in seen:
+                self.add(line, f"id {o.id!r} appears twice {where}, expected unique ids", scene, o.id)
+                continue
+            seen.add(o.id)
+            out.append(o)
+        return out
+
     def scene(self, raw: Any, line: int) -> Scene | None:
         if not isinstance(raw, Mapping):
             self.add(line, f"line is {type(raw).__name__}, expected a JSON object (one scene)")
@@ -167,15 +182,7 @@ class _Checker:
             self.add(line, "objects is missing, expected a non-empty list of objects" if objs_raw is None
                      else f"objects {_fmt(objs_raw)[:40]} is not a non-empty list of objects", sid_label)
         else:
-            seen: set[str] = set()
-            for i, ro in enumerate(objs_raw):
-                o = self.object(ro, line, sid_label, i)
-                if o is None:
-                    continue
-                if o.id in seen:
-                    self.add(line, f"id {o.id!r} appears twice in the scene, expected unique ids", sid_label, o.id)
-                    continue
-                seen.add(o.id)
+            for o in self.unique_objects(objs_raw, line, sid_label, "in the scene"):
                 if o.placed and not desk.contains(o.x, o.y):
                     self.add(line, f"x, y ({o.x:g}, {o.y:g}) is off the desk, expected |x| <= {desk.width / 2:g} "
                                    f"and |y| <= {desk.depth / 2:g}", sid_label, o.id)
