@@ -65,8 +65,12 @@ PROB_FLOOR = 1e-6
 SECTOR_CLEARANCE = 1e-3
 #: the quadrant margin realisability assumes (the layout's default)
 DECODE_MARGIN = 0.02
+#: how clearly (desk units) a two-object verdict must hold before it is trusted without the LP
+_FAST_EPS = 1e-6
 #: wall-clock budget of the joint decoder's cutting-plane loop (seconds); past it the greedy decode is used
 JOINT_TIME_LIMIT = 2.0
+#: seconds per pair kept back from a quadrant's cutting-plane loop for the greedy fallback, if it runs out
+GREEDY_RESERVE = 0.003
 #: node budget of the joint decoder's branch and bound over quadrant assignments
 MAX_NODES = 200_000
 
@@ -125,6 +129,7 @@ class _Geometry:
         self.objects = {o.id: o for o in scene.objects}
         self.regions = {q: quadrant_region(scene.desk, q, DECODE_MARGIN) for q in QUADRANTS}
         self.cones = {r: sector_halfplanes(r) for r in DIRECTIONS}
+        self._feasible: dict[tuple, bool] = {}
 
     def separation(self, a: str, b: str, rel: str, inside: Mapping[str, str]) -> tuple[np.ndarray, float] | None:
         """The layout's preferred clearance for ``dir(a, b) = rel`` as (n, s): n . (p_a - p_b) >= s.
@@ -142,22 +147,65 @@ class _Geometry:
         n = np.array(_SIDES[side])
         return n, (sx if n[0] else sy)
 
+    def _centre_box(self, quad, i: str, inside: Mapping[str, str]) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The x and y ranges ``i``'s centre may take in its quadrant (footprint inside it)."""
+        x0, y0, x1, y1 = self.regions[quad[i]]
+        w, d = _footprint(self.objects[i], i in inside)
+        # an object too big for a quadrant is treated as fitting here; the layout will name it
+        w, d = min(w, x1 - x0), min(d, y1 - y0)
+        return (x0 + w / 2, x1 - w / 2), (y0 + d / 2, y1 - d / 2)
+
+    def pair_realisable(self, quad, a: str, b: str, option: tuple[str, str]) -> bool | None:
+        """Whether two objects alone can take ``option`` (the LP's verdict), or ``None`` when too close to call.
+
+        With two objects only the offset p_a - p_b matters, and it ranges over
+        a box (the difference of their centre boxes), so realisability is
+        whether that box meets the option's half-planes: a convex polygon clip,
+        no LP.  The verdict is only given when it holds with every constraint
+        moved :data:`_FAST_EPS` either way, far beyond HiGHS's tolerances, so
+        it is the verdict the LP gives; otherwise ``None`` (ask the LP).
+        """
+        if option == _NONE:
+            return True  # no constraints
+        inside = _inside({(a, b): option})
+        (ax, ay), (bx, by) = self._centre_box(quad, a, inside), self._centre_box(quad, b, inside)
+        box = ((ax[0] - bx[1], ax[1] - bx[0]), (ay[0] - by[1], ay[1] - by[0]))  # range of p_a - p_b
+        if option in (_IN_AB, _IN_BA):
+            inner, outer = (a, b) if option == _IN_AB else (b, a)
+            hx, hy = self._in_box(inner, outer)
+            sign = 1.0 if option == _IN_AB else -1.0  # rows bound p_inner - p_outer = sign (p_a - p_b)
+            verdicts = []
+            for (lo, hi), h in zip(box, (hx, hy)):
+                lo, hi = (lo, hi) if sign > 0 else (-hi, -lo)
+                room = min(hi, h) - max(lo, -h)
+                verdicts.append(None if abs(room) <= _FAST_EPS else room > 0)
+            if False in verdicts:
+                return False
+            return None if None in verdicts else True
+        planes = [(nrm, SECTOR_CLEARANCE) for nrm in self.cones[option[0]]]
+        sep = self.separation(a, b, option[0], inside)
+        if sep is not None:
+            planes.append(sep)
+        (x0, x1), (y0, y1) = box
+        poly = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+        if _clip(poly, planes, _FAST_EPS):
+            return True
+        if not _clip(poly, planes, -_FAST_EPS):
+            return False
+        return None
+
     def _lp(self, quad, pairs, members, free_t: bool):
         """The realisability LP: maximise the common clearance t (added to every sector clearance and
         separation); returns (linprog result or None without constraints, row owners, members)."""
         ids = tuple(members)
         k = len(ids)
         col = {i: n for n, i in enumerate(ids)}
-        inside = {a if o == _IN_AB else b: (b if o == _IN_AB else a) for (a, b), o in pairs.items()
-                  if o in (_IN_AB, _IN_BA)}
+        inside = _inside(pairs)
         xb, yb = [], []
         for i in ids:
-            x0, y0, x1, y1 = self.regions[quad[i]]
-            w, d = _footprint(self.objects[i], i in inside)
-            # an object too big for a quadrant is treated as fitting here; the layout will name it
-            w, d = min(w, x1 - x0), min(d, y1 - y0)
-            xb.append((x0 + w / 2, x1 - w / 2))
-            yb.append((y0 + d / 2, y1 - d / 2))
+            bx, by = self._centre_box(quad, i, inside)
+            xb.append(bx)
+            yb.append(by)
         T = 2 * k
         a_ub: list[np.ndarray] = []
         b_ub: list[float] = []
@@ -213,6 +261,17 @@ class _Geometry:
         k = len(ids)
         return np.c_[res.x[:k], res.x[k:2 * k]]
 
+    def feasible(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]],
+                 members: Sequence[str]) -> bool:
+        """``witness(quad, pairs, members) is not None``, remembered for this scene: shrinking the
+        cores of successive cuts asks about the same subsets again.  Keyed on the exact LP (members,
+        their quadrants, pairs in order), so a hit returns what the LP would."""
+        key = (tuple(members), tuple(quad[m] for m in members), tuple(pairs.items()))
+        hit = self._feasible.get(key)
+        if hit is None:
+            hit = self._feasible[key] = self.witness(quad, pairs, members) is not None
+        return hit
+
     def conflict(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]],
                  members: Sequence[str]) -> list[tuple[str, str]] | None:
         """The pairs of an unrealisable subset of ``pairs`` (a Farkas certificate), or ``None`` if realisable.
@@ -257,6 +316,31 @@ class _Geometry:
             return False
         sep = self.separation(a, b, option[0], inside)
         return sep is None or float(sep[0] @ delta) >= sep[1] + 1e-9
+
+
+def _inside(pairs: Mapping[tuple[str, str], tuple[str, str]]) -> dict[str, str]:
+    """inner -> container for the IN options of ``pairs``."""
+    return {a if o == _IN_AB else b: (b if o == _IN_AB else a) for (a, b), o in pairs.items()
+            if o in (_IN_AB, _IN_BA)}
+
+
+def _clip(poly: list[tuple[float, float]], planes, eps: float) -> list[tuple[float, float]]:
+    """The convex polygon ``poly`` cut to ``n . p >= c + eps`` for every (n, c) of ``planes`` (maybe empty)."""
+    for n, c in planes:
+        nx, ny, c = float(n[0]), float(n[1]), float(c) + eps
+        out = []
+        for i, p in enumerate(poly):
+            q = poly[i - 1]
+            fp, fq = nx * p[0] + ny * p[1] - c, nx * q[0] + ny * q[1] - c
+            if (fp >= 0) != (fq >= 0):  # the edge q -> p crosses the line
+                s = fq / (fq - fp)
+                out.append((q[0] + s * (p[0] - q[0]), q[1] + s * (p[1] - q[1])))
+            if fp >= 0:
+                out.append(p)
+        poly = out
+        if not poly:
+            break
+    return poly
 
 
 def _star_ok(inside: Mapping[str, str], holds: Mapping[str, int], inner: str, outer: str) -> bool:
@@ -468,6 +552,11 @@ def _geometry_cuts(geo: _Geometry, quad, local, members) -> list[list[tuple[tupl
     Three-object conflicts come from the triangle table; when the triangles
     are fine but the LP fails, its dual gives an unrealisable subset.
     """
+    if len(members) == 2:  # one pair: decided without an LP when clear (the LP path gives the same cut)
+        (pair, opt), = local.items()
+        verdict = geo.pair_realisable(quad, pair[0], pair[1], opt)
+        if verdict is not None:
+            return [] if verdict else [[(pair, opt)]]
     cuts = []
     for a, b, c in itertools.combinations(members, 3):  # members are in id order
         oab, obc, oac = local[(a, b)], local[(b, c)], local[(a, c)]
@@ -483,10 +572,20 @@ def _geometry_cuts(geo: _Geometry, quad, local, members) -> list[list[tuple[tupl
         needed = {p: local[p] for p in core}
         for p in core:
             trial = {pp: o for pp, o in needed.items() if pp != p}
-            if geo.witness(quad, trial, members) is None:
+            if not geo.feasible(quad, trial, members):
                 needed = trial
         core = list(needed)
     return [[(p, local[p]) for p in core]]
+
+
+def _table_triangle(cut: Sequence[tuple[tuple[str, str], tuple[str, str]]]) -> bool:
+    """Whether ``cut`` is pairs (a, b), (b, c), (a, c) with directions the triangle table rules out."""
+    if len(cut) != 3:
+        return False
+    ((a, b), oab), ((b2, c), obc), ((a2, c2), oac) = cut
+    if (b2, a2, c2) != (b, a, c) or not all(o[0] in _DIR_INDEX for o in (oab, obc, oac)):
+        return False
+    return not _TRIANGLES[_DIR_INDEX[oab[0]], _DIR_INDEX[obc[0]], _DIR_INDEX[oac[0]]]
 
 
 def _stars_ok(local: Mapping[tuple[str, str], tuple[str, str]]) -> bool:
@@ -564,8 +663,11 @@ class _Inner:
                 rows.add({v: 1.0, **{v2: 1.0 for v2 in ins[outer]}}, ub=1.0)
         n = len(cost)
         optimal = True
-        while time.monotonic() < self.deadline:
-            left = self.deadline - time.monotonic()
+        # the greedy fallback past the budget takes an LP or so per pair (0.5 s for 300 pairs here):
+        # stop the cuts early enough that it, too, fits in the budget
+        stop = self.deadline - min(GREEDY_RESERVE * len(pairs), JOINT_TIME_LIMIT / 2)
+        while time.monotonic() < stop:
+            left = stop - time.monotonic()
             res = milp(np.array(cost), constraints=[rows.constraint(n)], integrality=np.ones(n),
                        bounds=Bounds(np.zeros(n), np.ones(n)),
                        options={"time_limit": max(left, 0.05), "mip_rel_gap": 1e-9})
@@ -578,7 +680,10 @@ class _Inner:
                     optimal = False
                 return -float(res.fun), local, optimal
             for cut in cuts:
-                if len(cut) == 3 and all(o[0] in _DIR_INDEX for _, o in cut):
+                # only a cut from the triangle table may be widened to the whole triangle: a three-pair
+                # core from the LP (a chain too long for the quadrant, say) may be a triple the table
+                # allows, which those rows would not forbid, and the loop would meet it again and again
+                if _table_triangle(cut):
                     self._triangle_rows(rows, z, [p for p, _ in cut])
                 else:
                     rows.add({z[p][o]: 1.0 for p, o in cut}, ub=len(cut) - 1.0)

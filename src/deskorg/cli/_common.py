@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import sys
+import time
 from typing import Iterable, Iterator, TypeVar
 
 import click
@@ -41,15 +42,34 @@ def friendly_errors(fn):
 
 
 def progress(items: Iterable[T], description: str, total: int | None = None) -> Iterator[T]:
-    """Iterate with a progress bar on stderr (hidden when stderr is not a terminal)."""
+    """Iterate with a progress bar on stderr.
+
+    When stderr is not a terminal (a log file, CI) a plain line is written at
+    every tenth of the way instead, so long runs still show that they move.
+    """
     items = list(items) if total is None and not hasattr(items, "__len__") else items
     total = len(items) if total is None else total
+    if not err_console.is_terminal:
+        yield from _progress_lines(items, description, total)
+        return
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
-    with Progress(*columns, console=err_console, transient=True, disable=not err_console.is_terminal) as bar:
+    with Progress(*columns, console=err_console, transient=True) as bar:
         task = bar.add_task(description, total=total)
         for item in items:
             yield item
             bar.advance(task)
+
+
+def _progress_lines(items: Iterable[T], description: str, total: int) -> Iterator[T]:
+    start = time.monotonic()
+    step = max(1, total // 10) if total else 0
+    done = 0
+    for item in items:
+        yield item
+        done += 1
+        # quick runs stay quiet; slow ones report every tenth
+        if step and (done % step == 0 or done == total) and time.monotonic() - start >= 1.0:
+            click.echo(f"    {description}: {done}/{total} ({time.monotonic() - start:.0f} s)", err=True)
 
 
 def info(message: str) -> None:
