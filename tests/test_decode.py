@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from deskorg import DecodeResult, decode, layout, relations
 from deskorg.decode import DECODERS, realisable
-from deskorg.domain import QUAD_INDEX, REL_INDEX, RELATIONS, RelationProbs, Relations, Scene
+from deskorg.domain import QUAD_INDEX, REL_INDEX, RELATIONS, Desk, RelationProbs, Relations, Scene
 from deskorg.layout import relation_problems
 from deskorg.simulate import STUDY_DESK
 
@@ -244,3 +244,66 @@ def test_joint_out_of_budget_still_answers(monkeypatch):
     if res.conflicts:  # the fast path needs no budget
         assert not res.optimal and res.relations == full.relations
     assert set(res.relations.dir) == set(full.relations.dir)
+
+
+_OPTIONS = tuple(_decode_module._DIR_OPTIONS) + (_decode_module._IN_AB, _decode_module._IN_BA)
+_size = st.floats(0.002, 0.5)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(wa=_size, da=_size, wb=_size, db=_size, upright=st.booleans(), option=st.sampled_from(_OPTIONS),
+       desk_w=st.floats(0.3, 2.0), desk_d=st.floats(0.3, 1.2))
+def test_two_object_fast_path_agrees_with_the_lp(wa, da, wb, db, upright, option, desk_w, desk_d):
+    """Two objects alone: the polygon-clip verdict, when it gives one, is the LP's; the cuts are the same."""
+    extra = {"upright": [min(wa, da) / 2, min(wa, da) / 2]} if upright else {}
+    scene = Scene("s", (box("a", 0, 0, w=wa, d=da, extra=extra), box("b", 0, 0, w=wb, d=db)),
+                  Desk(desk_w, desk_d))
+    geo = _decode_module._Geometry(scene)
+    quad, members, local = {"a": 1, "b": 1}, ("a", "b"), {("a", "b"): option}
+    verdict = geo.pair_realisable(quad, "a", "b", option)
+    lp = geo.conflict(quad, local, members) is None
+    assert geo.feasible(quad, local, members) == (geo.witness(quad, local, members) is not None)
+    if verdict is not None:
+        assert verdict == lp
+    fast = _decode_module._geometry_cuts(geo, quad, local, members)
+    geo.pair_realisable = lambda *args: None  # force the general (LP) path
+    assert _decode_module._geometry_cuts(geo, quad, local, members) == fast
+
+
+def test_two_object_fast_path_decides_clear_cases():
+    scene = Scene("s", (box("a", 0, 0, w=0.06, d=0.11), box("b", 0, 0, w=0.06, d=0.11)), STUDY_DESK)
+    geo = _decode_module._Geometry(scene)
+    quad = {"a": 1, "b": 1}
+    assert all(geo.pair_realisable(quad, "a", "b", o) for o in _decode_module._DIR_OPTIONS)
+    big = Scene("s", (box("a", 0, 0, w=0.7, d=0.3), box("b", 0, 0, w=0.7, d=0.3)), STUDY_DESK)
+    geo = _decode_module._Geometry(big)  # side by side or stacked they overflow the quadrant
+    assert geo.pair_realisable(quad, "a", "b", ("E", "W")) is False
+    assert geo.pair_realisable(quad, "a", "b", ("N", "S")) is False
+    assert geo.pair_realisable(quad, "a", "b", _decode_module._IN_AB) is True  # same box: centres coincide
+
+
+def test_table_triangle_only_names_triangles():
+    tt = _decode_module._table_triangle
+    assert tt([(("a", "b"), ("E", "W")), (("b", "c"), ("E", "W")), (("a", "c"), ("W", "E"))])
+    assert not tt([(("a", "b"), ("E", "W")), (("b", "c"), ("E", "W")), (("a", "c"), ("E", "W"))])
+    # a chain of three pairs over four objects is no triangle, whatever its directions
+    assert not tt([(("a", "b"), ("N", "S")), (("b", "c"), ("N", "S")), (("c", "d"), ("E", "W"))])
+
+
+def test_joint_breaks_a_chain_too_long_for_its_quadrant():
+    """Four 0.11-deep mice wanted in a north-south chain do not fit one 0.41-deep quadrant; the LP's core
+    is three chain pairs, not a triangle, and the decoder must still cut it off (it once looped until its
+    budget ran out) and prove its answer optimal."""
+    ids = ("o1", "o2", "o3", "o4")
+    scene = Scene("s", tuple(box(i, 0, 0, w=0.06, d=0.11) for i in ids), STUDY_DESK)
+    k = len(ids)
+    q = np.tile([0.97, 0.01, 0.01, 0.01], (k, 1))
+    d = np.full((k, k, len(RELATIONS)), 0.02)
+    for i in range(k):
+        for j in range(k):
+            if i != j:
+                d[i, j, REL_INDEX["N" if i < j else "S"]] = 0.6
+                d[i, j, REL_INDEX["NE" if i < j else "SW"]] = 0.2
+    res = decode(RelationProbs(ids, q, d), scene, "joint")
+    assert res.optimal and res.conflicts > 0
+    assert_consistent(scene, res.relations)

@@ -177,7 +177,8 @@ class _Geometry:
             verdicts = []
             for (lo, hi), h in zip(box, (hx, hy)):
                 lo, hi = (lo, hi) if sign > 0 else (-hi, -lo)
-                room = min(hi, h) - max(lo, -h)
+                # how far [lo, hi] and [-h, h] overlap (negative: their gap); h may be 0 (same footprint)
+                room = min(hi + h, h - lo)
                 verdicts.append(None if abs(room) <= _FAST_EPS else room > 0)
             if False in verdicts:
                 return False

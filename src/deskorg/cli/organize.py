@@ -91,7 +91,10 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
     if "decode" in model.get_params():
         method = decode or model.decode
         # Predict every scene first: attribute and size problems surface before any decoding or writing.
-        probs = model.predict_proba(scenes)
+        try:
+            probs = model.predict_proba(scenes)
+        except ValueError as e:  # e.g. a missing attribute: say which file it is in
+            raise ValueError(f"{objects}: {e}") from None
         out, met, resolved = [], 0, 0
         for s, p in progress(list(zip(scenes, probs)), "organizing"):
             r = decode_fn(p, s, method)
