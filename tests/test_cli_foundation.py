@@ -74,3 +74,20 @@ def test_value_errors_are_reported_not_raised(tmp_path):
     r = CliRunner().invoke(main, ["render", "-o", str(tmp_path), "--compare", "a.jsonl", "--title", "x",
                                   "--title", "y", "--title", "z"])
     assert r.exit_code == 2 and "--title given 3 times" in r.stderr
+
+
+def test_annotate_unplaced_names_the_file_and_every_scene(tmp_path):
+    obj = {"id": "a", "w": 0.1, "d": 0.1}
+    src = tmp_path / "new.jsonl"
+    src.write_text("\n".join(json.dumps({"scene": f"s{i}", "objects": [obj]}) for i in (1, 2)) + "\n")
+    out = tmp_path / "out.jsonl"
+    r = CliRunner().invoke(main, ["annotate", str(src), "-o", str(out)])
+    assert r.exit_code == 2 and not out.exists()
+    assert f"{src} scene s1: object a not placed" in r.stderr and f"{src} scene s2: object a" in r.stderr
+
+
+def test_render_says_when_objects_are_not_drawn(tmp_path):
+    src = tmp_path / "new.jsonl"
+    src.write_text(json.dumps({"scene": "s1", "objects": [{"id": "a", "w": 0.1, "d": 0.1}]}) + "\n")
+    r = CliRunner().invoke(main, ["render", str(src), "-o", str(tmp_path / "pics")])
+    assert r.exit_code == 0 and "unplaced objects" in r.stderr

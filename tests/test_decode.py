@@ -307,3 +307,19 @@ def test_joint_breaks_a_chain_too_long_for_its_quadrant():
     res = decode(RelationProbs(ids, q, d), scene, "joint")
     assert res.optimal and res.conflicts > 0
     assert_consistent(scene, res.relations)
+
+
+def test_shortcuts_leave_joint_results_unchanged(monkeypatch):
+    """The same DecodeResult with the two-object shortcut and the core cache switched off (LPs only)."""
+    cases = []
+    for seed in range(8):
+        truth, unplaced = random_scene(100 + seed, 7)
+        cases.append((probs_from(truth, np.random.default_rng(seed), 0.65), unplaced))
+    fast = [decode(p, x, "joint") for p, x in cases]
+    geometry = _decode_module._Geometry
+    monkeypatch.setattr(geometry, "pair_realisable", lambda self, *args: None)
+    monkeypatch.setattr(geometry, "feasible", lambda self, quad, pairs, members:
+                        self.witness(quad, pairs, members) is not None)
+    slow = [decode(p, x, "joint") for p, x in cases]
+    assert fast == slow
+    assert sum(r.conflicts for r in fast) > 0

@@ -290,6 +290,10 @@ def test_model_params_reach_registry_models():
                        model_params={"random": {"random_state": 1}})
     with pytest.raises(ValueError, match="not a registry model of this run"):
         run_experiment(scenes, "tailored", ["random"], ("V",), folds=2, n_jobs=1, model_params={"forest": {}})
+    # a bad value fails before the grid, not as a skipped record per fit
+    with pytest.raises(ValueError, match="n_estimators 'abc'"):
+        run_experiment(scenes, "tailored", ["forest"], ("V",), folds=2, n_jobs=1,
+                       model_params={"forest": {"n_estimators": "abc"}})
 
 
 def test_forest_runs_in_the_grid_with_either_decoder():

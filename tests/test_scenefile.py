@@ -94,6 +94,17 @@ def test_bad_relations_are_reported():
     assert any("'a a' is not 'A B'" in m for m in msgs)
 
 
+def test_one_bad_object_field_is_one_problem_even_with_relations():
+    # the relations that mention a bad (or off-desk) object must not each add a problem of their own
+    s = {"scene": "s", "objects": [{"id": "a", "color": "purple"}, {"id": "b", "x": 9, "y": 0, "w": 1, "d": 1},
+                                   {"id": "c"}],
+         "relations": {"quad": {"a": 1, "b": 1, "c": 1},
+                       "dir": {"a b": "E", "b a": "W", "a c": "E", "c a": "W", "b c": "E", "c b": "W"}}}
+    msgs = problems([json.dumps(s)])
+    assert len(msgs) == 2, msgs
+    assert "color 'purple'" in msgs[0] and "off the desk" in msgs[1]
+
+
 def test_read_errors_for_missing_and_non_utf8_files(tmp_path):
     with pytest.raises(SceneFileError, match="file not found"):
         read_scenes(tmp_path / "nope.jsonl")

@@ -14,7 +14,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from .annotate import annotate
-from .domain import QUAD_INDEX, QUADRANTS, REL_INDEX, RELATIONS, RelationProbs, Relations, Scene, parse_modalities
+from .domain import RelationProbs, Relations, Scene, parse_modalities
 from .features import fingerprint
 from .geometry import bounds
 from .metrics import score_scenes
@@ -57,19 +57,6 @@ def place_uniform(scene: Scene, rng: np.random.Generator) -> Scene:
     return annotate(scene.with_objects(placed))
 
 
-def one_hot_probs(ids: Sequence[str], relations: Relations) -> RelationProbs:
-    """Probabilities that put all mass on ``relations`` (the diagonal stays zero)."""
-    k = len(ids)
-    quad = np.zeros((k, len(QUADRANTS)))
-    rel = np.zeros((k, k, len(RELATIONS)))
-    for i, a in enumerate(ids):
-        quad[i, QUAD_INDEX[relations.quad[a]]] = 1.0
-        for j, b in enumerate(ids):
-            if i != j:
-                rel[i, j, REL_INDEX[relations.dir[(a, b)]]] = 1.0
-    return RelationProbs(tuple(ids), quad, rel)
-
-
 class RandomOrganizer(BaseEstimator):
     """The study's "random" model: objects placed uniformly at random on the desk, then annotated.
 
@@ -109,7 +96,7 @@ class RandomOrganizer(BaseEstimator):
         return [s.relations for s in self.organize(scenes)]
 
     def predict_proba(self, scenes: Sequence[Scene]) -> list[RelationProbs]:
-        return [one_hot_probs(s.ids, s.relations) for s in self.organize(scenes)]
+        return [RelationProbs.from_relations(s.ids, s.relations) for s in self.organize(scenes)]
 
     def score(self, scenes: Sequence[Scene], y=None) -> float:
         """Combined accuracy (:mod:`deskorg.metrics`) of the random placement against the scenes' relations."""

@@ -38,7 +38,9 @@ with geometry added lazily as cuts.  Why this split rather than one MILP:
 HiGHS needs seconds on the quadrant part (objects pulled into and pushed out
 of each other's quadrant), which the branch and bound settles in
 milliseconds; the geometric MILPs left are small.  ``docs/decoding.md`` has
-the details, the budget and what happens past it.
+the details, the budget and what happens past it, and the exact shortcuts
+(a two-object quadrant decided by a polygon clip, remembered core LPs) that
+spare LPs without changing any result.
 """
 
 from __future__ import annotations
@@ -717,6 +719,8 @@ def _decode_joint(sc: _Scores, geo: _Geometry) -> DecodeResult:
     const = float(np.triu(none, 1).sum())
     lq = sc.lq
 
+    best_sum: dict[tuple[str, ...], float] = {}
+
     def groups(assign: Sequence[int]) -> list[tuple[str, ...]]:
         """Each quadrant's assigned members, in id order."""
         out: list[list[str]] = [[] for _ in QUADRANTS]
@@ -737,8 +741,11 @@ def _decode_joint(sc: _Scores, geo: _Geometry) -> DecodeResult:
         if not solve and members not in inner.cache:
             return None
         g = inner.best(members)[0]
-        rows = [idx[m] for m in members]
-        return float(np.triu(same[np.ix_(rows, rows)], 1).sum()) - g
+        top = best_sum.get(members)
+        if top is None:  # the members' pairs' best options, summed once per member set
+            rows = [idx[m] for m in members]
+            top = best_sum[members] = float(np.triu(same[np.ix_(rows, rows)], 1).sum())
+        return top - g
 
     def cached_losses(assign: Sequence[int]) -> float:
         return sum(v for m in groups(assign) if len(m) >= 2 and (v := loss(m, False)) is not None)
@@ -777,12 +784,15 @@ def _decode_joint(sc: _Scores, geo: _Geometry) -> DecodeResult:
     nodes = 0
     budget_hit = False
 
+    # the free objects at each depth are fixed (``order[depth:]``), so their pairs' bonus is too:
+    # computed once here rather than at every node (the same numbers, in the same order)
+    free_bonus = [np.triu(pos_w[np.ix_(order[d:], order[d:])], 1).sum() for d in range(k)]
+
     def rest_bound(depth: int) -> float:
         un = order[depth:]
         if not un:
             return 0.0
-        sub = pos_w[np.ix_(un, un)]
-        return float(gain[un].max(axis=1).sum() + np.triu(sub, 1).sum())
+        return float(gain[un].max(axis=1).sum() + free_bonus[depth])
 
     def search(depth: int, fixed: float) -> None:
         nonlocal nodes, budget_hit

@@ -221,6 +221,20 @@ class RelationProbs:
     quad: np.ndarray
     dir: np.ndarray
 
+    @classmethod
+    def from_relations(cls, ids: Iterable[str], relations: Relations) -> "RelationProbs":
+        """Probabilities that put all their mass on ``relations`` (the diagonal stays zero)."""
+        ids = tuple(ids)
+        k = len(ids)
+        quad = np.zeros((k, len(QUADRANTS)))
+        rel = np.zeros((k, k, len(RELATIONS)))
+        for i, a in enumerate(ids):
+            quad[i, QUAD_INDEX[relations.quad[a]]] = 1.0
+            for j, b in enumerate(ids):
+                if i != j:
+                    rel[i, j, REL_INDEX[relations.dir[(a, b)]]] = 1.0
+        return cls(ids, quad, rel)
+
     def __post_init__(self):
         k = len(self.ids)
         if self.quad.shape != (k, len(QUADRANTS)):

@@ -570,7 +570,9 @@ def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str]
     if noise_scenes < folds and "noise" in protocols and scenes is None:
         raise ValueError(f"noise_scenes {noise_scenes}: need at least as many scenes as folds ({folds})")
     for name in names:  # fail on a bad parameter now, not in the middle of the grid
-        _build(name, prototypes.get(name), mods[0], 0)
+        model = _build(name, prototypes.get(name), mods[0], 0)
+        if hasattr(model, "_check_params"):  # a bad value too, not only a bad name (else every fit is skipped)
+            model._check_params()
     if comparisons is None:
         comps = default_comparisons(names, mods)
     else:

@@ -190,8 +190,12 @@ class _Checker:
                 objects.append(o)
         relations = None
         rr = raw.get("relations")
-        if rr is not None and objects:
-            relations = self.relations(rr, line, sid_label, {o.id for o in objects})
+        # check relations against every id the line names, so that one bad object field is one
+        # problem, not one more per relation that mentions the object
+        ids = {ro["id"] for ro in objs_raw if isinstance(ro, Mapping) and isinstance(ro.get("id"), str)} \
+            if isinstance(objs_raw, list) else set()
+        if rr is not None and ids:
+            relations = self.relations(rr, line, sid_label, ids)
         if len(self.problems) > n_before:
             return None
         extra = {k: v for k, v in raw.items() if k not in SCENE_KEYS}

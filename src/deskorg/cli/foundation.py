@@ -9,7 +9,7 @@ import click
 from ..annotate import annotate as annotate_scene
 from ..render import render_compare, render_scene, safe_name
 from ..catalogue import load_catalogue
-from ..scenefile import read_scenes, write_scenes
+from ..scenefile import Problem, SceneFileError, read_scenes, write_scenes
 from ..simulate import simulate_study, simulate_synthetic
 from . import main
 from ._common import friendly_errors, info, progress, seed_option
@@ -26,6 +26,15 @@ def annotate(scenes: str, output: str) -> None:
     Relations follow docs/format.md. Unplaced scenes are an error.
     """
     data = read_scenes(scenes)
+    # every unplaced scene at once, naming the file (annotate_scene would stop at the first)
+    unplaced = []
+    for s in data:
+        ids = [o.id for o in s.objects if not o.placed]
+        if ids:
+            unplaced.append(Problem(scenes, None, f"object{'s' if len(ids) > 1 else ''} {', '.join(ids)} not placed "
+                                    "(no x/y), cannot annotate; organise the scene first (deskorg organize)", s.scene))
+    if unplaced:
+        raise SceneFileError(unplaced)
     out = [annotate_scene(s) for s in progress(data, "annotating")]
     n = write_scenes(output, out)
     if output != "-":
@@ -100,3 +109,7 @@ def render(files: tuple[str, ...], outdir: str, compare: bool, titles: tuple[str
     for s in progress(data, "rendering"):
         render_scene(s, out / f"{safe_name(s.scene)}.png")
     info(f"drew {len(data)} scenes -> {out}/")
+    # an unplaced object has nothing to draw: say so rather than leave an empty-looking desk unexplained
+    n_unplaced = sum(1 for s in data if any(not o.placed for o in s.objects))
+    if n_unplaced:
+        info(f"note: {n_unplaced} scenes have unplaced objects (no x/y), not drawn; see deskorg organize")
