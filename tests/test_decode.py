@@ -235,8 +235,9 @@ def test_noisy_scenes_meet_and_resolve_conflicts():
     assert met > 0
 
 
-def test_joint_out_of_budget_still_answers(monkeypatch):
-    monkeypatch.setattr(_decode_module, "JOINT_TIME_LIMIT", 0.0)
+@pytest.mark.parametrize("budget", ["JOINT_TIME_LIMIT", "MAX_CUT_ROUNDS"])
+def test_joint_out_of_budget_still_answers(monkeypatch, budget):
+    monkeypatch.setattr(_decode_module, budget, 0)
     truth, unplaced = random_scene(4, 7)
     probs = probs_from(truth, np.random.default_rng(4), 0.65)
     res = decode(probs, unplaced, "joint")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -125,6 +126,16 @@ def test_unreachable_goals_are_refused_with_every_reason():
     assert "goal.jsonl scene s1 object z: is in the goal but missing from the current desk" in msg
     assert "object a: goal footprint x 0.710..0.810" in msg and "off the 1.6 x 0.9 desk" in msg
     assert len(e.value.problems) == 2
+
+
+def test_a_goal_naming_other_objects_under_the_same_ids_is_refused():
+    # e.g. a goal organised from another scene whose objects happen to use the same ids
+    cur = scene(box("a", 0.3, 0.2), box("b", -0.3, 0.2))
+    goal = scene(dataclasses.replace(box("a", 0.3, -0.2), name="mouse"), box("b", -0.3, -0.2))
+    with pytest.raises(PlanError) as e:
+        make_plan(cur, goal, where=("now.jsonl", "goal.jsonl"))
+    assert len(e.value.problems) == 1
+    assert "goal.jsonl scene s1 object a: name 'mouse' differs from the current desk's 'a'" in str(e.value)
 
 
 def test_two_objects_sent_to_one_spot_are_refused():

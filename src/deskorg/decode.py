@@ -69,10 +69,12 @@ SECTOR_CLEARANCE = 1e-3
 DECODE_MARGIN = 0.02
 #: how clearly (desk units) a two-object verdict must hold before it is trusted without the LP
 _FAST_EPS = 1e-6
-#: wall-clock budget of the joint decoder's cutting-plane loop (seconds); past it the greedy decode is used
-JOINT_TIME_LIMIT = 2.0
-#: seconds per pair kept back from a quadrant's cutting-plane loop for the greedy fallback, if it runs out
-GREEDY_RESERVE = 0.003
+#: work budget of one joint decode: geometry-MILP rounds of the cutting-plane loops, summed over the
+#: quadrants (about 2 s of hard packing on a 2-core laptop).  A count, not a clock, so that the same
+#: input gives the same answer on any machine under any load.
+MAX_CUT_ROUNDS = 30
+#: wall-clock safety net (seconds) for pathological inputs; only past it do results depend on speed
+JOINT_TIME_LIMIT = 20.0
 #: node budget of the joint decoder's branch and bound over quadrant assignments
 MAX_NODES = 200_000
 
@@ -607,10 +609,16 @@ class _Inner:
 
     def __init__(self, sc: "_Scores", geo: _Geometry, deadline: float):
         self.sc, self.geo, self.deadline = sc, geo, deadline
+        self.rounds = 0  # MILP rounds spent, against MAX_CUT_ROUNDS
         self.cache: dict[tuple[str, ...], tuple[float, dict, bool]] = {}
         # each pair's options within a quadrant (NONE excluded), best first
         self.opts = {p: sorted(((o, s) for o, s in opts if o != _NONE), key=lambda t: -t[1])
                      for p, opts in sc.options.items()}
+
+    @property
+    def exhausted(self) -> bool:
+        """Whether the decode's work budget (or its safety-net deadline) is spent."""
+        return self.rounds >= MAX_CUT_ROUNDS or time.monotonic() > self.deadline
 
     def best(self, members: tuple[str, ...]) -> tuple[float, dict, bool]:
         """(G, options, proven optimal) for ``members`` (in id order) sharing a quadrant."""
@@ -666,11 +674,9 @@ class _Inner:
                 rows.add({v: 1.0, **{v2: 1.0 for v2 in ins[outer]}}, ub=1.0)
         n = len(cost)
         optimal = True
-        # the greedy fallback past the budget takes an LP or so per pair (0.5 s for 300 pairs here):
-        # stop the cuts early enough that it, too, fits in the budget
-        stop = self.deadline - min(GREEDY_RESERVE * len(pairs), JOINT_TIME_LIMIT / 2)
-        while time.monotonic() < stop:
-            left = stop - time.monotonic()
+        while not self.exhausted:
+            self.rounds += 1
+            left = self.deadline - time.monotonic()
             res = milp(np.array(cost), constraints=[rows.constraint(n)], integrality=np.ones(n),
                        bounds=Bounds(np.zeros(n), np.ones(n)),
                        options={"time_limit": max(left, 0.05), "mip_rel_gap": 1e-9})
@@ -690,8 +696,6 @@ class _Inner:
                     self._triangle_rows(rows, z, [p for p, _ in cut])
                 else:
                     rows.add({z[p][o]: 1.0 for p, o in cut}, ub=len(cut) - 1.0)
-            if left <= 0:
-                break
         queue = [(p, [o for o, _ in self.opts[p]]) for p in pairs]
         got, unresolved = _greedy(self.geo, quad, queue, members)
         score = sum(dict(self.sc.options[p])[o] for p, o in got.items()) if not unresolved else -math.inf
@@ -758,7 +762,7 @@ def _decode_joint(sc: _Scores, geo: _Geometry) -> DecodeResult:
         bound = r_value - sum(v for v in known.values() if v is not None)
         if bound <= best_val + 1e-9:
             return
-        late = best_pairs is not None and time.monotonic() > deadline
+        late = best_pairs is not None and inner.exhausted
         for m in members:
             if known[m] is None:
                 if late:  # out of time: only leaves already evaluated cheaply compete
@@ -800,7 +804,7 @@ def _decode_joint(sc: _Scores, geo: _Geometry) -> DecodeResult:
         if depth == k:
             leaf(assign, const + fixed)
             return
-        if nodes > MAX_NODES or time.monotonic() > deadline:
+        if nodes > MAX_NODES or inner.exhausted:
             budget_hit = True
             return
         i = order[depth]

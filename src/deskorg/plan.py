@@ -188,11 +188,21 @@ def goal_problems(current: Scene, goal: Scene, where: tuple[str, str] = ("curren
                                      f"desk {current.desk.width:g} x {current.desk.depth:g}, expected the same desk",
                            goal.scene))
     cur_ids = set(current.ids)
+    cur_by_id = {o.id: o for o in current.objects}
     for o in goal.objects:
         if o.id not in cur_ids:
             out.append(Problem(gf, None, "is in the goal but missing from the current desk "
                                          f"(current scene {current.scene} has {', '.join(current.ids)})",
                                goal.scene, o.id))
+        else:
+            # the same id naming another thing (e.g. a goal organised from another scene) is not a plan
+            c = cur_by_id[o.id]
+            for key, a, b in (("name", c.name, o.name), ("item", c.extra.get("item"), o.extra.get("item"))):
+                if a is not None and b is not None and a != b:
+                    out.append(Problem(gf, None, f"{key} {b!r} differs from the current desk's {a!r} "
+                                                 f"(current scene {current.scene}), expected the same object",
+                                       goal.scene, o.id))
+                    break
         if not _on_desk(o, goal):
             x0, y0, x1, y1 = bounds(o)
             out.append(Problem(gf, None, f"goal footprint x {x0:.3f}..{x1:.3f}, y {y0:.3f}..{y1:.3f} is off the "
