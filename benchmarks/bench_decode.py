@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from deskorg import LayoutError, decode, layout, simulate_study
-from deskorg.domain import QUAD_INDEX, REL_INDEX, RELATIONS, Desk, RelationProbs
+from deskorg.domain import RELATIONS, Desk, RelationProbs
 
 NOISE = 0.65
 CASES = ((7, 20, Desk(1.6, 0.9)), (15, 6, Desk(1.6, 0.9)), (30, 4, Desk(2.0, 1.2)))
@@ -28,15 +28,10 @@ TARGET_MS = {7: 50.0, 30: 2000.0}
 
 
 def noisy_probs(scene, rng) -> RelationProbs:
-    ids, r = scene.ids, scene.relations
+    ids = scene.ids
     k = len(ids)
-    q = np.zeros((k, 4))
-    d = np.zeros((k, k, len(RELATIONS)))
-    for i, a in enumerate(ids):
-        q[i, QUAD_INDEX[r.quad[a]]] = 1.0
-        for j, b in enumerate(ids):
-            if i != j:
-                d[i, j, REL_INDEX[r.dir[(a, b)]]] = 1.0
+    one_hot = RelationProbs.from_relations(ids, scene.relations)
+    q, d = one_hot.quad, one_hot.dir
     q = (1 - NOISE) * q + NOISE * rng.dirichlet(np.full(4, 0.3), size=k)
     d = (1 - NOISE) * d + NOISE * rng.dirichlet(np.full(len(RELATIONS), 0.3), size=(k, k))
     return RelationProbs(ids, q, d)

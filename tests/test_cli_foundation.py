@@ -91,3 +91,16 @@ def test_render_says_when_objects_are_not_drawn(tmp_path):
     src.write_text(json.dumps({"scene": "s1", "objects": [{"id": "a", "w": 0.1, "d": 0.1}]}) + "\n")
     r = CliRunner().invoke(main, ["render", str(src), "-o", str(tmp_path / "pics")])
     assert r.exit_code == 0 and "unplaced objects" in r.stderr
+
+
+def test_an_unwritable_output_is_a_clear_error_not_a_traceback(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    r = CliRunner().invoke(main, ["simulate", "synthetic", "--scenes", "1", "-o", str(blocker / "out.jsonl")])
+    assert r.exit_code == 2 and isinstance(r.exception, SystemExit)  # exit 2, no traceback
+    assert f"error: {blocker / 'out.jsonl'}: " in r.stderr and ".tmp" not in r.stderr
+
+
+def test_a_negative_seed_is_refused_naming_the_option():
+    r = CliRunner().invoke(main, ["simulate", "synthetic", "--scenes", "1", "--seed", "-5"])
+    assert r.exit_code == 2 and "--seed" in r.output and "-5" in r.output

@@ -163,3 +163,19 @@ def test_a_polygon_footprint_without_w_and_d_is_used(p01_model, tmp_path):
     (s,) = parse_scenes(r.stdout.splitlines())
     got = s.object(o["id"])
     assert got.polygon is None and abs(got.w - w) < 1e-9 and abs(got.d - d) < 1e-9
+
+
+def test_a_bad_png_directory_fails_before_the_output_is_replaced(p01_model, new_desks, tmp_path):
+    out = tmp_path / "organised.jsonl"
+    out.write_text("keep me\n")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(new_desks), "-o", str(out),
+                                  "--png", str(blocker / "pics")])
+    assert r.exit_code == 2 and "--png" in r.stderr and "cannot create the directory" in r.stderr
+    assert out.read_text() == "keep me\n"
+
+
+def test_train_bad_modalities_fail_before_training(tmp_path):
+    r = CliRunner().invoke(main, ["train", str(study_path()), "--modalities", "HXZ", "-o", str(tmp_path / "m")])
+    assert r.exit_code == 2 and "'X', 'Z' is not a modality" in r.stderr and "training" not in r.stderr

@@ -24,15 +24,10 @@ _decode_module = sys.modules["deskorg.decode"]
 
 def probs_from(scene: Scene, rng: np.random.Generator | None = None, noise: float = 0.0) -> RelationProbs:
     """One-hot probabilities of the scene's true relations, mixed with Dirichlet noise."""
-    ids, r = scene.ids, scene.relations
+    ids = scene.ids
     k = len(ids)
-    q = np.zeros((k, 4))
-    d = np.zeros((k, k, len(RELATIONS)))
-    for i, a in enumerate(ids):
-        q[i, QUAD_INDEX[r.quad[a]]] = 1.0
-        for j, b in enumerate(ids):
-            if i != j:
-                d[i, j, REL_INDEX[r.dir[(a, b)]]] = 1.0
+    one_hot = RelationProbs.from_relations(ids, scene.relations)
+    q, d = one_hot.quad, one_hot.dir
     if noise:
         q = (1 - noise) * q + noise * rng.dirichlet(np.full(4, 0.3), size=k)
         d = (1 - noise) * d + noise * rng.dirichlet(np.full(len(RELATIONS), 0.3), size=(k, k))

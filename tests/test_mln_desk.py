@@ -212,3 +212,23 @@ def test_organize_places_the_predicted_relations(fitted, person):
     out = fitted.organize([s])[0]
     assert out.placed
     assert annotate(out).relations == fitted.predict([s])[0]
+
+
+def test_cli_desk_mln_learns_with_the_exported_data(person, tmp_path):
+    # docs/mln-format.md: the desk MLN (`mln desk`) and its data (`mln export --scenes`) go together; with
+    # differently cased constants (red / Red) every attribute value would be learned twice
+    from deskorg.mln.parse import read_mln
+    from deskorg.scenefile import write_scenes
+
+    data, desk, db, learned = (tmp_path / n for n in ("p.jsonl", "desk.mln", "p.db", "learned.mln"))
+    write_scenes(data, person[:6])
+    r = CliRunner()
+    for args in (["mln", "desk", "--modalities", "V", "-o", str(desk)],
+                 ["mln", "export", "--scenes", str(data), "--modalities", "V", "--db-out", str(db)],
+                 ["mln", "learn", str(desk), str(db), "--query", "quad,dir", "-o", str(learned)],
+                 ["mln", "import", str(learned), "-o", str(tmp_path / "back.model")]):
+        res = r.invoke(main, args)
+        assert res.exit_code == 0, (args, res.output)
+    mln = read_mln(learned)
+    for attr in ("color", "shape", "size"):
+        assert sorted(mln.domains[attr]) == sorted(pracmln_constant(v) for v in DOMAINS[attr])

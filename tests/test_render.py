@@ -29,3 +29,20 @@ def test_compare_draws_shared_scenes_and_rejects_disjoint_files(tmp_path):
 
 def test_safe_name():
     assert safe_name("p01/s:1") == "p01_s_1"
+
+
+def test_a_polygon_without_x_y_is_drawn_at_its_place():
+    # docs/format.md: a polygon without x/y is centred on its centroid, so it is placed and must be drawn
+    import matplotlib.pyplot as plt
+
+    from deskorg.domain import DeskObject, Scene
+    from deskorg.render import draw_scene
+
+    poly = ((0.1, 0.1), (0.3, 0.1), (0.3, 0.3), (0.1, 0.3))
+    s = Scene(scene="s", objects=(DeskObject(id="a", polygon=poly), DeskObject(id="b", w=0.1, d=0.1)))
+    fig, ax = plt.subplots()
+    draw_scene(ax, s)
+    labels = {t.get_text(): t.get_position() for t in ax.texts}
+    plt.close(fig)
+    assert "a" in labels and labels["a"] == pytest.approx((0.2, 0.2))
+    assert "b" not in labels  # unplaced: nothing to draw

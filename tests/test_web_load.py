@@ -71,7 +71,7 @@ def _participant(url: str, token: str, index: int) -> dict:
         csrf = CSRF_RE.search(r.text).group(1)
         assert c.post(f"/p/{token}/consent", data={"csrf_token": csrf, "agree": "yes"}).status_code == 200
         r = c.post(f"/p/{token}/ratings", data=ratings_form(csrf, seed=index))
-        assert r.status_code == 200 and f"/scene/1" in str(r.url)
+        assert r.status_code == 200 and "/scene/1" in str(r.url)
         for n in range(1, SCENES + 1):
             data = json.loads(DATA_RE.search(c.get(f"/p/{token}/scene/{n}").text).group(1))
             pos = legal_positions(data, seed=1000 * index + n)

@@ -67,7 +67,7 @@ def formula_sentence(formula: str, weight: float) -> str:
 
     tends = "tends to" if weight >= 0 else "tends not to"
     try:
-        node = parse_mln(f"t = {{X}}\nquad(obj, quad!)\ndir(obj, obj, dir!)\n"
+        node = parse_mln("t = {X}\nquad(obj, quad!)\ndir(obj, obj, dir!)\n"
                          + "".join(f"{a}(obj, {a})\n" for a in ("color", "shape", "size", "weight", "rigidity",
                                                                 "utility"))
                          + f"0 {formula}\n").formulas[0].node

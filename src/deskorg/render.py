@@ -21,6 +21,7 @@ from matplotlib.patches import Rectangle  # noqa: E402
 
 from .annotate import is_in  # noqa: E402
 from .domain import Scene  # noqa: E402
+from .geometry import centre  # noqa: E402
 from .files import atomic_write_bytes  # noqa: E402
 
 #: fill colour per colour attribute (``other`` and unknown are grey)
@@ -34,7 +35,7 @@ def draw_scene(ax, scene: Scene, title: str | None = None, labels: bool = True) 
     """Draw ``scene`` top-down on ``ax``: desk to scale, quadrants, footprints, names.
 
     Objects IN a container are drawn after (on top of) it.  Unplaced objects
-    are skipped.
+    (no x/y and no polygon) are skipped; a polygon without x/y is drawn where it is.
     """
     hw, hd = scene.desk.width / 2, scene.desk.depth / 2
     ax.add_patch(Rectangle((-hw, -hd), 2 * hw, 2 * hd, facecolor="#f3ead8", edgecolor="#8b6f47", lw=1.5))
@@ -43,7 +44,7 @@ def draw_scene(ax, scene: Scene, title: str | None = None, labels: bool = True) 
     for q, (qx, qy) in {1: (1, 1), 2: (-1, 1), 3: (-1, -1), 4: (1, -1)}.items():
         ax.text(qx * hw * 0.93, qy * hd * 0.9, str(q), ha="center", va="center", fontsize=11,
                 color="#8b6f47", alpha=0.7, fontweight="bold")
-    placed = [o for o in scene.objects if o.placed]
+    placed = [o for o in scene.objects if o.placed or o.polygon is not None]
     inner = {a.id for a in placed for b in placed if a.id != b.id and is_in(a, b)}
     for o in sorted(placed, key=lambda o: o.id in inner):
         fill = FILL.get(o.color, FILL["other"])
@@ -56,7 +57,8 @@ def draw_scene(ax, scene: Scene, title: str | None = None, labels: bool = True) 
             patch.set(joinstyle="round")
         ax.add_patch(patch)
         if labels:
-            ax.text(o.x, o.y + (0 if o.id not in inner else o.d), o.label, ha="center", va="center",
+            cx, cy = centre(o)  # x, y, or the polygon's centroid (docs/format.md)
+            ax.text(cx, cy + (0 if o.id not in inner else (o.d or 0.0)), o.label, ha="center", va="center",
                     fontsize=6, zorder=4, color="black", path_effects=_HALO, clip_on=True)
     ax.set_xlim(-hw * 1.03, hw * 1.03)
     ax.set_ylim(-hd * 1.06, hd * 1.06)

@@ -137,23 +137,25 @@ def noise_figure(results: Results) -> bytes:
     lines: dict[tuple[str, str], list[dict]] = {}
     for a in aggs:
         lines.setdefault((a["model"], a["modalities"]), []).append(a)
-    fig = Figure(figsize=(5.5, 3.6))
+    fig = Figure(figsize=(7.0, 3.6))
     ax = fig.add_subplot()
     models = list(dict.fromkeys(m for m, _ in lines))
     styles = ("-", "--", ":", "-.")
+    markers = ("o", "s", "^", "v", "D", "P", "X")  # with the 4 line styles, 7 modality sets stay apart
     mods_seen = list(dict.fromkeys(s for _, s in lines))
     for (model, mods), recs in lines.items():
         recs = sorted(recs, key=lambda a: a["noise"])
         errs = [_err(a) for a in recs]
         ax.errorbar([a["noise"] for a in recs], [a["accuracy"] for a in recs],
-                    yerr=[[e[0] for e in errs], [e[1] for e in errs]], capsize=3, marker="o",
+                    yerr=[[e[0] for e in errs], [e[1] for e in errs]], capsize=3,
+                    marker=markers[mods_seen.index(mods) % len(markers)],
                     color=_COLORS[models.index(model) % len(_COLORS)],
                     ls=styles[mods_seen.index(mods) % len(styles)], label=f"{model} {mods}")
     ax.set_xlabel("stochasticity p (probability each attribute is wrong)")
     ax.set_ylabel("combined accuracy")
     ax.set_ylim(0, 1.05)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: the lines stay visible
     ax.set_title("Accuracy against annotation noise (mean over folds, 95% CI)", fontsize=10)
     return _png(fig)
 

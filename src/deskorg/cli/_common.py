@@ -16,7 +16,8 @@ from ..scenefile import SceneFileError
 T = TypeVar("T")
 err_console = Console(stderr=True)
 
-seed_option = click.option("--seed", type=int, default=0, show_default=True,
+# non-negative: numpy and the models refuse negative seeds, with a message that names no option
+seed_option = click.option("--seed", type=click.IntRange(0), default=0, show_default=True,
                            help="Random seed; the same seed reproduces the same output.")
 
 
@@ -33,7 +34,11 @@ def friendly_errors(fn):
             n = len(e.problems)
             click.echo(f"{n} problem{'s' if n != 1 else ''} found; nothing was written.", err=True)
             sys.exit(2)
-        except (ValueError, KeyError, FileNotFoundError, RuntimeError) as e:
+        except OSError as e:  # e.g. an output in a directory that cannot be created or written
+            where = f"{e.filename}: " if e.filename else ""
+            click.echo(f"error: {where}{e.strerror or e}", err=True)
+            sys.exit(2)
+        except (ValueError, KeyError, RuntimeError) as e:
             msg = e.args[0] if isinstance(e, KeyError) and e.args else e
             click.echo(f"error: {msg}", err=True)
             sys.exit(2)

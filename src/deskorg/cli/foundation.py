@@ -29,7 +29,7 @@ def annotate(scenes: str, output: str) -> None:
     # every unplaced scene at once, naming the file (annotate_scene would stop at the first)
     unplaced = []
     for s in data:
-        ids = [o.id for o in s.objects if not o.placed]
+        ids = [o.id for o in s.objects if not o.placed and o.polygon is None]  # a polygon gives a centre
         if ids:
             unplaced.append(Problem(scenes, None, f"object{'s' if len(ids) > 1 else ''} {', '.join(ids)} not placed "
                                     "(no x/y), cannot annotate; organise the scene first (deskorg organize)", s.scene))
@@ -110,6 +110,6 @@ def render(files: tuple[str, ...], outdir: str, compare: bool, titles: tuple[str
         render_scene(s, out / f"{safe_name(s.scene)}.png")
     info(f"drew {len(data)} scenes -> {out}/")
     # an unplaced object has nothing to draw: say so rather than leave an empty-looking desk unexplained
-    n_unplaced = sum(1 for s in data if any(not o.placed for o in s.objects))
+    n_unplaced = sum(1 for s in data if any(not o.placed and o.polygon is None for o in s.objects))
     if n_unplaced:
         info(f"note: {n_unplaced} scenes have unplaced objects (no x/y), not drawn; see deskorg organize")

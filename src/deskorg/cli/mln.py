@@ -55,11 +55,16 @@ def _write(text: str, output: str | None) -> None:
 @click.option("-o", "--output", default=None, help="File to write (default: stdout).")
 @friendly_errors
 def desk_cmd(modalities: str, formulas_path: str | None, output: str | None) -> None:
-    """Print the study's desk MLN for a modality set (unlearned: all weights 0)."""
+    """Print the study's desk MLN for a modality set (unlearned: all weights 0).
+
+    Constants are written as pracmln wants them (Red, not red), as `mln export --scenes` writes the
+    data, so the two files learn together (with `deskorg mln learn` or pracmln).
+    """
     from ..mln.desk import desk_mln
+    from ..mln.export import pracmln_mln_text
 
     extra = open(formulas_path, encoding="utf-8").read() if formulas_path else None
-    _write(desk_mln(modalities, extra, formulas_path or "<formulas>").text(), output)
+    _write(pracmln_mln_text(desk_mln(modalities, extra, formulas_path or "<formulas>")), output)
 
 
 @mln.command("export")

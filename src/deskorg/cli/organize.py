@@ -52,6 +52,8 @@ def train(data: str, model: str, modalities: str, person: str | None, decode: st
     if decode is not None:
         params["decode"] = decode
     m = make_model(model, **params)
+    if hasattr(m, "_check_params"):  # a bad --modalities fails before the "training ..." line
+        m._check_params()
     info(f"training {model} ({m.get_params()['modalities']}) on {len(scenes)} scenes "
          f"({'tailored to ' + person if person else 'generalized'})")
     m.fit(scenes)
@@ -84,6 +86,11 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
     deskorg organize --model p01.model new-desks.jsonl -o organised.jsonl --png pictures/
     cat new-desks.jsonl | deskorg organize --model p01.model - > organised.jsonl
     """
+    if png_dir is not None:  # before anything is written: a bad --png must not leave -o overwritten
+        try:
+            Path(png_dir).mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise ValueError(f"--png {png_dir}: cannot create the directory ({e.strerror})") from None
     model = load_model(model_path)
     name = model_name(model)
     scenes = [_unplaced(s) for s in read_scenes(objects)]

@@ -422,7 +422,7 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
     @app.post("/admin/logout")
     @handle
     async def admin_logout(request: Request):
-        form = await checked_form(request)
+        await checked_form(request)  # CSRF check; the form has no fields
         request.session.clear()
         return see_other("/admin/login")
 
