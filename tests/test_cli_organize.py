@@ -179,3 +179,26 @@ def test_a_bad_png_directory_fails_before_the_output_is_replaced(p01_model, new_
 def test_train_bad_modalities_fail_before_training(tmp_path):
     r = CliRunner().invoke(main, ["train", str(study_path()), "--modalities", "HXZ", "-o", str(tmp_path / "m")])
     assert r.exit_code == 2 and "'X', 'Z' is not a modality" in r.stderr and "training" not in r.stderr
+
+
+def test_an_unresolved_scene_is_reported_with_its_cause(p01_model, new_desks, tmp_path, monkeypatch):
+    # a decoder out of budget leaves pairs NONE/NONE in one quadrant; the error must say so, not only list pairs
+    from dataclasses import replace
+
+    import deskorg.cli.organize as cli_organize
+    from deskorg.domain import Relations
+
+    real = cli_organize.decode_fn
+
+    def stuck(probs, scene, method):
+        r = real(probs, scene, method)
+        ids = scene.ids
+        quad = {i: 1 for i in ids}
+        rel = {(a, b): "NONE" for a in ids for b in ids if a != b}
+        return replace(r, relations=Relations(quad=quad, dir=rel), conflicts=3, resolved=1)
+
+    monkeypatch.setattr(cli_organize, "decode_fn", stuck)
+    out = tmp_path / "o.jsonl"
+    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(new_desks), "-o", str(out)])
+    assert r.exit_code == 2 and not out.exists()
+    assert "could not resolve 2 of its 3 conflicts, so the scene cannot be laid out" in r.stderr

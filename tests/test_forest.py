@@ -174,6 +174,18 @@ def test_input_checks():
         ForestOrganizer().fit(catalogue_scenes(3, 2))
 
 
+def test_objects_placed_by_a_polygon_only_are_learned_from(study):
+    # docs/format.md: a polygon without x/y is centred on its centroid, so such a scene is placed
+    def outline(o):
+        hw, hd = o.w / 2, o.d / 2
+        return replace(o, x=None, y=None, polygon=((o.x - hw, o.y - hd), (o.x + hw, o.y - hd),
+                                                   (o.x + hw, o.y + hd), (o.x - hw, o.y + hd)))
+
+    scenes = [replace(s, relations=None, objects=tuple(outline(o) for o in s.objects)) for s in study[:6]]
+    model = ForestOrganizer(modalities="V").fit(scenes)
+    assert model.score(study[:6]) > 0.3
+
+
 def test_decode_scenes_reports_conflicts_and_agrees_with_predict(study):
     m = ForestOrganizer(modalities="V", decode="study").fit(study[:30])
     held = study[30:36]

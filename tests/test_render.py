@@ -46,3 +46,19 @@ def test_a_polygon_without_x_y_is_drawn_at_its_place():
     plt.close(fig)
     assert "a" in labels and labels["a"] == pytest.approx((0.2, 0.2))
     assert "b" not in labels  # unplaced: nothing to draw
+
+
+def test_labels_of_objects_in_a_container_do_not_hide_each_other():
+    import matplotlib.pyplot as plt
+
+    from deskorg.domain import DeskObject, Scene
+    from deskorg.render import draw_scene
+
+    cup = DeskObject(id="cup", x=0.2, y=-0.2, w=0.09, d=0.09)
+    pens = [DeskObject(id=f"pen{i}", x=0.2 + 0.02 * i, y=-0.2, w=0.01, d=0.01) for i in range(2)]
+    fig, ax = plt.subplots()
+    draw_scene(ax, Scene(scene="s", objects=(cup, *pens)))
+    pos = [t.get_position() for t in ax.texts if t.get_text() in ("cup", "pen0", "pen1")]
+    plt.close(fig)
+    assert len(pos) == 3
+    assert min(abs(a[1] - b[1]) for i, a in enumerate(pos) for b in pos[i + 1:]) > 0.01  # one line each

@@ -141,7 +141,7 @@ def _truth(scenes: list[Scene], what: str) -> list[Scene]:
     out = []
     for s in scenes:
         if s.relations is None:
-            if not s.placed:
+            if not all(o.placed or o.polygon is not None for o in s.objects):  # a polygon places (format.md)
                 raise ValueError(f"{what}: scene {s.scene} has neither relations nor positions to learn from")
             s = annotate(s)
         r = s.relations

@@ -21,7 +21,7 @@ from matplotlib.patches import Rectangle  # noqa: E402
 
 from .annotate import is_in  # noqa: E402
 from .domain import Scene  # noqa: E402
-from .geometry import centre  # noqa: E402
+from .geometry import bounds, centre  # noqa: E402
 from .files import atomic_write_bytes  # noqa: E402
 
 #: fill colour per colour attribute (``other`` and unknown are grey)
@@ -45,7 +45,10 @@ def draw_scene(ax, scene: Scene, title: str | None = None, labels: bool = True) 
         ax.text(qx * hw * 0.93, qy * hd * 0.9, str(q), ha="center", va="center", fontsize=11,
                 color="#8b6f47", alpha=0.7, fontweight="bold")
     placed = [o for o in scene.objects if o.placed or o.polygon is not None]
-    inner = {a.id for a in placed for b in placed if a.id != b.id and is_in(a, b)}
+    holder = {a.id: b for a in placed for b in placed if a.id != b.id and is_in(a, b)}
+    inner = set(holder)
+    # what stands IN a container is labelled in a stack under it, so no label hides another
+    stack = {oid: i for b in placed for i, oid in enumerate(a for a in holder if holder[a].id == b.id)}
     for o in sorted(placed, key=lambda o: o.id in inner):
         fill = FILL.get(o.color, FILL["other"])
         if o.polygon is not None:
@@ -58,7 +61,10 @@ def draw_scene(ax, scene: Scene, title: str | None = None, labels: bool = True) 
         ax.add_patch(patch)
         if labels:
             cx, cy = centre(o)  # x, y, or the polygon's centroid (docs/format.md)
-            ax.text(cx, cy + (0 if o.id not in inner else (o.d or 0.0)), o.label, ha="center", va="center",
+            if o.id in inner:
+                cx, _ = centre(holder[o.id])
+                cy = bounds(holder[o.id])[1] - 0.012 - 0.028 * stack[o.id]
+            ax.text(cx, cy, o.label, ha="center", va="center",
                     fontsize=6, zorder=4, color="black", path_effects=_HALO, clip_on=True)
     ax.set_xlim(-hw * 1.03, hw * 1.03)
     ax.set_ylim(-hd * 1.06, hd * 1.06)

@@ -110,8 +110,12 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
             try:
                 out.append(layout(s, r.relations))
             except ValueError as e:
+                if r.resolved < r.conflicts:  # say why first: the layout error alone lists pairs, not the cause
+                    e = ValueError(f"scene {s.scene}: the {method} decoder could not resolve "
+                                   f"{r.conflicts - r.resolved} of its {r.conflicts} conflicts, so the scene cannot "
+                                   f"be laid out (a crowded desk?); --keep-going organises the others. Layout: {e}")
                 if not keep_going:
-                    raise
+                    raise e from None
                 skipped.append(s.scene)
                 info(f"left out: {e}")
         info(f"organised {len(out)} scenes with {name} ({method} decoding): {met} conflicts met, {resolved} resolved")
