@@ -14,7 +14,7 @@ from deskorg import DecodeResult, decode, layout, relations
 from deskorg.decode import DECODERS, realisable
 from deskorg.domain import QUAD_INDEX, REL_INDEX, RELATIONS, Desk, RelationProbs, Relations, Scene
 from deskorg.layout import relation_problems
-from deskorg.simulate import STUDY_DESK
+from deskorg.simulate import STUDY_DESK, simulate_study
 
 from tests.helpers import box
 from tests.test_layout import random_scene
@@ -319,3 +319,28 @@ def test_shortcuts_leave_joint_results_unchanged(monkeypatch):
     slow = [decode(p, x, "joint") for p, x in cases]
     assert fast == slow
     assert sum(r.conflicts for r in fast) > 0
+
+
+def test_packed_fallback_gives_a_realisable_crowded_quadrant():
+    """The last resort for crowded quadrants: a row packing's relations, which layout can build."""
+    truth = simulate_study(participants=1, scenes=1, objects=14, seed=11)[0]
+    crowded = truth.with_objects([o.moved(0.3, 0.2) for o in truth.objects]).unplaced()
+    probs = RelationProbs(crowded.ids, np.tile([1.0, 0, 0, 0], (crowded.k, 1)),
+                          np.full((crowded.k, crowded.k, len(RELATIONS)), 0.1))
+    geo = _decode_module._Geometry(crowded)
+    sc = _decode_module._Scores(probs, crowded)
+    opts = _decode_module._packed_options(geo, sc, crowded.ids)
+    assert opts is not None and len(opts) == crowded.k * (crowded.k - 1) // 2
+    quad = {m: 1 for m in crowded.ids}
+    assert not _decode_module._geometry_cuts(geo, quad, opts, crowded.ids)
+
+
+def test_any_k_forest_organises_thirty_objects():
+    """A generalised any-K forest trained on 7-object desks organises a 30-object desk end to end."""
+    from deskorg.datasets import load_study
+    from deskorg.models import make_model
+    model = make_model("forest-anyk", modalities="HV", random_state=0).fit(load_study()[:120])
+    big = simulate_study(participants=1, scenes=1, objects=30, seed=4)[0].unplaced()
+    [placed] = model.organize([big])
+    assert placed.k == 30 and placed.placed
+    assert relations(placed) == placed.relations

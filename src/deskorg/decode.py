@@ -57,7 +57,8 @@ from scipy.optimize import Bounds, linprog, milp
 from .domain import DIRECTIONS, QUADRANTS, REL_INDEX, RELATIONS, DeskObject, RelationProbs, Relations, Scene
 from .layout import (_SIDES, ANGLE_MARGIN, GAP, IN_CLEARANCE, MAX_SLACK, _preferred_side, _Rows, can_contain,
                      in_footprint, relation_problems, sector_halfplanes)
-from .simulate import quadrant_region
+from .annotate import relations
+from .simulate import PlacementError, pack_rows, quadrant_region
 
 #: the decoders :func:`decode` accepts
 DECODERS: tuple[str, ...] = ("joint", "study")
@@ -83,6 +84,8 @@ _DIR_OPTIONS = tuple((r, DIRECTIONS[(i + 4) % 8]) for i, r in enumerate(DIRECTIO
 _IN_AB = ("IN", "NONE")
 _IN_BA = ("NONE", "IN")
 _NONE = ("NONE", "NONE")
+#: +1 when a direction puts its subject east of the reference, -1 west, 0 neither
+_EASTWARD = {"E": 1, "NE": 1, "SE": 1, "W": -1, "NW": -1, "SW": -1}
 
 
 @dataclass(frozen=True)
@@ -698,8 +701,40 @@ class _Inner:
                     rows.add({z[p][o]: 1.0 for p, o in cut}, ub=len(cut) - 1.0)
         queue = [(p, [o for o, _ in self.opts[p]]) for p in pairs]
         got, unresolved = _greedy(self.geo, quad, queue, members)
+        if unresolved:
+            packed = _packed_options(self.geo, self.sc, members)
+            if packed is not None and _stars_ok(packed) and not _geometry_cuts(self.geo, quad, packed, members):
+                got, unresolved = packed, 0
         score = sum(dict(self.sc.options[p])[o] for p, o in got.items()) if not unresolved else -math.inf
         return score, got, False
+
+
+def _packed_options(geo: _Geometry, sc: "_Scores", members: tuple[str, ...]):
+    """A realisable set of pair options for a crowded quadrant, or ``None`` if its objects cannot fit.
+
+    The last resort when the budget ran out and the greedy left pairs unresolved:
+    the members are packed in rows (west to east in the order the predictions
+    rank them, most often-east last), and the relations of that packing are
+    taken.  A packing exists whenever the footprints fit, so a crowded quadrant
+    still gets a scene the layout can build, at some cost in probability.
+    """
+    east = {m: 0.0 for m in members}
+    for (a, b) in itertools.combinations(members, 2):
+        best = max((t for t in sc.options[(a, b)] if t[0][0] in _DIR_INDEX), key=lambda t: t[1], default=None)
+        if best is not None:
+            dx = _EASTWARD.get(best[0][0], 0)
+            east[a] += dx
+            east[b] -= dx
+    objs = [geo.objects[m] for m in sorted(members, key=lambda m: (east[m], m))]
+    if any(o.w is None or o.d is None for o in objs):
+        return None
+    try:
+        placed = pack_rows(objs, geo.regions[1])
+    except PlacementError:
+        return None
+    rel = relations(Scene(scene=geo.scene.scene, objects=tuple(placed), desk=geo.scene.desk)).dir
+    options = {(a, b): (rel[(a, b)], rel[(b, a)]) for a, b in itertools.combinations(members, 2)}
+    return None if _NONE in options.values() else options
 
 
 def _decode_joint(sc: _Scores, geo: _Geometry) -> DecodeResult:
