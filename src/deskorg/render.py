@@ -64,8 +64,13 @@ def draw_scene(ax, scene: Scene, title: str | None = None, labels: bool = True) 
             if o.id in inner:
                 cx, _ = centre(holder[o.id])
                 cy = bounds(holder[o.id])[1] - 0.012 - 0.028 * stack[o.id]
-            ax.text(cx, cy, o.label, ha="center", va="center",
-                    fontsize=6, zorder=4, color="black", path_effects=_HALO, clip_on=True)
+            # near the desk's left or right edge, anchor the label on the inner side so it stays readable
+            ha = "left" if cx < -0.7 * hw else "right" if cx > 0.7 * hw else "center"
+            if ha != "center":
+                x0, _, x1, _ = bounds(o)
+                cx = max(x0, -hw) if ha == "left" else min(x1, hw)
+            ax.text(cx, cy, o.label, ha=ha, va="center",
+                    fontsize=6, zorder=4, color="black", path_effects=_HALO, clip_on=False)
     ax.set_xlim(-hw * 1.03, hw * 1.03)
     ax.set_ylim(-hd * 1.06, hd * 1.06)
     ax.set_aspect("equal")
