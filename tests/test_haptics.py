@@ -116,3 +116,51 @@ def test_haptics_scene_without_a_photo():
     assert s.scene == "measured" and s.ids == ("o1", "o2", "o3", "o4", "o5")
     assert s.object("o5").name == "Mug" and not s.placed
     assert parse_scenes([dumps_scene(s)])[0].object("o3").weight == "heavy"
+
+
+def test_bad_values_and_unknown_objects_are_reported_in_one_pass(tmp_path):
+    # QA's badm2.csv: an unknown id on line 2, a zero displacement on line 3 -- both, at once
+    text = ("id,name,scene,force_n,displacement_mm,mass_kg,colour\n"
+            "o9,,,1,1,,\n"
+            "o1,,,3,0,,\n"
+            "o2,,,,,heavy,\n"
+            ",Teapot,,,,0.2,\n"
+            "o3,,elsewhere,,,0.1,\n"
+            "o7,,,,,-1,\n")
+    with pytest.raises(SceneFileError) as e:
+        parse_measurements(text, "m.csv", scenes=[_scene()])
+    assert [str(p) for p in e.value.problems] == [
+        "m.csv:1: unknown column 'colour'; expected scene, id, name, force_n, displacement_mm, "
+        "stiffness_n_per_mm, mass_kg, judgment, person, note",
+        "m.csv:2: id 'o9' matches no object in any scene",
+        "m.csv:3 object o1: displacement_mm '0' must be positive",
+        "m.csv:4 object o2: mass_kg 'heavy' is not a number",
+        "m.csv:5: name 'teapot' matches no object in any scene",
+        "m.csv:6: scene 'elsewhere' is not in the scene file",
+        "m.csv:7 object o7: mass_kg '-1' must be positive",
+        "m.csv:7: id 'o7' matches no object in any scene",
+    ]
+    # without scenes only the values are checked; merge_haptics still matches the good rows
+    rows = parse_measurements("id,mass_kg\no1,0.1\no9,0.2\n", "m.csv")
+    with pytest.raises(SceneFileError, match="m.csv:3: id 'o9'"):
+        merge_haptics([_scene()], rows, "m.csv")
+
+
+def test_cli_reports_value_and_id_problems_of_the_csv_and_the_scene_file_together(tmp_path):
+    from click.testing import CliRunner
+
+    from deskorg.cli import main
+    from deskorg.scenefile import write_scenes
+
+    (tmp_path / "badm2.csv").write_text("id,force_n,displacement_mm\no9,1,1\no1,3,0\n")
+    write_scenes(tmp_path / "s.jsonl", [_scene()])
+    out = tmp_path / "out.jsonl"
+    r = CliRunner().invoke(main, ["haptics", str(tmp_path / "badm2.csv"), "--scene", str(tmp_path / "s.jsonl"),
+                                  "-o", str(out)])
+    assert r.exit_code == 2 and not out.exists()
+    assert "badm2.csv:2: id 'o9' matches no object in any scene" in r.output
+    assert "badm2.csv:3 object o1: displacement_mm '0' must be positive" in r.output
+    assert "2 problems found" in r.output
+    (tmp_path / "bad.jsonl").write_text("{broken\n")
+    r = CliRunner().invoke(main, ["haptics", str(tmp_path / "badm2.csv"), "--scene", str(tmp_path / "bad.jsonl")])
+    assert r.exit_code == 2 and "bad.jsonl:1" in r.output and "displacement_mm '0' must be positive" in r.output

@@ -169,3 +169,37 @@ def test_bad_detections_name_the_file_the_detection_and_the_value(tmp_path):
         load_detections(tmp_path / "missing.json", hw)
     with pytest.raises(DetectionError, match="without an 'annotations' list"):
         load_detections({"predictions": []}, hw)
+
+
+def test_every_problem_of_every_detection_comes_in_one_error():
+    hw = (750, 1000)
+    ok = encode_rle(np.pad(np.ones((10, 10), bool), ((100, 640), (100, 890))))
+    dets = [
+        {"image_id": 1, "score": "high", "category_id": [3],
+         "segmentation": [[10, 10, 1200.5, 40, 30, 60], [1, 2, 3], [5, 5, 6, 6, 7, 900]]},
+        {"image_id": 1, "score": None, "segmentation": {"size": [480, 640], "counts": 7}},
+        {"image_id": 1, "score": 0.9, "segmentation": ok},
+    ]
+    with pytest.raises(DetectionError) as e:
+        load_detections(dets, hw)
+    assert e.value.problems == [
+        '<detections>: detection 0: score "high" is not a number, expected a confidence such as 0.9',
+        "<detections>: detection 0: category_id [3] is not an integer or string id",
+        "<detections>: detection 0: segmentation polygon point (1200.5, 40) is outside the 1000x750 photo",
+        "<detections>: detection 0: segmentation polygon [1, 2, 3] is not a flat list of at least 3 x, y pairs",
+        "<detections>: detection 0: segmentation polygon point (7, 900) is outside the 1000x750 photo",
+        "<detections>: detection 1: segmentation RLE size [480, 640] (height, width) does not match the photo's "
+        "[750, 1000]: the mask lies outside the image",
+        "<detections>: detection 1: segmentation RLE counts is neither a compressed string nor a list of run lengths",
+    ]
+    # the good detection alone loads
+    assert [d.index for d in load_detections(dets[2:], hw)] == [0]
+
+
+def test_non_object_detections_are_reported_with_the_image_choice_problem():
+    dets = [5, {"image_id": 7, "segmentation": [[1, 1, 5, 1, 5, 5]]}, {"image_id": 8}]
+    with pytest.raises(DetectionError) as e:
+        load_detections(dets, (10, 10))
+    assert len(e.value.problems) == 2
+    assert "detection 0 is 5, expected a JSON object" in e.value.problems[0]
+    assert "detections for 2 images" in e.value.problems[1]

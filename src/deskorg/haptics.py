@@ -56,7 +56,7 @@ class Measurement:
     @property
     def key(self) -> tuple[str | None, str]:
         """The object this row is about: (scene, id) or (scene, lower-case name)."""
-        return (self.scene, self.id if self.id else "name:" + (self.name or "").strip().lower())
+        return _key(self.scene, self.id, self.name)
 
     @property
     def label(self) -> str:
@@ -75,6 +75,10 @@ class ObjectHaptics:
     lines: tuple[int, ...] = ()
 
 
+def _key(scene: str | None, oid: str | None, name: str | None) -> tuple[str | None, str]:
+    return (scene, oid if oid else "name:" + (name or "").strip().lower())
+
+
 def _number(v: str, col: str, positive: bool, bad) -> float | None:
     v = v.strip()
     if not v:
@@ -90,8 +94,28 @@ def _number(v: str, col: str, positive: bool, bad) -> float | None:
     return x
 
 
-def parse_measurements(text: str, file: str = "<measurements>") -> list[Measurement]:
-    """Parse and check a measurements CSV; raise :class:`SceneFileError` listing every problem."""
+def parse_measurements(text: str, file: str = "<measurements>",
+                       scenes: Iterable[Scene] | None = None) -> list[Measurement]:
+    """Parse and check a measurements CSV; raise :class:`SceneFileError` listing every problem.
+
+    With ``scenes``, each row's object reference (``scene``, ``id`` or
+    ``name``) is checked against them in the same pass -- as
+    :func:`merge_haptics` would match it -- so a bad value on one row and an
+    unknown id on another are reported together.
+    """
+    rows, problems, refs = _parse(text, file)
+    if scenes is not None:
+        problems += _match(list(scenes), refs, file)[1]
+    if problems:
+        # stable: a line's value problems stay before its reference problem
+        raise SceneFileError(sorted(problems, key=lambda p: p.line or 0))
+    if not rows:
+        raise SceneFileError([Problem(file, None, "no measurements found, expected one row per measurement")])
+    return rows
+
+
+def _parse(text: str, file: str) -> tuple[list[Measurement], list[Problem], dict[tuple[str | None, str], int]]:
+    """The valid rows, every problem, and the first line of each object reference (valid row or not)."""
     problems: list[Problem] = []
     reader = csv.DictReader(io.StringIO(text))
     header = [h.strip() for h in (reader.fieldnames or [])]
@@ -103,16 +127,20 @@ def parse_measurements(text: str, file: str = "<measurements>") -> list[Measurem
         problems.append(Problem(file, 1, f"unknown column{'s' if len(unknown) > 1 else ''} "
                                          f"{', '.join(repr(u) for u in unknown)}; expected {', '.join(COLUMNS)}"))
     if "id" not in header and "name" not in header:
+        # every row would repeat "neither id nor name": the header problems say it all
         problems.append(Problem(file, 1, "no 'id' or 'name' column: each row must say which object it measured"))
-    if problems:
         raise SceneFileError(problems)
+    # an unknown column is ignored while the rows are still checked, so that all problems come in one pass
     reader.fieldnames = header
     rows: list[Measurement] = []
+    refs: dict[tuple[str | None, str], int] = {}
     for n, raw in enumerate(reader, start=2):
         cell = {k: (raw.get(k) or "").strip() for k in COLUMNS}
         if not any(cell.values()):
             continue
         oid, name = cell["id"] or None, cell["name"] or None
+        if oid is not None or name is not None:
+            refs.setdefault(_key(cell["scene"] or None, oid, name), n)
         n_before = len(problems)
 
         def bad(msg, _n=n, _o=oid or name):
@@ -142,17 +170,14 @@ def parse_measurements(text: str, file: str = "<measurements>") -> list[Measurem
         if len(problems) > n_before:
             continue
         rows.append(Measurement(n, cell["scene"] or None, oid, name, k, mass, judgment))
-    if problems:
-        raise SceneFileError(problems)
-    if not rows:
-        raise SceneFileError([Problem(file, None, "no measurements found, expected one row per measurement")])
-    return rows
+    return rows, problems, refs
 
 
-def read_measurements(path: str | os.PathLike) -> list[Measurement]:
-    """Read and check a measurements CSV (``"-"`` reads standard input)."""
+def read_measurements(path: str | os.PathLike, scenes: Iterable[Scene] | None = None) -> list[Measurement]:
+    """Read and check a measurements CSV (``"-"`` reads standard input); ``scenes`` as in
+    :func:`parse_measurements`."""
     if str(path) == "-":
-        return parse_measurements(sys.stdin.read(), "<stdin>")
+        return parse_measurements(sys.stdin.read(), "<stdin>", scenes)
     try:
         text = Path(path).read_text(encoding="utf-8-sig")
     except FileNotFoundError:
@@ -161,7 +186,7 @@ def read_measurements(path: str | os.PathLike) -> list[Measurement]:
         raise SceneFileError([Problem(str(path), None, f"not UTF-8 text ({e.reason} at byte {e.start})")]) from None
     except IsADirectoryError:
         raise SceneFileError([Problem(str(path), None, "is a directory, expected a .csv file")]) from None
-    return parse_measurements(text, str(path))
+    return parse_measurements(text, str(path), scenes)
 
 
 def _log_conf(value: float, threshold: float, scale: float) -> float:
@@ -243,36 +268,51 @@ def merge_haptics(scenes: Iterable[Scene], measurements: list[Measurement], file
     """
     scenes = list(scenes)
     ann = annotate_haptics(measurements, rigidity_threshold, mass_threshold)
+    assign, problems = _match(scenes, {key: h.lines[0] for key, h in ann.items()}, file)
+    if problems:
+        raise SceneFileError(sorted(problems, key=lambda p: p.line or 0))
+    out = []
+    for s, refs in zip(scenes, assign):
+        got = {oid: ann[key] for key, oid in refs.items()}
+        out.append(s.with_objects([_apply(o, got[o.id]) if o.id in got else o for o in s.objects], s.relations))
+    return out
+
+
+def _match(scenes: list[Scene], refs: Mapping[tuple[str | None, str], int], file: str
+           ) -> tuple[list[dict[tuple[str | None, str], str]], list[Problem]]:
+    """Which object each reference ``(scene, id or "name:"...)`` -> first line names, per scene
+    (one ``{ref: object id}`` per scene, in order), and a problem for each reference that names an unknown
+    scene, matches no object, or a name two objects of a scene share."""
     by_scene = {s.scene: s for s in scenes}
     problems: list[Problem] = []
     used: set[tuple[str | None, str]] = set()
-    out = []
+    assign: list[dict[tuple[str | None, str], str]] = []
     for s in scenes:
         names: dict[str, list[str]] = {}
         for o in s.objects:
             if o.name:
                 names.setdefault(o.name.strip().lower(), []).append(o.id)
         ids = set(s.ids)
-        assign: dict[str, ObjectHaptics] = {}
-        for (sc, key), h in ann.items():
+        here: dict[tuple[str | None, str], str] = {}
+        assign.append(here)
+        for (sc, key), line in refs.items():
             if sc is not None and sc != s.scene:
                 continue
             if key.startswith("name:"):
                 match = names.get(key[5:], [])
                 if len(match) > 1:
-                    problems.append(Problem(file, h.lines[0], f"name {key[5:]!r} matches objects "
+                    problems.append(Problem(file, line, f"name {key[5:]!r} matches objects "
                                             f"{', '.join(match)}; use the id column", s.scene))
                     continue
                 oid = match[0] if match else None
             else:
                 oid = key if key in ids else None
             if oid is not None:
-                assign[oid] = h
+                here[(sc, key)] = oid
                 used.add((sc, key))
-        out.append(s.with_objects([_apply(o, assign[o.id]) if o.id in assign else o for o in s.objects],
-                                  s.relations))
-    for (sc, key), h in ann.items():
-        if (sc, key) in used:
+    ambiguous = {p.line for p in problems}
+    for (sc, key), line in refs.items():
+        if (sc, key) in used or line in ambiguous:
             continue
         what = f"name {key[5:]!r}" if key.startswith("name:") else f"id {key!r}"
         if sc is not None and sc not in by_scene:
@@ -280,11 +320,8 @@ def merge_haptics(scenes: Iterable[Scene], measurements: list[Measurement], file
         else:
             where = f"scene {sc}" if sc is not None else "any scene"
             msg = f"{what} matches no object in {where}"
-        if not any(p.line == h.lines[0] for p in problems):
-            problems.append(Problem(file, h.lines[0], msg))
-    if problems:
-        raise SceneFileError(sorted(problems, key=lambda p: p.line or 0))
-    return out
+        problems.append(Problem(file, line, msg))
+    return assign, problems
 
 
 def haptics_scene(measurements: list[Measurement], scene_id: str = "haptics",

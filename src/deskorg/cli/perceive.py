@@ -10,7 +10,7 @@ import click
 from ..domain import Desk
 from ..files import atomic_write_bytes
 from ..haptics import MASS_THRESHOLD, haptics_scene, merge_haptics, read_measurements
-from ..scenefile import read_scenes, write_scenes
+from ..scenefile import SceneFileError, read_scenes, write_scenes
 from . import main
 from ._common import friendly_errors, info
 
@@ -112,11 +112,23 @@ def haptics(measurements, scene_file, rigidity_threshold, mass_threshold, scene_
 
     The CSV format and the decision rules are in docs/haptics.md.
     """
-    rows = read_measurements(measurements)
+    if scene_file == "-" and measurements == "-":
+        raise ValueError("MEASUREMENTS and --scene cannot both be standard input")
+    # One pass: the scene file's problems, the CSV's values and its rows' object references together.
+    problems, given = [], None
     if scene_file is not None:
-        if scene_file == "-" and measurements == "-":
-            raise ValueError("MEASUREMENTS and --scene cannot both be standard input")
-        scenes = merge_haptics(read_scenes(scene_file), rows, measurements, rigidity_threshold, mass_threshold)
+        try:
+            given = read_scenes(scene_file)
+        except SceneFileError as e:
+            problems += e.problems
+    try:
+        rows = read_measurements(measurements, given)
+    except SceneFileError as e:
+        problems += e.problems
+    if problems:
+        raise SceneFileError(problems)
+    if given is not None:
+        scenes = merge_haptics(given, rows, measurements, rigidity_threshold, mass_threshold)
     else:
         scenes = [haptics_scene(rows, scene_id, rigidity_threshold, mass_threshold)]
     write_scenes(output, scenes)

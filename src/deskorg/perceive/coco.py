@@ -208,30 +208,28 @@ def load_detections(source: Any, image_hw: tuple[int, int], min_score: float = 0
             chosen = match[0]
         else:
             shown = ", ".join(json.dumps(d) for d in distinct[:8]) + (" ..." if len(distinct) > 8 else "")
-            raise DetectionError([f"{name}: detections for {len(distinct)} images (image_id {shown}); "
-                                  "choose one with --image-id"])
+            raise DetectionError(problems + [f"{name}: detections for {len(distinct)} images (image_id {shown}); "
+                                             "choose one with --image-id"])
     if chosen is not None and str(chosen) not in {str(d) for d in distinct}:
-        raise DetectionError([f"{name}: no detection has image_id {chosen!r}; the file has "
-                              + ", ".join(json.dumps(d) for d in distinct[:8])])
+        raise DetectionError(problems + [f"{name}: no detection has image_id {chosen!r}; the file has "
+                                         + ", ".join(json.dumps(d) for d in distinct[:8])])
 
     out: list[Detection] = []
     for i, a in enumerate(anns):
         if not isinstance(a, dict) or (chosen is not None and str(a.get("image_id")) != str(chosen)):
             continue
+        # every field of every detection is checked, so that one run lists all that is wrong
         where = f"{name}: detection {i}"
+        n_before = len(problems)
         score = a.get("score")
         if score is not None and not _is_num(score):
-            problems.append(f"{where}: score {json.dumps(score)} is not a number")
-            continue
+            problems.append(f"{where}: score {json.dumps(score)} is not a number, expected a confidence such as 0.9")
         cid = a.get("category_id")
         if cid is not None and (isinstance(cid, bool) or not isinstance(cid, (int, str))):
             problems.append(f"{where}: category_id {json.dumps(cid)} is not an integer or string id")
-            continue
-        seg = a.get("segmentation")
-        try:
-            mask = _mask(seg, (h, w))
-        except ValueError as e:
-            problems.append(f"{where}: segmentation {e}")
+        mask, seg_problems = _mask(a.get("segmentation"), (h, w))
+        problems += [f"{where}: segmentation {p}" for p in seg_problems]
+        if len(problems) > n_before:
             continue
         if score is not None and score < min_score:
             continue
@@ -242,34 +240,45 @@ def load_detections(source: Any, image_hw: tuple[int, int], min_score: float = 0
     return out
 
 
-def _mask(seg: Any, hw: tuple[int, int]) -> np.ndarray:
+def _mask(seg: Any, hw: tuple[int, int]) -> tuple[np.ndarray | None, list[str]]:
+    """The mask of a segmentation, or ``None`` and every problem found in it (each polygon is checked)."""
     h, w = hw
     if seg is None:
-        raise ValueError("is missing; expected polygons or an RLE dict")
+        return None, ["is missing; expected polygons or an RLE dict"]
+    problems: list[str] = []
     if isinstance(seg, dict):
         size, counts = seg.get("size"), seg.get("counts")
         if not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, int) and v > 0 for v in size)):
-            raise ValueError(f"RLE size {json.dumps(size)} is not [height, width]")
-        if list(size) != [h, w]:
-            raise ValueError(f"RLE size [{size[0]}, {size[1]}] (height, width) does not match the photo's "
-                             f"[{h}, {w}]: the mask lies outside the image")
+            problems.append(f"RLE size {json.dumps(size)} is not [height, width]")
+        elif list(size) != [h, w]:
+            problems.append(f"RLE size [{size[0]}, {size[1]}] (height, width) does not match the photo's "
+                            f"[{h}, {w}]: the mask lies outside the image")
         if not (isinstance(counts, str) or (isinstance(counts, list) and all(
                 isinstance(c, int) and not isinstance(c, bool) for c in counts))):
-            raise ValueError("RLE counts is neither a compressed string nor a list of run lengths")
-        mask = decode_rle(seg)
+            problems.append("RLE counts is neither a compressed string nor a list of run lengths")
+        if problems:
+            return None, problems
+        try:
+            mask = decode_rle(seg)
+        except ValueError as e:
+            return None, [str(e)]
     elif isinstance(seg, list) and seg:
         polys = seg if all(isinstance(p, list) for p in seg) else [seg]
         for p in polys:
             if len(p) < 6 or len(p) % 2 or not all(_is_num(v) for v in p):
-                raise ValueError(f"polygon {json.dumps(p)[:50]} is not a flat list of at least 3 x, y pairs")
+                problems.append(f"polygon {json.dumps(p)[:50]} is not a flat list of at least 3 x, y pairs")
+                continue
             xy = np.asarray(p, float).reshape(-1, 2)
             bad = (xy[:, 0] < -1) | (xy[:, 0] > w) | (xy[:, 1] < -1) | (xy[:, 1] > h)
             if bad.any():
                 x, y = xy[np.argmax(bad)]
-                raise ValueError(f"polygon point ({x:g}, {y:g}) is outside the {w}x{h} photo")
+                problems.append(f"polygon point ({x:g}, {y:g}) is outside the {w}x{h} photo"
+                                + (f" (and {int(bad.sum()) - 1} more points)" if bad.sum() > 1 else ""))
+        if problems:
+            return None, problems
         mask = _polygon_mask(polys, hw)
     else:
-        raise ValueError(f"{json.dumps(seg)[:40]} is neither polygons nor an RLE dict")
+        return None, [f"{json.dumps(seg)[:40]} is neither polygons nor an RLE dict"]
     if not mask.any():
-        raise ValueError("is an empty mask")
-    return mask
+        return None, ["is an empty mask"]
+    return mask, []
