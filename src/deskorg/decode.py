@@ -71,9 +71,10 @@ DECODE_MARGIN = 0.02
 #: how clearly (desk units) a two-object verdict must hold before it is trusted without the LP
 _FAST_EPS = 1e-6
 #: work budget of one joint decode: geometry-MILP rounds of the cutting-plane loops, summed over the
-#: quadrants (about 2 s of hard packing on a 2-core laptop).  A count, not a clock, so that the same
-#: input gives the same answer on any machine under any load.
-MAX_CUT_ROUNDS = 30
+#: quadrants.  A count, not a clock, so that the same input gives the same answer on any machine under
+#: any load.  15 rather than 30 halved the study grid's time (64 -> 39 s) for at most 0.2 points of
+#: accuracy: the rounds past 15 are spent on a few packing-hard quadrants that rarely improve.
+MAX_CUT_ROUNDS = 15
 #: wall-clock safety net (seconds) for pathological inputs; only past it do results depend on speed
 JOINT_TIME_LIMIT = 20.0
 #: node budget of the joint decoder's branch and bound over quadrant assignments
