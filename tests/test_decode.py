@@ -236,10 +236,14 @@ def test_joint_out_of_budget_still_answers(monkeypatch, budget):
     truth, unplaced = random_scene(4, 7)
     probs = probs_from(truth, np.random.default_rng(4), 0.65)
     res = decode(probs, unplaced, "joint")
-    full = decode(probs, unplaced, "study")
-    if res.conflicts:  # the fast path needs no budget
-        assert not res.optimal and res.relations == full.relations
-    assert set(res.relations.dir) == set(full.relations.dir)
+    study = decode(probs, unplaced, "study")
+    assert res.conflicts, "the scene should need the search (the consistent fast path needs no budget)"
+    # with no budget: the argmax quadrants, each decided by the greedy (or packing) fallback: still a
+    # consistent scene, no longer proven optimal, and its quadrants are the study decoder's
+    assert not res.optimal and res.resolved == res.conflicts
+    assert_consistent(unplaced, res.relations)
+    assert res.relations.quad == study.relations.quad
+    assert set(res.relations.dir) == set(study.relations.dir)
 
 
 _OPTIONS = tuple(_decode_module._DIR_OPTIONS) + (_decode_module._IN_AB, _decode_module._IN_BA)

@@ -48,7 +48,7 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -710,6 +710,11 @@ class _Inner:
         return score, got, False
 
 
+def _transposed(o: DeskObject) -> DeskObject:
+    """The object mirrored in the line x = y (footprint and centre), to pack columns as rows."""
+    return replace(o, w=o.d, d=o.w, x=o.y, y=o.x)
+
+
 def _packed_options(geo: _Geometry, sc: "_Scores", members: tuple[str, ...]):
     """A realisable set of pair options for a crowded quadrant, or ``None`` if its objects cannot fit.
 
@@ -729,9 +734,21 @@ def _packed_options(geo: _Geometry, sc: "_Scores", members: tuple[str, ...]):
     objs = [geo.objects[m] for m in sorted(members, key=lambda m: (east[m], m))]
     if any(o.w is None or o.d is None for o in objs):
         return None
-    try:
-        placed = pack_rows(objs, geo.regions[1])
-    except PlacementError:
+    x0, y0, x1, y1 = geo.regions[1]
+    # first the predicted west-to-east order; if the rows overflow, shelves of similar depth (or width,
+    # packing columns on the transposed quadrant) waste less room
+    attempts = ((objs, False), (sorted(objs, key=lambda o: -o.d), False), (sorted(objs, key=lambda o: -o.w), True))
+    for order, columns in attempts:
+        try:
+            if columns:
+                flipped = pack_rows([_transposed(o) for o in order], (y0, x0, y1, x1))
+                placed = [_transposed(o) for o in flipped]
+            else:
+                placed = pack_rows(order, (x0, y0, x1, y1))
+            break
+        except PlacementError:
+            continue
+    else:
         return None
     rel = relations(Scene(scene=geo.scene.scene, objects=tuple(placed), desk=geo.scene.desk)).dir
     options = {(a, b): (rel[(a, b)], rel[(b, a)]) for a, b in itertools.combinations(members, 2)}
@@ -857,7 +874,21 @@ def _decode_joint(sc: _Scores, geo: _Geometry) -> DecodeResult:
             assign[i] = -1
 
     search(0, 0.0)
-    if best_pairs is None:  # nothing realisable was found in time: the study's procedure, as it is
+    if best_pairs is None:
+        # nothing realisable within the budget: keep the argmax quadrants and let each quadrant's own
+        # fallbacks (greedy, then a row packing) decide its pairs; only if one of them fails, the study's
+        # procedure as it is
+        pairs = {p: _NONE for p in sc.options}
+        argmax = [QUADRANTS.index(quad0[oid]) for oid in ids]
+        for m in groups(argmax):
+            if len(m) < 2:
+                continue
+            score, local, _ = inner.best(m)
+            if score == -math.inf:
+                break
+            pairs.update(local)
+        else:
+            return _result(sc, quad0, pairs, 0, False)
         study = _decode_study(sc, geo)
         return DecodeResult(study.relations, study.conflicts, study.resolved, "joint", study.score, False)
     quad = {ids[i]: QUADRANTS[best_assign[i]] for i in range(k)}
