@@ -48,7 +48,7 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -58,7 +58,7 @@ from .domain import DIRECTIONS, QUADRANTS, REL_INDEX, RELATIONS, DeskObject, Rel
 from .layout import (_SIDES, ANGLE_MARGIN, GAP, IN_CLEARANCE, MAX_SLACK, _preferred_side, _Rows, can_contain,
                      in_footprint, relation_problems, sector_halfplanes)
 from .annotate import relations
-from .simulate import PlacementError, pack_rows, quadrant_region
+from .simulate import PlacementError, pack_rows, quadrant_region, transpose
 
 #: the decoders :func:`decode` accepts
 DECODERS: tuple[str, ...] = ("joint", "study")
@@ -710,11 +710,6 @@ class _Inner:
         return score, got, False
 
 
-def _transposed(o: DeskObject) -> DeskObject:
-    """The object mirrored in the line x = y (footprint and centre), to pack columns as rows."""
-    return replace(o, w=o.d, d=o.w, x=o.y, y=o.x)
-
-
 def _packed_options(geo: _Geometry, sc: "_Scores", members: tuple[str, ...]):
     """A realisable set of pair options for a crowded quadrant, or ``None`` if its objects cannot fit.
 
@@ -741,8 +736,8 @@ def _packed_options(geo: _Geometry, sc: "_Scores", members: tuple[str, ...]):
     for order, columns in attempts:
         try:
             if columns:
-                flipped = pack_rows([_transposed(o) for o in order], (y0, x0, y1, x1))
-                placed = [_transposed(o) for o in flipped]
+                flipped = pack_rows([transpose(o) for o in order], (y0, x0, y1, x1))
+                placed = [transpose(o) for o in flipped]
             else:
                 placed = pack_rows(order, (x0, y0, x1, y1))
             break

@@ -106,7 +106,8 @@ def put_in(container: DeskObject, items: Sequence[DeskObject]) -> list[DeskObjec
     return out
 
 
-def _transpose(o: DeskObject) -> DeskObject:
+def transpose(o: DeskObject) -> DeskObject:
+    """The object mirrored in the line x = y (footprint and centre), to pack columns as rows."""
     return replace(o, w=o.d, d=o.w, x=o.y, y=o.x)
 
 
@@ -133,8 +134,8 @@ def place_by_quadrant(desk: Desk, objects: Sequence[DeskObject], quads: dict[str
         region = quadrant_region(desk, q)
         if axis == "y":  # pack columns as rows of the transposed desk
             x0, y0, x1, y1 = region
-            cols = pack_rows([_transpose(o) for o in row], (y0, x0, y1, x1), rng, reverse)
-            packed = [_transpose(o) for o in cols]
+            cols = pack_rows([transpose(o) for o in row], (y0, x0, y1, x1), rng, reverse)
+            packed = [transpose(o) for o in cols]
         else:
             packed = pack_rows(row, region, rng, reverse)
         for o in packed:
