@@ -16,7 +16,7 @@ import numpy as np
 
 from ..files import atomic_write_text
 from .ground import Compiled
-from .parse import MLN, And, Atom, Const, Database, Equal, Formula, Node, Not, Or, substitute
+from .parse import MLN, And, Atom, Const, Database, Equal, Formula, Node, Not, Or, map_terms, substitute
 
 
 def expanded_mln(compiled: Compiled, weights: np.ndarray) -> MLN:
@@ -41,18 +41,8 @@ def pracmln_constant(c: str) -> str:
 
 
 def _map_consts(node: Node, fn) -> Node:
-    def term(t):
-        return Const(fn(t.value)) if isinstance(t, Const) else t
-
-    if isinstance(node, Atom):
-        return Atom(node.pred, tuple(term(a) for a in node.args))
-    if isinstance(node, Equal):
-        return Equal(term(node.left), term(node.right), node.negated)
-    if isinstance(node, Not):
-        return Not(_map_consts(node.child, fn))
-    if isinstance(node, (And, Or)):
-        return type(node)(tuple(_map_consts(c, fn) for c in node.children))
-    return type(node)(_map_consts(node.left, fn), _map_consts(node.right, fn))
+    """``node`` with every constant's value ``v`` replaced by ``fn(v)``."""
+    return map_terms(node, lambda t: Const(fn(t.value)) if isinstance(t, Const) else t)
 
 
 def _checked_map(values: Sequence[str], what: str) -> dict[str, str]:

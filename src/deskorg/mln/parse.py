@@ -124,24 +124,22 @@ def formula_text(node: Node, subst: dict[str, str] | None = None) -> str:
     return go(node, 0)
 
 
+def map_terms(node: Node, fn) -> Node:
+    """``node`` with every argument term ``t`` of its atoms and equalities replaced by ``fn(t)``."""
+    if isinstance(node, Atom):
+        return Atom(node.pred, tuple(fn(a) for a in node.args))
+    if isinstance(node, Equal):
+        return Equal(fn(node.left), fn(node.right), node.negated)
+    if isinstance(node, Not):
+        return Not(map_terms(node.child, fn))
+    if isinstance(node, (And, Or)):
+        return type(node)(tuple(map_terms(c, fn) for c in node.children))
+    return type(node)(map_terms(node.left, fn), map_terms(node.right, fn))  # Implies, Equiv
+
+
 def substitute(node: Node, subst: dict[str, str]) -> Node:
     """``node`` with the variables named in ``subst`` replaced by constants."""
-    def term(t):
-        return Const(subst[t.name]) if isinstance(t, Var) and t.name in subst else t
-
-    if isinstance(node, Atom):
-        return Atom(node.pred, tuple(term(a) for a in node.args))
-    if isinstance(node, Equal):
-        return Equal(term(node.left), term(node.right), node.negated)
-    if isinstance(node, Not):
-        return Not(substitute(node.child, subst))
-    if isinstance(node, And):
-        return And(tuple(substitute(c, subst) for c in node.children))
-    if isinstance(node, Or):
-        return Or(tuple(substitute(c, subst) for c in node.children))
-    if isinstance(node, Implies):
-        return Implies(substitute(node.left, subst), substitute(node.right, subst))
-    return Equiv(substitute(node.left, subst), substitute(node.right, subst))
+    return map_terms(node, lambda t: Const(subst[t.name]) if isinstance(t, Var) and t.name in subst else t)
 
 
 def atoms(node: Node) -> Iterator[Atom]:
