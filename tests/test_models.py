@@ -152,3 +152,9 @@ def test_unfitted_model_cannot_be_saved(tmp_path):
     with pytest.raises(ValueError, match="not fitted"):
         save_model(make_model("forest"), tmp_path / "m")
     assert not (tmp_path / "m").exists()
+
+
+def test_state_that_is_not_an_object_is_refused(saved):
+    _rewrite(saved, meta_fn=lambda m: m.update(state=[1, 2]))
+    with pytest.raises(ValueError, match=r"damaged model file \(state is not an object\)"):
+        load_model(saved)

@@ -193,7 +193,10 @@ def load_model(path: str | os.PathLike):
         model = make_model(name, **params)
         with np.load(io.BytesIO(arr_bytes), allow_pickle=False) as npz:
             arrays = {k: npz[k] for k in npz.files}
-        model._from_state(meta.get("state"), arrays)
+        state = meta.get("state")
+        if not isinstance(state, dict):  # every model's hook reads its state as an object
+            raise ValueError("state is not an object")
+        model._from_state(state, arrays)
     except (ValueError, KeyError, TypeError, IndexError, zipfile.BadZipFile, OSError) as e:
         msg = e.args[0] if e.args else type(e).__name__
         raise ValueError(f"{where}: damaged model file ({msg})") from None

@@ -319,8 +319,6 @@ class MLNOrganizer(BaseEstimator):
 
     def _from_state(self, state: dict, arrays: dict[str, np.ndarray]) -> None:
         mods = self._check_params()
-        if not isinstance(state, dict):
-            raise ValueError("state is not an object")
         if state.get("modalities") != mods:
             raise ValueError(f"state modalities {state.get('modalities')!r} differ from the parameter {mods!r}")
         text = state.get("mln")
