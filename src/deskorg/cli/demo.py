@@ -71,8 +71,9 @@ def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int) -> None:
     scenes = simulate_study(**shape, seed=seed)
     scenes = [annotate(s) for s in progress(scenes, "annotating")]
     if not quick and seed == STUDY_SEED:
-        same = len(scenes) == len(load_study()) and all(
-            a == b and a.relations == b.relations for a, b in zip(scenes, load_study()))
+        bundled = load_study()
+        same = len(scenes) == len(bundled) and all(
+            a == b and a.relations == b.relations for a, b in zip(scenes, bundled))
         info(f"    bundled data set reproduced: {'yes' if same else 'NO'}")
     write_scenes(out / "data.jsonl", scenes)
     summary = summarize(scenes)
