@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from deskorg import LayoutError, decode, layout, simulate_study
-from deskorg.domain import RELATIONS, Desk, RelationProbs
+from deskorg.core.domain import RELATIONS, Desk, RelationProbs
 
 NOISE = 0.65
 CASES = ((7, 20, Desk(1.6, 0.9)), (15, 6, Desk(1.6, 0.9)), (30, 4, Desk(2.0, 1.2)))

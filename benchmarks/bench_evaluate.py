@@ -22,10 +22,10 @@ import os
 import sys
 import time
 
-from deskorg.datasets import load_study
-from deskorg.domain import MODALITY_SETS
-from deskorg.evaluate import run_experiment
-from deskorg.models import MODELS, make_model
+from deskorg.core.datasets import load_study
+from deskorg.core.domain import MODALITY_SETS
+from deskorg.experiments.run import run_experiment
+from deskorg.models.registry import MODELS, make_model
 
 TARGET_S = 60.0
 

@@ -32,12 +32,12 @@ from pathlib import Path
 import numpy as np
 
 from deskorg import load_study
-from deskorg.domain import QUADRANTS, RELATIONS, Relations
-from deskorg.forest import ForestOrganizer
-from deskorg.metrics import Tally, score_scenes
+from deskorg.core.domain import QUADRANTS, RELATIONS, Relations
+from deskorg.core.metrics import Tally, score_scenes
 from deskorg.mln import MLNOrganizer
 from deskorg.mln.desk import desk_mln, scene_database
 from deskorg.mln.export import pracmln_constant, pracmln_db_text, pracmln_mln_text
+from deskorg.models.forest import ForestOrganizer
 
 PERSON = "p01"
 SETS = ("U", "V", "HUV")

@@ -24,15 +24,19 @@ import numpy as np
 from sklearn.ensemble import RandomForestClassifier
 from sklearn.model_selection import KFold
 
-from deskorg import features as F
-from deskorg.catalogue import instance, load_catalogue
-from deskorg.datasets import load_study
-from deskorg.decode import decode
-from deskorg.domain import QUAD_INDEX, REL_INDEX, Scene
-from deskorg.forest import AnyKForestOrganizer, ForestOrganizer, argmax_relations
-from deskorg.layout import layout
-from deskorg.metrics import Tally, score_scenes
-from deskorg.simulate import STUDY_DESK
+from deskorg.core.catalogue import instance, load_catalogue
+from deskorg.core.datasets import load_study
+from deskorg.core.domain import QUAD_INDEX, REL_INDEX, Scene
+from deskorg.core.metrics import Tally, score_scenes
+from deskorg.core.packing import STUDY_DESK
+from deskorg.models import features as F
+from deskorg.models.forest import (
+    AnyKForestOrganizer,
+    ForestOrganizer,
+    argmax_relations,
+)
+from deskorg.organize.decoding import decode
+from deskorg.organize.layouts import layout
 
 
 def timed(fn, repeat=1):

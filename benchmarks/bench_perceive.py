@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from deskorg.geometry import quadrant
+from deskorg.core.geometry import quadrant
 from deskorg.perceive import perceive
 from deskorg.perceive.synth import synth_photo
 

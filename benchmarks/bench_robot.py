@@ -4,7 +4,7 @@ Run: `python benchmarks/run.py robot` (or this file; `--quick` for a smoke run).
 Every ratio compares against a baseline measured in this same run:
 
 * planning: `make_plan` per scene (messy start -> study-shaped goal) at K = 5, 7, 10 objects,
-  against annotating the goal scene (deskorg.annotate, the O(K^2) geometry every scene already pays);
+  against annotating the goal scene (deskorg.core.annotation, the O(K^2) geometry every scene already pays);
 * simulation: simulated seconds per wall second while executing plans (no frames), against
   stepping the same MuJoCo model with the gripper idle (bare physics);
 * success: on the bundled study scenes (7 objects, cups and pens included) from random
@@ -21,11 +21,11 @@ import time
 
 import numpy as np
 
-from deskorg.annotate import annotate
-from deskorg.datasets import load_study
-from deskorg.geometry import overlap_area
-from deskorg.plan import PlanError, make_plan
-from deskorg.robotsim import build_mjcf, import_mujoco, simulate_plan
+from deskorg.core.annotation import annotate
+from deskorg.core.datasets import load_study
+from deskorg.core.geometry import overlap_area
+from deskorg.robot.planner import PlanError, make_plan
+from deskorg.robot.sim import build_mjcf, import_mujoco, simulate_plan
 from deskorg.simulate import simulate_study
 
 

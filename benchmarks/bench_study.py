@@ -32,7 +32,7 @@ from pathlib import Path
 import httpx
 import numpy as np
 
-from deskorg.catalogue import load_catalogue
+from deskorg.core.catalogue import load_catalogue
 from deskorg.web.db import Database
 from deskorg.web.rules import sample_placement
 from deskorg.web.scenes import scene_objects

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from deskorg.domain import Desk, Scene
-
+from deskorg.core.domain import Desk, Scene
 from tests.helpers import box
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from deskorg.domain import DeskObject
+from deskorg.core.domain import DeskObject
 
 
 def box(oid: str, x: float, y: float, w: float = 0.1, d: float = 0.1, **attrs) -> DeskObject:

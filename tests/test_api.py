@@ -1,14 +1,20 @@
-"""The public API: `__all__` lists exactly the public names `deskorg` exposes."""
+"""The public API: `__all__` lists exactly the public names `deskorg` exposes, and nothing shadows a module."""
 
+import pkgutil
+import subprocess
+import sys
 import types
 
 import deskorg
 
 
+def _defined_public_names() -> set[str]:
+    eager = {n for n, v in vars(deskorg).items() if not n.startswith("_") and not isinstance(v, types.ModuleType)}
+    return eager | set(deskorg._LAZY) | {"MODEL_NAMES"}
+
+
 def test_all_matches_public_names():
-    public = {n for n, v in vars(deskorg).items()
-              if not n.startswith("_") and not isinstance(v, types.ModuleType)}
-    assert set(deskorg.__all__) - {"__version__"} == public
+    assert set(deskorg.__all__) - {"__version__"} == _defined_public_names() - {"__version__"}
     assert len(deskorg.__all__) == len(set(deskorg.__all__))
 
 
@@ -16,4 +22,27 @@ def test_all_is_sorted_and_resolvable():
     names = [n for n in deskorg.__all__ if n != "__version__"]
     assert names == sorted(names, key=str)
     for n in deskorg.__all__:
-        assert hasattr(deskorg, n)
+        assert hasattr(deskorg, n), n
+    assert "no_such_name" not in dir(deskorg)
+
+
+def test_no_public_name_shadows_a_module():
+    modules = {m.name for m in pkgutil.iter_modules(deskorg.__path__)} - {"__main__"}
+    assert not modules & set(deskorg.__all__)
+    for sub in modules:
+        __import__(f"deskorg.{sub}")
+        assert isinstance(getattr(deskorg, sub), types.ModuleType), sub
+
+
+def test_model_names_follow_the_registry(monkeypatch):
+    from deskorg.models import registry
+
+    monkeypatch.setitem(registry.MODELS, "extra", registry.MODELS["random"])
+    assert deskorg.MODEL_NAMES[-1] == "extra"
+
+
+def test_import_is_light():
+    heavy = ("sklearn", "matplotlib", "fastapi", "cv2", "mujoco", "shapely")
+    code = f"import sys, deskorg; print([m for m in {heavy!r} if m in sys.modules])"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

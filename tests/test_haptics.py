@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import pytest
 
-from deskorg.domain import DeskObject, Scene
-from deskorg.haptics import annotate_haptics, haptics_scene, merge_haptics, parse_measurements
-from deskorg.scenefile import SceneFileError, parse_scenes, dumps_scene
+from deskorg.core.domain import DeskObject, Scene
+from deskorg.core.scenefile import SceneFileError, dumps_scene, parse_scenes
+from deskorg.haptics import (
+    annotate_haptics,
+    haptics_scene,
+    merge_haptics,
+    parse_measurements,
+)
 
 CSV = """id,name,force_n,displacement_mm,mass_kg,judgment,person
 o1,,4.0,1.0,0.40,,
@@ -150,7 +155,7 @@ def test_cli_reports_value_and_id_problems_of_the_csv_and_the_scene_file_togethe
     from click.testing import CliRunner
 
     from deskorg.cli import main
-    from deskorg.scenefile import write_scenes
+    from deskorg.core.scenefile import write_scenes
 
     (tmp_path / "badm2.csv").write_text("id,force_n,displacement_mm\no9,1,1\no1,3,0\n")
     write_scenes(tmp_path / "s.jsonl", [_scene()])

@@ -35,7 +35,7 @@ def test_a_polygon_without_x_y_is_drawn_at_its_place():
     # docs/format.md: a polygon without x/y is centred on its centroid, so it is placed and must be drawn
     import matplotlib.pyplot as plt
 
-    from deskorg.domain import DeskObject, Scene
+    from deskorg.core.domain import DeskObject, Scene
     from deskorg.render import draw_scene
 
     poly = ((0.1, 0.1), (0.3, 0.1), (0.3, 0.3), (0.1, 0.3))
@@ -51,7 +51,7 @@ def test_a_polygon_without_x_y_is_drawn_at_its_place():
 def test_labels_of_objects_in_a_container_do_not_hide_each_other():
     import matplotlib.pyplot as plt
 
-    from deskorg.domain import DeskObject, Scene
+    from deskorg.core.domain import DeskObject, Scene
     from deskorg.render import draw_scene
 
     cup = DeskObject(id="cup", x=0.2, y=-0.2, w=0.09, d=0.09)

@@ -3,13 +3,13 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from deskorg.annotate import is_in, relations
-from deskorg.catalogue import load_catalogue
-from deskorg.domain import DOMAINS
-from deskorg.geometry import bounds, overlap_area, quadrant
-from deskorg.scenefile import dumps_scene
+from deskorg.core.annotation import is_in, relations
+from deskorg.core.catalogue import load_catalogue
+from deskorg.core.domain import DOMAINS
+from deskorg.core.geometry import bounds, overlap_area, quadrant
+from deskorg.core.packing import MARGIN
+from deskorg.core.scenefile import dumps_scene
 from deskorg.simulate import (
-    MARGIN,
     corrupt,
     draw_preference,
     simulate_study,

@@ -1,18 +1,25 @@
 """deskorg: learn how a person organises their desk, then organise a new desk for them.
 
-The public API is listed in ``__all__``; everything else is internal.
+The public API is listed in ``__all__``; everything else is internal.  The
+domain types load with the package; every other public name loads on first use
+(PEP 562), so ``import deskorg`` stays fast and imports neither scikit-learn
+nor matplotlib, FastAPI, OpenCV or MuJoCo.
+
+The package is layered; imports point one way, from the top of this list down:
+
+``core``         domain types, geometry, annotation, metrics, packing, the scene format, catalogue, files
+``organize``     constraints (sectors, IN fits, realisability), decoding, layouts
+``models``       the organizer base, features, forest, random, registry, persistence, explanations
+``mln``          the Markov logic engine and the desk MLN organizer
+``experiments``  statistics, evaluation protocols, reports
+edges            ``simulate``, ``render``, ``haptics``, ``perceive``, ``robot``, ``web``, ``cli``
 """
 
+from importlib import import_module as _import_module
 from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
 from importlib.metadata import version as _version
 
-from .annotate import annotate, annotate_all, is_in, relations
-from .baseline import RandomOrganizer, place_uniform
-from .catalogue import load_catalogue
-from .datasets import load_study, study_path
-from .decode import DecodeResult, decode
-from .describe import summarize
-from .domain import (
+from .core.domain import (
     ATTRIBUTES,
     COLORS,
     DIRECTIONS,
@@ -35,25 +42,83 @@ from .domain import (
     opposite,
     parse_modalities,
 )
-from .evaluate import Results, load_results, run_experiment, write_results
-from .explain import Explanation, explain
-from .forest import AnyKForestOrganizer, ForestOrganizer
-from .haptics import annotate_haptics, merge_haptics, read_measurements
-from .layout import LayoutError, layout
-from .metrics import Tally, score_scenes, tally
-from .mln import MLNOrganizer
-from .models import MODEL_NAMES, load_model, make_model, save_model
-from .plan import Plan, PlanError, PlanStep, Pose, make_plan, read_plan, write_plan
-from .render import render_compare, render_scene
-from .report import write_report
-from .scenefile import Problem, SceneFileError, parse_scenes, read_scenes, write_scenes
-from .simulate import simulate_study, simulate_synthetic
-from .stats import mean_ci, welch
 
 try:
     __version__ = _version("deskorg")
 except _PackageNotFoundError:  # pragma: no cover - running from a source tree without install
     __version__ = "0.0.0"
+
+#: public name -> the module that defines it, imported on first use
+_LAZY = {
+    "AnyKForestOrganizer": "deskorg.models.forest",
+    "DecodeResult": "deskorg.organize.decoding",
+    "Explanation": "deskorg.models.explanations",
+    "ForestOrganizer": "deskorg.models.forest",
+    "LayoutError": "deskorg.organize.layouts",
+    "MLNOrganizer": "deskorg.mln",
+    "Plan": "deskorg.robot.planner",
+    "PlanError": "deskorg.robot.planner",
+    "PlanStep": "deskorg.robot.planner",
+    "Pose": "deskorg.robot.planner",
+    "Problem": "deskorg.core.scenefile",
+    "RandomOrganizer": "deskorg.models.random",
+    "Results": "deskorg.experiments.run",
+    "SceneFileError": "deskorg.core.scenefile",
+    "Tally": "deskorg.core.metrics",
+    "annotate": "deskorg.core.annotation",
+    "annotate_all": "deskorg.core.annotation",
+    "annotate_haptics": "deskorg.haptics",
+    "decode": "deskorg.organize.decoding",
+    "explain": "deskorg.models.explanations",
+    "is_in": "deskorg.core.annotation",
+    "layout": "deskorg.organize.layouts",
+    "load_catalogue": "deskorg.core.catalogue",
+    "load_model": "deskorg.models.registry",
+    "load_results": "deskorg.experiments.run",
+    "load_study": "deskorg.core.datasets",
+    "make_model": "deskorg.models.registry",
+    "make_plan": "deskorg.robot.planner",
+    "mean_ci": "deskorg.experiments.stats",
+    "merge_haptics": "deskorg.haptics",
+    "parse_scenes": "deskorg.core.scenefile",
+    "place_uniform": "deskorg.models.random",
+    "read_measurements": "deskorg.haptics",
+    "read_plan": "deskorg.robot.planner",
+    "read_scenes": "deskorg.core.scenefile",
+    "relations": "deskorg.core.annotation",
+    "render_compare": "deskorg.render",
+    "render_scene": "deskorg.render",
+    "run_experiment": "deskorg.experiments.run",
+    "save_model": "deskorg.models.registry",
+    "score_scenes": "deskorg.core.metrics",
+    "simulate_study": "deskorg.simulate",
+    "simulate_synthetic": "deskorg.simulate",
+    "study_path": "deskorg.core.datasets",
+    "summarize": "deskorg.core.describe",
+    "tally": "deskorg.core.metrics",
+    "welch": "deskorg.experiments.stats",
+    "write_plan": "deskorg.robot.planner",
+    "write_report": "deskorg.experiments.report",
+    "write_results": "deskorg.experiments.run",
+    "write_scenes": "deskorg.core.scenefile",
+}
+
+
+def __getattr__(name: str):
+    if name == "MODEL_NAMES":  # follows the registry, also after a model is registered
+        return _import_module("deskorg.models.registry").model_names()
+    try:
+        module = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'deskorg' has no attribute {name!r}") from None
+    value = getattr(_import_module(module), name)
+    globals()[name] = value  # later lookups skip __getattr__
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
+
 
 __all__ = [
     "ATTRIBUTES",

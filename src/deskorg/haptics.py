@@ -31,8 +31,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterable, Mapping
 
-from .domain import DeskObject, Scene
-from .scenefile import Problem, SceneFileError
+from .core.domain import DeskObject, Scene
+from .core.scenefile import Problem, SceneFileError
 
 LOW_CONFIDENCE = 0.75
 MASS_THRESHOLD = 0.25

@@ -14,15 +14,15 @@ from typing import Sequence
 import matplotlib
 
 matplotlib.use("Agg")  # headless: never needs a display
-import matplotlib.pyplot as plt  # noqa: E402
 import matplotlib.patheffects as pe  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Polygon as MplPolygon  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
-from .annotate import is_in  # noqa: E402
-from .domain import Scene  # noqa: E402
-from .geometry import bounds, centre  # noqa: E402
-from .files import atomic_write_bytes  # noqa: E402
+from .core.annotation import is_in  # noqa: E402
+from .core.domain import Scene  # noqa: E402
+from .core.files import atomic_write_bytes  # noqa: E402
+from .core.geometry import bounds, centre  # noqa: E402
 
 #: fill colour per colour attribute (``other`` and unknown are grey)
 FILL = {"red": "#d62728", "blue": "#1f77b4", "black": "#333333", "green": "#2ca02c",

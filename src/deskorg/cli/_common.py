@@ -9,9 +9,15 @@ from typing import Iterable, Iterator, TypeVar
 
 import click
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+)
 
-from ..scenefile import SceneFileError
+from ..core.scenefile import SceneFileError
 
 T = TypeVar("T")
 err_console = Console(stderr=True)

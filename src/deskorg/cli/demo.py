@@ -7,13 +7,13 @@ from pathlib import Path
 
 import click
 
-from ..annotate import annotate
-from ..datasets import STUDY_SEED, STUDY_SHAPE, load_study
-from ..describe import summarize, summary_markdown
-from ..domain import MODALITY_SETS
-from ..files import atomic_write_text
+from ..core.annotation import annotate
+from ..core.datasets import STUDY_SEED, STUDY_SHAPE, load_study
+from ..core.describe import summarize, summary_markdown
+from ..core.domain import MODALITY_SETS
+from ..core.files import atomic_write_text
+from ..core.scenefile import write_scenes
 from ..render import render_compare, render_scene, safe_name
-from ..scenefile import write_scenes
 from ..simulate import simulate_study
 from . import main
 from ._common import friendly_errors, info, progress, seed_option
@@ -23,7 +23,7 @@ QUICK = {"participants": 4, "scenes": 10, "modalities": ("V", "HV", "HUV"), "fol
 
 
 def _evaluation_models() -> tuple[str, ...]:
-    from ..models import MODEL_NAMES
+    from ..models.registry import MODEL_NAMES
     return tuple(m for m in ("forest", "mln", "random") if m in MODEL_NAMES)
 
 
@@ -57,9 +57,9 @@ def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int) -> None:
        and draw Truth / forest / random side by side;
     4. write report.md / report.html with the tables, tests and figures.
     """
-    from ..evaluate import run_experiment
-    from ..models import make_model
-    from ..report import write_report
+    from ..experiments.report import write_report
+    from ..experiments.run import run_experiment
+    from ..models.registry import make_model
 
     out = Path(outdir)
     shape = dict(STUDY_SHAPE, participants=QUICK["participants"], scenes=QUICK["scenes"]) if quick else STUDY_SHAPE

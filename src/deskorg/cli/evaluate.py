@@ -8,10 +8,16 @@ from pathlib import Path
 
 import click
 
-from ..datasets import load_study, study_path
-from ..evaluate import NOISE_LEVELS, QUICK, PROTOCOLS, parse_protocols, run_experiment
-from ..report import pct, write_report
-from ..scenefile import read_scenes
+from ..core.datasets import load_study, study_path
+from ..core.scenefile import read_scenes
+from ..experiments.report import pct, write_report
+from ..experiments.run import (
+    NOISE_LEVELS,
+    PROTOCOLS,
+    QUICK,
+    parse_protocols,
+    run_experiment,
+)
 from . import main
 from ._common import friendly_errors, info, progress, seed_option
 

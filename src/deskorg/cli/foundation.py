@@ -6,10 +6,10 @@ from pathlib import Path
 
 import click
 
-from ..annotate import annotate as annotate_scene
+from ..core.annotation import annotate as annotate_scene
+from ..core.catalogue import load_catalogue
+from ..core.scenefile import Problem, SceneFileError, read_scenes, write_scenes
 from ..render import render_compare, render_scene, safe_name
-from ..catalogue import load_catalogue
-from ..scenefile import Problem, SceneFileError, read_scenes, write_scenes
 from ..simulate import simulate_study, simulate_synthetic
 from . import main
 from ._common import friendly_errors, info, progress, seed_option

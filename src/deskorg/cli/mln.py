@@ -6,7 +6,7 @@ import sys
 
 import click
 
-from ..files import atomic_write_text
+from ..core.files import atomic_write_text
 from . import main
 from ._common import friendly_errors, info, seed_option
 
@@ -23,8 +23,8 @@ def explain(model_path: str, top: int) -> None:
     deskorg train study.jsonl --model mln --person p01 -o p01-mln.model
     deskorg explain p01-mln.model --top 5
     """
-    from ..explain import explain as explain_fn
-    from ..models import load_model
+    from ..models.explanations import explain as explain_fn
+    from ..models.registry import load_model
 
     model = load_model(model_path)
     for e in explain_fn(model, top):
@@ -84,10 +84,10 @@ def export_cmd(model_path, scenes_path, modalities, no_truth, mln_out, db_out) -
     deskorg mln export --model p01-mln.model --mln-out p01.mln
     deskorg mln export --scenes study.jsonl --modalities HUV --db-out study.db
     """
+    from ..core.scenefile import read_scenes
     from ..mln.desk import desk_mln, scene_database
     from ..mln.export import pracmln_db_text, pracmln_mln_text
-    from ..models import load_model, model_name
-    from ..scenefile import read_scenes
+    from ..models.registry import load_model, model_name
 
     if not model_path and not scenes_path:
         raise click.UsageError("give --model, --scenes or both")
@@ -123,7 +123,7 @@ def import_cmd(mln_path: str, modalities: str | None, output: str) -> None:
     """Make an mln model from a learned desk MLN file (e.g. one exported for pracmln, or learned by it)."""
     from ..mln.desk import organizer_from_mln
     from ..mln.parse import read_mln
-    from ..models import save_model
+    from ..models.registry import save_model
 
     model = organizer_from_mln(read_mln(mln_path), modalities)
     save_model(model, output)

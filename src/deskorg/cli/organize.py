@@ -9,13 +9,13 @@ from pathlib import Path
 import click
 
 from .. import render as render_mod
-from ..decode import DECODERS
-from ..decode import decode as decode_fn
-from ..domain import Scene
-from ..geometry import bounds
-from ..layout import layout
-from ..models import MODELS, load_model, make_model, model_name, save_model
-from ..scenefile import read_scenes, write_scenes
+from ..core.domain import Scene
+from ..core.geometry import bounds
+from ..core.scenefile import read_scenes, write_scenes
+from ..models.registry import MODELS, load_model, make_model, model_name, save_model
+from ..organize.decoding import DECODERS
+from ..organize.decoding import decode as decode_fn
+from ..organize.layouts import layout
 from . import main
 from ._common import friendly_errors, info, progress, seed_option
 

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import click
 
-from ..domain import Desk
-from ..files import atomic_write_bytes
+from ..core.domain import Desk
+from ..core.files import atomic_write_bytes
+from ..core.scenefile import SceneFileError, read_scenes, write_scenes
 from ..haptics import MASS_THRESHOLD, haptics_scene, merge_haptics, read_measurements
-from ..scenefile import SceneFileError, read_scenes, write_scenes
 from . import main
 from ._common import friendly_errors, info
 

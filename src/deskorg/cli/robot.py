@@ -5,12 +5,18 @@ from __future__ import annotations
 import json
 
 import click
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+)
 
-from ..domain import Scene
-from ..files import atomic_write_text
-from ..plan import make_plan, parse_pose, read_plan, write_plan
-from ..scenefile import read_scenes
+from ..core.domain import Scene
+from ..core.files import atomic_write_text
+from ..core.scenefile import read_scenes
+from ..robot.planner import make_plan, parse_pose, read_plan, write_plan
 from . import main
 from ._common import err_console, friendly_errors, info, seed_option
 
@@ -92,7 +98,7 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
     except ValueError:
         raise ValueError(f"--size {size!r} is not WxH, e.g. 480x320") from None
     plan = read_plan(plan_path)
-    from ..robotsim import FrameWriter, VideoWriter, gl_backend, simulate_plan
+    from ..robot.sim import FrameWriter, VideoWriter, gl_backend, simulate_plan
 
     sink, video_fps = None, fps
     if video or frames_dir:

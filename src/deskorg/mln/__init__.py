@@ -8,8 +8,20 @@
 * :mod:`.export`: learned MLNs and scene sets as pracmln-readable .mln/.db files.
 """
 
-from .desk import MLNOrganizer, desk_mln, desk_mln_text, organizer_from_mln, scene_database
-from .export import expanded_mln, pracmln_db_text, pracmln_mln_text, write_pracmln, write_pracmln_db
+from .desk import (
+    MLNOrganizer,
+    desk_mln,
+    desk_mln_text,
+    organizer_from_mln,
+    scene_database,
+)
+from .export import (
+    expanded_mln,
+    pracmln_db_text,
+    pracmln_mln_text,
+    write_pracmln,
+    write_pracmln_db,
+)
 from .ground import Compiled, GroundNetwork, ground
 from .infer import by_predicate, gibbs_marginals, map_state, marginals
 from .learn import LearnResult, learn

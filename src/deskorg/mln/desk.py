@@ -29,9 +29,17 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-from ..domain import (DOMAINS, MODALITY_ATTRIBUTES, QUADRANTS, RELATIONS, RelationProbs, Relations, Scene,
-                      modality_attributes,
-                      parse_modalities)
+from ..core.domain import (
+    DOMAINS,
+    MODALITY_ATTRIBUTES,
+    QUADRANTS,
+    RELATIONS,
+    RelationProbs,
+    Relations,
+    Scene,
+    modality_attributes,
+    parse_modalities,
+)
 from .ground import Compiled, ground
 from .infer import by_predicate, marginals
 from .learn import learn
@@ -123,7 +131,7 @@ def organizer_from_mln(mln: MLN, modalities: str | None = None, **params) -> "ML
     ``modalities`` they are inferred from the attribute predicates present.
     Raises ``ValueError`` naming formulas that are not in the desk MLN.
     """
-    from ..features import fingerprint
+    from ..models.features import fingerprint
     from .export import canonical_constants
     from .parse import formula_text
 
@@ -214,8 +222,8 @@ class MLNOrganizer(BaseEstimator):
 
     def fit(self, scenes: Sequence[Scene], y=None) -> "MLNOrganizer":
         """Learn the weights from placed or annotated ``scenes`` (``y`` is ignored)."""
-        from ..features import fingerprint
-        from ..forest import _as_scenes, _truth
+        from ..models.features import fingerprint
+        from ..models.forest import _as_scenes, _truth
 
         mods = self._check_params()
         data = _as_scenes(scenes, "mln.fit")
@@ -247,7 +255,7 @@ class MLNOrganizer(BaseEstimator):
 
     def predict_proba(self, scenes: Sequence[Scene]) -> list[RelationProbs]:
         """Per scene, the exact marginals P(quad) per object and P(dir) per ordered pair given the attributes."""
-        from ..forest import _as_scenes
+        from ..models.forest import _as_scenes
 
         check_is_fitted(self, "weights_")
         data = _as_scenes(scenes, "mln.predict_proba")
@@ -265,8 +273,8 @@ class MLNOrganizer(BaseEstimator):
 
     def decode_scenes(self, scenes: Sequence[Scene], method: str | None = None) -> list:
         """Decoded results (``.relations``, ``.conflicts``, ``.resolved``) per scene."""
-        from ..decode import decode as decode_fn
-        from ..forest import _as_scenes
+        from ..models.forest import _as_scenes
+        from ..organize.decoding import decode as decode_fn
 
         method = self.decode if method is None else method
         if method not in DECODERS:
@@ -281,16 +289,16 @@ class MLNOrganizer(BaseEstimator):
 
     def organize(self, scenes: Sequence[Scene]) -> list[Scene]:
         """The scenes placed on their desks so that they show the predicted relations."""
-        from ..forest import _as_scenes
-        from ..layout import layout
+        from ..models.forest import _as_scenes
+        from ..organize.layouts import layout
 
         data = _as_scenes(scenes, "mln.organize")
         return [layout(s, rel) for s, rel in zip(data, self.predict(data))]
 
     def score(self, scenes: Sequence[Scene], y=None) -> float:
         """The study's combined accuracy of :meth:`predict` on annotated ``scenes``."""
-        from ..forest import _as_scenes, _truth
-        from ..metrics import score_scenes
+        from ..core.metrics import score_scenes
+        from ..models.forest import _as_scenes, _truth
 
         data = _truth(_as_scenes(scenes, "mln.score"), "mln.score")
         return score_scenes(data, self.predict(data)).accuracy
@@ -307,7 +315,7 @@ class MLNOrganizer(BaseEstimator):
         from .export import expanded_mln
         return expanded_mln(self._compiled_mln(), self.weights_)
 
-    # -- persistence hooks (deskorg.models) ----------------------------------------------------------
+    # -- persistence hooks (deskorg.models.registry) ----------------------------------------------------------
     def _to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
         check_is_fitted(self, "weights_")
         state = {"modalities": self.modalities_, "mln": self.mln_text_, "method": self.method_,

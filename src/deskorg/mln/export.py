@@ -14,9 +14,22 @@ from typing import Sequence
 
 import numpy as np
 
-from ..files import atomic_write_text
+from ..core.files import atomic_write_text
 from .ground import Compiled
-from .parse import MLN, And, Atom, Const, Database, Equal, Formula, Node, Not, Or, map_terms, substitute
+from .parse import (
+    MLN,
+    And,
+    Atom,
+    Const,
+    Database,
+    Equal,
+    Formula,
+    Node,
+    Not,
+    Or,
+    map_terms,
+    substitute,
+)
 
 
 def expanded_mln(compiled: Compiled, weights: np.ndarray) -> MLN:

@@ -23,8 +23,24 @@ from typing import Sequence
 import numpy as np
 import scipy.sparse as sp
 
-from .parse import (MLN, And, Atom, Const, Database, Equal, Equiv, Formula, Implies, Node, Not, Or, Var,
-                    atoms, formula_text, variables)
+from .parse import (
+    MLN,
+    And,
+    Atom,
+    Const,
+    Database,
+    Equal,
+    Equiv,
+    Formula,
+    Implies,
+    Node,
+    Not,
+    Or,
+    Var,
+    atoms,
+    formula_text,
+    variables,
+)
 
 #: the most joint values one ground formula may range over (blocks it touches, multiplied)
 MAX_JOINT = 10_000

@@ -22,12 +22,19 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ..domain import Desk, DeskObject, Scene
+from ..core.domain import Desk, DeskObject, Scene
 from . import annotators
 from .annotators import LOW_CONFIDENCE, SIZE_THRESHOLD, Annotation
 from .coco import Detection, load_detections
-from .homography import (CornerError, DeskView, PerceptionError, check_corners, desk_view, find_desk_corners,
-                         parse_corners)
+from .homography import (
+    CornerError,
+    DeskView,
+    PerceptionError,
+    check_corners,
+    desk_view,
+    find_desk_corners,
+    parse_corners,
+)
 from .segment import SegmentParams, lab_float, segment
 
 __all__ = [
@@ -237,7 +244,7 @@ def overlay(image: Any, scene: Scene) -> np.ndarray:
 
 
 def overlay_png(image: Any, scene: Scene) -> bytes:
-    """:func:`overlay` encoded as PNG bytes (write them with :func:`deskorg.files.atomic_write_bytes`)."""
+    """:func:`overlay` encoded as PNG bytes (write them with :func:`deskorg.core.files.atomic_write_bytes`)."""
     ok, buf = cv2.imencode(".png", overlay(image, scene))
     if not ok:  # pragma: no cover - OpenCV always encodes 8-bit BGR
         raise PerceptionError("could not encode the overlay as PNG")

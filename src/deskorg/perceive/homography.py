@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..domain import Desk
+from ..core.domain import Desk
 
 CORNER_ORDER = ("near-left", "near-right", "far-right", "far-left")
 

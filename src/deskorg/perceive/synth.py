@@ -16,8 +16,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..domain import COLORS, SHAPES, Desk, DeskObject, Scene
-from .annotators import SIZE_THRESHOLD  # the truth's sizes use the annotator's default threshold
+from ..core.domain import COLORS, SHAPES, Desk, DeskObject, Scene
+from .annotators import (
+    SIZE_THRESHOLD,  # the truth's sizes use the annotator's default threshold
+)
 
 #: albedo (B, G, R) per colour; "other" is drawn as one of several other hues
 PALETTE = {

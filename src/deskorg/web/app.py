@@ -38,9 +38,9 @@ from fastapi.staticfiles import StaticFiles
 from starlette.concurrency import run_in_threadpool
 from starlette.middleware.sessions import SessionMiddleware
 
-from ..catalogue import is_container, is_writing_tool, load_catalogue
-from ..domain import SIZES, UTILITIES, WEIGHTS
-from ..scenefile import SceneFileError
+from ..core.catalogue import is_container, is_writing_tool, load_catalogue
+from ..core.domain import SIZES, UTILITIES, WEIGHTS
+from ..core.scenefile import SceneFileError
 from .db import Database, Participant, Study
 from .export import export_study
 from .rules import PlacementRejected, check_placement

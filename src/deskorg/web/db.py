@@ -26,10 +26,10 @@ from typing import Any, Iterator, Sequence
 
 import numpy as np
 
-from ..catalogue import load_catalogue
-from ..domain import Desk, DeskObject
-from ..scenefile import OBJECT_KEYS, object_to_dict
-from ..simulate import STUDY_DESK
+from ..core.catalogue import load_catalogue
+from ..core.domain import Desk, DeskObject
+from ..core.packing import STUDY_DESK
+from ..core.scenefile import OBJECT_KEYS, object_to_dict
 
 #: the schema, one script per version; a database at version v gets scripts v+1.. applied in order
 MIGRATIONS: tuple[str, ...] = (

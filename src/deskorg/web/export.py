@@ -22,9 +22,9 @@ import os
 from pathlib import Path
 from typing import Any
 
-from ..files import atomic_write_text
-from ..scenefile import dumps_scene, parse_scenes
-from ..stats import mean_ci, welch
+from ..core.files import atomic_write_text
+from ..core.scenefile import dumps_scene, parse_scenes
+from ..experiments.stats import mean_ci, welch
 from .db import Database, Study
 from .scenes import collected_scenes, scene_id
 from .survey import CONDITIONS

@@ -9,7 +9,7 @@ quarter turn, swapping its footprint's w and d; ``in`` and ``rot`` may be left o
 * no footprint spans a quadrant line (x = 0 or y = 0; touching is fine);
 * no two footprints overlap, except a writing tool standing IN a container
   (``"in"``): it then takes its upright footprint, which must be IN the
-  container by the annotator's definition (:func:`deskorg.annotate.is_in`),
+  container by the annotator's definition (:func:`deskorg.core.annotation.is_in`),
   and items in the same container may not overlap each other.
 
 The browser enforces the same rules as the participant drags (``static/desk.js``);
@@ -22,11 +22,11 @@ import math
 from dataclasses import replace
 from typing import Any, Sequence
 
-from ..annotate import is_in
-from ..catalogue import is_container, is_writing_tool
-from ..domain import Desk, DeskObject
-from ..geometry import overlap_area
-from ..simulate import place_by_quadrant
+from ..core.annotation import is_in
+from ..core.catalogue import is_container, is_writing_tool
+from ..core.domain import Desk, DeskObject
+from ..core.geometry import overlap_area
+from ..core.packing import place_by_quadrant
 
 #: tolerance for "touching" a line or another footprint (desk units)
 EPS = 1e-9

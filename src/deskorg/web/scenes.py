@@ -11,9 +11,9 @@ from __future__ import annotations
 import json
 from typing import Any, Mapping, Sequence
 
-from ..annotate import annotate
-from ..catalogue import instance
-from ..domain import DeskObject, Scene
+from ..core.annotation import annotate
+from ..core.catalogue import instance
+from ..core.domain import DeskObject, Scene
 from .db import Database, Study
 from .rules import check_placement
 

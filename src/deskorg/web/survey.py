@@ -7,9 +7,9 @@ of them are drawn at random and shown three ways, in random order:
 * ``model``: organised by a generalised model trained on every *other*
   participant's scenes (leave-one-participant-out: the study trained on
   everyone's non-survey scenes, this never shows a person a desk learned
-  from their own answers); by default ``deskorg.models.make_model("forest")``;
+  from their own answers); by default ``deskorg.models.registry.make_model("forest")``;
 * ``random``: every object placed uniformly at random on the desk
-  (:func:`deskorg.baseline.place_uniform`, the study's random positioner).
+  (:func:`deskorg.models.random.place_uniform`, the study's random positioner).
 
 Pictures are rendered once, here, and stored with the survey so that pages
 serve them without drawing.
@@ -22,9 +22,9 @@ from typing import Callable
 
 import numpy as np
 
-from ..baseline import place_uniform
+from ..core.scenefile import dumps_scene
+from ..models.random import place_uniform
 from ..render import scene_png
-from ..scenefile import dumps_scene
 from .db import Database, Study
 from .scenes import collected_scenes
 
@@ -36,7 +36,7 @@ CONDITIONS = ("own", "model", "random")
 
 def default_organizer(study: Study):
     """The generalised model of the study: the random forest organiser."""
-    from ..models import make_model
+    from ..models.registry import make_model
 
     return make_model("forest", random_state=study.seed)
 

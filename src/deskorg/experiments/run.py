@@ -1,0 +1,641 @@
+"""Experiments: the study's protocols over a grid of models x modality sets x people x folds.
+
+Protocols (``docs/results.md`` documents the output):
+
+``tailored``
+    for each person separately, k-fold cross-validation over that person's scenes.
+``generalized``
+    everyone's scenes pooled, k-fold over scenes (``person`` is ``None``).
+``lopo``
+    leave one person out: train on everyone else, test on that person (one fold per person).
+``noise``
+    the study's synthetic data (:func:`deskorg.simulate.simulate_synthetic`) at each
+    stochasticity p, k-fold over scenes.  Given data instead, its attributes are
+    corrupted at each p (:func:`deskorg.simulate.corrupt`) and its relations kept.
+
+Every grid cell (a *fit*) trains a fresh model on the training scenes and predicts
+the test scenes *unplaced* (positions and relations removed), then scores them with
+:mod:`deskorg.core.metrics`.  Folds are drawn from ``seed`` and the group they split, so
+every model and modality set sees the same folds; each model's ``random_state`` is
+drawn from ``seed`` and the (protocol, group, fold, model), so results do not depend
+on the order the grid runs in, the number of jobs or the backend.
+
+A model that raises one of :data:`CONDITION_ERRORS` for a condition (e.g. the
+fixed-K ``forest`` on 6-9-object synthetic scenes raises ``ValueError``) does not
+stop the grid: the fit is recorded in :attr:`Results.skipped` with the error and
+has no aggregate.  Other exceptions are bugs and stop the run.
+
+Conflicts: a model may offer ``decode_scenes(scenes)`` (as the forests do) returning
+objects with ``.relations``, ``.conflicts`` and ``.resolved`` (:mod:`deskorg.organize.decoding`'s
+result; each an int or a collection, counted); then it is used instead of ``predict``
+and the fold records the totals, otherwise ``None``.
+
+The core never prints: pass ``progress`` (an iterator wrapper such as
+``deskorg.cli._common.progress``) to watch the grid.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import time
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from ..core.domain import MODALITY_SETS, Scene, parse_modalities
+from ..core.files import atomic_write_text
+from ..core.metrics import score_scenes
+from ..core.scenefile import dumps_scene
+from .stats import mean_ci, welch
+
+PROTOCOLS: tuple[str, ...] = ("tailored", "generalized", "lopo", "noise")
+#: the study's stochasticities
+NOISE_LEVELS: tuple[float, ...] = (0.0, 0.05, 0.15, 0.25)
+#: the study's default comparisons between modality sets (a -> b), run for every learned model
+MODALITY_TESTS: tuple[tuple[str, str], ...] = (("V", "HV"), ("HV", "HUV"), ("U", "HU"))
+#: the baseline every other model is compared with
+BASELINE = "random"
+#: a cheap grid for demos and tests: ``run_experiment(scenes, ..., **QUICK)``
+QUICK: Mapping[str, Any] = {"modalities": ("V", "HV", "HUV"), "folds": 2, "people": 2}
+
+#: errors that mean "this model cannot handle this condition": recorded as skipped, the grid goes on.
+#: Anything else (TypeError, ImportError, ...) is a bug and stops the run.
+CONDITION_ERRORS: tuple[type[BaseException], ...] = (ValueError, ArithmeticError, RuntimeError, NotImplementedError,
+                                                     MemoryError, np.linalg.LinAlgError)
+
+Progress = Callable[..., Iterable]  # progress(iterable, description, total=...) -> iterable
+
+#: fold-record fields compared across runs (timings live in Results.run)
+FOLD_FIELDS: tuple[str, ...] = (
+    "protocol", "model", "modalities", "person", "noise", "fold", "n", "train", "accuracy", "quad_accuracy",
+    "rel_accuracy", "exact_accuracy", "quad_correct", "quad_total", "rel_correct", "rel_total", "exact",
+    "conflicts", "resolved", "random_state",
+)
+
+
+# --- configuration -----------------------------------------------------------------------
+
+def derive_seed(seed: int, *parts: Any) -> int:
+    """A 31-bit seed drawn from ``seed`` and a key, independent of call order."""
+    key = zlib.crc32("|".join(map(str, parts)).encode())
+    return int(np.random.SeedSequence([int(seed), key]).generate_state(1)[0] & 0x7FFFFFFF)
+
+
+def kfold_indices(n: int, folds: int, seed: int, *key: Any) -> list[np.ndarray]:
+    """``folds`` disjoint, sorted index arrays covering ``range(n)``, shuffled by ``seed`` and ``key``.
+
+    Sizes differ by at most one.  Raises ``ValueError`` when ``n < folds`` or ``folds < 2``.
+    """
+    if folds < 2:
+        raise ValueError(f"folds {folds!r}: expected at least 2")
+    if n < folds:
+        raise ValueError(f"{n} scenes cannot be split into {folds} folds; use --folds {max(n, 2)} or fewer")
+    perm = np.random.default_rng(derive_seed(seed, "folds", *key)).permutation(n)
+    return [np.sort(f) for f in np.array_split(perm, folds)]
+
+
+def parse_model_list(spec: str | Sequence[str]) -> tuple[str, ...]:
+    """``"forest,random"`` -> ("forest", "random"), checked against the model registry."""
+    names = [s.strip() for s in spec.split(",")] if isinstance(spec, str) else [str(s).strip() for s in spec]
+    names = list(dict.fromkeys(n for n in names if n))
+    if not names:
+        raise ValueError("models: expected at least one model name")
+    known = _registry_names()
+    bad = [n for n in names if n not in known]
+    if bad:
+        raise ValueError(f"model {', '.join(map(repr, bad))} is not known; expected one of {', '.join(known)}")
+    return tuple(names)
+
+
+def parse_modality_list(spec: str | Sequence[str]) -> tuple[str, ...]:
+    """``"all"`` -> the study's seven sets; ``"V,HV,huv"`` -> ("V", "HV", "HUV") (order kept, duplicates dropped)."""
+    if isinstance(spec, str):
+        if spec.strip().lower() == "all":
+            return MODALITY_SETS
+        items = spec.split(",")
+    else:
+        items = list(spec)
+    out = list(dict.fromkeys(parse_modalities(s) for s in items if str(s).strip()))
+    if not out:
+        raise ValueError("modalities: expected 'all' or a comma-separated list such as V,HV,HUV")
+    return tuple(out)
+
+
+def parse_protocols(spec: str | Sequence[str]) -> tuple[str, ...]:
+    """``"tailored,generalized"`` -> a tuple of known protocol names."""
+    items = spec.split(",") if isinstance(spec, str) else list(spec)
+    out = list(dict.fromkeys(s.strip().lower() for s in items if s.strip()))
+    bad = [p for p in out if p not in PROTOCOLS]
+    if bad or not out:
+        raise ValueError(f"protocol {', '.join(map(repr, bad)) or repr(spec)} is not known; "
+                         f"expected one of {', '.join(PROTOCOLS)}")
+    return tuple(out)
+
+
+def parse_condition(spec: str) -> tuple[str, str]:
+    """``"forest:HV"`` -> ("forest", "HV") (a model and a modality set)."""
+    model, sep, mods = spec.partition(":")
+    if not sep or not model.strip():
+        raise ValueError(f"condition {spec!r}: expected MODEL:MODALITIES, e.g. forest:HV")
+    return model.strip(), parse_modalities(mods)
+
+
+def _registry_names() -> tuple[str, ...]:
+    try:
+        from ..models import registry as models
+    except ImportError as e:  # pragma: no cover - only while the model registry is being built
+        raise ValueError(f"the model registry (deskorg.models.registry) cannot be imported: {e}") from None
+    return tuple(models.MODELS)
+
+
+# --- the grid ------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class _Job:
+    """One (protocol, group, fold, model) cell: trains one model per modality set on the same split."""
+
+    protocol: str
+    group: str
+    person: str | None
+    noise: float | None
+    fold: int
+    model: str
+    modalities: tuple[str, ...]
+    train: tuple[int, ...]
+    test: tuple[int, ...]
+    random_state: int
+
+
+def _build(name: str, prototype, modalities: str, random_state: int):
+    """A fresh model: from the registry (``prototype`` = its extra parameters, a dict) or a clone of an estimator."""
+    if prototype is None or isinstance(prototype, Mapping):
+        from ..models.registry import make_model
+        return make_model(name, **(prototype or {}), modalities=modalities, random_state=random_state)
+    from sklearn.base import clone
+    return clone(prototype).set_params(modalities=modalities, random_state=random_state)
+
+
+def _count(v) -> int:
+    return int(v) if isinstance(v, (bool, int, np.integer)) else len(v)
+
+
+def _predict(model, scenes: list[Scene]):
+    """Predictions, plus conflicts/resolved totals when the model reports them."""
+    if hasattr(model, "decode_scenes"):
+        res = model.decode_scenes(scenes)
+        return ([r.relations for r in res], sum(_count(r.conflicts) for r in res),
+                sum(_count(r.resolved) for r in res))
+    return model.predict(scenes), None, None
+
+
+def _run_job(job: _Job, train: list[Scene], test: list[Scene], prototype) -> list[dict]:
+    """Fit and score every modality set of ``job``; a model error becomes a ``skipped`` record."""
+    blind = [s.unplaced() for s in test]  # the model sees attributes only, never the answer
+    out = []
+    for mods in job.modalities:
+        base = {"protocol": job.protocol, "model": job.model, "modalities": mods, "person": job.person,
+                "noise": job.noise, "fold": job.fold}
+        try:
+            model = _build(job.model, prototype, mods, job.random_state)
+            t0 = time.perf_counter()
+            model.fit(train)
+            t1 = time.perf_counter()
+            preds, conflicts, resolved = _predict(model, blind)
+            t2 = time.perf_counter()
+            tal = score_scenes(test, preds)
+        except CONDITION_ERRORS as e:  # recorded and reported, see the module docstring
+            out.append({**base, "error": f"{type(e).__name__}: {e}"})
+            continue
+        out.append({**base, "n": len(test), "train": len(train), "accuracy": tal.accuracy,
+                    "quad_accuracy": tal.quad_accuracy, "rel_accuracy": tal.rel_accuracy,
+                    "exact_accuracy": tal.exact_accuracy, "quad_correct": tal.quad_correct,
+                    "quad_total": tal.quad_total, "rel_correct": tal.rel_correct, "rel_total": tal.rel_total,
+                    "exact": tal.exact, "conflicts": conflicts, "resolved": resolved,
+                    "random_state": job.random_state, "fit_seconds": t1 - t0, "predict_seconds": t2 - t1})
+    return out
+
+
+def _run_indexed(n: int, job: _Job, train: list[Scene], test: list[Scene], prototype) -> tuple[int, list[dict]]:
+    return n, _run_job(job, train, test, prototype)
+
+
+def _run_job_in_group(job: _Job, group: list[Scene], prototype) -> list[dict]:
+    return _run_job(job, [group[i] for i in job.train], [group[i] for i in job.test], prototype)
+
+
+def _check_scenes(scenes: Sequence[Scene], need_person: bool) -> None:
+    bad = [s.scene for s in scenes if s.relations is None]
+    if bad:
+        more = f" and {len(bad) - 5} more" if len(bad) > 5 else ""
+        raise ValueError(f"scene {', '.join(bad[:5])}{more}: no relations to score against "
+                         "(run `deskorg annotate` first)")
+    if need_person:
+        bad = [s.scene for s in scenes if s.person is None]
+        if bad:
+            more = f" and {len(bad) - 5} more" if len(bad) > 5 else ""
+            raise ValueError(f"scene {', '.join(bad[:5])}{more}: no person, which the tailored and "
+                             "leave-one-person-out protocols need")
+
+
+def _noise_data(scenes: Sequence[Scene] | None, p: float, seed: int, n_scenes: int) -> list[Scene]:
+    from ..simulate import corrupt, simulate_synthetic
+    if scenes is None:
+        return simulate_synthetic(n_scenes, noise=p, seed=seed)
+    rng = np.random.default_rng(derive_seed(seed, "noise", p))
+    return [s.with_objects([corrupt(o, p, rng) for o in s.objects], s.relations) for s in scenes]
+
+
+def _plan(scenes: Sequence[Scene] | None, protocols: Sequence[str], models: Sequence[str],
+         modalities: Sequence[str], folds: int, seed: int, noise_levels: Sequence[float] = NOISE_LEVELS,
+         noise_scenes: int = 30, people: int | Sequence[str] | None = None
+         ) -> tuple[list[_Job], dict[str, list[Scene]]]:
+    """The grid's jobs and the scene groups they index, checked whole before anything runs."""
+    groups: dict[str, list[Scene]] = {}
+    jobs: list[_Job] = []
+    data = list(scenes) if scenes is not None else None
+    if data is not None:
+        _check_scenes(data, any(p in ("tailored", "lopo") for p in protocols))
+        if people is not None:
+            persons = sorted({s.person for s in data if s.person is not None})
+            keep = set(persons[:people]) if isinstance(people, int) else set(people)
+            missing = sorted(set(keep) - set(persons))
+            if missing:
+                raise ValueError(f"people: {', '.join(missing)} not in the data; it has {', '.join(persons)}")
+            data = [s for s in data if s.person in keep]
+    elif any(p != "noise" for p in protocols):
+        raise ValueError("the tailored, generalized and lopo protocols need scenes (a DATA file)")
+
+    def add(protocol, group, person, noise, fold, train, test):
+        for model in models:
+            rs = derive_seed(seed, "model", protocol, group, fold, model)
+            jobs.append(_Job(protocol, group, person, noise, fold, model, tuple(modalities),
+                             tuple(int(i) for i in train), tuple(int(i) for i in test), rs))
+
+    for protocol in protocols:
+        if protocol == "tailored":
+            for person in sorted({s.person for s in data}):
+                key = f"person:{person}"
+                groups[key] = [s for s in data if s.person == person]
+                try:
+                    split = kfold_indices(len(groups[key]), folds, seed, protocol, person)
+                except ValueError as e:
+                    raise ValueError(f"person {person}: {e}") from None
+                for f, test in enumerate(split):
+                    add(protocol, key, person, None, f, np.setdiff1d(np.arange(len(groups[key])), test), test)
+        elif protocol == "generalized":
+            groups["all"] = data
+            for f, test in enumerate(kfold_indices(len(data), folds, seed, protocol)):
+                add(protocol, "all", None, None, f, np.setdiff1d(np.arange(len(data)), test), test)
+        elif protocol == "lopo":
+            groups["all"] = data
+            persons = sorted({s.person for s in data})
+            if len(persons) < 2:
+                raise ValueError(f"leave-one-person-out needs at least 2 people; the data has {len(persons)}")
+            who = np.array([s.person for s in data])
+            for f, person in enumerate(persons):
+                add(protocol, "all", person, None, f, np.flatnonzero(who != person), np.flatnonzero(who == person))
+        elif protocol == "noise":
+            for p in noise_levels:
+                if not 0.0 <= float(p) <= 1.0:
+                    raise ValueError(f"noise level {p!r} is not a probability in [0, 1]")
+                key = f"noise:{float(p):g}"
+                groups[key] = _noise_data(data, float(p), seed, noise_scenes)
+                for f, test in enumerate(kfold_indices(len(groups[key]), folds, seed, protocol, p)):
+                    add(protocol, key, None, float(p), f, np.setdiff1d(np.arange(len(groups[key])), test), test)
+        else:
+            raise ValueError(f"protocol {protocol!r} is not known; expected one of {', '.join(PROTOCOLS)}")
+    return jobs, groups
+
+
+# --- running -------------------------------------------------------------------------------
+
+def _execute(jobs: list[_Job], groups: dict[str, list[Scene]], prototypes: Mapping[str, Any], n_jobs: int,
+             backend: str, scheduler: str | None, progress: Progress | None) -> list[list[dict]]:
+    """Run every job and return their records in job order (whatever order they finished in)."""
+    wrap = progress or (lambda it, description, total=None: it)
+    desc = f"evaluating {len(jobs)} jobs x {len(jobs[0].modalities) if jobs else 0} modality sets"
+    if backend == "local":
+        from joblib import Parallel, delayed
+        calls = (delayed(_run_indexed)(n, j, [groups[j.group][i] for i in j.train],
+                                       [groups[j.group][i] for i in j.test], prototypes.get(j.model))
+                 for n, j in enumerate(jobs))
+        # Unordered, so that the progress bar moves as jobs finish; put back in job order after.
+        runner = Parallel(n_jobs=n_jobs, return_as="generator_unordered")
+        out: list[list[dict] | None] = [None] * len(jobs)
+        for n, recs in wrap(runner(calls), desc, total=len(jobs)):
+            out[n] = recs
+        return out  # type: ignore[return-value]
+    if backend == "dask":
+        return _execute_dask(jobs, groups, prototypes, scheduler, wrap, desc)
+    raise ValueError(f"backend {backend!r} is not known; expected local or dask")
+
+
+def _execute_dask(jobs, groups, prototypes, scheduler, wrap, desc) -> list[list[dict]]:
+    if not scheduler:
+        raise ValueError("the dask backend needs a scheduler address, e.g. --scheduler tcp://127.0.0.1:8786")
+    try:
+        from distributed import Client, as_completed
+    except ImportError:  # pragma: no cover - depends on the install
+        raise ValueError("the dask backend needs dask[distributed]: pip install 'deskorg[cluster]'") from None
+    try:
+        client = Client(scheduler, set_as_default=False, timeout="10s")
+    except (OSError, TimeoutError) as e:
+        raise ValueError(f"cannot reach the dask scheduler at {scheduler}: {e}") from None
+    with client:
+        # Ship each scene group to the workers once; jobs carry only indices.
+        shipped = client.scatter({k: v for k, v in groups.items()}, broadcast=True, hash=False)
+        futures = [client.submit(_run_job_in_group, j, shipped[j.group], prototypes.get(j.model), pure=False)
+                   for j in jobs]
+        index = {f.key: i for i, f in enumerate(futures)}
+        out: list[list[dict] | None] = [None] * len(jobs)
+        for fut in wrap(as_completed(futures, loop=client.loop, raise_errors=False), desc, total=len(futures)):
+            try:
+                out[index[fut.key]] = fut.result()
+            except Exception as e:  # a worker died or could not import deskorg: fail loudly, not silently
+                raise RuntimeError(f"dask job {index[fut.key]} failed on the cluster: {type(e).__name__}: {e}") from e
+    return out  # type: ignore[return-value]
+
+
+# --- results -------------------------------------------------------------------------------
+
+@dataclass
+class Results:
+    """An experiment's output (``docs/results.md``): JSON-ready lists of records.
+
+    Everything except :attr:`run` (backend, jobs, timings) is identical for the
+    same data, configuration and seed.
+    """
+
+    config: dict[str, Any]
+    folds: list[dict[str, Any]]
+    aggregates: list[dict[str, Any]]
+    tests: list[dict[str, Any]]
+    skipped: list[dict[str, Any]] = field(default_factory=list)
+    run: dict[str, Any] = field(default_factory=dict)
+    version: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"version": self.version, "config": self.config, "aggregates": self.aggregates,
+                "tests": self.tests, "folds": self.folds, "skipped": self.skipped, "run": self.run}
+
+    def to_json(self) -> str:
+        """Strict JSON (``NaN`` becomes ``null``)."""
+        return json.dumps(_clean(self.to_dict()), indent=1, allow_nan=False) + "\n"
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "Results":
+        missing = [k for k in ("config", "folds", "aggregates", "tests") if k not in d]
+        if missing:
+            raise ValueError(f"not a deskorg results file: no {', '.join(missing)}")
+        return cls(config=d["config"], folds=d["folds"], aggregates=d["aggregates"], tests=d["tests"],
+                   skipped=d.get("skipped", []), run=d.get("run", {}), version=d.get("version", ""))
+
+    def aggregate(self, protocol: str, model: str, modalities: str, person: str | None = None,
+                  noise: float | None = None) -> dict[str, Any] | None:
+        """The aggregate record of one condition, or ``None`` when it has none."""
+        for a in self.aggregates:
+            if (a["protocol"], a["model"], a["modalities"], a["person"], a["noise"]) == \
+                    (protocol, model, modalities, person, noise):
+                return a
+        return None
+
+    def csv_text(self) -> str:
+        """One row per fold (skipped fits included, with their error), timings last."""
+        cols = list(FOLD_FIELDS) + ["fit_seconds", "predict_seconds", "error"]
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore", lineterminator="\n")
+        w.writeheader()
+        timings = self.run.get("timings") or [{}] * len(self.folds)
+        for rec, tm in zip(self.folds, timings):
+            w.writerow({k: _csv(v) for k, v in {**rec, **tm}.items()})
+        for rec in self.skipped:
+            w.writerow({k: _csv(v) for k, v in rec.items()})
+        return buf.getvalue()
+
+
+def _csv(v):
+    return "" if v is None or (isinstance(v, float) and math.isnan(v)) else v
+
+
+def _clean(x):
+    if isinstance(x, float):
+        return None if math.isnan(x) or math.isinf(x) else x
+    if isinstance(x, (np.floating,)):
+        return _clean(float(x))
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    return x
+
+
+def _ci(values: list[float]) -> tuple[float, list[float]]:
+    c = mean_ci(values)
+    return c.mean, [c.low, c.high]
+
+
+def aggregate_folds(folds: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Aggregates per (protocol, noise, model, modalities): pooled (``person`` None) and per person.
+
+    ``accuracy`` and its ``ci95`` are the mean and t-based 95% interval over
+    the fold accuracies (one per person x fold); ``pooled_accuracy`` pools the
+    counts of all test scenes.
+    """
+    groups: dict[tuple, list[Mapping]] = {}
+    rank: dict[tuple, int] = {}  # conditions in order of first appearance
+    for r in folds:
+        cond = (r["protocol"], r["noise"], r["model"], r["modalities"])
+        rank.setdefault(cond, len(rank))
+        groups.setdefault(cond + (None,), []).append(r)
+        if r["person"] is not None:
+            groups.setdefault(cond + (r["person"],), []).append(r)
+    out = []
+    for key in sorted(groups, key=lambda k: (rank[k[:4]], k[4] is not None, str(k[4]))):
+        recs = groups[key]
+        acc, ci = _ci([r["accuracy"] for r in recs])
+        quad, quad_ci = _ci([r["quad_accuracy"] for r in recs])
+        rel, rel_ci = _ci([r["rel_accuracy"] for r in recs])
+        exact, _ = _ci([r["exact_accuracy"] for r in recs])
+        sums = {k: sum(r[k] for r in recs) for k in ("quad_correct", "quad_total", "rel_correct", "rel_total")}
+        conflicts = None if any(r["conflicts"] is None for r in recs) else sum(r["conflicts"] for r in recs)
+        resolved = None if any(r["resolved"] is None for r in recs) else sum(r["resolved"] for r in recs)
+        out.append({"protocol": key[0], "model": key[2], "modalities": key[3], "person": key[4], "noise": key[1],
+                    "accuracy": acc, "ci95": ci, "std": mean_ci([r["accuracy"] for r in recs]).std,
+                    "quad_accuracy": quad, "quad_ci95": quad_ci, "rel_accuracy": rel, "rel_ci95": rel_ci,
+                    "exact_accuracy": exact,
+                    "pooled_accuracy": (sums["quad_correct"] + sums["rel_correct"])
+                    / (sums["quad_total"] + sums["rel_total"]),
+                    "n": len(recs), "scenes": sum(r["n"] for r in recs), "conflicts": conflicts,
+                    "resolved": resolved})
+    return out
+
+
+def default_comparisons(models: Sequence[str], modalities: Sequence[str]) -> list[tuple[tuple[str, str], ...]]:
+    """The study's tests: V->HV, HV->HUV, U->HU for each learned model, and random -> each model.
+
+    A model is compared with the baseline at the richest modality set of the run.
+    """
+    out = []
+    for m in models:
+        if m == BASELINE:
+            continue
+        out += [((m, a), (m, b)) for a, b in MODALITY_TESTS if a in modalities and b in modalities]
+    if BASELINE in models and modalities:
+        richest = max(modalities, key=lambda s: (len(s), MODALITY_SETS.index(s) if s in MODALITY_SETS else -1))
+        out += [((BASELINE, richest), (m, richest)) for m in models if m != BASELINE]
+    return out
+
+
+def welch_tests(folds: Sequence[Mapping[str, Any]], comparisons) -> list[dict[str, Any]]:
+    """Welch's t-test of each comparison ``(a, b)`` over pooled fold accuracies, per protocol and noise level.
+
+    A comparison with a condition that has no folds (e.g. every fit skipped) is left out.
+    """
+    groups: dict[tuple, dict[tuple, list[float]]] = {}
+    for r in folds:
+        groups.setdefault((r["protocol"], r["noise"]), {}).setdefault((r["model"], r["modalities"]), []).append(
+            r["accuracy"])
+    out = []
+    for (protocol, noise), conds in groups.items():
+        for a, b in comparisons:
+            if a not in conds or b not in conds:
+                continue
+            w = welch(conds[a], conds[b])
+            out.append({"protocol": protocol, "noise": noise, "a": {"model": a[0], "modalities": a[1]},
+                        "b": {"model": b[0], "modalities": b[1]}, "label": f"{a[0]} {a[1]} -> {b[0]} {b[1]}",
+                        **w.as_dict()})
+    return out
+
+
+def _fingerprint(scenes: Sequence[Scene] | None) -> str | None:
+    if scenes is None:
+        return None
+    h = hashlib.sha256()
+    for s in scenes:
+        h.update(dumps_scene(s).encode())
+        h.update(b"\n")
+    return h.hexdigest()
+
+
+def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str] = "tailored",
+                   models: str | Sequence[str] | Mapping[str, Any] = ("forest", "random"),
+                   modalities: str | Sequence[str] = "all", folds: int = 5, seed: int = 0, n_jobs: int = -1,
+                   progress: Progress | None = None, *, backend: str = "local", scheduler: str | None = None,
+                   noise_levels: Sequence[float] = NOISE_LEVELS, noise_scenes: int = 30,
+                   people: int | Sequence[str] | None = None, comparisons=None,
+                   model_params: Mapping[str, Mapping[str, Any]] | None = None,
+                   source: str | None = None) -> Results:
+    """Run one or more protocols over the grid models x modality sets x people x folds.
+
+    ``models`` are registry names (:mod:`deskorg.models.registry`) or a mapping ``name ->
+    unfitted estimator`` (cloned per fit with ``set_params(modalities=...,
+    random_state=...)``).  ``people`` keeps the first N people (sorted) or the
+    named ones.  ``comparisons`` lists ``((model, mods), (model, mods))`` pairs
+    or ``"model:MODS"`` strings; ``None`` runs :func:`default_comparisons`.
+    ``model_params`` gives registry models extra hyper-parameters, e.g.
+    ``{"forest": {"decode": "study"}}``.
+    ``scenes`` may be ``None`` for the noise protocol alone (synthetic data).
+    Raises ``ValueError`` for a bad configuration before any model is trained.
+    """
+    from .. import __version__
+    protocols = parse_protocols(protocol)
+    if isinstance(models, Mapping):
+        prototypes = dict(models)
+        names = tuple(prototypes)
+    else:
+        names = parse_model_list(models)
+        prototypes = {}
+    for name, params in (model_params or {}).items():
+        if name not in names or name in prototypes:
+            raise ValueError(f"model parameters for {name!r}: it is not a registry model of this run "
+                             f"({', '.join(names)})")
+        bad = sorted(set(params) & {"modalities", "random_state"})
+        if bad:
+            raise ValueError(f"model parameters for {name!r}: {', '.join(bad)} is set by the grid, not by hand")
+        prototypes[name] = dict(params)
+    mods = parse_modality_list(modalities)
+    if backend not in ("local", "dask"):
+        raise ValueError(f"backend {backend!r} is not known; expected local or dask")
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs == 0:
+        raise ValueError(f"n_jobs {n_jobs!r}: expected a positive number of processes, or -1 for all cores")
+    if noise_scenes < folds and "noise" in protocols and scenes is None:
+        raise ValueError(f"noise_scenes {noise_scenes}: need at least as many scenes as folds ({folds})")
+    for name in names:  # fail on a bad parameter now, not in the middle of the grid
+        model = _build(name, prototypes.get(name), mods[0], 0)
+        if hasattr(model, "_check_params"):  # a bad value too, not only a bad name (else every fit is skipped)
+            model._check_params()
+    if comparisons is None:
+        comps = default_comparisons(names, mods)
+    else:
+        comps = [tuple(parse_condition(c) if isinstance(c, str) else (c[0], parse_modalities(c[1])) for c in pair)
+                 for pair in comparisons]
+        bad = [f"{m}:{s}" for pair in comps for m, s in pair if m not in names or s not in mods]
+        if bad:
+            raise ValueError(f"comparison condition {', '.join(bad)} is not in the run "
+                             f"(models {', '.join(names)}; modalities {', '.join(mods)})")
+    jobs, groups = _plan(scenes, protocols, names, mods, folds, seed, noise_levels, noise_scenes, people)
+
+    t0 = time.perf_counter()
+    done = _execute(jobs, groups, prototypes, n_jobs, backend, scheduler, progress)
+    seconds = time.perf_counter() - t0
+    fold_recs, timings, skipped = [], [], []
+    for recs in done:
+        for r in recs:
+            if "error" in r:
+                skipped.append(r)
+            else:
+                fold_recs.append({k: r[k] for k in FOLD_FIELDS})
+                timings.append({"fit_seconds": r["fit_seconds"], "predict_seconds": r["predict_seconds"]})
+    if not fold_recs:
+        first = skipped[0] if skipped else {"error": "the grid is empty"}
+        raise RuntimeError(f"every fit failed; the first: {first['model']} {first['modalities']}: {first['error']}"
+                           if skipped else first["error"])
+    persons = sorted({s.person for s in scenes if s.person is not None}) if scenes is not None else []
+    config = {"protocols": list(protocols), "models": list(names),
+              "model_params": {k: dict(v) for k, v in (model_params or {}).items()},
+              "modalities": list(mods), "folds": folds,
+              "seed": seed, "noise_levels": [float(p) for p in noise_levels] if "noise" in protocols else None,
+              "noise_scenes": noise_scenes if "noise" in protocols and scenes is None else None,
+              "people": (people if isinstance(people, int) or people is None else sorted(people)),
+              "comparisons": [[f"{a[0]}:{a[1]}", f"{b[0]}:{b[1]}"] for a, b in comps],
+              "data": {"source": source, "scenes": None if scenes is None else len(scenes),
+                       "persons": len(persons), "sha256": _fingerprint(scenes)},
+              "ci": "t-based 95% interval over fold accuracies", "test": "Welch's t-test, two-sided"}
+    run = {"backend": backend, "n_jobs": n_jobs, "scheduler": scheduler if backend == "dask" else None,
+           "seconds": seconds, "fits": len(fold_recs) + len(skipped),
+           "fit_seconds": sum(t["fit_seconds"] for t in timings), "timings": timings}
+    return Results(config=config, folds=fold_recs, aggregates=aggregate_folds(fold_recs),
+                   tests=welch_tests(fold_recs, comps), skipped=skipped, run=run, version=__version__)
+
+
+def write_results(results: Results, outdir: str | Path) -> list[Path]:
+    """Write ``results.json`` and ``results.csv`` into ``outdir`` (atomically); returns the paths."""
+    out = Path(outdir)
+    paths = [out / "results.json", out / "results.csv"]
+    atomic_write_text(paths[0], results.to_json())
+    atomic_write_text(paths[1], results.csv_text())
+    return paths
+
+
+def load_results(path: str | Path) -> Results:
+    """Read a ``results.json`` written by :func:`write_results`."""
+    try:
+        d = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ValueError(f"{path}: results file not found") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: not valid JSON ({e})") from None
+    try:
+        return Results.from_dict(d)
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
+

@@ -1,0 +1,141 @@
+"""Explanations people can read: an MLN's strongest formulas, a forest's feature importances.
+
+For the ``mln`` model, :func:`explain` lists the formulas with the largest
+weights in formula syntax and as a plain sentence ("an object rated 5 for
+utility tends to sit north-west of one rated 3 (weight 3.2)").  The weights
+of every person's desk MLN are comparable: same formulas, same Gaussian
+prior, and each group of formulas that differ only in the query value sums
+to zero (see :mod:`deskorg.mln.desk`), so a weight is a log-odds against the
+group's average.
+
+For the forests it lists the features the trees split on most (the share of
+split nodes testing each feature: the model file keeps the trees' structure
+but not their impurity decreases, so split counts are what can be measured).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.domain import QUADRANTS
+
+#: quadrant -> where it is, seen by the person at the desk (+y is the far side)
+QUADRANT_NAMES = {1: "back right", 2: "back left", 3: "front left", 4: "front right"}
+_DIR_WORDS = {"E": "east", "NE": "north-east", "N": "north", "NW": "north-west", "W": "west",
+              "SW": "south-west", "S": "south", "SE": "south-east"}
+
+
+@dataclass(frozen=True)
+class Explanation:
+    """One line of an explanation: the formula (or feature), its weight (or importance), a sentence."""
+
+    formula: str
+    weight: float
+    sentence: str
+
+
+def _attr_phrase(attr: str, value: str, first: bool) -> str:
+    """'a red object' / 'a red one', 'an object rated 5 for utility' / 'one rated 5'."""
+    noun = "object" if first else "one"
+    if attr == "utility":
+        return f"an object rated {value} for utility" if first else f"one rated {value}"
+    if value == "other":
+        return f"an object of another {'colour' if attr == 'color' else attr}" if first else \
+            f"one of another {'colour' if attr == 'color' else attr}"
+    if attr == "shape":
+        return f"a {value}"
+    art = "an" if value[:1] in "aeiou" else "a"
+    return f"{art} {value} {noun}"
+
+
+def _relation_phrase(rel: str) -> str:
+    if rel in _DIR_WORDS:
+        return f"sit {_DIR_WORDS[rel]} of"
+    if rel == "IN":
+        return "sit inside"
+    return "sit in another quadrant than (or hold)"
+
+
+def formula_sentence(formula: str, weight: float) -> str:
+    """A plain sentence for a desk-MLN formula such as ``utility(?o1,5) ^ utility(?o2,3) ^ dir(?o1,?o2,NW)``.
+
+    Formulas of another shape get a generic sentence.
+    """
+    from ..mln.parse import And, Atom, Const, Var, parse_mln
+
+    tends = "tends to" if weight >= 0 else "tends not to"
+    try:
+        node = parse_mln("t = {X}\nquad(obj, quad!)\ndir(obj, obj, dir!)\n"
+                         + "".join(f"{a}(obj, {a})\n" for a in ("color", "shape", "size", "weight", "rigidity",
+                                                                "utility"))
+                         + f"0 {formula}\n").formulas[0].node
+    except ValueError:
+        return f"the formula {formula} {'holds more' if weight >= 0 else 'holds less'} often (weight {weight:.2f})"
+    parts = node.children if isinstance(node, And) else (node,)
+    if not all(isinstance(p, Atom) and all(isinstance(a, (Var, Const)) for a in p.args) for p in parts):
+        return f"the formula {formula} {'holds more' if weight >= 0 else 'holds less'} often (weight {weight:.2f})"
+    attrs: dict[str, list[str]] = {}
+    quad = dirs = None
+    for p in parts:
+        if p.pred == "quad" and isinstance(p.args[1], Const):
+            quad = (p.args[0], p.args[1].value)
+        elif p.pred == "dir" and isinstance(p.args[2], Const):
+            dirs = (p.args[0], p.args[1], p.args[2].value)
+        elif isinstance(p.args[1], Const) and isinstance(p.args[0], Var):
+            attrs.setdefault(p.args[0].name, []).append(f"{p.pred}={p.args[1].value}")
+    w = f"(weight {weight:.2f})"
+
+    def who(var, first):
+        items = attrs.get(var.name, []) if isinstance(var, Var) else []
+        if not items:
+            return "an object" if first else "another"
+        phrases = [_attr_phrase(*it.split("=", 1), first=first) for it in items]
+        return phrases[0] + "".join(f" that is also {ph.split(' ', 1)[1]}" for ph in phrases[1:])
+
+    if quad is not None and dirs is None:
+        q = int(quad[1]) if quad[1].isdigit() else quad[1]
+        where = f"quadrant {q} ({QUADRANT_NAMES[q]})" if q in QUADRANT_NAMES else f"quadrant {q}"
+        return f"{who(quad[0], True)} {tends} sit in {where} {w}"
+    if dirs is not None and quad is None:
+        return f"{who(dirs[0], True)} {tends} {_relation_phrase(dirs[2])} {who(dirs[1], False)} {w}"
+    return f"the formula {formula} {'holds more' if weight >= 0 else 'holds less'} often {w}"
+
+
+def explain(model, top: int = 10) -> list[Explanation]:
+    """The ``top`` strongest reasons behind a fitted model's organisation.
+
+    ``mln``: the soft formulas with the largest weights.  Forests: the features
+    with the largest split shares, quadrant and relation forest together.
+    Raises ``ValueError`` for a bad ``top`` or a model it cannot explain.
+    """
+    if isinstance(top, bool) or not isinstance(top, (int, np.integer)) or top < 1:
+        raise ValueError(f"top {top!r}: expected a positive integer")
+    if hasattr(model, "weighted_formulas"):
+        items = sorted(model.weighted_formulas(), key=lambda t: -t[0])[:top]
+        return [Explanation(f, w, formula_sentence(f, w)) for w, f in items]
+    if hasattr(model, "quad_trees_") and hasattr(model, "rel_trees_"):
+        out = []
+        for trees, names, what in ((model.quad_trees_, model.feature_names_, "quadrant"),
+                                   (model.rel_trees_, getattr(model, "rel_feature_names_", None), "relation")):
+            share = split_shares(trees.feature, trees.n_features)
+            names = list(names) if names is not None else [f"x{i}" for i in range(trees.n_features)]
+            for i in np.argsort(-share, kind="stable"):
+                if share[i] > 0:
+                    out.append(Explanation(names[i], float(share[i]),
+                                           f"the {what} forest splits on {names[i]} at {share[i]:.1%} "
+                                           f"of its split nodes"))
+        return sorted(out, key=lambda e: -e.weight)[:top]
+    raise ValueError(f"cannot explain a {type(model).__name__}: it has neither weighted formulas nor trees")
+
+
+def split_shares(feature: np.ndarray, n_features: int) -> np.ndarray:
+    """Share of split nodes (``feature >= 0``) that test each feature."""
+    f = np.asarray(feature)
+    counts = np.bincount(f[f >= 0], minlength=n_features).astype(float)
+    return counts / counts.sum() if counts.sum() else counts
+
+
+__all__ = ["Explanation", "QUADRANT_NAMES", "explain", "formula_sentence", "split_shares"]
+assert set(QUADRANT_NAMES) == set(QUADRANTS)

@@ -1,0 +1,431 @@
+"""Random-forest organizers: the study's fixed-K ``forest`` and the permutation-invariant ``forest-anyk``.
+
+Both train two scikit-learn random forests (20 trees, Gini, fully grown, as in
+the study): one predicts each object's quadrant, the other each ordered
+pair's relation.  Their probabilities (:class:`deskorg.core.domain.RelationProbs`)
+go through a decoder (:mod:`deskorg.organize.decoding`, ``decode="joint"`` or
+``"study"``) to consistent relations, and through :mod:`deskorg.organize.layouts` to
+positions.
+
+After fitting, each forest is compiled into a :class:`TreeEnsemble` (plain
+node arrays) and prediction always runs on that, so a model loaded from a file
+(:mod:`deskorg.models.registry`; no pickle) predicts exactly what the freshly trained
+one did.  Features: :mod:`deskorg.models.features`.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.ensemble import RandomForestClassifier
+from sklearn.utils.validation import check_is_fitted
+
+from ..core.annotation import annotate
+from ..core.domain import (
+    QUAD_INDEX,
+    QUADRANTS,
+    REL_INDEX,
+    RELATIONS,
+    RelationProbs,
+    Relations,
+    Scene,
+    parse_modalities,
+)
+from ..core.metrics import score_scenes
+from ..organize.decoding import DECODERS
+from ..organize.decoding import decode as decode_fn
+from ..organize.layouts import layout
+from . import features as F
+
+
+class TreeEnsemble:
+    """A fitted forest as node arrays; ``predict_proba`` averages the trees' leaf distributions.
+
+    All trees' nodes are concatenated: ``roots[t]`` is tree t's root; for a
+    split node ``feature >= 0`` and the sample goes ``left`` when
+    ``x[feature] <= threshold`` (as scikit-learn, on float32 inputs); leaves
+    have ``feature < 0``.  ``value[n]`` is the leaf's class distribution over
+    *all* ``n_classes`` labels (labels absent from training have 0).
+    """
+
+    FIELDS = ("roots", "left", "right", "feature", "threshold", "value")
+
+    def __init__(self, roots, left, right, feature, threshold, value, n_features: int):
+        self.roots, self.left, self.right = roots, left, right
+        self.feature, self.threshold, self.value = feature, threshold, value
+        self.n_features = int(n_features)
+
+    @classmethod
+    def from_forest(cls, forest: RandomForestClassifier, n_classes: int) -> "TreeEnsemble":
+        """Compile a fitted forest whose class labels are integers in ``range(n_classes)``."""
+        classes = np.asarray(forest.classes_, dtype=int)
+        parts, offset, roots = [], 0, []
+        for est in forest.estimators_:
+            t = est.tree_
+            n = t.node_count
+            left = np.where(t.children_left >= 0, t.children_left + offset, -1)
+            right = np.where(t.children_right >= 0, t.children_right + offset, -1)
+            v = t.value[:, 0, :].astype(np.float64)
+            v = v / np.maximum(v.sum(axis=1, keepdims=True), 1e-300)
+            full = np.zeros((n, n_classes))
+            full[:, classes] = v
+            parts.append((left, right, t.feature.astype(np.int64), t.threshold.astype(np.float64), full))
+            roots.append(offset)
+            offset += n
+        cat = [np.concatenate([p[i] for p in parts]) for i in range(5)]
+        return cls(np.asarray(roots, dtype=np.int64), cat[0].astype(np.int64), cat[1].astype(np.int64),
+                   cat[2], cat[3], cat[4], forest.n_features_in_)
+
+    def predict_proba(self, x: np.ndarray) -> np.ndarray:
+        """(n, n_classes) mean leaf distribution over the trees for rows ``x`` (n, n_features)."""
+        x = np.asarray(x, dtype=np.float32)
+        if x.ndim != 2 or x.shape[1] != self.n_features:
+            raise ValueError(f"expected rows of {self.n_features} features, got shape {x.shape}")
+        if x.shape[0] == 0:
+            return np.zeros((0, self.value.shape[1]))
+        rows = np.arange(x.shape[0])[:, None]
+        node = np.broadcast_to(self.roots, (x.shape[0], len(self.roots))).copy()
+        while True:
+            feat = self.feature[node]
+            split = feat >= 0
+            if not split.any():
+                break
+            xv = x[np.broadcast_to(rows, node.shape), np.where(split, feat, 0)]
+            nxt = np.where(xv <= self.threshold[node], self.left[node], self.right[node])
+            node = np.where(split, nxt, node)
+        return self.value[node].mean(axis=1)
+
+    def to_arrays(self, prefix: str) -> dict[str, np.ndarray]:
+        return {f"{prefix}_{f}": getattr(self, f) for f in self.FIELDS}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], prefix: str, n_features: int,
+                    n_classes: int) -> "TreeEnsemble":
+        """Rebuild from :meth:`to_arrays` output, checking every index so that traversal is safe and ends."""
+        try:
+            a = {f: np.asarray(arrays[f"{prefix}_{f}"]) for f in cls.FIELDS}
+        except KeyError as e:
+            raise ValueError(f"array {e.args[0]} is missing") from None
+        for f in ("roots", "left", "right", "feature"):
+            if a[f].ndim != 1 or a[f].dtype.kind not in "iu":
+                raise ValueError(f"array {prefix}_{f} is not a 1-d integer array")
+            a[f] = a[f].astype(np.int64)
+        n = len(a["left"])
+        if not (len(a["right"]) == len(a["feature"]) == len(a["threshold"]) == n) or a["threshold"].ndim != 1:
+            raise ValueError(f"{prefix} node arrays differ in length")
+        if a["value"].shape != (n, n_classes) or a["value"].dtype.kind != "f" or a["threshold"].dtype.kind != "f":
+            raise ValueError(f"array {prefix}_value has shape {a['value'].shape}, expected {(n, n_classes)} floats")
+        if not (np.isfinite(a["value"]).all() and (a["value"] >= 0).all()):
+            raise ValueError(f"array {prefix}_value holds negative or non-finite probabilities")
+        if len(a["roots"]) == 0 or a["roots"].min() < 0 or a["roots"].max() >= n:
+            raise ValueError(f"array {prefix}_roots points outside the {n} nodes")
+        split = a["feature"] >= 0
+        idx = np.arange(n)
+        for side in ("left", "right"):
+            c = a[side]
+            # children come after their parent: traversal cannot loop and stays in range
+            if not ((c[split] > idx[split]).all() and (c[split] < n).all() and (c[~split] == -1).all()):
+                raise ValueError(f"array {prefix}_{side} has child indices that are not a valid tree")
+        if (a["feature"][split] >= n_features).any():
+            raise ValueError(f"array {prefix}_feature uses a feature beyond the {n_features} the encoding has")
+        return cls(a["roots"], a["left"], a["right"], a["feature"], a["threshold"].astype(np.float64),
+                   a["value"].astype(np.float64), n_features)
+
+
+def _as_scenes(scenes, what: str) -> list[Scene]:
+    """Accept any sequence of scenes (list, tuple, numpy object array from scikit-learn's CV splitters)."""
+    if isinstance(scenes, Scene):
+        raise ValueError(f"{what}: expected a sequence of Scene, got one Scene (wrap it in a list)")
+    out = list(scenes)
+    for i, s in enumerate(out):
+        if not isinstance(s, Scene):
+            raise ValueError(f"{what}: item {i} is {type(s).__name__}, expected a Scene")
+    return out
+
+
+def _truth(scenes: list[Scene], what: str) -> list[Scene]:
+    """Scenes with complete relations: annotated when placed but not annotated; ValueError otherwise."""
+    out = []
+    for s in scenes:
+        if s.relations is None:
+            if not all(o.placed or o.polygon is not None for o in s.objects):  # a polygon places (format.md)
+                raise ValueError(f"{what}: scene {s.scene} has neither relations nor positions to learn from")
+            s = annotate(s)
+        r = s.relations
+        missing = [o for o in s.ids if o not in r.quad]
+        missing += [f"{a} {b}" for a in s.ids for b in s.ids if a != b and (a, b) not in r.dir]
+        if missing:
+            raise ValueError(f"{what}: scene {s.scene} relations lack {', '.join(missing[:6])}"
+                             f"{' ...' if len(missing) > 6 else ''}; annotate the scene first")
+        out.append(s)
+    return out
+
+
+class _ForestOrganizer(BaseEstimator):
+    """Shared machinery; subclasses choose the encoding (``_quad_rows``/``_pair_rows``) and the K rules."""
+
+    _name = "forest"
+
+    def __init__(self, modalities: str = "HUV", n_estimators: int = 20, decode: str = "joint",
+                 random_state: int | None = 0):
+        self.modalities = modalities
+        self.n_estimators = n_estimators
+        self.decode = decode
+        self.random_state = random_state
+
+    # -- parameters ---------------------------------------------------------------------------------
+    def _check_params(self) -> str:
+        mods = parse_modalities(self.modalities) if isinstance(self.modalities, str) else None
+        if mods is None:
+            raise ValueError(f"modalities {self.modalities!r}: expected a string of H, U, V")
+        n = self.n_estimators
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"n_estimators {n!r}: expected a positive integer")
+        if self.decode not in DECODERS:
+            raise ValueError(f"decode {self.decode!r}: expected one of {', '.join(DECODERS)}")
+        rs = self.random_state
+        if rs is not None and (isinstance(rs, bool) or not isinstance(rs, (int, np.integer)) or rs < 0):
+            raise ValueError(f"random_state {rs!r}: expected a non-negative integer or None")
+        return mods
+
+    # -- encoding hooks -----------------------------------------------------------------------------
+    def _quad_rows(self, e: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _pair_rows(self, e: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _check_fit_k(self, scenes: list[Scene]) -> None:
+        raise NotImplementedError
+
+    def _check_predict_k(self, scenes: list[Scene]) -> None:
+        raise NotImplementedError
+
+    def _feature_names(self, pair: bool) -> list[str]:
+        raise NotImplementedError
+
+    # -- fitting ------------------------------------------------------------------------------------
+    def fit(self, scenes: Sequence[Scene], y=None) -> "_ForestOrganizer":
+        """Learn quadrants and relations from placed, annotated ``scenes`` (``y`` is ignored)."""
+        mods = self._check_params()
+        data = _as_scenes(scenes, f"{self._name}.fit")
+        if not data:
+            raise ValueError(f"{self._name}.fit: no scenes to learn from")
+        data = _truth(data, f"{self._name}.fit")
+        F.check_attributes(data, mods)
+        self.modalities_ = mods
+        self._check_fit_k(data)
+        xq, yq, xr, yr = [], [], [], []
+        for s in data:
+            e = F.encode_objects(s, mods)
+            xq.append(self._quad_rows(e))
+            yq.append([QUAD_INDEX[s.relations.quad[o]] for o in s.ids])
+            pi, pj = F.ordered_pairs(s.k)
+            xr.append(self._pair_rows(e))
+            yr.append([REL_INDEX[s.relations.dir[(s.ids[a], s.ids[b])]] for a, b in zip(pi, pj)])
+        xr_all = np.vstack(xr)
+        if xr_all.shape[0] == 0:
+            raise ValueError(f"{self._name}.fit: every scene has one object, so there are no pairs to learn from")
+        rs = self.random_state
+        quad = RandomForestClassifier(n_estimators=self.n_estimators, criterion="gini", max_depth=None,
+                                      random_state=rs).fit(np.vstack(xq), np.concatenate(yq))
+        rel = RandomForestClassifier(n_estimators=self.n_estimators, criterion="gini", max_depth=None,
+                                     random_state=rs).fit(xr_all, np.concatenate([np.asarray(v, int) for v in yr]))
+        self.quad_trees_ = TreeEnsemble.from_forest(quad, len(QUADRANTS))
+        self.rel_trees_ = TreeEnsemble.from_forest(rel, len(RELATIONS))
+        self.fingerprint_ = F.fingerprint(data)
+        self.n_scenes_ = len(data)
+        self.feature_names_ = self._feature_names(pair=False)
+        self.rel_feature_names_ = self._feature_names(pair=True)
+        return self
+
+    # -- prediction ---------------------------------------------------------------------------------
+    def predict_proba(self, scenes: Sequence[Scene]) -> list[RelationProbs]:
+        """Per scene, P(quadrant) per object and P(relation) per ordered pair (positions are ignored)."""
+        check_is_fitted(self, "quad_trees_")
+        data = _as_scenes(scenes, f"{self._name}.predict_proba")
+        self._check_predict_k(data)
+        F.check_attributes(data, self.modalities_)
+        encoded = [F.encode_objects(s, self.modalities_) for s in data]
+        # One traversal for all scenes: far cheaper than one per scene.
+        pq = self.quad_trees_.predict_proba(np.vstack([self._quad_rows(e) for e in encoded])) if data else None
+        rows = [self._pair_rows(e) for e in encoded]
+        pr = self.rel_trees_.predict_proba(np.vstack(rows)) if data else None
+        out, oq, orr = [], 0, 0
+        for s in data:
+            k = s.k
+            q = pq[oq:oq + k]
+            d = np.zeros((k, k, len(RELATIONS)))
+            pi, pj = F.ordered_pairs(k)
+            d[pi, pj] = pr[orr:orr + len(pi)]
+            oq += k
+            orr += len(pi)
+            out.append(RelationProbs(s.ids, q, d))
+        return out
+
+    def decode_scenes(self, scenes: Sequence[Scene], method: str | None = None) -> list:
+        """Decoded results (``.relations``, ``.conflicts``, ``.resolved``) per scene, by ``method`` or ``decode``."""
+        method = self.decode if method is None else method
+        if method not in DECODERS:
+            raise ValueError(f"decode {method!r}: expected one of {', '.join(DECODERS)}")
+        data = _as_scenes(scenes, f"{self._name}.predict")
+        return [decode_fn(p, s, method) for p, s in zip(self.predict_proba(data), data)]
+
+    def predict(self, scenes: Sequence[Scene]) -> list[Relations]:
+        """Consistent relations per scene (the decoded :meth:`predict_proba`)."""
+        self._check_params()
+        return [r.relations for r in self.decode_scenes(scenes)]
+
+    def organize(self, scenes: Sequence[Scene]) -> list[Scene]:
+        """The scenes placed on their desks (x, y) so that they show the predicted relations."""
+        data = _as_scenes(scenes, f"{self._name}.organize")
+        return [layout(s, rel) for s, rel in zip(data, self.predict(data))]
+
+    def score(self, scenes: Sequence[Scene], y=None) -> float:
+        """The study's combined accuracy (:mod:`deskorg.core.metrics`) of :meth:`predict` on annotated ``scenes``."""
+        data = _truth(_as_scenes(scenes, f"{self._name}.score"), f"{self._name}.score")
+        return score_scenes(data, self.predict(data)).accuracy
+
+    # -- persistence hooks (deskorg.models.registry) ---------------------------------------------------------
+    def _to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
+        check_is_fitted(self, "quad_trees_")
+        state = {"modalities": self.modalities_, "n_scenes": self.n_scenes_, "fingerprint": self.fingerprint_,
+                 "quad_features": self.quad_trees_.n_features, "rel_features": self.rel_trees_.n_features,
+                 **self._k_state()}
+        return state, {**self.quad_trees_.to_arrays("quad"), **self.rel_trees_.to_arrays("rel")}
+
+    def _from_state(self, state: dict, arrays: dict[str, np.ndarray]) -> None:
+        mods = self._check_params()
+        if state.get("modalities") != mods:
+            raise ValueError(f"state modalities {state.get('modalities')!r} differ from the parameter {mods!r}")
+        self.modalities_ = mods
+        self._set_k_state(state)
+        nq, nr = len(self._feature_names(False)), len(self._feature_names(True))
+        if state.get("quad_features") != nq or state.get("rel_features") != nr:
+            raise ValueError(f"feature counts {state.get('quad_features')}/{state.get('rel_features')} do not match "
+                             f"the encoding ({nq}/{nr})")
+        self.quad_trees_ = TreeEnsemble.from_arrays(arrays, "quad", nq, len(QUADRANTS))
+        self.rel_trees_ = TreeEnsemble.from_arrays(arrays, "rel", nr, len(RELATIONS))
+        fp = state.get("fingerprint")
+        if not (isinstance(fp, str) and len(fp) == 64):
+            raise ValueError("fingerprint is not a SHA-256 hex digest")
+        self.fingerprint_ = fp
+        self.n_scenes_ = int(state["n_scenes"])
+        self.feature_names_ = self._feature_names(pair=False)
+        self.rel_feature_names_ = self._feature_names(pair=True)
+
+    def _k_state(self) -> dict:
+        raise NotImplementedError
+
+    def _set_k_state(self, state: dict) -> None:
+        raise NotImplementedError
+
+
+class ForestOrganizer(_ForestOrganizer):
+    """The study's random forests (model ``"forest"``): fixed-K encoding.
+
+    An object's input is its one-hot vector followed by those of the other
+    objects in scene order (a pair's: both objects', then the rest), so a model
+    trained on K-object scenes accepts only K-object scenes; ``forest-anyk``
+    (:class:`AnyKForestOrganizer`) handles any K.
+
+    Parameters: ``modalities`` (any of H, U, V), ``n_estimators`` (trees per
+    forest, 20 as in the study), ``decode`` (``"joint"`` or ``"study"``),
+    ``random_state``.  Learned: ``k_``, ``modalities_``, ``quad_trees_``,
+    ``rel_trees_``, ``feature_names_``, ``rel_feature_names_``,
+    ``fingerprint_``, ``n_scenes_``.
+    """
+
+    _name = "forest"
+
+    def _quad_rows(self, e):
+        return F.fixed_quad_rows(e)
+
+    def _pair_rows(self, e):
+        return F.fixed_pair_rows(e)
+
+    def _feature_names(self, pair):
+        return F.fixed_feature_names(self.modalities_, self.k_, pair)
+
+    def _check_fit_k(self, scenes):
+        ks = sorted({s.k for s in scenes})
+        if len(ks) > 1:
+            raise ValueError(f"forest: the training scenes have {', '.join(map(str, ks))} objects; the study's forest "
+                             "feeds every object of a scene in a fixed order, so all scenes need the same number of "
+                             "objects. Use model 'forest-anyk' for scenes of mixed sizes")
+        if ks[0] < 2:
+            raise ValueError("forest: the training scenes have 1 object; at least 2 are needed to learn relations")
+        self.k_ = ks[0]
+
+    def _check_predict_k(self, scenes):
+        bad = [s for s in scenes if s.k != self.k_]
+        if bad:
+            s = bad[0]
+            more = f" (and {len(bad) - 1} more scenes)" if len(bad) > 1 else ""
+            raise ValueError(f"scene {s.scene} has {s.k} objects{more}, but this forest was trained on "
+                             f"{self.k_}-object scenes and accepts only {self.k_}: its input for an object is its own "
+                             f"one-hot vector followed by those of the other {self.k_ - 1} objects. "
+                             "Use model 'forest-anyk' to organise scenes of any size")
+
+    def _k_state(self):
+        return {"k": self.k_}
+
+    def _set_k_state(self, state):
+        k = state.get("k")
+        if isinstance(k, bool) or not isinstance(k, int) or k < 2:
+            raise ValueError(f"k {k!r} is not an integer >= 2")
+        self.k_ = k
+
+
+class AnyKForestOrganizer(_ForestOrganizer):
+    """Random forests on a permutation-invariant encoding (model ``"forest-anyk"``).
+
+    An object's input is its own one-hot vector plus the mean and the count of
+    the other objects' vectors and K (a pair's: both objects', then the same
+    summary of the rest), so one model trains on scenes of mixed sizes and
+    organises scenes of any size (tested from 2 to 40 objects).  Parameters
+    as :class:`ForestOrganizer`; learned ``ks_`` (the sizes trained on) instead
+    of ``k_``.
+    """
+
+    _name = "forest-anyk"
+
+    def _quad_rows(self, e):
+        return F.anyk_quad_rows(e)
+
+    def _pair_rows(self, e):
+        return F.anyk_pair_rows(e)
+
+    def _feature_names(self, pair):
+        return F.anyk_feature_names(self.modalities_, pair)
+
+    def _check_fit_k(self, scenes):
+        self.ks_ = tuple(sorted({s.k for s in scenes}))
+
+    def _check_predict_k(self, scenes):
+        pass
+
+    def _k_state(self):
+        return {"ks": list(self.ks_)}
+
+    def _set_k_state(self, state):
+        ks = state.get("ks")
+        if not isinstance(ks, list) or not ks or not all(isinstance(k, int) and k >= 1 for k in ks):
+            raise ValueError(f"ks {ks!r} is not a list of scene sizes")
+        self.ks_ = tuple(ks)
+
+
+def argmax_relations(probs: RelationProbs) -> Relations:
+    """Each object's most probable quadrant and each ordered pair's most probable relation, undecoded.
+
+    This is how the study scored its forests (each classifier on its own), so
+    the result may be inconsistent; use :meth:`_ForestOrganizer.predict` for a
+    consistent scene.
+    """
+    ids = probs.ids
+    quad = {o: QUADRANTS[int(np.argmax(probs.quad[i]))] for i, o in enumerate(ids)}
+    best = np.argmax(probs.dir, axis=2)
+    rel = {(a, b): RELATIONS[int(best[i, j])] for i, a in enumerate(ids) for j, b in enumerate(ids) if i != j}
+    return Relations(quad=quad, dir=rel)

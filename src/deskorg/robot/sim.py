@@ -1,0 +1,449 @@
+"""Prove a pick-and-place plan in a physics simulation (MuJoCo, headless).
+
+The desk is a static slab whose top is z = 0; every object is a free rigid
+body, a cylinder when its shape is ``cylinder`` and a box otherwise, with its
+footprint, height and mass from the plan (defaults when the scene gave none).
+Containers are solid, so what goes IN one rests on its top, as the planner
+assumes.  The gripper is a mocap-driven end-effector: it moves along straight
+segments at a fixed speed, and grasping switches on a weld constraint between
+it and the object (at their relative pose at that moment), releasing switches it
+off.  After the last step the objects settle, and :class:`SimResult` says how far
+each ended from its goal and whether the final desk, annotated, has the goal's
+relations.
+
+mujoco is imported only inside the functions here, so ``import deskorg`` works
+without the ``robot`` extra.  Frames come from MuJoCo's offscreen renderer
+(``MUJOCO_GL`` defaults to ``egl``; ``osmesa`` also works where installed); when
+no GL backend works, frames are top-down drawings by :mod:`deskorg.render` of
+the simulated positions, one per step, and :attr:`SimResult.renderer` says so.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+import sys
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..core.annotation import relations
+from ..core.domain import Scene
+from ..core.files import atomic_write_bytes
+from ..core.geometry import bounds, centre
+from .planner import Plan, height, mass, resting_heights
+
+#: the study's demonstration criterion: every object within 2 cm of its goal
+ERROR_LIMIT = 0.02
+#: an object tilted more than this (degrees) has fallen over
+TILT_LIMIT = 20.0
+DESK_THICKNESS = 0.03
+#: gripper speed (m/s) and the pauses (s) around grasping and releasing
+SPEED = 0.3
+GRASP_PAUSE = 0.15
+RELEASE_PAUSE = 0.3
+SETTLE = 0.5
+#: the released object is let go this far (m) above its resting height
+DROP = 0.002
+
+_RGBA = {"red": "0.84 0.15 0.16 1", "blue": "0.12 0.47 0.71 1", "black": "0.2 0.2 0.2 1",
+         "green": "0.17 0.63 0.17 1", "yellow": "0.95 0.78 0.06 1"}
+_GREY = "0.63 0.63 0.63 1"
+
+
+@dataclass
+class SimResult:
+    """What the simulation found: final poses per object, errors against the goal, the relations check."""
+
+    plan: Plan
+    final: dict[str, tuple[float, float, float]]
+    tilt_deg: dict[str, float]
+    errors: dict[str, float]
+    relations_match: bool
+    mismatches: list[str]
+    sim_time: float
+    frames: list[np.ndarray] = field(default_factory=list, repr=False)
+    renderer: str = "none"
+    limit: float = ERROR_LIMIT
+    n_frames: int = 0
+
+    @property
+    def max_error(self) -> float:
+        return max(self.errors.values(), default=0.0)
+
+    @property
+    def ok(self) -> bool:
+        """Every goal object within ``limit`` of its goal, upright, and the goal relations exact."""
+        return (self.max_error <= self.limit and self.relations_match
+                and all(t <= TILT_LIMIT for oid, t in self.tilt_deg.items() if oid in self.errors))
+
+    def final_scene(self) -> Scene:
+        """The goal scene with every object at its simulated position (relations recomputed)."""
+        return final_scene(self.plan.goal, self.final)
+
+    def report(self) -> dict:
+        """The ``--report`` mapping: ``{"objects": [{"id", "error_m", ...}], "relations_match", ...}``."""
+        objs = []
+        for o in self.plan.goal.objects:
+            x, y, z = self.final[o.id]
+            objs.append({"id": o.id, "error_m": round(self.errors[o.id], 6), "x": round(x, 6), "y": round(y, 6),
+                         "z": round(z, 6), "tilt_deg": round(self.tilt_deg[o.id], 3)})
+        return {"objects": objs, "relations_match": self.relations_match, "mismatches": self.mismatches,
+                "max_error_m": round(self.max_error, 6), "error_limit_m": self.limit, "ok": self.ok,
+                "steps": len(self.plan.steps), "sim_time_s": round(self.sim_time, 3), "renderer": self.renderer,
+                "frames": self.n_frames}
+
+
+def final_scene(goal: Scene, final: dict[str, tuple[float, float, float]]) -> Scene:
+    """``goal`` with its objects moved to ``final`` x, y, annotated."""
+    objs = tuple(o.moved(final[o.id][0], final[o.id][1]) for o in goal.objects)
+    moved = goal.with_objects(objs)
+    return moved.with_objects(objs, relations(moved))
+
+
+def compare_relations(goal: Scene, final: Scene) -> list[str]:
+    """Every quadrant and pairwise relation of the goal placement that ``final`` does not have."""
+    want, got = relations(goal), relations(final)
+    out = [f"{oid}: quadrant {q} wanted, got {got.quad[oid]}" for oid, q in want.quad.items() if got.quad[oid] != q]
+    out += [f"{a} {b}: {r} wanted, got {got.dir[(a, b)]}" for (a, b), r in want.dir.items() if got.dir[(a, b)] != r]
+    return out
+
+
+def build_mjcf(plan: Plan) -> str:
+    """The MuJoCo model (MJCF XML) of the plan's desk and objects at their start poses, and the gripper."""
+    desk = plan.current.desk
+    z0 = resting_heights(plan.current)
+    bodies, welds = [], []
+    for o in plan.current.objects:
+        x, y = centre(o)
+        bx0, by0, bx1, by1 = bounds(o)
+        w, d, h = bx1 - bx0, by1 - by0, height(o)
+        rgba = _RGBA.get(o.color, _GREY)
+        if o.shape == "cylinder":
+            geom = f'type="cylinder" size="{min(w, d) / 2:.6f} {h / 2:.6f}"'
+        else:
+            geom = f'type="box" size="{w / 2:.6f} {d / 2:.6f} {h / 2:.6f}"'
+        bodies.append(f'<body name="obj:{o.id}" pos="{x:.6f} {y:.6f} {z0[o.id]:.6f}"><freejoint/>'
+                      f'<geom {geom} mass="{mass(o):.6f}" rgba="{rgba}" friction="1 0.01 0.001" condim="4"/></body>')
+        welds.append(f'<weld name="grasp:{o.id}" body1="gripper" body2="obj:{o.id}" active="false" '
+                     'solref="0.01 1"/>')
+    size = max(desk.width, desk.depth)
+    return f"""<mujoco model="deskorg">
+  <option timestep="0.002" gravity="0 0 -9.81"/>
+  <visual><global offwidth="1280" offheight="960"/><quality shadowsize="1024"/></visual>
+  <asset><texture name="grid" type="2d" builtin="checker" rgb1=".85 .85 .85" rgb2=".8 .8 .8" width="64" height="64"/>
+    <material name="floor" texture="grid" texrepeat="8 8"/></asset>
+  <worldbody>
+    <light pos="0 {-size:.3f} {2 * size:.3f}" dir="0 0.4 -1" diffuse=".8 .8 .8"/>
+    <geom name="floor" type="plane" size="{2 * size:.3f} {2 * size:.3f} 0.1" pos="0 0 -0.75" material="floor"/>
+    <geom name="desk" type="box" size="{desk.width / 2:.6f} {desk.depth / 2:.6f} {DESK_THICKNESS / 2}"
+          pos="0 0 {-DESK_THICKNESS / 2}" rgba=".95 .91 .85 1" friction="1 0.01 0.001"/>
+    <geom name="quad-x" type="box" size="{desk.width / 2:.6f} 0.002 0.0005" pos="0 0 0.0005" rgba=".55 .43 .28 1"
+          contype="0" conaffinity="0"/>
+    <geom name="quad-y" type="box" size="0.002 {desk.depth / 2:.6f} 0.0005" pos="0 0 0.0005" rgba=".55 .43 .28 1"
+          contype="0" conaffinity="0"/>
+    <body name="gripper" mocap="true" pos="0 0 0.4">
+      <geom type="box" size="0.02 0.02 0.01" pos="0 0 0.01" rgba=".2 .2 .25 .8" contype="0" conaffinity="0"/>
+      <geom type="cylinder" size="0.006 0.15" pos="0 0 0.17" rgba=".5 .5 .55 .8" contype="0" conaffinity="0"/>
+    </body>
+    {chr(10).join('    ' + b for b in bodies)}
+  </worldbody>
+  <equality>
+    {chr(10).join('    ' + w for w in welds)}
+  </equality>
+</mujoco>
+"""
+
+
+class _Frames:
+    """Collects frames at a fixed rate of simulated time from MuJoCo's renderer, or by deskorg.render."""
+
+    def __init__(self, mujoco, model, data, plan: Plan, fps: int, size: tuple[int, int], body_ids, sink=None):
+        self.data, self.plan = data, plan
+        self.fps, self.frames, self.next_t = fps, [], 0.0
+        self.sink, self.count = sink, 0
+        self.body_ids = body_ids
+        self.renderer = None
+        self.kind = "none"
+        if fps <= 0:
+            return
+        w, h = size
+        fallback = "deskorg.render top-down, one frame per step (no MuJoCo GL backend"
+        if gl_backend() is None:
+            self.kind = fallback + ")"
+        else:
+            try:
+                self.renderer = mujoco.Renderer(model, height=h, width=w)
+                self.kind = f"mujoco ({gl_backend()})"
+            except Exception as e:  # the GL backend failed after all
+                self.kind = f"{fallback}: {type(e).__name__})"
+        desk = plan.current.desk
+        self.cam = mujoco.MjvCamera()
+        self.cam.lookat[:] = (0.0, 0.0, 0.0)
+        self.cam.distance = 1.0 * max(desk.width, desk.depth)
+        self.cam.azimuth, self.cam.elevation = 90.0, -55.0
+
+    def tick(self, force: bool = False) -> None:
+        """Take a frame if one is due (MuJoCo renderer), or when ``force`` (either)."""
+        if self.fps <= 0:
+            return
+        if self.renderer is not None:
+            if force or self.data.time + 1e-9 >= self.next_t:
+                self.renderer.update_scene(self.data, camera=self.cam)
+                self._emit(self.renderer.render().copy())
+                self.next_t += 1.0 / self.fps
+        elif force:
+            self._emit(self._topdown())
+
+    def _emit(self, frame: np.ndarray) -> None:
+        # With a sink (a video or PNG writer) frames stream out instead of piling up in memory.
+        if self.sink is not None:
+            self.sink(frame)
+        else:
+            self.frames.append(frame)
+        self.count += 1
+
+    def _topdown(self) -> np.ndarray:
+        import imageio.v3 as iio
+
+        from ..render import scene_png
+
+        final = {oid: tuple(self.data.xpos[b]) for oid, b in self.body_ids.items()}
+        now = final_scene_all(self.plan.current, final)
+        return iio.imread(io.BytesIO(scene_png(now, f"{self.plan.goal.scene}  t = {self.data.time:.1f} s")))
+
+    def close(self) -> None:
+        if self.renderer is not None:
+            self.renderer.close()
+
+
+def final_scene_all(scene: Scene, final: dict[str, tuple[float, float, float]]) -> Scene:
+    """``scene`` with its objects at the simulated x, y (no relations)."""
+    return scene.with_objects(o.moved(final[o.id][0], final[o.id][1]) for o in scene.objects)
+
+
+def import_mujoco():
+    """Import mujoco for headless use: ``MUJOCO_GL`` defaults to ``egl``, and to ``disable`` (no
+    rendering) when the EGL libraries cannot even be loaded.  The backend is fixed at mujoco's first
+    import, so a process that imported mujoco earlier keeps its choice."""
+    if "mujoco" in sys.modules:
+        return sys.modules["mujoco"]
+    defaulted = "MUJOCO_GL" not in os.environ
+    if defaulted:
+        os.environ["MUJOCO_GL"] = "egl"
+    try:
+        import mujoco
+    except ImportError as e:  # pragma: no cover - depends on the install
+        raise RuntimeError("simulate-robot needs MuJoCo: pip install 'deskorg[robot]'") from e
+    except Exception:  # pragma: no cover - a broken GL stack on import
+        if not defaulted:
+            raise
+        for name in [m for m in sys.modules if m == "mujoco" or m.startswith("mujoco.")]:
+            del sys.modules[name]
+        os.environ["MUJOCO_GL"] = "disable"
+        import mujoco
+    return mujoco
+
+
+_GL: list[str | None] = []  # the probe's answer, once asked
+
+
+def gl_backend() -> str | None:
+    """The working MuJoCo GL backend (e.g. ``"egl"``), or ``None`` when offscreen rendering fails here.
+
+    Probed once per process: after a failed GL start MuJoCo must not try again (it can abort).
+    """
+    if not _GL:
+        mujoco = import_mujoco()
+        try:
+            model = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size="0.1"/></worldbody></mujoco>')
+            mujoco.Renderer(model, height=16, width=16).close()
+            _GL.append(os.environ.get("MUJOCO_GL", "default"))
+        except Exception:
+            _GL.append(None)
+    return _GL[0]
+
+
+def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), speed: float = SPEED,
+                  settle: float = SETTLE, limit: float = ERROR_LIMIT, place_noise: float = 0.0,
+                  random_state: int | None = 0, on_step: Callable[[int, int], None] | None = None,
+                  on_frame: Callable[[np.ndarray], None] | None = None) -> SimResult:
+    """Execute ``plan`` in MuJoCo and measure the outcome (see the module docstring).
+
+    ``fps`` > 0 records frames at that many per simulated second (``size`` = width, height).
+    ``place_noise`` > 0 models an imprecise arm: every set-down lands off its place pose by a
+    Gaussian offset of that standard deviation (m) per axis, drawn from ``random_state``.
+    ``on_step(done, total)`` is called after each executed step (for progress bars); with
+    ``on_frame(frame)`` each frame goes there instead of into :attr:`SimResult.frames`.
+    """
+    w, h = size
+    if fps > 0 and not (16 <= w <= 1280 and 16 <= h <= 960):
+        raise ValueError(f"frame size {w}x{h} is outside 16x16 .. 1280x960")
+    if not (place_noise >= 0 and math.isfinite(place_noise)):
+        raise ValueError(f"place_noise {place_noise!r} must be a non-negative number (metres)")
+    rng = np.random.default_rng(random_state)
+    mujoco = import_mujoco()
+    if speed <= 0 or settle < 0:
+        raise ValueError(f"speed {speed!r} must be positive and settle {settle!r} non-negative")
+    model = mujoco.MjModel.from_xml_string(build_mjcf(plan))
+    data = mujoco.MjData(model)
+    dt = model.opt.timestep
+    bid = {o.id: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"obj:{o.id}") for o in plan.current.objects}
+    eid = {o.id: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_EQUALITY, f"grasp:{o.id}") for o in plan.current.objects}
+    grip = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "gripper")
+    mocap = model.body_mocapid[grip]
+    mujoco.mj_forward(model, data)
+    frames = _Frames(mujoco, model, data, plan, fps, size, bid, on_frame)
+
+    def run(seconds: float) -> None:
+        for _ in range(max(1, int(round(seconds / dt)))):
+            mujoco.mj_step(model, data)
+            frames.tick()
+
+    def go(target: Sequence[float]) -> None:
+        start = data.mocap_pos[mocap].copy()
+        target = np.asarray(target, dtype=float)
+        n = max(1, int(math.ceil(float(np.linalg.norm(target - start)) / (speed * dt))))
+        for i in range(1, n + 1):
+            data.mocap_pos[mocap] = start + (target - start) * (i / n)
+            mujoco.mj_step(model, data)
+            frames.tick()
+
+    def grasp(oid: str) -> None:
+        # Weld at the current relative pose: the object's pose in the gripper frame.
+        b = bid[oid]
+        qe_inv = np.zeros(4)
+        mujoco.mju_negQuat(qe_inv, data.xquat[grip])
+        rel = np.zeros(3)
+        mujoco.mju_rotVecQuat(rel, data.xpos[b] - data.xpos[grip], qe_inv)
+        rq = np.zeros(4)
+        mujoco.mju_mulQuat(rq, qe_inv, data.xquat[b])
+        e = eid[oid]
+        model.eq_data[e, 0:3] = 0.0
+        model.eq_data[e, 3:6] = rel
+        model.eq_data[e, 6:10] = rq
+        data.eq_active[e] = 1
+
+    run(0.2)  # let the start scene come to rest
+    frames.tick(force=True)
+    for n, s in enumerate(plan.steps, start=1):
+        h = height(plan.current.object(s.object))
+        top = h / 2  # the gripper holds the object at its top face
+        travel = max(s.pick.z, s.place.z) + s.approach + top
+        go((s.pick.x, s.pick.y, travel))
+        go((s.pick.x, s.pick.y, s.pick.z + top))
+        grasp(s.object)
+        run(GRASP_PAUSE)
+        go((s.pick.x, s.pick.y, travel))
+        dx, dy = rng.normal(0.0, place_noise, 2) if place_noise > 0 else (0.0, 0.0)
+        px, py = s.place.x + dx, s.place.y + dy
+        go((px, py, travel))
+        go((px, py, s.place.z + top + DROP))
+        run(RELEASE_PAUSE)
+        data.eq_active[eid[s.object]] = 0
+        run(GRASP_PAUSE)
+        go((px, py, travel))
+        frames.tick(force=frames.renderer is None)
+        if on_step is not None:
+            on_step(n, len(plan.steps))
+    run(settle)
+    frames.tick(force=True)
+    frames.close()
+
+    final = {oid: tuple(float(v) for v in data.xpos[b]) for oid, b in bid.items()}
+    tilt = {}
+    for oid, b in bid.items():
+        zz = float(data.xmat[b].reshape(3, 3)[2, 2])  # cosine between the body's z axis and the world's
+        tilt[oid] = math.degrees(math.acos(max(-1.0, min(1.0, zz))))
+    goal = plan.goal
+    errors = {o.id: math.hypot(final[o.id][0] - centre(o)[0], final[o.id][1] - centre(o)[1]) for o in goal.objects}
+    mism = compare_relations(goal, final_scene(goal, final))
+    return SimResult(plan, final, tilt, errors, not mism, mism, float(data.time), frames.frames, frames.kind, limit,
+                     frames.count)
+
+
+class FrameWriter:
+    """A frame sink writing ``frame-0000.png``, ``frame-0001.png``... into ``directory``, each atomically."""
+
+    def __init__(self, directory: str | os.PathLike):
+        self.directory, self.paths = Path(directory), []
+
+    def __call__(self, frame: np.ndarray) -> None:
+        import imageio.v3 as iio
+
+        p = self.directory / f"frame-{len(self.paths):04d}.png"
+        atomic_write_bytes(p, iio.imwrite("<bytes>", np.asarray(frame)[..., :3], extension=".png"))
+        self.paths.append(p)
+
+
+def write_frames(frames: Sequence[np.ndarray], directory: str | os.PathLike) -> list[Path]:
+    """Write frames as PNGs into ``directory`` (see :class:`FrameWriter`); returns their paths."""
+    sink = FrameWriter(directory)
+    for f in frames:
+        sink(f)
+    return sink.paths
+
+
+class VideoWriter:
+    """A frame sink writing an mp4 (H.264 via imageio-ffmpeg); the file appears only on a clean ``close``.
+
+    Use as a context manager; on an exception the partial video is removed and ``path`` is untouched.
+    """
+
+    def __init__(self, path: str | os.PathLike, fps: int = 10):
+        self.path, self.fps, self.count = Path(path), fps, 0
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, self.tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".mp4", dir=self.path.parent)
+        os.close(fd)
+        self._writer, self._shape = None, None
+
+    def __call__(self, frame: np.ndarray) -> None:
+        import imageio.v2 as iio2
+
+        f = np.asarray(frame)[..., :3]
+        if self._writer is None:
+            # H.264 wants one even frame size: every frame is fitted to the first's, rounded up to even.
+            h, w = f.shape[:2]
+            self._shape = (h + h % 2, w + w % 2)
+            self._writer = iio2.get_writer(self.tmp, fps=self.fps, codec="libx264", macro_block_size=1,
+                                           ffmpeg_log_level="error")
+        h, w = self._shape
+        f = f[:h, :w]
+        self._writer.append_data(np.pad(f, ((0, h - f.shape[0]), (0, w - f.shape[1]), (0, 0)), mode="edge"))
+        self.count += 1
+
+    def close(self) -> None:
+        if self._writer is None:
+            os.unlink(self.tmp)
+            raise ValueError("no frames to write")
+        self._writer.close()
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(self.tmp, 0o666 & ~umask)
+        os.replace(self.tmp, self.path)
+
+    def abort(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+        if os.path.exists(self.tmp):
+            os.unlink(self.tmp)
+
+    def __enter__(self) -> "VideoWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+def write_video(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: int = 10) -> None:
+    """Write frames as an mp4 (see :class:`VideoWriter`), atomically."""
+    with VideoWriter(path, fps) as sink:
+        for f in frames:
+            sink(f)

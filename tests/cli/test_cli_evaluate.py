@@ -1,0 +1,90 @@
+"""`deskorg evaluate`: options, outputs, --json, errors."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+import deskorg
+from deskorg.cli import main
+from deskorg.core.scenefile import write_scenes
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    path = tmp_path_factory.mktemp("data") / "study.jsonl"
+    write_scenes(path, deskorg.simulate_study(participants=2, scenes=6, objects=4, seed=5))
+    return path
+
+
+def test_evaluate_writes_results_and_prints_aggregates(data, tmp_path):
+    out = tmp_path / "res"
+    r = run("evaluate", data, "--models", "random", "--modalities", "V,hv", "--folds", "2", "--jobs", "1",
+            "-o", out, "--json")
+    assert r.exit_code == 0, r.output
+    aggs = json.loads(r.stdout)
+    assert {(a["model"], a["modalities"], a["person"]) for a in aggs} == {
+        ("random", m, p) for m in ("V", "HV") for p in (None, "p01", "p02")}
+    for name in ("results.json", "results.csv", "report.md", "report.html", "modalities-tailored.png"):
+        assert (out / name).is_file()
+    d = json.loads((out / "results.json").read_text())
+    assert d["config"]["models"] == ["random"] and d["config"]["data"]["source"] == str(data)
+    assert "random V: " not in r.stdout  # status lines go to stderr, stdout stays JSON
+
+
+def test_same_seed_same_results(data, tmp_path):
+    for name in ("a", "b"):
+        assert run("evaluate", data, "--models", "random", "--modalities", "HUV", "--folds", "3",
+                   "--protocol", "generalized,lopo", "--seed", "7", "--jobs", "1", "-o", tmp_path / name).exit_code == 0
+    a, b = (json.loads((tmp_path / n / "results.json").read_text()) for n in ("a", "b"))
+    a.pop("run"), b.pop("run")
+    assert a == b and {x["protocol"] for x in a["aggregates"]} == {"generalized", "lopo"}
+
+
+def test_noise_protocol_needs_no_data(tmp_path):
+    r = run("evaluate", "--protocol", "noise", "--models", "random", "--modalities", "V", "--folds", "2",
+            "--noise-levels", "0,0.25", "--noise-scenes", "4", "--jobs", "1", "-o", tmp_path, "--json")
+    assert r.exit_code == 0, r.output
+    assert sorted(a["noise"] for a in json.loads(r.stdout)) == [0.0, 0.25]
+    assert (tmp_path / "noise.png").is_file()
+
+
+@pytest.mark.parametrize("args,message", [
+    (("--models", "forest,nosuch"), "'nosuch' is not known; expected one of"),
+    (("--modalities", "V,Q"), "'Q' is not a modality"),
+    (("--protocol", "bogus"), "protocol 'bogus' is not known"),
+    (("--folds", "7"), "6 scenes cannot be split into 7 folds"),
+    (("--backend", "dask"), "needs --scheduler"),
+    (("--noise-levels", "0,x", "--protocol", "noise"), "--noise-levels"),
+    (("--compare", "random:V"), "expected two conditions"),
+])
+def test_bad_options_exit_2_and_write_nothing(data, tmp_path, args, message):
+    out = tmp_path / "res"
+    r = run("evaluate", data, "--models", "random", "-o", out, *args)
+    assert r.exit_code == 2
+    assert message in r.stderr
+    assert not out.exists()
+
+
+def test_bad_data_file_is_reported_with_its_line(tmp_path):
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"scene": "s1", "objects": [{"id": "o1", "color": "purple"}]}\n')
+    r = run("evaluate", bad, "--models", "random", "-o", tmp_path / "res")
+    assert r.exit_code == 2 and "bad.jsonl:1" in r.stderr and "purple" in r.stderr
+    assert not (tmp_path / "res").exists()
+
+
+def test_model_parameters_from_the_command_line(data, tmp_path):
+    r = run("evaluate", data, "--models", "forest", "--modalities", "HV", "--folds", "2", "--jobs", "1",
+            "--param", "forest.decode=study", "--param", "forest.n_estimators=4", "-o", tmp_path)
+    assert r.exit_code == 0, r.output
+    cfg = json.loads((tmp_path / "results.json").read_text())["config"]
+    assert cfg["model_params"] == {"forest": {"decode": "study", "n_estimators": 4}}
+    r = run("evaluate", data, "--models", "random", "--param", "random", "-o", tmp_path / "x")
+    assert r.exit_code == 2 and "expected MODEL.NAME=VALUE" in r.stderr

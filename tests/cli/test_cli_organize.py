@@ -1,0 +1,204 @@
+"""`deskorg train` and `deskorg organize`, in process (click's runner) and through a pipe."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import pytest
+from click.testing import CliRunner
+
+from deskorg.cli import main
+from deskorg.core.annotation import relations as annotate_relations
+from deskorg.core.datasets import study_path
+from deskorg.core.scenefile import dumps_scene, parse_scenes
+from deskorg.models.registry import read_meta
+
+
+@pytest.fixture(scope="module")
+def p01_model(tmp_path_factory):
+    path = tmp_path_factory.mktemp("m") / "p01.model"
+    r = CliRunner().invoke(main, ["train", str(study_path()), "--model", "forest", "--modalities", "HV",
+                                  "--person", "p01", "--seed", "3", "-o", str(path)])
+    assert r.exit_code == 0, r.output
+    return path
+
+
+@pytest.fixture(scope="module")
+def new_desks(tmp_path_factory):
+    scenes = parse_scenes(study_path().read_text().splitlines())
+    path = tmp_path_factory.mktemp("d") / "new.jsonl"
+    # p01's own desks, unplaced: realisable relations are known to exist for them.
+    path.write_text("".join([dumps_scene(s.unplaced()) + "\n" for s in scenes if s.person == "p01"][:10]))
+    return path
+
+
+def test_train_tailored_records_what_it_learned_from(p01_model):
+    meta = read_meta(p01_model)
+    assert meta["model"] == "forest" and meta["modalities"] == "HV" and meta["k"] == 7
+    assert meta["params"]["random_state"] == 3
+    assert meta["state"]["n_scenes"] == 30
+
+
+def test_train_unknown_person_lists_the_known_ones(tmp_path):
+    r = CliRunner().invoke(main, ["train", str(study_path()), "--person", "p99", "-o", str(tmp_path / "m")])
+    assert r.exit_code == 2
+    assert "--person 'p99': no scenes of that person" in r.output and "p01, p02" in r.output
+    assert not (tmp_path / "m").exists()
+
+
+def test_organize_writes_placed_scenes_with_relations_and_pictures(p01_model, new_desks, tmp_path):
+    out, pics = tmp_path / "out.jsonl", tmp_path / "pics"
+    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(new_desks), "-o", str(out),
+                                  "--png", str(pics), "--decode", "study"])
+    assert r.exit_code == 0, r.output
+    assert "conflicts met" in r.output and "study decoding" in r.output
+    got = parse_scenes(out.read_text().splitlines())
+    src = parse_scenes(new_desks.read_text().splitlines())
+    assert [s.scene for s in got] == [s.scene for s in src]
+    for s in got:
+        assert s.placed and s.relations is not None
+        assert annotate_relations(s) == s.relations
+    assert sorted(p.name for p in pics.iterdir()) == sorted(f"{s.scene}.png" for s in src)
+
+
+def test_organize_in_a_pipe(p01_model, new_desks):
+    first = new_desks.read_text().splitlines()[0]
+    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), "-"], input=first + "\n")
+    assert r.exit_code == 0, r.stderr
+    (s,) = parse_scenes(r.stdout.splitlines())
+    assert s.placed and json.loads(first)["scene"] == s.scene
+    assert "conflicts met" in r.stderr and "conflicts" not in r.stdout
+
+
+def test_organize_names_the_missing_attribute_and_objects(p01_model, tmp_path):
+    line = json.loads(study_path().read_text().splitlines()[0])
+    for o in line["objects"]:
+        if o["id"] in ("o2", "o5"):
+            del o["weight"]
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text(json.dumps(line) + "\n")
+    out = tmp_path / "out.jsonl"
+    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(bad), "-o", str(out)])
+    assert r.exit_code == 2
+    assert "objects o2, o5 have no weight, which modalities HV need" in r.output
+    assert not out.exists()
+
+
+def test_organize_wrong_k_names_the_any_k_model(p01_model, tmp_path):
+    line = json.loads(study_path().read_text().splitlines()[0])
+    line["objects"] = line["objects"][:5]
+    del line["relations"]
+    f = tmp_path / "five.jsonl"
+    f.write_text(json.dumps(line) + "\n")
+    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(f)])
+    assert r.exit_code == 2 and "accepts only 7" in r.output and "forest-anyk" in r.output
+
+
+def test_random_and_anyk_models_through_the_cli(tmp_path, new_desks):
+    for model in ("random", "forest-anyk"):
+        path = tmp_path / f"{model}.model"
+        r = CliRunner().invoke(main, ["train", str(study_path()), "--model", model, "--modalities", "HUV",
+                                      "--person", "p01", "-o", str(path)])
+        assert r.exit_code == 0, r.output
+        assert "tailored to p01" in r.output
+        r = CliRunner().invoke(main, ["organize", "--model", str(path), str(new_desks)])
+        assert r.exit_code == 0, r.stderr
+        assert len(parse_scenes(r.stdout.splitlines())) == 10
+
+
+def test_organize_refuses_a_file_that_is_not_a_model(tmp_path, new_desks):
+    junk = tmp_path / "junk.model"
+    junk.write_bytes(b"not a model")
+    r = CliRunner().invoke(main, ["organize", "--model", str(junk), str(new_desks)])
+    assert r.exit_code == 2 and "not a deskorg model file" in r.output
+
+
+def test_train_without_person_is_generalized(tmp_path):
+    path = tmp_path / "all.model"
+    r = CliRunner().invoke(main, ["train", str(study_path()), "--model", "random", "-o", str(path)])
+    assert r.exit_code == 0 and "generalized" in r.output
+    assert read_meta(path)["state"]["n_scenes"] == 330
+
+
+def test_a_real_shell_pipe(p01_model, new_desks):
+    import shutil
+    import subprocess
+    exe = shutil.which("deskorg") or str(__import__("pathlib").Path(sys.executable).with_name("deskorg"))
+    text = "\n".join(new_desks.read_text().splitlines()[:2]) + "\n"
+    done = subprocess.run(f"'{exe}' organize --model '{p01_model}' - | '{exe}' annotate -", shell=True,
+                          input=text, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert [s.scene for s in parse_scenes(done.stdout.splitlines())] == ["p01-s01", "p01-s02"]
+
+
+def _line(n=0):
+    return json.loads(study_path().read_text().splitlines()[n])
+
+
+def test_unplaceable_scene_stops_the_run_or_is_left_out_with_keep_going(p01_model, tmp_path):
+    good, huge = _line(0), _line(1)
+    for o in huge["objects"]:
+        o["w"], o["d"] = 0.7, 0.4  # seven of these cannot share a 1.6 x 0.9 desk
+    f = tmp_path / "in.jsonl"
+    f.write_text(json.dumps(good) + "\n" + json.dumps(huge) + "\n")
+    out = tmp_path / "out.jsonl"
+    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(f), "-o", str(out)])
+    assert r.exit_code == 2 and huge["scene"] in r.output and not out.exists()
+    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(f), "-o", str(out), "--keep-going"])
+    assert r.exit_code == 1 and f"1 scenes left out (could not be laid out): {huge['scene']}" in r.output
+    assert [s.scene for s in parse_scenes(out.read_text().splitlines())] == [good["scene"]]
+
+
+def test_a_polygon_footprint_without_w_and_d_is_used(p01_model, tmp_path):
+    line = _line(0)
+    o = line["objects"][0]
+    x, y, w, d = o.pop("x"), o.pop("y"), o.pop("w"), o.pop("d")
+    o["x"], o["y"] = x, y
+    o["polygon"] = [[x - w / 2, y - d / 2], [x + w / 2, y - d / 2], [x + w / 2, y + d / 2], [x - w / 2, y + d / 2]]
+    f = tmp_path / "poly.jsonl"
+    f.write_text(json.dumps(line) + "\n")
+    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(f)])
+    assert r.exit_code == 0, r.output
+    (s,) = parse_scenes(r.stdout.splitlines())
+    got = s.object(o["id"])
+    assert got.polygon is None and abs(got.w - w) < 1e-9 and abs(got.d - d) < 1e-9
+
+
+def test_a_bad_png_directory_fails_before_the_output_is_replaced(p01_model, new_desks, tmp_path):
+    out = tmp_path / "organised.jsonl"
+    out.write_text("keep me\n")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(new_desks), "-o", str(out),
+                                  "--png", str(blocker / "pics")])
+    assert r.exit_code == 2 and "--png" in r.stderr and "cannot create the directory" in r.stderr
+    assert out.read_text() == "keep me\n"
+
+
+def test_train_bad_modalities_fail_before_training(tmp_path):
+    r = CliRunner().invoke(main, ["train", str(study_path()), "--modalities", "HXZ", "-o", str(tmp_path / "m")])
+    assert r.exit_code == 2 and "'X', 'Z' is not a modality" in r.stderr and "training" not in r.stderr
+
+
+def test_an_unresolved_scene_is_reported_with_its_cause(p01_model, new_desks, tmp_path, monkeypatch):
+    # a decoder out of budget leaves pairs NONE/NONE in one quadrant; the error must say so, not only list pairs
+    from dataclasses import replace
+
+    import deskorg.cli.organize as cli_organize
+    from deskorg.core.domain import Relations
+
+    real = cli_organize.decode_fn
+
+    def stuck(probs, scene, method):
+        r = real(probs, scene, method)
+        ids = scene.ids
+        quad = {i: 1 for i in ids}
+        rel = {(a, b): "NONE" for a in ids for b in ids if a != b}
+        return replace(r, relations=Relations(quad=quad, dir=rel), conflicts=3, resolved=1)
+
+    monkeypatch.setattr(cli_organize, "decode_fn", stuck)
+    out = tmp_path / "o.jsonl"
+    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(new_desks), "-o", str(out)])
+    assert r.exit_code == 2 and not out.exists()
+    assert "could not resolve 2 of its 3 conflicts, so the scene cannot be laid out" in r.stderr

@@ -1,0 +1,358 @@
+"""Decoding model probabilities into consistent, realisable relations (both decoders)."""
+
+from __future__ import annotations
+
+import itertools
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from deskorg import DecodeResult, decode, layout, relations
+from deskorg.core.domain import (
+    QUAD_INDEX,
+    REL_INDEX,
+    RELATIONS,
+    Desk,
+    RelationProbs,
+    Relations,
+    Scene,
+)
+from deskorg.core.packing import STUDY_DESK
+from deskorg.organize.constraints import relation_problems
+from deskorg.organize.decoding import DECODERS, realisable
+from deskorg.simulate import simulate_study
+from tests.helpers import box
+from tests.organize.test_layouts import random_scene
+
+_decode_module = sys.modules["deskorg.organize.decoding"]
+
+
+def probs_from(scene: Scene, rng: np.random.Generator | None = None, noise: float = 0.0) -> RelationProbs:
+    """One-hot probabilities of the scene's true relations, mixed with Dirichlet noise."""
+    ids = scene.ids
+    k = len(ids)
+    one_hot = RelationProbs.from_relations(ids, scene.relations)
+    q, d = one_hot.quad, one_hot.dir
+    if noise:
+        q = (1 - noise) * q + noise * rng.dirichlet(np.full(4, 0.3), size=k)
+        d = (1 - noise) * d + noise * rng.dirichlet(np.full(len(RELATIONS), 0.3), size=(k, k))
+    return RelationProbs(ids, q, d)
+
+
+def assert_consistent(scene: Scene, rel: Relations) -> None:
+    ids = scene.ids
+    assert set(rel.quad) == set(ids)
+    assert set(rel.dir) == {(a, b) for a in ids for b in ids if a != b}
+    assert relation_problems(ids, rel, {o.id: o for o in scene.objects}) == []
+    assert realisable(scene, rel)
+
+
+def assert_study_result(scene: Scene, res: DecodeResult) -> None:
+    """Consistent when everything was resolved; otherwise only the unresolved pairs are NONE/NONE in a quadrant."""
+    if res.resolved == res.conflicts:
+        assert_consistent(scene, res.relations)
+        return
+    rel = res.relations
+    problems = relation_problems(scene.ids, rel, {o.id: o for o in scene.objects})
+    assert problems and all("NONE/NONE in one quadrant" in p for p in problems)
+    assert len(problems) == res.conflicts - res.resolved
+
+
+@pytest.mark.parametrize("method", DECODERS)
+def test_true_probabilities_give_the_truth(method):
+    for seed in range(5):
+        truth, unplaced = random_scene(seed, 8)
+        res = decode(probs_from(truth), unplaced, method)
+        assert isinstance(res, DecodeResult) and res.method == method
+        assert res.relations == truth.relations
+        assert (res.conflicts, res.resolved) == (0, 0)
+
+
+@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10**6), k=st.integers(2, 7), noise=st.floats(0.3, 0.7))
+def test_noisy_probabilities_decode_consistently(seed, k, noise):
+    truth, unplaced = random_scene(seed, k)
+    probs = probs_from(truth, np.random.default_rng(seed), noise)
+    study = decode(probs, unplaced, "study")
+    joint = decode(probs, unplaced, "joint")
+    for res in (study, joint):
+        assert 0 <= res.resolved <= res.conflicts <= unplaced.k + unplaced.k * (unplaced.k - 1) // 2
+    assert_consistent(unplaced, joint.relations)
+    assert_study_result(unplaced, study)
+    # the joint decoder maximises the score the study's procedure only approximates
+    assert joint.score >= study.score - 1e-6
+    assert joint.resolved == joint.conflicts
+
+
+def test_the_study_example_conflict():
+    # the study's example: both objects in quadrant 3 and each predicted N of the other
+    scene = Scene("s", (box("o1", 0, 0), box("o2", 0, 0)), STUDY_DESK)
+    q = np.zeros((2, 4))
+    q[:, QUAD_INDEX[3]] = 1.0
+    d = np.full((2, 2, len(RELATIONS)), 0.01)
+    d[0, 1, REL_INDEX["N"]] = 0.9
+    d[1, 0, REL_INDEX["N"]] = 0.6
+    d[1, 0, REL_INDEX["S"]] = 0.3
+    probs = RelationProbs(scene.ids, q, d / d.sum(axis=2, keepdims=True))
+    for method in DECODERS:
+        res = decode(probs, scene, method)
+        assert res.relations.dir[("o1", "o2")] == "N" and res.relations.dir[("o2", "o1")] == "S"
+        assert (res.conflicts, res.resolved) == (1, 1)
+
+
+def test_joint_fixes_a_quadrant_the_study_keeps():
+    # o2 leans to quadrant 2 but every relation says it shares quadrant 1 with o1, east of it
+    scene = Scene("s", (box("o1", 0, 0), box("o2", 0, 0)), STUDY_DESK)
+    q = np.array([[0.9, 0.04, 0.03, 0.03], [0.45, 0.55, 0.0, 0.0]])
+    d = np.full((2, 2, len(RELATIONS)), 0.001)
+    d[0, 1, REL_INDEX["W"]] = 0.99
+    d[1, 0, REL_INDEX["E"]] = 0.99
+    probs = RelationProbs(scene.ids, q, d)
+    study, joint = decode(probs, scene, "study"), decode(probs, scene, "joint")
+    assert study.relations.quad == {"o1": 1, "o2": 2} and study.relations.dir[("o2", "o1")] == "NONE"
+    assert joint.relations.quad == {"o1": 1, "o2": 1} and joint.relations.dir[("o2", "o1")] == "E"
+    assert joint.score > study.score
+
+
+def test_cycle_is_broken_at_its_weakest_link():
+    # a E b, b E c, c E a around a cycle: the least probable link gives way
+    scene = Scene("s", tuple(box(i, 0, 0, w=0.05, d=0.05) for i in "abc"), STUDY_DESK)
+    q = np.zeros((3, 4))
+    q[:, 0] = 1.0
+    d = np.full((3, 3, len(RELATIONS)), 0.005)
+    idx = {"a": 0, "b": 1, "c": 2}
+    for (x, y), p in {("a", "b"): 0.9, ("b", "c"): 0.8, ("c", "a"): 0.6}.items():
+        d[idx[x], idx[y], REL_INDEX["E"]] = p
+        d[idx[y], idx[x], REL_INDEX["W"]] = p
+        d[idx[x], idx[y], REL_INDEX["W"]] = 1 - p
+        d[idx[y], idx[x], REL_INDEX["E"]] = 1 - p
+    probs = RelationProbs(scene.ids, q, d)
+    for method in DECODERS:
+        res = decode(probs, scene, method)
+        assert_consistent(scene, res.relations)
+        assert res.relations.dir[("a", "b")] == "E" and res.relations.dir[("b", "c")] == "E"
+        assert res.relations.dir[("c", "a")] != "E"
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_joint_matches_brute_force_on_three_objects(seed):
+    rng = np.random.default_rng(seed)
+    scene = Scene("s", (box("a", 0, 0, w=0.2, d=0.2), box("b", 0, 0, w=0.05, d=0.05), box("c", 0, 0, w=0.1, d=0.1)),
+                  STUDY_DESK)
+    # probability mass on few values, so that the brute force stays small but conflicts are likely
+    q = rng.dirichlet(np.full(4, 0.4), size=3)
+    q[:, 2:] = 0.0
+    q /= q.sum(axis=1, keepdims=True)
+    d = np.zeros((3, 3, len(RELATIONS)))
+    for i in range(3):
+        for j in range(3):
+            if i != j:
+                support = rng.choice([0, 2, 4, 8, 9], size=2, replace=False)  # E, N, W, IN, NONE
+                d[i, j, support] = rng.dirichlet(np.ones(2))
+    probs = RelationProbs(scene.ids, q, d)
+    # exhaustive search over the support only (other values score the floor and cannot win here)
+    joint = decode(probs, scene, "joint")
+    assert_consistent(scene, joint.relations)
+    assert joint.score == pytest.approx(_brute_force_support(probs, scene), abs=1e-6)
+
+
+def _brute_force_support(probs: RelationProbs, scene: Scene) -> float:
+    """The best score over every consistent, realisable scene with quadrants 1 and 2 (the others have
+    probability 0 here), trying every option of every pair."""
+    ids = scene.ids
+    objects = {o.id: o for o in scene.objects}
+    lq = np.log(np.maximum(probs.quad, _decode_module.PROB_FLOOR))
+    ld = np.log(np.maximum(probs.dir, _decode_module.PROB_FLOOR))
+    options = list(_decode_module._DIR_OPTIONS) + [("IN", "NONE"), ("NONE", "IN"), ("NONE", "NONE")]
+    pairs = [(0, 1), (0, 2), (1, 2)]
+    best = -np.inf
+    for quads in itertools.product((1, 2), repeat=3):
+        base = sum(lq[i, quads[i] - 1] for i in range(3))
+        for choice in itertools.product(options, repeat=3):
+            dirs = {}
+            s = base
+            for (i, j), (rab, rba) in zip(pairs, choice):
+                dirs[(ids[i], ids[j])], dirs[(ids[j], ids[i])] = rab, rba
+                s += ld[i, j, REL_INDEX[rab]] + ld[j, i, REL_INDEX[rba]]
+            if s <= best + 1e-12:
+                continue
+            rel = Relations(quad=dict(zip(ids, quads)), dir=dirs)
+            if not relation_problems(ids, rel, objects) and realisable(scene, rel):
+                best = s
+    return best
+
+
+def test_decoded_scene_lays_out():
+    for seed in range(4):
+        truth, unplaced = random_scene(seed, 7)
+        res = decode(probs_from(truth, np.random.default_rng(seed), 0.5), unplaced)
+        out = layout(unplaced, res.relations)
+        assert relations(out) == res.relations
+
+
+def test_errors_are_clear():
+    truth, unplaced = random_scene(0, 3)
+    probs = probs_from(truth)
+    with pytest.raises(ValueError, match=r"'greedy' is not known; expected one of joint, study"):
+        decode(probs, unplaced, "greedy")
+    other = RelationProbs(tuple(reversed(probs.ids)), probs.quad, probs.dir)
+    with pytest.raises(ValueError, match="rows must follow scene.ids"):
+        decode(other, unplaced)
+    bad = RelationProbs(probs.ids, probs.quad * np.nan, probs.dir)
+    with pytest.raises(ValueError, match="finite"):
+        decode(bad, unplaced)
+
+
+def test_single_object():
+    scene = Scene("s", (box("a", 0, 0),), STUDY_DESK)
+    probs = RelationProbs(("a",), np.array([[0.1, 0.2, 0.6, 0.1]]), np.zeros((1, 1, len(RELATIONS))))
+    for method in DECODERS:
+        res = decode(probs, scene, method)
+        assert res.relations.quad == {"a": 3} and dict(res.relations.dir) == {}
+
+
+def test_triangle_table_agrees_with_the_lp():
+    geo = _decode_module._Geometry(Scene("s", tuple(box(i, 0, 0, w=0.0001, d=0.0001) for i in "abc"), STUDY_DESK))
+    dirs = _decode_module.DIRECTIONS
+    rng = np.random.default_rng(0)
+    for d1, d2, d3 in rng.integers(0, 8, size=(80, 3)):
+        pairs = {("a", "b"): (dirs[d1], dirs[(d1 + 4) % 8]), ("b", "c"): (dirs[d2], dirs[(d2 + 4) % 8]),
+                 ("a", "c"): (dirs[d3], dirs[(d3 + 4) % 8])}
+        lp = geo.witness({"a": 1, "b": 1, "c": 1}, pairs) is not None
+        assert lp == bool(_decode_module._TRIANGLES[d1, d2, d3]), (d1, d2, d3)
+
+
+def test_noisy_scenes_meet_and_resolve_conflicts():
+    met = 0
+    for seed in range(6):
+        truth, unplaced = random_scene(seed, 7)
+        probs = probs_from(truth, np.random.default_rng(seed), 0.6)
+        joint, study = decode(probs, unplaced, "joint"), decode(probs, unplaced, "study")
+        met += joint.conflicts
+        assert joint.optimal and not study.optimal
+        assert joint.score >= study.score - 1e-9
+        assert_consistent(unplaced, joint.relations)
+    assert met > 0
+
+
+@pytest.mark.parametrize("budget", ["JOINT_TIME_LIMIT", "MAX_CUT_ROUNDS"])
+def test_joint_out_of_budget_still_answers(monkeypatch, budget):
+    monkeypatch.setattr(_decode_module, budget, 0)
+    truth, unplaced = random_scene(4, 7)
+    probs = probs_from(truth, np.random.default_rng(4), 0.65)
+    res = decode(probs, unplaced, "joint")
+    study = decode(probs, unplaced, "study")
+    assert res.conflicts, "the scene should need the search (the consistent fast path needs no budget)"
+    # with no budget: the argmax quadrants, each decided by the greedy (or packing) fallback: still a
+    # consistent scene, no longer proven optimal, and its quadrants are the study decoder's
+    assert not res.optimal and res.resolved == res.conflicts
+    assert_consistent(unplaced, res.relations)
+    assert res.relations.quad == study.relations.quad
+    assert set(res.relations.dir) == set(study.relations.dir)
+
+
+_OPTIONS = tuple(_decode_module._DIR_OPTIONS) + (_decode_module._IN_AB, _decode_module._IN_BA)
+_size = st.floats(0.002, 0.5)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(wa=_size, da=_size, wb=_size, db=_size, upright=st.booleans(), option=st.sampled_from(_OPTIONS),
+       desk_w=st.floats(0.3, 2.0), desk_d=st.floats(0.3, 1.2))
+def test_two_object_fast_path_agrees_with_the_lp(wa, da, wb, db, upright, option, desk_w, desk_d):
+    """Two objects alone: the polygon-clip verdict, when it gives one, is the LP's; the cuts are the same."""
+    extra = {"upright": [min(wa, da) / 2, min(wa, da) / 2]} if upright else {}
+    scene = Scene("s", (box("a", 0, 0, w=wa, d=da, extra=extra), box("b", 0, 0, w=wb, d=db)),
+                  Desk(desk_w, desk_d))
+    geo = _decode_module._Geometry(scene)
+    quad, members, local = {"a": 1, "b": 1}, ("a", "b"), {("a", "b"): option}
+    verdict = geo.pair_realisable(quad, "a", "b", option)
+    lp = geo.conflict(quad, local, members) is None
+    assert geo.feasible(quad, local, members) == (geo.witness(quad, local, members) is not None)
+    if verdict is not None:
+        assert verdict == lp
+    fast = _decode_module._geometry_cuts(geo, quad, local, members)
+    geo.pair_realisable = lambda *args: None  # force the general (LP) path
+    assert _decode_module._geometry_cuts(geo, quad, local, members) == fast
+
+
+def test_two_object_fast_path_decides_clear_cases():
+    scene = Scene("s", (box("a", 0, 0, w=0.06, d=0.11), box("b", 0, 0, w=0.06, d=0.11)), STUDY_DESK)
+    geo = _decode_module._Geometry(scene)
+    quad = {"a": 1, "b": 1}
+    assert all(geo.pair_realisable(quad, "a", "b", o) for o in _decode_module._DIR_OPTIONS)
+    big = Scene("s", (box("a", 0, 0, w=0.7, d=0.3), box("b", 0, 0, w=0.7, d=0.3)), STUDY_DESK)
+    geo = _decode_module._Geometry(big)  # side by side or stacked they overflow the quadrant
+    assert geo.pair_realisable(quad, "a", "b", ("E", "W")) is False
+    assert geo.pair_realisable(quad, "a", "b", ("N", "S")) is False
+    assert geo.pair_realisable(quad, "a", "b", _decode_module._IN_AB) is True  # same box: centres coincide
+
+
+def test_table_triangle_only_names_triangles():
+    tt = _decode_module._table_triangle
+    assert tt([(("a", "b"), ("E", "W")), (("b", "c"), ("E", "W")), (("a", "c"), ("W", "E"))])
+    assert not tt([(("a", "b"), ("E", "W")), (("b", "c"), ("E", "W")), (("a", "c"), ("E", "W"))])
+    # a chain of three pairs over four objects is no triangle, whatever its directions
+    assert not tt([(("a", "b"), ("N", "S")), (("b", "c"), ("N", "S")), (("c", "d"), ("E", "W"))])
+
+
+def test_joint_breaks_a_chain_too_long_for_its_quadrant():
+    """Four 0.11-deep mice wanted in a north-south chain do not fit one 0.41-deep quadrant; the LP's core
+    is three chain pairs, not a triangle, and the decoder must still cut it off (it once looped until its
+    budget ran out) and prove its answer optimal."""
+    ids = ("o1", "o2", "o3", "o4")
+    scene = Scene("s", tuple(box(i, 0, 0, w=0.06, d=0.11) for i in ids), STUDY_DESK)
+    k = len(ids)
+    q = np.tile([0.97, 0.01, 0.01, 0.01], (k, 1))
+    d = np.full((k, k, len(RELATIONS)), 0.02)
+    for i in range(k):
+        for j in range(k):
+            if i != j:
+                d[i, j, REL_INDEX["N" if i < j else "S"]] = 0.6
+                d[i, j, REL_INDEX["NE" if i < j else "SW"]] = 0.2
+    res = decode(RelationProbs(ids, q, d), scene, "joint")
+    assert res.optimal and res.conflicts > 0
+    assert_consistent(scene, res.relations)
+
+
+def test_shortcuts_leave_joint_results_unchanged(monkeypatch):
+    """The same DecodeResult with the two-object shortcut and the core cache switched off (LPs only)."""
+    cases = []
+    for seed in range(8):
+        truth, unplaced = random_scene(100 + seed, 7)
+        cases.append((probs_from(truth, np.random.default_rng(seed), 0.65), unplaced))
+    fast = [decode(p, x, "joint") for p, x in cases]
+    geometry = _decode_module._Geometry
+    monkeypatch.setattr(geometry, "pair_realisable", lambda self, *args: None)
+    monkeypatch.setattr(geometry, "feasible", lambda self, quad, pairs, members:
+                        self.witness(quad, pairs, members) is not None)
+    slow = [decode(p, x, "joint") for p, x in cases]
+    assert fast == slow
+    assert sum(r.conflicts for r in fast) > 0
+
+
+def test_packed_fallback_gives_a_realisable_crowded_quadrant():
+    """The last resort for crowded quadrants: a row packing's relations, which layout can build."""
+    truth = simulate_study(participants=1, scenes=1, objects=14, seed=11)[0]
+    crowded = truth.with_objects([o.moved(0.3, 0.2) for o in truth.objects]).unplaced()
+    probs = RelationProbs(crowded.ids, np.tile([1.0, 0, 0, 0], (crowded.k, 1)),
+                          np.full((crowded.k, crowded.k, len(RELATIONS)), 0.1))
+    geo = _decode_module._Geometry(crowded)
+    sc = _decode_module._Scores(probs, crowded)
+    opts = _decode_module._packed_options(geo, sc, crowded.ids)
+    assert opts is not None and len(opts) == crowded.k * (crowded.k - 1) // 2
+    quad = {m: 1 for m in crowded.ids}
+    assert not _decode_module._geometry_cuts(geo, quad, opts, crowded.ids)
+
+
+def test_any_k_forest_organises_thirty_objects():
+    """A generalised any-K forest trained on 7-object desks organises a 30-object desk end to end."""
+    from deskorg.core.datasets import load_study
+    from deskorg.models.registry import make_model
+    model = make_model("forest-anyk", modalities="HV", random_state=0).fit(load_study()[:120])
+    big = simulate_study(participants=1, scenes=1, objects=30, seed=4)[0].unplaced()
+    [placed] = model.organize([big])
+    assert placed.k == 30 and placed.placed
+    assert relations(placed) == placed.relations
