@@ -37,7 +37,7 @@ from deskorg.web.db import Database
 from deskorg.web.rules import sample_placement
 from deskorg.web.scenes import scene_objects
 
-TOKEN = "bench-token"
+TOKEN = "bench-token-0123456789"
 ADMIN = {"Authorization": f"Bearer {TOKEN}"}
 CSRF = re.compile(r'name="csrf_token" value="([^"]+)"')
 

@@ -53,6 +53,7 @@ def browser():
 def site(tmp_path):
     app = create_app(tmp_path / "study.sqlite", TOKEN, organizer=double_organizer)
     with LiveServer(app) as srv:
+        app.state.site.public_url = srv.url  # what --public-url would configure
         yield app, srv.url
 
 

@@ -15,11 +15,13 @@ from typing import IO, Iterator
 
 
 @contextmanager
-def atomic_open(path: str | os.PathLike, mode: str = "w", encoding: str | None = "utf-8") -> Iterator[IO]:
+def atomic_open(path: str | os.PathLike, mode: str = "w", encoding: str | None = "utf-8",
+                private: bool = False) -> Iterator[IO]:
     """Open ``path`` for writing through a temporary file renamed on success.
 
     ``"-"`` writes to standard output instead.  On an exception the temporary
-    file is removed and the destination is untouched.
+    file is removed and the destination is untouched.  ``private`` keeps the
+    file readable by its owner only (0600) from creation on.
     """
     if str(path) == "-":
         if "b" in mode:
@@ -39,9 +41,10 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", encoding: str | None =
             fh.flush()
             os.fsync(fh.fileno())
         # mkstemp creates 0600 files; give the output the permissions a plain open() would.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
+        if not private:
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -51,9 +54,9 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", encoding: str | None =
         raise
 
 
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` atomically."""
-    with atomic_open(path, "w") as fh:
+def atomic_write_text(path: str | os.PathLike, text: str, private: bool = False) -> None:
+    """Write ``text`` to ``path`` atomically (``private``: owner-only, see :func:`atomic_open`)."""
+    with atomic_open(path, "w", private=private) as fh:
         fh.write(text)
 
 

@@ -1,58 +1,49 @@
-"""The study app's routes (FastAPI), server-rendered with Jinja2; the only module importing the framework.
+"""The study app (FastAPI), server-rendered with Jinja2; the web package is the only one importing the framework.
 
 Routes (see ``docs/study-app.md``):
 
-* ``GET /healthz``: 200 when the database answers, else 503.
-* ``/admin/...``: researcher pages; ``Authorization: Bearer TOKEN`` or the
-  login form's session cookie.  Without a configured token they answer 403,
-  without valid credentials 401.
-* ``/p/<token>/...``: one participant's pages; an unknown token answers 404.
+* ``GET /healthz``: 200 when the database answers and its write lock can be had, else 503.
+* ``/admin/...``: researcher pages (:mod:`.admin_pages`); ``Authorization: Bearer TOKEN``
+  or the login form's session.  Without a configured token they answer 403,
+  without valid credentials 401, after too many wrong tokens 429.
+* ``/p/<token>/...``: one participant's pages (:mod:`.participant_pages`); an
+  unknown token answers 404, an expired one 410.
 
-Every POST made with the session cookie carries the session's CSRF token (a
-form field ``csrf_token`` or the ``X-CSRF-Token`` header), checked here;
-requests authenticated by a bearer token carry no cookie and need none.
-
-Writes (each one durable transaction, fsync'd) and the heavy work (the
-survey's models and pictures, the export) run in the thread pool, so that
-reads keep being served while a commit waits for the disk.
+The checks every route shares are FastAPI dependencies (:mod:`.deps`); the
+body-size cap, the security headers and the last-resort 500 are :class:`Guard`,
+a plain ASGI middleware around everything.  Handlers are plain functions, so
+their SQLite work runs in the thread pool, never on the event loop.
 """
 
 from __future__ import annotations
 
-import functools
-import hashlib
-import hmac
-import io
-import json
-import secrets
-import tempfile
-import zipfile
-from dataclasses import replace
+import logging
+import re
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import jinja2
 from fastapi import FastAPI, Request
-from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse
 from fastapi.staticfiles import StaticFiles
-from starlette.concurrency import run_in_threadpool
+from starlette.datastructures import Headers, MutableHeaders
 from starlette.middleware.sessions import SessionMiddleware
 
-from ..core.catalogue import is_container, is_writing_tool, load_catalogue
-from ..core.domain import SIZES, UTILITIES, WEIGHTS
-from ..core.scenefile import SceneFileError
-from .db import Database, Participant, Study
-from .export import export_study
-from .rules import PlacementRejected, check_placement
-from .scenes import scene_objects
-from .survey import prepare_survey
+from . import admin_pages, participant_pages
+from .auth import FailureLimiter, check_admin_token, token_mark
+from .db import Database, DatabaseBusy
+from .deps import SESSION_COOKIE, Refused, Site, message
 
 HERE = Path(__file__).parent
-SESSION_COOKIE = "deskorg_session"
-#: largest request body accepted (a catalogue upload or a scene is far smaller)
+#: largest request body accepted, counted as it streams (a catalogue upload or a scene is far smaller)
 MAX_BODY = 1 << 20
+#: seconds a client is asked to wait when the database is locked
+RETRY_AFTER = 5
 
-_SECURITY_HEADERS = {
+log = logging.getLogger("deskorg.web")
+
+SECURITY_HEADERS = {
     "X-Content-Type-Options": "nosniff",
     "X-Frame-Options": "DENY",
     # Participant links carry their token in the URL: never leak it in a Referer.
@@ -62,500 +53,150 @@ _SECURITY_HEADERS = {
 }
 
 
-class _Refused(Exception):
-    """Stop handling a request and answer ``response`` (raised by the checks, answered by ``handle``)."""
+class BodyTooLarge(Exception):
+    """The request body passed :data:`MAX_BODY` while streaming in."""
 
-    def __init__(self, response: Response):
-        self.response = response
+
+class Guard:
+    """ASGI middleware: cap request bodies as they stream, add security headers to every answer (500s
+    included), keep cookies off bearer-token answers, and answer 500 itself for an unexpected error."""
+
+    def __init__(self, app, max_body: int = MAX_BODY):
+        self.app = app
+        self.max_body = max_body
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        headers = Headers(scope=scope)
+        path = scope.get("path", "")
+        bearer = headers.get("authorization", "")[:7].lower() == "bearer "
+        started = False
+
+        async def send_guarded(msg):
+            nonlocal started
+            if msg["type"] == "http.response.start":
+                started = True
+                out = MutableHeaders(scope=msg)
+                for k, v in SECURITY_HEADERS.items():
+                    out.setdefault(k, v)
+                if path.startswith(("/p/", "/admin")):
+                    out.setdefault("Cache-Control", "no-store")
+                if bearer:  # the docs promise bearer requests carry no cookie, in either direction
+                    del out["set-cookie"]
+            await send(msg)
+
+        size = headers.get("content-length")
+        if size is not None and (not size.isdigit() or int(size) > self.max_body):
+            return await _too_large(scope, receive, send_guarded)
+        seen = 0
+
+        async def receive_capped():
+            nonlocal seen
+            msg = await receive()
+            if msg["type"] == "http.request":
+                seen += len(msg.get("body", b""))
+                if seen > self.max_body:
+                    raise BodyTooLarge()
+            return msg
+
+        try:
+            await self.app(scope, receive_capped, send_guarded)
+        except BodyTooLarge:
+            if not started:
+                await _too_large(scope, receive, send_guarded)
+        except Exception:
+            log.exception("unexpected error answering %s %s", scope.get("method"), _redact(path))
+            if not started:
+                await PlainTextResponse("Internal server error: the researcher can find the cause in the "
+                                        "server's log.", status_code=500)(scope, receive, send_guarded)
+
+
+async def _too_large(scope, receive, send):
+    resp = JSONResponse({"error": f"request too large: expected a body of at most {MAX_BODY} bytes"},
+                        status_code=413, headers={"Connection": "close"})
+    await resp(scope, receive, send)
+
+
+_TOKEN_IN_PATH = re.compile(r"/p/[^/\s?]+")
+
+
+def _redact(text: str) -> str:
+    return _TOKEN_IN_PATH.sub("/p/<token>", text)
+
+
+class RedactTokens(logging.Filter):
+    """A log filter that replaces participant tokens in request paths by ``<token>`` (uvicorn's access log)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if isinstance(record.args, tuple):
+            record.args = tuple(_redact(a) if isinstance(a, str) else a for a in record.args)
+        elif isinstance(record.msg, str):
+            record.msg = _redact(record.msg)
+        return True
 
 
 def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer: Callable | None = None,
-               https_only: bool = False) -> FastAPI:
+               https_only: bool = False, public_url: str | None = None, db_timeout: float = 5.0,
+               admin_attempts: tuple[int, float] = (10, 60.0)) -> FastAPI:
     """The study app over the SQLite database ``db_path`` (created and migrated now).
 
     ``admin_token`` enables the researcher pages (``None`` or empty: they
-    answer 403).  ``organizer(study)`` makes the survey's generalised model
-    (default: the random forest).  ``https_only`` marks the session cookie
-    Secure (set it when serving behind HTTPS).
+    answer 403); a blank token or one shorter than 16 characters raises
+    :class:`deskorg.web.auth.WeakTokenError`.  ``organizer(study)`` makes the
+    survey's generalised model (default: the random forest).  ``https_only``
+    marks the session cookie Secure.  ``public_url`` (e.g.
+    ``https://study.example.org``) prefixes the participant links shown to the
+    researcher (default: the bare path; never the request's Host header).
+    ``db_timeout``: seconds a request waits for a locked database before
+    answering 503.  ``admin_attempts``: (wrong admin tokens, seconds) allowed
+    per client before it is answered 429.
     """
-    db = Database(db_path)
+    admin_token = check_admin_token(admin_token)
+    db = Database(db_path, timeout=db_timeout)
     db.migrate()
-    admin_token = admin_token or None
-    admin_mark = hashlib.sha256(admin_token.encode()).hexdigest() if admin_token else None
-
+    secret = db.meta("session_secret")
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(HERE / "templates"), autoescape=True,
                              undefined=jinja2.StrictUndefined)
+    site = Site(db=db, env=env, admin_token=admin_token,
+                admin_mark=token_mark(secret, admin_token) if admin_token else None, organizer=organizer,
+                public_url=public_url.rstrip("/") if public_url else None, limiter=FailureLimiter(*admin_attempts))
 
     app = FastAPI(title="deskorg study", docs_url=None, redoc_url=None, openapi_url=None)
     app.state.db = db
-    app.add_middleware(SessionMiddleware, secret_key=db.meta("session_secret"), session_cookie=SESSION_COOKIE,
-                       same_site="lax", https_only=https_only, max_age=60 * 60 * 24 * 60)
+    app.state.site = site
+    app.add_middleware(SessionMiddleware, secret_key=secret, session_cookie=SESSION_COOKIE, same_site="lax",
+                       https_only=https_only, max_age=60 * 60 * 24 * 60)
+    app.add_middleware(Guard)
     app.mount("/static", StaticFiles(directory=HERE / "static"), name="static")
 
-    @app.middleware("http")
-    async def guard(request: Request, call_next):
-        size = request.headers.get("content-length")
-        if size is not None and (not size.isdigit() or int(size) > MAX_BODY):
-            return JSONResponse({"error": "request too large"}, status_code=413)
-        response = await call_next(request)
-        for k, v in _SECURITY_HEADERS.items():
-            response.headers.setdefault(k, v)
-        if request.url.path.startswith(("/p/", "/admin")):
-            response.headers.setdefault("Cache-Control", "no-store")
-        return response
+    @app.exception_handler(Refused)
+    async def refused(request: Request, exc: Refused):
+        return exc.response
 
-    # --- helpers ------------------------------------------------------------------------
+    @app.exception_handler(DatabaseBusy)
+    async def busy(request: Request, exc: DatabaseBusy):
+        log.warning("%s", exc)
+        return message(request, "Busy, please retry", f"the study's database is busy; nothing was saved by this "
+                       f"request. Try again in {RETRY_AFTER} seconds", 503, headers={"Retry-After": str(RETRY_AFTER)})
 
-    def csrf_token(request: Request) -> str:
-        tok = request.session.get("csrf")
-        if not tok:
-            tok = request.session["csrf"] = secrets.token_urlsafe(32)
-        return tok
-
-    def page(request: Request, name: str, status: int = 200, **ctx) -> HTMLResponse:
-        ctx.setdefault("errors", [])
-        html = env.get_template(name).render(csrf_token=csrf_token(request), **ctx)
-        return HTMLResponse(html, status_code=status)
-
-    def message(request: Request, title: str, text: str, status: int) -> HTMLResponse:
-        return page(request, "message.html", status=status, title=title, text=text)
-
-    def check_csrf(request: Request, sent: str | None) -> None:
-        expected = request.session.get("csrf")
-        if not expected or not sent or not hmac.compare_digest(str(sent).encode(), str(expected).encode()):
-            if request.headers.get("content-type", "").startswith("application/json"):
-                raise _Refused(JSONResponse({"error": "the page's security token is missing or out of date; "
-                                                      "reload the page and try again"}, status_code=403))
-            raise _Refused(message(request, "Please reload the page",
-                                   "The page's security token is missing or out of date (this protects you from "
-                                   "forged requests). Go back, reload the page and try again.", 403))
-
-    async def checked_form(request: Request):
-        """The posted form, once its CSRF token has been checked."""
-        form = await request.form()
-        check_csrf(request, form.get("csrf_token"))
-        return form
-
-    def admin_off(request: Request) -> HTMLResponse:
-        return message(request, "Researcher pages are off",
-                       "Start the server with --admin-token or DESKORG_ADMIN_TOKEN to use them.", 403)
-
-    def bearer(request: Request) -> str | None:
-        auth = request.headers.get("authorization", "")
-        return auth[7:].strip() if auth[:7].lower() == "bearer " else None
-
-    def require_admin(request: Request) -> bool:
-        """Raise the refusal unless the request is a researcher's; returns whether it used a bearer token."""
-        if admin_token is None:
-            raise _Refused(admin_off(request))
-        sent = bearer(request)
-        if sent is not None:
-            if hmac.compare_digest(sent.encode(), admin_token.encode()):
-                return True
-            raise _Refused(JSONResponse({"error": "wrong token"}, status_code=401,
-                                        headers={"WWW-Authenticate": "Bearer"}))
-        mark = request.session.get("admin")
-        if mark and hmac.compare_digest(str(mark).encode(), admin_mark.encode()):
-            return False
-        resp = page(request, "admin_login.html", status=401, errors=[])
-        resp.headers["WWW-Authenticate"] = "Bearer"
-        raise _Refused(resp)
-
-    async def admin_post(request: Request) -> Any:
-        """The form of an authorised researcher POST (CSRF checked unless a bearer token was used)."""
-        used_bearer = require_admin(request)
-        form = await request.form()
-        if not used_bearer:
-            check_csrf(request, form.get("csrf_token"))
-        return form
-
-    def participant(token: str) -> Participant:
-        p = db.participant_by_token(token) if 16 <= len(token) <= 64 else None
-        if p is None:
-            raise _Refused(HTMLResponse(env.get_template("message.html").render(
-                title="Link not found", text="This study link is not valid. Please check the link you were sent.",
-                csrf_token="", errors=[]), status_code=404))
-        return p
-
-    def study_of(p: Participant) -> Study:
-        return db.study(p.study_id)
-
-    def base(p: Participant) -> str:
-        return f"/p/{p.token}/"
-
-    def next_url(p: Participant) -> str:
-        prog = db.progress(p.id)
-        if not prog.consented:
-            return base(p) + "consent"
-        if not prog.rated:
-            return base(p) + "ratings"
-        if prog.next_scene is not None:
-            return base(p) + f"scene/{prog.next_scene}"
-        if prog.next_survey is not None:
-            return base(p) + f"survey/{prog.next_survey}"
-        return base(p) + "done"
-
-    def see_other(url: str) -> RedirectResponse:
-        return RedirectResponse(url, status_code=303)
-
-    def handle(fn):
-        """Answer a refusal raised inside a handler with its response."""
-
-        @functools.wraps(fn)
-        async def wrapper(*args, **kwargs):
-            try:
-                return await fn(*args, **kwargs)
-            except _Refused as r:
-                return r.response
-
-        return wrapper
-
-    # --- public -------------------------------------------------------------------------
+    @app.exception_handler(RequestValidationError)
+    async def invalid(request: Request, exc: RequestValidationError):
+        where = "; ".join(f"{'.'.join(str(p) for p in e.get('loc', ()))}: {e.get('msg', 'invalid')}"
+                          for e in exc.errors())
+        return JSONResponse({"error": f"the request is not valid ({where[:300]})"}, status_code=422)
 
     @app.get("/healthz")
-    async def healthz():
-        ok = db.ping()
-        return JSONResponse({"status": "ok" if ok else "database unreachable"}, status_code=200 if ok else 503)
+    def healthz():
+        ok = db.ping() and db.writable()
+        return JSONResponse({"status": "ok" if ok else "database unreachable or locked"},
+                            status_code=200 if ok else 503, headers=None if ok else {"Retry-After": str(RETRY_AFTER)})
 
     @app.get("/", response_class=HTMLResponse)
-    async def index(request: Request):
+    def index(request: Request):
         return message(request, "deskorg study", "Participants: please open the personal link you were sent. "
                        "Researchers: go to /admin/.", 200)
 
-    # --- participant --------------------------------------------------------------------
-
-    @app.get("/p/{token}/")
-    @handle
-    async def p_home(request: Request, token: str):
-        return see_other(next_url(participant(token)))
-
-    @app.get("/p/{token}/consent", response_class=HTMLResponse)
-    @handle
-    async def p_consent(request: Request, token: str):
-        p = participant(token)
-        return page(request, "consent.html", p=p, study=study_of(p), progress=db.progress(p.id))
-
-    @app.post("/p/{token}/consent")
-    @handle
-    async def p_consent_post(request: Request, token: str):
-        p = participant(token)
-        form = await checked_form(request)
-        if form.get("agree") != "yes":
-            return page(request, "consent.html", status=422, p=p, study=study_of(p), progress=db.progress(p.id),
-                        errors=["Please tick the box to confirm that you agree to take part."])
-        await run_in_threadpool(db.consent, p.id)
-        return see_other(next_url(p))
-
-    def ratings_page(request, p, values, errors, status=200):
-        study = study_of(p)
-        return page(request, "ratings.html", status=status, p=p, study=study, items=study.catalogue, values=values,
-                    progress=db.progress(p.id),
-                    utilities=UTILITIES, weights=WEIGHTS, sizes=SIZES, errors=errors)
-
-    @app.get("/p/{token}/ratings", response_class=HTMLResponse)
-    @handle
-    async def p_ratings(request: Request, token: str):
-        p = participant(token)
-        if not db.progress(p.id).consented:
-            return see_other(base(p) + "consent")
-        return ratings_page(request, p, db.ratings(p.id), [])
-
-    @app.post("/p/{token}/ratings")
-    @handle
-    async def p_ratings_post(request: Request, token: str):
-        p = participant(token)
-        form = await checked_form(request)
-        if not db.progress(p.id).consented:
-            return see_other(base(p) + "consent")
-        study = study_of(p)
-        values: dict[str, dict[str, Any]] = {}
-        errors = []
-        for it in study.catalogue:
-            got = {a: form.get(f"{a}-{it.id}") for a in ("utility", "weight", "size")}
-            values[it.id] = {k: v for k, v in got.items() if v}
-            bad = []
-            u = got["utility"]
-            if not u:
-                bad.append("choose a usefulness from 1 to 7")
-            elif not (u.isdigit() and int(u) in UTILITIES):
-                bad.append(f"usefulness {u[:10]!r} is not a whole number from 1 to 7")
-            for attr, domain in (("weight", WEIGHTS), ("size", SIZES)):
-                v = got[attr]
-                if not v:
-                    bad.append(f"choose a {attr} ({' or '.join(domain)})")
-                elif v not in domain:
-                    bad.append(f"{attr} {v[:10]!r} is not {' or '.join(domain)}")
-            if bad:
-                errors.append(f"{it.label}: {'; '.join(bad)}")
-        if errors:
-            return ratings_page(request, p, values, errors, status=422)
-        await run_in_threadpool(db.save_ratings, p.id, {
-            k: {"utility": int(v["utility"]), "weight": v["weight"], "size": v["size"]} for k, v in values.items()})
-        return see_other(next_url(p))
-
-    def scene_allowed(p: Participant, n: int) -> str | None:
-        """None when participant p may open/submit scene n, else where to send them."""
-        prog = db.progress(p.id)
-        if not prog.consented or not prog.rated:
-            return next_url(p)
-        if not 1 <= n <= prog.scenes_total:
-            return "missing"
-        if prog.next_scene is not None and n > prog.next_scene:
-            return base(p) + f"scene/{prog.next_scene}"
-        return None
-
-    def scene_data(p: Participant, study: Study, n: int) -> dict[str, Any]:
-        objs = scene_objects(study, db.scene_items(p.id, n))
-        return {
-            "n": n, "total": study.scenes_per_participant,
-            "desk": {"width": study.desk.width, "depth": study.desk.depth},
-            "objects": [{"id": o.id, "name": o.label, "color": o.color, "shape": o.shape, "w": o.w, "d": o.d,
-                         "container": is_container(o), "writing": is_writing_tool(o),
-                         "upright": list(o.extra.get("upright") or [min(o.w, o.d)] * 2)} for o in objs],
-            "placement": db.placement(p.id, n),
-            "submit": base(p) + f"scene/{n}",
-        }
-
-    @app.get("/p/{token}/scene/{n}", response_class=HTMLResponse)
-    @handle
-    async def p_scene(request: Request, token: str, n: int):
-        p = participant(token)
-        where = scene_allowed(p, n)
-        if where == "missing":
-            return message(request, "No such scene", f"There is no scene {n}.", 404)
-        if where:
-            return see_other(where)
-        study = study_of(p)
-        return page(request, "scene.html", p=p, study=study, n=n, progress=db.progress(p.id),
-                    data=scene_data(p, study, n))
-
-    @app.post("/p/{token}/scene/{n}")
-    @handle
-    async def p_scene_post(request: Request, token: str, n: int):
-        p = participant(token)
-        check_csrf(request, request.headers.get("x-csrf-token"))
-        where = scene_allowed(p, n)
-        if where == "missing":
-            return JSONResponse({"error": f"there is no scene {n}"}, status_code=404)
-        if where:
-            return JSONResponse({"error": "finish the earlier steps first", "next": where}, status_code=409)
-        try:
-            body = json.loads(await request.body())
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            return JSONResponse({"error": "the request is not valid JSON"}, status_code=400)
-        if not isinstance(body, dict) or set(body) != {"positions"}:
-            return JSONResponse({"error": "expected {\"positions\": {object id: {x, y, in}}}"}, status_code=422)
-        study = study_of(p)
-        objs = scene_objects(study, db.scene_items(p.id, n))
-        try:
-            clean, _ = check_placement(objs, body["positions"], study.desk)
-        except PlacementRejected as e:
-            return JSONResponse({"error": "This desk breaks the study's rules: " + "; ".join(e.problems),
-                                 "problems": e.problems}, status_code=422)
-        changed = await run_in_threadpool(db.submit_scene, p.id, n, clean)
-        return JSONResponse({"ok": True, "changed": changed, "next": next_url(p)})
-
-    @app.get("/p/{token}/survey/{i}", response_class=HTMLResponse)
-    @handle
-    async def p_survey(request: Request, token: str, i: int):
-        p = participant(token)
-        item = db.survey_item(p.id, i)
-        if item is None:
-            return message(request, "No such desk", f"There is no survey desk {i}.", 404)
-        return page(request, "survey.html", p=p, study=study_of(p), item=item, progress=db.progress(p.id))
-
-    @app.get("/p/{token}/survey/{i}/picture.png")
-    @handle
-    async def p_survey_png(request: Request, token: str, i: int):
-        p = participant(token)
-        item = db.survey_item(p.id, i)
-        if item is None:
-            return Response(status_code=404)
-        return Response(bytes(item["png"]), media_type="image/png")
-
-    @app.post("/p/{token}/survey/{i}")
-    @handle
-    async def p_survey_post(request: Request, token: str, i: int):
-        p = participant(token)
-        form = await checked_form(request)
-        item = db.survey_item(p.id, i)
-        if item is None:
-            return message(request, "No such desk", f"There is no survey desk {i}.", 404)
-        r = form.get("rating") or ""
-        if not (r.isdigit() and 1 <= int(r) <= 5):
-            return page(request, "survey.html", status=422, p=p, study=study_of(p), item=item,
-                        progress=db.progress(p.id),
-                        errors=["Please choose a rating from 1 (not at all satisfied) to 5 (very satisfied)."])
-        await run_in_threadpool(db.rate_survey, p.id, i, int(r))
-        return see_other(next_url(p))
-
-    @app.get("/p/{token}/done", response_class=HTMLResponse)
-    @handle
-    async def p_done(request: Request, token: str):
-        p = participant(token)
-        prog = db.progress(p.id)
-        if prog.next_scene is not None or not prog.rated:
-            return see_other(next_url(p))
-        return page(request, "done.html", p=p, study=study_of(p), progress=prog, next=next_url(p))
-
-    # --- researcher ---------------------------------------------------------------------
-
-    @app.get("/admin/login", response_class=HTMLResponse)
-    async def admin_login(request: Request):
-        if admin_token is None:
-            return admin_off(request)
-        return page(request, "admin_login.html")
-
-    @app.post("/admin/login")
-    @handle
-    async def admin_login_post(request: Request):
-        if admin_token is None:
-            return admin_off(request)
-        form = await checked_form(request)
-        sent = str(form.get("token") or "")
-        if not hmac.compare_digest(sent.encode(), admin_token.encode()):
-            return page(request, "admin_login.html", status=401, errors=["That token is not right."])
-        request.session["admin"] = admin_mark
-        request.session["csrf"] = secrets.token_urlsafe(32)  # a fresh token after logging in
-        return see_other("/admin/")
-
-    @app.post("/admin/logout")
-    @handle
-    async def admin_logout(request: Request):
-        await checked_form(request)  # CSRF check; the form has no fields
-        request.session.clear()
-        return see_other("/admin/login")
-
-    def studies_page(request, errors=(), status=200, values=None):
-        studies = db.studies()
-        counts = {s.id: len(db.participants(s.id)) for s in studies}
-        return page(request, "admin_index.html", status=status, studies=studies, counts=counts,
-                    errors=list(errors), values=values or {})
-
-    @app.get("/admin/", response_class=HTMLResponse)
-    @handle
-    async def admin_index(request: Request):
-        require_admin(request)
-        return studies_page(request)
-
-    @app.post("/admin/studies")
-    @handle
-    async def admin_create(request: Request):
-        form = await admin_post(request)
-        values = {k: str(form.get(k) or "") for k in ("name", "scenes", "objects", "survey_scenes", "seed")}
-        errors = []
-        nums = {}
-        for key, default in (("scenes", 30), ("objects", 7), ("survey_scenes", 5), ("seed", 0)):
-            raw = values[key].strip() or str(default)
-            if not raw.isdigit():
-                errors.append(f"{key.replace('_', ' ')} {raw[:20]!r} is not a whole number")
-            else:
-                nums[key] = int(raw)
-        catalogue = None
-        upload = form.get("catalogue")
-        if upload is not None and not isinstance(upload, str) and upload.filename:
-            data = await upload.read()
-            with tempfile.TemporaryDirectory() as tmp:
-                path = Path(tmp) / "catalogue.json"
-                path.write_bytes(data)
-                try:
-                    catalogue = load_catalogue(path)
-                except SceneFileError as e:
-                    errors += [str(replace(pr, file=upload.filename)) for pr in e.problems]
-        if not errors:
-            try:
-                sid = await run_in_threadpool(db.create_study, values["name"], catalogue, nums["scenes"],
-                                              nums["objects"], nums["survey_scenes"], nums["seed"])
-            except ValueError as e:
-                errors.append(str(e))
-        if errors:
-            return studies_page(request, errors, 422, values)
-        return see_other(f"/admin/studies/{sid}")
-
-    def study_or_404(request, sid: int) -> Study:
-        study = db.study(sid)
-        if study is None:
-            raise _Refused(message(request, "No such study", f"There is no study {sid}.", 404))
-        return study
-
-    def progress_rows(study: Study) -> list[dict[str, Any]]:
-        rows = []
-        for p in db.participants(study.id):
-            prog = db.progress(p.id)
-            rows.append({"label": p.label, "token": p.token, "link": f"/p/{p.token}/",
-                         "consented": prog.consented, "rated": prog.rated, "scenes_done": prog.scenes_done,
-                         "scenes_total": prog.scenes_total, "survey_done": prog.survey_done,
-                         "survey_total": prog.survey_total})
-        return rows
-
-    def study_page(request, study, errors=(), notes=(), status=200):
-        base_url = str(request.base_url).rstrip("/")
-        return page(request, "admin_study.html", status=status, study=study, rows=progress_rows(study),
-                    base_url=base_url, errors=list(errors), notes=list(notes))
-
-    @app.get("/admin/studies/{sid}", response_class=HTMLResponse)
-    @handle
-    async def admin_study(request: Request, sid: int):
-        require_admin(request)
-        return study_page(request, study_or_404(request, sid))
-
-    @app.get("/admin/studies/{sid}/progress.json")
-    @handle
-    async def admin_progress(request: Request, sid: int):
-        require_admin(request)
-        study = study_or_404(request, sid)
-        return JSONResponse({"study": {"id": study.id, "name": study.name}, "participants": progress_rows(study)})
-
-    @app.post("/admin/studies/{sid}/invite")
-    @handle
-    async def admin_invite(request: Request, sid: int):
-        form = await admin_post(request)
-        study = study_or_404(request, sid)
-        labels = [ln for ln in str(form.get("labels") or "").splitlines() if ln.strip()]
-        raw = str(form.get("count") or "").strip() or "1"
-        try:
-            if not labels and not raw.isdigit():
-                raise ValueError(f"number of participants {raw[:20]!r} is not a whole number")
-            made = await run_in_threadpool(db.invite, sid, int(raw) if not labels else 0, labels or None)
-        except ValueError as e:
-            return study_page(request, study, [str(e)], status=422)
-        if bearer(request) is not None:
-            return JSONResponse({"participants": [{"label": p.label, "token": p.token, "link": f"/p/{p.token}/"}
-                                                  for p in made]})
-        return see_other(f"/admin/studies/{sid}")
-
-    @app.post("/admin/studies/{sid}/survey")
-    @handle
-    async def admin_survey(request: Request, sid: int):
-        await admin_post(request)
-        study = study_or_404(request, sid)
-        try:
-            made = await run_in_threadpool(prepare_survey, db, study, organizer)
-        except (ValueError, ImportError) as e:
-            return study_page(request, study, [f"The survey could not be prepared: {e}"], status=422)
-        note = (f"Survey prepared for {', '.join(made)}." if made else
-                "No participant is waiting for a survey (it is prepared for those who finished all scenes).")
-        if bearer(request) is not None:
-            return JSONResponse({"prepared": made})
-        return study_page(request, study, notes=[note])
-
-    @app.get("/admin/studies/{sid}/export.zip")
-    @handle
-    async def admin_export(request: Request, sid: int):
-        require_admin(request)
-        study = study_or_404(request, sid)
-
-        def build() -> bytes:
-            with tempfile.TemporaryDirectory() as tmp:
-                export_study(db, study, tmp)
-                buf = io.BytesIO()
-                with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
-                    for f in sorted(Path(tmp).iterdir()):
-                        zf.write(f, f"study-{study.id}/{f.name}")
-                return buf.getvalue()
-
-        data = await run_in_threadpool(build)
-        return Response(data, media_type="application/zip",
-                        headers={"Content-Disposition": f'attachment; filename="study-{study.id}.zip"'})
-
+    app.include_router(participant_pages.router)
+    app.include_router(admin_pages.router)
     return app

@@ -10,14 +10,24 @@ row per participant and catalogue item), ``scenes`` (the items drawn for
 each participant's scene n), ``placements`` (one row per submitted scene:
 primary key (participant, n), which makes a repeated submit idempotent),
 ``survey_items`` (the follow-up survey's desks and their 1-5 ratings) and
-``meta`` (the session-signing secret).
+``meta`` (the session-signing secret).  Version 2 adds ``participants.locked_at``
+(set when the last desk is saved: desks and ratings no longer change until the
+researcher reopens them) and ``expired_at`` (the link no longer opens), and
+``admin_sessions`` (researcher logins: a random id per login, revoked on logout).
+
+Every connection sets ``synchronous = FULL`` (each commit is fsync'd, WAL
+included); a database file is created readable by its owner only, and SQLite
+gives its ``-wal``/``-shm`` files the same permissions.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 import secrets
 import sqlite3
+import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -96,12 +106,40 @@ MIGRATIONS: tuple[str, ...] = (
         UNIQUE (participant_id, position)
     );
     """,
+    """
+    ALTER TABLE participants ADD COLUMN locked_at TEXT;
+    ALTER TABLE participants ADD COLUMN expired_at TEXT;
+    CREATE TABLE admin_sessions (
+        id_hash TEXT PRIMARY KEY,
+        token_mark TEXT NOT NULL,
+        created_at TEXT NOT NULL,
+        expires_at REAL NOT NULL
+    );
+    """,
 )
 SCHEMA_VERSION = len(MIGRATIONS)
 
 
 class DatabaseError(RuntimeError):
     """The database cannot be used (newer schema, not a database, unreadable)."""
+
+
+class DatabaseBusy(DatabaseError):
+    """Another connection (or process) held the database's lock for longer than the timeout."""
+
+
+class Locked(Exception):
+    """The participant's desks and ratings are locked (they finished); the researcher can reopen them."""
+
+
+def control_characters(text: str) -> list[str]:
+    """The control characters (NUL, escapes, newlines, ...) in ``text``, as ``repr``-style escapes."""
+    return sorted({repr(ch)[1:-1] for ch in text if ord(ch) < 32 or 127 <= ord(ch) < 160})
+
+
+def _busy(e: sqlite3.OperationalError) -> bool:
+    text = str(e).lower()
+    return "locked" in text or "busy" in text
 
 
 def now() -> str:
@@ -138,6 +176,8 @@ class Participant:
     created_at: str
     consented_at: str | None
     rated_at: str | None
+    locked_at: str | None = None
+    expired_at: str | None = None
 
 
 @dataclass(frozen=True)
@@ -152,6 +192,7 @@ class Progress:
     survey_total: int
     survey_done: int
     next_survey: int | None  # the first survey desk not yet rated
+    locked: bool = False  # desks and ratings are final (see Database.submit_scene)
 
     @property
     def scenes_complete(self) -> bool:
@@ -172,33 +213,43 @@ def _item_from_json(raw: dict[str, Any]) -> DeskObject:
 class Database:
     """The study database at ``path``; :meth:`migrate` brings its schema up to date."""
 
-    def __init__(self, path: str | Path, timeout: float = 30.0):
+    def __init__(self, path: str | Path, timeout: float = 5.0):
         self.path = str(path)
         self.timeout = timeout
 
     # --- connections and transactions -------------------------------------------------
 
-    def connect(self) -> sqlite3.Connection:
+    def connect(self, timeout: float | None = None) -> sqlite3.Connection:
+        timeout = self.timeout if timeout is None else timeout
         # isolation_level=None: we issue BEGIN/COMMIT ourselves, so a transaction is exactly one `write()`.
-        conn = sqlite3.connect(self.path, timeout=self.timeout, isolation_level=None, check_same_thread=False)
+        conn = sqlite3.connect(self.path, timeout=timeout, isolation_level=None, check_same_thread=False)
         conn.row_factory = sqlite3.Row
         conn.execute("PRAGMA foreign_keys = ON")
-        conn.execute(f"PRAGMA busy_timeout = {int(self.timeout * 1000)}")
+        conn.execute(f"PRAGMA busy_timeout = {int(timeout * 1000)}")
+        # Explicit, not this build's default: the docs promise that an acknowledged write is on disk.
+        conn.execute("PRAGMA synchronous = FULL")
         return conn
 
     @contextmanager
     def read(self) -> Iterator[sqlite3.Connection]:
-        """A connection for reading (each statement sees committed data)."""
+        """A connection for reading (each statement sees committed data).  Raises :class:`DatabaseBusy`."""
         conn = self.connect()
         try:
             yield conn
+        except sqlite3.OperationalError as e:
+            if _busy(e):
+                raise DatabaseBusy(f"database {self.path} is locked by another connection ({e})") from None
+            raise
         finally:
             conn.close()
 
     @contextmanager
-    def write(self) -> Iterator[sqlite3.Connection]:
-        """One transaction: committed when the block ends, rolled back (nothing changed) on any exception."""
-        conn = self.connect()
+    def write(self, timeout: float | None = None) -> Iterator[sqlite3.Connection]:
+        """One transaction: committed when the block ends, rolled back (nothing changed) on any exception.
+
+        Raises :class:`DatabaseBusy` when the write lock is not had within the timeout.
+        """
+        conn = self.connect(timeout)
         try:
             # IMMEDIATE takes the write lock up front, so read-then-write blocks cannot interleave.
             conn.execute("BEGIN IMMEDIATE")
@@ -208,19 +259,40 @@ class Database:
                 conn.execute("ROLLBACK")
                 raise
             conn.execute("COMMIT")
+        except sqlite3.OperationalError as e:
+            if _busy(e):
+                raise DatabaseBusy(f"database {self.path} is locked by another connection ({e})") from None
+            raise
         finally:
             conn.close()
 
-    def migrate(self) -> int:
-        """Create or upgrade the schema; returns the version.  Raises :class:`DatabaseError` when unusable."""
+    def migrate(self, create: bool = True) -> int:
+        """Create or upgrade the schema; returns the version.  Raises :class:`DatabaseError` when unusable.
+
+        A database with tables but no ``schema_version`` is not a deskorg study
+        and is refused (nothing is added to it); so is any database without one
+        when ``create`` is false (an export reads an existing study).
+        """
         parent = Path(self.path).parent
         if not parent.exists():
             raise DatabaseError(f"database {self.path}: directory {parent} does not exist")
+        if create and not os.path.exists(self.path):
+            try:  # owner-only from the start: it holds every participant's token and the cookie secret
+                os.close(os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
+            except FileExistsError:
+                pass
+            except OSError as e:
+                raise DatabaseError(f"database {self.path}: cannot create ({e.strerror})") from None
         try:
             conn = self.connect()
         except sqlite3.Error as e:
             raise DatabaseError(f"database {self.path}: cannot open ({e})") from None
         try:
+            tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if "schema_version" not in tables and (tables or not create):
+                listed = f" (it has tables {', '.join(sorted(tables)[:5])})" if tables else " (it is empty)"
+                raise DatabaseError(f"database {self.path}: not a deskorg study database{listed}; "
+                                    "expected one made by `deskorg study serve`")
             conn.execute("PRAGMA journal_mode = WAL")
             conn.execute("BEGIN IMMEDIATE")
             try:
@@ -255,8 +327,24 @@ class Database:
             with self.read() as conn:
                 conn.execute("SELECT version FROM schema_version").fetchone()
             return True
+        except (sqlite3.Error, DatabaseError):
+            return False
+
+    def writable(self, timeout: float = 1.0) -> bool:
+        """Whether the write lock can be had within ``timeout`` seconds (taken, then released: nothing written)."""
+        try:
+            conn = self.connect(timeout)
         except sqlite3.Error:
             return False
+        try:
+            conn.execute("BEGIN IMMEDIATE")
+            conn.execute("SELECT version FROM schema_version").fetchone()
+            conn.execute("ROLLBACK")
+            return True
+        except sqlite3.Error:
+            return False
+        finally:
+            conn.close()
 
     def meta(self, key: str) -> str | None:
         with self.read() as conn:
@@ -271,7 +359,10 @@ class Database:
         """Create a study; returns its id.  Raises ``ValueError`` naming a bad setting."""
         name = name.strip()
         if not name or len(name) > 200:
-            raise ValueError(f"study name {name!r}: expected 1-200 characters")
+            raise ValueError(f"study name {name[:40]!r}: expected 1-200 characters")
+        if control_characters(name):
+            raise ValueError(f"study name {name[:40]!r}: contains control characters "
+                             f"{', '.join(control_characters(name))}; expected plain text")
         for field, value, low, high in (("scenes per participant", scenes_per_participant, 1, 1000),
                                         ("objects per scene", objects_per_scene, 1, 50),
                                         ("survey scenes", survey_scenes, 0, 1000)):
@@ -328,6 +419,10 @@ class Database:
             bad = [lb for lb in labels if len(lb) > 100]
             if bad:
                 raise ValueError(f"participant label {bad[0][:40]!r}...: expected at most 100 characters")
+            bad = [lb for lb in labels if control_characters(lb)]
+            if bad:
+                raise ValueError(f"participant label {bad[0][:40]!r}: contains control characters "
+                                 f"{', '.join(control_characters(bad[0]))}; expected plain text")
             dup = sorted({lb for lb in labels if labels.count(lb) > 1})
             if dup:
                 raise ValueError(f"participant labels {', '.join(dup)} appear twice; expected unique labels")
@@ -385,7 +480,7 @@ class Database:
 
     def progress(self, participant_id: int) -> Progress:
         with self.read() as conn:
-            p = conn.execute("SELECT consented_at, rated_at FROM participants WHERE id = ?",
+            p = conn.execute("SELECT consented_at, rated_at, locked_at FROM participants WHERE id = ?",
                              (participant_id,)).fetchone()
             total = conn.execute("SELECT COUNT(*) FROM scenes WHERE participant_id = ?", (participant_id,)).fetchone()[0]
             done = {r[0] for r in conn.execute("SELECT n FROM placements WHERE participant_id = ?", (participant_id,))}
@@ -395,13 +490,64 @@ class Database:
         open_items = [r["position"] for r in survey if r["rating"] is None]
         return Progress(consented=p["consented_at"] is not None, rated=p["rated_at"] is not None, scenes_total=total,
                         scenes_done=len(done), next_scene=nxt, survey_total=len(survey),
-                        survey_done=len(survey) - len(open_items), next_survey=open_items[0] if open_items else None)
+                        survey_done=len(survey) - len(open_items), next_survey=open_items[0] if open_items else None,
+                        locked=p["locked_at"] is not None)
+
+    def reopen(self, participant_id: int) -> None:
+        """Unlock a participant's desks and ratings.  Raises ``ValueError`` once their survey is prepared
+        (the survey shows their desks as they were; changing them would make it disagree)."""
+        with self.write() as conn:
+            if conn.execute("SELECT 1 FROM survey_items WHERE participant_id = ?", (participant_id,)).fetchone():
+                raise ValueError("their follow-up survey is prepared and shows their desks as saved; "
+                                 "they cannot be reopened")
+            conn.execute("UPDATE participants SET locked_at = NULL WHERE id = ?", (participant_id,))
+
+    def expire(self, participant_id: int) -> None:
+        """Make a participant's link stop working (their data is kept)."""
+        with self.write() as conn:
+            conn.execute("UPDATE participants SET expired_at = COALESCE(expired_at, ?) WHERE id = ?",
+                         (now(), participant_id))
+
+    # --- researcher sessions ----------------------------------------------------------
+
+    def create_admin_session(self, token_mark: str, ttl: float) -> str:
+        """A new researcher session valid for ``ttl`` seconds; returns its random id (only its hash is stored)."""
+        sid = secrets.token_urlsafe(32)
+        with self.write() as conn:
+            conn.execute("DELETE FROM admin_sessions WHERE expires_at < ?", (time.time(),))
+            conn.execute("INSERT INTO admin_sessions (id_hash, token_mark, created_at, expires_at) VALUES (?, ?, ?, ?)",
+                         (_hash(sid), token_mark, now(), time.time() + ttl))
+        return sid
+
+    def admin_session_valid(self, sid: str, token_mark: str) -> bool:
+        """Whether ``sid`` is a live session made with the admin token whose mark is ``token_mark``."""
+        with self.read() as conn:
+            row = conn.execute("SELECT token_mark, expires_at FROM admin_sessions WHERE id_hash = ?",
+                               (_hash(sid),)).fetchone()
+        return row is not None and row["token_mark"] == token_mark and row["expires_at"] > time.time()
+
+    def end_admin_session(self, sid: str) -> None:
+        with self.write() as conn:
+            conn.execute("DELETE FROM admin_sessions WHERE id_hash = ?", (_hash(sid),))
 
     # --- object ratings ---------------------------------------------------------------
 
-    def save_ratings(self, participant_id: int, ratings: dict[str, dict[str, Any]]) -> None:
-        """Store a participant's ratings of every catalogue item (already checked) in one transaction."""
+    def save_ratings(self, participant_id: int, ratings: dict[str, dict[str, Any]]) -> bool:
+        """Store a participant's ratings of every catalogue item (already checked) in one transaction.
+
+        Returns whether anything changed.  Raises :class:`Locked` when the
+        participant is locked and the ratings differ from the stored ones.
+        """
         with self.write() as conn:
+            if _locked(conn, participant_id):
+                old = {r["item"]: {"utility": r["utility"], "weight": r["weight"], "size": r["size"]}
+                       for r in conn.execute("SELECT * FROM object_ratings WHERE participant_id = ?",
+                                             (participant_id,))}
+                new = {k: {"utility": int(v["utility"]), "weight": v["weight"], "size": v["size"]}
+                       for k, v in ratings.items()}
+                if old == new:
+                    return False
+                raise Locked("your answers are saved and final")
             for item, r in ratings.items():
                 conn.execute(
                     "INSERT INTO object_ratings (participant_id, item, utility, weight, size) VALUES (?, ?, ?, ?, ?)"
@@ -410,6 +556,7 @@ class Database:
                     (participant_id, item, int(r["utility"]), r["weight"], r["size"]))
             conn.execute("UPDATE participants SET rated_at = COALESCE(rated_at, ?) WHERE id = ?",
                          (now(), participant_id))
+            return True
 
     def ratings(self, participant_id: int) -> dict[str, dict[str, Any]]:
         with self.read() as conn:
@@ -450,6 +597,8 @@ class Database:
         A repeated submit of the same placement changes nothing; a different
         one replaces the stored placement (the participant redid the scene).
         The (participant, scene) primary key keeps exactly one row either way.
+        Saving the last unsaved scene locks the participant: later changes (of
+        desks or ratings) raise :class:`Locked` until :meth:`reopen`.
         """
         text = json.dumps(positions, sort_keys=True)
         stamp = now()
@@ -458,11 +607,19 @@ class Database:
                                (participant_id, n)).fetchone()
             if row is not None and row[0] == text:
                 return False
+            if _locked(conn, participant_id):
+                raise Locked("your desks are saved and final")
             conn.execute(
                 "INSERT INTO placements (participant_id, n, positions_json, submitted_at, updated_at)"
                 " VALUES (?, ?, ?, ?, ?) ON CONFLICT (participant_id, n) DO UPDATE SET"
                 " positions_json = excluded.positions_json, updated_at = excluded.updated_at",
                 (participant_id, n, text, stamp, stamp))
+            left = conn.execute("SELECT COUNT(*) FROM scenes s WHERE s.participant_id = ? AND NOT EXISTS (SELECT 1"
+                                " FROM placements pl WHERE pl.participant_id = s.participant_id AND pl.n = s.n)",
+                                (participant_id,)).fetchone()[0]
+            if left == 0:
+                conn.execute("UPDATE participants SET locked_at = COALESCE(locked_at, ?) WHERE id = ?",
+                             (stamp, participant_id))
             return True
 
     def study_placements(self, study_id: int) -> list[sqlite3.Row]:
@@ -477,17 +634,24 @@ class Database:
 
     # --- the follow-up survey ---------------------------------------------------------
 
-    def add_survey(self, participant_id: int, items: Sequence[dict[str, Any]]) -> None:
-        """Store a participant's survey desks (``position, n, condition, method, scene_json, png``), all or none."""
+    def add_survey(self, participant_id: int, items: Sequence[dict[str, Any]]) -> bool:
+        """Store a participant's survey desks (``position, n, condition, method, scene_json, png``), all or none.
+
+        Returns False (storing nothing) when they already have one, e.g. prepared by a concurrent request.
+        """
         with self.write() as conn:
             if conn.execute("SELECT 1 FROM survey_items WHERE participant_id = ?", (participant_id,)).fetchone():
-                raise ValueError(f"participant {participant_id} already has a survey")
+                return False
+            # the survey shows their desks as they are now: keep them so
+            conn.execute("UPDATE participants SET locked_at = COALESCE(locked_at, ?) WHERE id = ?",
+                         (now(), participant_id))
             for it in items:
                 conn.execute(
                     "INSERT INTO survey_items (participant_id, position, n, condition, method, scene_json, png)"
                     " VALUES (?, ?, ?, ?, ?, ?, ?)",
                     (participant_id, it["position"], it["n"], it["condition"], it["method"], it["scene_json"],
                      it["png"]))
+            return True
 
     def survey_item(self, participant_id: int, position: int) -> sqlite3.Row | None:
         with self.read() as conn:
@@ -508,6 +672,15 @@ class Database:
                 "SELECT p.label, p.id AS participant_id, si.position, si.n, si.condition, si.method, si.scene_json,"
                 " si.rating, si.rated_at FROM survey_items si JOIN participants p ON p.id = si.participant_id"
                 " WHERE p.study_id = ? ORDER BY p.position, si.position", (study_id,)).fetchall()
+
+
+def _hash(session_id: str) -> str:
+    return hashlib.sha256(session_id.encode()).hexdigest()
+
+
+def _locked(conn: sqlite3.Connection, participant_id: int) -> bool:
+    row = conn.execute("SELECT locked_at FROM participants WHERE id = ?", (participant_id,)).fetchone()
+    return row is not None and row[0] is not None
 
 
 def _statements(script: str) -> list[str]:

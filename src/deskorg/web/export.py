@@ -10,11 +10,17 @@ Files written to the output directory (each atomically; see ``docs/study-app.md`
 * ``survey.jsonl``: the survey desks as shown, condition in ``extra``;
 * ``summary.json`` and ``summary.md``: counts, the mean rating per condition
   and Welch's t-test of model against random.
+
+The files are created readable by their owner only (0600), in a directory
+created 0700.  CSV cells that a spreadsheet would run as a formula (starting
+with ``=``, ``+``, ``-``, ``@``, a tab or a carriage return) get a leading
+``'``, and NUL bytes are removed (:func:`csv_cell`).
 """
 
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import math
@@ -30,11 +36,26 @@ from .scenes import collected_scenes, scene_id
 from .survey import CONDITIONS
 
 
+#: first characters that make a spreadsheet read a cell as a formula (or start a DDE payload)
+FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
+
+
+def csv_cell(value: Any) -> Any:
+    """``value`` made safe for a spreadsheet: NULs removed, a formula-like text prefixed with ``'``.
+
+    Numbers pass unchanged (a negative number is data, not a formula).
+    """
+    if not isinstance(value, str):
+        return value
+    value = value.replace("\0", "")
+    return "'" + value if value.startswith(FORMULA_STARTS) else value
+
+
 def _csv(header: list[str], rows: list[list[Any]]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
-    w.writerows(rows)
+    w.writerows([[csv_cell(v) for v in row] for row in rows])
     return buf.getvalue()
 
 
@@ -109,18 +130,19 @@ def export_study(db: Database, study: Study, outdir: str | os.PathLike) -> dict[
                "participants": len(participants), "participants_complete": complete, "scenes": len(scenes),
                "survey_desks": len(survey), "survey_rated": sum(r["rating"] is not None for r in survey),
                "ratings": summarize_ratings(rating_rows)}
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "scenes.jsonl", "".join(dumps_scene(s) + "\n" for s in scenes))
-    atomic_write_text(out / "object_ratings.csv", _csv(
+    out.mkdir(mode=0o700, parents=True, exist_ok=True)
+    write = functools.partial(atomic_write_text, private=True)
+    write(out / "scenes.jsonl", "".join(dumps_scene(s) + "\n" for s in scenes))
+    write(out / "object_ratings.csv", _csv(
         ["participant", "item", "utility", "weight", "size"],
         [[labels[pid], item, r["utility"], r["weight"], r["size"]]
          for pid in sorted(ratings, key=lambda i: labels[i]) for item, r in sorted(ratings[pid].items())]))
     keys = ["participant", "position", "scene", "condition", "method", "rating", "rated_at"]
-    atomic_write_text(out / "ratings.csv", _csv(keys, [["" if r[k] is None else r[k] for k in keys]
+    write(out / "ratings.csv", _csv(keys, [["" if r[k] is None else r[k] for k in keys]
                                                        for r in rating_rows]))
-    atomic_write_text(out / "survey.jsonl", "".join(line + "\n" for line in survey_scenes))
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    atomic_write_text(out / "summary.md", _summary_md(study, summary))
+    write(out / "survey.jsonl", "".join(line + "\n" for line in survey_scenes))
+    write(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    write(out / "summary.md", _summary_md(study, summary))
     return summary
 
 

@@ -44,6 +44,40 @@ def _name(o: DeskObject) -> str:
     return f"{o.label} ({o.id})" if o.name else o.id
 
 
+def _finite(v: Any) -> bool:
+    """A JSON number that is a finite float (an integer such as 10**400 is not: it has no float)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
+
+
+def catalogue_problems(catalogue: Sequence[DeskObject], desk: Desk) -> list[str]:
+    """Why items of ``catalogue`` could never be placed on ``desk`` under these rules (empty: all can).
+
+    An object must fit wholly inside one quadrant (``desk.width / 2`` by
+    ``desk.depth / 2``), as it is or turned a quarter turn; a writing tool's
+    upright footprint must fit too.
+    """
+    qw, qd = desk.width / 2, desk.depth / 2
+
+    def fits(w: float, d: float) -> bool:
+        return (w <= qw + EPS and d <= qd + EPS) or (d <= qw + EPS and w <= qd + EPS)
+
+    out = []
+    for it in catalogue:
+        if not fits(it.w, it.d):
+            out.append(f"object {it.id}: footprint {it.w:g} x {it.d:g} m does not fit in a quadrant of the "
+                       f"{desk.width:g} x {desk.depth:g} m desk (expected at most {qw:g} x {qd:g} m)")
+        elif is_writing_tool(it) and not fits(upright(it).w, upright(it).d):
+            up = upright(it)
+            out.append(f"object {it.id}: upright footprint {up.w:g} x {up.d:g} m does not fit in a quadrant "
+                       f"(expected at most {qw:g} x {qd:g} m)")
+    return out
+
+
 def upright(o: DeskObject) -> DeskObject:
     """The object standing up (its ``upright`` footprint, else its smaller side squared)."""
     up = o.extra.get("upright") or [min(o.w, o.d)] * 2
@@ -76,7 +110,7 @@ def check_placement(objects: Sequence[DeskObject], raw: Any, desk: Desk) -> tupl
             problems.append(f"{_name(o)}: position {str(pos)[:60]!r} is not {{x, y[, in, rot]}}")
             continue
         x, y, into, rot = pos["x"], pos["y"], pos.get("in"), pos.get("rot", 0)
-        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in (x, y)):
+        if not all(_finite(v) for v in (x, y)):
             problems.append(f"{_name(o)}: x {x!r}, y {y!r} are not finite numbers")
             continue
         if into is not None and not isinstance(into, str):

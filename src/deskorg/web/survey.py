@@ -18,6 +18,7 @@ serve them without drawing.
 from __future__ import annotations
 
 import threading
+from dataclasses import replace
 from typing import Callable
 
 import numpy as np
@@ -30,6 +31,8 @@ from .scenes import collected_scenes
 
 #: pyplot keeps global state, so pictures are drawn one at a time even under a threaded server
 _RENDER_LOCK = threading.Lock()
+#: one preparation at a time: a double-clicked "Prepare survey" must not train and draw everything twice
+_PREPARE_LOCK = threading.Lock()
 
 CONDITIONS = ("own", "model", "random")
 
@@ -42,9 +45,14 @@ def default_organizer(study: Study):
 
 
 def picture(scene) -> bytes:
-    """The survey's PNG of ``scene``, without a title (which would give the condition away)."""
+    """The survey's PNG of ``scene``, without a title (which would give the condition away).
+
+    Dollar signs in names are escaped: matplotlib would read ``$...$`` as
+    mathtext and fail on a name such as ``$\\foo{$``.
+    """
+    objs = [replace(o, name=o.name.replace("$", r"\$")) if o.name and "$" in o.name else o for o in scene.objects]
     with _RENDER_LOCK:
-        return scene_png(scene, title="")
+        return scene_png(scene.with_objects(objs, scene.relations), title="")
 
 
 def prepare_survey(db: Database, study: Study, organizer: Callable[[Study], object] | None = None) -> list[str]:
@@ -56,7 +64,11 @@ def prepare_survey(db: Database, study: Study, organizer: Callable[[Study], obje
     participant when their model would have no one else's scenes to learn from
     or fails; the surveys created before it are kept (each is one transaction).
     """
-    organizer = organizer or default_organizer
+    with _PREPARE_LOCK:
+        return _prepare(db, study, organizer or default_organizer)
+
+
+def _prepare(db: Database, study: Study, organizer: Callable[[Study], object]) -> list[str]:
     scenes = collected_scenes(db, study)
     done = []
     for p in db.participants(study.id):
@@ -91,6 +103,6 @@ def prepare_survey(db: Database, study: Study, organizer: Callable[[Study], obje
             n, cond, method, scene = desks[i]
             items.append({"position": position, "n": n, "condition": cond, "method": method,
                           "scene_json": dumps_scene(scene), "png": picture(scene)})
-        db.add_survey(p.id, items)
-        done.append(p.label)
+        if db.add_survey(p.id, items):
+            done.append(p.label)
     return done
