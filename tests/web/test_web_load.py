@@ -136,3 +136,6 @@ def test_fifty_concurrent_participants_every_submission_stored_once(server):
     with httpx.Client(base_url=url, timeout=60) as adm:
         prog = adm.get(f"/admin/studies/{sid}/progress.json", headers=ADMIN).json()["participants"]
     assert all(p["scenes_done"] == SCENES for p in prog)
+    # participant links are keys: the server's log (uvicorn's access log included) names none of them
+    log = (db.parent / "server.log").read_text()
+    assert '"GET /p/<token>/' in log and not [t for t in tokens if t in log]

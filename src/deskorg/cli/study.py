@@ -2,12 +2,21 @@
 
 from __future__ import annotations
 
-import os
-
 import click
 
 from . import main
-from ._common import friendly_errors, info
+from ._common import friendly_errors
+
+
+def plain(text: object) -> str:
+    """User text made safe for a terminal: control characters (escape sequences, NUL, newlines) shown as
+    ``\\xNN`` escapes; printed with ``click.echo``, so brackets are never read as markup."""
+    return "".join(ch if ch.isprintable() else ascii(ch)[1:-1] for ch in str(text))
+
+
+def say(message: str) -> None:
+    """A status line on stderr, printed as it is (no markup)."""
+    click.echo(message, err=True)
 
 
 @main.group()
@@ -21,31 +30,48 @@ def study() -> None:
 @click.option("--host", default="127.0.0.1", show_default=True, help="Interface to listen on.")
 @click.option("--port", default=8000, show_default=True, type=click.IntRange(1, 65535))
 @click.option("--admin-token", envvar="DESKORG_ADMIN_TOKEN", default=None,
-              help="Token for the researcher pages under /admin/ (or env DESKORG_ADMIN_TOKEN); "
-                   "without it they answer 403.")
+              help="Token for the researcher pages under /admin/, at least 16 characters; prefer the environment "
+                   "variable DESKORG_ADMIN_TOKEN (a flag is visible to every user in `ps`). Without it they answer "
+                   "403.")
+@click.option("--public-url", default=None,
+              help="The address participants reach the app at (e.g. https://study.example.org), used in the links "
+                   "shown to the researcher.  [default: http://HOST:PORT]")
 @click.option("--https-only", is_flag=True, help="Mark the session cookie Secure (when served behind HTTPS).")
 @friendly_errors
-def serve(db_path: str, host: str, port: int, admin_token: str | None, https_only: bool) -> None:
+def serve(db_path: str, host: str, port: int, admin_token: str | None, public_url: str | None,
+          https_only: bool) -> None:
     """Serve the study app: participants at /p/<token>/, the researcher at /admin/."""
     try:
+        import logging
+
         import uvicorn
 
         from ..web import create_app
+        from ..web.app import RedactTokens
     except ImportError as e:  # the web extra is missing
         raise click.ClickException(f"the study app needs the web extra: pip install 'deskorg[web]' ({e})")
+    from ..web.auth import WeakTokenError
     from ..web.db import DatabaseError
 
+    from_flag = click.get_current_context().get_parameter_source("admin_token") == \
+        click.core.ParameterSource.COMMANDLINE
+    public_url = public_url or f"http://{host}:{port}"
     try:
-        app = create_app(db_path, admin_token, https_only=https_only)
-    except DatabaseError as e:
+        app = create_app(db_path, admin_token, https_only=https_only, public_url=public_url)
+    except (DatabaseError, WeakTokenError) as e:
         raise click.ClickException(str(e))
     if admin_token:
-        info(f"researcher pages: http://{host}:{port}/admin/ (token from "
-             f"{'DESKORG_ADMIN_TOKEN' if os.environ.get('DESKORG_ADMIN_TOKEN') == admin_token else '--admin-token'})")
+        say(f"researcher pages: {public_url}/admin/ (token from "
+            f"{'--admin-token' if from_flag else 'DESKORG_ADMIN_TOKEN'})")
+        if from_flag:
+            say("warning: --admin-token is visible to other users of this machine (ps, /proc); "
+                "prefer: export DESKORG_ADMIN_TOKEN=...")
     else:
-        info("no --admin-token: the researcher pages are off (they answer 403)")
-    info(f"database: {db_path}")
-    uvicorn.run(app, host=host, port=port, log_level="info")
+        say("no admin token (DESKORG_ADMIN_TOKEN): the researcher pages are off (they answer 403)")
+    say(f"database: {plain(db_path)}")
+    config = uvicorn.Config(app, host=host, port=port, log_level="info")  # configures uvicorn's loggers
+    logging.getLogger("uvicorn.access").addFilter(RedactTokens())  # participant links are keys: keep them out
+    uvicorn.Server(config).run()
 
 
 @study.command("export")
@@ -63,13 +89,13 @@ def export(db_path: str, study_id: int | None, outdir: str) -> None:
 
     db = Database(db_path)
     try:
-        db.migrate()
+        db.migrate(create=False)  # a database that is not a study is refused, not given our tables
     except DatabaseError as e:
         raise click.ClickException(str(e))
     studies = db.studies()
     if study_id is None:
         if len(studies) != 1:
-            listed = ", ".join(f"{s.id} ({s.name})" for s in studies) or "none"
+            listed = ", ".join(f"{s.id} ({plain(s.name)})" for s in studies) or "none"
             raise click.UsageError(f"the database holds {len(studies)} studies ({listed}); choose one with --study")
         chosen = studies[0]
     else:
@@ -78,11 +104,11 @@ def export(db_path: str, study_id: int | None, outdir: str) -> None:
             raise click.UsageError(f"--study {study_id}: no such study; the database holds "
                                    f"{', '.join(str(s.id) for s in studies) or 'none'}")
     s = export_study(db, chosen, outdir)
-    info(f"study {chosen.id} ({chosen.name}): {s['scenes']} scenes from {s['participants']} participants, "
-         f"{s['survey_rated']} survey ratings -> {outdir}")
+    say(f"study {chosen.id} ({plain(chosen.name)}): {s['scenes']} scenes from {s['participants']} participants, "
+        f"{s['survey_rated']} survey ratings -> {plain(outdir)}")
     for cond, r in s["ratings"]["conditions"].items():
         if r["n"]:
-            info(f"  {cond}: mean {r['mean']:.2f} over {r['n']} ratings")
+            say(f"  {cond}: mean {r['mean']:.2f} over {r['n']} ratings")
     w = s["ratings"]["welch_model_vs_random"]
     if w and w["t"] is not None:
-        info(f"  Welch model vs random: t = {w['t']:.3f}, dof = {w['dof']:.2f}, p = {w['p']:.3g}")
+        say(f"  Welch model vs random: t = {w['t']:.3f}, dof = {w['dof']:.2f}, p = {w['p']:.3g}")
