@@ -1,30 +1,44 @@
-"""Benchmark the study app: scene submissions per second under concurrent participants.
+"""Benchmark the study app: scene submit latency under concurrent participants, and a soak test.
 
-Run: `python benchmarks/run.py study` (or this file; `--quick` for a smoke run).
-A real `deskorg study serve` on loopback; participants are invited, consent and rate
-before the clock starts. Measured in the same run:
+Run: `python benchmarks/run.py study` (or this file; `--quick` for a smoke run, `--no-soak`
+to skip the soak). A real `deskorg study serve` on loopback; participants are invited,
+consent and rate before the clock starts. Measured in the same run:
 
-* baseline: `GET /healthz` (one database query) from the same number of concurrent clients;
+* baseline: `GET /healthz` (a query and the write lock taken and released) from the same
+  number of concurrent clients;
 * scene submit: `POST /p/<token>/scene/<n>` of a 7-object desk (rules checked, one write
-  transaction), each client submitting its own participant's scenes in order.
+  transaction, fsync'd: `synchronous = FULL`), each client submitting its own participant's
+  scenes in order.
 
-Prints requests per second, median and 95th-percentile latency of both, and the ratio of
-submit to healthz throughput. Each submit is a durable commit (SQLite's default synchronous
-mode fsyncs it), so the disk bounds the rate. Target: at least 10 submits per second with 50
-clients (50 people each saving a desk every 5 s; real participants take far longer per desk).
+Prints requests per second, p50, p95 and max latency of both, and the ratio of submit to
+healthz throughput. Targets: p95 of a submit under 200 ms with 50 concurrent clients, and at
+least 10 submits per second (50 people each saving a desk every 5 s; real participants take
+far longer per desk).
+
+The soak (bounded: 50 participants x 30 desks, a 600 s deadline, loopback only): every
+participant does the whole flow (consent, ratings, 30 desks, the survey) while the server is
+killed with SIGKILL once in the middle and restarted on the same database; clients retry what
+was not acknowledged. It then checks that every acknowledged write is stored exactly once, with
+what was sent, that `PRAGMA integrity_check` is ok and that the export holds the same. The soak's
+server is the study app under uvicorn with the `random` model as the survey's organiser (the
+forest would train 50 leave-one-out models, which measures the model, not the app).
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import re
+import signal
 import socket
+import sqlite3
 import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -33,6 +47,7 @@ import httpx
 import numpy as np
 
 from deskorg.core.catalogue import load_catalogue
+from deskorg.core.domain import Desk, DeskObject
 from deskorg.web.db import Database
 from deskorg.web.rules import sample_placement
 from deskorg.web.scenes import scene_objects
@@ -42,13 +57,29 @@ ADMIN = {"Authorization": f"Bearer {TOKEN}"}
 CSRF = re.compile(r'name="csrf_token" value="([^"]+)"')
 
 
-def start(db: Path) -> tuple[subprocess.Popen, str, object]:
+def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    log = open(db.with_suffix(".log"), "wb")
-    proc = subprocess.Popen([sys.executable, "-m", "deskorg", "study", "serve", "--db", str(db), "--port", str(port)],
-                            env=dict(os.environ, DESKORG_ADMIN_TOKEN=TOKEN), stdout=log, stderr=subprocess.STDOUT)
+        return s.getsockname()[1]
+
+
+#: the soak's server: the study app with a model that trains instantly (see the module docstring)
+SOAK_SERVER = """
+import os, sys, uvicorn
+from deskorg.models.registry import make_model
+from deskorg.web import create_app
+app = create_app(sys.argv[1], os.environ["DESKORG_ADMIN_TOKEN"],
+                 organizer=lambda study: make_model("random", random_state=study.seed))
+uvicorn.run(app, host="127.0.0.1", port=int(sys.argv[2]), log_level="warning")
+"""
+
+
+def start(db: Path, port: int | None = None, soak: bool = False) -> tuple[subprocess.Popen, str, object]:
+    port = port or free_port()
+    log = open(db.with_suffix(".log"), "ab")
+    cmd = ([sys.executable, "-c", SOAK_SERVER, str(db), str(port)] if soak else
+           [sys.executable, "-m", "deskorg", "study", "serve", "--db", str(db), "--port", str(port)])
+    proc = subprocess.Popen(cmd, env=dict(os.environ, DESKORG_ADMIN_TOKEN=TOKEN), stdout=log, stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}"
     for _ in range(600):
         try:
@@ -109,44 +140,237 @@ def run(workers: list[dict], job) -> tuple[float, list[float]]:
     return time.perf_counter() - t0, lat
 
 
-def report(name: str, wall: float, lat: list[float]) -> float:
+def report(name: str, wall: float, lat: list[float]) -> tuple[float, float]:
+    """Print throughput and p50/p95/max latency; returns (requests per second, p95 in seconds)."""
     rate = len(lat) / wall
     q = statistics.quantiles(lat, n=20)
-    print(f"{name:14s} {len(lat):5d} requests  {rate:7.1f} req/s  median {statistics.median(lat) * 1e3:6.1f} ms  "
-          f"p95 {q[18] * 1e3:6.1f} ms")
-    return rate
+    print(f"{name:14s} {len(lat):5d} requests  {rate:7.1f} req/s  p50 {statistics.median(lat) * 1e3:6.1f} ms  "
+          f"p95 {q[18] * 1e3:6.1f} ms  max {max(lat) * 1e3:7.1f} ms")
+    return rate, q[18]
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--clients", type=int, default=50)
     ap.add_argument("--scenes", type=int, default=6)
-    ap.add_argument("--quick", action="store_true", help="10 clients x 2 scenes")
+    ap.add_argument("--quick", action="store_true", help="10 clients x 2 scenes; soak of 10 x 4")
+    ap.add_argument("--no-soak", action="store_true", help="skip the soak test")
     args = ap.parse_args()
     if args.quick:
         args.clients, args.scenes = 10, 2
+    latency(args)
+    if not args.no_soak:
+        return soak(10 if args.quick else 50, 4 if args.quick else 30)
+    return 0
+
+
+def latency(args) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         proc, url, log = start(Path(tmp) / "bench.sqlite")
         try:
             workers = prepare(url, Path(tmp) / "bench.sqlite", args.clients, args.scenes)
             print(f"{args.clients} concurrent clients, {args.scenes} scenes each, 7 objects per scene")
             wall, lat = run(workers, lambda w: [lambda: w["client"].get("/healthz")] * args.scenes)
-            base = report("GET /healthz", wall, lat)
+            base, _ = report("GET /healthz", wall, lat)
             wall, lat = run(workers, lambda w: [
                 (lambda n=n, b=b: w["client"].post(f"/p/{w['token']}/scene/{n}", content=b,
                                                    headers={"X-CSRF-Token": w["csrf"],
                                                             "Content-Type": "application/json"}))
                 for n, b in enumerate(w["bodies"], start=1)])
-            sub = report("scene submit", wall, lat)
+            sub, p95 = report("scene submit", wall, lat)
             print(f"submit / healthz throughput: {sub / base:.2f}")
-            print(f"target >= 10 submits/s: {'met' if sub >= 10 else 'MISSED'} ({sub:.1f}/s)")
+            print(f"target p95 < 200 ms: {'met' if p95 < 0.2 else 'MISSED'} ({p95 * 1e3:.0f} ms); "
+                  f"target >= 10 submits/s: {'met' if sub >= 10 else 'MISSED'} ({sub:.1f}/s)")
             for w in workers:
                 w["client"].close()
         finally:
             proc.terminate()
             proc.wait(timeout=10)
             log.close()
-    return 0
+
+
+# --- the soak ---------------------------------------------------------------------------------
+
+
+class Server:
+    """The soak's server process, which the main thread may kill and restart on the same port."""
+
+    def __init__(self, db: Path):
+        self.db = db
+        self.port = free_port()
+        self.up = threading.Event()
+        self.start()
+
+    def start(self):
+        self.proc, self.url, self.log = start(self.db, self.port, soak=True)
+        self.up.set()
+
+    def kill_and_restart(self):
+        self.up.clear()
+        self.proc.send_signal(signal.SIGKILL)
+        self.proc.wait()
+        self.log.close()
+        self.start()
+
+    def stop(self):
+        self.proc.terminate()
+        self.proc.wait(timeout=10)
+        self.log.close()
+
+
+def soak(participants: int, scenes: int, deadline_s: float = 600.0) -> int:
+    print(f"soak: {participants} participants x {scenes} desks, whole flow, one kill -9 mid-way")
+    t_end = time.monotonic() + deadline_s
+    with tempfile.TemporaryDirectory() as tmp:
+        db_path = Path(tmp) / "soak.sqlite"
+        srv = Server(db_path)
+        acked_lock = threading.Lock()
+        acked: dict = {"consent": set(), "ratings": {}, "scenes": {}, "survey": {}}
+        count = [0]
+
+        def call(c: httpx.Client, method: str, path: str, **kw) -> httpx.Response:
+            """The request, retried until the server answers (it may be down); 5xx answers are retried too."""
+            while True:
+                if time.monotonic() > t_end:
+                    raise TimeoutError("soak deadline passed")
+                srv.up.wait(60)
+                try:
+                    r = c.request(method, path, **kw)
+                    if r.status_code < 500:
+                        return r
+                except httpx.TransportError:
+                    pass
+                time.sleep(0.2)
+
+        def ack(kind, key, value):
+            with acked_lock:
+                if kind == "consent":
+                    acked[kind].add(key)
+                else:
+                    acked[kind][key] = value
+                count[0] += 1
+
+        with httpx.Client(base_url=srv.url, timeout=120) as adm:
+            sid = call(adm, "POST", "/admin/studies", headers=ADMIN, data={
+                "name": "soak", "scenes": str(scenes), "objects": "7", "survey_scenes": "1"}).headers["location"]
+            sid = int(sid.rsplit("/", 1)[1])
+            tokens = [p["token"] for p in call(adm, "POST", f"/admin/studies/{sid}/invite", headers=ADMIN,
+                                               data={"count": str(participants)}).json()["participants"]]
+        cat = load_catalogue()
+        data_re = re.compile(r'<script type="application/json" id="scene-data">(.*?)</script>', re.S)
+
+        def scenes_part(i: int, tok: str) -> httpx.Client:
+            c = httpx.Client(base_url=srv.url, timeout=60)
+            csrf = CSRF.search(call(c, "GET", f"/p/{tok}/consent").text).group(1)
+            r = call(c, "POST", f"/p/{tok}/consent", data={"csrf_token": csrf, "agree": "yes"})
+            assert r.status_code == 303, r.text
+            ack("consent", tok, True)
+            rng = np.random.default_rng(i)
+            form = {"csrf_token": csrf}
+            mine = {}
+            for it in cat:
+                mine[it.id] = (int(rng.integers(1, 8)), ("light", "heavy")[int(rng.integers(2))],
+                               ("small", "large")[int(rng.integers(2))])
+                form.update({f"utility-{it.id}": str(mine[it.id][0]), f"weight-{it.id}": mine[it.id][1],
+                             f"size-{it.id}": mine[it.id][2]})
+            r = call(c, "POST", f"/p/{tok}/ratings", data=form)
+            assert r.status_code == 303, r.text
+            ack("ratings", tok, mine)
+            for n in range(1, scenes + 1):
+                page = call(c, "GET", f"/p/{tok}/scene/{n}").text
+                d = json.loads(data_re.search(page).group(1))
+                objs = [DeskObject(id=o["id"], name=o["name"], color=o["color"], shape=o["shape"], size="small",
+                                   weight="light", rigidity="hard", utility=4, w=o["w"], d=o["d"],
+                                   extra={"container": o["container"], "writing": o["writing"],
+                                          "upright": o["upright"]}) for o in d["objects"]]
+                pos = sample_placement(objs, Desk(d["desk"]["width"], d["desk"]["depth"]),
+                                       np.random.default_rng(1000 * i + n))
+                r = call(c, "POST", f"/p/{tok}/scene/{n}", json={"positions": pos}, headers={"X-CSRF-Token": csrf})
+                assert r.status_code == 200, r.text
+                ack("scenes", (tok, n), pos)
+            c.headers["X-Soak-CSRF"] = csrf
+            return c
+
+        def killer():
+            target = participants * (2 + scenes) // 2  # about half of the acknowledged writes
+            while count[0] < target and time.monotonic() < t_end:
+                time.sleep(0.05)
+            srv.kill_and_restart()
+            print(f"  killed (SIGKILL) and restarted after {count[0]} acknowledged writes")
+
+        kt = threading.Thread(target=killer)
+        kt.start()
+        t0 = time.perf_counter()
+        with ThreadPoolExecutor(max_workers=participants) as pool:
+            clients = list(pool.map(lambda it: scenes_part(*it), enumerate(tokens)))
+        kt.join()
+        with httpx.Client(base_url=srv.url, timeout=600) as adm:
+            prepared = call(adm, "POST", f"/admin/studies/{sid}/survey", headers=ADMIN).json()["prepared"]
+        assert len(prepared) == participants, prepared
+
+        def survey_part(i: int, tok: str, c: httpx.Client):
+            csrf = c.headers.pop("X-Soak-CSRF")
+            for pos in range(1, 4):
+                rating = 1 + (i + pos) % 5
+                r = call(c, "POST", f"/p/{tok}/survey/{pos}", data={"csrf_token": csrf, "rating": str(rating)})
+                assert r.status_code == 303, r.text
+                ack("survey", (tok, pos), rating)
+            c.close()
+
+        with ThreadPoolExecutor(max_workers=participants) as pool:
+            list(pool.map(lambda it: survey_part(it[0], *it[1]), enumerate(zip(tokens, clients))))
+        wall = time.perf_counter() - t0
+        srv.stop()
+        problems = check_soak(db_path, sid, acked, Path(tmp) / "export")
+        print(f"  {count[0]} acknowledged writes in {wall:.1f} s; "
+              f"{'every one stored exactly once, export matches, integrity ok' if not problems else 'FAILED'}")
+        for p in problems[:20]:
+            print("  problem:", p)
+        return 1 if problems else 0
+
+
+def check_soak(db_path: Path, sid: int, acked: dict, outdir: Path) -> list[str]:
+    from deskorg.web.export import export_study
+
+    problems = []
+    with sqlite3.connect(db_path) as conn:
+        if conn.execute("PRAGMA integrity_check").fetchone()[0] != "ok":
+            problems.append("PRAGMA integrity_check is not ok")
+        rows = conn.execute("SELECT p.token, pl.n, pl.positions_json FROM placements pl "
+                            "JOIN participants p ON p.id = pl.participant_id").fetchall()
+        keys = [(t, n) for t, n, _ in rows]
+        if len(keys) != len(set(keys)):
+            problems.append("a scene is stored more than once")
+        stored = {(t, n): json.loads(js) for t, n, js in rows}
+        for key, pos in acked["scenes"].items():
+            if stored.get(key) != pos:
+                problems.append(f"acknowledged scene {key[1]} of a participant is not stored as sent")
+        if set(stored) != set(acked["scenes"]):
+            problems.append(f"{len(set(stored) - set(acked['scenes']))} stored scenes were never acknowledged")
+        consented = {r[0] for r in conn.execute("SELECT token FROM participants WHERE consented_at IS NOT NULL")}
+        if consented != acked["consent"]:
+            problems.append("consents stored differ from those acknowledged")
+        ratings = {}
+        for tok, item, u, w, sz in conn.execute("SELECT p.token, r.item, r.utility, r.weight, r.size FROM "
+                                                "object_ratings r JOIN participants p ON p.id = r.participant_id"):
+            ratings.setdefault(tok, {})[item] = (u, w, sz)
+        if ratings != acked["ratings"]:
+            problems.append("object ratings stored differ from those acknowledged")
+        survey = {(t, pos): r for t, pos, r in conn.execute(
+            "SELECT p.token, si.position, si.rating FROM survey_items si JOIN participants p ON p.id = si.participant_id")}
+        if survey != acked["survey"]:
+            problems.append("survey ratings stored differ from those acknowledged")
+        labels = dict(conn.execute("SELECT token, label FROM participants"))
+    db = Database(db_path)
+    summary = export_study(db, db.study(sid), outdir)
+    lines = (outdir / "scenes.jsonl").read_text().splitlines()
+    if summary["scenes"] != len(acked["scenes"]) or len(lines) != len(acked["scenes"]):
+        problems.append(f"the export holds {len(lines)} scenes, {len(acked['scenes'])} were acknowledged")
+    with open(outdir / "ratings.csv", newline="") as fh:
+        exported = {(r["participant"], int(r["position"])): int(r["rating"]) for r in csv.DictReader(fh)}
+    if exported != {(labels[t], pos): r for (t, pos), r in acked["survey"].items()}:
+        problems.append("the export's ratings.csv differs from the acknowledged survey ratings")
+    return problems
 
 
 if __name__ == "__main__":
