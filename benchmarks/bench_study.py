@@ -121,12 +121,22 @@ def prepare(url: str, db_path: Path, clients: int, scenes: int) -> list[dict]:
     return out
 
 
-def run(workers: list[dict], job) -> tuple[float, list[float]]:
-    lat: list[float] = []
+def run(workers: list[dict], job, pace: float | None = None) -> tuple[float, list[float]]:
+    """Each worker's requests from ``job(worker)``, all workers at once; returns (wall time, latencies).
 
-    def one(w):
+    Closed loop by default (a client sends its next request as soon as the last one is answered);
+    with ``pace`` each client starts a request every ``pace`` seconds, from a random offset.
+    """
+    lat: list[float] = []
+    start_at = time.perf_counter() + 0.5
+    offsets = np.random.default_rng(7).uniform(0, pace or 0, size=len(workers))
+
+    def one(iw):
+        i, w = iw
         mine = []
-        for req in job(w):
+        for k, req in enumerate(job(w)):
+            if pace:
+                time.sleep(max(0.0, start_at + offsets[i] + k * pace - time.perf_counter()))
             t = time.perf_counter()
             r = req()
             mine.append(time.perf_counter() - t)
@@ -135,7 +145,7 @@ def run(workers: list[dict], job) -> tuple[float, list[float]]:
 
     t0 = time.perf_counter()
     with ThreadPoolExecutor(max_workers=len(workers)) as pool:
-        for m in pool.map(one, workers):
+        for m in pool.map(one, enumerate(workers)):
             lat.extend(m)
     return time.perf_counter() - t0, lat
 
@@ -155,6 +165,8 @@ def main() -> int:
     ap.add_argument("--scenes", type=int, default=6)
     ap.add_argument("--quick", action="store_true", help="10 clients x 2 scenes; soak of 10 x 4")
     ap.add_argument("--no-soak", action="store_true", help="skip the soak test")
+    ap.add_argument("--pace", type=float, default=2.0,
+                    help="seconds between one client's desks in the paced run (real participants take minutes)")
     args = ap.parse_args()
     if args.quick:
         args.clients, args.scenes = 10, 2
@@ -168,19 +180,28 @@ def latency(args) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         proc, url, log = start(Path(tmp) / "bench.sqlite")
         try:
-            workers = prepare(url, Path(tmp) / "bench.sqlite", args.clients, args.scenes)
+            workers = prepare(url, Path(tmp) / "bench.sqlite", args.clients, 2 * args.scenes)
             print(f"{args.clients} concurrent clients, {args.scenes} scenes each, 7 objects per scene")
+
+            def submits(first: int):
+                return lambda w: [
+                    (lambda n=n, b=b: w["client"].post(f"/p/{w['token']}/scene/{n}", content=b,
+                                                       headers={"X-CSRF-Token": w["csrf"],
+                                                                "Content-Type": "application/json"}))
+                    for n, b in enumerate(w["bodies"][first:first + args.scenes], start=first + 1)]
+
             wall, lat = run(workers, lambda w: [lambda: w["client"].get("/healthz")] * args.scenes)
             base, _ = report("GET /healthz", wall, lat)
-            wall, lat = run(workers, lambda w: [
-                (lambda n=n, b=b: w["client"].post(f"/p/{w['token']}/scene/{n}", content=b,
-                                                   headers={"X-CSRF-Token": w["csrf"],
-                                                            "Content-Type": "application/json"}))
-                for n, b in enumerate(w["bodies"], start=1)])
+            wall, lat = run(workers, submits(0))
             sub, p95 = report("scene submit", wall, lat)
             print(f"submit / healthz throughput: {sub / base:.2f}")
-            print(f"target p95 < 200 ms: {'met' if p95 < 0.2 else 'MISSED'} ({p95 * 1e3:.0f} ms); "
+            print(f"target p95 < 200 ms (closed loop, every client at full speed): "
+                  f"{'met' if p95 < 0.2 else 'MISSED'} ({p95 * 1e3:.0f} ms); "
                   f"target >= 10 submits/s: {'met' if sub >= 10 else 'MISSED'} ({sub:.1f}/s)")
+            wall, lat = run(workers, submits(args.scenes), pace=args.pace)
+            _, p95 = report("paced submit", wall, lat)
+            print(f"  (each client one desk every {args.pace:g} s: {args.clients / args.pace:.0f} submits/s offered)")
+            print(f"target p95 < 200 ms (paced): {'met' if p95 < 0.2 else 'MISSED'} ({p95 * 1e3:.0f} ms)")
             for w in workers:
                 w["client"].close()
         finally:

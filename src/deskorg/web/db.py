@@ -27,6 +27,7 @@ import json
 import os
 import secrets
 import sqlite3
+import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -216,6 +217,10 @@ class Database:
     def __init__(self, path: str | Path, timeout: float = 5.0):
         self.path = str(path)
         self.timeout = timeout
+        # Writers of this process queue here rather than in SQLite's busy handler, which polls with
+        # sleeps of up to 100 ms and so gives long, unfair waits under many concurrent writers.
+        self._write_lock = threading.Lock()
+        self._studies: dict[int, Study] = {}  # a study never changes once created
 
     # --- connections and transactions -------------------------------------------------
 
@@ -249,6 +254,17 @@ class Database:
 
         Raises :class:`DatabaseBusy` when the write lock is not had within the timeout.
         """
+        timeout = self.timeout if timeout is None else timeout
+        if not self._write_lock.acquire(timeout=timeout):
+            raise DatabaseBusy(f"database {self.path}: another write of this server took over {timeout:g} s")
+        try:
+            with self._write(timeout) as conn:
+                yield conn
+        finally:
+            self._write_lock.release()
+
+    @contextmanager
+    def _write(self, timeout: float) -> Iterator[sqlite3.Connection]:
         conn = self.connect(timeout)
         try:
             # IMMEDIATE takes the write lock up front, so read-then-write blocks cannot interleave.
@@ -332,9 +348,12 @@ class Database:
 
     def writable(self, timeout: float = 1.0) -> bool:
         """Whether the write lock can be had within ``timeout`` seconds (taken, then released: nothing written)."""
+        if not self._write_lock.acquire(timeout=timeout):
+            return False
         try:
             conn = self.connect(timeout)
         except sqlite3.Error:
+            self._write_lock.release()
             return False
         try:
             conn.execute("BEGIN IMMEDIATE")
@@ -345,6 +364,7 @@ class Database:
             return False
         finally:
             conn.close()
+            self._write_lock.release()
 
     def meta(self, key: str) -> str | None:
         with self.read() as conn:
@@ -392,9 +412,13 @@ class Database:
                      desk=Desk(row["desk_width"], row["desk_depth"]))
 
     def study(self, study_id: int) -> Study | None:
+        if study_id in self._studies:
+            return self._studies[study_id]
         with self.read() as conn:
             row = conn.execute("SELECT * FROM studies WHERE id = ?", (study_id,)).fetchone()
-        return self._study(row) if row else None
+        if row is None:
+            return None
+        return self._studies.setdefault(study_id, self._study(row))
 
     def studies(self) -> list[Study]:
         with self.read() as conn:
