@@ -1,9 +1,12 @@
 """The study app: collect organised desks and satisfaction ratings from people in a browser.
 
-Only this package imports the web framework, and only in :mod:`deskorg.web.app`:
-the database (:mod:`.db`), the placement rules (:mod:`.rules`), the survey
-(:mod:`.survey`) and the export (:mod:`.export`) work without it, so that
-``deskorg study export`` needs no web extra.  See ``docs/study-app.md``.
+Only this package imports the web framework, and only in :mod:`.app` (the
+app, its middleware), :mod:`.deps` (the checks routes share, as FastAPI
+dependencies), :mod:`.participant_pages` and :mod:`.admin_pages` (the routers).
+The database (:mod:`.db`), the placement rules (:mod:`.rules`), the survey
+(:mod:`.survey`), the export (:mod:`.export`) and the token policy
+(:mod:`.auth`) work without it, so that ``deskorg study export`` needs no web
+extra.  See ``docs/study-app.md``.
 """
 
 from __future__ import annotations

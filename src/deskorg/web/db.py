@@ -346,8 +346,10 @@ class Database:
         except (sqlite3.Error, DatabaseError):
             return False
 
-    def writable(self, timeout: float = 1.0) -> bool:
-        """Whether the write lock can be had within ``timeout`` seconds (taken, then released: nothing written)."""
+    def writable(self, timeout: float | None = None) -> bool:
+        """Whether the write lock can be had within ``timeout`` seconds (default: the timeout a write would
+        wait), taken and released at once: nothing is written."""
+        timeout = self.timeout if timeout is None else timeout
         if not self._write_lock.acquire(timeout=timeout):
             return False
         try:

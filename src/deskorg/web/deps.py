@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import hmac
 import secrets
-from dataclasses import dataclass, field
-from typing import Any, Callable
+from dataclasses import dataclass
+from typing import Callable
 
 import jinja2
 from fastapi import Depends, Request
@@ -52,7 +52,6 @@ class Site:
     public_url: str | None
     limiter: FailureLimiter
     session_ttl: float = 12 * 3600.0
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 def site(request: Request) -> Site:
