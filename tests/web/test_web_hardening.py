@@ -619,3 +619,23 @@ def test_a_slow_database_call_does_not_stall_other_requests(tmp_path):
         finally:
             release.set()
             stuck.join()
+
+
+def test_thread_connections_see_every_commit_and_survive_a_replaced_file(tmp_path):
+    path = tmp_path / "s.sqlite"
+    db = Database(path)
+    db.migrate()
+    sid = db.create_study("first")
+    assert db.study(sid).name == "first"
+    other = Database(path)  # another process's view: its commits must be seen at once
+    pid = other.invite(sid, 1)[0].id
+    assert [p.id for p in db.participants(sid)] == [pid]
+    other.consent(pid)
+    assert db.participants(sid)[0].consented_at is not None
+    with db.write() as conn:  # a read inside this thread's write sees (and keeps) the transaction
+        conn.execute("UPDATE participants SET label = 'renamed' WHERE id = ?", (pid,))
+        assert db.participants(sid)[0].label == "renamed"
+    assert other.participants(sid)[0].label == "renamed"
+    for f in tmp_path.iterdir():
+        f.unlink()
+    assert not db.ping()  # the thread's old connection is not used on a removed file

@@ -1,7 +1,7 @@
 """The study database: SQLite, schema migrated on open, every write one transaction.
 
-All SQL is parameterised.  Each call opens its own connection (cheap for
-SQLite) so that request threads never share one; the database runs in WAL
+All SQL is parameterised.  Each write opens its own connection and each
+thread keeps one for reading, so that request threads never share one; the database runs in WAL
 mode so that readers never wait for a writer and writers wait (``timeout``)
 for each other instead of failing.
 
@@ -221,6 +221,7 @@ class Database:
         # sleeps of up to 100 ms and so gives long, unfair waits under many concurrent writers.
         self._write_lock = threading.Lock()
         self._studies: dict[int, Study] = {}  # a study never changes once created
+        self._local = threading.local()
 
     # --- connections and transactions -------------------------------------------------
 
@@ -235,10 +236,31 @@ class Database:
         conn.execute("PRAGMA synchronous = FULL")
         return conn
 
+    def _reader(self) -> sqlite3.Connection:
+        """This thread's reading connection, reopened when the file was replaced or removed.
+
+        Opening a connection costs about as much as the queries of a page, and a
+        request makes several reads; each statement still sees the latest commit
+        (autocommit: no read transaction outlives its statement).
+        """
+        try:
+            ino = os.stat(self.path).st_ino
+        except OSError:
+            ino = None
+        cached = getattr(self._local, "reader", None)
+        if cached is not None and ino is not None and cached[1] == ino:
+            return cached[0]
+        if cached is not None:
+            cached[0].close()
+        conn = self.connect()
+        self._local.reader = (conn, ino)
+        return conn
+
     @contextmanager
     def read(self) -> Iterator[sqlite3.Connection]:
         """A connection for reading (each statement sees committed data).  Raises :class:`DatabaseBusy`."""
-        conn = self.connect()
+        conn = self._reader()
+        inside_write = conn.in_transaction  # a read within this thread's write() sees that transaction
         try:
             yield conn
         except sqlite3.OperationalError as e:
@@ -246,7 +268,8 @@ class Database:
                 raise DatabaseBusy(f"database {self.path} is locked by another connection ({e})") from None
             raise
         finally:
-            conn.close()
+            if conn.in_transaction and not inside_write:  # never keep a snapshot (or a lock) past the block
+                conn.rollback()
 
     @contextmanager
     def write(self, timeout: float | None = None) -> Iterator[sqlite3.Connection]:
@@ -265,7 +288,8 @@ class Database:
 
     @contextmanager
     def _write(self, timeout: float) -> Iterator[sqlite3.Connection]:
-        conn = self.connect(timeout)
+        conn = self._reader()  # this thread's connection; the process lock makes the transaction ours alone
+        conn.execute(f"PRAGMA busy_timeout = {int(timeout * 1000)}")
         try:
             # IMMEDIATE takes the write lock up front, so read-then-write blocks cannot interleave.
             conn.execute("BEGIN IMMEDIATE")
@@ -280,7 +304,10 @@ class Database:
                 raise DatabaseBusy(f"database {self.path} is locked by another connection ({e})") from None
             raise
         finally:
-            conn.close()
+            if conn.in_transaction:  # e.g. COMMIT itself failed
+                conn.rollback()
+            if timeout != self.timeout:
+                conn.execute(f"PRAGMA busy_timeout = {int(self.timeout * 1000)}")
 
     def migrate(self, create: bool = True) -> int:
         """Create or upgrade the schema; returns the version.  Raises :class:`DatabaseError` when unusable.
@@ -348,25 +375,13 @@ class Database:
 
     def writable(self, timeout: float | None = None) -> bool:
         """Whether the write lock can be had within ``timeout`` seconds (default: the timeout a write would
-        wait), taken and released at once: nothing is written."""
-        timeout = self.timeout if timeout is None else timeout
-        if not self._write_lock.acquire(timeout=timeout):
-            return False
+        wait), taken and released at once: an empty transaction writes nothing."""
         try:
-            conn = self.connect(timeout)
-        except sqlite3.Error:
-            self._write_lock.release()
-            return False
-        try:
-            conn.execute("BEGIN IMMEDIATE")
-            conn.execute("SELECT version FROM schema_version").fetchone()
-            conn.execute("ROLLBACK")
+            with self.write(timeout) as conn:
+                conn.execute("SELECT version FROM schema_version").fetchone()
             return True
-        except sqlite3.Error:
+        except (sqlite3.Error, DatabaseError):
             return False
-        finally:
-            conn.close()
-            self._write_lock.release()
 
     def meta(self, key: str) -> str | None:
         with self.read() as conn:
