@@ -221,6 +221,7 @@ def test_finished_desks_and_ratings_are_locked_until_the_researcher_reopens_them
     assert submit(c, tok, 2, scene_data(c, tok, 2)["placement"], csrf).json()["changed"] is False  # a retry is fine
     r = c.post(f"/p/{tok}/ratings", data=ratings_form(csrf, seed=9))
     assert r.status_code == 409 and "saved and final" in r.text
+    assert 'id="locked"' in c.get(f"/p/{tok}/scene/1").text and 'id="locked"' in c.get(f"/p/{tok}/ratings").text
     assert snapshot(app) == before
     # the researcher reopens them (from the study page, with the login session)
     lc = login(app)
