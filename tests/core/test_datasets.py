@@ -1,4 +1,4 @@
-from deskorg.core.datasets import STUDY_SEED, STUDY_SHAPE, load_study, study_path
+from deskorg.core.datasets import STUDY_POPULATION, STUDY_SEED, STUDY_SHAPE, load_study, study_path
 from deskorg.core.scenefile import dumps_scene
 from deskorg.simulate import simulate_study
 
@@ -6,6 +6,6 @@ from deskorg.simulate import simulate_study
 def test_bundled_study_is_exactly_the_seeded_simulation():
     bundled = load_study()
     assert len(bundled) == 11 * 30
-    regenerated = simulate_study(**STUDY_SHAPE, seed=STUDY_SEED)
+    regenerated = simulate_study(**STUDY_SHAPE, seed=STUDY_SEED, population=STUDY_POPULATION)
     assert [dumps_scene(s) for s in regenerated] == study_path().read_text(encoding="utf-8").splitlines()
     assert all(s.k == 7 and s.relations is not None for s in bundled)

@@ -1,7 +1,8 @@
 """The bundled default data set: 11 simulated participants x 30 scenes x 7 objects.
 
-``data/study.jsonl`` is exactly ``simulate_study(11, 30, 7, seed=STUDY_SEED)``;
-a test regenerates it to keep the two in step.
+``data/study.jsonl`` is exactly ``simulate_study(11, 30, 7, seed=STUDY_SEED,
+population=STUDY_POPULATION)``; a test regenerates it to keep the two in step.
+It is simulated: it shows what the ``study`` population assumes, not evidence for the paper.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from .scenefile import parse_scenes
 
 STUDY_FILE = "study.jsonl"
 STUDY_SEED = 0
+STUDY_POPULATION = "study"
 STUDY_SHAPE = {"participants": 11, "scenes": 30, "objects": 7}
 
 
