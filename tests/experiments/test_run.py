@@ -313,7 +313,8 @@ def test_model_params_reach_registry_models():
 
 
 def test_forest_runs_in_the_grid_with_either_decoder():
-    scenes = deskorg.simulate_study(participants=1, scenes=6, objects=4, seed=2)
+    # the earlier generator's person of seed 2 organises by what HV sees (a study-population person may not)
+    scenes = deskorg.simulate_study(participants=1, scenes=6, objects=4, seed=2, population="uniform")
     r = run_experiment(scenes, "tailored", ["forest", "random"], ("HV",), folds=2, n_jobs=1,
                        model_params={"forest": {"decode": "study", "n_estimators": 5}})
     assert not r.skipped and r.config["model_params"] == {"forest": {"decode": "study", "n_estimators": 5}}

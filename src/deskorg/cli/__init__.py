@@ -22,5 +22,5 @@ def main() -> None:
 
 
 # Topic modules register their commands on import.
-for _name in ("foundation", "demo", "evaluate", "organize", "robot", "study", "perceive", "mln"):
+for _name in ("foundation", "demo", "evaluate", "organize", "robot", "study", "perceive", "mln", "power"):
     importlib.import_module(f"{__name__}.{_name}")

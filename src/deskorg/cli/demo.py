@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from ..core.annotation import annotate
-from ..core.datasets import STUDY_SEED, STUDY_SHAPE, load_study
+from ..core.datasets import STUDY_POPULATION, STUDY_SEED, STUDY_SHAPE, load_study
 from ..core.describe import summarize, summary_markdown
 from ..core.domain import MODALITY_SETS
 from ..core.files import atomic_write_text
@@ -50,7 +50,8 @@ def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int) -> None:
     """Run the study end to end on the bundled data and write everything to a directory.
 
     \b
-    1. simulate the bundled data set (11 participants x 30 scenes x 7 objects) and annotate it;
+    1. simulate the bundled data set (11 participants x 30 scenes x 7 objects of the 'study'
+       population, docs/simulate.md) and annotate it;
     2. evaluate tailored and generalized 5-fold cross-validation for every modality set and every
        model (forest, mln when available, random), with confidence intervals and Welch's t-tests;
     3. train a generalised forest, organise each person's held-out scene with it and at random,
@@ -66,9 +67,10 @@ def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int) -> None:
     modalities = QUICK["modalities"] if quick else MODALITY_SETS
     folds = QUICK["folds"] if quick else 5
 
-    info(f"1/4 simulating {shape['participants']} participants x {shape['scenes']} scenes x "
-         f"{shape['objects']} objects (seed {seed})")
-    scenes = simulate_study(**shape, seed=seed)
+    info(f"1/4 simulating {shape['participants']} {STUDY_POPULATION}-population participants x {shape['scenes']} "
+         f"scenes x {shape['objects']} objects (seed {seed}); simulated data shows what the population assumes, "
+         "not evidence for the paper")
+    scenes = simulate_study(**shape, seed=seed, population=STUDY_POPULATION)
     scenes = [annotate(s) for s in progress(scenes, "annotating")]
     if not quick and seed == STUDY_SEED:
         bundled = load_study()

@@ -10,7 +10,7 @@ from ..core.annotation import annotate as annotate_scene
 from ..core.catalogue import load_catalogue
 from ..core.scenefile import Problem, SceneFileError, read_scenes, write_scenes
 from ..render import render_compare, render_scene, safe_name
-from ..simulate import simulate_study, simulate_synthetic
+from ..simulate import POPULATIONS, SYNTHETIC_RULES, simulate_study, simulate_synthetic
 from . import main
 from ._common import friendly_errors, info, progress, seed_option
 
@@ -50,34 +50,43 @@ def simulate() -> None:
 @click.option("--scenes", default=30, show_default=True, type=click.IntRange(1), help="Number of scenes.")
 @click.option("--noise", default=0.0, show_default=True, type=click.FloatRange(0, 1),
               help="Stochasticity p: each attribute is replaced by another value with probability p.")
+@click.option("--rules", default="study", show_default=True, type=click.Choice(list(SYNTHETIC_RULES)),
+              help="study: rules the desk MLN's formulas express; lexicographic: deskorg's earlier, harder rules.")
 @click.option("--catalogue", type=click.Path(exists=True, dir_okay=False), help="Object catalogue (JSON).")
 @seed_option
 @click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True))
 @friendly_errors
-def simulate_synthetic_cmd(scenes: int, noise: float, catalogue: str | None, seed: int, output: str) -> None:
+def simulate_synthetic_cmd(scenes: int, noise: float, rules: str, catalogue: str | None, seed: int,
+                           output: str) -> None:
     """The study's synthetic data: 6-9 objects per scene placed by fixed rules (docs/simulate.md)."""
-    data = simulate_synthetic(scenes, noise=noise, seed=seed, catalogue=load_catalogue(catalogue) if catalogue else None)
+    data = simulate_synthetic(scenes, noise=noise, seed=seed, rules=rules,
+                              catalogue=load_catalogue(catalogue) if catalogue else None)
     n = write_scenes(output, data)
     if output != "-":
-        info(f"wrote {n} synthetic scenes (noise {noise:g}, seed {seed}) -> {output}")
+        info(f"wrote {n} synthetic scenes ({rules} rules, noise {noise:g}, seed {seed}) -> {output}")
 
 
 @simulate.command("study")
 @click.option("--participants", default=11, show_default=True, type=click.IntRange(1))
 @click.option("--scenes", default=30, show_default=True, type=click.IntRange(1), help="Scenes per participant.")
 @click.option("--objects", default=7, show_default=True, type=click.IntRange(1), help="Objects per scene.")
+@click.option("--population", default="study", show_default=True, type=click.Choice(list(POPULATIONS)),
+              help="How the simulated people organise (docs/simulate.md).")
 @click.option("--catalogue", type=click.Path(exists=True, dir_okay=False), help="Object catalogue (JSON).")
 @seed_option
 @click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True))
 @friendly_errors
-def simulate_study_cmd(participants: int, scenes: int, objects: int, catalogue: str | None, seed: int,
-                       output: str) -> None:
-    """Data shaped like the study's: simulated participants with their own habits (docs/simulate.md)."""
-    data = simulate_study(participants, scenes, objects, seed=seed,
+def simulate_study_cmd(participants: int, scenes: int, objects: int, population: str, catalogue: str | None,
+                       seed: int, output: str) -> None:
+    """Data shaped like the study's: simulated participants with their own habits (docs/simulate.md).
+
+    The data shows what the population assumes; it is no evidence about real people.
+    """
+    data = simulate_study(participants, scenes, objects, seed=seed, population=population,
                           catalogue=load_catalogue(catalogue) if catalogue else None)
     n = write_scenes(output, data)
     if output != "-":
-        info(f"wrote {n} scenes for {participants} participants (seed {seed}) -> {output}")
+        info(f"wrote {n} scenes for {participants} {population} participants (seed {seed}) -> {output}")
 
 
 @main.command()

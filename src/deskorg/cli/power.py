@@ -1,0 +1,94 @@
+"""``deskorg power``: how many participants a study needs to detect a modality's gain."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from ..experiments.power import POWER_FOLDS, power_analysis, write_power
+from ..simulate import POPULATIONS
+from . import main
+from ._common import friendly_errors, info, progress, seed_option
+
+
+def _counts(spec: str) -> list[int]:
+    try:
+        out = [int(x) for x in spec.split(",") if x.strip()]
+    except ValueError:
+        raise ValueError(f"--participants {spec!r}: expected comma-separated counts, e.g. 3,6,11,20") from None
+    if not out:
+        raise ValueError("--participants: expected at least one count")
+    return out
+
+
+def _model_params(specs) -> dict:
+    out = {}
+    for spec in specs:
+        name, sep, raw = spec.partition("=")
+        if not sep or not name.strip():
+            raise ValueError(f"--param {spec!r}: expected NAME=VALUE, e.g. n_estimators=10")
+        try:
+            out[name.strip()] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[name.strip()] = raw
+    return out
+
+
+@main.command()
+@click.option("--population", default="study", show_default=True, type=click.Choice(list(POPULATIONS)),
+              help="Simulated population (docs/simulate.md).")
+@click.option("--participants", default="3,6,11,20", show_default=True,
+              help="Comma-separated participant counts to evaluate.")
+@click.option("--scenes", default=30, show_default=True, type=click.IntRange(2), help="Scenes per participant.")
+@click.option("--objects", default=7, show_default=True, type=click.IntRange(1), help="Objects per scene.")
+@click.option("--model", default="forest", show_default=True, help="Model name (deskorg evaluate's names).")
+@click.option("--param", "params", multiple=True, metavar="NAME=VALUE",
+              help="A hyper-parameter of the model, e.g. n_estimators=10 (repeatable).")
+@click.option("--compare", default="V:HV,HV:HUV", show_default=True,
+              help="Comma-separated comparisons A:B of modality sets (the gain is B minus A).")
+@click.option("--simulations", default=20, show_default=True, type=click.IntRange(1),
+              help="Simulated studies per participant count.")
+@click.option("--alpha", default=0.05, show_default=True, type=click.FloatRange(0, 1, min_open=True, max_open=True),
+              help="Significance level of each Welch test.")
+@click.option("--folds", default=POWER_FOLDS, show_default=True, type=click.IntRange(2),
+              help="Folds of the tailored protocol in each simulated study.")
+@seed_option
+@click.option("-o", "--output", "outdir", default="power", show_default=True, type=click.Path(file_okay=False),
+              help="Directory for power.json and power.png.")
+@click.option("--jobs", default=-1, show_default=True, type=int, help="Local worker processes (-1: every core).")
+@click.option("--backend", type=click.Choice(["local", "dask"]), default="local", show_default=True,
+              help="local: joblib on this machine; dask: a Dask distributed cluster (needs --scheduler).")
+@click.option("--scheduler", metavar="tcp://HOST:PORT", help="The Dask scheduler's address.")
+@friendly_errors
+def power(population, participants, scenes, objects, model, params, compare, simulations, alpha, folds, seed,
+          outdir, jobs, backend, scheduler) -> None:
+    """Power of a study design: simulate it many times, test each comparison, count detections.
+
+    Each simulated study (seeded per simulation) runs the tailored protocol and Welch's t-test;
+    the power is the share of studies whose gain is positive with p < alpha. Writes power.json
+    (one row per participants x comparison) and power.png. Simulated data shows what the
+    population assumes, not evidence about real people (docs/simulate.md).
+
+    \b
+    deskorg power --population study --participants 3,6,11 --compare V:HV,HV:HUV \\
+        --simulations 10 --seed 0 -o power/
+    """
+    if backend == "dask" and not scheduler:
+        raise ValueError("--backend dask needs --scheduler tcp://HOST:PORT")
+    counts = _counts(participants)
+    info(f"simulating {simulations} studies of up to {max(counts)} {population} participants x {scenes} scenes x "
+         f"{objects} objects (seed {seed}); {model}, {folds}-fold tailored, comparisons {compare}")
+    result = power_analysis(population, counts, scenes=scenes, objects=objects, model=model, comparisons=compare,
+                            simulations=simulations, alpha=alpha, seed=seed, folds=folds, n_jobs=jobs,
+                            backend=backend, scheduler=scheduler, model_params=_model_params(params) or None,
+                            progress=progress)
+    write_power(result, outdir)
+    for r in result["rows"]:
+        ci = r["gain_ci95"]
+        ci_text = f" [{ci[0]:+.1%}, {ci[1]:+.1%}]" if ci else ""
+        info(f"  {r['participants']:>3} participants  {r['comparison']:<8} power {r['power']:.2f}  "
+             f"mean gain {r['mean_gain']:+.1%}{ci_text}")
+    info(f"{result['run']['fits']} fits in {result['run']['seconds']:.1f} s; wrote power.json and power.png "
+         f"-> {Path(outdir)}/")
