@@ -1,7 +1,10 @@
 from collections import Counter
+from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from deskorg.core.annotation import is_in, relations
 from deskorg.core.catalogue import load_catalogue
@@ -9,11 +12,19 @@ from deskorg.core.domain import DOMAINS
 from deskorg.core.geometry import bounds, overlap_area, quadrant
 from deskorg.core.packing import MARGIN
 from deskorg.core.scenefile import dumps_scene
+from deskorg.core.domain import MODALITY_ATTRIBUTES
+from deskorg.experiments.run import run_experiment
+from deskorg.models.registry import make_model
 from deskorg.simulate import (
+    POPULATIONS,
+    Population,
     corrupt,
+    draw_person,
     draw_preference,
+    get_population,
     simulate_study,
     simulate_synthetic,
+    study_order,
     synthetic_quadrant,
 )
 
@@ -110,3 +121,143 @@ def test_quadrant_of_every_object_matches_its_centre():
     for s in simulate_study(participants=2, scenes=5, seed=9):
         for o in s.objects:
             assert s.relations.quad[o.id] == quadrant(o.x, o.y)
+
+
+# --- synthetic rule sets ------------------------------------------------------------------
+
+def _mln_pair_errors(rules: str):
+    """MLN (HUV) fit on 40 synthetic scenes at p = 0, scored on 15 more: (accuracy, wrong pairs by kind)."""
+    scenes = simulate_synthetic(55, seed=0, rules=rules)
+    model = make_model("mln", modalities="HUV", random_state=0).fit(scenes[:40])
+    test = scenes[40:]
+    right = total = 0
+    wrong = Counter()
+    for s, p in zip(test, model.predict([t.unplaced() for t in test])):
+        for o in s.ids:
+            right += p.quad[o] == s.relations.quad[o]
+            total += 1
+        for i, a in enumerate(s.ids):
+            for b in s.ids[i + 1:]:
+                total += 1
+                if p.dir[(a, b)] == s.relations.dir[(a, b)]:
+                    right += 1
+                else:
+                    same = s.object(a).extra["item"] == s.object(b).extra["item"]
+                    wrong["identical" if same else "different"] += 1
+    return right / total, wrong
+
+
+def test_study_rules_are_fit_exactly_by_the_mln():
+    accuracy, wrong = _mln_pair_errors("study")
+    assert accuracy == 1.0, wrong
+
+
+def test_lexicographic_rules_fail_the_mln_only_on_identical_objects():
+    accuracy, wrong = _mln_pair_errors("lexicographic")
+    assert accuracy < 0.99  # the harder case the docs describe
+    assert wrong["identical"] > 0 and wrong["different"] == 0
+
+
+def test_study_rules_draw_different_items_and_order_by_attributes():
+    for s in simulate_synthetic(30, seed=1, rules="study"):
+        items = [o.extra["item"] for o in s.objects]
+        assert len(set(items)) == len(items)
+        for a in s.objects:
+            for b in s.objects:
+                if a.id != b.id and s.relations.quad[a.id] == s.relations.quad[b.id] and \
+                        s.relations.dir[(a.id, b.id)] in ("E", "W"):
+                    # one row, west to east in study_order
+                    assert (s.relations.dir[(a.id, b.id)] == "E") == (study_order(a) > study_order(b))
+    dup = [s for s in simulate_synthetic(30, seed=1, rules="lexicographic")
+           if len({o.extra["item"] for o in s.objects}) < s.k]
+    assert dup, "the lexicographic rules draw with replacement"
+
+
+def test_unknown_rules_are_an_error():
+    with pytest.raises(ValueError, match="rules 'other'.*study, lexicographic"):
+        simulate_synthetic(2, rules="other")
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 2**31), noise=st.sampled_from([0.0, 0.2]))
+def test_study_rules_hold_for_any_seed(seed, noise):
+    clean = simulate_synthetic(3, seed=seed, rules="study")
+    noisy = simulate_synthetic(3, seed=seed, noise=noise, rules="study")
+    for a, b in zip(clean, noisy):
+        assert_study_rules(a)
+        assert a.relations == b.relations  # noise changes annotations, never positions
+        for o in a.objects:
+            assert a.relations.quad[o.id] == synthetic_quadrant(o)
+
+
+# --- populations ----------------------------------------------------------------------------
+
+def test_named_populations_and_errors():
+    assert {"study", "vision-only", "utility-first", "uniform"} <= set(POPULATIONS)
+    assert get_population("study") is POPULATIONS["study"]
+    with pytest.raises(ValueError, match="population 'nobody': expected one of study"):
+        simulate_study(1, 1, population="nobody")
+    with pytest.raises(ValueError, match="quadrant_weights"):
+        replace(POPULATIONS["study"], quadrant_weights={"smell": 1.0})
+    with pytest.raises(ValueError, match="haptic_variation"):
+        replace(POPULATIONS["study"], haptic_variation=1.5)
+
+
+def test_people_use_only_the_attributes_their_population_weighs():
+    cat = load_catalogue()
+    rng = np.random.default_rng(0)
+    vision = set(MODALITY_ATTRIBUTES["V"])
+    for i in range(40):
+        p = draw_person(f"v{i}", POPULATIONS["vision-only"], cat, rng)
+        assert {p.side_attr, p.row_attr, p.order_attr} <= vision
+    first = [draw_person(f"u{i}", POPULATIONS["utility-first"], cat, rng) for i in range(40)]
+    assert sum("utility" in (p.side_attr, p.row_attr) for p in first) >= 35
+    assert all(p.order_attr == "utility" for p in first)
+
+
+def test_utility_and_feel_vary_between_desks_in_the_study_population():
+    scenes = simulate_study(participants=2, scenes=30, objects=7, seed=4)
+    for person in ("p01", "p02"):
+        ratings, weights = {}, {}
+        for s in scenes:
+            if s.person == person:
+                for o in s.objects:
+                    ratings.setdefault(o.extra["item"], set()).add(o.utility)
+                    weights.setdefault(o.extra["item"], set()).add(o.weight)
+        assert sum(len(v) > 1 for v in ratings.values()) > len(ratings) / 2  # not fixed by the item
+        assert sum(len(v) > 1 for v in weights.values()) > len(weights) / 2  # a mug full or empty
+    for s in scenes:
+        items = [o.extra["item"] for o in s.objects]
+        assert len(set(items)) == len(items)
+    fixed = simulate_study(participants=1, scenes=30, objects=7, seed=4, population="uniform")
+    per_item = {}
+    for s in fixed:
+        for o in s.objects:
+            per_item.setdefault(o.extra["item"], set()).add(o.utility)
+    assert all(len(v) == 1 for v in per_item.values())  # the earlier generator: one rating per item
+
+
+def _forest(scenes, mods):
+    r = run_experiment(scenes, "tailored", ["forest"], mods, folds=3, n_jobs=1, seed=0,
+                       model_params={"forest": {"n_estimators": 8}}, comparisons=[])
+    return {m: r.aggregate("tailored", "forest", m)["accuracy"] for m in mods}
+
+
+@pytest.mark.parametrize("population", ["study", "vision-only", "utility-first"])
+def test_each_population_shows_its_documented_effect(population):
+    acc = _forest(simulate_study(participants=4, scenes=18, objects=7, seed=1, population=population),
+                  ("U", "V", "HV", "HUV"))
+    if population == "study":  # haptics and utility add to vision; utility alone is not enough
+        assert acc["V"] < acc["HV"] < acc["HUV"] and acc["U"] < acc["HUV"]
+    elif population == "vision-only":  # nothing to gain beyond vision
+        assert acc["HUV"] < acc["V"] + 0.02 and acc["U"] < acc["V"]
+    else:  # utility alone nearly as good as everything; vision alone far behind
+        assert acc["U"] > acc["HUV"] - 0.03 and acc["U"] > acc["V"] + 0.05
+
+
+def test_a_custom_population_is_reproducible():
+    pop = Population("mine", "weight and colour", quadrant_weights={"weight": 1, "color": 1},
+                     order_weights={"size": 1}, haptic_variation=0.1)
+    a = simulate_study(2, 4, 5, seed=3, population=pop)
+    assert [dumps_scene(s) for s in a] == [dumps_scene(s) for s in simulate_study(2, 4, 5, seed=3, population=pop)]
+    assert [dumps_scene(s) for s in a] != [dumps_scene(s) for s in simulate_study(2, 4, 5, seed=4, population=pop)]
