@@ -81,3 +81,13 @@ def test_bad_designs_fail_before_anything_runs(kwargs, match):
 
 def test_parse_comparisons_normalises():
     assert parse_comparisons("v:hv, HV:UVH") == [("V", "HV"), ("HV", "HUV")]
+
+
+def test_dask_backend_gives_the_local_answer():
+    distributed = pytest.importorskip("distributed")
+    kw = dict(STRONG_RUN, simulations=2)
+    local = power_analysis(STRONG, [1, 2], seed=5, **kw)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None, protocol="tcp") as c:
+        remote = power_analysis(STRONG, [1, 2], seed=5, backend="dask", scheduler=c.scheduler_address, **kw)
+    assert remote["rows"] == local["rows"] and remote["run"]["backend"] == "dask"
