@@ -185,10 +185,10 @@ def test_an_unresolved_scene_is_reported_with_its_cause(p01_model, new_desks, tm
     # a decoder out of budget leaves pairs NONE/NONE in one quadrant; the error must say so, not only list pairs
     from dataclasses import replace
 
-    import deskorg.cli.organize as cli_organize
+    import deskorg.organize.decoding as decoding
     from deskorg.core.domain import Relations
 
-    real = cli_organize.decode_fn
+    real = decoding.decode
 
     def stuck(probs, scene, method):
         r = real(probs, scene, method)
@@ -197,7 +197,7 @@ def test_an_unresolved_scene_is_reported_with_its_cause(p01_model, new_desks, tm
         rel = {(a, b): "NONE" for a in ids for b in ids if a != b}
         return replace(r, relations=Relations(quad=quad, dir=rel), conflicts=3, resolved=1)
 
-    monkeypatch.setattr(cli_organize, "decode_fn", stuck)
+    monkeypatch.setattr(decoding, "decode", stuck)
     out = tmp_path / "o.jsonl"
     r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(new_desks), "-o", str(out)])
     assert r.exit_code == 2 and not out.exists()

@@ -14,6 +14,8 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from deskorg.core.domain import QUADRANTS, RELATIONS, Relations, modality_attributes
+from deskorg.errors import UnsupportedConditionError
+from deskorg.models.base import DECODES
 
 
 def _key(obj, attrs):
@@ -84,7 +86,7 @@ class FixedKOrganizer(MajorityOrganizer):
     def fit(self, scenes, y=None):
         ks = sorted({s.k for s in scenes})
         if len(ks) > 1:
-            raise ValueError(f"scenes have {ks} objects; this model needs one fixed K")
+            raise UnsupportedConditionError(f"scenes have {ks} objects; this model needs one fixed K")
         return super().fit(scenes)
 
 
@@ -96,7 +98,9 @@ class _Decoded:
 
 
 class DecodingOrganizer(MajorityOrganizer):
-    """Reports one conflict per scene, resolved, through the optional ``decode_scenes``."""
+    """Reports one conflict per scene, resolved, through the optional ``decode_scenes`` it declares."""
+
+    capabilities = frozenset({DECODES})
 
     def decode_scenes(self, scenes):
         return [_Decoded(r, 1, 1) for r in self.predict(scenes)]

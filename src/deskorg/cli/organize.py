@@ -8,14 +8,13 @@ from pathlib import Path
 
 import click
 
-from .. import render as render_mod
 from ..core.domain import Scene
 from ..core.geometry import bounds
 from ..core.scenefile import read_scenes, write_scenes
+from ..errors import LayoutError
+from ..models.base import DECODES, capabilities
 from ..models.registry import MODELS, load_model, make_model, model_name, save_model
 from ..organize.decoding import DECODERS
-from ..organize.decoding import decode as decode_fn
-from ..organize.layouts import layout
 from . import main
 from ._common import friendly_errors, info, progress, seed_option
 
@@ -52,8 +51,7 @@ def train(data: str, model: str, modalities: str, person: str | None, decode: st
     if decode is not None:
         params["decode"] = decode
     m = make_model(model, **params)
-    if hasattr(m, "_check_params"):  # a bad --modalities fails before the "training ..." line
-        m._check_params()
+    m.check_params()  # a bad --modalities fails before the "training ..." line
     info(f"training {model} ({m.get_params()['modalities']}) on {len(scenes)} scenes "
          f"({'tailored to ' + person if person else 'generalized'})")
     m.fit(scenes)
@@ -94,42 +92,29 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
     model = load_model(model_path)
     name = model_name(model)
     scenes = [_unplaced(s) for s in read_scenes(objects)]
-    skipped: list[str] = []
-    if "decode" in model.get_params():
-        method = decode or model.decode
-        # Predict every scene first: attribute and size problems surface before any decoding or writing.
-        try:
-            probs = model.predict_proba(scenes)
-        except ValueError as e:  # e.g. a missing attribute: say which file it is in
-            raise ValueError(f"{objects}: {e}") from None
-        out, met, resolved = [], 0, 0
-        for s, p in progress(list(zip(scenes, probs)), "organizing"):
-            r = decode_fn(p, s, method)
-            met += r.conflicts
-            resolved += r.resolved
-            try:
-                out.append(layout(s, r.relations))
-            except ValueError as e:
-                if r.resolved < r.conflicts:  # say why first: the layout error alone lists pairs, not the cause
-                    e = ValueError(f"scene {s.scene}: the {method} decoder could not resolve "
-                                   f"{r.conflicts - r.resolved} of its {r.conflicts} conflicts, so the scene cannot "
-                                   f"be laid out (a crowded desk?); --keep-going organises the others. Layout: {e}")
-                if not keep_going:
-                    raise e from None
-                skipped.append(s.scene)
-                info(f"left out: {e}")
-        info(f"organised {len(out)} scenes with {name} ({method} decoding): {met} conflicts met, {resolved} resolved")
-    else:
-        if decode is not None:
-            info(f"note: model {name!r} does not decode predictions; --decode {decode} is ignored")
-        out = model.organize(scenes)
-        info(f"organised {len(out)} scenes with {name}: 0 conflicts met, 0 resolved")
+    if DECODES not in capabilities(model) and decode is not None:
+        info(f"note: model {name!r} does not decode predictions; --decode {decode} is ignored")
+        decode = None
+    try:
+        res = model.organize_counted(scenes, method=decode, keep_going=keep_going, progress=progress)
+    except LayoutError:
+        raise
+    except ValueError as e:  # e.g. a missing attribute or a scene size the model refuses: say which file
+        raise ValueError(f"{objects}: {e}") from None
+    out = res.scenes
+    skipped = [scene for scene, _ in res.left_out]
+    for _, why in res.left_out:
+        info(f"left out: {why}")
+    how = f" ({res.method} decoding)" if res.method else ""
+    info(f"organised {len(out)} scenes with {name}{how}: {res.conflicts} conflicts met, {res.resolved} resolved")
     write_scenes(output, out)
     if output != "-":
         info(f"wrote {output}")
     if skipped:
         info(f"{len(skipped)} scenes left out (could not be laid out): {', '.join(skipped)}")
     if png_dir is not None:
+        from .. import render as render_mod  # matplotlib only when drawing
+
         d = Path(png_dir)
         for s in progress(out, "drawing"):
             render_mod.render_scene(s, d / f"{render_mod.safe_name(s.scene)}.png", title=f"{s.scene} ({name})")

@@ -14,16 +14,13 @@ import numpy as np
 
 from .catalogue import is_container, is_writing_tool
 from .domain import Desk, DeskObject
+from ..errors import PlacementError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 #: clearance from the desk edge and from the quadrant lines (desk units)
 MARGIN = 0.02
 #: minimum gap between neighbouring footprints
 GAP = 0.01
 STUDY_DESK = Desk(1.6, 0.9)
-
-
-class PlacementError(RuntimeError):
-    """The objects assigned to a quadrant do not fit in it."""
 
 
 def quadrant_region(desk: Desk, quad: int, margin: float = MARGIN) -> tuple[float, float, float, float]:

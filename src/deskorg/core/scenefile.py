@@ -17,6 +17,7 @@ from typing import Any, Iterable, Mapping
 
 from .domain import DOMAINS, QUADRANTS, RELATIONS, Desk, DeskObject, Relations, Scene
 from .files import atomic_open
+from ..errors import SceneFileError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 #: keys the format defines on an object; anything else goes to ``extra``
 OBJECT_KEYS = ("id", "name", *DOMAINS, "x", "y", "w", "d", "h", "mass", "polygon")
@@ -40,14 +41,6 @@ class Problem:
         if self.object is not None:
             where += f" object {self.object}"
         return f"{where}: {self.message}"
-
-
-class SceneFileError(ValueError):
-    """A file failed validation; ``problems`` lists every problem found."""
-
-    def __init__(self, problems: list[Problem]):
-        self.problems = list(problems)
-        super().__init__("\n".join(str(p) for p in self.problems))
 
 
 def _is_number(v: Any) -> bool:

@@ -20,10 +20,11 @@ every model and modality set sees the same folds; each model's ``random_state`` 
 drawn from ``seed`` and the (protocol, group, fold, model), so results do not depend
 on the order the grid runs in, the number of jobs or the backend.
 
-A model that raises one of :data:`CONDITION_ERRORS` for a condition (e.g. the
-fixed-K ``forest`` on 6-9-object synthetic scenes raises ``ValueError``) does not
-stop the grid: the fit is recorded in :attr:`Results.skipped` with the error and
-has no aggregate.  Other exceptions are bugs and stop the run.
+A model that raises :class:`deskorg.errors.UnsupportedConditionError` for a
+condition (e.g. the fixed-K ``forest`` on 6-9-object synthetic scenes) does not
+stop the grid: the fit is recorded in :attr:`Results.skipped` with the reason and
+has no aggregate.  Any other exception is a bug (or bad data) and stops the run
+with its traceback.
 
 Conflicts: a model may offer ``decode_scenes(scenes)`` (as the forests do) returning
 objects with ``.relations``, ``.conflicts`` and ``.resolved`` (:mod:`deskorg.organize.decoding`'s
@@ -53,6 +54,8 @@ from ..core.domain import MODALITY_SETS, Scene, parse_modalities
 from ..core.files import atomic_write_text
 from ..core.metrics import score_scenes
 from ..core.scenefile import dumps_scene
+from ..errors import UnsupportedConditionError
+from ..models.base import DECODES, capabilities
 from .stats import mean_ci, welch
 
 PROTOCOLS: tuple[str, ...] = ("tailored", "generalized", "lopo", "noise")
@@ -65,10 +68,9 @@ BASELINE = "random"
 #: a cheap grid for demos and tests: ``run_experiment(scenes, ..., **QUICK)``
 QUICK: Mapping[str, Any] = {"modalities": ("V", "HV", "HUV"), "folds": 2, "people": 2}
 
-#: errors that mean "this model cannot handle this condition": recorded as skipped, the grid goes on.
-#: Anything else (TypeError, ImportError, ...) is a bug and stops the run.
-CONDITION_ERRORS: tuple[type[BaseException], ...] = (ValueError, ArithmeticError, RuntimeError, NotImplementedError,
-                                                     MemoryError, np.linalg.LinAlgError)
+#: the one error that means "this model cannot handle this condition": recorded as skipped, the grid goes on.
+#: Anything else (ValueError, TypeError, ...) stops the run with its traceback.
+CONDITION_ERRORS: tuple[type[BaseException], ...] = (UnsupportedConditionError,)
 
 Progress = Callable[..., Iterable]  # progress(iterable, description, total=...) -> iterable
 
@@ -188,7 +190,7 @@ def _count(v) -> int:
 
 def _predict(model, scenes: list[Scene]):
     """Predictions, plus conflicts/resolved totals when the model reports them."""
-    if hasattr(model, "decode_scenes"):
+    if DECODES in capabilities(model):
         res = model.decode_scenes(scenes)
         return ([r.relations for r in res], sum(_count(r.conflicts) for r in res),
                 sum(_count(r.resolved) for r in res))
@@ -571,8 +573,8 @@ def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str]
         raise ValueError(f"noise_scenes {noise_scenes}: need at least as many scenes as folds ({folds})")
     for name in names:  # fail on a bad parameter now, not in the middle of the grid
         model = _build(name, prototypes.get(name), mods[0], 0)
-        if hasattr(model, "_check_params"):  # a bad value too, not only a bad name (else every fit is skipped)
-            model._check_params()
+        if hasattr(model, "check_params"):  # a bad value too, not only a bad name (else every fit is skipped)
+            model.check_params()
     if comparisons is None:
         comps = default_comparisons(names, mods)
     else:

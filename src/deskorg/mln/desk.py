@@ -26,8 +26,6 @@ import time
 from typing import Sequence
 
 import numpy as np
-from sklearn.base import BaseEstimator
-from sklearn.utils.validation import check_is_fitted
 
 from ..core.domain import (
     DOMAINS,
@@ -35,18 +33,30 @@ from ..core.domain import (
     QUADRANTS,
     RELATIONS,
     RelationProbs,
-    Relations,
     Scene,
     modality_attributes,
     parse_modalities,
 )
+from ..models.base import (
+    FORMULAS,
+    MODALITIES,
+    NONE,
+    SEED,
+    DecodingOrganizer,
+    as_scenes,
+    integer,
+    one_of,
+    positive_number,
+    text,
+    truth_scenes,
+)
+from ..organize.decoding import DECODERS
 from .ground import Compiled, ground
 from .infer import by_predicate, marginals
 from .learn import learn
 from .parse import MLN, Database, parse_mln
 
 QUERY = ("quad", "dir")
-DECODERS = ("joint", "study")
 
 
 def desk_mln_text(modalities: str = "HUV", extra: str | None = None) -> str:
@@ -142,7 +152,7 @@ def organizer_from_mln(mln: MLN, modalities: str | None = None, **params) -> "ML
             raise ValueError(f"{mln.source}: declares no attribute predicates of the desk MLN "
                              f"({', '.join(DOMAINS)})")
     model = MLNOrganizer(modalities=modalities, **params)
-    mods = model._check_params()
+    mods = model.check_params()
     canonical = {a: [str(v) for v in DOMAINS[a]] for a in modality_attributes(mods)}
     canonical.update(quad=[str(q) for q in QUADRANTS], dir=list(RELATIONS))
     mln = canonical_constants(mln, canonical)
@@ -175,7 +185,7 @@ def organizer_from_mln(mln: MLN, modalities: str | None = None, **params) -> "ML
     return model
 
 
-class MLNOrganizer(BaseEstimator):
+class MLNOrganizer(DecodingOrganizer):
     """The ``mln`` organizer: the study's desk MLN learned exactly, for any number of objects.
 
     Hyper-parameters: ``modalities`` (e.g. ``"HUV"``), ``sigma`` (the Gaussian
@@ -198,24 +208,16 @@ class MLNOrganizer(BaseEstimator):
         self.max_iter = max_iter
         self.random_state = random_state
 
-    def _check_params(self) -> str:
-        if not isinstance(self.modalities, str):
-            raise ValueError(f"modalities {self.modalities!r}: expected a string of H, U, V")
-        mods = parse_modalities(self.modalities)
-        s = self.sigma
-        if isinstance(s, bool) or not isinstance(s, (int, float, np.number)) or not s > 0:
-            raise ValueError(f"sigma {s!r}: expected a positive number (the prior's standard deviation)")
-        if self.formulas is not None and not isinstance(self.formulas, str):
-            raise ValueError(f"formulas {self.formulas!r}: expected MLN formula text or None")
-        if self.decode not in DECODERS:
-            raise ValueError(f"decode {self.decode!r}: expected one of {', '.join(DECODERS)}")
-        n = self.max_iter
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ValueError(f"max_iter {n!r}: expected a positive integer")
-        rs = self.random_state
-        if rs is not None and (isinstance(rs, bool) or not isinstance(rs, (int, np.integer)) or rs < 0):
-            raise ValueError(f"random_state {rs!r}: expected a non-negative integer or None")
-        return mods
+    _name = "mln"
+    _parameter_constraints = {
+        "modalities": [MODALITIES],
+        "sigma": [positive_number()],
+        "formulas": [text("MLN formula text"), NONE],
+        "decode": [one_of(*DECODERS)],
+        "max_iter": [integer(1)],
+        "random_state": SEED,
+    }
+    capabilities = DecodingOrganizer.capabilities | {FORMULAS}
 
     def _mln(self, mods: str) -> MLN:
         return desk_mln(mods, self.formulas, "formulas")
@@ -223,13 +225,12 @@ class MLNOrganizer(BaseEstimator):
     def fit(self, scenes: Sequence[Scene], y=None) -> "MLNOrganizer":
         """Learn the weights from placed or annotated ``scenes`` (``y`` is ignored)."""
         from ..models.features import fingerprint
-        from ..models.forest import _as_scenes, _truth
 
-        mods = self._check_params()
-        data = _as_scenes(scenes, "mln.fit")
+        mods = self.check_params()
+        data = as_scenes(scenes, "mln.fit")
         if not data:
             raise ValueError("mln.fit: no scenes to learn from")
-        data = _truth(data, "mln.fit")
+        data = truth_scenes(data, "mln.fit")
         t0 = time.perf_counter()
         mln = self._mln(mods)
         dbs = [scene_database(s, mln, mods) for s in data]
@@ -255,10 +256,8 @@ class MLNOrganizer(BaseEstimator):
 
     def predict_proba(self, scenes: Sequence[Scene]) -> list[RelationProbs]:
         """Per scene, the exact marginals P(quad) per object and P(dir) per ordered pair given the attributes."""
-        from ..models.forest import _as_scenes
-
-        check_is_fitted(self, "weights_")
-        data = _as_scenes(scenes, "mln.predict_proba")
+        self.check_is_fitted()
+        data = as_scenes(scenes, "mln.predict_proba")
         compiled = self._compiled_mln()
         out = []
         for s in data:
@@ -271,42 +270,10 @@ class MLNOrganizer(BaseEstimator):
             out.append(RelationProbs(s.ids, p["quad"], d))
         return out
 
-    def decode_scenes(self, scenes: Sequence[Scene], method: str | None = None) -> list:
-        """Decoded results (``.relations``, ``.conflicts``, ``.resolved``) per scene."""
-        from ..models.forest import _as_scenes
-        from ..organize.decoding import decode as decode_fn
-
-        method = self.decode if method is None else method
-        if method not in DECODERS:
-            raise ValueError(f"decode {method!r}: expected one of {', '.join(DECODERS)}")
-        data = _as_scenes(scenes, "mln.predict")
-        return [decode_fn(p, s, method) for p, s in zip(self.predict_proba(data), data)]
-
-    def predict(self, scenes: Sequence[Scene]) -> list[Relations]:
-        """Consistent relations per scene (the decoded :meth:`predict_proba`)."""
-        self._check_params()
-        return [r.relations for r in self.decode_scenes(scenes)]
-
-    def organize(self, scenes: Sequence[Scene]) -> list[Scene]:
-        """The scenes placed on their desks so that they show the predicted relations."""
-        from ..models.forest import _as_scenes
-        from ..organize.layouts import layout
-
-        data = _as_scenes(scenes, "mln.organize")
-        return [layout(s, rel) for s, rel in zip(data, self.predict(data))]
-
-    def score(self, scenes: Sequence[Scene], y=None) -> float:
-        """The study's combined accuracy of :meth:`predict` on annotated ``scenes``."""
-        from ..core.metrics import score_scenes
-        from ..models.forest import _as_scenes, _truth
-
-        data = _truth(_as_scenes(scenes, "mln.score"), "mln.score")
-        return score_scenes(data, self.predict(data)).accuracy
-
     # -- explanation ---------------------------------------------------------------------------------
     def weighted_formulas(self) -> list[tuple[float, str]]:
         """(weight, formula text) for every soft expanded formula, in formula order."""
-        check_is_fitted(self, "weights_")
+        self.check_is_fitted()
         hard = self._compiled_mln().hard
         return [(float(w), t) for w, t, h in zip(self.weights_, self.formulas_, hard) if not h]
 
@@ -317,7 +284,7 @@ class MLNOrganizer(BaseEstimator):
 
     # -- persistence hooks (deskorg.models.registry) ----------------------------------------------------------
     def _to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
-        check_is_fitted(self, "weights_")
+        self.check_is_fitted()
         state = {"modalities": self.modalities_, "mln": self.mln_text_, "method": self.method_,
                  "log_likelihood": float(self.log_likelihood_) if np.isfinite(self.log_likelihood_) else None,
                  "n_iter": int(self.n_iter_),
@@ -326,7 +293,7 @@ class MLNOrganizer(BaseEstimator):
         return state, {"weights": np.asarray(self.weights_, dtype=np.float64)}
 
     def _from_state(self, state: dict, arrays: dict[str, np.ndarray]) -> None:
-        mods = self._check_params()
+        mods = self.check_params()
         if state.get("modalities") != mods:
             raise ValueError(f"state modalities {state.get('modalities')!r} differ from the parameter {mods!r}")
         text = state.get("mln")

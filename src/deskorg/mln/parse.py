@@ -15,14 +15,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator, Sequence, Union
-
-
-class MLNParseError(ValueError):
-    """A syntax or type error in an .mln/.db text, with its place: ``file:line:col: message``."""
-
-    def __init__(self, file: str, line: int, col: int, message: str):
-        self.file, self.line, self.col, self.message = file, line, col, message
-        super().__init__(f"{file}:{line}:{col}: {message}")
+from ..errors import MLNParseError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 
 # ---------------------------------------------------------------------------------------- formula AST

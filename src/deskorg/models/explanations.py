@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.domain import QUADRANTS
+from .base import FORMULAS, TREES, capabilities
 
 #: quadrant -> where it is, seen by the person at the desk (+y is the far side)
 QUADRANT_NAMES = {1: "back right", 2: "back left", 3: "front left", 4: "front right"}
@@ -112,10 +113,10 @@ def explain(model, top: int = 10) -> list[Explanation]:
     """
     if isinstance(top, bool) or not isinstance(top, (int, np.integer)) or top < 1:
         raise ValueError(f"top {top!r}: expected a positive integer")
-    if hasattr(model, "weighted_formulas"):
+    if FORMULAS in capabilities(model):
         items = sorted(model.weighted_formulas(), key=lambda t: -t[0])[:top]
         return [Explanation(f, w, formula_sentence(f, w)) for w, f in items]
-    if hasattr(model, "quad_trees_") and hasattr(model, "rel_trees_"):
+    if TREES in capabilities(model):
         out = []
         for trees, names, what in ((model.quad_trees_, model.feature_names_, "quadrant"),
                                    (model.rel_trees_, getattr(model, "rel_feature_names_", None), "relation")):

@@ -18,11 +18,6 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-from sklearn.base import BaseEstimator
-from sklearn.ensemble import RandomForestClassifier
-from sklearn.utils.validation import check_is_fitted
-
-from ..core.annotation import annotate
 from ..core.domain import (
     QUAD_INDEX,
     QUADRANTS,
@@ -31,13 +26,11 @@ from ..core.domain import (
     RelationProbs,
     Relations,
     Scene,
-    parse_modalities,
 )
-from ..core.metrics import score_scenes
+from ..errors import UnsupportedConditionError
 from ..organize.decoding import DECODERS
-from ..organize.decoding import decode as decode_fn
-from ..organize.layouts import layout
 from . import features as F
+from .base import MODALITIES, SEED, TREES, DecodingOrganizer, as_scenes, integer, one_of, truth_scenes
 
 
 class TreeEnsemble:
@@ -58,7 +51,7 @@ class TreeEnsemble:
         self.n_features = int(n_features)
 
     @classmethod
-    def from_forest(cls, forest: RandomForestClassifier, n_classes: int) -> "TreeEnsemble":
+    def from_forest(cls, forest, n_classes: int) -> "TreeEnsemble":
         """Compile a fitted forest whose class labels are integers in ``range(n_classes)``."""
         classes = np.asarray(forest.classes_, dtype=int)
         parts, offset, roots = [], 0, []
@@ -134,39 +127,16 @@ class TreeEnsemble:
                    a["value"].astype(np.float64), n_features)
 
 
-def _as_scenes(scenes, what: str) -> list[Scene]:
-    """Accept any sequence of scenes (list, tuple, numpy object array from scikit-learn's CV splitters)."""
-    if isinstance(scenes, Scene):
-        raise ValueError(f"{what}: expected a sequence of Scene, got one Scene (wrap it in a list)")
-    out = list(scenes)
-    for i, s in enumerate(out):
-        if not isinstance(s, Scene):
-            raise ValueError(f"{what}: item {i} is {type(s).__name__}, expected a Scene")
-    return out
+class _ForestOrganizer(DecodingOrganizer):
+    """Shared machinery; subclasses choose the encoding (``_quad_rows``/``_pair_rows``) and the K rules.
 
-
-def _truth(scenes: list[Scene], what: str) -> list[Scene]:
-    """Scenes with complete relations: annotated when placed but not annotated; ValueError otherwise."""
-    out = []
-    for s in scenes:
-        if s.relations is None:
-            if not all(o.placed or o.polygon is not None for o in s.objects):  # a polygon places (format.md)
-                raise ValueError(f"{what}: scene {s.scene} has neither relations nor positions to learn from")
-            s = annotate(s)
-        r = s.relations
-        missing = [o for o in s.ids if o not in r.quad]
-        missing += [f"{a} {b}" for a in s.ids for b in s.ids if a != b and (a, b) not in r.dir]
-        if missing:
-            raise ValueError(f"{what}: scene {s.scene} relations lack {', '.join(missing[:6])}"
-                             f"{' ...' if len(missing) > 6 else ''}; annotate the scene first")
-        out.append(s)
-    return out
-
-
-class _ForestOrganizer(BaseEstimator):
-    """Shared machinery; subclasses choose the encoding (``_quad_rows``/``_pair_rows``) and the K rules."""
+    scikit-learn is imported only by :meth:`fit`: prediction runs on the compiled node arrays.
+    """
 
     _name = "forest"
+    _parameter_constraints = {"modalities": [MODALITIES], "n_estimators": [integer(1)],
+                              "decode": [one_of(*DECODERS)], "random_state": SEED}
+    capabilities = DecodingOrganizer.capabilities | {TREES}
 
     def __init__(self, modalities: str = "HUV", n_estimators: int = 20, decode: str = "joint",
                  random_state: int | None = 0):
@@ -174,21 +144,6 @@ class _ForestOrganizer(BaseEstimator):
         self.n_estimators = n_estimators
         self.decode = decode
         self.random_state = random_state
-
-    # -- parameters ---------------------------------------------------------------------------------
-    def _check_params(self) -> str:
-        mods = parse_modalities(self.modalities) if isinstance(self.modalities, str) else None
-        if mods is None:
-            raise ValueError(f"modalities {self.modalities!r}: expected a string of H, U, V")
-        n = self.n_estimators
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ValueError(f"n_estimators {n!r}: expected a positive integer")
-        if self.decode not in DECODERS:
-            raise ValueError(f"decode {self.decode!r}: expected one of {', '.join(DECODERS)}")
-        rs = self.random_state
-        if rs is not None and (isinstance(rs, bool) or not isinstance(rs, (int, np.integer)) or rs < 0):
-            raise ValueError(f"random_state {rs!r}: expected a non-negative integer or None")
-        return mods
 
     # -- encoding hooks -----------------------------------------------------------------------------
     def _quad_rows(self, e: np.ndarray) -> np.ndarray:
@@ -209,11 +164,13 @@ class _ForestOrganizer(BaseEstimator):
     # -- fitting ------------------------------------------------------------------------------------
     def fit(self, scenes: Sequence[Scene], y=None) -> "_ForestOrganizer":
         """Learn quadrants and relations from placed, annotated ``scenes`` (``y`` is ignored)."""
-        mods = self._check_params()
-        data = _as_scenes(scenes, f"{self._name}.fit")
+        from sklearn.ensemble import RandomForestClassifier  # only training needs scikit-learn
+
+        mods = self.check_params()
+        data = as_scenes(scenes, f"{self._name}.fit")
         if not data:
             raise ValueError(f"{self._name}.fit: no scenes to learn from")
-        data = _truth(data, f"{self._name}.fit")
+        data = truth_scenes(data, f"{self._name}.fit")
         F.check_attributes(data, mods)
         self.modalities_ = mods
         self._check_fit_k(data)
@@ -244,8 +201,8 @@ class _ForestOrganizer(BaseEstimator):
     # -- prediction ---------------------------------------------------------------------------------
     def predict_proba(self, scenes: Sequence[Scene]) -> list[RelationProbs]:
         """Per scene, P(quadrant) per object and P(relation) per ordered pair (positions are ignored)."""
-        check_is_fitted(self, "quad_trees_")
-        data = _as_scenes(scenes, f"{self._name}.predict_proba")
+        self.check_is_fitted()
+        data = as_scenes(scenes, f"{self._name}.predict_proba")
         self._check_predict_k(data)
         F.check_attributes(data, self.modalities_)
         encoded = [F.encode_objects(s, self.modalities_) for s in data]
@@ -265,39 +222,16 @@ class _ForestOrganizer(BaseEstimator):
             out.append(RelationProbs(s.ids, q, d))
         return out
 
-    def decode_scenes(self, scenes: Sequence[Scene], method: str | None = None) -> list:
-        """Decoded results (``.relations``, ``.conflicts``, ``.resolved``) per scene, by ``method`` or ``decode``."""
-        method = self.decode if method is None else method
-        if method not in DECODERS:
-            raise ValueError(f"decode {method!r}: expected one of {', '.join(DECODERS)}")
-        data = _as_scenes(scenes, f"{self._name}.predict")
-        return [decode_fn(p, s, method) for p, s in zip(self.predict_proba(data), data)]
-
-    def predict(self, scenes: Sequence[Scene]) -> list[Relations]:
-        """Consistent relations per scene (the decoded :meth:`predict_proba`)."""
-        self._check_params()
-        return [r.relations for r in self.decode_scenes(scenes)]
-
-    def organize(self, scenes: Sequence[Scene]) -> list[Scene]:
-        """The scenes placed on their desks (x, y) so that they show the predicted relations."""
-        data = _as_scenes(scenes, f"{self._name}.organize")
-        return [layout(s, rel) for s, rel in zip(data, self.predict(data))]
-
-    def score(self, scenes: Sequence[Scene], y=None) -> float:
-        """The study's combined accuracy (:mod:`deskorg.core.metrics`) of :meth:`predict` on annotated ``scenes``."""
-        data = _truth(_as_scenes(scenes, f"{self._name}.score"), f"{self._name}.score")
-        return score_scenes(data, self.predict(data)).accuracy
-
     # -- persistence hooks (deskorg.models.registry) ---------------------------------------------------------
     def _to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
-        check_is_fitted(self, "quad_trees_")
+        self.check_is_fitted()
         state = {"modalities": self.modalities_, "n_scenes": self.n_scenes_, "fingerprint": self.fingerprint_,
                  "quad_features": self.quad_trees_.n_features, "rel_features": self.rel_trees_.n_features,
                  **self._k_state()}
         return state, {**self.quad_trees_.to_arrays("quad"), **self.rel_trees_.to_arrays("rel")}
 
     def _from_state(self, state: dict, arrays: dict[str, np.ndarray]) -> None:
-        mods = self._check_params()
+        mods = self.check_params()
         if state.get("modalities") != mods:
             raise ValueError(f"state modalities {state.get('modalities')!r} differ from the parameter {mods!r}")
         self.modalities_ = mods
@@ -352,9 +286,10 @@ class ForestOrganizer(_ForestOrganizer):
     def _check_fit_k(self, scenes):
         ks = sorted({s.k for s in scenes})
         if len(ks) > 1:
-            raise ValueError(f"forest: the training scenes have {', '.join(map(str, ks))} objects; the study's forest "
-                             "feeds every object of a scene in a fixed order, so all scenes need the same number of "
-                             "objects. Use model 'forest-anyk' for scenes of mixed sizes")
+            raise UnsupportedConditionError(
+                f"forest: the training scenes have {', '.join(map(str, ks))} objects; the study's forest feeds "
+                "every object of a scene in a fixed order, so all scenes need the same number of objects. "
+                "Use model 'forest-anyk' for scenes of mixed sizes")
         if ks[0] < 2:
             raise ValueError("forest: the training scenes have 1 object; at least 2 are needed to learn relations")
         self.k_ = ks[0]
@@ -364,10 +299,10 @@ class ForestOrganizer(_ForestOrganizer):
         if bad:
             s = bad[0]
             more = f" (and {len(bad) - 1} more scenes)" if len(bad) > 1 else ""
-            raise ValueError(f"scene {s.scene} has {s.k} objects{more}, but this forest was trained on "
-                             f"{self.k_}-object scenes and accepts only {self.k_}: its input for an object is its own "
-                             f"one-hot vector followed by those of the other {self.k_ - 1} objects. "
-                             "Use model 'forest-anyk' to organise scenes of any size")
+            raise UnsupportedConditionError(
+                f"scene {s.scene} has {s.k} objects{more}, but this forest was trained on {self.k_}-object scenes "
+                f"and accepts only {self.k_}: its input for an object is its own one-hot vector followed by those "
+                f"of the other {self.k_ - 1} objects. Use model 'forest-anyk' to organise scenes of any size")
 
     def _k_state(self):
         return {"k": self.k_}

@@ -11,12 +11,10 @@ from dataclasses import replace
 from typing import Sequence
 
 import numpy as np
-from sklearn.base import BaseEstimator
-
 from ..core.annotation import annotate
-from ..core.domain import RelationProbs, Relations, Scene, parse_modalities
+from ..core.domain import RelationProbs, Scene
 from ..core.geometry import bounds
-from ..core.metrics import score_scenes
+from .base import MODALITIES, SEED, Organizer, as_scenes
 from .features import fingerprint
 
 
@@ -57,56 +55,48 @@ def place_uniform(scene: Scene, rng: np.random.Generator) -> Scene:
     return annotate(scene.with_objects(placed))
 
 
-class RandomOrganizer(BaseEstimator):
+class RandomOrganizer(Organizer):
     """The study's "random" model: objects placed uniformly at random on the desk, then annotated.
 
-    It learns nothing; ``modalities`` is accepted (and checked) only so that it
-    is interchangeable with the learned models.  Each call of ``predict_proba``,
-    ``predict`` or ``organize`` draws from a fresh generator seeded by
-    ``random_state``, so with an integer seed the three agree on the same input
-    (``predict_proba`` is one-hot on the sampled scene's relations).
-    ``random_state=None`` draws fresh randomness each call.
+    It learns nothing, so it predicts without ``fit`` (``requires_fit`` is
+    False, as its scikit-learn tag says); ``modalities`` is accepted (and
+    checked) only so that it is interchangeable with the learned models.  Each
+    call of ``predict_proba``, ``predict`` or ``organize`` draws from a fresh
+    generator seeded by ``random_state``, so with an integer seed the three
+    agree on the same input (``predict_proba`` is one-hot on the sampled
+    scene's relations).  ``random_state=None`` draws fresh randomness each call.
     """
+
+    _name = "random"
+    _parameter_constraints = {"modalities": [MODALITIES], "random_state": SEED}
+    requires_fit = False
 
     def __init__(self, modalities: str = "HUV", random_state: int | None = 0):
         self.modalities = modalities
         self.random_state = random_state
 
-    def _check_params(self) -> None:
-        parse_modalities(self.modalities)
-        rs = self.random_state
-        if rs is not None and (isinstance(rs, bool) or not isinstance(rs, (int, np.integer)) or rs < 0):
-            raise ValueError(f"random_state {rs!r}: expected a non-negative integer or None")
-
     def fit(self, scenes: Sequence[Scene], y=None) -> "RandomOrganizer":
         """Check the parameters and remember how many scenes were seen; nothing is learned."""
-        self._check_params()
-        self.modalities_ = parse_modalities(self.modalities)
-        self.n_scenes_ = len(scenes)
-        self.fingerprint_ = fingerprint(list(scenes))
+        self.modalities_ = self.check_params()
+        data = as_scenes(scenes, "random.fit")
+        self.n_scenes_ = len(data)
+        self.fingerprint_ = fingerprint(data)
         return self
 
     def organize(self, scenes: Sequence[Scene]) -> list[Scene]:
         """The scenes placed uniformly at random, with their relations."""
-        self._check_params()
+        self.check_params()
         rng = np.random.default_rng(self.random_state)
-        return [place_uniform(s, rng) for s in scenes]
-
-    def predict(self, scenes: Sequence[Scene]) -> list[Relations]:
-        return [s.relations for s in self.organize(scenes)]
+        return [place_uniform(s, rng) for s in as_scenes(scenes, "random.organize")]
 
     def predict_proba(self, scenes: Sequence[Scene]) -> list[RelationProbs]:
         return [RelationProbs.from_relations(s.ids, s.relations) for s in self.organize(scenes)]
-
-    def score(self, scenes: Sequence[Scene], y=None) -> float:
-        """Combined accuracy (:mod:`deskorg.core.metrics`) of the random placement against the scenes' relations."""
-        return score_scenes(list(scenes), self.predict(scenes)).accuracy
 
     # Persistence hooks (see deskorg.models.registry): nothing learned beyond the scene count.
     def _to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
         return {"n_scenes": self.n_scenes_, "fingerprint": self.fingerprint_}, {}
 
     def _from_state(self, state: dict, arrays: dict[str, np.ndarray]) -> None:
-        self.modalities_ = parse_modalities(self.modalities)
+        self.modalities_ = self.check_params()
         self.n_scenes_ = int(state["n_scenes"])
         self.fingerprint_ = str(state["fingerprint"])

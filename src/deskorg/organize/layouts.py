@@ -58,11 +58,7 @@ from .constraints import (
     sector_halfplanes,
     separation_sides,
 )
-
-
-class LayoutError(ValueError):
-    """The relations cannot be laid out on the desk (the message names the objects)."""
-
+from ..errors import LayoutError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 
 # --- the layout ------------------------------------------------------------------------

@@ -36,6 +36,7 @@ from .homography import (
     parse_corners,
 )
 from .segment import SegmentParams, lab_float, segment
+from ..errors import ImageError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 __all__ = [
     "LOW_CONFIDENCE",
@@ -60,10 +61,6 @@ __all__ = [
 
 #: top-down view resolution: 2 mm per pixel, finer than a 1 m wide desk in a 1000 px photo
 PX_PER_M = 500.0
-
-
-class ImageError(PerceptionError):
-    """A photo that cannot be read."""
 
 
 def load_image(image: Any, source: str | None = None) -> tuple[np.ndarray, str]:

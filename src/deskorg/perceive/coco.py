@@ -26,16 +26,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .homography import PerceptionError
-
-
-class DetectionError(PerceptionError):
-    """A detections file that is not valid COCO results for the photo; lists every problem."""
-
-    def __init__(self, problems: list[str]):
-        self.problems = list(problems)
-        super().__init__("\n".join(self.problems) if len(self.problems) < 2 else
-                         f"{len(self.problems)} problems in the detections:\n  " + "\n  ".join(self.problems))
+from ..errors import DetectionError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 
 @dataclass(frozen=True)

@@ -18,16 +18,9 @@ import cv2
 import numpy as np
 
 from ..core.domain import Desk
+from ..errors import PerceptionError, CornerError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 CORNER_ORDER = ("near-left", "near-right", "far-right", "far-left")
-
-
-class PerceptionError(ValueError):
-    """A bad perception input (image, corners, detections); the message names the file and the value."""
-
-
-class CornerError(PerceptionError):
-    """Desk corners that are malformed, not a convex quadrilateral, or outside the image."""
 
 
 def parse_corners(text: str) -> np.ndarray:

@@ -37,6 +37,7 @@ from ..core.domain import DeskObject, Scene
 from ..core.files import atomic_write_text
 from ..core.geometry import bounds, centre, overlap_area
 from ..core.scenefile import Problem, SceneFileError, parse_scenes, scene_to_dict
+from ..errors import PlanError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 PLAN_FORMAT = "deskorg-plan"
 PLAN_VERSION = 1
@@ -54,10 +55,6 @@ BUFFER_CLEARANCE = 0.01
 BUFFER_GRID = 0.01
 #: overlap areas up to this (m^2) count as touching, not overlapping
 _EPS_AREA = 1e-9
-
-
-class PlanError(SceneFileError):
-    """A plan cannot be made or a plan file is invalid; ``problems`` lists every reason."""
 
 
 @dataclass(frozen=True)

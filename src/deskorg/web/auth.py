@@ -12,13 +12,11 @@ import threading
 import time
 from collections import deque
 
+from ..errors import WeakTokenError  # noqa: F401  (re-exported: defined in deskorg.errors)
+
 #: shortest admin token accepted (a guessable token is the researcher pages' only lock)
 MIN_TOKEN_LENGTH = 16
 GENERATE_HINT = "python -c 'import secrets; print(secrets.token_urlsafe(24))'"
-
-
-class WeakTokenError(ValueError):
-    """The configured admin token is blank or too short."""
 
 
 def check_admin_token(token: str | None) -> str | None:

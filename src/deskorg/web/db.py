@@ -41,6 +41,7 @@ from ..core.catalogue import load_catalogue
 from ..core.domain import Desk, DeskObject
 from ..core.packing import STUDY_DESK
 from ..core.scenefile import OBJECT_KEYS, object_to_dict
+from ..errors import DatabaseBusy, DatabaseError, Locked  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 #: the schema, one script per version; a database at version v gets scripts v+1.. applied in order
 MIGRATIONS: tuple[str, ...] = (
@@ -119,18 +120,6 @@ MIGRATIONS: tuple[str, ...] = (
     """,
 )
 SCHEMA_VERSION = len(MIGRATIONS)
-
-
-class DatabaseError(RuntimeError):
-    """The database cannot be used (newer schema, not a database, unreadable)."""
-
-
-class DatabaseBusy(DatabaseError):
-    """Another connection (or process) held the database's lock for longer than the timeout."""
-
-
-class Locked(Exception):
-    """The participant's desks and ratings are locked (they finished); the researcher can reopen them."""
 
 
 def control_characters(text: str) -> list[str]:

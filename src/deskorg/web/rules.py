@@ -27,17 +27,10 @@ from ..core.catalogue import is_container, is_writing_tool
 from ..core.domain import Desk, DeskObject
 from ..core.geometry import overlap_area
 from ..core.packing import place_by_quadrant
+from ..errors import PlacementRejected  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 #: tolerance for "touching" a line or another footprint (desk units)
 EPS = 1e-9
-
-
-class PlacementRejected(ValueError):
-    """A placement breaks the rules; ``problems`` lists every broken rule in words."""
-
-    def __init__(self, problems: list[str]):
-        super().__init__("; ".join(problems))
-        self.problems = problems
 
 
 def _name(o: DeskObject) -> str:

@@ -1,0 +1,124 @@
+"""Every error deskorg raises on purpose, in one family.
+
+``except DeskorgError`` catches them all; each class also keeps the builtin
+base it had before the family existed, so ``except ValueError`` in older code
+still works::
+
+    DeskorgError
+    ├── SceneFileError (ValueError)           a scene/catalogue file failed validation; .problems
+    │   └── PlanError                         a plan cannot be made or a plan file is invalid
+    ├── LayoutError (ValueError)              relations that cannot be laid out on the desk
+    ├── PlacementError (RuntimeError)         objects that do not fit in their quadrant
+    ├── PlacementRejected (ValueError)        a study placement that breaks the rules; .problems
+    ├── DatabaseError (RuntimeError)          a study database that cannot be used
+    │   └── DatabaseBusy                      its lock was held longer than the timeout
+    ├── Locked                                a finished participant's desks and ratings (reopenable)
+    ├── WeakTokenError (ValueError)           a blank or too short study admin token
+    ├── MLNParseError (ValueError)            a syntax/type error in .mln/.db text; file:line:col
+    ├── PerceptionError (ValueError)          a bad perception input
+    │   ├── CornerError                       malformed desk corners
+    │   ├── DetectionError                    detections that are not valid COCO results; .problems
+    │   └── ImageError                        a photo that cannot be read
+    ├── InvalidParameterError (ValueError)    a model hyper-parameter with a bad value (names it)
+    └── UnsupportedConditionError (ValueError) a model cannot handle an experiment condition
+
+This module imports nothing from deskorg, so every layer can use it.  The
+classes are re-exported from the modules that raise them
+(e.g. ``deskorg.core.scenefile.SceneFileError``).
+"""
+
+from __future__ import annotations
+
+
+class DeskorgError(Exception):
+    """The base of every error deskorg raises on purpose (bad input, impossible requests)."""
+
+
+class SceneFileError(DeskorgError, ValueError):
+    """A file failed validation; ``problems`` lists every problem found (``file:line: field: expected``)."""
+
+    def __init__(self, problems: list):
+        self.problems = list(problems)
+        super().__init__("\n".join(str(p) for p in self.problems))
+
+
+class PlanError(SceneFileError):
+    """A plan cannot be made or a plan file is invalid; ``problems`` lists every reason."""
+
+
+class LayoutError(DeskorgError, ValueError):
+    """The relations cannot be laid out on the desk (the message names the objects)."""
+
+
+class PlacementError(DeskorgError, RuntimeError):
+    """The objects assigned to a quadrant do not fit in it."""
+
+
+class PlacementRejected(DeskorgError, ValueError):
+    """A placement breaks the rules; ``problems`` lists every broken rule in words."""
+
+    def __init__(self, problems: list[str]):
+        super().__init__("; ".join(problems))
+        self.problems = problems
+
+
+class DatabaseError(DeskorgError, RuntimeError):
+    """The database cannot be used (newer schema, not a database, unreadable)."""
+
+
+class DatabaseBusy(DatabaseError):
+    """Another connection (or process) held the database's lock for longer than the timeout."""
+
+
+class Locked(DeskorgError):
+    """The participant's desks and ratings are locked (they finished); the researcher can reopen them."""
+
+
+class WeakTokenError(DeskorgError, ValueError):
+    """The configured admin token is blank or too short."""
+
+
+class MLNParseError(DeskorgError, ValueError):
+    """A syntax or type error in an .mln/.db text, with its place: ``file:line:col: message``."""
+
+    def __init__(self, file: str, line: int, col: int, message: str):
+        self.file, self.line, self.col, self.message = file, line, col, message
+        super().__init__(f"{file}:{line}:{col}: {message}")
+
+
+class PerceptionError(DeskorgError, ValueError):
+    """A bad perception input (image, corners, detections); the message names the file and the value."""
+
+
+class CornerError(PerceptionError):
+    """Desk corners that are malformed, not a convex quadrilateral, or outside the image."""
+
+
+class DetectionError(PerceptionError):
+    """A detections file that is not valid COCO results for the photo; lists every problem."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        super().__init__("\n".join(self.problems) if len(self.problems) < 2 else
+                         f"{len(self.problems)} problems in the detections:\n  " + "\n  ".join(self.problems))
+
+
+class ImageError(PerceptionError):
+    """A photo that cannot be read."""
+
+
+class InvalidParameterError(DeskorgError, ValueError):
+    """A model hyper-parameter has a bad value; the message names the parameter, the value and what is expected."""
+
+
+class UnsupportedConditionError(DeskorgError, ValueError):
+    """A model cannot handle this input or experiment condition (e.g. mixed scene sizes for the fixed-K forest).
+
+    The experiment runner records such a cell as skipped with this message;
+    any other error fails the run.
+    """
+
+
+__all__ = ["DeskorgError", "SceneFileError", "PlanError", "LayoutError", "PlacementError", "PlacementRejected",
+           "DatabaseError", "DatabaseBusy", "Locked", "WeakTokenError", "MLNParseError", "PerceptionError",
+           "CornerError", "DetectionError", "ImageError", "InvalidParameterError", "UnsupportedConditionError"]

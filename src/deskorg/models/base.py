@@ -1,0 +1,304 @@
+"""The organizer interface every model shares, and the one place its parameters are checked.
+
+:class:`Organizer` follows scikit-learn's estimator conventions (hyper-parameters
+only in ``__init__``, learned state in trailing-underscore attributes,
+``get_params``/``set_params``, ``__sklearn_tags__``) without importing
+scikit-learn, so a loaded model predicts in a process that never loads it;
+``clone``, ``cross_val_score`` and ``GridSearchCV`` work on it as on any
+estimator.  :class:`DecodingOrganizer` adds what the probabilistic models
+(forests, MLN) have in common: a ``decode`` parameter, ``decode_scenes``,
+``predict``, ``organize`` by layout, and :meth:`organize_counted`.
+
+Capabilities: callers ask :func:`capabilities` (``DECODES``: has
+``decode_scenes`` and a ``decode`` parameter; ``TREES``: ``quad_trees_`` and
+``rel_trees_`` node arrays; ``FORMULAS``: ``weighted_formulas()``) instead of
+probing attributes.
+
+Parameters are declared once per class in ``_parameter_constraints``
+(name -> list of :class:`Constraint`, any of which may hold) and checked by
+:meth:`Organizer.check_params` at ``fit`` and before prediction; a bad value
+fails with its name, its value and what was expected.
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ..core.annotation import annotate
+from ..core.domain import Relations, Scene, parse_modalities
+from ..core.metrics import score_scenes
+from ..errors import InvalidParameterError
+
+#: capability names (see :func:`capabilities`)
+DECODES, TREES, FORMULAS = "decodes", "trees", "formulas"
+
+
+# --- declared parameter checks -----------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Constraint:
+    """One acceptable form of a parameter value: ``test(value)`` holds; ``text`` says it in words."""
+
+    text: str
+    test: Callable[[Any], bool]
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+
+def integer(low: int) -> Constraint:
+    """An integer ``>= low`` (booleans are not integers here)."""
+    words = {0: "a non-negative integer", 1: "a positive integer"}.get(low, f"an integer >= {low}")
+    return Constraint(words, lambda v: _is_int(v) and v >= low)
+
+
+def positive_number() -> Constraint:
+    """A finite number ``> 0``."""
+    return Constraint("a positive number",
+                      lambda v: isinstance(v, (int, float, np.number)) and not isinstance(v, bool)
+                      and bool(np.isfinite(v)) and v > 0)
+
+
+def one_of(*values: str) -> Constraint:
+    return Constraint(f"one of {', '.join(values)}", lambda v: isinstance(v, str) and v in values)
+
+
+def text(words: str = "a string") -> Constraint:
+    return Constraint(words, lambda v: isinstance(v, str))
+
+
+NONE = Constraint("None", lambda v: v is None)
+#: a modality string; its letters are checked by :func:`deskorg.core.domain.parse_modalities`
+MODALITIES = Constraint("a string of H, U, V", lambda v: isinstance(v, str))
+SEED = [integer(0), NONE]
+
+
+def check_param(name: str, value: Any, constraints: Sequence[Constraint]) -> None:
+    """Raise :class:`InvalidParameterError` naming ``name`` and ``value`` unless one of ``constraints`` holds."""
+    if not any(c.test(value) for c in constraints):
+        raise InvalidParameterError(f"{name} {value!r}: expected {' or '.join(c.text for c in constraints)}")
+
+
+# --- scene helpers shared by the models ----------------------------------------------------------
+
+def as_scenes(scenes, what: str) -> list[Scene]:
+    """``scenes`` as a list, accepting any sequence (list, tuple, numpy object array from CV splitters).
+
+    Raises ``ValueError`` (naming ``what`` and the item) for one bare Scene or an item that is not a Scene.
+    """
+    if isinstance(scenes, Scene):
+        raise ValueError(f"{what}: expected a sequence of Scene, got one Scene (wrap it in a list)")
+    out = list(scenes)
+    for i, s in enumerate(out):
+        if not isinstance(s, Scene):
+            raise ValueError(f"{what}: item {i} is {type(s).__name__}, expected a Scene")
+    return out
+
+
+def truth_scenes(scenes: Sequence[Scene], what: str) -> list[Scene]:
+    """Scenes with complete relations: annotated when placed but not annotated; ``ValueError`` otherwise."""
+    out = []
+    for s in scenes:
+        if s.relations is None:
+            if not all(o.placed or o.polygon is not None for o in s.objects):  # a polygon places (format.md)
+                raise ValueError(f"{what}: scene {s.scene} has neither relations nor positions to learn from")
+            s = annotate(s)
+        r = s.relations
+        missing = [o for o in s.ids if o not in r.quad]
+        missing += [f"{a} {b}" for a in s.ids for b in s.ids if a != b and (a, b) not in r.dir]
+        if missing:
+            raise ValueError(f"{what}: scene {s.scene} relations lack {', '.join(missing[:6])}"
+                             f"{' ...' if len(missing) > 6 else ''}; annotate the scene first")
+        out.append(s)
+    return out
+
+
+def capabilities(model) -> frozenset[str]:
+    """What ``model`` offers beyond fit/predict/organize/score: a subset of DECODES, TREES, FORMULAS.
+
+    Models that are not :class:`Organizer` subclasses may declare a ``capabilities`` class attribute too.
+    """
+    return frozenset(getattr(model, "capabilities", ()))
+
+
+@dataclass
+class Organized:
+    """What :meth:`Organizer.organize_counted` gives: the placed scenes and what the decoder met."""
+
+    scenes: list[Scene]
+    conflicts: int = 0
+    resolved: int = 0
+    #: (scene id, reason) for scenes left out because they could not be laid out (``keep_going``)
+    left_out: list[tuple[str, str]] = field(default_factory=list)
+    method: str | None = None
+
+
+# --- the base classes ---------------------------------------------------------------------------
+
+class Organizer:
+    """The organizer interface: ``fit(scenes)``, ``predict`` (relations), ``organize`` (placed scenes), ``score``.
+
+    Subclasses declare ``_parameter_constraints`` and, when fitting learns
+    something, keep ``requires_fit = True`` (``predict`` before ``fit`` then
+    raises scikit-learn's ``NotFittedError``).
+    """
+
+    _name = "organizer"
+    _parameter_constraints: dict[str, list[Constraint]] = {}
+    capabilities: frozenset[str] = frozenset()
+    #: False when the model predicts without fitting (``random``); scikit-learn's tag says the same
+    requires_fit = True
+
+    # -- scikit-learn's estimator protocol ------------------------------------------------------------
+    @classmethod
+    def _get_param_names(cls) -> list[str]:
+        sig = inspect.signature(cls.__init__)
+        return sorted(p.name for p in sig.parameters.values() if p.name != "self" and p.kind != p.VAR_KEYWORD)
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The hyper-parameters (``__init__`` arguments) and their values."""
+        return {name: getattr(self, name) for name in self._get_param_names()}
+
+    def set_params(self, **params) -> "Organizer":
+        """Set hyper-parameters by name; ``ValueError`` naming an unknown one.  Returns ``self``."""
+        valid = self._get_param_names()
+        for name, value in params.items():
+            if name not in valid:
+                raise ValueError(f"{type(self).__name__}: no parameter {name!r}; its parameters are "
+                                 f"{', '.join(valid)}")
+            setattr(self, name, value)
+        return self
+
+    def __repr__(self) -> str:
+        defaults = {p.name: p.default for p in inspect.signature(type(self).__init__).parameters.values()}
+        changed = [f"{k}={v!r}" for k, v in self.get_params().items() if defaults.get(k, inspect.Parameter.empty) != v]
+        return f"{type(self).__name__}({', '.join(changed)})"
+
+    def __sklearn_tags__(self):
+        # only scikit-learn's tooling calls this, so scikit-learn is already loaded
+        from sklearn.utils import Tags, TargetTags
+
+        return Tags(estimator_type=None, target_tags=TargetTags(required=False), transformer_tags=None,
+                    regressor_tags=None, classifier_tags=None, requires_fit=self.requires_fit)
+
+    def __sklearn_is_fitted__(self) -> bool:
+        return not self.requires_fit or hasattr(self, "n_scenes_")
+
+    def check_is_fitted(self) -> None:
+        """Raise scikit-learn's ``NotFittedError`` (a ValueError) unless the model is fitted."""
+        if not self.__sklearn_is_fitted__():
+            from sklearn.exceptions import NotFittedError  # only on the error path
+
+            raise NotFittedError(f"This {type(self).__name__} instance is not fitted yet: call 'fit' with "
+                                 "scenes before using it")
+
+    def check_params(self) -> str:
+        """Check every declared hyper-parameter; returns the normalised modality string."""
+        for name, constraints in self._parameter_constraints.items():
+            check_param(name, getattr(self, name), constraints)
+        return parse_modalities(self.modalities)
+
+    # -- the interface ------------------------------------------------------------------------------
+    def fit(self, scenes: Sequence[Scene], y=None) -> "Organizer":  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def organize(self, scenes: Sequence[Scene]) -> list[Scene]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def predict(self, scenes: Sequence[Scene]) -> list[Relations]:
+        """Relations per scene (those of the organised scene)."""
+        return [s.relations for s in self.organize(scenes)]
+
+    def score(self, scenes: Sequence[Scene], y=None) -> float:
+        """The study's combined accuracy (:mod:`deskorg.core.metrics`) of :meth:`predict` on annotated ``scenes``."""
+        data = truth_scenes(as_scenes(scenes, f"{self._name}.score"), f"{self._name}.score")
+        return score_scenes(data, self.predict(data)).accuracy
+
+    def organize_counted(self, scenes: Sequence[Scene], method: str | None = None,
+                         keep_going: bool = False, progress=None) -> Organized:
+        """:meth:`organize`, plus the decoder's conflicts (none for a model that does not decode)."""
+        return Organized(self.organize(scenes))
+
+
+class DecodingOrganizer(Organizer):
+    """An organizer that predicts probabilities (``predict_proba``) and decodes them to consistent relations.
+
+    ``decode`` (``"joint"`` or ``"study"``, :data:`deskorg.organize.decoding.DECODERS`)
+    picks the decoder; :mod:`deskorg.organize.layouts` turns relations into positions.
+    """
+
+    capabilities = frozenset({DECODES})
+
+    def predict_proba(self, scenes):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def decode_scenes(self, scenes: Sequence[Scene], method: str | None = None) -> list:
+        """Decoded results (``.relations``, ``.conflicts``, ``.resolved``) per scene, by ``method`` or ``decode``."""
+        from ..organize.decoding import DECODERS, decode
+
+        self.check_params()
+        method = self.decode if method is None else method
+        check_param("decode", method, [one_of(*DECODERS)])
+        data = as_scenes(scenes, f"{self._name}.predict")
+        return [decode(p, s, method) for p, s in zip(self.predict_proba(data), data)]
+
+    def predict(self, scenes: Sequence[Scene]) -> list[Relations]:
+        """Consistent relations per scene (the decoded :meth:`predict_proba`)."""
+        return [r.relations for r in self.decode_scenes(scenes)]
+
+    def organize(self, scenes: Sequence[Scene]) -> list[Scene]:
+        """The scenes placed on their desks (x, y) so that they show the predicted relations."""
+        from ..organize.layouts import layout
+
+        data = as_scenes(scenes, f"{self._name}.organize")
+        return [layout(s, rel) for s, rel in zip(data, self.predict(data))]
+
+    def organize_counted(self, scenes: Sequence[Scene], method: str | None = None,
+                         keep_going: bool = False, progress=None) -> Organized:
+        """Organise ``scenes`` counting the conflicts the decoder met and resolved.
+
+        Every scene is predicted first, so attribute and size problems surface
+        before any decoding.  A scene that cannot be laid out raises
+        :class:`deskorg.errors.LayoutError` (saying when unresolved conflicts are
+        the cause) or, with ``keep_going``, is left out and listed in ``left_out``.
+        ``progress(items, description)`` may wrap the per-scene loop.
+        """
+        from ..errors import LayoutError
+        from ..organize.decoding import DECODERS, decode
+        from ..organize.layouts import layout
+
+        self.check_params()
+        method = self.decode if method is None else method
+        check_param("decode", method, [one_of(*DECODERS)])
+        data = as_scenes(scenes, f"{self._name}.organize")
+        probs = self.predict_proba(data)
+        pairs = list(zip(data, probs))
+        res = Organized([], method=method)
+        for s, p in (progress(pairs, "organizing") if progress is not None else pairs):
+            r = decode(p, s, method)
+            res.conflicts += r.conflicts
+            res.resolved += r.resolved
+            try:
+                res.scenes.append(layout(s, r.relations))
+            except ValueError as e:
+                if r.resolved < r.conflicts:  # say why first: the layout error alone lists pairs, not the cause
+                    e = LayoutError(f"scene {s.scene}: the {method} decoder could not resolve "
+                                    f"{r.conflicts - r.resolved} of its {r.conflicts} conflicts, so the scene "
+                                    f"cannot be laid out (a crowded desk?); --keep-going organises the others. "
+                                    f"Layout: {e}")
+                elif not isinstance(e, LayoutError):
+                    e = LayoutError(str(e))
+                if not keep_going:
+                    raise e from None
+                res.left_out.append((s.scene, str(e)))
+        return res
+
+
+__all__ = ["DECODES", "FORMULAS", "MODALITIES", "NONE", "SEED", "TREES", "Constraint", "DecodingOrganizer",
+           "Organized", "Organizer", "as_scenes", "capabilities", "check_param", "integer", "one_of",
+           "positive_number", "text", "truth_scenes"]
