@@ -259,6 +259,27 @@ def test_a_bug_stops_the_run_and_total_failure_is_an_error(study):
         run(mixed, "generalized", models={"fixedk": FixedKOrganizer()})
 
 
+class _BadValueOrganizer(MajorityOrganizer):
+    def predict(self, scenes):
+        raise ValueError("a real bug that happens to be a ValueError")
+
+
+def test_only_an_unsupported_condition_is_recorded_as_skipped(study):
+    # a ValueError used to be recorded as a skipped cell; now only UnsupportedConditionError is
+    with pytest.raises(ValueError, match="a real bug"):
+        run(study, "generalized", models={"bad": _BadValueOrganizer(), "majority": MajorityOrganizer()})
+
+
+def test_noise_protocol_records_why_the_fixed_k_forest_is_skipped():
+    # the synthetic scenes have 6-9 objects: the study's forest cannot take them, forest-anyk can
+    r = run_experiment(None, "noise", {"forest": {"n_estimators": 3}, "forest-anyk": {"n_estimators": 3}}, ("V",),
+                       folds=2, seed=0, noise_levels=(0.0,), noise_scenes=8)
+    assert r.skipped and all(s["model"] == "forest" for s in r.skipped)
+    assert all(s["error"].startswith("UnsupportedConditionError: forest: the training scenes have")
+               and "forest-anyk" in s["error"] for s in r.skipped)
+    assert {f["model"] for f in r.folds} == {"forest-anyk"}
+
+
 # --- files ------------------------------------------------------------------------------------
 
 def test_results_files(study, tmp_path):

@@ -17,7 +17,7 @@ from rich.progress import (
     TimeElapsedColumn,
 )
 
-from ..core.scenefile import SceneFileError
+from ..errors import DeskorgError, SceneFileError
 
 T = TypeVar("T")
 err_console = Console(stderr=True)
@@ -28,7 +28,8 @@ seed_option = click.option("--seed", type=click.IntRange(0), default=0, show_def
 
 
 def friendly_errors(fn):
-    """Turn validation and value errors into messages on stderr and exit status 2 (nothing written)."""
+    """Turn deskorg's errors (:class:`deskorg.errors.DeskorgError`), validation and value errors into
+    messages on stderr and exit status 2 (nothing written)."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -39,6 +40,11 @@ def friendly_errors(fn):
                 click.echo(f"error: {p}", err=True)
             n = len(e.problems)
             click.echo(f"{n} problem{'s' if n != 1 else ''} found; nothing was written.", err=True)
+            sys.exit(2)
+        except DeskorgError as e:  # every error deskorg raises on purpose, whatever its builtin base
+            problems = getattr(e, "problems", None) or [e]
+            for p in problems:
+                click.echo(f"error: {p}", err=True)
             sys.exit(2)
         except OSError as e:  # e.g. an output in a directory that cannot be created or written
             where = f"{e.filename}: " if e.filename else ""
