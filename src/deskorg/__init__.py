@@ -16,8 +16,6 @@ edges            ``simulate``, ``render``, ``haptics``, ``perceive``, ``robot``,
 """
 
 from importlib import import_module as _import_module
-from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
-from importlib.metadata import version as _version
 
 from .core.domain import (
     ATTRIBUTES,
@@ -43,10 +41,16 @@ from .core.domain import (
     parse_modalities,
 )
 
-try:
-    __version__ = _version("deskorg")
-except _PackageNotFoundError:  # pragma: no cover - running from a source tree without install
-    __version__ = "0.0.0"
+
+
+def _package_version() -> str:
+    # importlib.metadata costs ~50 ms, which every CLI start would pay; read it on first use
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("deskorg")
+    except PackageNotFoundError:  # pragma: no cover - running from a source tree without install
+        return "0.0.0"
 
 #: public name -> the module that defines it, imported on first use
 _LAZY = {
@@ -108,6 +112,9 @@ _LAZY = {
 
 
 def __getattr__(name: str):
+    if name == "__version__":
+        globals()["__version__"] = v = _package_version()
+        return v
     if name == "MODEL_NAMES":  # follows the registry, also after a model is registered
         return _import_module("deskorg.models.registry").model_names()
     try:

@@ -1,19 +1,81 @@
 """The ``deskorg`` command line.  Only this package imports click and rich.
 
-Each topic lives in its own module that adds commands to :data:`main`; the
-list at the bottom registers them.
+Each topic lives in its own module that adds commands to :data:`main`.  The
+group is lazy: :data:`COMMANDS` maps every command to its module and its short
+help, so ``deskorg --help`` imports no topic module and ``deskorg organize``
+imports only ``cli.organize`` (and what it needs).  A new command needs one
+line in :data:`COMMANDS`; ``tests/cli/test_cli_lazy.py`` checks that the map
+matches the commands the modules define.
 """
 
 from __future__ import annotations
 
 import importlib
-from importlib.metadata import version
 
 import click
 
+#: command name -> (topic module in this package, short help shown by ``deskorg --help``)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "annotate": ("foundation", "Add spatial relations (quadrants and pairwise directions) to placed SCENES."),
+    "demo": ("demo", "Run the study end to end on the bundled data and write everything to a directory."),
+    "evaluate": ("evaluate", "Evaluate models on DATA (scenes with relations) under the study's protocols."),
+    "explain": ("mln", "List the strongest reasons of a trained MODEL: formulas with the largest weights (mln) "
+                       "or the most used features (forests), each with a plain sentence."),
+    "haptics": ("perceive", "Add rigidity and weight from MEASUREMENTS (CSV: stiffness, mass, light/heavy "
+                            "judgments)."),
+    "mln": ("mln", "Markov logic networks: the desk MLN, learning and querying .mln/.db files, pracmln export."),
+    "organize": ("organize", "Organise the scenes in OBJECTS: write them placed (x, y) with their relations."),
+    "perceive": ("perceive", "Read an overhead PHOTO of a desk into a scene: colour, shape, size and position of "
+                             "every object."),
+    "plan": ("robot", "Plan the pick-and-place steps that take the CURRENT desk to the GOAL (docs/plan.md)."),
+    "render": ("foundation", "Draw scenes top-down: one PNG per scene, or several FILES side by side with "
+                             "--compare."),
+    "simulate": ("foundation", "Generate data sets: the study's synthetic scenes or simulated study participants."),
+    "simulate-robot": ("robot", "Execute PLAN.json in a MuJoCo physics scene and report where every object ended "
+                                "up."),
+    "study": ("study", "Run a study in the browser: collect organised desks and satisfaction ratings "
+                       "(docs/study-app.md)."),
+    "train": ("organize", "Learn how a person (or everyone) organises a desk from placed scenes in DATA."),
+}
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
-@click.version_option(version("deskorg"), prog_name="deskorg")
+
+def short_help(name: str, limit: int = 45) -> str:
+    """The short help ``--help`` shows for ``name``, from :data:`COMMANDS` (click's own shortening)."""
+    return click.Command(name, help=COMMANDS[name][1]).get_short_help_str(limit)
+
+
+class LazyGroup(click.Group):
+    """A click group that imports a command's module only when that command is looked up."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(set(COMMANDS) | set(self.commands))
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in self.commands and name in COMMANDS:
+            importlib.import_module(f"{__name__}.{COMMANDS[name][0]}")  # its decorators register it on main
+        return self.commands.get(name)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        # as click's, but the short help of a command not yet loaded comes from COMMANDS
+        names = self.list_commands(ctx)
+        if not names:
+            return
+        limit = formatter.width - 6 - max(len(n) for n in names)
+        rows = []
+        for name in names:
+            cmd = self.commands.get(name)
+            if cmd is not None:
+                if cmd.hidden:
+                    continue
+                rows.append((name, cmd.get_short_help_str(limit)))
+            else:
+                rows.append((name, short_help(name, limit)))
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+@click.version_option(package_name="deskorg", prog_name="deskorg")
 def main() -> None:
     """deskorg: learn how a person organises their desk, then organise a new desk for them.
 
@@ -21,6 +83,7 @@ def main() -> None:
     """
 
 
-# Topic modules register their commands on import.
-for _name in ("foundation", "demo", "evaluate", "organize", "robot", "study", "perceive", "mln"):
-    importlib.import_module(f"{__name__}.{_name}")
+def load_all() -> None:
+    """Import every topic module (for tools that want :attr:`main.commands` filled in)."""
+    for module in sorted({m for m, _ in COMMANDS.values()}):
+        importlib.import_module(f"{__name__}.{module}")
