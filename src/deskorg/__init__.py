@@ -7,12 +7,13 @@ nor matplotlib, FastAPI, OpenCV or MuJoCo.
 
 The package is layered; imports point one way, from the top of this list down:
 
-``core``         domain types, geometry, annotation, metrics, packing, the scene format, catalogue, files
-``organize``     constraints (sectors, IN fits, realisability), decoding, layouts
+``core``         domain types, geometry, annotation, metrics, packing, the scene format, catalogue, files;
+                 ``errors`` (the DeskorgError family)
+``organize``     constraints (sectors, IN fits, realisability), decoding, layouts; ``simulate`` (data generators)
 ``models``       the organizer base, features, forest, random, registry, persistence, explanations
 ``mln``          the Markov logic engine and the desk MLN organizer
 ``experiments``  statistics, evaluation protocols, reports
-edges            ``simulate``, ``render``, ``haptics``, ``perceive``, ``robot``, ``web``, ``cli``
+edges            ``render``, ``haptics``, ``perceive``, ``robot``, ``web``, ``cli``
 """
 
 from importlib import import_module as _import_module

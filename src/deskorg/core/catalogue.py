@@ -16,12 +16,12 @@ from importlib import resources
 from pathlib import Path
 
 from .domain import ATTRIBUTES, DeskObject
-from .scenefile import Problem, SceneFileError, _Checker
+from .scenefile import Problem, SceneFileError, Checker
 
 DEFAULT_CATALOGUE = "catalogue.json"
 
 
-def _check_flags(chk: _Checker, obj: DeskObject) -> None:
+def _check_flags(chk: Checker, obj: DeskObject) -> None:
     for flag in ("container", "writing"):
         if flag in obj.extra and not isinstance(obj.extra[flag], bool):
             chk.add(None, f"{flag} {obj.extra[flag]!r} is not true or false", None, obj.id)
@@ -53,7 +53,7 @@ def load_catalogue(path: str | os.PathLike | None = None) -> tuple[DeskObject, .
         raw = json.loads(text)
     except json.JSONDecodeError as e:
         raise SceneFileError([Problem(name, e.lineno, f"not valid JSON ({e.msg} at column {e.colno})")]) from None
-    chk = _Checker(name)
+    chk = Checker(name)
     items = raw.get("objects") if isinstance(raw, dict) else None
     if not isinstance(items, list) or not items:
         raise SceneFileError([Problem(name, None, "expected an object with a non-empty 'objects' list")])

@@ -51,7 +51,7 @@ def _fmt(v: Any) -> str:
     return json.dumps(v) if not isinstance(v, str) else repr(v)
 
 
-class _Checker:
+class Checker:
     """Collects problems for one file while converting JSON values to domain types."""
 
     def __init__(self, file: str):
@@ -221,7 +221,7 @@ class _Checker:
 
 def parse_scenes(lines: Iterable[str], file: str = "<input>") -> list[Scene]:
     """Parse and validate scene lines; raise :class:`SceneFileError` listing every problem."""
-    chk = _Checker(file)
+    chk = Checker(file)
     scenes: list[Scene] = []
     seen: dict[str, int] = {}
     for n, text in enumerate(lines, start=1):
