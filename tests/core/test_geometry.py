@@ -3,7 +3,7 @@ import math
 from hypothesis import given
 from hypothesis import strategies as st
 
-from deskorg.core.domain import DIRECTIONS, DeskObject, opposite
+from deskorg.core.domain import DeskObject, opposite
 from deskorg.core.geometry import area, centre, direction, overlap_area, quadrant
 
 coord = st.floats(-10, 10, allow_nan=False, allow_infinity=False)
@@ -47,7 +47,7 @@ def test_direction_of_negated_offset_is_opposite(dx, dy):
 def test_direction_is_scale_invariant(dx, dy, s, _):
     d = direction(dx, dy)
     if d is not None and abs(dx) > 1e-6 and abs(dy) > 1e-6:
-        assert direction(dx * s, dy * s) in (d, *DIRECTIONS)  # defined for every scale
+        assert direction(dx * s, dy * s) is not None  # a non-zero offset has a direction at every scale
         # away from boundaries, scaling never changes the sector
         ang = math.degrees(math.atan2(dy, dx)) % 45
         if 1 < abs(ang - 22.5) < 21:

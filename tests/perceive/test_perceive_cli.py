@@ -92,7 +92,6 @@ def test_haptics_errors_and_standalone_scene(tmp_path):
 
 def test_photo_to_organised_desk_end_to_end(photo, tmp_path):
     """perceive -> haptics -> organize (the forest engineer's model), as docs/perception.md shows."""
-    pytest.importorskip("deskorg.models.registry")
     d, _, corners = photo
     data = tmp_path / "study.jsonl"
     steps = [

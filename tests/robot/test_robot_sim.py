@@ -71,8 +71,6 @@ def test_soda_can_demo_hand_made_goal():
 @pytest.mark.slow
 def test_soda_can_demo_forest_goal():
     """The same with the goal organised by a random forest trained on study-shaped data (needs decode/layout)."""
-    pytest.importorskip("deskorg.organize.decoding", reason="the forest's decoder (issue 3) is not in this tree yet")
-    pytest.importorskip("deskorg.organize.layouts", reason="the layout engine (issue 3) is not in this tree yet")
     from deskorg.models.registry import make_model
     from deskorg.simulate import simulate_study
 

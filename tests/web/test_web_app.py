@@ -292,7 +292,6 @@ def test_follow_up_survey_three_conditions_in_random_order(app, admin):
 
 
 def test_survey_with_the_default_generalised_model(tmp_path):
-    pytest.importorskip("deskorg.organize.layouts")
     app = create_app(tmp_path / "study.sqlite", TOKEN)  # the random forest organiser
     adm = client(app)
     sid = create_study(adm, scenes="4", objects="5", survey_scenes="2")
