@@ -6,12 +6,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 
 def deskorg_cmd() -> list[str]:
     exe = Path(sys.executable).with_name("deskorg")
     return [str(exe)] if exe.exists() else [shutil.which("deskorg") or "deskorg"]
 
 
+@pytest.mark.slow
 def test_demo_quick_writes_data_summary_and_pictures(tmp_path):
     out = tmp_path / "demo"
     r = subprocess.run([*deskorg_cmd(), "demo", "--quick", "-o", str(out), "--seed", "1"],

@@ -17,6 +17,8 @@ from deskorg.cli import main  # noqa: E402
 from deskorg.core.scenefile import write_scenes  # noqa: E402
 from deskorg.experiments.run import run_experiment  # noqa: E402
 
+pytestmark = pytest.mark.slow  # whole-system tests: `pytest -m "not slow"` leaves them out
+
 # The workers cannot import the tests directory: ship the doubles' code with the tasks.
 cloudpickle.register_pickle_by_value(test_run_doubles)
 

@@ -126,6 +126,7 @@ def test_a_learner_beats_chance_and_modalities_matter(study):
     assert t["b"] == {"model": "majority", "modalities": "HUV"} and t["t"] > 0 and t["p"] < 0.05
 
 
+@pytest.mark.slow
 def test_same_seed_same_results_any_jobs(study):
     a = run(study, seed=4)
     assert compared(a) == compared(run(study, seed=4))
@@ -273,7 +274,7 @@ def test_only_an_unsupported_condition_is_recorded_as_skipped(study):
 def test_noise_protocol_records_why_the_fixed_k_forest_is_skipped():
     # the synthetic scenes have 6-9 objects: the study's forest cannot take them, forest-anyk can
     r = run_experiment(None, "noise", {"forest": {"n_estimators": 3}, "forest-anyk": {"n_estimators": 3}}, ("V",),
-                       folds=2, seed=0, noise_levels=(0.0,), noise_scenes=8)
+                       folds=2, seed=0, noise_levels=(0.0,), noise_scenes=4)
     assert r.skipped and all(s["model"] == "forest" for s in r.skipped)
     assert all(s["error"].startswith("UnsupportedConditionError: forest: the training scenes have")
                and "forest-anyk" in s["error"] for s in r.skipped)

@@ -128,6 +128,7 @@ def test_forests_learn_a_persons_quadrants_far_better_than_chance(study, cls):
     assert acc > 0.6 and acc > rand + 0.25
 
 
+@pytest.mark.slow
 def test_scikit_learn_clone_params_and_cross_validation(study):
     m = ForestOrganizer(modalities="UV", n_estimators=5, decode="study", random_state=7)
     c = clone(m)

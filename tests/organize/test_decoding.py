@@ -261,6 +261,7 @@ _size = st.floats(0.002, 0.5)
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(wa=_size, da=_size, wb=_size, db=_size, upright=st.booleans(), option=st.sampled_from(_OPTIONS),
        desk_w=st.floats(0.3, 2.0), desk_d=st.floats(0.3, 1.2))
+@pytest.mark.slow
 def test_two_object_fast_path_agrees_with_the_lp(wa, da, wb, db, upright, option, desk_w, desk_d):
     """Two objects alone: the polygon-clip verdict, when it gives one, is the LP's; the cuts are the same."""
     extra = {"upright": [min(wa, da) / 2, min(wa, da) / 2]} if upright else {}
@@ -347,6 +348,7 @@ def test_packed_fallback_gives_a_realisable_crowded_quadrant():
     assert not _decode_module._geometry_cuts(geo, quad, opts, crowded.ids)
 
 
+@pytest.mark.slow
 def test_any_k_forest_organises_thirty_objects():
     """A generalised any-K forest trained on 7-object desks organises a 30-object desk end to end."""
     from deskorg.core.datasets import load_study

@@ -14,6 +14,8 @@ from deskorg.core.geometry import quadrant  # noqa: E402
 from deskorg.perceive import perceive  # noqa: E402
 from deskorg.perceive.synth import synth_photo  # noqa: E402
 
+pytestmark = pytest.mark.slow  # whole-system tests: `pytest -m "not slow"` leaves them out
+
 
 def _match(truth, found):
     """Pairs (true object, perceived object) by nearest centre; every true object must be matched."""

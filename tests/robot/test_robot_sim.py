@@ -80,6 +80,7 @@ def test_soda_can_demo_forest_goal():
     check_demo(current, goal)
 
 
+@pytest.mark.slow
 def test_place_noise_shows_in_the_errors_and_is_seeded():
     """An imprecise arm (4 mm per axis): errors become visible, stay under 2 cm, and repeat with the seed."""
     current = cans_on_the_right(seed=5)
@@ -121,6 +122,7 @@ def test_the_simulation_catches_a_carry_that_knocks_an_object_over():
     assert result.errors["b"] > 0.02 or result.tilt_deg["b"] > robotsim.TILT_LIMIT
 
 
+@pytest.mark.slow
 def test_frames_video_and_the_top_down_fallback(tmp_path, monkeypatch):
     cur = Scene("one", (box("a", 0.3, 0.2, h=0.05),), STUDY_DESK)
     plan = make_plan(cur, Scene("one", (box("a", -0.3, 0.2, h=0.05),), STUDY_DESK))

@@ -291,6 +291,7 @@ def test_follow_up_survey_three_conditions_in_random_order(app, admin):
     assert json.loads(row[0])["relations"]["quad"]
 
 
+@pytest.mark.slow
 def test_survey_with_the_default_generalised_model(tmp_path):
     app = create_app(tmp_path / "study.sqlite", TOKEN)  # the random forest organiser
     adm = client(app)

@@ -32,6 +32,7 @@ from tests.web.test_web_support import (
 
 CHROMIUM = "/usr/bin/chromium"
 pytestmark = [
+    pytest.mark.slow,
     pytest.mark.browser,
     pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} is absent (Debian's chromium package; "
                                                             "scripts/test.sh installs it)"),

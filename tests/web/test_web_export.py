@@ -64,6 +64,7 @@ def finished(tmp_path_factory):
     return {"path": path, "app": app, "sid": sid, "forms": forms, "submitted": submitted, "given": given}
 
 
+@pytest.mark.slow
 def test_cli_export_writes_scenes_ready_for_training(finished, tmp_path):
     out = tmp_path / "export"
     r = CliRunner().invoke(main, ["study", "export", "--db", str(finished["path"]), "-o", str(out)])

@@ -28,6 +28,8 @@ from tests.web.test_web_support import (
     ratings_form,
 )
 
+pytestmark = pytest.mark.slow  # whole-system tests: `pytest -m "not slow"` leaves them out
+
 httpx = pytest.importorskip("httpx")
 pytest.importorskip("uvicorn")
 

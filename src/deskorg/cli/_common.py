@@ -9,13 +9,6 @@ from typing import Iterable, Iterator, TypeVar
 
 import click
 from rich.console import Console
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    TextColumn,
-    TimeElapsedColumn,
-)
 
 from ..errors import DeskorgError, SceneFileError
 
@@ -69,6 +62,8 @@ def progress(items: Iterable[T], description: str, total: int | None = None) -> 
     if not err_console.is_terminal:
         yield from _progress_lines(items, description, total)
         return
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn  # a terminal only
+
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     with Progress(*columns, console=err_console, transient=True) as bar:
         task = bar.add_task(description, total=total)
