@@ -38,6 +38,7 @@ def test_evaluate_writes_results_and_prints_aggregates(data, tmp_path):
     assert "random V: " not in r.stdout  # status lines go to stderr, stdout stays JSON
 
 
+@pytest.mark.slow
 def test_same_seed_same_results(data, tmp_path):
     for name in ("a", "b"):
         assert run("evaluate", data, "--models", "random", "--modalities", "HUV", "--folds", "3",

@@ -2,6 +2,7 @@ import json
 import subprocess
 import sys
 
+import pytest
 from click.testing import CliRunner
 
 from deskorg.cli import main
@@ -19,6 +20,7 @@ def test_help_lists_subcommands():
         assert cmd in r.output
 
 
+@pytest.mark.slow
 def test_simulate_annotate_render_round_trip(tmp_path):
     data = tmp_path / "syn.jsonl"
     assert run("simulate", "synthetic", "--scenes", "4", "--seed", "2", "-o", str(data)).exit_code == 0

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import click
+import pytest
 
 from deskorg.cli import COMMANDS, load_all, main, short_help
 
@@ -35,6 +36,7 @@ def test_help_lists_every_command_and_imports_none():
     assert loaded == "[]" and heavy == "[]"
 
 
+@pytest.mark.slow
 def test_a_command_loads_only_its_module(tmp_path):
     ctx = click.Context(main)
     assert main.get_command(ctx, "no-such-command") is None
@@ -44,6 +46,7 @@ def test_a_command_loads_only_its_module(tmp_path):
     assert out.strip() == "['deskorg.cli.foundation']"
 
 
+@pytest.mark.slow
 def test_a_loaded_forest_organizes_without_scikit_learn_or_matplotlib(tmp_path):
     from deskorg.core.datasets import load_study
     from deskorg.core.scenefile import write_scenes

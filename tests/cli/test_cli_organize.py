@@ -47,6 +47,7 @@ def test_train_unknown_person_lists_the_known_ones(tmp_path):
     assert not (tmp_path / "m").exists()
 
 
+@pytest.mark.slow
 def test_organize_writes_placed_scenes_with_relations_and_pictures(p01_model, new_desks, tmp_path):
     out, pics = tmp_path / "out.jsonl", tmp_path / "pics"
     r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(new_desks), "-o", str(out),
@@ -121,6 +122,7 @@ def test_train_without_person_is_generalized(tmp_path):
     assert read_meta(path)["state"]["n_scenes"] == 330
 
 
+@pytest.mark.slow
 def test_a_real_shell_pipe(p01_model, new_desks):
     import shutil
     import subprocess

@@ -1,8 +1,11 @@
+import pytest
+
 from deskorg.core.datasets import STUDY_SEED, STUDY_SHAPE, load_study, study_path
 from deskorg.core.scenefile import dumps_scene
 from deskorg.simulate import simulate_study
 
 
+@pytest.mark.slow
 def test_bundled_study_is_exactly_the_seeded_simulation():
     bundled = load_study()
     assert len(bundled) == 11 * 30

@@ -22,6 +22,7 @@ def results():
                           n_jobs=1, source="three.jsonl")
 
 
+@pytest.mark.slow
 def test_write_report_writes_everything(results, tmp_path):
     paths = write_report(results, tmp_path)
     names = sorted(p.name for p in paths)
@@ -71,10 +72,12 @@ def test_undefined_figures_show_as_na():
     assert pct(math.nan) == "n/a" and pct(None) == "n/a" and pct(0.9234) == "92.3%"
 
 
+@pytest.mark.slow
 def test_report_markdown_is_deterministic(results):
     assert report_markdown(results).split("Run:")[0] == report_markdown(results).split("Run:")[0]
 
 
+@pytest.mark.slow
 def test_study_reference_only_for_forest_conditions_in_the_run(tmp_path):
     scenes = deskorg.simulate_study(participants=2, scenes=4, objects=4, seed=3)
     r = run_experiment(scenes, "tailored", ["forest", "random"], ("HV",), folds=2, seed=0, n_jobs=1,

@@ -271,10 +271,11 @@ def test_only_an_unsupported_condition_is_recorded_as_skipped(study):
         run(study, "generalized", models={"bad": _BadValueOrganizer(), "majority": MajorityOrganizer()})
 
 
+@pytest.mark.slow
 def test_noise_protocol_records_why_the_fixed_k_forest_is_skipped():
     # the synthetic scenes have 6-9 objects: the study's forest cannot take them, forest-anyk can
     r = run_experiment(None, "noise", {"forest": {"n_estimators": 3}, "forest-anyk": {"n_estimators": 3}}, ("V",),
-                       folds=2, seed=0, noise_levels=(0.0,), noise_scenes=4)
+                       folds=2, seed=0, noise_levels=(0.0,), noise_scenes=4, n_jobs=1)
     assert r.skipped and all(s["model"] == "forest" for s in r.skipped)
     assert all(s["error"].startswith("UnsupportedConditionError: forest: the training scenes have")
                and "forest-anyk" in s["error"] for s in r.skipped)

@@ -181,6 +181,7 @@ def test_import_refuses_foreign_formulas():
         organizer_from_mln(parse_mln(desk_mln_text("U"), "x.mln"), "U")  # +? templates are not learned weights
 
 
+@pytest.mark.slow
 def test_cli_train_explain_export_import(person, tmp_path):
     from deskorg.core.scenefile import write_scenes
 

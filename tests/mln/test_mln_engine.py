@@ -199,6 +199,7 @@ def test_objects_example_exact_against_enumeration():
 
 
 # ------------------------------------------------------------------------------------------ coupled cases
+@pytest.mark.slow
 def test_smokers_map_and_gibbs_against_enumeration():
     mln = read_mln(DATA / "smokers.mln")
     db = parse_db("Friends(Anna, Bob)\nFriends(Bob, Chris)\nFriends(Chris, Chris)\n", mln)[0]

@@ -85,6 +85,7 @@ def test_fit_returns_self_and_unfitted_use_is_refused_honestly(name, scenes):
     assert 0.0 <= m.score(scenes) <= 1.0
 
 
+@pytest.mark.slow
 def test_cross_val_score_and_grid_search(name, scenes):
     data = np.array(scenes, dtype=object)
     scores = cross_val_score(_model(name), data, cv=KFold(3))

@@ -318,6 +318,7 @@ def test_joint_breaks_a_chain_too_long_for_its_quadrant():
     assert_consistent(scene, res.relations)
 
 
+@pytest.mark.slow
 def test_shortcuts_leave_joint_results_unchanged(monkeypatch):
     """The same DecodeResult with the two-object shortcut and the core cache switched off (LPs only)."""
     cases = []

@@ -97,6 +97,7 @@ def test_order_corners_recovers_the_order_from_any_permutation(quad):
         assert np.allclose(order_corners(quad[list(perm)]), quad)
 
 
+@pytest.mark.slow
 def test_find_desk_corners_finds_the_desk():
     for seed in (1, 2):
         p = synth_photo(6, seed=seed)
@@ -104,6 +105,7 @@ def test_find_desk_corners_finds_the_desk():
         assert np.max(np.hypot(*(found - p.corners).T)) < 3.0, (found, p.corners)
 
 
+@pytest.mark.slow
 def test_a_desk_cut_off_by_the_frame_is_refused():
     p = synth_photo(4, seed=5)
     cropped = p.image[:660].copy()  # the near edge is out of the picture
@@ -228,6 +230,7 @@ def test_perceive_checks_corners_against_the_photo_before_working():
         perceive(p.image, p.scene.desk, p.corners, size_threshold=0)
 
 
+@pytest.mark.slow
 def test_an_empty_desk_is_an_error():
     p = synth_photo(1, seed=4)
     blank = synth_photo(1, seed=4).image.copy()

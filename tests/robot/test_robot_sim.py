@@ -155,6 +155,7 @@ def test_frames_video_and_the_top_down_fallback(tmp_path, monkeypatch):
     assert fallback.ok
 
 
+@pytest.mark.slow
 def test_cli_simulates_a_plan_and_refuses_a_bad_one_before_simulating(tmp_path, monkeypatch):
     cur = Scene("s", (box("a", 0.3, 0.2, h=0.05), box("b", -0.3, 0.2, h=0.05)), STUDY_DESK)
     goal = Scene("s", (box("a", -0.3, 0.2, h=0.05), box("b", 0.3, 0.2, h=0.05)), STUDY_DESK)

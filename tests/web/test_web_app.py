@@ -253,6 +253,7 @@ def test_custom_catalogue_upload_is_checked(app):
     assert [it.id for it in study.catalogue] == ["cup"]
 
 
+@pytest.mark.slow
 def test_follow_up_survey_three_conditions_in_random_order(app, admin):
     sid = create_study(admin, scenes="3", objects="4", survey_scenes="2")
     toks = invite(admin, sid, 3)

@@ -92,6 +92,7 @@ def test_cli_export_writes_scenes_ready_for_training(finished, tmp_path):
         (p, it.id): f[f"utility-{it.id}"] for p, f in forms.items() for it in load_catalogue()}
 
 
+@pytest.mark.slow
 def test_ratings_csv_and_summary(finished, tmp_path):
     out = tmp_path / "export"
     CliRunner().invoke(main, ["study", "export", "--db", str(finished["path"]), "-o", str(out)])
@@ -118,6 +119,7 @@ def test_ratings_csv_and_summary(finished, tmp_path):
     assert len(survey) == 18 and {s.extra["condition"] for s in survey} == {"own", "model", "random"}
 
 
+@pytest.mark.slow
 def test_admin_zip_holds_the_same_export(finished, tmp_path):
     c = client(finished["app"])
     r = c.get(f"/admin/studies/{finished['sid']}/export.zip", headers=ADMIN)
@@ -151,6 +153,7 @@ def test_export_needs_a_study_choice_when_there_are_several(tmp_path):
     assert r.exit_code != 0 and "not a database" in r.output and not (tmp_path / "o2").exists()
 
 
+@pytest.mark.slow
 def test_exported_scenes_train_a_tailored_model(finished, tmp_path):
     pytest.importorskip("deskorg.models.forest")
     out = tmp_path / "export"
