@@ -12,9 +12,12 @@ from sklearn.exceptions import NotFittedError
 from sklearn.model_selection import GridSearchCV, KFold, cross_val_score
 from sklearn.utils import get_tags
 
+from deskorg.core.catalogue import instance, load_catalogue
 from deskorg.core.datasets import load_study
+from deskorg.core.domain import Desk, Scene
 from deskorg.errors import DeskorgError, InvalidParameterError
 from deskorg.models.base import DECODES, Organizer, capabilities
+from deskorg.models.random import place_uniform
 from deskorg.models.registry import MODELS, load_model, make_model, save_model
 
 # a grid value per model that differs from its default and is cheap to fit
@@ -28,6 +31,18 @@ def scenes():
     data = load_study()
     person = data[0].person
     return [s for s in data if s.person == person][:12]
+
+
+@pytest.fixture(scope="module")
+def odd_scenes():
+    """Not our generator's shape: 4 catalogue objects scattered uniformly (overlaps allowed) on a small desk."""
+    rng = np.random.default_rng(11)
+    items = load_catalogue()
+    out = []
+    for n in range(12):
+        objs = tuple(instance(items[int(i)], f"x{j}") for j, i in enumerate(rng.choice(len(items), 4)))
+        out.append(place_uniform(Scene(f"odd{n}", objs, Desk(1.0, 0.5)), rng))
+    return out
 
 
 @pytest.fixture(params=sorted(MODELS))
@@ -112,3 +127,12 @@ def test_organize_counted_agrees_with_organize(name, scenes):
     assert [s.relations for s in res.scenes] == [s.relations for s in m.organize(blind)]
     assert 0 <= res.resolved <= res.conflicts
     assert (res.method is not None) == (DECODES in capabilities(m))
+
+
+def test_fit_predict_and_round_trip_on_data_of_another_shape(name, odd_scenes, tmp_path):
+    m = _model(name).fit(odd_scenes[:9])
+    rel = m.predict(odd_scenes[9:])
+    assert [set(r.quad) for r in rel] == [set(s.ids) for s in odd_scenes[9:]]
+    assert all(len(r.dir) == 4 * 3 for r in rel)
+    save_model(m, tmp_path / "odd.model")
+    assert load_model(tmp_path / "odd.model").predict(odd_scenes[9:]) == rel
