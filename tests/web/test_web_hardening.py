@@ -371,6 +371,7 @@ def test_csv_cells_never_start_a_formula_and_hold_no_nul(text):
     assert out.removeprefix("'") == text.replace("\0", "") or out == text.replace("\0", "")
 
 
+@pytest.mark.slow
 def test_export_neutralises_formulas_and_nul_in_csv(app, tmp_path):
     adm = client(app)
     sid = create_study(adm, scenes="1", objects="3", survey_scenes="1")
@@ -532,6 +533,7 @@ def test_bearer_requests_get_no_cookie(app):
     assert "set-cookie" in client(app).get("/admin/login").headers  # the login form still gets its session
 
 
+@pytest.mark.slow
 def test_a_double_clicked_prepare_survey_prepares_once_and_names_no_row_id(app):
     adm = client(app)
     sid = create_study(adm, scenes="1", objects="3", survey_scenes="1")
