@@ -7,17 +7,16 @@ nor matplotlib, FastAPI, OpenCV or MuJoCo.
 
 The package is layered; imports point one way, from the top of this list down:
 
-``core``         domain types, geometry, annotation, metrics, packing, the scene format, catalogue, files
-``organize``     constraints (sectors, IN fits, realisability), decoding, layouts
+``core``         domain types, geometry, annotation, metrics, packing, the scene format, catalogue, files;
+                 ``errors`` (the DeskorgError family)
+``organize``     constraints (sectors, IN fits, realisability), decoding, layouts; ``simulate`` (data generators)
 ``models``       the organizer base, features, forest, random, registry, persistence, explanations
 ``mln``          the Markov logic engine and the desk MLN organizer
 ``experiments``  statistics, evaluation protocols, reports
-edges            ``simulate``, ``render``, ``haptics``, ``perceive``, ``robot``, ``web``, ``cli``
+edges            ``render``, ``haptics``, ``perceive``, ``robot``, ``web``, ``cli``
 """
 
 from importlib import import_module as _import_module
-from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
-from importlib.metadata import version as _version
 
 from .core.domain import (
     ATTRIBUTES,
@@ -43,30 +42,39 @@ from .core.domain import (
     parse_modalities,
 )
 
-try:
-    __version__ = _version("deskorg")
-except _PackageNotFoundError:  # pragma: no cover - running from a source tree without install
-    __version__ = "0.0.0"
+
+
+def _package_version() -> str:
+    # importlib.metadata costs ~50 ms, which every CLI start would pay; read it on first use
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("deskorg")
+    except PackageNotFoundError:  # pragma: no cover - running from a source tree without install
+        return "0.0.0"
 
 #: public name -> the module that defines it, imported on first use
 _LAZY = {
     "AnyKForestOrganizer": "deskorg.models.forest",
     "DecodeResult": "deskorg.organize.decoding",
+    "DeskorgError": "deskorg.errors",
     "Explanation": "deskorg.models.explanations",
     "ForestOrganizer": "deskorg.models.forest",
-    "LayoutError": "deskorg.organize.layouts",
+    "LayoutError": "deskorg.errors",
     "MLNOrganizer": "deskorg.mln",
+    "Organizer": "deskorg.models.base",
     "POPULATIONS": "deskorg.simulate",
     "Plan": "deskorg.robot.planner",
-    "PlanError": "deskorg.robot.planner",
+    "PlanError": "deskorg.errors",
     "PlanStep": "deskorg.robot.planner",
     "Population": "deskorg.simulate",
     "Pose": "deskorg.robot.planner",
     "Problem": "deskorg.core.scenefile",
     "RandomOrganizer": "deskorg.models.random",
     "Results": "deskorg.experiments.run",
-    "SceneFileError": "deskorg.core.scenefile",
+    "SceneFileError": "deskorg.errors",
     "Tally": "deskorg.core.metrics",
+    "UnsupportedConditionError": "deskorg.errors",
     "annotate": "deskorg.core.annotation",
     "annotate_all": "deskorg.core.annotation",
     "annotate_haptics": "deskorg.haptics",
@@ -108,6 +116,9 @@ _LAZY = {
 
 
 def __getattr__(name: str):
+    if name == "__version__":
+        globals()["__version__"] = v = _package_version()
+        return v
     if name == "MODEL_NAMES":  # follows the registry, also after a model is registered
         return _import_module("deskorg.models.registry").model_names()
     try:
@@ -132,6 +143,7 @@ __all__ = [
     "DecodeResult",
     "Desk",
     "DeskObject",
+    "DeskorgError",
     "Explanation",
     "ForestOrganizer",
     "LayoutError",
@@ -139,6 +151,7 @@ __all__ = [
     "MODALITY_ATTRIBUTES",
     "MODALITY_SETS",
     "MODEL_NAMES",
+    "Organizer",
     "POPULATIONS",
     "Plan",
     "PlanError",
@@ -159,6 +172,7 @@ __all__ = [
     "SceneFileError",
     "Tally",
     "UTILITIES",
+    "UnsupportedConditionError",
     "WEIGHTS",
     "__version__",
     "annotate",

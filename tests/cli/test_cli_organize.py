@@ -47,6 +47,7 @@ def test_train_unknown_person_lists_the_known_ones(tmp_path):
     assert not (tmp_path / "m").exists()
 
 
+@pytest.mark.slow
 def test_organize_writes_placed_scenes_with_relations_and_pictures(p01_model, new_desks, tmp_path):
     out, pics = tmp_path / "out.jsonl", tmp_path / "pics"
     r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(new_desks), "-o", str(out),
@@ -121,6 +122,7 @@ def test_train_without_person_is_generalized(tmp_path):
     assert read_meta(path)["state"]["n_scenes"] == 330
 
 
+@pytest.mark.slow
 def test_a_real_shell_pipe(p01_model, new_desks):
     import shutil
     import subprocess
@@ -185,10 +187,10 @@ def test_an_unresolved_scene_is_reported_with_its_cause(p01_model, new_desks, tm
     # a decoder out of budget leaves pairs NONE/NONE in one quadrant; the error must say so, not only list pairs
     from dataclasses import replace
 
-    import deskorg.cli.organize as cli_organize
+    import deskorg.organize.decoding as decoding
     from deskorg.core.domain import Relations
 
-    real = cli_organize.decode_fn
+    real = decoding.decode
 
     def stuck(probs, scene, method):
         r = real(probs, scene, method)
@@ -197,7 +199,7 @@ def test_an_unresolved_scene_is_reported_with_its_cause(p01_model, new_desks, tm
         rel = {(a, b): "NONE" for a in ids for b in ids if a != b}
         return replace(r, relations=Relations(quad=quad, dir=rel), conflicts=3, resolved=1)
 
-    monkeypatch.setattr(cli_organize, "decode_fn", stuck)
+    monkeypatch.setattr(decoding, "decode", stuck)
     out = tmp_path / "o.jsonl"
     r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(new_desks), "-o", str(out)])
     assert r.exit_code == 2 and not out.exists()

@@ -71,8 +71,6 @@ def test_soda_can_demo_hand_made_goal():
 @pytest.mark.slow
 def test_soda_can_demo_forest_goal():
     """The same with the goal organised by a random forest trained on study-shaped data (needs decode/layout)."""
-    pytest.importorskip("deskorg.organize.decoding", reason="the forest's decoder (issue 3) is not in this tree yet")
-    pytest.importorskip("deskorg.organize.layouts", reason="the layout engine (issue 3) is not in this tree yet")
     from deskorg.models.registry import make_model
     from deskorg.simulate import simulate_study
 
@@ -82,6 +80,7 @@ def test_soda_can_demo_forest_goal():
     check_demo(current, goal)
 
 
+@pytest.mark.slow
 def test_place_noise_shows_in_the_errors_and_is_seeded():
     """An imprecise arm (4 mm per axis): errors become visible, stay under 2 cm, and repeat with the seed."""
     current = cans_on_the_right(seed=5)
@@ -123,6 +122,7 @@ def test_the_simulation_catches_a_carry_that_knocks_an_object_over():
     assert result.errors["b"] > 0.02 or result.tilt_deg["b"] > robotsim.TILT_LIMIT
 
 
+@pytest.mark.slow
 def test_frames_video_and_the_top_down_fallback(tmp_path, monkeypatch):
     cur = Scene("one", (box("a", 0.3, 0.2, h=0.05),), STUDY_DESK)
     plan = make_plan(cur, Scene("one", (box("a", -0.3, 0.2, h=0.05),), STUDY_DESK))
@@ -155,6 +155,7 @@ def test_frames_video_and_the_top_down_fallback(tmp_path, monkeypatch):
     assert fallback.ok
 
 
+@pytest.mark.slow
 def test_cli_simulates_a_plan_and_refuses_a_bad_one_before_simulating(tmp_path, monkeypatch):
     cur = Scene("s", (box("a", 0.3, 0.2, h=0.05), box("b", -0.3, 0.2, h=0.05)), STUDY_DESK)
     goal = Scene("s", (box("a", -0.3, 0.2, h=0.05), box("b", 0.3, 0.2, h=0.05)), STUDY_DESK)

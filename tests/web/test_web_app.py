@@ -253,6 +253,7 @@ def test_custom_catalogue_upload_is_checked(app):
     assert [it.id for it in study.catalogue] == ["cup"]
 
 
+@pytest.mark.slow
 def test_follow_up_survey_three_conditions_in_random_order(app, admin):
     sid = create_study(admin, scenes="3", objects="4", survey_scenes="2")
     toks = invite(admin, sid, 3)
@@ -291,8 +292,8 @@ def test_follow_up_survey_three_conditions_in_random_order(app, admin):
     assert json.loads(row[0])["relations"]["quad"]
 
 
+@pytest.mark.slow
 def test_survey_with_the_default_generalised_model(tmp_path):
-    pytest.importorskip("deskorg.organize.layouts")
     app = create_app(tmp_path / "study.sqlite", TOKEN)  # the random forest organiser
     adm = client(app)
     sid = create_study(adm, scenes="4", objects="5", survey_scenes="2")

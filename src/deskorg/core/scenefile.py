@@ -17,6 +17,7 @@ from typing import Any, Iterable, Mapping
 
 from .domain import DOMAINS, QUADRANTS, RELATIONS, Desk, DeskObject, Relations, Scene
 from .files import atomic_open
+from ..errors import SceneFileError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 #: keys the format defines on an object; anything else goes to ``extra``
 OBJECT_KEYS = ("id", "name", *DOMAINS, "x", "y", "w", "d", "h", "mass", "polygon")
@@ -42,14 +43,6 @@ class Problem:
         return f"{where}: {self.message}"
 
 
-class SceneFileError(ValueError):
-    """A file failed validation; ``problems`` lists every problem found."""
-
-    def __init__(self, problems: list[Problem]):
-        self.problems = list(problems)
-        super().__init__("\n".join(str(p) for p in self.problems))
-
-
 def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
@@ -58,7 +51,7 @@ def _fmt(v: Any) -> str:
     return json.dumps(v) if not isinstance(v, str) else repr(v)
 
 
-class _Checker:
+class Checker:
     """Collects problems for one file while converting JSON values to domain types."""
 
     def __init__(self, file: str):
@@ -228,7 +221,7 @@ class _Checker:
 
 def parse_scenes(lines: Iterable[str], file: str = "<input>") -> list[Scene]:
     """Parse and validate scene lines; raise :class:`SceneFileError` listing every problem."""
-    chk = _Checker(file)
+    chk = Checker(file)
     scenes: list[Scene] = []
     seen: dict[str, int] = {}
     for n, text in enumerate(lines, start=1):
