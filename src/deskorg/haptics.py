@@ -26,12 +26,11 @@ import io
 import math
 import os
 import statistics
-import sys
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Iterable, Mapping
 
 from .core.domain import DeskObject, Scene
+from .core.reading import read_text
 from .core.scenefile import Problem, SceneFileError
 
 LOW_CONFIDENCE = 0.75
@@ -73,6 +72,25 @@ class ObjectHaptics:
     mass: float | None = None
     confidence: Mapping[str, float] = None  # type: ignore[assignment]
     lines: tuple[int, ...] = ()
+
+
+_EXTRA = "\0extra"  # DictReader's key for cells past the header's columns
+
+
+def _rows(reader: csv.DictReader, file: str, problems: list[Problem]):
+    """(line, row) pairs; a row the csv module cannot read (a cell over its size limit, a stray quote)
+    becomes a problem and ends the reading, since the rest of the file cannot be trusted to line up."""
+    it = iter(reader)
+    while True:
+        try:
+            raw = next(it)
+        except StopIteration:
+            return
+        except csv.Error as e:
+            # line_num counts the lines fully read; the bad one is the next
+            problems.append(Problem(file, reader.line_num + 1, f"not a readable CSV row ({e}), expected plain cells"))
+            return
+        yield reader.line_num, raw
 
 
 def _key(scene: str | None, oid: str | None, name: str | None) -> tuple[str | None, str]:
@@ -117,11 +135,18 @@ def parse_measurements(text: str, file: str = "<measurements>",
 def _parse(text: str, file: str) -> tuple[list[Measurement], list[Problem], dict[tuple[str | None, str], int]]:
     """The valid rows, every problem, and the first line of each object reference (valid row or not)."""
     problems: list[Problem] = []
-    reader = csv.DictReader(io.StringIO(text))
-    header = [h.strip() for h in (reader.fieldnames or [])]
+    reader = csv.DictReader(io.StringIO(text), restkey=_EXTRA)
+    try:
+        header = [h.strip() for h in (reader.fieldnames or [])]
+    except csv.Error as e:
+        raise SceneFileError([Problem(file, reader.line_num or 1, f"not a readable CSV header ({e})")]) from None
     if not header:
         raise SceneFileError([Problem(file, None, "empty file, expected a CSV header such as "
                                                   "'id,force_n,displacement_mm,mass_kg'")])
+    dup = sorted({h for h in header if header.count(h) > 1})
+    if dup:
+        problems.append(Problem(file, 1, f"column{'s' if len(dup) > 1 else ''} {', '.join(repr(d) for d in dup)} "
+                                         "given twice, expected each column once"))
     unknown = [h for h in header if h not in COLUMNS]
     if unknown:
         problems.append(Problem(file, 1, f"unknown column{'s' if len(unknown) > 1 else ''} "
@@ -134,7 +159,11 @@ def _parse(text: str, file: str) -> tuple[list[Measurement], list[Problem], dict
     reader.fieldnames = header
     rows: list[Measurement] = []
     refs: dict[tuple[str | None, str], int] = {}
-    for n, raw in enumerate(reader, start=2):
+    for n, raw in _rows(reader, file, problems):
+        if raw.get(_EXTRA):
+            problems.append(Problem(file, n, f"row has {len(header) + len(raw[_EXTRA])} cells but the header names "
+                                             f"{len(header)} columns, expected one cell per column"))
+            continue
         cell = {k: (raw.get(k) or "").strip() for k in COLUMNS}
         if not any(cell.values()):
             continue
@@ -176,17 +205,8 @@ def _parse(text: str, file: str) -> tuple[list[Measurement], list[Problem], dict
 def read_measurements(path: str | os.PathLike, scenes: Iterable[Scene] | None = None) -> list[Measurement]:
     """Read and check a measurements CSV (``"-"`` reads standard input); ``scenes`` as in
     :func:`parse_measurements`."""
-    if str(path) == "-":
-        return parse_measurements(sys.stdin.read(), "<stdin>", scenes)
-    try:
-        text = Path(path).read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise SceneFileError([Problem(str(path), None, "file not found")]) from None
-    except UnicodeDecodeError as e:
-        raise SceneFileError([Problem(str(path), None, f"not UTF-8 text ({e.reason} at byte {e.start})")]) from None
-    except IsADirectoryError:
-        raise SceneFileError([Problem(str(path), None, "is a directory, expected a .csv file")]) from None
-    return parse_measurements(text, str(path), scenes)
+    text, name = read_text(path, "a .csv measurements file", SceneFileError)
+    return parse_measurements(text, name, scenes)
 
 
 def _log_conf(value: float, threshold: float, scale: float) -> float:

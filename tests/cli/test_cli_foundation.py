@@ -37,7 +37,7 @@ def test_simulate_annotate_render_round_trip(tmp_path):
     assert [s.relations for s in read_scenes(out)] == [s.relations for s in scenes]
     pics = tmp_path / "pics"
     assert run("render", str(out), "-o", str(pics)).exit_code == 0
-    assert sorted(p.name for p in pics.iterdir()) == [f"syn-s0{i}.png" for i in range(1, 5)]
+    assert sorted(p.name for p in pics.iterdir() if not p.name.startswith(".")) == [f"syn-s0{i}.png" for i in range(1, 5)]
     r = run("render", "-o", str(pics), "--compare", str(data), str(out), "--title", "A", "--title", "B")
     assert r.exit_code == 0 and (pics / "compare.png").exists()
 

@@ -60,7 +60,7 @@ def test_organize_writes_placed_scenes_with_relations_and_pictures(p01_model, ne
     for s in got:
         assert s.placed and s.relations is not None
         assert annotate_relations(s) == s.relations
-    assert sorted(p.name for p in pics.iterdir()) == sorted(f"{s.scene}.png" for s in src)
+    assert sorted(p.name for p in pics.glob("*.png")) == sorted(f"{s.scene}.png" for s in src)
 
 
 def test_organize_in_a_pipe(p01_model, new_desks):

@@ -5,12 +5,14 @@ from __future__ import annotations
 import functools
 import sys
 import time
+import warnings
 from typing import Iterable, Iterator, TypeVar
 
 import click
 from rich.console import Console
 
 from ..errors import DeskorgError, SceneFileError
+from ..core.reading import InputWarning
 
 T = TypeVar("T")
 err_console = Console(stderr=True)
@@ -20,6 +22,23 @@ seed_option = click.option("--seed", type=click.IntRange(0), default=0, show_def
                            help="Random seed; the same seed reproduces the same output.")
 
 
+class UserError(click.ClickException):
+    """A user error (bad input, missing extra): its message on stderr and exit status 2, like every command."""
+
+    exit_code = 2
+
+
+def _check_jobs(ctx, param, value):
+    if value is not None and value != -1 and value < 1:
+        raise click.BadParameter(f"{value} is not -1 (all cores) or a positive number of processes")
+    return value
+
+
+# one spelling and one check for every command that runs in parallel
+jobs_option = click.option("--jobs", default=-1, show_default=True, type=int, callback=_check_jobs,
+                           help="Parallel processes (-1: all cores).")
+
+
 def friendly_errors(fn):
     """Turn deskorg's errors (:class:`deskorg.errors.DeskorgError`), validation and value errors into
     messages on stderr and exit status 2 (nothing written)."""
@@ -27,7 +46,19 @@ def friendly_errors(fn):
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
-            return fn(*args, **kwargs)
+            with warnings.catch_warnings():
+                # an input warning (a near-miss key, an object off the desk) is one located line, every time
+                warnings.simplefilter("always", InputWarning)
+                shown = warnings.showwarning
+
+                def show(message, category, *rest, **kw):
+                    if issubclass(category, InputWarning):
+                        click.echo(f"warning: {message}", err=True)
+                    else:
+                        shown(message, category, *rest, **kw)
+
+                warnings.showwarning = show
+                return fn(*args, **kwargs)
         except SceneFileError as e:
             for p in e.problems:
                 click.echo(f"error: {p}", err=True)

@@ -16,7 +16,7 @@ from ..core.scenefile import write_scenes
 from ..render import render_compare, render_scene, safe_name
 from ..simulate import simulate_study
 from . import main
-from ._common import friendly_errors, info, progress, seed_option
+from ._common import friendly_errors, jobs_option, info, progress, seed_option
 
 #: what --quick shrinks the run to: enough to exercise every stage in well under a minute
 QUICK = {"participants": 4, "scenes": 10, "modalities": ("V", "HV", "HUV"), "folds": 3}
@@ -44,7 +44,7 @@ def _held_out(scenes, per_person: int = 1):
 @click.option("--quick", is_flag=True,
               help="A smaller run (4 people x 10 scenes, V/HV/HUV, 3 folds) for tests and a first look.")
 @click.option("--pictures", default=5, show_default=True, type=click.IntRange(0), help="Scenes to draw.")
-@click.option("--jobs", default=-1, show_default=True, type=int, help="Parallel processes (-1: all cores).")
+@jobs_option
 @friendly_errors
 def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int) -> None:
     """Run the study end to end on the bundled data and write everything to a directory.

@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from ..core.datasets import load_study, study_path
+from ..core.annotation import check_relations
 from ..core.scenefile import read_scenes
 from ..experiments.report import pct, write_report
 from ..experiments.run import (
@@ -19,7 +20,7 @@ from ..experiments.run import (
     run_experiment,
 )
 from . import main
-from ._common import friendly_errors, info, progress, seed_option
+from ._common import friendly_errors, jobs_option, info, progress, seed_option
 
 
 def _floats(spec: str) -> tuple[float, ...]:
@@ -61,7 +62,8 @@ def _people(spec: str | None):
 @click.argument("data", required=False, type=click.Path(dir_okay=False, allow_dash=True))
 @click.option("--protocol", default="tailored", show_default=True,
               help=f"{'|'.join(PROTOCOLS)}, or several comma-separated.")
-@click.option("--models", default="forest,random", show_default=True, help="Comma-separated model names.")
+@click.option("--models", "--model", "models", default="forest,random", show_default=True,
+              help="Comma-separated model names (--model is the same option).")
 @click.option("--modalities", default="all", show_default=True,
               help="'all' (H,U,V,HU,HV,UV,HUV) or a comma-separated list such as V,HV,HUV.")
 @click.option("--folds", default=5, show_default=True, type=click.IntRange(2), help="k of the k-fold splits.")
@@ -69,8 +71,7 @@ def _people(spec: str | None):
 @click.option("-o", "--output", "outdir", default="results", show_default=True,
               type=click.Path(file_okay=False), help="Directory for results, figures and the report.")
 @click.option("--json", "as_json", is_flag=True, help="Also print the aggregates as JSON on stdout.")
-@click.option("--jobs", default=-1, show_default=True, type=int,
-              help="Local worker processes (-1: every core; 1: serial).")
+@jobs_option
 @click.option("--backend", type=click.Choice(["local", "dask"]), default="local", show_default=True,
               help="local: joblib on this machine; dask: a Dask distributed cluster (needs --scheduler).")
 @click.option("--scheduler", metavar="tcp://HOST:PORT", help="The Dask scheduler's address.")
@@ -86,9 +87,11 @@ def _people(spec: str | None):
 @click.option("--quick", is_flag=True,
               help=f"A small grid: modalities {','.join(QUICK['modalities'])}, {QUICK['folds']} folds, "
                    f"the first {QUICK['people']} people.")
+@click.option("--recompute-relations", is_flag=True,
+              help="Recompute relations that contradict the positions instead of stopping with an error.")
 @friendly_errors
 def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, jobs, backend, scheduler,
-             noise_levels, noise_scenes, people, compare, params, quick) -> None:
+             noise_levels, noise_scenes, people, compare, params, quick, recompute_relations=False) -> None:
     """Evaluate models on DATA (scenes with relations) under the study's protocols.
 
     Writes results.json, results.csv, figures, report.md and report.html to the output directory
@@ -99,7 +102,10 @@ def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, j
     if backend == "dask" and not scheduler:
         raise ValueError("--backend dask needs --scheduler tcp://HOST:PORT")
     if data is not None:
-        scenes, source = read_scenes(data), data
+        scenes, n_fixed = check_relations(read_scenes(data), data, recompute=recompute_relations)
+        source = data
+        if n_fixed:
+            info(f"recomputed {n_fixed} relation labels that contradicted the positions")
     elif protocols == ("noise",):
         scenes, source = None, None
     else:

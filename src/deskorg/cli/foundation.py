@@ -7,7 +7,9 @@ from pathlib import Path
 import click
 
 from ..core.annotation import annotate as annotate_scene
+from ..core.annotation import changed_labels
 from ..core.catalogue import load_catalogue
+from ..core.files import atomic_dir
 from ..core.scenefile import Problem, SceneFileError, read_scenes, write_scenes
 from ..render import render_compare, render_scene, safe_name
 from ..simulate import POPULATIONS, SYNTHETIC_RULES, simulate_study, simulate_synthetic
@@ -36,7 +38,10 @@ def annotate(scenes: str, output: str) -> None:
     if unplaced:
         raise SceneFileError(unplaced)
     out = [annotate_scene(s) for s in progress(data, "annotating")]
+    replaced = sum(changed_labels(a.relations, b.relations) for a, b in zip(data, out))
     n = write_scenes(output, out)
+    if replaced:
+        info(f"replaced {replaced} given relation labels that contradicted the positions")
     if output != "-":
         info(f"annotated {n} scenes -> {output}")
 
@@ -115,8 +120,10 @@ def render(files: tuple[str, ...], outdir: str, compare: bool, titles: tuple[str
         info(f"drew scenes {', '.join(chosen)} from {len(files)} files -> {out / 'compare.png'}")
         return
     data = [s for f in files for s in read_scenes(f)][:limit]
-    for s in progress(data, "rendering"):
-        render_scene(s, out / f"{safe_name(s.scene)}.png")
+    # drawn into a temporary folder swapped in whole: a failure half-way leaves the old pictures as they were
+    with atomic_dir(out) as tmp:
+        for s in progress(data, "rendering"):
+            render_scene(s, tmp / f"{safe_name(s.scene)}.png")
     info(f"drew {len(data)} scenes -> {out}/")
     # an unplaced object has nothing to draw: say so rather than leave an empty-looking desk unexplained
     n_unplaced = sum(1 for s in data if any(not o.placed and o.polygon is None for o in s.objects))

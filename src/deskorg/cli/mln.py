@@ -6,7 +6,7 @@ import sys
 
 import click
 
-from ..core.files import atomic_write_text
+from ..core.files import atomic_write_many, atomic_write_text
 from . import main
 from ._common import friendly_errors, info, seed_option
 
@@ -110,8 +110,8 @@ def export_cmd(model_path, scenes_path, modalities, no_truth, mln_out, db_out) -
         # pracmln needs a value for every dir(o, o, ?) block in training data: NONE
         dbs = [scene_database(s, desk, mods, truth=not no_truth, self_relation="NONE") for s in scenes]
         texts.append((pracmln_db_text(dbs), db_out))
-    for text, out in texts:  # everything is built before anything is written
-        _write(text, out)
+    # everything is built, then written as one step: a failure on the second file leaves the first as it was
+    atomic_write_many([(out, text) for text, out in texts])
 
 
 @mln.command("import")
@@ -158,8 +158,10 @@ def learn_cmd(mln_path: str, db_path: str, query: str, sigma: float, output: str
 @click.option("--query", required=True, help="Comma-separated query predicates (all others are evidence).")
 @click.option("--map", "map_", is_flag=True, help="Print the most probable world (integer programming) instead.")
 @seed_option
+@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
+              help="Where to write the answers ('-' for stdout).")
 @friendly_errors
-def query_cmd(mln_path: str, db_path: str, query: str, map_: bool, seed: int) -> None:
+def query_cmd(mln_path: str, db_path: str, query: str, map_: bool, seed: int, output: str = "-") -> None:
     """Marginal probability of every query atom (exact where the network decomposes, else Gibbs sampling)."""
     from ..mln.ground import Compiled, ground
     from ..mln.infer import map_state, marginals
@@ -168,9 +170,10 @@ def query_cmd(mln_path: str, db_path: str, query: str, map_: bool, seed: int) ->
     m = read_mln(mln_path)
     dbs = read_db(db_path, m)
     compiled = Compiled(m, [q.strip() for q in query.split(",") if q.strip()], dbs)
+    lines: list[str] = []
     for db in dbs:
         if len(dbs) > 1:
-            click.echo(f"--- {db.name}")
+            lines.append(f"--- {db.name}")
         net = ground(compiled, db)
         if not net.decomposable and not map_:
             info(f"{db.name}: formulas tie query blocks together; marginals by Gibbs sampling")
@@ -182,10 +185,11 @@ def query_cmd(mln_path: str, db_path: str, query: str, map_: bool, seed: int) ->
             label = net.block_label(b)
             q = next(q for q in net.preds.values() if q.offset <= b < q.offset + q.count)
             if map_:
-                click.echo(f"{label.replace('?', q.values[state[b]])}" if q.functional
-                           else f"{'' if state[b] else '!'}{label}")
+                lines.append(f"{label.replace('?', q.values[state[b]])}" if q.functional
+                             else f"{'' if state[b] else '!'}{label}")
             elif q.functional:
                 for v, val in enumerate(q.values):
-                    click.echo(f"{probs[b, v]:.6f}  {label.replace('?', val)}")
+                    lines.append(f"{probs[b, v]:.6f}  {label.replace('?', val)}")
             else:
-                click.echo(f"{probs[b, 1]:.6f}  {label}")
+                lines.append(f"{probs[b, 1]:.6f}  {label}")
+    _write("".join(line + "\n" for line in lines), output)

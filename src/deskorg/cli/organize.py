@@ -10,10 +10,12 @@ import click
 
 from ..core.domain import Scene
 from ..core.geometry import bounds
-from ..core.scenefile import read_scenes, write_scenes
+from ..core.annotation import check_relations
+from ..core.files import atomic_dir
+from ..core.scenefile import SceneFileError, read_scenes, write_scenes
 from ..errors import LayoutError
 from ..models.base import DECODES, capabilities
-from ..models.registry import MODELS, load_model, make_model, model_name, save_model
+from ..models.registry import MODELS, load_model, make_model, model_name, save_model, unorganizable
 from ..organize.decoding import DECODERS
 from . import main
 from ._common import friendly_errors, info, progress, seed_option
@@ -31,16 +33,20 @@ from ._common import friendly_errors, info, progress, seed_option
               help="Decoder stored with the model (default: joint); `organize --decode` overrides it.")
 @seed_option
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Model file to write.")
+@click.option("--recompute-relations", is_flag=True,
+              help="Recompute relations that contradict the positions instead of stopping with an error.")
 @friendly_errors
 def train(data: str, model: str, modalities: str, person: str | None, decode: str | None, seed: int,
-          output: str) -> None:
+          output: str, recompute_relations: bool) -> None:
     """Learn how a person (or everyone) organises a desk from placed scenes in DATA.
 
     \b
     deskorg train study.jsonl --model forest --modalities HUV --person p01 -o p01.model
     deskorg train study.jsonl --model forest-anyk -o everyone.model
     """
-    scenes = read_scenes(data)
+    scenes, n_fixed = check_relations(read_scenes(data), data, recompute=recompute_relations)
+    if n_fixed:
+        info(f"recomputed {n_fixed} relation labels that contradicted the positions")
     if person is not None:
         known = sorted({s.person for s in scenes if s.person is not None})
         scenes = [s for s in scenes if s.person == person]
@@ -92,6 +98,14 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
     model = load_model(model_path)
     name = model_name(model)
     scenes = [_unplaced(s) for s in read_scenes(objects)]
+    # too many objects for the desk or the model: say so before any prediction or decoding
+    refused = unorganizable(scenes, model, objects)
+    if refused and not keep_going:
+        raise SceneFileError(refused)
+    for p in refused:
+        info(f"left out: {p}")
+    gone = {p.scene for p in refused}
+    scenes = [s for s in scenes if s.scene not in gone]
     if DECODES not in capabilities(model) and decode is not None:
         info(f"note: model {name!r} does not decode predictions; --decode {decode} is ignored")
         decode = None
@@ -102,7 +116,7 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
     except ValueError as e:  # e.g. a missing attribute or a scene size the model refuses: say which file
         raise ValueError(f"{objects}: {e}") from None
     out = res.scenes
-    skipped = [scene for scene, _ in res.left_out]
+    skipped = [p.scene for p in refused] + [scene for scene, _ in res.left_out]
     for _, why in res.left_out:
         info(f"left out: {why}")
     how = f" ({res.method} decoding)" if res.method else ""
@@ -116,8 +130,9 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
         from .. import render as render_mod  # matplotlib only when drawing
 
         d = Path(png_dir)
-        for s in progress(out, "drawing"):
-            render_mod.render_scene(s, d / f"{render_mod.safe_name(s.scene)}.png", title=f"{s.scene} ({name})")
+        with atomic_dir(d) as tmp:  # the pictures land together, or the old ones stay
+            for s in progress(out, "drawing"):
+                render_mod.render_scene(s, tmp / f"{render_mod.safe_name(s.scene)}.png", title=f"{s.scene} ({name})")
         info(f"drew {len(out)} scenes -> {d}/")
     if skipped:
         sys.exit(1)

@@ -8,8 +8,8 @@ from pathlib import Path
 import click
 
 from ..core.domain import Desk
-from ..core.files import atomic_write_bytes
-from ..core.scenefile import SceneFileError, read_scenes, write_scenes
+from ..core.files import atomic_write_many
+from ..core.scenefile import SceneFileError, dumps_scene, read_scenes, write_scenes
 from ..haptics import MASS_THRESHOLD, haptics_scene, merge_haptics, read_measurements
 from . import main
 from ._common import friendly_errors, info
@@ -19,7 +19,7 @@ def _desk_size(text: str) -> Desk:
     parts = text.lower().replace("×", "x").split("x")
     try:
         w, d = (float(p) for p in parts)
-        if not (w > 0 and d > 0):
+        if not (0 < w < float("inf") and 0 < d < float("inf")):
             raise ValueError
     except ValueError:
         raise ValueError(f"--desk-size {text!r} is not WIDTHxDEPTH in metres, e.g. 1.6x0.9") from None
@@ -76,17 +76,21 @@ def perceive(photo, desk_size, desk_corners, detections, categories, min_score, 
     """
     desk = _desk_size(desk_size)
     cats = _categories(categories)
-    from .. import perceive as perceive_mod  # OpenCV loads only for this command
+    try:
+        from .. import perceive as perceive_mod  # OpenCV loads only for this command
+    except ModuleNotFoundError as e:
+        raise ValueError(f"deskorg perceive needs the vision extra ({e.name} is not installed): "
+                         "pip install 'deskorg[vision]'") from None
 
     if image_id is not None and image_id.lstrip("-").isdigit():
         image_id = int(image_id)
     scene = perceive_mod.perceive(photo, desk, desk_corners, detections, scene_id=scene_id,
                                   size_threshold=size_threshold, min_score=min_score, categories=cats,
                                   image_id=image_id)
+    outputs: list = [(output, dumps_scene(scene) + "\n")]
     if overlay:
-        png = perceive_mod.overlay_png(photo, scene)
-        atomic_write_bytes(overlay, png)
-    write_scenes(output, [scene])
+        outputs.append((overlay, perceive_mod.overlay_png(photo, scene)))
+    atomic_write_many(outputs)  # the scene and its overlay land together or not at all
     low = sum(bool(o.extra.get("low_confidence")) for o in scene.objects)
     corners = "found" if scene.extra["perception"]["corners_found"] else "given"
     info(f"{scene.k} objects ({low} with a low-confidence attribute), desk corners {corners}"

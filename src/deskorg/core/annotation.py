@@ -62,3 +62,57 @@ def annotate_all(scenes: Iterable[Scene]) -> Iterator[Scene]:
     """Annotate every scene, lazily."""
     for s in scenes:
         yield annotate(s)
+
+
+def changed_labels(old: Relations | None, new: Relations) -> int:
+    """How many of ``old``'s quadrant and pair labels ``new`` gives differently (0 when ``old`` is None)."""
+    if old is None:
+        return 0
+    return (sum(new.quad.get(k) != v for k, v in old.quad.items())
+            + sum(new.dir.get(k) != v for k, v in old.dir.items()))
+
+
+def relation_conflicts(scene: Scene) -> list[str]:
+    """The scene's given relations that contradict its positions, one description each.
+
+    Empty when the scene has no relations, is not fully placed, or agrees with
+    :func:`relations` on every quadrant and pair.  A quadrant that is not the
+    object's and a pair such as ``a N b`` with ``b N a`` both show up here, as
+    labels that differ from the recomputed ones.
+    """
+    given = scene.relations
+    if given is None or any(not o.placed and o.polygon is None for o in scene.objects):
+        return []
+    truth = relations(scene)
+    out = [f"quad of {oid!r} is {q}, its centre is in quadrant {truth.quad[oid]}"
+           for oid, q in given.quad.items() if oid in truth.quad and truth.quad[oid] != q]
+    out += [f"'{a} {b}' is {r}, the positions give {truth.dir[(a, b)]}"
+            for (a, b), r in given.dir.items() if (a, b) in truth.dir and truth.dir[(a, b)] != r]
+    return out
+
+
+def check_relations(scenes: Iterable[Scene], file: str, recompute: bool = False) -> tuple[list[Scene], int]:
+    """The scenes, and how many relation labels contradicted the positions.
+
+    With ``recompute`` those scenes get relations recomputed from the
+    positions; without it any contradiction raises
+    :class:`~deskorg.core.scenefile.SceneFileError` naming each scene and its
+    first pairs, since training or scoring on them would use wrong labels.
+    """
+    from .scenefile import Problem, SceneFileError
+
+    out, problems, n = [], [], 0
+    for s in scenes:
+        bad = relation_conflicts(s)
+        n += len(bad)
+        if bad and recompute:
+            s = annotate(s)
+        elif bad:
+            more = f" and {len(bad) - 3} more" if len(bad) > 3 else ""
+            problems.append(Problem(file, None, f"relations contradict the positions: {'; '.join(bad[:3])}{more}; "
+                                                "fix them, or recompute them (deskorg annotate, or "
+                                                "--recompute-relations)", s.scene))
+        out.append(s)
+    if problems:
+        raise SceneFileError(problems)
+    return out, n

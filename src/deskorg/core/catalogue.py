@@ -9,14 +9,13 @@ See ``docs/catalogue.md``.
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import replace
 from importlib import resources
-from pathlib import Path
 
 from .domain import ATTRIBUTES, DeskObject
-from .scenefile import Problem, SceneFileError, Checker
+from .reading import load_json, read_text, warn
+from .scenefile import Checker, Problem, SceneFileError
 
 DEFAULT_CATALOGUE = "catalogue.json"
 
@@ -44,15 +43,8 @@ def load_catalogue(path: str | os.PathLike | None = None) -> tuple[DeskObject, .
         text = resources.files("deskorg.data").joinpath(DEFAULT_CATALOGUE).read_text(encoding="utf-8")
         name = f"<bundled {DEFAULT_CATALOGUE}>"
     else:
-        name = str(path)
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as e:
-            raise SceneFileError([Problem(name, None, f"cannot read catalogue ({e})")]) from None
-    try:
-        raw = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise SceneFileError([Problem(name, e.lineno, f"not valid JSON ({e.msg} at column {e.colno})")]) from None
+        text, name = read_text(path, "a JSON catalogue file", SceneFileError)
+    raw = load_json(text, name, SceneFileError)
     chk = Checker(name)
     items = raw.get("objects") if isinstance(raw, dict) else None
     if not isinstance(items, list) or not items:
@@ -62,6 +54,7 @@ def load_catalogue(path: str | os.PathLike | None = None) -> tuple[DeskObject, .
         _check_flags(chk, o)
     if chk.problems:
         raise SceneFileError(chk.problems)
+    warn(chk.warnings)
     return tuple(out)
 
 

@@ -6,12 +6,101 @@ clobbers the previous version.
 
 from __future__ import annotations
 
+import errno
 import os
+import shutil
+import stat
 import sys
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Iterator
+
+
+#: written into every folder :func:`atomic_dir` makes, so that a later run may replace it whole
+OUTPUT_MARKER = ".deskorg-output"
+
+
+def _refuse(path: str, why: str) -> OSError:
+    return OSError(errno.EINVAL, why, path)
+
+
+def _non_regular(path: Path) -> str | None:
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return None
+    if stat.S_ISLNK(st.st_mode):
+        return "is a symbolic link; refusing to replace it, expected a regular file or a new name"
+    if stat.S_ISDIR(st.st_mode):
+        return "is a directory, expected a file name"
+    if not stat.S_ISREG(st.st_mode):
+        return "is a device, pipe or socket, not a regular file; refusing to replace it"
+    return None
+
+
+def check_output_file(path: str | os.PathLike) -> Path:
+    """``path`` as a :class:`Path`, or ``OSError`` when it cannot be an output file: an empty name,
+    or an existing symbolic link, directory, device, pipe or socket (which a rename would replace)."""
+    if not str(path):
+        raise _refuse("<empty path>", "no output file name given (-o \"\")")
+    p = Path(path)
+    why = _non_regular(p)
+    if why:
+        raise _refuse(str(path), why)
+    return p
+
+
+@contextmanager
+def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
+    """Write a multi-file output into a temporary folder that replaces ``path`` whole on success.
+
+    Yields the temporary folder to write into.  On an exception it is removed
+    and ``path`` is untouched; on success ``path`` holds exactly what was
+    written (a rerun never mixes two runs' files).  An existing ``path`` is
+    replaced only when it is empty or an earlier output of this function
+    (it holds :data:`OUTPUT_MARKER`); a folder of other files, a symbolic link
+    or a non-folder raises ``OSError`` before anything is written.
+    """
+    if not str(path):
+        raise _refuse("<empty path>", "no output folder name given (-o \"\")")
+    path = Path(path)
+    old = False
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        pass
+    else:
+        if stat.S_ISLNK(st.st_mode) or not stat.S_ISDIR(st.st_mode):
+            raise _refuse(str(path), "exists and is not a folder; expected a new or earlier output folder")
+        entries = os.listdir(path)
+        if entries and OUTPUT_MARKER not in entries:
+            raise _refuse(str(path), f"holds {len(entries)} files deskorg did not write; refusing to replace "
+                                     "them, expected a new, empty or earlier output folder")
+        old = True
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    except OSError as e:
+        raise type(e)(e.errno, e.strerror, str(path)) from None
+    try:
+        yield tmp
+        (tmp / OUTPUT_MARKER).write_text("written by deskorg; the next run into this folder replaces it whole\n",
+                                         encoding="utf-8")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700 folders
+        if old:
+            backup = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
+            os.rmdir(backup)
+            os.replace(path, backup)
+            os.replace(tmp, path)
+            shutil.rmtree(backup, ignore_errors=True)
+        else:
+            os.replace(tmp, path)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
 
 
 @contextmanager
@@ -29,7 +118,7 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", encoding: str | None =
         else:
             yield sys.stdout
         return
-    path = Path(path)
+    path = check_output_file(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -64,3 +153,48 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
     with atomic_open(path, "wb") as fh:
         fh.write(data)
+
+
+def atomic_write_many(outputs: list[tuple[str | os.PathLike, str | bytes]]) -> None:
+    """Write several files as one step: every temporary file is written before any is renamed.
+
+    A failure while writing (a full disk, an unwritable folder, a refused
+    target) leaves every destination untouched.  ``"-"`` entries go to
+    standard output after the files are in place.
+    """
+    staged: list[tuple[str, Path]] = []
+    to_stdout: list[str | bytes] = []
+    try:
+        for path, data in outputs:
+            if str(path) == "-":
+                to_stdout.append(data)
+                continue
+            dest = check_output_file(path)
+            try:
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+            except OSError as e:
+                raise type(e)(e.errno, e.strerror, str(path)) from None
+            staged.append((tmp, dest))
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data.encode("utf-8") if isinstance(data, str) else data)
+                fh.flush()
+                os.fsync(fh.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        for tmp, dest in staged:
+            os.chmod(tmp, 0o666 & ~umask)
+            os.replace(tmp, dest)
+    except BaseException:
+        for tmp, _ in staged:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+        raise
+    for data in to_stdout:
+        if isinstance(data, bytes):
+            sys.stdout.buffer.write(data)
+        else:
+            sys.stdout.write(data)
+    sys.stdout.flush()

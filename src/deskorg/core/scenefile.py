@@ -7,44 +7,61 @@ line, scene, object and field, what was found and what was expected.
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
 import os
-import sys
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from .domain import DOMAINS, QUADRANTS, RELATIONS, Desk, DeskObject, Relations, Scene
 from .files import atomic_open
 from ..errors import SceneFileError  # noqa: F401  (re-exported: defined in deskorg.errors)
+from .reading import InputWarning, Problem, load_json, read_text, warn
+
+__all__ = ["OBJECT_KEYS", "SCENE_KEYS", "Problem", "SceneFileError", "InputWarning", "parse_scenes", "read_scenes",
+           "write_scenes", "dumps_scene", "scene_to_dict", "object_to_dict", "relations_to_dict", "near_miss"]
 
 #: keys the format defines on an object; anything else goes to ``extra``
 OBJECT_KEYS = ("id", "name", *DOMAINS, "x", "y", "w", "d", "h", "mass", "polygon")
 SCENE_KEYS = ("scene", "person", "desk", "objects", "relations")
 
 
-@dataclass(frozen=True)
-class Problem:
-    """One validation problem, located as precisely as the input allows."""
+#: the most vertices a polygon footprint may have (a traced mask needs a few dozen)
+MAX_POLYGON_POINTS = 10_000
+#: an object whose footprint lies less than this fraction on the desk gets a warning
+ON_DESK_FRACTION = 0.5
 
-    file: str
-    line: int | None
-    message: str
-    scene: str | None = None
-    object: str | None = None
 
-    def __str__(self) -> str:
-        where = self.file if self.line is None else f"{self.file}:{self.line}"
-        if self.scene is not None:
-            where += f" scene {self.scene}"
-        if self.object is not None:
-            where += f" object {self.object}"
-        return f"{where}: {self.message}"
+def near_miss(key: str, known: Iterable[str]) -> str | None:
+    """The known key ``key`` is probably a misspelling of (``colour`` -> ``color``), or ``None``."""
+    aliases = {"colour": "color", "util": "utility", "weigth": "weight", "rigid": "rigidity", "width": "w",
+               "depth": "d", "height": "h"}
+    if key in aliases and aliases[key] in known:
+        return aliases[key]
+    m = difflib.get_close_matches(key.lower(), list(known), n=1, cutoff=0.75)
+    return m[0] if m else None
 
 
 def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _some(items: list[str], n: int = 5) -> str:
+    shown = ", ".join(repr(i) for i in items[:n])
+    return shown + (f" and {len(items) - n} more" if len(items) > n else "")
+
+
+def _polygon_problem(points: tuple[tuple[float, float], ...]) -> str | None:
+    """Why a polygon footprint is unusable (self-intersecting, no area), or ``None``."""
+    from shapely.geometry import Polygon
+    from shapely.validation import explain_validity
+
+    poly = Polygon(points)
+    if not poly.convex_hull.area > 0:
+        return "it has no area (its points are collinear or repeated)"
+    if not poly.is_valid:
+        return f"{explain_validity(poly).split('[')[0].strip().lower()} (expected a simple outline)"
+    return None
 
 
 def _fmt(v: Any) -> str:
@@ -52,14 +69,20 @@ def _fmt(v: Any) -> str:
 
 
 class Checker:
-    """Collects problems for one file while converting JSON values to domain types."""
+    """Collects problems (and warnings) for one file while converting JSON values to domain types;
+    shared by the scene and catalogue readers."""
 
     def __init__(self, file: str):
         self.file = file
         self.problems: list[Problem] = []
+        self.warnings: list[Problem] = []
 
     def add(self, line, message, scene=None, obj=None):
         self.problems.append(Problem(self.file, line, message, scene, obj))
+
+    def note(self, line, message, scene=None, obj=None):
+        """A warning: the input is accepted, but this is probably not what was meant."""
+        self.warnings.append(Problem(self.file, line, message, scene, obj))
 
     def object(self, raw: Any, line, scene, index: int, require_id: bool = True) -> DeskObject | None:
         if not isinstance(raw, Mapping):
@@ -72,6 +95,9 @@ class Checker:
         def bad(msg):
             self.add(line, msg, scene, label)
 
+        if isinstance(oid, str) and oid and any(c.isspace() for c in oid):
+            # relation keys are "A B": an id with a space would write keys no reader can split
+            bad(f"id {oid!r} contains whitespace, expected an id without spaces (relation keys are 'A B')")
         if not isinstance(oid, str) or not oid:
             if require_id:
                 bad(f"id {_fmt(oid)} is not a non-empty string" if "id" in raw
@@ -86,7 +112,8 @@ class Checker:
             if v is None:
                 continue
             if attr == "utility":
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or v != int(v) or int(v) not in domain:
+                # _is_number first: int(inf) and int(nan) raise instead of answering
+                if not _is_number(v) or v != int(v) or int(v) not in domain:
                     bad(f"utility {_fmt(v)} is not an integer from 1 to 7")
                     continue
                 v = int(v)
@@ -114,14 +141,24 @@ class Checker:
             if (not isinstance(poly, list) or len(poly) < 3
                     or not all(isinstance(p, list) and len(p) == 2 and all(_is_number(c) for c in p) for p in poly)):
                 bad("polygon is not a list of at least 3 [x, y] number pairs")
+            elif len(poly) > MAX_POLYGON_POINTS:
+                bad(f"polygon has {len(poly)} points, expected at most {MAX_POLYGON_POINTS}")
             else:
                 polygon = tuple((float(p[0]), float(p[1])) for p in poly)
+                why = _polygon_problem(polygon)
+                if why:
+                    bad(f"polygon is invalid: {why}")
         if len(self.problems) > n_before:
             return None
         if "x" in values and "w" not in values and polygon is None:
             bad("placed (has x, y) but has no footprint: expected w and d, or a polygon")
             return None
         extra = {k: v for k, v in raw.items() if k not in OBJECT_KEYS}
+        for k in extra:
+            guess = near_miss(k, OBJECT_KEYS) if isinstance(k, str) else None
+            if guess:
+                self.note(line, f"key {k!r} is not a format key, kept as given; did you mean {guess!r}?", scene,
+                          label)
         return DeskObject(id=oid or "", name=name, polygon=polygon, extra=extra, **values)
 
     def unique_objects(self, items: list, line, scene, where: str) -> list[DeskObject]:
@@ -180,6 +217,8 @@ class Checker:
                     self.add(line, f"x, y ({o.x:g}, {o.y:g}) is off the desk, expected |x| <= {desk.width / 2:g} "
                                    f"and |y| <= {desk.depth / 2:g}", sid_label, o.id)
                     continue
+                if not self.fits(o, desk, line, sid_label):
+                    continue
                 objects.append(o)
         relations = None
         rr = raw.get("relations")
@@ -192,7 +231,39 @@ class Checker:
         if len(self.problems) > n_before:
             return None
         extra = {k: v for k, v in raw.items() if k not in SCENE_KEYS}
+        for k in extra:
+            guess = near_miss(k, SCENE_KEYS) if isinstance(k, str) else None
+            if guess:
+                self.note(line, f"key {k!r} is not a format key, kept as given; did you mean {guess!r}?", sid)
         return Scene(scene=sid, objects=tuple(objects), desk=desk, person=person, relations=relations, extra=extra)
+
+    def fits(self, o: DeskObject, desk: Desk, line, sid) -> bool:
+        """Whether ``o``'s footprint can lie on ``desk`` (an error when not); warns when a placed
+        footprint lies mostly off the desk (the study's objects lie on it)."""
+        if o.polygon is not None:
+            xs, ys = [p[0] for p in o.polygon], [p[1] for p in o.polygon]
+            w, d = max(xs) - min(xs), max(ys) - min(ys)
+        elif o.w is not None and o.d is not None:
+            w, d = o.w, o.d
+        else:
+            return True
+        big, small = max(w, d), min(w, d)
+        if big > max(desk.width, desk.depth) + 1e-9 or small > min(desk.width, desk.depth) + 1e-9:
+            self.add(line, f"footprint {w:g} x {d:g} does not fit the desk ({desk.width:g} x {desk.depth:g}), "
+                           "expected an object smaller than the desk", sid, o.id)
+            return False
+        if o.placed or o.polygon is not None:
+            from .geometry import area, bounds
+
+            x0, y0, x1, y1 = bounds(o)
+            ox = max(0.0, min(x1, desk.width / 2) - max(x0, -desk.width / 2))
+            oy = max(0.0, min(y1, desk.depth / 2) - max(y0, -desk.depth / 2))
+            a = area(o)
+            # the box overlap bounds the polygon's: exact for boxes, a safe underestimate of "off" otherwise
+            if a > 0 and ox * oy < (ON_DESK_FRACTION - 1e-9) * (x1 - x0) * (y1 - y0):
+                self.note(line, f"footprint lies mostly off the desk ({100 * (1 - ox * oy / ((x1 - x0) * (y1 - y0))):.0f}%"
+                                " outside); the study's objects lie on the desk", sid, o.id)
+        return True
 
     def relations(self, rr: Any, line, sid, ids: set[str]) -> Relations | None:
         if not isinstance(rr, Mapping) or not isinstance(rr.get("quad", {}), Mapping) \
@@ -216,6 +287,16 @@ class Checker:
                 self.add(line, f"relations.dir[{key!r}] {_fmt(r)} is not one of {', '.join(RELATIONS)}", sid)
             else:
                 rel[(parts[0], parts[1])] = r
+        # a partial annotation would train or score on the pairs it happens to have
+        missing = sorted(ids - set(rr.get("quad", {})))
+        if missing:
+            self.add(line, f"relations.quad has no entry for {_some(missing)}, expected every object's quadrant",
+                     sid)
+        n_pairs = len(ids) * (len(ids) - 1)
+        if len(rel) < n_pairs and not any(p.message.startswith("relations.dir") for p in self.problems):
+            absent = [f"{a} {b}" for a in sorted(ids) for b in sorted(ids) if a != b and (a, b) not in rel]
+            self.add(line, f"relations.dir has no entry for {_some(absent)} ({len(absent)} of {n_pairs} pairs "
+                           "missing), expected every ordered pair; run deskorg annotate to recompute them", sid)
         return Relations(quad=quad, dir=rel)
 
 
@@ -227,10 +308,12 @@ def parse_scenes(lines: Iterable[str], file: str = "<input>") -> list[Scene]:
     for n, text in enumerate(lines, start=1):
         if not text.strip():
             continue
+        if n == 1:
+            text = text.removeprefix("\ufeff")  # Excel and Windows editors start files with a BOM
         try:
-            raw = json.loads(text)
-        except json.JSONDecodeError as e:
-            chk.add(n, f"not valid JSON ({e.msg} at column {e.colno})")
+            raw = load_json(text, file, SceneFileError, line=n)
+        except SceneFileError as e:
+            chk.problems.extend(e.problems)
             continue
         s = chk.scene(raw, n)
         if s is None:
@@ -244,23 +327,14 @@ def parse_scenes(lines: Iterable[str], file: str = "<input>") -> list[Scene]:
         raise SceneFileError(chk.problems)
     if not scenes:
         raise SceneFileError([Problem(file, None, "no scenes found, expected one JSON scene per line")])
+    warn(chk.warnings)
     return scenes
 
 
 def read_scenes(path: str | os.PathLike) -> list[Scene]:
     """Read and validate a scene file (``"-"`` reads standard input)."""
-    if str(path) == "-":
-        return parse_scenes(sys.stdin.read().splitlines(), "<stdin>")
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SceneFileError([Problem(str(path), None, "file not found")]) from None
-    except UnicodeDecodeError as e:
-        raise SceneFileError([Problem(str(path), None, f"not UTF-8 text ({e.reason} at byte {e.start})")]) from None
-    except IsADirectoryError:
-        raise SceneFileError([Problem(str(path), None, "is a directory, expected a .jsonl file")]) from None
-    return parse_scenes(text.splitlines(), str(path))
+    text, name = read_text(path, "a .jsonl scene file", SceneFileError)
+    return parse_scenes(text.splitlines(), name)
 
 
 def object_to_dict(o: DeskObject) -> dict[str, Any]:

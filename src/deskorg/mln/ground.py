@@ -17,6 +17,7 @@ so the likelihood and the marginals are exact products of per-block softmaxes.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -44,6 +45,18 @@ from .parse import (
 
 #: the most joint values one ground formula may range over (blocks it touches, multiplied)
 MAX_JOINT = 10_000
+#: the most formulas the +? expansion may make (the desk MLN with every modality makes 1,222)
+MAX_EXPANDED_FORMULAS = 200_000
+#: the most groundings (variable bindings) one formula may have in one database
+MAX_GROUNDINGS = 5_000_000
+
+
+class GroundingLimit(ValueError):
+    """A formula would ground to more than :data:`MAX_GROUNDINGS` bindings."""
+
+    def __init__(self, n: int):
+        self.n = n
+        super().__init__(f"{n:,} groundings, more than {MAX_GROUNDINGS:,}")
 
 
 @dataclass(frozen=True)
@@ -86,7 +99,11 @@ class Compiled:
             types = _var_types(f.node, mln)
             reg = tuple((n, types[n]) for n, v in vs.items() if not v.plus)
             plus = tuple((n, types[n], tuple(self.plus_domains.get(types[n], ()))) for n, v in vs.items() if v.plus)
-            count = int(np.prod([len(p[2]) for p in plus])) if plus else 1
+            count = math.prod(len(p[2]) for p in plus) if plus else 1
+            if offset + count > MAX_EXPANDED_FORMULAS:
+                raise ValueError(f"{mln.source}:{f.line}: formula expands to {count:,} formulas over its +? "
+                                 f"variables ({offset + count:,} in all), more than {MAX_EXPANDED_FORMULAS:,}; "
+                                 "use fewer +? variables or smaller domains")
             templates.append(Template(i, f, reg, plus, offset, count))
             offset += count
         self.templates: tuple[Template, ...] = tuple(templates)
@@ -274,7 +291,11 @@ def _ground_template(t: Template, compiled: Compiled, doms, index, evidence, pre
                      rows, cols, factors, db) -> None:
     mln = compiled.mln
     node = t.formula.node
-    G, var_idx, fid = _bindings(t, mln, doms, index, evidence)
+    try:
+        G, var_idx, fid = _bindings(t, mln, doms, index, evidence)
+    except GroundingLimit as e:
+        raise ValueError(f"{mln.source}:{t.formula.line}: formula grounds to {e.n:,} bindings in database "
+                         f"{db.name}, more than {MAX_GROUNDINGS:,}; use fewer variables or constants") from None
     if G == 0:
         return
 
@@ -394,8 +415,13 @@ def _required(node: Node, hard: bool, evidence) -> list[Atom]:
 
 
 def _join(table: dict, n: int, right: dict, m: int) -> tuple[dict, int]:
-    """Natural join of two binding tables (dicts var -> index array) on their shared variables."""
+    """Natural join of two binding tables (dicts var -> index array) on their shared variables.
+
+    Raises :class:`GroundingLimit` rather than build more than :data:`MAX_GROUNDINGS` rows.
+    """
     shared = [v for v in right if v in table]
+    if not shared and n * m > MAX_GROUNDINGS:
+        raise GroundingLimit(n * m)
     if not shared:
         li = np.repeat(np.arange(n), m)
         ri = np.tile(np.arange(m), n)
@@ -407,8 +433,10 @@ def _join(table: dict, n: int, right: dict, m: int) -> tuple[dict, int]:
         krs = kr[order]
         lo = np.searchsorted(krs, kl, "left")
         cnt = np.searchsorted(krs, kl, "right") - lo
-        li = np.repeat(np.arange(n), cnt)
         total = int(cnt.sum())
+        if total > MAX_GROUNDINGS:
+            raise GroundingLimit(total)
+        li = np.repeat(np.arange(n), cnt)
         offs = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt)
         ri = order[np.repeat(lo, cnt) + offs]
     out = {v: a[li] for v, a in table.items()}

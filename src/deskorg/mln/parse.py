@@ -17,6 +17,11 @@ from pathlib import Path
 from typing import Iterator, Sequence, Union
 from ..errors import MLNParseError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
+from ..core.reading import read_text
+
+#: the largest formula weight accepted: exp(weight) must stay finite in learning and inference
+MAX_WEIGHT = 1e4
+
 
 # ---------------------------------------------------------------------------------------- formula AST
 @dataclass(frozen=True)
@@ -269,7 +274,7 @@ class Tok:
     col: int  # 1-based
 
 
-def _strip_comments(text: str) -> str:
+def _strip_comments(text: str, file: str = "<mln>") -> str:
     """Blank out // and /* */ comments, keeping every other character's line and column."""
     out, i, n = [], 0, len(text)
     in_str = False
@@ -293,7 +298,11 @@ def _strip_comments(text: str) -> str:
             continue
         elif text.startswith("/*", i):
             j = text.find("*/", i + 2)
-            j = n if j < 0 else j + 2
+            if j < 0:  # silently dropping the rest of the file would hide every formula after it
+                line = text.count("\n", 0, i) + 1
+                col = i - (text.rfind("\n", 0, i) + 1) + 1
+                raise MLNParseError(file, line, col, "comment '/*' is never closed, expected '*/'")
+            j += 2
             out.append("".join(ch if ch == "\n" else " " for ch in text[i:j]))
             i = j
             continue
@@ -458,8 +467,8 @@ def _strip_pos(node: Node) -> Node:
 
 
 # ---------------------------------------------------------------------------------------- .mln
-def _lines(text: str) -> Iterator[tuple[int, str]]:
-    for i, line in enumerate(_strip_comments(text).split("\n"), 1):
+def _lines(text: str, file: str = "<mln>") -> Iterator[tuple[int, str]]:
+    for i, line in enumerate(_strip_comments(text, file).split("\n"), 1):
         if line.strip():
             yield i, line.rstrip()
 
@@ -487,7 +496,7 @@ def parse_mln(text: str, file: str = "<mln>") -> MLN:
     """Parse an MLN text; raises :class:`MLNParseError` at the first problem (file, line, column)."""
     mln = MLN(source=file)
     pending: list[tuple[int, int, Node, float | None]] = []
-    for lineno, line in _lines(text):
+    for lineno, line in _lines(text, file):
         stripped = line.lstrip()
         col0 = len(line) - len(stripped) + 1
         if stripped.startswith("#"):
@@ -503,6 +512,9 @@ def parse_mln(text: str, file: str = "<mln>") -> MLN:
         weight: float | None
         if toks and toks[0].kind == "num":
             weight = float(toks[0].text)
+            if not abs(weight) <= MAX_WEIGHT:
+                raise MLNParseError(file, lineno, toks[0].col, f"weight {toks[0].text} is too large, expected "
+                                    f"|weight| <= {MAX_WEIGHT:g} (write a hard formula as 'formula.')")
             body = toks[1:]
             if not body:
                 raise MLNParseError(file, lineno, len(line) + 1, "expected a formula after the weight")
@@ -616,10 +628,15 @@ def _check_equalities(node: Node, vtypes: dict[str, str], file: str, lineno: int
         _check_equalities(node.right, vtypes, file, lineno, col0)
 
 
+def _read_error(problems) -> MLNParseError:
+    p = problems[0]
+    return MLNParseError(p.file, p.line or 1, 1, p.message)
+
+
 def read_mln(path: str | Path) -> MLN:
     """Read and parse an .mln file (errors name the file)."""
-    path = Path(path)
-    return parse_mln(path.read_text(encoding="utf-8"), str(path))
+    text, name = read_text(path, "an .mln text file", _read_error)
+    return parse_mln(text, name)
 
 
 # ---------------------------------------------------------------------------------------- .db
@@ -630,7 +647,7 @@ def parse_db(text: str, mln: MLN, file: str = "<db>") -> list[Database]:
     domain declaration.  Raises :class:`MLNParseError` naming file, line, column.
     """
     dbs = [Database(name=f"{file}#1")]
-    for lineno, line in _lines(text):
+    for lineno, line in _lines(text, file):
         stripped = line.strip()
         col0 = len(line) - len(line.lstrip()) + 1
         if re.fullmatch(r"-{3,}", stripped):
@@ -666,5 +683,6 @@ def parse_db(text: str, mln: MLN, file: str = "<db>") -> list[Database]:
 
 
 def read_db(path: str | Path, mln: MLN) -> list[Database]:
-    path = Path(path)
-    return parse_db(path.read_text(encoding="utf-8"), mln, str(path))
+    """Read and parse a .db evidence file against ``mln`` (errors name the file)."""
+    text, name = read_text(path, "a .db evidence file", _read_error)
+    return parse_db(text, mln, name)

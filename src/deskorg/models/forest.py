@@ -33,6 +33,10 @@ from . import features as F
 from .base import MODALITIES, SEED, TREES, DecodingOrganizer, as_scenes, integer, one_of, truth_scenes
 
 
+#: the most objects a stored K may claim (deskorg.models.registry.MAX_K is this bound)
+MAX_STORED_K = 1000
+
+
 class TreeEnsemble:
     """A fitted forest as node arrays; ``predict_proba`` averages the trees' leaf distributions.
 
@@ -235,6 +239,11 @@ class _ForestOrganizer(DecodingOrganizer):
         if state.get("modalities") != mods:
             raise ValueError(f"state modalities {state.get('modalities')!r} differ from the parameter {mods!r}")
         self.modalities_ = mods
+        # bounded before use: the feature names of K = 10**30 would never finish allocating
+        for key, v in (("k", state.get("k")), *(("ks", x) for x in (state.get("ks") or []
+                                                                      if isinstance(state.get("ks"), list) else []))):
+            if isinstance(v, int) and not isinstance(v, bool) and v > MAX_STORED_K:
+                raise ValueError(f"{key} {v} is more objects than a scene may have (at most {MAX_STORED_K})")
         self._set_k_state(state)
         nq, nr = len(self._feature_names(False)), len(self._feature_names(True))
         if state.get("quad_features") != nq or state.get("rel_features") != nr:
@@ -242,11 +251,21 @@ class _ForestOrganizer(DecodingOrganizer):
                              f"the encoding ({nq}/{nr})")
         self.quad_trees_ = TreeEnsemble.from_arrays(arrays, "quad", nq, len(QUADRANTS))
         self.rel_trees_ = TreeEnsemble.from_arrays(arrays, "rel", nr, len(RELATIONS))
+        for what, t in (("quad", self.quad_trees_), ("rel", self.rel_trees_)):
+            split = t.feature >= 0
+            # a NaN threshold sends every input right; an all-zero leaf predicts no class at all
+            if not np.isfinite(t.threshold[split]).all():
+                raise ValueError(f"array {what}_threshold holds NaN or infinite split thresholds")
+            if not (t.value[~split].sum(axis=1) > 0).all():
+                raise ValueError(f"array {what}_value has leaves whose class distribution is all zero")
         fp = state.get("fingerprint")
         if not (isinstance(fp, str) and len(fp) == 64):
             raise ValueError("fingerprint is not a SHA-256 hex digest")
         self.fingerprint_ = fp
-        self.n_scenes_ = int(state["n_scenes"])
+        n = state.get("n_scenes")
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"n_scenes {n!r} is not a positive integer")
+        self.n_scenes_ = n
         self.feature_names_ = self._feature_names(pair=False)
         self.rel_feature_names_ = self._feature_names(pair=True)
 

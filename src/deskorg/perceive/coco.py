@@ -20,13 +20,13 @@ import json
 import math
 import os
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
 
 from ..errors import DetectionError  # noqa: F401  (re-exported: defined in deskorg.errors)
+from ..core.reading import load_json, read_text
 
 
 @dataclass(frozen=True)
@@ -133,20 +133,19 @@ def _polygon_mask(polys: list, hw: tuple[int, int]) -> np.ndarray:
     return m.astype(bool)
 
 
+def _detection_error(problems) -> DetectionError:
+    return DetectionError([str(p) for p in problems])
+
+
+def _is_id(v) -> bool:
+    """COCO ids are integers (some exporters write strings); a list, dict or bool is not one."""
+    return isinstance(v, (int, str)) and not isinstance(v, bool)
+
+
 def _read(source: Any) -> tuple[Any, str]:
     if isinstance(source, (str, os.PathLike)):
-        name = str(source)
-        p = Path(source)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise DetectionError([f"{name}: file not found"]) from None
-        except (UnicodeDecodeError, IsADirectoryError):
-            raise DetectionError([f"{name}: not a UTF-8 JSON file"]) from None
-        try:
-            return json.loads(text), name
-        except json.JSONDecodeError as e:
-            raise DetectionError([f"{name}:{e.lineno}: not valid JSON ({e.msg} at column {e.colno})"]) from None
+        text, name = read_text(source, "a COCO detections .json file", _detection_error)
+        return load_json(text, name, _detection_error), name
     return source, "<detections>"
 
 
@@ -173,6 +172,9 @@ def load_detections(source: Any, image_hw: tuple[int, int], min_score: float = 0
                                   "(a list of detections) or a COCO dataset"])
         for c in data.get("categories") or []:
             if isinstance(c, dict) and "id" in c and isinstance(c.get("name"), str):
+                if not _is_id(c["id"]):
+                    raise DetectionError([f"{name}: category {c['name']!r} has id {json.dumps(c['id'])[:40]}, "
+                                          "expected an integer id"])
                 cats[c["id"]] = c["name"]
         images = [i for i in data.get("images") or [] if isinstance(i, dict)]
         anns = data["annotations"]
@@ -188,6 +190,10 @@ def load_detections(source: Any, image_hw: tuple[int, int], min_score: float = 0
     for i, a in enumerate(anns):
         if not isinstance(a, dict):
             problems.append(f"{name}: detection {i} is {json.dumps(a)[:40]}, expected a JSON object")
+            continue
+        if a.get("image_id") is not None and not _is_id(a["image_id"]):
+            problems.append(f"{name}: detection {i}: image_id {json.dumps(a['image_id'])[:40]} is not an integer "
+                            "or string id")
             continue
         ids.append(a.get("image_id"))
     chosen = image_id
@@ -207,7 +213,7 @@ def load_detections(source: Any, image_hw: tuple[int, int], min_score: float = 0
 
     out: list[Detection] = []
     for i, a in enumerate(anns):
-        if not isinstance(a, dict) or (chosen is not None and str(a.get("image_id")) != str(chosen)):
+        if not isinstance(a, dict) or (a.get("image_id") is not None and not _is_id(a["image_id"])) or (chosen is not None and str(a.get("image_id")) != str(chosen)):
             continue
         # every field of every detection is checked, so that one run lists all that is wrong
         where = f"{name}: detection {i}"

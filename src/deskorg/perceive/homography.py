@@ -75,6 +75,10 @@ def check_corners(corners, image_shape: tuple[int, ...] | None = None, source: s
     return c
 
 
+#: the largest rectified view made (a 4 x 2 m desk at 500 px/m is 2,000,000 pixels)
+MAX_VIEW_PIXELS = 50_000_000
+
+
 @dataclass(frozen=True)
 class DeskView:
     """The desk's geometry in one photo.
@@ -119,6 +123,12 @@ def desk_view(corners, desk: Desk, px_per_m: float = 500.0, image_shape=None) ->
     """The homographies for a desk whose corners (near-left first, pixels) are ``corners``."""
     if not (px_per_m > 0 and np.isfinite(px_per_m)):
         raise PerceptionError(f"px_per_m {px_per_m!r} is not a positive number")
+    wm, dm = desk.width * px_per_m, desk.depth * px_per_m
+    if not (math.isfinite(wm) and math.isfinite(dm)) or wm * dm > MAX_VIEW_PIXELS:
+        # a desk size in centimetres (160x90) would ask for a 3.6-gigapixel view and run out of memory
+        raise PerceptionError(f"desk {desk.width:g} x {desk.depth:g} m at {px_per_m:g} px/m needs a "
+                              f"{wm:.3g} x {dm:.3g} pixel top-down view, more than {MAX_VIEW_PIXELS:,} pixels; "
+                              "is the desk size in metres (e.g. 1.6x0.9)?")
     c = check_corners(corners, image_shape)
     hw, hd = desk.width / 2, desk.depth / 2
     metres = np.array([(-hw, -hd), (hw, -hd), (hw, hd), (-hw, hd)], dtype=np.float32)
