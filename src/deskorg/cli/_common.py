@@ -22,10 +22,12 @@ seed_option = click.option("--seed", type=click.IntRange(0), default=0, show_def
                            help="Random seed; the same seed reproduces the same output.")
 
 
-class UserError(click.ClickException):
-    """A user error (bad input, missing extra): its message on stderr and exit status 2, like every command."""
-
-    exit_code = 2
+def user_error(message: str) -> click.ClickException:
+    """A user error (bad input, missing extra) to raise: its message on stderr and exit status 2, like every
+    command (click's own exceptions exit 1)."""
+    e = click.ClickException(message)
+    e.exit_code = 2
+    return e
 
 
 def _check_jobs(ctx, param, value):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 
 from . import main
-from ._common import UserError, friendly_errors
+from ._common import user_error, friendly_errors
 
 
 def plain(text: object) -> str:
@@ -49,7 +49,7 @@ def serve(db_path: str, host: str, port: int, admin_token: str | None, public_ur
         from ..web import create_app
         from ..web.app import RedactTokens
     except ImportError as e:  # the web extra is missing
-        raise UserError(f"the study app needs the web extra: pip install 'deskorg[web]' ({e})")
+        raise user_error(f"the study app needs the web extra: pip install 'deskorg[web]' ({e})")
     from ..web.auth import WeakTokenError
     from ..web.db import DatabaseError
 
@@ -59,7 +59,7 @@ def serve(db_path: str, host: str, port: int, admin_token: str | None, public_ur
     try:
         app = create_app(db_path, admin_token, https_only=https_only, public_url=public_url)
     except (DatabaseError, WeakTokenError) as e:
-        raise UserError(str(e))
+        raise user_error(str(e))
     if admin_token:
         say(f"researcher pages: {public_url}/admin/ (token from "
             f"{'--admin-token' if from_flag else 'DESKORG_ADMIN_TOKEN'})")
@@ -91,7 +91,7 @@ def export(db_path: str, study_id: int | None, outdir: str) -> None:
     try:
         db.migrate(create=False)  # a database that is not a study is refused, not given our tables
     except DatabaseError as e:
-        raise UserError(str(e))
+        raise user_error(str(e))
     studies = db.studies()
     if study_id is None:
         if len(studies) != 1:
