@@ -62,3 +62,25 @@ def test_labels_of_objects_in_a_container_do_not_hide_each_other():
     plt.close(fig)
     assert len(pos) == 3
     assert min(abs(a[1] - b[1]) for i, a in enumerate(pos) for b in pos[i + 1:]) > 0.01  # one line each
+
+
+def test_thin_objects_are_drawn_visibly_and_close_labels_do_not_overlap():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from deskorg.core.domain import Desk, DeskObject, Scene
+    from deskorg.render import MIN_DRAWN, draw_scene
+
+    objs = (DeskObject(id="pen", name="pen", x=0.3, y=0.2, w=0.004, d=0.15),
+            DeskObject(id="pencil", name="pencil", x=0.31, y=0.205, w=0.006, d=0.15),
+            DeskObject(id="eraser", name="eraser", x=0.305, y=0.21, w=0.03, d=0.02))
+    fig, ax = plt.subplots()
+    draw_scene(ax, Scene(scene="s", objects=objs, desk=Desk(1.6, 0.9)))
+    widths = [p.get_width() for p in ax.patches[1:] if hasattr(p, "get_width")]
+    assert min(widths) >= MIN_DRAWN * 1.6 - 1e-12
+    labels = {t.get_text(): t.get_position() for t in ax.texts if t.get_text() in ("pen", "pencil", "eraser")}
+    ys = sorted(y for _, y in labels.values())
+    assert len(labels) == 3 and min(b - a for a, b in zip(ys, ys[1:])) > 0.02
+    plt.close(fig)

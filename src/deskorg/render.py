@@ -31,6 +31,27 @@ FILL = {"red": "#d62728", "blue": "#1f77b4", "black": "#333333", "green": "#2ca0
 _HALO = [pe.withStroke(linewidth=2, foreground="white")]
 
 
+#: the smallest side a box is drawn with, as a fraction of the desk's width
+MIN_DRAWN = 0.012
+
+
+def _free_row(taken: list, cx: float, cy: float, width: float, ha: str, line_h: float) -> float:
+    """A label height near ``cy`` whose box does not overlap the labels in ``taken`` (which it joins).
+
+    Tries the height itself, then a line below, above, two below... (at most 8 tries; then the
+    original height, so the work stays bounded on a crowded desk).
+    """
+    x0 = cx - width / 2 if ha == "center" else cx if ha == "left" else cx - width
+    x1 = x0 + width
+    for k in (0, -1, 1, -2, 2, -3, 3, -4):
+        y = cy + k * line_h
+        if all(x1 <= a or x0 >= b or abs(y - yy) >= line_h for a, b, yy in taken):
+            taken.append((x0, x1, y))
+            return y
+    taken.append((x0, x1, cy))
+    return cy
+
+
 def draw_scene(ax, scene: Scene, title: str | None = None, labels: bool = True) -> None:
     """Draw ``scene`` top-down on ``ax``: desk to scale, quadrants, footprints, names.
 
@@ -49,12 +70,18 @@ def draw_scene(ax, scene: Scene, title: str | None = None, labels: bool = True) 
     inner = set(holder)
     # what stands IN a container is labelled in a stack under it, so no label hides another
     stack = {oid: i for b in placed for i, oid in enumerate(a for a in holder if holder[a].id == b.id)}
+    min_side = MIN_DRAWN * scene.desk.width
+    # label extents in desk metres at the default figure size (6 in wide at 120 dpi, 6 pt text)
+    char_w, line_h = 0.0058 * scene.desk.width, 0.028 * scene.desk.width / 1.6
+    taken: list[tuple[float, float, float]] = []
     for o in sorted(placed, key=lambda o: o.id in inner):
         fill = FILL.get(o.color, FILL["other"])
         if o.polygon is not None:
             patch = MplPolygon(o.polygon, closed=True)
         else:
-            patch = Rectangle((o.x - o.w / 2, o.y - o.d / 2), o.w, o.d)
+            # a pen 5 mm wide would be a 2-pixel line: draw every box at least MIN_DRAWN of the desk wide
+            w, d = max(o.w, min_side), max(o.d, min_side)
+            patch = Rectangle((o.x - w / 2, o.y - d / 2), w, d)
         patch.set(facecolor=fill, edgecolor="black", lw=0.6, alpha=0.9, zorder=3 if o.id in inner else 2)
         if o.shape == "cylinder" and o.polygon is None:
             patch.set(joinstyle="round")
@@ -69,6 +96,7 @@ def draw_scene(ax, scene: Scene, title: str | None = None, labels: bool = True) 
             if ha != "center":
                 x0, _, x1, _ = bounds(o)
                 cx = max(x0, -hw) if ha == "left" else min(x1, hw)
+            cy = _free_row(taken, cx, cy, len(o.label) * char_w, ha, line_h)
             ax.text(cx, cy, o.label, ha=ha, va="center",
                     fontsize=6, zorder=4, color="black", path_effects=_HALO, clip_on=False)
     ax.set_xlim(-hw * 1.03, hw * 1.03)
