@@ -271,3 +271,12 @@ def test_render_failure_half_way_leaves_the_old_pictures(tmp_path, monkeypatch):
     monkeypatch.setattr(foundation, "render_scene", flaky)
     r = CliRunner().invoke(main, ["render", str(f), "-o", str(pics)])
     assert r.exit_code == 2 and {p.name: p.read_bytes() for p in pics.glob("*.png")} == before
+
+
+def test_evaluate_refuses_a_folder_of_other_files_before_running(tmp_path):
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    r = CliRunner().invoke(main, ["evaluate", "--models", "random", "--modalities", "V", "-o", str(out)])
+    assert r.exit_code == 2 and "files deskorg did not write" in r.output and "fits in" not in r.output
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]

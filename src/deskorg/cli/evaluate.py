@@ -10,6 +10,7 @@ import click
 
 from ..core.datasets import load_study, study_path
 from ..core.annotation import check_relations
+from ..core.files import atomic_dir, check_output_dir
 from ..core.scenefile import read_scenes
 from ..experiments.report import pct, write_report
 from ..experiments.run import (
@@ -98,6 +99,7 @@ def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, j
     (docs/results.md). Without DATA the noise protocol simulates the study's synthetic data at each
     noise level, and the other protocols use the bundled study data set.
     """
+    check_output_dir(outdir)  # before the experiment: a refused -o must not cost the run
     protocols = parse_protocols(protocol)
     if backend == "dask" and not scheduler:
         raise ValueError("--backend dask needs --scheduler tcp://HOST:PORT")
@@ -125,7 +127,8 @@ def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, j
     results = run_experiment(scenes, protocols, models, seed=seed, n_jobs=jobs, progress=progress, backend=backend,
                              scheduler=scheduler, noise_levels=_floats(noise_levels), noise_scenes=noise_scenes,
                              comparisons=comparisons, model_params=_params(params), source=source, **grid)
-    write_report(results, outdir)
+    with atomic_dir(outdir) as tmp:  # the whole report lands at once; a rerun never mixes two runs' figures
+        write_report(results, tmp)
     if results.skipped:
         count = Counter((s["model"], s["protocol"]) for s in results.skipped)
         first = {(s["model"], s["protocol"]): s["error"] for s in reversed(results.skipped)}

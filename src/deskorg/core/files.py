@@ -51,6 +51,25 @@ def check_output_file(path: str | os.PathLike) -> Path:
     return p
 
 
+def check_output_dir(path: str | os.PathLike) -> Path:
+    """``path`` as a :class:`Path` when :func:`atomic_dir` may write it (new, empty, or an earlier
+    output); else ``OSError`` -- check before long work, so that it is not lost at the end."""
+    if not str(path):
+        raise _refuse("<empty path>", "no output folder name given (-o \"\")")
+    path = Path(path)
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return path
+    if stat.S_ISLNK(st.st_mode) or not stat.S_ISDIR(st.st_mode):
+        raise _refuse(str(path), "exists and is not a folder; expected a new or earlier output folder")
+    entries = os.listdir(path)
+    if entries and OUTPUT_MARKER not in entries:
+        raise _refuse(str(path), f"holds {len(entries)} files deskorg did not write; refusing to replace "
+                                 "them, expected a new, empty or earlier output folder")
+    return path
+
+
 @contextmanager
 def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
     """Write a multi-file output into a temporary folder that replaces ``path`` whole on success.
@@ -62,22 +81,8 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
     (it holds :data:`OUTPUT_MARKER`); a folder of other files, a symbolic link
     or a non-folder raises ``OSError`` before anything is written.
     """
-    if not str(path):
-        raise _refuse("<empty path>", "no output folder name given (-o \"\")")
-    path = Path(path)
-    old = False
-    try:
-        st = os.lstat(path)
-    except FileNotFoundError:
-        pass
-    else:
-        if stat.S_ISLNK(st.st_mode) or not stat.S_ISDIR(st.st_mode):
-            raise _refuse(str(path), "exists and is not a folder; expected a new or earlier output folder")
-        entries = os.listdir(path)
-        if entries and OUTPUT_MARKER not in entries:
-            raise _refuse(str(path), f"holds {len(entries)} files deskorg did not write; refusing to replace "
-                                     "them, expected a new, empty or earlier output folder")
-        old = True
+    path = check_output_dir(path)
+    old = path.exists()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
