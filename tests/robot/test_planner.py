@@ -16,18 +16,9 @@ from deskorg.cli import main
 from deskorg.core.domain import Desk, Scene
 from deskorg.core.geometry import overlap_area
 from deskorg.core.scenefile import write_scenes
-from deskorg.robot.planner import (
-    PlanError,
-    Pose,
-    base_to_desk,
-    desk_to_base,
-    make_plan,
-    parse_pose,
-    plan_from_dict,
-    plan_to_dict,
-    read_plan,
-    write_plan,
-)
+from deskorg.robot.planfile import plan_from_dict, plan_to_dict, read_plan, write_plan
+from deskorg.robot.planner import PlanError, make_plan
+from deskorg.robot.poses import Pose, base_to_desk, desk_to_base, parse_pose
 from tests.helpers import box
 
 DESK = Desk(1.6, 0.9)
@@ -203,6 +194,7 @@ def test_a_plan_setting_two_objects_on_one_spot_is_refused_whole():
     bad = _good_plan_dict()
     first, second = bad["steps"][0], bad["steps"][1]
     second["place"] = dict(first["place"])  # b goes where a was just put
+    second["place_pose"] = dict(first["place_pose"])  # (the v2 record beside it agrees)
     with pytest.raises(PlanError) as e:
         plan_from_dict(bad, "bad.json")
     msg = str(e.value)
@@ -226,7 +218,7 @@ def test_a_malformed_plan_lists_every_problem():
     with pytest.raises(PlanError) as e:
         plan_from_dict(bad, "p.json")
     msgs = [str(p) for p in e.value.problems]
-    assert any("version 9 is not 1" in m for m in msgs)
+    assert any("version 9 is not one of 1, 2" in m for m in msgs)
     assert any("steps[0].pick.x \"left\" is not a finite number" in m for m in msgs)
     assert any("steps[1].approach_height -1 is not a positive number" in m for m in msgs)
     assert any("goal: id is missing" in m for m in msgs)

@@ -17,7 +17,8 @@ from deskorg.core.catalogue import instance, load_catalogue
 from deskorg.core.domain import Scene
 from deskorg.core.packing import STUDY_DESK
 from deskorg.robot import sim as robotsim
-from deskorg.robot.planner import make_plan, plan_from_dict, plan_to_dict, write_plan
+from deskorg.robot.planfile import plan_from_dict, plan_to_dict, write_plan
+from deskorg.robot.planner import make_plan
 from tests.helpers import box
 
 try:

@@ -16,7 +16,9 @@ from rich.progress import (
 from ..core.domain import Scene
 from ..core.files import atomic_write_text
 from ..core.scenefile import read_scenes
-from ..robot.planner import make_plan, parse_pose, read_plan, write_plan
+from ..robot.planfile import read_plan, write_plan
+from ..robot.planner import make_plan
+from ..robot.poses import parse_pose
 from . import main
 from ._common import err_console, friendly_errors, info, seed_option
 

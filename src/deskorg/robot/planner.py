@@ -10,40 +10,48 @@
 * objects already within ``tolerance`` of their goal are left alone;
 * no object is ever set down overlapping another (except IN its goal container).
 
-Poses are object-centre poses ``(x, y, z, yaw)`` in the desk frame (origin at the
-desk's centre, z up from the desk surface; see ``docs/plan.md``).  The simulator
-(:mod:`deskorg.robot.sim`) models every object as a solid box or cylinder, so an
-object IN a container is set down on the container's top.
+With a robot profile (:mod:`deskorg.robot.profiles`) every step also gets a
+feasibility verdict (reachable by one arm at both ends, graspable, finger
+clearance at pick and place), buffer spots are chosen where an arm reaches and
+the fingers have room, and a plan with an infeasible step is refused naming the
+objects.
 
-:func:`plan_to_dict` / :func:`write_plan` write the plain JSON/YAML a robot
-program reads without deskorg, optionally with poses in a robot's base frame;
-:func:`read_plan` validates such a file whole, replaying every step, before
-anything uses it.
+Poses are object-centre poses ``(x, y, z, yaw)`` in the desk frame (origin at the
+desk's centre, z up from the desk surface; see ``docs/plan.md``).  An object IN a
+container is set down on the container's top (containers are solid here).
+
+The plan file (JSON/YAML, read and written by :mod:`deskorg.robot.planfile`) is
+what a robot program executes.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import os
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
 from ..core.annotation import is_in
 from ..core.domain import DeskObject, Scene
-from ..core.files import atomic_write_text
 from ..core.geometry import bounds, centre, overlap_area
-from ..core.scenefile import Problem, SceneFileError, parse_scenes, scene_to_dict
-from ..errors import PlanError  # noqa: F401  (re-exported: defined in deskorg.errors)
+from ..core.scenefile import Problem
+from ..errors import PlanError
+from .poses import Pose
+from .profiles import (
+    DEFAULT_HEIGHT,
+    DEFAULT_MASS,
+    RobotProfile,
+    finger_blockers,
+    grasp_for,
+    grasp_problem,
+    height,
+    mass,
+    reaches,
+)
 
-PLAN_FORMAT = "deskorg-plan"
-PLAN_VERSION = 1
-#: height (m) and mass (kg) assumed for objects whose scene gives none
-DEFAULT_HEIGHT = 0.05
-DEFAULT_MASS = 0.1
+__all__ = ["DEFAULT_HEIGHT", "DEFAULT_MASS", "Plan", "PlanError", "PlanStep", "Planner", "Pose", "StepCheck",
+           "goal_problems", "height", "make_plan", "mass", "resting_heights", "step_problems"]
 #: an object this close (m) to its goal centre is at its goal
 TOLERANCE = 0.005
 #: default vertical lift above pick and place poses (m)
@@ -55,49 +63,6 @@ BUFFER_CLEARANCE = 0.01
 BUFFER_GRID = 0.01
 #: overlap areas up to this (m^2) count as touching, not overlapping
 _EPS_AREA = 1e-9
-
-
-@dataclass(frozen=True)
-class Pose:
-    """An object-centre pose: position (m) and rotation about z (rad)."""
-
-    x: float
-    y: float
-    z: float
-    yaw: float = 0.0
-
-    def to_dict(self) -> dict[str, float]:
-        return {"x": round(self.x, 6), "y": round(self.y, 6), "z": round(self.z, 6), "yaw": round(self.yaw, 6)}
-
-
-def desk_to_base(p: Pose, desk_pose: Pose) -> Pose:
-    """``p`` (desk frame) in the robot base frame, where the desk frame sits at ``desk_pose``."""
-    c, s = math.cos(desk_pose.yaw), math.sin(desk_pose.yaw)
-    return Pose(desk_pose.x + c * p.x - s * p.y, desk_pose.y + s * p.x + c * p.y, desk_pose.z + p.z,
-                _wrap(p.yaw + desk_pose.yaw))
-
-
-def base_to_desk(p: Pose, desk_pose: Pose) -> Pose:
-    """The inverse of :func:`desk_to_base`."""
-    c, s = math.cos(desk_pose.yaw), math.sin(desk_pose.yaw)
-    dx, dy = p.x - desk_pose.x, p.y - desk_pose.y
-    return Pose(c * dx + s * dy, -s * dx + c * dy, p.z - desk_pose.z, _wrap(p.yaw - desk_pose.yaw))
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
-def parse_pose(text: str) -> Pose:
-    """``"x,y,z,yaw"`` (metres, radians) as a :class:`Pose`; ``ValueError`` naming the bad text."""
-    parts = [p.strip() for p in text.split(",")]
-    try:
-        vals = [float(p) for p in parts]
-    except ValueError:
-        vals = []
-    if len(vals) != 4 or not all(math.isfinite(v) for v in vals):
-        raise ValueError(f"desk pose {text!r} is not 'x,y,z,yaw': four numbers (metres, radians) separated by commas")
-    return Pose(*vals)
 
 
 @dataclass(frozen=True)
@@ -114,6 +79,42 @@ class PlanStep:
     place: Pose
     approach: float
     kind: str = "goal"
+    check: "StepCheck | None" = None
+
+
+@dataclass(frozen=True)
+class StepCheck:
+    """A step's feasibility verdict for a robot: which ``arm`` reaches both ends (``None``: none does),
+    whether the gripper can hold the object, and the neighbours in the fingers' way at pick and place."""
+
+    arm: str | None
+    grasp_problem: str | None
+    pick_blockers: tuple[str, ...] = ()
+    place_blockers: tuple[str, ...] = ()
+    insert_problem: str | None = None
+
+    @property
+    def reachable(self) -> bool:
+        return self.arm is not None
+
+    @property
+    def feasible(self) -> bool:
+        return (self.reachable and self.grasp_problem is None and not self.pick_blockers
+                and not self.place_blockers and self.insert_problem is None)
+
+    def reasons(self) -> list[str]:
+        out = []
+        if not self.reachable:
+            out.append("unreachable: no arm reaches both its pick and its place")
+        if self.grasp_problem:
+            out.append(self.grasp_problem)
+        if self.pick_blockers:
+            out.append(f"finger clearance at the pick: {', '.join(self.pick_blockers)} in the way")
+        if self.place_blockers:
+            out.append(f"finger clearance at the place: {', '.join(self.place_blockers)} in the way")
+        if self.insert_problem:
+            out.append(self.insert_problem)
+        return out
 
 
 @dataclass(frozen=True)
@@ -130,6 +131,7 @@ class Plan:
     tolerance: float = TOLERANCE
     desk_pose: Pose | None = None
     unchanged: tuple[str, ...] = field(default=())
+    robot: RobotProfile | None = None
 
     def final_positions(self) -> dict[str, tuple[float, float]]:
         """Where the plan's own bookkeeping leaves every object (desk frame x, y)."""
@@ -140,14 +142,6 @@ class Plan:
 
 
 # --- object properties --------------------------------------------------------------------
-
-def height(o: DeskObject) -> float:
-    return float(o.h) if o.h is not None else DEFAULT_HEIGHT
-
-
-def mass(o: DeskObject) -> float:
-    return float(o.mass) if o.mass is not None else DEFAULT_MASS
-
 
 def _dist(a: tuple[float, float], b: tuple[float, float]) -> float:
     return math.hypot(a[0] - b[0], a[1] - b[1])
@@ -304,9 +298,11 @@ def resting_heights(scene: Scene) -> dict[str, float]:
 
 
 def find_buffer(obj: DeskObject, obstacles: Sequence[DeskObject], scene: Scene, near: tuple[float, float],
-                clearance: float = BUFFER_CLEARANCE, grid: float = BUFFER_GRID) -> tuple[float, float] | None:
+                clearance: float = BUFFER_CLEARANCE, grid: float = BUFFER_GRID,
+                accept: Callable[[float, float], bool] | None = None) -> tuple[float, float] | None:
     """The free spot for ``obj`` nearest ``near``: a grid search over desk positions whose footprint stays
-    ``clearance`` away from every obstacle's bounding box and from the desk edge; ``None`` if there is none."""
+    ``clearance`` away from every obstacle's bounding box and from the desk edge, and (when given) for which
+    ``accept(x, y)`` holds; ``None`` if there is none."""
     x0, y0, x1, y1 = bounds(obj)
     hw, hd = (x1 - x0) / 2, (y1 - y0) / 2
     lim_x, lim_y = scene.desk.width / 2 - hw - clearance, scene.desk.depth / 2 - hd - clearance
@@ -320,312 +316,202 @@ def find_buffer(obj: DeskObject, obstacles: Sequence[DeskObject], scene: Scene, 
         bx0, by0, bx1, by1 = bounds(ob)
         free &= ~((gx > bx0 - hw - clearance) & (gx < bx1 + hw + clearance)
                   & (gy > by0 - hd - clearance) & (gy < by1 + hd + clearance))
-    if not free.any():
-        return None
     d2 = (gx - near[0]) ** 2 + (gy - near[1]) ** 2
     d2[~free] = np.inf
-    i = np.unravel_index(int(np.argmin(d2)), d2.shape)
-    return float(gx[i]), float(gy[i])
+    # nearest first; the (costlier) acceptance test only on the free candidates, in order
+    for i in np.argsort(d2, axis=None):
+        if not np.isfinite(d2.flat[i]):
+            return None
+        x, y = float(gx.flat[i]), float(gy.flat[i])
+        if accept is None or accept(x, y):
+            return x, y
+    return None
+
+
+class Planner:
+    """Orders the pick-and-place steps from a current desk to a goal (see the module docstring).
+
+    ``tolerance``: an object this close (m) to its goal is left alone; ``approach_height``: the least lift
+    (m) above pick and place; ``robot``: a :class:`~deskorg.robot.profiles.RobotProfile` whose arms must
+    execute every step (``None``: no robot check, the v1 behaviour).
+    """
+
+    def __init__(self, tolerance: float = TOLERANCE, approach_height: float = APPROACH_HEIGHT,
+                 robot: RobotProfile | None = None):
+        self.tolerance = tolerance
+        self.approach_height = approach_height
+        self.robot = robot
+
+    def plan(self, current: Scene, goal: Scene, desk_pose: Pose | None = None,
+             where: tuple[str, str] = ("current", "goal")) -> Plan:
+        """The plan from ``current`` to ``goal``; raises :class:`PlanError` listing every problem when the
+        goal is unreachable (an object missing from the current desk, a goal off the desk, two objects sent
+        to one spot, no free buffer spot) or, with a robot, when a step cannot be executed.  ``where`` names
+        the two inputs in messages (e.g. their file names)."""
+        for name, v in (("tolerance", self.tolerance), ("approach_height", self.approach_height)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} {v!r} is not a positive number")
+        problems = goal_problems(current, goal, where)
+        if problems:
+            raise PlanError(problems)
+        run = _Run(self, current, goal, where)
+        steps = run.steps()
+        if self.robot is not None:
+            steps = [replace(s, check=run.check(n, s)) for n, s in enumerate(steps)]
+            bad = [(n, s) for n, s in enumerate(steps, start=1) if not s.check.feasible]
+            if bad:
+                raise PlanError([Problem(where[1], None, f"step {n} ({s.kind} move of {s.object}) cannot be "
+                                                         f"executed by {self.robot.name}: "
+                                                         + "; ".join(s.check.reasons()), goal.scene, s.object)
+                                 for n, s in bad])
+        plan = Plan(current, goal, tuple(steps), self.tolerance, desk_pose, run.unchanged, self.robot)
+        bad = step_problems(current, goal, plan.steps, self.tolerance, "<planner>")
+        if bad:  # pragma: no cover - the planner's own check; a failure here is a bug
+            raise PlanError(bad)
+        return plan
+
+
+class _Run:
+    """One planning run's state: where every object is now, and the steps so far."""
+
+    def __init__(self, planner: Planner, current: Scene, goal: Scene, where: tuple[str, str]):
+        self.p, self.current, self.goal, self.where = planner, current, goal, where
+        self.tol = planner.tolerance
+        self.cur = {o.id: o for o in current.objects}
+        self.tgt = {o.id: o for o in goal.objects}
+        self.order = {oid: i for i, oid in enumerate(goal.ids)}
+        self.inside = goal_containers(goal)
+        self.state: dict[str, DeskObject] = dict(self.cur)
+        self.z = resting_heights(current)
+        self.history: list[dict[str, DeskObject]] = []  # the desk before each step
+        self.out: list[PlanStep] = []
+        # An object is done when it is at its goal and so are the containers it goes IN (a pen already at
+        # its spot must still make way for its cup); something resting IN an object that moves must move
+        # too, since it can neither float nor ride along.
+        self.pending = {oid for oid in self.tgt
+                        if not self.at_goal(oid) or any(not self.at_goal(c) for c in self.inside[oid])}
+        changed = True
+        while changed:
+            changed = False
+            for oid in list(self.tgt):
+                if oid not in self.pending and any(b in self.pending for b in self.state
+                                                   if b != oid and is_in(self.state[oid], self.state[b])):
+                    self.pending.add(oid)
+                    changed = True
+        self.unchanged = tuple(oid for oid in current.ids if oid not in self.pending)
+
+    def at_goal(self, oid: str) -> bool:
+        return _dist(centre(self.state[oid]), centre(self.tgt[oid])) <= self.tol
+
+    def holding(self, oid: str) -> list[str]:
+        """What rests IN it now."""
+        return [a for a in self.state if a != oid and is_in(self.state[a], self.state[oid])]
+
+    def blockers(self, oid: str) -> list[str]:
+        spot = self.tgt[oid]
+        return [p for p, o in self.state.items() if p != oid and _overlaps(spot, o)
+                and not (p in self.inside[oid] and self.at_goal(p))]
+
+    def ready(self, oid: str) -> bool:
+        return all(self.at_goal(c) for c in self.inside[oid]) and not self.holding(oid) and not self.blockers(oid)
+
+    def move(self, oid: str, x: float, y: float, kind: str) -> None:
+        o = self.state[oid]
+        pick = Pose(*centre(o), self.z[oid])
+        placed = self.tgt[oid].moved(x, y) if kind == "goal" else self.cur[oid].moved(x, y)
+        under = self.inside[oid] if kind == "goal" else []
+        others = {k: v for k, v in self.state.items() if k != oid}
+        pz = _support_z(placed, oid, others, self.z, under)
+        tallest = max((self.z[k] + height(v) / 2 for k, v in others.items()), default=0.0)
+        bottom = min(pick.z, pz) - height(o) / 2
+        approach = max(self.p.approach_height, tallest + CARRY_CLEARANCE - bottom)
+        self.history.append(dict(self.state))
+        self.out.append(PlanStep(oid, pick, Pose(x, y, pz), round(approach, 6), kind))
+        self.state[oid], self.z[oid] = placed, pz
+
+    def buffer_ok(self, oid: str, x: float, y: float) -> bool:
+        """With a robot: an arm reaches both the pick and the spot, and the fingers have room there."""
+        prof = self.p.robot
+        if prof is None:
+            return True
+        o = self.state[oid]
+        g = grasp_for(o, prof)
+        px, py = centre(o)
+        zb = self.z[oid] - height(o) / 2 + g.tcp_height
+        zs = g.tcp_height  # set down on the desk
+        if not any(reaches(a, prof, px, py, zb) and reaches(a, prof, x, y, zs) for a in prof.arms):
+            return False
+        others = [v for k, v in self.state.items() if k != oid]
+        return not finger_blockers(self.cur[oid], (x, y), others, prof)
+
+    def steps(self) -> list[PlanStep]:
+        tgt, order, inside, pending = self.tgt, self.order, self.inside, self.pending
+        for _ in range(4 * len(tgt) + 4):
+            if not pending:
+                break
+            go = sorted((oid for oid in pending if self.ready(oid)),
+                        key=lambda a: (not any(a in inside[b] for b in tgt), order[a]))
+            if go:
+                oid = go[0]
+                self.move(oid, *centre(tgt[oid]), "goal")
+                pending.discard(oid)
+                continue
+            # Every remaining object waits: set one aside.  Prefer the object that blocks the most goal
+            # spots; failing that, one resting IN a pending object (it holds that object up).
+            blocking = {p: sum(p in self.blockers(o) for o in pending) for p in pending if not self.holding(p)}
+            cands = [p for p, n in blocking.items() if n > 0]
+            if not cands:
+                cands = [p for p in pending if not self.holding(p)
+                         and any(b in pending for b in self.state if b != p and is_in(self.state[p], self.state[b]))]
+            if not cands:
+                stuck = sorted(pending, key=order.get)
+                detail = "; ".join(f"{o} waits for {', '.join(self.blockers(o) or self.holding(o) or inside[o])}"
+                                   for o in stuck)
+                raise PlanError([Problem(self.where[1], None, f"cannot order the moves: {detail}", self.goal.scene)])
+            victim = max(cands, key=lambda p: (blocking.get(p, 0), -order[p]))
+            obstacles = [o for k, o in self.state.items() if k != victim] + [tgt[k] for k in pending if k != victim]
+            clearance = BUFFER_CLEARANCE if self.p.robot is None else max(BUFFER_CLEARANCE,
+                                                                          self.p.robot.finger_clearance)
+            spot = find_buffer(self.cur[victim], obstacles, self.current, centre(self.state[victim]), clearance,
+                               accept=lambda x, y, v=victim: self.buffer_ok(v, x, y))
+            if spot is None:
+                why = "" if self.p.robot is None else f" that {self.p.robot.name} reaches with finger room"
+                raise PlanError([Problem(self.where[1], None, f"no free buffer spot{why} on the "
+                                                              f"{self.current.desk.width:g} x "
+                                                              f"{self.current.desk.depth:g} desk to set it aside "
+                                                              "while the blocked spots are cleared "
+                                                              f"({', '.join(sorted(pending))})",
+                                         self.goal.scene, victim)])
+            self.move(victim, *spot, "buffer")
+        else:  # pragma: no cover - each set-aside removes a blocker for good, so this cannot loop
+            raise PlanError([Problem(self.where[1], None, "planning did not finish", self.goal.scene)])
+        return self.out
+
+    def check(self, n: int, s: PlanStep) -> StepCheck:
+        """The robot's verdict on step ``n`` (0-based), against the desk as it is before that step."""
+        prof = self.p.robot
+        assert prof is not None
+        before = self.history[n]
+        o = before[s.object]
+        placed = self.tgt[s.object].moved(s.place.x, s.place.y) if s.kind == "goal" else \
+            self.cur[s.object].moved(s.place.x, s.place.y)
+        g = grasp_for(o, prof)
+        zp = s.pick.z - height(o) / 2 + g.tcp_height
+        zq = s.place.z - height(o) / 2 + g.tcp_height
+        arm = next((a.name for a in prof.arms
+                    if reaches(a, prof, s.pick.x, s.pick.y, zp) and reaches(a, prof, s.place.x, s.place.y, zq)), None)
+        others = [v for k, v in before.items() if k != s.object]
+        pick_b = finger_blockers(o, (s.pick.x, s.pick.y), others, prof)
+        place_b = finger_blockers(placed, (s.place.x, s.place.y), others, prof)
+        insert = None
+        if s.kind == "goal" and self.inside[s.object] and o.extra.get("writing"):
+            insert = (f"writing tool IN {', '.join(self.inside[s.object])}: standing it upright in a cup needs a "
+                      "regrasp this planner does not make")
+        return StepCheck(arm, grasp_problem(o, prof), tuple(pick_b), tuple(place_b), insert)
 
 
 def make_plan(current: Scene, goal: Scene, tolerance: float = TOLERANCE, approach_height: float = APPROACH_HEIGHT,
-              desk_pose: Pose | None = None, where: tuple[str, str] = ("current", "goal")) -> Plan:
-    """The ordered pick-and-place steps from ``current`` to ``goal`` (see the module docstring).
-
-    Raises :class:`PlanError` listing every problem when the goal is unreachable
-    (an object missing from the current desk, a goal off the desk, two objects
-    sent to one spot, no free buffer spot).  ``where`` names the two inputs in
-    messages (e.g. their file names).
-    """
-    for name, v in (("tolerance", tolerance), ("approach_height", approach_height)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} {v!r} is not a positive number")
-    problems = goal_problems(current, goal, where)
-    if problems:
-        raise PlanError(problems)
-    cur = {o.id: o for o in current.objects}
-    tgt = {o.id: o for o in goal.objects}
-    order = {oid: i for i, oid in enumerate(goal.ids)}
-    inside = goal_containers(goal)
-    state: dict[str, DeskObject] = dict(cur)
-    z = resting_heights(current)
-
-    def at_goal(oid: str) -> bool:
-        return _dist(centre(state[oid]), centre(tgt[oid])) <= tolerance
-
-    def holding(oid: str) -> list[str]:  # what rests IN it now
-        return [a for a in state if a != oid and is_in(state[a], state[oid])]
-
-    # An object is done when it is at its goal and so are the containers it goes IN (a pen already at
-    # its spot must still make way for its cup); something resting IN an object that moves must move
-    # too, since it can neither float nor ride along.
-    pending = {oid for oid in tgt if not at_goal(oid) or any(not at_goal(c) for c in inside[oid])}
-    changed = True
-    while changed:
-        changed = False
-        for oid in list(tgt):
-            if oid not in pending and any(b in pending for b in state if b != oid and is_in(state[oid], state[b])):
-                pending.add(oid)
-                changed = True
-    unchanged = tuple(oid for oid in current.ids if oid not in pending)
-
-    def blockers(oid: str) -> list[str]:
-        spot = tgt[oid]
-        return [p for p, o in state.items() if p != oid and _overlaps(spot, o)
-                and not (p in inside[oid] and at_goal(p))]
-
-    def ready(oid: str) -> bool:
-        return (all(at_goal(c) for c in inside[oid]) and not holding(oid) and not blockers(oid))
-
-    steps: list[PlanStep] = []
-
-    def move(oid: str, x: float, y: float, kind: str) -> None:
-        o = state[oid]
-        pick = Pose(*centre(o), z[oid])
-        placed = tgt[oid].moved(x, y) if kind == "goal" else cur[oid].moved(x, y)
-        under = inside[oid] if kind == "goal" else []
-        others = {k: v for k, v in state.items() if k != oid}
-        pz = _support_z(placed, oid, others, z, under)
-        tallest = max((z[k] + height(v) / 2 for k, v in others.items()), default=0.0)
-        bottom = min(pick.z, pz) - height(o) / 2
-        approach = max(approach_height, tallest + CARRY_CLEARANCE - bottom)
-        steps.append(PlanStep(oid, pick, Pose(x, y, pz), round(approach, 6), kind))
-        state[oid], z[oid] = placed, pz
-
-    for _ in range(4 * len(tgt) + 4):
-        if not pending:
-            break
-        go = sorted((oid for oid in pending if ready(oid)),
-                    key=lambda a: (not any(a in inside[b] for b in tgt), order[a]))
-        if go:
-            oid = go[0]
-            move(oid, *centre(tgt[oid]), "goal")
-            pending.discard(oid)
-            continue
-        # Every remaining object waits: set one aside.  Prefer the object that blocks the most goal
-        # spots; failing that, one resting IN a pending object (it holds that object up).
-        blocking = {p: sum(p in blockers(o) for o in pending) for p in pending if not holding(p)}
-        cands = [p for p, n in blocking.items() if n > 0]
-        if not cands:
-            cands = [p for p in pending if not holding(p)
-                     and any(b in pending for b in state if b != p and is_in(state[p], state[b]))]
-        if not cands:
-            stuck = sorted(pending, key=order.get)
-            detail = "; ".join(f"{o} waits for {', '.join(blockers(o) or holding(o) or inside[o])}" for o in stuck)
-            raise PlanError([Problem(where[1], None, f"cannot order the moves: {detail}", goal.scene)])
-        victim = max(cands, key=lambda p: (blocking.get(p, 0), -order[p]))
-        obstacles = [o for k, o in state.items() if k != victim] + [tgt[k] for k in pending if k != victim]
-        spot = find_buffer(cur[victim], obstacles, current, centre(state[victim]))
-        if spot is None:
-            raise PlanError([Problem(where[1], None, f"no free buffer spot on the {current.desk.width:g} x "
-                                                     f"{current.desk.depth:g} desk to set it aside while the "
-                                                     f"blocked spots are cleared ({', '.join(sorted(pending))})",
-                                     goal.scene, victim)])
-        move(victim, *spot, "buffer")
-    else:  # pragma: no cover - each set-aside removes a blocker for good, so this cannot loop
-        raise PlanError([Problem(where[1], None, "planning did not finish", goal.scene)])
-    plan = Plan(current, goal, tuple(steps), tolerance, desk_pose, unchanged)
-    bad = step_problems(current, goal, plan.steps, tolerance, "<planner>")
-    if bad:  # pragma: no cover - the planner's own check; a failure here is a bug
-        raise PlanError(bad)
-    return plan
-
-
-# --- the plan file --------------------------------------------------------------------------
-
-def _pose_out(p: Pose, plan: Plan) -> dict[str, float]:
-    return (desk_to_base(p, plan.desk_pose) if plan.desk_pose is not None else p).to_dict()
-
-
-def plan_to_dict(plan: Plan) -> dict[str, Any]:
-    """The plan as the plain mapping of ``docs/plan.md`` (JSON/YAML-ready)."""
-    zs = {s.object: s.place.z for s in plan.steps}
-    start_z = resting_heights(plan.current)
-    tgt = {o.id: o for o in plan.goal.objects}
-    objects = []
-    for o in plan.current.objects:
-        sx, sy = centre(o)
-        sz = start_z[o.id]
-        entry: dict[str, Any] = {"id": o.id, "name": o.label, "shape": o.shape or "other"}
-        x0, y0, x1, y1 = bounds(o)
-        entry.update(w=round(x1 - x0, 6), d=round(y1 - y0, 6), h=height(o), mass=mass(o))
-        entry["defaults"] = [k for k in ("h", "mass") if getattr(o, k) is None]
-        entry["start"] = _pose_out(Pose(sx, sy, sz), plan)
-        if o.id in tgt:
-            gx, gy = centre(tgt[o.id])
-            entry["goal"] = _pose_out(Pose(gx, gy, zs.get(o.id, sz)), plan)
-        objects.append(entry)
-    return {
-        "format": PLAN_FORMAT,
-        "version": PLAN_VERSION,
-        "scene": plan.goal.scene,
-        "frame": "robot" if plan.desk_pose is not None else "desk",
-        "desk_pose": plan.desk_pose.to_dict() if plan.desk_pose is not None else None,
-        "units": {"length": "m", "angle": "rad", "mass": "kg"},
-        "desk": {"width": plan.current.desk.width, "depth": plan.current.desk.depth},
-        "tolerance": plan.tolerance,
-        "objects": objects,
-        "steps": [{"step": n, "object": s.object, "kind": s.kind, "pick": _pose_out(s.pick, plan),
-                   "place": _pose_out(s.place, plan), "approach_height": s.approach}
-                  for n, s in enumerate(plan.steps, start=1)],
-        "unchanged": list(plan.unchanged),
-        "current": scene_to_dict(plan.current),
-        "goal": scene_to_dict(plan.goal),
-    }
-
-
-def _is_yaml(path: str | os.PathLike) -> bool:
-    return Path(path).suffix.lower() in (".yaml", ".yml")
-
-
-def dumps_plan(plan: Plan, yaml_format: bool = False) -> str:
-    """The plan file's text, JSON or YAML."""
-    data = plan_to_dict(plan)
-    if yaml_format:
-        import yaml
-
-        return yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
-    return json.dumps(data, indent=2, ensure_ascii=False) + "\n"
-
-
-def write_plan(plan: Plan, path: str | os.PathLike) -> None:
-    """Write the plan atomically: YAML for ``.yaml``/``.yml``, else JSON (``"-"``: JSON on stdout)."""
-    atomic_write_text(path, dumps_plan(plan, str(path) != "-" and _is_yaml(path)))
-
-
-def _num(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def _pose_in(raw: Any, what: str, file: str, problems: list[Problem], obj: str | None = None) -> Pose | None:
-    if not isinstance(raw, Mapping):
-        problems.append(Problem(file, None, f"{what} is {json.dumps(raw)}, expected {{x, y, z, yaw}}", None, obj))
-        return None
-    vals = {}
-    for k in ("x", "y", "z", "yaw"):
-        v = raw.get(k, 0.0 if k == "yaw" else None)
-        if not _num(v):
-            problems.append(Problem(file, None, f"{what}.{k} {json.dumps(v)} is not a finite number", None, obj))
-        else:
-            vals[k] = float(v)
-    return Pose(**vals) if len(vals) == 4 else None
-
-
-def _scene_in(raw: Any, key: str, file: str, problems: list[Problem]) -> Scene | None:
-    if not isinstance(raw, Mapping):
-        problems.append(Problem(file, None, f"{key} is missing or not a scene object (docs/format.md)"))
-        return None
-    try:
-        return parse_scenes([json.dumps(raw)], file)[0]
-    except SceneFileError as e:
-        problems.extend(Problem(file, None, f"{key}: {p.message}", p.scene, p.object) for p in e.problems)
-        return None
-
-
-def plan_from_dict(raw: Any, file: str = "<plan>") -> Plan:
-    """Validate a plan mapping whole and return the :class:`Plan` (desk-frame poses).
-
-    Checks the schema, the two scenes, that the goal is reachable, that the
-    ``objects`` table agrees with the current scene, and replays every step.
-    Raises :class:`PlanError` listing every problem.
-    """
-    problems: list[Problem] = []
-    if not isinstance(raw, Mapping):
-        raise PlanError([Problem(file, None, "is not a plan: expected a JSON/YAML object (docs/plan.md)")])
-    if raw.get("format") != PLAN_FORMAT:
-        problems.append(Problem(file, None, f"format {json.dumps(raw.get('format'))} is not {PLAN_FORMAT!r}"))
-    if raw.get("version") != PLAN_VERSION:
-        problems.append(Problem(file, None, f"version {json.dumps(raw.get('version'))} is not {PLAN_VERSION}"))
-    frame = raw.get("frame")
-    desk_pose = None
-    if frame not in ("desk", "robot"):
-        problems.append(Problem(file, None, f"frame {json.dumps(frame)} is not 'desk' or 'robot'"))
-    elif frame == "robot":
-        desk_pose = _pose_in(raw.get("desk_pose"), "desk_pose", file, problems)
-    tol = raw.get("tolerance", TOLERANCE)
-    if not (_num(tol) and tol > 0):
-        problems.append(Problem(file, None, f"tolerance {json.dumps(tol)} is not a positive number"))
-        tol = TOLERANCE
-    current = _scene_in(raw.get("current"), "current", file, problems)
-    goal = _scene_in(raw.get("goal"), "goal", file, problems)
-    steps: list[PlanStep] = []
-    raw_steps = raw.get("steps")
-    if not isinstance(raw_steps, list):
-        problems.append(Problem(file, None, "steps is missing or not a list"))
-        raw_steps = []
-    for i, rs in enumerate(raw_steps):
-        what = f"steps[{i}]"
-        if not isinstance(rs, Mapping):
-            problems.append(Problem(file, None, f"{what} is not an object"))
-            continue
-        oid = rs.get("object")
-        if not isinstance(oid, str) or not oid:
-            problems.append(Problem(file, None, f"{what}.object {json.dumps(oid)} is not an object id"))
-            continue
-        n = len(problems)
-        pick = _pose_in(rs.get("pick"), f"{what}.pick", file, problems, oid)
-        place = _pose_in(rs.get("place"), f"{what}.place", file, problems, oid)
-        appr = rs.get("approach_height")
-        if not (_num(appr) and appr > 0):
-            problems.append(Problem(file, None, f"{what}.approach_height {json.dumps(appr)} is not a positive "
-                                                "number", None, oid))
-        kind = rs.get("kind", "goal")
-        if kind not in ("goal", "buffer"):
-            problems.append(Problem(file, None, f"{what}.kind {json.dumps(kind)} is not 'goal' or 'buffer'", None, oid))
-        if len(problems) > n:
-            continue
-        if desk_pose is not None:
-            pick, place = base_to_desk(pick, desk_pose), base_to_desk(place, desk_pose)
-        steps.append(PlanStep(oid, pick, place, float(appr), kind))
-    if problems or current is None or goal is None:
-        raise PlanError(problems)
-    problems.extend(goal_problems(current, goal, (f"{file} current", f"{file} goal")))
-    table = raw.get("objects", [])
-    if not isinstance(table, list):
-        problems.append(Problem(file, None, "objects is not a list of objects"))
-        table = []
-    cur = {o.id: o for o in current.objects}
-    for i, ro in enumerate(table):
-        oid = ro.get("id") if isinstance(ro, Mapping) else None
-        if oid not in cur:
-            problems.append(Problem(file, None, f"objects[{i}] id {json.dumps(oid)} is not in the current scene"))
-            continue
-        o = cur[oid]
-        x0, y0, x1, y1 = bounds(o)
-        want = {"w": x1 - x0, "d": y1 - y0, "h": height(o), "mass": mass(o)}
-        for k, v in want.items():
-            if k in ro and not (_num(ro[k]) and abs(ro[k] - v) <= 1e-6):
-                problems.append(Problem(file, None, f"objects[{i}].{k} {json.dumps(ro[k])} disagrees with the "
-                                                    f"current scene ({v:g})", None, oid))
-    if not problems:
-        problems.extend(step_problems(current, goal, steps, tol, file))
-    if problems:
-        raise PlanError(problems)
-    moved = {s.object for s in steps}
-    return Plan(current, goal, tuple(steps), float(tol), desk_pose,
-                tuple(o for o in current.ids if o not in moved))
-
-
-def read_plan(path: str | os.PathLike) -> Plan:
-    """Read and validate a plan file (JSON, or YAML for ``.yaml``/``.yml``); raises :class:`PlanError`."""
-    name = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise PlanError([Problem(name, None, "file not found")]) from None
-    except (UnicodeDecodeError, IsADirectoryError) as e:
-        raise PlanError([Problem(name, None, f"cannot read a plan file ({e.__class__.__name__})")]) from None
-    if _is_yaml(path):
-        import yaml
-
-        try:
-            raw = yaml.safe_load(text)
-        except yaml.YAMLError as e:
-            mark = getattr(e, "problem_mark", None)
-            raise PlanError([Problem(name, mark.line + 1 if mark else None, f"not valid YAML ({e})")]) from None
-    else:
-        try:
-            raw = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise PlanError([Problem(name, e.lineno, f"not valid JSON ({e.msg} at column {e.colno})")]) from None
-    return plan_from_dict(raw, name)
+              desk_pose: Pose | None = None, where: tuple[str, str] = ("current", "goal"),
+              robot: RobotProfile | None = None) -> Plan:
+    """``Planner(tolerance, approach_height, robot).plan(current, goal, desk_pose, where)``."""
+    return Planner(tolerance, approach_height, robot).plan(current, goal, desk_pose, where)

@@ -35,7 +35,8 @@ from ..core.annotation import relations
 from ..core.domain import Scene
 from ..core.files import atomic_write_bytes
 from ..core.geometry import bounds, centre
-from .planner import Plan, height, mass, resting_heights
+from .planner import Plan, resting_heights
+from .profiles import height, mass
 
 #: the study's demonstration criterion: every object within 2 cm of its goal
 ERROR_LIMIT = 0.02

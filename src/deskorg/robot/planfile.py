@@ -1,0 +1,440 @@
+"""The plan file (``docs/plan.md``, schema ``docs/plan.schema.json``): write a :class:`Plan`, read one back.
+
+Version 2 is additive over version 1: every v1 key is still written with its v1
+meaning, and beside them come ROS/MoveIt-ready records (TF frame names, poses as
+``{frame_id, position, orientation}``, tool-centre grasp and place poses,
+approach/retreat vectors, gripper openings, supports, collision primitives and,
+with a robot, each step's feasibility verdict).  The reader accepts versions 1
+and 2 and validates a file whole, replaying every step, before anything uses it.
+
+YAML is read with a safe loader that keeps dates as text and refuses aliases
+(``*name``), so a small file cannot expand into a huge one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Mapping
+
+from ..core.annotation import is_in
+from ..core.geometry import bounds, centre
+from ..core.files import atomic_write_text
+from ..core.scenefile import Problem, SceneFileError, parse_scenes, scene_to_dict
+from .planner import (
+    TOLERANCE,
+    Plan,
+    PlanError,
+    PlanStep,
+    goal_containers,
+    goal_problems,
+    height,
+    mass,
+    resting_heights,
+    step_problems,
+)
+from .poses import (
+    DESK_FRAME,
+    Pose,
+    base_to_desk,
+    desk_to_base,
+    pose_record,
+    quat_mul,
+    tool_down_quaternion,
+    yaw_quaternion,
+)
+from .profiles import grasp_for, primitive, robot_profile
+
+PLAN_FORMAT = "deskorg-plan"
+PLAN_VERSION = 2
+READ_VERSIONS = (1, 2)
+#: the largest plan file read (bytes): far above any desk's plan, far below what hurts
+MAX_BYTES = 20_000_000
+
+__all__ = ["PLAN_FORMAT", "PLAN_VERSION", "dumps_plan", "plan_from_dict", "plan_to_dict", "read_plan", "write_plan"]
+
+
+def _show(v: Any) -> str:
+    """A value as it appeared, for messages (never raises)."""
+    try:
+        return json.dumps(v, default=str)[:80]
+    except (TypeError, ValueError):
+        return repr(v)[:80]
+
+
+# --- writing --------------------------------------------------------------------------------
+
+class _Frame:
+    """Maps desk-frame poses into the frame the file is written in (the desk's, or a robot base's)."""
+
+    def __init__(self, plan: Plan):
+        self.desk_pose = plan.desk_pose
+        if plan.desk_pose is None:
+            self.frame_id = DESK_FRAME
+        elif plan.robot is not None:
+            self.frame_id = plan.robot.arms[0].frame_id
+        else:
+            self.frame_id = "base"
+        self.q = yaw_quaternion(plan.desk_pose.yaw) if plan.desk_pose is not None else (0.0, 0.0, 0.0, 1.0)
+
+    def pose(self, p: Pose) -> Pose:
+        return desk_to_base(p, self.desk_pose) if self.desk_pose is not None else p
+
+    def v1(self, p: Pose) -> dict[str, float]:
+        return self.pose(p).to_dict()
+
+    def record(self, p: Pose, orientation=None) -> dict:
+        """A desk-frame pose as a pose record in the file's frame; ``orientation`` (desk frame) overrides yaw."""
+        q = yaw_quaternion(p.yaw) if orientation is None else orientation
+        return pose_record(self.pose(p), self.frame_id, quat_mul(self.q, q))
+
+    def vector(self, v: tuple[float, float, float]) -> list[float]:
+        if self.desk_pose is None:
+            return [round(c, 9) for c in v]
+        c, s = math.cos(self.desk_pose.yaw), math.sin(self.desk_pose.yaw)
+        return [round(c * v[0] - s * v[1], 9), round(s * v[0] + c * v[1], 9), round(v[2], 9)]
+
+
+def _collision(o, at: Pose, fr: _Frame) -> dict:
+    p = primitive(o)
+    q = yaw_quaternion(p.yaw)
+    if p.type == "cylinder" and p.axis == "x":  # lying: the cylinder's z axis turned onto the long side
+        q = quat_mul(q, (0.0, math.sin(math.pi / 4), 0.0, math.cos(math.pi / 4)))
+    dx, dy = p.x - centre(o)[0], p.y - centre(o)[1]
+    return {"type": p.type, "dimensions": [round(v, 6) for v in p.dimensions], "axis": p.axis,
+            "yaw": round(p.yaw, 6), "hollow": p.hollow,
+            "pose": fr.record(Pose(at.x + dx, at.y + dy, at.z), q)}
+
+
+def _support(oid: str, o, where: Pose, scene_objs: Mapping, z: Mapping[str, float]) -> str:
+    """The id of the object ``oid`` rests on at ``where`` (the top it stands on), else ``"desk"``."""
+    bottom = where.z - height(o) / 2
+    for k, b in scene_objs.items():
+        if k != oid and abs(z[k] + height(b) / 2 - bottom) < 1e-6:
+            if is_in(o.moved(where.x, where.y), b):
+                return k
+    return "desk"
+
+
+def plan_to_dict(plan: Plan) -> dict[str, Any]:
+    """The plan as the plain mapping of ``docs/plan.md`` (JSON/YAML-ready, version 2)."""
+    fr = _Frame(plan)
+    zs = {s.object: s.place.z for s in plan.steps}
+    start_z = resting_heights(plan.current)
+    tgt = {o.id: o for o in plan.goal.objects}
+    objects = []
+    for o in plan.current.objects:
+        sx, sy = centre(o)
+        start = Pose(sx, sy, start_z[o.id])
+        entry: dict[str, Any] = {"id": o.id, "name": o.label, "shape": o.shape or "other"}
+        x0, y0, x1, y1 = bounds(o)
+        entry.update(w=round(x1 - x0, 6), d=round(y1 - y0, 6), h=height(o), mass=mass(o))
+        entry["defaults"] = [k for k in ("h", "mass") if getattr(o, k) is None]
+        entry["start"] = fr.v1(start)
+        entry["start_pose"] = fr.record(start)
+        entry["collision"] = _collision(o, start, fr)
+        if o.id in tgt:
+            gx, gy = centre(tgt[o.id])
+            goal = Pose(gx, gy, zs.get(o.id, start.z))
+            entry["goal"] = fr.v1(goal)
+            entry["goal_pose"] = fr.record(goal)
+            entry["goal_collision"] = _collision(tgt[o.id], goal, fr)
+        objects.append(entry)
+    inside = goal_containers(plan.goal)
+    state = {o.id: o for o in plan.current.objects}
+    z = dict(start_z)
+    steps = []
+    for n, s in enumerate(plan.steps, start=1):
+        o = state[s.object]
+        placed = tgt[s.object].moved(s.place.x, s.place.y) if s.kind == "goal" else o.moved(s.place.x, s.place.y)
+        sup_pick = _support(s.object, o, s.pick, state, z)
+        sup_place = _support(s.object, placed, s.place, state, z)
+        touch = sorted({t for t in (sup_pick, sup_place) if t != "desk"}
+                       | (set(inside[s.object]) if s.kind == "goal" else set()))
+        rec: dict[str, Any] = {
+            "step": n, "object": s.object, "kind": s.kind, "pick": fr.v1(s.pick), "place": fr.v1(s.place),
+            "approach_height": s.approach,
+            "pick_pose": fr.record(s.pick), "place_pose": fr.record(s.place),
+            # the gripper comes down onto the object and goes back up: straight along the desk's z
+            "approach": {"direction": fr.vector((0.0, 0.0, -1.0)), "distance": s.approach},
+            "retreat": {"direction": fr.vector((0.0, 0.0, 1.0)), "distance": s.approach},
+            "support": {"pick": sup_pick, "place": sup_place},
+            "allowed_touch": touch,
+        }
+        if plan.robot is not None:
+            prof = plan.robot
+            g = grasp_for(o, prof)
+            gp = grasp_for(placed, prof)
+            # TCP frame: z into the desk, y along the finger closing axis (Franka hand convention)
+            tcp_pick = Pose(s.pick.x, s.pick.y, s.pick.z - height(o) / 2 + g.tcp_height)
+            tcp_place = Pose(s.place.x, s.place.y, s.place.z - height(o) / 2 + g.tcp_height)
+            ax = (math.cos(g.axis_yaw), math.sin(g.axis_yaw), 0.0)
+            rec["grasp"] = {
+                "pick_tcp": fr.record(tcp_pick, tool_down_quaternion(g.axis_yaw - math.pi / 2)),
+                "place_tcp": fr.record(tcp_place, tool_down_quaternion(gp.axis_yaw - math.pi / 2)),
+                "axis": fr.vector(ax), "pre_grasp_opening": round(g.opening, 6), "width": round(g.width, 6),
+                "force": prof.force,
+            }
+            c = s.check
+            if c is not None:
+                rec["arm"] = c.arm
+                rec["verdict"] = {"feasible": c.feasible, "reachable": c.reachable,
+                                  "graspable": c.grasp_problem is None,
+                                  "finger_clearance": not (c.pick_blockers or c.place_blockers),
+                                  "reasons": c.reasons()}
+        steps.append(rec)
+        state[s.object], z[s.object] = placed, s.place.z
+    robot = None
+    if plan.robot is not None:
+        prof = plan.robot
+        robot = {"name": prof.name, "reach": prof.reach, "min_reach": prof.min_reach, "stroke": prof.stroke,
+                 "force": prof.force, "payload": prof.payload, "finger_clearance": prof.finger_clearance,
+                 "arms": [{"name": a.name, "frame_id": a.frame_id, "base": a.base.to_dict(),
+                           "base_pose": pose_record(a.base, DESK_FRAME),
+                           "desk_pose": pose_record(base_to_desk(Pose(0, 0, 0, 0), a.base), a.frame_id)}
+                          for a in prof.arms]}
+    desk_pose_rec = None
+    if plan.desk_pose is not None:
+        desk_pose_rec = pose_record(plan.desk_pose, fr.frame_id)
+    return {
+        "format": PLAN_FORMAT,
+        "version": PLAN_VERSION,
+        "scene": plan.goal.scene,
+        "frame": "robot" if plan.desk_pose is not None else "desk",
+        "desk_pose": plan.desk_pose.to_dict() if plan.desk_pose is not None else None,
+        "frames": {"desk": DESK_FRAME, "poses": fr.frame_id,
+                   "base": fr.frame_id if plan.desk_pose is not None else None},
+        "desk_pose_full": desk_pose_rec,
+        "units": {"length": "m", "angle": "rad", "mass": "kg", "force": "N"},
+        "desk": {"width": plan.current.desk.width, "depth": plan.current.desk.depth},
+        "tolerance": plan.tolerance,
+        "robot": robot,
+        "objects": objects,
+        "steps": steps,
+        "unchanged": list(plan.unchanged),
+        "current": scene_to_dict(plan.current),
+        "goal": scene_to_dict(plan.goal),
+    }
+
+
+def _is_yaml(path: str | os.PathLike) -> bool:
+    return Path(path).suffix.lower() in (".yaml", ".yml")
+
+
+def dumps_plan(plan: Plan, yaml_format: bool = False) -> str:
+    """The plan file's text, JSON or YAML."""
+    data = plan_to_dict(plan)
+    if yaml_format:
+        import yaml
+
+        return yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
+    return json.dumps(data, indent=2, ensure_ascii=False) + "\n"
+
+
+def write_plan(plan: Plan, path: str | os.PathLike) -> None:
+    """Write the plan atomically: YAML for ``.yaml``/``.yml``, else JSON (``"-"``: JSON on stdout)."""
+    atomic_write_text(path, dumps_plan(plan, str(path) != "-" and _is_yaml(path)))
+
+
+# --- reading --------------------------------------------------------------------------------
+
+def _num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _pose_in(raw: Any, what: str, file: str, problems: list[Problem], obj: str | None = None) -> Pose | None:
+    if not isinstance(raw, Mapping):
+        problems.append(Problem(file, None, f"{what} is {_show(raw)}, expected {{x, y, z, yaw}}", None, obj))
+        return None
+    vals = {}
+    for k in ("x", "y", "z", "yaw"):
+        v = raw.get(k, 0.0 if k == "yaw" else None)
+        if not _num(v):
+            problems.append(Problem(file, None, f"{what}.{k} {_show(v)} is not a finite number", None, obj))
+        else:
+            vals[k] = float(v)
+    return Pose(**vals) if len(vals) == 4 else None
+
+
+def _scene_in(raw: Any, key: str, file: str, problems: list[Problem]) -> Any:
+    if not isinstance(raw, Mapping):
+        problems.append(Problem(file, None, f"{key} is missing or not a scene object (docs/format.md)"))
+        return None
+    try:
+        return parse_scenes([json.dumps(raw, default=str)], file)[0]
+    except SceneFileError as e:
+        problems.extend(Problem(file, None, f"{key}: {p.message}", p.scene, p.object) for p in e.problems)
+        return None
+
+
+def _robot_in(raw: Any, desk, file: str, problems: list[Problem]):
+    """The robot profile a v2 file names (with its arms' mounts), or ``None``."""
+    if raw is None:
+        return None
+    if not isinstance(raw, Mapping) or not isinstance(raw.get("arms"), list):
+        problems.append(Problem(file, None, f"robot is {_show(raw)}, expected null or {{name, arms: [...]}}"))
+        return None
+    mounts = []
+    for i, a in enumerate(raw["arms"]):
+        p = _pose_in(a.get("base") if isinstance(a, Mapping) else None, f"robot.arms[{i}].base", file, problems)
+        mounts.append(p)
+    if any(m is None for m in mounts):
+        return None
+    try:
+        return robot_profile(str(raw.get("name")), desk, mounts)
+    except ValueError as e:
+        problems.append(Problem(file, None, f"robot: {e}"))
+        return None
+
+
+def plan_from_dict(raw: Any, file: str = "<plan>") -> Plan:
+    """Validate a plan mapping (version 1 or 2) whole and return the :class:`Plan` (desk-frame poses).
+
+    Checks the schema, the two scenes, that the goal is reachable, that the
+    ``objects`` table agrees with the current scene, and replays every step.
+    Raises :class:`PlanError` listing every problem.
+    """
+    problems: list[Problem] = []
+    if not isinstance(raw, Mapping):
+        raise PlanError([Problem(file, None, "is not a plan: expected a JSON/YAML object (docs/plan.md)")])
+    if raw.get("format") != PLAN_FORMAT:
+        problems.append(Problem(file, None, f"format {_show(raw.get('format'))} is not {PLAN_FORMAT!r}"))
+    version = raw.get("version")
+    if version not in READ_VERSIONS or isinstance(version, bool):
+        problems.append(Problem(file, None, f"version {_show(version)} is not one of "
+                                            f"{', '.join(map(str, READ_VERSIONS))}"))
+    frame = raw.get("frame")
+    desk_pose = None
+    if frame not in ("desk", "robot"):
+        problems.append(Problem(file, None, f"frame {_show(frame)} is not 'desk' or 'robot'"))
+    elif frame == "robot":
+        desk_pose = _pose_in(raw.get("desk_pose"), "desk_pose", file, problems)
+    tol = raw.get("tolerance", TOLERANCE)
+    if not (_num(tol) and tol > 0):
+        problems.append(Problem(file, None, f"tolerance {_show(tol)} is not a positive number"))
+        tol = TOLERANCE
+    current = _scene_in(raw.get("current"), "current", file, problems)
+    goal = _scene_in(raw.get("goal"), "goal", file, problems)
+    robot = _robot_in(raw.get("robot"), current.desk, file, problems) if current is not None else None
+    steps: list[PlanStep] = []
+    raw_steps = raw.get("steps")
+    if not isinstance(raw_steps, list):
+        problems.append(Problem(file, None, "steps is missing or not a list"))
+        raw_steps = []
+    for i, rs in enumerate(raw_steps):
+        what = f"steps[{i}]"
+        if not isinstance(rs, Mapping):
+            problems.append(Problem(file, None, f"{what} is not an object"))
+            continue
+        oid = rs.get("object")
+        if not isinstance(oid, str) or not oid:
+            problems.append(Problem(file, None, f"{what}.object {_show(oid)} is not an object id"))
+            continue
+        n = len(problems)
+        pick = _pose_in(rs.get("pick"), f"{what}.pick", file, problems, oid)
+        place = _pose_in(rs.get("place"), f"{what}.place", file, problems, oid)
+        appr = rs.get("approach_height")
+        if not (_num(appr) and appr > 0):
+            problems.append(Problem(file, None, f"{what}.approach_height {_show(appr)} is not a positive "
+                                                "number", None, oid))
+        kind = rs.get("kind", "goal")
+        if kind not in ("goal", "buffer"):
+            problems.append(Problem(file, None, f"{what}.kind {_show(kind)} is not 'goal' or 'buffer'", None, oid))
+        for key, v1 in (("pick_pose", pick), ("place_pose", place)):
+            rec = rs.get(key)
+            if v1 is None or rec is None:
+                continue
+            pos = rec.get("position") if isinstance(rec, Mapping) else None
+            if not (isinstance(pos, list) and len(pos) == 3 and all(_num(c) for c in pos)):
+                problems.append(Problem(file, None, f"{what}.{key}.position {_show(pos)} is not [x, y, z]", None, oid))
+            elif max(abs(a - b) for a, b in zip(pos, (v1.x, v1.y, v1.z))) > 1e-5:
+                problems.append(Problem(file, None, f"{what}.{key}.position {_show(pos)} disagrees with "
+                                                    f"{what}.{key[:-5]} ({v1.x:g}, {v1.y:g}, {v1.z:g})", None, oid))
+        if len(problems) > n:
+            continue
+        if desk_pose is not None:
+            pick, place = base_to_desk(pick, desk_pose), base_to_desk(place, desk_pose)
+        steps.append(PlanStep(oid, pick, place, float(appr), kind))
+    if problems or current is None or goal is None:
+        raise PlanError(problems)
+    problems.extend(goal_problems(current, goal, (f"{file} current", f"{file} goal")))
+    table = raw.get("objects", [])
+    if not isinstance(table, list):
+        problems.append(Problem(file, None, "objects is not a list of objects"))
+        table = []
+    cur = {o.id: o for o in current.objects}
+    for i, ro in enumerate(table):
+        oid = ro.get("id") if isinstance(ro, Mapping) else None
+        if oid not in cur:
+            problems.append(Problem(file, None, f"objects[{i}] id {_show(oid)} is not in the current scene"))
+            continue
+        o = cur[oid]
+        x0, y0, x1, y1 = bounds(o)
+        want = {"w": x1 - x0, "d": y1 - y0, "h": height(o), "mass": mass(o)}
+        for k, v in want.items():
+            if k in ro and not (_num(ro[k]) and abs(ro[k] - v) <= 1e-6):
+                problems.append(Problem(file, None, f"objects[{i}].{k} {_show(ro[k])} disagrees with the "
+                                                    f"current scene ({v:g})", None, oid))
+    if not problems:
+        problems.extend(step_problems(current, goal, steps, tol, file))
+    if problems:
+        raise PlanError(problems)
+    moved = {s.object for s in steps}
+    return Plan(current, goal, tuple(steps), float(tol), desk_pose,
+                tuple(o for o in current.ids if o not in moved), robot)
+
+
+def _yaml_loader():
+    """A safe YAML loader that keeps timestamps as text and refuses aliases (no expansion bombs)."""
+    import yaml
+
+    class PlanLoader(yaml.SafeLoader):
+        def compose_node(self, parent, index):
+            if self.check_event(yaml.AliasEvent):
+                ev = self.peek_event()
+                raise yaml.composer.ComposerError(None, None, f"alias *{ev.anchor} is not allowed in a plan file "
+                                                              "(write the value out)", ev.start_mark)
+            return super().compose_node(parent, index)
+
+    # dates stay strings: a plan has none, and a stray one must be reported, not crash the reader
+    PlanLoader.yaml_implicit_resolvers = {
+        k: [(tag, rx) for tag, rx in v if tag != "tag:yaml.org,2002:timestamp"]
+        for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+    return PlanLoader
+
+
+def loads_plan_text(text: str, name: str, yaml_format: bool) -> Any:
+    """Parse a plan file's text (JSON or YAML) into plain data; :class:`PlanError` with the line on bad syntax."""
+    if yaml_format:
+        import yaml
+
+        try:
+            return yaml.load(text, Loader=_yaml_loader())  # noqa: S506 - a SafeLoader subclass
+        except yaml.YAMLError as e:
+            mark = getattr(e, "problem_mark", None)
+            raise PlanError([Problem(name, mark.line + 1 if mark else None, f"not valid YAML ({e})")]) from None
+        except RecursionError:
+            raise PlanError([Problem(name, None, "YAML nested too deeply for a plan")]) from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise PlanError([Problem(name, e.lineno, f"not valid JSON ({e.msg} at column {e.colno})")]) from None
+    except RecursionError:
+        raise PlanError([Problem(name, None, "JSON nested too deeply for a plan")]) from None
+
+
+def read_plan(path: str | os.PathLike) -> Plan:
+    """Read and validate a plan file (JSON, or YAML for ``.yaml``/``.yml``); raises :class:`PlanError`."""
+    name = str(path)
+    try:
+        size = Path(path).stat().st_size
+        if size > MAX_BYTES:
+            raise PlanError([Problem(name, None, f"is {size} bytes, more than a plan file's {MAX_BYTES}")])
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise PlanError([Problem(name, None, "file not found")]) from None
+    except (UnicodeDecodeError, IsADirectoryError) as e:
+        raise PlanError([Problem(name, None, f"cannot read a plan file ({e.__class__.__name__})")]) from None
+    return plan_from_dict(loads_plan_text(text, name, _is_yaml(path)), name)

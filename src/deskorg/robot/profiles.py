@@ -1,0 +1,246 @@
+"""Robot profiles: where an arm is mounted, how far it reaches, what its gripper can hold, and how objects
+are grasped and modelled for collision checking.
+
+A profile is plain data; the checks here are geometric and need no physics engine:
+
+* **reach**: a top-down grasp at tool-centre point (TCP) ``p`` is reachable when the horizontal
+  distance from the arm's base axis to ``p`` lies in ``[min_reach, reach]`` and ``p`` is at most
+  ``max_height`` above the base.  The Panda's numbers are measured with its MuJoCo model and mink IK
+  (``tests/robot/test_arm.py`` re-checks them: every pose called reachable solves to <= 1 mm);
+* **graspable**: the object's narrower side across the grasp axis fits the gripper's stroke with
+  ``grasp_margin`` to spare, its top is high enough for the finger pads, and it is not too heavy;
+* **finger clearance**: no neighbour comes within ``finger_clearance`` of the object along the grasp
+  axis, where the fingers go down beside it.
+
+Objects are modelled as the collision primitive a MoveIt planning scene takes (:func:`primitive`):
+a box on the footprint's minimum-area rectangle (so a rotated polygon keeps its yaw), or a cylinder,
+upright when its footprint is round and lying along its long side otherwise (a marker on the desk).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Sequence
+
+from ..core.domain import DeskObject, Desk
+from ..core.geometry import centre, footprint
+from .poses import Pose, wrap_angle
+
+#: default object height (m) and mass (kg) when a scene gives none
+DEFAULT_HEIGHT = 0.05
+DEFAULT_MASS = 0.1
+
+
+def height(o: DeskObject) -> float:
+    """The object's height (m), or :data:`DEFAULT_HEIGHT`."""
+    return float(o.h) if o.h is not None else DEFAULT_HEIGHT
+
+
+def mass(o: DeskObject) -> float:
+    """The object's mass (kg), or :data:`DEFAULT_MASS`."""
+    return float(o.mass) if o.mass is not None else DEFAULT_MASS
+
+
+@dataclass(frozen=True)
+class Arm:
+    """One arm: its name, its base TF frame, and the base's pose in the desk frame (yaw: where it faces)."""
+
+    name: str
+    frame_id: str
+    base: Pose
+
+
+@dataclass(frozen=True)
+class RobotProfile:
+    """A named robot: its arms and the limits every step is checked against (metres, newtons, kg)."""
+
+    name: str
+    arms: tuple[Arm, ...]
+    reach: float
+    min_reach: float
+    max_height: float
+    stroke: float
+    force: float
+    payload: float
+    grasp_margin: float = 0.005
+    finger_clearance: float = 0.02
+    #: the finger pads span this far below the TCP (m); a top-down grasp holds the object this deep
+    pad_depth: float = 0.043
+    #: the TCP goes this far below the object's top (m), and never closer than ``min_tcp_z`` to its bottom
+    grasp_depth: float = 0.025
+    min_tcp_z: float = 0.046
+
+    def with_mount(self, bases: Sequence[Pose]) -> "RobotProfile":
+        """The profile with its arms' bases moved (one pose per arm, desk frame)."""
+        if len(bases) != len(self.arms):
+            raise ValueError(f"robot {self.name} has {len(self.arms)} arm(s); got {len(bases)} mount pose(s)")
+        return replace(self, arms=tuple(replace(a, base=b) for a, b in zip(self.arms, bases)))
+
+
+#: the arm's base stands this far (m) beyond the desk's edge, its base at desk-top height
+MOUNT_OFFSET = 0.10
+
+
+def _panda(name: str, arms: tuple[Arm, ...]) -> RobotProfile:
+    # Franka Emika Panda: 855 mm nominal reach; a top-down TCP at desk height reaches less (measured with
+    # the gymnasium-robotics MJCF and mink, see tests/robot/test_arm.py).  Franka Hand: 80 mm stroke,
+    # 70 N continuous grip force, 3 kg payload.
+    return RobotProfile(name, arms, reach=0.72, min_reach=0.30, max_height=0.45, stroke=0.08, force=70.0,
+                        payload=3.0)
+
+
+def default_mounts(name: str, desk: Desk) -> tuple[Pose, ...]:
+    """The documented default base poses (desk frame) of robot ``name`` at ``desk``: ``panda`` at the middle
+    of the near edge facing the desk; ``panda-pair`` that arm plus one at the middle of the far edge facing it."""
+    near = Pose(0.0, -desk.depth / 2 - MOUNT_OFFSET, 0.0, math.pi / 2)
+    far = Pose(0.0, desk.depth / 2 + MOUNT_OFFSET, 0.0, -math.pi / 2)
+    return (near,) if name == "panda" else (near, far)
+
+
+ROBOTS = ("panda", "panda-pair", "ideal")
+
+
+def robot_profile(name: str, desk: Desk, mounts: Sequence[Pose] | None = None) -> RobotProfile:
+    """The profile of robot ``name`` (one of :data:`ROBOTS` but ``ideal``) at ``desk``, with its default
+    mounts or ``mounts``."""
+    if name == "panda":
+        prof = _panda(name, (Arm("panda", "panda_link0", default_mounts(name, desk)[0]),))
+    elif name == "panda-pair":
+        near, far = default_mounts(name, desk)
+        prof = _panda(name, (Arm("left", "left_panda_link0", near), Arm("right", "right_panda_link0", far)))
+    else:
+        raise ValueError(f"unknown robot {name!r}; expected one of {', '.join(r for r in ROBOTS if r != 'ideal')}")
+    return prof.with_mount(mounts) if mounts is not None else prof
+
+
+# --- object geometry ------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Primitive:
+    """A MoveIt ``SolidPrimitive`` for an object: ``type`` box (``dimensions`` = x, y, z sizes) or cylinder
+    (``dimensions`` = height, radius, its axis along ``axis``: ``z`` upright, ``x`` lying along the yaw).
+
+    ``x, y`` is the centre of the footprint's minimum-area rectangle and ``yaw`` that rectangle's long side's
+    direction (desk frame); ``length, width`` its sides (length >= width); ``hollow`` marks an open
+    container (a cup), modelled as a thin-walled shell in the simulator."""
+
+    type: str
+    dimensions: tuple[float, ...]
+    axis: str
+    x: float
+    y: float
+    yaw: float
+    length: float
+    width: float
+    height: float
+    hollow: bool = False
+
+
+def min_rect(o: DeskObject) -> tuple[float, float, float, float, float]:
+    """``(cx, cy, length, width, yaw)`` of the footprint's minimum-area rectangle (length along yaw)."""
+    if o.polygon is None:
+        x, y = centre(o)
+        w, d = float(o.w), float(o.d)
+        return (x, y, w, d, 0.0) if w >= d else (x, y, d, w, math.pi / 2)
+    rect = footprint(o).minimum_rotated_rectangle
+    pts = list(rect.exterior.coords)[:4]
+    e1 = (pts[1][0] - pts[0][0], pts[1][1] - pts[0][1])
+    e2 = (pts[2][0] - pts[1][0], pts[2][1] - pts[1][1])
+    l1, l2 = math.hypot(*e1), math.hypot(*e2)
+    long_e, length, width = (e1, l1, l2) if l1 >= l2 else (e2, l2, l1)
+    yaw = math.atan2(long_e[1], long_e[0])
+    # a rectangle's direction is defined up to pi: keep yaw in (-pi/2, pi/2]
+    if yaw <= -math.pi / 2:
+        yaw += math.pi
+    elif yaw > math.pi / 2:
+        yaw -= math.pi
+    c = rect.centroid
+    return float(c.x), float(c.y), length, width, yaw
+
+
+def primitive(o: DeskObject) -> Primitive:
+    """The collision primitive of a placed object (see :class:`Primitive`)."""
+    cx, cy, length, width, yaw = min_rect(o)
+    h = height(o)
+    hollow = bool(o.extra.get("container"))
+    if o.shape == "cylinder":
+        if length - width <= 0.1 * length:  # round footprint: an upright cylinder
+            r = (length + width) / 4
+            return Primitive("cylinder", (h, r), "z", cx, cy, 0.0, 2 * r, 2 * r, h, hollow)
+        # lying along its long side: radius from the footprint's width (its height should agree)
+        return Primitive("cylinder", (length, width / 2), "x", cx, cy, yaw, length, width, width, False)
+    return Primitive("box", (length, width, h), "z", cx, cy, yaw, length, width, h, hollow)
+
+
+# --- grasps and verdicts --------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Grasp:
+    """A top-down grasp: fingers close along ``axis_yaw`` (desk frame) on an object ``width`` wide, opened
+    to ``opening`` beforehand; the TCP goes ``tcp_height`` above the object's bottom."""
+
+    axis_yaw: float
+    width: float
+    opening: float
+    tcp_height: float
+
+
+def grasp_for(o: DeskObject, prof: RobotProfile) -> Grasp:
+    """The grasp across the object's narrower side (the only one a parallel gripper has a chance on)."""
+    p = primitive(o)
+    axis = wrap_angle(p.yaw + math.pi / 2)  # across the long side
+    opening = min(prof.stroke, p.width + 2 * prof.finger_clearance)
+    return Grasp(axis, p.width, opening, max(prof.min_tcp_z, p.height - prof.grasp_depth))
+
+
+def grasp_problem(o: DeskObject, prof: RobotProfile) -> str | None:
+    """Why the gripper cannot hold ``o`` (``None`` when it can)."""
+    g = grasp_for(o, prof)
+    if g.width > prof.stroke - 2 * prof.grasp_margin:
+        return (f"too_wide: {g.width * 1000:.0f} mm across its narrower side, the {prof.name} gripper opens "
+                f"{prof.stroke * 1000:.0f} mm (needs {prof.grasp_margin * 1000:.0f} mm to spare each side)")
+    h = primitive(o).height
+    # the pads reach pad_depth below a TCP held at least min_tcp_z above the desk: they must meet the object
+    need = prof.min_tcp_z - prof.pad_depth + 0.005
+    if h < need:
+        return f"too_flat: {h * 1000:.0f} mm tall, the finger pads need {need * 1000:.0f} mm"
+    # a friction grasp: two pads with friction ~0.6 must carry the weight with a safety factor of 2
+    if mass(o) * 9.81 * 2 > 2 * 0.6 * prof.force or mass(o) > prof.payload:
+        return f"too_heavy: {mass(o):.2f} kg for a {prof.force:g} N friction grasp"
+    return None
+
+
+def reaches(arm: Arm, prof: RobotProfile, x: float, y: float, z: float) -> bool:
+    """Whether ``arm`` reaches a top-down TCP at desk-frame ``(x, y, z)``."""
+    r = math.hypot(x - arm.base.x, y - arm.base.y)
+    return prof.min_reach <= r <= prof.reach and z - arm.base.z <= prof.max_height
+
+
+def finger_blockers(o: DeskObject, at: tuple[float, float], others: Sequence[DeskObject],
+                    prof: RobotProfile) -> list[str]:
+    """Ids of ``others`` whose footprint comes within ``finger_clearance`` of ``o`` (centred at ``at``) on either
+    side along its grasp axis: where the fingers go down."""
+    from shapely import affinity
+    from shapely.geometry import box as sbox
+
+    p = primitive(o)
+    g = grasp_for(o, prof)
+    # the fingers' swept zone: the object's extent across the axis (its length, the pads are narrower),
+    # and beyond each side of it along the axis by finger_clearance
+    half_along = g.width / 2 + prof.finger_clearance
+    half_across = min(p.length / 2, 0.02)
+    zone = sbox(-half_across, -half_along, half_across, half_along)  # local: x along the long side
+    zone = affinity.rotate(zone, p.yaw, origin=(0, 0), use_radians=True)
+    zone = affinity.translate(zone, at[0], at[1])
+    body = footprint(o.moved(*at)) if o.placed else None
+    out = []
+    for b in others:
+        if b.id == o.id:
+            continue
+        fb = footprint(b)
+        if body is not None and fb.intersection(body).area > 1e-9:
+            continue  # what it stands IN (its container) or on is not a finger obstacle
+        if fb.intersects(zone):
+            out.append(b.id)
+    return out
