@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
 
 import click
 from rich.progress import (
@@ -19,6 +23,7 @@ from ..core.scenefile import read_scenes
 from ..robot.planfile import read_plan, write_plan
 from ..robot.planner import make_plan
 from ..robot.poses import parse_pose
+from ..robot.profiles import robot_profile
 from . import main
 from ._common import err_console, friendly_errors, info, seed_option
 
@@ -49,9 +54,14 @@ def _pick_scene(scenes: list[Scene], scene_id: str | None, path: str) -> Scene:
               help="An object within this distance (m) of its goal is left alone.")
 @click.option("--approach", default=0.10, show_default=True, type=click.FloatRange(min=0, min_open=True),
               help="Lift above pick and place poses (m); raised where needed to clear the tallest object.")
+@click.option("--robot", "robot_name", default=None, type=click.Choice(["panda", "panda-pair"]),
+              help="Check every step for this robot (reach, grasp, finger clearance) and refuse a plan it cannot "
+                   "execute; adds grasp poses and verdicts to the file.")
+@click.option("--mount", "mounts", multiple=True, metavar="x,y,z,yaw",
+              help="An arm's base pose in the desk frame (m, rad), once per arm; default: docs/plan.md.")
 @friendly_errors
 def plan_cmd(current_path: str, goal_path: str, scene_id: str | None, output: str, desk_pose: str | None,
-             tolerance: float, approach: float) -> None:
+             tolerance: float, approach: float, robot_name: str | None, mounts: tuple[str, ...]) -> None:
     """Plan the pick-and-place steps that take the CURRENT desk to the GOAL (docs/plan.md).
 
     \b
@@ -61,13 +71,44 @@ def plan_cmd(current_path: str, goal_path: str, scene_id: str | None, output: st
     pose = parse_pose(desk_pose) if desk_pose is not None else None
     current = _pick_scene(read_scenes(current_path), scene_id, current_path)
     goal = _pick_scene(read_scenes(goal_path), scene_id if scene_id is not None else None, goal_path)
+    robot = None
+    if mounts and robot_name is None:
+        raise ValueError("--mount needs --robot")
+    if robot_name is not None:
+        bases = [parse_pose(m, "--mount") for m in mounts] or None
+        robot = robot_profile(robot_name, current.desk, bases)
     plan = make_plan(current, goal, tolerance=tolerance, approach_height=approach, desk_pose=pose,
-                     where=(current_path, goal_path))
+                     where=(current_path, goal_path), robot=robot)
     write_plan(plan, output)
     n_buf = sum(s.kind == "buffer" for s in plan.steps)
     if output != "-":
+        checked = f", every step feasible for {robot.name}" if robot is not None else ""
         info(f"planned {len(plan.steps)} steps ({n_buf} via a buffer spot, {len(plan.unchanged)} objects left "
-             f"alone) -> {output}")
+             f"alone{checked}) -> {output}")
+
+
+def staging_dir(target: str) -> str:
+    """A fresh hidden folder beside ``target`` to write into before swapping it in whole."""
+    parent = Path(target).resolve().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    return tempfile.mkdtemp(prefix=f".{Path(target).name}.", dir=parent)
+
+
+def discard_staging(path) -> None:
+    shutil.rmtree(path, ignore_errors=True)
+
+
+def swap_in(staged, target: str) -> None:
+    """Replace ``target`` (a folder, or nothing) by the staged folder in one rename; the old one is removed
+    only after the new one is in place."""
+    t = Path(target)
+    old = None
+    if t.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{t.name}.old.", dir=t.resolve().parent))
+        os.replace(t, old / t.name)
+    os.replace(staged, t)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
 
 
 @main.command("simulate-robot")
@@ -80,18 +121,23 @@ def plan_cmd(current_path: str, goal_path: str, scene_id: str | None, output: st
 @click.option("--fps", default=10, show_default=True, type=click.IntRange(1, 60), help="Frames per simulated second.")
 @click.option("--size", default="480x320", show_default=True, metavar="WxH", help="Frame size in pixels.")
 @click.option("--place-noise", default=0.0, show_default=True, type=click.FloatRange(min=0),
-              help="Model an imprecise arm: each set-down lands off by this standard deviation (m) per axis.")
+              help="Ideal gripper only: each set-down lands off by this standard deviation (m) per axis.")
+@click.option("--robot", "robot_name", default=None, type=click.Choice(["panda", "panda-pair", "ideal"]),
+              help="Who executes the plan: a simulated Panda (or two), or the ideal mocap gripper (fast logic "
+                   "check). Default: the plan's robot, else ideal.")
 @seed_option
 @friendly_errors
 def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None, report_path: str | None,
-                       fps: int, size: str, place_noise: float, seed: int) -> None:
+                       fps: int, size: str, place_noise: float, robot_name: str | None, seed: int) -> None:
     """Execute PLAN.json in a MuJoCo physics scene and report where every object ended up.
 
     The plan is validated whole first; a bad plan is refused before anything is simulated.
-    Exit status 1 when an object ends more than 2 cm from its goal or the goal relations do not hold.
+    Exit status 1 when an object ends more than 2 cm from its goal, the goal relations do not hold, or
+    (with an arm) a step's outcome is not ok.
 
     \b
     deskorg simulate-robot plan.json --frames frames/ --report report.json
+    deskorg simulate-robot plan.json --robot panda --video run.mp4
     """
     if video and frames_dir:
         raise ValueError("give --video or --frames, not both")
@@ -102,31 +148,50 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
     plan = read_plan(plan_path)
     from ..robot.sim import FrameWriter, VideoWriter, gl_backend, simulate_plan
 
+    if robot_name is None:
+        robot = plan.robot
+    elif robot_name == "ideal":
+        robot = None
+    elif plan.robot is not None and plan.robot.name == robot_name:
+        robot = plan.robot  # keep the plan's mounts
+    else:
+        robot = robot_profile(robot_name, plan.current.desk)
+    if robot is not None and place_noise:
+        raise ValueError("--place-noise models the ideal gripper; the simulated arm has its own errors")
+
     sink, video_fps = None, fps
     if video or frames_dir:
         if gl_backend() is None:
             info("no MuJoCo GL backend works here (try MUJOCO_GL=egl or osmesa): drawing one top-down frame "
                  "per step with deskorg.render instead")
             video_fps = 1
-        sink = VideoWriter(video, video_fps) if video else FrameWriter(frames_dir)
+        sink = VideoWriter(video, video_fps) if video else FrameWriter(staging_dir(frames_dir))
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     try:
         with Progress(*columns, console=err_console, transient=True, disable=not err_console.is_terminal) as bar:
             task = bar.add_task("simulating steps", total=len(plan.steps))
             result = simulate_plan(plan, fps=fps if sink else 0, size=(width, height), place_noise=place_noise,
                                    random_state=seed, on_step=lambda done, total: bar.update(task, completed=done),
-                                   on_frame=sink)
+                                   on_frame=sink, robot=robot)
     except BaseException:
         if isinstance(sink, VideoWriter):
             sink.abort()
+        elif isinstance(sink, FrameWriter):
+            discard_staging(sink.directory)
         raise
     if isinstance(sink, VideoWriter):
         sink.close()
+    elif isinstance(sink, FrameWriter):
+        swap_in(sink.directory, frames_dir)
     if sink is not None:
         info(f"wrote {result.n_frames} frames ({result.renderer}) -> {video or frames_dir}")
     report = result.report()
     if report_path:
         atomic_write_text(report_path, json.dumps(report, indent=2) + "\n")
+    for st in report["step_outcomes"]:
+        extra = f", slip {st['slip_m'] * 1000:.1f} mm" if st["slip_m"] is not None else ""
+        info(f"  step {st['step']:>2} {st['object']:>12} ({st['arm'] or '-'}): {st['outcome']}{extra}"
+             + (f" ({st['detail']})" if st["detail"] else ""))
     for o in report["objects"]:
         info(f"  {o['id']:>12}: error {o['error_m'] * 1000:.2f} mm, tilt {o['tilt_deg']:.1f} deg")
     rel = "match" if report["relations_match"] else "DO NOT match: " + "; ".join(report["mismatches"][:5])

@@ -83,10 +83,11 @@ MOUNT_OFFSET = 0.10
 
 
 def _panda(name: str, arms: tuple[Arm, ...]) -> RobotProfile:
-    # Franka Emika Panda: 855 mm nominal reach; a top-down TCP at desk height reaches less (measured with
-    # the gymnasium-robotics MJCF and mink, see tests/robot/test_arm.py).  Franka Hand: 80 mm stroke,
+    # Franka Emika Panda: 855 mm nominal reach.  Measured with the gymnasium-robotics MJCF and mink (descending
+    # from 0.3 m): top-down TCPs at 0.046-0.2 m solve to < 0.5 mm from 0.26 to 0.78 m out at every bearing
+    # tried; reach and min_reach keep 4 cm inside that (tests/robot/test_arm.py re-checks the edges).  Franka Hand: 80 mm stroke,
     # 70 N continuous grip force, 3 kg payload.
-    return RobotProfile(name, arms, reach=0.72, min_reach=0.30, max_height=0.45, stroke=0.08, force=70.0,
+    return RobotProfile(name, arms, reach=0.74, min_reach=0.30, max_height=0.45, stroke=0.08, force=70.0,
                         payload=3.0)
 
 

@@ -36,7 +36,7 @@ from ..core.domain import Scene
 from ..core.files import atomic_write_bytes
 from ..core.geometry import bounds, centre
 from .planner import Plan, resting_heights
-from .profiles import height, mass
+from .profiles import RobotProfile, height, mass
 
 #: the study's demonstration criterion: every object within 2 cm of its goal
 ERROR_LIMIT = 0.02
@@ -71,6 +71,9 @@ class SimResult:
     renderer: str = "none"
     limit: float = ERROR_LIMIT
     n_frames: int = 0
+    robot: str = "ideal"
+    step_outcomes: list = field(default_factory=list)
+    wall_time: float = 0.0
 
     @property
     def max_error(self) -> float:
@@ -80,7 +83,8 @@ class SimResult:
     def ok(self) -> bool:
         """Every goal object within ``limit`` of its goal, upright, and the goal relations exact."""
         return (self.max_error <= self.limit and self.relations_match
-                and all(t <= TILT_LIMIT for oid, t in self.tilt_deg.items() if oid in self.errors))
+                and all(t <= TILT_LIMIT for oid, t in self.tilt_deg.items() if oid in self.errors)
+                and all(s.outcome == "ok" for s in self.step_outcomes))
 
     def final_scene(self) -> Scene:
         """The goal scene with every object at its simulated position (relations recomputed)."""
@@ -96,7 +100,8 @@ class SimResult:
         return {"objects": objs, "relations_match": self.relations_match, "mismatches": self.mismatches,
                 "max_error_m": round(self.max_error, 6), "error_limit_m": self.limit, "ok": self.ok,
                 "steps": len(self.plan.steps), "sim_time_s": round(self.sim_time, 3), "renderer": self.renderer,
-                "frames": self.n_frames}
+                "frames": self.n_frames, "robot": self.robot,
+                "step_outcomes": [s.to_dict() for s in self.step_outcomes]}
 
 
 def final_scene(goal: Scene, final: dict[str, tuple[float, float, float]]) -> Scene:
@@ -272,8 +277,14 @@ def gl_backend() -> str | None:
 def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), speed: float = SPEED,
                   settle: float = SETTLE, limit: float = ERROR_LIMIT, place_noise: float = 0.0,
                   random_state: int | None = 0, on_step: Callable[[int, int], None] | None = None,
-                  on_frame: Callable[[np.ndarray], None] | None = None) -> SimResult:
+                  on_frame: Callable[[np.ndarray], None] | None = None, robot: RobotProfile | None = None,
+                  friction: dict[str, float] | None = None, masses: dict[str, float] | None = None,
+                  pick_noise: float = 0.0) -> SimResult:
     """Execute ``plan`` in MuJoCo and measure the outcome (see the module docstring).
+
+    With ``robot`` (a profile, e.g. ``panda``) the plan is executed by that robot's simulated arms
+    (:mod:`deskorg.robot.arm`; ``friction``, ``masses`` and ``pick_noise`` apply there); without it by the
+    ideal mocap gripper below (the fast logic check).
 
     ``fps`` > 0 records frames at that many per simulated second (``size`` = width, height).
     ``place_noise`` > 0 models an imprecise arm: every set-down lands off its place pose by a
@@ -286,6 +297,9 @@ def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), 
         raise ValueError(f"frame size {w}x{h} is outside 16x16 .. 1280x960")
     if not (place_noise >= 0 and math.isfinite(place_noise)):
         raise ValueError(f"place_noise {place_noise!r} must be a non-negative number (metres)")
+    if robot is not None:
+        return _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, random_state, on_step,
+                             on_frame)
     rng = np.random.default_rng(random_state)
     mujoco = import_mujoco()
     if speed <= 0 or settle < 0:
@@ -365,6 +379,38 @@ def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), 
     mism = compare_relations(goal, final_scene(goal, final))
     return SimResult(plan, final, tilt, errors, not mism, mism, float(data.time), frames.frames, frames.kind, limit,
                      frames.count)
+
+
+def _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, random_state, on_step, on_frame):
+    from .arm import run_arm
+
+    holder: list[_Frames] = []
+
+    def frames(mujoco, model, data):
+        bid = {o.id: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"obj:{o.id}") for o in plan.current.objects}
+        f = _Frames(mujoco, model, data, plan, fps, size, bid, on_frame)
+        holder.append(f)
+        f.tick(force=True)
+        return f.tick
+
+    def step_done(n, total):
+        if holder and holder[0].renderer is None:
+            holder[0].tick(force=True)  # the top-down fallback draws one frame per step
+        if on_step is not None:
+            on_step(n, total)
+
+    run = run_arm(plan, robot, friction, masses, pick_noise, random_state, step_done, frames if fps > 0 else None)
+    if holder:
+        holder[0].tick(force=True)
+        holder[0].close()
+    goal = plan.goal
+    errors = {o.id: math.hypot(run.final[o.id][0] - centre(o)[0], run.final[o.id][1] - centre(o)[1])
+              for o in goal.objects}
+    mism = compare_relations(goal, final_scene(goal, run.final))
+    f = holder[0] if holder else None
+    return SimResult(plan, run.final, run.tilt_deg, errors, not mism, mism, run.sim_time,
+                     f.frames if f else [], f.kind if f else "none", limit, f.count if f else 0, robot.name,
+                     run.steps, run.wall_time)
 
 
 class FrameWriter:

@@ -1,0 +1,412 @@
+"""Execute a plan with a simulated Franka Panda arm in MuJoCo: IK control, finger-contact grasps, outcomes.
+
+The Panda is the MJCF (meshes, joints, position servos, finger actuators) that
+the ``gymnasium-robotics`` package ships (Apache-2.0, its ``kitchen_franka``
+assets), read from the installed package at run time.  Each arm stands at its
+profile's mount, gravity-compensated; every control tick (:data:`CTRL_DT`) a
+``mink`` differential-IK solve on a kinematic copy of that arm turns the next
+tool-centre waypoint into joint targets for the servos.  Objects are free rigid
+bodies with their real shapes (:func:`deskorg.robot.profiles.primitive`: rotated
+boxes, upright or lying cylinders, thin-walled cups for containers) and are held
+only by finger contact and friction: no weld, no mocap object.
+
+Per step the outcome is one of ``ok``, ``unreachable`` (no arm reaches, or IK
+misses a waypoint by > 1 mm), ``too_wide``/``too_flat``/``too_heavy`` (the gripper
+cannot hold it; not attempted), ``missed`` (the fingers closed on nothing),
+``dropped`` (lost on the way), ``slipped`` (moved > 5 mm in the hand, or set down
+> 2 cm off), ``knocked`` (a neighbour moved > 5 mm).
+
+mujoco and mink are imported only inside functions here.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import re
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..core.geometry import centre
+from .planner import Plan
+from .profiles import Arm, RobotProfile, grasp_for, grasp_problem, height, mass, primitive, reaches
+
+#: control period (s): one IK solve and one servo target per tick
+CTRL_DT = 0.01
+#: IK iterations per tick
+IK_ITERS = 3
+#: tool speeds (m/s): carrying, and the last stretch down to a grasp or a set-down
+SPEED = 0.4
+SLOW = 0.12
+#: how long the fingers take to close and to open (s)
+CLOSE_TIME = 0.35
+OPEN_TIME = 0.25
+#: a waypoint counts as reached within this (m); IK worse than IK_LIMIT at rest is "unreachable"
+REACHED = 0.002
+IK_LIMIT = 0.001
+KNOCK_LIMIT = 0.005
+SLIP_LIMIT = 0.005
+PLACE_LIMIT = 0.02
+HOME = (0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785)
+_TCP = "end_effector"
+
+
+def panda_assets() -> Path:
+    """The folder of the Franka Panda MJCF in the installed ``gymnasium-robotics`` (found without importing it:
+    the package registers dozens of environments on import)."""
+    spec = importlib.util.find_spec("gymnasium_robotics")
+    if spec is None or not spec.submodule_search_locations:
+        raise RuntimeError("--robot panda needs the Panda model from gymnasium-robotics: pip install 'deskorg[robot]'")
+    d = Path(list(spec.submodule_search_locations)[0]) / "envs" / "assets" / "kitchen_franka" / "franka_assets"
+    if not (d / "chain.xml").exists():
+        raise RuntimeError(f"no Panda model at {d} (gymnasium-robotics changed its layout?)")
+    return d
+
+
+def _include(d: Path, name: str) -> str:
+    t = (d / name).read_text(encoding="utf-8")
+    t = re.sub(r"<!--.*?-->", "", t, flags=re.S)
+    # the kitchen's per-actuator user data and its size block clash when two arms are attached
+    t = re.sub(r'\suser="[^"]*"', "", t)
+    t = re.sub(r"<size[^>]*/>", "", t)
+    return t.replace("<mujocoinclude>", "").replace("</mujocoinclude>", "")
+
+
+def panda_xml() -> str:
+    """One Panda as a standalone MJCF string (meshes by absolute path)."""
+    d = panda_assets()
+    assets = _include(d, "assets.xml").replace('meshdir="franka_assets/meshes"', f'meshdir="{d / "meshes"}"')
+    return (f'<mujoco model="panda">{assets}<worldbody>{_include(d, "chain.xml")}</worldbody>'
+            f'{_include(d, "actuator.xml")}</mujoco>')
+
+
+def _quat_wxyz(yaw: float) -> list[float]:
+    return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+
+
+def _object_geoms(body, o, friction: float, mujoco, hollow_ok: bool) -> None:
+    """Add the object's geoms to ``body`` (its frame at the object's primitive centre, yaw applied)."""
+    p = primitive(o)
+    m = mass(o)
+    fr = [friction, 0.01, 0.0005]
+    rgba = {"red": [0.84, 0.15, 0.16, 1], "blue": [0.12, 0.47, 0.71, 1], "black": [0.2, 0.2, 0.2, 1],
+            "green": [0.17, 0.63, 0.17, 1], "yellow": [0.95, 0.78, 0.06, 1]}.get(o.color, [0.63, 0.63, 0.63, 1])
+    G = mujoco.mjtGeom
+    if p.type == "cylinder" and p.axis == "z" and p.hollow and hollow_ok:
+        # a cup: a base and a ring of wall panels
+        h, r = p.dimensions
+        wall, n = 0.004, 16
+        body.add_geom(type=G.mjGEOM_CYLINDER, size=[r, wall / 2, 0], pos=[0, 0, -h / 2 + wall / 2],
+                      mass=m * 0.3, friction=fr, rgba=rgba, condim=4)
+        half = r * math.tan(math.pi / n) + 0.001
+        for k in range(n):
+            a = 2 * math.pi * k / n
+            body.add_geom(type=G.mjGEOM_BOX, size=[wall / 2, half, h / 2],
+                          pos=[(r - wall / 2) * math.cos(a), (r - wall / 2) * math.sin(a), 0],
+                          quat=_quat_wxyz(a), mass=m * 0.7 / n, friction=fr, rgba=rgba, condim=4)
+    elif p.type == "cylinder" and p.axis == "z":
+        h, r = p.dimensions
+        body.add_geom(type=G.mjGEOM_CYLINDER, size=[r, h / 2, 0], mass=m, friction=fr, rgba=rgba, condim=4)
+    elif p.type == "cylinder":  # lying along the body's x
+        length, r = p.dimensions
+        # condim 6 adds rolling friction: without it a released marker rolls away on the smallest push
+        body.add_geom(type=G.mjGEOM_CYLINDER, size=[r, length / 2, 0], quat=[math.cos(math.pi / 4), 0,
+                      math.sin(math.pi / 4), 0], mass=m, friction=[friction, 0.01, 0.002], rgba=rgba, condim=6)
+    else:
+        lx, ly, lz = p.dimensions
+        body.add_geom(type=G.mjGEOM_BOX, size=[lx / 2, ly / 2, lz / 2], mass=m, friction=fr, rgba=rgba, condim=4)
+
+
+@dataclass
+class StepOutcome:
+    """What happened at one step."""
+
+    step: int
+    object: str
+    arm: str | None
+    outcome: str
+    slip_m: float | None = None
+    error_m: float | None = None
+    moved_neighbours: dict[str, float] = field(default_factory=dict)
+    ik_error_m: float = 0.0
+    detail: str = ""
+
+    def to_dict(self) -> dict:
+        return {"step": self.step, "object": self.object, "arm": self.arm, "outcome": self.outcome,
+                "slip_m": None if self.slip_m is None else round(self.slip_m, 6),
+                "error_m": None if self.error_m is None else round(self.error_m, 6),
+                "knocked": {k: round(v, 6) for k, v in self.moved_neighbours.items()},
+                "ik_error_m": round(self.ik_error_m, 6), "detail": self.detail}
+
+
+class _ArmIK:
+    """mink IK on a kinematic copy of one arm standing at its mount."""
+
+    def __init__(self, mujoco, _mink, arm: Arm):
+        spec = mujoco.MjSpec.from_string(panda_xml())
+        spec.worldbody.first_body().pos = [arm.base.x, arm.base.y, arm.base.z]
+        spec.worldbody.first_body().quat = _quat_wxyz(arm.base.yaw)
+        self.model = spec.compile()
+        self.mink = _mink
+        self.cfg = _mink.Configuration(self.model)
+        q = np.zeros(self.model.nq)
+        q[:7] = HOME
+        self.cfg.update(q)
+        self.task = _mink.FrameTask(_TCP, "site", position_cost=1.0, orientation_cost=0.5)
+        self.posture = _mink.PostureTask(self.model, cost=1e-3)
+        self.posture.set_target(q)
+        self.limits = [_mink.ConfigurationLimit(self.model)]
+        self.times: list[float] = []
+
+    def tcp(self):
+        return self.cfg.get_transform_frame_to_world(_TCP, "site")
+
+    def solve(self, target) -> np.ndarray:
+        t0 = time.perf_counter()
+        self.task.set_target(target)
+        for _ in range(IK_ITERS):
+            v = self.mink.solve_ik(self.cfg, [self.task, self.posture], CTRL_DT, "daqp", damping=1e-3,
+                                   limits=self.limits)
+            self.cfg.integrate_inplace(v, CTRL_DT)
+        self.times.append(time.perf_counter() - t0)
+        return self.cfg.q[:7].copy()
+
+    def error(self, target) -> float:
+        return float(np.linalg.norm(self.tcp().translation() - target.translation()))
+
+
+def tool_target(mink, x: float, y: float, z: float, closing_yaw: float):
+    """The SE3 of a top-down TCP at (x, y, z) whose fingers close along ``closing_yaw``."""
+    zax = np.array([0.0, 0.0, -1.0])
+    yax = np.array([math.cos(closing_yaw), math.sin(closing_yaw), 0.0])
+    xax = np.cross(yax, zax)
+    rot = mink.SO3.from_matrix(np.stack([xax, yax, zax], axis=1))
+    return mink.SE3.from_rotation_and_translation(rot, np.array([x, y, z]))
+
+
+@dataclass
+class ArmRun:
+    """The arm simulation's raw result: final object poses, tilts, per-step outcomes, timings."""
+
+    final: dict[str, tuple[float, float, float]]
+    tilt_deg: dict[str, float]
+    steps: list[StepOutcome]
+    sim_time: float
+    wall_time: float
+    ik_ms: list[float]
+
+
+def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None = None,
+            masses: dict[str, float] | None = None, pick_noise: float = 0.0, random_state: int | None = 0,
+            on_step: Callable[[int, int], None] | None = None, frames=None) -> ArmRun:
+    """Execute ``plan`` with ``robot``'s arms (see the module docstring).
+
+    ``friction`` / ``masses`` override per-object values (trials draw them); ``pick_noise`` (m) offsets every
+    grasp by a Gaussian of that standard deviation per axis in the plane, drawn from ``random_state``.
+    ``frames``, when given, is called as ``frames(mujoco, model, data)`` once and then ``tick()`` per physics step.
+    """
+    from .sim import import_mujoco
+
+    mujoco = import_mujoco()
+    try:
+        import mink
+    except ImportError as e:  # pragma: no cover - depends on the install
+        raise RuntimeError("--robot panda needs mink: pip install 'deskorg[robot]'") from e
+    rng = np.random.default_rng(random_state)
+    friction = friction or {}
+    masses = masses or {}
+    desk = plan.current.desk
+    from .planner import resting_heights
+
+    z0 = resting_heights(plan.current)
+    inside_at_start = {o.id for o in plan.current.objects for b in plan.current.objects
+                       if b.id != o.id and z0[b.id] > z0[o.id] + 1e-6 and
+                       math.dist(centre(b), centre(o)) < max(o.w or 0, o.d or 0) / 2}
+    spec = mujoco.MjSpec()
+    spec.option.timestep = 0.002
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = 10
+    w = spec.worldbody
+    G = mujoco.mjtGeom
+    w.add_light(pos=[0, -desk.depth, 2.0], dir=[0, 0.4, -1], diffuse=[0.8, 0.8, 0.8])
+    w.add_geom(name="desk", type=G.mjGEOM_BOX, size=[desk.width / 2, desk.depth / 2, 0.015], pos=[0, 0, -0.015],
+               rgba=[0.95, 0.91, 0.85, 1], friction=[1.0, 0.01, 0.0005])
+    w.add_geom(type=G.mjGEOM_PLANE, size=[3, 3, 0.1], pos=[0, 0, -0.75], rgba=[0.8, 0.8, 0.8, 1])
+    for o in plan.current.objects:
+        p = primitive(o)
+        b = w.add_body(name=f"obj:{o.id}", pos=[p.x, p.y, z0[o.id]], quat=_quat_wxyz(p.yaw))
+        b.add_freejoint()
+        o2 = o if o.id not in masses else _with_mass(o, masses[o.id])
+        _object_geoms(b, o2, friction.get(o.id, 1.0), mujoco, hollow_ok=o.id not in inside_at_start)
+    arm_spec = mujoco.MjSpec.from_string(panda_xml())
+    for a in robot.arms:
+        frame = w.add_frame(pos=[a.base.x, a.base.y, a.base.z], quat=_quat_wxyz(a.base.yaw))
+        frame.attach_body(arm_spec.body("panda0_link0"), f"{a.name}/", "")
+    for b in spec.bodies:
+        if "/" in b.name:
+            b.gravcomp = 1
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    sub = max(1, int(round(CTRL_DT / model.opt.timestep)))
+    bid = {o.id: model.body(f"obj:{o.id}").id for o in plan.current.objects}
+    iks = {a.name: _ArmIK(mujoco, mink, a) for a in robot.arms}
+    qadr = {a.name: [model.joint(f"{a.name}/robot:panda0_joint{i}").qposadr[0] for i in range(1, 8)]
+            for a in robot.arms}
+    fadr = {a.name: [model.joint(f"{a.name}/robot:panda0_finger_joint{i}").qposadr[0] for i in (1, 2)]
+            for a in robot.arms}
+    act = {a.name: [model.actuator(f"{a.name}/panda0_joint{i}").id for i in range(1, 8)] for a in robot.arms}
+    fact = {a.name: [model.actuator(f"{a.name}/r_gripper_finger_joint").id,
+                     model.actuator(f"{a.name}/l_gripper_finger_joint").id] for a in robot.arms}
+    site = {a.name: model.site(f"{a.name}/{_TCP}").id for a in robot.arms}
+    for a in robot.arms:
+        data.qpos[qadr[a.name]] = HOME
+        data.ctrl[act[a.name]] = HOME
+        data.ctrl[fact[a.name]] = 0.04
+    mujoco.mj_forward(model, data)
+    tick = frames(mujoco, model, data) if frames is not None else None
+
+    def physics(n: int = 1) -> None:
+        for _ in range(n * sub):
+            mujoco.mj_step(model, data)
+            if tick is not None:
+                tick()
+
+    def tcp(arm: str) -> np.ndarray:
+        return data.site_xpos[site[arm]].copy()
+
+    def go(arm: str, p, yaw: float, speed: float, settle: bool = True) -> float:
+        """Move the TCP in a straight line to p; returns the IK error at p (kinematic copy)."""
+        ik = iks[arm]
+        start = ik.tcp()
+        target = tool_target(mink, *p, yaw)
+        n = max(1, int(math.ceil(float(np.linalg.norm(target.translation() - start.translation())) /
+                                 (speed * CTRL_DT))))
+        for i in range(1, n + 1):
+            data.ctrl[act[arm]] = ik.solve(start.interpolate(target, i / n))
+            physics()
+        for _ in range(3):  # a few more solves at the goal converge IK
+            data.ctrl[act[arm]] = ik.solve(target)
+            physics()
+        if settle:
+            for _ in range(100):
+                if np.linalg.norm(tcp(arm) - np.asarray(p)) < REACHED:
+                    break
+                physics()
+        return ik.error(target)
+
+    def fingers(arm: str, opening: float, seconds: float) -> None:
+        data.ctrl[fact[arm]] = opening / 2
+        physics(max(1, int(round(seconds / CTRL_DT))))
+
+    def where(oid: str) -> np.ndarray:
+        return data.xpos[bid[oid]].copy()
+
+    outcomes: list[StepOutcome] = []
+    physics(int(0.2 / CTRL_DT))
+    tgt = {o.id: o for o in plan.goal.objects}
+    state = {o.id: o for o in plan.current.objects}
+    t_wall = time.perf_counter()
+    for n, s in enumerate(plan.steps, start=1):
+        o = state[s.object]
+        placed = tgt[s.object].moved(s.place.x, s.place.y) if s.kind == "goal" else o.moved(s.place.x, s.place.y)
+        g = grasp_for(o, robot)
+        gp = grasp_for(placed, robot)
+        zp = s.pick.z - height(o) / 2 + g.tcp_height
+        zq = s.place.z - height(o) / 2 + g.tcp_height
+        arm = next((a.name for a in robot.arms if reaches(a, robot, s.pick.x, s.pick.y, zp)
+                    and reaches(a, robot, s.place.x, s.place.y, zq)), None)
+        bad = grasp_problem(o, robot)
+        before = {k: where(k) for k in bid if k != s.object}
+        if arm is None or bad is not None:
+            out = "unreachable" if arm is None else bad.split(":")[0]
+            outcomes.append(StepOutcome(n, s.object, arm, out, detail=bad or "no arm reaches both ends"))
+            state[s.object] = placed
+            if on_step:
+                on_step(n, len(plan.steps))
+            continue
+        travel = max(s.pick.z, s.place.z) + s.approach + height(o) / 2 + 0.05
+        dx, dy = rng.normal(0.0, pick_noise, 2) if pick_noise > 0 else (0.0, 0.0)
+        px, py = s.pick.x + dx, s.pick.y + dy
+        # fingers close along the grasp axis; of the two equivalent tool yaws take the one nearer the arm's
+        # wrist neutral so that joint 7 stays inside its range
+        yaw = _closer_yaw(g.axis_yaw, robot, arm)
+        yaw_place = _closer_yaw(gp.axis_yaw, robot, arm)
+        ik_err = 0.0
+        ik_err = max(ik_err, go(arm, (px, py, travel), yaw, SPEED))
+        fingers(arm, g.opening, OPEN_TIME)
+        ik_err = max(ik_err, go(arm, (px, py, zp), yaw, SLOW))
+        if ik_err > IK_LIMIT:
+            outcomes.append(StepOutcome(n, s.object, arm, "unreachable", ik_error_m=ik_err,
+                                        detail=f"IK misses the grasp by {ik_err * 1000:.1f} mm"))
+            go(arm, (px, py, travel), yaw, SPEED)
+            state[s.object] = placed
+            continue
+        fingers(arm, 0.0, CLOSE_TIME)
+        gap = float(sum(data.qpos[fadr[arm]]))
+        rel0 = where(s.object) - tcp(arm)
+        z_before = where(s.object)[2]
+        go(arm, (px, py, travel), yaw, SLOW, settle=False)
+        lifted = where(s.object)[2] - z_before
+        result = None
+        if gap < 0.003 or lifted < 0.5 * (travel - zp):
+            result = "missed"
+        if result is None:
+            go(arm, (s.place.x + dx, s.place.y + dy, travel), yaw_place, SPEED, settle=False)
+            ik_err = max(ik_err, go(arm, (s.place.x + dx, s.place.y + dy, zq + 0.002), yaw_place, SLOW))
+            rel1 = where(s.object) - tcp(arm)
+            slip = float(np.linalg.norm(rel1 - rel0))
+            if slip > 0.05:
+                result = "dropped"
+        else:
+            slip = None
+        fingers(arm, g.opening, OPEN_TIME)
+        go(arm, (tcp(arm)[0], tcp(arm)[1], travel), yaw_place, SPEED, settle=False)
+        physics(10)
+        final = where(s.object)
+        err = math.hypot(final[0] - s.place.x, final[1] - s.place.y)
+        moved = {k: float(math.hypot(*(where(k) - p0)[:2])) for k, p0 in before.items()}
+        knocked = {k: v for k, v in moved.items() if v > KNOCK_LIMIT}
+        if result is None:
+            if slip > SLIP_LIMIT or err > PLACE_LIMIT:
+                result = "slipped"
+            elif knocked:
+                result = "knocked"
+            elif ik_err > IK_LIMIT:
+                result = "unreachable"
+            else:
+                result = "ok"
+        outcomes.append(StepOutcome(n, s.object, arm, result, slip, err, knocked, ik_err))
+        state[s.object] = placed
+        if on_step:
+            on_step(n, len(plan.steps))
+    # park the arms and let the desk settle
+    physics(int(0.3 / CTRL_DT))
+    final = {oid: tuple(float(v) for v in data.xpos[b]) for oid, b in bid.items()}
+    tilt = {}
+    for oid, b in bid.items():
+        rot = data.xmat[b].reshape(3, 3)
+        if primitive(state[oid]).axis == "x":  # a lying cylinder may roll: its tilt is its axis off the desk plane
+            tilt[oid] = math.degrees(math.asin(min(1.0, abs(float(rot[2, 0])))))
+        else:
+            tilt[oid] = math.degrees(math.acos(max(-1.0, min(1.0, float(rot[2, 2])))))
+    ik_ms = [t * 1000 for ik in iks.values() for t in ik.times]
+    return ArmRun(final, tilt, outcomes, float(data.time), time.perf_counter() - t_wall, ik_ms)
+
+
+def _with_mass(o, m: float):
+    from dataclasses import replace
+
+    return replace(o, mass=m)
+
+
+def _closer_yaw(closing_yaw: float, robot: RobotProfile, arm: str) -> float:
+    """Of ``closing_yaw`` and ``closing_yaw + pi`` (the same grasp), the one nearer the arm's neutral wrist."""
+    base = next(a for a in robot.arms if a.name == arm).base
+    neutral = base.yaw + math.pi / 2  # at HOME the fingers close across the arm's facing direction
+    cands = [closing_yaw, closing_yaw + math.pi]
+    return min(cands, key=lambda y: abs((y - neutral + math.pi) % (2 * math.pi) - math.pi))
