@@ -229,7 +229,11 @@ def dumps_plan(plan: Plan, yaml_format: bool = False) -> str:
     if yaml_format:
         import yaml
 
-        return yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
+        class NoAliases(yaml.SafeDumper):  # the reader refuses aliases, so never write one
+            def ignore_aliases(self, data):
+                return True
+
+        return yaml.dump(data, Dumper=NoAliases, sort_keys=False, allow_unicode=True)
     return json.dumps(data, indent=2, ensure_ascii=False) + "\n"
 
 

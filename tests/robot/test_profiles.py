@@ -1,0 +1,128 @@
+"""Robot profiles: collision primitives, grasps, reach, finger clearance, and what `plan --robot` refuses."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from click.testing import CliRunner
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from deskorg.cli import main
+from deskorg.core.catalogue import instance, load_catalogue
+from deskorg.core.domain import DeskObject, Desk, Scene
+from deskorg.core.geometry import centre
+from deskorg.core.scenefile import write_scenes
+from deskorg.robot.planner import PlanError, make_plan
+from deskorg.robot.profiles import finger_blockers, grasp_problem, primitive, reaches, robot_profile
+from tests.helpers import box
+
+DESK = Desk(1.6, 0.9)
+CAT = {o.id: o for o in load_catalogue()}
+PANDA = robot_profile("panda", DESK)
+
+
+def item(name, oid, x, y):
+    return instance(CAT[name], oid, x=x, y=y)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.03, 0.3), st.floats(0.01, 0.2), st.floats(-math.pi, math.pi),
+       st.floats(-0.5, 0.5), st.floats(-0.3, 0.3))
+def test_a_rotated_rectangle_keeps_its_yaw_and_sides(length, width, yaw, x, y):
+    if length < width * 1.05:
+        length, width = width * 1.2, length / 1.2 if length / 1.2 > 0.005 else width
+    c, s = math.cos(yaw), math.sin(yaw)
+    pts = [(x + c * a - s * b, y + s * a + c * b) for a, b in
+           ((-length / 2, -width / 2), (length / 2, -width / 2), (length / 2, width / 2), (-length / 2, width / 2))]
+    o = DeskObject("r", shape="rectangle", polygon=tuple(pts), h=0.03)
+    p = primitive(o)
+    assert p.type == "box" and p.length == pytest.approx(length, abs=1e-6) and p.width == pytest.approx(width, abs=1e-6)
+    # a rectangle's direction is defined up to a half turn
+    d = (p.yaw - yaw) % math.pi
+    assert min(d, math.pi - d) < 1e-6
+    assert (p.x, p.y) == pytest.approx((x, y), abs=1e-6)
+
+
+def test_catalogue_shapes_and_what_a_panda_hand_can_hold():
+    assert primitive(item("marker-red", "m", 0, 0)).axis == "x"  # lying
+    assert primitive(item("soda-can-red", "c", 0, 0)).axis == "z"
+    assert primitive(item("pen-cup", "p", 0, 0)).hollow
+    assert grasp_problem(item("soda-can-red", "c", 0, 0), PANDA) is None
+    assert grasp_problem(item("marker-red", "m", 0, 0), PANDA) is None
+    for name in ("mug", "pen-cup", "notebook"):
+        msg = grasp_problem(item(name, "x", 0, 0), PANDA)
+        assert msg is not None and msg.startswith("too_wide"), (name, msg)
+
+
+def test_reach_is_a_ring_around_each_base():
+    base = PANDA.arms[0].base
+    assert base.y == pytest.approx(-0.55)
+    assert reaches(PANDA.arms[0], PANDA, 0.0, 0.0, 0.05)
+    assert not reaches(PANDA.arms[0], PANDA, 0.75, 0.4, 0.05)   # the far corner
+    assert not reaches(PANDA.arms[0], PANDA, 0.0, -0.4, 0.05)   # too close to the base
+    pair = robot_profile("panda-pair", DESK)
+    assert not reaches(pair.arms[0], pair, 0.3, 0.3, 0.05) and reaches(pair.arms[1], pair, 0.3, 0.3, 0.05)
+
+
+def test_finger_clearance_looks_along_the_grasp_axis_only():
+    can = item("soda-can-red", "c", 0.0, 0.0)
+    # a can 1 cm beside another: the fingers cannot go down between them (an upright can is grasped along y)
+    near = box("n", 0.0, 0.033 + 0.01 + 0.025, w=0.05, d=0.05)
+    assert finger_blockers(can, centre(can), [near], PANDA) == ["n"]
+    far = box("f", 0.0, 0.033 + 0.03 + 0.025, w=0.05, d=0.05)
+    assert finger_blockers(can, centre(can), [far], PANDA) == []
+
+
+def test_plan_with_a_robot_refuses_what_it_cannot_do_naming_the_objects():
+    cur = Scene(scene="s", desk=DESK, objects=(item("mug", "mug", 0.1, 0.0), item("soda-can-red", "can", -0.1, 0.0),
+                                               item("stapler", "st", 0.3, 0.0)))
+    goal = cur.with_objects([cur.objects[0].moved(0.1, 0.2), cur.objects[1].moved(0.75, 0.4),
+                             cur.objects[2].moved(0.3, 0.0)])
+    with pytest.raises(PlanError) as e:
+        make_plan(cur, goal, robot=PANDA)
+    msgs = [str(p) for p in e.value.problems]
+    assert any("object mug" in m and "too_wide: 90 mm" in m for m in msgs), msgs
+    assert any("object can" in m and "unreachable" in m for m in msgs), msgs
+    # the same goal without a robot is a plan
+    assert len(make_plan(cur, goal).steps) == 2
+
+
+def test_writing_tools_into_a_cup_are_refused_with_a_robot():
+    cup = item("pen-cup", "cup", 0.0, 0.1)
+    marker = item("marker-red", "mk", 0.2, 0.0)
+    cur = Scene(scene="s", desk=DESK, objects=(cup, marker))
+    upright = instance(CAT["marker-red"], "mk", x=0.0, y=0.1, w=0.02, d=0.02, h=0.13)
+    goal = Scene(scene="s", desk=DESK, objects=(cup, upright))
+    make_plan(cur, goal)  # fine without a robot
+    with pytest.raises(PlanError, match="object mk.*writing tool IN cup"):
+        make_plan(cur, goal, robot=PANDA)
+
+
+def test_buffer_spots_are_reachable_with_finger_room():
+    a, b = item("soda-can-red", "a", -0.1, 0.0), item("soda-can-blue", "b", 0.1, 0.0)
+    cur = Scene(scene="s", desk=DESK, objects=(a, b))
+    goal = cur.with_objects([a.moved(0.1, 0.0), b.moved(-0.1, 0.0)])
+    plan = make_plan(cur, goal, robot=PANDA)
+    buf = [s for s in plan.steps if s.kind == "buffer"]
+    assert len(buf) == 1 and all(s.check.feasible for s in plan.steps)
+    s = buf[0]
+    arm = PANDA.arms[0]
+    assert PANDA.min_reach <= math.hypot(s.place.x - arm.base.x, s.place.y - arm.base.y) <= PANDA.reach
+
+
+def test_cli_plan_robot_refuses_with_a_clear_message(tmp_path):
+    cur = Scene(scene="s", desk=DESK, objects=(item("notebook", "nb", 0.1, 0.0),))
+    goal = cur.with_objects([cur.objects[0].moved(-0.1, 0.1)])
+    write_scenes(tmp_path / "cur.jsonl", [cur])
+    write_scenes(tmp_path / "goal.jsonl", [goal])
+    out = tmp_path / "plan.json"
+    r = CliRunner().invoke(main, ["plan", "--current", str(tmp_path / "cur.jsonl"), "--goal",
+                                  str(tmp_path / "goal.jsonl"), "--robot", "panda", "-o", str(out)])
+    assert r.exit_code == 2, r.output
+    assert "object nb" in r.output and "too_wide: 150 mm" in r.output
+    assert not out.exists()
+    r = CliRunner().invoke(main, ["plan", "--current", str(tmp_path / "cur.jsonl"), "--goal",
+                                  str(tmp_path / "goal.jsonl"), "--robot", "panda", "--mount", "0,0,0", "-o", str(out)])
+    assert r.exit_code == 2 and "--mount" in r.output and "x,y,z,yaw" in r.output
