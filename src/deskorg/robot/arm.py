@@ -178,6 +178,25 @@ class _ArmIK:
     def error(self, target) -> float:
         return float(np.linalg.norm(self.tcp().translation() - target.translation()))
 
+    def trial(self, targets, steps: int = 40) -> float:
+        """The worst IK error at the ends of straight moves through ``targets``, solved kinematically from
+        the current solution, which is then restored (a dry run to choose between equivalent grasps)."""
+        q0 = self.cfg.q.copy()
+        times = len(self.times)
+        worst = 0.0
+        try:
+            for t in targets:
+                start = self.tcp()
+                for i in range(1, steps + 1):
+                    self.solve(start.interpolate(t, i / steps))
+                for _ in range(5):
+                    self.solve(t)
+                worst = max(worst, self.error(t))
+        finally:
+            self.cfg.update(q0)
+            del self.times[times:]
+        return worst
+
 
 def tool_target(mink, x: float, y: float, z: float, closing_yaw: float):
     """The SE3 of a top-down TCP at (x, y, z) whose fingers close along ``closing_yaw``."""
@@ -332,10 +351,19 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
         travel = max(s.pick.z, s.place.z) + s.approach + height(o) / 2 + 0.05
         dx, dy = rng.normal(0.0, pick_noise, 2) if pick_noise > 0 else (0.0, 0.0)
         px, py = s.pick.x + dx, s.pick.y + dy
-        # fingers close along the grasp axis; of the two equivalent tool yaws take the one nearer the arm's
-        # wrist neutral so that joint 7 stays inside its range
-        yaw = _closer_yaw(g.axis_yaw, robot, arm)
-        yaw_place = _closer_yaw(gp.axis_yaw, robot, arm)
+        # A top-down grasp and the same grasp turned by a half turn are equivalent; which one IK can follow
+        # depends on where the wrist is.  A kinematic dry run of the pick, then of the place, chooses.
+        ik = iks[arm]
+
+        def pick_targets(y):
+            return [tool_target(mink, px, py, travel, y), tool_target(mink, px, py, zp, y)]
+
+        def place_targets(y1, y2):
+            return pick_targets(y1) + [tool_target(mink, s.place.x + dx, s.place.y + dy, travel, y2),
+                                       tool_target(mink, s.place.x + dx, s.place.y + dy, zq, y2)]
+
+        yaw = min((g.axis_yaw, g.axis_yaw + math.pi), key=lambda y: ik.trial(pick_targets(y)))
+        yaw_place = min((gp.axis_yaw, gp.axis_yaw + math.pi), key=lambda y: ik.trial(place_targets(yaw, y)))
         ik_err = 0.0
         ik_err = max(ik_err, go(arm, (px, py, travel), yaw, SPEED))
         fingers(arm, g.opening, OPEN_TIME)
@@ -402,11 +430,3 @@ def _with_mass(o, m: float):
     from dataclasses import replace
 
     return replace(o, mass=m)
-
-
-def _closer_yaw(closing_yaw: float, robot: RobotProfile, arm: str) -> float:
-    """Of ``closing_yaw`` and ``closing_yaw + pi`` (the same grasp), the one nearer the arm's neutral wrist."""
-    base = next(a for a in robot.arms if a.name == arm).base
-    neutral = base.yaw + math.pi / 2  # at HOME the fingers close across the arm's facing direction
-    cands = [closing_yaw, closing_yaw + math.pi]
-    return min(cands, key=lambda y: abs((y - neutral + math.pi) % (2 * math.pi) - math.pi))

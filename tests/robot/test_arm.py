@@ -1,0 +1,108 @@
+"""The simulated Panda: IK reaches what the profile calls reachable, a can is picked by finger friction,
+outcomes are measured, and `simulate-robot --robot panda` reports them.  Kept to one or two picks: the
+>= 200-pick trials are `python benchmarks/run.py robot`."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+from click.testing import CliRunner
+
+from deskorg.cli import main
+from deskorg.core.catalogue import instance, load_catalogue
+from deskorg.core.domain import Desk, Scene
+from deskorg.robot import sim as robotsim
+from deskorg.robot.planfile import write_plan
+from deskorg.robot.planner import make_plan
+from deskorg.robot.poses import Pose
+from deskorg.robot.profiles import Arm, robot_profile
+
+try:
+    mujoco = robotsim.import_mujoco()
+    import mink
+    from deskorg.robot import arm as robotarm
+
+    robotarm.panda_assets()
+except (RuntimeError, ImportError):  # pragma: no cover - the robot extra is not installed
+    pytest.skip("the robot extra (mujoco, mink, gymnasium-robotics) is not installed", allow_module_level=True)
+
+DESK = Desk(1.6, 0.9)
+CAT = {o.id: o for o in load_catalogue()}
+PANDA = robot_profile("panda", DESK)
+
+
+def one_can_plan(robot=PANDA, item="soda-can-red", start=(0.1, 0.0), goal=(-0.1, 0.15)):
+    cur = Scene(scene="s", desk=DESK, objects=(instance(CAT[item], "obj", x=start[0], y=start[1]),))
+    return make_plan(cur, cur.with_objects([cur.objects[0].moved(*goal)]), robot=robot)
+
+
+@pytest.mark.parametrize("bearing", [-120, -60, 0, 60, 120])
+def test_the_reach_the_profile_promises_solves_to_a_millimetre(bearing):
+    arm = Arm("p", "p", Pose(0.0, 0.0, 0.0, 0.0))
+    ik = robotarm._ArmIK(mujoco, mink, arm)
+    for r in (PANDA.min_reach, PANDA.reach):
+        for z in (PANDA.min_tcp_z, 0.2):
+            b = math.radians(bearing)
+            x, y = r * math.cos(b), r * math.sin(b)
+            # the controller's choice: of a grasp and its half-turn twin, the one a dry run solves
+            yaw = min((b + math.pi / 2, b - math.pi / 2), key=lambda yw: ik.trial(
+                [robotarm.tool_target(mink, x, y, 0.3, yw), robotarm.tool_target(mink, x, y, z, yw)]))
+            above, at = robotarm.tool_target(mink, x, y, 0.3, yaw), robotarm.tool_target(mink, x, y, z, yaw)
+            for t in (above, at):
+                start = ik.tcp()
+                for i in range(1, 41):
+                    ik.solve(start.interpolate(t, i / 40))
+                for _ in range(5):
+                    ik.solve(t)
+            assert ik.error(at) <= 0.001, (r, z, bearing, ik.error(at))
+            tool_z = ik.tcp().rotation().as_matrix()[:, 2]
+            assert math.degrees(math.acos(min(1.0, -tool_z[2]))) <= 1.0
+
+
+def test_a_panda_picks_a_can_by_friction_and_sets_it_down_at_its_goal():
+    plan = one_can_plan()
+    result = robotsim.simulate_plan(plan, robot=PANDA)
+    (st,) = result.step_outcomes
+    assert st.outcome == "ok", st.to_dict()
+    assert st.error_m < 0.005 and st.slip_m < 0.005
+    assert result.errors["obj"] < 0.005 and result.tilt_deg["obj"] < 5
+    assert result.robot == "panda" and result.ok
+    # the IK budget of the issue: a few milliseconds per waypoint at most (median far below)
+    assert result.report()["step_outcomes"][0]["ik_error_m"] <= 0.001
+
+
+def test_what_the_hand_cannot_hold_is_not_attempted(tmp_path):
+    plan = one_can_plan(robot=None, item="mug")  # planned without a robot check
+    result = robotsim.simulate_plan(plan, robot=PANDA)
+    (st,) = result.step_outcomes
+    assert st.outcome == "too_wide" and "90 mm" in st.detail
+    assert result.errors["obj"] > 0.1 and not result.ok
+
+
+def test_cli_simulate_robot_panda_reports_outcomes_and_never_leaves_partial_frames(tmp_path, monkeypatch):
+    p = tmp_path / "plan.json"
+    write_plan(one_can_plan(), p)
+    rep = tmp_path / "report.json"
+    r = CliRunner().invoke(main, ["simulate-robot", str(p), "--report", str(rep)])
+    assert r.exit_code == 0, r.output
+    report = json.loads(rep.read_text())
+    assert report["robot"] == "panda" and report["step_outcomes"][0]["outcome"] == "ok"
+    assert "step  1" in r.output and ": ok" in r.output
+    # a run that fails after some frames leaves the old frames folder as it was, and no staging folder
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    (frames / "old.png").write_bytes(b"old")
+    calls = []
+
+    def boom(self, frame):
+        calls.append(1)
+        if len(calls) > 1:
+            raise RuntimeError("disk full")
+
+    monkeypatch.setattr(robotsim.FrameWriter, "__call__", boom)
+    r = CliRunner().invoke(main, ["simulate-robot", str(p), "--robot", "ideal", "--frames", str(frames)])
+    assert r.exit_code != 0
+    assert sorted(x.name for x in frames.iterdir()) == ["old.png"]
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["frames", "plan.json", "report.json"]
