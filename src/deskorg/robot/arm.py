@@ -42,6 +42,8 @@ IK_ITERS = 3
 #: tool speeds (m/s): carrying, and the last stretch down to a grasp or a set-down
 SPEED = 0.4
 SLOW = 0.12
+#: the slow stretch (m) above a grasp or a set-down
+NEAR = 0.04
 #: how long the fingers take to close and to open (s)
 CLOSE_TIME = 0.35
 OPEN_TIME = 0.25
@@ -365,8 +367,10 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
         yaw = min((g.axis_yaw, g.axis_yaw + math.pi), key=lambda y: ik.trial(pick_targets(y)))
         yaw_place = min((gp.axis_yaw, gp.axis_yaw + math.pi), key=lambda y: ik.trial(place_targets(yaw, y)))
         ik_err = 0.0
-        ik_err = max(ik_err, go(arm, (px, py, travel), yaw, SPEED))
+        ik_err = max(ik_err, go(arm, (px, py, travel), yaw, SPEED, settle=False))
         fingers(arm, g.opening, OPEN_TIME)
+        # fast down to just above the object, slow for the last stretch
+        go(arm, (px, py, min(travel, zp + NEAR)), yaw, SPEED, settle=False)
         ik_err = max(ik_err, go(arm, (px, py, zp), yaw, SLOW))
         if ik_err > IK_LIMIT:
             outcomes.append(StepOutcome(n, s.object, arm, "unreachable", ik_error_m=ik_err,
@@ -378,14 +382,17 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
         gap = float(sum(data.qpos[fadr[arm]]))
         rel0 = where(s.object) - tcp(arm)
         z_before = where(s.object)[2]
-        go(arm, (px, py, travel), yaw, SLOW, settle=False)
+        go(arm, (px, py, min(travel, zp + NEAR)), yaw, SLOW, settle=False)
+        go(arm, (px, py, travel), yaw, SPEED, settle=False)
         lifted = where(s.object)[2] - z_before
         result = None
         if gap < 0.003 or lifted < 0.5 * (travel - zp):
             result = "missed"
         if result is None:
-            go(arm, (s.place.x + dx, s.place.y + dy, travel), yaw_place, SPEED, settle=False)
-            ik_err = max(ik_err, go(arm, (s.place.x + dx, s.place.y + dy, zq + 0.002), yaw_place, SLOW))
+            qx, qy = s.place.x + dx, s.place.y + dy
+            go(arm, (qx, qy, travel), yaw_place, SPEED, settle=False)
+            go(arm, (qx, qy, min(travel, zq + NEAR)), yaw_place, SPEED, settle=False)
+            ik_err = max(ik_err, go(arm, (qx, qy, zq + 0.002), yaw_place, SLOW))
             rel1 = where(s.object) - tcp(arm)
             slip = float(np.linalg.norm(rel1 - rel0))
             if slip > 0.05:
@@ -393,7 +400,9 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
         else:
             slip = None
         fingers(arm, g.opening, OPEN_TIME)
-        go(arm, (tcp(arm)[0], tcp(arm)[1], travel), yaw_place, SPEED, settle=False)
+        here = tcp(arm)
+        go(arm, (here[0], here[1], here[2] + NEAR), yaw_place, SLOW, settle=False)
+        go(arm, (here[0], here[1], travel), yaw_place, SPEED, settle=False)
         physics(10)
         final = where(s.object)
         err = math.hypot(final[0] - s.place.x, final[1] - s.place.y)
