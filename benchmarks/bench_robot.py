@@ -1,32 +1,245 @@
-"""Benchmark robot execution: planning latency, simulation speed, and how often the simulated robot succeeds.
+"""Benchmark robot execution: the simulated Panda's grasp trials, the study's 5-can demo, IK and wall time,
+and the ideal (mocap) backend's planning latency and speed.
 
-Run: `python benchmarks/run.py robot` (or this file; `--quick` for a smoke run).
-Every ratio compares against a baseline measured in this same run:
+Run: `python benchmarks/run.py robot` (or this file with `--picks N --demos N --workers N`; `--quick` for a
+smoke run).  Every figure is measured in this run:
 
-* planning: `make_plan` per scene (messy start -> study-shaped goal) at K = 5, 7, 10 objects,
-  against annotating the goal scene (deskorg.core.annotation, the O(K^2) geometry every scene already pays);
-* simulation: simulated seconds per wall second while executing plans (no frames), against
-  stepping the same MuJoCo model with the gripper idle (bare physics);
-* success: on the bundled study scenes (7 objects, cups and pens included) from random
-  non-overlapping starts, the share of runs whose report is ok (every object within 2 cm, upright,
-  goal relations exact), with the median and worst final error.
+* picks: scenes of 4 graspable catalogue objects at random spots a Panda reaches, each moved ~20 cm, with
+  friction drawn from U(0.6, 1.2), masses scaled by U(0.7, 1.3) and every grasp offset by N(0, 3 mm) per
+  axis; planned with `--robot panda` (every step feasible) and executed by the simulated arm.  Prints the
+  outcome counts, the final-error distribution, slip, how often a neighbour moved > 5 mm, and how many
+  steps marked feasible then failed IK (> 1 mm) — the issue's targets are grasp success >= 95%, error
+  median <= 5 mm and p95 <= 2 cm, 0 IK failures, unpicked objects moving <= 5 mm in >= 98% of steps;
+* demo: the study's 5 soda cans from random starts on the right half of the desk (where the arm reaches)
+  to a fixed row on the left, nominal friction and mass; success = every step ok and every can within
+  2 cm; wall time per run;
+* IK: milliseconds per control tick (3 mink iterations), against one `mj_forward` of the same arm model
+  (the baseline: what computing the arm's pose once costs);
+* ideal backend: planning latency (against annotating the goal) and simulated seconds per wall second.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import sys
 import time
+from multiprocessing import Pool
 
 import numpy as np
 
 from deskorg.core.annotation import annotate
-from deskorg.core.datasets import load_study
+from deskorg.core.catalogue import instance, load_catalogue
+from deskorg.core.domain import Desk, Scene
 from deskorg.core.geometry import overlap_area
 from deskorg.robot.planner import PlanError, make_plan
-from deskorg.robot.sim import build_mjcf, import_mujoco, simulate_plan
+from deskorg.robot.profiles import finger_blockers, grasp_for, reaches, robot_profile
+from deskorg.robot.sim import import_mujoco, simulate_plan
 from deskorg.simulate import simulate_study
+
+DESK = Desk(1.6, 0.9)
+GRASPABLE = ("soda-can-red", "soda-can-blue", "stapler", "marker-red", "marker-blue", "eraser-cube", "rubiks-cube",
+             "mouse", "tape-dispenser", "paperclips")
+DEMO_SPOTS = [(-0.36, -0.05), (-0.26, -0.05), (-0.16, -0.05), (-0.36, -0.2), (-0.26, -0.2)]
+
+
+def _reachable(o, prof, x, y) -> bool:
+    g = grasp_for(o, prof)
+    return any(reaches(a, prof, x, y, g.tcp_height) for a in prof.arms)
+
+
+def _spot(o, placed, prof, rng, xlim=(-0.75, 0.75), ylim=(-0.4, 0.4), tries=400):
+    """A random spot for ``o`` that the arm reaches, clear of ``placed`` with finger room."""
+    for _ in range(tries):
+        x, y = rng.uniform(*xlim), rng.uniform(*ylim)
+        c = o.moved(float(x), float(y))
+        if not DESK.contains(c.x, c.y, c.w, c.d) or not _reachable(o, prof, c.x, c.y):
+            continue
+        if any(overlap_area(c, p) > 0 or math.dist((c.x, c.y), (p.x, p.y)) < 0.1 for p in placed):
+            continue
+        if finger_blockers(c, (c.x, c.y), placed, prof) or any(finger_blockers(p, (p.x, p.y), [c], prof)
+                                                                for p in placed):
+            continue
+        return c
+    return None
+
+
+def pick_scene(seed: int):
+    """One randomised 4-pick trial: (plan, friction, masses) or None when no layout was found."""
+    prof = robot_profile("panda", DESK)
+    cat = {o.id: o for o in load_catalogue()}
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        names = rng.choice(GRASPABLE, 4, replace=False)
+        objs = []
+        for i, n in enumerate(names):
+            c = _spot(instance(cat[n], f"o{i}", x=0.0, y=0.0), objs, prof, rng)
+            if c is None:
+                break
+            objs.append(c)
+        if len(objs) < 4:
+            continue
+        goal = []
+        for o in objs:
+            for _ in range(100):
+                a = rng.uniform(-math.pi, math.pi)
+                g = o.moved(o.x + 0.2 * math.cos(a), o.y + 0.2 * math.sin(a))
+                others = [p for p in goal] + [p for p in objs if p.id != o.id and p.id not in {q.id for q in goal}]
+                if (DESK.contains(g.x, g.y, g.w, g.d) and _reachable(o, prof, g.x, g.y)
+                        and all(overlap_area(g, p) == 0 and math.dist((g.x, g.y), (p.x, p.y)) >= 0.1 for p in others)):
+                    goal.append(g)
+                    break
+            else:
+                break
+        if len(goal) < 4:
+            continue
+        cur = Scene(scene=f"picks-{seed}", desk=DESK, objects=tuple(objs))
+        try:
+            plan = make_plan(cur, cur.with_objects(goal), robot=prof)
+        except PlanError:
+            continue
+        friction = {o.id: float(rng.uniform(0.6, 1.2)) for o in objs}
+        masses = {o.id: float((o.mass or 0.1) * rng.uniform(0.7, 1.3)) for o in objs}
+        return plan, friction, masses
+    return None
+
+
+def run_picks(seed: int):
+    made = pick_scene(seed)
+    if made is None:
+        return None
+    plan, friction, masses = made
+    t = time.perf_counter()
+    r = simulate_plan(plan, robot=plan.robot, friction=friction, masses=masses, pick_noise=0.003,
+                      random_state=seed)
+    return [s.to_dict() for s in r.step_outcomes], time.perf_counter() - t, len(plan.current.objects)
+
+
+def demo_scene(seed: int):
+    prof = robot_profile("panda", DESK)
+    cat = {o.id: o for o in load_catalogue()}
+    rng = np.random.default_rng(10_000 + seed)
+    for _ in range(50):
+        objs = []
+        for i in range(5):
+            item = cat["soda-can-red" if i % 2 == 0 else "soda-can-blue"]
+            c = _spot(instance(item, f"can{i + 1}", x=0.0, y=0.0), objs, prof, rng, xlim=(0.05, 0.75))
+            if c is None:
+                break
+            objs.append(c)
+        if len(objs) < 5:
+            continue
+        cur = annotate(Scene(scene="soda-cans", desk=DESK, objects=tuple(objs)))
+        goal = annotate(cur.with_objects(o.moved(x, y) for o, (x, y) in zip(cur.objects, DEMO_SPOTS)))
+        try:
+            return make_plan(cur, goal, robot=prof)
+        except PlanError:
+            continue
+    return None
+
+
+def run_demo(seed: int):
+    plan = demo_scene(seed)
+    if plan is None:
+        return None
+    t = time.perf_counter()
+    r = simulate_plan(plan, robot=plan.robot)
+    return ([s.to_dict() for s in r.step_outcomes], max(r.errors.values()), r.ok, time.perf_counter() - t,
+            r.relations_match)
+
+
+def pct(xs, q):
+    return float(np.percentile(np.asarray(xs), q)) if xs else float("nan")
+
+
+def report_steps(steps: list[dict], label: str) -> None:
+    counts: dict[str, int] = {}
+    for s in steps:
+        counts[s["outcome"]] = counts.get(s["outcome"], 0) + 1
+    n = len(steps)
+    ok = counts.get("ok", 0)
+    grasped = sum(s["outcome"] not in ("missed", "dropped", "unreachable", "too_wide", "too_flat", "too_heavy")
+                  for s in steps)
+    errs = [s["error_m"] for s in steps if s["error_m"] is not None]
+    slips = [s["slip_m"] for s in steps if s["slip_m"] is not None]
+    calm = sum(not s["knocked"] for s in steps)
+    ik_fail = sum(s["ik_error_m"] > 0.001 for s in steps)
+    print(f"{label}: {n} picks; outcomes " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+    print(f"  grasp success {grasped}/{n} = {100 * grasped / max(n, 1):.1f}% (target >= 95%); all ok {ok}/{n}")
+    print(f"  final error median {pct(errs, 50) * 1e3:.2f} mm (target <= 5), p95 {pct(errs, 95) * 1e3:.2f} mm "
+          f"(target <= 20), max {max(errs, default=float('nan')) * 1e3:.2f} mm")
+    print(f"  slip in hand median {pct(slips, 50) * 1e3:.2f} mm, p95 {pct(slips, 95) * 1e3:.2f} mm")
+    print(f"  steps with no neighbour moved > 5 mm: {calm}/{n} = {100 * calm / max(n, 1):.1f}% (target >= 98%)")
+    print(f"  steps marked feasible that failed IK (> 1 mm): {ik_fail} (target 0)")
+
+
+def ik_timing() -> None:
+    """IK per control tick against one forward kinematics pass of the same model."""
+    import mink
+
+    from deskorg.robot import arm
+    from deskorg.robot.poses import Pose
+    from deskorg.robot.profiles import Arm
+
+    mujoco = import_mujoco()
+    ik = arm._ArmIK(mujoco, mink, Arm("p", "p", Pose(0, 0, 0, 0)))
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        r, b = rng.uniform(0.32, 0.72), rng.uniform(-1.5, 1.5)
+        t = arm.tool_target(mink, r * math.cos(b), r * math.sin(b), rng.uniform(0.05, 0.3), b + math.pi / 2)
+        start = ik.tcp()
+        for i in range(1, 51):
+            ik.solve(start.interpolate(t, i / 50))
+    data = mujoco.MjData(ik.model)
+    t0 = time.perf_counter()
+    for _ in range(2000):
+        mujoco.mj_forward(ik.model, data)
+    fwd = (time.perf_counter() - t0) / 2000
+    ms = np.asarray(ik.times[50:]) * 1e3
+    print(f"IK per control tick ({arm.IK_ITERS} mink iterations): median {np.median(ms):.3f} ms, "
+          f"p95 {np.percentile(ms, 95):.3f} ms, max {ms.max():.3f} ms (target <= 5 ms per waypoint); "
+          f"mj_forward {fwd * 1e3:.3f} ms; ratio {np.median(ms) / (fwd * 1e3):.1f}x")
+
+
+def ideal_backend(quick: bool, rng) -> None:
+    from deskorg.core.datasets import load_study
+
+    print("ideal backend: planning latency per scene (median), ratio = plan / annotate")
+    for k in (5, 7, 10):
+        goals = simulate_study(participants=1, scenes=3 if quick else 10, objects=k, seed=k)
+        t_plan, t_ann = [], []
+        for g in goals:
+            cur = messy_start(g, rng)
+            if cur is None:
+                continue
+            t = time.perf_counter()
+            try:
+                make_plan(cur, g)
+            except PlanError:
+                continue
+            t_plan.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            annotate(g)
+            t_ann.append(time.perf_counter() - t)
+        if t_plan:
+            mp, ma = statistics.median(t_plan), statistics.median(t_ann)
+            print(f"  K={k:2d}: plan {mp * 1e3:7.1f} ms, annotate {ma * 1e3:6.2f} ms, ratio {mp / ma:6.1f}x")
+    study = load_study()[:: (45 if quick else 15)]
+    ok = n = 0
+    sim_s = wall_s = 0.0
+    for goal in study:
+        cur = messy_start(goal, rng)
+        if cur is None:
+            continue
+        plan = make_plan(cur, goal)
+        t = time.perf_counter()
+        r = simulate_plan(plan)
+        wall_s += time.perf_counter() - t
+        sim_s += r.sim_time
+        n += 1
+        ok += r.ok
+    print(f"  ideal gripper on study scenes: {ok}/{n} ok, {sim_s / wall_s:.1f} simulated s per wall s")
 
 
 def messy_start(goal, rng):
@@ -46,63 +259,46 @@ def messy_start(goal, rng):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer scenes")
+    ap.add_argument("--quick", action="store_true", help="a smoke run: 8 picks, 2 demos")
+    ap.add_argument("--picks", type=int, default=200, help="randomised picks (in scenes of 4)")
+    ap.add_argument("--demos", type=int, default=100, help="5-can demo runs from random starts")
+    ap.add_argument("--workers", type=int, default=2, help="processes")
+    ap.add_argument("--skip-ideal", action="store_true", help="skip the ideal-backend section")
     args = ap.parse_args(argv)
-    rng = np.random.default_rng(0)
-    n_scenes = 3 if args.quick else 10
-
-    print("planning latency per scene (median), ratio = plan / annotate")
-    for k in (5, 7, 10):
-        goals = simulate_study(participants=1, scenes=n_scenes, objects=k, seed=k)
-        t_plan, t_ann, n_buf = [], [], 0
-        for g in goals:
-            cur = messy_start(g, rng)
-            if cur is None:
-                continue
-            t = time.perf_counter()
-            try:
-                plan = make_plan(cur, g)
-            except PlanError:
-                continue
-            t_plan.append(time.perf_counter() - t)
-            n_buf += sum(s.kind == "buffer" for s in plan.steps)
-            t = time.perf_counter()
-            annotate(g)
-            t_ann.append(time.perf_counter() - t)
-        if t_plan:
-            mp, ma = statistics.median(t_plan), statistics.median(t_ann)
-            print(f"  K={k:2d}: plan {mp * 1e3:7.1f} ms, annotate {ma * 1e3:6.2f} ms, ratio {mp / ma:6.1f}x "
-                  f"({len(t_plan)} scenes, {n_buf} buffer moves)")
-
-    mujoco = import_mujoco()
-    study = load_study()[:: (30 if args.quick else 10)]
-    ok, errors, sim_s, wall_s = 0, [], 0.0, 0.0
-    n = 0
-    for goal in study:
-        cur = messy_start(goal, rng)
-        if cur is None:
-            continue
-        plan = make_plan(cur, goal)
-        t = time.perf_counter()
-        r = simulate_plan(plan)
-        wall_s += time.perf_counter() - t
-        sim_s += r.sim_time
-        n += 1
-        ok += r.ok
-        errors += list(r.errors.values())
-    # Baseline: the last plan's model stepped with the gripper idle, as long as its plan took.
-    model = mujoco.MjModel.from_xml_string(build_mjcf(plan))
-    data = mujoco.MjData(model)
-    steps = int(r.sim_time / model.opt.timestep)
-    t = time.perf_counter()
-    for _ in range(steps):
-        mujoco.mj_step(model, data)
-    bare = (steps * model.opt.timestep) / (time.perf_counter() - t)
-    rtf = sim_s / wall_s
-    print(f"simulation speed: {rtf:.1f} simulated s per wall s; bare physics {bare:.1f}; ratio {rtf / bare:.2f}")
-    print(f"success: {ok}/{n} study scenes ok; final error median {statistics.median(errors) * 1e3:.3f} mm, "
-          f"worst {max(errors) * 1e3:.3f} mm")
-    return 0 if ok == n else 1
+    if args.quick:
+        args.picks, args.demos = 8, 2
+    import_mujoco()
+    ik_timing()
+    t0 = time.perf_counter()
+    steps, walls, n_scenes = [], [], 0
+    with Pool(args.workers) as pool:
+        seed_iter = iter(range(10 * args.picks))
+        while len(steps) < args.picks:
+            batch = [next(seed_iter) for _ in range(max(1, min(args.workers * 2, (args.picks - len(steps) + 3) // 4)))]
+            for res in pool.map(run_picks, batch):
+                if res is None:
+                    continue
+                s, w, k = res
+                steps += s
+                walls.append((w, k))
+                n_scenes += 1
+        report_steps(steps, f"randomised picks ({n_scenes} scenes of 4 objects)")
+        print(f"  wall per 4-object scene: median {statistics.median(w for w, _ in walls):.1f} s "
+              f"({args.workers} workers on this machine); {time.perf_counter() - t0:.0f} s in all", flush=True)
+        t0 = time.perf_counter()
+        demo = [r for r in pool.map(run_demo, range(args.demos)) if r is not None]
+    dsteps = [s for r in demo for s in r[0]]
+    errs = [r[1] for r in demo]
+    n_ok = sum(r[2] for r in demo)
+    print(f"5-can demo: {n_ok}/{len(demo)} runs ok (every step ok, every can <= 2 cm, relations "
+          f"{sum(r[4] for r in demo)}/{len(demo)} exact); worst can per run: median {pct(errs, 50) * 1e3:.2f} mm, "
+          f"p95 {pct(errs, 95) * 1e3:.2f} mm, max {max(errs, default=float('nan')) * 1e3:.2f} mm; wall per run "
+          f"median {statistics.median(r[3] for r in demo):.1f} s")
+    report_steps(dsteps, "  demo steps")
+    print(f"  {time.perf_counter() - t0:.0f} s in all", flush=True)
+    if not args.skip_ideal:
+        ideal_backend(args.quick, np.random.default_rng(0))
+    return 0
 
 
 if __name__ == "__main__":

@@ -47,15 +47,15 @@ def test_the_reach_the_profile_promises_solves_to_a_millimetre(bearing):
             b = math.radians(bearing)
             x, y = r * math.cos(b), r * math.sin(b)
             # the controller's choice: of a grasp and its half-turn twin, the one a dry run solves
-            yaw = min((b + math.pi / 2, b - math.pi / 2), key=lambda yw: ik.trial(
-                [robotarm.tool_target(mink, x, y, 0.3, yw), robotarm.tool_target(mink, x, y, z, yw)]))
-            above, at = robotarm.tool_target(mink, x, y, 0.3, yaw), robotarm.tool_target(mink, x, y, z, yaw)
-            for t in (above, at):
-                start = ik.tcp()
-                for i in range(1, 41):
-                    ik.solve(start.interpolate(t, i / 40))
-                for _ in range(5):
-                    ik.solve(t)
+            def moves(yw):
+                return [(robotarm.tool_target(mink, x, y, 0.3, yw), robotarm.SPEED),
+                        (robotarm.tool_target(mink, x, y, z, yw), robotarm.SLOW)]
+
+            yaw = min((b + math.pi / 2, b - math.pi / 2), key=lambda yw: ik.trial(moves(yw)))
+            for t, speed in moves(yaw):
+                for _ in ik.path(t, speed):
+                    pass
+            at = moves(yaw)[-1][0]
             assert ik.error(at) <= 0.001, (r, z, bearing, ik.error(at))
             tool_z = ik.tcp().rotation().as_matrix()[:, 2]
             assert math.degrees(math.acos(min(1.0, -tool_z[2]))) <= 1.0

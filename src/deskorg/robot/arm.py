@@ -40,8 +40,9 @@ CTRL_DT = 0.01
 #: IK iterations per tick
 IK_ITERS = 3
 #: tool speeds (m/s): carrying, and the last stretch down to a grasp or a set-down
-SPEED = 0.4
-SLOW = 0.12
+SPEED = 0.3
+SLOW = 0.1
+CARRY_MARGIN = 0.05
 #: the slow stretch (m) above a grasp or a set-down
 NEAR = 0.04
 #: how long the fingers take to close and to open (s)
@@ -54,6 +55,7 @@ KNOCK_LIMIT = 0.005
 SLIP_LIMIT = 0.005
 PLACE_LIMIT = 0.02
 HOME = (0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785)
+READY_OUT, READY_Z = 0.45, 0.35
 _TCP = "end_effector"
 
 
@@ -163,6 +165,20 @@ class _ArmIK:
         self.posture.set_target(q)
         self.limits = [_mink.ConfigurationLimit(self.model)]
         self.times: list[float] = []
+        # The kitchen model's HOME points the hand forward; start instead from a top-down "ready" pose
+        # READY_OUT in front of the base at READY_Z, found kinematically, and keep the posture task there.
+        c, s = math.cos(arm.base.yaw), math.sin(arm.base.yaw)
+        ready = tool_target(_mink, arm.base.x + READY_OUT * c, arm.base.y + READY_OUT * s, arm.base.z + READY_Z,
+                            arm.base.yaw + math.pi / 2)
+        start = self.tcp()
+        for i in range(1, 101):
+            self.solve(start.interpolate(ready, i / 100))
+        for _ in range(20):
+            self.solve(ready)
+        self.times.clear()
+        self.ready = self.cfg.q[:7].copy()
+        self.ready_tcp, self.ready_yaw = ready, arm.base.yaw + math.pi / 2
+        self.posture.set_target(self.cfg.q.copy())
 
     def tcp(self):
         return self.cfg.get_transform_frame_to_world(_TCP, "site")
@@ -180,23 +196,35 @@ class _ArmIK:
     def error(self, target) -> float:
         return float(np.linalg.norm(self.tcp().translation() - target.translation()))
 
-    def trial(self, targets, steps: int = 40) -> float:
-        """The worst IK error at the ends of straight moves through ``targets``, solved kinematically from
-        the current solution, which is then restored (a dry run to choose between equivalent grasps)."""
+    def path(self, target, speed: float):
+        """Joint targets, one per control tick, that take the TCP along a straight line to ``target`` at
+        ``speed`` (smoothstep timing), then a few more solves at the target to converge."""
+        start = self.tcp()
+        # smoothstep peaks at 1.5x the mean speed: stretch the move so that the peak is ``speed``
+        n = max(1, int(math.ceil(1.5 * float(np.linalg.norm(target.translation() - start.translation())) /
+                                 (speed * CTRL_DT))))
+        for i in range(1, n + 1):
+            u = i / n
+            # zero speed at both ends, so the load is not jerked out of the fingers
+            yield self.solve(start.interpolate(target, u * u * (3 - 2 * u)))
+        for _ in range(3):
+            yield self.solve(target)
+
+    def trial(self, moves) -> float:
+        """The worst IK error at the ends of ``moves`` ((target, speed) pairs) solved exactly as the
+        controller will (IK is kinematic and deterministic), from the current solution, which is then
+        restored: a dry run to choose between equivalent grasps."""
         q0 = self.cfg.q.copy()
-        times = len(self.times)
+        n_times = len(self.times)
         worst = 0.0
         try:
-            for t in targets:
-                start = self.tcp()
-                for i in range(1, steps + 1):
-                    self.solve(start.interpolate(t, i / steps))
-                for _ in range(5):
-                    self.solve(t)
+            for t, speed in moves:
+                for _ in self.path(t, speed):
+                    pass
                 worst = max(worst, self.error(t))
         finally:
             self.cfg.update(q0)
-            del self.times[times:]
+            del self.times[n_times:]
         return worst
 
 
@@ -285,17 +313,28 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
                      model.actuator(f"{a.name}/l_gripper_finger_joint").id] for a in robot.arms}
     site = {a.name: model.site(f"{a.name}/{_TCP}").id for a in robot.arms}
     for a in robot.arms:
-        data.qpos[qadr[a.name]] = HOME
-        data.ctrl[act[a.name]] = HOME
+        data.qpos[qadr[a.name]] = iks[a.name].ready
+        data.ctrl[act[a.name]] = iks[a.name].ready
         data.ctrl[fact[a.name]] = 0.04
     mujoco.mj_forward(model, data)
     tick = frames(mujoco, model, data) if frames is not None else None
+
+    obj_of_body = {b: oid for oid, b in bid.items()}
+    hits: dict[str, str] = {}  # object -> the arm body that first touched it during this step
+    current: list[str] = [""]
 
     def physics(n: int = 1) -> None:
         for _ in range(n * sub):
             mujoco.mj_step(model, data)
             if tick is not None:
                 tick()
+        # which arm link touched an object other than the one being moved (once per control tick)
+        for c in data.contact[:data.ncon]:
+            b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
+            for ob, other in ((b1, b2), (b2, b1)):
+                oid = obj_of_body.get(ob)
+                if oid is not None and oid != current[0] and "/" in model.body(other).name:
+                    hits.setdefault(oid, model.body(other).name)
 
     def tcp(arm: str) -> np.ndarray:
         return data.site_xpos[site[arm]].copy()
@@ -303,15 +342,9 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
     def go(arm: str, p, yaw: float, speed: float, settle: bool = True) -> float:
         """Move the TCP in a straight line to p; returns the IK error at p (kinematic copy)."""
         ik = iks[arm]
-        start = ik.tcp()
         target = tool_target(mink, *p, yaw)
-        n = max(1, int(math.ceil(float(np.linalg.norm(target.translation() - start.translation())) /
-                                 (speed * CTRL_DT))))
-        for i in range(1, n + 1):
-            data.ctrl[act[arm]] = ik.solve(start.interpolate(target, i / n))
-            physics()
-        for _ in range(3):  # a few more solves at the goal converge IK
-            data.ctrl[act[arm]] = ik.solve(target)
+        for q in ik.path(target, speed):
+            data.ctrl[act[arm]] = q
             physics()
         if settle:
             for _ in range(100):
@@ -343,6 +376,8 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
                     and reaches(a, robot, s.place.x, s.place.y, zq)), None)
         bad = grasp_problem(o, robot)
         before = {k: where(k) for k in bid if k != s.object}
+        current[0] = s.object
+        hits.clear()
         if arm is None or bad is not None:
             out = "unreachable" if arm is None else bad.split(":")[0]
             outcomes.append(StepOutcome(n, s.object, arm, out, detail=bad or "no arm reaches both ends"))
@@ -350,27 +385,44 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
             if on_step:
                 on_step(n, len(plan.steps))
             continue
-        travel = max(s.pick.z, s.place.z) + s.approach + height(o) / 2 + 0.05
+        # carry height: the object's bottom lifted by the plan's approach height above the higher end, plus
+        # CARRY_MARGIN for what the plan does not model (servo lag, a swinging load, the arm's own links)
+        travel = max(s.pick.z, s.place.z) - height(o) / 2 + s.approach + g.tcp_height + CARRY_MARGIN
         dx, dy = rng.normal(0.0, pick_noise, 2) if pick_noise > 0 else (0.0, 0.0)
         px, py = s.pick.x + dx, s.pick.y + dy
         # A top-down grasp and the same grasp turned by a half turn are equivalent; which one IK can follow
         # depends on where the wrist is.  A kinematic dry run of the pick, then of the place, chooses.
         ik = iks[arm]
 
+        def moves_to(x, y, z, yw, up=()):
+            """The controller's moves (below) from travel height down to (x, y, z), then up through ``up``."""
+            return ([(tool_target(mink, x, y, travel, yw), SPEED),
+                     (tool_target(mink, x, y, min(travel, z + NEAR), yw), SPEED), (tool_target(mink, x, y, z, yw), SLOW)]
+                    + [(tool_target(mink, x, y, u, yw), v) for u, v in up])
+
         def pick_targets(y):
-            return [tool_target(mink, px, py, travel, y), tool_target(mink, px, py, zp, y)]
+            return moves_to(px, py, zp, y, ((min(travel, zp + NEAR), SLOW), (travel, SPEED)))
 
         def place_targets(y1, y2):
-            return pick_targets(y1) + [tool_target(mink, s.place.x + dx, s.place.y + dy, travel, y2),
-                                       tool_target(mink, s.place.x + dx, s.place.y + dy, zq, y2)]
+            return pick_targets(y1) + moves_to(s.place.x + dx, s.place.y + dy, zq + 0.002, y2)
 
-        yaw = min((g.axis_yaw, g.axis_yaw + math.pi), key=lambda y: ik.trial(pick_targets(y)))
-        yaw_place = min((gp.axis_yaw, gp.axis_yaw + math.pi), key=lambda y: ik.trial(place_targets(yaw, y)))
+        def choose():
+            y1 = min((g.axis_yaw, g.axis_yaw + math.pi), key=lambda y: ik.trial(pick_targets(y)))
+            errs = {y: ik.trial(place_targets(y1, y)) for y in (gp.axis_yaw, gp.axis_yaw + math.pi)}
+            y2 = min(errs, key=errs.get)
+            return y1, y2, errs[y2]
+
+        yaw, yaw_place, dry = choose()
+        if dry > IK_LIMIT:
+            # From where the arm is, straight moves run into joint limits: go back to the ready pose first
+            # (a real controller would move in joint space here) and choose again from there.
+            go(arm, tuple(ik.ready_tcp.translation()), ik.ready_yaw, SPEED, settle=False)
+            yaw, yaw_place, dry = choose()
         ik_err = 0.0
         ik_err = max(ik_err, go(arm, (px, py, travel), yaw, SPEED, settle=False))
         fingers(arm, g.opening, OPEN_TIME)
         # fast down to just above the object, slow for the last stretch
-        go(arm, (px, py, min(travel, zp + NEAR)), yaw, SPEED, settle=False)
+        go(arm, (px, py, min(travel, zp + NEAR)), yaw, SPEED)
         ik_err = max(ik_err, go(arm, (px, py, zp), yaw, SLOW))
         if ik_err > IK_LIMIT:
             outcomes.append(StepOutcome(n, s.object, arm, "unreachable", ik_error_m=ik_err,
@@ -391,7 +443,7 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
         if result is None:
             qx, qy = s.place.x + dx, s.place.y + dy
             go(arm, (qx, qy, travel), yaw_place, SPEED, settle=False)
-            go(arm, (qx, qy, min(travel, zq + NEAR)), yaw_place, SPEED, settle=False)
+            go(arm, (qx, qy, min(travel, zq + 0.002 + NEAR)), yaw_place, SPEED)
             ik_err = max(ik_err, go(arm, (qx, qy, zq + 0.002), yaw_place, SLOW))
             rel1 = where(s.object) - tcp(arm)
             slip = float(np.linalg.norm(rel1 - rel0))
@@ -417,7 +469,8 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
                 result = "unreachable"
             else:
                 result = "ok"
-        outcomes.append(StepOutcome(n, s.object, arm, result, slip, err, knocked, ik_err))
+        detail = "; ".join(f"{k} touched by {v}" for k, v in sorted(hits.items()))
+        outcomes.append(StepOutcome(n, s.object, arm, result, slip, err, knocked, ik_err, detail))
         state[s.object] = placed
         if on_step:
             on_step(n, len(plan.steps))
