@@ -407,10 +407,16 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
             return pick_targets(y1) + moves_to(s.place.x + dx, s.place.y + dy, zq + 0.002, y2)
 
         def choose():
-            y1 = min((g.axis_yaw, g.axis_yaw + math.pi), key=lambda y: ik.trial(pick_targets(y)))
-            errs = {y: ik.trial(place_targets(y1, y)) for y in (gp.axis_yaw, gp.axis_yaw + math.pi)}
-            y2 = min(errs, key=errs.get)
-            return y1, y2, errs[y2]
+            # the first twin that a dry run solves (usually the first: one pick and one place replica)
+            y1 = g.axis_yaw
+            if ik.trial(pick_targets(y1)) > IK_LIMIT:
+                y1 = g.axis_yaw + math.pi
+            err = math.inf
+            for y2 in (gp.axis_yaw, gp.axis_yaw + math.pi):
+                err = ik.trial(place_targets(y1, y2))
+                if err <= IK_LIMIT:
+                    break
+            return y1, y2, err
 
         yaw, yaw_place, dry = choose()
         if dry > IK_LIMIT:
