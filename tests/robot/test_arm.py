@@ -85,10 +85,13 @@ def test_cli_simulate_robot_panda_reports_outcomes_and_never_leaves_partial_fram
     p = tmp_path / "plan.json"
     write_plan(one_can_plan(), p)
     rep = tmp_path / "report.json"
-    r = CliRunner().invoke(main, ["simulate-robot", str(p), "--report", str(rep)])
+    shots = tmp_path / "shots"
+    r = CliRunner().invoke(main, ["simulate-robot", str(p), "--report", str(rep), "--frames", str(shots),
+                                  "--fps", "1", "--size", "96x64"])
     assert r.exit_code == 0, r.output
     report = json.loads(rep.read_text())
     assert report["robot"] == "panda" and report["step_outcomes"][0]["outcome"] == "ok"
+    assert report["frames"] >= 2 and len(list(shots.glob("frame-*.png"))) == report["frames"]
     assert "step  1" in r.output and ": ok" in r.output
     # a run that fails after some frames leaves the old frames folder as it was, and no staging folder
     frames = tmp_path / "frames"
@@ -105,4 +108,4 @@ def test_cli_simulate_robot_panda_reports_outcomes_and_never_leaves_partial_fram
     r = CliRunner().invoke(main, ["simulate-robot", str(p), "--robot", "ideal", "--frames", str(frames)])
     assert r.exit_code != 0
     assert sorted(x.name for x in frames.iterdir()) == ["old.png"]
-    assert sorted(x.name for x in tmp_path.iterdir()) == ["frames", "plan.json", "report.json"]
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["frames", "plan.json", "report.json", "shots"]

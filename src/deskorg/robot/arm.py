@@ -55,6 +55,8 @@ KNOCK_LIMIT = 0.005
 SLIP_LIMIT = 0.005
 PLACE_LIMIT = 0.02
 HOME = (0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785)
+FINGER_FRICTION = 0.5
+FINGER_KP = 5000.0
 READY_OUT, READY_Z = 0.45, 0.35
 _TCP = "end_effector"
 
@@ -299,6 +301,17 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
     for b in spec.bodies:
         if "/" in b.name:
             b.gravcomp = 1
+    # MuJoCo takes the larger friction of two touching geoms: the finger pads get FINGER_FRICTION, below every
+    # object's, so that an object's own (drawn) friction decides whether it slips
+    for gm in spec.geoms:
+        if "finger" in gm.parent.name:
+            gm.friction = [FINGER_FRICTION, 0.02, 0.0001]  # torsional: a ~2 cm pad
+    # A force-limited squeeze, as the Franka hand's grasp action: the servo saturates at the profile's force
+    for ac in spec.actuators:
+        if ac.name.endswith("gripper_finger_joint"):
+            ac.gainprm[0] = FINGER_KP
+            ac.biasprm[1] = -FINGER_KP
+            ac.forcerange = [-robot.force, robot.force]
     model = spec.compile()
     data = mujoco.MjData(model)
     sub = max(1, int(round(CTRL_DT / model.opt.timestep)))
@@ -359,6 +372,11 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
 
     def where(oid: str) -> np.ndarray:
         return data.xpos[bid[oid]].copy()
+
+    def in_hand(arm: str, oid: str) -> np.ndarray:
+        """The object's centre in the tool frame (so that turning the wrist is not counted as slip)."""
+        rot = data.site_xmat[site[arm]].reshape(3, 3)
+        return rot.T @ (where(oid) - tcp(arm))
 
     outcomes: list[StepOutcome] = []
     physics(int(0.2 / CTRL_DT))
@@ -436,9 +454,10 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
             go(arm, (px, py, travel), yaw, SPEED)
             state[s.object] = placed
             continue
+        model.actuator_forcerange[fact[arm]] = [-g.force, g.force]  # this grasp's squeeze (see grasp_for)
         fingers(arm, 0.0, CLOSE_TIME)
         gap = float(sum(data.qpos[fadr[arm]]))
-        rel0 = where(s.object) - tcp(arm)
+        rel0 = in_hand(arm, s.object)
         z_before = where(s.object)[2]
         go(arm, (px, py, min(travel, zp + NEAR)), yaw, SLOW, settle=False)
         go(arm, (px, py, travel), yaw, SPEED, settle=False)
@@ -451,7 +470,7 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
             go(arm, (qx, qy, travel), yaw_place, SPEED, settle=False)
             go(arm, (qx, qy, min(travel, zq + 0.002 + NEAR)), yaw_place, SPEED)
             ik_err = max(ik_err, go(arm, (qx, qy, zq + 0.002), yaw_place, SLOW))
-            rel1 = where(s.object) - tcp(arm)
+            rel1 = in_hand(arm, s.object)
             slip = float(np.linalg.norm(rel1 - rel0))
             if slip > 0.05:
                 result = "dropped"

@@ -175,7 +175,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
                 "pick_tcp": fr.record(tcp_pick, tool_down_quaternion(g.axis_yaw - math.pi / 2)),
                 "place_tcp": fr.record(tcp_place, tool_down_quaternion(gp.axis_yaw - math.pi / 2)),
                 "axis": fr.vector(ax), "pre_grasp_opening": round(g.opening, 6), "width": round(g.width, 6),
-                "force": prof.force,
+                "force": g.force,
             }
             c = s.check
             if c is not None:

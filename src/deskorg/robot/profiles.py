@@ -64,12 +64,14 @@ class RobotProfile:
     force: float
     payload: float
     grasp_margin: float = 0.005
+    min_force: float = 10.0
     finger_clearance: float = 0.02
-    #: the finger pads span this far below the TCP (m); a top-down grasp holds the object this deep
-    pad_depth: float = 0.043
+    #: the fingertips reach this far below the TCP (m)
+    pad_depth: float = 0.050
     #: the TCP goes this far below the object's top (m), and never closer than ``min_tcp_z`` to its bottom
+    #: (the fingertips then stay 2 mm above what it stands on)
     grasp_depth: float = 0.025
-    min_tcp_z: float = 0.046
+    min_tcp_z: float = 0.052
 
     def with_mount(self, bases: Sequence[Pose]) -> "RobotProfile":
         """The profile with its arms' bases moved (one pose per arm, desk frame)."""
@@ -185,6 +187,7 @@ class Grasp:
     width: float
     opening: float
     tcp_height: float
+    force: float
 
 
 def grasp_for(o: DeskObject, prof: RobotProfile) -> Grasp:
@@ -192,7 +195,10 @@ def grasp_for(o: DeskObject, prof: RobotProfile) -> Grasp:
     p = primitive(o)
     axis = wrap_angle(p.yaw + math.pi / 2)  # across the long side
     opening = min(prof.stroke, p.width + 2 * prof.finger_clearance)
-    return Grasp(axis, p.width, opening, max(prof.min_tcp_z, p.height - prof.grasp_depth))
+    # squeeze: enough to hold 4x the weight at friction 0.6, at least min_force (a hard squeeze pops small
+    # round things out of the fingertips), at most the gripper's force
+    force = min(prof.force, max(prof.min_force, 4 * mass(o) * 9.81 / (2 * 0.6)))
+    return Grasp(axis, p.width, opening, max(prof.min_tcp_z, p.height - prof.grasp_depth), round(force, 3))
 
 
 def grasp_problem(o: DeskObject, prof: RobotProfile) -> str | None:
