@@ -126,3 +126,25 @@ def test_cli_plan_robot_refuses_with_a_clear_message(tmp_path):
     r = CliRunner().invoke(main, ["plan", "--current", str(tmp_path / "cur.jsonl"), "--goal",
                                   str(tmp_path / "goal.jsonl"), "--robot", "panda", "--mount", "0,0,0", "-o", str(out)])
     assert r.exit_code == 2 and "--mount" in r.output and "x,y,z,yaw" in r.output
+
+
+def test_cli_desk_pose_places_the_arm_and_the_file_is_in_its_base_frame(tmp_path):
+    import json
+
+    cur = Scene(scene="s", desk=DESK, objects=(item("soda-can-red", "can", 0.1, 0.0),))
+    goal = cur.with_objects([cur.objects[0].moved(-0.1, 0.1)])
+    write_scenes(tmp_path / "cur.jsonl", [cur])
+    write_scenes(tmp_path / "goal.jsonl", [goal])
+    out = tmp_path / "plan.json"
+    # the desk's centre 0.55 m in front of the base (+x), the desk's +y along the base's +x
+    r = CliRunner().invoke(main, ["plan", "--current", str(tmp_path / "cur.jsonl"), "--goal",
+                                  str(tmp_path / "goal.jsonl"), "--robot", "panda", "--desk-pose",
+                                  f"0.55,0,0,{-math.pi / 2}", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    data = json.loads(out.read_text())
+    base = data["robot"]["arms"][0]["base"]
+    assert (base["x"], base["y"]) == pytest.approx((0.0, -0.55), abs=1e-6)
+    assert math.cos(base["yaw"] - math.pi / 2) == pytest.approx(1.0)
+    assert data["frames"]["poses"] == "panda_link0"
+    # the can at desk (0.1, 0): in the base frame 0.55 m ahead and 0.1 m to the right
+    assert data["steps"][0]["pick_pose"]["position"][:2] == pytest.approx([0.55, -0.1], abs=1e-6)

@@ -22,7 +22,7 @@ from ..core.files import atomic_write_text
 from ..core.scenefile import read_scenes
 from ..robot.planfile import read_plan, write_plan
 from ..robot.planner import make_plan
-from ..robot.poses import parse_pose
+from ..robot.poses import Pose, base_to_desk, parse_pose
 from ..robot.profiles import robot_profile
 from . import main
 from ._common import err_console, friendly_errors, info, seed_option
@@ -77,6 +77,12 @@ def plan_cmd(current_path: str, goal_path: str, scene_id: str | None, output: st
     if robot_name is not None:
         bases = [parse_pose(m, "--mount") for m in mounts] or None
         robot = robot_profile(robot_name, current.desk, bases)
+        if pose is not None:
+            # --desk-pose says where the desk is in the (first) arm's base frame: that arm stands there
+            if mounts:
+                raise ValueError("give --desk-pose or --mount, not both: each says where the arm stands")
+            first = base_to_desk(Pose(0.0, 0.0, 0.0, 0.0), pose)
+            robot = robot.with_mount([first] + [a.base for a in robot.arms[1:]])
     plan = make_plan(current, goal, tolerance=tolerance, approach_height=approach, desk_pose=pose,
                      where=(current_path, goal_path), robot=robot)
     write_plan(plan, output)
