@@ -113,7 +113,15 @@ def run_picks(seed: int):
     t = time.perf_counter()
     r = simulate_plan(plan, robot=plan.robot, friction=friction, masses=masses, pick_noise=0.003,
                       random_state=seed)
-    return [s.to_dict() for s in r.step_outcomes], time.perf_counter() - t, len(plan.current.objects)
+    base = plan.robot.arms[0].base
+    out = []
+    for st, s in zip(r.step_outcomes, plan.steps):
+        d = st.to_dict()
+        d["item"] = plan.current.object(s.object).extra.get("item")
+        d["reach"] = max(math.hypot(s.pick.x - base.x, s.pick.y - base.y), math.hypot(s.place.x - base.x,
+                                                                                      s.place.y - base.y))
+        out.append(d)
+    return out, time.perf_counter() - t, len(plan.current.objects)
 
 
 def demo_scene(seed: int):
@@ -172,6 +180,13 @@ def report_steps(steps: list[dict], label: str) -> None:
     print(f"  slip in hand median {pct(slips, 50) * 1e3:.2f} mm, p95 {pct(slips, 95) * 1e3:.2f} mm")
     print(f"  steps with no neighbour moved > 5 mm: {calm}/{n} = {100 * calm / max(n, 1):.1f}% (target >= 98%)")
     print(f"  steps marked feasible that failed IK (> 1 mm): {ik_fail} (target 0)")
+    bad = [s for s in steps if s["outcome"] != "ok" and "item" in s]
+    if bad:
+        by: dict[str, list[str]] = {}
+        for s in bad:
+            by.setdefault(s["item"], []).append(f"{s['outcome']}@{s['reach']:.2f}m")
+        print("  not ok, by item (outcome@farther end's distance from the base): "
+              + "; ".join(f"{k}: {', '.join(v)}" for k, v in sorted(by.items())))
 
 
 def ik_timing() -> None:
