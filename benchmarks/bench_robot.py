@@ -302,6 +302,8 @@ def main(argv=None) -> int:
               f"({args.workers} workers on this machine); {time.perf_counter() - t0:.0f} s in all", flush=True)
         t0 = time.perf_counter()
         demo = [r for r in pool.map(run_demo, range(args.demos)) if r is not None]
+    if not demo:
+        return 0
     dsteps = [s for r in demo for s in r[0]]
     errs = [r[1] for r in demo]
     n_ok = sum(r[2] for r in demo)
