@@ -198,7 +198,7 @@ def ik_timing() -> None:
     from deskorg.robot.profiles import Arm
 
     mujoco = import_mujoco()
-    ik = arm._ArmIK(mujoco, mink, Arm("p", "p", Pose(0, 0, 0, 0)))
+    ik = arm.ArmIK(mujoco, mink, Arm("p", "p", Pose(0, 0, 0, 0)))
     rng = np.random.default_rng(0)
     for _ in range(20):
         r, b = rng.uniform(0.32, 0.72), rng.uniform(-1.5, 1.5)

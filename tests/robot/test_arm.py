@@ -41,7 +41,7 @@ def one_can_plan(robot=PANDA, item="soda-can-red", start=(0.1, 0.0), goal=(-0.1,
 @pytest.mark.parametrize("bearing", [-120, -60, 0, 60, 120])
 def test_the_reach_the_profile_promises_solves_to_a_millimetre(bearing):
     arm = Arm("p", "p", Pose(0.0, 0.0, 0.0, 0.0))
-    ik = robotarm._ArmIK(mujoco, mink, arm)
+    ik = robotarm.ArmIK(mujoco, mink, arm)
     for r in (PANDA.min_reach, PANDA.reach):
         for z in (PANDA.min_tcp_z, 0.2):
             b = math.radians(bearing)

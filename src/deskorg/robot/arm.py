@@ -149,7 +149,7 @@ class StepOutcome:
                 "ik_error_m": round(self.ik_error_m, 6), "detail": self.detail}
 
 
-class _ArmIK:
+class ArmIK:
     """mink IK on a kinematic copy of one arm standing at its mount."""
 
     def __init__(self, mujoco, _mink, arm: Arm):
@@ -316,7 +316,7 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
     data = mujoco.MjData(model)
     sub = max(1, int(round(CTRL_DT / model.opt.timestep)))
     bid = {o.id: model.body(f"obj:{o.id}").id for o in plan.current.objects}
-    iks = {a.name: _ArmIK(mujoco, mink, a) for a in robot.arms}
+    iks = {a.name: ArmIK(mujoco, mink, a) for a in robot.arms}
     qadr = {a.name: [model.joint(f"{a.name}/robot:panda0_joint{i}").qposadr[0] for i in range(1, 8)]
             for a in robot.arms}
     fadr = {a.name: [model.joint(f"{a.name}/robot:panda0_finger_joint{i}").qposadr[0] for i in (1, 2)]
