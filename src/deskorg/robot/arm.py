@@ -140,13 +140,16 @@ class StepOutcome:
     moved_neighbours: dict[str, float] = field(default_factory=dict)
     ik_error_m: float = 0.0
     detail: str = ""
+    #: how far the simulated tool was from the grasp pose when the fingers closed (servo lag, contacts)
+    tracking_m: float | None = None
 
     def to_dict(self) -> dict:
         return {"step": self.step, "object": self.object, "arm": self.arm, "outcome": self.outcome,
                 "slip_m": None if self.slip_m is None else round(self.slip_m, 6),
                 "error_m": None if self.error_m is None else round(self.error_m, 6),
                 "knocked": {k: round(v, 6) for k, v in self.moved_neighbours.items()},
-                "ik_error_m": round(self.ik_error_m, 6), "detail": self.detail}
+                "ik_error_m": round(self.ik_error_m, 6), "detail": self.detail,
+                "tracking_m": None if self.tracking_m is None else round(self.tracking_m, 6)}
 
 
 class ArmIK:
@@ -454,6 +457,7 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
             go(arm, (px, py, travel), yaw, SPEED)
             state[s.object] = placed
             continue
+        tracking = float(np.linalg.norm(tcp(arm) - np.array([px, py, zp])))
         model.actuator_forcerange[fact[arm]] = [-g.force, g.force]  # this grasp's squeeze (see grasp_for)
         fingers(arm, 0.0, CLOSE_TIME)
         gap = float(sum(data.qpos[fadr[arm]]))
@@ -495,7 +499,7 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
             else:
                 result = "ok"
         detail = "; ".join(f"{k} touched by {v}" for k, v in sorted(hits.items()))
-        outcomes.append(StepOutcome(n, s.object, arm, result, slip, err, knocked, ik_err, detail))
+        outcomes.append(StepOutcome(n, s.object, arm, result, slip, err, knocked, ik_err, detail, tracking))
         state[s.object] = placed
         if on_step:
             on_step(n, len(plan.steps))
