@@ -93,10 +93,8 @@ def test_cli_simulate_robot_panda_reports_outcomes_and_never_leaves_partial_fram
     assert report["robot"] == "panda" and report["step_outcomes"][0]["outcome"] == "ok"
     assert report["frames"] >= 2 and len(list(shots.glob("frame-*.png"))) == report["frames"]
     assert "step  1" in r.output and ": ok" in r.output
-    # a run that fails after some frames leaves the old frames folder as it was, and no staging folder
-    frames = tmp_path / "frames"
-    frames.mkdir()
-    (frames / "old.png").write_bytes(b"old")
+    # a run that fails after some frames leaves the earlier frames folder as it was, and no staging folder
+    before = sorted(x.name for x in shots.iterdir())
     calls = []
 
     def boom(self, frame):
@@ -105,7 +103,14 @@ def test_cli_simulate_robot_panda_reports_outcomes_and_never_leaves_partial_fram
             raise RuntimeError("disk full")
 
     monkeypatch.setattr(robotsim.FrameWriter, "__call__", boom)
-    r = CliRunner().invoke(main, ["simulate-robot", str(p), "--robot", "ideal", "--frames", str(frames)])
-    assert r.exit_code != 0
-    assert sorted(x.name for x in frames.iterdir()) == ["old.png"]
-    assert sorted(x.name for x in tmp_path.iterdir()) == ["frames", "plan.json", "report.json", "shots"]
+    r = CliRunner().invoke(main, ["simulate-robot", str(p), "--robot", "ideal", "--frames", str(shots)])
+    assert r.exit_code != 0 and len(calls) == 2
+    assert sorted(x.name for x in shots.iterdir()) == before
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["plan.json", "report.json", "shots"]
+    # a folder of files deskorg did not write is refused before anything is simulated
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "keep.txt").write_text("mine")
+    r = CliRunner().invoke(main, ["simulate-robot", str(p), "--robot", "ideal", "--frames", str(mine)])
+    assert r.exit_code != 0 and "did not write" in r.output
+    assert [x.name for x in mine.iterdir()] == ["keep.txt"]

@@ -3,10 +3,7 @@
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
-from pathlib import Path
+from contextlib import ExitStack
 
 import click
 from rich.progress import (
@@ -18,7 +15,7 @@ from rich.progress import (
 )
 
 from ..core.domain import Scene
-from ..core.files import atomic_write_text
+from ..core.files import atomic_dir, atomic_write_text, check_output_dir
 from ..core.scenefile import read_scenes
 from ..robot.planfile import read_plan, write_plan
 from ..robot.planner import make_plan
@@ -93,30 +90,6 @@ def plan_cmd(current_path: str, goal_path: str, scene_id: str | None, output: st
              f"alone{checked}) -> {output}")
 
 
-def staging_dir(target: str) -> str:
-    """A fresh hidden folder beside ``target`` to write into before swapping it in whole."""
-    parent = Path(target).resolve().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    return tempfile.mkdtemp(prefix=f".{Path(target).name}.", dir=parent)
-
-
-def discard_staging(path) -> None:
-    shutil.rmtree(path, ignore_errors=True)
-
-
-def swap_in(staged, target: str) -> None:
-    """Replace ``target`` (a folder, or nothing) by the staged folder in one rename; the old one is removed
-    only after the new one is in place."""
-    t = Path(target)
-    old = None
-    if t.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{t.name}.old.", dir=t.resolve().parent))
-        os.replace(t, old / t.name)
-    os.replace(staged, t)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
-
-
 @main.command("simulate-robot")
 @click.argument("plan_path", metavar="PLAN.json", type=click.Path(dir_okay=False))
 @click.option("--video", default=None, type=click.Path(dir_okay=False), help="Write an mp4 of the run.")
@@ -166,29 +139,26 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
         raise ValueError("--place-noise models the ideal gripper; the simulated arm has its own errors")
 
     sink, video_fps = None, fps
+    if frames_dir:
+        check_output_dir(frames_dir)  # refuse a folder of other files before simulating
     if video or frames_dir:
         if gl_backend() is None:
             info("no MuJoCo GL backend works here (try MUJOCO_GL=egl or osmesa): drawing one top-down frame "
                  "per step with deskorg.render instead")
             video_fps = 1
-        sink = VideoWriter(video, video_fps) if video else FrameWriter(staging_dir(frames_dir))
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
-    try:
+    # Frames go into a temporary folder swapped in whole, a video into a temporary file renamed on success:
+    # a run that fails half-way leaves the previous output as it was.
+    with ExitStack() as stack:
+        if video:
+            sink = stack.enter_context(VideoWriter(video, video_fps))
+        elif frames_dir:
+            sink = FrameWriter(stack.enter_context(atomic_dir(frames_dir)))
         with Progress(*columns, console=err_console, transient=True, disable=not err_console.is_terminal) as bar:
             task = bar.add_task("simulating steps", total=len(plan.steps))
             result = simulate_plan(plan, fps=fps if sink else 0, size=(width, height), place_noise=place_noise,
                                    random_state=seed, on_step=lambda done, total: bar.update(task, completed=done),
                                    on_frame=sink, robot=robot)
-    except BaseException:
-        if isinstance(sink, VideoWriter):
-            sink.abort()
-        elif isinstance(sink, FrameWriter):
-            discard_staging(sink.directory)
-        raise
-    if isinstance(sink, VideoWriter):
-        sink.close()
-    elif isinstance(sink, FrameWriter):
-        swap_in(sink.directory, frames_dir)
     if sink is not None:
         info(f"wrote {result.n_frames} frames ({result.renderer}) -> {video or frames_dir}")
     report = result.report()
