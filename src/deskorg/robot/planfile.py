@@ -20,8 +20,9 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..core.annotation import is_in
-from ..core.geometry import bounds, centre
 from ..core.files import atomic_write_text
+from ..core.geometry import bounds, centre
+from ..core.reading import read_text
 from ..core.scenefile import Problem, SceneFileError, parse_scenes, scene_to_dict
 from .planner import (
     TOLERANCE,
@@ -431,14 +432,5 @@ def loads_plan_text(text: str, name: str, yaml_format: bool) -> Any:
 
 def read_plan(path: str | os.PathLike) -> Plan:
     """Read and validate a plan file (JSON, or YAML for ``.yaml``/``.yml``); raises :class:`PlanError`."""
-    name = str(path)
-    try:
-        size = Path(path).stat().st_size
-        if size > MAX_BYTES:
-            raise PlanError([Problem(name, None, f"is {size} bytes, more than a plan file's {MAX_BYTES}")])
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise PlanError([Problem(name, None, "file not found")]) from None
-    except (UnicodeDecodeError, IsADirectoryError) as e:
-        raise PlanError([Problem(name, None, f"cannot read a plan file ({e.__class__.__name__})")]) from None
+    text, name = read_text(path, "a plan file (JSON or YAML)", PlanError, max_bytes=MAX_BYTES)
     return plan_from_dict(loads_plan_text(text, name, _is_yaml(path)), name)
