@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -331,17 +331,27 @@ def _simulate_uniform(participants, scenes, objects, rng, catalogue, desk) -> li
     out = []
     for p in range(1, participants + 1):
         pref = draw_preference(f"p{p:02d}", catalogue, rng)
-        for n in range(1, scenes + 1):
-            for _attempt in range(100):
-                items = _draw_items(catalogue, objects, rng)
-                objs = [instance(it, f"o{i + 1}", utility=pref.utilities[it.id]) for i, it in enumerate(items)]
-                placed = _place(pref, objs, desk, rng)
-                if placed is not None:
-                    break
-            else:  # pragma: no cover
-                raise PlacementError(f"could not place scene {n} of {pref.person} after 100 draws")
-            out.append(annotate(Scene(scene=f"{pref.person}-s{n:02d}", objects=tuple(placed), desk=desk,
-                                      person=pref.person)))
+
+        def draw(pref=pref):
+            items = _draw_items(catalogue, objects, rng)
+            return [instance(it, f"o{i + 1}", utility=pref.utilities[it.id]) for i, it in enumerate(items)]
+
+        out.extend(_person_scenes(pref, scenes, draw, desk, rng))
+    return out
+
+
+def _person_scenes(pref, scenes: int, draw: Callable[[], list[DeskObject]], desk: Desk, rng) -> list[Scene]:
+    """``scenes`` annotated desks of one person; each desk's objects redrawn (``draw``) until they fit."""
+    out = []
+    for n in range(1, scenes + 1):
+        for _attempt in range(100):
+            placed = _place(pref, draw(), desk, rng)
+            if placed is not None:
+                break
+        else:  # pragma: no cover
+            raise PlacementError(f"could not place scene {n} of {pref.person} after 100 draws")
+        out.append(annotate(Scene(scene=f"{pref.person}-s{n:02d}", objects=tuple(placed), desk=desk,
+                                  person=pref.person)))
     return out
 
 
@@ -379,14 +389,6 @@ def simulate_study(participants: int = 11, scenes: int = 30, objects: int = 7, s
     out = []
     for p in range(1, participants + 1):
         pref = draw_person(f"p{p:02d}", pop, catalogue, rng)
-        for n in range(1, scenes + 1):
-            for _attempt in range(100):
-                objs = _desk_objects(pref, pop, _distinct_items(catalogue, objects, rng), rng)
-                placed = _place(pref, objs, desk, rng)
-                if placed is not None:
-                    break
-            else:  # pragma: no cover
-                raise PlacementError(f"could not place scene {n} of {pref.person} after 100 draws")
-            out.append(annotate(Scene(scene=f"{pref.person}-s{n:02d}", objects=tuple(placed), desk=desk,
-                                      person=pref.person)))
+        out.extend(_person_scenes(pref, scenes, lambda pref=pref: _desk_objects(
+            pref, pop, _distinct_items(catalogue, objects, rng), rng), desk, rng))
     return out
