@@ -2,14 +2,17 @@
 
 For K = 7, 15, 30 it simulates study-shaped scenes, blurs their true relations
 into noisy probabilities (one-hot truth mixed with Dirichlet noise, so that
-argmaxes flip and conflict), decodes them with "study" and "joint", lays the
+argmaxes flip and conflict), decodes them with "study", "joint" (the default,
+expected score) and "joint-logprob", lays the
 result out, and prints per method: decode and layout latency (mean / max),
 conflicts met / resolved, layout failures, and relation accuracy against the
 truth; then joint/study latency ratios measured in the same run.
 A last block does the same on real model output: the study's forest trained on
 ten bundled participants, decoding the eleventh's desks (accuracy there is the
-model's, not the decoder's).  Targets (docs/decoding.md): joint decode + layout
-under 50 ms for K = 7 and under 2 s for K = 30.  Runs in well under a minute.
+model's, not the decoder's).  Targets (docs/decoding.md), for the default
+"joint": decode + layout under 50 ms per scene on average for K = 7, under 2 s
+on *every* K = 30 scene (the worst is checked, not the mean), and no layout
+failure anywhere.  Runs in about a minute.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ from deskorg.core.domain import RELATIONS, Desk, RelationProbs
 NOISE = 0.65
 CASES = ((7, 20, Desk(1.6, 0.9)), (15, 6, Desk(1.6, 0.9)), (30, 4, Desk(2.0, 1.2)))
 TARGET_MS = {7: 50.0, 30: 2000.0}
+WORST = {30}  # sizes whose target holds for the slowest scene, not the mean
+METHODS = ("study", "joint", "joint-logprob")
 
 
 def noisy_probs(scene, rng) -> RelationProbs:
@@ -49,7 +54,7 @@ def forest_case():
 
 def main() -> int:
     print(f"noise {NOISE}; times are wall-clock on this machine; latency = decode + layout per scene")
-    print(f"{'K':>3} {'method':>6} {'scenes':>6} {'decode ms':>16} {'layout ms':>14} {'total ms':>9} "
+    print(f"{'K':>3} {'method':>13} {'scenes':>6} {'decode ms':>16} {'layout ms':>14} {'total ms':>9} "
           f"{'conflicts':>9} {'resolved':>8} {'optimal':>7} {'lay.fail':>8} {'rel.acc':>7}")
     ok = True
     for k, n, desk in CASES + ((7, "forest", None),):
@@ -64,7 +69,8 @@ def main() -> int:
         inputs = [s.unplaced() for s in scenes]
         decode(probs[0], inputs[0], "joint")  # warm-up (imports, HiGHS)
         totals = {}
-        for method in ("study", "joint"):
+        worst = {}
+        for method in METHODS:
             dec, lay, conf, res, fails, acc, opt = [], [], 0, 0, 0, [], 0
             for s, p, x in zip(scenes, probs, inputs):
                 t0 = time.perf_counter()
@@ -83,14 +89,19 @@ def main() -> int:
                 acc.append(np.mean([out.relations.dir[kk] == v for kk, v in s.relations.dir.items()]))
             total = 1000 * (np.mean(dec) + np.mean(lay))
             totals[method] = total
-            print(f"{k:>3} {method:>6} {n:>6} {1000 * np.mean(dec):>8.1f} / {1000 * max(dec):>5.0f} "
+            worst[method] = 1000 * max(d + la for d, la in zip(dec, lay))
+            ok &= fails == 0
+            print(f"{k:>3} {method:>13} {n:>6} {1000 * np.mean(dec):>8.1f} / {1000 * max(dec):>5.0f} "
                   f"{1000 * np.mean(lay):>6.1f} / {1000 * max(lay):>5.0f} {total:>9.1f} {conf:>9} {res:>8} "
                   f"{opt:>7} {fails:>8} {np.mean(acc):>7.3f}")
         target = TARGET_MS.get(k)
-        verdict = "" if target is None else (f"; target {target:g} ms: "
-                                              f"{'met' if totals['joint'] < target else 'MISSED'}")
-        print(f"    K={k}: joint/study latency ratio {totals['joint'] / totals['study']:.2f}{verdict}")
-        ok &= target is None or totals["joint"] < target
+        got = worst["joint"] if k in WORST else totals["joint"]
+        verdict = "" if target is None else (f"; target {target:g} ms ({'worst scene' if k in WORST else 'mean'} "
+                                              f"{got:.0f} ms): {'met' if got < target else 'MISSED'}")
+        print(f"    K={k}: joint/study latency ratio {totals['joint'] / totals['study']:.2f}, "
+              f"joint-logprob/study {totals['joint-logprob'] / totals['study']:.2f}; worst joint scene "
+              f"{worst['joint']:.0f} ms{verdict}")
+        ok &= target is None or got < target
     return 0 if ok else 1
 
 

@@ -89,3 +89,35 @@ def test_model_parameters_from_the_command_line(data, tmp_path):
     assert cfg["model_params"] == {"forest": {"decode": "study", "n_estimators": 4}}
     r = run("evaluate", data, "--models", "random", "--param", "random", "-o", tmp_path / "x")
     assert r.exit_code == 2 and "expected MODEL.NAME=VALUE" in r.stderr
+
+
+def test_evaluate_annotates_placed_scenes_without_relations(tmp_path):
+    from dataclasses import replace
+
+    scenes = deskorg.simulate_study(participants=2, scenes=4, objects=4, seed=6)
+    placed = tmp_path / "placed.jsonl"
+    write_scenes(placed, [replace(s, relations=None) for s in scenes])  # positions only
+    r = run("evaluate", placed, "--models", "forest,random", "--modalities", "HV", "--folds", "2", "--jobs", "1",
+            "--scoring", "independent", "-o", tmp_path / "res")
+    assert r.exit_code == 0, r.output
+    assert "annotated 8 placed scenes without relations" in r.stderr
+    d = json.loads((tmp_path / "res" / "results.json").read_text())
+    assert d["config"]["scoring"] == "independent" and all(t["scoring"] == "independent" for t in d["tests"])
+    # the same scenes with their relations give the same figures: annotation is what train does
+    full = tmp_path / "full.jsonl"
+    write_scenes(full, scenes)
+    assert run("evaluate", full, "--models", "forest,random", "--modalities", "HV", "--folds", "2", "--jobs", "1",
+               "--scoring", "independent", "-o", tmp_path / "res2").exit_code == 0
+    d2 = json.loads((tmp_path / "res2" / "results.json").read_text())
+    assert d["aggregates"] == d2["aggregates"]
+    md = (tmp_path / "res" / "report.md").read_text()
+    assert "use the independent scoring" in md
+
+
+def test_evaluate_names_scenes_with_neither_relations_nor_positions(tmp_path):
+    bare = tmp_path / "bare.jsonl"
+    scenes = deskorg.simulate_study(participants=1, scenes=2, objects=3, seed=6)
+    write_scenes(bare, [s.unplaced() for s in scenes])
+    r = run("evaluate", bare, "--models", "random", "--protocol", "generalized", "--folds", "2",
+            "-o", tmp_path / "res")
+    assert r.exit_code == 2 and "no relations to score against" in r.stderr and "p01-s01" in r.stderr

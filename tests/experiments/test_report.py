@@ -86,3 +86,31 @@ def test_study_reference_only_for_forest_conditions_in_the_run(tmp_path):
     assert "| HV | 92% |" in md and "| V | 83% |" not in md
     assert "study's random forest" not in report_markdown(run_experiment(
         scenes, "tailored", DOUBLES, ("HV",), folds=2, seed=0, n_jobs=1))
+
+
+def test_intervals_are_clipped_to_0_100_percent():
+    import deskorg.experiments.report as report
+
+    assert getattr(report, "_ci_text")([-0.12, 1.3]) == "[0.0, 100.0]"
+    assert getattr(report, "_err")({"accuracy": 0.95, "ci95": [0.8, 1.1]}) == pytest.approx((0.15, 0.05))
+
+
+def test_noise_figure_draws_the_random_baseline_once():
+    from deskorg.experiments.report import noise_lines
+
+    r = run_experiment(None, "noise", {"majority": MajorityOrganizer(), "random": MajorityOrganizer()},
+                       ("V", "HV", "HUV"), folds=2, seed=0, n_jobs=1, noise_levels=(0.0, 0.15), noise_scenes=6)
+    assert sorted(noise_lines(r)) == [("majority", "HUV"), ("majority", "HV"), ("majority", "V"), ("random", "HUV")]
+    assert all(len(v) == 2 for v in noise_lines(r).values())
+
+
+def test_report_shows_both_scorings_and_says_which_the_figures_use(tmp_path):
+    scenes = deskorg.simulate_study(participants=2, scenes=4, objects=4, seed=3)
+    r = run_experiment(scenes, "tailored", ["forest", "random"], ("HV",), folds=2, seed=0, n_jobs=1,
+                       scoring="independent")
+    md = report_markdown(r)
+    assert "| model | modalities | decoded | 95% CI | independent | 95% CI |" in md
+    assert "use the independent scoring" in md and "Welch's t-tests (independent scoring)" in md
+    agg = r.aggregate("tailored", "forest", "HV")
+    assert f"| forest | HV | {pct(agg['accuracy'])} |" in md and pct(agg["independent_accuracy"]) in md
+    assert "| modalities | study | this run, independent | this run, decoded |" in md

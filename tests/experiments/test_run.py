@@ -343,3 +343,44 @@ def test_forest_runs_in_the_grid_with_either_decoder():
     assert not r.skipped and r.config["model_params"] == {"forest": {"decode": "study", "n_estimators": 5}}
     assert all(f["conflicts"] is not None for f in r.folds if f["model"] == "forest")
     assert r.aggregate("tailored", "forest", "HV")["accuracy"] > r.aggregate("tailored", "random", "HV")["accuracy"]
+
+
+def test_both_scorings_in_every_fold_and_aggregate():
+    from deskorg.core.metrics import score_scenes
+    from deskorg.models.registry import make_model
+    from deskorg.organize.decoding import argmax_relations
+
+    scenes = deskorg.simulate_study(participants=1, scenes=6, objects=4, seed=4)
+    r = run_experiment(scenes, "tailored", ["forest", "random"], ("HV",), folds=2, n_jobs=1,
+                       model_params={"forest": {"n_estimators": 5}})
+    for f in r.folds:
+        for k in ("independent_accuracy", "independent_quad_accuracy", "independent_rel_accuracy"):
+            assert 0.0 <= f[k] <= 1.0
+        if f["model"] == "random":  # no per-label probabilities: the same figure for both
+            assert (f["independent_accuracy"], f["independent_quad_accuracy"]) == (f["accuracy"], f["quad_accuracy"])
+    # the forest's independent figure is its own argmax, scored before decoding, recomputed here
+    fold = next(f for f in r.folds if f["model"] == "forest" and f["fold"] == 0)
+    test_idx = kfold_indices(len(scenes), 2, 0, "tailored", "p01")[0]
+    test = [scenes[i] for i in test_idx]
+    train = [s for i, s in enumerate(scenes) if i not in set(test_idx)]
+    m = make_model("forest", modalities="HV", n_estimators=5, random_state=fold["random_state"]).fit(train)
+    ind = score_scenes(test, [argmax_relations(p) for p in m.predict_proba([s.unplaced() for s in test])])
+    assert fold["independent_accuracy"] == pytest.approx(ind.accuracy)
+    assert fold["independent_quad_accuracy"] == pytest.approx(ind.quad_accuracy)
+    dec = score_scenes(test, m.predict([s.unplaced() for s in test]))
+    assert fold["accuracy"] == pytest.approx(dec.accuracy)
+    agg = r.aggregate("tailored", "forest", "HV")
+    folds = [f["independent_accuracy"] for f in r.folds if f["model"] == "forest"]
+    assert agg["independent_accuracy"] == pytest.approx(np.mean(folds))
+    assert len(agg["independent_ci95"]) == 2
+    assert "independent_accuracy" in r.csv_text().splitlines()[0]
+
+
+def test_scoring_picks_what_the_tests_compare(study):
+    dec = run(study, models=DOUBLES, folds=2)
+    ind = run(study, models=DOUBLES, folds=2, scoring="independent")
+    assert dec.config["scoring"] == "decoded" and ind.config["scoring"] == "independent"
+    assert dec.folds == ind.folds  # both scorings are recorded either way
+    assert all(t["scoring"] == "independent" for t in ind.tests)
+    with pytest.raises(ValueError, match="scoring 'best' is not known; expected one of decoded, independent"):
+        run(study, models=DOUBLES, folds=2, scoring="best")

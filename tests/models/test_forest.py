@@ -34,12 +34,19 @@ def catalogue_scenes(k: int, n: int, seed: int = 0) -> list[Scene]:
 
 
 def test_compiled_trees_predict_exactly_what_scikit_learn_does(study):
-    m = ForestOrganizer(modalities="HUV", random_state=3).fit(study[:60])
+    m = ForestOrganizer(modalities="HUV", random_state=3, smoothing=0.0).fit(study[:60])
     x = np.vstack([F.fixed_quad_rows(F.encode_objects(s, "HUV")) for s in study[:60]])
     y = np.concatenate([[QUAD_INDEX[s.relations.quad[o]] for o in s.ids] for s in study[:60]])
     rf = RandomForestClassifier(n_estimators=20, random_state=3).fit(x, y)
     test = np.vstack([F.fixed_quad_rows(F.encode_objects(s, "HUV")) for s in study[60:90]])
     np.testing.assert_allclose(m.quad_trees_.predict_proba(test)[:, rf.classes_], rf.predict_proba(test), atol=1e-12)
+    # smoothing: every leaf is mixed with the uniform distribution, so the forest's mean is too
+    a = 0.25
+    sm = ForestOrganizer(modalities="HUV", random_state=3, smoothing=a).fit(study[:60])
+    prior = np.full(4, 0.25)
+    raw = np.zeros((len(test), 4))
+    raw[:, rf.classes_] = rf.predict_proba(test)
+    np.testing.assert_allclose(sm.quad_trees_.predict_proba(test), (1 - a) * raw + a * prior, atol=1e-12)
 
 
 def test_probabilities_cover_every_class_even_those_never_seen(study):
@@ -49,15 +56,19 @@ def test_probabilities_cover_every_class_even_those_never_seen(study):
         objs = [replace(o, y=min(abs(o.y) + o.d, s.desk.depth / 2 - o.d / 2)) for o in s.objects]
         far.append(replace(s.with_objects(objs), relations=None))  # fit annotates placed scenes
     assert {q for s in far for q in annotate_relations(s).quad.values()} <= {1, 2}
-    m = ForestOrganizer(modalities="V").fit(far)
-    probs = m.predict_proba(study[:5])
-    for p in probs:
-        assert p.quad.shape == (7, 4) and p.dir.shape == (7, 7, len(RELATIONS))
-        np.testing.assert_allclose(p.quad.sum(axis=1), 1.0)
-        off = ~np.eye(7, dtype=bool)
-        np.testing.assert_allclose(p.dir[off].sum(axis=1), 1.0)
-        assert (p.quad[:, 2:] == 0).all()
-        assert (p.dir[np.eye(7, dtype=bool)] == 0).all()
+    raw = ForestOrganizer(modalities="V", smoothing=0.0).fit(far).predict_proba(study[:5])
+    smoothed = ForestOrganizer(modalities="V").fit(far).predict_proba(study[:5])  # the default smooths
+    off = ~np.eye(7, dtype=bool)
+    for p, s in zip(raw, smoothed):
+        for q in (p, s):
+            assert q.quad.shape == (7, 4) and q.dir.shape == (7, 7, len(RELATIONS))
+            np.testing.assert_allclose(q.quad.sum(axis=1), 1.0)
+            np.testing.assert_allclose(q.dir[off].sum(axis=1), 1.0)
+            assert (q.dir[np.eye(7, dtype=bool)] == 0).all()
+        assert (p.quad[:, 2:] == 0).all()  # unsmoothed: never seen, probability 0
+        assert (s.quad > 0).all() and (s.dir[off] > 0).all() and (s.quad[:, 2:] < 1e-3).all()
+        assert (p.quad.argmax(axis=1) == s.quad.argmax(axis=1)).all()  # the argmax is the raw forest's
+        assert (p.dir[off].argmax(axis=1) == s.dir[off].argmax(axis=1)).all()
 
 
 def test_fixed_k_forest_refuses_another_k_and_names_the_any_k_model(study):
@@ -132,7 +143,8 @@ def test_forests_learn_a_persons_quadrants_far_better_than_chance(study, cls):
 def test_scikit_learn_clone_params_and_cross_validation(study):
     m = ForestOrganizer(modalities="UV", n_estimators=5, decode="study", random_state=7)
     c = clone(m)
-    assert c.get_params() == {"modalities": "UV", "n_estimators": 5, "decode": "study", "random_state": 7}
+    assert c.get_params() == {"modalities": "UV", "n_estimators": 5, "decode": "study", "random_state": 7,
+                              "smoothing": 0.001}
     assert not hasattr(c, "quad_trees_")
     c.set_params(decode="joint")
     assert c.decode == "joint"
@@ -195,3 +207,9 @@ def test_decode_scenes_reports_conflicts_and_agrees_with_predict(study):
     assert all(0 <= r.resolved <= r.conflicts for r in results)
     with pytest.raises(ValueError, match="decode 'best'"):
         m.decode_scenes(held, method="best")
+
+
+@pytest.mark.parametrize("bad", [-1.0, 1.0, float("inf"), "1", True])
+def test_smoothing_must_be_a_weight(study, bad):
+    with pytest.raises(ValueError, match=r"smoothing .*expected a weight in \[0, 1\)"):
+        ForestOrganizer(smoothing=bad).fit(study[:5])

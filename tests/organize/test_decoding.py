@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 import sys
 
 import numpy as np
@@ -21,7 +22,7 @@ from deskorg.core.domain import (
     Scene,
 )
 from deskorg.core.packing import STUDY_DESK
-from deskorg.organize.constraints import relation_problems
+from deskorg.organize.constraints import Geometry, relation_problems
 from deskorg.organize.decoding import DECODERS, realisable
 from deskorg.simulate import simulate_study
 from tests.helpers import box
@@ -78,13 +79,25 @@ def test_noisy_probabilities_decode_consistently(seed, k, noise):
     probs = probs_from(truth, np.random.default_rng(seed), noise)
     study = decode(probs, unplaced, "study")
     joint = decode(probs, unplaced, "joint")
-    for res in (study, joint):
+    free = decode(probs, unplaced, "joint", quad_slack=math.inf)
+    logprob = decode(probs, unplaced, "joint-logprob")
+    for res in (study, joint, logprob, free):
         assert 0 <= res.resolved <= res.conflicts <= unplaced.k + unplaced.k * (unplaced.k - 1) // 2
-    assert_consistent(unplaced, joint.relations)
+    for res in (joint, logprob, free):
+        assert_consistent(unplaced, res.relations)
+        assert res.resolved == res.conflicts
+    # the default gives away at most QUAD_SLACK expected quadrant score per object
+    assert _quad_loss(probs, joint.relations) <= _decode_module.QUAD_SLACK * unplaced.k + 1e-9
     assert_study_result(unplaced, study)
-    # the joint decoder maximises the score the study's procedure only approximates
-    assert joint.score >= study.score - 1e-6
-    assert joint.resolved == joint.conflicts
+    # each joint decoder maximises its objective, which the study's procedure only approximates (the
+    # expected score up to the converse tie-break, at most CONVERSE_TIE per pair)
+    tie = _decode_module.CONVERSE_TIE * unplaced.k * (unplaced.k - 1) / 2
+    if free.optimal:
+        assert free.expected >= logprob.expected - tie - 1e-9
+        assert free.expected >= joint.expected - tie - 1e-9
+    if study.resolved == study.conflicts:  # the study's scene (argmax quadrants) is then a candidate of all
+        assert joint.expected >= study.expected - tie - 1e-9
+        assert logprob.score >= study.score - 1e-6
 
 
 def test_the_study_example_conflict():
@@ -106,7 +119,7 @@ def test_the_study_example_conflict():
 def test_joint_fixes_a_quadrant_the_study_keeps():
     # o2 leans to quadrant 2 but every relation says it shares quadrant 1 with o1, east of it
     scene = Scene("s", (box("o1", 0, 0), box("o2", 0, 0)), STUDY_DESK)
-    q = np.array([[0.9, 0.04, 0.03, 0.03], [0.45, 0.55, 0.0, 0.0]])
+    q = np.array([[0.9, 0.04, 0.03, 0.03], [0.49, 0.51, 0.0, 0.0]])  # moving o2 costs 0.02 < QUAD_SLACK x 2
     d = np.full((2, 2, len(RELATIONS)), 0.001)
     d[0, 1, REL_INDEX["W"]] = 0.99
     d[1, 0, REL_INDEX["E"]] = 0.99
@@ -114,7 +127,7 @@ def test_joint_fixes_a_quadrant_the_study_keeps():
     study, joint = decode(probs, scene, "study"), decode(probs, scene, "joint")
     assert study.relations.quad == {"o1": 1, "o2": 2} and study.relations.dir[("o2", "o1")] == "NONE"
     assert joint.relations.quad == {"o1": 1, "o2": 1} and joint.relations.dir[("o2", "o1")] == "E"
-    assert joint.score > study.score
+    assert joint.score > study.score and joint.expected > study.expected
 
 
 def test_cycle_is_broken_at_its_weakest_link():
@@ -137,8 +150,16 @@ def test_cycle_is_broken_at_its_weakest_link():
         assert res.relations.dir[("c", "a")] != "E"
 
 
+def _quad_loss(probs: RelationProbs, rel: Relations) -> float:
+    """Expected quadrant score given away against the argmax quadrants."""
+    q = probs.quad
+    return float(sum(q[i].max() - q[i, rel.quad[o] - 1] for i, o in enumerate(probs.ids)))
+
+
+@pytest.mark.parametrize("method,slack", [("joint", math.inf), ("joint", 0.1), ("joint", 0.0),
+                                          ("joint-logprob", None)])
 @pytest.mark.parametrize("seed", [1, 2])
-def test_joint_matches_brute_force_on_three_objects(seed):
+def test_joint_matches_brute_force_on_three_objects(seed, method, slack):
     rng = np.random.default_rng(seed)
     scene = Scene("s", (box("a", 0, 0, w=0.2, d=0.2), box("b", 0, 0, w=0.05, d=0.05), box("c", 0, 0, w=0.1, d=0.1)),
                   STUDY_DESK)
@@ -153,30 +174,46 @@ def test_joint_matches_brute_force_on_three_objects(seed):
                 support = rng.choice([0, 2, 4, 8, 9], size=2, replace=False)  # E, N, W, IN, NONE
                 d[i, j, support] = rng.dirichlet(np.ones(2))
     probs = RelationProbs(scene.ids, q, d)
-    # exhaustive search over the support only (other values score the floor and cannot win here)
-    joint = decode(probs, scene, "joint")
+    joint = decode(probs, scene, method, quad_slack=slack)
     assert_consistent(scene, joint.relations)
-    assert joint.score == pytest.approx(_brute_force_support(probs, scene), abs=1e-6)
+    if method == "joint":
+        assert joint.expected + _tie(probs, joint.relations) == pytest.approx(
+            _brute_force_support(probs, scene, method, 3 * slack), abs=1e-6)
+    else:
+        assert joint.score == pytest.approx(_brute_force_support(probs, scene, method), abs=1e-6)
 
 
-def _brute_force_support(probs: RelationProbs, scene: Scene) -> float:
-    """The best score over every consistent, realisable scene with quadrants 1 and 2 (the others have
-    probability 0 here), trying every option of every pair."""
+def _tie(probs: RelationProbs, rel: Relations) -> float:
+    """The converse tie-breaker the expected-score objective adds to ``expected``."""
+    ids = probs.ids
+    return _decode_module.CONVERSE_TIE * sum(probs.dir[j, i, REL_INDEX[rel.dir[(ids[j], ids[i])]]]
+                                             for i, j in itertools.combinations(range(len(ids)), 2))
+
+
+def _brute_force_support(probs: RelationProbs, scene: Scene, method: str, budget: float = math.inf) -> float:
+    """The best objective over every consistent, realisable scene with quadrants 1 and 2 (the others
+    have probability 0 here) that gives away at most ``budget`` expected quadrant score, trying every
+    option of every pair."""
     ids = scene.ids
     objects = {o.id: o for o in scene.objects}
-    lq = np.log(np.maximum(probs.quad, _decode_module.PROB_FLOOR))
-    ld = np.log(np.maximum(probs.dir, _decode_module.PROB_FLOOR))
+    if method == "joint":  # expected correct groundings: the metric's pair (i, j) plus the converse tie-break
+        lq, ld, back = probs.quad, probs.dir, _decode_module.CONVERSE_TIE * probs.dir
+    else:
+        lq = np.log(np.maximum(probs.quad, _decode_module.PROB_FLOOR))
+        ld = back = np.log(np.maximum(probs.dir, _decode_module.PROB_FLOOR))
     options = list(_decode_module._DIR_OPTIONS) + [("IN", "NONE"), ("NONE", "IN"), ("NONE", "NONE")]
     pairs = [(0, 1), (0, 2), (1, 2)]
     best = -np.inf
     for quads in itertools.product((1, 2), repeat=3):
+        if sum(probs.quad[i].max() - probs.quad[i, quads[i] - 1] for i in range(3)) > budget + 1e-12:
+            continue
         base = sum(lq[i, quads[i] - 1] for i in range(3))
         for choice in itertools.product(options, repeat=3):
             dirs = {}
             s = base
             for (i, j), (rab, rba) in zip(pairs, choice):
                 dirs[(ids[i], ids[j])], dirs[(ids[j], ids[i])] = rab, rba
-                s += ld[i, j, REL_INDEX[rab]] + ld[j, i, REL_INDEX[rba]]
+                s += ld[i, j, REL_INDEX[rab]] + back[j, i, REL_INDEX[rba]]
             if s <= best + 1e-12:
                 continue
             rel = Relations(quad=dict(zip(ids, quads)), dir=dirs)
@@ -196,7 +233,7 @@ def test_decoded_scene_lays_out():
 def test_errors_are_clear():
     truth, unplaced = random_scene(0, 3)
     probs = probs_from(truth)
-    with pytest.raises(ValueError, match=r"'greedy' is not known; expected one of joint, study"):
+    with pytest.raises(ValueError, match=r"'greedy' is not known; expected one of joint, study, joint-logprob"):
         decode(probs, unplaced, "greedy")
     other = RelationProbs(tuple(reversed(probs.ids)), probs.quad, probs.dir)
     with pytest.raises(ValueError, match="rows must follow scene.ids"):
@@ -215,7 +252,7 @@ def test_single_object():
 
 
 def test_triangle_table_agrees_with_the_lp():
-    geo = _decode_module._Geometry(Scene("s", tuple(box(i, 0, 0, w=0.0001, d=0.0001) for i in "abc"), STUDY_DESK))
+    geo = Geometry(Scene("s", tuple(box(i, 0, 0, w=0.0001, d=0.0001) for i in "abc"), STUDY_DESK))
     dirs = _decode_module.DIRECTIONS
     rng = np.random.default_rng(0)
     for d1, d2, d3 in rng.integers(0, 8, size=(80, 3)):
@@ -233,7 +270,8 @@ def test_noisy_scenes_meet_and_resolve_conflicts():
         joint, study = decode(probs, unplaced, "joint"), decode(probs, unplaced, "study")
         met += joint.conflicts
         assert joint.optimal and not study.optimal
-        assert joint.score >= study.score - 1e-9
+        if study.resolved == study.conflicts:
+            assert joint.expected >= study.expected - _decode_module.CONVERSE_TIE * 21 - 1e-9
         assert_consistent(unplaced, joint.relations)
     assert met > 0
 
@@ -267,7 +305,7 @@ def test_two_object_fast_path_agrees_with_the_lp(wa, da, wb, db, upright, option
     extra = {"upright": [min(wa, da) / 2, min(wa, da) / 2]} if upright else {}
     scene = Scene("s", (box("a", 0, 0, w=wa, d=da, extra=extra), box("b", 0, 0, w=wb, d=db)),
                   Desk(desk_w, desk_d))
-    geo = _decode_module._Geometry(scene)
+    geo = Geometry(scene)
     quad, members, local = {"a": 1, "b": 1}, ("a", "b"), {("a", "b"): option}
     verdict = geo.pair_realisable(quad, "a", "b", option)
     lp = geo.conflict(quad, local, members) is None
@@ -281,11 +319,11 @@ def test_two_object_fast_path_agrees_with_the_lp(wa, da, wb, db, upright, option
 
 def test_two_object_fast_path_decides_clear_cases():
     scene = Scene("s", (box("a", 0, 0, w=0.06, d=0.11), box("b", 0, 0, w=0.06, d=0.11)), STUDY_DESK)
-    geo = _decode_module._Geometry(scene)
+    geo = Geometry(scene)
     quad = {"a": 1, "b": 1}
     assert all(geo.pair_realisable(quad, "a", "b", o) for o in _decode_module._DIR_OPTIONS)
     big = Scene("s", (box("a", 0, 0, w=0.7, d=0.3), box("b", 0, 0, w=0.7, d=0.3)), STUDY_DESK)
-    geo = _decode_module._Geometry(big)  # side by side or stacked they overflow the quadrant
+    geo = Geometry(big)  # side by side or stacked they overflow the quadrant
     assert geo.pair_realisable(quad, "a", "b", ("E", "W")) is False
     assert geo.pair_realisable(quad, "a", "b", ("N", "S")) is False
     assert geo.pair_realisable(quad, "a", "b", _decode_module._IN_AB) is True  # same box: centres coincide
@@ -326,7 +364,7 @@ def test_shortcuts_leave_joint_results_unchanged(monkeypatch):
         truth, unplaced = random_scene(100 + seed, 7)
         cases.append((probs_from(truth, np.random.default_rng(seed), 0.65), unplaced))
     fast = [decode(p, x, "joint") for p, x in cases]
-    geometry = _decode_module._Geometry
+    geometry = Geometry
     monkeypatch.setattr(geometry, "pair_realisable", lambda self, *args: None)
     monkeypatch.setattr(geometry, "feasible", lambda self, quad, pairs, members:
                         self.witness(quad, pairs, members) is not None)
@@ -341,7 +379,7 @@ def test_packed_fallback_gives_a_realisable_crowded_quadrant():
     crowded = truth.with_objects([o.moved(0.3, 0.2) for o in truth.objects]).unplaced()
     probs = RelationProbs(crowded.ids, np.tile([1.0, 0, 0, 0], (crowded.k, 1)),
                           np.full((crowded.k, crowded.k, len(RELATIONS)), 0.1))
-    geo = _decode_module._Geometry(crowded)
+    geo = Geometry(crowded)
     sc = _decode_module._Scores(probs, crowded)
     opts = _decode_module._packed_options(geo, sc, crowded.ids)
     assert opts is not None and len(opts) == crowded.k * (crowded.k - 1) // 2

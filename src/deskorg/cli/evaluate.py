@@ -17,6 +17,8 @@ from ..experiments.run import (
     NOISE_LEVELS,
     PROTOCOLS,
     QUICK,
+    SCORINGS,
+    annotate_placed,
     parse_protocols,
     run_experiment,
 )
@@ -85,6 +87,9 @@ def _people(spec: str | None):
               help="A Welch test to run instead of the defaults, e.g. forest:V,forest:HV (repeatable).")
 @click.option("--param", "params", multiple=True, metavar="MODEL.NAME=VALUE",
               help="A model hyper-parameter for the whole grid, e.g. forest.decode=study (repeatable).")
+@click.option("--scoring", type=click.Choice(list(SCORINGS)), default="decoded", show_default=True,
+              help="Which accuracy the figures and t-tests use: the decoded desk (what a user gets) or each "
+                   "classifier's argmax on its own (the study's scoring). Both are always in the results.")
 @click.option("--quick", is_flag=True,
               help=f"A small grid: modalities {','.join(QUICK['modalities'])}, {QUICK['folds']} folds, "
                    f"the first {QUICK['people']} people.")
@@ -92,19 +97,24 @@ def _people(spec: str | None):
               help="Recompute relations that contradict the positions instead of stopping with an error.")
 @friendly_errors
 def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, jobs, backend, scheduler,
-             noise_levels, noise_scenes, people, compare, params, quick, recompute_relations=False) -> None:
-    """Evaluate models on DATA (scenes with relations) under the study's protocols.
+             noise_levels, noise_scenes, people, compare, params, scoring, quick, recompute_relations=False) -> None:
+    """Evaluate models on DATA (scenes with relations, or placed scenes) under the study's protocols.
 
     Writes results.json, results.csv, figures, report.md and report.html to the output directory
     (docs/results.md). Without DATA the noise protocol simulates the study's synthetic data at each
-    noise level, and the other protocols use the bundled study data set.
+    noise level, and the other protocols use the bundled study data set. Placed scenes without
+    relations are annotated from their positions first, as `deskorg train` does.
     """
     check_output_dir(outdir)  # before the experiment: a refused -o must not cost the run
     protocols = parse_protocols(protocol)
     if backend == "dask" and not scheduler:
         raise ValueError("--backend dask needs --scheduler tcp://HOST:PORT")
     if data is not None:
-        scenes, n_fixed = check_relations(read_scenes(data), data, recompute=recompute_relations)
+        scenes, annotated = annotate_placed(read_scenes(data))
+        if annotated:
+            info(f"annotated {annotated} placed scene{'s' if annotated != 1 else ''} without relations "
+                 "from their positions")
+        scenes, n_fixed = check_relations(scenes, data, recompute=recompute_relations)
         source = data
         if n_fixed:
             info(f"recomputed {n_fixed} relation labels that contradicted the positions")
@@ -126,7 +136,8 @@ def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, j
         grid.update(QUICK)
     results = run_experiment(scenes, protocols, models, seed=seed, n_jobs=jobs, progress=progress, backend=backend,
                              scheduler=scheduler, noise_levels=_floats(noise_levels), noise_scenes=noise_scenes,
-                             comparisons=comparisons, model_params=_params(params), source=source, **grid)
+                             comparisons=comparisons, model_params=_params(params), source=source,
+                             scoring=scoring, **grid)
     with atomic_dir(outdir) as tmp:  # the whole report lands at once; a rerun never mixes two runs' figures
         write_report(results, tmp)
     if results.skipped:
@@ -137,7 +148,8 @@ def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, j
     for a in results.aggregates:
         if a["person"] is None and a["modalities"] == results.config["modalities"][-1]:
             noise = "" if a["noise"] is None else f" p={a['noise']:g}"
-            info(f"{a['protocol']}{noise} {a['model']} {a['modalities']}: {pct(a['accuracy'])}")
+            info(f"{a['protocol']}{noise} {a['model']} {a['modalities']}: decoded {pct(a['accuracy'])}, "
+                 f"independent {pct(a['independent_accuracy'])}")
     info(f"{results.run['fits']} fits in {results.run['seconds']:.1f} s; wrote results.json, results.csv, "
          f"report.md, report.html and figures -> {Path(outdir)}/")
     if as_json:

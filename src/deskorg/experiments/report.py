@@ -44,8 +44,15 @@ def pct(x) -> str:
     return "n/a" if _nan(x) else f"{100 * x:.1f}%"
 
 
+def _clip01(x: float) -> float:
+    return min(max(x, 0.0), 1.0)
+
+
 def _ci_text(ci) -> str:
-    return "n/a" if ci is None or any(_nan(c) for c in ci) else f"[{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]"
+    """A 95% interval in percent, clipped to 0-100% (a t interval over few folds can reach past them)."""
+    if ci is None or any(_nan(c) for c in ci):
+        return "n/a"
+    return f"[{100 * _clip01(ci[0]):.1f}, {100 * _clip01(ci[1]):.1f}]"
 
 
 def _num(x, fmt="{:.3f}") -> str:
@@ -64,12 +71,25 @@ def _richest(mods: Sequence[str]) -> str:
     return max(mods, key=lambda s: (len(s), MODALITY_SETS.index(s) if s in MODALITY_SETS else -1))
 
 
-def _err(a) -> tuple[float, float]:
-    """Error-bar half-lengths (below, above) of an aggregate; zero when the interval is undefined."""
-    ci = a["ci95"]
-    if ci is None or any(_nan(c) for c in ci):
+#: the aggregate fields (accuracy, its interval) each scoring reads; see deskorg.experiments.run.SCORINGS
+_SCORED = {"decoded": ("accuracy", "ci95"), "independent": ("independent_accuracy", "independent_ci95")}
+
+
+def _scoring(results: Results) -> str:
+    """The scoring the run's figures and tests use (results written before there was a choice: decoded)."""
+    return results.config.get("scoring") or "decoded"
+
+
+def _acc(a, scoring: str = "decoded") -> float:
+    return a.get(_SCORED[scoring][0], math.nan)
+
+
+def _err(a, scoring: str = "decoded") -> tuple[float, float]:
+    """Error-bar half-lengths (below, above) of an aggregate, the interval clipped to 0-1; zero when undefined."""
+    acc, ci = _acc(a, scoring), a.get(_SCORED[scoring][1])
+    if ci is None or _nan(acc) or any(_nan(c) for c in ci):
         return 0.0, 0.0
-    return max(a["accuracy"] - ci[0], 0.0), max(ci[1] - a["accuracy"], 0.0)
+    return max(acc - _clip01(ci[0]), 0.0), max(_clip01(ci[1]) - acc, 0.0)
 
 
 def _png(fig: Figure) -> bytes:
@@ -79,15 +99,16 @@ def _png(fig: Figure) -> bytes:
     return buf.getvalue()
 
 
-def _bars(ax, groups: Sequence[str], series: dict[str, dict[str, dict]], ylabel: str) -> None:
-    """Grouped bars: one group per x label, one bar per series, CI error bars."""
+def _bars(ax, groups: Sequence[str], series: dict[str, dict[str, dict]], ylabel: str, scoring: str) -> None:
+    """Grouped bars: one group per x label, one bar per series, CI error bars (clipped to 0-1)."""
     n = max(len(series), 1)
     width = 0.8 / n
     for i, (name, by_group) in enumerate(series.items()):
         xs = [g + (i - (n - 1) / 2) * width for g in range(len(groups))]
         aggs = [by_group.get(g) for g in groups]
-        hs = [a["accuracy"] if a else 0.0 for a in aggs]
-        errs = [_err(a) if a else (0.0, 0.0) for a in aggs]
+        hs = [_acc(a, scoring) if a else 0.0 for a in aggs]
+        hs = [0.0 if _nan(h) else h for h in hs]
+        errs = [_err(a, scoring) if a else (0.0, 0.0) for a in aggs]
         ax.bar(xs, hs, width * 0.95, label=name, color=_COLORS[i % len(_COLORS)],
                yerr=[[e[0] for e in errs], [e[1] for e in errs]], capsize=3, error_kw={"lw": 1})
     ax.set_xticks(range(len(groups)), groups)
@@ -108,9 +129,11 @@ def modality_figure(results: Results, protocol: str) -> bytes:
         series.setdefault(a["model"], {})[a["modalities"]] = a
     fig = Figure(figsize=(max(5.0, 1.0 + 0.9 * len(mods) * max(1, len(series)) / 2), 3.6))
     ax = fig.add_subplot()
-    _bars(ax, mods, series, "combined accuracy")
+    scoring = _scoring(results)
+    _bars(ax, mods, series, f"combined accuracy ({scoring})", scoring)
     ax.set_xlabel("modality set")
-    ax.set_title(f"{PROTOCOL_TITLES.get(protocol, protocol)}: accuracy (mean over folds, 95% CI)", fontsize=10)
+    ax.set_title(f"{PROTOCOL_TITLES.get(protocol, protocol)}: {scoring} accuracy (mean over folds, 95% CI)",
+                 fontsize=10)
     return _png(fig)
 
 
@@ -125,18 +148,37 @@ def people_figure(results: Results, protocol: str) -> bytes:
             series.setdefault(a["model"], {})[a["person"]] = a
     fig = Figure(figsize=(max(5.0, 0.6 * len(people) * max(1, len(series))), 3.6))
     ax = fig.add_subplot()
-    _bars(ax, people, series, "combined accuracy")
+    scoring = _scoring(results)
+    _bars(ax, people, series, f"combined accuracy ({scoring})", scoring)
     ax.set_xlabel("person")
-    ax.set_title(f"{PROTOCOL_TITLES.get(protocol, protocol)}: accuracy per person ({mods})", fontsize=10)
+    ax.set_title(f"{PROTOCOL_TITLES.get(protocol, protocol)}: {scoring} accuracy per person ({mods})", fontsize=10)
     return _png(fig)
 
 
-def noise_figure(results: Results) -> bytes:
-    """Accuracy against the annotation noise p, one line per model and modality set, 95% CI bars."""
+def noise_lines(results: Results) -> dict[tuple[str, str], list[dict]]:
+    """The noise figure's lines: (model, modality set) -> pooled aggregates; the baseline once, at its
+    richest modality set (it ignores attributes, so its other lines would repeat it)."""
+    from .run import BASELINE
+
     aggs = [a for a in results.aggregates if a["protocol"] == "noise" and a["person"] is None]
+    base_mods = [a["modalities"] for a in aggs if a["model"] == BASELINE]
+    richest = _richest(base_mods) if base_mods else None
     lines: dict[tuple[str, str], list[dict]] = {}
     for a in aggs:
-        lines.setdefault((a["model"], a["modalities"]), []).append(a)
+        if a["model"] != BASELINE or a["modalities"] == richest:
+            lines.setdefault((a["model"], a["modalities"]), []).append(a)
+    return lines
+
+
+def noise_figure(results: Results) -> bytes:
+    """Accuracy against the annotation noise p, one line per model and modality set, 95% CI bars.
+
+    The baseline (``random``) ignores the attributes, so it is drawn once, at the richest modality set.
+    """
+    from .run import BASELINE
+
+    lines = noise_lines(results)
+    scoring = _scoring(results)
     fig = Figure(figsize=(7.0, 3.6))
     ax = fig.add_subplot()
     models = list(dict.fromkeys(m for m, _ in lines))
@@ -145,18 +187,19 @@ def noise_figure(results: Results) -> bytes:
     mods_seen = list(dict.fromkeys(s for _, s in lines))
     for (model, mods), recs in lines.items():
         recs = sorted(recs, key=lambda a: a["noise"])
-        errs = [_err(a) for a in recs]
-        ax.errorbar([a["noise"] for a in recs], [a["accuracy"] for a in recs],
+        errs = [_err(a, scoring) for a in recs]
+        ax.errorbar([a["noise"] for a in recs], [_acc(a, scoring) for a in recs],
                     yerr=[[e[0] for e in errs], [e[1] for e in errs]], capsize=3,
                     marker=markers[mods_seen.index(mods) % len(markers)],
                     color=_COLORS[models.index(model) % len(_COLORS)],
-                    ls=styles[mods_seen.index(mods) % len(styles)], label=f"{model} {mods}")
+                    ls=styles[mods_seen.index(mods) % len(styles)],
+                    label=model if model == BASELINE else f"{model} {mods}")
     ax.set_xlabel("stochasticity p (probability each attribute is wrong)")
-    ax.set_ylabel("combined accuracy")
+    ax.set_ylabel(f"combined accuracy ({scoring})")
     ax.set_ylim(0, 1.05)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: the lines stay visible
-    ax.set_title("Accuracy against annotation noise (mean over folds, 95% CI)", fontsize=10)
+    ax.set_title(f"{scoring.capitalize()} accuracy against annotation noise (mean over folds, 95% CI)", fontsize=10)
     return _png(fig)
 
 
@@ -172,10 +215,16 @@ def _blocks(results: Results, images: dict[str, bytes]) -> list[tuple]:
                    + (f" ({data['scenes']} scenes, {data['persons']} people)" if data.get("scenes") else "")
                    + f"; protocols: {', '.join(cfg['protocols'])}; models: {', '.join(cfg['models'])}; "
                    f"modality sets: {', '.join(cfg['modalities'])}; {cfg['folds']} folds; seed {cfg['seed']}."))
+    scoring = _scoring(results)
     b.append(("p", "Accuracy is the study's combined accuracy (quadrants weighted K, pairwise relations "
                    "K(K-1)/2), the mean over folds (one fold of one person = one value) with a t-based 95% "
-                   "confidence interval; tests are Welch's two-sided t-tests over the same fold values "
-                   "(t > 0: the second condition is more accurate)."))
+                   "confidence interval, clipped to 0-100%; tests are Welch's two-sided t-tests over the same "
+                   "fold values (t > 0: the second condition is more accurate)."))
+    b.append(("p", "Two scorings, side by side: *decoded* scores the consistent, realisable desk deskorg "
+                   "organises (what a user gets); *independent* scores each classifier's argmax on its own, "
+                   "before any decoding, as the study scored its models (a model without per-label "
+                   "probabilities, such as random, gets the same figure for both). "
+                   f"The figures and t-tests here use the {scoring} scoring."))
     for protocol in cfg["protocols"]:
         b.append(("h", 2, PROTOCOL_TITLES.get(protocol, protocol)))
         noises = [None] if protocol != "noise" else sorted({a["noise"] for a in results.aggregates
@@ -185,10 +234,14 @@ def _blocks(results: Results, images: dict[str, bytes]) -> list[tuple]:
             for a in _pooled(results, protocol, noise):
                 rows.append(([_num(noise, "{:g}")] if protocol == "noise" else [])
                             + [a["model"], a["modalities"], pct(a["accuracy"]), _ci_text(a["ci95"]),
-                               pct(a["quad_accuracy"]), pct(a["rel_accuracy"]), pct(a["exact_accuracy"]),
+                               pct(a.get("independent_accuracy")), _ci_text(a.get("independent_ci95")),
+                               pct(a["quad_accuracy"]), pct(a.get("independent_quad_accuracy")),
+                               pct(a["rel_accuracy"]), pct(a.get("independent_rel_accuracy")),
+                               pct(a["exact_accuracy"]),
                                str(a["n"]), str(a["scenes"]), "-" if a["conflicts"] is None else str(a["conflicts"])])
-        header = (["p"] if protocol == "noise" else []) + ["model", "modalities", "accuracy", "95% CI", "quadrant",
-                                                           "relation", "exact scene", "folds", "scenes", "conflicts"]
+        header = (["p"] if protocol == "noise" else []) + [
+            "model", "modalities", "decoded", "95% CI", "independent", "95% CI", "quadrant (dec.)",
+            "quadrant (ind.)", "relation (dec.)", "relation (ind.)", "exact scene", "folds", "scenes", "conflicts"]
         if rows:
             b.append(("table", header, rows))
         for name in (f"modalities-{protocol}.png", f"people-{protocol}.png", "noise.png" if protocol == "noise"
@@ -197,7 +250,7 @@ def _blocks(results: Results, images: dict[str, bytes]) -> list[tuple]:
                 b.append(("img", name, name.removesuffix(".png")))
         tests = [t for t in results.tests if t["protocol"] == protocol]
         if tests:
-            b.append(("h", 3, "Welch's t-tests"))
+            b.append(("h", 3, f"Welch's t-tests ({tests[0].get('scoring', 'decoded')} scoring)"))
             b.append(("table", (["p"] if protocol == "noise" else []) + ["comparison", "mean a", "mean b", "t",
                                                                           "dof", "p-value", "n a / n b"],
                       [([_num(t["noise"], "{:g}")] if protocol == "noise" else [])
@@ -209,17 +262,18 @@ def _blocks(results: Results, images: dict[str, bytes]) -> list[tuple]:
             models = list(dict.fromkeys(a["model"] for a in per))
             people = sorted({a["person"] for a in per})
             cell = {(a["person"], a["model"]): a for a in per if a["modalities"] == mods}
-            b.append(("h", 3, f"Per person ({mods})"))
+            b.append(("h", 3, f"Per person ({mods}, {scoring} scoring)"))
             b.append(("table", ["person"] + models,
-                      [[p] + [f"{pct(cell[(p, m)]['accuracy'])} {_ci_text(cell[(p, m)]['ci95'])}"
+                      [[p] + [f"{pct(_acc(cell[(p, m)], scoring))} {_ci_text(cell[(p, m)].get(_SCORED[scoring][1]))}"
                               if (p, m) in cell else "-" for m in models] for p in people]))
         if protocol == "tailored" and any(a["model"] == "forest" and a["modalities"] in STUDY_FOREST_TAILORED
                                           for a in _pooled(results, protocol)):
             ours = {a["modalities"]: a for a in _pooled(results, protocol) if a["model"] == "forest"}
-            rows = [[m, f"{100 * v:.0f}%", pct(ours[m]["accuracy"])]
+            rows = [[m, f"{100 * v:.0f}%", pct(ours[m].get("independent_accuracy")), pct(ours[m]["accuracy"])]
                     for m, v in STUDY_FOREST_TAILORED.items() if m in ours]
-            b.append(("p", "For reference, the study's random forest (tailored, 5-fold, human data, not public):"))
-            b.append(("table", ["modalities", "study", "this run"], rows))
+            b.append(("p", "For reference, the study's random forest (tailored, 5-fold, human data, not public; "
+                           "scored independently, each classifier on its own):"))
+            b.append(("table", ["modalities", "study", "this run, independent", "this run, decoded"], rows))
     if results.skipped:
         b.append(("h", 2, "Skipped fits"))
         b.append(("p", "These fits raised an error for their condition; they are listed in results.json "

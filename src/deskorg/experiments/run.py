@@ -15,7 +15,13 @@ Protocols (``docs/results.md`` documents the output):
 
 Every grid cell (a *fit*) trains a fresh model on the training scenes and predicts
 the test scenes *unplaced* (positions and relations removed), then scores them with
-:mod:`deskorg.core.metrics`.  Folds are drawn from ``seed`` and the group they split, so
+:mod:`deskorg.core.metrics` twice: ``accuracy`` (and ``quad_``/``rel_accuracy``) scores
+the decoded, consistent scene a user gets; ``independent_accuracy`` (and
+``independent_quad_``/``independent_rel_accuracy``) scores each classifier's
+argmax on its own, before any decoding, as the study scored its models
+(:func:`deskorg.organize.decoding.argmax_relations`).  A model without
+per-label probabilities (``random``) gets the same figure for both.
+:data:`SCORINGS` names the two; ``scoring`` picks the one the t-tests use.  Folds are drawn from ``seed`` and the group they split, so
 every model and modality set sees the same folds; each model's ``random_state`` is
 drawn from ``seed`` and the (protocol, group, fold, model), so results do not depend
 on the order the grid runs in, the number of jobs or the backend.
@@ -63,6 +69,8 @@ PROTOCOLS: tuple[str, ...] = ("tailored", "generalized", "lopo", "noise")
 NOISE_LEVELS: tuple[float, ...] = (0.0, 0.05, 0.15, 0.25)
 #: the study's default comparisons between modality sets (a -> b), run for every learned model
 MODALITY_TESTS: tuple[tuple[str, str], ...] = (("V", "HV"), ("HV", "HUV"), ("U", "HU"))
+#: the two scorings of a fold: the decoded scene, or each classifier's argmax on its own (the study's)
+SCORINGS: tuple[str, ...] = ("decoded", "independent")
 #: the baseline every other model is compared with
 BASELINE = "random"
 #: a cheap grid for demos and tests: ``run_experiment(scenes, ..., **QUICK)``
@@ -78,8 +86,11 @@ Progress = Callable[..., Iterable]  # progress(iterable, description, total=...)
 FOLD_FIELDS: tuple[str, ...] = (
     "protocol", "model", "modalities", "person", "noise", "fold", "n", "train", "accuracy", "quad_accuracy",
     "rel_accuracy", "exact_accuracy", "quad_correct", "quad_total", "rel_correct", "rel_total", "exact",
+    "independent_accuracy", "independent_quad_accuracy", "independent_rel_accuracy",
     "conflicts", "resolved", "random_state",
 )
+#: the fold field each scoring reads
+SCORE_FIELD: Mapping[str, str] = {"decoded": "accuracy", "independent": "independent_accuracy"}
 
 
 # --- configuration -----------------------------------------------------------------------
@@ -189,12 +200,30 @@ def _count(v) -> int:
 
 
 def _predict(model, scenes: list[Scene]):
-    """Predictions, plus conflicts/resolved totals when the model reports them."""
+    """(decoded predictions, independent argmax predictions, conflicts, resolved).
+
+    A model that decodes (``capabilities``) and has ``predict_proba`` is asked for probabilities once: a
+    model whose ``decode`` hyper-parameter names one of our decoders is decoded here with it
+    (what its ``decode_scenes`` does, without a second inference), others through
+    ``decode_scenes``.  A model without them gives its predictions for both scorings.
+    """
+    if DECODES in capabilities(model) and hasattr(model, "predict_proba"):
+        from ..organize.decoding import DECODERS, argmax_relations, decode
+
+        probs = model.predict_proba(scenes)
+        method = model.get_params().get("decode") if hasattr(model, "get_params") else None
+        if method in DECODERS:
+            res = [decode(p, s, method) for p, s in zip(probs, scenes)]
+        else:
+            res = model.decode_scenes(scenes)
+        return ([r.relations for r in res], [argmax_relations(p) for p in probs],
+                sum(_count(r.conflicts) for r in res), sum(_count(r.resolved) for r in res))
     if DECODES in capabilities(model):
         res = model.decode_scenes(scenes)
-        return ([r.relations for r in res], sum(_count(r.conflicts) for r in res),
-                sum(_count(r.resolved) for r in res))
-    return model.predict(scenes), None, None
+        preds = [r.relations for r in res]
+        return preds, preds, sum(_count(r.conflicts) for r in res), sum(_count(r.resolved) for r in res)
+    preds = model.predict(scenes)
+    return preds, preds, None, None
 
 
 def _run_job(job: _Job, train: list[Scene], test: list[Scene], prototype) -> list[dict]:
@@ -209,9 +238,10 @@ def _run_job(job: _Job, train: list[Scene], test: list[Scene], prototype) -> lis
             t0 = time.perf_counter()
             model.fit(train)
             t1 = time.perf_counter()
-            preds, conflicts, resolved = _predict(model, blind)
+            preds, independent, conflicts, resolved = _predict(model, blind)
             t2 = time.perf_counter()
             tal = score_scenes(test, preds)
+            ind = score_scenes(test, independent)
         except CONDITION_ERRORS as e:  # recorded and reported, see the module docstring
             out.append({**base, "error": f"{type(e).__name__}: {e}"})
             continue
@@ -219,7 +249,9 @@ def _run_job(job: _Job, train: list[Scene], test: list[Scene], prototype) -> lis
                     "quad_accuracy": tal.quad_accuracy, "rel_accuracy": tal.rel_accuracy,
                     "exact_accuracy": tal.exact_accuracy, "quad_correct": tal.quad_correct,
                     "quad_total": tal.quad_total, "rel_correct": tal.rel_correct, "rel_total": tal.rel_total,
-                    "exact": tal.exact, "conflicts": conflicts, "resolved": resolved,
+                    "exact": tal.exact, "independent_accuracy": ind.accuracy,
+                    "independent_quad_accuracy": ind.quad_accuracy, "independent_rel_accuracy": ind.rel_accuracy,
+                    "conflicts": conflicts, "resolved": resolved,
                     "random_state": job.random_state, "fit_seconds": t1 - t0, "predict_seconds": t2 - t1})
     return out
 
@@ -450,7 +482,9 @@ def aggregate_folds(folds: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
 
     ``accuracy`` and its ``ci95`` are the mean and t-based 95% interval over
     the fold accuracies (one per person x fold); ``pooled_accuracy`` pools the
-    counts of all test scenes.
+    counts of all test scenes.  ``independent_accuracy`` (``independent_ci95``),
+    ``independent_quad_accuracy`` and ``independent_rel_accuracy`` are the same
+    means for the independent scoring.
     """
     groups: dict[tuple, list[Mapping]] = {}
     rank: dict[tuple, int] = {}  # conditions in order of first appearance
@@ -467,13 +501,16 @@ def aggregate_folds(folds: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         quad, quad_ci = _ci([r["quad_accuracy"] for r in recs])
         rel, rel_ci = _ci([r["rel_accuracy"] for r in recs])
         exact, _ = _ci([r["exact_accuracy"] for r in recs])
+        ind, ind_ci = _ci([r["independent_accuracy"] for r in recs])
         sums = {k: sum(r[k] for r in recs) for k in ("quad_correct", "quad_total", "rel_correct", "rel_total")}
         conflicts = None if any(r["conflicts"] is None for r in recs) else sum(r["conflicts"] for r in recs)
         resolved = None if any(r["resolved"] is None for r in recs) else sum(r["resolved"] for r in recs)
         out.append({"protocol": key[0], "model": key[2], "modalities": key[3], "person": key[4], "noise": key[1],
                     "accuracy": acc, "ci95": ci, "std": mean_ci([r["accuracy"] for r in recs]).std,
                     "quad_accuracy": quad, "quad_ci95": quad_ci, "rel_accuracy": rel, "rel_ci95": rel_ci,
-                    "exact_accuracy": exact,
+                    "exact_accuracy": exact, "independent_accuracy": ind, "independent_ci95": ind_ci,
+                    "independent_quad_accuracy": _ci([r["independent_quad_accuracy"] for r in recs])[0],
+                    "independent_rel_accuracy": _ci([r["independent_rel_accuracy"] for r in recs])[0],
                     "pooled_accuracy": (sums["quad_correct"] + sums["rel_correct"])
                     / (sums["quad_total"] + sums["rel_total"]),
                     "n": len(recs), "scenes": sum(r["n"] for r in recs), "conflicts": conflicts,
@@ -497,15 +534,17 @@ def default_comparisons(models: Sequence[str], modalities: Sequence[str]) -> lis
     return out
 
 
-def welch_tests(folds: Sequence[Mapping[str, Any]], comparisons) -> list[dict[str, Any]]:
+def welch_tests(folds: Sequence[Mapping[str, Any]], comparisons, scoring: str = "decoded") -> list[dict[str, Any]]:
     """Welch's t-test of each comparison ``(a, b)`` over pooled fold accuracies, per protocol and noise level.
 
+    ``scoring`` (one of :data:`SCORINGS`) picks the fold accuracy compared; each test records it.
     A comparison with a condition that has no folds (e.g. every fit skipped) is left out.
     """
+    field = _score_field(scoring)
     groups: dict[tuple, dict[tuple, list[float]]] = {}
     for r in folds:
         groups.setdefault((r["protocol"], r["noise"]), {}).setdefault((r["model"], r["modalities"]), []).append(
-            r["accuracy"])
+            r[field])
     out = []
     for (protocol, noise), conds in groups.items():
         for a, b in comparisons:
@@ -514,8 +553,29 @@ def welch_tests(folds: Sequence[Mapping[str, Any]], comparisons) -> list[dict[st
             w = welch(conds[a], conds[b])
             out.append({"protocol": protocol, "noise": noise, "a": {"model": a[0], "modalities": a[1]},
                         "b": {"model": b[0], "modalities": b[1]}, "label": f"{a[0]} {a[1]} -> {b[0]} {b[1]}",
-                        **w.as_dict()})
+                        "scoring": scoring, **w.as_dict()})
     return out
+
+
+def _score_field(scoring: str) -> str:
+    if scoring not in SCORE_FIELD:
+        raise ValueError(f"scoring {scoring!r} is not known; expected one of {', '.join(SCORINGS)}")
+    return SCORE_FIELD[scoring]
+
+
+def annotate_placed(scenes: Sequence[Scene]) -> tuple[list[Scene], int]:
+    """Scenes with relations: placed scenes without relations are annotated from their positions
+    (as ``train`` does); returns them and how many were annotated.  Scenes with neither are left
+    for :func:`run_experiment` to reject by name."""
+    from ..core.annotation import annotate
+
+    out, n = [], 0
+    for s in scenes:
+        if s.relations is None and s.objects and all(o.placed or o.polygon is not None for o in s.objects):
+            s = annotate(s)
+            n += 1
+        out.append(s)
+    return out, n
 
 
 def _fingerprint(scenes: Sequence[Scene] | None) -> str | None:
@@ -528,28 +588,8 @@ def _fingerprint(scenes: Sequence[Scene] | None) -> str | None:
     return h.hexdigest()
 
 
-def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str] = "tailored",
-                   models: str | Sequence[str] | Mapping[str, Any] = ("forest", "random"),
-                   modalities: str | Sequence[str] = "all", folds: int = 5, seed: int = 0, n_jobs: int = -1,
-                   progress: Progress | None = None, *, backend: str = "local", scheduler: str | None = None,
-                   noise_levels: Sequence[float] = NOISE_LEVELS, noise_scenes: int = 30,
-                   people: int | Sequence[str] | None = None, comparisons=None,
-                   model_params: Mapping[str, Mapping[str, Any]] | None = None,
-                   source: str | None = None) -> Results:
-    """Run one or more protocols over the grid models x modality sets x people x folds.
-
-    ``models`` are registry names (:mod:`deskorg.models.registry`) or a mapping ``name ->
-    unfitted estimator`` (cloned per fit with ``set_params(modalities=...,
-    random_state=...)``).  ``people`` keeps the first N people (sorted) or the
-    named ones.  ``comparisons`` lists ``((model, mods), (model, mods))`` pairs
-    or ``"model:MODS"`` strings; ``None`` runs :func:`default_comparisons`.
-    ``model_params`` gives registry models extra hyper-parameters, e.g.
-    ``{"forest": {"decode": "study"}}``.
-    ``scenes`` may be ``None`` for the noise protocol alone (synthetic data).
-    Raises ``ValueError`` for a bad configuration before any model is trained.
-    """
-    from .. import __version__
-    protocols = parse_protocols(protocol)
+def _resolve_models(models, model_params) -> tuple[tuple[str, ...], dict[str, Any]]:
+    """(model names, prototype per name): registry names with their extra parameters, or estimators."""
     if isinstance(models, Mapping):
         prototypes = dict(models)
         names = tuple(prototypes)
@@ -564,31 +604,23 @@ def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str]
         if bad:
             raise ValueError(f"model parameters for {name!r}: {', '.join(bad)} is set by the grid, not by hand")
         prototypes[name] = dict(params)
-    mods = parse_modality_list(modalities)
-    if backend not in ("local", "dask"):
-        raise ValueError(f"backend {backend!r} is not known; expected local or dask")
-    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs == 0:
-        raise ValueError(f"n_jobs {n_jobs!r}: expected a positive number of processes, or -1 for all cores")
-    if noise_scenes < folds and "noise" in protocols and scenes is None:
-        raise ValueError(f"noise_scenes {noise_scenes}: need at least as many scenes as folds ({folds})")
-    for name in names:  # fail on a bad parameter now, not in the middle of the grid
-        model = _build(name, prototypes.get(name), mods[0], 0)
-        if hasattr(model, "check_params"):  # a bad value too, not only a bad name (else every fit is skipped)
-            model.check_params()
-    if comparisons is None:
-        comps = default_comparisons(names, mods)
-    else:
-        comps = [tuple(parse_condition(c) if isinstance(c, str) else (c[0], parse_modalities(c[1])) for c in pair)
-                 for pair in comparisons]
-        bad = [f"{m}:{s}" for pair in comps for m, s in pair if m not in names or s not in mods]
-        if bad:
-            raise ValueError(f"comparison condition {', '.join(bad)} is not in the run "
-                             f"(models {', '.join(names)}; modalities {', '.join(mods)})")
-    jobs, groups = _plan(scenes, protocols, names, mods, folds, seed, noise_levels, noise_scenes, people)
+    return names, prototypes
 
-    t0 = time.perf_counter()
-    done = _execute(jobs, groups, prototypes, n_jobs, backend, scheduler, progress)
-    seconds = time.perf_counter() - t0
+
+def _resolve_comparisons(comparisons, names: Sequence[str], mods: Sequence[str]) -> list:
+    if comparisons is None:
+        return default_comparisons(names, mods)
+    comps = [tuple(parse_condition(c) if isinstance(c, str) else (c[0], parse_modalities(c[1])) for c in pair)
+             for pair in comparisons]
+    bad = [f"{m}:{s}" for pair in comps for m, s in pair if m not in names or s not in mods]
+    if bad:
+        raise ValueError(f"comparison condition {', '.join(bad)} is not in the run "
+                         f"(models {', '.join(names)}; modalities {', '.join(mods)})")
+    return comps
+
+
+def _split_records(done: list[list[dict]]) -> tuple[list[dict], list[dict], list[dict]]:
+    """(fold records, their timings, skipped fits) from the jobs' records; raises if every fit failed."""
     fold_recs, timings, skipped = [], [], []
     for recs in done:
         for r in recs:
@@ -601,6 +633,52 @@ def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str]
         first = skipped[0] if skipped else {"error": "the grid is empty"}
         raise RuntimeError(f"every fit failed; the first: {first['model']} {first['modalities']}: {first['error']}"
                            if skipped else first["error"])
+    return fold_recs, timings, skipped
+
+
+def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str] = "tailored",
+                   models: str | Sequence[str] | Mapping[str, Any] = ("forest", "random"),
+                   modalities: str | Sequence[str] = "all", folds: int = 5, seed: int = 0, n_jobs: int = -1,
+                   progress: Progress | None = None, *, backend: str = "local", scheduler: str | None = None,
+                   noise_levels: Sequence[float] = NOISE_LEVELS, noise_scenes: int = 30,
+                   people: int | Sequence[str] | None = None, comparisons=None,
+                   model_params: Mapping[str, Mapping[str, Any]] | None = None,
+                   source: str | None = None, scoring: str = "decoded") -> Results:
+    """Run one or more protocols over the grid models x modality sets x people x folds.
+
+    ``models`` are registry names (:mod:`deskorg.models.registry`) or a mapping ``name ->
+    unfitted estimator`` (cloned per fit with ``set_params(modalities=...,
+    random_state=...)``).  ``people`` keeps the first N people (sorted) or the
+    named ones.  ``comparisons`` lists ``((model, mods), (model, mods))`` pairs
+    or ``"model:MODS"`` strings; ``None`` runs :func:`default_comparisons`.
+    ``model_params`` gives registry models extra hyper-parameters, e.g.
+    ``{"forest": {"decode": "study"}}``.  ``scoring`` (:data:`SCORINGS`) picks the
+    accuracy the t-tests compare; both are recorded either way.
+    ``scenes`` may be ``None`` for the noise protocol alone (synthetic data).
+    Raises ``ValueError`` for a bad configuration before any model is trained.
+    """
+    from .. import __version__
+    protocols = parse_protocols(protocol)
+    names, prototypes = _resolve_models(models, model_params)
+    mods = parse_modality_list(modalities)
+    _score_field(scoring)
+    if backend not in ("local", "dask"):
+        raise ValueError(f"backend {backend!r} is not known; expected local or dask")
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs == 0:
+        raise ValueError(f"n_jobs {n_jobs!r}: expected a positive number of processes, or -1 for all cores")
+    if noise_scenes < folds and "noise" in protocols and scenes is None:
+        raise ValueError(f"noise_scenes {noise_scenes}: need at least as many scenes as folds ({folds})")
+    for name in names:  # fail on a bad parameter now, not in the middle of the grid
+        model = _build(name, prototypes.get(name), mods[0], 0)
+        if hasattr(model, "check_params"):  # a bad value too, not only a bad name (else every fit is skipped)
+            model.check_params()
+    comps = _resolve_comparisons(comparisons, names, mods)
+    jobs, groups = _plan(scenes, protocols, names, mods, folds, seed, noise_levels, noise_scenes, people)
+
+    t0 = time.perf_counter()
+    done = _execute(jobs, groups, prototypes, n_jobs, backend, scheduler, progress)
+    seconds = time.perf_counter() - t0
+    fold_recs, timings, skipped = _split_records(done)
     persons = sorted({s.person for s in scenes if s.person is not None}) if scenes is not None else []
     config = {"protocols": list(protocols), "models": list(names),
               "model_params": {k: dict(v) for k, v in (model_params or {}).items()},
@@ -611,12 +689,13 @@ def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str]
               "comparisons": [[f"{a[0]}:{a[1]}", f"{b[0]}:{b[1]}"] for a, b in comps],
               "data": {"source": source, "scenes": None if scenes is None else len(scenes),
                        "persons": len(persons), "sha256": _fingerprint(scenes)},
+              "scoring": scoring,
               "ci": "t-based 95% interval over fold accuracies", "test": "Welch's t-test, two-sided"}
     run = {"backend": backend, "n_jobs": n_jobs, "scheduler": scheduler if backend == "dask" else None,
            "seconds": seconds, "fits": len(fold_recs) + len(skipped),
            "fit_seconds": sum(t["fit_seconds"] for t in timings), "timings": timings}
     return Results(config=config, folds=fold_recs, aggregates=aggregate_folds(fold_recs),
-                   tests=welch_tests(fold_recs, comps), skipped=skipped, run=run, version=__version__)
+                   tests=welch_tests(fold_recs, comps, scoring), skipped=skipped, run=run, version=__version__)
 
 
 def write_results(results: Results, outdir: str | Path) -> list[Path]:

@@ -24,13 +24,26 @@ from ..core.domain import (
     REL_INDEX,
     RELATIONS,
     RelationProbs,
-    Relations,
     Scene,
 )
 from ..errors import UnsupportedConditionError
-from ..organize.decoding import DECODERS
+from ..organize.decoding import DECODERS, argmax_relations  # noqa: F401 - re-exported: the study's scoring
 from . import features as F
-from .base import MODALITIES, SEED, TREES, DecodingOrganizer, as_scenes, integer, one_of, truth_scenes
+from .base import (MODALITIES, SEED, TREES, Constraint, DecodingOrganizer, as_scenes, integer, one_of,
+                   truth_scenes)
+
+#: weight of the uniform distribution mixed into the trees' mean, so that no label has probability
+#: exactly 0, while the forest's argmax stays exactly the plain scikit-learn forest's, ties included.
+#: Tried first and dropped: leaf-count smoothing (a pseudo-samples per leaf, which weighs small leaves
+#: less) and mixing in the label frequencies both changed the argmax (ties went to the frequent NONE):
+#: on the bundled data (six people, tailored HUV) a = 1 cost 1 point of combined accuracy
+#: (0.774 -> 0.764), a = 0.01 0.7 point of relations.  ``python benchmarks/run.py calibration``
+#: measures Brier scores, calibration error and argmax accuracy for 0, this and 0.1.
+SMOOTHING = 0.001
+#: a smoothing weight: a number in [0, 1)
+WEIGHT = Constraint("a weight in [0, 1) for the uniform distribution",
+                    lambda v: isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+                    and 0 <= v < 1)
 
 
 #: the most objects a stored K may claim (deskorg.models.registry.MAX_K is this bound)
@@ -49,14 +62,20 @@ class TreeEnsemble:
 
     FIELDS = ("roots", "left", "right", "feature", "threshold", "value")
 
-    def __init__(self, roots, left, right, feature, threshold, value, n_features: int):
+    def __init__(self, roots, left, right, feature, threshold, value, n_features: int, smoothing: float = 0.0):
         self.roots, self.left, self.right = roots, left, right
         self.feature, self.threshold, self.value = feature, threshold, value
         self.n_features = int(n_features)
+        self.smoothing = float(smoothing)
 
     @classmethod
-    def from_forest(cls, forest, n_classes: int) -> "TreeEnsemble":
-        """Compile a fitted forest whose class labels are integers in ``range(n_classes)``."""
+    def from_forest(cls, forest, n_classes: int, smoothing: float = 0.0) -> "TreeEnsemble":
+        """Compile a fitted forest whose class labels are integers in ``range(n_classes)``.
+
+        ``smoothing`` = e in [0, 1): :meth:`predict_proba` returns (1 - e) p + e / n_classes, so a
+        label no tree saw keeps a little probability instead of exactly 0; mixed after the trees'
+        mean, so equal probabilities stay exactly equal and the argmax is the plain forest's.
+        """
         classes = np.asarray(forest.classes_, dtype=int)
         parts, offset, roots = [], 0, []
         for est in forest.estimators_:
@@ -73,7 +92,7 @@ class TreeEnsemble:
             offset += n
         cat = [np.concatenate([p[i] for p in parts]) for i in range(5)]
         return cls(np.asarray(roots, dtype=np.int64), cat[0].astype(np.int64), cat[1].astype(np.int64),
-                   cat[2], cat[3], cat[4], forest.n_features_in_)
+                   cat[2], cat[3], cat[4], forest.n_features_in_, smoothing)
 
     def predict_proba(self, x: np.ndarray) -> np.ndarray:
         """(n, n_classes) mean leaf distribution over the trees for rows ``x`` (n, n_features)."""
@@ -92,10 +111,15 @@ class TreeEnsemble:
             xv = x[np.broadcast_to(rows, node.shape), np.where(split, feat, 0)]
             nxt = np.where(xv <= self.threshold[node], self.left[node], self.right[node])
             node = np.where(split, nxt, node)
-        return self.value[node].mean(axis=1)
+        p = self.value[node].mean(axis=1)
+        if self.smoothing > 0:  # after the mean, so that equal probabilities stay exactly equal
+            p = (1.0 - self.smoothing) * p + self.smoothing / p.shape[1]
+        return p
 
     def to_arrays(self, prefix: str) -> dict[str, np.ndarray]:
-        return {f"{prefix}_{f}": getattr(self, f) for f in self.FIELDS}
+        out = {f"{prefix}_{f}": getattr(self, f) for f in self.FIELDS}
+        out[f"{prefix}_smoothing"] = np.array([self.smoothing])
+        return out
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, np.ndarray], prefix: str, n_features: int,
@@ -127,8 +151,11 @@ class TreeEnsemble:
                 raise ValueError(f"array {prefix}_{side} has child indices that are not a valid tree")
         if (a["feature"][split] >= n_features).any():
             raise ValueError(f"array {prefix}_feature uses a feature beyond the {n_features} the encoding has")
+        sm = np.asarray(arrays.get(f"{prefix}_smoothing", np.array([0.0])))  # absent in older files
+        if sm.shape != (1,) or sm.dtype.kind != "f" or not 0.0 <= float(sm[0]) < 1.0:
+            raise ValueError(f"array {prefix}_smoothing is not one weight in [0, 1)")
         return cls(a["roots"], a["left"], a["right"], a["feature"], a["threshold"].astype(np.float64),
-                   a["value"].astype(np.float64), n_features)
+                   a["value"].astype(np.float64), n_features, float(sm[0]))
 
 
 class _ForestOrganizer(DecodingOrganizer):
@@ -139,15 +166,16 @@ class _ForestOrganizer(DecodingOrganizer):
 
     _name = "forest"
     _parameter_constraints = {"modalities": [MODALITIES], "n_estimators": [integer(1)],
-                              "decode": [one_of(*DECODERS)], "random_state": SEED}
+                              "decode": [one_of(*DECODERS)], "random_state": SEED, "smoothing": [WEIGHT]}
     capabilities = DecodingOrganizer.capabilities | {TREES}
 
     def __init__(self, modalities: str = "HUV", n_estimators: int = 20, decode: str = "joint",
-                 random_state: int | None = 0):
+                 random_state: int | None = 0, smoothing: float = SMOOTHING):
         self.modalities = modalities
         self.n_estimators = n_estimators
         self.decode = decode
         self.random_state = random_state
+        self.smoothing = smoothing
 
     # -- encoding hooks -----------------------------------------------------------------------------
     def _quad_rows(self, e: np.ndarray) -> np.ndarray:
@@ -194,8 +222,8 @@ class _ForestOrganizer(DecodingOrganizer):
                                       random_state=rs).fit(np.vstack(xq), np.concatenate(yq))
         rel = RandomForestClassifier(n_estimators=self.n_estimators, criterion="gini", max_depth=None,
                                      random_state=rs).fit(xr_all, np.concatenate([np.asarray(v, int) for v in yr]))
-        self.quad_trees_ = TreeEnsemble.from_forest(quad, len(QUADRANTS))
-        self.rel_trees_ = TreeEnsemble.from_forest(rel, len(RELATIONS))
+        self.quad_trees_ = TreeEnsemble.from_forest(quad, len(QUADRANTS), float(self.smoothing))
+        self.rel_trees_ = TreeEnsemble.from_forest(rel, len(RELATIONS), float(self.smoothing))
         self.fingerprint_ = F.fingerprint(data)
         self.n_scenes_ = len(data)
         self.feature_names_ = self._feature_names(pair=False)
@@ -285,8 +313,10 @@ class ForestOrganizer(_ForestOrganizer):
     (:class:`AnyKForestOrganizer`) handles any K.
 
     Parameters: ``modalities`` (any of H, U, V), ``n_estimators`` (trees per
-    forest, 20 as in the study), ``decode`` (``"joint"`` or ``"study"``),
-    ``random_state``.  Learned: ``k_``, ``modalities_``, ``quad_trees_``,
+    forest, 20 as in the study), ``decode`` (one of
+    :data:`~deskorg.organize.decoding.DECODERS`), ``random_state``, ``smoothing``
+    (the uniform distribution's weight in the probabilities, :data:`SMOOTHING`; 0 gives the
+    study's raw leaf frequencies).  Learned: ``k_``, ``modalities_``, ``quad_trees_``,
     ``rel_trees_``, ``feature_names_``, ``rel_feature_names_``,
     ``fingerprint_``, ``n_scenes_``.
     """
@@ -369,17 +399,3 @@ class AnyKForestOrganizer(_ForestOrganizer):
         if not isinstance(ks, list) or not ks or not all(isinstance(k, int) and k >= 1 for k in ks):
             raise ValueError(f"ks {ks!r} is not a list of scene sizes")
         self.ks_ = tuple(ks)
-
-
-def argmax_relations(probs: RelationProbs) -> Relations:
-    """Each object's most probable quadrant and each ordered pair's most probable relation, undecoded.
-
-    This is how the study scored its forests (each classifier on its own), so
-    the result may be inconsistent; use :meth:`_ForestOrganizer.predict` for a
-    consistent scene.
-    """
-    ids = probs.ids
-    quad = {o: QUADRANTS[int(np.argmax(probs.quad[i]))] for i, o in enumerate(ids)}
-    best = np.argmax(probs.dir, axis=2)
-    rel = {(a, b): RELATIONS[int(best[i, j])] for i, a in enumerate(ids) for j, b in enumerate(ids) if i != j}
-    return Relations(quad=quad, dir=rel)

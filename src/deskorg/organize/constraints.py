@@ -1,8 +1,9 @@
-"""The geometry of relations: sector cones, separation sides, IN fits, consistency rules.
+"""The geometry of relations: sector cones, separation sides, IN fits, consistency rules, realisability.
 
 Shared by the decoder (:mod:`deskorg.organize.decoding`), whose "realisable"
 is the feasibility of the layout's first LP, and the layout
-(:mod:`deskorg.organize.layouts`).
+(:mod:`deskorg.organize.layouts`).  :class:`Geometry` is one scene's realisability
+LP (with a polygon-clip shortcut for two objects and a Farkas core for cuts).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import math
 from typing import Mapping, Sequence
 
 import numpy as np
-from scipy.optimize import LinearConstraint
+from scipy.optimize import LinearConstraint, linprog
 from scipy.sparse import coo_matrix
 
 from ..core.domain import (
@@ -20,8 +21,10 @@ from ..core.domain import (
     RELATIONS,
     DeskObject,
     Relations,
+    Scene,
     opposite,
 )
+from ..core.packing import quadrant_region
 
 #: degrees kept clear of each sector boundary, so that floating-point annotation is unambiguous
 ANGLE_MARGIN = 1.0
@@ -31,6 +34,22 @@ GAP = 0.005
 IN_CLEARANCE = 0.001
 #: the largest extra gap the layout spreads objects by
 MAX_SLACK = 0.05
+#: a direction's offset must keep this far (desk units) inside its narrowed sector
+SECTOR_CLEARANCE = 1e-3
+#: the quadrant margin realisability assumes (the layout's default)
+DECODE_MARGIN = 0.02
+#: how clearly (desk units) a two-object verdict must hold before it is trusted without the LP
+FAST_EPS = 1e-6
+
+# A pair option is (relation of a to b, relation of b to a), for a pair (a, b) in id order.
+#: the eight direction options, each with its converse
+DIR_OPTIONS = tuple((r, DIRECTIONS[(i + 4) % 8]) for i, r in enumerate(DIRECTIONS))
+#: a IN b
+OPT_IN_AB = ("IN", "NONE")
+#: b IN a
+OPT_IN_BA = ("NONE", "IN")
+#: no relation (the pair spans two quadrants)
+OPT_NONE = ("NONE", "NONE")
 
 
 def sector_halfplanes(rel: str, angle_margin: float = ANGLE_MARGIN) -> np.ndarray:
@@ -186,3 +205,237 @@ def preferred_side(rel: str, sx: float, sy: float, extent_x: float, extent_y: fl
         return aligned[0]
     return min((k for k in sides if np.dot(SIDES[k], axis) > 0),
                key=lambda k: (sx / extent_x) if SIDES[k][0] else (sy / extent_y))
+
+
+# --- realisability: the layout's first LP ------------------------------------------------
+
+def footprint(o: DeskObject, contained: bool) -> tuple[float, float]:
+    if contained:
+        f = in_footprint(o)
+        if f is not None:
+            return f
+    return (float(o.w), float(o.d)) if o.w is not None and o.d is not None else (0.0, 0.0)
+
+
+class Geometry:
+    """The fixed geometry of one scene: regions per quadrant and object footprints."""
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        self.ids = scene.ids
+        self.objects = {o.id: o for o in scene.objects}
+        self.regions = {q: quadrant_region(scene.desk, q, DECODE_MARGIN) for q in QUADRANTS}
+        self.cones = {r: sector_halfplanes(r) for r in DIRECTIONS}
+        self._feasible: dict[tuple, bool] = {}
+
+    def separation(self, a: str, b: str, rel: str, inside: Mapping[str, str]) -> tuple[np.ndarray, float] | None:
+        """The layout's preferred clearance for ``dir(a, b) = rel`` as (n, s): n . (p_a - p_b) >= s.
+
+        ``None`` when the pair needs none of its own: exactly one of them stands
+        in a container (it clears outsiders through the container).
+        """
+        ca, cb = inside.get(a), inside.get(b)
+        if (ca is not None or cb is not None) and ca != cb:
+            return None
+        (wa, da), (wb, db) = footprint(self.objects[a], a in inside), footprint(self.objects[b], b in inside)
+        sx, sy = (wa + wb) / 2 + GAP, (da + db) / 2 + GAP
+        r = self.regions[1]
+        side = preferred_side(rel, sx, sy, r[2] - r[0], r[3] - r[1])
+        n = np.array(SIDES[side])
+        return n, (sx if n[0] else sy)
+
+    def _centre_box(self, quad, i: str, inside: Mapping[str, str]) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The x and y ranges ``i``'s centre may take in its quadrant (footprint inside it)."""
+        x0, y0, x1, y1 = self.regions[quad[i]]
+        w, d = footprint(self.objects[i], i in inside)
+        # an object too big for a quadrant is treated as fitting here; the layout will name it
+        w, d = min(w, x1 - x0), min(d, y1 - y0)
+        return (x0 + w / 2, x1 - w / 2), (y0 + d / 2, y1 - d / 2)
+
+    def pair_realisable(self, quad, a: str, b: str, option: tuple[str, str]) -> bool | None:
+        """Whether two objects alone can take ``option`` (the LP's verdict), or ``None`` when too close to call.
+
+        With two objects only the offset p_a - p_b matters, and it ranges over
+        a box (the difference of their centre boxes), so realisability is
+        whether that box meets the option's half-planes: a convex polygon clip,
+        no LP.  The verdict is only given when it holds with every constraint
+        moved :data:`FAST_EPS` either way, far beyond HiGHS's tolerances, so
+        it is the verdict the LP gives; otherwise ``None`` (ask the LP).
+        """
+        if option == OPT_NONE:
+            return True  # no constraints
+        inside = inside_of({(a, b): option})
+        (ax, ay), (bx, by) = self._centre_box(quad, a, inside), self._centre_box(quad, b, inside)
+        box = ((ax[0] - bx[1], ax[1] - bx[0]), (ay[0] - by[1], ay[1] - by[0]))  # range of p_a - p_b
+        if option in (OPT_IN_AB, OPT_IN_BA):
+            inner, outer = (a, b) if option == OPT_IN_AB else (b, a)
+            hx, hy = self._in_box(inner, outer)
+            sign = 1.0 if option == OPT_IN_AB else -1.0  # rows bound p_inner - p_outer = sign (p_a - p_b)
+            verdicts = []
+            for (lo, hi), h in zip(box, (hx, hy)):
+                lo, hi = (lo, hi) if sign > 0 else (-hi, -lo)
+                # how far [lo, hi] and [-h, h] overlap (negative: their gap); h may be 0 (same footprint)
+                room = min(hi + h, h - lo)
+                verdicts.append(None if abs(room) <= FAST_EPS else room > 0)
+            if False in verdicts:
+                return False
+            return None if None in verdicts else True
+        planes = [(nrm, SECTOR_CLEARANCE) for nrm in self.cones[option[0]]]
+        sep = self.separation(a, b, option[0], inside)
+        if sep is not None:
+            planes.append(sep)
+        (x0, x1), (y0, y1) = box
+        poly = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+        if clip_polygon(poly, planes, FAST_EPS):
+            return True
+        if not clip_polygon(poly, planes, -FAST_EPS):
+            return False
+        return None
+
+    def _lp(self, quad, pairs, members, free_t: bool):
+        """The realisability LP: maximise the common clearance t (added to every sector clearance and
+        separation); returns (linprog result or None without constraints, row owners, members)."""
+        ids = tuple(members)
+        k = len(ids)
+        col = {i: n for n, i in enumerate(ids)}
+        inside = inside_of(pairs)
+        xb, yb = [], []
+        for i in ids:
+            bx, by = self._centre_box(quad, i, inside)
+            xb.append(bx)
+            yb.append(by)
+        T = 2 * k
+        a_ub: list[np.ndarray] = []
+        b_ub: list[float] = []
+        owner: list[tuple[str, str]] = []
+
+        def row(coefs: Mapping[int, float], bound: float, pair) -> None:
+            r = np.zeros(2 * k + 1)
+            for c, v in coefs.items():
+                r[c] += v
+            a_ub.append(r)
+            b_ub.append(bound)
+            owner.append(pair)
+
+        for (a, b), o in pairs.items():
+            ia, ib = col[a], col[b]
+            if o in (OPT_IN_AB, OPT_IN_BA):
+                inner, outer = (a, b) if o == OPT_IN_AB else (b, a)
+                hx, hy = self._in_box(inner, outer)
+                ci, co = col[inner], col[outer]
+                for sgn in (1.0, -1.0):
+                    row({ci: sgn, co: -sgn}, hx, (a, b))
+                    row({k + ci: sgn, k + co: -sgn}, hy, (a, b))
+            elif o != OPT_NONE:
+                for nrm in self.cones[o[0]]:  # n . (pa - pb) - t >= clearance
+                    row({ia: -nrm[0], ib: nrm[0], k + ia: -nrm[1], k + ib: nrm[1], T: 1.0}, -SECTOR_CLEARANCE, (a, b))
+                sep = self.separation(a, b, o[0], inside)
+                if sep is not None:
+                    n, gap = sep
+                    row({ia: -n[0], ib: n[0], k + ia: -n[1], k + ib: n[1], T: 1.0}, -gap, (a, b))
+        if not a_ub:
+            return None, owner, ids
+        c = np.zeros(2 * k + 1)
+        c[T] = -1.0
+        bnds = xb + yb + [(None if free_t else 0.0, MAX_SLACK)]
+        res = linprog(c, A_ub=np.array(a_ub), b_ub=np.array(b_ub), bounds=bnds, method="highs")
+        return res, owner, ids
+
+    def witness(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]],
+                members: Sequence[str] | None = None) -> np.ndarray | None:
+        """Centres (one row per member) realising ``pairs`` with ``quad``, or ``None``.
+
+        ``pairs`` (pair -> option) must only name ``members`` (default: every
+        object).  The LP maximises a common extra clearance inside the sectors,
+        so the witness is interior and tends to satisfy further relations too.
+        """
+        members = self.ids if members is None else tuple(members)
+        res, _, ids = self._lp(quad, pairs, members, False)
+        if res is None:  # no constraints: any point of each region
+            return np.array([[(self.regions[quad[i]][0] + self.regions[quad[i]][2]) / 2,
+                              (self.regions[quad[i]][1] + self.regions[quad[i]][3]) / 2] for i in ids])
+        if res.status != 0:
+            return None
+        k = len(ids)
+        return np.c_[res.x[:k], res.x[k:2 * k]]
+
+    def feasible(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]],
+                 members: Sequence[str]) -> bool:
+        """``witness(quad, pairs, members) is not None``, remembered for this scene: shrinking the
+        cores of successive cuts asks about the same subsets again.  Keyed on the exact LP (members,
+        their quadrants, pairs in order), so a hit returns what the LP would."""
+        key = (tuple(members), tuple(quad[m] for m in members), tuple(pairs.items()))
+        hit = self._feasible.get(key)
+        if hit is None:
+            hit = self._feasible[key] = self.witness(quad, pairs, members) is not None
+        return hit
+
+    def conflict(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]],
+                 members: Sequence[str]) -> list[tuple[str, str]] | None:
+        """The pairs of an unrealisable subset of ``pairs`` (a Farkas certificate), or ``None`` if realisable.
+
+        The LP of :meth:`witness` with the common clearance t free: t < 0 at the
+        optimum means the constraints cannot all be met, and the rows with
+        non-zero duals alone already force that, so their pairs form an
+        unrealisable set.
+        """
+        res, owner, ids = self._lp(quad, pairs, members, True)
+        if res is None:
+            return None
+        if res.status != 0:  # not expected (t free keeps it feasible): blame every pair
+            return sorted(pairs)
+        if res.x[-1] >= -1e-9:
+            return None
+        marg = np.abs(res.ineqlin.marginals)
+        return sorted({owner[n] for n in np.flatnonzero(marg > 1e-9)})
+
+    def _in_box(self, inner: str, outer: str) -> tuple[float, float]:
+        """Half-extents of the box the inner centre may take around the outer centre."""
+        wi, di = footprint(self.objects[inner], True)
+        o = self.objects[outer]
+        if o.w is None or o.d is None or (wi, di) == (0.0, 0.0):
+            r = self.regions[1]
+            return r[2] - r[0], r[3] - r[1]
+        return max((o.w - wi) / 2 - IN_CLEARANCE, 0.0), max((o.d - di) / 2 - IN_CLEARANCE, 0.0)
+
+    def holds(self, pos: np.ndarray, a: str, b: str, option: tuple[str, str], ids: Sequence[str],
+              inside: Mapping[str, str]) -> bool:
+        """Whether the witness ``pos`` (rows following ``ids``) already satisfies ``option`` for (a, b).
+
+        Never for IN: a new content must also clear its container's other contents, so that takes an LP.
+        """
+        ia, ib = ids.index(a), ids.index(b)
+        delta = pos[ia] - pos[ib]
+        if option in (OPT_IN_AB, OPT_IN_BA):
+            return False
+        if option == OPT_NONE:
+            return False  # NONE within a quadrant is never realisable
+        if not np.all(self.cones[option[0]] @ delta >= SECTOR_CLEARANCE + 1e-9):
+            return False
+        sep = self.separation(a, b, option[0], inside)
+        return sep is None or float(sep[0] @ delta) >= sep[1] + 1e-9
+
+
+def inside_of(pairs: Mapping[tuple[str, str], tuple[str, str]]) -> dict[str, str]:
+    """inner -> container for the IN options of ``pairs``."""
+    return {a if o == OPT_IN_AB else b: (b if o == OPT_IN_AB else a) for (a, b), o in pairs.items()
+            if o in (OPT_IN_AB, OPT_IN_BA)}
+
+
+def clip_polygon(poly: list[tuple[float, float]], planes, eps: float) -> list[tuple[float, float]]:
+    """The convex polygon ``poly`` cut to ``n . p >= c + eps`` for every (n, c) of ``planes`` (maybe empty)."""
+    for n, c in planes:
+        nx, ny, c = float(n[0]), float(n[1]), float(c) + eps
+        out = []
+        for i, p in enumerate(poly):
+            q = poly[i - 1]
+            fp, fq = nx * p[0] + ny * p[1] - c, nx * q[0] + ny * q[1] - c
+            if (fp >= 0) != (fq >= 0):  # the edge q -> p crosses the line
+                s = fq / (fq - fp)
+                out.append((q[0] + s * (p[0] - q[0]), q[1] + s * (p[1] - q[1])))
+            if fp >= 0:
+                out.append(p)
+        poly = out
+        if not poly:
+            break
+    return poly

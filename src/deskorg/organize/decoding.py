@@ -16,7 +16,7 @@ never IN something that is itself IN something or holds something (no chains).
 *Realisable* means: there are centres inside each object's quadrant (with the
 layout's margin) such that every direction lies in its compass sector
 (narrowed by :data:`~deskorg.organize.layouts.ANGLE_MARGIN` degrees, at least
-:data:`SECTOR_CLEARANCE` from its edges), every IN object's footprint lies
+:data:`~deskorg.organize.constraints.SECTOR_CLEARANCE` from its edges), every IN object's footprint lies
 inside its container, and the other pairs are :data:`~deskorg.organize.layouts.GAP`
 apart along their sector's main axis.  That is one LP (each sector is a
 cone), so it is decided exactly; it implies acyclic east-west and north-south
@@ -28,8 +28,18 @@ quadrant the relation argmax, most confident first; a relation that conflicts
 with those already accepted is dropped and replaced by that ordered pair's next
 most probable relation that is consistent, else NONE).
 
-``method="joint"``: the maximum of the summed log-probabilities
-``sum_i log P(quad_i) + sum_{a<b} [log P(a, b, r) + log P(b, a, conv r)]``
+``method="joint"`` (the default): the realisable scene with the highest
+*expected score of the study's metric* under the model's probabilities
+(minimum Bayes risk): ``sum_i P(quad_i) + sum_{a<b} P(a, b, r_ab)``, the
+expected number of correct groundings, each quadrant and each pair (in id
+order, as :mod:`deskorg.core.metrics` counts them) weighing one.  When the
+independent argmax is realisable it is the answer, so decoding then costs
+nothing in expectation.  ``method="joint-logprob"``: the mode of the
+independence model, ``sum_i log P(quad_i) + sum_{a<b} [log P(a, b, r) +
+log P(b, a, conv r)]`` (probabilities floored at :data:`PROB_FLOOR`), the
+decoder before issue 12; one pair value the model thinks impossible costs
+more than any quadrant, so it trades quadrants for relations.  Both are
+maximised
 over realisable scenes, found exactly: the unconstrained argmax when it is
 realisable (one LP); otherwise a branch and bound over quadrant assignments
 (bounded by the geometry-free optimum) whose leaves solve each quadrant's
@@ -52,7 +62,7 @@ from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
-from scipy.optimize import Bounds, linprog, milp
+from scipy.optimize import Bounds, milp
 
 from ..core.annotation import relations
 from ..core.domain import (
@@ -60,51 +70,48 @@ from ..core.domain import (
     QUADRANTS,
     REL_INDEX,
     RELATIONS,
-    DeskObject,
     RelationProbs,
     Relations,
     Scene,
 )
-from ..core.packing import PlacementError, pack_rows, quadrant_region, transpose
-from .constraints import (
-    ANGLE_MARGIN,
-    GAP,
-    IN_CLEARANCE,
-    MAX_SLACK,
-    SIDES,
-    Rows,
-    can_contain,
-    in_footprint,
-    preferred_side,
-    relation_problems,
-    sector_halfplanes,
-)
+from ..core.packing import PlacementError, pack_rows, transpose
+from .constraints import ANGLE_MARGIN, Geometry, Rows, can_contain
+from .constraints import DIR_OPTIONS as _DIR_OPTIONS
+from .constraints import OPT_IN_AB as _IN_AB
+from .constraints import OPT_IN_BA as _IN_BA
+from .constraints import OPT_NONE as _NONE
+from .constraints import relation_problems
 
 #: the decoders :func:`decode` accepts
-DECODERS: tuple[str, ...] = ("joint", "study")
-#: probabilities are floored here before taking logs (forests give exact zeros)
+DECODERS: tuple[str, ...] = ("joint", "study", "joint-logprob")
+#: the joint decoder's objectives: ``"joint"`` maximises the expected score of the study's metric,
+#: ``"joint-logprob"`` the summed log-probability
+OBJECTIVES: Mapping[str, str] = {"joint": "expected", "joint-logprob": "logprob"}
+#: the expected quadrant score per object the "joint" decoder may give away for relations (a budget on
+#: sum_i [max_q P(quad_i = q) - P(quad_i = chosen)]).  0 keeps the argmax quadrants; unlimited is the
+#: plain expected-score optimum, which on forests let relation probabilities (less well calibrated than
+#: the quadrants') pull objects across quadrant lines: bundled study, forest HUV, quadrants 0.905 ->
+#: 0.886.  0.02 moved a few objects for the better (0.910); docs/decoding.md has the table.
+QUAD_SLACK = 0.02
+#: probabilities are floored here before taking logs (forests may give exact zeros)
 PROB_FLOOR = 1e-6
-#: a direction's offset must keep this far (desk units) inside its narrowed sector
-SECTOR_CLEARANCE = 1e-3
-#: the quadrant margin realisability assumes (the layout's default)
-DECODE_MARGIN = 0.02
-#: how clearly (desk units) a two-object verdict must hold before it is trusted without the LP
-_FAST_EPS = 1e-6
+#: weight of the converse direction P(b, a, r_ba) in the expected-score objective: only a tie-breaker
+#: (the metric counts (a, b) alone), small enough to cost at most 0.001 expected groundings per pair
+CONVERSE_TIE = 1e-3
 #: work budget of one joint decode: geometry-MILP rounds of the cutting-plane loops, summed over the
 #: quadrants.  A count, not a clock, so that the same input gives the same answer on any machine under
 #: any load.  15 rather than 30 halved the study grid's time (64 -> 39 s) for at most 0.2 points of
 #: accuracy: the rounds past 15 are spent on a few packing-hard quadrants that rarely improve.
 MAX_CUT_ROUNDS = 15
+#: branch-and-bound nodes HiGHS may spend on one geometry MILP: the rounds above count MILPs, this bounds
+#: each one, so that the whole decode is bounded by counts (the expected-score objective's near-equal
+#: option scores made single MILPs run into the wall-clock net below at K = 30 without it)
+MILP_NODES = 500
 #: wall-clock safety net (seconds) for pathological inputs; only past it do results depend on speed
 JOINT_TIME_LIMIT = 20.0
 #: node budget of the joint decoder's branch and bound over quadrant assignments
 MAX_NODES = 200_000
 
-# A pair option is (relation of a to b, relation of b to a).
-_DIR_OPTIONS = tuple((r, DIRECTIONS[(i + 4) % 8]) for i, r in enumerate(DIRECTIONS))
-_IN_AB = ("IN", "NONE")
-_IN_BA = ("NONE", "IN")
-_NONE = ("NONE", "NONE")
 #: +1 when a direction puts its subject east of the reference, -1 west, 0 neither
 _EASTWARD = {"E": 1, "NE": 1, "SE": 1, "W": -1, "NW": -1, "SW": -1}
 
@@ -114,9 +121,11 @@ class DecodeResult:
     """A decoded scene: complete, consistent ``relations``; ``conflicts``: how many of the raw
     argmax predictions (object quadrants and unordered-pair relations) had to change;
     ``resolved``: how many of those now hold a consistent value (the rest were left NONE);
-    ``score``: the decoded scene's summed log-probability; ``method``: the decoder used;
-    ``optimal``: whether the joint decoder proved ``relations`` the most probable realisable scene
-    (False only when it ran out of its time or node budget, and always False for "study")."""
+    ``score``: the decoded scene's summed log-probability; ``expected``: the expected number of
+    the metric's groundings (quadrants, pairs in id order) it gets right under the model's
+    probabilities; ``method``: the decoder used; ``optimal``: whether a joint decoder proved
+    ``relations`` the best realisable scene for its objective (False only when it ran out of its
+    work budget, and always False for "study")."""
 
     relations: Relations
     conflicts: int
@@ -124,6 +133,7 @@ class DecodeResult:
     method: str
     score: float
     optimal: bool = False
+    expected: float = float("nan")
 
 
 # --- checks -----------------------------------------------------------------------------
@@ -138,238 +148,6 @@ def _check(probs: RelationProbs, scene: Scene, method: str) -> None:
         a = np.asarray(arr, dtype=float)
         if not np.all(np.isfinite(a)) or np.any(a < 0):
             raise ValueError(f"scene {scene.scene}: {name} probabilities must be finite and non-negative")
-
-
-def _footprint(o: DeskObject, contained: bool) -> tuple[float, float]:
-    if contained:
-        f = in_footprint(o)
-        if f is not None:
-            return f
-    return (float(o.w), float(o.d)) if o.w is not None and o.d is not None else (0.0, 0.0)
-
-
-class _Geometry:
-    """The fixed geometry of one scene: regions per quadrant and object footprints."""
-
-    def __init__(self, scene: Scene):
-        self.scene = scene
-        self.ids = scene.ids
-        self.objects = {o.id: o for o in scene.objects}
-        self.regions = {q: quadrant_region(scene.desk, q, DECODE_MARGIN) for q in QUADRANTS}
-        self.cones = {r: sector_halfplanes(r) for r in DIRECTIONS}
-        self._feasible: dict[tuple, bool] = {}
-
-    def separation(self, a: str, b: str, rel: str, inside: Mapping[str, str]) -> tuple[np.ndarray, float] | None:
-        """The layout's preferred clearance for ``dir(a, b) = rel`` as (n, s): n . (p_a - p_b) >= s.
-
-        ``None`` when the pair needs none of its own: exactly one of them stands
-        in a container (it clears outsiders through the container).
-        """
-        ca, cb = inside.get(a), inside.get(b)
-        if (ca is not None or cb is not None) and ca != cb:
-            return None
-        (wa, da), (wb, db) = _footprint(self.objects[a], a in inside), _footprint(self.objects[b], b in inside)
-        sx, sy = (wa + wb) / 2 + GAP, (da + db) / 2 + GAP
-        r = self.regions[1]
-        side = preferred_side(rel, sx, sy, r[2] - r[0], r[3] - r[1])
-        n = np.array(SIDES[side])
-        return n, (sx if n[0] else sy)
-
-    def _centre_box(self, quad, i: str, inside: Mapping[str, str]) -> tuple[tuple[float, float], tuple[float, float]]:
-        """The x and y ranges ``i``'s centre may take in its quadrant (footprint inside it)."""
-        x0, y0, x1, y1 = self.regions[quad[i]]
-        w, d = _footprint(self.objects[i], i in inside)
-        # an object too big for a quadrant is treated as fitting here; the layout will name it
-        w, d = min(w, x1 - x0), min(d, y1 - y0)
-        return (x0 + w / 2, x1 - w / 2), (y0 + d / 2, y1 - d / 2)
-
-    def pair_realisable(self, quad, a: str, b: str, option: tuple[str, str]) -> bool | None:
-        """Whether two objects alone can take ``option`` (the LP's verdict), or ``None`` when too close to call.
-
-        With two objects only the offset p_a - p_b matters, and it ranges over
-        a box (the difference of their centre boxes), so realisability is
-        whether that box meets the option's half-planes: a convex polygon clip,
-        no LP.  The verdict is only given when it holds with every constraint
-        moved :data:`_FAST_EPS` either way, far beyond HiGHS's tolerances, so
-        it is the verdict the LP gives; otherwise ``None`` (ask the LP).
-        """
-        if option == _NONE:
-            return True  # no constraints
-        inside = _inside({(a, b): option})
-        (ax, ay), (bx, by) = self._centre_box(quad, a, inside), self._centre_box(quad, b, inside)
-        box = ((ax[0] - bx[1], ax[1] - bx[0]), (ay[0] - by[1], ay[1] - by[0]))  # range of p_a - p_b
-        if option in (_IN_AB, _IN_BA):
-            inner, outer = (a, b) if option == _IN_AB else (b, a)
-            hx, hy = self._in_box(inner, outer)
-            sign = 1.0 if option == _IN_AB else -1.0  # rows bound p_inner - p_outer = sign (p_a - p_b)
-            verdicts = []
-            for (lo, hi), h in zip(box, (hx, hy)):
-                lo, hi = (lo, hi) if sign > 0 else (-hi, -lo)
-                # how far [lo, hi] and [-h, h] overlap (negative: their gap); h may be 0 (same footprint)
-                room = min(hi + h, h - lo)
-                verdicts.append(None if abs(room) <= _FAST_EPS else room > 0)
-            if False in verdicts:
-                return False
-            return None if None in verdicts else True
-        planes = [(nrm, SECTOR_CLEARANCE) for nrm in self.cones[option[0]]]
-        sep = self.separation(a, b, option[0], inside)
-        if sep is not None:
-            planes.append(sep)
-        (x0, x1), (y0, y1) = box
-        poly = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
-        if _clip(poly, planes, _FAST_EPS):
-            return True
-        if not _clip(poly, planes, -_FAST_EPS):
-            return False
-        return None
-
-    def _lp(self, quad, pairs, members, free_t: bool):
-        """The realisability LP: maximise the common clearance t (added to every sector clearance and
-        separation); returns (linprog result or None without constraints, row owners, members)."""
-        ids = tuple(members)
-        k = len(ids)
-        col = {i: n for n, i in enumerate(ids)}
-        inside = _inside(pairs)
-        xb, yb = [], []
-        for i in ids:
-            bx, by = self._centre_box(quad, i, inside)
-            xb.append(bx)
-            yb.append(by)
-        T = 2 * k
-        a_ub: list[np.ndarray] = []
-        b_ub: list[float] = []
-        owner: list[tuple[str, str]] = []
-
-        def row(coefs: Mapping[int, float], bound: float, pair) -> None:
-            r = np.zeros(2 * k + 1)
-            for c, v in coefs.items():
-                r[c] += v
-            a_ub.append(r)
-            b_ub.append(bound)
-            owner.append(pair)
-
-        for (a, b), o in pairs.items():
-            ia, ib = col[a], col[b]
-            if o in (_IN_AB, _IN_BA):
-                inner, outer = (a, b) if o == _IN_AB else (b, a)
-                hx, hy = self._in_box(inner, outer)
-                ci, co = col[inner], col[outer]
-                for sgn in (1.0, -1.0):
-                    row({ci: sgn, co: -sgn}, hx, (a, b))
-                    row({k + ci: sgn, k + co: -sgn}, hy, (a, b))
-            elif o != _NONE:
-                for nrm in self.cones[o[0]]:  # n . (pa - pb) - t >= clearance
-                    row({ia: -nrm[0], ib: nrm[0], k + ia: -nrm[1], k + ib: nrm[1], T: 1.0}, -SECTOR_CLEARANCE, (a, b))
-                sep = self.separation(a, b, o[0], inside)
-                if sep is not None:
-                    n, gap = sep
-                    row({ia: -n[0], ib: n[0], k + ia: -n[1], k + ib: n[1], T: 1.0}, -gap, (a, b))
-        if not a_ub:
-            return None, owner, ids
-        c = np.zeros(2 * k + 1)
-        c[T] = -1.0
-        bnds = xb + yb + [(None if free_t else 0.0, MAX_SLACK)]
-        res = linprog(c, A_ub=np.array(a_ub), b_ub=np.array(b_ub), bounds=bnds, method="highs")
-        return res, owner, ids
-
-    def witness(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]],
-                members: Sequence[str] | None = None) -> np.ndarray | None:
-        """Centres (one row per member) realising ``pairs`` with ``quad``, or ``None``.
-
-        ``pairs`` (pair -> option) must only name ``members`` (default: every
-        object).  The LP maximises a common extra clearance inside the sectors,
-        so the witness is interior and tends to satisfy further relations too.
-        """
-        members = self.ids if members is None else tuple(members)
-        res, _, ids = self._lp(quad, pairs, members, False)
-        if res is None:  # no constraints: any point of each region
-            return np.array([[(self.regions[quad[i]][0] + self.regions[quad[i]][2]) / 2,
-                              (self.regions[quad[i]][1] + self.regions[quad[i]][3]) / 2] for i in ids])
-        if res.status != 0:
-            return None
-        k = len(ids)
-        return np.c_[res.x[:k], res.x[k:2 * k]]
-
-    def feasible(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]],
-                 members: Sequence[str]) -> bool:
-        """``witness(quad, pairs, members) is not None``, remembered for this scene: shrinking the
-        cores of successive cuts asks about the same subsets again.  Keyed on the exact LP (members,
-        their quadrants, pairs in order), so a hit returns what the LP would."""
-        key = (tuple(members), tuple(quad[m] for m in members), tuple(pairs.items()))
-        hit = self._feasible.get(key)
-        if hit is None:
-            hit = self._feasible[key] = self.witness(quad, pairs, members) is not None
-        return hit
-
-    def conflict(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]],
-                 members: Sequence[str]) -> list[tuple[str, str]] | None:
-        """The pairs of an unrealisable subset of ``pairs`` (a Farkas certificate), or ``None`` if realisable.
-
-        The LP of :meth:`witness` with the common clearance t free: t < 0 at the
-        optimum means the constraints cannot all be met, and the rows with
-        non-zero duals alone already force that, so their pairs form an
-        unrealisable set.
-        """
-        res, owner, ids = self._lp(quad, pairs, members, True)
-        if res is None:
-            return None
-        if res.status != 0:  # not expected (t free keeps it feasible): blame every pair
-            return sorted(pairs)
-        if res.x[-1] >= -1e-9:
-            return None
-        marg = np.abs(res.ineqlin.marginals)
-        return sorted({owner[n] for n in np.flatnonzero(marg > 1e-9)})
-
-    def _in_box(self, inner: str, outer: str) -> tuple[float, float]:
-        """Half-extents of the box the inner centre may take around the outer centre."""
-        wi, di = _footprint(self.objects[inner], True)
-        o = self.objects[outer]
-        if o.w is None or o.d is None or (wi, di) == (0.0, 0.0):
-            r = self.regions[1]
-            return r[2] - r[0], r[3] - r[1]
-        return max((o.w - wi) / 2 - IN_CLEARANCE, 0.0), max((o.d - di) / 2 - IN_CLEARANCE, 0.0)
-
-    def holds(self, pos: np.ndarray, a: str, b: str, option: tuple[str, str], ids: Sequence[str],
-              inside: Mapping[str, str]) -> bool:
-        """Whether the witness ``pos`` (rows following ``ids``) already satisfies ``option`` for (a, b).
-
-        Never for IN: a new content must also clear its container's other contents, so that takes an LP.
-        """
-        ia, ib = ids.index(a), ids.index(b)
-        delta = pos[ia] - pos[ib]
-        if option in (_IN_AB, _IN_BA):
-            return False
-        if option == _NONE:
-            return False  # NONE within a quadrant is never realisable
-        if not np.all(self.cones[option[0]] @ delta >= SECTOR_CLEARANCE + 1e-9):
-            return False
-        sep = self.separation(a, b, option[0], inside)
-        return sep is None or float(sep[0] @ delta) >= sep[1] + 1e-9
-
-
-def _inside(pairs: Mapping[tuple[str, str], tuple[str, str]]) -> dict[str, str]:
-    """inner -> container for the IN options of ``pairs``."""
-    return {a if o == _IN_AB else b: (b if o == _IN_AB else a) for (a, b), o in pairs.items()
-            if o in (_IN_AB, _IN_BA)}
-
-
-def _clip(poly: list[tuple[float, float]], planes, eps: float) -> list[tuple[float, float]]:
-    """The convex polygon ``poly`` cut to ``n . p >= c + eps`` for every (n, c) of ``planes`` (maybe empty)."""
-    for n, c in planes:
-        nx, ny, c = float(n[0]), float(n[1]), float(c) + eps
-        out = []
-        for i, p in enumerate(poly):
-            q = poly[i - 1]
-            fp, fq = nx * p[0] + ny * p[1] - c, nx * q[0] + ny * q[1] - c
-            if (fp >= 0) != (fq >= 0):  # the edge q -> p crosses the line
-                s = fq / (fq - fp)
-                out.append((q[0] + s * (p[0] - q[0]), q[1] + s * (p[1] - q[1])))
-            if fp >= 0:
-                out.append(p)
-        poly = out
-        if not poly:
-            break
-    return poly
 
 
 def _star_ok(inside: Mapping[str, str], holds: Mapping[str, int], inner: str, outer: str) -> bool:
@@ -393,21 +171,34 @@ def realisable(scene: Scene, relations: Relations) -> bool:
         return False
     pairs = {(a, b): (relations.dir[(a, b)], relations.dir[(b, a)])
              for n, a in enumerate(ids) for b in ids[n + 1:]}
-    return _Geometry(scene).witness(relations.quad, pairs) is not None
+    return Geometry(scene).witness(relations.quad, pairs) is not None
 
 
 # --- scores -----------------------------------------------------------------------------
 
 class _Scores:
-    """Log-probabilities of quadrants and of pair options, with the raw argmax."""
+    """The objective's terms for quadrants and pair options, both scorings of a scene, and the raw argmax.
 
-    def __init__(self, probs: RelationProbs, scene: Scene):
+    ``quad_terms[i, q]`` and each pair option's score are the objective's additive terms: for
+    ``"expected"`` the probabilities the metric's groundings are right (P(quad_i = q); for the pair
+    (a, b) in id order P(a, b, r_ab), the ordered pair the metric counts, plus
+    :data:`CONVERSE_TIE` x P(b, a, r_ba) to break ties); for ``"logprob"`` the floored
+    log-probabilities of both directions.
+    """
+
+    def __init__(self, probs: RelationProbs, scene: Scene, objective: str = "expected"):
         self.ids = scene.ids
         k = len(self.ids)
         self.pq = np.asarray(probs.quad, dtype=float)
         self.pd = np.asarray(probs.dir, dtype=float)
         self.lq = np.log(np.maximum(self.pq, PROB_FLOOR))
         self.ld = np.log(np.maximum(self.pd, PROB_FLOOR))
+        if objective == "expected":
+            self.quad_terms = self.pq
+            fwd, back = self.pd, CONVERSE_TIE * self.pd
+        else:
+            self.quad_terms = self.lq
+            fwd = back = self.ld
         self.raw_quad = {self.ids[i]: QUADRANTS[int(np.argmax(self.pq[i]))] for i in range(k)}
         self.raw_rel = {(self.ids[i], self.ids[j]): RELATIONS[int(np.argmax(self.pd[i, j]))]
                         for i in range(k) for j in range(k) if i != j}
@@ -422,15 +213,22 @@ class _Scores:
                 if can_contain(objects[b], objects[a]):
                     opts.append(_IN_BA)
                 opts.append(_NONE)
-                self.options[(a, b)] = [(o, float(self.ld[i, j, REL_INDEX[o[0]]] + self.ld[j, i, REL_INDEX[o[1]]]))
+                self.options[(a, b)] = [(o, float(fwd[i, j, REL_INDEX[o[0]]] + back[j, i, REL_INDEX[o[1]]]))
                                         for o in opts]
 
-    def score(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]]) -> float:
+    def log_prob(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]]) -> float:
+        """The summed (floored) log-probability of a scene, both directions of each pair."""
         idx = {i: n for n, i in enumerate(self.ids)}
         s = sum(float(self.lq[idx[i], quad[i] - 1]) for i in self.ids)
         for (a, b), (rab, rba) in pairs.items():
             s += float(self.ld[idx[a], idx[b], REL_INDEX[rab]] + self.ld[idx[b], idx[a], REL_INDEX[rba]])
         return s
+
+    def expected(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]]) -> float:
+        """The expected number of the metric's groundings (quadrants, pairs in id order) a scene gets right."""
+        idx = {i: n for n, i in enumerate(self.ids)}
+        s = sum(float(self.pq[idx[i], quad[i] - 1]) for i in self.ids)
+        return s + sum(float(self.pd[idx[a], idx[b], REL_INDEX[rab]]) for (a, b), (rab, _) in pairs.items())
 
     def changes(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]]) -> int:
         """How many raw argmax groundings (quadrants, unordered pairs) the decoded scene differs from."""
@@ -440,7 +238,7 @@ class _Scores:
 
 # --- the study's procedure, and the greedy it generalises ------------------------------
 
-def _greedy(geo: _Geometry, quad: Mapping[str, int],
+def _greedy(geo: Geometry, quad: Mapping[str, int],
             queue: Sequence[tuple[tuple[str, str], list[tuple[str, str]]]],
             members: Sequence[str] | None = None) -> tuple[dict[tuple[str, str], tuple[str, str]], int]:
     """Decide the pairs of ``queue`` in order, each to its first option consistent with those before.
@@ -501,7 +299,7 @@ def _option_for(rel: str, forward: bool) -> tuple[str, str]:
     return _IN_BA if forward else _IN_AB  # NONE in one quadrant: the other one is IN this one
 
 
-def _decode_study(sc: _Scores, geo: _Geometry) -> DecodeResult:
+def _decode_study(sc: _Scores, geo: Geometry) -> DecodeResult:
     ids = sc.ids
     idx = {i: n for n, i in enumerate(ids)}
     quad = dict(sc.raw_quad)
@@ -530,16 +328,15 @@ def _decode_study(sc: _Scores, geo: _Geometry) -> DecodeResult:
             got, unres = _greedy(geo, quad, [(p, o) for p, o in queue if quad[p[0]] == q], members)
             pairs.update(got)
             unresolved += unres
-    conflicts = sc.changes(quad, pairs)
-    return DecodeResult(_to_relations(ids, quad, pairs), conflicts, conflicts - unresolved, "study",
-                        sc.score(quad, pairs))
+    return _result(sc, quad, pairs, unresolved, False, "study")
 
 
 # --- the joint decoder --------------------------------------------------------------------
 #
 # Exact, in two nested searches.  For a quadrant assignment Q the objective is
-#     J(Q) = sum_i log P(quad_i) + sum_{pairs across quadrants} s_NONE + sum_q G(members of q)
-# where G(M) is the best realisable choice of options for the pairs of M.  G(M) is at most
+#     J(Q) = sum_i u(quad_i) + sum_{pairs across quadrants} s_NONE + sum_q G(members of q)
+# (u and s the objective's terms: probabilities, or log-probabilities) where G(M) is the best
+# realisable choice of options for the pairs of M.  G(M) is at most
 # the sum of each pair's best non-NONE option, which gives the geometry-free bound R(Q) >= J(Q):
 # a Potts-type function of Q.  The outer search is a depth-first branch and bound over Q with
 # that bound; at a leaf it evaluates J(Q) exactly (cached per member set).  The inner problem
@@ -575,7 +372,7 @@ _TRIANGLES = _triangle_table()
 _DIR_INDEX = {r: i for i, r in enumerate(DIRECTIONS)}
 
 
-def _geometry_cuts(geo: _Geometry, quad, local, members) -> list[list[tuple[tuple[str, str], tuple[str, str]]]]:
+def _geometry_cuts(geo: Geometry, quad, local, members) -> list[list[tuple[tuple[str, str], tuple[str, str]]]]:
     """Sets of pair options (of one quadrant's ``members``) that no positions realise; empty if realisable.
 
     Three-object conflicts come from the triangle table; when the triangles
@@ -631,7 +428,7 @@ def _stars_ok(local: Mapping[tuple[str, str], tuple[str, str]]) -> bool:
 class _Inner:
     """G(M): the best realisable options for the pairs of one quadrant's members (cached)."""
 
-    def __init__(self, sc: "_Scores", geo: _Geometry, deadline: float):
+    def __init__(self, sc: "_Scores", geo: Geometry, deadline: float):
         self.sc, self.geo, self.deadline = sc, geo, deadline
         self.rounds = 0  # MILP rounds spent, against MAX_CUT_ROUNDS
         self.cache: dict[tuple[str, ...], tuple[float, dict, bool]] = {}
@@ -703,7 +500,7 @@ class _Inner:
             left = self.deadline - time.monotonic()
             res = milp(np.array(cost), constraints=[rows.constraint(n)], integrality=np.ones(n),
                        bounds=Bounds(np.zeros(n), np.ones(n)),
-                       options={"time_limit": max(left, 0.05), "mip_rel_gap": 1e-9})
+                       options={"time_limit": max(left, 0.05), "mip_rel_gap": 1e-9, "node_limit": MILP_NODES})
             if res.x is None:  # out of time (or nothing realisable): fall back to the greedy
                 break
             local = {p: max(zs.items(), key=lambda t: res.x[t[1]])[0] for p, zs in z.items()}
@@ -730,7 +527,7 @@ class _Inner:
         return score, got, False
 
 
-def _packed_options(geo: _Geometry, sc: "_Scores", members: tuple[str, ...]):
+def _packed_options(geo: Geometry, sc: "_Scores", members: tuple[str, ...]):
     """A realisable set of pair options for a crowded quadrant, or ``None`` if its objects cannot fit.
 
     The last resort when the budget ran out and the greedy left pairs unresolved:
@@ -770,172 +567,211 @@ def _packed_options(geo: _Geometry, sc: "_Scores", members: tuple[str, ...]):
     return None if _NONE in options.values() else options
 
 
-def _decode_joint(sc: _Scores, geo: _Geometry) -> DecodeResult:
-    ids = sc.ids
-    k = len(ids)
-    quad0 = dict(sc.raw_quad)
-    best_opts = {p: max(opts, key=lambda t: t[1])[0] for p, opts in sc.options.items()}
-    # the unconstrained optimum: if it is realisable it is the answer
-    if _consistent(geo, quad0, best_opts):
-        return _result(sc, quad0, best_opts, 0, True)
-    deadline = time.monotonic() + JOINT_TIME_LIMIT
-    inner = _Inner(sc, geo, deadline)
-    idx = {oid: n for n, oid in enumerate(ids)}
-    none = np.zeros((k, k))
-    same = np.zeros((k, k))
-    for (a, b), opts in sc.options.items():
-        d = dict(opts)
-        none[idx[a], idx[b]] = none[idx[b], idx[a]] = d[_NONE]
-        same[idx[a], idx[b]] = same[idx[b], idx[a]] = max(s for o, s in opts if o != _NONE)
-    W = same - none  # the bonus of sharing a quadrant, before geometry
-    const = float(np.triu(none, 1).sum())
-    lq = sc.lq
+class _JointSearch:
+    """The outer branch and bound over quadrant assignments (the inner problems are :class:`_Inner`'s).
 
-    best_sum: dict[tuple[str, ...], float] = {}
+    State of one search: the incumbent (``best_val``, ``best_pairs``, ``best_assign``, ``proven``),
+    the node count and whether a budget cut the search short.
+    """
 
-    def groups(assign: Sequence[int]) -> list[tuple[str, ...]]:
+    def __init__(self, sc: _Scores, geo: Geometry, quad_slack: float):
+        self.sc, self.geo = sc, geo
+        self.ids = sc.ids
+        k = self.k = len(sc.ids)
+        self.inner = _Inner(sc, geo, time.monotonic() + JOINT_TIME_LIMIT)
+        self.idx = {oid: n for n, oid in enumerate(self.ids)}
+        none = np.zeros((k, k))
+        same = np.zeros((k, k))
+        for (a, b), opts in sc.options.items():
+            d = dict(opts)
+            ia, ib = self.idx[a], self.idx[b]
+            none[ia, ib] = none[ib, ia] = d[_NONE]
+            same[ia, ib] = same[ib, ia] = max(s for o, s in opts if o != _NONE)
+        self.same = same
+        self.W = same - none  # the bonus of sharing a quadrant, before geometry
+        self.const = float(np.triu(none, 1).sum())
+        self.best_sum: dict[tuple[str, ...], float] = {}
+        uq = sc.quad_terms
+        # most confident objects first; the first leaf is then the argmax quadrants
+        self.order = sorted(range(k), key=lambda i: -(np.sort(uq[i])[-1] - np.sort(uq[i])[-2]))
+        pos_w = np.maximum(self.W, 0.0)
+        # the free objects at each depth are fixed (``order[depth:]``), so their pairs' bonus is too:
+        # computed once here rather than at every node (the same numbers, in the same order)
+        self.free_bonus = [np.triu(pos_w[np.ix_(self.order[d:], self.order[d:])], 1).sum() for d in range(k)]
+        self.assign = [-1] * k
+        self.gain = uq.copy()  # gain[i, q]: u(i, q) + bonuses from assigned objects sharing q
+        # what each quadrant choice costs in expected quadrant score, against the budget
+        self.qcost = sc.pq.max(axis=1, keepdims=True) - sc.pq
+        self.qbudget = quad_slack * k + 1e-12
+        self.best_val, self.best_pairs, self.best_assign, self.proven = -math.inf, None, None, False
+        self.nodes = 0
+        self.budget_hit = False
+
+    def groups(self, assign: Sequence[int]) -> list[tuple[str, ...]]:
         """Each quadrant's assigned members, in id order."""
         out: list[list[str]] = [[] for _ in QUADRANTS]
-        for i in range(k):
+        for i in range(self.k):
             if assign[i] >= 0:
-                out[assign[i]].append(ids[i])
+                out[assign[i]].append(self.ids[i])
         return [tuple(g) for g in out]
 
-    def loss(members: tuple[str, ...], solve: bool) -> float | None:
+    def loss(self, members: tuple[str, ...], solve: bool) -> float | None:
         """What geometry costs the members of one quadrant against their pairs' best options.
 
         A superset of members loses at least as much (restricting a realisable
         scene to fewer objects keeps it realisable), so cached losses of the
-        objects assigned so far bound every completion.
+        objects assigned so far bound every completion.  ``None`` when not cached and not ``solve``.
         """
         if len(members) < 2:
             return 0.0
-        if not solve and members not in inner.cache:
+        if not solve and members not in self.inner.cache:
             return None
-        g = inner.best(members)[0]
-        top = best_sum.get(members)
+        g = self.inner.best(members)[0]
+        top = self.best_sum.get(members)
         if top is None:  # the members' pairs' best options, summed once per member set
-            rows = [idx[m] for m in members]
-            top = best_sum[members] = float(np.triu(same[np.ix_(rows, rows)], 1).sum())
+            rows = [self.idx[m] for m in members]
+            top = self.best_sum[members] = float(np.triu(self.same[np.ix_(rows, rows)], 1).sum())
         return top - g
 
-    def cached_losses(assign: Sequence[int]) -> float:
-        return sum(v for m in groups(assign) if len(m) >= 2 and (v := loss(m, False)) is not None)
+    def cached_losses(self, assign: Sequence[int]) -> float:
+        return sum(v for m in self.groups(assign) if len(m) >= 2 and (v := self.loss(m, False)) is not None)
 
-    def leaf(assign: Sequence[int], r_value: float) -> None:
+    def leaf(self, r_value: float) -> None:
         """Evaluate J(Q) = R(Q) - sum of losses, solving uncached quadrants only while Q can still win."""
-        nonlocal best_val, best_pairs, best_assign, proven
-        members = [m for m in groups(assign) if len(m) >= 2]
-        known = {m: loss(m, False) for m in members}
+        members = [m for m in self.groups(self.assign) if len(m) >= 2]
+        known = {m: self.loss(m, False) for m in members}
         bound = r_value - sum(v for v in known.values() if v is not None)
-        if bound <= best_val + 1e-9:
+        if bound <= self.best_val + 1e-9:
             return
-        late = best_pairs is not None and inner.exhausted
+        late = self.best_pairs is not None and self.inner.exhausted
         for m in members:
             if known[m] is None:
-                if late:  # out of time: only leaves already evaluated cheaply compete
+                if late:  # out of budget: only leaves already evaluated cheaply compete
                     return
-                known[m] = loss(m, True)
+                known[m] = self.loss(m, True)
                 bound -= known[m]
-                if bound <= best_val + 1e-9:
+                if bound <= self.best_val + 1e-9:
                     return
-        pairs: dict[tuple[str, str], tuple[str, str]] = {p: _NONE for p in sc.options}
+        pairs: dict[tuple[str, str], tuple[str, str]] = {p: _NONE for p in self.sc.options}
         ok = True
         for m in members:
-            _, local, good = inner.best(m)
+            _, local, good = self.inner.best(m)
             pairs.update(local)
             ok &= good
-        best_val, best_pairs, best_assign, proven = bound, pairs, list(assign), ok
+        self.best_val, self.best_pairs, self.best_assign, self.proven = bound, pairs, list(self.assign), ok
 
-    # branch and bound, most confident objects first; the first leaf is the argmax quadrants
-    order = sorted(range(k), key=lambda i: -(np.sort(lq[i])[-1] - np.sort(lq[i])[-2]))
-    pos_w = np.maximum(W, 0.0)
-    assign = [-1] * k
-    gain = lq.copy()  # gain[i, q]: lq + bonuses from assigned objects sharing q
-    best_val, best_pairs, best_assign, proven = -math.inf, None, None, False
-    nodes = 0
-    budget_hit = False
-
-    # the free objects at each depth are fixed (``order[depth:]``), so their pairs' bonus is too:
-    # computed once here rather than at every node (the same numbers, in the same order)
-    free_bonus = [np.triu(pos_w[np.ix_(order[d:], order[d:])], 1).sum() for d in range(k)]
-
-    def rest_bound(depth: int) -> float:
-        un = order[depth:]
+    def rest_bound(self, depth: int) -> float:
+        un = self.order[depth:]
         if not un:
             return 0.0
-        return float(gain[un].max(axis=1).sum() + free_bonus[depth])
+        return float(self.gain[un].max(axis=1).sum() + self.free_bonus[depth])
 
-    def search(depth: int, fixed: float) -> None:
-        nonlocal nodes, budget_hit
-        nodes += 1
-        if depth == k:
-            leaf(assign, const + fixed)
+    def search(self, depth: int = 0, fixed: float = 0.0, qspent: float = 0.0) -> None:
+        self.nodes += 1
+        if depth == self.k:
+            self.leaf(self.const + fixed)
             return
-        if nodes > MAX_NODES or inner.exhausted:
-            budget_hit = True
+        if self.nodes > MAX_NODES or self.inner.exhausted:
+            self.budget_hit = True
             return
-        i = order[depth]
+        i = self.order[depth]
+        gain, assign = self.gain, self.assign
         for q in np.argsort(-gain[i], kind="stable"):
             q = int(q)
+            if qspent + self.qcost[i, q] > self.qbudget:
+                continue  # would give away more expected quadrant score than allowed
             assign[i] = q
-            col = W[:, i]
+            col = self.W[:, i]
             step = gain[i, q]
             gain[:, q] += col
-            bound = const + fixed + step + rest_bound(depth + 1)
-            if bound > best_val + 1e-9 and (depth + 1 == k or bound - cached_losses(assign) > best_val + 1e-9):
-                search(depth + 1, fixed + step)
+            bound = self.const + fixed + step + self.rest_bound(depth + 1)
+            if bound > self.best_val + 1e-9 and (depth + 1 == self.k
+                                                 or bound - self.cached_losses(assign) > self.best_val + 1e-9):
+                self.search(depth + 1, fixed + step, qspent + self.qcost[i, q])
             gain[:, q] -= col
             assign[i] = -1
 
-    search(0, 0.0)
-    if best_pairs is None:
-        # nothing realisable within the budget: keep the argmax quadrants and let each quadrant's own
-        # fallbacks (greedy, then a row packing) decide its pairs; only if one of them fails, the study's
-        # procedure as it is
+    def fallback(self, method: str) -> DecodeResult:
+        """Nothing realisable within the budget: keep the argmax quadrants and let each quadrant's own
+        fallbacks (greedy, then a row packing) decide its pairs; only if one of them fails, the study's
+        procedure as it is."""
+        sc = self.sc
         pairs = {p: _NONE for p in sc.options}
-        argmax = [QUADRANTS.index(quad0[oid]) for oid in ids]
-        for m in groups(argmax):
+        quad0 = dict(sc.raw_quad)
+        argmax = [QUADRANTS.index(quad0[oid]) for oid in self.ids]
+        for m in self.groups(argmax):
             if len(m) < 2:
                 continue
-            score, local, _ = inner.best(m)
+            score, local, _ = self.inner.best(m)
             if score == -math.inf:
                 break
             pairs.update(local)
         else:
-            return _result(sc, quad0, pairs, 0, False)
-        study = _decode_study(sc, geo)
-        return DecodeResult(study.relations, study.conflicts, study.resolved, "joint", study.score, False)
-    quad = {ids[i]: QUADRANTS[best_assign[i]] for i in range(k)}
-    return _result(sc, quad, best_pairs, 0, proven and not budget_hit)
+            return _result(sc, quad0, pairs, 0, False, method)
+        study = _decode_study(sc, self.geo)
+        return DecodeResult(study.relations, study.conflicts, study.resolved, method, study.score, False,
+                            study.expected)
 
 
-def _consistent(geo: _Geometry, quad, pairs) -> bool:
+def _decode_joint(sc: _Scores, geo: Geometry, method: str, quad_slack: float) -> DecodeResult:
+    quad0 = dict(sc.raw_quad)
+    best_opts = {p: max(opts, key=lambda t: t[1])[0] for p, opts in sc.options.items()}
+    # the unconstrained optimum: if it is realisable it is the answer
+    if _consistent(geo, quad0, best_opts):
+        return _result(sc, quad0, best_opts, 0, True, method)
+    js = _JointSearch(sc, geo, quad_slack)
+    js.search()
+    if js.best_pairs is None:
+        return js.fallback(method)
+    quad = {sc.ids[i]: QUADRANTS[js.best_assign[i]] for i in range(js.k)}
+    return _result(sc, quad, js.best_pairs, 0, js.proven and not js.budget_hit, method)
+
+
+def _consistent(geo: Geometry, quad, pairs) -> bool:
     rel = _to_relations(geo.ids, quad, pairs)
     if relation_problems(geo.ids, rel, geo.objects):
         return False
     return geo.witness(quad, {p: o for p, o in pairs.items() if o != _NONE}) is not None
 
 
-def _result(sc: _Scores, quad, pairs, unresolved: int, exact: bool) -> DecodeResult:
+def _result(sc: _Scores, quad, pairs, unresolved: int, exact: bool, method: str) -> DecodeResult:
     conflicts = sc.changes(quad, pairs)
-    return DecodeResult(_to_relations(sc.ids, quad, pairs), conflicts, conflicts - unresolved, "joint",
-                        sc.score(quad, pairs), exact)
+    return DecodeResult(_to_relations(sc.ids, quad, pairs), conflicts, conflicts - unresolved, method,
+                        sc.log_prob(quad, pairs), exact, sc.expected(quad, pairs))
+
+
+def argmax_relations(probs: RelationProbs) -> Relations:
+    """Each classifier's argmax on its own (the study's Eq. 3 scoring): quadrant per object, relation
+    per ordered pair, ties to the first label; may be inconsistent, and is what the decoders start from."""
+    ids = probs.ids
+    k = len(ids)
+    q = np.asarray(probs.quad, dtype=float)
+    d = np.asarray(probs.dir, dtype=float)
+    return Relations(quad={ids[i]: QUADRANTS[int(np.argmax(q[i]))] for i in range(k)},
+                     dir={(ids[i], ids[j]): RELATIONS[int(np.argmax(d[i, j]))]
+                          for i in range(k) for j in range(k) if i != j})
 
 
 # --- entry point ------------------------------------------------------------------------
 
-def decode(probs: RelationProbs, scene: Scene, method: str = "joint") -> DecodeResult:
-    """Turn ``probs`` (rows following ``scene.ids``) into complete, consistent relations.
+def decode(probs: RelationProbs, scene: Scene, method: str = "joint", quad_slack: float | None = None
+           ) -> DecodeResult:
+    """Turn ``probs`` (rows following ``scene.ids``) into complete, consistent, realisable relations.
 
-    ``method`` is ``"joint"`` (the exact most probable realisable scene) or
-    ``"study"`` (the study's greedy procedure).  Raises ``ValueError`` for an
+    ``method``: ``"joint"`` (the realisable scene with the highest expected score of the study's
+    metric), ``"joint-logprob"`` (the most probable realisable scene under independent
+    probabilities) or ``"study"`` (the study's greedy procedure).  ``quad_slack``: how much
+    expected quadrant score per object a joint decoder may give away for relations (default
+    :data:`QUAD_SLACK` for "joint", unlimited for "joint-logprob").  Raises ``ValueError`` for an
     unknown method, probabilities for other objects, or invalid probabilities.
     """
     _check(probs, scene, method)
-    sc = _Scores(probs, scene)
-    geo = _Geometry(scene)
+    sc = _Scores(probs, scene, OBJECTIVES.get(method, "logprob"))
+    geo = Geometry(scene)
     if scene.k < 2:
-        quad = dict(sc.raw_quad)
-        return DecodeResult(_to_relations(scene.ids, quad, {}), 0, 0, method, sc.score(quad, {}), method == "joint")
-    return _decode_study(sc, geo) if method == "study" else _decode_joint(sc, geo)
+        return _result(sc, dict(sc.raw_quad), {}, 0, method != "study", method)
+    if method == "study":
+        return _decode_study(sc, geo)
+    if quad_slack is None:
+        quad_slack = QUAD_SLACK if method == "joint" else math.inf
+    return _decode_joint(sc, geo, method, float(quad_slack))

@@ -1,0 +1,102 @@
+"""The default decoder's guarantee, on data shaped unlike deskorg's simulator (benchmarks/foreign_people.py).
+
+The full table is ``python benchmarks/run.py guarantee``; here a small case of it.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+from deskorg import decode
+from deskorg.core.metrics import score_scenes
+from deskorg.models.registry import make_model
+from deskorg.organize.decoding import CONVERSE_TIE, QUAD_SLACK, argmax_relations, realisable
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+from foreign_people import POPULATIONS, foreign_people  # noqa: E402
+
+
+def _expected(probs, rel) -> float:
+    """E[correct groundings] of ``rel`` under ``probs`` (quadrants, pairs in id order)."""
+    ids = probs.ids
+    from deskorg.core.domain import REL_INDEX
+    q = sum(probs.quad[i, rel.quad[o] - 1] for i, o in enumerate(ids))
+    return float(q + sum(probs.dir[i, j, REL_INDEX[rel.dir[(ids[i], ids[j])]]]
+                         for i in range(len(ids)) for j in range(i + 1, len(ids))))
+
+
+@pytest.fixture(scope="module")
+def people():
+    return {pop: foreign_people(pop, people=2, scenes=14, seed=1) for pop in POPULATIONS}
+
+
+def test_populations_differ_and_are_reproducible(people):
+    assert foreign_people("seat", people=2, scenes=14, seed=1) == people["seat"]
+    for pop, scenes in people.items():
+        assert len(scenes) == 28 and all(s.relations is not None and s.k == 7 for s in scenes)
+        assert not any(r == "IN" for s in scenes for r in s.relations.dir.values())  # never contained
+    # the habits differ: the quadrant each catalogue item usually gets is not the same across populations
+    usual = {}
+    for pop, scenes in people.items():
+        seen = defaultdict(list)
+        for s in scenes:
+            for o in s.objects:
+                seen[o.extra["item"]].append(s.relations.quad[o.id])
+        usual[pop] = {item: max(set(q), key=q.count) for item, q in seen.items()}
+    common = set.intersection(*(set(u) for u in usual.values()))
+    assert any(len({usual[p][item] for p in POPULATIONS}) > 1 for item in common)
+    with pytest.raises(ValueError, match="population 'tidy': expected one of seat, weight, priority"):
+        foreign_people("tidy")
+
+
+def test_decoded_scene_is_the_best_realisable_in_expectation(people):
+    # per scene: realisable; the argmax itself when it is realisable; else no worse in expectation
+    # than the study's procedure (when that resolves); quadrants within the budget
+    scenes = people["priority"]
+    by = defaultdict(list)
+    for s in scenes:
+        by[s.person].append(s)
+    checked = argmax_kept = 0
+    for person, ss in sorted(by.items()):
+        model = make_model("forest", modalities="HUV", random_state=0).fit(ss[:10])
+        blind = [s.unplaced() for s in ss[10:]]
+        for p, s in zip(model.predict_proba(blind), blind):
+            res, study = decode(p, s), decode(p, s, "study")
+            arg = argmax_relations(p)
+            assert realisable(s, res.relations)
+            if realisable(s, arg):
+                assert res.relations == arg
+                argmax_kept += 1
+            if study.resolved == study.conflicts:
+                assert res.expected >= _expected(p, study.relations) - CONVERSE_TIE * 21 - 1e-9
+            assert res.expected == pytest.approx(_expected(p, res.relations))
+            loss = sum(p.quad[i].max() - p.quad[i, res.relations.quad[o] - 1] for i, o in enumerate(s.ids))
+            assert loss <= QUAD_SLACK * s.k + 1e-9
+            checked += 1
+    assert checked == 8
+
+
+@pytest.mark.parametrize("pop", POPULATIONS)
+def test_tailored_forest_decoded_keeps_the_independent_accuracy(pop):
+    # the guarantee on one small, fixed case of the benchmark's protocol (tailored forest HUV, 3 people,
+    # 25 scenes -> 5): decoded >= independent - 0.5 point, quadrants >= independent - 1 point.  A
+    # regression check, not a proof: it does not hold on every draw (seed 3's weight population misses
+    # by 1.7 points, and the benchmark lists the conditions that miss)
+    by = defaultdict(list)
+    for s in foreign_people(pop, people=3, scenes=30, seed=2):
+        by[s.person].append(s)
+    truth, dec, ind = [], [], []
+    for person, ss in sorted(by.items()):
+        model = make_model("forest", modalities="HUV", random_state=0).fit(ss[:25])
+        blind = [s.unplaced() for s in ss[25:]]
+        probs = model.predict_proba(blind)
+        truth += ss[25:]
+        dec += [decode(p, s).relations for p, s in zip(probs, blind)]
+        ind += [argmax_relations(p) for p in probs]
+    d, i = score_scenes(truth, dec), score_scenes(truth, ind)
+    assert d.accuracy >= i.accuracy - 0.005, (d.accuracy, i.accuracy)
+    assert d.quad_accuracy >= i.quad_accuracy - 0.01, (d.quad_accuracy, i.quad_accuracy)
