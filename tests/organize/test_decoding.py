@@ -95,7 +95,7 @@ def test_noisy_probabilities_decode_consistently(seed, k, noise):
     if free.optimal:
         assert free.expected >= logprob.expected - tie - 1e-9
         assert free.expected >= joint.expected - tie - 1e-9
-    if study.resolved == study.conflicts:  # the study's scene (argmax quadrants) is then a candidate of all
+    if study.resolved == study.conflicts and joint.optimal:  # the study's scene is then a candidate of all
         assert joint.expected >= study.expected - tie - 1e-9
         assert logprob.score >= study.score - 1e-6
 

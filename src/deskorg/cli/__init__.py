@@ -18,7 +18,7 @@ import click
 COMMANDS: dict[str, tuple[str, str]] = {
     "annotate": ("foundation", "Add spatial relations (quadrants and pairwise directions) to placed SCENES."),
     "demo": ("demo", "Run the study end to end on the bundled data and write everything to a directory."),
-    "evaluate": ("evaluate", "Evaluate models on DATA (scenes with relations) under the study's protocols."),
+    "evaluate": ("evaluate", "Evaluate models on DATA (scenes with relations, or placed scenes) under the study's protocols."),
     "explain": ("mln", "List the strongest reasons of a trained MODEL: formulas with the largest weights (mln) "
                        "or the most used features (forests), each with a plain sentence."),
     "haptics": ("perceive", "Add rigidity and weight from MEASUREMENTS (CSV: stiffness, mass, light/heavy "
