@@ -57,6 +57,9 @@ PLACE_LIMIT = 0.02
 HOME = (0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785)
 FINGER_FRICTION = 0.5
 FINGER_KP = 5000.0
+#: finger contact impedance and stiffness (time constant >= 2 physics steps)
+FINGER_SOLIMP = (0.95, 0.99, 0.001)
+FINGER_SOLREF = (0.005, 1.0)
 READY_OUT, READY_Z = 0.45, 0.35
 _TCP = "end_effector"
 
@@ -309,6 +312,10 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
     for gm in spec.geoms:
         if "finger" in gm.parent.name:
             gm.friction = [FINGER_FRICTION, 0.02, 0.0001]  # torsional: a ~2 cm pad
+            # The kitchen model's soft finger contacts (solimp 0.8-0.9) let a 10 N squeeze sink the pads ~6 mm
+            # into a 20 mm marker, which then rides down onto the round fingertips and slips out: stiffen them
+            gm.solimp[:3] = FINGER_SOLIMP
+            gm.solref[:2] = FINGER_SOLREF
     # A force-limited squeeze, as the Franka hand's grasp action: the servo saturates at the profile's force
     for ac in spec.actuators:
         if ac.name.endswith("gripper_finger_joint"):
@@ -473,9 +480,11 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
             qx, qy = s.place.x + dx, s.place.y + dy
             go(arm, (qx, qy, travel), yaw_place, SPEED, settle=False)
             go(arm, (qx, qy, min(travel, zq + 0.002 + NEAR)), yaw_place, SPEED)
-            ik_err = max(ik_err, go(arm, (qx, qy, zq + 0.002), yaw_place, SLOW))
+            # slip is the load's shift in the hand over the carry, measured before the set-down, where the
+            # desk pushing the object up into the fingers is not slip (a bad set-down shows in the final error)
             rel1 = in_hand(arm, s.object)
             slip = float(np.linalg.norm(rel1 - rel0))
+            ik_err = max(ik_err, go(arm, (qx, qy, zq + 0.002), yaw_place, SLOW))
             if slip > 0.05:
                 result = "dropped"
         else:
