@@ -57,6 +57,8 @@ PLACE_LIMIT = 0.02
 HOME = (0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785)
 FINGER_FRICTION = 0.5
 FINGER_KP = 5000.0
+#: the fastest a joint target moves (rad/s), inside what the servos can follow
+JOINT_SPEED = 0.5
 #: finger contact impedance and stiffness (time constant >= 2 physics steps)
 FINGER_SOLIMP = (0.95, 0.99, 0.001)
 FINGER_SOLREF = (0.005, 1.0)
@@ -366,9 +368,16 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
         """Move the TCP in a straight line to p; returns the IK error at p (kinematic copy)."""
         ik = iks[arm]
         target = tool_target(mink, *p, yaw)
+        last = np.array(data.ctrl[act[arm]])
         for q in ik.path(target, speed):
-            data.ctrl[act[arm]] = q
-            physics()
+            # The servos follow at most ~0.9 rad/s (force limit over joint damping) and a straight tool line can
+            # need a fast swing of the redundant joints: split such a tick so that no joint target moves faster
+            # than JOINT_SPEED, else the arm lags off the line (and lands a finger on the object)
+            k = max(1, int(math.ceil(float(np.max(np.abs(q - last))) / (JOINT_SPEED * CTRL_DT))))
+            for j in range(1, k + 1):
+                data.ctrl[act[arm]] = last + (q - last) * (j / k)
+                physics()
+            last = q
         if settle:
             for _ in range(100):
                 if np.linalg.norm(tcp(arm) - np.asarray(p)) < REACHED:
@@ -474,8 +483,11 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
         go(arm, (px, py, travel), yaw, SPEED, settle=False)
         lifted = where(s.object)[2] - z_before
         result = None
+        missed = ""
         if gap < 0.003 or lifted < 0.5 * (travel - zp):
             result = "missed"
+            missed = (f"fingers closed to {gap * 1000:.1f} mm on a {g.width * 1000:.0f} mm grasp; lifted "
+                      f"{lifted * 1000:.0f} of {(travel - zp) * 1000:.0f} mm")
         if result is None:
             qx, qy = s.place.x + dx, s.place.y + dy
             go(arm, (qx, qy, travel), yaw_place, SPEED, settle=False)
@@ -507,7 +519,7 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
                 result = "unreachable"
             else:
                 result = "ok"
-        detail = "; ".join(f"{k} touched by {v}" for k, v in sorted(hits.items()))
+        detail = "; ".join([missed] * bool(missed) + [f"{k} touched by {v}" for k, v in sorted(hits.items())])
         outcomes.append(StepOutcome(n, s.object, arm, result, slip, err, knocked, ik_err, detail, tracking))
         state[s.object] = placed
         if on_step:
