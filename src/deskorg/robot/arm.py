@@ -302,10 +302,11 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
         b.add_freejoint()
         o2 = o if o.id not in masses else _with_mass(o, masses[o.id])
         _object_geoms(b, o2, friction.get(o.id, 1.0), mujoco, hollow_ok=o.id not in inside_at_start)
-    arm_spec = mujoco.MjSpec.from_string(panda_xml())
+    xml = panda_xml()
     for a in robot.arms:
         frame = w.add_frame(pos=[a.base.x, a.base.y, a.base.z], quat=_quat_wxyz(a.base.yaw))
-        frame.attach_body(arm_spec.body("panda0_link0"), f"{a.name}/", "")
+        # one spec per arm: attaching moves the body out of its spec (mujoco >= 3.3), so a second arm needs its own
+        frame.attach_body(mujoco.MjSpec.from_string(xml).body("panda0_link0"), f"{a.name}/", "")
     for b in spec.bodies:
         if "/" in b.name:
             b.gravcomp = 1

@@ -1,0 +1,228 @@
+"""The closed loop on a simulated desk: photograph a messy desk, perceive it, organise it with a trained model,
+plan for a robot, execute the plan on the simulated arm, photograph and perceive the result, and score it.
+
+What is real and what is not: the photos are drawn here (:func:`desk_photo`: a camera straight above, each
+object's footprint in its colour, sensor noise), not rendered by MuJoCo, and the "after" photo draws each
+footprint at the position the physics left it (its simulated yaw is not drawn).  Perception
+(:func:`deskorg.perceive.perceive`) sees only the pixels; a top-down photo cannot see heights and masses, so
+those come from the catalogue object under each perceived one (what the robot's touch would tell it).  The
+model is a vision-only ``forest-anyk`` (any number of objects) trained on the bundled study, so it needs nothing perception cannot give.
+
+perceive, the models and MuJoCo are imported inside functions: this module is an edge, like the CLI.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Callable
+
+import numpy as np
+
+from ..core.annotation import annotate, relations
+from ..core.catalogue import instance, load_catalogue
+from ..core.domain import Desk, DeskObject, Scene
+from ..core.geometry import centre, footprint
+from ..errors import PlanError
+from .profiles import RobotProfile, grasp_problem, robot_profile
+
+#: catalogue items a Panda hand holds, with colours a photo tells apart from the desk
+ITEMS = ("soda-can-red", "soda-can-blue", "eraser-cube", "rubiks-cube", "stapler", "tape-dispenser")
+#: pixels per metre of the drawn photos
+PHOTO_PPM = 400.0
+#: the desk's colour in the photos (B, G, R): light wood, as synth_photo draws it
+DESK_BGR = (120, 150, 175)
+
+
+def desk_photo(scene: Scene, seed: int = 0, noise: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
+    """An overhead photo (BGR uint8) of ``scene`` and the desk's corners in it (near-left, near-right,
+    far-right, far-left, pixels): a grey floor, the desk, each footprint filled in its colour, Gaussian noise."""
+    import cv2
+
+    from ..perceive.synth import PALETTE
+
+    desk = scene.desk
+    margin = 40
+    w, h = int(round(desk.width * PHOTO_PPM)), int(round(desk.depth * PHOTO_PPM))
+    img = np.full((h + 2 * margin, w + 2 * margin, 3), 70, np.float32)
+    img[margin:margin + h, margin:margin + w] = DESK_BGR
+
+    def px(x: float, y: float) -> tuple[float, float]:
+        return margin + (x + desk.width / 2) * PHOTO_PPM, margin + (desk.depth / 2 - y) * PHOTO_PPM
+
+    for o in scene.objects:
+        poly = np.array([px(x, y) for x, y in footprint(o).exterior.coords], np.float64)
+        cv2.fillPoly(img, [np.round(poly * 16).astype(np.int32)], PALETTE[o.color][0], cv2.LINE_AA, shift=4)
+    img += np.random.default_rng(seed).normal(0.0, noise, img.shape).astype(np.float32)
+    corners = np.array([px(-desk.width / 2, -desk.depth / 2), px(desk.width / 2, -desk.depth / 2),
+                        px(desk.width / 2, desk.depth / 2), px(-desk.width / 2, desk.depth / 2)])
+    return np.clip(img, 0, 255).astype(np.uint8), corners
+
+
+def messy_desk(desk: Desk, robot: RobotProfile, n: int, rng: np.random.Generator) -> Scene:
+    """``n`` catalogue objects of :data:`ITEMS` at random spots an arm reaches, apart enough to be photographed
+    as separate objects and to leave finger room."""
+    from .profiles import grasp_for, reaches
+
+    cat = {o.id: o for o in load_catalogue()}
+    objs: list[DeskObject] = []
+    for i, item in enumerate(rng.choice(ITEMS, n, replace=len(ITEMS) < n)):
+        base = instance(cat[str(item)], f"t{i + 1}", x=0.0, y=0.0)
+        for _ in range(2000):
+            c = base.moved(float(rng.uniform(-desk.width / 2, desk.width / 2)),
+                           float(rng.uniform(-desk.depth / 2, desk.depth / 2)))
+            if not desk.contains(c.x, c.y, c.w, c.d):
+                continue
+            if not any(reaches(a, robot, c.x, c.y, grasp_for(c, robot).tcp_height) for a in robot.arms):
+                continue
+            if all(math.dist(centre(c), centre(p)) > 0.16 for p in objs):
+                objs.append(c)
+                break
+        else:
+            raise RuntimeError(f"could not place {n} objects where {robot.name} reaches")
+    return Scene(scene="messy", desk=desk, objects=tuple(objs))
+
+
+def _match(perceived: Scene, truth: Scene) -> dict[str, str]:
+    """Perceived id -> the truth id nearest to it, one to one (Hungarian on centre distances)."""
+    from scipy.optimize import linear_sum_assignment
+
+    cost = np.array([[math.dist(centre(p), centre(t)) for t in truth.objects] for p in perceived.objects])
+    rows, cols = linear_sum_assignment(cost)
+    return {perceived.objects[r].id: truth.objects[c].id for r, c in zip(rows, cols)}
+
+
+def relation_accuracy(goal: Scene, got: Scene) -> tuple[float, int, int]:
+    """``(accuracy, matching, total)`` over the goal's quadrants and ordered pairwise directions."""
+    want, have = relations(goal), relations(got)
+    total = len(want.quad) + len(want.dir)
+    same = sum(have.quad.get(k) == v for k, v in want.quad.items()) + sum(
+        have.dir.get(k) == v for k, v in want.dir.items())
+    return same / max(total, 1), same, total
+
+
+@dataclass
+class LoopResult:
+    """What one closed loop did; photos are BGR arrays."""
+
+    seed: int
+    tries: int
+    refusals: list[str]
+    truth: Scene
+    perceived: Scene
+    goal: Scene
+    executed: Scene
+    perceived_after: Scene | None
+    plan: object
+    sim: object
+    before_photo: np.ndarray
+    after_photo: np.ndarray
+    accuracy_executed: tuple[float, int, int]
+    accuracy_perceived: tuple[float, int, int] | None
+
+    def report(self) -> dict:
+        """A JSON-ready summary."""
+        acc = self.accuracy_executed
+        pa = self.accuracy_perceived
+        return {"seed": self.seed, "tries": self.tries, "refused": self.refusals, "robot": self.sim.robot,
+                "objects": len(self.goal.objects), "steps": len(self.plan.steps),
+                "step_outcomes": [s.to_dict() for s in self.sim.step_outcomes],
+                "max_error_m": round(self.sim.max_error, 6), "sim_ok": self.sim.ok,
+                "relation_accuracy_executed": round(acc[0], 4), "relations_executed": f"{acc[1]}/{acc[2]}",
+                "relation_accuracy_perceived_after": None if pa is None else round(pa[0], 4),
+                "relations_perceived_after": None if pa is None else f"{pa[1]}/{pa[2]}",
+                "perceived_objects_before": len(self.perceived.objects),
+                "perceived_objects_after": None if self.perceived_after is None else len(self.perceived_after.objects),
+                "wall_time_s": round(self.sim.wall_time, 2)}
+
+
+def closed_loop(robot: str = "panda-pair", n_objects: int = 5, seed: int = 0, desk: Desk = Desk(1.6, 0.9),
+                model=None, max_tries: int = 20, on_stage: Callable[[str], None] | None = None) -> LoopResult:
+    """Run the closed loop (module docstring) for ``n_objects`` objects from seed ``seed``.
+
+    ``model``: a fitted organizer that needs only vision attributes (default: a V-only forest fitted on the
+    bundled study).  The model may lay the desk out where ``robot`` cannot execute it (the planner refuses);
+    then the next seed is tried, up to ``max_tries``, and every refusal is kept in the result: an honest
+    demo, not a claim that every desk is executable.
+    """
+    from ..perceive import perceive
+    from .planner import make_plan
+    from .sim import final_scene_all, simulate_plan
+
+    say = on_stage or (lambda _m: None)
+    if model is None:
+        from ..core.datasets import load_study
+        from ..models.registry import make_model
+
+        say("training a vision-only forest on the bundled study")
+        model = make_model("forest-anyk", modalities="V", random_state=seed).fit(load_study())
+    prof = robot_profile(robot, desk)
+    refusals: list[str] = []
+    for k in range(max_tries):
+        s = seed + k
+        rng = np.random.default_rng(s)
+        truth = messy_desk(desk, prof, n_objects, rng)
+        say(f"seed {s}: photographing and perceiving a messy desk of {n_objects} objects")
+        photo, corners = desk_photo(truth, seed=s)
+        seen = perceive(photo, desk, corners=corners, scene_id=f"desk-{s}")
+        if len(seen.objects) != len(truth.objects):
+            refusals.append(f"seed {s}: perceived {len(seen.objects)} objects of {len(truth.objects)}")
+            continue
+        match = _match(seen, truth)
+        tobj = {o.id: o for o in truth.objects}
+        # heights and masses are not in a top-down photo: they come from the object under each perceived one
+        seen = annotate(seen.with_objects(replace(o, h=tobj[match[o.id]].h, mass=tobj[match[o.id]].mass)
+                                          for o in seen.objects))
+        bad = [f"{o.id} ({p})" for o in seen.objects if (p := grasp_problem(o, prof)) is not None]
+        if bad:
+            refusals.append(f"seed {s}: perceived objects the gripper cannot hold: {'; '.join(bad)}")
+            continue
+        say(f"seed {s}: organising with the model and planning for {robot}")
+        goal = model.organize([seen])[0]
+        try:
+            plan = make_plan(seen, goal, robot=prof)
+        except PlanError as e:
+            refusals.append(f"seed {s}: {e}")
+            continue
+        say(f"seed {s}: executing {len(plan.steps)} steps on the simulated {robot}")
+        sim = simulate_plan(plan, robot=prof, random_state=s)
+        executed = sim.final_scene()
+        after, after_corners = desk_photo(final_scene_all(plan.goal, sim.final), seed=s + 1)
+        say(f"seed {s}: photographing and perceiving the result")
+        try:
+            seen_after = perceive(after, desk, corners=after_corners, scene_id=f"desk-{s}-after")
+        except Exception as e:  # noqa: BLE001 - perception of the result failing is itself a finding
+            refusals.append(f"seed {s}: the result could not be perceived: {e}")
+            seen_after = None
+        acc_p = None
+        if seen_after is not None and len(seen_after.objects) == len(goal.objects):
+            m2 = _match(seen_after, goal)
+            ids = {o.id: o for o in goal.objects}
+            placed = goal.with_objects(ids[m2[o.id]].moved(o.x, o.y) for o in seen_after.objects)
+            acc_p = relation_accuracy(goal, placed)
+        return LoopResult(s, k + 1, refusals, truth, seen, goal, executed, seen_after, plan, sim, photo, after,
+                          relation_accuracy(goal, executed), acc_p)
+    raise RuntimeError(f"no executable desk in {max_tries} seeds from {seed}; last refusals: "
+                       + " | ".join(refusals[-3:]))
+
+
+def side_by_side(result: LoopResult) -> bytes:
+    """A PNG: the perceived messy desk, the model's goal (diagram), and the perceived executed desk."""
+    import cv2
+
+    from ..perceive import overlay
+    from ..render import scene_png
+
+    before = overlay(result.before_photo, result.perceived)
+    after = overlay(result.after_photo, result.perceived_after) if result.perceived_after is not None \
+        else result.after_photo
+    goal = cv2.imdecode(np.frombuffer(scene_png(result.goal, "the model's goal"), np.uint8), cv2.IMREAD_COLOR)
+    h = before.shape[0]
+    panels = []
+    for img, title in ((before, "before (perceived)"), (goal, None), (after, "after execution (perceived)")):
+        img = cv2.resize(img, (int(round(img.shape[1] * h / img.shape[0])), h))
+        if title:
+            cv2.putText(img, title, (10, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2, cv2.LINE_AA)
+        panels.append(img)
+    ok, png = cv2.imencode(".png", cv2.hconcat(panels))
+    return png.tobytes()
