@@ -45,9 +45,19 @@ def _held_out(scenes, per_person: int = 1):
               help="A smaller run (4 people x 10 scenes, V/HV/HUV, 3 folds) for tests and a first look.")
 @click.option("--pictures", default=5, show_default=True, type=click.IntRange(0), help="Scenes to draw.")
 @jobs_option
+@click.option("--robot", type=click.Choice(["panda"]), default=None,
+              help="Instead of the study: the closed loop on a simulated Panda (photo, perceive, organise, plan, "
+                   "execute, photo, perceive; docs/plan.md).")
+@click.option("--objects", "n_objects", default=5, show_default=True, type=click.IntRange(2, 8),
+              help="Objects on the desk, with --robot.")
 @friendly_errors
-def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int) -> None:
+def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int, robot: str | None, n_objects: int) -> None:
     """Run the study end to end on the bundled data and write everything to a directory.
+
+    With --robot: photograph a messy desk, perceive it, organise it with a vision-only forest trained on the
+    bundled study, plan for the arm, execute the plan on the simulated arm (MuJoCo), photograph and perceive
+    the result, and report the executed desk's relation accuracy against the model's goal, with a
+    side-by-side picture (before, goal, after).
 
     \b
     1. simulate the bundled data set (11 participants x 30 scenes x 7 objects of the 'study'
@@ -58,6 +68,9 @@ def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int) -> None:
        and draw Truth / forest / random side by side;
     4. write report.md / report.html with the tables, tests and figures.
     """
+    if robot is not None:
+        _robot_demo(Path(outdir), robot, n_objects, seed)
+        return
     from ..experiments.report import write_report
     from ..experiments.run import run_experiment
     from ..models.registry import make_model
@@ -109,3 +122,33 @@ def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int) -> None:
             info(f"    {a['protocol']:<11} {a['model']:<7} {a['modalities']:<4} accuracy {a['accuracy']:.1%}")
     info(f"wrote data.jsonl, summary.*, scenes/, evaluation/ (results.json, results.csv, report.md, report.html) "
          f"and organised/ (compare.png) -> {out}/")
+
+
+def _robot_demo(out: Path, robot: str, n_objects: int, seed: int) -> None:
+    """``deskorg demo --robot``: the closed loop of :mod:`deskorg.robot.loop`, written to ``out``."""
+    import cv2
+
+    from ..core.files import atomic_write_many
+    from ..core.scenefile import dumps_scene
+    from ..robot.loop import closed_loop, side_by_side
+    from ..robot.planfile import dumps_plan
+
+    r = closed_loop(robot, n_objects, seed, on_stage=lambda m: info("    " + m))
+    rep = r.report()
+    for line in r.refusals:
+        info(f"    refused: {line.splitlines()[0]}")
+    for s in r.sim.step_outcomes:
+        info(f"    step {s.step} {s.object}: {s.outcome}"
+             + (f", {s.error_m * 1000:.1f} mm from its place" if s.error_m is not None else ""))
+    info(f"    relation accuracy of the executed desk against the model's goal: "
+         f"{rep['relation_accuracy_executed']:.1%} ({rep['relations_executed']}); as perceived in the after photo: "
+         + (f"{rep['relation_accuracy_perceived_after']:.1%} ({rep['relations_perceived_after']})"
+            if rep["relation_accuracy_perceived_after"] is not None else
+            f"not scored ({rep['perceived_objects_after']} objects perceived of {rep['objects']})"))
+    scenes = "".join(dumps_scene(x) + "\n" for x in (r.truth, r.perceived, r.goal, r.executed))
+    atomic_write_many([(out / "before.png", cv2.imencode(".png", r.before_photo)[1].tobytes()),
+                       (out / "after.png", cv2.imencode(".png", r.after_photo)[1].tobytes()),
+                       (out / "side_by_side.png", side_by_side(r)), (out / "plan.json", dumps_plan(r.plan)),
+                       (out / "scenes.jsonl", scenes), (out / "report.json", json.dumps(rep, indent=2) + "\n")])
+    info(f"wrote before.png, after.png, side_by_side.png, plan.json, scenes.jsonl (truth, perceived, goal, "
+         f"executed) and report.json -> {out}/")

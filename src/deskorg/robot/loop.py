@@ -24,10 +24,16 @@ from ..core.catalogue import instance, load_catalogue
 from ..core.domain import Desk, DeskObject, Scene
 from ..core.geometry import centre, footprint
 from ..errors import PlanError
+from .poses import Pose
 from .profiles import RobotProfile, grasp_problem, robot_profile
 
 #: catalogue items a Panda hand holds, with colours a photo tells apart from the desk
-ITEMS = ("soda-can-red", "soda-can-blue", "eraser-cube", "rubiks-cube", "stapler", "tape-dispenser")
+#: (compact ones: a long stapler turned on a small desk does not fit a quadrant's layout)
+ITEMS = ("soda-can-red", "soda-can-blue", "eraser-cube", "rubiks-cube")
+#: the demo's desk and how far (m) the arm's base stands back from its near edge: a single Panda reaches
+#: (0.30-0.68 m, top-down) every object centre on this desk, so any layout the model chooses is executable
+DEMO_DESK = Desk(0.75, 0.35)
+DEMO_SETBACK = 0.27
 #: pixels per metre of the drawn photos
 PHOTO_PPM = 400.0
 #: the desk's colour in the photos (B, G, R): light wood, as synth_photo draws it
@@ -75,7 +81,7 @@ def messy_desk(desk: Desk, robot: RobotProfile, n: int, rng: np.random.Generator
                 continue
             if not any(reaches(a, robot, c.x, c.y, grasp_for(c, robot).tcp_height) for a in robot.arms):
                 continue
-            if all(math.dist(centre(c), centre(p)) > 0.16 for p in objs):
+            if all(math.dist(centre(c), centre(p)) > 0.13 for p in objs):
                 objs.append(c)
                 break
         else:
@@ -84,7 +90,8 @@ def messy_desk(desk: Desk, robot: RobotProfile, n: int, rng: np.random.Generator
 
 
 def _match(perceived: Scene, truth: Scene) -> dict[str, str]:
-    """Perceived id -> the truth id nearest to it, one to one (Hungarian on centre distances)."""
+    """Perceived id -> the truth id nearest to it, one to one (Hungarian on centre distances; with unequal
+    counts the extra ones stay unmatched)."""
     from scipy.optimize import linear_sum_assignment
 
     cost = np.array([[math.dist(centre(p), centre(t)) for t in truth.objects] for p in perceived.objects])
@@ -93,7 +100,8 @@ def _match(perceived: Scene, truth: Scene) -> dict[str, str]:
 
 
 def relation_accuracy(goal: Scene, got: Scene) -> tuple[float, int, int]:
-    """``(accuracy, matching, total)`` over the goal's quadrants and ordered pairwise directions."""
+    """``(accuracy, matching, total)`` over the goal's quadrants and ordered pairwise directions; one that
+    ``got`` lacks (an object missing from it) counts as not matching."""
     want, have = relations(goal), relations(got)
     total = len(want.quad) + len(want.dir)
     same = sum(have.quad.get(k) == v for k, v in want.quad.items()) + sum(
@@ -136,11 +144,13 @@ class LoopResult:
                 "wall_time_s": round(self.sim.wall_time, 2)}
 
 
-def closed_loop(robot: str = "panda-pair", n_objects: int = 5, seed: int = 0, desk: Desk = Desk(1.6, 0.9),
-                model=None, max_tries: int = 20, on_stage: Callable[[str], None] | None = None) -> LoopResult:
+def closed_loop(robot: str = "panda", n_objects: int = 5, seed: int = 0, desk: Desk = DEMO_DESK,
+                setback: float | None = DEMO_SETBACK, model=None, max_tries: int = 20,
+                on_stage: Callable[[str], None] | None = None) -> LoopResult:
     """Run the closed loop (module docstring) for ``n_objects`` objects from seed ``seed``.
 
-    ``model``: a fitted organizer that needs only vision attributes (default: a V-only forest fitted on the
+    ``setback``: the single ``panda``'s base stands this far behind the desk's near edge, facing it (``None``:
+    the profile's default mounts).  ``model``: a fitted organizer that needs only vision attributes (default: a V-only forest fitted on the
     bundled study).  The model may lay the desk out where ``robot`` cannot execute it (the planner refuses);
     then the next seed is tried, up to ``max_tries``, and every refusal is kept in the result: an honest
     demo, not a claim that every desk is executable.
@@ -156,7 +166,10 @@ def closed_loop(robot: str = "panda-pair", n_objects: int = 5, seed: int = 0, de
 
         say("training a vision-only forest on the bundled study")
         model = make_model("forest-anyk", modalities="V", random_state=seed).fit(load_study())
-    prof = robot_profile(robot, desk)
+    mounts = None
+    if robot == "panda" and setback is not None:
+        mounts = [Pose(0.0, -desk.depth / 2 - setback, 0.0, math.pi / 2)]
+    prof = robot_profile(robot, desk, mounts)
     refusals: list[str] = []
     for k in range(max_tries):
         s = seed + k
@@ -195,10 +208,11 @@ def closed_loop(robot: str = "panda-pair", n_objects: int = 5, seed: int = 0, de
             refusals.append(f"seed {s}: the result could not be perceived: {e}")
             seen_after = None
         acc_p = None
-        if seen_after is not None and len(seen_after.objects) == len(goal.objects):
+        if seen_after is not None:
+            # a goal object the photo does not show (merged with a neighbour, knocked off) scores as wrong
             m2 = _match(seen_after, goal)
             ids = {o.id: o for o in goal.objects}
-            placed = goal.with_objects(ids[m2[o.id]].moved(o.x, o.y) for o in seen_after.objects)
+            placed = goal.with_objects(ids[m2[o.id]].moved(o.x, o.y) for o in seen_after.objects if o.id in m2)
             acc_p = relation_accuracy(goal, placed)
         return LoopResult(s, k + 1, refusals, truth, seen, goal, executed, seen_after, plan, sim, photo, after,
                           relation_accuracy(goal, executed), acc_p)

@@ -87,9 +87,11 @@ MOUNT_OFFSET = 0.10
 def _panda(name: str, arms: tuple[Arm, ...]) -> RobotProfile:
     # Franka Emika Panda: 855 mm nominal reach.  Measured with the gymnasium-robotics MJCF and mink (descending
     # from 0.3 m): top-down TCPs at 0.046-0.2 m solve to < 0.5 mm from 0.26 to 0.78 m out at every bearing
-    # tried; reach and min_reach keep 4 cm inside that (tests/robot/test_arm.py re-checks the edges).  Franka Hand: 80 mm stroke,
-    # 70 N continuous grip force, 3 kg payload.
-    return RobotProfile(name, arms, reach=0.74, min_reach=0.30, max_height=0.45, stroke=0.08, force=70.0,
+    # tried; min_reach keeps 4 cm inside that (tests/robot/test_arm.py re-checks the edges).  Reach is 0.68 m, not
+    # the 0.74 m IK solves: in the benchmark's randomised picks most grasp failures (missed, dropped, knocked:
+    # the arm stretched flat, its links low over the desk) had an end 0.69-0.74 m out, so the profile does not
+    # claim that ring.  Franka Hand: 80 mm stroke, 70 N continuous grip force, 3 kg payload.
+    return RobotProfile(name, arms, reach=0.68, min_reach=0.30, max_height=0.45, stroke=0.08, force=70.0,
                         payload=3.0)
 
 

@@ -1,0 +1,73 @@
+"""The closed loop (`deskorg demo --robot`): its photos perceive back to the desk they draw, its desk is
+reachable everywhere, relation accuracy counts what is missing, and (slow) the whole loop runs."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from deskorg.cli import main
+from deskorg.core.annotation import annotate
+from deskorg.core.domain import Desk
+from deskorg.core.geometry import centre
+from deskorg.perceive import perceive
+from deskorg.robot.loop import DEMO_DESK, DEMO_SETBACK, desk_photo, messy_desk, relation_accuracy
+from deskorg.robot.poses import Pose
+from deskorg.robot.profiles import reaches, robot_profile
+
+PANDA = robot_profile("panda", DEMO_DESK, [Pose(0.0, -DEMO_DESK.depth / 2 - DEMO_SETBACK, 0.0, math.pi / 2)])
+
+
+@settings(max_examples=6, deadline=None)
+@given(st.integers(0, 10_000), st.sampled_from([DEMO_DESK, Desk(1.6, 0.9)]))
+def test_the_drawn_photo_perceives_back_to_its_desk(seed, desk):
+    prof = robot_profile("panda-pair", desk) if desk.width > 1 else PANDA
+    truth = messy_desk(desk, prof, 4, np.random.default_rng(seed))
+    img, corners = desk_photo(truth, seed=seed)
+    seen = perceive(img, desk, corners=corners)
+    assert len(seen.objects) == len(truth.objects)
+    for t in truth.objects:
+        assert min(math.dist(centre(t), centre(o)) for o in seen.objects) < 0.01
+        nearest = min(seen.objects, key=lambda o: math.dist(centre(t), centre(o)))
+        assert nearest.color == t.color
+
+
+def test_every_object_centre_on_the_demo_desk_is_reachable():
+    # the reason for the demo's small desk and set-back mount: any layout the model picks can be executed
+    hw, hd = DEMO_DESK.width / 2 - 0.035, DEMO_DESK.depth / 2 - 0.035
+    for x in np.linspace(-hw, hw, 15):
+        for y in np.linspace(-hd, hd, 7):
+            assert reaches(PANDA.arms[0], PANDA, float(x), float(y), 0.05), (x, y)
+
+
+def test_relation_accuracy_counts_a_missing_object_as_wrong():
+    goal = annotate(messy_desk(DEMO_DESK, PANDA, 4, np.random.default_rng(3)))
+    assert relation_accuracy(goal, goal)[0] == 1.0
+    acc, same, total = relation_accuracy(goal, goal.with_objects(goal.objects[1:]))
+    assert total == 4 + 4 * 3 and same == 3 + 3 * 2 and acc == pytest.approx(same / total)
+    moved = goal.with_objects([goal.objects[0].moved(-goal.objects[0].x, -goal.objects[0].y)] + list(goal.objects[1:]))
+    assert relation_accuracy(goal, moved)[0] < 1.0
+
+
+@pytest.mark.slow
+def test_demo_robot_runs_the_closed_loop(tmp_path):
+    pytest.importorskip("mink")
+    out = tmp_path / "loop"
+    r = CliRunner().invoke(main, ["demo", "--robot", "panda", "--objects", "4", "--seed", "1", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["robot"] == "panda" and rep["objects"] == 4 and len(rep["step_outcomes"]) == rep["steps"] >= 1
+    assert {s["outcome"] for s in rep["step_outcomes"]} <= {"ok", "missed", "slipped", "dropped", "knocked",
+                                                            "unreachable"}
+    # the executed desk keeps most of the model's goal relations (the study's simple reference is far below)
+    assert rep["relation_accuracy_executed"] >= 0.8
+    assert rep["relation_accuracy_perceived_after"] is not None
+    for name in ("before.png", "after.png", "side_by_side.png", "plan.json", "scenes.jsonl"):
+        assert (out / name).stat().st_size > 0
+    assert len((out / "scenes.jsonl").read_text().splitlines()) == 4
