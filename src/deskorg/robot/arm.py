@@ -386,6 +386,20 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
                 physics()
         return ik.error(target)
 
+    def home(arm: str) -> None:
+        """Joint-space move of the arm (and its kinematic copy) to the ready posture, at JOINT_SPEED."""
+        ik = iks[arm]
+        q0, q1 = np.array(data.ctrl[act[arm]]), ik.ready
+        k = max(1, int(math.ceil(float(np.max(np.abs(q1 - q0))) / (JOINT_SPEED * CTRL_DT))))
+        for j in range(1, k + 1):
+            u = j / k
+            data.ctrl[act[arm]] = q0 + (q1 - q0) * (u * u * (3 - 2 * u))
+            physics()
+        physics(int(0.2 / CTRL_DT))
+        q = ik.cfg.q.copy()
+        q[:7] = ik.ready
+        ik.cfg.update(q)
+
     def fingers(arm: str, opening: float, seconds: float) -> None:
         data.ctrl[fact[arm]] = opening / 2
         physics(max(1, int(round(seconds / CTRL_DT))))
@@ -458,10 +472,18 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
 
         yaw, yaw_place, dry = choose()
         if dry > IK_LIMIT:
-            # From where the arm is, straight moves run into joint limits: go back to the ready pose first
-            # (a real controller would move in joint space here) and choose again from there.
-            go(arm, tuple(ik.ready_tcp.translation()), ik.ready_yaw, SPEED, settle=False)
+            # From where the arm is, straight moves run into joint limits: go back to the ready posture in joint
+            # space (a straight tool line from a tangled posture can fail too) and choose again from there.
+            home(arm)
             yaw, yaw_place, dry = choose()
+        if dry > IK_LIMIT:
+            # not attempted: a move IK cannot follow would only drag the hand through the desk
+            outcomes.append(StepOutcome(n, s.object, arm, "unreachable", ik_error_m=dry,
+                                        detail=f"IK cannot follow the pick and place: misses by {dry * 1000:.1f} mm"))
+            state[s.object] = placed
+            if on_step:
+                on_step(n, len(plan.steps))
+            continue
         ik_err = 0.0
         ik_err = max(ik_err, go(arm, (px, py, travel), yaw, SPEED, settle=False))
         fingers(arm, g.opening, OPEN_TIME)
