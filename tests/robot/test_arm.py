@@ -33,7 +33,7 @@ CAT = {o.id: o for o in load_catalogue()}
 PANDA = robot_profile("panda", DESK)
 
 
-def one_can_plan(robot=PANDA, item="soda-can-red", start=(0.1, 0.0), goal=(-0.1, 0.15)):
+def one_can_plan(robot=PANDA, item="soda-can-red", start=(0.1, 0.0), goal=(-0.1, 0.08)):
     cur = Scene(scene="s", desk=DESK, objects=(instance(CAT[item], "obj", x=start[0], y=start[1]),))
     return make_plan(cur, cur.with_objects([cur.objects[0].moved(*goal)]), robot=robot)
 

@@ -37,9 +37,9 @@ def robot_plan(desk_pose=None):
     cur = Scene(scene="s1", desk=DESK, objects=(
         instance(CAT["soda-can-red"], "can", x=0.1, y=0.0),
         instance(CAT["marker-red"], "marker", x=-0.15, y=0.05),
-        instance(CAT["stapler"], "stapler", x=0.25, y=0.1)))
-    goal = cur.with_objects([cur.objects[0].moved(-0.1, 0.15), cur.objects[1].moved(0.2, -0.15),
-                             cur.objects[2].moved(0.25, 0.1)])
+        instance(CAT["stapler"], "stapler", x=0.2, y=0.05)))
+    goal = cur.with_objects([cur.objects[0].moved(-0.1, 0.08), cur.objects[1].moved(0.2, -0.15),
+                             cur.objects[2].moved(0.2, 0.05)])
     return make_plan(cur, goal, robot=robot_profile("panda", DESK), desk_pose=desk_pose)
 
 
