@@ -16,6 +16,7 @@ from deskorg.cli import main
 from deskorg.core.annotation import annotate
 from deskorg.core.domain import Desk
 from deskorg.core.geometry import centre
+from deskorg.core.scenefile import read_scenes
 from deskorg.perceive import perceive
 from deskorg.robot.loop import DEMO_DESK, DEMO_SETBACK, desk_photo, messy_desk, relation_accuracy
 from deskorg.robot.poses import Pose
@@ -70,4 +71,5 @@ def test_demo_robot_runs_the_closed_loop(tmp_path):
     assert rep["relation_accuracy_perceived_after"] is not None
     for name in ("before.png", "after.png", "side_by_side.png", "plan.json", "scenes.jsonl"):
         assert (out / name).stat().st_size > 0
-    assert len((out / "scenes.jsonl").read_text().splitlines()) == 4
+    scenes = read_scenes(out / "scenes.jsonl")
+    assert [s.scene.rsplit("-", 1)[1] for s in scenes] == ["truth", "perceived", "goal", "executed"]

@@ -145,7 +145,11 @@ def _robot_demo(out: Path, robot: str, n_objects: int, seed: int) -> None:
          + (f"{rep['relation_accuracy_perceived_after']:.1%} ({rep['relations_perceived_after']})"
             if rep["relation_accuracy_perceived_after"] is not None else
             f"not scored ({rep['perceived_objects_after']} objects perceived of {rep['objects']})"))
-    scenes = "".join(dumps_scene(x) + "\n" for x in (r.truth, r.perceived, r.goal, r.executed))
+    from dataclasses import replace
+
+    sid = r.perceived.scene
+    scenes = "".join(dumps_scene(replace(x, scene=f"{sid}-{tag}")) + "\n" for x, tag in (
+        (r.truth, "truth"), (r.perceived, "perceived"), (r.goal, "goal"), (r.executed, "executed")))
     atomic_write_many([(out / "before.png", cv2.imencode(".png", r.before_photo)[1].tobytes()),
                        (out / "after.png", cv2.imencode(".png", r.after_photo)[1].tobytes()),
                        (out / "side_by_side.png", side_by_side(r)), (out / "plan.json", dumps_plan(r.plan)),
