@@ -32,6 +32,8 @@ import numpy as np
 
 from ..core.domain import parse_modalities
 from ..core.files import atomic_write_bytes, atomic_write_text
+from ..models.base import DECODES, capabilities
+from ..models.registry import make_model
 from .run import derive_seed, run_experiment
 from .stats import mean_ci, welch
 
@@ -39,6 +41,10 @@ POWER_FILE = "power.json"
 PLOT_FILE = "power.png"
 #: folds of the tailored protocol in a power analysis (fewer than evaluate's 5: it runs many studies)
 POWER_FOLDS = 3
+#: the decoder a power analysis gives models that decode, unless ``model_params`` names one: the study's
+#: own procedure, as the paper ran it.  The README example took 172 s with it against 487 s with the
+#: expected-score default (2 cores, quiet), with the same conclusions; ``decode=joint`` asks for deskorg's.
+POWER_DECODE = "study"
 
 
 def parse_comparisons(spec: str | Sequence[str]) -> list[tuple[str, str]]:
@@ -97,6 +103,9 @@ def power_analysis(population, participants: Sequence[int], scenes: int = 30, ob
     comps = parse_comparisons(comparisons)
     mods = tuple(dict.fromkeys(m for pair in comps for m in pair))
     largest = counts[-1]
+    params = dict(model_params or {})
+    if DECODES in capabilities(make_model(model)):
+        params.setdefault("decode", POWER_DECODE)
 
     data = []
     for i in range(simulations):
@@ -107,7 +116,7 @@ def power_analysis(population, participants: Sequence[int], scenes: int = 30, ob
     t0 = time.perf_counter()
     res = run_experiment(data, "tailored", (model,), modalities=list(mods), folds=folds, seed=seed, n_jobs=n_jobs,
                          backend=backend, scheduler=scheduler, progress=progress, comparisons=[],
-                         model_params={model: dict(model_params)} if model_params else None,
+                         model_params={model: params} if params else None,
                          source=f"deskorg power ({pop.name})")
     if res.skipped:
         first = res.skipped[0]
@@ -137,7 +146,7 @@ def power_analysis(population, participants: Sequence[int], scenes: int = 30, ob
                          "simulations": simulations, "detections": hits,
                          "median_p": _nan_none(float(np.nanmedian(ps))) if not all(map(math.isnan, ps)) else None})
     config = {"population": pop.name, "participants": counts, "scenes": scenes, "objects": objects,
-              "model": model, "model_params": dict(model_params or {}), "comparisons": [f"{a}:{b}" for a, b in comps],
+              "model": model, "model_params": params, "comparisons": [f"{a}:{b}" for a, b in comps],
               "simulations": simulations, "alpha": alpha, "seed": seed, "folds": folds, "protocol": "tailored",
               "test": "Welch's t-test, two-sided, over pooled person x fold accuracies; detected when gain > 0 "
                       "and p < alpha",
