@@ -17,7 +17,8 @@ def test_power_command_writes_rows_and_plot(tmp_path):
     assert r.exit_code == 0, r.output
     data = json.loads((out / "power.json").read_text())
     assert [(row["participants"], row["comparison"]) for row in data["rows"]] == [(1, "V:UV"), (2, "V:UV")]
-    assert data["config"]["model_params"] == {"n_estimators": 4} and data["config"]["seed"] == 3
+    # the config records what ran: the given parameter and the study decoder power uses by default
+    assert data["config"]["model_params"] == {"n_estimators": 4, "decode": "study"} and data["config"]["seed"] == 3
     assert (out / "power.png").stat().st_size > 0
     assert "power" in r.output and "wrote power.json" in r.output
 
