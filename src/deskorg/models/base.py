@@ -228,8 +228,7 @@ class Organizer:
 class DecodingOrganizer(Organizer):
     """An organizer that predicts probabilities (``predict_proba``) and decodes them to consistent relations.
 
-    ``decode`` (``"joint"`` or ``"study"``, :data:`deskorg.organize.decoding.DECODERS`)
-    picks the decoder; :mod:`deskorg.organize.layouts` turns relations into positions.
+    ``decode`` (one of :data:`deskorg.organize.decoding.DECODERS`) picks the decoder; :mod:`deskorg.organize.layouts` turns relations into positions.
     """
 
     capabilities = frozenset({DECODES})
@@ -237,13 +236,20 @@ class DecodingOrganizer(Organizer):
     def predict_proba(self, scenes):  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def decode_scenes(self, scenes: Sequence[Scene], method: str | None = None) -> list:
-        """Decoded results (``.relations``, ``.conflicts``, ``.resolved``) per scene, by ``method`` or ``decode``."""
-        from ..organize.decoding import DECODERS, decode
+    def _decode_method(self, method: str | None) -> str:
+        """``method``, or the ``decode`` parameter when None, checked (with every parameter) before any work."""
+        from ..organize.decoding import DECODERS
 
         self.check_params()
         method = self.decode if method is None else method
         check_param("decode", method, [one_of(*DECODERS)])
+        return method
+
+    def decode_scenes(self, scenes: Sequence[Scene], method: str | None = None) -> list:
+        """Decoded results (``.relations``, ``.conflicts``, ``.resolved``) per scene, by ``method`` or ``decode``."""
+        from ..organize.decoding import decode
+
+        method = self._decode_method(method)
         data = as_scenes(scenes, f"{self._name}.predict")
         return [decode(p, s, method) for p, s in zip(self.predict_proba(data), data)]
 
@@ -269,12 +275,10 @@ class DecodingOrganizer(Organizer):
         ``progress(items, description)`` may wrap the per-scene loop.
         """
         from ..errors import LayoutError
-        from ..organize.decoding import DECODERS, decode
+        from ..organize.decoding import decode
         from ..organize.layouts import layout
 
-        self.check_params()
-        method = self.decode if method is None else method
-        check_param("decode", method, [one_of(*DECODERS)])
+        method = self._decode_method(method)
         data = as_scenes(scenes, f"{self._name}.organize")
         probs = self.predict_proba(data)
         pairs = list(zip(data, probs))
