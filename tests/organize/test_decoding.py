@@ -177,17 +177,27 @@ def test_joint_matches_brute_force_on_three_objects(seed, method, slack):
     joint = decode(probs, scene, method, quad_slack=slack)
     assert_consistent(scene, joint.relations)
     if method == "joint":
-        assert joint.expected + _tie(probs, joint.relations) == pytest.approx(
+        assert _objective(probs, joint.relations) == pytest.approx(
             _brute_force_support(probs, scene, method, 3 * slack), abs=1e-6)
     else:
         assert joint.score == pytest.approx(_brute_force_support(probs, scene, method), abs=1e-6)
 
 
-def _tie(probs: RelationProbs, rel: Relations) -> float:
-    """The converse tie-breaker the expected-score objective adds to ``expected``."""
+def _pair_term(probs: RelationProbs, i: int, j: int, rab: str, rba: str) -> float:
+    """The expected-score objective's term for pair (i, j), i before j: the metric's P(i, j, rab) plus the
+    converse tie-break, except that "j IN i" is scored by P(j, i, IN), not by P(i, j, NONE)."""
+    tie = _decode_module.CONVERSE_TIE
+    if (rab, rba) == ("NONE", "IN"):
+        return (1 + tie) * probs.dir[j, i, REL_INDEX["IN"]]
+    return probs.dir[i, j, REL_INDEX[rab]] + tie * probs.dir[j, i, REL_INDEX[rba]]
+
+
+def _objective(probs: RelationProbs, rel: Relations) -> float:
+    """What the "joint" decoder maximises, for the scene ``rel``."""
     ids = probs.ids
-    return _decode_module.CONVERSE_TIE * sum(probs.dir[j, i, REL_INDEX[rel.dir[(ids[j], ids[i])]]]
-                                             for i, j in itertools.combinations(range(len(ids)), 2))
+    q = sum(probs.quad[i, rel.quad[o] - 1] for i, o in enumerate(ids))
+    return float(q + sum(_pair_term(probs, i, j, rel.dir[(ids[i], ids[j])], rel.dir[(ids[j], ids[i])])
+                         for i, j in itertools.combinations(range(len(ids)), 2)))
 
 
 def _brute_force_support(probs: RelationProbs, scene: Scene, method: str, budget: float = math.inf) -> float:
@@ -213,7 +223,10 @@ def _brute_force_support(probs: RelationProbs, scene: Scene, method: str, budget
             s = base
             for (i, j), (rab, rba) in zip(pairs, choice):
                 dirs[(ids[i], ids[j])], dirs[(ids[j], ids[i])] = rab, rba
-                s += ld[i, j, REL_INDEX[rab]] + back[j, i, REL_INDEX[rba]]
+                if method == "joint" and quads[i] == quads[j]:
+                    s += _pair_term(probs, i, j, rab, rba)
+                else:
+                    s += ld[i, j, REL_INDEX[rab]] + back[j, i, REL_INDEX[rba]]
             if s <= best + 1e-12:
                 continue
             rel = Relations(quad=dict(zip(ids, quads)), dir=dirs)
@@ -397,3 +410,22 @@ def test_any_k_forest_organises_thirty_objects():
     [placed] = model.organize([big])
     assert placed.k == 30 and placed.placed
     assert relations(placed) == placed.relations
+
+
+def test_no_decoder_puts_an_object_in_a_container_the_model_gave_no_in():
+    # o1 and o2 surely share quadrant 1 and the relation forests say NONE (they were trained on desks where
+    # such objects are usually apart).  "o2 IN o1" reads NONE for the counted pair (o1, o2), so scoring it
+    # by P(o1, o2, NONE) = 0.9 sent o2 into o1 although P(o2, o1, IN) = 0; a direction is what the model
+    # allows.
+    scene = Scene("s", (box("o1", 0, 0, w=0.3, d=0.3), box("o2", 0, 0, w=0.05, d=0.05)), STUDY_DESK)
+    q = np.array([[1.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]])
+    d = np.zeros((2, 2, len(RELATIONS)))
+    d[0, 1, REL_INDEX["NONE"]], d[0, 1, REL_INDEX["E"]] = 0.9, 0.1
+    d[1, 0, REL_INDEX["NONE"]], d[1, 0, REL_INDEX["W"]] = 0.9, 0.1
+    probs = RelationProbs(scene.ids, q, d)
+    for method in DECODERS:
+        res = decode(probs, scene, method)
+        assert_consistent(scene, res.relations)
+        assert res.relations.dir[("o1", "o2")] == "E" and res.relations.dir[("o2", "o1")] == "W", method
+    d[1, 0, REL_INDEX["NONE"]], d[1, 0, REL_INDEX["IN"]] = 0.6, 0.3  # now the model does see containment
+    assert decode(RelationProbs(scene.ids, q, d), scene).relations.dir[("o2", "o1")] == "IN"

@@ -100,3 +100,48 @@ def test_tailored_forest_decoded_keeps_the_independent_accuracy(pop):
     d, i = score_scenes(truth, dec), score_scenes(truth, ind)
     assert d.accuracy >= i.accuracy - 0.005, (d.accuracy, i.accuracy)
     assert d.quad_accuracy >= i.quad_accuracy - 0.01, (d.quad_accuracy, i.quad_accuracy)
+
+
+def test_no_consistent_desk_keeps_the_independent_score_when_quadrants_are_unknowable():
+    # Why "decoded >= independent - 0.5 point" cannot hold everywhere (docs/decoding.md, "A bound no
+    # consistent desk can beat"): a calibrated model that knows nothing of quadrants says 1/4 per
+    # quadrant and NONE = 3/4 per pair (the chance two uniform objects differ in quadrant).  Its
+    # independent argmax calls all 21 pairs NONE, which no desk of 7 objects in 4 quadrants can do:
+    # at least 3 pairs share a quadrant (2+2+2+1), and each costs 3/4 - 1/4 expected correct.
+    import numpy as np
+
+    from deskorg import simulate_study
+    from deskorg.core.domain import DIRECTIONS, REL_INDEX, RELATIONS, RelationProbs
+
+    scene = simulate_study(participants=1, scenes=1, objects=7, seed=4)[0].unplaced()
+    k = scene.k
+    q = np.full((k, 4), 0.25)
+    d = np.zeros((k, k, len(RELATIONS)))
+    d[..., REL_INDEX["NONE"]] = 0.75
+    for r in DIRECTIONS:
+        d[..., REL_INDEX[r]] = 0.25 / len(DIRECTIONS)
+    probs = RelationProbs(scene.ids, q, d)
+    independent = _expected(probs, argmax_relations(probs))
+    assert independent == pytest.approx(k / 4 + 21 * 0.75)
+    rng = np.random.default_rng(0)
+    truth_quads = rng.integers(1, 5, size=(4000, k))  # the model's own world: quadrants uniform, i.i.d.
+    for method in ("joint", "study", "joint-logprob"):
+        res = decode(probs, scene, method)
+        assert realisable(scene, res.relations)
+        sizes = sorted(list(res.relations.quad.values()).count(g) for g in range(1, 5))
+        shared = sum(n * (n - 1) // 2 for n in sizes)
+        assert shared >= 3
+        if method == "joint":  # the best consistent desk spreads the objects as evenly as it can
+            assert sizes == [1, 2, 2, 2]
+            assert res.expected == pytest.approx(independent - 3 * (0.75 - 0.25 / 8), abs=1e-9)
+        # realised, against truths drawn from the model's world: every pair the desk puts in one quadrant
+        # is right at most when the truth shares it too (1/4), every NONE when the truth does not (3/4)
+        placed = np.array([res.relations.quad[o] for o in scene.ids])
+        same_truth = truth_quads[:, :, None] == truth_quads[:, None, :]
+        same_desk = placed[:, None] == placed[None, :]
+        iu = np.triu_indices(k, 1)
+        none_right = (~same_truth & ~same_desk)[:, iu[0], iu[1]].sum(axis=1)
+        best_dir_right = (same_truth & same_desk)[:, iu[0], iu[1]].sum(axis=1)  # an upper bound
+        decoded_acc = ((truth_quads == placed).sum(axis=1) + none_right + best_dir_right).mean() / 28
+        indep_acc = ((truth_quads == 1).sum(axis=1) + (~same_truth)[:, iu[0], iu[1]].sum(axis=1)).mean() / 28
+        assert indep_acc - decoded_acc > 0.04, (method, indep_acc, decoded_acc)

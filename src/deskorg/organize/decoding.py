@@ -215,6 +215,14 @@ class _Scores:
                 opts.append(_NONE)
                 self.options[(a, b)] = [(o, float(fwd[i, j, REL_INDEX[o[0]]] + back[j, i, REL_INDEX[o[1]]]))
                                         for o in opts]
+                if objective == "expected" and _IN_BA in opts:
+                    # "b IN a" reads NONE for (a, b), the direction the metric counts, and P(a, b, NONE)
+                    # is mostly the chance that a and b are in different quadrants: scored that way, any
+                    # pair forced into one quadrant went into a container the model never predicted
+                    # (bundled study, tailored forest HUV: 125 objects put IN something on 90 test
+                    # desks that had 3).  Containment is scored by the model's probability of IN.
+                    pin = (1.0 + CONVERSE_TIE) * float(self.pd[j, i, REL_INDEX["IN"]])
+                    self.options[(a, b)] = [(o, pin if o == _IN_BA else v) for o, v in self.options[(a, b)]]
 
     def log_prob(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]]) -> float:
         """The summed (floored) log-probability of a scene, both directions of each pair."""
@@ -290,13 +298,11 @@ def _greedy(geo: Geometry, quad: Mapping[str, int],
 
 
 def _option_for(rel: str, forward: bool) -> tuple[str, str]:
-    """The pair option meaning ``rel`` for (a, b) (``forward``) or for (b, a)."""
+    """The pair option meaning ``rel`` (a direction or IN) for (a, b) (``forward``) or for (b, a)."""
     if rel in DIRECTIONS:
         opp = DIRECTIONS[(DIRECTIONS.index(rel) + 4) % 8]
         return (rel, opp) if forward else (opp, rel)
-    if rel == "IN":
-        return _IN_AB if forward else _IN_BA
-    return _IN_BA if forward else _IN_AB  # NONE in one quadrant: the other one is IN this one
+    return _IN_AB if forward else _IN_BA
 
 
 def _decode_study(sc: _Scores, geo: Geometry) -> DecodeResult:
@@ -318,7 +324,9 @@ def _decode_study(sc: _Scores, geo: Geometry) -> DecodeResult:
         seen.add(key)
         forward = key == (a, b)
         order = np.argsort(-sc.pd[idx[a], idx[b]], kind="stable")
-        queue.append((key, [_option_for(RELATIONS[int(r)], forward) for r in order]))
+        # NONE is no relation two objects in one quadrant can have; read as "the other one is IN this
+        # one" (its converse), it put objects into containers the model gave no probability of IN
+        queue.append((key, [_option_for(RELATIONS[int(r)], forward) for r in order if RELATIONS[int(r)] != "NONE"]))
     # quadrants do not interact: one greedy (and smaller LPs) per quadrant
     pairs = {p: _NONE for p in sc.options}
     unresolved = 0
