@@ -223,8 +223,11 @@ def _blocks(results: Results, images: dict[str, bytes]) -> list[tuple]:
     b.append(("p", "Two scorings, side by side: *decoded* scores the consistent, realisable desk deskorg "
                    "organises (what a user gets); *independent* scores each classifier's argmax on its own, "
                    "before any decoding, as the study scored its models (a model without per-label "
-                   "probabilities, such as random, gets the same figure for both). "
-                   f"The figures and t-tests here use the {scoring} scoring."))
+                   "probabilities, such as random, gets the same figure for both). Decoded can be lower: "
+                   "the independent argmax may credit labels no desk can have at once (say, every pair NONE "
+                   "for seven objects in four quadrants), and where quadrants are near chance that costs "
+                   "every consistent desk several points (docs/decoding.md, \"A bound no consistent desk "
+                   f"can beat\"). The figures and t-tests here use the {scoring} scoring."))
     for protocol in cfg["protocols"]:
         b.append(("h", 2, PROTOCOL_TITLES.get(protocol, protocol)))
         noises = [None] if protocol != "noise" else sorted({a["noise"] for a in results.aggregates
