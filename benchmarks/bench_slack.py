@@ -1,0 +1,104 @@
+"""How the joint decoder's quadrant budget was chosen: `python benchmarks/run.py slack`.
+
+``QUAD_SLACK`` (:mod:`deskorg.organize.decoding`) bounds the expected quadrant
+score per object the default decoder may give away for relations.  This sweep
+trains forest and mln (modality sets V and HUV; tailored and generalized; 3
+people, 3 folds, seed 0) on the bundled study and on the three populations of
+``benchmarks/foreign_people.py``, and decodes the *same* probabilities with the
+study's procedure and with the joint decoder at budgets 0, 0.02, 0.05, 0.1 and
+unlimited.  Per condition it prints combined / quadrant accuracy; then, per
+budget, how many conditions meet the guarantee of ``bench_guarantee.py``
+(decoded >= independent - 0.5 point and quadrants >= independent - 1 point),
+the mean difference from the independent scoring and the worst.  The exit
+status is 1 if some budget meets the guarantee in more conditions than the
+default.  About 10 minutes on two busy cores.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from foreign_people import POPULATIONS, foreign_people  # noqa: E402
+
+from deskorg import load_study  # noqa: E402
+from deskorg.core.metrics import score_scenes  # noqa: E402
+from deskorg.models.registry import make_model  # noqa: E402
+from deskorg.organize.decoding import QUAD_SLACK, argmax_relations, decode  # noqa: E402
+
+SLACKS = (0.0, 0.02, 0.05, 0.1, math.inf)
+TOL_ACC, TOL_QUAD = 0.005, 0.01
+FOLDS, PEOPLE = 3, 3
+
+
+def groups(scenes, protocol):
+    persons = sorted({s.person for s in scenes})[:PEOPLE]
+    if protocol == "generalized":
+        return [[s for s in scenes if s.person in persons]]
+    return [[s for s in scenes if s.person == p] for p in persons]
+
+
+def folds(n: int):
+    """Contiguous folds of a seeded permutation (the same split for every decoder)."""
+    import numpy as np
+    order = np.random.default_rng(0).permutation(n)
+    return [(np.setdiff1d(order, part), part) for part in np.array_split(order, FOLDS)]
+
+
+def condition(scenes, protocol, model, mods):
+    """{decoder label: Tally} and the independent Tally, every decoder on the same probabilities."""
+    labels = ["study"] + [f"joint {s:g}" for s in SLACKS]
+    preds = {lab: [] for lab in labels}
+    ind, truth = [], []
+    for g in groups(scenes, protocol):
+        for train, test in folds(len(g)):
+            fitted = make_model(model, modalities=mods, random_state=0).fit([g[i] for i in train])
+            blind = [g[i].unplaced() for i in test]
+            probs = fitted.predict_proba(blind)
+            truth += [g[i] for i in test]
+            ind += [argmax_relations(p) for p in probs]
+            preds["study"] += [decode(p, s, "study").relations for p, s in zip(probs, blind)]
+            for slack in SLACKS:
+                preds[f"joint {slack:g}"] += [decode(p, s, "joint", quad_slack=slack).relations
+                                              for p, s in zip(probs, blind)]
+    return {lab: score_scenes(truth, p) for lab, p in preds.items()}, score_scenes(truth, ind)
+
+
+def main() -> int:
+    data = {"study": load_study(), **{pop: foreign_people(pop, people=PEOPLE) for pop in POPULATIONS}}
+    labels = ["study"] + [f"joint {s:g}" for s in SLACKS]
+    default = f"joint {QUAD_SLACK:g}"
+    print(f"combined/quadrant accuracy; {FOLDS} folds, {PEOPLE} people; the default budget is {QUAD_SLACK:g}")
+    print(f"{'data':>8} {'protocol':>11} {'model':>6} {'mods':>4} | {'independent':>11} | "
+          + " | ".join(f"{lab:>11}" for lab in labels))
+    rows = []
+    t0 = time.perf_counter()
+    for name, scenes in data.items():
+        for protocol in ("tailored", "generalized"):
+            for model in ("forest", "mln"):
+                for mods in ("V", "HUV"):
+                    got, ind = condition(scenes, protocol, model, mods)
+                    rows.append((got, ind))
+                    print(f"{name:>8} {protocol:>11} {model:>6} {mods:>4} | {ind.accuracy:.3f}/{ind.quad_accuracy:.3f} | "
+                          + " | ".join(f"{got[lab].accuracy:.3f}/{got[lab].quad_accuracy:.3f}" for lab in labels),
+                          flush=True)
+    print(f"\n({time.perf_counter() - t0:.0f} s)")
+    print(f"{'decoder':>11} | {'meet':>9} | {'mean diff':>9} {'quad diff':>9} {'worst':>6}  (points vs independent)")
+    meets = {}
+    for lab in labels:
+        d = [100 * (g[lab].accuracy - i.accuracy) for g, i in rows]
+        dq = [100 * (g[lab].quad_accuracy - i.quad_accuracy) for g, i in rows]
+        meets[lab] = sum(a >= -100 * TOL_ACC - 1e-9 and q >= -100 * TOL_QUAD - 1e-9 for a, q in zip(d, dq))
+        print(f"{lab:>11} | {meets[lab]:>3} of {len(rows):<2} | {sum(d) / len(d):+9.2f} {sum(dq) / len(dq):+9.2f} "
+              f"{min(d):+6.1f}{'  <- default' if lab == default else ''}")
+    best = max(meets.values())
+    print(f"default {default}: meets the guarantee in {meets.get(default, 0)} conditions; the best budget here: {best}")
+    return 0 if meets.get(default, 0) >= best else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
