@@ -9,7 +9,8 @@ study's procedure and with the joint decoder at budgets 0, 0.02, 0.05, 0.1 and
 unlimited.  Per condition it prints combined / quadrant accuracy; then, per
 budget, how many conditions meet the guarantee of ``bench_guarantee.py``
 (decoded >= independent - 0.5 point and quadrants >= independent - 1 point),
-the mean difference from the independent scoring and the worst.  The exit
+the mean difference from the independent scoring and the worst, and how the
+default compares with the study's procedure (the simple consistent reference).  The exit
 status is 1 if some budget meets the guarantee in more conditions than the
 default.  About 10 minutes on two busy cores.
 """
@@ -95,6 +96,11 @@ def main() -> int:
         meets[lab] = sum(a >= -100 * TOL_ACC - 1e-9 and q >= -100 * TOL_QUAD - 1e-9 for a, q in zip(d, dq))
         print(f"{lab:>11} | {meets[lab]:>3} of {len(rows):<2} | {sum(d) / len(d):+9.2f} {sum(dq) / len(dq):+9.2f} "
               f"{min(d):+6.1f}{'  <- default' if lab == default else ''}")
+    # the simple *consistent* reference: the study's own procedure, which also returns a desk
+    vs_study = [100 * (g[default].accuracy - g["study"].accuracy) for g, _ in rows]
+    print(f"default vs the study's procedure: >= study - {100 * TOL_ACC:g} point in "
+          f"{sum(v >= -100 * TOL_ACC - 1e-9 for v in vs_study)} of {len(rows)} conditions "
+          f"(mean {sum(vs_study) / len(vs_study):+.2f}, worst {min(vs_study):+.1f} points)")
     best = max(meets.values())
     print(f"default {default}: meets the guarantee in {meets.get(default, 0)} conditions; the best budget here: {best}")
     return 0 if meets.get(default, 0) >= best else 1
