@@ -25,7 +25,7 @@ from deskorg.core.packing import STUDY_DESK
 from deskorg.organize.constraints import Geometry, relation_problems
 from deskorg.organize.decoding import DECODERS, realisable
 from deskorg.simulate import simulate_study
-from tests.helpers import box
+from tests.helpers import box, joint_objective
 from tests.organize.test_layouts import random_scene
 
 _decode_module = sys.modules["deskorg.organize.decoding"]
@@ -89,14 +89,12 @@ def test_noisy_probabilities_decode_consistently(seed, k, noise):
     # the default gives away at most QUAD_SLACK expected quadrant score per object
     assert _quad_loss(probs, joint.relations) <= _decode_module.QUAD_SLACK * unplaced.k + 1e-9
     assert_study_result(unplaced, study)
-    # each joint decoder maximises its objective, which the study's procedure only approximates (the
-    # expected score up to the converse tie-break, at most CONVERSE_TIE per pair)
-    tie = _decode_module.CONVERSE_TIE * unplaced.k * (unplaced.k - 1) / 2
+    # each joint decoder maximises its objective, which the study's procedure only approximates
     if free.optimal:
-        assert free.expected >= logprob.expected - tie - 1e-9
-        assert free.expected >= joint.expected - tie - 1e-9
+        assert joint_objective(probs, free.relations) >= joint_objective(probs, logprob.relations) - 1e-9
+        assert joint_objective(probs, free.relations) >= joint_objective(probs, joint.relations) - 1e-9
     if study.resolved == study.conflicts and joint.optimal:  # the study's scene is then a candidate of all
-        assert joint.expected >= study.expected - tie - 1e-9
+        assert joint_objective(probs, joint.relations) >= joint_objective(probs, study.relations) - 1e-9
         assert logprob.score >= study.score - 1e-6
 
 
@@ -177,27 +175,10 @@ def test_joint_matches_brute_force_on_three_objects(seed, method, slack):
     joint = decode(probs, scene, method, quad_slack=slack)
     assert_consistent(scene, joint.relations)
     if method == "joint":
-        assert _objective(probs, joint.relations) == pytest.approx(
+        assert joint_objective(probs, joint.relations) == pytest.approx(
             _brute_force_support(probs, scene, method, 3 * slack), abs=1e-6)
     else:
         assert joint.score == pytest.approx(_brute_force_support(probs, scene, method), abs=1e-6)
-
-
-def _pair_term(probs: RelationProbs, i: int, j: int, rab: str, rba: str) -> float:
-    """The expected-score objective's term for pair (i, j), i before j: the metric's P(i, j, rab) plus the
-    converse tie-break, except that "j IN i" is scored by P(j, i, IN), not by P(i, j, NONE)."""
-    tie = _decode_module.CONVERSE_TIE
-    if (rab, rba) == ("NONE", "IN"):
-        return (1 + tie) * probs.dir[j, i, REL_INDEX["IN"]]
-    return probs.dir[i, j, REL_INDEX[rab]] + tie * probs.dir[j, i, REL_INDEX[rba]]
-
-
-def _objective(probs: RelationProbs, rel: Relations) -> float:
-    """What the "joint" decoder maximises, for the scene ``rel``."""
-    ids = probs.ids
-    q = sum(probs.quad[i, rel.quad[o] - 1] for i, o in enumerate(ids))
-    return float(q + sum(_pair_term(probs, i, j, rel.dir[(ids[i], ids[j])], rel.dir[(ids[j], ids[i])])
-                         for i, j in itertools.combinations(range(len(ids)), 2)))
 
 
 def _brute_force_support(probs: RelationProbs, scene: Scene, method: str, budget: float = math.inf) -> float:
@@ -223,8 +204,8 @@ def _brute_force_support(probs: RelationProbs, scene: Scene, method: str, budget
             s = base
             for (i, j), (rab, rba) in zip(pairs, choice):
                 dirs[(ids[i], ids[j])], dirs[(ids[j], ids[i])] = rab, rba
-                if method == "joint" and quads[i] == quads[j]:
-                    s += _pair_term(probs, i, j, rab, rba)
+                if method == "joint" and (rab, rba) == ("NONE", "IN"):  # containment: P(j, i, IN)
+                    s += (1 + _decode_module.CONVERSE_TIE) * probs.dir[j, i, REL_INDEX["IN"]]
                 else:
                     s += ld[i, j, REL_INDEX[rab]] + back[j, i, REL_INDEX[rba]]
             if s <= best + 1e-12:
@@ -284,7 +265,7 @@ def test_noisy_scenes_meet_and_resolve_conflicts():
         met += joint.conflicts
         assert joint.optimal and not study.optimal
         if study.resolved == study.conflicts:
-            assert joint.expected >= study.expected - _decode_module.CONVERSE_TIE * 21 - 1e-9
+            assert joint_objective(probs, joint.relations) >= joint_objective(probs, study.relations) - 1e-9
         assert_consistent(unplaced, joint.relations)
     assert met > 0
 

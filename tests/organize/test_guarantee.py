@@ -14,7 +14,8 @@ import pytest
 from deskorg import decode
 from deskorg.core.metrics import score_scenes
 from deskorg.models.registry import make_model
-from deskorg.organize.decoding import CONVERSE_TIE, QUAD_SLACK, argmax_relations, realisable
+from deskorg.organize.decoding import QUAD_SLACK, argmax_relations, realisable
+from tests.helpers import joint_objective
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 from foreign_people import POPULATIONS, foreign_people  # noqa: E402
@@ -72,7 +73,7 @@ def test_decoded_scene_is_the_best_realisable_in_expectation(people):
                 assert res.relations == arg
                 argmax_kept += 1
             if study.resolved == study.conflicts:
-                assert res.expected >= _expected(p, study.relations) - CONVERSE_TIE * 21 - 1e-9
+                assert joint_objective(p, res.relations) >= joint_objective(p, study.relations) - 1e-9
             assert res.expected == pytest.approx(_expected(p, res.relations))
             loss = sum(p.quad[i].max() - p.quad[i, res.relations.quad[o] - 1] for i, o in enumerate(s.ids))
             assert loss <= QUAD_SLACK * s.k + 1e-9
