@@ -111,6 +111,16 @@ MILP_NODES = 500
 JOINT_TIME_LIMIT = 20.0
 #: node budget of the joint decoder's branch and bound over quadrant assignments
 MAX_NODES = 200_000
+#: the most option combinations the exact enumeration of one quadrant's pairs may hold at once; past it
+#: the quadrant goes to the geometry MILP (a count, so the choice does not depend on the machine)
+ENUM_MAX_COMBOS = 20_000
+#: the enumeration's first score gap (expected groundings or nats below the pairs' best options); it
+#: grows fourfold until a realisable combination is found or the combinations overflow
+ENUM_START_GAP = 0.1
+#: the largest geometry MILP (binaries = pair options of one quadrant, 9-10 per pair) the exact search
+#: solves; a bigger quadrant (more than 6 objects) is decided by the greedy, then the row packing, is not
+#: proven optimal, and stops the outer search (HiGHS spent 2-8 s per MILP on 10-12-object quadrants)
+MILP_MAX_OPTIONS = 160
 
 #: +1 when a direction puts its subject east of the reference, -1 west, 0 neither
 _EASTWARD = {"E": 1, "NE": 1, "SE": 1, "W": -1, "NW": -1, "SW": -1}
@@ -434,20 +444,38 @@ def _stars_ok(local: Mapping[tuple[str, str], tuple[str, str]]) -> bool:
 
 
 class _Inner:
-    """G(M): the best realisable options for the pairs of one quadrant's members (cached)."""
+    """G(M): the best realisable options for the pairs of one quadrant's members (cached).
+
+    Three ways to G(M), cheapest first: the pairs' best options when they are
+    realisable (one LP); else an exact enumeration of the option combinations
+    within a growing score gap of the best (:meth:`_enumerate`); else, when the
+    enumeration would hold more than :data:`ENUM_MAX_COMBOS` combinations, the
+    geometry MILP (:meth:`_milp`), for quadrants of at most
+    :data:`MILP_MAX_OPTIONS` options.  Both exact searches learn the same
+    geometry cuts and spend the same rounds.  A quadrant past both limits, or
+    one whose search ran out of budget, is decided by the greedy (then the row
+    packing) and is not proven optimal.
+    """
 
     def __init__(self, sc: "_Scores", geo: Geometry, deadline: float):
         self.sc, self.geo, self.deadline = sc, geo, deadline
-        self.rounds = 0  # MILP rounds spent, against MAX_CUT_ROUNDS
+        self.rounds = 0  # geometry rounds spent, against MAX_CUT_ROUNDS
+        self.capped = False  # a quadrant was too big to search exactly
         self.cache: dict[tuple[str, ...], tuple[float, dict, bool]] = {}
         # each pair's options within a quadrant (NONE excluded), best first
         self.opts = {p: sorted(((o, s) for o, s in opts if o != _NONE), key=lambda t: -t[1])
                      for p, opts in sc.options.items()}
 
     @property
-    def exhausted(self) -> bool:
-        """Whether the decode's work budget (or its safety-net deadline) is spent."""
+    def spent(self) -> bool:
+        """Whether the decode's geometry rounds (or its safety-net deadline) are spent."""
         return self.rounds >= MAX_CUT_ROUNDS or time.monotonic() > self.deadline
+
+    @property
+    def exhausted(self) -> bool:
+        """Whether the outer search must stop opening quadrants: budget spent, or a quadrant was capped
+        (deciding it again for another assignment would cost a greedy each time, for no proof)."""
+        return self.capped or self.spent
 
     def best(self, members: tuple[str, ...]) -> tuple[float, dict, bool]:
         """(G, options, proven optimal) for ``members`` (in id order) sharing a quadrant."""
@@ -478,7 +506,60 @@ class _Inner:
         quad = {m: 1 for m in members}  # quadrants are equal boxes: any one will do
         if _stars_ok(local) and not _geometry_cuts(self.geo, quad, local, members):
             return sum(self.opts[p][0][1] for p in pairs), local, True
-        # a MILP over the options: one binary each, IN as stars, geometry as lazy cuts
+        cuts: list = []  # geometry cuts learned so far (each a set of pair options no positions realise)
+        if not self.spent:
+            got = self._enumerate(members, pairs, quad, cuts)
+            if got is not None:
+                return got
+        if sum(len(self.opts[p]) for p in pairs) > MILP_MAX_OPTIONS:
+            self.capped = True
+        elif not self.spent:
+            got = self._milp(members, pairs, quad, cuts)
+            if got is not None:
+                return got
+        return self._fallback(members, pairs, quad)
+
+    def _enumerate(self, members, pairs, quad, cuts) -> tuple[float, dict, bool] | None:
+        """G(M) exactly by enumeration: every combination of options whose score is within ``t`` of the
+        pairs' best (``t`` growing fourfold), best first, checked against the geometry; the first
+        realisable one is optimal, since every combination scoring more was held and found
+        unrealisable.  ``None`` when more than :data:`ENUM_MAX_COMBOS` combinations would be held or
+        the rounds ran out (``cuts`` then holds what was learned)."""
+        opts = [self.opts[p] for p in pairs]
+        gaps = [np.array([o[0][1] - s for _, s in o]) for o in opts]
+        widest = sum(float(g[-1]) for g in gaps)
+        cols = {p: j for j, p in enumerate(pairs)}
+        t = ENUM_START_GAP
+        while True:
+            combos, total = _combinations(gaps, t, _rules(opts, pairs, members, cuts))
+            if combos is None:
+                return None
+            alive = np.ones(len(combos), dtype=bool)
+            order = np.argsort(total, kind="stable")
+            start = 0
+            while True:
+                nxt = np.flatnonzero(alive[order[start:]])
+                if not len(nxt):
+                    break
+                start += int(nxt[0])
+                c = order[start]
+                local = {p: opts[j][combos[c, j]][0] for j, p in enumerate(pairs)}
+                found = _geometry_cuts(self.geo, quad, local, members)
+                if not found:
+                    return float(sum(opts[j][combos[c, j]][1] for j in range(len(pairs)))), local, True
+                self.rounds += 1
+                for cut in found:
+                    cuts.append(cut)
+                    alive &= _cut_rule(opts, cols, cut)(combos)
+                if self.spent:
+                    return None
+            if t > widest:  # every combination was held: none is realisable (the fallback says so too)
+                return self._fallback(members, pairs, quad)
+            t *= 1.5
+
+    def _milp(self, members, pairs, quad, cuts) -> tuple[float, dict, bool] | None:
+        """G(M) by a MILP over the options (one binary each, IN as stars, geometry as lazy cuts, starting
+        from ``cuts``); ``None`` when the rounds or HiGHS ran out."""
         rows = Rows()
         cost: list[float] = []
         z: dict[tuple[str, str], dict[tuple[str, str], int]] = {}
@@ -501,23 +582,22 @@ class _Inner:
         for outer, v in links:
             if outer in ins:  # no chains: whatever holds something is not itself in something
                 rows.add({v: 1.0, **{v2: 1.0 for v2 in ins[outer]}}, ub=1.0)
+        for cut in cuts:
+            rows.add({z[p][o]: 1.0 for p, o in cut}, ub=len(cut) - 1.0)
         n = len(cost)
-        optimal = True
-        while not self.exhausted:
+        while not self.spent:
             self.rounds += 1
             left = self.deadline - time.monotonic()
             res = milp(np.array(cost), constraints=[rows.constraint(n)], integrality=np.ones(n),
                        bounds=Bounds(np.zeros(n), np.ones(n)),
                        options={"time_limit": max(left, 0.05), "mip_rel_gap": 1e-9, "node_limit": MILP_NODES})
             if res.x is None:  # out of time (or nothing realisable): fall back to the greedy
-                break
+                return None
             local = {p: max(zs.items(), key=lambda t: res.x[t[1]])[0] for p, zs in z.items()}
-            cuts = _geometry_cuts(self.geo, quad, local, members)
-            if not cuts:
-                if res.status != 0:
-                    optimal = False
-                return -float(res.fun), local, optimal
-            for cut in cuts:
+            found = _geometry_cuts(self.geo, quad, local, members)
+            if not found:
+                return -float(res.fun), local, res.status == 0
+            for cut in found:
                 # only a cut from the triangle table may be widened to the whole triangle: a three-pair
                 # core from the LP (a chain too long for the quadrant, say) may be a triple the table
                 # allows, which those rows would not forbid, and the loop would meet it again and again
@@ -525,7 +605,12 @@ class _Inner:
                     self._triangle_rows(rows, z, [p for p, _ in cut])
                 else:
                     rows.add({z[p][o]: 1.0 for p, o in cut}, ub=len(cut) - 1.0)
-        queue = [(p, [o for o, _ in self.opts[p]]) for p in pairs]
+        return None
+
+    def _fallback(self, members, pairs, quad) -> tuple[float, dict, bool]:
+        """The greedy over the pairs, most confident first (then the row packing): realisable, not proven."""
+        ranked = sorted(pairs, key=lambda p: -self.opts[p][0][1])
+        queue = [(p, [o for o, _ in self.opts[p]]) for p in ranked]
         got, unresolved = _greedy(self.geo, quad, queue, members)
         if unresolved:
             packed = _packed_options(self.geo, self.sc, members)
@@ -533,6 +618,75 @@ class _Inner:
                 got, unresolved = packed, 0
         score = sum(dict(self.sc.options[p])[o] for p, o in got.items()) if not unresolved else -math.inf
         return score, got, False
+
+
+def _combinations(gaps: Sequence[np.ndarray], t: float, rules: Sequence[Sequence]
+                  ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Every choice of one option per pair whose gaps (each ascending, the best 0) sum below ``t`` and
+    that every rule allows: rows of option indices in lexicographic order, and their sums;
+    ``(None, None)`` past :data:`ENUM_MAX_COMBOS`.  ``rules[j]`` are functions of the first j + 1
+    columns giving which rows are allowed, applied as soon as column j is chosen, so that forbidden
+    prefixes are never extended."""
+    idx = np.zeros((1, 0), dtype=np.int64)
+    total = np.zeros(1)
+    for g, checks in zip(gaps, rules):
+        g = g[g < t]
+        grown = total[:, None] + g[None, :]
+        rows, cols = np.nonzero(grown < t)
+        idx = np.hstack([idx[rows], cols[:, None]])
+        total = grown[rows, cols]
+        for check in checks:
+            keep = check(idx)
+            idx, total = idx[keep], total[keep]
+        if len(idx) > ENUM_MAX_COMBOS:
+            return None, None
+    return idx, total
+
+
+def _rules(opts, pairs, members, cuts) -> list[list]:
+    """The enumeration's rules per column (see :func:`_combinations`): every direction triangle the
+    table allows, IN a set of stars, and no learned geometry cut, each checked at its last pair."""
+    col = {p: j for j, p in enumerate(pairs)}
+    pos = {m: i for i, m in enumerate(members)}
+    rules: list[list] = [[] for _ in pairs]
+    dirs = [np.array([_DIR_INDEX.get(o[0], -1) for o, _ in op]) for op in opts]
+    for a, b, c in itertools.combinations(members, 3):
+        js = (col[(a, b)], col[(b, c)], col[(a, c)])
+
+        def triangle(idx, js=js):
+            d1, d2, d3 = (dirs[j][idx[:, j]] for j in js)
+            return (d1 < 0) | (d2 < 0) | (d3 < 0) | _TRIANGLES[np.maximum(d1, 0), np.maximum(d2, 0),
+                                                              np.maximum(d3, 0)]
+        rules[max(js)].append(triangle)
+    inner = [np.array([pos[a] if o == _IN_AB else pos[b] if o == _IN_BA else -1 for o, _ in op])
+             for (a, b), op in zip(pairs, opts)]
+    outer = [np.array([pos[b] if o == _IN_AB else pos[a] if o == _IN_BA else -1 for o, _ in op])
+             for (a, b), op in zip(pairs, opts)]
+    if any((v >= 0).any() for v in inner):
+        def stars(idx):
+            ins = np.stack([inner[j][idx[:, j]] for j in range(len(pairs))], axis=1)
+            outs = np.stack([outer[j][idx[:, j]] for j in range(len(pairs))], axis=1)
+            ok = np.ones(len(idx), dtype=bool)
+            for m in range(len(members)):
+                held = (ins == m).sum(axis=1)
+                ok &= (held <= 1) & ~((held >= 1) & (outs == m).any(axis=1))
+            return ok
+        rules[-1].append(stars)
+    for cut in cuts:
+        rules[max(col[p] for p, _ in cut)].append(_cut_rule(opts, col, cut))
+    return rules
+
+
+def _cut_rule(opts, col, cut):
+    """A rule (see :func:`_rules`) forbidding the rows that choose every pair option of ``cut``."""
+    where = [(col[p], [o for o, _ in opts[col[p]]].index(o)) for p, o in cut]
+
+    def rule(idx):
+        hit = np.ones(len(idx), dtype=bool)
+        for j, k in where:
+            hit &= idx[:, j] == k
+        return ~hit
+    return rule
 
 
 def _packed_options(geo: Geometry, sc: "_Scores", members: tuple[str, ...]):
