@@ -115,7 +115,7 @@ MAX_NODES = 200_000
 #: the quadrant goes to the geometry MILP (a count, so the choice does not depend on the machine)
 ENUM_MAX_COMBOS = 20_000
 #: the enumeration's first score gap (expected groundings or nats below the pairs' best options); it
-#: grows fourfold until a realisable combination is found or the combinations overflow
+#: grows by half until a realisable combination is found or the combinations overflow
 ENUM_START_GAP = 0.1
 #: the largest geometry MILP (binaries = pair options of one quadrant, 9-10 per pair) the exact search
 #: solves; a bigger quadrant (more than 6 objects) is decided by the greedy, then the row packing, is not
@@ -462,6 +462,7 @@ class _Inner:
         self.rounds = 0  # geometry rounds spent, against MAX_CUT_ROUNDS
         self.capped = False  # a quadrant was too big to search exactly
         self.cache: dict[tuple[str, ...], tuple[float, dict, bool]] = {}
+        self.pool: list = []  # every geometry cut learned in this decode
         # each pair's options within a quadrant (NONE excluded), best first
         self.opts = {p: sorted(((o, s) for o, s in opts if o != _NONE), key=lambda t: -t[1])
                      for p, opts in sc.options.items()}
@@ -504,9 +505,14 @@ class _Inner:
         pairs = list(itertools.combinations(members, 2))
         local = {p: self.opts[p][0][0] for p in pairs}
         quad = {m: 1 for m in members}  # quadrants are equal boxes: any one will do
-        if _stars_ok(local) and not _geometry_cuts(self.geo, quad, local, members):
-            return sum(self.opts[p][0][1] for p in pairs), local, True
-        cuts: list = []  # geometry cuts learned so far (each a set of pair options no positions realise)
+        # geometry cuts (sets of pair options no positions realise) hold in every quadrant and for every
+        # superset of their objects, so those learned for other member sets are reused
+        have = set(pairs)
+        cuts = [c for c in self.pool if all(p in have for p, _ in c)]
+        if _stars_ok(local):
+            found = self._cuts(quad, local, members, cuts)
+            if not found:
+                return sum(self.opts[p][0][1] for p in pairs), local, True
         if not self.spent:
             got = self._enumerate(members, pairs, quad, cuts)
             if got is not None:
@@ -519,9 +525,17 @@ class _Inner:
                 return got
         return self._fallback(members, pairs, quad)
 
+    def _cuts(self, quad, local, members, cuts) -> list:
+        """The geometry cuts of the candidate ``local`` (empty if it is realisable), appended to ``cuts``
+        and to the decode's pool."""
+        found = _geometry_cuts(self.geo, quad, local, members)
+        cuts.extend(found)
+        self.pool.extend(found)
+        return found
+
     def _enumerate(self, members, pairs, quad, cuts) -> tuple[float, dict, bool] | None:
         """G(M) exactly by enumeration: every combination of options whose score is within ``t`` of the
-        pairs' best (``t`` growing fourfold), best first, checked against the geometry; the first
+        pairs' best (``t`` growing by half each time), best first, checked against the geometry; the first
         realisable one is optimal, since every combination scoring more was held and found
         unrealisable.  ``None`` when more than :data:`ENUM_MAX_COMBOS` combinations would be held or
         the rounds ran out (``cuts`` then holds what was learned)."""
@@ -544,12 +558,11 @@ class _Inner:
                 start += int(nxt[0])
                 c = order[start]
                 local = {p: opts[j][combos[c, j]][0] for j, p in enumerate(pairs)}
-                found = _geometry_cuts(self.geo, quad, local, members)
+                found = self._cuts(quad, local, members, cuts)
                 if not found:
                     return float(sum(opts[j][combos[c, j]][1] for j in range(len(pairs)))), local, True
                 self.rounds += 1
                 for cut in found:
-                    cuts.append(cut)
                     alive &= _cut_rule(opts, cols, cut)(combos)
                 if self.spent:
                     return None
@@ -594,7 +607,7 @@ class _Inner:
             if res.x is None:  # out of time (or nothing realisable): fall back to the greedy
                 return None
             local = {p: max(zs.items(), key=lambda t: res.x[t[1]])[0] for p, zs in z.items()}
-            found = _geometry_cuts(self.geo, quad, local, members)
+            found = self._cuts(quad, local, members, [])
             if not found:
                 return -float(res.fun), local, res.status == 0
             for cut in found:
