@@ -410,3 +410,63 @@ def test_no_decoder_puts_an_object_in_a_container_the_model_gave_no_in():
         assert res.relations.dir[("o1", "o2")] == "E" and res.relations.dir[("o2", "o1")] == "W", method
     d[1, 0, REL_INDEX["NONE"]], d[1, 0, REL_INDEX["IN"]] = 0.6, 0.3  # now the model does see containment
     assert decode(RelationProbs(scene.ids, q, d), scene).relations.dir[("o2", "o1")] == "IN"
+
+
+def _objective(res: DecodeResult, probs: RelationProbs) -> float:
+    """The default decoder's objective of a result: expected score plus the converse tie-break."""
+    return res.expected + _tie(probs, res.relations)
+
+
+def test_enumeration_and_milp_agree(monkeypatch):
+    """The exact enumeration of a quadrant's options finds the MILP's optimum: with the enumeration
+    switched off (every quadrant goes to the MILP), every scene both prove optimal scores the same."""
+    cases = []
+    for seed in range(10):
+        truth, unplaced = random_scene(200 + seed, 7)
+        cases.append((probs_from(truth, np.random.default_rng(seed), 0.65), unplaced))
+    enum = [decode(p, x, "joint") for p, x in cases]
+    monkeypatch.setattr(_decode_module, "ENUM_MAX_COMBOS", 0)
+    milp = [decode(p, x, "joint") for p, x in cases]
+    both = [(a, b, p) for a, b, (p, _) in zip(enum, milp, cases) if a.optimal and b.optimal]
+    assert len(both) >= 5 and sum(a.conflicts for a, _, _ in both) > 0
+    for a, b, p in both:
+        assert _objective(a, p) == pytest.approx(_objective(b, p), abs=1e-7)
+
+
+@settings(max_examples=100, deadline=None)
+@given(gaps=st.lists(st.lists(st.floats(0.0, 1.0), min_size=1, max_size=4), min_size=1, max_size=4),
+       t=st.floats(0.01, 3.0), forbid=st.integers(0, 3))
+def test_combinations_are_exactly_those_below_the_gap(gaps, t, forbid):
+    """_combinations holds every choice (one option per column) whose gaps sum below t and that the
+    rules allow, in lexicographic order, and nothing else."""
+    cols = [np.array([0.0] + sorted(g)) for g in gaps]  # ascending, the best option's gap 0
+
+    def rule(idx):  # forbid option ``forbid`` of the last column
+        return idx[:, -1] != forbid
+    rules = [[] for _ in cols]
+    rules[-1].append(rule)
+    combos, total = _decode_module._combinations(cols, t, rules)
+    want = [c for c in itertools.product(*(range(len(g)) for g in cols))
+            if sum(g[i] for g, i in zip(cols, c)) < t and c[-1] != forbid]
+    assert [tuple(int(v) for v in row) for row in combos] == want
+    assert np.allclose(total, [sum(g[i] for g, i in zip(cols, c)) for c in want])
+
+
+def test_a_quadrant_too_big_to_search_is_decided_by_the_greedy():
+    """More pair options in one quadrant than MILP_MAX_OPTIONS: the greedy decides it, the scene is still
+    consistent and realisable (so it lays out), and the result says it is not proven optimal."""
+    truth = simulate_study(participants=1, scenes=1, objects=9, seed=5)[0]
+    scene = truth.unplaced()
+    k = scene.k
+    rng = np.random.default_rng(0)
+    q = np.tile([0.97, 0.01, 0.01, 0.01], (k, 1))  # every object wants quadrant 1
+    d = rng.dirichlet(np.full(len(RELATIONS), 0.3), size=(k, k))  # relations that contradict each other
+    probs = RelationProbs(scene.ids, q, d)
+    inner = _decode_module._Inner(_decode_module._Scores(probs, scene), Geometry(scene), math.inf)
+    assert sum(len(inner.opts[p]) for p in itertools.combinations(scene.ids, 2)) > _decode_module.MILP_MAX_OPTIONS
+    res = decode(probs, scene, "joint")
+    assert not res.optimal and res.conflicts > 0 and res.resolved == res.conflicts
+    assert set(res.relations.quad.values()) == {1}
+    assert_consistent(scene, res.relations)
+    placed = layout(scene, res.relations)
+    assert relations(placed) == res.relations
