@@ -6,7 +6,11 @@ argmaxes flip and conflict), decodes them with "study", "joint" (the default,
 expected score) and "joint-logprob", lays the
 result out, and prints per method: decode and layout latency (mean / max),
 conflicts met / resolved, layout failures, and relation accuracy against the
-truth; then joint/study latency ratios measured in the same run.
+truth, and the mean expected score of the metric under the probabilities
+(``DecodeResult.expected``, what the default maximises); then joint/study
+latency ratios measured in the same run.  ``cpu ms`` is this process's CPU
+time for decode + layout: on a machine shared with other work the wall-clock
+figures grow with the load, the CPU figures much less.
 A last block does the same on real model output: the study's forest trained on
 ten bundled participants, decoding the eleventh's desks (accuracy there is the
 model's, not the decoder's).  Targets (docs/decoding.md), for the default
@@ -55,7 +59,8 @@ def forest_case():
 def main() -> int:
     print(f"noise {NOISE}; times are wall-clock on this machine; latency = decode + layout per scene")
     print(f"{'K':>3} {'method':>13} {'scenes':>6} {'decode ms':>16} {'layout ms':>14} {'total ms':>9} "
-          f"{'conflicts':>9} {'resolved':>8} {'optimal':>7} {'lay.fail':>8} {'rel.acc':>7}")
+          f"{'cpu ms':>7} {'conflicts':>9} {'resolved':>8} {'optimal':>7} {'lay.fail':>8} {'rel.acc':>7} "
+          f"{'expected':>8}")
     ok = True
     for k, n, desk in CASES + ((7, "forest", None),):
         if n == "forest":
@@ -71,8 +76,9 @@ def main() -> int:
         totals = {}
         worst = {}
         for method in METHODS:
-            dec, lay, conf, res, fails, acc, opt = [], [], 0, 0, 0, [], 0
+            dec, lay, conf, res, fails, acc, opt, exp, cpu = [], [], 0, 0, 0, [], 0, [], []
             for s, p, x in zip(scenes, probs, inputs):
+                c0 = time.process_time()
                 t0 = time.perf_counter()
                 out = decode(p, x, method)
                 t1 = time.perf_counter()
@@ -81,6 +87,8 @@ def main() -> int:
                 except LayoutError:
                     fails += 1
                 t2 = time.perf_counter()
+                cpu.append(time.process_time() - c0)
+                exp.append(out.expected)
                 dec.append(t1 - t0)
                 lay.append(t2 - t1)
                 conf += out.conflicts
@@ -92,8 +100,8 @@ def main() -> int:
             worst[method] = 1000 * max(d + la for d, la in zip(dec, lay))
             ok &= fails == 0
             print(f"{k:>3} {method:>13} {n:>6} {1000 * np.mean(dec):>8.1f} / {1000 * max(dec):>5.0f} "
-                  f"{1000 * np.mean(lay):>6.1f} / {1000 * max(lay):>5.0f} {total:>9.1f} {conf:>9} {res:>8} "
-                  f"{opt:>7} {fails:>8} {np.mean(acc):>7.3f}")
+                  f"{1000 * np.mean(lay):>6.1f} / {1000 * max(lay):>5.0f} {total:>9.1f} {1000 * np.mean(cpu):>7.1f} "
+                  f"{conf:>9} {res:>8} {opt:>7} {fails:>8} {np.mean(acc):>7.3f} {np.mean(exp):>8.3f}")
         target = TARGET_MS.get(k)
         got = worst["joint"] if k in WORST else totals["joint"]
         verdict = "" if target is None else (f"; target {target:g} ms ({'worst scene' if k in WORST else 'mean'} "

@@ -470,3 +470,29 @@ def test_a_quadrant_too_big_to_search_is_decided_by_the_greedy():
     assert_consistent(scene, res.relations)
     placed = layout(scene, res.relations)
     assert relations(placed) == res.relations
+
+
+def test_optimal_only_when_every_quadrant_value_was_proven(monkeypatch):
+    """With no exact search left (no enumeration, no MILP), every quadrant that needs a search goes to
+    the greedy, and a greedy value may have pruned a better assignment: a decode that met one must not
+    claim optimality, even when the quadrants of its answer came out proven."""
+    monkeypatch.setattr(_decode_module, "ENUM_MAX_COMBOS", 0)
+    monkeypatch.setattr(_decode_module, "MILP_MAX_OPTIONS", 0)
+    unproven = []
+    solve = _decode_module._Inner._solve
+
+    def recording(self, members):
+        got = solve(self, members)
+        unproven[-1] |= not got[2]
+        return got
+    monkeypatch.setattr(_decode_module._Inner, "_solve", recording)
+    met = 0
+    for k, seed in [(7, s) for s in range(12, 22)] + [(8, 64), (6, 69)]:  # 7/20, 8/64, 6/69 once claimed it
+        truth, unplaced = random_scene(300 + seed, k)
+        probs = probs_from(truth, np.random.default_rng(seed), 0.65)
+        unproven.append(False)
+        res = decode(probs, unplaced, "joint")
+        assert_consistent(unplaced, res.relations)
+        met += unproven[-1]
+        assert not (res.optimal and unproven[-1])
+    assert met >= 3

@@ -118,9 +118,11 @@ ENUM_MAX_COMBOS = 20_000
 #: grows by half until a realisable combination is found or the combinations overflow
 ENUM_START_GAP = 0.1
 #: the largest geometry MILP (binaries = pair options of one quadrant, 9-10 per pair) the exact search
-#: solves; a bigger quadrant (more than 6 objects) is decided by the greedy, then the row packing, is not
-#: proven optimal, and stops the outer search (HiGHS spent 2-8 s per MILP on 10-12-object quadrants)
-MILP_MAX_OPTIONS = 160
+#: solves: five objects; a bigger quadrant the enumeration could not settle is decided by the greedy,
+#: then the row packing, is not proven optimal, and stops the outer search.  HiGHS spent 2-8 s per MILP
+#: on 10-12-object quadrants, and up to 0.3 s on six objects, where the greedy's scenes scored the same
+#: in bench_decode (K = 7: mean 36 vs 56 ms CPU, same mean expected score)
+MILP_MAX_OPTIONS = 100
 
 #: +1 when a direction puts its subject east of the reference, -1 west, 0 neither
 _EASTWARD = {"E": 1, "NE": 1, "SE": 1, "W": -1, "NW": -1, "SW": -1}
@@ -899,7 +901,10 @@ def _decode_joint(sc: _Scores, geo: Geometry, method: str, quad_slack: float) ->
     if js.best_pairs is None:
         return js.fallback(method)
     quad = {sc.ids[i]: QUADRANTS[js.best_assign[i]] for i in range(js.k)}
-    return _result(sc, quad, js.best_pairs, 0, js.proven and not js.budget_hit, method)
+    # every quadrant value the search met bounded or pruned some assignment: one that is not proven
+    # (a greedy's, past a cap or the rounds) may have pruned a better one
+    exact = js.proven and not js.budget_hit and all(proven for _, _, proven in js.inner.cache.values())
+    return _result(sc, quad, js.best_pairs, 0, exact, method)
 
 
 def _consistent(geo: Geometry, quad, pairs) -> bool:
