@@ -43,8 +43,9 @@ maximised
 over realisable scenes, found exactly: the unconstrained argmax when it is
 realisable (one LP); otherwise a branch and bound over quadrant assignments
 (bounded by the geometry-free optimum) whose leaves solve each quadrant's
-pair options exactly, by a small MILP (HiGHS, :func:`scipy.optimize.milp`)
-with geometry added lazily as cuts.  Why this split rather than one MILP:
+pair options exactly, by an enumeration best first or a small MILP (HiGHS,
+:func:`scipy.optimize.milp`), with geometry added lazily as cuts (a quadrant
+too big for both is decided by a greedy and not proven optimal).  Why this split rather than one MILP:
 HiGHS needs seconds on the quadrant part (objects pulled into and pushed out
 of each other's quadrant), which the branch and bound settles in
 milliseconds; the geometric MILPs left are small.  ``docs/decoding.md`` has
