@@ -137,8 +137,8 @@ class DecodeResult:
     ``score``: the decoded scene's summed log-probability; ``expected``: the expected number of
     the metric's groundings (quadrants, pairs in id order) it gets right under the model's
     probabilities; ``method``: the decoder used; ``optimal``: whether a joint decoder proved
-    ``relations`` the best realisable scene for its objective (False only when it ran out of its
-    work budget, and always False for "study")."""
+    ``relations`` the best realisable scene for its objective (False when it ran out of its work
+    budget or met a quadrant too big to search exactly, and always False for "study")."""
 
     relations: Relations
     conflicts: int
