@@ -412,11 +412,6 @@ def test_no_decoder_puts_an_object_in_a_container_the_model_gave_no_in():
     assert decode(RelationProbs(scene.ids, q, d), scene).relations.dir[("o2", "o1")] == "IN"
 
 
-def _objective(res: DecodeResult, probs: RelationProbs) -> float:
-    """The default decoder's objective of a result: expected score plus the converse tie-break."""
-    return res.expected + _tie(probs, res.relations)
-
-
 def test_enumeration_and_milp_agree(monkeypatch):
     """The exact enumeration of a quadrant's options finds the MILP's optimum: with the enumeration
     switched off (every quadrant goes to the MILP), every scene both prove optimal scores the same."""
@@ -430,7 +425,7 @@ def test_enumeration_and_milp_agree(monkeypatch):
     both = [(a, b, p) for a, b, (p, _) in zip(enum, milp, cases) if a.optimal and b.optimal]
     assert len(both) >= 5 and sum(a.conflicts for a, _, _ in both) > 0
     for a, b, p in both:
-        assert _objective(a, p) == pytest.approx(_objective(b, p), abs=1e-7)
+        assert joint_objective(p, a.relations) == pytest.approx(joint_objective(p, b.relations), abs=1e-7)
 
 
 @settings(max_examples=100, deadline=None)
