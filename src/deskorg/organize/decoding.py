@@ -120,10 +120,14 @@ ENUM_MAX_COMBOS = 20_000
 ENUM_START_GAP = 0.1
 #: the largest geometry MILP (binaries = pair options of one quadrant, 9-10 per pair) the exact search
 #: solves: five objects; a bigger quadrant the enumeration could not settle is decided by the greedy,
-#: then the row packing, is not proven optimal, and stops the outer search.  HiGHS spent 2-8 s per MILP
-#: on 10-12-object quadrants, and up to 0.3 s on six objects, where the greedy's scenes scored the same
-#: in bench_decode (K = 7: mean 36 vs 56 ms CPU, same mean expected score)
+#: then the row packing, and is not proven optimal.  HiGHS spent 2-8 s per MILP on 10-12-object
+#: quadrants, and up to 0.3 s on six objects, where the greedy's scenes scored the same in bench_decode
+#: (K = 7: mean 36 vs 56 ms CPU, same mean expected score)
 MILP_MAX_OPTIONS = 100
+#: the rounds (of MAX_CUT_ROUNDS) such a greedy spends, so that the outer search still tries a few
+#: other quadrant assignments (bench_decode, K = 30: mean expected score 161.97 with 3 rounds, worst
+#: scene 1.46 s CPU; 5 rounds: 161.54, 0.86 s; stopping the search at the first greedy: 159.62)
+CAP_ROUNDS = 5
 
 #: +1 when a direction puts its subject east of the reference, -1 west, 0 neither
 _EASTWARD = {"E": 1, "NE": 1, "SE": 1, "W": -1, "NW": -1, "SW": -1}
@@ -455,15 +459,14 @@ class _Inner:
     enumeration would hold more than :data:`ENUM_MAX_COMBOS` combinations, the
     geometry MILP (:meth:`_milp`), for quadrants of at most
     :data:`MILP_MAX_OPTIONS` options.  Both exact searches learn the same
-    geometry cuts and spend the same rounds.  A quadrant past both limits, or
-    one whose search ran out of budget, is decided by the greedy (then the row
-    packing) and is not proven optimal.
+    geometry cuts and spend the same rounds.  A quadrant past both limits
+    (which spends :data:`CAP_ROUNDS`), or one whose search ran out of budget,
+    is decided by the greedy (then the row packing) and is not proven optimal.
     """
 
     def __init__(self, sc: "_Scores", geo: Geometry, deadline: float):
         self.sc, self.geo, self.deadline = sc, geo, deadline
         self.rounds = 0  # geometry rounds spent, against MAX_CUT_ROUNDS
-        self.capped = False  # a quadrant was too big to search exactly
         self.cache: dict[tuple[str, ...], tuple[float, dict, bool]] = {}
         self.pool: list = []  # every geometry cut learned in this decode
         # each pair's options within a quadrant (NONE excluded), best first
@@ -477,9 +480,8 @@ class _Inner:
 
     @property
     def exhausted(self) -> bool:
-        """Whether the outer search must stop opening quadrants: budget spent, or a quadrant was capped
-        (deciding it again for another assignment would cost a greedy each time, for no proof)."""
-        return self.capped or self.spent
+        """Whether the outer search must stop opening quadrants."""
+        return self.spent
 
     def best(self, members: tuple[str, ...]) -> tuple[float, dict, bool]:
         """(G, options, proven optimal) for ``members`` (in id order) sharing a quadrant."""
@@ -521,7 +523,7 @@ class _Inner:
             if got is not None:
                 return got
         if sum(len(self.opts[p]) for p in pairs) > MILP_MAX_OPTIONS:
-            self.capped = True
+            self.rounds += CAP_ROUNDS
         elif not self.spent:
             got = self._milp(members, pairs, quad, cuts)
             if got is not None:
