@@ -122,7 +122,7 @@ ENUM_START_GAP = 0.1
 #: solves: five objects; a bigger quadrant the enumeration could not settle is decided by the greedy,
 #: then the row packing, and is not proven optimal.  HiGHS spent 2-8 s per MILP on 10-12-object
 #: quadrants, and up to 0.3 s on six objects, where the greedy's scenes scored the same in bench_decode
-#: (K = 7: mean 36 vs 56 ms CPU, same mean expected score)
+#: (K = 7: mean 36 vs 56 ms CPU, same mean expected score, before containment was scored by P(IN))
 MILP_MAX_OPTIONS = 100
 #: the rounds (of MAX_CUT_ROUNDS) such a greedy spends, so that the outer search still tries a few
 #: other quadrant assignments (bench_decode, K = 30: mean expected score 161.97 with 3 rounds, worst
