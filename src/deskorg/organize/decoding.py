@@ -45,8 +45,8 @@ realisable (one LP); otherwise a branch and bound over quadrant assignments
 (bounded by the geometry-free optimum) whose leaves solve each quadrant's
 pair options exactly, by an enumeration best first or a small MILP (HiGHS,
 :func:`scipy.optimize.milp`), with geometry added lazily as cuts (a quadrant
-too big for both is decided by a greedy and not proven optimal).  Why this split rather than one MILP:
-HiGHS needs seconds on the quadrant part (objects pulled into and pushed out
+too big for both is decided by a greedy and not proven optimal).  Why this
+split rather than one MILP: HiGHS needs seconds on the quadrant part (objects pulled into and pushed out
 of each other's quadrant), which the branch and bound settles in
 milliseconds; the geometric MILPs left are small.  ``docs/decoding.md`` has
 the details, the budget and what happens past it, and the exact shortcuts
@@ -474,14 +474,9 @@ class _Inner:
                      for p, opts in sc.options.items()}
 
     @property
-    def spent(self) -> bool:
+    def exhausted(self) -> bool:
         """Whether the decode's geometry rounds (or its safety-net deadline) are spent."""
         return self.rounds >= MAX_CUT_ROUNDS or time.monotonic() > self.deadline
-
-    @property
-    def exhausted(self) -> bool:
-        """Whether the outer search must stop opening quadrants."""
-        return self.spent
 
     def best(self, members: tuple[str, ...]) -> tuple[float, dict, bool]:
         """(G, options, proven optimal) for ``members`` (in id order) sharing a quadrant."""
@@ -518,13 +513,13 @@ class _Inner:
             found = self._cuts(quad, local, members, cuts)
             if not found:
                 return sum(self.opts[p][0][1] for p in pairs), local, True
-        if not self.spent:
+        if not self.exhausted:
             got = self._enumerate(members, pairs, quad, cuts)
             if got is not None:
                 return got
         if sum(len(self.opts[p]) for p in pairs) > MILP_MAX_OPTIONS:
             self.rounds += CAP_ROUNDS
-        elif not self.spent:
+        elif not self.exhausted:
             got = self._milp(members, pairs, quad, cuts)
             if got is not None:
                 return got
@@ -569,7 +564,7 @@ class _Inner:
                 self.rounds += 1
                 for cut in found:
                     alive &= _cut_rule(opts, cols, cut)(combos)
-                if self.spent:
+                if self.exhausted:
                     return None
             if t > widest:  # every combination was held: none is realisable (the fallback says so too)
                 return self._fallback(members, pairs, quad)
@@ -603,7 +598,7 @@ class _Inner:
         for cut in cuts:
             rows.add({z[p][o]: 1.0 for p, o in cut}, ub=len(cut) - 1.0)
         n = len(cost)
-        while not self.spent:
+        while not self.exhausted:
             self.rounds += 1
             left = self.deadline - time.monotonic()
             res = milp(np.array(cost), constraints=[rows.constraint(n)], integrality=np.ones(n),
