@@ -13,6 +13,9 @@ smoke run).  Every figure is measured in this run:
 * demo: the study's 5 soda cans from random starts on the right half of the desk (where the arm reaches)
   to a fixed row on the left, nominal friction and mass; success = every step ok and every can within
   2 cm; wall time per run;
+* 7-object desks: `--desks` scenes of 7 graspable objects randomised as the picks, each executed whole, one
+  at a time after the worker pool has closed; wall per desk against the issue's 30 s target (with the load
+  average, as the machine may be shared);
 * IK: milliseconds per control tick (3 mink iterations), against one `mj_forward` of the same arm model
   (the baseline: what computing the arm's pose once costs);
 * ideal backend: planning latency (against annotating the goal) and simulated seconds per wall second.
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import sys
 import time
@@ -65,20 +69,20 @@ def _spot(o, placed, prof, rng, xlim=(-0.75, 0.75), ylim=(-0.4, 0.4), tries=400)
     return None
 
 
-def pick_scene(seed: int):
-    """One randomised 4-pick trial: (plan, friction, masses) or None when no layout was found."""
+def pick_scene(seed: int, k: int = 4):
+    """One randomised k-pick trial: (plan, friction, masses) or None when no layout was found."""
     prof = robot_profile("panda", DESK)
     cat = {o.id: o for o in load_catalogue()}
     rng = np.random.default_rng(seed)
     for _ in range(20):
-        names = rng.choice(GRASPABLE, 4, replace=False)
+        names = rng.choice(GRASPABLE, k, replace=False)
         objs = []
         for i, n in enumerate(names):
             c = _spot(instance(cat[n], f"o{i}", x=0.0, y=0.0), objs, prof, rng)
             if c is None:
                 break
             objs.append(c)
-        if len(objs) < 4:
+        if len(objs) < k:
             continue
         goal = []
         for o in objs:
@@ -92,7 +96,7 @@ def pick_scene(seed: int):
                     break
             else:
                 break
-        if len(goal) < 4:
+        if len(goal) < k:
             continue
         cur = Scene(scene=f"picks-{seed}", desk=DESK, objects=tuple(objs))
         try:
@@ -122,6 +126,30 @@ def run_picks(seed: int):
                                                                                       s.place.y - base.y))
         out.append(d)
     return out, time.perf_counter() - t, len(plan.current.objects)
+
+
+def seven_objects(seeds) -> None:
+    """Wall time of whole 7-object desks (7 steps each, randomised as the picks), one at a time in this process
+    (MuJoCo steps on one core), against the issue's 30 s target."""
+    walls, oks, sims = [], 0, 0.0
+    load = os.getloadavg()[0]
+    for seed in seeds:
+        made = pick_scene(50_000 + seed, k=7)
+        if made is None:
+            continue
+        plan, friction, masses = made
+        t = time.perf_counter()
+        r = simulate_plan(plan, robot=plan.robot, friction=friction, masses=masses, pick_noise=0.003,
+                          random_state=seed)
+        walls.append(time.perf_counter() - t)
+        oks += sum(s.outcome == "ok" for s in r.step_outcomes)
+        sims += r.sim_time
+    if not walls:
+        return
+    w = statistics.median(walls)
+    print(f"7-object desks: {len(walls)} desks, wall per desk median {w:.1f} s, max {max(walls):.1f} s "
+          f"(target <= 30 s; median / target = {w / 30:.2f}); {sims / len(walls):.0f} simulated s per desk; "
+          f"{oks}/{7 * len(walls)} steps ok; load average {load:.1f} -> {os.getloadavg()[0]:.1f}", flush=True)
 
 
 def demo_scene(seed: int):
@@ -278,6 +306,7 @@ def main(argv=None) -> int:
     ap.add_argument("--picks", type=int, default=200, help="randomised picks (in scenes of 4)")
     ap.add_argument("--demos", type=int, default=100, help="5-can demo runs from random starts")
     ap.add_argument("--workers", type=int, default=2, help="processes")
+    ap.add_argument("--desks", type=int, default=5, help="7-object desks timed one at a time")
     ap.add_argument("--skip-ideal", action="store_true", help="skip the ideal-backend section")
     args = ap.parse_args(argv)
     if args.quick:
@@ -302,6 +331,7 @@ def main(argv=None) -> int:
               f"({args.workers} workers on this machine); {time.perf_counter() - t0:.0f} s in all", flush=True)
         t0 = time.perf_counter()
         demo = [r for r in pool.map(run_demo, range(args.demos)) if r is not None]
+    seven_objects(range(2 if args.quick else args.desks))
     if not demo:
         return 0
     dsteps = [s for r in demo for s in r[0]]

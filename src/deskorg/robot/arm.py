@@ -37,7 +37,8 @@ from .profiles import Arm, RobotProfile, grasp_for, grasp_problem, height, mass,
 
 #: control period (s): one IK solve and one servo target per tick
 CTRL_DT = 0.01
-#: IK iterations per tick
+#: IK iterations per control tick (fewer save time but let the solution stray from the line mid-move: with two,
+#: one 5-can demo run swung the hand down onto a can between two waypoints that both solved)
 IK_ITERS = 3
 #: tool speeds (m/s): carrying, and the last stretch down to a grasp or a set-down
 SPEED = 0.3
@@ -51,6 +52,10 @@ OPEN_TIME = 0.25
 #: a waypoint counts as reached within this (m); IK worse than IK_LIMIT at rest is "unreachable"
 REACHED = 0.002
 IK_LIMIT = 0.001
+#: a dry run's solution may stray this far off a move's line between its ends (see ArmIK._stray), a held
+#: object reaching STRAY_LEVER below the TCP
+STRAY_LIMIT = 0.005
+STRAY_LEVER = 0.15
 KNOCK_LIMIT = 0.005
 SLIP_LIMIT = 0.005
 PLACE_LIMIT = 0.02
@@ -175,6 +180,7 @@ class ArmIK:
         self.posture.set_target(q)
         self.limits = [_mink.ConfigurationLimit(self.model)]
         self.times: list[float] = []
+        self.stray = 0.0
         # The kitchen model's HOME points the hand forward; start instead from a top-down "ready" pose
         # READY_OUT in front of the base at READY_Z, found kinematically, and keep the posture task there.
         c, s = math.cos(arm.base.yaw), math.sin(arm.base.yaw)
@@ -193,10 +199,10 @@ class ArmIK:
     def tcp(self):
         return self.cfg.get_transform_frame_to_world(_TCP, "site")
 
-    def solve(self, target) -> np.ndarray:
+    def solve(self, target, iters: int = IK_ITERS) -> np.ndarray:
         t0 = time.perf_counter()
         self.task.set_target(target)
-        for _ in range(IK_ITERS):
+        for _ in range(iters):
             v = self.mink.solve_ik(self.cfg, [self.task, self.posture], CTRL_DT, "daqp", damping=1e-3,
                                    limits=self.limits)
             self.cfg.integrate_inplace(v, CTRL_DT)
@@ -213,29 +219,79 @@ class ArmIK:
         # smoothstep peaks at 1.5x the mean speed: stretch the move so that the peak is ``speed``
         n = max(1, int(math.ceil(1.5 * float(np.linalg.norm(target.translation() - start.translation())) /
                                  (speed * CTRL_DT))))
+        self.stray = 0.0
+        level = abs(float(start.translation()[2] - target.translation()[2])) < IK_LIMIT
         for i in range(1, n + 1):
             u = i / n
             # zero speed at both ends, so the load is not jerked out of the fingers
-            yield self.solve(start.interpolate(target, u * u * (3 - 2 * u)))
+            waypoint = start.interpolate(target, u * u * (3 - 2 * u))
+            q = self.solve(waypoint)
+            self.stray = max(self.stray, self._stray(waypoint, level))
+            yield q
         for _ in range(3):
             yield self.solve(target)
 
-    def trial(self, moves) -> float:
-        """The worst IK error at the ends of ``moves`` ((target, speed) pairs) solved exactly as the
-        controller will (IK is kinematic and deterministic), from the current solution, which is then
-        restored: a dry run to choose between equivalent grasps."""
+    def _stray(self, waypoint, level: bool) -> float:
+        """How far the solution strays off ``waypoint``, as it counts against STRAY_LIMIT: in full on a move up
+        or down (beside the objects); on a level move (the carry, CARRY_MARGIN above the planner's clearance
+        over everything) only the sinking of the hand and what it holds (the TCP's drop plus its tilt over
+        STRAY_LEVER) beyond what that margin absorbs: a sideways stray up there touches nothing."""
+        if not level:
+            return self.error(waypoint)
+        tf = self.tcp()
+        drop = float(waypoint.translation()[2] - tf.translation()[2])
+        tilt = math.acos(max(-1.0, min(1.0, -float(tf.rotation().as_matrix()[2, 2]))))
+        return max(0.0, max(0.0, drop) + STRAY_LEVER * math.sin(tilt) - (CARRY_MARGIN - STRAY_LIMIT))
+
+    def dry_run(self, moves, give_up: float = math.inf) -> "DryRun":
+        """``moves`` ((target, speed) pairs) solved exactly as the controller would solve them live (IK is
+        kinematic and deterministic), from the current solution, which is then restored.  The result keeps every
+        move's joint targets, so the controller can play them back instead of solving twice.  It stops at the
+        first move that misses by more than ``give_up`` (its worst error then says so)."""
         q0 = self.cfg.q.copy()
-        n_times = len(self.times)
-        worst = 0.0
+        run = DryRun([], [], [], [])
         try:
             for t, speed in moves:
-                for _ in self.path(t, speed):
-                    pass
-                worst = max(worst, self.error(t))
+                run.joints.append(list(self.path(t, speed)))
+                run.errors.append(self.error(t))
+                run.strays.append(self.stray)
+                run.ends.append(self.cfg.q.copy())
+                if run.worst > give_up:
+                    break
         finally:
             self.cfg.update(q0)
+        return run
+
+    def trial(self, moves) -> float:
+        """The worst IK error at the ends of ``moves`` in a dry run (:meth:`dry_run`); not counted in
+        :attr:`times`."""
+        n_times = len(self.times)
+        try:
+            return self.dry_run(moves).worst
+        finally:
             del self.times[n_times:]
-        return worst
+
+
+@dataclass
+class DryRun:
+    """A dry run of moves: per move, the joint targets one per control tick, the IK error at its end and the
+    full configuration there (to put the kinematic copy where the live run leaves it)."""
+
+    joints: list[list[np.ndarray]]
+    errors: list[float]
+    ends: list[np.ndarray]
+    #: per move, how far the solution strayed from the line at worst between its ends
+    strays: list[float] = field(default_factory=list)
+
+    @property
+    def worst(self) -> float:
+        """The largest miss at a move's end, or mid-move where the solution strayed more than STRAY_LIMIT
+        off the line (the arm would sweep where nothing was checked)."""
+        return max(max(self.errors, default=0.0), max((x for x in self.strays if x > STRAY_LIMIT), default=0.0))
+
+    def __add__(self, other: "DryRun") -> "DryRun":
+        return DryRun(self.joints + other.joints, self.errors + other.errors, self.ends + other.ends,
+                      self.strays + other.strays)
 
 
 def tool_target(mink, x: float, y: float, z: float, closing_yaw: float):
@@ -346,6 +402,9 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
     tick = frames(mujoco, model, data) if frames is not None else None
 
     obj_of_body = {b: oid for oid, b in bid.items()}
+    is_arm = np.array(["/" in model.body(b).name for b in range(model.nbody)])
+    is_obj = np.zeros(model.nbody, dtype=bool)
+    is_obj[list(bid.values())] = True
     hits: dict[str, str] = {}  # object -> the arm body that first touched it during this step
     current: list[str] = [""]
 
@@ -355,22 +414,29 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
             if tick is not None:
                 tick()
         # which arm link touched an object other than the one being moved (once per control tick)
-        for c in data.contact[:data.ncon]:
-            b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
-            for ob, other in ((b1, b2), (b2, b1)):
-                oid = obj_of_body.get(ob)
-                if oid is not None and oid != current[0] and "/" in model.body(other).name:
-                    hits.setdefault(oid, model.body(other).name)
+        if data.ncon:
+            b = model.geom_bodyid[data.contact.geom[:data.ncon]]
+            for ob, other in ((b[:, 0], b[:, 1]), (b[:, 1], b[:, 0])):
+                for k in np.flatnonzero(is_obj[ob] & is_arm[other]):
+                    oid = obj_of_body[int(ob[k])]
+                    if oid != current[0]:
+                        hits.setdefault(oid, model.body(int(other[k])).name)
 
     def tcp(arm: str) -> np.ndarray:
         return data.site_xpos[site[arm]].copy()
 
-    def go(arm: str, p, yaw: float, speed: float, settle: bool = True) -> float:
-        """Move the TCP in a straight line to p; returns the IK error at p (kinematic copy)."""
+    def go(arm: str, p, yaw: float, speed: float, settle: bool = True, planned: DryRun | None = None) -> float:
+        """Move the TCP in a straight line to p; returns the IK error at p (kinematic copy).  ``planned``: the
+        dry run of this very move (its first move is played back, then dropped from it), else IK solves live."""
         ik = iks[arm]
         target = tool_target(mink, *p, yaw)
         last = np.array(data.ctrl[act[arm]])
-        for q in ik.path(target, speed):
+        if planned is not None:
+            qs, ik_error, end = planned.joints.pop(0), planned.errors.pop(0), planned.ends.pop(0)
+            ik.cfg.update(end)
+        else:
+            qs, ik_error = ik.path(target, speed), None
+        for q in qs:
             # The servos follow at most ~0.9 rad/s (force limit over joint damping) and a straight tool line can
             # need a fast swing of the redundant joints: split such a tick so that no joint target moves faster
             # than JOINT_SPEED, else the arm lags off the line (and lands a finger on the object)
@@ -384,7 +450,7 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
                 if np.linalg.norm(tcp(arm) - np.asarray(p)) < REACHED:
                     break
                 physics()
-        return ik.error(target)
+        return ik.error(target) if ik_error is None else ik_error
 
     def home(arm: str) -> None:
         """Joint-space move of the arm (and its kinematic copy) to the ready posture, at JOINT_SPEED."""
@@ -455,27 +521,34 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
         def pick_targets(y):
             return moves_to(px, py, zp, y, ((min(travel, zp + NEAR), SLOW), (travel, SPEED)))
 
-        def place_targets(y1, y2):
-            return pick_targets(y1) + moves_to(s.place.x + dx, s.place.y + dy, zq + 0.002, y2)
-
         def choose():
-            # the first twin that a dry run solves (usually the first: one pick and one place replica)
+            # the first twin that a dry run solves (usually the first: one pick and one place replica); the place
+            # is dry-run from where the pick's dry run ends, and the controller plays both back
             y1 = g.axis_yaw
-            if ik.trial(pick_targets(y1)) > IK_LIMIT:
+            pick = ik.dry_run(pick_targets(y1), IK_LIMIT)
+            if pick.worst > IK_LIMIT:
                 y1 = g.axis_yaw + math.pi
-            err = math.inf
-            for y2 in (gp.axis_yaw, gp.axis_yaw + math.pi):
-                err = ik.trial(place_targets(y1, y2))
-                if err <= IK_LIMIT:
-                    break
-            return y1, y2, err
+                pick = ik.dry_run(pick_targets(y1), IK_LIMIT)
+            if pick.worst > IK_LIMIT:
+                return y1, y1, pick.worst, pick
+            q0 = ik.cfg.q.copy()
+            ik.cfg.update(pick.ends[-1])
+            try:
+                for y2 in (gp.axis_yaw, gp.axis_yaw + math.pi):
+                    place = ik.dry_run(moves_to(s.place.x + dx, s.place.y + dy, zq + 0.002, y2), IK_LIMIT)
+                    if place.worst <= IK_LIMIT:
+                        break
+            finally:
+                ik.cfg.update(q0)
+            both = pick + place
+            return y1, y2, both.worst, both
 
-        yaw, yaw_place, dry = choose()
+        yaw, yaw_place, dry, planned = choose()
         if dry > IK_LIMIT:
             # From where the arm is, straight moves run into joint limits: go back to the ready posture in joint
             # space (a straight tool line from a tangled posture can fail too) and choose again from there.
             home(arm)
-            yaw, yaw_place, dry = choose()
+            yaw, yaw_place, dry, planned = choose()
         if dry > IK_LIMIT:
             # not attempted: a move IK cannot follow would only drag the hand through the desk
             outcomes.append(StepOutcome(n, s.object, arm, "unreachable", ik_error_m=dry,
@@ -485,11 +558,11 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
                 on_step(n, len(plan.steps))
             continue
         ik_err = 0.0
-        ik_err = max(ik_err, go(arm, (px, py, travel), yaw, SPEED, settle=False))
+        ik_err = max(ik_err, go(arm, (px, py, travel), yaw, SPEED, settle=False, planned=planned))
         fingers(arm, g.opening, OPEN_TIME)
         # fast down to just above the object, slow for the last stretch
-        go(arm, (px, py, min(travel, zp + NEAR)), yaw, SPEED)
-        ik_err = max(ik_err, go(arm, (px, py, zp), yaw, SLOW))
+        go(arm, (px, py, min(travel, zp + NEAR)), yaw, SPEED, planned=planned)
+        ik_err = max(ik_err, go(arm, (px, py, zp), yaw, SLOW, planned=planned))
         if ik_err > IK_LIMIT:
             outcomes.append(StepOutcome(n, s.object, arm, "unreachable", ik_error_m=ik_err,
                                         detail=f"IK misses the grasp by {ik_err * 1000:.1f} mm"))
@@ -502,8 +575,8 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
         gap = float(sum(data.qpos[fadr[arm]]))
         rel0 = in_hand(arm, s.object)
         z_before = where(s.object)[2]
-        go(arm, (px, py, min(travel, zp + NEAR)), yaw, SLOW, settle=False)
-        go(arm, (px, py, travel), yaw, SPEED, settle=False)
+        go(arm, (px, py, min(travel, zp + NEAR)), yaw, SLOW, settle=False, planned=planned)
+        go(arm, (px, py, travel), yaw, SPEED, settle=False, planned=planned)
         lifted = where(s.object)[2] - z_before
         result = None
         missed = ""
@@ -513,13 +586,13 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
                       f"{lifted * 1000:.0f} of {(travel - zp) * 1000:.0f} mm")
         if result is None:
             qx, qy = s.place.x + dx, s.place.y + dy
-            go(arm, (qx, qy, travel), yaw_place, SPEED, settle=False)
-            go(arm, (qx, qy, min(travel, zq + 0.002 + NEAR)), yaw_place, SPEED)
+            go(arm, (qx, qy, travel), yaw_place, SPEED, settle=False, planned=planned)
+            go(arm, (qx, qy, min(travel, zq + 0.002 + NEAR)), yaw_place, SPEED, planned=planned)
             # slip is the load's shift in the hand over the carry, measured before the set-down, where the
             # desk pushing the object up into the fingers is not slip (a bad set-down shows in the final error)
             rel1 = in_hand(arm, s.object)
             slip = float(np.linalg.norm(rel1 - rel0))
-            ik_err = max(ik_err, go(arm, (qx, qy, zq + 0.002), yaw_place, SLOW))
+            ik_err = max(ik_err, go(arm, (qx, qy, zq + 0.002), yaw_place, SLOW, planned=planned))
             if slip > 0.05:
                 result = "dropped"
         else:
