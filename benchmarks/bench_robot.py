@@ -13,6 +13,8 @@ smoke run).  Every figure is measured in this run:
 * demo: the study's 5 soda cans from random starts on the right half of the desk (where the arm reaches)
   to a fixed row on the left, nominal friction and mass; success = every step ok and every can within
   2 cm; wall time per run;
+* panda-pair: `--pair` runs of 5 cans from random spots to random goals over the whole desk, planned and
+  executed with two arms facing each other (each step by the arm nearer it, the other parked);
 * 7-object desks: `--desks` scenes of 7 graspable objects randomised as the picks, each executed whole, one
   at a time after the worker pool has closed; wall per desk against the issue's 30 s target (with the load
   average, as the machine may be shared);
@@ -175,6 +177,44 @@ def demo_scene(seed: int):
     return None
 
 
+def pair_scene(seed: int):
+    """Five soda cans at random spots over the whole desk to random goals, planned for ``panda-pair``."""
+    prof = robot_profile("panda-pair", DESK)
+    cat = {o.id: o for o in load_catalogue()}
+    rng = np.random.default_rng(20_000 + seed)
+    for _ in range(50):
+        objs: list = []
+        for i in range(5):
+            c = _spot(instance(cat["soda-can-red" if i % 2 == 0 else "soda-can-blue"], f"can{i + 1}", x=0.0, y=0.0),
+                      objs, prof, rng)
+            if c is None:
+                break
+            objs.append(c)
+        goal: list = []
+        for o in objs if len(objs) == 5 else ():
+            g = _spot(o, goal, prof, rng)
+            if g is None:
+                break
+            goal.append(g)
+        if len(goal) < 5:
+            continue
+        cur = annotate(Scene(scene="soda-cans-pair", desk=DESK, objects=tuple(objs)))
+        try:
+            return make_plan(cur, annotate(cur.with_objects(goal)), robot=prof)
+        except PlanError:
+            continue
+    return None
+
+
+def run_pair(seed: int):
+    plan = pair_scene(seed)
+    if plan is None:
+        return None
+    t = time.perf_counter()
+    r = simulate_plan(plan, robot=plan.robot)
+    return [s.to_dict() for s in r.step_outcomes], max(r.errors.values()), r.ok, time.perf_counter() - t
+
+
 def run_demo(seed: int):
     plan = demo_scene(seed)
     if plan is None:
@@ -300,6 +340,18 @@ def messy_start(goal, rng):
     return goal.with_objects(objs)
 
 
+def report_demo(demo: list, seconds: float) -> None:
+    dsteps = [s for r in demo for s in r[0]]
+    errs = [r[1] for r in demo]
+    n_ok = sum(r[2] for r in demo)
+    print(f"5-can demo: {n_ok}/{len(demo)} runs ok (every step ok, every can <= 2 cm, relations "
+          f"{sum(r[4] for r in demo)}/{len(demo)} exact); worst can per run: median {pct(errs, 50) * 1e3:.2f} mm, "
+          f"p95 {pct(errs, 95) * 1e3:.2f} mm, max {max(errs, default=float('nan')) * 1e3:.2f} mm; wall per run "
+          f"median {statistics.median(r[3] for r in demo):.1f} s")
+    report_steps(dsteps, "  demo steps")
+    print(f"  {seconds:.0f} s in all", flush=True)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a smoke run: 8 picks, 2 demos")
@@ -307,10 +359,11 @@ def main(argv=None) -> int:
     ap.add_argument("--demos", type=int, default=100, help="5-can demo runs from random starts")
     ap.add_argument("--workers", type=int, default=2, help="processes")
     ap.add_argument("--desks", type=int, default=5, help="7-object desks timed one at a time")
+    ap.add_argument("--pair", type=int, default=10, help="panda-pair runs of 5 cans")
     ap.add_argument("--skip-ideal", action="store_true", help="skip the ideal-backend section")
     args = ap.parse_args(argv)
     if args.quick:
-        args.picks, args.demos = 8, 2
+        args.picks, args.demos, args.pair = 8, 2, 1
     import_mujoco()
     ik_timing()
     t0 = time.perf_counter()
@@ -331,18 +384,19 @@ def main(argv=None) -> int:
               f"({args.workers} workers on this machine); {time.perf_counter() - t0:.0f} s in all", flush=True)
         t0 = time.perf_counter()
         demo = [r for r in pool.map(run_demo, range(args.demos)) if r is not None]
+        if demo:
+            report_demo(demo, time.perf_counter() - t0)
+        pair = [r for r in pool.map(run_pair, range(args.pair)) if r is not None]
+    if pair:
+        psteps = [s for r in pair for s in r[0]]
+        arms: dict[str, int] = {}
+        for s in psteps:
+            arms[s["arm"]] = arms.get(s["arm"], 0) + 1
+        print(f"panda-pair, 5 cans from random spots to random goals over the whole desk: {sum(r[2] for r in pair)}/"
+              f"{len(pair)} runs ok; steps per arm " + ", ".join(f"{k} {v}" for k, v in sorted(arms.items()))
+              + f"; wall per run median {statistics.median(r[3] for r in pair):.1f} s")
+        report_steps(psteps, "  panda-pair steps")
     seven_objects(range(2 if args.quick else args.desks))
-    if not demo:
-        return 0
-    dsteps = [s for r in demo for s in r[0]]
-    errs = [r[1] for r in demo]
-    n_ok = sum(r[2] for r in demo)
-    print(f"5-can demo: {n_ok}/{len(demo)} runs ok (every step ok, every can <= 2 cm, relations "
-          f"{sum(r[4] for r in demo)}/{len(demo)} exact); worst can per run: median {pct(errs, 50) * 1e3:.2f} mm, "
-          f"p95 {pct(errs, 95) * 1e3:.2f} mm, max {max(errs, default=float('nan')) * 1e3:.2f} mm; wall per run "
-          f"median {statistics.median(r[3] for r in demo):.1f} s")
-    report_steps(dsteps, "  demo steps")
-    print(f"  {time.perf_counter() - t0:.0f} s in all", flush=True)
     if not args.skip_ideal:
         ideal_backend(args.quick, np.random.default_rng(0))
     return 0

@@ -73,6 +73,16 @@ def test_a_panda_picks_a_can_by_friction_and_sets_it_down_at_its_goal():
     assert result.report()["step_outcomes"][0]["ik_error_m"] <= 0.001
 
 
+def test_with_two_arms_the_idle_one_parks_out_of_the_way():
+    # the nearer arm (the far one here) does the step while the other waits folded over its base: parked at its
+    # ready pose over the middle of the desk, it was in the way and the can ended 4 cm off
+    pair = robot_profile("panda-pair", DESK)
+    result = robotsim.simulate_plan(one_can_plan(robot=pair), robot=pair)
+    (st,) = result.step_outcomes
+    assert st.arm == "right" and st.outcome == "ok", st.to_dict()
+    assert st.error_m < 0.005 and st.tracking_m < 0.005
+
+
 def test_what_the_hand_cannot_hold_is_not_attempted(tmp_path):
     plan = one_can_plan(robot=None, item="mug")  # planned without a robot check
     result = robotsim.simulate_plan(plan, robot=PANDA)

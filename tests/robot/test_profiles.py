@@ -15,7 +15,7 @@ from deskorg.core.domain import DeskObject, Desk, Scene
 from deskorg.core.geometry import centre
 from deskorg.core.scenefile import write_scenes
 from deskorg.robot.planner import PlanError, make_plan
-from deskorg.robot.profiles import finger_blockers, grasp_problem, primitive, reaches, robot_profile
+from deskorg.robot.profiles import arm_for, finger_blockers, grasp_problem, primitive, reaches, robot_profile
 from tests.helpers import box
 
 DESK = Desk(1.6, 0.9)
@@ -64,6 +64,21 @@ def test_reach_is_a_ring_around_each_base():
     assert not reaches(PANDA.arms[0], PANDA, 0.0, -0.4, 0.05)   # too close to the base
     pair = robot_profile("panda-pair", DESK)
     assert not reaches(pair.arms[0], pair, 0.3, 0.3, 0.05) and reaches(pair.arms[1], pair, 0.3, 0.3, 0.05)
+
+
+def test_two_arms_split_the_desk_and_keep_out_of_each_others_base():
+    small = Desk(1.0, 0.6)
+    pair = robot_profile("panda-pair", small)
+    left, right = pair.arms
+    # 0.62 m from the left base is within its reach, but 0.18 m from the right arm's base, where it waits
+    assert reaches(robot_profile("panda", small).arms[0], robot_profile("panda", small), 0.04, 0.22, 0.1)
+    assert not reaches(left, pair, 0.04, 0.22, 0.1)
+    # a step both arms reach goes to the arm nearer its farther end
+    near_left, near_right = (0.0, -0.05, 0.1), (0.0, 0.08, 0.1)
+    assert reaches(left, pair, *near_right) and reaches(right, pair, *near_left)
+    assert arm_for(pair, near_left, (0.1, -0.1, 0.1)) is left
+    assert arm_for(pair, near_right, (0.1, 0.1, 0.1)) is right
+    assert arm_for(pair, (0.0, -0.25, 0.1), (0.0, 0.25, 0.1)) is None  # neither reaches both ends
 
 
 def test_finger_clearance_looks_along_the_grasp_axis_only():

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..core.geometry import centre
 from .planner import Plan
-from .profiles import Arm, RobotProfile, grasp_for, grasp_problem, height, mass, primitive, reaches
+from .profiles import Arm, RobotProfile, arm_for, grasp_for, grasp_problem, height, mass, primitive
 
 #: control period (s): one IK solve and one servo target per tick
 CTRL_DT = 0.01
@@ -68,6 +68,9 @@ JOINT_SPEED = 0.5
 FINGER_SOLIMP = (0.95, 0.99, 0.001)
 FINGER_SOLREF = (0.005, 1.0)
 READY_OUT, READY_Z = 0.45, 0.35
+#: where an arm of several waits while another works: top-down, folded in over its own base and high (its links
+#: then stay within ~0.15 m of the base)
+PARK_OUT, PARK_Z = 0.15, 0.50
 _TCP = "end_effector"
 
 
@@ -191,9 +194,19 @@ class ArmIK:
             self.solve(start.interpolate(ready, i / 100))
         for _ in range(20):
             self.solve(ready)
-        self.times.clear()
         self.ready = self.cfg.q[:7].copy()
         self.ready_tcp, self.ready_yaw = ready, arm.base.yaw + math.pi / 2
+        park = tool_target(_mink, arm.base.x + PARK_OUT * c, arm.base.y + PARK_OUT * s, arm.base.z + PARK_Z,
+                           arm.base.yaw + math.pi / 2)
+        for i in range(1, 101):
+            self.solve(ready.interpolate(park, i / 100))
+        for _ in range(20):
+            self.solve(park)
+        self.park = self.cfg.q[:7].copy()
+        q = self.cfg.q.copy()
+        q[:7] = self.ready
+        self.cfg.update(q)
+        self.times.clear()
         self.posture.set_target(self.cfg.q.copy())
 
     def tcp(self):
@@ -394,9 +407,16 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
     fact = {a.name: [model.actuator(f"{a.name}/r_gripper_finger_joint").id,
                      model.actuator(f"{a.name}/l_gripper_finger_joint").id] for a in robot.arms}
     site = {a.name: model.site(f"{a.name}/{_TCP}").id for a in robot.arms}
+    # With several arms each waits parked over its own edge (the ready pose hovers over the middle of the desk,
+    # where the other arm works) until a step needs it.
+    parked = {a.name: len(robot.arms) > 1 for a in robot.arms}
     for a in robot.arms:
-        data.qpos[qadr[a.name]] = iks[a.name].ready
-        data.ctrl[act[a.name]] = iks[a.name].ready
+        q0 = iks[a.name].park if parked[a.name] else iks[a.name].ready
+        data.qpos[qadr[a.name]] = q0
+        data.ctrl[act[a.name]] = q0
+        q = iks[a.name].cfg.q.copy()
+        q[:7] = q0
+        iks[a.name].cfg.update(q)
         data.ctrl[fact[a.name]] = 0.04
     mujoco.mj_forward(model, data)
     tick = frames(mujoco, model, data) if frames is not None else None
@@ -452,10 +472,11 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
                 physics()
         return ik.error(target) if ik_error is None else ik_error
 
-    def home(arm: str) -> None:
-        """Joint-space move of the arm (and its kinematic copy) to the ready posture, at JOINT_SPEED."""
+    def home(arm: str, park: bool = False) -> None:
+        """Joint-space move of the arm (and its kinematic copy) to the ready posture (or the parking one), at
+        JOINT_SPEED."""
         ik = iks[arm]
-        q0, q1 = np.array(data.ctrl[act[arm]]), ik.ready
+        q0, q1 = np.array(data.ctrl[act[arm]]), (ik.park if park else ik.ready)
         k = max(1, int(math.ceil(float(np.max(np.abs(q1 - q0))) / (JOINT_SPEED * CTRL_DT))))
         for j in range(1, k + 1):
             u = j / k
@@ -463,8 +484,9 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
             physics()
         physics(int(0.2 / CTRL_DT))
         q = ik.cfg.q.copy()
-        q[:7] = ik.ready
+        q[:7] = q1
         ik.cfg.update(q)
+        parked[arm] = park
 
     def fingers(arm: str, opening: float, seconds: float) -> None:
         data.ctrl[fact[arm]] = opening / 2
@@ -490,8 +512,9 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
         gp = grasp_for(placed, robot)
         zp = s.pick.z - height(o) / 2 + g.tcp_height
         zq = s.place.z - height(o) / 2 + g.tcp_height
-        arm = next((a.name for a in robot.arms if reaches(a, robot, s.pick.x, s.pick.y, zp)
-                    and reaches(a, robot, s.place.x, s.place.y, zq)), None)
+        # the planner's choice (profiles.arm_for), so that the verdict in the plan is about the arm that moves
+        chosen = arm_for(robot, (s.pick.x, s.pick.y, zp), (s.place.x, s.place.y, zq))
+        arm = None if chosen is None else chosen.name
         bad = grasp_problem(o, robot)
         before = {k: where(k) for k in bid if k != s.object}
         current[0] = s.object
@@ -503,6 +526,10 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
             if on_step:
                 on_step(n, len(plan.steps))
             continue
+        for other in robot.arms:
+            if other.name != arm and not parked[other.name]:
+                home(other.name, park=True)
+        parked[arm] = False
         # carry height: the object's bottom lifted by the plan's approach height above the higher end, plus
         # CARRY_MARGIN for what the plan does not model (servo lag, a swinging load, the arm's own links)
         travel = max(s.pick.z, s.place.z) - height(o) / 2 + s.approach + g.tcp_height + CARRY_MARGIN

@@ -42,6 +42,7 @@ from .profiles import (
     DEFAULT_HEIGHT,
     DEFAULT_MASS,
     RobotProfile,
+    arm_for,
     finger_blockers,
     grasp_for,
     grasp_problem,
@@ -498,8 +499,8 @@ class _Run:
         g = grasp_for(o, prof)
         zp = s.pick.z - height(o) / 2 + g.tcp_height
         zq = s.place.z - height(o) / 2 + g.tcp_height
-        arm = next((a.name for a in prof.arms
-                    if reaches(a, prof, s.pick.x, s.pick.y, zp) and reaches(a, prof, s.place.x, s.place.y, zq)), None)
+        chosen = arm_for(prof, (s.pick.x, s.pick.y, zp), (s.place.x, s.place.y, zq))
+        arm = None if chosen is None else chosen.name
         others = [v for k, v in before.items() if k != s.object]
         pick_b = finger_blockers(o, (s.pick.x, s.pick.y), others, prof)
         place_b = finger_blockers(placed, (s.place.x, s.place.y), others, prof)

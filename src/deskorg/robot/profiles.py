@@ -221,9 +221,22 @@ def grasp_problem(o: DeskObject, prof: RobotProfile) -> str | None:
 
 
 def reaches(arm: Arm, prof: RobotProfile, x: float, y: float, z: float) -> bool:
-    """Whether ``arm`` reaches a top-down TCP at desk-frame ``(x, y, z)``."""
+    """Whether ``arm`` reaches a top-down TCP at desk-frame ``(x, y, z)``.  With several arms no arm works
+    within ``min_reach`` of another's base: that arm waits folded in over its base (the simulator's parking
+    pose, its links within ~0.15 m of the base), and a hand there would run into it."""
     r = math.hypot(x - arm.base.x, y - arm.base.y)
+    if any(b is not arm and math.hypot(x - b.base.x, y - b.base.y) < prof.min_reach for b in prof.arms):
+        return False
     return prof.min_reach <= r <= prof.reach and z - arm.base.z <= prof.max_height
+
+
+def arm_for(prof: RobotProfile, pick: tuple[float, float, float], place: tuple[float, float, float]) -> Arm | None:
+    """The arm that does a step from TCP ``pick`` to TCP ``place`` (desk frame): of the arms that reach both,
+    the one whose base is nearest the farther end (so that two arms split the desk between them and neither
+    stretches across into the other's half); ``None`` when no arm reaches both."""
+    able = [a for a in prof.arms if reaches(a, prof, *pick) and reaches(a, prof, *place)]
+    return min(able, key=lambda a: max(math.hypot(pick[0] - a.base.x, pick[1] - a.base.y),
+                                       math.hypot(place[0] - a.base.x, place[1] - a.base.y)), default=None)
 
 
 def finger_blockers(o: DeskObject, at: tuple[float, float], others: Sequence[DeskObject],
