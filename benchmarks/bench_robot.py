@@ -379,9 +379,10 @@ def main(argv=None) -> int:
                 steps += s
                 walls.append((w, k))
                 n_scenes += 1
-        report_steps(steps, f"randomised picks ({n_scenes} scenes of 4 objects)")
-        print(f"  wall per 4-object scene: median {statistics.median(w for w, _ in walls):.1f} s "
-              f"({args.workers} workers on this machine); {time.perf_counter() - t0:.0f} s in all", flush=True)
+        if steps:
+            report_steps(steps, f"randomised picks ({n_scenes} scenes of 4 objects)")
+            print(f"  wall per 4-object scene: median {statistics.median(w for w, _ in walls):.1f} s "
+                  f"({args.workers} workers on this machine); {time.perf_counter() - t0:.0f} s in all", flush=True)
         t0 = time.perf_counter()
         demo = [r for r in pool.map(run_demo, range(args.demos)) if r is not None]
         if demo:

@@ -52,9 +52,9 @@ OPEN_TIME = 0.25
 #: a waypoint counts as reached within this (m); IK worse than IK_LIMIT at rest is "unreachable"
 REACHED = 0.002
 IK_LIMIT = 0.001
-#: a dry run's solution may stray this far off a move's line between its ends (see ArmIK._stray), a held
-#: object reaching STRAY_LEVER below the TCP
-STRAY_LIMIT = 0.005
+#: a dry run's solution may stray this far off a move's line between its ends (see ArmIK._stray): half the
+#: planner's 2 cm finger clearance; a held object reaches STRAY_LEVER below the TCP
+STRAY_LIMIT = 0.01
 STRAY_LEVER = 0.15
 KNOCK_LIMIT = 0.005
 SLIP_LIMIT = 0.005
@@ -233,23 +233,25 @@ class ArmIK:
         n = max(1, int(math.ceil(1.5 * float(np.linalg.norm(target.translation() - start.translation())) /
                                  (speed * CTRL_DT))))
         self.stray = 0.0
-        level = abs(float(start.translation()[2] - target.translation()[2])) < IK_LIMIT
+        a, b = start.translation(), target.translation()
+        vertical = math.hypot(float(a[0] - b[0]), float(a[1] - b[1])) < IK_LIMIT
         for i in range(1, n + 1):
             u = i / n
             # zero speed at both ends, so the load is not jerked out of the fingers
             waypoint = start.interpolate(target, u * u * (3 - 2 * u))
             q = self.solve(waypoint)
-            self.stray = max(self.stray, self._stray(waypoint, level))
+            self.stray = max(self.stray, self._stray(waypoint, vertical))
             yield q
         for _ in range(3):
             yield self.solve(target)
 
-    def _stray(self, waypoint, level: bool) -> float:
-        """How far the solution strays off ``waypoint``, as it counts against STRAY_LIMIT: in full on a move up
-        or down (beside the objects); on a level move (the carry, CARRY_MARGIN above the planner's clearance
-        over everything) only the sinking of the hand and what it holds (the TCP's drop plus its tilt over
-        STRAY_LEVER) beyond what that margin absorbs: a sideways stray up there touches nothing."""
-        if not level:
+    def _stray(self, waypoint, vertical: bool) -> float:
+        """How far the solution strays off ``waypoint``, as it counts against STRAY_LIMIT: in full on a vertical
+        move (down to or up from an object, beside its neighbours); on any other (the carry and the moves
+        between, at or above the carry height, CARRY_MARGIN above the planner's clearance over everything) only
+        the sinking of the hand and what it holds (the TCP's drop plus its tilt over STRAY_LEVER) beyond what that
+        margin absorbs: a sideways stray up there touches nothing."""
+        if vertical:
             return self.error(waypoint)
         tf = self.tcp()
         drop = float(waypoint.translation()[2] - tf.translation()[2])

@@ -385,6 +385,7 @@ class _Run:
         self.state: dict[str, DeskObject] = dict(self.cur)
         self.z = resting_heights(current)
         self.history: list[dict[str, DeskObject]] = []  # the desk before each step
+        self.z_history: list[dict[str, float]] = []  # and every object's centre height then
         self.out: list[PlanStep] = []
         # An object is done when it is at its goal and so are the containers it goes IN (a pen already at
         # its spot must still make way for its cup); something resting IN an object that moves must move
@@ -427,6 +428,7 @@ class _Run:
         bottom = min(pick.z, pz) - height(o) / 2
         approach = max(self.p.approach_height, tallest + CARRY_CLEARANCE - bottom)
         self.history.append(dict(self.state))
+        self.z_history.append(dict(self.z))
         self.out.append(PlanStep(oid, pick, Pose(x, y, pz), round(approach, 6), kind))
         self.state[oid], self.z[oid] = placed, pz
 
@@ -443,7 +445,8 @@ class _Run:
         if not any(reaches(a, prof, px, py, zb) and reaches(a, prof, x, y, zs) for a in prof.arms):
             return False
         others = [v for k, v in self.state.items() if k != oid]
-        return not finger_blockers(self.cur[oid], (x, y), others, prof)
+        tops = {k: self.z[k] + height(v) / 2 for k, v in self.state.items()}
+        return not finger_blockers(self.cur[oid], (x, y), others, prof, zs, tops)
 
     def steps(self) -> list[PlanStep]:
         tgt, order, inside, pending = self.tgt, self.order, self.inside, self.pending
@@ -502,8 +505,9 @@ class _Run:
         chosen = arm_for(prof, (s.pick.x, s.pick.y, zp), (s.place.x, s.place.y, zq))
         arm = None if chosen is None else chosen.name
         others = [v for k, v in before.items() if k != s.object]
-        pick_b = finger_blockers(o, (s.pick.x, s.pick.y), others, prof)
-        place_b = finger_blockers(placed, (s.place.x, s.place.y), others, prof)
+        tops = {k: zk + height(before[k]) / 2 for k, zk in self.z_history[n].items()}
+        pick_b = finger_blockers(o, (s.pick.x, s.pick.y), others, prof, zp, tops)
+        place_b = finger_blockers(placed, (s.place.x, s.place.y), others, prof, zq, tops)
         insert = None
         if s.kind == "goal" and self.inside[s.object] and o.extra.get("writing"):
             insert = (f"writing tool IN {', '.join(self.inside[s.object])}: standing it upright in a cup needs a "

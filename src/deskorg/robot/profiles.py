@@ -239,22 +239,44 @@ def arm_for(prof: RobotProfile, pick: tuple[float, float, float], place: tuple[f
                                        math.hypot(place[0] - a.base.x, place[1] - a.base.y)), default=None)
 
 
+#: the Panda hand above a top-down TCP (measured on the MJCF): its bottom HAND_BOTTOM above the TCP, HAND_HALF_LENGTH
+#: either side along the closing axis and HAND_HALF_WIDTH across it (the wrist flange included); the links above
+#: (link 6 at >= WRIST_BOTTOM) reach out to WRIST_RADIUS from the tool axis
+HAND_BOTTOM = 0.037
+HAND_HALF_LENGTH = 0.104
+HAND_HALF_WIDTH = 0.044
+WRIST_BOTTOM = 0.159
+WRIST_RADIUS = 0.14
+#: what the hand keeps clear of, beyond its own shape (m)
+HAND_MARGIN = 0.01
+
+
 def finger_blockers(o: DeskObject, at: tuple[float, float], others: Sequence[DeskObject],
-                    prof: RobotProfile) -> list[str]:
-    """Ids of ``others`` whose footprint comes within ``finger_clearance`` of ``o`` (centred at ``at``) on either
-    side along its grasp axis: where the fingers go down."""
+                    prof: RobotProfile, tcp_z: float | None = None,
+                    tops: dict[str, float] | None = None) -> list[str]:
+    """Ids of ``others`` in the way of the hand grasping ``o`` (centred at ``at``) or setting it down there: those
+    whose footprint comes within ``finger_clearance`` of ``o`` on either side along its grasp axis (where the
+    fingers go down), and those that stand taller than the hand's bottom (or the wrist's) within its reach.
+
+    ``tcp_z``: the TCP's height there (default: ``o`` standing on the desk); ``tops``: the others' top heights
+    (default: their heights, standing on the desk)."""
     from shapely import affinity
+    from shapely.geometry import Point
     from shapely.geometry import box as sbox
 
     p = primitive(o)
     g = grasp_for(o, prof)
+    z = g.tcp_height if tcp_z is None else tcp_z
     # the fingers' swept zone: the object's extent across the axis (its length, the pads are narrower),
     # and beyond each side of it along the axis by finger_clearance
     half_along = g.width / 2 + prof.finger_clearance
     half_across = min(p.length / 2, 0.02)
     zone = sbox(-half_across, -half_along, half_across, half_along)  # local: x along the long side
-    zone = affinity.rotate(zone, p.yaw, origin=(0, 0), use_radians=True)
-    zone = affinity.translate(zone, at[0], at[1])
+    hand = sbox(-HAND_HALF_WIDTH - HAND_MARGIN, -HAND_HALF_LENGTH - HAND_MARGIN, HAND_HALF_WIDTH + HAND_MARGIN,
+                HAND_HALF_LENGTH + HAND_MARGIN)
+    zone, hand = (affinity.translate(affinity.rotate(v, p.yaw, origin=(0, 0), use_radians=True), at[0], at[1])
+                  for v in (zone, hand))
+    wrist = Point(at).buffer(WRIST_RADIUS + HAND_MARGIN)
     body = footprint(o.moved(*at)) if o.placed else None
     out = []
     for b in others:
@@ -263,6 +285,8 @@ def finger_blockers(o: DeskObject, at: tuple[float, float], others: Sequence[Des
         fb = footprint(b)
         if body is not None and fb.intersection(body).area > 1e-9:
             continue  # what it stands IN (its container) or on is not a finger obstacle
-        if fb.intersects(zone):
+        top = (tops or {}).get(b.id, height(b))
+        if (fb.intersects(zone) or (top > z + HAND_BOTTOM - HAND_MARGIN and fb.intersects(hand))
+                or (top > z + WRIST_BOTTOM - HAND_MARGIN and fb.intersects(wrist))):
             out.append(b.id)
     return out
