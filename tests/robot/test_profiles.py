@@ -90,6 +90,19 @@ def test_finger_clearance_looks_along_the_grasp_axis_only():
     assert finger_blockers(can, centre(can), [far], PANDA) == []
 
 
+def test_the_hand_keeps_clear_of_taller_neighbours_beside_it():
+    # a 5 x 5.2 cm cube is grasped along x: the 21 cm long hand spans x +-10 cm, 3.7 cm above the TCP
+    cube = box("c", 0.0, 0.0, w=0.05, d=0.052, h=0.05)
+    beside = box("n", 0.09, 0.04, w=0.066, d=0.066, h=0.12)   # outside the fingers' zone, under the hand's end
+    assert finger_blockers(cube, (0.0, 0.0), [beside], PANDA, tops={"n": 0.05}) == []   # lower than the hand
+    assert finger_blockers(cube, (0.0, 0.0), [beside], PANDA, tops={"n": 0.24}) == ["n"]  # a stack of two cans
+    assert finger_blockers(cube, (0.0, 0.0), [beside], PANDA) == ["n"]  # 12 cm tall on the desk
+    # far enough along y, only the wrist (14 cm round the tool axis) could reach it, and only if much taller
+    aside = box("a", 0.0, 0.12, w=0.06, d=0.06, h=0.12)
+    assert finger_blockers(cube, (0.0, 0.0), [aside], PANDA) == []
+    assert finger_blockers(cube, (0.0, 0.0), [aside], PANDA, tops={"a": 0.3}) == ["a"]
+
+
 def test_plan_with_a_robot_refuses_what_it_cannot_do_naming_the_objects():
     cur = Scene(scene="s", desk=DESK, objects=(item("mug", "mug", 0.1, 0.0), item("soda-can-red", "can", -0.1, 0.0),
                                                item("stapler", "st", 0.3, 0.0)))

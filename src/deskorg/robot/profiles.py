@@ -65,6 +65,9 @@ class RobotProfile:
     payload: float
     grasp_margin: float = 0.005
     min_force: float = 10.0
+    #: a lying cylinder (a marker) gets a lighter least squeeze: at min_force the round fingertips push it ~5 mm
+    #: up the fingers during a carry (of five benchmark marker picks that slipped so at 10 N, four held at 5 N)
+    min_force_round: float = 5.0
     finger_clearance: float = 0.02
     #: the fingertips reach this far below the TCP (m)
     pad_depth: float = 0.050
@@ -197,9 +200,10 @@ def grasp_for(o: DeskObject, prof: RobotProfile) -> Grasp:
     p = primitive(o)
     axis = wrap_angle(p.yaw + math.pi / 2)  # across the long side
     opening = min(prof.stroke, p.width + 2 * prof.finger_clearance)
-    # squeeze: enough to hold 4x the weight at friction 0.6, at least min_force (a hard squeeze pops small
-    # round things out of the fingertips), at most the gripper's force
-    force = min(prof.force, max(prof.min_force, 4 * mass(o) * 9.81 / (2 * 0.6)))
+    # squeeze: enough to hold 4x the weight at friction 0.6, at least min_force (min_force_round for a lying
+    # cylinder; a hard squeeze pops small round things out of the fingertips), at most the gripper's force
+    least = prof.min_force_round if p.type == "cylinder" and p.axis == "x" else prof.min_force
+    force = min(prof.force, max(least, 4 * mass(o) * 9.81 / (2 * 0.6)))
     return Grasp(axis, p.width, opening, max(prof.min_tcp_z, p.height - prof.grasp_depth), round(force, 3))
 
 
