@@ -8,11 +8,10 @@ from hypothesis import strategies as st
 
 from deskorg.core.annotation import is_in, relations
 from deskorg.core.catalogue import load_catalogue
-from deskorg.core.domain import DOMAINS
+from deskorg.core.domain import DOMAINS, MODALITY_ATTRIBUTES
 from deskorg.core.geometry import bounds, overlap_area, quadrant
 from deskorg.core.packing import MARGIN
 from deskorg.core.scenefile import dumps_scene
-from deskorg.core.domain import MODALITY_ATTRIBUTES
 from deskorg.experiments.run import run_experiment
 from deskorg.models.registry import make_model
 from deskorg.simulate import (

@@ -43,7 +43,6 @@ from .core.domain import (
 )
 
 
-
 def _package_version() -> str:
     # importlib.metadata costs ~50 ms, which every CLI start would pay; read it on first use
     from importlib.metadata import PackageNotFoundError, version

@@ -22,6 +22,7 @@ from deskorg.robot.profiles import Arm, robot_profile
 try:
     mujoco = robotsim.import_mujoco()
     import mink
+
     from deskorg.robot import arm as robotarm
 
     robotarm.panda_assets()

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from deskorg.cli import main
 from deskorg.core.catalogue import instance, load_catalogue
-from deskorg.core.domain import DeskObject, Desk, Scene
+from deskorg.core.domain import Desk, DeskObject, Scene
 from deskorg.core.geometry import centre
 from deskorg.core.scenefile import write_scenes
 from deskorg.robot.planner import PlanError, make_plan

@@ -42,6 +42,7 @@ from tests.web.test_web_support import (
     submit,
 )
 
+
 @pytest.fixture
 def app(tmp_path):
     return create_app(tmp_path / "study.sqlite", TOKEN, organizer=double_organizer)

@@ -11,8 +11,8 @@ from typing import Iterable, Iterator, TypeVar
 import click
 from rich.console import Console
 
-from ..errors import DeskorgError, SceneFileError
 from ..core.reading import InputWarning
+from ..errors import DeskorgError, SceneFileError
 
 T = TypeVar("T")
 err_console = Console(stderr=True)

@@ -16,7 +16,7 @@ from ..core.scenefile import write_scenes
 from ..render import render_compare, render_scene, safe_name
 from ..simulate import simulate_study
 from . import main
-from ._common import friendly_errors, jobs_option, info, progress, seed_option
+from ._common import friendly_errors, info, jobs_option, progress, seed_option
 
 #: what --quick shrinks the run to: enough to exercise every stage in well under a minute
 QUICK = {"participants": 4, "scenes": 10, "modalities": ("V", "HV", "HUV"), "folds": 3}

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import click
 
-from ..core.datasets import load_study, study_path
 from ..core.annotation import check_relations
+from ..core.datasets import load_study, study_path
 from ..core.files import atomic_dir, check_output_dir
 from ..core.scenefile import read_scenes
 from ..experiments.report import pct, write_report
@@ -23,7 +23,7 @@ from ..experiments.run import (
     run_experiment,
 )
 from . import main
-from ._common import friendly_errors, jobs_option, info, progress, seed_option
+from ._common import friendly_errors, info, jobs_option, progress, seed_option
 
 
 def _floats(spec: str) -> tuple[float, ...]:

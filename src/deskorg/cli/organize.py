@@ -8,10 +8,10 @@ from pathlib import Path
 
 import click
 
-from ..core.domain import Scene
-from ..core.geometry import bounds
 from ..core.annotation import check_relations
+from ..core.domain import Scene
 from ..core.files import atomic_dir
+from ..core.geometry import bounds
 from ..core.scenefile import SceneFileError, read_scenes, write_scenes
 from ..errors import LayoutError
 from ..models.base import DECODES, capabilities

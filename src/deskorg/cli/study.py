@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 
 from . import main
-from ._common import user_error, friendly_errors
+from ._common import friendly_errors, user_error
 
 
 def plain(text: object) -> str:

@@ -16,7 +16,6 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Iterator
 
-
 #: written into every folder :func:`atomic_dir` makes, so that a later run may replace it whole
 OUTPUT_MARKER = ".deskorg-output"
 

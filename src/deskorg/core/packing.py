@@ -12,9 +12,9 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from ..errors import PlacementError  # noqa: F401  (re-exported: defined in deskorg.errors)
 from .catalogue import is_container, is_writing_tool
 from .domain import Desk, DeskObject
-from ..errors import PlacementError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 #: clearance from the desk edge and from the quadrant lines (desk units)
 MARGIN = 0.02

@@ -13,9 +13,9 @@ import math
 import os
 from typing import Any, Iterable, Mapping
 
+from ..errors import SceneFileError  # noqa: F401  (re-exported: defined in deskorg.errors)
 from .domain import DOMAINS, QUADRANTS, RELATIONS, Desk, DeskObject, Relations, Scene
 from .files import atomic_open
-from ..errors import SceneFileError  # noqa: F401  (re-exported: defined in deskorg.errors)
 from .reading import InputWarning, Problem, load_json, read_text, warn
 
 __all__ = ["OBJECT_KEYS", "SCENE_KEYS", "Problem", "SceneFileError", "InputWarning", "parse_scenes", "read_scenes",

@@ -160,9 +160,10 @@ def plot_power(result: Mapping[str, Any]) -> bytes:
     """PNG bytes: power against participants, one line per comparison, alpha-level reference at 0.8."""
     import matplotlib
     matplotlib.use("Agg")  # headless
+    import io
+
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    import io
 
     cfg = result["config"]
     fig = Figure(figsize=(6, 4))

@@ -15,9 +15,9 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator, Sequence, Union
-from ..errors import MLNParseError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 from ..core.reading import read_text
+from ..errors import MLNParseError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 #: the largest formula weight accepted: exp(weight) must stay finite in learning and inference
 MAX_WEIGHT = 1e4

@@ -18,6 +18,7 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
+
 from ..core.domain import (
     QUAD_INDEX,
     QUADRANTS,
@@ -29,8 +30,7 @@ from ..core.domain import (
 from ..errors import UnsupportedConditionError
 from ..organize.decoding import DECODERS, argmax_relations  # noqa: F401 - re-exported: the study's scoring
 from . import features as F
-from .base import (MODALITIES, SEED, TREES, Constraint, DecodingOrganizer, as_scenes, integer, one_of,
-                   truth_scenes)
+from .base import MODALITIES, SEED, TREES, Constraint, DecodingOrganizer, as_scenes, integer, one_of, truth_scenes
 
 #: weight of the uniform distribution mixed into the trees' mean, so that no label has probability
 #: exactly 0, while the forest's argmax stays exactly the plain scikit-learn forest's, ties included.

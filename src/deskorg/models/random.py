@@ -11,6 +11,7 @@ from dataclasses import replace
 from typing import Sequence
 
 import numpy as np
+
 from ..core.annotation import annotate
 from ..core.domain import RelationProbs, Scene
 from ..core.geometry import bounds

@@ -76,12 +76,11 @@ from ..core.domain import (
     Scene,
 )
 from ..core.packing import PlacementError, pack_rows, transpose
-from .constraints import ANGLE_MARGIN, Geometry, Rows, can_contain
+from .constraints import ANGLE_MARGIN, Geometry, Rows, can_contain, relation_problems
 from .constraints import DIR_OPTIONS as _DIR_OPTIONS
 from .constraints import OPT_IN_AB as _IN_AB
 from .constraints import OPT_IN_BA as _IN_BA
 from .constraints import OPT_NONE as _NONE
-from .constraints import relation_problems
 
 #: the decoders :func:`decode` accepts
 DECODERS: tuple[str, ...] = ("joint", "study", "joint-logprob")

@@ -45,6 +45,7 @@ from ..core.domain import (
     Scene,
 )
 from ..core.packing import quadrant_region
+from ..errors import LayoutError  # noqa: F401  (re-exported: defined in deskorg.errors)
 from .constraints import (
     GAP,
     IN_CLEARANCE,
@@ -58,8 +59,6 @@ from .constraints import (
     sector_halfplanes,
     separation_sides,
 )
-from ..errors import LayoutError  # noqa: F401  (re-exported: defined in deskorg.errors)
-
 
 # --- the layout ------------------------------------------------------------------------
 

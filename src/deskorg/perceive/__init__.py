@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 
 from ..core.domain import Desk, DeskObject, Scene
+from ..errors import ImageError  # noqa: F401  (re-exported: defined in deskorg.errors)
 from . import annotators
 from .annotators import LOW_CONFIDENCE, SIZE_THRESHOLD, Annotation
 from .coco import Detection, load_detections
@@ -36,7 +37,6 @@ from .homography import (
     parse_corners,
 )
 from .segment import SegmentParams, lab_float, segment
-from ..errors import ImageError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 __all__ = [
     "LOW_CONFIDENCE",

@@ -25,8 +25,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ..errors import DetectionError  # noqa: F401  (re-exported: defined in deskorg.errors)
 from ..core.reading import load_json, read_text
+from ..errors import DetectionError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from ..core.domain import Desk
-from ..errors import PerceptionError, CornerError  # noqa: F401  (re-exported: defined in deskorg.errors)
+from ..errors import CornerError, PerceptionError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 CORNER_ORDER = ("near-left", "near-right", "far-right", "far-left")
 

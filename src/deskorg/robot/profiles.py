@@ -23,7 +23,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import Sequence
 
-from ..core.domain import DeskObject, Desk
+from ..core.domain import Desk, DeskObject
 from ..core.geometry import centre, footprint
 from .poses import Pose, wrap_angle
 

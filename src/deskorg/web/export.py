@@ -35,7 +35,6 @@ from .db import Database, Study
 from .scenes import collected_scenes, scene_id
 from .survey import CONDITIONS
 
-
 #: first characters that make a spreadsheet read a cell as a formula (or start a DDE payload)
 FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
 
