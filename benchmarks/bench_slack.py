@@ -10,7 +10,8 @@ unlimited.  Per condition it prints combined / quadrant accuracy; then, per
 budget, how many conditions meet the guarantee of ``bench_guarantee.py``
 (decoded >= independent - 0.5 point and quadrants >= independent - 1 point),
 the mean difference from the independent scoring and the worst, and how the
-default compares with the study's procedure (the simple consistent reference).  The exit
+default compares with the study's procedure (the simple consistent reference), and
+how many objects each decoder put IN a container against the truth.  The exit
 status is 1 if some budget meets the guarantee in more conditions than the
 default.  About 10 minutes on two busy cores.
 """
@@ -66,7 +67,14 @@ def condition(scenes, protocol, model, mods):
             for slack in SLACKS:
                 preds[f"joint {slack:g}"] += [decode(p, s, "joint", quad_slack=slack).relations
                                               for p, s in zip(probs, blind)]
-    return {lab: score_scenes(truth, p) for lab, p in preds.items()}, score_scenes(truth, ind)
+    ins = {lab: _count_in(p) for lab, p in preds.items()}
+    ins["truth"] = _count_in([s.relations for s in truth])
+    return {lab: score_scenes(truth, p) for lab, p in preds.items()}, score_scenes(truth, ind), ins
+
+
+def _count_in(relations) -> int:
+    """How many objects these scenes put IN a container."""
+    return sum(r == "IN" for rel in relations for r in rel.dir.values())
 
 
 def main() -> int:
@@ -77,13 +85,16 @@ def main() -> int:
     print(f"{'data':>8} {'protocol':>11} {'model':>6} {'mods':>4} | {'independent':>11} | "
           + " | ".join(f"{lab:>11}" for lab in labels))
     rows = []
+    contained: dict[str, int] = {}  # objects put IN a container, per decoder and in the truth
     t0 = time.perf_counter()
     for name, scenes in data.items():
         for protocol in ("tailored", "generalized"):
             for model in ("forest", "mln"):
                 for mods in ("V", "HUV"):
-                    got, ind = condition(scenes, protocol, model, mods)
+                    got, ind, ins = condition(scenes, protocol, model, mods)
                     rows.append((got, ind))
+                    for lab, n in ins.items():
+                        contained[lab] = contained.get(lab, 0) + n
                     print(f"{name:>8} {protocol:>11} {model:>6} {mods:>4} | {ind.accuracy:.3f}/{ind.quad_accuracy:.3f} | "
                           + " | ".join(f"{got[lab].accuracy:.3f}/{got[lab].quad_accuracy:.3f}" for lab in labels),
                           flush=True)
@@ -101,6 +112,8 @@ def main() -> int:
     print(f"default vs the study's procedure: >= study - {100 * TOL_ACC:g} point in "
           f"{sum(v >= -100 * TOL_ACC - 1e-9 for v in vs_study)} of {len(rows)} conditions "
           f"(mean {sum(vs_study) / len(vs_study):+.2f}, worst {min(vs_study):+.1f} points)")
+    print("objects put IN a container, all test desks: "
+          + ", ".join(f"{lab} {n}" for lab, n in contained.items()))
     best = max(meets.values())
     print(f"default {default}: meets the guarantee in {meets.get(default, 0)} conditions; the best budget here: {best}")
     return 0 if meets.get(default, 0) >= best else 1
