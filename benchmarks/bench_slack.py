@@ -13,7 +13,7 @@ the mean difference from the independent scoring and the worst, and how the
 default compares with the study's procedure (the simple consistent reference), and
 how many objects each decoder put IN a container against the truth.  The exit
 status is 1 if some budget meets the guarantee in more conditions than the
-default.  About 10 minutes on two busy cores.
+default.  ``--data study,seat`` limits the data sets.  About 10 minutes on two busy cores.
 """
 
 from __future__ import annotations
@@ -78,7 +78,15 @@ def _count_in(relations) -> int:
 
 
 def main() -> int:
-    data = {"study": load_study(), **{pop: foreign_people(pop, people=PEOPLE) for pop in POPULATIONS}}
+    import argparse
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", default=",".join(("study",) + POPULATIONS),
+                    help="data sets, comma-separated: study, " + ", ".join(POPULATIONS))
+    names = ap.parse_args().data.split(",")
+    unknown = set(names) - {"study", *POPULATIONS}
+    if unknown:
+        ap.error(f"unknown data set(s) {', '.join(sorted(unknown))}; expected study, {', '.join(POPULATIONS)}")
+    data = {n: load_study() if n == "study" else foreign_people(n, people=PEOPLE) for n in names}
     labels = ["study"] + [f"joint {s:g}" for s in SLACKS]
     default = f"joint {QUAD_SLACK:g}"
     print(f"combined/quadrant accuracy; {FOLDS} folds, {PEOPLE} people; the default budget is {QUAD_SLACK:g}")
