@@ -235,8 +235,8 @@ class _Scores:
                     # "b IN a" reads NONE for (a, b), the direction the metric counts, and P(a, b, NONE)
                     # is mostly the chance that a and b are in different quadrants: scored that way, any
                     # pair forced into one quadrant went into a container the model never predicted
-                    # (bundled study, tailored forest HUV: 125 objects put IN something on 90 test
-                    # desks that had 3).  Containment is scored by the model's probability of IN.
+                    # (`bench_slack.py --data study`: 950 objects put IN something on 720 test desks
+                    # holding 24 IN relations).  Containment is scored by the model's probability of IN.
                     pin = (1.0 + CONVERSE_TIE) * float(self.pd[j, i, REL_INDEX["IN"]])
                     self.options[(a, b)] = [(o, pin if o == _IN_BA else v) for o, v in self.options[(a, b)]]
 
