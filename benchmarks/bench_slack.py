@@ -11,7 +11,8 @@ budget, how many conditions meet the guarantee of ``bench_guarantee.py``
 (decoded >= independent - 0.5 point and quadrants >= independent - 1 point),
 the mean difference from the independent scoring and the worst, and how the
 default compares with the study's procedure (the simple consistent reference), and
-how many objects each decoder put IN a container against the truth.  The exit
+how many objects each decoder put IN a container against the truth, and which
+pairs the default changed against the argmax (and who was right).  The exit
 status is 1 if some budget meets the guarantee in more conditions than the
 default.  ``--data study,seat`` limits the data sets.  About 10 minutes on two busy cores.
 """
@@ -21,6 +22,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -67,9 +69,30 @@ def condition(scenes, protocol, model, mods):
             for slack in SLACKS:
                 preds[f"joint {slack:g}"] += [decode(p, s, "joint", quad_slack=slack).relations
                                               for p, s in zip(probs, blind)]
+    changed = _changes(truth, ind, preds[f"joint {QUAD_SLACK:g}"])
     ins = {lab: _count_in(p) for lab, p in preds.items()}
     ins["truth"] = _count_in([s.relations for s in truth])
-    return {lab: score_scenes(truth, p) for lab, p in preds.items()}, score_scenes(truth, ind), ins
+    return {lab: score_scenes(truth, p) for lab, p in preds.items()}, score_scenes(truth, ind), ins, changed
+
+
+def _changes(truth, independent, decoded) -> Counter:
+    """The counted pairs whose decoded relation differs from the argmax's, by kind and by who was right.
+
+    Kind "NONE in one quadrant": the argmax called the pair NONE but put both objects in one quadrant,
+    which no desk can do, so the decoder had to give the pair a direction (or move an object).
+    """
+    out: Counter = Counter()
+    for t, a, d in zip(truth, independent, decoded):
+        ids = t.ids
+        for n, x in enumerate(ids):
+            for y in ids[n + 1:]:
+                av, dv, tv = a.dir[(x, y)], d.dir[(x, y)], t.relations.dir[(x, y)]
+                if av == dv:
+                    continue
+                kind = "NONE in one quadrant" if av == "NONE" and a.quad[x] == a.quad[y] else "other"
+                who = "argmax right" if av == tv else "decoded right" if dv == tv else "both wrong"
+                out[kind, who] += 1
+    return out
 
 
 def _count_in(relations) -> int:
@@ -94,12 +117,14 @@ def main() -> int:
           + " | ".join(f"{lab:>11}" for lab in labels))
     rows = []
     contained: dict[str, int] = {}  # objects put IN a container, per decoder and in the truth
+    changes: Counter = Counter()  # what the default changed against the argmax
     t0 = time.perf_counter()
     for name, scenes in data.items():
         for protocol in ("tailored", "generalized"):
             for model in ("forest", "mln"):
                 for mods in ("V", "HUV"):
-                    got, ind, ins = condition(scenes, protocol, model, mods)
+                    got, ind, ins, changed = condition(scenes, protocol, model, mods)
+                    changes.update(changed)
                     rows.append((got, ind))
                     for lab, n in ins.items():
                         contained[lab] = contained.get(lab, 0) + n
@@ -122,6 +147,11 @@ def main() -> int:
           f"(mean {sum(vs_study) / len(vs_study):+.2f}, worst {min(vs_study):+.1f} points)")
     print("objects put IN a container, all test desks: "
           + ", ".join(f"{lab} {n}" for lab, n in contained.items()))
+    for kind in ("NONE in one quadrant", "other"):
+        n = sum(v for (k, _), v in changes.items() if k == kind)
+        print(f"pairs the default changed against the argmax, {kind}: {n} (argmax right "
+              f"{changes[kind, 'argmax right']}, decoded right {changes[kind, 'decoded right']}, "
+              f"both wrong {changes[kind, 'both wrong']})")
     best = max(meets.values())
     print(f"default {default}: meets the guarantee in {meets.get(default, 0)} conditions; the best budget here: {best}")
     return 0 if meets.get(default, 0) >= best else 1
