@@ -154,19 +154,25 @@ def seven_objects(seeds) -> None:
           f"{oks}/{7 * len(walls)} steps ok; load average {load:.1f} -> {os.getloadavg()[0]:.1f}", flush=True)
 
 
+def _five_cans(cat, prof, rng, **spot) -> list | None:
+    """Five soda cans (red and blue in turn) at free random spots, or ``None`` if they did not fit."""
+    objs: list = []
+    for i in range(5):
+        item = cat["soda-can-red" if i % 2 == 0 else "soda-can-blue"]
+        c = _spot(instance(item, f"can{i + 1}", x=0.0, y=0.0), objs, prof, rng, **spot)
+        if c is None:
+            return None
+        objs.append(c)
+    return objs
+
+
 def demo_scene(seed: int):
     prof = robot_profile("panda", DESK)
     cat = {o.id: o for o in load_catalogue()}
     rng = np.random.default_rng(10_000 + seed)
     for _ in range(50):
-        objs = []
-        for i in range(5):
-            item = cat["soda-can-red" if i % 2 == 0 else "soda-can-blue"]
-            c = _spot(instance(item, f"can{i + 1}", x=0.0, y=0.0), objs, prof, rng, xlim=(0.05, 0.75))
-            if c is None:
-                break
-            objs.append(c)
-        if len(objs) < 5:
+        objs = _five_cans(cat, prof, rng, xlim=(0.05, 0.75))
+        if objs is None:
             continue
         cur = annotate(Scene(scene="soda-cans", desk=DESK, objects=tuple(objs)))
         goal = annotate(cur.with_objects(o.moved(x, y) for o, (x, y) in zip(cur.objects, DEMO_SPOTS)))
@@ -183,15 +189,9 @@ def pair_scene(seed: int):
     cat = {o.id: o for o in load_catalogue()}
     rng = np.random.default_rng(20_000 + seed)
     for _ in range(50):
-        objs: list = []
-        for i in range(5):
-            c = _spot(instance(cat["soda-can-red" if i % 2 == 0 else "soda-can-blue"], f"can{i + 1}", x=0.0, y=0.0),
-                      objs, prof, rng)
-            if c is None:
-                break
-            objs.append(c)
+        objs = _five_cans(cat, prof, rng)
         goal: list = []
-        for o in objs if len(objs) == 5 else ():
+        for o in objs or ():
             g = _spot(o, goal, prof, rng)
             if g is None:
                 break
@@ -206,23 +206,23 @@ def pair_scene(seed: int):
     return None
 
 
-def run_pair(seed: int):
-    plan = pair_scene(seed)
-    if plan is None:
-        return None
-    t = time.perf_counter()
-    r = simulate_plan(plan, robot=plan.robot)
-    return [s.to_dict() for s in r.step_outcomes], max(r.errors.values()), r.ok, time.perf_counter() - t
-
-
-def run_demo(seed: int):
-    plan = demo_scene(seed)
+def _execute(plan):
+    """(step outcomes, worst final error, all ok, wall seconds, relations match) of one simulated plan."""
     if plan is None:
         return None
     t = time.perf_counter()
     r = simulate_plan(plan, robot=plan.robot)
     return ([s.to_dict() for s in r.step_outcomes], max(r.errors.values()), r.ok, time.perf_counter() - t,
             r.relations_match)
+
+
+def run_pair(seed: int):
+    out = _execute(pair_scene(seed))
+    return None if out is None else out[:4]
+
+
+def run_demo(seed: int):
+    return _execute(demo_scene(seed))
 
 
 def pct(xs, q):
