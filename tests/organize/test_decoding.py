@@ -187,31 +187,28 @@ def _brute_force_support(probs: RelationProbs, scene: Scene, method: str, budget
     option of every pair."""
     ids = scene.ids
     objects = {o.id: o for o in scene.objects}
-    if method == "joint":  # expected correct groundings: the metric's pair (i, j) plus the converse tie-break
-        lq, ld, back = probs.quad, probs.dir, _decode_module.CONVERSE_TIE * probs.dir
-    else:
-        lq = np.log(np.maximum(probs.quad, _decode_module.PROB_FLOOR))
-        ld = back = np.log(np.maximum(probs.dir, _decode_module.PROB_FLOOR))
+    lq = np.log(np.maximum(probs.quad, _decode_module.PROB_FLOOR))
+    ld = np.log(np.maximum(probs.dir, _decode_module.PROB_FLOOR))
     options = list(_decode_module._DIR_OPTIONS) + [("IN", "NONE"), ("NONE", "IN"), ("NONE", "NONE")]
     pairs = [(0, 1), (0, 2), (1, 2)]
+
+    def objective(quads, choice, rel) -> float:
+        if method == "joint":
+            return joint_objective(probs, rel)
+        return float(sum(lq[i, quads[i] - 1] for i in range(3))
+                     + sum(ld[i, j, REL_INDEX[rab]] + ld[j, i, REL_INDEX[rba]] for (i, j), (rab, rba) in zip(pairs, choice)))
+
     best = -np.inf
     for quads in itertools.product((1, 2), repeat=3):
         if sum(probs.quad[i].max() - probs.quad[i, quads[i] - 1] for i in range(3)) > budget + 1e-12:
             continue
-        base = sum(lq[i, quads[i] - 1] for i in range(3))
         for choice in itertools.product(options, repeat=3):
             dirs = {}
-            s = base
             for (i, j), (rab, rba) in zip(pairs, choice):
                 dirs[(ids[i], ids[j])], dirs[(ids[j], ids[i])] = rab, rba
-                if method == "joint" and (rab, rba) == ("NONE", "IN"):  # containment: P(j, i, IN)
-                    s += (1 + _decode_module.CONVERSE_TIE) * probs.dir[j, i, REL_INDEX["IN"]]
-                else:
-                    s += ld[i, j, REL_INDEX[rab]] + back[j, i, REL_INDEX[rba]]
-            if s <= best + 1e-12:
-                continue
             rel = Relations(quad=dict(zip(ids, quads)), dir=dirs)
-            if not relation_problems(ids, rel, objects) and realisable(scene, rel):
+            s = objective(quads, choice, rel)
+            if s > best + 1e-12 and not relation_problems(ids, rel, objects) and realisable(scene, rel):
                 best = s
     return best
 

@@ -219,6 +219,7 @@ class _Scores:
         self.raw_rel = {(self.ids[i], self.ids[j]): RELATIONS[int(np.argmax(self.pd[i, j]))]
                         for i in range(k) for j in range(k) if i != j}
         objects = {o.id: o for o in scene.objects}
+        by_in = objective == "expected"  # "b IN a" scored by P(b, a, IN) (below)
         self.options: dict[tuple[str, str], list[tuple[tuple[str, str], float]]] = {}
         for i in range(k):
             for j in range(i + 1, k):
@@ -229,16 +230,15 @@ class _Scores:
                 if can_contain(objects[b], objects[a]):
                     opts.append(_IN_BA)
                 opts.append(_NONE)
-                self.options[(a, b)] = [(o, float(fwd[i, j, REL_INDEX[o[0]]] + back[j, i, REL_INDEX[o[1]]]))
+                # "b IN a" reads NONE for (a, b), the direction the metric counts, and P(a, b, NONE) is
+                # mostly the chance that a and b are in different quadrants: scored that way, any pair
+                # forced into one quadrant went into a container the model never predicted
+                # (`bench_slack.py --data study`: 950 objects put IN something on 720 test desks holding
+                # 24 IN relations).  So the expected score rates containment by the model's P(IN).
+                self.options[(a, b)] = [(o, (1.0 + CONVERSE_TIE) * float(self.pd[j, i, REL_INDEX["IN"]])
+                                         if o == _IN_BA and by_in else
+                                         float(fwd[i, j, REL_INDEX[o[0]]] + back[j, i, REL_INDEX[o[1]]]))
                                         for o in opts]
-                if objective == "expected" and _IN_BA in opts:
-                    # "b IN a" reads NONE for (a, b), the direction the metric counts, and P(a, b, NONE)
-                    # is mostly the chance that a and b are in different quadrants: scored that way, any
-                    # pair forced into one quadrant went into a container the model never predicted
-                    # (`bench_slack.py --data study`: 950 objects put IN something on 720 test desks
-                    # holding 24 IN relations).  Containment is scored by the model's probability of IN.
-                    pin = (1.0 + CONVERSE_TIE) * float(self.pd[j, i, REL_INDEX["IN"]])
-                    self.options[(a, b)] = [(o, pin if o == _IN_BA else v) for o, v in self.options[(a, b)]]
 
     def log_prob(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]]) -> float:
         """The summed (floored) log-probability of a scene, both directions of each pair."""
