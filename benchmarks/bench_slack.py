@@ -19,11 +19,14 @@ default.  ``--data study,seat`` limits the data sets.  About 10 minutes on two b
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import time
 from collections import Counter
 from pathlib import Path
+
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -35,6 +38,7 @@ from deskorg.models.registry import make_model  # noqa: E402
 from deskorg.organize.decoding import QUAD_SLACK, argmax_relations, decode  # noqa: E402
 
 SLACKS = (0.0, 0.02, 0.05, 0.1, math.inf)
+LABELS = ["study"] + [f"joint {s:g}" for s in SLACKS]  # the decoders compared, in print order
 TOL_ACC, TOL_QUAD = 0.005, 0.01
 FOLDS, PEOPLE = 3, 3
 
@@ -48,15 +52,13 @@ def groups(scenes, protocol):
 
 def folds(n: int):
     """Contiguous folds of a seeded permutation (the same split for every decoder)."""
-    import numpy as np
     order = np.random.default_rng(0).permutation(n)
     return [(np.setdiff1d(order, part), part) for part in np.array_split(order, FOLDS)]
 
 
 def condition(scenes, protocol, model, mods):
     """{decoder label: Tally} and the independent Tally, every decoder on the same probabilities."""
-    labels = ["study"] + [f"joint {s:g}" for s in SLACKS]
-    preds = {lab: [] for lab in labels}
+    preds = {lab: [] for lab in LABELS}
     ind, truth = [], []
     for g in groups(scenes, protocol):
         for train, test in folds(len(g)):
@@ -101,7 +103,6 @@ def _count_in(relations) -> int:
 
 
 def main() -> int:
-    import argparse
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", default=",".join(("study",) + POPULATIONS),
                     help="data sets, comma-separated: study, " + ", ".join(POPULATIONS))
@@ -110,11 +111,10 @@ def main() -> int:
     if unknown:
         ap.error(f"unknown data set(s) {', '.join(sorted(unknown))}; expected study, {', '.join(POPULATIONS)}")
     data = {n: load_study() if n == "study" else foreign_people(n, people=PEOPLE) for n in names}
-    labels = ["study"] + [f"joint {s:g}" for s in SLACKS]
     default = f"joint {QUAD_SLACK:g}"
     print(f"combined/quadrant accuracy; {FOLDS} folds, {PEOPLE} people; the default budget is {QUAD_SLACK:g}")
     print(f"{'data':>8} {'protocol':>11} {'model':>6} {'mods':>4} | {'independent':>11} | "
-          + " | ".join(f"{lab:>11}" for lab in labels))
+          + " | ".join(f"{lab:>11}" for lab in LABELS))
     rows = []
     contained: dict[str, int] = {}  # objects put IN a container, per decoder and in the truth
     changes: Counter = Counter()  # what the default changed against the argmax
@@ -129,12 +129,12 @@ def main() -> int:
                     for lab, n in ins.items():
                         contained[lab] = contained.get(lab, 0) + n
                     print(f"{name:>8} {protocol:>11} {model:>6} {mods:>4} | {ind.accuracy:.3f}/{ind.quad_accuracy:.3f} | "
-                          + " | ".join(f"{got[lab].accuracy:.3f}/{got[lab].quad_accuracy:.3f}" for lab in labels),
+                          + " | ".join(f"{got[lab].accuracy:.3f}/{got[lab].quad_accuracy:.3f}" for lab in LABELS),
                           flush=True)
     print(f"\n({time.perf_counter() - t0:.0f} s)")
     print(f"{'decoder':>11} | {'meet':>9} | {'mean diff':>9} {'quad diff':>9} {'worst':>6}  (points vs independent)")
     meets = {}
-    for lab in labels:
+    for lab in LABELS:
         d = [100 * (g[lab].accuracy - i.accuracy) for g, i in rows]
         dq = [100 * (g[lab].quad_accuracy - i.quad_accuracy) for g, i in rows]
         meets[lab] = sum(a >= -100 * TOL_ACC - 1e-9 and q >= -100 * TOL_QUAD - 1e-9 for a, q in zip(d, dq))
