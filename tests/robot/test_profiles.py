@@ -140,12 +140,16 @@ def test_buffer_spots_are_reachable_with_finger_room():
     assert PANDA.min_reach <= math.hypot(s.place.x - arm.base.x, s.place.y - arm.base.y) <= PANDA.reach
 
 
-def test_cli_plan_robot_refuses_with_a_clear_message(tmp_path):
-    cur = Scene(scene="s", desk=DESK, objects=(item("notebook", "nb", 0.1, 0.0),))
-    goal = cur.with_objects([cur.objects[0].moved(-0.1, 0.1)])
+def _one_move(tmp_path, name: str, oid: str):
+    """Write a one-object current desk and its goal (the object moved) to tmp_path; the plan's path."""
+    cur = Scene(scene="s", desk=DESK, objects=(item(name, oid, 0.1, 0.0),))
     write_scenes(tmp_path / "cur.jsonl", [cur])
-    write_scenes(tmp_path / "goal.jsonl", [goal])
-    out = tmp_path / "plan.json"
+    write_scenes(tmp_path / "goal.jsonl", [cur.with_objects([cur.objects[0].moved(-0.1, 0.1)])])
+    return tmp_path / "plan.json"
+
+
+def test_cli_plan_robot_refuses_with_a_clear_message(tmp_path):
+    out = _one_move(tmp_path, "notebook", "nb")
     r = CliRunner().invoke(main, ["plan", "--current", str(tmp_path / "cur.jsonl"), "--goal",
                                   str(tmp_path / "goal.jsonl"), "--robot", "panda", "-o", str(out)])
     assert r.exit_code == 2, r.output
@@ -159,11 +163,7 @@ def test_cli_plan_robot_refuses_with_a_clear_message(tmp_path):
 def test_cli_desk_pose_places_the_arm_and_the_file_is_in_its_base_frame(tmp_path):
     import json
 
-    cur = Scene(scene="s", desk=DESK, objects=(item("soda-can-red", "can", 0.1, 0.0),))
-    goal = cur.with_objects([cur.objects[0].moved(-0.1, 0.1)])
-    write_scenes(tmp_path / "cur.jsonl", [cur])
-    write_scenes(tmp_path / "goal.jsonl", [goal])
-    out = tmp_path / "plan.json"
+    out = _one_move(tmp_path, "soda-can-red", "can")
     # the desk's centre 0.55 m in front of the base (+x), the desk's +y along the base's +x
     r = CliRunner().invoke(main, ["plan", "--current", str(tmp_path / "cur.jsonl"), "--goal",
                                   str(tmp_path / "goal.jsonl"), "--robot", "panda", "--desk-pose",
