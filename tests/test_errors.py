@@ -33,6 +33,8 @@ KNOWN = {
     "ImageError": (ValueError, "deskorg.perceive"),
     "InvalidParameterError": (ValueError, "deskorg.models.base"),
     "UnsupportedConditionError": (ValueError, "deskorg.errors"),
+    "MissingExtraError": (ImportError, "deskorg.errors"),
+    "SafetensorsError": (ValueError, "deskorg.semantic.safetensors"),
 }
 
 

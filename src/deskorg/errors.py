@@ -20,7 +20,9 @@ still works::
     │   ├── DetectionError                    detections that are not valid COCO results; .problems
     │   └── ImageError                        a photo that cannot be read
     ├── InvalidParameterError (ValueError)    a model hyper-parameter with a bad value (names it)
-    └── UnsupportedConditionError (ValueError) a model cannot handle an experiment condition
+    ├── UnsupportedConditionError (ValueError) a model cannot handle an experiment condition
+    ├── SafetensorsError (ValueError)         a weights file that is not valid safetensors (names the file)
+    └── MissingExtraError (ImportError)       an optional dependency is not installed; .extra names what to install
 
 This module imports nothing from deskorg, so every layer can use it.  The
 classes are re-exported from the modules that raise them
@@ -32,6 +34,22 @@ from __future__ import annotations
 
 class DeskorgError(Exception):
     """The base of every error deskorg raises on purpose (bad input, impossible requests)."""
+
+
+class SafetensorsError(DeskorgError, ValueError):
+    """A weights file that is not a valid safetensors file; the message names the file and the problem."""
+
+
+class MissingExtraError(DeskorgError, ImportError):
+    """A feature needs an optional dependency that is not installed; ``extra`` names the extra to install.
+
+    The message reads ``FEATURE needs the EXTRA extra (MODULE is not installed): pip install 'deskorg[EXTRA]'``.
+    """
+
+    def __init__(self, feature: str, extra: str, module: str | None = None):
+        self.feature, self.extra, self.module = feature, extra, module
+        missing = f" ({module} is not installed)" if module else ""
+        super().__init__(f"{feature} needs the {extra} extra{missing}: pip install 'deskorg[{extra}]'", name=module)
 
 
 class SceneFileError(DeskorgError, ValueError):
@@ -121,4 +139,5 @@ class UnsupportedConditionError(DeskorgError, ValueError):
 
 __all__ = ["DeskorgError", "SceneFileError", "PlanError", "LayoutError", "PlacementError", "PlacementRejected",
            "DatabaseError", "DatabaseBusy", "Locked", "WeakTokenError", "MLNParseError", "PerceptionError",
-           "CornerError", "DetectionError", "ImageError", "InvalidParameterError", "UnsupportedConditionError"]
+           "CornerError", "DetectionError", "ImageError", "InvalidParameterError", "UnsupportedConditionError",
+           "MissingExtraError", "SafetensorsError"]

@@ -1,0 +1,83 @@
+"""An on-disk cache of text embeddings, keyed by the text and the hash of the weights that encoded it.
+
+Each embedding is one ``.npy`` file (numpy's plain array format, read with ``allow_pickle=False``) named by
+the SHA-256 of the text, under a directory named by the encoder and its weights' hash, so other weights never
+see these vectors.  Files are written to a temporary name and renamed, so a crash or a concurrent writer
+never leaves a half-written entry; an unreadable entry counts as a miss and is rewritten.
+
+The default directory is ``$DESKORG_CACHE_DIR``, else ``$XDG_CACHE_HOME/deskorg``, else ``~/.cache/deskorg``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["EmbeddingCache", "default_cache_dir"]
+
+CACHE_ENV = "DESKORG_CACHE_DIR"
+
+
+def default_cache_dir() -> Path:
+    """``$DESKORG_CACHE_DIR``, else ``$XDG_CACHE_HOME/deskorg``, else ``~/.cache/deskorg``."""
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "deskorg"
+
+
+class EmbeddingCache:
+    """Embeddings on disk under ``directory/embeddings/<encoder>-<hash[:16]>/``, and in memory once read."""
+
+    def __init__(self, directory: str | os.PathLike | None = None, *, weights_hash: str, encoder: str):
+        root = Path(directory) if directory is not None else default_cache_dir()
+        self.directory = root / "embeddings" / f"{encoder}-{weights_hash[:16]}"
+        self.weights_hash = weights_hash
+        self._memory: dict[str, np.ndarray] = {}
+
+    def _path(self, text: str) -> Path:
+        key = hashlib.sha256(text.encode("utf-8")).hexdigest()
+        return self.directory / key[:2] / f"{key}.npy"
+
+    def get_many(self, texts: Iterable[str]) -> dict[str, np.ndarray]:
+        """The cached embedding of each text that has one (texts without one are left out)."""
+        found = {}
+        for t in texts:
+            v = self._memory.get(t)
+            if v is None:
+                try:
+                    v = np.load(self._path(t), allow_pickle=False)
+                except (OSError, ValueError, EOFError):
+                    continue
+                if v.ndim != 1 or v.dtype != np.float32:
+                    continue
+                self._memory[t] = v
+            found[t] = v
+        return found
+
+    def put_many(self, vectors: Mapping[str, np.ndarray]) -> None:
+        """Store each text's embedding (atomically: a temporary file in the same directory, then a rename).
+
+        A cache that cannot be written (read-only home, full disk) only costs speed: the vectors stay in memory.
+        """
+        for t, v in vectors.items():
+            v = np.asarray(v, dtype=np.float32)
+            self._memory[t] = v
+            path = self._path(t)
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".npy")
+                try:
+                    with os.fdopen(fd, "wb") as f:
+                        np.save(f, v, allow_pickle=False)
+                    os.replace(tmp, path)
+                except BaseException:
+                    Path(tmp).unlink(missing_ok=True)
+                    raise
+            except OSError:
+                continue

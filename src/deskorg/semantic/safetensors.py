@@ -1,0 +1,63 @@
+"""Read a ``.safetensors`` file into numpy arrays (the format is a JSON header, then raw little-endian tensors).
+
+No code runs from the file: the header is JSON and each tensor is a byte range reinterpreted as an array,
+so a weights file cannot execute anything (unlike a pickle).
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+from pathlib import Path
+
+import numpy as np
+
+from deskorg.errors import SafetensorsError
+
+__all__ = ["SafetensorsError", "read_safetensors"]
+
+_DTYPES = {"F64": "<f8", "F32": "<f4", "F16": "<f2", "I64": "<i8", "I32": "<i4", "I16": "<i2", "I8": "i1",
+           "U8": "u1", "BOOL": "?"}
+
+
+def read_safetensors(path: str | Path, *, names: set[str] | None = None) -> dict[str, np.ndarray]:
+    """Every tensor in ``path`` (or only those in ``names``) as a read-only array memory-mapped from the file.
+
+    BF16 tensors are widened to float32.  Raises :class:`SafetensorsError` for a truncated file, a bad
+    header or a tensor whose byte range does not match its shape and dtype.
+    """
+    path = Path(path)
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        head = f.read(8)
+        if len(head) < 8:
+            raise SafetensorsError(f"{path}: not a safetensors file (shorter than its 8-byte header length)")
+        (n,) = struct.unpack("<Q", head)
+        if n > size - 8:
+            raise SafetensorsError(f"{path}: header length {n} is longer than the file ({size} bytes)")
+        try:
+            header = json.loads(f.read(n))
+        except (UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise SafetensorsError(f"{path}: the header is not JSON ({e})") from None
+    if not isinstance(header, dict):
+        raise SafetensorsError(f"{path}: the header is not a JSON object")
+    data = np.memmap(path, dtype=np.uint8, mode="r", offset=8 + n)
+    out = {}
+    for name, info in header.items():
+        if name == "__metadata__" or (names is not None and name not in names):
+            continue
+        try:
+            dtype, shape, (start, end) = info["dtype"], [int(s) for s in info["shape"]], info["data_offsets"]
+        except (KeyError, TypeError, ValueError):
+            raise SafetensorsError(f"{path}: tensor {name!r}: expected dtype, shape and data_offsets") from None
+        if dtype == "BF16":
+            raw = np.frombuffer(data[start:end], dtype="<u2")
+            arr = (raw.astype(np.uint32) << 16).view(np.float32)
+        elif dtype in _DTYPES:
+            arr = np.frombuffer(data[start:end], dtype=_DTYPES[dtype])
+        else:
+            raise SafetensorsError(f"{path}: tensor {name!r}: unsupported dtype {dtype}")
+        if not 0 <= start <= end <= data.size or arr.size != int(np.prod(shape)):
+            raise SafetensorsError(f"{path}: tensor {name!r}: bytes {start}..{end} do not hold {dtype} {shape}")
+        out[name] = arr.reshape(shape)
+    return out
