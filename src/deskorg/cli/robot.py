@@ -111,8 +111,9 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
     """Execute PLAN.json in a MuJoCo physics scene and report where every object ended up.
 
     The plan is validated whole first; a bad plan is refused before anything is simulated.
-    Exit status 1 when an object ends more than 2 cm from its goal, the goal relations do not hold, or
-    (with an arm) a step's outcome is not ok.
+    Exit status 1 when an object does not end where the goal wants it in 3-D (within 2 cm in the plane,
+    upright, on the desk or IN what the goal puts it in), the goal relations do not hold (or the goal is
+    contradictory, or does not name every object of the desk), or (with an arm) a step's outcome is not ok.
 
     \b
     deskorg simulate-robot plan.json --frames frames/ --report report.json
@@ -169,8 +170,14 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
         info(f"  step {st['step']:>2} {st['object']:>12} ({st['arm'] or '-'}): {st['outcome']}{extra}"
              + (f" ({st['detail']})" if st["detail"] else ""))
     for o in report["objects"]:
-        info(f"  {o['id']:>12}: error {o['error_m'] * 1000:.2f} mm, tilt {o['tilt_deg']:.1f} deg")
+        info(f"  {o['id']:>12}: error {o['error_m'] * 1000:.2f} mm, tilt {o['tilt_deg']:.1f} deg"
+             + (f"; {'; '.join(o['problems'])}" if o["problems"] else ""))
     rel = "match" if report["relations_match"] else "DO NOT match: " + "; ".join(report["mismatches"][:5])
+    if report["goal_missing"]:
+        # a partial goal is not a desk: its relations say nothing of the objects it leaves out
+        rel = (f"not judged: the goal names {len(report['objects']) - len(report['goal_missing'])} of "
+               f"{len(report['objects'])} objects ({', '.join(report['goal_missing'])} left where they were); "
+               + ("over the whole desk they " + rel if report["relations_match"] else rel))
     info(f"max error {report['max_error_m'] * 1000:.2f} mm (limit {report['error_limit_m'] * 1000:g} mm); "
          f"goal relations {rel}")
     if not result.ok:

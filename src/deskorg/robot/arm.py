@@ -10,11 +10,19 @@ bodies with their real shapes (:func:`deskorg.robot.profiles.primitive`: rotated
 boxes, upright or lying cylinders, thin-walled cups for containers) and are held
 only by finger contact and friction: no weld, no mocap object.
 
-Per step the outcome is one of ``ok``, ``unreachable`` (no arm reaches, or IK
-misses a waypoint by > 1 mm), ``too_wide``/``too_flat``/``too_heavy`` (the gripper
-cannot hold it; not attempted), ``missed`` (the fingers closed on nothing),
-``dropped`` (lost on the way), ``slipped`` (moved > 5 mm in the hand, or set down
-> 2 cm off), ``knocked`` (a neighbour moved > 5 mm).
+Per step the outcome is the first of these that applies (:data:`OUTCOMES`; every one that applies is listed
+in :attr:`StepOutcome.problems` and explained in its ``detail``):
+
+* not attempted: ``too_wide``/``too_flat``/``too_heavy`` (the gripper cannot hold it), ``unreachable`` (no arm
+  reaches both ends, or IK misses a waypoint by > 1 mm);
+* the object: ``missed`` (the fingers closed on nothing), ``dropped`` (lost on the way), ``slipped`` (moved
+  > 5 mm in the hand over the carry), and the 3-D verdict on the set-down (:mod:`deskorg.robot.judge`):
+  ``misplaced`` (> 2 cm off its place in the plane), ``not_contained`` (not inside the cup it goes IN, or not
+  resting on the object it goes IN), ``unsupported`` (its bottom off the desk top), ``tilted`` (> 20 deg);
+* its neighbours, watched every control tick over the whole move: ``knocked`` (one was displaced > 5 mm at any
+  moment), ``touched`` (the hand or the carried object touched one, which moved less).
+
+Only ``ok`` is a success.
 
 mujoco and mink are imported only inside functions here.
 """
@@ -31,7 +39,10 @@ from typing import Callable
 
 import numpy as np
 
+from ..core.annotation import is_in
 from ..core.geometry import centre
+from .judge import Body, Solid, rest_problems
+from .mjutil import import_mujoco
 from .planner import Plan
 from .profiles import Arm, RobotProfile, arm_for, grasp_for, grasp_problem, height, mass, primitive
 
@@ -57,6 +68,13 @@ IK_LIMIT = 0.001
 STRAY_LIMIT = 0.01
 STRAY_LEVER = 0.15
 KNOCK_LIMIT = 0.005
+#: a step's outcomes, the first that applies naming it
+OUTCOMES = ("too_wide", "too_flat", "too_heavy", "unreachable", "missed", "dropped", "slipped", "misplaced",
+            "not_contained", "unsupported", "tilted", "knocked", "touched", "ok")
+#: control ticks the desk settles after a step's retreat, before the step is judged
+STEP_SETTLE = 20
+#: a cup's wall and base thickness (m)
+CUP_WALL = 0.004
 SLIP_LIMIT = 0.005
 PLACE_LIMIT = 0.02
 HOME = (0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785)
@@ -118,7 +136,7 @@ def _object_geoms(body, o, friction: float, mujoco, hollow_ok: bool) -> None:
     if p.type == "cylinder" and p.axis == "z" and p.hollow and hollow_ok:
         # a cup: a base and a ring of wall panels
         h, r = p.dimensions
-        wall, n = 0.004, 16
+        wall, n = CUP_WALL, 16
         body.add_geom(type=G.mjGEOM_CYLINDER, size=[r, wall / 2, 0], pos=[0, 0, -h / 2 + wall / 2],
                       mass=m * 0.3, friction=fr, rgba=rgba, condim=4)
         half = r * math.tan(math.pi / n) + 0.001
@@ -155,6 +173,12 @@ class StepOutcome:
     detail: str = ""
     #: how far the simulated tool was from the grasp pose when the fingers closed (servo lag, contacts)
     tracking_m: float | None = None
+    #: every outcome class that applies, first the one named by ``outcome`` (empty when ok)
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return self.outcome == "ok"
 
     def to_dict(self) -> dict:
         return {"step": self.step, "object": self.object, "arm": self.arm, "outcome": self.outcome,
@@ -162,7 +186,8 @@ class StepOutcome:
                 "error_m": None if self.error_m is None else round(self.error_m, 6),
                 "knocked": {k: round(v, 6) for k, v in self.moved_neighbours.items()},
                 "ik_error_m": round(self.ik_error_m, 6), "detail": self.detail,
-                "tracking_m": None if self.tracking_m is None else round(self.tracking_m, 6)}
+                "tracking_m": None if self.tracking_m is None else round(self.tracking_m, 6),
+                "problems": list(self.problems)}
 
 
 class ArmIK:
@@ -320,7 +345,8 @@ def tool_target(mink, x: float, y: float, z: float, closing_yaw: float):
 
 @dataclass
 class ArmRun:
-    """The arm simulation's raw result: final object poses, tilts, per-step outcomes, timings."""
+    """The arm simulation's raw result: final object poses, tilts, per-step outcomes, timings, and each object's
+    :class:`~deskorg.robot.judge.Body` at the end (for the 3-D verdict)."""
 
     final: dict[str, tuple[float, float, float]]
     tilt_deg: dict[str, float]
@@ -328,31 +354,52 @@ class ArmRun:
     sim_time: float
     wall_time: float
     ik_ms: list[float]
+    bodies: dict = field(default_factory=dict, repr=False)
 
 
-def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None = None,
-            masses: dict[str, float] | None = None, pick_noise: float = 0.0, random_state: int | None = 0,
-            on_step: Callable[[int, int], None] | None = None, frames=None) -> ArmRun:
-    """Execute ``plan`` with ``robot``'s arms (see the module docstring).
+def solid_for(o, hollow: bool) -> Solid:
+    """The :class:`~deskorg.robot.judge.Solid` that :func:`_object_geoms` builds for ``o`` (``hollow``: it was
+    built as a cup)."""
+    p = primitive(o)
+    if p.type == "cylinder" and p.axis == "z":
+        h, r = p.dimensions
+        return Solid("cylinder", (r, h / 2), 2, hollow, CUP_WALL if hollow else 0.0)
+    if p.type == "cylinder":
+        length, r = p.dimensions
+        return Solid("cylinder", (r, length / 2), 0)
+    lx, ly, lz = p.dimensions
+    return Solid("box", (lx / 2, ly / 2, lz / 2))
 
-    ``friction`` / ``masses`` override per-object values (trials draw them); ``pick_noise`` (m) offsets every
-    grasp by a Gaussian of that standard deviation per axis in the plane, drawn from ``random_state``.
-    ``frames``, when given, is called as ``frames(mujoco, model, data)`` once and then ``tick()`` per physics step.
-    """
-    from .sim import import_mujoco
 
-    mujoco = import_mujoco()
-    try:
-        import mink
-    except ImportError as e:  # pragma: no cover - depends on the install
-        raise RuntimeError("--robot panda needs mink: pip install 'deskorg[robot]'") from e
-    rng = np.random.default_rng(random_state)
-    friction = friction or {}
-    masses = masses or {}
-    desk = plan.current.desk
+@dataclass
+class World:
+    """The MuJoCo model of a plan's desk, objects and arms, with the ids the controller needs."""
+
+    mujoco: object
+    model: object
+    data: object
+    bid: dict[str, int]
+    solids: dict[str, Solid]
+    qadr: dict[str, list[int]]
+    fadr: dict[str, list[int]]
+    act: dict[str, list[int]]
+    fact: dict[str, list[int]]
+    site: dict[str, int]
+
+    def body(self, oid: str) -> Body:
+        b = self.bid[oid]
+        return Body(self.solids[oid], self.data.xpos[b].copy(), self.data.xmat[b].reshape(3, 3).copy())
+
+
+def build_world(mujoco, plan: Plan, robot: RobotProfile, friction: dict[str, float],
+                masses: dict[str, float]) -> World:
+    """The desk slab, every object of ``plan.current`` as a free body at rest, and ``robot``'s arms at their mounts
+    (gravity-compensated, finger pads stiffened, the squeeze force-limited)."""
     from .planner import resting_heights
 
+    desk = plan.current.desk
     z0 = resting_heights(plan.current)
+    # a container with something resting IN it at the start is built solid: the planner rests that on its top
     inside_at_start = {o.id for o in plan.current.objects for b in plan.current.objects
                        if b.id != o.id and z0[b.id] > z0[o.id] + 1e-6 and
                        math.dist(centre(b), centre(o)) < max(o.w or 0, o.d or 0) / 2}
@@ -367,12 +414,15 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
     w.add_geom(name="desk", type=G.mjGEOM_BOX, size=[desk.width / 2, desk.depth / 2, 0.015], pos=[0, 0, -0.015],
                rgba=[0.95, 0.91, 0.85, 1], friction=[1.0, 0.01, 0.0005])
     w.add_geom(type=G.mjGEOM_PLANE, size=[3, 3, 0.1], pos=[0, 0, -0.75], rgba=[0.8, 0.8, 0.8, 1])
+    solids = {}
     for o in plan.current.objects:
         p = primitive(o)
         b = w.add_body(name=f"obj:{o.id}", pos=[p.x, p.y, z0[o.id]], quat=_quat_wxyz(p.yaw))
         b.add_freejoint()
         o2 = o if o.id not in masses else _with_mass(o, masses[o.id])
-        _object_geoms(b, o2, friction.get(o.id, 1.0), mujoco, hollow_ok=o.id not in inside_at_start)
+        hollow_ok = o.id not in inside_at_start
+        _object_geoms(b, o2, friction.get(o.id, 1.0), mujoco, hollow_ok=hollow_ok)
+        solids[o.id] = solid_for(o, p.hollow and hollow_ok and p.type == "cylinder" and p.axis == "z")
     xml = panda_xml()
     for a in robot.arms:
         frame = w.add_frame(pos=[a.base.x, a.base.y, a.base.z], quat=_quat_wxyz(a.base.yaw))
@@ -398,61 +448,88 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
             ac.forcerange = [-robot.force, robot.force]
     model = spec.compile()
     data = mujoco.MjData(model)
-    sub = max(1, int(round(CTRL_DT / model.opt.timestep)))
-    bid = {o.id: model.body(f"obj:{o.id}").id for o in plan.current.objects}
-    iks = {a.name: ArmIK(mujoco, mink, a) for a in robot.arms}
-    qadr = {a.name: [model.joint(f"{a.name}/robot:panda0_joint{i}").qposadr[0] for i in range(1, 8)]
-            for a in robot.arms}
-    fadr = {a.name: [model.joint(f"{a.name}/robot:panda0_finger_joint{i}").qposadr[0] for i in (1, 2)]
-            for a in robot.arms}
-    act = {a.name: [model.actuator(f"{a.name}/panda0_joint{i}").id for i in range(1, 8)] for a in robot.arms}
-    fact = {a.name: [model.actuator(f"{a.name}/r_gripper_finger_joint").id,
-                     model.actuator(f"{a.name}/l_gripper_finger_joint").id] for a in robot.arms}
-    site = {a.name: model.site(f"{a.name}/{_TCP}").id for a in robot.arms}
-    # With several arms each waits parked over its own edge (the ready pose hovers over the middle of the desk,
-    # where the other arm works) until a step needs it.
-    parked = {a.name: len(robot.arms) > 1 for a in robot.arms}
-    for a in robot.arms:
-        q0 = iks[a.name].park if parked[a.name] else iks[a.name].ready
-        data.qpos[qadr[a.name]] = q0
-        data.ctrl[act[a.name]] = q0
-        q = iks[a.name].cfg.q.copy()
-        q[:7] = q0
-        iks[a.name].cfg.update(q)
-        data.ctrl[fact[a.name]] = 0.04
-    mujoco.mj_forward(model, data)
-    tick = frames(mujoco, model, data) if frames is not None else None
+    names = [a.name for a in robot.arms]
+    return World(
+        mujoco, model, data, {o.id: model.body(f"obj:{o.id}").id for o in plan.current.objects}, solids,
+        {a: [model.joint(f"{a}/robot:panda0_joint{i}").qposadr[0] for i in range(1, 8)] for a in names},
+        {a: [model.joint(f"{a}/robot:panda0_finger_joint{i}").qposadr[0] for i in (1, 2)] for a in names},
+        {a: [model.actuator(f"{a}/panda0_joint{i}").id for i in range(1, 8)] for a in names},
+        {a: [model.actuator(f"{a}/r_gripper_finger_joint").id, model.actuator(f"{a}/l_gripper_finger_joint").id]
+         for a in names},
+        {a: model.site(f"{a}/{_TCP}").id for a in names})
 
-    obj_of_body = {b: oid for oid, b in bid.items()}
-    is_arm = np.array(["/" in model.body(b).name for b in range(model.nbody)])
-    is_obj = np.zeros(model.nbody, dtype=bool)
-    is_obj[list(bid.values())] = True
-    hits: dict[str, str] = {}  # object -> the arm body that first touched it during this step
-    current: list[str] = [""]
 
-    def physics(n: int = 1) -> None:
-        for _ in range(n * sub):
-            mujoco.mj_step(model, data)
-            if tick is not None:
-                tick()
-        # which arm link touched an object other than the one being moved (once per control tick)
-        if data.ncon:
-            b = model.geom_bodyid[data.contact.geom[:data.ncon]]
+class ArmController:
+    """Drives a :class:`World`'s arms: physics ticks, straight tool moves (IK per control tick), joint-space
+    moves, the fingers.  While a step runs (:meth:`watch`) it records, every control tick, which neighbour the
+    arm or the carried object touched and how far each neighbour was ever displaced from where it stood."""
+
+    def __init__(self, world: World, iks: dict[str, "ArmIK"], mink, tick=None):
+        self.w, self.iks, self.mink, self.tick = world, iks, mink, tick
+        m = world.model
+        self.sub = max(1, int(round(CTRL_DT / m.opt.timestep)))
+        self.obj_of_body = {b: oid for oid, b in world.bid.items()}
+        self.is_arm = np.array(["/" in m.body(b).name for b in range(m.nbody)])
+        self.is_obj = np.zeros(m.nbody, dtype=bool)
+        self.is_obj[list(world.bid.values())] = True
+        self.parked = {a: len(iks) > 1 for a in iks}
+        self.hits: dict[str, str] = {}  # neighbour -> what touched it first during this step
+        self.moved: dict[str, float] = {}  # neighbour -> its largest displacement (m) during this step
+        self.current, self.allowed = "", set()
+        self._ids, self._bids, self._start = [], np.zeros(0, dtype=int), np.zeros((0, 3))
+        self._max = np.zeros(0)
+
+    def watch(self, oid: str, allowed=()) -> None:
+        """Start watching the neighbours of ``oid`` (the object this step moves); contacts between it and
+        ``allowed`` (what it stands on or goes IN) are not touches."""
+        self.current, self.allowed = oid, set(allowed)
+        self.hits.clear()
+        self._ids = [k for k in self.w.bid if k != oid]
+        self._bids = np.array([self.w.bid[k] for k in self._ids], dtype=int)
+        self._start = self.w.data.xpos[self._bids].copy()
+        self._max = np.zeros(len(self._ids))
+
+    @property
+    def displaced(self) -> dict[str, float]:
+        """Each neighbour's largest displacement (m) since :meth:`watch`, over the whole move."""
+        return {k: float(v) for k, v in zip(self._ids, self._max)}
+
+    def physics(self, n: int = 1) -> None:
+        """``n`` control ticks of physics (frames taken as they fall due), then the contact and displacement
+        bookkeeping of the tick."""
+        mujoco, m, d = self.w.mujoco, self.w.model, self.w.data
+        for _ in range(n * self.sub):
+            mujoco.mj_step(m, d)
+            if self.tick is not None:
+                self.tick()
+        if len(self._bids):
+            self._max = np.maximum(self._max, np.linalg.norm(d.xpos[self._bids] - self._start, axis=1))
+        if d.ncon:
+            b = m.geom_bodyid[d.contact.geom[:d.ncon]]
+            held = self.w.bid.get(self.current, -1)
             for ob, other in ((b[:, 0], b[:, 1]), (b[:, 1], b[:, 0])):
-                for k in np.flatnonzero(is_obj[ob] & is_arm[other]):
-                    oid = obj_of_body[int(ob[k])]
-                    if oid != current[0]:
-                        hits.setdefault(oid, model.body(int(other[k])).name)
+                for k in np.flatnonzero(self.is_obj[ob] & (self.is_arm[other] | (other == held))):
+                    oid = self.obj_of_body[int(ob[k])]
+                    if oid != self.current and (int(other[k]) != held or oid not in self.allowed):
+                        self.hits.setdefault(oid, m.body(int(other[k])).name)
 
-    def tcp(arm: str) -> np.ndarray:
-        return data.site_xpos[site[arm]].copy()
+    def tcp(self, arm: str) -> np.ndarray:
+        return self.w.data.site_xpos[self.w.site[arm]].copy()
 
-    def go(arm: str, p, yaw: float, speed: float, settle: bool = True, planned: DryRun | None = None) -> float:
+    def where(self, oid: str) -> np.ndarray:
+        return self.w.data.xpos[self.w.bid[oid]].copy()
+
+    def in_hand(self, arm: str, oid: str) -> np.ndarray:
+        """The object's centre in the tool frame (so that turning the wrist is not counted as slip)."""
+        rot = self.w.data.site_xmat[self.w.site[arm]].reshape(3, 3)
+        return rot.T @ (self.where(oid) - self.tcp(arm))
+
+    def go(self, arm: str, p, yaw: float, speed: float, settle: bool = True, planned: "DryRun | None" = None) -> float:
         """Move the TCP in a straight line to p; returns the IK error at p (kinematic copy).  ``planned``: the
         dry run of this very move (its first move is played back, then dropped from it), else IK solves live."""
-        ik = iks[arm]
-        target = tool_target(mink, *p, yaw)
-        last = np.array(data.ctrl[act[arm]])
+        ik, d, act = self.iks[arm], self.w.data, self.w.act[arm]
+        target = tool_target(self.mink, *p, yaw)
+        last = np.array(d.ctrl[act])
         if planned is not None:
             qs, ik_error, end = planned.joints.pop(0), planned.errors.pop(0), planned.ends.pop(0)
             ik.cfg.update(end)
@@ -464,52 +541,75 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
             # than JOINT_SPEED, else the arm lags off the line (and lands a finger on the object)
             k = max(1, int(math.ceil(float(np.max(np.abs(q - last))) / (JOINT_SPEED * CTRL_DT))))
             for j in range(1, k + 1):
-                data.ctrl[act[arm]] = last + (q - last) * (j / k)
-                physics()
+                d.ctrl[act] = last + (q - last) * (j / k)
+                self.physics()
             last = q
         if settle:
             for _ in range(100):
-                if np.linalg.norm(tcp(arm) - np.asarray(p)) < REACHED:
+                if np.linalg.norm(self.tcp(arm) - np.asarray(p)) < REACHED:
                     break
-                physics()
+                self.physics()
         return ik.error(target) if ik_error is None else ik_error
 
-    def home(arm: str, park: bool = False) -> None:
+    def home(self, arm: str, park: bool = False) -> None:
         """Joint-space move of the arm (and its kinematic copy) to the ready posture (or the parking one), at
         JOINT_SPEED."""
-        ik = iks[arm]
-        q0, q1 = np.array(data.ctrl[act[arm]]), (ik.park if park else ik.ready)
+        ik, d, act = self.iks[arm], self.w.data, self.w.act[arm]
+        q0, q1 = np.array(d.ctrl[act]), (ik.park if park else ik.ready)
         k = max(1, int(math.ceil(float(np.max(np.abs(q1 - q0))) / (JOINT_SPEED * CTRL_DT))))
         for j in range(1, k + 1):
             u = j / k
-            data.ctrl[act[arm]] = q0 + (q1 - q0) * (u * u * (3 - 2 * u))
-            physics()
-        physics(int(0.2 / CTRL_DT))
+            d.ctrl[act] = q0 + (q1 - q0) * (u * u * (3 - 2 * u))
+            self.physics()
+        self.physics(int(0.2 / CTRL_DT))
         q = ik.cfg.q.copy()
         q[:7] = q1
         ik.cfg.update(q)
-        parked[arm] = park
+        self.parked[arm] = park
 
-    def fingers(arm: str, opening: float, seconds: float) -> None:
-        data.ctrl[fact[arm]] = opening / 2
-        physics(max(1, int(round(seconds / CTRL_DT))))
+    def fingers(self, arm: str, opening: float, seconds: float) -> None:
+        self.w.data.ctrl[self.w.fact[arm]] = opening / 2
+        self.physics(max(1, int(round(seconds / CTRL_DT))))
 
-    def where(oid: str) -> np.ndarray:
-        return data.xpos[bid[oid]].copy()
+    def gap(self, arm: str) -> float:
+        """How far apart the fingers are (m)."""
+        return float(sum(self.w.data.qpos[self.w.fadr[arm]]))
 
-    def in_hand(arm: str, oid: str) -> np.ndarray:
-        """The object's centre in the tool frame (so that turning the wrist is not counted as slip)."""
-        rot = data.site_xmat[site[arm]].reshape(3, 3)
-        return rot.T @ (where(oid) - tcp(arm))
+    def squeeze(self, arm: str, force: float) -> None:
+        """Limit the finger servos to ``force`` (N): the grasp action's force."""
+        self.w.model.actuator_forcerange[self.w.fact[arm]] = [-force, force]
 
-    outcomes: list[StepOutcome] = []
-    physics(int(0.2 / CTRL_DT))
-    tgt = {o.id: o for o in plan.goal.objects}
-    state = {o.id: o for o in plan.current.objects}
-    t_wall = time.perf_counter()
-    for n, s in enumerate(plan.steps, start=1):
-        o = state[s.object]
-        placed = tgt[s.object].moved(s.place.x, s.place.y) if s.kind == "goal" else o.moved(s.place.x, s.place.y)
+
+class StepExecutor:
+    """Executes one plan step with a :class:`ArmController` and judges it (:meth:`run`); keeps the planner's
+    view of the desk (where each object is meant to be) from step to step."""
+
+    def __init__(self, ctl: ArmController, plan: Plan, robot: RobotProfile, rng, pick_noise: float):
+        from .planner import goal_containers
+
+        self.ctl, self.plan, self.robot, self.rng, self.pick_noise = ctl, plan, robot, rng, pick_noise
+        self.tgt = {o.id: o for o in plan.goal.objects}
+        self.state = {o.id: o for o in plan.current.objects}
+        self.inside = goal_containers(plan.goal)
+
+    def support_of(self, oid: str, s) -> str | None:
+        """What the step's object should rest on at its place: the innermost goal container (goal moves), else
+        the desk (``None``)."""
+        if s.kind != "goal" or not self.inside.get(oid):
+            return None
+        return min(self.inside[oid], key=lambda c: primitive(self.tgt[c]).length * primitive(self.tgt[c]).width)
+
+    def run(self, n: int, s) -> StepOutcome:
+        """Execute step ``n`` (1-based) ``s`` and say what happened (see the module docstring)."""
+        o = self.state[s.object]
+        placed = self.tgt[s.object].moved(s.place.x, s.place.y) if s.kind == "goal" else o.moved(s.place.x, s.place.y)
+        try:
+            return self._run(n, s, o, placed)
+        finally:
+            self.state[s.object] = placed
+
+    def _run(self, n, s, o, placed) -> StepOutcome:
+        ctl, robot, mink = self.ctl, self.robot, self.ctl.mink
         g = grasp_for(o, robot)
         gp = grasp_for(placed, robot)
         zp = s.pick.z - height(o) / 2 + g.tcp_height
@@ -518,28 +618,26 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
         chosen = arm_for(robot, (s.pick.x, s.pick.y, zp), (s.place.x, s.place.y, zq))
         arm = None if chosen is None else chosen.name
         bad = grasp_problem(o, robot)
-        before = {k: where(k) for k in bid if k != s.object}
-        current[0] = s.object
-        hits.clear()
-        if arm is None or bad is not None:
-            out = "unreachable" if arm is None else bad.split(":")[0]
-            outcomes.append(StepOutcome(n, s.object, arm, out, detail=bad or "no arm reaches both ends"))
-            state[s.object] = placed
-            if on_step:
-                on_step(n, len(plan.steps))
-            continue
-        for other in robot.arms:
-            if other.name != arm and not parked[other.name]:
-                home(other.name, park=True)
-        parked[arm] = False
+        if bad is not None:  # what the hand cannot hold is its own outcome, reachable or not
+            return StepOutcome(n, s.object, arm, bad.split(":")[0], detail=bad)
+        if arm is None:
+            return StepOutcome(n, s.object, None, "unreachable", detail="no arm reaches both ends")
+        support = self.support_of(s.object, s)
+        # what it stands on now (or holds) and what it goes IN are not neighbours it may not touch
+        allowed = {k for k, v in self.state.items() if k != s.object and (is_in(o, v) or is_in(v, o))}
+        allowed |= set(self.inside.get(s.object, ())) if s.kind == "goal" else set()
+        ctl.watch(s.object, allowed)
+        for other in ctl.iks:
+            if other != arm and not ctl.parked[other]:
+                ctl.home(other, park=True)
+        ctl.parked[arm] = False
         # carry height: the object's bottom lifted by the plan's approach height above the higher end, plus
         # CARRY_MARGIN for what the plan does not model (servo lag, a swinging load, the arm's own links)
         travel = max(s.pick.z, s.place.z) - height(o) / 2 + s.approach + g.tcp_height + CARRY_MARGIN
-        dx, dy = rng.normal(0.0, pick_noise, 2) if pick_noise > 0 else (0.0, 0.0)
+        dx, dy = self.rng.normal(0.0, self.pick_noise, 2) if self.pick_noise > 0 else (0.0, 0.0)
         px, py = s.pick.x + dx, s.pick.y + dy
-        # A top-down grasp and the same grasp turned by a half turn are equivalent; which one IK can follow
-        # depends on where the wrist is.  A kinematic dry run of the pick, then of the place, chooses.
-        ik = iks[arm]
+        qx, qy = s.place.x + dx, s.place.y + dy
+        ik = ctl.iks[arm]
 
         def moves_to(x, y, z, yw, up=()):
             """The controller's moves (below) from travel height down to (x, y, z), then up through ``up``."""
@@ -547,24 +645,23 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
                      (tool_target(mink, x, y, min(travel, z + NEAR), yw), SPEED), (tool_target(mink, x, y, z, yw), SLOW)]
                     + [(tool_target(mink, x, y, u, yw), v) for u, v in up])
 
-        def pick_targets(y):
-            return moves_to(px, py, zp, y, ((min(travel, zp + NEAR), SLOW), (travel, SPEED)))
-
         def choose():
-            # the first twin that a dry run solves (usually the first: one pick and one place replica); the place
-            # is dry-run from where the pick's dry run ends, and the controller plays both back
+            # A top-down grasp and the same grasp turned by a half turn are equivalent; which one IK can follow
+            # depends on where the wrist is.  The first twin that a kinematic dry run solves (usually the first);
+            # the place is dry-run from where the pick's dry run ends, and the controller plays both back.
+            up = ((min(travel, zp + NEAR), SLOW), (travel, SPEED))
             y1 = g.axis_yaw
-            pick = ik.dry_run(pick_targets(y1), IK_LIMIT)
+            pick = ik.dry_run(moves_to(px, py, zp, y1, up), IK_LIMIT)
             if pick.worst > IK_LIMIT:
                 y1 = g.axis_yaw + math.pi
-                pick = ik.dry_run(pick_targets(y1), IK_LIMIT)
+                pick = ik.dry_run(moves_to(px, py, zp, y1, up), IK_LIMIT)
             if pick.worst > IK_LIMIT:
                 return y1, y1, pick.worst, pick
             q0 = ik.cfg.q.copy()
             ik.cfg.update(pick.ends[-1])
             try:
                 for y2 in (gp.axis_yaw, gp.axis_yaw + math.pi):
-                    place = ik.dry_run(moves_to(s.place.x + dx, s.place.y + dy, zq + 0.002, y2), IK_LIMIT)
+                    place = ik.dry_run(moves_to(qx, qy, zq + 0.002, y2), IK_LIMIT)
                     if place.worst <= IK_LIMIT:
                         break
             finally:
@@ -576,91 +673,126 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
         if dry > IK_LIMIT:
             # From where the arm is, straight moves run into joint limits: go back to the ready posture in joint
             # space (a straight tool line from a tangled posture can fail too) and choose again from there.
-            home(arm)
+            ctl.home(arm)
             yaw, yaw_place, dry, planned = choose()
         if dry > IK_LIMIT:
             # not attempted: a move IK cannot follow would only drag the hand through the desk
-            outcomes.append(StepOutcome(n, s.object, arm, "unreachable", ik_error_m=dry,
-                                        detail=f"IK cannot follow the pick and place: misses by {dry * 1000:.1f} mm"))
-            state[s.object] = placed
-            if on_step:
-                on_step(n, len(plan.steps))
-            continue
-        ik_err = 0.0
-        ik_err = max(ik_err, go(arm, (px, py, travel), yaw, SPEED, settle=False, planned=planned))
-        fingers(arm, g.opening, OPEN_TIME)
+            return StepOutcome(n, s.object, arm, "unreachable", ik_error_m=dry,
+                               detail=f"IK cannot follow the pick and place: misses by {dry * 1000:.1f} mm")
+        ik_err = ctl.go(arm, (px, py, travel), yaw, SPEED, settle=False, planned=planned)
+        ctl.fingers(arm, g.opening, OPEN_TIME)
         # fast down to just above the object, slow for the last stretch
-        go(arm, (px, py, min(travel, zp + NEAR)), yaw, SPEED, planned=planned)
-        ik_err = max(ik_err, go(arm, (px, py, zp), yaw, SLOW, planned=planned))
+        ctl.go(arm, (px, py, min(travel, zp + NEAR)), yaw, SPEED, planned=planned)
+        ik_err = max(ik_err, ctl.go(arm, (px, py, zp), yaw, SLOW, planned=planned))
         if ik_err > IK_LIMIT:
-            outcomes.append(StepOutcome(n, s.object, arm, "unreachable", ik_error_m=ik_err,
-                                        detail=f"IK misses the grasp by {ik_err * 1000:.1f} mm"))
-            go(arm, (px, py, travel), yaw, SPEED)
-            state[s.object] = placed
-            continue
-        tracking = float(np.linalg.norm(tcp(arm) - np.array([px, py, zp])))
-        model.actuator_forcerange[fact[arm]] = [-g.force, g.force]  # this grasp's squeeze (see grasp_for)
-        fingers(arm, 0.0, CLOSE_TIME)
-        gap = float(sum(data.qpos[fadr[arm]]))
-        rel0 = in_hand(arm, s.object)
-        z_before = where(s.object)[2]
-        go(arm, (px, py, min(travel, zp + NEAR)), yaw, SLOW, settle=False, planned=planned)
-        go(arm, (px, py, travel), yaw, SPEED, settle=False, planned=planned)
-        lifted = where(s.object)[2] - z_before
-        result = None
-        missed = ""
+            ctl.go(arm, (px, py, travel), yaw, SPEED)
+            return StepOutcome(n, s.object, arm, "unreachable", ik_error_m=ik_err,
+                               detail=f"IK misses the grasp by {ik_err * 1000:.1f} mm")
+        tracking = float(np.linalg.norm(ctl.tcp(arm) - np.array([px, py, zp])))
+        ctl.squeeze(arm, g.force)  # this grasp's squeeze (see grasp_for)
+        ctl.fingers(arm, 0.0, CLOSE_TIME)
+        gap = ctl.gap(arm)
+        rel0 = ctl.in_hand(arm, s.object)
+        z_before = ctl.where(s.object)[2]
+        ctl.go(arm, (px, py, min(travel, zp + NEAR)), yaw, SLOW, settle=False, planned=planned)
+        ctl.go(arm, (px, py, travel), yaw, SPEED, settle=False, planned=planned)
+        lifted = ctl.where(s.object)[2] - z_before
+        problems: list[tuple[str, str]] = []
+        slip = None
         if gap < 0.003 or lifted < 0.5 * (travel - zp):
-            result = "missed"
-            missed = (f"fingers closed to {gap * 1000:.1f} mm on a {g.width * 1000:.0f} mm grasp; lifted "
-                      f"{lifted * 1000:.0f} of {(travel - zp) * 1000:.0f} mm")
-        if result is None:
-            qx, qy = s.place.x + dx, s.place.y + dy
-            go(arm, (qx, qy, travel), yaw_place, SPEED, settle=False, planned=planned)
-            go(arm, (qx, qy, min(travel, zq + 0.002 + NEAR)), yaw_place, SPEED, planned=planned)
+            problems.append(("missed", f"fingers closed to {gap * 1000:.1f} mm on a {g.width * 1000:.0f} mm grasp; "
+                                       f"lifted {lifted * 1000:.0f} of {(travel - zp) * 1000:.0f} mm"))
+        else:
+            ctl.go(arm, (qx, qy, travel), yaw_place, SPEED, settle=False, planned=planned)
+            ctl.go(arm, (qx, qy, min(travel, zq + 0.002 + NEAR)), yaw_place, SPEED, planned=planned)
             # slip is the load's shift in the hand over the carry, measured before the set-down, where the
             # desk pushing the object up into the fingers is not slip (a bad set-down shows in the final error)
-            rel1 = in_hand(arm, s.object)
-            slip = float(np.linalg.norm(rel1 - rel0))
-            ik_err = max(ik_err, go(arm, (qx, qy, zq + 0.002), yaw_place, SLOW, planned=planned))
+            slip = float(np.linalg.norm(ctl.in_hand(arm, s.object) - rel0))
+            ik_err = max(ik_err, ctl.go(arm, (qx, qy, zq + 0.002), yaw_place, SLOW, planned=planned))
             if slip > 0.05:
-                result = "dropped"
-        else:
-            slip = None
-        fingers(arm, g.opening, OPEN_TIME)
-        here = tcp(arm)
-        go(arm, (here[0], here[1], here[2] + NEAR), yaw_place, SLOW, settle=False)
-        go(arm, (here[0], here[1], travel), yaw_place, SPEED, settle=False)
-        physics(10)
-        final = where(s.object)
+                problems.append(("dropped", f"shifted {slip * 1000:.0f} mm in the hand on the way"))
+            elif slip > SLIP_LIMIT:
+                problems.append(("slipped", f"shifted {slip * 1000:.1f} mm in the hand over the carry "
+                                            f"(limit {SLIP_LIMIT * 1000:g} mm)"))
+        ctl.fingers(arm, g.opening, OPEN_TIME)
+        here = ctl.tcp(arm)
+        ctl.go(arm, (here[0], here[1], here[2] + NEAR), yaw_place, SLOW, settle=False)
+        ctl.go(arm, (here[0], here[1], travel), yaw_place, SPEED, settle=False)
+        ctl.physics(STEP_SETTLE)
+        final = ctl.where(s.object)
         err = math.hypot(final[0] - s.place.x, final[1] - s.place.y)
-        moved = {k: float(math.hypot(*(where(k) - p0)[:2])) for k, p0 in before.items()}
+        if not any(c in ("missed", "dropped") for c, _ in problems):
+            # the 3-D verdict on the set-down: where, how high, how tilted, what holds it up
+            sup = None if support is None else ctl.w.body(support)
+            problems += rest_problems(ctl.w.body(s.object), (s.place.x, s.place.y), sup, support or "desk",
+                                      limit=PLACE_LIMIT)
+        if ik_err > IK_LIMIT:
+            problems.append(("unreachable", f"IK misses the place by {ik_err * 1000:.1f} mm"))
+        # the neighbours, judged over the whole move (not only where they ended)
+        moved = ctl.displaced
         knocked = {k: v for k, v in moved.items() if v > KNOCK_LIMIT}
-        if result is None:
-            if slip > SLIP_LIMIT or err > PLACE_LIMIT:
-                result = "slipped"
-            elif knocked:
-                result = "knocked"
-            elif ik_err > IK_LIMIT:
-                result = "unreachable"
-            else:
-                result = "ok"
-        detail = "; ".join([missed] * bool(missed) + [f"{k} touched by {v}" for k, v in sorted(hits.items())])
-        outcomes.append(StepOutcome(n, s.object, arm, result, slip, err, knocked, ik_err, detail, tracking))
-        state[s.object] = placed
-        if on_step:
+        if knocked:
+            problems.append(("knocked", "moved " + ", ".join(
+                f"{k} {v * 1000:.1f} mm" + (f" (touched by {ctl.hits[k]})" if k in ctl.hits else "")
+                for k, v in sorted(knocked.items())) + f" (limit {KNOCK_LIMIT * 1000:g} mm)"))
+        touched = {k: v for k, v in ctl.hits.items() if k not in knocked}
+        if touched:
+            problems.append(("touched", "; ".join(f"{k} touched by {v} (moved {moved.get(k, 0.0) * 1000:.1f} mm)"
+                                                  for k, v in sorted(touched.items()))))
+        problems.sort(key=lambda p: OUTCOMES.index(p[0]))
+        result = problems[0][0] if problems else "ok"
+        detail = "; ".join(f"{c}: {t}" for c, t in problems)
+        return StepOutcome(n, s.object, arm, result, slip, err, knocked, ik_err, detail, tracking,
+                           [c for c, _ in problems])
+
+
+def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None = None,
+            masses: dict[str, float] | None = None, pick_noise: float = 0.0, random_state: int | None = 0,
+            on_step: Callable[[int, int], None] | None = None, frames=None) -> ArmRun:
+    """Execute ``plan`` with ``robot``'s arms (see the module docstring).
+
+    ``friction`` / ``masses`` override per-object values (trials draw them); ``pick_noise`` (m) offsets every
+    grasp by a Gaussian of that standard deviation per axis in the plane, drawn from ``random_state``.
+    ``frames``, when given, is called as ``frames(mujoco, model, data)`` once and then ``tick()`` per physics step.
+    ``on_step(done, total)`` is called exactly once per step, whatever its outcome.
+    """
+    mujoco = import_mujoco()
+    try:
+        import mink
+    except ImportError as e:  # pragma: no cover - depends on the install
+        raise RuntimeError("--robot panda needs mink: pip install 'deskorg[robot]'") from e
+    rng = np.random.default_rng(random_state)
+    world = build_world(mujoco, plan, robot, friction or {}, masses or {})
+    iks = {a.name: ArmIK(mujoco, mink, a) for a in robot.arms}
+    data = world.data
+    # With several arms each waits parked over its own edge (the ready pose hovers over the middle of the desk,
+    # where the other arm works) until a step needs it.
+    for a in robot.arms:
+        q0 = iks[a.name].park if len(robot.arms) > 1 else iks[a.name].ready
+        data.qpos[world.qadr[a.name]] = q0
+        data.ctrl[world.act[a.name]] = q0
+        q = iks[a.name].cfg.q.copy()
+        q[:7] = q0
+        iks[a.name].cfg.update(q)
+        data.ctrl[world.fact[a.name]] = 0.04
+    mujoco.mj_forward(world.model, data)
+    tick = frames(mujoco, world.model, data) if frames is not None else None
+    ctl = ArmController(world, iks, mink, tick)
+    ctl.physics(int(0.2 / CTRL_DT))
+    steps = StepExecutor(ctl, plan, robot, rng, pick_noise)
+    outcomes: list[StepOutcome] = []
+    t_wall = time.perf_counter()
+    for n, s in enumerate(plan.steps, start=1):
+        outcomes.append(steps.run(n, s))
+        if on_step is not None:
             on_step(n, len(plan.steps))
-    # park the arms and let the desk settle
-    physics(int(0.3 / CTRL_DT))
-    final = {oid: tuple(float(v) for v in data.xpos[b]) for oid, b in bid.items()}
-    tilt = {}
-    for oid, b in bid.items():
-        rot = data.xmat[b].reshape(3, 3)
-        if primitive(state[oid]).axis == "x":  # a lying cylinder may roll: its tilt is its axis off the desk plane
-            tilt[oid] = math.degrees(math.asin(min(1.0, abs(float(rot[2, 0])))))
-        else:
-            tilt[oid] = math.degrees(math.acos(max(-1.0, min(1.0, float(rot[2, 2])))))
+    # let the desk settle
+    ctl.physics(int(0.3 / CTRL_DT))
+    bodies = {oid: world.body(oid) for oid in world.bid}
+    final = {oid: tuple(float(v) for v in b.pos) for oid, b in bodies.items()}
+    tilt = {oid: b.tilt_deg() for oid, b in bodies.items()}
     ik_ms = [t * 1000 for ik in iks.values() for t in ik.times]
-    return ArmRun(final, tilt, outcomes, float(data.time), time.perf_counter() - t_wall, ik_ms)
+    return ArmRun(final, tilt, outcomes, float(data.time), time.perf_counter() - t_wall, ik_ms, bodies)
 
 
 def _with_mass(o, m: float):

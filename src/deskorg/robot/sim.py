@@ -23,7 +23,6 @@ from __future__ import annotations
 import io
 import math
 import os
-import sys
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,13 +34,11 @@ from ..core.annotation import relations
 from ..core.domain import Scene
 from ..core.files import atomic_write_bytes
 from ..core.geometry import bounds, centre
+from .judge import ERROR_LIMIT, TILT_LIMIT, Body, Solid, rest_problems
+from .mjutil import gl_backend, import_mujoco
 from .planner import Plan, resting_heights
 from .profiles import RobotProfile, height, mass
 
-#: the study's demonstration criterion: every object within 2 cm of its goal
-ERROR_LIMIT = 0.02
-#: an object tilted more than this (degrees) has fallen over
-TILT_LIMIT = 20.0
 DESK_THICKNESS = 0.03
 #: gripper speed (m/s) and the pauses (s) around grasping and releasing
 SPEED = 0.3
@@ -74,6 +71,10 @@ class SimResult:
     robot: str = "ideal"
     step_outcomes: list = field(default_factory=list)
     wall_time: float = 0.0
+    #: per object, every way its final pose fails the 3-D check (:func:`judge_final`): ``(class, text)``
+    object_problems: dict[str, list[tuple[str, str]]] = field(default_factory=dict)
+    #: objects of the current desk the goal does not name (they stay where they were)
+    goal_missing: tuple[str, ...] = ()
 
     @property
     def max_error(self) -> float:
@@ -81,9 +82,12 @@ class SimResult:
 
     @property
     def ok(self) -> bool:
-        """Every goal object within ``limit`` of its goal, upright, and the goal relations exact."""
-        return (self.max_error <= self.limit and self.relations_match
+        """Every object where the goal wants it in 3-D (:func:`judge_final`: within ``limit`` in the plane, upright,
+        resting on the desk or IN what the goal puts it in), the goal complete (naming every object of the desk),
+        its relations exact, and every step ``ok``."""
+        return (self.max_error <= self.limit and self.relations_match and not self.goal_missing
                 and all(t <= TILT_LIMIT for oid, t in self.tilt_deg.items() if oid in self.errors)
+                and not any(self.object_problems.values())
                 and all(s.outcome == "ok" for s in self.step_outcomes))
 
     def final_scene(self) -> Scene:
@@ -91,13 +95,17 @@ class SimResult:
         return final_scene(self.plan.goal, self.final)
 
     def report(self) -> dict:
-        """The ``--report`` mapping: ``{"objects": [{"id", "error_m", ...}], "relations_match", ...}``."""
+        """The ``--report`` mapping: ``{"objects": [{"id", "error_m", ..., "problems"}], "relations_match",
+        "goal_missing", ...}``; ``objects`` covers the whole desk (an object the goal does not name is judged
+        against where it was)."""
         objs = []
-        for o in self.plan.goal.objects:
+        for o in whole_goal(self.plan)[0].objects:
             x, y, z = self.final[o.id]
             objs.append({"id": o.id, "error_m": round(self.errors[o.id], 6), "x": round(x, 6), "y": round(y, 6),
-                         "z": round(z, 6), "tilt_deg": round(self.tilt_deg[o.id], 3)})
+                         "z": round(z, 6), "tilt_deg": round(self.tilt_deg[o.id], 3),
+                         "problems": [f"{c}: {t}" for c, t in self.object_problems.get(o.id, [])]})
         return {"objects": objs, "relations_match": self.relations_match, "mismatches": self.mismatches,
+                "goal_missing": list(self.goal_missing),
                 "max_error_m": round(self.max_error, 6), "error_limit_m": self.limit, "ok": self.ok,
                 "steps": len(self.plan.steps), "sim_time_s": round(self.sim_time, 3), "renderer": self.renderer,
                 "frames": self.n_frames, "robot": self.robot,
@@ -117,6 +125,68 @@ def compare_relations(goal: Scene, final: Scene) -> list[str]:
     out = [f"{oid}: quadrant {q} wanted, got {got.quad[oid]}" for oid, q in want.quad.items() if got.quad[oid] != q]
     out += [f"{a} {b}: {r} wanted, got {got.dir[(a, b)]}" for (a, b), r in want.dir.items() if got.dir[(a, b)] != r]
     return out
+
+
+def stated_problems(goal: Scene) -> list[str]:
+    """What is wrong with the relations the goal states (when it states any): contradictions (a IN b and b IN a)
+    and relations its own positions do not have (the robot executes positions, so those cannot come true)."""
+    if goal.relations is None:
+        return []
+    st, geo = goal.relations, relations(goal)
+    out = [f"goal states {a} IN {b} and {b} IN {a}, a contradiction" for (a, b), r in st.dir.items()
+           if r == "IN" and a < b and st.dir.get((b, a)) == "IN"]
+    out += [f"goal states {oid} in quadrant {q}, its position is in {geo.quad[oid]}" for oid, q in st.quad.items()
+            if oid in geo.quad and geo.quad[oid] != q]
+    out += [f"goal states {a} {b}: {r}, its positions give {geo.dir[(a, b)]}" for (a, b), r in st.dir.items()
+            if (a, b) in geo.dir and geo.dir[(a, b)] != r]
+    return out
+
+
+def whole_goal(plan: Plan) -> tuple[Scene, tuple[str, ...]]:
+    """The goal with every object it does not name kept where it is on the current desk, and those ids."""
+    named = set(plan.goal.ids)
+    missing = tuple(o.id for o in plan.current.objects if o.id not in named)
+    whole = plan.goal.with_objects(list(plan.goal.objects) + [o for o in plan.current.objects if o.id not in named])
+    return whole, missing
+
+
+def judge_final(plan: Plan, bodies: dict[str, Body], limit: float = ERROR_LIMIT) -> dict[str, list[tuple[str, str]]]:
+    """Per object of the desk, every way its final pose (``bodies``) fails the 3-D check of
+    :func:`deskorg.robot.judge.rest_problems` against the whole goal (:func:`whole_goal`): at its goal in the plane,
+    upright, resting IN the innermost object the goal puts it in, else on the desk."""
+    from .planner import goal_containers
+
+    whole, _ = whole_goal(plan)
+    inside = goal_containers(whole)
+    area = {o.id: bounds(o) for o in whole.objects}
+
+    def size(k):
+        x0, y0, x1, y1 = area[k]
+        return (x1 - x0) * (y1 - y0)
+
+    out = {}
+    for o in whole.objects:
+        sup = min(inside[o.id], key=size) if inside[o.id] else None
+        out[o.id] = rest_problems(bodies[o.id], centre(o), None if sup is None else bodies[sup], sup or "desk",
+                                  limit=limit)
+    return out
+
+
+def _ideal_solid(o) -> Solid:
+    """The solid :func:`build_mjcf` builds: a box on the bounding box, or an upright cylinder."""
+    bx0, by0, bx1, by1 = bounds(o)
+    w, d, h = bx1 - bx0, by1 - by0, height(o)
+    if o.shape == "cylinder":
+        return Solid("cylinder", (min(w, d) / 2, h / 2), 2)
+    return Solid("box", (w / 2, d / 2, h / 2))
+
+
+def _verdict(plan: Plan, final, bodies, limit: float):
+    """``(errors, relations match, mismatches, object problems, goal missing)`` of a simulated end state."""
+    whole, missing = whole_goal(plan)
+    errors = {o.id: math.hypot(final[o.id][0] - centre(o)[0], final[o.id][1] - centre(o)[1]) for o in whole.objects}
+    mism = stated_problems(plan.goal) + compare_relations(whole, final_scene(whole, final))
+    return errors, not mism, mism, judge_final(plan, bodies, limit), missing
 
 
 def build_mjcf(plan: Plan) -> str:
@@ -232,48 +302,6 @@ def final_scene_all(scene: Scene, final: dict[str, tuple[float, float, float]]) 
     return scene.with_objects(o.moved(final[o.id][0], final[o.id][1]) for o in scene.objects)
 
 
-def import_mujoco():
-    """Import mujoco for headless use: ``MUJOCO_GL`` defaults to ``egl``, and to ``disable`` (no
-    rendering) when the EGL libraries cannot even be loaded.  The backend is fixed at mujoco's first
-    import, so a process that imported mujoco earlier keeps its choice."""
-    if "mujoco" in sys.modules:
-        return sys.modules["mujoco"]
-    defaulted = "MUJOCO_GL" not in os.environ
-    if defaulted:
-        os.environ["MUJOCO_GL"] = "egl"
-    try:
-        import mujoco
-    except ImportError as e:  # pragma: no cover - depends on the install
-        raise RuntimeError("simulate-robot needs MuJoCo: pip install 'deskorg[robot]'") from e
-    except Exception:  # pragma: no cover - a broken GL stack on import
-        if not defaulted:
-            raise
-        for name in [m for m in sys.modules if m == "mujoco" or m.startswith("mujoco.")]:
-            del sys.modules[name]
-        os.environ["MUJOCO_GL"] = "disable"
-        import mujoco
-    return mujoco
-
-
-_GL: list[str | None] = []  # the probe's answer, once asked
-
-
-def gl_backend() -> str | None:
-    """The working MuJoCo GL backend (e.g. ``"egl"``), or ``None`` when offscreen rendering fails here.
-
-    Probed once per process: after a failed GL start MuJoCo must not try again (it can abort).
-    """
-    if not _GL:
-        mujoco = import_mujoco()
-        try:
-            model = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size="0.1"/></worldbody></mujoco>')
-            mujoco.Renderer(model, height=16, width=16).close()
-            _GL.append(os.environ.get("MUJOCO_GL", "default"))
-        except Exception:
-            _GL.append(None)
-    return _GL[0]
-
-
 def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), speed: float = SPEED,
                   settle: float = SETTLE, limit: float = ERROR_LIMIT, place_noise: float = 0.0,
                   random_state: int | None = 0, on_step: Callable[[int, int], None] | None = None,
@@ -374,11 +402,11 @@ def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), 
     for oid, b in bid.items():
         zz = float(data.xmat[b].reshape(3, 3)[2, 2])  # cosine between the body's z axis and the world's
         tilt[oid] = math.degrees(math.acos(max(-1.0, min(1.0, zz))))
-    goal = plan.goal
-    errors = {o.id: math.hypot(final[o.id][0] - centre(o)[0], final[o.id][1] - centre(o)[1]) for o in goal.objects}
-    mism = compare_relations(goal, final_scene(goal, final))
-    return SimResult(plan, final, tilt, errors, not mism, mism, float(data.time), frames.frames, frames.kind, limit,
-                     frames.count)
+    bodies = {o.id: Body(_ideal_solid(o), data.xpos[bid[o.id]].copy(), data.xmat[bid[o.id]].reshape(3, 3).copy())
+              for o in plan.current.objects}
+    errors, match, mism, problems, missing = _verdict(plan, final, bodies, limit)
+    return SimResult(plan, final, tilt, errors, match, mism, float(data.time), frames.frames, frames.kind, limit,
+                     frames.count, object_problems=problems, goal_missing=missing)
 
 
 def _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, random_state, on_step, on_frame):
@@ -403,14 +431,11 @@ def _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, r
     if holder:
         holder[0].tick(force=True)
         holder[0].close()
-    goal = plan.goal
-    errors = {o.id: math.hypot(run.final[o.id][0] - centre(o)[0], run.final[o.id][1] - centre(o)[1])
-              for o in goal.objects}
-    mism = compare_relations(goal, final_scene(goal, run.final))
+    errors, match, mism, problems, missing = _verdict(plan, run.final, run.bodies, limit)
     f = holder[0] if holder else None
-    return SimResult(plan, run.final, run.tilt_deg, errors, not mism, mism, run.sim_time,
+    return SimResult(plan, run.final, run.tilt_deg, errors, match, mism, run.sim_time,
                      f.frames if f else [], f.kind if f else "none", limit, f.count if f else 0, robot.name,
-                     run.steps, run.wall_time)
+                     run.steps, run.wall_time, problems, missing)
 
 
 class FrameWriter:

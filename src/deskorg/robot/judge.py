@@ -1,0 +1,133 @@
+"""Judge a simulated object's final pose in 3-D: where it is, how high, how tilted, what holds it up.
+
+Both simulators (the ideal gripper of :mod:`deskorg.robot.sim` and the Panda of :mod:`deskorg.robot.arm`) hand
+this module each object's solid (:class:`Solid`: its shape in its body frame, as that simulator built it) and
+its pose, and ask :func:`rest_problems` whether it rests where the goal wants it:
+
+* **position**: its centre within ``limit`` (2 cm, the study's criterion) of the target in the plane;
+* **tilt**: its upright axis (a lying cylinder: its long axis in the desk plane) within :data:`TILT_LIMIT`;
+* **support**: on the desk, its bottom at the desk top (within :data:`HEIGHT_LIMIT`); IN a solid object, its
+  bottom on that one's top and its centre over it; IN a hollow container (a cup), its centre inside the
+  container's wall and its bottom below the rim (a marker lying across a cup's rim is not IN the cup).
+
+Each problem is ``(outcome class, text)``: ``misplaced``, ``tilted``, ``not_contained``, ``unsupported``.
+Pure numpy, no physics engine.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: an object's centre this far (m) off its target in the plane is misplaced (the study's demonstration criterion)
+ERROR_LIMIT = 0.02
+#: an object tilted more than this (degrees) has fallen over
+TILT_LIMIT = 20.0
+#: a resting object's bottom this far (m) from the top that should hold it up is not resting on it
+HEIGHT_LIMIT = 0.005
+
+
+@dataclass(frozen=True)
+class Solid:
+    """An object's shape in its body frame: ``kind`` ``box`` (``half`` = half sizes along the body's x, y, z) or
+    ``cylinder`` (``half`` = radius, half length, its axis along body ``axis``: 0 = x, lying, 2 = z, upright);
+    ``hollow``: an open-topped shell of wall ``wall`` (a cup)."""
+
+    kind: str
+    half: tuple[float, ...]
+    axis: int = 2
+    hollow: bool = False
+    wall: float = 0.0
+
+
+@dataclass(frozen=True)
+class Body:
+    """A solid at a world pose: ``pos`` its centre, ``rot`` its 3x3 rotation (body to world)."""
+
+    solid: Solid
+    pos: np.ndarray
+    rot: np.ndarray
+
+    def half_height(self) -> float:
+        """Half its vertical extent in the world."""
+        s, r = self.solid, self.rot
+        if s.kind == "box":
+            return float(sum(abs(r[2, i]) * s.half[i] for i in range(3)))
+        radius, half_len = s.half
+        uz = abs(float(r[2, s.axis]))
+        return uz * half_len + radius * math.sqrt(max(0.0, 1.0 - uz * uz))
+
+    @property
+    def bottom(self) -> float:
+        return float(self.pos[2]) - self.half_height()
+
+    @property
+    def top(self) -> float:
+        return float(self.pos[2]) + self.half_height()
+
+    def tilt_deg(self) -> float:
+        """How far it is from its resting orientation: a lying cylinder's axis out of the desk plane (it may
+        roll about it), else its body z axis off the world's."""
+        if self.solid.kind == "cylinder" and self.solid.axis == 0:
+            return math.degrees(math.asin(min(1.0, abs(float(self.rot[2, 0])))))
+        return math.degrees(math.acos(max(-1.0, min(1.0, float(self.rot[2, 2])))))
+
+    def local(self, p) -> np.ndarray:
+        """World point ``p`` in this body's frame."""
+        return self.rot.T @ (np.asarray(p, dtype=float) - self.pos)
+
+
+def over(b: Body, support: Body) -> bool:
+    """Whether ``b``'s centre lies over ``support``'s footprint (in its upright frame)."""
+    x, y, _ = support.local(b.pos)
+    s = support.solid
+    if s.kind == "box":
+        return abs(x) <= s.half[0] and abs(y) <= s.half[1]
+    if s.axis == 2:
+        return math.hypot(x, y) <= s.half[0]
+    return abs(x) <= s.half[1] and abs(y) <= s.half[0]
+
+
+def inside(b: Body, cup: Body) -> tuple[bool, str]:
+    """Whether ``b`` is inside the hollow ``cup``: its centre within the wall, its bottom below the rim."""
+    x, y, _ = cup.local(b.pos)
+    s = cup.solid
+    r_in = (s.half[0] if s.kind == "cylinder" else min(s.half[0], s.half[1])) - s.wall
+    off = math.hypot(x, y) if s.kind == "cylinder" else max(abs(x) - (s.half[0] - s.wall),
+                                                             abs(y) - (s.half[1] - s.wall), 0.0)
+    if (s.kind == "cylinder" and off > r_in) or (s.kind == "box" and off > 0):
+        return False, f"its centre is {off * 1000:.0f} mm from the axis, outside the {r_in * 1000:.0f} mm interior"
+    if b.bottom > cup.top - HEIGHT_LIMIT:
+        return False, (f"it rests on the rim (its bottom at {b.bottom * 1000:.0f} mm, the rim at "
+                       f"{cup.top * 1000:.0f} mm)")
+    return True, ""
+
+
+def rest_problems(b: Body, target_xy: tuple[float, float], support: Body | None, support_name: str = "desk",
+                  limit: float = ERROR_LIMIT, desk_top: float = 0.0) -> list[tuple[str, str]]:
+    """Every way ``b`` does not rest as wanted: at ``target_xy`` (within ``limit``), upright, held up by
+    ``support`` (``None``: the desk, its top at ``desk_top``) as the module docstring says."""
+    out: list[tuple[str, str]] = []
+    err = math.hypot(float(b.pos[0]) - target_xy[0], float(b.pos[1]) - target_xy[1])
+    if err > limit:
+        out.append(("misplaced", f"{err * 1000:.1f} mm from its target in the plane (limit {limit * 1000:g} mm)"))
+    tilt = b.tilt_deg()
+    if tilt > TILT_LIMIT:
+        out.append(("tilted", f"tilted {tilt:.0f} deg (limit {TILT_LIMIT:g})"))
+    if support is None:
+        gap = b.bottom - desk_top
+        if abs(gap) > HEIGHT_LIMIT:
+            where = "below the desk top (fell off?)" if gap < 0 else "above the desk top (resting on something)"
+            out.append(("unsupported", f"its bottom is {abs(gap) * 1000:.0f} mm {where}"))
+    elif support.solid.hollow:
+        ok, why = inside(b, support)
+        if not ok:
+            out.append(("not_contained", f"not IN {support_name}: {why}"))
+    else:
+        gap = b.bottom - support.top
+        if abs(gap) > HEIGHT_LIMIT or not over(b, support):
+            out.append(("not_contained", f"not resting on {support_name}: its bottom is {gap * 1000:+.0f} mm from "
+                                         f"that one's top" + ("" if over(b, support) else ", its centre beside it")))
+    return out
