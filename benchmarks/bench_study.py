@@ -52,7 +52,7 @@ from deskorg.web.db import Database
 from deskorg.web.rules import sample_placement
 from deskorg.web.scenes import scene_objects
 
-TOKEN = "bench-token-0123456789"
+TOKEN = "Bn7c-Hq2x_Lk9vTw4ZpR8mYd"  # a fixed strong token (benchmark only)
 ADMIN = {"Authorization": f"Bearer {TOKEN}"}
 CSRF = re.compile(r'name="csrf_token" value="([^"]+)"')
 
@@ -68,9 +68,10 @@ SOAK_SERVER = """
 import os, sys, uvicorn
 from deskorg.models.registry import make_model
 from deskorg.web import create_app
-app = create_app(sys.argv[1], os.environ["DESKORG_ADMIN_TOKEN"],
+from deskorg.web.serve import Limits, server_config
+app = create_app(sys.argv[1], os.environ["DESKORG_ADMIN_TOKEN"], per_client_requests=400,
                  organizer=lambda study: make_model("random", random_state=study.seed))
-uvicorn.run(app, host="127.0.0.1", port=int(sys.argv[2]), log_level="warning")
+uvicorn.Server(server_config(app, port=int(sys.argv[2]), limits=Limits(per_client=400), log_level="warning")).run()
 """
 
 
@@ -78,7 +79,9 @@ def start(db: Path, port: int | None = None, soak: bool = False) -> tuple[subpro
     port = port or free_port()
     log = open(db.with_suffix(".log"), "ab")
     cmd = ([sys.executable, "-c", SOAK_SERVER, str(db), str(port)] if soak else
-           [sys.executable, "-m", "deskorg", "study", "serve", "--db", str(db), "--port", str(port)])
+           # every client is on loopback (one address): its cap raised as for a lab behind one NAT
+           [sys.executable, "-m", "deskorg", "study", "serve", "--db", str(db), "--port", str(port),
+            "--per-client-connections", "400"])
     proc = subprocess.Popen(cmd, env=dict(os.environ, DESKORG_ADMIN_TOKEN=TOKEN), stdout=log, stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}"
     for _ in range(600):

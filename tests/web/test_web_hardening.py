@@ -135,10 +135,27 @@ def test_a_chunked_body_over_the_limit_on_a_participant_link_is_413(app, tmp_pat
 # --- 2. the admin token ---------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("token", ["a", "short-token", " " * 20, "\t" * 3, f" {TOKEN} "])
+@pytest.mark.parametrize("token", ["a", "short-token", " " * 20, "\t" * 3, f" {TOKEN} ",
+                                   # long enough, but repeated, sequential or dictionary-like (all accepted before)
+                                   "passwordpassword", "aaaaaaaaaaaaaaaa", "0000000000000000", "1234567890123456",
+                                   "adminadminadmin1", "researcher-secret-token", "P4ssw0rdP4ssw0rd",
+                                   "abcdefghijklmnopqrstuvwxyz"])
 def test_weak_admin_tokens_are_refused_at_start(tmp_path, token):
-    with pytest.raises(WeakTokenError, match="secrets.token_urlsafe"):
+    with pytest.raises(WeakTokenError, match="deskorg study token"):
         create_app(tmp_path / "s.sqlite", token)
+
+
+def test_study_token_prints_a_token_the_server_accepts(tmp_path):
+    from deskorg.web.auth import check_admin_token, token_bits
+
+    tokens = set()
+    for _ in range(3):
+        r = CliRunner().invoke(main, ["study", "token"])
+        assert r.exit_code == 0, r.output
+        tok = r.output.strip()
+        assert check_admin_token(tok) == tok and token_bits(tok) >= 128
+        tokens.add(tok)
+    assert len(tokens) == 3
 
 
 def test_serve_refuses_a_short_token_and_warns_about_the_flag(tmp_path, monkeypatch):
@@ -148,7 +165,7 @@ def test_serve_refuses_a_short_token_and_warns_about_the_flag(tmp_path, monkeypa
     monkeypatch.setattr(uvicorn.Server, "run", lambda self: ran.append(self.config.port))
     db = str(tmp_path / "s.sqlite")
     r = CliRunner().invoke(main, ["study", "serve", "--db", db], env={"DESKORG_ADMIN_TOKEN": "a"})
-    assert r.exit_code != 0 and "at least 16 characters" in r.output and "token_urlsafe" in r.output
+    assert r.exit_code != 0 and "at least 16" in r.output and "deskorg study token" in r.output
     assert ran == []
     r = CliRunner().invoke(main, ["study", "serve", "--db", db, "--admin-token", TOKEN, "--port", "8123"],
                            env={"DESKORG_ADMIN_TOKEN": None})

@@ -49,7 +49,9 @@ def server(tmp_path):
     port = _free_port()
     env = dict(os.environ, DESKORG_ADMIN_TOKEN=TOKEN)
     log = open(tmp_path / "server.log", "wb")  # a file, not a pipe: a full pipe would stall the server
-    proc = subprocess.Popen([sys.executable, "-m", "deskorg", "study", "serve", "--db", str(db), "--port", str(port)],
+    # 50 participants all on loopback: one address, so its connection cap is raised as for a lab behind one NAT
+    proc = subprocess.Popen([sys.executable, "-m", "deskorg", "study", "serve", "--db", str(db), "--port", str(port),
+                             "--per-client-connections", "400"],
                             env=env, stdout=log, stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}"
     try:

@@ -60,11 +60,11 @@ def test_researcher_pages_need_the_token(app):
 
 def test_a_session_from_another_admin_token_is_not_accepted(tmp_path):
     path = tmp_path / "s.sqlite"
-    c = client(create_app(path, "first-token-0123456789"))
+    c = client(create_app(path, "F1rst-kT9q_Xv2LpW8zR4mNc"))
     csrf = csrf_of(c.get("/admin/login").text)
-    assert c.post("/admin/login", data={"csrf_token": csrf, "token": "first-token-0123456789"}).status_code == 200
+    assert c.post("/admin/login", data={"csrf_token": csrf, "token": "F1rst-kT9q_Xv2LpW8zR4mNc"}).status_code == 200
     # the same database (same cookie-signing secret), restarted with a new token
-    c2 = client(create_app(path, "second-token-0123456789"))
+    c2 = client(create_app(path, "S3cnd-Yh7u_Qb5JdE1tK6wPa"))
     c2.cookies = c.cookies
     assert c2.get("/admin/").status_code == 401
 

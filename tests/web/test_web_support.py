@@ -19,7 +19,7 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # starlette's testclient warns about httpx on import
     from fastapi.testclient import TestClient  # noqa: E402
 
-TOKEN = "researcher-secret-token"
+TOKEN = "Zq8v-N3kLx_p7RtY2mWc9bHs"  # a fixed strong token (tests only)
 ADMIN = {"Authorization": f"Bearer {TOKEN}"}
 CSRF_RE = re.compile(r'(?:name="csrf_token"|id="csrf") value="([^"]+)"')
 DATA_RE = re.compile(r'<script type="application/json" id="scene-data">(.*?)</script>', re.S)

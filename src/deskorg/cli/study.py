@@ -30,16 +30,29 @@ def study() -> None:
 @click.option("--host", default="127.0.0.1", show_default=True, help="Interface to listen on.")
 @click.option("--port", default=8000, show_default=True, type=click.IntRange(1, 65535))
 @click.option("--admin-token", envvar="DESKORG_ADMIN_TOKEN", default=None,
-              help="Token for the researcher pages under /admin/, at least 16 characters; prefer the environment "
-                   "variable DESKORG_ADMIN_TOKEN (a flag is visible to every user in `ps`). Without it they answer "
-                   "403.")
+              help="Token for the researcher pages under /admin/: a strong random one (make it with `deskorg study "
+                   "token`); prefer the environment variable DESKORG_ADMIN_TOKEN (a flag is visible to every user "
+                   "in `ps`). Without it they answer 403.")
 @click.option("--public-url", default=None,
               help="The address participants reach the app at (e.g. https://study.example.org), used in the links "
-                   "shown to the researcher.  [default: http://HOST:PORT]")
-@click.option("--https-only", is_flag=True, help="Mark the session cookie Secure (when served behind HTTPS).")
+                   "shown to the researcher; https:// marks the session cookie Secure.  [default: http://HOST:PORT]")
+@click.option("--https-only", is_flag=True, help="Mark the session cookie Secure (implied by an https --public-url).")
+@click.option("--trusted-proxy", "trusted_proxies", multiple=True, metavar="ADDRESS",
+              help="A reverse proxy (IP address or network) whose X-Forwarded-For/-Proto headers are believed; "
+                   "repeat for several. Default: none, so every client is known by its own address.")
+@click.option("--header-timeout", default=10.0, show_default=True, type=click.FloatRange(0.1, 3600),
+              help="Seconds a client has to send a request's head; then 408 and the connection is closed.")
+@click.option("--body-timeout", default=30.0, show_default=True, type=click.FloatRange(0.1, 3600),
+              help="Seconds a client has to send a request's body; then 408 and the connection is closed.")
+@click.option("--per-client-connections", default=64, show_default=True, type=click.IntRange(1, 100_000),
+              help="Open connections (and requests in flight) allowed per client address; behind a trusted proxy, "
+                   "requests per forwarded address. Participants behind one NAT share it.")
+@click.option("--max-connections", default=512, show_default=True, type=click.IntRange(1, 100_000),
+              help="Open connections allowed in all (keep it below `ulimit -n`).")
 @friendly_errors
 def serve(db_path: str, host: str, port: int, admin_token: str | None, public_url: str | None,
-          https_only: bool) -> None:
+          https_only: bool, trusted_proxies: tuple[str, ...], header_timeout: float, body_timeout: float,
+          per_client_connections: int, max_connections: int) -> None:
     """Serve the study app: participants at /p/<token>/, the researcher at /admin/."""
     try:
         import logging
@@ -48,6 +61,7 @@ def serve(db_path: str, host: str, port: int, admin_token: str | None, public_ur
 
         from ..web import create_app
         from ..web.app import RedactTokens
+        from ..web.serve import Limits, server_config
     except ImportError as e:  # the web extra is missing
         raise user_error(f"the study app needs the web extra: pip install 'deskorg[web]' ({e})")
     from ..web.auth import WeakTokenError
@@ -57,7 +71,13 @@ def serve(db_path: str, host: str, port: int, admin_token: str | None, public_ur
         click.core.ParameterSource.COMMANDLINE
     public_url = public_url or f"http://{host}:{port}"
     try:
-        app = create_app(db_path, admin_token, https_only=https_only, public_url=public_url)
+        limits = Limits(header_timeout=header_timeout, body_timeout=body_timeout, per_client=per_client_connections,
+                        max_connections=max_connections, trusted_proxies=tuple(trusted_proxies))
+    except ValueError as e:
+        raise click.BadParameter(str(e))
+    try:
+        app = create_app(db_path, admin_token, https_only=https_only, public_url=public_url,
+                         body_timeout=limits.body_timeout, per_client_requests=limits.per_client)
     except (DatabaseError, WeakTokenError) as e:
         raise user_error(str(e))
     if admin_token:
@@ -69,9 +89,35 @@ def serve(db_path: str, host: str, port: int, admin_token: str | None, public_ur
     else:
         say("no admin token (DESKORG_ADMIN_TOKEN): the researcher pages are off (they answer 403)")
     say(f"database: {plain(db_path)}")
-    config = uvicorn.Config(app, host=host, port=port, log_level="info")  # configures uvicorn's loggers
+    say(f"proxy headers trusted from: {', '.join(limits.trusted_proxies) or 'nobody'}")
+    config = server_config(app, host=host, port=port, limits=limits)  # configures uvicorn's loggers
     logging.getLogger("uvicorn.access").addFilter(RedactTokens())  # participant links are keys: keep them out
     uvicorn.Server(config).run()
+
+
+@study.command("token")
+def token() -> None:
+    """Print a strong random admin token (256 bits), e.g. export DESKORG_ADMIN_TOKEN=$(deskorg study token)."""
+    import secrets
+
+    click.echo(secrets.token_urlsafe(32))
+
+
+@study.command("backup")
+@click.option("--db", "db_path", default="study.sqlite", show_default=True,
+              type=click.Path(exists=True, dir_okay=False), help="The study database (may be in use by a server).")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="The copy to write (replaced atomically; created readable by its owner only).")
+@friendly_errors
+def backup(db_path: str, output: str) -> None:
+    """Copy the study database consistently while it is being served, as a 0600 file written atomically."""
+    from ..web.db import DatabaseError, backup_database
+
+    try:
+        n = backup_database(db_path, output)
+    except DatabaseError as e:
+        raise user_error(str(e))
+    say(f"backup of {plain(db_path)} -> {plain(output)} ({n} bytes, mode 0600)")
 
 
 @study.command("export")

@@ -22,7 +22,7 @@ from starlette.concurrency import run_in_threadpool
 from ..core.catalogue import load_catalogue
 from ..core.packing import STUDY_DESK
 from ..core.scenefile import SceneFileError
-from .db import Study
+from .db import MAX_SEED, Study
 from .deps import (
     MAX_ID,
     Refused,
@@ -111,7 +111,7 @@ def create(request: Request, got=Depends(create_form)):
     errors = []
     nums = {}
     for key, default, high in (("scenes", 30, 1000), ("objects", 7, 50), ("survey_scenes", 5, 1000),
-                               ("seed", 0, 2**63 - 1)):
+                               ("seed", 0, MAX_SEED)):
         raw = values[key].strip() or str(default)
         v = whole_number(raw, 0, high)
         if v is None:
@@ -128,8 +128,13 @@ def create(request: Request, got=Depends(create_form)):
                 catalogue = load_catalogue(path)
             except SceneFileError as e:
                 errors += [str(replace(pr, file=filename)) for pr in e.problems]
+            except (ValueError, OverflowError, RecursionError, UnicodeError) as e:  # e.g. a 5,000-digit number
+                errors.append(f"{filename}: not a catalogue this app can read ({type(e).__name__}: {str(e)[:200]})")
         if catalogue is not None:
-            errors += [f"{filename}: {m}" for m in catalogue_problems(catalogue, STUDY_DESK)]
+            try:
+                errors += [f"{filename}: {m}" for m in catalogue_problems(catalogue, STUDY_DESK)]
+            except (ValueError, OverflowError, TypeError) as e:
+                errors.append(f"{filename}: an object's size is not a usable number ({str(e)[:200]})")
     if not errors:
         try:
             sid = db.create_study(values["name"], catalogue, nums["scenes"], nums["objects"], nums["survey_scenes"],
@@ -149,7 +154,8 @@ def progress_rows(request: Request, study: Study) -> list[dict[str, Any]]:
         rows.append({"id": p.id, "label": p.label, "token": p.token, "link": f"/p/{p.token}/",
                      "consented": prog.consented, "rated": prog.rated, "scenes_done": prog.scenes_done,
                      "scenes_total": prog.scenes_total, "survey_done": prog.survey_done,
-                     "survey_total": prog.survey_total, "locked": prog.locked, "expired": p.expired_at is not None})
+                     "survey_total": prog.survey_total, "locked": prog.locked, "done": prog.done,
+                     "expired": p.expired_at is not None})
     return rows
 
 
@@ -166,7 +172,9 @@ def study_view(request: Request, sid: int, who: Researcher = Depends(admin)):
 @router.get("/studies/{sid}/progress.json")
 def progress(request: Request, sid: int, who: Researcher = Depends(admin)):
     study = study_or_404(request, sid)
-    return JSONResponse({"study": {"id": study.id, "name": study.name}, "participants": progress_rows(request, study)})
+    root = site(request).public_url or ""
+    rows = [{**r, "link": root + r["link"]} for r in progress_rows(request, study)]
+    return JSONResponse({"study": {"id": study.id, "name": study.name}, "participants": rows})
 
 
 @router.post("/studies/{sid}/invite")
@@ -182,7 +190,8 @@ def invite(request: Request, sid: int, form=Depends(admin_form)):
     except ValueError as e:
         return study_page(request, study, [str(e)], status=422)
     if is_bearer(request):
-        return JSONResponse({"participants": [{"label": p.label, "token": p.token, "link": f"/p/{p.token}/"}
+        root = site(request).public_url or ""  # absolute links when --public-url is known
+        return JSONResponse({"participants": [{"label": p.label, "token": p.token, "link": f"{root}/p/{p.token}/"}
                                               for p in made]})
     return see_other(f"/admin/studies/{sid}")
 
@@ -199,12 +208,12 @@ def reopen(request: Request, sid: int, pid: int, form=Depends(admin_form)):
     study = study_or_404(request, sid)
     p = participant_of(request, study, pid)
     try:
-        site(request).db.reopen(p.id)
+        what = site(request).db.reopen(p.id, who=f"researcher at {client_key(request)}")
     except ValueError as e:
         return study_page(request, study, [f"{p.label}: {e}"], status=409)
     if is_bearer(request):
-        return JSONResponse({"reopened": p.label})
-    return study_page(request, study, notes=[f"{p.label} can change their desks and answers again."])
+        return JSONResponse({"reopened": p.label, "what": what})
+    return study_page(request, study, notes=[f"{p.label} can change their {what} again (logged)."])
 
 
 @router.post("/studies/{sid}/participants/{pid}/expire")

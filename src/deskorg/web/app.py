@@ -17,11 +17,14 @@ their SQLite work runs in the thread pool, never on the event loop.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import re
 from pathlib import Path
 from typing import Callable
 
+import anyio
+import anyio.to_thread
 import jinja2
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -40,6 +43,8 @@ HERE = Path(__file__).parent
 MAX_BODY = 1 << 20
 #: seconds a client is asked to wait when the database is locked
 RETRY_AFTER = 5
+#: seconds /healthz waits for the write lock before answering 503 (so it answers within 1 s)
+HEALTH_WAIT = 0.4
 
 log = logging.getLogger("deskorg.web")
 
@@ -53,21 +58,53 @@ SECURITY_HEADERS = {
 }
 
 
+#: answers after which the connection is closed: the body (perhaps huge, perhaps never sent) is not read
+CLOSE_AFTER = frozenset({400, 401, 403, 408, 413, 429})
+
+
 class BodyTooLarge(Exception):
     """The request body passed :data:`MAX_BODY` while streaming in."""
 
 
-class Guard:
-    """ASGI middleware: cap request bodies as they stream, add security headers to every answer (500s
-    included), keep cookies off bearer-token answers, and answer 500 itself for an unexpected error."""
+class BodyTimeout(Exception):
+    """The request body did not arrive within the body deadline."""
 
-    def __init__(self, app, max_body: int = MAX_BODY):
+
+class Guard:
+    """ASGI middleware: cap request bodies as they stream and give them a deadline, cap one client's
+    requests in flight, add security headers to every answer (500s included), close the connection after
+    a refusal, keep cookies off bearer-token answers, and answer 500 itself for an unexpected error.
+
+    ``body_timeout``: seconds from the request's start within which its whole body must have arrived
+    (else 408).  ``per_client``: requests of one client address (the real peer, or the address a trusted
+    proxy forwarded) handled at once (else 429)."""
+
+    def __init__(self, app, max_body: int = MAX_BODY, body_timeout: float = 30.0, per_client: int = 64):
         self.app = app
         self.max_body = max_body
+        self.body_timeout = body_timeout
+        self.per_client = per_client
+        self.in_flight: dict[str, int] = {}  # one event loop: no lock needed
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
+        client = (scope.get("client") or ("?",))[0]
+        if self.in_flight.get(client, 0) >= self.per_client:
+            log.warning("refused a request: %d requests of one client in flight", self.per_client)
+            return await _refuse(scope, receive, send, 429, "too many requests from this address at once; "
+                                 "retry in 5 seconds", {"Retry-After": "5"})
+        self.in_flight[client] = self.in_flight.get(client, 0) + 1
+        try:
+            await self._guarded(scope, receive, send)
+        finally:
+            left = self.in_flight[client] - 1
+            if left:
+                self.in_flight[client] = left
+            else:
+                del self.in_flight[client]
+
+    async def _guarded(self, scope, receive, send):
         headers = Headers(scope=scope)
         path = scope.get("path", "")
         bearer = headers.get("authorization", "")[:7].lower() == "bearer "
@@ -80,6 +117,8 @@ class Guard:
                 out = MutableHeaders(scope=msg)
                 for k, v in SECURITY_HEADERS.items():
                     out.setdefault(k, v)
+                if msg.get("status") in CLOSE_AFTER:
+                    out["Connection"] = "close"
                 if path.startswith(("/p/", "/admin")):
                     out.setdefault("Cache-Control", "no-store")
                 if bearer:  # the docs promise bearer requests carry no cookie, in either direction
@@ -90,14 +129,23 @@ class Guard:
         if size is not None and (not size.isdigit() or int(size) > self.max_body):
             return await _too_large(scope, receive, send_guarded)
         seen = 0
+        body_done = False
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.body_timeout
 
         async def receive_capped():
-            nonlocal seen
-            msg = await receive()
+            nonlocal seen, body_done
+            if body_done:  # e.g. waiting for a disconnect: no deadline
+                return await receive()
+            try:
+                msg = await asyncio.wait_for(receive(), max(0.0, deadline - loop.time()))
+            except asyncio.TimeoutError:
+                raise BodyTimeout() from None
             if msg["type"] == "http.request":
                 seen += len(msg.get("body", b""))
                 if seen > self.max_body:
                     raise BodyTooLarge()
+                body_done = not msg.get("more_body", False)
             return msg
 
         try:
@@ -105,6 +153,12 @@ class Guard:
         except BodyTooLarge:
             if not started:
                 await _too_large(scope, receive, send_guarded)
+        except BodyTimeout:
+            log.warning("closed %s %s: its body did not arrive within %g s", scope.get("method"), _redact(path),
+                        self.body_timeout)
+            if not started:
+                await _refuse(scope, receive, send_guarded, 408, f"the request's body did not arrive within "
+                              f"{self.body_timeout:g} seconds")
         except Exception:
             log.exception("unexpected error answering %s %s", scope.get("method"), _redact(path))
             if not started:
@@ -113,8 +167,11 @@ class Guard:
 
 
 async def _too_large(scope, receive, send):
-    resp = JSONResponse({"error": f"request too large: expected a body of at most {MAX_BODY} bytes"},
-                        status_code=413, headers={"Connection": "close"})
+    await _refuse(scope, receive, send, 413, f"request too large: expected a body of at most {MAX_BODY} bytes")
+
+
+async def _refuse(scope, receive, send, status: int, text: str, headers: dict | None = None):
+    resp = JSONResponse({"error": text}, status_code=status, headers={"Connection": "close", **(headers or {})})
     await resp(scope, receive, send)
 
 
@@ -138,21 +195,25 @@ class RedactTokens(logging.Filter):
 
 def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer: Callable | None = None,
                https_only: bool = False, public_url: str | None = None, db_timeout: float = 5.0,
-               admin_attempts: tuple[int, float] = (10, 60.0)) -> FastAPI:
+               admin_attempts: tuple[int, float] = (10, 60.0), body_timeout: float = 30.0,
+               per_client_requests: int = 64) -> FastAPI:
     """The study app over the SQLite database ``db_path`` (created and migrated now).
 
     ``admin_token`` enables the researcher pages (``None`` or empty: they
     answer 403); a blank token or one shorter than 16 characters raises
     :class:`deskorg.web.auth.WeakTokenError`.  ``organizer(study)`` makes the
     survey's generalised model (default: the random forest).  ``https_only``
-    marks the session cookie Secure.  ``public_url`` (e.g.
-    ``https://study.example.org``) prefixes the participant links shown to the
-    researcher (default: the bare path; never the request's Host header).
+    marks the session cookie Secure, as does a ``public_url`` starting with
+    ``https://``.  ``public_url`` (e.g. ``https://study.example.org``) prefixes
+    the participant links shown to the researcher (default: the bare path;
+    never the request's Host header).
     ``db_timeout``: seconds a request waits for a locked database before
     answering 503.  ``admin_attempts``: (wrong admin tokens, seconds) allowed
-    per client before it is answered 429.
+    per client before it is answered 429.  ``body_timeout`` and
+    ``per_client_requests``: see :class:`Guard`.
     """
     admin_token = check_admin_token(admin_token)
+    https_only = https_only or bool(public_url and public_url.lower().startswith("https://"))
     db = Database(db_path, timeout=db_timeout)
     db.migrate()
     secret = db.meta("session_secret")
@@ -167,7 +228,7 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
     app.state.site = site
     app.add_middleware(SessionMiddleware, secret_key=secret, session_cookie=SESSION_COOKIE, same_site="lax",
                        https_only=https_only, max_age=60 * 60 * 24 * 60)
-    app.add_middleware(Guard)
+    app.add_middleware(Guard, body_timeout=body_timeout, per_client=per_client_requests)
     app.mount("/static", StaticFiles(directory=HERE / "static"), name="static")
 
     @app.exception_handler(Refused)
@@ -186,9 +247,19 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
                           for e in exc.errors())
         return JSONResponse({"error": f"the request is not valid ({where[:300]})"}, status_code=422)
 
+    health_threads = anyio.CapacityLimiter(2)  # its own threads: a thread pool full of waiting writers
+    # must not delay the health check
+
     @app.get("/healthz")
-    def healthz():
-        ok = db.ping() and db.writable()
+    async def healthz():
+        def check() -> bool:
+            return db.ping() and db.writable(timeout=HEALTH_WAIT)
+
+        try:
+            with anyio.fail_after(2 * HEALTH_WAIT):
+                ok = await anyio.to_thread.run_sync(check, limiter=health_threads, abandon_on_cancel=True)
+        except TimeoutError:
+            ok = False
         return JSONResponse({"status": "ok" if ok else "database unreachable or locked"},
                             status_code=200 if ok else 503, headers=None if ok else {"Retry-After": str(RETRY_AFTER)})
 

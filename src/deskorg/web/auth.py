@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import math
+import re
 import threading
 import time
 from collections import deque
@@ -16,23 +18,90 @@ from ..errors import WeakTokenError  # noqa: F401  (re-exported: defined in desk
 
 #: shortest admin token accepted (a guessable token is the researcher pages' only lock)
 MIN_TOKEN_LENGTH = 16
-GENERATE_HINT = "python -c 'import secrets; print(secrets.token_urlsafe(24))'"
+#: least estimated strength accepted, in bits (secrets.token_urlsafe(32) has 256; 16 random hex digits 64)
+MIN_TOKEN_BITS = 64
+GENERATE_HINT = "deskorg study token"
+
+#: words people build tokens from; each counts as one guess among some thousands (~12 bits), not per letter
+WORDS = tuple(sorted({
+    "password", "passwd", "pass", "secret", "admin", "administrator", "root", "token", "letmein", "welcome",
+    "qwerty", "azerty", "asdf", "zxcv", "study", "deskorg", "desk", "research", "researcher", "science", "lab",
+    "test", "testing", "demo", "example", "default", "changeme", "change", "choose", "master", "login", "user",
+    "guest", "hello", "monkey", "dragon", "shadow", "sunshine", "princess", "football", "baseball", "iloveyou",
+    "trustno", "access", "private", "secure", "security", "super", "server", "key", "open", "sesame", "abc",
+    "bench", "pilot", "participant", "survey", "university", "summer", "winter", "spring", "autumn", "love",
+    "god", "money", "freedom", "whatever", "computer", "internet", "starwars", "batman", "superman", "my",
+    "the", "your", "this", "that", "and", "for", "with", "one", "two", "three", "four", "five",
+}, key=lambda w: (-len(w), w)))
+_LEET = str.maketrans("013457@$!", "oieastasi")
+
+
+def token_bits(token: str) -> float:
+    """A conservative estimate of the token's strength in bits (in the spirit of zxcvbn, much smaller).
+
+    The token is read left to right as runs of the cheapest kind: a repeat of
+    what came before (e.g. ``adminadmin``, ``aaaa``: ~log2 of its length), a
+    sequence (``1234``, ``abcd``, ``zyx``: ~log2(52 starts x length)), a
+    dictionary word, also in leetspeak (``p4ssw0rd``: ~12 bits and one per
+    capital), or else a character (log2 of the alphabet its classes span).
+    """
+    low = token.lower().translate(_LEET)
+    classes = [r"[a-z]", r"[A-Z]", r"[0-9]", r"[^a-zA-Z0-9]"]
+    alphabet = sum(n for rx, n in zip(classes, (26, 26, 10, 33)) if re.search(rx, token)) or 1
+    per_char = math.log2(alphabet)
+    bits, i, n = 0.0, 0, len(token)
+    while i < n:
+        best = (per_char, 1)  # (bits, characters covered)
+        # a repeat of the text just before (period p, at least 3 characters)
+        for p in range(1, i + 1):
+            k = 0
+            while i + k < n and token[i + k] == token[i + k - p]:
+                k += 1
+            if k >= 3 and (math.log2(k) + 1) / k < best[0] / best[1]:
+                best = (math.log2(k) + 1, k)
+        # a sequence: each character one more (or less) than the previous
+        for step in (1, -1):
+            k = 1
+            while i + k < n and ord(token[i + k]) - ord(token[i + k - 1]) == step:
+                k += 1
+            if k >= 3 and (math.log2(52 * k)) / k < best[0] / best[1]:
+                best = (math.log2(52 * k), k)
+        for w in WORDS:
+            if low.startswith(w, i):
+                caps = sum(ch.isupper() for ch in token[i:i + len(w)])
+                cost = 12 + caps
+                if cost / len(w) < best[0] / best[1]:
+                    best = (cost, len(w))
+                break  # WORDS is longest first
+        bits += best[0]
+        i += best[1]
+    return bits
 
 
 def check_admin_token(token: str | None) -> str | None:
-    """``token`` when acceptable, ``None`` when not configured; raises :class:`WeakTokenError` otherwise."""
+    """``token`` when acceptable, ``None`` when not configured; raises :class:`WeakTokenError` otherwise.
+
+    Judged by strength, not length: at least :data:`MIN_TOKEN_LENGTH`
+    characters and an estimated :data:`MIN_TOKEN_BITS` bits
+    (:func:`token_bits`), so repeated (``aaaa...``), sequential (``1234...``)
+    and dictionary-like (``passwordpassword``) tokens are refused.
+    """
     if token is None or token == "":
         return None
+    bits = 0.0
     if not token.strip():
         problem = "is blank"
     elif token != token.strip():
         problem = "starts or ends with white space"
     elif len(token) < MIN_TOKEN_LENGTH:
-        problem = f"has {len(token)} characters"
+        problem = f"has {len(token)} characters (expected at least {MIN_TOKEN_LENGTH})"
+    elif (bits := token_bits(token)) < MIN_TOKEN_BITS:
+        problem = (f"is too easy to guess: about {bits:.0f} bits, built from repeats, sequences or common words "
+                   f"(expected at least {MIN_TOKEN_BITS} bits, e.g. 16 random letters and digits)")
     else:
         return token
-    raise WeakTokenError(f"the admin token {problem}; expected at least {MIN_TOKEN_LENGTH} characters without "
-                         f"surrounding spaces. Generate one with: export DESKORG_ADMIN_TOKEN=$({GENERATE_HINT})")
+    raise WeakTokenError(f"the admin token {problem}. Generate a strong one with: "
+                         f"export DESKORG_ADMIN_TOKEN=$({GENERATE_HINT})")
 
 
 def token_mark(secret: str, token: str) -> str:

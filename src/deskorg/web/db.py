@@ -5,15 +5,10 @@ thread keeps one for reading, so that request threads never share one; the datab
 mode so that readers never wait for a writer and writers wait (``timeout``)
 for each other instead of failing.
 
-Tables (version 1): ``studies``, ``participants``, ``object_ratings`` (one
-row per participant and catalogue item), ``scenes`` (the items drawn for
-each participant's scene n), ``placements`` (one row per submitted scene:
-primary key (participant, n), which makes a repeated submit idempotent),
-``survey_items`` (the follow-up survey's desks and their 1-5 ratings) and
-``meta`` (the session-signing secret).  Version 2 adds ``participants.locked_at``
-(set when the last desk is saved: desks and ratings no longer change until the
-researcher reopens them) and ``expired_at`` (the link no longer opens), and
-``admin_sessions`` (researcher logins: a random id per login, revoked on logout).
+The tables and their versions are in :mod:`.schema`.  Writers queue on one
+fair (first come, first served) lock, and a long researcher write (inviting
+hundreds of people to a study of a thousand scenes) is split into bounded
+transactions, each well under a second, so participants' saves interleave.
 
 Every connection sets ``synchronous = FULL`` (each commit is fsync'd, WAL
 included); a database file is created readable by its owner only, and SQLite
@@ -22,13 +17,17 @@ gives its ``-wal``/``-shm`` files the same permissions.
 
 from __future__ import annotations
 
+import collections
 import hashlib
 import json
+import logging
 import os
 import secrets
 import sqlite3
+import tempfile
 import threading
 import time
+import unicodedata
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -42,89 +41,64 @@ from ..core.domain import Desk, DeskObject
 from ..core.packing import STUDY_DESK
 from ..core.scenefile import OBJECT_KEYS, object_to_dict
 from ..errors import DatabaseBusy, DatabaseError, Locked  # noqa: F401  (re-exported: defined in deskorg.errors)
+from .schema import MIGRATIONS, SCHEMA_VERSION, statements
 
-#: the schema, one script per version; a database at version v gets scripts v+1.. applied in order
-MIGRATIONS: tuple[str, ...] = (
-    """
-    CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-    CREATE TABLE studies (
-        id INTEGER PRIMARY KEY,
-        name TEXT NOT NULL,
-        created_at TEXT NOT NULL,
-        catalogue_json TEXT NOT NULL,
-        scenes_per_participant INTEGER NOT NULL CHECK (scenes_per_participant >= 1),
-        objects_per_scene INTEGER NOT NULL CHECK (objects_per_scene >= 1),
-        survey_scenes INTEGER NOT NULL CHECK (survey_scenes >= 0),
-        seed INTEGER NOT NULL,
-        desk_width REAL NOT NULL,
-        desk_depth REAL NOT NULL
-    );
-    CREATE TABLE participants (
-        id INTEGER PRIMARY KEY,
-        study_id INTEGER NOT NULL REFERENCES studies(id),
-        token TEXT NOT NULL UNIQUE,
-        label TEXT NOT NULL,
-        position INTEGER NOT NULL,
-        created_at TEXT NOT NULL,
-        consented_at TEXT,
-        rated_at TEXT,
-        UNIQUE (study_id, label),
-        UNIQUE (study_id, position)
-    );
-    CREATE TABLE object_ratings (
-        participant_id INTEGER NOT NULL REFERENCES participants(id),
-        item TEXT NOT NULL,
-        utility INTEGER NOT NULL CHECK (utility BETWEEN 1 AND 7),
-        weight TEXT NOT NULL CHECK (weight IN ('light', 'heavy')),
-        size TEXT NOT NULL CHECK (size IN ('small', 'large')),
-        PRIMARY KEY (participant_id, item)
-    );
-    CREATE TABLE scenes (
-        participant_id INTEGER NOT NULL REFERENCES participants(id),
-        n INTEGER NOT NULL,
-        items_json TEXT NOT NULL,
-        PRIMARY KEY (participant_id, n)
-    );
-    CREATE TABLE placements (
-        participant_id INTEGER NOT NULL,
-        n INTEGER NOT NULL,
-        positions_json TEXT NOT NULL,
-        submitted_at TEXT NOT NULL,
-        updated_at TEXT NOT NULL,
-        PRIMARY KEY (participant_id, n),
-        FOREIGN KEY (participant_id, n) REFERENCES scenes(participant_id, n)
-    );
-    CREATE TABLE survey_items (
-        id INTEGER PRIMARY KEY,
-        participant_id INTEGER NOT NULL REFERENCES participants(id),
-        position INTEGER NOT NULL,
-        n INTEGER NOT NULL,
-        condition TEXT NOT NULL CHECK (condition IN ('own', 'model', 'random')),
-        method TEXT NOT NULL,
-        scene_json TEXT NOT NULL,
-        png BLOB NOT NULL,
-        rating INTEGER CHECK (rating BETWEEN 1 AND 5),
-        rated_at TEXT,
-        UNIQUE (participant_id, position)
-    );
-    """,
-    """
-    ALTER TABLE participants ADD COLUMN locked_at TEXT;
-    ALTER TABLE participants ADD COLUMN expired_at TEXT;
-    CREATE TABLE admin_sessions (
-        id_hash TEXT PRIMARY KEY,
-        token_mark TEXT NOT NULL,
-        created_at TEXT NOT NULL,
-        expires_at REAL NOT NULL
-    );
-    """,
-)
-SCHEMA_VERSION = len(MIGRATIONS)
+log = logging.getLogger("deskorg.web")
+
+#: largest seed a study accepts: the survey's models take ``random_state`` in [0, 2**32 - 1]
+MAX_SEED = 2**32 - 1
+#: rows one bounded transaction writes at most (about 0.1 s here), so a participant's save waits little
+ROWS_PER_TRANSACTION = 2000
 
 
 def control_characters(text: str) -> list[str]:
-    """The control characters (NUL, escapes, newlines, ...) in ``text``, as ``repr``-style escapes."""
-    return sorted({repr(ch)[1:-1] for ch in text if ord(ch) < 32 or 127 <= ord(ch) < 160})
+    """The control, bidirectional-override and zero-width characters in ``text`` (``\\u202e``-style
+    escapes): characters that hide or reorder what a name shows (NUL, escapes, newlines, RLO, ZWSP, ...)."""
+    return sorted({ascii(ch)[1:-1] for ch in text
+                   if ord(ch) < 32 or 127 <= ord(ch) < 160 or unicodedata.category(ch) in ("Cf", "Zl", "Zp")})
+
+
+def check_name(what: str, text: str, limit: int) -> str:
+    """``text`` stripped when it is 1..limit characters of plain text; raises ``ValueError`` naming ``what``."""
+    text = text.strip()
+    if not text or len(text) > limit:
+        raise ValueError(f"{what} {text[:40]!r}: expected 1-{limit} characters")
+    bad = control_characters(text)
+    if bad:
+        raise ValueError(f"{what} {ascii(text[:40])}: contains invisible or control characters {', '.join(bad)} "
+                         "(they can hide or reorder what it shows); expected plain text")
+    return text
+
+
+class FairLock:
+    """A lock granted in the order it was asked for (``threading.Lock`` lets a releasing thread take it
+    straight back, so a long writer's next transaction could overtake a waiting participant)."""
+
+    def __init__(self):
+        self._cond = threading.Condition(threading.Lock())
+        self._queue: collections.deque[object] = collections.deque()
+        self._held = False
+
+    def acquire(self, timeout: float = -1) -> bool:
+        me = object()
+        end = None if timeout is None or timeout < 0 else time.monotonic() + timeout
+        with self._cond:
+            self._queue.append(me)
+            while self._held or self._queue[0] is not me:
+                left = None if end is None else end - time.monotonic()
+                if left is not None and left <= 0:
+                    self._queue.remove(me)
+                    self._cond.notify_all()
+                    return False
+                self._cond.wait(left)
+            self._queue.popleft()
+            self._held = True
+            return True
+
+    def release(self) -> None:
+        with self._cond:
+            self._held = False
+            self._cond.notify_all()
 
 
 def _busy(e: sqlite3.OperationalError) -> bool:
@@ -168,6 +142,7 @@ class Participant:
     rated_at: str | None
     locked_at: str | None = None
     expired_at: str | None = None
+    done_at: str | None = None
 
 
 @dataclass(frozen=True)
@@ -182,7 +157,8 @@ class Progress:
     survey_total: int
     survey_done: int
     next_survey: int | None  # the first survey desk not yet rated
-    locked: bool = False  # desks and ratings are final (see Database.submit_scene)
+    locked: bool = False  # desks and object ratings are final (see Database.submit_scene)
+    done: bool = False  # survey ratings are final too (see Database.rate_survey)
 
     @property
     def scenes_complete(self) -> bool:
@@ -208,7 +184,7 @@ class Database:
         self.timeout = timeout
         # Writers of this process queue here rather than in SQLite's busy handler, which polls with
         # sleeps of up to 100 ms and so gives long, unfair waits under many concurrent writers.
-        self._write_lock = threading.Lock()
+        self._write_lock = FairLock()
         self._studies: dict[int, Study] = {}  # a study never changes once created
         self._local = threading.local()
 
@@ -337,7 +313,7 @@ class Database:
                     raise DatabaseError(f"database {self.path}: schema version {version} is newer than this "
                                         f"deskorg understands ({SCHEMA_VERSION}); upgrade deskorg")
                 for v in range(version, SCHEMA_VERSION):
-                    for stmt in _statements(MIGRATIONS[v]):
+                    for stmt in statements(MIGRATIONS[v]):
                         conn.execute(stmt)
                 conn.execute("UPDATE schema_version SET version = ?", (SCHEMA_VERSION,))
                 if conn.execute("SELECT 1 FROM meta WHERE key = 'session_secret'").fetchone() is None:
@@ -383,12 +359,7 @@ class Database:
                      objects_per_scene: int = 7, survey_scenes: int = 5, seed: int = 0,
                      desk: Desk = STUDY_DESK) -> int:
         """Create a study; returns its id.  Raises ``ValueError`` naming a bad setting."""
-        name = name.strip()
-        if not name or len(name) > 200:
-            raise ValueError(f"study name {name[:40]!r}: expected 1-200 characters")
-        if control_characters(name):
-            raise ValueError(f"study name {name[:40]!r}: contains control characters "
-                             f"{', '.join(control_characters(name))}; expected plain text")
+        name = check_name("study name", name, 200)
         for field, value, low, high in (("scenes per participant", scenes_per_participant, 1, 1000),
                                         ("objects per scene", objects_per_scene, 1, 50),
                                         ("survey scenes", survey_scenes, 0, 1000)):
@@ -397,8 +368,9 @@ class Database:
         if survey_scenes > scenes_per_participant:
             raise ValueError(f"survey scenes {survey_scenes}: expected at most the scenes per participant "
                              f"({scenes_per_participant})")
-        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
-            raise ValueError(f"seed {seed!r}: expected a non-negative whole number")
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+            raise ValueError(f"seed {str(seed)[:30]}: expected a whole number from 0 to {MAX_SEED} "
+                             "(the survey's models take seeds in that range)")
         catalogue = tuple(load_catalogue() if catalogue is None else catalogue)
         cat_json = json.dumps([_item_to_json(it) for it in catalogue], ensure_ascii=False)
         with self.write() as conn:
@@ -446,22 +418,35 @@ class Database:
         if labels is None and (isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= 1000):
             raise ValueError(f"count {count!r}: expected a whole number from 1 to 1000")
         if labels is not None:
-            bad = [lb for lb in labels if len(lb) > 100]
-            if bad:
-                raise ValueError(f"participant label {bad[0][:40]!r}...: expected at most 100 characters")
-            bad = [lb for lb in labels if control_characters(lb)]
-            if bad:
-                raise ValueError(f"participant label {bad[0][:40]!r}: contains control characters "
-                                 f"{', '.join(control_characters(bad[0]))}; expected plain text")
+            labels = [check_name("participant label", lb, 100) for lb in labels]
             dup = sorted({lb for lb in labels if labels.count(lb) > 1})
             if dup:
                 raise ValueError(f"participant labels {', '.join(dup)} appear twice; expected unique labels")
+        names = labels if labels is not None else [None] * count
+        if labels is not None:  # checked up front too, so that a clash refuses the invite before any is added
+            with self.read() as conn:
+                taken = {r[0] for r in conn.execute("SELECT label FROM participants WHERE study_id = ?",
+                                                    (study_id,))}
+            clash = sorted(set(labels) & taken)
+            if clash:
+                raise ValueError(f"participant labels {', '.join(clash)} are already used in this study")
+        # Bounded transactions: each adds whole participants (a participant and all their scenes, or
+        # nothing), about ROWS_PER_TRANSACTION rows at a time, so participants' saves are never held up
+        # for long; an interrupted invite leaves those added so far, each complete.
+        per_txn = max(1, ROWS_PER_TRANSACTION // (study.scenes_per_participant + 1))
+        out: list[Participant] = []
+        for first in range(0, len(names), per_txn):
+            out += self._invite_some(study, names[first:first + per_txn])
+        self.audit("invite", study_id, None, f"{len(out)} participants")
+        return out
+
+    def _invite_some(self, study: Study, names: Sequence[str | None]) -> list[Participant]:
         out = []
         with self.write() as conn:
+            study_id = study.id
             start = conn.execute("SELECT COALESCE(MAX(position), 0) FROM participants WHERE study_id = ?",
                                  (study_id,)).fetchone()[0]
             taken = {r[0] for r in conn.execute("SELECT label FROM participants WHERE study_id = ?", (study_id,))}
-            names = labels if labels is not None else [None] * count
             clash = sorted(set(n for n in names if n is not None) & taken)
             if clash:
                 raise ValueError(f"participant labels {', '.join(clash)} are already used in this study")
@@ -479,11 +464,11 @@ class Database:
                     (study_id, token, label, pos, created))
                 pid = int(cur.lastrowid)
                 rng = np.random.default_rng([study.seed, pos])
+                rows = []
                 for n in range(1, study.scenes_per_participant + 1):
                     idx = rng.integers(0, len(study.catalogue), size=study.objects_per_scene)
-                    items = [study.catalogue[i].id for i in idx]
-                    conn.execute("INSERT INTO scenes (participant_id, n, items_json) VALUES (?, ?, ?)",
-                                 (pid, n, json.dumps(items)))
+                    rows.append((pid, n, json.dumps([study.catalogue[i].id for i in idx])))
+                conn.executemany("INSERT INTO scenes (participant_id, n, items_json) VALUES (?, ?, ?)", rows)
                 out.append(Participant(pid, study_id, token, label, pos, created, None, None))
         return out
 
@@ -510,7 +495,7 @@ class Database:
 
     def progress(self, participant_id: int) -> Progress:
         with self.read() as conn:
-            p = conn.execute("SELECT consented_at, rated_at, locked_at FROM participants WHERE id = ?",
+            p = conn.execute("SELECT consented_at, rated_at, locked_at, done_at FROM participants WHERE id = ?",
                              (participant_id,)).fetchone()
             total = conn.execute("SELECT COUNT(*) FROM scenes WHERE participant_id = ?", (participant_id,)).fetchone()[0]
             done = {r[0] for r in conn.execute("SELECT n FROM placements WHERE participant_id = ?", (participant_id,))}
@@ -521,22 +506,65 @@ class Database:
         return Progress(consented=p["consented_at"] is not None, rated=p["rated_at"] is not None, scenes_total=total,
                         scenes_done=len(done), next_scene=nxt, survey_total=len(survey),
                         survey_done=len(survey) - len(open_items), next_survey=open_items[0] if open_items else None,
-                        locked=p["locked_at"] is not None)
+                        locked=p["locked_at"] is not None, done=p["done_at"] is not None)
 
-    def reopen(self, participant_id: int) -> None:
-        """Unlock a participant's desks and ratings.  Raises ``ValueError`` once their survey is prepared
-        (the survey shows their desks as they were; changing them would make it disagree)."""
+    def reopen(self, participant_id: int, who: str = "researcher") -> str:
+        """The researcher's way back, logged in ``audit_log``: returns what was reopened.
+
+        Before the survey is prepared, the desks and object ratings are unlocked.
+        After, the desks stay as saved (the survey shows them), and the survey
+        ratings are unlocked once all were given.  Raises ``ValueError`` when
+        there is nothing to reopen.
+        """
         with self.write() as conn:
-            if conn.execute("SELECT 1 FROM survey_items WHERE participant_id = ?", (participant_id,)).fetchone():
-                raise ValueError("their follow-up survey is prepared and shows their desks as saved; "
-                                 "they cannot be reopened")
-            conn.execute("UPDATE participants SET locked_at = NULL WHERE id = ?", (participant_id,))
+            row = conn.execute("SELECT study_id, label, locked_at, done_at FROM participants WHERE id = ?",
+                               (participant_id,)).fetchone()
+            if row is None:
+                raise ValueError(f"no participant {participant_id}")
+            has_survey = conn.execute("SELECT 1 FROM survey_items WHERE participant_id = ?",
+                                      (participant_id,)).fetchone() is not None
+            if has_survey:
+                if row["done_at"] is None:
+                    raise ValueError("their follow-up survey is prepared and shows their desks as saved, so the "
+                                     "desks cannot be reopened; the survey ratings are still open")
+                conn.execute("UPDATE participants SET done_at = NULL WHERE id = ?", (participant_id,))
+                what = "survey ratings"
+            else:
+                if row["locked_at"] is None:
+                    raise ValueError("nothing to reopen: their desks and answers are not final yet")
+                conn.execute("UPDATE participants SET locked_at = NULL, done_at = NULL WHERE id = ?",
+                             (participant_id,))
+                what = "desks and object ratings"
+            self._audit(conn, "reopen", row["study_id"], participant_id, f"{what} of {row['label']} by {who}")
+        log.info("reopened the %s of participant %d", what, participant_id)
+        return what
 
     def expire(self, participant_id: int) -> None:
-        """Make a participant's link stop working (their data is kept)."""
+        """Make a participant's link stop working (their data is kept); logged in ``audit_log``."""
         with self.write() as conn:
             conn.execute("UPDATE participants SET expired_at = COALESCE(expired_at, ?) WHERE id = ?",
                          (now(), participant_id))
+            self._audit(conn, "expire", None, participant_id, "link expired")
+
+    @staticmethod
+    def _audit(conn: sqlite3.Connection, action: str, study_id: int | None, participant_id: int | None,
+               detail: str) -> None:
+        if study_id is None and participant_id is not None:
+            row = conn.execute("SELECT study_id FROM participants WHERE id = ?", (participant_id,)).fetchone()
+            study_id = row[0] if row else None
+        conn.execute("INSERT INTO audit_log (at, action, study_id, participant_id, detail) VALUES (?, ?, ?, ?, ?)",
+                     (now(), action, study_id, participant_id, detail))
+
+    def audit(self, action: str, study_id: int | None, participant_id: int | None, detail: str) -> None:
+        """Record a researcher action in ``audit_log`` (its own transaction)."""
+        with self.write() as conn:
+            self._audit(conn, action, study_id, participant_id, detail)
+
+    def audit_log(self, study_id: int) -> list[sqlite3.Row]:
+        """A study's logged researcher actions, oldest first."""
+        with self.read() as conn:
+            return conn.execute("SELECT at, action, participant_id, detail FROM audit_log WHERE study_id = ?"
+                                " ORDER BY id", (study_id,)).fetchall()
 
     # --- researcher sessions ----------------------------------------------------------
 
@@ -688,12 +716,31 @@ class Database:
             return conn.execute("SELECT * FROM survey_items WHERE participant_id = ? AND position = ?",
                                 (participant_id, position)).fetchone()
 
-    def rate_survey(self, participant_id: int, position: int, rating: int) -> None:
+    def rate_survey(self, participant_id: int, position: int, rating: int) -> bool:
+        """Store a survey rating; returns whether anything changed.
+
+        Rating the last unrated desk makes the participant done: from then on a
+        different rating raises :class:`Locked` (re-sending the stored one is
+        fine) until the researcher's :meth:`reopen`.
+        """
+        stamp = now()
         with self.write() as conn:
-            cur = conn.execute("UPDATE survey_items SET rating = ?, rated_at = ? WHERE participant_id = ? AND position = ?",
-                               (rating, now(), participant_id, position))
-            if cur.rowcount != 1:
+            row = conn.execute("SELECT rating FROM survey_items WHERE participant_id = ? AND position = ?",
+                               (participant_id, position)).fetchone()
+            if row is None:
                 raise KeyError(f"no survey desk {position}")
+            if row["rating"] == rating:
+                return False
+            if conn.execute("SELECT done_at FROM participants WHERE id = ?", (participant_id,)).fetchone()[0]:
+                raise Locked("your answers are saved and final")
+            conn.execute("UPDATE survey_items SET rating = ?, rated_at = ? WHERE participant_id = ? AND position = ?",
+                         (rating, stamp, participant_id, position))
+            left = conn.execute("SELECT COUNT(*) FROM survey_items WHERE participant_id = ? AND rating IS NULL",
+                                (participant_id,)).fetchone()[0]
+            if left == 0:
+                conn.execute("UPDATE participants SET done_at = COALESCE(done_at, ?) WHERE id = ?",
+                             (stamp, participant_id))
+            return True
 
     def study_survey(self, study_id: int) -> list[sqlite3.Row]:
         """Every survey desk of a study (without the picture), in participant and position order."""
@@ -704,6 +751,43 @@ class Database:
                 " WHERE p.study_id = ? ORDER BY p.position, si.position", (study_id,)).fetchall()
 
 
+def backup_database(path: str | os.PathLike, output: str | os.PathLike) -> int:
+    """Copy the study database at ``path`` to ``output`` with SQLite's online backup (consistent while a
+    server writes), into a 0600 temporary file beside ``output`` renamed over it at the end; returns its size.
+
+    ``sqlite3 study.sqlite ".backup copy"`` would create the copy with the umask's mode (usually 0644),
+    though it holds every participant's token and the cookie secret.  Raises :class:`DatabaseError`.
+    """
+    out = Path(output)
+    if not out.parent.exists():
+        raise DatabaseError(f"backup {out}: directory {out.parent} does not exist")
+    if os.path.abspath(out) == os.path.abspath(path):
+        raise DatabaseError(f"backup {out}: that is the database itself; expected another file")
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)  # mkstemp: mode 0600
+    os.close(fd)
+    try:
+        src = sqlite3.connect(f"file:{Path(path).resolve()}?mode=ro", uri=True, timeout=30)
+        try:
+            dst = sqlite3.connect(tmp)
+            try:
+                src.backup(dst)
+                dst.execute("PRAGMA journal_mode = DELETE")  # a single self-contained file
+            finally:
+                dst.close()
+        finally:
+            src.close()
+        os.chmod(tmp, 0o600)
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, out)
+    except sqlite3.Error as e:
+        raise DatabaseError(f"backup of {path} -> {out}: {e}") from None
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return out.stat().st_size
+
+
 def _hash(session_id: str) -> str:
     return hashlib.sha256(session_id.encode()).hexdigest()
 
@@ -711,8 +795,3 @@ def _hash(session_id: str) -> str:
 def _locked(conn: sqlite3.Connection, participant_id: int) -> bool:
     row = conn.execute("SELECT locked_at FROM participants WHERE id = ?", (participant_id,)).fetchone()
     return row is not None and row[0] is not None
-
-
-def _statements(script: str) -> list[str]:
-    """Split a migration script into statements (the scripts contain no ';' inside literals)."""
-    return [s.strip() for s in script.split(";") if s.strip()]

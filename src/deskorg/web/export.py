@@ -62,15 +62,32 @@ def _num(v: float) -> float | None:
     return None if v is None or (isinstance(v, float) and math.isnan(v)) else round(float(v), 4)
 
 
+#: the survey's rating scale: a mean's confidence interval is clipped to it (a t interval of few ratings
+#: near the ends, e.g. 5, 5, 4, reaches past 5, which no mean of 1-5 ratings can)
+SCALE = (1.0, 5.0)
+
+
+def _clip(v: float | None) -> float | None:
+    return None if v is None else min(SCALE[1], max(SCALE[0], v))
+
+
+def md_text(text: str) -> str:
+    """``text`` safe to print in Markdown: HTML characters as entities, Markdown punctuation escaped, one line."""
+    text = " ".join(str(text).split())
+    text = text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    return "".join("\\" + ch if ch in "\\`*_{}[]()#+-.!|~" else ch for ch in text)
+
+
 def summarize_ratings(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Mean (and 95% CI) of the 1-5 ratings per condition, and Welch's t-test model vs random."""
+    """Mean (and 95% CI, clipped to the 1-5 scale) of the ratings per condition, and Welch's t-test
+    model vs random."""
     by = {c: [r["rating"] for r in rows if r["condition"] == c and r["rating"] is not None] for c in CONDITIONS}
     out: dict[str, Any] = {"conditions": {}}
     for c, vals in by.items():
         if vals:
             ci = mean_ci(vals)
             out["conditions"][c] = {"n": len(vals), "mean": _num(ci.mean), "std": _num(ci.std),
-                                    "ci95": [_num(ci.low), _num(ci.high)]}
+                                    "ci95": [_clip(_num(ci.low)), _clip(_num(ci.high))]}
         else:
             out["conditions"][c] = {"n": 0, "mean": None, "std": None, "ci95": [None, None]}
     if by["model"] and by["random"]:
@@ -84,7 +101,7 @@ def summarize_ratings(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _summary_md(study: Study, s: dict[str, Any]) -> str:
-    lines = [f"# Study {study.id}: {study.name}", "",
+    lines = [f"# Study {study.id}: {md_text(study.name)}", "",
              f"- participants: {s['participants']} ({s['participants_complete']} finished all scenes)",
              f"- scenes submitted: {s['scenes']}",
              f"- survey desks rated: {s['survey_rated']} of {s['survey_desks']}", "",

@@ -136,6 +136,7 @@ def scene_data(request: Request, p: Participant, study: Study, n: int) -> dict[s
                      "upright": list(o.extra.get("upright") or [min(o.w, o.d)] * 2)} for o in objs],
         "placement": db.placement(p.id, n),
         "submit": base(p) + f"scene/{n}",
+        "locked": db.progress(p.id).locked,
     }
 
 
@@ -173,7 +174,7 @@ async def scene_body(request: Request, p: Participant = Depends(participant), _=
                                    status_code=400))
     try:
         return json.loads(raw)
-    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError):
+    except (ValueError, RecursionError):  # JSONDecodeError, UnicodeDecodeError, an int past 4,300 digits
         raise Refused(JSONResponse({"error": "the request is not valid JSON"}, status_code=400)) from None
 
 
@@ -211,7 +212,7 @@ def survey_page(request: Request, i: int, p: Participant = Depends(participant))
     if item is None:
         return message(request, "No such desk", f"There is no survey desk {i}.", 404)
     return page(request, "survey.html", p=p, study=study_of(request, p), item=item,
-                progress=site(request).db.progress(p.id))
+                progress=site(request).db.progress(p.id), next=next_url(request, p))
 
 
 @router.get("/survey/{i}/picture.png")
@@ -230,9 +231,14 @@ def survey_post(request: Request, i: int, p: Participant = Depends(participant),
     r = whole_number(text_field(form, "rating", 100), 1, 5)
     if r is None:
         return page(request, "survey.html", status=422, p=p, study=study_of(request, p), item=item,
-                    progress=site(request).db.progress(p.id),
+                    progress=site(request).db.progress(p.id), next=next_url(request, p),
                     errors=["Please choose a rating from 1 (not at all satisfied) to 5 (very satisfied)."])
-    site(request).db.rate_survey(p.id, i, r)
+    try:
+        site(request).db.rate_survey(p.id, i, r)
+    except Locked:
+        return page(request, "survey.html", status=409, p=p, study=study_of(request, p), item=item,
+                    progress=site(request).db.progress(p.id), next=next_url(request, p),
+                    errors=[f"Sorry: {LOCKED_TEXT}."])
     return see_other(next_url(request, p))
 
 

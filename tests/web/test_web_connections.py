@@ -1,0 +1,163 @@
+"""Connection hygiene of `deskorg study serve`'s server (deskorg.web.serve): a real uvicorn on loopback.
+
+Each test starts the study app under :func:`deskorg.web.serve.server_config` with short timeouts, attacks
+it from 127.0.0.2 (one client) and checks the server from 127.0.0.1 (another).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+import threading
+import time
+
+import pytest
+
+from tests.web.test_web_support import ADMIN, TOKEN
+
+pytest.importorskip("fastapi")
+import httpx  # noqa: E402
+import uvicorn  # noqa: E402
+
+from deskorg.web import create_app  # noqa: E402
+from deskorg.web.serve import Limits, server_config  # noqa: E402
+
+ATTACKER = "127.0.0.2"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Running:
+    def __init__(self, app, limits: Limits):
+        self.port = _free_port()
+        self.server = uvicorn.Server(server_config(app, port=self.port, limits=limits, log_level="warning"))
+        self.thread = threading.Thread(target=lambda: asyncio.run(self.server.serve()), daemon=True)
+        self.url = f"http://127.0.0.1:{self.port}"
+
+    def __enter__(self):
+        self.thread.start()
+        deadline = time.monotonic() + 20
+        while not self.server.started:
+            assert time.monotonic() < deadline, "server did not start"
+            time.sleep(0.02)
+        return self
+
+    def __exit__(self, *exc):
+        self.server.should_exit = True
+        self.thread.join(10)
+
+
+def _attacker_socket(port: int) -> socket.socket:
+    s = socket.socket()
+    s.bind((ATTACKER, 0))
+    s.settimeout(10)
+    s.connect(("127.0.0.1", port))
+    return s
+
+
+def _closed_within(s: socket.socket, seconds: float) -> tuple[bool, bytes]:
+    """Whether the server closed ``s`` within ``seconds``, and what it sent before."""
+    s.settimeout(0.2)
+    got = b""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        try:
+            chunk = s.recv(4096)
+        except socket.timeout:
+            continue
+        except ConnectionResetError:
+            return True, got
+        if not chunk:
+            return True, got
+        got += chunk
+    return False, got
+
+
+def _healthz_seconds(url: str) -> float:
+    t = time.monotonic()
+    r = httpx.get(url + "/healthz", timeout=5)
+    assert r.status_code == 200, r.text
+    return time.monotonic() - t
+
+
+@pytest.fixture
+def app(tmp_path):
+    return create_app(tmp_path / "s.sqlite", TOKEN, body_timeout=1.5)
+
+
+def test_slowloris_heads_are_closed_in_time_and_healthz_answers_meanwhile(app):
+    with Running(app, Limits(header_timeout=1.0, body_timeout=1.5, per_client=20)) as srv:
+        socks = [_attacker_socket(srv.port) for _ in range(40)]  # 20 past the cap: refused at once
+        for s in socks:
+            try:
+                s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Slow: ")  # a head that never ends
+            except OSError:
+                pass
+        assert _healthz_seconds(srv.url) < 1.0
+        t = time.monotonic()
+        closed = [_closed_within(s, 4.0) for s in socks]
+        assert all(c for c, _ in closed), "a half-sent request head was held open"
+        assert time.monotonic() - t < 4.0
+        assert sum(b"408" in got.split(b"\r\n", 1)[0] for _, got in closed) >= 20
+        assert sum(b"429" in got.split(b"\r\n", 1)[0] for _, got in closed) >= 19
+        for s in socks:
+            s.close()
+        assert _healthz_seconds(srv.url) < 1.0
+
+
+def test_a_body_that_never_arrives_gets_408_and_a_refused_one_is_not_read(app):
+    with Running(app, Limits(header_timeout=1.0, body_timeout=1.5)) as srv:
+        # a researcher's form announcing 1000 bytes and sending 1: closed after the body deadline
+        s = _attacker_socket(srv.port)
+        s.sendall(b"POST /admin/studies HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer " + TOKEN.encode() +
+                  b"\r\nContent-Type: application/x-www-form-urlencoded\r\nContent-Length: 1000\r\n\r\nn")
+        t = time.monotonic()
+        closed, got = _closed_within(s, 5.0)
+        assert closed and got.startswith(b"HTTP/1.1 408") and 1.0 < time.monotonic() - t < 4.0
+        s.close()
+        # a wrong token with a 1,000,000-byte body announced and none sent: answered 401 and closed at once
+        s = _attacker_socket(srv.port)
+        s.sendall(b"POST /admin/studies HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer wrong\r\n"
+                  b"Content-Type: application/x-www-form-urlencoded\r\nContent-Length: 1000000\r\n\r\n")
+        closed, got = _closed_within(s, 1.0)
+        assert closed and got.startswith(b"HTTP/1.1 401") and b"connection: close" in got.lower()
+        s.close()
+        assert _healthz_seconds(srv.url) < 1.0
+
+
+def test_forged_forwarded_for_does_not_escape_the_rate_limit(app):
+    with Running(app, Limits()) as srv:
+        codes = [httpx.get(srv.url + "/admin/", headers={"Authorization": "Bearer wrong",
+                                                          "X-Forwarded-For": f"10.0.{i // 250}.{i % 250 + 1}"},
+                           timeout=5).status_code for i in range(60)]
+        assert codes[:10] == [401] * 10 and set(codes[10:]) == {429}
+        # the rate limit is per client: the right token from 127.0.0.1 is held back too, but not from elsewhere
+        assert httpx.get(srv.url + "/admin/", headers=ADMIN, timeout=5).status_code == 429
+
+
+def test_a_trusted_proxy_s_forwarded_address_is_believed(tmp_path):
+    app = create_app(tmp_path / "s.sqlite", TOKEN)
+    with Running(app, Limits(trusted_proxies=("127.0.0.1",))) as srv:
+        codes = [httpx.get(srv.url + "/admin/", headers={"Authorization": "Bearer wrong",
+                                                          "X-Forwarded-For": f"10.0.0.{i + 1}"},
+                           timeout=5).status_code for i in range(30)]
+        assert set(codes) == {401}  # thirty clients behind the proxy, one try each
+        # one forwarded client past its limit is refused; the researcher behind the same proxy is not
+        same = [httpx.get(srv.url + "/admin/", headers={"Authorization": "Bearer wrong", "X-Forwarded-For": "10.9.9.9"},
+                          timeout=5).status_code for _ in range(11)]
+        assert same[-1] == 429
+        ok = httpx.get(srv.url + "/admin/", headers={**ADMIN, "X-Forwarded-For": "10.1.1.1"}, timeout=5)
+        assert ok.status_code == 200
+
+
+def test_serve_trusts_no_proxy_by_default():
+    cfg = server_config(object(), limits=Limits())
+    assert cfg.proxy_headers is False and cfg.forwarded_allow_ips == ""
+    cfg = server_config(object(), limits=Limits(trusted_proxies=("10.0.0.5", "192.168.0.0/16")))
+    assert cfg.proxy_headers is True and cfg.forwarded_allow_ips == "10.0.0.5,192.168.0.0/16"
+    with pytest.raises(ValueError, match="trusted proxy 'localhost'"):
+        Limits(trusted_proxies=("localhost",))
