@@ -64,8 +64,13 @@ def test_demo_robot_runs_the_closed_loop(tmp_path):
     assert r.exit_code == 0, r.output
     rep = json.loads((out / "report.json").read_text())
     assert rep["robot"] == "panda" and rep["objects"] == 4 and len(rep["step_outcomes"]) == rep["steps"] >= 1
-    assert {s["outcome"] for s in rep["step_outcomes"]} <= {"ok", "missed", "slipped", "dropped", "knocked",
-                                                            "unreachable"}
+    from deskorg.robot.arm import OUTCOMES
+
+    assert {s["outcome"] for s in rep["step_outcomes"]} <= set(OUTCOMES)
+    # the physics ran the true desk; a failed step says whether perception was to blame
+    assert rep["simulated"].startswith("the true desk")
+    assert all((s["cause"] is None) == (s["outcome"] == "ok") for s in rep["step_outcomes"])
+    assert rep["perception_caused_failures"] <= sum(s["outcome"] != "ok" for s in rep["step_outcomes"])
     # the executed desk keeps most of the model's goal relations (the study's simple reference is far below)
     assert rep["relation_accuracy_executed"] >= 0.8
     assert rep["relation_accuracy_perceived_after"] is not None

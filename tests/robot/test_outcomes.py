@@ -169,3 +169,23 @@ def test_what_is_too_wide_is_reported_too_wide_even_out_of_reach_and_progress_co
     assert mug.outcome == "too_wide" and mug.detail.startswith("too_wide: 90 mm")
     assert calls == [(1, 2), (2, 2)]
     assert json.loads(json.dumps(result.report()))["step_outcomes"][0]["problems"] is not None
+
+
+@arm_only
+def test_the_arm_executes_the_plan_on_the_true_desk_and_a_perception_error_is_blamed():
+    from deskorg.robot.loop import perception_error
+
+    true = instance(CAT["soda-can-red"], "can", x=0.1, y=0.0)
+    seen = true.moved(0.1, 0.035)  # perceived 3.5 cm off along the closing axis
+    cur = Scene("s", (seen,), DESK)
+    plan = make_plan(cur, cur.with_objects([seen.moved(-0.1, 0.1)]), robot=PANDA)
+    on_truth = robotsim.simulate_plan(plan, robot=PANDA, world=Scene("s", (true,), DESK))
+    (st,) = on_truth.step_outcomes
+    assert st.outcome != "ok", st.to_dict()  # the fingers came down on the can's side, not around it
+    assert perception_error(seen, true) == "centre seen 35 mm off"
+    assert perception_error(true, true) is None
+    # a can seen as a box is a perception error too
+    cube = box("can", 0.1, 0.0, 0.066, 0.066, h=0.12)
+    assert "seen as a box" in perception_error(cube, true)
+    with pytest.raises(ValueError, match="same ids"):
+        robotsim.simulate_plan(plan, robot=PANDA, world=Scene("s", (box("x", 0, 0),), DESK))

@@ -137,9 +137,10 @@ def _robot_demo(out: Path, robot: str, n_objects: int, seed: int) -> None:
     rep = r.report()
     for line in r.refusals:
         info(f"    refused: {line.splitlines()[0]}")
-    for s in r.sim.step_outcomes:
+    for s, cause in zip(r.sim.step_outcomes, r.causes()):
         info(f"    step {s.step} {s.object}: {s.outcome}"
-             + (f", {s.error_m * 1000:.1f} mm from its place" if s.error_m is not None else ""))
+             + (f", {s.error_m * 1000:.1f} mm from its place" if s.error_m is not None else "")
+             + (f" ({cause})" if cause else ""))
     info(f"    relation accuracy of the executed desk against the model's goal: "
          f"{rep['relation_accuracy_executed']:.1%} ({rep['relations_executed']}); as perceived in the after photo: "
          + (f"{rep['relation_accuracy_perceived_after']:.1%} ({rep['relations_perceived_after']})"

@@ -40,6 +40,7 @@ from typing import Callable
 import numpy as np
 
 from ..core.annotation import is_in
+from ..core.domain import Scene
 from ..core.geometry import centre
 from .judge import Body, Solid, rest_problems
 from .mjutil import import_mujoco
@@ -391,16 +392,16 @@ class World:
         return Body(self.solids[oid], self.data.xpos[b].copy(), self.data.xmat[b].reshape(3, 3).copy())
 
 
-def build_world(mujoco, plan: Plan, robot: RobotProfile, friction: dict[str, float],
+def build_world(mujoco, scene: Scene, robot: RobotProfile, friction: dict[str, float],
                 masses: dict[str, float]) -> World:
-    """The desk slab, every object of ``plan.current`` as a free body at rest, and ``robot``'s arms at their mounts
-    (gravity-compensated, finger pads stiffened, the squeeze force-limited)."""
+    """The desk slab, every object of ``scene`` (the desk as it physically is) as a free body at rest, and
+    ``robot``'s arms at their mounts (gravity-compensated, finger pads stiffened, the squeeze force-limited)."""
     from .planner import resting_heights
 
-    desk = plan.current.desk
-    z0 = resting_heights(plan.current)
+    desk = scene.desk
+    z0 = resting_heights(scene)
     # a container with something resting IN it at the start is built solid: the planner rests that on its top
-    inside_at_start = {o.id for o in plan.current.objects for b in plan.current.objects
+    inside_at_start = {o.id for o in scene.objects for b in scene.objects
                        if b.id != o.id and z0[b.id] > z0[o.id] + 1e-6 and
                        math.dist(centre(b), centre(o)) < max(o.w or 0, o.d or 0) / 2}
     spec = mujoco.MjSpec()
@@ -415,7 +416,7 @@ def build_world(mujoco, plan: Plan, robot: RobotProfile, friction: dict[str, flo
                rgba=[0.95, 0.91, 0.85, 1], friction=[1.0, 0.01, 0.0005])
     w.add_geom(type=G.mjGEOM_PLANE, size=[3, 3, 0.1], pos=[0, 0, -0.75], rgba=[0.8, 0.8, 0.8, 1])
     solids = {}
-    for o in plan.current.objects:
+    for o in scene.objects:
         p = primitive(o)
         b = w.add_body(name=f"obj:{o.id}", pos=[p.x, p.y, z0[o.id]], quat=_quat_wxyz(p.yaw))
         b.add_freejoint()
@@ -450,7 +451,7 @@ def build_world(mujoco, plan: Plan, robot: RobotProfile, friction: dict[str, flo
     data = mujoco.MjData(model)
     names = [a.name for a in robot.arms]
     return World(
-        mujoco, model, data, {o.id: model.body(f"obj:{o.id}").id for o in plan.current.objects}, solids,
+        mujoco, model, data, {o.id: model.body(f"obj:{o.id}").id for o in scene.objects}, solids,
         {a: [model.joint(f"{a}/robot:panda0_joint{i}").qposadr[0] for i in range(1, 8)] for a in names},
         {a: [model.joint(f"{a}/robot:panda0_finger_joint{i}").qposadr[0] for i in (1, 2)] for a in names},
         {a: [model.actuator(f"{a}/panda0_joint{i}").id for i in range(1, 8)] for a in names},
@@ -748,8 +749,11 @@ class StepExecutor:
 
 def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None = None,
             masses: dict[str, float] | None = None, pick_noise: float = 0.0, random_state: int | None = 0,
-            on_step: Callable[[int, int], None] | None = None, frames=None) -> ArmRun:
+            on_step: Callable[[int, int], None] | None = None, frames=None, world: Scene | None = None) -> ArmRun:
     """Execute ``plan`` with ``robot``'s arms (see the module docstring).
+
+    ``world``: the desk as it physically is, when it differs from the plan's ``current`` (the closed loop plans
+    from a perceived desk and executes on the true one); the same object ids.  Default: ``plan.current``.
 
     ``friction`` / ``masses`` override per-object values (trials draw them); ``pick_noise`` (m) offsets every
     grasp by a Gaussian of that standard deviation per axis in the plane, drawn from ``random_state``.
@@ -762,7 +766,11 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
     except ImportError as e:  # pragma: no cover - depends on the install
         raise RuntimeError("--robot panda needs mink: pip install 'deskorg[robot]'") from e
     rng = np.random.default_rng(random_state)
-    world = build_world(mujoco, plan, robot, friction or {}, masses or {})
+    physical = plan.current if world is None else world
+    if sorted(physical.ids) != sorted(plan.current.ids):
+        raise ValueError(f"the simulated desk has objects {', '.join(physical.ids)}, the plan "
+                         f"{', '.join(plan.current.ids)}: expected the same ids")
+    world = build_world(mujoco, physical, robot, friction or {}, masses or {})
     iks = {a.name: ArmIK(mujoco, mink, a) for a in robot.arms}
     data = world.data
     # With several arms each waits parked over its own edge (the ready pose hovers over the middle of the desk,

@@ -2,10 +2,15 @@
 plan for a robot, execute the plan on the simulated arm, photograph and perceive the result, and score it.
 
 What is real and what is not: the photos are drawn here (:func:`desk_photo`: a camera straight above, each
-object's footprint in its colour, sensor noise), not rendered by MuJoCo, and the "after" photo draws each
-footprint at the position the physics left it (its simulated yaw is not drawn).  Perception
+object's footprint in its colour, sensor noise), not rendered by MuJoCo, and the "after" photo draws each true
+object's footprint at the position the physics left it (its simulated yaw is not drawn).  Perception
 (:func:`deskorg.perceive.perceive`) sees only the pixels; a top-down photo cannot see heights and masses, so
-those come from the catalogue object under each perceived one (what the robot's touch would tell it).  The
+those come from the catalogue object under each perceived one (what the robot's touch would tell it).
+
+The plan is made from the perceived desk, but the physics simulates the TRUE desk the photo was drawn from
+(its objects' real shapes, sizes and positions, under the perceived ids): a perception error (a can seen as a
+cube, a centre seen 1 cm off) shows as a failed step, and each failed step says whether the perceived object
+differed from the true one (:func:`perception_error`) - a perception-caused failure - or not.  The
 model is a vision-only ``forest-anyk`` (any number of objects) trained on the bundled study, so it needs nothing perception cannot give.
 
 perceive, the models and MuJoCo are imported inside functions: this module is an edge, like the CLI.
@@ -38,6 +43,28 @@ DEMO_SETBACK = 0.27
 PHOTO_PPM = 400.0
 #: the desk's colour in the photos (B, G, R): light wood, as synth_photo draws it
 DESK_BGR = (120, 150, 175)
+#: a perceived object this far (m) off the true one (centre, or a side of its primitive), or of another primitive
+#: type, is a perception error a failed step is blamed on
+PERCEPTION_TOL = 0.005
+
+
+def perception_error(seen: DeskObject, true: DeskObject) -> str | None:
+    """How the perceived object differs from the true one beyond :data:`PERCEPTION_TOL` (``None``: it does not)."""
+    from .profiles import primitive
+
+    ps, pt = primitive(seen), primitive(true)
+    out = []
+    off = math.dist((ps.x, ps.y), (pt.x, pt.y))
+    if off > PERCEPTION_TOL:
+        out.append(f"centre seen {off * 1000:.0f} mm off")
+    if (ps.type, ps.axis) != (pt.type, pt.axis):
+        out.append(f"seen as a {ps.type} ({'upright' if ps.axis == 'z' else 'lying'}), truly a {pt.type} "
+                   f"({'upright' if pt.axis == 'z' else 'lying'})")
+    size = max(abs(ps.length - pt.length), abs(ps.width - pt.width))
+    if size > PERCEPTION_TOL:
+        out.append(f"seen {ps.length * 1000:.0f} x {ps.width * 1000:.0f} mm, truly {pt.length * 1000:.0f} x "
+                   f"{pt.width * 1000:.0f} mm")
+    return "; ".join(out) or None
 
 
 def desk_photo(scene: Scene, seed: int = 0, noise: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
@@ -118,6 +145,8 @@ class LoopResult:
     refusals: list[str]
     truth: Scene
     perceived: Scene
+    #: the true desk under the perceived ids: what the physics simulated
+    world: Scene
     goal: Scene
     executed: Scene
     perceived_after: Scene | None
@@ -128,13 +157,32 @@ class LoopResult:
     accuracy_executed: tuple[float, int, int]
     accuracy_perceived: tuple[float, int, int] | None
 
+    def causes(self) -> list[str | None]:
+        """Per step: ``None`` when ok, else ``"perception: ..."`` when the perceived object differed from the
+        true one (:func:`perception_error`), else ``"execution"``."""
+        true = {o.id: o for o in self.world.objects}
+        out: list[str | None] = []
+        for st in self.sim.step_outcomes:
+            if st.outcome == "ok":
+                out.append(None)
+                continue
+            why = perception_error(self.perceived.object(st.object), true[st.object])
+            out.append("execution" if why is None else f"perception: {why}")
+        return out
+
     def report(self) -> dict:
         """A JSON-ready summary."""
         acc = self.accuracy_executed
         pa = self.accuracy_perceived
+        causes = self.causes()
+        steps = [dict(s.to_dict(), cause=c) for s, c in zip(self.sim.step_outcomes, causes)]
         return {"seed": self.seed, "tries": self.tries, "refused": self.refusals, "robot": self.sim.robot,
                 "objects": len(self.goal.objects), "steps": len(self.plan.steps),
-                "step_outcomes": [s.to_dict() for s in self.sim.step_outcomes],
+                "simulated": "the true desk (plan from the perceived one)",
+                "perception_caused_failures": sum(c is not None and c.startswith("perception") for c in causes),
+                "perception_errors": {o.id: e for o in self.perceived.objects
+                                      if (e := perception_error(o, self.world.object(o.id))) is not None},
+                "step_outcomes": steps,
                 "max_error_m": round(self.sim.max_error, 6), "sim_ok": self.sim.ok,
                 "relation_accuracy_executed": round(acc[0], 4), "relations_executed": f"{acc[1]}/{acc[2]}",
                 "relation_accuracy_perceived_after": None if pa is None else round(pa[0], 4),
@@ -197,10 +245,12 @@ def closed_loop(robot: str = "panda", n_objects: int = 5, seed: int = 0, desk: D
         except PlanError as e:
             refusals.append(f"seed {s}: {e}")
             continue
-        say(f"seed {s}: executing {len(plan.steps)} steps on the simulated {robot}")
-        sim = simulate_plan(plan, robot=prof, random_state=s)
+        # the physics runs on the true desk, its objects under the ids perception gave them
+        world = truth.with_objects(replace(tobj[match[o.id]], id=o.id) for o in seen.objects)
+        say(f"seed {s}: executing {len(plan.steps)} steps on the simulated {robot} (the true desk)")
+        sim = simulate_plan(plan, robot=prof, random_state=s, world=world)
         executed = sim.final_scene()
-        after, after_corners = desk_photo(final_scene_all(plan.goal, sim.final), seed=s + 1)
+        after, after_corners = desk_photo(final_scene_all(world, sim.final), seed=s + 1)
         say(f"seed {s}: photographing and perceiving the result")
         try:
             seen_after = perceive(after, desk, corners=after_corners, scene_id=f"desk-{s}-after")
@@ -214,7 +264,7 @@ def closed_loop(robot: str = "panda", n_objects: int = 5, seed: int = 0, desk: D
             ids = {o.id: o for o in goal.objects}
             placed = goal.with_objects(ids[m2[o.id]].moved(o.x, o.y) for o in seen_after.objects if o.id in m2)
             acc_p = relation_accuracy(goal, placed)
-        return LoopResult(s, k + 1, refusals, truth, seen, goal, executed, seen_after, plan, sim, photo, after,
+        return LoopResult(s, k + 1, refusals, truth, seen, world, goal, executed, seen_after, plan, sim, photo, after,
                           relation_accuracy(goal, executed), acc_p)
     raise RuntimeError(f"no executable desk in {max_tries} seeds from {seed}; last refusals: "
                        + " | ".join(refusals[-3:]))

@@ -307,7 +307,7 @@ def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), 
                   random_state: int | None = 0, on_step: Callable[[int, int], None] | None = None,
                   on_frame: Callable[[np.ndarray], None] | None = None, robot: RobotProfile | None = None,
                   friction: dict[str, float] | None = None, masses: dict[str, float] | None = None,
-                  pick_noise: float = 0.0) -> SimResult:
+                  pick_noise: float = 0.0, world: Scene | None = None) -> SimResult:
     """Execute ``plan`` in MuJoCo and measure the outcome (see the module docstring).
 
     With ``robot`` (a profile, e.g. ``panda``) the plan is executed by that robot's simulated arms
@@ -319,6 +319,8 @@ def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), 
     Gaussian offset of that standard deviation (m) per axis, drawn from ``random_state``.
     ``on_step(done, total)`` is called after each executed step (for progress bars); with
     ``on_frame(frame)`` each frame goes there instead of into :attr:`SimResult.frames`.
+    ``world`` (with ``robot`` only): the desk as it physically is when the plan was made from another view of it
+    (a perceived one, same ids): the arm executes the plan's poses on ``world``'s objects.
     """
     w, h = size
     if fps > 0 and not (16 <= w <= 1280 and 16 <= h <= 960):
@@ -327,7 +329,9 @@ def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), 
         raise ValueError(f"place_noise {place_noise!r} must be a non-negative number (metres)")
     if robot is not None:
         return _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, random_state, on_step,
-                             on_frame)
+                             on_frame, world)
+    if world is not None:
+        raise ValueError("world (a physical desk other than the plan's) needs a robot; the ideal gripper welds")
     rng = np.random.default_rng(random_state)
     mujoco = import_mujoco()
     if speed <= 0 or settle < 0:
@@ -409,7 +413,8 @@ def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), 
                      frames.count, object_problems=problems, goal_missing=missing)
 
 
-def _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, random_state, on_step, on_frame):
+def _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, random_state, on_step, on_frame,
+                  world=None):
     from .arm import run_arm
 
     holder: list[_Frames] = []
@@ -427,7 +432,8 @@ def _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, r
         if on_step is not None:
             on_step(n, total)
 
-    run = run_arm(plan, robot, friction, masses, pick_noise, random_state, step_done, frames if fps > 0 else None)
+    run = run_arm(plan, robot, friction, masses, pick_noise, random_state, step_done, frames if fps > 0 else None,
+                  world)
     if holder:
         holder[0].tick(force=True)
         holder[0].close()
