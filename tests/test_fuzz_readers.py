@@ -33,6 +33,8 @@ ODD_VALUES = st.one_of(
     st.sampled_from([float("nan"), float("inf"), -float("inf"), 1e308, -1e308, 0.0, -0.0, 5e-324, 0, -1, 7, 8]),
     st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=12),
     st.sampled_from(["", " ", "red", "RED", "my cup", "é", "\u202e", "\x00", "1 2", "NONE", "IN"]),
+    # issue 24: past a float, past Python's 4,300-digit int limit, a lone surrogate, a line separator
+    st.sampled_from([10**400, -10**4000, "\ud800", "a\u2028b", "\x85"]),
     st.lists(st.integers(-2, 2), max_size=3), st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
 )
 

@@ -28,7 +28,42 @@ def test_compare_draws_shared_scenes_and_rejects_disjoint_files(tmp_path):
 
 
 def test_safe_name():
-    assert safe_name("p01/s:1") == "p01_s_1"
+    assert safe_name("p01_s03") == "p01_s03"  # a plain id is its own name
+    assert safe_name("p01/s:1").startswith("p01_s_1~")
+
+
+def test_ids_that_differ_only_in_unsafe_characters_are_distinct_files():
+    # issue 24: a/b, a_b and a?b were all drawn into a_b.png ("drew 3 scenes", one file)
+    names = {safe_name(i) for i in ("a/b", "a_b", "a?b", "a.b", ".ab", "ab")}
+    assert len(names) == 6
+    assert all("/" not in n and not n.startswith(".") for n in names)
+
+
+def test_a_300_character_id_gets_a_short_distinct_name():
+    long_a, long_b = "x" * 300, "x" * 299 + "y"
+    assert safe_name(long_a) != safe_name(long_b)
+    assert all(len(safe_name(i).encode()) <= 100 for i in (long_a, "é" * 300))
+
+
+def test_render_draws_one_file_per_scene_and_refuses_case_clashes(tmp_path):
+    from dataclasses import replace
+
+    from click.testing import CliRunner
+
+    from deskorg.cli import main
+    from deskorg.core.scenefile import write_scenes
+    from deskorg.simulate import simulate_synthetic
+
+    base = simulate_synthetic(4, seed=1)
+    f = tmp_path / "s.jsonl"
+    write_scenes(f, [replace(s, scene=sid) for s, sid in zip(base, ("a/b", "a_b", "a?b", "x" * 300))])
+    r = CliRunner().invoke(main, ["render", str(f), "-o", str(tmp_path / "pics")])
+    assert r.exit_code == 0, r.output
+    assert len([p for p in (tmp_path / "pics").iterdir() if p.suffix == ".png"]) == 4
+    write_scenes(f, [replace(s, scene=sid) for s, sid in zip(base, ("Desk1", "desk1"))])
+    r = CliRunner().invoke(main, ["render", str(f), "-o", str(tmp_path / "pics2")])
+    assert r.exit_code == 2 and "differ only in case" in r.output
+    assert not (tmp_path / "pics2").exists()
 
 
 def test_a_polygon_without_x_y_is_drawn_at_its_place():

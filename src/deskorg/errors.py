@@ -52,6 +52,11 @@ class MissingExtraError(DeskorgError, ImportError):
         super().__init__(f"{feature} needs the {extra} extra{missing}: pip install 'deskorg[{extra}]'", name=module)
 
 
+class InputError(DeskorgError, ValueError):
+    """A value the user gave (an argument, an option, a file's content) is not acceptable; the message says
+    which value, where it came from and what was expected."""
+
+
 class SceneFileError(DeskorgError, ValueError):
     """A file failed validation; ``problems`` lists every problem found (``file:line: field: expected``)."""
 
@@ -137,7 +142,8 @@ class UnsupportedConditionError(DeskorgError, ValueError):
     """
 
 
-__all__ = ["DeskorgError", "SceneFileError", "PlanError", "LayoutError", "PlacementError", "PlacementRejected",
+__all__ = ["DeskorgError", "InputError", "SceneFileError", "PlanError", "LayoutError", "PlacementError",
+           "PlacementRejected",
            "DatabaseError", "DatabaseBusy", "Locked", "WeakTokenError", "MLNParseError", "PerceptionError",
            "CornerError", "DetectionError", "ImageError", "InvalidParameterError", "UnsupportedConditionError",
            "MissingExtraError", "SafetensorsError"]

@@ -34,6 +34,8 @@ from .core.reading import read_text
 from .core.scenefile import Problem, SceneFileError
 
 LOW_CONFIDENCE = 0.75
+#: the largest force, displacement, stiffness or mass a row may give (far past any scale; means stay finite)
+MAX_VALUE = 1e15
 MASS_THRESHOLD = 0.25
 #: columns a measurements file may have (any order; at least id or name, and something measured)
 COLUMNS = ("scene", "id", "name", "force_n", "displacement_mm", "stiffness_n_per_mm", "mass_kg", "judgment",
@@ -109,6 +111,9 @@ def _number(v: str, col: str, positive: bool, bad) -> float | None:
     if not math.isfinite(x) or x < 0 or (positive and x == 0):
         bad(f"{col} {v!r} must be {'positive' if positive else 'zero or more'}")
         return None
+    if x > MAX_VALUE:  # means of such values would overflow; no scale measures this much
+        bad(f"{col} {v!r} is too large, expected at most {MAX_VALUE:g}")
+        return None
     return x
 
 
@@ -177,6 +182,9 @@ def _parse(text: str, file: str) -> tuple[list[Measurement], list[Problem], dict
 
         if oid is None and name is None:
             bad("neither id nor name given: which object was measured?")
+        if oid is not None and any(c.isspace() for c in oid):
+            # the scene readers refuse such an id (relation keys are "A B"): never write one
+            bad(f"id {oid!r} contains whitespace, expected an id without spaces (or put it in the name column)")
         force = _number(cell["force_n"], "force_n", False, bad)
         disp = _number(cell["displacement_mm"], "displacement_mm", True, bad)
         k = _number(cell["stiffness_n_per_mm"], "stiffness_n_per_mm", True, bad)
@@ -189,7 +197,10 @@ def _parse(text: str, file: str) -> tuple[list[Measurement], list[Problem], dict
                 bad("both stiffness_n_per_mm and force_n/displacement_mm given; give one")
             else:
                 k = force / disp
-                if k <= 0:
+                if not k <= MAX_VALUE:
+                    bad(f"force_n {cell['force_n']!r} / displacement_mm {cell['displacement_mm']!r} is a stiffness "
+                        f"of {k:g} N/mm, expected at most {MAX_VALUE:g}")
+                elif k <= 0:
                     bad(f"force_n {cell['force_n']!r} gives a stiffness of 0; expected a positive force")
         judgment = cell["judgment"].lower() or None
         if judgment is not None and judgment not in ("light", "heavy"):
@@ -210,15 +221,18 @@ def read_measurements(path: str | os.PathLike, scenes: Iterable[Scene] | None = 
 
 
 def _log_conf(value: float, threshold: float, scale: float) -> float:
+    ratio = value / threshold
+    if not 0 < ratio < math.inf:  # values 1e300 apart: as far from the threshold as confidence goes
+        return 1.0
     return round(0.5 + 0.5 * min(1.0, abs(math.log(value / threshold)) / math.log(scale)), 3)
 
 
 def annotate_haptics(measurements: Iterable[Measurement], rigidity_threshold: float | None = None,
                      mass_threshold: float = MASS_THRESHOLD) -> dict[tuple[str | None, str], ObjectHaptics]:
     """Rigidity and weight per measured object (keyed like :attr:`Measurement.key`); rules in the module doc."""
-    if rigidity_threshold is not None and not rigidity_threshold > 0:
+    if rigidity_threshold is not None and not 0 < rigidity_threshold < math.inf:
         raise ValueError(f"rigidity threshold {rigidity_threshold!r} is not a positive stiffness in N/mm")
-    if not mass_threshold > 0:
+    if not 0 < mass_threshold < math.inf:
         raise ValueError(f"mass threshold {mass_threshold!r} is not a positive mass in kg")
     groups: dict[tuple[str | None, str], list[Measurement]] = {}
     for m in measurements:

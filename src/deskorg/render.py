@@ -23,6 +23,7 @@ from .core.annotation import is_in  # noqa: E402
 from .core.domain import Scene  # noqa: E402
 from .core.files import atomic_write_bytes  # noqa: E402
 from .core.geometry import bounds, centre  # noqa: E402
+from .errors import InputError  # noqa: E402
 
 #: fill colour per colour attribute (``other`` and unknown are grey)
 FILL = {"red": "#d62728", "blue": "#1f77b4", "black": "#333333", "green": "#2ca02c",
@@ -123,9 +124,42 @@ def scene_png(scene: Scene, title: str | None = None) -> bytes:
     return _png(fig)
 
 
+#: the longest file name stem :func:`safe_name` makes, in UTF-8 bytes (file systems allow 255)
+MAX_NAME_BYTES = 100
+
+
 def safe_name(scene_id: str) -> str:
-    """A file-name-safe version of a scene id."""
-    return "".join(c if c.isalnum() or c in "-_." else "_" for c in scene_id)
+    """A file name stem for a scene id, safe on every file system and distinct for distinct ids.
+
+    An id of letters, digits, ``-``, ``_`` and ``.`` (not starting with ``.``) of at most
+    :data:`MAX_NAME_BYTES` bytes is its own name; any other id becomes its safe characters (cut to fit)
+    followed by ``~`` and a hash of the whole id, so that ``a/b``, ``a?b`` and ``a_b`` stay three files
+    (a plain name never holds ``~``).
+    """
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in scene_id)
+    if safe == scene_id and not safe.startswith(".") and len(safe.encode("utf-8")) <= MAX_NAME_BYTES:
+        return safe
+    import hashlib
+
+    digest = hashlib.sha256(scene_id.encode("utf-8", "surrogatepass")).hexdigest()[:12]
+    stem = safe.lstrip(".").encode("utf-8")[:MAX_NAME_BYTES - 13].decode("utf-8", "ignore")
+    return f"{stem}~{digest}"
+
+
+def png_names(scenes: Sequence[Scene]) -> list[str]:
+    """One ``NAME.png`` per scene (:func:`safe_name`); :class:`InputError` naming the ids when two scenes
+    would be drawn into one file: the same id twice (from two files), or ids that differ only in case
+    (``Desk1``, ``desk1``: one file on a case-insensitive file system)."""
+    names, seen = [], {}
+    for s in scenes:
+        name = safe_name(s.scene) + ".png"
+        if name.casefold() in seen:
+            other = seen[name.casefold()]
+            why = "appears twice" if other == s.scene else f"and scene {other!r} differ only in case"
+            raise InputError(f"scene {s.scene!r} {why}: both would be drawn as {name}; expected distinct scene ids")
+        seen[name.casefold()] = s.scene
+        names.append(name)
+    return names
 
 
 def render_scene(scene: Scene, path: str | os.PathLike, title: str | None = None) -> None:

@@ -174,8 +174,38 @@ def test_a_bad_png_directory_fails_before_the_output_is_replaced(p01_model, new_
     blocker.write_text("x")
     r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(new_desks), "-o", str(out),
                                   "--png", str(blocker / "pics")])
-    assert r.exit_code == 2 and "--png" in r.stderr and "cannot create the directory" in r.stderr
+    assert r.exit_code == 2 and "--png" in r.stderr and "Not a directory" in r.stderr
     assert out.read_text() == "keep me\n"
+
+
+@pytest.mark.parametrize("how", ["foreign files", "empty name", "bad model", "fails while drawing"])
+def test_organize_with_png_writes_both_outputs_or_neither(p01_model, new_desks, tmp_path, monkeypatch, how):
+    # issue 24: -o was replaced before the --png folder was found unusable; a bad --model left an empty folder
+    out, pics = tmp_path / "organised.jsonl", tmp_path / "pics"
+    out.write_text("keep me\n")
+    model = str(p01_model)
+    if how == "foreign files":
+        pics.mkdir()
+        (pics / "holiday.jpg").write_text("mine")
+    elif how == "bad model":
+        model = str(tmp_path / "nosuch.model")
+    elif how == "fails while drawing":
+        import deskorg.render as render
+
+        def full_disk(scene, path, title=None):
+            raise OSError(28, "No space left on device", str(path))
+
+        monkeypatch.setattr(render, "render_scene", full_disk)
+    r = CliRunner().invoke(main, ["organize", "--model", model, str(new_desks), "-o", str(out),
+                                  "--png", "" if how == "empty name" else str(pics)])
+    assert r.exit_code == 2, r.output
+    assert out.read_text() == "keep me\n"
+    if how == "foreign files":
+        assert "--png" in r.stderr and sorted(p.name for p in pics.iterdir()) == ["holiday.jpg"]
+    else:
+        assert not pics.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["organised.jsonl"] + (["pics"] if pics.exists()
+                                                                                      else []))
 
 
 def test_train_bad_modalities_fail_before_training(tmp_path):

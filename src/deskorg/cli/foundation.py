@@ -11,7 +11,7 @@ from ..core.annotation import changed_labels
 from ..core.catalogue import load_catalogue
 from ..core.files import atomic_dir
 from ..core.scenefile import Problem, SceneFileError, read_scenes, write_scenes
-from ..render import render_compare, render_scene, safe_name
+from ..render import png_names, render_compare, render_scene
 from ..simulate import POPULATIONS, SYNTHETIC_RULES, simulate_study, simulate_synthetic
 from . import main
 from ._common import friendly_errors, info, progress, seed_option
@@ -121,9 +121,10 @@ def render(files: tuple[str, ...], outdir: str, compare: bool, titles: tuple[str
         return
     data = [s for f in files for s in read_scenes(f)][:limit]
     # drawn into a temporary folder swapped in whole: a failure half-way leaves the old pictures as they were
+    names = png_names(data)  # distinct files for distinct ids, checked before anything is drawn
     with atomic_dir(out) as tmp:
-        for s in progress(data, "rendering"):
-            render_scene(s, tmp / f"{safe_name(s.scene)}.png")
+        for s, name in zip(progress(data, "rendering"), names):
+            render_scene(s, tmp / name)
     info(f"drew {len(data)} scenes -> {out}/")
     # an unplaced object has nothing to draw: say so rather than leave an empty-looking desk unexplained
     n_unplaced = sum(1 for s in data if any(not o.placed and o.polygon is None for o in s.objects))

@@ -63,7 +63,12 @@ def desk_cmd(modalities: str, formulas_path: str | None, output: str | None) -> 
     from ..mln.desk import desk_mln
     from ..mln.export import pracmln_mln_text
 
-    extra = open(formulas_path, encoding="utf-8").read() if formulas_path else None
+    extra = None
+    if formulas_path:  # the shared reader: no device, FIFO, oversized or non-UTF-8 file is read
+        from ..core.reading import read_text
+        from ..mln.parse import read_error
+
+        extra, formulas_path = read_text(formulas_path, "an .mln formulas file", read_error)
     _write(pracmln_mln_text(desk_mln(modalities, extra, formulas_path or "<formulas>")), output)
 
 

@@ -3,17 +3,17 @@
 from __future__ import annotations
 
 import sys
+from contextlib import ExitStack
 from dataclasses import replace
-from pathlib import Path
 
 import click
 
 from ..core.annotation import check_relations
 from ..core.domain import Scene
-from ..core.files import atomic_dir
+from ..core.files import atomic_dir, check_output_dir, check_output_file
 from ..core.geometry import bounds
 from ..core.scenefile import SceneFileError, read_scenes, write_scenes
-from ..errors import LayoutError
+from ..errors import InputError, LayoutError
 from ..models.base import DECODES, capabilities
 from ..models.registry import MODELS, load_model, make_model, model_name, save_model, unorganizable
 from ..organize.decoding import DECODERS
@@ -90,11 +90,14 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
     deskorg organize --model p01.model new-desks.jsonl -o organised.jsonl --png pictures/
     cat new-desks.jsonl | deskorg organize --model p01.model - > organised.jsonl
     """
-    if png_dir is not None:  # before anything is written: a bad --png must not leave -o overwritten
-        try:
-            Path(png_dir).mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise ValueError(f"--png {png_dir}: cannot create the directory ({e.strerror})") from None
+    # both outputs checked before any work, and nothing created yet: a bad --png, -o or --model leaves
+    # every output as it was (the folder is made only when the pictures are swapped in)
+    for option, value, check in (("-o", output, check_output_file), ("--png", png_dir, check_output_dir)):
+        if value is not None and value != "-":
+            try:
+                check(value)
+            except OSError as e:
+                raise InputError(f"{option} {value!r}: {e.strerror}") from None
     model = load_model(model_path)
     name = model_name(model)
     scenes = [_unplaced(s) for s in read_scenes(objects)]
@@ -121,19 +124,23 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
         info(f"left out: {why}")
     how = f" ({res.method} decoding)" if res.method else ""
     info(f"organised {len(out)} scenes with {name}{how}: {res.conflicts} conflicts met, {res.resolved} resolved")
-    write_scenes(output, out)
+    with ExitStack() as stack:
+        # the pictures are drawn into a temporary folder first and the scenes written last: a failure while
+        # drawing (a full disk, an unwritable folder) leaves -o and --png both as they were
+        if png_dir is not None:
+            from .. import render as render_mod  # matplotlib only when drawing
+
+            names = render_mod.png_names(out)
+            tmp = stack.enter_context(atomic_dir(png_dir))  # swapped in whole when the block ends
+            for s, png in zip(progress(out, "drawing"), names):
+                render_mod.render_scene(s, tmp / png, title=f"{s.scene} ({name})")
+        write_scenes(output, out)
     if output != "-":
         info(f"wrote {output}")
+    if png_dir is not None:
+        info(f"drew {len(out)} scenes -> {png_dir}/")
     if skipped:
         info(f"{len(skipped)} scenes left out (could not be laid out): {', '.join(skipped)}")
-    if png_dir is not None:
-        from .. import render as render_mod  # matplotlib only when drawing
-
-        d = Path(png_dir)
-        with atomic_dir(d) as tmp:  # the pictures land together, or the old ones stay
-            for s in progress(out, "drawing"):
-                render_mod.render_scene(s, tmp / f"{render_mod.safe_name(s.scene)}.png", title=f"{s.scene} ({name})")
-        info(f"drew {len(out)} scenes -> {d}/")
     if skipped:
         sys.exit(1)
 

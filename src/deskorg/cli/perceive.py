@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import click
 
 from ..core.domain import Desk
@@ -29,18 +26,9 @@ def _desk_size(text: str) -> Desk:
 def _categories(path: str | None) -> dict | None:
     if path is None:
         return None
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{path}:{e.lineno}: not valid JSON ({e.msg})") from None
-    if isinstance(data, dict) and isinstance(data.get("categories"), list):
-        return {c["id"]: c["name"] for c in data["categories"] if isinstance(c, dict) and "id" in c and "name" in c}
-    if isinstance(data, dict) and all(isinstance(v, str) for v in data.values()):
-        try:
-            return {int(k): v for k, v in data.items()}
-        except ValueError:
-            pass
-    raise ValueError(f"{path}: expected a COCO file with 'categories' or a JSON object of id -> name")
+    from ..perceive.coco import read_categories  # OpenCV loads only for perception
+
+    return read_categories(path)
 
 
 @main.command()

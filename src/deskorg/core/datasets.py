@@ -11,6 +11,7 @@ from importlib import resources
 from pathlib import Path
 
 from .domain import Scene
+from .reading import split_lines
 from .scenefile import parse_scenes
 
 STUDY_FILE = "study.jsonl"
@@ -26,4 +27,4 @@ def study_path() -> Path:
 
 def load_study() -> list[Scene]:
     """The bundled study data set, validated."""
-    return parse_scenes(study_path().read_text(encoding="utf-8").splitlines(), f"<bundled {STUDY_FILE}>")
+    return parse_scenes(split_lines(study_path().read_text(encoding="utf-8")), f"<bundled {STUDY_FILE}>")

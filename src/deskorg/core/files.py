@@ -24,11 +24,25 @@ def _refuse(path: str, why: str) -> OSError:
     return OSError(errno.EINVAL, why, path)
 
 
+def _unwritable_parent(path: Path) -> str | None:
+    """Why no file or folder can be made at ``path`` (its nearest existing ancestor is not a writable folder)."""
+    parent = path.absolute().parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        return f"cannot be made: {parent} is not a folder"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"cannot be made: permission denied to write into {parent}"
+    return None
+
+
 def _non_regular(path: Path) -> str | None:
     try:
         st = os.lstat(path)
     except FileNotFoundError:
-        return None
+        return _unwritable_parent(path)
+    except OSError as e:  # e.g. a path through a file ("file/out.jsonl": not a directory)
+        return f"cannot be an output ({e.strerror})"
     if stat.S_ISLNK(st.st_mode):
         return "is a symbolic link; refusing to replace it, expected a regular file or a new name"
     if stat.S_ISDIR(st.st_mode):
@@ -59,7 +73,12 @@ def check_output_dir(path: str | os.PathLike) -> Path:
     try:
         st = os.lstat(path)
     except FileNotFoundError:
+        why = _unwritable_parent(path)
+        if why:
+            raise _refuse(str(path), why) from None
         return path
+    except OSError as e:
+        raise _refuse(str(path), f"cannot be an output folder ({e.strerror})") from None
     if stat.S_ISLNK(st.st_mode) or not stat.S_ISDIR(st.st_mode):
         raise _refuse(str(path), "exists and is not a folder; expected a new or earlier output folder")
     entries = os.listdir(path)

@@ -17,12 +17,14 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import stat
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
-from ..errors import SceneFileError
+from ..errors import DeskorgError, SceneFileError
 
 #: the largest text input read whole (a 20,000-scene file of 200 objects is ~1 GiB; larger is a mistake)
 MAX_TEXT_BYTES = 2 * 1024**3
@@ -72,6 +74,100 @@ def warn(problems: list[Problem]) -> None:
 
 ErrorFactory = Callable[[list[Problem]], Exception]
 
+#: bytes read per call: an input over its bound is refused after at most this much more than the bound
+_CHUNK = 1 << 20
+
+
+def _kind(mode: int) -> str:
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISFIFO(mode):
+        return "a pipe (FIFO)"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def _read_bounded(fh, name: str, expected: str, error: ErrorFactory, max_bytes: int, text: bool) -> bytes:
+    """Read ``fh`` in chunks, refusing as soon as it passes ``max_bytes`` (a device's st_size says 0) or,
+    for a text input, as soon as it holds a NUL byte (no text format has one: /dev/zero, a binary)."""
+    parts: list[bytes] = []
+    total = 0
+    while True:
+        chunk = fh.read(min(_CHUNK, max_bytes + 1 - total))
+        if not chunk:
+            break
+        if text and b"\0" in chunk:
+            at = total + chunk.index(b"\0")
+            line = b"".join(parts).count(b"\n") + chunk[:at - total].count(b"\n") + 1
+            raise error([Problem(name, line, f"holds a NUL byte at byte {at}: a binary file, expected {expected}")])
+        parts.append(chunk)
+        total += len(chunk)
+        if total > max_bytes:
+            raise error([Problem(name, None, f"larger than {max_bytes:,} bytes, expected {expected}")])
+    return b"".join(parts)
+
+
+def read_bytes(path: str | os.PathLike, expected: str, error: ErrorFactory = InputError,
+               max_bytes: int = MAX_TEXT_BYTES, text: bool = False) -> tuple[bytes, str]:
+    """The bytes of ``path`` (``"-"`` is standard input) and the name to locate problems by.
+
+    A missing file, a directory, a device, a pipe (FIFO) or a socket is refused
+    before anything is read (so a FIFO nobody writes to never blocks, and
+    ``/dev/zero`` is never read); reading stops as soon as the input passes
+    ``max_bytes``.  ``text``: a NUL byte is refused too.  Raises ``error([Problem])``.
+    """
+    if str(path) == "-":
+        buf = getattr(sys.stdin, "buffer", None)
+        if buf is None:  # a text-only stdin (tests replace it with StringIO)
+            return sys.stdin.read().encode("utf-8", "surrogatepass"), "<stdin>"
+        try:
+            return _read_bounded(buf, "<stdin>", expected, error, max_bytes, text), "<stdin>"
+        except (OSError, ValueError) as e:
+            if isinstance(e, DeskorgError):
+                raise
+            raise error([Problem("<stdin>", None, f"cannot read {expected} ({e})")]) from None
+    name = str(path)
+    if not name:
+        raise error([Problem("<empty path>", None, f"no file name given, expected {expected}")])
+    try:
+        st = os.stat(path)
+        if stat.S_ISDIR(st.st_mode):
+            raise error([Problem(name, None, f"is a directory, expected {expected}")])
+        if not stat.S_ISREG(st.st_mode):
+            raise error([Problem(name, None, f"is {_kind(st.st_mode)}, not a regular file; expected {expected}")])
+        # O_NONBLOCK: should the path become a FIFO between the stat and the open, open() must not block
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+        with os.fdopen(fd, "rb") as fh:
+            mode = os.fstat(fh.fileno()).st_mode
+            if not stat.S_ISREG(mode):
+                raise error([Problem(name, None, f"is {_kind(mode)}, not a regular file; expected {expected}")])
+            return _read_bounded(fh, name, expected, error, max_bytes, text), name
+    except FileNotFoundError:
+        raise error([Problem(name, None, f"file not found, expected {expected}")]) from None
+    except PermissionError:
+        raise error([Problem(name, None, f"permission denied, cannot read {expected}")]) from None
+    except OSError as e:
+        raise error([Problem(name, None, f"cannot read {expected} ({e.strerror or e})")]) from None
+
+
+def decode_text(data: bytes, name: str, expected: str, error: ErrorFactory = InputError) -> str:
+    """``data`` decoded as UTF-8 (a leading BOM dropped); a decode error names the file, the line, the byte
+    and the encoding expected."""
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = data[:e.start].count(b"\n") + 1
+        col = e.start - (data.rfind(b"\n", 0, e.start) + 1) + 1
+        hint = ""
+        try:
+            data.decode("cp1252")
+            hint = " (it looks like Latin-1/Windows-1252 text: re-save it as UTF-8)"
+        except UnicodeDecodeError:
+            pass
+        raise error([Problem(name, line, f"not UTF-8 text: byte 0x{data[e.start]:02x} at column {col} "
+                                         f"({e.reason}); expected {expected} encoded as UTF-8{hint}")]) from None
+
 
 def read_text(path: str | os.PathLike, expected: str, error: ErrorFactory = InputError,
               max_bytes: int = MAX_TEXT_BYTES) -> tuple[str, str]:
@@ -79,54 +175,126 @@ def read_text(path: str | os.PathLike, expected: str, error: ErrorFactory = Inpu
 
     ``expected`` says what the input should be ("a .jsonl scene file") and ends
     each message.  Raises ``error([Problem])`` for a missing file, a directory,
-    an unreadable file, an input over ``max_bytes`` or text that is not UTF-8.
-    A leading UTF-8 byte-order mark is dropped.
+    a device, pipe or socket (refused before any read), an unreadable file, an
+    input over ``max_bytes`` (stopped while reading), a NUL byte or text that is
+    not UTF-8.  A leading UTF-8 byte-order mark is dropped.  Split the text
+    into lines with :func:`split_lines`, never ``str.splitlines``.
     """
-    if str(path) == "-":
-        name = "<stdin>"
-        try:
-            data = sys.stdin.buffer.read(max_bytes + 1) if hasattr(sys.stdin, "buffer") else None
-        except (OSError, ValueError):
-            data = None
-        if data is None:  # a text-only stdin (tests replace it with StringIO)
-            text = sys.stdin.read()
-            return text.removeprefix("\ufeff"), name
-    else:
-        name = str(path)
-        if not name:
-            raise error([Problem("<empty path>", None, f"no file name given, expected {expected}")])
-        p = Path(path)
-        try:
-            if p.is_dir():
-                raise error([Problem(name, None, f"is a directory, expected {expected}")])
-            with open(p, "rb") as fh:
-                data = fh.read(max_bytes + 1)
-        except FileNotFoundError:
-            raise error([Problem(name, None, f"file not found, expected {expected}")]) from None
-        except PermissionError:
-            raise error([Problem(name, None, f"permission denied, cannot read {expected}")]) from None
-        except OSError as e:
-            raise error([Problem(name, None, f"cannot read {expected} ({e.strerror or e})")]) from None
-    if len(data) > max_bytes:
-        raise error([Problem(name, None, f"larger than {max_bytes:,} bytes, expected {expected}")])
+    data, name = read_bytes(path, expected, error, max_bytes, text=True)
+    return decode_text(data, name, expected, error), name
+
+
+def split_lines(text: str) -> list[str]:
+    """``text`` split at ``\\n`` (a ``\\r\\n`` ending dropped too) and nowhere else.
+
+    ``str.splitlines`` also splits at U+2028, U+2029, U+0085, form feeds and
+    other characters valid inside a JSON string or a CSV cell, so a name
+    holding one would cut its line in two.
+    """
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    return [ln.removesuffix("\r") for ln in lines]
+
+
+_LINE_BREAKS = {"\x85": "\\u0085", "\u2028": "\\u2028", "\u2029": "\\u2029"}
+
+
+def escape_line_breaks(json_text: str) -> str:
+    """``json_text`` (from ``json.dumps(..., ensure_ascii=False)``) with U+0085, U+2028 and U+2029 written as
+    ``\\u`` escapes: valid raw inside a JSON string, but ``str.splitlines``, editors and JavaScript break
+    lines at them.  (``json.dumps`` already escapes the control characters.)"""
+    for ch, esc in _LINE_BREAKS.items():
+        if ch in json_text:
+            json_text = json_text.replace(ch, esc)
+    return json_text
+
+
+#: JSON integers longer than this are refused: 10**300 still fits a float (a double reaches ~1.8e308),
+#: and Python refuses to convert integers over 4,300 digits at all
+MAX_INT_DIGITS = 300
+
+
+class _Huge:
+    """Stands in for a JSON integer too long to be a number (found after parsing, with its place)."""
+
+    __slots__ = ("digits",)
+
+    def __init__(self, digits: int):
+        self.digits = digits
+
+
+def _parse_int(s: str):
+    n = len(s) - s.startswith("-")
+    return _Huge(n) if n > MAX_INT_DIGITS else int(s)
+
+
+_SURROGATE_PROBLEM = "holds a lone surrogate (an unpaired \\ud800-\\udfff escape), expected valid Unicode text"
+
+
+def _find_bad(v, path: str = ""):
+    """The place and the problem of the first too-long integer or lone surrogate in ``v`` (or ``None``)."""
+    if isinstance(v, _Huge):
+        return path or "the value", (f"is a {v.digits:,}-digit integer, expected a number of at most "
+                                     f"{MAX_INT_DIGITS} digits (one that fits a float)")
+    if isinstance(v, str):
+        return (path or "the value", _SURROGATE_PROBLEM) if _has_surrogate(v) else None
+    if isinstance(v, dict):
+        for k, x in v.items():
+            if _has_surrogate(k):
+                return (f"{path}." if path else "") + "a key", _SURROGATE_PROBLEM
+            found = _find_bad(x, f"{path}.{k}" if path else str(k))
+            if found:
+                return found
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            found = _find_bad(x, f"{path}[{i}]")
+            if found:
+                return found
+    return None
+
+
+def _has_surrogate(s: str) -> bool:
     try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        line = data[:e.start].count(b"\n") + 1
-        raise error([Problem(name, line, f"not UTF-8 text ({e.reason} at byte {e.start}), expected {expected}")]) \
-            from None
-    return text, name
+        s.encode("utf-8")
+    except UnicodeEncodeError:
+        return True
+    return False
+
+
+_SURROGATE_ESCAPE = re.compile(r"\\u[dD][89a-fA-F]")
 
 
 def load_json(text: str, name: str, error: ErrorFactory = InputError, line: int | None = None) -> Any:
-    """``json.loads(text)``, with a syntax error or a too-deep nesting raised as a located ``error``.
+    """``json.loads(text)``, with a syntax error, a too-deep nesting, an integer too long to be a number
+    (over :data:`MAX_INT_DIGITS` digits) or a lone surrogate raised as a located ``error``.
 
-    ``line`` is the line ``text`` came from (JSON Lines); else the decoder's own line is used.
+    ``line`` is the line ``text`` came from (JSON Lines); else the decoder's own line is used.  A
+    problem inside a value names its place (``objects[2].x``) and the scene (a top-level ``scene`` id).
     """
+    huge: list[int] = []
+
+    def parse_int(s: str):
+        v = _parse_int(s)
+        if isinstance(v, _Huge):
+            huge.append(v.digits)
+        return v
+
     try:
-        return json.loads(text)
+        value = json.loads(text, parse_int=parse_int)
     except json.JSONDecodeError as e:
         raise error([Problem(name, line if line is not None else e.lineno,
                              f"not valid JSON ({e.msg} at column {e.colno})")]) from None
     except RecursionError:
         raise error([Problem(name, line, "JSON nested too deeply to be a valid input")]) from None
+    if huge or _SURROGATE_ESCAPE.search(text):
+        try:
+            found = _find_bad(value)
+        except RecursionError:  # pragma: no cover - json.loads nests less deeply than this walk allows
+            found = ("the value", "nested too deeply to be a valid input")
+        if found:
+            where, what = found
+            scene = value.get("scene") if isinstance(value, dict) else None
+            scene = scene if isinstance(scene, str) and not _has_surrogate(scene) else None
+            raise error([Problem(name, line, f"{where} {what}", scene)])
+    return value

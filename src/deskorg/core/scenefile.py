@@ -16,7 +16,7 @@ from typing import Any, Iterable, Mapping
 from ..errors import SceneFileError  # noqa: F401  (re-exported: defined in deskorg.errors)
 from .domain import DOMAINS, QUADRANTS, RELATIONS, Desk, DeskObject, Relations, Scene
 from .files import atomic_open
-from .reading import InputWarning, Problem, load_json, read_text, warn
+from .reading import InputWarning, Problem, escape_line_breaks, load_json, read_text, split_lines, warn
 
 __all__ = ["OBJECT_KEYS", "SCENE_KEYS", "Problem", "SceneFileError", "InputWarning", "parse_scenes", "read_scenes",
            "write_scenes", "dumps_scene", "scene_to_dict", "object_to_dict", "relations_to_dict", "near_miss"]
@@ -334,7 +334,7 @@ def parse_scenes(lines: Iterable[str], file: str = "<input>") -> list[Scene]:
 def read_scenes(path: str | os.PathLike) -> list[Scene]:
     """Read and validate a scene file (``"-"`` reads standard input)."""
     text, name = read_text(path, "a .jsonl scene file", SceneFileError)
-    return parse_scenes(text.splitlines(), name)
+    return parse_scenes(split_lines(text), name)
 
 
 def object_to_dict(o: DeskObject) -> dict[str, Any]:
@@ -371,8 +371,9 @@ def scene_to_dict(s: Scene) -> dict[str, Any]:
 
 
 def dumps_scene(s: Scene) -> str:
-    """One scene as one JSON line (no trailing newline)."""
-    return json.dumps(scene_to_dict(s), ensure_ascii=False, separators=(", ", ": "))
+    """One scene as one JSON line (no trailing newline), with every character some tool takes for a line
+    break (U+0085, U+2028, U+2029) escaped, so that the line stays one line wherever it is read."""
+    return escape_line_breaks(json.dumps(scene_to_dict(s), ensure_ascii=False, separators=(", ", ": ")))
 
 
 def write_scenes(path: str | os.PathLike, scenes: Iterable[Scene]) -> int:

@@ -628,14 +628,15 @@ def _check_equalities(node: Node, vtypes: dict[str, str], file: str, lineno: int
         _check_equalities(node.right, vtypes, file, lineno, col0)
 
 
-def _read_error(problems) -> MLNParseError:
+def read_error(problems) -> MLNParseError:
+    """The :class:`MLNParseError` for the first of ``problems`` (what :func:`read_text` found), for MLN readers."""
     p = problems[0]
     return MLNParseError(p.file, p.line or 1, 1, p.message)
 
 
 def read_mln(path: str | Path) -> MLN:
     """Read and parse an .mln file (errors name the file)."""
-    text, name = read_text(path, "an .mln text file", _read_error)
+    text, name = read_text(path, "an .mln text file", read_error)
     return parse_mln(text, name)
 
 
@@ -684,5 +685,5 @@ def parse_db(text: str, mln: MLN, file: str = "<db>") -> list[Database]:
 
 def read_db(path: str | Path, mln: MLN) -> list[Database]:
     """Read and parse a .db evidence file against ``mln`` (errors name the file)."""
-    text, name = read_text(path, "a .db evidence file", _read_error)
+    text, name = read_text(path, "a .db evidence file", read_error)
     return parse_db(text, mln, name)

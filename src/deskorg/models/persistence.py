@@ -41,6 +41,8 @@ from typing import Any
 import numpy as np
 
 from ..core.files import atomic_write_bytes
+from ..core.reading import read_bytes
+from ..errors import InputError
 from .registry import MODELS, make_model, model_name
 
 FORMAT = "deskorg-model"
@@ -109,22 +111,13 @@ def _reject_constant(name: str):
     raise ValueError(f"meta.json holds {name}, expected finite numbers")
 
 
+def _model_read_error(problems) -> InputError:
+    return InputError(str(problems[0]))
+
+
 def _open(path) -> tuple[dict[str, Any], bytes]:
-    where = str(path)
-    try:
-        size = os.stat(path).st_size
-        if os.path.isdir(path):
-            raise IsADirectoryError
-        if size > MAX_MODEL_BYTES + (1 << 20):
-            raise ValueError(f"{where}: {size:,} bytes, more than a model file may hold ({MAX_MODEL_BYTES:,})")
-        with open(path, "rb") as fh:
-            data = fh.read()
-    except FileNotFoundError:
-        raise ValueError(f"{where}: model file not found") from None
-    except IsADirectoryError:
-        raise ValueError(f"{where}: is a directory, expected a model file") from None
-    except PermissionError:
-        raise ValueError(f"{where}: permission denied, cannot read the model file") from None
+    # the shared reader: a device, FIFO or directory is refused before any read, the size while reading
+    data, where = read_bytes(path, "a deskorg model file", _model_read_error, max_bytes=MAX_MODEL_BYTES + (1 << 20))
     # zipfile raises many kinds of error on a damaged archive (BadZipFile, ValueError, zlib.error,
     # struct.error, EOFError...): any of them while reading it means the same thing
     try:

@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 
 from ..core.domain import Desk, DeskObject, Scene
+from ..core.reading import read_bytes
 from ..errors import ImageError  # noqa: F401  (re-exported: defined in deskorg.errors)
 from . import annotators
 from .annotators import LOW_CONFIDENCE, SIZE_THRESHOLD, Annotation
@@ -63,21 +64,63 @@ __all__ = [
 PX_PER_M = 500.0
 
 
+#: the most pixels a photo may have (50 MP, a phone's largest setting; the top-down view needs far fewer),
+#: checked from the file's header before decoding where the format allows (PNG, JPEG): a 1 MB PNG may claim 10^10
+MAX_IMAGE_PIXELS = 50_000_000
+#: the largest image file read
+MAX_IMAGE_BYTES = 512 * 1024**2
+
+
+def _image_read_error(problems) -> ImageError:
+    return ImageError(str(problems[0]))
+
+
+def image_size(data: bytes) -> tuple[int, int] | None:
+    """(width, height) from a PNG's IHDR or a JPEG's frame header, without decoding; ``None`` otherwise."""
+    if data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) >= 24 and data[12:16] == b"IHDR":
+        return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    if data[:2] == b"\xff\xd8":
+        i = 2
+        while i + 4 <= len(data):
+            if data[i] != 0xFF:
+                return None
+            marker = data[i + 1]
+            if marker == 0xFF:  # fill byte
+                i += 1
+                continue
+            if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
+                i += 2
+                continue
+            seg = int.from_bytes(data[i + 2:i + 4], "big")
+            if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC):
+                if i + 9 > len(data):
+                    return None
+                return int.from_bytes(data[i + 7:i + 9], "big"), int.from_bytes(data[i + 5:i + 7], "big")
+            i += 2 + seg
+    return None
+
+
 def load_image(image: Any, source: str | None = None) -> tuple[np.ndarray, str]:
     """A photo as a BGR uint8 array and a name for messages; ``image`` is a path or an array."""
     if isinstance(image, np.ndarray):
         img, name = image, source or "<image>"
     else:
-        name = source or str(image)
-        p = Path(image)
-        if not p.exists():
-            raise ImageError(f"{name}: file not found")
-        if p.is_dir():
-            raise ImageError(f"{name}: is a directory, expected an image file (PNG, JPEG, ...)")
-        data = np.fromfile(str(p), dtype=np.uint8)
-        img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+        data, name = read_bytes(image, "an image file (PNG, JPEG, ...)", _image_read_error, max_bytes=MAX_IMAGE_BYTES)
+        name = source or name
+        size = image_size(data)
+        if size is not None and size[0] * size[1] > MAX_IMAGE_PIXELS:
+            raise ImageError(f"{name}: its header says {size[0]} x {size[1]} pixels, more than the "
+                             f"{MAX_IMAGE_PIXELS:,} a photo may have; expected a photo (resize it)")
+        try:
+            img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if data else None
+        except cv2.error as e:  # e.g. OpenCV's own CV_IO_MAX_IMAGE_PIXELS limit, for formats not checked above
+            raise ImageError(f"{name}: cannot be decoded ({str(e).strip().splitlines()[-1][:200]}); expected a "
+                             f"photo of at most {MAX_IMAGE_PIXELS:,} pixels") from None
         if img is None:
             raise ImageError(f"{name}: not a readable image, expected PNG, JPEG, TIFF, BMP or WebP")
+        if img.shape[0] * img.shape[1] > MAX_IMAGE_PIXELS:
+            raise ImageError(f"{name}: {img.shape[1]} x {img.shape[0]} pixels, more than the "
+                             f"{MAX_IMAGE_PIXELS:,} a photo may have; expected a photo (resize it)")
     if img.ndim == 2:
         img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
     elif img.ndim == 3 and img.shape[2] == 4:

@@ -149,6 +149,35 @@ def _read(source: Any) -> tuple[Any, str]:
     return source, "<detections>"
 
 
+def read_categories(path: str | os.PathLike) -> dict[int | str, str]:
+    """Category names from a COCO file with ``categories`` or a JSON object ``{"id": "name"}``.
+
+    Raises :class:`DetectionError` naming the file and the entry for anything else (an id that is a list,
+    a dict or a bool, a name that is not a string, a key that is not an integer).
+    """
+    name = str(path)
+    text, name = read_text(path, "a COCO file with 'categories' or a JSON object of id -> name", _detection_error)
+    data = load_json(text, name, _detection_error)
+    out: dict[int | str, str] = {}
+    if isinstance(data, dict) and isinstance(data.get("categories"), list):
+        for i, c in enumerate(data["categories"]):
+            if not isinstance(c, dict) or "id" not in c or "name" not in c:
+                continue  # COCO allows other entries (supercategories); only id + name pairs name objects
+            if not _is_id(c["id"]) or not isinstance(c["name"], str):
+                raise DetectionError([f"{name}: categories[{i}] has id {json.dumps(c['id'])[:40]} and name "
+                                      f"{json.dumps(c['name'])[:40]}, expected an integer id and a string name"])
+            out[c["id"]] = c["name"]
+        return out
+    if isinstance(data, dict) and data:
+        for k, v in data.items():
+            if not isinstance(v, str) or not k.strip().lstrip("-").isdigit():
+                raise DetectionError([f"{name}: entry {k!r}: {json.dumps(v)[:40]}, expected an integer id mapped "
+                                      "to a name string, e.g. {\"44\": \"bottle\"}"])
+            out[int(k)] = v
+        return out
+    raise DetectionError([f"{name}: expected a COCO file with 'categories' or a JSON object of id -> name"])
+
+
 def load_detections(source: Any, image_hw: tuple[int, int], min_score: float = 0.5, categories: dict | None = None,
                     image_id: Any = None, image_name: str | None = None) -> list[Detection]:
     """The instance masks for one photo of size ``image_hw`` (height, width) from COCO results.
@@ -183,7 +212,10 @@ def load_detections(source: Any, image_hw: tuple[int, int], min_score: float = 0
     else:
         raise DetectionError([f"{name}: JSON {type(data).__name__}, expected a list of detections (COCO results)"])
     if categories:
-        cats.update({int(k): str(v) for k, v in categories.items()})
+        for k, v in categories.items():
+            if not _is_id(k) or not isinstance(v, str):
+                raise DetectionError([f"categories: {k!r} -> {v!r} is not an integer id mapped to a name"])
+            cats[int(k) if isinstance(k, str) and k.strip().lstrip("-").isdigit() else k] = v
 
     problems: list[str] = []
     ids = []

@@ -22,7 +22,7 @@ from typing import Any, Mapping
 from ..core.annotation import is_in
 from ..core.files import atomic_write_text
 from ..core.geometry import bounds, centre
-from ..core.reading import read_text
+from ..core.reading import load_json, read_text
 from ..core.scenefile import Problem, SceneFileError, parse_scenes, scene_to_dict
 from .planner import (
     TOLERANCE,
@@ -422,12 +422,8 @@ def loads_plan_text(text: str, name: str, yaml_format: bool) -> Any:
             raise PlanError([Problem(name, mark.line + 1 if mark else None, f"not valid YAML ({e})")]) from None
         except RecursionError:
             raise PlanError([Problem(name, None, "YAML nested too deeply for a plan")]) from None
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as e:
-        raise PlanError([Problem(name, e.lineno, f"not valid JSON ({e.msg} at column {e.colno})")]) from None
-    except RecursionError:
-        raise PlanError([Problem(name, None, "JSON nested too deeply for a plan")]) from None
+    # the shared JSON reader: located syntax errors, too-long integers and lone surrogates
+    return load_json(text, name, PlanError)
 
 
 def read_plan(path: str | os.PathLike) -> Plan:
