@@ -34,6 +34,7 @@ KNOWN = {
     "InvalidParameterError": (ValueError, "deskorg.models.base"),
     "UnsupportedConditionError": (ValueError, "deskorg.errors"),
     "MissingExtraError": (ImportError, "deskorg.errors"),
+    "InputError": (ValueError, "deskorg.errors"),
     "SafetensorsError": (ValueError, "deskorg.semantic.safetensors"),
 }
 
