@@ -9,11 +9,15 @@ weighted mean gap between its mean and the bins' accuracy), the share of
 true labels given probability exactly 0, and the argmax accuracy.  The
 forests run with ``smoothing`` 0 (the study's raw leaf frequencies, the
 baseline), the default and 0.1.  Data: the bundled study (6 people) and the
-``weight`` population of ``benchmarks/foreign_people.py``.
+``weight`` population of ``benchmarks/foreign_people.py``.  No speed target;
+one accuracy check: the default smoothing does not make the forest's quadrant
+or relation Brier score worse than the raw leaf frequencies.  ``--quick``: 2
+people of each data set, the forests only.
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -23,6 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from foreign_people import foreign_people  # noqa: E402
+from targets import Targets, quick_args  # noqa: E402
 
 from deskorg import load_study  # noqa: E402
 from deskorg.core.domain import QUAD_INDEX, REL_INDEX  # noqa: E402
@@ -64,16 +69,21 @@ def collect(scenes, name, params):
     return np.vstack(pq), np.array(yq), np.vstack(pr), np.array(yr)
 
 
-def main() -> int:
+def main(argv: list[str]) -> int:
+    args = quick_args(argparse.ArgumentParser(description=__doc__.splitlines()[0]),
+                      "2 people per data set, the forests only").parse_args(argv)
+    n = 2 if args.quick else 6
+    models = [m for m in MODELS if m[0].startswith("forest")] if args.quick else MODELS
     study = load_study()
-    keep = sorted({s.person for s in study})[:6]
-    data = {"study": [s for s in study if s.person in keep], "weight": foreign_people("weight")}
+    keep = sorted({s.person for s in study})[:n]
+    data = {"study": [s for s in study if s.person in keep], "weight": foreign_people("weight", people=n)}
+    targets = Targets()
     print(f"tailored HUV, first 25 scenes -> last 5 per person; forest default smoothing = {SMOOTHING:g}")
     print(f"{'data':>7} {'model':>26} | {'quad Brier':>10} {'ECE':>6} {'p=0':>6} {'acc':>6} | "
           f"{'rel Brier':>10} {'ECE':>6} {'p=0':>6} {'acc':>6}")
     for dname, scenes in data.items():
         base = None
-        for name, params in MODELS:
+        for name, params in models:
             pq, yq, pr, yr = collect(scenes, name, params)
             q, r = scores(pq, yq), scores(pr, yr)
             label = name + (f" smoothing={params['smoothing']:g}" if "smoothing" in params else
@@ -84,8 +94,10 @@ def main() -> int:
                 base = (q[0], r[0])
             elif name == "forest" and not params:
                 print(f"{'':>7} {'default / raw Brier':>26} | {q[0] / base[0]:10.3f} {'':>20} | {r[0] / base[1]:10.3f}")
-    return 0
+                targets.check(f"{dname}: default smoothing's Brier <= raw leaf frequencies' (quadrant, relation)",
+                              q[0] <= base[0] and r[0] <= base[1], f"ratios {q[0] / base[0]:.3f}, {r[0] / base[1]:.3f}")
+    return targets.exit_code()
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

@@ -11,8 +11,8 @@ The forest runs with its default decoder; ``--decode joint|study`` picks one.
 The MLN grid is timed on --mln-people people (default 1, to keep the run short) and scaled to 11.  The load average is printed: on a shared machine
 the wall times are only as good as the share of the cores the run got.
 
-Options: --people N (fewer people, for a quick look), --jobs N, --decode joint|study,
---mln-people N, --no-mln.
+Options: --people N (fewer people; the target scales to N/11 of 60 s), --jobs N, --decode joint|study,
+--mln-people N, --no-mln, --quick (3 people, the serial baseline on one, no MLN grid).
 """
 
 from __future__ import annotations
@@ -21,11 +21,15 @@ import argparse
 import os
 import sys
 import time
+from pathlib import Path
 
 from deskorg.core.datasets import load_study
 from deskorg.core.domain import MODALITY_SETS
 from deskorg.experiments.run import run_experiment
 from deskorg.models.registry import MODELS, make_model
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from targets import Targets, quick_args  # noqa: E402
 
 TARGET_S = 60.0
 
@@ -44,7 +48,10 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--decode", choices=("study", "joint"), default=None)
     ap.add_argument("--mln-people", type=int, default=1)
     ap.add_argument("--no-mln", action="store_true")
-    args = ap.parse_args(argv)
+    args = quick_args(ap, "3 people, serial baseline on one, no MLN grid").parse_args(argv)
+    if args.quick:
+        args.people, args.no_mln = 3, True
+    targets = Targets()
     scenes = load_study()
     models = ["forest", "random"]
 
@@ -52,7 +59,7 @@ def main(argv: list[str]) -> int:
     decode = args.decode or make_model("forest").decode
     print(f"load average before: {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
     people = sorted({s.person for s in scenes})[:args.people]
-    sample = people[::4]
+    sample = people[:1] if args.quick else people[::4]
     serial_s, _ = _grid(scenes, models, sample, 1, params)
     wall, r = _grid(scenes, models, people, args.jobs, params)
     fits = r.run["fits"]
@@ -60,10 +67,12 @@ def main(argv: list[str]) -> int:
     print(f"tailored grid (forest decode={decode}): {len(models)} models x {len(MODALITY_SETS)} modality sets x "
           f"{args.people} people x "
           f"5 folds = {fits} fits ({len(r.skipped)} skipped)")
-    print(f"  parallel (n_jobs={args.jobs}): {wall:.1f} s  [target < {TARGET_S:.0f} s for 11 people: "
-          f"{'met' if wall < TARGET_S and args.people == 11 else 'NOT met' if args.people == 11 else 'n/a'}]")
+    print(f"  parallel (n_jobs={args.jobs}): {wall:.1f} s")
     print(f"  baseline serial (n_jobs=1), {', '.join(sample)} x {len(people)}/{len(sample)}: {est_serial:.1f} s  "
           f"-> speed-up x{est_serial / wall:.2f}")
+    target = TARGET_S * len(people) / 11
+    targets.check(f"tailored grid on {len(people)} people < {target:.0f} s ({TARGET_S:.0f} s for 11)", wall < target,
+                  f"{wall:.1f} s")
     fit_s = r.run["fit_seconds"]
     pred_s = sum(t["predict_seconds"] for t in r.run["timings"])
     print(f"  inside the fits: fit {fit_s:.1f} s, predict {pred_s:.1f} s (summed over workers)")
@@ -88,7 +97,7 @@ def main(argv: list[str]) -> int:
         print("    mln     " + "  ".join(cells))
     else:
         print("mln: not registered (or --no-mln); no MLN grid time")
-    return 0
+    return targets.exit_code()
 
 
 if __name__ == "__main__":

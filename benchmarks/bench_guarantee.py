@@ -11,9 +11,10 @@ scoring) beside the decoded ones (the consistent desk the default decoder
 organises).  The guarantee checked: decoded accuracy >= independent - 0.5
 point and decoded quadrant accuracy >= independent quadrant - 1 point
 (means over folds).  Conditions that miss it are flagged ``MISS`` and
-counted; the exit status is 1 if any did.
+counted; a ``MISSED:`` line and exit status 1 if any did.
 
-Options: ``--quick`` (modality sets V, HV, HUV; 3 folds; 3 people), ``--data
+Options: ``--quick`` (modality sets V, HV, HUV; 3 folds; 3 people; data study and
+synthetic unless ``--data`` says otherwise), ``--data
 NAME[,NAME]`` (study, synthetic, seat, weight, priority), ``--jobs N``
 (default 2), ``--decode NAME`` (a decoder other than the default, for
 comparison).  Full run: a few minutes per data set on two cores.
@@ -29,6 +30,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from foreign_people import POPULATIONS, foreign_people  # noqa: E402
+from targets import Targets, quick_args  # noqa: E402
 
 from deskorg import load_study  # noqa: E402
 from deskorg.core.domain import MODALITY_SETS  # noqa: E402
@@ -49,12 +51,13 @@ def conditions(name: str, quick: bool):
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--data", default=",".join(DATA))
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", default=None, help=f"data sets, comma-separated (default {','.join(DATA)})")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--decode", default=None)
-    args = ap.parse_args()
+    args = quick_args(ap, "V, HV, HUV; 3 folds; 3 people; study and synthetic").parse_args()
+    args.data = args.data or ("study,synthetic" if args.quick else ",".join(DATA))
+    targets = Targets()
     mods = ("V", "HV", "HUV") if args.quick else MODALITY_SETS
     folds = 3 if args.quick else 5
     params = {m: {"decode": args.decode} for m in MODELS} if args.decode else None
@@ -92,11 +95,12 @@ def main() -> int:
             print(f"  ({name}: skipped {', '.join(f'{m} {p}' for m, p in sorted(skipped))}: "
                   f"{r.skipped[0]['error'][:90]})")
         print(f"  ({name}: {time.perf_counter() - t0:.0f} s)", flush=True)
-    print(f"\n{total - misses} of {total} conditions meet the guarantee; {misses} miss it")
     for name, ind, dec in tailored_forest_huv:
         print(f"tailored forest HUV on {name}: independent {ind:.3f}, decoded {dec:.3f} "
               f"({'at least' if dec >= ind else 'BELOW'} the independent figure)")
-    return 1 if misses else 0
+    targets.check("every condition meets the guarantee", misses == 0,
+                  f"{total - misses} of {total} meet it, {misses} miss it")
+    return targets.exit_code()
 
 
 if __name__ == "__main__":

@@ -15,10 +15,12 @@ scenes of 7 objects; for the modality sets U, V and HUV:
 Environment: DESKORG_BENCH_PRACMLN = "U,V,HUV" (default) / a subset / "none";
 DESKORG_BENCH_PRACMLN_TIMEOUT = seconds per pracmln run (default 900);
 DESKORG_PRACMLN_VENV = where pracmln's environment lives (default ~/.cache/deskorg-bench/pracmln-1.2.4).
+``--quick``: HUV only, without pracmln.  A missed target prints ``MISSED:`` and exits 1.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import shutil
@@ -38,6 +40,9 @@ from deskorg.mln import MLNOrganizer
 from deskorg.mln.desk import desk_mln, scene_database
 from deskorg.mln.export import pracmln_constant, pracmln_db_text, pracmln_mln_text
 from deskorg.models.forest import ForestOrganizer
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from targets import Targets, quick_args  # noqa: E402
 
 PERSON = "p01"
 SETS = ("U", "V", "HUV")
@@ -245,18 +250,21 @@ def pracmln_figures(py: Path, scenes, mods: str, timeout: float) -> dict:
             "split_raw": score_scenes(test, preds).accuracy}
 
 
-def main() -> int:
+def main(argv: list[str]) -> int:
+    args = quick_args(argparse.ArgumentParser(description=__doc__.splitlines()[0]),
+                      "HUV only, without pracmln").parse_args(argv)
+    targets = Targets()
+    sets = ("HUV",) if args.quick else SETS
     scenes = [s for s in load_study() if s.person == PERSON]
     assert len(scenes) == 30 and all(s.k == 7 for s in scenes)
     print(f"data: bundled study, participant {PERSON}, {len(scenes)} scenes x 7 objects; prior sigma {SIGMA}")
-    wanted = os.environ.get("DESKORG_BENCH_PRACMLN", ",".join(SETS))
+    wanted = "none" if args.quick else os.environ.get("DESKORG_BENCH_PRACMLN", ",".join(SETS))
     pm_sets = [] if wanted.strip().lower() == "none" else [m.strip().upper() for m in wanted.split(",") if m.strip()]
     timeout = float(os.environ.get("DESKORG_BENCH_PRACMLN_TIMEOUT", "900"))
     py, why = (pracmln_python() if pm_sets else (None, "skipped (DESKORG_BENCH_PRACMLN=none)"))
     if py is None:
         print(f"pracmln: not measured: {why}")
-    ok = True
-    for mods in SETS:
+    for mods in sets:
         d = deskorg_figures(scenes, mods)
         print(f"\n[{mods}] deskorg mln ({d['n_weights']} weights, {d['method']})")
         print(f"  parse+ground+learn, 30 scenes : {d['learn30_s'] * 1000:8.1f} ms   "
@@ -268,15 +276,15 @@ def main() -> int:
         if mods == "HUV":
             for what, val, target, unit in (("learn", d["learn30_s"], TARGET_LEARN_S, "s"),
                                             ("inference", d["infer_ms"], TARGET_INFER_MS, "ms")):
-                hit = val < target
-                ok &= hit
-                print(f"  target {what} < {target:g} {unit}: {'met' if hit else 'MISSED'} ({val:.3g} {unit})")
+                targets.check(f"HUV {what} < {target:g} {unit}", val < target, f"{val:.3g} {unit}")
         if py is not None and mods in pm_sets:
             p = pracmln_figures(py, scenes, mods, timeout)
             if "learn24_s" in p:
                 print(f"  learn on 24 scenes            : deskorg {d['learn24_s'] * 1000:.1f} ms, pracmln "
                       f"{p['learn24_s']:.1f} s -> {p['learn24_s'] / d['learn24_s']:.0f}x faster"
                       f" (target >= {TARGET_SPEEDUP:g}x)")
+                targets.check(f"{mods} learning >= {TARGET_SPEEDUP:g}x faster than pracmln",
+                              p["learn24_s"] / d["learn24_s"] >= TARGET_SPEEDUP, f"{p['learn24_s'] / d['learn24_s']:.0f}x")
             if "error" in p:
                 print(f"  pracmln 1.2.4 (DBPLL_CG, 24 scenes): {p['error']}")
                 continue
@@ -285,9 +293,8 @@ def main() -> int:
             print(f"  accuracy on the 6 held-out    : deskorg {d['split_raw']:.3f}, pracmln {p['split_raw']:.3f}")
     if py is None:
         print("\n" + REFERENCE)
-    print("\nall deskorg targets met" if ok else "\nsome deskorg targets MISSED (see above)")
-    return 0
+    return targets.exit_code()
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

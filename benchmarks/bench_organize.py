@@ -11,6 +11,9 @@ Every ratio compares against a baseline measured in this same run:
 * accuracy: 5-fold cross-validation per person (tailored, as in the study) on the bundled
   7-object scenes, combined accuracy (quadrants weighted K, pairs K(K-1)/2): undecoded
   (each classifier's argmax: how the study scored its forests), after study and after joint decoding.
+
+Targets checked (a miss prints ``MISSED:`` and exits 1): joint latency median < 50 ms at K = 7 and
+max < 2 s at K = 30, no joint layout failure.  ``--quick``: 2 people, fewer scenes, the same targets.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import argparse
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from sklearn.ensemble import RandomForestClassifier
@@ -37,6 +41,9 @@ from deskorg.models.forest import (
 )
 from deskorg.organize.decoding import decode
 from deskorg.organize.layouts import layout
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from targets import Targets, quick_args  # noqa: E402
 
 
 def timed(fn, repeat=1):
@@ -104,10 +111,10 @@ def cv_accuracy(make, scenes_by_person, decoders=("study", "joint")):
 
 def main(argv):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer scenes and people: a smoke run")
     ap.add_argument("--modalities", default="HUV",
                     help="comma-separated modality sets for the accuracy table, e.g. V,HV,HUV (each adds ~40 s)")
-    args = ap.parse_args(argv)
+    args = quick_args(ap, "2 people, fewer scenes, the same targets").parse_args(argv)
+    targets = Targets()
     study = load_study()
     people = sorted({s.person for s in study})
     if args.quick:
@@ -144,6 +151,12 @@ def main(argv):
                      f"predict only {tp / len(scenes) * 1000:5.1f} ms",
                      f"layout failures joint {fj}/{len(scenes)} study {fs}/{len(scenes)}",
                      f"conflicts joint {cj} study {cs}"))
+        if k == 7:
+            targets.check("K=7 joint organise median < 50 ms", statistics.median(tj) < 0.05,
+                          f"{statistics.median(tj) * 1000:.1f} ms")
+        if k == 30:
+            targets.check("K=30 joint organise max < 2 s", max(tj) < 2.0, f"{max(tj):.2f} s")
+        targets.check(f"K={k}: no joint layout failure", fj == 0, f"{fj} of {len(scenes)}")
     print_table(rows)
 
     print(f"\naccuracy: tailored 5-fold CV on 7-object scenes, {len(people)} people pooled; combined accuracy "
@@ -157,7 +170,7 @@ def main(argv):
                      f"anyk - forest {100 * (a[0] - f[0]):+5.1f} / {100 * (a[1] - f[1]):+5.1f} / "
                      f"{100 * (a[2] - f[2]):+5.1f} pts"))
     print_table(rows)
-    return 0
+    return targets.exit_code()
 
 
 def print_table(rows):

@@ -5,14 +5,17 @@ with the true corners and with corners found automatically, matches perceived
 objects to the truth by nearest centre, and prints colour / shape / size
 accuracy, objects found, the largest and mean position error, wrong
 quadrants and the footprint area's relative error.  Speed: seconds per photo, against the baseline of drawing the
-photo itself (measured in the same run), as a ratio.
+photo itself (measured in the same run), as a ratio.  No targets (it exits 0
+unless it fails); ``--quick``: 5 photos.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -20,12 +23,17 @@ from deskorg.core.geometry import quadrant
 from deskorg.perceive import perceive
 from deskorg.perceive.synth import synth_photo
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from targets import Targets, quick_args  # noqa: E402
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--photos", type=int, default=30)
     ap.add_argument("--objects", type=int, default=10)
-    n = ap.parse_args()
+    n = quick_args(ap, "5 photos").parse_args()
+    if n.quick:
+        n.photos = 5
     photos, t_synth = [], 0.0
     for seed in range(n.photos):
         t = time.perf_counter()
@@ -60,7 +68,8 @@ def main() -> None:
               f"area error median {np.median(area_err):+.1%} range {min(area_err):+.1%}..{max(area_err):+.1%}")
         print(f"  {t_run / len(photos):.3f} s per photo; drawing the photo (baseline) "
               f"{t_synth / len(photos):.3f} s; ratio {t_run / t_synth:.2f}")
+    return Targets().exit_code()
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -21,6 +21,9 @@ smoke run).  Every figure is measured in this run:
 * IK: milliseconds per control tick (3 mink iterations), against one `mj_forward` of the same arm model
   (the baseline: what computing the arm's pose once costs);
 * ideal backend: planning latency (against annotating the goal) and simulated seconds per wall second.
+
+The picks' targets, the 7-object desks' 30 s and IK's 5 ms are checked: a miss prints ``MISSED:`` and the
+script exits 1 (``benchmarks/targets.py``).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ import statistics
 import sys
 import time
 from multiprocessing import Pool
+from pathlib import Path
 
 import numpy as np
 
@@ -43,6 +47,11 @@ from deskorg.robot.planner import PlanError, make_plan
 from deskorg.robot.profiles import finger_blockers, grasp_for, reaches, robot_profile
 from deskorg.robot.sim import import_mujoco, simulate_plan
 from deskorg.simulate import simulate_study
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from targets import Targets, quick_args  # noqa: E402
+
+TARGETS = Targets()
 
 DESK = Desk(1.6, 0.9)
 GRASPABLE = ("soda-can-red", "soda-can-blue", "stapler", "marker-red", "marker-blue", "eraser-cube", "rubiks-cube",
@@ -152,6 +161,7 @@ def seven_objects(seeds) -> None:
     print(f"7-object desks: {len(walls)} desks, wall per desk median {w:.1f} s, max {max(walls):.1f} s "
           f"(target <= 30 s; median / target = {w / 30:.2f}); {sims / len(walls):.0f} simulated s per desk; "
           f"{oks}/{7 * len(walls)} steps ok; load average {load:.1f} -> {os.getloadavg()[0]:.1f}", flush=True)
+    TARGETS.check("7-object desk wall per desk median <= 30 s", w <= 30, f"{w:.1f} s")
 
 
 def _five_cans(cat, prof, rng, **spot) -> list | None:
@@ -229,7 +239,7 @@ def pct(xs, q):
     return float(np.percentile(np.asarray(xs), q)) if xs else float("nan")
 
 
-def report_steps(steps: list[dict], label: str) -> None:
+def report_steps(steps: list[dict], label: str, check: bool = False) -> None:
     counts: dict[str, int] = {}
     for s in steps:
         counts[s["outcome"]] = counts.get(s["outcome"], 0) + 1
@@ -248,6 +258,14 @@ def report_steps(steps: list[dict], label: str) -> None:
     print(f"  slip in hand median {pct(slips, 50) * 1e3:.2f} mm, p95 {pct(slips, 95) * 1e3:.2f} mm")
     print(f"  steps with no neighbour moved > 5 mm: {calm}/{n} = {100 * calm / max(n, 1):.1f}% (target >= 98%)")
     print(f"  steps marked feasible that failed IK (> 1 mm): {ik_fail} (target 0)")
+    if check:
+        TARGETS.check(f"{label}: grasp success >= 95%", grasped >= 0.95 * n, f"{100 * grasped / max(n, 1):.1f}%")
+        TARGETS.check(f"{label}: final error median <= 5 mm and p95 <= 20 mm",
+                      pct(errs, 50) <= 0.005 and pct(errs, 95) <= 0.020,
+                      f"{pct(errs, 50) * 1e3:.2f} / {pct(errs, 95) * 1e3:.2f} mm")
+        TARGETS.check(f"{label}: no neighbour moved > 5 mm in >= 98% of steps", calm >= 0.98 * n,
+                      f"{100 * calm / max(n, 1):.1f}%")
+        TARGETS.check(f"{label}: no step marked feasible failed IK", ik_fail == 0, f"{ik_fail}")
     bad = [s for s in steps if s["outcome"] != "ok" and "item" in s]
     if bad:
         by: dict[str, list[str]] = {}
@@ -283,6 +301,7 @@ def ik_timing() -> None:
     print(f"IK per control tick ({arm.IK_ITERS} mink iterations): median {np.median(ms):.3f} ms, "
           f"p95 {np.percentile(ms, 95):.3f} ms, max {ms.max():.3f} ms (target <= 5 ms per waypoint); "
           f"mj_forward {fwd * 1e3:.3f} ms; ratio {np.median(ms) / (fwd * 1e3):.1f}x")
+    TARGETS.check("IK per control tick median <= 5 ms", np.median(ms) <= 5, f"{np.median(ms):.3f} ms")
 
 
 def ideal_backend(quick: bool, rng) -> None:
@@ -354,16 +373,15 @@ def report_demo(demo: list, seconds: float) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="a smoke run: 8 picks, 2 demos")
     ap.add_argument("--picks", type=int, default=200, help="randomised picks (in scenes of 4)")
     ap.add_argument("--demos", type=int, default=100, help="5-can demo runs from random starts")
     ap.add_argument("--workers", type=int, default=2, help="processes")
     ap.add_argument("--desks", type=int, default=5, help="7-object desks timed one at a time")
     ap.add_argument("--pair", type=int, default=10, help="panda-pair runs of 5 cans")
     ap.add_argument("--skip-ideal", action="store_true", help="skip the ideal-backend section")
-    args = ap.parse_args(argv)
+    args = quick_args(ap, "4 picks, 1 demo, 1 pair run, 1 desk").parse_args(argv)
     if args.quick:
-        args.picks, args.demos, args.pair = 8, 2, 1
+        args.picks, args.demos, args.pair, args.desks = 4, 1, 1, 1
     import_mujoco()
     ik_timing()
     t0 = time.perf_counter()
@@ -380,7 +398,7 @@ def main(argv=None) -> int:
                 walls.append((w, k))
                 n_scenes += 1
         if steps:
-            report_steps(steps, f"randomised picks ({n_scenes} scenes of 4 objects)")
+            report_steps(steps, f"randomised picks ({n_scenes} scenes of 4 objects)", check=True)
             print(f"  wall per 4-object scene: median {statistics.median(w for w, _ in walls):.1f} s "
                   f"({args.workers} workers on this machine); {time.perf_counter() - t0:.0f} s in all", flush=True)
         t0 = time.perf_counter()
@@ -397,10 +415,10 @@ def main(argv=None) -> int:
               f"{len(pair)} runs ok; steps per arm " + ", ".join(f"{k} {v}" for k, v in sorted(arms.items()))
               + f"; wall per run median {statistics.median(r[3] for r in pair):.1f} s")
         report_steps(psteps, "  panda-pair steps")
-    seven_objects(range(2 if args.quick else args.desks))
+    seven_objects(range(args.desks))
     if not args.skip_ideal:
         ideal_backend(args.quick, np.random.default_rng(0))
-    return 0
+    return TARGETS.exit_code()
 
 
 if __name__ == "__main__":

@@ -6,15 +6,22 @@ yardstick).  Each size runs in a fresh process so that its peak memory is its
 own; the baseline is a bare ``json.loads`` of the same lines in that process.
 
     python benchmarks/run.py scale
+
+``--quick``: 2,000 scenes (500 as the yardstick) against the time target scaled
+to a tenth (3 s) and the same memory bound; a miss prints ``MISSED:`` and exits 1.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from targets import Targets, quick_args  # noqa: E402
 
 CHILD = r"""
 import json, resource, sys, time
@@ -53,24 +60,28 @@ def _run(lines: list[str], tmp: Path, name: str) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def main() -> int:
-    ok = True
+def main(argv: list[str]) -> int:
+    args = quick_args(argparse.ArgumentParser(description=__doc__.splitlines()[0]),
+                      "2,000 scenes against a tenth of the time target").parse_args(argv)
+    n = 2_000 if args.quick else 20_000
+    targets = Targets()
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        big = _scenes(20_000, 7, seed=1)
-        small = _run(big[:5_000], tmp, "s5k")
-        full = _run(big, tmp, "s20k")
-        for label, r in (("5,000 x 7", small), ("20,000 x 7", full)):
+        big = _scenes(n, 7, seed=1)
+        small = _run(big[:n // 4], tmp, "small")
+        full = _run(big, tmp, "full")
+        for label, r in ((f"{n // 4:,} x 7", small), (f"{n:,} x 7", full)):
             total = r["read_s"] + r["annotate_write_s"]
             print(f"{label:>12}: read+validate {r['read_s']:.1f} s, annotate+write {r['annotate_write_s']:.1f} s, "
                   f"total {total:.1f} s = {total / r['json_s']:.0f}x a bare json.loads ({r['json_s']:.2f} s); "
                   f"peak {r['peak_mib']:.0f} MiB")
         t_small = small["read_s"] + small["annotate_write_s"]
         t_full = full["read_s"] + full["annotate_write_s"]
-        print(f"growth 5,000 -> 20,000 scenes: time x{t_full / t_small:.2f}, memory x"
+        print(f"growth {n // 4:,} -> {n:,} scenes: time x{t_full / t_small:.2f}, memory x"
               f"{full['peak_mib'] / small['peak_mib']:.2f} (linear: x4.00 time)")
-        ok &= t_full < 30 and full["peak_mib"] < 1024
-        print(f"target 20,000 scenes < 30 s and < 1024 MiB: {'met' if ok else 'NOT met'}")
+        limit = 30 * n / 20_000
+        targets.check(f"{n:,} scenes read, validated and annotated < {limit:g} s", t_full < limit, f"{t_full:.1f} s")
+        targets.check(f"{n:,} scenes: peak memory < 1024 MiB", full["peak_mib"] < 1024, f"{full['peak_mib']:.0f} MiB")
         from deskorg.core.domain import Desk
 
         wide = Desk(4.0, 3.0)  # 200 study objects do not fit the study's 1.6 x 0.9 desk
@@ -81,8 +92,8 @@ def main() -> int:
         t50 = r50["read_s"] + r50["annotate_write_s"]
         print(f"one 200-object scene: {t200:.2f} s (one 50-object scene {t50:.2f} s: x{t200 / t50:.1f}; "
               f"pairs grow x16), peak {r200['peak_mib']:.0f} MiB")
-    return 0 if ok else 1
+    return targets.exit_code()
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

@@ -14,7 +14,8 @@ default compares with the study's procedure (the simple consistent reference), a
 how many objects each decoder put IN a container against the truth, and which
 pairs the default changed against the argmax (and who was right).  The exit
 status is 1 if some budget meets the guarantee in more conditions than the
-default.  ``--data study,seat`` limits the data sets.  About 10 minutes on two busy cores.
+default (a ``MISSED:`` line).  ``--data study,seat`` limits the data sets.  About 10 minutes on two
+busy cores; ``--quick``: the bundled study alone, the forest at HUV.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from foreign_people import POPULATIONS, foreign_people  # noqa: E402
+from targets import Targets, quick_args  # noqa: E402
 
 from deskorg import load_study  # noqa: E402
 from deskorg.core.metrics import score_scenes  # noqa: E402
@@ -103,10 +105,12 @@ def _count_in(relations) -> int:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--data", default=",".join(("study",) + POPULATIONS),
-                    help="data sets, comma-separated: study, " + ", ".join(POPULATIONS))
-    names = ap.parse_args().data.split(",")
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", default=None,
+                    help="data sets, comma-separated: study, " + ", ".join(POPULATIONS) + " (default all)")
+    args = quick_args(ap, "the bundled study alone, the forest at HUV").parse_args()
+    names = (args.data or ("study" if args.quick else ",".join(("study",) + POPULATIONS))).split(",")
+    models, modsets = (("forest",), ("HUV",)) if args.quick else (("forest", "mln"), ("V", "HUV"))
     unknown = set(names) - {"study", *POPULATIONS}
     if unknown:
         ap.error(f"unknown data set(s) {', '.join(sorted(unknown))}; expected study, {', '.join(POPULATIONS)}")
@@ -121,8 +125,8 @@ def main() -> int:
     t0 = time.perf_counter()
     for name, scenes in data.items():
         for protocol in ("tailored", "generalized"):
-            for model in ("forest", "mln"):
-                for mods in ("V", "HUV"):
+            for model in models:
+                for mods in modsets:
                     got, ind, ins, changed = condition(scenes, protocol, model, mods)
                     changes.update(changed)
                     rows.append((got, ind))
@@ -154,7 +158,10 @@ def main() -> int:
               f"both wrong {changes[kind, 'both wrong']})")
     best = max(meets.values())
     print(f"default {default}: meets the guarantee in {meets.get(default, 0)} conditions; the best budget here: {best}")
-    return 0 if meets.get(default, 0) >= best else 1
+    targets = Targets()
+    targets.check(f"no budget meets the guarantee in more conditions than the default {default}",
+                  meets.get(default, 0) >= best, f"default {meets.get(default, 0)}, best {best}")
+    return targets.exit_code()
 
 
 if __name__ == "__main__":

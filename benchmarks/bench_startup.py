@@ -7,11 +7,13 @@ Targets (issue 11), medians of several runs measured in this run:
   ``python -c "import numpy, scipy.optimize"``
 
 Also reports whether a loaded forest organised without importing scikit-learn.
-Run: ``python benchmarks/run.py startup`` (``REPEAT=9`` for more runs).
+Run: ``python benchmarks/run.py startup`` (``REPEAT=9`` for more runs; ``--quick``: 3 runs).  A missed
+target prints ``MISSED:`` and exits 1.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import statistics
 import subprocess
@@ -19,6 +21,9 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from targets import Targets, quick_args  # noqa: E402
 
 REPEAT = int(os.environ.get("REPEAT", "7"))
 
@@ -53,7 +58,12 @@ def _fixtures(tmp: Path) -> tuple[Path, Path]:
     return model, one
 
 
-def main() -> int:
+def main(argv: list[str]) -> int:
+    global REPEAT
+    if quick_args(argparse.ArgumentParser(description=__doc__.splitlines()[0]), "3 runs per command").parse_args(
+            argv).quick:
+        REPEAT = 3
+    targets = Targets()
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         model, one = _fixtures(tmp)
@@ -73,13 +83,15 @@ def main() -> int:
     print(f"runs per command: {REPEAT} (median); command line: {' '.join(cli)}")
     print(f"python -c 'import numpy'                  {numpy * 1000:7.0f} ms")
     print(f"deskorg --help                            {help_ * 1000:7.0f} ms   ratio {help_ / numpy:4.2f}x  "
-          f"(target <= 2x) {'ok' if help_ <= 2 * numpy else 'MISSED'}")
+          "(target <= 2x)")
+    targets.check("deskorg --help <= 2x import numpy", help_ <= 2 * numpy, f"{help_ / numpy:.2f}x")
     print(f"python -c 'import numpy, scipy.optimize'  {scipy * 1000:7.0f} ms")
     print(f"deskorg organize (7 objects, forest)      {org * 1000:7.0f} ms   ratio {org / scipy:4.2f}x  "
-          f"(target <= 2x) {'ok' if org <= 2 * scipy else 'MISSED'}")
+          "(target <= 2x)")
+    targets.check("deskorg organize <= 2x import numpy, scipy.optimize", org <= 2 * scipy, f"{org / scipy:.2f}x")
     print(f"organize imported scikit-learn: {sk}; matplotlib: {mpl}")
-    return 0
+    return targets.exit_code()
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

@@ -21,7 +21,8 @@ killed with SIGKILL once in the middle and restarted on the same database; clien
 was not acknowledged. It then checks that every acknowledged write is stored exactly once, with
 what was sent, that `PRAGMA integrity_check` is ok and that the export holds the same. The soak's
 server is the study app under uvicorn with the `random` model as the survey's organiser (the
-forest would train 50 leave-one-out models, which measures the model, not the app).
+forest would train 50 leave-one-out models, which measures the model, not the app).  A missed
+target, or a soak problem, prints ``MISSED:`` and exits 1.
 """
 
 from __future__ import annotations
@@ -51,6 +52,9 @@ from deskorg.core.domain import Desk, DeskObject
 from deskorg.web.db import Database
 from deskorg.web.rules import sample_placement
 from deskorg.web.scenes import scene_objects
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from targets import Targets, quick_args  # noqa: E402
 
 TOKEN = "Bn7c-Hq2x_Lk9vTw4ZpR8mYd"  # a fixed strong token (benchmark only)
 ADMIN = {"Authorization": f"Bearer {TOKEN}"}
@@ -166,20 +170,22 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--clients", type=int, default=50)
     ap.add_argument("--scenes", type=int, default=6)
-    ap.add_argument("--quick", action="store_true", help="10 clients x 2 scenes; soak of 10 x 4")
     ap.add_argument("--no-soak", action="store_true", help="skip the soak test")
     ap.add_argument("--pace", type=float, default=2.0,
                     help="seconds between one client's desks in the paced run (real participants take minutes)")
-    args = ap.parse_args()
+    args = quick_args(ap, "10 clients x 2 scenes; soak of 10 x 4").parse_args()
     if args.quick:
         args.clients, args.scenes = 10, 2
-    latency(args)
+    targets = Targets()
+    latency(args, targets)
     if not args.no_soak:
-        return soak(10 if args.quick else 50, 4 if args.quick else 30)
-    return 0
+        problems = soak(10 if args.quick else 50, 4 if args.quick else 30)
+        targets.check("soak: every acknowledged write stored exactly once, export matches", problems == 0,
+                      f"{problems} problem(s)")
+    return targets.exit_code()
 
 
-def latency(args) -> None:
+def latency(args, targets: Targets) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         proc, url, log = start(Path(tmp) / "bench.sqlite")
         try:
@@ -198,13 +204,13 @@ def latency(args) -> None:
             wall, lat = run(workers, submits(0))
             sub, p95 = report("scene submit", wall, lat)
             print(f"submit / healthz throughput: {sub / base:.2f}")
-            print(f"target p95 < 200 ms (closed loop, every client at full speed): "
-                  f"{'met' if p95 < 0.2 else 'MISSED'} ({p95 * 1e3:.0f} ms); "
-                  f"target >= 10 submits/s: {'met' if sub >= 10 else 'MISSED'} ({sub:.1f}/s)")
+            targets.check("submit p95 < 200 ms (closed loop, every client at full speed)", p95 < 0.2,
+                          f"{p95 * 1e3:.0f} ms")
+            targets.check(">= 10 submits/s", sub >= 10, f"{sub:.1f}/s")
             wall, lat = run(workers, submits(args.scenes), pace=args.pace)
             _, p95 = report("paced submit", wall, lat)
             print(f"  (each client one desk every {args.pace:g} s: {args.clients / args.pace:.0f} submits/s offered)")
-            print(f"target p95 < 200 ms (paced): {'met' if p95 < 0.2 else 'MISSED'} ({p95 * 1e3:.0f} ms)")
+            targets.check("submit p95 < 200 ms (paced)", p95 < 0.2, f"{p95 * 1e3:.0f} ms")
             for w in workers:
                 w["client"].close()
         finally:
@@ -243,6 +249,7 @@ class Server:
 
 
 def soak(participants: int, scenes: int, deadline_s: float = 600.0) -> int:
+    """Run the soak; returns the number of problems found."""
     print(f"soak: {participants} participants x {scenes} desks, whole flow, one kill -9 mid-way")
     t_end = time.monotonic() + deadline_s
     with tempfile.TemporaryDirectory() as tmp:
@@ -350,7 +357,7 @@ def soak(participants: int, scenes: int, deadline_s: float = 600.0) -> int:
               f"{'every one stored exactly once, export matches, integrity ok' if not problems else 'FAILED'}")
         for p in problems[:20]:
             print("  problem:", p)
-        return 1 if problems else 0
+        return len(problems)
 
 
 def check_soak(db_path: Path, sid: int, acked: dict, outdir: Path) -> list[str]:
