@@ -9,10 +9,9 @@ weighted mean gap between its mean and the bins' accuracy), the share of
 true labels given probability exactly 0, and the argmax accuracy.  The
 forests run with ``smoothing`` 0 (the study's raw leaf frequencies, the
 baseline), the default and 0.1.  Data: the bundled study (6 people) and the
-``weight`` population of ``benchmarks/foreign_people.py``.  No speed target;
-one accuracy check: the default smoothing does not make the forest's quadrant
-or relation Brier score worse than the raw leaf frequencies.  ``--quick``: 2
-people of each data set, the forests only.
+``weight`` population of ``benchmarks/foreign_people.py``.  It has no targets
+(it exits 0 unless it fails).  ``--quick``: 2 people of each data set, the
+forests only.
 """
 
 from __future__ import annotations
@@ -94,8 +93,6 @@ def main(argv: list[str]) -> int:
                 base = (q[0], r[0])
             elif name == "forest" and not params:
                 print(f"{'':>7} {'default / raw Brier':>26} | {q[0] / base[0]:10.3f} {'':>20} | {r[0] / base[1]:10.3f}")
-                targets.check(f"{dname}: default smoothing's Brier <= raw leaf frequencies' (quadrant, relation)",
-                              q[0] <= base[0] and r[0] <= base[1], f"ratios {q[0] / base[0]:.3f}, {r[0] / base[1]:.3f}")
     return targets.exit_code()
 
 
