@@ -157,22 +157,30 @@ def power_analysis(population, participants: Sequence[int], scenes: int = 30, ob
 
 
 def plot_power(result: Mapping[str, Any]) -> bytes:
-    """PNG bytes: power against participants, one line per comparison, alpha-level reference at 0.8."""
-    import matplotlib
-    matplotlib.use("Agg")  # headless
+    """PNG bytes: power against participants, one line per comparison, alpha-level reference at 0.8.
+
+    The lines are in the model's colour (:func:`deskorg.experiments.palette.model_colour`, as in every
+    figure), told apart by line style and marker; the x axis has a tick at each participant count run.
+    """
     import io
 
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    from .palette import model_colour
+
     cfg = result["config"]
     fig = Figure(figsize=(6, 4))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
-    for comp in cfg["comparisons"]:
+    styles, markers = ("-", "--", "-.", ":"), ("o", "s", "^", "D")
+    for i, comp in enumerate(cfg["comparisons"]):
         pts = [(r["participants"], r["power"]) for r in result["rows"] if r["comparison"] == comp]
-        ax.plot([p for p, _ in pts], [v for _, v in pts], marker="o", label=f"{cfg['model']} {comp.replace(':', ' -> ')}")
+        ax.plot([p for p, _ in pts], [v for _, v in pts], marker=markers[i % 4], ls=styles[i % 4], markersize=6,
+                color=model_colour(cfg["model"]), label=f"{cfg['model']} {comp.replace(':', ' -> ')}")
     ax.axhline(0.8, color="grey", linestyle=":", linewidth=1, label="power 0.8")
+    counts = sorted({r["participants"] for r in result["rows"]})
+    ax.set_xticks(counts, [str(c) for c in counts])  # counts of people: whole numbers only
     ax.set_xlabel("participants")
     ax.set_ylabel(f"power (p < {cfg['alpha']:g}, gain > 0)")
     ax.set_ylim(-0.02, 1.02)

@@ -17,21 +17,22 @@ from collections import Counter
 from pathlib import Path
 from typing import Sequence
 
-import matplotlib
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")  # headless
-from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from ..core.domain import MODALITY_SETS  # noqa: E402
-from ..core.files import atomic_write_bytes, atomic_write_text  # noqa: E402
-from .run import Results, write_results  # noqa: E402
+from ..core.domain import MODALITY_SETS
+from ..core.files import atomic_write_bytes, atomic_write_text
+from .palette import model_colour
+from .run import Results, write_results
 
 PROTOCOL_TITLES = {"tailored": "Tailored (per person, k-fold)", "generalized": "Generalized (pooled, k-fold)",
                    "lopo": "Leave one person out", "noise": "Synthetic data with annotation noise"}
 #: the study's reference figures (random forest, tailored, 5-fold), shown beside ours, never asserted
 STUDY_FOREST_TAILORED = {"V": 0.83, "HV": 0.92, "HUV": 0.95, "U": 0.55}
-_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2")
+#: the widest a figure is drawn (inches): report.html shows it at 60rem without shrinking its text
+MAX_WIDTH_IN = 8.5
+#: people per row of the per-person figure (more people: more rows, never narrower bars)
+PEOPLE_PER_ROW = 12
 
 
 # --- small helpers ----------------------------------------------------------------------------
@@ -84,11 +85,12 @@ def _acc(a, scoring: str = "decoded") -> float:
     return a.get(_SCORED[scoring][0], math.nan)
 
 
-def _err(a, scoring: str = "decoded") -> tuple[float, float]:
-    """Error-bar half-lengths (below, above) of an aggregate, the interval clipped to 0-1; zero when undefined."""
+def _err(a, scoring: str = "decoded") -> tuple[float, float] | None:
+    """Error-bar half-lengths (below, above) of an aggregate, the interval clipped to 0-1; None when undefined
+    (one fold: no interval, so no bar rather than a bar of zero length)."""
     acc, ci = _acc(a, scoring), a.get(_SCORED[scoring][1])
-    if ci is None or _nan(acc) or any(_nan(c) for c in ci):
-        return 0.0, 0.0
+    if ci is None or _nan(acc) or any(_nan(c) for c in ci) or a.get("n", 2) < 2:
+        return None
     return max(acc - _clip01(ci[0]), 0.0), max(_clip01(ci[1]) - acc, 0.0)
 
 
@@ -99,23 +101,33 @@ def _png(fig: Figure) -> bytes:
     return buf.getvalue()
 
 
-def _bars(ax, groups: Sequence[str], series: dict[str, dict[str, dict]], ylabel: str, scoring: str) -> None:
-    """Grouped bars: one group per x label, one bar per series, CI error bars (clipped to 0-1)."""
+def _bars(ax, groups: Sequence[str], series: dict[str, dict[str, dict]], ylabel: str, scoring: str,
+          legend: bool = True) -> bool:
+    """Grouped bars: one group per x label, one bar per series in its model's colour, 95% CI error bars
+    (clipped to 0-1) where an interval exists.  Returns whether any bar lacked an interval."""
     n = max(len(series), 1)
     width = 0.8 / n
+    missing = False
     for i, (name, by_group) in enumerate(series.items()):
         xs = [g + (i - (n - 1) / 2) * width for g in range(len(groups))]
         aggs = [by_group.get(g) for g in groups]
         hs = [_acc(a, scoring) if a else 0.0 for a in aggs]
         hs = [0.0 if _nan(h) else h for h in hs]
-        errs = [_err(a, scoring) if a else (0.0, 0.0) for a in aggs]
-        ax.bar(xs, hs, width * 0.95, label=name, color=_COLORS[i % len(_COLORS)],
-               yerr=[[e[0] for e in errs], [e[1] for e in errs]], capsize=3, error_kw={"lw": 1})
+        ax.bar(xs, hs, width * 0.95, label=name, color=model_colour(name))
+        errs = [(x, h, _err(a, scoring)) for x, h, a in zip(xs, hs, aggs) if a]
+        missing |= any(e is None for _, _, e in errs)
+        shown = [(x, h, e) for x, h, e in errs if e is not None]
+        if shown:
+            ax.errorbar([x for x, _, _ in shown], [h for _, h, _ in shown],
+                        yerr=[[e[0] for _, _, e in shown], [e[1] for _, _, e in shown]], fmt="none",
+                        ecolor="black", capsize=3, lw=1)
     ax.set_xticks(range(len(groups)), groups)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel(ylabel)
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    if legend:
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    return missing
 
 
 # --- figures ----------------------------------------------------------------------------------
@@ -127,7 +139,7 @@ def modality_figure(results: Results, protocol: str) -> bytes:
     series: dict[str, dict[str, dict]] = {}
     for a in aggs:
         series.setdefault(a["model"], {})[a["modalities"]] = a
-    fig = Figure(figsize=(max(5.0, 1.0 + 0.9 * len(mods) * max(1, len(series)) / 2), 3.6))
+    fig = Figure(figsize=(min(MAX_WIDTH_IN, max(5.0, 1.0 + 0.9 * len(mods) * max(1, len(series)) / 2)), 3.6))
     ax = fig.add_subplot()
     scoring = _scoring(results)
     _bars(ax, mods, series, f"combined accuracy ({scoring})", scoring)
@@ -146,12 +158,23 @@ def people_figure(results: Results, protocol: str) -> bytes:
     for a in aggs:
         if a["modalities"] == mods:
             series.setdefault(a["model"], {})[a["person"]] = a
-    fig = Figure(figsize=(max(5.0, 0.6 * len(people) * max(1, len(series))), 3.6))
-    ax = fig.add_subplot()
+    rows = [people[i:i + PEOPLE_PER_ROW] for i in range(0, len(people), PEOPLE_PER_ROW)] or [[]]
+    # as wide as report.html shows it, so its text is not shrunk; more people go on more rows
+    fig = Figure(figsize=(MAX_WIDTH_IN, 0.6 + 2.6 * len(rows)))
+    axes = fig.subplots(len(rows), 1, squeeze=False)[:, 0]
     scoring = _scoring(results)
-    _bars(ax, people, series, f"combined accuracy ({scoring})", scoring)
-    ax.set_xlabel("person")
-    ax.set_title(f"{PROTOCOL_TITLES.get(protocol, protocol)}: {scoring} accuracy per person ({mods})", fontsize=10)
+    missing = False
+    for r, (ax, chunk) in enumerate(zip(axes, rows)):
+        missing |= _bars(ax, chunk, series, f"accuracy ({scoring})", scoring, legend=r == 0)
+        ax.set_xlim(-0.5, max(len(chunk), PEOPLE_PER_ROW if len(rows) > 1 else len(chunk)) - 0.5)
+        ax.tick_params(axis="x", labelsize=8, labelrotation=45 if max(map(len, chunk), default=0) > 4 else 0)
+    axes[-1].set_xlabel("person")
+    note = ("95% CI over each person's folds" if not missing else
+            "no error bars: one fold per person, so no interval" if protocol == "lopo" else
+            "95% CI where a person has 2+ folds")
+    axes[0].set_title(f"{PROTOCOL_TITLES.get(protocol, protocol)}: {scoring} accuracy per person ({mods}; {note})",
+                      fontsize=10)
+    fig.tight_layout()
     return _png(fig)
 
 
@@ -181,17 +204,16 @@ def noise_figure(results: Results) -> bytes:
     scoring = _scoring(results)
     fig = Figure(figsize=(7.0, 3.6))
     ax = fig.add_subplot()
-    models = list(dict.fromkeys(m for m, _ in lines))
     styles = ("-", "--", ":", "-.")
     markers = ("o", "s", "^", "v", "D", "P", "X")  # with the 4 line styles, 7 modality sets stay apart
     mods_seen = list(dict.fromkeys(s for _, s in lines))
     for (model, mods), recs in lines.items():
         recs = sorted(recs, key=lambda a: a["noise"])
-        errs = [_err(a, scoring) for a in recs]
+        errs = [_err(a, scoring) or (math.nan, math.nan) for a in recs]  # no interval: no bar
         ax.errorbar([a["noise"] for a in recs], [_acc(a, scoring) for a in recs],
                     yerr=[[e[0] for e in errs], [e[1] for e in errs]], capsize=3,
                     marker=markers[mods_seen.index(mods) % len(markers)],
-                    color=_COLORS[models.index(model) % len(_COLORS)],
+                    color=model_colour(model),
                     ls=styles[mods_seen.index(mods) % len(styles)],
                     label=model if model == BASELINE else f"{model} {mods}")
     ax.set_xlabel("stochasticity p (probability each attribute is wrong)")
@@ -205,6 +227,20 @@ def noise_figure(results: Results) -> bytes:
 
 # --- the report's content -------------------------------------------------------------------
 
+def _folds_text(results: Results) -> str:
+    """How many folds each protocol ran: k for the k-fold protocols, one per person for LOPO."""
+    cfg = results.config
+    parts = []
+    kfold = [p for p in cfg["protocols"] if p != "lopo"]
+    if kfold:
+        parts.append(f"{cfg['folds']} folds" + (" (" + ", ".join(kfold) + ")" if "lopo" in cfg["protocols"] else ""))
+    if "lopo" in cfg["protocols"]:
+        n = len({a["person"] for a in results.aggregates if a["protocol"] == "lopo" and a["person"] is not None})
+        n = n or (cfg.get("data") or {}).get("persons")
+        parts.append(f"{n} folds (lopo: one per person)" if n else "one fold per person (lopo)")
+    return "; ".join(parts)
+
+
 def _blocks(results: Results, images: dict[str, bytes]) -> list[tuple]:
     """The report as blocks: ("h", level, text) | ("p", text) | ("table", header, rows) | ("img", name, alt)."""
     cfg = results.config
@@ -214,7 +250,7 @@ def _blocks(results: Results, images: dict[str, bytes]) -> list[tuple]:
     b.append(("p", f"deskorg {results.version}; data: {src}"
                    + (f" ({data['scenes']} scenes, {data['persons']} people)" if data.get("scenes") else "")
                    + f"; protocols: {', '.join(cfg['protocols'])}; models: {', '.join(cfg['models'])}; "
-                   f"modality sets: {', '.join(cfg['modalities'])}; {cfg['folds']} folds; seed {cfg['seed']}."))
+                   f"modality sets: {', '.join(cfg['modalities'])}; {_folds_text(results)}; seed {cfg['seed']}."))
     scoring = _scoring(results)
     b.append(("p", "Accuracy is the study's combined accuracy (quadrants weighted K, pairwise relations "
                    "K(K-1)/2), the mean over folds (one fold of one person = one value) with a t-based 95% "
