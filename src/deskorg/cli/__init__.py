@@ -36,6 +36,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
                                 "up."),
     "study": ("study", "Run a study in the browser: collect organised desks and satisfaction ratings "
                        "(docs/study-app.md)."),
+    "tidy": ("tidy", "Place the unseen objects of TidyBot-style scenarios (YAML) from each person's examples."),
     "train": ("organize", "Learn how a person (or everyone) organises a desk from placed scenes in DATA."),
 }
 

@@ -19,7 +19,8 @@ _EXPORTS = {
     "read_safetensors": "safetensors", "SafetensorsError": "safetensors",
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = ["EmbeddingCache", "MiniLMEncoder", "SafetensorsError", "Weights", "WordPieceTokenizer",
+           "default_cache_dir", "find_weights", "get_encoder", "read_safetensors"]
 
 
 def __getattr__(name: str):

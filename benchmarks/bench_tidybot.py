@@ -1,0 +1,199 @@
+"""The semantic place learners on the TidyBot benchmark: 96 people's rules, 672 unseen placements.
+
+Prints every method's accuracy on the 672 unseen placements, overall and per tag, beside the published
+figures (Wu et al. 2023: LLM summarisation 91.2%, CLIP text-embedding nearest neighbour 83.7%, LLM with the
+examples only 78.5%) and a knowledge-free floor measured in this run (character n-gram TF-IDF, nearest seen
+object); then how the defaults were chosen (leave-one-out on the SEEN placements only), the cold start of
+``deskorg tidy`` on one scenario, the time per scenario uncached and cached, and peak RSS.
+
+Targets (issue 21): the default method >= 87% of the 672 placements; cold start <= 1.5 s; <= 0.25 s per
+uncached scenario; <= 10 ms per cached scenario; peak RSS <= 400 MB.  A missed target prints ``MISSED``
+and the script exits 1.  Nothing here is chosen by looking at the unseen placements.
+
+Run: ``python benchmarks/run.py tidybot`` (one BLAS thread; the embedding cache goes to a temporary directory).
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np
+
+from deskorg.semantic.encoder import MiniLMEncoder
+from deskorg.semantic.places import TEMPLATES, embed_names
+from deskorg.semantic.tidybot import METHODS, benchmark_scenarios, tidy
+
+PUBLISHED = {"LLM summarisation (published)": 0.912, "CLIP nearest seen object (published)": 0.837,
+             "LLM examples only (published)": 0.785}
+TARGET_ACC, TARGET_COLD, TARGET_UNCACHED, TARGET_CACHED, TARGET_RSS_MB = 0.87, 1.5, 0.25, 0.010, 400
+
+
+def _row(name, hits_by_tag, total_by_tag, correct, total):
+    tags = " ".join(f"{t}={hits_by_tag[t] / total_by_tag[t]:.3f}" for t in sorted(total_by_tag))
+    return f"{name:38s} {correct:4d}/{total} = {correct / total:6.1%}   {tags}"
+
+
+def _score(result, scenarios):
+    hits, tot = collections.Counter(), collections.Counter()
+    for s, r in zip(scenarios, result["scenarios"]):
+        for t in s.tags:
+            hits[t] += r["correct"]
+            tot[t] += r["total"]
+    return hits, tot
+
+
+def tfidf_floor(scenarios):
+    """Nearest seen object by cosine of character 2-4-gram TF-IDF vectors (fitted per scenario on its names)."""
+    from sklearn.feature_extraction.text import TfidfVectorizer
+
+    out = []
+    for s in scenarios:
+        seen = [o for o, _ in s.seen]
+        vec = TfidfVectorizer(analyzer="char_wb", ngram_range=(2, 4), lowercase=True).fit(seen + list(s.unseen_objects))
+        sims = (vec.transform(list(s.unseen_objects)) @ vec.transform(seen).T).toarray()
+        preds = [s.seen[j][1] for j in sims.argmax(1)]
+        c = sum(p == a for p, a in zip(preds, s.answers))
+        out.append({"correct": c, "total": len(preds)})
+    return {"scenarios": out, "correct": sum(r["correct"] for r in out), "total": sum(r["total"] for r in out)}
+
+
+def _normalise(v):
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+
+
+def loo_prototype(scenarios, encoder, templates, center):
+    """Leave-one-out accuracy of the prototype learner on the SEEN placements (answers never used)."""
+    hits = n = 0
+    for s in scenarios:
+        names = [o for o, _ in s.seen]
+        y = np.array([r for _, r in s.seen])
+        S = embed_names(names + list(s.unseen_objects), encoder=encoder, templates=templates)
+        Z = _normalise(S - S.mean(0)) if center else S
+        Z = Z[:len(names)]
+        for i in range(len(names)):
+            rest = np.arange(len(names)) != i
+            places = [p for p in dict.fromkeys(y[rest])]
+            if y[i] not in places:
+                continue
+            C = _normalise(np.stack([Z[rest][y[rest] == p].mean(0) for p in places]))
+            hits += places[int((Z[i] @ C.T).argmax())] == y[i]
+            n += 1
+    return hits, n
+
+
+def main() -> int:
+    import shutil
+
+    missed = []
+    scenarios = benchmark_scenarios()
+    n_total = sum(len(s.unseen_objects) for s in scenarios)
+    print(f"TidyBot: {len(scenarios)} scenarios, {n_total} unseen placements; machine load {os.getloadavg()[0]:.2f}")
+    cache_dir = Path(tempfile.mkdtemp(prefix="deskorg-bench-tidybot-"))
+    try:
+        encoder = MiniLMEncoder(cache=cache_dir)
+        print(f"\n{'method':38s} {'correct':>10s}            per tag")
+        for name, acc in PUBLISHED.items():
+            print(f"{name:38s} {'':>10s}   {acc:6.1%}")
+        floor = tfidf_floor(scenarios)
+        print(_row("char n-gram TF-IDF floor (this run)", *_score(floor, scenarios), floor["correct"], floor["total"]))
+        results = {}
+        for m in METHODS:
+            t0 = time.perf_counter()
+            r = tidy(scenarios, method=m, encoder=encoder)
+            results[m] = r
+            label = f"deskorg {m}" + (" (default)" if m == "combined" else "")
+            print(_row(label, *_score(r, scenarios), r["correct"], r["total"]) + f"   [{time.perf_counter() - t0:.1f} s]")
+        print(f"combined: weights chosen by leave-one-out on the 672 seen placements: {results['combined']['weights']}")
+
+        print("\nHow the prototype's defaults were chosen: leave-one-out on the SEEN placements only")
+        best = None
+        for templates in [(t,) for t in TEMPLATES] + [TEMPLATES]:
+            for center in (False, True):
+                h, n = loo_prototype(scenarios, encoder, templates, center)
+                mark = ""
+                if best is None or h > best[0]:
+                    best = (h, templates, center)
+                print(f"  templates={'all four' if len(templates) > 1 else templates[0]!r:24s} center={center!s:5s} "
+                      f"seen LOO {h}/{n} = {h / n:.1%}{mark}")
+        print(f"  chosen (best seen LOO): templates={'all four' if len(best[1]) > 1 else best[1][0]!r}, "
+              f"center={best[2]}; the package default is all four templates, centred")
+
+        acc = results["combined"]["accuracy"]
+        print(f"\ndefault (combined): {acc:.1%} (target >= {TARGET_ACC:.0%})")
+        if acc < TARGET_ACC:
+            missed.append(f"accuracy {acc:.1%} < {TARGET_ACC:.0%}")
+
+        # where it fails: the tags and scenarios with the most misses
+        per = sorted(((r["total"] - r["correct"], s.index, s.tags) for s, r in
+                      zip(scenarios, results["combined"]["scenarios"])), reverse=True)[:8]
+        print("most missed scenarios (misses, scenario, tags): " +
+              "; ".join(f"{m} in #{i} ({','.join(t)})" for m, i, t in per if m))
+
+        # time per scenario, uncached (a fresh cache, every name encoded) and cached
+        sample = scenarios[:12]
+        fresh = MiniLMEncoder(encoder.weights, cache=cache_dir / "fresh")
+        tidy(scenarios[:1], method="prototype", encoder=fresh)  # the first call pays one-off costs
+        fresh = MiniLMEncoder(encoder.weights, cache=cache_dir / "fresh2")
+        t0 = time.perf_counter()
+        for s in sample:
+            tidy([s], method="prototype", encoder=fresh)
+        uncached = (time.perf_counter() - t0) / len(sample)
+        t0 = time.perf_counter()
+        for s in sample:
+            tidy([s], method="prototype", encoder=fresh)
+        cached = (time.perf_counter() - t0) / len(sample)
+        t0 = time.perf_counter()
+        for s in sample:
+            tidy([s], method="combined", encoder=fresh)
+        cached_comb = (time.perf_counter() - t0) / len(sample)
+        print(f"\nper scenario (prototype, {len(sample)} scenarios): uncached {uncached * 1000:.0f} ms "
+              f"(target <= {TARGET_UNCACHED * 1000:.0f}), cached {cached * 1000:.1f} ms (target <= "
+              f"{TARGET_CACHED * 1000:.0f}); combined cached {cached_comb * 1000:.0f} ms")
+        if uncached > TARGET_UNCACHED:
+            missed.append(f"uncached {uncached * 1000:.0f} ms per scenario > {TARGET_UNCACHED * 1000:.0f} ms")
+        if cached > TARGET_CACHED:
+            missed.append(f"cached {cached * 1000:.1f} ms per scenario > {TARGET_CACHED * 1000:.0f} ms")
+
+        # cold start: a whole `deskorg tidy` process on one scenario, fresh cache and warm cache
+        one = cache_dir / "one.yml"
+        src = Path(__file__).resolve().parents[1] / "src" / "deskorg" / "data" / "tidybot" / "scenarios.yml"
+        text = src.read_text(encoding="utf-8")
+        one.write_text(text[:text.index("\n- ", 1) + 1], encoding="utf-8")
+        exe = Path(sys.executable).with_name("deskorg")
+        cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "deskorg"]
+        cold = {}
+        for label, cdir in (("uncached", cache_dir / "cold"), ("cached", cache_dir / "cold")):
+            env = dict(os.environ, DESKORG_CACHE_DIR=str(cdir))
+            t0 = time.perf_counter()
+            subprocess.run(cmd + ["tidy", str(one), "-o", str(cache_dir / "pred.json"), "--method", "prototype"],
+                           check=True, capture_output=True, env=env)
+            cold[label] = time.perf_counter() - t0
+        rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        print(f"cold start of `deskorg tidy` on one scenario (prototype): {cold['uncached']:.2f} s with an empty "
+              f"cache, {cold['cached']:.2f} s cached (target <= {TARGET_COLD} s); peak RSS of the process "
+              f"{rss:.0f} MB (target <= {TARGET_RSS_MB})")
+        if cold["cached"] > TARGET_COLD:
+            missed.append(f"cold start {cold['cached']:.2f} s > {TARGET_COLD} s")
+        if rss > TARGET_RSS_MB:
+            missed.append(f"peak RSS {rss:.0f} MB > {TARGET_RSS_MB} MB")
+        me = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        print(f"peak RSS of this benchmark process (all methods, 96 scenarios): {me:.0f} MB")
+    finally:
+        shutil.rmtree(cache_dir, ignore_errors=True)
+    for m in missed:
+        print(f"MISSED: {m}")
+    return 1 if missed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

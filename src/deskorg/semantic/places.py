@@ -1,0 +1,389 @@
+"""Place learners: from a few (object name -> place) examples of one person, the place of a new object.
+
+Each is a scikit-learn style estimator (hyper-parameters in ``__init__``, ``fit(X, y)``, ``predict``,
+``predict_proba``, ``classes_``).  ``X`` is a list of objects: a name (``"banana"``) or a mapping with a
+``"name"`` and any attributes (``{"name": "mug", "material": "metal", "weight": 0.3}``; only the forest
+uses attributes).  ``y`` is the place of each.
+
+All work on ``S``, the MiniLM embedding of the name (averaged over a few prompt templates, see
+:data:`TEMPLATES`).  ``fit(..., unlabeled=names)`` takes the names of the other objects of the same scene
+(the ones to place): they are inputs, not answers, and the learners use them only to centre the embeddings
+(subtract the mean of every name in the scene, so what all the objects share, e.g. "clothing", stops
+dominating the similarity and what tells them apart, e.g. "socks" against "shirt", counts).
+
+- :class:`PrototypePlacer`: the place whose mean embedding is nearest.
+- :class:`NearestPlacer`: the place of the nearest example.
+- :class:`ForestPlacer`: a random forest on S (reduced by PCA fitted on the scene's names) plus attributes.
+- :class:`RulePlacer`: for each place a short readable rule, category words from the vocabulary the package
+  ships (``deskorg/data/categories.txt``) chosen from the examples alone; new objects go to the place whose
+  words they are most like.  ``rules_`` / :meth:`RulePlacer.describe` say the rules.
+- :class:`CombinedPlacer`: a weighted mix of the others' probabilities, the weights chosen by leave-one-out
+  on the examples given to ``fit`` (or given, e.g. chosen by :func:`loo_weights` over many scenes' examples).
+
+How each default was chosen is in docs/semantic.md: by leave-one-out on the seen placements of the
+TidyBot benchmark, never on its unseen ones.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping, Sequence
+from importlib import resources
+
+import numpy as np
+
+from deskorg.errors import InvalidParameterError
+
+__all__ = [
+    "PLACERS",
+    "TEMPLATES",
+    "CombinedPlacer",
+    "ForestPlacer",
+    "NearestPlacer",
+    "PrototypePlacer",
+    "RulePlacer",
+    "embed_names",
+    "load_vocabulary",
+    "loo_weights",
+]
+
+#: prompt templates whose embeddings are averaged for each name
+TEMPLATES = ("{}", "a photo of a {}.", "This is a {}.", "an object: {}")
+
+
+def _name(x) -> str:
+    return x["name"] if isinstance(x, Mapping) else str(x)
+
+
+def _normalise(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+
+
+def embed_names(names: Sequence[str], *, encoder=None, templates: Sequence[str] = TEMPLATES) -> np.ndarray:
+    """Unit-length S vectors of ``names``: the mean of their embeddings under each template."""
+    if encoder is None:
+        from .encoder import get_encoder
+
+        encoder = get_encoder()
+    names = list(names)
+    if not names:
+        return np.zeros((0, encoder.dim), dtype=np.float32)
+    texts = [t.format(n) for t in templates for n in names]
+    vecs = encoder.encode(texts).reshape(len(templates), len(names), -1)
+    return _normalise(vecs.mean(0))
+
+
+def load_vocabulary() -> list[str]:
+    """The category words the rule learner chooses from (``deskorg/data/categories.txt``), in file order."""
+    text = resources.files("deskorg").joinpath("data/categories.txt").read_text(encoding="utf-8")
+    return [line.strip() for line in text.splitlines() if line.strip() and not line.startswith("#")]
+
+
+def _softmax(s: np.ndarray, temperature: float) -> np.ndarray:
+    z = s / temperature
+    z = z - z.max(1, keepdims=True)
+    p = np.exp(z)
+    return p / p.sum(1, keepdims=True)
+
+
+class _Placer:
+    """Shared fit/predict: S vectors of the names, centred on the scene's names, then the member's scores."""
+
+    #: softmax temperature turning scores into probabilities (set so a typical margin gives ~0.9)
+    temperature = 0.05
+
+    def __init__(self, *, templates: Sequence[str] = TEMPLATES, center: bool = True, encoder=None):
+        self.templates = templates
+        self.center = center
+        self.encoder = encoder
+
+    def get_params(self, deep: bool = True) -> dict:
+        import inspect
+
+        keys = [p for p in inspect.signature(type(self).__init__).parameters if p != "self"]
+        return {k: getattr(self, k) for k in keys}
+
+    def set_params(self, **params):
+        for k, v in params.items():
+            if k not in self.get_params():
+                raise InvalidParameterError(f"{type(self).__name__} has no parameter {k!r}; "
+                                            f"it has {', '.join(self.get_params())}")
+            setattr(self, k, v)
+        return self
+
+    def _embed(self, names: Sequence[str]) -> np.ndarray:
+        return embed_names(names, encoder=self.encoder, templates=self.templates)
+
+    def _transform(self, S: np.ndarray) -> np.ndarray:
+        return _normalise(S - self.mean_) if self.center else S
+
+    def fit(self, X: Sequence, y: Sequence[str], *, unlabeled: Sequence = ()):
+        """Learn from objects ``X`` placed at ``y``; ``unlabeled`` are the scene's other objects (centring only)."""
+        X, y = list(X), [str(p) for p in y]
+        if not X or len(X) != len(y):
+            raise InvalidParameterError(f"fit needs one place per object and at least one object "
+                                        f"(got {len(X)} objects, {len(y)} places)")
+        self.classes_ = np.array(sorted(set(y)))
+        yi = np.searchsorted(self.classes_, y)
+        names = [_name(x) for x in X]
+        extra = [_name(x) for x in unlabeled]
+        S = self._embed(names + extra)
+        self.mean_ = S.mean(0) if self.center else np.zeros(S.shape[1], dtype=S.dtype)
+        self._fit(X, self._transform(S[:len(names)]), yi, self._transform(S[len(names):]))
+        return self
+
+    def decision_function(self, X: Sequence) -> np.ndarray:
+        """Scores, one column per place in ``classes_`` (larger is likelier)."""
+        X = list(X)
+        return self._scores(X, self._transform(self._embed([_name(x) for x in X])))
+
+    def predict_proba(self, X: Sequence) -> np.ndarray:
+        """Probabilities, one column per place in ``classes_``."""
+        return _softmax(self.decision_function(X), self.temperature)
+
+    def predict(self, X: Sequence) -> np.ndarray:
+        """The likeliest place of each object."""
+        return self.classes_[self.predict_proba(X).argmax(1)]
+
+
+class PrototypePlacer(_Placer):
+    """The place whose examples' mean (centred) S vector has the largest cosine with the object's."""
+
+    def _fit(self, X, Z, yi, U):
+        self.prototypes_ = _normalise(np.stack([Z[yi == j].mean(0) for j in range(len(self.classes_))]))
+
+    def _scores(self, X, Z):
+        return Z @ self.prototypes_.T
+
+
+class NearestPlacer(_Placer):
+    """The place of the example whose (centred) S vector has the largest cosine with the object's."""
+
+    def _fit(self, X, Z, yi, U):
+        self.examples_, self.example_places_ = Z, yi
+
+    def _scores(self, X, Z):
+        sims = Z @ self.examples_.T
+        return np.stack([sims[:, self.example_places_ == j].max(1) for j in range(len(self.classes_))], 1)
+
+
+class ForestPlacer(_Placer):
+    """A random forest on S reduced by PCA (fitted on the scene's names, examples and unlabeled) plus attributes.
+
+    Attributes are the keys other than ``name`` of mapping objects (strings one-hot, numbers as they are).
+    """
+
+    def __init__(self, *, n_components: int = 8, n_estimators: int = 100, random_state: int = 0,
+                 templates: Sequence[str] = TEMPLATES, center: bool = True, encoder=None):
+        super().__init__(templates=templates, center=center, encoder=encoder)
+        self.n_components = n_components
+        self.n_estimators = n_estimators
+        self.random_state = random_state
+
+    def _features(self, X, Z):
+        parts = [Z @ self.components_.T]
+        if self.vectorizer_ is not None:
+            rows = [{k: v for k, v in x.items() if k != "name"} if isinstance(x, Mapping) else {} for x in X]
+            parts.append(self.vectorizer_.transform(rows))
+        return np.hstack(parts)
+
+    def _fit(self, X, Z, yi, U):
+        from sklearn.ensemble import RandomForestClassifier
+
+        A = np.vstack([Z, U])
+        k = max(1, min(self.n_components, A.shape[0] - 1))
+        # principal directions of the scene's names (what varies among them), by SVD
+        _, _, vt = np.linalg.svd(A - A.mean(0), full_matrices=False)
+        self.components_ = vt[:k]
+        rows = [{k: v for k, v in x.items() if k != "name"} for x in X if isinstance(x, Mapping)]
+        self.vectorizer_ = None
+        if any(rows):
+            from sklearn.feature_extraction import DictVectorizer
+
+            self.vectorizer_ = DictVectorizer(sparse=False).fit(rows)
+        self.forest_ = RandomForestClassifier(n_estimators=self.n_estimators, random_state=self.random_state,
+                                              n_jobs=1).fit(self._features(X, Z), yi)
+
+    def _scores(self, X, Z):
+        p = np.zeros((len(X), len(self.classes_)))
+        p[:, self.forest_.classes_] = self.forest_.predict_proba(self._features(X, Z))
+        return p
+
+    def predict_proba(self, X):
+        return self.decision_function(X)
+
+
+class RulePlacer(_Placer):
+    """For each place a rule of up to ``max_words`` category words, chosen from the shipped vocabulary.
+
+    A word's score for an object is the cosine of their S vectors, standardised over the scene's names (so
+    a word says how much *more* an object is like it than the scene's other objects are).  For each place
+    the first word is the one whose least-matching example beats every other place's best-matching example
+    by the most; further words are added for examples the rule still places wrongly.  A new object goes to
+    the place with the highest score of any of its words.
+    """
+
+    temperature = 1.0
+
+    def __init__(self, *, max_words: int = 2, vocabulary: Sequence[str] | None = None,
+                 word_template: str = "{}", templates: Sequence[str] = ("{}",), center: bool = True, encoder=None):
+        super().__init__(templates=templates, center=center, encoder=encoder)
+        self.max_words = max_words
+        self.vocabulary = vocabulary
+        self.word_template = word_template
+
+    def _word_scores(self, Z):
+        return (Z @ self.words_vec_.T - self.word_mu_) / self.word_sd_
+
+    def _fit(self, X, Z, yi, U):
+        if self.max_words < 1:
+            raise InvalidParameterError(f"RulePlacer max_words must be >= 1, got {self.max_words}")
+        words = list(self.vocabulary) if self.vocabulary is not None else load_vocabulary()
+        # the words are embedded as they are (not centred): only the objects are the scene
+        raw = embed_names(words, encoder=self.encoder, templates=(self.word_template,))
+        self.words_vec_ = raw
+        sims = np.vstack([Z, U]) @ raw.T
+        self.word_mu_, self.word_sd_ = sims.mean(0), sims.std(0) + 1e-3
+        W = self._word_scores(Z)
+        k = len(self.classes_)
+        chosen: list[list[int]] = []
+        for j in range(k):
+            own, other = W[yi == j], W[yi != j]
+            margin = own.min(0) - (other.max(0) if len(other) else 0.0)
+            chosen.append([int(margin.argmax())])
+        for _ in range(self.max_words - 1):
+            pred = np.stack([W[:, c].max(1) for c in chosen], 1).argmax(1)
+            wrong = pred != yi
+            if not wrong.any():
+                break
+            for j in sorted(set(yi[wrong].tolist())):
+                own, other = W[(yi == j) & wrong], W[yi != j]
+                margin = own.min(0) - (other.max(0) if len(other) else 0.0)
+                margin[chosen[j]] = -np.inf
+                chosen[j].append(int(margin.argmax()))
+        self.word_index_ = chosen
+        self.rules_ = {str(c): [words[i] for i in chosen[j]] for j, c in enumerate(self.classes_)}
+
+    def _scores(self, X, Z):
+        W = self._word_scores(Z)
+        return np.stack([W[:, c].max(1) for c in self.word_index_], 1)
+
+    def describe(self) -> dict[str, str]:
+        """Each place's rule in words, e.g. ``{"coffee table": "fruit", "storage box": "toy or doll"}``."""
+        return {place: " or ".join(words) for place, words in self.rules_.items()}
+
+
+#: the learners by method name (``deskorg tidy --method``)
+PLACERS = {"prototype": PrototypePlacer, "nearest": NearestPlacer, "forest": ForestPlacer, "rule": RulePlacer}
+
+#: the combination's default members
+MEMBERS = ("prototype", "nearest", "rule")
+
+
+def _weight_grid(m: int, steps: int = 4) -> list[tuple[float, ...]]:
+    return [tuple(c / steps for c in combo) for combo in itertools.product(range(steps + 1), repeat=m)
+            if sum(combo) == steps]
+
+
+def _loo_probs(member: str, X, y, unlabeled, encoder, params) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Each example's probabilities from the member fitted on the other examples (columns: sorted places)."""
+    places = sorted(set(y))
+    out, keep = [], []
+    for i in range(len(X)):
+        rest_y = y[:i] + y[i + 1:]
+        if y[i] not in rest_y:  # its place has no other example: no learner could place it
+            continue
+        est = PLACERS[member](encoder=encoder, **params.get(member, {}))
+        # the held-out example stays in the scene's names (it is an input) for centring
+        est.fit(X[:i] + X[i + 1:], rest_y, unlabeled=[X[i], *unlabeled])
+        p = np.zeros(len(places))
+        p[np.searchsorted(places, est.classes_)] = est.predict_proba([X[i]])[0]
+        out.append(p)
+        keep.append(i)
+    return np.array(out).reshape(len(out), len(places)), np.array(keep, dtype=int), places
+
+
+def loo_weights(scenes: Sequence[tuple[Sequence, Sequence[str], Sequence]], *, members: Sequence[str] = MEMBERS,
+                encoder=None, params: Mapping | None = None, steps: int = 4) -> tuple[tuple[float, ...], float]:
+    """The members' weights with the best leave-one-out accuracy over the examples of ``scenes``.
+
+    ``scenes`` are ``(X, y, unlabeled)`` triples; only their examples (``X``, ``y``) are scored.  Weights
+    are on a simplex grid of ``steps`` steps; ties go to the larger mean log-probability of the truth.
+    Returns ``(weights, loo_accuracy)``.
+    """
+    params = dict(params or {})
+    per_scene = []
+    for X, y, unlabeled in scenes:
+        X, y = list(X), [str(p) for p in y]
+        probs, truth = [], None
+        for m in members:
+            p, keep, places = _loo_probs(m, X, y, list(unlabeled), encoder, params)
+            probs.append(p)
+            truth = np.searchsorted(places, [y[i] for i in keep])
+        if truth is not None and len(truth):
+            per_scene.append((np.stack(probs), truth))
+    best, best_key = None, None
+    for w in _weight_grid(len(members), steps):
+        hits, ll, n = 0, 0.0, 0
+        for P, truth in per_scene:
+            mix = np.tensordot(np.array(w), P, axes=1)
+            hits += int((mix.argmax(1) == truth).sum())
+            ll += float(np.log(mix[np.arange(len(truth)), truth] + 1e-9).sum())
+            n += len(truth)
+        key = (hits, ll / max(n, 1))
+        if best_key is None or key > best_key:
+            best, best_key = w, key
+    n_total = sum(len(t) for _, t in per_scene)
+    return best, (best_key[0] / n_total if n_total else float("nan"))
+
+
+class CombinedPlacer(_Placer):
+    """A weighted mean of the members' probabilities.
+
+    ``weights=None`` chooses them by leave-one-out on the examples given to ``fit`` (:func:`loo_weights`
+    on this one scene); pass weights (e.g. chosen by :func:`loo_weights` over many scenes' examples) to fix
+    them.  ``weights_`` holds the ones used.
+    """
+
+    def __init__(self, *, members: Sequence[str] = MEMBERS, weights: Sequence[float] | None = None,
+                 params: Mapping | None = None, encoder=None):
+        self.members = members
+        self.weights = weights
+        self.params = params
+        self.encoder = encoder
+
+    def fit(self, X, y, *, unlabeled=()):
+        unknown = [m for m in self.members if m not in PLACERS]
+        if unknown:
+            raise InvalidParameterError(f"CombinedPlacer members {unknown} are not learners; have {sorted(PLACERS)}")
+        X, y = list(X), [str(p) for p in y]
+        params = dict(self.params or {})
+        if self.weights is None:
+            self.weights_, self.loo_accuracy_ = loo_weights([(X, y, unlabeled)], members=self.members,
+                                                            encoder=self.encoder, params=params)
+        else:
+            if len(self.weights) != len(self.members):
+                raise InvalidParameterError(f"CombinedPlacer weights {list(self.weights)} must give one weight per "
+                                            f"member {list(self.members)}")
+            self.weights_ = tuple(float(w) for w in self.weights)
+        self.estimators_ = [PLACERS[m](encoder=self.encoder, **params.get(m, {})).fit(X, y, unlabeled=unlabeled)
+                            for m in self.members]
+        self.classes_ = self.estimators_[0].classes_
+        return self
+
+    def predict_proba(self, X):
+        X = list(X)
+        return sum(w * e.predict_proba(X) for w, e in zip(self.weights_, self.estimators_) if w)
+
+    def decision_function(self, X):
+        return self.predict_proba(X)
+
+    def describe(self) -> dict[str, str]:
+        """The rule member's rules, when it is a member."""
+        for m, e in zip(self.members, self.estimators_):
+            if m == "rule":
+                return e.describe()
+        return {}
+
+
+PLACERS["combined"] = CombinedPlacer

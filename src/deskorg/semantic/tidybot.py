@@ -1,0 +1,229 @@
+"""Scenarios in the TidyBot benchmark's schema: read them, place their unseen objects, score the placements.
+
+A scenario (one person's rule, Wu et al. 2023) is a mapping with ``receptacles`` (names), ``seen_placements``
+(``[object, receptacle]`` pairs: the examples) and ``unseen_objects`` (names to place) or
+``unseen_placements`` (pairs, which are then also the answers to score).  Other keys (``room``, ``tags``,
+``seen_objects``) are allowed; ``annotator_notes`` (the rule in words) is never read.
+
+:func:`read_scenarios` validates a YAML file and reports every problem with its line; :func:`tidy` places
+every unseen object with a learner of :mod:`deskorg.semantic.places`.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from importlib import resources
+
+from deskorg.core.reading import Problem, read_text
+from deskorg.errors import InvalidParameterError, SceneFileError
+
+__all__ = ["METHODS", "Scenario", "benchmark_scenarios", "parse_scenarios", "read_scenarios", "tidy"]
+
+METHODS = ("combined", "prototype", "nearest", "forest", "rule")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One scenario: its receptacles, its examples and the objects to place (with their answers if given)."""
+
+    index: int
+    line: int
+    receptacles: tuple[str, ...]
+    seen: tuple[tuple[str, str], ...]
+    unseen_objects: tuple[str, ...]
+    answers: tuple[str, ...] | None = None
+    tags: tuple[str, ...] = ()
+
+
+def _line(node) -> int:
+    return node.start_mark.line + 1
+
+
+def _strings(node, field, where, problems, name):
+    import yaml
+
+    if not isinstance(node, yaml.SequenceNode):
+        problems.append(Problem(name, _line(node), f"{where}: {field}: expected a list of names"))
+        return None
+    out = []
+    for item in node.value:
+        if not isinstance(item, yaml.ScalarNode) or not str(item.value).strip():
+            problems.append(Problem(name, _line(item), f"{where}: {field}: expected a non-empty name"))
+            return None
+        out.append(str(item.value))
+    return out
+
+
+def _pairs(node, field, where, problems, name, receptacles):
+    import yaml
+
+    if not isinstance(node, yaml.SequenceNode):
+        problems.append(Problem(name, _line(node), f"{where}: {field}: expected a list of [object, receptacle] pairs"))
+        return None
+    out = []
+    for item in node.value:
+        if not (isinstance(item, yaml.SequenceNode) and len(item.value) == 2
+                and all(isinstance(v, yaml.ScalarNode) and str(v.value).strip() for v in item.value)):
+            problems.append(Problem(name, _line(item), f"{where}: {field}: expected an [object, receptacle] pair"))
+            return None
+        obj, rec = (str(v.value) for v in item.value)
+        if receptacles is not None and rec not in receptacles:
+            problems.append(Problem(name, _line(item.value[1]), f"{where}: {field}: receptacle {rec!r} is not one "
+                                                                f"of the receptacles ({', '.join(receptacles)})"))
+            return None
+        out.append((obj, rec))
+    return out
+
+
+def parse_scenarios(text: str, name: str) -> list[Scenario]:
+    """The scenarios in YAML ``text`` (a list of scenario mappings, or one); ``name`` is used in problems.
+
+    Raises :class:`SceneFileError` listing every problem as ``name:line: scenario N: field: expected``.
+    """
+    import yaml
+
+    Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    try:
+        loader = Loader(text)
+        try:
+            root = loader.get_single_node()
+        finally:
+            loader.dispose()
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None) or getattr(e, "context_mark", None)
+        raise SceneFileError([Problem(name, mark.line + 1 if mark else None,
+                                      f"not valid YAML: {getattr(e, 'problem', None) or e}")]) from None
+    if root is None:
+        raise SceneFileError([Problem(name, None, "expected a list of scenarios, found an empty file")])
+    nodes = root.value if isinstance(root, yaml.SequenceNode) else [root]
+    problems: list[Problem] = []
+    scenarios = []
+    for i, node in enumerate(nodes):
+        where = f"scenario {i + 1}"
+        if not isinstance(node, yaml.MappingNode):
+            problems.append(Problem(name, _line(node), f"{where}: expected a mapping with receptacles, "
+                                                      f"seen_placements and unseen_objects or unseen_placements"))
+            continue
+        fields = {}
+        for k, v in node.value:
+            if isinstance(k, yaml.ScalarNode):
+                fields[str(k.value)] = v
+        before = len(problems)
+        for req in ("receptacles", "seen_placements"):
+            if req not in fields:
+                problems.append(Problem(name, _line(node), f"{where}: {req}: missing"))
+        if "unseen_objects" not in fields and "unseen_placements" not in fields:
+            problems.append(Problem(name, _line(node), f"{where}: unseen_objects or unseen_placements: missing"))
+        if len(problems) > before:
+            continue
+        recs = _strings(fields["receptacles"], "receptacles", where, problems, name)
+        if recs is not None and len(set(recs)) != len(recs):
+            problems.append(Problem(name, _line(fields["receptacles"]), f"{where}: receptacles: a name is repeated"))
+            recs = None
+        if recs is None:
+            continue
+        seen = _pairs(fields["seen_placements"], "seen_placements", where, problems, name, recs)
+        answers = None
+        if "unseen_placements" in fields:
+            pairs = _pairs(fields["unseen_placements"], "unseen_placements", where, problems, name, recs)
+            if pairs is None:
+                continue
+            unseen, answers = [o for o, _ in pairs], [r for _, r in pairs]
+            if "unseen_objects" in fields:
+                listed = _strings(fields["unseen_objects"], "unseen_objects", where, problems, name)
+                if listed is not None and sorted(listed) != sorted(unseen):
+                    problems.append(Problem(name, _line(fields["unseen_objects"]),
+                                            f"{where}: unseen_objects: expected the objects of unseen_placements"))
+        else:
+            unseen = _strings(fields["unseen_objects"], "unseen_objects", where, problems, name)
+        if seen is None or unseen is None:
+            continue
+        if not seen:
+            problems.append(Problem(name, _line(fields["seen_placements"]),
+                                    f"{where}: seen_placements: expected at least one example"))
+            continue
+        tags = ()
+        if "tags" in fields:
+            tags = tuple(_strings(fields["tags"], "tags", where, problems, name) or ())
+        scenarios.append(Scenario(i + 1, _line(node), tuple(recs), tuple(seen), tuple(unseen),
+                                  tuple(answers) if answers is not None else None, tags))
+    if problems:
+        raise SceneFileError(problems)
+    return scenarios
+
+
+def read_scenarios(path: str | os.PathLike) -> list[Scenario]:
+    """The scenarios of a YAML file in the TidyBot schema (see :func:`parse_scenarios`)."""
+    text, name = read_text(path, "a YAML file of TidyBot scenarios", error=SceneFileError)
+    return parse_scenarios(text, name)
+
+
+def benchmark_scenarios() -> list[Scenario]:
+    """The 96 scenarios of the TidyBot benchmark, vendored in ``deskorg/data/tidybot`` (MIT, licence beside it)."""
+    path = resources.files("deskorg").joinpath("data/tidybot/scenarios.yml")
+    return parse_scenarios(path.read_text(encoding="utf-8"), "tidybot/scenarios.yml")
+
+
+def _learner(method: str, encoder, weights):
+    from .places import PLACERS, CombinedPlacer
+
+    if method == "combined":
+        return CombinedPlacer(weights=weights, encoder=encoder)
+    return PLACERS[method](encoder=encoder)
+
+
+def tidy(scenarios: Sequence[Scenario], *, method: str = "combined", encoder=None,
+         weights: Sequence[float] | None = None) -> dict:
+    """Place every unseen object of every scenario; the predictions as a JSON-ready dict.
+
+    For ``combined`` the members' weights are ``weights`` if given, else chosen by leave-one-out on the seen
+    placements of all ``scenarios`` together (:func:`deskorg.semantic.places.loo_weights`); the answers are
+    never looked at before scoring.  Each scenario gets ``predictions`` (object, receptacle, confidence and,
+    with answers, ``expected``/``correct``), the ``rules`` a :class:`~deskorg.semantic.places.RulePlacer`
+    induces per receptacle, and ``correct``/``total`` where answers were given; the top level gets
+    ``accuracy``, ``correct``, ``total`` (``None`` without answers).
+    """
+    from .encoder import get_encoder
+    from .places import MEMBERS, RulePlacer, loo_weights
+
+    if method not in METHODS:
+        raise InvalidParameterError(f"method {method!r} is not one of {', '.join(METHODS)}")
+    encoder = encoder if encoder is not None else get_encoder()
+    chosen = None
+    if method == "combined":
+        chosen = tuple(weights) if weights is not None else loo_weights(
+            [([o for o, _ in s.seen], [r for _, r in s.seen], s.unseen_objects) for s in scenarios],
+            encoder=encoder)[0]
+    out, correct, total = [], 0, 0
+    for s in scenarios:
+        X, y = [o for o, _ in s.seen], [r for _, r in s.seen]
+        est = _learner(method, encoder, chosen).fit(X, y, unlabeled=s.unseen_objects)
+        rules = RulePlacer(encoder=encoder).fit(X, y, unlabeled=s.unseen_objects).describe()
+        preds = []
+        if s.unseen_objects:
+            proba = est.predict_proba(list(s.unseen_objects))
+            for k, obj in enumerate(s.unseen_objects):
+                j = int(proba[k].argmax())
+                p = {"object": obj, "receptacle": str(est.classes_[j]), "confidence": round(float(proba[k, j]), 4)}
+                if s.answers is not None:
+                    p["expected"] = s.answers[k]
+                    p["correct"] = p["receptacle"] == s.answers[k]
+                preds.append(p)
+        entry = {"scenario": s.index, "line": s.line, "receptacles": list(s.receptacles), "tags": list(s.tags),
+                 "predictions": preds, "rules": rules}
+        if s.answers is not None:
+            entry["correct"] = sum(p["correct"] for p in preds)
+            entry["total"] = len(preds)
+            correct += entry["correct"]
+            total += entry["total"]
+        out.append(entry)
+    scored = any(s.answers is not None for s in scenarios)
+    result = {"method": method, "encoder": {"name": encoder.name, "weights_sha256": encoder.weights_hash},
+              "accuracy": (correct / total if total else None) if scored else None,
+              "correct": correct if scored else None, "total": total if scored else None}
+    if chosen is not None:
+        result["weights"] = dict(zip(MEMBERS, chosen))
+    result["scenarios"] = out
+    return result

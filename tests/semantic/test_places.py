@@ -1,0 +1,73 @@
+"""The place learners on a small made-up scene, and their sklearn-style interface."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from deskorg.errors import InvalidParameterError
+from deskorg.semantic.places import (
+    CombinedPlacer,
+    ForestPlacer,
+    NearestPlacer,
+    PrototypePlacer,
+    RulePlacer,
+    load_vocabulary,
+    loo_weights,
+)
+
+SEEN = ["banana", "apple", "toy car", "teddy bear", "socks", "t-shirt"]
+PLACES = ["fruit bowl", "fruit bowl", "toy box", "toy box", "drawer", "drawer"]
+UNSEEN = ["pear", "Lego brick", "sweater", "orange", "doll", "jeans"]
+TRUTH = ["fruit bowl", "toy box", "drawer", "fruit bowl", "toy box", "drawer"]
+
+
+@pytest.mark.parametrize("cls", [PrototypePlacer, NearestPlacer, RulePlacer, ForestPlacer])
+def test_each_learner_places_new_objects_of_an_obvious_rule(cls, encoder):
+    est = cls(encoder=encoder).fit(SEEN, PLACES, unlabeled=UNSEEN)
+    assert list(est.classes_) == ["drawer", "fruit bowl", "toy box"]
+    p = est.predict_proba(UNSEEN)
+    assert p.shape == (6, 3) and np.allclose(p.sum(1), 1.0)
+    hits = sum(a == b for a, b in zip(est.predict(UNSEEN), TRUTH))
+    assert hits >= (6 if cls in (PrototypePlacer, NearestPlacer) else 4), list(est.predict(UNSEEN))
+
+
+def test_the_rule_learner_says_its_rule_in_shipped_words(encoder):
+    est = RulePlacer(encoder=encoder, max_words=2).fit(SEEN, PLACES, unlabeled=UNSEEN)
+    vocab = set(load_vocabulary())
+    assert set(est.rules_) == set(PLACES)
+    assert all(1 <= len(w) <= 2 and set(w) <= vocab for w in est.rules_.values())
+    assert est.describe()["drawer"] == " or ".join(est.rules_["drawer"])
+
+
+def test_a_forest_uses_attributes_when_the_names_cannot_tell(encoder):
+    # the same kind of object, placed by material: only the attribute separates them
+    X = [{"name": "spoon", "material": "metal"}, {"name": "fork", "material": "metal"},
+         {"name": "spoon", "material": "plastic"}, {"name": "fork", "material": "plastic"}]
+    y = ["drawer", "drawer", "bin", "bin"]
+    est = ForestPlacer(encoder=encoder, n_estimators=50).fit(X, y)
+    new = [{"name": "knife", "material": "metal"}, {"name": "knife", "material": "plastic"}]
+    assert list(est.predict(new)) == ["drawer", "bin"]
+
+
+def test_combined_weights_come_from_leave_one_out_on_the_examples(encoder):
+    w, acc = loo_weights([(SEEN, PLACES, UNSEEN)], encoder=encoder)
+    assert len(w) == 3 and abs(sum(w) - 1) < 1e-9 and 0 <= acc <= 1
+    est = CombinedPlacer(encoder=encoder).fit(SEEN, PLACES, unlabeled=UNSEEN)
+    assert est.weights_ == w and list(est.predict(UNSEEN)) == TRUTH
+    fixed = CombinedPlacer(encoder=encoder, weights=(0, 0, 1)).fit(SEEN, PLACES, unlabeled=UNSEEN)
+    assert np.allclose(fixed.predict_proba(UNSEEN), RulePlacer(encoder=encoder).fit(
+        SEEN, PLACES, unlabeled=UNSEEN).predict_proba(UNSEEN))
+
+
+def test_parameters_follow_sklearn_and_bad_ones_are_named(encoder):
+    est = PrototypePlacer(encoder=encoder)
+    assert est.get_params()["center"] is True
+    with pytest.raises(InvalidParameterError, match="no parameter 'centre'"):
+        est.set_params(centre=False)
+    with pytest.raises(InvalidParameterError, match="max_words"):
+        RulePlacer(encoder=encoder, max_words=0).fit(SEEN, PLACES)
+    with pytest.raises(InvalidParameterError, match="one place per object"):
+        est.fit(SEEN, PLACES[:-1])
+    with pytest.raises(InvalidParameterError, match="one weight per member"):
+        CombinedPlacer(encoder=encoder, weights=(1.0,)).fit(SEEN, PLACES)

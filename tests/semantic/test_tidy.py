@@ -1,0 +1,81 @@
+"""Scenarios in the TidyBot schema: reading with located problems, `tidy`, and `deskorg tidy`."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from deskorg.cli import main
+from deskorg.errors import SceneFileError
+from deskorg.semantic.tidybot import benchmark_scenarios, parse_scenarios, tidy
+
+GOOD = """\
+- annotator_notes: Put fruit in the bowl and toys in the box.
+  receptacles: [bowl, box]
+  seen_placements:
+  - [banana, bowl]
+  - [apple, bowl]
+  - [toy car, box]
+  - [teddy bear, box]
+  tags: [category]
+  unseen_placements:
+  - [pear, bowl]
+  - [doll, box]
+- receptacles: [bowl, box]
+  seen_placements: [[banana, bowl], [toy car, box]]
+  unseen_objects: [orange]
+"""
+
+
+def test_the_vendored_benchmark_has_its_672_placements():
+    s = benchmark_scenarios()
+    assert len(s) == 96 and sum(len(x.unseen_objects) for x in s) == 672
+    assert all(x.answers is not None and len(x.answers) == len(x.unseen_objects) for x in s)
+
+
+@pytest.mark.parametrize("text, where", [
+    ("- receptacles: [a, b]\n  seen_placements: [[x, c]]\n  unseen_objects: [y]\n",
+     "t.yml:2: scenario 1: seen_placements: receptacle 'c' is not one of the receptacles (a, b)"),
+    ("- receptacles: [a]\n  unseen_objects: [y]\n", "t.yml:1: scenario 1: seen_placements: missing"),
+    ("- receptacles: [a]\n  seen_placements: [[x, a]]\n  unseen_objects: [y]\n- 7\n",
+     "t.yml:4: scenario 2: expected a mapping"),
+    ("- receptacles: [a\n", "t.yml:2: not valid YAML"),
+    ("- receptacles: [a, a]\n  seen_placements: [[x, a]]\n  unseen_objects: [y]\n",
+     "t.yml:1: scenario 1: receptacles: a name is repeated"),
+])
+def test_bad_scenarios_are_located(text, where):
+    with pytest.raises(SceneFileError) as e:
+        parse_scenarios(text, "t.yml")
+    assert any(str(p).startswith(where) for p in e.value.problems), e.value.problems
+
+
+def test_tidy_scores_answers_and_never_reads_the_notes(encoder):
+    scenarios = parse_scenarios(GOOD, "good.yml")
+    r = tidy(scenarios, method="prototype", encoder=encoder)
+    assert (r["correct"], r["total"], r["accuracy"]) == (2, 2, 1.0)
+    first, second = r["scenarios"]
+    assert [p["receptacle"] for p in first["predictions"]] == ["bowl", "box"]
+    assert set(first["rules"]) == {"bowl", "box"} and "correct" not in second
+    assert 0.5 < second["predictions"][0]["confidence"] <= 1
+    # the notes say the opposite rule; the predictions do not change
+    lying = parse_scenarios(GOOD.replace("fruit in the bowl and toys in the box", "fruit in the box"), "x.yml")
+    assert tidy(lying, method="prototype", encoder=encoder)["scenarios"] == r["scenarios"]
+
+
+def test_the_command_writes_predictions_and_refuses_bad_input(tmp_path, monkeypatch):
+    monkeypatch.setenv("DESKORG_CACHE_DIR", str(tmp_path / "cache"))
+    src = tmp_path / "s.yml"
+    src.write_text(GOOD)
+    out = tmp_path / "p.json"
+    r = CliRunner().invoke(main, ["tidy", str(src), "-o", str(out), "--method", "nearest", "--rules"])
+    assert r.exit_code == 0, r.output
+    data = json.loads(out.read_text())
+    assert data["method"] == "nearest" and data["total"] == 2 and len(data["scenarios"]) == 2
+    assert data["encoder"]["name"] == "all-MiniLM-L6-v2" and len(data["encoder"]["weights_sha256"]) == 64
+    assert "scenario 1: bowl:" in r.output
+    src.write_text("- receptacles: [a]\n  seen_placements: [[x, b]]\n  unseen_objects: [y]\n")
+    r = CliRunner().invoke(main, ["tidy", str(src), "-o", str(out)])
+    assert r.exit_code == 2 and "s.yml:2: scenario 1: seen_placements: receptacle 'b'" in r.output
+    assert json.loads(out.read_text()) == data  # the earlier output is untouched
