@@ -36,7 +36,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
                                 "up."),
     "study": ("study", "Run a study in the browser: collect organised desks and satisfaction ratings "
                        "(docs/study-app.md)."),
-    "tidy": ("tidy", "Place the unseen objects of TidyBot-style scenarios (YAML) from each person's examples."),
+    "tidy": ("tidy", "Place every unseen object of the scenarios in FILE (YAML, the TidyBot schema) and write the "
+                     "predictions."),
     "train": ("organize", "Learn how a person (or everyone) organises a desk from placed scenes in DATA."),
 }
 
