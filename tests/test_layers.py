@@ -16,7 +16,7 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src"
 PKG = SRC / "deskorg"
 
-LAYER = {"errors": 0, "core": 0, "organize": 1, "simulate": 1, "semantic": 1, "models": 2, "mln": 2, "experiments": 3, "render": 4, "haptics": 4, "perceive": 4, "robot": 4, "web": 4, "cli": 4}
+LAYER = {"_version": 0, "errors": 0, "core": 0, "organize": 1, "simulate": 1, "semantic": 1, "models": 2, "mln": 2, "experiments": 3, "render": 4, "haptics": 4, "perceive": 4, "robot": 4, "web": 4, "cli": 4}
 ONLY_IN = {"click": "cli", "rich": "cli", "fastapi": "web", "starlette": "web"}
 
 

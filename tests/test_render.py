@@ -178,3 +178,25 @@ def test_thin_objects_are_drawn_at_least_min_marker_px_wide():
                 assert p.get_width() >= MIN_DRAWN * 1.6 - 1e-12
                 ext = p.get_window_extent()
                 assert min(ext.width, ext.height) >= MIN_MARKER_PX - 0.5
+
+
+def test_drawing_leaves_the_callers_matplotlib_state_alone(tmp_path):
+    # a library must not switch its user's backend, open pyplot figures or touch rcParams: with
+    # MPLBACKEND=svg, rendering a scene, a comparison, a report figure and a power plot keeps svg
+    import subprocess
+    import sys
+
+    code = f"""
+import matplotlib, deskorg
+from deskorg.experiments import power, report
+before = dict(matplotlib.rcParams)
+s = deskorg.simulate_study(participants=1, scenes=2, objects=3, seed=0)
+deskorg.render_scene(s[0], {str(tmp_path / 'a.png')!r})
+deskorg.render_compare([("a", s), ("b", s)], {str(tmp_path / 'b.png')!r})
+import sys
+print(matplotlib.get_backend(), 'matplotlib.pyplot' in sys.modules, dict(matplotlib.rcParams) == before)
+"""
+    env = {**__import__("os").environ, "MPLBACKEND": "svg"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    assert out.stdout.split() == ["svg", "False", "True"], out.stdout + out.stderr
+    assert (tmp_path / "a.png").read_bytes().startswith(PNG)

@@ -42,16 +42,6 @@ from .core.domain import (
     parse_modalities,
 )
 
-
-def _package_version() -> str:
-    # importlib.metadata costs ~50 ms, which every CLI start would pay; read it on first use
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("deskorg")
-    except PackageNotFoundError:  # pragma: no cover - running from a source tree without install
-        return "0.0.0"
-
 #: public name -> the module that defines it, imported on first use
 _LAZY = {
     "AnyKForestOrganizer": "deskorg.models.forest",
@@ -117,7 +107,7 @@ _LAZY = {
 
 def __getattr__(name: str):
     if name == "__version__":
-        globals()["__version__"] = v = _package_version()
+        globals()["__version__"] = v = _import_module("deskorg._version").version()
         return v
     if name == "MODEL_NAMES":  # follows the registry, also after a model is registered
         return _import_module("deskorg.models.registry").model_names()

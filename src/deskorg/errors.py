@@ -5,24 +5,28 @@ base it had before the family existed, so ``except ValueError`` in older code
 still works::
 
     DeskorgError
-    ├── SceneFileError (ValueError)           a scene/catalogue file failed validation; .problems
-    │   └── PlanError                         a plan cannot be made or a plan file is invalid
-    ├── LayoutError (ValueError)              relations that cannot be laid out on the desk
+    ├── InputError (ValueError)               a value the user gave (argument, option, file content) is not acceptable
+    │   ├── SceneFileError                    a scene/catalogue file failed validation; .problems
+    │   │   └── PlanError                     a plan cannot be made or a plan file is invalid
+    │   ├── LayoutError                       relations that cannot be laid out on the desk
+    │   ├── PlacementRejected                 a study placement that breaks the rules; .problems
+    │   ├── WeakTokenError                    a blank or too short study admin token
+    │   ├── MLNParseError                     a syntax/type error in .mln/.db text; file:line:col
+    │   ├── PerceptionError                   a bad perception input
+    │   │   ├── CornerError                   malformed desk corners
+    │   │   ├── DetectionError                detections that are not valid COCO results; .problems
+    │   │   └── ImageError                    a photo that cannot be read
+    │   ├── InvalidParameterError             a model hyper-parameter with a bad value or name (names it)
+    │   ├── UnsupportedConditionError         a model cannot handle an experiment condition
+    │   └── SafetensorsError                  a weights file that is not valid safetensors (names the file)
+    ├── MissingExtraError (ImportError)       an optional dependency is not installed; .extra names what to install
     ├── PlacementError (RuntimeError)         objects that do not fit in their quadrant
-    ├── PlacementRejected (ValueError)        a study placement that breaks the rules; .problems
     ├── DatabaseError (RuntimeError)          a study database that cannot be used
     │   └── DatabaseBusy                      its lock was held longer than the timeout
-    ├── Locked                                a finished participant's desks and ratings (reopenable)
-    ├── WeakTokenError (ValueError)           a blank or too short study admin token
-    ├── MLNParseError (ValueError)            a syntax/type error in .mln/.db text; file:line:col
-    ├── PerceptionError (ValueError)          a bad perception input
-    │   ├── CornerError                       malformed desk corners
-    │   ├── DetectionError                    detections that are not valid COCO results; .problems
-    │   └── ImageError                        a photo that cannot be read
-    ├── InvalidParameterError (ValueError)    a model hyper-parameter with a bad value (names it)
-    ├── UnsupportedConditionError (ValueError) a model cannot handle an experiment condition
-    ├── SafetensorsError (ValueError)         a weights file that is not valid safetensors (names the file)
-    └── MissingExtraError (ImportError)       an optional dependency is not installed; .extra names what to install
+    └── Locked                                a finished participant's desks and ratings (reopenable)
+
+Anything else that escapes deskorg (a ``KeyError``, a ``TypeError``, a plain
+``ValueError`` from numpy) is a bug, and the CLI shows its traceback.
 
 This module imports nothing from deskorg, so every layer can use it.  The
 classes are re-exported from the modules that raise them
@@ -36,8 +40,9 @@ class DeskorgError(Exception):
     """The base of every error deskorg raises on purpose (bad input, impossible requests)."""
 
 
-class SafetensorsError(DeskorgError, ValueError):
-    """A weights file that is not a valid safetensors file; the message names the file and the problem."""
+class InputError(DeskorgError, ValueError):
+    """A value the user gave (an argument, an option, a file's content) is not acceptable; the message says
+    which value, where it came from and what was expected."""
 
 
 class MissingExtraError(DeskorgError, ImportError):
@@ -52,12 +57,7 @@ class MissingExtraError(DeskorgError, ImportError):
         super().__init__(f"{feature} needs the {extra} extra{missing}: pip install 'deskorg[{extra}]'", name=module)
 
 
-class InputError(DeskorgError, ValueError):
-    """A value the user gave (an argument, an option, a file's content) is not acceptable; the message says
-    which value, where it came from and what was expected."""
-
-
-class SceneFileError(DeskorgError, ValueError):
+class SceneFileError(InputError):
     """A file failed validation; ``problems`` lists every problem found (``file:line: field: expected``)."""
 
     def __init__(self, problems: list):
@@ -69,7 +69,7 @@ class PlanError(SceneFileError):
     """A plan cannot be made or a plan file is invalid; ``problems`` lists every reason."""
 
 
-class LayoutError(DeskorgError, ValueError):
+class LayoutError(InputError):
     """The relations cannot be laid out on the desk (the message names the objects)."""
 
 
@@ -77,7 +77,7 @@ class PlacementError(DeskorgError, RuntimeError):
     """The objects assigned to a quadrant do not fit in it."""
 
 
-class PlacementRejected(DeskorgError, ValueError):
+class PlacementRejected(InputError):
     """A placement breaks the rules; ``problems`` lists every broken rule in words."""
 
     def __init__(self, problems: list[str]):
@@ -97,11 +97,11 @@ class Locked(DeskorgError):
     """The participant's desks and ratings are locked (they finished); the researcher can reopen them."""
 
 
-class WeakTokenError(DeskorgError, ValueError):
+class WeakTokenError(InputError):
     """The configured admin token is blank or too short."""
 
 
-class MLNParseError(DeskorgError, ValueError):
+class MLNParseError(InputError):
     """A syntax or type error in an .mln/.db text, with its place: ``file:line:col: message``."""
 
     def __init__(self, file: str, line: int, col: int, message: str):
@@ -109,7 +109,7 @@ class MLNParseError(DeskorgError, ValueError):
         super().__init__(f"{file}:{line}:{col}: {message}")
 
 
-class PerceptionError(DeskorgError, ValueError):
+class PerceptionError(InputError):
     """A bad perception input (image, corners, detections); the message names the file and the value."""
 
 
@@ -130,11 +130,11 @@ class ImageError(PerceptionError):
     """A photo that cannot be read."""
 
 
-class InvalidParameterError(DeskorgError, ValueError):
+class InvalidParameterError(InputError):
     """A model hyper-parameter has a bad value; the message names the parameter, the value and what is expected."""
 
 
-class UnsupportedConditionError(DeskorgError, ValueError):
+class UnsupportedConditionError(InputError):
     """A model cannot handle this input or experiment condition (e.g. mixed scene sizes for the fixed-K forest).
 
     The experiment runner records such a cell as skipped with this message;
@@ -142,8 +142,12 @@ class UnsupportedConditionError(DeskorgError, ValueError):
     """
 
 
-__all__ = ["DeskorgError", "InputError", "SceneFileError", "PlanError", "LayoutError", "PlacementError",
-           "PlacementRejected",
-           "DatabaseError", "DatabaseBusy", "Locked", "WeakTokenError", "MLNParseError", "PerceptionError",
-           "CornerError", "DetectionError", "ImageError", "InvalidParameterError", "UnsupportedConditionError",
-           "MissingExtraError", "SafetensorsError"]
+
+class SafetensorsError(InputError):
+    """A weights file that is not a valid safetensors file; the message names the file and the problem."""
+
+
+__all__ = ["DeskorgError", "InputError", "MissingExtraError", "SceneFileError", "PlanError", "LayoutError",
+           "PlacementError", "PlacementRejected", "DatabaseError", "DatabaseBusy", "Locked", "WeakTokenError",
+           "MLNParseError", "PerceptionError", "CornerError", "DetectionError", "ImageError", "InvalidParameterError",
+           "UnsupportedConditionError", "SafetensorsError"]

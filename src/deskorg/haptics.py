@@ -32,6 +32,7 @@ from typing import Iterable, Mapping
 from .core.domain import DeskObject, Scene
 from .core.reading import read_text
 from .core.scenefile import Problem, SceneFileError
+from .errors import InputError
 
 LOW_CONFIDENCE = 0.75
 #: the largest force, displacement, stiffness or mass a row may give (far past any scale; means stay finite)
@@ -231,9 +232,9 @@ def annotate_haptics(measurements: Iterable[Measurement], rigidity_threshold: fl
                      mass_threshold: float = MASS_THRESHOLD) -> dict[tuple[str | None, str], ObjectHaptics]:
     """Rigidity and weight per measured object (keyed like :attr:`Measurement.key`); rules in the module doc."""
     if rigidity_threshold is not None and not 0 < rigidity_threshold < math.inf:
-        raise ValueError(f"rigidity threshold {rigidity_threshold!r} is not a positive stiffness in N/mm")
+        raise InputError(f"rigidity threshold {rigidity_threshold!r} is not a positive stiffness in N/mm")
     if not 0 < mass_threshold < math.inf:
-        raise ValueError(f"mass threshold {mass_threshold!r} is not a positive mass in kg")
+        raise InputError(f"mass threshold {mass_threshold!r} is not a positive mass in kg")
     groups: dict[tuple[str | None, str], list[Measurement]] = {}
     for m in measurements:
         groups.setdefault(m.key, []).append(m)

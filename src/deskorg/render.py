@@ -368,7 +368,7 @@ def render_scene(scene: Scene, path: str | os.PathLike, title: str | None = None
 def compare_figure(rows: Sequence[tuple[str, Sequence[Scene]]], col_titles: Sequence[str] | None = None):
     """The figure :func:`compare_png` writes."""
     if not rows or not rows[0][1]:
-        raise ValueError("compare: expected at least one row with at least one scene")
+        raise InputError("compare: expected at least one row with at least one scene")
     ncols = max(len(s) for _, s in rows)
     d0 = rows[0][1][0].desk
     panel_w = 3.4
@@ -413,7 +413,7 @@ def render_compare(files: Sequence[tuple[str, Sequence[Scene]]], path: str | os.
         ids = {s.scene for s in scenes}
         common = [c for c in common if c in ids]
     if not common:
-        raise ValueError("compare: the files share no scene id, so nothing can be drawn side by side")
+        raise InputError("compare: the files share no scene id, so nothing can be drawn side by side")
     chosen = common[:max_scenes]
     rows = [(title, [next(s for s in scenes if s.scene == sid) for sid in chosen]) for title, scenes in files]
     atomic_write_bytes(path, compare_png(rows, chosen))

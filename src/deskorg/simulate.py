@@ -22,6 +22,7 @@ from .core.packing import (
     PlacementError,
     place_by_quadrant,
 )
+from .errors import InputError
 
 
 def _draw_items(catalogue, k: int, rng) -> list[DeskObject]:
@@ -92,11 +93,11 @@ def simulate_synthetic(n_scenes: int = 30, noise: float = 0.0, seed: int = 0, ca
     positions follow the true attributes, the file records noisy annotations.
     """
     if not 0.0 <= noise <= 1.0:
-        raise ValueError(f"noise {noise!r} is not a probability in [0, 1]")
+        raise InputError(f"noise {noise!r} is not a probability in [0, 1]")
     if not 1 <= min_objects <= max_objects:
-        raise ValueError(f"objects: expected 1 <= min_objects ({min_objects}) <= max_objects ({max_objects})")
+        raise InputError(f"objects: expected 1 <= min_objects ({min_objects}) <= max_objects ({max_objects})")
     if rules not in SYNTHETIC_RULES:
-        raise ValueError(f"rules {rules!r}: expected one of {', '.join(SYNTHETIC_RULES)}")
+        raise InputError(f"rules {rules!r}: expected one of {', '.join(SYNTHETIC_RULES)}")
     catalogue = load_catalogue() if catalogue is None else catalogue
     draw, order = (_distinct_items, study_order) if rules == "study" else (_draw_items, synthetic_order)
     # Separate streams: the same seed gives the same desks at every noise level.
@@ -229,20 +230,20 @@ class Population:
         for label, weights in (("quadrant_weights", self.quadrant_weights), ("order_weights", self.order_weights)):
             bad = sorted(set(weights) - set(PREFERENCE_ATTRIBUTES))
             if bad or any(w < 0 for w in weights.values()):
-                raise ValueError(f"population {self.name}: {label}: expected non-negative weights of "
+                raise InputError(f"population {self.name}: {label}: expected non-negative weights of "
                                  f"{', '.join(PREFERENCE_ATTRIBUTES)}; got {dict(weights)}")
         if sum(1 for w in self.quadrant_weights.values() if w > 0) < 2 or not any(self.order_weights.values()):
-            raise ValueError(f"population {self.name}: quadrant_weights needs two attributes with weight > 0 "
+            raise InputError(f"population {self.name}: quadrant_weights needs two attributes with weight > 0 "
                              "and order_weights one")
         lo, hi = self.adherence
         for label, v in (("utility_sd", self.utility_sd), ("rating_sd", self.rating_sd)):
             if v < 0:
-                raise ValueError(f"population {self.name}: {label} {v!r}: expected >= 0")
+                raise InputError(f"population {self.name}: {label} {v!r}: expected >= 0")
         for label, v in (("haptic_variation", self.haptic_variation), ("feel", self.feel), ("cup", self.cup)):
             if not 0.0 <= v <= 1.0:
-                raise ValueError(f"population {self.name}: {label} {v!r}: expected a probability in [0, 1]")
+                raise InputError(f"population {self.name}: {label} {v!r}: expected a probability in [0, 1]")
         if not 0.0 <= lo <= hi <= 1.0:
-            raise ValueError(f"population {self.name}: adherence {self.adherence!r}: expected 0 <= low <= high <= 1")
+            raise InputError(f"population {self.name}: adherence {self.adherence!r}: expected 0 <= low <= high <= 1")
 
 
 def _weights(**w: float) -> Mapping[str, float]:
@@ -279,7 +280,7 @@ def get_population(population: str | Population) -> Population:
     try:
         return POPULATIONS[population]
     except KeyError:
-        raise ValueError(f"population {population!r}: expected one of {', '.join(POPULATIONS)}") from None
+        raise InputError(f"population {population!r}: expected one of {', '.join(POPULATIONS)}") from None
 
 
 def _pick(weights: Mapping[str, float], rng, k: int) -> list[str]:
@@ -380,7 +381,7 @@ def simulate_study(participants: int = 11, scenes: int = 30, objects: int = 7, s
     What the data shows is what the population assumes; it is no evidence about real people.
     """
     if participants < 1 or scenes < 1 or objects < 1:
-        raise ValueError("participants, scenes and objects must each be at least 1")
+        raise InputError("participants, scenes and objects must each be at least 1")
     pop = get_population(population)
     catalogue = load_catalogue() if catalogue is None else catalogue
     rng = np.random.default_rng(seed)

@@ -265,7 +265,7 @@ def test_render_failure_half_way_leaves_the_old_pictures(tmp_path, monkeypatch):
     def flaky(scene, path, title=None):
         calls.append(scene.scene)
         if len(calls) == 2:
-            raise ValueError("disk full, say")
+            raise OSError(28, "No space left on device", str(path))  # a full disk: exit 2, not a bug
         path.write_bytes(b"new")
 
     monkeypatch.setattr(foundation, "render_scene", flaky)

@@ -256,7 +256,7 @@ def test_a_bug_stops_the_run_and_total_failure_is_an_error(study):
     with pytest.raises(TypeError, match="a bug"):
         run(study, models={"buggy": BuggyOrganizer()})
     mixed = study + deskorg.simulate_synthetic(6, seed=0)
-    with pytest.raises(RuntimeError, match="every fit failed.*fixed K"):
+    with pytest.raises(deskorg.UnsupportedConditionError, match="every fit failed.*fixed K"):
         run(mixed, "generalized", models={"fixedk": FixedKOrganizer()})
 
 

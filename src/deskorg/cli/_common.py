@@ -42,8 +42,12 @@ jobs_option = click.option("--jobs", default=-1, show_default=True, type=int, ca
 
 
 def friendly_errors(fn):
-    """Turn deskorg's errors (:class:`deskorg.errors.DeskorgError`), validation and value errors into
-    messages on stderr and exit status 2 (nothing written)."""
+    """Turn deskorg's errors (:class:`deskorg.errors.DeskorgError`) and file-system errors on a named path into
+    messages on stderr and exit status 2 (nothing written).
+
+    Nothing else is caught: a ``KeyError``, ``TypeError`` or plain ``ValueError`` that escapes deskorg is a
+    bug, and its traceback is what the user (and the bug report) needs.
+    """
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -72,13 +76,11 @@ def friendly_errors(fn):
             for p in problems:
                 click.echo(f"error: {p}", err=True)
             sys.exit(2)
-        except OSError as e:  # e.g. an output in a directory that cannot be created or written
-            where = f"{e.filename}: " if e.filename else ""
-            click.echo(f"error: {where}{e.strerror or e}", err=True)
-            sys.exit(2)
-        except (ValueError, KeyError, RuntimeError) as e:
-            msg = e.args[0] if isinstance(e, KeyError) and e.args else e
-            click.echo(f"error: {msg}", err=True)
+        except OSError as e:
+            if e.filename is None:  # not about a path the user named: let it show where it came from
+                raise
+            # e.g. an output in a directory that cannot be created or written
+            click.echo(f"error: {e.filename}: {e.strerror or e}", err=True)
             sys.exit(2)
 
     return wrapper

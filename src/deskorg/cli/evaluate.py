@@ -12,6 +12,7 @@ from ..core.annotation import check_relations
 from ..core.datasets import load_study, study_path
 from ..core.files import atomic_dir, check_output_dir
 from ..core.scenefile import read_scenes
+from ..errors import InputError
 from ..experiments.report import pct, write_report
 from ..experiments.run import (
     NOISE_LEVELS,
@@ -30,9 +31,9 @@ def _floats(spec: str) -> tuple[float, ...]:
     try:
         out = tuple(float(x) for x in spec.split(",") if x.strip())
     except ValueError:
-        raise ValueError(f"--noise-levels {spec!r}: expected comma-separated probabilities, e.g. 0,0.05,0.15") from None
+        raise InputError(f"--noise-levels {spec!r}: expected comma-separated probabilities, e.g. 0,0.05,0.15") from None
     if not out:
-        raise ValueError("--noise-levels: expected at least one probability")
+        raise InputError("--noise-levels: expected at least one probability")
     return out
 
 
@@ -43,7 +44,7 @@ def _params(specs) -> dict[str, dict]:
         key, sep, raw = spec.partition("=")
         model, dot, name = key.partition(".")
         if not sep or not dot or not model.strip() or not name.strip():
-            raise ValueError(f"--param {spec!r}: expected MODEL.NAME=VALUE, e.g. forest.decode=study")
+            raise InputError(f"--param {spec!r}: expected MODEL.NAME=VALUE, e.g. forest.decode=study")
         try:
             value = json.loads(raw)
         except json.JSONDecodeError:
@@ -108,7 +109,7 @@ def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, j
     check_output_dir(outdir)  # before the experiment: a refused -o must not cost the run
     protocols = parse_protocols(protocol)
     if backend == "dask" and not scheduler:
-        raise ValueError("--backend dask needs --scheduler tcp://HOST:PORT")
+        raise InputError("--backend dask needs --scheduler tcp://HOST:PORT")
     if data is not None:
         scenes, annotated = annotate_placed(read_scenes(data))
         if annotated:
@@ -129,7 +130,7 @@ def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, j
         for c in compare:
             parts = [p for p in c.split(",") if p.strip()]
             if len(parts) != 2:
-                raise ValueError(f"--compare {c!r}: expected two conditions, e.g. forest:V,forest:HV")
+                raise InputError(f"--compare {c!r}: expected two conditions, e.g. forest:V,forest:HV")
             comparisons.append(tuple(parts))
     grid = dict(modalities=modalities, folds=folds, people=_people(people))
     if quick:

@@ -11,6 +11,7 @@ from ..core.annotation import changed_labels
 from ..core.catalogue import load_catalogue
 from ..core.files import atomic_dir
 from ..core.scenefile import Problem, SceneFileError, read_scenes, write_scenes
+from ..errors import InputError
 from ..render import png_names, render_compare, render_scene
 from ..simulate import POPULATIONS, SYNTHETIC_RULES, simulate_study, simulate_synthetic
 from . import main
@@ -114,7 +115,7 @@ def render(files: tuple[str, ...], outdir: str, compare: bool, titles: tuple[str
     out = Path(outdir)
     if compare:
         if len(titles) not in (0, len(files)):
-            raise ValueError(f"--title given {len(titles)} times for {len(files)} files; give one per file or none")
+            raise InputError(f"--title given {len(titles)} times for {len(files)} files; give one per file or none")
         rows = [(titles[i] if titles else Path(f).stem, read_scenes(f)) for i, f in enumerate(files)]
         chosen = render_compare(rows, out / "compare.png", max_scenes=limit or 5)
         info(f"drew scenes {', '.join(chosen)} from {len(files)} files -> {out / 'compare.png'}")

@@ -7,6 +7,7 @@ import sys
 import click
 
 from ..core.files import atomic_write_many, atomic_write_text
+from ..errors import InputError
 from . import main
 from ._common import friendly_errors, info, seed_option
 
@@ -100,7 +101,7 @@ def export_cmd(model_path, scenes_path, modalities, no_truth, mln_out, db_out) -
     if model_path:
         model = load_model(model_path)
         if model_name(model) != "mln":
-            raise ValueError(f"{model_path}: is a {model_name(model)!r} model; only mln models have formulas")
+            raise InputError(f"{model_path}: is a {model_name(model)!r} model; only mln models have formulas")
         if not mln_out:
             raise click.UsageError("--model needs --mln-out")
     if scenes_path and not db_out:

@@ -51,7 +51,7 @@ def train(data: str, model: str, modalities: str, person: str | None, decode: st
         known = sorted({s.person for s in scenes if s.person is not None})
         scenes = [s for s in scenes if s.person == person]
         if not scenes:
-            raise ValueError(f"--person {person!r}: no scenes of that person in {data}; "
+            raise InputError(f"--person {person!r}: no scenes of that person in {data}; "
                              f"known people: {', '.join(known) if known else 'none (the scenes name no person)'}")
     params = {"modalities": modalities, "random_state": seed}
     if decode is not None:
@@ -116,8 +116,8 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
         res = model.organize_counted(scenes, method=decode, keep_going=keep_going, progress=progress)
     except LayoutError:
         raise
-    except ValueError as e:  # e.g. a missing attribute or a scene size the model refuses: say which file
-        raise ValueError(f"{objects}: {e}") from None
+    except InputError as e:  # e.g. a missing attribute or a scene size the model refuses: say which file
+        raise InputError(f"{objects}: {e}") from None
     out = res.scenes
     skipped = [p.scene for p in refused] + [scene for scene, _ in res.left_out]
     for _, why in res.left_out:

@@ -7,6 +7,7 @@ import click
 from ..core.domain import Desk
 from ..core.files import atomic_write_many
 from ..core.scenefile import SceneFileError, dumps_scene, read_scenes, write_scenes
+from ..errors import InputError, MissingExtraError
 from ..haptics import MASS_THRESHOLD, haptics_scene, merge_haptics, read_measurements
 from . import main
 from ._common import friendly_errors, info
@@ -19,7 +20,7 @@ def _desk_size(text: str) -> Desk:
         if not (0 < w < float("inf") and 0 < d < float("inf")):
             raise ValueError
     except ValueError:
-        raise ValueError(f"--desk-size {text!r} is not WIDTHxDEPTH in metres, e.g. 1.6x0.9") from None
+        raise InputError(f"--desk-size {text!r} is not WIDTHxDEPTH in metres, e.g. 1.6x0.9") from None
     return Desk(w, d)
 
 
@@ -67,8 +68,7 @@ def perceive(photo, desk_size, desk_corners, detections, categories, min_score, 
     try:
         from .. import perceive as perceive_mod  # OpenCV loads only for this command
     except ModuleNotFoundError as e:
-        raise ValueError(f"deskorg perceive needs the vision extra ({e.name} is not installed): "
-                         "pip install 'deskorg[vision]'") from None
+        raise MissingExtraError("deskorg perceive", "vision", e.name) from None
 
     if image_id is not None and image_id.lstrip("-").isdigit():
         image_id = int(image_id)
@@ -105,7 +105,7 @@ def haptics(measurements, scene_file, rigidity_threshold, mass_threshold, scene_
     The CSV format and the decision rules are in docs/haptics.md.
     """
     if scene_file == "-" and measurements == "-":
-        raise ValueError("MEASUREMENTS and --scene cannot both be standard input")
+        raise InputError("MEASUREMENTS and --scene cannot both be standard input")
     # One pass: the scene file's problems, the CSV's values and its rows' object references together.
     problems, given = [], None
     if scene_file is not None:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from ..errors import InputError
 from ..experiments.power import POWER_FOLDS, power_analysis, write_power
 from ..simulate import POPULATIONS
 from . import main
@@ -17,9 +18,9 @@ def _counts(spec: str) -> list[int]:
     try:
         out = [int(x) for x in spec.split(",") if x.strip()]
     except ValueError:
-        raise ValueError(f"--participants {spec!r}: expected comma-separated counts, e.g. 3,6,11,20") from None
+        raise InputError(f"--participants {spec!r}: expected comma-separated counts, e.g. 3,6,11,20") from None
     if not out:
-        raise ValueError("--participants: expected at least one count")
+        raise InputError("--participants: expected at least one count")
     return out
 
 
@@ -28,7 +29,7 @@ def _model_params(specs) -> dict:
     for spec in specs:
         name, sep, raw = spec.partition("=")
         if not sep or not name.strip():
-            raise ValueError(f"--param {spec!r}: expected NAME=VALUE, e.g. n_estimators=10")
+            raise InputError(f"--param {spec!r}: expected NAME=VALUE, e.g. n_estimators=10")
         try:
             out[name.strip()] = json.loads(raw)
         except json.JSONDecodeError:
@@ -76,7 +77,7 @@ def power(population, participants, scenes, objects, model, params, compare, sim
         --simulations 10 --seed 0 -o power/
     """
     if backend == "dask" and not scheduler:
-        raise ValueError("--backend dask needs --scheduler tcp://HOST:PORT")
+        raise InputError("--backend dask needs --scheduler tcp://HOST:PORT")
     counts = _counts(participants)
     info(f"simulating {simulations} studies of up to {max(counts)} {population} participants x {scenes} scenes x "
          f"{objects} objects (seed {seed}); {model}, {folds}-fold tailored, comparisons {compare}")

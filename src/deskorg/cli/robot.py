@@ -17,6 +17,7 @@ from rich.progress import (
 from ..core.domain import Scene
 from ..core.files import atomic_dir, atomic_write_text, check_output_dir
 from ..core.scenefile import read_scenes
+from ..errors import InputError
 from ..robot.planfile import read_plan, write_plan
 from ..robot.planner import make_plan
 from ..robot.poses import Pose, base_to_desk, parse_pose
@@ -30,9 +31,9 @@ def _pick_scene(scenes: list[Scene], scene_id: str | None, path: str) -> Scene:
         for s in scenes:
             if s.scene == scene_id:
                 return s
-        raise ValueError(f"{path}: no scene {scene_id!r} (scenes: {', '.join(s.scene for s in scenes[:10])})")
+        raise InputError(f"{path}: no scene {scene_id!r} (scenes: {', '.join(s.scene for s in scenes[:10])})")
     if len(scenes) != 1:
-        raise ValueError(f"{path} has {len(scenes)} scenes; choose one with --scene")
+        raise InputError(f"{path} has {len(scenes)} scenes; choose one with --scene")
     return scenes[0]
 
 
@@ -70,14 +71,14 @@ def plan_cmd(current_path: str, goal_path: str, scene_id: str | None, output: st
     goal = _pick_scene(read_scenes(goal_path), scene_id if scene_id is not None else None, goal_path)
     robot = None
     if mounts and robot_name is None:
-        raise ValueError("--mount needs --robot")
+        raise InputError("--mount needs --robot")
     if robot_name is not None:
         bases = [parse_pose(m, "--mount") for m in mounts] or None
         robot = robot_profile(robot_name, current.desk, bases)
         if pose is not None:
             # --desk-pose says where the desk is in the (first) arm's base frame: that arm stands there
             if mounts:
-                raise ValueError("give --desk-pose or --mount, not both: each says where the arm stands")
+                raise InputError("give --desk-pose or --mount, not both: each says where the arm stands")
             first = base_to_desk(Pose(0.0, 0.0, 0.0, 0.0), pose)
             robot = robot.with_mount([first] + [a.base for a in robot.arms[1:]])
     plan = make_plan(current, goal, tolerance=tolerance, approach_height=approach, desk_pose=pose,
@@ -120,11 +121,11 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
     deskorg simulate-robot plan.json --robot panda --video run.mp4
     """
     if video and frames_dir:
-        raise ValueError("give --video or --frames, not both")
+        raise InputError("give --video or --frames, not both")
     try:
         width, height = (int(v) for v in size.lower().split("x"))
     except ValueError:
-        raise ValueError(f"--size {size!r} is not WxH, e.g. 480x320") from None
+        raise InputError(f"--size {size!r} is not WxH, e.g. 480x320") from None
     plan = read_plan(plan_path)
     from ..robot.sim import FrameWriter, VideoWriter, gl_backend, simulate_plan
 
@@ -137,7 +138,7 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
     else:
         robot = robot_profile(robot_name, plan.current.desk)
     if robot is not None and place_noise:
-        raise ValueError("--place-noise models the ideal gripper; the simulated arm has its own errors")
+        raise InputError("--place-noise models the ideal gripper; the simulated arm has its own errors")
 
     sink, video_fps = None, fps
     if frames_dir:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from ..errors import MissingExtraError
 from . import main
 from ._common import friendly_errors, user_error
 
@@ -63,7 +64,7 @@ def serve(db_path: str, host: str, port: int, admin_token: str | None, public_ur
         from ..web.app import RedactTokens
         from ..web.serve import Limits, server_config
     except ImportError as e:  # the web extra is missing
-        raise user_error(f"the study app needs the web extra: pip install 'deskorg[web]' ({e})")
+        raise MissingExtraError("the study app", "web", e.name) from None
     from ..web.auth import WeakTokenError
     from ..web.db import DatabaseError
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Iterable, Iterator
 
+from ..errors import InputError
 from .domain import Relations, Scene
 from .geometry import area, centre, direction, overlap_area, quadrant
 
@@ -34,7 +35,7 @@ def relations(scene: Scene) -> Relations:
     objs = scene.objects
     for o in objs:
         if not o.placed and o.polygon is None:
-            raise ValueError(f"scene {scene.scene} object {o.id}: not placed (no x/y), cannot annotate")
+            raise InputError(f"scene {scene.scene} object {o.id}: not placed (no x/y), cannot annotate")
     centres = {o.id: centre(o) for o in objs}
     quad = {o.id: quadrant(*centres[o.id]) for o in objs}
     inside = {(a.id, b.id) for a in objs for b in objs if a.id != b.id and is_in(a, b)}

@@ -13,6 +13,8 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
+from ..errors import InputError
+
 # Attribute domains, in the study's order (the order fixes one-hot columns).
 COLORS: tuple[str, ...] = ("red", "blue", "black", "green", "yellow", "other")
 SHAPES: tuple[str, ...] = ("rectangle", "cylinder", "cube", "other")
@@ -57,7 +59,7 @@ def opposite(relation: str) -> str:
     """
     i = DIRECTIONS.index(relation) if relation in DIRECTIONS else -1
     if i < 0:
-        raise ValueError(f"relation {relation!r} has no opposite direction")
+        raise InputError(f"relation {relation!r} has no opposite direction")
     return DIRECTIONS[(i + 4) % 8]
 
 
@@ -69,10 +71,10 @@ def parse_modalities(spec: str) -> str:
     """
     letters = spec.strip().upper()
     if not letters:
-        raise ValueError("modalities: expected a non-empty combination of H, U, V")
+        raise InputError("modalities: expected a non-empty combination of H, U, V")
     bad = sorted(set(letters) - set("HUV"))
     if bad:
-        raise ValueError(
+        raise InputError(
             f"modalities {spec!r}: {', '.join(repr(b) for b in bad)} is not a modality; "
             "expected letters from H (haptics), U (utility), V (vision)"
         )
@@ -238,6 +240,6 @@ class RelationProbs:
     def __post_init__(self):
         k = len(self.ids)
         if self.quad.shape != (k, len(QUADRANTS)):
-            raise ValueError(f"quad probabilities: shape {self.quad.shape}, expected {(k, len(QUADRANTS))}")
+            raise InputError(f"quad probabilities: shape {self.quad.shape}, expected {(k, len(QUADRANTS))}")
         if self.dir.shape != (k, k, len(RELATIONS)):
-            raise ValueError(f"dir probabilities: shape {self.dir.shape}, expected {(k, k, len(RELATIONS))}")
+            raise InputError(f"dir probabilities: shape {self.dir.shape}, expected {(k, k, len(RELATIONS))}")

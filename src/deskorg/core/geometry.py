@@ -11,6 +11,7 @@ import math
 
 from shapely.geometry import Polygon, box
 
+from ..errors import InputError
 from .domain import DIRECTIONS, DeskObject
 
 
@@ -21,7 +22,7 @@ def centre(obj: DeskObject) -> tuple[float, float]:
     if obj.polygon is not None:
         c = Polygon(obj.polygon).centroid
         return float(c.x), float(c.y)
-    raise ValueError(f"object {obj.id}: not placed (no x/y and no polygon)")
+    raise InputError(f"object {obj.id}: not placed (no x/y and no polygon)")
 
 
 def footprint(obj: DeskObject) -> Polygon:
@@ -31,7 +32,7 @@ def footprint(obj: DeskObject) -> Polygon:
         return poly if poly.is_valid else poly.buffer(0)
     x, y = centre(obj)
     if obj.w is None or obj.d is None:
-        raise ValueError(f"object {obj.id}: footprint needs w and d, or a polygon")
+        raise InputError(f"object {obj.id}: footprint needs w and d, or a polygon")
     return box(x - obj.w / 2, y - obj.d / 2, x + obj.w / 2, y + obj.d / 2)
 
 

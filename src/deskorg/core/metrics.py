@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 from ..core.domain import Relations, Scene
+from ..errors import InputError
 
 
 @dataclass(frozen=True)
@@ -82,6 +83,6 @@ def score_scenes(truth: Iterable[Scene], pred: Iterable[Relations]) -> Tally:
     total = Tally()
     for s, p in zip(truth, pred, strict=True):
         if s.relations is None:
-            raise ValueError(f"scene {s.scene}: has no relations to score against (annotate it first)")
+            raise InputError(f"scene {s.scene}: has no relations to score against (annotate it first)")
         total = total + tally(s.ids, s.relations, p)
     return total

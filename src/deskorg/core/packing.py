@@ -12,7 +12,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..errors import PlacementError  # noqa: F401  (re-exported: defined in deskorg.errors)
+from ..errors import (
+    InputError,
+    PlacementError,  # noqa: F401  (re-exported: defined in deskorg.errors)
+)
 from .catalogue import is_container, is_writing_tool
 from .domain import Desk, DeskObject
 
@@ -116,7 +119,7 @@ def place_by_quadrant(desk: Desk, objects: Sequence[DeskObject], quads: dict[str
     quadrant that holds a container stand IN it rather than lying in the row.
     """
     if axis not in ("x", "y"):
-        raise ValueError(f"axis {axis!r}: expected 'x' or 'y'")
+        raise InputError(f"axis {axis!r}: expected 'x' or 'y'")
     placed: dict[str, DeskObject] = {}
     for q in (1, 2, 3, 4):
         members = [o for o in objects if quads[o.id] == q]

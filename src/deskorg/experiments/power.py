@@ -30,8 +30,10 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from .._version import version
 from ..core.domain import parse_modalities
 from ..core.files import atomic_write_bytes, atomic_write_text
+from ..errors import InputError, UnsupportedConditionError
 from ..models.base import DECODES, capabilities
 from ..models.registry import make_model
 from .run import derive_seed, run_experiment
@@ -52,15 +54,15 @@ def parse_comparisons(spec: str | Sequence[str]) -> list[tuple[str, str]]:
     items = [s.strip() for s in spec.split(",")] if isinstance(spec, str) else [str(s).strip() for s in spec]
     items = [s for s in items if s]
     if not items:
-        raise ValueError("comparisons: expected at least one, e.g. V:HV,HV:HUV")
+        raise InputError("comparisons: expected at least one, e.g. V:HV,HV:HUV")
     out = []
     for item in items:
         a, sep, b = item.partition(":")
         if not sep or not a.strip() or not b.strip():
-            raise ValueError(f"comparison {item!r}: expected MODALITIES:MODALITIES, e.g. V:HV")
+            raise InputError(f"comparison {item!r}: expected MODALITIES:MODALITIES, e.g. V:HV")
         pa, pb = parse_modalities(a), parse_modalities(b)
         if pa == pb:
-            raise ValueError(f"comparison {item!r}: compares {pa} with itself")
+            raise InputError(f"comparison {item!r}: compares {pa} with itself")
         out.append((pa, pb))
     return out
 
@@ -68,13 +70,13 @@ def parse_comparisons(spec: str | Sequence[str]) -> list[tuple[str, str]]:
 def _check(participants: Sequence[int], simulations: int, alpha: float, folds: int, scenes: int) -> list[int]:
     counts = sorted({int(n) for n in participants})
     if not counts or counts[0] < 1:
-        raise ValueError(f"participants {list(participants)!r}: expected one or more counts, each at least 1")
+        raise InputError(f"participants {list(participants)!r}: expected one or more counts, each at least 1")
     if simulations < 1:
-        raise ValueError(f"simulations {simulations!r}: expected at least 1")
+        raise InputError(f"simulations {simulations!r}: expected at least 1")
     if not 0.0 < alpha < 1.0:
-        raise ValueError(f"alpha {alpha!r}: expected a number strictly between 0 and 1")
+        raise InputError(f"alpha {alpha!r}: expected a number strictly between 0 and 1")
     if scenes < folds:
-        raise ValueError(f"scenes {scenes}: each person needs at least as many scenes as folds ({folds})")
+        raise InputError(f"scenes {scenes}: each person needs at least as many scenes as folds ({folds})")
     return counts
 
 
@@ -95,7 +97,6 @@ def power_analysis(population, participants: Sequence[int], scenes: int = 30, ob
     ``gain_ci95``, ``simulations``, ``detections``) and ``run`` (seconds, fits).
     Raises ``ValueError`` for a bad design before anything is simulated.
     """
-    from .. import __version__
     from ..simulate import get_population, simulate_study
 
     pop = get_population(population)
@@ -120,7 +121,7 @@ def power_analysis(population, participants: Sequence[int], scenes: int = 30, ob
                          source=f"deskorg power ({pop.name})")
     if res.skipped:
         first = res.skipped[0]
-        raise RuntimeError(f"{len(res.skipped)} fits failed; the first: {first['model']} {first['modalities']} "
+        raise UnsupportedConditionError(f"{len(res.skipped)} fits failed; the first: {first['model']} {first['modalities']} "
                            f"{first['person']}: {first['error']}")
     # accuracy per (simulation, person index) and modality set, each a list over folds
     acc: dict[tuple[int, int, str], list[float]] = {}
@@ -151,7 +152,7 @@ def power_analysis(population, participants: Sequence[int], scenes: int = 30, ob
               "test": "Welch's t-test, two-sided, over pooled person x fold accuracies; detected when gain > 0 "
                       "and p < alpha",
               "note": "simulated data: shows what the population assumes, not evidence about real people"}
-    return {"version": __version__, "config": config, "rows": rows,
+    return {"version": version(), "config": config, "rows": rows,
             "run": {"backend": backend, "n_jobs": n_jobs, "fits": res.run["fits"],
                     "seconds": time.perf_counter() - t0}}
 

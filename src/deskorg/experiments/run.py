@@ -56,11 +56,12 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from .._version import version
 from ..core.domain import MODALITY_SETS, Scene, parse_modalities
 from ..core.files import atomic_write_text
 from ..core.metrics import score_scenes
 from ..core.scenefile import dumps_scene
-from ..errors import UnsupportedConditionError
+from ..errors import InputError, MissingExtraError, UnsupportedConditionError
 from ..models.base import DECODES, capabilities
 from .stats import mean_ci, welch
 
@@ -107,9 +108,9 @@ def kfold_indices(n: int, folds: int, seed: int, *key: Any) -> list[np.ndarray]:
     Sizes differ by at most one.  Raises ``ValueError`` when ``n < folds`` or ``folds < 2``.
     """
     if folds < 2:
-        raise ValueError(f"folds {folds!r}: expected at least 2")
+        raise InputError(f"folds {folds!r}: expected at least 2")
     if n < folds:
-        raise ValueError(f"{n} scenes cannot be split into {folds} folds; use --folds {max(n, 2)} or fewer")
+        raise InputError(f"{n} scenes cannot be split into {folds} folds; use --folds {max(n, 2)} or fewer")
     perm = np.random.default_rng(derive_seed(seed, "folds", *key)).permutation(n)
     return [np.sort(f) for f in np.array_split(perm, folds)]
 
@@ -119,11 +120,11 @@ def parse_model_list(spec: str | Sequence[str]) -> tuple[str, ...]:
     names = [s.strip() for s in spec.split(",")] if isinstance(spec, str) else [str(s).strip() for s in spec]
     names = list(dict.fromkeys(n for n in names if n))
     if not names:
-        raise ValueError("models: expected at least one model name")
+        raise InputError("models: expected at least one model name")
     known = _registry_names()
     bad = [n for n in names if n not in known]
     if bad:
-        raise ValueError(f"model {', '.join(map(repr, bad))} is not known; expected one of {', '.join(known)}")
+        raise InputError(f"model {', '.join(map(repr, bad))} is not known; expected one of {', '.join(known)}")
     return tuple(names)
 
 
@@ -137,7 +138,7 @@ def parse_modality_list(spec: str | Sequence[str]) -> tuple[str, ...]:
         items = list(spec)
     out = list(dict.fromkeys(parse_modalities(s) for s in items if str(s).strip()))
     if not out:
-        raise ValueError("modalities: expected 'all' or a comma-separated list such as V,HV,HUV")
+        raise InputError("modalities: expected 'all' or a comma-separated list such as V,HV,HUV")
     return tuple(out)
 
 
@@ -147,7 +148,7 @@ def parse_protocols(spec: str | Sequence[str]) -> tuple[str, ...]:
     out = list(dict.fromkeys(s.strip().lower() for s in items if s.strip()))
     bad = [p for p in out if p not in PROTOCOLS]
     if bad or not out:
-        raise ValueError(f"protocol {', '.join(map(repr, bad)) or repr(spec)} is not known; "
+        raise InputError(f"protocol {', '.join(map(repr, bad)) or repr(spec)} is not known; "
                          f"expected one of {', '.join(PROTOCOLS)}")
     return tuple(out)
 
@@ -156,7 +157,7 @@ def parse_condition(spec: str) -> tuple[str, str]:
     """``"forest:HV"`` -> ("forest", "HV") (a model and a modality set)."""
     model, sep, mods = spec.partition(":")
     if not sep or not model.strip():
-        raise ValueError(f"condition {spec!r}: expected MODEL:MODALITIES, e.g. forest:HV")
+        raise InputError(f"condition {spec!r}: expected MODEL:MODALITIES, e.g. forest:HV")
     return model.strip(), parse_modalities(mods)
 
 
@@ -164,7 +165,7 @@ def _registry_names() -> tuple[str, ...]:
     try:
         from ..models import registry as models
     except ImportError as e:  # pragma: no cover - only while the model registry is being built
-        raise ValueError(f"the model registry (deskorg.models.registry) cannot be imported: {e}") from None
+        raise InputError(f"the model registry (deskorg.models.registry) cannot be imported: {e}") from None
     return tuple(models.MODELS)
 
 
@@ -268,13 +269,13 @@ def _check_scenes(scenes: Sequence[Scene], need_person: bool) -> None:
     bad = [s.scene for s in scenes if s.relations is None]
     if bad:
         more = f" and {len(bad) - 5} more" if len(bad) > 5 else ""
-        raise ValueError(f"scene {', '.join(bad[:5])}{more}: no relations to score against "
+        raise InputError(f"scene {', '.join(bad[:5])}{more}: no relations to score against "
                          "(run `deskorg annotate` first)")
     if need_person:
         bad = [s.scene for s in scenes if s.person is None]
         if bad:
             more = f" and {len(bad) - 5} more" if len(bad) > 5 else ""
-            raise ValueError(f"scene {', '.join(bad[:5])}{more}: no person, which the tailored and "
+            raise InputError(f"scene {', '.join(bad[:5])}{more}: no person, which the tailored and "
                              "leave-one-person-out protocols need")
 
 
@@ -301,10 +302,10 @@ def _plan(scenes: Sequence[Scene] | None, protocols: Sequence[str], models: Sequ
             keep = set(persons[:people]) if isinstance(people, int) else set(people)
             missing = sorted(set(keep) - set(persons))
             if missing:
-                raise ValueError(f"people: {', '.join(missing)} not in the data; it has {', '.join(persons)}")
+                raise InputError(f"people: {', '.join(missing)} not in the data; it has {', '.join(persons)}")
             data = [s for s in data if s.person in keep]
     elif any(p != "noise" for p in protocols):
-        raise ValueError("the tailored, generalized and lopo protocols need scenes (a DATA file)")
+        raise InputError("the tailored, generalized and lopo protocols need scenes (a DATA file)")
 
     def add(protocol, group, person, noise, fold, train, test):
         for model in models:
@@ -319,8 +320,8 @@ def _plan(scenes: Sequence[Scene] | None, protocols: Sequence[str], models: Sequ
                 groups[key] = [s for s in data if s.person == person]
                 try:
                     split = kfold_indices(len(groups[key]), folds, seed, protocol, person)
-                except ValueError as e:
-                    raise ValueError(f"person {person}: {e}") from None
+                except InputError as e:
+                    raise InputError(f"person {person}: {e}") from None
                 for f, test in enumerate(split):
                     add(protocol, key, person, None, f, np.setdiff1d(np.arange(len(groups[key])), test), test)
         elif protocol == "generalized":
@@ -331,20 +332,20 @@ def _plan(scenes: Sequence[Scene] | None, protocols: Sequence[str], models: Sequ
             groups["all"] = data
             persons = sorted({s.person for s in data})
             if len(persons) < 2:
-                raise ValueError(f"leave-one-person-out needs at least 2 people; the data has {len(persons)}")
+                raise InputError(f"leave-one-person-out needs at least 2 people; the data has {len(persons)}")
             who = np.array([s.person for s in data])
             for f, person in enumerate(persons):
                 add(protocol, "all", person, None, f, np.flatnonzero(who != person), np.flatnonzero(who == person))
         elif protocol == "noise":
             for p in noise_levels:
                 if not 0.0 <= float(p) <= 1.0:
-                    raise ValueError(f"noise level {p!r} is not a probability in [0, 1]")
+                    raise InputError(f"noise level {p!r} is not a probability in [0, 1]")
                 key = f"noise:{float(p):g}"
                 groups[key] = _noise_data(data, float(p), seed, noise_scenes)
                 for f, test in enumerate(kfold_indices(len(groups[key]), folds, seed, protocol, p)):
                     add(protocol, key, None, float(p), f, np.setdiff1d(np.arange(len(groups[key])), test), test)
         else:
-            raise ValueError(f"protocol {protocol!r} is not known; expected one of {', '.join(PROTOCOLS)}")
+            raise InputError(f"protocol {protocol!r} is not known; expected one of {', '.join(PROTOCOLS)}")
     return jobs, groups
 
 
@@ -368,20 +369,20 @@ def _execute(jobs: list[_Job], groups: dict[str, list[Scene]], prototypes: Mappi
         return out  # type: ignore[return-value]
     if backend == "dask":
         return _execute_dask(jobs, groups, prototypes, scheduler, wrap, desc)
-    raise ValueError(f"backend {backend!r} is not known; expected local or dask")
+    raise InputError(f"backend {backend!r} is not known; expected local or dask")
 
 
 def _execute_dask(jobs, groups, prototypes, scheduler, wrap, desc) -> list[list[dict]]:
     if not scheduler:
-        raise ValueError("the dask backend needs a scheduler address, e.g. --scheduler tcp://127.0.0.1:8786")
+        raise InputError("the dask backend needs a scheduler address, e.g. --scheduler tcp://127.0.0.1:8786")
     try:
         from distributed import Client, as_completed
-    except ImportError:  # pragma: no cover - depends on the install
-        raise ValueError("the dask backend needs dask[distributed]: pip install 'deskorg[cluster]'") from None
+    except ImportError as e:  # pragma: no cover - depends on the install
+        raise MissingExtraError("the dask backend", "cluster", e.name) from None
     try:
         client = Client(scheduler, set_as_default=False, timeout="10s")
     except (OSError, TimeoutError) as e:
-        raise ValueError(f"cannot reach the dask scheduler at {scheduler}: {e}") from None
+        raise InputError(f"cannot reach the dask scheduler at {scheduler}: {e}") from None
     with client:
         # Ship each scene group to the workers once; jobs carry only indices.
         shipped = client.scatter({k: v for k, v in groups.items()}, broadcast=True, hash=False)
@@ -427,7 +428,7 @@ class Results:
     def from_dict(cls, d: Mapping[str, Any]) -> "Results":
         missing = [k for k in ("config", "folds", "aggregates", "tests") if k not in d]
         if missing:
-            raise ValueError(f"not a deskorg results file: no {', '.join(missing)}")
+            raise InputError(f"not a deskorg results file: no {', '.join(missing)}")
         return cls(config=d["config"], folds=d["folds"], aggregates=d["aggregates"], tests=d["tests"],
                    skipped=d.get("skipped", []), run=d.get("run", {}), version=d.get("version", ""))
 
@@ -559,7 +560,7 @@ def welch_tests(folds: Sequence[Mapping[str, Any]], comparisons, scoring: str = 
 
 def _score_field(scoring: str) -> str:
     if scoring not in SCORE_FIELD:
-        raise ValueError(f"scoring {scoring!r} is not known; expected one of {', '.join(SCORINGS)}")
+        raise InputError(f"scoring {scoring!r} is not known; expected one of {', '.join(SCORINGS)}")
     return SCORE_FIELD[scoring]
 
 
@@ -598,11 +599,11 @@ def _resolve_models(models, model_params) -> tuple[tuple[str, ...], dict[str, An
         prototypes = {}
     for name, params in (model_params or {}).items():
         if name not in names or name in prototypes:
-            raise ValueError(f"model parameters for {name!r}: it is not a registry model of this run "
+            raise InputError(f"model parameters for {name!r}: it is not a registry model of this run "
                              f"({', '.join(names)})")
         bad = sorted(set(params) & {"modalities", "random_state"})
         if bad:
-            raise ValueError(f"model parameters for {name!r}: {', '.join(bad)} is set by the grid, not by hand")
+            raise InputError(f"model parameters for {name!r}: {', '.join(bad)} is set by the grid, not by hand")
         prototypes[name] = dict(params)
     return names, prototypes
 
@@ -614,7 +615,7 @@ def _resolve_comparisons(comparisons, names: Sequence[str], mods: Sequence[str])
              for pair in comparisons]
     bad = [f"{m}:{s}" for pair in comps for m, s in pair if m not in names or s not in mods]
     if bad:
-        raise ValueError(f"comparison condition {', '.join(bad)} is not in the run "
+        raise InputError(f"comparison condition {', '.join(bad)} is not in the run "
                          f"(models {', '.join(names)}; modalities {', '.join(mods)})")
     return comps
 
@@ -631,7 +632,7 @@ def _split_records(done: list[list[dict]]) -> tuple[list[dict], list[dict], list
                 timings.append({"fit_seconds": r["fit_seconds"], "predict_seconds": r["predict_seconds"]})
     if not fold_recs:
         first = skipped[0] if skipped else {"error": "the grid is empty"}
-        raise RuntimeError(f"every fit failed; the first: {first['model']} {first['modalities']}: {first['error']}"
+        raise UnsupportedConditionError(f"every fit failed; the first: {first['model']} {first['modalities']}: {first['error']}"
                            if skipped else first["error"])
     return fold_recs, timings, skipped
 
@@ -657,17 +658,16 @@ def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str]
     ``scenes`` may be ``None`` for the noise protocol alone (synthetic data).
     Raises ``ValueError`` for a bad configuration before any model is trained.
     """
-    from .. import __version__
     protocols = parse_protocols(protocol)
     names, prototypes = _resolve_models(models, model_params)
     mods = parse_modality_list(modalities)
     _score_field(scoring)
     if backend not in ("local", "dask"):
-        raise ValueError(f"backend {backend!r} is not known; expected local or dask")
+        raise InputError(f"backend {backend!r} is not known; expected local or dask")
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs == 0:
-        raise ValueError(f"n_jobs {n_jobs!r}: expected a positive number of processes, or -1 for all cores")
+        raise InputError(f"n_jobs {n_jobs!r}: expected a positive number of processes, or -1 for all cores")
     if noise_scenes < folds and "noise" in protocols and scenes is None:
-        raise ValueError(f"noise_scenes {noise_scenes}: need at least as many scenes as folds ({folds})")
+        raise InputError(f"noise_scenes {noise_scenes}: need at least as many scenes as folds ({folds})")
     for name in names:  # fail on a bad parameter now, not in the middle of the grid
         model = _build(name, prototypes.get(name), mods[0], 0)
         if hasattr(model, "check_params"):  # a bad value too, not only a bad name (else every fit is skipped)
@@ -695,7 +695,7 @@ def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str]
            "seconds": seconds, "fits": len(fold_recs) + len(skipped),
            "fit_seconds": sum(t["fit_seconds"] for t in timings), "timings": timings}
     return Results(config=config, folds=fold_recs, aggregates=aggregate_folds(fold_recs),
-                   tests=welch_tests(fold_recs, comps, scoring), skipped=skipped, run=run, version=__version__)
+                   tests=welch_tests(fold_recs, comps, scoring), skipped=skipped, run=run, version=version())
 
 
 def write_results(results: Results, outdir: str | Path) -> list[Path]:
@@ -712,11 +712,11 @@ def load_results(path: str | Path) -> Results:
     try:
         d = json.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise ValueError(f"{path}: results file not found") from None
+        raise InputError(f"{path}: results file not found") from None
     except json.JSONDecodeError as e:
-        raise ValueError(f"{path}: not valid JSON ({e})") from None
+        raise InputError(f"{path}: not valid JSON ({e})") from None
     try:
         return Results.from_dict(d)
     except ValueError as e:
-        raise ValueError(f"{path}: {e}") from None
+        raise InputError(f"{path}: {e}") from None
 

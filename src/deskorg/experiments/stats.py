@@ -15,6 +15,8 @@ from typing import Sequence
 import numpy as np
 from scipy import stats as _st
 
+from ..errors import InputError
+
 
 @dataclass(frozen=True)
 class MeanCI:
@@ -35,10 +37,10 @@ def mean_ci(values: Sequence[float], confidence: float = 0.95) -> MeanCI:
     Raises ``ValueError`` for an empty sample or a confidence outside (0, 1).
     """
     if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence {confidence!r}: expected a number strictly between 0 and 1")
+        raise InputError(f"confidence {confidence!r}: expected a number strictly between 0 and 1")
     x = np.asarray(values, dtype=float)
     if x.size == 0:
-        raise ValueError("mean_ci: no values")
+        raise InputError("mean_ci: no values")
     m = float(x.mean())
     if x.size < 2:
         return MeanCI(m, math.nan, math.nan, 1, math.nan)
@@ -85,7 +87,7 @@ def welch(a: Sequence[float], b: Sequence[float]) -> WelchResult:
     """
     xa, xb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if xa.size == 0 or xb.size == 0:
-        raise ValueError("welch: both samples need at least one value")
+        raise InputError("welch: both samples need at least one value")
     ma, mb = float(xa.mean()), float(xb.mean())
     dof = welch_dof(xa, xb)
     if math.isnan(dof):  # too few values or no spread at all: the test is undefined

@@ -37,6 +37,7 @@ from ..core.domain import (
     modality_attributes,
     parse_modalities,
 )
+from ..errors import InputError
 from ..models.base import (
     FORMULAS,
     MODALITIES,
@@ -129,7 +130,7 @@ def scene_database(scene: Scene, mln: MLN, modalities: str, truth: bool = True,
 def _check_desk_values(net, scene: Scene) -> None:
     if tuple(net.preds["quad"].values) != tuple(str(q) for q in QUADRANTS) or \
             tuple(net.preds["dir"].values) != RELATIONS:
-        raise ValueError(f"scene {scene.scene}: the MLN's quad/dir domains are not the study's "
+        raise InputError(f"scene {scene.scene}: the MLN's quad/dir domains are not the study's "
                          f"({', '.join(net.preds['quad'].values)} / {', '.join(net.preds['dir'].values)})")
 
 
@@ -149,7 +150,7 @@ def organizer_from_mln(mln: MLN, modalities: str | None = None, **params) -> "ML
         present = set(mln.predicates)
         modalities = "".join(m for m, attrs in MODALITY_ATTRIBUTES.items() if set(attrs) <= present)
         if not modalities:
-            raise ValueError(f"{mln.source}: declares no attribute predicates of the desk MLN "
+            raise InputError(f"{mln.source}: declares no attribute predicates of the desk MLN "
                              f"({', '.join(DOMAINS)})")
     model = MLNOrganizer(modalities=modalities, **params)
     mods = model.check_params()
@@ -168,7 +169,7 @@ def organizer_from_mln(mln: MLN, modalities: str | None = None, **params) -> "ML
         elif not f.hard:
             w[index[text]] = f.weight
     if unknown:
-        raise ValueError(f"{mln.source}: {len(unknown)} formula(s) are not in the {mods} desk MLN: "
+        raise InputError(f"{mln.source}: {len(unknown)} formula(s) are not in the {mods} desk MLN: "
                          + "; ".join(unknown[:3]) + (" ..." if len(unknown) > 3 else ""))
     model.modalities_ = mods
     model.mln_text_ = desk.text()
@@ -229,7 +230,7 @@ class MLNOrganizer(DecodingOrganizer):
         mods = self.check_params()
         data = as_scenes(scenes, "mln.fit")
         if not data:
-            raise ValueError("mln.fit: no scenes to learn from")
+            raise InputError("mln.fit: no scenes to learn from")
         data = truth_scenes(data, "mln.fit")
         t0 = time.perf_counter()
         mln = self._mln(mods)
@@ -295,20 +296,20 @@ class MLNOrganizer(DecodingOrganizer):
     def _from_state(self, state: dict, arrays: dict[str, np.ndarray]) -> None:
         mods = self.check_params()
         if state.get("modalities") != mods:
-            raise ValueError(f"state modalities {state.get('modalities')!r} differ from the parameter {mods!r}")
+            raise InputError(f"state modalities {state.get('modalities')!r} differ from the parameter {mods!r}")
         text = state.get("mln")
         if not isinstance(text, str):
-            raise ValueError("state has no MLN text")
+            raise InputError("state has no MLN text")
         compiled = Compiled(parse_mln(text, "<model MLN>"), QUERY)
         w = arrays.get("weights")
         if w is None or w.dtype.kind != "f" or w.shape != (compiled.n_formulas,):
-            raise ValueError(f"weights: expected {compiled.n_formulas} float weights for the MLN's formulas, got "
+            raise InputError(f"weights: expected {compiled.n_formulas} float weights for the MLN's formulas, got "
                              f"{None if w is None else (w.dtype, w.shape)}")
         if not np.isfinite(w).all():
-            raise ValueError("weights: not all finite")
+            raise InputError("weights: not all finite")
         fp = state.get("fingerprint")
         if not (isinstance(fp, str) and len(fp) == 64):
-            raise ValueError("fingerprint is not a SHA-256 hex digest")
+            raise InputError("fingerprint is not a SHA-256 hex digest")
         self.modalities_ = mods
         self.mln_text_ = text
         self._compiled = compiled

@@ -15,6 +15,7 @@ from typing import Sequence
 import numpy as np
 
 from ..core.files import atomic_write_text
+from ..errors import InputError
 from .ground import Compiled
 from .parse import (
     MLN,
@@ -63,7 +64,7 @@ def _checked_map(values: Sequence[str], what: str) -> dict[str, str]:
     for v in values:
         p = pracmln_constant(v)
         if p in back and back[p] != v:
-            raise ValueError(f"{what}: constants {back[p]!r} and {v!r} would both be written as {p!r} for pracmln")
+            raise InputError(f"{what}: constants {back[p]!r} and {v!r} would both be written as {p!r} for pracmln")
         out[v], back[p] = p, v
     return out
 

@@ -24,6 +24,7 @@ from typing import Sequence
 import numpy as np
 import scipy.sparse as sp
 
+from ..errors import InputError
 from .parse import (
     MLN,
     And,
@@ -82,10 +83,10 @@ class Compiled:
         self.mln = mln
         self.query = tuple(query)
         if not self.query:
-            raise ValueError("query: expected at least one query predicate")
+            raise InputError("query: expected at least one query predicate")
         for q in self.query:
             if q not in mln.predicates:
-                raise ValueError(f"query predicate {q!r} is not declared in {mln.source} "
+                raise InputError(f"query predicate {q!r} is not declared in {mln.source} "
                                  f"(declared: {', '.join(mln.predicates)})")
         # +? expands over the MLN's constants and those of the databases given (as pracmln does)
         self.plus_domains: dict[str, list[str]] = {t: list(v) for t, v in mln.domains.items()}
@@ -101,7 +102,7 @@ class Compiled:
             plus = tuple((n, types[n], tuple(self.plus_domains.get(types[n], ()))) for n, v in vs.items() if v.plus)
             count = math.prod(len(p[2]) for p in plus) if plus else 1
             if offset + count > MAX_EXPANDED_FORMULAS:
-                raise ValueError(f"{mln.source}:{f.line}: formula expands to {count:,} formulas over its +? "
+                raise InputError(f"{mln.source}:{f.line}: formula expands to {count:,} formulas over its +? "
                                  f"variables ({offset + count:,} in all), more than {MAX_EXPANDED_FORMULAS:,}; "
                                  "use fewer +? variables or smaller domains")
             templates.append(Template(i, f, reg, plus, offset, count))
@@ -264,7 +265,7 @@ def ground(compiled: Compiled, db: Database) -> GroundNetwork:
             b = q.offset + (int(np.ravel_multi_index(rest, q.shape)) if q.shape else 0)
             v = idx[p.functional]
             if x[b] >= 0 and x[b] != v:
-                raise ValueError(f"{db.name}: {pname} is functional but {_atom(pname, args)} and "
+                raise InputError(f"{db.name}: {pname} is functional but {_atom(pname, args)} and "
                                  f"{pname}(... {q.values[x[b]]}) are both true")
             x[b] = v
         else:
@@ -294,7 +295,7 @@ def _ground_template(t: Template, compiled: Compiled, doms, index, evidence, pre
     try:
         G, var_idx, fid = _bindings(t, mln, doms, index, evidence)
     except GroundingLimit as e:
-        raise ValueError(f"{mln.source}:{t.formula.line}: formula grounds to {e.n:,} bindings in database "
+        raise InputError(f"{mln.source}:{t.formula.line}: formula grounds to {e.n:,} bindings in database "
                          f"{db.name}, more than {MAX_GROUNDINGS:,}; use fewer variables or constants") from None
     if G == 0:
         return
@@ -329,7 +330,7 @@ def _ground_template(t: Template, compiled: Compiled, doms, index, evidence, pre
         truth = _evaluate(node, [s[1] for s in slots], var_idx, eqdoms)
         if hard and not truth.all():
             g = int(np.argmin(truth))
-            raise ValueError(f"{db.name}: the evidence violates hard formula {formula_text(node)} "
+            raise InputError(f"{db.name}: the evidence violates hard formula {formula_text(node)} "
                              f"(line {t.formula.line}) for {_binding(t, var_idx, g, doms)}")
         return
 
@@ -350,7 +351,7 @@ def _ground_template(t: Template, compiled: Compiled, doms, index, evidence, pre
     for m, r, ub, pos in groups:  # pos: (Gm, Sq) which of the m blocks each query slot is in
         A = vmax ** m
         if A > MAX_JOINT:
-            raise ValueError(f"formula {formula_text(node)} (line {t.formula.line}) ties {m} query blocks together "
+            raise InputError(f"formula {formula_text(node)} (line {t.formula.line}) ties {m} query blocks together "
                              f"in one grounding ({A} joint values); at most {MAX_JOINT} are supported")
         D = (np.arange(A)[None, :] // (vmax ** np.arange(m))[:, None]) % vmax  # (m, A)
         vals = []
@@ -372,7 +373,7 @@ def _ground_template(t: Template, compiled: Compiled, doms, index, evidence, pre
             bad = ~hi
             if bad.any():
                 g = int(r[np.argmax(bad)])
-                raise ValueError(f"{db.name}: hard formula {formula_text(node)} (line {t.formula.line}) "
+                raise InputError(f"{db.name}: hard formula {formula_text(node)} (line {t.formula.line}) "
                                  f"cannot be satisfied for {_binding(t, var_idx, g, doms)}")
             keep = ~lo
         else:

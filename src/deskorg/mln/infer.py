@@ -17,6 +17,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import Bounds, LinearConstraint, milp
 
+from ..errors import InputError
 from .ground import GroundNetwork
 
 
@@ -77,7 +78,7 @@ def map_state(net: GroundNetwork, weights: np.ndarray, time_limit: float | None 
     unary = net.unary_scores(weights)
     if net.decomposable:
         if not net.allowed.any(1).all():
-            raise ValueError(f"{net.name}: a query block has no value allowed by the hard formulas")
+            raise InputError(f"{net.name}: a query block has no value allowed by the hard formulas")
         return np.argmax(unary, axis=1)
     B, V = net.n_blocks, net.vmax
     nx = B * V
@@ -110,7 +111,7 @@ def map_state(net: GroundNetwork, weights: np.ndarray, time_limit: float | None 
                integrality=np.ones(col0), bounds=Bounds(0, np.concatenate(ub)),
                options={"time_limit": time_limit} if time_limit else None)
     if res.x is None:
-        raise ValueError(f"{net.name}: no world satisfies the hard formulas ({res.message})")
+        raise InputError(f"{net.name}: no world satisfies the hard formulas ({res.message})")
     return np.round(res.x[:nx]).reshape(B, V).argmax(1)
 
 

@@ -23,6 +23,7 @@ import scipy.sparse as sp
 from scipy.optimize import minimize
 from threadpoolctl import threadpool_limits
 
+from ..errors import InputError
 from .ground import Compiled, GroundNetwork, ground
 from .parse import MLN, Database
 
@@ -120,7 +121,7 @@ def stack(nets: Sequence[GroundNetwork]) -> Stacked:
     x = cat(xs, int)
     bad = ~allowed[np.arange(len(x)), x]
     if bad.any():
-        raise ValueError(f"{int(bad.sum())} observed query value(s) violate a hard formula; "
+        raise InputError(f"{int(bad.sum())} observed query value(s) violate a hard formula; "
                          "the data contradicts the MLN")
     return Stacked(U, allowed, x, vmax, exact)
 
@@ -156,9 +157,9 @@ def learn(mln: MLN, dbs: Sequence[Database], query: Sequence[str], sigma: float 
     and a :class:`LearnResult`.
     """
     if not (sigma > 0):
-        raise ValueError(f"sigma: {sigma!r} is not a positive number (the prior's standard deviation)")
+        raise InputError(f"sigma: {sigma!r} is not a positive number (the prior's standard deviation)")
     if not dbs:
-        raise ValueError("learning needs at least one database")
+        raise InputError("learning needs at least one database")
     t0 = time.perf_counter()
     compiled = compiled or Compiled(mln, query, dbs)
     nets = [ground(compiled, db) for db in dbs]

@@ -17,7 +17,10 @@ from pathlib import Path
 from typing import Iterator, Sequence, Union
 
 from ..core.reading import read_text
-from ..errors import MLNParseError  # noqa: F401  (re-exported: defined in deskorg.errors)
+from ..errors import (
+    InputError,
+    MLNParseError,  # noqa: F401  (re-exported: defined in deskorg.errors)
+)
 
 #: the largest formula weight accepted: exp(weight) must stay finite in learning and inference
 MAX_WEIGHT = 1e4
@@ -241,7 +244,7 @@ class Database:
         """Add a ground atom, registering its constants in the domains of the argument types."""
         args = tuple(str(a) for a in args)
         if len(args) != len(pred.types):
-            raise ValueError(f"{self.name}: {pred.name} takes {len(pred.types)} arguments, got {len(args)}")
+            raise InputError(f"{self.name}: {pred.name} takes {len(pred.types)} arguments, got {len(args)}")
         for t, a in zip(pred.types, args):
             dom = self.domains.setdefault(t, [])
             if a not in dom:

@@ -31,7 +31,7 @@ import numpy as np
 from ..core.annotation import annotate
 from ..core.domain import Relations, Scene, parse_modalities
 from ..core.metrics import score_scenes
-from ..errors import InvalidParameterError
+from ..errors import InputError, InvalidParameterError
 
 #: capability names (see :func:`capabilities`)
 DECODES, TREES, FORMULAS = "decodes", "trees", "formulas"
@@ -92,11 +92,11 @@ def as_scenes(scenes, what: str) -> list[Scene]:
     Raises ``ValueError`` (naming ``what`` and the item) for one bare Scene or an item that is not a Scene.
     """
     if isinstance(scenes, Scene):
-        raise ValueError(f"{what}: expected a sequence of Scene, got one Scene (wrap it in a list)")
+        raise InputError(f"{what}: expected a sequence of Scene, got one Scene (wrap it in a list)")
     out = list(scenes)
     for i, s in enumerate(out):
         if not isinstance(s, Scene):
-            raise ValueError(f"{what}: item {i} is {type(s).__name__}, expected a Scene")
+            raise InputError(f"{what}: item {i} is {type(s).__name__}, expected a Scene")
     return out
 
 
@@ -106,13 +106,13 @@ def truth_scenes(scenes: Sequence[Scene], what: str) -> list[Scene]:
     for s in scenes:
         if s.relations is None:
             if not all(o.placed or o.polygon is not None for o in s.objects):  # a polygon places (format.md)
-                raise ValueError(f"{what}: scene {s.scene} has neither relations nor positions to learn from")
+                raise InputError(f"{what}: scene {s.scene} has neither relations nor positions to learn from")
             s = annotate(s)
         r = s.relations
         missing = [o for o in s.ids if o not in r.quad]
         missing += [f"{a} {b}" for a in s.ids for b in s.ids if a != b and (a, b) not in r.dir]
         if missing:
-            raise ValueError(f"{what}: scene {s.scene} relations lack {', '.join(missing[:6])}"
+            raise InputError(f"{what}: scene {s.scene} relations lack {', '.join(missing[:6])}"
                              f"{' ...' if len(missing) > 6 else ''}; annotate the scene first")
         out.append(s)
     return out
@@ -165,11 +165,12 @@ class Organizer:
         return {name: getattr(self, name) for name in self._get_param_names()}
 
     def set_params(self, **params) -> "Organizer":
-        """Set hyper-parameters by name; ``ValueError`` naming an unknown one.  Returns ``self``."""
+        """Set hyper-parameters by name; :class:`~deskorg.errors.InvalidParameterError` naming an unknown one.
+        Returns ``self``."""
         valid = self._get_param_names()
         for name, value in params.items():
             if name not in valid:
-                raise ValueError(f"{type(self).__name__}: no parameter {name!r}; its parameters are "
+                raise InvalidParameterError(f"{type(self).__name__}: no parameter {name!r}; its parameters are "
                                  f"{', '.join(valid)}")
             setattr(self, name, value)
         return self
@@ -289,7 +290,7 @@ class DecodingOrganizer(Organizer):
             res.resolved += r.resolved
             try:
                 res.scenes.append(layout(s, r.relations))
-            except ValueError as e:
+            except InputError as e:
                 if r.resolved < r.conflicts:  # say why first: the layout error alone lists pairs, not the cause
                     e = LayoutError(f"scene {s.scene}: the {method} decoder could not resolve "
                                     f"{r.conflicts - r.resolved} of its {r.conflicts} conflicts, so the scene "

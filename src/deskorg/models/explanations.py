@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.domain import QUADRANTS
+from ..errors import InputError
 from .base import FORMULAS, TREES, capabilities
 
 #: quadrant -> where it is, seen by the person at the desk (+y is the far side)
@@ -112,7 +113,7 @@ def explain(model, top: int = 10) -> list[Explanation]:
     Raises ``ValueError`` for a bad ``top`` or a model it cannot explain.
     """
     if isinstance(top, bool) or not isinstance(top, (int, np.integer)) or top < 1:
-        raise ValueError(f"top {top!r}: expected a positive integer")
+        raise InputError(f"top {top!r}: expected a positive integer")
     if FORMULAS in capabilities(model):
         items = sorted(model.weighted_formulas(), key=lambda t: -t[0])[:top]
         return [Explanation(f, w, formula_sentence(f, w)) for w, f in items]
@@ -128,7 +129,7 @@ def explain(model, top: int = 10) -> list[Explanation]:
                                            f"the {what} forest splits on {names[i]} at {share[i]:.1%} "
                                            f"of its split nodes"))
         return sorted(out, key=lambda e: -e.weight)[:top]
-    raise ValueError(f"cannot explain a {type(model).__name__}: it has neither weighted formulas nor trees")
+    raise InputError(f"cannot explain a {type(model).__name__}: it has neither weighted formulas nor trees")
 
 
 def split_shares(feature: np.ndarray, n_features: int) -> np.ndarray:

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..core.domain import DOMAINS, Scene, modality_attributes, parse_modalities
 from ..core.scenefile import dumps_scene
+from ..errors import InputError
 
 
 def one_hot_names(modalities: str) -> list[str]:
@@ -46,7 +47,7 @@ def check_attributes(scenes: Sequence[Scene], modalities: str) -> None:
                                 f"which modalities {mods} need")
     if problems:
         more = f"; and {len(problems) - 10} more" if len(problems) > 10 else ""
-        raise ValueError("; ".join(problems[:10]) + more)
+        raise InputError("; ".join(problems[:10]) + more)
 
 
 def encode_objects(scene: Scene, modalities: str) -> np.ndarray:

@@ -27,7 +27,7 @@ from ..core.domain import (
     RelationProbs,
     Scene,
 )
-from ..errors import UnsupportedConditionError
+from ..errors import InputError, UnsupportedConditionError
 from ..organize.decoding import DECODERS, argmax_relations  # noqa: F401 - re-exported: the study's scoring
 from . import features as F
 from .base import MODALITIES, SEED, TREES, Constraint, DecodingOrganizer, as_scenes, integer, one_of, truth_scenes
@@ -98,7 +98,7 @@ class TreeEnsemble:
         """(n, n_classes) mean leaf distribution over the trees for rows ``x`` (n, n_features)."""
         x = np.asarray(x, dtype=np.float32)
         if x.ndim != 2 or x.shape[1] != self.n_features:
-            raise ValueError(f"expected rows of {self.n_features} features, got shape {x.shape}")
+            raise InputError(f"expected rows of {self.n_features} features, got shape {x.shape}")
         if x.shape[0] == 0:
             return np.zeros((0, self.value.shape[1]))
         rows = np.arange(x.shape[0])[:, None]
@@ -128,32 +128,32 @@ class TreeEnsemble:
         try:
             a = {f: np.asarray(arrays[f"{prefix}_{f}"]) for f in cls.FIELDS}
         except KeyError as e:
-            raise ValueError(f"array {e.args[0]} is missing") from None
+            raise InputError(f"array {e.args[0]} is missing") from None
         for f in ("roots", "left", "right", "feature"):
             if a[f].ndim != 1 or a[f].dtype.kind not in "iu":
-                raise ValueError(f"array {prefix}_{f} is not a 1-d integer array")
+                raise InputError(f"array {prefix}_{f} is not a 1-d integer array")
             a[f] = a[f].astype(np.int64)
         n = len(a["left"])
         if not (len(a["right"]) == len(a["feature"]) == len(a["threshold"]) == n) or a["threshold"].ndim != 1:
-            raise ValueError(f"{prefix} node arrays differ in length")
+            raise InputError(f"{prefix} node arrays differ in length")
         if a["value"].shape != (n, n_classes) or a["value"].dtype.kind != "f" or a["threshold"].dtype.kind != "f":
-            raise ValueError(f"array {prefix}_value has shape {a['value'].shape}, expected {(n, n_classes)} floats")
+            raise InputError(f"array {prefix}_value has shape {a['value'].shape}, expected {(n, n_classes)} floats")
         if not (np.isfinite(a["value"]).all() and (a["value"] >= 0).all()):
-            raise ValueError(f"array {prefix}_value holds negative or non-finite probabilities")
+            raise InputError(f"array {prefix}_value holds negative or non-finite probabilities")
         if len(a["roots"]) == 0 or a["roots"].min() < 0 or a["roots"].max() >= n:
-            raise ValueError(f"array {prefix}_roots points outside the {n} nodes")
+            raise InputError(f"array {prefix}_roots points outside the {n} nodes")
         split = a["feature"] >= 0
         idx = np.arange(n)
         for side in ("left", "right"):
             c = a[side]
             # children come after their parent: traversal cannot loop and stays in range
             if not ((c[split] > idx[split]).all() and (c[split] < n).all() and (c[~split] == -1).all()):
-                raise ValueError(f"array {prefix}_{side} has child indices that are not a valid tree")
+                raise InputError(f"array {prefix}_{side} has child indices that are not a valid tree")
         if (a["feature"][split] >= n_features).any():
-            raise ValueError(f"array {prefix}_feature uses a feature beyond the {n_features} the encoding has")
+            raise InputError(f"array {prefix}_feature uses a feature beyond the {n_features} the encoding has")
         sm = np.asarray(arrays.get(f"{prefix}_smoothing", np.array([0.0])))  # absent in older files
         if sm.shape != (1,) or sm.dtype.kind != "f" or not 0.0 <= float(sm[0]) < 1.0:
-            raise ValueError(f"array {prefix}_smoothing is not one weight in [0, 1)")
+            raise InputError(f"array {prefix}_smoothing is not one weight in [0, 1)")
         return cls(a["roots"], a["left"], a["right"], a["feature"], a["threshold"].astype(np.float64),
                    a["value"].astype(np.float64), n_features, float(sm[0]))
 
@@ -201,7 +201,7 @@ class _ForestOrganizer(DecodingOrganizer):
         mods = self.check_params()
         data = as_scenes(scenes, f"{self._name}.fit")
         if not data:
-            raise ValueError(f"{self._name}.fit: no scenes to learn from")
+            raise InputError(f"{self._name}.fit: no scenes to learn from")
         data = truth_scenes(data, f"{self._name}.fit")
         F.check_attributes(data, mods)
         self.modalities_ = mods
@@ -216,7 +216,7 @@ class _ForestOrganizer(DecodingOrganizer):
             yr.append([REL_INDEX[s.relations.dir[(s.ids[a], s.ids[b])]] for a, b in zip(pi, pj)])
         xr_all = np.vstack(xr)
         if xr_all.shape[0] == 0:
-            raise ValueError(f"{self._name}.fit: every scene has one object, so there are no pairs to learn from")
+            raise InputError(f"{self._name}.fit: every scene has one object, so there are no pairs to learn from")
         rs = self.random_state
         quad = RandomForestClassifier(n_estimators=self.n_estimators, criterion="gini", max_depth=None,
                                       random_state=rs).fit(np.vstack(xq), np.concatenate(yq))
@@ -265,17 +265,17 @@ class _ForestOrganizer(DecodingOrganizer):
     def _from_state(self, state: dict, arrays: dict[str, np.ndarray]) -> None:
         mods = self.check_params()
         if state.get("modalities") != mods:
-            raise ValueError(f"state modalities {state.get('modalities')!r} differ from the parameter {mods!r}")
+            raise InputError(f"state modalities {state.get('modalities')!r} differ from the parameter {mods!r}")
         self.modalities_ = mods
         # bounded before use: the feature names of K = 10**30 would never finish allocating
         for key, v in (("k", state.get("k")), *(("ks", x) for x in (state.get("ks") or []
                                                                       if isinstance(state.get("ks"), list) else []))):
             if isinstance(v, int) and not isinstance(v, bool) and v > MAX_STORED_K:
-                raise ValueError(f"{key} {v} is more objects than a scene may have (at most {MAX_STORED_K})")
+                raise InputError(f"{key} {v} is more objects than a scene may have (at most {MAX_STORED_K})")
         self._set_k_state(state)
         nq, nr = len(self._feature_names(False)), len(self._feature_names(True))
         if state.get("quad_features") != nq or state.get("rel_features") != nr:
-            raise ValueError(f"feature counts {state.get('quad_features')}/{state.get('rel_features')} do not match "
+            raise InputError(f"feature counts {state.get('quad_features')}/{state.get('rel_features')} do not match "
                              f"the encoding ({nq}/{nr})")
         self.quad_trees_ = TreeEnsemble.from_arrays(arrays, "quad", nq, len(QUADRANTS))
         self.rel_trees_ = TreeEnsemble.from_arrays(arrays, "rel", nr, len(RELATIONS))
@@ -283,16 +283,16 @@ class _ForestOrganizer(DecodingOrganizer):
             split = t.feature >= 0
             # a NaN threshold sends every input right; an all-zero leaf predicts no class at all
             if not np.isfinite(t.threshold[split]).all():
-                raise ValueError(f"array {what}_threshold holds NaN or infinite split thresholds")
+                raise InputError(f"array {what}_threshold holds NaN or infinite split thresholds")
             if not (t.value[~split].sum(axis=1) > 0).all():
-                raise ValueError(f"array {what}_value has leaves whose class distribution is all zero")
+                raise InputError(f"array {what}_value has leaves whose class distribution is all zero")
         fp = state.get("fingerprint")
         if not (isinstance(fp, str) and len(fp) == 64):
-            raise ValueError("fingerprint is not a SHA-256 hex digest")
+            raise InputError("fingerprint is not a SHA-256 hex digest")
         self.fingerprint_ = fp
         n = state.get("n_scenes")
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise ValueError(f"n_scenes {n!r} is not a positive integer")
+            raise InputError(f"n_scenes {n!r} is not a positive integer")
         self.n_scenes_ = n
         self.feature_names_ = self._feature_names(pair=False)
         self.rel_feature_names_ = self._feature_names(pair=True)
@@ -340,7 +340,7 @@ class ForestOrganizer(_ForestOrganizer):
                 "every object of a scene in a fixed order, so all scenes need the same number of objects. "
                 "Use model 'forest-anyk' for scenes of mixed sizes")
         if ks[0] < 2:
-            raise ValueError("forest: the training scenes have 1 object; at least 2 are needed to learn relations")
+            raise InputError("forest: the training scenes have 1 object; at least 2 are needed to learn relations")
         self.k_ = ks[0]
 
     def _check_predict_k(self, scenes):
@@ -359,7 +359,7 @@ class ForestOrganizer(_ForestOrganizer):
     def _set_k_state(self, state):
         k = state.get("k")
         if isinstance(k, bool) or not isinstance(k, int) or k < 2:
-            raise ValueError(f"k {k!r} is not an integer >= 2")
+            raise InputError(f"k {k!r} is not an integer >= 2")
         self.k_ = k
 
 
@@ -397,5 +397,5 @@ class AnyKForestOrganizer(_ForestOrganizer):
     def _set_k_state(self, state):
         ks = state.get("ks")
         if not isinstance(ks, list) or not ks or not all(isinstance(k, int) and k >= 1 for k in ks):
-            raise ValueError(f"ks {ks!r} is not a list of scene sizes")
+            raise InputError(f"ks {ks!r} is not a list of scene sizes")
         self.ks_ = tuple(ks)

@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from .._version import version as deskorg_version
 from ..core.files import atomic_write_bytes
 from ..core.reading import read_bytes
 from ..errors import InputError
@@ -52,11 +53,6 @@ _MEMBERS = {"meta.json", "arrays.npz"}
 #: the largest model file, member or inner array read or written (a forest on the bundled 330
 #: scenes is ~2 MB; 1 GiB leaves room for large training sets and refuses zip bombs)
 MAX_MODEL_BYTES = 1 << 30
-
-
-def _version() -> str:
-    from .. import __version__
-    return __version__
 
 
 def _header(model) -> dict[str, Any]:
@@ -72,7 +68,7 @@ def model_bytes(model) -> bytes:
     """``model`` (fitted) in the model file format."""
     name = model_name(model)
     if not hasattr(model, "n_scenes_"):
-        raise ValueError(f"model {name!r} is not fitted; train it before saving")
+        raise InputError(f"model {name!r} is not fitted; train it before saving")
     params = model.get_params(deep=False)
     state, arrays = model._to_state()
     buf = io.BytesIO()
@@ -80,16 +76,16 @@ def model_bytes(model) -> bytes:
     arr_bytes = buf.getvalue()
     if len(arr_bytes) > MAX_MODEL_BYTES:
         # load_model would refuse the file: say so now rather than write something unusable
-        raise ValueError(f"model {name!r} would be {len(arr_bytes) / 1e6:,.0f} MB, more than the "
+        raise InputError(f"model {name!r} would be {len(arr_bytes) / 1e6:,.0f} MB, more than the "
                          f"{MAX_MODEL_BYTES / 1e6:,.0f} MB a model file may hold; train on fewer scenes "
                          "(e.g. --person) or with fewer trees (n_estimators)")
     meta = {"format": FORMAT, "format_version": FORMAT_VERSION, "model": name, "params": params,
-            "deskorg_version": _version(), **_header(model), "state": state,
+            "deskorg_version": deskorg_version(), **_header(model), "state": state,
             "arrays_sha256": hashlib.sha256(arr_bytes).hexdigest()}
     try:
         meta_text = json.dumps(meta, indent=1, allow_nan=False)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"model {name!r}: its parameters or state cannot be stored as JSON ({e})") from None
+        raise InputError(f"model {name!r}: its parameters or state cannot be stored as JSON ({e})") from None
     out = io.BytesIO()
     with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as z:
         z.writestr("meta.json", meta_text)
@@ -108,7 +104,7 @@ def read_meta(path: str | os.PathLike) -> dict[str, Any]:
 
 
 def _reject_constant(name: str):
-    raise ValueError(f"meta.json holds {name}, expected finite numbers")
+    raise InputError(f"meta.json holds {name}, expected finite numbers")
 
 
 def _model_read_error(problems) -> InputError:
@@ -124,39 +120,39 @@ def _open(path) -> tuple[dict[str, Any], bytes]:
         z = zipfile.ZipFile(io.BytesIO(data))
         infos = z.infolist()
     except Exception:
-        raise ValueError(f"{where}: not a deskorg model file (not a zip archive)") from None
+        raise InputError(f"{where}: not a deskorg model file (not a zip archive)") from None
     names = {i.filename for i in infos}
     if names != _MEMBERS or len(infos) != len(_MEMBERS):
-        raise ValueError(f"{where}: not a deskorg model file (members {', '.join(sorted(names)) or 'none'}, "
+        raise InputError(f"{where}: not a deskorg model file (members {', '.join(sorted(names)) or 'none'}, "
                          f"expected {', '.join(sorted(_MEMBERS))})")
     for info in infos:
         if info.file_size > MAX_MODEL_BYTES:
-            raise ValueError(f"{where}: member {info.filename} is implausibly large ({info.file_size:,} bytes, "
+            raise InputError(f"{where}: member {info.filename} is implausibly large ({info.file_size:,} bytes, "
                              f"at most {MAX_MODEL_BYTES:,})")
     try:
         meta_raw = z.read("meta.json")
         arr_bytes = z.read("arrays.npz")
     except Exception as e:
-        raise ValueError(f"{where}: damaged model file (its zip archive cannot be read: {e})") from None
+        raise InputError(f"{where}: damaged model file (its zip archive cannot be read: {e})") from None
     try:
         meta = json.loads(meta_raw.decode("utf-8"), parse_constant=_reject_constant)
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ValueError(f"{where}: damaged model file (meta.json is not valid JSON: {e})") from None
+        raise InputError(f"{where}: damaged model file (meta.json is not valid JSON: {e})") from None
     except ValueError as e:
-        raise ValueError(f"{where}: damaged model file ({e})") from None
+        raise InputError(f"{where}: damaged model file ({e})") from None
     except RecursionError:
-        raise ValueError(f"{where}: damaged model file (meta.json nested too deeply)") from None
+        raise InputError(f"{where}: damaged model file (meta.json nested too deeply)") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        raise ValueError(f"{where}: not a deskorg model file (meta.json has no format {FORMAT!r})")
+        raise InputError(f"{where}: not a deskorg model file (meta.json has no format {FORMAT!r})")
     ver = meta.get("format_version")
     if isinstance(ver, bool) or not isinstance(ver, int) or ver < 1:
-        raise ValueError(f"{where}: damaged model file (format_version {ver!r} is not a positive integer)")
+        raise InputError(f"{where}: damaged model file (format_version {ver!r} is not a positive integer)")
     if ver > FORMAT_VERSION:
-        raise ValueError(f"{where}: written by a newer deskorg ({meta.get('deskorg_version', '?')}, model format "
-                         f"{ver}); this deskorg ({_version()}) reads format {FORMAT_VERSION} and older: "
+        raise InputError(f"{where}: written by a newer deskorg ({meta.get('deskorg_version', '?')}, model format "
+                         f"{ver}); this deskorg ({deskorg_version()}) reads format {FORMAT_VERSION} and older: "
                          "upgrade deskorg")
     if hashlib.sha256(arr_bytes).hexdigest() != meta.get("arrays_sha256"):
-        raise ValueError(f"{where}: damaged or modified model file (arrays.npz does not match its recorded SHA-256)")
+        raise InputError(f"{where}: damaged or modified model file (arrays.npz does not match its recorded SHA-256)")
     return meta, arr_bytes
 
 
@@ -172,28 +168,28 @@ def _arrays(arr_bytes: bytes) -> dict[str, np.ndarray]:
     with zipfile.ZipFile(io.BytesIO(arr_bytes)) as z:
         infos = z.infolist()
         if sum(i.file_size for i in infos) > MAX_MODEL_BYTES:
-            raise ValueError(f"arrays.npz inflates past {MAX_MODEL_BYTES:,} bytes")
+            raise InputError(f"arrays.npz inflates past {MAX_MODEL_BYTES:,} bytes")
         for info in infos:
             name = info.filename
             if not name.endswith(".npy") or "/" in name or "\\" in name or name.startswith(".") or len(name) > 200:
-                raise ValueError(f"arrays.npz member {name[:60]!r} is not a plain NAME.npy array")
+                raise InputError(f"arrays.npz member {name[:60]!r} is not a plain NAME.npy array")
             key = name[:-4]
             if key in out:
-                raise ValueError(f"arrays.npz holds array {key!r} twice")
+                raise InputError(f"arrays.npz holds array {key!r} twice")
             with z.open(info) as fh:
                 version = fmt.read_magic(fh)
                 if version not in ((1, 0), (2, 0), (3, 0)):
-                    raise ValueError(f"array {key} has an unknown .npy version {version}")
+                    raise InputError(f"array {key} has an unknown .npy version {version}")
                 reader = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
                 shape, fortran, dtype = reader(fh, max_header_size=10_000)
                 if dtype.hasobject:
-                    raise ValueError(f"array {key} holds Python objects, expected numbers")
+                    raise InputError(f"array {key} holds Python objects, expected numbers")
                 n_items = 1
                 for d in shape:
                     n_items *= int(d)
                 claimed = n_items * dtype.itemsize
                 if claimed > info.file_size:
-                    raise ValueError(f"array {key} claims shape {tuple(shape)} ({claimed:,} bytes) but its member "
+                    raise InputError(f"array {key} claims shape {tuple(shape)} ({claimed:,} bytes) but its member "
                                      f"holds {info.file_size:,} bytes")
             with z.open(info) as fh:
                 out[key] = fmt.read_array(fh, allow_pickle=False)
@@ -206,18 +202,18 @@ def load_model(path: str | os.PathLike):
     meta, arr_bytes = _open(path)
     name = meta.get("model")
     if not isinstance(name, str) or name not in MODELS:
-        raise ValueError(f"{where}: model {name!r} is not known to this deskorg; expected one of {', '.join(MODELS)}")
+        raise InputError(f"{where}: model {name!r} is not known to this deskorg; expected one of {', '.join(MODELS)}")
     params = meta.get("params")
     if not isinstance(params, dict):
-        raise ValueError(f"{where}: damaged model file (params is not an object)")
+        raise InputError(f"{where}: damaged model file (params is not an object)")
     try:
         model = make_model(name, **params)
         arrays = _arrays(arr_bytes)
         state = meta.get("state")
         if not isinstance(state, dict):  # every model's hook reads its state as an object
-            raise ValueError("state is not an object")
+            raise InputError("state is not an object")
         model._from_state(state, arrays)
     except Exception as e:  # anything a damaged state or archive raises; never a traceback
         msg = e.args[0] if e.args else type(e).__name__
-        raise ValueError(f"{where}: damaged model file ({msg})") from None
+        raise InputError(f"{where}: damaged model file ({msg})") from None
     return model

@@ -15,6 +15,7 @@ import numpy as np
 from ..core.annotation import annotate
 from ..core.domain import RelationProbs, Scene
 from ..core.geometry import bounds
+from ..errors import InputError
 from .base import MODALITIES, SEED, Organizer, as_scenes
 from .features import fingerprint
 
@@ -37,7 +38,7 @@ def place_uniform(scene: Scene, rng: np.random.Generator) -> Scene:
     """
     missing = [o.id for o in scene.objects if (o.w is None or o.d is None) and not (o.polygon is not None and o.placed)]
     if missing:
-        raise ValueError(f"scene {scene.scene}: objects {', '.join(missing)} have no footprint (w and d), "
+        raise InputError(f"scene {scene.scene}: objects {', '.join(missing)} have no footprint (w and d), "
                          "which placing them on the desk needs")
     hw, hd = scene.desk.width / 2, scene.desk.depth / 2
     placed = []
@@ -51,7 +52,7 @@ def place_uniform(scene: Scene, rng: np.random.Generator) -> Scene:
         y = rng.uniform(-hd + below, hd - above)
         placed.append(o.moved(x, y) if o.placed else replace(o, x=float(x), y=float(y)))
     if too_big:
-        raise ValueError(f"scene {scene.scene}: objects {', '.join(too_big)} are larger than the "
+        raise InputError(f"scene {scene.scene}: objects {', '.join(too_big)} are larger than the "
                          f"{scene.desk.width:g} x {scene.desk.depth:g} desk")
     return annotate(scene.with_objects(placed))
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from ..errors import InputError, InvalidParameterError
 from ..mln import MLNOrganizer
 from .forest import MAX_STORED_K, AnyKForestOrganizer, ForestOrganizer
 from .random import RandomOrganizer
@@ -54,15 +55,16 @@ def model_names() -> tuple[str, ...]:
 def make_model(name: str, **params: Any):
     """A new, unfitted model by registry name; ``params`` are its hyper-parameters.
 
-    Raises ``ValueError`` naming the unknown model or parameter.
+    Raises :class:`~deskorg.errors.InputError` naming an unknown model, and
+    :class:`~deskorg.errors.InvalidParameterError` naming an unknown parameter.
     """
     if name not in MODELS:
-        raise ValueError(f"model {name!r} is not known; expected one of {', '.join(MODELS)}")
+        raise InputError(f"model {name!r} is not known; expected one of {', '.join(MODELS)}")
     cls = MODELS[name]
     valid = set(cls().get_params(deep=False))
     bad = sorted(set(params) - valid)
     if bad:
-        raise ValueError(f"model {name!r}: no parameter {', '.join(bad)}; "
+        raise InvalidParameterError(f"model {name!r}: no parameter {', '.join(bad)}; "
                          f"its parameters are {', '.join(sorted(valid))}")
     return cls(**params)
 
@@ -72,7 +74,7 @@ def model_name(model) -> str:
     for name, cls in MODELS.items():
         if type(model) is cls:
             return name
-    raise ValueError(f"{type(model).__name__} is not a registered model ({', '.join(MODELS)})")
+    raise InputError(f"{type(model).__name__} is not a registered model ({', '.join(MODELS)})")
 
 
 

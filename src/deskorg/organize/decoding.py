@@ -76,6 +76,7 @@ from ..core.domain import (
     Scene,
 )
 from ..core.packing import PlacementError, pack_rows, transpose
+from ..errors import InputError
 from .constraints import ANGLE_MARGIN, Geometry, Rows, can_contain, relation_problems
 from .constraints import DIR_OPTIONS as _DIR_OPTIONS
 from .constraints import OPT_IN_AB as _IN_AB
@@ -156,14 +157,14 @@ class DecodeResult:
 
 def _check(probs: RelationProbs, scene: Scene, method: str) -> None:
     if method not in DECODERS:
-        raise ValueError(f"decode method {method!r} is not known; expected one of {', '.join(DECODERS)}")
+        raise InputError(f"decode method {method!r} is not known; expected one of {', '.join(DECODERS)}")
     if tuple(probs.ids) != tuple(scene.ids):
-        raise ValueError(f"scene {scene.scene}: probabilities are for objects {', '.join(probs.ids)} but the scene "
+        raise InputError(f"scene {scene.scene}: probabilities are for objects {', '.join(probs.ids)} but the scene "
                          f"has {', '.join(scene.ids)}; rows must follow scene.ids")
     for name, arr in (("quad", probs.quad), ("dir", probs.dir)):
         a = np.asarray(arr, dtype=float)
         if not np.all(np.isfinite(a)) or np.any(a < 0):
-            raise ValueError(f"scene {scene.scene}: {name} probabilities must be finite and non-negative")
+            raise InputError(f"scene {scene.scene}: {name} probabilities must be finite and non-negative")
 
 
 def _star_ok(inside: Mapping[str, str], holds: Mapping[str, int], inner: str, outer: str) -> bool:

@@ -45,7 +45,10 @@ from ..core.domain import (
     Scene,
 )
 from ..core.packing import quadrant_region
-from ..errors import LayoutError  # noqa: F401  (re-exported: defined in deskorg.errors)
+from ..errors import (
+    InputError,
+    LayoutError,  # noqa: F401  (re-exported: defined in deskorg.errors)
+)
 from .constraints import (
     GAP,
     IN_CLEARANCE,
@@ -187,7 +190,7 @@ def layout(scene: Scene, relations: Relations, margin: float = 0.02, time_limit:
     """
     ids = scene.ids
     if margin < 0 or not math.isfinite(margin):
-        raise ValueError(f"margin {margin!r}: expected a non-negative number")
+        raise InputError(f"margin {margin!r}: expected a non-negative number")
     objects = {o.id: o for o in scene.objects}
     problems = relation_problems(ids, relations, objects)
     if problems:

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from ..errors import InputError
 from .segment import lab_float
 
 LOW_CONFIDENCE = 0.75
@@ -132,7 +133,7 @@ def colour(top_bgr: np.ndarray, mask: np.ndarray, px_per_m: float, lab: np.ndarr
 def _contour(mask: np.ndarray) -> np.ndarray:
     cs, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not cs:
-        raise ValueError("empty mask")
+        raise InputError("empty mask")
     return max(cs, key=cv2.contourArea)
 
 
@@ -167,7 +168,7 @@ def shape(mask: np.ndarray) -> Annotation:
 def size(area_m2: float, threshold: float = SIZE_THRESHOLD) -> Annotation:
     """``large`` when the footprint area (m^2) is at least ``threshold``, else ``small``."""
     if not (threshold > 0):
-        raise ValueError(f"size threshold {threshold!r} is not a positive area in m^2")
+        raise InputError(f"size threshold {threshold!r} is not a positive area in m^2")
     margin = abs(math.log(max(area_m2, 1e-12) / threshold)) / math.log(1.5)
     value = "large" if area_m2 >= threshold else "small"
     return Annotation(value, round(0.5 + 0.5 * min(1.0, margin), 3), {"area": round(area_m2, 6)})

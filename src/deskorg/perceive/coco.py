@@ -26,7 +26,10 @@ import cv2
 import numpy as np
 
 from ..core.reading import load_json, read_text
-from ..errors import DetectionError  # noqa: F401  (re-exported: defined in deskorg.errors)
+from ..errors import (
+    DetectionError,  # noqa: F401  (re-exported: defined in deskorg.errors)
+    InputError,
+)
 
 
 @dataclass(frozen=True)
@@ -53,10 +56,10 @@ def rle_decode_counts(s: str) -> list[int]:
         x, k, more = 0, 0, True
         while more:
             if p >= len(s):
-                raise ValueError(f"compressed RLE ends inside a number at character {p}")
+                raise InputError(f"compressed RLE ends inside a number at character {p}")
             c = ord(s[p]) - 48
             if not 0 <= c < 64:
-                raise ValueError(f"compressed RLE has character {s[p]!r} at {p}, outside '0'..'o'")
+                raise InputError(f"compressed RLE has character {s[p]!r} at {p}, outside '0'..'o'")
             x |= (c & 0x1F) << (5 * k)
             more = bool(c & 0x20)
             p += 1
@@ -111,10 +114,10 @@ def decode_rle(rle: dict) -> np.ndarray:
         counts = counts.decode("ascii")
     runs = rle_decode_counts(counts) if isinstance(counts, str) else [int(c) for c in counts]
     if any(r < 0 for r in runs):
-        raise ValueError("RLE has a negative run length")
+        raise InputError("RLE has a negative run length")
     total = sum(runs)
     if total != h * w:
-        raise ValueError(f"RLE run lengths sum to {total}, expected height x width = {h} x {w} = {h * w}")
+        raise InputError(f"RLE run lengths sum to {total}, expected height x width = {h} x {w} = {h * w}")
     values = np.zeros(len(runs), dtype=bool)
     values[1::2] = True
     flat = np.repeat(values, runs)

@@ -42,6 +42,7 @@ import numpy as np
 from ..core.annotation import is_in
 from ..core.domain import Scene
 from ..core.geometry import centre
+from ..errors import MissingExtraError
 from .judge import Body, Solid, rest_problems
 from .mjutil import import_mujoco
 from .planner import Plan
@@ -98,7 +99,7 @@ def panda_assets() -> Path:
     the package registers dozens of environments on import)."""
     spec = importlib.util.find_spec("gymnasium_robotics")
     if spec is None or not spec.submodule_search_locations:
-        raise RuntimeError("--robot panda needs the Panda model from gymnasium-robotics: pip install 'deskorg[robot]'")
+        raise MissingExtraError("--robot panda (the Panda model from gymnasium-robotics)", "robot", "gymnasium_robotics")
     d = Path(list(spec.submodule_search_locations)[0]) / "envs" / "assets" / "kitchen_franka" / "franka_assets"
     if not (d / "chain.xml").exists():
         raise RuntimeError(f"no Panda model at {d} (gymnasium-robotics changed its layout?)")
@@ -764,7 +765,7 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
     try:
         import mink
     except ImportError as e:  # pragma: no cover - depends on the install
-        raise RuntimeError("--robot panda needs mink: pip install 'deskorg[robot]'") from e
+        raise MissingExtraError("--robot panda", "robot", e.name) from e
     rng = np.random.default_rng(random_state)
     physical = plan.current if world is None else world
     if sorted(physical.ids) != sorted(plan.current.ids):

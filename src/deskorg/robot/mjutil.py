@@ -9,6 +9,8 @@ from __future__ import annotations
 import os
 import sys
 
+from ..errors import MissingExtraError
+
 
 def import_mujoco():
     """Import mujoco for headless use: ``MUJOCO_GL`` defaults to ``egl``, and to ``disable`` (no
@@ -22,7 +24,7 @@ def import_mujoco():
     try:
         import mujoco
     except ImportError as e:  # pragma: no cover - depends on the install
-        raise RuntimeError("simulate-robot needs MuJoCo: pip install 'deskorg[robot]'") from e
+        raise MissingExtraError("simulate-robot", "robot", e.name) from e
     except Exception:  # pragma: no cover - a broken GL stack on import
         if not defaulted:
             raise

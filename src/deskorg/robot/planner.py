@@ -36,7 +36,7 @@ from ..core.annotation import is_in
 from ..core.domain import DeskObject, Scene
 from ..core.geometry import bounds, centre, overlap_area
 from ..core.scenefile import Problem
-from ..errors import PlanError
+from ..errors import InputError, PlanError
 from .poses import Pose
 from .profiles import (
     DEFAULT_HEIGHT,
@@ -351,7 +351,7 @@ class Planner:
         the two inputs in messages (e.g. their file names)."""
         for name, v in (("tolerance", self.tolerance), ("approach_height", self.approach_height)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} {v!r} is not a positive number")
+                raise InputError(f"{name} {v!r} is not a positive number")
         problems = goal_problems(current, goal, where)
         if problems:
             raise PlanError(problems)

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..errors import InputError
+
 #: TF frame names written into plan files
 DESK_FRAME = "desk"
 WORLD_FRAME = "world"
@@ -81,7 +83,7 @@ def parse_pose(text: str, what: str = "desk pose") -> Pose:
     except ValueError:
         vals = []
     if len(vals) != 4 or not all(math.isfinite(v) for v in vals):
-        raise ValueError(f"{what} {text!r} is not 'x,y,z,yaw': four numbers (metres, radians) separated by commas")
+        raise InputError(f"{what} {text!r} is not 'x,y,z,yaw': four numbers (metres, radians) separated by commas")
     return Pose(*vals)
 
 

@@ -25,6 +25,7 @@ from typing import Sequence
 
 from ..core.domain import Desk, DeskObject
 from ..core.geometry import centre, footprint
+from ..errors import InputError
 from .poses import Pose, wrap_angle
 
 #: default object height (m) and mass (kg) when a scene gives none
@@ -79,7 +80,7 @@ class RobotProfile:
     def with_mount(self, bases: Sequence[Pose]) -> "RobotProfile":
         """The profile with its arms' bases moved (one pose per arm, desk frame)."""
         if len(bases) != len(self.arms):
-            raise ValueError(f"robot {self.name} has {len(self.arms)} arm(s); got {len(bases)} mount pose(s)")
+            raise InputError(f"robot {self.name} has {len(self.arms)} arm(s); got {len(bases)} mount pose(s)")
         return replace(self, arms=tuple(replace(a, base=b) for a, b in zip(self.arms, bases)))
 
 
@@ -118,7 +119,7 @@ def robot_profile(name: str, desk: Desk, mounts: Sequence[Pose] | None = None) -
         near, far = default_mounts(name, desk)
         prof = _panda(name, (Arm("left", "left_panda_link0", near), Arm("right", "right_panda_link0", far)))
     else:
-        raise ValueError(f"unknown robot {name!r}; expected one of {', '.join(r for r in ROBOTS if r != 'ideal')}")
+        raise InputError(f"unknown robot {name!r}; expected one of {', '.join(r for r in ROBOTS if r != 'ideal')}")
     return prof.with_mount(mounts) if mounts is not None else prof
 
 

@@ -34,6 +34,7 @@ from ..core.annotation import relations
 from ..core.domain import Scene
 from ..core.files import atomic_write_bytes
 from ..core.geometry import bounds, centre
+from ..errors import InputError
 from .judge import ERROR_LIMIT, TILT_LIMIT, Body, Solid, rest_problems
 from .mjutil import gl_backend, import_mujoco
 from .planner import Plan, resting_heights
@@ -324,9 +325,9 @@ def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), 
     """
     w, h = size
     if fps > 0 and not (16 <= w <= 1280 and 16 <= h <= 960):
-        raise ValueError(f"frame size {w}x{h} is outside 16x16 .. 1280x960")
+        raise InputError(f"frame size {w}x{h} is outside 16x16 .. 1280x960")
     if not (place_noise >= 0 and math.isfinite(place_noise)):
-        raise ValueError(f"place_noise {place_noise!r} must be a non-negative number (metres)")
+        raise InputError(f"place_noise {place_noise!r} must be a non-negative number (metres)")
     if robot is not None:
         return _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, random_state, on_step,
                              on_frame, world)
@@ -335,7 +336,7 @@ def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), 
     rng = np.random.default_rng(random_state)
     mujoco = import_mujoco()
     if speed <= 0 or settle < 0:
-        raise ValueError(f"speed {speed!r} must be positive and settle {settle!r} non-negative")
+        raise InputError(f"speed {speed!r} must be positive and settle {settle!r} non-negative")
     model = mujoco.MjModel.from_xml_string(build_mjcf(plan))
     data = mujoco.MjData(model)
     dt = model.opt.timestep
@@ -497,7 +498,7 @@ class VideoWriter:
     def close(self) -> None:
         if self._writer is None:
             os.unlink(self.tmp)
-            raise ValueError("no frames to write")
+            raise InputError("no frames to write")
         self._writer.close()
         umask = os.umask(0)
         os.umask(umask)
