@@ -35,7 +35,6 @@ KNOWN = {
     "InvalidParameterError": (ValueError, "deskorg.models.base"),
     "UnsupportedConditionError": (ValueError, "deskorg.errors"),
     "MissingExtraError": (ImportError, "deskorg.errors"),
-    "InputError": (ValueError, "deskorg.errors"),
     "SafetensorsError": (ValueError, "deskorg.semantic.safetensors"),
 }
 
