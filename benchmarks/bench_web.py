@@ -39,11 +39,12 @@ import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_study  # noqa: E402  (its server start, participant preparation and soak)
+from targets import Targets, quick_args  # noqa: E402
 
 TOKEN = bench_study.TOKEN
 ADMIN = bench_study.ADMIN
 ATTACKER = "127.0.0.2"
-MISSED: list[str] = []
+TARGETS = Targets()
 
 
 def load() -> str:
@@ -52,9 +53,7 @@ def load() -> str:
 
 
 def target(ok: bool, text: str) -> None:
-    print(f"target {text}: {'met' if ok else 'MISSED'}")
-    if not ok:
-        MISSED.append(text)
+    TARGETS.check(text, ok)
 
 
 def _limit_fds():
@@ -364,7 +363,7 @@ def bench_fuzz(quick: bool) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="shorter: 100 invited, 1,000 fuzzed requests")
+    quick_args(ap, "100 invited instead of 300, 1,000 fuzzed requests instead of 10,000")
     ap.add_argument("--only", choices=["half-open", "long-write", "fuzz"], action="append")
     ap.add_argument("--with-study", action="store_true",
                     help="also bench_study's 50-client latency and SIGKILL soak (python benchmarks/run.py study)")
@@ -376,11 +375,9 @@ def main() -> int:
         print(f"== bench_study ({load()})")
         ns = argparse.Namespace(clients=10 if args.quick else 50, scenes=2 if args.quick else 6, pace=2.0)
         bench_study.latency(ns)
-        if bench_study.soak(10 if args.quick else 50, 4 if args.quick else 30):
-            MISSED.append("soak")
-    for m in MISSED:
-        print(f"MISSED: {m}")
-    return 1 if MISSED else 0
+        TARGETS.check("soak: every acknowledged write stored once",
+                      bench_study.soak(10 if args.quick else 50, 4 if args.quick else 30) == 0)
+    return TARGETS.exit_code()
 
 
 if __name__ == "__main__":
