@@ -1,6 +1,10 @@
 // The desk page: drag the scene's objects from the tray onto a top-down desk.
 // Positions are in the desk frame (metres, origin at the desk centre, x east, y away from the participant);
 // the rules below mirror deskorg/web/rules.py, which the server applies again on submit.
+// The desk is drawn at the largest scale that fits the window (width and height), so the desk, the tray and
+// Save are all in view; positions stay in metres whatever the scale.  Keyboard: Tab to an object, Enter or
+// Space picks it up (from the tray onto the desk), arrows move it (Shift: 5 cm), R turns it, Enter or Space
+// puts it down, Escape cancels.  A locked desk (saved and final) is shown, never changed.
 "use strict";
 
 (function () {
@@ -10,6 +14,9 @@
   const trayEl = document.getElementById("tray");
   const msgEl = document.getElementById("message");
   const submitBtn = document.getElementById("submit-scene");
+  const areaEl = deskEl.parentElement;
+  const appEl = document.getElementById("desk-app");
+  const locked = !!data.locked;
   const W = data.desk.width, D = data.desk.depth;
   const EPS = 1e-9;
   const draftKey = "deskorg-draft:" + data.submit;
@@ -30,9 +37,14 @@
     return [o.w, o.d];
   }
 
+  // The largest scale at which the whole desk (and the "you sit here" line under it) fits in the window.
   function layoutDesk() {
-    const avail = Math.min(deskEl.parentElement.clientWidth - 8, 960);
-    scale = Math.round(avail) / W;
+    const border = deskEl.offsetWidth - deskEl.clientWidth || 6;
+    const availW = Math.min(areaEl.clientWidth - border - 2, 1100);
+    const top = areaEl.getBoundingClientRect().top + window.scrollY;
+    const availH = window.innerHeight - top - border - 34;
+    const s = Math.min(availW / W, availH / D);
+    scale = Math.max(s, 240 / W);  // never so small that objects cannot be handled (the page scrolls instead)
     deskEl.style.width = Math.round(W * scale) + "px";
     deskEl.style.height = Math.round(D * scale) + "px";
   }
@@ -48,9 +60,14 @@
     label.className = "label";
     label.textContent = o.name;  // textContent: names are never parsed as HTML
     el.appendChild(label);
-    el.addEventListener("pointerdown", startDrag);
     el.tabIndex = 0;
-    el.addEventListener("keydown", function (ev) { if (ev.key === "r" || ev.key === "R") turn(o.id); });
+    el.setAttribute("role", "button");
+    if (!locked) {
+      el.addEventListener("pointerdown", startDrag);
+      el.addEventListener("keydown", onKey);
+    } else {
+      el.setAttribute("aria-disabled", "true");
+    }
     return el;
   }
 
@@ -117,7 +134,12 @@
     const p = problems();
     data.objects.forEach(function (o) { els[o.id].classList.toggle("bad", !!p.bad[o.id]); });
     const left = data.objects.filter(function (o) { return !state[o.id]; }).length;
-    submitBtn.disabled = left > 0;
+    if (locked) {
+      submitBtn.disabled = true;
+      show("This desk is saved and final; it can no longer be changed.", "info");
+      return p;
+    }
+    submitBtn.disabled = left > 0 || !!held;
     if (p.msgs.length) show(p.msgs.join(". ") + ".", "warn");
     else if (left) show(left + (left === 1 ? " object" : " objects") + " still to place.", "info");
     else show("All objects placed. Save this desk when you are happy with it.", "ok");
@@ -169,8 +191,14 @@
     if (ev.button !== 0) return;
     ev.preventDefault();
     const el = ev.currentTarget, r = el.getBoundingClientRect();
+    if (held) drop(held.id, true);
     drag = {id: el.dataset.id, el: el, dx: ev.clientX - (r.left + r.width / 2), dy: ev.clientY - (r.top + r.height / 2),
             w: r.width, h: r.height, x0: ev.clientX, y0: ev.clientY};
+    if (el.parentElement === trayEl) {  // keep its place in the tray, so nothing moves under the pointer
+      placeholder.style.width = r.width + "px";
+      placeholder.style.height = r.height + "px";
+      trayEl.replaceChild(placeholder, el);
+    }
     document.body.appendChild(el);
     el.classList.add("dragging");
     el.style.position = "fixed";
@@ -193,6 +221,7 @@
     window.removeEventListener("pointercancel", endDrag);
     const id = drag.id, o = objs[id];
     drag.el.classList.remove("dragging");
+    if (placeholder.parentElement) placeholder.remove();
     const c = toDesk(ev.clientX - drag.dx, ev.clientY - drag.dy);
     const old = state[id];
     const onDesk = Math.abs(c[0]) <= W / 2 && Math.abs(c[1]) <= D / 2;
@@ -211,30 +240,125 @@
       delete state[id];
       Object.keys(state).forEach(function (k) { if (state[k].in === id) delete state[k]; });
     } else {
-      const cid = o.writing ? containerAt(c[0], c[1], id) : null;
-      const slot = cid ? slotIn(cid, id) : null;
-      if (cid && slot) {
-        state[id] = {x: slot[0], y: slot[1], in: cid};
-      } else {
-        state[id] = {x: c[0], y: c[1], in: null};
-        if (old && old.rot === 90 && !old.in) state[id].rot = 90;  // moving keeps the turn
-        const wd = dims(id);  // keep the whole footprint on the desk
-        state[id].x = Math.max(-W / 2 + wd[0] / 2, Math.min(W / 2 - wd[0] / 2, state[id].x));
-        state[id].y = Math.max(-D / 2 + wd[1] / 2, Math.min(D / 2 - wd[1] / 2, state[id].y));
-      }
-      if (old && o.container) {  // what stands in a container moves with it
-        const mx = state[id].x - old.x, my = state[id].y - old.y;
-        Object.keys(state).forEach(function (k) {
-          if (state[k].in === id) { state[k].x += mx; state[k].y += my; }
-        });
-      }
+      place(id, c[0], c[1], old);
     }
+    finish();
+  }
+
+  // Put object id at desk point (x, y): into a container's free slot when a writing tool is dropped onto one,
+  // else there (clamped onto the desk, keeping its turn); what stands in a moved container moves with it.
+  function place(id, x, y, old, turned) {
+    const o = objs[id];
+    const cid = o.writing ? containerAt(x, y, id) : null;
+    const slot = cid ? slotIn(cid, id) : null;
+    if (cid && slot) {
+      state[id] = {x: slot[0], y: slot[1], in: cid};
+    } else {
+      state[id] = {x: x, y: y, in: null};
+      // moving keeps the turn (``turned``: the turn it has now, when it was turned while held)
+      if (turned === undefined ? (old && old.rot === 90 && !old.in) : turned) state[id].rot = 90;
+      const wd = dims(id);  // keep the whole footprint on the desk
+      state[id].x = Math.max(-W / 2 + wd[0] / 2, Math.min(W / 2 - wd[0] / 2, state[id].x));
+      state[id].y = Math.max(-D / 2 + wd[1] / 2, Math.min(D / 2 - wd[1] / 2, state[id].y));
+    }
+    if (old && o.container) {  // what stands in a container moves with it
+      const mx = state[id].x - old.x, my = state[id].y - old.y;
+      Object.keys(state).forEach(function (k) {
+        if (state[k].in === id) { state[k].x += mx; state[k].y += my; }
+      });
+    }
+  }
+
+  function finish() {
     Object.keys(state).forEach(function (k) {
       state[k].x = Math.round(state[k].x * 10000) / 10000;
       state[k].y = Math.round(state[k].y * 10000) / 10000;
     });
     saveDraft();
     drawAll();
+  }
+
+  // --- the keyboard: pick up, move, turn, put down ----------------------------------------------
+  let held = null;  // {id, before: the state before pick-up (null: from the tray), kids: contained tools' states}
+
+  function freeSpot(id) {
+    // the first point on a 2 cm grid, quadrant by quadrant, where the object fits without touching another
+    const o = objs[id], w = o.w, d = o.d, step = 0.02;
+    for (const q of [[1, 1], [-1, 1], [-1, -1], [1, -1]]) {
+      for (let j = 0; j * step + d <= D / 2; j++) {
+        for (let i = 0; i * step + w <= W / 2; i++) {
+          const x = q[0] * (i * step + w / 2 + 0.005), y = q[1] * (D / 2 - j * step - d / 2 - 0.005);
+          const b = [x - w / 2, y - d / 2, x + w / 2, y + d / 2];
+          const clash = Object.keys(state).some(function (k) { return k !== id && overlap(b, box(k)) > 0; });
+          if (!clash && Math.abs(x) - w / 2 >= 0 && Math.abs(y) - d / 2 >= 0) return [x, y];
+        }
+      }
+    }
+    return [W / 4, D / 4];
+  }
+
+  function pickUp(id) {
+    const kids = {};
+    Object.keys(state).forEach(function (k) { if (state[k].in === id) kids[k] = Object.assign({}, state[k]); });
+    held = {id: id, before: state[id] ? Object.assign({}, state[id]) : null, kids: kids};
+    if (!state[id]) {
+      const p = freeSpot(id);
+      state[id] = {x: p[0], y: p[1], in: null};
+    } else if (state[id].in) {
+      state[id] = {x: state[id].x, y: state[id].y, in: null};  // lifted out of its container
+    }
+    els[id].classList.add("held");
+    els[id].setAttribute("aria-pressed", "true");
+    drawAll();
+    els[id].focus();
+    show(objs[id].name + " picked up: arrow keys move it, R turns it, Enter puts it down, Escape cancels.", "info");
+  }
+
+  function drop(id, keep) {
+    const h = held;
+    held = null;
+    els[id].classList.remove("held");
+    els[id].setAttribute("aria-pressed", "false");
+    if (!keep) {  // Escape: back to where it was
+      if (h.before) state[id] = h.before; else delete state[id];
+      Object.keys(h.kids).forEach(function (k) { state[k] = h.kids[k]; });
+    } else {
+      const s = state[id];
+      const old = h.before && !h.before.in ? h.before : null;
+      // the tools in a container stayed where they were while it was held: place() moves them with it
+      Object.keys(h.kids).forEach(function (k) { state[k] = Object.assign({}, h.kids[k]); });
+      place(id, s.x, s.y, old, s.rot === 90);
+    }
+    finish();
+    els[id].focus();
+  }
+
+  function onKey(ev) {
+    const id = ev.currentTarget.dataset.id;
+    const k = ev.key;
+    if (k === "Enter" || k === " ") {
+      ev.preventDefault();
+      if (held && held.id === id) drop(id, true);
+      else { if (held) drop(held.id, true); pickUp(id); }
+    } else if (k === "Escape" && held && held.id === id) {
+      ev.preventDefault();
+      drop(id, false);
+    } else if (k === "r" || k === "R") {
+      ev.preventDefault();
+      turn(id);
+    } else if (held && held.id === id && k.indexOf("Arrow") === 0) {
+      ev.preventDefault();
+      const step = ev.shiftKey ? 0.05 : 0.01, s = state[id], wd = dims(id);
+      if (k === "ArrowLeft") s.x -= step;
+      if (k === "ArrowRight") s.x += step;
+      if (k === "ArrowUp") s.y += step;
+      if (k === "ArrowDown") s.y -= step;
+      s.x = Math.max(-W / 2 + wd[0] / 2, Math.min(W / 2 - wd[0] / 2, s.x));
+      s.y = Math.max(-D / 2 + wd[1] / 2, Math.min(D / 2 - wd[1] / 2, s.y));
+      const mx = Math.round(s.x * 100), my = Math.round(s.y * 100);
+      drawAll();
+      show(objs[id].name + " at " + mx + " cm across, " + my + " cm deep. Enter puts it down.", "info");
+    }
   }
 
   // A quarter turn (double-click or the R key) of an object lying on the desk.
@@ -276,7 +400,7 @@
 
   function restore() {
     let saved = data.placement;
-    if (!saved) {
+    if (!saved && !locked) {
       try { saved = JSON.parse(localStorage.getItem(draftKey) || "null"); } catch (e) { saved = null; }
     }
     if (!saved) return;
@@ -289,20 +413,24 @@
     });
   }
 
+  const placeholder = document.createElement("div");
+  placeholder.className = "placeholder";
+  placeholder.setAttribute("aria-hidden", "true");
   layoutDesk();
   data.objects.forEach(function (o) { els[o.id] = makeEl(o); });
   restore();
   drawAll();
-  submitBtn.addEventListener("click", submit);
+  if (!locked) submitBtn.addEventListener("click", submit);
   // Re-lay out whenever the space changes (a window resize, a scrollbar appearing).
-  let lastWidth = deskEl.parentElement.clientWidth;
+  let lastSize = "";
   function relayout() {
-    const w = deskEl.parentElement.clientWidth;
-    if (w === lastWidth) return;  // height changes (the tray emptying) need nothing
-    lastWidth = w;
+    const size = areaEl.clientWidth + "x" + window.innerHeight;
+    if (size === lastSize || drag) return;  // the tray emptying changes neither
+    lastSize = size;
     layoutDesk();
     drawAll();
   }
-  if (window.ResizeObserver) new ResizeObserver(relayout).observe(deskEl.parentElement);
-  else window.addEventListener("resize", relayout);
+  lastSize = areaEl.clientWidth + "x" + window.innerHeight;
+  if (window.ResizeObserver) new ResizeObserver(relayout).observe(areaEl);
+  window.addEventListener("resize", relayout);
 })();
