@@ -5,11 +5,16 @@ Run: `python benchmarks/run.py robot` (or this file with `--picks N --demos N --
 smoke run).  Every figure is measured in this run:
 
 * picks: scenes of 4 graspable catalogue objects at random spots a Panda reaches, each moved ~20 cm, with
-  friction drawn from U(0.6, 1.2), masses scaled by U(0.7, 1.3) and every grasp offset by N(0, 3 mm) per
-  axis; planned with `--robot panda` (every step feasible) and executed by the simulated arm.  Prints the
-  outcome counts, the final-error distribution, slip, how often a neighbour moved > 5 mm, and how many
-  steps marked feasible then failed IK (> 1 mm) — the issue's targets are grasp success >= 95%, error
-  median <= 5 mm and p95 <= 2 cm, 0 IK failures, unpicked objects moving <= 5 mm in >= 98% of steps;
+  friction drawn from U(0.1, 1.2) (each object's, known to the planner, which sizes the squeeze to it or
+  refuses the grasp), masses scaled by U(0.7, 1.3) and every grasp offset by N(0, 3 mm) per axis; planned with
+  `--robot panda` (every step feasible) and executed by the simulated arm.  Prints the outcome counts, grasp
+  success (held: not missed, dropped or slipped), the final-error distribution, slip, how often a neighbour
+  moved > 5 mm, how many steps marked feasible then failed IK (> 1 mm), and how many steps reported ``ok``
+  fail the final 3-D check although nothing later moved their object (:func:`false_oks`) — the issue's
+  targets are grasp success >= 95%, error median <= 5 mm and p95 <= 2 cm, 0 IK failures, unpicked objects
+  moving <= 5 mm in >= 98% of steps, 0 false oks;
+* hard set (``--hard``): crowded rows (3 cm between centres), heavy objects (1-3 kg), a lying marker or an
+  eraser IN the pen cup, stacks on a notebook, boxes turned at random; outcomes, planner refusals, false oks;
 * demo: the study's 5 soda cans from random starts on the right half of the desk (where the arm reaches)
   to a fixed row on the left, nominal friction and mass; success = every step ok and every can within
   2 cm; wall time per run;
@@ -22,7 +27,7 @@ smoke run).  Every figure is measured in this run:
   (the baseline: what computing the arm's pose once costs);
 * ideal backend: planning latency (against annotating the goal) and simulated seconds per wall second.
 
-The picks' targets, the 7-object desks' 30 s and IK's 5 ms are checked: a miss prints ``MISSED:`` and the
+The picks' targets, the false oks (picks, demo, hard set), the 7-object desks' 30 s and IK's 5 ms are checked: a miss prints ``MISSED:`` and the
 script exits 1 (``benchmarks/targets.py``).
 """
 
@@ -34,6 +39,7 @@ import os
 import statistics
 import sys
 import time
+from dataclasses import replace
 from multiprocessing import Pool
 from pathlib import Path
 
@@ -80,6 +86,29 @@ def _spot(o, placed, prof, rng, xlim=(-0.75, 0.75), ylim=(-0.4, 0.4), tries=400)
     return None
 
 
+#: the friction coefficients drawn for the randomised picks
+FRICTION = (0.1, 1.2)
+
+
+def _with_friction(o, f: float):
+    return replace(o, extra={**o.extra, "friction": f})
+
+
+def false_oks(plan, r) -> list[str]:
+    """Steps reported ``ok`` whose object fails the final 3-D check (SimResult.object_problems) although no later
+    step moved it, knocked it or touched it: a step outcome that lied."""
+    out = []
+    for i, st in enumerate(r.step_outcomes):
+        if st.outcome != "ok" or not r.object_problems.get(st.object):
+            continue
+        later = r.step_outcomes[i + 1:]
+        if any(x.object == st.object or st.object in x.moved_neighbours or f"{st.object} touched" in x.detail
+               for x in later):
+            continue
+        out.append(f"step {st.step} {st.object}: " + "; ".join(t for _, t in r.object_problems[st.object]))
+    return out
+
+
 def pick_scene(seed: int, k: int = 4):
     """One randomised k-pick trial: (plan, friction, masses) or None when no layout was found."""
     prof = robot_profile("panda", DESK)
@@ -109,12 +138,16 @@ def pick_scene(seed: int, k: int = 4):
                 break
         if len(goal) < k:
             continue
+        # each object's friction (its material against pads and desk) is drawn and known to the planner, which
+        # sizes the squeeze to it (profiles.grasp_for) or refuses a grasp the hand cannot hold
+        friction = {o.id: float(rng.uniform(*FRICTION)) for o in objs}
+        objs = [_with_friction(o, friction[o.id]) for o in objs]
+        goal = [_with_friction(o, friction[o.id]) for o in goal]
         cur = Scene(scene=f"picks-{seed}", desk=DESK, objects=tuple(objs))
         try:
             plan = make_plan(cur, cur.with_objects(goal), robot=prof)
         except PlanError:
             continue
-        friction = {o.id: float(rng.uniform(0.6, 1.2)) for o in objs}
         masses = {o.id: float((o.mass or 0.1) * rng.uniform(0.7, 1.3)) for o in objs}
         return plan, friction, masses
     return None
@@ -130,8 +163,11 @@ def run_picks(seed: int):
                       random_state=seed)
     base = plan.robot.arms[0].base
     out = []
+    lies = {int(x.split()[1].rstrip(":")) for x in false_oks(plan, r)}
     for st, s in zip(r.step_outcomes, plan.steps):
         d = st.to_dict()
+        d["false_ok"] = st.step in lies
+        d["friction"] = friction[s.object]
         d["item"] = plan.current.object(s.object).extra.get("item")
         d["reach"] = max(math.hypot(s.pick.x - base.x, s.pick.y - base.y), math.hypot(s.place.x - base.x,
                                                                                       s.place.y - base.y))
@@ -222,8 +258,9 @@ def _execute(plan):
         return None
     t = time.perf_counter()
     r = simulate_plan(plan, robot=plan.robot)
-    return ([s.to_dict() for s in r.step_outcomes], max(r.errors.values()), r.ok, time.perf_counter() - t,
-            r.relations_match)
+    lies = {int(x.split()[1].rstrip(":")) for x in false_oks(plan, r)}
+    return ([dict(s.to_dict(), false_ok=s.step in lies) for s in r.step_outcomes], max(r.errors.values()), r.ok,
+            time.perf_counter() - t, r.relations_match)
 
 
 def run_pair(seed: int):
@@ -245,12 +282,14 @@ def report_steps(steps: list[dict], label: str, check: bool = False) -> None:
         counts[s["outcome"]] = counts.get(s["outcome"], 0) + 1
     n = len(steps)
     ok = counts.get("ok", 0)
-    grasped = sum(s["outcome"] not in ("missed", "dropped", "unreachable", "too_wide", "too_flat", "too_heavy")
-                  for s in steps)
+    # held: picked, carried and set down without a > 5 mm slip in the hand
+    grasped = sum(s["outcome"] not in ("missed", "dropped", "slipped", "unreachable", "too_wide", "too_flat",
+                                       "too_heavy") for s in steps)
     errs = [s["error_m"] for s in steps if s["error_m"] is not None]
     slips = [s["slip_m"] for s in steps if s["slip_m"] is not None]
     calm = sum(not s["knocked"] for s in steps)
-    ik_fail = sum(s["ik_error_m"] > 0.001 for s in steps)
+    ik_fail = sum(s["ik_error_m"] > 0.001 and s["outcome"] != "unreachable" for s in steps)
+    lies = sum(s.get("false_ok", False) for s in steps)
     print(f"{label}: {n} picks; outcomes " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
     print(f"  grasp success {grasped}/{n} = {100 * grasped / max(n, 1):.1f}% (target >= 95%); all ok {ok}/{n}")
     print(f"  final error median {pct(errs, 50) * 1e3:.2f} mm (target <= 5), p95 {pct(errs, 95) * 1e3:.2f} mm "
@@ -258,7 +297,15 @@ def report_steps(steps: list[dict], label: str, check: bool = False) -> None:
     print(f"  slip in hand median {pct(slips, 50) * 1e3:.2f} mm, p95 {pct(slips, 95) * 1e3:.2f} mm")
     print(f"  steps with no neighbour moved > 5 mm: {calm}/{n} = {100 * calm / max(n, 1):.1f}% (target >= 98%)")
     print(f"  steps marked feasible that failed IK (> 1 mm): {ik_fail} (target 0)")
+    print(f"  steps reported ok that the final 3-D check fails: {lies} (target 0)")
+    if "friction" in (steps[0] if steps else {}):
+        for lo, hi in ((0.1, 0.3), (0.3, 0.6), (0.6, 1.2)):
+            band = [s for s in steps if lo <= s["friction"] < hi or (hi == 1.2 and s["friction"] == hi)]
+            g = sum(s["outcome"] not in ("missed", "dropped", "slipped") for s in band)
+            print(f"  friction {lo}-{hi}: {len(band)} picks, held {g} ({100 * g / max(len(band), 1):.0f}%), "
+                  f"ok {sum(s['outcome'] == 'ok' for s in band)}")
     if check:
+        TARGETS.check(f"{label}: no step reported ok fails the final 3-D check", lies == 0, f"{lies}")
         TARGETS.check(f"{label}: grasp success >= 95%", grasped >= 0.95 * n, f"{100 * grasped / max(n, 1):.1f}%")
         TARGETS.check(f"{label}: final error median <= 5 mm and p95 <= 20 mm",
                       pct(errs, 50) <= 0.005 and pct(errs, 95) <= 0.020,
@@ -273,6 +320,88 @@ def report_steps(steps: list[dict], label: str, check: bool = False) -> None:
             by.setdefault(s["item"], []).append(f"{s['outcome']}@{s['reach']:.2f}m")
         print("  not ok, by item (outcome@farther end's distance from the base): "
               + "; ".join(f"{k}: {', '.join(v)}" for k, v in sorted(by.items())))
+
+
+def _rotated(o, yaw: float):
+    """``o`` (placed, a w x d box) turned by ``yaw`` about its centre: a polygon footprint."""
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    pts = [(o.x + c * dx - s_ * dy, o.y + s_ * dx + c * dy)
+           for dx, dy in ((-o.w / 2, -o.d / 2), (o.w / 2, -o.d / 2), (o.w / 2, o.d / 2), (-o.w / 2, o.d / 2))]
+    return replace(o, polygon=tuple(pts))
+
+
+HARD = ("crowded", "heavy", "in-cup", "stack", "rotated")
+
+
+def hard_scene(seed: int):
+    """One scene of the hard set: ``(kind, plan or None, masses, refusal)``; kinds cycle through :data:`HARD`:
+    crowded rows (3 cm between centres, planned without the robot check), heavy objects (1-3 kg), things IN the pen
+    cup (an eraser, a lying marker; no robot check), stacks (on a notebook) and boxes turned at random."""
+    kind = HARD[seed % len(HARD)]
+    cat = {o.id: o for o in load_catalogue()}
+    prof = robot_profile("panda", DESK)
+    rng = np.random.default_rng(30_000 + seed)
+    x0, y0 = float(rng.uniform(-0.15, 0.15)), float(rng.uniform(-0.12, 0.0))
+    masses: dict[str, float] = {}
+    robot = None
+    if kind == "crowded":
+        item = str(rng.choice(["marker-red", "eraser-cube"]))
+        gap = cat[item].d + 0.03 if item == "eraser-cube" else 0.03
+        objs = [instance(cat[item], f"o{i}", x=x0 + 0.2, y=y0 + gap * i) for i in range(3)]
+        goal = [o.moved(o.x - 0.35, o.y + float(rng.uniform(-0.01, 0.01))) for o in objs]
+    elif kind == "heavy":
+        item = str(rng.choice(["eraser-cube", "rubiks-cube", "stapler", "tape-dispenser"]))
+        m = float(rng.uniform(1.0, 3.0))
+        o = replace(instance(cat[item], "o0", x=x0, y=y0), mass=m)
+        objs, goal, robot = [o], [o.moved(x0 - 0.2, y0 + 0.05)], prof
+    elif kind == "in-cup":
+        cup = instance(cat["pen-cup"], "cup", x=x0 - 0.15, y=y0)
+        item = ("eraser-cube", "marker-red")[(seed // len(HARD)) % 2]
+        o = instance(cat[item], "o0", x=x0 + 0.15, y=y0 + 0.05)
+        objs, goal = [cup, o], [cup, o.moved(cup.x, cup.y)]
+    elif kind == "stack":
+        book = instance(cat["notebook"], "book", x=x0 - 0.15, y=y0)
+        item = str(rng.choice(["eraser-cube", "sticky-notes", "rubiks-cube"]))
+        o = instance(cat[item], "o0", x=x0 + 0.15, y=y0)
+        objs, goal, robot = [book, o], [book, o.moved(book.x, book.y + 0.03)], prof
+    else:
+        item = str(rng.choice(["stapler", "cellphone", "sticky-notes", "rubiks-cube"]))
+        o = _rotated(instance(cat[item], "o0", x=x0, y=y0), float(rng.uniform(-math.pi / 2, math.pi / 2)))
+        g = _rotated(instance(cat[item], "o0", x=x0 - 0.2, y=y0 + 0.1), float(rng.uniform(-math.pi / 2, math.pi / 2)))
+        objs, goal, robot = [o], [g], prof
+    cur = annotate(Scene(scene=f"hard-{kind}-{seed}", desk=DESK, objects=tuple(objs)))
+    try:
+        return kind, make_plan(cur, annotate(cur.with_objects(goal)), robot=robot), masses, None
+    except PlanError as e:
+        return kind, None, masses, str(e).splitlines()[0]
+
+
+def run_hard(seed: int):
+    kind, plan, masses, refused = hard_scene(seed)
+    if plan is None:
+        return kind, [], [], refused
+    r = simulate_plan(plan, robot=robot_profile("panda", DESK), masses=masses, random_state=seed)
+    return kind, [s.to_dict() for s in r.step_outcomes], false_oks(plan, r), None
+
+
+def report_hard(results) -> int:
+    """Per kind: outcomes, refusals, and the steps reported ok that the final 3-D check fails (the target: 0)."""
+    lies = 0
+    for kind in HARD:
+        rs = [r for r in results if r[0] == kind]
+        counts: dict[str, int] = {}
+        for _, steps, _, _ in rs:
+            for st in steps:
+                counts[st["outcome"]] = counts.get(st["outcome"], 0) + 1
+        refused = [r[3] for r in rs if r[3]]
+        bad = [x for r in rs for x in r[2]]
+        lies += len(bad)
+        print(f"  {kind}: {len(rs)} scenes, {len(refused)} refused by the planner; step outcomes "
+              + (", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "none")
+              + f"; reported ok but failing the 3-D check: {len(bad)}" + (f" ({'; '.join(bad[:3])})" if bad else ""))
+        if refused:
+            print(f"    e.g. refused: {refused[0][:160]}")
+    return lies
 
 
 def ik_timing() -> None:
@@ -368,6 +497,8 @@ def report_demo(demo: list, seconds: float) -> None:
           f"p95 {pct(errs, 95) * 1e3:.2f} mm, max {max(errs, default=float('nan')) * 1e3:.2f} mm; wall per run "
           f"median {statistics.median(r[3] for r in demo):.1f} s")
     report_steps(dsteps, "  demo steps")
+    lies = sum(s["false_ok"] for s in dsteps)
+    TARGETS.check("5-can demo: no step reported ok fails the final 3-D check", lies == 0, f"{lies}")
     print(f"  {seconds:.0f} s in all", flush=True)
 
 
@@ -379,9 +510,10 @@ def main(argv=None) -> int:
     ap.add_argument("--desks", type=int, default=5, help="7-object desks timed one at a time")
     ap.add_argument("--pair", type=int, default=10, help="panda-pair runs of 5 cans")
     ap.add_argument("--skip-ideal", action="store_true", help="skip the ideal-backend section")
-    args = quick_args(ap, "4 picks, 1 demo, 1 pair run, 1 desk").parse_args(argv)
+    ap.add_argument("--hard", type=int, default=25, help="scenes of the hard set (cycling through its kinds)")
+    args = quick_args(ap, "4 picks, 1 demo, 1 pair run, 1 desk, 5 hard scenes").parse_args(argv)
     if args.quick:
-        args.picks, args.demos, args.pair, args.desks = 4, 1, 1, 1
+        args.picks, args.demos, args.pair, args.desks, args.hard = 4, 1, 1, 1, 5
     import_mujoco()
     ik_timing()
     t0 = time.perf_counter()
@@ -398,7 +530,7 @@ def main(argv=None) -> int:
                 walls.append((w, k))
                 n_scenes += 1
         if steps:
-            report_steps(steps, f"randomised picks ({n_scenes} scenes of 4 objects)", check=True)
+            report_steps(steps, f"randomised picks ({n_scenes} scenes of 4 objects, friction U{FRICTION})", check=True)
             print(f"  wall per 4-object scene: median {statistics.median(w for w, _ in walls):.1f} s "
                   f"({args.workers} workers on this machine); {time.perf_counter() - t0:.0f} s in all", flush=True)
         t0 = time.perf_counter()
@@ -406,6 +538,12 @@ def main(argv=None) -> int:
         if demo:
             report_demo(demo, time.perf_counter() - t0)
         pair = [r for r in pool.map(run_pair, range(args.pair)) if r is not None]
+        t0 = time.perf_counter()
+        hard = pool.map(run_hard, range(args.hard))
+    if hard:
+        print(f"hard set: {len(hard)} scenes ({time.perf_counter() - t0:.0f} s)")
+        lies = report_hard(hard)
+        TARGETS.check("hard set: no step reported ok fails the final 3-D check", lies == 0, f"{lies}")
     if pair:
         psteps = [s for r in pair for s in r[0]]
         arms: dict[str, int] = {}

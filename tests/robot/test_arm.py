@@ -53,6 +53,12 @@ def test_the_reach_the_profile_promises_solves_to_a_millimetre(bearing):
                         (robotarm.tool_target(mink, x, y, z, yw), robotarm.SLOW)]
 
             yaw = min((b + math.pi / 2, b - math.pi / 2), key=lambda yw: ik.trial(moves(yw)))
+            if ik.trial(moves(yaw)) > 0.001:
+                # as the controller does (StepExecutor): from a tangled posture, back to ready and choose again
+                q = ik.cfg.q.copy()
+                q[:7] = ik.ready
+                ik.cfg.update(q)
+                yaw = min((b + math.pi / 2, b - math.pi / 2), key=lambda yw: ik.trial(moves(yw)))
             for t, speed in moves(yaw):
                 for _ in ik.path(t, speed):
                     pass

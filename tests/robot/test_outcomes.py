@@ -139,8 +139,8 @@ def _row(item, gap):
 
 @arm_only
 def test_fingers_that_touch_a_neighbour_make_the_step_touched_not_ok():
-    # markers 5.5 cm apart along the closing axis: the fingers brush the first marker setting down the second
-    result = robotsim.simulate_plan(_row("marker-red", 0.055), robot=PANDA)
+    # cans 9 cm apart along the closing axis: a finger brushes the first can (2-3 mm) setting down the second
+    result = robotsim.simulate_plan(_row("soda-can-red", 0.09), robot=PANDA)
     first, second = result.step_outcomes
     assert first.outcome == "ok"
     assert second.outcome == "touched" and "m0 touched by" in second.detail, second.to_dict()
@@ -149,9 +149,9 @@ def test_fingers_that_touch_a_neighbour_make_the_step_touched_not_ok():
 
 @arm_only
 def test_a_neighbour_pushed_mid_move_is_knocked_even_when_it_ends_near_its_spot():
-    # cans 9 cm apart: the hand shoves the first can 6 mm while setting the second down; it springs back to
-    # within 1-2 mm of its goal, which a check at the end alone would call ok
-    result = robotsim.simulate_plan(_row("soda-can-red", 0.09), robot=PANDA)
+    # cans 8.5 cm apart: the hand shoves the first can 6 mm while setting the second down; it ends within 2 mm
+    # of its goal, which a check at the end alone would call ok
+    result = robotsim.simulate_plan(_row("soda-can-red", 0.085), robot=PANDA)
     second = result.step_outcomes[1]
     assert second.outcome == "knocked" and second.moved_neighbours["m0"] > robotarm.KNOCK_LIMIT, second.to_dict()
     assert result.errors["m0"] < robotarm.KNOCK_LIMIT
@@ -189,3 +189,58 @@ def test_the_arm_executes_the_plan_on_the_true_desk_and_a_perception_error_is_bl
     assert "seen as a box" in perception_error(cube, true)
     with pytest.raises(ValueError, match="same ids"):
         robotsim.simulate_plan(plan, robot=PANDA, world=Scene("s", (box("x", 0, 0),), DESK))
+
+
+# --- a faithful hand ----------------------------------------------------------------------------
+
+def test_heavy_objects_are_refused_with_the_reason_or_squeezed_for_their_friction():
+    from dataclasses import replace
+
+    from deskorg.robot.profiles import grasp_for, grasp_problem
+
+    stapler = instance(CAT["stapler"], "s", x=0.0, y=0.0)
+    heavy = replace(stapler, mass=2.5)  # planned feasible before, and it slipped 9 mm
+    why = grasp_problem(heavy, PANDA)
+    assert why.startswith("too_heavy: 2.50 kg at friction 0.60 needs a 82 N squeeze"), why
+    with pytest.raises(Exception, match="too_heavy"):
+        cur = Scene("s", (heavy,), DESK)
+        make_plan(cur, cur.with_objects([heavy.moved(-0.1, 0.1)]), robot=PANDA)
+    # 1 kg at friction 0.6 holds with a squeeze for 4x its weight; the same at friction 0.15 needs more than 70 N
+    kilo = replace(stapler, mass=1.0)
+    assert grasp_problem(kilo, PANDA) is None and grasp_for(kilo, PANDA).force == pytest.approx(32.7)
+    slippery = replace(kilo, extra={**kilo.extra, "friction": 0.15})
+    assert grasp_problem(slippery, PANDA).startswith("too_heavy: 1.00 kg at friction 0.15")
+
+
+@arm_only
+def test_the_simulated_hand_is_the_standard_franka_hand_and_friction_has_no_floor():
+    from deskorg.robot.arm import PAD_END, build_world
+
+    assert PANDA.pad_depth == pytest.approx(PAD_END) and PAD_END == pytest.approx(0.008)
+    # a 2 cm marker is grasped with the TCP at its middle, the pads ending 2 mm above the desk
+    from deskorg.robot.profiles import grasp_for
+
+    marker = instance(CAT["marker-red"], "m", x=0.1, y=0.0)
+    assert grasp_for(marker, PANDA).tcp_height == pytest.approx(0.010)
+    slippery = {"box": 0.1}
+    cur = Scene("s", (box("box", 0.1, 0.0, 0.05, 0.05, h=0.05),), DESK)
+    mujoco = robotsim.import_mujoco()
+    w = build_world(mujoco, cur, PANDA, slippery, {})
+    m, d = w.model, w.data
+    # the fingertips, open, at rest: the pads' lowest point is PAD_END beyond the TCP along the tool axis
+    mujoco.mj_forward(m, d)
+    site = w.site["panda"]
+    axis = d.site_xmat[site].reshape(3, 3)[:, 2]
+    reach = []
+    for g in range(m.ngeom):
+        if "finger" in m.body(m.geom_bodyid[g]).name and m.geom_contype[g]:
+            rot = d.geom_xmat[g].reshape(3, 3)
+            corners = [d.geom_xpos[g] + rot @ (np.array(sg) * m.geom_size[g]) for sg in np.ndindex(2, 2, 2)
+                       for sg in [tuple(2 * np.array(sg) - 1)]]
+            reach.append(max(float((c - d.site_xpos[site]) @ axis) for c in corners))
+    assert max(reach) == pytest.approx(PAD_END, abs=1e-4)
+    for _ in range(50):
+        mujoco.mj_step(m, d)
+    fr = [d.contact.friction[i][0] for i in range(d.ncon)
+          if {m.geom(d.contact.geom[i][0]).name, m.geom(d.contact.geom[i][1]).name} & {"desk"}]
+    assert fr and all(f == pytest.approx(0.1) for f in fr)  # the desk's 1.0 is no floor any more

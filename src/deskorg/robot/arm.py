@@ -47,6 +47,7 @@ from .judge import Body, Solid, rest_problems
 from .mjutil import import_mujoco
 from .planner import Plan
 from .profiles import Arm, RobotProfile, arm_for, grasp_for, grasp_problem, height, mass, primitive
+from .profiles import friction as object_friction
 
 #: control period (s): one IK solve and one servo target per tick
 CTRL_DT = 0.01
@@ -115,11 +116,39 @@ def _include(d: Path, name: str) -> str:
     return t.replace("<mujocoinclude>", "").replace("</mujocoinclude>", "")
 
 
+#: the standard Franka hand (franka_description; MuJoCo Menagerie's panda): the TCP (``panda_hand_tcp``) is
+#: 0.1034 m beyond the flange, which is 0.107 m beyond link 7; each finger's body starts 0.0584 m beyond the flange
+#: and carries a rubber pad 17 x 17 mm whose face is 1.5 mm off the centre plane with the fingers shut, spanning
+#: 36-53 mm along the finger: the pads end 8 mm beyond the TCP.
+HAND_TCP = 0.107 + 0.1034
+FINGER_BASE = 0.107 + 0.0584
+#: (half sizes, centre) in the left finger's frame (y: its closing direction); the right finger mirrors y
+FINGER_GEOMS = (((0.0105, 0.006, 0.0185), (0.0, 0.0135, 0.0185)),  # the finger's body
+                ((0.0085, 0.004, 0.0085), (0.0, 0.0055, 0.0445)))  # its pad
+PAD_END = FINGER_BASE + 0.0445 + 0.0085 - HAND_TCP
+
+
+def _franka_fingers(chain: str) -> str:
+    """The kitchen model's finger collision geoms (capsules reaching 50 mm beyond its TCP site, ~4 cm longer than
+    the real finger) replaced by the standard hand's finger and pad boxes (:data:`FINGER_GEOMS`), and its TCP site
+    put where ``panda_hand_tcp`` is."""
+    chain = re.sub(r"\s*<geom size=\"[^\"]*\" (?:fromto|pos)=[^>]*/>", "", chain)
+    for name, sign in (("panda0_leftfinger", 1), ("panda0_rightfinger", -1)):
+        geoms = "".join(f'<geom type="box" size="{a} {b} {c}" pos="{x} {sign * y} {z}"/>'
+                        for (a, b, c), (x, y, z) in FINGER_GEOMS)
+        chain = re.sub(rf'(<body name="{name}"[^>]*>)', lambda m: m.group(1) + geoms, chain)
+    return chain.replace("<site name='end_effector' pos='0 0 .210'", f"<site name='end_effector' pos='0 0 {HAND_TCP}'")
+
+
 def panda_xml() -> str:
-    """One Panda as a standalone MJCF string (meshes by absolute path)."""
+    """One Panda as a standalone MJCF string (meshes by absolute path), with the standard Franka hand's finger
+    geometry and TCP (:func:`_franka_fingers`)."""
     d = panda_assets()
     assets = _include(d, "assets.xml").replace('meshdir="franka_assets/meshes"', f'meshdir="{d / "meshes"}"')
-    return (f'<mujoco model="panda">{assets}<worldbody>{_include(d, "chain.xml")}</worldbody>'
+    chain = _franka_fingers(_include(d, "chain.xml"))
+    if chain.count('<geom type="box"') != 4 or f"pos='0 0 {HAND_TCP}'" not in chain:
+        raise RuntimeError(f"the Panda model at {d} has changed: its fingers or TCP site were not found")
+    return (f'<mujoco model="panda">{assets}<worldbody>{chain}</worldbody>'
             f'{_include(d, "actuator.xml")}</mujoco>')
 
 
@@ -128,36 +157,41 @@ def _quat_wxyz(yaw: float) -> list[float]:
 
 
 def _object_geoms(body, o, friction: float, mujoco, hollow_ok: bool) -> None:
-    """Add the object's geoms to ``body`` (its frame at the object's primitive centre, yaw applied)."""
+    """Add the object's geoms to ``body`` (its frame at the object's primitive centre, yaw applied).
+
+    They outrank the pads and the desk (``priority``): MuJoCo then takes a contact's friction, condim and
+    impedance from the object alone (equal priorities would take the larger friction, a floor under slippery
+    objects), so they carry what the pad contacts need: torsional friction over a ~2 cm pad, the pads' stiff
+    impedance (FINGER_SOLIMP, FINGER_SOLREF)."""
     p = primitive(o)
     m = mass(o)
-    fr = [friction, 0.01, 0.0005]
     rgba = {"red": [0.84, 0.15, 0.16, 1], "blue": [0.12, 0.47, 0.71, 1], "black": [0.2, 0.2, 0.2, 1],
             "green": [0.17, 0.63, 0.17, 1], "yellow": [0.95, 0.78, 0.06, 1]}.get(o.color, [0.63, 0.63, 0.63, 1])
+    # condim 6 adds rolling friction: without it a released marker (a lying cylinder) rolls away on the smallest push
+    kw = dict(friction=[friction, 0.02, 0.002 if p.type == "cylinder" and p.axis == "x" else 0.0005], rgba=rgba,
+              condim=6, priority=1, solimp=list(FINGER_SOLIMP) + [0.5, 2.0], solref=list(FINGER_SOLREF))
     G = mujoco.mjtGeom
     if p.type == "cylinder" and p.axis == "z" and p.hollow and hollow_ok:
         # a cup: a base and a ring of wall panels
         h, r = p.dimensions
         wall, n = CUP_WALL, 16
-        body.add_geom(type=G.mjGEOM_CYLINDER, size=[r, wall / 2, 0], pos=[0, 0, -h / 2 + wall / 2],
-                      mass=m * 0.3, friction=fr, rgba=rgba, condim=4)
+        body.add_geom(type=G.mjGEOM_CYLINDER, size=[r, wall / 2, 0], pos=[0, 0, -h / 2 + wall / 2], mass=m * 0.3, **kw)
         half = r * math.tan(math.pi / n) + 0.001
         for k in range(n):
             a = 2 * math.pi * k / n
             body.add_geom(type=G.mjGEOM_BOX, size=[wall / 2, half, h / 2],
                           pos=[(r - wall / 2) * math.cos(a), (r - wall / 2) * math.sin(a), 0],
-                          quat=_quat_wxyz(a), mass=m * 0.7 / n, friction=fr, rgba=rgba, condim=4)
+                          quat=_quat_wxyz(a), mass=m * 0.7 / n, **kw)
     elif p.type == "cylinder" and p.axis == "z":
         h, r = p.dimensions
-        body.add_geom(type=G.mjGEOM_CYLINDER, size=[r, h / 2, 0], mass=m, friction=fr, rgba=rgba, condim=4)
+        body.add_geom(type=G.mjGEOM_CYLINDER, size=[r, h / 2, 0], mass=m, **kw)
     elif p.type == "cylinder":  # lying along the body's x
         length, r = p.dimensions
-        # condim 6 adds rolling friction: without it a released marker rolls away on the smallest push
-        body.add_geom(type=G.mjGEOM_CYLINDER, size=[r, length / 2, 0], quat=[math.cos(math.pi / 4), 0,
-                      math.sin(math.pi / 4), 0], mass=m, friction=[friction, 0.01, 0.002], rgba=rgba, condim=6)
+        body.add_geom(type=G.mjGEOM_CYLINDER, size=[r, length / 2, 0],
+                      quat=[math.cos(math.pi / 4), 0, math.sin(math.pi / 4), 0], mass=m, **kw)
     else:
         lx, ly, lz = p.dimensions
-        body.add_geom(type=G.mjGEOM_BOX, size=[lx / 2, ly / 2, lz / 2], mass=m, friction=fr, rgba=rgba, condim=4)
+        body.add_geom(type=G.mjGEOM_BOX, size=[lx / 2, ly / 2, lz / 2], mass=m, **kw)
 
 
 @dataclass
@@ -423,7 +457,7 @@ def build_world(mujoco, scene: Scene, robot: RobotProfile, friction: dict[str, f
         b.add_freejoint()
         o2 = o if o.id not in masses else _with_mass(o, masses[o.id])
         hollow_ok = o.id not in inside_at_start
-        _object_geoms(b, o2, friction.get(o.id, 1.0), mujoco, hollow_ok=hollow_ok)
+        _object_geoms(b, o2, friction.get(o.id, object_friction(o)), mujoco, hollow_ok=hollow_ok)
         solids[o.id] = solid_for(o, p.hollow and hollow_ok and p.type == "cylinder" and p.axis == "z")
     xml = panda_xml()
     for a in robot.arms:
@@ -433,8 +467,9 @@ def build_world(mujoco, scene: Scene, robot: RobotProfile, friction: dict[str, f
     for b in spec.bodies:
         if "/" in b.name:
             b.gravcomp = 1
-    # MuJoCo takes the larger friction of two touching geoms: the finger pads get FINGER_FRICTION, below every
-    # object's, so that an object's own (drawn) friction decides whether it slips
+    # MuJoCo takes the larger friction of two touching geoms of equal priority: the objects' geoms have the higher
+    # priority (_object_geoms), so an object's own friction (its material against the pads and the desk) governs its
+    # contacts with the pads and the desk, however low
     for gm in spec.geoms:
         if "finger" in gm.parent.name:
             gm.friction = [FINGER_FRICTION, 0.02, 0.0001]  # torsional: a ~2 cm pad

@@ -43,6 +43,27 @@ def mass(o: DeskObject) -> float:
     return float(o.mass) if o.mass is not None else DEFAULT_MASS
 
 
+#: the coefficient of friction of an object against the finger pads and the desk when the scene states none
+DEFAULT_FRICTION = 0.6
+#: a grasp squeezes hard enough to hold this many times the object's weight by friction (carry accelerations,
+#: a grasp off the centre of mass); an object that would need more than the hand's force is refused
+GRASP_SAFETY = 4.0
+
+
+def friction(o: DeskObject) -> float:
+    """The object's coefficient of friction (its ``friction`` field: its material against the rubber pads and the
+    desk), or :data:`DEFAULT_FRICTION`."""
+    v = o.extra.get("friction")
+    if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0:
+        return float(v)
+    return DEFAULT_FRICTION
+
+
+def squeeze_needed(o: DeskObject) -> float:
+    """The squeeze (N) two pads need to hold :data:`GRASP_SAFETY` times the object's weight at its friction."""
+    return GRASP_SAFETY * mass(o) * 9.81 / (2 * friction(o))
+
+
 @dataclass(frozen=True)
 class Arm:
     """One arm: its name, its base TF frame, and the base's pose in the desk frame (yaw: where it faces)."""
@@ -70,12 +91,13 @@ class RobotProfile:
     #: up the fingers during a carry (of five benchmark marker picks that slipped so at 10 N, four held at 5 N)
     min_force_round: float = 5.0
     finger_clearance: float = 0.02
-    #: the fingertips reach this far below the TCP (m)
-    pad_depth: float = 0.050
+    #: the finger pads reach this far below the TCP (m): the standard Franka hand's ``panda_hand_tcp``, whose pads
+    #: end 8 mm beyond it (deskorg.robot.arm.PAD_END; the simulated hand is built to match)
+    pad_depth: float = 0.008
     #: the TCP goes this far below the object's top (m), and never closer than ``min_tcp_z`` to its bottom
-    #: (the fingertips then stay 2 mm above what it stands on)
+    #: (the pads then stay 2 mm above what it stands on)
     grasp_depth: float = 0.025
-    min_tcp_z: float = 0.052
+    min_tcp_z: float = 0.010
 
     def with_mount(self, bases: Sequence[Pose]) -> "RobotProfile":
         """The profile with its arms' bases moved (one pose per arm, desk frame)."""
@@ -201,10 +223,11 @@ def grasp_for(o: DeskObject, prof: RobotProfile) -> Grasp:
     p = primitive(o)
     axis = wrap_angle(p.yaw + math.pi / 2)  # across the long side
     opening = min(prof.stroke, p.width + 2 * prof.finger_clearance)
-    # squeeze: enough to hold 4x the weight at friction 0.6, at least min_force (min_force_round for a lying
-    # cylinder; a hard squeeze pops small round things out of the fingertips), at most the gripper's force
+    # squeeze: enough to hold GRASP_SAFETY x the weight at the object's friction, at least min_force
+    # (min_force_round for a lying cylinder; a hard squeeze pops small round things out of the fingertips), at most
+    # the gripper's force (grasp_problem refuses what needs more)
     least = prof.min_force_round if p.type == "cylinder" and p.axis == "x" else prof.min_force
-    force = min(prof.force, max(least, 4 * mass(o) * 9.81 / (2 * 0.6)))
+    force = min(prof.force, max(least, squeeze_needed(o)))
     return Grasp(axis, p.width, opening, max(prof.min_tcp_z, p.height - prof.grasp_depth), round(force, 3))
 
 
@@ -219,9 +242,12 @@ def grasp_problem(o: DeskObject, prof: RobotProfile) -> str | None:
     need = prof.min_tcp_z - prof.pad_depth + 0.005
     if h < need:
         return f"too_flat: {h * 1000:.0f} mm tall, the finger pads need {need * 1000:.0f} mm"
-    # a friction grasp: two pads with friction ~0.6 must carry the weight with a safety factor of 2
-    if mass(o) * 9.81 * 2 > 2 * 0.6 * prof.force or mass(o) > prof.payload:
-        return f"too_heavy: {mass(o):.2f} kg for a {prof.force:g} N friction grasp"
+    # a friction grasp: two pads at the object's friction must hold GRASP_SAFETY x its weight
+    if mass(o) > prof.payload:
+        return f"too_heavy: {mass(o):.2f} kg, the {prof.name} payload is {prof.payload:g} kg"
+    if squeeze_needed(o) > prof.force:
+        return (f"too_heavy: {mass(o):.2f} kg at friction {friction(o):.2f} needs a {squeeze_needed(o):.0f} N "
+                f"squeeze to hold {GRASP_SAFETY:g}x its weight, the {prof.name} hand gives {prof.force:g} N")
     return None
 
 
