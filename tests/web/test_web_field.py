@@ -105,6 +105,60 @@ def test_reopen_of_desks_is_logged_and_nothing_to_reopen_is_refused(app, admin):
     assert r.status_code == 200 and r.json()["what"] == "desks and object ratings"
     assert scene_data(c, tok, 1)["locked"] is False
     assert [row["action"] for row in db.audit_log(sid)] == ["invite", "reopen"]
+    from deskorg.web.export import export_study
+
+    export_study(db, db.study(sid), db.path + "-out")
+    audit = open(db.path + "-out/audit.csv").read().splitlines()
+    assert audit[0] == "at,action,participant,detail" and ",reopen,p01," in audit[2]
+
+
+def test_healthz_answers_within_a_second_while_a_long_write_holds_the_lock(app):
+    import threading
+    import time
+
+    c = client(app)
+    assert c.get("/healthz").status_code == 200
+    held, release = threading.Event(), threading.Event()
+
+    def writer():
+        with app.state.db.write():
+            held.set()
+            release.wait(10)
+
+    th = threading.Thread(target=writer)
+    th.start()
+    held.wait(5)
+    try:
+        t = time.monotonic()
+        r = c.get("/healthz")
+        took = time.monotonic() - t
+    finally:
+        release.set()
+        th.join()
+    # a bound, not a speed test: the old check waited the whole write timeout (5 s, 10 s seen) for the lock
+    assert r.status_code == 503 and "Retry-After" in r.headers and took < 2.0, took
+    assert c.get("/healthz").status_code == 200
+
+
+def test_a_long_invite_is_split_into_bounded_transactions(app, admin, monkeypatch):
+    from deskorg.web import db as dbmod
+
+    sid = create_study(admin, scenes="500", objects="5", survey_scenes="0")
+    db = app.state.db
+    sizes = []
+    real = db._invite_some
+    monkeypatch.setattr(db, "_invite_some", lambda study, names: sizes.append(len(names)) or real(study, names))
+    made = db.invite(sid, 9)
+    assert len(made) == 9 and len({p.token for p in made}) == 9
+    per = dbmod.ROWS_PER_TRANSACTION // 501
+    assert sizes == [per] * (9 // per) + ([9 % per] if 9 % per else [])  # each at most ~2,000 rows
+    with db.read() as conn:
+        assert conn.execute("SELECT COUNT(*) FROM scenes s JOIN participants p ON p.id = s.participant_id "
+                            "WHERE p.study_id = ?", (sid,)).fetchone()[0] == 9 * 500
+    # labels that clash are refused before anyone is added
+    with pytest.raises(ValueError, match="already used"):
+        db.invite(sid, labels=["new1", made[0].label])
+    assert len(db.participants(sid)) == 9
 
 
 # --- bounded input --------------------------------------------------------------------------

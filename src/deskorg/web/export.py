@@ -9,7 +9,9 @@ Files written to the output directory (each atomically; see ``docs/study-app.md`
   scene, condition, method, rating (empty when not rated yet), rated_at;
 * ``survey.jsonl``: the survey desks as shown, condition in ``extra``;
 * ``summary.json`` and ``summary.md``: counts, the mean rating per condition
-  and Welch's t-test of model against random.
+  (95% CI clipped to the 1-5 scale) and Welch's t-test of model against random;
+* ``audit.csv``: the researcher's logged actions (invite, reopen, expire): at, action,
+  participant, detail.
 
 The files are created readable by their owner only (0600), in a directory
 created 0700.  CSV cells that a spreadsheet would run as a formula (starting
@@ -159,6 +161,9 @@ def export_study(db: Database, study: Study, outdir: str | os.PathLike) -> dict[
     write(out / "survey.jsonl", "".join(line + "\n" for line in survey_scenes))
     write(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     write(out / "summary.md", _summary_md(study, summary))
+    write(out / "audit.csv", _csv(["at", "action", "participant", "detail"],
+                                  [[r["at"], r["action"], labels.get(r["participant_id"], ""), r["detail"]]
+                                   for r in db.audit_log(study.id)]))
     return summary
 
 
