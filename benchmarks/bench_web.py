@@ -169,7 +169,7 @@ def bench_long_write(quick: bool) -> None:
         db = Path(tmp) / "w.sqlite"
         proc, url, log = bench_study.start(db)
         try:
-            workers = bench_study.prepare(url, db, 15, 300)  # each save a new desk: a real write
+            workers = bench_study.prepare(url, db, 15, 500)  # each save a new desk: a real write
             with httpx.Client(base_url=url, timeout=120) as adm:
                 r = adm.post("/admin/studies", headers=ADMIN, data={"name": "big", "scenes": str(scenes),
                                                                      "objects": "50", "survey_scenes": "0"})
@@ -241,7 +241,8 @@ NASTY = ["", "0", "-1", "1", "2", "99", "9" * 30, "9" * 5000, "1e999", "NaN", "Â
 
 
 def fuzz(n: int, seed: int = 0) -> tuple[int, dict[int, int], list[str]]:
-    """``n`` random requests in-process; returns (count, status histogram, the first few 500s)."""
+    """``n`` random requests answered in-process (those the client refuses to send, e.g. a header that is not
+    Latin-1, are drawn again); returns (count, status histogram, the first few 500s)."""
     warnings.simplefilter("ignore")
     from fastapi.testclient import TestClient
 
@@ -306,7 +307,7 @@ def fuzz(n: int, seed: int = 0) -> tuple[int, dict[int, int], list[str]]:
                 text = "[" * 5000
             return text
 
-        for _ in range(n):
+        while sum(hist.values()) < n:
             method, path = rng.choice(routes)
             url = path.replace("{tok}", pick("tok")).replace("{n}", pick("n"), 1).replace("{n}", pick("n")) \
                 .replace("{sid}", pick("sid")).replace("{f}", pick("f"))
@@ -358,7 +359,7 @@ def bench_fuzz(quick: bool) -> None:
     for f in fails:
         print("  500:", f)
     errors = sum(v for k, v in hist.items() if k >= 500 and k != 503)
-    target(errors == 0 and sent >= 0.9 * n, f"0 answers 500 over {sent} fuzzed requests (>= {int(0.9 * n)} sent)")
+    target(errors == 0 and sent >= n, f"0 answers 500 over {sent} fuzzed requests")
 
 
 def main() -> int:
