@@ -47,6 +47,22 @@ def short_help(name: str, limit: int = 45) -> str:
     return click.Command(name, help=COMMANDS[name][1]).get_short_help_str(limit)
 
 
+#: set by ``-q/--quiet`` (on ``deskorg`` or on a long command): no progress bars and no status lines
+QUIET = {"on": False}
+
+
+def set_quiet(ctx, param, value):
+    """A command's ``-q``: quiet from here on (here, not in ``_common``, so that ``deskorg --help`` loads no rich)."""
+    if value:
+        QUIET["on"] = True
+    return value
+
+
+def _group_quiet(ctx, param, value):
+    QUIET["on"] = bool(value)  # each invocation starts from its own -q (tests run many in one process)
+    return value
+
+
 class LazyGroup(click.Group):
     """A click group that imports a command's module only when that command is looked up."""
 
@@ -79,6 +95,8 @@ class LazyGroup(click.Group):
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
 @click.version_option(package_name="deskorg", prog_name="deskorg")
+@click.option("-q", "--quiet", is_flag=True, expose_value=False, is_eager=True, callback=_group_quiet,
+              help="No progress bars or status lines on stderr (errors and warnings still show).")
 def main() -> None:
     """deskorg: learn how a person organises their desk, then organise a new desk for them.
 

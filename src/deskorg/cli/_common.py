@@ -13,6 +13,7 @@ from rich.console import Console
 
 from ..core.reading import InputWarning
 from ..errors import DeskorgError, SceneFileError
+from . import QUIET, set_quiet
 
 T = TypeVar("T")
 err_console = Console(stderr=True)
@@ -86,20 +87,41 @@ def friendly_errors(fn):
     return wrapper
 
 
-def progress(items: Iterable[T], description: str, total: int | None = None) -> Iterator[T]:
-    """Iterate with a progress bar on stderr.
+# -q on the group or on a long-running command: progress and status lines off, errors and warnings kept
+quiet_option = click.option("-q", "--quiet", is_flag=True, expose_value=False, is_eager=True, callback=set_quiet,
+                            help="No progress bars or status lines on stderr (errors and warnings still show).")
 
-    When stderr is not a terminal (a log file, CI) a plain line is written at
-    every tenth of the way instead, so long runs still show that they move.
+#: a plain progress line at most this often (seconds) when stderr is not a terminal, and the first one by then
+LINE_EVERY_S = 10.0
+
+
+def progress(items: Iterable[T], description: str, total: int | None = None) -> Iterator[T]:
+    """Iterate with a progress bar on stderr, with the time elapsed and an estimate of the time left.
+
+    When stderr is not a terminal (a log file, CI) a plain line (``done/total``, percent, elapsed, about how
+    long is left) is written for the first item done after a second, then at every tenth of the way or
+    every :data:`LINE_EVERY_S` seconds, whichever comes first, so long runs show that they move (work done
+    within a second stays quiet).  Nothing with ``-q``.
     """
     items = list(items) if total is None and not hasattr(items, "__len__") else items
     total = len(items) if total is None else total
+    if QUIET["on"]:
+        yield from items
+        return
     if not err_console.is_terminal:
         yield from _progress_lines(items, description, total)
         return
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn  # a terminal only
+    from rich.progress import (  # a terminal only
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+               TextColumn("left"), TimeRemainingColumn())
     with Progress(*columns, console=err_console, transient=True) as bar:
         task = bar.add_task(description, total=total)
         for item in items:
@@ -108,17 +130,24 @@ def progress(items: Iterable[T], description: str, total: int | None = None) -> 
 
 
 def _progress_lines(items: Iterable[T], description: str, total: int) -> Iterator[T]:
+    from ..experiments.progress import ProgressUpdate
+
     start = time.monotonic()
+    last = None
     step = max(1, total // 10) if total else 0
     done = 0
     for item in items:
         yield item
         done += 1
-        # quick runs stay quiet; slow ones report every tenth
-        if step and (done % step == 0 or done == total) and time.monotonic() - start >= 1.0:
-            click.echo(f"    {description}: {done}/{total} ({time.monotonic() - start:.0f} s)", err=True)
+        now = time.monotonic()
+        if now - start < 1.0:  # quick work stays quiet
+            continue
+        if last is None or done == total or (step and done % step == 0) or now - last >= LINE_EVERY_S:
+            last = now
+            click.echo("    " + ProgressUpdate(description, done, total, now - start).line(), err=True)
 
 
 def info(message: str) -> None:
-    """A status line on stderr, so stdout stays clean for pipes."""
-    err_console.print(message, highlight=False)
+    """A status line on stderr, so stdout stays clean for pipes (none with ``-q``)."""
+    if not QUIET["on"]:
+        err_console.print(message, highlight=False)

@@ -16,7 +16,7 @@ from ..core.scenefile import write_scenes
 from ..render import render_compare, render_scene, safe_name
 from ..simulate import simulate_study
 from . import main
-from ._common import friendly_errors, info, jobs_option, progress, seed_option
+from ._common import friendly_errors, info, jobs_option, progress, quiet_option, seed_option
 
 #: what --quick shrinks the run to: enough to exercise every stage in well under a minute
 QUICK = {"participants": 4, "scenes": 10, "modalities": ("V", "HV", "HUV"), "folds": 3}
@@ -50,6 +50,7 @@ def _held_out(scenes, per_person: int = 1):
                    "execute, photo, perceive; docs/plan.md).")
 @click.option("--objects", "n_objects", default=5, show_default=True, type=click.IntRange(2, 8),
               help="Objects on the desk, with --robot.")
+@quiet_option
 @friendly_errors
 def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int, robot: str | None, n_objects: int) -> None:
     """Run the study end to end on the bundled data and write everything to a directory.
@@ -75,6 +76,11 @@ def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int, robot: s
     from ..experiments.run import run_experiment
     from ..models.registry import make_model
 
+    import time
+
+    from ..experiments.progress import duration
+
+    t0 = time.monotonic()
     out = Path(outdir)
     shape = dict(STUDY_SHAPE, participants=QUICK["participants"], scenes=QUICK["scenes"]) if quick else STUDY_SHAPE
     modalities = QUICK["modalities"] if quick else MODALITY_SETS
@@ -103,6 +109,7 @@ def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int, robot: s
     results = run_experiment(scenes, ("tailored", "generalized"), models, modalities=modalities, folds=folds,
                              seed=seed, n_jobs=jobs, progress=progress, source="deskorg demo")
 
+    info(f"    ({duration(time.monotonic() - t0)} so far)")
     info("3/4 organising each person's held-out scene with a generalised forest and at random")
     train, test = _held_out(scenes)
     inputs = [s.unplaced() for s in test]
@@ -121,7 +128,7 @@ def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int, robot: s
         if a["person"] is None and a["modalities"] in ("V", "HV", "HUV") and a.get("noise") is None:
             info(f"    {a['protocol']:<11} {a['model']:<7} {a['modalities']:<4} accuracy {a['accuracy']:.1%}")
     info(f"wrote data.jsonl, summary.*, scenes/, evaluation/ (results.json, results.csv, report.md, report.html) "
-         f"and organised/ (compare.png) -> {out}/")
+         f"and organised/ (compare.png) -> {out}/ in {duration(time.monotonic() - t0)}")
 
 
 def _robot_demo(out: Path, robot: str, n_objects: int, seed: int) -> None:

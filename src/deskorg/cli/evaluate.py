@@ -24,7 +24,7 @@ from ..experiments.run import (
     run_experiment,
 )
 from . import main
-from ._common import friendly_errors, info, jobs_option, progress, seed_option
+from ._common import friendly_errors, info, jobs_option, progress, quiet_option, seed_option
 
 
 def _floats(spec: str) -> tuple[float, ...]:
@@ -96,6 +96,7 @@ def _people(spec: str | None):
                    f"the first {QUICK['people']} people.")
 @click.option("--recompute-relations", is_flag=True,
               help="Recompute relations that contradict the positions instead of stopping with an error.")
+@quiet_option
 @friendly_errors
 def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, jobs, backend, scheduler,
              noise_levels, noise_scenes, people, compare, params, scoring, quick, recompute_relations=False) -> None:

@@ -11,7 +11,7 @@ from ..errors import InputError
 from ..experiments.power import POWER_FOLDS, power_analysis, write_power
 from ..simulate import POPULATIONS
 from . import main
-from ._common import friendly_errors, info, progress, seed_option
+from ._common import friendly_errors, info, progress, quiet_option, seed_option
 
 
 def _counts(spec: str) -> list[int]:
@@ -62,6 +62,7 @@ def _model_params(specs) -> dict:
 @click.option("--backend", type=click.Choice(["local", "dask"]), default="local", show_default=True,
               help="local: joblib on this machine; dask: a Dask distributed cluster (needs --scheduler).")
 @click.option("--scheduler", metavar="tcp://HOST:PORT", help="The Dask scheduler's address.")
+@quiet_option
 @friendly_errors
 def power(population, participants, scenes, objects, model, params, compare, simulations, alpha, folds, seed,
           outdir, jobs, backend, scheduler) -> None:

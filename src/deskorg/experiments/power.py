@@ -96,6 +96,8 @@ def power_analysis(population, participants: Sequence[int], scenes: int = 30, ob
     comparison: ``participants``, ``comparison``, ``power``, ``mean_gain``,
     ``gain_ci95``, ``simulations``, ``detections``) and ``run`` (seconds, fits).
     Raises ``ValueError`` for a bad design before anything is simulated.
+    ``progress`` (:mod:`deskorg.experiments.progress`: a callback or an iterator
+    wrapper) hears of each simulated study, then of each evaluation job.
     """
     from ..simulate import get_population, simulate_study
 
@@ -108,8 +110,10 @@ def power_analysis(population, participants: Sequence[int], scenes: int = 30, ob
     if DECODES in capabilities(make_model(model)):
         params.setdefault("decode", POWER_DECODE)
 
+    from .progress import as_wrapper
+
     data = []
-    for i in range(simulations):
+    for i in as_wrapper(progress)(range(simulations), "simulating studies", total=simulations):
         # one seed per simulation: any simulation can be rerun on its own
         study = simulate_study(largest, scenes, objects, seed=derive_seed(seed, "power", i), population=pop,
                                catalogue=catalogue)

@@ -37,7 +37,9 @@ objects with ``.relations``, ``.conflicts`` and ``.resolved`` (:mod:`deskorg.org
 result; each an int or a collection, counted); then it is used instead of ``predict``
 and the fold records the totals, otherwise ``None``.
 
-The core never prints: pass ``progress`` (an iterator wrapper such as
+The core never prints: pass ``progress`` (a callback that gets a
+:class:`deskorg.experiments.progress.ProgressUpdate` after every job, with an
+estimate of the time left, or an iterator wrapper such as
 ``deskorg.cli._common.progress``) to watch the grid.
 """
 
@@ -52,7 +54,7 @@ import time
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -81,7 +83,7 @@ QUICK: Mapping[str, Any] = {"modalities": ("V", "HV", "HUV"), "folds": 2, "peopl
 #: Anything else (ValueError, TypeError, ...) stops the run with its traceback.
 CONDITION_ERRORS: tuple[type[BaseException], ...] = (UnsupportedConditionError,)
 
-Progress = Callable[..., Iterable]  # progress(iterable, description, total=...) -> iterable
+Progress = Callable[..., Any]  # a callback or an iterator wrapper: deskorg.experiments.progress
 
 #: fold-record fields compared across runs (timings live in Results.run)
 FOLD_FIELDS: tuple[str, ...] = (
@@ -354,7 +356,9 @@ def _plan(scenes: Sequence[Scene] | None, protocols: Sequence[str], models: Sequ
 def _execute(jobs: list[_Job], groups: dict[str, list[Scene]], prototypes: Mapping[str, Any], n_jobs: int,
              backend: str, scheduler: str | None, progress: Progress | None) -> list[list[dict]]:
     """Run every job and return their records in job order (whatever order they finished in)."""
-    wrap = progress or (lambda it, description, total=None: it)
+    from .progress import as_wrapper
+
+    wrap = as_wrapper(progress)
     desc = f"evaluating {len(jobs)} jobs x {len(jobs[0].modalities) if jobs else 0} modality sets"
     if backend == "local":
         from joblib import Parallel, delayed
