@@ -34,7 +34,7 @@ with open(src, encoding="utf-8") as fh:
 t1 = time.perf_counter()
 scenes = read_scenes(src)
 t2 = time.perf_counter()
-n = write_scenes(dst, annotate_all(scenes))
+n = write_scenes(annotate_all(scenes), dst)
 t3 = time.perf_counter()
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 print(json.dumps({"n": n, "json_s": t1 - t0, "read_s": t2 - t1, "annotate_write_s": t3 - t2, "peak_mib": peak}))

@@ -53,7 +53,7 @@ def _fixtures(tmp: Path) -> tuple[Path, Path]:
     mine = [s for s in scenes if s.person == person]
     model, one = tmp / "forest.model", tmp / "one.jsonl"
     save_model(make_model("forest").fit(mine), model)
-    write_scenes(one, [mine[0].unplaced()])
+    write_scenes([mine[0].unplaced()], one)
     assert mine[0].k == 7
     return model, one
 
@@ -68,7 +68,7 @@ def main(argv: list[str]) -> int:
         tmp = Path(d)
         model, one = _fixtures(tmp)
         cli = _deskorg()
-        organize = [*cli, "organize", "--model", str(model), str(one), "-o", str(tmp / "out.jsonl")]
+        organize = [*cli, "organize", "--model-file", str(model), str(one), "-o", str(tmp / "out.jsonl")]
         numpy = _median_seconds([sys.executable, "-c", "import numpy"])
         help_ = _median_seconds([*cli, "--help"])
         scipy = _median_seconds([sys.executable, "-c", "import numpy, scipy.optimize"])

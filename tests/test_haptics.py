@@ -158,14 +158,14 @@ def test_cli_reports_value_and_id_problems_of_the_csv_and_the_scene_file_togethe
     from deskorg.core.scenefile import write_scenes
 
     (tmp_path / "badm2.csv").write_text("id,force_n,displacement_mm\no9,1,1\no1,3,0\n")
-    write_scenes(tmp_path / "s.jsonl", [_scene()])
+    write_scenes([_scene()], tmp_path / "s.jsonl")
     out = tmp_path / "out.jsonl"
-    r = CliRunner().invoke(main, ["haptics", str(tmp_path / "badm2.csv"), "--scene", str(tmp_path / "s.jsonl"),
+    r = CliRunner().invoke(main, ["haptics", str(tmp_path / "badm2.csv"), "--scene-file", str(tmp_path / "s.jsonl"),
                                   "-o", str(out)])
     assert r.exit_code == 2 and not out.exists()
     assert "badm2.csv:2: id 'o9' matches no object in any scene" in r.output
     assert "badm2.csv:3 object o1: displacement_mm '0' must be positive" in r.output
     assert "2 problems found" in r.output
     (tmp_path / "bad.jsonl").write_text("{broken\n")
-    r = CliRunner().invoke(main, ["haptics", str(tmp_path / "badm2.csv"), "--scene", str(tmp_path / "bad.jsonl")])
+    r = CliRunner().invoke(main, ["haptics", str(tmp_path / "badm2.csv"), "--scene-file", str(tmp_path / "bad.jsonl")])
     assert r.exit_code == 2 and "bad.jsonl:1" in r.output and "displacement_mm '0' must be positive" in r.output

@@ -56,11 +56,11 @@ def test_render_draws_one_file_per_scene_and_refuses_case_clashes(tmp_path):
 
     base = simulate_synthetic(4, seed=1)
     f = tmp_path / "s.jsonl"
-    write_scenes(f, [replace(s, scene=sid) for s, sid in zip(base, ("a/b", "a_b", "a?b", "x" * 300))])
+    write_scenes([replace(s, scene=sid) for s, sid in zip(base, ("a/b", "a_b", "a?b", "x" * 300))], f)
     r = CliRunner().invoke(main, ["render", str(f), "-o", str(tmp_path / "pics")])
     assert r.exit_code == 0, r.output
     assert len([p for p in (tmp_path / "pics").iterdir() if p.suffix == ".png"]) == 4
-    write_scenes(f, [replace(s, scene=sid) for s, sid in zip(base, ("Desk1", "desk1"))])
+    write_scenes([replace(s, scene=sid) for s, sid in zip(base, ("Desk1", "desk1"))], f)
     r = CliRunner().invoke(main, ["render", str(f), "-o", str(tmp_path / "pics2")])
     assert r.exit_code == 2 and "differ only in case" in r.output
     assert not (tmp_path / "pics2").exists()

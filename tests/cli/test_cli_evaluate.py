@@ -19,7 +19,7 @@ def run(*args):
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
     path = tmp_path_factory.mktemp("data") / "study.jsonl"
-    write_scenes(path, deskorg.simulate_study(participants=2, scenes=6, objects=4, seed=5))
+    write_scenes(deskorg.simulate_study(participants=2, scenes=6, objects=4, seed=5), path)
     return path
 
 
@@ -96,7 +96,7 @@ def test_evaluate_annotates_placed_scenes_without_relations(tmp_path):
 
     scenes = deskorg.simulate_study(participants=2, scenes=4, objects=4, seed=6)
     placed = tmp_path / "placed.jsonl"
-    write_scenes(placed, [replace(s, relations=None) for s in scenes])  # positions only
+    write_scenes([replace(s, relations=None) for s in scenes], placed)  # positions only
     r = run("evaluate", placed, "--models", "forest,random", "--modalities", "HV", "--folds", "2", "--jobs", "1",
             "--scoring", "independent", "-o", tmp_path / "res")
     assert r.exit_code == 0, r.output
@@ -105,7 +105,7 @@ def test_evaluate_annotates_placed_scenes_without_relations(tmp_path):
     assert d["config"]["scoring"] == "independent" and all(t["scoring"] == "independent" for t in d["tests"])
     # the same scenes with their relations give the same figures: annotation is what train does
     full = tmp_path / "full.jsonl"
-    write_scenes(full, scenes)
+    write_scenes(scenes, full)
     assert run("evaluate", full, "--models", "forest,random", "--modalities", "HV", "--folds", "2", "--jobs", "1",
                "--scoring", "independent", "-o", tmp_path / "res2").exit_code == 0
     d2 = json.loads((tmp_path / "res2" / "results.json").read_text())
@@ -117,7 +117,7 @@ def test_evaluate_annotates_placed_scenes_without_relations(tmp_path):
 def test_evaluate_names_scenes_with_neither_relations_nor_positions(tmp_path):
     bare = tmp_path / "bare.jsonl"
     scenes = deskorg.simulate_study(participants=1, scenes=2, objects=3, seed=6)
-    write_scenes(bare, [s.unplaced() for s in scenes])
+    write_scenes([s.unplaced() for s in scenes], bare)
     r = run("evaluate", bare, "--models", "random", "--protocol", "generalized", "--folds", "2",
             "-o", tmp_path / "res")
     assert r.exit_code == 2 and "no relations to score against" in r.stderr and "p01-s01" in r.stderr

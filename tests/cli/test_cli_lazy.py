@@ -31,9 +31,15 @@ def test_help_lists_every_command_and_imports_none():
                "print(sorted(m for m in sys.modules if m.startswith('deskorg.cli.') and m != 'deskorg.cli._common'))\n"
                "print([m for m in ('sklearn', 'scipy', 'matplotlib', 'rich.progress') if m in sys.modules])")
     *text, loaded, heavy = out.strip().splitlines()
-    listed = [line.split()[0] for line in text[text.index("Commands:") + 1:]]
+    rows = text[text.index("Commands:") + 1:]
+    listed = [line.split()[0] for line in rows if not line.startswith("    ")]  # deeper: a wrapped summary
     assert listed == sorted(COMMANDS)
     assert loaded == "[]" and heavy == "[]"
+    # every summary whole, wrapped over lines if need be, never cut to "..."
+    joined = " ".join(" ".join(line.split()) for line in rows)
+    for name, (_, summary) in COMMANDS.items():
+        assert " ".join(summary.split()) in joined, name
+    assert "..." not in joined
 
 
 @pytest.mark.slow
@@ -54,8 +60,8 @@ def test_a_loaded_forest_organizes_without_scikit_learn_or_matplotlib(tmp_path):
 
     scenes = load_study()[:10]
     save_model(make_model("forest", n_estimators=3).fit(scenes), tmp_path / "f.model")
-    write_scenes(tmp_path / "one.jsonl", [scenes[0].unplaced()])
-    args = ["organize", "--model", str(tmp_path / "f.model"), str(tmp_path / "one.jsonl"),
+    write_scenes([scenes[0].unplaced()], tmp_path / "one.jsonl")
+    args = ["organize", "--model-file", str(tmp_path / "f.model"), str(tmp_path / "one.jsonl"),
             "-o", str(tmp_path / "out.jsonl")]
     out = _run(f"import sys\nfrom deskorg.cli import main\n"
                f"try:\n    main({args!r}, prog_name='deskorg')\nexcept SystemExit as e:\n    assert not e.code, e.code\n"

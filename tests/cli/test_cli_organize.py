@@ -50,7 +50,7 @@ def test_train_unknown_person_lists_the_known_ones(tmp_path):
 @pytest.mark.slow
 def test_organize_writes_placed_scenes_with_relations_and_pictures(p01_model, new_desks, tmp_path):
     out, pics = tmp_path / "out.jsonl", tmp_path / "pics"
-    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(new_desks), "-o", str(out),
+    r = CliRunner().invoke(main, ["organize", "--model-file", str(p01_model), str(new_desks), "-o", str(out),
                                   "--png", str(pics), "--decode", "study"])
     assert r.exit_code == 0, r.output
     assert "conflicts met" in r.output and "study decoding" in r.output
@@ -65,7 +65,7 @@ def test_organize_writes_placed_scenes_with_relations_and_pictures(p01_model, ne
 
 def test_organize_in_a_pipe(p01_model, new_desks):
     first = new_desks.read_text().splitlines()[0]
-    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), "-"], input=first + "\n")
+    r = CliRunner().invoke(main, ["organize", "--model-file", str(p01_model), "-"], input=first + "\n")
     assert r.exit_code == 0, r.stderr
     (s,) = parse_scenes(r.stdout.splitlines())
     assert s.placed and json.loads(first)["scene"] == s.scene
@@ -80,7 +80,7 @@ def test_organize_names_the_missing_attribute_and_objects(p01_model, tmp_path):
     bad = tmp_path / "bad.jsonl"
     bad.write_text(json.dumps(line) + "\n")
     out = tmp_path / "out.jsonl"
-    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(bad), "-o", str(out)])
+    r = CliRunner().invoke(main, ["organize", "--model-file", str(p01_model), str(bad), "-o", str(out)])
     assert r.exit_code == 2
     assert "objects o2, o5 have no weight, which modalities HV need" in r.output
     assert not out.exists()
@@ -92,7 +92,7 @@ def test_organize_wrong_k_names_the_any_k_model(p01_model, tmp_path):
     del line["relations"]
     f = tmp_path / "five.jsonl"
     f.write_text(json.dumps(line) + "\n")
-    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(f)])
+    r = CliRunner().invoke(main, ["organize", "--model-file", str(p01_model), str(f)])
     assert r.exit_code == 2 and "accepts only 7" in r.output and "forest-anyk" in r.output
 
 
@@ -103,7 +103,7 @@ def test_random_and_anyk_models_through_the_cli(tmp_path, new_desks):
                                       "--person", "p01", "-o", str(path)])
         assert r.exit_code == 0, r.output
         assert "tailored to p01" in r.output
-        r = CliRunner().invoke(main, ["organize", "--model", str(path), str(new_desks)])
+        r = CliRunner().invoke(main, ["organize", "--model-file", str(path), str(new_desks)])
         assert r.exit_code == 0, r.stderr
         assert len(parse_scenes(r.stdout.splitlines())) == 10
 
@@ -111,7 +111,7 @@ def test_random_and_anyk_models_through_the_cli(tmp_path, new_desks):
 def test_organize_refuses_a_file_that_is_not_a_model(tmp_path, new_desks):
     junk = tmp_path / "junk.model"
     junk.write_bytes(b"not a model")
-    r = CliRunner().invoke(main, ["organize", "--model", str(junk), str(new_desks)])
+    r = CliRunner().invoke(main, ["organize", "--model-file", str(junk), str(new_desks)])
     assert r.exit_code == 2 and "not a deskorg model file" in r.output
 
 
@@ -145,10 +145,10 @@ def test_unplaceable_scene_stops_the_run_or_is_left_out_with_keep_going(p01_mode
     f = tmp_path / "in.jsonl"
     f.write_text(json.dumps(good) + "\n" + json.dumps(huge) + "\n")
     out = tmp_path / "out.jsonl"
-    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(f), "-o", str(out)])
+    r = CliRunner().invoke(main, ["organize", "--model-file", str(p01_model), str(f), "-o", str(out)])
     assert r.exit_code == 2 and huge["scene"] in r.output and not out.exists()
-    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(f), "-o", str(out), "--keep-going"])
-    assert r.exit_code == 1 and f"1 scenes left out (could not be laid out): {huge['scene']}" in r.output
+    r = CliRunner().invoke(main, ["organize", "--model-file", str(p01_model), str(f), "-o", str(out), "--keep-going"])
+    assert r.exit_code == 1 and f"1 scene left out (could not be laid out): {huge['scene']}" in r.output
     assert [s.scene for s in parse_scenes(out.read_text().splitlines())] == [good["scene"]]
 
 
@@ -160,7 +160,7 @@ def test_a_polygon_footprint_without_w_and_d_is_used(p01_model, tmp_path):
     o["polygon"] = [[x - w / 2, y - d / 2], [x + w / 2, y - d / 2], [x + w / 2, y + d / 2], [x - w / 2, y + d / 2]]
     f = tmp_path / "poly.jsonl"
     f.write_text(json.dumps(line) + "\n")
-    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(f)])
+    r = CliRunner().invoke(main, ["organize", "--model-file", str(p01_model), str(f)])
     assert r.exit_code == 0, r.output
     (s,) = parse_scenes(r.stdout.splitlines())
     got = s.object(o["id"])
@@ -172,7 +172,7 @@ def test_a_bad_png_directory_fails_before_the_output_is_replaced(p01_model, new_
     out.write_text("keep me\n")
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(new_desks), "-o", str(out),
+    r = CliRunner().invoke(main, ["organize", "--model-file", str(p01_model), str(new_desks), "-o", str(out),
                                   "--png", str(blocker / "pics")])
     assert r.exit_code == 2 and "--png" in r.stderr and "Not a directory" in r.stderr
     assert out.read_text() == "keep me\n"
@@ -196,7 +196,7 @@ def test_organize_with_png_writes_both_outputs_or_neither(p01_model, new_desks, 
             raise OSError(28, "No space left on device", str(path))
 
         monkeypatch.setattr(render, "render_scene", full_disk)
-    r = CliRunner().invoke(main, ["organize", "--model", model, str(new_desks), "-o", str(out),
+    r = CliRunner().invoke(main, ["organize", "--model-file", model, str(new_desks), "-o", str(out),
                                   "--png", "" if how == "empty name" else str(pics)])
     assert r.exit_code == 2, r.output
     assert out.read_text() == "keep me\n"
@@ -231,6 +231,6 @@ def test_an_unresolved_scene_is_reported_with_its_cause(p01_model, new_desks, tm
 
     monkeypatch.setattr(decoding, "decode", stuck)
     out = tmp_path / "o.jsonl"
-    r = CliRunner().invoke(main, ["organize", "--model", str(p01_model), str(new_desks), "-o", str(out)])
+    r = CliRunner().invoke(main, ["organize", "--model-file", str(p01_model), str(new_desks), "-o", str(out)])
     assert r.exit_code == 2 and not out.exists()
     assert "could not resolve 2 of its 3 conflicts, so the scene cannot be laid out" in r.stderr

@@ -50,8 +50,71 @@ def test_organize_200_objects_on_a_small_desk_is_refused_in_seconds(tmp_path):
     g = tmp_path / "huge.jsonl"
     g.write_text(json.dumps({"scene": "huge", "desk": {"width": 1.6, "depth": 0.9}, "objects": big}) + "\n")
     t = time.perf_counter()
-    r = CliRunner().invoke(main, ["organize", "--model", str(model), str(g), "-o", str(tmp_path / "o.jsonl")])
+    r = CliRunner().invoke(main, ["organize", "--model-file", str(model), str(g), "-o", str(tmp_path / "o.jsonl")])
     assert r.exit_code == 2 and "scene huge: the 55 footprints cover" in r.output and "cannot all fit" in r.output
-    r = CliRunner().invoke(main, ["organize", "--model", str(model), str(f), "-o", str(tmp_path / "o.jsonl")])
+    r = CliRunner().invoke(main, ["organize", "--model-file", str(model), str(f), "-o", str(tmp_path / "o.jsonl")])
     assert r.exit_code == 2 and "scene crowd: 200 objects, but this 'forest-anyk' model accepts 1 to" in r.output
     assert time.perf_counter() - t < 20 and not (tmp_path / "o.jsonl").exists()
+
+
+# --- issue 25: one vocabulary (a model name is --model, a model file --model-file), one --param, one error style
+
+
+def _p01_model(tmp_path):
+    model = tmp_path / "p01.model"
+    r = CliRunner().invoke(main, ["train", str(study_path()), "--model", "random", "--person", "p01", "-o", str(model)])
+    assert r.exit_code == 0, r.output
+    one = tmp_path / "one.jsonl"
+    one.write_text(study_path().read_text().splitlines()[0] + "\n")
+    return model, one
+
+
+def test_a_model_file_is_model_file_and_the_old_spelling_still_works_with_a_warning(tmp_path):
+    model, one = _p01_model(tmp_path)
+    new = CliRunner().invoke(main, ["organize", "--model-file", str(model), str(one), "-o", str(tmp_path / "a.jsonl")])
+    assert new.exit_code == 0, new.output and "deprecated" not in new.output
+    old = CliRunner().invoke(main, ["organize", "--model", str(model), str(one), "-o", str(tmp_path / "b.jsonl")])
+    assert old.exit_code == 0, old.output
+    assert f"warning: --model {model} is deprecated here and goes in the next release; use --model-file" in old.output
+    assert (tmp_path / "a.jsonl").read_text() == (tmp_path / "b.jsonl").read_text()
+    both = CliRunner().invoke(main, ["organize", "--model", str(model), "--model-file", str(model), str(one)])
+    assert both.exit_code == 2 and "give --model-file once" in both.output
+    help_text = CliRunner().invoke(main, ["organize", "--help"]).output
+    assert "--model-file" in help_text and "--model " not in help_text
+
+
+def test_param_is_model_dot_name_and_plain_name_where_one_model_runs(tmp_path):
+    r = CliRunner().invoke(main, ["evaluate", "--models", "forest,random", "--param", "n_estimators=3",
+                                  "-o", str(tmp_path / "r")])
+    assert r.exit_code == 2 and "several models (forest, random); say which one, e.g. forest.n_estimators=3" in r.output
+    r = CliRunner().invoke(main, ["evaluate", "--models", "random", "--param", "forest.n_estimators=3",
+                                  "-o", str(tmp_path / "r")])
+    assert r.exit_code == 2 and "model 'forest' is not one of the models run (random)" in r.output
+    assert not (tmp_path / "r").exists()
+    for spec in ("forest.n_estimators=4", "n_estimators=4"):
+        out = tmp_path / spec.replace("=", "_")
+        r = CliRunner().invoke(main, ["power", "--participants", "2", "--scenes", "4", "--objects", "4", "--compare",
+                                      "V:HV", "--simulations", "1", "--jobs", "1", "--param", spec, "-o", str(out)])
+        assert r.exit_code == 0, r.output
+        assert json.loads((out / "power.json").read_text())["config"]["model_params"]["n_estimators"] == 4
+
+
+def test_errors_have_one_style_with_suggestions():
+    r = CliRunner().invoke(main, ["evalute"])
+    assert r.exit_code == 2
+    assert r.output.startswith("error: No such command 'evalute'. Did you mean 'evaluate'?")
+    r = CliRunner().invoke(main, ["power", "--particpants", "3"], prog_name="deskorg")
+    assert r.exit_code == 2 and r.output.startswith("error: No such option '--particpants'")
+    assert "'--participants'" in r.output and "see 'deskorg power --help'" in r.output and "Usage:" not in r.output
+
+
+def test_counts_are_pluralised(tmp_path):
+    r = CliRunner().invoke(main, ["simulate", "study", "--participants", "1", "--scenes", "2", "-o",
+                                  str(tmp_path / "s.jsonl")])
+    assert "wrote 2 scenes for 1 study participant " in r.output
+    r = CliRunner().invoke(main, ["annotate", str(tmp_path / "s.jsonl"), "-o", str(tmp_path / "a.jsonl")])
+    assert "annotated 2 scenes" in r.output
+    lines = (tmp_path / "s.jsonl").read_text().splitlines()
+    (tmp_path / "one.jsonl").write_text(lines[0] + "\n")
+    r = CliRunner().invoke(main, ["annotate", str(tmp_path / "one.jsonl"), "-o", str(tmp_path / "b.jsonl")])
+    assert "annotated 1 scene ->" in r.output

@@ -184,7 +184,7 @@ def test_annotate_round_trips_a_name_with_a_line_separator(tmp_path):
     scene = simulate_synthetic(1, seed=2)[0]
     objs = [replace(o, name=f"note{ch}pad") for o, ch in zip(scene.objects, "\u2028\x85\u2029" * 9)]
     src, out = tmp_path / "in.jsonl", tmp_path / "u.jsonl"
-    write_scenes(src, [scene.with_objects(objs, None)])
+    write_scenes([scene.with_objects(objs, None)], src)
     assert "\u2028" not in src.read_text(encoding="utf-8")  # written as \\u2028: one line everywhere
     r = CliRunner().invoke(main, ["annotate", str(src), "-o", str(out)])
     assert r.exit_code == 0, r.output
@@ -210,7 +210,7 @@ def test_every_string_written_reads_back(tmp_path, sid, person, ids, names, extr
                   extra={k: v for k, v in extra.items() if k not in ("scene", "person", "desk", "objects",
                                                                      "relations")})
     p = tmp_path / "rt.jsonl"
-    write_scenes(p, [scene, replace(scene, scene=sid + "#2")])
+    write_scenes([scene, replace(scene, scene=sid + "#2")], p)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", InputWarning)
         back = read_scenes(p)

@@ -27,7 +27,7 @@ def test_round_trip_keeps_everything_including_unknown_keys(tmp_path):
     assert (o.x, o.y, o.w, o.d, o.utility, o.color) == (0.42, -0.21, 0.06, 0.11, 6, "black")
     assert o.extra == {"sensor": {"cam": 2}}
     out = tmp_path / "out.jsonl"
-    write_scenes(out, [s])
+    write_scenes([s], out)
     assert json.loads(out.read_text()) == {**GOOD, "objects": [GOOD["objects"][0]]}
 
 
@@ -132,6 +132,6 @@ def test_failed_write_leaves_previous_file_intact(tmp_path):
         raise RuntimeError("boom")
 
     with pytest.raises(RuntimeError):
-        write_scenes(p, scenes())
+        write_scenes(scenes(), p)
     assert p.read_text() == "previous\n"
     assert [f.name for f in tmp_path.iterdir()] == ["out.jsonl"]  # no temp file left

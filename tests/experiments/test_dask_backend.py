@@ -51,7 +51,7 @@ def test_dask_equals_local(cluster):
 
 def test_cli_dask_backend(cluster, tmp_path):
     data = tmp_path / "d.jsonl"
-    write_scenes(data, deskorg.simulate_study(participants=2, scenes=4, objects=4, seed=1))
+    write_scenes(deskorg.simulate_study(participants=2, scenes=4, objects=4, seed=1), data)
     outs = {}
     for name, extra in (("local", ["--jobs", "1"]), ("dask", ["--backend", "dask", "--scheduler",
                                                               cluster.scheduler_address])):

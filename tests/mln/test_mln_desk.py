@@ -186,7 +186,7 @@ def test_cli_train_explain_export_import(person, tmp_path):
     from deskorg.core.scenefile import write_scenes
 
     data = tmp_path / "p.jsonl"
-    write_scenes(data, person[:12])
+    write_scenes(person[:12], data)
     r = CliRunner()
     model = tmp_path / "m.model"
     res = r.invoke(main, ["train", str(data), "--model", "mln", "--modalities", "UV", "-o", str(model)])
@@ -197,7 +197,7 @@ def test_cli_train_explain_export_import(person, tmp_path):
     assert len(lines) == 6 and "tends to" in lines[1]
     out = tmp_path / "m.mln"
     db = tmp_path / "s.db"
-    res = r.invoke(main, ["mln", "export", "--model", str(model), "--mln-out", str(out),
+    res = r.invoke(main, ["mln", "export", "--model-file", str(model), "--mln-out", str(out),
                           "--scenes", str(data), "--db-out", str(db)])
     assert res.exit_code == 0, res.output
     assert out.read_text().count("\n") > 600 and db.read_text().count("---") == 11
@@ -228,7 +228,7 @@ def test_cli_desk_mln_learns_with_the_exported_data(person, tmp_path):
     from deskorg.mln.parse import read_mln
 
     data, desk, db, learned = (tmp_path / n for n in ("p.jsonl", "desk.mln", "p.db", "learned.mln"))
-    write_scenes(data, person[:6])
+    write_scenes(person[:6], data)
     r = CliRunner()
     for args in (["mln", "desk", "--modalities", "V", "-o", str(desk)],
                  ["mln", "export", "--scenes", str(data), "--modalities", "V", "--db-out", str(db)],

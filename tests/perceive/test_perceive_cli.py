@@ -44,7 +44,7 @@ def test_perceive_then_haptics(photo):
         assert min(math.hypot(o.x - t.x, o.y - t.y) for o in scene.objects) < 0.01
     assert cv2.imread(str(d / "overlay.png")).shape == p.image.shape
     (d / "m.csv").write_text(MEASUREMENTS)
-    r = _run("haptics", d / "m.csv", "--scene", out, "-o", d / "full.jsonl")
+    r = _run("haptics", d / "m.csv", "--scene-file", out, "-o", d / "full.jsonl")
     assert r.exit_code == 0, r.output
     (full,) = read_scenes(d / "full.jsonl")
     assert all(o.rigidity in ("soft", "hard") and o.weight in ("light", "heavy") for o in full.objects)
@@ -99,8 +99,8 @@ def test_photo_to_organised_desk_end_to_end(photo, tmp_path):
         ["train", data, "--model", "forest-anyk", "--modalities", "HV", "-o", tmp_path / "m.model"],
         ["perceive", d / "desk.png", "--desk-size", "1.6x0.9", "--desk-corners", corners, "-o",
          tmp_path / "scene.jsonl"],
-        ["haptics", d / "m.csv", "--scene", tmp_path / "scene.jsonl", "-o", tmp_path / "full.jsonl"],
-        ["organize", "--model", tmp_path / "m.model", tmp_path / "full.jsonl", "-o", tmp_path / "organised.jsonl",
+        ["haptics", d / "m.csv", "--scene-file", tmp_path / "scene.jsonl", "-o", tmp_path / "full.jsonl"],
+        ["organize", "--model-file", tmp_path / "m.model", tmp_path / "full.jsonl", "-o", tmp_path / "organised.jsonl",
          "--png", tmp_path / "pics"],
     ]
     (d / "m.csv").write_text(MEASUREMENTS)

@@ -284,15 +284,15 @@ def test_property_a_plan_never_overlaps_and_ends_at_the_goal(pair):
 def test_cli_plan_writes_json_and_yaml_and_refuses_bad_goals(tmp_path):
     cur = scene(box("a", 0.3, 0.2), box("b", -0.3, 0.2))
     goal = scene(box("a", -0.3, 0.2), box("b", 0.3, 0.2))
-    write_scenes(tmp_path / "now.jsonl", [cur])
-    write_scenes(tmp_path / "goal.jsonl", [goal])
+    write_scenes([cur], tmp_path / "now.jsonl")
+    write_scenes([goal], tmp_path / "goal.jsonl")
     r = CliRunner().invoke(main, ["plan", "--current", str(tmp_path / "now.jsonl"), "--goal",
                                   str(tmp_path / "goal.jsonl"), "-o", str(tmp_path / "p.yaml"),
                                   "--desk-pose", "0.6,0,0.7,0"])
     assert r.exit_code == 0, r.output
     data = yaml.safe_load((tmp_path / "p.yaml").read_text())
     assert data["frame"] == "robot" and data["steps"][0]["pick"]["z"] == pytest.approx(0.7 + 0.025)
-    write_scenes(tmp_path / "bad.jsonl", [scene(box("a", 0.0, 0.2), box("b", 0.02, 0.2))])
+    write_scenes([scene(box("a", 0.0, 0.2), box("b", 0.02, 0.2))], tmp_path / "bad.jsonl")
     r = CliRunner().invoke(main, ["plan", "--current", str(tmp_path / "now.jsonl"), "--goal",
                                   str(tmp_path / "bad.jsonl"), "-o", str(tmp_path / "q.json")])
     assert r.exit_code == 2 and "objects a and b are sent to one spot" in r.output

@@ -143,8 +143,8 @@ def test_buffer_spots_are_reachable_with_finger_room():
 def _one_move(tmp_path, name: str, oid: str):
     """Write a one-object current desk and its goal (the object moved) to tmp_path; the plan's path."""
     cur = Scene(scene="s", desk=DESK, objects=(item(name, oid, 0.1, 0.0),))
-    write_scenes(tmp_path / "cur.jsonl", [cur])
-    write_scenes(tmp_path / "goal.jsonl", [cur.with_objects([cur.objects[0].moved(-0.1, 0.1)])])
+    write_scenes([cur], tmp_path / "cur.jsonl")
+    write_scenes([cur.with_objects([cur.objects[0].moved(-0.1, 0.1)])], tmp_path / "goal.jsonl")
     return tmp_path / "plan.json"
 
 

@@ -74,23 +74,54 @@ class LazyGroup(click.Group):
             importlib.import_module(f"{__name__}.{COMMANDS[name][0]}")  # its decorators register it on main
         return self.commands.get(name)
 
+    def resolve_command(self, ctx: click.Context, args: list[str]):
+        name = args[0] if args else ""
+        if args and self.get_command(ctx, name) is None and not name.startswith("-"):
+            import difflib
+
+            close = difflib.get_close_matches(name, self.list_commands(ctx), n=3, cutoff=0.6)
+            if close:
+                ctx.fail(f"No such command {name!r}. Did you mean {' or '.join(repr(c) for c in close)}?")
+        return super().resolve_command(ctx, args)
+
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
-        # as click's, but the short help of a command not yet loaded comes from COMMANDS
+        # as click's, but each summary whole (wrapped, never cut to "..."), and a command not yet loaded
+        # takes its summary from COMMANDS
         names = self.list_commands(ctx)
         if not names:
             return
-        limit = formatter.width - 6 - max(len(n) for n in names)
         rows = []
         for name in names:
             cmd = self.commands.get(name)
             if cmd is not None:
                 if cmd.hidden:
                     continue
-                rows.append((name, cmd.get_short_help_str(limit)))
+                rows.append((name, cmd.get_short_help_str(10_000)))
             else:
-                rows.append((name, short_help(name, limit)))
+                rows.append((name, short_help(name, 10_000)))
         with formatter.section("Commands"):
             formatter.write_dl(rows)
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        """As click's, but every error in one style, as deskorg's own: ``error: MESSAGE`` on stderr, then
+        where to look (``see 'deskorg CMD --help'``), exit status 2 (``Aborted!`` and 1 for Ctrl-C)."""
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode, **extra)
+        import sys
+
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click.UsageError as e:
+            hint = f" (see '{e.ctx.command_path} --help')" if e.ctx is not None else ""
+            click.echo(f"error: {e.format_message()}{hint}", err=True)
+            sys.exit(e.exit_code)
+        except click.ClickException as e:
+            click.echo(f"error: {e.format_message()}", err=True)
+            sys.exit(e.exit_code)
+        except click.Abort:
+            click.echo("Aborted!", err=True)
+            sys.exit(1)
+        sys.exit(rv if isinstance(rv, int) else 0)
 
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})

@@ -31,6 +31,66 @@ def user_error(message: str) -> click.ClickException:
     return e
 
 
+def renamed_option(new: str, old: str, dest: str, required: bool = False, **kw):
+    """The option ``new`` (stored as ``dest``), with its old spelling ``old`` still accepted for this release:
+    hidden from --help, and a ``warning:`` line naming the new spelling when used.
+
+    One vocabulary for every command: a model *name* is ``--model``, a model *file* is ``--model-file``, a
+    scenes *file* is ``--scene-file`` (docs/format.md, "The command line").
+    """
+    old_dest = "old_" + dest
+
+    def decorator(fn):
+        @functools.wraps(fn)
+        def wrapper(*args, **kwargs):
+            was = kwargs.pop(old_dest, None)
+            if was is not None:
+                if kwargs.get(dest) is not None:
+                    raise click.UsageError(f"{old} is the old spelling of {new}; give {new} once")
+                click.echo(f"warning: {old} {was} is deprecated here and goes in the next release; use {new} {was}",
+                           err=True)
+                kwargs[dest] = was
+            if required and kwargs.get(dest) is None:
+                raise click.UsageError(f"Missing option '{new}'.")
+            return fn(*args, **kwargs)
+
+        wrapper = click.option(new, dest, **kw)(wrapper)
+        return click.option(old, old_dest, hidden=True, type=kw.get("type"))(wrapper)
+
+    return decorator
+
+
+def model_params(specs, models) -> dict:
+    """``--param`` values as ``{model: {name: value}}``: ``MODEL.NAME=VALUE`` everywhere, and plain
+    ``NAME=VALUE`` where only one model is meant (``models`` has one name).  Values are JSON when they parse
+    (``10``, ``0.5``, ``true``, ``null``), else strings."""
+    import json
+
+    models = list(models)
+    out: dict = {}
+    for spec in specs:
+        key, sep, raw = spec.partition("=")
+        head, dot, tail = key.strip().partition(".")
+        model, name = (head, tail) if dot else ("", head)
+        if not sep or not name:
+            raise click.UsageError(f"--param {spec!r}: expected MODEL.NAME=VALUE, e.g. forest.n_estimators=10"
+                                   + (" (or NAME=VALUE for the one model)" if len(models) == 1 else ""))
+        if not dot:
+            if len(models) != 1:
+                raise click.UsageError(f"--param {spec!r}: several models ({', '.join(models)}); say which one, "
+                                       f"e.g. {models[0]}.{name}={raw}")
+            model = models[0]
+        elif model not in models:
+            raise click.UsageError(f"--param {spec!r}: model {model!r} is not one of the models run "
+                                   f"({', '.join(models)})")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        out.setdefault(model, {})[name] = value
+    return out
+
+
 def _check_jobs(ctx, param, value):
     if value is not None and value != -1 and value < 1:
         raise click.BadParameter(f"{value} is not -1 (all cores) or a positive number of processes")
@@ -145,6 +205,15 @@ def _progress_lines(items: Iterable[T], description: str, total: int) -> Iterato
         if last is None or done == total or (step and done % step == 0) or now - last >= LINE_EVERY_S:
             last = now
             click.echo("    " + ProgressUpdate(description, done, total, now - start).line(), err=True)
+
+
+def plural(n: int, word: str, many: str | None = None) -> str:
+    """``1 scene``, ``2 scenes``, ``1 study``, ``3 studies``: a count with its noun."""
+    if n == 1:
+        return f"{n} {word}"
+    if many is None:
+        many = word[:-1] + "ies" if word.endswith("y") and word[-2:-1] not in "aeiou" else word + "s"
+    return f"{n} {many}"
 
 
 def info(message: str) -> None:

@@ -72,13 +72,12 @@ def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int, robot: s
     if robot is not None:
         _robot_demo(Path(outdir), robot, n_objects, seed)
         return
-    from ..experiments.report import write_report
-    from ..experiments.run import run_experiment
-    from ..models.registry import make_model
-
     import time
 
     from ..experiments.progress import duration
+    from ..experiments.report import write_report
+    from ..experiments.run import run_experiment
+    from ..models.registry import make_model
 
     t0 = time.monotonic()
     out = Path(outdir)
@@ -96,7 +95,7 @@ def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int, robot: s
         same = len(scenes) == len(bundled) and all(
             a == b and a.relations == b.relations for a, b in zip(scenes, bundled))
         info(f"    bundled data set reproduced: {'yes' if same else 'NO'}")
-    write_scenes(out / "data.jsonl", scenes)
+    write_scenes(scenes, out / "data.jsonl")
     summary = summarize(scenes)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     atomic_write_text(out / "summary.md", summary_markdown(summary, "deskorg demo: simulated study data"))
@@ -118,7 +117,7 @@ def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int, robot: s
                  "forest": forest.organize(inputs),
                  "random": make_model("random", random_state=seed).fit(train).organize(inputs)}
     for name, data in organised.items():
-        write_scenes(out / "organised" / f"{name.lower()}.jsonl", data)
+        write_scenes(data, out / "organised" / f"{name.lower()}.jsonl")
     chosen = render_compare(list(organised.items()), out / "organised" / "compare.png", max_scenes=max(pictures, 1))
 
     info("4/4 writing the report")

@@ -24,7 +24,7 @@ from ..experiments.run import (
     run_experiment,
 )
 from . import main
-from ._common import friendly_errors, info, jobs_option, progress, quiet_option, seed_option
+from ._common import friendly_errors, info, jobs_option, model_params, plural, progress, quiet_option, seed_option
 
 
 def _floats(spec: str) -> tuple[float, ...]:
@@ -34,22 +34,6 @@ def _floats(spec: str) -> tuple[float, ...]:
         raise InputError(f"--noise-levels {spec!r}: expected comma-separated probabilities, e.g. 0,0.05,0.15") from None
     if not out:
         raise InputError("--noise-levels: expected at least one probability")
-    return out
-
-
-def _params(specs) -> dict[str, dict]:
-    """``forest.decode=study`` -> {"forest": {"decode": "study"}} (values read as JSON when they parse)."""
-    out: dict[str, dict] = {}
-    for spec in specs:
-        key, sep, raw = spec.partition("=")
-        model, dot, name = key.partition(".")
-        if not sep or not dot or not model.strip() or not name.strip():
-            raise InputError(f"--param {spec!r}: expected MODEL.NAME=VALUE, e.g. forest.decode=study")
-        try:
-            value = json.loads(raw)
-        except json.JSONDecodeError:
-            value = raw
-        out.setdefault(model.strip(), {})[name.strip()] = value
     return out
 
 
@@ -87,7 +71,8 @@ def _people(spec: str | None):
 @click.option("--compare", "compare", multiple=True, metavar="MODEL:MODS,MODEL:MODS",
               help="A Welch test to run instead of the defaults, e.g. forest:V,forest:HV (repeatable).")
 @click.option("--param", "params", multiple=True, metavar="MODEL.NAME=VALUE",
-              help="A model hyper-parameter for the whole grid, e.g. forest.decode=study (repeatable).")
+              help="A model hyper-parameter for the whole grid, e.g. forest.decode=study (repeatable; "
+                   "NAME=VALUE when one model runs).")
 @click.option("--scoring", type=click.Choice(list(SCORINGS)), default="decoded", show_default=True,
               help="Which accuracy the figures and t-tests use: the decoded desk (what a user gets) or each "
                    "classifier's argmax on its own (the study's scoring). Both are always in the results.")
@@ -124,7 +109,7 @@ def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, j
         scenes, source = None, None
     else:
         scenes, source = load_study(), str(study_path())
-        info(f"no DATA given: using the bundled study data ({len(scenes)} scenes)")
+        info(f"no DATA given: using the bundled study data ({plural(len(scenes), 'scene')})")
     comparisons = None
     if compare:
         comparisons = []
@@ -138,7 +123,9 @@ def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, j
         grid.update(QUICK)
     results = run_experiment(scenes, protocols, models, seed=seed, n_jobs=jobs, progress=progress, backend=backend,
                              scheduler=scheduler, noise_levels=_floats(noise_levels), noise_scenes=noise_scenes,
-                             comparisons=comparisons, model_params=_params(params), source=source,
+                             comparisons=comparisons,
+                             model_params=model_params(params, [m for m in models.split(",") if m.strip()]),
+                             source=source,
                              scoring=scoring, **grid)
     with atomic_dir(outdir) as tmp:  # the whole report lands at once; a rerun never mixes two runs' figures
         write_report(results, tmp)
@@ -146,13 +133,13 @@ def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, j
         count = Counter((s["model"], s["protocol"]) for s in results.skipped)
         first = {(s["model"], s["protocol"]): s["error"] for s in reversed(results.skipped)}
         for (model, proto), n in count.items():
-            info(f"[yellow]skipped[/] {n} {model} fits ({proto}; see results.json), e.g. {first[(model, proto)]}")
+            info(f"[yellow]skipped[/] {plural(n, model + ' fit')} ({proto}; see results.json), e.g. {first[(model, proto)]}")
     for a in results.aggregates:
         if a["person"] is None and a["modalities"] == results.config["modalities"][-1]:
             noise = "" if a["noise"] is None else f" p={a['noise']:g}"
             info(f"{a['protocol']}{noise} {a['model']} {a['modalities']}: decoded {pct(a['accuracy'])}, "
                  f"independent {pct(a['independent_accuracy'])}")
-    info(f"{results.run['fits']} fits in {results.run['seconds']:.1f} s; wrote results.json, results.csv, "
+    info(f"{plural(results.run['fits'], 'fit')} in {results.run['seconds']:.1f} s; wrote results.json, results.csv, "
          f"report.md, report.html and figures -> {Path(outdir)}/")
     if as_json:
         click.echo(json.dumps(json.loads(results.to_json())["aggregates"], indent=1))

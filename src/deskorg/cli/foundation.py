@@ -15,7 +15,7 @@ from ..errors import InputError
 from ..render import png_names, render_compare, render_scene
 from ..simulate import POPULATIONS, SYNTHETIC_RULES, simulate_study, simulate_synthetic
 from . import main
-from ._common import friendly_errors, info, progress, seed_option
+from ._common import friendly_errors, info, plural, progress, seed_option
 
 
 @main.command()
@@ -40,11 +40,11 @@ def annotate(scenes: str, output: str) -> None:
         raise SceneFileError(unplaced)
     out = [annotate_scene(s) for s in progress(data, "annotating")]
     replaced = sum(changed_labels(a.relations, b.relations) for a, b in zip(data, out))
-    n = write_scenes(output, out)
+    n = write_scenes(out, output)
     if replaced:
         info(f"replaced {replaced} given relation labels that contradicted the positions")
     if output != "-":
-        info(f"annotated {n} scenes -> {output}")
+        info(f"annotated {plural(n, 'scene')} -> {output}")
 
 
 @main.group()
@@ -67,7 +67,7 @@ def simulate_synthetic_cmd(scenes: int, noise: float, rules: str, catalogue: str
     """The study's synthetic data: 6-9 objects per scene placed by fixed rules (docs/simulate.md)."""
     data = simulate_synthetic(scenes, noise=noise, seed=seed, rules=rules,
                               catalogue=load_catalogue(catalogue) if catalogue else None)
-    n = write_scenes(output, data)
+    n = write_scenes(data, output)
     if output != "-":
         info(f"wrote {n} synthetic scenes ({rules} rules, noise {noise:g}, seed {seed}) -> {output}")
 
@@ -90,9 +90,9 @@ def simulate_study_cmd(participants: int, scenes: int, objects: int, population:
     """
     data = simulate_study(participants, scenes, objects, seed=seed, population=population,
                           catalogue=load_catalogue(catalogue) if catalogue else None)
-    n = write_scenes(output, data)
+    n = write_scenes(data, output)
     if output != "-":
-        info(f"wrote {n} scenes for {participants} {population} participants (seed {seed}) -> {output}")
+        info(f"wrote {plural(n, 'scene')} for {plural(participants, population + ' participant')} (seed {seed}) -> {output}")
 
 
 @main.command()
@@ -118,7 +118,7 @@ def render(files: tuple[str, ...], outdir: str, compare: bool, titles: tuple[str
             raise InputError(f"--title given {len(titles)} times for {len(files)} files; give one per file or none")
         rows = [(titles[i] if titles else Path(f).stem, read_scenes(f)) for i, f in enumerate(files)]
         chosen = render_compare(rows, out / "compare.png", max_scenes=limit or 5)
-        info(f"drew scenes {', '.join(chosen)} from {len(files)} files -> {out / 'compare.png'}")
+        info(f"drew scenes {', '.join(chosen)} from {plural(len(files), 'file')} -> {out / 'compare.png'}")
         return
     data = [s for f in files for s in read_scenes(f)][:limit]
     # drawn into a temporary folder swapped in whole: a failure half-way leaves the old pictures as they were
@@ -126,8 +126,8 @@ def render(files: tuple[str, ...], outdir: str, compare: bool, titles: tuple[str
     with atomic_dir(out) as tmp:
         for s, name in zip(progress(data, "rendering"), names):
             render_scene(s, tmp / name)
-    info(f"drew {len(data)} scenes -> {out}/")
+    info(f"drew {plural(len(data), 'scene')} -> {out}/")
     # an unplaced object has nothing to draw: say so rather than leave an empty-looking desk unexplained
     n_unplaced = sum(1 for s in data if any(not o.placed and o.polygon is None for o in s.objects))
     if n_unplaced:
-        info(f"note: {n_unplaced} scenes have unplaced objects (no x/y), not drawn; see deskorg organize")
+        info(f"note: {plural(n_unplaced, 'scene')} with unplaced objects (no x/y): those objects are not drawn; see deskorg organize")

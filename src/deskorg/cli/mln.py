@@ -9,7 +9,7 @@ import click
 from ..core.files import atomic_write_many, atomic_write_text
 from ..errors import InputError
 from . import main
-from ._common import friendly_errors, info, seed_option
+from ._common import friendly_errors, info, renamed_option, seed_option
 
 
 @main.command()
@@ -74,8 +74,8 @@ def desk_cmd(modalities: str, formulas_path: str | None, output: str | None) -> 
 
 
 @mln.command("export")
-@click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False),
-              help="A trained mln model: write its learned MLN (every +? expanded, weights filled in).")
+@renamed_option("--model-file", "--model", "model_path", type=click.Path(exists=True, dir_okay=False),
+                help="A trained mln model: write its learned MLN (every +? expanded, weights filled in).")
 @click.option("--scenes", "scenes_path", type=click.Path(allow_dash=True, dir_okay=False),
               help="Scenes to write as evidence databases (one per scene, separated by ---).")
 @click.option("--modalities", default=None, help="Attributes written for --scenes (default: the model's, or HUV).")
@@ -87,7 +87,7 @@ def export_cmd(model_path, scenes_path, modalities, no_truth, mln_out, db_out) -
     """Write a trained MLN and/or a scene set as .mln/.db files that pracmln reads.
 
     \b
-    deskorg mln export --model p01-mln.model --mln-out p01.mln
+    deskorg mln export --model-file p01-mln.model --mln-out p01.mln
     deskorg mln export --scenes study.jsonl --modalities HUV --db-out study.db
     """
     from ..core.scenefile import read_scenes

@@ -18,7 +18,7 @@ from ..models.base import DECODES, capabilities
 from ..models.registry import MODELS, load_model, make_model, model_name, save_model, unorganizable
 from ..organize.decoding import DECODERS
 from . import main
-from ._common import friendly_errors, info, progress, seed_option
+from ._common import friendly_errors, info, plural, progress, renamed_option, seed_option
 
 
 @main.command()
@@ -58,7 +58,7 @@ def train(data: str, model: str, modalities: str, person: str | None, decode: st
         params["decode"] = decode
     m = make_model(model, **params)
     m.check_params()  # a bad --modalities fails before the "training ..." line
-    info(f"training {model} ({m.get_params()['modalities']}) on {len(scenes)} scenes "
+    info(f"training {model} ({m.get_params()['modalities']}) on {plural(len(scenes), 'scene')} "
          f"({'tailored to ' + person if person else 'generalized'})")
     m.fit(scenes)
     save_model(m, output)
@@ -67,8 +67,8 @@ def train(data: str, model: str, modalities: str, person: str | None, decode: st
 
 @main.command()
 @click.argument("objects", type=click.Path(dir_okay=False, allow_dash=True))
-@click.option("--model", "model_path", required=True, type=click.Path(dir_okay=False),
-              help="Model file written by `deskorg train`.")
+@renamed_option("--model-file", "--model", "model_path", required=True, type=click.Path(dir_okay=False),
+                help="Model file written by `deskorg train`.")
 @click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
               help="Where to write the organised scenes ('-' for stdout).")
 @click.option("--png", "png_dir", default=None, type=click.Path(file_okay=False),
@@ -87,8 +87,8 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
     decoder met and resolved are counted on stderr.
 
     \b
-    deskorg organize --model p01.model new-desks.jsonl -o organised.jsonl --png pictures/
-    cat new-desks.jsonl | deskorg organize --model p01.model - > organised.jsonl
+    deskorg organize --model-file p01.model new-desks.jsonl -o organised.jsonl --png pictures/
+    cat new-desks.jsonl | deskorg organize --model-file p01.model - > organised.jsonl
     """
     # both outputs checked before any work, and nothing created yet: a bad --png, -o or --model leaves
     # every output as it was (the folder is made only when the pictures are swapped in)
@@ -123,7 +123,7 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
     for _, why in res.left_out:
         info(f"left out: {why}")
     how = f" ({res.method} decoding)" if res.method else ""
-    info(f"organised {len(out)} scenes with {name}{how}: {res.conflicts} conflicts met, {res.resolved} resolved")
+    info(f"organised {plural(len(out), 'scene')} with {name}{how}: {plural(res.conflicts, 'conflict')} met, {res.resolved} resolved")
     with ExitStack() as stack:
         # the pictures are drawn into a temporary folder first and the scenes written last: a failure while
         # drawing (a full disk, an unwritable folder) leaves -o and --png both as they were
@@ -134,13 +134,13 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
             tmp = stack.enter_context(atomic_dir(png_dir))  # swapped in whole when the block ends
             for s, png in zip(progress(out, "drawing"), names):
                 render_mod.render_scene(s, tmp / png, title=f"{s.scene} ({name})")
-        write_scenes(output, out)
+        write_scenes(out, output)
     if output != "-":
         info(f"wrote {output}")
     if png_dir is not None:
-        info(f"drew {len(out)} scenes -> {png_dir}/")
+        info(f"drew {plural(len(out), 'scene')} -> {png_dir}/")
     if skipped:
-        info(f"{len(skipped)} scenes left out (could not be laid out): {', '.join(skipped)}")
+        info(f"{plural(len(skipped), 'scene')} left out (could not be laid out): {', '.join(skipped)}")
     if skipped:
         sys.exit(1)
 

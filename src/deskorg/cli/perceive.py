@@ -10,7 +10,7 @@ from ..core.scenefile import SceneFileError, dumps_scene, read_scenes, write_sce
 from ..errors import InputError, MissingExtraError
 from ..haptics import MASS_THRESHOLD, haptics_scene, merge_haptics, read_measurements
 from . import main
-from ._common import friendly_errors, info
+from ._common import friendly_errors, info, plural, renamed_option
 
 
 def _desk_size(text: str) -> Desk:
@@ -81,31 +81,32 @@ def perceive(photo, desk_size, desk_corners, detections, categories, min_score, 
     atomic_write_many(outputs)  # the scene and its overlay land together or not at all
     low = sum(bool(o.extra.get("low_confidence")) for o in scene.objects)
     corners = "found" if scene.extra["perception"]["corners_found"] else "given"
-    info(f"{scene.k} objects ({low} with a low-confidence attribute), desk corners {corners}"
+    info(f"{plural(scene.k, 'object')} ({low} with a low-confidence attribute), desk corners {corners}"
          + (f" -> {output}" if output != "-" else "") + (f", overlay -> {overlay}" if overlay else ""))
 
 
 @main.command()
 @click.argument("measurements", type=click.Path(dir_okay=False, allow_dash=True))
-@click.option("--scene", "scene_file", type=click.Path(dir_okay=False, allow_dash=True),
-              help="Scenes to merge into (matched by object id, else name); default: a scene of the measured objects.")
+@renamed_option("--scene-file", "--scene", "scene_file", type=click.Path(dir_okay=False, allow_dash=True),
+                help="Scenes to merge into (matched by object id, else name); default: a scene of the measured "
+                     "objects.")
 @click.option("--rigidity-threshold", type=float, default=None,
               help="Stiffness (N/mm) from which an object is hard (default: the median over the measured objects).")
 @click.option("--mass-threshold", type=float, default=MASS_THRESHOLD, show_default=True,
               help="Mass (kg) from which an object is heavy, for objects without light/heavy judgments.")
-@click.option("--scene-id", default="haptics", show_default=True, help="Scene id without --scene.")
+@click.option("--scene-id", default="haptics", show_default=True, help="Scene id without --scene-file.")
 @click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True))
 @friendly_errors
 def haptics(measurements, scene_file, rigidity_threshold, mass_threshold, scene_id, output) -> None:
     """Add rigidity and weight from MEASUREMENTS (CSV: stiffness, mass, light/heavy judgments).
 
     \b
-    deskorg haptics measurements.csv --scene scene.jsonl -o full.jsonl
+    deskorg haptics measurements.csv --scene-file scene.jsonl -o full.jsonl
 
     The CSV format and the decision rules are in docs/haptics.md.
     """
     if scene_file == "-" and measurements == "-":
-        raise InputError("MEASUREMENTS and --scene cannot both be standard input")
+        raise InputError("MEASUREMENTS and --scene-file cannot both be standard input")
     # One pass: the scene file's problems, the CSV's values and its rows' object references together.
     problems, given = [], None
     if scene_file is not None:
@@ -123,6 +124,6 @@ def haptics(measurements, scene_file, rigidity_threshold, mass_threshold, scene_
         scenes = merge_haptics(given, rows, measurements, rigidity_threshold, mass_threshold)
     else:
         scenes = [haptics_scene(rows, scene_id, rigidity_threshold, mass_threshold)]
-    write_scenes(output, scenes)
+    write_scenes(scenes, output)
     n = sum(1 for s in scenes for o in s.objects if o.rigidity is not None or o.weight is not None)
-    info(f"{len(rows)} measurements -> {n} objects annotated" + (f" -> {output}" if output != "-" else ""))
+    info(f"{plural(len(rows), 'measurement')} -> {plural(n, 'object')} annotated" + (f" -> {output}" if output != "-" else ""))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
@@ -11,7 +10,7 @@ from ..errors import InputError
 from ..experiments.power import POWER_FOLDS, power_analysis, write_power
 from ..simulate import POPULATIONS
 from . import main
-from ._common import friendly_errors, info, progress, quiet_option, seed_option
+from ._common import friendly_errors, info, model_params, plural, progress, quiet_option, seed_option
 
 
 def _counts(spec: str) -> list[int]:
@@ -24,19 +23,6 @@ def _counts(spec: str) -> list[int]:
     return out
 
 
-def _model_params(specs) -> dict:
-    out = {}
-    for spec in specs:
-        name, sep, raw = spec.partition("=")
-        if not sep or not name.strip():
-            raise InputError(f"--param {spec!r}: expected NAME=VALUE, e.g. n_estimators=10")
-        try:
-            out[name.strip()] = json.loads(raw)
-        except json.JSONDecodeError:
-            out[name.strip()] = raw
-    return out
-
-
 @main.command()
 @click.option("--population", default="study", show_default=True, type=click.Choice(list(POPULATIONS)),
               help="Simulated population (docs/simulate.md).")
@@ -45,8 +31,9 @@ def _model_params(specs) -> dict:
 @click.option("--scenes", default=30, show_default=True, type=click.IntRange(2), help="Scenes per participant.")
 @click.option("--objects", default=7, show_default=True, type=click.IntRange(1), help="Objects per scene.")
 @click.option("--model", default="forest", show_default=True, help="Model name (deskorg evaluate's names).")
-@click.option("--param", "params", multiple=True, metavar="NAME=VALUE",
-              help="A hyper-parameter of the model, e.g. n_estimators=10 (repeatable).")
+@click.option("--param", "params", multiple=True, metavar="MODEL.NAME=VALUE",
+              help="A hyper-parameter of the model, e.g. forest.n_estimators=10, or n_estimators=10 (one model "
+                   "runs; repeatable).")
 @click.option("--compare", default="V:HV,HV:HUV", show_default=True,
               help="Comma-separated comparisons A:B of modality sets (the gain is B minus A).")
 @click.option("--simulations", default=20, show_default=True, type=click.IntRange(1),
@@ -80,11 +67,11 @@ def power(population, participants, scenes, objects, model, params, compare, sim
     if backend == "dask" and not scheduler:
         raise InputError("--backend dask needs --scheduler tcp://HOST:PORT")
     counts = _counts(participants)
-    info(f"simulating {simulations} studies of up to {max(counts)} {population} participants x {scenes} scenes x "
-         f"{objects} objects (seed {seed}); {model}, {folds}-fold tailored, comparisons {compare}")
+    info(f"simulating {plural(simulations, 'study')} of up to {plural(max(counts), population + ' participant')} x {plural(scenes, 'scene')} x "
+         f"{plural(objects, 'object')} (seed {seed}); {model}, {folds}-fold tailored, comparisons {compare}")
     result = power_analysis(population, counts, scenes=scenes, objects=objects, model=model, comparisons=compare,
                             simulations=simulations, alpha=alpha, seed=seed, folds=folds, n_jobs=jobs,
-                            backend=backend, scheduler=scheduler, model_params=_model_params(params) or None,
+                            backend=backend, scheduler=scheduler, model_params=model_params(params, [model]).get(model),
                             progress=progress)
     write_power(result, outdir)
     for r in result["rows"]:
@@ -92,5 +79,5 @@ def power(population, participants, scenes, objects, model, params, compare, sim
         ci_text = f" [{ci[0]:+.1%}, {ci[1]:+.1%}]" if ci else ""
         info(f"  {r['participants']:>3} participants  {r['comparison']:<8} power {r['power']:.2f}  "
              f"mean gain {r['mean_gain']:+.1%}{ci_text}")
-    info(f"{result['run']['fits']} fits in {result['run']['seconds']:.1f} s; wrote power.json and power.png "
+    info(f"{plural(result['run']['fits'], 'fit')} in {result['run']['seconds']:.1f} s; wrote power.json and power.png "
          f"-> {Path(outdir)}/")

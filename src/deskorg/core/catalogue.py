@@ -52,9 +52,9 @@ def load_catalogue(path: str | os.PathLike | None = None) -> tuple[DeskObject, .
     out = chk.unique_objects(items, None, None, "in the catalogue")
     for o in out:
         _check_flags(chk, o)
+    warn(chk.warnings)  # shown even when the file also has errors
     if chk.problems:
         raise SceneFileError(chk.problems)
-    warn(chk.warnings)
     return tuple(out)
 
 

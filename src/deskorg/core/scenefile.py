@@ -148,17 +148,17 @@ class Checker:
                 why = _polygon_problem(polygon)
                 if why:
                     bad(f"polygon is invalid: {why}")
+        extra = {k: v for k, v in raw.items() if k not in OBJECT_KEYS}
+        for k in extra:  # noted before any early return: a near-miss key may explain an error
+            guess = near_miss(k, OBJECT_KEYS) if isinstance(k, str) else None
+            if guess:
+                self.note(line, f"key {k!r} is not a format key, kept as given; did you mean {guess!r}?", scene,
+                          label)
         if len(self.problems) > n_before:
             return None
         if "x" in values and "w" not in values and polygon is None:
             bad("placed (has x, y) but has no footprint: expected w and d, or a polygon")
             return None
-        extra = {k: v for k, v in raw.items() if k not in OBJECT_KEYS}
-        for k in extra:
-            guess = near_miss(k, OBJECT_KEYS) if isinstance(k, str) else None
-            if guess:
-                self.note(line, f"key {k!r} is not a format key, kept as given; did you mean {guess!r}?", scene,
-                          label)
         return DeskObject(id=oid or "", name=name, polygon=polygon, extra=extra, **values)
 
     def unique_objects(self, items: list, line, scene, where: str) -> list[DeskObject]:
@@ -228,13 +228,18 @@ class Checker:
             if isinstance(objs_raw, list) else set()
         if rr is not None and ids:
             relations = self.relations(rr, line, sid_label, ids)
-        if len(self.problems) > n_before:
-            return None
         extra = {k: v for k, v in raw.items() if k not in SCENE_KEYS}
         for k in extra:
             guess = near_miss(k, SCENE_KEYS) if isinstance(k, str) else None
-            if guess:
+            if guess and guess not in raw:
+                # "dsk" with no "desk": the value surely meant the desk; reading on a default desk would
+                # silently move every object
+                self.add(line, f"key {k!r} is not a format key; did you mean {guess!r}? (there is no {guess!r}; "
+                               f"expected the format's keys: {', '.join(SCENE_KEYS)})", sid)
+            elif guess:
                 self.note(line, f"key {k!r} is not a format key, kept as given; did you mean {guess!r}?", sid)
+        if len(self.problems) > n_before:
+            return None
         return Scene(scene=sid, objects=tuple(objects), desk=desk, person=person, relations=relations, extra=extra)
 
     def fits(self, o: DeskObject, desk: Desk, line, sid) -> bool:
@@ -323,11 +328,11 @@ def parse_scenes(lines: Iterable[str], file: str = "<input>") -> list[Scene]:
             continue
         seen[s.scene] = n
         scenes.append(s)
+    warn(chk.warnings)  # shown even when the file also has errors: they may explain them
     if chk.problems:
         raise SceneFileError(chk.problems)
     if not scenes:
         raise SceneFileError([Problem(file, None, "no scenes found, expected one JSON scene per line")])
-    warn(chk.warnings)
     return scenes
 
 
@@ -376,8 +381,21 @@ def dumps_scene(s: Scene) -> str:
     return escape_line_breaks(json.dumps(scene_to_dict(s), ensure_ascii=False, separators=(", ", ": ")))
 
 
-def write_scenes(path: str | os.PathLike, scenes: Iterable[Scene]) -> int:
-    """Write scenes atomically (``"-"`` writes standard output); returns how many were written."""
+def write_scenes(scenes: Iterable[Scene], path: str | os.PathLike) -> int:
+    """Write scenes atomically (``"-"`` writes standard output); returns how many were written.
+
+    The data first, then where it goes, as in ``save_model(model, path)`` and
+    ``write_report(results, outdir)``.  The old order ``write_scenes(path, scenes)``
+    still works for this release, with a ``DeprecationWarning``.
+    """
+    if isinstance(scenes, (str, bytes, os.PathLike)) and not isinstance(path, (str, bytes, os.PathLike)):
+        import warnings
+
+        warnings.warn("write_scenes(path, scenes) is deprecated: call write_scenes(scenes, path), the order of "
+                      "save_model(model, path)", DeprecationWarning, stacklevel=2)
+        scenes, path = path, scenes
+    if isinstance(path, Scene) or not isinstance(path, (str, bytes, os.PathLike)):
+        raise TypeError(f"write_scenes(scenes, path): path is a {type(path).__name__}, expected a file name or '-'")
     n = 0
     with atomic_open(path, "w") as fh:
         for s in scenes:

@@ -94,7 +94,14 @@ def model_bytes(model) -> bytes:
 
 
 def save_model(model, path: str | os.PathLike) -> None:
-    """Write a fitted model to ``path`` (atomically; see ``docs/model-format.md``)."""
+    """Write a fitted model to ``path`` (atomically; see ``docs/model-format.md``).
+
+    The model first, then the path (as ``write_scenes(scenes, path)``); the other order is a
+    ``TypeError`` that says so.
+    """
+    if isinstance(model, (str, bytes, os.PathLike)) and not isinstance(path, (str, bytes, os.PathLike)):
+        raise TypeError("save_model(model, path): the model comes first, then the path "
+                        f"(got a path, {model!r}, first)")
     atomic_write_bytes(path, model_bytes(model))
 
 
