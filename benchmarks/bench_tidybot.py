@@ -33,6 +33,9 @@ from deskorg.semantic.encoder import MiniLMEncoder
 from deskorg.semantic.places import TEMPLATES, embed_names
 from deskorg.semantic.tidybot import METHODS, benchmark_scenarios, tidy
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from targets import Targets, quick_args  # noqa: E402
+
 PUBLISHED = {"LLM summarisation (published)": 0.912, "CLIP nearest seen object (published)": 0.837,
              "LLM examples only (published)": 0.785}
 TARGET_ACC, TARGET_COLD, TARGET_UNCACHED, TARGET_CACHED, TARGET_RSS_MB = 0.87, 1.5, 0.25, 0.010, 400
@@ -91,8 +94,12 @@ def loo_prototype(scenarios, encoder, templates, center):
     return hits, n
 
 
-def main() -> int:
+def main(argv: list[str]) -> int:
+    import argparse
     import shutil
+
+    # the whole run is short already: --quick (benchmarks/run.py --quick) runs it as it is
+    quick_args(argparse.ArgumentParser(description=__doc__.splitlines()[0]), "the same run").parse_args(argv)
 
     missed = []
     scenarios = benchmark_scenarios()
@@ -190,10 +197,13 @@ def main() -> int:
         print(f"peak RSS of this benchmark process (all methods, 96 scenarios): {me:.0f} MB")
     finally:
         shutil.rmtree(cache_dir, ignore_errors=True)
+    targets = Targets()
     for m in missed:
-        print(f"MISSED: {m}")
-    return 1 if missed else 0
+        targets.check(m, False)
+    if not missed:
+        targets.check("accuracy, per-scenario time, cold start and memory targets", True)
+    return targets.exit_code()
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

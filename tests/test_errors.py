@@ -109,7 +109,7 @@ def test_a_bug_reaches_the_cli_user_as_a_traceback_not_exit_2(tmp_path, monkeypa
 
     scenes = deskorg.simulate_study(participants=1, scenes=3, objects=3, seed=0)
     data, model = tmp_path / "s.jsonl", tmp_path / "m.zip"
-    deskorg.write_scenes(data, scenes)
+    deskorg.write_scenes(scenes, data)
     deskorg.save_model(deskorg.make_model("random").fit(scenes), model)
 
     def broken(self, *a, **k):
@@ -136,7 +136,7 @@ def test_the_cli_still_maps_an_input_error_to_exit_2(tmp_path):
     from deskorg.cli import main
 
     data = tmp_path / "s.jsonl"
-    deskorg.write_scenes(data, deskorg.simulate_study(participants=1, scenes=2, objects=3, seed=0))
+    deskorg.write_scenes(deskorg.simulate_study(participants=1, scenes=2, objects=3, seed=0), data)
     r = CliRunner().invoke(main, ["train", "--model", "random", "--person", "nobody", str(data),
                                   "-o", str(tmp_path / "m.zip")])
     assert r.exit_code == 2 and "--person 'nobody': no scenes of that person" in r.output, r.output
