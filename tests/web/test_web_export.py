@@ -126,8 +126,8 @@ def test_admin_zip_holds_the_same_export(finished, tmp_path):
     assert r.status_code == 200 and r.headers["content-type"] == "application/zip"
     zf = zipfile.ZipFile(io.BytesIO(r.content))
     names = sorted(n.split("/", 1)[1] for n in zf.namelist())
-    assert names == ["audit.csv", "object_ratings.csv", "ratings.csv", "scenes.jsonl", "summary.json", "summary.md",
-                     "survey.jsonl"]
+    assert names == ["audit.csv", "object_ratings.csv", "ratings.csv", "scenes.jsonl", "summary.json",
+                     "summary.md", "survey.jsonl"]
     out = tmp_path / "cli"
     CliRunner().invoke(main, ["study", "export", "--db", str(finished["path"]), "-o", str(out)])
     prefix = f"study-{finished['sid']}/"
