@@ -30,11 +30,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np
 
 from deskorg.semantic.encoder import MiniLMEncoder
-from deskorg.semantic.places import TEMPLATES, embed_names
+from deskorg.semantic.places import TEMPLATES, embed_names, load_vocabulary
 from deskorg.semantic.tidybot import METHODS, benchmark_scenarios, tidy
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from targets import Targets, quick_args  # noqa: E402
 
 PUBLISHED = {"LLM summarisation (published)": 0.912, "CLIP nearest seen object (published)": 0.837,
              "LLM examples only (published)": 0.785}
@@ -94,12 +91,40 @@ def loo_prototype(scenarios, encoder, templates, center):
     return hits, n
 
 
-def main(argv: list[str]) -> int:
-    import argparse
-    import shutil
+def loo_member(scenarios, encoder, member, params):
+    """Leave-one-out accuracy of one learner on the SEEN placements (answers never used)."""
+    from deskorg.semantic.places import PLACERS
 
-    # the whole run is short already: --quick (benchmarks/run.py --quick) runs it as it is
-    quick_args(argparse.ArgumentParser(description=__doc__.splitlines()[0]), "the same run").parse_args(argv)
+    hits = n = 0
+    for s in scenarios:
+        X, y = [o for o, _ in s.seen], [r for _, r in s.seen]
+        for i in range(len(X)):
+            rest = y[:i] + y[i + 1:]
+            if y[i] not in rest:
+                continue
+            est = PLACERS[member](encoder=encoder, **params).fit(X[:i] + X[i + 1:], rest,
+                                                                  unlabeled=[X[i], *s.unseen_objects])
+            hits += est.predict([X[i]])[0] == y[i]
+            n += 1
+    return hits, n
+
+
+def _child_peak_rss_mb(cmd, env) -> tuple[float, float]:
+    """Run ``cmd`` (a deskorg command line) in a child Python; its wall time and its own peak RSS (VmHWM)."""
+    wrapper = ("import sys\nfrom deskorg.cli import main\ntry:\n    main(sys.argv[1:])\nfinally:\n"
+               "    hwm = [ln for ln in open('/proc/self/status') if ln.startswith('VmHWM')]\n"
+               "    sys.stderr.write('PEAK ' + (hwm[0].split()[1] if hwm else '0') + '\\n')\n")
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-c", wrapper, *cmd], check=False, capture_output=True, text=True, env=env)
+    wall = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise RuntimeError(f"{cmd} failed: {r.stderr}")
+    peak = [ln for ln in r.stderr.splitlines() if ln.startswith("PEAK ")]
+    return wall, (int(peak[-1].split()[1]) / 1024 if peak else float("nan"))
+
+
+def main() -> int:
+    import shutil
 
     missed = []
     scenarios = benchmark_scenarios()
@@ -120,6 +145,10 @@ def main(argv: list[str]) -> int:
             results[m] = r
             label = f"deskorg {m}" + (" (default)" if m == "combined" else "")
             print(_row(label, *_score(r, scenarios), r["correct"], r["total"]) + f"   [{time.perf_counter() - t0:.1f} s]")
+        for m in ("combined", "prototype"):
+            r = tidy(scenarios, method=m, encoder=encoder, balanced=True)
+            print(_row(f"deskorg {m} --balanced", *_score(r, scenarios), r["correct"], r["total"]) +
+                  "   (assumes the seen proportions)")
         print(f"combined: weights chosen by leave-one-out on the 672 seen placements: {results['combined']['weights']}")
 
         print("\nHow the prototype's defaults were chosen: leave-one-out on the SEEN placements only")
@@ -134,6 +163,11 @@ def main(argv: list[str]) -> int:
                       f"seen LOO {h}/{n} = {h / n:.1%}{mark}")
         print(f"  chosen (best seen LOO): templates={'all four' if len(best[1]) > 1 else best[1][0]!r}, "
               f"center={best[2]}; the package default is all four templates, centred")
+
+        print("The rule learner's number of words: leave-one-out on the SEEN placements only")
+        for n_words in (1, 2, 3):
+            h, n = loo_member(scenarios, encoder, "rule", {"n_words": n_words})
+            print(f"  n_words={n_words}: seen LOO {h}/{n} = {h / n:.1%}")
 
         acc = results["combined"]["accuracy"]
         print(f"\ndefault (combined): {acc:.1%} (target >= {TARGET_ACC:.0%})")
@@ -176,34 +210,27 @@ def main(argv: list[str]) -> int:
         src = Path(__file__).resolve().parents[1] / "src" / "deskorg" / "data" / "tidybot" / "scenarios.yml"
         text = src.read_text(encoding="utf-8")
         one.write_text(text[:text.index("\n- ", 1) + 1], encoding="utf-8")
-        exe = Path(sys.executable).with_name("deskorg")
-        cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "deskorg"]
-        cold = {}
-        for label, cdir in (("uncached", cache_dir / "cold"), ("cached", cache_dir / "cold")):
-            env = dict(os.environ, DESKORG_CACHE_DIR=str(cdir))
-            t0 = time.perf_counter()
-            subprocess.run(cmd + ["tidy", str(one), "-o", str(cache_dir / "pred.json"), "--method", "prototype"],
-                           check=True, capture_output=True, env=env)
-            cold[label] = time.perf_counter() - t0
-        rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        cold, rss = {}, {}
+        for label in ("uncached", "cached"):
+            env = dict(os.environ, DESKORG_CACHE_DIR=str(cache_dir / "cold"))
+            cold[label], rss[label] = _child_peak_rss_mb(
+                ["tidy", str(one), "-o", str(cache_dir / "pred.json"), "--method", "prototype"], env)
+        peak = max(rss.values())
         print(f"cold start of `deskorg tidy` on one scenario (prototype): {cold['uncached']:.2f} s with an empty "
-              f"cache, {cold['cached']:.2f} s cached (target <= {TARGET_COLD} s); peak RSS of the process "
-              f"{rss:.0f} MB (target <= {TARGET_RSS_MB})")
+              f"cache (encodes the {len(load_vocabulary())}-word vocabulary too), {cold['cached']:.2f} s cached "
+              f"(target <= {TARGET_COLD} s); peak RSS of that process {peak:.0f} MB (target <= {TARGET_RSS_MB})")
         if cold["cached"] > TARGET_COLD:
             missed.append(f"cold start {cold['cached']:.2f} s > {TARGET_COLD} s")
-        if rss > TARGET_RSS_MB:
-            missed.append(f"peak RSS {rss:.0f} MB > {TARGET_RSS_MB} MB")
+        if peak > TARGET_RSS_MB:
+            missed.append(f"peak RSS {peak:.0f} MB > {TARGET_RSS_MB} MB")
         me = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(f"peak RSS of this benchmark process (all methods, 96 scenarios): {me:.0f} MB")
     finally:
         shutil.rmtree(cache_dir, ignore_errors=True)
-    targets = Targets()
     for m in missed:
-        targets.check(m, False)
-    if not missed:
-        targets.check("accuracy, per-scenario time, cold start and memory targets", True)
-    return targets.exit_code()
+        print(f"MISSED: {m}")
+    return 1 if missed else 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main())

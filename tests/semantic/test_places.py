@@ -29,14 +29,15 @@ def test_each_learner_places_new_objects_of_an_obvious_rule(cls, encoder):
     p = est.predict_proba(UNSEEN)
     assert p.shape == (6, 3) and np.allclose(p.sum(1), 1.0)
     hits = sum(a == b for a, b in zip(est.predict(UNSEEN), TRUTH))
-    assert hits >= (6 if cls in (PrototypePlacer, NearestPlacer) else 4), list(est.predict(UNSEEN))
+    assert hits >= (4 if cls is ForestPlacer else 6), list(est.predict(UNSEEN))
 
 
 def test_the_rule_learner_says_its_rule_in_shipped_words(encoder):
-    est = RulePlacer(encoder=encoder, max_words=2).fit(SEEN, PLACES, unlabeled=UNSEEN)
+    est = RulePlacer(encoder=encoder, n_words=2).fit(SEEN, PLACES, unlabeled=UNSEEN)
     vocab = set(load_vocabulary())
     assert set(est.rules_) == set(PLACES)
-    assert all(1 <= len(w) <= 2 and set(w) <= vocab for w in est.rules_.values())
+    assert all(len(w) == 2 and set(w) <= vocab for w in est.rules_.values())
+    assert "fruit" in est.rules_["fruit bowl"] and "toy" in est.rules_["toy box"], est.rules_
     assert est.describe()["drawer"] == " or ".join(est.rules_["drawer"])
 
 
@@ -65,8 +66,8 @@ def test_parameters_follow_sklearn_and_bad_ones_are_named(encoder):
     assert est.get_params()["center"] is True
     with pytest.raises(InvalidParameterError, match="no parameter 'centre'"):
         est.set_params(centre=False)
-    with pytest.raises(InvalidParameterError, match="max_words"):
-        RulePlacer(encoder=encoder, max_words=0).fit(SEEN, PLACES)
+    with pytest.raises(InvalidParameterError, match="n_words"):
+        RulePlacer(encoder=encoder, n_words=0).fit(SEEN, PLACES)
     with pytest.raises(InvalidParameterError, match="one place per object"):
         est.fit(SEEN, PLACES[:-1])
     with pytest.raises(InvalidParameterError, match="one weight per member"):

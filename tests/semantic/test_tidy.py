@@ -79,3 +79,14 @@ def test_the_command_writes_predictions_and_refuses_bad_input(tmp_path, monkeypa
     r = CliRunner().invoke(main, ["tidy", str(src), "-o", str(out)])
     assert r.exit_code == 2 and "s.yml:2: scenario 1: seen_placements: receptacle 'b'" in r.output
     assert json.loads(out.read_text()) == data  # the earlier output is untouched
+
+
+def test_balanced_assignment_respects_the_examples_shares():
+    import numpy as np
+
+    from deskorg.semantic.tidybot import balanced_assignment
+
+    # three objects all likelier in "a", but the examples are 1 "a" : 2 "b", so "a" takes at most one (the surest)
+    proba = np.array([[0.9, 0.1], [0.6, 0.4], [0.7, 0.3]])
+    assert list(balanced_assignment(proba, ["a", "b"], ["a", "b", "b"])) == [0, 1, 1]
+    assert list(proba.argmax(1)) == [0, 0, 0]

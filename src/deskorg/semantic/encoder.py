@@ -108,12 +108,15 @@ def find_weights(directory: str | os.PathLike | None = None) -> Weights:
 
 def _erf(x: np.ndarray) -> np.ndarray:
     # Numerical Recipes' erfc Chebyshev fit (fractional error < 1.2e-7, about float32's epsilon), in
-    # float64; scipy.special.erf would be exact but importing it costs 0.3-0.7 s of the cold start
-    z = np.abs(x).astype(np.float64)
-    t = 1.0 / (1.0 + 0.5 * z)
-    r = t * np.exp(-z * z - 1.26551223 + t * (1.00002368 + t * (0.37409196 + t * (0.09678418 + t * (
-        -0.18628806 + t * (0.27886807 + t * (-1.13520398 + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277)))))))))
-    return np.where(x >= 0, 1.0 - r, r - 1.0).astype(np.float32)
+    # float32; scipy.special.erf would be exact but importing it costs 0.3-0.7 s of the cold start
+    z = np.abs(x)
+    t = np.float32(1.0) / (np.float32(1.0) + np.float32(0.5) * z)
+    poly = np.float32(0.17087277)
+    for c in (-0.82215223, 1.48851587, -1.13520398, 0.27886807, -0.18628806, 0.09678418, 0.37409196,
+              1.00002368, -1.26551223):
+        poly = poly * t + np.float32(c)
+    r = t * np.exp(poly - z * z)
+    return np.where(x >= 0, np.float32(1.0) - r, r - np.float32(1.0))
 
 
 def _layer_norm(x: np.ndarray, w: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -14,8 +14,8 @@ dominating the similarity and what tells them apart, e.g. "socks" against "shirt
 - :class:`PrototypePlacer`: the place whose mean embedding is nearest.
 - :class:`NearestPlacer`: the place of the nearest example.
 - :class:`ForestPlacer`: a random forest on S (reduced by PCA fitted on the scene's names) plus attributes.
-- :class:`RulePlacer`: for each place a short readable rule, category words from the vocabulary the package
-  ships (``deskorg/data/categories.txt``) chosen from the examples alone; new objects go to the place whose
+- :class:`RulePlacer`: for each place a short readable rule, the category words of the vocabulary the
+  package ships (``deskorg/data/categories.txt``) nearest its examples; new objects go to the place whose
   words they are most like.  ``rules_`` / :meth:`RulePlacer.describe` say the rules.
 - :class:`CombinedPlacer`: a weighted mix of the others' probabilities, the weights chosen by leave-one-out
   on the examples given to ``fit`` (or given, e.g. chosen by :func:`loo_weights` over many scenes' examples).
@@ -214,62 +214,43 @@ class ForestPlacer(_Placer):
 
 
 class RulePlacer(_Placer):
-    """For each place a rule of up to ``max_words`` category words, chosen from the shipped vocabulary.
+    """For each place a rule of ``n_words`` category words from the shipped vocabulary, said in words.
 
-    A word's score for an object is the cosine of their S vectors, standardised over the scene's names (so
-    a word says how much *more* an object is like it than the scene's other objects are).  For each place
-    the first word is the one whose least-matching example beats every other place's best-matching example
-    by the most; further words are added for examples the rule still places wrongly.  A new object goes to
-    the place with the highest score of any of its words.
+    The words of a place are the vocabulary words nearest (cosine) to the mean of its examples, words and
+    examples both centred on the scene's names (so "fruit" is chosen for a banana and an apple because it
+    is what sets them apart from the scene's toys, not because everything is food).  A new object goes to
+    the place with the highest cosine between the object and any of its words.  ``rules_`` maps each place
+    to its words; :meth:`describe` joins them (``"toy or stuffed toy"``).
     """
 
-    temperature = 1.0
+    temperature = 0.05
 
-    def __init__(self, *, max_words: int = 2, vocabulary: Sequence[str] | None = None,
-                 word_template: str = "{}", templates: Sequence[str] = ("{}",), center: bool = True, encoder=None):
+    def __init__(self, *, n_words: int = 3, vocabulary: Sequence[str] | None = None, word_template: str = "{}",
+                 templates: Sequence[str] = TEMPLATES, center: bool = True, encoder=None):
         super().__init__(templates=templates, center=center, encoder=encoder)
-        self.max_words = max_words
+        self.n_words = n_words
         self.vocabulary = vocabulary
         self.word_template = word_template
 
-    def _word_scores(self, Z):
-        return (Z @ self.words_vec_.T - self.word_mu_) / self.word_sd_
-
     def _fit(self, X, Z, yi, U):
-        if self.max_words < 1:
-            raise InvalidParameterError(f"RulePlacer max_words must be >= 1, got {self.max_words}")
+        if self.n_words < 1:
+            raise InvalidParameterError(f"RulePlacer n_words must be >= 1, got {self.n_words}")
         words = list(self.vocabulary) if self.vocabulary is not None else load_vocabulary()
-        # the words are embedded as they are (not centred): only the objects are the scene
-        raw = embed_names(words, encoder=self.encoder, templates=(self.word_template,))
-        self.words_vec_ = raw
-        sims = np.vstack([Z, U]) @ raw.T
-        self.word_mu_, self.word_sd_ = sims.mean(0), sims.std(0) + 1e-3
-        W = self._word_scores(Z)
-        k = len(self.classes_)
-        chosen: list[list[int]] = []
-        for j in range(k):
-            own, other = W[yi == j], W[yi != j]
-            margin = own.min(0) - (other.max(0) if len(other) else 0.0)
-            chosen.append([int(margin.argmax())])
-        for _ in range(self.max_words - 1):
-            pred = np.stack([W[:, c].max(1) for c in chosen], 1).argmax(1)
-            wrong = pred != yi
-            if not wrong.any():
-                break
-            for j in sorted(set(yi[wrong].tolist())):
-                own, other = W[(yi == j) & wrong], W[yi != j]
-                margin = own.min(0) - (other.max(0) if len(other) else 0.0)
-                margin[chosen[j]] = -np.inf
-                chosen[j].append(int(margin.argmax()))
+        W = self._transform(embed_names(words, encoder=self.encoder, templates=(self.word_template,)))
+        chosen = []
+        for j in range(len(self.classes_)):
+            centre = _normalise(Z[yi == j].mean(0))
+            chosen.append([int(i) for i in np.argsort(-(W @ centre), kind="stable")[:self.n_words]])
+        self.word_vectors_ = W
         self.word_index_ = chosen
         self.rules_ = {str(c): [words[i] for i in chosen[j]] for j, c in enumerate(self.classes_)}
 
     def _scores(self, X, Z):
-        W = self._word_scores(Z)
-        return np.stack([W[:, c].max(1) for c in self.word_index_], 1)
+        S = Z @ self.word_vectors_.T
+        return np.stack([S[:, c].max(1) for c in self.word_index_], 1)
 
     def describe(self) -> dict[str, str]:
-        """Each place's rule in words, e.g. ``{"coffee table": "fruit", "storage box": "toy or doll"}``."""
+        """Each place's rule in words, e.g. ``{"coffee table": "fruit or snack", "storage box": "toy or doll"}``."""
         return {place: " or ".join(words) for place, words in self.rules_.items()}
 
 

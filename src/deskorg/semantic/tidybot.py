@@ -174,8 +174,27 @@ def _learner(method: str, encoder, weights):
     return PLACERS[method](encoder=encoder)
 
 
+def balanced_assignment(proba, classes, seen_places: Sequence[str]):
+    """The column of each row that maximises the total log-probability when place j takes at most
+    ceil(share_j * rows) objects, share_j being its share of the examples (an assumption, see :func:`tidy`)."""
+    import math
+
+    import numpy as np
+    from scipy.optimize import linear_sum_assignment
+
+    n = proba.shape[0]
+    counts = {c: seen_places.count(c) for c in classes}
+    total = sum(counts.values())
+    slots = [j for j, c in enumerate(classes) for _ in range(math.ceil(counts[c] / total * n))]
+    cost = -np.log(proba[:, slots] + 1e-12)
+    rows, cols = linear_sum_assignment(cost)
+    out = np.empty(n, dtype=int)
+    out[rows] = np.array(slots)[cols]
+    return out
+
+
 def tidy(scenarios: Sequence[Scenario], *, method: str = "combined", encoder=None,
-         weights: Sequence[float] | None = None) -> dict:
+         weights: Sequence[float] | None = None, balanced: bool = False) -> dict:
     """Place every unseen object of every scenario; the predictions as a JSON-ready dict.
 
     For ``combined`` the members' weights are ``weights`` if given, else chosen by leave-one-out on the seen
@@ -184,6 +203,11 @@ def tidy(scenarios: Sequence[Scenario], *, method: str = "combined", encoder=Non
     with answers, ``expected``/``correct``), the ``rules`` a :class:`~deskorg.semantic.places.RulePlacer`
     induces per receptacle, and ``correct``/``total`` where answers were given; the top level gets
     ``accuracy``, ``correct``, ``total`` (``None`` without answers).
+
+    ``balanced=True`` adds an assumption: the objects to place are spread over the receptacles in about the
+    proportions of the examples (each receptacle takes at most its share, rounded up), and the objects are
+    assigned jointly (:func:`balanced_assignment`).  It is off by default: it holds by design in the TidyBot
+    benchmark, not necessarily in a person's home.
     """
     from .encoder import get_encoder
     from .places import MEMBERS, RulePlacer, loo_weights
@@ -204,8 +228,9 @@ def tidy(scenarios: Sequence[Scenario], *, method: str = "combined", encoder=Non
         preds = []
         if s.unseen_objects:
             proba = est.predict_proba(list(s.unseen_objects))
+            best = (balanced_assignment(proba, list(est.classes_), y) if balanced else proba.argmax(1))
             for k, obj in enumerate(s.unseen_objects):
-                j = int(proba[k].argmax())
+                j = int(best[k])
                 p = {"object": obj, "receptacle": str(est.classes_[j]), "confidence": round(float(proba[k, j]), 4)}
                 if s.answers is not None:
                     p["expected"] = s.answers[k]
@@ -220,7 +245,7 @@ def tidy(scenarios: Sequence[Scenario], *, method: str = "combined", encoder=Non
             total += entry["total"]
         out.append(entry)
     scored = any(s.answers is not None for s in scenarios)
-    result = {"method": method, "encoder": {"name": encoder.name, "weights_sha256": encoder.weights_hash},
+    result = {"method": method, "balanced": balanced, "encoder": {"name": encoder.name, "weights_sha256": encoder.weights_hash},
               "accuracy": (correct / total if total else None) if scored else None,
               "correct": correct if scored else None, "total": total if scored else None}
     if chosen is not None:
