@@ -15,6 +15,7 @@ Run: ``python benchmarks/run.py tidybot`` (one BLAS thread; the embedding cache 
 
 from __future__ import annotations
 
+import argparse
 import collections
 import os
 import resource
@@ -28,6 +29,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from targets import Targets, load, quick_args
 
 from deskorg.semantic.encoder import MiniLMEncoder
 from deskorg.semantic.places import TEMPLATES, embed_names, load_vocabulary
@@ -123,13 +127,15 @@ def _child_peak_rss_mb(cmd, env) -> tuple[float, float]:
     return wall, (int(peak[-1].split()[1]) / 1024 if peak else float("nan"))
 
 
-def main() -> int:
+def main(argv: list[str]) -> int:
     import shutil
 
-    missed = []
+    quick = quick_args(argparse.ArgumentParser(description=__doc__.splitlines()[0]),
+                       "prototype, nearest and rule only, no leave-one-out tables").parse_args(argv).quick
+    targets = Targets()
     scenarios = benchmark_scenarios()
     n_total = sum(len(s.unseen_objects) for s in scenarios)
-    print(f"TidyBot: {len(scenarios)} scenarios, {n_total} unseen placements; machine load {os.getloadavg()[0]:.2f}")
+    print(f"TidyBot: {len(scenarios)} scenarios, {n_total} unseen placements; {load()}")
     cache_dir = Path(tempfile.mkdtemp(prefix="deskorg-bench-tidybot-"))
     try:
         encoder = MiniLMEncoder(cache=cache_dir)
@@ -139,98 +145,104 @@ def main() -> int:
         floor = tfidf_floor(scenarios)
         print(_row("char n-gram TF-IDF floor (this run)", *_score(floor, scenarios), floor["correct"], floor["total"]))
         results = {}
-        for m in METHODS:
+        for m in (("prototype", "nearest", "rule") if quick else METHODS):
             t0 = time.perf_counter()
             r = tidy(scenarios, method=m, encoder=encoder)
             results[m] = r
             label = f"deskorg {m}" + (" (default)" if m == "combined" else "")
             print(_row(label, *_score(r, scenarios), r["correct"], r["total"]) + f"   [{time.perf_counter() - t0:.1f} s]")
-        for m in ("combined", "prototype"):
+        for m in (("prototype",) if quick else ("combined", "prototype")):
             r = tidy(scenarios, method=m, encoder=encoder, balanced=True)
             print(_row(f"deskorg {m} --balanced", *_score(r, scenarios), r["correct"], r["total"]) +
                   "   (assumes the seen proportions)")
-        print(f"combined: weights chosen by leave-one-out on the 672 seen placements: {results['combined']['weights']}")
+        default = "prototype" if quick else "combined"
+        if not quick:
+            print(f"combined: weights chosen by leave-one-out on the 672 seen placements: "
+                  f"{results['combined']['weights']}")
+            loo_tables(scenarios, encoder)
 
-        print("\nHow the prototype's defaults were chosen: leave-one-out on the SEEN placements only")
-        best = None
-        for templates in [(t,) for t in TEMPLATES] + [TEMPLATES]:
-            for center in (False, True):
-                h, n = loo_prototype(scenarios, encoder, templates, center)
-                mark = ""
-                if best is None or h > best[0]:
-                    best = (h, templates, center)
-                print(f"  templates={'all four' if len(templates) > 1 else templates[0]!r:24s} center={center!s:5s} "
-                      f"seen LOO {h}/{n} = {h / n:.1%}{mark}")
-        print(f"  chosen (best seen LOO): templates={'all four' if len(best[1]) > 1 else best[1][0]!r}, "
-              f"center={best[2]}; the package default is all four templates, centred")
-
-        print("The rule learner's number of words: leave-one-out on the SEEN placements only")
-        for n_words in (1, 2, 3):
-            h, n = loo_member(scenarios, encoder, "rule", {"n_words": n_words})
-            print(f"  n_words={n_words}: seen LOO {h}/{n} = {h / n:.1%}")
-
-        acc = results["combined"]["accuracy"]
-        print(f"\ndefault (combined): {acc:.1%} (target >= {TARGET_ACC:.0%})")
-        if acc < TARGET_ACC:
-            missed.append(f"accuracy {acc:.1%} < {TARGET_ACC:.0%}")
-
-        # where it fails: the tags and scenarios with the most misses
+        acc = results[default]["accuracy"]
+        targets.check(f"{default}{' (default)' if default == 'combined' else ''} places >= {TARGET_ACC:.0%} of the "
+                      f"{n_total} unseen placements", acc >= TARGET_ACC, f"{acc:.1%}")
+        # where it fails: the scenarios with the most misses
         per = sorted(((r["total"] - r["correct"], s.index, s.tags) for s, r in
-                      zip(scenarios, results["combined"]["scenarios"])), reverse=True)[:8]
+                      zip(scenarios, results[default]["scenarios"])), reverse=True)[:8]
         print("most missed scenarios (misses, scenario, tags): " +
               "; ".join(f"{m} in #{i} ({','.join(t)})" for m, i, t in per if m))
+        timings(scenarios, encoder, cache_dir, targets, quick)
+    finally:
+        shutil.rmtree(cache_dir, ignore_errors=True)
+    return targets.exit_code()
 
-        # time per scenario, uncached (a fresh cache, every name encoded) and cached
-        sample = scenarios[:12]
-        fresh = MiniLMEncoder(encoder.weights, cache=cache_dir / "fresh")
-        tidy(scenarios[:1], method="prototype", encoder=fresh)  # the first call pays one-off costs
-        fresh = MiniLMEncoder(encoder.weights, cache=cache_dir / "fresh2")
-        t0 = time.perf_counter()
-        for s in sample:
-            tidy([s], method="prototype", encoder=fresh)
-        uncached = (time.perf_counter() - t0) / len(sample)
-        t0 = time.perf_counter()
-        for s in sample:
-            tidy([s], method="prototype", encoder=fresh)
-        cached = (time.perf_counter() - t0) / len(sample)
+
+def loo_tables(scenarios, encoder) -> None:
+    """How the defaults were chosen: leave-one-out tables on the seen placements."""
+    print("\nHow the prototype's defaults were chosen: leave-one-out on the SEEN placements only")
+    best = None
+    for templates in [(t,) for t in TEMPLATES] + [TEMPLATES]:
+        for center in (False, True):
+            h, n = loo_prototype(scenarios, encoder, templates, center)
+            if best is None or h > best[0]:
+                best = (h, templates, center)
+            print(f"  templates={'all four' if len(templates) > 1 else templates[0]!r:24s} center={center!s:5s} "
+                  f"seen LOO {h}/{n} = {h / n:.1%}")
+    print(f"  chosen (best seen LOO): templates={'all four' if len(best[1]) > 1 else best[1][0]!r}, "
+          f"center={best[2]}; the package default is all four templates, centred")
+
+    print("The rule learner's number of words: leave-one-out on the SEEN placements only")
+    for n_words in (1, 2, 3):
+        h, n = loo_member(scenarios, encoder, "rule", {"n_words": n_words})
+        print(f"  n_words={n_words}: seen LOO {h}/{n} = {h / n:.1%}")
+
+
+def timings(scenarios, encoder, cache_dir, targets, quick) -> None:
+    """Time per scenario uncached and cached, and the cold start and peak RSS of one `deskorg tidy`."""
+    # time per scenario, uncached (a fresh cache, every name encoded) and cached
+    sample = scenarios[:12]
+    fresh = MiniLMEncoder(encoder.weights, cache=cache_dir / "fresh")
+    tidy(scenarios[:1], method="prototype", encoder=fresh)  # the first call pays one-off costs
+    fresh = MiniLMEncoder(encoder.weights, cache=cache_dir / "fresh2")
+    t0 = time.perf_counter()
+    for s in sample:
+        tidy([s], method="prototype", encoder=fresh)
+    uncached = (time.perf_counter() - t0) / len(sample)
+    t0 = time.perf_counter()
+    for s in sample:
+        tidy([s], method="prototype", encoder=fresh)
+    cached = (time.perf_counter() - t0) / len(sample)
+    print(f"\nper scenario (prototype, {len(sample)} scenarios): uncached {uncached * 1000:.0f} ms, "
+          f"cached {cached * 1000:.1f} ms")
+    if not quick:
         t0 = time.perf_counter()
         for s in sample:
             tidy([s], method="combined", encoder=fresh)
-        cached_comb = (time.perf_counter() - t0) / len(sample)
-        print(f"\nper scenario (prototype, {len(sample)} scenarios): uncached {uncached * 1000:.0f} ms "
-              f"(target <= {TARGET_UNCACHED * 1000:.0f}), cached {cached * 1000:.1f} ms (target <= "
-              f"{TARGET_CACHED * 1000:.0f}); combined cached {cached_comb * 1000:.0f} ms")
-        if uncached > TARGET_UNCACHED:
-            missed.append(f"uncached {uncached * 1000:.0f} ms per scenario > {TARGET_UNCACHED * 1000:.0f} ms")
-        if cached > TARGET_CACHED:
-            missed.append(f"cached {cached * 1000:.1f} ms per scenario > {TARGET_CACHED * 1000:.0f} ms")
+        print(f"per scenario (combined, its leave-one-out weights chosen per scenario, cached): "
+              f"{(time.perf_counter() - t0) / len(sample) * 1000:.0f} ms")
+    targets.check(f"uncached scenario <= {TARGET_UNCACHED * 1000:.0f} ms", uncached <= TARGET_UNCACHED,
+                  f"{uncached * 1000:.0f} ms")
+    targets.check(f"cached scenario <= {TARGET_CACHED * 1000:.0f} ms", cached <= TARGET_CACHED,
+                  f"{cached * 1000:.1f} ms")
 
-        # cold start: a whole `deskorg tidy` process on one scenario, fresh cache and warm cache
-        one = cache_dir / "one.yml"
-        src = Path(__file__).resolve().parents[1] / "src" / "deskorg" / "data" / "tidybot" / "scenarios.yml"
-        text = src.read_text(encoding="utf-8")
-        one.write_text(text[:text.index("\n- ", 1) + 1], encoding="utf-8")
-        cold, rss = {}, {}
-        for label in ("uncached", "cached"):
-            env = dict(os.environ, DESKORG_CACHE_DIR=str(cache_dir / "cold"))
-            cold[label], rss[label] = _child_peak_rss_mb(
-                ["tidy", str(one), "-o", str(cache_dir / "pred.json"), "--method", "prototype"], env)
-        peak = max(rss.values())
-        print(f"cold start of `deskorg tidy` on one scenario (prototype): {cold['uncached']:.2f} s with an empty "
-              f"cache (encodes the {len(load_vocabulary())}-word vocabulary too), {cold['cached']:.2f} s cached "
-              f"(target <= {TARGET_COLD} s); peak RSS of that process {peak:.0f} MB (target <= {TARGET_RSS_MB})")
-        if cold["cached"] > TARGET_COLD:
-            missed.append(f"cold start {cold['cached']:.2f} s > {TARGET_COLD} s")
-        if peak > TARGET_RSS_MB:
-            missed.append(f"peak RSS {peak:.0f} MB > {TARGET_RSS_MB} MB")
-        me = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        print(f"peak RSS of this benchmark process (all methods, 96 scenarios): {me:.0f} MB")
-    finally:
-        shutil.rmtree(cache_dir, ignore_errors=True)
-    for m in missed:
-        print(f"MISSED: {m}")
-    return 1 if missed else 0
+    # cold start: a whole `deskorg tidy` process on one scenario, fresh cache and warm cache
+    one = cache_dir / "one.yml"
+    src = Path(__file__).resolve().parents[1] / "src" / "deskorg" / "data" / "tidybot" / "scenarios.yml"
+    text = src.read_text(encoding="utf-8")
+    one.write_text(text[:text.index("\n- ", 1) + 1], encoding="utf-8")
+    cold, rss = {}, {}
+    for label in ("uncached", "cached"):
+        env = dict(os.environ, DESKORG_CACHE_DIR=str(cache_dir / "cold"))
+        cold[label], rss[label] = _child_peak_rss_mb(
+            ["tidy", str(one), "-o", str(cache_dir / "pred.json"), "--method", "prototype"], env)
+    peak = max(rss.values())
+    print(f"cold start of `deskorg tidy` on one scenario (prototype): {cold['uncached']:.2f} s with an empty "
+          f"cache (encodes the {len(load_vocabulary())}-word vocabulary too), {cold['cached']:.2f} s cached "
+          f"(target <= {TARGET_COLD} s); peak RSS of that process {peak:.0f} MB (target <= {TARGET_RSS_MB})")
+    targets.check(f"cold start of deskorg tidy on one scenario <= {TARGET_COLD} s", cold["cached"] <= TARGET_COLD,
+                  f"{cold['cached']:.2f} s")
+    targets.check(f"peak RSS <= {TARGET_RSS_MB} MB", peak <= TARGET_RSS_MB, f"{peak:.0f} MB")
+    me = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"peak RSS of this benchmark process (all methods, 96 scenarios): {me:.0f} MB")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))
