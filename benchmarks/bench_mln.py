@@ -36,10 +36,9 @@ import numpy as np
 from deskorg import load_study
 from deskorg.core.domain import QUADRANTS, RELATIONS, Relations
 from deskorg.core.metrics import Tally, score_scenes
-from deskorg.mln import MLNOrganizer
-from deskorg.mln.desk import desk_mln, scene_database
 from deskorg.mln.export import pracmln_constant, pracmln_db_text, pracmln_mln_text
 from deskorg.models.forest import ForestOrganizer
+from deskorg.models.mln import MLNOrganizer, desk_mln, scene_database
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from targets import Targets, quick_args  # noqa: E402

@@ -5,6 +5,8 @@ import subprocess
 import sys
 import types
 
+import pytest
+
 import deskorg
 
 
@@ -46,3 +48,33 @@ def test_import_is_light():
     code = f"import sys, deskorg; print([m for m in {heavy!r} if m in sys.modules])"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_making_a_light_model_loads_no_mln_engine_and_no_scipy():
+    # the registry names its models by "module:Class" and imports only the one asked for
+    code = ("import sys, deskorg; deskorg.make_model('random'); "
+            "print([m for m in sys.modules if m.startswith(('deskorg.mln', 'deskorg.models.mln', 'deskorg.models.forest',"
+            " 'scipy', 'sklearn'))])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+    from deskorg.models.registry import model_class, model_name
+
+    model = deskorg.make_model("mln")
+    assert model_name(model) == "mln" and model_class("mln") is type(model)
+
+
+def test_old_paths_of_the_desk_mln_still_work_with_a_deprecation_warning():
+    import warnings
+
+    import deskorg.mln
+    from deskorg.models.mln import MLNOrganizer
+
+    with pytest.warns(DeprecationWarning, match="deskorg.mln.MLNOrganizer moved to deskorg.models.mln"):
+        assert deskorg.mln.MLNOrganizer is MLNOrganizer
+    with pytest.warns(DeprecationWarning, match="deskorg.mln.desk.desk_mln moved"):
+        from deskorg.mln.desk import desk_mln  # noqa: F401
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        from deskorg.mln import parse_mln  # noqa: F401 - the engine's own names do not warn
+    with pytest.raises(AttributeError):
+        deskorg.mln.no_such_name  # noqa: B018

@@ -50,7 +50,7 @@ _LAZY = {
     "Explanation": "deskorg.models.explanations",
     "ForestOrganizer": "deskorg.models.forest",
     "LayoutError": "deskorg.errors",
-    "MLNOrganizer": "deskorg.mln",
+    "MLNOrganizer": "deskorg.models.mln",
     "Organizer": "deskorg.models.base",
     "POPULATIONS": "deskorg.simulate",
     "Plan": "deskorg.robot.planner",

@@ -12,7 +12,7 @@ from deskorg.cli import main
 from deskorg.core.annotation import relations as annotate_relations
 from deskorg.core.datasets import study_path
 from deskorg.core.scenefile import dumps_scene, parse_scenes
-from deskorg.models.registry import read_meta
+from deskorg.models.persistence import read_meta
 
 
 @pytest.fixture(scope="module")

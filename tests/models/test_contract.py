@@ -17,8 +17,9 @@ from deskorg.core.datasets import load_study
 from deskorg.core.domain import Desk, Scene
 from deskorg.errors import DeskorgError, InvalidParameterError
 from deskorg.models.base import DECODES, Organizer, capabilities
+from deskorg.models.persistence import load_model, save_model
 from deskorg.models.random import place_uniform
-from deskorg.models.registry import MODELS, load_model, make_model, save_model
+from deskorg.models.registry import MODELS, make_model
 
 # a grid value per model that differs from its default and is cheap to fit
 GRID = {"forest": ("n_estimators", [3, 5]), "forest-anyk": ("n_estimators", [3, 5]),

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from deskorg import load_study
-from deskorg.mln import MLNOrganizer
 from deskorg.models.explanations import explain, formula_sentence, split_shares
+from deskorg.models.mln import MLNOrganizer
 
 
 @pytest.fixture(scope="module")

@@ -57,7 +57,8 @@ def _npz(arrays: dict) -> bytes:
 
 def test_public_api_still_loads_and_saves_through_persistence(saved):
     assert deskorg.load_model is persistence.load_model and deskorg.save_model is persistence.save_model
-    from deskorg.models.registry import load_model  # the old import path keeps working
+    with pytest.warns(DeprecationWarning, match="moved to deskorg.models.persistence.load_model"):
+        from deskorg.models.registry import load_model  # the old import path keeps working, for one release
 
     assert load_model is persistence.load_model
     assert k_range(load_model(saved)) == (7, 7)

@@ -25,7 +25,7 @@ def explain(model_path: str, top: int) -> None:
     deskorg explain p01-mln.model --top 5
     """
     from ..models.explanations import explain as explain_fn
-    from ..models.registry import load_model
+    from ..models.persistence import load_model
 
     model = load_model(model_path)
     for e in explain_fn(model, top):
@@ -61,8 +61,8 @@ def desk_cmd(modalities: str, formulas_path: str | None, output: str | None) -> 
     Constants are written as pracmln wants them (Red, not red), as `mln export --scenes` writes the
     data, so the two files learn together (with `deskorg mln learn` or pracmln).
     """
-    from ..mln.desk import desk_mln
     from ..mln.export import pracmln_mln_text
+    from ..models.mln import desk_mln
 
     extra = None
     if formulas_path:  # the shared reader: no device, FIFO, oversized or non-UTF-8 file is read
@@ -91,9 +91,10 @@ def export_cmd(model_path, scenes_path, modalities, no_truth, mln_out, db_out) -
     deskorg mln export --scenes study.jsonl --modalities HUV --db-out study.db
     """
     from ..core.scenefile import read_scenes
-    from ..mln.desk import desk_mln, scene_database
     from ..mln.export import pracmln_db_text, pracmln_mln_text
-    from ..models.registry import load_model, model_name
+    from ..models.mln import desk_mln, scene_database
+    from ..models.persistence import load_model
+    from ..models.registry import model_name
 
     if not model_path and not scenes_path:
         raise click.UsageError("give --model, --scenes or both")
@@ -127,9 +128,9 @@ def export_cmd(model_path, scenes_path, modalities, no_truth, mln_out, db_out) -
 @friendly_errors
 def import_cmd(mln_path: str, modalities: str | None, output: str) -> None:
     """Make an mln model from a learned desk MLN file (e.g. one exported for pracmln, or learned by it)."""
-    from ..mln.desk import organizer_from_mln
     from ..mln.parse import read_mln
-    from ..models.registry import save_model
+    from ..models.mln import organizer_from_mln
+    from ..models.persistence import save_model
 
     model = organizer_from_mln(read_mln(mln_path), modalities)
     save_model(model, output)

@@ -15,7 +15,8 @@ from ..core.geometry import bounds
 from ..core.scenefile import SceneFileError, read_scenes, write_scenes
 from ..errors import InputError, LayoutError
 from ..models.base import DECODES, capabilities
-from ..models.registry import MODELS, load_model, make_model, model_name, save_model, unorganizable
+from ..models.persistence import load_model, save_model
+from ..models.registry import MODELS, make_model, model_name, unorganizable
 from ..organize.decoding import DECODERS
 from . import main
 from ._common import friendly_errors, info, plural, progress, renamed_option, seed_option

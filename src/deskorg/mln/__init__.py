@@ -1,20 +1,16 @@
-"""deskorg's Markov logic network engine (numpy/scipy) and the study's desk MLN.
+"""deskorg's Markov logic network engine (numpy/scipy); it depends on :mod:`deskorg.core` alone.
 
 * :mod:`.parse`: the .mln/.db text formats (``docs/mln-format.md``);
 * :mod:`.ground`: vectorised grounding into independent query blocks;
 * :mod:`.learn`: exact conditional log-likelihood (or pseudo-log-likelihood) + Gaussian prior, L-BFGS;
 * :mod:`.infer`: exact block marginals, MAP by integer programming, Gibbs sampling;
-* :mod:`.desk`: the desk MLN per modality set and the ``mln`` organizer;
 * :mod:`.export`: learned MLNs and scene sets as pracmln-readable .mln/.db files.
+
+The study's desk MLN and the ``mln`` organizer built on this engine live in
+:mod:`deskorg.models.mln`.
 """
 
-from .desk import (
-    MLNOrganizer,
-    desk_mln,
-    desk_mln_text,
-    organizer_from_mln,
-    scene_database,
-)
+from .._deprecated import moved
 from .export import (
     expanded_mln,
     pracmln_db_text,
@@ -28,8 +24,12 @@ from .learn import LearnResult, learn
 from .parse import MLN, Database, MLNParseError, parse_db, parse_mln, read_db, read_mln
 
 __all__ = [
-    "MLN", "Compiled", "Database", "GroundNetwork", "LearnResult", "MLNOrganizer", "MLNParseError",
-    "by_predicate", "desk_mln", "desk_mln_text", "expanded_mln", "gibbs_marginals", "ground", "learn", "map_state",
-    "marginals", "organizer_from_mln", "parse_db", "parse_mln", "pracmln_db_text", "pracmln_mln_text", "read_db",
-    "read_mln", "scene_database", "write_pracmln", "write_pracmln_db",
+    "MLN", "Compiled", "Database", "GroundNetwork", "LearnResult", "MLNParseError",
+    "by_predicate", "expanded_mln", "gibbs_marginals", "ground", "learn", "map_state",
+    "marginals", "parse_db", "parse_mln", "pracmln_db_text", "pracmln_mln_text", "read_db",
+    "read_mln", "write_pracmln", "write_pracmln_db",
 ]
+
+# moved to deskorg.models.mln; importable from here, with a DeprecationWarning, for one release
+__getattr__ = moved(__name__, {n: "deskorg.models.mln" for n in ("MLNOrganizer", "desk_mln", "desk_mln_text",
+                                                                   "organizer_from_mln", "scene_database")})

@@ -33,6 +33,9 @@ from ..core.domain import Relations, Scene, parse_modalities
 from ..core.metrics import score_scenes
 from ..errors import InputError, InvalidParameterError
 
+#: the most objects one scene may have for any model (a file or a request claiming more is refused)
+MAX_STORED_K = 1000
+
 #: capability names (see :func:`capabilities`)
 DECODES, TREES, FORMULAS = "decodes", "trees", "formulas"
 

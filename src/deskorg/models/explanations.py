@@ -5,7 +5,7 @@ weights in formula syntax and as a plain sentence ("an object rated 5 for
 utility tends to sit north-west of one rated 3 (weight 3.2)").  The weights
 of every person's desk MLN are comparable: same formulas, same Gaussian
 prior, and each group of formulas that differ only in the query value sums
-to zero (see :mod:`deskorg.mln.desk`), so a weight is a log-odds against the
+to zero (see :mod:`deskorg.models.mln`), so a weight is a log-odds against the
 group's average.
 
 For the forests it lists the features the trees split on most (the share of

@@ -30,7 +30,18 @@ from ..core.domain import (
 from ..errors import InputError, UnsupportedConditionError
 from ..organize.decoding import DECODERS, argmax_relations  # noqa: F401 - re-exported: the study's scoring
 from . import features as F
-from .base import MODALITIES, SEED, TREES, Constraint, DecodingOrganizer, as_scenes, integer, one_of, truth_scenes
+from .base import (
+    MAX_STORED_K,
+    MODALITIES,
+    SEED,
+    TREES,
+    Constraint,
+    DecodingOrganizer,
+    as_scenes,
+    integer,
+    one_of,
+    truth_scenes,
+)
 
 #: weight of the uniform distribution mixed into the trees' mean, so that no label has probability
 #: exactly 0, while the forest's argmax stays exactly the plain scikit-learn forest's, ties included.
@@ -46,8 +57,6 @@ WEIGHT = Constraint("a weight in [0, 1) for the uniform distribution",
                     and 0 <= v < 1)
 
 
-#: the most objects a stored K may claim (deskorg.models.registry.MAX_K is this bound)
-MAX_STORED_K = 1000
 
 
 class TreeEnsemble:

@@ -1,28 +1,31 @@
 """The model registry: which models exist and how to make one by name.
 
-:data:`MODELS` is a plain dict ``name -> estimator class``; adding a model is
-one line (``"mln": MLNOrganizer``).  :func:`make_model` builds one by name,
+:data:`MODELS` is a plain dict ``name -> "module:Class"``; adding a model is
+one line (``"mln": "deskorg.models.mln:MLNOrganizer"``; a class object works
+too).  A model's module is imported only when that model is made or loaded,
+so ``make_model("random")`` loads neither the MLN engine nor scipy.
+:func:`make_model` builds one by name, :func:`model_class` resolves a name,
 :func:`model_name` names a model's class, :func:`k_range` says which scene
 sizes a fitted model accepts.  The model file format (save/load) lives in
-:mod:`deskorg.models.persistence`; ``load_model``/``save_model``/``read_meta``
-are still importable from here.
+:mod:`deskorg.models.persistence`.
 """
 
 from __future__ import annotations
 
+from importlib import import_module
 from typing import Any
 
+from .._deprecated import moved
 from ..errors import InputError, InvalidParameterError
-from ..mln import MLNOrganizer
-from .forest import MAX_STORED_K, AnyKForestOrganizer, ForestOrganizer
-from .random import RandomOrganizer
+from .base import MAX_STORED_K
 
-#: model name -> estimator class (all follow the organizer interface; see deskorg.models.persistence)
-MODELS: dict[str, type] = {
-    "forest": ForestOrganizer,
-    "forest-anyk": AnyKForestOrganizer,
-    "random": RandomOrganizer,
-    "mln": MLNOrganizer,
+#: model name -> "module:Class" (imported on first use) or the class itself; every one follows the
+#: organizer interface (deskorg.models.base)
+MODELS: dict[str, str | type] = {
+    "forest": "deskorg.models.forest:ForestOrganizer",
+    "forest-anyk": "deskorg.models.forest:AnyKForestOrganizer",
+    "random": "deskorg.models.random:RandomOrganizer",
+    "mln": "deskorg.models.mln:MLNOrganizer",
 }
 
 #: the most objects one scene may have for any model (a file or a request claiming more is refused)
@@ -34,22 +37,33 @@ MAX_K = MAX_STORED_K
 ORGANIZE_K: dict[str, int] = {"forest-anyk": 60}
 
 _PERSISTENCE = ("load_model", "save_model", "read_meta", "model_bytes", "FORMAT", "FORMAT_VERSION")
-
-
-def __getattr__(name: str):
-    # MODEL_NAMES follows MODELS even when a model is registered after import.
-    if name == "MODEL_NAMES":
-        return tuple(MODELS)
-    if name in _PERSISTENCE:  # the file format moved to persistence.py; old imports keep working
-        from . import persistence
-
-        return getattr(persistence, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+# The file format moved to persistence.py; importable from here, with a DeprecationWarning, for one release
+# (by name, so registry and persistence do not import each other).  MODEL_NAMES follows MODELS even when a
+# model is registered after import.
+__getattr__ = moved(__name__, {n: "deskorg.models.persistence" for n in _PERSISTENCE},
+                    computed={"MODEL_NAMES": lambda: tuple(MODELS)})
 
 
 def model_names() -> tuple[str, ...]:
     """The registered model names, in registration order."""
     return tuple(MODELS)
+
+
+def _spelled(entry: str | type) -> str:
+    return entry if isinstance(entry, str) else f"{entry.__module__}:{entry.__qualname__}"
+
+
+def model_class(name: str) -> type:
+    """The estimator class registered as ``name`` (its module imported now, if it was not);
+    :class:`~deskorg.errors.InputError` naming an unknown model."""
+    try:
+        entry = MODELS[name]
+    except (KeyError, TypeError):
+        raise InputError(f"model {name!r} is not known; expected one of {', '.join(MODELS)}") from None
+    if not isinstance(entry, str):
+        return entry
+    module, _, cls = entry.partition(":")
+    return getattr(import_module(module), cls)
 
 
 def make_model(name: str, **params: Any):
@@ -58,25 +72,25 @@ def make_model(name: str, **params: Any):
     Raises :class:`~deskorg.errors.InputError` naming an unknown model, and
     :class:`~deskorg.errors.InvalidParameterError` naming an unknown parameter.
     """
-    if name not in MODELS:
-        raise InputError(f"model {name!r} is not known; expected one of {', '.join(MODELS)}")
-    cls = MODELS[name]
+    cls = model_class(name)
     valid = set(cls().get_params(deep=False))
     bad = sorted(set(params) - valid)
     if bad:
         raise InvalidParameterError(f"model {name!r}: no parameter {', '.join(bad)}; "
-                         f"its parameters are {', '.join(sorted(valid))}")
+                                    f"its parameters are {', '.join(sorted(valid))}")
     return cls(**params)
 
 
 def model_name(model) -> str:
-    """The registry name of ``model``'s class; ``ValueError`` for an unregistered class."""
-    for name, cls in MODELS.items():
-        if type(model) is cls:
+    """The registry name of ``model``'s class; :class:`~deskorg.errors.InputError` for an unregistered class.
+
+    Compares spellings (``module:Class``), so naming a model imports no other model's module.
+    """
+    mine = _spelled(type(model))
+    for name, entry in MODELS.items():
+        if entry is type(model) or _spelled(entry) == mine:
             return name
     raise InputError(f"{type(model).__name__} is not a registered model ({', '.join(MODELS)})")
-
-
 
 
 def k_range(model) -> tuple[int, int]:

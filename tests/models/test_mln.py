@@ -17,10 +17,11 @@ from deskorg.core.domain import (
     RELATIONS,
     modality_attributes,
 )
-from deskorg.mln import MLNOrganizer, MLNParseError, parse_db, parse_mln
-from deskorg.mln.desk import desk_mln, desk_mln_text, organizer_from_mln, scene_database
+from deskorg.mln import MLNParseError, parse_db, parse_mln
 from deskorg.mln.export import pracmln_constant, pracmln_db_text, pracmln_mln_text
-from deskorg.models.registry import load_model, make_model, save_model
+from deskorg.models.mln import MLNOrganizer, desk_mln, desk_mln_text, organizer_from_mln, scene_database
+from deskorg.models.persistence import load_model, save_model
+from deskorg.models.registry import make_model
 
 
 @pytest.fixture(scope="module")
@@ -168,9 +169,9 @@ def test_pracmln_export_reads_back(fitted, person):
 
 
 def test_import_refuses_foreign_formulas():
-    from deskorg.mln.desk import QUERY
     from deskorg.mln.export import expanded_mln
     from deskorg.mln.ground import Compiled
+    from deskorg.models.mln import QUERY
 
     c = Compiled(desk_mln("U"), QUERY)
     text = pracmln_mln_text(expanded_mln(c, np.zeros(c.n_formulas)))
