@@ -11,13 +11,8 @@ import pytest
 
 from deskorg.core.datasets import load_study
 from deskorg.models import registry as models
-from deskorg.models.registry import (
-    MODEL_NAMES,
-    load_model,
-    make_model,
-    read_meta,
-    save_model,
-)
+from deskorg.models.persistence import FORMAT_VERSION, load_model, read_meta, save_model
+from deskorg.models.registry import MODEL_NAMES, make_model
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +42,7 @@ def test_round_trip_predicts_exactly_the_same(tmp_path, study, name):
         np.testing.assert_array_equal(a.quad, b.quad)
         np.testing.assert_array_equal(a.dir, b.dir)
     meta = read_meta(path)
-    assert meta["model"] == name and meta["format_version"] == models.FORMAT_VERSION
+    assert meta["model"] == name and meta["format_version"] == FORMAT_VERSION
     assert meta["modalities"] == "HUV" and meta["fingerprint"] == m.fingerprint_
     assert meta["deskorg_version"]
     if name == "forest":
@@ -80,7 +75,7 @@ def saved(tmp_path, study):
 
 
 def test_newer_format_is_refused_with_advice(saved):
-    _rewrite(saved, meta_fn=lambda m: m.update(format_version=models.FORMAT_VERSION + 1))
+    _rewrite(saved, meta_fn=lambda m: m.update(format_version=FORMAT_VERSION + 1))
     with pytest.raises(ValueError, match="written by a newer deskorg.*upgrade deskorg"):
         load_model(saved)
 
