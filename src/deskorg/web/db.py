@@ -72,33 +72,39 @@ def check_name(what: str, text: str, limit: int) -> str:
 
 class FairLock:
     """A lock granted in the order it was asked for (``threading.Lock`` lets a releasing thread take it
-    straight back, so a long writer's next transaction could overtake a waiting participant)."""
+    straight back, so a long writer's next transaction could overtake a waiting participant).
+
+    Each waiter sleeps on its own lock and a release hands ownership to the first one only, so a
+    release wakes one thread, not all of them.
+    """
 
     def __init__(self):
-        self._cond = threading.Condition(threading.Lock())
-        self._queue: collections.deque[object] = collections.deque()
+        self._mutex = threading.Lock()
+        self._waiters: collections.deque[threading.Lock] = collections.deque()
         self._held = False
 
     def acquire(self, timeout: float = -1) -> bool:
-        me = object()
-        end = None if timeout is None or timeout < 0 else time.monotonic() + timeout
-        with self._cond:
-            self._queue.append(me)
-            while self._held or self._queue[0] is not me:
-                left = None if end is None else end - time.monotonic()
-                if left is not None and left <= 0:
-                    self._queue.remove(me)
-                    self._cond.notify_all()
-                    return False
-                self._cond.wait(left)
-            self._queue.popleft()
-            self._held = True
-            return True
+        with self._mutex:
+            if not self._held and not self._waiters:
+                self._held = True
+                return True
+            me = threading.Lock()
+            me.acquire()
+            self._waiters.append(me)
+        if me.acquire(timeout=-1 if timeout is None or timeout < 0 else timeout):
+            return True  # handed over by release()
+        with self._mutex:
+            if me in self._waiters:
+                self._waiters.remove(me)
+                return False
+        return True  # release() handed it over just as the wait timed out
 
     def release(self) -> None:
-        with self._cond:
-            self._held = False
-            self._cond.notify_all()
+        with self._mutex:
+            if self._waiters:
+                self._waiters.popleft().release()  # ownership passes on; _held stays True
+            else:
+                self._held = False
 
 
 def _busy(e: sqlite3.OperationalError) -> bool:

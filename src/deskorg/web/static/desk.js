@@ -282,13 +282,14 @@
   let held = null;  // {id, before: the state before pick-up (null: from the tray), kids: contained tools' states}
 
   function freeSpot(id) {
-    // the first point on a 2 cm grid, quadrant by quadrant, where the object fits without touching another
+    // the first point on a 2 cm grid, quadrant by quadrant, where the object fits 3 cm clear of the others
     const o = objs[id], w = o.w, d = o.d, step = 0.02;
     for (const q of [[1, 1], [-1, 1], [-1, -1], [1, -1]]) {
       for (let j = 0; j * step + d <= D / 2; j++) {
         for (let i = 0; i * step + w <= W / 2; i++) {
           const x = q[0] * (i * step + w / 2 + 0.005), y = q[1] * (D / 2 - j * step - d / 2 - 0.005);
-          const b = [x - w / 2, y - d / 2, x + w / 2, y + d / 2];
+          const g = 0.03;  // a gap around it, so that objects (and their labels) do not touch
+          const b = [x - w / 2 - g, y - d / 2 - g, x + w / 2 + g, y + d / 2 + g];
           const clash = Object.keys(state).some(function (k) { return k !== id && overlap(b, box(k)) > 0; });
           if (!clash && Math.abs(x) - w / 2 >= 0 && Math.abs(y) - d / 2 >= 0) return [x, y];
         }
