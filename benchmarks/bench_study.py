@@ -54,7 +54,7 @@ from deskorg.web.rules import sample_placement
 from deskorg.web.scenes import scene_objects
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from targets import Targets, quick_args  # noqa: E402
+from targets import Targets, load, quick_args  # noqa: E402
 
 TOKEN = "Bn7c-Hq2x_Lk9vTw4ZpR8mYd"  # a fixed strong token (benchmark only)
 ADMIN = {"Authorization": f"Bearer {TOKEN}"}
@@ -190,7 +190,8 @@ def latency(args, targets: Targets) -> None:
         proc, url, log = start(Path(tmp) / "bench.sqlite")
         try:
             workers = prepare(url, Path(tmp) / "bench.sqlite", args.clients, 2 * args.scenes)
-            print(f"{args.clients} concurrent clients, {args.scenes} scenes each, 7 objects per scene")
+            print(f"{args.clients} concurrent clients, {args.scenes} scenes each, 7 objects per scene ({load()}; "
+                  "the client runs on the same cores)")
 
             def submits(first: int):
                 return lambda w: [
@@ -250,7 +251,7 @@ class Server:
 
 def soak(participants: int, scenes: int, deadline_s: float = 600.0) -> int:
     """Run the soak; returns the number of problems found."""
-    print(f"soak: {participants} participants x {scenes} desks, whole flow, one kill -9 mid-way")
+    print(f"soak: {participants} participants x {scenes} desks, whole flow, one kill -9 mid-way ({load()})")
     t_end = time.monotonic() + deadline_s
     with tempfile.TemporaryDirectory() as tmp:
         db_path = Path(tmp) / "soak.sqlite"

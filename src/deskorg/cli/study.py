@@ -54,7 +54,10 @@ def study() -> None:
 def serve(db_path: str, host: str, port: int, admin_token: str | None, public_url: str | None,
           https_only: bool, trusted_proxies: tuple[str, ...], header_timeout: float, body_timeout: float,
           per_client_connections: int, max_connections: int) -> None:
-    """Serve the study app: participants at /p/<token>/, the researcher at /admin/."""
+    """Serve the study app in a browser.
+
+    Participants at /p/<token>/, the researcher at /admin/ (docs/study-app.md, "Serving").
+    """
     try:
         import logging
 
@@ -98,7 +101,10 @@ def serve(db_path: str, host: str, port: int, admin_token: str | None, public_ur
 
 @study.command("token")
 def token() -> None:
-    """Print a strong random admin token (256 bits), e.g. export DESKORG_ADMIN_TOKEN=$(deskorg study token)."""
+    """Print a strong random admin token.
+
+    256 random bits, e.g. export DESKORG_ADMIN_TOKEN=$(deskorg study token).
+    """
     import secrets
 
     click.echo(secrets.token_urlsafe(32))
@@ -111,7 +117,11 @@ def token() -> None:
               help="The copy to write (replaced atomically; created readable by its owner only).")
 @friendly_errors
 def backup(db_path: str, output: str) -> None:
-    """Copy the study database consistently while it is being served, as a 0600 file written atomically."""
+    """Back up the study database (0600, atomic).
+
+    SQLite's online backup, consistent while the server writes, into a file readable by its owner only,
+    written beside OUTPUT and renamed over it.
+    """
     from ..web.db import DatabaseError, backup_database
 
     try:
@@ -130,7 +140,10 @@ def backup(db_path: str, output: str) -> None:
               help="Directory for scenes.jsonl, ratings.csv, summary.md, ...")
 @friendly_errors
 def export(db_path: str, study_id: int | None, outdir: str) -> None:
-    """Export a study: scenes for `deskorg train`/`evaluate`, ratings CSV and a summary."""
+    """Export a study's scenes, ratings and summary.
+
+    Scenes for `deskorg train`/`evaluate`, the ratings as CSV, a summary and the researcher's audit log.
+    """
     from ..web.db import Database, DatabaseError
     from ..web.export import export_study
 
