@@ -5,7 +5,8 @@ thread keeps one for reading, so that request threads never share one; the datab
 mode so that readers never wait for a writer and writers wait (``timeout``)
 for each other instead of failing.
 
-The tables and their versions are in :mod:`.schema`.  Writers queue on one
+The tables and their versions are in :mod:`.schema`; the fair writers' lock and the
+online backup in :mod:`.sqlite`.  Writers queue on one
 fair (first come, first served) lock, and a long researcher write (inviting
 hundreds of people to a study of a thousand scenes) is split into bounded
 transactions, each well under a second, so participants' saves interleave.
@@ -17,14 +18,12 @@ gives its ``-wal``/``-shm`` files the same permissions.
 
 from __future__ import annotations
 
-import collections
 import hashlib
 import json
 import logging
 import os
 import secrets
 import sqlite3
-import tempfile
 import threading
 import time
 import unicodedata
@@ -42,6 +41,7 @@ from ..core.packing import STUDY_DESK
 from ..core.scenefile import OBJECT_KEYS, object_to_dict
 from ..errors import DatabaseBusy, DatabaseError, Locked  # noqa: F401  (re-exported: defined in deskorg.errors)
 from .schema import MIGRATIONS, SCHEMA_VERSION, statements
+from .sqlite import FairLock, backup_database, is_busy  # noqa: F401  (backup_database re-exported)
 
 log = logging.getLogger("deskorg.web")
 
@@ -68,48 +68,6 @@ def check_name(what: str, text: str, limit: int) -> str:
         raise ValueError(f"{what} {ascii(text[:40])}: contains invisible or control characters {', '.join(bad)} "
                          "(they can hide or reorder what it shows); expected plain text")
     return text
-
-
-class FairLock:
-    """A lock granted in the order it was asked for (``threading.Lock`` lets a releasing thread take it
-    straight back, so a long writer's next transaction could overtake a waiting participant).
-
-    Each waiter sleeps on its own lock and a release hands ownership to the first one only, so a
-    release wakes one thread, not all of them.
-    """
-
-    def __init__(self):
-        self._mutex = threading.Lock()
-        self._waiters: collections.deque[threading.Lock] = collections.deque()
-        self._held = False
-
-    def acquire(self, timeout: float = -1) -> bool:
-        with self._mutex:
-            if not self._held and not self._waiters:
-                self._held = True
-                return True
-            me = threading.Lock()
-            me.acquire()
-            self._waiters.append(me)
-        if me.acquire(timeout=-1 if timeout is None or timeout < 0 else timeout):
-            return True  # handed over by release()
-        with self._mutex:
-            if me in self._waiters:
-                self._waiters.remove(me)
-                return False
-        return True  # release() handed it over just as the wait timed out
-
-    def release(self) -> None:
-        with self._mutex:
-            if self._waiters:
-                self._waiters.popleft().release()  # ownership passes on; _held stays True
-            else:
-                self._held = False
-
-
-def _busy(e: sqlite3.OperationalError) -> bool:
-    text = str(e).lower()
-    return "locked" in text or "busy" in text
 
 
 def now() -> str:
@@ -235,7 +193,7 @@ class Database:
         try:
             yield conn
         except sqlite3.OperationalError as e:
-            if _busy(e):
+            if is_busy(e):
                 raise DatabaseBusy(f"database {self.path} is locked by another connection ({e})") from None
             raise
         finally:
@@ -271,7 +229,7 @@ class Database:
                 raise
             conn.execute("COMMIT")
         except sqlite3.OperationalError as e:
-            if _busy(e):
+            if is_busy(e):
                 raise DatabaseBusy(f"database {self.path} is locked by another connection ({e})") from None
             raise
         finally:
@@ -755,43 +713,6 @@ class Database:
                 "SELECT p.label, p.id AS participant_id, si.position, si.n, si.condition, si.method, si.scene_json,"
                 " si.rating, si.rated_at FROM survey_items si JOIN participants p ON p.id = si.participant_id"
                 " WHERE p.study_id = ? ORDER BY p.position, si.position", (study_id,)).fetchall()
-
-
-def backup_database(path: str | os.PathLike, output: str | os.PathLike) -> int:
-    """Copy the study database at ``path`` to ``output`` with SQLite's online backup (consistent while a
-    server writes), into a 0600 temporary file beside ``output`` renamed over it at the end; returns its size.
-
-    ``sqlite3 study.sqlite ".backup copy"`` would create the copy with the umask's mode (usually 0644),
-    though it holds every participant's token and the cookie secret.  Raises :class:`DatabaseError`.
-    """
-    out = Path(output)
-    if not out.parent.exists():
-        raise DatabaseError(f"backup {out}: directory {out.parent} does not exist")
-    if os.path.abspath(out) == os.path.abspath(path):
-        raise DatabaseError(f"backup {out}: that is the database itself; expected another file")
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)  # mkstemp: mode 0600
-    os.close(fd)
-    try:
-        src = sqlite3.connect(f"file:{Path(path).resolve()}?mode=ro", uri=True, timeout=30)
-        try:
-            dst = sqlite3.connect(tmp)
-            try:
-                src.backup(dst)
-                dst.execute("PRAGMA journal_mode = DELETE")  # a single self-contained file
-            finally:
-                dst.close()
-        finally:
-            src.close()
-        os.chmod(tmp, 0o600)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, out)
-    except sqlite3.Error as e:
-        raise DatabaseError(f"backup of {path} -> {out}: {e}") from None
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return out.stat().st_size
 
 
 def _hash(session_id: str) -> str:
