@@ -69,7 +69,7 @@ def test_every_model_is_an_organizer_with_declared_parameters(name):
 
 def test_a_bad_value_fails_at_fit_naming_it(name, scenes):
     # e.g. random used to accept modalities=5 and fail later with AttributeError
-    with pytest.raises(InvalidParameterError, match=r"modalities 5: expected a string of H, U, V"):
+    with pytest.raises(InvalidParameterError, match=r"modalities 5: expected a string of S, H, U, V"):
         _model(name, modalities=5).fit(scenes)
     assert issubclass(InvalidParameterError, DeskorgError) and issubclass(InvalidParameterError, ValueError)
 

@@ -64,27 +64,29 @@ def opposite(relation: str) -> str:
 
 
 def parse_modalities(spec: str) -> str:
-    """Normalise a modality set such as ``"vh"`` or ``"HUV"`` to canonical ``"HUV"`` order.
+    """Normalise a modality set such as ``"vh"`` or ``"SHUV"`` to canonical ``"SHUV"`` order.
 
-    Raises ``ValueError`` naming the bad letter when ``spec`` contains anything
-    other than H, U and V, or is empty.
+    H (haptics), U (utility) and V (vision) are attributes of the objects; S (semantic) is the embedding
+    of each object's name (:mod:`deskorg.semantic`).  Raises :class:`InputError` naming the bad letter when
+    ``spec`` contains anything else, or is empty.
     """
     letters = spec.strip().upper()
     if not letters:
-        raise InputError("modalities: expected a non-empty combination of H, U, V")
-    bad = sorted(set(letters) - set("HUV"))
+        raise InputError("modalities: expected a non-empty combination of S, H, U, V")
+    bad = sorted(set(letters) - set("SHUV"))
     if bad:
         raise InputError(
             f"modalities {spec!r}: {', '.join(repr(b) for b in bad)} is not a modality; "
-            "expected letters from H (haptics), U (utility), V (vision)"
+            "expected letters from S (semantic: the object's name), H (haptics), U (utility), V (vision)"
         )
-    return "".join(m for m in "HUV" if m in letters)
+    return "".join(m for m in "SHUV" if m in letters)
 
 
 def modality_attributes(modalities: str) -> tuple[str, ...]:
     """The attributes a modality set uses, in :data:`ATTRIBUTES` order."""
     mods = parse_modalities(modalities)
-    wanted = {a for m in mods for a in MODALITY_ATTRIBUTES[m]}
+    # S reads the object's name, not an attribute
+    wanted = {a for m in mods for a in MODALITY_ATTRIBUTES.get(m, ())}
     return tuple(a for a in ATTRIBUTES if a in wanted)
 
 

@@ -77,7 +77,7 @@ def text(words: str = "a string") -> Constraint:
 
 NONE = Constraint("None", lambda v: v is None)
 #: a modality string; its letters are checked by :func:`deskorg.core.domain.parse_modalities`
-MODALITIES = Constraint("a string of H, U, V", lambda v: isinstance(v, str))
+MODALITIES = Constraint("a string of S, H, U, V", lambda v: isinstance(v, str))
 SEED = [integer(0), NONE]
 
 

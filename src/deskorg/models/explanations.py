@@ -123,10 +123,16 @@ def explain(model, top: int = 10) -> list[Explanation]:
                                    (model.rel_trees_, getattr(model, "rel_feature_names_", None), "relation")):
             share = split_shares(trees.feature, trees.n_features)
             names = list(names) if names is not None else [f"x{i}" for i in range(trees.n_features)]
+            semantic = getattr(model, "semantic_", None)
             for i in np.argsort(-share, kind="stable"):
                 if share[i] > 0:
+                    means = ""
+                    s_col = names[i].rpartition(":")[2]
+                    if semantic is not None and s_col[:1] == "S" and s_col[1:].isdigit():
+                        # an S column is a direction among the training names' embeddings: say which
+                        means = f" (name embedding direction {semantic.describe(int(s_col[1:]) - 1)})"
                     out.append(Explanation(names[i], float(share[i]),
-                                           f"the {what} forest splits on {names[i]} at {share[i]:.1%} "
+                                           f"the {what} forest splits on {names[i]}{means} at {share[i]:.1%} "
                                            f"of its split nodes"))
         return sorted(out, key=lambda e: -e.weight)[:top]
     raise InputError(f"cannot explain a {type(model).__name__}: it has neither weighted formulas nor trees")

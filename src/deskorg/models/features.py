@@ -24,6 +24,15 @@ from ..core.scenefile import dumps_scene
 from ..errors import InputError
 
 
+#: how many principal components of the name embeddings the S modality adds to each object's features
+SEMANTIC_COMPONENTS = 8
+
+
+def semantic_names(modalities: str) -> list[str]:
+    """Names of the S columns (``S1`` ... ``S8``) when ``modalities`` has S, else none."""
+    return [f"S{i + 1}" for i in range(SEMANTIC_COMPONENTS)] if "S" in parse_modalities(modalities) else []
+
+
 def one_hot_names(modalities: str) -> list[str]:
     """Names of the one-hot columns for ``modalities``, e.g. ``["color=red", ..., "utility=7"]``."""
     return [f"{a}={v}" for a in modality_attributes(modalities) for v in DOMAINS[a]]
@@ -35,7 +44,7 @@ def check_attributes(scenes: Sequence[Scene], modalities: str) -> None:
     E.g. ``scene s1: objects o2, o5 have no weight, which modalities HV need``.
     """
     mods = parse_modalities(modalities)
-    attrs = modality_attributes(mods)
+    attrs = modality_attributes(mods) + (("name",) if "S" in mods else ())
     problems = []
     for s in scenes:
         for a in attrs:
@@ -44,16 +53,18 @@ def check_attributes(scenes: Sequence[Scene], modalities: str) -> None:
                 noun = "object" if len(lacking) == 1 else "objects"
                 verb = "has" if len(lacking) == 1 else "have"
                 problems.append(f"scene {s.scene}: {noun} {', '.join(lacking)} {verb} no {a}, "
-                                f"which modalities {mods} need")
+                                f"which modalities {mods} need" + (" (S embeds it)" if a == "name" else ""))
     if problems:
         more = f"; and {len(problems) - 10} more" if len(problems) > 10 else ""
         raise InputError("; ".join(problems[:10]) + more)
 
 
-def encode_objects(scene: Scene, modalities: str) -> np.ndarray:
-    """The (K, D) one-hot matrix of the scene's objects (rows in scene order).
+def encode_objects(scene: Scene, modalities: str, semantic=None) -> np.ndarray:
+    """The (K, D) feature matrix of the scene's objects (rows in scene order): one-hot attributes, then,
+    with S, the :data:`SEMANTIC_COMPONENTS` numbers ``semantic`` (a fitted
+    :class:`deskorg.semantic.modality.SemanticReducer`) gives each object's name.
 
-    Raises ``ValueError`` (see :func:`check_attributes`) when an attribute is missing.
+    Raises :class:`InputError` (see :func:`check_attributes`) when an attribute is missing.
     """
     check_attributes([scene], modalities)
     attrs = modality_attributes(modalities)
@@ -65,6 +76,10 @@ def encode_objects(scene: Scene, modalities: str) -> np.ndarray:
             dom = DOMAINS[a]
             out[i, col + dom.index(getattr(o, a))] = 1.0
             col += len(dom)
+    if "S" in parse_modalities(modalities):
+        if semantic is None:
+            raise InputError("modality S needs a fitted semantic reducer (the model's semantic_)")
+        out = np.hstack([out, semantic.transform([o.name for o in scene.objects])])
     return out
 
 
@@ -110,7 +125,7 @@ def anyk_pair_rows(e: np.ndarray) -> np.ndarray:
 
 def fixed_feature_names(modalities: str, k: int, pair: bool = False) -> list[str]:
     """Column names of the fixed-K rows: ``self:color=red``, ``other1:...`` (``a:``, ``b:`` for pairs)."""
-    base = one_hot_names(modalities)
+    base = one_hot_names(modalities) + semantic_names(modalities)
     heads = (["a", "b"] + [f"other{n}" for n in range(1, k - 1)]) if pair \
         else (["self"] + [f"other{n}" for n in range(1, k)])
     return [f"{h}:{b}" for h in heads for b in base]
@@ -118,7 +133,7 @@ def fixed_feature_names(modalities: str, k: int, pair: bool = False) -> list[str
 
 def anyk_feature_names(modalities: str, pair: bool = False) -> list[str]:
     """Column names of the any-K rows."""
-    base = one_hot_names(modalities)
+    base = one_hot_names(modalities) + semantic_names(modalities)
     heads = ["a", "b", "rest_mean", "rest_count"] if pair else ["self", "others_mean", "others_count"]
     return [f"{h}:{b}" for h in heads for b in base] + ["k"]
 

@@ -215,9 +215,14 @@ class _ForestOrganizer(DecodingOrganizer):
         F.check_attributes(data, mods)
         self.modalities_ = mods
         self._check_fit_k(data)
+        self.semantic_ = None
+        if "S" in mods:  # the names' embeddings, reduced by PCA fitted on the training objects' names
+            from ..semantic.modality import SemanticReducer
+
+            self.semantic_ = SemanticReducer(F.SEMANTIC_COMPONENTS).fit([o.name for s in data for o in s.objects])
         xq, yq, xr, yr = [], [], [], []
         for s in data:
-            e = F.encode_objects(s, mods)
+            e = F.encode_objects(s, mods, self.semantic_)
             xq.append(self._quad_rows(e))
             yq.append([QUAD_INDEX[s.relations.quad[o]] for o in s.ids])
             pi, pj = F.ordered_pairs(s.k)
@@ -246,7 +251,7 @@ class _ForestOrganizer(DecodingOrganizer):
         data = as_scenes(scenes, f"{self._name}.predict_proba")
         self._check_predict_k(data)
         F.check_attributes(data, self.modalities_)
-        encoded = [F.encode_objects(s, self.modalities_) for s in data]
+        encoded = [F.encode_objects(s, self.modalities_, getattr(self, "semantic_", None)) for s in data]
         # One traversal for all scenes: far cheaper than one per scene.
         pq = self.quad_trees_.predict_proba(np.vstack([self._quad_rows(e) for e in encoded])) if data else None
         rows = [self._pair_rows(e) for e in encoded]
@@ -269,13 +274,31 @@ class _ForestOrganizer(DecodingOrganizer):
         state = {"modalities": self.modalities_, "n_scenes": self.n_scenes_, "fingerprint": self.fingerprint_,
                  "quad_features": self.quad_trees_.n_features, "rel_features": self.rel_trees_.n_features,
                  **self._k_state()}
-        return state, {**self.quad_trees_.to_arrays("quad"), **self.rel_trees_.to_arrays("rel")}
+        arrays = {**self.quad_trees_.to_arrays("quad"), **self.rel_trees_.to_arrays("rel")}
+        if getattr(self, "semantic_", None) is not None:  # which encoder and weights S was trained with
+            state["semantic"], sem_arrays = self.semantic_.to_state("semantic")
+            arrays.update(sem_arrays)
+        return state, arrays
 
     def _from_state(self, state: dict, arrays: dict[str, np.ndarray]) -> None:
         mods = self.check_params()
         if state.get("modalities") != mods:
             raise InputError(f"state modalities {state.get('modalities')!r} differ from the parameter {mods!r}")
         self.modalities_ = mods
+        self.semantic_ = None
+        if "S" in mods:
+            from ..semantic.modality import SemanticReducer
+
+            sem = state.get("semantic")
+            if not isinstance(sem, dict) or not {"semantic_mean", "semantic_components"} <= set(arrays):
+                raise InputError("modality S: the model file lacks the semantic encoder's state")
+            try:
+                self.semantic_ = SemanticReducer.from_state(sem, arrays, "semantic")
+            except (KeyError, TypeError, ValueError) as e:
+                raise InputError(f"modality S: the semantic state is not valid ({e})") from None
+            if self.semantic_.components_.shape[0] != F.SEMANTIC_COMPONENTS:
+                raise InputError(f"modality S: {self.semantic_.components_.shape[0]} components stored, "
+                                 f"expected {F.SEMANTIC_COMPONENTS}")
         # bounded before use: the feature names of K = 10**30 would never finish allocating
         for key, v in (("k", state.get("k")), *(("ks", x) for x in (state.get("ks") or []
                                                                       if isinstance(state.get("ks"), list) else []))):

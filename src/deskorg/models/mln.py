@@ -37,7 +37,7 @@ from ..core.domain import (
     modality_attributes,
     parse_modalities,
 )
-from ..errors import InputError
+from ..errors import InputError, UnsupportedConditionError
 from ..mln.ground import Compiled, ground
 from ..mln.infer import by_predicate, marginals
 from ..mln.learn import learn
@@ -228,6 +228,9 @@ class MLNOrganizer(DecodingOrganizer):
         from .features import fingerprint
 
         mods = self.check_params()
+        if "S" in mods:
+            raise UnsupportedConditionError("mln: modality S (name embeddings) is continuous; the desk MLN's "
+                                            "predicates take only the discrete attributes H, U, V")
         data = as_scenes(scenes, "mln.fit")
         if not data:
             raise InputError("mln.fit: no scenes to learn from")
