@@ -23,7 +23,6 @@ from ..core.domain import DOMAINS, Scene, modality_attributes, parse_modalities
 from ..core.scenefile import dumps_scene
 from ..errors import InputError
 
-
 #: how many principal components of the name embeddings the S modality adds to each object's features
 SEMANTIC_COMPONENTS = 8
 
