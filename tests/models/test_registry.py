@@ -139,7 +139,7 @@ def test_files_that_are_not_models(tmp_path):
         z.writestr("model.pkl", b"")
     with pytest.raises(ValueError, match="members model.pkl, expected arrays.npz, meta.json"):
         load_model(p)
-    with pytest.raises(ValueError, match="model file not found"):
+    with pytest.raises(ValueError, match="missing: file not found, expected a deskorg model file"):
         load_model(tmp_path / "missing")
 
 
