@@ -131,3 +131,29 @@ def test_cli_simulate_robot_panda_reports_outcomes_and_never_leaves_partial_fram
     r = CliRunner().invoke(main, ["simulate-robot", str(p), "--robot", "ideal", "--frames", str(mine)])
     assert r.exit_code != 0 and "did not write" in r.output
     assert [x.name for x in mine.iterdir()] == ["keep.txt"]
+
+
+@pytest.mark.parametrize("name", ["panda", "panda-pair"])
+def test_the_video_camera_keeps_the_whole_desk_in_view_and_the_last_frame_hides_nothing(name):
+    import numpy as np
+
+    prof = robot_profile(name, DESK)
+    cam = robotsim.camera(mujoco, DESK, prof, 480 / 320)
+    az, el = math.radians(cam.azimuth), math.radians(cam.elevation)
+    fwd = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+    eye = np.asarray(cam.lookat) - cam.distance * fwd
+    right = np.cross(fwd, [0, 0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    half_v = math.radians(45 / 2)
+    half_h = math.atan(math.tan(half_v) * 1.5)
+    for x in (-DESK.width / 2, DESK.width / 2):
+        for y in (-DESK.depth / 2, DESK.depth / 2):
+            v = np.array([x, y, 0.0]) - eye
+            assert abs(math.atan2(v @ right, v @ fwd)) < half_h and abs(math.atan2(v @ up, v @ fwd)) < half_v
+    for a in prof.arms:  # looking past the arms, not over them: no base stands between the camera and the desk
+        assert np.linalg.norm(np.array([a.base.x, a.base.y, 0]) - eye) > cam.distance * 0.8
+    if name == "panda":
+        result = robotsim.simulate_plan(one_can_plan(), robot=PANDA, fps=1, size=(160, 120))
+        if result.renderer.startswith("mujoco"):
+            assert result.report()["last_frame_hides"] == []

@@ -78,3 +78,45 @@ def test_demo_robot_runs_the_closed_loop(tmp_path):
         assert (out / name).stat().st_size > 0
     scenes = read_scenes(out / "scenes.jsonl")
     assert [s.scene.rsplit("-", 1)[1] for s in scenes] == ["truth", "perceived", "goal", "executed"]
+
+
+def test_the_side_by_side_figure_is_readable_names_each_object_once_and_never_covers_a_quadrant_number():
+    from types import SimpleNamespace
+
+    from deskorg.robot.loop import side_by_side
+
+    # a crowded goal: objects in every corner of the desk, where the quadrant numbers used to be drawn
+    truth = messy_desk(DEMO_DESK, PANDA, 4, np.random.default_rng(5))
+    hw, hd = DEMO_DESK.width / 2 - 0.04, DEMO_DESK.depth / 2 - 0.04
+    goal = truth.with_objects(o.moved(x, y) for o, (x, y) in zip(truth.objects, [(hw, hd), (-hw, hd), (-hw, -hd),
+                                                                                (hw, -hd)]))
+    img, corners = desk_photo(truth, seed=5)
+    seen = perceive(img, DEMO_DESK, corners=corners)
+    after, after_corners = desk_photo(goal, seed=6)
+    seen_after = perceive(after, DEMO_DESK, corners=after_corners)
+    result = SimpleNamespace(goal=goal.with_objects(
+        o.moved(*centre(g)) for o, g in zip(sorted(seen.objects, key=lambda o: o.id), goal.objects)),
+        perceived=seen, perceived_after=seen_after, before_photo=img, after_photo=after, seed=5)
+    boxes = []
+    side_by_side(result, boxes)
+    panels, current = [], None
+    for kind, text, box in boxes:
+        if kind == "panel":
+            current = {"quadrant": [], "label": [], "object": []}
+            panels.append(current)
+        else:
+            current[kind].append((text, box))
+
+    def meet(a, b):
+        return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+    assert len(panels) == 3
+    for p in panels:
+        assert sorted(t for t, _ in p["quadrant"]) == ["1", "2", "3", "4"]
+        names = [t for t, _ in p["label"]]
+        assert len(names) == len(set(names)) == 4 and all(n.startswith("o") for n in names)  # one name each
+        assert all(b[3] - b[1] >= 24 for _, b in p["label"])  # text readable at the figure's size
+        for _, q in p["quadrant"]:
+            assert not any(meet(q, b) for _, b in p["label"] + p["object"])
+        labels = [b for _, b in p["label"]]
+        assert not any(meet(a, b) for i, a in enumerate(labels) for b in labels[i + 1:])

@@ -830,7 +830,11 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
         outcomes.append(steps.run(n, s))
         if on_step is not None:
             on_step(n, len(plan.steps))
-    # let the desk settle
+    # park the arms out of the way (nothing hidden under a hand in the last frame) and let the desk settle
+    ctl.watch("", ())
+    for a in iks:
+        if not ctl.parked[a]:
+            ctl.home(a, park=True)
     ctl.physics(int(0.3 / CTRL_DT))
     bodies = {oid: world.body(oid) for oid in world.bid}
     final = {oid: tuple(float(v) for v in b.pos) for oid, b in bodies.items()}

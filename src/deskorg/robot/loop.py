@@ -270,23 +270,92 @@ def closed_loop(robot: str = "panda", n_objects: int = 5, seed: int = 0, desk: D
                        + " | ".join(refusals[-3:]))
 
 
-def side_by_side(result: LoopResult) -> bytes:
-    """A PNG: the perceived messy desk, the model's goal (diagram), and the perceived executed desk."""
+#: the side-by-side figure draws the photos at this many times their pixels, its labels at these sizes (px)
+SBS_ZOOM = 2
+SBS_FONT = 0.8
+SBS_TITLE_H = 56
+_MARGIN = 40  # desk_photo's floor margin (px), around the desk
+
+
+def _text_box(img, text: str, centre: tuple[float, float], scale: float, boxes: list | None, kind: str,
+              fg=(0, 0, 0), bg=(255, 255, 255)) -> tuple[int, int, int, int]:
+    """Draw ``text`` centred at ``centre`` on a filled box; returns the box (x0, y0, x1, y1), also noted in
+    ``boxes`` as ``(kind, text, box)``."""
     import cv2
 
-    from ..perceive import overlay
-    from ..render import scene_png
+    font, thick = cv2.FONT_HERSHEY_SIMPLEX, 2
+    (tw, th), base = cv2.getTextSize(text, font, scale, thick)
+    x0, y0 = int(round(centre[0] - tw / 2)) - 4, int(round(centre[1] - th / 2)) - 4
+    box = (x0, y0, x0 + tw + 8, y0 + th + base + 8)
+    cv2.rectangle(img, box[:2], box[2:], bg, -1)
+    cv2.putText(img, text, (x0 + 4, y0 + 4 + th), font, scale, fg, thick, cv2.LINE_AA)
+    if boxes is not None:
+        boxes.append((kind, text, box))
+    return box
 
-    before = overlay(result.before_photo, result.perceived)
-    after = overlay(result.after_photo, result.perceived_after) if result.perceived_after is not None \
-        else result.after_photo
-    goal = cv2.imdecode(np.frombuffer(scene_png(result.goal, "the model's goal"), np.uint8), cv2.IMREAD_COLOR)
-    h = before.shape[0]
+
+def _panel(img: np.ndarray, desk: Desk, objects: list[tuple[str, DeskObject]], title: str, boxes: list | None,
+           fill: bool) -> np.ndarray:
+    """One panel: ``img`` (a desk_photo, or a drawn desk) zoomed by SBS_ZOOM, each object's footprint outlined
+    (``fill``: filled in its colour) with its one name above it, the quadrant numbers in the floor margin beside the desk's
+    corners (where no object can cover them), a title strip above."""
+    import cv2
+
+    from ..perceive.synth import PALETTE
+
+    k = SBS_ZOOM
+    img = cv2.resize(img, None, fx=k, fy=k, interpolation=cv2.INTER_LINEAR)
+    m = _MARGIN * k
+    ppm = PHOTO_PPM * k
+
+    def px(x: float, y: float) -> tuple[float, float]:
+        return m + (x + desk.width / 2) * ppm, m + (desk.depth / 2 - y) * ppm
+
+    (l, t), (r, b) = px(-desk.width / 2, desk.depth / 2), px(desk.width / 2, -desk.depth / 2)
+    mid_x, mid_y = px(0.0, 0.0)
+    cv2.line(img, (int(mid_x), int(t)), (int(mid_x), int(b)), (90, 110, 140), 2, cv2.LINE_AA)
+    cv2.line(img, (int(l), int(mid_y)), (int(r), int(mid_y)), (90, 110, 140), 2, cv2.LINE_AA)
+    for q, (cx, cy) in ((2, (l - m / 2, t - m / 2)), (1, (r + m / 2, t - m / 2)), (3, (l - m / 2, b + m / 2)),
+                        (4, (r + m / 2, b + m / 2))):
+        _text_box(img, str(q), (cx, cy), SBS_FONT, boxes, "quadrant", fg=(255, 255, 255), bg=(70, 70, 70))
+    for name, o in objects:
+        pts = np.round(np.array([px(x, y) for x, y in footprint(o).exterior.coords]) * 16).astype(np.int32)
+        if fill:
+            cv2.fillPoly(img, [pts], PALETTE.get(o.color or "other", PALETTE["other"])[0], cv2.LINE_AA, shift=4)
+        cv2.polylines(img, [pts], True, (0, 255, 255) if not fill else (20, 20, 20), 2, cv2.LINE_AA, shift=4)
+        xs, ys = pts[:, 0] / 16, pts[:, 1] / 16
+        if boxes is not None:
+            boxes.append(("object", name, (int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max()))))
+        # the name just above the footprint, which stays visible (the photos keep objects 13 cm apart)
+        _text_box(img, name, (float(xs.mean()), float(ys.min()) - 18), SBS_FONT, boxes, "label")
+    strip = np.full((SBS_TITLE_H, img.shape[1], 3), 40, np.uint8)
+    cv2.putText(strip, title, (16, SBS_TITLE_H - 18), cv2.FONT_HERSHEY_SIMPLEX, 1.0, (255, 255, 255), 2, cv2.LINE_AA)
+    return cv2.vconcat([strip, img])
+
+
+def side_by_side(result: LoopResult, boxes: list | None = None) -> bytes:
+    """A PNG: the perceived messy desk, the model's goal, and the perceived executed desk, side by side at the
+    same scale, every object named once by its perceived id (the after photo's objects by the goal object each
+    matches), quadrant numbers outside the desk.  ``boxes``, when given, receives every drawn text and footprint
+    box as ``(kind, text, (x0, y0, x1, y1))`` per panel, a ``("panel", title, ...)`` entry first."""
+    import cv2
+
+    desk = result.goal.desk
+    blank, _ = desk_photo(result.goal.with_objects(()), seed=result.seed, noise=0.0)
     panels = []
-    for img, title in ((before, "before (perceived)"), (goal, None), (after, "after execution (perceived)")):
-        img = cv2.resize(img, (int(round(img.shape[1] * h / img.shape[0])), h))
-        if title:
-            cv2.putText(img, title, (10, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2, cv2.LINE_AA)
-        panels.append(img)
+    after_objs: list[tuple[str, DeskObject]] = []
+    if result.perceived_after is not None:
+        m2 = _match(result.perceived_after, result.goal)
+        after_objs = [(m2.get(o.id, "?"), o) for o in result.perceived_after.objects]
+    for img, objs, title, fill in (
+            (result.before_photo, [(o.id, o) for o in result.perceived.objects], "before (perceived)", False),
+            (blank, [(o.id, o) for o in result.goal.objects], "the model's goal", True),
+            (result.after_photo, after_objs, "after execution (perceived)"
+             if result.perceived_after is not None else "after execution (not perceived)", False)):
+        mine: list | None = [] if boxes is not None else None
+        panels.append(_panel(img, desk, objs, title, mine, fill))
+        if boxes is not None:
+            boxes.append(("panel", title, (0, 0, panels[-1].shape[1], panels[-1].shape[0])))
+            boxes.extend(mine)
     ok, png = cv2.imencode(".png", cv2.hconcat(panels))
     return png.tobytes()

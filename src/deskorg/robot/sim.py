@@ -76,6 +76,8 @@ class SimResult:
     object_problems: dict[str, list[tuple[str, str]]] = field(default_factory=dict)
     #: objects of the current desk the goal does not name (they stay where they were)
     goal_missing: tuple[str, ...] = ()
+    #: objects the last video frame does not show (hidden by an arm, or out of view; MuJoCo frames only)
+    last_frame_hides: list[str] = field(default_factory=list)
 
     @property
     def max_error(self) -> float:
@@ -109,7 +111,7 @@ class SimResult:
                 "goal_missing": list(self.goal_missing),
                 "max_error_m": round(self.max_error, 6), "error_limit_m": self.limit, "ok": self.ok,
                 "steps": len(self.plan.steps), "sim_time_s": round(self.sim_time, 3), "renderer": self.renderer,
-                "frames": self.n_frames, "robot": self.robot,
+                "frames": self.n_frames, "last_frame_hides": list(self.last_frame_hides), "robot": self.robot,
                 "step_outcomes": [s.to_dict() for s in self.step_outcomes]}
 
 
@@ -239,7 +241,9 @@ def build_mjcf(plan: Plan) -> str:
 class _Frames:
     """Collects frames at a fixed rate of simulated time from MuJoCo's renderer, or by deskorg.render."""
 
-    def __init__(self, mujoco, model, data, plan: Plan, fps: int, size: tuple[int, int], body_ids, sink=None):
+    def __init__(self, mujoco, model, data, plan: Plan, fps: int, size: tuple[int, int], body_ids, sink=None,
+                 robot: RobotProfile | None = None):
+        self.mujoco, self.model = mujoco, model
         self.data, self.plan = data, plan
         self.fps, self.frames, self.next_t = fps, [], 0.0
         self.sink, self.count = sink, 0
@@ -258,11 +262,7 @@ class _Frames:
                 self.kind = f"mujoco ({gl_backend()})"
             except Exception as e:  # the GL backend failed after all
                 self.kind = f"{fallback}: {type(e).__name__})"
-        desk = plan.current.desk
-        self.cam = mujoco.MjvCamera()
-        self.cam.lookat[:] = (0.0, 0.0, 0.0)
-        self.cam.distance = 1.0 * max(desk.width, desk.depth)
-        self.cam.azimuth, self.cam.elevation = 90.0, -55.0
+        self.cam = camera(mujoco, plan.current.desk, robot, w / h)
 
     def tick(self, force: bool = False) -> None:
         """Take a frame if one is due (MuJoCo renderer), or when ``force`` (either)."""
@@ -293,9 +293,56 @@ class _Frames:
         now = final_scene_all(self.plan.current, final)
         return iio.imread(io.BytesIO(scene_png(now, f"{self.plan.goal.scene}  t = {self.data.time:.1f} s")))
 
+    def hidden(self) -> list[str]:
+        """The objects no pixel of the current view shows (a segmentation render): hidden by the arm, or out of
+        view.  Empty without a MuJoCo renderer."""
+        if self.renderer is None:
+            return []
+        self.renderer.enable_segmentation_rendering()
+        try:
+            self.renderer.update_scene(self.data, camera=self.cam)
+            seg = self.renderer.render()
+        finally:
+            self.renderer.disable_segmentation_rendering()
+        geoms = seg[..., 0][seg[..., 1] == int(self.mujoco.mjtObj.mjOBJ_GEOM)]
+        seen = set(self.model.geom_bodyid[np.unique(geoms[geoms >= 0])].tolist())
+        return [oid for oid, b in self.body_ids.items() if b not in seen]
+
     def close(self) -> None:
         if self.renderer is not None:
             self.renderer.close()
+
+
+def camera(mujoco, desk, robot: RobotProfile | None, aspect: float = 1.5):
+    """The video's free camera: the whole desk in view, looking past the arms rather than over them (one arm:
+    from the desk's far side towards the arm, which then stands behind the desk; two facing arms: from the side,
+    both in view); the ideal gripper: from the near side, as before."""
+    cam = mujoco.MjvCamera()
+    cam.lookat[:] = (0.0, 0.0, 0.0)
+    half_fov = math.radians(45.0 / 2)  # MuJoCo's default vertical field of view
+    half_h = math.atan(math.tan(half_fov) * aspect)
+    if robot is None:
+        cam.azimuth, cam.elevation, across = 90.0, -55.0, desk.width / 2
+    elif len(robot.arms) == 1:
+        b = robot.arms[0].base
+        cam.azimuth, cam.elevation, across = math.degrees(math.atan2(b.y, b.x)), -50.0, desk.width / 2
+    else:
+        # look across the line the (first two) bases stand on, so that both arms and the desk between them are in
+        # view side by side, neither in front of the other
+        a, b = robot.arms[0].base, robot.arms[1].base
+        ux, uy = b.x - a.x, b.y - a.y
+        n = math.hypot(ux, uy) or 1.0
+        ux, uy = ux / n, uy / n
+        cam.azimuth, cam.elevation = math.degrees(math.atan2(ux, -uy)), -50.0
+        pts = [(arm.base.x, arm.base.y) for arm in robot.arms] + [(sx * desk.width / 2, sy * desk.depth / 2)
+                                                                  for sx in (-1, 1) for sy in (-1, 1)]
+        across = max(abs(x * ux + y * uy) for x, y in pts) + 0.1
+    # back far enough that the desk's near edge, nearer the camera than the middle, stays in view too
+    az = math.radians(cam.azimuth)
+    along = max(abs(sx * desk.width / 2 * math.cos(az) + sy * desk.depth / 2 * math.sin(az))
+                for sx in (-1, 1) for sy in (-1, 1))
+    cam.distance = 1.1 * across / math.tan(half_h) + 1.2 * along
+    return cam
 
 
 def final_scene_all(scene: Scene, final: dict[str, tuple[float, float, float]]) -> Scene:
@@ -422,7 +469,7 @@ def _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, r
 
     def frames(mujoco, model, data):
         bid = {o.id: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"obj:{o.id}") for o in plan.current.objects}
-        f = _Frames(mujoco, model, data, plan, fps, size, bid, on_frame)
+        f = _Frames(mujoco, model, data, plan, fps, size, bid, on_frame, robot)
         holder.append(f)
         f.tick(force=True)
         return f.tick
@@ -435,14 +482,16 @@ def _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, r
 
     run = run_arm(plan, robot, friction, masses, pick_noise, random_state, step_done, frames if fps > 0 else None,
                   world)
+    hidden: list[str] = []
     if holder:
         holder[0].tick(force=True)
+        hidden = holder[0].hidden()
         holder[0].close()
     errors, match, mism, problems, missing = _verdict(plan, run.final, run.bodies, limit)
     f = holder[0] if holder else None
     return SimResult(plan, run.final, run.tilt_deg, errors, match, mism, run.sim_time,
                      f.frames if f else [], f.kind if f else "none", limit, f.count if f else 0, robot.name,
-                     run.steps, run.wall_time, problems, missing)
+                     run.steps, run.wall_time, problems, missing, hidden)
 
 
 class FrameWriter:
