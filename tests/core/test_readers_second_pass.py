@@ -307,3 +307,38 @@ def test_image_size_reads_png_and_jpeg_headers():
     for ext in (".png", ".jpg"):
         assert image_size(cv2.imencode(ext, img)[1].tobytes()) == (50, 30)
     assert image_size(b"GIF89a") is None
+
+
+# ------------------------------------------------------------------------------ doubtful photos
+def test_a_grayscale_photo_warns_and_reports_no_colours():
+    cv2 = pytest.importorskip("cv2")
+    from deskorg.perceive import perceive
+    from deskorg.perceive.synth import synth_photo
+
+    p = synth_photo(5, seed=3)
+    gray = cv2.cvtColor(cv2.cvtColor(p.image, cv2.COLOR_BGR2GRAY), cv2.COLOR_GRAY2BGR)
+    with pytest.warns(InputWarning, match=r"gray.png: the photo has no colour \(grayscale\)"):
+        s = perceive(gray, p.scene.desk, p.corners, source="gray.png")
+    assert all(o.color is None and "color" not in o.extra["confidence"] for o in s.objects)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InputWarning)  # the colour photo raises no doubt
+        colour = perceive(p.image, p.scene.desk, p.corners, source="colour.png")
+    assert all(o.color is not None for o in colour.objects)
+
+
+def test_a_noise_photo_warns_that_its_object_is_implausible():
+    pytest.importorskip("cv2")
+    import numpy as np
+
+    from deskorg.core.domain import Desk
+    from deskorg.perceive import PerceptionError, perceive
+
+    noise = np.random.default_rng(0).integers(0, 256, (400, 600, 3), dtype=np.uint8)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", InputWarning)
+        try:
+            perceive(noise, Desk(1.6, 0.9), "20,380;580,380;560,20;40,20", source="noise.png")
+        except PerceptionError as e:  # finding nothing is a fine answer too
+            assert "noise.png" in str(e)
+            return
+    assert any("of the desk: the photo may not show the desk" in str(w.message) for w in caught)

@@ -91,6 +91,14 @@ def model_params(specs, models) -> dict:
     return out
 
 
+def refuse_empty(ctx, param, value):
+    """A click callback for output options: an empty name (``--report ""``) is refused, never taken as "none"."""
+    if value is not None and not str(value).strip():
+        raise click.BadParameter(f"{value!r} is an empty name; expected a file or folder name, or leave the option "
+                                 "out")
+    return value
+
+
 def _check_jobs(ctx, param, value):
     if value is not None and value != -1 and value < 1:
         raise click.BadParameter(f"{value} is not -1 (all cores) or a positive number of processes")

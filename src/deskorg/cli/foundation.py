@@ -10,7 +10,7 @@ from ..core.annotation import annotate as annotate_scene
 from ..core.annotation import changed_labels
 from ..core.catalogue import load_catalogue
 from ..core.files import atomic_dir
-from ..core.scenefile import Problem, SceneFileError, read_scenes, write_scenes
+from ..core.scenefile import MAX_OBJECTS, Problem, SceneFileError, read_scenes, write_scenes
 from ..errors import InputError
 from ..render import png_names, render_compare, render_scene
 from ..simulate import POPULATIONS, SYNTHETIC_RULES, simulate_study, simulate_synthetic
@@ -52,8 +52,13 @@ def simulate() -> None:
     """Generate data sets: the study's synthetic scenes or simulated study participants."""
 
 
+#: the most scenes one simulate run writes (a million 7-object scenes are ~2 GB, the readers' limit)
+MAX_SIMULATED_SCENES = 1_000_000
+
+
 @simulate.command("synthetic")
-@click.option("--scenes", default=30, show_default=True, type=click.IntRange(1), help="Number of scenes.")
+@click.option("--scenes", default=30, show_default=True, type=click.IntRange(1, MAX_SIMULATED_SCENES),
+              help="Number of scenes.")
 @click.option("--noise", default=0.0, show_default=True, type=click.FloatRange(0, 1),
               help="Stochasticity p: each attribute is replaced by another value with probability p.")
 @click.option("--rules", default="study", show_default=True, type=click.Choice(list(SYNTHETIC_RULES)),
@@ -73,9 +78,11 @@ def simulate_synthetic_cmd(scenes: int, noise: float, rules: str, catalogue: str
 
 
 @simulate.command("study")
-@click.option("--participants", default=11, show_default=True, type=click.IntRange(1))
-@click.option("--scenes", default=30, show_default=True, type=click.IntRange(1), help="Scenes per participant.")
-@click.option("--objects", default=7, show_default=True, type=click.IntRange(1), help="Objects per scene.")
+@click.option("--participants", default=11, show_default=True, type=click.IntRange(1, MAX_SIMULATED_SCENES))
+@click.option("--scenes", default=30, show_default=True, type=click.IntRange(1, MAX_SIMULATED_SCENES),
+              help="Scenes per participant.")
+@click.option("--objects", default=7, show_default=True, type=click.IntRange(1, MAX_OBJECTS),
+              help="Objects per scene.")
 @click.option("--population", default="study", show_default=True, type=click.Choice(list(POPULATIONS)),
               help="How the simulated people organise (docs/simulate.md).")
 @click.option("--catalogue", type=click.Path(exists=True, dir_okay=False), help="Object catalogue (JSON).")
@@ -88,6 +95,9 @@ def simulate_study_cmd(participants: int, scenes: int, objects: int, population:
 
     The data shows what the population assumes; it is no evidence about real people.
     """
+    if participants * scenes > MAX_SIMULATED_SCENES:
+        raise InputError(f"--participants {participants} x --scenes {scenes} is {participants * scenes:,} scenes, "
+                         f"expected at most {MAX_SIMULATED_SCENES:,}")
     data = simulate_study(participants, scenes, objects, seed=seed, population=population,
                           catalogue=load_catalogue(catalogue) if catalogue else None)
     n = write_scenes(data, output)

@@ -113,6 +113,10 @@ def export_cmd(model_path, scenes_path, modalities, no_truth, mln_out, db_out) -
         texts.append((pracmln_mln_text(model.learned_mln()), mln_out))
     if scenes_path:
         scenes = read_scenes(scenes_path)
+        if not no_truth:  # as train does: contradicting relations must not become training data
+            from ..core.annotation import check_relations
+
+            scenes, _ = check_relations(scenes, scenes_path)
         desk = desk_mln(mods)
         # pracmln needs a value for every dir(o, o, ?) block in training data: NONE
         dbs = [scene_database(s, desk, mods, truth=not no_truth, self_relation="NONE") for s in scenes]
@@ -152,11 +156,17 @@ def learn_cmd(mln_path: str, db_path: str, query: str, sigma: float, output: str
 
     m = read_mln(mln_path)
     dbs = read_db(db_path, m)
+    if not any(db.atoms for db in dbs):  # nothing to learn from: the weights would only be the prior's zeros
+        raise InputError(f"{db_path}: no ground atoms, expected training evidence such as smokes(Anna)")
     compiled, res = learn(m, dbs, [q.strip() for q in query.split(",") if q.strip()], sigma=sigma)
     info(f"{res.method}: {res.n_blocks} query blocks in {len(dbs)} databases, {res.n_iter} iterations, "
          f"{res.seconds:.2f} s, log-likelihood {res.log_likelihood:.3f}"
          + ("" if res.converged else f" (not converged: {res.message})"))
     _write(expanded_mln(compiled, res.weights).text(), output)
+
+
+#: the most databases one `mln query` answers
+MAX_QUERY_DATABASES = 1_000
 
 
 @mln.command("query")
@@ -176,6 +186,9 @@ def query_cmd(mln_path: str, db_path: str, query: str, map_: bool, seed: int, ou
 
     m = read_mln(mln_path)
     dbs = read_db(db_path, m)
+    if len(dbs) > MAX_QUERY_DATABASES:  # each is grounded and inferred on its own
+        raise InputError(f"{db_path}: {len(dbs):,} databases, expected at most {MAX_QUERY_DATABASES:,} per query "
+                         "(split the file)")
     compiled = Compiled(m, [q.strip() for q in query.split(",") if q.strip()], dbs)
     lines: list[str] = []
     for db in dbs:

@@ -10,7 +10,7 @@ from ..core.scenefile import SceneFileError, dumps_scene, read_scenes, write_sce
 from ..errors import InputError, MissingExtraError
 from ..haptics import MASS_THRESHOLD, haptics_scene, merge_haptics, read_measurements
 from . import main
-from ._common import friendly_errors, info, plural, renamed_option
+from ._common import friendly_errors, info, plural, refuse_empty, renamed_option
 
 
 def _desk_size(text: str) -> Desk:
@@ -48,7 +48,7 @@ def _categories(path: str | None) -> dict | None:
 @click.option("--size-threshold", default=0.006, show_default=True, type=float,
               help="Footprint area (m^2) from which an object is large.")
 @click.option("--scene-id", help="Scene id (default: the photo's file name without extension).")
-@click.option("--overlay", type=click.Path(dir_okay=False), help="Also write the photo with what was found drawn on.")
+@click.option("--overlay", type=click.Path(dir_okay=False), callback=refuse_empty, help="Also write the photo with what was found drawn on.")
 @click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
               help="Where to write the scene ('-' for stdout).")
 @friendly_errors

@@ -6,8 +6,11 @@ from pathlib import Path
 
 import click
 
+from ..core.files import atomic_dir, check_output_dir
+from ..core.scenefile import MAX_OBJECTS
 from ..errors import InputError
 from ..experiments.power import POWER_FOLDS, power_analysis, write_power
+from ..models.registry import MODELS
 from ..simulate import POPULATIONS
 from . import main
 from ._common import friendly_errors, info, model_params, plural, progress, quiet_option, seed_option
@@ -20,7 +23,17 @@ def _counts(spec: str) -> list[int]:
         raise InputError(f"--participants {spec!r}: expected comma-separated counts, e.g. 3,6,11,20") from None
     if not out:
         raise InputError("--participants: expected at least one count")
+    repeated = sorted({n for n in out if out.count(n) > 1})
+    if repeated:  # 1,1,1 is a typo for a list of designs, not three designs
+        raise InputError(f"--participants {spec!r}: {', '.join(map(str, repeated))} given more than once, expected "
+                         "distinct counts, e.g. 3,6,11,20")
+    if min(out) < 1 or max(out) > MAX_PARTICIPANTS:
+        raise InputError(f"--participants {spec!r}: expected counts from 1 to {MAX_PARTICIPANTS:,}")
     return out
+
+
+#: the most participants one simulated study may have
+MAX_PARTICIPANTS = 10_000
 
 
 @main.command()
@@ -28,15 +41,17 @@ def _counts(spec: str) -> list[int]:
               help="Simulated population (docs/simulate.md).")
 @click.option("--participants", default="3,6,11,20", show_default=True,
               help="Comma-separated participant counts to evaluate.")
-@click.option("--scenes", default=30, show_default=True, type=click.IntRange(2), help="Scenes per participant.")
-@click.option("--objects", default=7, show_default=True, type=click.IntRange(1), help="Objects per scene.")
+@click.option("--scenes", default=30, show_default=True, type=click.IntRange(2, 100_000),
+              help="Scenes per participant.")
+@click.option("--objects", default=7, show_default=True, type=click.IntRange(1, MAX_OBJECTS),
+              help="Objects per scene.")
 @click.option("--model", default="forest", show_default=True, help="Model name (deskorg evaluate's names).")
 @click.option("--param", "params", multiple=True, metavar="MODEL.NAME=VALUE",
               help="A hyper-parameter of the model, e.g. forest.n_estimators=10, or n_estimators=10 (one model "
                    "runs; repeatable).")
 @click.option("--compare", default="V:HV,HV:HUV", show_default=True,
               help="Comma-separated comparisons A:B of modality sets (the gain is B minus A).")
-@click.option("--simulations", default=20, show_default=True, type=click.IntRange(1),
+@click.option("--simulations", default=20, show_default=True, type=click.IntRange(1, 10_000),
               help="Simulated studies per participant count.")
 @click.option("--alpha", default=0.05, show_default=True, type=click.FloatRange(0, 1, min_open=True, max_open=True),
               help="Significance level of each Welch test.")
@@ -67,13 +82,20 @@ def power(population, participants, scenes, objects, model, params, compare, sim
     if backend == "dask" and not scheduler:
         raise InputError("--backend dask needs --scheduler tcp://HOST:PORT")
     counts = _counts(participants)
+    if model not in MODELS:  # before the "simulating" line and any work
+        raise InputError(f"--model {model!r} is not known; expected one of {', '.join(MODELS)}")
+    try:  # refused before the simulations: an empty name, or a folder of files deskorg did not write
+        check_output_dir(outdir)
+    except OSError as e:
+        raise InputError(f"-o {outdir!r}: {e.strerror}") from None
     info(f"simulating {plural(simulations, 'study')} of up to {plural(max(counts), population + ' participant')} x {plural(scenes, 'scene')} x "
          f"{plural(objects, 'object')} (seed {seed}); {model}, {folds}-fold tailored, comparisons {compare}")
     result = power_analysis(population, counts, scenes=scenes, objects=objects, model=model, comparisons=compare,
                             simulations=simulations, alpha=alpha, seed=seed, folds=folds, n_jobs=jobs,
                             backend=backend, scheduler=scheduler, model_params=model_params(params, [model]).get(model),
                             progress=progress)
-    write_power(result, outdir)
+    with atomic_dir(outdir) as tmp:  # power.json and power.png land together, replacing an earlier run's
+        write_power(result, tmp)
     for r in result["rows"]:
         ci = r["gain_ci95"]
         ci_text = f" [{ci[0]:+.1%}, {ci[1]:+.1%}]" if ci else ""

@@ -23,7 +23,7 @@ from ..robot.planner import make_plan
 from ..robot.poses import Pose, base_to_desk, parse_pose
 from ..robot.profiles import robot_profile
 from . import main
-from ._common import err_console, friendly_errors, info, seed_option
+from ._common import err_console, friendly_errors, info, refuse_empty, seed_option
 
 
 def _pick_scene(scenes: list[Scene], scene_id: str | None, path: str) -> Scene:
@@ -93,10 +93,12 @@ def plan_cmd(current_path: str, goal_path: str, scene_id: str | None, output: st
 
 @main.command("simulate-robot")
 @click.argument("plan_path", metavar="PLAN.json", type=click.Path(dir_okay=False))
-@click.option("--video", default=None, type=click.Path(dir_okay=False), help="Write an mp4 of the run.")
-@click.option("--frames", "frames_dir", default=None, type=click.Path(file_okay=False),
+@click.option("--video", default=None, type=click.Path(dir_okay=False), callback=refuse_empty,
+              help="Write an mp4 of the run.")
+@click.option("--frames", "frames_dir", default=None, type=click.Path(file_okay=False), callback=refuse_empty,
               help="Write PNG frames to this directory.")
 @click.option("--report", "report_path", default=None, type=click.Path(dir_okay=False, allow_dash=True),
+              callback=refuse_empty,
               help="Write the per-object errors and the relations check as JSON ('-' for stdout).")
 @click.option("--fps", default=10, show_default=True, type=click.IntRange(1, 60), help="Frames per simulated second.")
 @click.option("--size", default="480x320", show_default=True, metavar="WxH", help="Frame size in pixels.")

@@ -28,6 +28,10 @@ SCENE_KEYS = ("scene", "person", "desk", "objects", "relations")
 
 #: the most vertices a polygon footprint may have (a traced mask needs a few dozen)
 MAX_POLYGON_POINTS = 10_000
+#: the most objects a scene may have (the models organise up to 1,000; relations grow with the square)
+MAX_OBJECTS = 1_000
+#: the longest scene line parsed: 1,000 objects with every relation take ~25 MB
+MAX_LINE_CHARS = 64 * 1024**2
 #: an object whose footprint lies less than this fraction on the desk gets a warning
 ON_DESK_FRACTION = 0.5
 
@@ -208,7 +212,10 @@ class Checker:
                     desk = Desk(**dims)
         objs_raw = raw.get("objects")
         objects: list[DeskObject] = []
-        if not isinstance(objs_raw, list) or not objs_raw:
+        if isinstance(objs_raw, list) and len(objs_raw) > MAX_OBJECTS:
+            self.add(line, f"objects has {len(objs_raw):,} objects, expected at most {MAX_OBJECTS:,} per scene "
+                           "(split the desk into smaller scenes)", sid_label)
+        elif not isinstance(objs_raw, list) or not objs_raw:
             self.add(line, "objects is missing, expected a non-empty list of objects" if objs_raw is None
                      else f"objects {_fmt(objs_raw)[:40]} is not a non-empty list of objects", sid_label)
         else:
@@ -315,6 +322,10 @@ def parse_scenes(lines: Iterable[str], file: str = "<input>") -> list[Scene]:
             continue
         if n == 1:
             text = text.removeprefix("\ufeff")  # Excel and Windows editors start files with a BOM
+        if len(text) > MAX_LINE_CHARS:  # refused before parsing: a 140 MB line would take minutes downstream
+            chk.add(n, f"line is {len(text):,} characters long, expected a scene of at most {MAX_LINE_CHARS:,} "
+                       f"(at most {MAX_OBJECTS:,} objects)")
+            continue
         try:
             raw = load_json(text, file, SceneFileError, line=n)
         except SceneFileError as e:

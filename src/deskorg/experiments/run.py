@@ -112,7 +112,10 @@ def kfold_indices(n: int, folds: int, seed: int, *key: Any) -> list[np.ndarray]:
     if folds < 2:
         raise InputError(f"folds {folds!r}: expected at least 2")
     if n < folds:
-        raise InputError(f"{n} scenes cannot be split into {folds} folds; use --folds {max(n, 2)} or fewer")
+        if n < 2:  # no --folds can help: cross-validation trains on some scenes and tests on others
+            raise InputError(f"{n} scene{'s' if n != 1 else ''} cannot be cross-validated: expected at least 2 "
+                             "scenes per person (each fold is tested on a model trained on the others)")
+        raise InputError(f"{n} scenes cannot be split into {folds} folds; use --folds {n} or fewer")
     perm = np.random.default_rng(derive_seed(seed, "folds", *key)).permutation(n)
     return [np.sort(f) for f in np.array_split(perm, folds)]
 

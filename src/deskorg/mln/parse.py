@@ -333,11 +333,16 @@ def _tokens(line: str, file: str, lineno: int) -> list[Tok]:
     return toks
 
 
+#: the deepest a formula may nest (parentheses and negations); real formulas nest a few levels
+MAX_NESTING = 100
+
+
 class _Parser:
     """Recursive descent over one line's tokens: <=> < => < v < ^ < ! < atom."""
 
     def __init__(self, toks: list[Tok], file: str, line: int, endcol: int):
         self.toks, self.i, self.file, self.line, self.endcol = toks, 0, file, line, endcol
+        self.depth = 0
 
     def peek(self, k: int = 0) -> Tok | None:
         j = self.i + k
@@ -392,6 +397,16 @@ class _Parser:
         t = self.peek()
         if t is None:
             raise self.error("expected a formula, got end of line")
+        if t.kind in ("!", "(") and self.depth >= MAX_NESTING:  # every later pass recurses over the tree too
+            raise self.error(f"formula nested more than {MAX_NESTING} levels deep (parentheses and '!'), "
+                             "expected a flatter formula")
+        self.depth += 1
+        try:
+            return self._unary(t)
+        finally:
+            self.depth -= 1
+
+    def _unary(self, t: Tok) -> Node:
         if t.kind == "!":
             self.i += 1
             return Not(self.unary())

@@ -54,10 +54,13 @@ def _is_int(v) -> bool:
     return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
 
 
-def integer(low: int) -> Constraint:
-    """An integer ``>= low`` (booleans are not integers here)."""
-    words = {0: "a non-negative integer", 1: "a positive integer"}.get(low, f"an integer >= {low}")
-    return Constraint(words, lambda v: _is_int(v) and v >= low)
+def integer(low: int, high: int | None = None) -> Constraint:
+    """An integer ``>= low`` (and ``<= high``: every count a user can set is bounded before work starts;
+    booleans are not integers here)."""
+    if high is None:
+        words = {0: "a non-negative integer", 1: "a positive integer"}.get(low, f"an integer >= {low}")
+        return Constraint(words, lambda v: _is_int(v) and v >= low)
+    return Constraint(f"an integer from {low:,} to {high:,}", lambda v: _is_int(v) and low <= v <= high)
 
 
 def positive_number() -> Constraint:
@@ -78,7 +81,10 @@ def text(words: str = "a string") -> Constraint:
 NONE = Constraint("None", lambda v: v is None)
 #: a modality string; its letters are checked by :func:`deskorg.core.domain.parse_modalities`
 MODALITIES = Constraint("a string of S, H, U, V", lambda v: isinstance(v, str))
-SEED = [integer(0), NONE]
+#: a seed numpy takes (its legacy generators stop at 2**32 - 1)
+SEED = [integer(0, 2**32 - 1), NONE]
+#: the most trees a forest may grow (the default is 20; a forest of 10,000 takes hours and gigabytes)
+MAX_TREES = 10_000
 
 
 def check_param(name: str, value: Any, constraints: Sequence[Constraint]) -> None:

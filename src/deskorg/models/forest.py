@@ -32,6 +32,7 @@ from ..organize.decoding import DECODERS, argmax_relations  # noqa: F401 - re-ex
 from . import features as F
 from .base import (
     MAX_STORED_K,
+    MAX_TREES,
     MODALITIES,
     SEED,
     TREES,
@@ -174,7 +175,7 @@ class _ForestOrganizer(DecodingOrganizer):
     """
 
     _name = "forest"
-    _parameter_constraints = {"modalities": [MODALITIES], "n_estimators": [integer(1)],
+    _parameter_constraints = {"modalities": [MODALITIES], "n_estimators": [integer(1, MAX_TREES)],
                               "decode": [one_of(*DECODERS)], "random_state": SEED, "smoothing": [WEIGHT]}
     capabilities = DecodingOrganizer.capabilities | {TREES}
 

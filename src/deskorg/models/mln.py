@@ -215,7 +215,7 @@ class MLNOrganizer(DecodingOrganizer):
         "sigma": [positive_number()],
         "formulas": [text("MLN formula text"), NONE],
         "decode": [one_of(*DECODERS)],
-        "max_iter": [integer(1)],
+        "max_iter": [integer(1, 100_000)],
         "random_state": SEED,
     }
     capabilities = DecodingOrganizer.capabilities | {FORMULAS}

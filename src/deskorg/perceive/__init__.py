@@ -173,6 +173,39 @@ def _object(i: int, mask: np.ndarray, view: DeskView, top: np.ndarray, lab: np.n
         w=round(max(xs) - min(xs), 4), d=round(max(ys) - min(ys), 4), polygon=tuple(poly), extra=out_extra)
 
 
+#: below this CIELAB chroma (99th percentile over the desk) a photo holds no colour to name
+GRAY_CHROMA = 6.0
+#: an object covering more of the desk than this is more likely clutter, glare or noise than one object
+MAX_OBJECT_DESK_SHARE = 0.6
+
+
+def _doubts(objects: list[DeskObject], top: np.ndarray, lab: np.ndarray, desk: Desk, name: str) -> list[DeskObject]:
+    """The objects, with colours dropped from a photo that has none, and a warning (``InputWarning``) for
+    each reason to doubt what was found: a grayscale photo would otherwise be reported as confident
+    blacks, and a photo of noise as one desk-sized "object"."""
+    from dataclasses import replace
+
+    from ..core.reading import Problem, warn
+
+    doubts = []
+    chroma = np.hypot(lab[..., 1], lab[..., 2])
+    if objects and float(np.percentile(chroma, 99)) < GRAY_CHROMA:
+        doubts.append("the photo has no colour (grayscale): object colours are left unknown")
+        objects = [replace(o, color=None, extra={**o.extra, "confidence": {k: v for k, v in
+                                                                           o.extra["confidence"].items()
+                                                                           if k != "color"},
+                                                 "low_confidence": [k for k in o.extra["low_confidence"]
+                                                                    if k != "color"]})
+                   for o in objects]
+    for o in objects:
+        share = (o.extra.get("features") or {}).get("area", 0.0) / (desk.width * desk.depth)
+        if share > MAX_OBJECT_DESK_SHARE:
+            doubts.append(f"object {o.id} covers {share:.0%} of the desk: the photo may not show the desk from "
+                          "above (glare, clutter or noise?); check the overlay")
+    warn([Problem(name, None, d) for d in doubts])
+    return objects
+
+
 def perceive(image: Any, desk: Desk, corners=None, detections: Any = None, *, scene_id: str | None = None,
              px_per_m: float = PX_PER_M, size_threshold: float = SIZE_THRESHOLD, min_score: float = 0.5,
              categories: dict | None = None, image_id: Any = None, segment_params: SegmentParams = SegmentParams(),
@@ -228,6 +261,7 @@ def perceive(image: Any, desk: Desk, corners=None, detections: Any = None, *, sc
                 extra["category_id"] = det.category_id
             items.append((warped, det.category, extra))
     objects = [_object(i, m, view, top, lab, nm, size_threshold, ex) for i, (m, nm, ex) in enumerate(items, 1)]
+    objects = _doubts(objects, top, lab, desk, name)
     info: dict[str, Any] = {
         "corners": [[round(float(x), 2), round(float(y), 2)] for x, y in view.corners],
         "corners_found": found, "px_per_m": px_per_m,

@@ -31,6 +31,9 @@ from ..errors import (
     InputError,
 )
 
+#: the most detections one photo may have (each is decoded into a photo-sized mask)
+MAX_DETECTIONS = 1_000
+
 
 @dataclass(frozen=True)
 class Detection:
@@ -246,10 +249,15 @@ def load_detections(source: Any, image_hw: tuple[int, int], min_score: float = 0
         raise DetectionError(problems + [f"{name}: no detection has image_id {chosen!r}; the file has "
                                          + ", ".join(json.dumps(d) for d in distinct[:8])])
 
+    mine = [i for i, a in enumerate(anns) if isinstance(a, dict)
+            and not (a.get("image_id") is not None and not _is_id(a["image_id"]))
+            and not (chosen is not None and str(a.get("image_id")) != str(chosen))]
+    if len(mine) > MAX_DETECTIONS:  # each becomes a photo-sized mask: bounded before any is decoded
+        raise DetectionError(problems + [f"{name}: {len(mine):,} detections for one photo, expected at most "
+                                         f"{MAX_DETECTIONS:,} (a desk holds far fewer objects)"])
     out: list[Detection] = []
-    for i, a in enumerate(anns):
-        if not isinstance(a, dict) or (a.get("image_id") is not None and not _is_id(a["image_id"])) or (chosen is not None and str(a.get("image_id")) != str(chosen)):
-            continue
+    for i in mine:
+        a = anns[i]
         # every field of every detection is checked, so that one run lists all that is wrong
         where = f"{name}: detection {i}"
         n_before = len(problems)
