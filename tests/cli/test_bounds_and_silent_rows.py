@@ -143,7 +143,7 @@ def test_power_refuses_a_folder_it_did_not_create_and_repeated_counts_and_unknow
 
 def test_one_scene_evaluate_says_why_no_folds_can_help(tmp_path):
     p = tmp_path / "one.jsonl"
-    write_scenes(p, simulate_synthetic(1, seed=0))
+    write_scenes(simulate_synthetic(1, seed=0), p)
     r = _run("evaluate", p, "--folds", "2", "-o", tmp_path / "ev")
     assert r.exit_code == 2
     assert "1 scene cannot be cross-validated: expected at least 2 scenes" in r.output
