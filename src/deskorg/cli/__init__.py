@@ -27,6 +27,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "organize": ("organize", "Organise the scenes in OBJECTS: write them placed (x, y) with their relations."),
     "perceive": ("perceive", "Read an overhead PHOTO of a desk into a scene: colour, shape, size and position of "
                              "every object."),
+    "place": ("tidy", "Put every object of the scenes in OBJECTS in one of their named places, learned from "
+                      "TRAIN."),
     "plan": ("robot", "Plan the pick-and-place steps that take the CURRENT desk to the GOAL (docs/plan.md)."),
     "power": ("power", "Power of a study design: simulate it many times, test each comparison, count detections."),
     "render": ("foundation", "Draw scenes top-down: one PNG per scene, or several FILES side by side with "

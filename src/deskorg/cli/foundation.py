@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ..core.annotation import annotate as annotate_scene
-from ..core.annotation import changed_labels
+from ..core.annotation import changed_labels, off_desk_ids
 from ..core.catalogue import load_catalogue
 from ..core.files import atomic_dir
 from ..core.scenefile import MAX_OBJECTS, Problem, SceneFileError, read_scenes, write_scenes
@@ -32,7 +32,9 @@ def annotate(scenes: str, output: str) -> None:
     # every unplaced scene at once, naming the file (annotate_scene would stop at the first)
     unplaced = []
     for s in data:
-        ids = [o.id for o in s.objects if not o.placed and o.polygon is None]  # a polygon gives a centre
+        off = off_desk_ids(s)  # objects in a drawer or on a shelf have no position, by design
+        # a polygon gives a centre
+        ids = [o.id for o in s.objects if not o.placed and o.polygon is None and o.id not in off]
         if ids:
             unplaced.append(Problem(scenes, None, f"object{'s' if len(ids) > 1 else ''} {', '.join(ids)} not placed "
                                     "(no x/y), cannot annotate; organise the scene first (deskorg organize)", s.scene))

@@ -1,4 +1,4 @@
-"""``deskorg tidy``: place the unseen objects of TidyBot-style scenarios from each person's examples."""
+"""``deskorg tidy`` (TidyBot-style scenarios) and ``deskorg place`` (named places on a desk): where things go."""
 
 from __future__ import annotations
 
@@ -48,3 +48,37 @@ def tidy(file, output, method, balanced, show_rules) -> None:
         info(f"{method}: {result['correct']}/{result['total']} = {result['accuracy']:.1%} correct -> {output}")
     else:
         info(f"{method}: {sum(len(s['predictions']) for s in result['scenarios'])} objects placed -> {output}")
+
+
+@main.command()
+@click.argument("train", type=click.Path(dir_okay=False, allow_dash=True))
+@click.argument("objects", type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("--person", default=None, help="Learn from this person's TRAIN scenes only.")
+@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
+              help="Where to write the organised scenes ('-' for stdout).")
+@friendly_errors
+def place(train, objects, person, output) -> None:
+    """Put every object of the scenes in OBJECTS in one of their named places, learned from TRAIN.
+
+    TRAIN holds a person's organised scenes whose objects are in named places (each object's `place`,
+    or the scene's `places` with footprints that hold them); each scene of OBJECTS names its places.
+    Every object gets the place where objects like it went (by its name, so new objects work too) and a
+    position inside it: spread over a region, at a container's centre, none off the desk (docs/semantic.md).
+
+    \b
+    deskorg place my-desks.jsonl new-desk.jsonl -o organised.jsonl
+    """
+    from ..core.scenefile import read_scenes, write_scenes
+    from ..errors import InputError
+    from ..semantic.desk import place_scenes
+
+    scenes = read_scenes(train)
+    if person is not None:
+        scenes = [s for s in scenes if s.person == person]
+        if not scenes:
+            raise InputError(f"--person {person!r}: no scenes of that person in {train}")
+    out = place_scenes(scenes, read_scenes(objects))
+    write_scenes(out, output)
+    for s in out:
+        where = ", ".join(f"{o.label} -> {o.place}" for o in s.objects)
+        info(f"scene {s.scene}: {where}")

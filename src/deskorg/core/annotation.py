@@ -30,9 +30,41 @@ def is_in(a, b) -> bool:
     return aa < ab and overlap_area(a, b) >= IN_FRACTION * aa
 
 
+def off_desk_ids(scene: Scene) -> set[str]:
+    """The ids of the objects in the scene's off-desk places (they have no position, quadrant or relations)."""
+    off = {p.name for p in scene.places if p.kind == "off-desk"}
+    return {o.id for o in scene.objects if o.place in off}
+
+
+def derive_places(scene: Scene) -> Scene:
+    """The scene with each placed object's ``place`` filled in from the places' footprints, where missing.
+
+    An object is in the place whose footprint holds its centre; a container wins over a region, and a
+    smaller footprint over a larger one (a pen cup on the left of the desk).  Objects already labelled,
+    and objects in no footprint, keep their ``place``.
+    """
+    fps = sorted((p for p in scene.places if p.has_footprint),
+                 key=lambda p: (p.kind != "container", p.w * p.d))
+    if not fps:
+        return scene
+    objs = []
+    for o in scene.objects:
+        if o.place is None and (o.placed or o.polygon is not None):
+            cx, cy = centre(o)
+            hit = next((p for p in fps if p.contains(cx, cy)), None)
+            if hit is not None:
+                o = replace(o, place=hit.name)
+        objs.append(o)
+    return replace(scene, objects=tuple(objs))
+
+
 def relations(scene: Scene) -> Relations:
-    """The relations of a placed scene; raises ``ValueError`` naming an unplaced object."""
-    objs = scene.objects
+    """The relations of a placed scene; raises ``ValueError`` naming an unplaced object.
+
+    Objects in an off-desk place are left out (they have no position).
+    """
+    off = off_desk_ids(scene)
+    objs = [o for o in scene.objects if o.id not in off]
     for o in objs:
         if not o.placed and o.polygon is None:
             raise InputError(f"scene {scene.scene} object {o.id}: not placed (no x/y), cannot annotate")
@@ -55,7 +87,9 @@ def relations(scene: Scene) -> Relations:
 
 
 def annotate(scene: Scene) -> Scene:
-    """The scene with its ``relations`` (re)computed from the positions."""
+    """The scene with its ``relations`` (re)computed from the positions, and each object's ``place`` derived
+    from the places' footprints where it was not given (:func:`derive_places`)."""
+    scene = derive_places(scene)
     return replace(scene, relations=relations(scene))
 
 

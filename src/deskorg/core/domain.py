@@ -127,6 +127,8 @@ class DeskObject:
     h: float | None = None
     mass: float | None = None
     polygon: tuple[tuple[float, float], ...] | None = None
+    #: the name of the scene's place (:class:`Place`) the object is in, when known
+    place: str | None = None
     extra: Mapping[str, Any] = field(default_factory=dict, compare=False)
 
     @property
@@ -173,15 +175,45 @@ class Relations:
         return self.dir[(a, b)]
 
 
+#: the kinds of a named place: part of the desk, a container on it, or somewhere off the desk
+PLACE_KINDS: tuple[str, ...] = ("region", "container", "off-desk")
+
+
+@dataclass(frozen=True)
+class Place:
+    """A place people name ("pen cup", "left of the monitor", "top drawer").
+
+    ``kind`` is ``region`` (part of the desk), ``container`` (something on the desk objects go in) or
+    ``off-desk`` (a drawer, a shelf: objects there have no desk coordinates).  A region or container may
+    have a footprint, the box ``w x d`` centred at ``x, y`` in desk coordinates.
+    """
+
+    name: str
+    kind: str = "region"
+    x: float | None = None
+    y: float | None = None
+    w: float | None = None
+    d: float | None = None
+
+    @property
+    def has_footprint(self) -> bool:
+        return self.x is not None and self.w is not None
+
+    def contains(self, x: float, y: float) -> bool:
+        """Whether the point (x, y) lies in the footprint (False without one)."""
+        return self.has_footprint and abs(x - self.x) <= self.w / 2 and abs(y - self.y) <= self.d / 2
+
+
 @dataclass(frozen=True)
 class Scene:
-    """A desk with objects, optionally placed and annotated."""
+    """A desk with objects, optionally placed and annotated, and optionally its named places."""
 
     scene: str
     objects: tuple[DeskObject, ...]
     desk: Desk = Desk()
     person: str | None = None
     relations: Relations | None = None
+    places: tuple[Place, ...] = ()
     extra: Mapping[str, Any] = field(default_factory=dict, compare=False)
 
     @property

@@ -14,7 +14,7 @@ import os
 from typing import Any, Iterable, Mapping
 
 from ..errors import SceneFileError  # noqa: F401  (re-exported: defined in deskorg.errors)
-from .domain import DOMAINS, QUADRANTS, RELATIONS, Desk, DeskObject, Relations, Scene
+from .domain import DOMAINS, PLACE_KINDS, QUADRANTS, RELATIONS, Desk, DeskObject, Place, Relations, Scene
 from .files import atomic_open
 from .reading import InputWarning, Problem, escape_line_breaks, load_json, read_text, split_lines, warn
 
@@ -22,8 +22,8 @@ __all__ = ["OBJECT_KEYS", "SCENE_KEYS", "Problem", "SceneFileError", "InputWarni
            "write_scenes", "dumps_scene", "scene_to_dict", "object_to_dict", "relations_to_dict", "near_miss"]
 
 #: keys the format defines on an object; anything else goes to ``extra``
-OBJECT_KEYS = ("id", "name", *DOMAINS, "x", "y", "w", "d", "h", "mass", "polygon")
-SCENE_KEYS = ("scene", "person", "desk", "objects", "relations")
+OBJECT_KEYS = ("id", "name", *DOMAINS, "x", "y", "w", "d", "h", "mass", "polygon", "place")
+SCENE_KEYS = ("scene", "person", "desk", "objects", "relations", "places")
 
 
 #: the most vertices a polygon footprint may have (a traced mask needs a few dozen)
@@ -111,6 +111,12 @@ class Checker:
         if name is not None and not isinstance(name, str):
             bad(f"name {_fmt(name)} is not a string")
         values: dict[str, Any] = {}
+        place = raw.get("place")
+        if place is not None:
+            if not isinstance(place, str) or not place:
+                bad(f"place {_fmt(place)} is not a non-empty string (the name of one of the scene's places)")
+            else:
+                values["place"] = place
         for attr, domain in DOMAINS.items():
             v = raw.get(attr)
             if v is None:
@@ -227,12 +233,27 @@ class Checker:
                 if not self.fits(o, desk, line, sid_label):
                     continue
                 objects.append(o)
+        places = self.places(raw.get("places"), line, sid_label, desk) if "places" in raw else ()
+        if places is not None:
+            by_name = {p.name: p for p in places}
+            for o in objects:
+                if o.place is None:
+                    continue
+                if o.place not in by_name:
+                    known = ", ".join(by_name) or "none: the scene has no places"
+                    self.add(line, f"place {o.place!r} is not one of the scene's places ({known})", sid_label, o.id)
+                elif by_name[o.place].kind == "off-desk" and o.placed:
+                    self.add(line, f"place {o.place!r} is off the desk, so the object has no x, y; found "
+                                   f"({o.x:g}, {o.y:g})", sid_label, o.id)
         relations = None
         rr = raw.get("relations")
         # check relations against every id the line names, so that one bad object field is one
         # problem, not one more per relation that mentions the object
         ids = {ro["id"] for ro in objs_raw if isinstance(ro, Mapping) and isinstance(ro.get("id"), str)} \
             if isinstance(objs_raw, list) else set()
+        # objects in an off-desk place (a drawer, a shelf) have no position, so no quadrant or relations
+        off = {p.name for p in (places or ()) if p.kind == "off-desk"}
+        ids -= {o.id for o in objects if o.place in off}
         if rr is not None and ids:
             relations = self.relations(rr, line, sid_label, ids)
         extra = {k: v for k, v in raw.items() if k not in SCENE_KEYS}
@@ -247,7 +268,61 @@ class Checker:
                 self.note(line, f"key {k!r} is not a format key, kept as given; did you mean {guess!r}?", sid)
         if len(self.problems) > n_before:
             return None
-        return Scene(scene=sid, objects=tuple(objects), desk=desk, person=person, relations=relations, extra=extra)
+        return Scene(scene=sid, objects=tuple(objects), desk=desk, person=person, relations=relations,
+                     places=tuple(places or ()), extra=extra)
+
+    def places(self, raw: Any, line, sid, desk: Desk) -> tuple[Place, ...] | None:
+        """The scene's named places (docs/format.md), every problem reported; ``None`` when any is bad."""
+        if not isinstance(raw, list):
+            self.add(line, f"places {_fmt(raw)[:40]} is not a list of places ({{\"name\": ..., \"kind\": ...}})", sid)
+            return None
+        out, ok = [], True
+        for i, rp in enumerate(raw):
+            where = f"places[{i}]"
+            if not isinstance(rp, Mapping):
+                self.add(line, f"{where} {_fmt(rp)[:40]} is not an object with a name and a kind", sid)
+                ok = False
+                continue
+            name, kind = rp.get("name"), rp.get("kind", "region")
+            if not isinstance(name, str) or not name:
+                self.add(line, f"{where}.name {_fmt(name)} is not a non-empty string", sid)
+                ok = False
+                continue
+            if name in {p.name for p in out}:
+                self.add(line, f"{where}.name {name!r} appears twice, expected unique place names", sid)
+                ok = False
+                continue
+            if kind not in PLACE_KINDS:
+                self.add(line, f"{where} {name!r}: kind {_fmt(kind)} is not one of {', '.join(PLACE_KINDS)}", sid)
+                ok = False
+                continue
+            unknown = sorted(set(rp) - {"name", "kind", "footprint"})
+            if unknown:
+                self.add(line, f"{where} {name!r}: key {unknown[0]!r} is not a place key (name, kind, footprint)",
+                         sid)
+                ok = False
+                continue
+            fp = rp.get("footprint")
+            if fp is None:
+                out.append(Place(name, kind))
+                continue
+            if kind == "off-desk":
+                self.add(line, f"{where} {name!r}: an off-desk place has no footprint on the desk", sid)
+                ok = False
+                continue
+            if not isinstance(fp, Mapping) or set(fp) != {"x", "y", "w", "d"} or \
+                    not all(_is_number(fp[k]) for k in "xywd") or fp["w"] <= 0 or fp["d"] <= 0:
+                self.add(line, f"{where} {name!r}: footprint {_fmt(fp)[:60]} is not {{\"x\", \"y\", \"w\", \"d\"}} "
+                               f"numbers with w, d > 0", sid)
+                ok = False
+                continue
+            p = Place(name, kind, float(fp["x"]), float(fp["y"]), float(fp["w"]), float(fp["d"]))
+            if not desk.contains(p.x, p.y):
+                self.add(line, f"{where} {name!r}: footprint centre ({p.x:g}, {p.y:g}) is off the desk", sid)
+                ok = False
+                continue
+            out.append(p)
+        return tuple(out) if ok else None
 
     def fits(self, o: DeskObject, desk: Desk, line, sid) -> bool:
         """Whether ``o``'s footprint can lie on ``desk`` (an error when not); warns when a placed
@@ -368,6 +443,14 @@ def object_to_dict(o: DeskObject) -> dict[str, Any]:
     return out
 
 
+def place_to_dict(p: Place) -> dict[str, Any]:
+    """A named place as its JSON mapping."""
+    out: dict[str, Any] = {"name": p.name, "kind": p.kind}
+    if p.has_footprint:
+        out["footprint"] = {"x": p.x, "y": p.y, "w": p.w, "d": p.d}
+    return out
+
+
 def relations_to_dict(r: Relations) -> dict[str, Any]:
     return {"quad": dict(r.quad), "dir": {f"{a} {b}": v for (a, b), v in r.dir.items()}}
 
@@ -381,6 +464,8 @@ def scene_to_dict(s: Scene) -> dict[str, Any]:
     out["objects"] = [object_to_dict(o) for o in s.objects]
     if s.relations is not None:
         out["relations"] = relations_to_dict(s.relations)
+    if s.places:
+        out["places"] = [place_to_dict(p) for p in s.places]
     for k, v in s.extra.items():
         out.setdefault(k, v)
     return out

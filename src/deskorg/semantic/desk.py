@@ -1,0 +1,111 @@
+"""Named places on a person's desk: learn which place each object goes to, then lay the objects out there.
+
+A scene may name its places (docs/format.md: ``places`` with a ``kind`` - region, container, off-desk - and
+an optional footprint) and each object its ``place``.  :class:`DeskPlacer` learns from a person's organised
+scenes (the objects' names and the places they were in, derived from the footprints where not labelled) and,
+for a new scene with the same kind of places, predicts a place for every object by the semantic modality
+(:class:`~deskorg.semantic.places.PrototypePlacer`, so objects never seen before go where similar things
+went), then :func:`lay_out` puts each object inside its place: spread over a region's footprint, at the
+centre of a container's (so it is IN what stands there), and without coordinates in an off-desk place.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+
+from deskorg.core.annotation import annotate, derive_places
+from deskorg.core.domain import Scene
+from deskorg.errors import InputError
+
+__all__ = ["DeskPlacer", "lay_out", "place_scenes"]
+
+
+class DeskPlacer:
+    """Which named place each object goes to, learned from organised scenes (scikit-learn style).
+
+    ``fit(scenes)`` takes every object with a ``place`` (given, or derived from footprints);
+    ``predict(scene)`` gives a place for each of the scene's objects, among the scene's own places.
+    """
+
+    def __init__(self, *, encoder=None):
+        self.encoder = encoder
+
+    def fit(self, scenes: Sequence[Scene]) -> DeskPlacer:
+        names, places = [], []
+        for s in scenes:
+            for o in derive_places(s).objects:
+                if o.place is not None:
+                    names.append(o.label)
+                    places.append(o.place)
+        if not names:
+            raise InputError("no object of the training scenes is in a named place: give objects a 'place', or "
+                             "the scenes 'places' with footprints that hold them (docs/format.md)")
+        self.names_, self.places_ = names, places
+        self.classes_ = np.array(sorted(set(places)))
+        return self
+
+    def predict_proba(self, scene: Scene) -> tuple[list[str], np.ndarray]:
+        """The candidate places (the scene's places that training saw) and, per object, their probabilities."""
+        if not scene.places:
+            raise InputError(f"scene {scene.scene}: has no places to put the objects in (docs/format.md)")
+        candidates = [p.name for p in scene.places if p.name in set(self.places_)]
+        if not candidates:
+            raise InputError(f"scene {scene.scene}: none of its places ({', '.join(p.name for p in scene.places)}) "
+                             f"appears in the training scenes ({', '.join(self.classes_)})")
+        from .places import PrototypePlacer
+
+        keep = [i for i, p in enumerate(self.places_) if p in candidates]
+        est = PrototypePlacer(encoder=self.encoder).fit([self.names_[i] for i in keep], [self.places_[i] for i in keep],
+                                                     unlabeled=[o.label for o in scene.objects])
+        proba = est.predict_proba([o.label for o in scene.objects])
+        cols = [list(est.classes_).index(c) if c in est.classes_ else None for c in candidates]
+        out = np.stack([proba[:, c] if c is not None else np.zeros(len(scene.objects)) for c in cols], 1)
+        return candidates, out
+
+    def predict(self, scene: Scene) -> list[str]:
+        """A place for each object of ``scene`` (its own places only)."""
+        candidates, proba = self.predict_proba(scene)
+        return [candidates[j] for j in proba.argmax(1)]
+
+
+def lay_out(scene: Scene, places: Sequence[str]) -> Scene:
+    """``scene`` with object i in place ``places[i]``: spread on a grid over a region's footprint, at the
+    centre of a container's, no coordinates in an off-desk place; an object whose place has no footprint
+    keeps its position.  Relations are recomputed when every on-desk object has a position."""
+    by_name = {p.name: p for p in scene.places}
+    unknown = sorted(set(places) - set(by_name))
+    if unknown:
+        raise InputError(f"scene {scene.scene}: {', '.join(unknown)} is not one of its places")
+    objs = [replace(o, place=p) for o, p in zip(scene.objects, places)]
+    for name, p in by_name.items():
+        members = [i for i, o in enumerate(objs) if o.place == name]
+        if not members:
+            continue
+        if p.kind == "off-desk":
+            for i in members:
+                objs[i] = replace(objs[i], x=None, y=None, polygon=None)
+        elif p.has_footprint and p.kind == "container":
+            for i in members:
+                objs[i] = replace(objs[i], x=p.x, y=p.y, polygon=None)
+        elif p.has_footprint:
+            cols = math.ceil(math.sqrt(len(members) * p.w / p.d))
+            rows = math.ceil(len(members) / cols)
+            for n, i in enumerate(members):
+                r, c = divmod(n, cols)
+                objs[i] = replace(objs[i], x=p.x - p.w / 2 + (c + 0.5) * p.w / cols,
+                                  y=p.y + p.d / 2 - (r + 0.5) * p.d / rows, polygon=None)
+    out = replace(scene, objects=tuple(objs), relations=None)
+    off = {p.name for p in scene.places if p.kind == "off-desk"}
+    if all(o.placed for o in out.objects if o.place not in off):
+        out = annotate(out)
+    return out
+
+
+def place_scenes(train: Sequence[Scene], scenes: Sequence[Scene], *, encoder=None) -> list[Scene]:
+    """Each of ``scenes`` with every object put in the place :class:`DeskPlacer` learned from ``train``."""
+    placer = DeskPlacer(encoder=encoder).fit(train)
+    return [lay_out(s, placer.predict(s)) for s in scenes]
