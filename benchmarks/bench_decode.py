@@ -29,8 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from deskorg import LayoutError, decode, layout, simulate_study
+from deskorg import decode, layout, simulate_study
 from deskorg.core.domain import RELATIONS, Desk, RelationProbs
+from deskorg.errors import LayoutError
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from targets import Targets, quick_args  # noqa: E402
@@ -55,7 +56,8 @@ def noisy_probs(scene, rng) -> RelationProbs:
 
 def forest_case(n: int = 20):
     """Real model output: the study's forest trained on ten bundled participants, on the eleventh's desks."""
-    from deskorg import ForestOrganizer, load_study
+    from deskorg import load_study
+    from deskorg.models import ForestOrganizer
     study = load_study()
     held = sorted({s.person for s in study})[-1]
     model = ForestOrganizer(random_state=0).fit([s for s in study if s.person != held])

@@ -23,8 +23,8 @@ import sys
 import time
 from pathlib import Path
 
-from deskorg.core.datasets import load_study
 from deskorg.core.domain import MODALITY_SETS
+from deskorg.datasets.study import load_study
 from deskorg.experiments.run import run_experiment
 from deskorg.models.registry import MODELS, make_model
 

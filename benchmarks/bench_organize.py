@@ -29,10 +29,10 @@ from sklearn.ensemble import RandomForestClassifier
 from sklearn.model_selection import KFold
 
 from deskorg.core.catalogue import instance, load_catalogue
-from deskorg.core.datasets import load_study
 from deskorg.core.domain import QUAD_INDEX, REL_INDEX, Scene
 from deskorg.core.metrics import Tally, score_scenes
 from deskorg.core.packing import STUDY_DESK
+from deskorg.datasets.study import load_study
 from deskorg.models import features as F
 from deskorg.models.forest import (
     AnyKForestOrganizer,

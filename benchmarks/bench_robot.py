@@ -49,10 +49,10 @@ from deskorg.core.annotation import annotate
 from deskorg.core.catalogue import instance, load_catalogue
 from deskorg.core.domain import Desk, Scene
 from deskorg.core.geometry import overlap_area
+from deskorg.datasets.simulate import simulate_study
 from deskorg.robot.planner import PlanError, make_plan
 from deskorg.robot.profiles import finger_blockers, grasp_for, reaches, robot_profile
 from deskorg.robot.sim import import_mujoco, simulate_plan
-from deskorg.simulate import simulate_study
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from targets import Targets, quick_args  # noqa: E402
@@ -434,7 +434,7 @@ def ik_timing() -> None:
 
 
 def ideal_backend(quick: bool, rng) -> None:
-    from deskorg.core.datasets import load_study
+    from deskorg.datasets.study import load_study
 
     print("ideal backend: planning latency per scene (median), ratio = plan / annotate")
     for k in (5, 7, 10):

@@ -43,7 +43,7 @@ print(json.dumps({"n": n, "json_s": t1 - t0, "read_s": t2 - t1, "annotate_write_
 
 def _scenes(n_scenes: int, k: int, seed: int, desk=None) -> list[str]:
     from deskorg.core.scenefile import dumps_scene
-    from deskorg.simulate import simulate_study
+    from deskorg.datasets.simulate import simulate_study
 
     per = max(1, n_scenes // 20)
     people = -(-n_scenes // per)

@@ -28,10 +28,10 @@ import sys
 import time
 from pathlib import Path
 
-from deskorg.core.datasets import load_study
+from deskorg.datasets.simulate import simulate_synthetic
+from deskorg.datasets.study import load_study
 from deskorg.experiments.power import power_analysis
 from deskorg.experiments.run import NOISE_LEVELS, run_experiment
-from deskorg.simulate import simulate_synthetic
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from targets import Targets, quick_args  # noqa: E402

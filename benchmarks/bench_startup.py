@@ -44,8 +44,8 @@ def _median_seconds(cmd: list[str]) -> float:
 
 
 def _fixtures(tmp: Path) -> tuple[Path, Path]:
-    from deskorg.core.datasets import load_study
     from deskorg.core.scenefile import write_scenes
+    from deskorg.datasets.study import load_study
     from deskorg.models.persistence import save_model
     from deskorg.models.registry import make_model
 

@@ -1,6 +1,6 @@
 """Simulated people whose habits are not deskorg's simulator's: data shaped differently, to test on.
 
-Written apart from :mod:`deskorg.simulate` (no shared placement code): each
+Written apart from :mod:`deskorg.datasets.simulate` (no shared placement code): each
 object gets a target point from its person's rule, jittered, and is dropped
 by rejection sampling until its footprint overlaps no other; the scene is
 then annotated from positions alone (:func:`deskorg.annotate`), so relations
@@ -33,7 +33,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from deskorg import annotate, load_catalogue
+from deskorg import annotate
+from deskorg.core import load_catalogue
 from deskorg.core.domain import Desk, Scene
 
 POPULATIONS: tuple[str, ...] = ("seat", "weight", "priority")

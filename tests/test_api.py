@@ -1,23 +1,81 @@
-"""The public API: `__all__` lists exactly the public names `deskorg` exposes, and nothing shadows a module."""
+"""The public API: `__all__` lists exactly the public names `deskorg` and each subpackage expose, the front door
+stays small, old names still work (with a warning), and nothing shadows a module."""
 
+import importlib
 import pkgutil
 import subprocess
 import sys
 import types
+import warnings
 
 import pytest
 
 import deskorg
 
+SUBPACKAGES = ("core", "datasets", "organize", "mln", "models", "experiments", "render", "perceive", "robot")
 
-def _defined_public_names() -> set[str]:
-    eager = {n for n, v in vars(deskorg).items() if not n.startswith("_") and not isinstance(v, types.ModuleType)}
-    return eager | set(deskorg._LAZY) | {"MODEL_NAMES"}
+
+def _defined_public_names(module) -> set[str]:
+    """The names ``module`` defines (eagerly, or lazily through its ``_LAZY`` map), without submodules."""
+    eager = {n for n, v in vars(module).items() if not n.startswith("_") and not isinstance(v, types.ModuleType)}
+    return eager | set(getattr(module, "_LAZY", {}))
 
 
 def test_all_matches_public_names():
-    assert set(deskorg.__all__) - {"__version__"} == _defined_public_names() - {"__version__"}
+    assert set(deskorg.__all__) - {"__version__"} == _defined_public_names(deskorg) | {"MODEL_NAMES"}
     assert len(deskorg.__all__) == len(set(deskorg.__all__))
+
+
+def test_the_front_door_is_small():
+    public = [n for n in deskorg.__all__ if not n.startswith("_")]
+    assert len(public) <= 25, public
+    for n in ("read_scenes", "write_scenes", "annotate", "make_model", "save_model", "load_model", "load_study",
+              "DeskorgError", "InvalidParameterError"):
+        assert n in public, n
+
+
+@pytest.mark.parametrize("name", SUBPACKAGES)
+def test_each_subpackage_all_matches_its_public_names(name):
+    if name == "perceive":
+        pytest.importorskip("cv2")
+    pkg = importlib.import_module(f"deskorg.{name}")
+    assert sorted(pkg.__all__) == sorted(set(pkg.__all__)), "a name twice"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)  # current names never warn
+        for n in pkg.__all__:
+            assert getattr(pkg, n) is not None, n
+    assert set(pkg.__all__) == _defined_public_names(pkg), name
+    assert set(pkg.__all__) <= set(dir(pkg))
+
+
+def test_subpackages_are_light_to_import():
+    code = ("import sys, deskorg.models, deskorg.perceive, deskorg.robot, deskorg.datasets, deskorg.experiments, "
+            "deskorg.organize, deskorg.core\n"
+            "print([m for m in ('cv2', 'mujoco', 'scipy', 'sklearn', 'matplotlib') if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+    from deskorg.models import ForestOrganizer  # no longer an ImportError
+
+    assert ForestOrganizer().get_params()["n_estimators"] > 0
+
+
+def test_old_front_door_names_still_work_for_one_release_with_a_warning():
+    from deskorg.models import ForestOrganizer
+
+    with pytest.warns(DeprecationWarning, match="deskorg.ForestOrganizer moved to deskorg.models.ForestOrganizer"):
+        assert deskorg.ForestOrganizer is ForestOrganizer
+    for old in deskorg._MOVED:
+        with pytest.warns(DeprecationWarning):
+            value = getattr(deskorg, old)
+        assert value is getattr(importlib.import_module(deskorg._MOVED[old]), old), old
+        assert old in importlib.import_module(deskorg._MOVED[old]).__all__, old
+    for old, new in (("deskorg.simulate", "deskorg.datasets.simulate"), ("deskorg.haptics", "deskorg.perceive.haptics"),
+                     ("deskorg.core.datasets", "deskorg.datasets.study")):
+        name = next(n for n in importlib.import_module(new).__dict__ if not n.startswith("_"))
+        with pytest.warns(DeprecationWarning, match=f"{old}.{name} moved to {new}.{name}"):
+            assert getattr(importlib.import_module(old), name) is getattr(importlib.import_module(new), name)
+    with pytest.raises(AttributeError):
+        deskorg.no_such_name  # noqa: B018
 
 
 def test_all_is_sorted_and_resolvable():

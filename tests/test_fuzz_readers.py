@@ -22,9 +22,9 @@ from hypothesis import strategies as st
 from deskorg.core.catalogue import load_catalogue
 from deskorg.core.reading import InputWarning
 from deskorg.core.scenefile import SceneFileError, dumps_scene, parse_scenes
-from deskorg.haptics import parse_measurements
+from deskorg.datasets.simulate import simulate_synthetic
 from deskorg.mln.parse import MLNParseError, parse_db, parse_mln
-from deskorg.simulate import simulate_synthetic
+from deskorg.perceive.haptics import parse_measurements
 
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -209,7 +209,7 @@ def test_coco_detections_reader(tmp_path_factory, data):
 # ---------------------------------------------------------------------------------------- model files
 @pytest.fixture(scope="module")
 def model_bytes():
-    from deskorg.core.datasets import load_study
+    from deskorg.datasets.study import load_study
     from deskorg.models.persistence import model_bytes
     from deskorg.models.registry import make_model
 

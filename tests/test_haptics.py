@@ -6,7 +6,7 @@ import pytest
 
 from deskorg.core.domain import DeskObject, Scene
 from deskorg.core.scenefile import SceneFileError, dumps_scene, parse_scenes
-from deskorg.haptics import (
+from deskorg.perceive.haptics import (
     annotate_haptics,
     haptics_scene,
     merge_haptics,

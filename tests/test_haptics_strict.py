@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from deskorg.core.scenefile import SceneFileError
-from deskorg.haptics import parse_measurements, read_measurements
+from deskorg.perceive.haptics import parse_measurements, read_measurements
 
 
 def _msg(text: str) -> str:

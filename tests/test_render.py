@@ -1,7 +1,7 @@
 import pytest
 
+from deskorg.datasets.simulate import simulate_study
 from deskorg.render import compare_png, render_compare, render_scene, safe_name
-from deskorg.simulate import simulate_study
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -52,7 +52,7 @@ def test_render_draws_one_file_per_scene_and_refuses_case_clashes(tmp_path):
 
     from deskorg.cli import main
     from deskorg.core.scenefile import write_scenes
-    from deskorg.simulate import simulate_synthetic
+    from deskorg.datasets.simulate import simulate_synthetic
 
     base = simulate_synthetic(4, seed=1)
     f = tmp_path / "s.jsonl"
@@ -192,7 +192,7 @@ from deskorg.experiments import power, report
 before = dict(matplotlib.rcParams)
 s = deskorg.simulate_study(participants=1, scenes=2, objects=3, seed=0)
 deskorg.render_scene(s[0], {str(tmp_path / 'a.png')!r})
-deskorg.render_compare([("a", s), ("b", s)], {str(tmp_path / 'b.png')!r})
+import deskorg.render; deskorg.render.render_compare([("a", s), ("b", s)], {str(tmp_path / 'b.png')!r})
 import sys
 print(matplotlib.get_backend(), 'matplotlib.pyplot' in sys.modules, dict(matplotlib.rcParams) == before)
 """

@@ -12,9 +12,7 @@ from deskorg.core.domain import DOMAINS, MODALITY_ATTRIBUTES
 from deskorg.core.geometry import bounds, overlap_area, quadrant
 from deskorg.core.packing import MARGIN
 from deskorg.core.scenefile import dumps_scene
-from deskorg.experiments.run import run_experiment
-from deskorg.models.registry import make_model
-from deskorg.simulate import (
+from deskorg.datasets.simulate import (
     POPULATIONS,
     Population,
     corrupt,
@@ -26,6 +24,8 @@ from deskorg.simulate import (
     study_order,
     synthetic_quadrant,
 )
+from deskorg.experiments.run import run_experiment
+from deskorg.models.registry import make_model
 
 
 def assert_study_rules(scene):

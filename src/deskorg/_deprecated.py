@@ -1,20 +1,24 @@
-"""Old import paths that keep working for one release, with a :class:`DeprecationWarning`.
+"""Old import paths that keep working for one release, with a :class:`DeprecationWarning`, and lazy exports.
 
-A module whose names moved sets ``__getattr__ = moved(__name__, {"Name": "new.module", ...})``: the
-first use of an old name imports the new home (by its string, so the old module does not import it, and
-the one-way layers stay one-way), warns once per use site, and returns the same object.
+A module whose names moved sets ``__getattr__ = moved(__name__, {"Name": "new.module", ...})`` (or
+``moved(__name__, "new.module")`` for a whole module that moved): the first use of an old name imports the
+new home (by its string, so the old module does not import it, and the one-way layers stay one-way), warns,
+and returns the same object.  A package's ``__init__`` that exports names of its submodules without
+importing them sets ``__getattr__, __dir__ = lazy(__name__, {"Name": "package.module", ...}, __all__)``.
 """
 
 from __future__ import annotations
 
+import sys
 import warnings
 from importlib import import_module
-from typing import Callable, Mapping
+from typing import Callable, Iterable, Mapping
 
 
-def moved(old: str, names: Mapping[str, str], *, computed: Mapping[str, Callable[[], object]] | None = None,
+def moved(old: str, names: Mapping[str, str] | str, *, computed: Mapping[str, Callable[[], object]] | None = None,
           removed_in: str = "the next release") -> Callable[[str], object]:
-    """A module ``__getattr__`` for ``old`` that forwards each name in ``names`` (name -> its new module).
+    """A module ``__getattr__`` for ``old`` that forwards each name in ``names`` (name -> its new module), or
+    every name of the module ``names`` names.
 
     ``computed`` holds the module's own lazily computed names (name -> a function of no arguments), which
     are current, not deprecated.
@@ -23,12 +27,34 @@ def moved(old: str, names: Mapping[str, str], *, computed: Mapping[str, Callable
     def __getattr__(name: str):
         if computed and name in computed:
             return computed[name]()
-        try:
-            new = names[name]
-        except KeyError:
-            raise AttributeError(f"module {old!r} has no attribute {name!r}") from None
+        new = names if isinstance(names, str) else names.get(name)
+        if new is None or name.startswith("__"):
+            raise AttributeError(f"module {old!r} has no attribute {name!r}")
+        module = import_module(new)
+        if not hasattr(module, name):
+            raise AttributeError(f"module {old!r} has no attribute {name!r}")
         warnings.warn(f"{old}.{name} moved to {new}.{name}; the old name goes in {removed_in}",
                       DeprecationWarning, stacklevel=2)
-        return getattr(import_module(new), name)
+        return getattr(module, name)
 
     return __getattr__
+
+
+def lazy(package: str, exports: Mapping[str, str], public: Iterable[str],
+         deprecated: Mapping[str, str] | None = None) -> tuple[Callable[[str], object], Callable[[], list[str]]]:
+    """``__getattr__`` and ``__dir__`` for ``package``: each name in ``exports`` (name -> the module that
+    defines it) is imported on first use and then kept; ``deprecated`` names (name -> their new home) warn."""
+    old = moved(package, dict(deprecated or {}))
+    public = list(public)
+
+    def __getattr__(name: str):
+        if name in exports:
+            value = getattr(import_module(exports[name]), name)
+            setattr(sys.modules[package], name, value)  # later lookups skip __getattr__
+            return value
+        return old(name)
+
+    def __dir__() -> list[str]:
+        return sorted(set(vars(sys.modules[package])) | set(public))
+
+    return __getattr__, __dir__

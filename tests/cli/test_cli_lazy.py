@@ -54,8 +54,8 @@ def test_a_command_loads_only_its_module(tmp_path):
 
 @pytest.mark.slow
 def test_a_loaded_forest_organizes_without_scikit_learn_or_matplotlib(tmp_path):
-    from deskorg.core.datasets import load_study
     from deskorg.core.scenefile import write_scenes
+    from deskorg.datasets.study import load_study
     from deskorg.models.persistence import save_model
     from deskorg.models.registry import make_model
 

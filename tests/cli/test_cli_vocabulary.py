@@ -8,7 +8,7 @@ from pathlib import Path
 from click.testing import CliRunner
 
 from deskorg.cli import main
-from deskorg.core.datasets import study_path
+from deskorg.datasets.study import study_path
 
 MLN_DATA = Path(__file__).parents[1] / "mln" / "data" / "mln"
 

@@ -1,8 +1,8 @@
 import pytest
 
-from deskorg.core.datasets import STUDY_POPULATION, STUDY_SEED, STUDY_SHAPE, load_study, study_path
 from deskorg.core.scenefile import dumps_scene
-from deskorg.simulate import simulate_study
+from deskorg.datasets.simulate import simulate_study
+from deskorg.datasets.study import STUDY_POPULATION, STUDY_SEED, STUDY_SHAPE, load_study, study_path
 
 
 @pytest.mark.slow

@@ -18,8 +18,8 @@ from deskorg.cli import main
 from deskorg.core.domain import DeskObject, Scene
 from deskorg.core.reading import InputWarning, load_json, read_text, split_lines
 from deskorg.core.scenefile import SceneFileError, parse_scenes, read_scenes, write_scenes
+from deskorg.datasets.simulate import simulate_synthetic
 from deskorg.errors import DeskorgError
-from deskorg.simulate import simulate_synthetic
 
 
 def _in_time(fn, seconds: float = 10.0):
@@ -222,7 +222,7 @@ def test_every_string_written_reads_back(tmp_path, sid, person, ids, names, extr
 
 # ------------------------------------------------------------------------------ haptics
 def test_haptics_refuses_an_id_its_readers_would_reject():
-    from deskorg.haptics import parse_measurements
+    from deskorg.perceive.haptics import parse_measurements
 
     with pytest.raises(SceneFileError, match=r"m.csv:2 object 'my cup': id 'my cup' contains whitespace"):
         parse_measurements("id,force_n,displacement_mm\nmy cup,2,1\n", "m.csv")
@@ -233,7 +233,7 @@ def test_haptics_refuses_an_id_its_readers_would_reject():
     ("a,1e14,1e-290", "is a stiffness of 1e+304 N/mm, expected at most 1e+15"),
 ])
 def test_haptics_extreme_measurements_are_located_refusals(row, problem):
-    from deskorg.haptics import haptics_scene, parse_measurements
+    from deskorg.perceive.haptics import haptics_scene, parse_measurements
 
     with pytest.raises(SceneFileError) as e:
         haptics_scene(parse_measurements(f"id,force_n,displacement_mm\n{row}\nb,1,1\n", "m.csv"))
@@ -241,7 +241,7 @@ def test_haptics_extreme_measurements_are_located_refusals(row, problem):
 
 
 def test_haptics_values_far_apart_give_a_confidence_not_a_math_error():
-    from deskorg.haptics import annotate_haptics, parse_measurements
+    from deskorg.perceive.haptics import annotate_haptics, parse_measurements
 
     rows = parse_measurements("id,stiffness_n_per_mm\na,1e-300\nb,1e15\n", "m.csv")
     ann = annotate_haptics(rows)

@@ -15,7 +15,7 @@ from deskorg.core.annotation import annotate, check_relations, relation_conflict
 from deskorg.core.files import atomic_dir, atomic_open, atomic_write_many
 from deskorg.core.reading import InputError, InputWarning, load_json, read_text
 from deskorg.core.scenefile import SceneFileError, dumps_scene, parse_scenes, read_scenes
-from deskorg.simulate import simulate_synthetic
+from deskorg.datasets.simulate import simulate_synthetic
 
 
 def _scene(**obj_changes):

@@ -7,8 +7,8 @@ import json
 import pytest
 
 from deskorg.core.scenefile import dumps_scene
+from deskorg.datasets.simulate import Population, simulate_study
 from deskorg.experiments.power import parse_comparisons, power_analysis, write_power
-from deskorg.simulate import Population, simulate_study
 
 SMALL = dict(scenes=6, objects=5, model="forest", model_params={"n_estimators": 5}, n_jobs=1)
 #: people who split and order by utility and never stray: haptics alone say little, utility a lot

@@ -5,10 +5,10 @@ from __future__ import annotations
 from click.testing import CliRunner
 
 from deskorg.cli import main
+from deskorg.datasets.simulate import simulate_study
 from deskorg.experiments.power import power_analysis
 from deskorg.experiments.progress import ProgressUpdate, as_wrapper, duration
 from deskorg.experiments.run import run_experiment
-from deskorg.simulate import simulate_study
 
 
 def test_run_experiment_calls_a_callback_after_every_job():

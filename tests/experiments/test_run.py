@@ -18,6 +18,8 @@ from test_run_doubles import (
 )
 
 import deskorg
+import deskorg.datasets
+import deskorg.errors
 from deskorg.experiments.run import (
     QUICK,
     Results,
@@ -255,8 +257,8 @@ def test_unannotated_or_anonymous_scenes_are_refused(study):
 def test_a_bug_stops_the_run_and_total_failure_is_an_error(study):
     with pytest.raises(TypeError, match="a bug"):
         run(study, models={"buggy": BuggyOrganizer()})
-    mixed = study + deskorg.simulate_synthetic(6, seed=0)
-    with pytest.raises(deskorg.UnsupportedConditionError, match="every fit failed.*fixed K"):
+    mixed = study + deskorg.datasets.simulate_synthetic(6, seed=0)
+    with pytest.raises(deskorg.errors.UnsupportedConditionError, match="every fit failed.*fixed K"):
         run(mixed, "generalized", models={"fixedk": FixedKOrganizer()})
 
 

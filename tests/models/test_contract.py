@@ -13,8 +13,8 @@ from sklearn.model_selection import GridSearchCV, KFold, cross_val_score
 from sklearn.utils import get_tags
 
 from deskorg.core.catalogue import instance, load_catalogue
-from deskorg.core.datasets import load_study
 from deskorg.core.domain import Desk, Scene
+from deskorg.datasets.study import load_study
 from deskorg.errors import DeskorgError, InvalidParameterError
 from deskorg.models.base import DECODES, Organizer, capabilities
 from deskorg.models.persistence import load_model, save_model

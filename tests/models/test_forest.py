@@ -12,8 +12,8 @@ from sklearn.model_selection import KFold, cross_val_score
 
 from deskorg.core.annotation import relations as annotate_relations
 from deskorg.core.catalogue import instance, load_catalogue
-from deskorg.core.datasets import load_study
 from deskorg.core.domain import QUAD_INDEX, QUADRANTS, RELATIONS, Desk, Scene
+from deskorg.datasets.study import load_study
 from deskorg.models import features as F
 from deskorg.models.forest import AnyKForestOrganizer, ForestOrganizer
 from deskorg.models.random import RandomOrganizer
@@ -80,12 +80,12 @@ def test_fixed_k_forest_refuses_another_k_and_names_the_any_k_model(study):
 
 
 def catalogue_scenes_placed(k):
-    from deskorg.simulate import simulate_study
+    from deskorg.datasets.simulate import simulate_study
     return simulate_study(1, 2, k, seed=5)
 
 
 def test_any_k_forest_trains_on_mixed_sizes_and_organises_2_to_40_objects(study):
-    from deskorg.simulate import simulate_study
+    from deskorg.datasets.simulate import simulate_study
     mixed = study[:30] + simulate_study(2, 5, 4, seed=1) + simulate_study(2, 5, 10, seed=2)
     m = AnyKForestOrganizer(modalities="HUV").fit(mixed)
     assert m.ks_ == (4, 7, 10)

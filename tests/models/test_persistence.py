@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import deskorg
-from deskorg.core.datasets import load_study
+from deskorg.datasets.study import load_study
 from deskorg.models import persistence
 from deskorg.models.registry import k_range, make_model
 

@@ -9,9 +9,9 @@ from hypothesis import strategies as st
 from sklearn.base import clone
 
 from deskorg.core.annotation import relations
-from deskorg.core.datasets import load_study
 from deskorg.core.domain import Desk, DeskObject, Scene
 from deskorg.core.geometry import bounds
+from deskorg.datasets.study import load_study
 from deskorg.models.random import RandomOrganizer, place_uniform
 
 

@@ -9,7 +9,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from deskorg.core.datasets import load_study
+from deskorg.datasets.study import load_study
 from deskorg.models import registry as models
 from deskorg.models.persistence import FORMAT_VERSION, load_model, read_meta, save_model
 from deskorg.models.registry import MODEL_NAMES, make_model

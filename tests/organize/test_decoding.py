@@ -11,7 +11,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from deskorg import DecodeResult, decode, layout, relations
+from deskorg import decode, layout
+from deskorg.core import relations
 from deskorg.core.domain import (
     QUAD_INDEX,
     REL_INDEX,
@@ -22,9 +23,10 @@ from deskorg.core.domain import (
     Scene,
 )
 from deskorg.core.packing import STUDY_DESK
+from deskorg.datasets.simulate import simulate_study
+from deskorg.organize import DecodeResult
 from deskorg.organize.constraints import Geometry, relation_problems
 from deskorg.organize.decoding import DECODERS, realisable
-from deskorg.simulate import simulate_study
 from tests.helpers import box, joint_objective
 from tests.organize.test_layouts import random_scene
 
@@ -381,7 +383,7 @@ def test_packed_fallback_gives_a_realisable_crowded_quadrant():
 @pytest.mark.slow
 def test_any_k_forest_organises_thirty_objects():
     """A generalised any-K forest trained on 7-object desks organises a 30-object desk end to end."""
-    from deskorg.core.datasets import load_study
+    from deskorg.datasets.study import load_study
     from deskorg.models.registry import make_model
     model = make_model("forest-anyk", modalities="HV", random_state=0).fit(load_study()[:120])
     big = simulate_study(participants=1, scenes=1, objects=30, seed=4)[0].unplaced()

@@ -10,10 +10,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from deskorg import LayoutError, annotate, layout, load_catalogue, relations
+from deskorg import annotate, layout
+from deskorg.core import load_catalogue, relations
 from deskorg.core.catalogue import instance, is_container, is_writing_tool
 from deskorg.core.domain import Desk, Relations, Scene
 from deskorg.core.packing import STUDY_DESK, quadrant_region
+from deskorg.errors import LayoutError
 from deskorg.organize.constraints import ANGLE_MARGIN, GAP, IN_CLEARANCE, in_footprint
 from tests.helpers import box
 

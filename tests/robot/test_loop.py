@@ -12,15 +12,17 @@ from click.testing import CliRunner
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from deskorg.cli import main
-from deskorg.core.annotation import annotate
-from deskorg.core.domain import Desk
-from deskorg.core.geometry import centre
-from deskorg.core.scenefile import read_scenes
-from deskorg.perceive import perceive
-from deskorg.robot.loop import DEMO_DESK, DEMO_SETBACK, desk_photo, messy_desk, relation_accuracy
-from deskorg.robot.poses import Pose
-from deskorg.robot.profiles import reaches, robot_profile
+pytest.importorskip("cv2", reason="the closed loop perceives photos: the vision extra (OpenCV)")
+
+from deskorg.cli import main  # noqa: E402
+from deskorg.core.annotation import annotate  # noqa: E402
+from deskorg.core.domain import Desk  # noqa: E402
+from deskorg.core.geometry import centre  # noqa: E402
+from deskorg.core.scenefile import read_scenes  # noqa: E402
+from deskorg.perceive import perceive  # noqa: E402
+from deskorg.robot.loop import DEMO_DESK, DEMO_SETBACK, desk_photo, messy_desk, relation_accuracy  # noqa: E402
+from deskorg.robot.poses import Pose  # noqa: E402
+from deskorg.robot.profiles import reaches, robot_profile  # noqa: E402
 
 PANDA = robot_profile("panda", DEMO_DESK, [Pose(0.0, -DEMO_DESK.depth / 2 - DEMO_SETBACK, 0.0, math.pi / 2)])
 

@@ -72,8 +72,8 @@ def test_soda_can_demo_hand_made_goal():
 @pytest.mark.slow
 def test_soda_can_demo_forest_goal():
     """The same with the goal organised by a random forest trained on study-shaped data (needs decode/layout)."""
+    from deskorg.datasets.simulate import simulate_study
     from deskorg.models.registry import make_model
-    from deskorg.simulate import simulate_study
 
     model = make_model("forest", random_state=0).fit(simulate_study(participants=4, scenes=30, objects=5, seed=3))
     current = cans_on_the_right(seed=11)

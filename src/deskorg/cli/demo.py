@@ -8,13 +8,13 @@ from pathlib import Path
 import click
 
 from ..core.annotation import annotate
-from ..core.datasets import STUDY_POPULATION, STUDY_SEED, STUDY_SHAPE, load_study
 from ..core.describe import summarize, summary_markdown
 from ..core.domain import MODALITY_SETS
 from ..core.files import atomic_write_text
 from ..core.scenefile import write_scenes
+from ..datasets.simulate import simulate_study
+from ..datasets.study import STUDY_POPULATION, STUDY_SEED, STUDY_SHAPE, load_study
 from ..render import render_compare, render_scene, safe_name
-from ..simulate import simulate_study
 from . import main
 from ._common import friendly_errors, info, jobs_option, progress, quiet_option, seed_option
 

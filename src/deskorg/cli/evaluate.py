@@ -9,9 +9,9 @@ from pathlib import Path
 import click
 
 from ..core.annotation import check_relations
-from ..core.datasets import load_study, study_path
 from ..core.files import atomic_dir, check_output_dir
 from ..core.scenefile import read_scenes
+from ..datasets.study import load_study, study_path
 from ..errors import InputError
 from ..experiments.report import pct, write_report
 from ..experiments.run import (

@@ -13,7 +13,7 @@ from ..core.files import atomic_dir
 from ..core.scenefile import MAX_OBJECTS, Problem, SceneFileError, read_scenes, write_scenes
 from ..errors import InputError
 from ..render import png_names, render_compare, render_scene
-from ..simulate import POPULATIONS, SYNTHETIC_RULES, simulate_study, simulate_synthetic
+from ..datasets.simulate import POPULATIONS, SYNTHETIC_RULES, simulate_study, simulate_synthetic
 from . import main
 from ._common import friendly_errors, info, plural, progress, seed_option
 

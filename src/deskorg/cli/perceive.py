@@ -8,7 +8,7 @@ from ..core.domain import Desk
 from ..core.files import atomic_write_many
 from ..core.scenefile import SceneFileError, dumps_scene, read_scenes, write_scenes
 from ..errors import InputError, MissingExtraError
-from ..haptics import MASS_THRESHOLD, haptics_scene, merge_haptics, read_measurements
+from ..perceive.haptics import MASS_THRESHOLD, haptics_scene, merge_haptics, read_measurements
 from . import main
 from ._common import friendly_errors, info, plural, refuse_empty, renamed_option
 
@@ -66,7 +66,7 @@ def perceive(photo, desk_size, desk_corners, detections, categories, min_score, 
     desk = _desk_size(desk_size)
     cats = _categories(categories)
     try:
-        from .. import perceive as perceive_mod  # OpenCV loads only for this command
+        from ..perceive import photo as perceive_mod  # OpenCV loads only for this command
     except ModuleNotFoundError as e:
         raise MissingExtraError("deskorg perceive", "vision", e.name) from None
 

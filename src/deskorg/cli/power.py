@@ -11,7 +11,7 @@ from ..core.scenefile import MAX_OBJECTS
 from ..errors import InputError
 from ..experiments.power import POWER_FOLDS, power_analysis, write_power
 from ..models.registry import MODELS
-from ..simulate import POPULATIONS
+from ..datasets.simulate import POPULATIONS
 from . import main
 from ._common import friendly_errors, info, model_params, plural, progress, quiet_option, seed_option
 

@@ -1,0 +1,30 @@
+"""The core: domain types, the scene format, annotation, metrics, geometry and files; it imports no other layer.
+
+* domain (:mod:`.domain`): :class:`Scene`, :class:`DeskObject`, :class:`Desk`, :class:`Relations`,
+  :class:`RelationProbs`, the attribute domains and modality sets;
+* the scene format (:mod:`.scenefile`, ``docs/format.md``): :func:`read_scenes`, :func:`parse_scenes`,
+  :func:`write_scenes`, :class:`Problem`;
+* annotation (:mod:`.annotation`): :func:`annotate`, :func:`annotate_all`, :func:`relations`, :func:`is_in`;
+* metrics (:mod:`.metrics`): :func:`score_scenes`, :func:`tally`, :class:`Tally`;
+* :func:`load_catalogue` (:mod:`.catalogue`), :func:`summarize` (:mod:`.describe`).
+
+Names load on first use (PEP 562), so importing one core module does not import the others.
+"""
+
+from .._deprecated import lazy as _lazy
+
+_DOMAIN = "deskorg.core.domain"
+_LAZY = {
+    **{n: _DOMAIN for n in ("ATTRIBUTES", "COLORS", "DIRECTIONS", "DOMAINS", "MODALITY_ATTRIBUTES", "MODALITY_SETS",
+                            "QUADRANTS", "RELATIONS", "RIGIDITIES", "SHAPES", "SIZES", "UTILITIES", "WEIGHTS", "Desk",
+                            "DeskObject", "RelationProbs", "Relations", "Scene", "modality_attributes", "opposite",
+                            "parse_modalities")},
+    **{n: "deskorg.core.scenefile" for n in ("parse_scenes", "read_scenes", "write_scenes")},
+    "Problem": "deskorg.core.reading",
+    **{n: "deskorg.core.annotation" for n in ("annotate", "annotate_all", "is_in", "relations")},
+    **{n: "deskorg.core.metrics" for n in ("Tally", "score_scenes", "tally")},
+    "load_catalogue": "deskorg.core.catalogue",
+    "summarize": "deskorg.core.describe",
+}
+__all__ = sorted(_LAZY)
+__getattr__, __dir__ = _lazy(__name__, _LAZY, __all__)

@@ -1,7 +1,7 @@
 """Packing footprints into desk quadrants: the shared placement geometry.
 
 Quadrant regions, row packing and the placement of objects by quadrant are
-used by the data generators (:mod:`deskorg.simulate`), the decoder and layout
+used by the data generators (:mod:`deskorg.datasets`), the decoder and layout
 (:mod:`deskorg.organize`) and the study app's placement rules.
 """
 

@@ -99,7 +99,7 @@ def power_analysis(population, participants: Sequence[int], scenes: int = 30, ob
     ``progress`` (:mod:`deskorg.experiments.progress`: a callback or an iterator
     wrapper) hears of each simulated study, then of each evaluation job.
     """
-    from ..simulate import get_population, simulate_study
+    from ..datasets.simulate import get_population, simulate_study
 
     pop = get_population(population)
     counts = _check(participants, simulations, alpha, folds, scenes)

@@ -9,9 +9,9 @@ Protocols (``docs/results.md`` documents the output):
 ``lopo``
     leave one person out: train on everyone else, test on that person (one fold per person).
 ``noise``
-    the study's synthetic data (:func:`deskorg.simulate.simulate_synthetic`) at each
+    the study's synthetic data (:func:`deskorg.datasets.simulate_synthetic`) at each
     stochasticity p, k-fold over scenes.  Given data instead, its attributes are
-    corrupted at each p (:func:`deskorg.simulate.corrupt`) and its relations kept.
+    corrupted at each p (:func:`deskorg.datasets.corrupt`) and its relations kept.
 
 Every grid cell (a *fit*) trains a fresh model on the training scenes and predicts
 the test scenes *unplaced* (positions and relations removed), then scores them with
@@ -285,7 +285,7 @@ def _check_scenes(scenes: Sequence[Scene], need_person: bool) -> None:
 
 
 def _noise_data(scenes: Sequence[Scene] | None, p: float, seed: int, n_scenes: int) -> list[Scene]:
-    from ..simulate import corrupt, simulate_synthetic
+    from ..datasets.simulate import corrupt, simulate_synthetic
     if scenes is None:
         return simulate_synthetic(n_scenes, noise=p, seed=seed)
     rng = np.random.default_rng(derive_seed(seed, "noise", p))

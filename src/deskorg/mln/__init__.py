@@ -10,7 +10,7 @@ The study's desk MLN and the ``mln`` organizer built on this engine live in
 :mod:`deskorg.models.mln`.
 """
 
-from .._deprecated import moved
+from .._deprecated import moved as _moved
 from .export import (
     expanded_mln,
     pracmln_db_text,
@@ -31,5 +31,5 @@ __all__ = [
 ]
 
 # moved to deskorg.models.mln; importable from here, with a DeprecationWarning, for one release
-__getattr__ = moved(__name__, {n: "deskorg.models.mln" for n in ("MLNOrganizer", "desk_mln", "desk_mln_text",
+__getattr__ = _moved(__name__, {n: "deskorg.models.mln" for n in ("MLNOrganizer", "desk_mln", "desk_mln_text",
                                                                    "organizer_from_mln", "scene_database")})

@@ -209,7 +209,7 @@ def closed_loop(robot: str = "panda", n_objects: int = 5, seed: int = 0, desk: D
 
     say = on_stage or (lambda _m: None)
     if model is None:
-        from ..core.datasets import load_study
+        from ..datasets.study import load_study
         from ..models.registry import make_model
 
         say("training a vision-only forest on the bundled study")

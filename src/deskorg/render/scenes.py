@@ -20,12 +20,12 @@ import math
 import os
 from typing import Sequence
 
-from .core.annotation import is_in
-from .core.domain import Scene
-from .core.files import atomic_write_bytes
-from .core.geometry import bounds
-from .errors import InputError
-from .experiments.palette import MODEL_COLOURS
+from ..core.annotation import is_in
+from ..core.domain import Scene
+from ..core.files import atomic_write_bytes
+from ..core.geometry import bounds
+from ..errors import InputError
+from ..experiments.palette import MODEL_COLOURS
 
 #: fill colour per colour attribute (``other`` and unknown are grey)
 FILL = {"red": "#d62728", "blue": "#1f77b4", "black": "#333333", "green": "#2ca02c",
