@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from deskorg.cli import main
 from deskorg.core.scenefile import MAX_OBJECTS, SceneFileError, dumps_scene, parse_scenes, write_scenes
-from deskorg.simulate import simulate_synthetic
+from deskorg.datasets.simulate import simulate_synthetic
 
 SMOKES = "person = {Anna, Bob}\nSmokes(person)\nCancer(person)\n1.5 Smokes(?x) => Cancer(?x)\n"
 
@@ -28,7 +28,7 @@ def _run(*args):
     (["train", "{study}", "--seed", "9" * 30, "-o", "{tmp}/m"], "from 0 to 4,294,967,295"),
 ])
 def test_counts_options_set_are_bounded_before_work(tmp_path, args, bound):
-    from deskorg.core.datasets import study_path
+    from deskorg.datasets.study import study_path
 
     args = [a.format(tmp=tmp_path, study=study_path()) for a in args]
     r = _run(*args)

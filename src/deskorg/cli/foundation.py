@@ -11,9 +11,9 @@ from ..core.annotation import changed_labels, off_desk_ids
 from ..core.catalogue import load_catalogue
 from ..core.files import atomic_dir
 from ..core.scenefile import MAX_OBJECTS, Problem, SceneFileError, read_scenes, write_scenes
+from ..datasets.simulate import POPULATIONS, SYNTHETIC_RULES, simulate_study, simulate_synthetic
 from ..errors import InputError
 from ..render import png_names, render_compare, render_scene
-from ..datasets.simulate import POPULATIONS, SYNTHETIC_RULES, simulate_study, simulate_synthetic
 from . import main
 from ._common import friendly_errors, info, plural, progress, seed_option
 

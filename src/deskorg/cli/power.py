@@ -8,10 +8,10 @@ import click
 
 from ..core.files import atomic_dir, check_output_dir
 from ..core.scenefile import MAX_OBJECTS
+from ..datasets.simulate import POPULATIONS
 from ..errors import InputError
 from ..experiments.power import POWER_FOLDS, power_analysis, write_power
 from ..models.registry import MODELS
-from ..datasets.simulate import POPULATIONS
 from . import main
 from ._common import friendly_errors, info, model_params, plural, progress, quiet_option, seed_option
 
