@@ -113,7 +113,9 @@ def test_the_docs_example_runs_as_written(tmp_path, monkeypatch):
                 r = CliRunner().invoke(main, shlex.split(line)[1:])
                 assert r.exit_code == 0, (line, r.output)
                 outputs.append(r.output)
-    assert "scene thursday: pen cup -> pen cup, fountain pen -> pen cup, crackers -> drawer" in outputs[-1]
+    assert "scene thursday: pen cup -> pen cup, fountain pen -> pen cup, crackers -> drawer" in outputs[1]
     assert "`scene thursday: pen cup -> pen cup, fountain pen -> pen cup, crackers -> drawer`" in section
-    organised = parse_scenes(Path("ana-organised.jsonl").read_text().splitlines(), "ana-organised.jsonl")[0]
-    assert organised.relations.dir[("n1", "cup")] == "IN" and organised.objects[2].x is None
+    for out in ("ana-organised.jsonl", "ana-organised-2.jsonl"):  # deskorg place, then organize --places-from
+        organised = parse_scenes(Path(out).read_text().splitlines(), out)[0]
+        assert organised.relations.dir[("n1", "cup")] == "IN" and organised.objects[2].x is None, out
+        assert [o.place for o in organised.objects] == ["pen cup", "pen cup", "drawer"], out

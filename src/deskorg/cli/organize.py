@@ -79,9 +79,12 @@ def train(data: str, model: str, modalities: str, person: str | None, decode: st
 @click.option("--keep-going", is_flag=True,
               help="Leave out (and report) scenes whose objects cannot be laid out instead of stopping; "
                    "exit status 1 if any was left out.")
+@click.option("--places-from", "places_from", default=None, type=click.Path(dir_okay=False),
+              help="Organised scenes with named places to learn from: each object of a scene that names places "
+                   "goes to the place where similar objects went, and is laid out inside it (docs/semantic.md).")
 @friendly_errors
 def organize(objects: str, model_path: str, output: str, png_dir: str | None, decode: str | None,
-             keep_going: bool) -> None:
+             keep_going: bool, places_from: str | None) -> None:
     """Organise the scenes in OBJECTS: write them placed (x, y) with their relations.
 
     Positions already in OBJECTS are ignored. Conflicts between predictions that the
@@ -120,6 +123,13 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
     except InputError as e:  # e.g. a missing attribute or a scene size the model refuses: say which file
         raise InputError(f"{objects}: {e}") from None
     out = res.scenes
+    if places_from is not None:  # named places: predicted by the names (S), then the objects laid out inside
+        from ..semantic.desk import place_scenes
+
+        named = place_scenes(read_scenes(places_from), [s for s in out if s.places])
+        by_id = {s.scene: s for s in named}
+        out = [by_id.get(s.scene, s) for s in out]
+        info(f"put the objects of {plural(len(named), 'scene')} in their named places (learned from {places_from})")
     skipped = [p.scene for p in refused] + [scene for scene, _ in res.left_out]
     for _, why in res.left_out:
         info(f"left out: {why}")

@@ -28,7 +28,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..core.annotation import annotate
+from ..core.annotation import annotate, off_desk_ids
 from ..core.domain import Relations, Scene, parse_modalities
 from ..core.metrics import score_scenes
 from ..errors import InputError, InvalidParameterError
@@ -110,9 +110,15 @@ def as_scenes(scenes, what: str) -> list[Scene]:
 
 
 def truth_scenes(scenes: Sequence[Scene], what: str) -> list[Scene]:
-    """Scenes with complete relations: annotated when placed but not annotated; ``ValueError`` otherwise."""
+    """Scenes with complete relations: annotated when placed but not annotated; ``ValueError`` otherwise.
+
+    Objects in an off-desk place (docs/format.md) are left out: they have no position to learn from.
+    """
     out = []
     for s in scenes:
+        off = off_desk_ids(s)
+        if off:
+            s = s.with_objects([o for o in s.objects if o.id not in off], s.relations)
         if s.relations is None:
             if not all(o.placed or o.polygon is not None for o in s.objects):  # a polygon places (format.md)
                 raise InputError(f"{what}: scene {s.scene} has neither relations nor positions to learn from")

@@ -106,6 +106,7 @@ def lay_out(scene: Scene, places: Sequence[str]) -> Scene:
 
 
 def place_scenes(train: Sequence[Scene], scenes: Sequence[Scene], *, encoder=None) -> list[Scene]:
-    """Each of ``scenes`` with every object put in the place :class:`DeskPlacer` learned from ``train``."""
+    """Each of ``scenes`` with every object put in the place :class:`DeskPlacer` learned from ``train``
+    (an object whose ``place`` is given keeps it) and laid out there (:func:`lay_out`)."""
     placer = DeskPlacer(encoder=encoder).fit(train)
-    return [lay_out(s, placer.predict(s)) for s in scenes]
+    return [lay_out(s, [o.place or p for o, p in zip(s.objects, placer.predict(s))]) for s in scenes]
