@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from deskorg import decode, layout
 from deskorg.core import relations
 from deskorg.core.domain import (
+    DIRECTIONS,
     QUAD_INDEX,
     REL_INDEX,
     RELATIONS,
@@ -31,6 +32,11 @@ from tests.helpers import box, joint_objective
 from tests.organize.test_layouts import random_scene
 
 _decode_module = sys.modules["deskorg.organize.decoding"]
+# the decoders' parts (docs/decoding.md): the tests reach into them to check the searches' own invariants
+from deskorg.organize import constraints as _constraints  # noqa: E402
+from deskorg.organize.decoding import pairs as _pairs  # noqa: E402
+from deskorg.organize.decoding import quadrants as _quadrants  # noqa: E402
+from deskorg.organize.decoding import scores as _scores  # noqa: E402
 
 
 def probs_from(scene: Scene, rng: np.random.Generator | None = None, noise: float = 0.0) -> RelationProbs:
@@ -191,7 +197,7 @@ def _brute_force_support(probs: RelationProbs, scene: Scene, method: str, budget
     objects = {o.id: o for o in scene.objects}
     lq = np.log(np.maximum(probs.quad, _decode_module.PROB_FLOOR))
     ld = np.log(np.maximum(probs.dir, _decode_module.PROB_FLOOR))
-    options = list(_decode_module._DIR_OPTIONS) + [("IN", "NONE"), ("NONE", "IN"), ("NONE", "NONE")]
+    options = list(_constraints.DIR_OPTIONS) + [("IN", "NONE"), ("NONE", "IN"), ("NONE", "NONE")]
     pairs = [(0, 1), (0, 2), (1, 2)]
 
     def objective(quads, choice, rel) -> float:
@@ -246,13 +252,13 @@ def test_single_object():
 
 def test_triangle_table_agrees_with_the_lp():
     geo = Geometry(Scene("s", tuple(box(i, 0, 0, w=0.0001, d=0.0001) for i in "abc"), STUDY_DESK))
-    dirs = _decode_module.DIRECTIONS
+    dirs = DIRECTIONS
     rng = np.random.default_rng(0)
     for d1, d2, d3 in rng.integers(0, 8, size=(80, 3)):
         pairs = {("a", "b"): (dirs[d1], dirs[(d1 + 4) % 8]), ("b", "c"): (dirs[d2], dirs[(d2 + 4) % 8]),
                  ("a", "c"): (dirs[d3], dirs[(d3 + 4) % 8])}
         lp = geo.witness({"a": 1, "b": 1, "c": 1}, pairs) is not None
-        assert lp == bool(_decode_module._TRIANGLES[d1, d2, d3]), (d1, d2, d3)
+        assert lp == bool(_pairs.TRIANGLES[d1, d2, d3]), (d1, d2, d3)
 
 
 def test_noisy_scenes_meet_and_resolve_conflicts():
@@ -271,7 +277,7 @@ def test_noisy_scenes_meet_and_resolve_conflicts():
 
 @pytest.mark.parametrize("budget", ["JOINT_TIME_LIMIT", "MAX_CUT_ROUNDS"])
 def test_joint_out_of_budget_still_answers(monkeypatch, budget):
-    monkeypatch.setattr(_decode_module, budget, 0)
+    monkeypatch.setattr({"JOINT_TIME_LIMIT": _quadrants, "MAX_CUT_ROUNDS": _pairs}[budget], budget, 0)
     truth, unplaced = random_scene(4, 7)
     probs = probs_from(truth, np.random.default_rng(4), 0.65)
     res = decode(probs, unplaced, "joint")
@@ -285,7 +291,7 @@ def test_joint_out_of_budget_still_answers(monkeypatch, budget):
     assert set(res.relations.dir) == set(study.relations.dir)
 
 
-_OPTIONS = tuple(_decode_module._DIR_OPTIONS) + (_decode_module._IN_AB, _decode_module._IN_BA)
+_OPTIONS = tuple(_constraints.DIR_OPTIONS) + (_constraints.OPT_IN_AB, _constraints.OPT_IN_BA)
 _size = st.floats(0.002, 0.5)
 
 
@@ -305,25 +311,25 @@ def test_two_object_fast_path_agrees_with_the_lp(wa, da, wb, db, upright, option
     assert geo.feasible(quad, local, members) == (geo.witness(quad, local, members) is not None)
     if verdict is not None:
         assert verdict == lp
-    fast = _decode_module._geometry_cuts(geo, quad, local, members)
+    fast = _pairs.geometry_cuts(geo, quad, local, members)
     geo.pair_realisable = lambda *args: None  # force the general (LP) path
-    assert _decode_module._geometry_cuts(geo, quad, local, members) == fast
+    assert _pairs.geometry_cuts(geo, quad, local, members) == fast
 
 
 def test_two_object_fast_path_decides_clear_cases():
     scene = Scene("s", (box("a", 0, 0, w=0.06, d=0.11), box("b", 0, 0, w=0.06, d=0.11)), STUDY_DESK)
     geo = Geometry(scene)
     quad = {"a": 1, "b": 1}
-    assert all(geo.pair_realisable(quad, "a", "b", o) for o in _decode_module._DIR_OPTIONS)
+    assert all(geo.pair_realisable(quad, "a", "b", o) for o in _constraints.DIR_OPTIONS)
     big = Scene("s", (box("a", 0, 0, w=0.7, d=0.3), box("b", 0, 0, w=0.7, d=0.3)), STUDY_DESK)
     geo = Geometry(big)  # side by side or stacked they overflow the quadrant
     assert geo.pair_realisable(quad, "a", "b", ("E", "W")) is False
     assert geo.pair_realisable(quad, "a", "b", ("N", "S")) is False
-    assert geo.pair_realisable(quad, "a", "b", _decode_module._IN_AB) is True  # same box: centres coincide
+    assert geo.pair_realisable(quad, "a", "b", _constraints.OPT_IN_AB) is True  # same box: centres coincide
 
 
 def test_table_triangle_only_names_triangles():
-    tt = _decode_module._table_triangle
+    tt = _pairs.table_triangle
     assert tt([(("a", "b"), ("E", "W")), (("b", "c"), ("E", "W")), (("a", "c"), ("W", "E"))])
     assert not tt([(("a", "b"), ("E", "W")), (("b", "c"), ("E", "W")), (("a", "c"), ("E", "W"))])
     # a chain of three pairs over four objects is no triangle, whatever its directions
@@ -373,11 +379,11 @@ def test_packed_fallback_gives_a_realisable_crowded_quadrant():
     probs = RelationProbs(crowded.ids, np.tile([1.0, 0, 0, 0], (crowded.k, 1)),
                           np.full((crowded.k, crowded.k, len(RELATIONS)), 0.1))
     geo = Geometry(crowded)
-    sc = _decode_module._Scores(probs, crowded)
-    opts = _decode_module._packed_options(geo, sc, crowded.ids)
+    sc = _scores.Scores(probs, crowded)
+    opts = _pairs.packed_options(geo, sc, crowded.ids)
     assert opts is not None and len(opts) == crowded.k * (crowded.k - 1) // 2
     quad = {m: 1 for m in crowded.ids}
-    assert not _decode_module._geometry_cuts(geo, quad, opts, crowded.ids)
+    assert not _pairs.geometry_cuts(geo, quad, opts, crowded.ids)
 
 
 @pytest.mark.slow
@@ -419,7 +425,7 @@ def test_enumeration_and_milp_agree(monkeypatch):
         truth, unplaced = random_scene(200 + seed, 7)
         cases.append((probs_from(truth, np.random.default_rng(seed), 0.65), unplaced))
     enum = [decode(p, x, "joint") for p, x in cases]
-    monkeypatch.setattr(_decode_module, "ENUM_MAX_COMBOS", 0)
+    monkeypatch.setattr(_pairs, "ENUM_MAX_COMBOS", 0)
     milp = [decode(p, x, "joint") for p, x in cases]
     both = [(a, b, p) for a, b, (p, _) in zip(enum, milp, cases) if a.optimal and b.optimal]
     assert len(both) >= 5 and sum(a.conflicts for a, _, _ in both) > 0
@@ -439,7 +445,7 @@ def test_combinations_are_exactly_those_below_the_gap(gaps, t, forbid):
         return idx[:, -1] != forbid
     rules = [[] for _ in cols]
     rules[-1].append(rule)
-    combos, total = _decode_module._combinations(cols, t, rules)
+    combos, total = _pairs.option_combinations(cols, t, rules)
     want = [c for c in itertools.product(*(range(len(g)) for g in cols))
             if sum(g[i] for g, i in zip(cols, c)) < t and c[-1] != forbid]
     assert [tuple(int(v) for v in row) for row in combos] == want
@@ -456,7 +462,7 @@ def test_a_quadrant_too_big_to_search_is_decided_by_the_greedy():
     q = np.tile([0.97, 0.01, 0.01, 0.01], (k, 1))  # every object wants quadrant 1
     d = rng.dirichlet(np.full(len(RELATIONS), 0.3), size=(k, k))  # relations that contradict each other
     probs = RelationProbs(scene.ids, q, d)
-    inner = _decode_module._Inner(_decode_module._Scores(probs, scene), Geometry(scene), math.inf)
+    inner = _pairs.PairSearch(_scores.Scores(probs, scene), Geometry(scene), math.inf)
     assert sum(len(inner.opts[p]) for p in itertools.combinations(scene.ids, 2)) > _decode_module.MILP_MAX_OPTIONS
     res = decode(probs, scene, "joint")
     assert not res.optimal and res.conflicts > 0 and res.resolved == res.conflicts
@@ -470,16 +476,16 @@ def test_optimal_only_when_every_quadrant_value_was_proven(monkeypatch):
     """With no exact search left (no enumeration, no MILP), every quadrant that needs a search goes to
     the greedy, and a greedy value may have pruned a better assignment: a decode that met one must not
     claim optimality, even when the quadrants of its answer came out proven."""
-    monkeypatch.setattr(_decode_module, "ENUM_MAX_COMBOS", 0)
-    monkeypatch.setattr(_decode_module, "MILP_MAX_OPTIONS", 0)
+    monkeypatch.setattr(_pairs, "ENUM_MAX_COMBOS", 0)
+    monkeypatch.setattr(_pairs, "MILP_MAX_OPTIONS", 0)
     unproven = []
-    solve = _decode_module._Inner._solve
+    solve = _pairs.PairSearch._solve
 
     def recording(self, members):
         got = solve(self, members)
         unproven[-1] |= not got[2]
         return got
-    monkeypatch.setattr(_decode_module._Inner, "_solve", recording)
+    monkeypatch.setattr(_pairs.PairSearch, "_solve", recording)
     met = 0
     for k, seed in [(7, s) for s in range(12, 22)] + [(8, 64), (6, 69)]:  # 7/20, 8/64, 6/69 once claimed it
         truth, unplaced = random_scene(300 + seed, k)

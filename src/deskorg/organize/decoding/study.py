@@ -1,0 +1,120 @@
+"""The study's decoder (quadrant argmax, then each pair's most confident consistent relation) and the
+greedy it generalises, which the joint search uses past its limits."""
+
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ...core.domain import (
+    DIRECTIONS,
+    QUADRANTS,
+    REL_INDEX,
+    RELATIONS,
+)
+from ..constraints import OPT_IN_AB as _IN_AB
+from ..constraints import OPT_IN_BA as _IN_BA
+from ..constraints import OPT_NONE as _NONE
+from ..constraints import Geometry, can_contain
+from .scores import (
+    DecodeResult,
+    Scores,
+    make_result,
+    star_ok,
+)
+
+# --- the study's procedure, and the greedy it generalises ------------------------------
+
+def greedy(geo: Geometry, quad: Mapping[str, int],
+            queue: Sequence[tuple[tuple[str, str], list[tuple[str, str]]]],
+            members: Sequence[str] | None = None) -> tuple[dict[tuple[str, str], tuple[str, str]], int]:
+    """Decide the pairs of ``queue`` in order, each to its first option consistent with those before.
+
+    ``members`` (default: all objects, in id order) are the objects concerned;
+    their pairs not in ``queue`` are NONE (different quadrants).  Consistency is
+    exact: an option is accepted when the current witness placement already
+    satisfies it, else when an LP finds a placement satisfying it together
+    with everything accepted.  Returns the pair options and how many pairs got
+    no consistent option (left NONE).
+    """
+    ids = tuple(geo.ids if members is None else members)
+    pairs: dict[tuple[str, str], tuple[str, str]] = {}
+    inside: dict[str, str] = {}
+    holds: dict[str, int] = {}
+    queued = {p for p, _ in queue}
+    for n, a in enumerate(ids):
+        for b in ids[n + 1:]:
+            if (a, b) not in queued:
+                pairs[(a, b)] = _NONE
+    pos = None
+    unresolved = 0
+    for (a, b), options in queue:
+        for opt in options:
+            if opt == _NONE:
+                continue
+            if opt in (_IN_AB, _IN_BA):
+                inner, outer = (a, b) if opt == _IN_AB else (b, a)
+                if not (star_ok(inside, holds, inner, outer)
+                        and can_contain(geo.objects[inner], geo.objects[outer])):
+                    continue
+            if pos is not None and geo.holds(pos, a, b, opt, ids, inside):
+                break
+            trial = dict(pairs)
+            trial[(a, b)] = opt
+            w = geo.witness(quad, {p: o for p, o in trial.items() if o != _NONE}, ids)
+            if w is not None:
+                pos = w
+                break
+        else:
+            opt = _NONE
+            unresolved += 1
+        pairs[(a, b)] = opt
+        if opt in (_IN_AB, _IN_BA):
+            inner, outer = (a, b) if opt == _IN_AB else (b, a)
+            inside[inner] = outer
+            holds[outer] = holds.get(outer, 0) + 1
+    return pairs, unresolved
+
+
+def option_for(rel: str, forward: bool) -> tuple[str, str]:
+    """The pair option meaning ``rel`` (a direction or IN) for (a, b) (``forward``) or for (b, a)."""
+    if rel in DIRECTIONS:
+        opp = DIRECTIONS[(DIRECTIONS.index(rel) + 4) % 8]
+        return (rel, opp) if forward else (opp, rel)
+    return _IN_AB if forward else _IN_BA
+
+
+def decode_study(sc: Scores, geo: Geometry) -> DecodeResult:
+    ids = sc.ids
+    idx = {i: n for n, i in enumerate(ids)}
+    quad = dict(sc.raw_quad)
+    # every ordered pair in one quadrant proposes its argmax; most confident first (ties: id order)
+    cands = []
+    for (a, b), r in sc.raw_rel.items():
+        if quad[a] == quad[b]:
+            cands.append((-float(sc.pd[idx[a], idx[b], REL_INDEX[r]]), idx[a], idx[b], a, b))
+    cands.sort()
+    queue = []
+    seen = set()
+    for _, _, _, a, b in cands:
+        key = (a, b) if idx[a] < idx[b] else (b, a)
+        if key in seen:
+            continue  # the pair's converse was decided by a more confident proposal
+        seen.add(key)
+        forward = key == (a, b)
+        order = np.argsort(-sc.pd[idx[a], idx[b]], kind="stable")
+        # NONE is no relation two objects in one quadrant can have; read as "the other one is IN this
+        # one" (its converse), it put objects into containers the model gave no probability of IN
+        queue.append((key, [option_for(RELATIONS[int(r)], forward) for r in order if RELATIONS[int(r)] != "NONE"]))
+    # quadrants do not interact: one greedy (and smaller LPs) per quadrant
+    pairs = {p: _NONE for p in sc.options}
+    unresolved = 0
+    for q in QUADRANTS:
+        members = [i for i in ids if quad[i] == q]
+        if len(members) >= 2:
+            got, unres = greedy(geo, quad, [(p, o) for p, o in queue if quad[p[0]] == q], members)
+            pairs.update(got)
+            unresolved += unres
+    return make_result(sc, quad, pairs, unresolved, False, "study")
+
