@@ -13,8 +13,8 @@ from deskorg.mln.learn import EXACT, PLL, learn, log_likelihood, stack
 from deskorg.mln.parse import (
     And,
     Atom,
-    Database,
     Equal,
+    Evidence,
     Implies,
     Not,
     Or,
@@ -62,7 +62,7 @@ def _eval(node, world, binding):
 class Brute:
     """Every world of the query atoms (one value per functional block), scored by plain Python loops."""
 
-    def __init__(self, compiled: Compiled, db: Database, weights):
+    def __init__(self, compiled: Compiled, db: Evidence, weights):
         mln = compiled.mln
         doms = {t: list(v) for t, v in mln.domains.items()}  # the world: the MLN's constants, +? values, the db's
         for t in compiled.templates:
@@ -293,7 +293,7 @@ dir(obj, obj, dir!)
 """)
     dbs = []
     for s in range(n_scenes):
-        db = Database(name=f"s{s}")
+        db = Evidence(name=f"s{s}")
         c = rng.integers(0, 3, k)
         for i in range(k):
             db.add(mln.predicates["color"], (f"o{i}", colors[c[i]]))

@@ -127,3 +127,32 @@ def test_db_adds_constants_and_separates_worlds():
     dbs = parse_db("p(A)\nq(C, B)\n---\n// second\np(D)\n", mln)
     assert dbs[0].domains == {"t": ["A", "C"], "s": ["B"]}
     assert dbs[1].domains["t"] == ["D"]
+
+
+def test_domains_grow_in_linear_time_without_scanning_their_lists():
+    # a .db naming n constants used to test each against the whole list (O(n^2)); membership is a set now
+    from deskorg.mln import Evidence
+    from deskorg.mln.syntax import DomainSets, Predicate
+
+    class NoScan(list):
+        def __contains__(self, item):
+            raise AssertionError("a domain list was scanned for membership")
+
+    db = Evidence(domains={"obj": NoScan()})
+    pred = Predicate("holds", ("obj", "obj"))
+    for i in range(2000):
+        db.add(pred, (f"o{i}", f"o{(i * 7) % 2000}"))
+    assert db.domains["obj"][:3] == ["o0", "o1", "o7"] and len(db.domains["obj"]) == 2000
+    sets = DomainSets({"t": NoScan(["a"])})
+    sets.add("t", ["b", "a", "c", "b"])
+    assert sets.domains["t"] == ["a", "b", "c"]
+    text = "obj = {" + ", ".join(f"O{i}" for i in range(3000)) + "}\nobj = {O5, X}\np(obj)\n"
+    assert parse_mln(text).domains["obj"][-2:] == ["O2999", "X"]
+
+
+def test_the_old_database_name_still_works_with_a_warning():
+    import deskorg.mln
+    from deskorg.mln import Evidence
+
+    with pytest.warns(DeprecationWarning, match="deskorg.mln.Database is now deskorg.mln.Evidence"):
+        assert deskorg.mln.Database is Evidence

@@ -21,15 +21,26 @@ from .export import (
 from .ground import Compiled, GroundNetwork, ground
 from .infer import by_predicate, gibbs_marginals, map_state, marginals
 from .learn import LearnResult, learn
-from .parse import MLN, Database, MLNParseError, parse_db, parse_mln, read_db, read_mln
+from .parse import MLN, MLNParseError, parse_db, parse_mln, read_db, read_mln
+from .syntax import Evidence
 
 __all__ = [
-    "MLN", "Compiled", "Database", "GroundNetwork", "LearnResult", "MLNParseError",
+    "MLN", "Compiled", "Evidence", "GroundNetwork", "LearnResult", "MLNParseError",
     "by_predicate", "expanded_mln", "gibbs_marginals", "ground", "learn", "map_state",
     "marginals", "parse_db", "parse_mln", "pracmln_db_text", "pracmln_mln_text", "read_db",
     "read_mln", "write_pracmln", "write_pracmln_db",
 ]
 
 # moved to deskorg.models.mln; importable from here, with a DeprecationWarning, for one release
-__getattr__ = _moved(__name__, {n: "deskorg.models.mln" for n in ("MLNOrganizer", "desk_mln", "desk_mln_text",
-                                                                   "organizer_from_mln", "scene_database")})
+_old = _moved(__name__, {n: "deskorg.models.mln" for n in ("MLNOrganizer", "desk_mln", "desk_mln_text",
+                                                            "organizer_from_mln", "scene_database")})
+
+
+def __getattr__(name: str):
+    if name == "Database":  # renamed: beside deskorg.web.db.Database the old name misled
+        import warnings
+
+        warnings.warn("deskorg.mln.Database is now deskorg.mln.Evidence; the old name goes in the next release",
+                      DeprecationWarning, stacklevel=2)
+        return Evidence
+    return _old(name)

@@ -22,8 +22,8 @@ from .parse import (
     And,
     Atom,
     Const,
-    Database,
     Equal,
+    Evidence,
     Formula,
     Node,
     Not,
@@ -96,7 +96,7 @@ def _consts(node: Node):
         yield from _consts(node.right)
 
 
-def pracmln_db_text(dbs: Sequence[Database]) -> str:
+def pracmln_db_text(dbs: Sequence[Evidence]) -> str:
     """Databases in pracmln's .db syntax, separated by ``---``."""
     parts = []
     for db in dbs:
@@ -111,7 +111,7 @@ def write_pracmln(mln: MLN, path) -> None:
     atomic_write_text(path, pracmln_mln_text(mln))
 
 
-def write_pracmln_db(dbs: Sequence[Database], path) -> None:
+def write_pracmln_db(dbs: Sequence[Evidence], path) -> None:
     """Write databases as a pracmln .db file (atomically)."""
     atomic_write_text(path, pracmln_db_text(dbs))
 

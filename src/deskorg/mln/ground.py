@@ -30,9 +30,9 @@ from .parse import (
     And,
     Atom,
     Const,
-    Database,
     Equal,
     Equiv,
+    Evidence,
     Formula,
     Implies,
     Node,
@@ -79,7 +79,7 @@ class Compiled:
     (closed world: an evidence atom not in the database is false).
     """
 
-    def __init__(self, mln: MLN, query: Sequence[str], dbs: Sequence[Database] = ()):
+    def __init__(self, mln: MLN, query: Sequence[str], dbs: Sequence[Evidence] = ()):
         self.mln = mln
         self.query = tuple(query)
         if not self.query:
@@ -205,7 +205,7 @@ class GroundNetwork:
         raise IndexError(b)
 
 
-def db_domains(compiled: Compiled, db: Database) -> dict[str, list[str]]:
+def db_domains(compiled: Compiled, db: Evidence) -> dict[str, list[str]]:
     """The constants of each type in ``db``'s world: the MLN's, the +? expansion values, then the database's."""
     doms = {t: list(v) for t, v in compiled.mln.domains.items()}
     for t in compiled.templates:
@@ -218,7 +218,7 @@ def db_domains(compiled: Compiled, db: Database) -> dict[str, list[str]]:
     return doms
 
 
-def ground(compiled: Compiled, db: Database) -> GroundNetwork:
+def ground(compiled: Compiled, db: Evidence) -> GroundNetwork:
     """Ground ``compiled`` on ``db``.  Raises ``ValueError`` naming the database for inconsistent data."""
     mln = compiled.mln
     doms = db_domains(compiled, db)

@@ -25,7 +25,7 @@ from threadpoolctl import threadpool_limits
 
 from ..errors import InputError
 from .ground import Compiled, GroundNetwork, ground
-from .parse import MLN, Database
+from .parse import MLN, Evidence
 
 EXACT = "exact conditional log-likelihood"
 PLL = "pseudo-log-likelihood (some formulas tie query blocks together)"
@@ -146,7 +146,7 @@ def log_likelihood(data: Stacked, w: np.ndarray) -> tuple[float, np.ndarray]:
     return ll, grad
 
 
-def learn(mln: MLN, dbs: Sequence[Database], query: Sequence[str], sigma: float = 1.0,
+def learn(mln: MLN, dbs: Sequence[Evidence], query: Sequence[str], sigma: float = 1.0,
           max_iter: int = 1000, tol: float = 1e-6, compiled: Compiled | None = None) -> tuple[Compiled, LearnResult]:
     """Learn the weights of ``mln``'s soft formulas from training databases.
 

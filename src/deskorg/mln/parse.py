@@ -5,260 +5,68 @@ declarations (``quad(obj, quad!)``, ``!`` marking the functionally determined
 argument), weighted formulas (``1.5 color(?o,+?c) ^ quad(?o,+?q)``) and hard
 formulas (``formula.``).  ``parse_db`` reads evidence databases: one ground
 atom a line, ``!`` for false, ``---`` between databases.  Every error names
-file, line and column (:class:`MLNParseError`).
+file, line and column (:class:`MLNParseError`).  The syntax tree and the parsed objects are
+:mod:`deskorg.mln.syntax`'s (importable from here too).  Domains grow in linear time
+(:class:`~deskorg.mln.syntax.DomainSets`): a .db file naming n constants costs O(n), not O(n^2).
 """
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator, Sequence, Union
+from typing import Iterator
 
 from ..core.reading import read_text
 from ..errors import (
-    InputError,
     MLNParseError,  # noqa: F401  (re-exported: defined in deskorg.errors)
+)
+from .syntax import (
+    MLN,
+    And,
+    Atom,
+    Const,
+    DomainSets,
+    Equal,
+    Equiv,
+    Evidence,
+    Formula,
+    Implies,
+    Node,
+    Not,
+    Or,
+    Predicate,
+    Term,
+    Var,
+    atoms,
+    formula_text,
+    map_terms,
+    substitute,
+    variables,
 )
 
 #: the largest formula weight accepted: exp(weight) must stay finite in learning and inference
 MAX_WEIGHT = 1e4
 
 
-# ---------------------------------------------------------------------------------------- formula AST
-@dataclass(frozen=True)
-class Var:
-    """A variable ``?name``; ``plus`` for ``+?name`` (the formula is expanded once per value)."""
-
-    name: str
-    plus: bool = False
-
-    def text(self) -> str:
-        return ("+?" if self.plus else "?") + self.name
+#: the syntax names this module re-exports (they lived here before mln/syntax.py)
+__all__ = ["MAX_WEIGHT", "MAX_NESTING", "MLN", "And", "Atom", "Const", "DomainSets", "Equal", "Equiv", "Evidence",
+           "Formula", "Implies", "MLNParseError", "Node", "Not", "Or", "Predicate", "Tok", "Var", "atoms",
+           "formula_text", "map_terms", "parse_db", "parse_mln", "read_db", "read_error", "read_mln", "substitute",
+           "variables"]
 
 
-@dataclass(frozen=True)
-class Const:
-    value: str
+def __getattr__(name: str):
+    if name == "Database":  # renamed: beside deskorg.web.db.Database the old name misled
+        import warnings
 
-    def text(self) -> str:
-        return self.value if _IDENT_RE.fullmatch(self.value) or _NUM_RE.fullmatch(self.value) \
-            else '"' + self.value.replace('"', '\\"') + '"'
-
-
-Term = Union[Var, Const]
-
-
-@dataclass(frozen=True)
-class Atom:
-    pred: str
-    args: tuple[Term, ...]
-
-
-@dataclass(frozen=True)
-class Equal:
-    """``a = b`` (``negated``: ``a =/= b``) between terms of one type."""
-
-    left: Term
-    right: Term
-    negated: bool = False
-
-
-@dataclass(frozen=True)
-class Not:
-    child: "Node"
-
-
-@dataclass(frozen=True)
-class And:
-    children: tuple["Node", ...]
-
-
-@dataclass(frozen=True)
-class Or:
-    children: tuple["Node", ...]
-
-
-@dataclass(frozen=True)
-class Implies:
-    left: "Node"
-    right: "Node"
-
-
-@dataclass(frozen=True)
-class Equiv:
-    left: "Node"
-    right: "Node"
-
-
-Node = Union[Atom, Equal, Not, And, Or, Implies, Equiv]
-_PREC = {Equiv: 1, Implies: 2, Or: 3, And: 4, Not: 5, Atom: 6, Equal: 6}
-
-
-def formula_text(node: Node, subst: dict[str, str] | None = None) -> str:
-    """Formula syntax for ``node``; ``subst`` replaces (plus-)variables by constants."""
-
-    def term(t: Term) -> str:
-        if isinstance(t, Var) and subst and t.name in subst:
-            return Const(subst[t.name]).text()
-        return t.text()
-
-    def go(n: Node, minp: int) -> str:
-        # wrap a child whose operator binds more loosely than its place needs
-        if isinstance(n, Atom):
-            s = f"{n.pred}({','.join(term(a) for a in n.args)})"
-        elif isinstance(n, Equal):
-            s = f"{term(n.left)} {'=/=' if n.negated else '='} {term(n.right)}"
-        elif isinstance(n, Not):
-            s = "!" + go(n.child, 5)
-        elif isinstance(n, And):
-            s = " ^ ".join(go(c, 4) for c in n.children)
-        elif isinstance(n, Or):
-            s = " v ".join(go(c, 3) for c in n.children)
-        elif isinstance(n, Implies):
-            s = f"{go(n.left, 3)} => {go(n.right, 2)}"
-        else:
-            s = f"{go(n.left, 2)} <=> {go(n.right, 2)}"
-        return f"({s})" if _PREC.get(type(n), 6) < minp else s
-
-    return go(node, 0)
-
-
-def map_terms(node: Node, fn) -> Node:
-    """``node`` with every argument term ``t`` of its atoms and equalities replaced by ``fn(t)``."""
-    if isinstance(node, Atom):
-        return Atom(node.pred, tuple(fn(a) for a in node.args))
-    if isinstance(node, Equal):
-        return Equal(fn(node.left), fn(node.right), node.negated)
-    if isinstance(node, Not):
-        return Not(map_terms(node.child, fn))
-    if isinstance(node, (And, Or)):
-        return type(node)(tuple(map_terms(c, fn) for c in node.children))
-    return type(node)(map_terms(node.left, fn), map_terms(node.right, fn))  # Implies, Equiv
-
-
-def substitute(node: Node, subst: dict[str, str]) -> Node:
-    """``node`` with the variables named in ``subst`` replaced by constants."""
-    return map_terms(node, lambda t: Const(subst[t.name]) if isinstance(t, Var) and t.name in subst else t)
-
-
-def atoms(node: Node) -> Iterator[Atom]:
-    """The atoms of a formula, left to right."""
-    if isinstance(node, Atom):
-        yield node
-    elif isinstance(node, Not):
-        yield from atoms(node.child)
-    elif isinstance(node, (And, Or)):
-        for c in node.children:
-            yield from atoms(c)
-    elif isinstance(node, (Implies, Equiv)):
-        yield from atoms(node.left)
-        yield from atoms(node.right)
-
-
-def variables(node: Node) -> dict[str, Var]:
-    """Variables in order of first appearance (atoms and equalities)."""
-    out: dict[str, Var] = {}
-
-    def visit(n):
-        if isinstance(n, Atom):
-            ts = n.args
-        elif isinstance(n, Equal):
-            ts = (n.left, n.right)
-        else:
-            for c in (n.children if isinstance(n, (And, Or)) else
-                      (n.child,) if isinstance(n, Not) else (n.left, n.right)):
-                visit(c)
-            return
-        for t in ts:
-            if isinstance(t, Var):
-                prev = out.get(t.name)
-                out[t.name] = Var(t.name, t.plus or (prev.plus if prev else False))
-
-    visit(node)
-    return out
-
-
-# ---------------------------------------------------------------------------------------- MLN objects
-@dataclass(frozen=True)
-class Predicate:
-    """``name(types...)``; ``functional`` is the index of the ``!`` argument, or None."""
-
-    name: str
-    types: tuple[str, ...]
-    functional: int | None = None
-
-    def text(self) -> str:
-        return f"{self.name}({', '.join(t + ('!' if i == self.functional else '') for i, t in enumerate(self.types))})"
-
-
-@dataclass(frozen=True)
-class Formula:
-    """A formula template; ``weight`` None means hard.  ``line`` is its place in the source."""
-
-    node: Node
-    weight: float | None
-    line: int = 0
-
-    @property
-    def hard(self) -> bool:
-        return self.weight is None
-
-    def text(self) -> str:
-        body = formula_text(self.node)
-        return f"{body}." if self.hard else f"{_fmt_weight(self.weight)}  {body}"
-
-
-def _fmt_weight(w: float) -> str:
-    return repr(float(w)) if math.isfinite(w) else str(w)
-
-
-@dataclass
-class MLN:
-    """Domains (type -> constants in order), predicates, and formula templates."""
-
-    domains: dict[str, list[str]] = field(default_factory=dict)
-    predicates: dict[str, Predicate] = field(default_factory=dict)
-    formulas: list[Formula] = field(default_factory=list)
-    source: str = "<mln>"
-
-    def text(self) -> str:
-        """The MLN in the text format (parses back to an equal MLN)."""
-        out = ["// domains"]
-        out += [f"{t} = {{{', '.join(Const(c).text() for c in cs)}}}" for t, cs in self.domains.items() if cs]
-        out += ["", "// predicates"] + [p.text() for p in self.predicates.values()]
-        out += ["", "// formulas"] + [f.text() for f in self.formulas]
-        return "\n".join(out) + "\n"
-
-
-@dataclass
-class Database:
-    """One evidence database: ground atoms ``(pred, args) -> truth`` and the constants it names per type."""
-
-    atoms: dict[tuple[str, tuple[str, ...]], bool] = field(default_factory=dict)
-    domains: dict[str, list[str]] = field(default_factory=dict)
-    name: str = "<db>"
-
-    def add(self, pred: Predicate, args: Sequence[str], truth: bool = True) -> None:
-        """Add a ground atom, registering its constants in the domains of the argument types."""
-        args = tuple(str(a) for a in args)
-        if len(args) != len(pred.types):
-            raise InputError(f"{self.name}: {pred.name} takes {len(pred.types)} arguments, got {len(args)}")
-        for t, a in zip(pred.types, args):
-            dom = self.domains.setdefault(t, [])
-            if a not in dom:
-                dom.append(a)
-        self.atoms[(pred.name, args)] = truth
-
-    def text(self) -> str:
-        return "".join(f"{'' if v else '!'}{p}({','.join(Const(a).text() for a in args)})\n"
-                       for (p, args), v in self.atoms.items())
+        warnings.warn("deskorg.mln.parse.Database is now deskorg.mln.Evidence; the old name goes in the next release",
+                      DeprecationWarning, stacklevel=2)
+        return Evidence
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # ---------------------------------------------------------------------------------------- tokenizer
-_IDENT_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_'\-]*")
-_NUM_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _TOKEN_RE = re.compile(r"""
     (?P<ws>[ \t\r]+)
   | (?P<equiv><=>) | (?P<implies>=>) | (?P<neq>=/=) | (?P<eq>=)
@@ -513,6 +321,7 @@ def _is_decl(toks: list[Tok]) -> bool:
 def parse_mln(text: str, file: str = "<mln>") -> MLN:
     """Parse an MLN text; raises :class:`MLNParseError` at the first problem (file, line, column)."""
     mln = MLN(source=file)
+    domains = DomainSets(mln.domains)
     pending: list[tuple[int, int, Node, float | None]] = []
     for lineno, line in _lines(text, file):
         stripped = line.lstrip()
@@ -522,10 +331,10 @@ def parse_mln(text: str, file: str = "<mln>") -> MLN:
             raise MLNParseError(file, lineno, col0, f"directive {word} is not supported")
         toks = _tokens(line, file, lineno)
         if len(toks) >= 2 and toks[0].kind == "ident" and toks[1].kind == "eq" and toks[0].text != "v":
-            _domain_decl(toks, mln.domains, file, lineno, len(line) + 1)
+            _domain_decl(toks, domains, file, lineno, len(line) + 1)
             continue
         if _is_decl(toks):
-            _pred_decl(toks, mln, file, lineno)
+            _pred_decl(toks, mln, domains, file, lineno)
             continue
         weight: float | None
         if toks and toks[0].kind == "num":
@@ -555,12 +364,12 @@ def parse_mln(text: str, file: str = "<mln>") -> MLN:
                                 f"expected an operator (^ v => <=>) or end of formula, got {t.text!r}")
         pending.append((lineno, col0, node, weight))
     for lineno, col0, node, weight in pending:
-        _typecheck(node, mln, file, lineno, col0)
+        _typecheck(node, mln, domains, file, lineno, col0)
         mln.formulas.append(Formula(_strip_pos(node), weight, lineno))
     return mln
 
 
-def _domain_decl(toks: list[Tok], domains: dict[str, list[str]], file: str, lineno: int, endcol: int) -> None:
+def _domain_decl(toks: list[Tok], domains: DomainSets, file: str, lineno: int, endcol: int) -> None:
     p = _Parser(toks, file, lineno, endcol)
     name = p.expect("ident", "a domain name").text
     p.expect("eq", "'='")
@@ -580,11 +389,10 @@ def _domain_decl(toks: list[Tok], domains: dict[str, list[str]], file: str, line
         break
     if p.peek() is not None:
         raise p.error(f"unexpected {p.peek().text!r} after the domain declaration")
-    dom = domains.setdefault(name, [])
-    dom.extend(v for v in vals if v not in dom)
+    domains.add(name, vals)
 
 
-def _pred_decl(toks: list[Tok], mln: MLN, file: str, lineno: int) -> None:
+def _pred_decl(toks: list[Tok], mln: MLN, domains: DomainSets, file: str, lineno: int) -> None:
     name = toks[0].text
     types, functional = [], None
     for t in toks[2:-1]:
@@ -598,10 +406,10 @@ def _pred_decl(toks: list[Tok], mln: MLN, file: str, lineno: int) -> None:
         raise MLNParseError(file, lineno, toks[0].col, f"predicate {name} is declared twice")
     mln.predicates[name] = Predicate(name, tuple(types), functional)
     for t in types:
-        mln.domains.setdefault(t, [])
+        domains.add(t, ())
 
 
-def _typecheck(node: Node, mln: MLN, file: str, lineno: int, col0: int) -> None:
+def _typecheck(node: Node, mln: MLN, domains: DomainSets, file: str, lineno: int, col0: int) -> None:
     """Predicates declared, arities right, every variable of one type; adds formula constants to domains."""
     vtypes: dict[str, str] = {}
     consts: list[tuple[str, str]] = []
@@ -623,9 +431,7 @@ def _typecheck(node: Node, mln: MLN, file: str, lineno: int, col0: int) -> None:
             else:
                 consts.append((typ, t.value))
     for typ, v in consts:
-        dom = mln.domains.setdefault(typ, [])
-        if v not in dom:
-            dom.append(v)
+        domains.add(typ, (v,))
     _check_equalities(node, vtypes, file, lineno, col0)
 
 
@@ -659,22 +465,22 @@ def read_mln(path: str | Path) -> MLN:
 
 
 # ---------------------------------------------------------------------------------------- .db
-def parse_db(text: str, mln: MLN, file: str = "<db>") -> list[Database]:
+def parse_db(text: str, mln: MLN, file: str = "<db>") -> list[Evidence]:
     """Parse evidence databases (separated by ``---``) against ``mln``'s predicates.
 
     Each line is a ground atom (``pred(C1, C2)``), ``!atom`` for false, or a
     domain declaration.  Raises :class:`MLNParseError` naming file, line, column.
     """
-    dbs = [Database(name=f"{file}#1")]
+    dbs = [Evidence(name=f"{file}#1")]
     for lineno, line in _lines(text, file):
         stripped = line.strip()
         col0 = len(line) - len(line.lstrip()) + 1
         if re.fullmatch(r"-{3,}", stripped):
-            dbs.append(Database(name=f"{file}#{len(dbs) + 1}"))
+            dbs.append(Evidence(name=f"{file}#{len(dbs) + 1}"))
             continue
         toks = _tokens(line, file, lineno)
         if len(toks) >= 2 and toks[0].kind == "ident" and toks[1].kind == "eq":
-            _domain_decl(toks, dbs[-1].domains, file, lineno, len(line) + 1)
+            _domain_decl(toks, dbs[-1].domain_sets(), file, lineno, len(line) + 1)
             continue
         truth = True
         if toks[0].kind == "num":
@@ -701,7 +507,8 @@ def parse_db(text: str, mln: MLN, file: str = "<db>") -> list[Database]:
     return [d for d in dbs if d.atoms] or dbs[:1]
 
 
-def read_db(path: str | Path, mln: MLN) -> list[Database]:
+def read_db(path: str | Path, mln: MLN) -> list[Evidence]:
     """Read and parse a .db evidence file against ``mln`` (errors name the file)."""
     text, name = read_text(path, "a .db evidence file", read_error)
     return parse_db(text, mln, name)
+

@@ -41,7 +41,7 @@ from ..errors import InputError, UnsupportedConditionError
 from ..mln.ground import Compiled, ground
 from ..mln.infer import by_predicate, marginals
 from ..mln.learn import learn
-from ..mln.parse import MLN, Database, parse_mln
+from ..mln.parse import MLN, Evidence, parse_mln
 from ..organize.decoding import DECODERS
 from .base import (
     FORMULAS,
@@ -100,13 +100,13 @@ def desk_mln(modalities: str = "HUV", extra: str | None = None, extra_file: str 
 
 
 def scene_database(scene: Scene, mln: MLN, modalities: str, truth: bool = True,
-                   self_relation: str | None = None) -> Database:
+                   self_relation: str | None = None) -> Evidence:
     """A scene as an evidence database: its objects' attributes and (``truth``) its quadrants and relations.
 
     ``self_relation`` (e.g. ``"NONE"``), with ``truth``, also gives each object's relation to itself:
     pracmln insists that every ``dir(o, o, ?)`` block has a true value; deskorg leaves them out.
     """
-    db = Database(name=f"scene {scene.scene}")
+    db = Evidence(name=f"scene {scene.scene}")
     db.domains["obj"] = list(scene.ids)
     for a in modality_attributes(modalities):
         p = mln.predicates[a]
