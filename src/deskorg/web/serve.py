@@ -131,11 +131,10 @@ def guarded_protocol(limits: Limits) -> type:
             self._head_timer = None
             if self.transport.is_closing() or self.conn.our_state is h11.SEND_RESPONSE:
                 return  # a request is being answered: the body deadline is the app's (Guard)
-            if self.conn.their_state is h11.IDLE and not self.conn.trailing_data[0]:
-                self.transport.close()  # idle between requests: nothing to answer
-            else:
-                self.transport.write(_408)
-                self.transport.close()
+            if self.conn.their_state is h11.IDLE and self.conn.trailing_data[0]:
+                self.transport.write(_408)  # part of a request head: say why it is closed
+            # else idle between requests, or the unread body of a request already answered: just close
+            self.transport.close()
 
         def data_received(self, data: bytes) -> None:
             super().data_received(data)
