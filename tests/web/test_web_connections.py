@@ -161,3 +161,15 @@ def test_serve_trusts_no_proxy_by_default():
     assert cfg.proxy_headers is True and cfg.forwarded_allow_ips == "10.0.0.5,192.168.0.0/16"
     with pytest.raises(ValueError, match="trusted proxy 'localhost'"):
         Limits(trusted_proxies=("localhost",))
+
+
+def test_connections_past_the_total_cap_are_answered_503_and_closed(app):
+    with Running(app, Limits(header_timeout=5.0, per_client=100, max_connections=6)) as srv:
+        socks = [_attacker_socket(srv.port) for _ in range(10)]
+        closed = [_closed_within(s, 0.5) for s in socks]
+        refused = [got for c, got in closed if c]
+        assert len(refused) >= 4 and all(got.startswith(b"HTTP/1.1 503") for got in refused), closed
+        for s in socks:
+            s.close()
+        time.sleep(0.3)
+        assert _healthz_seconds(srv.url) < 1.0  # the slots are free again
