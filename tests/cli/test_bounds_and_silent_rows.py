@@ -11,6 +11,7 @@ from click.testing import CliRunner
 from deskorg.cli import main
 from deskorg.core.scenefile import MAX_OBJECTS, SceneFileError, dumps_scene, parse_scenes, write_scenes
 from deskorg.datasets.simulate import simulate_synthetic
+from deskorg.errors import DeskorgError
 
 SMOKES = "person = {Anna, Bob}\nSmokes(person)\nCancer(person)\n1.5 Smokes(?x) => Cancer(?x)\n"
 
@@ -163,3 +164,41 @@ def test_category_ids_that_are_lists_are_a_located_error_in_the_cli(tmp_path):
     r = _run("perceive", photo, "--desk-size", "1.6x0.9", "--categories", cats,
              "--detections", cats)
     assert r.exit_code == 2 and f"{cats}: categories[0] has id [1]" in r.output
+
+
+# ------------------------------------------------------------------------------ scale
+def test_a_200_object_desk_is_refused_for_mln_before_any_work_naming_the_bound():
+    from deskorg.core.domain import Desk
+    from deskorg.models.registry import ORGANIZE_K, make_model, unorganizable
+    from deskorg.datasets.simulate import simulate_study
+
+    desk = simulate_study(1, 1, 200, seed=4, desk=Desk(8.0, 6.0))[0].unplaced()
+    (p,) = unorganizable([desk], make_model("mln"), "big.jsonl")
+    assert str(p).startswith("big.jsonl scene ") and "200 objects" in str(p)
+    assert f"accepts 1 to {ORGANIZE_K['mln']} objects per scene" in str(p)
+
+
+def test_forest_leaves_grow_with_the_data_only_past_the_study_sizes():
+    from deskorg.models.forest import LEAF_ROWS, leaf_rows, max_nodes
+
+    assert leaf_rows(13_860) == 1 and leaf_rows(LEAF_ROWS - 1) == 1  # the study's pair rows: unchanged trees
+    assert leaf_rows(840_420) == 9  # 20,010 scenes x 42 ordered pairs
+    assert max_nodes(840_420) < 2 * 840_420 // 9
+
+
+def test_a_forest_too_large_to_save_is_refused_before_it_is_trained(monkeypatch):
+    import deskorg.models.persistence as persistence
+    from deskorg.core.datasets import load_study
+    from deskorg.models.registry import make_model
+
+    calls = []
+    import sklearn.ensemble
+
+    monkeypatch.setattr(sklearn.ensemble.RandomForestClassifier, "fit",
+                        lambda self, *a, **k: calls.append(1) or self)
+    monkeypatch.setattr(persistence, "MAX_MODEL_BYTES", 10_000_000)
+    with pytest.raises(DeskorgError, match=r"forest: 200 trees on 330 scenes could make a model of up to "
+                                           r"[\d,]+ MB, more than the 10 MB a model file may hold; use at most "
+                                           r"n_estimators=\d+"):
+        make_model("forest", n_estimators=200).fit(load_study())
+    assert calls == []

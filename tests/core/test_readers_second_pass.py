@@ -342,3 +342,31 @@ def test_a_noise_photo_warns_that_its_object_is_implausible():
             assert "noise.png" in str(e)
             return
     assert any("of the desk: the photo may not show the desk" in str(w.message) for w in caught)
+
+
+# ------------------------------------------------------------------------------ full disk
+def test_a_full_disk_names_the_output_not_a_temporary_file(tmp_path, monkeypatch):
+    import io
+
+    from deskorg.core.files import atomic_dir, atomic_write_bytes, atomic_write_many, atomic_write_text
+
+    class Full(io.RawIOBase):
+        def writable(self):
+            return True
+
+        def write(self, b):
+            raise OSError(28, "No space left on device")
+
+    real_fdopen = os.fdopen
+    monkeypatch.setattr(os, "fdopen", lambda fd, mode="r", *a, **kw: (os.close(fd), Full())[1] if "w" in mode
+                        else real_fdopen(fd, mode, *a, **kw))
+    out = tmp_path / "out.jsonl"
+    for write in (lambda: atomic_write_text(out, "x"), lambda: atomic_write_many([(out, "x")])):
+        with pytest.raises(OSError) as e:
+            write()
+        assert e.value.filename == str(out) and e.value.strerror == "No space left on device"
+    with pytest.raises(OSError) as e:
+        with atomic_dir(tmp_path / "pics") as tmp:
+            atomic_write_bytes(tmp / "a.png", b"x")
+    assert e.value.filename == str(tmp_path / "pics" / "a.png")
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

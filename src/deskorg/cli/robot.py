@@ -15,7 +15,7 @@ from rich.progress import (
 )
 
 from ..core.domain import Scene
-from ..core.files import atomic_dir, atomic_write_text, check_output_dir
+from ..core.files import atomic_dir, atomic_write_text, check_output_dir, check_output_file
 from ..core.scenefile import read_scenes
 from ..errors import InputError
 from ..robot.planfile import read_plan, write_plan
@@ -145,6 +145,8 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
     sink, video_fps = None, fps
     if frames_dir:
         check_output_dir(frames_dir)  # refuse a folder of other files before simulating
+    if report_path and report_path != "-":
+        check_output_file(report_path)
     if video or frames_dir:
         if gl_backend() is None:
             info("no MuJoCo GL backend works here (try MUJOCO_GL=egl or osmesa): drawing one top-down frame "
@@ -163,11 +165,11 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
             result = simulate_plan(plan, fps=fps if sink else 0, size=(width, height), place_noise=place_noise,
                                    random_state=seed, on_step=lambda done, total: bar.update(task, completed=done),
                                    on_frame=sink, robot=robot)
+        report = result.report()
+        if report_path:  # written before the frames or video land: a failure here leaves every output as it was
+            atomic_write_text(report_path, json.dumps(report, indent=2) + "\n")
     if sink is not None:
         info(f"wrote {result.n_frames} frames ({result.renderer}) -> {video or frames_dir}")
-    report = result.report()
-    if report_path:
-        atomic_write_text(report_path, json.dumps(report, indent=2) + "\n")
     for st in report["step_outcomes"]:
         extra = f", slip {st['slip_m'] * 1000:.1f} mm" if st["slip_m"] is not None else ""
         info(f"  step {st['step']:>2} {st['object']:>12} ({st['arm'] or '-'}): {st['outcome']}{extra}"

@@ -121,6 +121,14 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
             shutil.rmtree(backup, ignore_errors=True)
         else:
             os.replace(tmp, path)
+    except OSError as e:
+        shutil.rmtree(tmp, ignore_errors=True)
+        # name the file inside the folder the user asked for, not inside our temporary folder
+        where = str(e.filename) if e.filename is not None else None
+        if where is None or where.startswith(str(tmp)):
+            inside = where[len(str(tmp)):].lstrip(os.sep) if where else ""
+            raise type(e)(e.errno, e.strerror or str(e), str(path / inside) if inside else str(path)) from None
+        raise
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -158,12 +166,25 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", encoding: str | None =
             os.umask(umask)
             os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
+    except OSError as e:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise _named(e, path) from None
     except BaseException:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
         raise
+
+
+def _named(e: OSError, path) -> OSError:
+    """``e`` naming the output the user asked for (a full disk's ENOSPC from write() names no file)."""
+    if e.filename is None or str(e.filename).endswith(".tmp"):
+        return type(e)(e.errno, e.strerror or str(e), str(path))
+    return e
 
 
 def atomic_write_text(path: str | os.PathLike, text: str, private: bool = False) -> None:
@@ -199,10 +220,13 @@ def atomic_write_many(outputs: list[tuple[str | os.PathLike, str | bytes]]) -> N
             except OSError as e:
                 raise type(e)(e.errno, e.strerror, str(path)) from None
             staged.append((tmp, dest))
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data.encode("utf-8") if isinstance(data, str) else data)
-                fh.flush()
-                os.fsync(fh.fileno())
+            try:
+                with os.fdopen(fd, "wb") as fh:
+                    fh.write(data.encode("utf-8") if isinstance(data, str) else data)
+                    fh.flush()
+                    os.fsync(fh.fileno())
+            except OSError as e:
+                raise _named(e, path) from None
         umask = os.umask(0)
         os.umask(umask)
         for tmp, dest in staged:

@@ -28,7 +28,7 @@ SCENE_KEYS = ("scene", "person", "desk", "objects", "relations", "places")
 
 #: the most vertices a polygon footprint may have (a traced mask needs a few dozen)
 MAX_POLYGON_POINTS = 10_000
-#: the most objects a scene may have (the models organise up to 1,000; relations grow with the square)
+#: the most objects a scene may have (random organises up to 1,000; relations grow with the square)
 MAX_OBJECTS = 1_000
 #: the longest scene line parsed: 1,000 objects with every relation take ~25 MB
 MAX_LINE_CHARS = 64 * 1024**2

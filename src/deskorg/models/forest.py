@@ -60,6 +60,29 @@ WEIGHT = Constraint("a weight in [0, 1) for the uniform distribution",
 
 
 
+#: training rows per unit of min_samples_leaf: up to this many rows every leaf may hold one sample (the
+#: study's 330 scenes give 13,860 pair rows: unchanged); 20,000 scenes of 7 objects (840,000 pair rows)
+#: grow leaves of at least 9, which keeps the model a fraction of the file bound (benchmarks/bench_scale.py)
+LEAF_ROWS = 100_000
+
+
+def leaf_rows(n_rows: int) -> int:
+    """The least number of training rows a leaf holds, for ``n_rows`` rows (1 up to :data:`LEAF_ROWS`)."""
+    return 1 + n_rows // LEAF_ROWS
+
+
+def max_nodes(n_rows: int) -> int:
+    """The most nodes one tree can have on ``n_rows`` rows: a bootstrap sample holds about 63.2% of the
+    distinct rows (64% with margin), each leaf at least :func:`leaf_rows` of them, and a binary tree
+    has fewer than twice as many nodes as leaves."""
+    return 2 * max(1, -(-(64 * n_rows // 100) // leaf_rows(n_rows)))
+
+
+def node_bytes(n_classes: int) -> int:
+    """Bytes a node takes in the model file: left, right, feature (int32), threshold and class values (float64)."""
+    return 3 * 4 + 8 + 8 * n_classes
+
+
 class TreeEnsemble:
     """A fitted forest as node arrays; ``predict_proba`` averages the trees' leaf distributions.
 
@@ -128,6 +151,9 @@ class TreeEnsemble:
 
     def to_arrays(self, prefix: str) -> dict[str, np.ndarray]:
         out = {f"{prefix}_{f}": getattr(self, f) for f in self.FIELDS}
+        if len(self.left) < 2**31:  # node indices fit int32: a third less per node (readers take any integer type)
+            for f in ("roots", "left", "right", "feature"):
+                out[f"{prefix}_{f}"] = out[f"{prefix}_{f}"].astype(np.int32)
         out[f"{prefix}_smoothing"] = np.array([self.smoothing])
         return out
 
@@ -233,9 +259,14 @@ class _ForestOrganizer(DecodingOrganizer):
         if xr_all.shape[0] == 0:
             raise InputError(f"{self._name}.fit: every scene has one object, so there are no pairs to learn from")
         rs = self.random_state
+        xq_all = np.vstack(xq)
+        # checked before any tree grows: a model too large to save is refused now, not after minutes of work
+        self._check_size(len(data), xq_all.shape[0], xr_all.shape[0])
         quad = RandomForestClassifier(n_estimators=self.n_estimators, criterion="gini", max_depth=None,
-                                      random_state=rs).fit(np.vstack(xq), np.concatenate(yq))
+                                      min_samples_leaf=leaf_rows(xq_all.shape[0]),
+                                      random_state=rs).fit(xq_all, np.concatenate(yq))
         rel = RandomForestClassifier(n_estimators=self.n_estimators, criterion="gini", max_depth=None,
+                                     min_samples_leaf=leaf_rows(xr_all.shape[0]),
                                      random_state=rs).fit(xr_all, np.concatenate([np.asarray(v, int) for v in yr]))
         self.quad_trees_ = TreeEnsemble.from_forest(quad, len(QUADRANTS), float(self.smoothing))
         self.rel_trees_ = TreeEnsemble.from_forest(rel, len(RELATIONS), float(self.smoothing))
@@ -244,6 +275,18 @@ class _ForestOrganizer(DecodingOrganizer):
         self.feature_names_ = self._feature_names(pair=False)
         self.rel_feature_names_ = self._feature_names(pair=True)
         return self
+
+    def _check_size(self, n_scenes: int, quad_rows: int, rel_rows: int) -> None:
+        """Refuse (:class:`InputError`) a fit whose trees could exceed the model file's bound, before it starts."""
+        from .persistence import MAX_MODEL_BYTES
+
+        most = self.n_estimators * (max_nodes(quad_rows) * node_bytes(len(QUADRANTS))
+                                    + max_nodes(rel_rows) * node_bytes(len(RELATIONS)))
+        if most > MAX_MODEL_BYTES:
+            fit = max(1, int(self.n_estimators * MAX_MODEL_BYTES / most))
+            raise InputError(f"{self._name}: {self.n_estimators} trees on {n_scenes:,} scenes could make a model of "
+                             f"up to {most / 1e6:,.0f} MB, more than the {MAX_MODEL_BYTES / 1e6:,.0f} MB a model "
+                             f"file may hold; use at most n_estimators={fit} or fewer scenes")
 
     # -- prediction ---------------------------------------------------------------------------------
     def predict_proba(self, scenes: Sequence[Scene]) -> list[RelationProbs]:
