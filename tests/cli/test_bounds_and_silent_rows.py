@@ -169,8 +169,8 @@ def test_category_ids_that_are_lists_are_a_located_error_in_the_cli(tmp_path):
 # ------------------------------------------------------------------------------ scale
 def test_a_200_object_desk_is_refused_for_mln_before_any_work_naming_the_bound():
     from deskorg.core.domain import Desk
-    from deskorg.models.registry import ORGANIZE_K, make_model, unorganizable
     from deskorg.datasets.simulate import simulate_study
+    from deskorg.models.registry import ORGANIZE_K, make_model, unorganizable
 
     desk = simulate_study(1, 1, 200, seed=4, desk=Desk(8.0, 6.0))[0].unplaced()
     (p,) = unorganizable([desk], make_model("mln"), "big.jsonl")
