@@ -12,7 +12,9 @@ from .._deprecated import lazy as _lazy
 
 _RUN, _POWER, _STATS = "deskorg.experiments.run", "deskorg.experiments.power", "deskorg.experiments.stats"
 _LAZY = {
-    **{n: _RUN for n in ("PROTOCOLS", "SCORINGS", "Results", "load_results", "run_experiment", "write_results")},
+    "run_experiment": _RUN,
+    **{n: "deskorg.experiments.specs" for n in ("PROTOCOLS", "SCORINGS")},
+    **{n: "deskorg.experiments.results" for n in ("Results", "load_results", "write_results")},
     **{n: _POWER for n in ("plot_power", "power_analysis", "write_power")},
     **{n: _STATS for n in ("MeanCI", "WelchResult", "mean_ci", "welch")},
     "ProgressUpdate": "deskorg.experiments.progress",

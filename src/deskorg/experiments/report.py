@@ -1,7 +1,7 @@
 """Experiment reports: figures like the study's, and report.md / report.html that put them together.
 
 :func:`write_report` writes, into one directory, ``results.json`` and
-``results.csv`` (:func:`deskorg.experiments.run.write_results`), the figures (PNG)
+``results.csv`` (:func:`deskorg.experiments.results.write_results`), the figures (PNG)
 and ``report.md`` (figures alongside) and ``report.html`` (self-contained:
 figures embedded).  Both reports come from the same list of blocks, so they
 always say the same thing.  Every file is written atomically.
@@ -23,7 +23,7 @@ from matplotlib.figure import Figure
 from ..core.domain import MODALITY_SETS
 from ..core.files import atomic_write_bytes, atomic_write_text
 from .palette import model_colour
-from .run import Results, write_results
+from .results import Results, write_results
 
 PROTOCOL_TITLES = {"tailored": "Tailored (per person, k-fold)", "generalized": "Generalized (pooled, k-fold)",
                    "lopo": "Leave one person out", "noise": "Synthetic data with annotation noise"}
@@ -181,7 +181,7 @@ def people_figure(results: Results, protocol: str) -> bytes:
 def noise_lines(results: Results) -> dict[tuple[str, str], list[dict]]:
     """The noise figure's lines: (model, modality set) -> pooled aggregates; the baseline once, at its
     richest modality set (it ignores attributes, so its other lines would repeat it)."""
-    from .run import BASELINE
+    from .specs import BASELINE
 
     aggs = [a for a in results.aggregates if a["protocol"] == "noise" and a["person"] is None]
     base_mods = [a["modalities"] for a in aggs if a["model"] == BASELINE]
@@ -198,7 +198,7 @@ def noise_figure(results: Results) -> bytes:
 
     The baseline (``random``) ignores the attributes, so it is drawn once, at the richest modality set.
     """
-    from .run import BASELINE
+    from .specs import BASELINE
 
     lines = noise_lines(results)
     scoring = _scoring(results)

@@ -45,56 +45,47 @@ estimate of the time left, or an iterator wrapper such as
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
-import json
-import math
 import time
 import zlib
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from .._version import version
-from ..core.domain import MODALITY_SETS, Scene, parse_modalities
-from ..core.files import atomic_write_text
+from ..core.domain import Scene, parse_modalities
 from ..core.metrics import score_scenes
 from ..core.scenefile import dumps_scene
 from ..errors import InputError, MissingExtraError, UnsupportedConditionError
 from ..models.base import DECODES, capabilities
-from .stats import mean_ci, welch
+from .comparisons import default_comparisons, score_field, welch_tests
+from .results import FOLD_FIELDS, SCORE_FIELD, Results, aggregate_folds, load_results, write_results
+from .specs import (
+    BASELINE,
+    MODALITY_TESTS,
+    NOISE_LEVELS,
+    PROTOCOLS,
+    QUICK,
+    SCORINGS,
+    parse_condition,
+    parse_modality_list,
+    parse_model_list,
+    parse_protocols,
+)
 
-PROTOCOLS: tuple[str, ...] = ("tailored", "generalized", "lopo", "noise")
-#: the study's stochasticities
-NOISE_LEVELS: tuple[float, ...] = (0.0, 0.05, 0.15, 0.25)
-#: the study's default comparisons between modality sets (a -> b), run for every learned model
-MODALITY_TESTS: tuple[tuple[str, str], ...] = (("V", "HV"), ("HV", "HUV"), ("U", "HU"))
-#: the two scorings of a fold: the decoded scene, or each classifier's argmax on its own (the study's)
-SCORINGS: tuple[str, ...] = ("decoded", "independent")
-#: the baseline every other model is compared with
-BASELINE = "random"
-#: a cheap grid for demos and tests: ``run_experiment(scenes, ..., **QUICK)``
-QUICK: Mapping[str, Any] = {"modalities": ("V", "HV", "HUV"), "folds": 2, "people": 2}
+# The module runs the grid; the grid's vocabulary and the CLI's parsers are in specs.py, the results and their
+# files in results.py, the comparisons and Welch tests in comparisons.py (all importable from here too).
+__all__ = ["BASELINE", "CONDITION_ERRORS", "FOLD_FIELDS", "MODALITY_TESTS", "NOISE_LEVELS", "PROTOCOLS", "QUICK",
+           "SCORE_FIELD", "SCORINGS", "Results", "aggregate_folds", "annotate_placed", "default_comparisons",
+           "derive_seed", "kfold_indices", "load_results", "parse_condition", "parse_modality_list",
+           "parse_model_list", "parse_protocols", "run_experiment", "welch_tests", "write_results"]
 
 #: the one error that means "this model cannot handle this condition": recorded as skipped, the grid goes on.
 #: Anything else (ValueError, TypeError, ...) stops the run with its traceback.
 CONDITION_ERRORS: tuple[type[BaseException], ...] = (UnsupportedConditionError,)
 
 Progress = Callable[..., Any]  # a callback or an iterator wrapper: deskorg.experiments.progress
-
-#: fold-record fields compared across runs (timings live in Results.run)
-FOLD_FIELDS: tuple[str, ...] = (
-    "protocol", "model", "modalities", "person", "noise", "fold", "n", "train", "accuracy", "quad_accuracy",
-    "rel_accuracy", "exact_accuracy", "quad_correct", "quad_total", "rel_correct", "rel_total", "exact",
-    "independent_accuracy", "independent_quad_accuracy", "independent_rel_accuracy",
-    "conflicts", "resolved", "random_state",
-)
-#: the fold field each scoring reads
-SCORE_FIELD: Mapping[str, str] = {"decoded": "accuracy", "independent": "independent_accuracy"}
-
 
 # --- configuration -----------------------------------------------------------------------
 
@@ -118,60 +109,6 @@ def kfold_indices(n: int, folds: int, seed: int, *key: Any) -> list[np.ndarray]:
         raise InputError(f"{n} scenes cannot be split into {folds} folds; use --folds {n} or fewer")
     perm = np.random.default_rng(derive_seed(seed, "folds", *key)).permutation(n)
     return [np.sort(f) for f in np.array_split(perm, folds)]
-
-
-def parse_model_list(spec: str | Sequence[str]) -> tuple[str, ...]:
-    """``"forest,random"`` -> ("forest", "random"), checked against the model registry."""
-    names = [s.strip() for s in spec.split(",")] if isinstance(spec, str) else [str(s).strip() for s in spec]
-    names = list(dict.fromkeys(n for n in names if n))
-    if not names:
-        raise InputError("models: expected at least one model name")
-    known = _registry_names()
-    bad = [n for n in names if n not in known]
-    if bad:
-        raise InputError(f"model {', '.join(map(repr, bad))} is not known; expected one of {', '.join(known)}")
-    return tuple(names)
-
-
-def parse_modality_list(spec: str | Sequence[str]) -> tuple[str, ...]:
-    """``"all"`` -> the study's seven sets; ``"V,HV,huv"`` -> ("V", "HV", "HUV") (order kept, duplicates dropped)."""
-    if isinstance(spec, str):
-        if spec.strip().lower() == "all":
-            return MODALITY_SETS
-        items = spec.split(",")
-    else:
-        items = list(spec)
-    out = list(dict.fromkeys(parse_modalities(s) for s in items if str(s).strip()))
-    if not out:
-        raise InputError("modalities: expected 'all' or a comma-separated list such as V,HV,HUV")
-    return tuple(out)
-
-
-def parse_protocols(spec: str | Sequence[str]) -> tuple[str, ...]:
-    """``"tailored,generalized"`` -> a tuple of known protocol names."""
-    items = spec.split(",") if isinstance(spec, str) else list(spec)
-    out = list(dict.fromkeys(s.strip().lower() for s in items if s.strip()))
-    bad = [p for p in out if p not in PROTOCOLS]
-    if bad or not out:
-        raise InputError(f"protocol {', '.join(map(repr, bad)) or repr(spec)} is not known; "
-                         f"expected one of {', '.join(PROTOCOLS)}")
-    return tuple(out)
-
-
-def parse_condition(spec: str) -> tuple[str, str]:
-    """``"forest:HV"`` -> ("forest", "HV") (a model and a modality set)."""
-    model, sep, mods = spec.partition(":")
-    if not sep or not model.strip():
-        raise InputError(f"condition {spec!r}: expected MODEL:MODALITIES, e.g. forest:HV")
-    return model.strip(), parse_modalities(mods)
-
-
-def _registry_names() -> tuple[str, ...]:
-    try:
-        from ..models import registry as models
-    except ImportError as e:  # pragma: no cover - only while the model registry is being built
-        raise InputError(f"the model registry (deskorg.models.registry) cannot be imported: {e}") from None
-    return tuple(models.MODELS)
 
 
 # --- the grid ------------------------------------------------------------------------------
@@ -405,172 +342,6 @@ def _execute_dask(jobs, groups, prototypes, scheduler, wrap, desc) -> list[list[
     return out  # type: ignore[return-value]
 
 
-# --- results -------------------------------------------------------------------------------
-
-@dataclass
-class Results:
-    """An experiment's output (``docs/results.md``): JSON-ready lists of records.
-
-    Everything except :attr:`run` (backend, jobs, timings) is identical for the
-    same data, configuration and seed.
-    """
-
-    config: dict[str, Any]
-    folds: list[dict[str, Any]]
-    aggregates: list[dict[str, Any]]
-    tests: list[dict[str, Any]]
-    skipped: list[dict[str, Any]] = field(default_factory=list)
-    run: dict[str, Any] = field(default_factory=dict)
-    version: str = ""
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"version": self.version, "config": self.config, "aggregates": self.aggregates,
-                "tests": self.tests, "folds": self.folds, "skipped": self.skipped, "run": self.run}
-
-    def to_json(self) -> str:
-        """Strict JSON (``NaN`` becomes ``null``)."""
-        return json.dumps(_clean(self.to_dict()), indent=1, allow_nan=False) + "\n"
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "Results":
-        missing = [k for k in ("config", "folds", "aggregates", "tests") if k not in d]
-        if missing:
-            raise InputError(f"not a deskorg results file: no {', '.join(missing)}")
-        return cls(config=d["config"], folds=d["folds"], aggregates=d["aggregates"], tests=d["tests"],
-                   skipped=d.get("skipped", []), run=d.get("run", {}), version=d.get("version", ""))
-
-    def aggregate(self, protocol: str, model: str, modalities: str, person: str | None = None,
-                  noise: float | None = None) -> dict[str, Any] | None:
-        """The aggregate record of one condition, or ``None`` when it has none."""
-        for a in self.aggregates:
-            if (a["protocol"], a["model"], a["modalities"], a["person"], a["noise"]) == \
-                    (protocol, model, modalities, person, noise):
-                return a
-        return None
-
-    def csv_text(self) -> str:
-        """One row per fold (skipped fits included, with their error), timings last."""
-        cols = list(FOLD_FIELDS) + ["fit_seconds", "predict_seconds", "error"]
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore", lineterminator="\n")
-        w.writeheader()
-        timings = self.run.get("timings") or [{}] * len(self.folds)
-        for rec, tm in zip(self.folds, timings):
-            w.writerow({k: _csv(v) for k, v in {**rec, **tm}.items()})
-        for rec in self.skipped:
-            w.writerow({k: _csv(v) for k, v in rec.items()})
-        return buf.getvalue()
-
-
-def _csv(v):
-    return "" if v is None or (isinstance(v, float) and math.isnan(v)) else v
-
-
-def _clean(x):
-    if isinstance(x, float):
-        return None if math.isnan(x) or math.isinf(x) else x
-    if isinstance(x, (np.floating,)):
-        return _clean(float(x))
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    return x
-
-
-def _ci(values: list[float]) -> tuple[float, list[float]]:
-    c = mean_ci(values)
-    return c.mean, [c.low, c.high]
-
-
-def aggregate_folds(folds: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """Aggregates per (protocol, noise, model, modalities): pooled (``person`` None) and per person.
-
-    ``accuracy`` and its ``ci95`` are the mean and t-based 95% interval over
-    the fold accuracies (one per person x fold); ``pooled_accuracy`` pools the
-    counts of all test scenes.  ``independent_accuracy`` (``independent_ci95``),
-    ``independent_quad_accuracy`` and ``independent_rel_accuracy`` are the same
-    means for the independent scoring.
-    """
-    groups: dict[tuple, list[Mapping]] = {}
-    rank: dict[tuple, int] = {}  # conditions in order of first appearance
-    for r in folds:
-        cond = (r["protocol"], r["noise"], r["model"], r["modalities"])
-        rank.setdefault(cond, len(rank))
-        groups.setdefault(cond + (None,), []).append(r)
-        if r["person"] is not None:
-            groups.setdefault(cond + (r["person"],), []).append(r)
-    out = []
-    for key in sorted(groups, key=lambda k: (rank[k[:4]], k[4] is not None, str(k[4]))):
-        recs = groups[key]
-        acc, ci = _ci([r["accuracy"] for r in recs])
-        quad, quad_ci = _ci([r["quad_accuracy"] for r in recs])
-        rel, rel_ci = _ci([r["rel_accuracy"] for r in recs])
-        exact, _ = _ci([r["exact_accuracy"] for r in recs])
-        ind, ind_ci = _ci([r["independent_accuracy"] for r in recs])
-        sums = {k: sum(r[k] for r in recs) for k in ("quad_correct", "quad_total", "rel_correct", "rel_total")}
-        conflicts = None if any(r["conflicts"] is None for r in recs) else sum(r["conflicts"] for r in recs)
-        resolved = None if any(r["resolved"] is None for r in recs) else sum(r["resolved"] for r in recs)
-        out.append({"protocol": key[0], "model": key[2], "modalities": key[3], "person": key[4], "noise": key[1],
-                    "accuracy": acc, "ci95": ci, "std": mean_ci([r["accuracy"] for r in recs]).std,
-                    "quad_accuracy": quad, "quad_ci95": quad_ci, "rel_accuracy": rel, "rel_ci95": rel_ci,
-                    "exact_accuracy": exact, "independent_accuracy": ind, "independent_ci95": ind_ci,
-                    "independent_quad_accuracy": _ci([r["independent_quad_accuracy"] for r in recs])[0],
-                    "independent_rel_accuracy": _ci([r["independent_rel_accuracy"] for r in recs])[0],
-                    "pooled_accuracy": (sums["quad_correct"] + sums["rel_correct"])
-                    / (sums["quad_total"] + sums["rel_total"]),
-                    "n": len(recs), "scenes": sum(r["n"] for r in recs), "conflicts": conflicts,
-                    "resolved": resolved})
-    return out
-
-
-def default_comparisons(models: Sequence[str], modalities: Sequence[str]) -> list[tuple[tuple[str, str], ...]]:
-    """The study's tests: V->HV, HV->HUV, U->HU for each learned model, and random -> each model.
-
-    A model is compared with the baseline at the richest modality set of the run.
-    """
-    out = []
-    for m in models:
-        if m == BASELINE:
-            continue
-        out += [((m, a), (m, b)) for a, b in MODALITY_TESTS if a in modalities and b in modalities]
-    if BASELINE in models and modalities:
-        richest = max(modalities, key=lambda s: (len(s), MODALITY_SETS.index(s) if s in MODALITY_SETS else -1))
-        out += [((BASELINE, richest), (m, richest)) for m in models if m != BASELINE]
-    return out
-
-
-def welch_tests(folds: Sequence[Mapping[str, Any]], comparisons, scoring: str = "decoded") -> list[dict[str, Any]]:
-    """Welch's t-test of each comparison ``(a, b)`` over pooled fold accuracies, per protocol and noise level.
-
-    ``scoring`` (one of :data:`SCORINGS`) picks the fold accuracy compared; each test records it.
-    A comparison with a condition that has no folds (e.g. every fit skipped) is left out.
-    """
-    field = _score_field(scoring)
-    groups: dict[tuple, dict[tuple, list[float]]] = {}
-    for r in folds:
-        groups.setdefault((r["protocol"], r["noise"]), {}).setdefault((r["model"], r["modalities"]), []).append(
-            r[field])
-    out = []
-    for (protocol, noise), conds in groups.items():
-        for a, b in comparisons:
-            if a not in conds or b not in conds:
-                continue
-            w = welch(conds[a], conds[b])
-            out.append({"protocol": protocol, "noise": noise, "a": {"model": a[0], "modalities": a[1]},
-                        "b": {"model": b[0], "modalities": b[1]}, "label": f"{a[0]} {a[1]} -> {b[0]} {b[1]}",
-                        "scoring": scoring, **w.as_dict()})
-    return out
-
-
-def _score_field(scoring: str) -> str:
-    if scoring not in SCORE_FIELD:
-        raise InputError(f"scoring {scoring!r} is not known; expected one of {', '.join(SCORINGS)}")
-    return SCORE_FIELD[scoring]
-
-
 def annotate_placed(scenes: Sequence[Scene]) -> tuple[list[Scene], int]:
     """Scenes with relations: placed scenes without relations are annotated from their positions
     (as ``train`` does); returns them and how many were annotated.  Scenes with neither are left
@@ -668,7 +439,7 @@ def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str]
     protocols = parse_protocols(protocol)
     names, prototypes = _resolve_models(models, model_params)
     mods = parse_modality_list(modalities)
-    _score_field(scoring)
+    score_field(scoring)
     if backend not in ("local", "dask"):
         raise InputError(f"backend {backend!r} is not known; expected local or dask")
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs == 0:
@@ -703,27 +474,4 @@ def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str]
            "fit_seconds": sum(t["fit_seconds"] for t in timings), "timings": timings}
     return Results(config=config, folds=fold_recs, aggregates=aggregate_folds(fold_recs),
                    tests=welch_tests(fold_recs, comps, scoring), skipped=skipped, run=run, version=version())
-
-
-def write_results(results: Results, outdir: str | Path) -> list[Path]:
-    """Write ``results.json`` and ``results.csv`` into ``outdir`` (atomically); returns the paths."""
-    out = Path(outdir)
-    paths = [out / "results.json", out / "results.csv"]
-    atomic_write_text(paths[0], results.to_json())
-    atomic_write_text(paths[1], results.csv_text())
-    return paths
-
-
-def load_results(path: str | Path) -> Results:
-    """Read a ``results.json`` written by :func:`write_results`."""
-    try:
-        d = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: results file not found") from None
-    except json.JSONDecodeError as e:
-        raise InputError(f"{path}: not valid JSON ({e})") from None
-    try:
-        return Results.from_dict(d)
-    except ValueError as e:
-        raise InputError(f"{path}: {e}") from None
 
