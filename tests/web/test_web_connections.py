@@ -173,3 +173,29 @@ def test_connections_past_the_total_cap_are_answered_503_and_closed(app):
             s.close()
         time.sleep(0.3)
         assert _healthz_seconds(srv.url) < 1.0  # the slots are free again
+
+
+def test_the_access_log_records_the_real_peer_not_a_forged_one(app):
+    import logging
+
+    class Keep(logging.Handler):
+        def __init__(self):
+            super().__init__()
+            self.lines = []
+
+        def emit(self, record):
+            self.lines.append(record.getMessage())
+
+    with Running(app, Limits()) as srv:
+        keep = Keep()
+        access = logging.getLogger("uvicorn.access")
+        access.addHandler(keep)
+        access.setLevel(logging.INFO)
+        try:
+            r = httpx.get(srv.url + "/healthz", headers={"X-Forwarded-For": "6.6.6.6"}, timeout=5)
+            assert r.status_code == 200
+            time.sleep(0.2)
+        finally:
+            access.removeHandler(keep)
+    assert any("127.0.0.1" in line and "/healthz" in line for line in keep.lines), keep.lines
+    assert not any("6.6.6.6" in line for line in keep.lines)

@@ -337,5 +337,8 @@ def test_locked_desk_page_says_so_and_the_script_disables_it(app, admin):
 
     assert submit(c, tok, 1, legal_positions(scene_data(c, tok, 1)), csrf).status_code == 200
     page = c.get(f"/p/{tok}/scene/1").text
-    assert 'id="locked"' in page
+    assert 'id="locked"' in page and "Saved (final)" in page and 'class="desk-layout locked"' in page
     assert csrf_of(page)
+    # the object ratings reached with Back are shown locked too
+    page = c.get(f"/p/{tok}/ratings").text
+    assert 'id="locked"' in page and '<fieldset class="plain" disabled>' in page
