@@ -85,12 +85,18 @@ def is_trusted(host: str | None, trusted: tuple[str, ...]) -> bool:
     return any(addr in ipaddress.ip_network(t, strict=False) for t in trusted)
 
 
-_408 = b"HTTP/1.1 408 Request Timeout\r\ncontent-type: text/plain\r\nconnection: close\r\ncontent-length: 36\r\n\r\n" \
-       b"request head not received in time.\r\n"
-_429 = b"HTTP/1.1 429 Too Many Requests\r\ncontent-type: text/plain\r\nconnection: close\r\nretry-after: 5\r\n" \
-       b"content-length: 42\r\n\r\ntoo many open connections from this client"
-_503 = b"HTTP/1.1 503 Service Unavailable\r\ncontent-type: text/plain\r\nconnection: close\r\nretry-after: 5\r\n" \
-       b"content-length: 30\r\n\r\ntoo many connections; retry in"
+def _answer(status: str, text: str, retry: bool = False) -> bytes:
+    """A whole HTTP/1.1 answer that closes the connection (written before the app sees the request)."""
+    body = text.encode()
+    lines = [f"HTTP/1.1 {status}", "content-type: text/plain; charset=utf-8", "connection: close"]
+    lines += ["retry-after: 5"] if retry else []
+    lines += [f"content-length: {len(body)}", "", ""]
+    return "\r\n".join(lines).encode() + body
+
+
+_408 = _answer("408 Request Timeout", "the request's head did not arrive in time")
+_429 = _answer("429 Too Many Requests", "too many open connections from this address; retry in 5 seconds", True)
+_503 = _answer("503 Service Unavailable", "the server has too many open connections; retry in 5 seconds", True)
 
 
 def guarded_protocol(limits: Limits) -> type:
