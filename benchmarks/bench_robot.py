@@ -283,13 +283,14 @@ def report_steps(steps: list[dict], label: str, check: bool = False) -> None:
     n = len(steps)
     ok = counts.get("ok", 0)
     # held: picked, carried and set down without a > 5 mm slip in the hand
-    grasped = sum(s["outcome"] not in ("missed", "dropped", "slipped", "unreachable", "too_wide", "too_flat",
-                                       "too_heavy") for s in steps)
+    grasped = sum(s["outcome"] not in ("missed", "dropped", "slipped", "unreachable", "blocked", "too_wide",
+                                       "too_flat", "too_heavy") for s in steps)
     errs = [s["error_m"] for s in steps if s["error_m"] is not None]
     slips = [s["slip_m"] for s in steps if s["slip_m"] is not None]
     calm = sum(not s["knocked"] for s in steps)
     ik_fail = sum(s["ik_error_m"] > 0.001 and s["outcome"] != "unreachable" for s in steps)
     lies = sum(s.get("false_ok", False) for s in steps)
+    plan_s = [s["plan_s"] for s in steps if s.get("plan_s") is not None]
     print(f"{label}: {n} picks; outcomes " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
     print(f"  grasp success {grasped}/{n} = {100 * grasped / max(n, 1):.1f}% (target >= 95%); all ok {ok}/{n}")
     print(f"  final error median {pct(errs, 50) * 1e3:.2f} mm (target <= 5), p95 {pct(errs, 95) * 1e3:.2f} mm "
@@ -298,6 +299,12 @@ def report_steps(steps: list[dict], label: str, check: bool = False) -> None:
     print(f"  steps with no neighbour moved > 5 mm: {calm}/{n} = {100 * calm / max(n, 1):.1f}% (target >= 98%)")
     print(f"  steps marked feasible that failed IK (> 1 mm): {ik_fail} (target 0)")
     print(f"  steps reported ok that the final 3-D check fails: {lies} (target 0)")
+    if plan_s:
+        print(f"  motion planning per step (IK dry runs + collision checks): median {pct(plan_s, 50):.3f} s, "
+              f"p95 {pct(plan_s, 95):.3f} s, max {max(plan_s):.3f} s (target: median <= 1 s)")
+    blocked = [s for s in steps if s["outcome"] == "blocked"]
+    if blocked:
+        print(f"  blocked by the collision check: {len(blocked)}, e.g. {blocked[0]['detail'][:140]}")
     if "friction" in (steps[0] if steps else {}):
         for lo, hi in ((0.1, 0.3), (0.3, 0.6), (0.6, 1.2)):
             band = [s for s in steps if lo <= s["friction"] < hi or (hi == 1.2 and s["friction"] == hi)]
@@ -306,6 +313,9 @@ def report_steps(steps: list[dict], label: str, check: bool = False) -> None:
                   f"ok {sum(s['outcome'] == 'ok' for s in band)}")
     if check:
         TARGETS.check(f"{label}: no step reported ok fails the final 3-D check", lies == 0, f"{lies}")
+        if plan_s:
+            TARGETS.check(f"{label}: motion planning median <= 1 s per step", pct(plan_s, 50) <= 1.0,
+                          f"{pct(plan_s, 50):.3f} s")
         TARGETS.check(f"{label}: grasp success >= 95%", grasped >= 0.95 * n, f"{100 * grasped / max(n, 1):.1f}%")
         TARGETS.check(f"{label}: final error median <= 5 mm and p95 <= 20 mm",
                       pct(errs, 50) <= 0.005 and pct(errs, 95) <= 0.020,

@@ -138,8 +138,25 @@ def _row(item, gap):
 
 
 @arm_only
-def test_fingers_that_touch_a_neighbour_make_the_step_touched_not_ok():
-    # cans 9 cm apart along the closing axis: a finger brushes the first can (2-3 mm) setting down the second
+def test_a_set_down_whose_planned_path_hits_a_neighbour_is_blocked_before_it_runs():
+    # cans 9 cm apart along the closing axis (planned without the robot check): the collision check of the
+    # planned trajectory sees the finger come down on the first can, and the step is not attempted
+    result = robotsim.simulate_plan(_row("soda-can-red", 0.09), robot=PANDA)
+    first, second = result.step_outcomes
+    assert first.outcome == "ok"
+    assert second.outcome == "blocked" and "on the set-down" in second.detail and "would hit m0" in second.detail
+    assert result.errors["m0"] < 0.002 and not result.ok  # nothing was touched
+
+
+@pytest.fixture
+def unchecked(monkeypatch):
+    """The executor without its collision pre-check: what the watch over the whole move sees on its own."""
+    monkeypatch.setattr(robotarm.PathChecker, "first_hit", lambda self, *a, **k: None)
+
+
+@arm_only
+def test_fingers_that_touch_a_neighbour_make_the_step_touched_not_ok(unchecked):
+    # the same cans, executed anyway: a finger brushes the first can (2-3 mm) setting down the second
     result = robotsim.simulate_plan(_row("soda-can-red", 0.09), robot=PANDA)
     first, second = result.step_outcomes
     assert first.outcome == "ok"
@@ -148,7 +165,7 @@ def test_fingers_that_touch_a_neighbour_make_the_step_touched_not_ok():
 
 
 @arm_only
-def test_a_neighbour_pushed_mid_move_is_knocked_even_when_it_ends_near_its_spot():
+def test_a_neighbour_pushed_mid_move_is_knocked_even_when_it_ends_near_its_spot(unchecked):
     # cans 8.5 cm apart: the hand shoves the first can 6 mm while setting the second down; it ends within 2 mm
     # of its goal, which a check at the end alone would call ok
     result = robotsim.simulate_plan(_row("soda-can-red", 0.085), robot=PANDA)
@@ -244,3 +261,30 @@ def test_the_simulated_hand_is_the_standard_franka_hand_and_friction_has_no_floo
     fr = [d.contact.friction[i][0] for i in range(d.ncon)
           if {m.geom(d.contact.geom[i][0]).name, m.geom(d.contact.geom[i][1]).name} & {"desk"}]
     assert fr and all(f == pytest.approx(0.1) for f in fr)  # the desk's 1.0 is no floor any more
+
+
+@arm_only
+def test_the_path_checker_sees_an_arm_trajectory_hit_an_object_before_it_runs():
+    import mink
+
+    from deskorg.robot.arm import ArmController, ArmIK, build_world
+
+    mujoco = robotsim.import_mujoco()
+    base = PANDA.arms[0].base
+    # a 40 cm tall box right where the hand hovers in its ready pose (0.45 m in front of the base, 0.35 m up)
+    tower = box("tower", base.x, base.y + 0.45, 0.08, 0.08, h=0.40)
+    for scene, hit in ((Scene("s", (box("far", 0.6, 0.3, h=0.05),), DESK), False), (Scene("s", (tower,), DESK), True)):
+        w = build_world(mujoco, scene, PANDA, {}, {})
+        ik = ArmIK(mujoco, mink, PANDA.arms[0])
+        w.data.qpos[w.qadr["panda"]] = ik.park
+        w.data.ctrl[w.act["panda"]] = ik.park
+        mujoco.mj_forward(w.model, w.data)
+        ctl = ArmController(w, {"panda": ik}, mink)
+        found = ctl.checker.first_hit("panda", [ctl._joint_path("panda", ik.ready)])
+        assert (found is not None) == hit, found
+        if hit:
+            assert "would hit tower" in found[1]
+            z0 = float(w.data.xpos[w.bid["tower"]][2])
+            why = ctl.home("panda")  # refuses rather than sweeping through it
+            assert why is not None and "would hit tower" in why
+            assert abs(float(w.data.xpos[w.bid["tower"]][2]) - z0) < 1e-3

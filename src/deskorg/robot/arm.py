@@ -14,7 +14,9 @@ Per step the outcome is the first of these that applies (:data:`OUTCOMES`; every
 in :attr:`StepOutcome.problems` and explained in its ``detail``):
 
 * not attempted: ``too_wide``/``too_flat``/``too_heavy`` (the gripper cannot hold it), ``unreachable`` (no arm
-  reaches both ends, or IK misses a waypoint by > 1 mm);
+  reaches both ends, or IK misses a waypoint by > 1 mm), ``blocked`` (every planned trajectory is collision-checked
+  before it runs, :class:`PathChecker`: the arm, or the object it carries, would hit an object, the desk or the
+  other arm, at the plan's carry height and at each higher one tried);
 * the object: ``missed`` (the fingers closed on nothing), ``dropped`` (lost on the way), ``slipped`` (moved
   > 5 mm in the hand over the carry), and the 3-D verdict on the set-down (:mod:`deskorg.robot.judge`):
   ``misplaced`` (> 2 cm off its place in the plane), ``not_contained`` (not inside the cup it goes IN, or not
@@ -72,7 +74,7 @@ STRAY_LIMIT = 0.01
 STRAY_LEVER = 0.15
 KNOCK_LIMIT = 0.005
 #: a step's outcomes, the first that applies naming it
-OUTCOMES = ("too_wide", "too_flat", "too_heavy", "unreachable", "missed", "dropped", "slipped", "misplaced",
+OUTCOMES = ("too_wide", "too_flat", "too_heavy", "unreachable", "blocked", "missed", "dropped", "slipped", "misplaced",
             "not_contained", "unsupported", "tilted", "knocked", "touched", "ok")
 #: control ticks the desk settles after a step's retreat, before the step is judged
 STEP_SETTLE = 20
@@ -211,6 +213,8 @@ class StepOutcome:
     tracking_m: float | None = None
     #: every outcome class that applies, first the one named by ``outcome`` (empty when ok)
     problems: list[str] = field(default_factory=list)
+    #: wall seconds spent planning the step's motion (IK dry runs and their collision checks; None: not planned)
+    plan_s: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -223,7 +227,8 @@ class StepOutcome:
                 "knocked": {k: round(v, 6) for k, v in self.moved_neighbours.items()},
                 "ik_error_m": round(self.ik_error_m, 6), "detail": self.detail,
                 "tracking_m": None if self.tracking_m is None else round(self.tracking_m, 6),
-                "problems": list(self.problems)}
+                "problems": list(self.problems),
+                "plan_s": None if self.plan_s is None else round(self.plan_s, 4)}
 
 
 class ArmIK:
@@ -503,6 +508,7 @@ class ArmController:
 
     def __init__(self, world: World, iks: dict[str, "ArmIK"], mink, tick=None):
         self.w, self.iks, self.mink, self.tick = world, iks, mink, tick
+        self.checker = PathChecker(world)
         m = world.model
         self.sub = max(1, int(round(CTRL_DT / m.opt.timestep)))
         self.obj_of_body = {b: oid for oid, b in world.bid.items()}
@@ -588,21 +594,43 @@ class ArmController:
                 self.physics()
         return ik.error(target) if ik_error is None else ik_error
 
-    def home(self, arm: str, park: bool = False) -> None:
-        """Joint-space move of the arm (and its kinematic copy) to the ready posture (or the parking one), at
-        JOINT_SPEED."""
-        ik, d, act = self.iks[arm], self.w.data, self.w.act[arm]
-        q0, q1 = np.array(d.ctrl[act]), (ik.park if park else ik.ready)
+    def _joint_path(self, arm: str, q1) -> list[np.ndarray]:
+        """Joint targets, one per control tick, from the arm's current target to ``q1`` (smoothstep, JOINT_SPEED)."""
+        q0 = np.array(self.w.data.ctrl[self.w.act[arm]])
         k = max(1, int(math.ceil(float(np.max(np.abs(q1 - q0))) / (JOINT_SPEED * CTRL_DT))))
-        for j in range(1, k + 1):
-            u = j / k
-            d.ctrl[act] = q0 + (q1 - q0) * (u * u * (3 - 2 * u))
+        return [q0 + (q1 - q0) * (u * u * (3 - 2 * u)) for u in (j / k for j in range(1, k + 1))]
+
+    def home(self, arm: str, park: bool = False) -> str | None:
+        """Joint-space move of the arm (and its kinematic copy) to the ready posture (or the parking one), at
+        JOINT_SPEED, collision-checked before it runs (:class:`PathChecker`): when the straight joint move would hit
+        something the tool first rises :data:`RISE` (checked too).  Returns why it did not move (``None``: it did)."""
+        ik, d, act = self.iks[arm], self.w.data, self.w.act[arm]
+        q1 = ik.park if park else ik.ready
+        path = self._joint_path(arm, q1)
+        hit = self.checker.first_hit(arm, [path])
+        if hit is not None:
+            here = self.tcp(arm)
+            rot = d.site_xmat[self.w.site[arm]].reshape(3, 3)
+            yaw = math.atan2(float(rot[1, 1]), float(rot[0, 1]))
+            up = (float(here[0]), float(here[1]), float(here[2]) + RISE)
+            rise = ik.dry_run([(tool_target(self.mink, *up, yaw), SPEED)], IK_LIMIT)
+            first = hit[1]
+            if rise.worst > IK_LIMIT or self.checker.first_hit(arm, rise.joints) is not None:
+                return f"{'parking' if park else 'going back to ready'}: {first}"
+            self.go(arm, up, yaw, SPEED, settle=False, planned=rise)
+            path = self._joint_path(arm, q1)
+            hit = self.checker.first_hit(arm, [path])
+            if hit is not None:
+                return f"{'parking' if park else 'going back to ready'}: {first}, and {hit[1]} after rising"
+        for q in path:
+            d.ctrl[act] = q
             self.physics()
         self.physics(int(0.2 / CTRL_DT))
         q = ik.cfg.q.copy()
         q[:7] = q1
         ik.cfg.update(q)
         self.parked[arm] = park
+        return None
 
     def fingers(self, arm: str, opening: float, seconds: float) -> None:
         self.w.data.ctrl[self.w.fact[arm]] = opening / 2
@@ -615,6 +643,80 @@ class ArmController:
     def squeeze(self, arm: str, force: float) -> None:
         """Limit the finger servos to ``force`` (N): the grasp action's force."""
         self.w.model.actuator_forcerange[self.w.fact[arm]] = [-force, force]
+
+
+#: a predicted contact deeper than this (m) is a collision (shallower ones are within MuJoCo's contact margin)
+PENETRATION = 0.0005
+#: every how many control ticks of a planned move the path checker samples (and always the move's last)
+CHECK_EVERY = 3
+#: how much higher (m) the carry is tried, in turn, when the planned path would hit something
+CARRY_RAISES = (0.05, 0.10)
+#: how far (m) the tool rises first when a joint-space move from where it is would hit something
+RISE = 0.15
+#: the planned moves of a step, by name (the dry run's order: down to the pick and back up, across, down)
+MOVE_NAMES = ("transit", "descent", "grasp", "lift", "lift", "carry", "descent to the place", "set-down")
+
+
+class PathChecker:
+    """Collision checks of planned joint trajectories before they run, on a kinematic copy of the world's state:
+    the arm's joints set to each sampled target, the held object (if any) carried at its grasp pose in the hand,
+    everything else where it is now; a contact deeper than :data:`PENETRATION` between an arm and an object, the
+    desk or another arm, or between the held object and another object, is a collision."""
+
+    def __init__(self, world: World):
+        self.w = world
+        self.d = world.mujoco.MjData(world.model)
+        m = world.model
+        self.arm_of = np.array([m.body(b).name.split("/")[0] if "/" in m.body(b).name else "" for b in range(m.nbody)])
+        self.obj_of = {b: oid for oid, b in world.bid.items()}
+        self.desk = m.geom("desk").id
+
+    def first_hit(self, arm: str, moves, ignore=(), held: tuple[str, np.ndarray, np.ndarray] | None = None,
+                  allowed=()) -> tuple[int, str] | None:
+        """The first collision of ``arm`` along ``moves`` (per move, its joint targets): ``(move index, what hit
+        what)``, or ``None``.  Contacts of the arm with ``ignore`` (the object it goes to grasp) and of the held
+        object (``(id, position, rotation)`` of it in the TCP frame) with ``allowed`` are not collisions."""
+        mj, m, d, w = self.w.mujoco, self.w.model, self.d, self.w
+        d.qpos[:] = w.data.qpos
+        site = w.site[arm]
+        hb = None if held is None else w.bid[held[0]]
+        hadr = None if held is None else m.jnt_qposadr[m.body_jntadr[hb]]
+        ignore_b = {w.bid[k] for k in ignore}
+        allowed_b = {w.bid[k] for k in allowed}
+        for i, qs in enumerate(moves):
+            for k in sorted(set(range(CHECK_EVERY - 1, len(qs), CHECK_EVERY)) | {len(qs) - 1}):
+                d.qpos[w.qadr[arm]] = qs[k]
+                if held is not None:
+                    mj.mj_kinematics(m, d)
+                    rot = d.site_xmat[site].reshape(3, 3)
+                    d.qpos[hadr:hadr + 3] = d.site_xpos[site] + rot @ held[1]
+                    q = np.zeros(4)
+                    mj.mju_mat2Quat(q, (rot @ held[2]).reshape(-1))
+                    d.qpos[hadr + 3:hadr + 7] = q
+                mj.mj_fwdPosition(m, d)
+                hit = self._hit(arm, hb, ignore_b, allowed_b)
+                if hit is not None:
+                    return i, hit
+        return None
+
+    def _hit(self, arm: str, hb, ignore_b, allowed_b) -> str | None:
+        m, d = self.w.model, self.d
+        for c in d.contact[:d.ncon]:
+            if c.dist > -PENETRATION:
+                continue
+            g1, g2 = int(c.geom[0]), int(c.geom[1])
+            b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
+            for (ga, ba), (gb, bb) in (((g1, b1), (g2, b2)), ((g2, b2), (g1, b1))):
+                if self.arm_of[ba] == arm:
+                    if bb in self.obj_of and bb not in ignore_b and bb != hb:
+                        return f"{m.body(ba).name} would hit {self.obj_of[bb]}"
+                    if gb == self.desk:
+                        return f"{m.body(ba).name} would hit the desk"
+                    if self.arm_of[bb] and self.arm_of[bb] != arm:
+                        return f"{m.body(ba).name} would hit the other arm ({m.body(bb).name})"
+                if hb is not None and ba == hb and bb in self.obj_of and bb not in allowed_b:
+                    return f"the carried {self.obj_of[hb]} would hit {self.obj_of[bb]}"
+        return None
 
 
 class StepExecutor:
@@ -640,8 +742,11 @@ class StepExecutor:
         """Execute step ``n`` (1-based) ``s`` and say what happened (see the module docstring)."""
         o = self.state[s.object]
         placed = self.tgt[s.object].moved(s.place.x, s.place.y) if s.kind == "goal" else o.moved(s.place.x, s.place.y)
+        self.plan_s = None
         try:
-            return self._run(n, s, o, placed)
+            out = self._run(n, s, o, placed)
+            out.plan_s = self.plan_s
+            return out
         finally:
             self.state[s.object] = placed
 
@@ -666,18 +771,23 @@ class StepExecutor:
         ctl.watch(s.object, allowed)
         for other in ctl.iks:
             if other != arm and not ctl.parked[other]:
-                ctl.home(other, park=True)
+                why = ctl.home(other, park=True)
+                if why is not None:
+                    return StepOutcome(n, s.object, arm, "blocked", detail=f"the {other} arm is in the way and "
+                                       f"cannot move off: {why}", problems=["blocked"])
         ctl.parked[arm] = False
         # carry height: the object's bottom lifted by the plan's approach height above the higher end, plus
         # CARRY_MARGIN for what the plan does not model (servo lag, a swinging load, the arm's own links)
-        travel = max(s.pick.z, s.place.z) - height(o) / 2 + s.approach + g.tcp_height + CARRY_MARGIN
+        base_travel = max(s.pick.z, s.place.z) - height(o) / 2 + s.approach + g.tcp_height + CARRY_MARGIN
+        travel = base_travel
         dx, dy = self.rng.normal(0.0, self.pick_noise, 2) if self.pick_noise > 0 else (0.0, 0.0)
         px, py = s.pick.x + dx, s.pick.y + dy
         qx, qy = s.place.x + dx, s.place.y + dy
         ik = ctl.iks[arm]
 
         def moves_to(x, y, z, yw, up=()):
-            """The controller's moves (below) from travel height down to (x, y, z), then up through ``up``."""
+            """The controller's moves (below) from travel height down to (x, y, z), then up through ``up``
+            (``travel`` as it is when called)."""
             return ([(tool_target(mink, x, y, travel, yw), SPEED),
                      (tool_target(mink, x, y, min(travel, z + NEAR), yw), SPEED), (tool_target(mink, x, y, z, yw), SLOW)]
                     + [(tool_target(mink, x, y, u, yw), v) for u, v in up])
@@ -706,16 +816,51 @@ class StepExecutor:
             both = pick + place
             return y1, y2, both.worst, both
 
-        yaw, yaw_place, dry, planned = choose()
-        if dry > IK_LIMIT:
-            # From where the arm is, straight moves run into joint limits: go back to the ready posture in joint
-            # space (a straight tool line from a tangled posture can fail too) and choose again from there.
-            ctl.home(arm)
-            yaw, yaw_place, dry, planned = choose()
+        # every planned trajectory is collision-checked before it runs (PathChecker); what would hit something is
+        # tried again with the carry higher (CARRY_RAISES); the hand carries the object at its grasp pose
+        obj_now = ctl.w.body(s.object)
+
+        def held_at(yw):
+            tf = tool_target(mink, px, py, zp, yw)
+            rot = tf.rotation().as_matrix()
+            return (s.object, rot.T @ (obj_now.pos - tf.translation()), rot.T @ obj_now.rot)
+
+        def checked():
+            """The dry run and its collision check: ``(yaw, yaw_place, IK miss, dry run, first hit or None)``."""
+            y1, y2, miss, run = choose()
+            if miss > IK_LIMIT:
+                return y1, y2, miss, run, None
+            hit = ctl.checker.first_hit(arm, run.joints[:3], ignore={s.object})
+            if hit is None:
+                rest = ctl.checker.first_hit(arm, run.joints[3:], ignore={s.object}, held=held_at(y1),
+                                             allowed=allowed)
+                hit = None if rest is None else (rest[0] + 3, rest[1])
+            return y1, y2, miss, run, hit
+
+        blocked = []
+        t_plan = time.perf_counter()
+        for raise_by in (0.0,) + CARRY_RAISES:
+            travel = base_travel + raise_by
+            yaw, yaw_place, dry, planned, hit = checked()
+            if dry > IK_LIMIT and ctl.home(arm) is None:
+                # From where the arm is, straight moves run into joint limits: go back to the ready posture in
+                # joint space (a straight tool line from a tangled posture can fail too) and choose again.
+                yaw, yaw_place, dry, planned, hit = checked()
+            if dry > IK_LIMIT or hit is None:
+                break
+            blocked.append(f"on the {MOVE_NAMES[hit[0]]}, {hit[1]} (carry {travel * 1000:.0f} mm up)")
+            if MOVE_NAMES[hit[0]] not in ("transit", "lift", "carry"):
+                break  # down beside the neighbours: no carry height changes that
+        self.plan_s = time.perf_counter() - t_plan
         if dry > IK_LIMIT:
             # not attempted: a move IK cannot follow would only drag the hand through the desk
             return StepOutcome(n, s.object, arm, "unreachable", ik_error_m=dry,
-                               detail=f"IK cannot follow the pick and place: misses by {dry * 1000:.1f} mm")
+                               detail=f"IK cannot follow the pick and place: misses by {dry * 1000:.1f} mm"
+                               + (f" (lower carries were blocked: {'; '.join(blocked)})" if blocked else ""))
+        if hit is not None:
+            # not attempted: no carry height tried clears the way
+            return StepOutcome(n, s.object, arm, "blocked", detail="the planned path collides: " + "; ".join(blocked),
+                               problems=["blocked"])
         ik_err = ctl.go(arm, (px, py, travel), yaw, SPEED, settle=False, planned=planned)
         ctl.fingers(arm, g.opening, OPEN_TIME)
         # fast down to just above the object, slow for the last stretch
