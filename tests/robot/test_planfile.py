@@ -43,11 +43,11 @@ def robot_plan(desk_pose=None):
     return make_plan(cur, goal, robot=robot_profile("panda", DESK), desk_pose=desk_pose)
 
 
-def test_v2_file_validates_against_the_schema_and_its_records_are_consistent():
+def test_v3_file_validates_against_the_schema_and_its_records_are_consistent():
     plan = robot_plan()
     data = json.loads(json.dumps(plan_to_dict(plan)))
     jsonschema.validate(data, SCHEMA)
-    assert data["version"] == 2 and data["frames"]["poses"] == "desk"
+    assert data["version"] == 3 and data["frames"]["poses"] == "desk"
     assert data["robot"]["arms"][0]["frame_id"] == "panda_link0"
     for s in data["steps"]:
         assert s["verdict"]["feasible"] and s["arm"] == "panda"
@@ -69,6 +69,60 @@ def test_v2_file_validates_against_the_schema_and_its_records_are_consistent():
     # a lying cylinder's axis (its local z in MoveIt) lies along the desk's x
     assert rotate(mk["pose"]["orientation"], [0, 0, 1]) == pytest.approx([1, 0, 0], abs=1e-6)
     assert objs["stapler"]["collision"]["type"] == "box"
+
+
+def _yaw(q):
+    x, y, z, w = q
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def _turned(o, deg):
+    from dataclasses import replace
+
+    a = math.radians(deg)
+    c, s = math.cos(a), math.sin(a)
+    return replace(o, polygon=tuple((o.x + c * dx - s * dy, o.y + s * dx + c * dy) for dx, dy in
+                                    ((-o.w / 2, -o.d / 2), (o.w / 2, -o.d / 2), (o.w / 2, o.d / 2), (-o.w / 2, o.d / 2))))
+
+
+@pytest.mark.parametrize("desk_pose", [None, Pose(0.6, 0.0, 0.72, math.pi / 2)])
+def test_v3_pose_records_carry_the_objects_orientation_in_one_frame_and_the_wrist_turn(desk_pose):
+    # a stapler turned 30 degrees, set down turned 90: before, its pose records said identity (only the
+    # collision pose had the yaw), and under --desk-pose collision.yaw stayed in the desk frame
+    st = _turned(instance(CAT["stapler"], "stapler", x=0.1, y=0.0), 30)
+    cur = Scene(scene="s", desk=DESK, objects=(st,))
+    goal = cur.with_objects([_turned(instance(CAT["stapler"], "stapler", x=-0.1, y=0.1), 90)])
+    plan = make_plan(cur, goal, robot=robot_profile("panda", DESK), desk_pose=desk_pose)
+    data = json.loads(json.dumps(plan_to_dict(plan)))
+    jsonschema.validate(data, SCHEMA)
+    turn = 0.0 if desk_pose is None else desk_pose.yaw
+    (o,) = data["objects"]
+    s = data["steps"][0]
+    long_side = {p: _yaw(rec["orientation"]) - turn for p, rec in (("start", o["start_pose"]),
+                                                                    ("pick", s["pick_pose"]))}
+    # the stapler's long side (16 cm, its footprint's d) lies at 30 + 90 degrees
+    for v in long_side.values():
+        assert math.cos(2 * (v - math.radians(120))) == pytest.approx(1.0, abs=1e-6)
+    assert math.cos(2 * (_yaw(s["place_pose"]["orientation"]) - turn - math.radians(180))) == pytest.approx(1.0)
+    assert math.cos(2 * (o["collision"]["yaw"] - turn - math.radians(120))) == pytest.approx(1.0, abs=1e-6)
+    g = s["grasp"]
+    wrist = _yaw(g["place_tcp"]["orientation"]) - _yaw(g["pick_tcp"]["orientation"])
+    assert math.cos(wrist - g["wrist_rotation"]) == pytest.approx(1.0, abs=1e-6) and g["in_hand_rotation"] == 0.0
+    assert g["speed"] > 0 and g["epsilon"]["inner"] > 0
+    assert data["desk_collision"]["dimensions"][:2] == [DESK.width, DESK.depth]
+    assert data["desk_collision"]["pose"]["position"][2] < 0 or desk_pose is not None
+
+
+def test_v3_tf_tree_gives_every_frame_one_parent_for_two_arms():
+    cur = Scene(scene="s", desk=DESK, objects=(instance(CAT["soda-can-red"], "can", x=0.1, y=0.0),))
+    plan = make_plan(cur, cur.with_objects([cur.objects[0].moved(-0.1, 0.08)]), robot=robot_profile("panda-pair", DESK))
+    data = json.loads(json.dumps(plan_to_dict(plan)))
+    jsonschema.validate(data, SCHEMA)
+    tree = data["tf_tree"]
+    children = [e["child"] for e in tree]
+    assert len(children) == len(set(children)) == 2  # tf2: one parent per frame (v2 gave desk two)
+    assert {e["parent"] for e in tree} == {"left_panda_link0", "desk"}
+    assert set(children) == {"desk", "right_panda_link0"}
 
 
 def test_poses_written_in_the_robot_frame_turn_with_the_desk():

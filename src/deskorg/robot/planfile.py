@@ -4,8 +4,12 @@ Version 2 is additive over version 1: every v1 key is still written with its v1
 meaning, and beside them come ROS/MoveIt-ready records (TF frame names, poses as
 ``{frame_id, position, orientation}``, tool-centre grasp and place poses,
 approach/retreat vectors, gripper openings, supports, collision primitives and,
-with a robot, each step's feasibility verdict).  The reader accepts versions 1
-and 2 and validates a file whole, replaying every step, before anything uses it.
+with a robot, each step's feasibility verdict).  Version 3 is additive over 2:
+object pose records carry the object's orientation, collision yaws are in the
+file's frame, the desk is a collision object, a valid TF tree for any number of
+arms, and each grasp states the wrist's turn between pick and place and the
+Franka Grasp action's speed and tolerances.  The reader accepts versions 1-3
+and validates a file whole, replaying every step, before anything uses it.
 
 YAML is read with a safe loader that keeps dates as text and refuses aliases
 (``*name``), so a small file cannot expand into a huge one.
@@ -44,13 +48,19 @@ from .poses import (
     pose_record,
     quat_mul,
     tool_down_quaternion,
+    wrap_angle,
     yaw_quaternion,
 )
 from .profiles import grasp_for, primitive, robot_profile
 
 PLAN_FORMAT = "deskorg-plan"
-PLAN_VERSION = 2
-READ_VERSIONS = (1, 2)
+PLAN_VERSION = 3
+READ_VERSIONS = (1, 2, 3)
+#: the desk slab's thickness (m) in its collision object
+DESK_THICKNESS = 0.03
+#: the Franka Grasp action's closing speed (m/s) and its width tolerances (m) either way
+GRASP_SPEED = 0.1
+GRASP_EPSILON = 0.005
 #: the largest plan file read (bytes): far above any desk's plan, far below what hurts
 MAX_BYTES = 20_000_000
 
@@ -79,6 +89,7 @@ class _Frame:
         else:
             self.frame_id = "base"
         self.q = yaw_quaternion(plan.desk_pose.yaw) if plan.desk_pose is not None else (0.0, 0.0, 0.0, 1.0)
+        self.yaw = plan.desk_pose.yaw if plan.desk_pose is not None else 0.0
 
     def pose(self, p: Pose) -> Pose:
         return desk_to_base(p, self.desk_pose) if self.desk_pose is not None else p
@@ -104,9 +115,31 @@ def _collision(o, at: Pose, fr: _Frame) -> dict:
     if p.type == "cylinder" and p.axis == "x":  # lying: the cylinder's z axis turned onto the long side
         q = quat_mul(q, (0.0, math.sin(math.pi / 4), 0.0, math.cos(math.pi / 4)))
     dx, dy = p.x - centre(o)[0], p.y - centre(o)[1]
+    # v3: the yaw in the file's frame, as the pose is (v2 wrote the desk frame's yaw beside base-frame poses)
     return {"type": p.type, "dimensions": [round(v, 6) for v in p.dimensions], "axis": p.axis,
-            "yaw": round(p.yaw, 6), "hollow": p.hollow,
+            "yaw": round(wrap_angle(p.yaw + fr.yaw), 6), "hollow": p.hollow,
             "pose": fr.record(Pose(at.x + dx, at.y + dy, at.z), q)}
+
+
+def _orientation(o) -> tuple[float, float, float, float]:
+    """The object's orientation (desk frame): its footprint rectangle's yaw about z."""
+    return yaw_quaternion(primitive(o).yaw)
+
+
+def _tf_tree(plan: Plan, fr: _Frame) -> list[dict]:
+    """The static transforms that place the desk and every arm base in one tree (tf2 allows one parent per
+    frame): the first arm's base is the root and the desk its child; every other arm's base a child of the desk.
+    Without a robot: the base given by ``--desk-pose`` as the desk's parent, else nothing."""
+    if plan.robot is not None:
+        first, *others = plan.robot.arms
+        edges = [{"parent": first.frame_id, "child": DESK_FRAME,
+                  "pose": pose_record(base_to_desk(Pose(0, 0, 0, 0), first.base), first.frame_id)}]
+        edges += [{"parent": DESK_FRAME, "child": a.frame_id, "pose": pose_record(a.base, DESK_FRAME)}
+                  for a in others]
+        return edges
+    if plan.desk_pose is not None:
+        return [{"parent": fr.frame_id, "child": DESK_FRAME, "pose": pose_record(plan.desk_pose, fr.frame_id)}]
+    return []
 
 
 def _support(oid: str, o, where: Pose, scene_objs: Mapping, z: Mapping[str, float]) -> str:
@@ -120,7 +153,7 @@ def _support(oid: str, o, where: Pose, scene_objs: Mapping, z: Mapping[str, floa
 
 
 def plan_to_dict(plan: Plan) -> dict[str, Any]:
-    """The plan as the plain mapping of ``docs/plan.md`` (JSON/YAML-ready, version 2)."""
+    """The plan as the plain mapping of ``docs/plan.md`` (JSON/YAML-ready, version 3)."""
     fr = _Frame(plan)
     zs = {s.object: s.place.z for s in plan.steps}
     start_z = resting_heights(plan.current)
@@ -134,13 +167,13 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
         entry.update(w=round(x1 - x0, 6), d=round(y1 - y0, 6), h=height(o), mass=mass(o))
         entry["defaults"] = [k for k in ("h", "mass") if getattr(o, k) is None]
         entry["start"] = fr.v1(start)
-        entry["start_pose"] = fr.record(start)
+        entry["start_pose"] = fr.record(start, _orientation(o))
         entry["collision"] = _collision(o, start, fr)
         if o.id in tgt:
             gx, gy = centre(tgt[o.id])
             goal = Pose(gx, gy, zs.get(o.id, start.z))
             entry["goal"] = fr.v1(goal)
-            entry["goal_pose"] = fr.record(goal)
+            entry["goal_pose"] = fr.record(goal, _orientation(tgt[o.id]))
             entry["goal_collision"] = _collision(tgt[o.id], goal, fr)
         objects.append(entry)
     inside = goal_containers(plan.goal)
@@ -157,7 +190,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
         rec: dict[str, Any] = {
             "step": n, "object": s.object, "kind": s.kind, "pick": fr.v1(s.pick), "place": fr.v1(s.place),
             "approach_height": s.approach,
-            "pick_pose": fr.record(s.pick), "place_pose": fr.record(s.place),
+            "pick_pose": fr.record(s.pick, _orientation(o)), "place_pose": fr.record(s.place, _orientation(placed)),
             # the gripper comes down onto the object and goes back up: straight along the desk's z
             "approach": {"direction": fr.vector((0.0, 0.0, -1.0)), "distance": s.approach},
             "retreat": {"direction": fr.vector((0.0, 0.0, 1.0)), "distance": s.approach},
@@ -177,6 +210,12 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
                 "place_tcp": fr.record(tcp_place, tool_down_quaternion(gp.axis_yaw - math.pi / 2)),
                 "axis": fr.vector(ax), "pre_grasp_opening": round(g.opening, 6), "width": round(g.width, 6),
                 "force": g.force,
+                # v3: the object keeps its pose in the hand; the wrist turns by this about the tool's z between
+                # pick and place (the object's own turn, up to the grasp's half-turn symmetry)
+                "in_hand_rotation": 0.0,
+                "wrist_rotation": round(wrap_angle(gp.axis_yaw - g.axis_yaw), 6),
+                # the Franka Grasp action's other parameters (franka_msgs/action/Grasp)
+                "speed": GRASP_SPEED, "epsilon": {"inner": GRASP_EPSILON, "outer": GRASP_EPSILON},
             }
             c = s.check
             if c is not None:
@@ -212,6 +251,10 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
         "desk": {"width": plan.current.desk.width, "depth": plan.current.desk.depth},
         "tolerance": plan.tolerance,
         "robot": robot,
+        "tf_tree": _tf_tree(plan, fr),
+        "desk_collision": {"id": "desk", "type": "box",
+                           "dimensions": [plan.current.desk.width, plan.current.desk.depth, DESK_THICKNESS],
+                           "pose": fr.record(Pose(0.0, 0.0, -DESK_THICKNESS / 2))},
         "objects": objects,
         "steps": steps,
         "unchanged": list(plan.unchanged),
@@ -295,7 +338,7 @@ def _robot_in(raw: Any, desk, file: str, problems: list[Problem]):
 
 
 def plan_from_dict(raw: Any, file: str = "<plan>") -> Plan:
-    """Validate a plan mapping (version 1 or 2) whole and return the :class:`Plan` (desk-frame poses).
+    """Validate a plan mapping (version 1, 2 or 3) whole and return the :class:`Plan` (desk-frame poses).
 
     Checks the schema, the two scenes, that the goal is reachable, that the
     ``objects`` table agrees with the current scene, and replays every step.
