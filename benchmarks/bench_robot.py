@@ -483,6 +483,45 @@ def ideal_backend(quick: bool, rng) -> None:
     print(f"  ideal gripper on study scenes: {ok}/{n} ok, {sim_s / wall_s:.1f} simulated s per wall s")
 
 
+def coverage(n_desks: int, rng) -> None:
+    """How many steps of organised study desks (the bundled study's scenes, 1.6 x 0.9 m, from random messy
+    starts) a robot can execute, by the planner's verdict per step (reach, grasp, finger clearance), for one
+    Panda and for ``panda-pair``; the issue's target is >= 95% with panda-pair.  Planning only, no physics."""
+    from deskorg.core.datasets import load_study
+    from deskorg.robot.planner import Planner, _Run
+
+    study = load_study()
+    desks = study[:: max(1, len(study) // n_desks)][:n_desks]
+    starts = [(g, messy_start(g, rng)) for g in desks]
+    for name in ("panda", "panda-pair"):
+        prof = robot_profile(name, DESK)
+        total = ok = 0
+        why: dict[str, int] = {}
+        t = time.perf_counter()
+        for goal, cur in starts:
+            if cur is None:
+                continue
+            try:
+                run = _Run(Planner(robot=prof), cur, goal, ("current", "goal"))
+                steps = run.steps()
+            except PlanError:
+                why["no plan (ordering or buffer)"] = why.get("no plan (ordering or buffer)", 0) + 1
+                continue
+            for i, st in enumerate(steps):
+                c = run.check(i, st)
+                total += 1
+                ok += c.feasible
+                for r in c.reasons():
+                    key = "writing tool IN a cup" if r.startswith("writing tool IN") else r.split(":")[0]
+                    why[key] = why.get(key, 0) + 1
+        share = ok / max(total, 1)
+        print(f"coverage, {name}: {ok}/{total} steps of {len(starts)} study desks executable = {100 * share:.1f}%; "
+              "not: " + ", ".join(f"{k} {v}" for k, v in sorted(why.items(), key=lambda kv: -kv[1])[:6])
+              + f" ({time.perf_counter() - t:.0f} s)", flush=True)
+        if name == "panda-pair":
+            TARGETS.check("study desks: >= 95% of steps executable with panda-pair", share >= 0.95, f"{100 * share:.1f}%")
+
+
 def messy_start(goal, rng):
     """The goal's objects at random, non-overlapping spots (rejection sampling), or None."""
     objs = []
@@ -521,9 +560,11 @@ def main(argv=None) -> int:
     ap.add_argument("--pair", type=int, default=10, help="panda-pair runs of 5 cans")
     ap.add_argument("--skip-ideal", action="store_true", help="skip the ideal-backend section")
     ap.add_argument("--hard", type=int, default=25, help="scenes of the hard set (cycling through its kinds)")
+    ap.add_argument("--coverage", type=int, default=90, help="organised study desks for the coverage count")
     args = quick_args(ap, "4 picks, 1 demo, 1 pair run, 1 desk, 5 hard scenes").parse_args(argv)
     if args.quick:
-        args.picks, args.demos, args.pair, args.desks, args.hard = 4, 1, 1, 1, 5
+        args.picks, args.demos, args.pair, args.desks, args.hard, args.coverage = 4, 1, 1, 1, 5, 10
+    coverage(args.coverage, np.random.default_rng(0))
     import_mujoco()
     ik_timing()
     t0 = time.perf_counter()
