@@ -234,3 +234,4 @@ def test_an_unresolved_scene_is_reported_with_its_cause(p01_model, new_desks, tm
     r = CliRunner().invoke(main, ["organize", "--model-file", str(p01_model), str(new_desks), "-o", str(out)])
     assert r.exit_code == 2 and not out.exists()
     assert "could not resolve 2 of its 3 conflicts, so the scene cannot be laid out" in r.stderr
+    assert r.stderr.startswith(f"error: {new_desks}: ")  # the file, as well as the scene

@@ -118,8 +118,8 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
         decode = None
     try:
         res = model.organize_counted(scenes, method=decode, keep_going=keep_going, progress=progress)
-    except LayoutError:
-        raise
+    except LayoutError as e:  # it names the scene: say which file too
+        raise LayoutError(f"{objects}: {e}") from None
     except InputError as e:  # e.g. a missing attribute or a scene size the model refuses: say which file
         raise InputError(f"{objects}: {e}") from None
     out = res.scenes

@@ -242,6 +242,9 @@ class _ForestOrganizer(DecodingOrganizer):
         F.check_attributes(data, mods)
         self.modalities_ = mods
         self._check_fit_k(data)
+        # checked before any row is encoded or tree grown: a model too large to save is refused now, not after
+        # minutes of work (the rows are one per object and one per ordered pair)
+        self._check_size(len(data), sum(s.k for s in data), sum(s.k * (s.k - 1) for s in data))
         self.semantic_ = None
         if "S" in mods:  # the names' embeddings, reduced by PCA fitted on the training objects' names
             from ..semantic.modality import SemanticReducer
@@ -260,8 +263,6 @@ class _ForestOrganizer(DecodingOrganizer):
             raise InputError(f"{self._name}.fit: every scene has one object, so there are no pairs to learn from")
         rs = self.random_state
         xq_all = np.vstack(xq)
-        # checked before any tree grows: a model too large to save is refused now, not after minutes of work
-        self._check_size(len(data), xq_all.shape[0], xr_all.shape[0])
         quad = RandomForestClassifier(n_estimators=self.n_estimators, criterion="gini", max_depth=None,
                                       min_samples_leaf=leaf_rows(xq_all.shape[0]),
                                       random_state=rs).fit(xq_all, np.concatenate(yq))
