@@ -74,8 +74,40 @@ def test_old_front_door_names_still_work_for_one_release_with_a_warning():
         name = next(n for n in importlib.import_module(new).__dict__ if not n.startswith("_"))
         with pytest.warns(DeprecationWarning, match=f"{old}.{name} moved to {new}.{name}"):
             assert getattr(importlib.import_module(old), name) is getattr(importlib.import_module(new), name)
+    with pytest.warns(DeprecationWarning, match="deskorg.relations is now deskorg.core.annotate_relations"):
+        assert deskorg.relations is deskorg.core.annotate_relations
+    with pytest.warns(DeprecationWarning, match="deskorg.tally is now deskorg.core.count_correct"):
+        assert deskorg.tally is deskorg.core.count_correct
     with pytest.raises(AttributeError):
         deskorg.no_such_name  # noqa: B018
+
+
+def test_misleading_names_were_mended_and_the_old_ones_warn():
+    from deskorg.core import metrics, packing
+    from deskorg.core.annotation import annotate_relations
+    from deskorg.models import RandomOrganizer, capabilities
+    from deskorg.organize import constraints
+    from deskorg.perceive import confidence, haptics
+
+    # two GAPs of different sizes, two footprints of different kinds: each has its own name now
+    assert constraints.LAYOUT_GAP != packing.PACKING_GAP
+    with pytest.warns(DeprecationWarning, match="GAP is now deskorg.core.packing.PACKING_GAP"):
+        assert packing.GAP == packing.PACKING_GAP
+    with pytest.warns(DeprecationWarning, match="footprint is now deskorg.organize.constraints.footprint_size"):
+        assert constraints.footprint is constraints.footprint_size
+    with pytest.warns(DeprecationWarning, match="tally is now deskorg.core.metrics.count_correct"):
+        assert metrics.tally is metrics.count_correct
+    import deskorg.core.annotation as annotation
+
+    with pytest.warns(DeprecationWarning):
+        assert annotation.relations is annotate_relations
+    # check_params checks; checked_modalities returns the modality string
+    model = RandomOrganizer(modalities="vh")
+    assert model.check_params() is None and model.checked_modalities() == "HV"
+    # the capabilities function reads the `provides` attribute (no attribute of the same name)
+    assert not hasattr(RandomOrganizer, "capabilities") and capabilities(model) == frozenset()
+    # one low-confidence threshold for both senses
+    assert haptics.LOW_CONFIDENCE is confidence.LOW_CONFIDENCE
 
 
 def test_all_is_sorted_and_resolvable():

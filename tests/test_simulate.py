@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from deskorg.core.annotation import is_in, relations
+from deskorg.core.annotation import annotate_relations, is_in
 from deskorg.core.catalogue import load_catalogue
 from deskorg.core.domain import DOMAINS, MODALITY_ATTRIBUTES
 from deskorg.core.geometry import bounds, overlap_area, quadrant
@@ -84,7 +84,7 @@ def test_study_shape_rules_and_habits():
     for s in scenes:
         assert s.k == 7
         assert_study_rules(s)
-        assert s.relations == relations(s)
+        assert s.relations == annotate_relations(s)
 
 
 def test_pen_cup_habit_puts_writing_tools_in():

@@ -57,8 +57,8 @@ _MOVED = {
     **{n: "deskorg.core" for n in ("ATTRIBUTES", "COLORS", "DIRECTIONS", "DOMAINS", "MODALITY_ATTRIBUTES",
                                    "MODALITY_SETS", "QUADRANTS", "RELATIONS", "RIGIDITIES", "SHAPES", "SIZES",
                                    "UTILITIES", "WEIGHTS", "RelationProbs", "Relations", "modality_attributes",
-                                   "opposite", "parse_modalities", "Problem", "annotate_all", "is_in", "relations",
-                                   "Tally", "tally", "summarize", "load_catalogue", "parse_scenes")},
+                                   "opposite", "parse_modalities", "Problem", "annotate_all", "is_in", "Tally",
+                                   "summarize", "load_catalogue", "parse_scenes")},
     **{n: "deskorg.models" for n in ("AnyKForestOrganizer", "ForestOrganizer", "MLNOrganizer", "Organizer",
                                      "RandomOrganizer", "Explanation", "place_uniform")},
     "DecodeResult": "deskorg.organize",
@@ -71,6 +71,8 @@ _MOVED = {
     "render_compare": "deskorg.render",
 }
 _old = _moved(__name__, _MOVED)
+#: old front-door names that were also renamed (they differed from a class only by case): old -> (home, new)
+_RENAMED = {"relations": ("deskorg.core", "annotate_relations"), "tally": ("deskorg.core", "count_correct")}
 
 
 def __getattr__(name: str):
@@ -85,6 +87,13 @@ def __getattr__(name: str):
         value = getattr(import_module(_LAZY[name]), name)
         globals()[name] = value  # later lookups skip __getattr__
         return value
+    if name in _RENAMED:
+        import warnings
+
+        home, new = _RENAMED[name]
+        warnings.warn(f"deskorg.{name} is now {home}.{new}; the old name goes in the next release",
+                      DeprecationWarning, stacklevel=2)
+        return getattr(import_module(home), new)
     return _old(name)
 
 

@@ -58,3 +58,17 @@ def lazy(package: str, exports: Mapping[str, str], public: Iterable[str],
         return sorted(set(vars(sys.modules[package])) | set(public))
 
     return __getattr__, __dir__
+
+
+def renamed(module: str, names: Mapping[str, str], *, removed_in: str = "the next release") -> Callable[[str], object]:
+    """A module ``__getattr__`` for ``module`` that answers each old name in ``names`` (old -> new name in the
+    same module) with the new one's value, and a :class:`DeprecationWarning`."""
+
+    def __getattr__(name: str):
+        if name not in names:
+            raise AttributeError(f"module {module!r} has no attribute {name!r}")
+        warnings.warn(f"{module}.{name} is now {module}.{names[name]}; the old name goes in {removed_in}",
+                      DeprecationWarning, stacklevel=2)
+        return getattr(sys.modules[module], names[name])
+
+    return __getattr__

@@ -9,7 +9,7 @@ import pytest
 from click.testing import CliRunner
 
 from deskorg.cli import main
-from deskorg.core.annotation import relations as annotate_relations
+from deskorg.core.annotation import annotate_relations
 from deskorg.core.scenefile import dumps_scene, parse_scenes
 from deskorg.datasets.study import study_path
 from deskorg.models.persistence import read_meta

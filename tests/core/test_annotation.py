@@ -3,13 +3,13 @@ from dataclasses import replace
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from deskorg.core.annotation import annotate, is_in, relations
+from deskorg.core.annotation import annotate, annotate_relations, is_in
 from deskorg.core.domain import DIRECTIONS, Desk, DeskObject, Scene, opposite
 from tests.helpers import box
 
 
 def test_three_object_scene(three_scene):
-    r = relations(three_scene)
+    r = annotate_relations(three_scene)
     assert r.quad == {"a": 1, "b": 1, "c": 3}
     assert r.dir[("a", "b")] == "E"
     assert r.dir[("b", "a")] == "W"
@@ -22,12 +22,12 @@ def test_in_requires_smaller_and_half_overlap():
     cup = box("cup", 0.3, 0.2, 0.09, 0.09)
     pen = box("pen", 0.31, 0.2, 0.02, 0.02)
     s = Scene(scene="s", desk=Desk(1.6, 0.9), objects=(cup, pen))
-    r = relations(s)
+    r = annotate_relations(s)
     assert r.dir[("pen", "cup")] == "IN"
     assert r.dir[("cup", "pen")] == "NONE"
     # less than half of the pen on the cup: a direction instead
     off = replace(pen, x=0.3 + 0.045 + 0.006)  # only 0.004 of 0.02 overlaps
-    r2 = relations(Scene(scene="s", desk=Desk(1.6, 0.9), objects=(cup, off)))
+    r2 = annotate_relations(Scene(scene="s", desk=Desk(1.6, 0.9), objects=(cup, off)))
     assert r2.dir[("pen", "cup")] == "E"
     # equal footprints are never IN each other, even fully overlapping
     twin = replace(cup, id="twin", x=0.301)
@@ -38,7 +38,7 @@ def test_polygon_footprints_are_annotated_like_boxes():
     cup = DeskObject(id="cup", polygon=((0.2, 0.2), (0.3, 0.2), (0.3, 0.3), (0.2, 0.3)))
     pen = DeskObject(id="pen", polygon=((0.24, 0.24), (0.26, 0.24), (0.26, 0.26), (0.24, 0.26)))
     far = DeskObject(id="far", polygon=((0.5, 0.24), (0.6, 0.24), (0.55, 0.3)))
-    r = relations(Scene(scene="s", objects=(cup, pen, far), desk=Desk(1.6, 0.9)))
+    r = annotate_relations(Scene(scene="s", objects=(cup, pen, far), desk=Desk(1.6, 0.9)))
     assert r.dir[("pen", "cup")] == "IN"
     assert r.dir[("far", "cup")] == "E"
     assert r.quad == {"cup": 1, "pen": 1, "far": 1}
@@ -47,7 +47,7 @@ def test_polygon_footprints_are_annotated_like_boxes():
 def test_unplaced_object_is_an_error_naming_it(three_scene):
     s = three_scene.with_objects([three_scene.objects[0].unplaced(), *three_scene.objects[1:]])
     try:
-        relations(s)
+        annotate_relations(s)
     except ValueError as e:
         assert "object a" in str(e) and "s1" in str(e)
     else:
@@ -73,7 +73,7 @@ def scenes(draw, n_min=2, n_max=6):
 @given(scenes())
 @settings(max_examples=200)
 def test_converse_relations_are_opposite_or_in_none(scene):
-    r = relations(scene)
+    r = annotate_relations(scene)
     for (a, b), v in r.dir.items():
         w = r.dir[(b, a)]
         if v in DIRECTIONS:
@@ -87,7 +87,7 @@ def test_converse_relations_are_opposite_or_in_none(scene):
 @given(scenes(), dyadic(-0.2, 0.2), dyadic(-0.2, 0.2))
 @settings(max_examples=200)
 def test_translating_a_quadrant_keeps_its_relations(scene, dx, dy):
-    r = relations(scene)
+    r = annotate_relations(scene)
     q = r.quad[scene.objects[0].id]
     members = [o for o in scene.objects if r.quad[o.id] == q]
     moved = {o.id: o.moved(o.x + dx, o.y + dy) for o in members}
@@ -99,7 +99,7 @@ def test_translating_a_quadrant_keeps_its_relations(scene, dx, dy):
     others = [o for o in scene.objects if r.quad[o.id] != q]
     assume(all(overlap_area(m, o) == 0 for m in moved.values() for o in others))
     assume(all(overlap_area(m, o) == 0 for m in members for o in others))
-    r2 = relations(scene.with_objects([moved.get(o.id, o) for o in scene.objects]))
+    r2 = annotate_relations(scene.with_objects([moved.get(o.id, o) for o in scene.objects]))
     ids = [o.id for o in members]
     for a in ids:
         for b in ids:

@@ -1,6 +1,6 @@
 import numpy as np
 
-from deskorg.core.annotation import relations
+from deskorg.core.annotation import annotate_relations
 from deskorg.core.domain import (
     QUADRANTS,
     RELATIONS,
@@ -35,7 +35,7 @@ def test_opposite_directions():
 
 
 def test_relation_probs_from_relations_is_one_hot(three_scene):
-    r = relations(three_scene)
+    r = annotate_relations(three_scene)
     p = RelationProbs.from_relations(three_scene.ids, r)
     assert p.quad.shape == (3, len(QUADRANTS)) and p.dir.shape == (3, 3, len(RELATIONS))
     assert np.allclose(p.quad.sum(axis=1), 1) and p.dir[0, 0].sum() == 0

@@ -3,7 +3,7 @@ import math
 import pytest
 
 from deskorg.core.domain import Relations
-from deskorg.core.metrics import Tally, score_scenes, tally
+from deskorg.core.metrics import Tally, count_correct, score_scenes
 
 
 def rel(quad, pairs):
@@ -19,11 +19,11 @@ def test_combined_accuracy_weighs_quads_k_and_pairs_k_choose_2():
                                            ("c", "a"): "NONE", ("b", "c"): "NONE", ("c", "b"): "NONE"})
     pred = rel({"a": 1, "b": 2, "c": 2}, {("a", "b"): "NONE", ("b", "a"): "NONE", ("a", "c"): "NONE",
                                           ("c", "a"): "NONE", ("b", "c"): "E", ("c", "b"): "W"})
-    t = tally(ids, truth, pred)
+    t = count_correct(ids, truth, pred)
     assert (t.quad_correct, t.quad_total, t.rel_correct, t.rel_total) == (2, 3, 1, 3)
     assert math.isclose(t.accuracy, (3 * 2 / 3 + 3 * 1 / 3) / 6)
     assert t.exact == 0
-    assert tally(ids, truth, truth).exact == 1 and tally(ids, truth, truth).accuracy == 1.0
+    assert count_correct(ids, truth, truth).exact == 1 and count_correct(ids, truth, truth).accuracy == 1.0
 
 
 def test_tallies_pool_by_counts():
@@ -37,7 +37,7 @@ def test_tallies_pool_by_counts():
 def test_missing_prediction_is_named():
     truth = rel({"a": 1, "b": 1}, {("a", "b"): "E", ("b", "a"): "W"})
     with pytest.raises(KeyError, match="'b'"):
-        tally(("a", "b"), truth, rel({"a": 1}, {}))
+        count_correct(("a", "b"), truth, rel({"a": 1}, {}))
 
 
 def test_score_scenes_needs_annotated_truth(three_scene):

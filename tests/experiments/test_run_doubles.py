@@ -100,7 +100,7 @@ class _Decoded:
 class DecodingOrganizer(MajorityOrganizer):
     """Reports one conflict per scene, resolved, through the optional ``decode_scenes`` it declares."""
 
-    capabilities = frozenset({DECODES})
+    provides = frozenset({DECODES})
 
     def decode_scenes(self, scenes):
         return [_Decoded(r, 1, 1) for r in self.predict(scenes)]

@@ -10,7 +10,7 @@ from sklearn.base import clone
 from sklearn.ensemble import RandomForestClassifier
 from sklearn.model_selection import KFold, cross_val_score
 
-from deskorg.core.annotation import relations as annotate_relations
+from deskorg.core.annotation import annotate_relations
 from deskorg.core.catalogue import instance, load_catalogue
 from deskorg.core.domain import QUAD_INDEX, QUADRANTS, RELATIONS, Desk, Scene
 from deskorg.datasets.study import load_study

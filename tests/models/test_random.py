@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from sklearn.base import clone
 
-from deskorg.core.annotation import relations
+from deskorg.core.annotation import annotate_relations
 from deskorg.core.domain import Desk, DeskObject, Scene
 from deskorg.core.geometry import bounds
 from deskorg.datasets.study import load_study
@@ -27,7 +27,7 @@ def test_place_uniform_keeps_every_footprint_on_the_desk_and_annotates(width, de
         x0, y0, x1, y1 = bounds(o)
         assert x0 >= -width / 2 - 1e-9 and x1 <= width / 2 + 1e-9
         assert y0 >= -depth / 2 - 1e-9 and y1 <= depth / 2 + 1e-9
-    assert placed.relations == relations(placed)
+    assert placed.relations == annotate_relations(placed)
 
 
 def test_place_uniform_moves_a_polygon_with_its_object():

@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from deskorg import decode, layout
-from deskorg.core import relations
+from deskorg.core import annotate_relations
 from deskorg.core.domain import (
     DIRECTIONS,
     QUAD_INDEX,
@@ -226,7 +226,7 @@ def test_decoded_scene_lays_out():
         truth, unplaced = random_scene(seed, 7)
         res = decode(probs_from(truth, np.random.default_rng(seed), 0.5), unplaced)
         out = layout(unplaced, res.relations)
-        assert relations(out) == res.relations
+        assert annotate_relations(out) == res.relations
 
 
 def test_errors_are_clear():
@@ -395,7 +395,7 @@ def test_any_k_forest_organises_thirty_objects():
     big = simulate_study(participants=1, scenes=1, objects=30, seed=4)[0].unplaced()
     [placed] = model.organize([big])
     assert placed.k == 30 and placed.placed
-    assert relations(placed) == placed.relations
+    assert annotate_relations(placed) == placed.relations
 
 
 def test_no_decoder_puts_an_object_in_a_container_the_model_gave_no_in():
@@ -469,7 +469,7 @@ def test_a_quadrant_too_big_to_search_is_decided_by_the_greedy():
     assert set(res.relations.quad.values()) == {1}
     assert_consistent(scene, res.relations)
     placed = layout(scene, res.relations)
-    assert relations(placed) == res.relations
+    assert annotate_relations(placed) == res.relations
 
 
 def test_optimal_only_when_every_quadrant_value_was_proven(monkeypatch):

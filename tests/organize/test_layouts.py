@@ -11,12 +11,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from deskorg import annotate, layout
-from deskorg.core import load_catalogue, relations
+from deskorg.core import annotate_relations, load_catalogue
 from deskorg.core.catalogue import instance, is_container, is_writing_tool
 from deskorg.core.domain import Desk, Relations, Scene
 from deskorg.core.packing import STUDY_DESK, quadrant_region
 from deskorg.errors import LayoutError
-from deskorg.organize.constraints import ANGLE_MARGIN, GAP, IN_CLEARANCE, in_footprint
+from deskorg.organize.constraints import ANGLE_MARGIN, IN_CLEARANCE, LAYOUT_GAP, in_footprint
 from tests.helpers import box
 
 CATALOGUE = load_catalogue()
@@ -31,14 +31,14 @@ def _angle_ok(dx: float, dy: float) -> bool:
 
 
 def _separated(a, b) -> bool:
-    return (abs(a.x - b.x) >= (a.w + b.w) / 2 + GAP + 1e-6) or (abs(a.y - b.y) >= (a.d + b.d) / 2 + GAP + 1e-6)
+    return (abs(a.x - b.x) >= (a.w + b.w) / 2 + LAYOUT_GAP + 1e-6) or (abs(a.y - b.y) >= (a.d + b.d) / 2 + LAYOUT_GAP + 1e-6)
 
 
 def random_scene(seed: int, k: int, desk: Desk = STUDY_DESK, cups: bool = True) -> tuple[Scene, Scene]:
     """A random placement that the layout's margins allow: (placed scene, its unplaced input).
 
     Objects go uniformly into random quadrants, rejected when they would crowd
-    a neighbour (closer than GAP) or sit within the angular margin of a sector
+    a neighbour (closer than LAYOUT_GAP) or sit within the angular margin of a sector
     boundary; with ``cups``, writing tools may stand upright in a container of
     their quadrant.  The placed scene is annotated, so its relations are a
     consistent set that fits.
@@ -109,7 +109,7 @@ def test_round_trip_random_placements(seed, k):
     truth, unplaced = random_scene(seed, k)
     r = truth.relations
     out = layout(unplaced, r)
-    assert relations(out) == r
+    assert annotate_relations(out) == r
     assert out.relations == r
     _check_geometry(out, r)
 
@@ -119,14 +119,14 @@ def test_round_trip_random_placements(seed, k):
 def test_round_trip_large_desk(seed):
     truth, unplaced = random_scene(seed, 30, desk=Desk(2.4, 1.4))
     out = layout(unplaced, truth.relations)
-    assert relations(out) == truth.relations
+    assert annotate_relations(out) == truth.relations
 
 
 def test_study_scenes_round_trip():
     from deskorg import load_study
     for s in load_study()[::37]:
         out = layout(s.unplaced(), s.relations)
-        assert relations(out) == s.relations
+        assert annotate_relations(out) == s.relations
 
 
 def test_upright_footprint_used_in_container():
@@ -137,7 +137,7 @@ def test_upright_footprint_used_in_container():
     out = layout(scene, r)
     p = out.object("pencil")
     assert (p.w, p.d) == tuple(pencil.extra["upright"])
-    assert relations(out) == r
+    assert annotate_relations(out) == r
 
 
 def test_missing_footprint_named():
@@ -198,5 +198,5 @@ def test_staircase_needs_the_exact_program():
     dirs = {(a, b): ("E" if i > j else "W") for i, a in enumerate(ids) for j, b in enumerate(ids) if i != j}
     r = Relations(quad={i: 4 for i in ids}, dir=dirs)
     out = layout(Scene("s", objs, STUDY_DESK), r)
-    assert relations(out) == r
+    assert annotate_relations(out) == r
     _check_geometry(out, r)

@@ -13,7 +13,8 @@ import pytest
 from click.testing import CliRunner
 
 from deskorg.cli import main
-from deskorg.core.annotation import annotate, relations
+from deskorg.core.annotation import annotate
+from deskorg.core.annotation import annotate_relations as relations
 from deskorg.core.catalogue import instance, load_catalogue
 from deskorg.core.domain import Desk, Relations, Scene
 from deskorg.robot import judge

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from deskorg.core.annotation import relations
+from deskorg.core.annotation import annotate_relations as relations
 from deskorg.core.catalogue import instance, load_catalogue
 from deskorg.core.domain import Scene
 from deskorg.core.geometry import overlap_area

@@ -4,8 +4,8 @@
   :class:`RelationProbs`, the attribute domains and modality sets;
 * the scene format (:mod:`.scenefile`, ``docs/format.md``): :func:`read_scenes`, :func:`parse_scenes`,
   :func:`write_scenes`, :class:`Problem`;
-* annotation (:mod:`.annotation`): :func:`annotate`, :func:`annotate_all`, :func:`relations`, :func:`is_in`;
-* metrics (:mod:`.metrics`): :func:`score_scenes`, :func:`tally`, :class:`Tally`;
+* annotation (:mod:`.annotation`): :func:`annotate`, :func:`annotate_all`, :func:`annotate_relations`, :func:`is_in`;
+* metrics (:mod:`.metrics`): :func:`score_scenes`, :func:`count_correct` (one scene's :class:`Tally`);
 * :func:`load_catalogue` (:mod:`.catalogue`), :func:`summarize` (:mod:`.describe`).
 
 Names load on first use (PEP 562), so importing one core module does not import the others.
@@ -21,8 +21,8 @@ _LAZY = {
                             "parse_modalities")},
     **{n: "deskorg.core.scenefile" for n in ("parse_scenes", "read_scenes", "write_scenes")},
     "Problem": "deskorg.core.reading",
-    **{n: "deskorg.core.annotation" for n in ("annotate", "annotate_all", "is_in", "relations")},
-    **{n: "deskorg.core.metrics" for n in ("Tally", "score_scenes", "tally")},
+    **{n: "deskorg.core.annotation" for n in ("annotate", "annotate_all", "annotate_relations", "is_in")},
+    **{n: "deskorg.core.metrics" for n in ("Tally", "count_correct", "score_scenes")},
     "load_catalogue": "deskorg.core.catalogue",
     "summarize": "deskorg.core.describe",
 }

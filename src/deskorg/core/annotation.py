@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Iterable, Iterator
 
+from .._deprecated import renamed as _renamed
 from ..errors import InputError
 from .domain import Relations, Scene
 from .geometry import area, centre, direction, overlap_area, quadrant
@@ -58,7 +59,7 @@ def derive_places(scene: Scene) -> Scene:
     return replace(scene, objects=tuple(objs))
 
 
-def relations(scene: Scene) -> Relations:
+def annotate_relations(scene: Scene) -> Relations:
     """The relations of a placed scene; raises ``ValueError`` naming an unplaced object.
 
     Objects in an off-desk place are left out (they have no position).
@@ -90,7 +91,7 @@ def annotate(scene: Scene) -> Scene:
     """The scene with its ``relations`` (re)computed from the positions, and each object's ``place`` derived
     from the places' footprints where it was not given (:func:`derive_places`)."""
     scene = derive_places(scene)
-    return replace(scene, relations=relations(scene))
+    return replace(scene, relations=annotate_relations(scene))
 
 
 def annotate_all(scenes: Iterable[Scene]) -> Iterator[Scene]:
@@ -118,7 +119,7 @@ def relation_conflicts(scene: Scene) -> list[str]:
     given = scene.relations
     if given is None or any(not o.placed and o.polygon is None for o in scene.objects):
         return []
-    truth = relations(scene)
+    truth = annotate_relations(scene)
     out = [f"quad of {oid!r} is {q}, its centre is in quadrant {truth.quad[oid]}"
            for oid, q in given.quad.items() if oid in truth.quad and truth.quad[oid] != q]
     out += [f"'{a} {b}' is {r}, the positions give {truth.dir[(a, b)]}"
@@ -151,3 +152,7 @@ def check_relations(scenes: Iterable[Scene], file: str, recompute: bool = False)
     if problems:
         raise SceneFileError(problems)
     return out, n
+
+
+# renamed: `relations` (a function) beside `Relations` (its result's class) differed only by case
+__getattr__ = _renamed(__name__, {"relations": "annotate_relations"})

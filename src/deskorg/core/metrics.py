@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
+from .._deprecated import renamed as _renamed
 from ..core.domain import Relations, Scene
 from ..errors import InputError
 
@@ -55,7 +56,7 @@ class Tally:
                 "exact_accuracy": self.exact_accuracy, "scenes": self.scenes}
 
 
-def tally(ids: Sequence[str], truth: Relations, pred: Relations) -> Tally:
+def count_correct(ids: Sequence[str], truth: Relations, pred: Relations) -> Tally:
     """Compare one scene's predicted relations with the truth.
 
     Raises ``KeyError`` naming the object or pair the prediction lacks.
@@ -84,5 +85,9 @@ def score_scenes(truth: Iterable[Scene], pred: Iterable[Relations]) -> Tally:
     for s, p in zip(truth, pred, strict=True):
         if s.relations is None:
             raise InputError(f"scene {s.scene}: has no relations to score against (annotate it first)")
-        total = total + tally(s.ids, s.relations, p)
+        total = total + count_correct(s.ids, s.relations, p)
     return total
+
+
+# renamed: `tally` (a function) beside `Tally` (its result's class) differed only by case
+__getattr__ = _renamed(__name__, {"tally": "count_correct"})

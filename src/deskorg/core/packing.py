@@ -12,6 +12,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .._deprecated import renamed as _renamed
 from ..errors import (
     InputError,
     PlacementError,  # noqa: F401  (re-exported: defined in deskorg.errors)
@@ -21,8 +22,9 @@ from .domain import Desk, DeskObject
 
 #: clearance from the desk edge and from the quadrant lines (desk units)
 MARGIN = 0.02
-#: minimum gap between neighbouring footprints
-GAP = 0.01
+#: the row packing's gap between neighbouring footprints (the layout LP's clearance is
+#: :data:`deskorg.organize.constraints.LAYOUT_GAP`)
+PACKING_GAP = 0.01
 STUDY_DESK = Desk(1.6, 0.9)
 
 
@@ -48,7 +50,7 @@ def pack_rows(objs: Sequence[DeskObject], region, rng: np.random.Generator | Non
     rows: list[list[DeskObject]] = [[]]
     used = 0.0
     for o in objs:
-        need = o.w + (GAP if rows[-1] else 0.0)
+        need = o.w + (PACKING_GAP if rows[-1] else 0.0)
         if rows[-1] and used + need > width:
             rows.append([])
             need, used = o.w, 0.0
@@ -57,7 +59,7 @@ def pack_rows(objs: Sequence[DeskObject], region, rng: np.random.Generator | Non
         rows[-1].append(o)
         used += need
     row_depths = [max(o.d for o in r) for r in rows]
-    spare_y = depth - sum(row_depths) - GAP * (len(rows) - 1)
+    spare_y = depth - sum(row_depths) - PACKING_GAP * (len(rows) - 1)
     if spare_y < 0:
         names = ", ".join(o.id for o in objs)
         raise PlacementError(f"objects {names} do not fit in a {width:g} x {depth:g} quadrant")
@@ -69,8 +71,8 @@ def pack_rows(objs: Sequence[DeskObject], region, rng: np.random.Generator | Non
     for ri, (row, rd) in enumerate(zip(rows, row_depths)):
         cursor += -gaps_y[ri] if far else gaps_y[ri]
         cy = cursor - rd / 2 if far else cursor + rd / 2
-        cursor += -(rd + GAP) if far else rd + GAP
-        spare_x = width - sum(o.w for o in row) - GAP * (len(row) - 1)
+        cursor += -(rd + PACKING_GAP) if far else rd + PACKING_GAP
+        spare_x = width - sum(o.w for o in row) - PACKING_GAP * (len(row) - 1)
         gaps_x = rng.dirichlet(np.ones(len(row) + 1)) * spare_x if rng is not None \
             else np.full(len(row) + 1, spare_x / (len(row) + 1))
         seq = list(reversed(row)) if reverse else row
@@ -80,7 +82,7 @@ def pack_rows(objs: Sequence[DeskObject], region, rng: np.random.Generator | Non
         for o, g in zip(seq, gx):
             cx += g
             ox = cx + o.w / 2
-            cx += o.w + GAP
+            cx += o.w + PACKING_GAP
             # Within its row an object may sit anywhere in the row's depth band.
             jitter = (rd - o.d) / 2
             oy = cy + (rng.uniform(-jitter, jitter) if rng is not None and jitter > 0 else 0.0)
@@ -142,3 +144,7 @@ def place_by_quadrant(desk: Desk, objects: Sequence[DeskObject], quads: dict[str
             for o in put_in(placed[cups[0].id], tools):
                 placed[o.id] = o
     return [placed[o.id] for o in objects]
+
+
+# renamed (two GAPs of different sizes, two footprints of different kinds); the old names warn for one release
+__getattr__ = _renamed(__name__, {"GAP": "PACKING_GAP"})

@@ -136,9 +136,14 @@ def truth_scenes(scenes: Sequence[Scene], what: str) -> list[Scene]:
 def capabilities(model) -> frozenset[str]:
     """What ``model`` offers beyond fit/predict/organize/score: a subset of DECODES, TREES, FORMULAS.
 
-    Models that are not :class:`Organizer` subclasses may declare a ``capabilities`` class attribute too.
+    Read from the class attribute ``provides``; models that are not :class:`Organizer` subclasses may declare
+    it too (one that still declares the attribute by its old name, ``capabilities``, is read as well).
     """
-    return frozenset(getattr(model, "capabilities", ()))
+    provided = getattr(model, "provides", None)
+    if provided is None:
+        old = getattr(model, "capabilities", ())
+        provided = old if isinstance(old, (set, frozenset, tuple, list)) else ()
+    return frozenset(provided)
 
 
 @dataclass
@@ -165,7 +170,7 @@ class Organizer:
 
     _name = "organizer"
     _parameter_constraints: dict[str, list[Constraint]] = {}
-    capabilities: frozenset[str] = frozenset()
+    provides: frozenset[str] = frozenset()  #: what the model offers, read by :func:`capabilities`
     #: False when the model predicts without fitting (``random``); scikit-learn's tag says the same
     requires_fit = True
 
@@ -213,10 +218,14 @@ class Organizer:
             raise NotFittedError(f"This {type(self).__name__} instance is not fitted yet: call 'fit' with "
                                  "scenes before using it")
 
-    def check_params(self) -> str:
-        """Check every declared hyper-parameter; returns the normalised modality string."""
+    def check_params(self) -> None:
+        """Check every declared hyper-parameter (:class:`~deskorg.errors.InvalidParameterError` naming a bad one)."""
         for name, constraints in self._parameter_constraints.items():
             check_param(name, getattr(self, name), constraints)
+
+    def checked_modalities(self) -> str:
+        """:meth:`check_params`, then the normalised modality string (e.g. ``"huv"`` -> ``"HUV"``)."""
+        self.check_params()
         return parse_modalities(self.modalities)
 
     # -- the interface ------------------------------------------------------------------------------
@@ -247,7 +256,7 @@ class DecodingOrganizer(Organizer):
     ``decode`` (one of :data:`deskorg.organize.decoding.DECODERS`) picks the decoder; :mod:`deskorg.organize.layouts` turns relations into positions.
     """
 
-    capabilities = frozenset({DECODES})
+    provides = frozenset({DECODES})
 
     def predict_proba(self, scenes):  # pragma: no cover - abstract
         raise NotImplementedError

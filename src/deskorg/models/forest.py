@@ -203,7 +203,7 @@ class _ForestOrganizer(DecodingOrganizer):
     _name = "forest"
     _parameter_constraints = {"modalities": [MODALITIES], "n_estimators": [integer(1, MAX_TREES)],
                               "decode": [one_of(*DECODERS)], "random_state": SEED, "smoothing": [WEIGHT]}
-    capabilities = DecodingOrganizer.capabilities | {TREES}
+    provides = DecodingOrganizer.provides | {TREES}
 
     def __init__(self, modalities: str = "HUV", n_estimators: int = 20, decode: str = "joint",
                  random_state: int | None = 0, smoothing: float = SMOOTHING):
@@ -234,7 +234,7 @@ class _ForestOrganizer(DecodingOrganizer):
         """Learn quadrants and relations from placed, annotated ``scenes`` (``y`` is ignored)."""
         from sklearn.ensemble import RandomForestClassifier  # only training needs scikit-learn
 
-        mods = self.check_params()
+        mods = self.checked_modalities()
         data = as_scenes(scenes, f"{self._name}.fit")
         if not data:
             raise InputError(f"{self._name}.fit: no scenes to learn from")
@@ -326,7 +326,7 @@ class _ForestOrganizer(DecodingOrganizer):
         return state, arrays
 
     def _from_state(self, state: dict, arrays: dict[str, np.ndarray]) -> None:
-        mods = self.check_params()
+        mods = self.checked_modalities()
         if state.get("modalities") != mods:
             raise InputError(f"state modalities {state.get('modalities')!r} differ from the parameter {mods!r}")
         self.modalities_ = mods

@@ -153,7 +153,7 @@ def organizer_from_mln(mln: MLN, modalities: str | None = None, **params) -> "ML
             raise InputError(f"{mln.source}: declares no attribute predicates of the desk MLN "
                              f"({', '.join(DOMAINS)})")
     model = MLNOrganizer(modalities=modalities, **params)
-    mods = model.check_params()
+    mods = model.checked_modalities()
     canonical = {a: [str(v) for v in DOMAINS[a]] for a in modality_attributes(mods)}
     canonical.update(quad=[str(q) for q in QUADRANTS], dir=list(RELATIONS))
     mln = canonical_constants(mln, canonical)
@@ -218,7 +218,7 @@ class MLNOrganizer(DecodingOrganizer):
         "max_iter": [integer(1, 100_000)],
         "random_state": SEED,
     }
-    capabilities = DecodingOrganizer.capabilities | {FORMULAS}
+    provides = DecodingOrganizer.provides | {FORMULAS}
 
     def _mln(self, mods: str) -> MLN:
         return desk_mln(mods, self.formulas, "formulas")
@@ -227,7 +227,7 @@ class MLNOrganizer(DecodingOrganizer):
         """Learn the weights from placed or annotated ``scenes`` (``y`` is ignored)."""
         from .features import fingerprint
 
-        mods = self.check_params()
+        mods = self.checked_modalities()
         if "S" in mods:
             raise UnsupportedConditionError("mln: modality S (name embeddings) is continuous; the desk MLN's "
                                             "predicates take only the discrete attributes H, U, V")
@@ -297,7 +297,7 @@ class MLNOrganizer(DecodingOrganizer):
         return state, {"weights": np.asarray(self.weights_, dtype=np.float64)}
 
     def _from_state(self, state: dict, arrays: dict[str, np.ndarray]) -> None:
-        mods = self.check_params()
+        mods = self.checked_modalities()
         if state.get("modalities") != mods:
             raise InputError(f"state modalities {state.get('modalities')!r} differ from the parameter {mods!r}")
         text = state.get("mln")

@@ -79,7 +79,7 @@ class RandomOrganizer(Organizer):
 
     def fit(self, scenes: Sequence[Scene], y=None) -> "RandomOrganizer":
         """Check the parameters and remember how many scenes were seen; nothing is learned."""
-        self.modalities_ = self.check_params()
+        self.modalities_ = self.checked_modalities()
         data = as_scenes(scenes, "random.fit")
         self.n_scenes_ = len(data)
         self.fingerprint_ = fingerprint(data)
@@ -99,6 +99,6 @@ class RandomOrganizer(Organizer):
         return {"n_scenes": self.n_scenes_, "fingerprint": self.fingerprint_}, {}
 
     def _from_state(self, state: dict, arrays: dict[str, np.ndarray]) -> None:
-        self.modalities_ = self.check_params()
+        self.modalities_ = self.checked_modalities()
         self.n_scenes_ = int(state["n_scenes"])
         self.fingerprint_ = str(state["fingerprint"])

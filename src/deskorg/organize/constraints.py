@@ -15,6 +15,7 @@ import numpy as np
 from scipy.optimize import LinearConstraint, linprog
 from scipy.sparse import coo_matrix
 
+from .._deprecated import renamed as _renamed
 from ..core.domain import (
     DIRECTIONS,
     QUADRANTS,
@@ -28,8 +29,9 @@ from ..core.packing import quadrant_region
 
 #: degrees kept clear of each sector boundary, so that floating-point annotation is unambiguous
 ANGLE_MARGIN = 1.0
-#: minimum clearance between footprints that are not IN one another (desk units)
-GAP = 0.005
+#: minimum clearance between the footprints of a laid-out desk that are not IN one another (desk units);
+#: the row packing's gap is :data:`deskorg.core.packing.PACKING_GAP`
+LAYOUT_GAP = 0.005
 #: clearance between a contained footprint and its container's edge
 IN_CLEARANCE = 0.001
 #: the largest extra gap the layout spreads objects by
@@ -209,7 +211,9 @@ def preferred_side(rel: str, sx: float, sy: float, extent_x: float, extent_y: fl
 
 # --- realisability: the layout's first LP ------------------------------------------------
 
-def footprint(o: DeskObject, contained: bool) -> tuple[float, float]:
+def footprint_size(o: DeskObject, contained: bool) -> tuple[float, float]:
+    """The (w, d) an object takes in the layout's LP: its IN footprint when ``contained``, else its own
+    (a polygon is :func:`deskorg.core.geometry.footprint`)."""
     if contained:
         f = in_footprint(o)
         if f is not None:
@@ -237,8 +241,9 @@ class Geometry:
         ca, cb = inside.get(a), inside.get(b)
         if (ca is not None or cb is not None) and ca != cb:
             return None
-        (wa, da), (wb, db) = footprint(self.objects[a], a in inside), footprint(self.objects[b], b in inside)
-        sx, sy = (wa + wb) / 2 + GAP, (da + db) / 2 + GAP
+        (wa, da) = footprint_size(self.objects[a], a in inside)
+        (wb, db) = footprint_size(self.objects[b], b in inside)
+        sx, sy = (wa + wb) / 2 + LAYOUT_GAP, (da + db) / 2 + LAYOUT_GAP
         r = self.regions[1]
         side = preferred_side(rel, sx, sy, r[2] - r[0], r[3] - r[1])
         n = np.array(SIDES[side])
@@ -247,7 +252,7 @@ class Geometry:
     def _centre_box(self, quad, i: str, inside: Mapping[str, str]) -> tuple[tuple[float, float], tuple[float, float]]:
         """The x and y ranges ``i``'s centre may take in its quadrant (footprint inside it)."""
         x0, y0, x1, y1 = self.regions[quad[i]]
-        w, d = footprint(self.objects[i], i in inside)
+        w, d = footprint_size(self.objects[i], i in inside)
         # an object too big for a quadrant is treated as fitting here; the layout will name it
         w, d = min(w, x1 - x0), min(d, y1 - y0)
         return (x0 + w / 2, x1 - w / 2), (y0 + d / 2, y1 - d / 2)
@@ -391,7 +396,7 @@ class Geometry:
 
     def _in_box(self, inner: str, outer: str) -> tuple[float, float]:
         """Half-extents of the box the inner centre may take around the outer centre."""
-        wi, di = footprint(self.objects[inner], True)
+        wi, di = footprint_size(self.objects[inner], True)
         o = self.objects[outer]
         if o.w is None or o.d is None or (wi, di) == (0.0, 0.0):
             r = self.regions[1]
@@ -439,3 +444,7 @@ def clip_polygon(poly: list[tuple[float, float]], planes, eps: float) -> list[tu
         if not poly:
             break
     return poly
+
+
+# renamed (two GAPs of different sizes, two footprints of different kinds); the old names warn for one release
+__getattr__ = _renamed(__name__, {"GAP": "LAYOUT_GAP", "footprint": "footprint_size"})

@@ -13,7 +13,7 @@ HiGHS (:func:`scipy.optimize.milp`):
   narrowed by :data:`ANGLE_MARGIN` degrees on each side (a sector is a linear
   cone, so this is two linear inequalities);
 * two objects that are not IN one another do not overlap: they are separated
-  by at least :data:`GAP` ``+ t`` along x or along y.  First each pair gets
+  by at least :data:`LAYOUT_GAP` ``+ t`` along x or along y.  First each pair gets
   one side (its sector's main axis; for a diagonal the cheaper one), which
   makes the program an LP; only if that is infeasible does every side the
   sector allows get a binary (the only disjunction, so an exact MILP);
@@ -38,7 +38,7 @@ from typing import Mapping
 import numpy as np
 from scipy.optimize import Bounds, milp
 
-from ..core.annotation import relations as annotate_relations
+from ..core.annotation import annotate_relations
 from ..core.domain import (
     QUADRANTS,
     Relations,
@@ -50,8 +50,8 @@ from ..errors import (
     LayoutError,  # noqa: F401  (re-exported: defined in deskorg.errors)
 )
 from .constraints import (
-    GAP,
     IN_CLEARANCE,
+    LAYOUT_GAP,
     MAX_SLACK,
     SIDES,
     Rows,
@@ -120,8 +120,8 @@ def _solve_quadrant(scene: Scene, q: int, members: list[str], rel: Relations, in
             ca, cb = inside.get(a), inside.get(b)
             if (ca is not None or cb is not None) and ca != cb:
                 continue
-            sx = (size[a][0] + size[b][0]) / 2 + GAP
-            sy = (size[a][1] + size[b][1]) / 2 + GAP
+            sx = (size[a][0] + size[b][0]) / 2 + LAYOUT_GAP
+            sy = (size[a][1] + size[b][1]) / 2 + LAYOUT_GAP
             sides = separation_sides(r) if free_sides else (preferred_side(r, sx, sy, extent_x, extent_y),)
             grp = []
             for side in sides:
@@ -170,7 +170,7 @@ def _layout_quadrant(scene: Scene, q: int, members: list[str], rel: Relations, i
         pos = _solve_quadrant(scene, q, members, rel, inside, size, margin, True, time_limit)
     if pos is None:
         raise LayoutError(f"scene {scene.scene}: objects {', '.join(members)} do not fit in quadrant {q} with the "
-                          f"decoded relations ({x1 - x0:g} x {y1 - y0:g} after a {margin:g} margin, gap {GAP:g})")
+                          f"decoded relations ({x1 - x0:g} x {y1 - y0:g} after a {margin:g} margin, gap {LAYOUT_GAP:g})")
     return pos
 
 

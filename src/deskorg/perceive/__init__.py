@@ -15,7 +15,8 @@ from .._deprecated import lazy as _lazy
 
 _PHOTO, _HAPTICS, _ERRORS = "deskorg.perceive.photo", "deskorg.perceive.haptics", "deskorg.errors"
 _LAZY = {
-    **{n: _PHOTO for n in ("LOW_CONFIDENCE", "SIZE_THRESHOLD", "Annotation", "Detection", "DeskView",
+    "LOW_CONFIDENCE": "deskorg.perceive.confidence",
+    **{n: _PHOTO for n in ("SIZE_THRESHOLD", "Annotation", "Detection", "DeskView",
                            "SegmentParams", "check_corners", "desk_view", "find_desk_corners", "image_size",
                            "load_detections", "load_image", "overlay", "overlay_png", "parse_corners", "perceive")},
     **{n: _ERRORS for n in ("CornerError", "DetectionError", "ImageError", "PerceptionError")},

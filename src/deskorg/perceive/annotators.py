@@ -45,9 +45,8 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
+from .confidence import LOW_CONFIDENCE
 from .segment import lab_float
-
-LOW_CONFIDENCE = 0.75
 
 ACHROMATIC_CHROMA = 15.0
 VERY_DARK = 12.0

@@ -33,8 +33,8 @@ from ..core.domain import DeskObject, Scene
 from ..core.reading import read_text
 from ..core.scenefile import Problem, SceneFileError
 from ..errors import InputError
+from .confidence import LOW_CONFIDENCE
 
-LOW_CONFIDENCE = 0.75
 #: the largest force, displacement, stiffness or mass a row may give (far past any scale; means stay finite)
 MAX_VALUE = 1e15
 MASS_THRESHOLD = 0.25

@@ -24,7 +24,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..core.annotation import annotate, relations
+from ..core.annotation import annotate
+from ..core.annotation import annotate_relations as relations
 from ..core.catalogue import instance, load_catalogue
 from ..core.domain import Desk, DeskObject, Scene
 from ..core.geometry import centre, footprint

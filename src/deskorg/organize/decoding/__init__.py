@@ -17,7 +17,7 @@ never IN something that is itself IN something or holds something (no chains).
 layout's margin) such that every direction lies in its compass sector
 (narrowed by :data:`~deskorg.organize.layouts.ANGLE_MARGIN` degrees, at least
 :data:`~deskorg.organize.constraints.SECTOR_CLEARANCE` from its edges), every IN object's footprint lies
-inside its container, and the other pairs are :data:`~deskorg.organize.layouts.GAP`
+inside its container, and the other pairs are :data:`~deskorg.organize.constraints.LAYOUT_GAP`
 apart along their sector's main axis.  That is one LP (each sector is a
 cone), so it is decided exactly; it implies acyclic east-west and north-south
 orders and is stronger, and it is exactly the layout's first LP, so a decoded

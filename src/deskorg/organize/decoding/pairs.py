@@ -11,7 +11,7 @@ from typing import Mapping, Sequence
 import numpy as np
 from scipy.optimize import Bounds, milp
 
-from ...core.annotation import relations
+from ...core.annotation import annotate_relations
 from ...core.domain import (
     DIRECTIONS,
     Scene,
@@ -414,7 +414,7 @@ def packed_options(geo: Geometry, sc: "Scores", members: tuple[str, ...]):
             continue
     else:
         return None
-    rel = relations(Scene(scene=geo.scene.scene, objects=tuple(placed), desk=geo.scene.desk)).dir
+    rel = annotate_relations(Scene(scene=geo.scene.scene, objects=tuple(placed), desk=geo.scene.desk)).dir
     options = {(a, b): (rel[(a, b)], rel[(b, a)]) for a, b in itertools.combinations(members, 2)}
     return None if _NONE in options.values() else options
 
