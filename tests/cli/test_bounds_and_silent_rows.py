@@ -188,7 +188,7 @@ def test_forest_leaves_grow_with_the_data_only_past_the_study_sizes():
 
 def test_a_forest_too_large_to_save_is_refused_before_it_is_trained(monkeypatch):
     import deskorg.models.persistence as persistence
-    from deskorg.core.datasets import load_study
+    from deskorg.datasets.study import load_study
     from deskorg.models.registry import make_model
 
     calls = []
