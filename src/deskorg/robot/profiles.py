@@ -116,7 +116,10 @@ def _panda(name: str, arms: tuple[Arm, ...]) -> RobotProfile:
     # tried; min_reach keeps 4 cm inside that (tests/robot/test_arm.py re-checks the edges).  Reach is 0.68 m, not
     # the 0.74 m IK solves: in the benchmark's randomised picks most grasp failures (missed, dropped, knocked:
     # the arm stretched flat, its links low over the desk) had an end 0.69-0.74 m out, so the profile does not
-    # claim that ring.  Franka Hand: 80 mm stroke, 70 N continuous grip force, 3 kg payload.
+    # claim that ring.  With the standard hand's TCP (pads 8 mm beyond it) the lowest grasp is 0.010 m: at
+    # 0.30-0.68 m it solves from the ready posture at every bearing (measured at -120 to 120 degrees in 30-degree
+    # steps, 0.62-0.68 m out: 0.0 mm), the controller going back to ready when a dry run from elsewhere fails.
+    # Franka Hand: 80 mm stroke, 70 N continuous grip force, 3 kg payload.
     return RobotProfile(name, arms, reach=0.68, min_reach=0.30, max_height=0.45, stroke=0.08, force=70.0,
                         payload=3.0)
 
