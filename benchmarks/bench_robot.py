@@ -375,9 +375,10 @@ def hard_scene(seed: int):
         o = instance(cat[item], "o0", x=x0 + 0.15, y=y0)
         objs, goal, robot = [book, o], [book, o.moved(book.x, book.y + 0.03)], prof
     else:
-        item = str(rng.choice(["stapler", "cellphone", "sticky-notes", "rubiks-cube"]))
+        # boxes the hand can hold (the 76 mm sticky notes cannot), turned at random, moved where the arm reaches
+        item = str(rng.choice(["stapler", "rubiks-cube", "eraser-cube", "tape-dispenser"]))
         o = _rotated(instance(cat[item], "o0", x=x0, y=y0), float(rng.uniform(-math.pi / 2, math.pi / 2)))
-        g = _rotated(instance(cat[item], "o0", x=x0 - 0.2, y=y0 + 0.1), float(rng.uniform(-math.pi / 2, math.pi / 2)))
+        g = _rotated(instance(cat[item], "o0", x=x0 - 0.15, y=y0 + 0.05), float(rng.uniform(-math.pi / 2, math.pi / 2)))
         objs, goal, robot = [o], [g], prof
     cur = annotate(Scene(scene=f"hard-{kind}-{seed}", desk=DESK, objects=tuple(objs)))
     try:
@@ -487,9 +488,11 @@ def coverage(n_desks: int, rng) -> None:
     """How many steps of organised study desks (the bundled study's scenes, 1.6 x 0.9 m, from random messy
     starts) a robot can execute, by the planner's verdict per step (reach, grasp, finger clearance), for one
     Panda and for ``panda-pair``; the issue's target is >= 95% with panda-pair.  Planning only, no physics."""
-    from deskorg.core.datasets import load_study
+    from deskorg.datasets import load_study
     from deskorg.robot.planner import Planner, _Run
 
+    if n_desks <= 0:
+        return
     study = load_study()
     desks = study[:: max(1, len(study) // n_desks)][:n_desks]
     starts = [(g, messy_start(g, rng)) for g in desks]
