@@ -86,7 +86,13 @@ def start(db: Path, port: int | None = None, soak: bool = False) -> tuple[subpro
            # every client is on loopback (one address): its cap raised as for a lab behind one NAT
            [sys.executable, "-m", "deskorg", "study", "serve", "--db", str(db), "--port", str(port),
             "--per-client-connections", "400"])
-    proc = subprocess.Popen(cmd, env=dict(os.environ, DESKORG_ADMIN_TOKEN=TOKEN), stdout=log, stderr=subprocess.STDOUT)
+    return launch(cmd, port, log)
+
+
+def launch(cmd: list[str], port: int, log, **popen) -> tuple[subprocess.Popen, str, object]:
+    """Run the server command ``cmd`` (admin token in its environment) and wait until /healthz answers."""
+    proc = subprocess.Popen(cmd, env=dict(os.environ, DESKORG_ADMIN_TOKEN=TOKEN), stdout=log, stderr=subprocess.STDOUT,
+                            **popen)
     url = f"http://127.0.0.1:{port}"
     for _ in range(600):
         try:

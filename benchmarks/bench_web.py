@@ -71,17 +71,7 @@ def serve(db: Path, *, defaults: bool = False) -> tuple[subprocess.Popen, str, o
         cmd = [sys.executable, "-c", code, str(db), str(port), TOKEN]
     else:
         cmd = [sys.executable, "-m", "deskorg", "study", "serve", "--db", str(db), "--port", str(port)]
-    proc = subprocess.Popen(cmd, env=dict(os.environ, DESKORG_ADMIN_TOKEN=TOKEN), stdout=log,
-                            stderr=subprocess.STDOUT, preexec_fn=_limit_fds)
-    url = f"http://127.0.0.1:{port}"
-    for _ in range(600):
-        try:
-            if httpx.get(url + "/healthz", timeout=1).status_code == 200:
-                return proc, url, log
-        except httpx.TransportError:
-            time.sleep(0.1)
-    proc.kill()
-    raise RuntimeError("server did not start")
+    return bench_study.launch(cmd, port, log, preexec_fn=_limit_fds)
 
 
 def healthz(url: str, timeout: float = 5.0) -> float | None:

@@ -30,16 +30,6 @@ from tests.web.test_web_support import (
 )
 
 
-@pytest.fixture
-def app(tmp_path):
-    return create_app(tmp_path / "study.sqlite", TOKEN, organizer=double_organizer)
-
-
-@pytest.fixture
-def admin(app):
-    return client(app)
-
-
 def _surveyed(app, admin):
     """Two participants who finished their desks, with their survey prepared: (study id, [(client, token, csrf)])."""
     sid = create_study(admin, scenes="2", objects="3", survey_scenes="1")
@@ -51,6 +41,16 @@ def _surveyed(app, admin):
     r = admin.post(f"/admin/studies/{sid}/survey", headers=ADMIN)
     assert r.status_code == 200 and sorted(r.json()["prepared"]) == ["p01", "p02"], r.text
     return sid, people
+
+
+@pytest.fixture
+def app(tmp_path):
+    return create_app(tmp_path / "study.sqlite", TOKEN, organizer=double_organizer)
+
+
+@pytest.fixture
+def admin(app):
+    return client(app)
 
 
 # --- finished means finished ----------------------------------------------------------------

@@ -78,14 +78,20 @@ def in_view(page, selector: str) -> dict:
     return box
 
 
-@pytest.mark.parametrize("size", SIZES, ids=lambda s: f"{s[0]}x{s[1]}")
-def test_desk_tray_and_save_in_view_and_positions_in_metres(site, browser, size):
+def first_desk(site, browser, size, **study):
+    """A new study (``create_study`` fields) and a participant on its desk 1 in a ``size`` window:
+    (app, token, context, page)."""
     app, url = site
     adm = client(app)
-    sid = create_study(adm, scenes="2", objects="7", survey_scenes="0")
-    (tok,) = invite(adm, sid)
+    (tok,) = invite(adm, create_study(adm, survey_scenes="0", **study))
     ctx, page = open_page(browser, size)
     to_first_desk(page, url, tok)
+    return app, tok, ctx, page
+
+
+@pytest.mark.parametrize("size", SIZES, ids=lambda s: f"{s[0]}x{s[1]}")
+def test_desk_tray_and_save_in_view_and_positions_in_metres(site, browser, size):
+    app, tok, ctx, page = first_desk(site, browser, size, scenes="2", objects="7")
     f = desk_frame(page)
     assert page.evaluate("scrollY") == 0
     desk = in_view(page, "#desk")
@@ -105,12 +111,7 @@ def test_desk_tray_and_save_in_view_and_positions_in_metres(site, browser, size)
 
 
 def test_picking_up_from_the_tray_moves_nothing_under_the_pointer(site, browser):
-    app, url = site
-    adm = client(app)
-    sid = create_study(adm, scenes="1", objects="7", survey_scenes="0")
-    (tok,) = invite(adm, sid)
-    ctx, page = open_page(browser, SIZES[0])
-    to_first_desk(page, url, tok)
+    app, tok, ctx, page = first_desk(site, browser, SIZES[0], scenes="1", objects="7")
     desk_frame(page)
     boxes = lambda: {e.get_attribute("data-id"): e.bounding_box() for e in page.locator("#tray .obj").all()}  # noqa: E731
     before = boxes()
@@ -131,12 +132,7 @@ def test_picking_up_from_the_tray_moves_nothing_under_the_pointer(site, browser)
 
 
 def test_a_whole_desk_placed_and_saved_with_the_keyboard(site, browser):
-    app, url = site
-    adm = client(app)
-    sid = create_study(adm, scenes="2", objects="5", survey_scenes="0")
-    (tok,) = invite(adm, sid)
-    ctx, page = open_page(browser, SIZES[1])
-    to_first_desk(page, url, tok)
+    app, tok, ctx, page = first_desk(site, browser, SIZES[1], scenes="2", objects="5")
     desk_frame(page)
     n = page.locator("#tray .obj").count()
     for k in range(n):
