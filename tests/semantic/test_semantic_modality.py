@@ -68,3 +68,19 @@ def test_s_needs_names_and_the_same_weights(scenes):
 def test_the_mln_refuses_s(scenes):
     with pytest.raises(UnsupportedConditionError, match="modality S"):
         make_model("mln", modalities="SV").fit(scenes[:2])
+
+
+def test_evaluate_takes_s_sets_and_skips_the_mln_there(scenes, tmp_path):
+    from click.testing import CliRunner
+
+    from deskorg.cli import main
+    from deskorg.core.scenefile import write_scenes
+
+    data = tmp_path / "d.jsonl"
+    write_scenes(scenes[:8], data)
+    r = CliRunner().invoke(main, ["evaluate", str(data), "--models", "forest,mln", "--modalities", "S,SV",
+                                  "--folds", "2", "--jobs", "1", "-o", str(tmp_path / "ev"), "--json"])
+    assert r.exit_code == 0, r.output
+    rows = json.loads((tmp_path / "ev" / "results.json").read_text())
+    text = json.dumps(rows)
+    assert '"SV"' in text and '"S"' in text and "modality S" in text  # the mln cells skipped, saying why

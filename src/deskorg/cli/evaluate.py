@@ -53,7 +53,8 @@ def _people(spec: str | None):
 @click.option("--models", "--model", "models", default="forest,random", show_default=True,
               help="Comma-separated model names (--model is the same option).")
 @click.option("--modalities", default="all", show_default=True,
-              help="'all' (H,U,V,HU,HV,UV,HUV) or a comma-separated list such as V,HV,HUV.")
+              help="'all' (H,U,V,HU,HV,UV,HUV) or a comma-separated list such as V,HV,HUV; S (the object's "
+                   "name embedding, forests only) combines too: S,SV,SHUV.")
 @click.option("--folds", default=5, show_default=True, type=click.IntRange(2), help="k of the k-fold splits.")
 @seed_option
 @click.option("-o", "--output", "outdir", default="results", show_default=True,

@@ -27,7 +27,8 @@ from ._common import friendly_errors, info, plural, progress, renamed_option, se
 @click.option("--model", "model", default="forest", show_default=True, type=click.Choice(list(MODELS)),
               help="Model to train (docs/model-format.md lists them).")
 @click.option("--modalities", default="HUV", show_default=True,
-              help="Attributes to learn from: any of H (weight, rigidity), U (utility), V (color, shape, size).")
+              help="Attributes to learn from: any of H (weight, rigidity), U (utility), V (color, shape, size), "
+                   "S (the name embedding; forests only).")
 @click.option("--person", default=None, help="Train a tailored model on this person's scenes only "
                                               "(default: a generalized model on everyone's).")
 @click.option("--decode", type=click.Choice(list(DECODERS)), default=None,
