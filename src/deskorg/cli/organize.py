@@ -59,8 +59,8 @@ def train(data: str, model: str, modalities: str, person: str | None, decode: st
     if decode is not None:
         params["decode"] = decode
     m = make_model(model, **params)
-    m.check_params()  # a bad --modalities fails before the "training ..." line
-    info(f"training {model} ({m.get_params()['modalities']}) on {plural(len(scenes), 'scene')} "
+    mods = m.checked_modalities()  # a bad --modalities fails before the "training ..." line
+    info(f"training {model} ({mods}) on {plural(len(scenes), 'scene')} "
          f"({'tailored to ' + person if person else 'generalized'})")
     m.fit(scenes)
     save_model(m, output)
