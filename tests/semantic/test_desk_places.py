@@ -85,6 +85,7 @@ def test_the_place_command(tmp_path, monkeypatch):
     r = CliRunner().invoke(main, ["place", str(tmp_path / "train.jsonl"), str(tmp_path / "new.jsonl"), "-o", str(out)])
     assert r.exit_code == 0, r.output
     assert "fountain pen -> pen cup" in r.output
+    assert "the places, as the examples describe them: " in r.output and "drawer: " in r.output
     placed = parse_scenes(out.read_text().splitlines(), "out.jsonl")[0]
     assert [o.place for o in placed.objects] == ["pen cup", "drawer", "left", "drawer"]
     bare = json.dumps({"scene": "s", "objects": [{"id": "o1", "name": "pen"}]})

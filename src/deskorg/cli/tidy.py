@@ -70,15 +70,18 @@ def place(train, objects, person, output) -> None:
     """
     from ..core.scenefile import read_scenes, write_scenes
     from ..errors import InputError
-    from ..semantic.desk import place_scenes
+    from ..semantic.desk import DeskPlacer, place_scenes
 
     scenes = read_scenes(train)
     if person is not None:
         scenes = [s for s in scenes if s.person == person]
         if not scenes:
             raise InputError(f"--person {person!r}: no scenes of that person in {train}")
-    out = place_scenes(scenes, read_scenes(objects))
+    placer = DeskPlacer().fit(scenes)
+    out = place_scenes(scenes, read_scenes(objects), placer=placer)
     write_scenes(out, output)
+    info("the places, as the examples describe them: " +
+         "; ".join(f"{p}: {words}" for p, words in placer.describe().items()))
     for s in out:
         where = ", ".join(f"{o.label} -> {o.place}" for o in s.objects)
         info(f"scene {s.scene}: {where}")

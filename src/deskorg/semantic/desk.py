@@ -66,6 +66,15 @@ class DeskPlacer:
         out = np.stack([proba[:, c] if c is not None else np.zeros(len(scene.objects)) for c in cols], 1)
         return candidates, out
 
+    def describe(self) -> dict[str, str]:
+        """Each learned place's rule in category words (:class:`~deskorg.semantic.places.RulePlacer`), from
+        the training examples alone, e.g. ``{"drawer": "snack or sweets or candy", ...}``."""
+        from .places import RulePlacer
+
+        if len(self.classes_) < 2:
+            return {str(c): "everything" for c in self.classes_}
+        return RulePlacer(encoder=self.encoder).fit(self.names_, self.places_).describe()
+
     def predict(self, scene: Scene) -> list[str]:
         """A place for each object of ``scene`` (its own places only)."""
         candidates, proba = self.predict_proba(scene)
@@ -105,8 +114,10 @@ def lay_out(scene: Scene, places: Sequence[str]) -> Scene:
     return out
 
 
-def place_scenes(train: Sequence[Scene], scenes: Sequence[Scene], *, encoder=None) -> list[Scene]:
+def place_scenes(train: Sequence[Scene], scenes: Sequence[Scene], *, encoder=None,
+                 placer: DeskPlacer | None = None) -> list[Scene]:
     """Each of ``scenes`` with every object put in the place :class:`DeskPlacer` learned from ``train``
-    (an object whose ``place`` is given keeps it) and laid out there (:func:`lay_out`)."""
-    placer = DeskPlacer(encoder=encoder).fit(train)
+    (or ``placer``, already fitted; an object whose ``place`` is given keeps it) and laid out there
+    (:func:`lay_out`)."""
+    placer = placer if placer is not None else DeskPlacer(encoder=encoder).fit(train)
     return [lay_out(s, [o.place or p for o, p in zip(s.objects, placer.predict(s))]) for s in scenes]
