@@ -36,7 +36,7 @@ TARGET_S = 60.0
 
 def _grid(scenes, models, people, n_jobs, params=None):
     t0 = time.perf_counter()
-    r = run_experiment(scenes, "tailored", models, MODALITY_SETS, folds=5, seed=0, n_jobs=n_jobs, people=people,
+    r = run_experiment(scenes, "tailored", models, modalities=MODALITY_SETS, folds=5, seed=0, n_jobs=n_jobs, people=people,
                        model_params=params)
     return time.perf_counter() - t0, r
 

@@ -85,7 +85,7 @@ def main() -> int:
         scenes, protocols = conditions(name, args.quick)
         t0 = time.perf_counter()
         people = 3 if args.quick and name == "study" else None
-        runs = [run_experiment(scenes, protocols, MODELS, mods, folds=folds, seed=0, n_jobs=args.jobs,
+        runs = [run_experiment(scenes, protocols, MODELS, modalities=mods, folds=folds, seed=0, n_jobs=args.jobs,
                                noise_levels=NOISE_LEVELS, noise_scenes=30, people=people, model_params=p)
                 for p in (params, study_params)]
         default, study = (_pooled(r) for r in runs)

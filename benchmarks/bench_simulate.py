@@ -50,10 +50,10 @@ PAPER_T = {"forest V -> forest HV": "t = 16.9", "forest HV -> forest HUV": "t = 
 
 def _noise(jobs: int, quick: bool) -> None:
     models = ("mln", "random") if quick else ("mln", "forest-anyk", "random")
-    study = run_experiment(None, "noise", models, "HUV", folds=5, seed=0, n_jobs=jobs)
+    study = run_experiment(None, "noise", models, modalities="HUV", folds=5, seed=0, n_jobs=jobs)
     # the lexicographic rules, corrupted by the protocol itself at each level
     lex = None if quick else run_experiment(simulate_synthetic(30, seed=0, rules="lexicographic"), "noise", models,
-                                            "HUV", folds=5, seed=0, n_jobs=jobs)
+                                            modalities="HUV", folds=5, seed=0, n_jobs=jobs)
     print("noise protocol, HUV, 5-fold, 30 synthetic scenes per level")
     print(f"  {'p':>5}  {'paper MLN':>9}  " + "  ".join(f"{m + ' (study)':>19}" for m in models)
           + f"  {'mln (lexicographic)':>19}")
@@ -70,11 +70,11 @@ def _tailored(jobs: int, quick: bool) -> None:
              ("mln:U", "mln:HU")]
     fmods = ("V", "HV") if quick else ("U", "V", "HV", "HUV")
     people = 3 if quick else None
-    r = run_experiment(scenes, "tailored", ("forest",), fmods, folds=5, seed=0, n_jobs=jobs,
+    r = run_experiment(scenes, "tailored", ("forest",), modalities=fmods, folds=5, seed=0, n_jobs=jobs,
                        comparisons=comps[:1] if quick else comps[:3], people=people)
     runs = [(r, "forest", fmods)]
     if not quick:
-        m = run_experiment(scenes, "tailored", ("mln",), ("U", "HU"), folds=5, seed=0, n_jobs=jobs,
+        m = run_experiment(scenes, "tailored", ("mln",), modalities=("U", "HU"), folds=5, seed=0, n_jobs=jobs,
                            comparisons=comps[3:])
         runs.append((m, "mln", ("U", "HU")))
     print(f"tailored, bundled data (population study, {people or 11} x 30 x 7), 5-fold")

@@ -207,9 +207,9 @@ def test_people_use_only_the_attributes_their_population_weighs():
     rng = np.random.default_rng(0)
     vision = set(MODALITY_ATTRIBUTES["V"])
     for i in range(40):
-        p = draw_person(f"v{i}", POPULATIONS["vision-only"], cat, rng)
+        p = draw_person(f"v{i}", POPULATIONS["vision-only"], cat, rng=rng)
         assert {p.side_attr, p.row_attr, p.order_attr} <= vision
-    first = [draw_person(f"u{i}", POPULATIONS["utility-first"], cat, rng) for i in range(40)]
+    first = [draw_person(f"u{i}", POPULATIONS["utility-first"], cat, rng=rng) for i in range(40)]
     assert sum("utility" in (p.side_attr, p.row_attr) for p in first) >= 35
     assert all(p.order_attr == "utility" for p in first)
 
@@ -237,7 +237,7 @@ def test_utility_and_feel_vary_between_desks_in_the_study_population():
 
 
 def _forest(scenes, mods):
-    r = run_experiment(scenes, "tailored", ["forest"], mods, folds=3, n_jobs=1, seed=0,
+    r = run_experiment(scenes, "tailored", ["forest"], modalities=mods, folds=3, n_jobs=1, seed=0,
                        model_params={"forest": {"n_estimators": 8}}, comparisons=[])
     # the classifiers' own (independent) scoring: what each modality set lets the forest learn, not
     # what the decoder makes of it (decoding moved V and HV within 0.5 point of each other here)

@@ -41,7 +41,7 @@ def moved(old: str, names: Mapping[str, str] | str, *, computed: Mapping[str, Ca
 
 
 def lazy(package: str, exports: Mapping[str, str], public: Iterable[str],
-         deprecated: Mapping[str, str] | None = None) -> tuple[Callable[[str], object], Callable[[], list[str]]]:
+         *, deprecated: Mapping[str, str] | None = None) -> tuple[Callable[[str], object], Callable[[], list[str]]]:
     """``__getattr__`` and ``__dir__`` for ``package``: each name in ``exports`` (name -> the module that
     defines it) is imported on first use and then kept; ``deprecated`` names (name -> their new home) warn."""
     old = moved(package, dict(deprecated or {}))

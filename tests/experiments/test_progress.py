@@ -14,7 +14,7 @@ from deskorg.experiments.run import run_experiment
 def test_run_experiment_calls_a_callback_after_every_job():
     scenes = simulate_study(participants=2, scenes=6, objects=4, seed=0)
     seen: list[ProgressUpdate] = []
-    run_experiment(scenes, "tailored", ["random"], ["V"], folds=2, seed=0, n_jobs=1, progress=seen.append)
+    run_experiment(scenes, "tailored", ["random"], modalities=["V"], folds=2, seed=0, n_jobs=1, progress=seen.append)
     assert seen[0].done == 0 and seen[0].remaining is None
     assert [u.done for u in seen] == list(range(seen[0].total + 1))  # 2 people x 2 folds
     assert seen[-1].total == 4 and seen[-1].fraction == 1.0

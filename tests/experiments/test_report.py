@@ -18,7 +18,7 @@ PNG = b"\x89PNG\r\n\x1a\n"
 @pytest.fixture(scope="module")
 def results():
     scenes = deskorg.simulate_study(participants=3, scenes=8, objects=4, seed=3)
-    return run_experiment(scenes, ["tailored", "generalized"], DOUBLES, ("V", "HV", "HUV"), folds=2, seed=0,
+    return run_experiment(scenes, ["tailored", "generalized"], DOUBLES, modalities=("V", "HV", "HUV"), folds=2, seed=0,
                           n_jobs=1, source="three.jsonl")
 
 
@@ -58,7 +58,7 @@ def test_html_is_self_contained_and_says_what_the_markdown_says(results, tmp_pat
 
 
 def test_noise_report_and_skipped_fits(tmp_path):
-    r = run_experiment(None, "noise", {"majority": MajorityOrganizer(), "fixedk": FixedKOrganizer()}, ("HUV",),
+    r = run_experiment(None, "noise", {"majority": MajorityOrganizer(), "fixedk": FixedKOrganizer()}, modalities=("HUV",),
                        folds=2, seed=0, n_jobs=1, noise_levels=(0.0, 0.15), noise_scenes=6)
     assert set(figures(r)) == {"noise.png"}
     write_report(r, tmp_path)
@@ -80,12 +80,12 @@ def test_report_markdown_is_deterministic(results):
 @pytest.mark.slow
 def test_study_reference_only_for_forest_conditions_in_the_run(tmp_path):
     scenes = deskorg.simulate_study(participants=2, scenes=4, objects=4, seed=3)
-    r = run_experiment(scenes, "tailored", ["forest", "random"], ("HV",), folds=2, seed=0, n_jobs=1,
+    r = run_experiment(scenes, "tailored", ["forest", "random"], modalities=("HV",), folds=2, seed=0, n_jobs=1,
                        model_params={"forest": {"decode": "study", "n_estimators": 4}})
     md = report_markdown(r)
     assert "| HV | 92% |" in md and "| V | 83% |" not in md
     assert "study's random forest" not in report_markdown(run_experiment(
-        scenes, "tailored", DOUBLES, ("HV",), folds=2, seed=0, n_jobs=1))
+        scenes, "tailored", DOUBLES, modalities=("HV",), folds=2, seed=0, n_jobs=1))
 
 
 def test_intervals_are_clipped_to_0_100_percent():
@@ -99,14 +99,14 @@ def test_noise_figure_draws_the_random_baseline_once():
     from deskorg.experiments.report import noise_lines
 
     r = run_experiment(None, "noise", {"majority": MajorityOrganizer(), "random": MajorityOrganizer()},
-                       ("V", "HV", "HUV"), folds=2, seed=0, n_jobs=1, noise_levels=(0.0, 0.15), noise_scenes=6)
+                       modalities=("V", "HV", "HUV"), folds=2, seed=0, n_jobs=1, noise_levels=(0.0, 0.15), noise_scenes=6)
     assert sorted(noise_lines(r)) == [("majority", "HUV"), ("majority", "HV"), ("majority", "V"), ("random", "HUV")]
     assert all(len(v) == 2 for v in noise_lines(r).values())
 
 
 def test_report_shows_both_scorings_and_says_which_the_figures_use(tmp_path):
     scenes = deskorg.simulate_study(participants=2, scenes=4, objects=4, seed=3)
-    r = run_experiment(scenes, "tailored", ["forest", "random"], ("HV",), folds=2, seed=0, n_jobs=1,
+    r = run_experiment(scenes, "tailored", ["forest", "random"], modalities=("HV",), folds=2, seed=0, n_jobs=1,
                        scoring="independent")
     md = report_markdown(r)
     assert "| model | modalities | decoded | 95% CI | independent | 95% CI |" in md

@@ -41,7 +41,7 @@ def study():
 
 
 def run(scenes, protocol="tailored", models=None, modalities=("V", "HV", "HUV"), folds=3, **kw):
-    return run_experiment(scenes, protocol, models or DOUBLES, modalities, folds=folds, seed=kw.pop("seed", 0),
+    return run_experiment(scenes, protocol, models or DOUBLES, modalities=modalities, folds=folds, seed=kw.pop("seed", 0),
                           n_jobs=kw.pop("n_jobs", 1), **kw)
 
 
@@ -162,7 +162,7 @@ def test_several_protocols_in_one_run(study):
 
 def test_noise_protocol_simulates_and_skips_what_a_model_cannot_do():
     models = {"majority": MajorityOrganizer(), "fixedk": FixedKOrganizer()}
-    r = run_experiment(None, "noise", models, ("HUV",), folds=2, seed=0, n_jobs=1, noise_levels=(0.0, 0.25),
+    r = run_experiment(None, "noise", models, modalities=("HUV",), folds=2, seed=0, n_jobs=1, noise_levels=(0.0, 0.25),
                        noise_scenes=8)
     assert sorted({f["noise"] for f in r.folds}) == [0.0, 0.25]
     assert {f["model"] for f in r.folds} == {"majority"}
@@ -276,7 +276,7 @@ def test_only_an_unsupported_condition_is_recorded_as_skipped(study):
 @pytest.mark.slow
 def test_noise_protocol_records_why_the_fixed_k_forest_is_skipped():
     # the synthetic scenes have 6-9 objects: the study's forest cannot take them, forest-anyk can
-    r = run_experiment(None, "noise", {"forest": {"n_estimators": 3}, "forest-anyk": {"n_estimators": 3}}, ("V",),
+    r = run_experiment(None, "noise", {"forest": {"n_estimators": 3}, "forest-anyk": {"n_estimators": 3}}, modalities=("V",),
                        folds=2, seed=0, noise_levels=(0.0,), noise_scenes=4, n_jobs=1)
     assert r.skipped and all(s["model"] == "forest" for s in r.skipped)
     assert all(s["error"].startswith("UnsupportedConditionError: forest: the training scenes have")
@@ -318,29 +318,29 @@ def test_aggregate_folds_orders_pooled_first(study):
 def test_registry_names_run():
     names = parse_model_list("random")
     scenes = deskorg.simulate_study(participants=2, scenes=4, objects=4, seed=2)
-    r = run_experiment(scenes, "tailored", names, ("V",), folds=2, seed=0, n_jobs=1)
+    r = run_experiment(scenes, "tailored", names, modalities=("V",), folds=2, seed=0, n_jobs=1)
     assert len(r.folds) == 4 and 0 <= r.aggregate("tailored", "random", "V")["accuracy"] <= 1
 
 
 def test_model_params_reach_registry_models():
     scenes = deskorg.simulate_study(participants=1, scenes=4, objects=4, seed=2)
     with pytest.raises(ValueError, match="no parameter bogus"):
-        run_experiment(scenes, "tailored", ["random"], ("V",), folds=2, n_jobs=1, model_params={"random": {"bogus": 1}})
+        run_experiment(scenes, "tailored", ["random"], modalities=("V",), folds=2, n_jobs=1, model_params={"random": {"bogus": 1}})
     with pytest.raises(ValueError, match="set by the grid"):
-        run_experiment(scenes, "tailored", ["random"], ("V",), folds=2, n_jobs=1,
+        run_experiment(scenes, "tailored", ["random"], modalities=("V",), folds=2, n_jobs=1,
                        model_params={"random": {"random_state": 1}})
     with pytest.raises(ValueError, match="not a registry model of this run"):
-        run_experiment(scenes, "tailored", ["random"], ("V",), folds=2, n_jobs=1, model_params={"forest": {}})
+        run_experiment(scenes, "tailored", ["random"], modalities=("V",), folds=2, n_jobs=1, model_params={"forest": {}})
     # a bad value fails before the grid, not as a skipped record per fit
     with pytest.raises(ValueError, match="n_estimators 'abc'"):
-        run_experiment(scenes, "tailored", ["forest"], ("V",), folds=2, n_jobs=1,
+        run_experiment(scenes, "tailored", ["forest"], modalities=("V",), folds=2, n_jobs=1,
                        model_params={"forest": {"n_estimators": "abc"}})
 
 
 def test_forest_runs_in_the_grid_with_either_decoder():
     # the earlier generator's person of seed 2 organises by what HV sees (a study-population person may not)
     scenes = deskorg.simulate_study(participants=1, scenes=6, objects=4, seed=2, population="uniform")
-    r = run_experiment(scenes, "tailored", ["forest", "random"], ("HV",), folds=2, n_jobs=1,
+    r = run_experiment(scenes, "tailored", ["forest", "random"], modalities=("HV",), folds=2, n_jobs=1,
                        model_params={"forest": {"decode": "study", "n_estimators": 5}})
     assert not r.skipped and r.config["model_params"] == {"forest": {"decode": "study", "n_estimators": 5}}
     assert all(f["conflicts"] is not None for f in r.folds if f["model"] == "forest")
@@ -353,7 +353,7 @@ def test_both_scorings_in_every_fold_and_aggregate():
     from deskorg.organize.decoding import argmax_relations
 
     scenes = deskorg.simulate_study(participants=1, scenes=6, objects=4, seed=4)
-    r = run_experiment(scenes, "tailored", ["forest", "random"], ("HV",), folds=2, n_jobs=1,
+    r = run_experiment(scenes, "tailored", ["forest", "random"], modalities=("HV",), folds=2, n_jobs=1,
                        model_params={"forest": {"n_estimators": 5}})
     for f in r.folds:
         for k in ("independent_accuracy", "independent_quad_accuracy", "independent_rel_accuracy"):

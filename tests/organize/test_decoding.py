@@ -311,9 +311,9 @@ def test_two_object_fast_path_agrees_with_the_lp(wa, da, wb, db, upright, option
     assert geo.feasible(quad, local, members) == (geo.witness(quad, local, members) is not None)
     if verdict is not None:
         assert verdict == lp
-    fast = _pairs.geometry_cuts(geo, quad, local, members)
+    fast = _pairs.geometry_cuts(geo, quad, local, members=members)
     geo.pair_realisable = lambda *args: None  # force the general (LP) path
-    assert _pairs.geometry_cuts(geo, quad, local, members) == fast
+    assert _pairs.geometry_cuts(geo, quad, local, members=members) == fast
 
 
 def test_two_object_fast_path_decides_clear_cases():
@@ -383,7 +383,7 @@ def test_packed_fallback_gives_a_realisable_crowded_quadrant():
     opts = _pairs.packed_options(geo, sc, crowded.ids)
     assert opts is not None and len(opts) == crowded.k * (crowded.k - 1) // 2
     quad = {m: 1 for m in crowded.ids}
-    assert not _pairs.geometry_cuts(geo, quad, opts, crowded.ids)
+    assert not _pairs.geometry_cuts(geo, quad, opts, members=crowded.ids)
 
 
 @pytest.mark.slow

@@ -107,7 +107,7 @@ def test_detectron2_results_with_compressed_rle(photo, tmp_path):
     f = tmp_path / "coco_instances_results.json"
     f.write_text(json.dumps(res))
     cats = {i + 1: o.name for i, o in enumerate(p.scene.objects)}
-    scene = perceive(p.image, p.scene.desk, p.corners, f, categories=cats)
+    scene = perceive(p.image, p.scene.desk, p.corners, detections=f, categories=cats)
     _check(p, scene, {o.id: o.name for o in p.scene.objects})
     assert scene.extra["perception"]["detector"] == "coco"
     assert scene.objects[0].extra["score"] == 0.99 and scene.objects[0].extra["category_id"] == 1
@@ -118,7 +118,7 @@ def test_yolo_style_polygons(photo, tmp_path):
     res = [{"image_id": "photo", "category_id": 0, "score": 0.9, "segmentation": _polygon(m)} for m in masks]
     f = tmp_path / "predictions.json"
     f.write_text(json.dumps(res))
-    _check(p, perceive(p.image, p.scene.desk, p.corners, str(f)))
+    _check(p, perceive(p.image, p.scene.desk, p.corners, detections=str(f)))
 
 
 def test_dataset_file_with_uncompressed_counts_several_images_and_an_off_desk_mask(photo, tmp_path):
@@ -133,14 +133,14 @@ def test_dataset_file_with_uncompressed_counts_several_images_and_an_off_desk_ma
             "categories": [{"id": 3, "name": "thing"}], "annotations": anns}
     f = tmp_path / "instances.json"
     f.write_text(json.dumps(data))
-    scene = perceive(p.image, p.scene.desk, p.corners, f, source="desk.png")  # the file name picks image 7
+    scene = perceive(p.image, p.scene.desk, p.corners, detections=f, source="desk.png")  # the file name picks image 7
     assert scene.k == p.scene.k and all(o.name == "thing" for o in scene.objects)
     assert scene.extra["perception"]["skipped"] == [{"detection": len(masks), "reason": "not on the desk"}]
-    assert perceive(p.image, p.scene.desk, p.corners, f, image_id=8).k == 1
+    assert perceive(p.image, p.scene.desk, p.corners, detections=f, image_id=8).k == 1
     with pytest.raises(DetectionError, match=r"detections for 2 images \(image_id 7, 8\); choose one"):
-        perceive(p.image, p.scene.desk, p.corners, f)
+        perceive(p.image, p.scene.desk, p.corners, detections=f)
     with pytest.raises(DetectionError, match="no detection has image_id 9"):
-        perceive(p.image, p.scene.desk, p.corners, f, image_id=9)
+        perceive(p.image, p.scene.desk, p.corners, detections=f, image_id=9)
 
 
 def test_bad_detections_name_the_file_the_detection_and_the_value(tmp_path):

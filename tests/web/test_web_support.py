@@ -43,7 +43,7 @@ class QuadrantOrganizer:
         out = []
         for s in scenes:
             quads = {o.id: self.quad_.get(o.extra.get("item"), 1) for o in s.objects}
-            placed = place_by_quadrant(s.desk, s.objects, quads, lambda o: (o.id,), False, None, into_container=True)
+            placed = place_by_quadrant(s.desk, s.objects, quads, order_key=lambda o: (o.id,), reverse=False, rng=None, into_container=True)
             out.append(annotate(s.with_objects(placed)))
         return out
 

@@ -72,7 +72,7 @@ def perceive(photo, desk_size, desk_corners, detections, categories, min_score, 
 
     if image_id is not None and image_id.lstrip("-").isdigit():
         image_id = int(image_id)
-    scene = perceive_mod.perceive(photo, desk, desk_corners, detections, scene_id=scene_id,
+    scene = perceive_mod.perceive(photo, desk, desk_corners, detections=detections, scene_id=scene_id,
                                   size_threshold=size_threshold, min_score=min_score, categories=cats,
                                   image_id=image_id)
     outputs: list = [(output, dumps_scene(scene) + "\n")]
@@ -121,9 +121,9 @@ def haptics(measurements, scene_file, rigidity_threshold, mass_threshold, scene_
     if problems:
         raise SceneFileError(problems)
     if given is not None:
-        scenes = merge_haptics(given, rows, measurements, rigidity_threshold, mass_threshold)
+        scenes = merge_haptics(given, rows, measurements, rigidity_threshold=rigidity_threshold, mass_threshold=mass_threshold)
     else:
-        scenes = [haptics_scene(rows, scene_id, rigidity_threshold, mass_threshold)]
+        scenes = [haptics_scene(rows, scene_id, rigidity_threshold=rigidity_threshold, mass_threshold=mass_threshold)]
     write_scenes(scenes, output)
     n = sum(1 for s in scenes for o in s.objects if o.rigidity is not None or o.weight is not None)
     info(f"{plural(len(rows), 'measurement')} -> {plural(n, 'object')} annotated" + (f" -> {output}" if output != "-" else ""))

@@ -135,7 +135,7 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
 
 
 @contextmanager
-def atomic_open(path: str | os.PathLike, mode: str = "w", encoding: str | None = "utf-8",
+def atomic_open(path: str | os.PathLike, mode: str = "w", *, encoding: str | None = "utf-8",
                 private: bool = False) -> Iterator[IO]:
     """Open ``path`` for writing through a temporary file renamed on success.
 

@@ -37,7 +37,7 @@ def quadrant_region(desk: Desk, quad: int, margin: float = MARGIN) -> tuple[floa
 
 
 def pack_rows(objs: Sequence[DeskObject], region, rng: np.random.Generator | None = None,
-              reverse: bool = False) -> list[DeskObject]:
+              *, reverse: bool = False) -> list[DeskObject]:
     """Place ``objs`` west-to-east (east-to-west if ``reverse``) in rows filling ``region``.
 
     Rows start at the region's outer (away from the desk centre) y edge.  With
@@ -112,7 +112,7 @@ def transpose(o: DeskObject) -> DeskObject:
 
 
 def place_by_quadrant(desk: Desk, objects: Sequence[DeskObject], quads: dict[str, int],
-                      order_key: Callable[[DeskObject], tuple], reverse: bool,
+                      *, order_key: Callable[[DeskObject], tuple], reverse: bool,
                       rng: np.random.Generator | None, into_container: bool, axis: str = "x") -> list[DeskObject]:
     """Place objects in their assigned quadrants, ordered by ``order_key`` along ``axis``.
 
@@ -134,10 +134,10 @@ def place_by_quadrant(desk: Desk, objects: Sequence[DeskObject], quads: dict[str
         region = quadrant_region(desk, q)
         if axis == "y":  # pack columns as rows of the transposed desk
             x0, y0, x1, y1 = region
-            cols = pack_rows([transpose(o) for o in row], (y0, x0, y1, x1), rng, reverse)
+            cols = pack_rows([transpose(o) for o in row], (y0, x0, y1, x1), rng, reverse=reverse)
             packed = [transpose(o) for o in cols]
         else:
-            packed = pack_rows(row, region, rng, reverse)
+            packed = pack_rows(row, region, rng, reverse=reverse)
         for o in packed:
             placed[o.id] = o
         if tools:

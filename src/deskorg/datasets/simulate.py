@@ -78,7 +78,7 @@ def _distinct_items(catalogue, k: int, rng) -> list[DeskObject]:
     return [catalogue[i] for i in rng.choice(len(catalogue), size=k, replace=False)]
 
 
-def simulate_synthetic(n_scenes: int = 30, noise: float = 0.0, seed: int = 0, catalogue=None,
+def simulate_synthetic(n_scenes: int = 30, noise: float = 0.0, seed: int = 0, *, catalogue=None,
                        desk: Desk = STUDY_DESK, min_objects: int = 6, max_objects: int = 9,
                        rules: str = "study") -> list[Scene]:
     """The study's synthetic data: 6-9 objects per scene placed by fixed rules, then noise.
@@ -110,7 +110,7 @@ def simulate_synthetic(n_scenes: int = 30, noise: float = 0.0, seed: int = 0, ca
             objs = [instance(it, f"o{i + 1}") for i, it in enumerate(draw(catalogue, k, rng))]
             quads = {o.id: synthetic_quadrant(o) for o in objs}
             try:
-                placed = place_by_quadrant(desk, objs, quads, order, False, None, into_container=False)
+                placed = place_by_quadrant(desk, objs, quads, order_key=order, reverse=False, rng=None, into_container=False)
                 break
             except PlacementError:
                 continue
@@ -290,7 +290,7 @@ def _pick(weights: Mapping[str, float], rng, k: int) -> list[str]:
     return [attrs[i] for i in idx]
 
 
-def draw_person(person: str, population: Population, catalogue, rng: np.random.Generator) -> Preference:
+def draw_person(person: str, population: Population, catalogue, *, rng: np.random.Generator) -> Preference:
     """Draw one person of ``population``: habit, adherence and base utility ratings."""
     side_attr, row_attr = _pick(population.quadrant_weights, rng, 2)
     (order_attr,) = _pick(population.order_weights, rng, 1)
@@ -365,12 +365,12 @@ def _place(pref: Preference, objs, desk, rng) -> list[DeskObject] | None:
         shuffled = dict(zip((o.id for o in objs), rng.permutation(len(objs))))
         key = lambda o, s=shuffled: (s[o.id],)  # noqa: E731
     try:
-        return place_by_quadrant(desk, objs, quads, key, pref.reverse, rng, into_container=pref.cup, axis=pref.axis)
+        return place_by_quadrant(desk, objs, quads, order_key=key, reverse=pref.reverse, rng=rng, into_container=pref.cup, axis=pref.axis)
     except PlacementError:
         return None
 
 
-def simulate_study(participants: int = 11, scenes: int = 30, objects: int = 7, seed: int = 0, catalogue=None,
+def simulate_study(participants: int = 11, scenes: int = 30, objects: int = 7, *, seed: int = 0, catalogue=None,
                    desk: Desk = STUDY_DESK, population: str | Population = "study") -> list[Scene]:
     """Scenes shaped like the study's human data: per participant, ``scenes`` desks of ``objects`` objects.
 
@@ -389,7 +389,7 @@ def simulate_study(participants: int = 11, scenes: int = 30, objects: int = 7, s
         return _simulate_uniform(participants, scenes, objects, rng, catalogue, desk)
     out = []
     for p in range(1, participants + 1):
-        pref = draw_person(f"p{p:02d}", pop, catalogue, rng)
+        pref = draw_person(f"p{p:02d}", pop, catalogue, rng=rng)
         out.extend(_person_scenes(pref, scenes, lambda pref=pref: _desk_objects(
             pref, pop, _distinct_items(catalogue, objects, rng), rng), desk, rng))
     return out

@@ -84,7 +84,7 @@ def _nan_none(x: float) -> float | None:
     return None if x is None or (isinstance(x, float) and math.isnan(x)) else float(x)
 
 
-def power_analysis(population, participants: Sequence[int], scenes: int = 30, objects: int = 7,
+def power_analysis(population, participants: Sequence[int], scenes: int = 30, *, objects: int = 7,
                    model: str = "forest", comparisons: str | Sequence = "V:HV,HV:HUV", simulations: int = 20,
                    alpha: float = 0.05, seed: int = 0, folds: int = POWER_FOLDS, n_jobs: int = -1,
                    backend: str = "local", scheduler: str | None = None,

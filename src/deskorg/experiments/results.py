@@ -61,7 +61,7 @@ class Results:
         return cls(config=d["config"], folds=d["folds"], aggregates=d["aggregates"], tests=d["tests"],
                    skipped=d.get("skipped", []), run=d.get("run", {}), version=d.get("version", ""))
 
-    def aggregate(self, protocol: str, model: str, modalities: str, person: str | None = None,
+    def aggregate(self, protocol: str, model: str, modalities: str, *, person: str | None = None,
                   noise: float | None = None) -> dict[str, Any] | None:
         """The aggregate record of one condition, or ``None`` when it has none."""
         for a in self.aggregates:

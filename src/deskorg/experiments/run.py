@@ -417,8 +417,8 @@ def _split_records(done: list[list[dict]]) -> tuple[list[dict], list[dict], list
 
 def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str] = "tailored",
                    models: str | Sequence[str] | Mapping[str, Any] = ("forest", "random"),
-                   modalities: str | Sequence[str] = "all", folds: int = 5, seed: int = 0, n_jobs: int = -1,
-                   progress: Progress | None = None, *, backend: str = "local", scheduler: str | None = None,
+                   *, modalities: str | Sequence[str] = "all", folds: int = 5, seed: int = 0, n_jobs: int = -1,
+                   progress: Progress | None = None, backend: str = "local", scheduler: str | None = None,
                    noise_levels: Sequence[float] = NOISE_LEVELS, noise_scenes: int = 30,
                    people: int | Sequence[str] | None = None, comparisons=None,
                    model_params: Mapping[str, Mapping[str, Any]] | None = None,

@@ -26,12 +26,12 @@ def _softmax(s: np.ndarray) -> np.ndarray:
     return z / z.sum(axis=-1, keepdims=True)
 
 
-def marginals(net: GroundNetwork, weights: np.ndarray, n_sweeps: int = 2000, burn_in: int = 200,
+def marginals(net: GroundNetwork, weights: np.ndarray, *, n_sweeps: int = 2000, burn_in: int = 200,
               random_state=None) -> np.ndarray:
     """(B, vmax) P(block b takes value v | evidence); exact when ``net.decomposable``, else by Gibbs sampling."""
     if net.decomposable:
         return _softmax(net.unary_scores(weights))
-    return gibbs_marginals(net, weights, n_sweeps, burn_in, random_state)
+    return gibbs_marginals(net, weights, n_sweeps=n_sweeps, burn_in=burn_in, random_state=random_state)
 
 
 def by_predicate(net: GroundNetwork, block_values: np.ndarray) -> dict[str, np.ndarray]:
@@ -115,7 +115,7 @@ def map_state(net: GroundNetwork, weights: np.ndarray, time_limit: float | None 
     return np.round(res.x[:nx]).reshape(B, V).argmax(1)
 
 
-def gibbs_marginals(net: GroundNetwork, weights: np.ndarray, n_sweeps: int = 2000, burn_in: int = 200,
+def gibbs_marginals(net: GroundNetwork, weights: np.ndarray, *, n_sweeps: int = 2000, burn_in: int = 200,
                     random_state=None) -> np.ndarray:
     """Block Gibbs sampling from the MAP state; Rao-Blackwellised (averages each block's conditional).
 

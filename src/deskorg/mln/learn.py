@@ -146,7 +146,7 @@ def log_likelihood(data: Stacked, w: np.ndarray) -> tuple[float, np.ndarray]:
     return ll, grad
 
 
-def learn(mln: MLN, dbs: Sequence[Evidence], query: Sequence[str], sigma: float = 1.0,
+def learn(mln: MLN, dbs: Sequence[Evidence], query: Sequence[str], *, sigma: float = 1.0,
           max_iter: int = 1000, tol: float = 1e-6, compiled: Compiled | None = None) -> tuple[Compiled, LearnResult]:
     """Learn the weights of ``mln``'s soft formulas from training databases.
 
@@ -164,10 +164,10 @@ def learn(mln: MLN, dbs: Sequence[Evidence], query: Sequence[str], sigma: float 
     compiled = compiled or Compiled(mln, query, dbs)
     nets = [ground(compiled, db) for db in dbs]
     data = stack(nets)
-    return compiled, fit_stacked(compiled, data, sigma, max_iter, tol, t0)
+    return compiled, fit_stacked(compiled, data, sigma, max_iter=max_iter, tol=tol, t0=t0)
 
 
-def fit_stacked(compiled: Compiled, data: Stacked, sigma: float, max_iter: int = 1000, tol: float = 1e-6,
+def fit_stacked(compiled: Compiled, data: Stacked, sigma: float, *, max_iter: int = 1000, tol: float = 1e-6,
                 t0: float | None = None) -> LearnResult:
     """L-BFGS on stacked blocks (see :func:`learn`)."""
     t0 = time.perf_counter() if t0 is None else t0

@@ -244,7 +244,7 @@ class Organizer:
         data = truth_scenes(as_scenes(scenes, f"{self._name}.score"), f"{self._name}.score")
         return score_scenes(data, self.predict(data)).accuracy
 
-    def organize_counted(self, scenes: Sequence[Scene], method: str | None = None,
+    def organize_counted(self, scenes: Sequence[Scene], *, method: str | None = None,
                          keep_going: bool = False, progress=None) -> Organized:
         """:meth:`organize`, plus the decoder's conflicts (none for a model that does not decode)."""
         return Organized(self.organize(scenes))
@@ -289,7 +289,7 @@ class DecodingOrganizer(Organizer):
         data = as_scenes(scenes, f"{self._name}.organize")
         return [layout(s, rel) for s, rel in zip(data, self.predict(data))]
 
-    def organize_counted(self, scenes: Sequence[Scene], method: str | None = None,
+    def organize_counted(self, scenes: Sequence[Scene], *, method: str | None = None,
                          keep_going: bool = False, progress=None) -> Organized:
         """Organise ``scenes`` counting the conflicts the decoder met and resolved.
 

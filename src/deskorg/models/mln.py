@@ -99,7 +99,7 @@ def desk_mln(modalities: str = "HUV", extra: str | None = None, extra_file: str 
     return mln
 
 
-def scene_database(scene: Scene, mln: MLN, modalities: str, truth: bool = True,
+def scene_database(scene: Scene, mln: MLN, modalities: str, *, truth: bool = True,
                    self_relation: str | None = None) -> Evidence:
     """A scene as an evidence database: its objects' attributes and (``truth``) its quadrants and relations.
 

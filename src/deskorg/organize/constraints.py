@@ -198,7 +198,7 @@ class Rows:
         return LinearConstraint(a, np.array(self.lb), np.array(self.ub))
 
 
-def preferred_side(rel: str, sx: float, sy: float, extent_x: float, extent_y: float) -> str:
+def preferred_side(rel: str, sx: float, sy: float, *, extent_x: float, extent_y: float) -> str:
     """The one separation side tried first: along the sector's axis, or for a diagonal the cheaper one."""
     sides = separation_sides(rel)
     axis = sector_axis(rel)
@@ -245,7 +245,7 @@ class Geometry:
         (wb, db) = footprint_size(self.objects[b], b in inside)
         sx, sy = (wa + wb) / 2 + LAYOUT_GAP, (da + db) / 2 + LAYOUT_GAP
         r = self.regions[1]
-        side = preferred_side(rel, sx, sy, r[2] - r[0], r[3] - r[1])
+        side = preferred_side(rel, sx, sy, extent_x=r[2] - r[0], extent_y=r[3] - r[1])
         n = np.array(SIDES[side])
         return n, (sx if n[0] else sy)
 

@@ -122,7 +122,7 @@ def _solve_quadrant(scene: Scene, q: int, members: list[str], rel: Relations, in
                 continue
             sx = (size[a][0] + size[b][0]) / 2 + LAYOUT_GAP
             sy = (size[a][1] + size[b][1]) / 2 + LAYOUT_GAP
-            sides = separation_sides(r) if free_sides else (preferred_side(r, sx, sy, extent_x, extent_y),)
+            sides = separation_sides(r) if free_sides else (preferred_side(r, sx, sy, extent_x=extent_x, extent_y=extent_y),)
             grp = []
             for side in sides:
                 nvec = SIDES[side]
@@ -174,7 +174,7 @@ def _layout_quadrant(scene: Scene, q: int, members: list[str], rel: Relations, i
     return pos
 
 
-def layout(scene: Scene, relations: Relations, margin: float = 0.02, time_limit: float = 20.0) -> Scene:
+def layout(scene: Scene, relations: Relations, *, margin: float = 0.02, time_limit: float = 20.0) -> Scene:
     """Place ``scene``'s objects on ``scene.desk`` so that they realise ``relations``.
 
     Every footprint (w x d; an object IN a container uses its ``extra["upright"]``

@@ -184,7 +184,7 @@ def read_categories(path: str | os.PathLike) -> dict[int | str, str]:
     raise DetectionError([f"{name}: expected a COCO file with 'categories' or a JSON object of id -> name"])
 
 
-def load_detections(source: Any, image_hw: tuple[int, int], min_score: float = 0.5, categories: dict | None = None,
+def load_detections(source: Any, image_hw: tuple[int, int], *, min_score: float = 0.5, categories: dict | None = None,
                     image_id: Any = None, image_name: str | None = None) -> list[Detection]:
     """The instance masks for one photo of size ``image_hw`` (height, width) from COCO results.
 

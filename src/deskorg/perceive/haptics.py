@@ -292,7 +292,7 @@ def _apply(obj: DeskObject, h: ObjectHaptics) -> DeskObject:
 
 
 def merge_haptics(scenes: Iterable[Scene], measurements: list[Measurement], file: str = "<measurements>",
-                  rigidity_threshold: float | None = None, mass_threshold: float = MASS_THRESHOLD) -> list[Scene]:
+                  *, rigidity_threshold: float | None = None, mass_threshold: float = MASS_THRESHOLD) -> list[Scene]:
     """The scenes with rigidity, weight and mass from ``measurements`` merged in.
 
     A row with a ``scene`` applies to that scene only; without, to every scene
@@ -360,7 +360,7 @@ def _match(scenes: list[Scene], refs: Mapping[tuple[str | None, str], int], file
 
 
 def haptics_scene(measurements: list[Measurement], scene_id: str = "haptics",
-                  rigidity_threshold: float | None = None, mass_threshold: float = MASS_THRESHOLD) -> Scene:
+                  *, rigidity_threshold: float | None = None, mass_threshold: float = MASS_THRESHOLD) -> Scene:
     """A scene of the measured objects alone (unplaced), for use without a photo."""
     ann = annotate_haptics(measurements, rigidity_threshold, mass_threshold)
     first = {}

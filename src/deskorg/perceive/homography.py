@@ -119,7 +119,7 @@ class DeskView:
                                    borderValue=0)
 
 
-def desk_view(corners, desk: Desk, px_per_m: float = 500.0, image_shape=None) -> DeskView:
+def desk_view(corners, desk: Desk, px_per_m: float = 500.0, *, image_shape=None) -> DeskView:
     """The homographies for a desk whose corners (near-left first, pixels) are ``corners``."""
     if not (px_per_m > 0 and np.isfinite(px_per_m)):
         raise PerceptionError(f"px_per_m {px_per_m!r} is not a positive number")

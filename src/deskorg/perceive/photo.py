@@ -207,7 +207,7 @@ def _doubts(objects: list[DeskObject], top: np.ndarray, lab: np.ndarray, desk: D
     return objects
 
 
-def perceive(image: Any, desk: Desk, corners=None, detections: Any = None, *, scene_id: str | None = None,
+def perceive(image: Any, desk: Desk, corners=None, *, detections: Any = None, scene_id: str | None = None,
              px_per_m: float = PX_PER_M, size_threshold: float = SIZE_THRESHOLD, min_score: float = 0.5,
              categories: dict | None = None, image_id: Any = None, segment_params: SegmentParams = SegmentParams(),
              source: str | None = None) -> Scene:
@@ -239,7 +239,7 @@ def perceive(image: Any, desk: Desk, corners=None, detections: Any = None, *, sc
                                image_id=image_id, image_name=os.path.basename(name))
     if found:
         corners = find_desk_corners(img, source=name)
-    view = desk_view(corners, desk, px_per_m, img.shape)
+    view = desk_view(corners, desk, px_per_m, image_shape=img.shape)
     top = view.rectify(img)
     lab = lab_float(top)
 

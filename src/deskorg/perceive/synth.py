@@ -109,7 +109,7 @@ def _layout(n: int, desk: Desk, rng: np.random.Generator, shapes, colors):
     return objs
 
 
-def synth_photo(n_objects: int = 8, seed: int = 0, desk: Desk = Desk(1.6, 0.9), width: int = 1000,
+def synth_photo(n_objects: int = 8, seed: int = 0, *, desk: Desk = Desk(1.6, 0.9), width: int = 1000,
                 height: int = 750, perspective: float = 1.0, noise: float = 3.0, blur: float = 1.0,
                 shadows: bool = True, desk_color: tuple[int, int, int] | None = None) -> SynthPhoto:
     """A photo-like overhead image of ``n_objects`` random objects on ``desk``.

@@ -197,7 +197,7 @@ def _draw_labels(ax, placed, gid: str, fontsize: float, always_lead=(), order=()
                 path_effects=_halo(), gid=gid, clip_on=False)
 
 
-def draw_scene(ax, scene: Scene, title: str | None = None, labels: bool = True,
+def draw_scene(ax, scene: Scene, title: str | None = None, *, labels: bool = True,
                labeller: Labeller | None = None) -> None:
     """Draw ``scene`` top-down on ``ax``: desk to scale, quadrants, footprints, names.
 

@@ -179,7 +179,7 @@ def sample_placement(objects: Sequence[DeskObject], desk: Desk, rng) -> dict:
     :class:`deskorg.simulate.PlacementError` when a quadrant's objects do not fit.
     """
     quads = {o.id: int(rng.integers(1, 5)) for o in objects}
-    placed = place_by_quadrant(desk, objects, quads, lambda o: (o.id,), False, rng, into_container=True)
+    placed = place_by_quadrant(desk, objects, quads, order_key=lambda o: (o.id,), reverse=False, rng=rng, into_container=True)
     return {o.id: {"x": round(o.x, 4), "y": round(o.y, 4),
                    "in": next((c.id for c in placed if c.id != o.id and is_container(c) and is_in(o, c)), None)}
             for o in placed}

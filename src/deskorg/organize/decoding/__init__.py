@@ -96,7 +96,7 @@ __all__ = ["CAP_ROUNDS", "CONVERSE_TIE", "DECODERS", "ENUM_MAX_COMBOS", "ENUM_ST
 
 # --- entry point ------------------------------------------------------------------------
 
-def decode(probs: RelationProbs, scene: Scene, method: str = "joint", quad_slack: float | None = None
+def decode(probs: RelationProbs, scene: Scene, method: str = "joint", *, quad_slack: float | None = None
            ) -> DecodeResult:
     """Turn ``probs`` (rows following ``scene.ids``) into complete, consistent, realisable relations.
 
@@ -111,9 +111,9 @@ def decode(probs: RelationProbs, scene: Scene, method: str = "joint", quad_slack
     sc = Scores(probs, scene, OBJECTIVES.get(method, "logprob"))
     geo = Geometry(scene)
     if scene.k < 2:
-        return make_result(sc, dict(sc.raw_quad), {}, 0, method != "study", method)
+        return make_result(sc, dict(sc.raw_quad), {}, unresolved=0, exact=method != "study", method=method)
     if method == "study":
         return decode_study(sc, geo)
     if quad_slack is None:
         quad_slack = QUAD_SLACK if method == "joint" else math.inf
-    return decode_joint(sc, geo, method, float(quad_slack))
+    return decode_joint(sc, geo, method, quad_slack=float(quad_slack))

@@ -74,7 +74,7 @@ TRIANGLES = triangle_table()
 DIR_INDEX = {r: i for i, r in enumerate(DIRECTIONS)}
 
 
-def geometry_cuts(geo: Geometry, quad, local, members) -> list[list[tuple[tuple[str, str], tuple[str, str]]]]:
+def geometry_cuts(geo: Geometry, quad, local, *, members) -> list[list[tuple[tuple[str, str], tuple[str, str]]]]:
     """Sets of pair options (of one quadrant's ``members``) that no positions realise; empty if realisable.
 
     Three-object conflicts come from the triangle table; when the triangles
@@ -205,7 +205,7 @@ class PairSearch:
     def _cuts(self, quad, local, members, cuts) -> list:
         """The geometry cuts of the candidate ``local`` (empty if it is realisable), appended to ``cuts``
         and to the decode's pool."""
-        found = geometry_cuts(self.geo, quad, local, members)
+        found = geometry_cuts(self.geo, quad, local, members=members)
         cuts.extend(found)
         self.pool.extend(found)
         return found
@@ -222,7 +222,7 @@ class PairSearch:
         cols = {p: j for j, p in enumerate(pairs)}
         t = ENUM_START_GAP
         while True:
-            combos, total = option_combinations(gaps, t, pair_rules(opts, pairs, members, cuts))
+            combos, total = option_combinations(gaps, t, pair_rules(opts, pairs, members, cuts=cuts))
             if combos is None:
                 return None
             alive = np.ones(len(combos), dtype=bool)
@@ -301,10 +301,10 @@ class PairSearch:
         """The greedy over the pairs, most confident first (then the row packing): realisable, not proven."""
         ranked = sorted(pairs, key=lambda p: -self.opts[p][0][1])
         queue = [(p, [o for o, _ in self.opts[p]]) for p in ranked]
-        got, unresolved = greedy(self.geo, quad, queue, members)
+        got, unresolved = greedy(self.geo, quad, queue, members=members)
         if unresolved:
             packed = packed_options(self.geo, self.sc, members)
-            if packed is not None and stars_ok(packed) and not geometry_cuts(self.geo, quad, packed, members):
+            if packed is not None and stars_ok(packed) and not geometry_cuts(self.geo, quad, packed, members=members):
                 got, unresolved = packed, 0
         score = sum(dict(self.sc.options[p])[o] for p, o in got.items()) if not unresolved else -math.inf
         return score, got, False
@@ -333,7 +333,7 @@ def option_combinations(gaps: Sequence[np.ndarray], t: float, rules: Sequence[Se
     return idx, total
 
 
-def pair_rules(opts, pairs, members, cuts) -> list[list]:
+def pair_rules(opts, pairs, members, *, cuts) -> list[list]:
     """The enumeration's rules per column (see :func:`option_combinations`): every direction triangle the
     table allows, IN a set of stars, and no learned geometry cut, each checked at its last pair."""
     col = {p: j for j, p in enumerate(pairs)}

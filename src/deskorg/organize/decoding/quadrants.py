@@ -167,18 +167,18 @@ class QuadrantSearch:
                 break
             pairs.update(local)
         else:
-            return make_result(sc, quad0, pairs, 0, False, method)
+            return make_result(sc, quad0, pairs, unresolved=0, exact=False, method=method)
         study = decode_study(sc, self.geo)
         return DecodeResult(study.relations, study.conflicts, study.resolved, method, study.score, False,
                             study.expected)
 
 
-def decode_joint(sc: Scores, geo: Geometry, method: str, quad_slack: float) -> DecodeResult:
+def decode_joint(sc: Scores, geo: Geometry, method: str, *, quad_slack: float) -> DecodeResult:
     quad0 = dict(sc.raw_quad)
     best_opts = {p: max(opts, key=lambda t: t[1])[0] for p, opts in sc.options.items()}
     # the unconstrained optimum: if it is realisable it is the answer
     if consistent(geo, quad0, best_opts):
-        return make_result(sc, quad0, best_opts, 0, True, method)
+        return make_result(sc, quad0, best_opts, unresolved=0, exact=True, method=method)
     js = QuadrantSearch(sc, geo, quad_slack)
     js.search()
     if js.best_pairs is None:
@@ -187,5 +187,5 @@ def decode_joint(sc: Scores, geo: Geometry, method: str, quad_slack: float) -> D
     # every quadrant value the search met bounded or pruned some assignment: one that is not proven
     # (a greedy's, past a cap or the rounds) may have pruned a better one
     exact = js.proven and not js.budget_hit and all(proven for _, _, proven in js.inner.cache.values())
-    return make_result(sc, quad, js.best_pairs, 0, exact, method)
+    return make_result(sc, quad, js.best_pairs, unresolved=0, exact=exact, method=method)
 

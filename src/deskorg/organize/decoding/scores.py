@@ -108,7 +108,7 @@ def check_probs(probs: RelationProbs, scene: Scene, method: str) -> None:
             raise InputError(f"scene {scene.scene}: {name} probabilities must be finite and non-negative")
 
 
-def star_ok(inside: Mapping[str, str], holds: Mapping[str, int], inner: str, outer: str) -> bool:
+def star_ok(inside: Mapping[str, str], holds: Mapping[str, int], inner: str, *, outer: str) -> bool:
     """Whether adding ``inner IN outer`` keeps IN a set of stars (one container each, no chains)."""
     return inner not in inside and inner not in holds and outer not in inside
 
@@ -210,7 +210,7 @@ def consistent(geo: Geometry, quad, pairs) -> bool:
     return geo.witness(quad, {p: o for p, o in pairs.items() if o != _NONE}) is not None
 
 
-def make_result(sc: Scores, quad, pairs, unresolved: int, exact: bool, method: str) -> DecodeResult:
+def make_result(sc: Scores, quad, pairs, *, unresolved: int, exact: bool, method: str) -> DecodeResult:
     conflicts = sc.changes(quad, pairs)
     return DecodeResult(to_relations(sc.ids, quad, pairs), conflicts, conflicts - unresolved, method,
                         sc.log_prob(quad, pairs), exact, sc.expected(quad, pairs))

@@ -28,7 +28,7 @@ from .scores import (
 
 def greedy(geo: Geometry, quad: Mapping[str, int],
             queue: Sequence[tuple[tuple[str, str], list[tuple[str, str]]]],
-            members: Sequence[str] | None = None) -> tuple[dict[tuple[str, str], tuple[str, str]], int]:
+            *, members: Sequence[str] | None = None) -> tuple[dict[tuple[str, str], tuple[str, str]], int]:
     """Decide the pairs of ``queue`` in order, each to its first option consistent with those before.
 
     ``members`` (default: all objects, in id order) are the objects concerned;
@@ -55,7 +55,7 @@ def greedy(geo: Geometry, quad: Mapping[str, int],
                 continue
             if opt in (_IN_AB, _IN_BA):
                 inner, outer = (a, b) if opt == _IN_AB else (b, a)
-                if not (star_ok(inside, holds, inner, outer)
+                if not (star_ok(inside, holds, inner, outer=outer)
                         and can_contain(geo.objects[inner], geo.objects[outer])):
                     continue
             if pos is not None and geo.holds(pos, a, b, opt, ids, inside):
@@ -113,8 +113,8 @@ def decode_study(sc: Scores, geo: Geometry) -> DecodeResult:
     for q in QUADRANTS:
         members = [i for i in ids if quad[i] == q]
         if len(members) >= 2:
-            got, unres = greedy(geo, quad, [(p, o) for p, o in queue if quad[p[0]] == q], members)
+            got, unres = greedy(geo, quad, [(p, o) for p, o in queue if quad[p[0]] == q], members=members)
             pairs.update(got)
             unresolved += unres
-    return make_result(sc, quad, pairs, unresolved, False, "study")
+    return make_result(sc, quad, pairs, unresolved=unresolved, exact=False, method="study")
 
