@@ -33,7 +33,7 @@ def robot_desks() -> None:
 
     cat = {c.id: c for c in load_catalogue()}
     moves = [("o1", "soda-can-red", (-0.2, -0.15), (0.15, -0.1)), ("o2", "soda-can-blue", (0.0, -0.1), (-0.15, -0.1)),
-             ("o3", "stapler", (0.2, -0.15), (0.0, 0.05))]
+             ("o3", "stapler", (0.2, -0.15), (0.1, 0.03))]
     now = deskorg.Scene(scene="desk", objects=tuple(instance(cat[item], oid).moved(*a) for oid, item, a, _ in moves))
     goal = now.with_objects(o.moved(*m[3]) for o, m in zip(now.objects, moves))
     deskorg.write_scenes([deskorg.annotate(now)], "now.jsonl")
