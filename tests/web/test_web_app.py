@@ -18,7 +18,6 @@ from tests.web.test_web_support import (
     consent,
     create_study,
     csrf_of,
-    double_organizer,
     invite,
     legal_positions,
     rate,
@@ -27,16 +26,6 @@ from tests.web.test_web_support import (
     scene_data,
     submit,
 )
-
-
-@pytest.fixture
-def app(tmp_path):
-    return create_app(tmp_path / "study.sqlite", TOKEN, organizer=double_organizer)
-
-
-@pytest.fixture
-def admin(app):
-    return client(app)
 
 
 def stored(app, sql, args=()):

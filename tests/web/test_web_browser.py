@@ -16,46 +16,25 @@ import zipfile
 import pytest
 
 from deskorg.core.scenefile import read_scenes
-from deskorg.web import create_app
 from deskorg.web.export import export_study
 from tests.web.test_web_support import (
     ADMIN,
+    CHROMIUM,
     TOKEN,
-    LiveServer,
     client,
     complete,
     create_study,
-    double_organizer,
     invite,
     legal_positions,
 )
 
-CHROMIUM = "/usr/bin/chromium"
 pytestmark = [
     pytest.mark.slow,
     pytest.mark.browser,
     pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} is absent (Debian's chromium package; "
                                                             "scripts/test.sh installs it)"),
 ]
-sync_api = pytest.importorskip("playwright.sync_api")
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", "--no-first-run"]
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with sync_api.sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        yield b
-        b.close()
-
-
-@pytest.fixture
-def site(tmp_path):
-    app = create_app(tmp_path / "study.sqlite", TOKEN, organizer=double_organizer)
-    with LiveServer(app) as srv:
-        app.state.site.public_url = srv.url  # what --public-url would configure
-        yield app, srv.url
+pytest.importorskip("playwright.sync_api")
 
 
 @pytest.fixture

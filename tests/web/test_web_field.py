@@ -43,16 +43,6 @@ def _surveyed(app, admin):
     return sid, people
 
 
-@pytest.fixture
-def app(tmp_path):
-    return create_app(tmp_path / "study.sqlite", TOKEN, organizer=double_organizer)
-
-
-@pytest.fixture
-def admin(app):
-    return client(app)
-
-
 # --- finished means finished ----------------------------------------------------------------
 
 

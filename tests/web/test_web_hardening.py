@@ -43,11 +43,6 @@ from tests.web.test_web_support import (
 )
 
 
-@pytest.fixture
-def app(tmp_path):
-    return create_app(tmp_path / "study.sqlite", TOKEN, organizer=double_organizer)
-
-
 def snapshot(app) -> dict:
     """Everything participants and researchers can change, for 'nothing was stored' checks."""
     out = {}

@@ -15,16 +15,13 @@ from pathlib import Path
 
 import pytest
 
-from deskorg.web import create_app
-from tests.web.test_web_browser import ARGS, CHROMIUM, desk_frame, drag, to_first_desk, to_screen
+from tests.web.test_web_browser import desk_frame, drag, to_first_desk, to_screen
 from tests.web.test_web_support import (
     ADMIN,
-    TOKEN,
-    LiveServer,
+    CHROMIUM,
     client,
     complete,
     create_study,
-    double_organizer,
     invite,
 )
 
@@ -34,7 +31,7 @@ pytestmark = [
     pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} is absent (Debian's chromium package; "
                                                             "scripts/test.sh installs it)"),
 ]
-sync_api = pytest.importorskip("playwright.sync_api")
+pytest.importorskip("playwright.sync_api")
 SIZES = [(1366, 768), (1280, 720)]
 ARTEFACTS = Path(os.environ.get("DESKORG_ARTEFACTS") or Path(__file__).resolve().parents[2] / "build" /
                  "test-artefacts" / "web")
@@ -45,21 +42,6 @@ def shot(page, name: str) -> None:
     path = ARTEFACTS / f"{name}.png"
     page.screenshot(path=str(path))
     print(f"screenshot: {path}")
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with sync_api.sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        yield b
-        b.close()
-
-
-@pytest.fixture
-def site(tmp_path):
-    app = create_app(tmp_path / "study.sqlite", TOKEN, organizer=double_organizer)
-    with LiveServer(app) as srv:
-        yield app, srv.url
 
 
 def open_page(browser, size, **kw):

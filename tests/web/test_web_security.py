@@ -15,7 +15,6 @@ from tests.web.test_web_support import (
     consent,
     create_study,
     csrf_of,
-    double_organizer,
     invite,
     legal_positions,
     rate,
@@ -24,11 +23,6 @@ from tests.web.test_web_support import (
 )
 
 EVIL = '<script>alert("x")</script>'
-
-
-@pytest.fixture
-def app(tmp_path):
-    return create_app(tmp_path / "study.sqlite", TOKEN, organizer=double_organizer)
 
 
 @pytest.mark.parametrize("token", [None, ""])

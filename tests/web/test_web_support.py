@@ -23,6 +23,10 @@ TOKEN = "Zq8v-N3kLx_p7RtY2mWc9bHs"  # a fixed strong token (tests only)
 ADMIN = {"Authorization": f"Bearer {TOKEN}"}
 CSRF_RE = re.compile(r'(?:name="csrf_token"|id="csrf") value="([^"]+)"')
 DATA_RE = re.compile(r'<script type="application/json" id="scene-data">(.*?)</script>', re.S)
+#: the browser tests' Chromium (Debian's package) and its headless flags
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync", "--no-first-run"]
 
 
 class QuadrantOrganizer:
