@@ -2,6 +2,7 @@
 stays small, old names still work (with a warning), and nothing shadows a module."""
 
 import importlib
+import json
 import pkgutil
 import subprocess
 import sys
@@ -13,6 +14,13 @@ import pytest
 import deskorg
 
 SUBPACKAGES = ("core", "datasets", "organize", "mln", "models", "experiments", "render", "perceive", "robot")
+
+
+def _modules_after(code: str) -> list[str]:
+    """The modules a fresh interpreter holds after running ``code``."""
+    code += "\nimport json, sys; print(json.dumps(sorted(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    return json.loads(out.splitlines()[-1])
 
 
 def _defined_public_names(module) -> set[str]:
@@ -49,11 +57,9 @@ def test_each_subpackage_all_matches_its_public_names(name):
 
 
 def test_subpackages_are_light_to_import():
-    code = ("import sys, deskorg.models, deskorg.perceive, deskorg.robot, deskorg.datasets, deskorg.experiments, "
-            "deskorg.organize, deskorg.core\n"
-            "print([m for m in ('cv2', 'mujoco', 'scipy', 'sklearn', 'matplotlib') if m in sys.modules])")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "[]"
+    loaded = _modules_after("import deskorg.models, deskorg.perceive, deskorg.robot, deskorg.datasets, "
+                            "deskorg.experiments, deskorg.organize, deskorg.core")
+    assert [m for m in ('cv2', 'mujoco', 'scipy', 'sklearn', 'matplotlib') if m in loaded] == []
     from deskorg.models import ForestOrganizer  # no longer an ImportError
 
     assert ForestOrganizer().get_params()["n_estimators"] > 0
@@ -135,18 +141,15 @@ def test_model_names_follow_the_registry(monkeypatch):
 
 def test_import_is_light():
     heavy = ("sklearn", "matplotlib", "fastapi", "cv2", "mujoco", "shapely")
-    code = f"import sys, deskorg; print([m for m in {heavy!r} if m in sys.modules])"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "[]"
+    loaded = _modules_after("import deskorg")
+    assert [m for m in heavy if m in loaded] == []
 
 
 def test_making_a_light_model_loads_no_mln_engine_and_no_scipy():
     # the registry names its models by "module:Class" and imports only the one asked for
-    code = ("import sys, deskorg; deskorg.make_model('random'); "
-            "print([m for m in sys.modules if m.startswith(('deskorg.mln', 'deskorg.models.mln', 'deskorg.models.forest',"
-            " 'scipy', 'sklearn'))])")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "[]"
+    loaded = _modules_after("import deskorg; deskorg.make_model('random')")
+    assert [m for m in loaded if m.startswith(('deskorg.mln', 'deskorg.models.mln', 'deskorg.models.forest', 'scipy',
+                                               'sklearn'))] == []
     from deskorg.models.registry import model_class, model_name
 
     model = deskorg.make_model("mln")
