@@ -41,13 +41,16 @@ def _imports(path: Path, name: str):
             for a in node.names:
                 yield node.lineno, a.name, None
         elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")
-                base = base[:len(base) - (node.level - 1)]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
-            yield node.lineno, mod, [a.name for a in node.names]
+            yield node.lineno, _from_module(node, package), [a.name for a in node.names]
+
+
+def _from_module(node: ast.ImportFrom, package: str) -> str:
+    """The module a ``from ... import`` in ``package`` names, a relative one resolved."""
+    if not node.level:
+        return node.module or ""
+    base = package.split(".")
+    base = base[:len(base) - (node.level - 1)]
+    return ".".join(base + ([node.module] if node.module else []))
 
 
 def _layer(module: str) -> int | None:
@@ -143,12 +146,7 @@ def _graph(sources: dict[str, str]) -> dict[str, set[str]]:
             if isinstance(node, ast.Import):
                 targets = [a.name for a in node.names]
             else:
-                if node.level:
-                    base = package.split(".")
-                    base = base[:len(base) - (node.level - 1)]
-                    mod = ".".join(base + ([node.module] if node.module else []))
-                else:
-                    mod = node.module or ""
+                mod = _from_module(node, package)
                 targets = [f"{mod}.{a.name}" if f"{mod}.{a.name}" in sources else mod for a in node.names]
             edges.update(m for m in targets if m in sources and m != me)
     return graph
