@@ -29,7 +29,9 @@ from ..render import scene_png
 from .db import Database, Study
 from .scenes import collected_scenes
 
-#: pyplot keeps global state, so pictures are drawn one at a time even under a threaded server
+#: pictures are drawn one at a time even under a threaded server: without pyplot each has its own Figure, but
+#: matplotlib still shares caches between figures that it does not lock for us (the one mathtext parser,
+#: the text-metrics and font caches; Figure.draw's own lock does not cover text measured before the draw)
 _RENDER_LOCK = threading.Lock()
 #: one preparation at a time: a double-clicked "Prepare survey" must not train and draw everything twice
 _PREPARE_LOCK = threading.Lock()
