@@ -45,7 +45,7 @@ from ..core.annotation import is_in
 from ..core.domain import Scene
 from ..core.geometry import centre
 from ..errors import MissingExtraError
-from .judge import Body, Solid, rest_problems
+from .judge import Body, Solid, centres_and_tilts, rest_problems
 from .mjutil import import_mujoco
 from .planner import Plan
 from .profiles import Arm, RobotProfile, arm_for, grasp_for, grasp_problem, height, mass, primitive
@@ -386,16 +386,24 @@ def tool_target(mink, x: float, y: float, z: float, closing_yaw: float):
 
 @dataclass
 class ArmRun:
-    """The arm simulation's raw result: final object poses, tilts, per-step outcomes, timings, and each object's
-    :class:`~deskorg.robot.judge.Body` at the end (for the 3-D verdict)."""
+    """The arm simulation's raw result: per-step outcomes, timings, and each object's
+    :class:`~deskorg.robot.judge.Body` at the end (for the 3-D verdict), its final pose and tilt derived from it."""
 
-    final: dict[str, tuple[float, float, float]]
-    tilt_deg: dict[str, float]
     steps: list[StepOutcome]
     sim_time: float
     wall_time: float
     ik_ms: list[float]
-    bodies: dict = field(default_factory=dict, repr=False)
+    bodies: dict[str, Body] = field(default_factory=dict, repr=False)
+
+    @property
+    def final(self) -> dict[str, tuple[float, float, float]]:
+        """Each object's centre at the end."""
+        return centres_and_tilts(self.bodies)[0]
+
+    @property
+    def tilt_deg(self) -> dict[str, float]:
+        """Each object's tilt (degrees) at the end."""
+        return centres_and_tilts(self.bodies)[1]
 
 
 def solid_for(o, hollow: bool) -> Solid:
@@ -982,10 +990,8 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
             ctl.home(a, park=True)
     ctl.physics(int(0.3 / CTRL_DT))
     bodies = {oid: world.body(oid) for oid in world.bid}
-    final = {oid: tuple(float(v) for v in b.pos) for oid, b in bodies.items()}
-    tilt = {oid: b.tilt_deg() for oid, b in bodies.items()}
     ik_ms = [t * 1000 for ik in iks.values() for t in ik.times]
-    return ArmRun(final, tilt, outcomes, float(data.time), time.perf_counter() - t_wall, ik_ms, bodies)
+    return ArmRun(outcomes, float(data.time), time.perf_counter() - t_wall, ik_ms, bodies)
 
 
 def _with_mass(o, m: float):

@@ -126,8 +126,14 @@ def rest_problems(b: Body, target_xy: tuple[float, float], support: Body | None,
         if not ok:
             out.append(("not_contained", f"not IN {support_name}: {why}"))
     else:
-        gap = b.bottom - support.top
-        if abs(gap) > HEIGHT_LIMIT or not over(b, support):
+        gap, on_top = b.bottom - support.top, over(b, support)
+        if abs(gap) > HEIGHT_LIMIT or not on_top:
             out.append(("not_contained", f"not resting on {support_name}: its bottom is {gap * 1000:+.0f} mm from "
-                                         f"that one's top" + ("" if over(b, support) else ", its centre beside it")))
+                                         f"that one's top" + ("" if on_top else ", its centre beside it")))
     return out
+
+
+def centres_and_tilts(bodies: dict[str, Body]) -> tuple[dict[str, tuple[float, float, float]], dict[str, float]]:
+    """Each body's centre ``(x, y, z)`` and its tilt in degrees (:meth:`Body.tilt_deg`), as the results report them."""
+    return ({oid: tuple(float(v) for v in b.pos) for oid, b in bodies.items()},
+            {oid: b.tilt_deg() for oid, b in bodies.items()})

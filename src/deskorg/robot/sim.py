@@ -35,7 +35,7 @@ from ..core.domain import Scene
 from ..core.files import atomic_write_bytes
 from ..core.geometry import bounds, centre
 from ..errors import InputError
-from .judge import ERROR_LIMIT, TILT_LIMIT, Body, Solid, rest_problems
+from .judge import ERROR_LIMIT, TILT_LIMIT, Body, Solid, centres_and_tilts, rest_problems
 from .mjutil import gl_backend, import_mujoco
 from .planner import Plan, resting_heights
 from .profiles import RobotProfile, height, mass
@@ -449,13 +449,9 @@ def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), 
     frames.tick(force=True)
     frames.close()
 
-    final = {oid: tuple(float(v) for v in data.xpos[b]) for oid, b in bid.items()}
-    tilt = {}
-    for oid, b in bid.items():
-        zz = float(data.xmat[b].reshape(3, 3)[2, 2])  # cosine between the body's z axis and the world's
-        tilt[oid] = math.degrees(math.acos(max(-1.0, min(1.0, zz))))
     bodies = {o.id: Body(_ideal_solid(o), data.xpos[bid[o.id]].copy(), data.xmat[bid[o.id]].reshape(3, 3).copy())
               for o in plan.current.objects}
+    final, tilt = centres_and_tilts(bodies)
     errors, match, mism, problems, missing = _verdict(plan, final, bodies, limit)
     return SimResult(plan, final, tilt, errors, match, mism, float(data.time), frames.frames, frames.kind, limit,
                      frames.count, object_problems=problems, goal_missing=missing)
