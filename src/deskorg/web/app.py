@@ -127,7 +127,7 @@ class Guard:
 
         size = headers.get("content-length")
         if size is not None and (not size.isdigit() or int(size) > self.max_body):
-            return await _too_large(scope, receive, send_guarded)
+            return await _too_large(scope, receive, send_guarded, self.max_body)
         seen = 0
         body_done = False
         loop = asyncio.get_running_loop()
@@ -152,7 +152,7 @@ class Guard:
             await self.app(scope, receive_capped, send_guarded)
         except BodyTooLarge:
             if not started:
-                await _too_large(scope, receive, send_guarded)
+                await _too_large(scope, receive, send_guarded, self.max_body)
         except BodyTimeout:
             log.warning("closed %s %s: its body did not arrive within %g s", scope.get("method"), _redact(path),
                         self.body_timeout)
@@ -166,8 +166,8 @@ class Guard:
                                         "server's log.", status_code=500)(scope, receive, send_guarded)
 
 
-async def _too_large(scope, receive, send):
-    await _refuse(scope, receive, send, 413, f"request too large: expected a body of at most {MAX_BODY} bytes")
+async def _too_large(scope, receive, send, max_body: int):
+    await _refuse(scope, receive, send, 413, f"request too large: expected a body of at most {max_body} bytes")
 
 
 async def _refuse(scope, receive, send, status: int, text: str, headers: dict | None = None):
