@@ -136,6 +136,12 @@ def _engine_marginal(net, probs, atom, compiled):
     return float(per[tuple(idx)][1])
 
 
+def _assert_marginals(net, probs, brute, compiled, tol: float):
+    """Every query atom's marginal in ``probs`` is the enumerated one, within ``tol``."""
+    for atom in _all_query_atoms(brute):
+        assert _engine_marginal(net, probs, atom, compiled) == pytest.approx(brute.prob(atom), abs=tol), atom
+
+
 def _assert_map(net, state, brute, compiled):
     """The engine's MAP state, as a world, is as probable as the best enumerated world (ties allowed)."""
     world = {}
@@ -166,8 +172,7 @@ def test_mini_desk_marginals_and_likelihood_are_exact():
     assert net.decomposable
     brute = Brute(compiled, db, w)
     probs = marginals(net, w)
-    for atom in _all_query_atoms(brute):
-        assert _engine_marginal(net, probs, atom, compiled) == pytest.approx(brute.prob(atom), abs=1e-10)
+    _assert_marginals(net, probs, brute, compiled, tol=1e-10)
     # the hard formula forbids quad(O2, 2) for the blue object
     assert _engine_marginal(net, probs, ("quad", ("O2", "2")), compiled) == 0.0
     # conditional log-likelihood of the observed world, and its gradient by finite differences
@@ -194,8 +199,7 @@ def test_objects_example_exact_against_enumeration():
         net = ground(compiled, db)
         brute = Brute(compiled, db, w)
         probs = marginals(net, w)
-        for atom in _all_query_atoms(brute):
-            assert _engine_marginal(net, probs, atom, compiled) == pytest.approx(brute.prob(atom), abs=1e-10)
+        _assert_marginals(net, probs, brute, compiled, tol=1e-10)
 
 
 # ------------------------------------------------------------------------------------------ coupled cases
@@ -209,8 +213,7 @@ def test_smokers_map_and_gibbs_against_enumeration():
     assert not net.decomposable
     brute = Brute(compiled, db, w)
     probs = gibbs_marginals(net, w, n_sweeps=3000, burn_in=200, random_state=0)
-    for atom in _all_query_atoms(brute):
-        assert _engine_marginal(net, probs, atom, compiled) == pytest.approx(brute.prob(atom), abs=0.03)
+    _assert_marginals(net, probs, brute, compiled, tol=0.03)
     again = gibbs_marginals(net, w, n_sweeps=3000, burn_in=200, random_state=0)
     assert np.array_equal(probs, again)  # seeded
     _assert_map(net, map_state(net, w), brute, compiled)
@@ -234,8 +237,7 @@ penguin(?a) => !flies(?a).
     assert not net.decomposable
     brute = Brute(compiled, db, w)
     probs = gibbs_marginals(net, w, n_sweeps=4000, random_state=1)
-    for atom in _all_query_atoms(brute):
-        assert _engine_marginal(net, probs, atom, compiled) == pytest.approx(brute.prob(atom), abs=0.03)
+    _assert_marginals(net, probs, brute, compiled, tol=0.03)
     assert _engine_marginal(net, probs, ("flies", ("Pingu",)), compiled) == 0.0
     _assert_map(net, map_state(net, w), brute, compiled)
 
@@ -359,5 +361,4 @@ is_a(obj, class!)
     assert net.decomposable  # ?a = ?b keeps the second formula on one block
     brute = Brute(compiled, db, w)
     probs = marginals(net, w)
-    for atom in _all_query_atoms(brute):
-        assert _engine_marginal(net, probs, atom, compiled) == pytest.approx(brute.prob(atom), abs=1e-10)
+    _assert_marginals(net, probs, brute, compiled, tol=1e-10)
