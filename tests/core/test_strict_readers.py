@@ -13,7 +13,7 @@ from click.testing import CliRunner
 from deskorg.cli import main
 from deskorg.core.annotation import annotate, check_relations, relation_conflicts
 from deskorg.core.files import atomic_dir, atomic_open, atomic_write_many
-from deskorg.core.reading import InputError, InputWarning, load_json, read_text
+from deskorg.core.reading import InputWarning, load_json, read_text
 from deskorg.core.scenefile import SceneFileError, dumps_scene, parse_scenes, read_scenes
 from deskorg.datasets.simulate import simulate_synthetic
 
@@ -171,20 +171,20 @@ def test_deep_nesting_is_a_located_error():
 
 
 def test_read_text_names_every_failure(tmp_path):
-    with pytest.raises(InputError, match="no file name given"):
+    with pytest.raises(SceneFileError, match="no file name given"):
         read_text("", "a scene file")
-    with pytest.raises(InputError, match="is a directory, expected a scene file"):
+    with pytest.raises(SceneFileError, match="is a directory, expected a scene file"):
         read_text(tmp_path, "a scene file")
-    with pytest.raises(InputError, match="file not found"):
+    with pytest.raises(SceneFileError, match="file not found"):
         read_text(tmp_path / "nope", "a scene file")
     p = tmp_path / "latin1.txt"
     p.write_bytes(b"ok\n\xe9t\xe9\n")
-    with pytest.raises(InputError, match=r"latin1.txt:2: not UTF-8 text"):
+    with pytest.raises(SceneFileError, match=r"latin1.txt:2: not UTF-8 text"):
         read_text(p, "a scene file")
     p.write_bytes(b"x" * 100)
-    with pytest.raises(InputError, match="larger than 10 bytes"):
+    with pytest.raises(SceneFileError, match="larger than 10 bytes"):
         read_text(p, "a scene file", max_bytes=10)
-    with pytest.raises(InputError, match=r"f:3: not valid JSON"):
+    with pytest.raises(SceneFileError, match=r"f:3: not valid JSON"):
         load_json("{\n\n  oops", "f")
 
 
@@ -280,3 +280,12 @@ def test_evaluate_refuses_a_folder_of_other_files_before_running(tmp_path):
     r = CliRunner().invoke(main, ["evaluate", "--models", "random", "--modalities", "V", "-o", str(out)])
     assert r.exit_code == 2 and "files deskorg did not write" in r.output and "fits in" not in r.output
     assert [p.name for p in out.iterdir()] == ["notes.txt"]
+
+
+def test_the_readers_old_name_for_their_default_error_warns():
+    import deskorg.core.reading as reading
+
+    with pytest.warns(DeprecationWarning, match="SceneFileError"):
+        assert reading.InputError is SceneFileError
+    with pytest.raises(AttributeError):
+        reading.NoSuchName  # noqa: B018

@@ -10,7 +10,8 @@ turns every failure into a :class:`Problem` naming the file.  Use it as::
     raw = load_json(text, name, error=SceneFileError)
 
 ``error`` is any callable taking ``list[Problem]`` and returning the exception
-to raise, so that each reader keeps its own error class.
+to raise, so that each reader keeps its own error class (default: :class:`~deskorg.errors.SceneFileError`,
+the error family's located-problems error).
 """
 
 from __future__ import annotations
@@ -55,8 +56,14 @@ class Problem:
         return f"{where}: {self.message}"
 
 
-#: the default error: deskorg's located-problems error (``.problems``), one of the error family
-InputError = SceneFileError
+def __getattr__(name: str):
+    if name == "InputError":  # was SceneFileError under another name: beside deskorg.errors.InputError it misled
+        import warnings
+
+        warnings.warn("deskorg.core.reading.InputError is deskorg.errors.SceneFileError (the readers' default "
+                      "error); the old name goes in the next release", DeprecationWarning, stacklevel=2)
+        return SceneFileError
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class InputWarning(UserWarning):
@@ -108,7 +115,7 @@ def _read_bounded(fh, name: str, expected: str, error: ErrorFactory, max_bytes: 
     return b"".join(parts)
 
 
-def read_bytes(path: str | os.PathLike, expected: str, error: ErrorFactory = InputError,
+def read_bytes(path: str | os.PathLike, expected: str, error: ErrorFactory = SceneFileError,
                max_bytes: int = MAX_TEXT_BYTES, text: bool = False) -> tuple[bytes, str]:
     """The bytes of ``path`` (``"-"`` is standard input) and the name to locate problems by.
 
@@ -151,7 +158,7 @@ def read_bytes(path: str | os.PathLike, expected: str, error: ErrorFactory = Inp
         raise error([Problem(name, None, f"cannot read {expected} ({e.strerror or e})")]) from None
 
 
-def decode_text(data: bytes, name: str, expected: str, error: ErrorFactory = InputError) -> str:
+def decode_text(data: bytes, name: str, expected: str, error: ErrorFactory = SceneFileError) -> str:
     """``data`` decoded as UTF-8 (a leading BOM dropped); a decode error names the file, the line, the byte
     and the encoding expected."""
     try:
@@ -169,7 +176,7 @@ def decode_text(data: bytes, name: str, expected: str, error: ErrorFactory = Inp
                                          f"({e.reason}); expected {expected} encoded as UTF-8{hint}")]) from None
 
 
-def read_text(path: str | os.PathLike, expected: str, error: ErrorFactory = InputError,
+def read_text(path: str | os.PathLike, expected: str, error: ErrorFactory = SceneFileError,
               max_bytes: int = MAX_TEXT_BYTES) -> tuple[str, str]:
     """The text of ``path`` (``"-"`` is standard input) and the name to locate problems by.
 
@@ -265,7 +272,7 @@ def _has_surrogate(s: str) -> bool:
 _SURROGATE_ESCAPE = re.compile(r"\\u[dD][89a-fA-F]")
 
 
-def load_json(text: str, name: str, error: ErrorFactory = InputError, line: int | None = None) -> Any:
+def load_json(text: str, name: str, error: ErrorFactory = SceneFileError, line: int | None = None) -> Any:
     """``json.loads(text)``, with a syntax error, a too-deep nesting, an integer too long to be a number
     (over :data:`MAX_INT_DIGITS` digits) or a lone surrogate raised as a located ``error``.
 
