@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import http.server
 import json
-import os
 import threading
 import zipfile
 
@@ -19,7 +18,7 @@ from deskorg.core.scenefile import read_scenes
 from deskorg.web.export import export_study
 from tests.web.test_web_support import (
     ADMIN,
-    CHROMIUM,
+    BROWSER_MARKS,
     TOKEN,
     client,
     complete,
@@ -28,12 +27,7 @@ from tests.web.test_web_support import (
     legal_positions,
 )
 
-pytestmark = [
-    pytest.mark.slow,
-    pytest.mark.browser,
-    pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} is absent (Debian's chromium package; "
-                                                            "scripts/test.sh installs it)"),
-]
+pytestmark = BROWSER_MARKS
 pytest.importorskip("playwright.sync_api")
 
 

@@ -18,19 +18,14 @@ import pytest
 from tests.web.test_web_browser import desk_frame, drag, to_first_desk, to_screen
 from tests.web.test_web_support import (
     ADMIN,
-    CHROMIUM,
+    BROWSER_MARKS,
     client,
     complete,
     create_study,
     invite,
 )
 
-pytestmark = [
-    pytest.mark.slow,
-    pytest.mark.browser,
-    pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} is absent (Debian's chromium package; "
-                                                            "scripts/test.sh installs it)"),
-]
+pytestmark = BROWSER_MARKS
 pytest.importorskip("playwright.sync_api")
 SIZES = [(1366, 768), (1280, 720)]
 ARTEFACTS = Path(os.environ.get("DESKORG_ARTEFACTS") or Path(__file__).resolve().parents[2] / "build" /

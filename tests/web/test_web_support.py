@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import warnings
 
@@ -27,6 +28,13 @@ DATA_RE = re.compile(r'<script type="application/json" id="scene-data">(.*?)</sc
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run"]
+#: a browser test module's marks (``pytestmark = BROWSER_MARKS``): slow, browser, skipped without Chromium
+BROWSER_MARKS = [
+    pytest.mark.slow,
+    pytest.mark.browser,
+    pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} is absent (Debian's chromium package; "
+                                                            "scripts/test.sh installs it)"),
+]
 
 
 class QuadrantOrganizer:
