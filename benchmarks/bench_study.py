@@ -104,6 +104,13 @@ def launch(cmd: list[str], port: int, log, **popen) -> tuple[subprocess.Popen, s
     raise SystemExit("the server did not start")
 
 
+def stop(proc: subprocess.Popen, log, timeout: float = 10.0) -> None:
+    """Stop a server :func:`launch` started (SIGTERM, then wait up to ``timeout`` s) and close its log."""
+    proc.terminate()
+    proc.wait(timeout=timeout)
+    log.close()
+
+
 def prepare(url: str, db_path: Path, clients: int, scenes: int) -> list[dict]:
     """Invite one participant per client; consent, rate and fetch their scenes (not timed)."""
     with httpx.Client(base_url=url, timeout=120) as adm:
@@ -221,9 +228,7 @@ def latency(args, targets: Targets) -> None:
             for w in workers:
                 w["client"].close()
         finally:
-            proc.terminate()
-            proc.wait(timeout=10)
-            log.close()
+            stop(proc, log)
 
 
 # --- the soak ---------------------------------------------------------------------------------
@@ -250,9 +255,7 @@ class Server:
         self.start()
 
     def stop(self):
-        self.proc.terminate()
-        self.proc.wait(timeout=10)
-        self.log.close()
+        stop(self.proc, self.log)
 
 
 def soak(participants: int, scenes: int, deadline_s: float = 600.0) -> int:

@@ -219,9 +219,7 @@ def bench_long_write(quick: bool) -> None:
             for w in workers:
                 w["client"].close()
         finally:
-            proc.terminate()
-            proc.wait(timeout=30)
-            log.close()
+            bench_study.stop(proc, log, timeout=30)
 
 
 # --- fuzz -----------------------------------------------------------------------------------
