@@ -12,7 +12,7 @@ The MLN grid is timed on --mln-people people (default 1, to keep the run short) 
 the wall times are only as good as the share of the cores the run got.
 
 Options: --people N (fewer people; the target scales to N/11 of 60 s), --jobs N, --decode joint|study,
---mln-people N, --no-mln, --quick (3 people, the serial baseline on one, no MLN grid).
+--mln-people N, --no-mln, --quick (2 people, the serial baseline on one, no MLN grid).
 """
 
 from __future__ import annotations
@@ -48,9 +48,9 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--decode", choices=("study", "joint"), default=None)
     ap.add_argument("--mln-people", type=int, default=1)
     ap.add_argument("--no-mln", action="store_true")
-    args = quick_args(ap, "3 people, serial baseline on one, no MLN grid").parse_args(argv)
+    args = quick_args(ap, "2 people, serial baseline on one, no MLN grid").parse_args(argv)
     if args.quick:
-        args.people, args.no_mln = 3, True
+        args.people, args.no_mln = 2, True
     targets = Targets()
     scenes = load_study()
     models = ["forest", "random"]

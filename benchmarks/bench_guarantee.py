@@ -20,8 +20,8 @@ a ``MISSED:`` line and exit status 1 if any did, exit status 0 only when every
 condition holds.  The old comparison with the independent figure is printed
 beside it (``vs ind``), not checked.
 
-Options: ``--quick`` (modality sets V, HV, HUV; 3 folds; 3 people; data study and
-synthetic unless ``--data`` says otherwise), ``--data
+Options: ``--quick`` (modality sets V and HUV; 3 folds; 3 people; the bundled study
+unless ``--data`` says otherwise), ``--data
 NAME[,NAME]`` (study, synthetic, seat, weight, priority), ``--jobs N``
 (default 2), ``--decode NAME`` (a decoder other than the default, for
 comparison).  Full run: a few minutes per data set on two cores (twice the fits of one experiment).
@@ -67,10 +67,10 @@ def main() -> int:
     ap.add_argument("--data", default=None, help=f"data sets, comma-separated (default {','.join(DATA)})")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--decode", default=None)
-    args = quick_args(ap, "V, HV, HUV; 3 folds; 3 people; study and synthetic").parse_args()
-    args.data = args.data or ("study,synthetic" if args.quick else ",".join(DATA))
+    args = quick_args(ap, "V and HUV; 3 folds; 3 people of the bundled study").parse_args()
+    args.data = args.data or ("study" if args.quick else ",".join(DATA))
     targets = Targets()
-    mods = ("V", "HV", "HUV") if args.quick else MODALITY_SETS
+    mods = ("V", "HUV") if args.quick else MODALITY_SETS
     folds = 3 if args.quick else 5
     params = {m: {"decode": args.decode} for m in MODELS} if args.decode else None
     study_params = {m: {"decode": "study"} for m in MODELS}
