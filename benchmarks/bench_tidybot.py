@@ -10,7 +10,8 @@ Targets (issue 21): the default method >= 87% of the 672 placements; cold start 
 uncached scenario; <= 10 ms per cached scenario; peak RSS <= 400 MB.  A missed target prints ``MISSED``
 and the script exits 1.  Nothing here is chosen by looking at the unseen placements.
 
-Run: ``python benchmarks/run.py tidybot`` (one BLAS thread; the embedding cache goes to a temporary directory).
+Run: ``python benchmarks/run.py tidybot`` (one BLAS thread; the embedding cache goes to a temporary directory;
+``--quick``: the first 16 scenarios, prototype and nearest, the timing targets only, ~30 s).
 """
 
 from __future__ import annotations
@@ -131,11 +132,15 @@ def main(argv: list[str]) -> int:
     import shutil
 
     quick = quick_args(argparse.ArgumentParser(description=__doc__.splitlines()[0]),
-                       "prototype, nearest and rule only, no leave-one-out tables").parse_args(argv).quick
+                       "the first 16 scenarios, prototype and nearest only, no leave-one-out tables, "
+                       "no accuracy target (it is for all 672 placements)").parse_args(argv).quick
     targets = Targets()
     scenarios = benchmark_scenarios()
+    if quick:
+        scenarios = scenarios[:16]
     n_total = sum(len(s.unseen_objects) for s in scenarios)
-    print(f"TidyBot: {len(scenarios)} scenarios, {n_total} unseen placements; {load()}")
+    print(f"TidyBot: {len(scenarios)} scenarios{' (--quick)' if quick else ''}, {n_total} unseen placements; "
+          f"{load()}")
     cache_dir = Path(tempfile.mkdtemp(prefix="deskorg-bench-tidybot-"))
     try:
         encoder = MiniLMEncoder(cache=cache_dir)
@@ -145,7 +150,7 @@ def main(argv: list[str]) -> int:
         floor = tfidf_floor(scenarios)
         print(_row("char n-gram TF-IDF floor (this run)", *_score(floor, scenarios), floor["correct"], floor["total"]))
         results = {}
-        for m in (("prototype", "nearest", "rule") if quick else METHODS):
+        for m in (("prototype", "nearest") if quick else METHODS):
             t0 = time.perf_counter()
             r = tidy(scenarios, method=m, encoder=encoder)
             results[m] = r
@@ -162,8 +167,12 @@ def main(argv: list[str]) -> int:
             loo_tables(scenarios, encoder)
 
         acc = results[default]["accuracy"]
-        targets.check(f"{default}{' (default)' if default == 'combined' else ''} places >= {TARGET_ACC:.0%} of the "
-                      f"{n_total} unseen placements", acc >= TARGET_ACC, f"{acc:.1%}")
+        if quick:
+            print(f"(--quick: {default} {acc:.1%} on these {n_total} placements; the {TARGET_ACC:.0%} target is "
+                  f"checked on all 672 in the full run)")
+        else:
+            targets.check(f"{default} (default) places >= {TARGET_ACC:.0%} of the {n_total} unseen placements",
+                          acc >= TARGET_ACC, f"{acc:.1%}")
         # where it fails: the scenarios with the most misses
         per = sorted(((r["total"] - r["correct"], s.index, s.tags) for s, r in
                       zip(scenarios, results[default]["scenarios"])), reverse=True)[:8]
@@ -198,7 +207,7 @@ def loo_tables(scenarios, encoder) -> None:
 def timings(scenarios, encoder, cache_dir, targets, quick) -> None:
     """Time per scenario uncached and cached, and the cold start and peak RSS of one `deskorg tidy`."""
     # time per scenario, uncached (a fresh cache, every name encoded) and cached
-    sample = scenarios[:12]
+    sample = scenarios[:6] if quick else scenarios[:12]
     fresh = MiniLMEncoder(encoder.weights, cache=cache_dir / "fresh")
     tidy(scenarios[:1], method="prototype", encoder=fresh)  # the first call pays one-off costs
     fresh = MiniLMEncoder(encoder.weights, cache=cache_dir / "fresh2")
@@ -241,7 +250,7 @@ def timings(scenarios, encoder, cache_dir, targets, quick) -> None:
                   f"{cold['cached']:.2f} s")
     targets.check(f"peak RSS <= {TARGET_RSS_MB} MB", peak <= TARGET_RSS_MB, f"{peak:.0f} MB")
     me = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak RSS of this benchmark process (all methods, 96 scenarios): {me:.0f} MB")
+    print(f"peak RSS of this benchmark process: {me:.0f} MB")
 
 
 if __name__ == "__main__":
