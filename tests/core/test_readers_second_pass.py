@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from deskorg.cli import main
 from deskorg.core.domain import DeskObject, Scene
 from deskorg.core.reading import InputWarning, load_json, read_text, split_lines
-from deskorg.core.scenefile import SceneFileError, parse_scenes, read_scenes, write_scenes
+from deskorg.core.scenefile import OBJECT_KEYS, SCENE_KEYS, SceneFileError, parse_scenes, read_scenes, write_scenes
 from deskorg.datasets.simulate import simulate_synthetic
 from deskorg.errors import DeskorgError
 
@@ -204,11 +204,10 @@ _ID = _TEXT.filter(lambda s: not any(c.isspace() for c in s))
        names=st.lists(st.none() | _TEXT, min_size=4, max_size=4), extra=st.dictionaries(_TEXT, _TEXT, max_size=2))
 def test_every_string_written_reads_back(tmp_path, sid, person, ids, names, extra):
     objs = tuple(DeskObject(id=i, name=n, color="red", x=0.0, y=0.0, w=0.1, d=0.1,
-                            extra={k: v for k, v in extra.items() if k not in ("id", "name", "color")})
+                            extra={k: v for k, v in extra.items() if k not in OBJECT_KEYS})
                  for i, n in zip(ids, names))
     scene = Scene(scene=sid, objects=objs, person=person,
-                  extra={k: v for k, v in extra.items() if k not in ("scene", "person", "desk", "objects",
-                                                                     "relations")})
+                  extra={k: v for k, v in extra.items() if k not in SCENE_KEYS})
     p = tmp_path / "rt.jsonl"
     write_scenes([scene, replace(scene, scene=sid + "#2")], p)
     with warnings.catch_warnings():
