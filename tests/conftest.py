@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
+from hypothesis import settings
 
 from deskorg.core.domain import Desk, Scene
 from tests.helpers import box
+
+# CI draws the same examples every run (a red CI is then a finding anyone can rerun, not luck);
+# local runs keep exploring new ones. `.ci/run` sets HYPOTHESIS_PROFILE=ci.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 
 @pytest.fixture
