@@ -11,7 +11,8 @@ uncached scenario; <= 10 ms per cached scenario; peak RSS <= 400 MB.  A missed t
 and the script exits 1.  Nothing here is chosen by looking at the unseen placements.
 
 Run: ``python benchmarks/run.py tidybot`` (one BLAS thread; the embedding cache goes to a temporary directory;
-``--quick``: the first 16 scenarios, prototype and nearest, the timing targets only, ~30 s).
+``--quick``: the first 16 scenarios, prototype and nearest, the timing targets only, ~30 s; ``--no-unseen``:
+the seen leave-one-out tables and the timings, nothing scored on the unseen placements, for development).
 """
 
 from __future__ import annotations
@@ -131,9 +132,14 @@ def _child_peak_rss_mb(cmd, env) -> tuple[float, float]:
 def main(argv: list[str]) -> int:
     import shutil
 
-    quick = quick_args(argparse.ArgumentParser(description=__doc__.splitlines()[0]),
-                       "the first 16 scenarios, prototype and nearest only, no leave-one-out tables, "
-                       "no accuracy target (it is for all 672 placements)").parse_args(argv).quick
+    ap = quick_args(argparse.ArgumentParser(description=__doc__.splitlines()[0]),
+                    "the first 16 scenarios, prototype and nearest only, no leave-one-out tables, "
+                    "no accuracy target (it is for all 672 placements)")
+    ap.add_argument("--no-unseen", action="store_true",
+                    help="development: the leave-one-out tables on the SEEN placements and the timing targets "
+                         "only; nothing is scored on the unseen placements")
+    args = ap.parse_args(argv)
+    quick = args.quick
     targets = Targets()
     scenarios = benchmark_scenarios()
     if quick:
@@ -144,6 +150,11 @@ def main(argv: list[str]) -> int:
     cache_dir = Path(tempfile.mkdtemp(prefix="deskorg-bench-tidybot-"))
     try:
         encoder = MiniLMEncoder(cache=cache_dir)
+        if args.no_unseen:
+            if not quick:
+                loo_tables(scenarios, encoder)
+            timings(scenarios, encoder, cache_dir, targets, quick)
+            return targets.exit_code()
         print(f"\n{'method':38s} {'correct':>10s}            per tag")
         for name, acc in PUBLISHED.items():
             print(f"{name:38s} {'':>10s}   {acc:6.1%}")
@@ -173,11 +184,8 @@ def main(argv: list[str]) -> int:
         else:
             targets.check(f"{default} (default) places >= {TARGET_ACC:.0%} of the {n_total} unseen placements",
                           acc >= TARGET_ACC, f"{acc:.1%}")
-        # where it fails: the scenarios with the most misses
-        per = sorted(((r["total"] - r["correct"], s.index, s.tags) for s, r in
-                      zip(scenarios, results[default]["scenarios"])), reverse=True)[:8]
-        print("most missed scenarios (misses, scenario, tags): " +
-              "; ".join(f"{m} in #{i} ({','.join(t)})" for m, i, t in per if m))
+        # where it fails is said per tag (the rows above); per-scenario unseen results are not printed, so
+        # nobody developing against this benchmark is shown which held-out placements fail
         timings(scenarios, encoder, cache_dir, targets, quick)
     finally:
         shutil.rmtree(cache_dir, ignore_errors=True)
@@ -204,6 +212,73 @@ def loo_tables(scenarios, encoder) -> None:
         print(f"  n_words={n_words}: seen LOO {h}/{n} = {h / n:.1%}")
 
 
+def _padded_forward(enc, ids):
+    """The baseline: the forward pass as first written (every text padded to the batch's longest, one small
+    matrix product per text, the polynomial erf with temporaries), to time the encoder against."""
+    from deskorg.semantic.encoder import _HEADS
+
+    def erf(x):
+        z = np.abs(x)
+        t = np.float32(1.0) / (np.float32(1.0) + np.float32(0.5) * z)
+        poly = np.float32(0.17087277)
+        for c in (-0.82215223, 1.48851587, -1.13520398, 0.27886807, -0.18628806, 0.09678418, 0.37409196,
+                  1.00002368, -1.26551223):
+            poly = poly * t + np.float32(c)
+        r = t * np.exp(poly - z * z)
+        return np.where(x >= 0, np.float32(1.0) - r, r - np.float32(1.0))
+
+    def ln(x, w, b):
+        mu = x.mean(-1, keepdims=True)
+        return (x - mu) / np.sqrt(((x - mu) ** 2).mean(-1, keepdims=True) + 1e-12) * w + b
+
+    n, T = len(ids), max(len(s) for s in ids)
+    tok = np.zeros((n, T), dtype=np.int64)
+    mask = np.zeros((n, T), dtype=np.float32)
+    for i, s in enumerate(ids):
+        tok[i, :len(s)] = s
+        mask[i, :len(s)] = 1.0
+    x = ln(enc._word[tok] + enc._pos[:T][None] + enc._type[0], *enc._emb_ln)
+    bias = ((1.0 - mask) * np.finfo(np.float32).min)[:, None, None, :]
+    hd = enc.dim // _HEADS
+    for qkv_w, qkv_b, ao_w, ao_b, ln1_w, ln1_b, i_w, i_b, o_w, o_b, ln2_w, ln2_b in enc._layers:
+        qkv = (x @ qkv_w + qkv_b).reshape(n, T, 3, _HEADS, hd).transpose(2, 0, 3, 1, 4)
+        scores = qkv[0] @ qkv[1].transpose(0, 1, 3, 2) / np.float32(np.sqrt(hd)) + bias
+        p = np.exp(scores - scores.max(-1, keepdims=True))
+        p /= p.sum(-1, keepdims=True)
+        x = ln((p @ qkv[2]).transpose(0, 2, 1, 3).reshape(n, T, enc.dim) @ ao_w + ao_b + x, ln1_w, ln1_b)
+        h = x @ i_w + i_b
+        x = ln(0.5 * h * (1.0 + erf(h * np.float32(1 / np.sqrt(2)))) @ o_w + o_b + x, ln2_w, ln2_b)
+    pooled = (x * mask[..., None]).sum(1) / mask.sum(1, keepdims=True)
+    return pooled / np.linalg.norm(pooled, axis=1, keepdims=True)
+
+
+def encoding_baseline(sample, encoder) -> None:
+    """The encoder alone on the sample's texts (every name under every template), against the baseline."""
+    from threadpoolctl import threadpool_limits
+
+    texts = [[t.format(o) for t in TEMPLATES for o in [o for o, _ in s.seen] + list(s.unseen_objects)] for s in sample]
+    batches = []
+    for tx in texts:
+        ids = [encoder.tokenizer.encode(t) for t in tx]
+        order = sorted(range(len(ids)), key=lambda i: len(ids[i]))
+        batches.append([[ids[i] for i in chunk] for chunk in encoder._batches(order, [len(ids[i]) for i in order])])
+    with threadpool_limits(limits=1, user_api="blas"):
+        took = {}
+        for label, fn in (("baseline (padded)", lambda b: _padded_forward(encoder, b)), ("packed", encoder._forward)):
+            t0 = time.perf_counter()
+            for bs in batches:
+                for b in bs:
+                    fn(b)
+            took[label] = (time.perf_counter() - t0) / len(batches)
+        a = np.vstack([_padded_forward(encoder, b) for b in batches[0]])
+        c = np.vstack([encoder._forward(b) for b in batches[0]])
+    tokens = np.mean([sum(len(i) for b in bs for i in b) for bs in batches])
+    print(f"encoding alone, per scenario ({np.mean([len(t) for t in texts]):.0f} texts, {tokens:.0f} tokens, "
+          f"one BLAS thread): baseline {took['baseline (padded)'] * 1000:.0f} ms, packed "
+          f"{took['packed'] * 1000:.0f} ms ({took['baseline (padded)'] / took['packed']:.1f}x faster); "
+          f"min cosine between the two {float((a * c).sum(1).min()):.7f}")
+
+
 def timings(scenarios, encoder, cache_dir, targets, quick) -> None:
     """Time per scenario uncached and cached, and the cold start and peak RSS of one `deskorg tidy`."""
     # time per scenario, uncached (a fresh cache, every name encoded) and cached
@@ -219,8 +294,10 @@ def timings(scenarios, encoder, cache_dir, targets, quick) -> None:
     for s in sample:
         tidy([s], method="prototype", encoder=fresh)
     cached = (time.perf_counter() - t0) / len(sample)
-    print(f"\nper scenario (prototype, {len(sample)} scenarios): uncached {uncached * 1000:.0f} ms, "
-          f"cached {cached * 1000:.1f} ms")
+    print(f"\n{load()}")
+    print(f"per scenario (prototype, {len(sample)} scenarios; the {len(load_vocabulary())}-word vocabulary is "
+          f"encoded once per process, before): uncached {uncached * 1000:.0f} ms, cached {cached * 1000:.1f} ms")
+    encoding_baseline(sample, encoder)
     if not quick:
         t0 = time.perf_counter()
         for s in sample:

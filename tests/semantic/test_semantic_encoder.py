@@ -60,6 +60,28 @@ def test_a_batch_gives_the_same_vectors_as_one_text_at_a_time(encoder):
     assert np.array_equal(together[0], together[2])
 
 
+def test_the_erf_of_the_gelu_is_within_float32_noise_of_the_exact_one():
+    import math
+
+    from deskorg.semantic.encoder import _erf
+
+    x = np.linspace(-7, 7, 20001, dtype=np.float32)
+    exact = np.array([math.erf(float(v)) for v in x])
+    got = _erf(x)
+    assert got.dtype == np.float32 and np.abs(got - exact).max() < 1e-6
+    assert np.array_equal(x, np.linspace(-7, 7, 20001, dtype=np.float32))  # its argument is left as it was
+
+
+def test_texts_of_very_different_lengths_in_one_batch_match_each_alone(encoder):
+    # the dense layers run on the batch's tokens packed together, attention on a padded view: a 1-token
+    # text beside a 200-token one must not see the other's tokens or the padding
+    texts = ["", "pen", " ".join(["stapler"] * 200), "a photo of a red coffee mug."]
+    ids = [encoder.tokenizer.encode(t) for t in texts]
+    together = encoder._forward(ids)
+    alone = np.vstack([encoder._forward([i]) for i in ids])
+    assert np.allclose(together, alone, atol=2e-6)
+
+
 def test_the_cache_round_trips_and_is_keyed_by_the_weights(encoder, tmp_path):
     from deskorg.semantic.encoder import MiniLMEncoder
 

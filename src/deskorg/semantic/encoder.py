@@ -107,22 +107,46 @@ def find_weights(directory: str | os.PathLike | None = None) -> Weights:
 
 
 def _erf(x: np.ndarray) -> np.ndarray:
-    # Numerical Recipes' erfc Chebyshev fit (fractional error < 1.2e-7, about float32's epsilon), in
-    # float32; scipy.special.erf would be exact but importing it costs 0.3-0.7 s of the cold start
+    """erf(x) in float32 to within ~5e-7 absolute (Abramowitz & Stegun 7.1.26), in a new array.
+
+    scipy.special.erf would be exact, but importing it costs 0.3-0.7 s of the cold start.  The feed-forward's
+    GELU calls this on every hidden unit, so each step runs in place on two buffers (with temporaries and
+    a masked sign flip it was half the encoding time).
+    """
     z = np.abs(x)
-    t = np.float32(1.0) / (np.float32(1.0) + np.float32(0.5) * z)
-    poly = np.float32(0.17087277)
-    for c in (-0.82215223, 1.48851587, -1.13520398, 0.27886807, -0.18628806, 0.09678418, 0.37409196,
-              1.00002368, -1.26551223):
-        poly = poly * t + np.float32(c)
-    r = t * np.exp(poly - z * z)
-    return np.where(x >= 0, np.float32(1.0) - r, r - np.float32(1.0))
+    t = z * np.float32(0.3275911)
+    t += np.float32(1.0)
+    np.reciprocal(t, out=t)
+    poly = t * np.float32(1.061405429)
+    for c in (-1.453152027, 1.421413741, -0.284496736, 0.254829592):
+        poly += np.float32(c)
+        poly *= t
+    np.square(z, out=z)
+    np.negative(z, out=z)
+    np.exp(z, out=z)
+    poly *= z  # erfc(|x|)
+    np.subtract(np.float32(1.0), poly, out=poly)  # erf(|x|)
+    return np.copysign(poly, x, out=poly)
+
+
+def _gelu(h: np.ndarray) -> np.ndarray:
+    """BERT's exact GELU, h * (1 + erf(h / sqrt 2)) / 2, overwriting ``h``'s buffer where it can."""
+    e = h * np.float32(1 / np.sqrt(2))
+    e = _erf(e)
+    e += np.float32(1.0)
+    h *= np.float32(0.5)
+    h *= e
+    return h
 
 
 def _layer_norm(x: np.ndarray, w: np.ndarray, b: np.ndarray) -> np.ndarray:
     mu = x.mean(-1, keepdims=True)
-    var = ((x - mu) ** 2).mean(-1, keepdims=True)
-    return (x - mu) / np.sqrt(var + _EPS) * w + b
+    d = x - mu
+    var = np.einsum("...i,...i->...", d, d)[..., None] / np.float32(d.shape[-1])
+    d /= np.sqrt(var + _EPS)
+    d *= w
+    d += b
+    return d
 
 
 class MiniLMEncoder:
@@ -177,29 +201,49 @@ class MiniLMEncoder:
         return self.weights.sha256
 
     def _forward(self, ids: list[list[int]]) -> np.ndarray:
+        # The dense layers (QKV, attention output, feed-forward: nearly all the arithmetic) run on the real
+        # tokens of the batch packed into one (tokens, 384) matrix: one large matrix product per layer
+        # instead of one small one per text, and no work on padding.  Only attention needs the texts apart:
+        # it runs on a padded (texts, heads, T, T) view gathered from the packed rows.
         n, T = len(ids), max(len(s) for s in ids)
-        tok = np.zeros((n, T), dtype=np.int64)
-        mask = np.zeros((n, T), dtype=np.float32)
-        for i, s in enumerate(ids):
-            tok[i, :len(s)] = s
-            mask[i, :len(s)] = 1.0
-        x = self._word[tok] + self._pos[:T][None] + self._type[0]
+        lengths = np.fromiter((len(s) for s in ids), dtype=np.int64, count=n)
+        tok = np.fromiter((t for s in ids for t in s), dtype=np.int64)
+        pos = np.concatenate([np.arange(k) for k in lengths])
+        seq = np.repeat(np.arange(n), lengths)
+        slot = seq * T + pos  # each packed row's place in the padded (n * T) layout
+        x = self._word[tok] + self._pos[pos] + self._type[0]
         x = _layer_norm(x, *self._emb_ln)
-        bias = ((1.0 - mask) * np.finfo(np.float32).min)[:, None, None, :]
+        mask = np.zeros((n * T,), dtype=bool)
+        mask[slot] = True
+        bias = np.where(mask.reshape(n, T), np.float32(0), np.finfo(np.float32).min)[:, None, None, :]
         hd = self.dim // _HEADS
+        scale = np.float32(1 / np.sqrt(hd))
+        padded = np.zeros((n * T, 3 * self.dim), dtype=np.float32)
         for qkv_w, qkv_b, ao_w, ao_b, ln1_w, ln1_b, i_w, i_b, o_w, o_b, ln2_w, ln2_b in self._layers:
-            qkv = (x @ qkv_w + qkv_b).reshape(n, T, 3, _HEADS, hd).transpose(2, 0, 3, 1, 4)
-            q, k, v = qkv[0], qkv[1], qkv[2]
-            scores = q @ k.transpose(0, 1, 3, 2) / np.float32(np.sqrt(hd)) + bias
+            qkv = x @ qkv_w
+            qkv += qkv_b
+            padded[slot] = qkv
+            q, k, v = padded.reshape(n, T, 3, _HEADS, hd).transpose(2, 0, 3, 1, 4)
+            scores = (q * scale) @ k.transpose(0, 1, 3, 2)
+            scores += bias
             scores -= scores.max(-1, keepdims=True)
-            p = np.exp(scores)
-            p /= p.sum(-1, keepdims=True)
-            ctx = (p @ v).transpose(0, 2, 1, 3).reshape(n, T, self.dim)
-            x = _layer_norm(ctx @ ao_w + ao_b + x, ln1_w, ln1_b)
-            h = x @ i_w + i_b
-            h = 0.5 * h * (1.0 + _erf(h * np.float32(1 / np.sqrt(2))))
-            x = _layer_norm(h @ o_w + o_b + x, ln2_w, ln2_b)
-        pooled = (x * mask[..., None]).sum(1) / np.maximum(mask.sum(1, keepdims=True), 1e-9)
+            np.exp(scores, out=scores)
+            scores /= scores.sum(-1, keepdims=True)
+            ctx = (scores @ v).transpose(0, 2, 1, 3).reshape(n * T, self.dim)[slot]
+            h = ctx @ ao_w
+            h += ao_b
+            h += x
+            x = _layer_norm(h, ln1_w, ln1_b)
+            h = x @ i_w
+            h += i_b
+            h = _gelu(h)
+            h = h @ o_w
+            h += o_b
+            h += x
+            x = _layer_norm(h, ln2_w, ln2_b)
+        pooled = np.zeros((n, self.dim), dtype=np.float32)
+        np.add.at(pooled, seq, x)
+        pooled /= lengths[:, None].astype(np.float32)
         return (pooled / np.maximum(np.linalg.norm(pooled, axis=1, keepdims=True), 1e-12)).astype(np.float32)
 
     def _batches(self, order: list[int], lengths: list[int]) -> Iterable[list[int]]:

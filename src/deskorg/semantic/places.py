@@ -79,6 +79,22 @@ def load_vocabulary() -> list[str]:
     return [line.strip() for line in text.splitlines() if line.strip() and not line.startswith("#")]
 
 
+#: the vocabulary's S vectors, per (weights hash, words, template): encoded once per process, not per
+#: scene (228 words cost about three scenes' worth of encoding; each encoder's own cache would redo it)
+_WORD_VECTORS: dict[tuple, np.ndarray] = {}
+
+
+def _word_vectors(words: tuple[str, ...], encoder, template: str) -> np.ndarray:
+    if encoder is None:
+        from .encoder import get_encoder
+
+        encoder = get_encoder()
+    key = (encoder.name, encoder.weights_hash, words, template)
+    if key not in _WORD_VECTORS:
+        _WORD_VECTORS[key] = embed_names(words, encoder=encoder, templates=(template,))
+    return _WORD_VECTORS[key]
+
+
 def _softmax(s: np.ndarray, temperature: float) -> np.ndarray:
     z = s / temperature
     z = z - z.max(1, keepdims=True)
@@ -236,7 +252,7 @@ class RulePlacer(_Placer):
         if self.n_words < 1:
             raise InvalidParameterError(f"RulePlacer n_words must be >= 1, got {self.n_words}")
         words = list(self.vocabulary) if self.vocabulary is not None else load_vocabulary()
-        W = self._transform(embed_names(words, encoder=self.encoder, templates=(self.word_template,)))
+        W = self._transform(_word_vectors(tuple(words), self.encoder, self.word_template))
         chosen = []
         for j in range(len(self.classes_)):
             centre = _normalise(Z[yi == j].mean(0))
