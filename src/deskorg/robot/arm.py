@@ -47,7 +47,8 @@ from ..core.geometry import centre
 from ..errors import MissingExtraError
 from .judge import Body, Solid, centres_and_tilts, rest_problems
 from .mjutil import import_mujoco
-from .planner import Plan
+from .motion import NoRoute, plan_route, time_parameterise
+from .planner import APPROACH_HEIGHT, Plan
 from .profiles import Arm, RobotProfile, arm_for, grasp_for, grasp_problem, height, mass, primitive
 from .profiles import friction as object_friction
 
@@ -56,6 +57,8 @@ CTRL_DT = 0.01
 #: IK iterations per control tick (fewer save time but let the solution stray from the line mid-move: with two,
 #: one 5-can demo run swung the hand down onto a can between two waypoints that both solved)
 IK_ITERS = 3
+#: a straight move's IK knots are this far apart (m) along its line (see ArmIK.path)
+KNOT = 0.01
 #: tool speeds (m/s): carrying, and the last stretch down to a grasp or a set-down
 SPEED = 0.3
 SLOW = 0.1
@@ -215,6 +218,8 @@ class StepOutcome:
     problems: list[str] = field(default_factory=list)
     #: wall seconds spent planning the step's motion (IK dry runs and their collision checks; None: not planned)
     plan_s: float | None = None
+    #: the moves routed in joint space around an obstacle (``transit``, ``carry``) rather than straight
+    routed: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -228,7 +233,7 @@ class StepOutcome:
                 "ik_error_m": round(self.ik_error_m, 6), "detail": self.detail,
                 "tracking_m": None if self.tracking_m is None else round(self.tracking_m, 6),
                 "problems": list(self.problems),
-                "plan_s": None if self.plan_s is None else round(self.plan_s, 4)}
+                "plan_s": None if self.plan_s is None else round(self.plan_s, 4), "routed": list(self.routed)}
 
 
 class ArmIK:
@@ -293,21 +298,28 @@ class ArmIK:
 
     def path(self, target, speed: float):
         """Joint targets, one per control tick, that take the TCP along a straight line to ``target`` at
-        ``speed`` (smoothstep timing), then a few more solves at the target to converge."""
+        ``speed`` (smoothstep timing), then a few more solves at the target to converge.  IK is solved at knots
+        :data:`KNOT` apart along the line and the joints interpolated between them per tick (solving every tick,
+        0.3-3 mm apart, cost 5-30x the solves for the same line: the chord of a 1 cm knot strays < 0.1 mm)."""
         start = self.tcp()
+        dist = float(np.linalg.norm(target.translation() - start.translation()))
         # smoothstep peaks at 1.5x the mean speed: stretch the move so that the peak is ``speed``
-        n = max(1, int(math.ceil(1.5 * float(np.linalg.norm(target.translation() - start.translation())) /
-                                 (speed * CTRL_DT))))
+        n = max(1, int(math.ceil(1.5 * dist / (speed * CTRL_DT))))
+        k = max(1, min(n, int(math.ceil(dist / KNOT))))
         self.stray = 0.0
         a, b = start.translation(), target.translation()
         vertical = math.hypot(float(a[0] - b[0]), float(a[1] - b[1])) < IK_LIMIT
+        knots = [self.cfg.q[:7].copy()]
+        for j in range(1, k + 1):
+            waypoint = start.interpolate(target, j / k)
+            knots.append(self.solve(waypoint))
+            self.stray = max(self.stray, self._stray(waypoint, vertical))
         for i in range(1, n + 1):
             u = i / n
             # zero speed at both ends, so the load is not jerked out of the fingers
-            waypoint = start.interpolate(target, u * u * (3 - 2 * u))
-            q = self.solve(waypoint)
-            self.stray = max(self.stray, self._stray(waypoint, vertical))
-            yield q
+            x = u * u * (3 - 2 * u) * k
+            j = min(k - 1, int(x))
+            yield knots[j] + (knots[j + 1] - knots[j]) * (x - j)
         for _ in range(3):
             yield self.solve(target)
 
@@ -373,6 +385,27 @@ class DryRun:
     def __add__(self, other: "DryRun") -> "DryRun":
         return DryRun(self.joints + other.joints, self.errors + other.errors, self.ends + other.ends,
                       self.strays + other.strays)
+
+
+@dataclass
+class StepMotion:
+    """One step's motion as planned and checked before it runs: the pick leg (transit, descent, grasp, lift), the
+    place leg (carry, descent, set-down) as one :class:`DryRun`, and the retreat; which moves were routed in joint
+    space (:mod:`deskorg.robot.motion`) rather than straight.  When ``ok`` is false nothing runs: ``outcome``
+    (``unreachable`` or ``blocked``) and ``why`` say why."""
+
+    ok: bool
+    travel: float = 0.0
+    yaw: float = 0.0
+    yaw_place: float = 0.0
+    run: "DryRun | None" = None
+    retreat: "DryRun | None" = None
+    routed: tuple[str, ...] = ()
+    outcome: str = ""
+    why: str = ""
+    ik_miss: float = 0.0
+    #: the step's moves, by name, in order (the pick and place legs, then the retreat)
+    names: tuple[str, ...] = ()
 
 
 def tool_target(mink, x: float, y: float, z: float, closing_yaw: float):
@@ -611,25 +644,19 @@ class ArmController:
     def home(self, arm: str, park: bool = False) -> str | None:
         """Joint-space move of the arm (and its kinematic copy) to the ready posture (or the parking one), at
         JOINT_SPEED, collision-checked before it runs (:class:`PathChecker`): when the straight joint move would hit
-        something the tool first rises :data:`RISE` (checked too).  Returns why it did not move (``None``: it did)."""
+        something it is routed around (:func:`~deskorg.robot.motion.plan_route`).  Returns why it did not move
+        (``None``: it did)."""
         ik, d, act = self.iks[arm], self.w.data, self.w.act[arm]
         q1 = ik.park if park else ik.ready
         path = self._joint_path(arm, q1)
         hit = self.checker.first_hit(arm, [path])
         if hit is not None:
-            here = self.tcp(arm)
-            rot = d.site_xmat[self.w.site[arm]].reshape(3, 3)
-            yaw = math.atan2(float(rot[1, 1]), float(rot[0, 1]))
-            up = (float(here[0]), float(here[1]), float(here[2]) + RISE)
-            rise = ik.dry_run([(tool_target(self.mink, *up, yaw), SPEED)], IK_LIMIT)
-            first = hit[1]
-            if rise.worst > IK_LIMIT or self.checker.first_hit(arm, rise.joints) is not None:
-                return f"{'parking' if park else 'going back to ready'}: {first}"
-            self.go(arm, up, yaw, SPEED, settle=False, planned=rise)
-            path = self._joint_path(arm, q1)
-            hit = self.checker.first_hit(arm, [path])
-            if hit is not None:
-                return f"{'parking' if park else 'going back to ready'}: {first}, and {hit[1]} after rising"
+            lo, hi = ik.model.jnt_range[:7, 0], ik.model.jnt_range[:7, 1]
+            try:
+                way = plan_route(np.array(d.ctrl[act]), q1, self.checker.hit_fn(arm), low=lo, high=hi)
+            except NoRoute as e:
+                return f"{'parking' if park else 'going back to ready'}: {hit[1]}; no joint-space route: {e}"
+            path = list(time_parameterise(way, vmax=JOINT_SPEED, dt=CTRL_DT).positions[1:])
         for q in path:
             d.ctrl[act] = q
             self.physics()
@@ -655,14 +682,15 @@ class ArmController:
 
 #: a predicted contact deeper than this (m) is a collision (shallower ones are within MuJoCo's contact margin)
 PENETRATION = 0.0005
+#: the most a carried load is tilted (deg) on a route: a joint-space route between two top-down postures may turn
+#: the hand over on the way, and a load turned over slips (or pours) out of a friction grasp
+HELD_TILT = 20.0
+HELD_COS = math.cos(math.radians(HELD_TILT))
 #: every how many control ticks of a planned move the path checker samples (and always the move's last)
 CHECK_EVERY = 3
-#: how much higher (m) the carry is tried, in turn, when the planned path would hit something
-CARRY_RAISES = (0.05, 0.10)
-#: how far (m) the tool rises first when a joint-space move from where it is would hit something
-RISE = 0.15
 #: the planned moves of a step, by name (the dry run's order: down to the pick and back up, across, down)
-MOVE_NAMES = ("transit", "descent", "grasp", "lift", "lift", "carry", "descent to the place", "set-down")
+MOVE_NAMES = ("transit", "descent", "grasp", "lift", "lift", "carry", "descent to the place", "set-down",
+              "retreat", "retreat")
 
 
 class PathChecker:
@@ -684,35 +712,56 @@ class PathChecker:
         """The first collision of ``arm`` along ``moves`` (per move, its joint targets): ``(move index, what hit
         what)``, or ``None``.  Contacts of the arm with ``ignore`` (the object it goes to grasp) and of the held
         object (``(id, position, rotation)`` of it in the TCP frame) with ``allowed`` are not collisions."""
+        hit = self.hit_fn(arm, ignore, held, allowed)
+        for i, qs in enumerate(moves):
+            for k in sorted(set(range(CHECK_EVERY - 1, len(qs), CHECK_EVERY)) | {len(qs) - 1}):
+                why = hit(qs[k])
+                if why is not None:
+                    return i, why
+        return None
+
+    def hit_fn(self, arm: str, ignore=(), held: tuple[str, np.ndarray, np.ndarray] | None = None,
+               allowed=()) -> Callable[[np.ndarray], str | None]:
+        """``hit(q)``: what ``arm`` at joint configuration ``q`` would hit (as :meth:`first_hit` judges it), or
+        ``None``; everything else stays where the world is now (a snapshot taken here)."""
         mj, m, d, w = self.w.mujoco, self.w.model, self.d, self.w
-        d.qpos[:] = w.data.qpos
+        qpos = w.data.qpos.copy()
         site = w.site[arm]
+        qadr = w.qadr[arm]
         hb = None if held is None else w.bid[held[0]]
         hadr = None if held is None else m.jnt_qposadr[m.body_jntadr[hb]]
         ignore_b = {w.bid[k] for k in ignore}
         allowed_b = {w.bid[k] for k in allowed}
-        for i, qs in enumerate(moves):
-            for k in sorted(set(range(CHECK_EVERY - 1, len(qs), CHECK_EVERY)) | {len(qs) - 1}):
-                d.qpos[w.qadr[arm]] = qs[k]
-                if held is not None:
-                    mj.mj_kinematics(m, d)
-                    rot = d.site_xmat[site].reshape(3, 3)
-                    d.qpos[hadr:hadr + 3] = d.site_xpos[site] + rot @ held[1]
-                    q = np.zeros(4)
-                    mj.mju_mat2Quat(q, (rot @ held[2]).reshape(-1))
-                    d.qpos[hadr + 3:hadr + 7] = q
-                mj.mj_fwdPosition(m, d)
-                hit = self._hit(arm, hb, ignore_b, allowed_b)
-                if hit is not None:
-                    return i, hit
-        return None
+        quat = np.zeros(4)
+
+        def hit(q) -> str | None:
+            d.qpos[:] = qpos
+            d.qpos[qadr] = q
+            mj.mj_kinematics(m, d)
+            if held is not None:
+                rot = d.site_xmat[site].reshape(3, 3)
+                if -rot[2, 2] < HELD_COS:
+                    tilt = math.degrees(math.acos(max(-1.0, min(1.0, -float(rot[2, 2])))))
+                    return f"the hand would tilt the carried {held[0]} {tilt:.0f} deg (limit {HELD_TILT:g})"
+                d.qpos[hadr:hadr + 3] = d.site_xpos[site] + rot @ held[1]
+                mj.mju_mat2Quat(quat, (rot @ held[2]).reshape(-1))
+                d.qpos[hadr + 3:hadr + 7] = quat
+                mj.mj_kinematics(m, d)
+            # collision detection needs only the geoms' poses: no dynamics (mj_fwdPosition would add the
+            # inertia, its factorisation and the constraints, ~3x the cost)
+            mj.mj_collision(m, d)
+            return self._hit(arm, hb, ignore_b, allowed_b)
+
+        return hit
 
     def _hit(self, arm: str, hb, ignore_b, allowed_b) -> str | None:
         m, d = self.w.model, self.d
-        for c in d.contact[:d.ncon]:
-            if c.dist > -PENETRATION:
-                continue
-            g1, g2 = int(c.geom[0]), int(c.geom[1])
+        n = d.ncon
+        if n == 0:
+            return None
+        deep = np.flatnonzero(d.contact.dist[:n] < -PENETRATION)
+        for g1, g2 in d.contact.geom[:n][deep]:
+            g1, g2 = int(g1), int(g2)
             b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
             for (ga, ba), (gb, bb) in (((g1, b1), (g2, b2)), ((g2, b2), (g1, b1))):
                 if self.arm_of[ba] == arm:
@@ -738,6 +787,111 @@ class StepExecutor:
         self.tgt = {o.id: o for o in plan.goal.objects}
         self.state = {o.id: o for o in plan.current.objects}
         self.inside = goal_containers(plan.goal)
+        #: every step's planned motion that ran (for export: the validated trajectories)
+        self.motions: list[StepMotion] = []
+        self.motion: StepMotion | None = None
+
+    def _leg(self, n: int, arm: str, ik: "ArmIK", moves, names, held=None, ignore=(), allowed=()):
+        """Plan one leg: ``moves`` ((target, speed) pairs; the first the horizontal move at the carry height, the
+        rest straight down or up) from the IK copy's current solution.  Straight first; when the first move cannot
+        be followed (IK) or would hit something, that move is routed in joint space to the same hover solution
+        reached from the ready posture.  Every move is collision-checked.  Returns ``(DryRun, routed)`` or
+        ``(None, (outcome, why, ik miss))``; the IK copy is left where it was."""
+        ctl = self.ctl
+        run = ik.dry_run(moves, IK_LIMIT)
+        if run.worst <= IK_LIMIT:
+            hit = ctl.checker.first_hit(arm, run.joints, ignore, held, allowed)
+            if hit is None:
+                return run, False
+            if hit[0] != 0:  # going down or up beside the neighbours: no route changes that
+                return None, ("blocked", f"on the {names[hit[0]]}, {hit[1]}", 0.0)
+            first = f"on the {names[0]}, {hit[1]}"
+        else:
+            first = None
+        q_start = ik.cfg.q.copy()
+        q = q_start.copy()
+        q[:7] = ik.ready
+        ik.cfg.update(q)
+        try:
+            alt = ik.dry_run(moves, IK_LIMIT)
+        finally:
+            ik.cfg.update(q_start)
+        if alt.worst > IK_LIMIT:
+            if first is not None:
+                return None, ("blocked", first, 0.0)
+            return None, ("unreachable", f"IK cannot follow the {names[0]} and the moves after it: misses by "
+                                         f"{max(run.worst, alt.worst) * 1000:.1f} mm", min(run.worst, alt.worst))
+        hit = ctl.checker.first_hit(arm, alt.joints[1:], ignore, held, allowed)
+        if hit is not None:
+            return None, ("blocked", f"on the {names[hit[0] + 1]}, {hit[1]}", 0.0)
+        lo, hi = ik.model.jnt_range[:7, 0], ik.model.jnt_range[:7, 1]
+        try:
+            way = plan_route(q_start[:7], alt.ends[0][:7], ctl.checker.hit_fn(arm, ignore, held, allowed),
+                             low=lo, high=hi, seed=n)
+        except NoRoute as e:
+            return None, ("blocked", (first or f"on the {names[0]}, IK cannot follow it straight")
+                          + f"; no joint-space route: {e}", 0.0)
+        traj = time_parameterise(way, vmax=JOINT_SPEED, dt=CTRL_DT)
+        routed = DryRun([list(traj.positions[1:])] + alt.joints[1:], [alt.errors[0]] + alt.errors[1:],
+                        [alt.ends[0]] + alt.ends[1:], [0.0] + alt.strays[1:])
+        # the route as timed, checked as every executed move is
+        hit = ctl.checker.first_hit(arm, routed.joints[:1], ignore, held, allowed)
+        if hit is not None:  # pragma: no cover - the timed samples lie on the checked segments
+            return None, ("blocked", f"on the routed {names[0]}, {hit[1]}", 0.0)
+        return routed, True
+
+    def plan_motion(self, n: int, arm: str, s, ik: "ArmIK", travel: float, pick, place, yaws, held_at,
+                    allowed) -> StepMotion:
+        """The step's whole motion at carry height ``travel``, planned and collision-checked before anything runs:
+        the pick leg (either twin of the top-down grasp), the place leg carrying the object, the retreat."""
+        mink = self.ctl.mink
+        (px, py, zp), (qx, qy, zq) = pick, place
+
+        def at(x, y, z, yw):
+            return tool_target(mink, x, y, z, yw)
+
+        def down(x, y, z, yw):
+            return [(at(x, y, travel, yw), SPEED), (at(x, y, min(travel, z + NEAR), yw), SPEED), (at(x, y, z, yw), SLOW)]
+
+        fail = ("unreachable", "no grasp twin solves", 0.0)
+        pick_run = None
+        for y1 in (yaws[0], yaws[0] + math.pi):
+            # a top-down grasp and its half-turn twin are equivalent; which one IK can follow depends on the wrist
+            moves = down(px, py, zp, y1) + [(at(px, py, min(travel, zp + NEAR), y1), SLOW), (at(px, py, travel, y1), SPEED)]
+            pick_run, info = self._leg(n, arm, ik, moves, MOVE_NAMES[:5], ignore={s.object})
+            if pick_run is not None:
+                break
+            fail = info if fail[0] == "unreachable" else fail  # a collision says more than an IK miss
+        if pick_run is None:
+            return StepMotion(False, travel, outcome=fail[0], why=f"{fail[1]} (carry {travel * 1000:.0f} mm up)",
+                              ik_miss=fail[2])
+        routed = ("transit",) if info else ()
+        q0 = ik.cfg.q.copy()
+        ik.cfg.update(pick_run.ends[-1])
+        try:
+            place_run, fail = None, ("unreachable", "no grasp twin solves", 0.0)
+            for y2 in (yaws[1], yaws[1] + math.pi):
+                place_run, info2 = self._leg(n, arm, ik, down(qx, qy, zq, y2), MOVE_NAMES[5:8], held=held_at(y1),
+                                             ignore={s.object}, allowed=allowed)
+                if place_run is not None:
+                    break
+                fail = info2 if fail[0] == "unreachable" else fail
+            if place_run is None:
+                return StepMotion(False, travel, outcome=fail[0],
+                                  why=f"{fail[1]} (carry {travel * 1000:.0f} mm up)", ik_miss=fail[2])
+            ik.cfg.update(place_run.ends[-1])
+            retreat = ik.dry_run([(at(qx, qy, zq + NEAR, y2), SLOW), (at(qx, qy, travel, y2), SPEED)], IK_LIMIT)
+        finally:
+            ik.cfg.update(q0)
+        if retreat.worst > IK_LIMIT:
+            return StepMotion(False, travel, outcome="unreachable", ik_miss=retreat.worst,
+                              why=f"IK cannot follow the retreat: misses by {retreat.worst * 1000:.1f} mm")
+        hit = self.ctl.checker.first_hit(arm, retreat.joints, ignore={s.object})
+        if hit is not None:
+            return StepMotion(False, travel, outcome="blocked",
+                              why=f"on the {MOVE_NAMES[8 + hit[0]]}, {hit[1]} (carry {travel * 1000:.0f} mm up)")
+        routed += ("carry",) if info2 else ()
+        return StepMotion(True, travel, y1, y2, pick_run + place_run, retreat, routed, names=MOVE_NAMES)
 
     def support_of(self, oid: str, s) -> str | None:
         """What the step's object should rest on at its place: the innermost goal container (goal moves), else
@@ -752,8 +906,11 @@ class StepExecutor:
         placed = self.tgt[s.object].moved(s.place.x, s.place.y) if s.kind == "goal" else o.moved(s.place.x, s.place.y)
         self.plan_s = None
         try:
+            self.motion = None
             out = self._run(n, s, o, placed)
             out.plan_s = self.plan_s
+            if self.motion is not None:
+                out.routed = list(self.motion.routed)
             return out
         finally:
             self.state[s.object] = placed
@@ -792,40 +949,7 @@ class StepExecutor:
         px, py = s.pick.x + dx, s.pick.y + dy
         qx, qy = s.place.x + dx, s.place.y + dy
         ik = ctl.iks[arm]
-
-        def moves_to(x, y, z, yw, up=()):
-            """The controller's moves (below) from travel height down to (x, y, z), then up through ``up``
-            (``travel`` as it is when called)."""
-            return ([(tool_target(mink, x, y, travel, yw), SPEED),
-                     (tool_target(mink, x, y, min(travel, z + NEAR), yw), SPEED), (tool_target(mink, x, y, z, yw), SLOW)]
-                    + [(tool_target(mink, x, y, u, yw), v) for u, v in up])
-
-        def choose():
-            # A top-down grasp and the same grasp turned by a half turn are equivalent; which one IK can follow
-            # depends on where the wrist is.  The first twin that a kinematic dry run solves (usually the first);
-            # the place is dry-run from where the pick's dry run ends, and the controller plays both back.
-            up = ((min(travel, zp + NEAR), SLOW), (travel, SPEED))
-            y1 = g.axis_yaw
-            pick = ik.dry_run(moves_to(px, py, zp, y1, up), IK_LIMIT)
-            if pick.worst > IK_LIMIT:
-                y1 = g.axis_yaw + math.pi
-                pick = ik.dry_run(moves_to(px, py, zp, y1, up), IK_LIMIT)
-            if pick.worst > IK_LIMIT:
-                return y1, y1, pick.worst, pick
-            q0 = ik.cfg.q.copy()
-            ik.cfg.update(pick.ends[-1])
-            try:
-                for y2 in (gp.axis_yaw, gp.axis_yaw + math.pi):
-                    place = ik.dry_run(moves_to(qx, qy, zq + 0.002, y2), IK_LIMIT)
-                    if place.worst <= IK_LIMIT:
-                        break
-            finally:
-                ik.cfg.update(q0)
-            both = pick + place
-            return y1, y2, both.worst, both
-
-        # every planned trajectory is collision-checked before it runs (PathChecker); what would hit something is
-        # tried again with the carry higher (CARRY_RAISES); the hand carries the object at its grasp pose
+        # what the hand holds over the carry: the object at its pose relative to the grasp pose
         obj_now = ctl.w.body(s.object)
 
         def held_at(yw):
@@ -833,42 +957,31 @@ class StepExecutor:
             rot = tf.rotation().as_matrix()
             return (s.object, rot.T @ (obj_now.pos - tf.translation()), rot.T @ obj_now.rot)
 
-        def checked():
-            """The dry run and its collision check: ``(yaw, yaw_place, IK miss, dry run, first hit or None)``."""
-            y1, y2, miss, run = choose()
-            if miss > IK_LIMIT:
-                return y1, y2, miss, run, None
-            hit = ctl.checker.first_hit(arm, run.joints[:3], ignore={s.object})
-            if hit is None:
-                rest = ctl.checker.first_hit(arm, run.joints[3:], ignore={s.object}, held=held_at(y1),
-                                             allowed=allowed)
-                hit = None if rest is None else (rest[0] + 3, rest[1])
-            return y1, y2, miss, run, hit
-
-        blocked = []
+        # carry heights tried in turn: the plan's, then (when the plan raised it to clear the tallest object on
+        # the desk) the nominal one above the higher end, where a route goes around what it would not clear
+        nominal = max(s.pick.z, s.place.z) - height(o) / 2 + min(s.approach, APPROACH_HEIGHT) + g.tcp_height \
+            + CARRY_MARGIN
+        travels = [base_travel] + ([nominal] if nominal < base_travel - 0.01 else [])
         t_plan = time.perf_counter()
-        for raise_by in (0.0,) + CARRY_RAISES:
-            travel = base_travel + raise_by
-            yaw, yaw_place, dry, planned, hit = checked()
-            if dry > IK_LIMIT and ctl.home(arm) is None:
-                # From where the arm is, straight moves run into joint limits: go back to the ready posture in
-                # joint space (a straight tool line from a tangled posture can fail too) and choose again.
-                yaw, yaw_place, dry, planned, hit = checked()
-            if dry > IK_LIMIT or hit is None:
+        motion = None
+        for travel in travels:
+            motion = self.plan_motion(n, arm, s, ik, travel, (px, py, zp), (qx, qy, zq + 0.002),
+                                      (g.axis_yaw, gp.axis_yaw), held_at, allowed)
+            if motion.ok:
                 break
-            blocked.append(f"on the {MOVE_NAMES[hit[0]]}, {hit[1]} (carry {travel * 1000:.0f} mm up)")
-            if MOVE_NAMES[hit[0]] not in ("transit", "lift", "carry"):
-                break  # down beside the neighbours: no carry height changes that
         self.plan_s = time.perf_counter() - t_plan
-        if dry > IK_LIMIT:
-            # not attempted: a move IK cannot follow would only drag the hand through the desk
-            return StepOutcome(n, s.object, arm, "unreachable", ik_error_m=dry,
-                               detail=f"IK cannot follow the pick and place: misses by {dry * 1000:.1f} mm"
-                               + (f" (lower carries were blocked: {'; '.join(blocked)})" if blocked else ""))
-        if hit is not None:
-            # not attempted: no carry height tried clears the way
-            return StepOutcome(n, s.object, arm, "blocked", detail="the planned path collides: " + "; ".join(blocked),
+        assert motion is not None
+        if not motion.ok:
+            # not attempted: IK cannot follow the moves (the hand would be dragged through the desk), or every
+            # carry height tried collides and no joint-space route goes around
+            if motion.outcome == "unreachable":
+                return StepOutcome(n, s.object, arm, "unreachable", ik_error_m=motion.ik_miss, detail=motion.why)
+            return StepOutcome(n, s.object, arm, "blocked", detail="the planned path collides: " + motion.why,
                                problems=["blocked"])
+        travel, yaw, yaw_place, planned, retreat = (motion.travel, motion.yaw, motion.yaw_place, motion.run,
+                                                    motion.retreat)
+        self.motion = motion
+        self.motions.append(motion)
         ik_err = ctl.go(arm, (px, py, travel), yaw, SPEED, settle=False, planned=planned)
         ctl.fingers(arm, g.opening, OPEN_TIME)
         # fast down to just above the object, slow for the last stretch
@@ -905,9 +1018,10 @@ class StepExecutor:
                 problems.append(("slipped", f"shifted {slip * 1000:.1f} mm in the hand over the carry "
                                             f"(limit {SLIP_LIMIT * 1000:g} mm)"))
         ctl.fingers(arm, g.opening, OPEN_TIME)
-        here = ctl.tcp(arm)
-        ctl.go(arm, (here[0], here[1], here[2] + NEAR), yaw_place, SLOW, settle=False)
-        ctl.go(arm, (here[0], here[1], travel), yaw_place, SPEED, settle=False)
+        if not any(c == "missed" for c, _ in problems):
+            # the planned retreat, checked with the rest before the step began (a missed grasp is already up)
+            ctl.go(arm, (qx, qy, zq + 0.002 + NEAR), yaw_place, SLOW, settle=False, planned=retreat)
+            ctl.go(arm, (qx, qy, travel), yaw_place, SPEED, settle=False, planned=retreat)
         ctl.physics(STEP_SETTLE)
         final = ctl.where(s.object)
         err = math.hypot(final[0] - s.place.x, final[1] - s.place.y)

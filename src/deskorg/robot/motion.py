@@ -1,0 +1,242 @@
+"""Collision-aware joint-space motion: routes around obstacles, shortcut, time-parameterised.
+
+The simulated Panda (:mod:`deskorg.robot.arm`) moves its tool in straight lines where it can (down to a grasp, up
+from it, across at the carry height).  Where a straight move cannot be followed (IK misses, the arm or the load it
+carries would hit an object, the desk or the other arm) the move is routed in joint space instead:
+
+* :func:`plan_route` — RRT-Connect (Kuffner & LaValle 2000) between two configurations of one arm, every edge
+  collision-checked at :data:`RESOLUTION`, then shortcut (random pairs of waypoints joined where the straight
+  joint-space edge between them is free);
+* :func:`time_parameterise` — the piecewise-linear route timed joint-synchronously, a trapezoidal speed profile
+  per segment (rest at every waypoint, so the arm follows exactly the checked segments) within each joint's
+  speed and acceleration limit, sampled every control tick.
+
+The collision test is a callable ``hit(q) -> str | None`` (what ``q`` would hit, ``None`` when free), so this
+module knows nothing of MuJoCo: :class:`deskorg.robot.arm.PathChecker` supplies it from the same model the
+simulator runs.  A route is refused only when no route was found, and the refusal says why (the start or the
+goal itself in collision, or the search exhausted).
+
+Why our own RRT-Connect rather than a library (measured 2026-12-18, see ``docs/plan.md``): ``mplib`` 0.2.1
+needs ``numpy < 2`` (this project's stack runs numpy 2) and plans on a URDF/SRDF with its own FCL collision
+model, a second model of the arm that can disagree with the one simulated; ``ompl`` 2.0.1 installs and its
+RRTConnect calls the same Python ``hit`` per state, so the search costs what the collision checks cost, and
+those are the same either way.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+#: the largest joint change (rad, any joint) between two collision checks along an edge
+RESOLUTION = 0.015
+#: RRT-Connect's extension step (rad, max-norm)
+STEP = 0.3
+#: tree growths before the search gives up, and its wall-clock limit (s)
+MAX_ITERS = 3000
+TIME_LIMIT = 5.0
+#: the share of samples drawn near the straight joint path (normal, LOCAL_SIGMA rad per joint), the rest uniform
+#: over the joint limits (one in ten is the other tree's node: a goal bias)
+LOCAL = 0.5
+LOCAL_SIGMA = 0.5
+#: shortcut attempts on a found route
+SHORTCUTS = 80
+#: joint acceleration limit (rad/s^2) for the time parameterisation (the Panda allows 7.5-20; the simulated
+#: servos follow ~0.9 rad/s at most, see arm.JOINT_SPEED)
+ACCEL = 1.0
+
+Hit = Callable[[np.ndarray], "str | None"]
+
+
+class NoRoute(Exception):
+    """No collision-free route was found; ``str(e)`` says why."""
+
+
+def edge_hit(hit: Hit, a: np.ndarray, b: np.ndarray, resolution: float = RESOLUTION,
+             include_start: bool = False) -> str | None:
+    """What the straight joint-space edge from ``a`` to ``b`` would hit (checked every ``resolution`` rad of the
+    joint that moves most, and at ``b``), or ``None``."""
+    n = max(1, int(math.ceil(float(np.max(np.abs(b - a))) / resolution)))
+    for k in range(0 if include_start else 1, n + 1):
+        why = hit(a + (b - a) * (k / n))
+        if why is not None:
+            return why
+    return None
+
+
+class _Tree:
+    def __init__(self, root: np.ndarray, cap: int):
+        self.q = np.empty((cap, root.size))
+        self.q[0] = root
+        self.parent = np.full(cap, -1, dtype=int)
+        self.n = 1
+
+    def nearest(self, q: np.ndarray) -> int:
+        return int(np.argmin(np.max(np.abs(self.q[:self.n] - q), axis=1)))
+
+    def add(self, q: np.ndarray, parent: int) -> int:
+        self.q[self.n] = q
+        self.parent[self.n] = parent
+        self.n += 1
+        return self.n - 1
+
+    def branch(self, i: int) -> list[np.ndarray]:
+        out = []
+        while i >= 0:
+            out.append(self.q[i].copy())
+            i = int(self.parent[i])
+        return out
+
+
+def _extend(tree: _Tree, target: np.ndarray, hit: Hit, step: float, resolution: float) -> tuple[int, bool]:
+    """One RRT extension of ``tree`` towards ``target``: (new node or -1, reached the target)."""
+    i = tree.nearest(target)
+    a = tree.q[i]
+    d = float(np.max(np.abs(target - a)))
+    b = target if d <= step else a + (target - a) * (step / d)
+    if edge_hit(hit, a, b, resolution) is not None:
+        return -1, False
+    return tree.add(b.copy(), i), d <= step
+
+
+def _connect(tree: _Tree, target: np.ndarray, hit: Hit, step: float, resolution: float) -> tuple[int, bool]:
+    """Extend ``tree`` towards ``target`` until it reaches it or is blocked: (last node or -1, reached)."""
+    last = -1
+    while True:
+        j, reached = _extend(tree, target, hit, step, resolution)
+        if j < 0:
+            return last, False
+        last = j
+        if reached:
+            return last, True
+
+
+def plan_route(q0: Sequence[float], q1: Sequence[float], hit: Hit, *, low: Sequence[float],
+               high: Sequence[float], seed: int = 0, max_iters: int = MAX_ITERS, time_limit: float = TIME_LIMIT,
+               resolution: float = RESOLUTION, step: float = STEP, shortcuts: int = SHORTCUTS) -> list[np.ndarray]:
+    """A collision-free piecewise-linear joint-space route from ``q0`` to ``q1`` (its waypoints, both ends
+    included) within the joint limits ``low``..``high``: the direct edge when it is free, else RRT-Connect, then
+    shortcut.  Deterministic for a ``seed``.  Raises :class:`NoRoute` saying why when there is none: an end in
+    collision (no route can help), or the search exhausted ``max_iters`` growths or ``time_limit`` seconds."""
+    a, b = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
+    lo, hi = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+    for name, q in (("start", a), ("goal", b)):
+        why = hit(q)
+        if why is not None:
+            raise NoRoute(f"the {name} configuration itself is in collision: {why}")
+        if np.any(q < lo - 1e-6) or np.any(q > hi + 1e-6):
+            raise NoRoute(f"the {name} configuration is outside the joint limits")
+    if edge_hit(hit, a, b, resolution) is None:
+        return [a, b]
+    rng = np.random.default_rng(seed)
+    t0 = time.perf_counter()
+    ta, tb = _Tree(a, max_iters + 2), _Tree(b, max_iters + 2)
+    swapped = False
+    for it in range(max_iters):
+        if time.perf_counter() - t0 > time_limit:
+            raise NoRoute(f"no collision-free route found in {time_limit:g} s ({it} tree growths)")
+        # a goal bias keeps the common case (one detour around one obstacle) short
+        u = rng.random()
+        if u < 0.1:
+            sample = tb.q[rng.integers(tb.n)]
+        elif u < 0.1 + LOCAL:
+            # near the straight joint path: a detour around one obstacle usually stays close to both postures
+            sample = np.clip(a + (b - a) * rng.random() + rng.normal(0.0, LOCAL_SIGMA, a.size), lo, hi)
+        else:
+            sample = rng.uniform(lo, hi)
+        j, _ = _extend(ta, sample, hit, step, resolution)
+        if j >= 0:
+            k, reached = _connect(tb, ta.q[j], hit, step, resolution)
+            if reached:
+                path_a, path_b = ta.branch(j)[::-1], tb.branch(k)
+                path = path_a + path_b[1:]
+                if swapped:
+                    path = path[::-1]
+                return shortcut(path, hit, rng, shortcuts, resolution)
+        ta, tb = tb, ta
+        swapped = not swapped
+    raise NoRoute(f"no collision-free route found in {max_iters} tree growths")
+
+
+def shortcut(path: list[np.ndarray], hit: Hit, rng, tries: int = SHORTCUTS,
+             resolution: float = RESOLUTION) -> list[np.ndarray]:
+    """``path`` with random pairs of waypoints joined directly wherever that edge is collision-free (the ends
+    kept); then every waypoint that its neighbours can skip dropped."""
+    path = list(path)
+    for _ in range(tries):
+        if len(path) <= 2:
+            break
+        i, j = sorted(rng.choice(len(path), 2, replace=False))
+        if j - i < 2:
+            continue
+        if edge_hit(hit, path[i], path[j], resolution) is None:
+            path = path[:i + 1] + path[j:]
+    i = 0
+    while i + 2 < len(path):
+        if edge_hit(hit, path[i], path[i + 2], resolution) is None:
+            del path[i + 1]
+        else:
+            i += 1
+    return path
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A timed joint trajectory: ``times`` (s from its start), ``positions`` and ``velocities`` (rad, rad/s),
+    one row per sample."""
+
+    times: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1]) if len(self.times) else 0.0
+
+
+def time_parameterise(waypoints: Sequence[np.ndarray], *, vmax: float | Sequence[float],
+                      amax: float | Sequence[float] = ACCEL, dt: float = 0.01) -> Trajectory:
+    """Time ``waypoints`` (a piecewise-linear route) joint-synchronously: per segment a trapezoidal (or, when short,
+    triangular) speed profile from rest to rest, the joint that moves most at its limit, sampled every ``dt`` s and
+    at every waypoint.  Every sample lies on the route's segments, so a route checked segment by segment is
+    checked as timed."""
+    qs = [np.asarray(q, dtype=float) for q in waypoints]
+    vm = np.broadcast_to(np.asarray(vmax, dtype=float), qs[0].shape)
+    am = np.broadcast_to(np.asarray(amax, dtype=float), qs[0].shape)
+    times, pos, vel = [0.0], [qs[0]], [np.zeros_like(qs[0])]
+    t = 0.0
+    for a, b in zip(qs, qs[1:]):
+        d = b - a
+        moving = np.abs(d) > 1e-12
+        if not moving.any():
+            continue
+        # the path parameter s in [0, 1]: its speed and acceleration limits from the joints that move
+        sv = float(np.min(vm[moving] / np.abs(d[moving])))
+        sa = float(np.min(am[moving] / np.abs(d[moving])))
+        ta = sv / sa
+        if sa * ta * ta >= 1.0:  # never reaches full speed: a triangle
+            ta = math.sqrt(1.0 / sa)
+            sv = sa * ta
+            tc = 0.0
+        else:
+            tc = (1.0 - sa * ta * ta) / sv
+        total = 2 * ta + tc
+        n = max(1, int(math.ceil(total / dt)))
+        for k in range(1, n + 1):
+            u = total * k / n
+            if u < ta:
+                s, v = 0.5 * sa * u * u, sa * u
+            elif u < ta + tc:
+                s, v = 0.5 * sa * ta * ta + sv * (u - ta), sv
+            else:
+                r = total - u
+                s, v = 1.0 - 0.5 * sa * r * r, sa * r
+            times.append(t + u)
+            pos.append(a + d * min(1.0, s))
+            vel.append(d * v)
+        t += total
+    return Trajectory(np.array(times), np.array(pos), np.array(vel))

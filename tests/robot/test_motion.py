@@ -1,0 +1,125 @@
+"""Collision-aware motion: the route search and the time parameterisation on their own (a point among discs, no
+physics), then the simulated Panda carrying a can around a lamp that the straight carry cannot clear.
+
+The lamp test fails on the code before deskorg.robot.motion (main 9cf53f2): there the carry went straight at the
+plan's height, 2 cm over the lamp, which no top-down hand reaches, and the step came out ``unreachable``."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from deskorg.robot import motion
+
+LOW, HIGH = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+
+
+def discs(*cs, r=0.3):
+    def hit(q):
+        for c in cs:
+            if math.dist(q, c) < r:
+                return f"the disc at {c}"
+        return None
+    return hit
+
+
+def test_the_direct_edge_is_kept_when_it_is_free():
+    way = motion.plan_route([-0.8, 0.0], [0.8, 0.0], discs((0.0, 0.7)), low=LOW, high=HIGH)
+    assert len(way) == 2
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_route_goes_around_a_disc_the_straight_edge_crosses_and_every_edge_is_free(seed):
+    hit = discs((0.0, 0.0))
+    assert motion.edge_hit(hit, np.array([-0.8, 0.0]), np.array([0.8, 0.0])) is not None
+    way = motion.plan_route([-0.8, 0.0], [0.8, 0.0], hit, low=LOW, high=HIGH, seed=seed)
+    assert np.allclose(way[0], [-0.8, 0.0]) and np.allclose(way[-1], [0.8, 0.0])
+    assert all(motion.edge_hit(hit, a, b, resolution=0.005) is None for a, b in zip(way, way[1:]))
+    assert all(np.all(q >= LOW) and np.all(q <= HIGH) for q in way)
+    # shortcut: a detour around one disc needs few corners
+    assert len(way) <= 5
+
+
+def test_no_route_is_refused_with_the_reason():
+    with pytest.raises(motion.NoRoute, match="goal configuration itself is in collision: the disc"):
+        motion.plan_route([-0.8, 0.0], [0.0, 0.1], discs((0.0, 0.0)), low=LOW, high=HIGH)
+    # a wall across the whole space: the search gives up and says so
+    wall = lambda q: "the wall" if abs(q[0]) < 0.1 else None  # noqa: E731
+    with pytest.raises(motion.NoRoute, match="no collision-free route found"):
+        motion.plan_route([-0.8, 0.0], [0.8, 0.0], wall, low=LOW, high=HIGH, max_iters=200)
+
+
+def test_the_timed_route_keeps_to_its_segments_and_its_limits():
+    way = [np.array([0.0, 0.0]), np.array([1.0, 0.5]), np.array([1.0, -0.5])]
+    tr = motion.time_parameterise(way, vmax=0.5, amax=1.0, dt=0.01)
+    assert np.allclose(tr.positions[0], way[0]) and np.allclose(tr.positions[-1], way[-1])
+    assert np.all(np.diff(tr.times) > 0) and np.all(np.diff(tr.times) <= 0.01 + 1e-9)
+    assert np.max(np.abs(tr.velocities)) <= 0.5 + 1e-9
+    acc = np.diff(tr.velocities, axis=0) / np.diff(tr.times)[:, None]
+    assert np.max(np.abs(acc)) <= 1.0 + 1e-6
+    # at rest at every waypoint, and every sample on one of the two segments
+    for q in way:
+        k = int(np.argmin(np.linalg.norm(tr.positions - q, axis=1)))
+        assert np.allclose(tr.positions[k], q) and np.allclose(tr.velocities[k], 0.0)
+    for q in tr.positions:
+        on = [abs((b - a)[0] * (q - a)[1] - (b - a)[1] * (q - a)[0]) < 1e-9 and -1e-9 <= np.dot(q - a, b - a) <= np.dot(b - a, b - a) + 1e-9
+              for a, b in zip(way, way[1:])]
+        assert any(on)
+    # the first segment: 1 rad at 0.5 rad/s, 0.5 s to speed up and to slow down -> 2.5 s
+    assert abs(tr.times[np.argmin(np.linalg.norm(tr.positions - way[1], axis=1))] - 2.5) < 0.011
+
+
+# --- the simulated Panda ------------------------------------------------------------------------
+
+try:
+    from deskorg.robot import sim as robotsim
+
+    robotsim.import_mujoco()
+    import mink  # noqa: F401
+
+    from deskorg.robot import arm as robotarm
+
+    robotarm.panda_assets()
+    HAVE_ARM = True
+except (RuntimeError, ImportError):  # pragma: no cover - the robot extra is not installed
+    HAVE_ARM = False
+
+arm_only = pytest.mark.skipif(not HAVE_ARM, reason="the robot extra (mujoco, mink, gymnasium-robotics) is not installed")
+
+
+def lamp_plan():
+    """A can picked and placed on an arc 0.5 m from the Panda's base, a 70 cm lamp pole on the arc between them:
+    the straight carry passes through the pole; over it, 2 cm above its top, no top-down hand reaches."""
+    from deskorg.core.catalogue import instance, load_catalogue
+    from deskorg.core.domain import Desk, Scene
+    from deskorg.robot.planner import make_plan
+    from deskorg.robot.profiles import robot_profile
+    from tests.helpers import box
+
+    desk = Desk(1.6, 0.9)
+    prof = robot_profile("panda", desk)
+    base = prof.arms[0].base
+
+    def on_arc(deg):
+        return base.x + 0.5 * math.cos(math.radians(deg)), base.y + 0.5 * math.sin(math.radians(deg))
+
+    x, y = on_arc(30)
+    can = instance({o.id: o for o in load_catalogue()}["soda-can-red"], "can", x=x, y=y)
+    lamp = box("lamp", *on_arc(55), 0.06, 0.06, h=0.70)
+    cur = Scene("s", (can, lamp), desk)
+    return make_plan(cur, cur.with_objects([can.moved(*on_arc(80)), lamp]), robot=prof), prof
+
+
+@arm_only
+def test_the_carry_is_routed_around_a_lamp_the_straight_carry_cannot_clear():
+    plan, prof = lamp_plan()
+    (step,) = plan.steps
+    assert step.approach > 0.7  # the plan's carry: over the lamp
+    r = robotsim.simulate_plan(plan, robot=prof)
+    (out,) = r.step_outcomes
+    assert out.outcome == "ok", out.to_dict()
+    assert "carry" in out.routed
+    assert r.errors["can"] < 0.005 and r.errors["lamp"] < 1e-3
+    assert out.slip_m < robotarm.SLIP_LIMIT
