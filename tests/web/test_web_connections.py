@@ -199,3 +199,68 @@ def test_the_access_log_records_the_real_peer_not_a_forged_one(app):
             access.removeHandler(keep)
     assert any("127.0.0.1" in line and "/healthz" in line for line in keep.lines), keep.lines
     assert not any("6.6.6.6" in line for line in keep.lines)
+
+
+def test_the_guards_per_client_429_carries_the_security_headers():
+    from deskorg.web.app import Guard
+    from deskorg.web.headers import SECURITY_HEADERS
+
+    release = asyncio.Event()
+
+    async def slow_app(scope, receive, send):  # a request still being answered
+        await release.wait()
+        await send({"type": "http.response.start", "status": 200, "headers": []})
+        await send({"type": "http.response.body", "body": b"ok"})
+
+    guard = Guard(slow_app, per_client=1)
+    scope = {"type": "http", "method": "GET", "path": "/p/x/", "headers": [], "client": ("10.0.0.9", 5000)}
+    sent = []
+
+    async def receive():
+        return {"type": "http.request", "body": b"", "more_body": False}
+
+    async def send(msg):
+        sent.append(msg)
+
+    async def both():
+        first = asyncio.create_task(guard(scope, receive, lambda m: asyncio.sleep(0)))
+        await asyncio.sleep(0.01)
+        await guard(scope, receive, send)  # the second request of this client while the first is in flight
+        release.set()
+        await first
+
+    asyncio.run(both())
+    start = sent[0]
+    headers = {k.decode().lower(): v.decode() for k, v in start["headers"]}
+    assert start["status"] == 429 and headers["retry-after"] == "5" and headers["connection"] == "close"
+    for k, v in SECURITY_HEADERS.items():
+        assert headers[k.lower()] == v, k
+
+
+def test_connection_refusals_carry_the_security_headers():
+    from deskorg.web.headers import SECURITY_HEADERS
+    from deskorg.web.serve import _429
+
+    head = _429.split(b"\r\n\r\n", 1)[0].decode().lower()
+    assert all(f"{k.lower()}: {v.lower()}" in head for k, v in SECURITY_HEADERS.items())
+
+
+@pytest.mark.parametrize("given, stored", [
+    ((" 10.0.0.1", "10.0.0.1 ", "\t192.168.1.7/16 "), ("10.0.0.1", "192.168.0.0/16")),
+    (("::1", "10.0.0.5/32", "2001:db8::/32"), ("::1", "10.0.0.5", "2001:db8::/32")),
+])
+def test_trusted_proxies_are_stored_normalised(given, stored):
+    limits = Limits(trusted_proxies=given)
+    assert limits.trusted_proxies == stored
+    assert server_config(object(), limits=limits).forwarded_allow_ips == ",".join(stored)
+    assert limits.is_trusted(stored[0].split("/")[0]) and not limits.is_trusted("8.8.8.8")
+
+
+@pytest.mark.parametrize("bad, named", [
+    (("10.0.0.1", "10.0.0.300"), "'10.0.0.300'"), (("",), "''"), (("10.0.0.0/33",), "'10.0.0.0/33'"),
+    ((" proxy.lan ",), "' proxy.lan '"), ((5,), "5"), ("10.0.0.1", "not one string"),
+])
+def test_a_bad_trusted_proxy_is_refused_naming_it(bad, named):
+    with pytest.raises(ValueError, match="trusted prox") as e:
+        Limits(trusted_proxies=bad)
+    assert named in str(e.value)

@@ -36,6 +36,7 @@ from starlette.middleware.sessions import SessionMiddleware
 from . import admin_pages, participant_pages
 from .auth import FailureLimiter, check_admin_token, token_mark
 from .db import Database, DatabaseBusy
+from .headers import SECURITY_HEADERS
 from .deps import SESSION_COOKIE, Refused, Site, message
 
 HERE = Path(__file__).parent
@@ -48,14 +49,6 @@ HEALTH_WAIT = 0.4
 
 log = logging.getLogger("deskorg.web")
 
-SECURITY_HEADERS = {
-    "X-Content-Type-Options": "nosniff",
-    "X-Frame-Options": "DENY",
-    # Participant links carry their token in the URL: never leak it in a Referer.
-    "Referrer-Policy": "no-referrer",
-    "Content-Security-Policy": "default-src 'self'; img-src 'self'; style-src 'self'; script-src 'self'; "
-                               "frame-ancestors 'none'; form-action 'self'; base-uri 'none'",
-}
 
 
 #: answers after which the connection is closed: the body (perhaps huge, perhaps never sent) is not read
@@ -171,7 +164,11 @@ async def _too_large(scope, receive, send, max_body: int):
 
 
 async def _refuse(scope, receive, send, status: int, text: str, headers: dict | None = None):
-    resp = JSONResponse({"error": text}, status_code=status, headers={"Connection": "close", **(headers or {})})
+    """Answer ``{"error": text}`` and close: with the security headers itself, since the per-client 429 is
+    sent before the guarded ``send`` (which adds them to every other answer) exists."""
+    resp = JSONResponse({"error": text}, status_code=status,
+                        headers={**SECURITY_HEADERS, "Cache-Control": "no-store", "Connection": "close",
+                                 **(headers or {})})
     await resp(scope, receive, send)
 
 

@@ -1,7 +1,7 @@
-"""The study database: SQLite, schema migrated on open, every write one transaction.
+"""The study database: SQLite, schema migrated on open, every write all or nothing.
 
-All SQL is parameterised.  Each write opens its own connection and each
-thread keeps one for reading, so that request threads never share one; the database runs in WAL
+All SQL is parameterised.  Each thread keeps one connection for reading and
+the writers share one (only the write lock's holder uses it); the database runs in WAL
 mode so that readers never wait for a writer and writers wait (``timeout``)
 for each other instead of failing.
 
@@ -12,8 +12,11 @@ hundreds of people to a study of a thousand scenes) is split into bounded
 transactions, each well under a second, so participants' saves interleave.
 
 Every connection sets ``synchronous = FULL`` (each commit is fsync'd, WAL
-included); a database file is created readable by its owner only, and SQLite
-gives its ``-wal``/``-shm`` files the same permissions.
+included), and a write returns only after its commit; writers queued behind
+each other share one commit (group commit, see :meth:`Database.write`), so
+one fsync carries many participants' saves under load.  A database file is
+created readable by its owner only, and SQLite gives its ``-wal``/``-shm``
+files the same permissions.
 """
 
 from __future__ import annotations
@@ -49,6 +52,10 @@ log = logging.getLogger("deskorg.web")
 MAX_SEED = 2**32 - 1
 #: rows one bounded transaction writes at most (about 0.1 s here), so a participant's save waits little
 ROWS_PER_TRANSACTION = 2000
+#: most writes one group commit holds, and the age (s) of a group past which the next writer commits it
+#: rather than wait for more: an fsync here takes about 4 ms, a submit's writes well under 1 ms
+GROUP_MAX = 64
+GROUP_WINDOW = 0.010
 
 
 def control_characters(text: str) -> list[str]:
@@ -140,6 +147,31 @@ def _item_from_json(raw: dict[str, Any]) -> DeskObject:
     return DeskObject(**known, extra=extra)
 
 
+#: a participant's progress (see Database.progress); every count is over their own rows (indexed by participant)
+_PROGRESS = """
+SELECT p.consented_at, p.rated_at, p.locked_at, p.done_at,
+  (SELECT COUNT(*) FROM scenes WHERE participant_id = :p) AS scenes_total,
+  (SELECT COUNT(*) FROM placements WHERE participant_id = :p) AS scenes_done,
+  (SELECT MIN(s.n) FROM scenes s WHERE s.participant_id = :p
+     AND NOT EXISTS (SELECT 1 FROM placements pl WHERE pl.participant_id = :p AND pl.n = s.n)) AS next_scene,
+  (SELECT COUNT(*) FROM survey_items WHERE participant_id = :p) AS survey_total,
+  (SELECT COUNT(*) FROM survey_items WHERE participant_id = :p AND rating IS NULL) AS survey_open,
+  (SELECT MIN(position) FROM survey_items WHERE participant_id = :p AND rating IS NULL) AS next_survey
+FROM participants p WHERE p.id = :p
+"""
+
+
+class _Group:
+    """Writes committed together (see :meth:`Database.write`)."""
+
+    def __init__(self, conn: sqlite3.Connection):
+        self.conn = conn
+        self.began = time.monotonic()
+        self.writes = 0
+        self.done = threading.Event()
+        self.error: DatabaseError | None = None
+
+
 class Database:
     """The study database at ``path``; :meth:`migrate` brings its schema up to date."""
 
@@ -151,12 +183,14 @@ class Database:
         self._write_lock = FairLock()
         self._studies: dict[int, Study] = {}  # a study never changes once created
         self._local = threading.local()
+        self._wconn: tuple[sqlite3.Connection, int | None] | None = None  # see _writer
+        self._open: _Group | None = None  # the group transaction being filled (see write)
 
     # --- connections and transactions -------------------------------------------------
 
     def connect(self, timeout: float | None = None) -> sqlite3.Connection:
         timeout = self.timeout if timeout is None else timeout
-        # isolation_level=None: we issue BEGIN/COMMIT ourselves, so a transaction is exactly one `write()`.
+        # isolation_level=None: we issue BEGIN/COMMIT ourselves (see write: one transaction per group).
         conn = sqlite3.connect(self.path, timeout=timeout, isolation_level=None, check_same_thread=False)
         conn.row_factory = sqlite3.Row
         conn.execute("PRAGMA foreign_keys = ON")
@@ -187,9 +221,12 @@ class Database:
 
     @contextmanager
     def read(self) -> Iterator[sqlite3.Connection]:
-        """A connection for reading (each statement sees committed data).  Raises :class:`DatabaseBusy`."""
-        conn = self._reader()
-        inside_write = conn.in_transaction  # a read within this thread's write() sees that transaction
+        """A connection for reading (each statement sees committed data).  Raises :class:`DatabaseBusy`.
+
+        Within this thread's :meth:`write` block it is that block's connection, so the read sees the
+        transaction (and leaves it open)."""
+        writing = getattr(self._local, "writing", None)
+        conn = writing or self._reader()
         try:
             yield conn
         except sqlite3.OperationalError as e:
@@ -197,46 +234,123 @@ class Database:
                 raise DatabaseBusy(f"database {self.path} is locked by another connection ({e})") from None
             raise
         finally:
-            if conn.in_transaction and not inside_write:  # never keep a snapshot (or a lock) past the block
+            if writing is None and conn.in_transaction:  # never keep a snapshot (or a lock) past the block
                 conn.rollback()
 
     @contextmanager
     def write(self, timeout: float | None = None) -> Iterator[sqlite3.Connection]:
-        """One transaction: committed when the block ends, rolled back (nothing changed) on any exception.
+        """One write: all of the block's changes stored when it returns, none on any exception.
 
-        Raises :class:`DatabaseBusy` when the write lock is not had within the timeout.
+        Group commit: the writers of this process queue on one fair lock; each runs its block in a
+        savepoint of a transaction shared with the writers queued behind it, and the last of them
+        (or the one that finds the group at :data:`GROUP_MAX` writes or :data:`GROUP_WINDOW` seconds
+        old) commits the lot with one fsync.  The block's ``with`` returns only after that commit, so
+        an acknowledged write is on disk; a block that raises is rolled back to its savepoint and
+        leaves the others' writes alone; a failed commit fails every write of its group.
+
+        Raises :class:`DatabaseBusy` when the write lock is not had within the timeout (or another
+        process holds SQLite's), :class:`DatabaseError` when the commit fails.
         """
         timeout = self.timeout if timeout is None else timeout
         if not self._write_lock.acquire(timeout=timeout):
             raise DatabaseBusy(f"database {self.path}: another write of this server took over {timeout:g} s")
+        group = None
         try:
-            with self._write(timeout) as conn:
-                yield conn
-        finally:
-            self._write_lock.release()
-
-    @contextmanager
-    def _write(self, timeout: float) -> Iterator[sqlite3.Connection]:
-        conn = self._reader()  # this thread's connection; the process lock makes the transaction ours alone
-        conn.execute(f"PRAGMA busy_timeout = {int(timeout * 1000)}")
-        try:
-            # IMMEDIATE takes the write lock up front, so read-then-write blocks cannot interleave.
-            conn.execute("BEGIN IMMEDIATE")
+            group = self._group(timeout)
+            conn = group.conn
+            self._sql(group, "SAVEPOINT member")
+            self._local.writing = conn
             try:
                 yield conn
             except BaseException:
-                conn.execute("ROLLBACK")
+                self._local.writing = None
+                self._sql(group, "ROLLBACK TO member")
+                self._sql(group, "RELEASE member")
                 raise
-            conn.execute("COMMIT")
+            self._local.writing = None
+            self._sql(group, "RELEASE member")
+            group.writes += 1
+        finally:
+            self._end_turn(group)
+        group.done.wait()  # the commit, by this thread or a later one of the group
+        if group.error is not None:
+            raise group.error
+
+    def _group(self, timeout: float) -> "_Group":
+        """The open group transaction, begun now when there is none (the write lock is held)."""
+        if self._open is not None:
+            return self._open
+        conn = self._writer()
+        try:
+            conn.execute(f"PRAGMA busy_timeout = {int(timeout * 1000)}")
+            # IMMEDIATE takes SQLite's write lock up front, so read-then-write blocks cannot interleave
+            # with another process's writes.
+            conn.execute("BEGIN IMMEDIATE")
         except sqlite3.OperationalError as e:
             if is_busy(e):
                 raise DatabaseBusy(f"database {self.path} is locked by another connection ({e})") from None
             raise
+        self._open = _Group(conn)
+        return self._open
+
+    def _writer(self) -> sqlite3.Connection:
+        """The process's writing connection (only the write lock's holder uses it), reopened when the file
+        was replaced or removed."""
+        try:
+            ino = os.stat(self.path).st_ino
+        except OSError:
+            ino = None
+        if self._wconn is not None and (ino is None or self._wconn[1] != ino):
+            self._wconn[0].close()
+            self._wconn = None
+        if self._wconn is None:
+            self._wconn = (self.connect(), ino)
+        return self._wconn[0]
+
+    def _sql(self, group: "_Group", statement: str) -> None:
+        """A savepoint statement of the group's transaction; when it fails, or SQLite rolled the whole
+        transaction back (it may, on some errors), the group fails: none of its writes are stored."""
+        try:
+            group.conn.execute(statement)
+            if not group.conn.in_transaction:
+                raise sqlite3.OperationalError("the transaction was rolled back")
+        except sqlite3.Error as e:
+            self._finish(group, e)
+            raise group.error from None
+
+    def _end_turn(self, group: "_Group | None") -> None:
+        """Commit the group, or hand the write lock to the next writer, who joins it; then let go."""
+        try:
+            if group is not None and group is self._open:
+                full = group.writes >= GROUP_MAX or time.monotonic() - group.began >= GROUP_WINDOW
+                if not full and self._write_lock.hand_over():
+                    return  # the next writer holds the lock (and the open transaction) now
+                self._finish(group, None)
+        except BaseException:
+            self._write_lock.release()
+            raise
+        self._write_lock.release()
+
+    def _finish(self, group: "_Group", error: sqlite3.Error | None) -> None:
+        """Commit the group (``error`` None) or roll it back, and wake its writers."""
+        try:
+            if error is None:
+                try:
+                    group.conn.execute("COMMIT")
+                except sqlite3.Error as e:
+                    error = e
+            if group.conn.in_transaction:
+                try:
+                    group.conn.rollback()
+                except sqlite3.Error:
+                    pass
         finally:
-            if conn.in_transaction:  # e.g. COMMIT itself failed
-                conn.rollback()
-            if timeout != self.timeout:
-                conn.execute(f"PRAGMA busy_timeout = {int(self.timeout * 1000)}")
+            if error is not None:
+                busy = isinstance(error, sqlite3.OperationalError) and is_busy(error)
+                group.error = (DatabaseBusy if busy else DatabaseError)(
+                    f"database {self.path}: a write failed ({error}); nothing of it was stored")
+            self._open = None
+            group.done.set()
 
     def migrate(self, create: bool = True) -> int:
         """Create or upgrade the schema; returns the version.  Raises :class:`DatabaseError` when unusable.
@@ -458,19 +572,13 @@ class Database:
                          (now(), participant_id))
 
     def progress(self, participant_id: int) -> Progress:
+        """Where the participant stands, read in one query (so in one snapshot)."""
         with self.read() as conn:
-            p = conn.execute("SELECT consented_at, rated_at, locked_at, done_at FROM participants WHERE id = ?",
-                             (participant_id,)).fetchone()
-            total = conn.execute("SELECT COUNT(*) FROM scenes WHERE participant_id = ?", (participant_id,)).fetchone()[0]
-            done = {r[0] for r in conn.execute("SELECT n FROM placements WHERE participant_id = ?", (participant_id,))}
-            survey = conn.execute("SELECT position, rating FROM survey_items WHERE participant_id = ? ORDER BY position",
-                                  (participant_id,)).fetchall()
-        nxt = next((n for n in range(1, total + 1) if n not in done), None)
-        open_items = [r["position"] for r in survey if r["rating"] is None]
-        return Progress(consented=p["consented_at"] is not None, rated=p["rated_at"] is not None, scenes_total=total,
-                        scenes_done=len(done), next_scene=nxt, survey_total=len(survey),
-                        survey_done=len(survey) - len(open_items), next_survey=open_items[0] if open_items else None,
-                        locked=p["locked_at"] is not None, done=p["done_at"] is not None)
+            r = conn.execute(_PROGRESS, {"p": participant_id}).fetchone()
+        return Progress(consented=r["consented_at"] is not None, rated=r["rated_at"] is not None,
+                        scenes_total=r["scenes_total"], scenes_done=r["scenes_done"], next_scene=r["next_scene"],
+                        survey_total=r["survey_total"], survey_done=r["survey_total"] - r["survey_open"],
+                        next_survey=r["next_survey"], locked=r["locked_at"] is not None, done=r["done_at"] is not None)
 
     def reopen(self, participant_id: int, who: str = "researcher") -> str:
         """The researcher's way back, logged in ``audit_log``: returns what was reopened.

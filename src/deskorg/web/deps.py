@@ -26,7 +26,7 @@ from fastapi import Depends, Request
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 
 from .auth import FailureLimiter
-from .db import Database, Participant, Study
+from .db import Database, Participant, Progress, Study
 
 SESSION_COOKIE = "deskorg_session"
 #: largest id accepted in a path (SQLite integers are 64-bit; larger ones are simply not found)
@@ -134,7 +134,8 @@ def require_csrf_session(request: Request) -> None:
         check_csrf(request, None)
 
 
-def csrf_header(request: Request) -> None:
+async def csrf_header(request: Request) -> None:
+    """Check the ``X-CSRF-Token`` header (async: no I/O, so FastAPI need not send it to a thread)."""
     check_csrf(request, request.headers.get("x-csrf-token"))
 
 
@@ -176,8 +177,9 @@ def base(p: Participant) -> str:
     return f"/p/{p.token}/"
 
 
-def next_url(request: Request, p: Participant) -> str:
-    prog = site(request).db.progress(p.id)
+def next_url(request: Request, p: Participant, prog: Progress | None = None) -> str:
+    """Where participant ``p`` goes next, from ``prog`` (their progress; read now when not given)."""
+    prog = prog or site(request).db.progress(p.id)
     if not prog.consented:
         return base(p) + "consent"
     if not prog.rated:

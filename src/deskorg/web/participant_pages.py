@@ -14,7 +14,7 @@ from fastapi.responses import HTMLResponse, JSONResponse, Response
 
 from ..core.catalogue import is_container, is_writing_tool
 from ..core.domain import SIZES, UTILITIES, WEIGHTS
-from .db import Locked, Participant, Study
+from .db import Locked, Participant, Progress, Study
 from .deps import (
     Refused,
     base,
@@ -113,11 +113,13 @@ def ratings_post(request: Request, p: Participant = Depends(participant), form=D
     return see_other(next_url(request, p))
 
 
-def scene_allowed(request: Request, p: Participant, n: int) -> str | None:
-    """None when participant p may open/submit scene n, else where to send them ("missing": nowhere)."""
-    prog = site(request).db.progress(p.id)
+def scene_allowed(request: Request, p: Participant, n: int, prog: Progress | None = None) -> str | None:
+    """None when participant p may open/submit scene n, else where to send them ("missing": nowhere).
+
+    ``prog``: their progress (read now when not given)."""
+    prog = prog or site(request).db.progress(p.id)
     if not prog.consented or not prog.rated:
-        return next_url(request, p)
+        return next_url(request, p, prog)
     if not 1 <= n <= prog.scenes_total:
         return "missing"
     if prog.next_scene is not None and n > prog.next_scene:
@@ -181,7 +183,8 @@ async def scene_body(request: Request, p: Participant = Depends(participant), _=
 @router.post("/scene/{n}")
 def scene_post(request: Request, n: int, p: Participant = Depends(participant), body=Depends(scene_body)):
     db = site(request).db
-    where = scene_allowed(request, p, n)
+    prog = db.progress(p.id)
+    where = scene_allowed(request, p, n, prog)
     if where == "missing":
         return JSONResponse({"error": f"there is no scene {n}"}, status_code=404)
     if where:
@@ -191,7 +194,7 @@ def scene_post(request: Request, n: int, p: Participant = Depends(participant), 
     study = study_of(request, p)
     objs = scene_objects(study, db.scene_items(p.id, n))
     try:
-        clean, _ = check_placement(objs, body["positions"], study.desk)
+        clean = check_placement(objs, body["positions"], study.desk)[0]
     except PlacementRejected as e:
         return JSONResponse({"error": "This desk breaks the study's rules: " + "; ".join(e.problems),
                              "problems": e.problems}, status_code=422)
@@ -199,7 +202,8 @@ def scene_post(request: Request, n: int, p: Participant = Depends(participant), 
         changed = db.submit_scene(p.id, n, clean)
     except Locked:
         return JSONResponse({"error": LOCKED_TEXT, "locked": True}, status_code=409)
-    return JSONResponse({"ok": True, "changed": changed, "next": next_url(request, p)})
+    # unchanged: the progress read above still holds; changed: read it again (after the commit)
+    return JSONResponse({"ok": True, "changed": changed, "next": next_url(request, p, None if changed else prog)})
 
 
 def survey_row(request: Request, p: Participant, i: int):

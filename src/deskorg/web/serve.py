@@ -38,6 +38,8 @@ import h11
 import uvicorn
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
+from .headers import SECURITY_HEADERS
+
 log = logging.getLogger("deskorg.web")
 
 
@@ -61,34 +63,45 @@ class Limits:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 100_000:
                 raise ValueError(f"{name.replace('_', '-')} {v!r}: expected a whole number from 1 to 100000")
-        for p in self.trusted_proxies:
-            check_proxy(p)
+        if isinstance(self.trusted_proxies, str):  # one address given where a tuple of them belongs
+            raise ValueError(f"trusted proxies {self.trusted_proxies[:60]!r}: expected a list of IP addresses "
+                             "or networks, not one string")
+        # stored normalised (" 10.0.0.1 " -> "10.0.0.1", "10.1.2.3/8" -> "10.0.0.0/8"), each once: uvicorn's
+        # forwarded_allow_ips and the per-client cap compare against exactly these
+        normal = tuple(dict.fromkeys(check_proxy(p) for p in self.trusted_proxies))
+        object.__setattr__(self, "trusted_proxies", normal)
+        object.__setattr__(self, "_networks", tuple(ipaddress.ip_network(p) for p in normal))
+
+    def is_trusted(self, host: str | None) -> bool:
+        """Whether ``host`` (a peer address) is one of the trusted proxies."""
+        if not host or not self._networks:
+            return False
+        try:
+            addr = ipaddress.ip_address(host)
+        except ValueError:
+            return False
+        return any(addr in net for net in self._networks)
 
 
-def check_proxy(text: str) -> str:
-    """``text`` when it is an IP address or network (``10.0.0.0/8``); raises ``ValueError`` otherwise."""
+def check_proxy(text: object) -> str:
+    """``text`` normalised when it names an IP address or network (``10.0.0.5``, ``10.0.0.0/8``, ``::1``):
+    stripped, a network as its network address and prefix, one address without a prefix.  Raises
+    ``ValueError`` naming the entry otherwise."""
+    if not isinstance(text, str):
+        raise ValueError(f"trusted proxy {text!r}: expected an IP address or network as text")
     try:
-        ipaddress.ip_network(text.strip(), strict=False)
+        net = ipaddress.ip_network(text.strip(), strict=False)
     except ValueError:
         raise ValueError(f"trusted proxy {text[:60]!r}: expected an IP address or network such as 10.0.0.5 "
                          "or 10.0.0.0/8") from None
-    return text.strip()
-
-
-def is_trusted(host: str | None, trusted: tuple[str, ...]) -> bool:
-    if not host or not trusted:
-        return False
-    try:
-        addr = ipaddress.ip_address(host)
-    except ValueError:
-        return False
-    return any(addr in ipaddress.ip_network(t, strict=False) for t in trusted)
+    return str(net.network_address) if net.num_addresses == 1 else str(net)
 
 
 def _answer(status: str, text: str, retry: bool = False) -> bytes:
     """A whole HTTP/1.1 answer that closes the connection (written before the app sees the request)."""
     body = text.encode()
     lines = [f"HTTP/1.1 {status}", "content-type: text/plain; charset=utf-8", "connection: close"]
+    lines += [f"{k.lower()}: {v}" for k, v in SECURITY_HEADERS.items()]
     lines += ["retry-after: 5"] if retry else []
     lines += [f"content-length: {len(body)}", "", ""]
     return "\r\n".join(lines).encode() + body
@@ -112,7 +125,7 @@ def guarded_protocol(limits: Limits) -> type:
             host = self.client[0] if self.client else None
             if len(self.connections) > limits.max_connections:
                 return self._refuse(_503, "connections in all")
-            if host is not None and not is_trusted(host, limits.trusted_proxies):
+            if host is not None and not limits.is_trusted(host):
                 if per_peer.get(host, 0) >= limits.per_client:
                     return self._refuse(_429, f"connections from {host}")
                 per_peer[host] = per_peer.get(host, 0) + 1

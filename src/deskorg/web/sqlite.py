@@ -49,6 +49,23 @@ class FairLock:
             else:
                 self._held = False
 
+    def waiting(self) -> int:
+        """How many threads wait for the lock now."""
+        with self._mutex:
+            return len(self._waiters)
+
+    def hand_over(self) -> bool:
+        """Pass the lock to the first waiter and return True; with nobody waiting, keep it and return False.
+
+        One step under the mutex, so a waiter that gives up meanwhile cannot leave the lock held by no one
+        (group commit relies on it: the next holder commits what the last one left open).
+        """
+        with self._mutex:
+            if self._waiters:
+                self._waiters.popleft().release()
+                return True
+            return False
+
 
 def is_busy(e: sqlite3.OperationalError) -> bool:
     text = str(e).lower()
