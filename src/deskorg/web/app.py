@@ -36,8 +36,8 @@ from starlette.middleware.sessions import SessionMiddleware
 from . import admin_pages, participant_pages
 from .auth import FailureLimiter, check_admin_token, token_mark
 from .db import Database, DatabaseBusy
-from .headers import SECURITY_HEADERS
 from .deps import SESSION_COOKIE, Refused, Site, message
+from .headers import SECURITY_HEADERS
 
 HERE = Path(__file__).parent
 #: largest request body accepted, counted as it streams (a catalogue upload or a scene is far smaller)
