@@ -7,6 +7,7 @@ plan's height, 2 cm over the lamp, which no top-down hand reaches, and the step 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -112,14 +113,91 @@ def lamp_plan():
     return make_plan(cur, cur.with_objects([can.moved(*on_arc(80)), lamp]), robot=prof), prof
 
 
-@arm_only
-def test_the_carry_is_routed_around_a_lamp_the_straight_carry_cannot_clear():
+@pytest.fixture(scope="module")
+def lamp_run():
     plan, prof = lamp_plan()
+    return plan, prof, robotsim.simulate_plan(plan, robot=prof)
+
+
+@arm_only
+def test_the_carry_is_routed_around_a_lamp_the_straight_carry_cannot_clear(lamp_run):
+    plan, prof, r = lamp_run
     (step,) = plan.steps
     assert step.approach > 0.7  # the plan's carry: over the lamp
-    r = robotsim.simulate_plan(plan, robot=prof)
     (out,) = r.step_outcomes
     assert out.outcome == "ok", out.to_dict()
     assert "carry" in out.routed
     assert r.errors["can"] < 0.005 and r.errors["lamp"] < 1e-3
     assert out.slip_m < robotarm.SLIP_LIMIT
+
+
+@arm_only
+def test_the_validated_motion_is_exported_timed_with_its_gripper_and_attach_events(lamp_run, tmp_path):
+    import json
+
+    import jsonschema
+
+    from deskorg.robot.planfile import read_plan, write_plan
+
+    plan, prof, r = lamp_run
+    path = tmp_path / "validated.json"
+    write_plan(plan, path, r.motions)
+    data = json.loads(path.read_text())
+    schema = json.loads((Path(__file__).resolve().parents[2] / "docs" / "plan.schema.json").read_text())
+    jsonschema.validate(data, schema)
+    (back,) = read_plan(path).steps  # additive: the reader takes the file as the plan it was
+    assert back.object == "can" and math.dist(back.place.to_dict().values(), plan.steps[0].place.to_dict().values()) < 1e-5
+    m = data["steps"][0]["motion"]
+    assert m["outcome"] == "ok" and m["routed"] == ["carry"]
+    names = [(sg["name"], sg["type"]) for sg in m["segments"]]
+    assert names == [("transit", "linear"), ("open", "gripper"), ("allow_touch", "allow_touch"),
+                     ("descent", "linear"), ("grasp", "linear"), ("grasp", "gripper"), ("attach", "attach"),
+                     ("lift", "linear"), ("lift", "linear"), ("carry", "joint"), ("descent to the place", "linear"),
+                     ("set-down", "linear"), ("open", "gripper"), ("detach", "detach"), ("retreat", "linear"),
+                     ("retreat", "linear"), ("restore_touch", "restore_touch")]
+    # replayed through the same arm model, each straight move ends on its TCP goal, and the timing keeps every
+    # joint within the speed the simulated servos follow
+    mujoco = robotsim.import_mujoco()
+    spec = mujoco.MjSpec.from_string(robotarm.panda_xml())
+    base = prof.arms[0].base
+    spec.worldbody.first_body().pos = [base.x, base.y, base.z]
+    spec.worldbody.first_body().quat = [math.cos(base.yaw / 2), 0, 0, math.sin(base.yaw / 2)]
+    model = spec.compile()
+    d = mujoco.MjData(model)
+    site = model.site("end_effector").id
+    for sg in m["segments"]:
+        if sg["type"] not in ("joint", "linear"):
+            continue
+        assert sg["joint_names"][0] == "panda_joint1"
+        t = [p["time_from_start"] for p in sg["points"]]
+        assert all(b > a for a, b in zip(t, t[1:])) and abs(t[-1] - sg["duration"]) < 1e-6
+        assert max(abs(v) for p in sg["points"] for v in p["velocities"]) <= robotarm.JOINT_SPEED * 1.05
+        if sg["type"] == "linear":
+            d.qpos[:7] = sg["points"][-1]["positions"]
+            mujoco.mj_kinematics(model, d)
+            assert np.linalg.norm(d.site_xpos[site] - sg["goal_tcp"]["position"]) < 0.002, sg["name"]
+
+
+@arm_only
+def test_cli_simulate_robot_writes_the_validated_trajectories_and_refuses_them_for_the_ideal_gripper(tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from deskorg.cli import main
+    from deskorg.robot.planfile import write_plan
+
+    plan, _ = lamp_plan()
+    write_plan(plan, tmp_path / "plan.json")
+    out = tmp_path / "validated.yaml"
+    r = CliRunner().invoke(main, ["simulate-robot", str(tmp_path / "plan.json"), "--trajectories", str(out)])
+    assert r.exit_code == 0, r.output
+    import yaml
+
+    step = yaml.safe_load(out.read_text())["steps"][0]
+    assert step["motion"]["routed"] == ["carry"] and step["motion"]["outcome"] == "ok"
+    r = CliRunner().invoke(main, ["simulate-robot", str(tmp_path / "plan.json"), "--robot", "ideal",
+                                  "--trajectories", str(tmp_path / "x.json")])
+    assert r.exit_code == 2 and "--trajectories needs an arm" in r.output
+    assert not (tmp_path / "x.json").exists()
+    json.loads((tmp_path / "plan.json").read_text())  # the input is left as it was

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from contextlib import ExitStack
+from dataclasses import replace
 
 import click
 from rich.progress import (
@@ -100,6 +101,10 @@ def plan_cmd(current_path: str, goal_path: str, scene_id: str | None, output: st
 @click.option("--report", "report_path", default=None, type=click.Path(dir_okay=False, allow_dash=True),
               callback=refuse_empty,
               help="Write the per-object errors and the relations check as JSON ('-' for stdout).")
+@click.option("--trajectories", "trajectories_path", default=None, type=click.Path(dir_okay=False),
+              callback=refuse_empty,
+              help="With an arm: write the plan again with each step's validated motion (timed joint trajectories, "
+                   "gripper commands, attach/detach events; docs/plan.md) for a MoveIt replay.")
 @click.option("--fps", default=10, show_default=True, type=click.IntRange(1, 60), help="Frames per simulated second.")
 @click.option("--size", default="480x320", show_default=True, metavar="WxH", help="Frame size in pixels.")
 @click.option("--place-noise", default=0.0, show_default=True, type=click.FloatRange(min=0),
@@ -110,7 +115,8 @@ def plan_cmd(current_path: str, goal_path: str, scene_id: str | None, output: st
 @seed_option
 @friendly_errors
 def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None, report_path: str | None,
-                       fps: int, size: str, place_noise: float, robot_name: str | None, seed: int) -> None:
+                       trajectories_path: str | None, fps: int, size: str, place_noise: float, robot_name: str | None,
+                       seed: int) -> None:
     """Execute PLAN.json in a MuJoCo physics scene and report where every object ended up.
 
     The plan is validated whole first; a bad plan is refused before anything is simulated.
@@ -121,6 +127,7 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
     \b
     deskorg simulate-robot plan.json --frames frames/ --report report.json
     deskorg simulate-robot plan.json --robot panda --video run.mp4
+    deskorg simulate-robot plan.json --robot panda --trajectories validated.json
     """
     if video and frames_dir:
         raise InputError("give --video or --frames, not both")
@@ -141,6 +148,10 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
         robot = robot_profile(robot_name, plan.current.desk)
     if robot is not None and place_noise:
         raise InputError("--place-noise models the ideal gripper; the simulated arm has its own errors")
+    if trajectories_path and robot is None:
+        raise InputError("--trajectories needs an arm (--robot panda or panda-pair): the ideal gripper has no joints")
+    if trajectories_path:
+        check_output_file(trajectories_path)
 
     sink, video_fps = None, fps
     if frames_dir:
@@ -168,6 +179,9 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
         report = result.report()
         if report_path:  # written before the frames or video land: a failure here leaves every output as it was
             atomic_write_text(report_path, json.dumps(report, indent=2) + "\n")
+        if trajectories_path:
+            # the plan with the robot that ran it, so that the arm names and frames of the motions are its own
+            write_plan(replace(plan, robot=robot), trajectories_path, result.motions)
     if sink is not None:
         info(f"wrote {result.n_frames} frames ({result.renderer}) -> {video or frames_dir}")
     for st in report["step_outcomes"]:

@@ -406,6 +406,8 @@ class StepMotion:
     ik_miss: float = 0.0
     #: the step's moves, by name, in order (the pick and place legs, then the retreat)
     names: tuple[str, ...] = ()
+    #: each move's TCP goal (x, y, z, closing yaw) in the desk frame, in the same order
+    targets: tuple[tuple[float, float, float, float], ...] = ()
 
 
 def tool_target(mink, x: float, y: float, z: float, closing_yaw: float):
@@ -427,6 +429,8 @@ class ArmRun:
     wall_time: float
     ik_ms: list[float]
     bodies: dict[str, Body] = field(default_factory=dict, repr=False)
+    #: per step that ran (1-based), its validated motion (:func:`motion_record`)
+    motions: dict[int, dict] = field(default_factory=dict, repr=False)
 
     @property
     def final(self) -> dict[str, tuple[float, float, float]]:
@@ -557,6 +561,8 @@ class ArmController:
         self.is_obj = np.zeros(m.nbody, dtype=bool)
         self.is_obj[list(world.bid.values())] = True
         self.parked = {a: len(iks) > 1 for a in iks}
+        #: the joint-space moves home() ran since it was last cleared: (arm, "park" or "ready", routed, targets)
+        self.log: list[tuple[str, str, bool, list[np.ndarray]]] = []
         self.hits: dict[str, str] = {}  # neighbour -> what touched it first during this step
         self.moved: dict[str, float] = {}  # neighbour -> its largest displacement (m) during this step
         self.current, self.allowed = "", set()
@@ -657,6 +663,7 @@ class ArmController:
             except NoRoute as e:
                 return f"{'parking' if park else 'going back to ready'}: {hit[1]}; no joint-space route: {e}"
             path = list(time_parameterise(way, vmax=JOINT_SPEED, dt=CTRL_DT).positions[1:])
+        self.log.append((arm, "park" if park else "ready", hit is not None, path))
         for q in path:
             d.ctrl[act] = q
             self.physics()
@@ -787,8 +794,8 @@ class StepExecutor:
         self.tgt = {o.id: o for o in plan.goal.objects}
         self.state = {o.id: o for o in plan.current.objects}
         self.inside = goal_containers(plan.goal)
-        #: every step's planned motion that ran (for export: the validated trajectories)
-        self.motions: list[StepMotion] = []
+        #: per step (1-based) that ran, its validated motion as :func:`motion_record` gives it (for export)
+        self.records: dict[int, dict] = {}
         self.motion: StepMotion | None = None
 
     def _leg(self, n: int, arm: str, ik: "ArmIK", moves, names, held=None, ignore=(), allowed=()):
@@ -853,10 +860,15 @@ class StepExecutor:
         def down(x, y, z, yw):
             return [(at(x, y, travel, yw), SPEED), (at(x, y, min(travel, z + NEAR), yw), SPEED), (at(x, y, z, yw), SLOW)]
 
+        def twins(yaw, near):
+            # a top-down grasp and its half-turn twin are equivalent: the one nearer the wrist's turn now first
+            # (the other is usually the one that runs the wrist into its joint limit)
+            return sorted((yaw, yaw + math.pi), key=lambda y: abs(math.remainder(y - near, 2 * math.pi)))
+
+        rot = ik.tcp().rotation().as_matrix()
         fail = ("unreachable", "no grasp twin solves", 0.0)
         pick_run = None
-        for y1 in (yaws[0], yaws[0] + math.pi):
-            # a top-down grasp and its half-turn twin are equivalent; which one IK can follow depends on the wrist
+        for y1 in twins(yaws[0], math.atan2(float(rot[1, 1]), float(rot[0, 1]))):
             moves = down(px, py, zp, y1) + [(at(px, py, min(travel, zp + NEAR), y1), SLOW), (at(px, py, travel, y1), SPEED)]
             pick_run, info = self._leg(n, arm, ik, moves, MOVE_NAMES[:5], ignore={s.object})
             if pick_run is not None:
@@ -870,7 +882,7 @@ class StepExecutor:
         ik.cfg.update(pick_run.ends[-1])
         try:
             place_run, fail = None, ("unreachable", "no grasp twin solves", 0.0)
-            for y2 in (yaws[1], yaws[1] + math.pi):
+            for y2 in twins(yaws[1], y1):
                 place_run, info2 = self._leg(n, arm, ik, down(qx, qy, zq, y2), MOVE_NAMES[5:8], held=held_at(y1),
                                              ignore={s.object}, allowed=allowed)
                 if place_run is not None:
@@ -891,7 +903,12 @@ class StepExecutor:
             return StepMotion(False, travel, outcome="blocked",
                               why=f"on the {MOVE_NAMES[8 + hit[0]]}, {hit[1]} (carry {travel * 1000:.0f} mm up)")
         routed += ("carry",) if info2 else ()
-        return StepMotion(True, travel, y1, y2, pick_run + place_run, retreat, routed, names=MOVE_NAMES)
+        up_p, up_q = min(travel, zp + NEAR), min(travel, zq + NEAR)
+        targets = ((px, py, travel, y1), (px, py, up_p, y1), (px, py, zp, y1), (px, py, up_p, y1), (px, py, travel, y1),
+                   (qx, qy, travel, y2), (qx, qy, up_q, y2), (qx, qy, zq, y2), (qx, qy, zq + NEAR, y2),
+                   (qx, qy, travel, y2))
+        return StepMotion(True, travel, y1, y2, pick_run + place_run, retreat, routed, names=MOVE_NAMES,
+                          targets=targets)
 
     def support_of(self, oid: str, s) -> str | None:
         """What the step's object should rest on at its place: the innermost goal container (goal moves), else
@@ -911,6 +928,7 @@ class StepExecutor:
             out.plan_s = self.plan_s
             if self.motion is not None:
                 out.routed = list(self.motion.routed)
+                self.records[n]["outcome"] = out.outcome
             return out
         finally:
             self.state[s.object] = placed
@@ -934,6 +952,7 @@ class StepExecutor:
         allowed = {k for k, v in self.state.items() if k != s.object and (is_in(o, v) or is_in(v, o))}
         allowed |= set(self.inside.get(s.object, ())) if s.kind == "goal" else set()
         ctl.watch(s.object, allowed)
+        ctl.log.clear()
         for other in ctl.iks:
             if other != arm and not ctl.parked[other]:
                 why = ctl.home(other, park=True)
@@ -981,7 +1000,7 @@ class StepExecutor:
         travel, yaw, yaw_place, planned, retreat = (motion.travel, motion.yaw, motion.yaw_place, motion.run,
                                                     motion.retreat)
         self.motion = motion
-        self.motions.append(motion)
+        self.records[n] = motion_record(arm, motion, ctl.log, s.object, g, sorted(allowed))
         ik_err = ctl.go(arm, (px, py, travel), yaw, SPEED, settle=False, planned=planned)
         ctl.fingers(arm, g.opening, OPEN_TIME)
         # fast down to just above the object, slow for the last stretch
@@ -1050,6 +1069,36 @@ class StepExecutor:
                            [c for c, _ in problems])
 
 
+def motion_record(arm: str, m: StepMotion, homes, oid: str, g, allowed) -> dict:
+    """A step's validated motion as the simulator runs it, in the desk frame, for export
+    (:func:`deskorg.robot.planfile.plan_to_dict`): ``segments`` in order, each a joint move (``type`` ``joint``:
+    joint targets per control tick, routed or a joint-space move home), a straight tool move (``linear``: the same,
+    plus its TCP goal ``(x, y, z, closing yaw)``), a gripper command, or an event on the object (``allow_touch``
+    before the hand goes down beside it, ``attach`` once grasped, ``detach`` once let go, ``restore_touch`` after the
+    retreat)."""
+    assert m.run is not None and m.retreat is not None
+    segs: list[dict] = [{"name": name, "type": "joint", "arm": a, "routed": routed, "ticks": list(ticks)}
+                        for a, name, routed, ticks in homes]
+    moves = list(zip(m.names, m.targets, m.run.joints + m.retreat.joints))
+
+    def move(i):
+        name, goal, ticks = moves[i]
+        routed = (name == "transit" and "transit" in m.routed) or (name == "carry" and "carry" in m.routed)
+        return {"name": name, "type": "joint" if routed else "linear", "arm": arm, "routed": routed,
+                "ticks": list(ticks), "goal": goal}
+
+    touch = {"objects": [oid] + [k for k in allowed if k != oid], "arm": arm}
+    segs += [move(0), {"name": "open", "type": "gripper", "arm": arm, "width": g.opening},
+             {"name": "allow_touch", "type": "allow_touch", **touch}, move(1), move(2),
+             {"name": "grasp", "type": "gripper", "arm": arm, "width": g.width, "force": g.force},
+             {"name": "attach", "type": "attach", "arm": arm, "object": oid},
+             move(3), move(4), move(5), move(6), move(7),
+             {"name": "open", "type": "gripper", "arm": arm, "width": g.opening},
+             {"name": "detach", "type": "detach", "arm": arm, "object": oid}, move(8), move(9),
+             {"name": "restore_touch", "type": "restore_touch", **touch}]
+    return {"arm": arm, "carry_tcp_z": m.travel, "routed": list(m.routed), "segments": segs}
+
+
 def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None = None,
             masses: dict[str, float] | None = None, pick_noise: float = 0.0, random_state: int | None = 0,
             on_step: Callable[[int, int], None] | None = None, frames=None, world: Scene | None = None) -> ArmRun:
@@ -1105,7 +1154,7 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
     ctl.physics(int(0.3 / CTRL_DT))
     bodies = {oid: world.body(oid) for oid in world.bid}
     ik_ms = [t * 1000 for ik in iks.values() for t in ik.times]
-    return ArmRun(outcomes, float(data.time), time.perf_counter() - t_wall, ik_ms, bodies)
+    return ArmRun(outcomes, float(data.time), time.perf_counter() - t_wall, ik_ms, bodies, steps.records)
 
 
 def _with_mass(o, m: float):

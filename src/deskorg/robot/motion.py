@@ -240,3 +240,29 @@ def time_parameterise(waypoints: Sequence[np.ndarray], *, vmax: float | Sequence
             vel.append(d * v)
         t += total
     return Trajectory(np.array(times), np.array(pos), np.array(vel))
+
+
+def tick_times(ticks: Sequence[np.ndarray], *, dt: float, vmax: float, start: np.ndarray | None = None) -> np.ndarray:
+    """When each joint target of ``ticks`` (one per control tick) is reached as the simulated controller plays
+    them (:meth:`deskorg.robot.arm.ArmController.go`): one tick of ``dt`` each, split into as many ticks as keep
+    every joint under ``vmax``; from ``start`` (default: the first target, reached at once)."""
+    last = np.asarray(ticks[0] if start is None else start, dtype=float)
+    t, out = 0.0, []
+    for q in ticks:
+        q = np.asarray(q, dtype=float)
+        t += dt * max(1, int(math.ceil(float(np.max(np.abs(q - last))) / (vmax * dt) - 1e-9)))
+        out.append(t)
+        last = q
+    return np.array(out)
+
+
+def resample(ticks: Sequence[np.ndarray], times: np.ndarray, every: int) -> Trajectory:
+    """Every ``every``-th of ``ticks`` (and the last) with its time and its velocity (central differences over the
+    ticks; zero at the ends, where the moves come to rest)."""
+    q = np.asarray(ticks, dtype=float)
+    t = np.asarray(times, dtype=float)
+    v = np.zeros_like(q)
+    if len(q) > 2:
+        v[1:-1] = (q[2:] - q[:-2]) / (t[2:] - t[:-2])[:, None]
+    keep = sorted(set(range(every - 1, len(q), every)) | {len(q) - 1})
+    return Trajectory(t[keep], q[keep], v[keep])

@@ -152,8 +152,61 @@ def _support(oid: str, o, where: Pose, scene_objs: Mapping, z: Mapping[str, floa
     return "desk"
 
 
-def plan_to_dict(plan: Plan) -> dict[str, Any]:
-    """The plan as the plain mapping of ``docs/plan.md`` (JSON/YAML-ready, version 3)."""
+#: an exported joint trajectory keeps every EXPORT_EVERY-th control tick (0.05 s apart at the simulator's 100 Hz)
+#: and each segment's last
+EXPORT_EVERY = 5
+
+
+def _motion_record(rec: Mapping[str, Any], plan: Plan, fr: "_Frame") -> dict[str, Any]:
+    """A step's validated motion (:func:`deskorg.robot.arm.motion_record`, desk frame) as the plan file's
+    ``motion`` record (docs/plan.md): ROS joint names, timed points, TCP goals in the file's frame."""
+    from .arm import CTRL_DT, JOINT_SPEED
+    from .motion import resample, tick_times
+
+    assert plan.robot is not None
+    prefix = {a.name: a.frame_id[: -len("link0")] for a in plan.robot.arms}
+    segments = []
+    last: dict[str, Any] = {}
+    for sg in rec["segments"]:
+        arm = sg["arm"]
+        p = prefix[arm]
+        out: dict[str, Any] = {"name": sg["name"], "type": sg["type"], "arm": arm}
+        if sg["type"] in ("joint", "linear"):
+            ticks = sg["ticks"]
+            times = tick_times(ticks, dt=CTRL_DT, vmax=JOINT_SPEED, start=last.get(arm))
+            tr = resample(ticks, times, EXPORT_EVERY)
+            last[arm] = ticks[-1]
+            out.update(routed=bool(sg["routed"]), joint_names=[f"{p}joint{i}" for i in range(1, 8)],
+                       duration=round(float(times[-1]), 4),
+                       points=[{"time_from_start": round(float(t), 4), "positions": [round(float(x), 6) for x in q],
+                                "velocities": [round(float(x), 6) for x in v]}
+                               for t, q, v in zip(tr.times, tr.positions, tr.velocities)])
+            if sg["type"] == "linear":
+                x, y, z, yaw = sg["goal"]
+                out["goal_tcp"] = fr.record(Pose(x, y, z), tool_down_quaternion(yaw - math.pi / 2))
+        elif sg["type"] == "gripper":
+            out["width"] = round(float(sg["width"]), 6)
+            if "force" in sg:  # franka_msgs/action/Grasp; an opening is a franka_msgs/action/Move
+                out.update(action="grasp", force=sg["force"], speed=GRASP_SPEED,
+                           epsilon={"inner": GRASP_EPSILON, "outer": GRASP_EPSILON})
+            else:
+                out.update(action="move", speed=GRASP_SPEED)
+        else:  # attach / detach / allow_touch / restore_touch
+            links = [f"{p}hand", f"{p}leftfinger", f"{p}rightfinger"]
+            if "object" in sg:
+                out.update(object=sg["object"], link=f"{p}hand", touch_links=links)
+            else:
+                out.update(objects=list(sg["objects"]), links=links)
+        segments.append(out)
+    return {"arm": rec["arm"], "source": "simulate-robot", "outcome": rec.get("outcome"),
+            "carry_height": round(float(rec["carry_tcp_z"]), 6), "routed": list(rec["routed"]),
+            "segments": segments}
+
+
+def plan_to_dict(plan: Plan, motions: Mapping[int, Mapping[str, Any]] | None = None) -> dict[str, Any]:
+    """The plan as the plain mapping of ``docs/plan.md`` (JSON/YAML-ready, version 3).  ``motions``: per step
+    (1-based) the validated motion a simulated run found (``SimResult.motions``), written as the step's
+    ``motion`` record."""
     fr = _Frame(plan)
     zs = {s.object: s.place.z for s in plan.steps}
     start_z = resting_heights(plan.current)
@@ -224,6 +277,8 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
                                   "graspable": c.grasp_problem is None,
                                   "finger_clearance": not (c.pick_blockers or c.place_blockers),
                                   "reasons": c.reasons()}
+        if motions and n in motions and plan.robot is not None:
+            rec["motion"] = _motion_record(motions[n], plan, fr)
         steps.append(rec)
         state[s.object], z[s.object] = placed, s.place.z
     robot = None
@@ -267,9 +322,9 @@ def _is_yaml(path: str | os.PathLike) -> bool:
     return Path(path).suffix.lower() in (".yaml", ".yml")
 
 
-def dumps_plan(plan: Plan, yaml_format: bool = False) -> str:
-    """The plan file's text, JSON or YAML."""
-    data = plan_to_dict(plan)
+def dumps_plan(plan: Plan, yaml_format: bool = False, motions: Mapping[int, Mapping[str, Any]] | None = None) -> str:
+    """The plan file's text, JSON or YAML (``motions``: as :func:`plan_to_dict`)."""
+    data = plan_to_dict(plan, motions)
     if yaml_format:
         import yaml
 
@@ -281,9 +336,10 @@ def dumps_plan(plan: Plan, yaml_format: bool = False) -> str:
     return json.dumps(data, indent=2, ensure_ascii=False) + "\n"
 
 
-def write_plan(plan: Plan, path: str | os.PathLike) -> None:
-    """Write the plan atomically: YAML for ``.yaml``/``.yml``, else JSON (``"-"``: JSON on stdout)."""
-    atomic_write_text(path, dumps_plan(plan, str(path) != "-" and _is_yaml(path)))
+def write_plan(plan: Plan, path: str | os.PathLike, motions: Mapping[int, Mapping[str, Any]] | None = None) -> None:
+    """Write the plan atomically: YAML for ``.yaml``/``.yml``, else JSON (``"-"``: JSON on stdout); ``motions``:
+    as :func:`plan_to_dict`."""
+    atomic_write_text(path, dumps_plan(plan, str(path) != "-" and _is_yaml(path), motions))
 
 
 # --- reading --------------------------------------------------------------------------------

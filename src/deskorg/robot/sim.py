@@ -78,6 +78,9 @@ class SimResult:
     goal_missing: tuple[str, ...] = ()
     #: objects the last video frame does not show (hidden by an arm, or out of view; MuJoCo frames only)
     last_frame_hides: list[str] = field(default_factory=list)
+    #: with an arm: per step that ran (1-based), its validated motion (:func:`deskorg.robot.arm.motion_record`),
+    #: which :func:`deskorg.robot.planfile.plan_to_dict` exports as the step's ``motion``
+    motions: dict[int, dict] = field(default_factory=dict, repr=False)
 
     @property
     def max_error(self) -> float:
@@ -487,7 +490,7 @@ def _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, r
     f = holder[0] if holder else None
     return SimResult(plan, run.final, run.tilt_deg, errors, match, mism, run.sim_time,
                      f.frames if f else [], f.kind if f else "none", limit, f.count if f else 0, robot.name,
-                     run.steps, run.wall_time, problems, missing, hidden)
+                     run.steps, run.wall_time, problems, missing, hidden, run.motions)
 
 
 class FrameWriter:
