@@ -40,6 +40,8 @@ def scene_objects(study: Study, items: Sequence[str], utilities: Mapping[str, in
     ``utilities`` (item -> the participant's rating) and ``attributes`` (item ->
     canonical weight and size) replace the catalogue's values when given.
     """
+    if not utilities and not attributes:  # a participant's page or submit: the same few objects again and again
+        return list(_plain_objects(study, tuple(items)))
     out = []
     for i, item_id in enumerate(items):
         item = study.item(item_id)
@@ -50,6 +52,27 @@ def scene_objects(study: Study, items: Sequence[str], utilities: Mapping[str, in
             changes.update(attributes[item_id])
         out.append(instance(item, f"o{i + 1}", **changes))
     return out
+
+
+#: id(study) -> (the study, items -> its objects).  Studies never change once created and a Database
+#: keeps one Study object per study, so each is cached once; DeskObjects are frozen, so sharing is safe.
+_PLAIN: dict[int, tuple[Study, dict[tuple[str, ...], tuple[DeskObject, ...]]]] = {}
+_PLAIN_MAX = 20_000  # scenes per study cached at most (then the cache starts over)
+
+
+def _plain_objects(study: Study, items: tuple[str, ...]) -> tuple[DeskObject, ...]:
+    kept = _PLAIN.get(id(study))
+    if kept is None or kept[0] is not study:
+        if len(_PLAIN) >= 64:  # many databases in one process (tests): start over
+            _PLAIN.clear()
+        kept = _PLAIN[id(study)] = (study, {})
+    cache = kept[1]
+    objs = cache.get(items)
+    if objs is None:
+        if len(cache) >= _PLAIN_MAX:
+            cache.clear()
+        objs = cache[items] = tuple(instance(study.item(item_id), f"o{i + 1}") for i, item_id in enumerate(items))
+    return objs
 
 
 def scene_id(label: str, n: int) -> str:
