@@ -6,12 +6,13 @@ consent and rate before the clock starts. Measured in the same run:
 
 * baseline: `GET /healthz` (a query and the write lock taken and released) from the same
   number of concurrent clients;
-* scene submit: `POST /p/<token>/scene/<n>` of a 7-object desk (rules checked, one write
-  transaction, fsync'd: `synchronous = FULL`), each client submitting its own participant's
-  scenes in order.
+* scene submit: `POST /p/<token>/scene/<n>` of a 7-object desk (rules checked, one write,
+  answered after its fsync'd commit: `synchronous = FULL`, group-committed with the writes queued
+  beside it), each client submitting its own participant's scenes in order.
 
-Prints requests per second, p50, p95 and max latency of both, and the ratio of submit to
-healthz throughput. Targets: p95 of a submit under 200 ms with 50 concurrent clients, and at
+Prints requests per second, p50, p95 and max latency of both, the server's CPU time per request
+(user + system, from /proc: a figure the machine's load hardly changes), and the ratio of submit
+to healthz throughput. Targets: p95 of a submit under 200 ms with 50 concurrent clients, and at
 least 10 submits per second (50 people each saving a desk every 5 s; real participants take
 far longer per desk).
 
@@ -170,13 +171,32 @@ def run(workers: list[dict], job, pace: float | None = None) -> tuple[float, lis
     return time.perf_counter() - t0, lat
 
 
-def report(name: str, wall: float, lat: list[float]) -> tuple[float, float]:
-    """Print throughput and p50/p95/max latency; returns (requests per second, p95 in seconds)."""
+def cpu_seconds(pid: int) -> float | None:
+    """CPU time (user + system) the process ``pid`` has used so far; None where /proc is not there."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def report(name: str, wall: float, lat: list[float], cpu: float | None = None) -> tuple[float, float]:
+    """Print throughput and p50/p95/max latency (and the server's CPU time per request when ``cpu``, its
+    CPU seconds over the run, is given); returns (requests per second, p95 in seconds)."""
     rate = len(lat) / wall
     q = statistics.quantiles(lat, n=20)
     print(f"{name:14s} {len(lat):5d} requests  {rate:7.1f} req/s  p50 {statistics.median(lat) * 1e3:6.1f} ms  "
-          f"p95 {q[18] * 1e3:6.1f} ms  max {max(lat) * 1e3:7.1f} ms")
+          f"p95 {q[18] * 1e3:6.1f} ms  max {max(lat) * 1e3:7.1f} ms"
+          + (f"  server CPU {cpu / len(lat) * 1e3:.2f} ms/request" if cpu is not None else ""))
     return rate, q[18]
+
+
+def timed(proc: subprocess.Popen, workers: list[dict], job, pace: float | None = None):
+    """:func:`run`, and the server's CPU seconds over it (None without /proc): (wall, latencies, cpu)."""
+    before = cpu_seconds(proc.pid)
+    wall, lat = run(workers, job, pace)
+    after = cpu_seconds(proc.pid)
+    return wall, lat, None if before is None or after is None else after - before
 
 
 def main() -> int:
@@ -213,16 +233,16 @@ def latency(args, targets: Targets) -> None:
                                                                 "Content-Type": "application/json"}))
                     for n, b in enumerate(w["bodies"][first:first + args.scenes], start=first + 1)]
 
-            wall, lat = run(workers, lambda w: [lambda: w["client"].get("/healthz")] * args.scenes)
-            base, _ = report("GET /healthz", wall, lat)
-            wall, lat = run(workers, submits(0))
-            sub, p95 = report("scene submit", wall, lat)
+            wall, lat, cpu = timed(proc, workers, lambda w: [lambda: w["client"].get("/healthz")] * args.scenes)
+            base, _ = report("GET /healthz", wall, lat, cpu)
+            wall, lat, cpu = timed(proc, workers, submits(0))
+            sub, p95 = report("scene submit", wall, lat, cpu)
             print(f"submit / healthz throughput: {sub / base:.2f}")
             targets.check("submit p95 < 200 ms (closed loop, every client at full speed)", p95 < 0.2,
                           f"{p95 * 1e3:.0f} ms")
             targets.check(">= 10 submits/s", sub >= 10, f"{sub:.1f}/s")
-            wall, lat = run(workers, submits(args.scenes), pace=args.pace)
-            _, p95 = report("paced submit", wall, lat)
+            wall, lat, cpu = timed(proc, workers, submits(args.scenes), pace=args.pace)
+            _, p95 = report("paced submit", wall, lat, cpu)
             print(f"  (each client one desk every {args.pace:g} s: {args.clients / args.pace:.0f} submits/s offered)")
             targets.check("submit p95 < 200 ms (paced)", p95 < 0.2, f"{p95 * 1e3:.0f} ms")
             for w in workers:

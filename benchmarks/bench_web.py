@@ -363,7 +363,7 @@ def main() -> int:
     if args.with_study:
         print(f"== bench_study ({load()})")
         ns = argparse.Namespace(clients=10 if args.quick else 50, scenes=2 if args.quick else 6, pace=2.0)
-        bench_study.latency(ns)
+        bench_study.latency(ns, TARGETS)
         TARGETS.check("soak: every acknowledged write stored once",
                       bench_study.soak(10 if args.quick else 50, 4 if args.quick else 30) == 0)
     return TARGETS.exit_code()
