@@ -120,3 +120,64 @@ def test_the_docs_example_runs_as_written(tmp_path, monkeypatch):
         organised = parse_scenes(Path(out).read_text().splitlines(), out)[0]
         assert organised.relations.dir[("n1", "cup")] == "IN" and organised.objects[2].x is None, out
         assert [o.place for o in organised.objects] == ["pen cup", "pen cup", "drawer"], out
+
+
+def test_a_model_file_keeps_the_places_learned_and_explain_says_their_rules(tmp_path, monkeypatch):
+    import zipfile
+
+    monkeypatch.setenv("DESKORG_CACHE_DIR", str(tmp_path / "cache"))
+    (tmp_path / "train.jsonl").write_text("\n".join(TRAIN) + "\n")
+    (tmp_path / "new.jsonl").write_text(NEW + "\n")
+    model = tmp_path / "m.model"
+    r = CliRunner().invoke(main, ["train", str(tmp_path / "train.jsonl"), "--model", "forest-anyk", "--modalities",
+                                  "S", "-o", str(model)])
+    assert r.exit_code == 0, r.output
+    with zipfile.ZipFile(model) as z:
+        stored = json.loads(z.read("meta.json"))["places"]
+    assert stored["names"] == ["ballpoint pen", "granola bar", "coffee mug", "pencil", "chocolate bar",
+                               "water bottle"]
+    assert stored["places"] == ["pen cup", "drawer", "left", "pen cup", "drawer", "left"]
+    assert set(stored["rules"]) == {"pen cup", "drawer", "left"}
+    r = CliRunner().invoke(main, ["explain", str(model), "--top", "2"])
+    assert r.exit_code == 0, r.output
+    said = r.output[r.output.index("places, each with its rule"):].splitlines()[1:]
+    assert sorted(line.split(":")[0].strip() for line in said) == ["drawer", "left", "pen cup"]
+    assert all(line.split(": ", 1)[1] == stored["rules"][line.split(":")[0].strip()] for line in said)
+    # organize uses the model's places without --places-from: the new pen goes in the pen cup, the crackers
+    # in the drawer (no coordinates), as the place learner fitted on the same examples says
+    out = tmp_path / "out.jsonl"
+    r = CliRunner().invoke(main, ["organize", str(tmp_path / "new.jsonl"), "--model-file", str(model), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "named places (learned from the 6 examples in" in r.output
+    placed = parse_scenes(out.read_text().splitlines(), "out.jsonl")[0]
+    expected = DeskPlacer().fit(parse_scenes(TRAIN, "t.jsonl")).predict(parse_scenes([NEW], "n.jsonl")[0])
+    assert [o.place for o in placed.objects] == expected == ["pen cup", "drawer", "left", "drawer"]
+    assert placed.objects[1].x is None and (placed.objects[0].x, placed.objects[0].y) == (0.6, 0.25)
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda p: p.update(names=p["names"][:-1]), "5 names but 6 places"),
+    (lambda p: p.update(places="drawer"), "places is not a non-empty list of strings"),
+    (lambda p: p.update(rules={"drawer": "snack"}), "rules is not one string per place"),
+    (lambda p: p.update(learner="llm"), "learner 'llm' is not known"),
+])
+def test_a_damaged_place_learner_in_a_model_file_is_named(tmp_path, monkeypatch, damage, message):
+    import zipfile
+
+    from deskorg import load_model, make_model, save_model
+
+    monkeypatch.setenv("DESKORG_CACHE_DIR", str(tmp_path / "cache"))
+    m = make_model("forest-anyk", modalities="S").fit(parse_scenes(TRAIN, "t.jsonl"))
+    assert m.places_ is not None and m.places_.rules_ is not None
+    path = tmp_path / "m.model"
+    save_model(m, path)
+    assert load_model(path).places_.describe() == m.places_.describe()
+    with zipfile.ZipFile(path) as z:
+        meta, arrays = json.loads(z.read("meta.json")), z.read("arrays.npz")
+    damage(meta["places"])
+    bad = tmp_path / "bad.model"
+    with zipfile.ZipFile(bad, "w") as z:
+        z.writestr("meta.json", json.dumps(meta))
+        z.writestr("arrays.npz", arrays)
+    with pytest.raises(ValueError, match=f"damaged model file \\(places: {message}"):
+        load_model(bad)

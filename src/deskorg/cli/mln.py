@@ -20,17 +20,28 @@ def explain(model_path: str, top: int) -> None:
     """List the strongest reasons of a trained MODEL: formulas with the largest weights (mln) or the
     most used features (forests), each with a plain sentence.
 
+    When its training scenes named places, then each place with its rule: the category words that
+    describe what went there (docs/semantic.md).
+
     \b
     deskorg train study.jsonl --model mln --person p01 -o p01-mln.model
     deskorg explain p01-mln.model --top 5
     """
+    from ..models.base import FORMULAS, TREES, capabilities
     from ..models.explanations import explain as explain_fn
+    from ..models.explanations import place_rules
     from ..models.persistence import load_model
 
     model = load_model(model_path)
-    for e in explain_fn(model, top):
-        click.echo(f"{e.weight:9.3f}  {e.formula}")
-        click.echo(f"           {e.sentence}")
+    rules = place_rules(model)
+    if not rules or capabilities(model) & {FORMULAS, TREES}:  # a model with neither still has its places to say
+        for e in explain_fn(model, top):
+            click.echo(f"{e.weight:9.3f}  {e.formula}")
+            click.echo(f"           {e.sentence}")
+    if rules:
+        click.echo("places, each with its rule (induced from the training examples):")
+        for place, words in rules.items():
+            click.echo(f"  {place}: {words}")
 
 
 @main.group()

@@ -124,13 +124,21 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
     except InputError as e:  # e.g. a missing attribute or a scene size the model refuses: say which file
         raise InputError(f"{objects}: {e}") from None
     out = res.scenes
-    if places_from is not None:  # named places: predicted by the names (S), then the objects laid out inside
+    placer = getattr(model, "places_", None)
+    if places_from is not None or (placer is not None and any(s.places for s in out)):
+        # named places: predicted by the names (S), then the objects laid out inside; --places-from's
+        # examples win over those the model file holds
         from ..semantic.desk import place_scenes
 
-        named = place_scenes(read_scenes(places_from), [s for s in out if s.places])
+        if places_from is not None:
+            named = place_scenes(read_scenes(places_from), [s for s in out if s.places])
+            source = places_from
+        else:
+            named = place_scenes([], [s for s in out if s.places], placer=placer)
+            source = f"the {plural(len(placer.names_), 'example')} in {model_path}"
         by_id = {s.scene: s for s in named}
         out = [by_id.get(s.scene, s) for s in out]
-        info(f"put the objects of {plural(len(named), 'scene')} in their named places (learned from {places_from})")
+        info(f"put the objects of {plural(len(named), 'scene')} in their named places (learned from {source})")
     skipped = [p.scene for p in refused] + [scene for scene, _ in res.left_out]
     for _, why in res.left_out:
         info(f"left out: {why}")

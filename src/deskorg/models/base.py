@@ -133,6 +133,17 @@ def truth_scenes(scenes: Sequence[Scene], what: str) -> list[Scene]:
     return out
 
 
+def learn_places(scenes: Sequence[Scene]):
+    """Where the person of ``scenes`` puts things in named places (a fitted
+    :class:`deskorg.semantic.desk.DeskPlacer`), or None when no object of theirs is in a place.
+
+    Every model's ``fit`` keeps it as ``places_``; the model file stores it (docs/model-format.md).
+    """
+    from ..semantic.desk import fit_places, has_places
+
+    return fit_places(scenes) if has_places(scenes) else None
+
+
 def capabilities(model) -> frozenset[str]:
     """What ``model`` offers beyond fit/predict/organize/score: a subset of DECODES, TREES, FORMULAS.
 

@@ -138,6 +138,17 @@ def explain(model, top: int = 10) -> list[Explanation]:
     raise InputError(f"cannot explain a {type(model).__name__}: it has neither weighted formulas nor trees")
 
 
+def place_rules(model) -> dict[str, str]:
+    """Each named place the model learned, with its rule in category words (``{"drawer": "snack or sweets"}``),
+    induced from the training examples alone; empty when its training scenes named no places.
+
+    The rules are stored in the model file when the semantic extra was installed at training; otherwise
+    they are induced now, which needs it (:class:`~deskorg.errors.MissingExtraError` says so).
+    """
+    placer = getattr(model, "places_", None)
+    return placer.describe() if placer is not None else {}
+
+
 def split_shares(feature: np.ndarray, n_features: int) -> np.ndarray:
     """Share of split nodes (``feature >= 0``) that test each feature."""
     f = np.asarray(feature)
@@ -145,5 +156,5 @@ def split_shares(feature: np.ndarray, n_features: int) -> np.ndarray:
     return counts / counts.sum() if counts.sum() else counts
 
 
-__all__ = ["Explanation", "QUADRANT_NAMES", "explain", "formula_sentence", "split_shares"]
+__all__ = ["Explanation", "QUADRANT_NAMES", "explain", "formula_sentence", "place_rules", "split_shares"]
 assert set(QUADRANT_NAMES) == set(QUADRANTS)

@@ -40,6 +40,7 @@ from .base import (
     DecodingOrganizer,
     as_scenes,
     integer,
+    learn_places,
     one_of,
     truth_scenes,
 )
@@ -238,8 +239,9 @@ class _ForestOrganizer(DecodingOrganizer):
         data = as_scenes(scenes, f"{self._name}.fit")
         if not data:
             raise InputError(f"{self._name}.fit: no scenes to learn from")
-        data = truth_scenes(data, f"{self._name}.fit")
+        given, data = data, truth_scenes(data, f"{self._name}.fit")
         F.check_attributes(data, mods)
+        places = learn_places(given)  # off-desk objects too: truth_scenes leaves them out
         self.modalities_ = mods
         self._check_fit_k(data)
         # checked before any row is encoded or tree grown: a model too large to save is refused now, not after
@@ -272,6 +274,7 @@ class _ForestOrganizer(DecodingOrganizer):
         self.quad_trees_ = TreeEnsemble.from_forest(quad, len(QUADRANTS), float(self.smoothing))
         self.rel_trees_ = TreeEnsemble.from_forest(rel, len(RELATIONS), float(self.smoothing))
         self.fingerprint_ = F.fingerprint(data)
+        self.places_ = places
         self.n_scenes_ = len(data)
         self.feature_names_ = self._feature_names(pair=False)
         self.rel_feature_names_ = self._feature_names(pair=True)

@@ -51,6 +51,7 @@ from .base import (
     DecodingOrganizer,
     as_scenes,
     integer,
+    learn_places,
     one_of,
     positive_number,
     text,
@@ -234,7 +235,8 @@ class MLNOrganizer(DecodingOrganizer):
         data = as_scenes(scenes, "mln.fit")
         if not data:
             raise InputError("mln.fit: no scenes to learn from")
-        data = truth_scenes(data, "mln.fit")
+        given, data = data, truth_scenes(data, "mln.fit")
+        places = learn_places(given)  # off-desk objects too: truth_scenes leaves them out
         t0 = time.perf_counter()
         mln = self._mln(mods)
         dbs = [scene_database(s, mln, mods) for s in data]
@@ -249,6 +251,7 @@ class MLNOrganizer(DecodingOrganizer):
         self.n_iter_ = res.n_iter
         self.converged_ = res.converged
         self.fit_seconds_ = time.perf_counter() - t0
+        self.places_ = places
         self.n_scenes_ = len(data)
         self.fingerprint_ = fingerprint(data)
         return self

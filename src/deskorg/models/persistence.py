@@ -82,6 +82,9 @@ def model_bytes(model) -> bytes:
     meta = {"format": FORMAT, "format_version": FORMAT_VERSION, "model": name, "params": params,
             "deskorg_version": deskorg_version(), **_header(model), "state": state,
             "arrays_sha256": hashlib.sha256(arr_bytes).hexdigest()}
+    places = getattr(model, "places_", None)
+    if places is not None:  # the named places' learner: its examples and its rule per place (JSON)
+        meta["places"] = places.to_state()
     try:
         meta_text = json.dumps(meta, indent=1, allow_nan=False)
     except (TypeError, ValueError) as e:
@@ -220,6 +223,13 @@ def load_model(path: str | os.PathLike):
         if not isinstance(state, dict):  # every model's hook reads its state as an object
             raise InputError("state is not an object")
         model._from_state(state, arrays)
+        places = meta.get("places")
+        if places is not None:
+            from ..semantic.desk import DeskPlacer
+
+            model.places_ = DeskPlacer.from_state(places)
+        else:
+            model.places_ = None
     except Exception as e:  # anything a damaged state or archive raises; never a traceback
         msg = e.args[0] if e.args else type(e).__name__
         raise InputError(f"{where}: damaged model file ({msg})") from None

@@ -16,7 +16,7 @@ from ..core.annotation import annotate
 from ..core.domain import RelationProbs, Scene
 from ..core.geometry import bounds
 from ..errors import InputError
-from .base import MODALITIES, SEED, Organizer, as_scenes
+from .base import MODALITIES, SEED, Organizer, as_scenes, learn_places
 from .features import fingerprint
 
 
@@ -78,9 +78,10 @@ class RandomOrganizer(Organizer):
         self.random_state = random_state
 
     def fit(self, scenes: Sequence[Scene], y=None) -> "RandomOrganizer":
-        """Check the parameters and remember how many scenes were seen; nothing is learned."""
+        """Check the parameters and remember how many scenes were seen; nothing is learned but the named places."""
         self.modalities_ = self.checked_modalities()
         data = as_scenes(scenes, "random.fit")
+        self.places_ = learn_places(data)
         self.n_scenes_ = len(data)
         self.fingerprint_ = fingerprint(data)
         return self

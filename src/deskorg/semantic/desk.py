@@ -21,7 +21,10 @@ from deskorg.core.annotation import annotate, derive_places
 from deskorg.core.domain import Scene
 from deskorg.errors import InputError
 
-__all__ = ["DeskPlacer", "lay_out", "place_scenes"]
+__all__ = ["DeskPlacer", "fit_places", "has_places", "lay_out", "place_scenes"]
+
+#: at most this many examples in a stored place learner (a bound for a model file's state, checked on loading)
+MAX_PLACE_EXAMPLES = 1_000_000
 
 
 class DeskPlacer:
@@ -46,7 +49,42 @@ class DeskPlacer:
                              "the scenes 'places' with footprints that hold them (docs/format.md)")
         self.names_, self.places_ = names, places
         self.classes_ = np.array(sorted(set(places)))
+        self.rules_ = None
         return self
+
+    def fit_rules(self) -> DeskPlacer:
+        """Induce each place's rule now (:meth:`describe`; it needs the encoder), so it can be stored."""
+        self.rules_ = self.describe()
+        return self
+
+    def to_state(self) -> dict:
+        """The learner as JSON (its examples, and its rules when :meth:`fit_rules` has run), for a model file."""
+        return {"learner": "prototype", "names": list(self.names_), "places": list(self.places_),
+                "rules": dict(self.rules_) if self.rules_ is not None else None}
+
+    @classmethod
+    def from_state(cls, state, *, encoder=None) -> DeskPlacer:
+        """The learner :meth:`to_state` stored; :class:`InputError` saying what is wrong with a bad state."""
+        if not isinstance(state, dict):
+            raise InputError("places: expected an object with names, places and rules")
+        if state.get("learner") != "prototype":
+            raise InputError(f"places: learner {state.get('learner')!r} is not known (expected 'prototype')")
+        names, places, rules = state.get("names"), state.get("places"), state.get("rules")
+        for key, v in (("names", names), ("places", places)):
+            if not isinstance(v, list) or not v or not all(isinstance(x, str) for x in v):
+                raise InputError(f"places: {key} is not a non-empty list of strings")
+        if len(names) != len(places):
+            raise InputError(f"places: {len(names)} names but {len(places)} places")
+        if len(names) > MAX_PLACE_EXAMPLES:
+            raise InputError(f"places: {len(names):,} examples, more than {MAX_PLACE_EXAMPLES:,}")
+        if rules is not None and not (isinstance(rules, dict) and all(isinstance(v, str) for v in rules.values())
+                                      and set(rules) == set(places)):
+            raise InputError("places: rules is not one string per place")
+        out = cls(encoder=encoder)
+        out.names_, out.places_ = list(names), list(places)
+        out.classes_ = np.array(sorted(set(places)))
+        out.rules_ = dict(rules) if rules is not None else None
+        return out
 
     def predict_proba(self, scene: Scene) -> tuple[list[str], np.ndarray]:
         """The candidate places (the scene's places that training saw) and, per object, their probabilities."""
@@ -71,6 +109,9 @@ class DeskPlacer:
         the training examples alone, e.g. ``{"drawer": "snack or sweets or candy", ...}``."""
         from .places import RulePlacer
 
+        if getattr(self, "rules_", None) is not None:
+            return dict(self.rules_)
+
         if len(self.classes_) < 2:
             return {str(c): "everything" for c in self.classes_}
         return RulePlacer(encoder=self.encoder).fit(self.names_, self.places_).describe()
@@ -79,6 +120,34 @@ class DeskPlacer:
         """A place for each object of ``scene`` (its own places only)."""
         candidates, proba = self.predict_proba(scene)
         return [candidates[j] for j in proba.argmax(1)]
+
+
+def has_places(scenes: Sequence[Scene]) -> bool:
+    """Whether any of ``scenes`` names places or puts an object in one."""
+    return any(s.places or any(o.place is not None for o in s.objects) for s in scenes)
+
+
+def fit_places(scenes: Sequence[Scene], *, encoder=None) -> DeskPlacer | None:
+    """The place learner of organised ``scenes`` with its rules induced (when the semantic extra's weights are
+    installed), or None when no object is in a place.
+
+    A desk model calls this in ``fit`` so its file carries where the person puts things and why (the rule
+    per place), for ``deskorg organize`` and ``deskorg explain``.
+    """
+    if not has_places(scenes):
+        return None
+    if not any(o.place is not None for s in scenes for o in derive_places(s).objects):
+        return None
+    placer = DeskPlacer(encoder=encoder).fit(scenes)
+    from deskorg.errors import MissingExtraError
+
+    try:
+        placer.fit_rules()
+    except MissingExtraError:
+        # training needs no weights: the rules are induced when they are first asked for (placing the
+        # objects needs the weights anyway, and says so)
+        pass
+    return placer
 
 
 def lay_out(scene: Scene, places: Sequence[str]) -> Scene:
