@@ -103,6 +103,30 @@ def test_stdin_of_zeros_stops_at_the_first_nul(monkeypatch):
     assert Endless.read_bytes <= 4 << 20
 
 
+def test_a_text_only_stdin_gets_the_same_checks(monkeypatch):
+    # a stdin without .buffer (StringIO, as click's test runner and embedding programs give) was read
+    # whole with no bound and no NUL check
+    import io
+    import sys
+
+    monkeypatch.setattr(sys, "stdin", io.StringIO('{"scene": "s1"}\n\0\0'))
+    with pytest.raises(SceneFileError, match=r"<stdin>:2: holds a NUL byte at byte 16: a binary file"):
+        read_scenes("-")
+
+    class Counting(io.StringIO):
+        taken = 0
+
+        def read(self, n=-1):
+            out = super().read(n)
+            Counting.taken += len(out)
+            return out
+
+    monkeypatch.setattr(sys, "stdin", Counting("x" * (5 << 20)))
+    with pytest.raises(SceneFileError, match=r"<stdin>: larger than 1,000 bytes, expected a scene file"):
+        read_text("-", "a scene file", max_bytes=1000)
+    assert Counting.taken <= 1001
+
+
 def test_reading_stops_at_the_bound_not_after_the_whole_file(tmp_path):
     p = tmp_path / "big.jsonl"
     p.write_text("x" * 5000)

@@ -115,6 +115,16 @@ def _read_bounded(fh, name: str, expected: str, error: ErrorFactory, max_bytes: 
     return b"".join(parts)
 
 
+class _Encoded:
+    """A text stream read as UTF-8 bytes, a chunk at a time (``read(n)`` takes ``n`` characters)."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def read(self, n: int) -> bytes:
+        return self.stream.read(n).encode("utf-8", "surrogatepass")
+
+
 def read_bytes(path: str | os.PathLike, expected: str, error: ErrorFactory = SceneFileError,
                max_bytes: int = MAX_TEXT_BYTES, text: bool = False) -> tuple[bytes, str]:
     """The bytes of ``path`` (``"-"`` is standard input) and the name to locate problems by.
@@ -125,9 +135,8 @@ def read_bytes(path: str | os.PathLike, expected: str, error: ErrorFactory = Sce
     ``max_bytes``.  ``text``: a NUL byte is refused too.  Raises ``error([Problem])``.
     """
     if str(path) == "-":
-        buf = getattr(sys.stdin, "buffer", None)
-        if buf is None:  # a text-only stdin (tests replace it with StringIO)
-            return sys.stdin.read().encode("utf-8", "surrogatepass"), "<stdin>"
+        # a text-only stdin (tests replace it with StringIO) gets the same bound and checks
+        buf = getattr(sys.stdin, "buffer", None) or _Encoded(sys.stdin)
         try:
             return _read_bounded(buf, "<stdin>", expected, error, max_bytes, text), "<stdin>"
         except (OSError, ValueError) as e:
