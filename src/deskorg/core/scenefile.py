@@ -8,6 +8,7 @@ line, scene, object and field, what was found and what was expected.
 from __future__ import annotations
 
 import difflib
+import functools
 import json
 import math
 import os
@@ -38,6 +39,12 @@ ON_DESK_FRACTION = 0.5
 
 def near_miss(key: str, known: Iterable[str]) -> str | None:
     """The known key ``key`` is probably a misspelling of (``colour`` -> ``color``), or ``None``."""
+    # cached: a file's extra key (``item`` on every object) would otherwise be matched once per object
+    return _near_miss(key, tuple(known))
+
+
+@functools.lru_cache(maxsize=1024)
+def _near_miss(key: str, known: tuple[str, ...]) -> str | None:
     aliases = {"colour": "color", "util": "utility", "weigth": "weight", "rigid": "rigidity", "width": "w",
                "depth": "d", "height": "h"}
     if key in aliases and aliases[key] in known:
