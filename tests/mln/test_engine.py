@@ -9,7 +9,7 @@ import pytest
 
 from deskorg.mln.ground import Compiled, ground
 from deskorg.mln.infer import by_predicate, gibbs_marginals, map_state, marginals
-from deskorg.mln.learn import EXACT, PLL, learn, log_likelihood, stack
+from deskorg.mln.learn import EXACT, PLL, fit_stacked, learn, log_likelihood, stack
 from deskorg.mln.parse import (
     And,
     Atom,
@@ -325,6 +325,37 @@ def test_learning_recovers_known_weights():
     # the prior centres every group of formulas that differ only in the query value
     got = res.weights[:12].reshape(3, 4)
     assert np.abs(got.sum(1)).max() < 1e-3
+
+
+def test_collapsed_blocks_give_the_uncollapsed_likelihood_and_weights():
+    # identical observed blocks are kept once with a count (Stacker): the likelihood, its gradient and
+    # the learned weights must be those of stacking every block of every database
+    rng = np.random.default_rng(11)
+    w_quad, w_dir = rng.normal(0, 1, (3, 4)), rng.normal(0, 1, (3, 3, 3))
+    mln, dbs = _sample_desk(80, 4, w_quad, w_dir, rng)
+    compiled = Compiled(mln, ["quad", "dir"], dbs)
+    nets = [ground(compiled, db) for db in dbs]
+    full, small = stack(nets, collapse=False), stack(nets)
+    assert full.n_blocks == small.n_blocks == 80 * (4 + 12)
+    assert len(small.counts) == 3 + 9  # a quadrant block per colour, a relation block per pair of colours
+    for seed in range(3):
+        w = _rand_weights(compiled, seed)
+        (ll_f, g_f), (ll_s, g_s) = log_likelihood(full, w), log_likelihood(small, w)
+        assert ll_s == pytest.approx(ll_f, rel=1e-12)
+        assert np.allclose(g_s, g_f, rtol=1e-12, atol=1e-9)
+    want = fit_stacked(compiled, full, 1.0, tol=1e-10)
+    _, got = learn(mln, dbs, ["quad", "dir"], sigma=1.0, tol=1e-10)
+    assert got.converged and got.n_blocks == want.n_blocks
+    assert np.abs(got.weights - want.weights).max() < 1e-7
+    assert got.objective == pytest.approx(want.objective, rel=1e-12)
+    # coupled networks (pseudo-likelihood): blocks conditioned on their neighbours collapse the same way
+    smokers = read_mln(DATA / "smokers.mln")
+    sdbs = read_db(DATA / "smokers.db", smokers)
+    sc = Compiled(smokers, ["Smokes", "Cancer"], sdbs)
+    snets = [ground(sc, db) for db in sdbs]
+    w = np.array([0.7, -0.4])
+    assert log_likelihood(stack(snets), w)[0] == pytest.approx(log_likelihood(stack(snets, collapse=False), w)[0],
+                                                             rel=1e-12)
 
 
 def test_no_overflow_with_huge_weights():

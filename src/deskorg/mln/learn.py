@@ -10,13 +10,20 @@ the result says so in ``method``.
 
 Blocks the database gives no value for are left out: in the exact case a
 block that is independent of the rest sums out of the likelihood to 1.
+
+Observed blocks with the same scores and allowed values (two objects with the
+same attributes, in any scene) add the same terms whatever the weights, so
+they are kept once with a count per observed value (:class:`Stacker`): the
+objective and its gradient are unchanged, and the work per L-BFGS step grows
+with the number of distinct blocks, which levels off, not with the number of
+databases (20,010 simulated study scenes: 980,490 observed blocks, 91,346 distinct).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
-from typing import Sequence
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
 
 import numpy as np
 import scipy.sparse as sp
@@ -52,13 +59,30 @@ class LearnResult:
 
 @dataclass
 class Stacked:
-    """The observed blocks of many networks, stacked for learning."""
+    """The observed blocks of many networks, stacked for learning, identical blocks collapsed.
 
-    U: sp.csr_matrix        # (N * vmax, F)
-    allowed: np.ndarray     # (N, vmax)
-    x: np.ndarray           # (N,)
+    Two observed blocks are identical when their scores (rows of ``U``) and allowed values are: they add
+    the same terms to the likelihood whatever the weights, so one copy is kept, with ``counts[t, v]``
+    the number of observed blocks of type ``t`` that took value ``v``.  With ``collapse=False`` (see
+    :func:`stack`) every observed block is its own type.
+    """
+
+    U: sp.csr_matrix        # (T * vmax, F)
+    allowed: np.ndarray     # (T, vmax)
+    counts: np.ndarray      # (T, vmax) observed blocks per type and value
     vmax: int
     exact: bool
+    n_blocks: int           # observed blocks in all (counts.sum())
+    seen: np.ndarray = field(init=False, repr=False)         # flat indices of the non-zero counts
+    seen_counts: np.ndarray = field(init=False, repr=False)  # and those counts
+    totals: np.ndarray = field(init=False, repr=False)       # (T,) observed blocks per type
+    blocked: np.ndarray = field(init=False, repr=False)      # flat indices of the values not allowed
+
+    def __post_init__(self):
+        self.seen = np.flatnonzero(self.counts)
+        self.seen_counts = self.counts.ravel()[self.seen]
+        self.totals = self.counts.sum(axis=1)
+        self.blocked = np.flatnonzero(~self.allowed)
 
 
 def _pll_unary(net: GroundNetwork) -> tuple[sp.csr_matrix, np.ndarray]:
@@ -92,38 +116,91 @@ def _pll_unary(net: GroundNetwork) -> tuple[sp.csr_matrix, np.ndarray]:
     return net.U + extra, allowed
 
 
-def stack(nets: Sequence[GroundNetwork]) -> Stacked:
-    """Observed blocks of all networks, one value count (the largest) for all."""
-    vmax = max((n.vmax for n in nets), default=1)
-    F = nets[0].U.shape[1] if nets else 0
-    rows, cols, vals, allows, xs = [], [], [], [], []
-    exact = all(n.decomposable for n in nets)
-    offset = 0
+class Stacker:
+    """Collapses the observed blocks of networks added one at a time (see :class:`Stacked`), so that
+    no network has to be kept: memory grows with the number of distinct blocks, not of databases."""
+
+    def __init__(self, *, collapse: bool = True):
+        self.collapse = collapse
+        self._types: dict[bytes, int] = {}
+        self._sizes: list[int] = []          # values (rows of U) per type
+        self._rows: list[np.ndarray] = []    # per type group added: U's rows as (type, value) ...
+        self._cols: list[np.ndarray] = []
+        self._vals: list[np.ndarray] = []
+        self._allowed: list[np.ndarray] = []
+        self._seen_t: list[np.ndarray] = []  # per network: the type and value of each observed block
+        self._seen_v: list[np.ndarray] = []
+        self.exact = True
+        self.n_nets = 0
+
+    def add(self, net: GroundNetwork) -> None:
+        """Add the observed blocks of ``net`` (its one-block terms; coupled ones conditioned, Besag)."""
+        U, allowed = (net.U, net.allowed) if net.decomposable else _pll_unary(net)
+        self.exact &= net.decomposable
+        self.n_nets += 1
+        V = net.vmax
+        obs = np.flatnonzero(net.x >= 0)
+        ip, ind, dat = U.indptr, U.indices, U.data
+        types = np.empty(len(obs), np.intp)
+        fresh = []
+        for i, b in enumerate(obs.tolist()):
+            lo, hi = ip[b * V], ip[(b + 1) * V]
+            if self.collapse:
+                key = b"".join(((ip[b * V:(b + 1) * V + 1] - lo).tobytes(), ind[lo:hi].tobytes(),
+                                dat[lo:hi].tobytes(), allowed[b].tobytes()))
+                t = self._types.get(key)
+                if t is None:
+                    t = self._types[key] = len(self._sizes)
+                    self._sizes.append(V)
+                    fresh.append((t, b))
+            else:
+                t = len(self._sizes)
+                self._sizes.append(V)
+                fresh.append((t, b))
+            types[i] = t
+        if fresh:
+            t_new = np.array([t for t, _ in fresh], np.intp)
+            b_new = np.array([b for _, b in fresh], np.intp)
+            # U's rows of the new types' blocks, renumbered (type, value); padded to vmax in result()
+            sub = U[(b_new[:, None] * V + np.arange(V)).ravel()].tocoo()
+            self._rows.append(np.stack([t_new[sub.row // V], sub.row % V]))
+            self._cols.append(sub.col)
+            self._vals.append(sub.data)
+            self._allowed.append(allowed[b_new])
+        self._seen_t.append(types)
+        self._seen_v.append(net.x[obs])
+        self._F = U.shape[1]
+
+    def result(self) -> Stacked:
+        """The stacked blocks of every network added; refuses observed values a hard formula forbids."""
+        T = len(self._sizes)
+        vmax = max(self._sizes, default=1)
+        F = getattr(self, "_F", 0)
+        cat = (lambda parts, dt: np.concatenate(parts) if parts else np.zeros(0, dt))
+        rc = np.concatenate(self._rows, axis=1) if self._rows else np.zeros((2, 0), int)
+        U = sp.csr_matrix((cat(self._vals, float), (rc[0] * vmax + rc[1], cat(self._cols, int))),
+                          shape=(T * vmax, F))
+        allowed = np.zeros((T, vmax), bool)
+        if self._allowed:
+            sizes = np.asarray(self._sizes)
+            for V in np.unique(sizes).tolist():
+                allowed[sizes == V, :V] = np.concatenate([a for a in self._allowed if a.shape[1] == V])
+        counts = np.zeros((T, vmax))
+        np.add.at(counts, (cat(self._seen_t, int), cat(self._seen_v, int)), 1.0)
+        bad = (counts > 0) & ~allowed
+        if bad.any():
+            raise InputError(f"{int(counts[bad].sum())} observed query value(s) violate a hard formula; "
+                             "the data contradicts the MLN")
+        return Stacked(U, allowed, counts, vmax, self.exact, int(counts.sum()))
+
+
+def stack(nets: Iterable[GroundNetwork], *, collapse: bool = True) -> Stacked:
+    """Observed blocks of all networks, one value count (the largest) for all; identical blocks collapsed
+    into counts unless ``collapse`` is false (the likelihood and its gradient are the same either way)."""
+    acc = Stacker(collapse=collapse)
     for n in nets:
-        U, allowed = (n.U, n.allowed) if n.decomposable else _pll_unary(n)
-        obs = np.flatnonzero(n.x >= 0)
-        new = np.full(n.n_blocks, -1)
-        new[obs] = offset + np.arange(len(obs))
-        coo = U.tocoo()
-        b, v = coo.row // n.vmax, coo.row % n.vmax
-        keep = new[b] >= 0
-        rows.append(new[b[keep]] * vmax + v[keep])
-        cols.append(coo.col[keep])
-        vals.append(coo.data[keep])
-        al = np.zeros((len(obs), vmax), bool)
-        al[:, :n.vmax] = allowed[obs]
-        allows.append(al)
-        xs.append(n.x[obs])
-        offset += len(obs)
-    cat = (lambda parts, dt: np.concatenate(parts) if parts else np.zeros(0, dt))
-    U = sp.csr_matrix((cat(vals, float), (cat(rows, int), cat(cols, int))), shape=(offset * vmax, F))
-    allowed = np.concatenate(allows) if allows else np.zeros((0, vmax), bool)
-    x = cat(xs, int)
-    bad = ~allowed[np.arange(len(x)), x]
-    if bad.any():
-        raise InputError(f"{int(bad.sum())} observed query value(s) violate a hard formula; "
-                         "the data contradicts the MLN")
-    return Stacked(U, allowed, x, vmax, exact)
+        acc.add(n)
+    return acc.result()
 
 
 def log_softmax(s: np.ndarray) -> np.ndarray:
@@ -135,36 +212,46 @@ def log_softmax(s: np.ndarray) -> np.ndarray:
 
 def log_likelihood(data: Stacked, w: np.ndarray) -> tuple[float, np.ndarray]:
     """Sum over observed blocks of log P(observed value) and its gradient in ``w``."""
-    N, V = len(data.x), data.vmax
-    s = np.asarray(data.U @ w).reshape(N, V)
-    s = np.where(data.allowed, s, -np.inf)
-    logp = log_softmax(s)
-    ll = float(logp[np.arange(N), data.x].sum())
-    resid = -np.exp(logp)
-    resid[np.arange(N), data.x] += 1.0
+    T, V = data.counts.shape
+    z = np.asarray(data.U @ w).reshape(T, V)
+    z.ravel()[data.blocked] = -np.inf
+    z -= z.max(axis=1, keepdims=True)  # log-sum-exp: every row has an allowed value
+    e = np.exp(z)
+    se = e.sum(axis=1)
+    # sum of counts * log-softmax, taken where a count is (0 * -inf would be nan)
+    ll = float(data.seen_counts @ z.ravel()[data.seen] - data.totals @ np.log(se))
+    resid = data.counts - (data.totals / se)[:, None] * e
     grad = np.asarray(data.U.T @ resid.ravel()).ravel()
     return ll, grad
 
 
-def learn(mln: MLN, dbs: Sequence[Evidence], query: Sequence[str], *, sigma: float = 1.0,
+def learn(mln: MLN, dbs: Iterable[Evidence], query: Sequence[str], *, sigma: float = 1.0,
           max_iter: int = 1000, tol: float = 1e-6, compiled: Compiled | None = None) -> tuple[Compiled, LearnResult]:
     """Learn the weights of ``mln``'s soft formulas from training databases.
 
     ``query``: the predicates whose atoms are predicted (all others are
     evidence).  ``sigma``: standard deviation of the zero-mean Gaussian prior
     on every weight (a positive number; ``inf`` for none, which may diverge
-    when the data separates).  Returns the compiled MLN (formula numbering)
-    and a :class:`LearnResult`.
+    when the data separates).  ``dbs`` is read once when ``compiled`` (the
+    MLN compiled over the same databases) is given, so it may be a generator:
+    each database is grounded and collapsed into counts (:class:`Stacker`) in
+    turn, and none is kept.  Returns the compiled MLN (formula numbering) and
+    a :class:`LearnResult`.
     """
     if not (sigma > 0):
         raise InputError(f"sigma: {sigma!r} is not a positive number (the prior's standard deviation)")
-    if not dbs:
-        raise InputError("learning needs at least one database")
     t0 = time.perf_counter()
-    compiled = compiled or Compiled(mln, query, dbs)
-    nets = [ground(compiled, db) for db in dbs]
-    data = stack(nets)
-    return compiled, fit_stacked(compiled, data, sigma, max_iter=max_iter, tol=tol, t0=t0)
+    if compiled is None:
+        dbs = list(dbs)
+        if not dbs:
+            raise InputError("learning needs at least one database")
+        compiled = Compiled(mln, query, dbs)
+    acc = Stacker()
+    for db in dbs:
+        acc.add(ground(compiled, db))
+    if not acc.n_nets:
+        raise InputError("learning needs at least one database")
+    return compiled, fit_stacked(compiled, acc.result(), sigma, max_iter=max_iter, tol=tol, t0=t0)
 
 
 def fit_stacked(compiled: Compiled, data: Stacked, sigma: float, *, max_iter: int = 1000, tol: float = 1e-6,
@@ -188,4 +275,4 @@ def fit_stacked(compiled: Compiled, data: Stacked, sigma: float, *, max_iter: in
     w = np.where(soft, res.x, 0.0)
     ll, _ = log_likelihood(data, w)
     return LearnResult(w, EXACT if data.exact else PLL, float(-res.fun), ll, int(res.nit), bool(res.success),
-                       str(res.message), time.perf_counter() - t0, len(data.x))
+                       str(res.message), time.perf_counter() - t0, data.n_blocks)

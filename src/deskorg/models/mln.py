@@ -108,23 +108,40 @@ def scene_database(scene: Scene, mln: MLN, modalities: str, *, truth: bool = Tru
     pracmln insists that every ``dir(o, o, ?)`` block has a true value; deskorg leaves them out.
     """
     db = Evidence(name=f"scene {scene.scene}")
-    db.domains["obj"] = list(scene.ids)
+    ids = list(scene.ids)
+    db.domains["obj"] = ids
+    # atoms and domains written directly, as Evidence.add would (its per-atom checks cost more than the
+    # rest of training on 20,000 scenes): every argument is an object id or a value of the predicate's
+    # own type, in first-seen order
+    atoms = db.atoms
     for a in modality_attributes(modalities):
-        p = mln.predicates[a]
+        typ = mln.predicates[a].types[1]
+        seen = db.domains.setdefault(typ, [])
+        vals = {}
         for o in scene.objects:
             v = getattr(o, a)
             if v is not None:
-                db.add(p, (o.id, str(v)))
+                v = vals[v] = str(v)
+                atoms[(a, (o.id, v))] = True
+        seen.extend(v for v in dict.fromkeys(vals.values()) if v not in seen)
     if truth and scene.relations is not None:
         r = scene.relations
-        for o in scene.ids:
-            db.add(mln.predicates["quad"], (o, str(r.quad[o])))
-        for a in scene.ids:
-            for b in scene.ids:
+        quads = [str(r.quad[o]) for o in ids]
+        atoms.update(((("quad", (o, q)), True) for o, q in zip(ids, quads)))
+        dirs = []
+        for a in ids:
+            for b in ids:
                 if a != b:
-                    db.add(mln.predicates["dir"], (a, b, r.dir[(a, b)]))
+                    d = r.dir[(a, b)]
                 elif self_relation is not None:
-                    db.add(mln.predicates["dir"], (a, a, self_relation))
+                    d = self_relation
+                else:
+                    continue
+                dirs.append(d)
+                atoms[("dir", (a, b, d))] = True
+        for typ, vals in ((mln.predicates["quad"].types[1], quads), (mln.predicates["dir"].types[2], dirs)):
+            seen = db.domains.setdefault(typ, [])
+            seen.extend(v for v in dict.fromkeys(vals) if v not in seen)
     return db
 
 
@@ -239,8 +256,11 @@ class MLNOrganizer(DecodingOrganizer):
         places = learn_places(given)  # off-desk objects too: truth_scenes leaves them out
         t0 = time.perf_counter()
         mln = self._mln(mods)
-        dbs = [scene_database(s, mln, mods) for s in data]
-        compiled, res = learn(mln, dbs, QUERY, sigma=float(self.sigma), max_iter=int(self.max_iter))
+        # two passes over the databases, made afresh each time, so that none is kept: the constants for
+        # the +? expansion, then learning (20,000 scenes' databases would hold a gigabyte)
+        compiled = Compiled(mln, QUERY, (scene_database(s, mln, mods) for s in data))
+        compiled, res = learn(mln, (scene_database(s, mln, mods) for s in data), QUERY, sigma=float(self.sigma),
+                              max_iter=int(self.max_iter), compiled=compiled)
         self.modalities_ = mods
         self.mln_text_ = mln.text()
         self._compiled = compiled
