@@ -168,6 +168,39 @@ def test_pracmln_export_reads_back(fitted, person):
     assert pracmln_constant("my cup") == "My_cup"
 
 
+@pytest.mark.parametrize("mods", ["HUV", "H", "UV"])
+def test_scene_database_is_what_evidence_add_builds(person, mods):
+    # scene_database writes atoms and domains directly (for speed): the same, in the same order, as
+    # adding each atom through Evidence.add, for missing attributes and with and without truth too
+    from dataclasses import replace
+
+    from deskorg.core.domain import modality_attributes
+    from deskorg.mln.syntax import Evidence
+
+    desk = desk_mln(mods)
+    gappy = replace(person[1], objects=(replace(person[1].objects[0], color=None, utility=None),
+                                        *person[1].objects[1:]))
+    for s in (person[0], gappy):
+        for kw in ({}, {"truth": False}, {"self_relation": "NONE"}):
+            want = Evidence(name=f"scene {s.scene}")
+            want.domains["obj"] = list(s.ids)
+            for a in modality_attributes(mods):
+                for o in s.objects:
+                    if getattr(o, a) is not None:
+                        want.add(desk.predicates[a], (o.id, str(getattr(o, a))))
+            if kw.get("truth", True):
+                for o in s.ids:
+                    want.add(desk.predicates["quad"], (o, str(s.relations.quad[o])))
+                for a in s.ids:
+                    for b in s.ids:
+                        if a != b or "self_relation" in kw:
+                            want.add(desk.predicates["dir"], (a, b, s.relations.dir[(a, b)] if a != b else "NONE"))
+            got = scene_database(s, desk, mods, **kw)
+            assert list(got.atoms.items()) == list(want.atoms.items())
+            assert list(got.domains.items()) == list(want.domains.items())
+            assert got.name == want.name
+
+
 def test_import_refuses_foreign_formulas():
     from deskorg.mln.export import expanded_mln
     from deskorg.mln.ground import Compiled
