@@ -498,7 +498,7 @@ def coverage(n_desks: int, rng) -> None:
     starts = [(g, messy_start(g, rng)) for g in desks]
     for name in ("panda", "panda-pair"):
         prof = robot_profile(name, DESK)
-        total = ok = 0
+        total = ok = handovers = 0
         why: dict[str, int] = {}
         t = time.perf_counter()
         for goal, cur in starts:
@@ -511,14 +511,15 @@ def coverage(n_desks: int, rng) -> None:
                 why["no plan (ordering or buffer)"] = why.get("no plan (ordering or buffer)", 0) + 1
                 continue
             for i, st in enumerate(steps):
-                c = run.check(i, st)
+                legs = run.legs(i, st)
                 total += 1
-                ok += c.feasible
-                for r in c.reasons():
+                ok += all(x.check.feasible for x in legs)
+                handovers += len(legs) > 1
+                for r in dict.fromkeys(r for x in legs for r in x.check.reasons()):
                     key = "writing tool IN a cup" if r.startswith("writing tool IN") else r.split(":")[0]
                     why[key] = why.get(key, 0) + 1
         share = ok / max(total, 1)
-        print(f"coverage, {name}: {ok}/{total} steps of {len(starts)} study desks executable = {100 * share:.1f}%; "
+        print(f"coverage, {name}: {ok}/{total} steps of {len(starts)} study desks executable = {100 * share:.1f}% ({handovers} by a hand-over); "
               "not: " + ", ".join(f"{k} {v}" for k, v in sorted(why.items(), key=lambda kv: -kv[1])[:6])
               + f" ({time.perf_counter() - t:.0f} s)", flush=True)
         if name == "panda-pair":

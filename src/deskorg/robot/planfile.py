@@ -56,6 +56,8 @@ from .profiles import grasp_for, primitive, robot_profile
 PLAN_FORMAT = "deskorg-plan"
 PLAN_VERSION = 3
 READ_VERSIONS = (1, 2, 3)
+#: a step's kinds: to its goal, set aside on a buffer spot, set down on a hand-over spot for the other arm
+STEP_KINDS = ("goal", "buffer", "handover")
 #: the desk slab's thickness (m) in its collision object
 DESK_THICKNESS = 0.03
 #: the Franka Grasp action's closing speed (m/s) and its width tolerances (m) either way
@@ -444,8 +446,9 @@ def plan_from_dict(raw: Any, file: str = "<plan>") -> Plan:
             problems.append(Problem(file, None, f"{what}.approach_height {_show(appr)} is not a positive "
                                                 "number", None, oid))
         kind = rs.get("kind", "goal")
-        if kind not in ("goal", "buffer"):
-            problems.append(Problem(file, None, f"{what}.kind {_show(kind)} is not 'goal' or 'buffer'", None, oid))
+        if kind not in STEP_KINDS:
+            problems.append(Problem(file, None, f"{what}.kind {_show(kind)} is not one of "
+                                                f"{', '.join(repr(k) for k in STEP_KINDS)}", None, oid))
         for key, v1 in (("pick_pose", pick), ("place_pose", place)):
             rec = rs.get(key)
             if v1 is None or rec is None:

@@ -71,7 +71,9 @@ class PlanStep:
     """One pick-and-place: lift ``object`` from ``pick`` straight up by ``approach``, carry it at
     ``max(pick.z, place.z) + approach`` to above ``place``, lower it onto ``place`` and let go.
 
-    ``kind`` is ``"goal"`` for a move to the object's goal, ``"buffer"`` for a move aside.
+    ``kind`` is ``"goal"`` for a move to the object's goal, ``"buffer"`` for a move aside, ``"handover"`` for the
+    first leg of a hand-over between two arms (:mod:`deskorg.robot.handover`): set down on a spot both reach, for
+    the next step (the rest of the move) to pick up with the other arm.
     Poses are in the desk frame.
     """
 
@@ -358,7 +360,7 @@ class Planner:
         run = _Run(self, current, goal, where)
         steps = run.steps()
         if self.robot is not None:
-            steps = [replace(s, check=run.check(n, s)) for n, s in enumerate(steps)]
+            steps = run.checked(steps)
             bad = [(n, s) for n, s in enumerate(steps, start=1) if not s.check.feasible]
             if bad:
                 raise PlanError([Problem(where[1], None, f"step {n} ({s.kind} move of {s.object}) cannot be "
@@ -491,11 +493,48 @@ class _Run:
             raise PlanError([Problem(self.where[1], None, "planning did not finish", self.goal.scene)])
         return self.out
 
-    def check(self, n: int, s: PlanStep) -> StepCheck:
-        """The robot's verdict on step ``n`` (0-based), against the desk as it is before that step."""
+    def checked(self, steps: Sequence[PlanStep]) -> list[PlanStep]:
+        """``steps`` (this run's, in order) with the robot's verdict on each, hand-overs split in their legs
+        (:meth:`legs`)."""
+        return [leg for n, s in enumerate(steps) for leg in self.legs(n, s)]
+
+    def legs(self, n: int, s: PlanStep) -> list[PlanStep]:
+        """Step ``n`` (0-based) ``s`` with the robot's verdict: one step, or with several arms, when only one arm
+        reaches its pick and only another its place, its two legs through a hand-over spot
+        (:mod:`deskorg.robot.handover`) if there is one."""
+        from .handover import split_step, spot_test
+
         prof = self.p.robot
         assert prof is not None
-        before = self.history[n]
+        before, zs = self.history[n], self.z_history[n]
+        c = self.check_at(before, zs, s)
+        if c.reachable or c.grasp_problem is not None or len(prof.arms) < 2:
+            return [replace(s, check=c)]
+        o = before[s.object]
+        tops = {k: zs[k] + height(v) / 2 for k, v in before.items()}
+        test = spot_test(prof, o, s, before, tops)
+        others = [v for k, v in before.items() if k != s.object]
+        spot = None if test is None else find_buffer(o, others, self.current, test[0],
+                                                     max(BUFFER_CLEARANCE, prof.finger_clearance), accept=test[1])
+        if spot is None:
+            return [replace(s, check=c)]
+        # grid multiples, rounded as the plan file writes them (so that a plan read back has the same poses)
+        spot = (round(spot[0], 6), round(spot[1], 6))
+        give, take = split_step(s, spot, o, others, tops, self.p.approach_height, CARRY_CLEARANCE)
+        # between the legs the object waits on the spot; after the second leg the desk is as without the split
+        mid, zmid = dict(before), dict(zs)
+        mid[s.object], zmid[s.object] = o.moved(*spot), height(o) / 2
+        return [replace(give, check=self.check_at(before, zs, give)), replace(take, check=self.check_at(mid, zmid, take))]
+
+    def check(self, n: int, s: PlanStep) -> StepCheck:
+        """The robot's verdict on step ``n`` (0-based), against the desk as it is before that step."""
+        return self.check_at(self.history[n], self.z_history[n], s)
+
+    def check_at(self, before: Mapping[str, DeskObject], zs: Mapping[str, float], s: PlanStep) -> StepCheck:
+        """The robot's verdict on step ``s`` against the desk ``before`` it (id -> object, ``zs``: centre
+        heights)."""
+        prof = self.p.robot
+        assert prof is not None
         o = before[s.object]
         placed = self.tgt[s.object].moved(s.place.x, s.place.y) if s.kind == "goal" else \
             self.cur[s.object].moved(s.place.x, s.place.y)
@@ -505,7 +544,7 @@ class _Run:
         chosen = arm_for(prof, (s.pick.x, s.pick.y, zp), (s.place.x, s.place.y, zq))
         arm = None if chosen is None else chosen.name
         others = [v for k, v in before.items() if k != s.object]
-        tops = {k: zk + height(before[k]) / 2 for k, zk in self.z_history[n].items()}
+        tops = {k: zk + height(before[k]) / 2 for k, zk in zs.items()}
         pick_b = finger_blockers(o, (s.pick.x, s.pick.y), others, prof, zp, tops)
         place_b = finger_blockers(placed, (s.place.x, s.place.y), others, prof, zq, tops)
         insert = None
