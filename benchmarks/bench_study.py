@@ -10,9 +10,9 @@ consent and rate before the clock starts. Measured in the same run:
   answered after its fsync'd commit: `synchronous = FULL`, group-committed with the writes queued
   beside it), each client submitting its own participant's scenes in order.
 
-Prints requests per second, p50, p95 and max latency of both, the server's CPU time per request
-(user + system, from /proc: a figure the machine's load hardly changes), and the ratio of submit
-to healthz throughput. Targets: p95 of a submit under 200 ms with 50 concurrent clients, and at
+Prints requests per second, p50, p95 and max latency of both, the CPU time per request of the
+server (user + system, from /proc) and of this client (a figure the machine's load hardly
+changes, unlike latency), and the ratio of submit to healthz throughput. Targets: p95 of a submit under 200 ms with 50 concurrent clients, and at
 least 10 submits per second (50 people each saving a desk every 5 s; real participants take
 far longer per desk).
 
@@ -180,23 +180,33 @@ def cpu_seconds(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def report(name: str, wall: float, lat: list[float], cpu: float | None = None) -> tuple[float, float]:
-    """Print throughput and p50/p95/max latency (and the server's CPU time per request when ``cpu``, its
-    CPU seconds over the run, is given); returns (requests per second, p95 in seconds)."""
+def report(name: str, wall: float, lat: list[float], cpu: tuple[float | None, float] | None = None
+           ) -> tuple[float, float]:
+    """Print throughput and p50/p95/max latency (and CPU time per request when ``cpu``, the server's and
+    the client's CPU seconds over the run, is given); returns (requests per second, p95 in seconds)."""
     rate = len(lat) / wall
     q = statistics.quantiles(lat, n=20)
     print(f"{name:14s} {len(lat):5d} requests  {rate:7.1f} req/s  p50 {statistics.median(lat) * 1e3:6.1f} ms  "
-          f"p95 {q[18] * 1e3:6.1f} ms  max {max(lat) * 1e3:7.1f} ms"
-          + (f"  server CPU {cpu / len(lat) * 1e3:.2f} ms/request" if cpu is not None else ""))
+          f"p95 {q[18] * 1e3:6.1f} ms  max {max(lat) * 1e3:7.1f} ms")
+    if cpu is not None:
+        server, client = cpu
+        print(f"{'':14s} CPU per request: server {'?' if server is None else f'{server / len(lat) * 1e3:.2f}'} ms, "
+              f"client {client / len(lat) * 1e3:.2f} ms")
     return rate, q[18]
 
 
+def _own_cpu() -> float:
+    t = os.times()
+    return t.user + t.system
+
+
 def timed(proc: subprocess.Popen, workers: list[dict], job, pace: float | None = None):
-    """:func:`run`, and the server's CPU seconds over it (None without /proc): (wall, latencies, cpu)."""
-    before = cpu_seconds(proc.pid)
+    """:func:`run`, and the CPU seconds the server (None without /proc) and this client used over it:
+    (wall, latencies, (server, client))."""
+    before, mine = cpu_seconds(proc.pid), _own_cpu()
     wall, lat = run(workers, job, pace)
-    after = cpu_seconds(proc.pid)
-    return wall, lat, None if before is None or after is None else after - before
+    after, mine = cpu_seconds(proc.pid), _own_cpu() - mine
+    return wall, lat, (None if before is None or after is None else after - before, mine)
 
 
 def main() -> int:
