@@ -40,7 +40,7 @@ def scene_objects(study: Study, items: Sequence[str], utilities: Mapping[str, in
     ``utilities`` (item -> the participant's rating) and ``attributes`` (item ->
     canonical weight and size) replace the catalogue's values when given.
     """
-    if not utilities and not attributes:  # a participant's page or submit: the same few objects again and again
+    if not utilities and not attributes:  # a participant's page or submit: the same objects again and again
         return list(_plain_objects(study, tuple(items)))
     out = []
     for i, item_id in enumerate(items):
@@ -54,10 +54,10 @@ def scene_objects(study: Study, items: Sequence[str], utilities: Mapping[str, in
     return out
 
 
-#: id(study) -> (the study, items -> its objects).  Studies never change once created and a Database
-#: keeps one Study object per study, so each is cached once; DeskObjects are frozen, so sharing is safe.
-_PLAIN: dict[int, tuple[Study, dict[tuple[str, ...], tuple[DeskObject, ...]]]] = {}
-_PLAIN_MAX = 20_000  # scenes per study cached at most (then the cache starts over)
+#: id(study) -> (the study, (item id, position) -> the object o<position+1> made from that item).  A study
+#: never changes once created and a Database keeps one Study object per study; DeskObjects are frozen, so
+#: sharing them is safe.  At most catalogue size x objects per scene entries per study.
+_PLAIN: dict[int, tuple[Study, dict[tuple[str, int], DeskObject]]] = {}
 
 
 def _plain_objects(study: Study, items: tuple[str, ...]) -> tuple[DeskObject, ...]:
@@ -67,12 +67,13 @@ def _plain_objects(study: Study, items: tuple[str, ...]) -> tuple[DeskObject, ..
             _PLAIN.clear()
         kept = _PLAIN[id(study)] = (study, {})
     cache = kept[1]
-    objs = cache.get(items)
-    if objs is None:
-        if len(cache) >= _PLAIN_MAX:
-            cache.clear()
-        objs = cache[items] = tuple(instance(study.item(item_id), f"o{i + 1}") for i, item_id in enumerate(items))
-    return objs
+    out = []
+    for i, item_id in enumerate(items):
+        o = cache.get((item_id, i))
+        if o is None:
+            o = cache[(item_id, i)] = instance(study.item(item_id), f"o{i + 1}")
+        out.append(o)
+    return tuple(out)
 
 
 def scene_id(label: str, n: int) -> str:
