@@ -47,7 +47,7 @@ import numpy as np
 
 from deskorg.core.annotation import annotate
 from deskorg.core.catalogue import instance, load_catalogue
-from deskorg.core.domain import Desk, Scene
+from deskorg.core.domain import Desk, DeskObject, Scene
 from deskorg.core.geometry import overlap_area
 from deskorg.datasets.simulate import simulate_study
 from deskorg.robot.planner import PlanError, make_plan
@@ -444,6 +444,144 @@ def ik_timing() -> None:
     TARGETS.check("IK per control tick median <= 5 ms", np.median(ms) <= 5, f"{np.median(ms):.3f} ms")
 
 
+def route_scene(seed: int):
+    """A can picked and placed on an arc around the Panda's base, a 70 cm pole (a desk lamp's) on the arc midway:
+    the straight carry runs through the pole, and over it no top-down hand reaches.  Radius U(0.45, 0.55) m, the
+    pole 30-50 degrees to either side of the base's forward axis,
+    the two ends 45-60 degrees apart, the pole's 6 cm square halfway between the chord's middle and the arc
+    (+- 1 cm)."""
+    prof = robot_profile("panda", DESK)
+    base = prof.arms[0].base
+    rng = np.random.default_rng(30_000 + seed)
+    cat = {o.id: o for o in load_catalogue()}
+    for _ in range(50):
+        # the pole 30-50 degrees off the base's forward axis: the arm starts in its ready pose on that axis
+        r, mid, gap = rng.uniform(0.45, 0.55), 90 + rng.choice([-1, 1]) * rng.uniform(30, 50), rng.uniform(45, 60)
+
+        def at(deg, rad=r):
+            return base.x + rad * math.cos(math.radians(deg)), base.y + rad * math.sin(math.radians(deg))
+
+        a, b = at(mid - gap / 2), at(mid + gap / 2)
+        px, py = at(mid, r * (1 + math.cos(math.radians(gap / 2))) / 2 + rng.uniform(-0.01, 0.01))
+        can = instance(cat["soda-can-red"], "can", x=a[0], y=a[1])
+        pole = DeskObject(id="pole", name="desk lamp pole", shape="cube", x=px, y=py, w=0.06, d=0.06, h=0.70,
+                          mass=1.5)
+        cur = Scene(scene=f"route-{seed}", desk=DESK, objects=(can, pole))
+        try:
+            return make_plan(cur, cur.with_objects([can.moved(*b), pole]), robot=prof)
+        except PlanError:
+            continue
+    return None
+
+
+def run_route(args):
+    """One route scene simulated with routing on (or off: the straight-only baseline); its step's outcome."""
+    from deskorg.robot import arm
+
+    seed, route = args
+    plan = route_scene(seed)
+    if plan is None:
+        return None
+    arm.ROUTE = route
+    try:
+        r = simulate_plan(plan, robot=plan.robot)
+    finally:
+        arm.ROUTE = True
+    return r.step_outcomes[0].to_dict()
+
+
+def report_route(routed: list[dict], straight: list[dict]) -> None:
+    n = len(routed)
+    ok = sum(s["outcome"] == "ok" for s in routed)
+    # refused going down beside the pole (the forearm over it): no route across changes that
+    down = sum(s["outcome"] == "blocked" and not any(f"on the {m}," in s["detail"] for m in ("transit", "carry"))
+               for s in routed)
+    base = sum(s["outcome"] == "ok" for s in straight)
+    by = sorted({s["outcome"] for s in straight})
+    ps = [s["plan_s"] for s in routed if s["plan_s"] is not None]
+    print(f"route around a 70 cm pole between pick and place: {n} scenes; with joint-space routes {ok}/{n} ok "
+          f"({sum(bool(s['routed']) for s in routed)} routed); baseline with straight moves only (no detour, no "
+          f"joint-space route) {base}/{len(straight)} ok ({', '.join(by)}); motion planning per routed step median "
+          f"{pct(ps, 50):.3f} s, max {max(ps, default=float('nan')):.3f} s; load {os.getloadavg()[0]:.1f}")
+    bad = [s for s in routed if s["outcome"] != "ok"]
+    if bad:
+        print(f"  not ok: {len(bad)}, {down} of them refused going down beside the pole; e.g. {bad[0]['outcome']}: "
+              f"{bad[0]['detail'][:160]}")
+    TARGETS.check("route-around: every pole scene not refused going down beside the pole is ok", ok == n - down,
+                  f"{ok}/{n - down}")
+
+
+def compare_ompl(seeds) -> None:
+    """Our RRT-Connect against OMPL's (``ompl`` from PyPI, when installed) on the same routing problems (the
+    carries of the route scenes, captured from the executor), the same collision check and resolution: wall
+    time, collision checks, waypoints after shortcutting / OMPL's simplifier."""
+    try:
+        from ompl import base as ob
+        from ompl import geometric as og
+    except ImportError:
+        print("ompl comparison: skipped (pip install ompl to run it)")
+        return
+    from deskorg.robot import arm, motion
+
+    problems = []
+    real = arm.plan_route
+
+    def capture(q0, q1, hit, **kw):
+        problems.append((np.array(q0), np.array(q1), hit, kw["low"], kw["high"]))
+        return real(q0, q1, hit, **kw)
+
+    arm.plan_route = capture
+    try:
+        for seed in seeds:
+            plan = route_scene(seed)
+            if plan is not None:
+                simulate_plan(plan, robot=plan.robot)
+    finally:
+        arm.plan_route = real
+    ours, theirs = [], []
+    for q0, q1, hit, lo, hi in problems:
+        calls = [0]
+
+        def counted(q, hit=hit):
+            calls[0] += 1
+            return hit(q)
+
+        t = time.perf_counter()
+        way = motion.plan_route(q0, q1, counted, low=lo, high=hi, seed=1)
+        ours.append((time.perf_counter() - t, calls[0], len(way)))
+        sp = ob.RealVectorStateSpace(7)
+        bounds = ob.RealVectorBounds(7)
+        for i in range(7):
+            bounds.setLow(i, float(lo[i]))
+            bounds.setHigh(i, float(hi[i]))
+        sp.setBounds(bounds)
+        # the same check resolution as ours (motion.RESOLUTION rad), as a share of the space's extent
+        sp.setLongestValidSegmentFraction(motion.RESOLUTION / sp.getMaximumExtent())
+        ss = og.SimpleSetup(sp)
+        calls[0] = 0
+        ss.setStateValidityChecker(lambda s, c=counted: c(np.array([s[i] for i in range(7)])) is None)
+        start, goal = sp.allocState(), sp.allocState()
+        for i in range(7):
+            start[i], goal[i] = float(q0[i]), float(q1[i])
+        ss.setStartAndGoalStates(start, goal)
+        ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
+        t = time.perf_counter()
+        solved = bool(ss.solve(motion.TIME_LIMIT))
+        if solved:
+            ss.simplifySolution()
+        theirs.append((time.perf_counter() - t, calls[0], ss.getSolutionPath().getStateCount() if solved else 0,
+                       solved))
+    if not problems:
+        print("ompl comparison: no routed carry to compare")
+        return
+    print(f"route search on the same {len(problems)} problems (one core, same collision check): ours "
+          f"median {pct([o[0] for o in ours], 50):.3f} s, {pct([o[1] for o in ours], 50):.0f} checks, "
+          f"{pct([o[2] for o in ours], 50):.0f} waypoints; OMPL RRTConnect + simplifySolution median "
+          f"{pct([o[0] for o in theirs], 50):.3f} s, {pct([o[1] for o in theirs], 50):.0f} checks, "
+          f"{pct([o[2] for o in theirs], 50):.0f} waypoints, {sum(o[3] for o in theirs)}/{len(theirs)} solved; "
+          f"ratio ours / OMPL {pct([o[0] for o in ours], 50) / max(pct([o[0] for o in theirs], 50), 1e-9):.2f}")
+
+
 def ideal_backend(quick: bool, rng) -> None:
     from deskorg.datasets.study import load_study
 
@@ -565,9 +703,11 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-ideal", action="store_true", help="skip the ideal-backend section")
     ap.add_argument("--hard", type=int, default=25, help="scenes of the hard set (cycling through its kinds)")
     ap.add_argument("--coverage", type=int, default=90, help="organised study desks for the coverage count")
+    ap.add_argument("--route", type=int, default=10, help="scenes of the route-around case (a pole in the way)")
+    ap.add_argument("--compare-ompl", action="store_true", help="time OMPL's RRTConnect on the route problems too")
     args = quick_args(ap, "4 picks, 1 demo, 1 pair run, 1 desk, 5 hard scenes").parse_args(argv)
     if args.quick:
-        args.picks, args.demos, args.pair, args.desks, args.hard, args.coverage = 4, 1, 1, 1, 5, 10
+        args.picks, args.demos, args.pair, args.desks, args.hard, args.coverage, args.route = 4, 1, 1, 1, 5, 10, 2
     coverage(args.coverage, np.random.default_rng(0))
     import_mujoco()
     ik_timing()
@@ -595,6 +735,12 @@ def main(argv=None) -> int:
         pair = [r for r in pool.map(run_pair, range(args.pair)) if r is not None]
         t0 = time.perf_counter()
         hard = pool.map(run_hard, range(args.hard))
+        routed = [r for r in pool.map(run_route, [(i, True) for i in range(args.route)]) if r is not None]
+        straight = [r for r in pool.map(run_route, [(i, False) for i in range(args.route)]) if r is not None]
+    if routed:
+        report_route(routed, straight)
+    if args.compare_ompl:
+        compare_ompl(range(min(args.route, 5)))
     if hard:
         print(f"hard set: {len(hard)} scenes ({time.perf_counter() - t0:.0f} s)")
         lies = report_hard(hard)

@@ -59,6 +59,9 @@ CTRL_DT = 0.01
 IK_ITERS = 3
 #: a straight move's IK knots are this far apart (m) along its line (see ArmIK.path)
 KNOT = 0.01
+#: whether a transit or carry that cannot go straight is routed in joint space (the benchmark turns it off for
+#: its straight-only baseline)
+ROUTE = True
 #: tool speeds (m/s): carrying, and the last stretch down to a grasp or a set-down
 SPEED = 0.3
 SLOW = 0.1
@@ -689,6 +692,12 @@ class ArmController:
 
 #: a predicted contact deeper than this (m) is a collision (shallower ones are within MuJoCo's contact margin)
 PENETRATION = 0.0005
+#: how far (m) beside a blocked move's middle, in turn, a detour through one point is tried (ArmIK-solved, level)
+DETOURS = (0.08, -0.08, 0.14, -0.14, 0.20, -0.20)
+#: the moves across (transit, carry, routes, joint moves home) keep this clear (m) of everything: they pass
+#: beside a tall object, and the arm tracks its targets to ~2 mm and a carried load swings (a pole passed at
+#: 0.5 mm was knocked over)
+CLEARANCE = 0.015
 #: the most a carried load is tilted (deg) on a route: a joint-space route between two top-down postures may turn
 #: the hand over on the way, and a load turned over slips (or pours) out of a friction grasp
 HELD_TILT = 20.0
@@ -707,19 +716,29 @@ class PathChecker:
     desk or another arm, or between the held object and another object, is a collision."""
 
     def __init__(self, world: World):
+        import copy
+
         self.w = world
         self.d = world.mujoco.MjData(world.model)
+        # a copy of the model whose contacts start CLEARANCE apart, for the moves that must keep clear (the
+        # physics model keeps its own margins: a margin there would change the contacts simulated)
+        self.m_clear = copy.deepcopy(world.model)
+        self.m_clear.geom_margin[:] = CLEARANCE
+        self.m_clear.geom_gap[:] = 0.0
+        self.d_clear = world.mujoco.MjData(self.m_clear)
         m = world.model
         self.arm_of = np.array([m.body(b).name.split("/")[0] if "/" in m.body(b).name else "" for b in range(m.nbody)])
         self.obj_of = {b: oid for oid, b in world.bid.items()}
         self.desk = m.geom("desk").id
 
     def first_hit(self, arm: str, moves, ignore=(), held: tuple[str, np.ndarray, np.ndarray] | None = None,
-                  allowed=()) -> tuple[int, str] | None:
+                  allowed=(), clear: bool = False) -> tuple[int, str] | None:
         """The first collision of ``arm`` along ``moves`` (per move, its joint targets): ``(move index, what hit
         what)``, or ``None``.  Contacts of the arm with ``ignore`` (the object it goes to grasp) and of the held
-        object (``(id, position, rotation)`` of it in the TCP frame) with ``allowed`` are not collisions."""
-        hit = self.hit_fn(arm, ignore, held, allowed)
+        object (``(id, position, rotation)`` of it in the TCP frame) with ``allowed`` are not collisions.
+        ``clear``: coming within :data:`CLEARANCE` counts as a collision (the moves across, which nothing needs
+        to come near)."""
+        hit = self.hit_fn(arm, ignore, held, allowed, clear)
         for i, qs in enumerate(moves):
             for k in sorted(set(range(CHECK_EVERY - 1, len(qs), CHECK_EVERY)) | {len(qs) - 1}):
                 why = hit(qs[k])
@@ -728,10 +747,12 @@ class PathChecker:
         return None
 
     def hit_fn(self, arm: str, ignore=(), held: tuple[str, np.ndarray, np.ndarray] | None = None,
-               allowed=()) -> Callable[[np.ndarray], str | None]:
+               allowed=(), clear: bool = False) -> Callable[[np.ndarray], str | None]:
         """``hit(q)``: what ``arm`` at joint configuration ``q`` would hit (as :meth:`first_hit` judges it), or
         ``None``; everything else stays where the world is now (a snapshot taken here)."""
-        mj, m, d, w = self.w.mujoco, self.w.model, self.d, self.w
+        w = self.w
+        mj, m, d = w.mujoco, (self.m_clear if clear else w.model), (self.d_clear if clear else self.d)
+        limit = -CLEARANCE if clear else PENETRATION
         qpos = w.data.qpos.copy()
         site = w.site[arm]
         qadr = w.qadr[arm]
@@ -757,16 +778,16 @@ class PathChecker:
             # collision detection needs only the geoms' poses: no dynamics (mj_fwdPosition would add the
             # inertia, its factorisation and the constraints, ~3x the cost)
             mj.mj_collision(m, d)
-            return self._hit(arm, hb, ignore_b, allowed_b)
+            return self._hit(d, arm, hb, ignore_b, allowed_b, limit)
 
         return hit
 
-    def _hit(self, arm: str, hb, ignore_b, allowed_b) -> str | None:
-        m, d = self.w.model, self.d
+    def _hit(self, d, arm: str, hb, ignore_b, allowed_b, limit: float = PENETRATION) -> str | None:
+        m = self.w.model
         n = d.ncon
         if n == 0:
             return None
-        deep = np.flatnonzero(d.contact.dist[:n] < -PENETRATION)
+        deep = np.flatnonzero(d.contact.dist[:n] < -limit)
         for g1, g2 in d.contact.geom[:n][deep]:
             g1, g2 = int(g1), int(g2)
             b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
@@ -806,15 +827,26 @@ class StepExecutor:
         ``(None, (outcome, why, ik miss))``; the IK copy is left where it was."""
         ctl = self.ctl
         run = ik.dry_run(moves, IK_LIMIT)
+        first = None
         if run.worst <= IK_LIMIT:
-            hit = ctl.checker.first_hit(arm, run.joints, ignore, held, allowed)
-            if hit is None:
-                return run, False
-            if hit[0] != 0:  # going down or up beside the neighbours: no route changes that
-                return None, ("blocked", f"on the {names[hit[0]]}, {hit[1]}", 0.0)
-            first = f"on the {names[0]}, {hit[1]}"
-        else:
-            first = None
+            hit = ctl.checker.first_hit(arm, run.joints[1:], ignore, held, allowed)
+            if hit is not None:
+                # going down or up beside the neighbours: no route changes that, but the posture the arm comes
+                # down in (its elbow, from where it starts) may; tried again from the ready posture below
+                first = f"on the {names[hit[0] + 1]}, {hit[1]}"
+            else:
+                hit = ctl.checker.first_hit(arm, run.joints[:1], ignore, held, allowed, clear=True)
+                if hit is None:
+                    return run, False
+                first = f"on the {names[0]}, {hit[1]}"
+                detour = self._detour(arm, ik, moves, held, ignore, allowed) if ROUTE else None
+                if detour is not None:
+                    return detour, True
+
+        if not ROUTE:
+            return None, (("blocked", first, 0.0) if first is not None else
+                          ("unreachable", f"IK cannot follow the {names[0]}: misses by {run.worst * 1000:.1f} mm",
+                           run.worst))
         q_start = ik.cfg.q.copy()
         q = q_start.copy()
         q[:7] = ik.ready
@@ -833,7 +865,7 @@ class StepExecutor:
             return None, ("blocked", f"on the {names[hit[0] + 1]}, {hit[1]}", 0.0)
         lo, hi = ik.model.jnt_range[:7, 0], ik.model.jnt_range[:7, 1]
         try:
-            way = plan_route(q_start[:7], alt.ends[0][:7], ctl.checker.hit_fn(arm, ignore, held, allowed),
+            way = plan_route(q_start[:7], alt.ends[0][:7], ctl.checker.hit_fn(arm, ignore, held, allowed, clear=True),
                              low=lo, high=hi, seed=n)
         except NoRoute as e:
             return None, ("blocked", (first or f"on the {names[0]}, IK cannot follow it straight")
@@ -842,10 +874,43 @@ class StepExecutor:
         routed = DryRun([list(traj.positions[1:])] + alt.joints[1:], [alt.errors[0]] + alt.errors[1:],
                         [alt.ends[0]] + alt.ends[1:], [0.0] + alt.strays[1:])
         # the route as timed, checked as every executed move is
-        hit = ctl.checker.first_hit(arm, routed.joints[:1], ignore, held, allowed)
+        hit = ctl.checker.first_hit(arm, routed.joints[:1], ignore, held, allowed, clear=True)
         if hit is not None:  # pragma: no cover - the timed samples lie on the checked segments
             return None, ("blocked", f"on the routed {names[0]}, {hit[1]}", 0.0)
         return routed, True
+
+    def _detour(self, arm: str, ik: "ArmIK", moves, held, ignore, allowed) -> "DryRun | None":
+        """The first of ``moves`` (across, at the carry height) by way of one point beside its line, DETOURS
+        to either side of its middle, nearest first: the hand stays level and top-down, so a load rides as on a
+        straight carry (a joint-space route may tilt it).  The first detour whose moves IK follows and the
+        collision check clears (the two legs across keeping CLEARANCE), as one move; ``None`` when none does."""
+        ctl = self.ctl
+        start, goal = ik.tcp(), moves[0][0]
+        a, b = start.translation(), goal.translation()
+        span = float(np.hypot(*(b - a)[:2]))
+        if span < 0.05:
+            return None
+        side = np.array([a[1] - b[1], b[0] - a[0], 0.0]) / span
+        mid = start.interpolate(goal, 0.5)
+        for off in DETOURS:
+            via = self.ctl.mink.SE3.from_rotation_and_translation(mid.rotation(), (a + b) / 2 + side * off)
+            legs = ik.dry_run([(via, SPEED), moves[0]], IK_LIMIT)
+            if legs.worst > IK_LIMIT or ctl.checker.first_hit(arm, legs.joints, ignore, held, allowed,
+                                                              clear=True) is not None:
+                continue
+            # the moves down from where the detour ends (the arm's posture there is the detour's)
+            q0 = ik.cfg.q.copy()
+            ik.cfg.update(legs.ends[-1])
+            try:
+                rest = ik.dry_run(moves[1:], IK_LIMIT)
+            finally:
+                ik.cfg.update(q0)
+            if rest.worst > IK_LIMIT or ctl.checker.first_hit(arm, rest.joints, ignore, held, allowed) is not None:
+                continue
+            # the two legs across as one move, as the controller plays it
+            return DryRun([legs.joints[0] + legs.joints[1]] + rest.joints, legs.errors[1:] + rest.errors,
+                          legs.ends[1:] + rest.ends, [max(legs.strays)] + rest.strays)
+        return None
 
     def plan_motion(self, n: int, arm: str, s, ik: "ArmIK", travel: float, pick, place, yaws, held_at,
                     allowed) -> StepMotion:
