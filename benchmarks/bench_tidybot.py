@@ -98,20 +98,17 @@ def loo_prototype(scenarios, encoder, templates, center):
 
 
 def loo_member(scenarios, encoder, member, params):
-    """Leave-one-out accuracy of one learner on the SEEN placements (answers never used)."""
-    from deskorg.semantic.places import PLACERS
+    """Leave-one-out accuracy of one learner on the SEEN placements (answers never used): each seen object
+    placed by the learner fitted on the scenario's other seen objects (it and the unseen objects are the
+    scene's unlabeled names)."""
+    from deskorg.semantic.places import _loo_probs
 
     hits = n = 0
     for s in scenarios:
         X, y = [o for o, _ in s.seen], [r for _, r in s.seen]
-        for i in range(len(X)):
-            rest = y[:i] + y[i + 1:]
-            if y[i] not in rest:
-                continue
-            est = PLACERS[member](encoder=encoder, **params).fit(X[:i] + X[i + 1:], rest,
-                                                                  unlabeled=[X[i], *s.unseen_objects])
-            hits += est.predict([X[i]])[0] == y[i]
-            n += 1
+        P, keep, places = _loo_probs(member, X, y, list(s.unseen_objects), encoder, {member: params})
+        hits += int((np.array(places)[P.argmax(1)] == np.array([y[i] for i in keep])).sum()) if len(keep) else 0
+        n += len(keep)
     return hits, n
 
 
@@ -138,6 +135,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--no-unseen", action="store_true",
                     help="development: the leave-one-out tables on the SEEN placements and the timing targets "
                          "only; nothing is scored on the unseen placements")
+    ap.add_argument("--loo-forest", action="store_true",
+                    help="also the forest's leave-one-out on the seen placements (672 forests: minutes)")
     args = ap.parse_args(argv)
     quick = args.quick
     targets = Targets()
@@ -152,7 +151,7 @@ def main(argv: list[str]) -> int:
         encoder = MiniLMEncoder(cache=cache_dir)
         if args.no_unseen:
             if not quick:
-                loo_tables(scenarios, encoder)
+                loo_tables(scenarios, encoder, forest=args.loo_forest)
             timings(scenarios, encoder, cache_dir, targets, quick)
             return targets.exit_code()
         print(f"\n{'method':38s} {'correct':>10s}            per tag")
@@ -167,15 +166,15 @@ def main(argv: list[str]) -> int:
             results[m] = r
             label = f"deskorg {m}" + (" (default)" if m == "combined" else "")
             print(_row(label, *_score(r, scenarios), r["correct"], r["total"]) + f"   [{time.perf_counter() - t0:.1f} s]")
-        for m in (("prototype",) if quick else ("combined", "prototype")):
+        for m in (("prototype",) if quick else ("combined", "transductive", "prototype")):
             r = tidy(scenarios, method=m, encoder=encoder, balanced=True)
             print(_row(f"deskorg {m} --balanced", *_score(r, scenarios), r["correct"], r["total"]) +
                   "   (assumes the seen proportions)")
         default = "prototype" if quick else "combined"
         if not quick:
-            print(f"combined: weights chosen by leave-one-out on the 672 seen placements: "
+            print(f"combined: the shipped weights (chosen by leave-one-out on the 672 seen placements, below): "
                   f"{results['combined']['weights']}")
-            loo_tables(scenarios, encoder)
+            loo_tables(scenarios, encoder, forest=args.loo_forest)
 
         acc = results[default]["accuracy"]
         if quick:
@@ -192,7 +191,7 @@ def main(argv: list[str]) -> int:
     return targets.exit_code()
 
 
-def loo_tables(scenarios, encoder) -> None:
+def loo_tables(scenarios, encoder, forest: bool = False) -> None:
     """How the defaults were chosen: leave-one-out tables on the seen placements."""
     print("\nHow the prototype's defaults were chosen: leave-one-out on the SEEN placements only")
     best = None
@@ -207,9 +206,40 @@ def loo_tables(scenarios, encoder) -> None:
           f"center={best[2]}; the package default is all four templates, centred")
 
     print("The rule learner's number of words: leave-one-out on the SEEN placements only")
-    for n_words in (1, 2, 3):
+    for n_words in (1, 2, 3, 4, 5):
         h, n = loo_member(scenarios, encoder, "rule", {"n_words": n_words})
         print(f"  n_words={n_words}: seen LOO {h}/{n} = {h / n:.1%}")
+
+    print("The transductive prototype's refinement: leave-one-out on the SEEN placements only (the grid was "
+          "fixed before any run)")
+    best = None
+    for iters in (1, 3, 10):
+        for temp in (0.05, 0.1, 0.2):
+            row = []
+            for weight in (0.25, 0.5, 1.0):
+                h, n = loo_member(scenarios, encoder, "transductive",
+                                  {"iters": iters, "assign_temperature": temp, "weight": weight})
+                row.append(f"weight {weight}: {h / n:.1%}")
+                if best is None or h > best[0]:
+                    best = (h, iters, temp, weight)
+            print(f"  iters={iters:2d} assign_temperature={temp:4}  " + "  ".join(row))
+    print(f"  chosen (best seen LOO, first in grid order on a tie): iters={best[1]}, assign_temperature={best[2]}, "
+          f"weight={best[3]}; the package default is iters=10, assign_temperature=0.2, weight=0.5")
+
+    print("The default method: each learner's leave-one-out on the SEEN placements" +
+          ("" if forest else " (the forest with --loo-forest: 672 forests)"))
+    for m in ("transductive", "prototype", "nearest", "rule") + (("forest",) if forest else ()):
+        h, n = loo_member(scenarios, encoder, m, {})
+        print(f"  {m:12s} seen LOO {h}/{n} = {h / n:.1%}")
+    from deskorg.semantic.places import DEFAULT_WEIGHTS, MEMBERS, loo_weights
+
+    w, acc = loo_weights([([o for o, _ in s.seen], [r for _, r in s.seen], s.unseen_objects) for s in scenarios],
+                         encoder=encoder)
+    print(f"  combined     seen LOO {acc:.1%} with the weights it chooses on them ({dict(zip(MEMBERS, w))}); "
+          f"the best is the default (deskorg tidy --method combined)")
+    same = tuple(w) == tuple(DEFAULT_WEIGHTS)
+    print(f"  the package's DEFAULT_WEIGHTS {DEFAULT_WEIGHTS} {'are' if same else 'ARE NOT'} these weights" +
+          ("" if same else ": update deskorg.semantic.places.DEFAULT_WEIGHTS"))
 
 
 def _padded_forward(enc, ids):
@@ -281,32 +311,27 @@ def encoding_baseline(sample, encoder) -> None:
 
 def timings(scenarios, encoder, cache_dir, targets, quick) -> None:
     """Time per scenario uncached and cached, and the cold start and peak RSS of one `deskorg tidy`."""
-    # time per scenario, uncached (a fresh cache, every name encoded) and cached
+    # time per scenario, uncached (a fresh cache, every name encoded) and cached, for the default method
+    # (the targets) and the prototype; the vocabulary is encoded once per process, by the warm-up call
     sample = scenarios[:6] if quick else scenarios[:12]
-    fresh = MiniLMEncoder(encoder.weights, cache=cache_dir / "fresh")
-    tidy(scenarios[:1], method="prototype", encoder=fresh)  # the first call pays one-off costs
-    fresh = MiniLMEncoder(encoder.weights, cache=cache_dir / "fresh2")
-    t0 = time.perf_counter()
-    for s in sample:
-        tidy([s], method="prototype", encoder=fresh)
-    uncached = (time.perf_counter() - t0) / len(sample)
-    t0 = time.perf_counter()
-    for s in sample:
-        tidy([s], method="prototype", encoder=fresh)
-    cached = (time.perf_counter() - t0) / len(sample)
+    tidy(scenarios[:1], encoder=MiniLMEncoder(encoder.weights, cache=cache_dir / "warm-up"))
     print(f"\n{load()}")
-    print(f"per scenario (prototype, {len(sample)} scenarios; the {len(load_vocabulary())}-word vocabulary is "
-          f"encoded once per process, before): uncached {uncached * 1000:.0f} ms, cached {cached * 1000:.1f} ms")
+    took = {}
+    for m in ("combined", "prototype"):
+        fresh = MiniLMEncoder(encoder.weights, cache=cache_dir / f"fresh-{m}")
+        for label in ("uncached", "cached"):
+            t0 = time.perf_counter()
+            for s in sample:
+                tidy([s], method=m, encoder=fresh)
+            took[m, label] = (time.perf_counter() - t0) / len(sample)
+        print(f"per scenario ({m}{' (default)' if m == 'combined' else ''}, {len(sample)} scenarios; the "
+              f"{len(load_vocabulary())}-word vocabulary encoded once per process, before): uncached "
+              f"{took[m, 'uncached'] * 1000:.0f} ms, cached {took[m, 'cached'] * 1000:.1f} ms")
     encoding_baseline(sample, encoder)
-    if not quick:
-        t0 = time.perf_counter()
-        for s in sample:
-            tidy([s], method="combined", encoder=fresh)
-        print(f"per scenario (combined, its leave-one-out weights chosen per scenario, cached): "
-              f"{(time.perf_counter() - t0) / len(sample) * 1000:.0f} ms")
-    targets.check(f"uncached scenario <= {TARGET_UNCACHED * 1000:.0f} ms", uncached <= TARGET_UNCACHED,
-                  f"{uncached * 1000:.0f} ms")
-    targets.check(f"cached scenario <= {TARGET_CACHED * 1000:.0f} ms", cached <= TARGET_CACHED,
+    uncached, cached = took["combined", "uncached"], took["combined", "cached"]
+    targets.check(f"uncached scenario (default method) <= {TARGET_UNCACHED * 1000:.0f} ms",
+                  uncached <= TARGET_UNCACHED, f"{uncached * 1000:.0f} ms")
+    targets.check(f"cached scenario (default method) <= {TARGET_CACHED * 1000:.0f} ms", cached <= TARGET_CACHED,
                   f"{cached * 1000:.1f} ms")
 
     # cold start: a whole `deskorg tidy` process on one scenario, fresh cache and warm cache
@@ -318,9 +343,9 @@ def timings(scenarios, encoder, cache_dir, targets, quick) -> None:
     for label in ("uncached", "cached"):
         env = dict(os.environ, DESKORG_CACHE_DIR=str(cache_dir / "cold"))
         cold[label], rss[label] = _child_peak_rss_mb(
-            ["tidy", str(one), "-o", str(cache_dir / "pred.json"), "--method", "prototype"], env)
+            ["tidy", str(one), "-o", str(cache_dir / "pred.json")], env)
     peak = max(rss.values())
-    print(f"cold start of `deskorg tidy` on one scenario (prototype): {cold['uncached']:.2f} s with an empty "
+    print(f"cold start of `deskorg tidy` on one scenario (the default method): {cold['uncached']:.2f} s with an empty "
           f"cache (encodes the {len(load_vocabulary())}-word vocabulary too), {cold['cached']:.2f} s cached "
           f"(target <= {TARGET_COLD} s); peak RSS of that process {peak:.0f} MB (target <= {TARGET_RSS_MB})")
     targets.check(f"cold start of deskorg tidy on one scenario <= {TARGET_COLD} s", cold["cached"] <= TARGET_COLD,

@@ -12,6 +12,7 @@ from deskorg.semantic.places import (
     NearestPlacer,
     PrototypePlacer,
     RulePlacer,
+    TransductivePlacer,
     load_vocabulary,
     loo_weights,
 )
@@ -22,7 +23,7 @@ UNSEEN = ["pear", "Lego brick", "sweater", "orange", "doll", "jeans"]
 TRUTH = ["fruit bowl", "toy box", "drawer", "fruit bowl", "toy box", "drawer"]
 
 
-@pytest.mark.parametrize("cls", [PrototypePlacer, NearestPlacer, RulePlacer, ForestPlacer])
+@pytest.mark.parametrize("cls", [PrototypePlacer, TransductivePlacer, NearestPlacer, RulePlacer, ForestPlacer])
 def test_each_learner_places_new_objects_of_an_obvious_rule(cls, encoder):
     est = cls(encoder=encoder).fit(SEEN, PLACES, unlabeled=UNSEEN)
     assert list(est.classes_) == ["drawer", "fruit bowl", "toy box"]
@@ -37,8 +38,28 @@ def test_the_rule_learner_says_its_rule_in_shipped_words(encoder):
     vocab = set(load_vocabulary())
     assert set(est.rules_) == set(PLACES)
     assert all(len(w) == 2 and set(w) <= vocab for w in est.rules_.values())
-    assert "fruit" in est.rules_["fruit bowl"] and "toy" in est.rules_["toy box"], est.rules_
+    # the words say the kind of thing, not an example's own name
+    assert any("fruit" in w for w in est.rules_["fruit bowl"]), est.rules_
+    assert any("toy" in w for w in est.rules_["toy box"]), est.rules_
     assert est.describe()["drawer"] == " or ".join(est.rules_["drawer"])
+
+
+def test_the_transductive_prototypes_move_towards_the_objects_assigned_to_them(encoder):
+    plain = PrototypePlacer(encoder=encoder).fit(SEEN, PLACES, unlabeled=UNSEEN)
+    # no objects to place, or no iterations: exactly the prototype learner
+    for est in (TransductivePlacer(encoder=encoder).fit(SEEN, PLACES),
+                TransductivePlacer(encoder=encoder, iters=0).fit(SEEN, PLACES, unlabeled=UNSEEN)):
+        ref = PrototypePlacer(encoder=encoder).fit(SEEN, PLACES, unlabeled=UNSEEN if est.iters == 0 else ())
+        assert np.allclose(est.prototypes_, ref.prototypes_, atol=1e-6)
+    est = TransductivePlacer(encoder=encoder).fit(SEEN, PLACES, unlabeled=UNSEEN)
+    Z = est._transform(est._embed(UNSEEN))
+    # each new object is nearer its own place's refined prototype than the plain one (it was mixed in)
+    cols = [list(est.classes_).index(t) for t in TRUTH]
+    refined = (Z * est.prototypes_[cols]).sum(1)
+    before = (Z * plain.prototypes_[cols]).sum(1)
+    assert (refined > before).all(), (refined, before)
+    with pytest.raises(InvalidParameterError, match="assign_temperature"):
+        TransductivePlacer(encoder=encoder, assign_temperature=0).fit(SEEN, PLACES, unlabeled=UNSEEN)
 
 
 def test_a_forest_uses_attributes_when_the_names_cannot_tell(encoder):
@@ -53,10 +74,10 @@ def test_a_forest_uses_attributes_when_the_names_cannot_tell(encoder):
 
 def test_combined_weights_come_from_leave_one_out_on_the_examples(encoder):
     w, acc = loo_weights([(SEEN, PLACES, UNSEEN)], encoder=encoder)
-    assert len(w) == 3 and abs(sum(w) - 1) < 1e-9 and 0 <= acc <= 1
+    assert len(w) == 4 and abs(sum(w) - 1) < 1e-9 and 0 <= acc <= 1
     est = CombinedPlacer(encoder=encoder).fit(SEEN, PLACES, unlabeled=UNSEEN)
     assert est.weights_ == w and list(est.predict(UNSEEN)) == TRUTH
-    fixed = CombinedPlacer(encoder=encoder, weights=(0, 0, 1)).fit(SEEN, PLACES, unlabeled=UNSEEN)
+    fixed = CombinedPlacer(encoder=encoder, weights=(0, 0, 0, 1)).fit(SEEN, PLACES, unlabeled=UNSEEN)
     assert np.allclose(fixed.predict_proba(UNSEEN), RulePlacer(encoder=encoder).fit(
         SEEN, PLACES, unlabeled=UNSEEN).predict_proba(UNSEEN))
 

@@ -15,13 +15,16 @@ from ._common import friendly_errors, info
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="Where to write the predictions (JSON).")
 @click.option("--method", default="combined", show_default=True,
-              type=click.Choice(["combined", "prototype", "nearest", "forest", "rule"]),
+              type=click.Choice(["combined", "transductive", "prototype", "nearest", "forest", "rule"]),
               help="The place learner (docs/semantic.md).")
 @click.option("--balanced", is_flag=True, help="Assume the objects spread over the receptacles like the examples "
               "do, and assign them jointly (off by default; docs/semantic.md).")
+@click.option("--weights-from-examples", "own_weights", is_flag=True,
+              help="combined: choose the members' weights by leave-one-out on FILE's seen placements instead of "
+                   "using the ones chosen so on the TidyBot benchmark's (docs/semantic.md).")
 @click.option("--rules/--no-rules", "show_rules", default=False, help="Print each scenario's rule per receptacle.")
 @friendly_errors
-def tidy(file, output, method, balanced, show_rules) -> None:
+def tidy(file, output, method, balanced, own_weights, show_rules) -> None:
     """Place every unseen object of the scenarios in FILE (YAML, the TidyBot schema) and write the predictions.
 
     Each scenario is one person's examples: `receptacles`, `seen_placements` ([object, receptacle]
@@ -38,7 +41,7 @@ def tidy(file, output, method, balanced, show_rules) -> None:
 
     check_output_file(output)
     scenarios = read_scenarios(file)
-    result = run_tidy(scenarios, method=method, balanced=balanced)
+    result = run_tidy(scenarios, method=method, balanced=balanced, weights="examples" if own_weights else None)
     atomic_write_text(output, json.dumps(result, indent=1, ensure_ascii=False) + "\n")
     if show_rules:
         for s in result["scenarios"]:

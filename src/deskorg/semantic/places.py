@@ -12,6 +12,7 @@ All work on ``S``, the MiniLM embedding of the name (averaged over a few prompt 
 dominating the similarity and what tells them apart, e.g. "socks" against "shirt", counts).
 
 - :class:`PrototypePlacer`: the place whose mean embedding is nearest.
+- :class:`TransductivePlacer`: the prototypes refined with the scene's objects to place (soft assignments).
 - :class:`NearestPlacer`: the place of the nearest example.
 - :class:`ForestPlacer`: a random forest on S (reduced by PCA fitted on the scene's names) plus attributes.
 - :class:`RulePlacer`: for each place a short readable rule, the category words of the vocabulary the
@@ -26,6 +27,7 @@ TidyBot benchmark, never on its unseen ones.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Mapping, Sequence
 from importlib import resources
@@ -42,6 +44,7 @@ __all__ = [
     "NearestPlacer",
     "PrototypePlacer",
     "RulePlacer",
+    "TransductivePlacer",
     "embed_names",
     "load_vocabulary",
     "loo_weights",
@@ -75,8 +78,13 @@ def embed_names(names: Sequence[str], *, encoder=None, templates: Sequence[str] 
 
 def load_vocabulary() -> list[str]:
     """The category words the rule learner chooses from (``deskorg/data/categories.txt``), in file order."""
+    return list(_vocabulary())
+
+
+@functools.lru_cache(maxsize=1)
+def _vocabulary() -> tuple[str, ...]:
     text = resources.files("deskorg").joinpath("data/categories.txt").read_text(encoding="utf-8")
-    return [line.strip() for line in text.splitlines() if line.strip() and not line.startswith("#")]
+    return tuple(line.strip() for line in text.splitlines() if line.strip() and not line.startswith("#"))
 
 
 #: the vocabulary's S vectors, per (weights hash, words, template): encoded once per process, not per
@@ -153,9 +161,14 @@ class _Placer:
         X = list(X)
         return self._scores(X, self._transform(self._embed([_name(x) for x in X])))
 
+    def _proba(self, X, Z) -> np.ndarray:
+        # probabilities from transformed vectors Z (leave-one-out reuses one embedding of the scene)
+        return _softmax(self._scores(X, Z), self.temperature)
+
     def predict_proba(self, X: Sequence) -> np.ndarray:
         """Probabilities, one column per place in ``classes_``."""
-        return _softmax(self.decision_function(X), self.temperature)
+        X = list(X)
+        return self._proba(X, self._transform(self._embed([_name(x) for x in X])))
 
     def predict(self, X: Sequence) -> np.ndarray:
         """The likeliest place of each object."""
@@ -167,6 +180,42 @@ class PrototypePlacer(_Placer):
 
     def _fit(self, X, Z, yi, U):
         self.prototypes_ = _normalise(np.stack([Z[yi == j].mean(0) for j in range(len(self.classes_))]))
+
+    def _scores(self, X, Z):
+        return Z @ self.prototypes_.T
+
+
+class TransductivePlacer(_Placer):
+    """Prototypes refined with the scene's objects to place (their names are inputs, not answers).
+
+    Start from :class:`PrototypePlacer`'s prototypes; then ``iters`` times: give each unlabeled object of
+    the scene a soft assignment to the places (softmax of its cosines at ``assign_temperature``) and
+    recompute each prototype as the sum of its examples plus ``weight`` times its assigned share of the
+    unlabeled objects.  So a place whose examples are "socks" and "shirt" also takes in the scene's
+    "trousers" before the scores are read, and what the new objects have in common shapes the places.
+    With no unlabeled objects it is the prototype learner.  ``iters``, ``weight`` and
+    ``assign_temperature`` were chosen by leave-one-out on the TidyBot benchmark's seen placements
+    (docs/semantic.md).
+    """
+
+    def __init__(self, *, iters: int = 10, weight: float = 0.5, assign_temperature: float = 0.2,
+                 templates: Sequence[str] = TEMPLATES, center: bool = True, encoder=None):
+        super().__init__(templates=templates, center=center, encoder=encoder)
+        self.iters = iters
+        self.weight = weight
+        self.assign_temperature = assign_temperature
+
+    def _fit(self, X, Z, yi, U):
+        if self.iters < 0 or self.weight < 0 or self.assign_temperature <= 0:
+            raise InvalidParameterError(f"TransductivePlacer needs iters >= 0, weight >= 0 and assign_temperature "
+                                        f"> 0 (got {self.iters}, {self.weight}, {self.assign_temperature})")
+        k = len(self.classes_)
+        own = np.stack([Z[yi == j].sum(0) for j in range(k)])
+        P = _normalise(own)
+        for _ in range(self.iters if len(U) else 0):
+            q = _softmax(U @ P.T, self.assign_temperature)
+            P = _normalise(own + self.weight * (q.T @ U))
+        self.prototypes_ = P
 
     def _scores(self, X, Z):
         return Z @ self.prototypes_.T
@@ -225,8 +274,8 @@ class ForestPlacer(_Placer):
         p[:, self.forest_.classes_] = self.forest_.predict_proba(self._features(X, Z))
         return p
 
-    def predict_proba(self, X):
-        return self.decision_function(X)
+    def _proba(self, X, Z):
+        return self._scores(X, Z)
 
 
 class RulePlacer(_Placer):
@@ -252,7 +301,12 @@ class RulePlacer(_Placer):
         if self.n_words < 1:
             raise InvalidParameterError(f"RulePlacer n_words must be >= 1, got {self.n_words}")
         words = list(self.vocabulary) if self.vocabulary is not None else load_vocabulary()
-        W = self._transform(_word_vectors(tuple(words), self.encoder, self.word_template))
+        memo = getattr(self, "_centred_words", None)
+        if memo is not None and memo[0] is self.mean_ and memo[1] == words:
+            W = memo[2]  # leave-one-out refits with the same centre: the words' vectors are the same
+        else:
+            W = self._transform(_word_vectors(tuple(words), self.encoder, self.word_template))
+            self._centred_words = (self.mean_, words, W)
         chosen = []
         for j in range(len(self.classes_)):
             centre = _normalise(Z[yi == j].mean(0))
@@ -271,10 +325,16 @@ class RulePlacer(_Placer):
 
 
 #: the learners by method name (``deskorg tidy --method``)
-PLACERS = {"prototype": PrototypePlacer, "nearest": NearestPlacer, "forest": ForestPlacer, "rule": RulePlacer}
+PLACERS = {"prototype": PrototypePlacer, "transductive": TransductivePlacer, "nearest": NearestPlacer,
+           "forest": ForestPlacer, "rule": RulePlacer}
 
 #: the combination's default members
-MEMBERS = ("prototype", "nearest", "rule")
+MEMBERS = ("transductive", "prototype", "nearest", "rule")
+
+#: the members' weights ``deskorg tidy`` uses unless told to choose them on its own examples: the ones
+#: :func:`loo_weights` chooses on the 672 seen placements of the TidyBot benchmark (never its unseen ones;
+#: ``python benchmarks/run.py tidybot`` recomputes the choice and says whether it still is this)
+DEFAULT_WEIGHTS = (0.5, 0.0, 0.0, 0.5)
 
 
 def _weight_grid(m: int, steps: int = 4) -> list[tuple[float, ...]]:
@@ -283,18 +343,29 @@ def _weight_grid(m: int, steps: int = 4) -> list[tuple[float, ...]]:
 
 
 def _loo_probs(member: str, X, y, unlabeled, encoder, params) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Each example's probabilities from the member fitted on the other examples (columns: sorted places)."""
+    """Each example's probabilities from the member fitted on the other examples (columns: sorted places).
+
+    The same as fitting the member afresh for each held-out example with that example among the scene's
+    unlabeled objects (it is an input): the scene's names, so their centre and every vector, are then the
+    same in every fold, and are embedded once.
+    """
     places = sorted(set(y))
+    est = PLACERS[member](encoder=encoder, **params.get(member, {}))
+    names = [_name(x) for x in X] + [_name(u) for u in unlabeled]
+    S = est._embed(names)
+    est.mean_ = S.mean(0) if est.center else np.zeros(S.shape[1], dtype=S.dtype)
+    Z = est._transform(S)
+    n = len(X)
     out, keep = [], []
-    for i in range(len(X)):
-        rest_y = y[:i] + y[i + 1:]
+    for i in range(n):
+        rest = [j for j in range(n) if j != i]
+        rest_y = [y[j] for j in rest]
         if y[i] not in rest_y:  # its place has no other example: no learner could place it
             continue
-        est = PLACERS[member](encoder=encoder, **params.get(member, {}))
-        # the held-out example stays in the scene's names (it is an input) for centring
-        est.fit(X[:i] + X[i + 1:], rest_y, unlabeled=[X[i], *unlabeled])
+        est.classes_ = np.array(sorted(set(rest_y)))
+        est._fit([X[j] for j in rest], Z[rest], np.searchsorted(est.classes_, rest_y), np.vstack([Z[i:i + 1], Z[n:]]))
         p = np.zeros(len(places))
-        p[np.searchsorted(places, est.classes_)] = est.predict_proba([X[i]])[0]
+        p[np.searchsorted(places, est.classes_)] = est._proba([X[i]], Z[i:i + 1])[0]
         out.append(p)
         keep.append(i)
     return np.array(out).reshape(len(out), len(places)), np.array(keep, dtype=int), places

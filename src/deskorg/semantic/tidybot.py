@@ -21,7 +21,7 @@ from deskorg.errors import InvalidParameterError, SceneFileError
 
 __all__ = ["METHODS", "Scenario", "benchmark_scenarios", "parse_scenarios", "read_scenarios", "tidy"]
 
-METHODS = ("combined", "prototype", "nearest", "forest", "rule")
+METHODS = ("combined", "transductive", "prototype", "nearest", "forest", "rule")
 
 
 @dataclass(frozen=True)
@@ -194,12 +194,14 @@ def balanced_assignment(proba, classes, seen_places: Sequence[str]):
 
 
 def tidy(scenarios: Sequence[Scenario], *, method: str = "combined", encoder=None,
-         weights: Sequence[float] | None = None, balanced: bool = False) -> dict:
+         weights: Sequence[float] | str | None = None, balanced: bool = False) -> dict:
     """Place every unseen object of every scenario; the predictions as a JSON-ready dict.
 
-    For ``combined`` the members' weights are ``weights`` if given, else chosen by leave-one-out on the seen
-    placements of all ``scenarios`` together (:func:`deskorg.semantic.places.loo_weights`); the answers are
-    never looked at before scoring.  Each scenario gets ``predictions`` (object, receptacle, confidence and,
+    For ``combined`` the members' (:data:`~deskorg.semantic.places.MEMBERS`) weights are ``weights`` if
+    given; ``"examples"`` chooses them by leave-one-out on the seen placements of all ``scenarios`` together
+    (:func:`deskorg.semantic.places.loo_weights`); ``None`` takes
+    :data:`~deskorg.semantic.places.DEFAULT_WEIGHTS` (chosen that way on the TidyBot benchmark's seen
+    placements).  The answers are never looked at before scoring.  Each scenario gets ``predictions`` (object, receptacle, confidence and,
     with answers, ``expected``/``correct``), the ``rules`` a :class:`~deskorg.semantic.places.RulePlacer`
     induces per receptacle, and ``correct``/``total`` where answers were given; the top level gets
     ``accuracy``, ``correct``, ``total`` (``None`` without answers).
@@ -210,16 +212,25 @@ def tidy(scenarios: Sequence[Scenario], *, method: str = "combined", encoder=Non
     benchmark, not necessarily in a person's home.
     """
     from .encoder import get_encoder
-    from .places import MEMBERS, RulePlacer, loo_weights
+    from .places import DEFAULT_WEIGHTS, MEMBERS, RulePlacer, loo_weights
 
     if method not in METHODS:
         raise InvalidParameterError(f"method {method!r} is not one of {', '.join(METHODS)}")
+    if isinstance(weights, str) and weights != "examples":
+        raise InvalidParameterError(f"weights {weights!r}: expected one number per member ({', '.join(MEMBERS)}), "
+                                    f"'examples' or None")
     encoder = encoder if encoder is not None else get_encoder()
     chosen = None
     if method == "combined":
-        chosen = tuple(weights) if weights is not None else loo_weights(
-            [([o for o, _ in s.seen], [r for _, r in s.seen], s.unseen_objects) for s in scenarios],
-            encoder=encoder)[0]
+        if weights is None:
+            chosen = DEFAULT_WEIGHTS
+        elif weights == "examples":
+            chosen = loo_weights([([o for o, _ in s.seen], [r for _, r in s.seen], s.unseen_objects)
+                                  for s in scenarios], encoder=encoder)[0]
+        else:
+            chosen = tuple(float(w) for w in weights)
+            if len(chosen) != len(MEMBERS):
+                raise InvalidParameterError(f"weights {list(chosen)}: expected one per member ({', '.join(MEMBERS)})")
     out, correct, total = [], 0, 0
     for s in scenarios:
         X, y = [o for o, _ in s.seen], [r for _, r in s.seen]
@@ -250,5 +261,7 @@ def tidy(scenarios: Sequence[Scenario], *, method: str = "combined", encoder=Non
               "correct": correct if scored else None, "total": total if scored else None}
     if chosen is not None:
         result["weights"] = dict(zip(MEMBERS, chosen))
+        result["weights_from"] = ("these scenarios' seen placements" if weights == "examples" else
+                                  "the TidyBot benchmark's seen placements" if weights is None else "given")
     result["scenarios"] = out
     return result
