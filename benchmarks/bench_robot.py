@@ -50,8 +50,9 @@ from deskorg.core.catalogue import instance, load_catalogue
 from deskorg.core.domain import Desk, DeskObject, Scene
 from deskorg.core.geometry import overlap_area
 from deskorg.datasets.simulate import simulate_study
+from deskorg.robot.handover import handover_arms
 from deskorg.robot.planner import PlanError, make_plan
-from deskorg.robot.profiles import finger_blockers, grasp_for, reaches, robot_profile
+from deskorg.robot.profiles import MOUNT_OFFSET, finger_blockers, grasp_for, reaches, robot_profile
 from deskorg.robot.sim import import_mujoco, simulate_plan
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -636,7 +637,7 @@ def coverage(n_desks: int, rng) -> None:
     starts = [(g, messy_start(g, rng)) for g in desks]
     for name in ("panda", "panda-pair"):
         prof = robot_profile(name, DESK)
-        total = ok = handovers = 0
+        total = ok = handovers = both = 0
         why: dict[str, int] = {}
         t = time.perf_counter()
         for goal, cur in starts:
@@ -653,6 +654,8 @@ def coverage(n_desks: int, rng) -> None:
                 total += 1
                 ok += all(x.check.feasible for x in legs)
                 handovers += len(legs) > 1
+                o = run.history[i][st.object]
+                both += bool(handover_arms(prof, o, st)) or all(x.check.reachable for x in legs)
                 for r in dict.fromkeys(r for x in legs for r in x.check.reasons()):
                     key = "writing tool IN a cup" if r.startswith("writing tool IN") else r.split(":")[0]
                     why[key] = why.get(key, 0) + 1
@@ -661,7 +664,58 @@ def coverage(n_desks: int, rng) -> None:
               "not: " + ", ".join(f"{k} {v}" for k, v in sorted(why.items(), key=lambda kv: -kv[1])[:6])
               + f" ({time.perf_counter() - t:.0f} s)", flush=True)
         if name == "panda-pair":
+            print(f"  reach ceiling, {name}: {both}/{total} steps = {100 * both / max(total, 1):.1f}% have a pick some arm "
+                  f"reaches and a place some arm reaches (what hand-overs can make of them at best); "
+                  f"{100 * reach_area(prof):.1f}% of the desk's area is within some arm's reach", flush=True)
             TARGETS.check("study desks: >= 95% of steps executable with panda-pair", share >= 0.95, f"{100 * share:.1f}%")
+    best = best_mounts(robot_profile("panda-pair", DESK))
+    print(f"  no two mounts do much better: of every pair of base spots on a 5 cm grid along the line "
+          f"{MOUNT_OFFSET:.2f} m beyond the desk's edges, the best reaches {100 * best[0]:.1f}% of its area "
+          f"(bases at {best[1][0]:+.2f}, {best[1][1]:+.2f} and {best[2][0]:+.2f}, {best[2][1]:+.2f})", flush=True)
+
+
+def _grid(desk, step: float = 0.02):
+    """Points on a ``step`` grid over the desk (centres of its cells)."""
+    xs = np.arange(-desk.width / 2 + step / 2, desk.width / 2, step)
+    ys = np.arange(-desk.depth / 2 + step / 2, desk.depth / 2, step)
+    gx, gy = np.meshgrid(xs, ys)
+    return np.c_[gx.ravel(), gy.ravel()]
+
+
+def _in_reach(prof, base, pts) -> np.ndarray:
+    r = np.hypot(pts[:, 0] - base[0], pts[:, 1] - base[1])
+    return (r >= prof.min_reach) & (r <= prof.reach)
+
+
+def reach_area(prof) -> float:
+    """The share of the desk's area where some arm of ``prof`` reaches a top-down grasp on the desk (the profile's
+    reach ring; neither arm within ``min_reach`` of the other's base)."""
+    pts = _grid(DESK)
+    ok = np.zeros(len(pts), bool)
+    for a in prof.arms:
+        mine = _in_reach(prof, (a.base.x, a.base.y), pts)
+        for b in prof.arms:
+            if b is not a:
+                mine &= np.hypot(pts[:, 0] - b.base.x, pts[:, 1] - b.base.y) >= prof.min_reach
+        ok |= mine
+    return float(ok.mean())
+
+
+def best_mounts(prof, step: float = 0.05):
+    """``(share, base 1, base 2)``: the two base spots on a ``step`` grid along the line MOUNT_OFFSET beyond the desk's
+    edges whose reach rings cover the most desk area (bases off the desk, as a desk's user needs its whole top)."""
+    hw, hd = DESK.width / 2 + MOUNT_OFFSET, DESK.depth / 2 + MOUNT_OFFSET
+    spots = [(x, y) for x in np.arange(-hw, hw + 1e-9, step) for y in (-hd, hd)]
+    spots += [(x, y) for y in np.arange(-hd + step, hd - 1e-9, step) for x in (-hw, hw)]
+    pts = _grid(DESK)
+    reach = [_in_reach(prof, s, pts) for s in spots]
+    best = (0.0, spots[0], spots[0])
+    for i in range(len(spots)):
+        for j in range(i + 1, len(spots)):
+            share = float((reach[i] | reach[j]).mean())
+            if share > best[0]:
+                best = (share, spots[i], spots[j])
+    return best
 
 
 def messy_start(goal, rng):

@@ -28,10 +28,6 @@ __all__ = ["HANDOVER", "handover_arms", "split_step", "spot_test"]
 HANDOVER = "handover"
 
 
-def _tcp_z(o: DeskObject, z_centre: float, prof: RobotProfile) -> float:
-    return z_centre - height(o) / 2 + grasp_for(o, prof).tcp_height
-
-
 def handover_arms(prof: RobotProfile, o: DeskObject, s: Any) -> list[tuple[str, str]]:
     """``(giver, taker)`` arm names for step ``s`` of object ``o`` (as it is at the pick): the giver reaches the
     pick, the taker the place, and they differ; empty when some arm reaches both ends (no hand-over needed) or
