@@ -1000,8 +1000,9 @@ class StepExecutor:
 
     def _run(self, n, s, o, placed) -> StepOutcome:
         ctl, robot, mink = self.ctl, self.robot, self.ctl.mink
-        g = grasp_for(o, robot)
-        gp = grasp_for(placed, robot)
+        # the plan's grasp (its turn from the default top-down grasp: profiles.grasp_candidates)
+        g = grasp_for(o, robot, s.grasp_turn)
+        gp = grasp_for(placed, robot, s.grasp_turn)
         zp = s.pick.z - height(o) / 2 + g.tcp_height
         zq = s.place.z - height(o) / 2 + g.tcp_height
         # the planner's choice (profiles.arm_for), so that the verdict in the plan is about the arm that moves

@@ -254,8 +254,8 @@ def plan_to_dict(plan: Plan, motions: Mapping[int, Mapping[str, Any]] | None = N
         }
         if plan.robot is not None:
             prof = plan.robot
-            g = grasp_for(o, prof)
-            gp = grasp_for(placed, prof)
+            g = grasp_for(o, prof, s.grasp_turn)
+            gp = grasp_for(placed, prof, s.grasp_turn)
             # TCP frame: z into the desk, y along the finger closing axis (Franka hand convention)
             tcp_pick = Pose(s.pick.x, s.pick.y, s.pick.z - height(o) / 2 + g.tcp_height)
             tcp_place = Pose(s.place.x, s.place.y, s.place.z - height(o) / 2 + g.tcp_height)
@@ -269,6 +269,9 @@ def plan_to_dict(plan: Plan, motions: Mapping[int, Mapping[str, Any]] | None = N
                 # pick and place (the object's own turn, up to the grasp's half-turn symmetry)
                 "in_hand_rotation": 0.0,
                 "wrist_rotation": round(wrap_angle(gp.axis_yaw - g.axis_yaw), 6),
+                # v3: which of the ranked top-down grasps (profiles.grasp_candidates): the closing axis turned by this
+                # (rad) from the default one, across the footprint's narrower side
+                "turn": g.turn,
                 # the Franka Grasp action's other parameters (franka_msgs/action/Grasp)
                 "speed": GRASP_SPEED, "epsilon": {"inner": GRASP_EPSILON, "outer": GRASP_EPSILON},
             }
@@ -459,11 +462,16 @@ def plan_from_dict(raw: Any, file: str = "<plan>") -> Plan:
             elif max(abs(a - b) for a, b in zip(pos, (v1.x, v1.y, v1.z))) > 1e-5:
                 problems.append(Problem(file, None, f"{what}.{key}.position {_show(pos)} disagrees with "
                                                     f"{what}.{key[:-5]} ({v1.x:g}, {v1.y:g}, {v1.z:g})", None, oid))
+        grasp = rs.get("grasp")
+        turn = grasp.get("turn", 0.0) if isinstance(grasp, Mapping) else 0.0
+        if not (_num(turn) and abs(turn) <= math.pi + 1e-4):
+            problems.append(Problem(file, None, f"{what}.grasp.turn {_show(turn)} is not an angle in [-pi, pi]",
+                                    None, oid))
         if len(problems) > n:
             continue
         if desk_pose is not None:
             pick, place = base_to_desk(pick, desk_pose), base_to_desk(place, desk_pose)
-        steps.append(PlanStep(oid, pick, place, float(appr), kind))
+        steps.append(PlanStep(oid, pick, place, float(appr), kind, grasp_turn=float(turn)))
     if problems or current is None or goal is None:
         raise PlanError(problems)
     problems.extend(goal_problems(current, goal, (f"{file} current", f"{file} goal")))

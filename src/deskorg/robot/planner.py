@@ -44,6 +44,7 @@ from .profiles import (
     RobotProfile,
     arm_for,
     finger_blockers,
+    grasp_candidates,
     grasp_for,
     grasp_problem,
     height,
@@ -83,6 +84,9 @@ class PlanStep:
     approach: float
     kind: str = "goal"
     check: "StepCheck | None" = None
+    #: with a robot: the grasp's turn (rad) from the default top-down grasp across the narrower side
+    #: (:func:`~deskorg.robot.profiles.grasp_candidates`), the same at pick and place
+    grasp_turn: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -507,7 +511,7 @@ class _Run:
         prof = self.p.robot
         assert prof is not None
         before, zs = self.history[n], self.z_history[n]
-        c = self.check_at(before, zs, s)
+        s, c = self.graspable(before, zs, s)
         if c.reachable or c.grasp_problem is not None or len(prof.arms) < 2:
             return [replace(s, check=c)]
         o = before[s.object]
@@ -524,7 +528,27 @@ class _Run:
         # between the legs the object waits on the spot; after the second leg the desk is as without the split
         mid, zmid = dict(before), dict(zs)
         mid[s.object], zmid[s.object] = o.moved(*spot), height(o) / 2
-        return [replace(give, check=self.check_at(before, zs, give)), replace(take, check=self.check_at(mid, zmid, take))]
+        give, c1 = self.graspable(before, zs, give)
+        take, c2 = self.graspable(mid, zmid, take)
+        return [replace(give, check=c1), replace(take, check=c2)]
+
+    def graspable(self, before: Mapping[str, DeskObject], zs: Mapping[str, float],
+                  s: PlanStep) -> tuple[PlanStep, StepCheck]:
+        """``s`` with the first of the object's ranked grasps (:func:`~deskorg.robot.profiles.grasp_candidates`)
+        whose fingers and hand have room at both the pick and the place, and its verdict; the first grasp when none
+        has."""
+        prof = self.p.robot
+        assert prof is not None
+        first = None
+        for g in grasp_candidates(before[s.object], prof):
+            t = replace(s, grasp_turn=g.turn)
+            c = self.check_at(before, zs, t)
+            if first is None:
+                first = (t, c)
+            if not (c.pick_blockers or c.place_blockers):
+                return t, c
+        assert first is not None
+        return first
 
     def check(self, n: int, s: PlanStep) -> StepCheck:
         """The robot's verdict on step ``n`` (0-based), against the desk as it is before that step."""
@@ -545,8 +569,8 @@ class _Run:
         arm = None if chosen is None else chosen.name
         others = [v for k, v in before.items() if k != s.object]
         tops = {k: zk + height(before[k]) / 2 for k, zk in zs.items()}
-        pick_b = finger_blockers(o, (s.pick.x, s.pick.y), others, prof, zp, tops)
-        place_b = finger_blockers(placed, (s.place.x, s.place.y), others, prof, zq, tops)
+        pick_b = finger_blockers(o, (s.pick.x, s.pick.y), others, prof, zp, tops, s.grasp_turn)
+        place_b = finger_blockers(placed, (s.place.x, s.place.y), others, prof, zq, tops, s.grasp_turn)
         insert = None
         if s.kind == "goal" and self.inside[s.object] and o.extra.get("writing"):
             insert = (f"writing tool IN {', '.join(self.inside[s.object])}: standing it upright in a cup needs a "

@@ -212,26 +212,59 @@ def primitive(o: DeskObject) -> Primitive:
 @dataclass(frozen=True)
 class Grasp:
     """A top-down grasp: fingers close along ``axis_yaw`` (desk frame) on an object ``width`` wide, opened
-    to ``opening`` beforehand; the TCP goes ``tcp_height`` above the object's bottom."""
+    to ``opening`` beforehand; the TCP goes ``tcp_height`` above the object's bottom.  ``turn``: how far (rad) the
+    closing axis is turned from the default one, across the footprint's narrower side (:func:`grasp_candidates`);
+    ``across``: the object's extent across the closing axis (where the pads sit)."""
 
     axis_yaw: float
     width: float
     opening: float
     tcp_height: float
     force: float
+    turn: float = 0.0
+    across: float = 0.0
 
 
-def grasp_for(o: DeskObject, prof: RobotProfile) -> Grasp:
-    """The grasp across the object's narrower side (the only one a parallel gripper has a chance on)."""
+def _round(p: Primitive) -> bool:
+    return p.type == "cylinder" and p.axis == "z"
+
+
+def grasp_for(o: DeskObject, prof: RobotProfile, turn: float = 0.0) -> Grasp:
+    """The grasp across the object's narrower side (the only one a parallel gripper has a chance on), or with
+    ``turn`` (rad) that closing axis turned about the vertical (:func:`grasp_candidates` says which turns hold)."""
     p = primitive(o)
-    axis = wrap_angle(p.yaw + math.pi / 2)  # across the long side
-    opening = min(prof.stroke, p.width + 2 * prof.finger_clearance)
+    axis = wrap_angle(p.yaw + math.pi / 2 + turn)  # across the long side, turned
+    if _round(p) or abs(math.sin(turn)) < 1e-9:
+        width, across = p.width, p.length
+    else:  # a quarter turn: across the long side
+        width, across = p.length, p.width
+    opening = min(prof.stroke, width + 2 * prof.finger_clearance)
     # squeeze: enough to hold GRASP_SAFETY x the weight at the object's friction, at least min_force
     # (min_force_round for a lying cylinder; a hard squeeze pops small round things out of the fingertips), at most
     # the gripper's force (grasp_problem refuses what needs more)
     least = prof.min_force_round if p.type == "cylinder" and p.axis == "x" else prof.min_force
     force = min(prof.force, max(least, squeeze_needed(o)))
-    return Grasp(axis, p.width, opening, max(prof.min_tcp_z, p.height - prof.grasp_depth), round(force, 3))
+    return Grasp(axis, width, opening, max(prof.min_tcp_z, p.height - prof.grasp_depth), round(force, 3),
+                 round(turn, 6), across)
+
+
+def grasp_candidates(o: DeskObject, prof: RobotProfile) -> list[Grasp]:
+    """The top-down grasps the hand can close on ``o``, best first: across its narrower side (the most stroke to
+    spare), then that axis turned a quarter turn where the longer side fits the stroke too (a cube, a square
+    box), and for an upright cylinder (a can) the closing axis turned by 45, 90 and 135 degrees (its section is the
+    same every way).  The planner takes the first whose fingers and hand have room at both the pick and the place.
+
+    A lying cylinder (a marker, a pencil) has only the first: across it.  Standing one upright, into a cup, needs
+    a grasp from the side or a regrasp, which the executor does not make (the planner refuses with that reason).
+    """
+    p = primitive(o)
+    if _round(p):
+        turns = [0.0, math.pi / 4, math.pi / 2, 3 * math.pi / 4]
+    elif p.type == "box" and p.length <= prof.stroke - 2 * prof.grasp_margin:
+        turns = [0.0, math.pi / 2]
+    else:
+        turns = [0.0]
+    return [grasp_for(o, prof, t) for t in turns]
 
 
 def grasp_problem(o: DeskObject, prof: RobotProfile) -> str | None:
@@ -287,8 +320,9 @@ HAND_MARGIN = 0.01
 
 def finger_blockers(o: DeskObject, at: tuple[float, float], others: Sequence[DeskObject],
                     prof: RobotProfile, tcp_z: float | None = None,
-                    tops: dict[str, float] | None = None) -> list[str]:
-    """Ids of ``others`` in the way of the hand grasping ``o`` (centred at ``at``) or setting it down there: those
+                    tops: dict[str, float] | None = None, turn: float = 0.0) -> list[str]:
+    """Ids of ``others`` in the way of the hand grasping ``o`` (centred at ``at``; with ``turn``, the grasp of
+    :func:`grasp_for` with that turn) or setting it down there: those
     whose footprint comes within ``finger_clearance`` of ``o`` on either side along its grasp axis (where the
     fingers go down), and those that stand taller than the hand's bottom (or the wrist's) within its reach.
 
@@ -299,16 +333,17 @@ def finger_blockers(o: DeskObject, at: tuple[float, float], others: Sequence[Des
     from shapely.geometry import box as sbox
 
     p = primitive(o)
-    g = grasp_for(o, prof)
+    g = grasp_for(o, prof, turn)
     z = g.tcp_height if tcp_z is None else tcp_z
-    # the fingers' swept zone: the object's extent across the axis (its length, the pads are narrower),
+    # the fingers' swept zone: the object's extent across the axis (the pads are narrower than it),
     # and beyond each side of it along the axis by finger_clearance
     half_along = g.width / 2 + prof.finger_clearance
-    half_across = min(p.length / 2, 0.02)
+    half_across = min(g.across / 2, 0.02)
     zone = sbox(-half_across, -half_along, half_across, half_along)  # local: x along the long side
     hand = sbox(-HAND_HALF_WIDTH - HAND_MARGIN, -HAND_HALF_LENGTH - HAND_MARGIN, HAND_HALF_WIDTH + HAND_MARGIN,
                 HAND_HALF_LENGTH + HAND_MARGIN)
-    zone, hand = (affinity.translate(affinity.rotate(v, p.yaw, origin=(0, 0), use_radians=True), at[0], at[1])
+    # local y is the closing axis: turned from the long side's normal by the grasp's turn
+    zone, hand = (affinity.translate(affinity.rotate(v, p.yaw + turn, origin=(0, 0), use_radians=True), at[0], at[1])
                   for v in (zone, hand))
     wrist = Point(at).buffer(WRIST_RADIUS + HAND_MARGIN)
     body = footprint(o.moved(*at)) if o.placed else None
