@@ -19,7 +19,8 @@ smoke run).  Every figure is measured in this run:
   to a fixed row on the left, nominal friction and mass; success = every step ok and every can within
   2 cm; wall time per run;
 * panda-pair: `--pair` runs of 5 cans from random spots to random goals over the whole desk, planned and
-  executed with two arms facing each other (each step by the arm nearer it, the other parked);
+  executed with two arms facing each other (each step by the arm nearer it, the other parked; a hand-over where
+  neither arm reaches both ends);
 * 7-object desks: `--desks` scenes of 7 graspable objects randomised as the picks, each executed whole, one
   at a time after the worker pool has closed; wall per desk against the issue's 30 s target (with the load
   average, as the machine may be shared);
@@ -260,7 +261,8 @@ def _execute(plan):
     t = time.perf_counter()
     r = simulate_plan(plan, robot=plan.robot)
     lies = {int(x.split()[1].rstrip(":")) for x in false_oks(plan, r)}
-    return ([dict(s.to_dict(), false_ok=s.step in lies) for s in r.step_outcomes], max(r.errors.values()), r.ok,
+    return ([dict(s.to_dict(), false_ok=s.step in lies, kind=st.kind) for s, st in zip(r.step_outcomes, plan.steps)],
+            max(r.errors.values()), r.ok,
             time.perf_counter() - t, r.relations_match)
 
 
@@ -807,6 +809,9 @@ def main(argv=None) -> int:
         print(f"panda-pair, 5 cans from random spots to random goals over the whole desk: {sum(r[2] for r in pair)}/"
               f"{len(pair)} runs ok; steps per arm " + ", ".join(f"{k} {v}" for k, v in sorted(arms.items()))
               + f"; wall per run median {statistics.median(r[3] for r in pair):.1f} s")
+        legs = [s for s in psteps if s["kind"] == "handover"]
+        print(f"  hand-overs: {len(legs)} (set down on a spot for the other arm: {sum(s['outcome'] == 'ok' for s in legs)} "
+              "ok)")
         report_steps(psteps, "  panda-pair steps")
     seven_objects(range(args.desks))
     if not args.skip_ideal:
