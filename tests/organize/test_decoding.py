@@ -130,10 +130,56 @@ def test_joint_fixes_a_quadrant_the_study_keeps():
     d[0, 1, REL_INDEX["W"]] = 0.99
     d[1, 0, REL_INDEX["E"]] = 0.99
     probs = RelationProbs(scene.ids, q, d)
-    study, joint = decode(probs, scene, "study"), decode(probs, scene, "joint")
+    study, joint = decode(probs, scene, "study"), decode(probs, scene, "joint", quad_slack=0.02)
     assert study.relations.quad == {"o1": 1, "o2": 2} and study.relations.dir[("o2", "o1")] == "NONE"
     assert joint.relations.quad == {"o1": 1, "o2": 1} and joint.relations.dir[("o2", "o1")] == "E"
     assert joint.score > study.score and joint.expected > study.expected
+    # budget 0 (the default of decode) keeps the argmax quadrants, the study decoder's
+    assert decode(probs, scene, "joint").relations.quad == study.relations.quad
+
+
+def _tied_pair() -> tuple[Scene, RelationProbs]:
+    """o2's quadrants 1 and 2 are tied (argmax: 1, the first); every relation says o2 sits with o1 in 2."""
+    scene = Scene("s", (box("o1", 0, 0), box("o2", 0, 0)), STUDY_DESK)
+    q = np.array([[0.02, 0.94, 0.02, 0.02], [0.5, 0.5, 0.0, 0.0]])
+    d = np.full((2, 2, len(RELATIONS)), 0.001)
+    d[0, 1, REL_INDEX["W"]] = 0.99
+    d[1, 0, REL_INDEX["E"]] = 0.99
+    return scene, RelationProbs(scene.ids, q, d)
+
+
+def test_budget_zero_keeps_exactly_the_argmax_quadrants_even_when_they_tie():
+    # before: a tie cost nothing against the budget, so at budget 0 the relation terms still picked among
+    # tied quadrants and the decoded quadrants differed from the argmax's (bench_guarantee: forest-anyk V
+    # at p = 0.15 lost 1.3 points of quadrants at budget 0)
+    scene, probs = _tied_pair()
+    argmax = _decode_module.argmax_relations(probs).quad
+    assert argmax == {"o1": 2, "o2": 1}
+    for res in (decode(probs, scene, "joint", quad_slack=0.0), decode(probs, scene, "joint"),
+                decode(probs, scene, "study")):
+        assert res.relations.quad == argmax
+    # any positive budget may still take the tied quadrant the relations favour, at no expected cost
+    moved = decode(probs, scene, "joint", quad_slack=0.01)
+    assert moved.relations.quad == {"o1": 2, "o2": 2} and moved.relations.dir[("o2", "o1")] == "E"
+    assert _decode_module.quad_cost(probs, moved.relations) == pytest.approx(_decode_module.TIE_COST)
+    assert _decode_module.quad_cost(probs, _decode_module.argmax_relations(probs)) == 0.0
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10**6), k=st.integers(2, 7), noise=st.floats(0.3, 0.7))
+def test_decode_budgets_gives_what_decode_gives_at_each_budget(seed, k, noise):
+    truth, unplaced = random_scene(seed, k)
+    probs = probs_from(truth, np.random.default_rng(seed), noise)
+    slacks = _decode_module.SLACK_CANDIDATES
+    many = _decode_module.decode_budgets(probs, unplaced, slacks)
+    assert set(many) == set(slacks)
+    for slack in slacks:
+        one = decode(probs, unplaced, "joint", quad_slack=slack)
+        assert_consistent(unplaced, many[slack].relations)
+        assert _decode_module.quad_cost(probs, many[slack].relations) <= slack * k + 1e-9
+        if one.optimal and many[slack].optimal:  # both proven best: the same objective (ties may differ)
+            assert joint_objective(probs, many[slack].relations) == pytest.approx(
+                joint_objective(probs, one.relations), abs=1e-9)
 
 
 def test_cycle_is_broken_at_its_weakest_link():

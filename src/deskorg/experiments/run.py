@@ -145,18 +145,17 @@ def _count(v) -> int:
 def _predict(model, scenes: list[Scene]):
     """(decoded predictions, independent argmax predictions, conflicts, resolved).
 
-    A model that decodes (``capabilities``) and has ``predict_proba`` is asked for probabilities once: a
-    model whose ``decode`` hyper-parameter names one of our decoders is decoded here with it
-    (what its ``decode_scenes`` does, without a second inference), others through
-    ``decode_scenes``.  A model without them gives its predictions for both scorings.
+    A model that decodes (``capabilities``) and has ``predict_proba`` is asked for probabilities once: one
+    with ``decode_probs`` (every :class:`~deskorg.models.base.DecodingOrganizer`: its decoder with its fitted
+    quadrant budget) decodes them, without a second inference; others go through ``decode_scenes``.  A model
+    without them gives its predictions for both scorings.
     """
     if DECODES in capabilities(model) and hasattr(model, "predict_proba"):
-        from ..organize.decoding import DECODERS, argmax_relations, decode
+        from ..organize.decoding import argmax_relations
 
         probs = model.predict_proba(scenes)
-        method = model.get_params().get("decode") if hasattr(model, "get_params") else None
-        if method in DECODERS:
-            res = [decode(p, s, method) for p, s in zip(probs, scenes)]
+        if hasattr(model, "decode_probs"):
+            res = model.decode_probs(probs, scenes)
         else:
             res = model.decode_scenes(scenes)
         return ([r.relations for r in res], [argmax_relations(p) for p in probs],

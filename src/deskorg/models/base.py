@@ -79,6 +79,10 @@ def text(words: str = "a string") -> Constraint:
 
 
 NONE = Constraint("None", lambda v: v is None)
+#: the joint decoder's quadrant budget (expected quadrant score per object it may give away for relations,
+#: :data:`deskorg.organize.decoding.QUAD_SLACK`): a number from 0 to 1
+QUAD_SLACK_PARAM = [Constraint("a number from 0 to 1", lambda v: isinstance(v, (int, float, np.integer, np.floating))
+                               and not isinstance(v, bool) and 0 <= v <= 1)]
 #: a modality string; its letters are checked by :func:`deskorg.core.domain.parse_modalities`
 MODALITIES = Constraint("a string of S, H, U, V", lambda v: isinstance(v, str))
 #: a seed numpy takes (its legacy generators stop at 2**32 - 1)
@@ -281,13 +285,20 @@ class DecodingOrganizer(Organizer):
         check_param("decode", method, [one_of(*DECODERS)])
         return method
 
-    def decode_scenes(self, scenes: Sequence[Scene], method: str | None = None) -> list:
-        """Decoded results (``.relations``, ``.conflicts``, ``.resolved``) per scene, by ``method`` or ``decode``."""
+    def decode_probs(self, probs: Sequence, scenes: Sequence[Scene], method: str | None = None) -> list:
+        """Decode ``probs`` (one :class:`~deskorg.core.domain.RelationProbs` per scene of ``scenes``) by ``method``
+        or ``decode``; "joint" within the model's quadrant budget ``quad_slack``."""
         from ..organize.decoding import decode
 
         method = self._decode_method(method)
+        slack = float(self.quad_slack) if method == "joint" else None
+        return [decode(p, s, method, quad_slack=slack) for p, s in zip(probs, scenes)]
+
+    def decode_scenes(self, scenes: Sequence[Scene], method: str | None = None) -> list:
+        """Decoded results (``.relations``, ``.conflicts``, ``.resolved``) per scene, by ``method`` or ``decode``."""
+        method = self._decode_method(method)
         data = as_scenes(scenes, f"{self._name}.predict")
-        return [decode(p, s, method) for p, s in zip(self.predict_proba(data), data)]
+        return self.decode_probs(self.predict_proba(data), data, method)
 
     def predict(self, scenes: Sequence[Scene]) -> list[Relations]:
         """Consistent relations per scene (the decoded :meth:`predict_proba`)."""
@@ -311,7 +322,6 @@ class DecodingOrganizer(Organizer):
         ``progress(items, description)`` may wrap the per-scene loop.
         """
         from ..errors import LayoutError
-        from ..organize.decoding import decode
         from ..organize.layouts import layout
 
         method = self._decode_method(method)
@@ -320,7 +330,7 @@ class DecodingOrganizer(Organizer):
         pairs = list(zip(data, probs))
         res = Organized([], method=method)
         for s, p in (progress(pairs, "organizing") if progress is not None else pairs):
-            r = decode(p, s, method)
+            r = self.decode_probs([p], [s], method)[0]
             res.conflicts += r.conflicts
             res.resolved += r.resolved
             try:
@@ -340,5 +350,5 @@ class DecodingOrganizer(Organizer):
 
 
 __all__ = ["DECODES", "FORMULAS", "MODALITIES", "NONE", "SEED", "TREES", "Constraint", "DecodingOrganizer",
-           "Organized", "Organizer", "as_scenes", "capabilities", "check_param", "integer", "one_of",
+           "Organized", "Organizer", "QUAD_SLACK_PARAM", "as_scenes", "capabilities", "check_param", "integer", "one_of",
            "positive_number", "text", "truth_scenes"]

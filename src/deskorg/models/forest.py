@@ -28,12 +28,13 @@ from ..core.domain import (
     Scene,
 )
 from ..errors import InputError, UnsupportedConditionError
-from ..organize.decoding import DECODERS, argmax_relations  # noqa: F401 - re-exported: the study's scoring
+from ..organize.decoding import DECODERS, QUAD_SLACK, argmax_relations  # noqa: F401 - re-exported: the study's scoring
 from . import features as F
 from .base import (
     MAX_STORED_K,
     MAX_TREES,
     MODALITIES,
+    QUAD_SLACK_PARAM,
     SEED,
     TREES,
     Constraint,
@@ -203,16 +204,18 @@ class _ForestOrganizer(DecodingOrganizer):
 
     _name = "forest"
     _parameter_constraints = {"modalities": [MODALITIES], "n_estimators": [integer(1, MAX_TREES)],
-                              "decode": [one_of(*DECODERS)], "random_state": SEED, "smoothing": [WEIGHT]}
+                              "decode": [one_of(*DECODERS)], "random_state": SEED, "smoothing": [WEIGHT],
+                              "quad_slack": QUAD_SLACK_PARAM}
     provides = DecodingOrganizer.provides | {TREES}
 
     def __init__(self, modalities: str = "HUV", n_estimators: int = 20, decode: str = "joint",
-                 random_state: int | None = 0, smoothing: float = SMOOTHING):
+                 random_state: int | None = 0, smoothing: float = SMOOTHING, quad_slack: float = QUAD_SLACK):
         self.modalities = modalities
         self.n_estimators = n_estimators
         self.decode = decode
         self.random_state = random_state
         self.smoothing = smoothing
+        self.quad_slack = quad_slack
 
     # -- encoding hooks -----------------------------------------------------------------------------
     def _quad_rows(self, e: np.ndarray) -> np.ndarray:
@@ -396,7 +399,8 @@ class ForestOrganizer(_ForestOrganizer):
     forest, 20 as in the study), ``decode`` (one of
     :data:`~deskorg.organize.decoding.DECODERS`), ``random_state``, ``smoothing``
     (the uniform distribution's weight in the probabilities, :data:`SMOOTHING`; 0 gives the
-    study's raw leaf frequencies).  Learned: ``k_``, ``modalities_``, ``quad_trees_``,
+    study's raw leaf frequencies), ``quad_slack`` (the joint decoder's quadrant budget,
+    :data:`~deskorg.organize.decoding.QUAD_SLACK`: 0 keeps the argmax quadrants).  Learned: ``k_``, ``modalities_``, ``quad_trees_``,
     ``rel_trees_``, ``feature_names_``, ``rel_feature_names_``,
     ``fingerprint_``, ``n_scenes_``.
     """

@@ -42,11 +42,12 @@ from ..mln.ground import Compiled, ground
 from ..mln.infer import by_predicate, marginals
 from ..mln.learn import learn
 from ..mln.parse import MLN, Evidence, parse_mln
-from ..organize.decoding import DECODERS
+from ..organize.decoding import DECODERS, QUAD_SLACK
 from .base import (
     FORMULAS,
     MODALITIES,
     NONE,
+    QUAD_SLACK_PARAM,
     SEED,
     DecodingOrganizer,
     as_scenes,
@@ -210,7 +211,8 @@ class MLNOrganizer(DecodingOrganizer):
     Hyper-parameters: ``modalities`` (e.g. ``"HUV"``), ``sigma`` (the Gaussian
     prior's standard deviation on every weight), ``formulas`` (extra formula
     lines in the MLN text format, over the desk predicates), ``decode``
-    (``"joint"`` or ``"study"``), ``max_iter`` (L-BFGS iterations),
+    (``"joint"`` or ``"study"``), ``quad_slack`` (the joint decoder's quadrant budget,
+    :data:`~deskorg.organize.decoding.QUAD_SLACK`: 0 keeps the argmax quadrants), ``max_iter`` (L-BFGS iterations),
     ``random_state`` (unused: learning and inference are deterministic; kept
     for the common interface).  Learned: ``modalities_``, ``weights_`` (one
     per expanded formula), ``formulas_`` (their text), ``mln_text_``,
@@ -219,13 +221,15 @@ class MLNOrganizer(DecodingOrganizer):
     """
 
     def __init__(self, modalities: str = "HUV", sigma: float = 1.0, formulas: str | None = None,
-                 decode: str = "joint", max_iter: int = 1000, random_state: int | None = 0):
+                 decode: str = "joint", max_iter: int = 1000, random_state: int | None = 0,
+                 quad_slack: float = QUAD_SLACK):
         self.modalities = modalities
         self.sigma = sigma
         self.formulas = formulas
         self.decode = decode
         self.max_iter = max_iter
         self.random_state = random_state
+        self.quad_slack = quad_slack
 
     _name = "mln"
     _parameter_constraints = {
@@ -235,6 +239,7 @@ class MLNOrganizer(DecodingOrganizer):
         "decode": [one_of(*DECODERS)],
         "max_iter": [integer(1, 100_000)],
         "random_state": SEED,
+        "quad_slack": QUAD_SLACK_PARAM,
     }
     provides = DecodingOrganizer.provides | {FORMULAS}
 

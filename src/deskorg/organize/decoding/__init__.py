@@ -76,11 +76,13 @@ from .scores import (
     OBJECTIVES,
     PROB_FLOOR,
     QUAD_SLACK,
+    TIE_COST,
     DecodeResult,
     Scores,
     argmax_relations,
     check_probs,
     make_result,
+    quad_cost,
     realisable,
 )
 from .study import decode_study
@@ -91,7 +93,7 @@ from .study import decode_study
 
 __all__ = ["CAP_ROUNDS", "CONVERSE_TIE", "DECODERS", "ENUM_MAX_COMBOS", "ENUM_START_GAP", "JOINT_TIME_LIMIT",
            "MAX_CUT_ROUNDS", "MAX_NODES", "MILP_MAX_OPTIONS", "MILP_NODES", "OBJECTIVES", "PROB_FLOOR", "QUAD_SLACK",
-           "DecodeResult", "argmax_relations", "decode", "realisable"]
+           "TIE_COST", "DecodeResult", "argmax_relations", "decode", "quad_cost", "realisable"]
 
 
 # --- entry point ------------------------------------------------------------------------
@@ -117,3 +119,4 @@ def decode(probs: RelationProbs, scene: Scene, method: str = "joint", *, quad_sl
     if quad_slack is None:
         quad_slack = QUAD_SLACK if method == "joint" else math.inf
     return decode_joint(sc, geo, method, quad_slack=float(quad_slack))
+

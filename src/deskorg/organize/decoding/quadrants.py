@@ -19,6 +19,7 @@ from .pairs import PairSearch
 from .scores import (
     JOINT_TIME_LIMIT,
     MAX_NODES,
+    TIE_COST,
     DecodeResult,
     Scores,
     consistent,
@@ -62,6 +63,11 @@ class QuadrantSearch:
         self.gain = uq.copy()  # gain[i, q]: u(i, q) + bonuses from assigned objects sharing q
         # what each quadrant choice costs in expected quadrant score, against the budget
         self.qcost = sc.pq.max(axis=1, keepdims=True) - sc.pq
+        # a quadrant tied with the argmax costs TIE_COST, so that budget 0 keeps exactly the argmax quadrants
+        # (ties to the first label, as argmax_relations and the study decoder break them) instead of letting
+        # relation terms pick among tied quadrants; any positive budget still allows ties
+        argmax = sc.pq.argmax(axis=1)
+        self.qcost[(self.qcost <= 0.0) & (np.arange(sc.pq.shape[1]) != argmax[:, None])] = TIE_COST
         self.qbudget = quad_slack * k + 1e-12
         self.best_val, self.best_pairs, self.best_assign, self.proven = -math.inf, None, None, False
         self.nodes = 0

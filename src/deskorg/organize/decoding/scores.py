@@ -30,11 +30,18 @@ DECODERS: tuple[str, ...] = ("joint", "study", "joint-logprob")
 #: ``"joint-logprob"`` the summed log-probability
 OBJECTIVES: Mapping[str, str] = {"joint": "expected", "joint-logprob": "logprob"}
 #: the expected quadrant score per object the "joint" decoder may give away for relations (a budget on
-#: sum_i [max_q P(quad_i = q) - P(quad_i = chosen)]).  0 keeps the argmax quadrants; unlimited is the
-#: plain expected-score optimum, which on forests let relation probabilities (less well calibrated than
-#: the quadrants') pull objects across quadrant lines: bundled study, forest HUV, quadrants 0.905 ->
-#: 0.886.  0.02 moved a few objects for the better (0.910); docs/decoding.md has the table.
-QUAD_SLACK = 0.02
+#: sum_i [max_q P(quad_i = q) - P(quad_i = chosen)]) when :func:`decode` is not told: 0, exactly the argmax
+#: quadrants (ties included, :data:`TIE_COST`), the study decoder's own, so that the decoded quadrants are
+#: never below the argmax's and the expected score never below the study decoder's (same quadrants, the
+#: best relations for them).  A larger budget lets relation terms pull objects across quadrant lines:
+#: right where the relation probabilities are well calibrated against the quadrant ones, wrong where they
+#: are not (the fixed 0.02 of issue 12 lost 1.1-2.2 points of quadrants and up to 1.5 points of combined
+#: accuracy against the study decoder in 9 of 28 `bench_guarantee --quick` conditions).  Models take it as
+#: their ``quad_slack`` hyper-parameter; docs/decoding.md, "The quadrant budget", says how 0 was chosen.
+QUAD_SLACK = 0.0
+#: what a quadrant tied with the argmax costs against that budget: 0 budget keeps exactly the argmax
+#: quadrants (ties to the first label, as the argmax breaks them), a positive one allows ties
+TIE_COST = 1e-9
 #: probabilities are floored here before taking logs (forests may give exact zeros)
 PROB_FLOOR = 1e-6
 #: weight of the converse direction P(b, a, r_ba) in the expected-score objective: only a tie-breaker
@@ -214,6 +221,19 @@ def make_result(sc: Scores, quad, pairs, *, unresolved: int, exact: bool, method
     conflicts = sc.changes(quad, pairs)
     return DecodeResult(to_relations(sc.ids, quad, pairs), conflicts, conflicts - unresolved, method,
                         sc.log_prob(quad, pairs), exact, sc.expected(quad, pairs))
+
+
+def quad_cost(probs: RelationProbs, relations: Relations) -> float:
+    """What ``relations``' quadrants give away against the argmax's, as the quadrant budget counts it:
+    sum_i [max_q P(quad_i = q) - P(quad_i = chosen)], plus :data:`TIE_COST` per object put in a quadrant
+    tied with (but not) its argmax."""
+    pq = np.asarray(probs.quad, dtype=float)
+    total = 0.0
+    for i, oid in enumerate(probs.ids):
+        q = QUADRANTS.index(relations.quad[oid])
+        gap = float(pq[i].max() - pq[i, q])
+        total += gap if gap > 0.0 or q == int(np.argmax(pq[i])) else TIE_COST
+    return total
 
 
 def argmax_relations(probs: RelationProbs) -> Relations:
