@@ -8,7 +8,7 @@ people, 3 folds, seed 0) on the bundled study and on the three populations of
 study's procedure and with the joint decoder at budgets 0, 0.02, 0.05, 0.1 and
 unlimited.  Per condition it prints combined / quadrant accuracy; then, per
 budget, how many conditions meet the guarantee of ``bench_guarantee.py``
-(decoded >= independent - 0.5 point and quadrants >= independent - 1 point),
+(decoded >= the study decoder - 0.5 point and quadrants >= independent - 1 point),
 the mean difference from the independent scoring and the worst, and how the
 default compares with the study's procedure (the simple consistent reference), and
 how many objects each decoder put IN a container against the truth, and which
@@ -141,7 +141,10 @@ def main() -> int:
     for lab in LABELS:
         d = [100 * (g[lab].accuracy - i.accuracy) for g, i in rows]
         dq = [100 * (g[lab].quad_accuracy - i.quad_accuracy) for g, i in rows]
-        meets[lab] = sum(a >= -100 * TOL_ACC - 1e-9 and q >= -100 * TOL_QUAD - 1e-9 for a, q in zip(d, dq))
+        d_st = [100 * (g[lab].accuracy - g["study"].accuracy) for g, _ in rows]
+        # the guarantee as decided (issue 20; bench_guarantee.py): against the study decoder, quadrants
+        # against the argmax
+        meets[lab] = sum(a >= -100 * TOL_ACC - 1e-9 and q >= -100 * TOL_QUAD - 1e-9 for a, q in zip(d_st, dq))
         print(f"{lab:>11} | {meets[lab]:>3} of {len(rows):<2} | {sum(d) / len(d):+9.2f} {sum(dq) / len(dq):+9.2f} "
               f"{min(d):+6.1f}{'  <- default' if lab == default else ''}")
     # the simple *consistent* reference: the study's own procedure, which also returns a desk

@@ -144,7 +144,7 @@ def test_scikit_learn_clone_params_and_cross_validation(study):
     m = ForestOrganizer(modalities="UV", n_estimators=5, decode="study", random_state=7)
     c = clone(m)
     assert c.get_params() == {"modalities": "UV", "n_estimators": 5, "decode": "study", "random_state": 7,
-                              "smoothing": 0.001}
+                              "smoothing": 0.001, "quad_slack": 0.0}
     assert not hasattr(c, "quad_trees_")
     c.set_params(decode="joint")
     assert c.decode == "joint"
