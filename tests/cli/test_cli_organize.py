@@ -222,8 +222,8 @@ def test_an_unresolved_scene_is_reported_with_its_cause(p01_model, new_desks, tm
 
     real = decoding.decode
 
-    def stuck(probs, scene, method):
-        r = real(probs, scene, method)
+    def stuck(probs, scene, method, **kw):
+        r = real(probs, scene, method, **kw)
         ids = scene.ids
         quad = {i: 1 for i in ids}
         rel = {(a, b): "NONE" for a in ids for b in ids if a != b}

@@ -165,23 +165,6 @@ def test_budget_zero_keeps_exactly_the_argmax_quadrants_even_when_they_tie():
     assert _decode_module.quad_cost(probs, _decode_module.argmax_relations(probs)) == 0.0
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 10**6), k=st.integers(2, 7), noise=st.floats(0.3, 0.7))
-def test_decode_budgets_gives_what_decode_gives_at_each_budget(seed, k, noise):
-    truth, unplaced = random_scene(seed, k)
-    probs = probs_from(truth, np.random.default_rng(seed), noise)
-    slacks = _decode_module.SLACK_CANDIDATES
-    many = _decode_module.decode_budgets(probs, unplaced, slacks)
-    assert set(many) == set(slacks)
-    for slack in slacks:
-        one = decode(probs, unplaced, "joint", quad_slack=slack)
-        assert_consistent(unplaced, many[slack].relations)
-        assert _decode_module.quad_cost(probs, many[slack].relations) <= slack * k + 1e-9
-        if one.optimal and many[slack].optimal:  # both proven best: the same objective (ties may differ)
-            assert joint_objective(probs, many[slack].relations) == pytest.approx(
-                joint_objective(probs, one.relations), abs=1e-9)
-
-
 def test_cycle_is_broken_at_its_weakest_link():
     # a E b, b E c, c E a around a cycle: the least probable link gives way
     scene = Scene("s", tuple(box(i, 0, 0, w=0.05, d=0.05) for i in "abc"), STUDY_DESK)

@@ -82,25 +82,26 @@ def test_decoded_scene_is_the_best_realisable_in_expectation(people):
 
 
 @pytest.mark.parametrize("pop", POPULATIONS)
-def test_tailored_forest_decoded_keeps_the_independent_accuracy(pop):
-    # the guarantee on one small, fixed case of the benchmark's protocol (tailored forest HUV, 3 people,
-    # 25 scenes -> 5): decoded >= independent - 0.5 point, quadrants >= independent - 1 point.  A
-    # regression check, not a proof: it does not hold on every draw (seed 3's weight population misses
-    # by 1.7 points, and the benchmark lists the conditions that miss)
+def test_tailored_forest_decoded_keeps_the_guarantee(pop):
+    # the guarantee as decided in issue 20 (bench_guarantee.py) on one small, fixed case of the
+    # benchmark's protocol (tailored forest HUV, 3 people, 25 scenes -> 5): decoded >= the study
+    # decoder - 0.5 point, quadrants >= independent - 1 point (the default keeps the argmax quadrants, so
+    # they are equal).  The combined part is a regression check, not a proof.
     by = defaultdict(list)
     for s in foreign_people(pop, people=3, scenes=30, seed=2):
         by[s.person].append(s)
-    truth, dec, ind = [], [], []
+    truth, dec, study, ind = [], [], [], []
     for person, ss in sorted(by.items()):
         model = make_model("forest", modalities="HUV", random_state=0).fit(ss[:25])
         blind = [s.unplaced() for s in ss[25:]]
         probs = model.predict_proba(blind)
         truth += ss[25:]
-        dec += [decode(p, s).relations for p, s in zip(probs, blind)]
+        dec += [r.relations for r in model.decode_probs(probs, blind)]
+        study += [decode(p, s, "study").relations for p, s in zip(probs, blind)]
         ind += [argmax_relations(p) for p in probs]
-    d, i = score_scenes(truth, dec), score_scenes(truth, ind)
-    assert d.accuracy >= i.accuracy - 0.005, (d.accuracy, i.accuracy)
-    assert d.quad_accuracy >= i.quad_accuracy - 0.01, (d.quad_accuracy, i.quad_accuracy)
+    d, st, i = score_scenes(truth, dec), score_scenes(truth, study), score_scenes(truth, ind)
+    assert d.accuracy >= st.accuracy - 0.005, (d.accuracy, st.accuracy)
+    assert d.quad_accuracy == i.quad_accuracy
 
 
 def test_no_consistent_desk_keeps_the_independent_score_when_quadrants_are_unknowable():
@@ -126,13 +127,17 @@ def test_no_consistent_desk_keeps_the_independent_score_when_quadrants_are_unkno
     assert independent == pytest.approx(k / 4 + 21 * 0.75)
     rng = np.random.default_rng(0)
     truth_quads = rng.integers(1, 5, size=(4000, k))  # the model's own world: quadrants uniform, i.i.d.
-    for method in ("joint", "study", "joint-logprob"):
-        res = decode(probs, scene, method)
+    # the default keeps the argmax quadrants (ties to the first: every object in quadrant 1, as the study
+    # decoder); with any budget at all the expected-score decoder may spread them over the tied quadrants
+    for method, slack in (("joint", None), ("joint", 0.01), ("study", None), ("joint-logprob", None)):
+        res = decode(probs, scene, method, quad_slack=slack)
         assert realisable(scene, res.relations)
         sizes = sorted(list(res.relations.quad.values()).count(g) for g in range(1, 5))
         shared = sum(n * (n - 1) // 2 for n in sizes)
         assert shared >= 3
-        if method == "joint":  # the best consistent desk spreads the objects as evenly as it can
+        if method == "joint" and slack is None:
+            assert sizes == [0, 0, 0, 7]
+        if slack:  # the best consistent desk spreads the objects as evenly as it can
             assert sizes == [1, 2, 2, 2]
             assert res.expected == pytest.approx(independent - 3 * (0.75 - 0.25 / 8), abs=1e-9)
         # realised, against truths drawn from the model's world: every pair the desk puts in one quadrant
@@ -145,4 +150,4 @@ def test_no_consistent_desk_keeps_the_independent_score_when_quadrants_are_unkno
         best_dir_right = (same_truth & same_desk)[:, iu[0], iu[1]].sum(axis=1)  # an upper bound
         decoded_acc = ((truth_quads == placed).sum(axis=1) + none_right + best_dir_right).mean() / 28
         indep_acc = ((truth_quads == 1).sum(axis=1) + (~same_truth)[:, iu[0], iu[1]].sum(axis=1)).mean() / 28
-        assert indep_acc - decoded_acc > 0.04, (method, indep_acc, decoded_acc)
+        assert indep_acc - decoded_acc > 0.04, (method, slack, indep_acc, decoded_acc)
