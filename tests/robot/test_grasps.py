@@ -96,3 +96,17 @@ def test_the_simulated_panda_executes_the_turned_grasp_without_touching_the_neig
     (out,) = r.step_outcomes
     assert out.outcome == "ok" and not out.moved_neighbours and not out.problems, out.detail
     assert r.ok and r.object_problems == {"obj": [], "er": []}
+
+
+def test_a_move_waits_for_a_neighbour_in_its_fingers_way_that_is_still_to_move():
+    # the marker's goal is 1.5 cm from an eraser that goes elsewhere: moved first (the goal order), the marker's
+    # fingers would come down on the eraser; moved after it, they have room
+    m = instance(CAT["marker-red"], "m", x=-0.2, y=-0.15)
+    e = instance(CAT["eraser-cube"], "er", x=0.1, y=-0.1 + 0.01 + 0.015 + 0.025)
+    cur = Scene(scene="s", desk=DESK, objects=(m, e))
+    goal = cur.with_objects([m.moved(0.1, -0.1), e.moved(-0.15, 0.1)])
+    plan = make_plan(cur, goal, robot=PANDA)
+    assert [s.object for s in plan.steps] == ["er", "m"]
+    assert all(s.check.feasible for s in plan.steps)
+    # without a robot the goal order stands (no fingers to make room for)
+    assert [s.object for s in make_plan(cur, goal).steps] == ["m", "er"]

@@ -423,7 +423,8 @@ class _Run:
     def ready(self, oid: str) -> bool:
         return all(self.at_goal(c) for c in self.inside[oid]) and not self.holding(oid) and not self.blockers(oid)
 
-    def move(self, oid: str, x: float, y: float, kind: str) -> None:
+    def step_for(self, oid: str, x: float, y: float, kind: str) -> tuple[PlanStep, DeskObject]:
+        """The step that would move ``oid`` to ``(x, y)`` now, and the object as it would be set down there."""
         o = self.state[oid]
         pick = Pose(*centre(o), self.z[oid])
         placed = self.tgt[oid].moved(x, y) if kind == "goal" else self.cur[oid].moved(x, y)
@@ -433,10 +434,24 @@ class _Run:
         tallest = max((self.z[k] + height(v) / 2 for k, v in others.items()), default=0.0)
         bottom = min(pick.z, pz) - height(o) / 2
         approach = max(self.p.approach_height, tallest + CARRY_CLEARANCE - bottom)
+        return PlanStep(oid, pick, Pose(x, y, pz), round(approach, 6), kind), placed
+
+    def move(self, oid: str, x: float, y: float, kind: str) -> None:
+        step, placed = self.step_for(oid, x, y, kind)
         self.history.append(dict(self.state))
         self.z_history.append(dict(self.z))
-        self.out.append(PlanStep(oid, pick, Pose(x, y, pz), round(approach, 6), kind))
-        self.state[oid], self.z[oid] = placed, pz
+        self.out.append(step)
+        self.state[oid], self.z[oid] = placed, step.place.z
+
+    def crowded(self, oid: str) -> bool:
+        """With a robot: whether moving ``oid`` to its goal now would have a neighbour in every grasp's way (at the
+        pick or the place) that is itself still to move, so that moving it later may find room."""
+        prof = self.p.robot
+        if prof is None:
+            return False
+        step, _ = self.step_for(oid, *centre(self.tgt[oid]), "goal")
+        _, c = self.graspable(self.state, self.z, step)
+        return any(b in self.pending and b != oid for b in c.pick_blockers + c.place_blockers)
 
     def buffer_ok(self, oid: str, x: float, y: float) -> bool:
         """With a robot: an arm reaches both the pick and the spot, and the fingers have room there."""
@@ -459,8 +474,10 @@ class _Run:
         for _ in range(4 * len(tgt) + 4):
             if not pending:
                 break
+            # containers first; then, with a robot, what its fingers have room for now before what waits on a
+            # neighbour that is still to move (the neighbour may clear the way)
             go = sorted((oid for oid in pending if self.ready(oid)),
-                        key=lambda a: (not any(a in inside[b] for b in tgt), order[a]))
+                        key=lambda a: (not any(a in inside[b] for b in tgt), self.crowded(a), order[a]))
             if go:
                 oid = go[0]
                 self.move(oid, *centre(tgt[oid]), "goal")
