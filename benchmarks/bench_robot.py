@@ -645,11 +645,14 @@ def coverage(n_desks: int, rng) -> None:
         for goal, cur in starts:
             if cur is None:
                 continue
+            run = _Run(Planner(robot=prof), cur, goal, ("current", "goal"))
+            to_move = len(run.pending)
             try:
-                run = _Run(Planner(robot=prof), cur, goal, ("current", "goal"))
                 steps = run.steps()
             except PlanError:
-                why["no plan (ordering or buffer)"] = why.get("no plan (ordering or buffer)", 0) + 1
+                # a desk with no plan: each of its moves counts as a step not executed
+                why["no plan (ordering or buffer)"] = why.get("no plan (ordering or buffer)", 0) + to_move
+                total += to_move
                 continue
             for i, st in enumerate(steps):
                 legs = run.legs(i, st)
