@@ -300,7 +300,7 @@ def load_json(text: str, name: str, error: ErrorFactory = SceneFileError, line: 
         value = json.loads(text, parse_int=parse_int)
     except json.JSONDecodeError as e:
         raise error([Problem(name, line if line is not None else e.lineno,
-                             f"not valid JSON ({e.msg} at column {e.colno})")]) from None
+                             f"not valid JSON ({e.msg.removesuffix(' at')} at column {e.colno})")]) from None
     except RecursionError:
         raise error([Problem(name, line, "JSON nested too deeply to be a valid input")]) from None
     if huge or _SURROGATE_ESCAPE.search(text):

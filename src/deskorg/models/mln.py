@@ -206,7 +206,8 @@ def organizer_from_mln(mln: MLN, modalities: str | None = None, **params) -> "ML
 
 
 class MLNOrganizer(DecodingOrganizer):
-    """The ``mln`` organizer: the study's desk MLN learned exactly, for any number of objects.
+    """The ``mln`` organizer: the study's desk MLN learned exactly, from and for scenes of any number of
+    objects (organising, i.e. decoding, is bounded by :data:`deskorg.models.registry.ORGANIZE_K`).
 
     Hyper-parameters: ``modalities`` (e.g. ``"HUV"``), ``sigma`` (the Gaussian
     prior's standard deviation on every weight), ``formulas`` (extra formula
