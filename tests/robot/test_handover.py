@@ -104,3 +104,16 @@ def test_a_handover_is_simulated_leg_by_leg_and_judged_in_3d():
     assert r.ok and r.object_problems["obj"] == []
     x, y, _ = r.final["obj"]
     assert math.hypot(x - GOAL[0], y - GOAL[1]) < 0.01
+
+
+def test_a_swap_the_robot_cannot_set_aside_is_refused_naming_the_step_and_why():
+    # two cans swap places, one of them beyond every arm's reach: no buffer spot serves the robot, so the plan sets
+    # one aside on a free spot all the same and refuses naming that step (and not only "no buffer spot")
+    a = instance(CAT["soda-can-red"], "a", x=0.74, y=0.0)
+    b = instance(CAT["soda-can-blue"], "b", x=0.62, y=0.0)
+    cur = Scene(scene="swap", desk=DESK, objects=(a, b))
+    goal = cur.with_objects([a.moved(0.62, 0.0), b.moved(0.74, 0.0)])
+    with pytest.raises(PlanError, match=r"step 1 \(buffer move of \w\) cannot be executed by panda-pair: "
+                                        "unreachable") as e:
+        make_plan(cur, goal, robot=PAIR)
+    assert "no free buffer spot" not in str(e.value)

@@ -13,8 +13,11 @@
 With a robot profile (:mod:`deskorg.robot.profiles`) every step also gets a
 feasibility verdict (reachable by one arm at both ends, graspable, finger
 clearance at pick and place), buffer spots are chosen where an arm reaches and
-the fingers have room, and a plan with an infeasible step is refused naming the
-objects.
+the fingers have room (failing that, any free spot, whose step is then refused),
+a move whose every grasp has a still-to-move neighbour in the fingers' way waits
+for it, with two arms a move neither arm does alone becomes a hand-over
+(:mod:`deskorg.robot.handover`), and a plan with an infeasible step is refused
+naming the objects.
 
 Poses are object-centre poses ``(x, y, z, yaw)`` in the desk frame (origin at the
 desk's centre, z up from the desk surface; see ``docs/plan.md``).  An object IN a
@@ -501,6 +504,12 @@ class _Run:
                                                                           self.p.robot.finger_clearance)
             spot = find_buffer(self.cur[victim], obstacles, self.current, centre(self.state[victim]), clearance,
                                accept=lambda x, y, v=victim: self.buffer_ok(v, x, y))
+            if spot is None and self.p.robot is not None and find_buffer(
+                    self.cur[victim], obstacles, self.current, centre(self.state[victim]), clearance) is not None:
+                # No spot the robot can use, but a free one: set it aside there all the same, so that the plan's
+                # verdicts name the step the robot cannot do and why (the victim out of reach, too wide...) and
+                # every other step of the desk still gets its own verdict
+                spot = find_buffer(self.cur[victim], obstacles, self.current, centre(self.state[victim]), clearance)
             if spot is None:
                 why = "" if self.p.robot is None else f" that {self.p.robot.name} reaches with finger room"
                 raise PlanError([Problem(self.where[1], None, f"no free buffer spot{why} on the "
