@@ -117,3 +117,21 @@ def test_a_swap_the_robot_cannot_set_aside_is_refused_naming_the_step_and_why():
                                         "unreachable") as e:
         make_plan(cur, goal, robot=PAIR)
     assert "no free buffer spot" not in str(e.value)
+
+
+def test_the_plan_command_says_how_many_handovers_it_planned(tmp_path):
+    from click.testing import CliRunner
+
+    from deskorg.cli import main
+    from deskorg.core.scenefile import write_scenes
+
+    cur, goal = across()
+    write_scenes([cur], tmp_path / "now.jsonl")
+    write_scenes([goal], tmp_path / "goal.jsonl")
+    r = CliRunner().invoke(main, ["plan", "--current", str(tmp_path / "now.jsonl"), "--goal",
+                                  str(tmp_path / "goal.jsonl"), "--robot", "panda-pair", "-o",
+                                  str(tmp_path / "plan.json")])
+    assert r.exit_code == 0, r.output
+    assert "planned 2 steps (1 hand-over between the arms," in " ".join(r.output.split())
+    steps = json.loads((tmp_path / "plan.json").read_text())["steps"]
+    assert [s["kind"] for s in steps] == ["handover", "goal"]

@@ -86,9 +86,11 @@ def plan_cmd(current_path: str, goal_path: str, scene_id: str | None, output: st
                      where=(current_path, goal_path), robot=robot)
     write_plan(plan, output)
     n_buf = sum(s.kind == "buffer" for s in plan.steps)
+    n_hand = sum(s.kind == "handover" for s in plan.steps)
     if output != "-":
         checked = f", every step feasible for {robot.name}" if robot is not None else ""
-        info(f"planned {len(plan.steps)} steps ({n_buf} via a buffer spot, {len(plan.unchanged)} objects left "
+        hand = f"{n_hand} hand-over{'s' if n_hand != 1 else ''} between the arms, " if n_hand else ""
+        info(f"planned {len(plan.steps)} steps ({hand}{n_buf} via a buffer spot, {len(plan.unchanged)} objects left "
              f"alone{checked}) -> {output}")
 
 
@@ -186,7 +188,9 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
         info(f"wrote {result.n_frames} frames ({result.renderer}) -> {video or frames_dir}")
     for st in report["step_outcomes"]:
         extra = f", slip {st['slip_m'] * 1000:.1f} mm" if st["slip_m"] is not None else ""
-        info(f"  step {st['step']:>2} {st['object']:>12} ({st['arm'] or '-'}): {st['outcome']}{extra}"
+        kind = plan.steps[st["step"] - 1].kind if 0 < st["step"] <= len(plan.steps) else "goal"
+        via = ", hand-over: set down for the other arm" if kind == "handover" else ""
+        info(f"  step {st['step']:>2} {st['object']:>12} ({st['arm'] or '-'}{via}): {st['outcome']}{extra}"
              + (f" ({st['detail']})" if st["detail"] else ""))
     for o in report["objects"]:
         info(f"  {o['id']:>12}: error {o['error_m'] * 1000:.2f} mm, tilt {o['tilt_deg']:.1f} deg"
