@@ -211,3 +211,29 @@ def test_a_read_inside_a_write_sees_it_and_another_thread_does_not_until_commit(
     with db.read() as r:
         seen["after"] = r.execute("SELECT COUNT(*) FROM t").fetchone()[0]
     assert seen["other"] == 0 and seen[where] == 1
+
+
+def test_the_health_probe_does_not_wait_for_a_long_write_queued_behind_it(tmp_path):
+    db = _db(tmp_path)
+    out: dict = {}
+    first, release = _holding(db, 1, out)
+    at: dict = {}
+
+    def healthz():
+        at["ok"] = db.writable(timeout=5)
+        at["probe"] = time.monotonic()
+
+    def long_write():
+        with db.write() as conn:
+            conn.execute("INSERT INTO t (k) VALUES (2)")
+            time.sleep(1.5)  # e.g. a researcher's bounded transaction, at its longest
+        at["long"] = time.monotonic()
+
+    threads = _queued(db, [healthz, long_write])
+    release.set()
+    for th in [first, *threads]:
+        th.join(10)
+    # the probe had the lock after the first write, handed it on to the long write and answered at once
+    # (joining the group, it would have waited for the long write's commit)
+    assert at["ok"] and at["probe"] < at["long"] - 1.0, at
+    assert _stored(db) == {1, 2} and 1 in out[1]

@@ -417,14 +417,25 @@ class Database:
             return False
 
     def writable(self, timeout: float | None = None) -> bool:
-        """Whether the write lock can be had within ``timeout`` seconds (default: the timeout a write would
-        wait), taken and released at once: an empty transaction writes nothing."""
+        """Whether the write lock (this server's and SQLite's) can be had within ``timeout`` seconds (default:
+        the timeout a write would wait), taken and let go at once.
+
+        It writes nothing, so it does not wait for the group it finds open: it commits that group or hands
+        it on to the next writer, as any writer would, and answers (a probe behind which a long researcher
+        write queued would otherwise wait for that write too).
+        """
+        timeout = self.timeout if timeout is None else timeout
+        if not self._write_lock.acquire(timeout=timeout):
+            return False
+        group = None
         try:
-            with self.write(timeout) as conn:
-                conn.execute("SELECT version FROM schema_version").fetchone()
+            group = self._group(timeout)  # BEGIN IMMEDIATE when no group is open: another process may hold it
+            group.conn.execute("SELECT version FROM schema_version").fetchone()
             return True
         except (sqlite3.Error, DatabaseError):
             return False
+        finally:
+            self._end_turn(group)
 
     def meta(self, key: str) -> str | None:
         with self.read() as conn:
