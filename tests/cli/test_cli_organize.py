@@ -235,3 +235,16 @@ def test_an_unresolved_scene_is_reported_with_its_cause(p01_model, new_desks, tm
     assert r.exit_code == 2 and not out.exists()
     assert "could not resolve 2 of its 3 conflicts, so the scene cannot be laid out" in r.stderr
     assert r.stderr.startswith(f"error: {new_desks}: ")  # the file, as well as the scene
+
+
+def test_train_stores_the_quadrant_budget(tmp_path):
+    path = tmp_path / "m"
+    r = CliRunner().invoke(main, ["train", str(study_path()), "--modalities", "V", "--person", "p01",
+                                  "--quad-slack", "0.05", "-o", str(path)])
+    assert r.exit_code == 0, r.output
+    assert read_meta(path)["params"]["quad_slack"] == 0.05
+    r = CliRunner().invoke(main, ["train", str(study_path()), "--person", "p01", "-o", str(tmp_path / "d")])
+    assert r.exit_code == 0 and read_meta(tmp_path / "d")["params"]["quad_slack"] == 0.0
+    r = CliRunner().invoke(main, ["train", str(study_path()), "--quad-slack", "2", "-o", str(tmp_path / "bad")])
+    assert r.exit_code == 2 and "quad_slack 2.0: expected a number from 0 to 1" in r.stderr
+    assert not (tmp_path / "bad").exists()

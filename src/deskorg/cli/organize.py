@@ -33,13 +33,16 @@ from ._common import friendly_errors, info, plural, progress, renamed_option, se
                                               "(default: a generalized model on everyone's).")
 @click.option("--decode", type=click.Choice(list(DECODERS)), default=None,
               help="Decoder stored with the model (default: joint); `organize --decode` overrides it.")
+@click.option("--quad-slack", type=float, default=None,
+              help="The joint decoder's quadrant budget stored with the model: expected quadrant score per object "
+                   "it may give away for relations, 0 to 1 (default 0: the argmax quadrants; docs/decoding.md).")
 @seed_option
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Model file to write.")
 @click.option("--recompute-relations", is_flag=True,
               help="Recompute relations that contradict the positions instead of stopping with an error.")
 @friendly_errors
-def train(data: str, model: str, modalities: str, person: str | None, decode: str | None, seed: int,
-          output: str, recompute_relations: bool) -> None:
+def train(data: str, model: str, modalities: str, person: str | None, decode: str | None,
+          quad_slack: float | None, seed: int, output: str, recompute_relations: bool) -> None:
     """Learn how a person (or everyone) organises a desk from placed scenes in DATA.
 
     \b
@@ -58,6 +61,8 @@ def train(data: str, model: str, modalities: str, person: str | None, decode: st
     params = {"modalities": modalities, "random_state": seed}
     if decode is not None:
         params["decode"] = decode
+    if quad_slack is not None:
+        params["quad_slack"] = quad_slack
     m = make_model(model, **params)
     mods = m.checked_modalities()  # a bad --modalities fails before the "training ..." line
     info(f"training {model} ({mods}) on {plural(len(scenes), 'scene')} "
