@@ -102,11 +102,13 @@ class WeakTokenError(InputError):
 
 
 class MLNParseError(InputError):
-    """A syntax or type error in an .mln/.db text, with its place: ``file:line:col: message``."""
+    """A syntax or type error in an .mln/.db text, with its place: ``file:line:col: message``
+    (``file:line:`` without a column, ``file:`` for a problem with the whole file, e.g. a FIFO)."""
 
-    def __init__(self, file: str, line: int, col: int, message: str):
+    def __init__(self, file: str, line: int | None, col: int | None, message: str):
         self.file, self.line, self.col, self.message = file, line, col, message
-        super().__init__(f"{file}:{line}:{col}: {message}")
+        where = file if line is None else f"{file}:{line}" if col is None else f"{file}:{line}:{col}"
+        super().__init__(f"{where}: {message}")
 
 
 class PerceptionError(InputError):

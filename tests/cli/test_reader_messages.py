@@ -211,6 +211,8 @@ def test_every_reader_names_the_file_it_refuses(reader, case, good, tmp_path):
     assert r.exit_code == 2, f"{reader} on {case}: exit {r.exit_code}\n{msg}"
     assert "Traceback" not in msg, msg
     assert str(bad) in msg, f"{reader} on {case}: the message does not name {bad}:\n{msg}"
+    if case in ("missing", "directory", "fifo"):  # a problem with the whole file has no line
+        assert f"{bad}:1" not in msg, f"{reader} on {case}: a line for a whole-file problem:\n{msg}"
     if line is not None:
         assert f"{bad}:{line}" in msg, f"{reader} on {case}: the message does not name line {line}:\n{msg}"
     words = ("expected", "not ", "no ", "unknown", "undeclared", "missing", "cannot", "must", "invalid")

@@ -271,12 +271,14 @@ def test_haptics_values_far_apart_give_a_confidence_not_a_math_error():
     assert {h.confidence["rigidity"] for h in ann.values()} == {1.0}
 
 
+@pytest.mark.parametrize("flag", ["--rigidity-threshold", "--mass-threshold"])
 @pytest.mark.parametrize("threshold", ["inf", "nan", "0"])
-def test_rigidity_threshold_inf_is_refused_naming_the_option(tmp_path, threshold):
+def test_rigidity_threshold_inf_is_refused_naming_the_option(tmp_path, threshold, flag):
     p = tmp_path / "m.csv"
     p.write_text("id,force_n,displacement_mm\na,2,1\n")
-    r = CliRunner().invoke(main, ["haptics", str(p), "--rigidity-threshold", threshold])
-    assert r.exit_code == 2 and "rigidity threshold" in r.output and "Traceback" not in r.output
+    r = CliRunner().invoke(main, ["haptics", str(p), flag, threshold])
+    assert r.exit_code == 2 and f"{flag} {float(threshold)!r}: expected a positive, finite " in r.output, r.output
+    assert "Traceback" not in r.output
 
 
 # ------------------------------------------------------------------------------ categories, images

@@ -232,7 +232,7 @@ def test_atomic_dir_swaps_in_whole_and_keeps_the_old_folder_on_failure(tmp_path)
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "thesis.docx").write_text("precious")
-    with pytest.raises(OSError, match="files deskorg did not write"):
+    with pytest.raises(OSError, match="holds 1 file deskorg did not write; refusing to replace it"):
         with atomic_dir(mine):
             pass
     assert (mine / "thesis.docx").read_text() == "precious"
@@ -278,7 +278,7 @@ def test_evaluate_refuses_a_folder_of_other_files_before_running(tmp_path):
     out.mkdir()
     (out / "notes.txt").write_text("mine")
     r = CliRunner().invoke(main, ["evaluate", "--models", "random", "--modalities", "V", "-o", str(out)])
-    assert r.exit_code == 2 and "files deskorg did not write" in r.output and "fits in" not in r.output
+    assert r.exit_code == 2 and "holds 1 file deskorg did not write" in r.output and "fits in" not in r.output
     assert [p.name for p in out.iterdir()] == ["notes.txt"]
 
 

@@ -37,5 +37,5 @@ def test_read_mln_accepts_a_bom_and_names_a_missing_file(tmp_path):
     p = tmp_path / "a.mln"
     p.write_bytes(b"\xef\xbb\xbf" + (DECL + "1.0 p(?a)\n").encode())
     assert len(read_mln(p).formulas) == 1
-    with pytest.raises(MLNParseError, match="nope.mln:1:1: file not found"):
+    with pytest.raises(MLNParseError, match=r"nope.mln: file not found"):
         read_mln(tmp_path / "nope.mln")

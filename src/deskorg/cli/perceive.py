@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import click
 
 from ..core.domain import Desk
@@ -107,6 +109,11 @@ def haptics(measurements, scene_file, rigidity_threshold, mass_threshold, scene_
     """
     if scene_file == "-" and measurements == "-":
         raise InputError("MEASUREMENTS and --scene-file cannot both be standard input")
+    # checked before any reading, naming the option as typed (the library's check names the parameter)
+    for flag, value, unit in (("--rigidity-threshold", rigidity_threshold, "stiffness in N/mm"),
+                              ("--mass-threshold", mass_threshold, "mass in kg")):
+        if value is not None and not 0 < value < math.inf:
+            raise InputError(f"{flag} {value!r}: expected a positive, finite {unit}")
     # One pass: the scene file's problems, the CSV's values and its rows' object references together.
     problems, given = [], None
     if scene_file is not None:

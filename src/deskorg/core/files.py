@@ -83,8 +83,9 @@ def check_output_dir(path: str | os.PathLike) -> Path:
         raise _refuse(str(path), "exists and is not a folder; expected a new or earlier output folder")
     entries = os.listdir(path)
     if entries and OUTPUT_MARKER not in entries:
-        raise _refuse(str(path), f"holds {len(entries)} files deskorg did not write; refusing to replace "
-                                 "them, expected a new, empty or earlier output folder")
+        n = len(entries)
+        raise _refuse(str(path), f"holds {n} {'file' if n == 1 else 'files'} deskorg did not write; refusing to "
+                                 f"replace {'it' if n == 1 else 'them'}, expected a new, empty or earlier output folder")
     return path
 
 

@@ -455,7 +455,7 @@ def _check_equalities(node: Node, vtypes: dict[str, str], file: str, lineno: int
 def read_error(problems) -> MLNParseError:
     """The :class:`MLNParseError` for the first of ``problems`` (what :func:`read_text` found), for MLN readers."""
     p = problems[0]
-    return MLNParseError(p.file, p.line or 1, 1, p.message)
+    return MLNParseError(p.file, p.line, None, p.message)  # no column: the message places it, if anything
 
 
 def read_mln(path: str | Path) -> MLN:
