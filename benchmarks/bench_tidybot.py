@@ -319,14 +319,19 @@ def timings(scenarios, encoder, cache_dir, targets, quick) -> None:
     took = {}
     for m in ("combined", "prototype"):
         fresh = MiniLMEncoder(encoder.weights, cache=cache_dir / f"fresh-{m}")
+        cpu = {}
         for label in ("uncached", "cached"):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             for s in sample:
                 tidy([s], method=m, encoder=fresh)
             took[m, label] = (time.perf_counter() - t0) / len(sample)
+            cpu[label] = (time.process_time() - c0) / len(sample)
+        # the CPU time beside the wall time: on a shared machine the wall time grows with the load, the
+        # CPU time (the work done) hardly does
         print(f"per scenario ({m}{' (default)' if m == 'combined' else ''}, {len(sample)} scenarios; the "
               f"{len(load_vocabulary())}-word vocabulary encoded once per process, before): uncached "
-              f"{took[m, 'uncached'] * 1000:.0f} ms, cached {took[m, 'cached'] * 1000:.1f} ms")
+              f"{took[m, 'uncached'] * 1000:.0f} ms (CPU {cpu['uncached'] * 1000:.0f} ms), cached "
+              f"{took[m, 'cached'] * 1000:.1f} ms (CPU {cpu['cached'] * 1000:.1f} ms)")
     encoding_baseline(sample, encoder)
     uncached, cached = took["combined", "uncached"], took["combined", "cached"]
     targets.check(f"uncached scenario (default method) <= {TARGET_UNCACHED * 1000:.0f} ms",
