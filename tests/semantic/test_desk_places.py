@@ -116,7 +116,9 @@ def test_the_docs_example_runs_as_written(tmp_path, monkeypatch):
                 outputs.append(r.output)
     assert "scene thursday: pen cup -> pen cup, fountain pen -> pen cup, crackers -> drawer" in outputs[1]
     assert "`scene thursday: pen cup -> pen cup, fountain pen -> pen cup, crackers -> drawer`" in section
-    for out in ("ana-organised.jsonl", "ana-organised-2.jsonl"):  # deskorg place, then organize --places-from
+    assert "learned from the 12 examples in ana.model" in " ".join(outputs[4].split()) and "drawer: " in outputs[5]
+    # deskorg place, organize --places-from, then organize with the places the model file holds
+    for out in ("ana-organised.jsonl", "ana-organised-2.jsonl", "ana-organised-3.jsonl"):
         organised = parse_scenes(Path(out).read_text().splitlines(), out)[0]
         assert organised.relations.dir[("n1", "cup")] == "IN" and organised.objects[2].x is None, out
         assert [o.place for o in organised.objects] == ["pen cup", "pen cup", "drawer"], out
