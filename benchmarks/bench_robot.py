@@ -26,9 +26,17 @@ smoke run).  Every figure is measured in this run:
   average, as the machine may be shared);
 * IK: milliseconds per control tick (3 mink iterations), against one `mj_forward` of the same arm model
   (the baseline: what computing the arm's pose once costs);
+* motion planning: wall seconds per step planning its motion (`plan_s`: IK at the knots of the straight
+  moves, detours, joint-space routes, collision checks) for the picks, the demo and `panda-pair`, against the
+  issue's median <= 1 s;
+* route-around (``--route N``): a can carried past a 70 cm pole on the arc between pick and place (the
+  straight carry runs through it, and over it no top-down hand reaches), executed with routing and, in the
+  same run, with straight moves only (the baseline); every scene not refused going down beside the pole must
+  come out ok; ``--compare-ompl`` times OMPL's RRTConnect (``pip install ompl``) on the same routing problems;
 * ideal backend: planning latency (against annotating the goal) and simulated seconds per wall second.
 
-The picks' targets, the false oks (picks, demo, hard set), the 7-object desks' 30 s and IK's 5 ms are checked: a miss prints ``MISSED:`` and the
+The picks' targets (motion planning's median among them), the false oks (picks, demo, hard set), the route-around
+case, the 7-object desks' 30 s and IK's 5 ms are checked: a miss prints ``MISSED:`` and the
 script exits 1 (``benchmarks/targets.py``).
 """
 

@@ -201,3 +201,36 @@ def test_cli_simulate_robot_writes_the_validated_trajectories_and_refuses_them_f
     assert r.exit_code == 2 and "--trajectories needs an arm" in r.output
     assert not (tmp_path / "x.json").exists()
     json.loads((tmp_path / "plan.json").read_text())  # the input is left as it was
+
+
+@arm_only
+def test_a_joint_move_home_that_would_sweep_through_a_post_is_routed_around_it():
+    import mink
+
+    from deskorg.core.domain import Desk, Scene
+    from deskorg.robot.arm import ArmController, ArmIK, build_world
+    from deskorg.robot.profiles import robot_profile
+    from tests.helpers import box
+
+    mujoco = robotsim.import_mujoco()
+    desk = Desk(1.6, 0.9)
+    prof = robot_profile("panda", desk)
+    base = prof.arms[0].base
+    # a 45 cm post 30 cm in front of the base: clear of the parking and the ready posture, but the straight
+    # joint move between them sweeps a finger through it
+    w = build_world(mujoco, Scene("s", (box("post", base.x, base.y + 0.30, 0.05, 0.05, h=0.45),), desk), prof, {}, {})
+    ik = ArmIK(mujoco, mink, prof.arms[0])
+    w.data.qpos[w.qadr["panda"]] = ik.park
+    w.data.ctrl[w.act["panda"]] = ik.park
+    mujoco.mj_forward(w.model, w.data)
+    ctl = ArmController(w, {"panda": ik}, mink)
+    straight = ctl.checker.first_hit("panda", [ctl._joint_path("panda", ik.ready)])
+    assert straight is not None and "would hit post" in straight[1]
+    z0 = w.data.xpos[w.bid["post"]].copy()
+    ctl.watch("", ())
+    assert ctl.home("panda") is None
+    (arm, name, routed, path), = ctl.log
+    assert (arm, name, routed) == ("panda", "ready", True)
+    assert ctl.checker.first_hit("panda", [path]) is None
+    assert np.linalg.norm(w.data.xpos[w.bid["post"]] - z0) < 1e-3 and not ctl.hits
+    assert np.max(np.abs(w.data.qpos[w.qadr["panda"]] - ik.ready)) < 0.05
