@@ -110,3 +110,71 @@ def test_a_move_waits_for_a_neighbour_in_its_fingers_way_that_is_still_to_move()
     assert all(s.check.feasible for s in plan.steps)
     # without a robot the goal order stands (no fingers to make room for)
     assert [s.object for s in make_plan(cur, goal).steps] == ["m", "er"]
+
+
+def cup_and_eraser(eraser_in_cup: bool = False):
+    cup = instance(CAT["pen-cup"], "cup", x=0.1, y=-0.1)
+    er = instance(CAT["eraser-cube"], "er", x=0.1 if eraser_in_cup else -0.1, y=-0.1 if eraser_in_cup else -0.25)
+    cur = Scene(scene="cup", desk=DESK, objects=(cup, er))
+    return cur, cur.with_objects([cup.moved(-0.15, -0.05), er.moved(-0.15, -0.05)])
+
+
+def test_an_open_cup_too_wide_for_the_hand_is_grasped_by_its_rim():
+    from deskorg.robot.profiles import RIM_WALL, grasp_problem
+
+    cur, goal = cup_and_eraser()
+    cup = cur.objects[0]
+    cands = grasp_candidates(cup, PANDA)
+    assert [g.kind for g in cands] == ["top"] * 4 + ["rim"] * 4
+    assert all(grasp_problem(cup, PANDA, g) for g in cands[:4])  # 90 mm across: too wide every way
+    rim = cands[4]
+    assert grasp_problem(cup, PANDA, rim) is None
+    assert (rim.width, rim.offset) == (RIM_WALL, pytest.approx(cup.w / 2 - RIM_WALL / 2))
+    cup_step, er_step = make_plan(cur, goal, robot=PANDA).steps
+    assert (cup_step.object, cup_step.grasp_kind, cup_step.check.feasible) == ("cup", "rim", True)
+    assert er_step.grasp_kind == "top" and er_step.check.feasible
+
+
+def test_a_cup_that_holds_something_at_the_start_is_not_grasped_by_its_rim():
+    # the simulator builds a cup holding something at the start as a solid: no finger goes inside it
+    cur, goal = cup_and_eraser(eraser_in_cup=True)
+    with pytest.raises(PlanError, match="cup.*too_wide"):
+        make_plan(cur, goal, robot=PANDA)
+
+
+def test_the_plan_file_states_a_rim_grasp_with_its_tcp_over_the_wall():
+    cur, goal = cup_and_eraser()
+    plan = make_plan(cur, goal, robot=PANDA)
+    data = json.loads(json.dumps(plan_to_dict(plan)))
+    jsonschema.validate(data, SCHEMA)
+    rec = data["steps"][0]
+    assert rec["grasp"]["kind"] == "rim"
+    tcp, pick = rec["grasp"]["pick_tcp"]["position"], rec["pick_pose"]["position"]
+    assert math.hypot(tcp[0] - pick[0], tcp[1] - pick[1]) == pytest.approx(0.045 - 0.002, abs=1e-6)
+    assert plan_from_dict(data).steps[0].grasp_kind == "rim"
+    rec["grasp"]["kind"] = "pinch"
+    with pytest.raises(PlanError, match=r"steps\[0\]\.grasp\.kind .pinch. is not 'top' or 'rim'"):
+        plan_from_dict(data)
+
+
+@pytest.mark.slow
+def test_the_simulated_panda_carries_a_cup_by_its_rim_and_fills_it():
+    from deskorg.robot import sim as robotsim
+
+    try:
+        robotsim.import_mujoco()
+        import mink  # noqa: F401
+
+        from deskorg.robot import arm as robotarm
+
+        robotarm.panda_assets()
+    except (RuntimeError, ImportError):  # pragma: no cover - the robot extra is not installed
+        pytest.skip("the robot extra (mujoco, mink, gymnasium-robotics) is not installed")
+    from deskorg.robot.profiles import RIM_WALL
+
+    assert robotarm.CUP_WALL == RIM_WALL  # the grasp is sized to the wall the simulator builds
+    cur, goal = cup_and_eraser()
+    r = robotsim.simulate_plan(make_plan(cur, goal, robot=PANDA), robot=PANDA)
+    assert [(s.object, s.outcome) for s in r.step_outcomes] == [("cup", "ok"), ("er", "ok")]
+    assert r.ok and r.object_problems == {"cup": [], "er": []}
+    assert r.errors["cup"] < 0.005

@@ -49,7 +49,7 @@ from .judge import Body, Solid, centres_and_tilts, rest_problems
 from .mjutil import import_mujoco
 from .motion import NoRoute, plan_route, time_parameterise
 from .planner import APPROACH_HEIGHT, Plan
-from .profiles import Arm, RobotProfile, arm_for, grasp_for, grasp_problem, height, mass, primitive
+from .profiles import Arm, RobotProfile, arm_for, grasp_for, grasp_problem, height, mass, primitive, tcp_xy
 from .profiles import friction as object_friction
 
 #: control period (s): one IK solve and one servo target per tick
@@ -1001,14 +1001,17 @@ class StepExecutor:
     def _run(self, n, s, o, placed) -> StepOutcome:
         ctl, robot, mink = self.ctl, self.robot, self.ctl.mink
         # the plan's grasp (its turn from the default top-down grasp: profiles.grasp_candidates)
-        g = grasp_for(o, robot, s.grasp_turn)
-        gp = grasp_for(placed, robot, s.grasp_turn)
+        g = grasp_for(o, robot, s.grasp_turn, s.grasp_kind)
+        gp = grasp_for(placed, robot, s.grasp_turn, s.grasp_kind)
+        # the TCP's offset from the object's centre (a rim grasp's, over the cup's wall)
+        ox, oy = tcp_xy(0.0, 0.0, g)
+        qox, qoy = tcp_xy(0.0, 0.0, gp)
         zp = s.pick.z - height(o) / 2 + g.tcp_height
         zq = s.place.z - height(o) / 2 + g.tcp_height
         # the planner's choice (profiles.arm_for), so that the verdict in the plan is about the arm that moves
-        chosen = arm_for(robot, (s.pick.x, s.pick.y, zp), (s.place.x, s.place.y, zq))
+        chosen = arm_for(robot, (s.pick.x + ox, s.pick.y + oy, zp), (s.place.x + qox, s.place.y + qoy, zq))
         arm = None if chosen is None else chosen.name
-        bad = grasp_problem(o, robot)
+        bad = grasp_problem(o, robot, g)
         if bad is not None:  # what the hand cannot hold is its own outcome, reachable or not
             return StepOutcome(n, s.object, arm, bad.split(":")[0], detail=bad)
         if arm is None:
@@ -1031,8 +1034,8 @@ class StepExecutor:
         base_travel = max(s.pick.z, s.place.z) - height(o) / 2 + s.approach + g.tcp_height + CARRY_MARGIN
         travel = base_travel
         dx, dy = self.rng.normal(0.0, self.pick_noise, 2) if self.pick_noise > 0 else (0.0, 0.0)
-        px, py = s.pick.x + dx, s.pick.y + dy
-        qx, qy = s.place.x + dx, s.place.y + dy
+        px, py = s.pick.x + ox + dx, s.pick.y + oy + dy
+        qx, qy = s.place.x + qox + dx, s.place.y + qoy + dy
         ik = ctl.iks[arm]
         # what the hand holds over the carry: the object at its pose relative to the grasp pose
         obj_now = ctl.w.body(s.object)

@@ -51,7 +51,7 @@ from .poses import (
     wrap_angle,
     yaw_quaternion,
 )
-from .profiles import grasp_for, primitive, robot_profile
+from .profiles import grasp_for, primitive, robot_profile, tcp_xy
 
 PLAN_FORMAT = "deskorg-plan"
 PLAN_VERSION = 3
@@ -254,11 +254,11 @@ def plan_to_dict(plan: Plan, motions: Mapping[int, Mapping[str, Any]] | None = N
         }
         if plan.robot is not None:
             prof = plan.robot
-            g = grasp_for(o, prof, s.grasp_turn)
-            gp = grasp_for(placed, prof, s.grasp_turn)
+            g = grasp_for(o, prof, s.grasp_turn, s.grasp_kind)
+            gp = grasp_for(placed, prof, s.grasp_turn, s.grasp_kind)
             # TCP frame: z into the desk, y along the finger closing axis (Franka hand convention)
-            tcp_pick = Pose(s.pick.x, s.pick.y, s.pick.z - height(o) / 2 + g.tcp_height)
-            tcp_place = Pose(s.place.x, s.place.y, s.place.z - height(o) / 2 + g.tcp_height)
+            tcp_pick = Pose(*tcp_xy(s.pick.x, s.pick.y, g), s.pick.z - height(o) / 2 + g.tcp_height)
+            tcp_place = Pose(*tcp_xy(s.place.x, s.place.y, gp), s.place.z - height(o) / 2 + g.tcp_height)
             ax = (math.cos(g.axis_yaw), math.sin(g.axis_yaw), 0.0)
             rec["grasp"] = {
                 "pick_tcp": fr.record(tcp_pick, tool_down_quaternion(g.axis_yaw - math.pi / 2)),
@@ -272,6 +272,9 @@ def plan_to_dict(plan: Plan, motions: Mapping[int, Mapping[str, Any]] | None = N
                 # v3: which of the ranked top-down grasps (profiles.grasp_candidates): the closing axis turned by this
                 # (rad) from the default one, across the footprint's narrower side
                 "turn": g.turn,
+                # v3: "top" (the fingers either side of the object) or "rim" (either side of an open cup's wall, the
+                # TCP over the wall, off the object's centre)
+                "kind": g.kind,
                 # the Franka Grasp action's other parameters (franka_msgs/action/Grasp)
                 "speed": GRASP_SPEED, "epsilon": {"inner": GRASP_EPSILON, "outer": GRASP_EPSILON},
             }
@@ -464,6 +467,9 @@ def plan_from_dict(raw: Any, file: str = "<plan>") -> Plan:
                                                     f"{what}.{key[:-5]} ({v1.x:g}, {v1.y:g}, {v1.z:g})", None, oid))
         grasp = rs.get("grasp")
         turn = grasp.get("turn", 0.0) if isinstance(grasp, Mapping) else 0.0
+        gkind = grasp.get("kind", "top") if isinstance(grasp, Mapping) else "top"
+        if gkind not in ("top", "rim"):
+            problems.append(Problem(file, None, f"{what}.grasp.kind {_show(gkind)} is not 'top' or 'rim'", None, oid))
         if not (_num(turn) and abs(turn) <= math.pi + 1e-4):
             problems.append(Problem(file, None, f"{what}.grasp.turn {_show(turn)} is not an angle in [-pi, pi]",
                                     None, oid))
@@ -471,7 +477,7 @@ def plan_from_dict(raw: Any, file: str = "<plan>") -> Plan:
             continue
         if desk_pose is not None:
             pick, place = base_to_desk(pick, desk_pose), base_to_desk(place, desk_pose)
-        steps.append(PlanStep(oid, pick, place, float(appr), kind, grasp_turn=float(turn)))
+        steps.append(PlanStep(oid, pick, place, float(appr), kind, grasp_turn=float(turn), grasp_kind=gkind))
     if problems or current is None or goal is None:
         raise PlanError(problems)
     problems.extend(goal_problems(current, goal, (f"{file} current", f"{file} goal")))

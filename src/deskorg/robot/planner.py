@@ -53,6 +53,7 @@ from .profiles import (
     height,
     mass,
     reaches,
+    tcp_xy,
 )
 
 __all__ = ["DEFAULT_HEIGHT", "DEFAULT_MASS", "Plan", "PlanError", "PlanStep", "Planner", "Pose", "StepCheck",
@@ -90,6 +91,8 @@ class PlanStep:
     #: with a robot: the grasp's turn (rad) from the default top-down grasp across the narrower side
     #: (:func:`~deskorg.robot.profiles.grasp_candidates`), the same at pick and place
     grasp_turn: float = 0.0
+    #: with a robot: ``"top"`` (the fingers either side of the object) or ``"rim"`` (either side of an open cup's wall)
+    grasp_kind: str = "top"
 
 
 @dataclass(frozen=True)
@@ -561,20 +564,27 @@ class _Run:
     def graspable(self, before: Mapping[str, DeskObject], zs: Mapping[str, float],
                   s: PlanStep) -> tuple[PlanStep, StepCheck]:
         """``s`` with the first of the object's ranked grasps (:func:`~deskorg.robot.profiles.grasp_candidates`)
-        whose fingers and hand have room at both the pick and the place, and its verdict; the first grasp when none
-        has."""
+        that is feasible (reachable, held, with room for the fingers and the hand at both the pick and the place),
+        and its verdict; failing that, the first the hand holds with room (a hand-over may still do it); failing
+        that, the first grasp."""
         prof = self.p.robot
         assert prof is not None
         first = None
-        for g in grasp_candidates(before[s.object], prof):
-            t = replace(s, grasp_turn=g.turn)
+        # a rim grasp needs the cup open: the simulator builds a cup that holds something at the start as a solid
+        cup = self.cur[s.object]
+        hollow = not any(k != s.object and is_in(v, cup) for k, v in self.cur.items())
+        held = None
+        for g in grasp_candidates(before[s.object], prof, hollow):
+            t = replace(s, grasp_turn=g.turn, grasp_kind=g.kind)
             c = self.check_at(before, zs, t)
+            if c.feasible:
+                return t, c
             if first is None:
                 first = (t, c)
-            if not (c.pick_blockers or c.place_blockers):
-                return t, c
+            if held is None and c.grasp_problem is None and not (c.pick_blockers or c.place_blockers):
+                held = (t, c)  # one the hand holds with room, though no single arm reaches both ends
         assert first is not None
-        return first
+        return held or first
 
     def check(self, n: int, s: PlanStep) -> StepCheck:
         """The robot's verdict on step ``n`` (0-based), against the desk as it is before that step."""
@@ -588,20 +598,21 @@ class _Run:
         o = before[s.object]
         placed = self.tgt[s.object].moved(s.place.x, s.place.y) if s.kind == "goal" else \
             self.cur[s.object].moved(s.place.x, s.place.y)
-        g = grasp_for(o, prof)
+        g = grasp_for(o, prof, s.grasp_turn, s.grasp_kind)
+        gp = grasp_for(placed, prof, s.grasp_turn, s.grasp_kind)
         zp = s.pick.z - height(o) / 2 + g.tcp_height
         zq = s.place.z - height(o) / 2 + g.tcp_height
-        chosen = arm_for(prof, (s.pick.x, s.pick.y, zp), (s.place.x, s.place.y, zq))
+        chosen = arm_for(prof, (*tcp_xy(s.pick.x, s.pick.y, g), zp), (*tcp_xy(s.place.x, s.place.y, gp), zq))
         arm = None if chosen is None else chosen.name
         others = [v for k, v in before.items() if k != s.object]
         tops = {k: zk + height(before[k]) / 2 for k, zk in zs.items()}
-        pick_b = finger_blockers(o, (s.pick.x, s.pick.y), others, prof, zp, tops, s.grasp_turn)
-        place_b = finger_blockers(placed, (s.place.x, s.place.y), others, prof, zq, tops, s.grasp_turn)
+        pick_b = finger_blockers(o, (s.pick.x, s.pick.y), others, prof, zp, tops, s.grasp_turn, s.grasp_kind)
+        place_b = finger_blockers(placed, (s.place.x, s.place.y), others, prof, zq, tops, s.grasp_turn, s.grasp_kind)
         insert = None
         if s.kind == "goal" and self.inside[s.object] and o.extra.get("writing"):
             insert = (f"writing tool IN {', '.join(self.inside[s.object])}: standing it upright in a cup needs a "
                       "regrasp this planner does not make")
-        return StepCheck(arm, grasp_problem(o, prof), tuple(pick_b), tuple(place_b), insert)
+        return StepCheck(arm, grasp_problem(o, prof, g), tuple(pick_b), tuple(place_b), insert)
 
 
 def make_plan(current: Scene, goal: Scene, tolerance: float = TOLERANCE, approach_height: float = APPROACH_HEIGHT,

@@ -223,17 +223,47 @@ class Grasp:
     force: float
     turn: float = 0.0
     across: float = 0.0
+    #: ``"top"``: the fingers either side of the object; ``"rim"``: either side of an open cup's wall, one inside
+    kind: str = "top"
+    #: the TCP's distance (m) from the object's centre along ``axis_yaw`` (a rim grasp's: to the middle of the wall)
+    offset: float = 0.0
 
 
 def _round(p: Primitive) -> bool:
     return p.type == "cylinder" and p.axis == "z"
 
 
-def grasp_for(o: DeskObject, prof: RobotProfile, turn: float = 0.0) -> Grasp:
+#: an open cup's wall (m), as the simulator builds it (deskorg.robot.arm.CUP_WALL)
+RIM_WALL = 0.004
+#: the most a rim grasp's squeeze is (N): the wall is thin, and what holds the cup is friction at one spot
+RIM_FORCE = 20.0
+
+
+def rim_graspable(o: DeskObject) -> bool:
+    """Whether ``o`` is an open cup (a hollow upright cylinder) whose wall the fingers can straddle."""
+    p = primitive(o)
+    return p.hollow and _round(p) and p.dimensions[1] > RIM_WALL + 0.025
+
+
+def tcp_xy(x: float, y: float, g: Grasp) -> tuple[float, float]:
+    """Where the TCP goes in the plane for grasp ``g`` of an object centred at ``(x, y)``."""
+    return x + g.offset * math.cos(g.axis_yaw), y + g.offset * math.sin(g.axis_yaw)
+
+
+def grasp_for(o: DeskObject, prof: RobotProfile, turn: float = 0.0, kind: str = "top") -> Grasp:
     """The grasp across the object's narrower side (the only one a parallel gripper has a chance on), or with
-    ``turn`` (rad) that closing axis turned about the vertical (:func:`grasp_candidates` says which turns hold)."""
+    ``turn`` (rad) that closing axis turned about the vertical (:func:`grasp_candidates` says which turns hold).
+
+    ``kind="rim"`` (an open cup, :func:`rim_graspable`): the fingers straddle the cup's wall where the closing axis
+    (``turn`` from the default one) leaves the centre, one finger inside, the TCP over the middle of the wall."""
     p = primitive(o)
     axis = wrap_angle(p.yaw + math.pi / 2 + turn)  # across the long side, turned
+    if kind == "rim":
+        r = p.dimensions[1]
+        force = min(RIM_FORCE, max(prof.min_force, squeeze_needed(o)))
+        return Grasp(axis, RIM_WALL, RIM_WALL + 2 * prof.finger_clearance,
+                     max(prof.min_tcp_z, p.height - prof.grasp_depth), round(force, 3), round(turn, 6), 0.02,
+                     "rim", r - RIM_WALL / 2)
     if _round(p) or abs(math.sin(turn)) < 1e-9:
         width, across = p.width, p.length
     else:  # a quarter turn: across the long side
@@ -248,11 +278,13 @@ def grasp_for(o: DeskObject, prof: RobotProfile, turn: float = 0.0) -> Grasp:
                  round(turn, 6), across)
 
 
-def grasp_candidates(o: DeskObject, prof: RobotProfile) -> list[Grasp]:
+def grasp_candidates(o: DeskObject, prof: RobotProfile, hollow: bool = True) -> list[Grasp]:
     """The top-down grasps the hand can close on ``o``, best first: across its narrower side (the most stroke to
     spare), then that axis turned a quarter turn where the longer side fits the stroke too (a cube, a square
     box), and for an upright cylinder (a can) the closing axis turned by 45, 90 and 135 degrees (its section is the
-    same every way).  The planner takes the first whose fingers and hand have room at both the pick and the place.
+    same every way); last, for an open cup (``hollow``: nothing stands IN it, so the simulator models it as a shell),
+    rim grasps at four points of its wall.  The planner takes the first the hand can hold whose fingers and hand
+    have room at both the pick and the place.
 
     A lying cylinder (a marker, a pencil) has only the first: across it.  Standing one upright, into a cup, needs
     a grasp from the side or a regrasp, which the executor does not make (the planner refuses with that reason).
@@ -264,12 +296,16 @@ def grasp_candidates(o: DeskObject, prof: RobotProfile) -> list[Grasp]:
         turns = [0.0, math.pi / 2]
     else:
         turns = [0.0]
-    return [grasp_for(o, prof, t) for t in turns]
+    out = [grasp_for(o, prof, t) for t in turns]
+    if hollow and rim_graspable(o):
+        out += [grasp_for(o, prof, k * math.pi / 2, "rim") for k in range(4)]
+    return out
 
 
-def grasp_problem(o: DeskObject, prof: RobotProfile) -> str | None:
-    """Why the gripper cannot hold ``o`` (``None`` when it can)."""
-    g = grasp_for(o, prof)
+def grasp_problem(o: DeskObject, prof: RobotProfile, g: Grasp | None = None) -> str | None:
+    """Why the gripper cannot hold ``o`` with grasp ``g`` (default: across its narrower side); ``None`` when it
+    can."""
+    g = grasp_for(o, prof) if g is None else g
     if g.width > prof.stroke - 2 * prof.grasp_margin:
         return (f"too_wide: {g.width * 1000:.0f} mm across its narrower side, the {prof.name} gripper opens "
                 f"{prof.stroke * 1000:.0f} mm (needs {prof.grasp_margin * 1000:.0f} mm to spare each side)")
@@ -320,7 +356,7 @@ HAND_MARGIN = 0.01
 
 def finger_blockers(o: DeskObject, at: tuple[float, float], others: Sequence[DeskObject],
                     prof: RobotProfile, tcp_z: float | None = None,
-                    tops: dict[str, float] | None = None, turn: float = 0.0) -> list[str]:
+                    tops: dict[str, float] | None = None, turn: float = 0.0, kind: str = "top") -> list[str]:
     """Ids of ``others`` in the way of the hand grasping ``o`` (centred at ``at``; with ``turn``, the grasp of
     :func:`grasp_for` with that turn) or setting it down there: those
     whose footprint comes within ``finger_clearance`` of ``o`` on either side along its grasp axis (where the
@@ -333,8 +369,9 @@ def finger_blockers(o: DeskObject, at: tuple[float, float], others: Sequence[Des
     from shapely.geometry import box as sbox
 
     p = primitive(o)
-    g = grasp_for(o, prof, turn)
+    g = grasp_for(o, prof, turn, kind)
     z = g.tcp_height if tcp_z is None else tcp_z
+    tx, ty = tcp_xy(at[0], at[1], g)  # the hand is centred on the TCP (off the centre for a rim grasp)
     # the fingers' swept zone: the object's extent across the axis (the pads are narrower than it),
     # and beyond each side of it along the axis by finger_clearance
     half_along = g.width / 2 + prof.finger_clearance
@@ -343,9 +380,9 @@ def finger_blockers(o: DeskObject, at: tuple[float, float], others: Sequence[Des
     hand = sbox(-HAND_HALF_WIDTH - HAND_MARGIN, -HAND_HALF_LENGTH - HAND_MARGIN, HAND_HALF_WIDTH + HAND_MARGIN,
                 HAND_HALF_LENGTH + HAND_MARGIN)
     # local y is the closing axis: turned from the long side's normal by the grasp's turn
-    zone, hand = (affinity.translate(affinity.rotate(v, p.yaw + turn, origin=(0, 0), use_radians=True), at[0], at[1])
+    zone, hand = (affinity.translate(affinity.rotate(v, p.yaw + turn, origin=(0, 0), use_radians=True), tx, ty)
                   for v in (zone, hand))
-    wrist = Point(at).buffer(WRIST_RADIUS + HAND_MARGIN)
+    wrist = Point(tx, ty).buffer(WRIST_RADIUS + HAND_MARGIN)
     body = footprint(o.moved(*at)) if o.placed else None
     out = []
     for b in others:
