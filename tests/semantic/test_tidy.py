@@ -90,3 +90,26 @@ def test_balanced_assignment_respects_the_examples_shares():
     proba = np.array([[0.9, 0.1], [0.6, 0.4], [0.7, 0.3]])
     assert list(balanced_assignment(proba, ["a", "b"], ["a", "b", "b"])) == [0, 1, 1]
     assert list(proba.argmax(1)) == [0, 0, 0]
+
+
+def test_combined_uses_the_shipped_weights_unless_told_to_choose_on_the_examples(encoder):
+    from deskorg.errors import InvalidParameterError
+    from deskorg.semantic.places import DEFAULT_WEIGHTS, MEMBERS, loo_weights
+
+    scenarios = parse_scenarios(GOOD, "good.yml")
+    r = tidy(scenarios, encoder=encoder)
+    assert r["method"] == "combined" and tuple(r["weights"].values()) == DEFAULT_WEIGHTS
+    assert list(r["weights"]) == list(MEMBERS) and r["weights_from"] == "the TidyBot benchmark's seen placements"
+    own = tidy(scenarios, encoder=encoder, weights="examples")
+    chosen, _ = loo_weights([([o for o, _ in s.seen], [p for _, p in s.seen], s.unseen_objects) for s in scenarios],
+                            encoder=encoder)
+    assert tuple(own["weights"].values()) == chosen and own["weights_from"] == "these scenarios' seen placements"
+    # all the weight on one member is that member
+    only_rule = tidy(scenarios, encoder=encoder, weights=(0, 0, 0, 1))
+    rule = tidy(scenarios, method="rule", encoder=encoder)
+    assert [[p["receptacle"] for p in s["predictions"]] for s in only_rule["scenarios"]] == \
+        [[p["receptacle"] for p in s["predictions"]] for s in rule["scenarios"]]
+    with pytest.raises(InvalidParameterError, match="one per member"):
+        tidy(scenarios, encoder=encoder, weights=(1, 0))
+    with pytest.raises(InvalidParameterError, match="'examples' or None"):
+        tidy(scenarios, encoder=encoder, weights="loo")
