@@ -34,6 +34,10 @@ import numpy as np
 
 #: the largest joint change (rad, any joint) between two collision checks along an edge
 RESOLUTION = 0.015
+#: the search checks edges this coarsely (rad) and the route found is then checked again edge by edge at
+#: RESOLUTION (searched again at RESOLUTION if that finds a hit): on the route-around benchmark's carries the
+#: search took 0.21 s instead of 0.53 s, and no route found coarsely failed the fine check
+COARSE = 0.05
 #: RRT-Connect's extension step (rad, max-norm)
 STEP = 0.3
 #: tree growths before the search gives up, and its wall-clock limit (s)
@@ -117,11 +121,14 @@ def _connect(tree: _Tree, target: np.ndarray, hit: Hit, step: float, resolution:
 
 def plan_route(q0: Sequence[float], q1: Sequence[float], hit: Hit, *, low: Sequence[float],
                high: Sequence[float], seed: int = 0, max_iters: int = MAX_ITERS, time_limit: float = TIME_LIMIT,
-               resolution: float = RESOLUTION, step: float = STEP, shortcuts: int = SHORTCUTS) -> list[np.ndarray]:
+               resolution: float = RESOLUTION, step: float = STEP, shortcuts: int = SHORTCUTS,
+               coarse: float = COARSE) -> list[np.ndarray]:
     """A collision-free piecewise-linear joint-space route from ``q0`` to ``q1`` (its waypoints, both ends
-    included) within the joint limits ``low``..``high``: the direct edge when it is free, else RRT-Connect, then
-    shortcut.  Deterministic for a ``seed``.  Raises :class:`NoRoute` saying why when there is none: an end in
-    collision (no route can help), or the search exhausted ``max_iters`` growths or ``time_limit`` seconds."""
+    included; every edge free at ``resolution``) within the joint limits ``low``..``high``: the direct edge when
+    it is free, else RRT-Connect checking edges at ``coarse``, then shortcut, then every edge checked at
+    ``resolution`` (and searched again at ``resolution`` when one fails).  Deterministic for a ``seed``.  Raises
+    :class:`NoRoute` saying why when there is none: an end in collision (no route can help), or the search
+    exhausted ``max_iters`` growths or ``time_limit`` seconds."""
     a, b = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
     lo, hi = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
     for name, q in (("start", a), ("goal", b)):
@@ -132,8 +139,20 @@ def plan_route(q0: Sequence[float], q1: Sequence[float], hit: Hit, *, low: Seque
             raise NoRoute(f"the {name} configuration is outside the joint limits")
     if edge_hit(hit, a, b, resolution) is None:
         return [a, b]
-    rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
+    for res in sorted({max(coarse, resolution), resolution}, reverse=True):
+        way = _search(a, b, hit, lo, hi, seed, max_iters, (t0, time_limit), res, step, shortcuts)
+        if res == resolution or all(edge_hit(hit, p, q, resolution) is None for p, q in zip(way, way[1:])):
+            return way
+    raise AssertionError("unreachable")  # pragma: no cover - the last pass is at ``resolution``
+
+
+def _search(a, b, hit: Hit, lo, hi, seed: int, max_iters: int, clock: tuple[float, float], resolution: float,
+            step: float, shortcuts: int) -> list[np.ndarray]:
+    """RRT-Connect from ``a`` to ``b`` with edges checked at ``resolution``, then shortcut (see plan_route);
+    ``clock``: (when the whole search began, its time limit)."""
+    rng = np.random.default_rng(seed)
+    t0, time_limit = clock
     ta, tb = _Tree(a, max_iters + 2), _Tree(b, max_iters + 2)
     swapped = False
     for it in range(max_iters):
