@@ -839,7 +839,10 @@ class StepExecutor:
                 if hit is None:
                     return run, False
                 first = f"on the {names[0]}, {hit[1]}"
-                detour = self._detour(arm, ik, moves, held, ignore, allowed) if ROUTE else None
+                # a level detour steers the hand and its load; when a link above them hits (the forearm passing
+                # a tall object), the posture is what must change: straight to the joint-space route
+                low = any(k in hit[1].split(" would hit")[0] for k in ("carried", "hand", "finger"))
+                detour = self._detour(arm, ik, moves, held, ignore, allowed) if ROUTE and low else None
                 if detour is not None:
                     return detour, True
 
