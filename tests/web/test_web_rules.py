@@ -118,3 +118,12 @@ def test_a_turned_object_has_its_footprint_swapped():
     for bad in (45, "90", True, None):
         with pytest.raises(PlacementRejected, match="is not 0 or 90"):
             check_placement([nb], {"o1": {"x": 0.2, "y": 0.3, "rot": bad}}, STUDY_DESK)
+
+
+def test_json_depth_bound_counts_nesting_not_brackets():
+    from deskorg.web.participant_pages import MAX_JSON_DEPTH, json_depth_ok
+
+    deep = b"[" * (MAX_JSON_DEPTH + 1) + b"]" * (MAX_JSON_DEPTH + 1)
+    wide = b"[" + b"[]," * (10 * MAX_JSON_DEPTH) + b"[]]"  # many brackets, two levels
+    assert not json_depth_ok(deep) and json_depth_ok(deep[1:-1])
+    assert json_depth_ok(wide) and json_depth_ok(b'{"positions": {}}')

@@ -157,6 +157,8 @@ def scene_page(request: Request, n: int, p: Participant = Depends(participant)):
 def json_depth_ok(raw: bytes, limit: int = MAX_JSON_DEPTH) -> bool:
     """Whether brackets in ``raw`` nest at most ``limit`` deep (a cheap bound; strings may hold brackets,
     which only makes this stricter).  Python's JSON parser recurses, and a deep body would overflow it."""
+    if raw.count(b"[") + raw.count(b"{") <= limit:  # it cannot nest deeper than its brackets (every submit)
+        return True
     depth = 0
     for b in raw:
         if b in (0x5B, 0x7B):  # [ {
