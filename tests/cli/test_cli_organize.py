@@ -248,3 +248,45 @@ def test_train_stores_the_quadrant_budget(tmp_path):
     r = CliRunner().invoke(main, ["train", str(study_path()), "--quad-slack", "2", "-o", str(tmp_path / "bad")])
     assert r.exit_code == 2 and "quad_slack 2.0: expected a number from 0 to 1" in r.stderr
     assert not (tmp_path / "bad").exists()
+
+
+@pytest.fixture(scope="module")
+def three_desks(tmp_path_factory):
+    scenes = [s for s in parse_scenes(study_path().read_text().splitlines()) if s.person == "p01"][:3]
+    path = tmp_path_factory.mktemp("t") / "three.jsonl"
+    path.write_text("".join(dumps_scene(s) + "\n" for s in scenes))
+    return path
+
+
+def test_train_mln_warns_when_learning_stops_at_its_iteration_limit(three_desks, tmp_path):
+    out = tmp_path / "m.model"
+    r = CliRunner().invoke(main, ["train", str(three_desks), "--model", "mln", "--param", "max_iter=1",
+                                  "-o", str(out)])
+    assert r.exit_code == 0, r.output  # a warning, not a failure: the model is written
+    assert read_meta(out)["state"]["converged"] is False
+    warning = [line for line in r.stderr.splitlines() if line.startswith("warning:")]
+    assert len(warning) == 1, r.stderr
+    assert "without converging" in warning[0] and "--param max_iter=N (now 1)" in warning[0]
+    assert str(out) in warning[0]
+    assert "warning" not in r.stdout
+
+
+def test_train_mln_that_converges_gives_no_warning(three_desks, tmp_path):
+    out = tmp_path / "m.model"
+    r = CliRunner().invoke(main, ["train", str(three_desks), "--model", "mln", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    assert read_meta(out)["state"]["converged"] is True
+    assert "warning" not in r.output and "without converging" not in r.output
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("nosuch=1", "no parameter nosuch"),
+    ("modalities=H", "use --modalities instead"),
+    ("max_iter", "expected MODEL.NAME=VALUE"),
+    ("max_iter=0", "max_iter 0: expected an integer from 1"),
+])
+def test_train_param_refusals_write_nothing(three_desks, tmp_path, spec, message):
+    out = tmp_path / "m.model"
+    r = CliRunner().invoke(main, ["train", str(three_desks), "--model", "mln", "--param", spec, "-o", str(out)])
+    assert r.exit_code == 2 and message in r.stderr, r.output
+    assert not out.exists()

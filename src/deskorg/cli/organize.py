@@ -19,7 +19,7 @@ from ..models.persistence import load_model, save_model
 from ..models.registry import MODELS, make_model, model_name, unorganizable
 from ..organize.decoding import DECODERS
 from . import main
-from ._common import friendly_errors, info, plural, progress, renamed_option, seed_option
+from ._common import friendly_errors, info, model_params, plural, progress, renamed_option, seed_option
 
 
 @main.command()
@@ -36,19 +36,29 @@ from ._common import friendly_errors, info, plural, progress, renamed_option, se
 @click.option("--quad-slack", type=float, default=None,
               help="The joint decoder's quadrant budget stored with the model: expected quadrant score per object "
                    "it may give away for relations, 0 to 1 (default 0: the argmax quadrants; docs/decoding.md).")
+@click.option("--param", "param_specs", multiple=True, metavar="NAME=VALUE",
+              help="Another hyper-parameter of the model, e.g. max_iter=5000 for mln (repeatable; "
+                   "docs/model-format.md lists them).")
 @seed_option
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Model file to write.")
 @click.option("--recompute-relations", is_flag=True,
               help="Recompute relations that contradict the positions instead of stopping with an error.")
 @friendly_errors
 def train(data: str, model: str, modalities: str, person: str | None, decode: str | None,
-          quad_slack: float | None, seed: int, output: str, recompute_relations: bool) -> None:
+          quad_slack: float | None, param_specs: tuple[str, ...], seed: int, output: str,
+          recompute_relations: bool) -> None:
     """Learn how a person (or everyone) organises a desk from placed scenes in DATA.
 
     \b
     deskorg train study.jsonl --model forest --modalities HUV --person p01 -o p01.model
     deskorg train study.jsonl --model forest-anyk -o everyone.model
+    deskorg train study.jsonl --model mln --param max_iter=5000 -o everyone-mln.model
     """
+    extra = model_params(param_specs, [model]).get(model, {})
+    for name, option in (("modalities", "--modalities"), ("random_state", "--seed"), ("decode", "--decode"),
+                         ("quad_slack", "--quad-slack")):
+        if name in extra:
+            raise click.UsageError(f"--param {name}=...: use {option} instead")
     scenes, n_fixed = check_relations(read_scenes(data), data, recompute=recompute_relations)
     if n_fixed:
         info(f"recomputed {n_fixed} relation labels that contradicted the positions")
@@ -58,7 +68,7 @@ def train(data: str, model: str, modalities: str, person: str | None, decode: st
         if not scenes:
             raise InputError(f"--person {person!r}: no scenes of that person in {data}; "
                              f"known people: {', '.join(known) if known else 'none (the scenes name no person)'}")
-    params = {"modalities": modalities, "random_state": seed}
+    params = {**extra, "modalities": modalities, "random_state": seed}
     if decode is not None:
         params["decode"] = decode
     if quad_slack is not None:
@@ -70,6 +80,19 @@ def train(data: str, model: str, modalities: str, person: str | None, decode: st
     m.fit(scenes)
     save_model(m, output)
     info(f"wrote {output}")
+    if getattr(m, "converged_", True) is False:
+        _warn_not_converged(m, output)
+
+
+def _warn_not_converged(m, output: str) -> None:
+    # the model is still written (its weights are the best found), but a user must know they may be off
+    n, limit = int(getattr(m, "n_iter_", 0)), getattr(m, "max_iter", None)
+    if limit is not None and n >= int(limit):
+        why = (f"stopped at its iteration limit ({plural(n, 'L-BFGS iteration')}) without converging; "
+               f"raise the limit with --param max_iter=N (now {limit})")
+    else:
+        why = f"stopped after {plural(n, 'L-BFGS iteration')} without converging (no further improvement found)"
+    click.echo(f"warning: weight learning {why}; the weights in {output} may be off", err=True)
 
 
 @main.command()
