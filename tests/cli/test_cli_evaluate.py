@@ -121,3 +121,19 @@ def test_evaluate_names_scenes_with_neither_relations_nor_positions(tmp_path):
     r = run("evaluate", bare, "--models", "random", "--protocol", "generalized", "--folds", "2",
             "-o", tmp_path / "res")
     assert r.exit_code == 2 and "no relations to score against" in r.stderr and "p01-s01" in r.stderr
+
+
+@pytest.mark.parametrize("protocol, where", [("tailored", "person p01: "), ("generalized", "")])
+def test_too_few_scenes_for_folds_names_the_file_and_the_person(tmp_path, protocol, where):
+    one = tmp_path / "one.jsonl"
+    write_scenes(deskorg.simulate_study(participants=1, scenes=1, objects=4, seed=5), one)
+    r = run("evaluate", one, "--models", "random", "--protocol", protocol, "-o", tmp_path / "res")
+    assert r.exit_code == 2
+    assert f"error: {one}: {where}1 scene cannot be cross-validated: expected at least 2 scenes" in r.stderr
+    assert "per person" not in r.stderr  # the generalized protocol pools everyone's scenes
+    three = tmp_path / "three.jsonl"
+    write_scenes(deskorg.simulate_study(participants=1, scenes=3, objects=4, seed=5), three)
+    r = run("evaluate", three, "--models", "random", "--protocol", protocol, "--folds", "4", "-o", tmp_path / "res")
+    assert r.exit_code == 2
+    assert f"error: {three}: {where}3 scenes cannot be split into 4 folds; use --folds 3 or fewer" in r.stderr
+    assert not (tmp_path / "res").exists()

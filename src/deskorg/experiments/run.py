@@ -105,7 +105,7 @@ def kfold_indices(n: int, folds: int, seed: int, *key: Any) -> list[np.ndarray]:
     if n < folds:
         if n < 2:  # no --folds can help: cross-validation trains on some scenes and tests on others
             raise InputError(f"{n} scene{'s' if n != 1 else ''} cannot be cross-validated: expected at least 2 "
-                             "scenes per person (each fold is tested on a model trained on the others)")
+                             "scenes (each fold is tested on a model trained on the others)")
         raise InputError(f"{n} scenes cannot be split into {folds} folds; use --folds {n} or fewer")
     perm = np.random.default_rng(derive_seed(seed, "folds", *key)).permutation(n)
     return [np.sort(f) for f in np.array_split(perm, folds)]
@@ -230,9 +230,11 @@ def _noise_data(scenes: Sequence[Scene] | None, p: float, seed: int, n_scenes: i
 
 def _plan(scenes: Sequence[Scene] | None, protocols: Sequence[str], models: Sequence[str],
          modalities: Sequence[str], folds: int, seed: int, noise_levels: Sequence[float] = NOISE_LEVELS,
-         noise_scenes: int = 30, people: int | Sequence[str] | None = None
+         noise_scenes: int = 30, people: int | Sequence[str] | None = None, source: str | None = None
          ) -> tuple[list[_Job], dict[str, list[Scene]]]:
-    """The grid's jobs and the scene groups they index, checked whole before anything runs."""
+    """The grid's jobs and the scene groups they index, checked whole before anything runs.
+
+    A group too small for ``folds`` is refused naming ``source`` (the data's file) and the person."""
     groups: dict[str, list[Scene]] = {}
     jobs: list[_Job] = []
     data = list(scenes) if scenes is not None else None
@@ -248,6 +250,15 @@ def _plan(scenes: Sequence[Scene] | None, protocols: Sequence[str], models: Sequ
     elif any(p != "noise" for p in protocols):
         raise InputError("the tailored, generalized and lopo protocols need scenes (a DATA file)")
 
+    def split(n, *key, who=""):
+        try:
+            return kfold_indices(n, folds, seed, *key)
+        except InputError as e:  # the file and the person, so the user knows which data to fix
+            if folds < 2:  # about the option, not the data
+                raise
+            where = "".join(f"{part}: " for part in (source, who) if part)
+            raise InputError(f"{where}{e}") from None
+
     def add(protocol, group, person, noise, fold, train, test):
         for model in models:
             rs = derive_seed(seed, "model", protocol, group, fold, model)
@@ -259,15 +270,11 @@ def _plan(scenes: Sequence[Scene] | None, protocols: Sequence[str], models: Sequ
             for person in sorted({s.person for s in data}):
                 key = f"person:{person}"
                 groups[key] = [s for s in data if s.person == person]
-                try:
-                    split = kfold_indices(len(groups[key]), folds, seed, protocol, person)
-                except InputError as e:
-                    raise InputError(f"person {person}: {e}") from None
-                for f, test in enumerate(split):
+                for f, test in enumerate(split(len(groups[key]), protocol, person, who=f"person {person}")):
                     add(protocol, key, person, None, f, np.setdiff1d(np.arange(len(groups[key])), test), test)
         elif protocol == "generalized":
             groups["all"] = data
-            for f, test in enumerate(kfold_indices(len(data), folds, seed, protocol)):
+            for f, test in enumerate(split(len(data), protocol)):
                 add(protocol, "all", None, None, f, np.setdiff1d(np.arange(len(data)), test), test)
         elif protocol == "lopo":
             groups["all"] = data
@@ -450,7 +457,7 @@ def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str]
         if hasattr(model, "check_params"):  # a bad value too, not only a bad name (else every fit is skipped)
             model.check_params()
     comps = _resolve_comparisons(comparisons, names, mods)
-    jobs, groups = _plan(scenes, protocols, names, mods, folds, seed, noise_levels, noise_scenes, people)
+    jobs, groups = _plan(scenes, protocols, names, mods, folds, seed, noise_levels, noise_scenes, people, source)
 
     t0 = time.perf_counter()
     done = _execute(jobs, groups, prototypes, n_jobs, backend, scheduler, progress)
