@@ -8,6 +8,7 @@ LP (with a polygon-clip shortcut for two objects and a Farkas core for cuts).
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Mapping, Sequence
 
@@ -231,6 +232,8 @@ class Geometry:
         self.regions = {q: quadrant_region(scene.desk, q, DECODE_MARGIN) for q in QUADRANTS}
         self.cones = {r: sector_halfplanes(r) for r in DIRECTIONS}
         self._feasible: dict[tuple, bool] = {}
+        self._index = {i: n for n, i in enumerate(self.ids)}
+        self._relax: dict[tuple, np.ndarray] = {}  # surely_infeasible's rows, per object or pair
 
     def separation(self, a: str, b: str, rel: str, inside: Mapping[str, str]) -> tuple[np.ndarray, float] | None:
         """The layout's preferred clearance for ``dir(a, b) = rel`` as (n, s): n . (p_a - p_b) >= s.
@@ -394,6 +397,94 @@ class Geometry:
         marg = np.abs(res.ineqlin.marginals)
         return sorted({owner[n] for n in np.flatnonzero(marg > 1e-9)})
 
+    def _box_rows(self, quad, i: str, inside: Mapping[str, str]) -> np.ndarray:
+        """Rows (axis, u, v, w) of :meth:`surely_infeasible`'s graph bounding ``i``'s centre box along each
+        of :data:`RELAX_AXES` (node ``len(ids)`` is the origin)."""
+        key = ("box", i, quad[i], i in inside)
+        hit = self._relax.get(key)
+        if hit is None:
+            (x0, x1), (y0, y1) = self._centre_box(quad, i, inside)
+            n, o = self._index[i], len(self.ids)
+            rows = []
+            for axis, (ux, uy) in enumerate(RELAX_AXES):
+                hi = max(ux * x0, ux * x1) + max(uy * y0, uy * y1)
+                lo = min(ux * x0, ux * x1) + min(uy * y0, uy * y1)
+                rows += [(axis, o, n, hi), (axis, n, o, -lo)]
+            hit = self._relax[key] = np.array(rows, dtype=float).reshape(-1, 4)
+        return hit
+
+    def _pair_rows(self, a: str, b: str, o: tuple[str, str], inside: Mapping[str, str]) -> np.ndarray:
+        """Rows (axis, u, v, w), each "z_v - z_u <= w" for z = axis . p, that ``o`` for (a, b) implies."""
+        key = (a, b, o, inside.get(a), inside.get(b))
+        hit = self._relax.get(key)
+        if hit is not None:
+            return hit
+        ia, ib = self._index[a], self._index[b]
+        rows = []
+        if o in (OPT_IN_AB, OPT_IN_BA):
+            inner, outer = (a, b) if o == OPT_IN_AB else (b, a)
+            hx, hy = self._in_box(inner, outer)
+            ci, co = self._index[inner], self._index[outer]
+            for axis, (ux, uy) in enumerate(RELAX_AXES):
+                h = abs(ux) * hx + abs(uy) * hy
+                rows += [(axis, co, ci, h), (axis, ci, co, h)]
+        elif o != OPT_NONE:
+            sep = self.separation(a, b, o[0], inside)
+            planes = [(nrm, SECTOR_CLEARANCE) for nrm in self.cones[o[0]]]
+            if sep is not None:
+                planes.append(sep)
+            # d = p_a - p_b ranges over the polygon these half-planes cut; along every u both of the
+            # sector's boundary rays point along, it is bounded on that side, at one of its vertices
+            verts = []
+            for (n1, c1), (n2, c2) in itertools.combinations(planes, 2):
+                m = np.array([n1, n2], dtype=float)
+                if abs(np.linalg.det(m)) < 1e-12:
+                    continue
+                p = np.linalg.solve(m, np.array([c1, c2], dtype=float))
+                if all(float(np.dot(n, p)) >= c - 1e-12 for n, c in planes):
+                    verts.append(p)
+            verts = np.array(verts)
+            for axis, sign in _cone_sides(o[0]):
+                along = verts @ np.array(RELAX_AXES[axis])
+                if sign > 0:  # u . d >= its least vertex value
+                    rows.append((axis, ia, ib, -float(along.min())))
+                else:  # u . d <= its greatest
+                    rows.append((axis, ib, ia, float(along.max())))
+            if sep is not None:
+                n, gap = sep
+                axis = RELAX_AXES_X if n[0] else RELAX_AXES_Y
+                rows.append((axis, ia, ib, -gap) if n[0] + n[1] > 0 else (axis, ib, ia, -gap))
+        hit = self._relax[key] = np.array(rows, dtype=float).reshape(-1, 4)
+        return hit
+
+    def surely_infeasible(self, quad, pairs: Mapping[tuple[str, str], tuple[str, str]],
+                          members: Sequence[str]) -> bool:
+        """True only when :meth:`witness` (``quad``, ``pairs``, ``members``) is ``None``, proven without an LP.
+
+        A relaxation: for each direction u of :data:`RELAX_AXES`, z_i = u . p_i obeys difference
+        constraints the LP implies: its centre box's extent along u, an IN box's, a direction's
+        (the polygon its sector cone and separation cut, bounded at a vertex along every u both of
+        the sector's boundary rays point along) and, along x or y, a separation.  A negative cycle in one of them (Bellman-Ford, each row
+        loosened by :data:`RELAX_EPS`, so a cycle of L rows is negative by more than L times that,
+        far beyond HiGHS's feasibility tolerance) proves the LP infeasible.  ``False``: ask the LP.
+        """
+        inside = inside_of(pairs)
+        blocks = [self._box_rows(quad, i, inside) for i in members]
+        blocks += [self._pair_rows(a, b, o, inside) for (a, b), o in pairs.items()]
+        rows = np.concatenate(blocks)
+        span = len(self.ids) + 1
+        u = (rows[:, 0] * span + rows[:, 1]).astype(np.intp)
+        v = (rows[:, 0] * span + rows[:, 2]).astype(np.intp)
+        w = rows[:, 3] + RELAX_EPS
+        d = np.zeros(span * len(RELAX_AXES))  # a virtual source at distance 0 to every node
+        for _ in range(len(members) + 2):  # members + origin nodes per axis: settled within that many rounds
+            nd = d.copy()
+            np.minimum.at(nd, v, d[u] + w)
+            if np.array_equal(nd, d):
+                return False
+            d = nd
+        return True  # still relaxing: a negative cycle
+
     def _in_box(self, inner: str, outer: str) -> tuple[float, float]:
         """Half-extents of the box the inner centre may take around the outer centre."""
         wi, di = footprint_size(self.objects[inner], True)
@@ -419,6 +510,40 @@ class Geometry:
             return False
         sep = self.separation(a, b, option[0], inside)
         return sep is None or float(sep[0] @ delta) >= sep[1] + 1e-9
+
+
+#: how much each difference row is loosened before a negative cycle is taken as proof of infeasibility
+RELAX_EPS = 1e-6
+
+
+#: the directions u (every 22.5 degrees over a half turn) along which :meth:`Geometry.surely_infeasible`
+#: projects the LP into difference constraints; x and y are among them
+RELAX_AXES = tuple((math.cos(math.radians(22.5 * n)), math.sin(math.radians(22.5 * n))) for n in range(8))
+RELAX_AXES_X, RELAX_AXES_Y = 0, 4
+
+
+def _cone_sides(rel: str) -> list[tuple[int, float]]:
+    """(axis, sign) for each u of :data:`RELAX_AXES` along which both boundary rays of ``rel``'s narrowed
+    sector point the same way (sign +1: forward, -1: backward), so that u . (p_a - p_b) is bounded on
+    that side."""
+    hit = _CONE_SIDES.get(rel)
+    if hit is None:
+        s = DIRECTIONS.index(rel)
+        lo = math.radians(45.0 * s - 22.5 + ANGLE_MARGIN)
+        hi = math.radians(45.0 * s + 22.5 - ANGLE_MARGIN)
+        rays = np.array([[math.cos(lo), math.sin(lo)], [math.cos(hi), math.sin(hi)]])
+        hit = []
+        for axis, u in enumerate(RELAX_AXES):
+            along = rays @ np.array(u)
+            if np.all(along > 1e-9):
+                hit.append((axis, 1.0))
+            elif np.all(along < -1e-9):
+                hit.append((axis, -1.0))
+        _CONE_SIDES[rel] = hit
+    return hit
+
+
+_CONE_SIDES: dict[str, list[tuple[int, float]]] = {}
 
 
 def inside_of(pairs: Mapping[tuple[str, str], tuple[str, str]]) -> dict[str, str]:

@@ -28,7 +28,8 @@ from .scores import (
 
 def greedy(geo: Geometry, quad: Mapping[str, int],
             queue: Sequence[tuple[tuple[str, str], list[tuple[str, str]]]],
-            *, members: Sequence[str] | None = None) -> tuple[dict[tuple[str, str], tuple[str, str]], int]:
+            *, members: Sequence[str] | None = None, prefilter: bool = True
+            ) -> tuple[dict[tuple[str, str], tuple[str, str]], int]:
     """Decide the pairs of ``queue`` in order, each to its first option consistent with those before.
 
     ``members`` (default: all objects, in id order) are the objects concerned;
@@ -36,7 +37,9 @@ def greedy(geo: Geometry, quad: Mapping[str, int],
     exact: an option is accepted when the current witness placement already
     satisfies it, else when an LP finds a placement satisfying it together
     with everything accepted.  Returns the pair options and how many pairs got
-    no consistent option (left NONE).
+    no consistent option (left NONE).  ``prefilter`` first rejects an option whose implied difference
+    constraints have a negative cycle (:meth:`Geometry.surely_infeasible`, a proof the LP is infeasible),
+    which changes no verdict, only how many LPs are solved; ``False`` asks the LP every time.
     """
     ids = tuple(geo.ids if members is None else members)
     pairs: dict[tuple[str, str], tuple[str, str]] = {}
@@ -62,7 +65,10 @@ def greedy(geo: Geometry, quad: Mapping[str, int],
                 break
             trial = dict(pairs)
             trial[(a, b)] = opt
-            w = geo.witness(quad, {p: o for p, o in trial.items() if o != _NONE}, ids)
+            trial = {p: o for p, o in trial.items() if o != _NONE}
+            if prefilter and geo.surely_infeasible(quad, trial, ids):
+                continue
+            w = geo.witness(quad, trial, ids)
             if w is not None:
                 pos = w
                 break
