@@ -28,3 +28,22 @@ def joint_objective(probs: RelationProbs, rel: Relations) -> float:
         else:
             total += float(probs.dir[i, j, REL_INDEX[rab]] + CONVERSE_TIE * probs.dir[j, i, REL_INDEX[rba]])
     return total
+
+
+def robot_arm():
+    """``deskorg.robot.arm`` when the robot extra (mujoco, mink, the Panda's assets) is installed, else None."""
+    try:
+        from deskorg.robot import sim as robotsim
+
+        robotsim.import_mujoco()
+        import mink  # noqa: F401
+
+        from deskorg.robot import arm as robotarm
+
+        robotarm.panda_assets()
+    except (RuntimeError, ImportError):  # pragma: no cover - the robot extra is not installed
+        return None
+    return robotarm
+
+
+ARM_MISSING = "the robot extra (mujoco, mink, gymnasium-robotics) is not installed"

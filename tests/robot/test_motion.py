@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 
 from deskorg.robot import motion
+from deskorg.robot import sim as robotsim
+from tests.helpers import ARM_MISSING, robot_arm
 
 LOW, HIGH = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
 
@@ -74,20 +76,9 @@ def test_the_timed_route_keeps_to_its_segments_and_its_limits():
 
 # --- the simulated Panda ------------------------------------------------------------------------
 
-try:
-    from deskorg.robot import sim as robotsim
-
-    robotsim.import_mujoco()
-    import mink  # noqa: F401
-
-    from deskorg.robot import arm as robotarm
-
-    robotarm.panda_assets()
-    HAVE_ARM = True
-except (RuntimeError, ImportError):  # pragma: no cover - the robot extra is not installed
-    HAVE_ARM = False
-
-arm_only = pytest.mark.skipif(not HAVE_ARM, reason="the robot extra (mujoco, mink, gymnasium-robotics) is not installed")
+robotarm = robot_arm()
+HAVE_ARM = robotarm is not None
+arm_only = pytest.mark.skipif(not HAVE_ARM, reason=ARM_MISSING)
 
 
 def lamp_plan():

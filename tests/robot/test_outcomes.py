@@ -22,7 +22,7 @@ from deskorg.robot import sim as robotsim
 from deskorg.robot.planfile import write_plan
 from deskorg.robot.planner import make_plan
 from deskorg.robot.profiles import robot_profile
-from tests.helpers import box
+from tests.helpers import ARM_MISSING, box, robot_arm
 
 DESK = Desk(1.6, 0.9)
 CAT = {o.id: o for o in load_catalogue()}
@@ -104,17 +104,9 @@ def test_a_goal_stating_o1_in_o2_and_o2_in_o1_never_matches(tmp_path):
 
 # --- the simulated Panda ----------------------------------------------------------------------
 
-try:
-    robotsim.import_mujoco()
-    import mink  # noqa: F401
-
-    from deskorg.robot import arm as robotarm
-
-    robotarm.panda_assets()
-    HAVE_ARM = True
-except (RuntimeError, ImportError):  # pragma: no cover - the robot extra is not installed
-    HAVE_ARM = False
-arm_only = pytest.mark.skipif(not HAVE_ARM, reason="the robot extra (mujoco, mink, gymnasium-robotics) is missing")
+robotarm = robot_arm()
+HAVE_ARM = robotarm is not None
+arm_only = pytest.mark.skipif(not HAVE_ARM, reason=ARM_MISSING)
 PANDA = robot_profile("panda", DESK)
 
 
