@@ -79,6 +79,16 @@ SIDES = {"R": (1.0, 0.0), "L": (-1.0, 0.0), "A": (0.0, 1.0), "B": (0.0, -1.0)}
 
 def separation_sides(rel: str) -> tuple[str, ...]:
     """The sides (R/L along x, A/B along y) on which a can clear b when ``dir(a, b) = rel``."""
+    hit = _SEPARATION_SIDES.get(rel)
+    if hit is None:
+        hit = _SEPARATION_SIDES[rel] = _separation_sides(rel)
+    return hit
+
+
+_SEPARATION_SIDES: dict[str, tuple[str, ...]] = {}  # the LPs ask for the same few over and over
+
+
+def _separation_sides(rel: str) -> tuple[str, ...]:
     # the narrowed sector's boundary rays; a side is usable iff one ray points into it
     s = DIRECTIONS.index(rel)
     rays = [np.array([math.cos(math.radians(45.0 * s + sgn * (22.5 - ANGLE_MARGIN))),
@@ -233,6 +243,8 @@ class Geometry:
         self.cones = {r: sector_halfplanes(r) for r in DIRECTIONS}
         self._feasible: dict[tuple, bool] = {}
         self._index = {i: n for n, i in enumerate(self.ids)}
+        self._rows: dict[tuple, np.ndarray] = {}  # the LP's rows per pair option
+        self._separation: dict[tuple, tuple[np.ndarray, float]] = {}
         self._relax: dict[tuple, np.ndarray] = {}  # surely_infeasible's rows, per object or pair
 
     def separation(self, a: str, b: str, rel: str, inside: Mapping[str, str]) -> tuple[np.ndarray, float] | None:
@@ -244,6 +256,13 @@ class Geometry:
         ca, cb = inside.get(a), inside.get(b)
         if (ca is not None or cb is not None) and ca != cb:
             return None
+        key = (a, b, rel, ca, cb)  # all it depends on (a footprint is its IN one when it has a container)
+        hit = self._separation.get(key)
+        if hit is None:
+            hit = self._separation[key] = self._separation_of(a, b, rel, inside)
+        return hit
+
+    def _separation_of(self, a: str, b: str, rel: str, inside: Mapping[str, str]) -> tuple[np.ndarray, float]:
         (wa, da) = footprint_size(self.objects[a], a in inside)
         (wb, db) = footprint_size(self.objects[b], b in inside)
         sx, sy = (wa + wb) / 2 + LAYOUT_GAP, (da + db) / 2 + LAYOUT_GAP
@@ -313,41 +332,53 @@ class Geometry:
             xb.append(bx)
             yb.append(by)
         T = 2 * k
-        a_ub: list[np.ndarray] = []
-        b_ub: list[float] = []
+        blocks: list[np.ndarray] = []
+        where: list[np.ndarray] = []
         owner: list[tuple[str, str]] = []
-
-        def row(coefs: Mapping[int, float], bound: float, pair) -> None:
-            r = np.zeros(2 * k + 1)
-            for c, v in coefs.items():
-                r[c] += v
-            a_ub.append(r)
-            b_ub.append(bound)
-            owner.append(pair)
-
         for (a, b), o in pairs.items():
-            ia, ib = col[a], col[b]
-            if o in (OPT_IN_AB, OPT_IN_BA):
-                inner, outer = (a, b) if o == OPT_IN_AB else (b, a)
-                hx, hy = self._in_box(inner, outer)
-                ci, co = col[inner], col[outer]
-                for sgn in (1.0, -1.0):
-                    row({ci: sgn, co: -sgn}, hx, (a, b))
-                    row({k + ci: sgn, k + co: -sgn}, hy, (a, b))
-            elif o != OPT_NONE:
-                for nrm in self.cones[o[0]]:  # n . (pa - pb) - t >= clearance
-                    row({ia: -nrm[0], ib: nrm[0], k + ia: -nrm[1], k + ib: nrm[1], T: 1.0}, -SECTOR_CLEARANCE, (a, b))
-                sep = self.separation(a, b, o[0], inside)
-                if sep is not None:
-                    n, gap = sep
-                    row({ia: -n[0], ib: n[0], k + ia: -n[1], k + ib: n[1], T: 1.0}, -gap, (a, b))
-        if not a_ub:
+            rows = self._lp_rows(a, b, o, inside)
+            if len(rows):
+                ia, ib = col[a], col[b]
+                blocks.append(rows)
+                where.append(np.broadcast_to(np.array([ia, ib, k + ia, k + ib, T]), (len(rows), 5)))
+                owner.extend([(a, b)] * len(rows))
+        if not blocks:
             return None, owner, ids
+        rows = np.concatenate(blocks)
+        a_ub = np.zeros((len(rows), 2 * k + 1))
+        # every row's five columns are distinct, so this writes each coefficient once, as the rows say
+        np.add.at(a_ub, (np.arange(len(rows))[:, None], np.concatenate(where)), rows[:, :5])
+        b_ub = rows[:, 5]
         c = np.zeros(2 * k + 1)
         c[T] = -1.0
         bnds = xb + yb + [(None if free_t else 0.0, MAX_SLACK)]
-        res = linprog(c, A_ub=np.array(a_ub), b_ub=np.array(b_ub), bounds=bnds, method="highs")
+        res = linprog(c, A_ub=a_ub, b_ub=b_ub, bounds=bnds, method="highs")
         return res, owner, ids
+
+    def _lp_rows(self, a: str, b: str, o: tuple[str, str], inside: Mapping[str, str]) -> np.ndarray:
+        """The LP's rows for option ``o`` of (a, b): each (coefficients on x_a, x_b, y_a, y_b, t; bound)
+        of ``row . v <= bound``, remembered per (pair, option, containers of a and b), all they
+        depend on."""
+        key = (a, b, o, inside.get(a), inside.get(b))
+        hit = self._rows.get(key)
+        if hit is not None:
+            return hit
+        rows = []
+        if o in (OPT_IN_AB, OPT_IN_BA):
+            hx, hy = self._in_box(*((a, b) if o == OPT_IN_AB else (b, a)))
+            for sgn in (1.0, -1.0):  # p_inner - p_outer within the IN box
+                s = sgn if o == OPT_IN_AB else -sgn
+                rows.append((s, -s, 0.0, 0.0, 0.0, hx))
+                rows.append((0.0, 0.0, s, -s, 0.0, hy))
+        elif o != OPT_NONE:
+            for nrm in self.cones[o[0]]:  # n . (pa - pb) - t >= clearance
+                rows.append((-nrm[0], nrm[0], -nrm[1], nrm[1], 1.0, -SECTOR_CLEARANCE))
+            sep = self.separation(a, b, o[0], inside)
+            if sep is not None:
+                n, gap = sep
+                rows.append((-n[0], n[0], -n[1], n[1], 1.0, -gap))
+        hit = self._rows[key] = np.array(rows, dtype=float).reshape(-1, 6)
+        return hit
 
     def witness(self, quad: Mapping[str, int], pairs: Mapping[tuple[str, str], tuple[str, str]],
                 members: Sequence[str] | None = None) -> np.ndarray | None:
