@@ -4,7 +4,9 @@ An mln model (trained on 90 simulated study scenes of 7 objects) gives probabili
 simulated 100-object desk on a wide (8 x 6) desk, as in bench_train_scale; the default decoder
 ("joint") decodes it twice in this run: with the greedy's difference-constraint prefilter
 (:meth:`deskorg.organize.constraints.Geometry.surely_infeasible`, the new path) and with every
-consistency check an LP (``prefilter=False``, the old path).  Prints both decode times (wall and
+consistency check an LP (``prefilter=False``, the old greedy; its LPs are today's, whose rows are
+built once per pair option, so the code before both changes was slower still: 35.6 s CPU on this
+desk against 9.8 s, docs/decoding.md).  Prints both decode times (wall and
 CPU), the LPs each solved, and the ratio.  Targets: the same decoded relations, and the new path at
 least 2x faster.  ``--quick``: a 40-object desk.
 """
