@@ -8,7 +8,7 @@ consistency check an LP (``prefilter=False``, the old greedy; its LPs are today'
 built once per pair option, so the code before both changes was slower still: 35.6 s CPU on this
 desk against 9.8 s, docs/decoding.md).  Prints both decode times (wall and
 CPU), the LPs each solved, and the ratio.  Targets: the same decoded relations, and the new path at
-least 2x faster.  ``--quick``: a 40-object desk.
+least 2x faster.  ``--quick``: a 60-object desk (the same targets).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from targets import Targets, load, quick_args  # noqa: E402
 
 
 def main(argv: list[str]) -> int:
-    args = quick_args(argparse.ArgumentParser(description=__doc__.splitlines()[0]), "a 40-object desk").parse_args(argv)
+    args = quick_args(argparse.ArgumentParser(description=__doc__.splitlines()[0]), "a 60-object desk").parse_args(argv)
     from deskorg import decode
     from deskorg.core.domain import Desk
     from deskorg.datasets.simulate import simulate_study
@@ -32,7 +32,7 @@ def main(argv: list[str]) -> int:
     from deskorg.organize import constraints
     from deskorg.organize.decoding import pairs, study
 
-    k = 40 if args.quick else 100
+    k = 60 if args.quick else 100
     targets = Targets()
     print(load(), flush=True)
     model = MLNOrganizer().fit(simulate_study(3, 30, 7, seed=2))

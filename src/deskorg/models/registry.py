@@ -34,9 +34,10 @@ MAX_K = MAX_STORED_K
 #: the most objects a model organises in one scene, where less than MAX_K: forest-anyk's joint
 #: decoding was measured to lay out desks of up to 40 objects (docs/model-format.md) and grows
 #: steeply beyond; a 200-object desk ran for minutes without an answer.  mln's decoding grows as
-#: steeply: one desk of 60 objects 8 s, 80 objects 36 s, 100 objects 179 s (load 13-15 on 2 cores,
-#: docs/model-format.md), so a 200-object desk is refused at once rather than left running
-ORGANIZE_K: dict[str, int] = {"forest-anyk": 60, "mln": 80}
+#: steeply: one desk of 60 objects 8 s, 80 objects 36 s, 100 objects 179 s (load 13-15 on 2 cores)
+#: before the greedy's prefilter and faster LPs, 8.2 s at 100 objects since, and 200 objects still
+#: minutes (docs/model-format.md), so a 200-object desk is refused at once rather than left running
+ORGANIZE_K: dict[str, int] = {"forest-anyk": 60, "mln": 100}
 
 _PERSISTENCE = ("load_model", "save_model", "read_meta", "model_bytes", "FORMAT", "FORMAT_VERSION")
 # The file format moved to persistence.py; importable from here, with a DeprecationWarning, for one release
