@@ -17,7 +17,7 @@ import numpy as np
 from ..core.files import atomic_write_text
 from ..errors import InputError
 from .ground import Compiled
-from .parse import (
+from .syntax import (
     MLN,
     And,
     Atom,

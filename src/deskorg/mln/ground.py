@@ -25,7 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
-from .parse import (
+from .syntax import (
     MLN,
     And,
     Atom,

@@ -32,7 +32,7 @@ from threadpoolctl import threadpool_limits
 
 from ..errors import InputError
 from .ground import Compiled, GroundNetwork, ground
-from .parse import MLN, Evidence
+from .syntax import MLN, Evidence
 
 EXACT = "exact conditional log-likelihood"
 PLL = "pseudo-log-likelihood (some formulas tie query blocks together)"
