@@ -15,6 +15,7 @@ from deskorg.core.domain import Desk, Scene
 from deskorg.robot.planfile import plan_from_dict, plan_to_dict
 from deskorg.robot.planner import PlanError, make_plan
 from deskorg.robot.profiles import finger_blockers, grasp_candidates, grasp_for, robot_profile
+from tests.helpers import ARM_MISSING, robot_arm
 
 SCHEMA = json.loads((Path(__file__).resolve().parents[2] / "docs" / "plan.schema.json").read_text())
 DESK = Desk(1.6, 0.9)
@@ -82,15 +83,9 @@ def test_the_plan_file_states_the_grasp_turn_and_reads_it_back():
 def test_the_simulated_panda_executes_the_turned_grasp_without_touching_the_neighbour():
     from deskorg.robot import sim as robotsim
 
-    try:
-        robotsim.import_mujoco()
-        import mink  # noqa: F401
-
-        from deskorg.robot import arm as robotarm
-
-        robotarm.panda_assets()
-    except (RuntimeError, ImportError):  # pragma: no cover - the robot extra is not installed
-        pytest.skip("the robot extra (mujoco, mink, gymnasium-robotics) is not installed")
+    robotarm = robot_arm()
+    if robotarm is None:  # pragma: no cover - the robot extra is not installed
+        pytest.skip(ARM_MISSING)
     cur, goal = flanked("soda-can-red")
     r = robotsim.simulate_plan(make_plan(cur, goal, robot=PANDA), robot=PANDA)
     (out,) = r.step_outcomes
@@ -161,15 +156,9 @@ def test_the_plan_file_states_a_rim_grasp_with_its_tcp_over_the_wall():
 def test_the_simulated_panda_carries_a_cup_by_its_rim_and_fills_it():
     from deskorg.robot import sim as robotsim
 
-    try:
-        robotsim.import_mujoco()
-        import mink  # noqa: F401
-
-        from deskorg.robot import arm as robotarm
-
-        robotarm.panda_assets()
-    except (RuntimeError, ImportError):  # pragma: no cover - the robot extra is not installed
-        pytest.skip("the robot extra (mujoco, mink, gymnasium-robotics) is not installed")
+    robotarm = robot_arm()
+    if robotarm is None:  # pragma: no cover - the robot extra is not installed
+        pytest.skip(ARM_MISSING)
     from deskorg.robot.profiles import RIM_WALL
 
     assert robotarm.CUP_WALL == RIM_WALL  # the grasp is sized to the wall the simulator builds

@@ -16,6 +16,7 @@ from deskorg.robot.handover import HANDOVER, handover_arms
 from deskorg.robot.planfile import plan_from_dict, plan_to_dict
 from deskorg.robot.planner import PlanError, make_plan, step_problems
 from deskorg.robot.profiles import grasp_for, reaches, robot_profile
+from tests.helpers import ARM_MISSING, robot_arm
 
 SCHEMA = json.loads((Path(__file__).resolve().parents[2] / "docs" / "plan.schema.json").read_text())
 DESK = Desk(1.6, 0.9)
@@ -88,15 +89,9 @@ def test_a_handover_plan_file_validates_and_reads_back():
 def test_a_handover_is_simulated_leg_by_leg_and_judged_in_3d():
     from deskorg.robot import sim as robotsim
 
-    try:
-        robotsim.import_mujoco()
-        import mink  # noqa: F401
-
-        from deskorg.robot import arm as robotarm
-
-        robotarm.panda_assets()
-    except (RuntimeError, ImportError):  # pragma: no cover - the robot extra is not installed
-        pytest.skip("the robot extra (mujoco, mink, gymnasium-robotics) is not installed")
+    robotarm = robot_arm()
+    if robotarm is None:  # pragma: no cover - the robot extra is not installed
+        pytest.skip(ARM_MISSING)
     cur, goal = across()
     plan = make_plan(cur, goal, robot=PAIR)
     r = robotsim.simulate_plan(plan, robot=PAIR)
