@@ -198,3 +198,18 @@ def test_the_cycle_check_finds_a_cycle():
              "deskorg.c": "from . import d\n", "deskorg.d": "import deskorg.e\n", "deskorg.e": "from .c import z\n",
              "deskorg.f": "from .a import z\nimport importlib\nimportlib.import_module('deskorg.f')\n"}
     assert _cycles(_graph(probe)) == [["deskorg.a", "deskorg.b"], ["deskorg.c", "deskorg.d", "deskorg.e"]]
+
+
+# The house-wide checks; every other test lives in the folder of the package it tests (README, Development).
+HOUSE_WIDE = {"test_api.py", "test_benchmarks.py", "test_docs.py", "test_errors.py", "test_fuzz_readers.py",
+              "test_layers.py", "test_lint.py"}
+
+
+def test_tests_mirror_the_packages():
+    tests = Path(__file__).resolve().parent
+    packages = {p.name for p in PKG.iterdir() if (p / "__init__.py").exists()}
+    assert {p.name for p in tests.glob("test_*.py")} == HOUSE_WIDE
+    folders = {p.parent.name for p in tests.glob("*/test_*.py")}
+    assert folders <= packages, f"test folders without a package: {sorted(folders - packages)}"
+    names = [p.name for p in tests.rglob("test_*.py")]
+    assert len(names) == len(set(names)), "test file basenames must be unique"

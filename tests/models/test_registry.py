@@ -21,14 +21,26 @@ def study():
 
 
 def test_registry_names_and_make_model():
-    assert {"forest", "forest-anyk", "random"} <= set(MODEL_NAMES)
-    assert tuple(models.MODELS) == MODEL_NAMES
+    assert MODEL_NAMES[:4] == ("forest", "forest-anyk", "random", "mln")  # registration order, which --help shows
+    for name in MODEL_NAMES:  # every entry resolves to a class whose name maps back to the entry
+        assert models.model_name(models.model_class(name)()) == name
     m = make_model("forest", modalities="HV", random_state=3)
     assert m.get_params()["modalities"] == "HV" and m.get_params()["random_state"] == 3
     with pytest.raises(ValueError, match="model 'tree' is not known; expected one of forest, forest-anyk"):
         make_model("tree")
     with pytest.raises(ValueError, match="no parameter depth"):
         make_model("forest", depth=3)
+
+
+def test_a_model_registered_after_import_is_named_made_and_listed(monkeypatch):
+    from deskorg.models.random import RandomOrganizer
+
+    class Mine(RandomOrganizer):
+        pass
+
+    monkeypatch.setitem(models.MODELS, "mine", Mine)
+    assert models.MODEL_NAMES[-1] == "mine" and models.model_names()[-1] == "mine"
+    assert type(make_model("mine")) is Mine and models.model_name(Mine()) == "mine"
 
 
 @pytest.mark.parametrize("name", ["forest", "forest-anyk", "random"])
