@@ -430,7 +430,7 @@ def ik_timing() -> None:
     """IK per control tick against one forward kinematics pass of the same model."""
     import mink
 
-    from deskorg.robot import arm
+    from deskorg.robot import ik as arm
     from deskorg.robot.poses import Pose
     from deskorg.robot.profiles import Arm
 
@@ -487,17 +487,17 @@ def route_scene(seed: int):
 
 def run_route(args):
     """One route scene simulated with routing on (or off: the straight-only baseline); its step's outcome."""
-    from deskorg.robot import arm
+    from deskorg.robot import steps
 
     seed, route = args
     plan = route_scene(seed)
     if plan is None:
         return None
-    arm.ROUTE = route
+    steps.ROUTE = route
     try:
         r = simulate_plan(plan, robot=plan.robot)
     finally:
-        arm.ROUTE = True
+        steps.ROUTE = True
     return r.step_outcomes[0].to_dict()
 
 
@@ -532,23 +532,23 @@ def compare_ompl(seeds) -> None:
     except ImportError:
         print("ompl comparison: skipped (pip install ompl to run it)")
         return
-    from deskorg.robot import arm, motion
+    from deskorg.robot import controller, motion, steps
 
     problems = []
-    real = arm.plan_route
+    real = motion.plan_route
 
     def capture(q0, q1, hit, **kw):
         problems.append((np.array(q0), np.array(q1), hit, kw["low"], kw["high"]))
         return real(q0, q1, hit, **kw)
 
-    arm.plan_route = capture
+    steps.plan_route = controller.plan_route = capture
     try:
         for seed in seeds:
             plan = route_scene(seed)
             if plan is not None:
                 simulate_plan(plan, robot=plan.robot)
     finally:
-        arm.plan_route = real
+        steps.plan_route = controller.plan_route = real
     ours, theirs = [], []
     for q0, q1, hit, lo, hi in problems:
         calls = [0]

@@ -39,8 +39,9 @@ def robot_arm():
         import mink  # noqa: F401
 
         from deskorg.robot import arm as robotarm
+        from deskorg.robot.mjcf import panda_assets
 
-        robotarm.panda_assets()
+        panda_assets()
     except (RuntimeError, ImportError):  # pragma: no cover - the robot extra is not installed
         return None
     return robotarm

@@ -23,9 +23,11 @@ try:
     mujoco = robotsim.import_mujoco()
     import mink
 
-    from deskorg.robot import arm as robotarm
+    from deskorg.robot import ik as robotik
+    from deskorg.robot import steps as robotsteps
+    from deskorg.robot.mjcf import panda_assets
 
-    robotarm.panda_assets()
+    panda_assets()
 except (RuntimeError, ImportError):  # pragma: no cover - the robot extra is not installed
     pytest.skip("the robot extra (mujoco, mink, gymnasium-robotics) is not installed", allow_module_level=True)
 
@@ -42,15 +44,15 @@ def one_can_plan(robot=PANDA, item="soda-can-red", start=(0.1, 0.0), goal=(-0.1,
 @pytest.mark.parametrize("bearing", [-120, -60, 0, 60, 120])
 def test_the_reach_the_profile_promises_solves_to_a_millimetre(bearing):
     arm = Arm("p", "p", Pose(0.0, 0.0, 0.0, 0.0))
-    ik = robotarm.ArmIK(mujoco, mink, arm)
+    ik = robotik.ArmIK(mujoco, mink, arm)
     for r in (PANDA.min_reach, PANDA.reach):
         for z in (PANDA.min_tcp_z, 0.2):
             b = math.radians(bearing)
             x, y = r * math.cos(b), r * math.sin(b)
             # the controller's choice: of a grasp and its half-turn twin, the one a dry run solves
             def moves(yw):
-                return [(robotarm.tool_target(mink, x, y, 0.3, yw), robotarm.SPEED),
-                        (robotarm.tool_target(mink, x, y, z, yw), robotarm.SLOW)]
+                return [(robotik.tool_target(mink, x, y, 0.3, yw), robotsteps.SPEED),
+                        (robotik.tool_target(mink, x, y, z, yw), robotsteps.SLOW)]
 
             yaw = min((b + math.pi / 2, b - math.pi / 2), key=lambda yw: ik.trial(moves(yw)))
             if ik.trial(moves(yaw)) > 0.001:

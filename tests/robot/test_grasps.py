@@ -12,6 +12,7 @@ import pytest
 
 from deskorg.core.catalogue import instance, load_catalogue
 from deskorg.core.domain import Desk, Scene
+from deskorg.robot import mjcf
 from deskorg.robot.planfile import plan_from_dict, plan_to_dict
 from deskorg.robot.planner import PlanError, make_plan
 from deskorg.robot.profiles import finger_blockers, grasp_candidates, grasp_for, robot_profile
@@ -161,7 +162,7 @@ def test_the_simulated_panda_carries_a_cup_by_its_rim_and_fills_it():
         pytest.skip(ARM_MISSING)
     from deskorg.robot.profiles import RIM_WALL
 
-    assert robotarm.CUP_WALL == RIM_WALL  # the grasp is sized to the wall the simulator builds
+    assert mjcf.CUP_WALL == RIM_WALL  # the grasp is sized to the wall the simulator builds
     cur, goal = cup_and_eraser()
     r = robotsim.simulate_plan(make_plan(cur, goal, robot=PANDA), robot=PANDA)
     assert [(s.object, s.outcome) for s in r.step_outcomes] == [("cup", "ok"), ("er", "ok")]

@@ -66,7 +66,7 @@ def test_demo_robot_runs_the_closed_loop(tmp_path):
     assert r.exit_code == 0, r.output
     rep = json.loads((out / "report.json").read_text())
     assert rep["robot"] == "panda" and rep["objects"] == 4 and len(rep["step_outcomes"]) == rep["steps"] >= 1
-    from deskorg.robot.arm import OUTCOMES
+    from deskorg.robot.steps import OUTCOMES
 
     assert {s["outcome"] for s in rep["step_outcomes"]} <= set(OUTCOMES)
     # the physics ran the true desk; a failed step says whether perception was to blame

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from deskorg.robot import motion
+from deskorg.robot import controller, mjcf, motion, steps
 from deskorg.robot import sim as robotsim
 from tests.helpers import ARM_MISSING, robot_arm
 
@@ -119,7 +119,7 @@ def test_the_carry_is_routed_around_a_lamp_the_straight_carry_cannot_clear(lamp_
     assert out.outcome == "ok", out.to_dict()
     assert "carry" in out.routed
     assert r.errors["can"] < 0.005 and r.errors["lamp"] < 1e-3
-    assert out.slip_m < robotarm.SLIP_LIMIT
+    assert out.slip_m < steps.SLIP_LIMIT
 
 
 @arm_only
@@ -149,7 +149,7 @@ def test_the_validated_motion_is_exported_timed_with_its_gripper_and_attach_even
     # replayed through the same arm model, each straight move ends on its TCP goal, and the timing keeps every
     # joint within the speed the simulated servos follow
     mujoco = robotsim.import_mujoco()
-    spec = mujoco.MjSpec.from_string(robotarm.panda_xml())
+    spec = mujoco.MjSpec.from_string(mjcf.panda_xml())
     base = prof.arms[0].base
     spec.worldbody.first_body().pos = [base.x, base.y, base.z]
     spec.worldbody.first_body().quat = [math.cos(base.yaw / 2), 0, 0, math.sin(base.yaw / 2)]
@@ -162,7 +162,7 @@ def test_the_validated_motion_is_exported_timed_with_its_gripper_and_attach_even
         assert sg["joint_names"][0] == "panda_joint1"
         t = [p["time_from_start"] for p in sg["points"]]
         assert all(b > a for a, b in zip(t, t[1:])) and abs(t[-1] - sg["duration"]) < 1e-6
-        assert max(abs(v) for p in sg["points"] for v in p["velocities"]) <= robotarm.JOINT_SPEED * 1.05
+        assert max(abs(v) for p in sg["points"] for v in p["velocities"]) <= controller.JOINT_SPEED * 1.05
         if sg["type"] == "linear":
             d.qpos[:7] = sg["points"][-1]["positions"]
             mujoco.mj_kinematics(model, d)
@@ -199,7 +199,9 @@ def test_a_joint_move_home_that_would_sweep_through_a_post_is_routed_around_it()
     import mink
 
     from deskorg.core.domain import Desk, Scene
-    from deskorg.robot.arm import ArmController, ArmIK, build_world
+    from deskorg.robot.controller import ArmController
+    from deskorg.robot.ik import ArmIK
+    from deskorg.robot.mjcf import build_world
     from deskorg.robot.profiles import robot_profile
     from tests.helpers import box
 

@@ -17,7 +17,7 @@ from deskorg.core.annotation import annotate
 from deskorg.core.annotation import annotate_relations as relations
 from deskorg.core.catalogue import instance, load_catalogue
 from deskorg.core.domain import Desk, Relations, Scene
-from deskorg.robot import judge
+from deskorg.robot import collision, judge, steps
 from deskorg.robot import sim as robotsim
 from deskorg.robot.planfile import write_plan
 from deskorg.robot.planner import make_plan
@@ -144,7 +144,7 @@ def test_a_set_down_whose_planned_path_hits_a_neighbour_is_blocked_before_it_run
 @pytest.fixture
 def unchecked(monkeypatch):
     """The executor without its collision pre-check: what the watch over the whole move sees on its own."""
-    monkeypatch.setattr(robotarm.PathChecker, "first_hit", lambda self, *a, **k: None)
+    monkeypatch.setattr(collision.PathChecker, "first_hit", lambda self, *a, **k: None)
 
 
 @arm_only
@@ -163,8 +163,8 @@ def test_a_neighbour_pushed_mid_move_is_knocked_even_when_it_ends_near_its_spot(
     # of its goal, which a check at the end alone would call ok
     result = robotsim.simulate_plan(_row("soda-can-red", 0.085), robot=PANDA)
     second = result.step_outcomes[1]
-    assert second.outcome == "knocked" and second.moved_neighbours["m0"] > robotarm.KNOCK_LIMIT, second.to_dict()
-    assert result.errors["m0"] < robotarm.KNOCK_LIMIT
+    assert second.outcome == "knocked" and second.moved_neighbours["m0"] > steps.KNOCK_LIMIT, second.to_dict()
+    assert result.errors["m0"] < steps.KNOCK_LIMIT
 
 
 @arm_only
@@ -224,7 +224,7 @@ def test_heavy_objects_are_refused_with_the_reason_or_squeezed_for_their_frictio
 
 @arm_only
 def test_the_simulated_hand_is_the_standard_franka_hand_and_friction_has_no_floor():
-    from deskorg.robot.arm import PAD_END, build_world
+    from deskorg.robot.mjcf import PAD_END, build_world
 
     assert PANDA.pad_depth == pytest.approx(PAD_END) and PAD_END == pytest.approx(0.008)
     # a 2 cm marker is grasped with the TCP at its middle, the pads ending 2 mm above the desk
@@ -260,7 +260,9 @@ def test_the_simulated_hand_is_the_standard_franka_hand_and_friction_has_no_floo
 def test_the_path_checker_sees_an_arm_trajectory_hit_an_object_before_it_runs():
     import mink
 
-    from deskorg.robot.arm import ArmController, ArmIK, build_world
+    from deskorg.robot.controller import ArmController
+    from deskorg.robot.ik import ArmIK
+    from deskorg.robot.mjcf import build_world
 
     mujoco = robotsim.import_mujoco()
     base = PANDA.arms[0].base

@@ -15,6 +15,7 @@ from ..core.scenefile import write_scenes
 from ..datasets.simulate import simulate_study
 from ..datasets.study import STUDY_POPULATION, STUDY_SEED, STUDY_SHAPE, load_study
 from ..render import render_compare, render_scene, safe_name
+from ..robot.registry import single_arm_robots
 from . import main
 from ._common import friendly_errors, info, jobs_option, progress, quiet_option, seed_option
 
@@ -45,7 +46,7 @@ def _held_out(scenes, per_person: int = 1):
               help="A smaller run (4 people x 10 scenes, V/HV/HUV, 3 folds) for tests and a first look.")
 @click.option("--pictures", default=5, show_default=True, type=click.IntRange(0), help="Scenes to draw.")
 @jobs_option
-@click.option("--robot", type=click.Choice(["panda"]), default=None,
+@click.option("--robot", type=click.Choice(single_arm_robots()), default=None,
               help="Instead of the study: the closed loop on a simulated Panda (photo, perceive, organise, plan, "
                    "execute, photo, perceive; docs/plan.md).")
 @click.option("--objects", "n_objects", default=5, show_default=True, type=click.IntRange(2, 8),

@@ -23,6 +23,7 @@ from ..robot.planfile import read_plan, write_plan
 from ..robot.planner import make_plan
 from ..robot.poses import Pose, base_to_desk, parse_pose
 from ..robot.profiles import robot_profile
+from ..robot.registry import robot_names
 from . import main
 from ._common import err_console, friendly_errors, info, refuse_empty, seed_option
 
@@ -53,7 +54,7 @@ def _pick_scene(scenes: list[Scene], scene_id: str | None, path: str) -> Scene:
               help="An object within this distance (m) of its goal is left alone.")
 @click.option("--approach", default=0.10, show_default=True, type=click.FloatRange(min=0, min_open=True),
               help="Lift above pick and place poses (m); raised where needed to clear the tallest object.")
-@click.option("--robot", "robot_name", default=None, type=click.Choice(["panda", "panda-pair"]),
+@click.option("--robot", "robot_name", default=None, type=click.Choice(robot_names()),
               help="Check every step for this robot (reach, grasp, finger clearance) and refuse a plan it cannot "
                    "execute; adds grasp poses and verdicts to the file.")
 @click.option("--mount", "mounts", multiple=True, metavar="x,y,z,yaw",
@@ -111,7 +112,7 @@ def plan_cmd(current_path: str, goal_path: str, scene_id: str | None, output: st
 @click.option("--size", default="480x320", show_default=True, metavar="WxH", help="Frame size in pixels.")
 @click.option("--place-noise", default=0.0, show_default=True, type=click.FloatRange(min=0),
               help="Ideal gripper only: each set-down lands off by this standard deviation (m) per axis.")
-@click.option("--robot", "robot_name", default=None, type=click.Choice(["panda", "panda-pair", "ideal"]),
+@click.option("--robot", "robot_name", default=None, type=click.Choice(robot_names() + ("ideal",)),
               help="Who executes the plan: a simulated Panda (or two), or the ideal mocap gripper (fast logic "
                    "check). Default: the plan's robot, else ideal.")
 @seed_option
@@ -151,7 +152,8 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
     if robot is not None and place_noise:
         raise InputError("--place-noise models the ideal gripper; the simulated arm has its own errors")
     if trajectories_path and robot is None:
-        raise InputError("--trajectories needs an arm (--robot panda or panda-pair): the ideal gripper has no joints")
+        raise InputError(f"--trajectories needs an arm (--robot {' or '.join(robot_names())}): the ideal gripper has no "
+                         "joints")
     if trajectories_path:
         check_output_file(trajectories_path)
 

@@ -5,7 +5,9 @@ their simulation.
   :class:`PlanStep`;
 * :func:`read_plan` / :func:`write_plan` (:mod:`.planfile`, ``docs/plan.md``);
 * :func:`simulate_plan` (:mod:`.sim`) and :func:`closed_loop` (:mod:`.loop`) run plans in MuJoCo;
-* :class:`Pose` (:mod:`.poses`), :func:`robot_profile` and :data:`ROBOTS` (:mod:`.profiles`).
+* :class:`Pose` (:mod:`.poses`), :func:`robot_profile` and :data:`ROBOTS` (:mod:`.profiles`);
+* the robots offered, by name: :func:`robot_names`, :class:`RobotDescription`, :func:`register_robot`
+  (:mod:`.registry`).
 
 ``import deskorg.robot`` is light: MuJoCo loads only when a simulation runs.
 """
@@ -18,6 +20,8 @@ _LAZY = {
     "Pose": "deskorg.robot.poses", "parse_pose": "deskorg.robot.poses",
     "ROBOTS": "deskorg.robot.profiles", "RobotProfile": "deskorg.robot.profiles",
     "robot_profile": "deskorg.robot.profiles",
+    "RobotDescription": "deskorg.robot.registry", "register_robot": "deskorg.robot.registry",
+    "robot_names": "deskorg.robot.registry",
     "SimResult": "deskorg.robot.sim", "simulate_plan": "deskorg.robot.sim",
     "LoopResult": "deskorg.robot.loop", "closed_loop": "deskorg.robot.loop",
 }

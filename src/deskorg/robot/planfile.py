@@ -162,7 +162,8 @@ EXPORT_EVERY = 5
 def _motion_record(rec: Mapping[str, Any], plan: Plan, fr: "_Frame") -> dict[str, Any]:
     """A step's validated motion (:func:`deskorg.robot.arm.motion_record`, desk frame) as the plan file's
     ``motion`` record (docs/plan.md): ROS joint names, timed points, TCP goals in the file's frame."""
-    from .arm import CTRL_DT, JOINT_SPEED
+    from .controller import JOINT_SPEED
+    from .ik import CTRL_DT
     from .motion import resample, tick_times
 
     assert plan.robot is not None

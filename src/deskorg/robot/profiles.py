@@ -27,6 +27,7 @@ from ..core.domain import Desk, DeskObject
 from ..core.geometry import centre, footprint
 from ..errors import InputError
 from .poses import Pose, wrap_angle
+from .registry import MOUNT_OFFSET, describe, robot_names  # noqa: F401  (MOUNT_OFFSET: re-exported)
 
 #: default object height (m) and mass (kg) when a scene gives none
 DEFAULT_HEIGHT = 0.05
@@ -92,7 +93,7 @@ class RobotProfile:
     min_force_round: float = 5.0
     finger_clearance: float = 0.02
     #: the finger pads reach this far below the TCP (m): the standard Franka hand's ``panda_hand_tcp``, whose pads
-    #: end 8 mm beyond it (deskorg.robot.arm.PAD_END; the simulated hand is built to match)
+    #: end 8 mm beyond it (deskorg.robot.mjcf.PAD_END; the simulated hand is built to match)
     pad_depth: float = 0.008
     #: the TCP goes this far below the object's top (m), and never closer than ``min_tcp_z`` to its bottom
     #: (the pads then stay 2 mm above what it stands on)
@@ -106,45 +107,28 @@ class RobotProfile:
         return replace(self, arms=tuple(replace(a, base=b) for a, b in zip(self.arms, bases)))
 
 
-#: the arm's base stands this far (m) beyond the desk's edge, its base at desk-top height
-MOUNT_OFFSET = 0.10
-
-
-def _panda(name: str, arms: tuple[Arm, ...]) -> RobotProfile:
-    # Franka Emika Panda: 855 mm nominal reach.  Measured with the gymnasium-robotics MJCF and mink (descending
-    # from 0.3 m): top-down TCPs at 0.046-0.2 m solve to < 0.5 mm from 0.26 to 0.78 m out at every bearing
-    # tried; min_reach keeps 4 cm inside that (tests/robot/test_arm.py re-checks the edges).  Reach is 0.68 m, not
-    # the 0.74 m IK solves: in the benchmark's randomised picks most grasp failures (missed, dropped, knocked:
-    # the arm stretched flat, its links low over the desk) had an end 0.69-0.74 m out, so the profile does not
-    # claim that ring.  With the standard hand's TCP (pads 8 mm beyond it) the lowest grasp is 0.010 m: at
-    # 0.30-0.68 m it solves from the ready posture at every bearing (measured at -120 to 120 degrees in 30-degree
-    # steps, 0.62-0.68 m out: 0.0 mm), the controller going back to ready when a dry run from elsewhere fails.
-    # Franka Hand: 80 mm stroke, 70 N continuous grip force, 3 kg payload.
-    return RobotProfile(name, arms, reach=0.68, min_reach=0.30, max_height=0.45, stroke=0.08, force=70.0,
-                        payload=3.0)
-
-
 def default_mounts(name: str, desk: Desk) -> tuple[Pose, ...]:
-    """The documented default base poses (desk frame) of robot ``name`` at ``desk``: ``panda`` at the middle
-    of the near edge facing the desk; ``panda-pair`` that arm plus one at the middle of the far edge facing it."""
-    near = Pose(0.0, -desk.depth / 2 - MOUNT_OFFSET, 0.0, math.pi / 2)
-    far = Pose(0.0, desk.depth / 2 + MOUNT_OFFSET, 0.0, -math.pi / 2)
-    return (near,) if name == "panda" else (near, far)
+    """The documented default base poses (desk frame) of robot ``name`` at ``desk`` (its registry entry's
+    ``mounts``: ``panda`` at the middle of the near edge facing the desk; ``panda-pair`` that arm plus one at the
+    middle of the far edge facing it)."""
+    return describe(name).mounts(desk)
 
 
-ROBOTS = ("panda", "panda-pair", "ideal")
+def __getattr__(name: str):
+    # ROBOTS is read from the registry when asked for: a robot registered later is in it
+    if name == "ROBOTS":
+        return robot_names() + ("ideal",)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def robot_profile(name: str, desk: Desk, mounts: Sequence[Pose] | None = None) -> RobotProfile:
-    """The profile of robot ``name`` (one of :data:`ROBOTS` but ``ideal``) at ``desk``, with its default
+    """The profile of registered robot ``name`` (:mod:`deskorg.robot.registry`) at ``desk``, with its default
     mounts or ``mounts``."""
-    if name == "panda":
-        prof = _panda(name, (Arm("panda", "panda_link0", default_mounts(name, desk)[0]),))
-    elif name == "panda-pair":
-        near, far = default_mounts(name, desk)
-        prof = _panda(name, (Arm("left", "left_panda_link0", near), Arm("right", "right_panda_link0", far)))
-    else:
-        raise InputError(f"unknown robot {name!r}; expected one of {', '.join(r for r in ROBOTS if r != 'ideal')}")
+    d = describe(name)
+    bases = d.mounts(desk)
+    prof = RobotProfile(name, tuple(Arm(a, frame, b) for (a, frame), b in zip(d.arms, bases)), reach=d.reach,
+                        min_reach=d.min_reach, max_height=d.max_height, stroke=d.hand.stroke, force=d.hand.force,
+                        payload=d.hand.payload, pad_depth=d.hand.pad_depth)
     return prof.with_mount(mounts) if mounts is not None else prof
 
 
@@ -233,7 +217,7 @@ def _round(p: Primitive) -> bool:
     return p.type == "cylinder" and p.axis == "z"
 
 
-#: an open cup's wall (m), as the simulator builds it (deskorg.robot.arm.CUP_WALL)
+#: an open cup's wall (m), as the simulator builds it (deskorg.robot.mjcf.CUP_WALL)
 RIM_WALL = 0.004
 #: the most a rim grasp's squeeze is (N): the wall is thin, and what holds the cup is friction at one spot
 RIM_FORCE = 20.0
