@@ -217,14 +217,16 @@ def test_annotate_round_trips_a_name_with_a_line_separator(tmp_path):
     assert [o.name for o in read_scenes(tmp_path / "again.jsonl")[0].objects] == [o.name for o in objs]
 
 
-# any Unicode but lone surrogates (which no UTF-8 file can hold); ids without whitespace, as the format says
+# any Unicode but lone surrogates (which no UTF-8 file can hold); ids without whitespace, and ids, scene ids
+# and people without control characters (a NUL, a right-to-left override), as the format says
 _TEXT = st.text(st.characters(blacklist_categories=("Cs",)), min_size=1, max_size=12)
-_ID = _TEXT.filter(lambda s: not any(c.isspace() for c in s))
+_NAME = st.text(st.characters(blacklist_categories=("Cs", "Cc", "Cf")), min_size=1, max_size=12)
+_ID = _NAME.filter(lambda s: not any(c.isspace() for c in s))
 
 
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                   HealthCheck.function_scoped_fixture])
-@given(sid=_TEXT, person=st.none() | _TEXT, ids=st.lists(_ID, min_size=1, max_size=4, unique=True),
+@given(sid=_NAME, person=st.none() | _NAME, ids=st.lists(_ID, min_size=1, max_size=4, unique=True),
        names=st.lists(st.none() | _TEXT, min_size=4, max_size=4), extra=st.dictionaries(_TEXT, _TEXT, max_size=2))
 def test_every_string_written_reads_back(tmp_path, sid, person, ids, names, extra):
     objs = tuple(DeskObject(id=i, name=n, color="red", x=0.0, y=0.0, w=0.1, d=0.1,

@@ -165,7 +165,9 @@ def test_pracmln_export_reads_back(fitted, person):
     assert with_self.atoms[("dir", ("o1", "o1", "NONE"))] is True
     assert [a for (p, a) in with_self.atoms if p == "dir" and a[0] == a[1] and a[2] != "NONE"] == []
     assert pracmln_constant("p01-o3") == "P01-o3" and pracmln_constant("12") == "12"
-    assert pracmln_constant("my cup") == "My_cup"
+    # a constant pracmln cannot take as it is gets a hash: never written as the same name as another
+    assert pracmln_constant("my cup").startswith("My_cup--") and pracmln_constant("my_cup") == "My_cup"
+    assert pracmln_constant("o\0x") != pracmln_constant("o_x") != pracmln_constant("o.x") != pracmln_constant("o\0x")
 
 
 @pytest.mark.parametrize("mods", ["HUV", "H", "UV"])

@@ -12,7 +12,7 @@ import click
 from rich.console import Console
 
 from ..core.reading import InputWarning
-from ..errors import DeskorgError, SceneFileError
+from ..errors import DeskorgError, InputError, SceneFileError
 from . import QUIET, set_quiet
 
 T = TypeVar("T")
@@ -97,6 +97,40 @@ def refuse_empty(ctx, param, value):
         raise click.BadParameter(f"{value!r} is an empty name; expected a file or folder name, or leave the option "
                                  "out")
     return value
+
+
+def _same_path(a: str, b: str) -> bool:
+    import os
+
+    try:
+        return os.path.samefile(a, b)  # hard links, symlinks and ./x against x all count
+    except OSError:  # one of them does not exist (yet): compare the names as the system would resolve them
+        return os.path.realpath(a) == os.path.realpath(b)
+
+
+def refuse_input_as_output(outputs, *inputs) -> None:
+    """Refuse, before anything is read or written, an output that names one of the inputs (``-o`` naming the
+    file being read would replace it, and a failed run would lose it).
+
+    ``outputs``: ``(option, path)`` pairs (``("-o", "out.jsonl")``); ``inputs``: the paths read.  ``None``
+    and ``"-"`` (standard input or output) are never compared.  An output folder that holds an input is
+    refused too: the folder is replaced whole.  Every command calls it, ``tidy`` and ``place`` included.
+    """
+    import os
+
+    ins = [str(i) for i in inputs if i is not None and str(i) != "-"]
+    outputs = [(option, str(out)) for option, out in outputs if out is not None and str(out) not in ("-", "")]
+    for j, (option, out) in enumerate(outputs):
+        for other, out2 in outputs[:j]:
+            if _same_path(out, out2):
+                raise InputError(f"{option} {out}: also given as {other}; expected a different name for each output "
+                                 "(nothing was written)")
+        for i in ins:
+            inside = os.path.isdir(out) and os.path.realpath(i).startswith(os.path.realpath(out) + os.sep)
+            if _same_path(out, i) or inside:
+                where = "holds the input" if inside else "is the input"
+                raise InputError(f"{option} {out}: {where} {i}; writing there would replace what is being read, "
+                                 "expected another name (nothing was written)")
 
 
 def _check_jobs(ctx, param, value):

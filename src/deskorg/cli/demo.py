@@ -17,7 +17,7 @@ from ..datasets.study import STUDY_POPULATION, STUDY_SEED, STUDY_SHAPE, load_stu
 from ..render import render_compare, render_scene, safe_name
 from ..robot.registry import single_arm_robots
 from . import main
-from ._common import friendly_errors, info, jobs_option, progress, quiet_option, seed_option
+from ._common import friendly_errors, info, jobs_option, progress, quiet_option, refuse_empty, seed_option
 
 #: what --quick shrinks the run to: enough to exercise every stage in well under a minute
 QUICK = {"participants": 4, "scenes": 10, "modalities": ("V", "HV", "HUV"), "folds": 3}
@@ -39,7 +39,7 @@ def _held_out(scenes, per_person: int = 1):
 
 
 @main.command()
-@click.option("-o", "--output", "outdir", default="demo-out", show_default=True, type=click.Path(file_okay=False),
+@click.option("-o", "--output", "outdir", callback=refuse_empty, default="demo-out", show_default=True, type=click.Path(file_okay=False),
               help="Directory for everything the demo writes.")
 @seed_option
 @click.option("--quick", is_flag=True,

@@ -24,7 +24,18 @@ from ..experiments.run import (
     run_experiment,
 )
 from . import main
-from ._common import friendly_errors, info, jobs_option, model_params, plural, progress, quiet_option, seed_option
+from ._common import (
+    friendly_errors,
+    info,
+    jobs_option,
+    model_params,
+    plural,
+    progress,
+    quiet_option,
+    refuse_empty,
+    refuse_input_as_output,
+    seed_option,
+)
 
 
 def _floats(spec: str) -> tuple[float, ...]:
@@ -57,7 +68,7 @@ def _people(spec: str | None):
                    "name embedding, forests only) combines too: S,SV,SHUV.")
 @click.option("--folds", default=5, show_default=True, type=click.IntRange(2), help="k of the k-fold splits.")
 @seed_option
-@click.option("-o", "--output", "outdir", default="results", show_default=True,
+@click.option("-o", "--output", "outdir", callback=refuse_empty, default="results", show_default=True,
               type=click.Path(file_okay=False), help="Directory for results, figures and the report.")
 @click.option("--json", "as_json", is_flag=True, help="Also print the aggregates as JSON on stdout.")
 @jobs_option
@@ -93,6 +104,7 @@ def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, j
     noise level, and the other protocols use the bundled study data set. Placed scenes without
     relations are annotated from their positions first, as `deskorg train` does.
     """
+    refuse_input_as_output([("-o", outdir)], data)
     check_output_dir(outdir)  # before the experiment: a refused -o must not cost the run
     protocols = parse_protocols(protocol)
     if backend == "dask" and not scheduler:

@@ -10,17 +10,18 @@ from ..core.annotation import annotate as annotate_scene
 from ..core.annotation import changed_labels, off_desk_ids
 from ..core.catalogue import load_catalogue
 from ..core.files import atomic_dir
+from ..core.reading import listed
 from ..core.scenefile import MAX_OBJECTS, Problem, SceneFileError, read_scenes, write_scenes
 from ..datasets.simulate import POPULATIONS, SYNTHETIC_RULES, simulate_study, simulate_synthetic
 from ..errors import InputError
 from ..render import png_names, render_compare, render_scene
 from . import main
-from ._common import friendly_errors, info, plural, progress, seed_option
+from ._common import friendly_errors, info, plural, progress, refuse_empty, refuse_input_as_output, seed_option
 
 
 @main.command()
 @click.argument("scenes", type=click.Path(dir_okay=False, allow_dash=True))
-@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
+@click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
               help="Where to write the annotated scenes ('-' for stdout).")
 @friendly_errors
 def annotate(scenes: str, output: str) -> None:
@@ -28,6 +29,7 @@ def annotate(scenes: str, output: str) -> None:
 
     Relations follow docs/format.md. Unplaced scenes are an error.
     """
+    refuse_input_as_output([("-o", output)], scenes)
     data = read_scenes(scenes)
     # every unplaced scene at once, naming the file (annotate_scene would stop at the first)
     unplaced = []
@@ -36,7 +38,7 @@ def annotate(scenes: str, output: str) -> None:
         # a polygon gives a centre
         ids = [o.id for o in s.objects if not o.placed and o.polygon is None and o.id not in off]
         if ids:
-            unplaced.append(Problem(scenes, None, f"object{'s' if len(ids) > 1 else ''} {', '.join(ids)} not placed "
+            unplaced.append(Problem(scenes, None, f"object{'s' if len(ids) > 1 else ''} {listed(ids)} not placed "
                                     "(no x/y), cannot annotate; organise the scene first (deskorg organize)", s.scene))
     if unplaced:
         raise SceneFileError(unplaced)
@@ -67,11 +69,12 @@ MAX_SIMULATED_SCENES = 1_000_000
               help="study: rules the desk MLN's formulas express; lexicographic: deskorg's earlier, harder rules.")
 @click.option("--catalogue", type=click.Path(exists=True, dir_okay=False), help="Object catalogue (JSON).")
 @seed_option
-@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True))
 @friendly_errors
 def simulate_synthetic_cmd(scenes: int, noise: float, rules: str, catalogue: str | None, seed: int,
                            output: str) -> None:
     """The study's synthetic data: 6-9 objects per scene placed by fixed rules (docs/simulate.md)."""
+    refuse_input_as_output([("-o", output)], catalogue)
     data = simulate_synthetic(scenes, noise=noise, seed=seed, rules=rules,
                               catalogue=load_catalogue(catalogue) if catalogue else None)
     n = write_scenes(data, output)
@@ -89,7 +92,7 @@ def simulate_synthetic_cmd(scenes: int, noise: float, rules: str, catalogue: str
               help="How the simulated people organise (docs/simulate.md).")
 @click.option("--catalogue", type=click.Path(exists=True, dir_okay=False), help="Object catalogue (JSON).")
 @seed_option
-@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True))
 @friendly_errors
 def simulate_study_cmd(participants: int, scenes: int, objects: int, population: str, catalogue: str | None,
                        seed: int, output: str) -> None:
@@ -97,6 +100,7 @@ def simulate_study_cmd(participants: int, scenes: int, objects: int, population:
 
     The data shows what the population assumes; it is no evidence about real people.
     """
+    refuse_input_as_output([("-o", output)], catalogue)
     if participants * scenes > MAX_SIMULATED_SCENES:
         raise InputError(f"--participants {participants} x --scenes {scenes} is {participants * scenes:,} scenes, "
                          f"expected at most {MAX_SIMULATED_SCENES:,}")
@@ -109,7 +113,7 @@ def simulate_study_cmd(participants: int, scenes: int, objects: int, population:
 
 @main.command()
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, allow_dash=True))
-@click.option("-o", "--output", "outdir", required=True, type=click.Path(file_okay=False),
+@click.option("-o", "--output", "outdir", callback=refuse_empty, required=True, type=click.Path(file_okay=False),
               help="Directory for the PNG files.")
 @click.option("--compare", is_flag=True,
               help="Draw the scenes the FILES share side by side, one row per file (like Truth / RF / Random).")
@@ -124,6 +128,7 @@ def render(files: tuple[str, ...], outdir: str, compare: bool, titles: tuple[str
     deskorg render scenes.jsonl -o pics/
     deskorg render -o pics/ --compare truth.jsonl forest.jsonl random.jsonl
     """
+    refuse_input_as_output([("-o", outdir)], *files)
     out = Path(outdir)
     if compare:
         if len(titles) not in (0, len(files)):

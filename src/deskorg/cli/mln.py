@@ -9,7 +9,7 @@ import click
 from ..core.files import atomic_write_many, atomic_write_text
 from ..errors import InputError
 from . import main
-from ._common import friendly_errors, info, renamed_option, seed_option
+from ._common import friendly_errors, info, refuse_empty, refuse_input_as_output, renamed_option, seed_option
 
 
 @main.command()
@@ -64,7 +64,7 @@ def _write(text: str, output: str | None) -> None:
 @click.option("--modalities", default="HUV", show_default=True, help="Any of H, U, V.")
 @click.option("--formulas", "formulas_path", type=click.Path(exists=True, dir_okay=False),
               help="A file of extra formula lines to add.")
-@click.option("-o", "--output", default=None, help="File to write (default: stdout).")
+@click.option("-o", "--output", callback=refuse_empty, default=None, help="File to write (default: stdout).")
 @friendly_errors
 def desk_cmd(modalities: str, formulas_path: str | None, output: str | None) -> None:
     """Print the study's desk MLN for a modality set (unlearned: all weights 0).
@@ -75,6 +75,7 @@ def desk_cmd(modalities: str, formulas_path: str | None, output: str | None) -> 
     from ..mln.export import pracmln_mln_text
     from ..models.mln import desk_mln
 
+    refuse_input_as_output([("-o", output)], formulas_path)
     extra = None
     if formulas_path:  # the shared reader: no device, FIFO, oversized or non-UTF-8 file is read
         from ..core.reading import read_text
@@ -91,8 +92,8 @@ def desk_cmd(modalities: str, formulas_path: str | None, output: str | None) -> 
               help="Scenes to write as evidence databases (one per scene, separated by ---).")
 @click.option("--modalities", default=None, help="Attributes written for --scenes (default: the model's, or HUV).")
 @click.option("--no-truth", is_flag=True, help="Write only the attributes, not the quadrants and relations.")
-@click.option("--mln-out", default=None, type=click.Path(dir_okay=False), help=".mln file to write.")
-@click.option("--db-out", default=None, type=click.Path(dir_okay=False), help=".db file to write.")
+@click.option("--mln-out", callback=refuse_empty, default=None, type=click.Path(dir_okay=False), help=".mln file to write.")
+@click.option("--db-out", callback=refuse_empty, default=None, type=click.Path(dir_okay=False), help=".db file to write.")
 @friendly_errors
 def export_cmd(model_path, scenes_path, modalities, no_truth, mln_out, db_out) -> None:
     """Write a trained MLN and/or a scene set as .mln/.db files that pracmln reads.
@@ -107,6 +108,7 @@ def export_cmd(model_path, scenes_path, modalities, no_truth, mln_out, db_out) -
     from ..models.persistence import load_model
     from ..models.registry import model_name
 
+    refuse_input_as_output([("--mln-out", mln_out), ("--db-out", db_out)], model_path, scenes_path)
     if not model_path and not scenes_path:
         raise click.UsageError("give --model, --scenes or both")
     model = None
@@ -139,7 +141,7 @@ def export_cmd(model_path, scenes_path, modalities, no_truth, mln_out, db_out) -
 @mln.command("import")
 @click.argument("mln_path", metavar="MLN", type=click.Path(exists=True, dir_okay=False))
 @click.option("--modalities", default=None, help="Default: inferred from the attribute predicates declared.")
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Model file to write.")
+@click.option("-o", "--output", callback=refuse_empty, required=True, type=click.Path(dir_okay=False), help="Model file to write.")
 @friendly_errors
 def import_cmd(mln_path: str, modalities: str | None, output: str) -> None:
     """Make an mln model from a learned desk MLN file (e.g. one exported for pracmln, or learned by it)."""
@@ -147,6 +149,7 @@ def import_cmd(mln_path: str, modalities: str | None, output: str) -> None:
     from ..models.mln import organizer_from_mln
     from ..models.persistence import save_model
 
+    refuse_input_as_output([("-o", output)], mln_path)
     model = organizer_from_mln(read_mln(mln_path), modalities)
     save_model(model, output)
     info(f"imported {len(model.weights_)} formula weights ({model.modalities_}) -> {output}")
@@ -157,7 +160,7 @@ def import_cmd(mln_path: str, modalities: str | None, output: str) -> None:
 @click.argument("db_path", metavar="DB", type=click.Path(exists=True, dir_okay=False))
 @click.option("--query", required=True, help="Comma-separated query predicates (all others are evidence).")
 @click.option("--sigma", default=1.0, show_default=True, type=float, help="Gaussian prior standard deviation.")
-@click.option("-o", "--output", default=None, help="Learned .mln to write (default: stdout).")
+@click.option("-o", "--output", callback=refuse_empty, default=None, help="Learned .mln to write (default: stdout).")
 @friendly_errors
 def learn_cmd(mln_path: str, db_path: str, query: str, sigma: float, output: str | None) -> None:
     """Learn the weights of any MLN from training databases; writes the MLN with +? expanded and weights set."""
@@ -165,6 +168,7 @@ def learn_cmd(mln_path: str, db_path: str, query: str, sigma: float, output: str
     from ..mln.learn import learn
     from ..mln.parse import read_db, read_mln
 
+    refuse_input_as_output([("-o", output)], mln_path, db_path)
     m = read_mln(mln_path)
     dbs = read_db(db_path, m)
     if not any(db.atoms for db in dbs):  # nothing to learn from: the weights would only be the prior's zeros
@@ -186,7 +190,7 @@ MAX_QUERY_DATABASES = 1_000
 @click.option("--query", required=True, help="Comma-separated query predicates (all others are evidence).")
 @click.option("--map", "map_", is_flag=True, help="Print the most probable world (integer programming) instead.")
 @seed_option
-@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
+@click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
               help="Where to write the answers ('-' for stdout).")
 @friendly_errors
 def query_cmd(mln_path: str, db_path: str, query: str, map_: bool, seed: int, output: str = "-") -> None:
@@ -195,6 +199,7 @@ def query_cmd(mln_path: str, db_path: str, query: str, map_: bool, seed: int, ou
     from ..mln.infer import map_state, marginals
     from ..mln.parse import read_db, read_mln
 
+    refuse_input_as_output([("-o", output)], mln_path, db_path)
     m = read_mln(mln_path)
     dbs = read_db(db_path, m)
     if len(dbs) > MAX_QUERY_DATABASES:  # each is grounded and inferred on its own

@@ -19,7 +19,17 @@ from ..models.persistence import load_model, save_model
 from ..models.registry import MODELS, make_model, model_name, unorganizable
 from ..organize.decoding import DECODERS
 from . import main
-from ._common import friendly_errors, info, model_params, plural, progress, renamed_option, seed_option
+from ._common import (
+    friendly_errors,
+    info,
+    model_params,
+    plural,
+    progress,
+    refuse_empty,
+    refuse_input_as_output,
+    renamed_option,
+    seed_option,
+)
 
 
 @main.command()
@@ -40,7 +50,7 @@ from ._common import friendly_errors, info, model_params, plural, progress, rena
               help="Another hyper-parameter of the model, e.g. max_iter=5000 for mln (repeatable; "
                    "docs/model-format.md lists them).")
 @seed_option
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Model file to write.")
+@click.option("-o", "--output", callback=refuse_empty, required=True, type=click.Path(dir_okay=False), help="Model file to write.")
 @click.option("--recompute-relations", is_flag=True,
               help="Recompute relations that contradict the positions instead of stopping with an error.")
 @friendly_errors
@@ -54,6 +64,7 @@ def train(data: str, model: str, modalities: str, person: str | None, decode: st
     deskorg train study.jsonl --model forest-anyk -o everyone.model
     deskorg train study.jsonl --model mln --param max_iter=5000 -o everyone-mln.model
     """
+    refuse_input_as_output([("-o", output)], data)
     extra = model_params(param_specs, [model]).get(model, {})
     for name, option in (("modalities", "--modalities"), ("random_state", "--seed"), ("decode", "--decode"),
                          ("quad_slack", "--quad-slack")):
@@ -99,9 +110,9 @@ def _warn_not_converged(m, output: str) -> None:
 @click.argument("objects", type=click.Path(dir_okay=False, allow_dash=True))
 @renamed_option("--model-file", "--model", "model_path", required=True, type=click.Path(dir_okay=False),
                 help="Model file written by `deskorg train`.")
-@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
+@click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
               help="Where to write the organised scenes ('-' for stdout).")
-@click.option("--png", "png_dir", default=None, type=click.Path(file_okay=False),
+@click.option("--png", "png_dir", callback=refuse_empty, default=None, type=click.Path(file_okay=False),
               help="Also draw each organised scene into this directory.")
 @click.option("--decode", type=click.Choice(list(DECODERS)), default=None,
               help="How predictions become consistent relations (default: the model's own setting).")
@@ -123,6 +134,7 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
     deskorg organize --model-file p01.model new-desks.jsonl -o organised.jsonl --png pictures/
     cat new-desks.jsonl | deskorg organize --model-file p01.model - > organised.jsonl
     """
+    refuse_input_as_output([("-o", output), ("--png", png_dir)], objects, model_path, places_from)
     # both outputs checked before any work, and nothing created yet: a bad --png, -o or --model leaves
     # every output as it was (the folder is made only when the pictures are swapped in)
     for option, value, check in (("-o", output, check_output_file), ("--png", png_dir, check_output_dir)):

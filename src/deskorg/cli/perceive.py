@@ -12,7 +12,7 @@ from ..core.scenefile import SceneFileError, dumps_scene, read_scenes, write_sce
 from ..errors import InputError, MissingExtraError
 from ..perceive.haptics import MASS_THRESHOLD, haptics_scene, merge_haptics, read_measurements
 from . import main
-from ._common import friendly_errors, info, plural, refuse_empty, renamed_option
+from ._common import friendly_errors, info, plural, refuse_empty, refuse_input_as_output, renamed_option
 
 
 def _desk_size(text: str) -> Desk:
@@ -51,7 +51,7 @@ def _categories(path: str | None) -> dict | None:
               help="Footprint area (m^2) from which an object is large.")
 @click.option("--scene-id", help="Scene id (default: the photo's file name without extension).")
 @click.option("--overlay", type=click.Path(dir_okay=False), callback=refuse_empty, help="Also write the photo with what was found drawn on.")
-@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
+@click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
               help="Where to write the scene ('-' for stdout).")
 @friendly_errors
 def perceive(photo, desk_size, desk_corners, detections, categories, min_score, image_id, size_threshold,
@@ -65,6 +65,7 @@ def perceive(photo, desk_size, desk_corners, detections, categories, min_score, 
 
     Weight and rigidity are not visible: add them with `deskorg haptics`. See docs/perception.md.
     """
+    refuse_input_as_output([("-o", output), ("--overlay", overlay)], photo, detections, categories)
     desk = _desk_size(desk_size)
     cats = _categories(categories)
     try:
@@ -97,7 +98,7 @@ def perceive(photo, desk_size, desk_corners, detections, categories, min_score, 
 @click.option("--mass-threshold", type=float, default=MASS_THRESHOLD, show_default=True,
               help="Mass (kg) from which an object is heavy, for objects without light/heavy judgments.")
 @click.option("--scene-id", default="haptics", show_default=True, help="Scene id without --scene-file.")
-@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True))
 @friendly_errors
 def haptics(measurements, scene_file, rigidity_threshold, mass_threshold, scene_id, output) -> None:
     """Add rigidity and weight from MEASUREMENTS (CSV: stiffness, mass, light/heavy judgments).
@@ -107,6 +108,7 @@ def haptics(measurements, scene_file, rigidity_threshold, mass_threshold, scene_
 
     The CSV format and the decision rules are in docs/haptics.md.
     """
+    refuse_input_as_output([("-o", output)], measurements, scene_file)
     if scene_file == "-" and measurements == "-":
         raise InputError("MEASUREMENTS and --scene-file cannot both be standard input")
     # checked before any reading, naming the option as typed (the library's check names the parameter)

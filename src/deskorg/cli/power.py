@@ -7,13 +7,14 @@ from pathlib import Path
 import click
 
 from ..core.files import atomic_dir, check_output_dir
+from ..core.reading import listed
 from ..core.scenefile import MAX_OBJECTS
 from ..datasets.simulate import POPULATIONS
 from ..errors import InputError
 from ..experiments.power import POWER_FOLDS, power_analysis, write_power
 from ..models.registry import MODELS
 from . import main
-from ._common import friendly_errors, info, model_params, plural, progress, quiet_option, seed_option
+from ._common import friendly_errors, info, model_params, plural, progress, quiet_option, refuse_empty, seed_option
 
 
 def _counts(spec: str) -> list[int]:
@@ -25,7 +26,7 @@ def _counts(spec: str) -> list[int]:
         raise InputError("--participants: expected at least one count")
     repeated = sorted({n for n in out if out.count(n) > 1})
     if repeated:  # 1,1,1 is a typo for a list of designs, not three designs
-        raise InputError(f"--participants {spec!r}: {', '.join(map(str, repeated))} given more than once, expected "
+        raise InputError(f"--participants {spec!r}: {listed(repeated)} given more than once, expected "
                          "distinct counts, e.g. 3,6,11,20")
     if min(out) < 1 or max(out) > MAX_PARTICIPANTS:
         raise InputError(f"--participants {spec!r}: expected counts from 1 to {MAX_PARTICIPANTS:,}")
@@ -58,7 +59,7 @@ MAX_PARTICIPANTS = 10_000
 @click.option("--folds", default=POWER_FOLDS, show_default=True, type=click.IntRange(2),
               help="Folds of the tailored protocol in each simulated study.")
 @seed_option
-@click.option("-o", "--output", "outdir", default="power", show_default=True, type=click.Path(file_okay=False),
+@click.option("-o", "--output", "outdir", callback=refuse_empty, default="power", show_default=True, type=click.Path(file_okay=False),
               help="Directory for power.json and power.png.")
 @click.option("--jobs", default=-1, show_default=True, type=int, help="Local worker processes (-1: every core).")
 @click.option("--backend", type=click.Choice(["local", "dask"]), default="local", show_default=True,

@@ -21,7 +21,7 @@ import os
 import re
 import stat
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -226,6 +226,36 @@ def escape_line_breaks(json_text: str) -> str:
     return json_text
 
 
+#: the most items one message lists by name (the rest are counted): a refusal stays one readable line
+MAX_LISTED = 10
+
+
+def listed(items: Iterable[Any], limit: int = MAX_LISTED, width: int = 80) -> str:
+    """``a, b, c`` for at most ``limit`` items, then ``... and 9,990 more``, each item cut to ``width``
+    characters: every message that names members, columns or keys lists them through this, so that no
+    refusal grows with its input."""
+    shown, rest = [], 0
+    for item in items:
+        if len(shown) < limit:
+            text = str(item)
+            shown.append(text if len(text) <= width else text[:width - 3] + "...")
+        else:
+            rest += 1
+    return ", ".join(shown) + (f" ... and {rest:,} more" if rest else "")
+
+
+def control_character(text: str) -> str | None:
+    """The first control or invisible formatting character of ``text`` as ``U+0000`` (``None`` if it has none):
+    ids and names must not hold a NUL, an escape sequence or a right-to-left override, which no file, terminal or
+    exporter shows or keeps the same way."""
+    import unicodedata
+
+    for c in text:
+        if unicodedata.category(c) in ("Cc", "Cf") and not c.isspace():
+            return f"U+{ord(c):04X}"
+    return None
+
+
 #: JSON integers longer than this are refused: 10**300 still fits a float (a double reaches ~1.8e308),
 #: and Python refuses to convert integers over 4,300 digits at all
 MAX_INT_DIGITS = 300
@@ -287,8 +317,18 @@ def load_json(text: str, name: str, error: ErrorFactory = SceneFileError, line: 
 
     ``line`` is the line ``text`` came from (JSON Lines); else the decoder's own line is used.  A
     problem inside a value names its place (``objects[2].x``) and the scene (a top-level ``scene`` id).
+    A key given twice in one object is refused with the key and its line: JSON parsers disagree on
+    which value wins (Python's keeps the last), so the file does not say one thing.
     """
     huge: list[int] = []
+    twice: list[str] = []
+
+    def pairs_hook(pairs):
+        d = dict(pairs)
+        if len(d) != len(pairs) and not twice:
+            seen = set()
+            twice.append(next(k for k, _ in pairs if k in seen or seen.add(k)))
+        return d
 
     def parse_int(s: str):
         v = _parse_int(s)
@@ -297,12 +337,20 @@ def load_json(text: str, name: str, error: ErrorFactory = SceneFileError, line: 
         return v
 
     try:
-        value = json.loads(text, parse_int=parse_int)
+        value = json.loads(text, parse_int=parse_int, object_pairs_hook=pairs_hook)
     except json.JSONDecodeError as e:
         raise error([Problem(name, line if line is not None else e.lineno,
                              f"not valid JSON ({e.msg.removesuffix(' at')} at column {e.colno})")]) from None
     except RecursionError:
         raise error([Problem(name, line, "JSON nested too deeply to be a valid input")]) from None
+    if twice:
+        key = twice[0]
+        if line is None:  # the line of the key's second appearance (as a key: followed by a colon)
+            at = [m.start() for m in re.finditer(re.escape(json.dumps(key, ensure_ascii=False)) + r"\s*:", text)]
+            line = text.count("\n", 0, at[1]) + 1 if len(at) > 1 else None
+        shown = key if len(key) <= 80 else key[:77] + "..."
+        raise error([Problem(name, line, f"key {shown!r} is given twice in one JSON object, expected each key "
+                                         "once (which value is meant?)")])
     if huge or _SURROGATE_ESCAPE.search(text):
         try:
             found = _find_bad(value)

@@ -17,7 +17,16 @@ from typing import Any, Iterable, Mapping
 from ..errors import SceneFileError  # noqa: F401  (re-exported: defined in deskorg.errors)
 from .domain import DOMAINS, PLACE_KINDS, QUADRANTS, RELATIONS, Desk, DeskObject, Place, Relations, Scene
 from .files import atomic_open
-from .reading import InputWarning, Problem, escape_line_breaks, load_json, read_text, split_lines, warn
+from .reading import (
+    InputWarning,
+    Problem,
+    control_character,
+    escape_line_breaks,
+    load_json,
+    read_text,
+    split_lines,
+    warn,
+)
 
 __all__ = ["OBJECT_KEYS", "SCENE_KEYS", "Problem", "SceneFileError", "InputWarning", "parse_scenes", "read_scenes",
            "write_scenes", "dumps_scene", "scene_to_dict", "object_to_dict", "relations_to_dict", "near_miss"]
@@ -109,6 +118,8 @@ class Checker:
         if isinstance(oid, str) and oid and any(c.isspace() for c in oid):
             # relation keys are "A B": an id with a space would write keys no reader can split
             bad(f"id {oid!r} contains whitespace, expected an id without spaces (relation keys are 'A B')")
+        elif isinstance(oid, str) and control_character(oid):
+            bad(f"id {oid!r} contains the control character {control_character(oid)}, expected printable text")
         if not isinstance(oid, str) or not oid:
             if require_id:
                 bad(f"id {_fmt(oid)} is not a non-empty string" if "id" in raw
@@ -203,11 +214,18 @@ class Checker:
             self.add(line, f"scene {_fmt(sid)} is not a non-empty string id" if "scene" in raw
                      else "scene is missing, expected a non-empty string id")
             sid_label = None
+        elif control_character(sid):
+            self.add(line, f"scene {sid!r} contains the control character {control_character(sid)}, expected "
+                           "printable text")
+            sid_label = None
         else:
             sid_label = sid
         person = raw.get("person")
         if person is not None and not isinstance(person, str):
             self.add(line, f"person {_fmt(person)} is not a string", sid_label)
+        elif person is not None and control_character(person):
+            self.add(line, f"person {person!r} contains the control character {control_character(person)}, "
+                           "expected printable text", sid_label)
         desk = Desk()
         rd = raw.get("desk")
         if rd is not None:

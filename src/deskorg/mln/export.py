@@ -9,6 +9,7 @@ line, which any MLN tool reads.
 
 from __future__ import annotations
 
+import hashlib
 import re
 from typing import Sequence
 
@@ -45,13 +46,27 @@ def expanded_mln(compiled: Compiled, weights: np.ndarray) -> MLN:
 
 
 def pracmln_constant(c: str) -> str:
-    """A constant as pracmln accepts it: integers as they are, otherwise starting upper-case, [A-Za-z0-9_-']."""
+    """A constant as pracmln accepts it: integers as they are, otherwise starting upper-case, [A-Za-z0-9_-'].
+
+    A constant that is already such a name, or one but for a lower-case first letter (``red`` -> ``Red``), is
+    written as it is; any other (a character pracmln does not take, a leading digit or underscore, a ``--``) is
+    written readably with ``--`` and a hash of the whole constant after it (``o.x`` -> ``O_x--3c9a...``), so
+    that two constants are never written as one (``o.x`` and ``o_x``, ``o\0x`` and ``o_x``).  Only two
+    constants that differ in the case of their first letter (``o1`` and ``O1``) can meet; the writers refuse
+    those, naming both.
+    """
     if re.fullmatch(r"-?\d+", c):
         return c
-    s = re.sub(r"[^A-Za-z0-9_\-']", "_", c)
+    if _PLAIN.fullmatch(c) and "--" not in c:
+        return c[0].upper() + c[1:]
+    s = re.sub(r"[^A-Za-z0-9_\-']", "_", c).replace("--", "-_")
     if not s[:1].isalpha():
         s = "C" + s
-    return s[0].upper() + s[1:]
+    digest = hashlib.sha256(c.encode("utf-8", "surrogatepass")).hexdigest()[:16]
+    return s[0].upper() + s[1:] + "--" + digest
+
+
+_PLAIN = re.compile(r"[A-Za-z][A-Za-z0-9_\-']*")
 
 
 def _map_consts(node: Node, fn) -> Node:

@@ -50,6 +50,9 @@ MAX_JOINT = 10_000
 MAX_EXPANDED_FORMULAS = 200_000
 #: the most groundings (variable bindings) one formula may have in one database
 MAX_GROUNDINGS = 5_000_000
+#: the most ground atoms (every predicate over its argument domains, the query ones times their values)
+#: one database may make: the truth arrays are allocated at once (a 1,000-object desk needs about 10,000,000)
+MAX_GROUND_ATOMS = 20_000_000
 
 
 class GroundingLimit(ValueError):
@@ -224,6 +227,7 @@ def ground(compiled: Compiled, db: Evidence) -> GroundNetwork:
     doms = db_domains(compiled, db)
     index = {t: {c: i for i, c in enumerate(cs)} for t, cs in doms.items()}
     shapes = {p.name: tuple(len(doms[t]) for t in p.types) for p in mln.predicates.values()}
+    _check_ground_size(mln, db, doms, shapes, compiled.query)
 
     evidence: dict[str, np.ndarray] = {}
     preds: dict[str, QueryPred] = {}
@@ -282,6 +286,21 @@ def ground(compiled: Compiled, db: Evidence) -> GroundNetwork:
     U = sp.csr_matrix((np.ones(len(r)), (r, c)), shape=(n_blocks * vmax, compiled.n_formulas))
     U.sum_duplicates()
     return GroundNetwork(n_blocks, vmax, sizes, x, allowed, U, factors, preds, doms, db.name)
+
+
+def _check_ground_size(mln, db: Evidence, doms, shapes, query) -> None:
+    """Refuse, before anything is allocated, a world of more than :data:`MAX_GROUND_ATOMS` ground atoms
+    (e.g. a declared domain of 100,000 constants), naming the largest predicate and domain."""
+    sizes = {name: math.prod(shape) * (2 if name in query and mln.predicates[name].functional is None else 1)
+             for name, shape in shapes.items()}
+    total = sum(sizes.values())
+    if total <= MAX_GROUND_ATOMS:
+        return
+    big = max(sizes, key=sizes.get)
+    typ = max(set(mln.predicates[big].types), key=lambda t: len(doms[t]))
+    raise InputError(f"{mln.source}: grounding on database {db.name} makes {total:,} ground atoms, more than the "
+                     f"bound {MAX_GROUND_ATOMS:,} ({big} over {len(doms[typ]):,} constants of {typ}); declare fewer "
+                     "constants or use smaller databases")
 
 
 def _atom(p: str, args) -> str:

@@ -332,7 +332,12 @@ class MLNOrganizer(DecodingOrganizer):
         text = state.get("mln")
         if not isinstance(text, str):
             raise InputError("state has no MLN text")
-        compiled = Compiled(parse_mln(text, "<model MLN>"), QUERY)
+        mln = parse_mln(text, "<model MLN>")
+        declared = len(mln.domains.get("obj", ()))
+        if declared:  # a scene's objects are its constants: declared ones would join every desk's grounding
+            raise InputError(f"the model's MLN declares {declared:,} constants of type obj, expected none (a desk "
+                             "MLN takes its objects from each scene)")
+        compiled = Compiled(mln, QUERY)
         w = arrays.get("weights")
         if w is None or w.dtype.kind != "f" or w.shape != (compiled.n_formulas,):
             raise InputError(f"weights: expected {compiled.n_formulas} float weights for the MLN's formulas, got "

@@ -42,7 +42,7 @@ import numpy as np
 
 from .._version import version as deskorg_version
 from ..core.files import atomic_write_bytes
-from ..core.reading import read_bytes
+from ..core.reading import listed, read_bytes
 from ..errors import InputError
 from .registry import MODELS, make_model, model_name
 
@@ -133,7 +133,7 @@ def _open(path) -> tuple[dict[str, Any], bytes]:
         raise InputError(f"{where}: not a deskorg model file (not a zip archive)") from None
     names = {i.filename for i in infos}
     if names != _MEMBERS or len(infos) != len(_MEMBERS):
-        raise InputError(f"{where}: not a deskorg model file (members {', '.join(sorted(names)) or 'none'}, "
+        raise InputError(f"{where}: not a deskorg model file (members {listed(sorted(names)) or 'none'}, "
                          f"expected {', '.join(sorted(_MEMBERS))})")
     for info in infos:
         if info.file_size > MAX_MODEL_BYTES:

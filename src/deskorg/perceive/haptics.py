@@ -26,11 +26,12 @@ import io
 import math
 import os
 import statistics
+from collections import Counter
 from dataclasses import dataclass, replace
 from typing import Iterable, Mapping
 
 from ..core.domain import DeskObject, Scene
-from ..core.reading import read_text
+from ..core.reading import control_character, listed, read_text
 from ..core.scenefile import Problem, SceneFileError
 from ..errors import InputError
 from .confidence import LOW_CONFIDENCE
@@ -41,6 +42,8 @@ MASS_THRESHOLD = 0.25
 #: columns a measurements file may have (any order; at least id or name, and something measured)
 COLUMNS = ("scene", "id", "name", "force_n", "displacement_mm", "stiffness_n_per_mm", "mass_kg", "judgment",
            "person", "note")
+#: the most columns a measurements header may have (ten are known; a wider file is not one of ours)
+MAX_COLUMNS = 100
 
 
 @dataclass(frozen=True)
@@ -104,6 +107,9 @@ def _number(v: str, col: str, positive: bool, bad) -> float | None:
     v = v.strip()
     if not v:
         return None
+    if "_" in v:  # Python's float() reads 0_4 as 4.0: a typo for 0.4 must not become ten times the mass
+        bad(f"{col} {v!r} is not a plain number (an underscore), expected digits with a decimal point, e.g. 0.4")
+        return None
     try:
         x = float(v)
     except ValueError:
@@ -149,14 +155,18 @@ def _parse(text: str, file: str) -> tuple[list[Measurement], list[Problem], dict
     if not header:
         raise SceneFileError([Problem(file, None, "empty file, expected a CSV header such as "
                                                   "'id,force_n,displacement_mm,mass_kg'")])
-    dup = sorted({h for h in header if header.count(h) > 1})
+    if len(header) > MAX_COLUMNS:  # every row would be a dict of them: refuse before reading the rows
+        raise SceneFileError([Problem(file, 1, f"header has {len(header):,} columns, expected at most {MAX_COLUMNS} "
+                                               f"(the known ones: {', '.join(COLUMNS)})")])
+    counts = Counter(header)
+    dup = sorted(h for h, c in counts.items() if c > 1)
     if dup:
-        problems.append(Problem(file, 1, f"column{'s' if len(dup) > 1 else ''} {', '.join(repr(d) for d in dup)} "
+        problems.append(Problem(file, 1, f"column{'s' if len(dup) > 1 else ''} {listed(repr(d) for d in dup)} "
                                          "given twice, expected each column once"))
     unknown = [h for h in header if h not in COLUMNS]
     if unknown:
         problems.append(Problem(file, 1, f"unknown column{'s' if len(unknown) > 1 else ''} "
-                                         f"{', '.join(repr(u) for u in unknown)}; expected {', '.join(COLUMNS)}"))
+                                         f"{listed(repr(u) for u in unknown)}; expected {', '.join(COLUMNS)}"))
     if "id" not in header and "name" not in header:
         # every row would repeat "neither id nor name": the header problems say it all
         problems.append(Problem(file, 1, "no 'id' or 'name' column: each row must say which object it measured"))
@@ -186,6 +196,9 @@ def _parse(text: str, file: str) -> tuple[list[Measurement], list[Problem], dict
         if oid is not None and any(c.isspace() for c in oid):
             # the scene readers refuse such an id (relation keys are "A B"): never write one
             bad(f"id {oid!r} contains whitespace, expected an id without spaces (or put it in the name column)")
+        for col, v in (("id", oid), ("name", name), ("scene", cell["scene"])):
+            if v and control_character(v):
+                bad(f"{col} {v!r} contains the control character {control_character(v)}, expected printable text")
         force = _number(cell["force_n"], "force_n", False, bad)
         disp = _number(cell["displacement_mm"], "displacement_mm", True, bad)
         k = _number(cell["stiffness_n_per_mm"], "stiffness_n_per_mm", True, bad)
