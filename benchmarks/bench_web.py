@@ -9,7 +9,9 @@ figures depend on it (this is a 2-core machine shared with other work).
   (127.0.0.1) is timed meanwhile. Baseline in the same run: `/healthz` before the attack, and the
   same attack against uvicorn's defaults (what `study serve` ran before). Target: `/healthz` within
   1 s during the attack; every half-open connection closed by the server within the header timeout
-  (+2 s).
+  (+2 s).  Then the spread attack: the same 1,100 from 20 addresses (127.0.0.2-21, 55 each: under the
+  per-client cap of 64, over the 512 in all). Target: `/healthz` from 127.0.0.1 answers within 2 s in
+  10 of 10 probes, and the refused connections are answered 503 with Retry-After, none reset.
 * **long write**: 15 participants of one study save desks at full speed while the researcher
   invites 300 people to another study of 1,000 scenes of 50 objects (300,000 scene rows). Target:
   no save waits more than 1 s, `/healthz` within 1 s; baseline: the same saves with no invite.
@@ -45,6 +47,9 @@ TOKEN = bench_study.TOKEN
 ADMIN = bench_study.ADMIN
 ATTACKER = "127.0.0.2"
 TARGETS = Targets()
+#: why probes failed (printed with the part that made them)
+FAILED_PROBES: list[str] = []
+T0 = 0.0  # when the attack's probes began
 
 
 def load() -> str:
@@ -79,21 +84,27 @@ def healthz(url: str, timeout: float = 5.0) -> float | None:
     t = time.perf_counter()
     try:
         r = httpx.get(url + "/healthz", timeout=timeout)
-    except httpx.HTTPError:
+    except httpx.HTTPError as e:
+        FAILED_PROBES.append(f"{type(e).__name__} after {time.perf_counter() - t:.2f} s (probe at {t - T0:.1f} s)")
         return None
+    if r.status_code != 200:
+        FAILED_PROBES.append(f"{r.status_code} {r.text[:80]} after {time.perf_counter() - t:.2f} s")
     return time.perf_counter() - t if r.status_code == 200 else None
 
 
-def half_open(n: int, url: str, seconds: float) -> tuple[list[float | None], int, int]:
-    """Open ``n`` half-sent requests from 127.0.0.2, probe /healthz for ``seconds``; returns (probe times,
-    connections the server closed within ``seconds``, connections that could not even be opened)."""
+def half_open(n: int, url: str, seconds: float, addresses: int = 1,
+              probes_wanted: int | None = None) -> tuple[list[float | None], int, int, dict[str, int]]:
+    """Open ``n`` half-sent requests, spread over ``addresses`` client addresses from 127.0.0.2 on (one:
+    all from 127.0.0.2), probe /healthz from 127.0.0.1 for ``seconds`` (or ``probes_wanted`` times, 2 s
+    each at most); returns (probe times, connections the server closed, connections that could not even be
+    opened, what the closed ones got: ``503``, ``408``, ``reset``...)."""
     port = int(url.rsplit(":", 1)[1])
     socks, failed = [], 0
-    for _ in range(n):
+    for i in range(n):
         s = socket.socket()
         s.setblocking(False)
         try:
-            s.bind((ATTACKER, 0))
+            s.bind((ATTACKER if addresses == 1 else f"127.0.0.{2 + i * addresses // n}", 0))
             s.connect_ex(("127.0.0.1", port))
             socks.append(s)
         except OSError:
@@ -106,49 +117,75 @@ def half_open(n: int, url: str, seconds: float) -> tuple[list[float | None], int
         except OSError:
             pass
     probes = []
+    global T0
+    T0 = time.perf_counter()
     end = time.perf_counter() + seconds
-    while time.perf_counter() < end:
-        probes.append(healthz(url, timeout=3.0))
+    while (len(probes) < probes_wanted) if probes_wanted else (time.perf_counter() < end):
+        probes.append(healthz(url, timeout=2.0 if probes_wanted else 3.0))
         time.sleep(0.5)
-    closed = 0
+    closed, got = 0, {}
     for s in socks:
         try:
-            closed += s.recv(4096, socket.MSG_PEEK) is not None
-        except BlockingIOError:
-            pass  # still open, nothing sent
-        except OSError:
+            data = s.recv(4096)
+            what = data.split(b" ", 2)[1].decode() if data.startswith(b"HTTP/1.1 ") else "closed, nothing sent"
             closed += 1
-        s.close()
-    return probes, closed, failed
+        except BlockingIOError:
+            continue  # still open, nothing sent
+        except ConnectionResetError:
+            what = "reset"
+            closed += 1
+        except OSError:
+            what = "error"
+            closed += 1
+        finally:
+            s.close()
+        got[what] = got.get(what, 0) + 1
+    return probes, closed, failed, got
 
 
 def bench_half_open(quick: bool) -> None:
-    print(f"== half-open connections ({load()})")
+    n = 1100
     soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
     resource.setrlimit(resource.RLIMIT_NOFILE, (hard, hard))  # this client needs > 1,100 of its own
-    n = 1100
-    with tempfile.TemporaryDirectory() as tmp:
-        for defaults in (True, False):
-            name = "uvicorn defaults (before)" if defaults else "deskorg study serve"
-            proc, url, log = serve(Path(tmp) / f"{'d' if defaults else 's'}.sqlite", defaults=defaults)
-            try:
-                quiet = [healthz(url) for _ in range(5)]
-                probes, closed, failed = half_open(n, url, 5.0 if quick else 13.0)
-                answered = [p for p in probes if p is not None]
-                worst = max(answered) if len(answered) == len(probes) else None
-                print(f"{name:26s} healthz quiet p50 {statistics.median(quiet) * 1e3:6.1f} ms; during {n} half-open: "
-                      f"{len(answered)}/{len(probes)} answered, max "
-                      f"{'timeout' if worst is None else f'{worst * 1e3:.0f} ms'}; server closed {closed} of "
-                      f"{n - failed} half-open connections")
-                if not defaults:
-                    target(worst is not None and worst <= 1.0, "/healthz within 1 s during 1,100 half-open connections")
-                    if not quick:
-                        target(closed == n - failed, "every half-open connection closed within the header timeout "
-                                                     "(10 s) + 3 s")
-            finally:
-                proc.kill()
-                proc.wait()
-                log.close()
+    for addresses in (1, 20):
+        print(f"== half-open connections from {addresses} address{'es' if addresses > 1 else ''} ({load()})")
+        with tempfile.TemporaryDirectory() as tmp:
+            for defaults in (True, False):
+                name = "uvicorn defaults (before)" if defaults else "deskorg study serve"
+                proc, url, log = serve(Path(tmp) / f"{'d' if defaults else 's'}.sqlite", defaults=defaults)
+                try:
+                    quiet = [healthz(url) for _ in range(5)]
+                    if addresses == 1:
+                        probes, closed, failed, got = half_open(n, url, 5.0 if quick else 13.0)
+                    else:  # 55 each: under the per-client cap of 64, over the 512 in all
+                        probes, closed, failed, got = half_open(n, url, 0, addresses, probes_wanted=10)
+                    answered = [p for p in probes if p is not None]
+                    worst = max(answered) if len(answered) == len(probes) else None
+                    print(f"{name:26s} healthz quiet p50 {statistics.median(quiet) * 1e3:6.1f} ms; during {n} "
+                          f"half-open: {len(answered)}/{len(probes)} answered, max "
+                          f"{'timeout' if worst is None else f'{worst * 1e3:.0f} ms'}; server closed {closed} of "
+                          f"{n - failed} half-open connections ({', '.join(f'{k}: {v}' for k, v in sorted(got.items()))})")
+                    if FAILED_PROBES:
+                        print(f"{'':26s} failed probes: {'; '.join(FAILED_PROBES[:5])}")
+                        FAILED_PROBES.clear()
+                    if defaults:
+                        continue
+                    if addresses == 1:
+                        target(worst is not None and worst <= 1.0,
+                               "/healthz within 1 s during 1,100 half-open connections")
+                        if not quick:
+                            target(closed == n - failed, "every half-open connection closed within the header "
+                                                         "timeout (10 s) + 3 s")
+                    else:
+                        target(len(answered) == 10 and worst is not None and worst <= 2.0,
+                               "/healthz answers another client within 2 s in 10 of 10 probes during 1,100 "
+                               "half-open connections from 20 addresses")
+                        target(got.get("reset", 0) == 0 and got.get("503", 0) >= n - failed - 512,
+                               "the spread attack's refused connections get 503 with Retry-After, not resets")
+                finally:
+                    proc.kill()
+                    proc.wait()
+                    log.close()
     resource.setrlimit(resource.RLIMIT_NOFILE, (soft, hard))
 
 

@@ -25,6 +25,7 @@ KNOWN = {
     "PlacementRejected": (ValueError, "deskorg.web.rules"),
     "DatabaseError": (RuntimeError, "deskorg.web.db"),
     "DatabaseBusy": (RuntimeError, "deskorg.web.db"),
+    "DatabaseFull": (RuntimeError, "deskorg.web.db"),
     "Locked": (Exception, "deskorg.web.db"),
     "WeakTokenError": (ValueError, "deskorg.web.auth"),
     "MLNParseError": (ValueError, "deskorg.mln.parse"),

@@ -22,7 +22,8 @@ still works::
     ├── MissingExtraError (ImportError)       an optional dependency is not installed; .extra names what to install
     ├── PlacementError (RuntimeError)         objects that do not fit in their quadrant
     ├── DatabaseError (RuntimeError)          a study database that cannot be used
-    │   └── DatabaseBusy                      its lock was held longer than the timeout
+    │   ├── DatabaseBusy                      its lock was held longer than the timeout
+    │   └── DatabaseFull                      its disk (or its size limit) is full: nothing was written
     └── Locked                                a finished participant's desks and ratings (reopenable)
 
 Anything else that escapes deskorg (a ``KeyError``, a ``TypeError``, a plain
@@ -93,6 +94,11 @@ class DatabaseBusy(DatabaseError):
     """Another connection (or process) held the database's lock for longer than the timeout."""
 
 
+class DatabaseFull(DatabaseError):
+    """A write failed because the disk holding the database (or the database's size limit) is full; nothing of
+    it was stored, and the same write can succeed once there is room."""
+
+
 class Locked(DeskorgError):
     """The participant's desks and ratings are locked (they finished); the researcher can reopen them."""
 
@@ -150,6 +156,6 @@ class SafetensorsError(InputError):
 
 
 __all__ = ["DeskorgError", "InputError", "MissingExtraError", "SceneFileError", "PlanError", "LayoutError",
-           "PlacementError", "PlacementRejected", "DatabaseError", "DatabaseBusy", "Locked", "WeakTokenError",
+           "PlacementError", "PlacementRejected", "DatabaseError", "DatabaseBusy", "DatabaseFull", "Locked", "WeakTokenError",
            "MLNParseError", "PerceptionError", "CornerError", "DetectionError", "ImageError", "InvalidParameterError",
            "UnsupportedConditionError", "SafetensorsError"]

@@ -8,6 +8,7 @@ import sqlite3
 import pytest
 
 from deskorg.core.catalogue import load_catalogue
+from deskorg.errors import UnsupportedConditionError
 from deskorg.web import create_app
 from deskorg.web.db import SCHEMA_VERSION, Database, DatabaseError
 from tests.web.test_web_support import (
@@ -299,20 +300,26 @@ def test_survey_with_the_default_generalised_model(tmp_path):
         assert len(objs) == 5 and all("x" in o and "y" in o for o in objs)
 
 
-def test_a_failing_model_is_reported_and_nothing_half_made(tmp_path):
+@pytest.mark.parametrize("error, status", [(UnsupportedConditionError, 422), (RuntimeError, 500)])
+def test_a_failing_model_is_reported_and_nothing_half_made(tmp_path, error, status):
+    # a model refusing the scenes (a deskorg error) is reported naming the participant; anything else is a
+    # bug (500, the cause in the server's log), not dressed up as bad input; either way nothing is half made
     class Broken:
         def fit(self, scenes, y=None):
             return self
 
         def organize(self, scenes):
-            raise RuntimeError("no layout today")
+            raise error("no layout today")
 
     app = create_app(tmp_path / "study.sqlite", TOKEN, organizer=lambda study: Broken())
     adm = client(app)
     sid = create_study(adm)
     for i, tok in enumerate(invite(adm, sid, 2)):
         complete(client(app), tok, seed=i)
-    r = adm.post(f"/admin/studies/{sid}/survey", headers=ADMIN)
-    assert r.status_code == 422 and "participant p01: the model could not organise" in r.text
-    assert "no layout today" in r.text
+    from fastapi.testclient import TestClient
+
+    r = TestClient(app, raise_server_exceptions=False).post(f"/admin/studies/{sid}/survey", headers=ADMIN)
+    assert r.status_code == status, r.text
+    if status == 422:
+        assert "participant p01: the model could not organise" in r.text and "no layout today" in r.text
     assert stored(app, "SELECT COUNT(*) FROM survey_items")[0][0] == 0

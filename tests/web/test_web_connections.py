@@ -77,6 +77,16 @@ def _closed_within(s: socket.socket, seconds: float) -> tuple[bool, bytes]:
     return False, got
 
 
+def _eventually(check, seconds: float = 10.0) -> bool:
+    """Whether ``check()`` comes true within ``seconds`` (polled): a deadline, not a sleep before asserting."""
+    deadline = time.monotonic() + seconds
+    while not check():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.02)
+    return True
+
+
 def _healthz_seconds(url: str) -> float:
     t = time.monotonic()
     r = httpx.get(url + "/healthz", timeout=5)
@@ -115,9 +125,8 @@ def test_a_body_that_never_arrives_gets_408_and_a_refused_one_is_not_read(app):
         s = _attacker_socket(srv.port)
         s.sendall(b"POST /admin/studies HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer " + TOKEN.encode() +
                   b"\r\nContent-Type: application/x-www-form-urlencoded\r\nContent-Length: 1000\r\n\r\nn")
-        t = time.monotonic()
-        closed, got = _closed_within(s, 5.0)
-        assert closed and got.startswith(b"HTTP/1.1 408") and 1.0 < time.monotonic() - t < 4.0
+        closed, got = _closed_within(s, 5.0)  # the body deadline (1.5 s), not the head's: it says so
+        assert closed and got.startswith(b"HTTP/1.1 408") and b"body did not arrive within 1.5 seconds" in got, got
         s.close()
         # a wrong token with a 1,000,000-byte body announced and none sent: answered 401 and closed at once
         s = _attacker_socket(srv.port)
@@ -171,8 +180,7 @@ def test_connections_past_the_total_cap_are_answered_503_and_closed(app):
         assert len(refused) >= 4 and all(got.startswith(b"HTTP/1.1 503") for got in refused), closed
         for s in socks:
             s.close()
-        time.sleep(0.3)
-        assert _healthz_seconds(srv.url) < 1.0  # the slots are free again
+        assert _eventually(lambda: httpx.get(srv.url + "/healthz", timeout=5).status_code == 200)  # slots free again
 
 
 def test_the_access_log_records_the_real_peer_not_a_forged_one(app):
@@ -194,7 +202,7 @@ def test_the_access_log_records_the_real_peer_not_a_forged_one(app):
         try:
             r = httpx.get(srv.url + "/healthz", headers={"X-Forwarded-For": "6.6.6.6"}, timeout=5)
             assert r.status_code == 200
-            time.sleep(0.2)
+            assert _eventually(lambda: any("/healthz" in line for line in keep.lines)), keep.lines
         finally:
             access.removeHandler(keep)
     assert any("127.0.0.1" in line and "/healthz" in line for line in keep.lines), keep.lines
@@ -224,7 +232,11 @@ def test_the_guards_per_client_429_carries_the_security_headers():
 
     async def both():
         first = asyncio.create_task(guard(scope, receive, lambda m: asyncio.sleep(0)))
-        await asyncio.sleep(0.01)
+        for _ in range(1000):  # until the first request is in flight (a bound, not a guess of how long)
+            if guard.in_flight:
+                break
+            await asyncio.sleep(0)
+        assert guard.in_flight
         await guard(scope, receive, send)  # the second request of this client while the first is in flight
         release.set()
         await first
@@ -264,3 +276,86 @@ def test_a_bad_trusted_proxy_is_refused_naming_it(bad, named):
     with pytest.raises(ValueError, match="trusted prox") as e:
         Limits(trusted_proxies=bad)
     assert named in str(e.value)
+
+
+def _spread_sockets(port: int, addresses: int, each: int) -> list[socket.socket]:
+    """``addresses`` x ``each`` half-sent request heads, from 127.0.0.10 on (each address under the per-client
+    cap), opened address by address."""
+    socks = []
+    for a in range(addresses):
+        for _ in range(each):
+            s = socket.socket()
+            s.bind((f"127.0.0.{10 + a}", 0))
+            s.settimeout(5)
+            s.connect(("127.0.0.1", port))
+            try:
+                s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Slow: ")
+            except OSError:
+                pass
+            socks.append(s)
+    return socks
+
+
+def test_a_spread_attack_leaves_healthz_answering_and_refuses_with_503_not_resets(app):
+    # 10 addresses x 8 half-open connections (under the per-client cap of 10) against a total of 40
+    with Running(app, Limits(header_timeout=30.0, per_client=10, max_connections=40)) as srv:
+        socks = _spread_sockets(srv.port, 10, 8)
+        try:
+            times = []
+            for _ in range(10):  # another client (127.0.0.1), a new connection each time
+                t = time.monotonic()
+                r = httpx.get(srv.url + "/healthz", timeout=2.0)
+                times.append(time.monotonic() - t)
+                assert r.status_code == 200, r.text
+            assert max(times) < 2.0, times
+            # the 80 - 40 refused (or evicted) connections were answered 503 with Retry-After, then closed
+            closed = [_closed_within(s, 0.02) for s in socks]
+            refused = [got for c, got in closed if c]
+            assert len(refused) >= 40, len(refused)
+            assert all(got.startswith(b"HTTP/1.1 503") and b"retry-after: 5" in got for got in refused), \
+                [got[:60] for got in refused if not got.startswith(b"HTTP/1.1 503")][:3]
+            # a fair share: no address holds more than the pool divided among them (35 / 10, at least 2)
+            held = [sum(1 for (c, _), s in zip(closed, socks) if not c and s.getsockname()[0] == f"127.0.0.{10 + a}")
+                    for a in range(10)]
+            assert max(held) <= 4, held
+        finally:
+            for s in socks:
+                s.close()
+
+
+def _raw(port: int, data: bytes, seconds: float = 3.0) -> tuple[bool, bytes]:
+    s = socket.create_connection(("127.0.0.1", port), timeout=5)
+    try:
+        s.sendall(data)
+        return _closed_within(s, seconds)
+    finally:
+        s.close()
+
+
+@pytest.mark.parametrize("size", [17_000, 60_000])
+def test_a_head_over_16_kib_written_at_once_is_refused(app, size):
+    with Running(app, Limits()) as srv:
+        head = b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Big: " + b"a" * size + b"\r\n\r\n"
+        closed, got = _raw(srv.port, head)
+        assert closed and got.startswith(b"HTTP/1.1 400") and b"over 16 KiB" in got, got[:200]
+        closed, got = _raw(srv.port, b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Ok: " + b"a" * 8000 + b"\r\n\r\n", 0.5)
+        assert got.startswith(b"HTTP/1.1 200"), got[:100]  # under the cap: answered (and kept alive)
+
+
+def test_uvicorns_own_400_carries_the_security_headers_and_closes(app):
+    from deskorg.web.headers import SECURITY_HEADERS
+
+    with Running(app, Limits()) as srv:
+        closed, got = _raw(srv.port, b"GET /healthz HTTP/1.1\r\nHost: x\r\nBad Header\r\n\r\n")
+        head = got.split(b"\r\n\r\n", 1)[0].decode().lower()
+        assert closed and head.startswith("http/1.1 400"), got[:200]
+        assert all(f"{k.lower()}: {v.lower()}" in head for k, v in SECURITY_HEADERS.items()), head
+
+
+def test_transfer_encoding_with_content_length_is_refused_and_the_connection_closed(app):
+    with Running(app, Limits()) as srv:
+        req = (b"POST /p/xxxxxxxxxxxxxxxxxxxx/consent HTTP/1.1\r\nHost: x\r\nContent-Length: 4\r\n"
+               b"Transfer-Encoding: chunked\r\n\r\n0\r\n\r\nGET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+        closed, got = _raw(srv.port, req)
+        assert closed and got.startswith(b"HTTP/1.1 400") and b"Transfer-Encoding and Content-Length" in got
+        assert got.count(b"HTTP/1.1") == 1  # the smuggled second request was never answered

@@ -196,6 +196,46 @@ def test_study_names_and_labels_free_of_bidi_and_zero_width_characters(app, admi
     assert r.status_code == 422 and "invisible" in r.text
 
 
+@pytest.mark.parametrize("field", ["name", "id"])
+def test_catalogue_names_with_bidi_controls_are_refused(app, admin, field):
+    import json
+
+    doc = {"objects": [{"id": "pen", "name": "pen", "w": 0.15, "d": 0.02, "color": "blue", "shape": "rectangle",
+                        "size": "small", "weight": "light", "rigidity": "hard", "utility": 5}]}
+    doc["objects"][0][field] = "gpj\u202eexe.txt"
+    r = admin.post("/admin/studies", data={"name": "Pilot"}, headers=ADMIN,
+                   files={"catalogue": ("cat.json", json.dumps(doc).encode(), "application/json")})
+    assert r.status_code == 422 and "cat.json" in r.text and "invisible or control characters" in r.text, r.text
+    assert "\\u202e" in r.text and app.state.db.studies() == []
+    from deskorg.core.domain import DeskObject
+    from deskorg.errors import InputError
+
+    with pytest.raises(InputError, match="u202e"):  # the Python API refuses it too
+        app.state.db.create_study("s", [DeskObject(id="pen", name="a\u202eb", w=0.1, d=0.1)])
+
+
+@pytest.mark.parametrize("raw", [b"labels=ok%0Abad%FF%FElabel", b"labels=caf%C3", b"labels=%ED%A0%80x"])
+def test_labels_that_are_not_valid_utf8_are_refused_not_stored_as_replacement_characters(app, admin, raw):
+    sid = create_study(admin)
+    r = admin.post(f"/admin/studies/{sid}/invite", content=raw,
+                   headers={**ADMIN, "Content-Type": "application/x-www-form-urlencoded"})
+    assert r.status_code == 422 and "ufffd" in r.text, r.text
+    assert app.state.db.participants(sid) == []
+
+
+def test_the_database_api_raises_family_errors_for_bad_arguments(app):
+    from deskorg.errors import DeskorgError, InputError
+
+    db = app.state.db
+    for call in (lambda: db.create_study(""), lambda: db.invite(999), lambda: db.reopen(999),
+                 lambda: db.create_study("s", seed=-1), lambda: db.invite(db.create_study("t"), count=0)):
+        with pytest.raises(InputError) as e:
+            call()
+        assert isinstance(e.value, DeskorgError) and str(e.value)
+    with pytest.raises(InputError, match="study 999"):
+        db.invite(999)
+
+
 def test_summary_md_escapes_the_study_name(app, admin, tmp_path):
     sid = create_study(admin, name="<img src=x onerror=alert(1)> *bold* [link](http://x)")
     from deskorg.web.export import export_study

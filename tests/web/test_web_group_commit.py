@@ -1,4 +1,4 @@
-"""Group commit (web/db.py): writers queued behind each other share one fsync'd commit, and each
+"""Group commit (web/sqlite.py): writers queued behind each other share one fsync'd commit, and each
 write returns only once its commit is on disk."""
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from deskorg.web.sqlite import FairLock
 @pytest.fixture(autouse=True)
 def _wide_window(monkeypatch):
     """These tests hold the first writer while the others queue: far past the usual 10 ms window."""
-    import deskorg.web.db as dbmod
+    import deskorg.web.sqlite as dbmod
 
     monkeypatch.setattr(dbmod, "GROUP_WINDOW", 60.0)
 
@@ -145,7 +145,7 @@ def test_a_lone_write_commits_at_once(tmp_path):
 
 
 def test_a_group_is_committed_once_it_is_full_even_with_writers_waiting(tmp_path, monkeypatch):
-    import deskorg.web.db as dbmod
+    import deskorg.web.sqlite as dbmod
 
     monkeypatch.setattr(dbmod, "GROUP_MAX", 3)
     db = _db(tmp_path)
@@ -161,7 +161,7 @@ def test_a_group_is_committed_once_it_is_full_even_with_writers_waiting(tmp_path
 
 
 def test_a_group_older_than_the_window_is_committed_by_its_next_writer(tmp_path, monkeypatch):
-    import deskorg.web.db as dbmod
+    import deskorg.web.sqlite as dbmod
 
     monkeypatch.setattr(dbmod, "GROUP_WINDOW", 0.0)  # every group is "old" as soon as it is begun
     db = _db(tmp_path)
@@ -189,7 +189,9 @@ def test_hand_over_passes_the_lock_only_to_a_waiter():
 
     th = threading.Thread(target=waiter)
     th.start()
+    deadline = time.monotonic() + 10
     while lock.waiting() < 1:
+        assert time.monotonic() < deadline, "the waiter did not queue"
         time.sleep(0.001)
     assert lock.hand_over() and got.wait(10)
     th.join(10)

@@ -134,7 +134,10 @@ def test_a_chunked_body_over_the_limit_on_a_participant_link_is_413(app, tmp_pat
                                    # long enough, but repeated, sequential or dictionary-like (all accepted before)
                                    "passwordpassword", "aaaaaaaaaaaaaaaa", "0000000000000000", "1234567890123456",
                                    "adminadminadmin1", "researcher-secret-token", "P4ssw0rdP4ssw0rd",
-                                   "abcdefghijklmnopqrstuvwxyz"])
+                                   "abcdefghijklmnopqrstuvwxyz",
+                                   # keyboard walks (accepted before)
+                                   "1q2w3e4r5t6y7u8i", "qazwsxedcrfvtgby", "1qaz2wsx3edc4rfv", "!QAZ2wsx#EDC4rfv",
+                                   "zaq12wsxcde34rfv", "asdfghjkl;qwerty"])
 def test_weak_admin_tokens_are_refused_at_start(tmp_path, token):
     with pytest.raises(WeakTokenError, match="deskorg study token"):
         create_app(tmp_path / "s.sqlite", token)

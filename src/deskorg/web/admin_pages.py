@@ -22,6 +22,7 @@ from starlette.concurrency import run_in_threadpool
 from ..core.catalogue import load_catalogue
 from ..core.packing import STUDY_DESK
 from ..core.scenefile import SceneFileError
+from ..errors import InputError, MissingExtraError
 from .db import MAX_SEED, Study
 from .deps import (
     MAX_ID,
@@ -129,6 +130,7 @@ def create(request: Request, got=Depends(create_form)):
             except SceneFileError as e:
                 errors += [str(replace(pr, file=filename)) for pr in e.problems]
             except (ValueError, OverflowError, RecursionError, UnicodeError) as e:  # e.g. a 5,000-digit number
+                # (load_catalogue is core's: whatever it lets escape is reported, not answered 500)
                 errors.append(f"{filename}: not a catalogue this app can read ({type(e).__name__}: {str(e)[:200]})")
         if catalogue is not None:
             try:
@@ -139,8 +141,8 @@ def create(request: Request, got=Depends(create_form)):
         try:
             sid = db.create_study(values["name"], catalogue, nums["scenes"], nums["objects"], nums["survey_scenes"],
                                   nums["seed"], desk=STUDY_DESK)
-        except ValueError as e:
-            errors.append(str(e))
+        except InputError as e:
+            errors.append(f"{upload[1]}: {e}" if upload is not None and str(e).startswith("catalogue:") else str(e))
     if errors:
         return studies_page(request, errors, 422, values)
     return see_other(f"/admin/studies/{sid}")
@@ -185,9 +187,9 @@ def invite(request: Request, sid: int, form=Depends(admin_form)):
     try:
         count = whole_number(raw, 1, 1000)
         if not labels and count is None:
-            raise ValueError(f"number of participants {raw[:20]!r} is not a whole number from 1 to 1000")
+            raise InputError(f"number of participants {raw[:20]!r} is not a whole number from 1 to 1000")
         made = site(request).db.invite(sid, count if not labels else 0, labels or None)
-    except ValueError as e:
+    except InputError as e:
         return study_page(request, study, [str(e)], status=422)
     if is_bearer(request):
         root = site(request).public_url or ""  # absolute links when --public-url is known
@@ -209,7 +211,7 @@ def reopen(request: Request, sid: int, pid: int, form=Depends(admin_form)):
     p = participant_of(request, study, pid)
     try:
         what = site(request).db.reopen(p.id, who=f"researcher at {client_key(request)}")
-    except ValueError as e:
+    except InputError as e:
         return study_page(request, study, [f"{p.label}: {e}"], status=409)
     if is_bearer(request):
         return JSONResponse({"reopened": p.label, "what": what})
@@ -232,7 +234,7 @@ def survey(request: Request, sid: int, form=Depends(admin_form)):
     study = study_or_404(request, sid)
     try:
         made = prepare_survey(s.db, study, s.organizer)
-    except (ValueError, ImportError) as e:
+    except (InputError, MissingExtraError) as e:
         return study_page(request, study, [f"The survey could not be prepared: {e}"], status=422)
     if is_bearer(request):
         return JSONResponse({"prepared": made})

@@ -2,7 +2,8 @@
 
 Routes (see ``docs/study-app.md``):
 
-* ``GET /healthz``: 200 when the database answers and its write lock can be had, else 503.
+* ``GET /healthz``: 200 when the database answers, takes a write and has room, else 503 with
+  ``Retry-After`` and the reason.  A write on a full disk answers 507 with ``Retry-After``.
 * ``/admin/...``: researcher pages (:mod:`.admin_pages`); ``Authorization: Bearer TOKEN``
   or the login form's session.  Without a configured token they answer 403,
   without valid credentials 401, after too many wrong tokens 429.
@@ -33,11 +34,13 @@ from fastapi.staticfiles import StaticFiles
 from starlette.datastructures import Headers, MutableHeaders
 from starlette.middleware.sessions import SessionMiddleware
 
+from ..errors import InputError
 from . import admin_pages, participant_pages
 from .auth import FailureLimiter, check_admin_token, token_mark
-from .db import Database, DatabaseBusy
+from .db import Database, DatabaseBusy, DatabaseFull
 from .deps import SESSION_COOKIE, Refused, Site, message
 from .headers import SECURITY_HEADERS
+from .sqlite import MIN_FREE
 
 HERE = Path(__file__).parent
 #: largest request body accepted, counted as it streams (a catalogue upload or a scene is far smaller)
@@ -46,6 +49,8 @@ MAX_BODY = 1 << 20
 RETRY_AFTER = 5
 #: seconds /healthz waits for the write lock before answering 503 (so it answers within 1 s)
 HEALTH_WAIT = 0.4
+#: seconds a client is asked to wait when the disk is full (someone has to make room)
+FULL_RETRY_AFTER = 60
 
 log = logging.getLogger("deskorg.web")
 
@@ -55,12 +60,12 @@ log = logging.getLogger("deskorg.web")
 CLOSE_AFTER = frozenset({400, 401, 403, 408, 413, 429})
 
 
-class BodyTooLarge(Exception):
-    """The request body passed :data:`MAX_BODY` while streaming in."""
+class BodyTooLarge(InputError):
+    """The request body passed :data:`MAX_BODY` while streaming in (answered 413 by :class:`Guard`)."""
 
 
-class BodyTimeout(Exception):
-    """The request body did not arrive within the body deadline."""
+class BodyTimeout(InputError):
+    """The request body did not arrive within the body deadline (answered 408 by :class:`Guard`)."""
 
 
 class Guard:
@@ -133,11 +138,11 @@ class Guard:
             try:
                 msg = await asyncio.wait_for(receive(), max(0.0, deadline - loop.time()))
             except asyncio.TimeoutError:
-                raise BodyTimeout() from None
+                raise BodyTimeout(f"the request's body did not arrive within {self.body_timeout:g} seconds") from None
             if msg["type"] == "http.request":
                 seen += len(msg.get("body", b""))
                 if seen > self.max_body:
-                    raise BodyTooLarge()
+                    raise BodyTooLarge(f"request too large: expected a body of at most {self.max_body} bytes")
                 body_done = not msg.get("more_body", False)
             return msg
 
@@ -193,7 +198,8 @@ class RedactTokens(logging.Filter):
 def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer: Callable | None = None,
                https_only: bool = False, public_url: str | None = None, db_timeout: float = 5.0,
                admin_attempts: tuple[int, float] = (10, 60.0), body_timeout: float = 30.0,
-               per_client_requests: int = 64) -> FastAPI:
+               per_client_requests: int = 64, db_max_bytes: int | None = None,
+               min_free: int = MIN_FREE) -> FastAPI:
     """The study app over the SQLite database ``db_path`` (created and migrated now).
 
     ``admin_token`` enables the researcher pages (``None`` or empty: they
@@ -207,11 +213,14 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
     ``db_timeout``: seconds a request waits for a locked database before
     answering 503.  ``admin_attempts``: (wrong admin tokens, seconds) allowed
     per client before it is answered 429.  ``body_timeout`` and
-    ``per_client_requests``: see :class:`Guard`.
+    ``per_client_requests``: see :class:`Guard`.  ``db_max_bytes``: a size
+    limit for the database (None: the disk's); a write past it, or on a full
+    disk, answers 507 with ``Retry-After``.  ``min_free``: bytes of room (on
+    the disk and under the limit) below which ``/healthz`` answers 503.
     """
     admin_token = check_admin_token(admin_token)
     https_only = https_only or bool(public_url and public_url.lower().startswith("https://"))
-    db = Database(db_path, timeout=db_timeout)
+    db = Database(db_path, timeout=db_timeout, max_bytes=db_max_bytes)
     db.migrate()
     secret = db.meta("session_secret")
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(HERE / "templates"), autoescape=True,
@@ -238,6 +247,14 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
         return message(request, "Busy, please retry", f"the study's database is busy; nothing was saved by this "
                        f"request. Try again in {RETRY_AFTER} seconds", 503, headers={"Retry-After": str(RETRY_AFTER)})
 
+    @app.exception_handler(DatabaseFull)
+    async def full(request: Request, exc: DatabaseFull):
+        log.error("%s", exc)
+        return message(request, "Not saved: the server's disk is full",
+                       "the study's disk is full, so nothing was saved by this request (what you did is kept on "
+                       f"this page); the researcher has been told. Try again in {FULL_RETRY_AFTER} seconds", 507,
+                       headers={"Retry-After": str(FULL_RETRY_AFTER)})
+
     @app.exception_handler(RequestValidationError)
     async def invalid(request: Request, exc: RequestValidationError):
         where = "; ".join(f"{'.'.join(str(p) for p in e.get('loc', ()))}: {e.get('msg', 'invalid')}"
@@ -249,16 +266,17 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
 
     @app.get("/healthz")
     async def healthz():
-        def check() -> bool:
-            return db.ping() and db.writable(timeout=HEALTH_WAIT)
-
+        """200 when the database answers, takes a write (committed) and has room; else 503 saying why."""
         try:
             with anyio.fail_after(2 * HEALTH_WAIT):
-                ok = await anyio.to_thread.run_sync(check, limiter=health_threads, abandon_on_cancel=True)
+                why = await anyio.to_thread.run_sync(lambda: db.health(HEALTH_WAIT, min_free), limiter=health_threads,
+                                                     abandon_on_cancel=True)
         except TimeoutError:
-            ok = False
-        return JSONResponse({"status": "ok" if ok else "database unreachable or locked"},
-                            status_code=200 if ok else 503, headers=None if ok else {"Retry-After": str(RETRY_AFTER)})
+            why = f"the database did not take a write within {2 * HEALTH_WAIT:g} s"
+        if why is None:
+            return JSONResponse({"status": "ok"})
+        return JSONResponse({"status": "unavailable", "error": why}, status_code=503,
+                            headers={"Retry-After": str(RETRY_AFTER)})
 
     @app.get("/", response_class=HTMLResponse)
     def index(request: Request):

@@ -34,6 +34,20 @@ WORDS = tuple(sorted({
     "the", "your", "this", "that", "and", "for", "with", "one", "two", "three", "four", "five",
 }, key=lambda w: (-len(w), w)))
 _LEET = str.maketrans("013457@$!", "oieastasi")
+#: a QWERTY keyboard's rows, each shifted a quarter key right of the one above (as keys are); the shifted
+#: symbols count as their keys (``!`` is ``1``)
+_ROWS = ("1234567890-=", "qwertyuiop[]", "asdfghjkl;'", "zxcvbnm,./")
+_SHIFTED = str.maketrans('!@#$%^&*()_+{}:"<>?|', "1234567890-=[];',./\\")
+_KEY_AT = {ch: (r, c + 0.25 * r) for r, row in enumerate(_ROWS) for c, ch in enumerate(row)}
+
+
+def _adjacent(a: str, b: str) -> bool:
+    """Whether keys ``a`` and ``b`` touch on the keyboard (side by side, or diagonally in the next row)."""
+    pa, pb = _KEY_AT.get(a), _KEY_AT.get(b)
+    if pa is None or pb is None or a == b:
+        return False
+    dr, dc = abs(pa[0] - pb[0]), abs(pa[1] - pb[1])
+    return (dr == 0 and dc == 1) or (dr == 1 and dc <= 1)
 
 
 def token_bits(token: str) -> float:
@@ -43,9 +57,12 @@ def token_bits(token: str) -> float:
     what came before (e.g. ``adminadmin``, ``aaaa``: ~log2 of its length), a
     sequence (``1234``, ``abcd``, ``zyx``: ~log2(52 starts x length)), a
     dictionary word, also in leetspeak (``p4ssw0rd``: ~12 bits and one per
-    capital), or else a character (log2 of the alphabet its classes span).
+    capital), a keyboard walk (``1q2w3e4r``, ``qazwsx``: each key touching the one before; ~log2 of
+    about 44 starting keys, plus about 2.6 bits per change of direction and one per capital), or else a
+    character (log2 of the alphabet its classes span).
     """
     low = token.lower().translate(_LEET)
+    keys = token.lower().translate(_SHIFTED)
     classes = [r"[a-z]", r"[A-Z]", r"[0-9]", r"[^a-zA-Z0-9]"]
     alphabet = sum(n for rx, n in zip(classes, (26, 26, 10, 33)) if re.search(rx, token)) or 1
     per_char = math.log2(alphabet)
@@ -66,6 +83,19 @@ def token_bits(token: str) -> float:
                 k += 1
             if k >= 3 and (math.log2(52 * k)) / k < best[0] / best[1]:
                 best = (math.log2(52 * k), k)
+        # a keyboard walk: each key next to the previous one
+        k, turns, last = 1, 0, None
+        while i + k < n and _adjacent(keys[i + k - 1], keys[i + k]):
+            a, b = _KEY_AT[keys[i + k - 1]], _KEY_AT[keys[i + k]]
+            step = (b[0] - a[0], round(b[1] - a[1], 2))
+            turns += last is not None and step != last
+            last = step
+            k += 1
+        if k >= 3:
+            caps = sum(ch.isupper() for ch in token[i:i + k])
+            cost = math.log2(44 * k) + turns * math.log2(6) + caps
+            if cost / k < best[0] / best[1]:
+                best = (cost, k)
         for w in WORDS:
             if low.startswith(w, i):
                 caps = sum(ch.isupper() for ch in token[i:i + len(w)])

@@ -1,22 +1,13 @@
-"""The study database: SQLite, schema migrated on open, every write all or nothing.
+"""The study database: what it stores (studies, participants, their desks, ratings and survey), schema
+migrated on open, every write all or nothing.
 
-All SQL is parameterised.  Each thread keeps one connection for reading and
-the writers share one (only the write lock's holder uses it); the database runs in WAL
-mode so that readers never wait for a writer and writers wait (``timeout``)
-for each other instead of failing.
-
-The tables and their versions are in :mod:`.schema`; the fair writers' lock and the
-online backup in :mod:`.sqlite`.  Writers queue on one
-fair (first come, first served) lock, and a long researcher write (inviting
-hundreds of people to a study of a thousand scenes) is split into bounded
-transactions, each well under a second, so participants' saves interleave.
-
-Every connection sets ``synchronous = FULL`` (each commit is fsync'd, WAL
-included), and a write returns only after its commit; writers queued behind
-each other share one commit (group commit, see :meth:`Database.write`), so
-one fsync carries many participants' saves under load.  A database file is
-created readable by its owner only, and SQLite gives its ``-wal``/``-shm``
-files the same permissions.
+All SQL is parameterised.  Connections, group commit, the writers' fair lock, the health check and the
+online backup are :mod:`.sqlite`'s (:class:`~deskorg.web.sqlite.Store`, which :class:`Database` extends);
+the tables and their versions are in :mod:`.schema`; which catalogue items each participant's scenes
+hold (the study's design) is :mod:`.design`'s.  A long researcher write (inviting hundreds of people to
+a study of a thousand scenes) is split into bounded transactions, each well under a second, so
+participants' saves interleave.  A database file is created readable by its owner only, and SQLite gives
+its ``-wal``/``-shm`` files the same permissions.
 """
 
 from __future__ import annotations
@@ -27,24 +18,21 @@ import logging
 import os
 import secrets
 import sqlite3
-import threading
 import time
 import unicodedata
-from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Iterator, Sequence
-
-import numpy as np
+from typing import Any, Sequence
 
 from ..core.catalogue import load_catalogue
 from ..core.domain import Desk, DeskObject
 from ..core.packing import STUDY_DESK
 from ..core.scenefile import OBJECT_KEYS, object_to_dict
-from ..errors import DatabaseBusy, DatabaseError, Locked  # noqa: F401  (re-exported: defined in deskorg.errors)
+from ..errors import DatabaseBusy, DatabaseError, DatabaseFull, InputError, Locked  # noqa: F401  (re-exported)
+from .design import scene_items_of
 from .schema import MIGRATIONS, SCHEMA_VERSION, statements
-from .sqlite import FairLock, backup_database, is_busy  # noqa: F401  (backup_database re-exported)
+from .sqlite import GROUP_MAX, GROUP_WINDOW, Store, backup_database  # noqa: F401  (re-exported)
 
 log = logging.getLogger("deskorg.web")
 
@@ -52,29 +40,45 @@ log = logging.getLogger("deskorg.web")
 MAX_SEED = 2**32 - 1
 #: rows one bounded transaction writes at most (about 0.1 s here), so a participant's save waits little
 ROWS_PER_TRANSACTION = 2000
-#: most writes one group commit holds, and the age (s) of a group past which the next writer commits it
-#: rather than wait for more: an fsync here takes about 4 ms, a submit's writes well under 1 ms
-GROUP_MAX = 64
-GROUP_WINDOW = 0.010
 
 
 def control_characters(text: str) -> list[str]:
     """The control, bidirectional-override and zero-width characters in ``text`` (``\\u202e``-style
-    escapes): characters that hide or reorder what a name shows (NUL, escapes, newlines, RLO, ZWSP, ...)."""
+    escapes): characters that hide or reorder what a name shows (NUL, escapes, newlines, RLO, ZWSP, ...),
+    and U+FFFD, the mark of bytes that were not valid UTF-8 (lone surrogates too)."""
     return sorted({ascii(ch)[1:-1] for ch in text
-                   if ord(ch) < 32 or 127 <= ord(ch) < 160 or unicodedata.category(ch) in ("Cf", "Zl", "Zp")})
+                   if ord(ch) < 32 or 127 <= ord(ch) < 160 or ch == "\ufffd"
+                   or unicodedata.category(ch) in ("Cf", "Zl", "Zp", "Cs")})
 
 
 def check_name(what: str, text: str, limit: int) -> str:
-    """``text`` stripped when it is 1..limit characters of plain text; raises ``ValueError`` naming ``what``."""
+    """``text`` stripped when it is 1..limit characters of plain text; raises :class:`InputError` naming ``what``.
+
+    U+FFFD counts as a control character: it is what a decoder puts where the bytes were not valid UTF-8.
+    """
+    if not isinstance(text, str):
+        raise InputError(f"{what} {text!r}: expected text")
     text = text.strip()
     if not text or len(text) > limit:
-        raise ValueError(f"{what} {text[:40]!r}: expected 1-{limit} characters")
+        raise InputError(f"{what} {text[:40]!r}: expected 1-{limit} characters")
     bad = control_characters(text)
     if bad:
-        raise ValueError(f"{what} {ascii(text[:40])}: contains invisible or control characters {', '.join(bad)} "
+        raise InputError(f"{what} {ascii(text[:40])}: contains invisible or control characters {', '.join(bad)} "
                          "(they can hide or reorder what it shows); expected plain text")
     return text
+
+
+def catalogue_name_problems(catalogue: Sequence[DeskObject]) -> list[str]:
+    """Why the ids and names of ``catalogue``'s objects are not plain text (empty: they all are): the pages
+    show them, and a bidirectional override (U+202E) or a zero-width character would hide or reorder them."""
+    out = []
+    for it in catalogue:
+        for field, text in (("id", it.id), ("name", it.name)):
+            bad = control_characters(text) if isinstance(text, str) else []
+            if bad:
+                out.append(f"object {ascii(it.id)[1:-1][:40]}: {field} contains invisible or control characters "
+                           f"{', '.join(bad)} (they can hide or reorder what it shows); expected plain text")
+    return out
 
 
 def now() -> str:
@@ -98,7 +102,7 @@ class Study:
         for it in self.catalogue:
             if it.id == item_id:
                 return it
-        raise KeyError(f"study {self.id}: no catalogue item {item_id!r}")
+        raise InputError(f"study {self.id}: no catalogue item {item_id!r}")
 
 
 @dataclass(frozen=True)
@@ -161,196 +165,21 @@ FROM participants p WHERE p.id = :p
 """
 
 
-class _Group:
-    """Writes committed together (see :meth:`Database.write`)."""
+class Database(Store):
+    """The study database at ``path``; :meth:`migrate` brings its schema up to date.
 
-    def __init__(self, conn: sqlite3.Connection):
-        self.conn = conn
-        self.began = time.monotonic()
-        self.writes = 0
-        self.done = threading.Event()
-        self.error: DatabaseError | None = None
+    ``timeout`` and ``max_bytes``: see :class:`deskorg.web.sqlite.Store`.  Every method raises
+    :class:`DatabaseBusy`, :class:`DatabaseFull` or :class:`DatabaseError` when SQLite fails, and an
+    :class:`~deskorg.errors.InputError` naming the value for a bad argument (an unknown study or
+    participant, a bad setting or name).
+    """
 
+    PING = "SELECT version FROM schema_version"
+    HEARTBEAT = "INSERT INTO meta (key, value) VALUES ('heartbeat', ?) ON CONFLICT (key) DO UPDATE SET value = excluded.value"
 
-class Database:
-    """The study database at ``path``; :meth:`migrate` brings its schema up to date."""
-
-    def __init__(self, path: str | Path, timeout: float = 5.0):
-        self.path = str(path)
-        self.timeout = timeout
-        # Writers of this process queue here rather than in SQLite's busy handler, which polls with
-        # sleeps of up to 100 ms and so gives long, unfair waits under many concurrent writers.
-        self._write_lock = FairLock()
+    def __init__(self, path: str | Path, timeout: float = 5.0, max_bytes: int | None = None):
+        super().__init__(path, timeout=timeout, max_bytes=max_bytes)
         self._studies: dict[int, Study] = {}  # a study never changes once created
-        self._local = threading.local()
-        self._wconn: tuple[sqlite3.Connection, int | None] | None = None  # see _writer
-        self._open: _Group | None = None  # the group transaction being filled (see write)
-
-    # --- connections and transactions -------------------------------------------------
-
-    def connect(self, timeout: float | None = None) -> sqlite3.Connection:
-        timeout = self.timeout if timeout is None else timeout
-        # isolation_level=None: we issue BEGIN/COMMIT ourselves (see write: one transaction per group).
-        conn = sqlite3.connect(self.path, timeout=timeout, isolation_level=None, check_same_thread=False)
-        conn.row_factory = sqlite3.Row
-        conn.execute("PRAGMA foreign_keys = ON")
-        conn.execute(f"PRAGMA busy_timeout = {int(timeout * 1000)}")
-        # Explicit, not this build's default: the docs promise that an acknowledged write is on disk.
-        conn.execute("PRAGMA synchronous = FULL")
-        return conn
-
-    def _reader(self) -> sqlite3.Connection:
-        """This thread's reading connection, reopened when the file was replaced or removed.
-
-        Opening a connection costs about as much as the queries of a page, and a
-        request makes several reads; each statement still sees the latest commit
-        (autocommit: no read transaction outlives its statement).
-        """
-        try:
-            ino = os.stat(self.path).st_ino
-        except OSError:
-            ino = None
-        cached = getattr(self._local, "reader", None)
-        if cached is not None and ino is not None and cached[1] == ino:
-            return cached[0]
-        if cached is not None:
-            cached[0].close()
-        conn = self.connect()
-        self._local.reader = (conn, ino)
-        return conn
-
-    @contextmanager
-    def read(self) -> Iterator[sqlite3.Connection]:
-        """A connection for reading (each statement sees committed data).  Raises :class:`DatabaseBusy`.
-
-        Within this thread's :meth:`write` block it is that block's connection, so the read sees the
-        transaction (and leaves it open)."""
-        writing = getattr(self._local, "writing", None)
-        conn = writing or self._reader()
-        try:
-            yield conn
-        except sqlite3.OperationalError as e:
-            if is_busy(e):
-                raise DatabaseBusy(f"database {self.path} is locked by another connection ({e})") from None
-            raise
-        finally:
-            if writing is None and conn.in_transaction:  # never keep a snapshot (or a lock) past the block
-                conn.rollback()
-
-    @contextmanager
-    def write(self, timeout: float | None = None) -> Iterator[sqlite3.Connection]:
-        """One write: all of the block's changes stored when it returns, none on any exception.
-
-        Group commit: the writers of this process queue on one fair lock; each runs its block in a
-        savepoint of a transaction shared with the writers queued behind it, and the last of them
-        (or the one that finds the group at :data:`GROUP_MAX` writes or :data:`GROUP_WINDOW` seconds
-        old) commits the lot with one fsync.  The block's ``with`` returns only after that commit, so
-        an acknowledged write is on disk; a block that raises is rolled back to its savepoint and
-        leaves the others' writes alone; a failed commit fails every write of its group.
-
-        Raises :class:`DatabaseBusy` when the write lock is not had within the timeout (or another
-        process holds SQLite's), :class:`DatabaseError` when the commit fails.
-        """
-        timeout = self.timeout if timeout is None else timeout
-        if not self._write_lock.acquire(timeout=timeout):
-            raise DatabaseBusy(f"database {self.path}: another write of this server took over {timeout:g} s")
-        group = None
-        try:
-            group = self._group(timeout)
-            conn = group.conn
-            self._sql(group, "SAVEPOINT member")
-            self._local.writing = conn
-            try:
-                yield conn
-            except BaseException:
-                self._local.writing = None
-                self._sql(group, "ROLLBACK TO member")
-                self._sql(group, "RELEASE member")
-                raise
-            self._local.writing = None
-            self._sql(group, "RELEASE member")
-            group.writes += 1
-        finally:
-            self._end_turn(group)
-        group.done.wait()  # the commit, by this thread or a later one of the group
-        if group.error is not None:
-            raise group.error
-
-    def _group(self, timeout: float) -> "_Group":
-        """The open group transaction, begun now when there is none (the write lock is held)."""
-        if self._open is not None:
-            return self._open
-        conn = self._writer()
-        try:
-            conn.execute(f"PRAGMA busy_timeout = {int(timeout * 1000)}")
-            # IMMEDIATE takes SQLite's write lock up front, so read-then-write blocks cannot interleave
-            # with another process's writes.
-            conn.execute("BEGIN IMMEDIATE")
-        except sqlite3.OperationalError as e:
-            if is_busy(e):
-                raise DatabaseBusy(f"database {self.path} is locked by another connection ({e})") from None
-            raise
-        self._open = _Group(conn)
-        return self._open
-
-    def _writer(self) -> sqlite3.Connection:
-        """The process's writing connection (only the write lock's holder uses it), reopened when the file
-        was replaced or removed."""
-        try:
-            ino = os.stat(self.path).st_ino
-        except OSError:
-            ino = None
-        if self._wconn is not None and (ino is None or self._wconn[1] != ino):
-            self._wconn[0].close()
-            self._wconn = None
-        if self._wconn is None:
-            self._wconn = (self.connect(), ino)
-        return self._wconn[0]
-
-    def _sql(self, group: "_Group", statement: str) -> None:
-        """A savepoint statement of the group's transaction; when it fails, or SQLite rolled the whole
-        transaction back (it may, on some errors), the group fails: none of its writes are stored."""
-        try:
-            group.conn.execute(statement)
-            if not group.conn.in_transaction:
-                raise sqlite3.OperationalError("the transaction was rolled back")
-        except sqlite3.Error as e:
-            self._finish(group, e)
-            raise group.error from None
-
-    def _end_turn(self, group: "_Group | None") -> None:
-        """Commit the group, or hand the write lock to the next writer, who joins it; then let go."""
-        try:
-            if group is not None and group is self._open:
-                full = group.writes >= GROUP_MAX or time.monotonic() - group.began >= GROUP_WINDOW
-                if not full and self._write_lock.hand_over():
-                    return  # the next writer holds the lock (and the open transaction) now
-                self._finish(group, None)
-        except BaseException:
-            self._write_lock.release()
-            raise
-        self._write_lock.release()
-
-    def _finish(self, group: "_Group", error: sqlite3.Error | None) -> None:
-        """Commit the group (``error`` None) or roll it back, and wake its writers."""
-        try:
-            if error is None:
-                try:
-                    group.conn.execute("COMMIT")
-                except sqlite3.Error as e:
-                    error = e
-            if group.conn.in_transaction:
-                try:
-                    group.conn.rollback()
-                except sqlite3.Error:
-                    pass
-        finally:
-            if error is not None:
-                busy = isinstance(error, sqlite3.OperationalError) and is_busy(error)
-                group.error = (DatabaseBusy if busy else DatabaseError)(
-                    f"database {self.path}: a write failed ({error}); nothing of it was stored")
-            self._open = None
-            group.done.set()
 
     def migrate(self, create: bool = True) -> int:
         """Create or upgrade the schema; returns the version.  Raises :class:`DatabaseError` when unusable.
@@ -407,36 +236,6 @@ class Database:
         finally:
             conn.close()
 
-    def ping(self) -> bool:
-        """Whether the database answers a query."""
-        try:
-            with self.read() as conn:
-                conn.execute("SELECT version FROM schema_version").fetchone()
-            return True
-        except (sqlite3.Error, DatabaseError):
-            return False
-
-    def writable(self, timeout: float | None = None) -> bool:
-        """Whether the write lock (this server's and SQLite's) can be had within ``timeout`` seconds (default:
-        the timeout a write would wait), taken and let go at once.
-
-        It writes nothing, so it does not wait for the group it finds open: it commits that group or hands
-        it on to the next writer, as any writer would, and answers (a probe behind which a long researcher
-        write queued would otherwise wait for that write too).
-        """
-        timeout = self.timeout if timeout is None else timeout
-        if not self._write_lock.acquire(timeout=timeout):
-            return False
-        group = None
-        try:
-            group = self._group(timeout)  # BEGIN IMMEDIATE when no group is open: another process may hold it
-            group.conn.execute("SELECT version FROM schema_version").fetchone()
-            return True
-        except (sqlite3.Error, DatabaseError):
-            return False
-        finally:
-            self._end_turn(group)
-
     def meta(self, key: str) -> str | None:
         with self.read() as conn:
             row = conn.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
@@ -447,20 +246,24 @@ class Database:
     def create_study(self, name: str, catalogue: Sequence[DeskObject] | None = None, scenes_per_participant: int = 30,
                      objects_per_scene: int = 7, survey_scenes: int = 5, seed: int = 0,
                      desk: Desk = STUDY_DESK) -> int:
-        """Create a study; returns its id.  Raises ``ValueError`` naming a bad setting."""
+        """Create a study; returns its id.  Raises :class:`InputError` naming a bad setting (the name, a count,
+        the seed, a catalogue object whose id or name is not plain text)."""
         name = check_name("study name", name, 200)
         for field, value, low, high in (("scenes per participant", scenes_per_participant, 1, 1000),
                                         ("objects per scene", objects_per_scene, 1, 50),
                                         ("survey scenes", survey_scenes, 0, 1000)):
             if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-                raise ValueError(f"{field} {value!r}: expected a whole number from {low} to {high}")
+                raise InputError(f"{field} {value!r}: expected a whole number from {low} to {high}")
         if survey_scenes > scenes_per_participant:
-            raise ValueError(f"survey scenes {survey_scenes}: expected at most the scenes per participant "
+            raise InputError(f"survey scenes {survey_scenes}: expected at most the scenes per participant "
                              f"({scenes_per_participant})")
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
-            raise ValueError(f"seed {str(seed)[:30]}: expected a whole number from 0 to {MAX_SEED} "
+            raise InputError(f"seed {str(seed)[:30]}: expected a whole number from 0 to {MAX_SEED} "
                              "(the survey's models take seeds in that range)")
         catalogue = tuple(load_catalogue() if catalogue is None else catalogue)
+        bad = catalogue_name_problems(catalogue)
+        if bad:
+            raise InputError("catalogue: " + "; ".join(bad))
         cat_json = json.dumps([_item_to_json(it) for it in catalogue], ensure_ascii=False)
         with self.write() as conn:
             cur = conn.execute(
@@ -497,20 +300,22 @@ class Database:
     def invite(self, study_id: int, count: int = 1, labels: Sequence[str] | None = None) -> list[Participant]:
         """Add participants (``labels`` or ``count`` numbered ones), each with an unguessable token.
 
-        Each participant's scenes are drawn here, from the study's seed and the
-        participant's position, so a study's scenes are reproducible.
+        Each participant's scenes are drawn here (:func:`deskorg.web.design.scene_items_of`), from the
+        study's seed and the participant's position, so a study's scenes are reproducible.  Raises
+        :class:`InputError` for an unknown study, a bad count, or labels that are not plain text, repeat,
+        or are already used in the study (then no one is added).
         """
-        study = self.study(study_id)
+        study = self.study(study_id) if isinstance(study_id, int) else None
         if study is None:
-            raise KeyError(f"no study {study_id}")
-        labels = [lb.strip() for lb in labels if lb.strip()] if labels else None
+            raise InputError(f"study {study_id!r}: no such study")
+        labels = [lb.strip() for lb in labels if isinstance(lb, str) and lb.strip()] if labels else None
         if labels is None and (isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= 1000):
-            raise ValueError(f"count {count!r}: expected a whole number from 1 to 1000")
+            raise InputError(f"count {count!r}: expected a whole number from 1 to 1000")
         if labels is not None:
             labels = [check_name("participant label", lb, 100) for lb in labels]
             dup = sorted({lb for lb in labels if labels.count(lb) > 1})
             if dup:
-                raise ValueError(f"participant labels {', '.join(dup)} appear twice; expected unique labels")
+                raise InputError(f"participant labels {', '.join(dup)} appear twice; expected unique labels")
         names = labels if labels is not None else [None] * count
         if labels is not None:  # checked up front too, so that a clash refuses the invite before any is added
             with self.read() as conn:
@@ -518,7 +323,7 @@ class Database:
                                                     (study_id,))}
             clash = sorted(set(labels) & taken)
             if clash:
-                raise ValueError(f"participant labels {', '.join(clash)} are already used in this study")
+                raise InputError(f"participant labels {', '.join(clash)} are already used in this study")
         # Bounded transactions: each adds whole participants (a participant and all their scenes, or
         # nothing), about ROWS_PER_TRANSACTION rows at a time, so participants' saves are never held up
         # for long; an interrupted invite leaves those added so far, each complete.
@@ -538,7 +343,7 @@ class Database:
             taken = {r[0] for r in conn.execute("SELECT label FROM participants WHERE study_id = ?", (study_id,))}
             clash = sorted(set(n for n in names if n is not None) & taken)
             if clash:
-                raise ValueError(f"participant labels {', '.join(clash)} are already used in this study")
+                raise InputError(f"participant labels {', '.join(clash)} are already used in this study")
             for i, label in enumerate(names):
                 pos = start + i + 1
                 if label is None:
@@ -552,11 +357,7 @@ class Database:
                     "INSERT INTO participants (study_id, token, label, position, created_at) VALUES (?, ?, ?, ?, ?)",
                     (study_id, token, label, pos, created))
                 pid = int(cur.lastrowid)
-                rng = np.random.default_rng([study.seed, pos])
-                rows = []
-                for n in range(1, study.scenes_per_participant + 1):
-                    idx = rng.integers(0, len(study.catalogue), size=study.objects_per_scene)
-                    rows.append((pid, n, json.dumps([study.catalogue[i].id for i in idx])))
+                rows = [(pid, n, json.dumps(items)) for n, items in enumerate(scene_items_of(study, pos), start=1)]
                 conn.executemany("INSERT INTO scenes (participant_id, n, items_json) VALUES (?, ?, ?)", rows)
                 out.append(Participant(pid, study_id, token, label, pos, created, None, None))
         return out
@@ -596,25 +397,25 @@ class Database:
 
         Before the survey is prepared, the desks and object ratings are unlocked.
         After, the desks stay as saved (the survey shows them), and the survey
-        ratings are unlocked once all were given.  Raises ``ValueError`` when
-        there is nothing to reopen.
+        ratings are unlocked once all were given.  Raises :class:`InputError` for
+        an unknown participant, or when there is nothing to reopen.
         """
         with self.write() as conn:
             row = conn.execute("SELECT study_id, label, locked_at, done_at FROM participants WHERE id = ?",
                                (participant_id,)).fetchone()
             if row is None:
-                raise ValueError(f"no participant {participant_id}")
+                raise InputError(f"participant {participant_id!r}: no such participant")
             has_survey = conn.execute("SELECT 1 FROM survey_items WHERE participant_id = ?",
                                       (participant_id,)).fetchone() is not None
             if has_survey:
                 if row["done_at"] is None:
-                    raise ValueError("their follow-up survey is prepared and shows their desks as saved, so the "
+                    raise InputError("their follow-up survey is prepared and shows their desks as saved, so the "
                                      "desks cannot be reopened; the survey ratings are still open")
                 conn.execute("UPDATE participants SET done_at = NULL WHERE id = ?", (participant_id,))
                 what = "survey ratings"
             else:
                 if row["locked_at"] is None:
-                    raise ValueError("nothing to reopen: their desks and answers are not final yet")
+                    raise InputError("nothing to reopen: their desks and answers are not final yet")
                 conn.execute("UPDATE participants SET locked_at = NULL, done_at = NULL WHERE id = ?",
                              (participant_id,))
                 what = "desks and object ratings"
@@ -811,7 +612,7 @@ class Database:
             row = conn.execute("SELECT rating FROM survey_items WHERE participant_id = ? AND position = ?",
                                (participant_id, position)).fetchone()
             if row is None:
-                raise KeyError(f"no survey desk {position}")
+                raise InputError(f"participant {participant_id}: no survey desk {position!r}")
             if row["rating"] == rating:
                 return False
             if conn.execute("SELECT done_at FROM participants WHERE id = ?", (participant_id,)).fetchone()[0]:

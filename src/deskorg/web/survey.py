@@ -24,6 +24,7 @@ from typing import Callable
 import numpy as np
 
 from ..core.scenefile import dumps_scene
+from ..errors import DeskorgError, InputError
 from ..models.random import place_uniform
 from ..render import scene_png
 from .db import Database, Study
@@ -62,9 +63,11 @@ def prepare_survey(db: Database, study: Study, organizer: Callable[[Study], obje
 
     ``organizer(study)`` makes an unfitted model with ``fit``/``organize``
     (default :func:`default_organizer`).  Returns the labels of the
-    participants whose survey was created.  Raises ``ValueError`` naming the
-    participant when their model would have no one else's scenes to learn from
-    or fails; the surveys created before it are kept (each is one transaction).
+    participants whose survey was created.  Raises :class:`~deskorg.errors.InputError`
+    naming the participant when their model would have no one else's scenes to
+    learn from or refuses them (a deskorg error of the model's: e.g. a condition
+    it cannot handle); the surveys created before it are kept (each is one
+    transaction).  Any other exception from the model is a bug and propagates.
     """
     with _PREPARE_LOCK:
         return _prepare(db, study, organizer or default_organizer)
@@ -80,7 +83,7 @@ def _prepare(db: Database, study: Study, organizer: Callable[[Study], object]) -
         own = [s for s in scenes if s.person == p.label]
         others = [s for s in scenes if s.person != p.label]
         if not others:
-            raise ValueError(f"participant {p.label}: the model condition is trained on the other participants' "
+            raise InputError(f"participant {p.label}: the model condition is trained on the other participants' "
                              "scenes, and no other participant has submitted any yet")
         rng = np.random.default_rng([study.seed, p.position, 5])
         chosen = [own[i] for i in sorted(rng.choice(len(own), size=min(study.survey_scenes, len(own)),
@@ -89,8 +92,8 @@ def _prepare(db: Database, study: Study, organizer: Callable[[Study], object]) -
             model = organizer(study)
             model.fit(others)
             by_model = model.organize([s.unplaced() for s in chosen])
-        except Exception as e:  # any model failure becomes one message naming the participant
-            raise ValueError(f"participant {p.label}: the model could not organise their scenes "
+        except DeskorgError as e:  # the model refusing these scenes: one message naming the participant
+            raise InputError(f"participant {p.label}: the model could not organise their scenes "
                              f"({type(e).__name__}: {e})") from e
         model_name = type(model).__name__
         desks = []
