@@ -205,8 +205,9 @@ def test_catalogue_names_with_bidi_controls_are_refused(app, admin, field):
     doc["objects"][0][field] = "gpj\u202eexe.txt"
     r = admin.post("/admin/studies", data={"name": "Pilot"}, headers=ADMIN,
                    files={"catalogue": ("cat.json", json.dumps(doc).encode(), "application/json")})
-    assert r.status_code == 422 and "cat.json" in r.text and "invisible or control characters" in r.text, r.text
-    assert "\\u202e" in r.text and app.state.db.studies() == []
+    # (an id is refused by the catalogue reader itself, a name by the study's check: both name the file)
+    assert r.status_code == 422 and "cat.json" in r.text and "control character" in r.text, r.text
+    assert "202e" in r.text.lower() and app.state.db.studies() == []
     from deskorg.core.domain import DeskObject
     from deskorg.errors import InputError
 

@@ -395,9 +395,9 @@ def test_export_neutralises_formulas_and_nul_in_csv(app, tmp_path):
     toks = invite(adm, sid, labels=labels[:5])
     for i, t in enumerate(toks):
         complete(client(app), t, seed=i)
+    assert adm.post(f"/admin/studies/{sid}/survey", headers=ADMIN).status_code == 200
     with app.state.db.write() as conn:  # labels from an older database may hold anything
         conn.execute("UPDATE participants SET label = ? WHERE token = ?", ("nul\0here", toks[4]))
-    assert adm.post(f"/admin/studies/{sid}/survey", headers=ADMIN).status_code == 200
     out = tmp_path / "export"
     export_study(app.state.db, app.state.db.study(sid), out)
     for name in ("object_ratings.csv", "ratings.csv"):
