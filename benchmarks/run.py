@@ -30,7 +30,7 @@ def main(argv: list[str]) -> int:
     argv = [a for a in argv if a != "--quick"]
     scripts = sorted(HERE.glob("bench_*.py"))
     if argv:
-        wanted = {a.removeprefix("bench_").removesuffix(".py") for a in argv}
+        wanted = {a.removeprefix("bench_").removesuffix(".py").replace("-", "_") for a in argv}  # perceive-real too
         unknown = wanted - {s.stem.removeprefix("bench_") for s in scripts}
         if unknown:
             print(f"unknown benchmark(s): {', '.join(sorted(unknown))}; have: "

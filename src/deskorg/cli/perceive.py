@@ -39,7 +39,8 @@ def _categories(path: str | None) -> dict | None:
 @click.option("--desk-size", required=True, metavar="WxD", help="Desk width x depth in metres, e.g. 1.6x0.9.")
 @click.option("--desk-corners", metavar="'x,y;x,y;x,y;x,y'",
               help="Desk corners in pixels: near-left, near-right, far-right, far-left (default: find the desk "
-                   "as the largest quadrilateral, the person at the bottom of the photo).")
+                   "as the largest quadrilateral, the person at the bottom of the photo; a desk cut off by the "
+                   "photo is bounded by its edge, one filling it by its frame).")
 @click.option("--detections", type=click.Path(dir_okay=False),
               help="Instance masks from a detector, COCO results JSON (default: the built-in plain-desk segmenter).")
 @click.option("--categories", type=click.Path(exists=True, dir_okay=False),
@@ -83,8 +84,11 @@ def perceive(photo, desk_size, desk_corners, detections, categories, min_score, 
         outputs.append((overlay, perceive_mod.overlay_png(photo, scene)))
     atomic_write_many(outputs)  # the scene and its overlay land together or not at all
     low = sum(bool(o.extra.get("low_confidence")) for o in scene.objects)
-    corners = "found" if scene.extra["perception"]["corners_found"] else "given"
-    info(f"{plural(scene.k, 'object')} ({low} with a low-confidence attribute), desk corners {corners}"
+    how = scene.extra["perception"]["desk"]
+    corners = {"given": "desk corners given", "found": "desk corners found",
+               "bounded": "desk bounded by the photo's edge", "frame": "desk taken as the whole photo"}[how]
+    names = "" if scene.extra["perception"]["detector"] == "coco" else "; no names (use --detections for them)"
+    info(f"{plural(scene.k, 'object')} ({low} with a low-confidence attribute), {corners}{names}"
          + (f" -> {output}" if output != "-" else "") + (f", overlay -> {overlay}" if overlay else ""))
 
 

@@ -16,9 +16,11 @@ from .._deprecated import lazy as _lazy
 _PHOTO, _HAPTICS, _ERRORS = "deskorg.perceive.photo", "deskorg.perceive.haptics", "deskorg.errors"
 _LAZY = {
     "LOW_CONFIDENCE": "deskorg.perceive.confidence",
+    "place_labels": "deskorg.perceive.labels",
     **{n: _PHOTO for n in ("SIZE_THRESHOLD", "Annotation", "Detection", "DeskView",
                            "SegmentParams", "check_corners", "desk_view", "find_desk_corners", "image_size",
-                           "load_detections", "load_image", "overlay", "overlay_png", "parse_corners", "perceive")},
+                           "locate_desk", "load_detections", "load_image", "overlay", "overlay_png", "parse_corners",
+                           "perceive", "view_resolution")},
     **{n: _ERRORS for n in ("CornerError", "DetectionError", "ImageError", "PerceptionError")},
     **{n: _HAPTICS for n in ("MASS_THRESHOLD", "Measurement", "ObjectHaptics", "annotate_haptics", "haptics_scene",
                              "merge_haptics", "parse_measurements", "read_measurements")},

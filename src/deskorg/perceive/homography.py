@@ -168,15 +168,12 @@ def _near_left_first(q: np.ndarray) -> np.ndarray:
     return out
 
 
-def find_desk_corners(image: np.ndarray, min_fraction: float = 0.15, source: str = "image") -> np.ndarray:
-    """The desk's corners, found as the largest convex quadrilateral in view.
+def _quadrilaterals(image: np.ndarray, min_fraction: float, max_fraction: float,
+                    uniform: float = 0.0) -> np.ndarray | None:
+    """The largest convex quadrilateral region covering ``min_fraction`` .. ``max_fraction`` of the image.
 
-    Candidate regions come from Otsu thresholds of the lightness and of each
-    colour channel and from closed Canny edges; each region's outer contour is
-    simplified to a polygon and kept when it is a convex quadrilateral covering
-    at least ``min_fraction`` of the image (and not the whole frame).  Returns
-    the corners near-left first (the person at the bottom of the photo);
-    raises :class:`CornerError` when no quadrilateral is found.
+    With ``uniform`` > 0, a region must also be mostly one colour: at least that share of its pixels
+    within 15 CIELAB units of its median (a desk is; "everything but the calibration board" is not).
     """
     h, w = image.shape[:2]
     img = image if image.ndim == 3 else cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
@@ -196,7 +193,7 @@ def find_desk_corners(image: np.ndarray, min_fraction: float = 0.15, source: str
         contours, _ = cv2.findContours(b, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         for cnt in contours:
             area = cv2.contourArea(cnt)
-            if area < min_fraction * h * w or area > 0.97 * h * w or area <= best_area:
+            if area < min_fraction * h * w or area > max_fraction * h * w or area <= best_area:
                 continue
             hull = cv2.convexHull(cnt)
             peri = cv2.arcLength(hull, True)
@@ -209,17 +206,127 @@ def find_desk_corners(image: np.ndarray, min_fraction: float = 0.15, source: str
             # The region must fill its quadrilateral: a blob is not a desk.
             if area < 0.9 * cv2.contourArea(approx):
                 continue
+            if uniform > 0 and not _desk_like(lab, cnt, approx.reshape(4, 2).astype(float), uniform):
+                continue
             best, best_area = approx.reshape(4, 2).astype(float), area
+    return best
+
+
+def _desk_like(lab8: np.ndarray, contour: np.ndarray, quad: np.ndarray, uniform: float) -> bool:
+    """A region that can be a desk: mostly one colour (``uniform`` of its pixels within 15 CIELAB units of
+    its median) and, past each of its edges that is not the photo's border, something else: not mostly
+    within 25 units of that median (an edge inside a desk that fills the frame, where the shading
+    changes, has more desk beyond it)."""
+    h, w = lab8.shape[:2]
+    scale = np.array([100 / 255, 1, 1], np.float32)
+    m = np.zeros((h, w), np.uint8)
+    cv2.drawContours(m, [contour], -1, 1, thickness=cv2.FILLED)
+    px = lab8[m > 0][::7].astype(np.float32) * scale
+    if len(px) == 0:
+        return False
+    med = np.median(px, axis=0)
+    if float(np.mean(np.linalg.norm(px - med, axis=1) < 15)) < uniform:
+        return False
+    centre = quad.mean(axis=0)
+    off = 0.03 * max(h, w)
+    for i in range(4):
+        a, b = quad[i], quad[(i + 1) % 4]
+        mid = (a + b) / 2
+        if min(mid[0], mid[1], w - 1 - mid[0], h - 1 - mid[1]) < 0.02 * max(h, w):
+            continue  # an edge along the photo's border: the desk may go on past it
+        normal = np.array([-(b - a)[1], (b - a)[0]], float)
+        normal /= max(np.hypot(*normal), 1e-9)
+        if np.dot(mid - centre, normal) < 0:
+            normal = -normal
+        t = np.linspace(0.15, 0.85, 15)[:, None]
+        q = a + t * (b - a) + off * normal
+        inside = (q[:, 0] >= 0) & (q[:, 0] <= w - 1) & (q[:, 1] >= 0) & (q[:, 1] <= h - 1)
+        if inside.sum() < 5:
+            continue
+        q = q[inside].round().astype(int)
+        beyond = lab8[q[:, 1], q[:, 0]].astype(np.float32) * scale
+        if float(np.mean(np.linalg.norm(beyond - med, axis=1) < 25)) > 0.5:  # shading, not an edge
+            return False
+    return True
+
+
+def _on_border(corners: np.ndarray, shape) -> list[int]:
+    h, w = shape[:2]
+    return [i for i, (x, y) in enumerate(corners) if min(x, y, w - 1 - x, h - 1 - y) < 3]
+
+
+def find_desk_corners(image: np.ndarray, min_fraction: float = 0.15, source: str = "image") -> np.ndarray:
+    """The desk's corners, found as the largest convex quadrilateral in view.
+
+    Candidate regions come from Otsu thresholds of the lightness and of each
+    colour channel and from closed Canny edges; each region's outer contour is
+    simplified to a polygon and kept when it is a convex quadrilateral covering
+    at least ``min_fraction`` of the image (and not the whole frame).  Returns
+    the corners near-left first (the person at the bottom of the photo);
+    raises :class:`CornerError` when no quadrilateral is found or one of its
+    corners is on the photo's edge (:func:`locate_desk` bounds such a desk instead).
+    """
+    h, w = image.shape[:2]
+    best = _quadrilaterals(image, min_fraction, 0.97)
     if best is None:
         raise CornerError(f"{source}: found no desk (no convex quadrilateral covering at least "
                           f"{min_fraction:.0%} of the image); give the corners with --desk-corners")
     corners = _refine(image, order_corners(best))
     # A desk cut off by the frame still looks like a quadrilateral, with corners on the border: refuse it.
-    for name, (x, y) in zip(CORNER_ORDER, corners):
-        if min(x, y, w - 1 - x, h - 1 - y) < 3:
-            raise CornerError(f"{source}: the desk's {name} corner ({x:.0f}, {y:.0f}) is on the edge of the "
-                              "photo, so the desk may be cut off; photograph the whole desk or give --desk-corners")
+    for i in _on_border(corners, image.shape):
+        x, y = corners[i]
+        raise CornerError(f"{source}: the desk's {CORNER_ORDER[i]} corner ({x:.0f}, {y:.0f}) is on the edge of "
+                          "the photo, so the desk may be cut off; photograph the whole desk or give --desk-corners")
     return check_corners(corners, image.shape, source=f"{source}: detected corners")
+
+
+#: the side (pixels) the photo is shrunk to for finding the desk: its outline needs no more, and a 12 MP
+#: photo would take seconds
+LOCATE_SIDE = 1000
+#: a quadrilateral smaller than this share of the photo is taken for an object on a desk that fills the frame
+LOCATE_MIN_SHARE = 0.4
+#: the share of a desk's pixels close to its median colour (see :func:`_quadrilaterals`)
+LOCATE_UNIFORM = 0.85
+
+
+def locate_desk(image: np.ndarray, source: str = "image") -> tuple[np.ndarray, str, list[str]]:
+    """The desk in a photo as people take them: ``(corners, how, notes)``, never a failure.
+
+    ``how`` is ``"found"`` (a convex quadrilateral covering at least
+    ``LOCATE_MIN_SHARE`` of the photo, its corners inside it), ``"bounded"``
+    (such a quadrilateral with corners on the photo's edge: the desk runs on
+    past the photo there, and the part in view stands for the desk) or
+    ``"frame"`` (no such quadrilateral: the desk fills the photo, or does not
+    stand out from the floor, and the photo's frame bounds it).  ``notes`` say
+    what was assumed, for a warning.  Corners are near-left first, pixels of
+    ``image``; the search runs on a copy shrunk to ``LOCATE_SIDE`` pixels.
+    """
+    h, w = image.shape[:2]
+    scale = min(1.0, LOCATE_SIDE / max(h, w))
+    small = image if scale == 1.0 else cv2.resize(image, (max(16, round(w * scale)), max(16, round(h * scale))),
+                                                  interpolation=cv2.INTER_AREA)
+    best = _quadrilaterals(small, LOCATE_MIN_SHARE, 0.97, uniform=LOCATE_UNIFORM)
+    frame = np.array([(0, h - 1), (w - 1, h - 1), (w - 1, 0), (0, 0)], dtype=float)
+    if best is None:
+        return frame, "frame", ["found no desk outline (the desk fills the photo, or does not stand out from the "
+                                "floor): the photo's frame is taken as the desk; give --desk-corners if it is not"]
+    corners = order_corners(best) / scale
+    corners = _refine(image, corners) if scale == 1.0 else corners
+    corners[:, 0] = np.clip(corners[:, 0], 0, w - 1)
+    corners[:, 1] = np.clip(corners[:, 1], 0, h - 1)
+    cut = _on_border(corners, image.shape)
+    try:
+        corners = check_corners(corners, image.shape, source=f"{source}: detected corners")
+    except CornerError:
+        return frame, "frame", ["the desk outline found is not a usable quadrilateral: the photo's frame is taken "
+                                "as the desk; give --desk-corners if it is not"]
+    if cut:
+        names = ", ".join(CORNER_ORDER[i] for i in cut)
+        return corners, "bounded", [f"the desk runs past the photo's edge at its {names} corner"
+                                    f"{'s' if len(cut) > 1 else ''}: the part in view is taken as the whole desk "
+                                    "(positions and sizes are scaled to --desk-size); give --desk-corners to place "
+                                    "it exactly"]
+    return corners, "found", []
 
 
 def _refine(image: np.ndarray, corners: np.ndarray) -> np.ndarray:

@@ -15,6 +15,7 @@ a confidence.  docs/perception.md documents every threshold.
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -35,8 +36,10 @@ from .homography import (
     check_corners,
     desk_view,
     find_desk_corners,
+    locate_desk,
     parse_corners,
 )
+from .labels import place_labels
 from .segment import SegmentParams, lab_float, segment
 
 __all__ = [
@@ -53,16 +56,30 @@ __all__ = [
     "desk_view",
     "find_desk_corners",
     "image_size",
+    "locate_desk",
     "load_detections",
     "load_image",
     "overlay",
     "overlay_png",
     "parse_corners",
     "perceive",
+    "view_resolution",
 ]
 
-#: top-down view resolution: 2 mm per pixel, finer than a 1 m wide desk in a 1000 px photo
+#: top-down view resolution at least: 2 mm per pixel, finer than a 1 m wide desk in a 1000 px photo
 PX_PER_M = 500.0
+#: the most pixels of a top-down view made at the photo's own resolution (a 12 MP photo of a 1.4 x 0.75 m desk
+#: would give 6 MP, at 2 s on one core; a million keeps 1 mm per pixel on such a desk)
+VIEW_PIXELS = 1_000_000
+
+
+def view_resolution(corners: np.ndarray, desk: Desk) -> float:
+    """Pixels per metre of the top-down view: the photo's own resolution over the desk, at least
+    ``PX_PER_M`` and at most what keeps the view within ``VIEW_PIXELS``."""
+    c = np.asarray(corners, float)
+    area = 0.5 * abs(sum(c[i, 0] * c[(i + 1) % 4, 1] - c[(i + 1) % 4, 0] * c[i, 1] for i in range(4)))
+    native = math.sqrt(area / (desk.width * desk.depth))
+    return round(min(max(native, PX_PER_M), math.sqrt(VIEW_PIXELS / (desk.width * desk.depth))), 1)
 
 
 #: the most pixels a photo may have (50 MP, a phone's largest setting; the top-down view needs far fewer),
@@ -180,7 +197,8 @@ GRAY_CHROMA = 6.0
 MAX_OBJECT_DESK_SHARE = 0.6
 
 
-def _doubts(objects: list[DeskObject], top: np.ndarray, lab: np.ndarray, desk: Desk, name: str) -> list[DeskObject]:
+def _doubts(objects: list[DeskObject], top: np.ndarray, lab: np.ndarray, desk: Desk, name: str,
+            notes: list[str] = ()) -> list[DeskObject]:
     """The objects, with colours dropped from a photo that has none, and a warning (``InputWarning``) for
     each reason to doubt what was found: a grayscale photo would otherwise be reported as confident
     blacks, and a photo of noise as one desk-sized "object"."""
@@ -188,7 +206,7 @@ def _doubts(objects: list[DeskObject], top: np.ndarray, lab: np.ndarray, desk: D
 
     from ..core.reading import Problem, warn
 
-    doubts = []
+    doubts = list(notes)
     chroma = np.hypot(lab[..., 1], lab[..., 2])
     if objects and float(np.percentile(chroma, 99)) < GRAY_CHROMA:
         doubts.append("the photo has no colour (grayscale): object colours are left unknown")
@@ -208,7 +226,7 @@ def _doubts(objects: list[DeskObject], top: np.ndarray, lab: np.ndarray, desk: D
 
 
 def perceive(image: Any, desk: Desk, corners=None, *, detections: Any = None, scene_id: str | None = None,
-             px_per_m: float = PX_PER_M, size_threshold: float = SIZE_THRESHOLD, min_score: float = 0.5,
+             px_per_m: float | None = None, size_threshold: float = SIZE_THRESHOLD, min_score: float = 0.5,
              categories: dict | None = None, image_id: Any = None, segment_params: SegmentParams = SegmentParams(),
              source: str | None = None) -> Scene:
     """One scene from an overhead photo of ``desk``.
@@ -222,8 +240,14 @@ def perceive(image: Any, desk: Desk, corners=None, *, detections: Any = None, sc
     Objects are ``o1, o2, ...`` (largest first for the segmenter, the file's
     order for detections) with colour, shape, size, centre, ``w x d`` box and
     outline polygon; ``extra`` holds per-attribute ``confidence`` and the
-    ``low_confidence`` list.  Every input is checked before any work; a bad one
-    raises a :class:`PerceptionError` naming it.
+    ``low_confidence`` list.  Without ``corners`` the desk is found, or bounded
+    by the photo's edges where it runs past them, or taken to fill the frame
+    (:func:`locate_desk`; a warning says which).  ``px_per_m``: the top-down
+    view's resolution, by default the photo's own (:func:`view_resolution`).
+    The built-in segmenter names no object (``object 1``, ...; the scene's
+    ``perception.names`` says so); COCO detections with categories do.  Every
+    input is checked before any work; a bad one raises a :class:`PerceptionError`
+    naming it.
     """
     if not (isinstance(size_threshold, (int, float)) and size_threshold > 0):
         raise PerceptionError(f"size threshold {size_threshold!r} is not a positive area in m^2")
@@ -237,8 +261,11 @@ def perceive(image: Any, desk: Desk, corners=None, *, detections: Any = None, sc
     if detections is not None:
         dets = load_detections(detections, img.shape[:2], min_score=min_score, categories=categories,
                                image_id=image_id, image_name=os.path.basename(name))
+    how, notes = "given", []
     if found:
-        corners = find_desk_corners(img, source=name)
+        corners, how, notes = locate_desk(img, source=name)
+    if px_per_m is None:
+        px_per_m = view_resolution(corners, desk)
     view = desk_view(corners, desk, px_per_m, image_shape=img.shape)
     top = view.rectify(img)
     lab = lab_float(top)
@@ -262,10 +289,12 @@ def perceive(image: Any, desk: Desk, corners=None, *, detections: Any = None, sc
                 extra["category_id"] = det.category_id
             items.append((warped, det.category, extra))
     objects = [_object(i, m, view, top, lab, nm, size_threshold, ex) for i, (m, nm, ex) in enumerate(items, 1)]
-    objects = _doubts(objects, top, lab, desk, name)
+    objects = _doubts(objects, top, lab, desk, name, notes)
     info: dict[str, Any] = {
         "corners": [[round(float(x), 2), round(float(y), 2)] for x, y in view.corners],
-        "corners_found": found, "px_per_m": px_per_m,
+        "corners_found": found, "desk": how, "px_per_m": px_per_m,
+        "names": ("none: the built-in segmenter names no object; --detections with categories does"
+                  if dets is None else "from the detections' categories where they have one"),
         "detector": "builtin" if dets is None else "coco", "size_threshold": size_threshold,
     }
     if skipped:
@@ -282,10 +311,16 @@ _DRAW = {"red": (40, 40, 220), "blue": (220, 120, 30), "black": (20, 20, 20), "g
          "yellow": (0, 215, 255), "other": (200, 60, 200)}
 
 
+#: leader line from an object to its label where the label had to move (orange: not an attribute colour)
+_LEADER = (0, 140, 255)
+
+
 def overlay(image: Any, scene: Scene) -> np.ndarray:
     """The photo with the desk outline, each object's outline and its id and attributes drawn on.
 
-    Low-confidence attributes are marked with ``?``; the scene must come from
+    Labels do not hide each other (:func:`~deskorg.perceive.labels.place_labels`): one that does not
+    fit on its object moves beside it, with a leader line.  Low-confidence attributes are marked with
+    ``?``; the scene must come from
     :func:`perceive` (its ``perception.corners`` place the desk in the photo).
     """
     img, _ = load_image(image)
@@ -299,6 +334,7 @@ def overlay(image: Any, scene: Scene) -> np.ndarray:
     cv2.polylines(img, [np.round(corners).astype(np.int32)], True, (0, 255, 255), thick, cv2.LINE_AA)
     font = cv2.FONT_HERSHEY_SIMPLEX
     scale = img.shape[1] / 1600
+    drawn, anchors, sizes, areas = [], [], [], []
     for o in scene.objects:
         if o.polygon is None:
             continue
@@ -307,13 +343,29 @@ def overlay(image: Any, scene: Scene) -> np.ndarray:
                       thick + 1, cv2.LINE_AA)
         low = set(o.extra.get("low_confidence") or ())
         words = [o.id] + [f"{getattr(o, a)}{'?' if a in low else ''}" for a in ("color", "shape", "size")]
-        x, y = view.desk_to_image([(o.x, o.y)])[0]
-        for i, text in enumerate((words[0], " ".join(words[1:]))):
-            (tw, th), base = cv2.getTextSize(text, font, scale, 1)
-            org = (int(x - tw / 2), int(y + (i - 0.5) * (th + 8) + th / 2))
-            # a white label box reads on any desk and any object
-            cv2.rectangle(img, (org[0] - 2, org[1] - th - 2), (org[0] + tw + 2, org[1] + base), (255, 255, 255),
-                          cv2.FILLED)
+        lines = (words[0], " ".join(words[1:]))
+        dims = [cv2.getTextSize(t, font, scale, 1) for t in lines]
+        line_h = max(th + base for (_, th), base in dims) + 4
+        drawn.append((lines, dims, line_h, view.desk_to_image([(o.x, o.y)])[0]))
+        anchors.append(tuple(drawn[-1][3]))
+        sizes.append((max(tw for (tw, _), _ in dims) + 6, 2 * line_h + 2))
+        areas.append(o.w * o.d)
+    # Small objects first: their labels have the least room, and a large object's label can move further.
+    order = sorted(range(len(drawn)), key=lambda i: areas[i])
+    boxes = place_labels([anchors[i] for i in order], [sizes[i] for i in order], img.shape[1], img.shape[0])
+    for i, (x0, y0, x1, y1) in zip(order, boxes):  # leader lines first: no later line crosses a label
+        ax, ay = drawn[i][3]
+        if not (x0 <= ax <= x1 and y0 <= ay <= y1):  # moved off its object: a leader line says whose it is
+            cv2.line(img, (int(ax), int(ay)), (int(min(max(ax, x0), x1)), int(min(max(ay, y0), y1))),
+                     _LEADER, max(1, thick), cv2.LINE_AA)
+    for i, (x0, y0, x1, y1) in zip(order, boxes):
+        lines, dims, line_h, _ = drawn[i]
+        cx = (x0 + x1) / 2
+        # a white label box reads on any desk and any object
+        cv2.rectangle(img, (int(x0), int(y0)), (int(x1), int(y1)), (255, 255, 255), cv2.FILLED)
+        cv2.rectangle(img, (int(x0), int(y0)), (int(x1), int(y1)), (90, 90, 90), 1)
+        for k, (text, ((tw, th), base)) in enumerate(zip(lines, dims)):
+            org = (int(cx - tw / 2), int(y0 + 2 + k * line_h + th + 2))
             cv2.putText(img, text, org, font, scale, (0, 0, 0), 1, cv2.LINE_AA)
     return img
 

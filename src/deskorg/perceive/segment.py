@@ -9,16 +9,31 @@ glare belong to the desk.  A pixel is an object's when
 * it is much darker than the desk: L* below ``dark_ratio`` (default 0.55) of the desk's L* there
   (soft shadows darken by less, black objects by more), or
 * it is brighter than the desk by over ``bright_delta`` (default 9) L* units (white objects;
-  shadows never brighten).
+  shadows never brighten), or
+* it lies far outside the desk's own spread of colours: the squared Mahalanobis distance of its
+  difference from the fitted field, in the covariance of the desk's differences (wood grain, paper
+  texture, sensor noise), is over ``spread`` (default 35).  A plain white board has a tiny spread, so a
+  clear pen barrel on it counts; a grained pine desk a wide one, so its grain does not.  A darkening
+  counts ``SHADOW_WEIGHT`` (0.5) of itself there: shadows darken the desk without changing its colour.
+  With ``grow`` > 0 an object grows from these sure pixels into connected pixels over ``grow``, the
+  rest of a clear pen barrel whose grip is dark (hysteresis; off by default: it grows drawn shadows).
 
-The object mask is cleaned by an opening (4 mm) and a closing (``close``, 20 mm: a
+The object mask is cleaned by an opening (4 mm); parts thinner than ``thin`` (4 mm, plus the two
+blur radii the smoothing adds on each side: cables, paper edges, grain lines) are dropped unless they
+lie within that of a thicker part (an opening with such a disc, grown back by as much inside the
+mask), then a closing (``close``, 20 mm: a
 highlight on a glossy dark object passes through the desk's lightness in a
-ring that would otherwise cut a notch), holes (highlights,
+ring that would otherwise cut a notch; it also merges a pen with the cube beside it), holes (highlights,
 printed labels) are filled, and connected components smaller than
-``min_area`` m^2 (default 5 cm^2) are dropped.  Each outline is then moved to
+``min_area`` m^2 (default 5 cm^2) are dropped, and so is a large piece (over ``MAX_EDGE_AREA`` of the
+view) running along the view's edge (over ``MAX_EDGE_SHARE`` of its outline): the floor, a wall or a
+chair where the desk fills the photo.  Each outline is then moved to
 half contrast between the desk and the object (:func:`refine`), so that
 blurred edges do not inflate the area.  Objects that touch merge into
 one component: for cluttered desks use an instance detector (COCO input).
+
+The thresholds were chosen on the 8 ``train`` photos of ``benchmarks/data/real-desks`` (and checked on
+the drawn photos of ``deskorg.perceive.synth``), never on the held-out ones.
 """
 
 from __future__ import annotations
@@ -27,6 +42,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+
+from ..errors import InputError
 
 
 @dataclass(frozen=True)
@@ -39,6 +56,24 @@ class SegmentParams:
     min_area: float = 0.0005
     close: float = 0.02  # metres: closes the desk-coloured ring round a highlight on a dark object
     border: float = 0.006  # metres along the desk's edge ignored (corner error leaves the floor there)
+    spread: float = 35.0  # squared Mahalanobis distance in the desk's own colour spread; 0 turns it off
+    thin: float = 0.004  # metres (plus the blur): thinner parts (cables, paper edges) are not objects; 0: off
+    grow: float = 0.0  # spread distance to which a sure object grows into connected pixels; 0 turns it off
+
+    def __post_init__(self) -> None:
+        for name in ("chroma_delta", "dark_ratio", "bright_delta", "min_area", "close", "border", "spread", "thin",
+                     "grow"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+                raise InputError(f"SegmentParams.{name} = {v!r}: expected a finite number >= 0")
+
+
+#: how much a darkening counts in the spread distance (a shadow darkens; see :func:`spread_distance`)
+SHADOW_WEIGHT = 0.5
+#: a component with more of its outline than this along the view's edge, and larger than MAX_EDGE_AREA of the
+#: view, is not an object on the desk (a pen along the edge stays)
+MAX_EDGE_SHARE = 0.2
+MAX_EDGE_AREA = 0.05
 
 
 def lab_float(bgr: np.ndarray) -> np.ndarray:
@@ -58,7 +93,13 @@ def desk_model(lab: np.ndarray, iterations: int = 3, step: int = 4) -> np.ndarra
     ys, xs = ys.ravel().astype(np.float64), xs.ravel().astype(np.float64)
     samples = lab[ys.astype(int), xs.astype(int)].astype(np.float64)
     a = _design(h, w, ys, xs)
-    keep = np.ones(len(ys), bool)
+    # Start from the median colour, not a fit through everything: a dark mug covering a fifth of the
+    # view would drag a first least-squares fit, and its own pixels would then look like desk.
+    res = samples - np.median(samples, axis=0)
+    mad = np.median(np.abs(res), axis=0) * 1.4826 + 1e-6
+    keep = np.all(np.abs(res) < 3.0 * mad + np.array([2.0, 1.0, 1.0]), axis=1)
+    if keep.sum() < 50:
+        keep = np.ones(len(ys), bool)
     coef = None
     for _ in range(iterations):
         coef, *_ = np.linalg.lstsq(a[keep], samples[keep], rcond=None)
@@ -76,22 +117,83 @@ def desk_model(lab: np.ndarray, iterations: int = 3, step: int = 4) -> np.ndarra
 
 def foreground(top_bgr: np.ndarray, px_per_m: float, params: SegmentParams = SegmentParams()) -> np.ndarray:
     """The object mask (uint8 0/255) of a rectified top-down desk image."""
-    lab = lab_float(cv2.GaussianBlur(top_bgr, (3, 3), 0))
+    lab = lab_float(_smooth(top_bgr, px_per_m))
     return _foreground(lab, desk_model(lab), px_per_m, params)
+
+
+def spread_distance(lab: np.ndarray, bg: np.ndarray, samples: int = 50_000, seed: int = 0) -> np.ndarray:
+    """Each pixel's squared Mahalanobis distance from the desk field ``bg``, in the desk's own spread.
+
+    The covariance of ``lab - bg`` is estimated robustly from a seeded sample
+    of pixels: the closest 75% first, then those within the 99th percentile of
+    a chi-square with 3 degrees of freedom, twice; a floor of 0.5 per channel
+    keeps a noiseless drawn desk from dividing by zero.
+    """
+    r = (lab - bg).reshape(-1, 3)
+    # Darker than the desk counts for less: a soft shadow darkens the desk without changing its colour
+    # (dark objects are caught by dark_ratio all the same).
+    r[:, 0] = np.where(r[:, 0] < 0, r[:, 0] * SHADOW_WEIGHT, r[:, 0])
+    rng = np.random.default_rng(seed)
+    s = r[rng.choice(len(r), min(len(r), samples), replace=False)].astype(np.float64)
+    keep = np.ones(len(s), bool)
+    mu = np.median(s, axis=0)
+    inv = np.eye(3)
+    for i in range(3):
+        cov = np.cov((s[keep] - mu).T) + np.eye(3) * 0.5
+        inv = np.linalg.inv(cov)
+        d = np.einsum("ij,jk,ik->i", s - mu, inv, s - mu)
+        keep = d < (np.quantile(d, 0.75) if i == 0 else 11.34)
+        mu = s[keep].mean(axis=0)
+    x = r - mu.astype(np.float32)
+    return np.einsum("ij,jk,ik->i", x, inv.astype(np.float32), x).reshape(lab.shape[:2])
+
+
+def _blur_sigma(px_per_m: float) -> float:
+    """The smoothing's Gaussian sigma in pixels (OpenCV's 3 x 3 kernel has 0.8)."""
+    return 0.8 if px_per_m <= 800 else 0.001 * px_per_m
+
+
+def _smooth(top_bgr: np.ndarray, px_per_m: float) -> np.ndarray:
+    """Sensor noise and JPEG blocks smoothed over about a millimetre (a 3 x 3 kernel at 500 px/m)."""
+    if px_per_m <= 800:
+        return cv2.GaussianBlur(top_bgr, (3, 3), 0)
+    return cv2.GaussianBlur(top_bgr, (0, 0), _blur_sigma(px_per_m))
+
+
+def _disc(metres: float, px_per_m: float) -> np.ndarray:
+    k = max(3, int(round(metres * px_per_m)) | 1)
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
 
 
 def _foreground(lab: np.ndarray, bg: np.ndarray, px_per_m: float, params: SegmentParams) -> np.ndarray:
     d_ab = np.hypot(lab[..., 1] - bg[..., 1], lab[..., 2] - bg[..., 2])
     fg = (d_ab > params.chroma_delta) | (lab[..., 0] < params.dark_ratio * bg[..., 0]) \
         | (lab[..., 0] > bg[..., 0] + params.bright_delta)
+    if params.spread > 0:
+        d2 = spread_distance(lab, bg)
+        fg |= d2 > params.spread
+        if 0 < params.grow < params.spread:
+            # Hysteresis: an object grows from its sure core into connected pixels only somewhat off the
+            # desk (the clear barrel of a pen whose grip is dark), never into a faint patch on its own.
+            n, cc = cv2.connectedComponents((fg | (d2 > params.grow)).astype(np.uint8), connectivity=8)
+            sure = np.zeros(n, bool)
+            sure[np.unique(cc[fg])] = True
+            sure[0] = False
+            fg = sure[cc]
     mask = fg.astype(np.uint8) * 255
     b = int(round(params.border * px_per_m))
     if b > 0:
         mask[:b], mask[-b:], mask[:, :b], mask[:, -b:] = 0, 0, 0, 0
-    k = max(3, int(round(0.004 * px_per_m)) | 1)
-    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
-    k = max(3, int(round(params.close * px_per_m)) | 1)
-    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _disc(0.004, px_per_m))
+    if params.thin > 0:
+        # Cables, paper edges and grain lines vanish in an opening with a `thin` disc; what survives is grown
+        # back by as much, inside the mask, so thick objects keep their outlines and a cable keeps only the
+        # stub that touches its device.
+        # the smoothing and the spread rule widen a dark line by about two blur radii on each side
+        k = _disc(params.thin + 4 * _blur_sigma(px_per_m) / px_per_m, px_per_m)
+        thick = cv2.morphologyEx(mask, cv2.MORPH_OPEN, k)
+        mask = cv2.bitwise_and(mask, cv2.dilate(thick, k))
+    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _disc(params.close, px_per_m))
     return mask
 
 
@@ -140,21 +242,25 @@ def components(mask: np.ndarray, px_per_m: float, params: SegmentParams = Segmen
     """
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     min_px = params.min_area * px_per_m ** 2
+    h, w = mask.shape[:2]
+    edge = int(round(params.border * px_per_m)) + 2
     out = []
     for c in sorted(contours, key=cv2.contourArea, reverse=True):
         if cv2.contourArea(c) < min_px:
             continue
+        p = c.reshape(-1, 2)
+        along = np.mean((p[:, 0] <= edge) | (p[:, 1] <= edge) | (p[:, 0] >= w - 1 - edge) | (p[:, 1] >= h - 1 - edge))
+        if along > MAX_EDGE_SHARE and cv2.contourArea(c) > MAX_EDGE_AREA * h * w:
+            continue  # a large thing along the desk's edge is the floor, a wall, a chair: not on the desk
         m = np.zeros(mask.shape, np.uint8)
         cv2.drawContours(m, [c], -1, 255, thickness=cv2.FILLED)
         m = m > 0
-        if lab is not None and bg is not None:
-            m = refine(m, lab, bg)
-        out.append(m)
+        out.append(refine(m, lab, bg) if lab is not None and bg is not None else m)
     return out
 
 
 def segment(top_bgr: np.ndarray, px_per_m: float, params: SegmentParams = SegmentParams()) -> list[np.ndarray]:
     """The objects on a plain desk: one boolean mask per object in the top-down view."""
-    lab = lab_float(cv2.GaussianBlur(top_bgr, (3, 3), 0))
+    lab = lab_float(_smooth(top_bgr, px_per_m))
     bg = desk_model(lab)
     return components(_foreground(lab, bg, px_per_m, params), px_per_m, params, lab, bg)

@@ -1,0 +1,241 @@
+"""Perception on real overhead desk photos: `python benchmarks/run.py perceive-real`.
+
+Reads ``benchmarks/data/real-desks/annotations.json`` (COCO boxes drawn by hand; SOURCES.md says where each
+photo comes from and under which licence) and the photos from ``$DESKORG_REAL_DESKS``, else
+``../shared/data/real-desks/`` beside the checkout, else ``benchmarks/data/real-desks/photos/``.  Without the
+photos it says so and exits 0 (nothing measured, nothing claimed).
+
+Each photo is read twice with the built-in segmenter: with the annotated desk corners (where the desk's
+corners are in view) and with the desk found or bounded automatically.  A reported object's box is the
+bounding box of its outline drawn back into the photo; it **finds** an annotated object when their boxes'
+IoU is at least 0.5 (one-to-one, best IoU first).  A reported object that finds nothing is **false**, unless
+at least half of it lies inside an ``ignore`` box (a hand, a remote on a monitor riser); one that lies at
+least half inside a ``cable`` box is also counted as a **cable reported**.  Per photo it prints found /
+missed / false, the centre error (percent of the annotated box's diagonal), the box-area error, the colour
+accuracy where a colour was annotated, and the seconds per photo.  Totals come for the ``train`` photos
+(on which thresholds were chosen), the held-out ``test`` photos and all.
+
+Targets (on all photos, automatic desk): >= 80% of annotated objects found, <= 10% of reported objects
+false, no cable reported.  Speed and memory: one photo scaled to 12 megapixels is read in a child process
+held to one thread (with its annotated corners, scaled): <= 2 s per photo and peak RSS <= 1 GB; decoding the same JPEG alone is the baseline
+(ratio).  ``--quick``: the train photos only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+DATA = HERE / "data" / "real-desks"
+sys.path.insert(0, str(HERE))
+from targets import Targets, load, quick_args  # noqa: E402
+
+FOUND_MIN, FALSE_MAX = 0.80, 0.10
+SECONDS_MAX, RSS_MAX_MB = 2.0, 1024
+
+
+def photo_dir() -> Path | None:
+    for p in (os.environ.get("DESKORG_REAL_DESKS"), HERE.parent.parent / "shared" / "data" / "real-desks",
+              DATA / "photos"):
+        if p and (Path(p) / "vigitia_desk_top.jpg").is_file():
+            return Path(p)
+    return None
+
+
+def iou(a, b) -> float:
+    ax0, ay0, ax1, ay1 = a[0], a[1], a[0] + a[2], a[1] + a[3]
+    bx0, by0, bx1, by1 = b[0], b[1], b[0] + b[2], b[1] + b[3]
+    iw, ih = max(0.0, min(ax1, bx1) - max(ax0, bx0)), max(0.0, min(ay1, by1) - max(ay0, by0))
+    inter = iw * ih
+    union = a[2] * a[3] + b[2] * b[3] - inter
+    return inter / union if union > 0 else 0.0
+
+
+def inside(a, b) -> float:
+    """The share of box ``a`` that lies inside box ``b``."""
+    iw = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    ih = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    return iw * ih / max(a[2] * a[3], 1e-9)
+
+
+def boxes_of(scene) -> list[tuple[list[float], object]]:
+    """Each reported object's box in the photo's pixels (the outline drawn back into the photo)."""
+    from deskorg.perceive import desk_view
+
+    view = desk_view(np.asarray(scene.extra["perception"]["corners"], float), scene.desk,
+                     scene.extra["perception"]["px_per_m"])
+    out = []
+    for o in scene.objects:
+        pts = view.desk_to_image(o.polygon)
+        x0, y0 = pts.min(axis=0)
+        x1, y1 = pts.max(axis=0)
+        out.append(([float(x0), float(y0), float(x1 - x0), float(y1 - y0)], o))
+    return out
+
+
+def score(reported, truth):
+    """found, missed, false and cable counts, and the matched pairs, for one photo."""
+    objs = [a for a in truth if "flag" not in a]
+    pairs = sorted(((iou(r[0], a["bbox"]), i, j) for i, r in enumerate(reported) for j, a in enumerate(objs)),
+                   reverse=True)
+    used_r, used_a, matched = set(), set(), []
+    for v, i, j in pairs:
+        if v < 0.5:
+            break
+        if i in used_r or j in used_a:
+            continue
+        used_r.add(i)
+        used_a.add(j)
+        matched.append((reported[i], objs[j]))
+    false = cable = 0
+    for i, (box, _) in enumerate(reported):
+        if i in used_r:
+            continue
+        flagged = [a for a in truth if "flag" in a and inside(box, a["bbox"]) >= 0.5]
+        if any(a["flag"] == "cable" for a in flagged):
+            cable += 1
+        if not any(a["flag"] == "ignore" for a in flagged) or any(a["flag"] == "cable" for a in flagged):
+            false += 1
+    return len(used_a), len(objs) - len(used_a), false, cable, matched
+
+
+#: confidence bins of the calibration tables
+BINS = ((0.0, 0.75), (0.75, 0.9), (0.9, 1.01))
+
+
+def calibration_table(pairs: list[tuple[float, bool]]) -> str:
+    """Per confidence bin: how many answers, and the share right (a confidence that means something is
+    about as often right as it says)."""
+    rows = []
+    for lo, hi in BINS:
+        sel = [ok for c, ok in pairs if lo <= c < hi]
+        share = f"{np.mean(sel):.0%}" if sel else "-"
+        rows.append(f"    confidence {lo:.2f}-{min(hi, 1.0):.2f}: {len(sel):3d} answers, {share} right")
+    return "\n".join(rows)
+
+
+def run_photo(path: Path, im: dict, auto: bool):
+    from deskorg.core.domain import Desk
+    from deskorg.errors import DeskorgError
+    from deskorg.perceive import perceive
+
+    desk = Desk(*im["desk_size_m"])
+    corners = None if auto or not im["desk_corners"] else im["desk_corners"]
+    t = time.perf_counter()
+    try:
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            scene = perceive(str(path / im["file_name"]), desk, corners)
+        err = None
+    except DeskorgError as e:
+        scene, err = None, str(e).splitlines()[0][:100]
+    return scene, err, time.perf_counter() - t
+
+
+def twelve_mp(path: Path, corners: str) -> dict:
+    """Seconds and peak RSS of reading one photo scaled to 12 MP (its annotated corners scaled with it), the
+    best of two runs, in a child process on one thread."""
+    code = r"""
+import os, sys, time, resource, json, tempfile
+import cv2
+cv2.setNumThreads(1)
+from deskorg.core.domain import Desk
+from deskorg.perceive import perceive
+src = sys.argv[1]
+img = cv2.resize(cv2.imread(src), (4000, 3000), interpolation=cv2.INTER_CUBIC)
+tmp = os.path.join(tempfile.mkdtemp(), "desk12mp.jpg")
+cv2.imwrite(tmp, img, [cv2.IMWRITE_JPEG_QUALITY, 90])
+del img
+t = time.perf_counter(); cv2.imread(tmp); t_decode = time.perf_counter() - t
+import warnings
+warnings.simplefilter("ignore")
+corners = ";".join(f"{2 * float(x):g},{2 * float(y):g}" for x, y in (p.split(",") for p in sys.argv[3].split(";")))
+runs = []
+for _ in range(int(sys.argv[2])):
+    t = time.perf_counter(); s = perceive(tmp, Desk(1.4, 0.75), corners); runs.append(time.perf_counter() - t)
+print(json.dumps({"seconds": min(runs), "decode": t_decode, "objects": s.k,
+                  "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    out = subprocess.run([sys.executable, "-c", code, str(path / "vigitia_desk_top.jpg"), "2", corners],
+                         env=env,
+                         capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    n = quick_args(ap, "the 8 train photos only").parse_args()
+    path = photo_dir()
+    print(f"perceive-real: {load()}")
+    if path is None:
+        print("skipped: the photos are not here (set DESKORG_REAL_DESKS, or see benchmarks/data/real-desks/"
+              "SOURCES.md); nothing measured")
+        return 0
+    ann = json.loads((DATA / "annotations.json").read_text())
+    cat = {c["id"]: c["name"] for c in ann["categories"]}
+    images = [im for im in ann["images"] if not n.quick or im["split"] == "train"]
+    targets = Targets()
+    for mode, auto in (("annotated corners", False), ("desk found or bounded", True)):
+        print(f"\n== {mode} ==")
+        print(f"{'photo':<28} {'split':<5} {'found':>5} {'missed':>6} {'false':>5} {'cable':>5} "
+              f"{'centre err':>10} {'area err':>9} {'colour':>7} {'s':>6}  note")
+        tot = {s: np.zeros(5) for s in ("train", "test")}
+        calib: list[tuple[float, bool]] = []
+        for im in images:
+            truth = [a for a in ann["annotations"] if a["image_id"] == im["id"]]
+            scene, err, secs = run_photo(path, im, auto)
+            reported = boxes_of(scene) if scene is not None else []
+            found, missed, false, cable, matched = score(reported, truth)
+            cerr = [np.hypot(r[0][0] + r[0][2] / 2 - a["bbox"][0] - a["bbox"][2] / 2,
+                             r[0][1] + r[0][3] / 2 - a["bbox"][1] - a["bbox"][3] / 2)
+                    / np.hypot(a["bbox"][2], a["bbox"][3]) for r, a in matched]
+            aerr = [r[0][2] * r[0][3] / (a["bbox"][2] * a["bbox"][3]) - 1 for r, a in matched]
+            col = [(r[1].color == a["color"]) for r, a in matched if "color" in a]
+            calib += [(r[1].extra["confidence"].get("color", 0.0), r[1].color == a["color"])
+                      for r, a in matched if "color" in a]
+            tot[im["split"]] += (found, missed, false, cable, len(reported))
+            note = err or ", ".join(f"{cat[a['category_id']]}" for a in truth if "flag" not in a
+                                    and not any(a is b for _, b in matched))
+            print(f"{im['file_name']:<28} {im['split']:<5} {found:>5} {missed:>6} {false:>5} {cable:>5} "
+                  f"{(f'{100 * np.mean(cerr):.1f}%' if cerr else '-'):>10} "
+                  f"{(f'{100 * np.median(aerr):+.0f}%' if aerr else '-'):>9} "
+                  f"{(f'{sum(col)}/{len(col)}' if col else '-'):>7} {secs:6.2f}  {('missed: ' + note) if note and not err else note}")
+        for label, t in (("train", tot["train"]), ("test", tot["test"]), ("all", tot["train"] + tot["test"])):
+            f, m, fa, ca, rep = t
+            if f + m == 0:
+                continue
+            print(f"  {label}: found {int(f)}/{int(f + m)} ({f / (f + m):.0%}), false {int(fa)}/{int(rep)} "
+                  f"({fa / max(rep, 1):.0%}) of reported, cables reported {int(ca)}")
+        print("  colour confidence calibration (found objects with an annotated colour):")
+        print(calibration_table(calib))
+        if auto:
+            f, m, fa, ca, rep = tot["train"] + tot["test"]
+            what = "train photos" if n.quick else "all photos"
+            targets.check(f">= {FOUND_MIN:.0%} of annotated objects found ({what}, desk found or bounded)",
+                          f / (f + m) >= FOUND_MIN, f"{f / (f + m):.1%}")
+            targets.check(f"<= {FALSE_MAX:.0%} of reported objects false", fa / max(rep, 1) <= FALSE_MAX,
+                          f"{fa / max(rep, 1):.1%} of {int(rep)}")
+            targets.check("no cable reported as an object", ca == 0, f"{int(ca)}")
+    r = twelve_mp(path, next(im["desk_corners"] for im in ann["images"] if im["file_name"] == "vigitia_desk_top.jpg"))
+    print(f"\n12 MP photo (4000 x 3000, vigitia_desk_top scaled), one thread: {r['seconds']:.2f} s per photo "
+          f"({r['objects']} objects); decoding the JPEG alone (baseline) {r['decode']:.2f} s; ratio "
+          f"{r['seconds'] / r['decode']:.1f}; peak RSS {r['rss_mb']:.0f} MB")
+    targets.check(f"<= {SECONDS_MAX:g} s per 12-megapixel photo on one core", r["seconds"] <= SECONDS_MAX,
+                  f"{r['seconds']:.2f} s")
+    targets.check(f"peak RSS <= {RSS_MAX_MB} MB", r["rss_mb"] <= RSS_MAX_MB, f"{r['rss_mb']:.0f} MB")
+    return targets.exit_code()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,109 @@
+"""Issue 33: the desk as people photograph it (cut off, filling the frame), the segmenter's real-photo
+stages (the desk's own colour spread, thin structures) and what the scene says about names."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+cv2 = pytest.importorskip("cv2")
+
+from deskorg.core.domain import Desk  # noqa: E402
+from deskorg.errors import InputError  # noqa: E402
+from deskorg.perceive import SegmentParams, locate_desk, perceive, view_resolution  # noqa: E402
+from deskorg.perceive.segment import _foreground, desk_model, lab_float, segment, spread_distance  # noqa: E402
+from deskorg.perceive.synth import synth_photo  # noqa: E402
+
+
+def test_a_whole_desk_is_found_where_the_strict_finder_finds_it():
+    p = synth_photo(6, seed=1)
+    corners, how, notes = locate_desk(p.image)
+    assert how == "found" and notes == []
+    assert np.max(np.hypot(*(corners - p.corners).T)) < 6.0, (corners, p.corners)
+
+
+def test_a_desk_cut_off_at_the_near_edge_is_bounded_not_refused():
+    p = synth_photo(4, seed=5)
+    cropped = p.image[:660].copy()  # the near edge is out of the picture (find_desk_corners refuses this)
+    corners, how, notes = locate_desk(cropped, source="cut.png")
+    assert how == "bounded"
+    assert "runs past the photo's edge at its near-" in notes[0] and "--desk-corners" in notes[0]
+    assert corners[:2, 1].max() >= cropped.shape[0] - 4  # a near corner lies on the photo's bottom edge
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        scene = perceive(cropped, p.scene.desk, source="cut.png")
+    assert scene.extra["perception"]["desk"] == "bounded" and scene.k >= 1
+    assert any("runs past the photo's edge" in str(w.message) for w in caught)
+
+
+def test_a_desk_that_fills_the_frame_is_bounded_by_the_frame():
+    p = synth_photo(4, seed=3)
+    inside = p.image[200:520, 250:750].copy()  # all desk, no outline in view
+    corners, how, notes = locate_desk(inside)
+    assert how == "frame" and "frame" in notes[0]
+    h, w = inside.shape[:2]
+    assert np.allclose(corners, [(0, h - 1), (w - 1, h - 1), (w - 1, 0), (0, 0)])
+
+
+def test_noise_is_bounded_by_the_frame_without_a_failure():
+    noise = np.random.default_rng(0).integers(0, 255, (300, 400, 3), dtype=np.uint8)
+    _, how, _ = locate_desk(noise)
+    assert how == "frame"
+
+
+def test_the_view_resolution_follows_the_photo_within_its_bounds():
+    desk = Desk(1.0, 0.5)
+    small = np.array([(0, 99), (199, 99), (199, 0), (0, 0)], float)  # 200 px over 1 m: below the floor
+    assert view_resolution(small, desk) == 500.0
+    big = np.array([(0, 2999), (3999, 2999), (3999, 0), (0, 0)], float)  # 4000 px per metre: capped
+    r = view_resolution(big, desk)
+    assert r * r * desk.width * desk.depth == pytest.approx(1_000_000, rel=1e-3)
+    mid = np.array([(0, 399), (799, 399), (799, 0), (0, 0)], float)
+    assert view_resolution(mid, desk) == pytest.approx(800, abs=2)
+
+
+def _board(h=300, w=400, value=200):
+    rng = np.random.default_rng(7)
+    return np.clip(value + rng.normal(0, 1.5, (h, w, 3)), 0, 255).astype(np.uint8)
+
+
+def test_the_spread_distance_is_large_only_off_the_desk():
+    img = _board()
+    cv2.rectangle(img, (150, 100), (250, 180), (210, 196, 186), cv2.FILLED)  # a faint tint: a clear barrel
+    lab = lab_float(img)
+    d2 = spread_distance(lab, desk_model(lab))
+    assert np.median(d2[:60, :60]) < 5
+    assert np.median(d2[110:170, 160:240]) > 35  # far outside a plain board's tiny spread
+    # the absolute rules alone miss it: it is neither much darker, nor much more coloured, nor brighter
+    params = SegmentParams(spread=0)
+    assert _foreground(lab, desk_model(lab), 500.0, params)[140, 200] == 0
+    assert _foreground(lab, desk_model(lab), 500.0, SegmentParams())[140, 200] == 255
+
+
+def test_a_cable_is_not_an_object_but_the_mouse_at_its_end_is():
+    img = _board(500, 800)  # 0.8 x 0.5 m at 1000 px/m
+    cv2.ellipse(img, (400, 320), (30, 50), 0, 0, 360, (30, 30, 30), cv2.FILLED)  # a mouse, 6 x 10 cm
+    pts = np.array([(400, 270), (370, 160), (260, 100), (80, 80)], np.int32)
+    cv2.polylines(img, [pts], False, (30, 30, 30), 4)  # its cable, 4 mm wide
+    masks = segment(img, 1000.0)
+    assert len(masks) == 1
+    ys, xs = np.nonzero(masks[0])
+    assert ys.min() > 250 and xs.min() > 360  # the cable's run to the desk's far side is gone
+    with_cables = segment(img, 1000.0, SegmentParams(thin=0))
+    assert np.nonzero(with_cables[0])[1].min() < 100  # without the thin-structure stage the cable stays on
+
+
+@pytest.mark.parametrize("field", ["spread", "thin", "grow", "close"])
+def test_segment_params_refuse_a_bad_value_by_name(field):
+    with pytest.raises(InputError, match=f"SegmentParams.{field} = -1"):
+        SegmentParams(**{field: -1})
+
+
+def test_the_scene_says_the_builtin_segmenter_names_nothing():
+    p = synth_photo(3, seed=2)
+    scene = perceive(p.image, p.scene.desk, p.corners)
+    assert scene.extra["perception"]["names"].startswith("none")
+    assert scene.extra["perception"]["desk"] == "given"
+    assert all(o.name.startswith("object ") for o in scene.objects)
