@@ -38,8 +38,13 @@ def test_rows_have_the_documented_fields(strong):
 
 
 def test_power_is_monotone_in_participants_for_a_strong_effect(strong):
+    # Every assertion keeps a margin: this design's p-values are, per simulation, 0.010 0.022 0.91 0.51 at one
+    # participant, 0.0024 0.0013 0.32 0.075 at two and 0.0064 0.0003 0.051 0.0037 at four, so "power 1.0 at
+    # four" hung on 0.051 against alpha 0.05 (issue 29).  The median p falls about sevenfold per doubling.
     powers = [r["power"] for r in strong["rows"]]
-    assert powers == sorted(powers) and powers[-1] == 1.0 and powers[0] < 1.0
+    assert powers == sorted(powers) and powers[-1] >= 0.75 and powers[0] <= 0.5
+    medians = [r["median_p"] for r in strong["rows"]]
+    assert all(2 * later < earlier for earlier, later in zip(medians, medians[1:]))
     assert all(r["mean_gain"] > 0.05 for r in strong["rows"])
 
 
@@ -91,3 +96,24 @@ def test_dask_backend_gives_the_local_answer():
                                   dashboard_address=None, protocol="tcp") as c:
         remote = power_analysis(STRONG, [1, 2], seed=5, backend="dask", scheduler=c.scheduler_address, **kw)
     assert remote["rows"] == local["rows"] and remote["run"]["backend"] == "dask"
+
+
+def test_power_does_not_hang_on_the_fit_s_last_digits(monkeypatch):
+    # the MLN stops learning at a gradient of 1e-6, so weights the data makes equal come out a few 1e-6 apart,
+    # differently on each platform: moving every weight by that much must not change a single detection
+    import numpy as np
+
+    from deskorg.models.mln import MLNOrganizer
+
+    run = dict(STRONG_RUN, simulations=2)
+    base = power_analysis(STRONG, [2], seed=0, **run)
+    fit = MLNOrganizer.fit
+    rng = np.random.default_rng(0)
+
+    def nudged(self, *args, **kw):
+        fit(self, *args, **kw)
+        self.weights_ = self.weights_ + rng.normal(0.0, 3e-6, self.weights_.shape)
+        return self
+
+    monkeypatch.setattr(MLNOrganizer, "fit", nudged)
+    assert _rows(power_analysis(STRONG, [2], seed=0, **run)) == _rows(base)

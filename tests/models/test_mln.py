@@ -6,6 +6,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from sklearn.base import clone
 
 from deskorg import load_study
@@ -74,12 +76,15 @@ def _table_marginals(model, scene):
 
 
 def test_marginals_are_the_exact_softmax_of_the_weights(fitted, person):
+    from deskorg.models.mln import merge_ties
+
     for s in person[24:27]:
         p = fitted.predict_proba([s])[0]
         pq, pd = _table_marginals(fitted, s)
-        assert np.allclose(p.quad, pq, atol=1e-12)
+        # exact, up to the ties merged within the fit's precision (TIE_RTOL)
+        assert np.allclose(p.quad, merge_ties(pq), atol=1e-12)
         off = ~np.eye(s.k, dtype=bool)
-        assert np.allclose(p.dir[off], pd[off], atol=1e-12)
+        assert np.allclose(p.dir[off], merge_ties(pd[off]), atol=1e-12)
         assert np.allclose(p.quad.sum(1), 1) and np.allclose(p.dir[off].sum(1), 1)
         assert (np.diagonal(p.dir, axis1=0, axis2=1) == 0).all()
 
@@ -275,3 +280,25 @@ def test_cli_desk_mln_learns_with_the_exported_data(person, tmp_path):
     mln = read_mln(learned)
     for attr in ("color", "shape", "size"):
         assert sorted(mln.domains[attr]) == sorted(pracmln_constant(v) for v in DOMAINS[attr])
+
+
+@given(st.lists(st.lists(st.floats(0.0, 1.0), min_size=10, max_size=10), min_size=1, max_size=6))
+@settings(max_examples=60, deadline=None)
+def test_merge_ties_makes_near_equal_probabilities_equal_and_keeps_the_rest(rows):
+    from deskorg.models.mln import TIE_RTOL, merge_ties
+
+    p = np.array(rows)
+    p = p / np.maximum(p.sum(axis=1, keepdims=True), 1e-12)
+    # a value a hair from another in its row, as a fit stopped at a gradient of 1e-6 leaves them
+    p[:, 1] = p[:, 0] * (1 - TIE_RTOL / 100)
+    m = merge_ties(p)
+    assert np.allclose(m.sum(axis=1), p.sum(axis=1)) and np.all(m[:, 0] == m[:, 1])
+    assert np.all(np.abs(m - p) <= TIE_RTOL * np.abs(p).max(axis=1, keepdims=True) * p.shape[1])
+    # the order is kept (ties aside), and values apart by more than the tolerance stay apart
+    for r, q in zip(p, m):
+        for i in range(10):
+            for j in range(10):
+                if r[i] > r[j]:
+                    assert q[i] >= q[j]
+    lone = np.array([[0.5, 0.5 * (1 - 2 * TIE_RTOL), 0.0]])
+    assert np.array_equal(merge_ties(lone), lone)

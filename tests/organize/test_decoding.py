@@ -525,3 +525,28 @@ def test_optimal_only_when_every_quadrant_value_was_proven(monkeypatch):
         met += unproven[-1]
         assert not (res.optimal and unproven[-1])
     assert met >= 3
+
+
+def test_the_study_order_counts_near_equal_confidences_as_tied():
+    from deskorg.organize.decoding.study import TIE_RTOL, tie_order
+
+    near = 0.5 * (1 - TIE_RTOL / 10)
+    cands = [(0.2, 0, 1), (near, 3, 4), (0.5, 2, 3), (0.5, 1, 2), (0.9, 5, 6)]
+    # 0.5 and a hair below it are one run, ordered by the keys; 0.2 and 0.9 are their own
+    assert [c[1:] for c in tie_order(cands)] == [(5, 6), (1, 2), (2, 3), (3, 4), (0, 1)]
+    # a gap larger than the tolerance is a real order, whatever the keys say
+    far = 0.5 * (1 - 10 * TIE_RTOL)
+    assert [c[1:] for c in tie_order([(far, 0, 1), (0.5, 9, 9)])] == [(9, 9), (0, 1)]
+
+
+@given(st.lists(st.floats(0.0, 1.0), min_size=1, max_size=10), st.integers(0, 2**32 - 1))
+@settings(max_examples=60, deadline=None)
+def test_the_study_order_does_not_move_when_confidences_move_within_the_fit_s_precision(confs, seed):
+    from deskorg.organize.decoding.study import tie_order
+
+    # confidences that are far apart or equal, then each nudged by far less than the tolerance
+    values = sorted({round(c, 1) for c in confs})
+    rng = np.random.default_rng(seed)
+    base = [(values[i % len(values)], i) for i in range(len(confs))]
+    nudged = [(v * (1 + rng.uniform(-1e-7, 1e-7)), i) for v, i in base]
+    assert [c[1] for c in tie_order(nudged)] == [c[1] for c in tie_order(base)]

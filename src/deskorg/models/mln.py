@@ -60,6 +60,33 @@ from .base import (
 )
 
 QUERY = ("quad", "dir")
+#: probabilities of one block (an object's quadrant, a pair's relation) closer than this, relative to the
+#: larger, are reported equal.  Learning stops at a gradient of 1e-6 (mln.learn's ``tol``), so weights the
+#: data makes equal (e.g. E and W for two objects alike in every attribute: each such pair is in the data in
+#: both orders) come out up to a few 1e-6 apart, and which side won the argmax was a matter of platform and
+#: library release (issue 29: the power test's detections flipped on 1e-6); merged, a tie goes to the first
+#: value in domain order on every machine.  Differences the data does make were 4e-2 and more in that run.
+TIE_RTOL = 1e-4
+
+
+def merge_ties(p: np.ndarray, rtol: float = TIE_RTOL) -> np.ndarray:
+    """``p`` with, along its last axis, each run of values within ``rtol`` (relative to the larger neighbour)
+    of one another replaced by their mean, so that they are exactly equal; sums are kept."""
+    p = np.asarray(p, dtype=np.float64)
+    if p.size == 0:
+        return p.copy()
+    rows = p.reshape(-1, p.shape[-1])
+    order = np.argsort(-rows, axis=1, kind="stable")
+    s = np.take_along_axis(rows, order, axis=1)
+    starts = np.ones_like(s, dtype=bool)
+    starts[:, 1:] = (s[:, :-1] - s[:, 1:]) > rtol * s[:, :-1]
+    group = np.cumsum(starts, axis=1) - 1 + (np.arange(len(s)) * s.shape[1])[:, None]
+    sums = np.bincount(group.ravel(), weights=s.ravel(), minlength=s.size)
+    counts = np.bincount(group.ravel(), minlength=s.size)
+    merged = (sums[group] / np.maximum(counts[group], 1))
+    out = np.empty_like(rows)
+    np.put_along_axis(out, order, merged, axis=1)
+    return out.reshape(p.shape)
 
 
 def desk_mln_text(modalities: str = "HUV", extra: str | None = None) -> str:
@@ -288,7 +315,8 @@ class MLNOrganizer(DecodingOrganizer):
         return self._compiled
 
     def predict_proba(self, scenes: Sequence[Scene]) -> list[RelationProbs]:
-        """Per scene, the exact marginals P(quad) per object and P(dir) per ordered pair given the attributes."""
+        """Per scene, the exact marginals P(quad) per object and P(dir) per ordered pair given the attributes,
+        values within :data:`TIE_RTOL` of each other reported equal (:func:`merge_ties`)."""
         self.check_is_fitted()
         data = as_scenes(scenes, "mln.predict_proba")
         compiled = self._compiled_mln()
@@ -297,10 +325,10 @@ class MLNOrganizer(DecodingOrganizer):
             net = ground(compiled, scene_database(s, compiled.mln, self.modalities_, truth=False))
             _check_desk_values(net, s)
             p = by_predicate(net, marginals(net, self.weights_, random_state=self.random_state))
-            d = p["dir"].copy()
+            d = merge_ties(p["dir"])
             idx = np.arange(s.k)
             d[idx, idx] = 0.0
-            out.append(RelationProbs(s.ids, p["quad"], d))
+            out.append(RelationProbs(s.ids, merge_ties(p["quad"]), d))
         return out
 
     # -- explanation ---------------------------------------------------------------------------------

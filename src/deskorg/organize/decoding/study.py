@@ -91,6 +91,26 @@ def option_for(rel: str, forward: bool) -> tuple[str, str]:
     return _IN_AB if forward else _IN_BA
 
 
+#: confidences closer than this (relative to the larger) count as tied in the study decoder's order.  A learned
+#: model's probabilities are only as exact as its fit: an MLN fit to a gradient of 1e-6 gives a pair (a, b) and
+#: its converse (b, a), equally confident in theory, confidences a few 1e-7 apart whose sign changed with the
+#: platform and scipy release, and with it the order the greedy decided pairs in (issue 29's power flake)
+TIE_RTOL = 1e-4
+
+
+def tie_order(cands: Sequence[tuple]) -> list[tuple]:
+    """``cands`` (confidence, then sort keys ...) most confident first, confidences within :data:`TIE_RTOL`
+    of the one before counted as tied and ordered by the rest of the tuple (exact ties as a plain sort)."""
+    ranked = sorted(cands, key=lambda c: -c[0])
+    out, run = [], []
+    for c in ranked:
+        if run and run[-1][0] - c[0] > TIE_RTOL * run[-1][0]:
+            out += sorted(run, key=lambda c: c[1:])
+            run = []
+        run.append(c)
+    return out + sorted(run, key=lambda c: c[1:])
+
+
 def decode_study(sc: Scores, geo: Geometry) -> DecodeResult:
     ids = sc.ids
     idx = {i: n for n, i in enumerate(ids)}
@@ -99,11 +119,10 @@ def decode_study(sc: Scores, geo: Geometry) -> DecodeResult:
     cands = []
     for (a, b), r in sc.raw_rel.items():
         if quad[a] == quad[b]:
-            cands.append((-float(sc.pd[idx[a], idx[b], REL_INDEX[r]]), idx[a], idx[b], a, b))
-    cands.sort()
+            cands.append((float(sc.pd[idx[a], idx[b], REL_INDEX[r]]), idx[a], idx[b], a, b))
     queue = []
     seen = set()
-    for _, _, _, a, b in cands:
+    for _, _, _, a, b in tie_order(cands):
         key = (a, b) if idx[a] < idx[b] else (b, a)
         if key in seen:
             continue  # the pair's converse was decided by a more confident proposal
