@@ -107,3 +107,8 @@ def test_the_scene_says_the_builtin_segmenter_names_nothing():
     assert scene.extra["perception"]["names"].startswith("none")
     assert scene.extra["perception"]["desk"] == "given"
     assert all(o.name.startswith("object ") for o in scene.objects)
+
+
+def test_a_drawn_desk_too_small_for_its_objects_is_an_input_error():
+    with pytest.raises(InputError, match="n_objects 40: could not place that many objects apart on a 0.3 x 0.2 m"):
+        synth_photo(40, seed=0, desk=Desk(0.3, 0.2))

@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from ..core.domain import COLORS, SHAPES, Desk, DeskObject, Scene
+from ..errors import InputError
 from .annotators import (
     SIZE_THRESHOLD,  # the truth's sizes use the annotator's default threshold
 )
@@ -97,6 +98,8 @@ def _layout(n: int, desk: Desk, rng: np.random.Generator, shapes, colors):
             rot = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
             local = pts @ rot.T
             rad = float(np.max(np.hypot(local[:, 0], local[:, 1])))
+            if rad + 0.03 >= min(desk.width, desk.depth) / 2:
+                continue  # this outline does not fit on the desk at all
             x = rng.uniform(-desk.width / 2 + rad + 0.03, desk.width / 2 - rad - 0.03)
             y = rng.uniform(-desk.depth / 2 + rad + 0.03, desk.depth / 2 - rad - 0.03)
             if abs(x) < 0.03 or abs(y) < 0.03:
@@ -105,7 +108,8 @@ def _layout(n: int, desk: Desk, rng: np.random.Generator, shapes, colors):
                 objs.append((x, y, rad, local + (x, y), shape, color, variant, a))
                 break
         else:
-            raise RuntimeError(f"could not place {n} objects on a {desk.width:g} x {desk.depth:g} m desk")
+            raise InputError(f"n_objects {n}: could not place that many objects apart on a {desk.width:g} x "
+                             f"{desk.depth:g} m desk; expected fewer objects or a larger desk")
     return objs
 
 
