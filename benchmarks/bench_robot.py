@@ -645,7 +645,8 @@ def coverage(n_desks: int, rng) -> None:
     study = load_study()
     desks = study[:: max(1, len(study) // n_desks)][:n_desks]
     starts = [(g, messy_start(g, rng)) for g in desks]
-    for name in ("panda", "panda-pair"):
+    shares = {}
+    for name in ("panda", "panda-pair", "panda-mobile"):
         prof = robot_profile(name, DESK)
         total = ok = handovers = both = 0
         why: dict[str, int] = {}
@@ -673,6 +674,7 @@ def coverage(n_desks: int, rng) -> None:
                     key = "writing tool IN a cup" if r.startswith("writing tool IN") else r.split(":")[0]
                     why[key] = why.get(key, 0) + 1
         share = ok / max(total, 1)
+        shares[name] = share
         print(f"coverage, {name}: {ok}/{total} steps of {len(starts)} study desks executable = {100 * share:.1f}% ({handovers} by a hand-over); "
               "not: " + ", ".join(f"{k} {v}" for k, v in sorted(why.items(), key=lambda kv: -kv[1])[:6])
               + f" ({time.perf_counter() - t:.0f} s)", flush=True)
@@ -680,11 +682,66 @@ def coverage(n_desks: int, rng) -> None:
             print(f"  reach ceiling, {name}: {both}/{total} steps = {100 * both / max(total, 1):.1f}% have a pick some arm "
                   f"reaches and a place some arm reaches (what hand-overs can make of them at best); "
                   f"{100 * reach_area(prof):.1f}% of the desk's area is within some arm's reach", flush=True)
-            TARGETS.check("study desks: >= 95% of steps executable with panda-pair", share >= 0.95, f"{100 * share:.1f}%")
+    best = max(shares, key=shares.get)
+    TARGETS.check("study desks: >= 95% of steps executable by one robot", shares[best] >= 0.95,
+                  f"{100 * shares[best]:.1f}% ({best})")
     best = best_mounts(robot_profile("panda-pair", DESK))
     print(f"  no two mounts do much better: of every pair of base spots on a 5 cm grid along the line "
           f"{MOUNT_OFFSET:.2f} m beyond the desk's edges, the best reaches {100 * best[0]:.1f}% of its area "
           f"(bases at {best[1][0]:+.2f}, {best[1][1]:+.2f} and {best[2][0]:+.2f}, {best[2][1]:+.2f})", flush=True)
+
+
+def mobile_plans(n_desks: int, n_steps: int, rng):
+    """Plans of the coverage's study desks (the same goals and messy starts as :func:`coverage`) that ``panda-mobile``
+    executes whole (every step feasible), then the same goals from further messy starts, until they hold
+    ``n_steps`` steps; with the planner's CPU seconds per step of each.  A desk with a refused step cannot be
+    simulated as a plan (its later steps assume that one done), so the sample is of wholly feasible desks."""
+    from deskorg.datasets import load_study
+
+    study = load_study()
+    desks = study[:: max(1, len(study) // n_desks)][:n_desks]
+    prof = robot_profile("panda-mobile", DESK)
+    plans, cpu = [], []
+    for _ in range(20):  # passes over the desks, each from new messy starts
+        for goal in desks:
+            cur = messy_start(goal, rng)
+            if cur is None:
+                continue
+            t = time.process_time()
+            try:
+                plan = make_plan(cur, goal, robot=prof)
+            except PlanError:
+                continue
+            cpu.append((time.process_time() - t) / max(1, len(plan.steps)))
+            plans.append(plan)
+            if sum(len(p.steps) for p in plans) >= n_steps:
+                return plans, cpu
+    return plans, cpu
+
+
+def report_mobile(results, cpu, seconds: float) -> None:
+    steps = [s for r in results for s in r[0]]
+    drives = sum(bool(s["drive"]) for s in steps)
+    print(f"panda-mobile on study desks it executes whole: {len(results)} desks, {len(steps)} steps "
+          f"({drives} driving while holding); {sum(r[2] for r in results)}/{len(results)} desks ok end to end; "
+          f"planner CPU per step median {pct(cpu, 50):.3f} s (target <= 0.2 s); {seconds:.0f} s in all")
+    report_steps(steps, "  panda-mobile steps")
+    ok = sum(s["outcome"] == "ok" for s in steps)
+    lies = sum(s["false_ok"] for s in steps)
+    TARGETS.check("panda-mobile study desks: >= 100 steps simulated, >= 95% ok",
+                  len(steps) >= 100 and ok >= 0.95 * len(steps), f"{ok}/{len(steps)}")
+    TARGETS.check("panda-mobile study desks: no step reported ok fails the final 3-D check", lies == 0, f"{lies}")
+    TARGETS.check("panda-mobile: planning <= 0.2 s CPU per step (median)", pct(cpu, 50) <= 0.2, f"{pct(cpu, 50):.3f} s")
+
+
+def run_mobile(plan):
+    out = _execute(plan)
+    if out is None:
+        return None
+    # which steps drove while holding (the plan's two base poses differ)
+    for s, st in zip(out[0], plan.steps):
+        s["drive"] = st.base is not None and st.base[0] != st.base[1]
+    return out
 
 
 def _grid(desk, step: float = 0.02):
@@ -771,11 +828,16 @@ def main(argv=None) -> int:
     ap.add_argument("--hard", type=int, default=25, help="scenes of the hard set (cycling through its kinds)")
     ap.add_argument("--coverage", type=int, default=90, help="organised study desks for the coverage count")
     ap.add_argument("--route", type=int, default=10, help="scenes of the route-around case (a pole in the way)")
+    ap.add_argument("--mobile", type=int, default=100,
+                    help="steps of study desks simulated with panda-mobile (whole desks, at least this many steps)")
     ap.add_argument("--compare-ompl", action="store_true", help="time OMPL's RRTConnect on the route problems too")
     args = quick_args(ap, "4 picks, 1 demo, 1 pair run, 1 desk, 5 hard scenes").parse_args(argv)
     if args.quick:
         args.picks, args.demos, args.pair, args.desks, args.hard, args.coverage, args.route = 4, 1, 1, 1, 5, 10, 2
+        args.mobile = 5
     coverage(args.coverage, np.random.default_rng(0))
+    mplans, mcpu = mobile_plans(max(args.coverage, 1), args.mobile, np.random.default_rng(1)) if args.mobile > 0 \
+        else ([], [])
     import_mujoco()
     ik_timing()
     t0 = time.perf_counter()
@@ -804,6 +866,9 @@ def main(argv=None) -> int:
         hard = pool.map(run_hard, range(args.hard))
         routed = [r for r in pool.map(run_route, [(i, True) for i in range(args.route)]) if r is not None]
         straight = [r for r in pool.map(run_route, [(i, False) for i in range(args.route)]) if r is not None]
+        t_mobile = time.perf_counter()
+        mobile = [r for r in pool.map(run_mobile, mplans) if r is not None]
+        t_mobile = time.perf_counter() - t_mobile
     if routed:
         report_route(routed, straight)
     if args.compare_ompl:
@@ -824,6 +889,8 @@ def main(argv=None) -> int:
         print(f"  hand-overs: {len(legs)} (set down on a spot for the other arm: {sum(s['outcome'] == 'ok' for s in legs)} "
               "ok)")
         report_steps(psteps, "  panda-pair steps")
+    if mobile:
+        report_mobile(mobile, mcpu, t_mobile)
     seven_objects(range(args.desks))
     if not args.skip_ideal:
         ideal_backend(args.quick, np.random.default_rng(0))

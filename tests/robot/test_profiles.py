@@ -104,14 +104,14 @@ def test_the_hand_keeps_clear_of_taller_neighbours_beside_it():
 
 
 def test_plan_with_a_robot_refuses_what_it_cannot_do_naming_the_objects():
-    cur = Scene(scene="s", desk=DESK, objects=(item("mug", "mug", 0.1, 0.0), item("soda-can-red", "can", -0.1, 0.0),
-                                               item("stapler", "st", 0.3, 0.0)))
+    cur = Scene(scene="s", desk=DESK, objects=(item("notebook", "book", 0.1, 0.0),
+                                               item("soda-can-red", "can", -0.1, 0.0), item("stapler", "st", 0.3, 0.0)))
     goal = cur.with_objects([cur.objects[0].moved(0.1, 0.2), cur.objects[1].moved(0.75, 0.4),
                              cur.objects[2].moved(0.3, 0.0)])
     with pytest.raises(PlanError) as e:
         make_plan(cur, goal, robot=PANDA)
     msgs = [str(p) for p in e.value.problems]
-    assert any("object mug" in m and "too_wide: 90 mm" in m for m in msgs), msgs
+    assert any("object book" in m and "too_wide: 150 mm" in m for m in msgs), msgs
     assert any("object can" in m and "unreachable" in m for m in msgs), msgs
     # the same goal without a robot is a plan
     assert len(make_plan(cur, goal).steps) == 2

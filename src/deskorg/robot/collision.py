@@ -45,6 +45,8 @@ class PathChecker:
         self.arm_of = np.array([m.body(b).name.split("/")[0] if "/" in m.body(b).name else "" for b in range(m.nbody)])
         self.obj_of = {b: oid for oid, b in world.bid.items()}
         self.desk = m.geom("desk").id
+        #: a mobile base: check as if it stood at this (x, y, yaw) rather than where it is now (a drive planned ahead)
+        self.base_at: tuple[float, float, float] | None = None
 
     def first_hit(self, arm: str, moves, ignore=(), held: tuple[str, np.ndarray, np.ndarray] | None = None,
                   allowed=(), clear: bool = False) -> tuple[int, str] | None:
@@ -69,6 +71,8 @@ class PathChecker:
         mj, m, d = w.mujoco, (self.m_clear if clear else w.model), (self.d_clear if clear else self.d)
         limit = -CLEARANCE if clear else PENETRATION
         qpos = w.data.qpos.copy()
+        if self.base_at is not None and w.base is not None:
+            qpos[w.base.qadr] = self.base_at
         site = w.site[arm]
         qadr = w.qadr[arm]
         hb = None if held is None else w.bid[held[0]]

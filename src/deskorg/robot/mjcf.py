@@ -163,6 +163,8 @@ class World:
     act: dict[str, list[int]]
     fact: dict[str, list[int]]
     site: dict[str, int]
+    #: a mobile robot's base joints (:mod:`deskorg.robot.base_sim`), else ``None``
+    base: "object | None" = None
 
     def body(self, oid: str) -> Body:
         b = self.bid[oid]
@@ -203,7 +205,12 @@ def build_world(mujoco, scene: Scene, robot: RobotProfile, friction: dict[str, f
         solids[o.id] = solid_for(o, p.hollow and hollow_ok and p.type == "cylinder" and p.axis == "z")
     xml = arm_mjcf(robot.name)
     for a in robot.arms:
-        frame = w.add_frame(pos=[a.base.x, a.base.y, a.base.z], quat=quat_wxyz(a.base.yaw))
+        if robot.base is not None:  # one arm on a mobile base (deskorg.robot.base_sim), which starts at its mount
+            from .base_sim import add_base
+
+            frame = add_base(mujoco, spec, robot.base)
+        else:
+            frame = w.add_frame(pos=[a.base.x, a.base.y, a.base.z], quat=quat_wxyz(a.base.yaw))
         # one spec per arm: attaching moves the body out of its spec (mujoco >= 3.3), so a second arm needs its own
         frame.attach_body(mujoco.MjSpec.from_string(xml).body("panda0_link0"), f"{a.name}/", "")
     for b in spec.bodies:
@@ -228,6 +235,13 @@ def build_world(mujoco, scene: Scene, robot: RobotProfile, friction: dict[str, f
     model = spec.compile()
     data = mujoco.MjData(model)
     names = [a.name for a in robot.arms]
+    base = None
+    if robot.base is not None:
+        from .base_sim import base_joints, start_base
+        from .mobile import base_for_arm
+
+        base = base_joints(model)
+        start_base(data, base, base_for_arm(robot.arms[0].base))
     return World(
         mujoco, model, data, {o.id: model.body(f"obj:{o.id}").id for o in scene.objects}, solids,
         {a: [model.joint(f"{a}/robot:panda0_joint{i}").qposadr[0] for i in range(1, 8)] for a in names},
@@ -235,7 +249,7 @@ def build_world(mujoco, scene: Scene, robot: RobotProfile, friction: dict[str, f
         {a: [model.actuator(f"{a}/panda0_joint{i}").id for i in range(1, 8)] for a in names},
         {a: [model.actuator(f"{a}/r_gripper_finger_joint").id, model.actuator(f"{a}/l_gripper_finger_joint").id]
          for a in names},
-        {a: model.site(f"{a}/{TCP_SITE}").id for a in names})
+        {a: model.site(f"{a}/{TCP_SITE}").id for a in names}, base)
 
 
 def _with_mass(o, m: float):

@@ -51,7 +51,7 @@ from .poses import (
     wrap_angle,
     yaw_quaternion,
 )
-from .profiles import grasp_for, primitive, robot_profile, tcp_xy
+from .profiles import MOUNT_OFFSET, grasp_for, primitive, robot_profile, tcp_xy
 
 PLAN_FORMAT = "deskorg-plan"
 PLAN_VERSION = 3
@@ -132,6 +132,16 @@ def _tf_tree(plan: Plan, fr: _Frame) -> list[dict]:
     """The static transforms that place the desk and every arm base in one tree (tf2 allows one parent per
     frame): the first arm's base is the root and the desk its child; every other arm's base a child of the desk.
     Without a robot: the base given by ``--desk-pose`` as the desk's parent, else nothing."""
+    if plan.robot is not None and plan.robot.base is not None:
+        # a mobile robot: the desk is the root (the base localises in it); base_link -> panda_link0 is the fixed mount,
+        # desk -> base_link moves (each step's ``base`` gives it; here where the base starts)
+        from .mobile import ARM_MOUNT, base_for_arm
+
+        arm = plan.robot.arms[0]
+        return [{"parent": DESK_FRAME, "child": plan.robot.base.frame_id,
+                 "pose": pose_record(base_for_arm(arm.base), DESK_FRAME), "static": False},
+                {"parent": plan.robot.base.frame_id, "child": arm.frame_id,
+                 "pose": pose_record(Pose(ARM_MOUNT, 0.0, 0.0, 0.0), plan.robot.base.frame_id), "static": True}]
     if plan.robot is not None:
         first, *others = plan.robot.arms
         edges = [{"parent": first.frame_id, "child": DESK_FRAME,
@@ -279,6 +289,19 @@ def plan_to_dict(plan: Plan, motions: Mapping[int, Mapping[str, Any]] | None = N
                 # the Franka Grasp action's other parameters (franka_msgs/action/Grasp)
                 "speed": GRASP_SPEED, "epsilon": {"inner": GRASP_EPSILON, "outer": GRASP_EPSILON},
             }
+            if s.base is not None and prof.base is not None:
+                # v3: a mobile base's pose (base_link in the file's frame) for the pick and for the place; between two
+                # stops it drives along the rectangle of stops (deskorg.robot.mobile.drive_path), holding the object
+                # when the two differ
+                from .mobile import drive_path
+
+                path = drive_path(plan.current.desk, prof.base, s.base[0], s.base[1], MOUNT_OFFSET) \
+                    if s.base[0] != s.base[1] else [s.base[0]]
+                rec["base"] = {"frame_id": fr.frame_id, "child_frame_id": prof.base.frame_id,
+                               "pick": fr.v1(s.base[0]), "place": fr.v1(s.base[1]),
+                               "pick_pose": fr.record(s.base[0]), "place_pose": fr.record(s.base[1]),
+                               "drive_while_holding": s.base[0] != s.base[1],
+                               "drive": [fr.record(p) for p in path]}
             c = s.check
             if c is not None:
                 rec["arm"] = c.arm
@@ -299,6 +322,13 @@ def plan_to_dict(plan: Plan, motions: Mapping[int, Mapping[str, Any]] | None = N
                            "base_pose": pose_record(a.base, DESK_FRAME),
                            "desk_pose": pose_record(base_to_desk(Pose(0, 0, 0, 0), a.base), a.frame_id)}
                           for a in prof.arms]}
+        if prof.base is not None:
+            from .mobile import ARM_MOUNT
+
+            b = prof.base
+            robot["base"] = {"frame_id": b.frame_id, "type": "holonomic", "length": b.length, "width": b.width,
+                             "arm_mount": ARM_MOUNT, "speed": b.speed, "accel": b.accel, "yaw_speed": b.yaw_speed,
+                             "yaw_accel": b.yaw_accel}
     desk_pose_rec = None
     if plan.desk_pose is not None:
         desk_pose_rec = pose_record(plan.desk_pose, fr.frame_id)
@@ -380,6 +410,26 @@ def _scene_in(raw: Any, key: str, file: str, problems: list[Problem]) -> Any:
     except SceneFileError as e:
         problems.extend(Problem(file, None, f"{key}: {p.message}", p.scene, p.object) for p in e.problems)
         return None
+
+
+def _base_in(raw: Any, what: str, file: str, problems: list[Problem], oid: str, robot, current):
+    """A step's mobile-base poses ``(pick, place)`` (the file's frame), or ``None`` (no ``base``); each must be one of
+    the stops around the desk (deskorg.robot.mobile.stops), where the base is known to keep clear of it."""
+    if raw is None:
+        return None
+    if robot is None or robot.base is None:
+        problems.append(Problem(file, None, f"{what}.base is given, but the plan's robot has no mobile base", None, oid))
+        return None
+    if not isinstance(raw, Mapping):
+        problems.append(Problem(file, None, f"{what}.base is {_show(raw)}, expected {{pick, place}}", None, oid))
+        return None
+    out = []
+    for key in ("pick", "place"):
+        p = _pose_in(raw.get(key), f"{what}.base.{key}", file, problems, oid)
+        if p is None:
+            return None
+        out.append(p)
+    return out[0], out[1]
 
 
 def _robot_in(raw: Any, desk, file: str, problems: list[Problem]):
@@ -476,9 +526,28 @@ def plan_from_dict(raw: Any, file: str = "<plan>") -> Plan:
                                     None, oid))
         if len(problems) > n:
             continue
+        base = _base_in(rs.get("base"), what, file, problems, oid, robot, current)
+        if len(problems) > n:
+            continue
         if desk_pose is not None:
             pick, place = base_to_desk(pick, desk_pose), base_to_desk(place, desk_pose)
-        steps.append(PlanStep(oid, pick, place, float(appr), kind, grasp_turn=float(turn), grasp_kind=gkind))
+            if base is not None:
+                base = (base_to_desk(base[0], desk_pose), base_to_desk(base[1], desk_pose))
+        if base is not None and current is not None:
+            from .mobile import stops
+
+            bases = stops(current.desk, robot.base, MOUNT_OFFSET).bases
+            for key, b in zip(("pick", "place"), base):
+                if not any(math.hypot(c.x - b.x, c.y - b.y) <= 1e-5 and abs(wrap_angle(c.yaw - b.yaw)) <= 1e-5
+                           for c in bases):
+                    problems.append(Problem(file, None, f"{what}.base.{key} ({b.x:g}, {b.y:g}, yaw {b.yaw:g}) is not "
+                                                        f"a stop of {robot.name} around the "
+                                                        f"{current.desk.width:g} x {current.desk.depth:g} desk, "
+                                                        "expected one (docs/plan.md, Mobile base)", None, oid))
+            if len(problems) > n:
+                continue
+        steps.append(PlanStep(oid, pick, place, float(appr), kind, grasp_turn=float(turn), grasp_kind=gkind,
+                              base=base))
     if problems or current is None or goal is None:
         raise PlanError(problems)
     problems.extend(goal_problems(current, goal, (f"{file} current", f"{file} goal")))

@@ -93,6 +93,9 @@ class PlanStep:
     grasp_turn: float = 0.0
     #: with a robot: ``"top"`` (the fingers either side of the object) or ``"rim"`` (either side of an open cup's wall)
     grasp_kind: str = "top"
+    #: with a mobile robot: where its base stands (``base_link`` in the desk frame, :mod:`deskorg.robot.mobile`) for
+    #: the pick and for the place; two poses: it drives while holding
+    base: "tuple[Pose, Pose] | None" = None
 
 
 @dataclass(frozen=True)
@@ -105,6 +108,9 @@ class StepCheck:
     pick_blockers: tuple[str, ...] = ()
     place_blockers: tuple[str, ...] = ()
     insert_problem: str | None = None
+    #: a mobile robot's base poses (``base_link`` in the desk frame, :mod:`deskorg.robot.mobile`): where it stands
+    #: for the pick and for the place (the same pose: no drive while holding); ``None`` for fixed arms or unreachable
+    base: "tuple[Pose, Pose] | None" = None
 
     @property
     def reachable(self) -> bool:
@@ -118,7 +124,8 @@ class StepCheck:
     def reasons(self) -> list[str]:
         out = []
         if not self.reachable:
-            out.append("unreachable: no arm reaches both its pick and its place")
+            out.append("unreachable: no arm reaches both its pick and its place" if self.base is None and
+                       self.arm is None else "unreachable: no base stop reaches its pick and its place")
         if self.grasp_problem:
             out.append(self.grasp_problem)
         if self.pick_blockers:
@@ -413,6 +420,23 @@ class _Run:
                     self.pending.add(oid)
                     changed = True
         self.unchanged = tuple(oid for oid in current.ids if oid not in self.pending)
+        #: a mobile robot: the stop (index into mobile.stops) its base stands at before the step being checked
+        self.stop: int | None = None
+        if planner.robot is not None and planner.robot.base is not None:
+            from .mobile import base_for_arm
+
+            st = self.mobile_stops()
+            start = base_for_arm(planner.robot.arms[0].base)
+            self.stop = int(np.argmin([math.hypot(b.x - start.x, b.y - start.y) + abs(b.yaw - start.yaw)
+                                       for b in st.bases]))
+
+    def mobile_stops(self):
+        """A mobile robot's stops around this desk (:func:`deskorg.robot.mobile.stops`)."""
+        from .mobile import stops
+        from .profiles import MOUNT_OFFSET
+
+        assert self.p.robot is not None and self.p.robot.base is not None
+        return stops(self.current.desk, self.p.robot.base, MOUNT_OFFSET)
 
     def at_goal(self, oid: str) -> bool:
         return _dist(centre(self.state[oid]), centre(self.tgt[oid])) <= self.tol
@@ -469,7 +493,12 @@ class _Run:
         px, py = centre(o)
         zb = self.z[oid] - height(o) / 2 + g.tcp_height
         zs = g.tcp_height  # set down on the desk
-        if not any(reaches(a, prof, px, py, zb) and reaches(a, prof, x, y, zs) for a in prof.arms):
+        if prof.base is not None:
+            from .mobile import choose_stops
+
+            if choose_stops(prof, self.current.desk, (px, py, zb), (x, y, zs), self.stop) is None:
+                return False
+        elif not any(reaches(a, prof, px, py, zb) and reaches(a, prof, x, y, zs) for a in prof.arms):
             return False
         others = [v for k, v in self.state.items() if k != oid]
         tops = {k: self.z[k] + height(v) / 2 for k, v in self.state.items()}
@@ -541,8 +570,10 @@ class _Run:
         assert prof is not None
         before, zs = self.history[n], self.z_history[n]
         s, c = self.graspable(before, zs, s)
+        if c.base is not None:  # a mobile base drives on from where this step leaves it
+            self.stop = self.mobile_stops().bases.index(c.base[1])
         if c.reachable or c.grasp_problem is not None or len(prof.arms) < 2:
-            return [replace(s, check=c)]
+            return [replace(s, check=c, base=c.base)]
         o = before[s.object]
         tops = {k: zs[k] + height(v) / 2 for k, v in before.items()}
         test = spot_test(prof, o, s, before, tops)
@@ -602,8 +633,19 @@ class _Run:
         gp = grasp_for(placed, prof, s.grasp_turn, s.grasp_kind)
         zp = s.pick.z - height(o) / 2 + g.tcp_height
         zq = s.place.z - height(o) / 2 + g.tcp_height
-        chosen = arm_for(prof, (*tcp_xy(s.pick.x, s.pick.y, g), zp), (*tcp_xy(s.place.x, s.place.y, gp), zq))
-        arm = None if chosen is None else chosen.name
+        tcp_pick, tcp_place = (*tcp_xy(s.pick.x, s.pick.y, g), zp), (*tcp_xy(s.place.x, s.place.y, gp), zq)
+        base = None
+        if prof.base is not None:
+            from .mobile import choose_stops
+
+            ij = choose_stops(prof, self.current.desk, tcp_pick, tcp_place, self.stop)
+            arm = None if ij is None else prof.arms[0].name
+            if ij is not None:
+                bases = self.mobile_stops().bases
+                base = (bases[ij[0]], bases[ij[1]])
+        else:
+            chosen = arm_for(prof, tcp_pick, tcp_place)
+            arm = None if chosen is None else chosen.name
         others = [v for k, v in before.items() if k != s.object]
         tops = {k: zk + height(before[k]) / 2 for k, zk in zs.items()}
         pick_b = finger_blockers(o, (s.pick.x, s.pick.y), others, prof, zp, tops, s.grasp_turn, s.grasp_kind)
@@ -612,7 +654,7 @@ class _Run:
         if s.kind == "goal" and self.inside[s.object] and o.extra.get("writing"):
             insert = (f"writing tool IN {', '.join(self.inside[s.object])}: standing it upright in a cup needs a "
                       "regrasp this planner does not make")
-        return StepCheck(arm, grasp_problem(o, prof, g), tuple(pick_b), tuple(place_b), insert)
+        return StepCheck(arm, grasp_problem(o, prof, g), tuple(pick_b), tuple(place_b), insert, base)
 
 
 def make_plan(current: Scene, goal: Scene, tolerance: float = TOLERANCE, approach_height: float = APPROACH_HEIGHT,

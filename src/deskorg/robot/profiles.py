@@ -99,6 +99,9 @@ class RobotProfile:
     #: (the pads then stay 2 mm above what it stands on)
     grasp_depth: float = 0.025
     min_tcp_z: float = 0.010
+    #: a mobile robot's base (:class:`deskorg.robot.mobile.MobileBase`): its one arm's ``base`` is then where the base
+    #: stands now, and the planner chooses a stop per step (``None``: the arms are fixed at their mounts)
+    base: "object | None" = None
 
     def with_mount(self, bases: Sequence[Pose]) -> "RobotProfile":
         """The profile with its arms' bases moved (one pose per arm, desk frame)."""
@@ -129,6 +132,11 @@ def robot_profile(name: str, desk: Desk, mounts: Sequence[Pose] | None = None) -
     prof = RobotProfile(name, tuple(Arm(a, frame, b) for (a, frame), b in zip(d.arms, bases)), reach=d.reach,
                         min_reach=d.min_reach, max_height=d.max_height, stroke=d.hand.stroke, force=d.hand.force,
                         payload=d.hand.payload, pad_depth=d.hand.pad_depth)
+    if d.base == "mobile":
+        from .mobile import MobileBase
+
+        # a holonomic base carrying the arm (deskorg.robot.mobile): the mount is where it starts
+        prof = replace(prof, base=MobileBase())
     return prof.with_mount(mounts) if mounts is not None else prof
 
 
@@ -177,11 +185,22 @@ def min_rect(o: DeskObject) -> tuple[float, float, float, float, float]:
     return float(c.x), float(c.y), length, width, yaw
 
 
+#: catalogue items that are open vessels though nothing is put IN them (a scene's ``vessel`` flag says the same of any
+#: object): the simulator builds them as thin-walled cups and the hand may hold them by the rim
+OPEN_VESSELS = ("mug",)
+
+
+def open_vessel(o: DeskObject) -> bool:
+    """Whether ``o`` is open-topped: a container (others go IN it), a ``vessel``, or a catalogue item of
+    :data:`OPEN_VESSELS`."""
+    return bool(o.extra.get("container") or o.extra.get("vessel") or o.extra.get("item") in OPEN_VESSELS)
+
+
 def primitive(o: DeskObject) -> Primitive:
     """The collision primitive of a placed object (see :class:`Primitive`)."""
     cx, cy, length, width, yaw = min_rect(o)
     h = height(o)
-    hollow = bool(o.extra.get("container"))
+    hollow = open_vessel(o)
     if o.shape == "cylinder":
         if length - width <= 0.1 * length:  # round footprint: an upright cylinder
             r = (length + width) / 4

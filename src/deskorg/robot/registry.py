@@ -122,3 +122,7 @@ register_robot(RobotDescription(
 register_robot(RobotDescription(
     "panda-pair", "two Franka Pandas facing each other across the desk, at the middle of its near and far edges",
     (("left", "left_panda_link0"), ("right", "right_panda_link0")), lambda desk: (_near(desk), _far(desk)), **_PANDA))
+register_robot(RobotDescription(
+    "panda-mobile", "one Franka Panda on a holonomic base that drives around the desk (deskorg.robot.mobile), "
+    "starting at the middle of its near edge",
+    (("panda", "panda_link0"),), lambda desk: (_near(desk),), base="mobile", **_PANDA))

@@ -135,6 +135,18 @@ class StepExecutor:
         #: per step (1-based) that ran, its validated motion as :func:`motion_record` gives it (for export)
         self.records: dict[int, dict] = {}
         self.motion: StepMotion | None = None
+        #: a mobile base: the stop it stands at as the planner counts them (deskorg.robot.mobile), the drive while
+        #: holding of the step being planned (its path), and what the base touched in this step's drives
+        self.stop: int | None = None
+        self.drive_plan: list | None = None
+        self.base_touched: list[str] = []
+        if robot.base is not None:
+            from .mobile import base_for_arm
+
+            start = base_for_arm(robot.arms[0].base)
+            bases = _stops(plan, robot).bases
+            self.stop = min(range(len(bases)), key=lambda i: math.hypot(bases[i].x - start.x, bases[i].y - start.y)
+                            + abs(bases[i].yaw - start.yaw))
 
     def _leg(self, n: int, arm: str, ik: "ArmIK", moves, names, held=None, ignore=(), allowed=()):
         """Plan one leg: ``moves`` ((target, speed) pairs; the first the horizontal move at the carry height, the
@@ -265,6 +277,18 @@ class StepExecutor:
         routed = ("transit",) if info else ()
         q0 = ik.cfg.q.copy()
         ik.cfg.update(pick_run.ends[-1])
+        drive = self.drive_plan
+        if drive is not None:
+            # the drive while holding, the arm still at the lift's end: checked before anything runs, then the place
+            # leg and the retreat planned and checked with the base (and the IK copy) where the drive leaves it
+            from .base_sim import drive_hit
+
+            why = drive_hit(self.ctl.w, self.ctl.checker, self.ctl.w.base, arm, pick_run.ends[-1][:7], drive,
+                            held=held_at(y1), allowed=allowed, ignore={s.object})
+            if why is not None:
+                ik.cfg.update(q0)
+                return StepMotion(False, travel, outcome="blocked", why=f"{why} (carry {travel * 1000:.0f} mm up)")
+            self._base_at(ik, drive[-1])
         try:
             place_run, fail = None, ("unreachable", "no grasp twin solves", 0.0)
             for y2 in twins(yaws[1], y1):
@@ -278,12 +302,15 @@ class StepExecutor:
                                   why=f"{fail[1]} (carry {travel * 1000:.0f} mm up)", ik_miss=fail[2])
             ik.cfg.update(place_run.ends[-1])
             retreat = ik.dry_run([(at(qx, qy, zq + NEAR, y2), SLOW), (at(qx, qy, travel, y2), SPEED)], IK_LIMIT)
+            hit = None if retreat.worst > IK_LIMIT else self.ctl.checker.first_hit(arm, retreat.joints,
+                                                                                  ignore={s.object})
         finally:
             ik.cfg.update(q0)
+            if drive is not None:
+                self._base_at(ik, drive[0])
         if retreat.worst > IK_LIMIT:
             return StepMotion(False, travel, outcome="unreachable", ik_miss=retreat.worst,
                               why=f"IK cannot follow the retreat: misses by {retreat.worst * 1000:.1f} mm")
-        hit = self.ctl.checker.first_hit(arm, retreat.joints, ignore={s.object})
         if hit is not None:
             return StepMotion(False, travel, outcome="blocked",
                               why=f"on the {MOVE_NAMES[8 + hit[0]]}, {hit[1]} (carry {travel * 1000:.0f} mm up)")
@@ -294,6 +321,67 @@ class StepExecutor:
                    (qx, qy, travel, y2))
         return StepMotion(True, travel, y1, y2, pick_run + place_run, retreat, routed, names=MOVE_NAMES,
                           targets=targets)
+
+    def base_stops(self, s, pick, place):
+        """A mobile base's ``(pick stop, place stop)`` for step ``s`` (base_link poses): the plan's (its verdict's),
+        else the planner's choice (:func:`deskorg.robot.mobile.choose_stops`) from the stop the last step left it at;
+        ``None`` when no stop reaches the step's ends."""
+        from .mobile import choose_stops
+
+        bases = _stops(self.plan, self.robot).bases
+        if s.base is not None:  # the plan's (read back from a file, to the 6 decimals it writes)
+            near = [min(range(len(bases)), key=lambda i, p=p: math.hypot(bases[i].x - p.x, bases[i].y - p.y)
+                        + abs(math.remainder(bases[i].yaw - p.yaw, 2 * math.pi))) for p in s.base]
+            self.stop = near[1]
+            return bases[near[0]], bases[near[1]]
+        ij = choose_stops(self.robot, self.plan.current.desk, pick, place, self.stop)
+        if ij is None:
+            return None
+        self.stop = ij[1]
+        return bases[ij[0]], bases[ij[1]]
+
+    def _base_at(self, ik: "ArmIK", base) -> None:
+        """The IK copy and the path checker with the base at ``base`` (the physical base stays where it is)."""
+        from .base_sim import place_ik
+
+        place_ik(ik, base)
+        self.ctl.checker.base_at = (base.x, base.y, base.yaw)
+        if base == self._base_now():
+            self.ctl.checker.base_at = None
+
+    def _base_now(self):
+        from .base_sim import base_pose
+
+        return base_pose(self.ctl.w.data, self.ctl.w.base)
+
+    def _drive(self, arm: str, path) -> None:
+        """Drive the base along ``path`` (already checked), the IK copy following; what the base touched is kept."""
+        from .base_sim import drive, place_ik
+
+        for name in drive(self.ctl, self.ctl.w.base, path, self.robot.base, CTRL_DT):
+            if name not in self.base_touched:
+                self.base_touched.append(name)
+        place_ik(self.ctl.iks[arm], path[-1])
+
+    def drive_to(self, arm: str, stop) -> str | None:
+        """Drive the base (not holding anything) to ``stop``, the arm parked first; collision-checked before it
+        runs.  Returns why it did not (``None``: it is there)."""
+        from .base_sim import drive_hit, path_between
+
+        now = self._base_now()
+        if math.hypot(now.x - stop.x, now.y - stop.y) < 1e-6 and \
+                abs(math.remainder(now.yaw - stop.yaw, 2 * math.pi)) < 1e-6:
+            return None
+        ctl = self.ctl
+        why = ctl.home(arm, park=True)
+        if why is not None:
+            return f"driving to the next stop: {why}"
+        path = path_between(self.plan.current.desk, self.robot.base, now, stop)
+        why = drive_hit(ctl.w, ctl.checker, ctl.w.base, arm, ctl.iks[arm].park, path)
+        if why is not None:
+            return f"the planned drive collides: {why}"
+        self._drive(arm, path)
+        return None
 
     def support_of(self, oid: str, s) -> str | None:
         """What the step's object should rest on at its place: the innermost goal container (goal moves), else
@@ -348,14 +436,21 @@ class StepExecutor:
         qox, qoy = tcp_xy(0.0, 0.0, gp)
         zp = s.pick.z - height(o) / 2 + g.tcp_height
         zq = s.place.z - height(o) / 2 + g.tcp_height
-        # the planner's choice (profiles.arm_for), so that the verdict in the plan is about the arm that moves
-        chosen = arm_for(robot, (s.pick.x + ox, s.pick.y + oy, zp), (s.place.x + qox, s.place.y + qoy, zq))
-        arm = None if chosen is None else chosen.name
+        # the planner's choice (profiles.arm_for; a mobile base's stops, mobile.choose_stops), so that the verdict in
+        # the plan is about the arm that moves from where it stands
+        stops = None
+        if robot.base is not None:
+            stops = self.base_stops(s, (s.pick.x + ox, s.pick.y + oy, zp), (s.place.x + qox, s.place.y + qoy, zq))
+            arm = None if stops is None else robot.arms[0].name
+        else:
+            chosen = arm_for(robot, (s.pick.x + ox, s.pick.y + oy, zp), (s.place.x + qox, s.place.y + qoy, zq))
+            arm = None if chosen is None else chosen.name
         bad = grasp_problem(o, robot, g)
         if bad is not None:  # what the hand cannot hold is its own outcome, reachable or not
             return StepOutcome(n, s.object, arm, bad.split(":")[0], detail=bad)
         if arm is None:
-            return StepOutcome(n, s.object, None, "unreachable", detail="no arm reaches both ends")
+            return StepOutcome(n, s.object, None, "unreachable", detail="no arm reaches both ends" if stops is None
+                               and robot.base is None else "no base stop reaches its pick and its place")
         support = self.support_of(s.object, s)
         # what it stands on now (or holds) and what it goes IN are not neighbours it may not touch
         allowed = {k for k, v in self.state.items() if k != s.object and (is_in(o, v) or is_in(v, o))}
@@ -368,6 +463,11 @@ class StepExecutor:
                 if why is not None:
                     return StepOutcome(n, s.object, arm, "blocked", detail=f"the {other} arm is in the way and "
                                        f"cannot move off: {why}", problems=["blocked"])
+        self.base_touched = []
+        if stops is not None:
+            why = self.drive_to(arm, stops[0])
+            if why is not None:
+                return StepOutcome(n, s.object, arm, "blocked", detail=why, problems=["blocked"])
         ctl.parked[arm] = False
         dx, dy = self.rng.normal(0.0, self.pick_noise, 2) if self.pick_noise > 0 else (0.0, 0.0)
         px, py = s.pick.x + ox + dx, s.pick.y + oy + dy
@@ -380,7 +480,7 @@ class StepExecutor:
             rot = tf.rotation().as_matrix()
             return (s.object, rot.T @ (obj_now.pos - tf.translation()), rot.T @ obj_now.rot)
 
-        return _Job(arm, g, gp, (px, py, zp), (qx, qy, zq), support, allowed, held_at, height(o))
+        return _Job(arm, g, gp, (px, py, zp), (qx, qy, zq), support, allowed, held_at, height(o), stops)
 
     def _plan(self, n, s, job: "_Job") -> StepMotion:
         """The step's motion at the carry heights tried in turn: the plan's, then (when the plan raised it to
@@ -394,6 +494,11 @@ class StepExecutor:
             + CARRY_MARGIN
         travels = [base_travel] + ([nominal] if nominal < base_travel - 0.01 else [])
         ik = self.ctl.iks[job.arm]
+        self.drive_plan = None
+        if job.stops is not None and job.stops[0] != job.stops[1]:
+            from .base_sim import path_between
+
+            self.drive_plan = path_between(self.plan.current.desk, self.robot.base, *job.stops)
         t_plan = time.perf_counter()
         motion = None
         for travel in travels:
@@ -435,6 +540,8 @@ class StepExecutor:
             problems.append(("missed", f"fingers closed to {gap * 1000:.1f} mm on a {g.width * 1000:.0f} mm grasp; "
                                        f"lifted {lifted * 1000:.0f} of {(travel - zp) * 1000:.0f} mm"))
         else:
+            if self.drive_plan is not None:  # drive while holding, the arm still (checked with the motion)
+                self._drive(arm, self.drive_plan)
             ctl.go(arm, (qx, qy, travel), yaw_place, SPEED, settle=False, planned=planned)
             ctl.go(arm, (qx, qy, min(travel, zq + 0.002 + NEAR)), yaw_place, SPEED, planned=planned)
             # slip is the load's shift in the hand over the carry, measured before the set-down, where the
@@ -468,6 +575,8 @@ class StepExecutor:
                                       limit=PLACE_LIMIT)
         if ik_err > IK_LIMIT:
             problems.append(("unreachable", f"IK misses the place by {ik_err * 1000:.1f} mm"))
+        if self.base_touched:  # MuJoCo's contacts of the base's own box on the way
+            problems.append(("touched", "the base touched " + ", ".join(self.base_touched)))
         # the neighbours, judged over the whole move (not only where they ended)
         moved = ctl.displaced
         knocked = {k: v for k, v in moved.items() if v > KNOCK_LIMIT}
@@ -501,6 +610,16 @@ class _Job:
     allowed: set
     held_at: Callable
     height: float
+    #: a mobile base: where it stands for the pick and for the place (base_link poses; equal: no drive while holding)
+    stops: tuple | None = None
+
+
+def _stops(plan: Plan, robot: RobotProfile):
+    """A mobile robot's stops around the plan's desk (:func:`deskorg.robot.mobile.stops`)."""
+    from .mobile import stops
+    from .profiles import MOUNT_OFFSET
+
+    return stops(plan.current.desk, robot.base, MOUNT_OFFSET)
 
 
 def motion_record(arm: str, m: StepMotion, homes, oid: str, g, allowed) -> dict:
