@@ -1,0 +1,65 @@
+"""The real-photo benchmark's data and scoring (benchmarks/bench_perceive_real.py): what its figures rest on."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
+DATA = BENCH / "data" / "real-desks"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    sys.path.insert(0, str(BENCH))
+    try:
+        import bench_perceive_real
+    finally:
+        sys.path.remove(str(BENCH))
+    return bench_perceive_real
+
+
+def test_the_annotations_are_coco_with_a_source_and_a_split_for_every_photo():
+    ann = json.loads((DATA / "annotations.json").read_text())
+    sources = (DATA / "SOURCES.md").read_text()
+    cats = {c["id"] for c in ann["categories"]}
+    assert len(ann["images"]) >= 10
+    splits = {im["split"] for im in ann["images"]}
+    assert splits == {"train", "test"}
+    for im in ann["images"]:
+        assert f"| {im['file_name']} |" in sources, im["file_name"]  # repository, path, commit, licence
+        w, d = im["desk_size_m"]
+        assert 0.05 < w < 3 and 0.05 < d < 3
+    ids = {im["id"]: im for im in ann["images"]}
+    for a in ann["annotations"]:
+        im = ids[a["image_id"]]
+        x, y, bw, bh = a["bbox"]
+        assert a["category_id"] in cats
+        assert 0 <= x and 0 <= y and bw > 0 and bh > 0
+        assert x + bw <= im["width"] and y + bh <= im["height"], a
+        assert a.get("flag") in (None, "ignore", "cable")
+    # every photo has at least one object to find
+    assert all(any(a["image_id"] == i and "flag" not in a for a in ann["annotations"]) for i in ids)
+
+
+def test_iou_and_inside(bench):
+    assert bench.iou([0, 0, 10, 10], [0, 0, 10, 10]) == 1.0
+    assert bench.iou([0, 0, 10, 10], [5, 0, 10, 10]) == pytest.approx(50 / 150)
+    assert bench.iou([0, 0, 10, 10], [20, 20, 5, 5]) == 0.0
+    assert bench.inside([2, 2, 4, 4], [0, 0, 10, 10]) == 1.0
+    assert bench.inside([8, 0, 4, 4], [0, 0, 10, 10]) == pytest.approx(0.5)
+
+
+def test_score_counts_found_missed_false_cables_and_ignores(bench):
+    truth = [{"bbox": [0, 0, 10, 10]}, {"bbox": [50, 50, 10, 10]},
+             {"bbox": [100, 0, 40, 5], "flag": "cable"}, {"bbox": [0, 100, 30, 30], "flag": "ignore"}]
+    reported = [([1, 1, 10, 10], None),      # finds the first object
+                ([0, 0, 10, 10], None),      # a second box on it: matched only once, so false
+                ([105, 0, 20, 4], None),     # inside the cable: false, and a cable reported
+                ([5, 105, 10, 10], None)]    # inside the ignored hand: neither found nor false
+    found, missed, false, cable, matched = bench.score(reported, truth)
+    assert (found, missed, false, cable) == (1, 1, 2, 1)
+    assert matched[0][1] is truth[0]
