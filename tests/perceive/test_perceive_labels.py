@@ -71,3 +71,14 @@ def test_the_overlay_of_a_crowded_desk_draws_every_label_apart():
     n, _, stats, _ = cv2.connectedComponentsWithStats(white)
     boxes = [s for s in stats[1:] if s[4] > 200]
     assert len(boxes) == 8, [tuple(s) for s in boxes]
+
+
+def test_a_label_avoids_covering_another_object_where_it_can():
+    # label 0's own spot covers object 1 (whose extent is given); its own object is no obstacle
+    anchors = [(100, 100), (100, 100)]
+    extents = [(95, 95, 105, 105), (60, 85, 140, 115)]
+    boxes = place_labels(anchors[:1], [(60, 20)], 400, 300, obstacles=extents[:1])
+    assert boxes[0] == (70, 90, 130, 110)  # no other object: it stays on its anchor
+    (box, _) = place_labels(anchors, [(60, 20), (10, 10)], 400, 300, obstacles=extents)
+    x0, y0, x1, y1 = box
+    assert not (min(x1, 140) > max(x0, 60) and min(y1, 115) > max(y0, 85)), box

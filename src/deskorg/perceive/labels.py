@@ -2,9 +2,10 @@
 
 :func:`place_labels` puts each label box at its anchor (an object's centre) when it fits there, else at
 the nearest of a ring of positions around it (above, below, beside, diagonal, at growing distances)
-that overlaps no label placed before it and stays inside the picture.  Labels are placed in the order
-given, so the caller decides who keeps its place (the overlay: smaller objects first, whose labels have
-the least room).  Where every candidate overlaps, the one overlapping least is taken.
+that overlaps no label placed before it and stays inside the picture; among those, one that covers
+the fewest other objects (``obstacles``: each label's own object is not one).  Labels are placed in
+the order given, so the caller decides who keeps its place (the overlay: smaller objects first, whose
+labels have the least room).  Where every candidate overlaps a label, the one overlapping least is taken.
 """
 
 from __future__ import annotations
@@ -38,21 +39,27 @@ def _candidates(x: float, y: float, w: float, h: float) -> list[tuple[float, flo
 
 
 def place_labels(anchors: Sequence[tuple[float, float]], sizes: Sequence[tuple[float, float]],
-                 width: float, height: float) -> list[Box]:
+                 width: float, height: float, obstacles: Sequence[Box] | None = None) -> list[Box]:
     """One box (x0, y0, x1, y1) per label, in the order given, that overlaps no earlier box where any
-    candidate position allows, and lies inside the ``width`` x ``height`` picture where it fits."""
+    candidate position allows, and lies inside the ``width`` x ``height`` picture where it fits.
+
+    ``obstacles[i]`` is label i's object (x0, y0, x1, y1): a label free of other labels prefers, nearest
+    first, a place that covers no other object, else the one covering least of them.
+    """
     placed: list[Box] = []
-    for (x, y), (w, h) in zip(anchors, sizes, strict=True):
-        best, best_cost = None, None
+    obstacles = list(obstacles) if obstacles is not None else []
+    for i, ((x, y), (w, h)) in enumerate(zip(anchors, sizes, strict=True)):
+        others = [b for j, b in enumerate(obstacles) if j != i]
+        best, best_key = None, None
         for cx, cy in _candidates(x, y, w, h):
             cx = min(max(cx, 0.0), max(width - w, 0.0))
             cy = min(max(cy, 0.0), max(height - h, 0.0))
             box = (cx, cy, cx + w, cy + h)
-            cost = sum(_overlap(box, p) for p in placed)
-            if cost == 0:
+            key = (sum(_overlap(box, p) for p in placed), sum(_overlap(box, b) for b in others))
+            if key == (0, 0):
                 best = box
                 break
-            if best_cost is None or cost < best_cost:
-                best, best_cost = box, cost
+            if best_key is None or key < best_key:
+                best, best_key = box, key
         placed.append(best)
     return placed

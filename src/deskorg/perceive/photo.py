@@ -334,7 +334,7 @@ def overlay(image: Any, scene: Scene) -> np.ndarray:
     cv2.polylines(img, [np.round(corners).astype(np.int32)], True, (0, 255, 255), thick, cv2.LINE_AA)
     font = cv2.FONT_HERSHEY_SIMPLEX
     scale = img.shape[1] / 1600
-    drawn, anchors, sizes, areas = [], [], [], []
+    drawn, anchors, sizes, areas, extents = [], [], [], [], []
     for o in scene.objects:
         if o.polygon is None:
             continue
@@ -350,9 +350,12 @@ def overlay(image: Any, scene: Scene) -> np.ndarray:
         anchors.append(tuple(drawn[-1][3]))
         sizes.append((max(tw for (tw, _), _ in dims) + 6, 2 * line_h + 2))
         areas.append(o.w * o.d)
+        (bx0, by0), (bx1, by1) = pts.min(axis=0), pts.max(axis=0)
+        extents.append((float(bx0), float(by0), float(bx1), float(by1)))
     # Small objects first: their labels have the least room, and a large object's label can move further.
     order = sorted(range(len(drawn)), key=lambda i: areas[i])
-    boxes = place_labels([anchors[i] for i in order], [sizes[i] for i in order], img.shape[1], img.shape[0])
+    boxes = place_labels([anchors[i] for i in order], [sizes[i] for i in order], img.shape[1], img.shape[0],
+                         [extents[i] for i in order])
     for i, (x0, y0, x1, y1) in zip(order, boxes):  # leader lines first: no later line crosses a label
         ax, ay = drawn[i][3]
         if not (x0 <= ax <= x1 and y0 <= ay <= y1):  # moved off its object: a leader line says whose it is
