@@ -1,5 +1,6 @@
 """One error family: every error deskorg defines lives in deskorg.errors, derives from DeskorgError and keeps its
-builtin base; the modules that raise them re-export the same classes."""
+builtin base; the modules that raise them re-export the same classes; and every ``raise`` in the package raises
+one of them (read from the source with ``ast``: re-raises and a documented few aside)."""
 
 from __future__ import annotations
 
@@ -37,6 +38,12 @@ KNOWN = {
     "UnsupportedConditionError": (ValueError, "deskorg.errors"),
     "MissingExtraError": (ImportError, "deskorg.errors"),
     "SafetensorsError": (ValueError, "deskorg.semantic.safetensors"),
+    "NotFoundError": (KeyError, "deskorg.errors"),
+    "InputTypeError": (TypeError, "deskorg.errors"),
+    "OutputPathError": (OSError, "deskorg.core.files"),
+    "GroundingLimit": (ValueError, "deskorg.mln.ground"),
+    "ClusterError": (RuntimeError, "deskorg.experiments.run"),
+    "NotFittedError": (AttributeError, "deskorg.errors"),
 }
 
 
@@ -50,16 +57,218 @@ def test_every_error_is_a_deskorg_error_with_its_old_base_and_home():
         assert getattr(importlib.import_module(home), name) is cls, (name, home)
 
 
+# ---------------------------------------------------------------------------------------------- raise sites
+FAMILY = frozenset(errors.__all__)
+#: raises that are not errors for bad input or state, and why they stay what they are (permanent)
+BUILTIN_RULES = {
+    "AttributeError": "a module's __getattr__ (PEP 562) must raise AttributeError for a name it does not have",
+    "NotImplementedError": "an abstract hook a subclass must define, not a user's mistake",
+}
+#: (file, what is raised) that the rules cannot read, and why each is in the family or not (permanent)
+DOCUMENTED = {
+    ("core/reading.py", "error"): "the reader's caller's error class (SceneFileError, or a subclass a reader passes)",
+    ("core/files.py", "_named"): "the OS's own OSError (a full disk, a permission) re-raised with the user's path",
+}
+#: click's exceptions and SystemExit are how a command reports bad usage: click prints them and exits 2
+CLI_RAISES = frozenset({"UsageError", "BadParameter", "ClickException", "FileError", "SystemExit", "Abort"})
+#: TEMPORARY: files whose owners are converting their raises this stop (issue 29), with how many non-family
+#: raises each still has.  Owners: convert, lower your number, and delete your line when it reaches 0 (the
+#: test fails on a stale entry).  robot -> the robot engineer, web -> web, perceive -> perceive, semantic ->
+#: sem, cli -> readers (cli/study.py, cli/robot.py, cli/perceive.py, cli/tidy.py: their commands' owners).
+PENDING: dict[str, int] = {
+    # readers (cli/perceive.py: perceive)
+    "cli/perceive.py": 1,
+    "cli/study.py": 3,
+    # perceive
+    "perceive/homography.py": 1,
+    # robot
+    "robot/arm.py": 1,
+    "robot/loop.py": 2,
+    "robot/mjcf.py": 2,
+    "robot/motion.py": 5,
+    "robot/planfile.py": 1,
+    "robot/sim.py": 1,
+    # sem (semantic/encoder.py: annotate _missing's return as MissingExtraError and the lines go)
+    "semantic/encoder.py": 3,
+    # web
+    "web/admin_pages.py": 1,
+    "web/app.py": 2,
+    "web/deps.py": 10,
+    "web/participant_pages.py": 2,
+    "web/serve.py": 1,
+    "web/sqlite.py": 3,
+}
+#: TEMPORARY, as PENDING: exception classes defined outside deskorg.errors
+PENDING_CLASSES: dict[str, set[str]] = {
+    "robot/motion.py": {"NoRoute"},
+    "web/deps.py": {"Refused"},
+    "web/app.py": {"BodyTooLarge", "BodyTimeout"},
+}
+
+
+def _name(node: ast.expr) -> str | None:
+    """The last name of ``X``, ``mod.X`` or ``self.X``; None for anything else."""
+    return node.attr if isinstance(node, ast.Attribute) else node.id if isinstance(node, ast.Name) else None
+
+
+def raise_problems(source: str, rel: str) -> list[str]:
+    """Each ``raise`` in ``source`` (the file ``rel`` under src/deskorg) that raises no family class."""
+    tree = ast.parse(source)
+    parents = {child: node for node in ast.walk(tree) for child in ast.iter_child_nodes(node)}
+    # helpers that build the error: a function or method of this module annotated to return a family class
+    helpers = {f.name for f in ast.walk(tree) if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))
+               and f.returns is not None and _name(f.returns) in FAMILY}
+    problems = []
+    for node in sorted((n for n in ast.walk(tree) if isinstance(n, ast.Raise)), key=lambda n: n.lineno):
+        if node.exc is None:
+            continue  # a bare raise re-raises
+        caught, function, up = set(), None, parents.get(node)
+        while up is not None:
+            if isinstance(up, ast.ExceptHandler) and up.name:
+                caught.add(up.name)
+            if function is None and isinstance(up, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                function = up.name
+            up = parents.get(up)
+        exc = node.exc
+        call = exc.func if isinstance(exc, ast.Call) else exc
+        if isinstance(call, ast.Call) and _name(call.func) == "type" and call.args and \
+                _name(call.args[0]) in caught:
+            continue  # raise type(e)(...): the caught error's own class, with more detail
+        name = _name(call)
+        if name in FAMILY or (not isinstance(exc, ast.Call) and name in caught):
+            continue
+        if isinstance(exc, ast.Call) and name in helpers:
+            continue
+        if name == "AttributeError" and function == "__getattr__" or name == "NotImplementedError":
+            continue
+        if (rel, name) in DOCUMENTED or rel.startswith("cli/") and name in CLI_RAISES:
+            continue
+        problems.append(f"{rel}:{node.lineno}: raise {ast.unparse(exc)[:70]}")
+    return problems
+
+
+def _sources():
+    for path in sorted(PKG.rglob("*.py")):
+        yield path.relative_to(PKG).as_posix(), path.read_text(encoding="utf-8")
+
+
+def test_every_raise_is_a_family_error():
+    problems: dict[str, list[str]] = {}
+    for rel, source in _sources():
+        for p in raise_problems(source, rel):
+            problems.setdefault(rel, []).append(p)
+    new = [p for rel, ps in problems.items() if len(ps) > PENDING.get(rel, 0) for p in ps]
+    assert not new, "raise a deskorg.errors class (add one there, with its builtin base, if none fits):\n" + \
+        "\n".join(new)
+    stale = {rel: n for rel, n in PENDING.items() if len(problems.get(rel, [])) < n}
+    assert not stale, "tests/test_errors.py PENDING: lower these to what is left (delete at 0): " + \
+        ", ".join(f"{rel} {n} -> {len(problems.get(rel, []))}" for rel, n in stale.items())
+
+
+def test_the_raise_check_tells_family_raises_from_others():
+    src = """
+from deskorg.errors import InputError, MLNParseError
+import deskorg.errors as errors
+
+def _make(msg) -> MLNParseError:
+    return MLNParseError("f", 1, 1, msg)
+
+def __getattr__(name):
+    raise AttributeError(name)
+
+def f(x):
+    if x == 1:
+        raise InputError("bad")
+    if x == 2:
+        raise errors.NotFoundError("no such thing")
+    if x == 3:
+        raise _make("worse")
+    try:
+        g()
+    except OSError as e:
+        raise type(e)(e.errno, "more", "path") from None
+    except KeyError as e:
+        raise e
+    except TypeError:
+        raise
+    raise NotImplementedError
+
+def h(x):
+    if x:
+        raise ValueError("a plain one")
+    raise KeyError(x)
+
+def k():
+    raise AttributeError("outside __getattr__")
+"""
+    found = raise_problems(src, "core/x.py")
+    assert [p.split(": ", 1)[1] for p in found] == ["raise ValueError('a plain one')", "raise KeyError(x)",
+                                                    "raise AttributeError('outside __getattr__')"]
+    assert raise_problems("import click\ndef c():\n    raise click.UsageError('x')\n", "cli/c.py") == []
+    assert raise_problems("import click\ndef c():\n    raise click.UsageError('x')\n", "core/c.py") != []
+
+
 def test_no_module_defines_its_own_error_class():
     found = []
-    for path in PKG.rglob("*.py"):
-        if path.name == "errors.py":
+    for rel, source in _sources():
+        if rel == "errors.py":
             continue
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ClassDef) and not node.name.startswith("_") and \
-                    (node.name.endswith(("Error", "Rejected", "Exception"))):
-                found.append(f"{path.relative_to(PKG)}: {node.name}")
-    assert not found, found
+        for node in ast.walk(ast.parse(source)):
+            if not isinstance(node, ast.ClassDef) or node.name.startswith("_"):
+                continue
+            bases = {_name(b) or "" for b in node.bases}
+            if any(b.endswith(("Error", "Exception", "Rejected")) or b in ("Exception", "BaseException")
+                   for b in bases) or node.name.endswith(("Error", "Rejected", "Exception")):
+                if node.name not in PENDING_CLASSES.get(rel, set()):
+                    found.append(f"{rel}: {node.name}")
+    assert not found, f"define error classes in deskorg.errors (or make them private): {found}"
+    stale = [f"{rel}: {c}" for rel, cs in PENDING_CLASSES.items() for c in cs
+             if f"class {c}(" not in (PKG / rel).read_text(encoding="utf-8")]
+    assert not stale, f"tests/test_errors.py PENDING_CLASSES: delete {stale}"
+
+
+def test_lookups_types_outputs_and_unfitted_models_fail_inside_the_family(tmp_path):
+    import pickle
+
+    from sklearn.exceptions import NotFittedError as SklearnNotFittedError
+
+    from deskorg.core.domain import Desk, DeskObject, Relations, Scene
+    from deskorg.core.files import atomic_dir
+    from deskorg.core.metrics import count_correct
+    from deskorg.core.scenefile import write_scenes
+    from deskorg.models.registry import make_model
+
+    obj = DeskObject("pen", color="blue", utility=3)
+    scene = Scene("s1", (obj,), Desk(1.6, 0.9))
+    with pytest.raises(DeskorgError, match="unknown attribute 'nope'") as e:
+        obj.attribute("nope")
+    assert isinstance(e.value, KeyError) and str(e.value).startswith("unknown attribute 'nope'")
+    with pytest.raises(errors.NotFoundError, match="scene s1: no object 'cup'"):
+        scene.object("cup")
+    with pytest.raises(DeskorgError, match="prediction has no quadrant for object 'pen'"):
+        count_correct(("pen",), Relations({"pen": 1}, {}), Relations({}, {}))
+    with pytest.raises(errors.InputTypeError, match="path is a list"):
+        write_scenes([scene], [tmp_path / "x.jsonl"])
+    with pytest.raises(errors.OutputPathError) as e:
+        with atomic_dir(""):
+            pass
+    assert isinstance(e.value, OSError) and str(e.value) == '<empty path>: no output folder name given (-o "")'
+    with pytest.raises(errors.NotFittedError) as e:
+        make_model("forest").predict([scene])
+    assert isinstance(e.value, SklearnNotFittedError) and isinstance(e.value, DeskorgError)
+    again = pickle.loads(pickle.dumps(e.value))  # dask ships errors between processes
+    assert type(again) is errors.NotFittedError and str(again) == str(e.value)
+
+
+def test_a_clusters_failure_is_a_cluster_error_and_a_jobs_own_error_is_itself():
+    from deskorg.experiments.run import _cluster_failure
+
+    distributed = pytest.importorskip("distributed")
+    assert _cluster_failure(distributed.comm.CommClosedError("the scheduler went away"))
+    assert _cluster_failure(ModuleNotFoundError("No module named 'deskorg'"))
+    assert not _cluster_failure(KeyError("a bug in the job"))
+    assert not _cluster_failure(errors.MissingExtraError("the forest", "all", "sklearn"))
+    assert not _cluster_failure(errors.UnsupportedConditionError("mixed K"))
 
 
 def test_the_cli_reports_any_deskorg_error_with_its_problems():

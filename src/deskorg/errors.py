@@ -18,8 +18,14 @@ still works::
     │   │   └── ImageError                    a photo that cannot be read
     │   ├── InvalidParameterError             a model hyper-parameter with a bad value or name (names it)
     │   ├── UnsupportedConditionError         a model cannot handle an experiment condition
-    │   └── SafetensorsError                  a weights file that is not valid safetensors (names the file)
+    │   ├── SafetensorsError                  a weights file that is not valid safetensors (names the file)
+    │   ├── NotFoundError (KeyError)          a name or id that is not there (an attribute, an object, ...)
+    │   ├── InputTypeError (TypeError)        an argument of the wrong type (names it and what was expected)
+    │   ├── OutputPathError (OSError)         an output file or folder deskorg refuses to write; PATH: why
+    │   ├── GroundingLimit                    a formula that would ground to too many bindings; .n
+    │   └── NotFittedError                    a model used before fit (also scikit-learn's NotFittedError)
     ├── MissingExtraError (ImportError)       an optional dependency is not installed; .extra names what to install
+    ├── ClusterError (RuntimeError)           a dask cluster that failed a job (a worker died, cannot import deskorg)
     ├── PlacementError (RuntimeError)         objects that do not fit in their quadrant
     ├── DatabaseError (RuntimeError)          a study database that cannot be used
     │   ├── DatabaseBusy                      its lock was held longer than the timeout
@@ -31,7 +37,8 @@ Anything else that escapes deskorg (a ``KeyError``, a ``TypeError``, a plain
 
 This module imports nothing from deskorg, so every layer can use it.  The
 classes are re-exported from the modules that raise them
-(e.g. ``deskorg.core.scenefile.SceneFileError``).
+(e.g. ``deskorg.core.scenefile.SceneFileError``).  ``tests/test_errors.py`` reads every ``raise`` in
+the package and wants one of these classes (re-raises and a documented few aside).
 """
 
 from __future__ import annotations
@@ -150,12 +157,64 @@ class UnsupportedConditionError(InputError):
     """
 
 
-
 class SafetensorsError(InputError):
     """A weights file that is not a valid safetensors file; the message names the file and the problem."""
+
+
+class NotFoundError(InputError, KeyError):
+    """A name, id or index that is not there (an attribute, an object of a scene, a pair a prediction lacks);
+    the message names it and, where short, what there is.  Also a ``KeyError``, as these were."""
+
+    # KeyError's own str() quotes its message; this one reads as the sentence it is
+    __str__ = Exception.__str__
+
+
+class InputTypeError(InputError, TypeError):
+    """An argument of the wrong type (e.g. the arguments swapped); the message names it and what was expected."""
+
+
+class OutputPathError(OSError, InputError):
+    """An output file or folder deskorg refuses to write (no name given, not a folder, a folder holding files
+    deskorg did not write, ...): an ``OSError`` with ``filename`` and ``strerror``, read as ``PATH: why``."""
+
+    def __str__(self) -> str:
+        return f"{self.filename}: {self.strerror}"
+
+
+class GroundingLimit(InputError):
+    """A formula would ground to ``n`` bindings, more than ``limit`` (:data:`deskorg.mln.ground.MAX_GROUNDINGS`)."""
+
+    def __init__(self, n: int, limit: int, message: str | None = None):
+        self.n, self.limit = n, limit
+        super().__init__(message or f"{n:,} groundings, more than {limit:,}")
+
+
+class ClusterError(DeskorgError, RuntimeError):
+    """A dask cluster failed a job: a worker died, could not import deskorg, or the connection was lost; the
+    cluster's own exception is the ``__cause__``.  (A job's own error is raised as it is, as on one machine.)"""
+
+
+def _not_fitted_error() -> type:
+    from sklearn.exceptions import NotFittedError as SklearnNotFittedError
+
+    class NotFittedError(InputError, SklearnNotFittedError):
+        """A model was used before ``fit``.  Also scikit-learn's ``NotFittedError`` (a ``ValueError`` and an
+        ``AttributeError``), so scikit-learn's tools and ``except`` clauses treat it as their own."""
+
+    NotFittedError.__module__, NotFittedError.__qualname__ = __name__, "NotFittedError"  # pickles by name
+    return NotFittedError
+
+
+def __getattr__(name: str):
+    # NotFittedError derives from scikit-learn's, made on first use: importing deskorg.errors stays free
+    if name == "NotFittedError":
+        cls = globals()[name] = _not_fitted_error()
+        return cls
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 __all__ = ["DeskorgError", "InputError", "MissingExtraError", "SceneFileError", "PlanError", "LayoutError",
            "PlacementError", "PlacementRejected", "DatabaseError", "DatabaseBusy", "DatabaseFull", "Locked", "WeakTokenError",
            "MLNParseError", "PerceptionError", "CornerError", "DetectionError", "ImageError", "InvalidParameterError",
-           "UnsupportedConditionError", "SafetensorsError"]
+           "UnsupportedConditionError", "SafetensorsError", "NotFoundError", "InputTypeError", "OutputPathError",
+           "GroundingLimit", "ClusterError", "NotFittedError"]  # noqa: F822 (made by __getattr__)

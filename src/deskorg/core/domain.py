@@ -13,7 +13,7 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, NotFoundError
 
 # Attribute domains, in the study's order (the order fixes one-hot columns).
 COLORS: tuple[str, ...] = ("red", "blue", "black", "green", "yellow", "other")
@@ -141,9 +141,10 @@ class DeskObject:
         return self.x is not None and self.y is not None
 
     def attribute(self, name: str):
-        """The value of attribute ``name`` (one of :data:`ATTRIBUTES`)."""
+        """The value of attribute ``name`` (one of :data:`ATTRIBUTES`); :class:`~deskorg.errors.NotFoundError` for
+        another name."""
         if name not in DOMAINS:
-            raise KeyError(f"unknown attribute {name!r}; expected one of {', '.join(ATTRIBUTES)}")
+            raise NotFoundError(f"unknown attribute {name!r}; expected one of {', '.join(ATTRIBUTES)}")
         return getattr(self, name)
 
     def moved(self, x: float, y: float) -> "DeskObject":
@@ -230,10 +231,11 @@ class Scene:
         return all(o.placed for o in self.objects)
 
     def object(self, oid: str) -> DeskObject:
+        """The object with id ``oid``; :class:`~deskorg.errors.NotFoundError` when the scene has none."""
         for o in self.objects:
             if o.id == oid:
                 return o
-        raise KeyError(f"scene {self.scene}: no object {oid!r}")
+        raise NotFoundError(f"scene {self.scene}: no object {oid!r}")
 
     def with_objects(self, objects: Iterable[DeskObject], relations: Relations | None = None) -> "Scene":
         return replace(self, objects=tuple(objects), relations=relations)

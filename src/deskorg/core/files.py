@@ -16,12 +16,14 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Iterator
 
+from ..errors import OutputPathError
+
 #: written into every folder :func:`atomic_dir` makes, so that a later run may replace it whole
 OUTPUT_MARKER = ".deskorg-output"
 
 
-def _refuse(path: str, why: str) -> OSError:
-    return OSError(errno.EINVAL, why, path)
+def _refuse(path: str, why: str) -> OutputPathError:
+    return OutputPathError(errno.EINVAL, why, path)
 
 
 def _unwritable_parent(path: Path) -> str | None:

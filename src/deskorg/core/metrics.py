@@ -12,7 +12,7 @@ from typing import Iterable, Sequence
 
 from .._deprecated import renamed as _renamed
 from ..core.domain import Relations, Scene
-from ..errors import InputError
+from ..errors import InputError, NotFoundError
 
 
 @dataclass(frozen=True)
@@ -59,19 +59,19 @@ class Tally:
 def count_correct(ids: Sequence[str], truth: Relations, pred: Relations) -> Tally:
     """Compare one scene's predicted relations with the truth.
 
-    Raises ``KeyError`` naming the object or pair the prediction lacks.
+    Raises :class:`~deskorg.errors.NotFoundError` (a ``KeyError``) naming the object or pair the prediction lacks.
     """
     qc = 0
     for o in ids:
         if o not in pred.quad:
-            raise KeyError(f"prediction has no quadrant for object {o!r}")
+            raise NotFoundError(f"prediction has no quadrant for object {o!r}")
         qc += pred.quad[o] == truth.quad[o]
     rc = rt = 0
     exact = qc == len(ids)
     for i, a in enumerate(ids):
         for b in ids[i + 1:]:
             if (a, b) not in pred.dir:
-                raise KeyError(f"prediction has no relation for pair {a!r} {b!r}")
+                raise NotFoundError(f"prediction has no relation for pair {a!r} {b!r}")
             ok = pred.dir[(a, b)] == truth.dir[(a, b)]
             rc += ok
             rt += 1

@@ -14,7 +14,10 @@ import math
 import os
 from typing import Any, Iterable, Mapping
 
-from ..errors import SceneFileError  # noqa: F401  (re-exported: defined in deskorg.errors)
+from ..errors import (
+    InputTypeError,
+    SceneFileError,  # noqa: F401  (re-exported: defined in deskorg.errors)
+)
 from .domain import DOMAINS, PLACE_KINDS, QUADRANTS, RELATIONS, Desk, DeskObject, Place, Relations, Scene
 from .files import atomic_open
 from .reading import (
@@ -516,7 +519,7 @@ def write_scenes(scenes: Iterable[Scene], path: str | os.PathLike) -> int:
                       "save_model(model, path)", DeprecationWarning, stacklevel=2)
         scenes, path = path, scenes
     if isinstance(path, Scene) or not isinstance(path, (str, bytes, os.PathLike)):
-        raise TypeError(f"write_scenes(scenes, path): path is a {type(path).__name__}, expected a file name or '-'")
+        raise InputTypeError(f"write_scenes(scenes, path): path is a {type(path).__name__}, expected a file name or '-'")
     n = 0
     with atomic_open(path, "w") as fh:
         for s in scenes:

@@ -57,7 +57,7 @@ from .._version import version
 from ..core.domain import Scene, parse_modalities
 from ..core.metrics import score_scenes
 from ..core.scenefile import dumps_scene
-from ..errors import InputError, MissingExtraError, UnsupportedConditionError
+from ..errors import ClusterError, DeskorgError, InputError, MissingExtraError, UnsupportedConditionError
 from ..models.base import DECODES, capabilities
 from .comparisons import default_comparisons, score_field, welch_tests
 from .results import FOLD_FIELDS, SCORE_FIELD, Results, aggregate_folds, load_results, write_results
@@ -322,6 +322,16 @@ def _execute(jobs: list[_Job], groups: dict[str, list[Scene]], prototypes: Mappi
     raise InputError(f"backend {backend!r} is not known; expected local or dask")
 
 
+def _cluster_failure(e: BaseException) -> bool:
+    """Whether ``e``, raised by a dask future's result, is the cluster's failure rather than the job's own
+    error: distributed's own (a killed worker, a lost connection), a cancellation, or a worker that cannot
+    import what the job needs (deskorg's own MissingExtraError is the job's)."""
+    if isinstance(e, DeskorgError):
+        return False
+    root = type(e).__module__.partition(".")[0]
+    return root in ("distributed", "asyncio", "concurrent", "tornado") or isinstance(e, (ImportError, OSError))
+
+
 def _execute_dask(jobs, groups, prototypes, scheduler, wrap, desc) -> list[list[dict]]:
     if not scheduler:
         raise InputError("the dask backend needs a scheduler address, e.g. --scheduler tcp://127.0.0.1:8786")
@@ -343,8 +353,10 @@ def _execute_dask(jobs, groups, prototypes, scheduler, wrap, desc) -> list[list[
         for fut in wrap(as_completed(futures, loop=client.loop, raise_errors=False), desc, total=len(futures)):
             try:
                 out[index[fut.key]] = fut.result()
-            except Exception as e:  # a worker died or could not import deskorg: fail loudly, not silently
-                raise RuntimeError(f"dask job {index[fut.key]} failed on the cluster: {type(e).__name__}: {e}") from e
+            except Exception as e:
+                if not _cluster_failure(e):
+                    raise  # the job's own error, as on one machine (a bug keeps its traceback)
+                raise ClusterError(f"dask job {index[fut.key]} failed on the cluster: {type(e).__name__}: {e}") from e
     return out  # type: ignore[return-value]
 
 

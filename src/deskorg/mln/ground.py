@@ -24,7 +24,7 @@ from typing import Sequence
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import InputError
+from ..errors import GroundingLimit, InputError, NotFoundError
 from .syntax import (
     MLN,
     And,
@@ -53,14 +53,6 @@ MAX_GROUNDINGS = 5_000_000
 #: the most ground atoms (every predicate over its argument domains, the query ones times their values)
 #: one database may make: the truth arrays are allocated at once (a 1,000-object desk needs about 10,000,000)
 MAX_GROUND_ATOMS = 20_000_000
-
-
-class GroundingLimit(ValueError):
-    """A formula would ground to more than :data:`MAX_GROUNDINGS` bindings."""
-
-    def __init__(self, n: int):
-        self.n = n
-        super().__init__(f"{n:,} groundings, more than {MAX_GROUNDINGS:,}")
 
 
 @dataclass(frozen=True)
@@ -200,12 +192,13 @@ class GroundNetwork:
         return np.where(self.allowed, s, -np.inf)
 
     def block_label(self, b: int) -> str:
+        """Block ``b`` as its query atom, the functional argument as ``?`` (e.g. ``quad(pen, ?)``)."""
         for q in self.preds.values():
             if q.offset <= b < q.offset + q.count:
                 idx = np.unravel_index(b - q.offset, q.shape) if q.shape else ()
                 args = [q.arg_domains[i][j] for i, j in enumerate(idx)]
                 return f"{q.name}({', '.join(args + (['?'] if q.functional else []))})"
-        raise IndexError(b)
+        raise NotFoundError(f"block {b}: the network has blocks 0 to {self.n_blocks - 1}")
 
 
 def db_domains(compiled: Compiled, db: Evidence) -> dict[str, list[str]]:
@@ -441,7 +434,7 @@ def _join(table: dict, n: int, right: dict, m: int) -> tuple[dict, int]:
     """
     shared = [v for v in right if v in table]
     if not shared and n * m > MAX_GROUNDINGS:
-        raise GroundingLimit(n * m)
+        raise GroundingLimit(n * m, MAX_GROUNDINGS)
     if not shared:
         li = np.repeat(np.arange(n), m)
         ri = np.tile(np.arange(m), n)
@@ -455,7 +448,7 @@ def _join(table: dict, n: int, right: dict, m: int) -> tuple[dict, int]:
         cnt = np.searchsorted(krs, kl, "right") - lo
         total = int(cnt.sum())
         if total > MAX_GROUNDINGS:
-            raise GroundingLimit(total)
+            raise GroundingLimit(total, MAX_GROUNDINGS)
         li = np.repeat(np.arange(n), cnt)
         offs = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt)
         ri = order[np.repeat(lo, cnt) + offs]

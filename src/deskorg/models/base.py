@@ -180,7 +180,7 @@ class Organizer:
 
     Subclasses declare ``_parameter_constraints`` and, when fitting learns
     something, keep ``requires_fit = True`` (``predict`` before ``fit`` then
-    raises scikit-learn's ``NotFittedError``).
+    raises :class:`~deskorg.errors.NotFittedError`, which is also scikit-learn's).
     """
 
     _name = "organizer"
@@ -226,9 +226,9 @@ class Organizer:
         return not self.requires_fit or hasattr(self, "n_scenes_")
 
     def check_is_fitted(self) -> None:
-        """Raise scikit-learn's ``NotFittedError`` (a ValueError) unless the model is fitted."""
+        """Raise :class:`~deskorg.errors.NotFittedError` (also scikit-learn's) unless the model is fitted."""
         if not self.__sklearn_is_fitted__():
-            from sklearn.exceptions import NotFittedError  # only on the error path
+            from ..errors import NotFittedError  # made on first use: it derives from scikit-learn's
 
             raise NotFittedError(f"This {type(self).__name__} instance is not fitted yet: call 'fit' with "
                                  "scenes before using it")

@@ -43,7 +43,7 @@ import numpy as np
 from .._version import version as deskorg_version
 from ..core.files import atomic_write_bytes
 from ..core.reading import listed, read_bytes
-from ..errors import InputError
+from ..errors import InputError, InputTypeError
 from .registry import MODELS, make_model, model_name
 
 FORMAT = "deskorg-model"
@@ -99,11 +99,11 @@ def model_bytes(model) -> bytes:
 def save_model(model, path: str | os.PathLike) -> None:
     """Write a fitted model to ``path`` (atomically; see ``docs/model-format.md``).
 
-    The model first, then the path (as ``write_scenes(scenes, path)``); the other order is a
-    ``TypeError`` that says so.
+    The model first, then the path (as ``write_scenes(scenes, path)``); the other order is an
+    :class:`~deskorg.errors.InputTypeError` (a ``TypeError``) that says so.
     """
     if isinstance(model, (str, bytes, os.PathLike)) and not isinstance(path, (str, bytes, os.PathLike)):
-        raise TypeError("save_model(model, path): the model comes first, then the path "
+        raise InputTypeError("save_model(model, path): the model comes first, then the path "
                         f"(got a path, {model!r}, first)")
     atomic_write_bytes(path, model_bytes(model))
 
