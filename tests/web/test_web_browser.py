@@ -175,6 +175,9 @@ def test_rule_breaking_desk_shows_the_servers_message_and_saves_nothing(site, ne
     drag(page, first, *to_screen(f, 0.0, 0.2))  # onto the line between quadrants 1 and 2
     assert "crosses a quadrant line" in page.inner_text("#message")
     assert "bad" in page.get_attribute(f'.obj[data-id="{first}"]', "class")
+    assert page.is_disabled("#submit-scene")  # Save waits while a rule is broken
+    # a client that sends it anyway (an old page, a script): the server refuses it with its own message
+    page.evaluate("document.getElementById('submit-scene').disabled = false")
     page.click("#submit-scene")
     page.wait_for_selector("#message.error")
     assert "spans the quadrant line x = 0" in page.inner_text("#message")

@@ -137,11 +137,64 @@ def test_a_whole_desk_placed_and_saved_with_the_keyboard(site, browser):
     assert page.locator("#tray .obj").count() == 0
     assert page.locator(".obj.bad").count() == 0, page.inner_text("#message")
     shot(page, "keyboard-placed-1280x720")
+    # spread out, not lined up along the top edge, and no label over another object or label
+    boxes = page.evaluate("""() => Array.from(document.querySelectorAll('#desk .obj')).map(e => {
+        const r = e.getBoundingClientRect(), l = e.querySelector('.label').getBoundingClientRect();
+        return {id: e.dataset.id, obj: [r.left, r.top, r.right, r.bottom], label: [l.left, l.top, l.right, l.bottom],
+                inside: e.classList.contains('inside')}; })""")
+    desk = page.locator("#desk").bounding_box()
+
+    def hit(a, b):
+        return min(a[2], b[2]) - max(a[0], b[0]) > 0.5 and min(a[3], b[3]) - max(a[1], b[1]) > 0.5
+
+    for a in boxes:
+        for b in boxes:
+            if a["id"] != b["id"] and not a["inside"]:
+                assert not hit(a["label"], b["label"]), (a, b)
+                assert not hit(a["label"], b["obj"]), (a, b)
+    near_top = [b["id"] for b in boxes if b["obj"][1] - desk["y"] < 0.12 * desk["height"]]
+    assert len(near_top) <= 1, f"{near_top} line up along the desk's top edge"
     page.focus("#submit-scene")
     page.keyboard.press("Enter")
     page.wait_for_url("**/scene/2")
     pid = app.state.db.participant_by_token(tok).id
     assert set(app.state.db.placement(pid, 1)) == {f"o{i}" for i in range(1, n + 1)}
+    ctx.close()
+
+
+def _overlap(a: dict, b: dict) -> bool:
+    return (min(a["x"] + a["width"], b["x"] + b["width"]) - max(a["x"], b["x"]) > 0.5 and
+            min(a["y"] + a["height"], b["y"] + b["height"]) - max(a["y"], b["y"]) > 0.5)
+
+
+@pytest.mark.parametrize("size", SIZES, ids=lambda s: f"{s[0]}x{s[1]}")
+def test_a_long_rule_message_covers_no_control_and_save_waits_for_the_rules(site, browser, size):
+    app, tok, ctx, page = first_desk(site, browser, size, scenes="1", objects="9")
+    desk_frame(page)
+    # every object in a heap across the middle: each crosses a line and lies on every other one
+    page.evaluate("""() => { const d = JSON.parse(document.getElementById('scene-data').textContent), s = {};
+        d.objects.forEach((o, i) => { s[o.id] = {x: 0.001 * i, y: 0.001 * i, in: null}; });
+        localStorage.setItem('deskorg-draft:' + d.submit, JSON.stringify(s)); }""")
+    page.reload()
+    desk_frame(page)
+    text = page.inner_text("#message")
+    assert len(text) > 900, text[:200]
+    msg = page.locator("#message").bounding_box()
+    for sel in ("#submit-scene", "#hint summary", "#desk", "h1"):
+        box = in_view(page, sel)
+        assert not _overlap(msg, box), f"the message at {msg} covers {sel} at {box}"
+    tray = page.locator("#tray").bounding_box()
+    assert not _overlap(msg, tray)
+    in_view(page, "#message")
+    shot(page, f"long-message-{size[0]}x{size[1]}")
+    assert page.locator("#message li").count() >= 9  # one line per broken rule
+    assert page.is_disabled("#submit-scene")  # violations show: Save waits
+    # fixing the heap (a legal desk) enables Save and empties the list
+    page.evaluate("""() => { const d = JSON.parse(document.getElementById('scene-data').textContent);
+        localStorage.removeItem('deskorg-draft:' + d.submit); }""")
+    page.reload()
+    desk_frame(page)
+    assert page.locator("#message li").count() == 0
     ctx.close()
 
 
@@ -158,7 +211,9 @@ def test_a_locked_desk_reached_with_back_looks_and_behaves_locked(site, browser)
     page.goto(f"{url}/p/{tok}/scene/1")
     f = desk_frame(page)
     assert page.is_visible("#locked") and page.is_disabled("#submit-scene")
-    assert "final" in page.inner_text("#message")
+    # the notice once: the page's note, not the note and the message again
+    assert page.inner_text("main").count("saved and final") == 1, page.inner_text("main")
+    assert not page.is_visible("#message")
     box = page.locator('.obj[data-id="o1"]').bounding_box()
     drag(page, "o1", *to_screen(f, -0.6, -0.3))
     assert page.locator('.obj[data-id="o1"]').bounding_box() == box  # did not move

@@ -134,21 +134,36 @@
     const p = problems();
     data.objects.forEach(function (o) { els[o.id].classList.toggle("bad", !!p.bad[o.id]); });
     const left = data.objects.filter(function (o) { return !state[o.id]; }).length;
-    if (locked) {
+    if (locked) {  // the page's own notice says so, once; the message stays empty
       submitBtn.disabled = true;
-      show("This desk is saved and final; it can no longer be changed.", "info");
+      show("", "info");
       return p;
     }
-    submitBtn.disabled = left > 0 || !!held;
-    if (p.msgs.length) show(p.msgs.join(". ") + ".", "warn");
-    else if (left) show(left + (left === 1 ? " object" : " objects") + " still to place.", "info");
+    // Save waits until every object is placed, none is held, and no rule is broken
+    submitBtn.disabled = left > 0 || !!held || p.msgs.length > 0;
+    if (p.msgs.length) {
+      show((p.msgs.length === 1 ? "One rule is" : p.msgs.length + " rules are") +
+           " broken; Save is enabled once they are fixed:", "warn", p.msgs);
+    } else if (left) show(left + (left === 1 ? " object" : " objects") + " still to place.", "info");
     else show("All objects placed. Save this desk when you are happy with it.", "ok");
     return p;
   }
 
-  function show(text, kind) {
+  // The message box: a line and, for broken rules, a list; however long, it scrolls inside its own box
+  // (style.css caps its height), so it never pushes Save or the tray out of view or covers them.
+  function show(text, kind, items) {
     msgEl.textContent = text;
     msgEl.className = "message " + kind;
+    msgEl.hidden = !text;
+    if (items && items.length) {
+      const ul = document.createElement("ul");
+      items.forEach(function (m) {
+        const li = document.createElement("li");
+        li.textContent = m;  // textContent: names are never parsed as HTML
+        ul.appendChild(li);
+      });
+      msgEl.appendChild(ul);
+    }
   }
 
   function saveDraft() {
@@ -281,21 +296,44 @@
   // --- the keyboard: pick up, move, turn, put down ----------------------------------------------
   let held = null;  // {id, before: the state before pick-up (null: from the tray), kids: contained tools' states}
 
+  // The box an object takes on the desk with its label (centred under it), in desk metres, with a gap
+  // around it; ``at`` = [x, y] or its state.  Objects standing in a container show no label.
+  function labelledBox(id, at, wd) {
+    const el = els[id], lab = el && el.querySelector(".label");
+    const lw = lab && !(state[id] && state[id].in) ? lab.offsetWidth / scale : 0;
+    const lh = lab && !(state[id] && state[id].in) ? lab.offsetHeight / scale : 0;
+    const half = Math.max(wd[0], lw) / 2, g = 0.02;
+    return [at[0] - half - g, at[1] - wd[1] / 2 - lh - g, at[0] + half + g, at[1] + wd[1] / 2 + g];
+  }
+
   function freeSpot(id) {
-    // the first point on a 2 cm grid, quadrant by quadrant, where the object fits 3 cm clear of the others
-    const o = objs[id], w = o.w, d = o.d, step = 0.02;
-    for (const q of [[1, 1], [-1, 1], [-1, -1], [1, -1]]) {
-      for (let j = 0; j * step + d <= D / 2; j++) {
-        for (let i = 0; i * step + w <= W / 2; i++) {
-          const x = q[0] * (i * step + w / 2 + 0.005), y = q[1] * (D / 2 - j * step - d / 2 - 0.005);
-          const g = 0.03;  // a gap around it, so that objects (and their labels) do not touch
-          const b = [x - w / 2 - g, y - d / 2 - g, x + w / 2 + g, y + d / 2 + g];
-          const clash = Object.keys(state).some(function (k) { return k !== id && overlap(b, box(k)) > 0; });
-          if (!clash && Math.abs(x) - w / 2 >= 0 && Math.abs(y) - d / 2 >= 0) return [x, y];
+    // A spot where the object and its label clear every other object and label: in the quadrant holding
+    // the fewest objects (1, 2, 3, 4 on ties), the free spot nearest that quadrant's centre on a 1 cm grid,
+    // so that objects placed one after another spread out instead of lining up along an edge.
+    const o = objs[id], wd = [o.w, o.d], step = 0.01;
+    const others = Object.keys(state).filter(function (k) { return k !== id; });
+    const boxes = others.map(function (k) { return labelledBox(k, [state[k].x, state[k].y], dims(k)); });
+    const quads = [[1, 1], [-1, 1], [-1, -1], [1, -1]];
+    const count = quads.map(function (q) {
+      return others.filter(function (k) { return state[k].x * q[0] > 0 && state[k].y * q[1] > 0; }).length;
+    });
+    const order = [0, 1, 2, 3].sort(function (a, b) { return count[a] - count[b] || a - b; });
+    let best = null;
+    for (const qi of order) {
+      const q = quads[qi], cx = q[0] * W / 4, cy = q[1] * D / 4;
+      for (let x = q[0] * (wd[0] / 2 + 0.005); Math.abs(x) + wd[0] / 2 <= W / 2; x += q[0] * step) {
+        for (let y = q[1] * (wd[1] / 2 + 0.005); Math.abs(y) + wd[1] / 2 <= D / 2; y += q[1] * step) {
+          const b = labelledBox(id, [x, y], wd);
+          if (b[0] < -W / 2 || b[2] > W / 2 || b[1] < -D / 2 || b[3] > D / 2) continue;  // label on the desk
+          const clash = boxes.some(function (ob) { return overlap(b, ob) > 0; });
+          if (clash) continue;
+          const dist = (x - cx) * (x - cx) + (y - cy) * (y - cy);
+          if (!best || dist < best[2]) best = [x, y, dist];
         }
       }
+      if (best) return [best[0], best[1]];
     }
-    return [W / 4, D / 4];
+    return [W / 4, D / 4];  // the desk is full: the quadrant's centre, the rules then say what clashes
   }
 
   function pickUp(id) {
