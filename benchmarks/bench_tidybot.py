@@ -6,9 +6,12 @@ examples only 78.5%) and a knowledge-free floor measured in this run (character 
 object); then how the defaults were chosen (leave-one-out on the SEEN placements only), the cold start of
 ``deskorg tidy`` on one scenario, the time per scenario uncached and cached, and peak RSS.
 
-Targets (issue 21): the default method >= 87% of the 672 placements; cold start <= 1.5 s; <= 0.25 s per
-uncached scenario; <= 10 ms per cached scenario; peak RSS <= 400 MB.  A missed target prints ``MISSED``
-and the script exits 1.  Nothing here is chosen by looking at the unseen placements.
+Targets (issue 30): the default method (``explained``) >= 91.2% of the 672 placements (the LLM's figure),
+>= 88% with each object placed alone (without the names of the scenario's other objects to place); a set
+given with ``--set PATH`` (a YAML file in the TidyBot schema, e.g. benchmarks/data/attribute-scenarios/)
+>= 90%; cold start <= 1.5 s; <= 0.25 s per uncached scenario; <= 10 ms per cached scenario; peak RSS
+<= 400 MB.  A missed target prints ``MISSED`` and the script exits 1.  Nothing here is chosen by looking
+at the unseen placements of any set.
 
 Run: ``python benchmarks/run.py tidybot`` (one BLAS thread; the embedding cache goes to a temporary directory;
 ``--quick``: the first 16 scenarios, prototype and nearest, the timing targets only, ~30 s; ``--no-unseen``:
@@ -41,7 +44,8 @@ from deskorg.semantic.tidybot import METHODS, benchmark_scenarios, tidy
 
 PUBLISHED = {"LLM summarisation (published)": 0.912, "CLIP nearest seen object (published)": 0.837,
              "LLM examples only (published)": 0.785}
-TARGET_ACC, TARGET_COLD, TARGET_UNCACHED, TARGET_CACHED, TARGET_RSS_MB = 0.87, 1.5, 0.25, 0.010, 400
+TARGET_ACC, TARGET_COLD, TARGET_UNCACHED, TARGET_CACHED, TARGET_RSS_MB = 0.912, 1.5, 0.25, 0.010, 400
+TARGET_ALONE, TARGET_SET = 0.88, 0.90
 
 
 def _row(name, hits_by_tag, total_by_tag, correct, total):
@@ -101,12 +105,12 @@ def loo_member(scenarios, encoder, member, params):
     """Leave-one-out accuracy of one learner on the SEEN placements (answers never used): each seen object
     placed by the learner fitted on the scenario's other seen objects (it and the unseen objects are the
     scene's unlabeled names)."""
-    from deskorg.semantic.places import _loo_probs
+    from deskorg.semantic.places import loo_probs
 
     hits = n = 0
     for s in scenarios:
         X, y = [o for o, _ in s.seen], [r for _, r in s.seen]
-        P, keep, places = _loo_probs(member, X, y, list(s.unseen_objects), encoder, {member: params})
+        P, keep, places = loo_probs(member, X, y, list(s.unseen_objects), encoder, {member: params})
         hits += int((np.array(places)[P.argmax(1)] == np.array([y[i] for i in keep])).sum()) if len(keep) else 0
         n += len(keep)
     return hits, n
@@ -135,6 +139,9 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--no-unseen", action="store_true",
                     help="development: the leave-one-out tables on the SEEN placements and the timing targets "
                          "only; nothing is scored on the unseen placements")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="PATH",
+                    help="also score the default on this file of scenarios (TidyBot schema, read and checked by "
+                         "deskorg's reader; a directory means its scenarios.yml), per tag; repeatable")
     ap.add_argument("--loo-forest", action="store_true",
                     help="also the forest's leave-one-out on the seen placements (672 forests: minutes)")
     args = ap.parse_args(argv)
@@ -164,31 +171,98 @@ def main(argv: list[str]) -> int:
             t0 = time.perf_counter()
             r = tidy(scenarios, method=m, encoder=encoder)
             results[m] = r
-            label = f"deskorg {m}" + (" (default)" if m == "combined" else "")
+            label = f"deskorg {m}" + (" (default)" if m == METHODS[0] else "")
             print(_row(label, *_score(r, scenarios), r["correct"], r["total"]) + f"   [{time.perf_counter() - t0:.1f} s]")
-        for m in (("prototype",) if quick else ("combined", "transductive", "prototype")):
+        alone = {}
+        for m in (("prototype",) if quick else (METHODS[0], "combined")):
+            alone[m] = r = tidy(scenarios, method=m, encoder=encoder, alone=True)
+            print(_row(f"deskorg {m} (each object alone)", *_score(r, scenarios), r["correct"], r["total"]) +
+                  "   (without the other objects' names)")
+        for m in (("prototype",) if quick else (METHODS[0], "combined", "transductive", "prototype")):
             r = tidy(scenarios, method=m, encoder=encoder, balanced=True)
             print(_row(f"deskorg {m} --balanced", *_score(r, scenarios), r["correct"], r["total"]) +
                   "   (assumes the seen proportions)")
-        default = "prototype" if quick else "combined"
+        default = "prototype" if quick else METHODS[0]
         if not quick:
-            print(f"combined: the shipped weights (chosen by leave-one-out on the 672 seen placements, below): "
-                  f"{results['combined']['weights']}")
+            explained = collections.Counter(s["explanation"] for s in results[default]["scenarios"])
+            print(f"{default}: the explanations it chose from the seen placements: " +
+                  "; ".join(f"{n} x {e}" for e, n in explained.most_common()))
             loo_tables(scenarios, encoder, forest=args.loo_forest)
 
         acc = results[default]["accuracy"]
         if quick:
-            print(f"(--quick: {default} {acc:.1%} on these {n_total} placements; the {TARGET_ACC:.0%} target is "
+            print(f"(--quick: {default} {acc:.1%} on these {n_total} placements; the {TARGET_ACC:.1%} target is "
                   f"checked on all 672 in the full run)")
         else:
-            targets.check(f"{default} (default) places >= {TARGET_ACC:.0%} of the {n_total} unseen placements",
+            targets.check(f"{default} (default) places >= {TARGET_ACC:.1%} of the {n_total} unseen placements",
                           acc >= TARGET_ACC, f"{acc:.1%}")
+            a = alone[default]["accuracy"]
+            targets.check(f"{default} (default), each object alone, places >= {TARGET_ALONE:.0%} of them",
+                          a >= TARGET_ALONE, f"{a:.1%}")
+        for path in args.sets:
+            score_set(path, encoder, targets)
         # where it fails is said per tag (the rows above); per-scenario unseen results are not printed, so
         # nobody developing against this benchmark is shown which held-out placements fail
         timings(scenarios, encoder, cache_dir, targets, quick)
     finally:
         shutil.rmtree(cache_dir, ignore_errors=True)
     return targets.exit_code()
+
+
+def score_set(path, encoder, targets) -> None:
+    """The default and the previous default on another set of scenarios, overall and per tag (scored once)."""
+    from deskorg.semantic.tidybot import read_scenarios
+
+    p = Path(path)
+    scenarios = read_scenarios(p / "scenarios.yml" if p.is_dir() else p)
+    n = sum(len(s.unseen_objects) for s in scenarios)
+    print(f"\nthe set {path}: {len(scenarios)} scenarios, {n} placements to score")
+    results = {}
+    for m in (METHODS[0], "combined"):
+        for alone in (False, True):
+            r = tidy(scenarios, method=m, encoder=encoder, alone=alone)
+            results[m, alone] = r
+            print(_row(f"deskorg {m}{' (default)' if m == METHODS[0] else ''}{' alone' if alone else ''}",
+                       *_score(r, scenarios), r["correct"], r["total"]))
+    acc = results[METHODS[0], False]["accuracy"]
+    targets.check(f"{METHODS[0]} (default) places >= {TARGET_SET:.0%} of the set {path}", acc >= TARGET_SET,
+                  f"{acc:.1%}")
+
+
+#: the explained placer's variants tried (nested leave-one-out on the seen placements); the first row is
+#: the package default, chosen as the best of these
+EXPLAINED_GRID = [
+    {}, {"strength": 0.0}, {"strength": 1.0}, {"strength": 4.0}, {"margin": 1}, {"ties": "kind"}, {"ties": "likelihood"},
+    {"name_weight": 0.0}, {"name_mix": 0.0}, {"name_mix": 0.05}, {"name_mix": 0.2}, {"name_mix": 0.35},
+    {"rule_center": "scene"}, {"knowledge": False}, {"knowledge": True}, {"knowledge_margin": 0},
+    {"knowledge_margin": 2},
+]
+
+
+def loo_explained(scenarios, encoder) -> None:
+    """The explained placer's defaults: nested leave-one-out on the SEEN placements (answers never used)."""
+    from deskorg.semantic.evidence import ExplainedPlacer, apply_rules, loo_accuracy
+
+    print("The explained placer: nested leave-one-out on the SEEN placements only (each seen object placed by "
+          "the placer fitted on its scenario's other seen objects, the explanation chosen on those alone)")
+    scenes = [([o for o, _ in s.seen], [r for _, r in s.seen], s.unseen_objects, s.receptacles) for s in scenarios]
+    best = None
+    for g in EXPLAINED_GRID:
+        h, n, chosen = loo_accuracy(scenes, ExplainedPlacer(encoder=encoder, **g))
+        if best is None or h > best[0]:
+            best = (h, g)
+        print(f"  {str(g) if g else 'the default':40s} seen LOO {h}/{n} = {h / n:.1%}   chosen: " +
+              ", ".join(f"{k} {v}" for k, v in sorted(chosen.items(), key=lambda kv: -kv[1])))
+    print(f"  best: {best[1] or 'the default'}" + ("" if not best[1] else "  (NOT the package default: update it)"))
+    # the printed rules alone, applied to the seen objects they were read from
+    hits = n = 0
+    for X, y, unlabeled, places in scenes:
+        est = ExplainedPlacer(encoder=encoder).fit(X, y, unlabeled=unlabeled, places=places)
+        got = apply_rules(est.rules_, X, encoder=encoder)
+        hits += sum(a == b for a, b in zip(got, y))
+        n += len(y)
+    print(f"  the printed rules alone (deskorg.semantic.evidence.apply_rules) put {hits}/{n} = {hits / n:.1%} of "
+          f"the seen objects where their examples say")
 
 
 def loo_tables(scenarios, encoder, forest: bool = False) -> None:
@@ -236,10 +310,11 @@ def loo_tables(scenarios, encoder, forest: bool = False) -> None:
     w, acc = loo_weights([([o for o, _ in s.seen], [r for _, r in s.seen], s.unseen_objects) for s in scenarios],
                          encoder=encoder)
     print(f"  combined     seen LOO {acc:.1%} with the weights it chooses on them ({dict(zip(MEMBERS, w))}); "
-          f"the best is the default (deskorg tidy --method combined)")
+          f"the weights every embedding mix uses (combined, and explained's kind part)")
     same = tuple(w) == tuple(DEFAULT_WEIGHTS)
     print(f"  the package's DEFAULT_WEIGHTS {DEFAULT_WEIGHTS} {'are' if same else 'ARE NOT'} these weights" +
           ("" if same else ": update deskorg.semantic.places.DEFAULT_WEIGHTS"))
+    loo_explained(scenarios, encoder)
 
 
 def _padded_forward(enc, ids):
@@ -317,7 +392,7 @@ def timings(scenarios, encoder, cache_dir, targets, quick) -> None:
     tidy(scenarios[:1], encoder=MiniLMEncoder(encoder.weights, cache=cache_dir / "warm-up"))
     print(f"\n{load()}")
     took = {}
-    for m in ("combined", "prototype"):
+    for m in (METHODS[0], "prototype"):
         fresh = MiniLMEncoder(encoder.weights, cache=cache_dir / f"fresh-{m}")
         cpu = {}
         for label in ("uncached", "cached"):
@@ -328,12 +403,12 @@ def timings(scenarios, encoder, cache_dir, targets, quick) -> None:
             cpu[label] = (time.process_time() - c0) / len(sample)
         # the CPU time beside the wall time: on a shared machine the wall time grows with the load, the
         # CPU time (the work done) hardly does
-        print(f"per scenario ({m}{' (default)' if m == 'combined' else ''}, {len(sample)} scenarios; the "
+        print(f"per scenario ({m}{' (default)' if m == METHODS[0] else ''}, {len(sample)} scenarios; the "
               f"{len(load_vocabulary())}-word vocabulary encoded once per process, before): uncached "
               f"{took[m, 'uncached'] * 1000:.0f} ms (CPU {cpu['uncached'] * 1000:.0f} ms), cached "
               f"{took[m, 'cached'] * 1000:.1f} ms (CPU {cpu['cached'] * 1000:.1f} ms)")
     encoding_baseline(sample, encoder)
-    uncached, cached = took["combined", "uncached"], took["combined", "cached"]
+    uncached, cached = took[METHODS[0], "uncached"], took[METHODS[0], "cached"]
     targets.check(f"uncached scenario (default method) <= {TARGET_UNCACHED * 1000:.0f} ms",
                   uncached <= TARGET_UNCACHED, f"{uncached * 1000:.0f} ms")
     targets.check(f"cached scenario (default method) <= {TARGET_CACHED * 1000:.0f} ms", cached <= TARGET_CACHED,

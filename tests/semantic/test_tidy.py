@@ -97,15 +97,15 @@ def test_combined_uses_the_shipped_weights_unless_told_to_choose_on_the_examples
     from deskorg.semantic.places import DEFAULT_WEIGHTS, MEMBERS, loo_weights
 
     scenarios = parse_scenarios(GOOD, "good.yml")
-    r = tidy(scenarios, encoder=encoder)
+    r = tidy(scenarios, method="combined", encoder=encoder)
     assert r["method"] == "combined" and tuple(r["weights"].values()) == DEFAULT_WEIGHTS
     assert list(r["weights"]) == list(MEMBERS) and r["weights_from"] == "the TidyBot benchmark's seen placements"
-    own = tidy(scenarios, encoder=encoder, weights="examples")
+    own = tidy(scenarios, method="combined", encoder=encoder, weights="examples")
     chosen, _ = loo_weights([([o for o, _ in s.seen], [p for _, p in s.seen], s.unseen_objects) for s in scenarios],
                             encoder=encoder)
     assert tuple(own["weights"].values()) == chosen and own["weights_from"] == "these scenarios' seen placements"
     # all the weight on one member is that member
-    only_rule = tidy(scenarios, encoder=encoder, weights=(0, 0, 0, 1))
+    only_rule = tidy(scenarios, method="combined", encoder=encoder, weights=(0, 0, 0, 1))
     rule = tidy(scenarios, method="rule", encoder=encoder)
     assert [[p["receptacle"] for p in s["predictions"]] for s in only_rule["scenarios"]] == \
         [[p["receptacle"] for p in s["predictions"]] for s in rule["scenarios"]]
@@ -113,3 +113,50 @@ def test_combined_uses_the_shipped_weights_unless_told_to_choose_on_the_examples
         tidy(scenarios, encoder=encoder, weights=(1, 0))
     with pytest.raises(InvalidParameterError, match="'examples' or None"):
         tidy(scenarios, encoder=encoder, weights="loo")
+
+
+@pytest.mark.parametrize("text, where", [
+    ("- recepticles: [a]\n  seen_placements: [[x, a]]\n  unseen_objects: [y]\n",
+     "t.yml:1: scenario 1: recepticles: not a scenario key; did you mean 'receptacles'?"),
+    ("- receptacles: [a]\n  seen_placements: [[x, a]]\n  unseen_objects: [y]\n  tagz: [colour]\n",
+     "t.yml:4: scenario 1: tagz: not a scenario key; did you mean 'tags'?"),
+    ("[]\n", "t.yml:1: expected a list of scenarios, found an empty list"),
+    ("- receptacles: [a]\n  seen_placements: [[x, a]]\n  unseen_objects: []\n",
+     "t.yml:3: scenario 1: unseen_objects: expected at least one object to place"),
+    ("- receptacles: [a, b]\n  seen_placements: [[x, a], [x, b]]\n  unseen_objects: [y]\n",
+     "t.yml:2: scenario 1: seen_placements: 'x' is placed in 'a' and again in 'b'"),
+    ("- receptacles: [a, b]\n  seen_placements: [[x, a]]\n  unseen_placements: [[y, a], [y, b]]\n",
+     "t.yml:3: scenario 1: unseen_placements: 'y' is placed in 'a' and again in 'b'"),
+    ("- receptacles: [box, tray]\n  seen_placements: [[x, boxes]]\n  unseen_objects: [y]\n",
+     "t.yml:2: scenario 1: seen_placements: receptacle 'boxes' is not one of the receptacles (box, tray); "
+     "did you mean 'box'?"),
+    ("- receptacles: [a]\n  receptacles: [b]\n  seen_placements: [[x, a]]\n  unseen_objects: [y]\n",
+     "t.yml:2: scenario 1: receptacles: given twice (first at line 1)"),
+])
+def test_every_input_problem_is_refused_with_its_line_and_a_did_you_mean(text, where):
+    with pytest.raises(SceneFileError) as e:
+        parse_scenarios(text, "t.yml")
+    assert any(str(p).startswith(where) for p in e.value.problems), [str(p) for p in e.value.problems]
+
+
+def test_the_command_refuses_outputs_that_would_lose_work_and_writes_stdout(tmp_path, monkeypatch):
+    monkeypatch.setenv("DESKORG_CACHE_DIR", str(tmp_path / "cache"))
+    src = tmp_path / "s.yml"
+    src.write_text(GOOD)
+    # -o naming the input: refused, the input unchanged
+    r = CliRunner().invoke(main, ["tidy", str(src), "-o", str(src)])
+    assert r.exit_code != 0 and "is the input file" in r.output and src.read_text() == GOOD
+    # -o under a folder that does not exist: refused, no folder made
+    r = CliRunner().invoke(main, ["tidy", str(src), "-o", str(tmp_path / "no" / "such" / "p.json")])
+    assert r.exit_code != 0 and "does not exist" in r.output and not (tmp_path / "no").exists()
+    # -o -: the predictions on standard output
+    r = CliRunner().invoke(main, ["tidy", str(src), "-o", "-", "--method", "prototype", "-q"])
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.stdout)
+    assert data["method"] == "prototype" and data["total"] == 2
+    # the default says per scenario what the examples support
+    r = CliRunner().invoke(main, ["tidy", str(src), "-o", str(tmp_path / "e.json"), "--rules"])
+    assert r.exit_code == 0, r.output
+    first = json.loads((tmp_path / "e.json").read_text())["scenarios"][0]
+    assert first["explanation"].startswith("sorts by") and "things like banana and apple" in first["rules"]["bowl"]
+    assert "scenario 1: sorts by" in r.output

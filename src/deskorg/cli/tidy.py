@@ -7,50 +7,101 @@ import json
 import click
 
 from . import main
-from ._common import friendly_errors, info
+from ..semantic.registry import DEFAULT_PLACE_LEARNER, PLACE_LEARNERS
+from ._common import friendly_errors, info, progress, quiet_option
+
+
+def _check_output(output: str, inputs: tuple[str, ...]) -> None:
+    """Refuse an output that would replace an input, or that lies in a folder that does not exist (the
+    folders are not made: a typo would otherwise scatter files), before any work."""
+    import os
+    from pathlib import Path
+
+    from ..core.files import check_output_file
+    from ..errors import InputError
+
+    if output == "-":
+        return
+    check_output_file(output)
+    out = Path(output)
+    for src in inputs:
+        if src != "-" and Path(src).exists() and out.exists() and os.path.samefile(src, out):
+            raise InputError(f"-o {output}: is the input file {src}; it would be replaced (give another name, or "
+                             f"'-o -' for standard output)")
+    parent = out.absolute().parent
+    if not parent.is_dir():
+        raise InputError(f"-o {output}: the folder {parent} does not exist (make it first; nothing was written)")
+
+
+def _one_blas_thread():
+    """One BLAS thread while placing (on a busy machine the default threading made it 2-3 times slower, and
+    the benchmark measures it so); ``DESKORG_THREADS`` asks for more."""
+    import os
+    from contextlib import nullcontext
+
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # threadpoolctl comes with scikit-learn; without it, the default threading
+        return nullcontext()
+    n = os.environ.get("DESKORG_THREADS", "1")
+    return threadpool_limits(limits=int(n) if n.isdigit() and int(n) > 0 else 1, user_api="blas")
 
 
 @main.command()
 @click.argument("file", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="Where to write the predictions (JSON).")
-@click.option("--method", default="combined", show_default=True,
-              type=click.Choice(["combined", "transductive", "prototype", "nearest", "forest", "rule"]),
-              help="The place learner (docs/semantic.md).")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, allow_dash=True),
+              help="Where to write the predictions (JSON; '-' for standard output).")
+@click.option("--method", default=DEFAULT_PLACE_LEARNER, show_default=True, type=click.Choice(list(PLACE_LEARNERS)),
+              help="The place learner (deskorg.semantic.registry; docs/semantic.md).")
 @click.option("--balanced", is_flag=True, help="Assume the objects spread over the receptacles like the examples "
               "do, and assign them jointly (off by default; docs/semantic.md).")
+@click.option("--alone", is_flag=True, help="Place each object without the names of the scenario's other objects "
+              "to place (as if each came alone).")
 @click.option("--weights-from-examples", "own_weights", is_flag=True,
-              help="combined: choose the members' weights by leave-one-out on FILE's seen placements instead of "
-                   "using the ones chosen so on the TidyBot benchmark's (docs/semantic.md).")
-@click.option("--rules/--no-rules", "show_rules", default=False, help="Print each scenario's rule per receptacle.")
+              help="explained, combined: choose the embedding members' weights by leave-one-out on FILE's seen "
+                   "placements instead of using the ones chosen so on the TidyBot benchmark's (docs/semantic.md).")
+@click.option("--rules/--no-rules", "show_rules", default=False,
+              help="Print each scenario's explanation and rule per receptacle.")
+@quiet_option
 @friendly_errors
-def tidy(file, output, method, balanced, own_weights, show_rules) -> None:
+def tidy(file, output, method, balanced, alone, own_weights, show_rules) -> None:
     """Place every unseen object of the scenarios in FILE (YAML, the TidyBot schema) and write the predictions.
 
     Each scenario is one person's examples: `receptacles`, `seen_placements` ([object, receptacle]
     pairs) and `unseen_objects`, or `unseen_placements` to score against. The output holds, per scenario,
-    each object's receptacle and confidence and the rule induced per receptacle, and `accuracy`,
-    `correct`, `total` where answers were given (docs/semantic.md). `annotator_notes` is never read.
+    the explanation the examples support ("sorts by colour"), each object's receptacle and confidence and
+    each receptacle's rule, and `accuracy`, `correct`, `total` where answers were given
+    (docs/semantic.md). `annotator_notes` is never read.
 
     \b
-    deskorg tidy scenarios.yml -o predictions.json --method combined
+    deskorg tidy scenarios.yml -o predictions.json
     """
-    from ..core.files import atomic_write_text, check_output_file
+    from ..core.files import atomic_write_text
     from ..semantic.tidybot import read_scenarios
     from ..semantic.tidybot import tidy as run_tidy
 
-    check_output_file(output)
+    _check_output(output, (file,))
     scenarios = read_scenarios(file)
-    result = run_tidy(scenarios, method=method, balanced=balanced, weights="examples" if own_weights else None)
-    atomic_write_text(output, json.dumps(result, indent=1, ensure_ascii=False) + "\n")
+    with _one_blas_thread():
+        result = run_tidy(scenarios, method=method, balanced=balanced, alone=alone,
+                          weights="examples" if own_weights else None,
+                          progress=(lambda items: progress(items, "placing", total=len(scenarios)))
+                          if len(scenarios) > 1 else None)
+    text = json.dumps(result, indent=1, ensure_ascii=False) + "\n"
+    if output == "-":
+        click.echo(text, nl=False)
+    else:
+        atomic_write_text(output, text)
     if show_rules:
         for s in result["scenarios"]:
             rules = "; ".join(f"{place}: {words}" for place, words in s["rules"].items())
-            click.echo(f"scenario {s['scenario']}: {rules}")
+            said = f" {s['explanation']}:" if s.get("explanation") else ""
+            info(f"scenario {s['scenario']}:{said} {rules}")
+    where = "standard output" if output == "-" else output
     if result["accuracy"] is not None:
-        info(f"{method}: {result['correct']}/{result['total']} = {result['accuracy']:.1%} correct -> {output}")
+        info(f"{method}: {result['correct']}/{result['total']} = {result['accuracy']:.1%} correct -> {where}")
     else:
-        info(f"{method}: {sum(len(s['predictions']) for s in result['scenarios'])} objects placed -> {output}")
+        info(f"{method}: {sum(len(s['predictions']) for s in result['scenarios'])} objects placed -> {where}")
 
 
 @main.command()

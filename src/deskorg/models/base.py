@@ -24,13 +24,14 @@ from __future__ import annotations
 
 import inspect
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
 from ..core.annotation import annotate, off_desk_ids
 from ..core.domain import Relations, Scene, parse_modalities
 from ..core.metrics import score_scenes
+from ..core.params import NONE, Constraint, check_param, integer, one_of, positive_number, text
 from ..errors import InputError, InvalidParameterError
 
 #: the most objects one scene may have for any model (a file or a request claiming more is refused)
@@ -42,43 +43,6 @@ DECODES, TREES, FORMULAS = "decodes", "trees", "formulas"
 
 # --- declared parameter checks -----------------------------------------------------------------
 
-@dataclass(frozen=True)
-class Constraint:
-    """One acceptable form of a parameter value: ``test(value)`` holds; ``text`` says it in words."""
-
-    text: str
-    test: Callable[[Any], bool]
-
-
-def _is_int(v) -> bool:
-    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
-
-
-def integer(low: int, high: int | None = None) -> Constraint:
-    """An integer ``>= low`` (and ``<= high``: every count a user can set is bounded before work starts;
-    booleans are not integers here)."""
-    if high is None:
-        words = {0: "a non-negative integer", 1: "a positive integer"}.get(low, f"an integer >= {low}")
-        return Constraint(words, lambda v: _is_int(v) and v >= low)
-    return Constraint(f"an integer from {low:,} to {high:,}", lambda v: _is_int(v) and low <= v <= high)
-
-
-def positive_number() -> Constraint:
-    """A finite number ``> 0``."""
-    return Constraint("a positive number",
-                      lambda v: isinstance(v, (int, float, np.number)) and not isinstance(v, bool)
-                      and bool(np.isfinite(v)) and v > 0)
-
-
-def one_of(*values: str) -> Constraint:
-    return Constraint(f"one of {', '.join(values)}", lambda v: isinstance(v, str) and v in values)
-
-
-def text(words: str = "a string") -> Constraint:
-    return Constraint(words, lambda v: isinstance(v, str))
-
-
-NONE = Constraint("None", lambda v: v is None)
 #: the joint decoder's quadrant budget (expected quadrant score per object it may give away for relations,
 #: :data:`deskorg.organize.decoding.QUAD_SLACK`): a number from 0 to 1
 QUAD_SLACK_PARAM = [Constraint("a number from 0 to 1", lambda v: isinstance(v, (int, float, np.integer, np.floating))
@@ -89,12 +53,6 @@ MODALITIES = Constraint("a string of S, H, U, V", lambda v: isinstance(v, str))
 SEED = [integer(0, 2**32 - 1), NONE]
 #: the most trees a forest may grow (the default is 20; a forest of 10,000 takes hours and gigabytes)
 MAX_TREES = 10_000
-
-
-def check_param(name: str, value: Any, constraints: Sequence[Constraint]) -> None:
-    """Raise :class:`InvalidParameterError` naming ``name`` and ``value`` unless one of ``constraints`` holds."""
-    if not any(c.test(value) for c in constraints):
-        raise InvalidParameterError(f"{name} {value!r}: expected {' or '.join(c.text for c in constraints)}")
 
 
 # --- scene helpers shared by the models ----------------------------------------------------------

@@ -78,6 +78,22 @@ def _check_dir(directory: Path, where: str) -> None:
             raise _missing(f"{where} {directory} has no {name}")
 
 
+def _check_env_dir(directory: Path) -> None:
+    """A bad ``$DESKORG_MINILM_DIR`` is the user's setting, not a missing install: say so."""
+    from deskorg.errors import InputError
+
+    where = f"{WEIGHTS_ENV}={directory}"
+    if not directory.is_dir():
+        raise InputError(f"{where}: {'is not a directory' if directory.exists() else 'no such directory'}; "
+                         f"expected a directory holding model.safetensors and vocab.txt (or unset {WEIGHTS_ENV} "
+                         f"to use the installed {WEIGHTS_DIST} wheel)")
+    missing = [n for n in ("model.safetensors", "vocab.txt") if not (directory / n).is_file()]
+    if missing:
+        raise InputError(f"{where}: the directory has no {' and no '.join(missing)}; expected a directory holding "
+                         f"model.safetensors and vocab.txt (or unset {WEIGHTS_ENV} to use the installed "
+                         f"{WEIGHTS_DIST} wheel)")
+
+
 def find_weights(directory: str | os.PathLike | None = None) -> Weights:
     """The MiniLM weights: ``directory`` if given, else ``$DESKORG_MINILM_DIR``, else the installed wheel.
 
@@ -85,10 +101,13 @@ def find_weights(directory: str | os.PathLike | None = None) -> Weights:
     start-up); a directory's is computed.  Raises :class:`deskorg.errors.MissingExtraError` naming the
     extra and the pip command when the files are not there.
     """
-    if directory is None and os.environ.get(WEIGHTS_ENV):
+    from_env = directory is None and bool(os.environ.get(WEIGHTS_ENV))
+    if from_env:
         directory = os.environ[WEIGHTS_ENV]
     if directory is not None:
         d = Path(directory)
+        if from_env:
+            _check_env_dir(d)
         _check_dir(d, "the weights directory")
         return Weights(d, _sha256_file(d / "model.safetensors"))
     from importlib import metadata

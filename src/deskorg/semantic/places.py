@@ -34,10 +34,15 @@ from importlib import resources
 
 import numpy as np
 
+from deskorg.core.params import NONE, Constraint, check_param, integer, number, positive_number
 from deskorg.errors import InvalidParameterError
 
 __all__ = [
     "PLACERS",
+    "PlaceLearner",
+    "object_name",
+    "softmax",
+    "unit",
     "TEMPLATES",
     "CombinedPlacer",
     "ForestPlacer",
@@ -47,6 +52,7 @@ __all__ = [
     "TransductivePlacer",
     "embed_names",
     "load_vocabulary",
+    "loo_probs",
     "loo_weights",
 ]
 
@@ -54,11 +60,13 @@ __all__ = [
 TEMPLATES = ("{}", "a photo of a {}.", "This is a {}.", "an object: {}")
 
 
-def _name(x) -> str:
+def object_name(x) -> str:
+    """The name of an object given as a name or as a mapping with a ``"name"``."""
     return x["name"] if isinstance(x, Mapping) else str(x)
 
 
-def _normalise(v: np.ndarray) -> np.ndarray:
+def unit(v: np.ndarray) -> np.ndarray:
+    """``v``'s rows scaled to length 1 (a zero row stays zero)."""
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
 
 
@@ -73,7 +81,7 @@ def embed_names(names: Sequence[str], *, encoder=None, templates: Sequence[str] 
         return np.zeros((0, encoder.dim), dtype=np.float32)
     texts = [t.format(n) for t in templates for n in names]
     vecs = encoder.encode(texts).reshape(len(templates), len(names), -1)
-    return _normalise(vecs.mean(0))
+    return unit(vecs.mean(0))
 
 
 def load_vocabulary() -> list[str]:
@@ -103,15 +111,39 @@ def _word_vectors(words: tuple[str, ...], encoder, template: str) -> np.ndarray:
     return _WORD_VECTORS[key]
 
 
-def _softmax(s: np.ndarray, temperature: float) -> np.ndarray:
+def softmax(s: np.ndarray, temperature: float) -> np.ndarray:
+    """Row-wise softmax of ``s / temperature``."""
     z = s / temperature
     z = z - z.max(1, keepdims=True)
     p = np.exp(z)
     return p / p.sum(1, keepdims=True)
 
 
-class _Placer:
-    """Shared fit/predict: S vectors of the names, centred on the scene's names, then the member's scores."""
+def _is_templates(v) -> bool:
+    return (isinstance(v, (tuple, list)) and len(v) > 0
+            and all(isinstance(t, str) and t.count("{}") == 1 for t in v))
+
+
+#: constraints every place learner shares
+TEMPLATES_PARAM = [Constraint("a non-empty sequence of templates, each with one {}", _is_templates)]
+BOOL = [Constraint("True or False", lambda v: isinstance(v, bool))]
+ENCODER = [NONE, Constraint("an encoder (with encode, name and weights_hash)",
+                            lambda v: all(hasattr(v, a) for a in ("encode", "name", "weights_hash")))]
+
+
+class PlaceLearner:
+    """The place learners' protocol (scikit-learn's estimator conventions, as :class:`deskorg.models.base.Organizer`
+    follows them): hyper-parameters only in ``__init__``, each declared in ``_parameter_constraints`` and
+    checked at ``fit`` (:class:`~deskorg.errors.InvalidParameterError` naming a bad one); learned state in
+    trailing-underscore attributes; ``predict`` before ``fit`` raises scikit-learn's ``NotFittedError``.
+
+    ``fit(X, y, *, unlabeled=(), places=None)``, ``predict``, ``predict_proba`` (columns ``classes_``),
+    ``decision_function``.  The embedding learners below share fit/predict: S vectors of the names, centred
+    on the scene's names, then the learner's scores.
+    """
+
+    _parameter_constraints: dict[str, list[Constraint]] = {
+        "templates": TEMPLATES_PARAM, "center": BOOL, "encoder": ENCODER}
 
     #: softmax temperature turning scores into probabilities (set so a typical margin gives ~0.9)
     temperature = 0.05
@@ -121,36 +153,68 @@ class _Placer:
         self.center = center
         self.encoder = encoder
 
-    def get_params(self, deep: bool = True) -> dict:
+    @classmethod
+    def _get_param_names(cls) -> list[str]:
         import inspect
 
-        keys = [p for p in inspect.signature(type(self).__init__).parameters if p != "self"]
-        return {k: getattr(self, k) for k in keys}
+        return [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
+
+    def get_params(self, deep: bool = True) -> dict:
+        """The hyper-parameters (``__init__`` arguments) and their values."""
+        return {k: getattr(self, k) for k in self._get_param_names()}
 
     def set_params(self, **params):
+        """Set hyper-parameters by name (:class:`~deskorg.errors.InvalidParameterError` naming an unknown one)."""
         for k, v in params.items():
-            if k not in self.get_params():
+            if k not in self._get_param_names():
                 raise InvalidParameterError(f"{type(self).__name__} has no parameter {k!r}; "
-                                            f"it has {', '.join(self.get_params())}")
+                                            f"it has {', '.join(self._get_param_names())}")
             setattr(self, k, v)
         return self
+
+    def __repr__(self) -> str:
+        import inspect
+
+        defaults = {p.name: p.default for p in inspect.signature(type(self).__init__).parameters.values()}
+        changed = [f"{k}={v!r}" for k, v in self.get_params().items() if defaults.get(k) is not v and defaults.get(k) != v]
+        return f"{type(self).__name__}({', '.join(changed)})"
+
+    def check_params(self) -> None:
+        """Check every declared hyper-parameter (:class:`~deskorg.errors.InvalidParameterError` naming a bad one)."""
+        for name, constraints in self._parameter_constraints.items():
+            check_param(name, getattr(self, name), constraints)
+
+    def __sklearn_is_fitted__(self) -> bool:
+        return hasattr(self, "classes_")
+
+    def check_is_fitted(self) -> None:
+        """Raise scikit-learn's ``NotFittedError`` (a ValueError) unless ``fit`` has run."""
+        if not self.__sklearn_is_fitted__():
+            from sklearn.exceptions import NotFittedError
+
+            raise NotFittedError(f"This {type(self).__name__} instance is not fitted yet: call 'fit' with "
+                                 "examples before using it")
 
     def _embed(self, names: Sequence[str]) -> np.ndarray:
         return embed_names(names, encoder=self.encoder, templates=self.templates)
 
     def _transform(self, S: np.ndarray) -> np.ndarray:
-        return _normalise(S - self.mean_) if self.center else S
+        return unit(S - self.mean_) if self.center else S
 
-    def fit(self, X: Sequence, y: Sequence[str], *, unlabeled: Sequence = ()):
-        """Learn from objects ``X`` placed at ``y``; ``unlabeled`` are the scene's other objects (centring only)."""
+    def fit(self, X: Sequence, y: Sequence[str], *, unlabeled: Sequence = (), places: Sequence[str] | None = None):
+        """Learn from objects ``X`` placed at ``y``; ``unlabeled`` are the scene's other objects (centring only).
+
+        ``places`` (every place objects may go) is accepted for the protocol; these learners predict only
+        places with an example (:class:`~deskorg.semantic.evidence.ExplainedPlacer` reaches the others)."""
+        self.check_params()
         X, y = list(X), [str(p) for p in y]
         if not X or len(X) != len(y):
             raise InvalidParameterError(f"fit needs one place per object and at least one object "
                                         f"(got {len(X)} objects, {len(y)} places)")
         self.classes_ = np.array(sorted(set(y)))
         yi = np.searchsorted(self.classes_, y)
-        names = [_name(x) for x in X]
-        extra = [_name(x) for x in unlabeled]
+        names = [object_name(x) for x in X]
+        extra = [object_name(x) for x in unlabeled]
         S = self._embed(names + extra)
         self.mean_ = S.mean(0) if self.center else np.zeros(S.shape[1], dtype=S.dtype)
         self._fit(X, self._transform(S[:len(names)]), yi, self._transform(S[len(names):]))
@@ -158,34 +222,37 @@ class _Placer:
 
     def decision_function(self, X: Sequence) -> np.ndarray:
         """Scores, one column per place in ``classes_`` (larger is likelier)."""
+        self.check_is_fitted()
         X = list(X)
-        return self._scores(X, self._transform(self._embed([_name(x) for x in X])))
+        return self._scores(X, self._transform(self._embed([object_name(x) for x in X])))
 
     def _proba(self, X, Z) -> np.ndarray:
         # probabilities from transformed vectors Z (leave-one-out reuses one embedding of the scene)
-        return _softmax(self._scores(X, Z), self.temperature)
+        return softmax(self._scores(X, Z), self.temperature)
 
     def predict_proba(self, X: Sequence) -> np.ndarray:
         """Probabilities, one column per place in ``classes_``."""
+        self.check_is_fitted()
         X = list(X)
-        return self._proba(X, self._transform(self._embed([_name(x) for x in X])))
+        return self._proba(X, self._transform(self._embed([object_name(x) for x in X])))
 
     def predict(self, X: Sequence) -> np.ndarray:
         """The likeliest place of each object."""
+        self.check_is_fitted()
         return self.classes_[self.predict_proba(X).argmax(1)]
 
 
-class PrototypePlacer(_Placer):
+class PrototypePlacer(PlaceLearner):
     """The place whose examples' mean (centred) S vector has the largest cosine with the object's."""
 
     def _fit(self, X, Z, yi, U):
-        self.prototypes_ = _normalise(np.stack([Z[yi == j].mean(0) for j in range(len(self.classes_))]))
+        self.prototypes_ = unit(np.stack([Z[yi == j].mean(0) for j in range(len(self.classes_))]))
 
     def _scores(self, X, Z):
         return Z @ self.prototypes_.T
 
 
-class TransductivePlacer(_Placer):
+class TransductivePlacer(PlaceLearner):
     """Prototypes refined with the scene's objects to place (their names are inputs, not answers).
 
     Start from :class:`PrototypePlacer`'s prototypes; then ``iters`` times: give each unlabeled object of
@@ -198,6 +265,9 @@ class TransductivePlacer(_Placer):
     (docs/semantic.md).
     """
 
+    _parameter_constraints = {**PlaceLearner._parameter_constraints, "iters": [integer(0, 1000)],
+                              "weight": [number(0)], "assign_temperature": [positive_number()]}
+
     def __init__(self, *, iters: int = 10, weight: float = 0.5, assign_temperature: float = 0.2,
                  templates: Sequence[str] = TEMPLATES, center: bool = True, encoder=None):
         super().__init__(templates=templates, center=center, encoder=encoder)
@@ -206,22 +276,19 @@ class TransductivePlacer(_Placer):
         self.assign_temperature = assign_temperature
 
     def _fit(self, X, Z, yi, U):
-        if self.iters < 0 or self.weight < 0 or self.assign_temperature <= 0:
-            raise InvalidParameterError(f"TransductivePlacer needs iters >= 0, weight >= 0 and assign_temperature "
-                                        f"> 0 (got {self.iters}, {self.weight}, {self.assign_temperature})")
         k = len(self.classes_)
         own = np.stack([Z[yi == j].sum(0) for j in range(k)])
-        P = _normalise(own)
+        P = unit(own)
         for _ in range(self.iters if len(U) else 0):
-            q = _softmax(U @ P.T, self.assign_temperature)
-            P = _normalise(own + self.weight * (q.T @ U))
+            q = softmax(U @ P.T, self.assign_temperature)
+            P = unit(own + self.weight * (q.T @ U))
         self.prototypes_ = P
 
     def _scores(self, X, Z):
         return Z @ self.prototypes_.T
 
 
-class NearestPlacer(_Placer):
+class NearestPlacer(PlaceLearner):
     """The place of the example whose (centred) S vector has the largest cosine with the object's."""
 
     def _fit(self, X, Z, yi, U):
@@ -232,11 +299,14 @@ class NearestPlacer(_Placer):
         return np.stack([sims[:, self.example_places_ == j].max(1) for j in range(len(self.classes_))], 1)
 
 
-class ForestPlacer(_Placer):
+class ForestPlacer(PlaceLearner):
     """A random forest on S reduced by PCA (fitted on the scene's names, examples and unlabeled) plus attributes.
 
     Attributes are the keys other than ``name`` of mapping objects (strings one-hot, numbers as they are).
     """
+
+    _parameter_constraints = {**PlaceLearner._parameter_constraints, "n_components": [integer(1, 384)],
+                              "n_estimators": [integer(1, 10_000)], "random_state": [integer(0, 2**32 - 1), NONE]}
 
     def __init__(self, *, n_components: int = 8, n_estimators: int = 100, random_state: int = 0,
                  templates: Sequence[str] = TEMPLATES, center: bool = True, encoder=None):
@@ -278,7 +348,7 @@ class ForestPlacer(_Placer):
         return self._scores(X, Z)
 
 
-class RulePlacer(_Placer):
+class RulePlacer(PlaceLearner):
     """For each place a rule of ``n_words`` category words from the shipped vocabulary, said in words.
 
     The words of a place are the vocabulary words nearest (cosine) to the mean of its examples, words and
@@ -289,6 +359,11 @@ class RulePlacer(_Placer):
     """
 
     temperature = 0.05
+    _parameter_constraints = {**PlaceLearner._parameter_constraints, "n_words": [integer(1, 50)],
+                              "vocabulary": [NONE, Constraint("a non-empty sequence of words", lambda v: isinstance(
+                                  v, (list, tuple)) and len(v) > 0 and all(isinstance(w, str) and w for w in v))],
+                              "word_template": [Constraint("a template with one {}", lambda v: isinstance(v, str)
+                                                           and v.count("{}") == 1)]}
 
     def __init__(self, *, n_words: int = 3, vocabulary: Sequence[str] | None = None, word_template: str = "{}",
                  templates: Sequence[str] = TEMPLATES, center: bool = True, encoder=None):
@@ -298,8 +373,6 @@ class RulePlacer(_Placer):
         self.word_template = word_template
 
     def _fit(self, X, Z, yi, U):
-        if self.n_words < 1:
-            raise InvalidParameterError(f"RulePlacer n_words must be >= 1, got {self.n_words}")
         words = list(self.vocabulary) if self.vocabulary is not None else load_vocabulary()
         memo = getattr(self, "_centred_words", None)
         if memo is not None and memo[0] is self.mean_ and memo[1] == words:
@@ -309,7 +382,7 @@ class RulePlacer(_Placer):
             self._centred_words = (self.mean_, words, W)
         chosen = []
         for j in range(len(self.classes_)):
-            centre = _normalise(Z[yi == j].mean(0))
+            centre = unit(Z[yi == j].mean(0))
             chosen.append([int(i) for i in np.argsort(-(W @ centre), kind="stable")[:self.n_words]])
         self.word_vectors_ = W
         self.word_index_ = chosen
@@ -342,7 +415,7 @@ def _weight_grid(m: int, steps: int = 4) -> list[tuple[float, ...]]:
             if sum(combo) == steps]
 
 
-def _loo_probs(member: str, X, y, unlabeled, encoder, params) -> tuple[np.ndarray, np.ndarray, list[str]]:
+def loo_probs(member: str, X, y, unlabeled, encoder, params) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Each example's probabilities from the member fitted on the other examples (columns: sorted places).
 
     The same as fitting the member afresh for each held-out example with that example among the scene's
@@ -351,7 +424,7 @@ def _loo_probs(member: str, X, y, unlabeled, encoder, params) -> tuple[np.ndarra
     """
     places = sorted(set(y))
     est = PLACERS[member](encoder=encoder, **params.get(member, {}))
-    names = [_name(x) for x in X] + [_name(u) for u in unlabeled]
+    names = [object_name(x) for x in X] + [object_name(u) for u in unlabeled]
     S = est._embed(names)
     est.mean_ = S.mean(0) if est.center else np.zeros(S.shape[1], dtype=S.dtype)
     Z = est._transform(S)
@@ -385,7 +458,7 @@ def loo_weights(scenes: Sequence[tuple[Sequence, Sequence[str], Sequence]], *, m
         X, y = list(X), [str(p) for p in y]
         probs, truth = [], None
         for m in members:
-            p, keep, places = _loo_probs(m, X, y, list(unlabeled), encoder, params)
+            p, keep, places = loo_probs(m, X, y, list(unlabeled), encoder, params)
             probs.append(p)
             truth = np.searchsorted(places, [y[i] for i in keep])
         if truth is not None and len(truth):
@@ -405,13 +478,22 @@ def loo_weights(scenes: Sequence[tuple[Sequence, Sequence[str], Sequence]], *, m
     return best, (best_key[0] / n_total if n_total else float("nan"))
 
 
-class CombinedPlacer(_Placer):
+class CombinedPlacer(PlaceLearner):
     """A weighted mean of the members' probabilities.
 
     ``weights=None`` chooses them by leave-one-out on the examples given to ``fit`` (:func:`loo_weights`
     on this one scene); pass weights (e.g. chosen by :func:`loo_weights` over many scenes' examples) to fix
     them.  ``weights_`` holds the ones used.
     """
+
+    _parameter_constraints = {
+        "members": [Constraint("a non-empty sequence of member names (prototype, transductive, nearest, forest, "
+                               "rule)", lambda v: isinstance(v, (list, tuple)) and len(v) > 0
+                               and all(isinstance(m, str) and m in PLACERS and m != "combined" for m in v))],
+        "weights": [NONE, Constraint("a sequence of numbers >= 0", lambda v: isinstance(v, (list, tuple)) and all(
+            number(0).test(w) for w in v))],
+        "params": [NONE, Constraint("a mapping of member name -> parameters", lambda v: isinstance(v, Mapping))],
+        "encoder": ENCODER}
 
     def __init__(self, *, members: Sequence[str] = MEMBERS, weights: Sequence[float] | None = None,
                  params: Mapping | None = None, encoder=None):
@@ -420,10 +502,8 @@ class CombinedPlacer(_Placer):
         self.params = params
         self.encoder = encoder
 
-    def fit(self, X, y, *, unlabeled=()):
-        unknown = [m for m in self.members if m not in PLACERS]
-        if unknown:
-            raise InvalidParameterError(f"CombinedPlacer members {unknown} are not learners; have {sorted(PLACERS)}")
+    def fit(self, X, y, *, unlabeled=(), places=None):
+        self.check_params()
         X, y = list(X), [str(p) for p in y]
         params = dict(self.params or {})
         if self.weights is None:
@@ -440,10 +520,13 @@ class CombinedPlacer(_Placer):
         return self
 
     def predict_proba(self, X):
+        """The members' probabilities, mixed by ``weights_`` (columns ``classes_``)."""
+        self.check_is_fitted()
         X = list(X)
         return sum(w * e.predict_proba(X) for w, e in zip(self.weights_, self.estimators_) if w)
 
     def decision_function(self, X):
+        """The same as :meth:`predict_proba`."""
         return self.predict_proba(X)
 
     def describe(self) -> dict[str, str]:

@@ -21,7 +21,10 @@ from deskorg.errors import InvalidParameterError, SceneFileError
 
 __all__ = ["METHODS", "Scenario", "benchmark_scenarios", "parse_scenarios", "read_scenarios", "tidy"]
 
-METHODS = ("combined", "transductive", "prototype", "nearest", "forest", "rule")
+from .registry import DEFAULT_PLACE_LEARNER, PLACE_LEARNERS
+
+#: the place learners ``tidy`` offers (the registry's names; the first is the default)
+METHODS = tuple(PLACE_LEARNERS)
 
 
 @dataclass(frozen=True)
@@ -70,11 +73,31 @@ def _pairs(node, field, where, problems, name, receptacles):
             return None
         obj, rec = (str(v.value) for v in item.value)
         if receptacles is not None and rec not in receptacles:
+            close = _close(rec, receptacles)
             problems.append(Problem(name, _line(item.value[1]), f"{where}: {field}: receptacle {rec!r} is not one "
-                                                                f"of the receptacles ({', '.join(receptacles)})"))
+                                                                f"of the receptacles ({', '.join(receptacles)})"
+                                                                + (f"; did you mean {close!r}?" if close else "")))
             return None
-        out.append((obj, rec))
+        earlier = next((r for o, r in out if o == obj), None)
+        if earlier is not None and earlier != rec:
+            problems.append(Problem(name, _line(item), f"{where}: {field}: {obj!r} is placed in {earlier!r} and "
+                                                       f"again in {rec!r}; expected one receptacle per object"))
+            return None
+        if earlier is None:
+            out.append((obj, rec))
     return out
+
+
+#: the keys a scenario may have (the TidyBot benchmark's); any other is refused with a did-you-mean
+KNOWN_KEYS = ("receptacles", "seen_placements", "unseen_objects", "unseen_placements", "seen_objects", "room",
+              "tags", "annotator_notes")
+
+
+def _close(word: str, choices) -> str | None:
+    import difflib
+
+    got = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
+    return got[0] if got else None
 
 
 def parse_scenarios(text: str, name: str) -> list[Scenario]:
@@ -98,6 +121,8 @@ def parse_scenarios(text: str, name: str) -> list[Scenario]:
     if root is None:
         raise SceneFileError([Problem(name, None, "expected a list of scenarios, found an empty file")])
     nodes = root.value if isinstance(root, yaml.SequenceNode) else [root]
+    if not nodes:
+        raise SceneFileError([Problem(name, _line(root), "expected a list of scenarios, found an empty list ([])")])
     problems: list[Problem] = []
     scenarios = []
     for i, node in enumerate(nodes):
@@ -107,10 +132,22 @@ def parse_scenarios(text: str, name: str) -> list[Scenario]:
                                                       f"seen_placements and unseen_objects or unseen_placements"))
             continue
         fields = {}
-        for k, v in node.value:
-            if isinstance(k, yaml.ScalarNode):
-                fields[str(k.value)] = v
         before = len(problems)
+        for k, v in node.value:
+            if not isinstance(k, yaml.ScalarNode):
+                problems.append(Problem(name, _line(k), f"{where}: expected a key (a name), found a "
+                                                        f"{'list' if isinstance(k, yaml.SequenceNode) else 'mapping'}"))
+                continue
+            key = str(k.value)
+            if key in fields:
+                problems.append(Problem(name, _line(k), f"{where}: {key}: given twice (first at line "
+                                                        f"{_line(fields[key])}); expected each key once"))
+            elif key not in KNOWN_KEYS:
+                close = _close(key, KNOWN_KEYS)
+                problems.append(Problem(name, _line(k), f"{where}: {key}: not a scenario key" +
+                                        (f"; did you mean {close!r}?" if close else
+                                         f" (expected {', '.join(KNOWN_KEYS)})")))
+            fields[key] = v
         for req in ("receptacles", "seen_placements"):
             if req not in fields:
                 problems.append(Problem(name, _line(node), f"{where}: {req}: missing"))
@@ -140,6 +177,11 @@ def parse_scenarios(text: str, name: str) -> list[Scenario]:
             unseen = _strings(fields["unseen_objects"], "unseen_objects", where, problems, name)
         if seen is None or unseen is None:
             continue
+        if not unseen:
+            key = "unseen_placements" if "unseen_placements" in fields else "unseen_objects"
+            problems.append(Problem(name, _line(fields[key]), f"{where}: {key}: expected at least one object to "
+                                                              f"place, found an empty list"))
+            continue
         if not seen:
             problems.append(Problem(name, _line(fields["seen_placements"]),
                                     f"{where}: seen_placements: expected at least one example"))
@@ -167,11 +209,14 @@ def benchmark_scenarios() -> list[Scenario]:
 
 
 def _learner(method: str, encoder, weights):
-    from .places import PLACERS, CombinedPlacer
+    from .places import DEFAULT_WEIGHTS
+    from .registry import make_place_learner
 
     if method == "combined":
-        return CombinedPlacer(weights=weights, encoder=encoder)
-    return PLACERS[method](encoder=encoder)
+        return make_place_learner(method, weights=weights, encoder=encoder)
+    if method == "explained":
+        return make_place_learner(method, weights=weights if weights is not None else DEFAULT_WEIGHTS, encoder=encoder)
+    return make_place_learner(method, encoder=encoder)
 
 
 def balanced_assignment(proba, classes, seen_places: Sequence[str]):
@@ -193,8 +238,9 @@ def balanced_assignment(proba, classes, seen_places: Sequence[str]):
     return out
 
 
-def tidy(scenarios: Sequence[Scenario], *, method: str = "combined", encoder=None,
-         weights: Sequence[float] | str | None = None, balanced: bool = False) -> dict:
+def tidy(scenarios: Sequence[Scenario], *, method: str = DEFAULT_PLACE_LEARNER, encoder=None,
+         weights: Sequence[float] | str | None = None, balanced: bool = False, alone: bool = False,
+         progress=None) -> dict:
     """Place every unseen object of every scenario; the predictions as a JSON-ready dict.
 
     For ``combined`` the members' (:data:`~deskorg.semantic.places.MEMBERS`) weights are ``weights`` if
@@ -210,6 +256,12 @@ def tidy(scenarios: Sequence[Scenario], *, method: str = "combined", encoder=Non
     proportions of the examples (each receptacle takes at most its share, rounded up), and the objects are
     assigned jointly (:func:`balanced_assignment`).  It is off by default: it holds by design in the TidyBot
     benchmark, not necessarily in a person's home.
+
+    ``alone=True`` places each object without the names of the scenario's other objects to place (as if
+    each came alone).  ``explained`` (the default, :class:`~deskorg.semantic.evidence.ExplainedPlacer`)
+    also says per scenario the ``explanation`` its examples support (``"sorts by colour"``), and its
+    ``rules`` are the ones it applies; every receptacle is a candidate, one without an example by its name.
+    ``progress(items)`` may wrap the loop over the scenarios (the CLI's progress bar).
     """
     from .encoder import get_encoder
     from .places import DEFAULT_WEIGHTS, MEMBERS, RulePlacer, loo_weights
@@ -221,7 +273,7 @@ def tidy(scenarios: Sequence[Scenario], *, method: str = "combined", encoder=Non
                                     f"'examples' or None")
     encoder = encoder if encoder is not None else get_encoder()
     chosen = None
-    if method == "combined":
+    if method in ("combined", "explained"):
         if weights is None:
             chosen = DEFAULT_WEIGHTS
         elif weights == "examples":
@@ -232,10 +284,14 @@ def tidy(scenarios: Sequence[Scenario], *, method: str = "combined", encoder=Non
             if len(chosen) != len(MEMBERS):
                 raise InvalidParameterError(f"weights {list(chosen)}: expected one per member ({', '.join(MEMBERS)})")
     out, correct, total = [], 0, 0
-    for s in scenarios:
+    for s in (progress(scenarios) if progress is not None else scenarios):
         X, y = [o for o, _ in s.seen], [r for _, r in s.seen]
-        est = _learner(method, encoder, chosen).fit(X, y, unlabeled=s.unseen_objects)
-        rules = RulePlacer(encoder=encoder).fit(X, y, unlabeled=s.unseen_objects).describe()
+        unlabeled = () if alone else s.unseen_objects
+        est = _learner(method, encoder, chosen).fit(X, y, unlabeled=unlabeled, places=s.receptacles)
+        if method == "explained":
+            rules, explanation = est.describe(), est.explanation_
+        else:
+            rules, explanation = RulePlacer(encoder=encoder).fit(X, y, unlabeled=unlabeled).describe(), None
         preds = []
         if s.unseen_objects:
             proba = est.predict_proba(list(s.unseen_objects))
@@ -249,6 +305,8 @@ def tidy(scenarios: Sequence[Scenario], *, method: str = "combined", encoder=Non
                 preds.append(p)
         entry = {"scenario": s.index, "line": s.line, "receptacles": list(s.receptacles), "tags": list(s.tags),
                  "predictions": preds, "rules": rules}
+        if explanation is not None:
+            entry["explanation"] = explanation
         if s.answers is not None:
             entry["correct"] = sum(p["correct"] for p in preds)
             entry["total"] = len(preds)
@@ -256,7 +314,7 @@ def tidy(scenarios: Sequence[Scenario], *, method: str = "combined", encoder=Non
             total += entry["total"]
         out.append(entry)
     scored = any(s.answers is not None for s in scenarios)
-    result = {"method": method, "balanced": balanced, "encoder": {"name": encoder.name, "weights_sha256": encoder.weights_hash},
+    result = {"method": method, "balanced": balanced, "alone": alone, "encoder": {"name": encoder.name, "weights_sha256": encoder.weights_hash},
               "accuracy": (correct / total if total else None) if scored else None,
               "correct": correct if scored else None, "total": total if scored else None}
     if chosen is not None:

@@ -1,0 +1,416 @@
+"""Per person, the explanation the examples support: what things are (the embedding) or an attribute.
+
+:class:`ExplainedPlacer` weighs two kinds of evidence for each place:
+
+- **kind** (category and function): the embedding learners of :mod:`deskorg.semantic.places` (the
+  transductive prototype and the category-word rule, mixed with :data:`~deskorg.semantic.places.DEFAULT_WEIGHTS`);
+  a receptacle with no example is reached by its own name's embedding, at ``empty_scale`` of the mass;
+- **an attribute** (:mod:`deskorg.semantic.attributes`: colour, tone, material, size, weight, owner, state,
+  packaging, temperature, fragility, hazard, frequency, or the study's attributes an object carries): each
+  place's examples' values, and the value its own name states (``blue tray``, ``Leo's cubby``) as
+  ``name_weight`` of an example.
+
+For one person it tries the embedding alone and the embedding times each attribute's evidence (raised to
+``strength``), and keeps the one with the most of its own examples right by leave-one-out.  An attribute
+must be ahead of the embedding alone by ``margin`` examples (``knowledge_margin`` more for one only the
+world knowledge gives: fragility, hazard, frequency); on a tie (``ties="pure"``) it wins only when it
+explains every example by itself (each has a value, each value is in one place).  ``explanation_`` says it in words (``"sorts by colour"``), ``key_`` is the attribute
+(``None`` for kind), and ``rules_`` each place's rule in the examples' own words; the rules are what the
+placer applies: :func:`apply_rules` places objects with the rules alone.
+
+How the defaults were chosen: by leave-one-out on the seen placements of the TidyBot benchmark (the
+choice per person nested inside, so the held-out example never sees its own answer); docs/semantic.md.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from deskorg.core.params import Constraint, integer, number, one_of, positive_number
+from deskorg.errors import InvalidParameterError
+
+from .attributes import KEYS, KNOWN_KEYS, attributes, describe_key, stated
+from .places import (BOOL, DEFAULT_WEIGHTS, ENCODER, MEMBERS, PLACERS, TEMPLATES, TEMPLATES_PARAM, PlaceLearner,
+                     embed_names, softmax, unit)
+from .places import object_name as _name
+
+__all__ = ["ExplainedPlacer", "Rule", "apply_rules"]
+
+#: keys only the world knowledge gives (a name hardly ever states them)
+_SILENT = ("fragility", "hazard", "frequency")
+#: the kind explanation's name (``key_`` is None for it)
+KIND = "kind"
+
+
+@dataclass(frozen=True)
+class Rule:
+    """One place's rule: the attribute values that send a thing there (``key``/``values``, none for a kind
+    rule) and the examples whose kind does (``examples``); ``text`` says it in the examples' own words."""
+
+    place: str
+    key: str | None
+    values: tuple[str, ...]
+    examples: tuple[str, ...]
+    words: tuple[str, ...] = ()
+
+    @property
+    def text(self) -> str:
+        like = _listing(self.examples)
+        kind = f"things like {like}" if like else "things its name suggests (no example)"
+        if self.words:
+            kind += f" ({' or '.join(self.words)})"
+        if self.key is None or not self.values:
+            return kind
+        return f"{_value_words(self.key, self.values)}; otherwise {kind}"
+
+
+def _listing(names: Sequence[str], most: int = 4) -> str:
+    names = list(dict.fromkeys(names))
+    if len(names) > most:
+        return ", ".join(names[:most]) + f" and {len(names) - most} more"
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1] if names else ""
+
+
+def _value_words(key: str, values: Sequence[str]) -> str:
+    v = " or ".join(values)
+    if key == "owner":
+        return " or ".join(f"{x.capitalize()}'s" for x in values) + " things"
+    if key == "frequency":
+        return f"things used {v}"
+    if key == "tone":
+        return f"{v}-coloured things"
+    if key == "hazard":
+        return "things with no hazard" if values == ("none",) else f"{v} hazards"
+    if key == "packaging":
+        return f"things in a {v}"
+    return f"{v} things"
+
+
+@dataclass
+class _Context:
+    """One scene, embedded once: what every fold of the leave-one-out reuses."""
+
+    places: list[str]
+    Z: np.ndarray          # (n, d) the examples, centred
+    U: np.ndarray          # (m, d) the scene's other objects, centred
+    R: np.ndarray          # (p, d) the places' own names, centred
+    y: np.ndarray          # (n,) place index of each example
+    A: list[dict]          # attributes of each example
+    RA: list[dict]         # attributes each place's name states
+    X: list                # the examples as given
+    members: dict          # the embedding members, one instance each (the rule's word vectors centred once)
+    Zr: np.ndarray         # (n, d) the examples centred on the examples alone (the rule member's space)
+    mean_r: np.ndarray     # the examples' mean
+
+
+class ExplainedPlacer(PlaceLearner):
+    """The place of each object by the explanation its person's examples support (see the module).
+
+    ``fit(X, y, unlabeled=..., places=...)``: ``places`` are every receptacle (those without an example
+    are reachable by their name); ``predict``, ``predict_proba`` (columns ``classes_``, every place),
+    ``explanation_``, ``key_``, ``rules_``, :meth:`describe`.
+    """
+
+    _parameter_constraints = {
+        "weights": [Constraint(f"{len(MEMBERS)} numbers >= 0 ({', '.join(MEMBERS)}), not all 0",
+                               lambda v: isinstance(v, (list, tuple)) and len(v) == len(MEMBERS)
+                               and all(number(0).test(w) for w in v) and sum(v) > 0)],
+        "strength": [number(0, 100)], "name_weight": [number(0, 100)], "smoothing": [positive_number()],
+        "margin": [integer(0, 1000)], "empty_scale": [number(0, 1)], "name_mix": [number(0, 1)],
+        "rule_center": [one_of("scene", "examples")],
+        "knowledge": [BOOL[0], Constraint(f"a sequence of keys of the knowledge table ({', '.join(KNOWN_KEYS)})",
+                                          lambda v: isinstance(v, (list, tuple)) and all(k in KNOWN_KEYS for k in v))],
+        "knowledge_margin": [integer(0, 1000)], "ties": [one_of("kind", "likelihood", "pure")],
+        "keys": [Constraint(f"a sequence of attribute keys ({', '.join(KEYS)})",
+                            lambda v: isinstance(v, (list, tuple)) and all(k in KEYS for k in v))],
+        "templates": TEMPLATES_PARAM, "encoder": ENCODER}
+
+    def __init__(self, *, weights: Sequence[float] = DEFAULT_WEIGHTS, strength: float = 2.0,
+                 name_weight: float = 1.0, smoothing: float = 0.1, margin: int = 0, empty_scale: float = 0.5,
+                 name_mix: float = 0.1, rule_center: str = "examples",
+                 knowledge: bool | Sequence[str] = ("fragility", "hazard", "frequency"), knowledge_margin: int = 1,
+                 ties: str = "pure", keys: Sequence[str] = KEYS, templates: Sequence[str] = TEMPLATES,
+                 encoder=None):
+        self.weights = weights
+        self.strength = strength
+        self.name_weight = name_weight
+        self.smoothing = smoothing
+        self.margin = margin
+        self.empty_scale = empty_scale
+        self.name_mix = name_mix
+        self.rule_center = rule_center
+        self.knowledge = knowledge
+        self.knowledge_margin = knowledge_margin
+        self.ties = ties
+        self.keys = keys
+        self.templates = templates
+        self.encoder = encoder
+
+    # -- fitting -----------------------------------------------------------------------------------------
+    def _context(self, X, y, unlabeled, places) -> _Context:
+        names = [_name(x) for x in X]
+        extra = [_name(u) for u in unlabeled]
+        places = list(dict.fromkeys([*(places or ()), *sorted(set(y))]))
+        S = embed_names(names + extra + places, encoder=self.encoder, templates=self.templates)
+        n, m = len(names), len(extra)
+        self.mean_ = S[:n + m].mean(0)
+        # the rule member's words are chosen and matched centred on the examples alone when rule_center is
+        # "examples", so a place's words do not change with the objects being placed
+        self.rule_mean_ = S[:n].mean(0) if self.rule_center == "examples" else self.mean_
+        Z = unit(S - self.mean_)
+        members = {}
+        for w, member in zip(self.weights, MEMBERS):
+            if w:
+                est = PLACERS[member](encoder=self.encoder, templates=self.templates)
+                est.mean_ = self.rule_mean_ if member == "rule" else self.mean_
+                members[member] = est
+        return _Context(places, Z[:n], Z[n:n + m], Z[n + m:], np.array([places.index(p) for p in y]),
+                        [attributes(x, knowledge=self.knowledge) for x in X], [stated(p) for p in places], list(X),
+                        members, unit(S[:n] - self.rule_mean_), self.rule_mean_)
+
+    def fit(self, X: Sequence, y: Sequence[str], *, unlabeled: Sequence = (), places: Sequence[str] | None = None):
+        """Learn from objects ``X`` placed at ``y``; ``unlabeled`` are the scene's objects to place (inputs, not
+        answers), ``places`` every place they may go (default: the places of ``y``)."""
+        self.check_params()
+        X, y = list(X), [str(p) for p in y]
+        if not X or len(X) != len(y):
+            raise InvalidParameterError(f"fit needs one place per object and at least one object "
+                                        f"(got {len(X)} objects, {len(y)} places)")
+        ctx = self._context(X, y, list(unlabeled), places)
+        self.ctx_ = ctx
+        self.classes_ = np.array(ctx.places)
+        self.scores_ = _choose(ctx, self)
+        every = np.arange(len(ctx.X))
+        self.key_ = _best(self.scores_, self.margin, self.knowledge_margin, self.ties,
+                          [k for k in self.scores_ if k is not None and _pure(ctx, every, k)])
+        self.explanation_ = _explanation(ctx, self.key_)
+        self.rules_ = _rules(ctx, self.key_)
+        return self
+
+    def predict_proba(self, X: Sequence) -> np.ndarray:
+        """Probabilities, one column per place in ``classes_``."""
+        self.check_is_fitted()
+        X = list(X)
+        ctx = self.ctx_
+        Sq = embed_names([_name(x) for x in X], encoder=self.encoder, templates=self.templates)
+        Q = (unit(Sq - self.mean_), unit(Sq - self.rule_mean_))
+        QA = [attributes(x, knowledge=self.knowledge) for x in X]
+        return _probs(ctx, np.arange(len(ctx.X)), Q, QA, self.key_, self, U=ctx.U)
+
+    def decision_function(self, X: Sequence) -> np.ndarray:
+        """The same as :meth:`predict_proba`."""
+        return self.predict_proba(X)
+
+    def describe(self) -> dict[str, str]:
+        """Each place's rule in the examples' own words (``{"blue tray": "blue things; otherwise ..."}``)."""
+        return {r.place: r.text for r in self.rules_}
+
+
+# -- the evidence ---------------------------------------------------------------------------------------
+
+def _embedding(ctx: _Context, train: np.ndarray, Q: tuple, U: np.ndarray, params) -> np.ndarray:
+    """(q, places) probabilities from the embedding learners fitted on the examples ``train``; ``Q`` holds the
+    queries centred on the scene and centred as the rule member's space is."""
+    Q, Qr = Q
+    P = len(ctx.places)
+    yt = ctx.y[train]
+    have = np.unique(yt)
+    out = np.zeros((len(Q), P))
+    if len(have):
+        for w, member in zip(params.weights, MEMBERS):
+            if not w:
+                continue
+            est = ctx.members[member]
+            est.classes_ = np.array([ctx.places[j] for j in have])
+            rule = member == "rule"
+            est._fit([ctx.X[i] for i in train], (ctx.Zr if rule else ctx.Z)[train], np.searchsorted(have, yt), U)
+            out[:, have] += w * est._proba([None] * len(Q), Qr if rule else Q)
+        out /= max(sum(params.weights), 1e-12)
+    if params.name_mix and len(have):
+        # every place's own name as evidence too ("fruit bowl", "laundry basket")
+        out = (1 - params.name_mix) * out
+        out[:, have] += params.name_mix * softmax(Q @ ctx.R[have].T, 0.05)
+    empty = np.setdiff1d(np.arange(P), have)
+    if len(empty) and params.empty_scale > 0:
+        # a place without an example: its own name, against the other places' prototypes
+        protos = np.zeros((P, ctx.Z.shape[1]))
+        for j in have:
+            protos[j] = ctx.Z[train][yt == j].mean(0)
+        protos[empty] = ctx.R[empty]
+        pe = softmax(Q @ unit(protos).T, 0.05)[:, empty]
+        if not len(have):
+            return pe / pe.sum(1, keepdims=True)
+        pe = params.empty_scale * pe
+        out = out * (1 - pe.sum(1, keepdims=True))
+        out[:, empty] = pe
+    return out
+
+
+def _attribute(ctx: _Context, train: np.ndarray, QA: list[dict], key: str, params) -> np.ndarray:
+    """(q, places) evidence of ``key``: each place's share of the examples (and of its name) with the value."""
+    P = len(ctx.places)
+    counts: dict[str, np.ndarray] = {}
+    for i in train:
+        v = ctx.A[i].get(key)
+        if v is not None:
+            counts.setdefault(v, np.zeros(P))[ctx.y[i]] += 1.0
+    for j, ra in enumerate(ctx.RA):
+        v = ra.get(key)
+        if v is not None and params.name_weight:
+            counts.setdefault(v, np.zeros(P))[j] += params.name_weight
+    out = np.ones((len(QA), P))
+    for r, qa in enumerate(QA):
+        c = counts.get(qa.get(key))
+        if c is not None and c.sum() > 0:
+            out[r] = c + params.smoothing
+    return out / out.sum(1, keepdims=True)
+
+
+def _probs(ctx, train, Q, QA, key, params, U) -> np.ndarray:
+    p = _embedding(ctx, train, Q, U, params)
+    if key is not None:
+        p = p * _attribute(ctx, train, QA, key, params) ** params.strength
+    return p / np.maximum(p.sum(1, keepdims=True), 1e-300)
+
+
+def _candidates(ctx: _Context, train: np.ndarray, params) -> list[str]:
+    """The keys whose values tell the examples' places apart somewhere: at least two places with a value."""
+    out = []
+    for key in params.keys:
+        where = {int(ctx.y[i]) for i in train if key in ctx.A[i]}
+        where |= {j for j, ra in enumerate(ctx.RA) if key in ra and params.name_weight}
+        values = {ctx.A[i][key] for i in train if key in ctx.A[i]}
+        if len(where) >= 2 and len(values) >= 2:
+            out.append(key)
+    return out
+
+
+def _choose(ctx: _Context, params, train: np.ndarray | None = None) -> dict:
+    """Leave-one-out on the examples ``train`` (default: all) for the kind and each candidate key:
+    ``{key or None: (hits, mean log-probability of the truth)}``."""
+    train = np.arange(len(ctx.X)) if train is None else train
+    keys = _candidates(ctx, train, params)
+    hits = {k: 0 for k in [None, *keys]}
+    ll = {k: 0.0 for k in hits}
+    for i in train:
+        rest = train[train != i]
+        if not len(rest):
+            continue
+        U = np.vstack([ctx.Z[i:i + 1], ctx.U])
+        emb = _embedding(ctx, rest, (ctx.Z[i:i + 1], ctx.Zr[i:i + 1]), U, params)
+        for k in hits:
+            p = emb if k is None else emb * _attribute(ctx, rest, [ctx.A[i]], k, params) ** params.strength
+            p = p[0] / max(p[0].sum(), 1e-300)
+            hits[k] += int(p.argmax() == ctx.y[i])
+            ll[k] += float(np.log(p[ctx.y[i]] + 1e-9))
+    n = max(len(train), 1)
+    return {k: (hits[k], ll[k] / n) for k in hits}
+
+
+def _pure(ctx: _Context, train: np.ndarray, key: str) -> bool:
+    """Whether every example of ``train`` has a value of ``key`` and each value is in one place only."""
+    where: dict[str, int] = {}
+    for i in train:
+        v = ctx.A[i].get(key)
+        if v is None or where.setdefault(v, int(ctx.y[i])) != ctx.y[i]:
+            return False
+    return True
+
+
+def _best(scores: dict, margin: int, knowledge_margin: int = 0, ties: str = "kind", pure=()):
+    base = scores[None]
+    best, best_key = None, base
+    for k, s in scores.items():
+        need = base[0] + margin + (knowledge_margin if k in _SILENT else 0)
+        if k is None or s[0] < need:
+            continue
+        if s[0] == need and not ((ties == "likelihood" and s[1] > base[1]) or (ties == "pure" and k in pure)):
+            continue
+        if s > best_key:
+            best, best_key = k, s
+    return best
+
+
+def _explanation(ctx: _Context, key) -> str:
+    if key is None:
+        return "sorts by kind (what things are and what they are for)"
+    stating = sum(key in a for a in ctx.A)
+    if stating == len(ctx.A):
+        return f"sorts by {describe_key(key)}"
+    return f"sorts by kind, and by {describe_key(key)} where a thing has one"
+
+
+def _rules(ctx: _Context, key) -> list[Rule]:
+    have = sorted(set(int(j) for j in ctx.y))
+    words = {}
+    rule = ctx.members.get("rule")
+    if rule is not None and len(have) >= 2:
+        # the rule member as the placer applies it: fitted on every example, in its own centring
+        rule.classes_ = np.array([ctx.places[j] for j in have])
+        rule._fit(ctx.X, ctx.Zr, np.searchsorted(have, ctx.y), ctx.U)
+        words = {p: tuple(w) for p, w in rule.rules_.items()}
+    out = []
+    for j, place in enumerate(ctx.places):
+        examples = tuple(_name(ctx.X[i]) for i in range(len(ctx.X)) if ctx.y[i] == j)
+        values = ()
+        if key is not None:
+            vals = [ctx.A[i][key] for i in range(len(ctx.X)) if ctx.y[i] == j and key in ctx.A[i]]
+            if key in ctx.RA[j]:
+                vals.append(ctx.RA[j][key])
+            values = tuple(dict.fromkeys(vals))
+        out.append(Rule(place, key, values, examples, words.get(place, ())))
+    return out
+
+
+def apply_rules(rules: Sequence[Rule], objects: Sequence, *, encoder=None, knowledge: bool = True) -> list[str]:
+    """Place ``objects`` with the printed ``rules`` alone: an object whose attribute value one rule names goes
+    to that rule's place (the first such rule); any other to the place whose examples' mean embedding (of the
+    rules' example names, centred on them) is nearest, or to the place whose name is nearest when no rule has
+    examples."""
+    rules = list(rules)
+    out: list[str | None] = []
+    for obj in objects:
+        a = attributes(obj, knowledge=knowledge)
+        hit = next((r.place for r in rules if r.key is not None and a.get(r.key) in r.values), None)
+        out.append(hit)
+    rest = [i for i, p in enumerate(out) if p is None]
+    if rest:
+        with_examples = [r for r in rules if r.examples]
+        names = [n for r in with_examples for n in r.examples]
+        S = embed_names(names + [_name(objects[i]) for i in rest], encoder=encoder)
+        mean = S[:len(names)].mean(0) if names else 0
+        Z = unit(S - mean)
+        protos, k = [], 0
+        for r in with_examples:
+            protos.append(Z[k:k + len(r.examples)].mean(0))
+            k += len(r.examples)
+        sims = Z[len(names):] @ unit(np.stack(protos)).T
+        for i, row in zip(rest, sims):
+            out[i] = with_examples[int(row.argmax())].place
+    return [str(p) for p in out]
+
+
+def loo_accuracy(scenes: Sequence[tuple], params: ExplainedPlacer) -> tuple[int, int, dict]:
+    """Nested leave-one-out on the examples of ``scenes`` (``(X, y, unlabeled, places)``): each example placed
+    by the placer fitted on the scene's other examples, its explanation chosen on those alone.  Returns
+    ``(hits, total, {explanation key: times chosen})``; nothing but the examples is scored."""
+    hits = total = 0
+    chosen: dict = {}
+    for X, y, unlabeled, places in scenes:
+        params.check_params()
+        ctx = params._context(list(X), [str(p) for p in y], list(unlabeled), places)
+        n = len(ctx.X)
+        for i in range(n):
+            rest = np.array([j for j in range(n) if j != i])
+            scores = _choose(ctx, params, rest)
+            key = _best(scores, params.margin, params.knowledge_margin, params.ties,
+                        [k for k in scores if k is not None and _pure(ctx, rest, k)])
+            chosen[key or KIND] = chosen.get(key or KIND, 0) + 1
+            p = _probs(ctx, rest, (ctx.Z[i:i + 1], ctx.Zr[i:i + 1]), [ctx.A[i]], key, params, np.vstack([ctx.Z[i:i + 1], ctx.U]))
+            hits += int(p[0].argmax() == ctx.y[i])
+            total += 1
+    return hits, total, chosen
+
