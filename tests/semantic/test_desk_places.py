@@ -85,7 +85,7 @@ def test_the_place_command(tmp_path, monkeypatch):
     r = CliRunner().invoke(main, ["place", str(tmp_path / "train.jsonl"), str(tmp_path / "new.jsonl"), "-o", str(out)])
     assert r.exit_code == 0, r.output
     assert "fountain pen -> pen cup" in r.output
-    assert "the places, as the examples describe them: " in r.output and "drawer: " in r.output
+    assert "the examples: sorts by" in r.output and "drawer: " in r.output
     placed = parse_scenes(out.read_text().splitlines(), "out.jsonl")[0]
     assert [o.place for o in placed.objects] == ["pen cup", "drawer", "left", "drawer"]
     bare = json.dumps({"scene": "s", "objects": [{"id": "o1", "name": "pen"}]})
@@ -183,3 +183,21 @@ def test_a_damaged_place_learner_in_a_model_file_is_named(tmp_path, monkeypatch,
         z.writestr("arrays.npz", arrays)
     with pytest.raises(ValueError, match=f"damaged model file \\(places: {message}"):
         load_model(bad)
+
+
+def test_the_desk_placer_uses_the_study_attributes_beside_the_names(encoder):
+    # issue 30: named objects that carry the study's colour: the colour decides, not the name
+    places = [{"name": "red tray", "kind": "off-desk"}, {"name": "blue tray", "kind": "off-desk"}]
+    objs = [{"id": f"o{i}", "name": n, "color": c, "place": p}
+            for i, (n, c, p) in enumerate([("mug", "red", "red tray"), ("stapler", "red", "red tray"),
+                                           ("mug", "blue", "blue tray"), ("stapler", "blue", "blue tray"),
+                                           ("notebook", "red", "red tray"), ("notebook", "blue", "blue tray")])]
+    train = parse_scenes([_scene("t", objs, places)], "t.jsonl")
+    new = parse_scenes([_scene("n", [{"id": "a", "name": "pen", "color": "blue"},
+                                     {"id": "b", "name": "pen", "color": "red"}], places)], "n.jsonl")[0]
+    placer = DeskPlacer(encoder=encoder).fit(train)
+    assert placer.predict(new) == ["blue tray", "red tray"]
+    assert placer.explanation() == "sorts by colour" and placer.describe()["blue tray"].startswith("blue things")
+    # the attributes travel with the learner in a model file
+    again = DeskPlacer.from_state(json.loads(json.dumps(placer.to_state())), encoder=encoder)
+    assert again.predict(new) == ["blue tray", "red tray"]

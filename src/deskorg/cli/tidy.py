@@ -6,8 +6,8 @@ import json
 
 import click
 
-from . import main
 from ..semantic.registry import DEFAULT_PLACE_LEARNER, PLACE_LEARNERS
+from . import main
 from ._common import friendly_errors, info, progress, quiet_option
 
 
@@ -134,7 +134,7 @@ def place(train, objects, person, output) -> None:
     placer = DeskPlacer().fit(scenes)
     out = place_scenes(scenes, read_scenes(objects), placer=placer)
     write_scenes(out, output)
-    info("the places, as the examples describe them: " +
+    info(f"the examples: {placer.explanation()}; the places, as the examples describe them (the rules applied): " +
          "; ".join(f"{p}: {words}" for p, words in placer.describe().items()))
     for s in out:
         where = ", ".join(f"{o.label} -> {o.place}" for o in s.objects)

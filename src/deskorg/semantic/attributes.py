@@ -23,7 +23,7 @@ import re
 from collections.abc import Mapping, Sequence
 from importlib import resources
 
-__all__ = ["KEYS", "KNOWN_KEYS", "STATED_KEYS", "attributes", "known", "stated", "describe_key"]
+__all__ = ["KEYS", "KNOWN_KEYS", "STATED_KEYS", "attributes", "describe_key", "known", "stated"]
 
 #: keys a name can state (the lexicon's, plus ``owner``)
 STATED_KEYS = ("color", "tone", "material", "size", "weight", "state", "packaging", "temperature", "owner")

@@ -3,9 +3,10 @@
 A scene may name its places (docs/format.md: ``places`` with a ``kind`` - region, container, off-desk - and
 an optional footprint) and each object its ``place``.  :class:`DeskPlacer` learns from a person's organised
 scenes (the objects' names and the places they were in, derived from the footprints where not labelled) and,
-for a new scene with the same kind of places, predicts a place for every object by the semantic modality
-(:class:`~deskorg.semantic.places.PrototypePlacer`, so objects never seen before go where similar things
-went), then :func:`lay_out` puts each object inside its place: spread over a region's footprint, at the
+for a new scene with the same kind of places, predicts a place for every object with the learner
+``deskorg tidy`` uses (:class:`~deskorg.semantic.evidence.ExplainedPlacer`: by what things are, so objects
+never seen before go where similar things went, or by an attribute - the study's colour, size, weight,
+... an object carries, or what its name states - where the examples say so), then :func:`lay_out` puts each object inside its place: spread over a region's footprint, at the
 centre of a container's (so it is IN what stands there), and without coordinates in an off-desk place.
 """
 
@@ -27,30 +28,46 @@ __all__ = ["DeskPlacer", "fit_places", "has_places", "lay_out", "place_scenes"]
 MAX_PLACE_EXAMPLES = 1_000_000
 
 
+def _as_example(o) -> dict | str:
+    """An object as the place learners take it: its name, with the study's attributes it carries."""
+    from deskorg.core.domain import ATTRIBUTES
+
+    attrs = {a: str(o.attribute(a)) for a in ATTRIBUTES if o.attribute(a) is not None}
+    return {"name": o.label, **attrs} if attrs else o.label
+
+
 class DeskPlacer:
     """Which named place each object goes to, learned from organised scenes (scikit-learn style).
 
-    ``fit(scenes)`` takes every object with a ``place`` (given, or derived from footprints);
-    ``predict(scene)`` gives a place for each of the scene's objects, among the scene's own places.
+    ``fit(scenes)`` takes every object with a ``place`` (given, or derived from footprints), with the
+    study's attributes it carries; ``predict(scene)`` gives a place for each of the scene's objects, among
+    the scene's own places (one without an example is reached by its name, at lower confidence).  The rule
+    :meth:`describe` says for each place is the one :meth:`predict` applies.
     """
 
     def __init__(self, *, encoder=None):
         self.encoder = encoder
 
     def fit(self, scenes: Sequence[Scene]) -> DeskPlacer:
-        names, places = [], []
+        names, places, attrs = [], [], []
         for s in scenes:
             for o in derive_places(s).objects:
                 if o.place is not None:
                     names.append(o.label)
                     places.append(o.place)
+                    ex = _as_example(o)
+                    attrs.append({k: v for k, v in ex.items() if k != "name"} if isinstance(ex, dict) else {})
         if not names:
             raise InputError("no object of the training scenes is in a named place: give objects a 'place', or "
                              "the scenes 'places' with footprints that hold them (docs/format.md)")
-        self.names_, self.places_ = names, places
+        self.names_, self.places_, self.attributes_ = names, places, attrs
         self.classes_ = np.array(sorted(set(places)))
         self.rules_ = None
         return self
+
+    def _examples(self) -> list:
+        attrs = getattr(self, "attributes_", None) or [{}] * len(self.names_)
+        return [{"name": n, **a} if a else n for n, a in zip(self.names_, attrs)]
 
     def fit_rules(self) -> DeskPlacer:
         """Induce each place's rule now (:meth:`describe`; it needs the encoder), so it can be stored."""
@@ -59,62 +76,82 @@ class DeskPlacer:
 
     def to_state(self) -> dict:
         """The learner as JSON (its examples, and its rules when :meth:`fit_rules` has run), for a model file."""
-        return {"learner": "prototype", "names": list(self.names_), "places": list(self.places_),
-                "rules": dict(self.rules_) if self.rules_ is not None else None}
+        out = {"learner": "explained", "names": list(self.names_), "places": list(self.places_),
+               "rules": dict(self.rules_) if self.rules_ is not None else None}
+        if any(getattr(self, "attributes_", None) or ()):
+            out["attributes"] = [dict(a) for a in self.attributes_]
+        return out
 
     @classmethod
     def from_state(cls, state, *, encoder=None) -> DeskPlacer:
         """The learner :meth:`to_state` stored; :class:`InputError` saying what is wrong with a bad state."""
         if not isinstance(state, dict):
             raise InputError("places: expected an object with names, places and rules")
-        if state.get("learner") != "prototype":
-            raise InputError(f"places: learner {state.get('learner')!r} is not known (expected 'prototype')")
+        # 'prototype' is what files written before the explained placer say; their examples are read the same
+        if state.get("learner") not in ("explained", "prototype"):
+            raise InputError(f"places: learner {state.get('learner')!r} is not known (expected 'explained')")
         names, places, rules = state.get("names"), state.get("places"), state.get("rules")
         for key, v in (("names", names), ("places", places)):
             if not isinstance(v, list) or not v or not all(isinstance(x, str) for x in v):
                 raise InputError(f"places: {key} is not a non-empty list of strings")
-        if len(names) != len(places):
-            raise InputError(f"places: {len(names)} names but {len(places)} places")
+        attrs = state.get("attributes", [{}] * len(names))
+        if not (isinstance(attrs, list) and all(isinstance(a, dict) and all(
+                isinstance(k, str) and isinstance(v, str) for k, v in a.items()) for a in attrs)):
+            raise InputError("places: attributes is not a list of objects of strings")
+        if not (len(names) == len(places) == len(attrs)):
+            raise InputError(f"places: {len(names)} names but {len(places)} places and {len(attrs)} attributes")
         if len(names) > MAX_PLACE_EXAMPLES:
             raise InputError(f"places: {len(names):,} examples, more than {MAX_PLACE_EXAMPLES:,}")
         if rules is not None and not (isinstance(rules, dict) and all(isinstance(v, str) for v in rules.values())
                                       and set(rules) == set(places)):
             raise InputError("places: rules is not one string per place")
         out = cls(encoder=encoder)
-        out.names_, out.places_ = list(names), list(places)
+        out.names_, out.places_, out.attributes_ = list(names), list(places), [dict(a) for a in attrs]
         out.classes_ = np.array(sorted(set(places)))
         out.rules_ = dict(rules) if rules is not None else None
         return out
 
+    def _learner(self, unlabeled=(), places=None):
+        from .evidence import ExplainedPlacer
+
+        return ExplainedPlacer(encoder=self.encoder).fit(self._examples(), self.places_, unlabeled=unlabeled,
+                                                         places=places)
+
     def predict_proba(self, scene: Scene) -> tuple[list[str], np.ndarray]:
-        """The candidate places (the scene's places that training saw) and, per object, their probabilities."""
+        """The candidate places (the scene's own) and, per object, their probabilities."""
         if not scene.places:
             raise InputError(f"scene {scene.scene}: has no places to put the objects in (docs/format.md)")
-        candidates = [p.name for p in scene.places if p.name in set(self.places_)]
-        if not candidates:
-            raise InputError(f"scene {scene.scene}: none of its places ({', '.join(p.name for p in scene.places)}) "
+        candidates = [p.name for p in scene.places]
+        if not set(candidates) & set(self.places_):
+            raise InputError(f"scene {scene.scene}: none of its places ({', '.join(candidates)}) "
                              f"appears in the training scenes ({', '.join(self.classes_)})")
-        from .places import PrototypePlacer
-
         keep = [i for i, p in enumerate(self.places_) if p in candidates]
-        est = PrototypePlacer(encoder=self.encoder).fit([self.names_[i] for i in keep], [self.places_[i] for i in keep],
-                                                     unlabeled=[o.label for o in scene.objects])
-        proba = est.predict_proba([o.label for o in scene.objects])
-        cols = [list(est.classes_).index(c) if c in est.classes_ else None for c in candidates]
-        out = np.stack([proba[:, c] if c is not None else np.zeros(len(scene.objects)) for c in cols], 1)
-        return candidates, out
+        attrs = getattr(self, "attributes_", None) or [{}] * len(self.names_)
+        sub = DeskPlacer(encoder=self.encoder)
+        sub.names_, sub.places_ = [self.names_[i] for i in keep], [self.places_[i] for i in keep]
+        sub.attributes_ = [attrs[i] for i in keep]
+        objects = [_as_example(o) for o in scene.objects]
+        est = sub._learner(unlabeled=objects, places=candidates)
+        proba = est.predict_proba(objects)
+        cols = [list(est.classes_).index(c) for c in candidates]
+        return candidates, proba[:, cols]
 
     def describe(self) -> dict[str, str]:
-        """Each learned place's rule in category words (:class:`~deskorg.semantic.places.RulePlacer`), from
-        the training examples alone, e.g. ``{"drawer": "snack or sweets or candy", ...}``."""
-        from .places import RulePlacer
-
+        """Each learned place's rule, in the examples' own words, from the training examples alone (the rule
+        :meth:`predict` applies, :class:`~deskorg.semantic.evidence.ExplainedPlacer`), e.g.
+        ``{"drawer": "things like chocolate bar, tea bags and chewing gum (snack or sweets or candy)"}``."""
         if getattr(self, "rules_", None) is not None:
             return dict(self.rules_)
-
         if len(self.classes_) < 2:
             return {str(c): "everything" for c in self.classes_}
-        return RulePlacer(encoder=self.encoder).fit(self.names_, self.places_).describe()
+        rules = self._learner().describe()
+        return {str(c): rules[str(c)] for c in self.classes_}
+
+    def explanation(self) -> str:
+        """What the examples support, in words (``"sorts by colour"``)."""
+        if len(self.classes_) < 2:
+            return "one place for everything"
+        return self._learner().explanation_
 
     def predict(self, scene: Scene) -> list[str]:
         """A place for each object of ``scene`` (its own places only)."""

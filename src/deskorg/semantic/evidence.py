@@ -33,8 +33,19 @@ from deskorg.core.params import Constraint, integer, number, one_of, positive_nu
 from deskorg.errors import InvalidParameterError
 
 from .attributes import KEYS, KNOWN_KEYS, attributes, describe_key, stated
-from .places import (BOOL, DEFAULT_WEIGHTS, ENCODER, MEMBERS, PLACERS, TEMPLATES, TEMPLATES_PARAM, PlaceLearner,
-                     embed_names, softmax, unit)
+from .places import (
+    BOOL,
+    DEFAULT_WEIGHTS,
+    ENCODER,
+    MEMBERS,
+    PLACERS,
+    TEMPLATES,
+    TEMPLATES_PARAM,
+    PlaceLearner,
+    embed_names,
+    softmax,
+    unit,
+)
 from .places import object_name as _name
 
 __all__ = ["ExplainedPlacer", "Rule", "apply_rules"]
@@ -344,7 +355,7 @@ def _explanation(ctx: _Context, key) -> str:
 
 
 def _rules(ctx: _Context, key) -> list[Rule]:
-    have = sorted(set(int(j) for j in ctx.y))
+    have = sorted({int(j) for j in ctx.y})
     words = {}
     rule = ctx.members.get("rule")
     if rule is not None and len(have) >= 2:

@@ -39,14 +39,11 @@ from deskorg.errors import InvalidParameterError
 
 __all__ = [
     "PLACERS",
-    "PlaceLearner",
-    "object_name",
-    "softmax",
-    "unit",
     "TEMPLATES",
     "CombinedPlacer",
     "ForestPlacer",
     "NearestPlacer",
+    "PlaceLearner",
     "PrototypePlacer",
     "RulePlacer",
     "TransductivePlacer",
@@ -54,6 +51,9 @@ __all__ = [
     "load_vocabulary",
     "loo_probs",
     "loo_weights",
+    "object_name",
+    "softmax",
+    "unit",
 ]
 
 #: prompt templates whose embeddings are averaged for each name
