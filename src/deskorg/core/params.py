@@ -6,10 +6,9 @@ A class declares ``_parameter_constraints`` (name -> list of :class:`Constraint`
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
-from collections.abc import Callable
 
 import numpy as np
 
