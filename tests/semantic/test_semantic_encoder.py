@@ -144,3 +144,20 @@ def test_a_broken_weights_file_is_named(tmp_path):
     bad.write_bytes((2).to_bytes(8, "little") + b"[]")
     with pytest.raises(SafetensorsError, match="not a JSON object"):
         read_safetensors(bad)
+
+
+def test_the_in_memory_embeddings_are_bounded(tmp_path):
+    # issue 30: a file of 20,000 scenarios kept every vector in memory
+    import numpy as np
+
+    from deskorg.semantic.cache import BoundedMemory, EmbeddingCache
+
+    m = BoundedMemory(limit=3)
+    for i in range(10):
+        m[f"t{i}"] = i
+    m.update({"u": 1})
+    assert list(m) == ["t8", "t9", "u"]
+    cache = EmbeddingCache(tmp_path, weights_hash="0" * 64, encoder="x")
+    cache._memory.limit = 2
+    cache.put_many({f"t{i}": np.ones(3, dtype=np.float32) for i in range(5)})
+    assert len(cache._memory) == 2 and set(cache.get_many(["t0", "t4"])) == {"t0", "t4"}  # t0 from disk

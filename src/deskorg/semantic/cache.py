@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["EmbeddingCache", "default_cache_dir"]
+__all__ = ["MEMORY_TEXTS", "BoundedMemory", "EmbeddingCache", "default_cache_dir"]
 
 CACHE_ENV = "DESKORG_CACHE_DIR"
 
@@ -31,14 +31,36 @@ def default_cache_dir() -> Path:
     return Path(base) / "deskorg"
 
 
+#: at most this many embeddings held in memory per cache or encoder (about 1.7 kB each: 85 MB)
+MEMORY_TEXTS = 50_000
+
+
+class BoundedMemory(dict):
+    """A dict that forgets its oldest entries beyond ``limit`` (insertion order), so memory stays bounded."""
+
+    def __init__(self, limit: int = MEMORY_TEXTS):
+        super().__init__()
+        self.limit = limit
+
+    def __setitem__(self, key, value) -> None:
+        super().__setitem__(key, value)
+        while len(self) > self.limit:
+            del self[next(iter(self))]
+
+    def update(self, other=(), **kw) -> None:
+        for k, v in dict(other, **kw).items():
+            self[k] = v
+
+
 class EmbeddingCache:
-    """Embeddings on disk under ``directory/embeddings/<encoder>-<hash[:16]>/``, and in memory once read."""
+    """Embeddings on disk under ``directory/embeddings/<encoder>-<hash[:16]>/``, and in memory once read (the
+    :data:`MEMORY_TEXTS` most recent: a file of 20,000 scenarios would otherwise hold a gigabyte of vectors)."""
 
     def __init__(self, directory: str | os.PathLike | None = None, *, weights_hash: str, encoder: str):
         root = Path(directory) if directory is not None else default_cache_dir()
         self.directory = root / "embeddings" / f"{encoder}-{weights_hash[:16]}"
         self.weights_hash = weights_hash
-        self._memory: dict[str, np.ndarray] = {}
+        self._memory: dict[str, np.ndarray] = BoundedMemory()
 
     def _path(self, text: str) -> Path:
         key = hashlib.sha256(text.encode("utf-8")).hexdigest()

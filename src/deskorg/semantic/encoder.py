@@ -209,14 +209,14 @@ class MiniLMEncoder:
                 np.ascontiguousarray(g(p + "intermediate.dense.weight").T), g(p + "intermediate.dense.bias"),
                 np.ascontiguousarray(g(p + "output.dense.weight").T), g(p + "output.dense.bias"),
                 g(p + "output.LayerNorm.weight"), g(p + "output.LayerNorm.bias")))
-        from .cache import EmbeddingCache
+        from .cache import BoundedMemory, EmbeddingCache
 
         if cache is True:
             cache = EmbeddingCache(weights_hash=self.weights.sha256, encoder=self.name)
         elif cache is not None and not isinstance(cache, EmbeddingCache):
             cache = EmbeddingCache(cache, weights_hash=self.weights.sha256, encoder=self.name)
         self.cache = cache
-        self._memory: dict[str, np.ndarray] = {}
+        self._memory: dict[str, np.ndarray] = BoundedMemory()
 
     @property
     def weights_hash(self) -> str:
