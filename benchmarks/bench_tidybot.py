@@ -235,7 +235,7 @@ EXPLAINED_GRID = [
     {}, {"strength": 0.0}, {"strength": 1.0}, {"strength": 4.0}, {"margin": 1}, {"ties": "kind"}, {"ties": "likelihood"},
     {"name_weight": 0.0}, {"name_mix": 0.0}, {"name_mix": 0.05}, {"name_mix": 0.2}, {"name_mix": 0.35},
     {"rule_center": "scene"}, {"knowledge": False}, {"knowledge": True}, {"knowledge_margin": 0},
-    {"knowledge_margin": 2},
+    {"knowledge_margin": 2}, {"neighbours": 0.5}, {"neighbours": 0.6}, {"neighbours": 0.7},
 ]
 
 
@@ -263,6 +263,31 @@ def loo_explained(scenarios, encoder) -> None:
         n += len(y)
     print(f"  the printed rules alone (deskorg.semantic.evidence.apply_rules) put {hits}/{n} = {hits / n:.1%} of "
           f"the seen objects where their examples say")
+    knowledge_coverage(scenarios, encoder)
+
+
+def knowledge_coverage(scenarios, encoder) -> None:
+    """How much the world-knowledge table covers, and how well its entries' nearest neighbours (in S) agree."""
+    from deskorg.semantic.attributes import KNOWN_KEYS, knowledge_table, known, stated
+
+    names = list(dict.fromkeys(o for s in scenarios for o, _ in s.seen))
+    hit = sum(bool(known(n)) for n in names)
+    says = sum(bool(stated(n)) for n in names)
+    print(f"  the knowledge table knows {hit}/{len(names)} = {hit / len(names):.0%} of the seen object names; "
+          f"{says}/{len(names)} = {says / len(names):.0%} state an attribute in words")
+    table = knowledge_table()
+    entries = list(table)
+    W = embed_names(entries, encoder=encoder, templates=("{}",))
+    sims = W @ W.T
+    np.fill_diagonal(sims, -np.inf)
+    nearest = sims.argmax(1)
+    agree = []
+    for k in KNOWN_KEYS:
+        pairs = [(table[e].get(k), table[entries[j]].get(k)) for e, j in zip(entries, nearest)]
+        pairs = [(a, b) for a, b in pairs if a is not None and b is not None]
+        agree.append(f"{k} {sum(a == b for a, b in pairs) / max(len(pairs), 1):.0%}")
+    print(f"  the table's own entries, each given its nearest other entry's value (the 'neighbours' option): " +
+          ", ".join(agree))
 
 
 def loo_tables(scenarios, encoder, forest: bool = False) -> None:

@@ -23,7 +23,7 @@ import re
 from collections.abc import Mapping, Sequence
 from importlib import resources
 
-__all__ = ["KEYS", "KNOWN_KEYS", "STATED_KEYS", "attributes", "describe_key", "known", "stated"]
+__all__ = ["KEYS", "KNOWN_KEYS", "STATED_KEYS", "attributes", "describe_key", "knowledge_table", "known", "stated"]
 
 #: keys a name can state (the lexicon's, plus ``owner``)
 STATED_KEYS = ("color", "tone", "material", "size", "weight", "state", "packaging", "temperature", "owner")
@@ -124,6 +124,11 @@ def _variants(words: tuple[str, ...]) -> list[tuple[str, ...]]:
     else:
         forms += [last + "s", last + "es"]
     return [words[:-1] + (f,) for f in forms]
+
+
+def knowledge_table() -> dict[str, dict[str, str]]:
+    """The world-knowledge table: object name -> its known attributes (a copy)."""
+    return {" ".join(k): dict(v) for k, v in _knowledge().items()}
 
 
 def known(name: str) -> dict[str, str]:

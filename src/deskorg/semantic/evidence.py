@@ -29,10 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from deskorg.core.params import Constraint, integer, number, one_of, positive_number
+from deskorg.core.params import NONE, Constraint, integer, number, one_of, positive_number
 from deskorg.errors import InvalidParameterError
 
-from .attributes import KEYS, KNOWN_KEYS, attributes, describe_key, stated
+from .attributes import KEYS, KNOWN_KEYS, attributes, describe_key, knowledge_table, stated
 from .places import (
     BOOL,
     DEFAULT_WEIGHTS,
@@ -45,6 +45,7 @@ from .places import (
     embed_names,
     softmax,
     unit,
+    word_vectors,
 )
 from .places import object_name as _name
 
@@ -135,6 +136,7 @@ class ExplainedPlacer(PlaceLearner):
         "knowledge": [BOOL[0], Constraint(f"a sequence of keys of the knowledge table ({', '.join(KNOWN_KEYS)})",
                                           lambda v: isinstance(v, (list, tuple)) and all(k in KNOWN_KEYS for k in v))],
         "knowledge_margin": [integer(0, 1000)], "ties": [one_of("kind", "likelihood", "pure")],
+        "neighbours": [NONE, number(0, 1)],
         "keys": [Constraint(f"a sequence of attribute keys ({', '.join(KEYS)})",
                             lambda v: isinstance(v, (list, tuple)) and all(k in KEYS for k in v))],
         "templates": TEMPLATES_PARAM, "encoder": ENCODER}
@@ -143,7 +145,7 @@ class ExplainedPlacer(PlaceLearner):
                  name_weight: float = 1.0, smoothing: float = 0.1, margin: int = 0, empty_scale: float = 0.5,
                  name_mix: float = 0.1, rule_center: str = "examples",
                  knowledge: bool | Sequence[str] = ("fragility", "hazard", "frequency"), knowledge_margin: int = 1,
-                 ties: str = "pure", keys: Sequence[str] = KEYS, templates: Sequence[str] = TEMPLATES,
+                 ties: str = "pure", neighbours: float | None = None, keys: Sequence[str] = KEYS, templates: Sequence[str] = TEMPLATES,
                  encoder=None):
         self.weights = weights
         self.strength = strength
@@ -156,6 +158,7 @@ class ExplainedPlacer(PlaceLearner):
         self.knowledge = knowledge
         self.knowledge_margin = knowledge_margin
         self.ties = ties
+        self.neighbours = neighbours
         self.keys = keys
         self.templates = templates
         self.encoder = encoder
@@ -178,8 +181,11 @@ class ExplainedPlacer(PlaceLearner):
                 est = PLACERS[member](encoder=self.encoder, templates=self.templates)
                 est.mean_ = self.rule_mean_ if member == "rule" else self.mean_
                 members[member] = est
+        A = [attributes(x, knowledge=self.knowledge) for x in X]
+        if self.neighbours:
+            _fill_from_neighbours(A, [_name(x) for x in X], self)
         return _Context(places, Z[:n], Z[n:n + m], Z[n + m:], np.array([places.index(p) for p in y]),
-                        [attributes(x, knowledge=self.knowledge) for x in X], [stated(p) for p in places], list(X),
+                        A, [stated(p) for p in places], list(X),
                         members, unit(S[:n] - self.rule_mean_), self.rule_mean_)
 
     def fit(self, X: Sequence, y: Sequence[str], *, unlabeled: Sequence = (), places: Sequence[str] | None = None):
@@ -209,6 +215,8 @@ class ExplainedPlacer(PlaceLearner):
         Sq = embed_names([_name(x) for x in X], encoder=self.encoder, templates=self.templates)
         Q = (unit(Sq - self.mean_), unit(Sq - self.rule_mean_))
         QA = [attributes(x, knowledge=self.knowledge) for x in X]
+        if self.neighbours:
+            _fill_from_neighbours(QA, [_name(x) for x in X], self)
         return _probs(ctx, np.arange(len(ctx.X)), Q, QA, self.key_, self, U=ctx.U)
 
     def decision_function(self, X: Sequence) -> np.ndarray:
@@ -218,6 +226,28 @@ class ExplainedPlacer(PlaceLearner):
     def describe(self) -> dict[str, str]:
         """Each place's rule in the examples' own words (``{"blue tray": "blue things; otherwise ..."}``)."""
         return {r.place: r.text for r in self.rules_}
+
+
+def _fill_from_neighbours(A: list[dict], names: list[str], params) -> None:
+    """Where the table knows nothing of a name, the knowledge of the table's object nearest it in meaning
+    (cosine of their S vectors >= ``params.neighbours``), for the keys ``params.knowledge`` takes."""
+    from .attributes import known
+
+    silent = [i for i, n in enumerate(names) if not known(n)]
+    if not silent or not params.knowledge:
+        return
+    table = knowledge_table()
+    entries = tuple(table)
+    W = word_vectors(entries, params.encoder, "{}")
+    Q = embed_names([names[i] for i in silent], encoder=params.encoder, templates=("{}",))
+    sims = Q @ W.T
+    keys = KNOWN_KEYS if params.knowledge is True else tuple(params.knowledge)
+    for r, i in enumerate(silent):
+        j = int(sims[r].argmax())
+        if sims[r, j] >= params.neighbours:
+            for k, v in table[entries[j]].items():
+                if k in keys:
+                    A[i].setdefault(k, v)
 
 
 # -- the evidence ---------------------------------------------------------------------------------------

@@ -54,6 +54,7 @@ __all__ = [
     "object_name",
     "softmax",
     "unit",
+    "word_vectors",
 ]
 
 #: prompt templates whose embeddings are averaged for each name
@@ -100,7 +101,8 @@ def _vocabulary() -> tuple[str, ...]:
 _WORD_VECTORS: dict[tuple, np.ndarray] = {}
 
 
-def _word_vectors(words: tuple[str, ...], encoder, template: str) -> np.ndarray:
+def word_vectors(words: tuple[str, ...], encoder, template: str) -> np.ndarray:
+    """The S vectors of a fixed list of words under one template, encoded once per process and encoder."""
     if encoder is None:
         from .encoder import get_encoder
 
@@ -378,7 +380,7 @@ class RulePlacer(PlaceLearner):
         if memo is not None and memo[0] is self.mean_ and memo[1] == words:
             W = memo[2]  # leave-one-out refits with the same centre: the words' vectors are the same
         else:
-            W = self._transform(_word_vectors(tuple(words), self.encoder, self.word_template))
+            W = self._transform(word_vectors(tuple(words), self.encoder, self.word_template))
             self._centred_words = (self.mean_, words, W)
         chosen = []
         for j in range(len(self.classes_)):
