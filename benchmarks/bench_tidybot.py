@@ -286,7 +286,7 @@ def knowledge_coverage(scenarios, encoder) -> None:
         pairs = [(table[e].get(k), table[entries[j]].get(k)) for e, j in zip(entries, nearest)]
         pairs = [(a, b) for a, b in pairs if a is not None and b is not None]
         agree.append(f"{k} {sum(a == b for a, b in pairs) / max(len(pairs), 1):.0%}")
-    print(f"  the table's own entries, each given its nearest other entry's value (the 'neighbours' option): " +
+    print("  the table's own entries, each given its nearest other entry's value (the 'neighbours' option): " +
           ", ".join(agree))
 
 
