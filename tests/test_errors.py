@@ -27,6 +27,9 @@ KNOWN = {
     "DatabaseError": (RuntimeError, "deskorg.web.db"),
     "DatabaseBusy": (RuntimeError, "deskorg.web.db"),
     "DatabaseFull": (RuntimeError, "deskorg.web.db"),
+    "BodyTooLarge": (ValueError, "deskorg.web.app"),
+    "BodyTimeout": (ValueError, "deskorg.web.app"),
+    "Refused": (Exception, "deskorg.web.deps"),
     "Locked": (Exception, "deskorg.web.db"),
     "WeakTokenError": (ValueError, "deskorg.web.auth"),
     "MLNParseError": (ValueError, "deskorg.mln.parse"),
@@ -68,6 +71,8 @@ BUILTIN_RULES = {
 DOCUMENTED = {
     ("core/reading.py", "error"): "the reader's caller's error class (SceneFileError, or a subclass a reader passes)",
     ("core/files.py", "_named"): "the OS's own OSError (a full disk, a permission) re-raised with the user's path",
+    ("web/serve.py", "RemoteProtocolError"): "h11's signal, inside uvicorn's protocol, that a request is malformed: "
+                                             "uvicorn answers it 400 (with our security headers) and closes",
 }
 #: click's exceptions and SystemExit are how a command reports bad usage: click prints them and exits 2
 CLI_RAISES = frozenset({"UsageError", "BadParameter", "ClickException", "FileError", "SystemExit", "Abort"})
@@ -78,7 +83,6 @@ CLI_RAISES = frozenset({"UsageError", "BadParameter", "ClickException", "FileErr
 PENDING: dict[str, int] = {
     # readers (cli/perceive.py: perceive)
     "cli/perceive.py": 1,
-    "cli/study.py": 3,
     # perceive
     "perceive/homography.py": 1,
     # robot
@@ -90,19 +94,10 @@ PENDING: dict[str, int] = {
     "robot/sim.py": 1,
     # sem (semantic/encoder.py: annotate _missing's return as MissingExtraError and the lines go)
     "semantic/encoder.py": 3,
-    # web
-    "web/admin_pages.py": 1,
-    "web/app.py": 2,
-    "web/deps.py": 10,
-    "web/participant_pages.py": 2,
-    "web/serve.py": 1,
-    "web/sqlite.py": 3,
 }
 #: TEMPORARY, as PENDING: exception classes defined outside deskorg.errors
 PENDING_CLASSES: dict[str, set[str]] = {
     "robot/motion.py": {"NoRoute"},
-    "web/deps.py": {"Refused"},
-    "web/app.py": {"BodyTooLarge", "BodyTimeout"},
 }
 
 

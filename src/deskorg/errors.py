@@ -11,6 +11,7 @@ still works::
     │   ├── LayoutError                       relations that cannot be laid out on the desk
     │   ├── PlacementRejected                 a study placement that breaks the rules; .problems
     │   ├── WeakTokenError                    a blank or too short study admin token
+    │   ├── BodyTooLarge, BodyTimeout         a study app request's body over the cap / past its deadline
     │   ├── MLNParseError                     a syntax/type error in .mln/.db text; file:line:col
     │   ├── PerceptionError                   a bad perception input
     │   │   ├── CornerError                   malformed desk corners
@@ -30,6 +31,7 @@ still works::
     ├── DatabaseError (RuntimeError)          a study database that cannot be used
     │   ├── DatabaseBusy                      its lock was held longer than the timeout
     │   └── DatabaseFull                      its disk (or its size limit) is full: nothing was written
+    ├── Refused                               a study app request refused with its answer (.response)
     └── Locked                                a finished participant's desks and ratings (reopenable)
 
 Anything else that escapes deskorg (a ``KeyError``, a ``TypeError``, a plain
@@ -104,6 +106,23 @@ class DatabaseBusy(DatabaseError):
 class DatabaseFull(DatabaseError):
     """A write failed because the disk holding the database (or the database's size limit) is full; nothing of
     it was stored, and the same write can succeed once there is room."""
+
+
+class BodyTooLarge(InputError):
+    """A study app request's body passed the size cap while streaming in (the app answers 413)."""
+
+
+class BodyTimeout(InputError):
+    """A study app request's body did not arrive within its deadline (the app answers 408)."""
+
+
+class Refused(DeskorgError):
+    """A study app request refused with a ready answer: ``response`` (the web framework's response object,
+    e.g. a 403 page or a 422 JSON error), which the app sends as it is."""
+
+    def __init__(self, response: object):
+        super().__init__(getattr(response, "status_code", "refused"))
+        self.response = response
 
 
 class Locked(DeskorgError):
@@ -214,7 +233,8 @@ def __getattr__(name: str):
 
 
 __all__ = ["DeskorgError", "InputError", "MissingExtraError", "SceneFileError", "PlanError", "LayoutError",
-           "PlacementError", "PlacementRejected", "DatabaseError", "DatabaseBusy", "DatabaseFull", "Locked", "WeakTokenError",
+           "PlacementError", "PlacementRejected", "DatabaseError", "DatabaseBusy", "DatabaseFull", "BodyTooLarge",
+           "BodyTimeout", "Refused", "Locked", "WeakTokenError",
            "MLNParseError", "PerceptionError", "CornerError", "DetectionError", "ImageError", "InvalidParameterError",
            "UnsupportedConditionError", "SafetensorsError", "NotFoundError", "InputTypeError", "OutputPathError",
            "GroundingLimit", "ClusterError", "NotFittedError"]  # noqa: F822 (made by __getattr__)

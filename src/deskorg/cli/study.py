@@ -6,7 +6,7 @@ import click
 
 from ..errors import MissingExtraError
 from . import main
-from ._common import friendly_errors, user_error
+from ._common import friendly_errors
 
 
 def plain(text: object) -> str:
@@ -68,8 +68,6 @@ def serve(db_path: str, host: str, port: int, admin_token: str | None, public_ur
         from ..web.serve import Limits, server_config
     except ImportError as e:  # the web extra is missing
         raise MissingExtraError("the study app", "web", e.name) from None
-    from ..web.auth import WeakTokenError
-    from ..web.db import DatabaseError
 
     from_flag = click.get_current_context().get_parameter_source("admin_token") == \
         click.core.ParameterSource.COMMANDLINE
@@ -79,11 +77,9 @@ def serve(db_path: str, host: str, port: int, admin_token: str | None, public_ur
                         max_connections=max_connections, trusted_proxies=tuple(trusted_proxies))
     except ValueError as e:
         raise click.BadParameter(str(e))
-    try:
-        app = create_app(db_path, admin_token, https_only=https_only, public_url=public_url,
-                         body_timeout=limits.body_timeout, per_client_requests=limits.per_client)
-    except (DatabaseError, WeakTokenError) as e:
-        raise user_error(str(e))
+    # a DatabaseError or WeakTokenError: friendly_errors' message, exit 2
+    app = create_app(db_path, admin_token, https_only=https_only, public_url=public_url,
+                     body_timeout=limits.body_timeout, per_client_requests=limits.per_client)
     if admin_token:
         say(f"researcher pages: {public_url}/admin/ (token from "
             f"{'--admin-token' if from_flag else 'DESKORG_ADMIN_TOKEN'})")
@@ -122,12 +118,9 @@ def backup(db_path: str, output: str) -> None:
     SQLite's online backup, consistent while the server writes, into a file readable by its owner only,
     written beside OUTPUT and renamed over it.
     """
-    from ..web.db import DatabaseError, backup_database
+    from ..web.db import backup_database
 
-    try:
-        n = backup_database(db_path, output)
-    except DatabaseError as e:
-        raise user_error(str(e))
+    n = backup_database(db_path, output)  # a DatabaseError: friendly_errors' message, exit 2
     say(f"backup of {plain(db_path)} -> {plain(output)} ({n} bytes, mode 0600)")
 
 
@@ -144,14 +137,11 @@ def export(db_path: str, study_id: int | None, outdir: str) -> None:
 
     Scenes for `deskorg train`/`evaluate`, the ratings as CSV, a summary and the researcher's audit log.
     """
-    from ..web.db import Database, DatabaseError
+    from ..web.db import Database
     from ..web.export import export_study
 
     db = Database(db_path)
-    try:
-        db.migrate(create=False)  # a database that is not a study is refused, not given our tables
-    except DatabaseError as e:
-        raise user_error(str(e))
+    db.migrate(create=False)  # a database that is not a study is refused (DatabaseError), not given our tables
     studies = db.studies()
     if study_id is None:
         if len(studies) != 1:

@@ -34,7 +34,7 @@ from fastapi.staticfiles import StaticFiles
 from starlette.datastructures import Headers, MutableHeaders
 from starlette.middleware.sessions import SessionMiddleware
 
-from ..errors import InputError
+from ..errors import BodyTimeout, BodyTooLarge  # noqa: F401  (re-exported: defined in deskorg.errors)
 from . import admin_pages, participant_pages
 from .auth import FailureLimiter, check_admin_token, token_mark
 from .db import Database, DatabaseBusy, DatabaseFull
@@ -58,14 +58,6 @@ log = logging.getLogger("deskorg.web")
 
 #: answers after which the connection is closed: the body (perhaps huge, perhaps never sent) is not read
 CLOSE_AFTER = frozenset({400, 401, 403, 408, 413, 429})
-
-
-class BodyTooLarge(InputError):
-    """The request body passed :data:`MAX_BODY` while streaming in (answered 413 by :class:`Guard`)."""
-
-
-class BodyTimeout(InputError):
-    """The request body did not arrive within the body deadline (answered 408 by :class:`Guard`)."""
 
 
 class Guard:

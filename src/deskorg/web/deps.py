@@ -25,19 +25,13 @@ import jinja2
 from fastapi import Depends, Request
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 
+from ..errors import Refused  # noqa: F401  (re-exported: defined in deskorg.errors)
 from .auth import FailureLimiter
 from .db import Database, Participant, Progress, Study
 
 SESSION_COOKIE = "deskorg_session"
 #: largest id accepted in a path (SQLite integers are 64-bit; larger ones are simply not found)
 MAX_ID = 2**62
-
-
-class Refused(Exception):
-    """Stop handling a request and answer ``response`` (the app's exception handler sends it)."""
-
-    def __init__(self, response: Response):
-        self.response = response
 
 
 @dataclass

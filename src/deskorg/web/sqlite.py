@@ -135,6 +135,11 @@ class _Group:
         self.cause: sqlite3.Error | None = None  # what a member's failure did to the whole transaction
 
 
+def _failed(group: _Group) -> DatabaseError:
+    """The error a failed group's writers raise (set by :meth:`Store._finish`)."""
+    return group.error
+
+
 class Store:
     """Connections to the SQLite database at ``path``, group-committed writes and the health check.
 
@@ -256,7 +261,7 @@ class Store:
             self._end_turn(group)
         group.done.wait()  # the commit, by this thread or a later one of the group
         if group.error is not None:
-            raise group.error
+            raise _failed(group)
 
     def _group(self, timeout: float) -> _Group:
         """The open group transaction, begun now when there is none (the write lock is held)."""
@@ -292,11 +297,13 @@ class Store:
         transaction back (it may, on some errors), the group fails: none of its writes are stored."""
         try:
             group.conn.execute(statement)
-            if not group.conn.in_transaction:
-                raise group.cause or sqlite3.OperationalError("the transaction was rolled back")
+            failed = None if group.conn.in_transaction else (
+                group.cause or sqlite3.OperationalError("the transaction was rolled back"))
         except sqlite3.Error as e:
-            self._finish(group, group.cause or e)
-            raise group.error from None
+            failed = group.cause or e
+        if failed is not None:
+            self._finish(group, failed)
+            raise _failed(group) from None
 
     def _end_turn(self, group: _Group | None, commit: bool = False) -> None:
         """Commit the group (at once with ``commit``), or hand the write lock to the next writer, who joins
