@@ -81,10 +81,6 @@ CLI_RAISES = frozenset({"UsageError", "BadParameter", "ClickException", "FileErr
 #: test fails on a stale entry).  robot -> the robot engineer, web -> web, perceive -> perceive, semantic ->
 #: sem, cli -> readers (cli/study.py, cli/robot.py, cli/perceive.py, cli/tidy.py: their commands' owners).
 PENDING: dict[str, int] = {
-    # readers (cli/perceive.py: perceive)
-    "cli/perceive.py": 1,
-    # perceive
-    "perceive/homography.py": 1,
     # robot
     "robot/arm.py": 1,
     "robot/loop.py": 2,

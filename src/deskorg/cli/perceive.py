@@ -19,10 +19,10 @@ def _desk_size(text: str) -> Desk:
     parts = text.lower().replace("×", "x").split("x")
     try:
         w, d = (float(p) for p in parts)
-        if not (0 < w < float("inf") and 0 < d < float("inf")):
-            raise ValueError
     except ValueError:
-        raise InputError(f"--desk-size {text!r} is not WIDTHxDEPTH in metres, e.g. 1.6x0.9") from None
+        w = d = math.nan  # not two numbers
+    if not (0 < w < math.inf and 0 < d < math.inf):
+        raise InputError(f"--desk-size {text!r} is not WIDTHxDEPTH in metres, e.g. 1.6x0.9")
     return Desk(w, d)
 
 

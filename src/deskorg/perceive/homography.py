@@ -33,11 +33,12 @@ def parse_corners(text: str) -> np.ndarray:
     for name, p in zip(CORNER_ORDER, parts):
         xy = p.split(",")
         try:
-            if len(xy) != 2:
-                raise ValueError
-            pts.append((float(xy[0]), float(xy[1])))
+            pt = (float(xy[0]), float(xy[1])) if len(xy) == 2 else None
         except ValueError:
-            raise CornerError(f"desk corners {text!r}: {name} corner {p!r} is not 'x,y' in pixels") from None
+            pt = None
+        if pt is None:
+            raise CornerError(f"desk corners {text!r}: {name} corner {p!r} is not 'x,y' in pixels")
+        pts.append(pt)
     return check_corners(np.array(pts, dtype=float))
 
 
