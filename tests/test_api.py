@@ -171,3 +171,66 @@ def test_old_paths_of_the_desk_mln_still_work_with_a_deprecation_warning():
         from deskorg.mln import parse_mln  # noqa: F401 - the engine's own names do not warn
     with pytest.raises(AttributeError):
         deskorg.mln.no_such_name  # noqa: B018
+
+
+# ------------------------------------------------------------------------------------------- the API reference
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+
+
+def test_every_subpackage_has_an_api_reference_page():
+    pages = {p.stem: p.read_text(encoding="utf-8") for p in (ROOT / "docs" / "api").glob("*.md")}
+    nav = (ROOT / "mkdocs.yml").read_text(encoding="utf-8")
+    for pkg in sorted(p.parent.name for p in (ROOT / "src" / "deskorg").glob("*/__init__.py")):
+        if pkg == "cli":  # the command line's reference is `deskorg --help`
+            continue
+        assert f"::: deskorg.{pkg}\n" in pages.get(pkg, ""), f"docs/api/{pkg}.md should render ::: deskorg.{pkg}"
+        assert f"api/{pkg}.md" in nav, f"mkdocs.yml's nav lacks api/{pkg}.md"
+
+
+@pytest.mark.slow  # 31 s on a loaded 2-core machine (5 s of CPU)
+def test_the_api_reference_builds_strictly(tmp_path):
+    if importlib.util.find_spec("mkdocstrings") is None:
+        pytest.fail("mkdocs and mkdocstrings are not installed: install the test extra (pip install -e '.[test]')")
+    site = tmp_path / "site"
+    r = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-f", str(ROOT / "mkdocs.yml"),
+                        "-d", str(site)], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+    models = (site / "api" / "models" / "index.html").read_text(encoding="utf-8")
+    # the docstrings themselves are there, not only the headings
+    assert 'id="deskorg.models.registry.make_model"' in models and "A new, unfitted model by registry name" in models
+    assert 'id="deskorg.errors.NotFoundError"' in (site / "api" / "deskorg" / "index.html").read_text(encoding="utf-8")
+
+
+# ---------------------------------------------------------------------------------------- release discipline
+def test_every_deprecation_names_the_release_that_removes_it():
+    import ast
+
+    found = []
+    for path in sorted((ROOT / "src" / "deskorg").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call) and node.args and "DeprecationWarning" in ast.unparse(node) and \
+                    getattr(node.func, "attr", "") == "warn":
+                message = ast.unparse(node.args[0])
+                if "REMOVED_IN" not in message and "removed_in" not in message:
+                    found.append(f"{path.relative_to(ROOT)}:{node.lineno}")
+    assert not found, f"say when the old name goes (deskorg._deprecated.REMOVED_IN): {found}"
+    from deskorg._deprecated import REMOVED_IN
+
+    with pytest.warns(DeprecationWarning, match=f"goes in deskorg {REMOVED_IN}"):
+        deskorg.ForestOrganizer  # noqa: B018
+    with pytest.warns(DeprecationWarning, match=f"goes in deskorg {REMOVED_IN}"):
+        importlib.import_module("deskorg.mln").Database  # noqa: B018
+    assert f"## {REMOVED_IN}" not in (ROOT / "CHANGELOG.md").read_text(encoding="utf-8"), \
+        f"{REMOVED_IN} is released: remove the names deprecated for it, then raise REMOVED_IN"
+
+
+def test_the_version_is_one_and_the_changelog_has_it():
+    import tomllib
+
+    from deskorg._version import VERSION, version
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    assert project["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "deskorg._version.VERSION"}
+    assert version() == VERSION and deskorg.__version__ == VERSION
+    changelog = (ROOT / "CHANGELOG.md").read_text(encoding="utf-8")
+    assert "## Unreleased" in changelog and f"\n## {VERSION} " in changelog, "CHANGELOG.md: a section per release"

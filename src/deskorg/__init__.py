@@ -4,8 +4,8 @@ The front door (``__all__``) holds what a notebook needs first: scenes (read, wr
 the bundled study), models (make, save, load, explain), organising (decode, layout), scoring, experiments,
 pictures, and the errors to catch.  Each subpackage exports its own public names in its ``__all__``:
 :mod:`deskorg.core`, :mod:`deskorg.datasets`, :mod:`deskorg.organize`, :mod:`deskorg.mln`,
-:mod:`deskorg.models`, :mod:`deskorg.experiments`, :mod:`deskorg.render`, :mod:`deskorg.perceive`,
-:mod:`deskorg.robot`; :mod:`deskorg.errors` holds the error family.  The domain types load with the
+:mod:`deskorg.semantic`, :mod:`deskorg.models`, :mod:`deskorg.experiments`, :mod:`deskorg.render`,
+:mod:`deskorg.perceive`, :mod:`deskorg.robot`; :mod:`deskorg.errors` holds the error family.  The domain types load with the
 package; every other name loads on first use (PEP 562), so ``import deskorg`` stays fast and imports
 neither scipy, scikit-learn nor matplotlib, FastAPI, OpenCV or MuJoCo.
 
@@ -14,14 +14,15 @@ The package is layered; imports point one way, from the top of this list down:
 ``core``         domain types, geometry, annotation, metrics, packing, the scene format, catalogue, files;
                  ``errors`` (the DeskorgError family), ``_version``
 ``organize``     constraints (sectors, IN fits, realisability), decoding, layouts;
-                 ``datasets`` (the bundled study and the data generators)
+                 ``datasets`` (the bundled study and the data generators);
+                 ``semantic`` (object names as MiniLM embeddings, the place learners, TidyBot)
 ``mln``          the Markov logic engine (on core alone)
 ``models``       the organizer base, features, forest, random, the desk MLN, registry, persistence, explanations
 ``experiments``  statistics, evaluation protocols, reports
 edges            ``render``, ``perceive`` (photos and haptics), ``robot``, ``web``, ``cli``
 
-Old names (``deskorg.ForestOrganizer``, ``deskorg.simulate``, ``deskorg.haptics``, ...) still work for one
-release, with a DeprecationWarning naming their new home.
+Old names (``deskorg.ForestOrganizer``, ``deskorg.simulate``, ``deskorg.haptics``, ...) still work until
+deskorg 0.3.0, with a DeprecationWarning naming their new home (CHANGELOG.md lists them).
 """
 
 from ._deprecated import moved as _moved
@@ -91,7 +92,9 @@ def __getattr__(name: str):
         import warnings
 
         home, new = _RENAMED[name]
-        warnings.warn(f"deskorg.{name} is now {home}.{new}; the old name goes in the next release",
+        from ._deprecated import REMOVED_IN
+
+        warnings.warn(f"deskorg.{name} is now {home}.{new}; the old name goes in deskorg {REMOVED_IN}",
                       DeprecationWarning, stacklevel=2)
         return getattr(import_module(home), new)
     return _old(name)

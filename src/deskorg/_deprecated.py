@@ -1,5 +1,7 @@
 """Old import paths that keep working for one release, with a :class:`DeprecationWarning`, and lazy exports.
 
+Every deprecated name goes in deskorg :data:`REMOVED_IN` (its warning says so; CHANGELOG.md lists them).
+
 A module whose names moved sets ``__getattr__ = moved(__name__, {"Name": "new.module", ...})`` (or
 ``moved(__name__, "new.module")`` for a whole module that moved): the first use of an old name imports the
 new home (by its string, so the old module does not import it, and the one-way layers stay one-way), warns,
@@ -14,9 +16,12 @@ import warnings
 from importlib import import_module
 from typing import Callable, Iterable, Mapping
 
+#: the release that removes every name deprecated in 0.2.0
+REMOVED_IN = "0.3.0"
+
 
 def moved(old: str, names: Mapping[str, str] | str, *, computed: Mapping[str, Callable[[], object]] | None = None,
-          removed_in: str = "the next release") -> Callable[[str], object]:
+          removed_in: str = REMOVED_IN) -> Callable[[str], object]:
     """A module ``__getattr__`` for ``old`` that forwards each name in ``names`` (name -> its new module), or
     every name of the module ``names`` names.
 
@@ -33,7 +38,7 @@ def moved(old: str, names: Mapping[str, str] | str, *, computed: Mapping[str, Ca
         module = import_module(new)
         if not hasattr(module, name):
             raise AttributeError(f"module {old!r} has no attribute {name!r}")
-        warnings.warn(f"{old}.{name} moved to {new}.{name}; the old name goes in {removed_in}",
+        warnings.warn(f"{old}.{name} moved to {new}.{name}; the old name goes in deskorg {removed_in}",
                       DeprecationWarning, stacklevel=2)
         return getattr(module, name)
 
@@ -60,14 +65,14 @@ def lazy(package: str, exports: Mapping[str, str], public: Iterable[str],
     return __getattr__, __dir__
 
 
-def renamed(module: str, names: Mapping[str, str], *, removed_in: str = "the next release") -> Callable[[str], object]:
+def renamed(module: str, names: Mapping[str, str], *, removed_in: str = REMOVED_IN) -> Callable[[str], object]:
     """A module ``__getattr__`` for ``module`` that answers each old name in ``names`` (old -> new name in the
     same module) with the new one's value, and a :class:`DeprecationWarning`."""
 
     def __getattr__(name: str):
         if name not in names:
             raise AttributeError(f"module {module!r} has no attribute {name!r}")
-        warnings.warn(f"{module}.{name} is now {module}.{names[name]}; the old name goes in {removed_in}",
+        warnings.warn(f"{module}.{name} is now {module}.{names[name]}; the old name goes in deskorg {removed_in}",
                       DeprecationWarning, stacklevel=2)
         return getattr(sys.modules[module], names[name])
 

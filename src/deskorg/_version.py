@@ -1,23 +1,16 @@
-"""The installed deskorg's version, read once from the package metadata.
+"""deskorg's version: :data:`VERSION`, which ``pyproject.toml`` reads too (``[tool.setuptools.dynamic]``).
 
-Modules that record the version (model files, results, power runs) import
-:func:`version` from here, never ``__version__`` from the package front page,
-so no module depends on ``deskorg/__init__``.
+Modules that record the version (model files, results, power runs) import :func:`version` from here, never
+``__version__`` from the package front page, so no module depends on ``deskorg/__init__``.  CHANGELOG.md says
+what each version changed.
 """
 
 from __future__ import annotations
 
-from functools import lru_cache
+#: the version of this source tree (the installed distribution's metadata is made from it)
+VERSION = "0.2.0"
 
 
-@lru_cache(maxsize=None)
 def version() -> str:
-    """The version of the installed distribution (``"0.0.0"`` in a source tree that was never installed)."""
-    # importlib.metadata costs ~50 ms, which every CLI start would pay; read it on first use
-    from importlib.metadata import PackageNotFoundError
-    from importlib.metadata import version as _dist_version
-
-    try:
-        return _dist_version("deskorg")
-    except PackageNotFoundError:  # pragma: no cover - running from a source tree without install
-        return "0.0.0"
+    """This deskorg's version, e.g. ``"0.2.0"``."""
+    return VERSION

@@ -75,7 +75,7 @@ def test_a_model_file_is_model_file_and_the_old_spelling_still_works_with_a_warn
     assert new.exit_code == 0, new.output and "deprecated" not in new.output
     old = CliRunner().invoke(main, ["organize", "--model", str(model), str(one), "-o", str(tmp_path / "b.jsonl")])
     assert old.exit_code == 0, old.output
-    assert f"warning: --model {model} is deprecated here and goes in the next release; use --model-file" in old.output
+    assert f"warning: --model {model} is deprecated here and goes in deskorg 0.3.0; use --model-file" in old.output
     assert (tmp_path / "a.jsonl").read_text() == (tmp_path / "b.jsonl").read_text()
     both = CliRunner().invoke(main, ["organize", "--model", str(model), "--model-file", str(model), str(one)])
     assert both.exit_code == 2 and "give --model-file once" in both.output

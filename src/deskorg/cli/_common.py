@@ -11,6 +11,7 @@ from typing import Iterable, Iterator, TypeVar
 import click
 from rich.console import Console
 
+from .._deprecated import REMOVED_IN
 from ..core.reading import InputWarning
 from ..errors import DeskorgError, InputError, SceneFileError
 from . import QUIET, set_quiet
@@ -47,7 +48,7 @@ def renamed_option(new: str, old: str, dest: str, required: bool = False, **kw):
             if was is not None:
                 if kwargs.get(dest) is not None:
                     raise click.UsageError(f"{old} is the old spelling of {new}; give {new} once")
-                click.echo(f"warning: {old} {was} is deprecated here and goes in the next release; use {new} {was}",
+                click.echo(f"warning: {old} {was} is deprecated here and goes in deskorg {REMOVED_IN}; use {new} {was}",
                            err=True)
                 kwargs[dest] = was
             if required and kwargs.get(dest) is None:

@@ -1,5 +1,5 @@
 """Deprecated: the bundled data set's loaders moved to :mod:`deskorg.datasets` (``deskorg.datasets.study``).
-Every name here goes in the next release."""
+Every name here goes in deskorg 0.3.0."""
 
 from .._deprecated import moved as _moved
 

@@ -60,8 +60,10 @@ def __getattr__(name: str):
     if name == "InputError":  # was SceneFileError under another name: beside deskorg.errors.InputError it misled
         import warnings
 
+        from .._deprecated import REMOVED_IN
+
         warnings.warn("deskorg.core.reading.InputError is deskorg.errors.SceneFileError (the readers' default "
-                      "error); the old name goes in the next release", DeprecationWarning, stacklevel=2)
+                      f"error); the old name goes in deskorg {REMOVED_IN}", DeprecationWarning, stacklevel=2)
         return SceneFileError
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 

@@ -510,13 +510,16 @@ def write_scenes(scenes: Iterable[Scene], path: str | os.PathLike) -> int:
 
     The data first, then where it goes, as in ``save_model(model, path)`` and
     ``write_report(results, outdir)``.  The old order ``write_scenes(path, scenes)``
-    still works for this release, with a ``DeprecationWarning``.
+    still works until deskorg 0.3.0, with a ``DeprecationWarning``.
     """
     if isinstance(scenes, (str, bytes, os.PathLike)) and not isinstance(path, (str, bytes, os.PathLike)):
         import warnings
 
+        from .._deprecated import REMOVED_IN
+
         warnings.warn("write_scenes(path, scenes) is deprecated: call write_scenes(scenes, path), the order of "
-                      "save_model(model, path)", DeprecationWarning, stacklevel=2)
+                      f"save_model(model, path); the old order goes in deskorg {REMOVED_IN}", DeprecationWarning,
+                      stacklevel=2)
         scenes, path = path, scenes
     if isinstance(path, Scene) or not isinstance(path, (str, bytes, os.PathLike)):
         raise InputTypeError(f"write_scenes(scenes, path): path is a {type(path).__name__}, expected a file name or '-'")

@@ -40,7 +40,9 @@ def __getattr__(name: str):
     if name == "Database":  # renamed: beside deskorg.web.db.Database the old name misled
         import warnings
 
-        warnings.warn("deskorg.mln.Database is now deskorg.mln.Evidence; the old name goes in the next release",
+        from .._deprecated import REMOVED_IN
+
+        warnings.warn(f"deskorg.mln.Database is now deskorg.mln.Evidence; the old name goes in deskorg {REMOVED_IN}",
                       DeprecationWarning, stacklevel=2)
         return Evidence
     return _old(name)

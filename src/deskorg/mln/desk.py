@@ -1,5 +1,5 @@
 """Deprecated: the desk MLN and the ``mln`` organizer moved to :mod:`deskorg.models.mln` (the engine in
-:mod:`deskorg.mln` depends on :mod:`deskorg.core` alone).  These names go in the next release."""
+:mod:`deskorg.mln` depends on :mod:`deskorg.core` alone).  These names go in deskorg 0.3.0."""
 
 from .._deprecated import moved as _moved
 
