@@ -51,12 +51,16 @@ router = APIRouter(prefix="/admin")
 
 @router.get("/login", response_class=HTMLResponse)
 def login_page(request: Request):
+    """The login form (403 when researcher pages are off, 429 while this client is rate-limited)."""
     admin_enabled(request)
     return page(request, "admin_login.html")
 
 
 @router.post("/login")
 async def login(request: Request):
+    """Check the posted admin token; on success start a fresh server-side session and CSRF token (303 to /admin/),
+    else 401 with the form (the failure counted).
+    """
     s = admin_enabled(request)  # off, or this client rate-limited: answered before any body is read
     form = await checked_form(request)  # a session without a CSRF token is refused unread too
     sent = text_field(form, "token", 1000)
@@ -71,6 +75,7 @@ async def login(request: Request):
 
 @router.post("/logout")
 async def logout(request: Request):
+    """End the researcher's session (deleted on the server) after the CSRF check; 303 to the login form."""
     await checked_form(request)  # CSRF check (before reading, whether the session has one); no other fields
     sid = request.session.get("admin")
     if isinstance(sid, str):
@@ -80,6 +85,7 @@ async def logout(request: Request):
 
 
 def studies_page(request: Request, errors=(), status=200, values=None):
+    """The studies list with the new-study form (``values`` refilled, ``errors`` shown)."""
     db = site(request).db
     studies = db.studies()
     counts = {s.id: len(db.participants(s.id)) for s in studies}
@@ -89,10 +95,12 @@ def studies_page(request: Request, errors=(), status=200, values=None):
 
 @router.get("/", response_class=HTMLResponse)
 def index(request: Request, who: Researcher = Depends(admin)):
+    """The researcher's home: every study and its participant count."""
     return studies_page(request)
 
 
 async def catalogue_upload(form) -> tuple[bytes, str] | None:
+    """The uploaded catalogue file's (bytes, file name), or None when none was chosen."""
     upload = form.get("catalogue")
     if upload is None or isinstance(upload, str) or not upload.filename:
         return None
@@ -106,6 +114,7 @@ async def create_form(request: Request, form=Depends(admin_form)):
 
 @router.post("/studies")
 def create(request: Request, got=Depends(create_form)):
+    """Create a study from the posted form (and catalogue); 303 to its page, or 422 with every problem named."""
     form, upload = got
     db = site(request).db
     values = {k: text_field(form, k, 1000) for k in ("name", "scenes", "objects", "survey_scenes", "seed")}
@@ -149,6 +158,9 @@ def create(request: Request, got=Depends(create_form)):
 
 
 def progress_rows(request: Request, study: Study) -> list[dict[str, Any]]:
+    """One row per participant of ``study``: label, link, and how far they are (consent, ratings, desks, survey,
+    locked, done, expired).
+    """
     db = site(request).db
     rows = []
     for p in db.participants(study.id):
@@ -162,17 +174,20 @@ def progress_rows(request: Request, study: Study) -> list[dict[str, Any]]:
 
 
 def study_page(request: Request, study: Study, errors=(), notes=(), status=200):
+    """A study's page: its participants' progress and links, with ``errors`` and ``notes`` shown."""
     return page(request, "admin_study.html", status=status, study=study, rows=progress_rows(request, study),
                 base_url=site(request).public_url or "", errors=list(errors), notes=list(notes))
 
 
 @router.get("/studies/{sid}", response_class=HTMLResponse)
 def study_view(request: Request, sid: int, who: Researcher = Depends(admin)):
+    """GET a study's page (404 for an unknown study)."""
     return study_page(request, study_or_404(request, sid))
 
 
 @router.get("/studies/{sid}/progress.json")
 def progress(request: Request, sid: int, who: Researcher = Depends(admin)):
+    """A study's progress per participant as JSON, links absolute when ``--public-url`` is known."""
     study = study_or_404(request, sid)
     root = site(request).public_url or ""
     rows = [{**r, "link": root + r["link"]} for r in progress_rows(request, study)]
@@ -181,6 +196,9 @@ def progress(request: Request, sid: int, who: Researcher = Depends(admin)):
 
 @router.post("/studies/{sid}/invite")
 def invite(request: Request, sid: int, form=Depends(admin_form)):
+    """Invite participants (``labels`` one per line, or ``count``); JSON links for a bearer request, else 303 to
+    the study; 422 naming a bad value.
+    """
     study = study_or_404(request, sid)
     labels = [ln for ln in text_field(form, "labels", 200_000).splitlines() if ln.strip()]
     raw = text_field(form, "count", 100).strip() or "1"
@@ -199,6 +217,7 @@ def invite(request: Request, sid: int, form=Depends(admin_form)):
 
 
 def participant_of(request: Request, study: Study, pid: int):
+    """Participant ``pid`` of ``study``; a 404 page (Refused) when the study has no such participant."""
     found = [p for p in site(request).db.participants(study.id) if p.id == pid] if 1 <= pid <= MAX_ID else []
     if not found:
         raise Refused(message(request, "No such participant", f"study {study.id} has no participant {pid}", 404))
@@ -207,6 +226,9 @@ def participant_of(request: Request, study: Study, pid: int):
 
 @router.post("/studies/{sid}/participants/{pid}/reopen")
 def reopen(request: Request, sid: int, pid: int, form=Depends(admin_form)):
+    """The researcher's logged reopen of a participant (see :meth:`deskorg.web.db.Database.reopen`); 409 when there
+    is nothing to reopen.
+    """
     study = study_or_404(request, sid)
     p = participant_of(request, study, pid)
     try:
@@ -220,6 +242,7 @@ def reopen(request: Request, sid: int, pid: int, form=Depends(admin_form)):
 
 @router.post("/studies/{sid}/participants/{pid}/expire")
 def expire(request: Request, sid: int, pid: int, form=Depends(admin_form)):
+    """Stop a participant's link from opening (410 from now on; their data is kept); logged."""
     study = study_or_404(request, sid)
     p = participant_of(request, study, pid)
     site(request).db.expire(p.id)
@@ -230,6 +253,9 @@ def expire(request: Request, sid: int, pid: int, form=Depends(admin_form)):
 
 @router.post("/studies/{sid}/survey")
 def survey(request: Request, sid: int, form=Depends(admin_form)):
+    """Prepare the follow-up survey of every participant waiting for one; 422 naming the participant when it cannot
+    be.
+    """
     s = site(request)
     study = study_or_404(request, sid)
     try:
@@ -245,6 +271,7 @@ def survey(request: Request, sid: int, form=Depends(admin_form)):
 
 @router.get("/studies/{sid}/export.zip")
 def export(request: Request, sid: int, who: Researcher = Depends(admin)):
+    """The study's export (see :func:`deskorg.web.export.export_study`) as a zip download."""
     study = study_or_404(request, sid)
     with tempfile.TemporaryDirectory() as tmp:
         export_study(site(request).db, study, tmp)

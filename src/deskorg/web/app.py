@@ -180,6 +180,9 @@ class RedactTokens(logging.Filter):
     """A log filter that replaces participant tokens in request paths by ``<token>`` (uvicorn's access log)."""
 
     def filter(self, record: logging.LogRecord) -> bool:
+        """Replace participant tokens in the record's path arguments (or message) by ``<token>``; always keep the
+        record.
+        """
         if isinstance(record.args, tuple):
             record.args = tuple(_redact(a) if isinstance(a, str) else a for a in record.args)
         elif isinstance(record.msg, str):

@@ -167,6 +167,7 @@ class FailureLimiter:
             return max(0.0, q[0] + self.window - now)
 
     def fail(self, client: str) -> None:
+        """Count a failed attempt of ``client`` now."""
         with self._lock:
             now = self.clock()
             self._recent(client, now).append(now)

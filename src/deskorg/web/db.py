@@ -88,6 +88,8 @@ def now() -> str:
 
 @dataclass(frozen=True)
 class Study:
+    """A study as created: its settings, catalogue and desk (it never changes once created)."""
+
     id: int
     name: str
     created_at: str
@@ -99,6 +101,7 @@ class Study:
     desk: Desk
 
     def item(self, item_id: str) -> DeskObject:
+        """The catalogue item ``item_id``; raises :class:`InputError` naming it when the catalogue has none."""
         for it in self.catalogue:
             if it.id == item_id:
                 return it
@@ -107,6 +110,10 @@ class Study:
 
 @dataclass(frozen=True)
 class Participant:
+    """A participant of a study: their secret token, label, position (order of invitation) and when they consented,
+    rated, were locked, expired and finished.
+    """
+
     id: int
     study_id: int
     token: str
@@ -137,6 +144,7 @@ class Progress:
 
     @property
     def scenes_complete(self) -> bool:
+        """Whether every desk is saved."""
         return self.scenes_done >= self.scenes_total
 
 
@@ -175,7 +183,8 @@ class Database(Store):
     """
 
     PING = "SELECT version FROM schema_version"
-    HEARTBEAT = "INSERT INTO meta (key, value) VALUES ('heartbeat', ?) ON CONFLICT (key) DO UPDATE SET value = excluded.value"
+    HEARTBEAT = ("INSERT INTO meta (key, value) VALUES ('heartbeat', ?)"
+                 " ON CONFLICT (key) DO UPDATE SET value = excluded.value")
 
     def __init__(self, path: str | Path, timeout: float = 5.0, max_bytes: int | None = None):
         super().__init__(path, timeout=timeout, max_bytes=max_bytes)
@@ -237,6 +246,7 @@ class Database(Store):
             conn.close()
 
     def meta(self, key: str) -> str | None:
+        """The value stored under ``key`` in ``meta`` (e.g. the session-signing secret), or None."""
         with self.read() as conn:
             row = conn.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
         return row[0] if row else None
@@ -282,6 +292,7 @@ class Database(Store):
                      desk=Desk(row["desk_width"], row["desk_depth"]))
 
     def study(self, study_id: int) -> Study | None:
+        """Study ``study_id``, or None when there is none (cached: a study never changes)."""
         if study_id in self._studies:
             return self._studies[study_id]
         with self.read() as conn:
@@ -291,6 +302,7 @@ class Database(Store):
         return self._studies.setdefault(study_id, self._study(row))
 
     def studies(self) -> list[Study]:
+        """Every study, oldest first."""
         with self.read() as conn:
             rows = conn.execute("SELECT * FROM studies ORDER BY id").fetchall()
         return [self._study(r) for r in rows]
@@ -367,11 +379,13 @@ class Database(Store):
         return Participant(**{k: row[k] for k in Participant.__dataclass_fields__})
 
     def participant_by_token(self, token: str) -> Participant | None:
+        """The participant whose link holds ``token``, or None."""
         with self.read() as conn:
             row = conn.execute("SELECT * FROM participants WHERE token = ?", (token,)).fetchone()
         return self._participant(row) if row else None
 
     def participants(self, study_id: int) -> list[Participant]:
+        """A study's participants in invitation order."""
         with self.read() as conn:
             rows = conn.execute("SELECT * FROM participants WHERE study_id = ? ORDER BY position",
                                 (study_id,)).fetchall()
@@ -469,6 +483,7 @@ class Database(Store):
         return row is not None and row["token_mark"] == token_mark and row["expires_at"] > time.time()
 
     def end_admin_session(self, sid: str) -> None:
+        """Delete the researcher session ``sid`` (a logout): its cookie stops working."""
         with self.write() as conn:
             conn.execute("DELETE FROM admin_sessions WHERE id_hash = ?", (_hash(sid),))
 
@@ -501,6 +516,7 @@ class Database(Store):
             return True
 
     def ratings(self, participant_id: int) -> dict[str, dict[str, Any]]:
+        """A participant's object ratings: item -> {utility, weight, size} (empty before they rate)."""
         with self.read() as conn:
             rows = conn.execute("SELECT item, utility, weight, size FROM object_ratings WHERE participant_id = ?",
                                 (participant_id,)).fetchall()
@@ -522,12 +538,14 @@ class Database(Store):
     # --- scenes -----------------------------------------------------------------------
 
     def scene_items(self, participant_id: int, n: int) -> list[str] | None:
+        """The catalogue item ids of a participant's scene ``n``, or None when they have no such scene."""
         with self.read() as conn:
             row = conn.execute("SELECT items_json FROM scenes WHERE participant_id = ? AND n = ?",
                                (participant_id, n)).fetchone()
         return json.loads(row[0]) if row else None
 
     def placement(self, participant_id: int, n: int) -> dict | None:
+        """The stored placement of a participant's scene ``n`` (as submitted, checked), or None before it is saved."""
         with self.read() as conn:
             row = conn.execute("SELECT positions_json FROM placements WHERE participant_id = ? AND n = ?",
                                (participant_id, n)).fetchone()
@@ -596,6 +614,7 @@ class Database(Store):
             return True
 
     def survey_item(self, participant_id: int, position: int) -> sqlite3.Row | None:
+        """A participant's survey desk at ``position`` (its row, picture included), or None."""
         with self.read() as conn:
             return conn.execute("SELECT * FROM survey_items WHERE participant_id = ? AND position = ?",
                                 (participant_id, position)).fetchone()

@@ -49,14 +49,17 @@ class Site:
 
 
 def site(request: Request) -> Site:
+    """The app's :class:`Site` (configuration and state) for ``request``."""
     return request.app.state.site
 
 
 def is_bearer(request: Request) -> bool:
+    """Whether the request authenticates with ``Authorization: Bearer``."""
     return request.headers.get("authorization", "")[:7].lower() == "bearer "
 
 
 def wants_json(request: Request) -> bool:
+    """Whether the answer should be JSON: a bearer request or a JSON body."""
     return is_bearer(request) or request.headers.get("content-type", "").startswith("application/json")
 
 
@@ -71,6 +74,7 @@ def csrf_token(request: Request) -> str:
 
 
 def page(request: Request, name: str, status: int = 200, **ctx) -> HTMLResponse:
+    """Render template ``name`` with ``ctx`` (and the session's CSRF token) as an HTML answer."""
     ctx.setdefault("errors", [])
     html = site(request).env.get_template(name).render(csrf_token=csrf_token(request), **ctx)
     return HTMLResponse(html, status_code=status)
@@ -86,6 +90,7 @@ def message(request: Request, title: str, text: str, status: int, headers: dict 
 
 
 def see_other(url: str) -> RedirectResponse:
+    """A 303 redirect to ``url`` (after a POST: the browser GETs it)."""
     return RedirectResponse(url, status_code=303)
 
 
@@ -115,6 +120,9 @@ def whole_number(text: str, low: int, high: int) -> int | None:
 
 
 def check_csrf(request: Request, sent: str | None) -> None:
+    """Raise :class:`Refused` (403, reload the page) unless ``sent`` matches the session's CSRF token (compared in
+    constant time).
+    """
     expected = request.session.get("csrf")
     if not expected or not sent or not hmac.compare_digest(str(sent).encode(), str(expected).encode()):
         raise Refused(message(request, "Please reload the page",
@@ -145,6 +153,7 @@ async def checked_form(request: Request):
 
 
 def participant(token: str, request: Request) -> Participant:
+    """The participant of ``/p/<token>/``; :class:`Refused` with 404 for an unknown token, 410 for an expired link."""
     s = site(request)
     p = s.db.participant_by_token(token) if 16 <= len(token) <= 64 else None
     if p is None:
@@ -164,10 +173,12 @@ async def participant_form(request: Request, p: Participant = Depends(participan
 
 
 def study_of(request: Request, p: Participant) -> Study:
+    """The study participant ``p`` takes part in."""
     return site(request).db.study(p.study_id)
 
 
 def base(p: Participant) -> str:
+    """The root of participant ``p``'s pages, ``/p/<token>/``."""
     return f"/p/{p.token}/"
 
 
@@ -190,19 +201,24 @@ def next_url(request: Request, p: Participant, prog: Progress | None = None) -> 
 
 @dataclass(frozen=True)
 class Researcher:
+    """A request authenticated as the researcher."""
+
     bearer: bool  # authenticated by a bearer token (answers may be JSON; no cookie, no CSRF)
 
 
 def client_key(request: Request) -> str:
+    """The client's address (the real peer, or the one a trusted proxy forwarded): the rate limit's key."""
     return request.client.host if request.client else "?"
 
 
 def admin_off(request: Request) -> Response:
+    """The 403 answer of researcher pages when no admin token is configured."""
     return message(request, "Researcher pages are off",
                    "start the server with DESKORG_ADMIN_TOKEN (or --admin-token) to use the researcher pages", 403)
 
 
 def too_many(request: Request, wait: float) -> Response:
+    """The 429 answer (``Retry-After`` in whole seconds) for a client past its wrong-token limit."""
     secs = max(1, int(wait + 0.999))
     return message(request, "Too many attempts", f"too many wrong admin tokens from this address; "
                    f"try again in {secs} s", 429, headers={"Retry-After": str(secs)})
@@ -220,6 +236,9 @@ def admin_enabled(request: Request) -> Site:
 
 
 def admin(request: Request) -> Researcher:
+    """The researcher of this request (bearer token or login session); :class:`Refused` with 403 (off), 429 (rate-
+    limited) or 401 (the login form) otherwise.
+    """
     s = admin_enabled(request)
     auth = request.headers.get("authorization", "")
     if is_bearer(request):
@@ -245,6 +264,7 @@ async def admin_form(request: Request, who: Researcher = Depends(admin)):
 
 
 def study_or_404(request: Request, sid: int) -> Study:
+    """Study ``sid``; :class:`Refused` with a 404 page when there is none (or the id is out of range)."""
     study = site(request).db.study(sid) if 1 <= sid <= MAX_ID else None
     if study is None:
         raise Refused(message(request, "No such study", f"there is no study {sid}", 404))

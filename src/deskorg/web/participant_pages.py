@@ -43,17 +43,20 @@ LOCKED_TEXT = ("your desks and answers are saved and final, so they can no longe
 
 @router.get("/")
 def home(request: Request, p: Participant = Depends(participant)):
+    """Redirect the participant to their next step (consent, ratings, a desk, the survey, done)."""
     return see_other(next_url(request, p))
 
 
 @router.get("/consent", response_class=HTMLResponse)
 def consent_page(request: Request, p: Participant = Depends(participant)):
+    """The consent form."""
     db = site(request).db
     return page(request, "consent.html", p=p, study=study_of(request, p), progress=db.progress(p.id))
 
 
 @router.post("/consent")
 def consent_post(request: Request, p: Participant = Depends(participant), form=Depends(participant_form)):
+    """Record consent when the box is ticked (422 asking for it otherwise); 303 to the next step."""
     db = site(request).db
     if text_field(form, "agree") != "yes":
         return page(request, "consent.html", status=422, p=p, study=study_of(request, p), progress=db.progress(p.id),
@@ -63,6 +66,7 @@ def consent_post(request: Request, p: Participant = Depends(participant), form=D
 
 
 def ratings_page(request: Request, p: Participant, values, errors, status=200):
+    """The object-ratings form with ``values`` filled in and ``errors`` shown."""
     study = study_of(request, p)
     return page(request, "ratings.html", status=status, p=p, study=study, items=study.catalogue, values=values,
                 progress=site(request).db.progress(p.id), utilities=UTILITIES, weights=WEIGHTS, sizes=SIZES,
@@ -71,6 +75,7 @@ def ratings_page(request: Request, p: Participant, values, errors, status=200):
 
 @router.get("/ratings", response_class=HTMLResponse)
 def ratings_get(request: Request, p: Participant = Depends(participant)):
+    """The object-ratings form (after consent), with any ratings already stored."""
     db = site(request).db
     if not db.progress(p.id).consented:
         return see_other(base(p) + "consent")
@@ -79,6 +84,9 @@ def ratings_get(request: Request, p: Participant = Depends(participant)):
 
 @router.post("/ratings")
 def ratings_post(request: Request, p: Participant = Depends(participant), form=Depends(participant_form)):
+    """Store the participant's ratings of every object (422 naming each missing or bad answer; 409 once locked and
+    different); 303 to the next step.
+    """
     db = site(request).db
     if not db.progress(p.id).consented:
         return see_other(base(p) + "consent")
@@ -128,6 +136,9 @@ def scene_allowed(request: Request, p: Participant, n: int, prog: Progress | Non
 
 
 def scene_data(request: Request, p: Participant, study: Study, n: int) -> dict[str, Any]:
+    """What the desk page's script needs for scene ``n``: the desk, the objects (sizes, flags), the stored
+    placement, where to submit, whether it is locked.
+    """
     db = site(request).db
     objs = scene_objects(study, db.scene_items(p.id, n))
     return {
@@ -144,6 +155,7 @@ def scene_data(request: Request, p: Participant, study: Study, n: int) -> dict[s
 
 @router.get("/scene/{n}", response_class=HTMLResponse)
 def scene_page(request: Request, n: int, p: Participant = Depends(participant)):
+    """Desk ``n``'s page (404 for no such desk; a redirect when an earlier step is not done)."""
     where = scene_allowed(request, p, n)
     if where == "missing":
         return message(request, "No such scene", f"There is no scene {n}.", 404)
@@ -184,6 +196,9 @@ async def scene_body(request: Request, p: Participant = Depends(participant), _=
 
 @router.post("/scene/{n}")
 def scene_post(request: Request, n: int, p: Participant = Depends(participant), body=Depends(scene_body)):
+    """Check and store a submitted placement of desk ``n`` (JSON: 422 with every broken rule, 409 when locked and
+    different); answers where to go next.
+    """
     db = site(request).db
     prog = db.progress(p.id)
     where = scene_allowed(request, p, n, prog)
@@ -209,11 +224,13 @@ def scene_post(request: Request, n: int, p: Participant = Depends(participant), 
 
 
 def survey_row(request: Request, p: Participant, i: int):
+    """The participant's survey desk ``i`` (its row), or None."""
     return site(request).db.survey_item(p.id, i) if 1 <= i <= 10_000 else None
 
 
 @router.get("/survey/{i}", response_class=HTMLResponse)
 def survey_page(request: Request, i: int, p: Participant = Depends(participant)):
+    """Survey desk ``i``'s page: the picture and the 1-5 rating."""
     item = survey_row(request, p, i)
     if item is None:
         return message(request, "No such desk", f"There is no survey desk {i}.", 404)
@@ -223,6 +240,7 @@ def survey_page(request: Request, i: int, p: Participant = Depends(participant))
 
 @router.get("/survey/{i}/picture.png")
 def survey_png(request: Request, i: int, p: Participant = Depends(participant)):
+    """Survey desk ``i``'s picture (PNG; 404 for no such desk)."""
     item = survey_row(request, p, i)
     if item is None:
         return Response(status_code=404)
@@ -231,6 +249,9 @@ def survey_png(request: Request, i: int, p: Participant = Depends(participant)):
 
 @router.post("/survey/{i}")
 def survey_post(request: Request, i: int, p: Participant = Depends(participant), form=Depends(participant_form)):
+    """Store the rating of survey desk ``i`` (422 for a missing or bad rating, 409 once final and different); 303
+    to the next step.
+    """
     item = survey_row(request, p, i)
     if item is None:
         return message(request, "No such desk", f"There is no survey desk {i}.", 404)
@@ -250,6 +271,7 @@ def survey_post(request: Request, i: int, p: Participant = Depends(participant),
 
 @router.get("/done", response_class=HTMLResponse)
 def done(request: Request, p: Participant = Depends(participant)):
+    """The thank-you page (a redirect back while desks or ratings are still to do)."""
     prog = site(request).db.progress(p.id)
     if prog.next_scene is not None or not prog.rated:
         return see_other(next_url(request, p))

@@ -77,6 +77,7 @@ def _plain_objects(study: Study, items: tuple[str, ...]) -> tuple[DeskObject, ..
 
 
 def scene_id(label: str, n: int) -> str:
+    """The exported scene id of a participant's scene ``n``: ``<label>-s<nn>``."""
     return f"{label}-s{n:02d}"
 
 
