@@ -201,3 +201,13 @@ def test_the_desk_placer_uses_the_study_attributes_beside_the_names(encoder):
     # the attributes travel with the learner in a model file
     again = DeskPlacer.from_state(json.loads(json.dumps(placer.to_state())), encoder=encoder)
     assert again.predict(new) == ["blue tray", "red tray"]
+
+
+def test_the_place_command_refuses_to_write_over_its_input(tmp_path, monkeypatch):
+    monkeypatch.setenv("DESKORG_CACHE_DIR", str(tmp_path / "cache"))
+    train = tmp_path / "train.jsonl"
+    train.write_text("\n".join(TRAIN) + "\n")
+    (tmp_path / "new.jsonl").write_text(NEW + "\n")
+    r = CliRunner().invoke(main, ["place", str(train), str(tmp_path / "new.jsonl"), "-o", str(train)])
+    assert r.exit_code != 0 and "is the input file" in r.output
+    assert train.read_text() == "\n".join(TRAIN) + "\n"

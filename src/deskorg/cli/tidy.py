@@ -126,16 +126,19 @@ def place(train, objects, person, output) -> None:
     from ..errors import InputError
     from ..semantic.desk import DeskPlacer, place_scenes
 
+    _check_output(output, (train, objects))
     scenes = read_scenes(train)
     if person is not None:
         scenes = [s for s in scenes if s.person == person]
         if not scenes:
             raise InputError(f"--person {person!r}: no scenes of that person in {train}")
-    placer = DeskPlacer().fit(scenes)
-    out = place_scenes(scenes, read_scenes(objects), placer=placer)
+    with _one_blas_thread():
+        placer = DeskPlacer().fit(scenes)
+        out = place_scenes(scenes, read_scenes(objects), placer=placer)
+        explanation, rules = placer.explanation(), placer.describe()
     write_scenes(out, output)
-    info(f"the examples: {placer.explanation()}; the places, as the examples describe them (the rules applied): " +
-         "; ".join(f"{p}: {words}" for p, words in placer.describe().items()))
+    info(f"the examples: {explanation}; the places, as the examples describe them (the rules applied): " +
+         "; ".join(f"{p}: {words}" for p, words in rules.items()))
     for s in out:
         where = ", ".join(f"{o.label} -> {o.place}" for o in s.objects)
         info(f"scene {s.scene}: {where}")
