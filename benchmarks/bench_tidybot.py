@@ -230,12 +230,15 @@ def score_set(path, encoder, targets) -> None:
 
 
 #: the explained placer's variants tried (nested leave-one-out on the seen placements); the first row is
-#: the package default, chosen as the best of these
+#: the package default, chosen as the best of these (a tie goes to the earlier row)
 EXPLAINED_GRID = [
     {}, {"strength": 0.0}, {"strength": 1.0}, {"strength": 4.0}, {"margin": 1}, {"ties": "kind"}, {"ties": "likelihood"},
     {"name_weight": 0.0}, {"name_mix": 0.0}, {"name_mix": 0.05}, {"name_mix": 0.2}, {"name_mix": 0.35},
     {"rule_center": "scene"}, {"knowledge": False}, {"knowledge": True}, {"knowledge_margin": 0},
     {"knowledge_margin": 2}, {"neighbours": 0.5}, {"neighbours": 0.6}, {"neighbours": 0.7},
+    {"weights": (0.75, 0, 0, 0.25)}, {"weights": (0.25, 0, 0, 0.75)}, {"weights": (0.5, 0.25, 0, 0.25)},
+    {"weights": (0.5, 0, 0.25, 0.25)}, {"strength": 3.0}, {"smoothing": 0.05}, {"smoothing": 0.3},
+    {"empty_scale": 0.25}, {"name_weight": 2.0},
 ]
 
 
