@@ -7,4 +7,4 @@ cd "$(dirname "$0")/.."
 latest=()
 if [ "${1:-}" = "--latest" ]; then latest=(--latest); shift; fi
 bash scripts/install.sh "${latest[@]}" semantic
-exec .venv/bin/deskorg demo "$@"
+exec .venv/bin/deskorg demo -o demo-out "$@"   # a later -o wins

@@ -1,15 +1,15 @@
 """Every shell example in README.md and docs/*.md runs as written, in order, in a fresh directory.
 
 Each document's ```bash blocks run one after another in one temporary directory, with the project's
-``deskorg`` first on PATH, so that an example may use what an earlier one wrote and nothing else.  An
-HTML comment of one line each, right above a block's fence (invisible on GitHub), adjusts it for CI:
+``deskorg`` first on PATH, so that an example may use what an earlier one wrote and nothing else: every
+input an example reads (a photo, measurements, a desk) is written by a command the page shows, and no
+hidden step makes files for it.  An HTML comment of one line each, right above a block's fence
+(invisible on GitHub), adjusts it for CI:
 
 * ``<!-- docs-test: skip: REASON -->``: not run (a reason is required: a server, a cluster, the whole
   test suite);
 * ``<!-- docs-test: replace "OLD" "NEW" -->`` (repeatable): run with OLD replaced by NEW, to make a long
   example small (the full-size command is the one shown);
-* ``<!-- docs-test: before: COMMAND -->``: a command run first that stands for something the reader brings
-  (their own photo, their measurements: ``tests/docs_files.py`` makes them);
 * ``<!-- docs-test: expect "TEXT" -->`` (repeatable): TEXT must be in the block's output.  The quoted figures
   of an expensive example are checked this way when it runs at full size: with ``DESKORG_DOCS_FULL=1``
   replacements are ignored and every ``expect`` is checked (minutes to an hour); without it, a block with
@@ -45,7 +45,6 @@ class Block:
     code: str
     skip: str | None = None
     replace: list[tuple[str, str]] = field(default_factory=list)
-    before: list[str] = field(default_factory=list)
     expect: list[str] = field(default_factory=list)
 
     def where(self) -> str:
@@ -87,8 +86,6 @@ def _directive(b: Block, text: str) -> None:
     elif kind == "replace":
         old, new = shlex.split(rest)
         b.replace.append((old, new))
-    elif kind == "before":
-        b.before.append(rest)
     elif kind == "expect":
         b.expect.append(shlex.split(rest)[0])
     else:
@@ -99,7 +96,6 @@ def _env(tmp: Path) -> dict[str, str]:
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg",
                PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""), HOME=str(tmp))
     env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
-    env["DESKORG_ROOT"] = str(ROOT)  # for the docs-test "before" helpers (tests/docs_files.py)
     env.pop("DESKORG_ADMIN_TOKEN", None)
     return env
 
@@ -120,7 +116,7 @@ def run_document(doc: Path, tmp: Path) -> list[str]:
             for old, new in b.replace:
                 assert old in code, f"{b.where()}: docs-test: replace {old!r}: not in the block"
                 code = code.replace(old, new)
-        script = "set -e -o pipefail\n" + "".join(c + "\n" for c in b.before) + code
+        script = "set -e -o pipefail\n" + code
         t0 = time.perf_counter()
         r = subprocess.run(["bash", "-c", script], cwd=tmp, env=env, capture_output=True, text=True,
                            timeout=3600 if FULL else 600)
@@ -153,3 +149,11 @@ def test_the_mln_format_example_parses_as_shown():
     example = re.search(r"```\n(// domains: .*?)```", text, re.S).group(1)
     mln = parse_mln(example, "docs/mln-format.md")
     assert {"Smokes", "Cancer", "quad", "flies"} <= set(mln.predicates)
+
+
+def test_no_example_has_a_hidden_step_that_makes_its_inputs():
+    # a "before" hook (the old way to make photo.png, measurements.csv, now.jsonl) is refused as unknown
+    with pytest.raises(AssertionError, match="unknown docs-test directive"):
+        _directive(Block(ROOT / "README.md", 1, ""), 'before: python make_inputs.py')
+    for doc in DOCS:
+        assert "docs-test: before" not in doc.read_text(encoding="utf-8"), doc

@@ -168,7 +168,7 @@ def test_a_polygon_footprint_without_w_and_d_is_used(p01_model, tmp_path):
 
 
 def test_a_bad_png_directory_fails_before_the_output_is_replaced(p01_model, new_desks, tmp_path):
-    out = tmp_path / "organised.jsonl"
+    out = tmp_path / "organized.jsonl"
     out.write_text("keep me\n")
     blocker = tmp_path / "file"
     blocker.write_text("x")
@@ -181,7 +181,7 @@ def test_a_bad_png_directory_fails_before_the_output_is_replaced(p01_model, new_
 @pytest.mark.parametrize("how", ["foreign files", "empty name", "bad model", "fails while drawing"])
 def test_organize_with_png_writes_both_outputs_or_neither(p01_model, new_desks, tmp_path, monkeypatch, how):
     # issue 24: -o was replaced before the --png folder was found unusable; a bad --model left an empty folder
-    out, pics = tmp_path / "organised.jsonl", tmp_path / "pics"
+    out, pics = tmp_path / "organized.jsonl", tmp_path / "pics"
     out.write_text("keep me\n")
     model = str(p01_model)
     if how == "foreign files":
@@ -204,7 +204,7 @@ def test_organize_with_png_writes_both_outputs_or_neither(p01_model, new_desks, 
         assert "--png" in r.stderr and sorted(p.name for p in pics.iterdir()) == ["holiday.jpg"]
     else:
         assert not pics.exists()
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["organised.jsonl"] + (["pics"] if pics.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["organized.jsonl"] + (["pics"] if pics.exists()
                                                                                       else []))
 
 

@@ -75,7 +75,8 @@ def test_a_model_file_is_model_file_and_the_old_spelling_still_works_with_a_warn
     assert new.exit_code == 0, new.output and "deprecated" not in new.output
     old = CliRunner().invoke(main, ["organize", "--model", str(model), str(one), "-o", str(tmp_path / "b.jsonl")])
     assert old.exit_code == 0, old.output
-    assert f"warning: --model {model} is deprecated here and goes in deskorg 0.3.0; use --model-file" in old.output
+    assert f"warning: --model {model} is deprecated and goes in deskorg 0.3.0; use --model-file" \
+        in old.output
     assert (tmp_path / "a.jsonl").read_text() == (tmp_path / "b.jsonl").read_text()
     both = CliRunner().invoke(main, ["organize", "--model", str(model), "--model-file", str(model), str(one)])
     assert both.exit_code == 2 and "give --model-file once" in both.output
@@ -118,3 +119,107 @@ def test_counts_are_pluralised(tmp_path):
     (tmp_path / "one.jsonl").write_text(lines[0] + "\n")
     r = CliRunner().invoke(main, ["annotate", str(tmp_path / "one.jsonl"), "-o", str(tmp_path / "b.jsonl")])
     assert "annotated 1 scene ->" in r.output
+
+
+# --- issue 32: one vocabulary, third pass (docs/format.md, "The command line")
+def _leaf_commands():
+    import click
+
+    from deskorg.cli import LazyGroup, load_all
+
+    load_all()
+    ctx = click.Context(main)
+
+    def walk(cmd, path):
+        if isinstance(cmd, click.Group):
+            for name in (cmd.list_commands(ctx) if isinstance(cmd, LazyGroup) else sorted(cmd.commands)):
+                yield from walk(cmd.get_command(ctx, name), path + [name])
+        else:
+            yield " ".join(path), cmd
+
+    return list(walk(main, []))
+
+
+def test_every_option_of_every_command_has_help_and_takes_q():
+    import click
+
+    leaves = _leaf_commands()
+    assert len(leaves) > 20
+    for path, cmd in leaves:
+        opts = [p for p in cmd.params if isinstance(p, click.Option) and not p.hidden]
+        assert not [p.opts for p in opts if not p.help], f"deskorg {path}: options without help"
+        assert any("-q" in p.opts for p in opts), f"deskorg {path} does not take -q"
+
+
+def test_help_is_spelled_as_the_commands_are():
+    import re
+
+    for path, cmd in [("", main)] + _leaf_commands():
+        text = CliRunner().invoke(main, [*path.split(), "--help"]).output
+        assert not re.search(r"organis|generalis", text, re.I), f"deskorg {path} --help: {text}"
+
+
+def test_explain_takes_model_file_and_the_positional_model_warns(tmp_path):
+    model, _ = _p01_model(tmp_path)
+    new = CliRunner().invoke(main, ["explain", "--model-file", str(model)])
+    old = CliRunner().invoke(main, ["explain", str(model)])
+    assert new.exit_code == 2 and old.exit_code == 2  # a random model has nothing to explain: same refusal
+    assert "deprecated" not in new.output
+    assert f"warning: explain {model} (a positional MODEL) is deprecated and goes in deskorg 0.3.0; " \
+           f"use explain --model-file {model}" in old.output
+    assert "Missing option '--model-file'" in CliRunner().invoke(main, ["explain"]).output
+
+
+def test_mln_export_writes_stem_mln_and_db_and_the_old_options_warn(tmp_path):
+    scenes = tmp_path / "s.jsonl"
+    assert CliRunner().invoke(main, ["simulate", "synthetic", "--scenes", "3", "-o", str(scenes)]).exit_code == 0
+    model = tmp_path / "m.model"
+    assert CliRunner().invoke(main, ["train", str(scenes), "--model", "mln", "--modalities", "V",
+                                     "-o", str(model)]).exit_code == 0
+    r = CliRunner().invoke(main, ["mln", "export", "--model-file", str(model), "--scenes", str(scenes),
+                                  "-o", str(tmp_path / "p01")])
+    assert r.exit_code == 0, r.output
+    assert "color(" in (tmp_path / "p01.db").read_text() and "dir(obj, obj, dir!)" in (tmp_path / "p01.mln").read_text()
+    r = CliRunner().invoke(main, ["mln", "export", "--scenes", str(scenes), "-o", str(tmp_path / "only.db")])
+    assert r.exit_code == 0 and (tmp_path / "only.db").exists() and not (tmp_path / "only.mln").exists()
+    old = CliRunner().invoke(main, ["mln", "export", "--scenes", str(scenes), "--db-out", str(tmp_path / "old.db")])
+    assert old.exit_code == 0 and "--db-out" in old.output and "goes in deskorg 0.3.0" in old.output
+    assert (tmp_path / "old.db").read_text() == (tmp_path / "only.db").read_text()
+
+
+def test_a_folder_output_left_out_warns_that_it_will_be_required(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    r = CliRunner().invoke(main, ["evaluate", "--models", "nosuch"])
+    assert "leaving out -o (writing to results/) is deprecated and goes in deskorg 0.3.0" in r.output
+
+
+def test_status_lines_are_not_wrapped_into_a_pipe_and_folders_have_one_slash(tmp_path):
+    long = tmp_path / ("a-rather-long-folder-name-" * 4) / "scenes.jsonl"
+    long.parent.mkdir()
+    r = CliRunner().invoke(main, ["simulate", "synthetic", "--scenes", "2", "-o", str(long)])
+    assert r.exit_code == 0 and f"-> {long}\n" in r.output  # one line however long
+    model = tmp_path / "m.model"
+    assert CliRunner().invoke(main, ["train", str(long), "--model", "random", "-o", str(model)]).exit_code == 0
+    r = CliRunner().invoke(main, ["organize", str(long), "--model-file", str(model), "-o", str(tmp_path / "o.jsonl"),
+                                  "--png", str(tmp_path / "pics") + "/"])
+    assert r.exit_code == 0 and f"-> {tmp_path / 'pics'}/\n" in r.output and "//" not in r.output.replace("://", "")
+
+
+def test_mln_learn_and_query_show_progress_through_the_cli(monkeypatch, tmp_path):
+    # the engine prints nothing: it hands its loop over the databases to the CLI's progress wrapper
+    import deskorg.cli.mln as cli_mln
+
+    seen = []
+
+    def recording(items, description, total=None):
+        seen.append((description, total))
+        yield from items
+
+    monkeypatch.setattr(cli_mln, "progress", recording)
+    mln, db = MLN_DATA / "smokers.mln", MLN_DATA / "smokers.db"
+    r = CliRunner().invoke(main, ["mln", "learn", str(mln), str(db), "--query", "Cancer", "-o", str(tmp_path / "l")])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(main, ["mln", "query", str(tmp_path / "l"), str(db), "--query", "Cancer"])
+    assert r.exit_code == 0, r.output
+    n = sum(1 for line in db.read_text().splitlines() if line.startswith("---")) + 1
+    assert seen == [("grounding the databases", n), ("answering the databases", None)]

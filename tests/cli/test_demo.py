@@ -38,5 +38,13 @@ def test_demo_quick_writes_data_summary_and_pictures(tmp_path):
     for name in ("report.md", "report.html", "results.csv"):
         assert (out / "evaluation" / name).stat().st_size > 0
     for name in ("truth", "forest", "random"):
-        assert sum(1 for _ in (out / "organised" / f"{name}.jsonl").open()) == 4  # one held-out scene per person
-    assert (out / "organised" / "compare.png").read_bytes()[:4] == b"\x89PNG"
+        assert sum(1 for _ in (out / "organized" / f"{name}.jsonl").open()) == 4  # one held-out scene per person
+    assert (out / "organized" / "compare.png").read_bytes()[:4] == b"\x89PNG"
+    # the results on stdout (status lines stay on stderr) and as the headline table of summary.md
+    forest = pooled[("tailored", "forest", "HUV")]
+    assert "| tailored | forest | " in r.stdout and f"{forest:.1%}" in r.stdout and "1/4" not in r.stdout
+    md = (out / "summary.md").read_text()
+    assert "## Results" in md and "| protocol | model | V | HV | HUV |" in md
+    assert md.index("## Results") < md.index("The simulated study data")
+    row = next(line for line in md.splitlines() if line.startswith("| tailored | forest |"))
+    assert f"{forest:.1%} [" in row

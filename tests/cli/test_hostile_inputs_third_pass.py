@@ -205,3 +205,16 @@ def test_a_model_file_of_10000_members_is_refused_in_one_short_line(tmp_path):
     r = _run("explain", p)
     _refused(r, p, "... and 9,990 more")
     assert max(len(line) for line in r.output.splitlines()) < 2000  # was 1.09 MB
+
+
+@pytest.mark.parametrize("args, named", [
+    (["power", "--participants", "1_0", "-o", "{tmp}/p"], "--participants '1_0'"),
+    (["power", "--participants", ",".join(["3"] * 100_000), "-o", "{tmp}/p"], "3 given more than once"),
+    (["evaluate", "--protocol", "noise", "--noise-levels", "0_5", "-o", "{tmp}/e"], "--noise-levels '0_5'"),
+    (["perceive", "x.png", "--desk-size", "1_6x0.9", "-o", "{tmp}/s.jsonl"], "--desk-size '1_6x0.9'"),
+])
+def test_options_with_underscored_or_repeated_numbers_are_refused_at_once(tmp_path, args, named):
+    t0 = time.perf_counter()
+    r = _run(*[a.format(tmp=tmp_path) for a in args])
+    _refused(r, named)
+    assert time.perf_counter() - t0 < 20 and sorted(tmp_path.iterdir()) == []

@@ -386,3 +386,15 @@ def test_scoring_picks_what_the_tests_compare(study):
     assert all(t["scoring"] == "independent" for t in ind.tests)
     with pytest.raises(ValueError, match="scoring 'best' is not known; expected one of decoded, independent"):
         run(study, models=DOUBLES, folds=2, scoring="best")
+
+
+def test_jobs_start_one_model_at_a_time_in_turn():
+    # the progress bar's time left comes from the rate so far: a slow model's jobs must not all come last
+    from types import SimpleNamespace
+
+    from deskorg.experiments.run import dispatch_order
+
+    jobs = [SimpleNamespace(model=m) for m in ["forest"] * 3 + ["mln"] * 3 + ["random"] * 2]
+    order = dispatch_order(jobs)
+    assert sorted(order) == list(range(8))
+    assert [jobs[n].model for n in order] == ["forest", "mln", "random"] * 2 + ["forest", "mln"]

@@ -24,7 +24,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "haptics": ("perceive", "Add rigidity and weight from MEASUREMENTS (CSV: stiffness, mass, light/heavy "
                             "judgments)."),
     "mln": ("mln", "Markov logic networks: the desk MLN, learning and querying .mln/.db files, pracmln export."),
-    "organize": ("organize", "Organise the scenes in OBJECTS: write them placed (x, y) with their relations."),
+    "organize": ("organize", "Organize the scenes in OBJECTS: write them placed (x, y) with their relations."),
     "perceive": ("perceive", "Read an overhead PHOTO of a desk into a scene: colour, shape, size and position of "
                              "every object."),
     "place": ("tidy", "Put every object of the scenes in OBJECTS in one of their named places, learned from "
@@ -33,14 +33,14 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "power": ("power", "Power of a study design: simulate it many times, test each comparison, count detections."),
     "render": ("foundation", "Draw scenes top-down: one PNG per scene, or several FILES side by side with "
                              "--compare."),
-    "simulate": ("foundation", "Generate data sets: the study's synthetic scenes or simulated study participants."),
+    "simulate": ("foundation", "Generate data sets: the study's synthetic scenes, simulated study participants, or a desk photo."),
     "simulate-robot": ("robot", "Execute PLAN.json in a MuJoCo physics scene and report where every object ended "
                                 "up."),
-    "study": ("study", "Run a study in the browser: collect organised desks and satisfaction ratings "
+    "study": ("study", "Run a study in the browser: collect organized desks and satisfaction ratings "
                        "(docs/study-app.md)."),
     "tidy": ("tidy", "Place every unseen object of the scenarios in FILE (YAML, the TidyBot schema) and write the "
                      "predictions."),
-    "train": ("organize", "Learn how a person (or everyone) organises a desk from placed scenes in DATA."),
+    "train": ("organize", "Learn how a person (or everyone) organizes a desk from placed scenes in DATA."),
 }
 
 
@@ -65,6 +65,21 @@ def _group_quiet(ctx, param, value):
     return value
 
 
+_QUIET_HELP = "No progress bars or status lines on stderr (errors and warnings still show)."
+
+
+def _with_quiet(cmd: click.Command) -> click.Command:
+    """``cmd`` (and, for a group, each of its commands) with ``-q/--quiet`` among its options: one option,
+    accepted before the command (``deskorg -q train``) and after it (``deskorg train -q``) alike."""
+    if isinstance(cmd, click.Group):
+        for sub in cmd.commands.values():
+            _with_quiet(sub)
+    elif not any(p.name == "quiet" for p in cmd.params):
+        cmd.params.append(click.Option(["-q", "--quiet"], is_flag=True, expose_value=False, is_eager=True,
+                                       callback=set_quiet, help=_QUIET_HELP))
+    return cmd
+
+
 class LazyGroup(click.Group):
     """A click group that imports a command's module only when that command is looked up."""
 
@@ -74,7 +89,8 @@ class LazyGroup(click.Group):
     def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
         if name not in self.commands and name in COMMANDS:
             importlib.import_module(f"{__name__}.{COMMANDS[name][0]}")  # its decorators register it on main
-        return self.commands.get(name)
+        cmd = self.commands.get(name)
+        return None if cmd is None else _with_quiet(cmd)
 
     def resolve_command(self, ctx: click.Context, args: list[str]):
         name = args[0] if args else ""
@@ -129,11 +145,11 @@ class LazyGroup(click.Group):
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
 @click.version_option(package_name="deskorg", prog_name="deskorg")
 @click.option("-q", "--quiet", is_flag=True, expose_value=False, is_eager=True, callback=_group_quiet,
-              help="No progress bars or status lines on stderr (errors and warnings still show).")
+              help=_QUIET_HELP)
 def main() -> None:
-    """deskorg: learn how a person organises their desk, then organise a new desk for them.
+    """deskorg: learn how a person organizes their desk, then organize a new desk for them.
 
-    Scenes are JSON Lines files (docs/format.md). Start with `deskorg demo`.
+    Scenes are JSON Lines files (docs/format.md). Start with `deskorg demo -o demo-out`.
     """
 
 

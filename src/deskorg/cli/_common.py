@@ -32,12 +32,28 @@ def user_error(message: str) -> click.ClickException:
     return e
 
 
+def deprecated(old: str, new: str) -> None:
+    """The one warning every old spelling gives, on stderr: ``warning: OLD is deprecated and goes in deskorg
+    0.3.0; use NEW`` (what the API's DeprecationWarnings say, where a user sees it)."""
+    click.echo(f"warning: {old} is deprecated and goes in deskorg {REMOVED_IN}; use {new}", err=True)
+
+
+def output_dir(option: str, value: str | None, old_default: str) -> str:
+    """A folder command's ``-o DIR``: required from deskorg 0.3.0; left out, this release still writes to
+    ``old_default``, with the deprecation warning (one rule: ``-o`` is optional only where the output is one
+    stream, which then goes to stdout)."""
+    if value is not None:
+        return value
+    deprecated(f"leaving out {option} (writing to {old_default}/)", f"{option} {old_default}")
+    return old_default
+
+
 def renamed_option(new: str, old: str, dest: str, required: bool = False, **kw):
     """The option ``new`` (stored as ``dest``), with its old spelling ``old`` still accepted for this release:
     hidden from --help, and a ``warning:`` line naming the new spelling when used.
 
     One vocabulary for every command: a model *name* is ``--model``, a model *file* is ``--model-file``, a
-    scenes *file* is ``--scene-file`` (docs/format.md, "The command line").
+    scenes *file* is ``--scene-file`` (docs/format.md, "The command line": the whole vocabulary).
     """
     old_dest = "old_" + dest
 
@@ -48,8 +64,7 @@ def renamed_option(new: str, old: str, dest: str, required: bool = False, **kw):
             if was is not None:
                 if kwargs.get(dest) is not None:
                     raise click.UsageError(f"{old} is the old spelling of {new}; give {new} once")
-                click.echo(f"warning: {old} {was} is deprecated here and goes in deskorg {REMOVED_IN}; use {new} {was}",
-                           err=True)
+                deprecated(f"{old} {was}", f"{new} {was}")
                 kwargs[dest] = was
             if required and kwargs.get(dest) is None:
                 raise click.UsageError(f"Missing option '{new}'.")
@@ -132,6 +147,23 @@ def refuse_input_as_output(outputs, *inputs) -> None:
                 where = "holds the input" if inside else "is the input"
                 raise InputError(f"{option} {out}: {where} {i}; writing there would replace what is being read, "
                                  "expected another name (nothing was written)")
+
+
+def desk_size_option(text: str):
+    """``--desk-size WxD`` (metres, ``1.6x0.9``) as a :class:`~deskorg.core.domain.Desk`; anything else (an
+    underscore, a zero, an infinity) is refused naming the option."""
+    import math
+
+    from ..core.domain import Desk
+
+    parts = text.lower().replace("×", "x").split("x")
+    try:
+        w, d = (float(p) for p in parts)
+    except ValueError:
+        w = d = math.nan  # not two numbers
+    if "_" in text or not (0 < w < math.inf and 0 < d < math.inf):  # float() reads 1_6 as 16
+        raise InputError(f"--desk-size {text!r} is not WIDTHxDEPTH in metres, e.g. 1.6x0.9")
+    return Desk(w, d)
 
 
 def _check_jobs(ctx, param, value):
@@ -260,6 +292,7 @@ def plural(n: int, word: str, many: str | None = None) -> str:
 
 
 def info(message: str) -> None:
-    """A status line on stderr, so stdout stays clean for pipes (none with ``-q``)."""
+    """A status line on stderr, so stdout stays clean for pipes (none with ``-q``); into a pipe or a log it is
+    one line, however long (rich would wrap it at 80 columns)."""
     if not QUIET["on"]:
-        err_console.print(message, highlight=False)
+        err_console.print(message, highlight=False, soft_wrap=not err_console.is_terminal)

@@ -17,7 +17,7 @@ from ..datasets.study import STUDY_POPULATION, STUDY_SEED, STUDY_SHAPE, load_stu
 from ..render import render_compare, render_scene, safe_name
 from ..robot.registry import single_arm_robots
 from . import main
-from ._common import friendly_errors, info, jobs_option, progress, quiet_option, refuse_empty, seed_option
+from ._common import friendly_errors, info, jobs_option, output_dir, progress, quiet_option, refuse_empty, seed_option
 
 #: what --quick shrinks the run to: enough to exercise every stage in well under a minute
 QUICK = {"participants": 4, "scenes": 10, "modalities": ("V", "HV", "HUV"), "folds": 3}
@@ -26,6 +26,24 @@ QUICK = {"participants": 4, "scenes": 10, "modalities": ("V", "HV", "HUV"), "fol
 def _evaluation_models() -> tuple[str, ...]:
     from ..models.registry import MODEL_NAMES
     return tuple(m for m in ("forest", "mln", "random") if m in MODEL_NAMES)
+
+
+def results_table(aggregates, modalities) -> str:
+    """The headline results as a Markdown table: per protocol and model, the decoded accuracy (what a user gets)
+    for each modality set, with its 95% confidence interval, pooled over people."""
+    mods = [m for m in ("V", "HV", "HUV") if m in modalities] or list(modalities)
+    cell = {(a["protocol"], a["model"], a["modalities"]): a for a in aggregates
+            if a["person"] is None and a.get("noise") is None}
+    rows = list(dict.fromkeys((p, m) for p, m, _ in cell))
+    out = ["| protocol | model | " + " | ".join(mods) + " |", "|---|---|" + "---|" * len(mods)]
+    for p, m in rows:
+        vals = []
+        for mod in mods:
+            a = cell.get((p, m, mod))
+            ci = a.get("ci95") if a else None
+            vals.append("" if a is None else f"{a['accuracy']:.1%}" + (f" [{ci[0]:.1%}, {ci[1]:.1%}]" if ci else ""))
+        out.append(f"| {p} | {m} | " + " | ".join(vals) + " |")
+    return "\n".join(out) + "\n"
 
 
 def _held_out(scenes, per_person: int = 1):
@@ -39,15 +57,15 @@ def _held_out(scenes, per_person: int = 1):
 
 
 @main.command()
-@click.option("-o", "--output", "outdir", callback=refuse_empty, default="demo-out", show_default=True, type=click.Path(file_okay=False),
-              help="Directory for everything the demo writes.")
+@click.option("-o", "--output", "outdir", callback=refuse_empty, default=None, type=click.Path(file_okay=False),
+              help="Directory for everything the demo writes (required from 0.3.0; now: demo-out).")
 @seed_option
 @click.option("--quick", is_flag=True,
               help="A smaller run (4 people x 10 scenes, V/HV/HUV, 3 folds) for tests and a first look.")
 @click.option("--pictures", default=5, show_default=True, type=click.IntRange(0), help="Scenes to draw.")
 @jobs_option
 @click.option("--robot", type=click.Choice(single_arm_robots()), default=None,
-              help="Instead of the study: the closed loop on a simulated Panda (photo, perceive, organise, plan, "
+              help="Instead of the study: the closed loop on a simulated Panda (photo, perceive, organize, plan, "
                    "execute, photo, perceive; docs/plan.md).")
 @click.option("--objects", "n_objects", default=5, show_default=True, type=click.IntRange(2, 8),
               help="Objects on the desk, with --robot.")
@@ -56,7 +74,7 @@ def _held_out(scenes, per_person: int = 1):
 def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int, robot: str | None, n_objects: int) -> None:
     """Run the study end to end on the bundled data and write everything to a directory.
 
-    With --robot: photograph a messy desk, perceive it, organise it with a vision-only forest trained on the
+    With --robot: photograph a messy desk, perceive it, organize it with a vision-only forest trained on the
     bundled study, plan for the arm, execute the plan on the simulated arm (MuJoCo), photograph and perceive
     the result, and report the executed desk's relation accuracy against the model's goal, with a
     side-by-side picture (before, goal, after).
@@ -66,10 +84,11 @@ def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int, robot: s
        population, docs/simulate.md) and annotate it;
     2. evaluate tailored and generalized 5-fold cross-validation for every modality set and every
        model (forest, mln when available, random), with confidence intervals and Welch's t-tests;
-    3. train a generalised forest, organise each person's held-out scene with it and at random,
+    3. train a generalized forest, organize each person's held-out scene with it and at random,
        and draw Truth / forest / random side by side;
     4. write report.md / report.html with the tables, tests and figures.
     """
+    outdir = output_dir("-o", outdir, "demo-out")
     if robot is not None:
         _robot_demo(Path(outdir), robot, n_objects, seed)
         return
@@ -110,25 +129,32 @@ def demo(outdir: str, seed: int, quick: bool, pictures: int, jobs: int, robot: s
                              seed=seed, n_jobs=jobs, progress=progress, source="deskorg demo")
 
     info(f"    ({duration(time.monotonic() - t0)} so far)")
-    info("3/4 organising each person's held-out scene with a generalised forest and at random")
+    info("3/4 organizing each person's held-out scene with a generalized forest and at random")
     train, test = _held_out(scenes)
     inputs = [s.unplaced() for s in test]
     forest = make_model("forest", modalities="HUV", random_state=seed).fit(train)
-    organised = {"Truth": test,
+    organized = {"Truth": test,
                  "forest": forest.organize(inputs),
                  "random": make_model("random", random_state=seed).fit(train).organize(inputs)}
-    for name, data in organised.items():
-        write_scenes(data, out / "organised" / f"{name.lower()}.jsonl")
-    chosen = render_compare(list(organised.items()), out / "organised" / "compare.png", max_scenes=max(pictures, 1))
+    for name, data in organized.items():
+        write_scenes(data, out / "organized" / f"{name.lower()}.jsonl")
+    chosen = render_compare(list(organized.items()), out / "organized" / "compare.png", max_scenes=max(pictures, 1))
 
     info("4/4 writing the report")
     write_report(results, out / "evaluation")
     info(f"    held-out scenes drawn: {', '.join(chosen)}")
-    for a in results.aggregates:
-        if a["person"] is None and a["modalities"] in ("V", "HV", "HUV") and a.get("noise") is None:
-            info(f"    {a['protocol']:<11} {a['model']:<7} {a['modalities']:<4} accuracy {a['accuracy']:.1%}")
+    table = results_table(results.aggregates, modalities)
+    # the results on stdout (the status lines stay on stderr) and at the top of summary.md
+    click.echo("Relation accuracy of the organized desks (decoded; 95% CI; mean over people and folds):\n")
+    click.echo(table)
+    atomic_write_text(out / "summary.md", "# deskorg demo\n\n## Results\n\n"
+                      f"Relation accuracy of the organized desks, decoded (what a user gets), with the 95% "
+                      f"confidence interval over people and folds; {folds}-fold cross-validation on the simulated "
+                      f"data below. Every figure, the t-tests and the independent scoring: "
+                      f"[evaluation/report.md](evaluation/report.md).\n\n{table}\n"
+                      + summary_markdown(summary, "The simulated study data").replace("# ", "## ", 1))
     info(f"wrote data.jsonl, summary.*, scenes/, evaluation/ (results.json, results.csv, report.md, report.html) "
-         f"and organised/ (compare.png) -> {out}/ in {duration(time.monotonic() - t0)}")
+         f"and organized/ (compare.png) -> {out}/ in {duration(time.monotonic() - t0)}")
 
 
 def _robot_demo(out: Path, robot: str, n_objects: int, seed: int) -> None:

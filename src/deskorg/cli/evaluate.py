@@ -29,6 +29,7 @@ from ._common import (
     info,
     jobs_option,
     model_params,
+    output_dir,
     plural,
     progress,
     quiet_option,
@@ -42,7 +43,9 @@ def _floats(spec: str) -> tuple[float, ...]:
     try:
         out = tuple(float(x) for x in spec.split(",") if x.strip())
     except ValueError:
-        raise InputError(f"--noise-levels {spec!r}: expected comma-separated probabilities, e.g. 0,0.05,0.15") from None
+        out = None
+    if out is None or "_" in spec:  # float() reads 0_5 as 5.0
+        raise InputError(f"--noise-levels {spec!r}: expected comma-separated probabilities, e.g. 0,0.05,0.15")
     if not out:
         raise InputError("--noise-levels: expected at least one probability")
     return out
@@ -68,8 +71,8 @@ def _people(spec: str | None):
                    "name embedding, forests only) combines too: S,SV,SHUV.")
 @click.option("--folds", default=5, show_default=True, type=click.IntRange(2), help="k of the k-fold splits.")
 @seed_option
-@click.option("-o", "--output", "outdir", callback=refuse_empty, default="results", show_default=True,
-              type=click.Path(file_okay=False), help="Directory for results, figures and the report.")
+@click.option("-o", "--output", "outdir", callback=refuse_empty, default=None, type=click.Path(file_okay=False),
+              help="Directory for results, figures and the report (required from 0.3.0; now: results).")
 @click.option("--json", "as_json", is_flag=True, help="Also print the aggregates as JSON on stdout.")
 @jobs_option
 @click.option("--backend", type=click.Choice(["local", "dask"]), default="local", show_default=True,
@@ -82,9 +85,9 @@ def _people(spec: str | None):
 @click.option("--people", help="Only these people (comma-separated), or the first N.")
 @click.option("--compare", "compare", multiple=True, metavar="MODEL:MODS,MODEL:MODS",
               help="A Welch test to run instead of the defaults, e.g. forest:V,forest:HV (repeatable).")
-@click.option("--param", "params", multiple=True, metavar="MODEL.NAME=VALUE",
-              help="A model hyper-parameter for the whole grid, e.g. forest.decode=study (repeatable; "
-                   "NAME=VALUE when one model runs).")
+@click.option("--param", "params", multiple=True, metavar="[MODEL.]NAME=VALUE",
+              help="A model hyper-parameter for the whole grid, e.g. forest.decode=study; NAME=VALUE where one "
+                   "model runs (repeatable; docs/model-format.md lists them).")
 @click.option("--scoring", type=click.Choice(list(SCORINGS)), default="decoded", show_default=True,
               help="Which accuracy the figures and t-tests use: the decoded desk (what a user gets) or each "
                    "classifier's argmax on its own (the study's scoring). Both are always in the results.")
@@ -104,6 +107,7 @@ def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, j
     noise level, and the other protocols use the bundled study data set. Placed scenes without
     relations are annotated from their positions first, as `deskorg train` does.
     """
+    outdir = output_dir("-o", outdir, "results")
     refuse_input_as_output([("-o", outdir)], data)
     check_output_dir(outdir)  # before the experiment: a refused -o must not cost the run
     protocols = parse_protocols(protocol)

@@ -16,7 +16,16 @@ from ..datasets.simulate import POPULATIONS, SYNTHETIC_RULES, simulate_study, si
 from ..errors import InputError
 from ..render import png_names, render_compare, render_scene
 from . import main
-from ._common import friendly_errors, info, plural, progress, refuse_empty, refuse_input_as_output, seed_option
+from ._common import (
+    desk_size_option,
+    friendly_errors,
+    info,
+    plural,
+    progress,
+    refuse_empty,
+    refuse_input_as_output,
+    seed_option,
+)
 
 
 @main.command()
@@ -39,7 +48,7 @@ def annotate(scenes: str, output: str) -> None:
         ids = [o.id for o in s.objects if not o.placed and o.polygon is None and o.id not in off]
         if ids:
             unplaced.append(Problem(scenes, None, f"object{'s' if len(ids) > 1 else ''} {listed(ids)} not placed "
-                                    "(no x/y), cannot annotate; organise the scene first (deskorg organize)", s.scene))
+                                    "(no x/y), cannot annotate; organize the scene first (deskorg organize)", s.scene))
     if unplaced:
         raise SceneFileError(unplaced)
     out = [annotate_scene(s) for s in progress(data, "annotating")]
@@ -53,7 +62,7 @@ def annotate(scenes: str, output: str) -> None:
 
 @main.group()
 def simulate() -> None:
-    """Generate data sets: the study's synthetic scenes or simulated study participants."""
+    """Generate data sets: the study's synthetic scenes, simulated study participants, or a desk photo."""
 
 
 #: the most scenes one simulate run writes (a million 7-object scenes are ~2 GB, the readers' limit)
@@ -69,7 +78,8 @@ MAX_SIMULATED_SCENES = 1_000_000
               help="study: rules the desk MLN's formulas express; lexicographic: deskorg's earlier, harder rules.")
 @click.option("--catalogue", type=click.Path(exists=True, dir_okay=False), help="Object catalogue (JSON).")
 @seed_option
-@click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True,
+              type=click.Path(dir_okay=False, allow_dash=True), help="Where to write the scenes ('-' for stdout).")
 @friendly_errors
 def simulate_synthetic_cmd(scenes: int, noise: float, rules: str, catalogue: str | None, seed: int,
                            output: str) -> None:
@@ -83,16 +93,18 @@ def simulate_synthetic_cmd(scenes: int, noise: float, rules: str, catalogue: str
 
 
 @simulate.command("study")
-@click.option("--participants", default=11, show_default=True, type=click.IntRange(1, MAX_SIMULATED_SCENES))
+@click.option("--participants", default=11, show_default=True, type=click.IntRange(1, MAX_SIMULATED_SCENES),
+              help="Simulated participants, each with their own habits.")
 @click.option("--scenes", default=30, show_default=True, type=click.IntRange(1, MAX_SIMULATED_SCENES),
               help="Scenes per participant.")
 @click.option("--objects", default=7, show_default=True, type=click.IntRange(1, MAX_OBJECTS),
               help="Objects per scene.")
 @click.option("--population", default="study", show_default=True, type=click.Choice(list(POPULATIONS)),
-              help="How the simulated people organise (docs/simulate.md).")
+              help="How the simulated people organize (docs/simulate.md).")
 @click.option("--catalogue", type=click.Path(exists=True, dir_okay=False), help="Object catalogue (JSON).")
 @seed_option
-@click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True,
+              type=click.Path(dir_okay=False, allow_dash=True), help="Where to write the scenes ('-' for stdout).")
 @friendly_errors
 def simulate_study_cmd(participants: int, scenes: int, objects: int, population: str, catalogue: str | None,
                        seed: int, output: str) -> None:
@@ -109,6 +121,44 @@ def simulate_study_cmd(participants: int, scenes: int, objects: int, population:
     n = write_scenes(data, output)
     if output != "-":
         info(f"wrote {plural(n, 'scene')} for {plural(participants, population + ' participant')} (seed {seed}) -> {output}")
+
+
+@simulate.command("photo")
+@click.option("--objects", default=6, show_default=True, type=click.IntRange(1, 40), help="Objects on the desk.")
+@click.option("--desk-size", default="1.6x0.9", show_default=True, metavar="WxD",
+              help="Desk width x depth in metres.")
+@seed_option
+@click.option("--truth", default=None, type=click.Path(dir_okay=False), callback=refuse_empty,
+              help="Also write the scene the photo was drawn from (to compare with what perceive finds).")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), callback=refuse_empty,
+              help="The PNG file to write.")
+@friendly_errors
+def simulate_photo_cmd(objects: int, desk_size: str, seed: int, truth: str | None, output: str) -> None:
+    """An overhead photo of a desk with random objects on it, to try `deskorg perceive` without a camera.
+
+    \b
+    deskorg simulate photo --objects 6 --seed 1 -o photo.png
+    deskorg perceive photo.png --desk-size 1.6x0.9 -o scene.jsonl
+    """
+    from ..core.files import atomic_write_many
+    from ..core.scenefile import dumps_scene
+    from ..errors import MissingExtraError
+
+    refuse_input_as_output([("-o", output), ("--truth", truth)])
+    desk = desk_size_option(desk_size)
+    try:
+        import cv2
+
+        from ..perceive.synth import synth_photo
+    except ModuleNotFoundError as e:
+        raise MissingExtraError("deskorg simulate photo", "vision", e.name) from None
+    photo = synth_photo(objects, seed=seed, desk=desk)
+    outputs: list = [(output, cv2.imencode(".png", photo.image)[1].tobytes())]
+    if truth:
+        outputs.append((truth, dumps_scene(photo.scene) + "\n"))
+    atomic_write_many(outputs)
+    info(f"drew {plural(objects, 'object')} on a {desk.width:g} x {desk.depth:g} m desk (seed {seed}) -> {output}"
+         + (f", its scene -> {truth}" if truth else ""))
 
 
 @main.command()

@@ -9,14 +9,25 @@ import click
 from ..core.files import atomic_write_many, atomic_write_text
 from ..errors import InputError
 from . import main
-from ._common import friendly_errors, info, refuse_empty, refuse_input_as_output, renamed_option, seed_option
+from ._common import (
+    deprecated,
+    friendly_errors,
+    info,
+    progress,
+    refuse_empty,
+    refuse_input_as_output,
+    renamed_option,
+    seed_option,
+)
 
 
 @main.command()
-@click.argument("model_path", metavar="MODEL", type=click.Path(dir_okay=False))
-@click.option("--top", default=10, show_default=True, type=int, help="How many formulas (or features) to list.")
+@click.argument("old_model_path", metavar="[MODEL]", required=False, type=click.Path(dir_okay=False))
+@click.option("--model-file", "model_path", type=click.Path(dir_okay=False),
+              help="Model file written by `deskorg train` (a positional MODEL is the old spelling).")
+@click.option("--top", default=10, show_default=True, type=click.IntRange(1), help="How many formulas (or features) to list.")
 @friendly_errors
-def explain(model_path: str, top: int) -> None:
+def explain(old_model_path: str | None, model_path: str | None, top: int) -> None:
     """List the strongest reasons of a trained MODEL: formulas with the largest weights (mln) or the
     most used features (forests), each with a plain sentence.
 
@@ -25,8 +36,15 @@ def explain(model_path: str, top: int) -> None:
 
     \b
     deskorg train study.jsonl --model mln --person p01 -o p01-mln.model
-    deskorg explain p01-mln.model --top 5
+    deskorg explain --model-file p01-mln.model --top 5
     """
+    if old_model_path is not None:
+        if model_path is not None:
+            raise click.UsageError("MODEL is the old spelling of --model-file; give --model-file once")
+        deprecated(f"explain {old_model_path} (a positional MODEL)", f"explain --model-file {old_model_path}")
+        model_path = old_model_path
+    if model_path is None:
+        raise click.UsageError("Missing option '--model-file'.")
     from ..models.base import FORMULAS, TREES, capabilities
     from ..models.explanations import explain as explain_fn
     from ..models.explanations import place_rules
@@ -35,7 +53,11 @@ def explain(model_path: str, top: int) -> None:
     model = load_model(model_path)
     rules = place_rules(model)
     if not rules or capabilities(model) & {FORMULAS, TREES}:  # a model with neither still has its places to say
-        for e in explain_fn(model, top):
+        try:
+            reasons = explain_fn(model, top)
+        except InputError as e:  # e.g. a random model: say which file
+            raise InputError(f"{model_path}: {e}") from None
+        for e in reasons:
             click.echo(f"{e.weight:9.3f}  {e.formula}")
             click.echo(f"           {e.sentence}")
     if rules:
@@ -64,7 +86,8 @@ def _write(text: str, output: str | None) -> None:
 @click.option("--modalities", default="HUV", show_default=True, help="Any of H, U, V.")
 @click.option("--formulas", "formulas_path", type=click.Path(exists=True, dir_okay=False),
               help="A file of extra formula lines to add.")
-@click.option("-o", "--output", callback=refuse_empty, default=None, help="File to write (default: stdout).")
+@click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True,
+              type=click.Path(dir_okay=False, allow_dash=True), help="Where to write the MLN ('-' for stdout).")
 @friendly_errors
 def desk_cmd(modalities: str, formulas_path: str | None, output: str | None) -> None:
     """Print the study's desk MLN for a modality set (unlearned: all weights 0).
@@ -92,16 +115,29 @@ def desk_cmd(modalities: str, formulas_path: str | None, output: str | None) -> 
               help="Scenes to write as evidence databases (one per scene, separated by ---).")
 @click.option("--modalities", default=None, help="Attributes written for --scenes (default: the model's, or HUV).")
 @click.option("--no-truth", is_flag=True, help="Write only the attributes, not the quadrants and relations.")
-@click.option("--mln-out", callback=refuse_empty, default=None, type=click.Path(dir_okay=False), help=".mln file to write.")
-@click.option("--db-out", callback=refuse_empty, default=None, type=click.Path(dir_okay=False), help=".db file to write.")
+@click.option("-o", "--output", "stem", callback=refuse_empty, default=None, type=click.Path(dir_okay=False),
+              help="Where to write: STEM.mln (the model's MLN) and STEM.db (the scenes); a name ending in .mln or "
+                   ".db stands for its stem.")
+@click.option("--mln-out", callback=refuse_empty, default=None, type=click.Path(dir_okay=False), hidden=True)
+@click.option("--db-out", callback=refuse_empty, default=None, type=click.Path(dir_okay=False), hidden=True)
 @friendly_errors
-def export_cmd(model_path, scenes_path, modalities, no_truth, mln_out, db_out) -> None:
+def export_cmd(model_path, scenes_path, modalities, no_truth, stem, mln_out, db_out) -> None:
     """Write a trained MLN and/or a scene set as .mln/.db files that pracmln reads.
 
     \b
-    deskorg mln export --model-file p01-mln.model --mln-out p01.mln
-    deskorg mln export --scenes study.jsonl --modalities HUV --db-out study.db
+    deskorg mln export --model-file p01-mln.model -o p01             # p01.mln
+    deskorg mln export --scenes study.jsonl --modalities HUV -o study  # study.db
+    deskorg mln export --model-file p01-mln.model --scenes study.jsonl -o p01   # both
     """
+    if (mln_out or db_out) and stem:
+        raise click.UsageError("--mln-out/--db-out are the old spellings of -o; give -o alone")
+    for old, value in (("--mln-out", mln_out), ("--db-out", db_out)):
+        if value:
+            deprecated(f"mln export {old} {value}", "mln export -o STEM (writes STEM.mln and STEM.db)")
+    if stem:
+        base = stem.removesuffix(".mln") if stem.endswith(".mln") else stem.removesuffix(".db")
+        mln_out = base + ".mln" if model_path else None
+        db_out = base + ".db" if scenes_path else None
     from ..core.scenefile import read_scenes
     from ..mln.export import pracmln_db_text, pracmln_mln_text
     from ..models.mln import desk_mln, scene_database
@@ -110,16 +146,16 @@ def export_cmd(model_path, scenes_path, modalities, no_truth, mln_out, db_out) -
 
     refuse_input_as_output([("--mln-out", mln_out), ("--db-out", db_out)], model_path, scenes_path)
     if not model_path and not scenes_path:
-        raise click.UsageError("give --model, --scenes or both")
+        raise click.UsageError("give --model-file, --scenes or both")
     model = None
     if model_path:
         model = load_model(model_path)
         if model_name(model) != "mln":
             raise InputError(f"{model_path}: is a {model_name(model)!r} model; only mln models have formulas")
         if not mln_out:
-            raise click.UsageError("--model needs --mln-out")
+            raise click.UsageError("--model-file needs -o STEM (where STEM.mln goes)")
     if scenes_path and not db_out:
-        raise click.UsageError("--scenes needs --db-out")
+        raise click.UsageError("--scenes needs -o STEM (where STEM.db goes)")
     mods = modalities or (model.modalities_ if model is not None else "HUV")
     texts = []
     if model is not None:
@@ -136,6 +172,7 @@ def export_cmd(model_path, scenes_path, modalities, no_truth, mln_out, db_out) -
         texts.append((pracmln_db_text(dbs), db_out))
     # everything is built, then written as one step: a failure on the second file leaves the first as it was
     atomic_write_many([(out, text) for text, out in texts])
+    info(f"wrote {' and '.join(out for _, out in texts)}")
 
 
 @mln.command("import")
@@ -159,8 +196,10 @@ def import_cmd(mln_path: str, modalities: str | None, output: str) -> None:
 @click.argument("mln_path", metavar="MLN", type=click.Path(exists=True, dir_okay=False))
 @click.argument("db_path", metavar="DB", type=click.Path(exists=True, dir_okay=False))
 @click.option("--query", required=True, help="Comma-separated query predicates (all others are evidence).")
-@click.option("--sigma", default=1.0, show_default=True, type=float, help="Gaussian prior standard deviation.")
-@click.option("-o", "--output", callback=refuse_empty, default=None, help="Learned .mln to write (default: stdout).")
+@click.option("--sigma", default=1.0, show_default=True, type=click.FloatRange(0, min_open=True),
+              help="Gaussian prior standard deviation (smaller: weights pulled harder towards 0).")
+@click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True,
+              type=click.Path(dir_okay=False, allow_dash=True), help="Where to write the learned MLN ('-' for stdout).")
 @friendly_errors
 def learn_cmd(mln_path: str, db_path: str, query: str, sigma: float, output: str | None) -> None:
     """Learn the weights of any MLN from training databases; writes the MLN with +? expanded and weights set."""
@@ -173,7 +212,8 @@ def learn_cmd(mln_path: str, db_path: str, query: str, sigma: float, output: str
     dbs = read_db(db_path, m)
     if not any(db.atoms for db in dbs):  # nothing to learn from: the weights would only be the prior's zeros
         raise InputError(f"{db_path}: no ground atoms, expected training evidence such as smokes(Anna)")
-    compiled, res = learn(m, dbs, [q.strip() for q in query.split(",") if q.strip()], sigma=sigma)
+    compiled, res = learn(m, dbs, [q.strip() for q in query.split(",") if q.strip()], sigma=sigma,
+                          progress=progress)
     info(f"{res.method}: {res.n_blocks} query blocks in {len(dbs)} databases, {res.n_iter} iterations, "
          f"{res.seconds:.2f} s, log-likelihood {res.log_likelihood:.3f}"
          + ("" if res.converged else f" (not converged: {res.message})"))
@@ -207,7 +247,7 @@ def query_cmd(mln_path: str, db_path: str, query: str, map_: bool, seed: int, ou
                          "(split the file)")
     compiled = Compiled(m, [q.strip() for q in query.split(",") if q.strip()], dbs)
     lines: list[str] = []
-    for db in dbs:
+    for db in progress(dbs, "answering the databases"):
         if len(dbs) > 1:
             lines.append(f"--- {db.name}")
         net = ground(compiled, db)

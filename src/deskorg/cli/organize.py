@@ -1,4 +1,4 @@
-"""``deskorg train`` and ``deskorg organize``: learn a person's desk, then organise new desks."""
+"""``deskorg train`` and ``deskorg organize``: learn a person's desk, then organize new desks."""
 
 from __future__ import annotations
 
@@ -46,9 +46,9 @@ from ._common import (
 @click.option("--quad-slack", type=float, default=None,
               help="The joint decoder's quadrant budget stored with the model: expected quadrant score per object "
                    "it may give away for relations, 0 to 1 (default 0: the argmax quadrants; docs/decoding.md).")
-@click.option("--param", "param_specs", multiple=True, metavar="NAME=VALUE",
-              help="Another hyper-parameter of the model, e.g. max_iter=5000 for mln (repeatable; "
-                   "docs/model-format.md lists them).")
+@click.option("--param", "param_specs", multiple=True, metavar="[MODEL.]NAME=VALUE",
+              help="Another hyper-parameter of the model, e.g. mln.max_iter=5000 or max_iter=5000 (one model "
+                   "runs here; repeatable; docs/model-format.md lists them).")
 @seed_option
 @click.option("-o", "--output", callback=refuse_empty, required=True, type=click.Path(dir_okay=False), help="Model file to write.")
 @click.option("--recompute-relations", is_flag=True,
@@ -57,7 +57,7 @@ from ._common import (
 def train(data: str, model: str, modalities: str, person: str | None, decode: str | None,
           quad_slack: float | None, param_specs: tuple[str, ...], seed: int, output: str,
           recompute_relations: bool) -> None:
-    """Learn how a person (or everyone) organises a desk from placed scenes in DATA.
+    """Learn how a person (or everyone) organizes a desk from placed scenes in DATA.
 
     \b
     deskorg train study.jsonl --model forest --modalities HUV --person p01 -o p01.model
@@ -111,28 +111,28 @@ def _warn_not_converged(m, output: str) -> None:
 @renamed_option("--model-file", "--model", "model_path", required=True, type=click.Path(dir_okay=False),
                 help="Model file written by `deskorg train`.")
 @click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
-              help="Where to write the organised scenes ('-' for stdout).")
+              help="Where to write the organized scenes ('-' for stdout).")
 @click.option("--png", "png_dir", callback=refuse_empty, default=None, type=click.Path(file_okay=False),
-              help="Also draw each organised scene into this directory.")
+              help="Also draw each organized scene into this directory.")
 @click.option("--decode", type=click.Choice(list(DECODERS)), default=None,
               help="How predictions become consistent relations (default: the model's own setting).")
 @click.option("--keep-going", is_flag=True,
               help="Leave out (and report) scenes whose objects cannot be laid out instead of stopping; "
                    "exit status 1 if any was left out.")
 @click.option("--places-from", "places_from", default=None, type=click.Path(dir_okay=False),
-              help="Organised scenes with named places to learn from: each object of a scene that names places "
+              help="Organized scenes with named places to learn from: each object of a scene that names places "
                    "goes to the place where similar objects went, and is laid out inside it (docs/semantic.md).")
 @friendly_errors
 def organize(objects: str, model_path: str, output: str, png_dir: str | None, decode: str | None,
              keep_going: bool, places_from: str | None) -> None:
-    """Organise the scenes in OBJECTS: write them placed (x, y) with their relations.
+    """Organize the scenes in OBJECTS: write them placed (x, y) with their relations.
 
     Positions already in OBJECTS are ignored. Conflicts between predictions that the
     decoder met and resolved are counted on stderr.
 
     \b
-    deskorg organize --model-file p01.model new-desks.jsonl -o organised.jsonl --png pictures/
-    cat new-desks.jsonl | deskorg organize --model-file p01.model - > organised.jsonl
+    deskorg organize --model-file p01.model new-desks.jsonl -o organized.jsonl --png pictures/
+    cat new-desks.jsonl | deskorg organize --model-file p01.model - > organized.jsonl
     """
     refuse_input_as_output([("-o", output), ("--png", png_dir)], objects, model_path, places_from)
     # both outputs checked before any work, and nothing created yet: a bad --png, -o or --model leaves
@@ -183,7 +183,7 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
     for _, why in res.left_out:
         info(f"left out: {why}")
     how = f" ({res.method} decoding)" if res.method else ""
-    info(f"organised {plural(len(out), 'scene')} with {name}{how}: {plural(res.conflicts, 'conflict')} met, {res.resolved} resolved")
+    info(f"organized {plural(len(out), 'scene')} with {name}{how}: {plural(res.conflicts, 'conflict')} met, {res.resolved} resolved")
     with ExitStack() as stack:
         # the pictures are drawn into a temporary folder first and the scenes written last: a failure while
         # drawing (a full disk, an unwritable folder) leaves -o and --png both as they were
@@ -198,7 +198,7 @@ def organize(objects: str, model_path: str, output: str, png_dir: str | None, de
     if output != "-":
         info(f"wrote {output}")
     if png_dir is not None:
-        info(f"drew {plural(len(out), 'scene')} -> {png_dir}/")
+        info(f"drew {plural(len(out), 'scene')} -> {png_dir.rstrip('/')}/")
     if skipped:
         info(f"{plural(len(skipped), 'scene')} left out (could not be laid out): {', '.join(skipped)}")
     if skipped:

@@ -6,24 +6,20 @@ import math
 
 import click
 
-from ..core.domain import Desk
 from ..core.files import atomic_write_many
 from ..core.scenefile import SceneFileError, dumps_scene, read_scenes, write_scenes
 from ..errors import InputError, MissingExtraError
 from ..perceive.haptics import MASS_THRESHOLD, haptics_scene, merge_haptics, read_measurements
 from . import main
-from ._common import friendly_errors, info, plural, refuse_empty, refuse_input_as_output, renamed_option
-
-
-def _desk_size(text: str) -> Desk:
-    parts = text.lower().replace("×", "x").split("x")
-    try:
-        w, d = (float(p) for p in parts)
-    except ValueError:
-        w = d = math.nan  # not two numbers
-    if not (0 < w < math.inf and 0 < d < math.inf):
-        raise InputError(f"--desk-size {text!r} is not WIDTHxDEPTH in metres, e.g. 1.6x0.9")
-    return Desk(w, d)
+from ._common import (
+    desk_size_option,
+    friendly_errors,
+    info,
+    plural,
+    refuse_empty,
+    refuse_input_as_output,
+    renamed_option,
+)
 
 
 def _categories(path: str | None) -> dict | None:
@@ -67,7 +63,7 @@ def perceive(photo, desk_size, desk_corners, detections, categories, min_score, 
     Weight and rigidity are not visible: add them with `deskorg haptics`. See docs/perception.md.
     """
     refuse_input_as_output([("-o", output), ("--overlay", overlay)], photo, detections, categories)
-    desk = _desk_size(desk_size)
+    desk = desk_size_option(desk_size)
     cats = _categories(categories)
     try:
         from ..perceive import photo as perceive_mod  # OpenCV loads only for this command
@@ -102,7 +98,8 @@ def perceive(photo, desk_size, desk_corners, detections, categories, min_score, 
 @click.option("--mass-threshold", type=float, default=MASS_THRESHOLD, show_default=True,
               help="Mass (kg) from which an object is heavy, for objects without light/heavy judgments.")
 @click.option("--scene-id", default="haptics", show_default=True, help="Scene id without --scene-file.")
-@click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("-o", "--output", callback=refuse_empty, default="-", show_default=True,
+              type=click.Path(dir_okay=False, allow_dash=True), help="Where to write the scenes ('-' for stdout).")
 @friendly_errors
 def haptics(measurements, scene_file, rigidity_threshold, mass_threshold, scene_id, output) -> None:
     """Add rigidity and weight from MEASUREMENTS (CSV: stiffness, mass, light/heavy judgments).

@@ -14,17 +14,31 @@ from ..errors import InputError
 from ..experiments.power import POWER_FOLDS, power_analysis, write_power
 from ..models.registry import MODELS
 from . import main
-from ._common import friendly_errors, info, model_params, plural, progress, quiet_option, refuse_empty, seed_option
+from ._common import (
+    friendly_errors,
+    info,
+    model_params,
+    output_dir,
+    plural,
+    progress,
+    quiet_option,
+    refuse_empty,
+    seed_option,
+)
 
 
 def _counts(spec: str) -> list[int]:
     try:
         out = [int(x) for x in spec.split(",") if x.strip()]
     except ValueError:
-        raise InputError(f"--participants {spec!r}: expected comma-separated counts, e.g. 3,6,11,20") from None
+        out = None
+    if out is None or "_" in spec:  # int() reads 1_0 as 10
+        raise InputError(f"--participants {spec!r}: expected comma-separated counts, e.g. 3,6,11,20")
     if not out:
         raise InputError("--participants: expected at least one count")
-    repeated = sorted({n for n in out if out.count(n) > 1})
+    from collections import Counter
+
+    repeated = sorted(n for n, c in Counter(out).items() if c > 1)
     if repeated:  # 1,1,1 is a typo for a list of designs, not three designs
         raise InputError(f"--participants {spec!r}: {listed(repeated)} given more than once, expected "
                          "distinct counts, e.g. 3,6,11,20")
@@ -41,15 +55,15 @@ MAX_PARTICIPANTS = 10_000
 @click.option("--population", default="study", show_default=True, type=click.Choice(list(POPULATIONS)),
               help="Simulated population (docs/simulate.md).")
 @click.option("--participants", default="3,6,11,20", show_default=True,
-              help="Comma-separated participant counts to evaluate.")
+              help="Comma-separated participant counts to evaluate, one simulated study design each.")
 @click.option("--scenes", default=30, show_default=True, type=click.IntRange(2, 100_000),
               help="Scenes per participant.")
 @click.option("--objects", default=7, show_default=True, type=click.IntRange(1, MAX_OBJECTS),
               help="Objects per scene.")
 @click.option("--model", default="forest", show_default=True, help="Model name (deskorg evaluate's names).")
-@click.option("--param", "params", multiple=True, metavar="MODEL.NAME=VALUE",
-              help="A hyper-parameter of the model, e.g. forest.n_estimators=10, or n_estimators=10 (one model "
-                   "runs; repeatable).")
+@click.option("--param", "params", multiple=True, metavar="[MODEL.]NAME=VALUE",
+              help="A hyper-parameter of the model, e.g. forest.n_estimators=10; NAME=VALUE where one model runs, "
+                   "as here (repeatable; docs/model-format.md lists them).")
 @click.option("--compare", default="V:HV,HV:HUV", show_default=True,
               help="Comma-separated comparisons A:B of modality sets (the gain is B minus A).")
 @click.option("--simulations", default=20, show_default=True, type=click.IntRange(1, 10_000),
@@ -59,8 +73,8 @@ MAX_PARTICIPANTS = 10_000
 @click.option("--folds", default=POWER_FOLDS, show_default=True, type=click.IntRange(2),
               help="Folds of the tailored protocol in each simulated study.")
 @seed_option
-@click.option("-o", "--output", "outdir", callback=refuse_empty, default="power", show_default=True, type=click.Path(file_okay=False),
-              help="Directory for power.json and power.png.")
+@click.option("-o", "--output", "outdir", callback=refuse_empty, default=None, type=click.Path(file_okay=False),
+              help="Directory for power.json and power.png (required from 0.3.0; now: power).")
 @click.option("--jobs", default=-1, show_default=True, type=int, help="Local worker processes (-1: every core).")
 @click.option("--backend", type=click.Choice(["local", "dask"]), default="local", show_default=True,
               help="local: joblib on this machine; dask: a Dask distributed cluster (needs --scheduler).")
@@ -80,6 +94,7 @@ def power(population, participants, scenes, objects, model, params, compare, sim
     deskorg power --population study --participants 3,6,11 --compare V:HV,HV:HUV \\
         --simulations 10 --seed 0 -o power/
     """
+    outdir = output_dir("-o", outdir, "power")
     if backend == "dask" and not scheduler:
         raise InputError("--backend dask needs --scheduler tcp://HOST:PORT")
     counts = _counts(participants)

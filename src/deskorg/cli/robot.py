@@ -43,7 +43,7 @@ def _pick_scene(scenes: list[Scene], scene_id: str | None, path: str) -> Scene:
 @click.option("--current", "current_path", required=True, type=click.Path(dir_okay=False, allow_dash=True),
               help="The desk as it is now (scene file, placed).")
 @click.option("--goal", "goal_path", required=True, type=click.Path(dir_okay=False, allow_dash=True),
-              help="The organised desk (scene file, placed; e.g. from organize).")
+              help="The organized desk (scene file, placed; e.g. from organize).")
 @click.option("--scene", "scene_id", default=None,
               help="Scene id to plan for when a file holds several (both files must have it).")
 @click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
@@ -65,8 +65,8 @@ def plan_cmd(current_path: str, goal_path: str, scene_id: str | None, output: st
     """Plan the pick-and-place steps that take the CURRENT desk to the GOAL (docs/plan.md).
 
     \b
-    deskorg plan --current now.jsonl --goal organised.jsonl -o plan.json
-    deskorg plan --current now.jsonl --goal organised.jsonl --desk-pose 0.6,0,0.72,1.5708 -o plan.yaml
+    deskorg plan --current now.jsonl --goal organized.jsonl -o plan.json
+    deskorg plan --current now.jsonl --goal organized.jsonl --desk-pose 0.6,0,0.72,1.5708 -o plan.yaml
     """
     pose = parse_pose(desk_pose) if desk_pose is not None else None
     current = _pick_scene(read_scenes(current_path), scene_id, current_path)

@@ -22,14 +22,15 @@ def say(message: str) -> None:
 
 @main.group()
 def study() -> None:
-    """Run a study in the browser: collect organised desks and satisfaction ratings (docs/study-app.md)."""
+    """Run a study in the browser: collect organized desks and satisfaction ratings (docs/study-app.md)."""
 
 
 @study.command("serve")
 @click.option("--db", "db_path", default="study.sqlite", show_default=True, type=click.Path(dir_okay=False),
               help="SQLite database (created, and its schema migrated, on start).")
 @click.option("--host", default="127.0.0.1", show_default=True, help="Interface to listen on.")
-@click.option("--port", default=8000, show_default=True, type=click.IntRange(1, 65535))
+@click.option("--port", default=8000, show_default=True, type=click.IntRange(1, 65535),
+              help="TCP port to listen on.")
 @click.option("--admin-token", envvar="DESKORG_ADMIN_TOKEN", default=None,
               help="Token for the researcher pages under /admin/: a strong random one (make it with `deskorg study "
                    "token`); prefer the environment variable DESKORG_ADMIN_TOKEN (a flag is visible to every user "

@@ -109,18 +109,18 @@ def tidy(file, output, method, balanced, alone, own_weights, show_rules) -> None
 @click.argument("objects", type=click.Path(dir_okay=False, allow_dash=True))
 @click.option("--person", default=None, help="Learn from this person's TRAIN scenes only.")
 @click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
-              help="Where to write the organised scenes ('-' for stdout).")
+              help="Where to write the organized scenes ('-' for stdout).")
 @friendly_errors
 def place(train, objects, person, output) -> None:
     """Put every object of the scenes in OBJECTS in one of their named places, learned from TRAIN.
 
-    TRAIN holds a person's organised scenes whose objects are in named places (each object's `place`,
+    TRAIN holds a person's organized scenes whose objects are in named places (each object's `place`,
     or the scene's `places` with footprints that hold them); each scene of OBJECTS names its places.
     Every object gets the place where objects like it went (by its name, so new objects work too) and a
     position inside it: spread over a region, at a container's centre, none off the desk (docs/semantic.md).
 
     \b
-    deskorg place my-desks.jsonl new-desk.jsonl -o organised.jsonl
+    deskorg place my-desks.jsonl new-desk.jsonl -o organized.jsonl
     """
     from ..core.scenefile import read_scenes, write_scenes
     from ..errors import InputError

@@ -46,6 +46,7 @@ estimate of the time left, or an iterator wrapper such as
 from __future__ import annotations
 
 import hashlib
+import itertools
 import time
 import zlib
 from dataclasses import dataclass
@@ -299,6 +300,16 @@ def _plan(scenes: Sequence[Scene] | None, protocols: Sequence[str], models: Sequ
 
 # --- running -------------------------------------------------------------------------------
 
+def dispatch_order(jobs: Sequence[_Job]) -> list[int]:
+    """The order jobs are started in: one of each model in turn (forest, mln, random, forest, ...), so that
+    the jobs finished at any moment are a fair sample of all of them and the progress bar's time left,
+    from the rate so far, holds for slow models (an MLN fit) and fast ones (random) alike."""
+    by_model: dict[str, list[int]] = {}
+    for n, j in enumerate(jobs):
+        by_model.setdefault(j.model, []).append(n)
+    return [n for turn in itertools.zip_longest(*by_model.values()) for n in turn if n is not None]
+
+
 def _execute(jobs: list[_Job], groups: dict[str, list[Scene]], prototypes: Mapping[str, Any], n_jobs: int,
              backend: str, scheduler: str | None, progress: Progress | None) -> list[list[dict]]:
     """Run every job and return their records in job order (whatever order they finished in)."""
@@ -308,9 +319,9 @@ def _execute(jobs: list[_Job], groups: dict[str, list[Scene]], prototypes: Mappi
     desc = f"evaluating {len(jobs)} jobs x {len(jobs[0].modalities) if jobs else 0} modality sets"
     if backend == "local":
         from joblib import Parallel, delayed
-        calls = (delayed(_run_indexed)(n, j, [groups[j.group][i] for i in j.train],
-                                       [groups[j.group][i] for i in j.test], prototypes.get(j.model))
-                 for n, j in enumerate(jobs))
+        calls = (delayed(_run_indexed)(n, jobs[n], [groups[jobs[n].group][i] for i in jobs[n].train],
+                                       [groups[jobs[n].group][i] for i in jobs[n].test], prototypes.get(jobs[n].model))
+                 for n in dispatch_order(jobs))
         # Unordered, so that the progress bar moves as jobs finish; put back in job order after.
         runner = Parallel(n_jobs=n_jobs, return_as="generator_unordered")
         out: list[list[dict] | None] = [None] * len(jobs)

@@ -54,8 +54,6 @@ class LearnResult:
 
     @property
     def exact(self) -> bool:
-        """Whether the weights maximise the exact likelihood (every block independent given the evidence) rather
-        than the pseudo-likelihood."""
         return self.method == EXACT
 
 
@@ -228,7 +226,8 @@ def log_likelihood(data: Stacked, w: np.ndarray) -> tuple[float, np.ndarray]:
 
 
 def learn(mln: MLN, dbs: Iterable[Evidence], query: Sequence[str], *, sigma: float = 1.0,
-          max_iter: int = 1000, tol: float = 1e-6, compiled: Compiled | None = None) -> tuple[Compiled, LearnResult]:
+          max_iter: int = 1000, tol: float = 1e-6, compiled: Compiled | None = None,
+          progress=None) -> tuple[Compiled, LearnResult]:
     """Learn the weights of ``mln``'s soft formulas from training databases.
 
     ``query``: the predicates whose atoms are predicted (all others are
@@ -238,7 +237,8 @@ def learn(mln: MLN, dbs: Iterable[Evidence], query: Sequence[str], *, sigma: flo
     MLN compiled over the same databases) is given, so it may be a generator:
     each database is grounded and collapsed into counts (:class:`Stacker`) in
     turn, and none is kept.  Returns the compiled MLN (formula numbering) and
-    a :class:`LearnResult`.
+    a :class:`LearnResult`.  ``progress(items, description, total)``, when given, wraps the loop over the
+    databases (grounding them is most of the time), e.g. a progress bar; nothing is printed here.
     """
     if not (sigma > 0):
         raise InputError(f"sigma: {sigma!r} is not a positive number (the prior's standard deviation)")
@@ -249,6 +249,8 @@ def learn(mln: MLN, dbs: Iterable[Evidence], query: Sequence[str], *, sigma: flo
             raise InputError("learning needs at least one database")
         compiled = Compiled(mln, query, dbs)
     acc = Stacker()
+    if progress is not None:
+        dbs = progress(dbs, "grounding the databases", total=len(dbs) if hasattr(dbs, "__len__") else None)
     for db in dbs:
         acc.add(ground(compiled, db))
     if not acc.n_nets:

@@ -8,18 +8,26 @@ prior, and each group of formulas that differ only in the query value sums
 to zero (see :mod:`deskorg.models.mln`), so a weight is a log-odds against the
 group's average.
 
+A formula and its mirror image (``a(?o1,x) ^ a(?o2,y) ^ dir(?o1,?o2,E)`` and
+``a(?o1,y) ^ a(?o2,x) ^ dir(?o1,?o2,W)``: the same pair seen from the other
+object) say one thing, so only the stronger is listed, with the other's weight.
+
 For the forests it lists the features the trees split on most (the share of
 split nodes testing each feature: the model file keeps the trees' structure
-but not their impurity decreases, so split counts are what can be measured).
+but not their impurity decreases, so split counts are what can be measured),
+each with its direction: the label whose share the feature raises most at
+those nodes, e.g. "heavy objects go to quadrant 3 (front left) more often
+(41% against 22% of the objects without it, where the trees split on it)".
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.domain import QUADRANTS
+from ..core.domain import QUADRANTS, RELATIONS
 from ..errors import InputError
 from .base import FORMULAS, TREES, capabilities
 
@@ -105,8 +113,99 @@ def formula_sentence(formula: str, weight: float) -> str:
     return f"the formula {formula} {'holds more' if weight >= 0 else 'holds less'} often {w}"
 
 
+_MIRROR = {"E": "W", "W": "E", "NE": "SW", "SW": "NE", "N": "S", "S": "N", "NW": "SE", "SE": "NW", "NONE": "NONE"}
+_PAIR = re.compile(r"^(\w+)\(\?o1,([^)]+)\) \^ \1\(\?o2,([^)]+)\) \^ dir\(\?o1,\?o2,(\w+)\)$")
+
+
+def mirror_formula(formula: str) -> str | None:
+    """The formula that says the same as a desk-MLN pair formula seen from the other object
+    (``color(?o1,red) ^ color(?o2,blue) ^ dir(?o1,?o2,E)`` -> ``color(?o1,blue) ^ color(?o2,red) ^
+    dir(?o1,?o2,W)``); ``None`` for any other formula, and for ``IN`` (inside has no mirror relation)."""
+    m = _PAIR.match(formula)
+    if m is None or m.group(4) not in _MIRROR:
+        return None
+    attr, x1, x2, d = m.groups()
+    return f"{attr}(?o1,{x2}) ^ {attr}(?o2,{x1}) ^ dir(?o1,?o2,{_MIRROR[d]})"
+
+
+def _without_mirrors(items: list[tuple[float, str]]) -> list[tuple[float, str, float | None]]:
+    """``(weight, formula)`` sorted strongest first, each mirror pair kept once (the stronger), with the
+    other's weight."""
+    weight = {f: w for w, f in items}
+    seen: set[str] = set()
+    out = []
+    for w, f in items:
+        if f in seen:
+            continue
+        m = mirror_formula(f)
+        if m is not None and m != f:
+            seen.add(m)
+        out.append((w, f, weight.get(m) if m != f else None))
+    return out
+
+
+#: relation label -> how the first object of a pair sits against the second
+_REL_WORDS = {**{k: f"sits {v} of" for k, v in _DIR_WORDS.items()}, "IN": "sits inside",
+              "NONE": "sits in another quadrant than"}
+
+
+def _feature_subject(name: str, pair: bool) -> str:
+    """Who a feature is about, in words: ``self:weight=heavy`` -> 'heavy objects', ``b:utility=5`` -> 'the
+    second object is rated 5 for utility'."""
+    role, _, what = name.partition(":")
+    if name == "k":
+        return "on desks with more objects"
+    attr, _, value = what.partition("=")
+    if attr == "utility":
+        thing, plain = f"objects rated {value} for utility", f"rated {value} for utility"
+    elif value == "other":
+        thing, plain = f"objects of another {'colour' if attr == 'color' else attr}", \
+            f"of another {'colour' if attr == 'color' else attr}"
+    elif attr == "shape":
+        thing, plain = f"{value}s", f"a {value}"
+    elif attr:
+        thing, plain = f"{value} objects", value
+    else:  # a semantic column: a direction among the name embeddings
+        thing, plain = f"objects scoring high on {name}", f"high on {name}"
+    if role == "self":
+        return thing
+    if role == "a":
+        return f"when the first object is {plain}, it"
+    if role == "b":
+        return f"when the second object is {plain}, the first"
+    if role.endswith("_count"):
+        return f"the more other objects {plain}, the more objects"
+    return f"when other objects are {plain}, objects"  # other1..N, others_mean, rest_mean
+
+
+def _direction(trees, i: int) -> tuple[int, float, float]:
+    """At the split nodes testing feature ``i``: the label whose share rises most on the feature's high side,
+    that share there and on the low side (each the mean over those nodes of the nodes' label distributions)."""
+    nodes = np.flatnonzero(np.asarray(trees.feature) == i)
+    hi, lo = trees.value[trees.right[nodes]].mean(0), trees.value[trees.left[nodes]].mean(0)
+    c = int(np.argmax(hi - lo))
+    return c, float(hi[c]), float(lo[c])
+
+
+def forest_sentence(trees, names, i: int, share: float, what: str) -> str:
+    """A plain sentence with direction for feature ``i`` of a forest (``what``: quadrant or relation)."""
+    c, hi, lo = _direction(trees, i)
+    subject = _feature_subject(names[i], what == "relation")
+    if what == "quadrant":
+        q = QUADRANTS[c]
+        effect = f"go to quadrant {q} ({QUADRANT_NAMES[q]}) more often"
+    else:
+        effect = f"{_REL_WORDS.get(RELATIONS[c], RELATIONS[c])} the second more often"
+        if subject.endswith(", the first"):  # 'the first sits east of the second' reads as 'of it'
+            effect = effect.replace("the second", "it")
+    if subject.startswith("on desks"):
+        subject, effect = "objects", f"{effect} {subject}"
+    return (f"{subject} {effect} ({hi:.0%} against {lo:.0%} without, where the trees split on {names[i]}: "
+            f"{share:.1%} of the {what} forest's split nodes)")
+
+
 def explain(model, top: int = 10) -> list[Explanation]:
-    """The ``top`` strongest reasons behind a fitted model's organisation.
+    """The ``top`` strongest reasons behind a fitted model's organization.
 
     ``mln``: the soft formulas with the largest weights.  Forests: the features
     with the largest split shares, quadrant and relation forest together.
@@ -115,8 +214,10 @@ def explain(model, top: int = 10) -> list[Explanation]:
     if isinstance(top, bool) or not isinstance(top, (int, np.integer)) or top < 1:
         raise InputError(f"top {top!r}: expected a positive integer")
     if FORMULAS in capabilities(model):
-        items = sorted(model.weighted_formulas(), key=lambda t: -t[0])[:top]
-        return [Explanation(f, w, formula_sentence(f, w)) for w, f in items]
+        items = _without_mirrors(sorted(model.weighted_formulas(), key=lambda t: -t[0]))[:top]
+        return [Explanation(f, w, formula_sentence(f, w) + ("" if mw is None else
+                                                           f"; the same seen from the other object: weight {mw:.2f}"))
+                for w, f, mw in items]
     if TREES in capabilities(model):
         out = []
         for trees, names, what in ((model.quad_trees_, model.feature_names_, "quadrant"),
@@ -131,9 +232,9 @@ def explain(model, top: int = 10) -> list[Explanation]:
                     if semantic is not None and s_col[:1] == "S" and s_col[1:].isdigit():
                         # an S column is a direction among the training names' embeddings: say which
                         means = f" (name embedding direction {semantic.describe(int(s_col[1:]) - 1)})"
-                    out.append(Explanation(names[i], float(share[i]),
-                                           f"the {what} forest splits on {names[i]}{means} at {share[i]:.1%} "
-                                           f"of its split nodes"))
+                    sentence = forest_sentence(trees, names, int(i), float(share[i]), what)
+                    out.append(Explanation(names[i], float(share[i]), sentence.replace(
+                        f"split on {names[i]}:", f"split on {names[i]}{means}:", 1)))
         return sorted(out, key=lambda e: -e.weight)[:top]
     raise InputError(f"cannot explain a {type(model).__name__}: it has neither weighted formulas nor trees")
 
@@ -156,5 +257,6 @@ def split_shares(feature: np.ndarray, n_features: int) -> np.ndarray:
     return counts / counts.sum() if counts.sum() else counts
 
 
-__all__ = ["Explanation", "QUADRANT_NAMES", "explain", "formula_sentence", "place_rules", "split_shares"]
+__all__ = ["Explanation", "QUADRANT_NAMES", "explain", "forest_sentence", "formula_sentence", "mirror_formula",
+           "place_rules", "split_shares"]
 assert set(QUADRANT_NAMES) == set(QUADRANTS)

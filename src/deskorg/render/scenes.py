@@ -18,7 +18,7 @@ from __future__ import annotations
 import io
 import math
 import os
-from typing import Sequence
+from typing import Mapping, Sequence
 
 from ..core.annotation import is_in
 from ..core.domain import Scene
@@ -365,23 +365,32 @@ def render_scene(scene: Scene, path: str | os.PathLike, title: str | None = None
     atomic_write_bytes(path, scene_png(scene, title))
 
 
-def compare_figure(rows: Sequence[tuple[str, Sequence[Scene]]], col_titles: Sequence[str] | None = None):
-    """The figure :func:`compare_png` writes."""
+#: the note a compare figure's row titled "random" carries unless the caller gives its own
+RANDOM_NOTE = ("random: the study's baseline draws every relation at random, so its desks may overlap or put an "
+               "object inside one that cannot hold it; no one would keep such a desk")
+
+
+def compare_figure(rows: Sequence[tuple[str, Sequence[Scene]]], col_titles: Sequence[str] | None = None,
+                   notes: Mapping[str, str] | None = None):
+    """The figure :func:`compare_png` writes; ``notes`` maps a row title to a line drawn under that row (a row
+    titled ``random`` gets :data:`RANDOM_NOTE` unless ``notes`` says otherwise)."""
     if not rows or not rows[0][1]:
         raise InputError("compare: expected at least one row with at least one scene")
+    notes = {**{t: RANDOM_NOTE for t, _ in rows if t.lower() == "random"}, **(notes or {})}
     ncols = max(len(s) for _, s in rows)
     d0 = rows[0][1][0].desk
     panel_w = 3.4
     panel_h = panel_w * d0.depth / d0.width
-    left, top, gap_w, gap_h = 0.35, 0.3, 0.15, 0.3
+    left, top, gap_w, gap_h, note_h = 0.35, 0.3, 0.15, 0.3, 0.22
     width = left + ncols * panel_w + (ncols - 1) * gap_w + 0.1
-    height = top + len(rows) * panel_h + (len(rows) - 1) * gap_h + 0.1
+    height = top + len(rows) * panel_h + (len(rows) - 1) * gap_h + 0.1 + note_h * sum(t in notes for t, _ in rows)
     fig = new_figure((width, height))
     lab = Labeller(fig)
+    below = height - top  # the top edge of the next row
     for r, (title, scenes) in enumerate(rows):
+        y = below - panel_h
         for c in range(ncols):
             x = left + c * (panel_w + gap_w)
-            y = height - top - (r + 1) * panel_h - r * gap_h
             ax = fig.add_axes((x / width, y / height, panel_w / width, panel_h / height))
             if c < len(scenes):
                 head = (col_titles[c] if col_titles else scenes[c].scene) if r == 0 else None
@@ -392,17 +401,24 @@ def compare_figure(rows: Sequence[tuple[str, Sequence[Scene]]], col_titles: Sequ
                 ax.set_ylabel(title, fontsize=10, rotation=90,
                               color=MODEL_COLOURS.get(title, "black"), fontweight="bold" if title in MODEL_COLOURS
                               else "normal")
+        below = y - gap_h
+        if title in notes:
+            fig.text(left / width, (y - 0.06) / height, notes[title], fontsize=8, style="italic", va="top",
+                     color="#444444")
+            below -= note_h
     draw_key(fig, lab)
     return fig
 
 
-def compare_png(rows: Sequence[tuple[str, Sequence[Scene]]], col_titles: Sequence[str] | None = None) -> bytes:
-    """A grid: one row per (title, scenes), scenes side by side, like the study's Truth/RF/Random figure."""
-    return _png(compare_figure(rows, col_titles))
+def compare_png(rows: Sequence[tuple[str, Sequence[Scene]]], col_titles: Sequence[str] | None = None,
+                notes: Mapping[str, str] | None = None) -> bytes:
+    """A grid: one row per (title, scenes), scenes side by side, like the study's Truth/RF/Random figure
+    (``notes`` as in :func:`compare_figure`)."""
+    return _png(compare_figure(rows, col_titles, notes))
 
 
 def render_compare(files: Sequence[tuple[str, Sequence[Scene]]], path: str | os.PathLike,
-                   max_scenes: int = 5) -> list[str]:
+                   max_scenes: int = 5, notes: Mapping[str, str] | None = None) -> list[str]:
     """Draw the scenes that all ``files`` share (up to ``max_scenes``) in one grid; returns their ids.
 
     ``files`` is a list of (title, scenes).  Raises ``ValueError`` when the
@@ -416,5 +432,5 @@ def render_compare(files: Sequence[tuple[str, Sequence[Scene]]], path: str | os.
         raise InputError("compare: the files share no scene id, so nothing can be drawn side by side")
     chosen = common[:max_scenes]
     rows = [(title, [next(s for s in scenes if s.scene == sid) for sid in chosen]) for title, scenes in files]
-    atomic_write_bytes(path, compare_png(rows, chosen))
+    atomic_write_bytes(path, compare_png(rows, chosen, notes))
     return chosen
