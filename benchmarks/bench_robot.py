@@ -33,6 +33,11 @@ smoke run).  Every figure is measured in this run:
   straight carry runs through it, and over it no top-down hand reaches), executed with routing and, in the
   same run, with straight moves only (the baseline); every scene not refused going down beside the pole must
   come out ok; ``--compare-ompl`` times OMPL's RRTConnect (``pip install ompl``) on the same routing problems;
+* coverage (``--coverage N``): of N organised study desks from random messy starts, the steps each robot
+  (``panda``, ``panda-pair``, ``panda-mobile``) executes by the planner's verdict, and why the rest are refused;
+  the target is >= 95% by one robot;
+* panda-mobile (``--mobile N``): the study desks ``panda-mobile`` executes whole (the coverage's goals from new messy
+  starts) until N steps, simulated: outcomes, false oks, the planner's CPU per step (target median <= 0.2 s);
 * ideal backend: planning latency (against annotating the goal) and simulated seconds per wall second.
 
 The picks' targets (motion planning's median among them), the false oks (picks, demo, hard set), the route-around
@@ -719,7 +724,7 @@ def mobile_plans(n_desks: int, n_steps: int, rng):
     return plans, cpu
 
 
-def report_mobile(results, cpu, seconds: float) -> None:
+def report_mobile(results, cpu, seconds: float, wanted: int) -> None:
     steps = [s for r in results for s in r[0]]
     drives = sum(bool(s["drive"]) for s in steps)
     print(f"panda-mobile on study desks it executes whole: {len(results)} desks, {len(steps)} steps "
@@ -728,8 +733,10 @@ def report_mobile(results, cpu, seconds: float) -> None:
     report_steps(steps, "  panda-mobile steps")
     ok = sum(s["outcome"] == "ok" for s in steps)
     lies = sum(s["false_ok"] for s in steps)
-    TARGETS.check("panda-mobile study desks: >= 100 steps simulated, >= 95% ok",
-                  len(steps) >= 100 and ok >= 0.95 * len(steps), f"{ok}/{len(steps)}")
+    TARGETS.check("panda-mobile study desks: >= 95% of the simulated steps ok", ok >= 0.95 * len(steps),
+                  f"{ok}/{len(steps)}")
+    if wanted >= 100:  # the issue's sample size (a --quick pass simulates a few)
+        TARGETS.check("panda-mobile study desks: >= 100 steps simulated", len(steps) >= 100, f"{len(steps)}")
     TARGETS.check("panda-mobile study desks: no step reported ok fails the final 3-D check", lies == 0, f"{lies}")
     TARGETS.check("panda-mobile: planning <= 0.2 s CPU per step (median)", pct(cpu, 50) <= 0.2, f"{pct(cpu, 50):.3f} s")
 
@@ -890,7 +897,7 @@ def main(argv=None) -> int:
               "ok)")
         report_steps(psteps, "  panda-pair steps")
     if mobile:
-        report_mobile(mobile, mcpu, t_mobile)
+        report_mobile(mobile, mcpu, t_mobile, args.mobile)
     seven_objects(range(args.desks))
     if not args.skip_ideal:
         ideal_backend(args.quick, np.random.default_rng(0))

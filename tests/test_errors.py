@@ -88,8 +88,6 @@ PENDING: dict[str, int] = {
     "robot/motion.py": 5,
     "robot/planfile.py": 1,
     "robot/sim.py": 1,
-    # sem (semantic/encoder.py: annotate _missing's return as MissingExtraError and the lines go)
-    "semantic/encoder.py": 3,
 }
 #: TEMPORARY, as PENDING: exception classes defined outside deskorg.errors
 PENDING_CLASSES: dict[str, set[str]] = {

@@ -60,6 +60,9 @@ def test_a_fifo_nobody_writes_to_is_refused_without_blocking(tmp_path):
 def test_dev_zero_is_refused_before_any_read_by_every_reader(reader):
     # a device's st_size is 0: the old size check let the model, --categories and --formulas readers
     # read 7.7 GB of zeros, and the others 2 GiB
+    if reader in ("categories", "image"):
+        pytest.importorskip("cv2")  # here, not in read(): _in_time runs it in a thread and returns what it raised
+
     def read():
         if reader == "scenes":
             return read_scenes("/dev/zero")
@@ -67,12 +70,10 @@ def test_dev_zero_is_refused_before_any_read_by_every_reader(reader):
             from deskorg.models.persistence import load_model
             return load_model("/dev/zero")
         if reader == "categories":
-            pytest.importorskip("cv2")
             from deskorg.perceive.coco import read_categories
             return read_categories("/dev/zero")
         if reader == "formulas":
             return CliRunner().invoke(main, ["mln", "desk", "--formulas", "/dev/zero"])
-        pytest.importorskip("cv2")
         from deskorg.perceive import load_image
         return load_image("/dev/zero")
 

@@ -244,7 +244,8 @@ def _forest(scenes, mods):
     return {m: r.aggregate("tailored", "forest", m)["independent_accuracy"] for m in mods}
 
 
-@pytest.mark.parametrize("population", ["study", "vision-only", "utility-first"])
+# the study population's run took 26.6 s alone (load 8.7 on 2 cores), 62 s in its package's run: slow tier
+@pytest.mark.parametrize("population", [pytest.param("study", marks=pytest.mark.slow), "vision-only", "utility-first"])
 def test_each_population_shows_its_documented_effect(population):
     acc = _forest(simulate_study(participants=4, scenes=18, objects=7, seed=1, population=population),
                   ("U", "V", "HV", "HUV"))

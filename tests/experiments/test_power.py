@@ -48,6 +48,7 @@ def test_power_is_monotone_in_participants_for_a_strong_effect(strong):
     assert all(r["mean_gain"] > 0.05 for r in strong["rows"])
 
 
+@pytest.mark.slow  # 18-25 s: two more power analyses (load 12-15 on 2 cores)
 def test_power_is_reproducible_for_a_seed(strong):
     again = power_analysis(STRONG, [1, 2, 4], seed=0, **STRONG_RUN)
     assert _rows(again) == _rows(strong)
@@ -88,6 +89,7 @@ def test_parse_comparisons_normalises():
     assert parse_comparisons("v:hv, HV:UVH") == [("V", "HV"), ("HV", "HUV")]
 
 
+@pytest.mark.slow  # 20-39 s: a local dask cluster's start and a power analysis on it (load 12-15)
 def test_dask_backend_gives_the_local_answer():
     distributed = pytest.importorskip("distributed")
     kw = dict(STRONG_RUN, simulations=2)

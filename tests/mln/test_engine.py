@@ -393,3 +393,19 @@ is_a(obj, class!)
     brute = Brute(compiled, db, w)
     probs = marginals(net, w)
     _assert_marginals(net, probs, brute, compiled, tol=1e-10)
+
+
+def test_every_public_callable_of_the_engine_says_what_it_promises():
+    import ast
+
+    missing = []
+    for path in sorted((Path(__file__).resolve().parents[2] / "src" / "deskorg" / "mln").glob("*.py")):
+        def visit(body, prefix=""):
+            for n in body:
+                if isinstance(n, (ast.FunctionDef, ast.ClassDef)) and not n.name.startswith("_"):
+                    if not ast.get_docstring(n):
+                        missing.append(f"{path.name}:{n.lineno} {prefix}{n.name}")
+                    if isinstance(n, ast.ClassDef):
+                        visit(n.body, n.name + ".")
+        visit(ast.parse(path.read_text(encoding="utf-8")).body)
+    assert not missing, missing

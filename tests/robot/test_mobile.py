@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import jsonschema
@@ -236,3 +237,21 @@ def test_the_simulated_base_drives_while_holding_and_every_step_is_judged_ok(mon
         # no faster than the base's limits allow
         assert seconds >= drive_time(MB, path) - 0.011
     assert drives[1][0][0] == plan.steps[0].base[0] and drives[1][0][-1] == plan.steps[0].base[1]
+
+
+def test_the_planner_s_fingers_are_the_simulated_fingers():
+    # one finger geometry: the planner's finger zone reaches as far behind the pad as the simulated finger's body
+    from deskorg.robot.mjcf import FINGER_GEOMS
+    from deskorg.robot.profiles import FINGER_BEHIND_PAD, finger_blockers, grasp_for
+
+    (body_half, body_c), (pad_half, pad_c) = FINGER_GEOMS
+    assert body_c[1] + body_half[1] - (pad_c[1] - pad_half[1]) == pytest.approx(FINGER_BEHIND_PAD)
+    prof = robot_profile("panda", DESK)
+    marker = DeskObject(id="m", name="m", color="red", shape="cylinder", size="small", weight="light",
+                        rigidity="hard", utility=3, x=0.0, y=-0.1, w=0.02, d=0.13, h=0.02, mass=0.015)
+    g = grasp_for(marker, prof)
+    # a neighbour just beyond the open finger's outer face is clear, one just inside it is in the way
+    outer = g.opening / 2 + FINGER_BEHIND_PAD
+    for gap, blocked in ((outer + 0.002, False), (outer - 0.002, True)):
+        nb = marker.moved(gap + 0.01, -0.1)  # its near side at ``gap`` from the marker's centre along x
+        assert bool(finger_blockers(marker, (0.0, -0.1), [replace(nb, id="n")], prof)) is blocked

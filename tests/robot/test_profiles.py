@@ -93,7 +93,9 @@ def test_finger_clearance_looks_along_the_grasp_axis_only():
 def test_the_hand_keeps_clear_of_taller_neighbours_beside_it():
     # a 5 x 5.2 cm cube is grasped along x: the 21 cm long hand spans x +-10 cm, 3.7 cm above the TCP
     cube = box("c", 0.0, 0.0, w=0.05, d=0.052, h=0.05)
-    beside = box("n", 0.09, 0.04, w=0.066, d=0.066, h=0.12)   # outside the fingers' zone, under the hand's end
+    # beyond the open fingers' outer faces (0.058 m out: the 80 mm opening plus 18 mm of finger behind each pad; at
+    # x = 0.09 a finger clipped its corner), under the hand's end
+    beside = box("n", 0.095, 0.04, w=0.066, d=0.066, h=0.12)
     assert finger_blockers(cube, (0.0, 0.0), [beside], PANDA, tops={"n": 0.05}) == []   # lower than the hand
     assert finger_blockers(cube, (0.0, 0.0), [beside], PANDA, tops={"n": 0.24}) == ["n"]  # a stack of two cans
     assert finger_blockers(cube, (0.0, 0.0), [beside], PANDA) == ["n"]  # 12 cm tall on the desk

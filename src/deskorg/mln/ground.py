@@ -121,10 +121,12 @@ class Compiled:
         return t, {p[0]: p[2][d] for p, d in zip(t.plus_vars, digits)}
 
     def formula_text(self, f: int) -> str:
+        """Expanded formula ``f`` as text, its ``+?`` variables replaced by the constants of its expansion."""
         t, subst = self.expansion(f)
         return formula_text(t.formula.node, subst)
 
     def texts(self) -> list[str]:
+        """Every expanded formula's text, in formula (weight) order."""
         return [self.formula_text(f) for f in range(self.n_formulas)]
 
 
@@ -163,6 +165,7 @@ class QueryPred:
 
     @property
     def count(self) -> int:
+        """How many blocks (ground atoms, or functional groups of them) the predicate has."""
         return int(np.prod(self.shape)) if self.shape else 1
 
 
@@ -215,7 +218,8 @@ def db_domains(compiled: Compiled, db: Evidence) -> dict[str, list[str]]:
 
 
 def ground(compiled: Compiled, db: Evidence) -> GroundNetwork:
-    """Ground ``compiled`` on ``db``.  Raises ``ValueError`` naming the database for inconsistent data."""
+    """Ground ``compiled`` on ``db``.  Raises :class:`~deskorg.errors.InputError` naming the database for
+    inconsistent data (two true values of a functional block) and for a grounding past the bounds."""
     mln = compiled.mln
     doms = db_domains(compiled, db)
     index = {t: {c: i for i, c in enumerate(cs)} for t, cs in doms.items()}

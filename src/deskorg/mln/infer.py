@@ -74,7 +74,8 @@ def _tables(net: GroundNetwork, weights: np.ndarray):
 
 
 def map_state(net: GroundNetwork, weights: np.ndarray, time_limit: float | None = None) -> np.ndarray:
-    """The MAP value index of every block (``(B,)``); raises ``ValueError`` if the hard formulas cannot all hold."""
+    """The MAP value index of every block (``(B,)``); :class:`~deskorg.errors.InputError` if the hard formulas
+    cannot all hold."""
     unary = net.unary_scores(weights)
     if net.decomposable:
         if not net.allowed.any(1).all():

@@ -54,6 +54,8 @@ class LearnResult:
 
     @property
     def exact(self) -> bool:
+        """Whether the weights maximise the exact likelihood (every block independent given the evidence) rather
+        than the pseudo-likelihood."""
         return self.method == EXACT
 
 

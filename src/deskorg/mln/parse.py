@@ -82,6 +82,8 @@ _TOKEN_RE = re.compile(r"""
 
 @dataclass(frozen=True)
 class Tok:
+    """One token of a formula line: its kind (a group name of the tokenizer), its text and its 1-based column."""
+
     kind: str
     text: str
     col: int  # 1-based

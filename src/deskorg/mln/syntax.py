@@ -28,14 +28,18 @@ class Var:
     plus: bool = False
 
     def text(self) -> str:
+        """The variable as written: ``?x`` or ``+?x``."""
         return ("+?" if self.plus else "?") + self.name
 
 
 @dataclass(frozen=True)
 class Const:
+    """A constant, e.g. ``pen`` or ``"a pen"``."""
+
     value: str
 
     def text(self) -> str:
+        """The constant as written: bare when it is an identifier or a number, else double-quoted."""
         return self.value if IDENT_RE.fullmatch(self.value) or NUM_RE.fullmatch(self.value) \
             else '"' + self.value.replace('"', '\\"') + '"'
 
@@ -45,6 +49,8 @@ Term = Union[Var, Const]
 
 @dataclass(frozen=True)
 class Atom:
+    """``pred(args...)``: a predicate applied to terms."""
+
     pred: str
     args: tuple[Term, ...]
 
@@ -60,27 +66,37 @@ class Equal:
 
 @dataclass(frozen=True)
 class Not:
+    """``!child``."""
+
     child: "Node"
 
 
 @dataclass(frozen=True)
 class And:
+    """``a ^ b ^ ...``."""
+
     children: tuple["Node", ...]
 
 
 @dataclass(frozen=True)
 class Or:
+    """``a v b v ...``."""
+
     children: tuple["Node", ...]
 
 
 @dataclass(frozen=True)
 class Implies:
+    """``left => right``."""
+
     left: "Node"
     right: "Node"
 
 
 @dataclass(frozen=True)
 class Equiv:
+    """``left <=> right``."""
+
     left: "Node"
     right: "Node"
 
@@ -183,6 +199,7 @@ class Predicate:
     functional: int | None = None
 
     def text(self) -> str:
+        """The declaration as written, e.g. ``dir(obj, obj, dir!)``."""
         return f"{self.name}({', '.join(t + ('!' if i == self.functional else '') for i, t in enumerate(self.types))})"
 
 
@@ -196,9 +213,11 @@ class Formula:
 
     @property
     def hard(self) -> bool:
+        """Whether the formula is hard (no weight: it must hold in every world)."""
         return self.weight is None
 
     def text(self) -> str:
+        """The formula line as written: ``WEIGHT  FORMULA``, or ``FORMULA.`` when hard."""
         body = formula_text(self.node)
         return f"{body}." if self.hard else f"{_fmt_weight(self.weight)}  {body}"
 
@@ -276,6 +295,7 @@ class Evidence:
         return self._sets
 
     def text(self) -> str:
+        """The database in .db syntax, one ground atom a line (``!`` before a false one), in insertion order."""
         return "".join(f"{'' if v else '!'}{p}({','.join(Const(a).text() for a in args)})\n"
                        for (p, args), v in self.atoms.items())
 

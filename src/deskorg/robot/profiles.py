@@ -355,6 +355,11 @@ WRIST_BOTTOM = 0.159
 WRIST_RADIUS = 0.14
 #: what the hand keeps clear of, beyond its own shape (m)
 HAND_MARGIN = 0.01
+#: how far (m) each finger reaches behind its pad's face along the closing axis: the simulated (standard Franka)
+#: finger's body ends 19.5 mm from the hand's centre plane with the fingers shut, its pad's face 1.5 mm
+#: (deskorg.robot.mjcf.FINGER_GEOMS; tests/robot/test_mobile.py checks the two agree).  Without it the planner passed
+#: markers 3 cm apart whose neighbours the simulated fingers then hit (issue 31's audit)
+FINGER_BEHIND_PAD = 0.018
 
 
 def finger_blockers(o: DeskObject, at: tuple[float, float], others: Sequence[DeskObject],
@@ -375,9 +380,10 @@ def finger_blockers(o: DeskObject, at: tuple[float, float], others: Sequence[Des
     g = grasp_for(o, prof, turn, kind)
     z = g.tcp_height if tcp_z is None else tcp_z
     tx, ty = tcp_xy(at[0], at[1], g)  # the hand is centred on the TCP (off the centre for a rim grasp)
-    # the fingers' swept zone: the object's extent across the axis (the pads are narrower than it),
-    # and beyond each side of it along the axis by finger_clearance
-    half_along = g.width / 2 + prof.finger_clearance
+    # the fingers' swept zone: the object's extent across the axis (the pads are narrower than it), and along it
+    # out to the open fingers' outer faces (the pre-grasp opening plus each finger's thickness behind its pad), at
+    # least finger_clearance beyond the object's sides
+    half_along = max(g.width / 2 + prof.finger_clearance, g.opening / 2 + FINGER_BEHIND_PAD)
     half_across = min(g.across / 2, 0.02)
     zone = sbox(-half_across, -half_along, half_across, half_along)  # local: x along the long side
     hand = sbox(-HAND_HALF_WIDTH - HAND_MARGIN, -HAND_HALF_LENGTH - HAND_MARGIN, HAND_HALF_WIDTH + HAND_MARGIN,

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from deskorg.errors import MissingExtraError
+
 from .tokenizer import WordPieceTokenizer
 
 __all__ = ["WEIGHTS_DIST", "WEIGHTS_ENV", "WEIGHTS_PIP", "MiniLMEncoder", "Weights", "find_weights", "get_encoder"]
@@ -36,8 +38,7 @@ _LAYERS, _HEADS, _EPS = 6, 12, 1e-12
 _GELU_ROWS = 16
 
 
-def _missing(reason: str) -> Exception:
-    from deskorg.errors import MissingExtraError
+def _missing(reason: str) -> MissingExtraError:
 
     err = MissingExtraError("the semantic modality (MiniLM sentence embeddings)", "semantic", WEIGHTS_DIST)
     # the weights wheel is installed without its dependencies (they pull in torch), so the plain
