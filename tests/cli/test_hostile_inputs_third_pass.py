@@ -218,3 +218,14 @@ def test_options_with_underscored_or_repeated_numbers_are_refused_at_once(tmp_pa
     r = _run(*[a.format(tmp=tmp_path) for a in args])
     _refused(r, named)
     assert time.perf_counter() - t0 < 20 and sorted(tmp_path.iterdir()) == []
+
+
+def test_plan_and_simulate_robot_refuse_an_output_naming_an_input(scenes, tmp_path):
+    one = tmp_path / "one.jsonl"
+    one.write_text(scenes.read_text().splitlines()[0] + "\n")
+    before = one.read_bytes()
+    _refused(_run("plan", "--current", one, "--goal", one, "-o", one), "is the input")
+    plan = tmp_path / "plan.json"
+    plan.write_text("{}\n")
+    _refused(_run("simulate-robot", plan, "--report", plan), "is the input")
+    assert one.read_bytes() == before and plan.read_text() == "{}\n"

@@ -25,7 +25,7 @@ from ..robot.poses import Pose, base_to_desk, parse_pose
 from ..robot.profiles import robot_profile
 from ..robot.registry import robot_names
 from . import main
-from ._common import err_console, friendly_errors, info, refuse_empty, seed_option
+from ._common import err_console, friendly_errors, info, refuse_empty, refuse_input_as_output, seed_option
 
 
 def _pick_scene(scenes: list[Scene], scene_id: str | None, path: str) -> Scene:
@@ -68,6 +68,7 @@ def plan_cmd(current_path: str, goal_path: str, scene_id: str | None, output: st
     deskorg plan --current now.jsonl --goal organized.jsonl -o plan.json
     deskorg plan --current now.jsonl --goal organized.jsonl --desk-pose 0.6,0,0.72,1.5708 -o plan.yaml
     """
+    refuse_input_as_output([("-o", output)], current_path, goal_path)
     pose = parse_pose(desk_pose) if desk_pose is not None else None
     current = _pick_scene(read_scenes(current_path), scene_id, current_path)
     goal = _pick_scene(read_scenes(goal_path), scene_id if scene_id is not None else None, goal_path)
@@ -132,6 +133,8 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
     deskorg simulate-robot plan.json --robot panda --video run.mp4
     deskorg simulate-robot plan.json --robot panda --trajectories validated.json
     """
+    refuse_input_as_output([("--video", video), ("--frames", frames_dir), ("--report", report_path),
+                            ("--trajectories", trajectories_path)], plan_path)
     if video and frames_dir:
         raise InputError("give --video or --frames, not both")
     try:
