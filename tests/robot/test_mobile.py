@@ -255,3 +255,31 @@ def test_the_planner_s_fingers_are_the_simulated_fingers():
     for gap, blocked in ((outer + 0.002, False), (outer - 0.002, True)):
         nb = marker.moved(gap + 0.01, -0.1)  # its near side at ``gap`` from the marker's centre along x
         assert bool(finger_blockers(marker, (0.0, -0.1), [replace(nb, id="n")], prof)) is blocked
+
+
+def test_cli_plan_robot_panda_mobile_writes_each_steps_base_and_refuses_what_the_hand_cannot_hold(tmp_path):
+    from click.testing import CliRunner
+
+    from deskorg.cli import main
+    from deskorg.core.scenefile import write_scenes
+
+    cur, goal = across()
+    write_scenes([cur], tmp_path / "cur.jsonl")
+    write_scenes([goal], tmp_path / "goal.jsonl")
+    out = tmp_path / "plan.json"
+    args = ["plan", "--current", str(tmp_path / "cur.jsonl"), "--goal", str(tmp_path / "goal.jsonl"),
+            "--robot", "panda-mobile", "-o", str(out)]
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 0, r.output
+    data = json.loads(out.read_text())
+    jsonschema.validate(data, SCHEMA)
+    assert [s["base"]["drive_while_holding"] for s in data["steps"]] == [True, False]
+    # a notebook is too wide for the hand wherever the base stands: refused, naming it, nothing written
+    book = DeskObject(id="nb", name="notebook", color="blue", shape="rectangle", size="large", weight="heavy",
+                      rigidity="soft", utility=5, x=0.3, y=0.1, w=0.15, d=0.2, h=0.015, mass=0.4)
+    write_scenes([Scene("s", (book,), DESK)], tmp_path / "cur.jsonl")
+    write_scenes([Scene("s", (book.moved(-0.3, 0.1),), DESK)], tmp_path / "goal.jsonl")
+    out.unlink()
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 2 and "object nb" in r.output and "too_wide: 150 mm" in r.output
+    assert not out.exists()
