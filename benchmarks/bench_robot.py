@@ -168,6 +168,70 @@ def pick_scene(seed: int, k: int = 4):
     return None
 
 
+def export_check(plan, r) -> dict:
+    """The simulated run's motion as ``simulate-robot --trajectories`` exports it, replayed on the real Panda's
+    kinematics (deskorg.robot.franka.fk, franka_description's chain): per straight tool move, how far its last point
+    puts panda_hand_tcp from the move's planned pose (mm, deg); per exported point, the largest share of the
+    datasheet's position, velocity, acceleration and jerk limits (jerk between consecutive points)."""
+    from deskorg.robot import franka
+    from deskorg.robot.planfile import plan_to_dict, tcp_in_desk
+    from deskorg.robot.planner import with_verdicts
+
+    data = plan_to_dict(with_verdicts(plan, plan.robot), r.motions)
+    bases = {a.name: a.base for a in plan.robot.arms}
+    out = {"linear": 0, "pos_mm": 0.0, "ang_deg": 0.0, "points": 0, "outside": 0, "share": [0.0, 0.0, 0.0, 0.0]}
+    span = franka.UPPER - franka.LOWER
+    for st in data["steps"]:
+        for sg in st.get("motion", {}).get("segments", []):
+            if sg["type"] not in ("joint", "linear"):
+                continue
+            q = np.array([p["positions"] for p in sg["points"]])
+            v = np.array([p["velocities"] for p in sg["points"]])
+            a = np.array([p["accelerations"] for p in sg["points"]])
+            t = np.array([p["time_from_start"] for p in sg["points"]])
+            j = np.diff(a, axis=0) / np.diff(t)[:, None] if len(t) > 1 else np.zeros((1, 7))
+            # position: how far inside (0 at the middle of the range, 1 at a limit)
+            shares = [np.max(np.abs(q - (franka.UPPER + franka.LOWER) / 2) / (span / 2)),
+                      np.max(np.abs(v) / franka.VELOCITY), np.max(np.abs(a) / franka.ACCELERATION),
+                      np.max(np.abs(j) / franka.JERK)]
+            out["share"] = [max(x, float(y)) for x, y in zip(out["share"], shares)]
+            out["points"] += len(q)
+            bad = (np.any(q < franka.LOWER - 1e-9, axis=1) | np.any(q > franka.UPPER + 1e-9, axis=1)
+                   | np.any(np.abs(v) > franka.VELOCITY, axis=1) | np.any(np.abs(a) > franka.ACCELERATION, axis=1))
+            out["outside"] += int(np.sum(bad)) + int(np.sum(np.any(np.abs(j) > franka.JERK, axis=1)))
+            if sg["type"] == "linear":
+                # replayed from the desk frame's plan (no --desk-pose): the target is in the desk frame
+                where, quat = tcp_in_desk(bases[sg["arm"]], q[-1])
+                tgt = sg["target_tcp"]
+                out["linear"] += 1
+                out["pos_mm"] = max(out["pos_mm"], 1e3 * math.dist(tgt["position"], (where.x, where.y, where.z)))
+                dot = min(1.0, abs(sum(x * y for x, y in zip(tgt["orientation"], quat))))
+                out["ang_deg"] = max(out["ang_deg"], 2 * math.degrees(math.acos(dot)))
+    return out
+
+
+def _merge_exports(parts) -> dict:
+    out = {"linear": 0, "pos_mm": 0.0, "ang_deg": 0.0, "points": 0, "outside": 0, "share": [0.0, 0.0, 0.0, 0.0]}
+    for p in parts:
+        for k in ("linear", "points", "outside"):
+            out[k] += p[k]
+        out["pos_mm"], out["ang_deg"] = max(out["pos_mm"], p["pos_mm"]), max(out["ang_deg"], p["ang_deg"])
+        out["share"] = [max(x, y) for x, y in zip(out["share"], p["share"])]
+    return out
+
+
+def report_export(parts) -> None:
+    e = _merge_exports(parts)
+    print(f"exported motion on the real Panda's kinematics (franka_description): {e['linear']} straight tool moves, "
+          f"worst end {e['pos_mm']:.3f} mm / {e['ang_deg']:.3f} deg from the planned pose (target <= 1 mm, 1 deg); "
+          f"{e['points']} points, {e['outside']} outside the datasheet limits; largest share of the position, "
+          f"velocity, acceleration, jerk limits " + " / ".join(f"{x:.2f}" for x in e["share"]))
+    TARGETS.check("exported motion: every straight move within 1 mm and 1 deg of its goal on the real Panda, every "
+                  "point inside the datasheet limits",
+                  e["linear"] > 0 and e["pos_mm"] <= 1.0 and e["ang_deg"] <= 1.0 and e["outside"] == 0,
+                  f"{e['pos_mm']:.3f} mm, {e['ang_deg']:.3f} deg, {e['outside']}/{e['points']} outside")
+
+
 def run_picks(seed: int):
     made = pick_scene(seed)
     if made is None:
@@ -187,7 +251,7 @@ def run_picks(seed: int):
         d["reach"] = max(math.hypot(s.pick.x - base.x, s.pick.y - base.y), math.hypot(s.place.x - base.x,
                                                                                       s.place.y - base.y))
         out.append(d)
-    return out, time.perf_counter() - t, len(plan.current.objects)
+    return out, time.perf_counter() - t, len(plan.current.objects), export_check(plan, r)
 
 
 def seven_objects(seeds) -> None:
@@ -274,14 +338,14 @@ def _execute(plan):
     t = time.perf_counter()
     r = simulate_plan(plan, robot=plan.robot)
     lies = {int(x.split()[1].rstrip(":")) for x in false_oks(plan, r)}
+    wall = time.perf_counter() - t
     return ([dict(s.to_dict(), false_ok=s.step in lies, kind=st.kind) for s, st in zip(r.step_outcomes, plan.steps)],
-            max(r.errors.values()), r.ok,
-            time.perf_counter() - t, r.relations_match)
+            max(r.errors.values()), r.ok, wall, r.relations_match, export_check(plan, r))
 
 
 def run_pair(seed: int):
     out = _execute(pair_scene(seed))
-    return None if out is None else out[:4]
+    return None if out is None else out[:4] + out[5:]
 
 
 def run_demo(seed: int):
@@ -307,6 +371,7 @@ def report_steps(steps: list[dict], label: str, check: bool = False) -> None:
     ik_fail = sum(s["ik_error_m"] > 0.001 and s["outcome"] != "unreachable" for s in steps)
     lies = sum(s.get("false_ok", False) for s in steps)
     plan_s = [s["plan_s"] for s in steps if s.get("plan_s") is not None]
+    plan_cpu = [s["plan_cpu_s"] for s in steps if s.get("plan_cpu_s") is not None]
     print(f"{label}: {n} picks; outcomes " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
     print(f"  grasp success {grasped}/{n} = {100 * grasped / max(n, 1):.1f}% (target >= 95%); all ok {ok}/{n}")
     print(f"  final error median {pct(errs, 50) * 1e3:.2f} mm (target <= 5), p95 {pct(errs, 95) * 1e3:.2f} mm "
@@ -317,7 +382,8 @@ def report_steps(steps: list[dict], label: str, check: bool = False) -> None:
     print(f"  steps reported ok that the final 3-D check fails: {lies} (target 0)")
     if plan_s:
         print(f"  motion planning per step (IK dry runs + collision checks): median {pct(plan_s, 50):.3f} s, "
-              f"p95 {pct(plan_s, 95):.3f} s, max {max(plan_s):.3f} s (target: median <= 1 s)")
+              f"p95 {pct(plan_s, 95):.3f} s, max {max(plan_s):.3f} s (target: median <= 1 s); CPU median "
+              f"{pct(plan_cpu, 50):.3f} s, p95 {pct(plan_cpu, 95):.3f} s (target: median <= 0.2 s)")
     blocked = [s for s in steps if s["outcome"] == "blocked"]
     if blocked:
         print(f"  blocked by the collision check: {len(blocked)}, e.g. {blocked[0]['detail'][:140]}")
@@ -332,6 +398,8 @@ def report_steps(steps: list[dict], label: str, check: bool = False) -> None:
         if plan_s:
             TARGETS.check(f"{label}: motion planning median <= 1 s per step", pct(plan_s, 50) <= 1.0,
                           f"{pct(plan_s, 50):.3f} s")
+            TARGETS.check(f"{label}: motion planning median <= 0.2 s CPU per step", pct(plan_cpu, 50) <= 0.2,
+                          f"{pct(plan_cpu, 50):.3f} s")
         TARGETS.check(f"{label}: grasp success >= 95%", grasped >= 0.95 * n, f"{100 * grasped / max(n, 1):.1f}%")
         TARGETS.check(f"{label}: final error median <= 5 mm and p95 <= 20 mm",
                       pct(errs, 50) <= 0.005 and pct(errs, 95) <= 0.020,
@@ -848,7 +916,7 @@ def main(argv=None) -> int:
     import_mujoco()
     ik_timing()
     t0 = time.perf_counter()
-    steps, walls, n_scenes = [], [], 0
+    steps, walls, n_scenes, exports = [], [], 0, []
     with Pool(args.workers) as pool:
         seed_iter = iter(range(10 * args.picks))
         while len(steps) < args.picks:
@@ -856,7 +924,8 @@ def main(argv=None) -> int:
             for res in pool.map(run_picks, batch):
                 if res is None:
                     continue
-                s, w, k = res
+                s, w, k, ex = res
+                exports.append(ex)
                 steps += s
                 walls.append((w, k))
                 n_scenes += 1
@@ -878,6 +947,9 @@ def main(argv=None) -> int:
         t_mobile = time.perf_counter() - t_mobile
     if routed:
         report_route(routed, straight)
+    exports += [r[5] for r in demo] + [r[4] for r in pair]
+    if exports:
+        report_export(exports)
     if args.compare_ompl:
         compare_ompl(range(min(args.route, 5)))
     if hard:

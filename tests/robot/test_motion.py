@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from deskorg.robot import controller, mjcf, motion, steps
+from deskorg.robot import franka, motion, steps
 from deskorg.robot import sim as robotsim
+from deskorg.robot.planfile import tcp_in_desk
 from tests.helpers import ARM_MISSING, robot_arm
 
 LOW, HIGH = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
@@ -146,27 +147,32 @@ def test_the_validated_motion_is_exported_timed_with_its_gripper_and_attach_even
                      ("lift", "linear"), ("lift", "linear"), ("carry", "joint"), ("descent to the place", "linear"),
                      ("set-down", "linear"), ("open", "gripper"), ("detach", "detach"), ("retreat", "linear"),
                      ("retreat", "linear"), ("restore_touch", "restore_touch")]
-    # replayed through the same arm model, each straight move ends on its TCP goal, and the timing keeps every
-    # joint within the speed the simulated servos follow
-    mujoco = robotsim.import_mujoco()
-    spec = mujoco.MjSpec.from_string(mjcf.panda_xml())
+    # the real Panda's joints: franka_description's names, inside its limits, continuous from move to move; each
+    # straight move's last point puts the real arm's TCP (its forward kinematics) on the planned pose
     base = prof.arms[0].base
-    spec.worldbody.first_body().pos = [base.x, base.y, base.z]
-    spec.worldbody.first_body().quat = [math.cos(base.yaw / 2), 0, 0, math.sin(base.yaw / 2)]
-    model = spec.compile()
-    d = mujoco.MjData(model)
-    site = model.site("end_effector").id
+    prev = None
     for sg in m["segments"]:
         if sg["type"] not in ("joint", "linear"):
             continue
-        assert sg["joint_names"][0] == "panda_joint1"
+        assert sg["joint_names"] == [f"panda_joint{i}" for i in range(1, 8)]
         t = [p["time_from_start"] for p in sg["points"]]
         assert all(b > a for a, b in zip(t, t[1:])) and abs(t[-1] - sg["duration"]) < 1e-6
-        assert max(abs(v) for p in sg["points"] for v in p["velocities"]) <= controller.JOINT_SPEED * 1.05
+        q = np.array([p["positions"] for p in sg["points"]])
+        assert np.all(q >= franka.LOWER) and np.all(q <= franka.UPPER)
+        assert np.all(np.abs([p["velocities"] for p in sg["points"]]) <= franka.VELOCITY)
+        assert np.all(np.abs([p["accelerations"] for p in sg["points"]]) <= franka.ACCELERATION)
+        assert not np.any(sg["points"][0]["velocities"]) and not np.any(sg["points"][-1]["velocities"])
+        if prev is not None:
+            assert np.max(np.abs(q[0] - prev)) < 1e-5, sg["name"]
+        prev = q[-1]
         if sg["type"] == "linear":
-            d.qpos[:7] = sg["points"][-1]["positions"]
-            mujoco.mj_kinematics(model, d)
-            assert np.linalg.norm(d.site_xpos[site] - sg["goal_tcp"]["position"]) < 0.002, sg["name"]
+            where, quat = tcp_in_desk(base, q[-1])
+            assert sg["goal_tcp"]["position"] == pytest.approx([where.x, where.y, where.z], abs=2e-6)
+            assert sg["goal_tcp"]["orientation"] == pytest.approx(list(quat), abs=2e-6)
+            target = sg["target_tcp"]
+            assert math.dist(target["position"], sg["goal_tcp"]["position"]) < 0.001, sg["name"]
+            dot = abs(sum(a * b for a, b in zip(target["orientation"], sg["goal_tcp"]["orientation"])))
+            assert 2 * math.degrees(math.acos(min(1.0, dot))) < 1.0, sg["name"]
 
 
 @arm_only
@@ -186,7 +192,8 @@ def test_cli_simulate_robot_writes_the_validated_trajectories_and_refuses_them_f
     import yaml
 
     step = yaml.safe_load(out.read_text())["steps"][0]
-    assert step["motion"]["routed"] == ["carry"] and step["motion"]["outcome"] == "ok"
+    assert "carry" in step["motion"]["routed"] and step["motion"]["outcome"] == "ok"
+    assert step["arm"] == "panda" and step["verdict"]["feasible"]  # the plan plus its motion
     r = CliRunner().invoke(main, ["simulate-robot", str(tmp_path / "plan.json"), "--robot", "ideal",
                                   "--trajectories", str(tmp_path / "x.json")])
     assert r.exit_code == 2 and "--trajectories needs an arm" in r.output

@@ -177,3 +177,16 @@ def test_cli_simulates_a_plan_and_refuses_a_bad_one_before_simulating(tmp_path, 
     assert r.exit_code == 2
     assert "objects a and b are sent to one spot" in r.output
     assert not (tmp_path / "b.json").exists()
+
+
+def test_a_relation_flipped_at_a_boundary_within_the_plan_tolerance_is_not_a_mismatch():
+    # the goal puts a on the quadrant line x = 0, b straight west of it; the end state has a 0.1 mm across the line
+    desk = STUDY_DESK
+    goal = Scene(scene="g", desk=desk, objects=(box("a", 0.0, 0.1), box("b", -0.3, 0.1)))
+    nudged = goal.with_objects([box("a", -0.0001, 0.1), box("b", -0.3, 0.1)])
+    far = goal.with_objects([box("a", -0.02, 0.1), box("b", -0.3, 0.1)])
+    assert robotsim.compare_relations(goal, nudged)  # without a tolerance the flip is a mismatch
+    bad, within = robotsim.relation_changes(goal, nudged, tolerance=0.005)
+    assert bad == [] and within and any("quadrant" in w for w in within)
+    bad, _ = robotsim.relation_changes(goal, far, tolerance=0.005)  # 2 cm off is not "at the goal"
+    assert any("a: quadrant 1 wanted, got 2" == b for b in bad)

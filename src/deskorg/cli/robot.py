@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 from contextlib import ExitStack
-from dataclasses import replace
 
 import click
 from rich.progress import (
@@ -20,7 +19,7 @@ from ..core.files import atomic_dir, atomic_write_text, check_output_dir, check_
 from ..core.scenefile import read_scenes
 from ..errors import InputError
 from ..robot.planfile import read_plan, write_plan
-from ..robot.planner import make_plan
+from ..robot.planner import make_plan, with_verdicts
 from ..robot.poses import Pose, base_to_desk, parse_pose
 from ..robot.profiles import robot_profile
 from ..robot.registry import robot_names
@@ -188,7 +187,8 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
             atomic_write_text(report_path, json.dumps(report, indent=2) + "\n")
         if trajectories_path:
             # the plan with the robot that ran it, so that the arm names and frames of the motions are its own
-            write_plan(replace(plan, robot=robot), trajectories_path, result.motions)
+            # and each step's verdict for it (a plan read back carries none)
+            write_plan(with_verdicts(plan, robot), trajectories_path, result.motions)
     if sink is not None:
         info(f"wrote {result.n_frames} frames ({result.renderer}) -> {video or frames_dir}")
     for st in report["step_outcomes"]:
@@ -201,6 +201,9 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
         info(f"  {o['id']:>12}: error {o['error_m'] * 1000:.2f} mm, tilt {o['tilt_deg']:.1f} deg"
              + (f"; {'; '.join(o['problems'])}" if o["problems"] else ""))
     rel = "match" if report["relations_match"] else "DO NOT match: " + "; ".join(report["mismatches"][:5])
+    if report["relations_within_tolerance"]:
+        rel += (f" ({len(report['relations_within_tolerance'])} within the plan's {plan.tolerance * 1000:g} mm "
+                f"tolerance at a boundary: " + "; ".join(report["relations_within_tolerance"][:3]) + ")")
     if report["goal_missing"]:
         # a partial goal is not a desk: its relations say nothing of the objects it leaves out
         rel = (f"not judged: the goal names {len(report['objects']) - len(report['goal_missing'])} of "

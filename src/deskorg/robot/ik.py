@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .franka import READY, to_sim
 from .mjcf import TCP_SITE, panda_xml, quat_wxyz
 from .profiles import Arm
 
@@ -34,8 +35,9 @@ IK_LIMIT = 0.001
 #: planner's 2 cm finger clearance; a held object reaches STRAY_LEVER below the TCP
 STRAY_LIMIT = 0.01
 STRAY_LEVER = 0.15
-#: the kitchen model's home posture (the IK's starting point)
-HOME = (0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785)
+#: where the IK starts: franka_description's "ready" posture (top-down, the hand's y along the base's -y, every joint
+#: mid-range), in the simulated model's convention
+HOME = tuple(float(v) for v in to_sim(READY))
 #: the ready pose: top-down, READY_OUT in front of the base at READY_Z
 READY_OUT, READY_Z = 0.45, 0.35
 #: where an arm of several waits while another works: top-down, folded in over its own base and high (its links
@@ -63,20 +65,20 @@ class ArmIK:
         self.limits = [_mink.ConfigurationLimit(self.model)]
         self.times: list[float] = []
         self.stray = 0.0
-        # The kitchen model's HOME points the hand forward; start instead from a top-down "ready" pose
-        # READY_OUT in front of the base at READY_Z, found kinematically, and keep the posture task there.
+        # From HOME to a top-down "ready" pose READY_OUT in front of the base at READY_Z, found kinematically, its
+        # fingers closing along the base's y as at HOME (the wrist mid-range), and keep the posture task there.
         c, s = math.cos(arm.base.yaw), math.sin(arm.base.yaw)
         ready = tool_target(_mink, arm.base.x + READY_OUT * c, arm.base.y + READY_OUT * s, arm.base.z + READY_Z,
-                            arm.base.yaw + math.pi / 2)
+                            arm.base.yaw - math.pi / 2)
         start = self.tcp()
         for i in range(1, 101):
             self.solve(start.interpolate(ready, i / 100))
         for _ in range(20):
             self.solve(ready)
         self.ready = self.cfg.q[:7].copy()
-        self.ready_tcp, self.ready_yaw = ready, arm.base.yaw + math.pi / 2
+        self.ready_tcp, self.ready_yaw = ready, arm.base.yaw - math.pi / 2
         park = tool_target(_mink, arm.base.x + PARK_OUT * c, arm.base.y + PARK_OUT * s, arm.base.z + PARK_Z,
-                           arm.base.yaw + math.pi / 2)
+                           arm.base.yaw - math.pi / 2)
         for i in range(1, 101):
             self.solve(ready.interpolate(park, i / 100))
         for _ in range(20):

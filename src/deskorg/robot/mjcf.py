@@ -20,6 +20,7 @@ from pathlib import Path
 from ..core.domain import Scene
 from ..core.geometry import centre
 from ..errors import MissingExtraError
+from .franka import sim_limits
 from .judge import Body, Solid
 from .profiles import RobotProfile, mass, primitive
 from .profiles import friction as object_friction
@@ -61,12 +62,12 @@ def _include(d: Path, name: str) -> str:
 #: 0.1034 m beyond the flange, which is 0.107 m beyond link 7; each finger's body starts 0.0584 m beyond the flange
 #: and carries a rubber pad 17 x 17 mm whose face is 1.5 mm off the centre plane with the fingers shut, spanning
 #: 36-53 mm along the finger: the pads end 8 mm beyond the TCP.
-HANDTCP_SITE = 0.107 + 0.1034
+HAND_TCP = 0.107 + 0.1034
 FINGER_BASE = 0.107 + 0.0584
 #: (half sizes, centre) in the left finger's frame (y: its closing direction); the right finger mirrors y
 FINGER_GEOMS = (((0.0105, 0.006, 0.0185), (0.0, 0.0135, 0.0185)),  # the finger's body
                 ((0.0085, 0.004, 0.0085), (0.0, 0.0055, 0.0445)))  # its pad
-PAD_END = FINGER_BASE + 0.0445 + 0.0085 - HANDTCP_SITE
+PAD_END = FINGER_BASE + 0.0445 + 0.0085 - HAND_TCP
 
 
 def _franka_fingers(chain: str) -> str:
@@ -78,16 +79,35 @@ def _franka_fingers(chain: str) -> str:
         geoms = "".join(f'<geom type="box" size="{a} {b} {c}" pos="{x} {sign * y} {z}"/>'
                         for (a, b, c), (x, y, z) in FINGER_GEOMS)
         chain = re.sub(rf'(<body name="{name}"[^>]*>)', lambda m: m.group(1) + geoms, chain)
-    return chain.replace("<site name='end_effector' pos='0 0 .210'", f"<site name='end_effector' pos='0 0 {HANDTCP_SITE}'")
+    return chain.replace("<site name='end_effector' pos='0 0 .210'", f"<site name='end_effector' pos='0 0 {HAND_TCP}'")
+
+
+def _real_limits(chain: str) -> str:
+    """The kitchen model's joint ranges cut to the real Panda's limits (:func:`deskorg.robot.franka.sim_limits`):
+    its joint 7 allows 0.785 rad beyond the real one, its joint 6 0.07 rad below it."""
+    pat = r'(<joint name="robot:panda0_joint{}" range=")([-0-9.]+) ([-0-9.]+)(")'
+    lo, hi = [], []
+    for i in range(1, 8):
+        m = re.search(pat.format(i), chain)
+        if m is None:
+            raise RuntimeError(f"the Panda model has changed: joint {i}'s range was not found")
+        lo.append(float(m.group(2)))
+        hi.append(float(m.group(3)))
+    lo, hi = sim_limits(lo, hi)
+    for i in range(1, 8):
+        # rounded inwards: a posture at the written limit is inside the real one
+        a, b = math.ceil(lo[i - 1] * 1e6) / 1e6, math.floor(hi[i - 1] * 1e6) / 1e6
+        chain = re.sub(pat.format(i), lambda m, a=a, b=b: f"{m.group(1)}{a:.6f} {b:.6f}{m.group(4)}", chain)
+    return chain
 
 
 def panda_xml() -> str:
     """One Panda as a standalone MJCF string (meshes by absolute path), with the standard Franka hand's finger
-    geometry and TCP (:func:`_franka_fingers`)."""
+    geometry and TCP (:func:`_franka_fingers`) and the real arm's joint limits (:func:`_real_limits`)."""
     d = panda_assets()
     assets = _include(d, "assets.xml").replace('meshdir="franka_assets/meshes"', f'meshdir="{d / "meshes"}"')
-    chain = _franka_fingers(_include(d, "chain.xml"))
-    if chain.count('<geom type="box"') != 4 or f"pos='0 0 {HANDTCP_SITE}'" not in chain:
+    chain = _real_limits(_franka_fingers(_include(d, "chain.xml")))
+    if chain.count('<geom type="box"') != 4 or f"pos='0 0 {HAND_TCP}'" not in chain:
         raise RuntimeError(f"the Panda model at {d} has changed: its fingers or TCP site were not found")
     return (f'<mujoco model="panda">{assets}<worldbody>{chain}</worldbody>'
             f'{_include(d, "actuator.xml")}</mujoco>')

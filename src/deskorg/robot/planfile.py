@@ -23,6 +23,8 @@ import os
 from pathlib import Path
 from typing import Any, Mapping
 
+import numpy as np
+
 from ..core.annotation import is_in
 from ..core.files import atomic_write_text
 from ..core.geometry import bounds, centre
@@ -45,6 +47,7 @@ from .poses import (
     Pose,
     base_to_desk,
     desk_to_base,
+    matrix_quaternion,
     pose_record,
     quat_mul,
     tool_down_quaternion,
@@ -164,39 +167,61 @@ def _support(oid: str, o, where: Pose, scene_objs: Mapping, z: Mapping[str, floa
     return "desk"
 
 
-#: an exported joint trajectory keeps every EXPORT_EVERY-th control tick (0.05 s apart at the simulator's 100 Hz)
-#: and each segment's last
-EXPORT_EVERY = 5
+def tcp_in_desk(base: Pose, q_real) -> tuple[Pose, tuple[float, float, float, float]]:
+    """Where the real Panda standing at ``base`` (desk frame) puts ``panda_hand_tcp`` at joint positions
+    ``q_real`` (:func:`deskorg.robot.franka.fk`): its position (desk frame) and orientation ``(x, y, z, w)``."""
+    from . import franka
+
+    t = franka.fk(q_real)
+    c, s = math.cos(base.yaw), math.sin(base.yaw)
+    rz = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+    p = [sum(rz[i][k] * float(t[k, 3]) for k in range(3)) for i in range(3)]
+    r = [[sum(rz[i][k] * float(t[k, j]) for k in range(3)) for j in range(3)] for i in range(3)]
+    return Pose(base.x + p[0], base.y + p[1], base.z + p[2]), matrix_quaternion(r)
 
 
 def _motion_record(rec: Mapping[str, Any], plan: Plan, fr: "_Frame") -> dict[str, Any]:
-    """A step's validated motion (:func:`deskorg.robot.arm.motion_record`, desk frame) as the plan file's
-    ``motion`` record (docs/plan.md): ROS joint names, timed points, TCP goals in the file's frame."""
+    """A step's validated motion (:func:`deskorg.robot.steps.motion_record`, desk frame, the simulated model's
+    joints) as the plan file's ``motion`` record (docs/plan.md): the real Panda's joints (franka_description's
+    names, convention and limits, :func:`deskorg.robot.franka.to_real`), each move retimed within its velocity,
+    acceleration and jerk limits (:func:`deskorg.robot.timing.retime`), TCP goals in the file's frame."""
+    from . import franka
     from .controller import JOINT_SPEED
     from .ik import CTRL_DT
-    from .motion import resample, tick_times
+    from .motion import tick_times
+    from .timing import retime
 
     assert plan.robot is not None
+    arms = {a.name: a for a in plan.robot.arms}
     prefix = {a.name: a.frame_id[: -len("link0")] for a in plan.robot.arms}
     segments = []
-    last: dict[str, Any] = {}
+    # each arm's joint targets before the step, then after each of its moves (simulated and real convention)
+    last = {a: np.asarray(q, dtype=float) for a, q in rec.get("starts", {}).items()}
     for sg in rec["segments"]:
         arm = sg["arm"]
         p = prefix[arm]
         out: dict[str, Any] = {"name": sg["name"], "type": sg["type"], "arm": arm}
         if sg["type"] in ("joint", "linear"):
-            ticks = sg["ticks"]
-            times = tick_times(ticks, dt=CTRL_DT, vmax=JOINT_SPEED, start=last.get(arm))
-            tr = resample(ticks, times, EXPORT_EVERY)
+            ticks = np.asarray(sg["ticks"], dtype=float)
+            # the real arm is never faster than the simulated one: the move lasts at least as long as it did there
+            sim_s = float(tick_times(ticks, dt=CTRL_DT, vmax=JOINT_SPEED, start=last.get(arm))[-1])
+            before = last.get(arm)
+            tr = retime(franka.to_real(ticks), curve=sg["type"] == "linear", min_duration=sim_s,
+                        start=None if before is None else franka.to_real(before))
             last[arm] = ticks[-1]
             out.update(routed=bool(sg["routed"]), joint_names=[f"{p}joint{i}" for i in range(1, 8)],
-                       duration=round(float(times[-1]), 4),
+                       duration=round(tr.duration, 4),
                        points=[{"time_from_start": round(float(t), 4), "positions": [round(float(x), 6) for x in q],
-                                "velocities": [round(float(x), 6) for x in v]}
-                               for t, q, v in zip(tr.times, tr.positions, tr.velocities)])
+                                "velocities": [round(float(x), 6) for x in v],
+                                "accelerations": [round(float(x), 6) for x in a]}
+                               for t, q, v, a in zip(tr.times, tr.positions, tr.velocities, tr.accelerations)])
             if sg["type"] == "linear":
                 x, y, z, yaw = sg["goal"]
-                out["goal_tcp"] = fr.record(Pose(x, y, z), tool_down_quaternion(yaw - math.pi / 2))
+                # the planned tool pose (fingers closing along ``yaw``: the TCP frame's y), and where the exported
+                # joints put the real arm's panda_hand_tcp (its forward kinematics at the move's last point)
+                out["target_tcp"] = fr.record(Pose(x, y, z), tool_down_quaternion(yaw + math.pi / 2))
+                out["goal_tcp"] = fr.record(*tcp_in_desk(arms[arm].base, [round(float(v), 6)
+                                                                          for v in tr.positions[-1]]))
         elif sg["type"] == "gripper":
             out["width"] = round(float(sg["width"]), 6)
             if "force" in sg:  # franka_msgs/action/Grasp; an opening is a franka_msgs/action/Move
@@ -211,9 +236,18 @@ def _motion_record(rec: Mapping[str, Any], plan: Plan, fr: "_Frame") -> dict[str
             else:
                 out.update(objects=list(sg["objects"]), links=links)
         segments.append(out)
-    return {"arm": rec["arm"], "source": "simulate-robot", "outcome": rec.get("outcome"),
-            "carry_height": round(float(rec["carry_tcp_z"]), 6), "routed": list(rec["routed"]),
-            "segments": segments}
+    return {"arm": rec["arm"], "source": "simulate-robot", "joints": "franka_description",
+            "outcome": rec.get("outcome"), "carry_height": round(float(rec["carry_tcp_z"]), 6),
+            "routed": list(rec["routed"]), "segments": segments}
+
+
+def joint_limits() -> dict[str, list[float]]:
+    """The real Panda's joint limits as the plan file states them (:mod:`deskorg.robot.franka`)."""
+    from . import franka
+
+    return {k: [float(x) for x in v] for k, v in (("lower", franka.LOWER), ("upper", franka.UPPER),
+                                                   ("velocity", franka.VELOCITY),
+                                                   ("acceleration", franka.ACCELERATION), ("jerk", franka.JERK))}
 
 
 def plan_to_dict(plan: Plan, motions: Mapping[int, Mapping[str, Any]] | None = None) -> dict[str, Any]:
@@ -318,6 +352,7 @@ def plan_to_dict(plan: Plan, motions: Mapping[int, Mapping[str, Any]] | None = N
         prof = plan.robot
         robot = {"name": prof.name, "reach": prof.reach, "min_reach": prof.min_reach, "stroke": prof.stroke,
                  "force": prof.force, "payload": prof.payload, "finger_clearance": prof.finger_clearance,
+                 "joint_limits": joint_limits(),
                  "arms": [{"name": a.name, "frame_id": a.frame_id, "base": a.base.to_dict(),
                            "base_pose": pose_record(a.base, DESK_FRAME),
                            "desk_pose": pose_record(base_to_desk(Pose(0, 0, 0, 0), a.base), a.frame_id)}

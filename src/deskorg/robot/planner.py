@@ -662,3 +662,17 @@ def make_plan(current: Scene, goal: Scene, tolerance: float = TOLERANCE, approac
               robot: RobotProfile | None = None) -> Plan:
     """``Planner(tolerance, approach_height, robot).plan(current, goal, desk_pose, where)``."""
     return Planner(tolerance, approach_height, robot).plan(current, goal, desk_pose, where)
+
+
+def with_verdicts(plan: Plan, robot: RobotProfile) -> Plan:
+    """``plan`` with ``robot`` and each step's verdict for it (its arm, whether it reaches, holds and has finger
+    room), as :func:`make_plan` gives them: for a plan read back from a file, whose steps carry no verdict.  The
+    steps themselves (poses, grasps, hand-over legs) are kept as they are."""
+    run = _Run(Planner(plan.tolerance, robot=robot), plan.current, plan.goal, ("current", "goal"))
+    steps = []
+    for s in plan.steps:
+        placed = run.tgt[s.object].moved(s.place.x, s.place.y) if s.kind == "goal" else \
+            run.cur[s.object].moved(s.place.x, s.place.y)
+        steps.append(replace(s, check=run.check_at(run.state, run.z, s)))
+        run.state[s.object], run.z[s.object] = placed, s.place.z
+    return replace(plan, steps=tuple(steps), robot=robot)

@@ -97,6 +97,25 @@ def quat_mul(a, b) -> tuple[float, float, float, float]:
             aw * bw - ax * bx - ay * by - az * bz)
 
 
+def matrix_quaternion(r) -> tuple[float, float, float, float]:
+    """The unit quaternion ``(x, y, z, w)`` of the rotation matrix ``r`` (3x3, rows of floats), ``w >= 0``."""
+    m = [[float(r[i][j]) for j in range(3)] for i in range(3)]
+    tr = m[0][0] + m[1][1] + m[2][2]
+    if tr > 0:
+        s = 2 * math.sqrt(1 + tr)
+        q = ((m[2][1] - m[1][2]) / s, (m[0][2] - m[2][0]) / s, (m[1][0] - m[0][1]) / s, s / 4)
+    else:
+        i = max(range(3), key=lambda k: m[k][k])
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2 * math.sqrt(1 + m[i][i] - m[j][j] - m[k][k])
+        v = [0.0, 0.0, 0.0]
+        v[i], v[j], v[k] = s / 4, (m[j][i] + m[i][j]) / s, (m[k][i] + m[i][k]) / s
+        q = (v[0], v[1], v[2], (m[k][j] - m[j][k]) / s)
+    n = math.sqrt(sum(c * c for c in q))
+    sign = -1.0 if q[3] < 0 else 1.0
+    return tuple(sign * c / n for c in q)  # type: ignore[return-value]
+
+
 def pose_record(p: Pose, frame_id: str, orientation=None) -> dict:
     """``{frame_id, position: [x, y, z], orientation: [x, y, z, w]}`` (ROS ``PoseStamped`` fields); the
     orientation is ``p``'s yaw unless given."""

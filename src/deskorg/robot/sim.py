@@ -78,9 +78,11 @@ class SimResult:
     goal_missing: tuple[str, ...] = ()
     #: objects the last video frame does not show (hidden by an arm, or out of view; MuJoCo frames only)
     last_frame_hides: list[str] = field(default_factory=list)
-    #: with an arm: per step that ran (1-based), its validated motion (:func:`deskorg.robot.arm.motion_record`),
+    #: with an arm: per step that ran (1-based), its validated motion (:func:`deskorg.robot.steps.motion_record`),
     #: which :func:`deskorg.robot.planfile.plan_to_dict` exports as the step's ``motion``
     motions: dict[int, dict] = field(default_factory=dict, repr=False)
+    #: goal relations the end state lacks only within the plan's tolerance (:func:`relation_changes`): not mismatches
+    within_tolerance: list[str] = field(default_factory=list)
 
     @property
     def max_error(self) -> float:
@@ -111,6 +113,7 @@ class SimResult:
                          "z": round(z, 6), "tilt_deg": round(self.tilt_deg[o.id], 3),
                          "problems": [f"{c}: {t}" for c, t in self.object_problems.get(o.id, [])]})
         return {"objects": objs, "relations_match": self.relations_match, "mismatches": self.mismatches,
+                "relations_within_tolerance": list(self.within_tolerance),
                 "goal_missing": list(self.goal_missing),
                 "max_error_m": round(self.max_error, 6), "error_limit_m": self.limit, "ok": self.ok,
                 "steps": len(self.plan.steps), "sim_time_s": round(self.sim_time, 3), "renderer": self.renderer,
@@ -125,12 +128,33 @@ def final_scene(goal: Scene, final: dict[str, tuple[float, float, float]]) -> Sc
     return moved.with_objects(objs, relations(moved))
 
 
-def compare_relations(goal: Scene, final: Scene) -> list[str]:
-    """Every quadrant and pairwise relation of the goal placement that ``final`` does not have."""
+def relation_changes(goal: Scene, final: Scene, tolerance: float = 0.0) -> tuple[list[str], list[str]]:
+    """The quadrant and pairwise relations of the goal placement that ``final`` does not have, split in two: those
+    that are mismatches, and those within ``tolerance`` (m): every object the label names ends within that of its
+    goal in the plane, so the goal itself stood within it of the label's boundary (a quadrant line, a direction's
+    sector edge, the IN overlap) and the label flipped on a displacement the plan counts as "at the goal"."""
     want, got = relations(goal), relations(final)
-    out = [f"{oid}: quadrant {q} wanted, got {got.quad[oid]}" for oid, q in want.quad.items() if got.quad[oid] != q]
-    out += [f"{a} {b}: {r} wanted, got {got.dir[(a, b)]}" for (a, b), r in want.dir.items() if got.dir[(a, b)] != r]
-    return out
+    where = {o.id: centre(o) for o in goal.objects}
+    there = {o.id: centre(o) for o in final.objects}
+
+    def near(*ids) -> bool:
+        return tolerance > 0 and all(math.dist(where[i], there[i]) <= tolerance for i in ids)
+
+    bad: list[str] = []
+    ok: list[str] = []
+    for oid, q in want.quad.items():
+        if got.quad[oid] != q:
+            (ok if near(oid) else bad).append(f"{oid}: quadrant {q} wanted, got {got.quad[oid]}")
+    for (a, b), r in want.dir.items():
+        if got.dir[(a, b)] != r:
+            (ok if near(a, b) else bad).append(f"{a} {b}: {r} wanted, got {got.dir[(a, b)]}")
+    return bad, ok
+
+
+def compare_relations(goal: Scene, final: Scene, tolerance: float = 0.0) -> list[str]:
+    """Every quadrant and pairwise relation of the goal placement that ``final`` does not have, but those within
+    ``tolerance`` (:func:`relation_changes`)."""
+    return relation_changes(goal, final, tolerance)[0]
 
 
 def stated_problems(goal: Scene) -> list[str]:
@@ -191,8 +215,11 @@ def _verdict(plan: Plan, final, bodies, limit: float):
     """``(errors, relations match, mismatches, object problems, goal missing)`` of a simulated end state."""
     whole, missing = whole_goal(plan)
     errors = {o.id: math.hypot(final[o.id][0] - centre(o)[0], final[o.id][1] - centre(o)[1]) for o in whole.objects}
-    mism = stated_problems(plan.goal) + compare_relations(whole, final_scene(whole, final))
-    return errors, not mism, mism, judge_final(plan, bodies, limit), missing
+    # the plan's tolerance (an object that close to its goal is at its goal) is the dead band at the relations'
+    # boundaries: an object set down on a quadrant line may land a micrometre on either side of it
+    bad, within = relation_changes(whole, final_scene(whole, final), plan.tolerance)
+    mism = stated_problems(plan.goal) + bad
+    return errors, not mism, mism, judge_final(plan, bodies, limit), missing, within
 
 
 def build_mjcf(plan: Plan) -> str:
@@ -455,9 +482,9 @@ def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), 
     bodies = {o.id: Body(_ideal_solid(o), data.xpos[bid[o.id]].copy(), data.xmat[bid[o.id]].reshape(3, 3).copy())
               for o in plan.current.objects}
     final, tilt = centres_and_tilts(bodies)
-    errors, match, mism, problems, missing = _verdict(plan, final, bodies, limit)
+    errors, match, mism, problems, missing, within = _verdict(plan, final, bodies, limit)
     return SimResult(plan, final, tilt, errors, match, mism, float(data.time), frames.frames, frames.kind, limit,
-                     frames.count, object_problems=problems, goal_missing=missing)
+                     frames.count, object_problems=problems, goal_missing=missing, within_tolerance=within)
 
 
 def _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, random_state, on_step, on_frame,
@@ -486,11 +513,11 @@ def _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, r
         holder[0].tick(force=True)
         hidden = holder[0].hidden()
         holder[0].close()
-    errors, match, mism, problems, missing = _verdict(plan, run.final, run.bodies, limit)
+    errors, match, mism, problems, missing, within = _verdict(plan, run.final, run.bodies, limit)
     f = holder[0] if holder else None
     return SimResult(plan, run.final, run.tilt_deg, errors, match, mism, run.sim_time,
                      f.frames if f else [], f.kind if f else "none", limit, f.count if f else 0, robot.name,
-                     run.steps, run.wall_time, problems, missing, hidden, run.motions)
+                     run.steps, run.wall_time, problems, missing, hidden, run.motions, within)
 
 
 class FrameWriter:

@@ -80,6 +80,8 @@ class StepOutcome:
     problems: list[str] = field(default_factory=list)
     #: wall seconds spent planning the step's motion (IK dry runs and their collision checks; None: not planned)
     plan_s: float | None = None
+    #: CPU seconds of the same (what the planning costs, whatever else the machine runs)
+    plan_cpu_s: float | None = None
     #: the moves routed in joint space around an obstacle (``transit``, ``carry``) rather than straight
     routed: list[str] = field(default_factory=list)
 
@@ -95,7 +97,9 @@ class StepOutcome:
                 "ik_error_m": round(self.ik_error_m, 6), "detail": self.detail,
                 "tracking_m": None if self.tracking_m is None else round(self.tracking_m, 6),
                 "problems": list(self.problems),
-                "plan_s": None if self.plan_s is None else round(self.plan_s, 4), "routed": list(self.routed)}
+                "plan_s": None if self.plan_s is None else round(self.plan_s, 4),
+                "plan_cpu_s": None if self.plan_cpu_s is None else round(self.plan_cpu_s, 4),
+                "routed": list(self.routed)}
 
 
 @dataclass
@@ -394,11 +398,11 @@ class StepExecutor:
         """Execute step ``n`` (1-based) ``s`` and say what happened (see the module docstring)."""
         o = self.state[s.object]
         placed = self.tgt[s.object].moved(s.place.x, s.place.y) if s.kind == "goal" else o.moved(s.place.x, s.place.y)
-        self.plan_s = None
+        self.plan_s = self.plan_cpu_s = None
         try:
             self.motion = None
             out = self._run(n, s, o, placed)
-            out.plan_s = self.plan_s
+            out.plan_s, out.plan_cpu_s = self.plan_s, self.plan_cpu_s
             if self.motion is not None:
                 out.routed = list(self.motion.routed)
                 self.records[n]["outcome"] = out.outcome
@@ -421,7 +425,8 @@ class StepExecutor:
             return StepOutcome(n, s.object, job.arm, "blocked", detail="the planned path collides: " + motion.why,
                                problems=["blocked"])
         self.motion = motion
-        self.records[n] = motion_record(job.arm, motion, self.ctl.log, s.object, job.g, sorted(job.allowed))
+        self.records[n] = motion_record(job.arm, motion, self.ctl.log, s.object, job.g, sorted(job.allowed),
+                                        self.starts)
         return self._execute(n, s, job, motion)
 
     def _begin(self, n, s, o, placed) -> "_Job | StepOutcome":
@@ -457,6 +462,8 @@ class StepExecutor:
         allowed |= set(self.inside.get(s.object, ())) if s.kind == "goal" else set()
         ctl.watch(s.object, allowed)
         ctl.log.clear()
+        # every arm's joint targets as the step begins: where its exported motion starts
+        self.starts = {a: [float(v) for v in ctl.w.data.ctrl[ctl.w.act[a]]] for a in ctl.iks}
         for other in ctl.iks:
             if other != arm and not ctl.parked[other]:
                 why = ctl.home(other, park=True)
@@ -499,7 +506,7 @@ class StepExecutor:
             from .base_sim import path_between
 
             self.drive_plan = path_between(self.plan.current.desk, self.robot.base, *job.stops)
-        t_plan = time.perf_counter()
+        t_plan, c_plan = time.perf_counter(), time.process_time()
         motion = None
         for travel in travels:
             motion = self.plan_motion(n, job.arm, s, ik, travel, (px, py, zp), (qx, qy, zq + 0.002),
@@ -507,6 +514,7 @@ class StepExecutor:
             if motion.ok:
                 break
         self.plan_s = time.perf_counter() - t_plan
+        self.plan_cpu_s = time.process_time() - c_plan
         assert motion is not None
         return motion
 
@@ -622,13 +630,13 @@ def _stops(plan: Plan, robot: RobotProfile):
     return stops(plan.current.desk, robot.base, MOUNT_OFFSET)
 
 
-def motion_record(arm: str, m: StepMotion, homes, oid: str, g, allowed) -> dict:
+def motion_record(arm: str, m: StepMotion, homes, oid: str, g, allowed, starts=None) -> dict:
     """A step's validated motion as the simulator runs it, in the desk frame, for export
     (:func:`deskorg.robot.planfile.plan_to_dict`): ``segments`` in order, each a joint move (``type`` ``joint``:
     joint targets per control tick, routed or a joint-space move home), a straight tool move (``linear``: the same,
     plus its TCP goal ``(x, y, z, closing yaw)``), a gripper command, or an event on the object (``allow_touch``
     before the hand goes down beside it, ``attach`` once grasped, ``detach`` once let go, ``restore_touch`` after the
-    retreat)."""
+    retreat); ``starts``: each arm's joint targets as the step began (where its first move starts)."""
     assert m.run is not None and m.retreat is not None
     segs: list[dict] = [{"name": name, "type": "joint", "arm": a, "routed": routed, "ticks": list(ticks)}
                         for a, name, routed, ticks in homes]
@@ -649,5 +657,6 @@ def motion_record(arm: str, m: StepMotion, homes, oid: str, g, allowed) -> dict:
              {"name": "open", "type": "gripper", "arm": arm, "width": g.opening},
              {"name": "detach", "type": "detach", "arm": arm, "object": oid}, move(8), move(9),
              {"name": "restore_touch", "type": "restore_touch", **touch}]
-    return {"arm": arm, "carry_tcp_z": m.travel, "routed": list(m.routed), "segments": segs}
+    return {"arm": arm, "carry_tcp_z": m.travel, "routed": list(m.routed), "segments": segs,
+            "starts": dict(starts or {})}
 
