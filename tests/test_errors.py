@@ -46,6 +46,8 @@ KNOWN = {
     "OutputPathError": (OSError, "deskorg.core.files"),
     "GroundingLimit": (ValueError, "deskorg.mln.ground"),
     "ClusterError": (RuntimeError, "deskorg.experiments.run"),
+    "RobotError": (RuntimeError, "deskorg.errors"),
+    "NoRoute": (Exception, "deskorg.robot.motion"),
     "NotFittedError": (AttributeError, "deskorg.errors"),
 }
 
@@ -71,6 +73,8 @@ BUILTIN_RULES = {
 DOCUMENTED = {
     ("core/reading.py", "error"): "the reader's caller's error class (SceneFileError, or a subclass a reader passes)",
     ("core/files.py", "_named"): "the OS's own OSError (a full disk, a permission) re-raised with the user's path",
+    ("robot/planfile.py", "ComposerError"): "PyYAML's own error, raised inside its composer to refuse an alias: "
+                                            "loads_plan_text turns it into a PlanError with the line",
     ("web/serve.py", "RemoteProtocolError"): "h11's signal, inside uvicorn's protocol, that a request is malformed: "
                                              "uvicorn answers it 400 (with our security headers) and closes",
 }
@@ -81,17 +85,9 @@ CLI_RAISES = frozenset({"UsageError", "BadParameter", "ClickException", "FileErr
 #: test fails on a stale entry).  robot -> the robot engineer, web -> web, perceive -> perceive, semantic ->
 #: sem, cli -> readers (cli/study.py, cli/robot.py, cli/perceive.py, cli/tidy.py: their commands' owners).
 PENDING: dict[str, int] = {
-    # robot
-    "robot/arm.py": 1,
-    "robot/loop.py": 2,
-    "robot/mjcf.py": 2,
-    "robot/motion.py": 5,
-    "robot/planfile.py": 1,
-    "robot/sim.py": 1,
 }
 #: TEMPORARY, as PENDING: exception classes defined outside deskorg.errors
 PENDING_CLASSES: dict[str, set[str]] = {
-    "robot/motion.py": {"NoRoute"},
 }
 
 

@@ -27,6 +27,8 @@ still works::
     │   └── NotFittedError                    a model used before fit (also scikit-learn's NotFittedError)
     ├── MissingExtraError (ImportError)       an optional dependency is not installed; .extra names what to install
     ├── ClusterError (RuntimeError)           a dask cluster that failed a job (a worker died, cannot import deskorg)
+    ├── RobotError (RuntimeError)             a robot task that cannot be done (no executable desk, an unusable model)
+    │   └── NoRoute                           no collision-free joint-space route; says why
     ├── PlacementError (RuntimeError)         objects that do not fit in their quadrant
     ├── DatabaseError (RuntimeError)          a study database that cannot be used
     │   ├── DatabaseBusy                      its lock was held longer than the timeout
@@ -213,6 +215,15 @@ class ClusterError(DeskorgError, RuntimeError):
     cluster's own exception is the ``__cause__``.  (A job's own error is raised as it is, as on one machine.)"""
 
 
+class RobotError(DeskorgError, RuntimeError):
+    """A robot task that cannot be done as asked: no desk the robot can execute in the seeds tried, a robot model
+    (an installed MJCF) that is not what deskorg builds on, a trajectory that cannot be timed."""
+
+
+class NoRoute(RobotError):
+    """No collision-free joint-space route was found; ``str(e)`` says why."""
+
+
 def _not_fitted_error() -> type:
     from sklearn.exceptions import NotFittedError as SklearnNotFittedError
 
@@ -237,4 +248,4 @@ __all__ = ["DeskorgError", "InputError", "MissingExtraError", "SceneFileError", 
            "BodyTimeout", "Refused", "Locked", "WeakTokenError",
            "MLNParseError", "PerceptionError", "CornerError", "DetectionError", "ImageError", "InvalidParameterError",
            "UnsupportedConditionError", "SafetensorsError", "NotFoundError", "InputTypeError", "OutputPathError",
-           "GroundingLimit", "ClusterError", "NotFittedError"]  # noqa: F822 (made by __getattr__)
+           "GroundingLimit", "ClusterError", "RobotError", "NoRoute", "NotFittedError"]  # noqa: F822 (made by __getattr__)

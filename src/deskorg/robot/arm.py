@@ -18,7 +18,7 @@ from typing import Callable
 import numpy as np
 
 from ..core.domain import Scene
-from ..errors import MissingExtraError
+from ..errors import InputError, MissingExtraError
 from .controller import ArmController
 from .ik import CTRL_DT, ArmIK
 from .judge import Body, centres_and_tilts
@@ -75,7 +75,7 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
     rng = np.random.default_rng(random_state)
     physical = plan.current if world is None else world
     if sorted(physical.ids) != sorted(plan.current.ids):
-        raise ValueError(f"the simulated desk has objects {', '.join(physical.ids)}, the plan "
+        raise InputError(f"the simulated desk has objects {', '.join(physical.ids)}, the plan "
                          f"{', '.join(plan.current.ids)}: expected the same ids")
     world = build_world(mujoco, physical, robot, friction or {}, masses or {})
     xml = arm_mjcf(robot.name)

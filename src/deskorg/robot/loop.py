@@ -29,7 +29,7 @@ from ..core.annotation import annotate_relations as relations
 from ..core.catalogue import instance, load_catalogue
 from ..core.domain import Desk, DeskObject, Scene
 from ..core.geometry import centre, footprint
-from ..errors import PlanError
+from ..errors import PlanError, RobotError
 from .poses import Pose
 from .profiles import RobotProfile, grasp_problem, robot_profile
 
@@ -113,7 +113,7 @@ def messy_desk(desk: Desk, robot: RobotProfile, n: int, rng: np.random.Generator
                 objs.append(c)
                 break
         else:
-            raise RuntimeError(f"could not place {n} objects where {robot.name} reaches")
+            raise RobotError(f"could not place {n} objects where {robot.name} reaches")
     return Scene(scene="messy", desk=desk, objects=tuple(objs))
 
 
@@ -267,7 +267,7 @@ def closed_loop(robot: str = "panda", n_objects: int = 5, seed: int = 0, desk: D
             acc_p = relation_accuracy(goal, placed)
         return LoopResult(s, k + 1, refusals, truth, seen, world, goal, executed, seen_after, plan, sim, photo, after,
                           relation_accuracy(goal, executed), acc_p)
-    raise RuntimeError(f"no executable desk in {max_tries} seeds from {seed}; last refusals: "
+    raise RobotError(f"no executable desk in {max_tries} seeds from {seed}; last refusals: "
                        + " | ".join(refusals[-3:]))
 
 

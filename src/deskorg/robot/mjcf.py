@@ -19,7 +19,7 @@ from pathlib import Path
 
 from ..core.domain import Scene
 from ..core.geometry import centre
-from ..errors import MissingExtraError
+from ..errors import MissingExtraError, RobotError
 from .franka import sim_limits
 from .judge import Body, Solid
 from .profiles import RobotProfile, mass, primitive
@@ -45,7 +45,7 @@ def panda_assets() -> Path:
         raise MissingExtraError("--robot panda (the Panda model from gymnasium-robotics)", "robot", "gymnasium_robotics")
     d = Path(list(spec.submodule_search_locations)[0]) / "envs" / "assets" / "kitchen_franka" / "franka_assets"
     if not (d / "chain.xml").exists():
-        raise RuntimeError(f"no Panda model at {d} (gymnasium-robotics changed its layout?)")
+        raise RobotError(f"no Panda model at {d} (gymnasium-robotics changed its layout?)")
     return d
 
 
@@ -90,7 +90,7 @@ def _real_limits(chain: str) -> str:
     for i in range(1, 8):
         m = re.search(pat.format(i), chain)
         if m is None:
-            raise RuntimeError(f"the Panda model has changed: joint {i}'s range was not found")
+            raise RobotError(f"the Panda model has changed: joint {i}'s range was not found")
         lo.append(float(m.group(2)))
         hi.append(float(m.group(3)))
     lo, hi = sim_limits(lo, hi)
@@ -108,7 +108,7 @@ def panda_xml() -> str:
     assets = _include(d, "assets.xml").replace('meshdir="franka_assets/meshes"', f'meshdir="{d / "meshes"}"')
     chain = _real_limits(_franka_fingers(_include(d, "chain.xml")))
     if chain.count('<geom type="box"') != 4 or f"pos='0 0 {HAND_TCP}'" not in chain:
-        raise RuntimeError(f"the Panda model at {d} has changed: its fingers or TCP site were not found")
+        raise RobotError(f"the Panda model at {d} has changed: its fingers or TCP site were not found")
     return (f'<mujoco model="panda">{assets}<worldbody>{chain}</worldbody>'
             f'{_include(d, "actuator.xml")}</mujoco>')
 

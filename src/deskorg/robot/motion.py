@@ -32,6 +32,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from ..errors import NoRoute  # noqa: F401  (re-exported: raised here)
+
 #: the largest joint change (rad, any joint) between two collision checks along an edge
 RESOLUTION = 0.015
 #: the search checks edges this coarsely (rad) and the route found is then checked again edge by edge at
@@ -54,10 +56,6 @@ SHORTCUTS = 80
 ACCEL = 1.0
 
 Hit = Callable[[np.ndarray], "str | None"]
-
-
-class NoRoute(Exception):
-    """No collision-free route was found; ``str(e)`` says why."""
 
 
 def edge_hit(hit: Hit, a: np.ndarray, b: np.ndarray, resolution: float = RESOLUTION,
@@ -140,11 +138,11 @@ def plan_route(q0: Sequence[float], q1: Sequence[float], hit: Hit, *, low: Seque
     if edge_hit(hit, a, b, resolution) is None:
         return [a, b]
     t0 = time.perf_counter()
-    for res in sorted({max(coarse, resolution), resolution}, reverse=True):
-        way = _search(a, b, hit, lo, hi, seed, max_iters, (t0, time_limit), res, step, shortcuts)
-        if res == resolution or all(edge_hit(hit, p, q, resolution) is None for p, q in zip(way, way[1:])):
+    if coarse > resolution:
+        way = _search(a, b, hit, lo, hi, seed, max_iters, (t0, time_limit), coarse, step, shortcuts)
+        if all(edge_hit(hit, p, q, resolution) is None for p, q in zip(way, way[1:])):
             return way
-    raise AssertionError("unreachable")  # pragma: no cover - the last pass is at ``resolution``
+    return _search(a, b, hit, lo, hi, seed, max_iters, (t0, time_limit), resolution, step, shortcuts)
 
 
 def _search(a, b, hit: Hit, lo, hi, seed: int, max_iters: int, clock: tuple[float, float], resolution: float,

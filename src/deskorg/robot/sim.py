@@ -409,7 +409,7 @@ def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), 
         return _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, random_state, on_step,
                              on_frame, world)
     if world is not None:
-        raise ValueError("world (a physical desk other than the plan's) needs a robot; the ideal gripper welds")
+        raise InputError("world (a physical desk other than the plan's) needs a robot; the ideal gripper welds")
     rng = np.random.default_rng(random_state)
     mujoco = import_mujoco()
     if speed <= 0 or settle < 0:

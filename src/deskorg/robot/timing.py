@@ -29,7 +29,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import MissingExtraError
+from ..errors import MissingExtraError, RobotError
 from . import franka
 
 #: a straight tool move's spline runs through its tick path every this many rad of joint-space arc
@@ -111,7 +111,7 @@ def _profile(length: float, vmax: float, amax: float, jmax: float):
     inp.max_velocity, inp.max_acceleration, inp.max_jerk = [vmax], [amax], [jmax]
     traj = Trajectory(1)
     if Ruckig(1).calculate(inp, traj) not in (Result.Working, Result.Finished):  # pragma: no cover - valid input
-        raise RuntimeError(f"ruckig found no profile for a path of {length:g}")
+        raise RobotError(f"ruckig found no profile for a path of {length:g}")
     return traj
 
 
