@@ -209,5 +209,5 @@ def test_the_place_command_refuses_to_write_over_its_input(tmp_path, monkeypatch
     train.write_text("\n".join(TRAIN) + "\n")
     (tmp_path / "new.jsonl").write_text(NEW + "\n")
     r = CliRunner().invoke(main, ["place", str(train), str(tmp_path / "new.jsonl"), "-o", str(train)])
-    assert r.exit_code != 0 and "is the input file" in r.output
+    assert r.exit_code != 0 and "is the input" in r.output
     assert train.read_text() == "\n".join(TRAIN) + "\n"

@@ -145,7 +145,7 @@ def test_the_command_refuses_outputs_that_would_lose_work_and_writes_stdout(tmp_
     src.write_text(GOOD)
     # -o naming the input: refused, the input unchanged
     r = CliRunner().invoke(main, ["tidy", str(src), "-o", str(src)])
-    assert r.exit_code != 0 and "is the input file" in r.output and src.read_text() == GOOD
+    assert r.exit_code != 0 and "is the input" in r.output and src.read_text() == GOOD
     # -o under a folder that does not exist: refused, no folder made
     r = CliRunner().invoke(main, ["tidy", str(src), "-o", str(tmp_path / "no" / "such" / "p.json")])
     assert r.exit_code != 0 and "does not exist" in r.output and not (tmp_path / "no").exists()

@@ -8,27 +8,23 @@ import click
 
 from ..semantic.registry import DEFAULT_PLACE_LEARNER, PLACE_LEARNERS
 from . import main
-from ._common import friendly_errors, info, progress, quiet_option
+from ._common import friendly_errors, info, progress, quiet_option, refuse_input_as_output
 
 
 def _check_output(output: str, inputs: tuple[str, ...]) -> None:
-    """Refuse an output that would replace an input, or that lies in a folder that does not exist (the
-    folders are not made: a typo would otherwise scatter files), before any work."""
-    import os
+    """Refuse an output that would replace an input (:func:`refuse_input_as_output`), or that lies in a
+    folder that does not exist (the folders are not made: a typo would otherwise scatter files), before
+    any work."""
     from pathlib import Path
 
     from ..core.files import check_output_file
     from ..errors import InputError
 
+    refuse_input_as_output([("-o", output)], *inputs)
     if output == "-":
         return
     check_output_file(output)
-    out = Path(output)
-    for src in inputs:
-        if src != "-" and Path(src).exists() and out.exists() and os.path.samefile(src, out):
-            raise InputError(f"-o {output}: is the input file {src}; it would be replaced (give another name, or "
-                             f"'-o -' for standard output)")
-    parent = out.absolute().parent
+    parent = Path(output).absolute().parent
     if not parent.is_dir():
         raise InputError(f"-o {output}: the folder {parent} does not exist (make it first; nothing was written)")
 
