@@ -160,3 +160,17 @@ def test_the_command_refuses_outputs_that_would_lose_work_and_writes_stdout(tmp_
     first = json.loads((tmp_path / "e.json").read_text())["scenarios"][0]
     assert first["explanation"].startswith("sorts by") and "things like banana and apple" in first["rules"]["bowl"]
     assert "scenario 1: sorts by" in r.output
+
+
+def test_alone_places_each_object_without_the_others_names(encoder):
+    scenarios = parse_scenarios(GOOD, "good.yml")
+    together = tidy(scenarios, encoder=encoder)
+    alone = tidy(scenarios, encoder=encoder, alone=True)
+    assert alone["alone"] is True and together["alone"] is False
+    # alone, an object's prediction does not depend on which other objects are placed beside it
+    one = parse_scenarios(GOOD.replace("  - [doll, box]\n", ""), "one.yml")
+    a = tidy(one, encoder=encoder, alone=True)["scenarios"][0]["predictions"][0]
+    assert a == alone["scenarios"][0]["predictions"][0]
+    seen = []
+    tidy(scenarios, encoder=encoder, progress=lambda items: (seen.append(len(items)), items)[1])
+    assert seen == [2]
