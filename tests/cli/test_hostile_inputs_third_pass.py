@@ -229,3 +229,15 @@ def test_plan_and_simulate_robot_refuse_an_output_naming_an_input(scenes, tmp_pa
     plan.write_text("{}\n")
     _refused(_run("simulate-robot", plan, "--report", plan), "is the input")
     assert one.read_bytes() == before and plan.read_text() == "{}\n"
+
+
+def test_train_and_evaluate_name_the_file_of_scenes_they_cannot_learn_from(tmp_path):
+    raw = json.loads(_line())
+    raw.pop("relations")
+    for o in raw["objects"]:
+        o.pop("x"), o.pop("y")
+    p = tmp_path / "unplaced.jsonl"
+    p.write_text(json.dumps(raw) + "\n" + json.dumps({**raw, "scene": "other"}) + "\n")
+    _refused(_run("train", p, "-o", tmp_path / "m.model"), f"{p}: ", "neither relations nor positions")
+    _refused(_run("evaluate", p, "-o", tmp_path / "ev"), f"{p}: ", "no relations to score against")
+    assert not (tmp_path / "m.model").exists() and not (tmp_path / "ev").exists()

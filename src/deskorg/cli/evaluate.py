@@ -10,7 +10,7 @@ import click
 
 from ..core.annotation import check_relations
 from ..core.files import atomic_dir, check_output_dir
-from ..core.scenefile import read_scenes
+from ..core.scenefile import SceneFileError, read_scenes
 from ..datasets.study import load_study, study_path
 from ..errors import InputError
 from ..experiments.report import pct, write_report
@@ -138,12 +138,19 @@ def evaluate(data, protocol, models, modalities, folds, seed, outdir, as_json, j
     grid = dict(modalities=modalities, folds=folds, people=_people(people))
     if quick:
         grid.update(QUICK)
-    results = run_experiment(scenes, protocols, models, seed=seed, n_jobs=jobs, progress=progress, backend=backend,
-                             scheduler=scheduler, noise_levels=_floats(noise_levels), noise_scenes=noise_scenes,
-                             comparisons=comparisons,
-                             model_params=model_params(params, [m for m in models.split(",") if m.strip()]),
-                             source=source,
-                             scoring=scoring, **grid)
+    params = model_params(params, [m for m in models.split(",") if m.strip()])
+    levels = _floats(noise_levels)
+    try:
+        results = run_experiment(scenes, protocols, models, seed=seed, n_jobs=jobs, progress=progress,
+                                 backend=backend, scheduler=scheduler, noise_levels=levels,
+                                 noise_scenes=noise_scenes, comparisons=comparisons, model_params=params,
+                                 source=source, scoring=scoring, **grid)
+    except SceneFileError:
+        raise  # its problems name the file already
+    except InputError as e:
+        if data is None or str(e).startswith(f"{data}:"):
+            raise
+        raise InputError(f"{data}: {e}") from None  # e.g. scenes without relations: say which file
     with atomic_dir(outdir) as tmp:  # the whole report lands at once; a rerun never mixes two runs' figures
         write_report(results, tmp)
     if results.skipped:

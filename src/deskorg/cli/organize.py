@@ -88,7 +88,12 @@ def train(data: str, model: str, modalities: str, person: str | None, decode: st
     mods = m.checked_modalities()  # a bad --modalities fails before the "training ..." line
     info(f"training {model} ({mods}) on {plural(len(scenes), 'scene')} "
          f"({'tailored to ' + person if person else 'generalized'})")
-    m.fit(scenes)
+    try:
+        m.fit(scenes)
+    except SceneFileError:
+        raise  # its problems name the file already
+    except InputError as e:  # a scene the model cannot learn from: say which file
+        raise InputError(f"{data}: {e}") from None
     save_model(m, output)
     info(f"wrote {output}")
     if getattr(m, "converged_", True) is False:
