@@ -80,15 +80,6 @@ DOCUMENTED = {
 }
 #: click's exceptions and SystemExit are how a command reports bad usage: click prints them and exits 2
 CLI_RAISES = frozenset({"UsageError", "BadParameter", "ClickException", "FileError", "SystemExit", "Abort"})
-#: TEMPORARY: files whose owners are converting their raises this stop (issue 29), with how many non-family
-#: raises each still has.  Owners: convert, lower your number, and delete your line when it reaches 0 (the
-#: test fails on a stale entry).  robot -> the robot engineer, web -> web, perceive -> perceive, semantic ->
-#: sem, cli -> readers (cli/study.py, cli/robot.py, cli/perceive.py, cli/tidy.py: their commands' owners).
-PENDING: dict[str, int] = {
-}
-#: TEMPORARY, as PENDING: exception classes defined outside deskorg.errors
-PENDING_CLASSES: dict[str, set[str]] = {
-}
 
 
 def _name(node: ast.expr) -> str | None:
@@ -142,12 +133,9 @@ def test_every_raise_is_a_family_error():
     for rel, source in _sources():
         for p in raise_problems(source, rel):
             problems.setdefault(rel, []).append(p)
-    new = [p for rel, ps in problems.items() if len(ps) > PENDING.get(rel, 0) for p in ps]
-    assert not new, "raise a deskorg.errors class (add one there, with its builtin base, if none fits):\n" + \
-        "\n".join(new)
-    stale = {rel: n for rel, n in PENDING.items() if len(problems.get(rel, [])) < n}
-    assert not stale, "tests/test_errors.py PENDING: lower these to what is left (delete at 0): " + \
-        ", ".join(f"{rel} {n} -> {len(problems.get(rel, []))}" for rel, n in stale.items())
+    found = [p for ps in problems.values() for p in ps]
+    assert not found, "raise a deskorg.errors class (add one there, with its builtin base, if none fits):\n" + \
+        "\n".join(found)
 
 
 def test_the_raise_check_tells_family_raises_from_others():
@@ -204,12 +192,8 @@ def test_no_module_defines_its_own_error_class():
             bases = {_name(b) or "" for b in node.bases}
             if any(b.endswith(("Error", "Exception", "Rejected")) or b in ("Exception", "BaseException")
                    for b in bases) or node.name.endswith(("Error", "Rejected", "Exception")):
-                if node.name not in PENDING_CLASSES.get(rel, set()):
-                    found.append(f"{rel}: {node.name}")
+                found.append(f"{rel}: {node.name}")
     assert not found, f"define error classes in deskorg.errors (or make them private): {found}"
-    stale = [f"{rel}: {c}" for rel, cs in PENDING_CLASSES.items() for c in cs
-             if f"class {c}(" not in (PKG / rel).read_text(encoding="utf-8")]
-    assert not stale, f"tests/test_errors.py PENDING_CLASSES: delete {stale}"
 
 
 def test_lookups_types_outputs_and_unfitted_models_fail_inside_the_family(tmp_path):
