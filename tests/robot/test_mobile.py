@@ -283,3 +283,36 @@ def test_cli_plan_robot_panda_mobile_writes_each_steps_base_and_refuses_what_the
     r = CliRunner().invoke(main, args)
     assert r.exit_code == 2 and "object nb" in r.output and "too_wide: 150 mm" in r.output
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_drive_that_would_run_the_base_into_the_desk_is_refused_before_it_runs():
+    robotarm = robot_arm()
+    if robotarm is None:
+        pytest.skip(ARM_MISSING)
+    import mink
+
+    from deskorg.robot.base_sim import drive_hit
+    from deskorg.robot.collision import PathChecker
+    from deskorg.robot.ik import ArmIK
+    from deskorg.robot.mjcf import build_world
+    from deskorg.robot.mobile import base_for_arm
+    from deskorg.robot.poses import Pose
+    from deskorg.robot.registry import arm_mjcf
+    from deskorg.robot.sim import import_mujoco
+
+    mujoco = import_mujoco()
+    prof = robot_profile("panda-mobile", DESK)
+    cur, _ = across()
+    world = build_world(mujoco, cur, prof, {}, {})
+    ik = ArmIK(mujoco, mink, prof.arms[0], arm_mjcf(prof.name))
+    world.data.qpos[world.qadr["panda"]] = ik.park
+    mujoco.mj_forward(world.model, world.data)
+    checker = PathChecker(world)
+    start = base_for_arm(prof.arms[0].base)
+    along_edge = Pose(start.x + 0.3, start.y, 0.0, start.yaw)
+    into_desk = Pose(start.x, start.y + 0.2, 0.0, start.yaw)  # its front 18 cm over the desk's edge
+    assert drive_hit(world, checker, world.base, "panda", ik.park, [start, along_edge]) is None
+    why = drive_hit(world, checker, world.base, "panda", ik.park, [start, into_desk])
+    # the arm on its front comes within the clearance of the desk first (the base box is checked too)
+    assert why is not None and "desk" in why, why

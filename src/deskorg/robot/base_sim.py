@@ -130,7 +130,7 @@ def drive_hit(world, checker, bj: BaseJoints, arm: str, q_arm, path: list[Pose],
             why = checker.hit_fn(arm, ignore, held, allowed, clear=True)(np.asarray(q_arm))
             if why is not None:
                 return f"driving the base to ({p.x:.2f}, {p.y:.2f}), {why}"
-            d = checker.d
+            d = checker.d_clear  # the data hit_fn(clear=True) just ran the collision check on
             for i in range(d.ncon):
                 g1, g2 = int(d.contact.geom[i][0]), int(d.contact.geom[i][1])
                 if bj.geom in (g1, g2) and d.contact.dist[i] < 0:
