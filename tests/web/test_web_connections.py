@@ -359,3 +359,23 @@ def test_transfer_encoding_with_content_length_is_refused_and_the_connection_clo
         closed, got = _raw(srv.port, req)
         assert closed and got.startswith(b"HTTP/1.1 400") and b"Transfer-Encoding and Content-Length" in got
         assert got.count(b"HTTP/1.1") == 1  # the smuggled second request was never answered
+
+
+def test_concurrent_health_probes_share_one_check(app):
+    from concurrent.futures import ThreadPoolExecutor
+
+    db = app.state.db
+    calls = []
+    real = db.health
+
+    def counted(*a, **k):
+        calls.append(1)
+        time.sleep(0.2)  # a slow disk: probes arriving meanwhile wait for this check, not a new one each
+        return real(*a, **k)
+
+    db.health = counted
+    with Running(app, Limits()) as srv:
+        with ThreadPoolExecutor(30) as pool:
+            codes = list(pool.map(lambda _: httpx.get(srv.url + "/healthz", timeout=10).status_code, range(30)))
+    assert codes == [200] * 30
+    assert 1 <= len(calls) < 15, len(calls)  # far fewer heartbeat writes than probes

@@ -259,15 +259,28 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
     health_threads = anyio.CapacityLimiter(2)  # its own threads: a thread pool full of waiting writers
     # must not delay the health check
 
-    @app.get("/healthz")
-    async def healthz():
-        """200 when the database answers, takes a write (committed) and has room; else 503 saying why."""
+    checking: dict[str, asyncio.Task] = {}  # the health check in flight: probes arriving meanwhile share it
+
+    async def check_health() -> str | None:
         try:
             with anyio.fail_after(2 * HEALTH_WAIT):
-                why = await anyio.to_thread.run_sync(lambda: db.health(HEALTH_WAIT, min_free), limiter=health_threads,
-                                                     abandon_on_cancel=True)
+                return await anyio.to_thread.run_sync(lambda: db.health(HEALTH_WAIT, min_free),
+                                                      limiter=health_threads, abandon_on_cancel=True)
         except TimeoutError:
-            why = f"the database did not take a write within {2 * HEALTH_WAIT:g} s"
+            return f"the database did not take a write within {2 * HEALTH_WAIT:g} s"
+        finally:
+            checking.pop("now", None)
+
+    @app.get("/healthz")
+    async def healthz():
+        """200 when the database answers, takes a write (committed) and has room; else 503 saying why.
+
+        Probes that arrive while a check runs share its answer (one heartbeat write, however many
+        monitors poll at once); one arriving after it starts the next."""
+        task = checking.get("now")
+        if task is None:
+            task = checking["now"] = asyncio.ensure_future(check_health())
+        why = await asyncio.shield(task)
         if why is None:
             return JSONResponse({"status": "ok"})
         return JSONResponse({"status": "unavailable", "error": why}, status_code=503,
