@@ -388,13 +388,18 @@ def test_scoring_picks_what_the_tests_compare(study):
         run(study, models=DOUBLES, folds=2, scoring="best")
 
 
-def test_jobs_start_one_model_at_a_time_in_turn():
-    # the progress bar's time left comes from the rate so far: a slow model's jobs must not all come last
+def test_jobs_of_every_kind_are_spread_over_the_run():
+    # the progress bar's time left comes from the rate so far: a slow kind's jobs must not all come last
     from types import SimpleNamespace
 
     from deskorg.experiments.run import dispatch_order
 
-    jobs = [SimpleNamespace(model=m) for m in ["forest"] * 3 + ["mln"] * 3 + ["random"] * 2]
+    jobs = [SimpleNamespace(protocol="tailored", model=m) for m in ["forest"] * 4 + ["mln"] * 4 + ["random"] * 4]
+    jobs += [SimpleNamespace(protocol="generalized", model=m) for m in ("forest", "mln", "random")]
     order = dispatch_order(jobs)
-    assert sorted(order) == list(range(8))
-    assert [jobs[n].model for n in order] == ["forest", "mln", "random"] * 2 + ["forest", "mln"]
+    assert sorted(order) == list(range(len(jobs)))
+    kinds = [(jobs[n].protocol, jobs[n].model) for n in order]
+    assert kinds[:3] == [("tailored", "forest"), ("tailored", "mln"), ("tailored", "random")]
+    # the three pooled (generalized) jobs sit in the middle, not at the end
+    where = [i for i, k in enumerate(kinds) if k[0] == "generalized"]
+    assert where == [6, 7, 8], kinds

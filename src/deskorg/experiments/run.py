@@ -46,7 +46,6 @@ estimate of the time left, or an iterator wrapper such as
 from __future__ import annotations
 
 import hashlib
-import itertools
 import time
 import zlib
 from dataclasses import dataclass
@@ -301,13 +300,15 @@ def _plan(scenes: Sequence[Scene] | None, protocols: Sequence[str], models: Sequ
 # --- running -------------------------------------------------------------------------------
 
 def dispatch_order(jobs: Sequence[_Job]) -> list[int]:
-    """The order jobs are started in: one of each model in turn (forest, mln, random, forest, ...), so that
-    the jobs finished at any moment are a fair sample of all of them and the progress bar's time left,
-    from the rate so far, holds for slow models (an MLN fit) and fast ones (random) alike."""
-    by_model: dict[str, list[int]] = {}
+    """The order jobs are started in: each (protocol, model) kind spread evenly over the run (the k-th of a
+    kind's n jobs at (k + 1/2) / n of the way), so that the jobs finished at any moment are a fair sample of
+    all of them and the progress bar's time left, from the rate so far, holds for slow jobs (an MLN fit, a
+    pooled generalized fold) and fast ones (random, one person's fold) alike."""
+    kinds: dict[tuple[str, str], list[int]] = {}
     for n, j in enumerate(jobs):
-        by_model.setdefault(j.model, []).append(n)
-    return [n for turn in itertools.zip_longest(*by_model.values()) for n in turn if n is not None]
+        kinds.setdefault((j.protocol, j.model), []).append(n)
+    at = {n: (k + 0.5) / len(ns) for ns in kinds.values() for k, n in enumerate(ns)}
+    return sorted(range(len(jobs)), key=lambda n: (at[n], n))
 
 
 def _execute(jobs: list[_Job], groups: dict[str, list[Scene]], prototypes: Mapping[str, Any], n_jobs: int,
