@@ -232,7 +232,7 @@ def test_cli_train_explain_export_import(person, tmp_path):
     model = tmp_path / "m.model"
     res = r.invoke(main, ["train", str(data), "--model", "mln", "--modalities", "UV", "-o", str(model)])
     assert res.exit_code == 0, res.output
-    res = r.invoke(main, ["explain", str(model), "--top", "3"])
+    res = r.invoke(main, ["explain", "--model-file", str(model), "--top", "3"])
     assert res.exit_code == 0, res.output
     lines = res.output.splitlines()
     assert len(lines) == 6 and "tends to" in lines[1]
