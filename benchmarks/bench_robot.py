@@ -595,13 +595,41 @@ def report_route(routed: list[dict], straight: list[dict]) -> None:
                   f"{ok}/{n - down}")
 
 
+def _ompl_route(ob, og, ou, q0, q1, hit, lo, hi, resolution: float, seed: int, time_limit: float):
+    """OMPL's RRTConnect + simplifySolution between ``q0`` and ``q1``, edges checked every ``resolution`` rad
+    (as a share of the space's extent, OMPL's setting), seeded: the waypoints, or None when unsolved."""
+    ou.RNG.setSeed(seed)
+    sp = ob.RealVectorStateSpace(7)
+    bounds = ob.RealVectorBounds(7)
+    for i in range(7):
+        bounds.setLow(i, float(lo[i]))
+        bounds.setHigh(i, float(hi[i]))
+    sp.setBounds(bounds)
+    sp.setLongestValidSegmentFraction(resolution / sp.getMaximumExtent())
+    ss = og.SimpleSetup(sp)
+    ss.setStateValidityChecker(lambda s: hit(np.array([s[i] for i in range(7)])) is None)
+    start, goal = sp.allocState(), sp.allocState()
+    for i in range(7):
+        start[i], goal[i] = float(q0[i]), float(q1[i])
+    ss.setStartAndGoalStates(start, goal)
+    ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
+    if not ss.solve(time_limit):
+        return None
+    ss.simplifySolution()
+    path = ss.getSolutionPath()
+    return [np.array([path.getState(k)[i] for i in range(7)]) for k in range(path.getStateCount())]
+
+
 def compare_ompl(seeds) -> None:
-    """Our RRT-Connect against OMPL's (``ompl`` from PyPI, when installed) on the same routing problems (the
-    carries of the route scenes, captured from the executor), the same collision check and resolution: wall
-    time, collision checks, waypoints after shortcutting / OMPL's simplifier."""
+    """Our RRT-Connect against OMPL's (``ompl`` from PyPI, when installed) on the same routing problems (every
+    joint-space route the executor asked for in the route scenes, captured), the same collision check, in CPU
+    seconds, at equal settings: both searching with edges checked every motion.COARSE rad and the route then
+    checked every motion.RESOLUTION rad (searched again at RESOLUTION when that fails: what plan_route does), and
+    both searching at RESOLUTION throughout.  Collision checks and waypoints after shortcutting / simplifying."""
     try:
         from ompl import base as ob
         from ompl import geometric as og
+        from ompl import util as ou
     except ImportError:
         print("ompl comparison: skipped (pip install ompl to run it)")
         return
@@ -622,48 +650,53 @@ def compare_ompl(seeds) -> None:
                 simulate_plan(plan, robot=plan.robot)
     finally:
         steps.plan_route = controller.plan_route = real
-    ours, theirs = [], []
-    for q0, q1, hit, lo, hi in problems:
-        calls = [0]
-
-        def counted(q, hit=hit):
-            calls[0] += 1
-            return hit(q)
-
-        t = time.perf_counter()
-        way = motion.plan_route(q0, q1, counted, low=lo, high=hi, seed=1)
-        ours.append((time.perf_counter() - t, calls[0], len(way)))
-        sp = ob.RealVectorStateSpace(7)
-        bounds = ob.RealVectorBounds(7)
-        for i in range(7):
-            bounds.setLow(i, float(lo[i]))
-            bounds.setHigh(i, float(hi[i]))
-        sp.setBounds(bounds)
-        # the same check resolution as ours (motion.RESOLUTION rad), as a share of the space's extent
-        sp.setLongestValidSegmentFraction(motion.RESOLUTION / sp.getMaximumExtent())
-        ss = og.SimpleSetup(sp)
-        calls[0] = 0
-        ss.setStateValidityChecker(lambda s, c=counted: c(np.array([s[i] for i in range(7)])) is None)
-        start, goal = sp.allocState(), sp.allocState()
-        for i in range(7):
-            start[i], goal[i] = float(q0[i]), float(q1[i])
-        ss.setStartAndGoalStates(start, goal)
-        ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
-        t = time.perf_counter()
-        solved = bool(ss.solve(motion.TIME_LIMIT))
-        if solved:
-            ss.simplifySolution()
-        theirs.append((time.perf_counter() - t, calls[0], ss.getSolutionPath().getStateCount() if solved else 0,
-                       solved))
     if not problems:
         print("ompl comparison: no routed carry to compare")
         return
-    print(f"route search on the same {len(problems)} problems (one core, same collision check): ours "
-          f"median {pct([o[0] for o in ours], 50):.3f} s, {pct([o[1] for o in ours], 50):.0f} checks, "
-          f"{pct([o[2] for o in ours], 50):.0f} waypoints; OMPL RRTConnect + simplifySolution median "
-          f"{pct([o[0] for o in theirs], 50):.3f} s, {pct([o[1] for o in theirs], 50):.0f} checks, "
-          f"{pct([o[2] for o in theirs], 50):.0f} waypoints, {sum(o[3] for o in theirs)}/{len(theirs)} solved; "
-          f"ratio ours / OMPL {pct([o[0] for o in ours], 50) / max(pct([o[0] for o in theirs], 50), 1e-9):.2f}")
+    ou.setLogLevel(ou.LOG_ERROR) if hasattr(ou, "setLogLevel") else None
+
+    def fine_ok(way, hit):
+        return way is not None and all(motion.edge_hit(hit, p, q, motion.RESOLUTION) is None
+                                       for p, q in zip(way, way[1:]))
+
+    def ours(q0, q1, hit, lo, hi, coarse):
+        try:
+            return motion.plan_route(q0, q1, hit, low=lo, high=hi, seed=1, coarse=coarse)
+        except motion.NoRoute:
+            return None
+
+    def theirs(q0, q1, hit, lo, hi, coarse):
+        way = _ompl_route(ob, og, ou, q0, q1, hit, lo, hi, coarse, 1, motion.TIME_LIMIT)
+        if coarse > motion.RESOLUTION and not fine_ok(way, hit):
+            way = _ompl_route(ob, og, ou, q0, q1, hit, lo, hi, motion.RESOLUTION, 1, motion.TIME_LIMIT)
+        return way
+
+    rows = {}
+    for label, fn, coarse in (("ours, coarse 0.05 + fine 0.015", ours, motion.COARSE),
+                              ("OMPL, coarse 0.05 + fine 0.015", theirs, motion.COARSE),
+                              ("ours, 0.015 throughout", ours, motion.RESOLUTION),
+                              ("OMPL, 0.015 throughout", theirs, motion.RESOLUTION)):
+        cpu, checks, points, solved = [], [], [], 0
+        for q0, q1, hit, lo, hi in problems:
+            calls = [0]
+
+            def counted(q, hit=hit):
+                calls[0] += 1
+                return hit(q)
+
+            c = time.process_time()
+            way = fn(q0, q1, counted, lo, hi, coarse)
+            cpu.append(time.process_time() - c)
+            checks.append(calls[0])
+            if way is not None and fine_ok(way, hit):
+                solved += 1
+                points.append(len(way))
+        rows[label] = (sum(cpu), pct(cpu, 50), pct(checks, 50), pct(points, 50), solved)
+    print(f"route search on the same {len(problems)} problems (the same collision check, CPU seconds, every route "
+          f"found checked every {motion.RESOLUTION} rad):")
+    for label, (total, med, chk, pts, solved) in rows.items():
+        print(f"  {label:<32} total {total:.3f} s, median {med:.4f} s, {chk:.0f} checks, {pts:.0f} waypoints, "
+              f"{solved}/{len(problems)} solved")
 
 
 def ideal_backend(quick: bool, rng) -> None:

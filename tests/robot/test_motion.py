@@ -46,6 +46,18 @@ def test_a_route_goes_around_a_disc_the_straight_edge_crosses_and_every_edge_is_
     assert len(way) <= 5
 
 
+@pytest.mark.parametrize("planner", ["ours", "ompl"])
+def test_a_route_is_the_same_for_its_seed_whatever_ran_before_it(planner):
+    if planner == "ompl":
+        pytest.importorskip("ompl")
+    hit = discs((0.0, 0.0), (0.5, 0.5))
+    first = motion.plan_route([-0.8, 0.0], [0.8, 0.0], hit, low=LOW, high=HIGH, seed=3, planner=planner)
+    motion.plan_route([-0.8, -0.5], [0.8, 0.6], hit, low=LOW, high=HIGH, seed=7, planner=planner)
+    again = motion.plan_route([-0.8, 0.0], [0.8, 0.0], hit, low=LOW, high=HIGH, seed=3, planner=planner)
+    assert len(first) == len(again) and all(np.allclose(p, q) for p, q in zip(first, again))
+    assert all(motion.edge_hit(hit, a, b) is None for a, b in zip(first, first[1:]))
+
+
 def test_no_route_is_refused_with_the_reason():
     with pytest.raises(motion.NoRoute, match="goal configuration itself is in collision: the disc"):
         motion.plan_route([-0.8, 0.0], [0.0, 0.1], discs((0.0, 0.0)), low=LOW, high=HIGH)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from contextlib import ExitStack
 
 import click
@@ -177,11 +178,25 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
             sink = stack.enter_context(VideoWriter(video, video_fps))
         elif frames_dir:
             sink = FrameWriter(stack.enter_context(atomic_dir(frames_dir)))
+        frames = [0]
+
+        def counted(frame):
+            frames[0] += 1
+            sink(frame)
+
+        t0 = time.perf_counter()
         with Progress(*columns, console=err_console, transient=True, disable=not err_console.is_terminal) as bar:
             task = bar.add_task("simulating steps", total=len(plan.steps))
+
+            def on_step(done: int, total: int) -> None:
+                bar.update(task, completed=done)
+                if not err_console.is_terminal:  # into a log: a line per step, not silence until the end
+                    info(f"simulated step {done}/{total} ({time.perf_counter() - t0:.0f} s"
+                         + (f", {frames[0]} frames)" if sink is not None else ")"))
+
             result = simulate_plan(plan, fps=fps if sink else 0, size=(width, height), place_noise=place_noise,
-                                   random_state=seed, on_step=lambda done, total: bar.update(task, completed=done),
-                                   on_frame=sink, robot=robot)
+                                   random_state=seed, on_step=on_step, on_frame=counted if sink else None,
+                                   robot=robot)
         report = result.report()
         if report_path:  # written before the frames or video land: a failure here leaves every output as it was
             atomic_write_text(report_path, json.dumps(report, indent=2) + "\n")

@@ -16,11 +16,9 @@ module knows nothing of MuJoCo: :class:`deskorg.robot.arm.PathChecker` supplies 
 simulator runs.  A route is refused only when no route was found, and the refusal says why (the start or the
 goal itself in collision, or the search exhausted).
 
-Why our own RRT-Connect rather than a library (measured 2026-12-18, see ``docs/plan.md``): ``mplib`` 0.2.1
-needs ``numpy < 2`` (this project's stack runs numpy 2) and plans on a URDF/SRDF with its own FCL collision
-model, a second model of the arm that can disagree with the one simulated; ``ompl`` 2.0.1 installs and its
-RRTConnect calls the same Python ``hit`` per state, so the search costs what the collision checks cost, and
-those are the same either way.
+The search is OMPL's RRTConnect where ``ompl`` is installed (:data:`PLANNER`: faster at equal settings, measured
+in ``docs/plan.md``), held to the same edge check, with our RRT-Connect behind it; ``mplib`` 0.2.1 needs
+``numpy < 2`` and plans on a second (FCL) model of the arm.
 """
 
 from __future__ import annotations
@@ -120,13 +118,15 @@ def _connect(tree: _Tree, target: np.ndarray, hit: Hit, step: float, resolution:
 def plan_route(q0: Sequence[float], q1: Sequence[float], hit: Hit, *, low: Sequence[float],
                high: Sequence[float], seed: int = 0, max_iters: int = MAX_ITERS, time_limit: float = TIME_LIMIT,
                resolution: float = RESOLUTION, step: float = STEP, shortcuts: int = SHORTCUTS,
-               coarse: float = COARSE) -> list[np.ndarray]:
+               coarse: float = COARSE, planner: str | None = None) -> list[np.ndarray]:
     """A collision-free piecewise-linear joint-space route from ``q0`` to ``q1`` (its waypoints, both ends
     included; every edge free at ``resolution``) within the joint limits ``low``..``high``: the direct edge when
     it is free, else RRT-Connect checking edges at ``coarse``, then shortcut, then every edge checked at
-    ``resolution`` (and searched again at ``resolution`` when one fails).  Deterministic for a ``seed``.  Raises
-    :class:`NoRoute` saying why when there is none: an end in collision (no route can help), or the search
-    exhausted ``max_iters`` growths or ``time_limit`` seconds."""
+    ``resolution`` (and searched again at ``resolution`` when one fails).  ``planner``: ``"ompl"`` (OMPL's
+    RRTConnect and path simplifier, the default when ``ompl`` is installed: faster at equal settings, see
+    :data:`PLANNER`) or ``"ours"``; OMPL's route is held to the same edge check, and ours searches when OMPL finds
+    none that passes.  Deterministic for a ``seed``.  Raises :class:`NoRoute` saying why when there is none: an end
+    in collision (no route can help), or the search exhausted ``max_iters`` growths or ``time_limit`` seconds."""
     a, b = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
     lo, hi = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
     for name, q in (("start", a), ("goal", b)):
@@ -138,11 +138,73 @@ def plan_route(q0: Sequence[float], q1: Sequence[float], hit: Hit, *, low: Seque
     if edge_hit(hit, a, b, resolution) is None:
         return [a, b]
     t0 = time.perf_counter()
+
+    def free(way) -> bool:
+        return way is not None and all(edge_hit(hit, p, q, resolution) is None for p, q in zip(way, way[1:]))
+
+    if (planner or PLANNER) == "ompl":
+        for res in ([coarse] if coarse > resolution else []) + [resolution]:
+            way = _ompl_search(a, b, hit, lo, hi, seed, min(time_limit, OMPL_TIME) - (time.perf_counter() - t0), res)
+            if free(way):
+                return way
     if coarse > resolution:
         way = _search(a, b, hit, lo, hi, seed, max_iters, (t0, time_limit), coarse, step, shortcuts)
-        if all(edge_hit(hit, p, q, resolution) is None for p, q in zip(way, way[1:])):
+        if free(way):
             return way
     return _search(a, b, hit, lo, hi, seed, max_iters, (t0, time_limit), resolution, step, shortcuts)
+
+
+def _ompl_available() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("ompl") is not None
+
+
+#: the route search plan_route uses by default: OMPL's RRTConnect + simplifySolution when ``ompl`` is installed (on
+#: bench_robot's route problems at equal settings, the same collision check, edges searched at COARSE and the route
+#: checked at RESOLUTION: 0.056 s CPU median against ours 0.221 s, 9/9 solved both; at RESOLUTION throughout 0.138 s
+#: against 0.614 s, 9/9 against 6/9), else our RRT-Connect
+PLANNER = "ompl" if _ompl_available() else "ours"
+#: OMPL's share of a route search's time (s): when it finds nothing that passes in this, ours searches (bounded by
+#: MAX_ITERS), so a refusal costs at most this much more than before
+OMPL_TIME = 1.0
+
+
+def _ompl_search(a, b, hit: Hit, lo, hi, seed: int, time_limit: float, resolution: float):
+    """OMPL's RRTConnect from ``a`` to ``b`` within ``lo``..``hi``, motions checked every ``resolution`` rad (as a
+    share of the space's extent, OMPL's setting), simplified; seeded: its waypoints, or ``None`` when unsolved."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    if time_limit <= 0:
+        return None
+    # OMPL logs to stderr; a reseed after the first sampler existed is logged as an error, though new planners
+    # sample from the new seed (tests/robot/test_motion.py checks a route is the same whatever ran before it)
+    ou.setLogLevel(ou.LOG_NONE)
+    ou.RNG.setSeed(int(seed) + 1)  # OMPL's seed must be > 0
+    n = len(a)
+    sp = ob.RealVectorStateSpace(n)
+    bounds = ob.RealVectorBounds(n)
+    for i in range(n):
+        bounds.setLow(i, float(lo[i]))
+        bounds.setHigh(i, float(hi[i]))
+    sp.setBounds(bounds)
+    sp.setLongestValidSegmentFraction(resolution / sp.getMaximumExtent())
+    ss = og.SimpleSetup(sp)
+    ss.setStateValidityChecker(lambda s: hit(np.array([s[i] for i in range(n)])) is None)
+    start, goal = sp.allocState(), sp.allocState()
+    for i in range(n):
+        start[i], goal[i] = float(a[i]), float(b[i])
+    ss.setStartAndGoalStates(start, goal)
+    ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
+    if not ss.solve(float(time_limit)) or not ss.haveExactSolutionPath():
+        return None
+    ss.simplifySolution()
+    path = ss.getSolutionPath()
+    way = [np.array([path.getState(k)[i] for i in range(n)]) for k in range(path.getStateCount())]
+    way[0], way[-1] = a.copy(), b.copy()
+    return way
 
 
 def _search(a, b, hit: Hit, lo, hi, seed: int, max_iters: int, clock: tuple[float, float], resolution: float,

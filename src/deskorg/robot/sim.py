@@ -288,11 +288,15 @@ class _Frames:
             self.kind = fallback + ")"
         else:
             try:
+                # no multisampling: on a CPU rasteriser it doubles a frame's cost (0.11 s against 0.05 s, measured)
+                model.vis.quality.offsamples = 0
                 self.renderer = mujoco.Renderer(model, height=h, width=w)
                 self.kind = f"mujoco ({gl_backend()})"
             except Exception as e:  # the GL backend failed after all
                 self.kind = f"{fallback}: {type(e).__name__})"
         self.cam = camera(mujoco, plan.current.desk, robot, w / h)
+        rf = mujoco.mjtRndFlag
+        self._off = (rf.mjRND_SHADOW, rf.mjRND_REFLECTION, rf.mjRND_SKYBOX)
 
     def tick(self, force: bool = False) -> None:
         """Take a frame if one is due (MuJoCo renderer), or when ``force`` (either)."""
@@ -301,6 +305,10 @@ class _Frames:
         if self.renderer is not None:
             if force or self.data.time + 1e-9 >= self.next_t:
                 self.renderer.update_scene(self.data, camera=self.cam)
+                # no shadow map, reflections or skybox: offscreen on a CPU (EGL's software rasteriser) they cost
+                # 8x a frame (1.79 s against 0.21 s at 480 x 320, measured at load 12)
+                for flag in self._off:
+                    self.renderer.scene.flags[flag] = False
                 self._emit(self.renderer.render().copy())
                 self.next_t += 1.0 / self.fps
         elif force:
@@ -344,29 +352,18 @@ class _Frames:
 
 
 def camera(mujoco, desk, robot: RobotProfile | None, aspect: float = 1.5):
-    """The video's free camera: the whole desk in view, looking past the arms rather than over them (one arm:
-    from the desk's far side towards the arm, which then stands behind the desk; two facing arms: from the side,
-    both in view); the ideal gripper: from the near side, as before."""
+    """The video's free camera: the whole desk in view, in the top-down pictures' orientation (deskorg.render: the
+    desk's x to the right, its far edge at the top), from above the near edge and steep (70 degrees down), so that
+    the arms, which stand at the edges, do not hide the desk's middle."""
     cam = mujoco.MjvCamera()
     cam.lookat[:] = (0.0, 0.0, 0.0)
     half_fov = math.radians(45.0 / 2)  # MuJoCo's default vertical field of view
     half_h = math.atan(math.tan(half_fov) * aspect)
-    if robot is None:
-        cam.azimuth, cam.elevation, across = 90.0, -55.0, desk.width / 2
-    elif len(robot.arms) == 1:
-        b = robot.arms[0].base
-        cam.azimuth, cam.elevation, across = math.degrees(math.atan2(b.y, b.x)), -50.0, desk.width / 2
-    else:
-        # look across the line the (first two) bases stand on, so that both arms and the desk between them are in
-        # view side by side, neither in front of the other
-        a, b = robot.arms[0].base, robot.arms[1].base
-        ux, uy = b.x - a.x, b.y - a.y
-        n = math.hypot(ux, uy) or 1.0
-        ux, uy = ux / n, uy / n
-        cam.azimuth, cam.elevation = math.degrees(math.atan2(ux, -uy)), -50.0
-        pts = [(arm.base.x, arm.base.y) for arm in robot.arms] + [(sx * desk.width / 2, sy * desk.depth / 2)
-                                                                  for sx in (-1, 1) for sy in (-1, 1)]
-        across = max(abs(x * ux + y * uy) for x, y in pts) + 0.1
+    # azimuth 90: the camera looks along +y, so the image's right is +x and its top the far edge
+    cam.azimuth, cam.elevation = 90.0, -70.0
+    pts = [(sx * desk.width / 2, sy * desk.depth / 2) for sx in (-1, 1) for sy in (-1, 1)]
+    pts += [(arm.base.x, arm.base.y) for arm in (robot.arms if robot is not None else ())]
+    across = max(abs(x) for x, _ in pts) + (0.1 if robot is not None else 0.0)
     # back far enough that the desk's near edge, nearer the camera than the middle, stays in view too
     az = math.radians(cam.azimuth)
     along = max(abs(sx * desk.width / 2 * math.cos(az) + sy * desk.depth / 2 * math.sin(az))
