@@ -661,7 +661,7 @@ def compare_ompl(seeds) -> None:
 
     def ours(q0, q1, hit, lo, hi, coarse):
         try:
-            return motion.plan_route(q0, q1, hit, low=lo, high=hi, seed=1, coarse=coarse)
+            return motion.plan_route(q0, q1, hit, low=lo, high=hi, seed=1, coarse=coarse, planner="ours")
         except motion.NoRoute:
             return None
 
