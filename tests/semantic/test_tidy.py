@@ -79,6 +79,10 @@ def test_the_command_writes_predictions_and_refuses_bad_input(tmp_path, monkeypa
     r = CliRunner().invoke(main, ["tidy", str(src), "-o", str(out)])
     assert r.exit_code == 2 and "s.yml:2: scenario 1: seen_placements: receptacle 'b'" in r.output
     assert json.loads(out.read_text()) == data  # the earlier output is untouched
+    src.write_text(GOOD)
+    r = CliRunner().invoke(main, ["tidy", str(src), "--method", "nearest"])  # no -o: one stream, stdout
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["scenarios"] == data["scenarios"]
 
 
 def test_balanced_assignment_respects_the_examples_shares():

@@ -6,6 +6,7 @@ import json
 import os
 import sqlite3
 import stat
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -300,6 +301,10 @@ def test_study_backup_writes_a_private_consistent_copy_atomically(app, admin, tm
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".copy")] == []  # no temporary left
     r = CliRunner().invoke(main, ["study", "backup", "--db", db_path, "-o", str(tmp_path / "nodir" / "x.sqlite")])
     assert r.exit_code == 2 and "does not exist" in r.output
+    before = Path(db_path).read_bytes()
+    r = CliRunner().invoke(main, ["study", "backup", "--db", db_path, "-o", db_path])  # over its own database
+    assert r.exit_code == 2 and "is the input" in r.output
+    assert Path(db_path).read_bytes() == before
 
 
 # --- fuzzing the submit and upload handlers -----------------------------------------------------

@@ -6,7 +6,7 @@ import click
 
 from ..errors import MissingExtraError
 from . import main
-from ._common import friendly_errors
+from ._common import friendly_errors, refuse_input_as_output
 
 
 def plain(text: object) -> str:
@@ -121,6 +121,7 @@ def backup(db_path: str, output: str) -> None:
     """
     from ..web.db import backup_database
 
+    refuse_input_as_output([("-o", output)], db_path)  # a backup over its own database would lose it
     n = backup_database(db_path, output)  # a DatabaseError: friendly_errors' message, exit 2
     say(f"backup of {plain(db_path)} -> {plain(output)} ({n} bytes, mode 0600)")
 

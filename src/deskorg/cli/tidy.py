@@ -45,7 +45,7 @@ def _one_blas_thread():
 
 @main.command()
 @click.argument("file", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, allow_dash=True),
+@click.option("-o", "--output", default="-", show_default=True, type=click.Path(dir_okay=False, allow_dash=True),
               help="Where to write the predictions (JSON; '-' for standard output).")
 @click.option("--method", default=DEFAULT_PLACE_LEARNER, show_default=True, type=click.Choice(list(PLACE_LEARNERS)),
               help="The place learner (deskorg.semantic.registry; docs/semantic.md).")
