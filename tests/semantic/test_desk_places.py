@@ -93,6 +93,12 @@ def test_the_place_command(tmp_path, monkeypatch):
     r = CliRunner().invoke(main, ["place", str(tmp_path / "train.jsonl"), str(tmp_path / "bare.jsonl"), "-o",
                                   str(tmp_path / "x.jsonl")])
     assert r.exit_code == 2 and "scene s: has no places" in r.output and not (tmp_path / "x.jsonl").exists()
+    assert f"{tmp_path / 'bare.jsonl'}: scene s" in r.output  # the file the scene came from
+    # training scenes with no named place: the refusal names the training file
+    r = CliRunner().invoke(main, ["place", str(tmp_path / "bare.jsonl"), str(tmp_path / "new.jsonl"), "-o",
+                                  str(tmp_path / "x.jsonl")])
+    assert r.exit_code == 2 and f"{tmp_path / 'bare.jsonl'}: no object of the training scenes" in r.output
+    assert not (tmp_path / "x.jsonl").exists()
 
 
 def test_the_docs_example_runs_as_written(tmp_path, monkeypatch):

@@ -128,9 +128,17 @@ def place(train, objects, person, output) -> None:
         scenes = [s for s in scenes if s.person == person]
         if not scenes:
             raise InputError(f"--person {person!r}: no scenes of that person in {train}")
+    new = read_scenes(objects)
     with _one_blas_thread():
-        placer = DeskPlacer().fit(scenes)
-        out = place_scenes(scenes, read_scenes(objects), placer=placer)
+        # the learner's refusals speak of scenes; the user needs the file they came from
+        try:
+            placer = DeskPlacer().fit(scenes)
+        except InputError as e:
+            raise InputError(f"{train}: {e}") from None
+        try:
+            out = place_scenes(scenes, new, placer=placer)
+        except InputError as e:
+            raise InputError(f"{objects}: {e}") from None
         explanation, rules = placer.explanation(), placer.describe()
     write_scenes(out, output)
     info(f"the examples: {explanation}; the places, as the examples describe them (the rules applied): " +
