@@ -43,6 +43,7 @@ from ..mln.infer import by_predicate, marginals
 from ..mln.learn import learn
 from ..mln.parse import MLN, Evidence, parse_mln
 from ..organize.decoding import DECODERS, QUAD_SLACK
+from ..organize.decoding.study import TIE_RTOL
 from .base import (
     FORMULAS,
     MODALITIES,
@@ -60,13 +61,13 @@ from .base import (
 )
 
 QUERY = ("quad", "dir")
-#: probabilities of one block (an object's quadrant, a pair's relation) closer than this, relative to the
-#: larger, are reported equal.  Learning stops at a gradient of 1e-6 (mln.learn's ``tol``), so weights the
-#: data makes equal (e.g. E and W for two objects alike in every attribute: each such pair is in the data in
-#: both orders) come out up to a few 1e-6 apart, and which side won the argmax was a matter of platform and
-#: library release (issue 29: the power test's detections flipped on 1e-6); merged, a tie goes to the first
-#: value in domain order on every machine.  Differences the data does make were 4e-2 and more in that run.
-TIE_RTOL = 1e-4
+# Probabilities of one block (an object's quadrant, a pair's relation) closer than TIE_RTOL, relative to the
+# larger, are reported equal: the study decoder's tolerance for tied confidences, one number for both.
+# Learning stops at a gradient of 1e-6 (mln.learn's ``tol``), so weights the data makes equal (e.g. E and W for
+# two objects alike in every attribute: each such pair is in the data in both orders) come out up to a few 1e-6
+# apart, and which side won the argmax was a matter of platform and library release (issue 29: the power
+# test's detections flipped on 1e-6); merged, a tie goes to the first value in domain order on every machine.
+# Differences the data does make were 4e-2 and more in that run.
 
 
 def merge_ties(p: np.ndarray, rtol: float = TIE_RTOL) -> np.ndarray:
