@@ -63,6 +63,7 @@ class DeskPlacer:
         self.names_, self.places_, self.attributes_ = names, places, attrs
         self.classes_ = np.array(sorted(set(places)))
         self.rules_ = None
+        self._whole = None
         return self
 
     def _examples(self) -> list:
@@ -109,7 +110,15 @@ class DeskPlacer:
         out.names_, out.places_, out.attributes_ = list(names), list(places), [dict(a) for a in attrs]
         out.classes_ = np.array(sorted(set(places)))
         out.rules_ = dict(rules) if rules is not None else None
+        out._whole = None
         return out
+
+    def _whole_learner(self):
+        """The learner fitted on every example, with no scene to place: what :meth:`describe` and
+        :meth:`explanation` report.  Fitted once (a leave-one-out over every example), not once for each."""
+        if getattr(self, "_whole", None) is None:
+            self._whole = self._learner()
+        return self._whole
 
     def _learner(self, unlabeled=(), places=None):
         from .evidence import ExplainedPlacer
@@ -144,14 +153,14 @@ class DeskPlacer:
             return dict(self.rules_)
         if len(self.classes_) < 2:
             return {str(c): "everything" for c in self.classes_}
-        rules = self._learner().describe()
+        rules = self._whole_learner().describe()
         return {str(c): rules[str(c)] for c in self.classes_}
 
     def explanation(self) -> str:
         """What the examples support, in words (``"sorts by colour"``)."""
         if len(self.classes_) < 2:
             return "one place for everything"
-        return self._learner().explanation_
+        return self._whole_learner().explanation_
 
     def predict(self, scene: Scene) -> list[str]:
         """A place for each object of ``scene`` (its own places only)."""
