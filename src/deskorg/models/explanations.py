@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.domain import QUADRANTS, RELATIONS
+from ..core.domain import DIRECTIONS, QUADRANTS, RELATIONS, opposite
 from ..errors import InputError
 from .base import FORMULAS, TREES, capabilities
 
@@ -113,7 +113,8 @@ def formula_sentence(formula: str, weight: float) -> str:
     return f"the formula {formula} {'holds more' if weight >= 0 else 'holds less'} often {w}"
 
 
-_MIRROR = {"E": "W", "W": "E", "NE": "SW", "SW": "NE", "N": "S", "S": "N", "NW": "SE", "SE": "NW", "NONE": "NONE"}
+# the eight directions by their opposite (core.domain.opposite); NONE seen from the other object is NONE too
+_MIRROR = {**{d: opposite(d) for d in DIRECTIONS}, "NONE": "NONE"}
 _PAIR = re.compile(r"^(\w+)\(\?o1,([^)]+)\) \^ \1\(\?o2,([^)]+)\) \^ dir\(\?o1,\?o2,(\w+)\)$")
 
 
