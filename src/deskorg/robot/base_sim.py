@@ -116,6 +116,16 @@ def _samples(path: list[Pose]) -> list[Pose]:
     return out
 
 
+def _base_contacts(m, d, geom: int):
+    """The contacts in ``d`` that involve the base's geom ``geom``: (the other geom's name, or its body's when the
+    geom has none; the contact's distance, < 0 when they penetrate), in MuJoCo's contact order."""
+    for i in range(d.ncon):
+        g1, g2 = int(d.contact.geom[i][0]), int(d.contact.geom[i][1])
+        if geom in (g1, g2):
+            other = g2 if g1 == geom else g1
+            yield m.geom(other).name or m.body(int(m.geom_bodyid[other])).name, d.contact.dist[i]
+
+
 def drive_hit(world, checker, bj: BaseJoints, arm: str, q_arm, path: list[Pose], held=None, allowed=(),
               ignore=()) -> str | None:
     """What the drive along ``path`` would hit, the arm held at joints ``q_arm`` (and ``held``, the carried object in
@@ -131,11 +141,8 @@ def drive_hit(world, checker, bj: BaseJoints, arm: str, q_arm, path: list[Pose],
             if why is not None:
                 return f"driving the base to ({p.x:.2f}, {p.y:.2f}), {why}"
             d = checker.d_clear  # the data hit_fn(clear=True) just ran the collision check on
-            for i in range(d.ncon):
-                g1, g2 = int(d.contact.geom[i][0]), int(d.contact.geom[i][1])
-                if bj.geom in (g1, g2) and d.contact.dist[i] < 0:
-                    other = g2 if g1 == bj.geom else g1
-                    name = m.geom(other).name or m.body(int(m.geom_bodyid[other])).name
+            for name, dist in _base_contacts(m, d, bj.geom):
+                if dist < 0:
                     return f"the base at ({p.x:.2f}, {p.y:.2f}) would hit {name}"
     finally:
         world.data.qpos[bj.qadr] = saved
@@ -160,13 +167,9 @@ def drive(ctl, bj: BaseJoints, path: list[Pose], mb: MobileBase, dt: float) -> l
             # the yaw servo's target is unwrapped: a turn through +-pi must not spin the base the long way
             d.ctrl[bj.act] = (p.x, p.y, yaw0 + turn * u)
             ctl.physics()
-            for i in range(d.ncon):
-                g1, g2 = int(d.contact.geom[i][0]), int(d.contact.geom[i][1])
-                if bj.geom in (g1, g2):
-                    other = g2 if g1 == bj.geom else g1
-                    name = m.geom(other).name or m.body(int(m.geom_bodyid[other])).name
-                    if name not in touched:
-                        touched.append(name)
+            for name, _dist in _base_contacts(m, d, bj.geom):
+                if name not in touched:
+                    touched.append(name)
         yaw0 += turn
     for _ in range(SETTLE_TICKS):
         if np.linalg.norm(d.qpos[bj.qadr][:2] - d.ctrl[bj.act][:2]) < ARRIVED:
