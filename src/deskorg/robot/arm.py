@@ -87,9 +87,7 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
         q0 = iks[a.name].park if len(robot.arms) > 1 else iks[a.name].ready
         data.qpos[world.qadr[a.name]] = q0
         data.ctrl[world.act[a.name]] = q0
-        q = iks[a.name].cfg.q.copy()
-        q[:7] = q0
-        iks[a.name].cfg.update(q)
+        iks[a.name].set_arm(q0)
         data.ctrl[world.fact[a.name]] = 0.04
     mujoco.mj_forward(world.model, data)
     tick = frames(mujoco, world.model, data) if frames is not None else None

@@ -140,9 +140,7 @@ class ArmController:
             d.ctrl[act] = q
             self.physics()
         self.physics(int(0.2 / CTRL_DT))
-        q = ik.cfg.q.copy()
-        q[:7] = q1
-        ik.cfg.update(q)
+        ik.set_arm(q1)
         self.parked[arm] = park
         return None
 

@@ -84,11 +84,15 @@ class ArmIK:
         for _ in range(20):
             self.solve(park)
         self.park = self.cfg.q[:7].copy()
-        q = self.cfg.q.copy()
-        q[:7] = self.ready
-        self.cfg.update(q)
+        self.set_arm(self.ready)
         self.times.clear()
         self.posture.set_target(self.cfg.q.copy())
+
+    def set_arm(self, q7) -> None:
+        """Put the kinematic copy at the arm's 7-joint posture ``q7``, its other joints (the fingers) unchanged."""
+        q = self.cfg.q.copy()
+        q[:7] = q7
+        self.cfg.update(q)
 
     def tcp(self):
         return self.cfg.get_transform_frame_to_world(TCP_SITE, "site")

@@ -184,9 +184,7 @@ class StepExecutor:
                           ("unreachable", f"IK cannot follow the {names[0]}: misses by {run.worst * 1000:.1f} mm",
                            run.worst))
         q_start = ik.cfg.q.copy()
-        q = q_start.copy()
-        q[:7] = ik.ready
-        ik.cfg.update(q)
+        ik.set_arm(ik.ready)
         try:
             alt = ik.dry_run(moves, IK_LIMIT)
         finally:
