@@ -124,8 +124,7 @@ class StepCheck:
     def reasons(self) -> list[str]:
         out = []
         if not self.reachable:
-            out.append("unreachable: no arm reaches both its pick and its place" if self.base is None and
-                       self.arm is None else "unreachable: no base stop reaches its pick and its place")
+            out.append("unreachable: no arm reaches both its pick and its place")
         if self.grasp_problem:
             out.append(self.grasp_problem)
         if self.pick_blockers:

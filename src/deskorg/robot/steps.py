@@ -452,8 +452,8 @@ class StepExecutor:
         if bad is not None:  # what the hand cannot hold is its own outcome, reachable or not
             return StepOutcome(n, s.object, arm, bad.split(":")[0], detail=bad)
         if arm is None:
-            return StepOutcome(n, s.object, None, "unreachable", detail="no arm reaches both ends" if stops is None
-                               and robot.base is None else "no base stop reaches its pick and its place")
+            return StepOutcome(n, s.object, None, "unreachable", detail="no arm reaches both ends" if robot.base is None
+                               else "no base stop reaches its pick and its place")
         support = self.support_of(s.object, s)
         # what it stands on now (or holds) and what it goes IN are not neighbours it may not touch
         allowed = {k for k, v in self.state.items() if k != s.object and (is_in(o, v) or is_in(v, o))}
