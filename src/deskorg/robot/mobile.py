@@ -37,6 +37,7 @@ import numpy as np
 
 from ..core.domain import Desk
 from .poses import Pose, wrap_angle
+from .registry import MOUNT_OFFSET
 
 __all__ = ["ARM_MOUNT", "MobileBase", "Stops", "along", "arm_pose", "base_clear", "base_footprint", "base_for_arm",
            "choose_stops", "drive_path", "drive_time", "profile_at", "segment_time", "segment_fraction", "stops"]
@@ -154,8 +155,9 @@ def _stops(width: float, depth: float, mb: MobileBase, offset: float) -> Stops:
     return Stops(tuple(bases), a[:, :2].copy(), a[:, 2].copy(), np.array(out_s), s0, offset, desk)
 
 
-def stops(desk: Desk, mb: MobileBase, offset: float) -> Stops:
-    """The stops around ``desk`` (see the module docstring), the arm's base ``offset`` beyond each edge."""
+def stops(desk: Desk, mb: MobileBase, offset: float = MOUNT_OFFSET) -> Stops:
+    """The stops around ``desk`` (see the module docstring), the arm's base ``offset`` beyond each edge (by default
+    :data:`~deskorg.robot.registry.MOUNT_OFFSET`, as a fixed arm stands)."""
     return _stops(float(desk.width), float(desk.depth), mb, float(offset))
 
 
@@ -181,9 +183,7 @@ def choose_stops(prof, desk: Desk, pick: tuple[float, float, float], place: tupl
     """``(pick stop, place stop)`` indices into :func:`stops` for a step from TCP ``pick`` to TCP ``place`` (desk
     frame) by the mobile robot ``prof`` (see the module docstring), or ``None`` when no stop reaches one of them.
     Equal indices: no drive while holding.  ``previous``: where the base stands before the step."""
-    from .registry import MOUNT_OFFSET
-
-    st = stops(desk, prof.base, MOUNT_OFFSET)
+    st = stops(desk, prof.base)
     mp, mq = _reach_mask(st, prof, pick), _reach_mask(st, prof, place)
     if not mp.any() or not mq.any():
         return None

@@ -571,7 +571,7 @@ def plan_from_dict(raw: Any, file: str = "<plan>") -> Plan:
         if base is not None and current is not None:
             from .mobile import stops
 
-            bases = stops(current.desk, robot.base, MOUNT_OFFSET).bases
+            bases = stops(current.desk, robot.base).bases
             for key, b in zip(("pick", "place"), base):
                 if not any(math.hypot(c.x - b.x, c.y - b.y) <= 1e-5 and abs(wrap_angle(c.yaw - b.yaw)) <= 1e-5
                            for c in bases):

@@ -422,20 +422,12 @@ class _Run:
         #: a mobile robot: the stop (index into mobile.stops) its base stands at before the step being checked
         self.stop: int | None = None
         if planner.robot is not None and planner.robot.base is not None:
-            from .mobile import base_for_arm
+            from .mobile import base_for_arm, stops
 
-            st = self.mobile_stops()
+            st = stops(current.desk, planner.robot.base)
             start = base_for_arm(planner.robot.arms[0].base)
             self.stop = int(np.argmin([math.hypot(b.x - start.x, b.y - start.y) + abs(b.yaw - start.yaw)
                                        for b in st.bases]))
-
-    def mobile_stops(self):
-        """A mobile robot's stops around this desk (:func:`deskorg.robot.mobile.stops`)."""
-        from .mobile import stops
-        from .profiles import MOUNT_OFFSET
-
-        assert self.p.robot is not None and self.p.robot.base is not None
-        return stops(self.current.desk, self.p.robot.base, MOUNT_OFFSET)
 
     def at_goal(self, oid: str) -> bool:
         return _dist(centre(self.state[oid]), centre(self.tgt[oid])) <= self.tol
@@ -570,7 +562,10 @@ class _Run:
         before, zs = self.history[n], self.z_history[n]
         s, c = self.graspable(before, zs, s)
         if c.base is not None:  # a mobile base drives on from where this step leaves it
-            self.stop = self.mobile_stops().bases.index(c.base[1])
+            from .mobile import stops
+
+            assert prof.base is not None
+            self.stop = stops(self.current.desk, prof.base).bases.index(c.base[1])
         if c.reachable or c.grasp_problem is not None or len(prof.arms) < 2:
             return [replace(s, check=c, base=c.base)]
         o = before[s.object]
@@ -635,12 +630,12 @@ class _Run:
         tcp_pick, tcp_place = (*tcp_xy(s.pick.x, s.pick.y, g), zp), (*tcp_xy(s.place.x, s.place.y, gp), zq)
         base = None
         if prof.base is not None:
-            from .mobile import choose_stops
+            from .mobile import choose_stops, stops
 
             ij = choose_stops(prof, self.current.desk, tcp_pick, tcp_place, self.stop)
             arm = None if ij is None else prof.arms[0].name
             if ij is not None:
-                bases = self.mobile_stops().bases
+                bases = stops(self.current.desk, prof.base).bases
                 base = (bases[ij[0]], bases[ij[1]])
         else:
             chosen = arm_for(prof, tcp_pick, tcp_place)

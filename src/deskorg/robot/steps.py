@@ -145,10 +145,10 @@ class StepExecutor:
         self.drive_plan: list | None = None
         self.base_touched: list[str] = []
         if robot.base is not None:
-            from .mobile import base_for_arm
+            from .mobile import base_for_arm, stops
 
             start = base_for_arm(robot.arms[0].base)
-            bases = _stops(plan, robot).bases
+            bases = stops(plan.current.desk, robot.base).bases
             self.stop = min(range(len(bases)), key=lambda i: math.hypot(bases[i].x - start.x, bases[i].y - start.y)
                             + abs(bases[i].yaw - start.yaw))
 
@@ -328,9 +328,9 @@ class StepExecutor:
         """A mobile base's ``(pick stop, place stop)`` for step ``s`` (base_link poses): the plan's (its verdict's),
         else the planner's choice (:func:`deskorg.robot.mobile.choose_stops`) from the stop the last step left it at;
         ``None`` when no stop reaches the step's ends."""
-        from .mobile import choose_stops
+        from .mobile import choose_stops, stops
 
-        bases = _stops(self.plan, self.robot).bases
+        bases = stops(self.plan.current.desk, self.robot.base).bases
         if s.base is not None:  # the plan's (read back from a file, to the 6 decimals it writes)
             near = [min(range(len(bases)), key=lambda i, p=p: math.hypot(bases[i].x - p.x, bases[i].y - p.y)
                         + abs(math.remainder(bases[i].yaw - p.yaw, 2 * math.pi))) for p in s.base]
@@ -618,14 +618,6 @@ class _Job:
     height: float
     #: a mobile base: where it stands for the pick and for the place (base_link poses; equal: no drive while holding)
     stops: tuple | None = None
-
-
-def _stops(plan: Plan, robot: RobotProfile):
-    """A mobile robot's stops around the plan's desk (:func:`deskorg.robot.mobile.stops`)."""
-    from .mobile import stops
-    from .profiles import MOUNT_OFFSET
-
-    return stops(plan.current.desk, robot.base, MOUNT_OFFSET)
 
 
 def motion_record(arm: str, m: StepMotion, homes, oid: str, g, allowed, starts=None) -> dict:
