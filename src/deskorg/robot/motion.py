@@ -12,7 +12,7 @@ carries would hit an object, the desk or the other arm) the move is routed in jo
   speed and acceleration limit, sampled every control tick.
 
 The collision test is a callable ``hit(q) -> str | None`` (what ``q`` would hit, ``None`` when free), so this
-module knows nothing of MuJoCo: :class:`deskorg.robot.arm.PathChecker` supplies it from the same model the
+module knows nothing of MuJoCo: :class:`deskorg.robot.collision.PathChecker` supplies it from the same model the
 simulator runs.  A route is refused only when no route was found, and the refusal says why (the start or the
 goal itself in collision, or the search exhausted).
 
@@ -323,7 +323,7 @@ def time_parameterise(waypoints: Sequence[np.ndarray], *, vmax: float | Sequence
 
 def tick_times(ticks: Sequence[np.ndarray], *, dt: float, vmax: float, start: np.ndarray | None = None) -> np.ndarray:
     """When each joint target of ``ticks`` (one per control tick) is reached as the simulated controller plays
-    them (:meth:`deskorg.robot.arm.ArmController.go`): one tick of ``dt`` each, split into as many ticks as keep
+    them (:meth:`deskorg.robot.controller.ArmController.go`): one tick of ``dt`` each, split into as many ticks as keep
     every joint under ``vmax``; from ``start`` (default: the first target, reached at once)."""
     last = np.asarray(ticks[0] if start is None else start, dtype=float)
     t, out = 0.0, []
