@@ -362,6 +362,6 @@ def server_config(app: Any, *, host: str = "127.0.0.1", port: int = 8000, limits
         forwarded_allow_ips=",".join(trusted) if trusted else "",
         timeout_keep_alive=limits.keep_alive,
         limit_concurrency=limits.max_connections + 16,  # uvicorn's own 503 past this many tasks
-        h11_max_incomplete_event_size=16 * 1024,  # request heads above 16 KiB: 400
+        h11_max_incomplete_event_size=MAX_HEAD,  # request heads above 16 KiB: 400
         server_header=False,
     )
