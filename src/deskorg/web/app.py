@@ -39,14 +39,12 @@ from . import admin_pages, participant_pages
 from .auth import FailureLimiter, check_admin_token, token_mark
 from .db import Database, DatabaseBusy, DatabaseFull
 from .deps import SESSION_COOKIE, Refused, Site, message
-from .headers import SECURITY_HEADERS
+from .headers import RETRY_AFTER, SECURITY_HEADERS
 from .sqlite import MIN_FREE
 
 HERE = Path(__file__).parent
 #: largest request body accepted, counted as it streams (a catalogue upload or a scene is far smaller)
 MAX_BODY = 1 << 20
-#: seconds a client is asked to wait when the database is locked
-RETRY_AFTER = 5
 #: seconds /healthz waits for the write lock before answering 503 (so it answers within 1 s)
 HEALTH_WAIT = 0.4
 #: seconds a client is asked to wait when the disk is full (someone has to make room)
@@ -83,7 +81,7 @@ class Guard:
         if self.in_flight.get(client, 0) >= self.per_client:
             log.warning("refused a request: %d requests of one client in flight", self.per_client)
             return await _refuse(scope, receive, send, 429, "too many requests from this address at once; "
-                                 "retry in 5 seconds", {"Retry-After": "5"})
+                                 f"retry in {RETRY_AFTER} seconds", {"Retry-After": str(RETRY_AFTER)})
         self.in_flight[client] = self.in_flight.get(client, 0) + 1
         try:
             await self._guarded(scope, receive, send)

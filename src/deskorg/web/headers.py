@@ -1,5 +1,10 @@
 """The security headers every answer of the study app carries, the server's own refusals included
-(no web framework imported: :mod:`.serve` writes some answers before the app sees the request)."""
+(no web framework imported: :mod:`.serve` writes some answers before the app sees the request), and the
+wait both ask of a client they turn away for now."""
+
+#: seconds a refused client (too many connections or requests, a locked database) is asked to wait
+#: (``Retry-After``)
+RETRY_AFTER = 5
 
 SECURITY_HEADERS = {
     "X-Content-Type-Options": "nosniff",

@@ -45,7 +45,7 @@ import uvicorn
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
 from ..errors import InputError
-from .headers import SECURITY_HEADERS
+from .headers import RETRY_AFTER, SECURITY_HEADERS
 
 log = logging.getLogger("deskorg.web")
 
@@ -120,8 +120,6 @@ def _answer(status: str, text: str, retry: bool = False) -> bytes:
     return "\r\n".join(lines).encode() + body
 
 
-#: seconds a refused client is asked to wait (``Retry-After``)
-RETRY_AFTER = 5
 #: largest request head accepted, whether it arrives in pieces (h11's own bound) or in one write (ours)
 MAX_HEAD = 16 * 1024
 #: a client holding fewer connections than this may use the reserve (new clients, the health probe)
@@ -131,10 +129,12 @@ NEW_CLIENT = 2
 LINGER = 1.0
 
 _408 = _answer("408 Request Timeout", "the request's head did not arrive in time")
-_429 = _answer("429 Too Many Requests", "too many open connections from this address; retry in 5 seconds", True)
-_503 = _answer("503 Service Unavailable", "the server has too many open connections; retry in 5 seconds", True)
+_429 = _answer("429 Too Many Requests",
+               f"too many open connections from this address; retry in {RETRY_AFTER} seconds", True)
+_503 = _answer("503 Service Unavailable",
+               f"the server has too many open connections; retry in {RETRY_AFTER} seconds", True)
 _503_SHARE = _answer("503 Service Unavailable", "the server is full and this address holds more than its fair "
-                     "share of connections; retry in 5 seconds", True)
+                     f"share of connections; retry in {RETRY_AFTER} seconds", True)
 
 
 _refusals = {"next": 0.0, "count": 0}
