@@ -32,7 +32,7 @@ from ..core.scenefile import OBJECT_KEYS, object_to_dict
 from ..errors import DatabaseBusy, DatabaseError, DatabaseFull, InputError, Locked  # noqa: F401  (re-exported)
 from .design import scene_items_of
 from .schema import MIGRATIONS, SCHEMA_VERSION, statements
-from .sqlite import GROUP_MAX, GROUP_WINDOW, Store, backup_database  # noqa: F401  (re-exported)
+from .sqlite import Store, backup_database  # noqa: F401  (re-exported)
 
 log = logging.getLogger("deskorg.web")
 
