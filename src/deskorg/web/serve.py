@@ -158,9 +158,12 @@ def _linger_budget(max_connections: int) -> int:
         import resource
 
         soft = resource.getrlimit(resource.RLIMIT_NOFILE)[0]
+        # inside the try: where the import fails (not POSIX), ``resource`` is unbound after it
+        if soft == getattr(resource, "RLIM_INFINITY", -1):
+            soft = 1 << 16
     except (ImportError, OSError, ValueError):
         soft = 1024
-    if soft == getattr(resource, "RLIM_INFINITY", -1) or soft <= 0:
+    if soft <= 0:
         soft = 1 << 16
     return max(0, min(max_connections, soft - max_connections - 128))
 
