@@ -138,9 +138,9 @@ class Guard:
 
         try:
             await self.app(scope, receive_capped, send_guarded)
-        except BodyTooLarge:
-            if not started:
-                await _too_large(scope, receive, send_guarded, self.max_body)
+        except BodyTooLarge as exc:
+            if not started:  # the text it was raised with is the 413's
+                await _refuse(scope, receive, send_guarded, 413, str(exc))
         except BodyTimeout:
             log.warning("closed %s %s: its body did not arrive within %g s", scope.get("method"), _redact(path),
                         self.body_timeout)
