@@ -296,12 +296,18 @@
   // --- the keyboard: pick up, move, turn, put down ----------------------------------------------
   let held = null;  // {id, before: the state before pick-up (null: from the tray), kids: contained tools' states}
 
-  // The box an object takes on the desk with its label (centred under it), in desk metres, with a gap
-  // around it; ``at`` = [x, y] or its state.  Objects standing in a container show no label.
-  function labelledBox(id, at, wd) {
+  // The [width, depth] of an object's label in desk metres: [0, 0] without one or for an object standing
+  // in a container (it shows no label).
+  function labelSize(id) {
     const el = els[id], lab = el && el.querySelector(".label");
-    const lw = lab && !(state[id] && state[id].in) ? lab.offsetWidth / scale : 0;
-    const lh = lab && !(state[id] && state[id].in) ? lab.offsetHeight / scale : 0;
+    if (!lab || (state[id] && state[id].in)) return [0, 0];
+    return [lab.offsetWidth / scale, lab.offsetHeight / scale];
+  }
+
+  // The box an object takes on the desk with its label (centred under it), in desk metres, with a gap
+  // around it; ``at`` = [x, y] or its state; ``lsize``: its labelSize, when the caller has read it already.
+  function labelledBox(id, at, wd, lsize) {
+    const ls = lsize || labelSize(id), lw = ls[0], lh = ls[1];
     const half = Math.max(wd[0], lw) / 2, g = 0.02;
     return [at[0] - half - g, at[1] - wd[1] / 2 - lh - g, at[0] + half + g, at[1] + wd[1] / 2 + g];
   }
@@ -318,12 +324,15 @@
       return others.filter(function (k) { return state[k].x * q[0] > 0 && state[k].y * q[1] > 0; }).length;
     });
     const order = [0, 1, 2, 3].sort(function (a, b) { return count[a] - count[b] || a - b; });
+    // the label's size, read once: nothing on the page changes while the grid is searched, so a lookup and
+    // two layout reads at each of its thousands of points would give the same size each time
+    const lsize = labelSize(id);
     let best = null;
     for (const qi of order) {
       const q = quads[qi], cx = q[0] * W / 4, cy = q[1] * D / 4;
       for (let x = q[0] * (wd[0] / 2 + 0.005); Math.abs(x) + wd[0] / 2 <= W / 2; x += q[0] * step) {
         for (let y = q[1] * (wd[1] / 2 + 0.005); Math.abs(y) + wd[1] / 2 <= D / 2; y += q[1] * step) {
-          const b = labelledBox(id, [x, y], wd);
+          const b = labelledBox(id, [x, y], wd, lsize);
           if (b[0] < -W / 2 || b[2] > W / 2 || b[1] < -D / 2 || b[3] > D / 2) continue;  // label on the desk
           const clash = boxes.some(function (ob) { return overlap(b, ob) > 0; });
           if (clash) continue;
