@@ -10,6 +10,7 @@ The default directory is ``$DESKORG_CACHE_DIR``, else ``$XDG_CACHE_HOME/deskorg`
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import tempfile
@@ -52,6 +53,42 @@ class BoundedMemory(dict):
             self[k] = v
 
 
+@functools.lru_cache(maxsize=8)
+def _header(n: int) -> bytes:
+    """The bytes :func:`numpy.save` writes before a 1-d little-endian float32 array of ``n`` values."""
+    import io
+
+    buf = io.BytesIO()
+    np.save(buf, np.zeros(n, dtype="<f4"), allow_pickle=False)
+    return buf.getvalue()[:len(buf.getvalue()) - 4 * n]
+
+
+def _read_vector(path: Path) -> np.ndarray | None:
+    """The float32 vector in the ``.npy`` file ``path``, or ``None`` for a missing or unreadable one.
+
+    A file as :meth:`EmbeddingCache.put_many` writes it (numpy's exact header for a 1-d float32 array) is
+    read in one ``read`` and checked byte for byte against that header; any other goes through
+    :func:`numpy.load` (parsing the header was most of a cached run's 510 reads).
+    """
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError:
+        return None
+    if len(data) > 10 and data[:6] == b"\x93NUMPY" and data[6] == 1:
+        start = 10 + int.from_bytes(data[8:10], "little")
+        n, rest = divmod(len(data) - start, 4)
+        if not rest and data[:start] == _header(n):
+            return np.frombuffer(data, dtype="<f4", offset=start).astype(np.float32)
+    import io
+
+    try:
+        v = np.load(io.BytesIO(data), allow_pickle=False)
+    except (OSError, ValueError, EOFError):
+        return None
+    return v if v.ndim == 1 and v.dtype == np.float32 else None
+
+
 class EmbeddingCache:
     """Embeddings on disk under ``directory/embeddings/<encoder>-<hash[:16]>/``, and in memory once read (the
     :data:`MEMORY_TEXTS` most recent: a file of 20,000 scenarios would otherwise hold a gigabyte of vectors)."""
@@ -61,6 +98,7 @@ class EmbeddingCache:
         self.directory = root / "embeddings" / f"{encoder}-{weights_hash[:16]}"
         self.weights_hash = weights_hash
         self._memory: dict[str, np.ndarray] = BoundedMemory()
+        self._made: set[Path] = set()  # folders known to exist (one mkdir per folder, not per entry)
 
     def _path(self, text: str) -> Path:
         key = hashlib.sha256(text.encode("utf-8")).hexdigest()
@@ -72,18 +110,16 @@ class EmbeddingCache:
         for t in texts:
             v = self._memory.get(t)
             if v is None:
-                try:
-                    v = np.load(self._path(t), allow_pickle=False)
-                except (OSError, ValueError, EOFError):
-                    continue
-                if v.ndim != 1 or v.dtype != np.float32:
+                v = _read_vector(self._path(t))
+                if v is None:
                     continue
                 self._memory[t] = v
             found[t] = v
         return found
 
     def put_many(self, vectors: Mapping[str, np.ndarray]) -> None:
-        """Store each text's embedding (atomically: a temporary file in the same directory, then a rename).
+        """Store each text's embedding (atomically: a temporary file in the same directory, then a rename), as
+        :func:`numpy.save` writes it.
 
         A cache that cannot be written (read-only home, full disk) only costs speed: the vectors stay in memory.
         """
@@ -92,14 +128,20 @@ class EmbeddingCache:
             self._memory[t] = v
             path = self._path(t)
             try:
-                path.parent.mkdir(parents=True, exist_ok=True)
+                if path.parent not in self._made:
+                    path.parent.mkdir(parents=True, exist_ok=True)
+                    self._made.add(path.parent)
                 fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".npy")
                 try:
                     with os.fdopen(fd, "wb") as f:
-                        np.save(f, v, allow_pickle=False)
+                        if v.ndim == 1:
+                            f.write(_header(v.size) + v.astype("<f4", copy=False).tobytes())
+                        else:
+                            np.save(f, v, allow_pickle=False)
                     os.replace(tmp, path)
                 except BaseException:
                     Path(tmp).unlink(missing_ok=True)
                     raise
             except OSError:
+                self._made.discard(path.parent)  # the folder may have been removed under us
                 continue

@@ -111,6 +111,9 @@ def find_weights(directory: str | os.PathLike | None = None) -> Weights:
             _check_env_dir(d)
         _check_dir(d, "the weights directory")
         return Weights(d, _sha256_file(d / "model.safetensors"))
+    found = _from_record()
+    if found is not None:
+        return found
     from importlib import metadata
 
     try:
@@ -122,11 +125,55 @@ def find_weights(directory: str | os.PathLike | None = None) -> Weights:
             d = Path(dist.locate_file(f)).parent
             _check_dir(d, f"the installed {WEIGHTS_DIST} directory")
             if f.hash is not None and f.hash.mode == "sha256":
-                digest = base64.urlsafe_b64decode(f.hash.value + "=" * (-len(f.hash.value) % 4)).hex()
+                digest = _record_digest(f.hash.value)
             else:
                 digest = _sha256_file(d / "model.safetensors")
             return Weights(d, digest)
     raise _missing(f"the installed {WEIGHTS_DIST} lists no model.safetensors")
+
+
+def _record_digest(value: str) -> str:
+    """A RECORD file's urlsafe-base64 SHA-256 (unpadded) as hex."""
+    return base64.urlsafe_b64decode(value + "=" * (-len(value) % 4)).hex()
+
+
+def _from_record() -> Weights | None:
+    """The wheel's weights read straight from its ``*.dist-info/RECORD`` on ``sys.path``, or ``None`` where that
+    is not how it is installed (then :mod:`importlib.metadata` looks, which handles every layout).
+
+    The same answer as importlib.metadata's for a pip-installed wheel (tests/semantic checks it), without
+    importing it: that import (email, zipfile, csv...) was 30 ms of the CLI's 0.5 s cold start.
+    """
+    import sys
+
+    prefix = WEIGHTS_DIST.replace("-", "_") + "-"
+    for entry in sys.path:
+        try:
+            names = os.listdir(entry or ".")
+        except OSError:
+            continue
+        for name in names:
+            if not (name.endswith(".dist-info") and name.lower().startswith(prefix)):
+                continue
+            site = Path(entry or ".")
+            try:
+                lines = (site / name / "RECORD").read_text(encoding="utf-8").splitlines()
+            except (OSError, UnicodeDecodeError):
+                return None
+            for line in lines:
+                # RECORD rows are path,hash,size (a path holding a comma or a quote is quoted: such a row
+                # is left to importlib.metadata)
+                parts = line.split(",")
+                if len(parts) != 3 or '"' in line or Path(parts[0]).name != "model.safetensors":
+                    continue
+                d = (site / parts[0]).parent
+                mode, _, value = parts[1].partition("=")
+                if mode != "sha256" or not value:
+                    return None
+                _check_dir(d, f"the installed {WEIGHTS_DIST} directory")
+                return Weights(d, _record_digest(value))
+            return None
+    return None
 
 
 def _erf(x: np.ndarray) -> np.ndarray:
@@ -186,30 +233,9 @@ class MiniLMEncoder:
 
     def __init__(self, weights: Weights | str | os.PathLike | None = None, *, batch_size: int = 64,
                  threads: int | None = 1, cache=None):
-        from .safetensors import read_safetensors
-
         self.weights = weights if isinstance(weights, Weights) else find_weights(weights)
         self.batch_size = batch_size
         self.threads = threads
-        self.tokenizer = WordPieceTokenizer.from_file(self.weights.vocab, max_length=256)
-        t = read_safetensors(self.weights.safetensors)
-        g = lambda k: t[k].astype(np.float32, copy=False)
-        self._word, self._pos, self._type = (g("embeddings.word_embeddings.weight"),
-                                             g("embeddings.position_embeddings.weight"),
-                                             g("embeddings.token_type_embeddings.weight"))
-        self._emb_ln = (g("embeddings.LayerNorm.weight"), g("embeddings.LayerNorm.bias"))
-        self._layers = []
-        for i in range(_LAYERS):
-            p = f"encoder.layer.{i}."
-            qkv_w = np.concatenate([g(p + f"attention.self.{n}.weight") for n in ("query", "key", "value")]).T
-            qkv_b = np.concatenate([g(p + f"attention.self.{n}.bias") for n in ("query", "key", "value")])
-            self._layers.append((
-                np.ascontiguousarray(qkv_w), qkv_b,
-                np.ascontiguousarray(g(p + "attention.output.dense.weight").T), g(p + "attention.output.dense.bias"),
-                g(p + "attention.output.LayerNorm.weight"), g(p + "attention.output.LayerNorm.bias"),
-                np.ascontiguousarray(g(p + "intermediate.dense.weight").T), g(p + "intermediate.dense.bias"),
-                np.ascontiguousarray(g(p + "output.dense.weight").T), g(p + "output.dense.bias"),
-                g(p + "output.LayerNorm.weight"), g(p + "output.LayerNorm.bias")))
         from .cache import BoundedMemory, EmbeddingCache
 
         if cache is True:
@@ -218,6 +244,41 @@ class MiniLMEncoder:
             cache = EmbeddingCache(cache, weights_hash=self.weights.sha256, encoder=self.name)
         self.cache = cache
         self._memory: dict[str, np.ndarray] = BoundedMemory()
+
+    #: what :meth:`_load` sets: the vocabulary and the weights are read on the first text not in a cache, so
+    #: a run whose texts are all cached never reads them (they were a quarter of a cached CLI run's time)
+    _LOADED = ("tokenizer", "_word", "_pos", "_type", "_emb_ln", "_layers")
+
+    def __getattr__(self, name: str):
+        if name in MiniLMEncoder._LOADED and "weights" in self.__dict__:
+            self._load()
+            return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def _load(self) -> None:
+        """Read the vocabulary and the weights (memory-mapped; the dense layers' matrices transposed once)."""
+        from .safetensors import read_safetensors
+
+        self.tokenizer = WordPieceTokenizer.from_file(self.weights.vocab, max_length=256)
+        t = read_safetensors(self.weights.safetensors)
+        g = lambda k: t[k].astype(np.float32, copy=False)
+        self._word, self._pos, self._type = (g("embeddings.word_embeddings.weight"),
+                                             g("embeddings.position_embeddings.weight"),
+                                             g("embeddings.token_type_embeddings.weight"))
+        self._emb_ln = (g("embeddings.LayerNorm.weight"), g("embeddings.LayerNorm.bias"))
+        layers = []
+        for i in range(_LAYERS):
+            p = f"encoder.layer.{i}."
+            qkv_w = np.concatenate([g(p + f"attention.self.{n}.weight") for n in ("query", "key", "value")]).T
+            qkv_b = np.concatenate([g(p + f"attention.self.{n}.bias") for n in ("query", "key", "value")])
+            layers.append((
+                np.ascontiguousarray(qkv_w), qkv_b,
+                np.ascontiguousarray(g(p + "attention.output.dense.weight").T), g(p + "attention.output.dense.bias"),
+                g(p + "attention.output.LayerNorm.weight"), g(p + "attention.output.LayerNorm.bias"),
+                np.ascontiguousarray(g(p + "intermediate.dense.weight").T), g(p + "intermediate.dense.bias"),
+                np.ascontiguousarray(g(p + "output.dense.weight").T), g(p + "output.dense.bias"),
+                g(p + "output.LayerNorm.weight"), g(p + "output.LayerNorm.bias")))
+        self._layers = layers
 
     @property
     def weights_hash(self) -> str:

@@ -7,6 +7,7 @@ ids it returns are the ones the weights were trained on; ``tests/semantic`` chec
 
 from __future__ import annotations
 
+import re
 import unicodedata
 from functools import lru_cache
 from pathlib import Path
@@ -32,6 +33,20 @@ def _is_cjk(cp: int) -> bool:
     return (0x4E00 <= cp <= 0x9FFF or 0x3400 <= cp <= 0x4DBF or 0x20000 <= cp <= 0x2A6DF or 0x2A700 <= cp <= 0x2B73F
             or 0x2B740 <= cp <= 0x2B81F or 0x2B820 <= cp <= 0x2CEAF or 0xF900 <= cp <= 0xFAFF
             or 0x2F800 <= cp <= 0x2FA1F)
+
+
+#: ASCII as :meth:`WordPieceTokenizer.normalize` treats it: control characters dropped, tab/newline/return
+#: a space (the rest of ASCII is left as it is, then lowercased)
+_ASCII_CLEAN = {**{c: None for c in (*range(0, 9), 11, 12, *range(14, 32), 127)}, 9: " ", 10: " ", 13: " "}
+#: ASCII as :meth:`WordPieceTokenizer.pre_tokenize` splits it: runs of letters and digits, and each other
+#: printable character (every one is punctuation to BERT) a word of its own
+_ASCII_WORD = re.compile(r"[a-z0-9]+|[!-/:-@\[-`{-~]")
+
+
+def _ascii_words(text: str) -> list[str]:
+    """``pre_tokenize(normalize(text))`` for an ASCII ``text``, by one translate and one regex instead of a
+    Python loop per character (tokenising was a tenth of an uncached scenario's time)."""
+    return _ASCII_WORD.findall(text.translate(_ASCII_CLEAN).lower())
 
 
 class WordPieceTokenizer:
@@ -110,8 +125,9 @@ class WordPieceTokenizer:
 
     def tokenize_ids(self, text: str) -> list[int]:
         """The ids of ``text`` without special tokens or truncation."""
+        words = _ascii_words(text) if text.isascii() else self.pre_tokenize(self.normalize(text))
         ids: list[int] = []
-        for word in self.pre_tokenize(self.normalize(text)):
+        for word in words:
             ids.extend(self._word_ids(word))
         return ids
 
