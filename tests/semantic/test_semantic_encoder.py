@@ -206,6 +206,10 @@ def test_cache_files_are_what_numpy_save_writes_and_numpy_load_reads(tmp_path):
     vectors = {"a": rng.standard_normal(384).astype(np.float32), "b": np.ones(3, np.float32),
                "c": np.zeros(0, np.float32)}
     cache.put_many(vectors)
+    import hashlib
+
+    key = hashlib.sha256("a".encode()).hexdigest()  # the key: the text's SHA-256, under encoder-weights[:16]
+    assert cache._path("a") == tmp_path / "embeddings" / f"x-{'0' * 16}" / key[:2] / f"{key}.npy"
     for text, v in vectors.items():
         buf = io.BytesIO()
         np.save(buf, v, allow_pickle=False)

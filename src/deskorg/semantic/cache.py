@@ -63,7 +63,7 @@ def _header(n: int) -> bytes:
     return buf.getvalue()[:len(buf.getvalue()) - 4 * n]
 
 
-def _read_vector(path: Path) -> np.ndarray | None:
+def _read_vector(path: str | os.PathLike) -> np.ndarray | None:
     """The float32 vector in the ``.npy`` file ``path``, or ``None`` for a missing or unreadable one.
 
     A file as :meth:`EmbeddingCache.put_many` writes it (numpy's exact header for a 1-d float32 array) is
@@ -96,13 +96,18 @@ class EmbeddingCache:
     def __init__(self, directory: str | os.PathLike | None = None, *, weights_hash: str, encoder: str):
         root = Path(directory) if directory is not None else default_cache_dir()
         self.directory = root / "embeddings" / f"{encoder}-{weights_hash[:16]}"
+        self._root = str(self.directory)
         self.weights_hash = weights_hash
         self._memory: dict[str, np.ndarray] = BoundedMemory()
-        self._made: set[Path] = set()  # folders known to exist (one mkdir per folder, not per entry)
+        self._made: set[str] = set()  # folders known to exist (one mkdir per folder, not per entry)
 
     def _path(self, text: str) -> Path:
+        return Path(self._file(text))
+
+    def _file(self, text: str) -> str:
+        # a string, not a Path: building 5,000 Paths was a fifth of a cached 96-scenario run's reading
         key = hashlib.sha256(text.encode("utf-8")).hexdigest()
-        return self.directory / key[:2] / f"{key}.npy"
+        return f"{self._root}{os.sep}{key[:2]}{os.sep}{key}.npy"
 
     def get_many(self, texts: Iterable[str]) -> dict[str, np.ndarray]:
         """The cached embedding of each text that has one (texts without one are left out)."""
@@ -110,7 +115,7 @@ class EmbeddingCache:
         for t in texts:
             v = self._memory.get(t)
             if v is None:
-                v = _read_vector(self._path(t))
+                v = _read_vector(self._file(t))
                 if v is None:
                     continue
                 self._memory[t] = v
@@ -126,12 +131,13 @@ class EmbeddingCache:
         for t, v in vectors.items():
             v = np.asarray(v, dtype=np.float32)
             self._memory[t] = v
-            path = self._path(t)
+            path = self._file(t)
+            folder = os.path.dirname(path)
             try:
-                if path.parent not in self._made:
-                    path.parent.mkdir(parents=True, exist_ok=True)
-                    self._made.add(path.parent)
-                fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".npy")
+                if folder not in self._made:
+                    os.makedirs(folder, exist_ok=True)
+                    self._made.add(folder)
+                fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".npy")
                 try:
                     with os.fdopen(fd, "wb") as f:
                         if v.ndim == 1:
@@ -143,5 +149,5 @@ class EmbeddingCache:
                     Path(tmp).unlink(missing_ok=True)
                     raise
             except OSError:
-                self._made.discard(path.parent)  # the folder may have been removed under us
+                self._made.discard(folder)  # the folder may have been removed under us
                 continue
