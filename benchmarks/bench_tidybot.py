@@ -15,7 +15,10 @@ at the unseen placements of any set.
 
 Run: ``python benchmarks/run.py tidybot`` (one BLAS thread; the embedding cache goes to a temporary directory;
 ``--quick``: the first 16 scenarios, prototype and nearest, the timing targets only, ~30 s; ``--no-unseen``:
-the seen leave-one-out tables and the timings, nothing scored on the unseen placements, for development).
+the seen leave-one-out tables and the timings, nothing scored on the unseen placements, for development;
+``--timing-only``: the four timing targets alone, as the CLI runs (benchmarks/tidybot_timing.py: whole
+``deskorg`` processes, wall and CPU, the load; ``python benchmarks/run.py tidybot --timing-only``, about a
+minute at low load; ``--instructions`` adds callgrind's instruction counts).
 """
 
 from __future__ import annotations
@@ -24,12 +27,14 @@ import argparse
 import collections
 import os
 import resource
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+#: the environment the CLI processes are timed in (tidybot_timing): the user's, before this process limits
+#: its own threads below (the CLI limits its threads itself)
+USER_ENV = dict(os.environ)
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
@@ -116,20 +121,6 @@ def loo_member(scenarios, encoder, member, params):
     return hits, n
 
 
-def _child_peak_rss_mb(cmd, env) -> tuple[float, float]:
-    """Run ``cmd`` (a deskorg command line) in a child Python; its wall time and its own peak RSS (VmHWM)."""
-    wrapper = ("import sys\nfrom deskorg.cli import main\ntry:\n    main(sys.argv[1:])\nfinally:\n"
-               "    hwm = [ln for ln in open('/proc/self/status') if ln.startswith('VmHWM')]\n"
-               "    sys.stderr.write('PEAK ' + (hwm[0].split()[1] if hwm else '0') + '\\n')\n")
-    t0 = time.perf_counter()
-    r = subprocess.run([sys.executable, "-c", wrapper, *cmd], check=False, capture_output=True, text=True, env=env)
-    wall = time.perf_counter() - t0
-    if r.returncode != 0:
-        raise RuntimeError(f"{cmd} failed: {r.stderr}")
-    peak = [ln for ln in r.stderr.splitlines() if ln.startswith("PEAK ")]
-    return wall, (int(peak[-1].split()[1]) / 1024 if peak else float("nan"))
-
-
 def main(argv: list[str]) -> int:
     import shutil
 
@@ -144,6 +135,11 @@ def main(argv: list[str]) -> int:
                          "deskorg's reader; a directory means its scenarios.yml), per tag; repeatable")
     ap.add_argument("--loo-forest", action="store_true",
                     help="also the forest's leave-one-out on the seen placements (672 forests: minutes)")
+    ap.add_argument("--timing-only", action="store_true",
+                    help="only the timing targets (cold start, per scenario uncached and cached, peak RSS), as the "
+                         "CLI runs; with --quick on 12 scenarios")
+    ap.add_argument("--instructions", action="store_true",
+                    help="with the timings, count instructions under callgrind where perf cannot (about 30 s of CPU)")
     args = ap.parse_args(argv)
     quick = args.quick
     targets = Targets()
@@ -156,10 +152,13 @@ def main(argv: list[str]) -> int:
     cache_dir = Path(tempfile.mkdtemp(prefix="deskorg-bench-tidybot-"))
     try:
         encoder = MiniLMEncoder(cache=cache_dir)
+        if args.timing_only:
+            timings(scenarios, encoder, cache_dir, targets, quick, args.instructions)
+            return targets.exit_code()
         if args.no_unseen:
             if not quick:
                 loo_tables(scenarios, encoder, forest=args.loo_forest)
-            timings(scenarios, encoder, cache_dir, targets, quick)
+            timings(scenarios, encoder, cache_dir, targets, quick, args.instructions)
             return targets.exit_code()
         print(f"\n{'method':38s} {'correct':>10s}            per tag")
         for name, acc in PUBLISHED.items():
@@ -203,7 +202,7 @@ def main(argv: list[str]) -> int:
             score_set(path, encoder, targets)
         # where it fails is said per tag (the rows above); per-scenario unseen results are not printed, so
         # nobody developing against this benchmark is shown which held-out placements fail
-        timings(scenarios, encoder, cache_dir, targets, quick)
+        timings(scenarios, encoder, cache_dir, targets, quick, args.instructions)
     finally:
         shutil.rmtree(cache_dir, ignore_errors=True)
     return targets.exit_code()
@@ -412,53 +411,36 @@ def encoding_baseline(sample, encoder) -> None:
           f"min cosine between the two {float((a * c).sum(1).min()):.7f}")
 
 
-def timings(scenarios, encoder, cache_dir, targets, quick) -> None:
-    """Time per scenario uncached and cached, and the cold start and peak RSS of one `deskorg tidy`."""
-    # time per scenario, uncached (a fresh cache, every name encoded) and cached, for the default method
-    # (the targets) and the prototype; the vocabulary is encoded once per process, by the warm-up call
+def timings(scenarios, encoder, cache_dir, targets, quick, instructions=False) -> None:
+    """The timing targets as the CLI runs them (benchmarks/tidybot_timing.py: whole ``deskorg`` processes, wall
+    and CPU), after the library's own per-scenario figures and the encoder against its baseline."""
+    from tidybot_timing import cli_timings
+
+    # in-process, the library: tidy() per scenario with one encoder, uncached (a fresh cache, every name
+    # encoded) and cached (its memory), for the default method and the prototype; the vocabulary is encoded
+    # once per process, by the warm-up call
     sample = scenarios[:6] if quick else scenarios[:12]
     tidy(scenarios[:1], encoder=MiniLMEncoder(encoder.weights, cache=cache_dir / "warm-up"))
     print(f"\n{load()}")
-    took = {}
     for m in (METHODS[0], "prototype"):
         fresh = MiniLMEncoder(encoder.weights, cache=cache_dir / f"fresh-{m}")
-        cpu = {}
+        took, cpu = {}, {}
         for label in ("uncached", "cached"):
             t0, c0 = time.perf_counter(), time.process_time()
             for s in sample:
                 tidy([s], method=m, encoder=fresh)
-            took[m, label] = (time.perf_counter() - t0) / len(sample)
+            took[label] = (time.perf_counter() - t0) / len(sample)
             cpu[label] = (time.process_time() - c0) / len(sample)
-        # the CPU time beside the wall time: on a shared machine the wall time grows with the load, the
-        # CPU time (the work done) hardly does
-        print(f"per scenario ({m}{' (default)' if m == METHODS[0] else ''}, {len(sample)} scenarios; the "
-              f"{len(load_vocabulary())}-word vocabulary encoded once per process, before): uncached "
-              f"{took[m, 'uncached'] * 1000:.0f} ms (CPU {cpu['uncached'] * 1000:.0f} ms), cached "
-              f"{took[m, 'cached'] * 1000:.1f} ms (CPU {cpu['cached'] * 1000:.1f} ms)")
+        print(f"in-process tidy() per scenario ({m}{' (default)' if m == METHODS[0] else ''}, {len(sample)} "
+              f"scenarios; the {len(load_vocabulary())}-word vocabulary encoded before): uncached "
+              f"{took['uncached'] * 1000:.0f} ms (CPU {cpu['uncached'] * 1000:.0f} ms), cached in memory "
+              f"{took['cached'] * 1000:.1f} ms (CPU {cpu['cached'] * 1000:.1f} ms)")
     encoding_baseline(sample, encoder)
-    uncached, cached = took[METHODS[0], "uncached"], took[METHODS[0], "cached"]
-    targets.check(f"uncached scenario (default method) <= {TARGET_UNCACHED * 1000:.0f} ms",
-                  uncached <= TARGET_UNCACHED, f"{uncached * 1000:.0f} ms")
-    targets.check(f"cached scenario (default method) <= {TARGET_CACHED * 1000:.0f} ms", cached <= TARGET_CACHED,
-                  f"{cached * 1000:.1f} ms")
-
-    # cold start: a whole `deskorg tidy` process on one scenario, fresh cache and warm cache
-    one = cache_dir / "one.yml"
     src = Path(__file__).resolve().parents[1] / "src" / "deskorg" / "data" / "tidybot" / "scenarios.yml"
-    text = src.read_text(encoding="utf-8")
-    one.write_text(text[:text.index("\n- ", 1) + 1], encoding="utf-8")
-    cold, rss = {}, {}
-    for label in ("uncached", "cached"):
-        env = dict(os.environ, DESKORG_CACHE_DIR=str(cache_dir / "cold"))
-        cold[label], rss[label] = _child_peak_rss_mb(
-            ["tidy", str(one), "-o", str(cache_dir / "pred.json")], env)
-    peak = max(rss.values())
-    print(f"cold start of `deskorg tidy` on one scenario (the default method): {cold['uncached']:.2f} s with an empty "
-          f"cache (encodes the {len(load_vocabulary())}-word vocabulary too), {cold['cached']:.2f} s cached "
-          f"(target <= {TARGET_COLD} s); peak RSS of that process {peak:.0f} MB (target <= {TARGET_RSS_MB})")
-    targets.check(f"cold start of deskorg tidy on one scenario <= {TARGET_COLD} s", cold["cached"] <= TARGET_COLD,
-                  f"{cold['cached']:.2f} s")
-    targets.check(f"peak RSS <= {TARGET_RSS_MB} MB", peak <= TARGET_RSS_MB, f"{peak:.0f} MB")
+    folder = cache_dir / "cli"
+    folder.mkdir()
+    cli_timings(src, folder, targets, user_env=USER_ENV, quick=quick, instr=instructions, target_cold=TARGET_COLD,
+                target_uncached=TARGET_UNCACHED, target_cached=TARGET_CACHED, target_rss=TARGET_RSS_MB, load=load)
     me = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak RSS of this benchmark process: {me:.0f} MB")
 

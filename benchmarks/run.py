@@ -1,10 +1,10 @@
-"""Run deskorg's benchmarks: `python benchmarks/run.py [--quick] [NAME ...]`.
+"""Run deskorg's benchmarks: `python benchmarks/run.py [--quick] [NAME ...] [--FLAG ...]`.
 
 Each `bench_<name>.py` here is a script that measures its targets and a
 baseline in the same run and prints ratios; with no NAME every benchmark runs.
 Every benchmark follows one convention (``benchmarks/targets.py``): a missed
 target prints a line starting ``MISSED:`` and the script exits 1.  ``--quick``
-passes ``--quick`` to each script: smaller sizes, the same targets where they
+passes ``--quick`` to each script (and any other ``--FLAG`` as it is): smaller sizes, the same targets where they
 scale (each script's docstring says how), so that a whole pass takes under
 five minutes on two cores.  At the end it prints each benchmark's wall time,
 its exit status, the load average before and after, and the total.
@@ -27,7 +27,9 @@ def _load() -> str:
 
 def main(argv: list[str]) -> int:
     quick = "--quick" in argv
-    argv = [a for a in argv if a != "--quick"]
+    # any other --flag goes to each script (`run.py tidybot --timing-only`)
+    extra = [a for a in argv if a.startswith("--") and a != "--quick"]
+    argv = [a for a in argv if not a.startswith("--")]
     scripts = sorted(HERE.glob("bench_*.py"))
     if argv:
         wanted = {a.removeprefix("bench_").removesuffix(".py").replace("-", "_") for a in argv}  # perceive-real too
@@ -43,7 +45,7 @@ def main(argv: list[str]) -> int:
     for s in scripts:
         print(f"== {s.stem}{' --quick' if quick else ''} ==", flush=True)
         t0 = time.perf_counter()
-        rc = subprocess.call([sys.executable, str(s), *(["--quick"] if quick else [])])
+        rc = subprocess.call([sys.executable, str(s), *(["--quick"] if quick else []), *extra])
         rows.append((s.stem, rc, time.perf_counter() - t0))
     total = time.perf_counter() - t_all
     print(f"\n== summary{' (--quick)' if quick else ''} ==")

@@ -74,3 +74,28 @@ def test_run_py_passes_quick_and_fails_on_a_miss(tmp_path):
     assert bad.returncode == 1
     assert "MISSED: quick given" in bad.stdout
     assert any(line.startswith("MISSED: 1 of 1 benchmarks") for line in bad.stdout.splitlines())
+
+
+def test_run_py_passes_other_flags_to_each_script(tmp_path):
+    # `python benchmarks/run.py tidybot --timing-only`: the flag reaches the script, and is not taken for a name
+    (tmp_path / "targets.py").write_text((BENCH / "targets.py").read_text())
+    (tmp_path / "run.py").write_text((BENCH / "run.py").read_text())
+    (tmp_path / "bench_a.py").write_text(
+        "import sys\nfrom targets import Targets\nt = Targets()\n"
+        "t.check('flag given', sys.argv[1:] == ['--quick', '--timing-only'])\nsys.exit(t.exit_code())\n")
+    out = subprocess.run([sys.executable, str(tmp_path / "run.py"), "a", "--quick", "--timing-only"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0 and "met: flag given" in out.stdout, out.stdout + out.stderr
+
+
+def test_the_tidybot_timing_runs_the_cli_without_the_answers(tmp_path):
+    sys.path.insert(0, str(BENCH))
+    try:
+        import tidybot_timing as tt
+    finally:
+        sys.path.remove(str(BENCH))
+    src = Path(__file__).resolve().parents[1] / "src" / "deskorg" / "data" / "tidybot" / "scenarios.yml"
+    one, many, n = tt.write_files(src, tmp_path, 3)
+    assert n == 3 and "unseen_placements" not in many.read_text() and "annotator_notes" not in many.read_text()
+    r = tt.run([sys.executable, "-c", "sum(range(3_000_000)); b = bytearray(50 << 20)"], {})
+    assert r.cpu > 0.01 and r.rss_mb > 50 and r.wall >= r.cpu * 0.9  # the child's own CPU and peak memory
