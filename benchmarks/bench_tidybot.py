@@ -238,6 +238,11 @@ EXPLAINED_GRID = [
     {"weights": (0.75, 0, 0, 0.25)}, {"weights": (0.25, 0, 0, 0.75)}, {"weights": (0.5, 0.25, 0, 0.25)},
     {"weights": (0.5, 0, 0.25, 0.25)}, {"strength": 3.0}, {"smoothing": 0.05}, {"smoothing": 0.3},
     {"empty_scale": 0.25}, {"name_weight": 2.0},
+    # a thing with no value of a key as a value of its own, a value no example has to the places that take
+    # others, at least 2 examples stating a value (mixtures; the last stop's default is the fourth row)
+    {"absent": ()}, {"unknown": "kind"}, {"support": 1}, {"absent": (), "unknown": "kind", "support": 1},
+    {"support": 3}, {"absent": ("color", "tone", "owner", "state")},
+    {"absent": ("color", "owner", "state", "size", "material")},
 ]
 
 

@@ -98,3 +98,64 @@ def test_the_neighbours_option_fills_knowledge_the_table_lacks(encoder):
     A = [{}]
     _fill_from_neighbours(A, ["kitchen shears"], est)
     assert A[0].get("hazard") == "sharp"  # the nearest entry is a sharp one (scissors, a knife ...)
+
+
+# mixtures: an attribute decides where a thing states it, the kind elsewhere ("blue things in the tray, the other
+# office supplies in the drawer"); written for these tests before the "absent" and "open" evidence was built
+MIXTURES = [
+    ((["blue pen", "blue notebook", "stapler", "red pen", "scissors", "paper clips"],
+      ["blue tray", "blue tray", "drawer", "drawer", "drawer", "drawer"]),
+     ["blue stapler", "green highlighter", "tape", "blue folder", "black pen"],
+     ["blue tray", "drawer", "drawer", "blue tray", "drawer"], "colour"),
+    ((["Tom's jacket", "Tom's sneakers", "sandals", "boots", "teddy bear", "toy car"],
+      ["cubby", "cubby", "shoe rack", "shoe rack", "toy bin", "toy bin"]),
+     ["Tom's teddy bear", "Tom's boots", "slippers", "building blocks", "Tom's cap"],
+     ["cubby", "cubby", "shoe rack", "toy bin", "cubby"], "owner"),
+    ((["dirty shirt", "muddy jeans", "dress shirt", "blazer", "jeans", "shorts"],
+      ["hamper", "hamper", "closet", "closet", "dresser", "dresser"]),
+     ["dirty shorts", "sweaty t-shirt", "polo shirt", "sweatpants", "stained blazer"],
+     ["hamper", "hamper", "closet", "dresser", "hamper"], "state"),
+    ((["red mug", "red bowl", "plate", "glass", "white mug"],
+      ["top shelf", "top shelf", "bottom shelf", "bottom shelf", "bottom shelf"]),
+     ["red plate", "green mug", "bowl", "red glass"], ["top shelf", "bottom shelf", "bottom shelf", "top shelf"],
+     "colour"),
+]
+
+
+@pytest.mark.parametrize("scene, objects, expected, key", MIXTURES)
+def test_a_mixture_sends_the_things_without_the_value_by_kind_and_the_others_by_it(encoder, scene, objects,
+                                                                                    expected, key):
+    X, y = scene
+    est = ExplainedPlacer(encoder=encoder).fit(X, y, unlabeled=objects)
+    assert est.explanation_.startswith(f"sorts by kind, and by {key}") and est.explanation_.endswith(
+        "where a thing has one"), est.explanation_
+    assert list(est.predict(objects)) == expected
+    # the printed rules alone put the examples back, and send the new objects where the placer does
+    assert apply_rules(est.rules_, X, encoder=encoder) == y
+    assert apply_rules(est.rules_, objects, encoder=encoder) == expected
+
+
+def test_without_the_absent_value_a_mixture_is_read_as_kind_alone(encoder):
+    (X, y), objects, expected, _ = MIXTURES[0]
+    old = ExplainedPlacer(encoder=encoder, absent=(), unknown="kind", support=1).fit(X, y, unlabeled=objects)
+    assert old.key_ is None and list(old.predict(objects)) != expected
+
+
+def test_a_value_no_example_has_goes_where_the_examples_take_other_values(encoder):
+    (X, y), _, _, _ = MIXTURES[0]
+    est = ExplainedPlacer(encoder=encoder).fit(X, y, unlabeled=["purple pen"])
+    rules = {r.place: r for r in est.rules_}
+    assert not rules["blue tray"].other and rules["drawer"].other
+    assert rules["blue tray"].text.startswith("blue things; otherwise")
+    assert rules["drawer"].text.startswith("red things or things with no colour named or of another colour")
+    # a purple pen is a pen (the blue tray's kind) but of no colour the tray takes
+    assert est.predict(["purple pen"])[0] == "drawer"
+    assert ExplainedPlacer(encoder=encoder, unknown="kind").fit(X, y, unlabeled=["purple pen"]) \
+        .predict(["purple pen"])[0] == "blue tray"
+
+
+def test_one_example_stating_a_value_is_too_little_to_sort_by_it(encoder):
+    X = ["backpack", "windbreaker", "skinny jeans", "book bag", "t-shirt", "blue shirt"]
+    y = ["shelf", "chair", "chair", "shelf", "bed", "bed"]
+    assert "color" not in ExplainedPlacer(encoder=encoder).fit(X, y).scores_
+    assert "color" in ExplainedPlacer(encoder=encoder, support=1).fit(X, y).scores_

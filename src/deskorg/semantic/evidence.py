@@ -32,7 +32,7 @@ import numpy as np
 from deskorg.core.params import NONE, Constraint, integer, number, one_of, positive_number
 from deskorg.errors import InvalidParameterError
 
-from .attributes import KEYS, KNOWN_KEYS, attributes, describe_key, knowledge_table, stated
+from .attributes import KEYS, KNOWN_KEYS, STATED_KEYS, attributes, describe_key, knowledge_table, stated
 from .places import (
     BOOL,
     DEFAULT_WEIGHTS,
@@ -55,18 +55,25 @@ __all__ = ["ExplainedPlacer", "Rule", "apply_rules"]
 _SILENT = ("fragility", "hazard", "frequency")
 #: the kind explanation's name (``key_`` is None for it)
 KIND = "kind"
+#: the keys for which a thing whose name states no value has a value of its own, "none stated" (the
+#: "other things" of a mixture: "blue things in the tray, the other office supplies in the drawer")
+ABSENT_KEYS = ("color", "owner", "state")
+#: the knowledge-table keys the placer reads by default (chosen by leave-one-out: docs/semantic.md)
+DEFAULT_KNOWLEDGE = ("fragility", "hazard", "frequency")
 
 
 @dataclass(frozen=True)
 class Rule:
     """One place's rule: the attribute values that send a thing there (``key``/``values``, none for a kind
-    rule) and the examples whose kind does (``examples``); ``text`` says it in the examples' own words."""
+    rule; :data:`ABSENT` for things whose name states none), whether it takes the values no example has
+    (``other``), and the examples whose kind does (``examples``); ``text`` says it in the examples' own words."""
 
     place: str
     key: str | None
     values: tuple[str, ...]
     examples: tuple[str, ...]
     words: tuple[str, ...] = ()
+    other: bool = False
 
     @property
     def text(self) -> str:
@@ -74,9 +81,9 @@ class Rule:
         kind = f"things like {like}" if like else "things its name suggests (no example)"
         if self.words:
             kind += f" ({' or '.join(self.words)})"
-        if self.key is None or not self.values:
+        if self.key is None or not (self.values or self.other):
             return kind
-        return f"{_value_words(self.key, self.values)}; otherwise {kind}"
+        return f"{_value_words(self.key, self.values, self.other)}; otherwise {kind}"
 
 
 def _listing(names: Sequence[str], most: int = 4) -> str:
@@ -86,19 +93,33 @@ def _listing(names: Sequence[str], most: int = 4) -> str:
     return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1] if names else ""
 
 
-def _value_words(key: str, values: Sequence[str]) -> str:
-    v = " or ".join(values)
-    if key == "owner":
-        return " or ".join(f"{x.capitalize()}'s" for x in values) + " things"
-    if key == "frequency":
-        return f"things used {v}"
-    if key == "tone":
-        return f"{v}-coloured things"
-    if key == "hazard":
-        return "things with no hazard" if values == ("none",) else f"{v} hazards"
-    if key == "packaging":
-        return f"things in a {v}"
-    return f"{v} things"
+#: a key in a few words, for "things with no colour named"
+_SHORT = {"color": "colour", "tone": "colour", "state": "state", "packaging": "packaging",
+          "temperature": "temperature"}
+
+
+def _value_words(key: str, values: Sequence[str], other: bool = False) -> str:
+    real = [x for x in values if x != ABSENT]
+    v = " or ".join(real)
+    if not real:
+        out = ""
+    elif key == "owner":
+        out = " or ".join(f"{x.capitalize()}'s" for x in real) + " things"
+    elif key == "frequency":
+        out = f"things used {v}"
+    elif key == "tone":
+        out = f"{v}-coloured things"
+    elif key == "hazard":
+        out = "things with no hazard" if real == ["none"] else f"{v} hazards"
+    elif key == "packaging":
+        out = f"things in a {v}"
+    else:
+        out = f"{v} things"
+    word = _SHORT.get(key, key)
+    more = ([f"things with no {word} named"] if ABSENT in values else []) + ([f"of another {word}"] if other else [])
+    if more and not out and ABSENT not in values:
+        more[0] = "things " + more[0]
+    return " or ".join([out] * bool(out) + more)
 
 
 @dataclass
@@ -139,13 +160,17 @@ class ExplainedPlacer(PlaceLearner):
         "neighbours": [NONE, number(0, 1)],
         "keys": [Constraint(f"a sequence of attribute keys ({', '.join(KEYS)})",
                             lambda v: isinstance(v, (list, tuple)) and all(k in KEYS for k in v))],
+        "absent": [Constraint(f"a sequence of keys a name states ({', '.join(STATED_KEYS)})",
+                              lambda v: isinstance(v, (list, tuple)) and all(k in STATED_KEYS for k in v))],
+        "unknown": [one_of("kind", "open")], "support": [integer(1, 1000)],
         "templates": TEMPLATES_PARAM, "encoder": ENCODER}
 
     def __init__(self, *, weights: Sequence[float] = DEFAULT_WEIGHTS, strength: float = 2.0,
                  name_weight: float = 1.0, smoothing: float = 0.1, margin: int = 0, empty_scale: float = 0.5,
                  name_mix: float = 0.1, rule_center: str = "examples",
-                 knowledge: bool | Sequence[str] = ("fragility", "hazard", "frequency"), knowledge_margin: int = 1,
-                 ties: str = "pure", neighbours: float | None = None, keys: Sequence[str] = KEYS, templates: Sequence[str] = TEMPLATES,
+                 knowledge: bool | Sequence[str] = DEFAULT_KNOWLEDGE, knowledge_margin: int = 1,
+                 ties: str = "pure", neighbours: float | None = None, keys: Sequence[str] = KEYS,
+                 absent: Sequence[str] = ABSENT_KEYS, unknown: str = "open", support: int = 2, templates: Sequence[str] = TEMPLATES,
                  encoder=None):
         self.weights = weights
         self.strength = strength
@@ -160,6 +185,9 @@ class ExplainedPlacer(PlaceLearner):
         self.ties = ties
         self.neighbours = neighbours
         self.keys = keys
+        self.absent = absent
+        self.unknown = unknown
+        self.support = support
         self.templates = templates
         self.encoder = encoder
 
@@ -199,12 +227,9 @@ class ExplainedPlacer(PlaceLearner):
         ctx = self._context(X, y, list(unlabeled), places)
         self.ctx_ = ctx
         self.classes_ = np.array(ctx.places)
-        self.scores_ = _choose(ctx, self)
-        every = np.arange(len(ctx.X))
-        self.key_ = _best(self.scores_, self.margin, self.knowledge_margin, self.ties,
-                          [k for k in self.scores_ if k is not None and _pure(ctx, every, k)])
+        self.key_, self.scores_ = _select(ctx, self, np.arange(len(ctx.X)))
         self.explanation_ = _explanation(ctx, self.key_)
-        self.rules_ = _rules(ctx, self.key_)
+        self.rules_ = _rules(ctx, self.key_, self)
         return self
 
     def predict_proba(self, X: Sequence) -> np.ndarray:
@@ -290,89 +315,141 @@ def _embedding(ctx: _Context, train: np.ndarray, Q: tuple, U: np.ndarray, params
     return out
 
 
-def _attribute(ctx: _Context, train: np.ndarray, QA: list[dict], key: str, params) -> np.ndarray:
-    """(q, places) evidence of ``key``: each place's share of the examples (and of its name) with the value."""
-    P = len(ctx.places)
-    counts: dict[str, np.ndarray] = {}
-    for i in train:
-        v = ctx.A[i].get(key)
+#: the value of a key that a thing's name does not state, for the keys in ``absent`` ("other things")
+ABSENT = ""
+
+
+def _value(a: dict, key: str, params):
+    """``a``'s value of ``key``; :data:`ABSENT` where it has none and ``params.absent`` makes that a value."""
+    v = a.get(key)
+    return ABSENT if v is None and key in params.absent else v
+
+
+class _Counts:
+    """How many examples of each place have each value of one key (``ex``), and the value each place's name
+    states (``named``, ``name_weight`` each); a fold holds one example out by subtracting it, not by
+    recounting the others."""
+
+    def __init__(self, ctx: _Context, train: np.ndarray, key: str, params):
+        P = len(ctx.places)
+        self.ex: dict[str, np.ndarray] = {}
+        for i in train:
+            v = _value(ctx.A[i], key, params)
+            if v is not None:
+                self.ex.setdefault(v, np.zeros(P))[ctx.y[i]] += 1.0
+        self.named: dict[str, np.ndarray] = {}
+        if params.name_weight:
+            for j, ra in enumerate(ctx.RA):
+                v = ra.get(key)
+                if v is not None:
+                    self.named.setdefault(v, np.zeros(P))[j] += params.name_weight
+        self.P = P
+
+    def candidate(self, support: int = 1) -> bool:
+        """Whether the values tell places apart somewhere: two values among the examples, at least ``support``
+        examples with a value (not :data:`ABSENT`), and at least two places with one."""
+        where = set()
+        for c in (*self.ex.values(), *self.named.values()):
+            where |= set(np.flatnonzero(c).tolist())
+        stating = sum(float(c.sum()) for v, c in self.ex.items() if v != ABSENT)
+        return len(where) >= 2 and len(self.ex) >= 2 and stating >= max(support, 1)
+
+    def shift(self, v, place: int, by: float) -> None:
         if v is not None:
-            counts.setdefault(v, np.zeros(P))[ctx.y[i]] += 1.0
-    for j, ra in enumerate(ctx.RA):
-        v = ra.get(key)
-        if v is not None and params.name_weight:
-            counts.setdefault(v, np.zeros(P))[j] += params.name_weight
-    out = np.ones((len(QA), P))
-    for r, qa in enumerate(QA):
-        c = counts.get(qa.get(key))
-        if c is not None and c.sum() > 0:
-            out[r] = c + params.smoothing
-    return out / out.sum(1, keepdims=True)
+            self.ex[v][place] += by
+
+    def openness(self) -> np.ndarray:
+        """Per place, how many of its examples have a value no other example of it has (each thing without a
+        value counting as one): a Good-Turing count of the values it takes that no example shows."""
+        out = np.zeros(self.P)
+        for v, c in self.ex.items():
+            out += c if v == ABSENT else (c == 1)
+        return out
+
+    def evidence(self, values: Sequence, params) -> np.ndarray:
+        """(q, places): each place's share of the examples (and of its name) with the query's value; a value
+        no example has by ``params.unknown`` ("kind": none, "open": the places' :meth:`openness`)."""
+        out = np.ones((len(values), self.P))
+        opened = None
+        for r, v in enumerate(values):
+            if v is None:
+                continue
+            c = self.ex.get(v, 0) + self.named.get(v, 0)
+            if np.sum(c) > 0:
+                out[r] = c + params.smoothing
+            elif params.unknown == "open":
+                opened = self.openness() if opened is None else opened
+                if opened.sum() > 0:
+                    out[r] = opened + params.smoothing
+        return out / out.sum(1, keepdims=True)
 
 
 def _probs(ctx, train, Q, QA, key, params, U) -> np.ndarray:
     p = _embedding(ctx, train, Q, U, params)
     if key is not None:
-        p = p * _attribute(ctx, train, QA, key, params) ** params.strength
+        values = [_value(a, key, params) for a in QA]
+        p = p * _Counts(ctx, train, key, params).evidence(values, params) ** params.strength
     return p / np.maximum(p.sum(1, keepdims=True), 1e-300)
 
 
-def _candidates(ctx: _Context, train: np.ndarray, params) -> list[str]:
-    """The keys whose values tell the examples' places apart somewhere: at least two places with a value."""
-    out = []
-    for key in params.keys:
-        where = {int(ctx.y[i]) for i in train if key in ctx.A[i]}
-        where |= {j for j, ra in enumerate(ctx.RA) if key in ra and params.name_weight}
-        values = {ctx.A[i][key] for i in train if key in ctx.A[i]}
-        if len(where) >= 2 and len(values) >= 2:
-            out.append(key)
-    return out
-
-
 def _choose(ctx: _Context, params, train: np.ndarray | None = None) -> dict:
-    """Leave-one-out on the examples ``train`` (default: all) for the kind and each candidate key:
-    ``{key or None: (hits, mean log-probability of the truth)}``."""
+    """Leave-one-out on the examples ``train`` (default: all) for the kind and each key whose values tell the
+    places apart: ``{key or None: (hits, mean log-probability of the truth)}``."""
     train = np.arange(len(ctx.X)) if train is None else train
-    keys = _candidates(ctx, train, params)
-    hits = {k: 0 for k in [None, *keys]}
+    counts = {k: c for k in params.keys if (c := _Counts(ctx, train, k, params)).candidate(params.support)}
+    hits = {k: 0 for k in [None, *counts]}
     ll = {k: 0.0 for k in hits}
     for i in train:
         rest = train[train != i]
         if not len(rest):
             continue
         U = np.vstack([ctx.Z[i:i + 1], ctx.U])
-        emb = _embedding(ctx, rest, (ctx.Z[i:i + 1], ctx.Zr[i:i + 1]), U, params)
+        emb = _embedding(ctx, rest, (ctx.Z[i:i + 1], ctx.Zr[i:i + 1]), U, params)[0]
+        truth = ctx.y[i]
         for k in hits:
-            p = emb if k is None else emb * _attribute(ctx, rest, [ctx.A[i]], k, params) ** params.strength
-            p = p[0] / max(p[0].sum(), 1e-300)
-            hits[k] += int(p.argmax() == ctx.y[i])
-            ll[k] += float(np.log(p[ctx.y[i]] + 1e-9))
+            p = emb
+            if k is not None:
+                v = _value(ctx.A[i], k, params)
+                counts[k].shift(v, truth, -1.0)
+                p = emb * counts[k].evidence([v], params)[0] ** params.strength
+                counts[k].shift(v, truth, 1.0)
+            p = p / max(p.sum(), 1e-300)
+            hits[k] += int(p.argmax() == truth)
+            ll[k] += float(np.log(p[truth] + 1e-9))
     n = max(len(train), 1)
     return {k: (hits[k], ll[k] / n) for k in hits}
 
 
-def _pure(ctx: _Context, train: np.ndarray, key: str) -> bool:
+def _pure(ctx: _Context, train: np.ndarray, key: str, params) -> bool:
     """Whether every example of ``train`` has a value of ``key`` and each value is in one place only."""
     where: dict[str, int] = {}
     for i in train:
-        v = ctx.A[i].get(key)
+        v = _value(ctx.A[i], key, params)
         if v is None or where.setdefault(v, int(ctx.y[i])) != ctx.y[i]:
             return False
     return True
 
 
-def _best(scores: dict, margin: int, knowledge_margin: int = 0, ties: str = "kind", pure=()):
+def _best(scores: dict, params, pure=()):
+    """The key with the most examples right, ahead of the kind alone by ``margin`` (``knowledge_margin`` more
+    for a key only the world knowledge gives); a tie with that need wins by ``ties``; ``None`` is the kind."""
     base = scores[None]
     best, best_key = None, base
     for k, s in scores.items():
-        need = base[0] + margin + (knowledge_margin if k in _SILENT else 0)
+        need = base[0] + params.margin + (params.knowledge_margin if k in _SILENT else 0)
         if k is None or s[0] < need:
             continue
-        if s[0] == need and not ((ties == "likelihood" and s[1] > base[1]) or (ties == "pure" and k in pure)):
+        if s[0] == need and not ((params.ties == "likelihood" and s[1] > base[1]) or (params.ties == "pure" and k in pure)):
             continue
         if s > best_key:
             best, best_key = k, s
     return best
+
+
+def _select(ctx: _Context, params, train: np.ndarray) -> tuple[str | None, dict]:
+    """The explanation the examples ``train`` support (a key, or None for the kind), and every one's score."""
+    scores = _choose(ctx, params, train)
+    return _best(scores, params, [k for k in scores if k is not None and _pure(ctx, train, k, params)]), scores
 
 
 def _explanation(ctx: _Context, key) -> str:
@@ -384,7 +461,7 @@ def _explanation(ctx: _Context, key) -> str:
     return f"sorts by kind, and by {describe_key(key)} where a thing has one"
 
 
-def _rules(ctx: _Context, key) -> list[Rule]:
+def _rules(ctx: _Context, key, params) -> list[Rule]:
     have = sorted({int(j) for j in ctx.y})
     words = {}
     rule = ctx.members.get("rule")
@@ -393,44 +470,58 @@ def _rules(ctx: _Context, key) -> list[Rule]:
         rule.classes_ = np.array([ctx.places[j] for j in have])
         rule._fit(ctx.X, ctx.Zr, np.searchsorted(have, ctx.y), ctx.U)
         words = {p: tuple(w) for p, w in rule.rules_.items()}
+    counts = _Counts(ctx, np.arange(len(ctx.X)), key, params) if key is not None else None
+    opened = counts.openness() if counts is not None and params.unknown == "open" else None
     out = []
     for j, place in enumerate(ctx.places):
         examples = tuple(_name(ctx.X[i]) for i in range(len(ctx.X)) if ctx.y[i] == j)
         values = ()
-        if key is not None:
-            vals = [ctx.A[i][key] for i in range(len(ctx.X)) if ctx.y[i] == j and key in ctx.A[i]]
-            if key in ctx.RA[j]:
-                vals.append(ctx.RA[j][key])
-            values = tuple(dict.fromkeys(vals))
-        out.append(Rule(place, key, values, examples, words.get(place, ())))
+        if counts is not None:
+            values = tuple(v for v, c in [*counts.ex.items(), *counts.named.items()] if c[j] > 0)
+            values = tuple(dict.fromkeys(sorted(values, key=lambda v: (v == ABSENT, v))))
+        other = bool(opened is not None and opened.sum() > 0 and opened[j] > 0)
+        out.append(Rule(place, key, values, examples, words.get(place, ()), other))
     return out
 
 
-def apply_rules(rules: Sequence[Rule], objects: Sequence, *, encoder=None, knowledge: bool = True) -> list[str]:
-    """Place ``objects`` with the printed ``rules`` alone: an object whose attribute value one rule names goes
-    to that rule's place (the first such rule); any other to the place whose examples' mean embedding (of the
-    rules' example names, centred on them) is nearest, or to the place whose name is nearest when no rule has
-    examples."""
+def apply_rules(rules: Sequence[Rule], objects: Sequence, *, encoder=None,
+                knowledge: bool | Sequence[str] = DEFAULT_KNOWLEDGE) -> list[str]:
+    """Place ``objects`` with the printed ``rules`` alone (``knowledge`` as the placer read it): an object
+    whose attribute value some rules name (:data:`ABSENT` for one whose name states none, where a rule names
+    that) goes to one of their places, one whose value no rule names to one of the places that take other
+    values (``other``); the place among those, or among all when the rules say nothing of the object, whose
+    examples' mean embedding (of the rules' example names, centred on them) is nearest, or the one place
+    allowed.  A place with no example is reached only by its values."""
     rules = list(rules)
-    out: list[str | None] = []
+    keyed = [r for r in rules if r.key is not None]
+    allowed: list[list[Rule]] = []
     for obj in objects:
         a = attributes(obj, knowledge=knowledge)
-        hit = next((r.place for r in rules if r.key is not None and a.get(r.key) in r.values), None)
-        out.append(hit)
-    rest = [i for i, p in enumerate(out) if p is None]
-    if rest:
-        with_examples = [r for r in rules if r.examples]
-        names = [n for r in with_examples for n in r.examples]
-        S = embed_names(names + [_name(objects[i]) for i in rest], encoder=encoder)
-        mean = S[:len(names)].mean(0) if names else 0
-        Z = unit(S - mean)
-        protos, k = [], 0
-        for r in with_examples:
-            protos.append(Z[k:k + len(r.examples)].mean(0))
-            k += len(r.examples)
-        sims = Z[len(names):] @ unit(np.stack(protos)).T
-        for i, row in zip(rest, sims):
-            out[i] = with_examples[int(row.argmax())].place
+        ok = rules
+        if keyed:
+            v = a.get(keyed[0].key)
+            if v is None and any(ABSENT in r.values for r in keyed):
+                v = ABSENT
+            if v is not None:
+                ok = [r for r in keyed if v in r.values] or [r for r in keyed if r.other] or rules
+        allowed.append(ok)
+    with_examples = [r for r in rules if r.examples]
+    names = [n for r in with_examples for n in r.examples]
+    S = embed_names(names + [_name(o) for o in objects], encoder=encoder)
+    Z = unit(S - (S[:len(names)].mean(0) if names else 0))
+    protos, k = [], 0
+    for r in with_examples:
+        protos.append(Z[k:k + len(r.examples)].mean(0))
+        k += len(r.examples)
+    sims = Z[len(names):] @ unit(np.stack(protos)).T if protos else np.zeros((len(objects), 0))
+    out = []
+    for row, ok in zip(sims, allowed):
+        places = {r.place for r in ok}
+        idx = [c for c, r in enumerate(with_examples) if r.place in places]
+        if len(ok) == 1 or not idx:
+            out.append(ok[0].place)
+        else:
+            out.append(with_examples[max(idx, key=lambda c: row[c])].place)
     return [str(p) for p in out]
 
 
@@ -440,18 +531,16 @@ def loo_accuracy(scenes: Sequence[tuple], params: ExplainedPlacer) -> tuple[int,
     ``(hits, total, {explanation key: times chosen})``; nothing but the examples is scored."""
     hits = total = 0
     chosen: dict = {}
+    params.check_params()
     for X, y, unlabeled, places in scenes:
-        params.check_params()
         ctx = params._context(list(X), [str(p) for p in y], list(unlabeled), places)
-        n = len(ctx.X)
-        for i in range(n):
-            rest = np.array([j for j in range(n) if j != i])
-            scores = _choose(ctx, params, rest)
-            key = _best(scores, params.margin, params.knowledge_margin, params.ties,
-                        [k for k in scores if k is not None and _pure(ctx, rest, k)])
+        every = np.arange(len(ctx.X))
+        for i in every:
+            rest = every[every != i]
+            key, _ = _select(ctx, params, rest)
             chosen[key or KIND] = chosen.get(key or KIND, 0) + 1
-            p = _probs(ctx, rest, (ctx.Z[i:i + 1], ctx.Zr[i:i + 1]), [ctx.A[i]], key, params, np.vstack([ctx.Z[i:i + 1], ctx.U]))
+            p = _probs(ctx, rest, (ctx.Z[i:i + 1], ctx.Zr[i:i + 1]), [ctx.A[i]], key, params,
+                       np.vstack([ctx.Z[i:i + 1], ctx.U]))
             hits += int(p[0].argmax() == ctx.y[i])
             total += 1
     return hits, total, chosen
-
