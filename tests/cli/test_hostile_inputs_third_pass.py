@@ -212,6 +212,13 @@ def test_a_model_file_of_10000_members_is_refused_in_one_short_line(tmp_path):
     (["power", "--participants", ",".join(["3"] * 100_000), "-o", "{tmp}/p"], "3 given more than once"),
     (["evaluate", "--protocol", "noise", "--noise-levels", "0_5", "-o", "{tmp}/e"], "--noise-levels '0_5'"),
     (["perceive", "x.png", "--desk-size", "1_6x0.9", "-o", "{tmp}/s.jsonl"], "--desk-size '1_6x0.9'"),
+    (["simulate-robot", "{tmp}/plan.json", "--size", "480x3_20", "--frames", "{tmp}/f"], "--size '480x3_20'"),
+    (["simulate-robot", "{tmp}/plan.json", "--size", "0x320", "--frames", "{tmp}/f"], "--size '0x320'"),
+    # click's own integer and float options read 1_0 as 10 too (cli._common.plain_number_options)
+    (["simulate", "synthetic", "--scenes", "1_0", "-o", "{tmp}/s.jsonl"], "'--scenes': '1_0'"),
+    (["simulate", "study", "--participants", "1_1", "-o", "{tmp}/s.jsonl"], "'--participants': '1_1'"),
+    (["simulate", "synthetic", "--noise", "0_05", "-o", "{tmp}/s.jsonl"], "'--noise': '0_05'"),
+    (["power", "--alpha", "0_05", "-o", "{tmp}/p"], "'--alpha': '0_05'"),
 ])
 def test_options_with_underscored_or_repeated_numbers_are_refused_at_once(tmp_path, args, named):
     t0 = time.perf_counter()
@@ -241,3 +248,23 @@ def test_train_and_evaluate_name_the_file_of_scenes_they_cannot_learn_from(tmp_p
     _refused(_run("train", p, "-o", tmp_path / "m.model"), f"{p}: ", "neither relations nor positions")
     _refused(_run("evaluate", p, "-o", tmp_path / "ev"), f"{p}: ", "no relations to score against")
     assert not (tmp_path / "m.model").exists() and not (tmp_path / "ev").exists()
+
+
+def test_plain_number_options_keep_ranges_and_help():
+    import click
+
+    from deskorg.cli._common import plain_number_options
+
+    cmd = click.Command("c", params=[click.Option(["--n"], type=click.IntRange(1, 5)),
+                                     click.Option(["--p"], type=click.FloatRange(0, 1, max_open=True)),
+                                     click.Option(["--i"], type=int), click.Option(["--f"], type=float)],
+                        callback=lambda **kw: click.echo(repr(sorted(kw.items()))))
+    before = CliRunner().invoke(cmd, ["--help"]).output
+    plain_number_options(plain_number_options(cmd))  # twice: the second changes nothing
+    assert CliRunner().invoke(cmd, ["--help"]).output == before  # ranges and metavars as click shows them
+    r = CliRunner().invoke(cmd, ["--n", "5", "--p", "0.5", "--i", "-3", "--f", "1e3"])
+    assert r.exit_code == 0 and "('f', 1000.0), ('i', -3), ('n', 5), ('p', 0.5)" in r.output
+    assert CliRunner().invoke(cmd, ["--n", "6"]).exit_code == 2  # the range still holds
+    for opt in ("--n", "--p", "--i", "--f"):
+        r = CliRunner().invoke(cmd, [opt, "1_0"])
+        assert r.exit_code == 2 and "underscore" in r.output, (opt, r.output)

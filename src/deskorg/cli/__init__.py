@@ -90,7 +90,11 @@ class LazyGroup(click.Group):
         if name not in self.commands and name in COMMANDS:
             importlib.import_module(f"{__name__}.{COMMANDS[name][0]}")  # its decorators register it on main
         cmd = self.commands.get(name)
-        return None if cmd is None else _with_quiet(cmd)
+        if cmd is None:
+            return None
+        from ._common import plain_number_options  # loaded with the command's module anyway
+
+        return plain_number_options(_with_quiet(cmd))
 
     def resolve_command(self, ctx: click.Context, args: list[str]):
         name = args[0] if args else ""

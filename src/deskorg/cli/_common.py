@@ -149,6 +149,73 @@ def refuse_input_as_output(outputs, *inputs) -> None:
                                  "expected another name (nothing was written)")
 
 
+def plain_numbers(text: str, error: str, *, kind: type = float, sep: str = ",", count: int | None = None) -> tuple:
+    """The numbers in ``text`` between ``sep`` (blank parts skipped), each read by ``kind`` (``int`` or
+    ``float``), or :class:`~deskorg.errors.InputError` with the message ``error`` for a part that is not a
+    number, for ``count`` parts (when given) not being there, and for an underscore anywhere: ``int()`` and
+    ``float()`` read ``1_0`` as 10, so a typo for 1.0 would silently become ten times it."""
+    try:
+        out = tuple(kind(p) for p in text.split(sep) if p.strip())
+    except ValueError:
+        out = None
+    if out is None or "_" in text or (count is not None and len(out) != count):
+        raise InputError(error)
+    return out
+
+
+def _refuse_underscore(ptype: click.ParamType, value, param, ctx) -> None:
+    if isinstance(value, str) and "_" in value:
+        ptype.fail(f"{value!r} is not a plain number: it has an underscore, which Python reads as a digit "
+                   "separator (1_0 as 10); expected digits only, e.g. 10 or 0.5", param, ctx)
+
+
+class _PlainInt(click.types.IntParamType):
+    def convert(self, value, param, ctx):
+        _refuse_underscore(self, value, param, ctx)
+        return super().convert(value, param, ctx)
+
+
+class _PlainFloat(click.types.FloatParamType):
+    def convert(self, value, param, ctx):
+        _refuse_underscore(self, value, param, ctx)
+        return super().convert(value, param, ctx)
+
+
+class _PlainIntRange(click.IntRange):
+    def convert(self, value, param, ctx):
+        _refuse_underscore(self, value, param, ctx)
+        return super().convert(value, param, ctx)
+
+
+class _PlainFloatRange(click.FloatRange):
+    def convert(self, value, param, ctx):
+        _refuse_underscore(self, value, param, ctx)
+        return super().convert(value, param, ctx)
+
+
+def plain_number_options(cmd: click.Command) -> click.Command:
+    """``cmd`` (and, for a group, each of its commands) with every integer and float option refusing a value
+    with an underscore, as :func:`plain_numbers` does (click reads ``--scenes 1_0`` as 10); ranges, help and
+    metavars unchanged.  Idempotent: the CLI applies it to each command it looks up."""
+    if isinstance(cmd, click.Group):
+        for sub in cmd.commands.values():
+            plain_number_options(sub)
+        return cmd
+    for p in cmd.params:
+        t = p.type
+        if isinstance(t, (_PlainInt, _PlainFloat, _PlainIntRange, _PlainFloatRange)):
+            continue
+        if type(t) is click.IntRange:
+            p.type = _PlainIntRange(t.min, t.max, t.min_open, t.max_open, t.clamp)
+        elif type(t) is click.FloatRange:
+            p.type = _PlainFloatRange(t.min, t.max, t.min_open, t.max_open, t.clamp)
+        elif type(t) is click.types.IntParamType:
+            p.type = _PlainInt()
+        elif type(t) is click.types.FloatParamType:
+            p.type = _PlainFloat()
+    return cmd
+
+
 def desk_size_option(text: str):
     """``--desk-size WxD`` (metres, ``1.6x0.9``) as a :class:`~deskorg.core.domain.Desk`; anything else (an
     underscore, a zero, an infinity) is refused naming the option."""
@@ -156,13 +223,10 @@ def desk_size_option(text: str):
 
     from ..core.domain import Desk
 
-    parts = text.lower().replace("×", "x").split("x")
-    try:
-        w, d = (float(p) for p in parts)
-    except ValueError:
-        w = d = math.nan  # not two numbers
-    if "_" in text or not (0 < w < math.inf and 0 < d < math.inf):  # float() reads 1_6 as 16
-        raise InputError(f"--desk-size {text!r} is not WIDTHxDEPTH in metres, e.g. 1.6x0.9")
+    error = f"--desk-size {text!r} is not WIDTHxDEPTH in metres, e.g. 1.6x0.9"
+    w, d = plain_numbers(text.lower().replace("×", "x"), error, sep="x", count=2)
+    if not (0 < w < math.inf and 0 < d < math.inf):
+        raise InputError(error)
     return Desk(w, d)
 
 

@@ -30,6 +30,7 @@ from ._common import (
     jobs_option,
     model_params,
     output_dir,
+    plain_numbers,
     plural,
     progress,
     quiet_option,
@@ -40,12 +41,7 @@ from ._common import (
 
 
 def _floats(spec: str) -> tuple[float, ...]:
-    try:
-        out = tuple(float(x) for x in spec.split(",") if x.strip())
-    except ValueError:
-        out = None
-    if out is None or "_" in spec:  # float() reads 0_5 as 5.0
-        raise InputError(f"--noise-levels {spec!r}: expected comma-separated probabilities, e.g. 0,0.05,0.15")
+    out = plain_numbers(spec, f"--noise-levels {spec!r}: expected comma-separated probabilities, e.g. 0,0.05,0.15")
     if not out:
         raise InputError("--noise-levels: expected at least one probability")
     return out

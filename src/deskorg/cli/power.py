@@ -19,6 +19,7 @@ from ._common import (
     info,
     model_params,
     output_dir,
+    plain_numbers,
     plural,
     progress,
     quiet_option,
@@ -28,12 +29,8 @@ from ._common import (
 
 
 def _counts(spec: str) -> list[int]:
-    try:
-        out = [int(x) for x in spec.split(",") if x.strip()]
-    except ValueError:
-        out = None
-    if out is None or "_" in spec:  # int() reads 1_0 as 10
-        raise InputError(f"--participants {spec!r}: expected comma-separated counts, e.g. 3,6,11,20")
+    out = list(plain_numbers(spec, f"--participants {spec!r}: expected comma-separated counts, e.g. 3,6,11,20",
+                             kind=int))
     if not out:
         raise InputError("--participants: expected at least one count")
     from collections import Counter

@@ -25,7 +25,15 @@ from ..robot.poses import Pose, base_to_desk, parse_pose
 from ..robot.profiles import robot_profile
 from ..robot.registry import robot_names
 from . import main
-from ._common import err_console, friendly_errors, info, refuse_empty, refuse_input_as_output, seed_option
+from ._common import (
+    err_console,
+    friendly_errors,
+    info,
+    plain_numbers,
+    refuse_empty,
+    refuse_input_as_output,
+    seed_option,
+)
 
 
 def _pick_scene(scenes: list[Scene], scene_id: str | None, path: str) -> Scene:
@@ -137,10 +145,10 @@ def simulate_robot_cmd(plan_path: str, video: str | None, frames_dir: str | None
                             ("--trajectories", trajectories_path)], plan_path)
     if video and frames_dir:
         raise InputError("give --video or --frames, not both")
-    try:
-        width, height = (int(v) for v in size.lower().split("x"))
-    except ValueError:
-        raise InputError(f"--size {size!r} is not WxH, e.g. 480x320") from None
+    width, height = plain_numbers(size.lower(), f"--size {size!r} is not WxH in pixels, e.g. 480x320", kind=int,
+                                  sep="x", count=2)
+    if min(width, height) < 1:
+        raise InputError(f"--size {size!r} is not WxH in pixels, e.g. 480x320")
     plan = read_plan(plan_path)
     from ..robot.sim import FrameWriter, VideoWriter, gl_backend, simulate_plan
 
