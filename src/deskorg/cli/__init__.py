@@ -92,7 +92,7 @@ class LazyGroup(click.Group):
         cmd = self.commands.get(name)
         if cmd is None:
             return None
-        from ._common import plain_number_options  # loaded with the command's module anyway
+        from ._numbers import plain_number_options
 
         return plain_number_options(_with_quiet(cmd))
 
