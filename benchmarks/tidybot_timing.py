@@ -1,8 +1,9 @@
 """Issue 30's timing targets as the CLI runs (bench_tidybot.py's timing section; not a benchmark of its own).
 
 Every figure is whole ``deskorg`` processes, started as a user starts them (the console script beside this
-Python, the user's environment: no thread variables added), each measured by ``os.wait4``: its wall time, its
-CPU time (user + system: the work, which the machine's load hardly changes) and its peak RSS.
+Python, the user's environment: no thread variables added), each measured by ``os.wait4`` through a small
+launcher (a child forked from this large process would report its RSS): its wall time, its CPU time (user +
+system: the work, which the machine's load changes much less) and its peak RSS.
 
 - **cold start**: ``deskorg tidy`` on one scenario whose embeddings are cached (the median of the repeats);
   beside it, the same with an empty cache (it also encodes the rule learner's vocabulary, once per cache).
@@ -19,7 +20,6 @@ CPU time (user + system: the work, which the machine's load hardly changes) and 
 
 from __future__ import annotations
 
-import os
 import shutil
 import statistics
 import subprocess
@@ -51,18 +51,27 @@ def _env(user_env: dict, cache: Path | None) -> dict:
     return env
 
 
+#: runs argv[1:] and prints its wall time, CPU time and peak RSS: a small process in between, because a child
+#: forked from this (large) benchmark process starts with its RSS, which its ru_maxrss then reports
+_LAUNCH = """import os, sys, time
+t0 = time.perf_counter()
+pid = os.posix_spawn(sys.argv[1], sys.argv[1:], os.environ,
+                     file_actions=[(os.POSIX_SPAWN_OPEN, 1, os.devnull, os.O_WRONLY, 0)])
+_, status, ru = os.wait4(pid, 0)
+print(time.perf_counter() - t0, ru.ru_utime + ru.ru_stime, ru.ru_maxrss, os.waitstatus_to_exitcode(status))
+"""
+
+
 def run(cmd: list[str], env: dict) -> Run:
     """One process: wall, CPU (user + system) and peak RSS from ``os.wait4``; a failure raises with its stderr."""
-    t0 = time.perf_counter()
-    p = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    err = p.stderr.read()
-    _, status, ru = os.wait4(p.pid, 0)
-    wall = time.perf_counter() - t0
-    p.stderr.close()
-    p.returncode = os.waitstatus_to_exitcode(status)
-    if p.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} exited {p.returncode}: {err.decode(errors='replace')[-2000:]}")
-    return Run(wall, ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024)
+    r = subprocess.run([sys.executable, "-c", _LAUNCH, *cmd], env=env, capture_output=True, text=True)
+    try:
+        wall, cpu, rss, rc = r.stdout.split()
+    except ValueError:
+        raise RuntimeError(f"{' '.join(cmd)}: the launcher failed: {r.stderr[-2000:]}") from None
+    if int(rc) != 0:
+        raise RuntimeError(f"{' '.join(cmd)} exited {rc}: {r.stderr[-2000:]}")
+    return Run(float(wall), float(cpu), int(rss) / 1024)
 
 
 def write_files(scenarios_yml: Path, folder: Path, n: int) -> tuple[Path, Path, int]:
@@ -165,18 +174,27 @@ def cli_timings(scenarios_yml: Path, folder: Path, targets, *, user_env: dict, q
     ``user_env``: the environment the processes run in (the user's, without the thread variables the benchmark
     sets for itself: the CLI limits its threads on its own).
     """
+    user_env = dict(user_env)
+    pyc_note = ""
+    if user_env.pop("PYTHONDONTWRITEBYTECODE", None):
+        # an installed deskorg has its bytecode compiled; here it would be compiled again by every process
+        user_env["PYTHONPYCACHEPREFIX"] = str(folder / "pyc")
+        pyc_note = ("; PYTHONDONTWRITEBYTECODE is set here, so the processes keep their bytecode under a temporary "
+                    "PYTHONPYCACHEPREFIX instead, as an installed deskorg has it")
     env_of = lambda cache: _env(user_env, cache)
     n = 12 if quick else 96
     reps = 3 if quick else 5
     one, many, n = write_files(scenarios_yml, folder, n)
     train, new = write_place_files(folder)
     cli = deskorg_command()
-    tidy = lambda f: [*cli, "tidy", str(f), "-q", "-o", str(folder / "out.json")]
+    tidy = lambda f: [*cli, "tidy", str(f), "-o", str(folder / "out.json")]
     place = [*cli, "place", str(train), str(new), "-o", str(folder / "out.jsonl")]
     print(f"\nTiming as the CLI runs ({' '.join(cli)}; {load()}): each figure the median of {reps} processes "
-          f"unless said, wall and CPU (user + system)")
+          f"unless said, wall and CPU (user + system){pyc_note}")
     rss = []
 
+    # a first process, not counted: compiles the bytecode (where it is not kept) and reads the weights from disk
+    rss.append(run(tidy(one), env_of(folder / "c-warm")).rss_mb)
     # uncached: from empty caches (one process each: the many-scenario one encodes every name of the file)
     t_one = run(tidy(one), env_of(folder / "c-one"))
     t_many = run(tidy(many), env_of(folder / "c-many"))

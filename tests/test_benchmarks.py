@@ -97,5 +97,6 @@ def test_the_tidybot_timing_runs_the_cli_without_the_answers(tmp_path):
     src = Path(__file__).resolve().parents[1] / "src" / "deskorg" / "data" / "tidybot" / "scenarios.yml"
     one, many, n = tt.write_files(src, tmp_path, 3)
     assert n == 3 and "unseen_placements" not in many.read_text() and "annotator_notes" not in many.read_text()
+    big = bytearray(200 << 20)  # a child forked from a large process must not report its parent's RSS
     r = tt.run([sys.executable, "-c", "sum(range(3_000_000)); b = bytearray(50 << 20)"], {})
-    assert r.cpu > 0.01 and r.rss_mb > 50 and r.wall >= r.cpu * 0.9  # the child's own CPU and peak memory
+    assert r.cpu > 0.01 and 50 < r.rss_mb < 150 and r.wall >= r.cpu * 0.9, (r, len(big))
