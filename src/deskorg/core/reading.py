@@ -246,16 +246,28 @@ def listed(items: Iterable[Any], limit: int = MAX_LISTED, width: int = 80) -> st
     return ", ".join(shown) + (f" ... and {rest:,} more" if rest else "")
 
 
-def control_character(text: str) -> str | None:
-    """The first control or invisible formatting character of ``text`` as ``U+0000`` (``None`` if it has none):
-    ids and names must not hold a NUL, an escape sequence or a right-to-left override, which no file, terminal or
-    exporter shows or keeps the same way."""
+def hidden_characters(text: str, *, whitespace: bool = True) -> list[str]:
+    """The characters of ``text`` that hide, reorder or garble what it shows, each once, in order of first
+    appearance: controls (NUL, escape, DEL, C1), invisible formatting (a right-to-left override, a zero-width
+    space), line and paragraph separators, lone surrogates (which no UTF-8 file can hold) and U+FFFD (the
+    mark of bytes that were not valid UTF-8).  Whitespace (tab, newline, ...) counts only when
+    ``whitespace`` is False.  The one definition for the readers and the study app."""
     import unicodedata
 
+    out: dict[str, None] = {}
     for c in text:
-        if unicodedata.category(c) in ("Cc", "Cf") and not c.isspace():
-            return f"U+{ord(c):04X}"
-    return None
+        if c not in out and (c == "\ufffd" or unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp", "Cs")) \
+                and not (whitespace and c.isspace()):
+            out[c] = None
+    return list(out)
+
+
+def control_character(text: str) -> str | None:
+    """The first of :func:`hidden_characters` of ``text`` (whitespace allowed) as ``U+0000`` (``None`` if it has
+    none): ids and names must not hold a NUL, an escape sequence or a right-to-left override, which no file,
+    terminal or exporter shows or keeps the same way."""
+    bad = hidden_characters(text)
+    return f"U+{ord(bad[0]):04X}" if bad else None
 
 
 #: JSON integers longer than this are refused: 10**300 still fits a float (a double reaches ~1.8e308),

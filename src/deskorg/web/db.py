@@ -19,7 +19,6 @@ import os
 import secrets
 import sqlite3
 import time
-import unicodedata
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -28,6 +27,7 @@ from typing import Any, Sequence
 from ..core.catalogue import load_catalogue
 from ..core.domain import Desk, DeskObject
 from ..core.packing import STUDY_DESK
+from ..core.reading import hidden_characters
 from ..core.scenefile import OBJECT_KEYS, object_to_dict
 from ..errors import DatabaseBusy, DatabaseError, DatabaseFull, InputError, Locked  # noqa: F401  (re-exported)
 from .design import scene_items_of
@@ -43,12 +43,9 @@ ROWS_PER_TRANSACTION = 2000
 
 
 def control_characters(text: str) -> list[str]:
-    """The control, bidirectional-override and zero-width characters in ``text`` (``\\u202e``-style
-    escapes): characters that hide or reorder what a name shows (NUL, escapes, newlines, RLO, ZWSP, ...),
-    and U+FFFD, the mark of bytes that were not valid UTF-8 (lone surrogates too)."""
-    return sorted({ascii(ch)[1:-1] for ch in text
-                   if ord(ch) < 32 or 127 <= ord(ch) < 160 or ch == "\ufffd"
-                   or unicodedata.category(ch) in ("Cf", "Zl", "Zp", "Cs")})
+    """:func:`deskorg.core.reading.hidden_characters` of ``text``, whitespace included (a name is one line), as
+    ``\\u202e``-style escapes for a message."""
+    return [ascii(ch)[1:-1] for ch in hidden_characters(text, whitespace=False)]
 
 
 def check_name(what: str, text: str, limit: int) -> str:
