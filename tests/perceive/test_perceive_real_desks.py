@@ -95,10 +95,89 @@ def test_a_cable_is_not_an_object_but_the_mouse_at_its_end_is():
     assert np.nonzero(with_cables[0])[1].min() < 100  # without the thin-structure stage the cable stays on
 
 
-@pytest.mark.parametrize("field", ["spread", "thin", "grow", "close"])
+def _pen(img, grip=(30, 30, 30), barrel=(188, 188, 192), cap=(30, 30, 30)):
+    """A pen 14 x 1 cm at 1000 px/m along x: a dark grip, a faint clear barrel, a dark end cap."""
+    cv2.rectangle(img, (200, 245), (260, 255), grip, cv2.FILLED)
+    cv2.rectangle(img, (261, 245), (330, 255), barrel, cv2.FILLED)
+    cv2.rectangle(img, (331, 245), (340, 255), cap, cv2.FILLED)
+    return img
+
+
+def test_a_pen_is_one_object_from_its_grip_over_its_clear_barrel_to_its_cap():
+    img = _pen(_board(500, 800))
+    masks = segment(img, 1000.0)
+    assert len(masks) == 1
+    xs = np.nonzero(masks[0])[1]
+    assert xs.min() <= 202 and xs.max() >= 336  # grip to cap: 14 cm
+    pieces = segment(img, 1000.0, SegmentParams(grow=0))
+    assert max(np.nonzero(m)[1].max() for m in pieces if np.nonzero(m)[1].min() < 210) < 300  # the grip alone
+
+
+def _x_range(masks, y, x):
+    """The x extent of the mask holding pixel (y, x)."""
+    hit = [m for m in masks if m[y, x]]
+    assert len(hit) == 1, len(hit)
+    xs = np.nonzero(hit[0])[1]
+    return int(xs.min()), int(xs.max())
+
+
+def test_a_long_part_grows_over_a_faint_barrel_along_its_axis():
+    img = _board(500, 800)
+    cv2.rectangle(img, (200, 245), (260, 255), (30, 30, 30), cv2.FILLED)  # a grip, 6 x 1 cm
+    cv2.rectangle(img, (261, 245), (330, 255), (180, 180, 184), cv2.FILLED)  # its barrel (over `grow`, under spread)
+    assert _x_range(segment(img, 1000.0), 250, 230)[1] >= 326
+    assert _x_range(segment(img, 1000.0, SegmentParams(grow=0)), 250, 230)[1] < 280
+
+
+def test_growth_neither_rounds_a_disc_nor_runs_past_an_end_by_a_shadow():
+    img = _board(500, 800)
+    cv2.circle(img, (600, 250), 60, (180, 180, 184), cv2.FILLED)  # a faint halo 3 cm wide (a shadow) ...
+    cv2.circle(img, (600, 250), 30, (30, 30, 30), cv2.FILLED)  # ... round a dark disc
+    cv2.rectangle(img, (190, 235), (310, 265), (180, 180, 184), cv2.FILLED)  # a 1 cm shadow ...
+    cv2.rectangle(img, (200, 245), (300, 255), (30, 30, 30), cv2.FILLED)  # ... round a dark bar, 10 x 1 cm
+    masks = segment(img, 1000.0)
+    lo, hi = _x_range(masks, 250, 600)
+    assert hi - lo <= 64
+    lo, hi = _x_range(masks, 250, 250)
+    assert lo >= 197 and hi <= 303
+
+
+def test_a_cap_joins_its_pen_only_close_by_and_of_its_colour():
+    img = _board(500, 800)
+    cv2.rectangle(img, (200, 95), (260, 105), (30, 30, 30), cv2.FILLED)  # a black grip, 6 x 1 cm, ...
+    cv2.rectangle(img, (290, 95), (300, 105), (30, 30, 30), cv2.FILLED)  # ... its black cap 3 cm on
+    cv2.rectangle(img, (200, 245), (260, 255), (30, 30, 30), cv2.FILLED)  # a black grip ...
+    cv2.rectangle(img, (370, 245), (380, 255), (30, 30, 30), cv2.FILLED)  # ... a black piece 11 cm on
+    cv2.rectangle(img, (200, 395), (260, 405), (30, 160, 30), cv2.FILLED)  # a green grip ...
+    cv2.rectangle(img, (290, 395), (300, 405), (30, 30, 160), cv2.FILLED)  # ... a red piece 3 cm on
+    masks = segment(img, 1000.0)
+    assert _x_range(masks, 100, 230)[1] >= 298
+    assert _x_range(masks, 250, 230)[1] < 270
+    assert _x_range(masks, 400, 230)[1] < 270
+
+
+def test_touching_objects_of_different_colours_are_split_a_two_coloured_pen_is_not():
+    img = _board(500, 800)
+    cv2.rectangle(img, (300, 150), (350, 200), (0, 210, 240), cv2.FILLED)  # a yellow cube, 5 cm
+    cv2.rectangle(img, (351, 170), (361, 320), (30, 30, 30), cv2.FILLED)  # a black pen against its side
+    cv2.rectangle(img, (500, 300), (600, 310), (40, 40, 200), cv2.FILLED)  # a red pen body ...
+    cv2.rectangle(img, (601, 300), (650, 310), (235, 235, 235), cv2.FILLED)  # ... with a white end
+    masks = segment(img, 1000.0)
+    assert len(masks) == 3, [m.sum() for m in masks]
+    cube = [m for m in masks if m[175, 325]]
+    assert len(cube) == 1 and not cube[0][300, 356] and cube[0].sum() < 60 * 60
+    assert len(segment(img, 1000.0, SegmentParams(split=False))) == 2  # without the split: one blob
+
+
+@pytest.mark.parametrize("field", ["spread", "thin", "grow", "close", "merge"])
 def test_segment_params_refuse_a_bad_value_by_name(field):
     with pytest.raises(InputError, match=f"SegmentParams.{field} = -1"):
         SegmentParams(**{field: -1})
+
+
+def test_segment_params_split_must_be_a_bool():
+    with pytest.raises(InputError, match="SegmentParams.split = 1"):
+        SegmentParams(split=1)
 
 
 def test_the_scene_says_the_builtin_segmenter_names_nothing():

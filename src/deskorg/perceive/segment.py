@@ -15,22 +15,30 @@ glare belong to the desk.  A pixel is an object's when
   texture, sensor noise), is over ``spread`` (default 35).  A plain white board has a tiny spread, so a
   clear pen barrel on it counts; a grained pine desk a wide one, so its grain does not.  A darkening
   counts ``SHADOW_WEIGHT`` (0.5) of itself there: shadows darken the desk without changing its colour.
-  With ``grow`` > 0 an object grows from these sure pixels into connected pixels over ``grow``, the
-  rest of a clear pen barrel whose grip is dark (hysteresis; off by default: it grows drawn shadows).
 
 The object mask is cleaned by an opening (4 mm); parts thinner than ``thin`` (4 mm, plus the two
 blur radii the smoothing adds on each side: cables, paper edges, grain lines) are dropped unless they
-lie within that of a thicker part (an opening with such a disc, grown back by as much inside the
-mask), then a closing (``close``, 20 mm: a
-highlight on a glossy dark object passes through the desk's lightness in a
-ring that would otherwise cut a notch; it also merges a pen with the cube beside it), holes (highlights,
-printed labels) are filled, and connected components smaller than
+lie within that of a thicker part (an opening with such a disc, grown back by as much inside the mask).
+
+An elongated part (long side over ``GROW_ASPECT`` times its short side: a pen's dark grip) then grows
+into connected pixels over ``grow`` (default 16; hysteresis: the rest of a clear barrel) within its
+rectangle, widened by ``GROW_WIDEN`` and continued along its long axis, where that continues it by at
+least ``GROW_MIN`` (2 cm) past an end: a soft shadow beside an object, round a disc or a few millimetres
+past an end is as far off the desk as a clear barrel, and is not grown into.  A smaller part of about its
+colour in that band, at most ``JOIN_GAP`` (8 cm) past its end (the pen's cap beyond a barrel too faint to
+grow into), joins it as their convex hull.
+
+Pieces closer than ``merge`` (10 mm) merge (a closing of the whole mask); each object is then closed
+on its own (``close``, 20 mm: a highlight on a glossy dark object passes through the desk's lightness in
+a ring that would otherwise cut a notch; closing each object alone does not merge a pen with the cube
+beside it), holes (highlights, printed labels) are filled, and connected components smaller than
 ``min_area`` m^2 (default 5 cm^2) are dropped, and so is a large piece (over ``MAX_EDGE_AREA`` of the
 view) running along the view's edge (over ``MAX_EDGE_SHARE`` of its outline): the floor, a wall or a
 chair where the desk fills the photo.  Each outline is then moved to
 half contrast between the desk and the object (:func:`refine`), so that
-blurred edges do not inflate the area.  Objects that touch merge into
-one component: for cluttered desks use an instance detector (COCO input).
+blurred edges do not inflate the area.  Touching objects of different colours are split
+(:func:`split_by_colour`, ``split``); touching objects of one colour stay one component: for cluttered
+desks use an instance detector (COCO input).
 
 The thresholds were chosen on the 8 ``train`` photos of ``benchmarks/data/real-desks`` (and checked on
 the drawn photos of ``deskorg.perceive.synth``), never on the held-out ones.
@@ -54,18 +62,22 @@ class SegmentParams:
     dark_ratio: float = 0.55
     bright_delta: float = 9.0
     min_area: float = 0.0005
-    close: float = 0.02  # metres: closes the desk-coloured ring round a highlight on a dark object
+    close: float = 0.02  # metres: per object, closes the desk-coloured ring round a highlight on a dark object
+    merge: float = 0.01  # metres: pieces closer than this merge into one object (a closing of the whole mask)
     border: float = 0.006  # metres along the desk's edge ignored (corner error leaves the floor there)
     spread: float = 35.0  # squared Mahalanobis distance in the desk's own colour spread; 0 turns it off
     thin: float = 0.004  # metres (plus the blur): thinner parts (cables, paper edges) are not objects; 0: off
-    grow: float = 0.0  # spread distance to which a sure object grows into connected pixels; 0 turns it off
+    grow: float = 16.0  # spread distance to which a sure object grows into connected pixels; 0 turns it off
+    split: bool = True  # touching objects of different colours are split (:func:`split_by_colour`)
 
     def __post_init__(self) -> None:
-        for name in ("chroma_delta", "dark_ratio", "bright_delta", "min_area", "close", "border", "spread", "thin",
-                     "grow"):
+        for name in ("chroma_delta", "dark_ratio", "bright_delta", "min_area", "close", "merge", "border", "spread",
+                     "thin", "grow"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
                 raise InputError(f"SegmentParams.{name} = {v!r}: expected a finite number >= 0")
+        if not isinstance(self.split, bool):
+            raise InputError(f"SegmentParams.split = {self.split!r}: expected True or False")
 
 
 #: how much a darkening counts in the spread distance (a shadow darkens; see :func:`spread_distance`)
@@ -165,22 +177,9 @@ def _disc(metres: float, px_per_m: float) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
 
 
-def _foreground(lab: np.ndarray, bg: np.ndarray, px_per_m: float, params: SegmentParams) -> np.ndarray:
-    d_ab = np.hypot(lab[..., 1] - bg[..., 1], lab[..., 2] - bg[..., 2])
-    fg = (d_ab > params.chroma_delta) | (lab[..., 0] < params.dark_ratio * bg[..., 0]) \
-        | (lab[..., 0] > bg[..., 0] + params.bright_delta)
-    if params.spread > 0:
-        d2 = spread_distance(lab, bg)
-        fg |= d2 > params.spread
-        if 0 < params.grow < params.spread:
-            # Hysteresis: an object grows from its sure core into connected pixels only somewhat off the
-            # desk (the clear barrel of a pen whose grip is dark), never into a faint patch on its own.
-            n, cc = cv2.connectedComponents((fg | (d2 > params.grow)).astype(np.uint8), connectivity=8)
-            sure = np.zeros(n, bool)
-            sure[np.unique(cc[fg])] = True
-            sure[0] = False
-            fg = sure[cc]
-    mask = fg.astype(np.uint8) * 255
+def _clean(mask: np.ndarray, px_per_m: float, params: SegmentParams) -> np.ndarray:
+    """Specks, the band along the desk's edge and thin parts (cables, paper edges) removed from a mask."""
+    mask = mask.copy()
     b = int(round(params.border * px_per_m))
     if b > 0:
         mask[:b], mask[-b:], mask[:, :b], mask[:, -b:] = 0, 0, 0, 0
@@ -193,8 +192,121 @@ def _foreground(lab: np.ndarray, bg: np.ndarray, px_per_m: float, params: Segmen
         k = _disc(params.thin + 4 * _blur_sigma(px_per_m) / px_per_m, px_per_m)
         thick = cv2.morphologyEx(mask, cv2.MORPH_OPEN, k)
         mask = cv2.bitwise_and(mask, cv2.dilate(thick, k))
-    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _disc(params.close, px_per_m))
     return mask
+
+
+#: growth (``grow``) runs only from a part at least this elongated (long / short side of its rectangle) ...
+GROW_ASPECT = 2.5
+#: ... within its rectangle widened by this share and lengthened by GROW_REACH of its length at each end
+GROW_WIDEN, GROW_REACH = 0.3, 2.0
+#: ... where it continues the part by at least this many metres past an end (a shadow past an end: a few mm)
+GROW_MIN = 0.02
+#: a smaller part of about the same colour with this share of its outline in an elongated part's band, at
+#: most JOIN_GAP metres past its end, joins it
+JOIN_INSIDE, JOIN_GAP = 0.9, 0.08
+
+
+def _median_colour(c: np.ndarray, lab: np.ndarray) -> np.ndarray:
+    x, y, w, h = cv2.boundingRect(c)
+    m = np.zeros((h, w), np.uint8)
+    cv2.drawContours(m, [c - np.array([x, y])], -1, 1, thickness=cv2.FILLED)
+    return np.median(lab[y:y + h, x:x + w][m > 0], axis=0)
+
+
+def _joins(c: np.ndarray, o: np.ndarray, band: np.ndarray, centre, axis, half: float, lab: np.ndarray,
+           gap_px: float) -> bool:
+    """Whether part ``o`` is the far end of the elongated part ``c`` (a pen's cap beyond its clear barrel):
+    smaller, inside ``c``'s band, at most ``gap_px`` past its end, and of about its colour."""
+    if cv2.contourArea(o) >= cv2.contourArea(c) / 2:
+        return False
+    p = o.reshape(-1, 2)
+    if np.mean(band[np.clip(p[:, 1], 0, band.shape[0] - 1), np.clip(p[:, 0], 0, band.shape[1] - 1)]) < JOIN_INSIDE:
+        return False
+    along = np.abs((p[:, 0] - centre[0]) * axis[0] + (p[:, 1] - centre[1]) * axis[1])
+    if along.min() - half > gap_px:
+        return False
+    return bool(np.linalg.norm(_median_colour(c, lab) - _median_colour(o, lab)) < SPLIT_DELTA)
+
+
+def _grow_along_axes(mask: np.ndarray, far: np.ndarray, min_px: float, min_reach_px: float,
+                     lab: np.ndarray | None = None, join_gap_px: float = 0.0) -> np.ndarray:
+    """Each elongated part of ``mask`` grown into the ``far`` pixels connected to it within its rectangle,
+    widened a little and continued along its long axis, where that continues it by at least
+    ``min_reach_px`` (a soft shadow past its end does not; a clear pen barrel does).  With ``lab``, a
+    smaller part of about its colour lying in that band at most ``join_gap_px`` past its end (a pen's cap
+    beyond a faint barrel, :func:`_joins`) joins it: their convex hull becomes one part.  The rest of
+    ``mask`` is kept as it is."""
+    out = mask > 0
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    for c in contours:
+        if cv2.contourArea(c) < min_px:
+            continue
+        (cx, cy), (w, h), ang = cv2.minAreaRect(c)
+        if min(w, h) <= 0 or max(w, h) / min(w, h) < GROW_ASPECT:
+            continue
+        t = np.deg2rad(ang) if w >= h else np.deg2rad(ang + 90)
+        axis, half = np.array([np.cos(t), np.sin(t)]), max(w, h) / 2
+        w, h = (w * (1 + GROW_WIDEN), h * (1 + 2 * GROW_REACH)) if w < h else \
+            (w * (1 + 2 * GROW_REACH), h * (1 + GROW_WIDEN))
+        band = np.zeros(mask.shape, np.uint8)
+        cv2.fillPoly(band, [np.round(cv2.boxPoints(((cx, cy), (w, h), ang))).astype(np.int32)], 1)
+        x0, y0, bw, bh = cv2.boundingRect(np.round(cv2.boxPoints(((cx, cy), (w, h), ang))).astype(np.int32))
+        x0, y0 = max(x0, 0), max(y0, 0)
+        win = (slice(y0, y0 + bh), slice(x0, x0 + bw))
+        part = np.zeros(band[win].shape, np.uint8)
+        cv2.drawContours(part, [c - np.array([x0, y0])], -1, 1, thickness=cv2.FILLED)
+        # only into pixels off the desk that no other part holds: a neighbour's shadow stays the desk's
+        cand = (part > 0) | ((band[win] > 0) & far[win] & ~(out[win] & (part == 0)))
+        n, cc = cv2.connectedComponents(cand.astype(np.uint8), connectivity=8)
+        mine = np.zeros(n, bool)
+        mine[np.unique(cc[part > 0])] = True
+        mine[0] = False
+        ys, xs = np.nonzero(mine[cc] & (part == 0))
+        if len(ys) and np.max(np.abs((xs + x0 - cx) * axis[0] + (ys + y0 - cy) * axis[1])) - half >= min_reach_px:
+            out[win] |= mine[cc]
+        if lab is not None:
+            joined = [o for o in contours if o is not c and _joins(c, o, band, (cx, cy), axis, half, lab, join_gap_px)]
+            if joined:
+                hull = np.zeros(mask.shape, np.uint8)
+                cv2.fillPoly(hull, [cv2.convexHull(np.vstack([c, *joined]))], 1)
+                out |= hull > 0
+    return out
+
+
+def _foreground(lab: np.ndarray, bg: np.ndarray, px_per_m: float, params: SegmentParams) -> np.ndarray:
+    d_ab = np.hypot(lab[..., 1] - bg[..., 1], lab[..., 2] - bg[..., 2])
+    fg = (d_ab > params.chroma_delta) | (lab[..., 0] < params.dark_ratio * bg[..., 0]) \
+        | (lab[..., 0] > bg[..., 0] + params.bright_delta)
+    d2 = None
+    if params.spread > 0:
+        d2 = spread_distance(lab, bg)
+        fg |= d2 > params.spread
+    mask = _clean(fg.astype(np.uint8) * 255, px_per_m, params)
+    if d2 is not None and 0 < params.grow < params.spread:
+        # Hysteresis along an axis: an elongated part (a pen's dark grip) grows into connected pixels only
+        # somewhat off the desk (its clear barrel) as far as its own axis continues, never sideways (a soft
+        # shadow beside an object is as far off the desk as a clear barrel is) nor from a round part.
+        grown = _grow_along_axes(mask, d2 > params.grow, params.min_area * px_per_m ** 2 / 4, GROW_MIN * px_per_m,
+                                 lab, JOIN_GAP * px_per_m)
+        mask = _clean(grown.astype(np.uint8) * 255, px_per_m, params)
+    if params.merge > 0:
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _disc(params.merge, px_per_m))
+    return mask
+
+
+def _closed(m: np.ndarray, px_per_m: float, metres: float) -> np.ndarray:
+    """One object's mask closed on its own (a notch filled without reaching a neighbour), holes filled."""
+    if metres <= 0:
+        return m
+    k = _disc(metres, px_per_m)
+    r = k.shape[0]
+    ys, xs = np.nonzero(m)
+    y0, x0 = max(ys.min() - r, 0), max(xs.min() - r, 0)
+    y1, x1 = min(ys.max() + r + 1, m.shape[0]), min(xs.max() + r + 1, m.shape[1])
+    win = cv2.morphologyEx(m[y0:y1, x0:x1].astype(np.uint8), cv2.MORPH_CLOSE, k)
+    out = np.zeros(m.shape, bool)
+    out[y0:y1, x0:x1] = _filled(win) | m[y0:y1, x0:x1]
+    return out
 
 
 def _filled(mask: np.ndarray) -> np.ndarray:
@@ -234,6 +346,78 @@ def refine(mask: np.ndarray, lab: np.ndarray, bg: np.ndarray, band_px: int = 3) 
     return _filled(new)
 
 
+#: touching objects of different colours are split (:func:`split_by_colour`) where the two colour clusters
+#: are over SPLIT_DELTA CIELAB units apart and share at most SPLIT_SHARED of the smaller piece's outline
+SPLIT_DELTA, SPLIT_SHARED = 30.0, 0.4
+#: ... and where the mask is not convex (solidity under SPLIT_SOLID) but each piece is: a pen against a cube
+#: (a pen of two colours end to end is convex; scissors' handles are not)
+SPLIT_SOLID = 0.85
+#: metres: a split piece is what survives an opening this wide
+SPLIT_OPEN = 0.006
+
+
+def _solidity(m: np.ndarray) -> float:
+    """Area over the area of the convex hull of a mask's largest outline."""
+    cs, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not cs:
+        return 1.0
+    c = max(cs, key=cv2.contourArea)
+    return float(cv2.contourArea(c) / max(cv2.contourArea(cv2.convexHull(c)), 1e-9))
+
+
+def split_by_colour(m: np.ndarray, lab: np.ndarray, px_per_m: float, min_px: float, depth: int = 2) -> list[np.ndarray]:
+    """A mask of two touching objects of different colours (a black pen against a yellow cube) as two.
+
+    The mask's colours are split in two clusters (k-means in CIELAB, seeded); the split is kept only when
+    the mask is not convex, the clusters are far apart, each forms one piece of at least ``min_px``
+    pixels, one of them convex and the other more convex than the mask, and the two pieces
+    share a short border (at most ``SPLIT_SHARED`` of the smaller one's outline): a label printed on an
+    object, a highlight or a coloured insert lies inside its object, with its whole outline shared.
+    """
+    ys, xs = np.nonzero(m)
+    if len(ys) < 2 * min_px or depth <= 0 or _solidity(m) >= SPLIT_SOLID:
+        return [m]
+    y0, y1, x0, x1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
+    win = m[y0:y1, x0:x1]
+    px = lab[y0:y1, x0:x1][win].astype(np.float32)
+    step = max(1, len(px) // 20000)
+    cv2.setRNGSeed(0)
+    _, _, centres = cv2.kmeans(px[::step], 2, None, (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.1),
+                               3, cv2.KMEANS_PP_CENTERS)
+    if np.linalg.norm(centres[0] - centres[1]) < SPLIT_DELTA:
+        return [m]
+    d = np.stack([np.sum((lab[y0:y1, x0:x1] - c) ** 2, axis=2) for c in centres])
+    # a piece is what survives an opening as wide as the thinnest object (a pen): a shadow's ring round its
+    # neighbour is not part of it
+    k = _disc(SPLIT_OPEN, px_per_m)
+    pieces = []
+    for i in (0, 1):
+        part = cv2.morphologyEx((win & (np.argmin(d, axis=0) == i)).astype(np.uint8), cv2.MORPH_OPEN, k)
+        n, cc, st, _ = cv2.connectedComponentsWithStats(part, connectivity=8)
+        if n < 2:
+            return [m]
+        j = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
+        if st[j, cv2.CC_STAT_AREA] < min_px or st[j, cv2.CC_STAT_AREA] < 0.8 * part.sum():
+            return [m]
+        pieces.append(_filled(cc == j) & win)
+    solid = sorted(_solidity(q) for q in pieces)
+    if solid[1] < SPLIT_SOLID or solid[0] <= _solidity(win):
+        return [m]
+    small = min(pieces, key=lambda q: q.sum())
+    other = pieces[1] if small is pieces[0] else pieces[0]
+    cs, _ = cv2.findContours(small.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    outline = np.vstack(cs).reshape(-1, 2)
+    near = cv2.dilate(other.astype(np.uint8), _disc(0.004, px_per_m)) > 0
+    if np.mean(near[outline[:, 1], outline[:, 0]]) > SPLIT_SHARED:
+        return [m]
+    out = []
+    for q in pieces:
+        full = np.zeros(m.shape, bool)
+        full[y0:y1, x0:x1] = q
+        out += split_by_colour(full, lab, px_per_m, min_px, depth - 1)
+    return out
+
+
 def components(mask: np.ndarray, px_per_m: float, params: SegmentParams = SegmentParams(),
                lab: np.ndarray | None = None, bg: np.ndarray | None = None) -> list[np.ndarray]:
     """One filled boolean mask per object (outer contours, holes filled), largest first.
@@ -254,8 +438,9 @@ def components(mask: np.ndarray, px_per_m: float, params: SegmentParams = Segmen
             continue  # a large thing along the desk's edge is the floor, a wall, a chair: not on the desk
         m = np.zeros(mask.shape, np.uint8)
         cv2.drawContours(m, [c], -1, 255, thickness=cv2.FILLED)
-        m = m > 0
-        out.append(refine(m, lab, bg) if lab is not None and bg is not None else m)
+        m = _closed(m > 0, px_per_m, params.close)
+        for q in (split_by_colour(m, lab, px_per_m, min_px) if lab is not None and params.split else [m]):
+            out.append(refine(q, lab, bg) if lab is not None and bg is not None else q)
     return out
 
 
