@@ -44,6 +44,24 @@ def test_the_rule_learner_says_its_rule_in_shipped_words(encoder):
     assert est.describe()["drawer"] == " or ".join(est.rules_["drawer"])
 
 
+def test_leave_one_out_refits_of_the_rule_learner_choose_what_a_fresh_fit_does(encoder):
+    # the rule learner remembers each place's words by its examples' vectors (the folds that keep a place's
+    # examples ask again): every refit on a subset must give exactly what a fresh learner gives there
+    est = RulePlacer(encoder=encoder).fit(SEEN, PLACES, unlabeled=UNSEEN)
+    Z = est._transform(est._embed(SEEN))
+    for i in range(len(SEEN)):
+        rest = [j for j in range(len(SEEN)) if j != i]
+        y = [PLACES[j] for j in rest]
+        classes = np.array(sorted(set(y)))
+        fresh = RulePlacer(encoder=encoder)
+        fresh.mean_ = est.mean_.copy()
+        for e in (est, fresh):
+            e.classes_ = classes
+            e._fit([SEEN[j] for j in rest], Z[rest], np.searchsorted(classes, y), Z[i:i + 1])
+        assert est.word_index_ == fresh.word_index_ and est.rules_ == fresh.rules_
+        assert np.array_equal(est.word_vectors_, fresh.word_vectors_)
+
+
 def test_the_transductive_prototypes_move_towards_the_objects_assigned_to_them(encoder):
     plain = PrototypePlacer(encoder=encoder).fit(SEEN, PLACES, unlabeled=UNSEEN)
     # no objects to place, or no iterations: exactly the prototype learner

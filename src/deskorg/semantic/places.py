@@ -378,14 +378,21 @@ class RulePlacer(PlaceLearner):
         words = list(self.vocabulary) if self.vocabulary is not None else load_vocabulary()
         memo = getattr(self, "_centred_words", None)
         if memo is not None and memo[0] is self.mean_ and memo[1] == words:
-            W = memo[2]  # leave-one-out refits with the same centre: the words' vectors are the same
+            W, known = memo[2], memo[3]  # leave-one-out refits with the same centre: the words' vectors are the same
         else:
             W = self._transform(word_vectors(tuple(words), self.encoder, self.word_template))
-            self._centred_words = (self.mean_, words, W)
+            known = {}
+            self._centred_words = (self.mean_, words, W, known)
         chosen = []
         for j in range(len(self.classes_)):
-            centre = unit(Z[yi == j].mean(0))
-            chosen.append([int(i) for i in np.argsort(-(W @ centre), kind="stable")[:self.n_words]])
+            rows = Z[yi == j]
+            # a place's words depend only on its examples' vectors: the leave-one-out folds that keep all of a
+            # place's examples ask for the same words again (the same bytes give the same words)
+            key = (self.n_words, rows.shape, rows.dtype.str, rows.tobytes())
+            if key not in known:
+                centre = unit(rows.mean(0))
+                known[key] = [int(i) for i in np.argsort(-(W @ centre), kind="stable")[:self.n_words]]
+            chosen.append(list(known[key]))
         self.word_vectors_ = W
         self.word_index_ = chosen
         self.rules_ = {str(c): [words[i] for i in chosen[j]] for j, c in enumerate(self.classes_)}
