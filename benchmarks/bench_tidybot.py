@@ -243,6 +243,8 @@ EXPLAINED_GRID = [
     {"absent": ()}, {"unknown": "kind"}, {"support": 1}, {"absent": (), "unknown": "kind", "support": 1},
     {"support": 3}, {"absent": ("color", "tone", "owner", "state")},
     {"absent": ("color", "owner", "state", "size", "material")},
+    # the table's size, weight, ... only where no place is named for one (the last stop's behaviour)
+    {"named_knowledge": False},
 ]
 
 

@@ -159,3 +159,18 @@ def test_one_example_stating_a_value_is_too_little_to_sort_by_it(encoder):
     y = ["shelf", "chair", "chair", "shelf", "bed", "bed"]
     assert "color" not in ExplainedPlacer(encoder=encoder).fit(X, y).scores_
     assert "color" in ExplainedPlacer(encoder=encoder, support=1).fit(X, y).scores_
+
+
+def test_a_place_named_for_a_size_reads_the_size_the_world_knows(encoder):
+    # no name states a size; the places do, so the table's sizes count (a stapler is small, a laptop large)
+    X = ["monitor", "printer", "paper clip", "eraser", "binder", "pen"]
+    y = ["large shelf", "large shelf", "small drawer", "small drawer", "large shelf", "small drawer"]
+    objects, expected = ["stapler", "laptop", "thumbtack", "lamp"], ["small drawer", "large shelf", "small drawer",
+                                                                     "large shelf"]
+    est = ExplainedPlacer(encoder=encoder).fit(X, y, unlabeled=objects)
+    assert est.key_ == "size" and "size" in est.knowledge_
+    assert list(est.predict(objects)) == expected
+    assert apply_rules(est.rules_, X, encoder=encoder) == y and apply_rules(est.rules_, objects, encoder=encoder) == expected
+    # unnamed places read only the default keys of the table, and the kind alone misplaces the stapler
+    off = ExplainedPlacer(encoder=encoder, named_knowledge=False).fit(X, y, unlabeled=objects)
+    assert "size" not in off.knowledge_ and list(off.predict(objects)) != expected

@@ -74,6 +74,8 @@ class Rule:
     examples: tuple[str, ...]
     words: tuple[str, ...] = ()
     other: bool = False
+    #: the world-knowledge keys the placer read (a value the name does not state comes from the table for these)
+    knowledge: tuple[str, ...] = DEFAULT_KNOWLEDGE
 
     @property
     def text(self) -> str:
@@ -162,7 +164,7 @@ class ExplainedPlacer(PlaceLearner):
                             lambda v: isinstance(v, (list, tuple)) and all(k in KEYS for k in v))],
         "absent": [Constraint(f"a sequence of keys a name states ({', '.join(STATED_KEYS)})",
                               lambda v: isinstance(v, (list, tuple)) and all(k in STATED_KEYS for k in v))],
-        "unknown": [one_of("kind", "open")], "support": [integer(1, 1000)],
+        "unknown": [one_of("kind", "open")], "support": [integer(1, 1000)], "named_knowledge": BOOL,
         "templates": TEMPLATES_PARAM, "encoder": ENCODER}
 
     def __init__(self, *, weights: Sequence[float] = DEFAULT_WEIGHTS, strength: float = 2.0,
@@ -170,7 +172,7 @@ class ExplainedPlacer(PlaceLearner):
                  name_mix: float = 0.1, rule_center: str = "examples",
                  knowledge: bool | Sequence[str] = DEFAULT_KNOWLEDGE, knowledge_margin: int = 1,
                  ties: str = "pure", neighbours: float | None = None, keys: Sequence[str] = KEYS,
-                 absent: Sequence[str] = ABSENT_KEYS, unknown: str = "open", support: int = 2, templates: Sequence[str] = TEMPLATES,
+                 absent: Sequence[str] = ABSENT_KEYS, unknown: str = "open", support: int = 2, named_knowledge: bool = True, templates: Sequence[str] = TEMPLATES,
                  encoder=None):
         self.weights = weights
         self.strength = strength
@@ -188,6 +190,7 @@ class ExplainedPlacer(PlaceLearner):
         self.absent = absent
         self.unknown = unknown
         self.support = support
+        self.named_knowledge = named_knowledge
         self.templates = templates
         self.encoder = encoder
 
@@ -209,7 +212,8 @@ class ExplainedPlacer(PlaceLearner):
                 est = PLACERS[member](encoder=self.encoder, templates=self.templates)
                 est.mean_ = self.rule_mean_ if member == "rule" else self.mean_
                 members[member] = est
-        A = [attributes(x, knowledge=self.knowledge) for x in X]
+        self.knowledge_ = _knowledge_keys(self.knowledge, places, self.named_knowledge)
+        A = [attributes(x, knowledge=self.knowledge_) for x in X]
         if self.neighbours:
             _fill_from_neighbours(A, [_name(x) for x in X], self)
         return _Context(places, Z[:n], Z[n:n + m], Z[n + m:], np.array([places.index(p) for p in y]),
@@ -239,7 +243,7 @@ class ExplainedPlacer(PlaceLearner):
         ctx = self.ctx_
         Sq = embed_names([_name(x) for x in X], encoder=self.encoder, templates=self.templates)
         Q = (unit(Sq - self.mean_), unit(Sq - self.rule_mean_))
-        QA = [attributes(x, knowledge=self.knowledge) for x in X]
+        QA = [attributes(x, knowledge=self.knowledge_) for x in X]
         if self.neighbours:
             _fill_from_neighbours(QA, [_name(x) for x in X], self)
         return _probs(ctx, np.arange(len(ctx.X)), Q, QA, self.key_, self, U=ctx.U)
@@ -251,6 +255,16 @@ class ExplainedPlacer(PlaceLearner):
     def describe(self) -> dict[str, str]:
         """Each place's rule in the examples' own words (``{"blue tray": "blue things; otherwise ..."}``)."""
         return {r.place: r.text for r in self.rules_}
+
+
+def _knowledge_keys(knowledge, places: Sequence[str], named: bool) -> tuple[str, ...]:
+    """The knowledge-table keys read: ``knowledge`` (True: all, False: none), and with ``named`` each key a
+    place's name states a value of (``small hamper``: size), so the table's size counts where a place is
+    named for one."""
+    keys = KNOWN_KEYS if knowledge is True else tuple(knowledge or ())
+    if named:
+        keys += tuple(k for k in KNOWN_KEYS if k not in keys and any(k in stated(p) for p in places))
+    return keys
 
 
 def _fill_from_neighbours(A: list[dict], names: list[str], params) -> None:
@@ -480,13 +494,14 @@ def _rules(ctx: _Context, key, params) -> list[Rule]:
             values = tuple(v for v, c in [*counts.ex.items(), *counts.named.items()] if c[j] > 0)
             values = tuple(dict.fromkeys(sorted(values, key=lambda v: (v == ABSENT, v))))
         other = bool(opened is not None and opened.sum() > 0 and opened[j] > 0)
-        out.append(Rule(place, key, values, examples, words.get(place, ()), other))
+        out.append(Rule(place, key, values, examples, words.get(place, ()), other, tuple(params.knowledge_)))
     return out
 
 
 def apply_rules(rules: Sequence[Rule], objects: Sequence, *, encoder=None,
-                knowledge: bool | Sequence[str] = DEFAULT_KNOWLEDGE) -> list[str]:
-    """Place ``objects`` with the printed ``rules`` alone (``knowledge`` as the placer read it): an object
+                knowledge: bool | Sequence[str] | None = None) -> list[str]:
+    """Place ``objects`` with the printed ``rules`` alone (the world knowledge the placer read, ``Rule.knowledge``,
+    unless ``knowledge`` says other keys): an object
     whose attribute value some rules name (:data:`ABSENT` for one whose name states none, where a rule names
     that) goes to one of their places, one whose value no rule names to one of the places that take other
     values (``other``); the place among those, or among all when the rules say nothing of the object, whose
@@ -494,6 +509,8 @@ def apply_rules(rules: Sequence[Rule], objects: Sequence, *, encoder=None,
     allowed.  A place with no example is reached only by its values."""
     rules = list(rules)
     keyed = [r for r in rules if r.key is not None]
+    if knowledge is None:
+        knowledge = rules[0].knowledge if rules else DEFAULT_KNOWLEDGE
     allowed: list[list[Rule]] = []
     for obj in objects:
         a = attributes(obj, knowledge=knowledge)
