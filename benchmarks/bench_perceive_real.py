@@ -160,10 +160,12 @@ t = time.perf_counter(); cv2.imread(tmp); t_decode = time.perf_counter() - t
 import warnings
 warnings.simplefilter("ignore")
 corners = ";".join(f"{2 * float(x):g},{2 * float(y):g}" for x, y in (p.split(",") for p in sys.argv[3].split(";")))
-runs = []
+runs, cpu = [], []
 for _ in range(int(sys.argv[2])):
-    t = time.perf_counter(); s = perceive(tmp, Desk(1.4, 0.75), corners); runs.append(time.perf_counter() - t)
-print(json.dumps({"seconds": min(runs), "decode": t_decode, "objects": s.k,
+    t, c = time.perf_counter(), time.process_time()
+    s = perceive(tmp, Desk(1.4, 0.75), corners)
+    runs.append(time.perf_counter() - t); cpu.append(time.process_time() - c)
+print(json.dumps({"seconds": min(runs), "cpu": min(cpu), "decode": t_decode, "objects": s.k,
                   "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 """
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -229,7 +231,7 @@ def main() -> int:
             targets.check("no cable reported as an object", ca == 0, f"{int(ca)}")
     r = twelve_mp(path, next(im["desk_corners"] for im in ann["images"] if im["file_name"] == "vigitia_desk_top.jpg"))
     print(f"\n12 MP photo (4000 x 3000, vigitia_desk_top scaled), one thread: {r['seconds']:.2f} s per photo "
-          f"({r['objects']} objects); decoding the JPEG alone (baseline) {r['decode']:.2f} s; ratio "
+          f"(CPU {r['cpu']:.2f} s; {r['objects']} objects); decoding the JPEG alone (baseline) {r['decode']:.2f} s; ratio "
           f"{r['seconds'] / r['decode']:.1f}; peak RSS {r['rss_mb']:.0f} MB")
     targets.check(f"<= {SECONDS_MAX:g} s per 12-megapixel photo on one core", r["seconds"] <= SECONDS_MAX,
                   f"{r['seconds']:.2f} s")

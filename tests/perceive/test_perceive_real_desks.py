@@ -13,7 +13,14 @@ cv2 = pytest.importorskip("cv2")
 from deskorg.core.domain import Desk  # noqa: E402
 from deskorg.errors import InputError  # noqa: E402
 from deskorg.perceive import SegmentParams, locate_desk, perceive, view_resolution  # noqa: E402
-from deskorg.perceive.segment import _foreground, desk_model, lab_float, segment, spread_distance  # noqa: E402
+from deskorg.perceive.segment import (  # noqa: E402
+    _foreground,
+    desk_model,
+    lab_float,
+    segment,
+    segment_scored,
+    spread_distance,
+)
 from deskorg.perceive.synth import synth_photo  # noqa: E402
 
 
@@ -169,7 +176,23 @@ def test_touching_objects_of_different_colours_are_split_a_two_coloured_pen_is_n
     assert len(segment(img, 1000.0, SegmentParams(split=False))) == 2  # without the split: one blob
 
 
-@pytest.mark.parametrize("field", ["spread", "thin", "grow", "close", "merge"])
+def test_a_patch_within_the_desks_own_spread_is_not_reported():
+    rng = np.random.default_rng(3)
+    img = 160 + rng.normal(0, 2, (400, 600, 3))
+    tint = np.array([-32.0, 0.0, 32.0])
+    img[:, (np.arange(600) // 3) % 2 == 1] += tint  # 3 mm grain of a second tint: the desk's own spread
+    img[150:230, 250:330] = 160 + tint  # a patch of the grain's tint: off the desk's mean colour, not its spread
+    cv2.circle(img, (100, 100), 30, (200, 40, 40), cv2.FILLED)  # a blue disc
+    img = np.clip(img, 0, 255).astype(np.uint8)
+    found = segment_scored(img, 1000.0)
+    assert len(found) == 1 and found[0][0][100, 100] and found[0][1] > 0.9
+    kept = segment_scored(img, 1000.0, SegmentParams(min_score=0))
+    assert len(kept) == 2 and min(s for _, s in kept) < 0.25  # the absolute chroma rule alone finds the patch
+    scene = perceive(img, Desk(0.6, 0.4), "0,399;599,399;599,0;0,0")
+    assert scene.k == 1 and scene.objects[0].extra["score"] > 0.9
+
+
+@pytest.mark.parametrize("field", ["spread", "thin", "grow", "close", "merge", "min_score"])
 def test_segment_params_refuse_a_bad_value_by_name(field):
     with pytest.raises(InputError, match=f"SegmentParams.{field} = -1"):
         SegmentParams(**{field: -1})

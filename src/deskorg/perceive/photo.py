@@ -40,7 +40,7 @@ from .homography import (
     parse_corners,
 )
 from .labels import place_labels
-from .segment import SegmentParams, lab_float, segment
+from .segment import SegmentParams, lab_float, segment_scored
 
 __all__ = [
     "LOW_CONFIDENCE",
@@ -273,8 +273,8 @@ def perceive(image: Any, desk: Desk, corners=None, *, detections: Any = None, sc
     skipped: list[dict] = []
     items: list[tuple[np.ndarray, str | None, dict]] = []
     if dets is None:
-        for m in segment(top, px_per_m, segment_params):
-            items.append((m, None, {}))
+        for m, score in segment_scored(top, px_per_m, segment_params):
+            items.append((m, None, {"score": round(score, 4)}))
     else:
         min_px = segment_params.min_area * px_per_m ** 2
         for det in dets:

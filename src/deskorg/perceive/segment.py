@@ -69,10 +69,11 @@ class SegmentParams:
     thin: float = 0.004  # metres (plus the blur): thinner parts (cables, paper edges) are not objects; 0: off
     grow: float = 16.0  # spread distance to which a sure object grows into connected pixels; 0 turns it off
     split: bool = True  # touching objects of different colours are split (:func:`split_by_colour`)
+    min_score: float = 0.25  # an object with a smaller share of its pixels outside the desk's spread is dropped
 
     def __post_init__(self) -> None:
         for name in ("chroma_delta", "dark_ratio", "bright_delta", "min_area", "close", "merge", "border", "spread",
-                     "thin", "grow"):
+                     "thin", "grow", "min_score"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
                 raise InputError(f"SegmentParams.{name} = {v!r}: expected a finite number >= 0")
@@ -273,13 +274,14 @@ def _grow_along_axes(mask: np.ndarray, far: np.ndarray, min_px: float, min_reach
     return out
 
 
-def _foreground(lab: np.ndarray, bg: np.ndarray, px_per_m: float, params: SegmentParams) -> np.ndarray:
+def _foreground(lab: np.ndarray, bg: np.ndarray, px_per_m: float, params: SegmentParams,
+                d2: np.ndarray | None = None) -> np.ndarray:
     d_ab = np.hypot(lab[..., 1] - bg[..., 1], lab[..., 2] - bg[..., 2])
     fg = (d_ab > params.chroma_delta) | (lab[..., 0] < params.dark_ratio * bg[..., 0]) \
         | (lab[..., 0] > bg[..., 0] + params.bright_delta)
-    d2 = None
     if params.spread > 0:
-        d2 = spread_distance(lab, bg)
+        if d2 is None:
+            d2 = spread_distance(lab, bg)
         fg |= d2 > params.spread
     mask = _clean(fg.astype(np.uint8) * 255, px_per_m, params)
     if d2 is not None and 0 < params.grow < params.spread:
@@ -446,6 +448,21 @@ def components(mask: np.ndarray, px_per_m: float, params: SegmentParams = Segmen
 
 def segment(top_bgr: np.ndarray, px_per_m: float, params: SegmentParams = SegmentParams()) -> list[np.ndarray]:
     """The objects on a plain desk: one boolean mask per object in the top-down view."""
+    return [m for m, _ in segment_scored(top_bgr, px_per_m, params)]
+
+
+def segment_scored(top_bgr: np.ndarray, px_per_m: float,
+                   params: SegmentParams = SegmentParams()) -> list[tuple[np.ndarray, float]]:
+    """The objects on a plain desk, each with its score: the share of its pixels outside the desk's own
+    colour spread (1.0 for all where ``spread`` is 0).  Objects scored under ``params.min_score`` are
+    not reported: a patch found by the absolute rules alone (a knot, grain paler than the rest) lies
+    within the spread of the desk's own colours, while an object's pixels lie outside it."""
     lab = lab_float(_smooth(top_bgr, px_per_m))
     bg = desk_model(lab)
-    return components(_foreground(lab, bg, px_per_m, params), px_per_m, params, lab, bg)
+    d2 = spread_distance(lab, bg) if params.spread > 0 else None
+    out = []
+    for m in components(_foreground(lab, bg, px_per_m, params, d2), px_per_m, params, lab, bg):
+        score = float(np.mean(d2[m] > params.spread)) if d2 is not None else 1.0
+        if score >= params.min_score:
+            out.append((m, score))
+    return out
