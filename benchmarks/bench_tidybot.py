@@ -273,6 +273,36 @@ def loo_explained(scenarios, encoder) -> None:
     print(f"  the printed rules alone (deskorg.semantic.evidence.apply_rules) put {hits}/{n} = {hits / n:.1%} of "
           f"the seen objects where their examples say")
     knowledge_coverage(scenarios, encoder)
+    loo_bias(scenarios, encoder)
+
+
+def loo_bias(scenarios, encoder) -> None:
+    """How far the seen leave-one-out flatters the embedding: the held-out example's place is the only one an
+    example short, and the held-out name is among the scene's unlabeled names (the transductive prototypes
+    and the centring take it in).  The default placed each held-out seen example four ways (answers of the
+    unseen placements never used): with or without its name among the unlabeled, and with every other place
+    one example short too (its last example dropped) or not."""
+    from deskorg.semantic.evidence import ExplainedPlacer
+
+    print("  how far the seen leave-one-out flatters (the default; each held-out seen example placed by the placer "
+          "fitted on the others):")
+    for short in (False, True):
+        for with_self in (True, False):
+            hits = n = 0
+            for s in scenarios:
+                X, y = [o for o, _ in s.seen], [r for _, r in s.seen]
+                for i in range(len(X)):
+                    keep = [j for j in range(len(X)) if j != i]
+                    if short:
+                        last = {y[j]: j for j in keep if y[j] != y[i]}
+                        keep = [j for j in keep if j not in last.values() or sum(y[k] == y[j] for k in keep) < 2]
+                    unlabeled = ([X[i]] if with_self else []) + list(s.unseen_objects)
+                    est = ExplainedPlacer(encoder=encoder).fit([X[j] for j in keep], [y[j] for j in keep],
+                                                               unlabeled=unlabeled, places=s.receptacles)
+                    hits += int(est.predict([X[i]])[0] == y[i])
+                    n += 1
+            print(f"    {'every place one short' if short else 'its place alone one short'}, held-out name "
+                  f"{'among' if with_self else 'not among'} the unlabeled: {hits}/{n} = {hits / n:.1%}")
 
 
 def knowledge_coverage(scenarios, encoder) -> None:
