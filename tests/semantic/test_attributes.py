@@ -81,3 +81,12 @@ def test_the_shipped_tables_parse_and_use_only_known_keys():
             if ln and not ln.startswith("#")]
     assert len(rows) > 300 and all(len(r) == 1 + len(KNOWN_KEYS) for r in rows)
     assert all(describe_key(k) for k in KEYS)
+
+
+def test_a_hyphened_word_is_read_by_its_last_part_after_a_tone_word():
+    assert stated("grass-stained jeans") == {"state": "dirty"}
+    assert stated("dark-green scarf") == {"tone": "dark", "color": "green"}
+    assert stated("stainless-steel pot") == {"material": "metal"}
+    # words the lexicon holds whole stay whole, and a first part that is no tone word says nothing
+    assert stated("half-eaten apple") == {"state": "used"}
+    assert stated("open-toe sandals") == {} and stated("t-shirt") == {}

@@ -87,7 +87,15 @@ def stated(name: str) -> dict[str, str]:
     """The attributes ``name`` states in words of the lexicon (whole words, the longest phrase first; the
     first phrase of a key wins), plus ``owner`` from a possessive (``Tom's``, ``mom's``, ``kids'``)."""
     table, longest = _lexicon()
-    words = _tokens(name)
+    words = []
+    for w in _tokens(name):
+        # a hyphened word the lexicon lacks is read by its last part, after a tone word before it
+        # ("grass-stained" is stained, "light-blue" light blue; "open-toe" and "old-fashioned" say nothing)
+        if "-" in w and (w,) not in table:
+            *head, last = w.split("-")
+            words += [h for h in head if h in _TONE_WORDS] + [last]
+        else:
+            words.append(w)
     out: dict[str, str] = {}
     i = 0
     while i < len(words):
