@@ -60,12 +60,16 @@ def test_every_benchmark_follows_the_convention():
             f"{s.name} prints its own MISSED verdict instead of Targets.check"
 
 
-def test_run_py_passes_quick_and_fails_on_a_miss(tmp_path):
+def _runner_with(tmp_path, check: str) -> None:
+    """run.py and targets.py in ``tmp_path`` with a bench_a.py checking ``check`` (a Python expression)."""
     (tmp_path / "targets.py").write_text((BENCH / "targets.py").read_text())
     (tmp_path / "run.py").write_text((BENCH / "run.py").read_text())
     (tmp_path / "bench_a.py").write_text(
-        "import sys\nfrom targets import Targets\nt = Targets()\n"
-        "t.check('quick given', '--quick' in sys.argv)\nsys.exit(t.exit_code())\n")
+        f"import sys\nfrom targets import Targets\nt = Targets()\nt.check({check})\nsys.exit(t.exit_code())\n")
+
+
+def test_run_py_passes_quick_and_fails_on_a_miss(tmp_path):
+    _runner_with(tmp_path, "'quick given', '--quick' in sys.argv")
     (tmp_path / "bench_b.py").write_text("import sys\nsys.exit(0)\n")
     ok = subprocess.run([sys.executable, str(tmp_path / "run.py"), "--quick"], capture_output=True, text=True)
     assert ok.returncode == 0, ok.stdout
@@ -78,11 +82,7 @@ def test_run_py_passes_quick_and_fails_on_a_miss(tmp_path):
 
 def test_run_py_passes_other_flags_to_each_script(tmp_path):
     # `python benchmarks/run.py tidybot --timing-only`: the flag reaches the script, and is not taken for a name
-    (tmp_path / "targets.py").write_text((BENCH / "targets.py").read_text())
-    (tmp_path / "run.py").write_text((BENCH / "run.py").read_text())
-    (tmp_path / "bench_a.py").write_text(
-        "import sys\nfrom targets import Targets\nt = Targets()\n"
-        "t.check('flag given', sys.argv[1:] == ['--quick', '--timing-only'])\nsys.exit(t.exit_code())\n")
+    _runner_with(tmp_path, "'flag given', sys.argv[1:] == ['--quick', '--timing-only']")
     out = subprocess.run([sys.executable, str(tmp_path / "run.py"), "a", "--quick", "--timing-only"],
                          capture_output=True, text=True)
     assert out.returncode == 0 and "met: flag given" in out.stdout, out.stdout + out.stderr
