@@ -77,6 +77,7 @@ TARGETS = Targets()
 DESK = Desk(1.6, 0.9)
 GRASPABLE = ("soda-can-red", "soda-can-blue", "stapler", "marker-red", "marker-blue", "eraser-cube", "rubiks-cube",
              "mouse", "tape-dispenser", "paperclips")
+CATALOGUE = {o.id: o for o in load_catalogue()}
 DEMO_SPOTS = [(-0.36, -0.05), (-0.26, -0.05), (-0.16, -0.05), (-0.36, -0.2), (-0.26, -0.2)]
 
 
@@ -896,11 +897,21 @@ def best_mounts(prof, step: float = 0.05):
     return best
 
 
+def lying(o):
+    """``o`` as it lies on a desk: a writing tool the goal stands upright IN a cup (its footprint the catalogue's
+    ``upright`` one) gets its catalogue item's lying footprint and height; anything else is as it is."""
+    item = CATALOGUE.get(o.extra.get("item"))
+    if not o.extra.get("writing") or item is None or max(o.w, o.d) >= 2 * min(o.w, o.d):
+        return o
+    return replace(o, w=item.w, d=item.d, h=item.h)
+
+
 def messy_start(goal, rng):
-    """The goal's objects at random, non-overlapping spots (rejection sampling), or None."""
+    """The goal's objects at random, non-overlapping spots (rejection sampling), or None; writing tools lying
+    (:func:`lying`: a pen does not stand on a desk by itself)."""
     objs = []
     hw, hd = goal.desk.width / 2, goal.desk.depth / 2
-    for o in goal.objects:
+    for o in map(lying, goal.objects):
         for _ in range(2000):
             c = o.moved(rng.uniform(-hw + o.w / 2, hw - o.w / 2), rng.uniform(-hd + o.d / 2, hd - o.d / 2))
             if all(overlap_area(c, p) == 0 for p in objs):

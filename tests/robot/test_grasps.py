@@ -149,7 +149,7 @@ def test_the_plan_file_states_a_rim_grasp_with_its_tcp_over_the_wall():
     assert math.hypot(tcp[0] - pick[0], tcp[1] - pick[1]) == pytest.approx(0.045 - 0.002, abs=1e-6)
     assert plan_from_dict(data).steps[0].grasp_kind == "rim"
     rec["grasp"]["kind"] = "pinch"
-    with pytest.raises(PlanError, match=r"steps\[0\]\.grasp\.kind .pinch. is not 'top' or 'rim'"):
+    with pytest.raises(PlanError, match=r"steps\[0\]\.grasp\.kind .pinch. is not 'top', 'rim' or 'upright'"):
         plan_from_dict(data)
 
 

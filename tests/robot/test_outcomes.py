@@ -56,8 +56,9 @@ def test_the_judge_measures_height_tilt_containment_and_support():
     in_cup = judge.Body(judge.Solid("box", (0.025, 0.025, 0.025)), np.array([0.0, 0.0, 0.029]), UP)
     assert judge.rest_problems(in_cup, (0, 0), cup, "cup") == []
     on_rim = judge.Body(marker, np.array([0.0, 0.0, 0.11]), UP)
-    (p,) = judge.rest_problems(on_rim, (0, 0), cup, "cup")
-    assert p[0] == "not_contained" and "rim" in p[1]
+    found = dict(judge.rest_problems(on_rim, (0, 0), cup, "cup"))
+    # on the rim, and lying across it rather than standing in it (a long thin thing IN a cup stands)
+    assert sorted(found) == ["not_contained", "tilted"] and "rim" in found["not_contained"]
     # a solid support (a notebook): its bottom on that one's top and its centre over it
     book = judge.Body(judge.Solid("box", (0.075, 0.1, 0.0075)), np.array([0, 0, 0.0075]), UP)
     on_book = judge.Body(judge.Solid("box", (0.025, 0.025, 0.025)), np.array([0.0, 0.05, 0.04]), UP)
@@ -121,7 +122,8 @@ def test_a_lying_marker_planned_in_the_cup_ends_across_its_rim_and_says_so():
     (st,) = result.step_outcomes
     assert st.outcome == "not_contained" and "rim" in st.detail, st.to_dict()
     assert result.errors["mk"] < 0.02  # in the plane it is where it should be: only a 3-D check sees it
-    assert [c for c, _ in result.object_problems["mk"]] == ["not_contained"] and not result.ok
+    # on the rim, lying across the cup rather than standing in it
+    assert sorted(c for c, _ in result.object_problems["mk"]) == ["not_contained", "tilted"] and not result.ok
 
 
 def _row(item, gap):

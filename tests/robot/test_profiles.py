@@ -119,15 +119,20 @@ def test_plan_with_a_robot_refuses_what_it_cannot_do_naming_the_objects():
     assert len(make_plan(cur, goal).steps) == 2
 
 
-def test_writing_tools_into_a_cup_are_refused_with_a_robot():
+def test_a_writing_tool_into_a_cup_is_stood_upright_and_refused_when_the_cup_is_not_open():
     cup = item("pen-cup", "cup", 0.0, 0.1)
     marker = item("marker-red", "mk", 0.2, 0.0)
     cur = Scene(scene="s", desk=DESK, objects=(cup, marker))
     upright = instance(CAT["marker-red"], "mk", x=0.0, y=0.1, w=0.02, d=0.02, h=0.13)
     goal = Scene(scene="s", desk=DESK, objects=(cup, upright))
     make_plan(cur, goal)  # fine without a robot
-    with pytest.raises(PlanError, match="object mk.*writing tool IN cup"):
-        make_plan(cur, goal, robot=PANDA)
+    (step,) = make_plan(cur, goal, robot=PANDA).steps
+    assert step.grasp_kind == "upright" and step.check.feasible
+    # an eraser IN the cup from the start: the simulator builds that cup solid, nothing drops into it
+    er = item("eraser-cube", "er", 0.018, 0.1)
+    full = Scene(scene="s", desk=DESK, objects=(cup, marker, er))
+    with pytest.raises(PlanError, match="object mk.*writing tool IN cup: the cup is not open"):
+        make_plan(full, full.with_objects([cup, upright.moved(-0.025, 0.1), er]), robot=PANDA)
 
 
 def test_buffer_spots_are_reachable_with_finger_room():

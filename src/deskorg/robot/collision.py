@@ -47,6 +47,12 @@ class PathChecker:
         self.desk = m.geom("desk").id
         #: a mobile base: check as if it stood at this (x, y, yaw) rather than where it is now (a drive planned ahead)
         self.base_at: tuple[float, float, float] | None = None
+        #: a held load tilted further than this (the cosine of HELD_TILT) is a collision; -1 turns the check off (a
+        #: writing tool held by its end, turned to hang upright: deskorg.robot.steps)
+        self.held_cos = HELD_COS
+        #: whether the held load touching the desk is a collision (a writing tool hanging below the level hand, which
+        #: no set-down puts on the desk)
+        self.held_desk = False
 
     def first_hit(self, arm: str, moves, ignore=(), held: tuple[str, np.ndarray, np.ndarray] | None = None,
                   allowed=(), clear: bool = False) -> tuple[int, str] | None:
@@ -80,6 +86,7 @@ class PathChecker:
         ignore_b = {w.bid[k] for k in ignore}
         allowed_b = {w.bid[k] for k in allowed}
         quat = np.zeros(4)
+        held_cos = self.held_cos
 
         def hit(q) -> str | None:
             d.qpos[:] = qpos
@@ -87,7 +94,7 @@ class PathChecker:
             mj.mj_kinematics(m, d)
             if held is not None:
                 rot = d.site_xmat[site].reshape(3, 3)
-                if -rot[2, 2] < HELD_COS:
+                if -rot[2, 2] < held_cos:
                     tilt = math.degrees(math.acos(max(-1.0, min(1.0, -float(rot[2, 2])))))
                     return f"the hand would tilt the carried {held[0]} {tilt:.0f} deg (limit {HELD_TILT:g})"
                 d.qpos[hadr:hadr + 3] = d.site_xpos[site] + rot @ held[1]
@@ -120,5 +127,7 @@ class PathChecker:
                         return f"{m.body(ba).name} would hit the other arm ({m.body(bb).name})"
                 if hb is not None and ba == hb and bb in self.obj_of and bb not in allowed_b:
                     return f"the carried {self.obj_of[hb]} would hit {self.obj_of[bb]}"
+                if hb is not None and ba == hb and gb == self.desk and self.held_desk:
+                    return f"the carried {self.obj_of[hb]} would hit the desk"
         return None
 

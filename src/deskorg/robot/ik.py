@@ -26,6 +26,11 @@ CTRL_DT = 0.01
 IK_ITERS = 3
 #: a straight move's IK knots are this far apart (m) along its line (see ArmIK.path)
 KNOT = 0.01
+#: a move that tilts the tool axis (a writing tool stood upright in the hand, deskorg.robot.steps) turns it at most
+#: this fast (rad/s) and has an IK knot every KNOT_TURN (rad) of the turn; top-down moves (yaw only) are timed by
+#: their distance alone, as before
+TURN_SPEED = 1.0
+KNOT_TURN = 0.05
 #: the carry runs this far (m) above the plan's carry height (what the plan does not model: servo lag, a swinging
 #: load, the arm's own links); a stray below the carry height counts only beyond it (ArmIK._stray)
 CARRY_MARGIN = 0.05
@@ -120,6 +125,10 @@ class ArmIK:
         # smoothstep peaks at 1.5x the mean speed: stretch the move so that the peak is ``speed``
         n = max(1, int(math.ceil(1.5 * dist / (speed * CTRL_DT))))
         k = max(1, min(n, int(math.ceil(dist / KNOT))))
+        turn = _axis_turn(start, target)
+        if turn > 1e-6:  # the tool axis tilts: the turn's own time and knots
+            n = max(n, int(math.ceil(1.5 * turn / (TURN_SPEED * CTRL_DT))))
+            k = max(k, min(n, int(math.ceil(turn / KNOT_TURN))))
         self.stray = 0.0
         a, b = start.translation(), target.translation()
         vertical = math.hypot(float(a[0] - b[0]), float(a[1] - b[1])) < IK_LIMIT
@@ -147,7 +156,9 @@ class ArmIK:
             return self.error(waypoint)
         tf = self.tcp()
         drop = float(waypoint.translation()[2] - tf.translation()[2])
-        tilt = math.acos(max(-1.0, min(1.0, -float(tf.rotation().as_matrix()[2, 2]))))
+        # the tilt off the waypoint's own tool axis (top-down for every move but a stood-up writing tool's)
+        axis = tf.rotation().as_matrix()[:, 2] @ waypoint.rotation().as_matrix()[:, 2]
+        tilt = math.acos(max(-1.0, min(1.0, float(axis))))
         return max(0.0, max(0.0, drop) + STRAY_LEVER * math.sin(tilt) - (CARRY_MARGIN - STRAY_LIMIT))
 
     def dry_run(self, moves, give_up: float = math.inf) -> "DryRun":
@@ -199,6 +210,24 @@ class DryRun:
     def __add__(self, other: "DryRun") -> "DryRun":
         return DryRun(self.joints + other.joints, self.errors + other.errors, self.ends + other.ends,
                       self.strays + other.strays)
+
+
+def _axis_turn(a, b) -> float:
+    """The angle (rad) between the tool axes (z) of SE3 poses ``a`` and ``b``."""
+    dot = float(a.rotation().as_matrix()[:, 2] @ b.rotation().as_matrix()[:, 2])
+    return math.acos(max(-1.0, min(1.0, dot)))
+
+
+def tool_level(mink, x: float, y: float, z: float, approach_yaw: float):
+    """The SE3 of a level TCP at (x, y, z) pointing along ``approach_yaw`` in the plane, its fingers closing
+    horizontally and its x axis up: the top-down tool turned a quarter turn about its closing axis, so that what it
+    held lying along its x (a writing tool grasped across, :func:`deskorg.robot.profiles.grasp_for` ``"upright"``)
+    now hangs straight down below the fingers."""
+    zax = np.array([math.cos(approach_yaw), math.sin(approach_yaw), 0.0])
+    xax = np.array([0.0, 0.0, 1.0])
+    yax = np.cross(zax, xax)
+    rot = mink.SO3.from_matrix(np.stack([xax, yax, zax], axis=1))
+    return mink.SE3.from_rotation_and_translation(rot, np.array([x, y, z]))
 
 
 def tool_target(mink, x: float, y: float, z: float, closing_yaw: float):

@@ -4,8 +4,11 @@ Both simulators (the ideal gripper of :mod:`deskorg.robot.sim` and the Panda of 
 this module each object's solid (:class:`Solid`: its shape in its body frame, as that simulator built it) and
 its pose, and ask :func:`rest_problems` whether it rests where the goal wants it:
 
-* **position**: its centre within ``limit`` (2 cm, the study's criterion) of the target in the plane;
-* **tilt**: its upright axis (a lying cylinder: its long axis in the desk plane) within :data:`TILT_LIMIT`;
+* **position**: its centre within ``limit`` (2 cm, the study's criterion) of the target in the plane (a long thin
+  thing standing IN a cup: inside the cup, as below);
+* **tilt**: its upright axis (a lying cylinder: its long axis in the desk plane) within :data:`TILT_LIMIT`; a long
+  thin thing IN a hollow cup (a pen) stands in it: its long axis off the vertical at most as the cup lets it lean
+  (:func:`lean_limit`);
 * **support**: on the desk, its bottom at the desk top (within :data:`HEIGHT_LIMIT`); IN a solid object, its
   bottom on that one's top and its centre over it; IN a hollow container (a cup), its centre inside the
   container's wall and its bottom below the rim (a marker lying across a cup's rim is not IN the cup).
@@ -105,17 +108,51 @@ def inside(b: Body, cup: Body) -> tuple[bool, str]:
     return True, ""
 
 
+def long_axis(s: Solid) -> int | None:
+    """The body axis a long thin solid (a writing tool: its length at least 3x its other sides) lies along, else
+    ``None``."""
+    if s.kind == "cylinder":
+        radius, half_len = s.half
+        return s.axis if half_len >= 3 * radius else None
+    i = max(range(3), key=lambda k: s.half[k])
+    return i if all(s.half[i] >= 3 * s.half[k] for k in range(3) if k != i) else None
+
+
+def lean_limit(cup: Body) -> float:
+    """The most (degrees) a long thing standing IN the hollow ``cup`` leans: from its floor's edge to the opposite rim
+    (the interior's diagonal), plus :data:`LEAN_MARGIN`."""
+    s = cup.solid
+    r_in = (s.half[0] if s.kind == "cylinder" else min(s.half[0], s.half[1])) - s.wall
+    deep = 2 * (s.half[1] if s.kind == "cylinder" else s.half[2]) - s.wall
+    return math.degrees(math.atan2(2 * r_in, deep)) + LEAN_MARGIN
+
+
+#: what a long thing standing IN a cup may lean beyond the cup's own diagonal (deg): its thickness, the wall's facets
+LEAN_MARGIN = 3.0
+
+
 def rest_problems(b: Body, target_xy: tuple[float, float], support: Body | None, support_name: str = "desk",
                   limit: float = ERROR_LIMIT, desk_top: float = 0.0) -> list[tuple[str, str]]:
     """Every way ``b`` does not rest as wanted: at ``target_xy`` (within ``limit``), upright, held up by
     ``support`` (``None``: the desk, its top at ``desk_top``) as the module docstring says."""
     out: list[tuple[str, str]] = []
     err = math.hypot(float(b.pos[0]) - target_xy[0], float(b.pos[1]) - target_xy[1])
-    if err > limit:
+    axis = long_axis(b.solid)
+    standing = support is not None and support.solid.hollow and axis is not None
+    # a long thing standing IN a cup is where it should be when it is inside the cup (below): leaning on the rim, a
+    # 13 cm pen's centre lies up to ~3 cm off the cup's axis
+    if err > limit and not standing:
         out.append(("misplaced", f"{err * 1000:.1f} mm from its target in the plane (limit {limit * 1000:g} mm)"))
-    tilt = b.tilt_deg()
-    if tilt > TILT_LIMIT:
-        out.append(("tilted", f"tilted {tilt:.0f} deg (limit {TILT_LIMIT:g})"))
+    if standing:
+        # a long thing IN a cup (a pen in a pen cup) stands in it, leaning on the rim at most as the cup lets it
+        lean = math.degrees(math.acos(min(1.0, abs(float(b.rot[2, axis])))))
+        if lean > lean_limit(support):
+            out.append(("tilted", f"leans {lean:.0f} deg off upright IN {support_name} (the cup lets it lean "
+                                  f"{lean_limit(support):.0f})"))
+    else:
+        tilt = b.tilt_deg()
+        if tilt > TILT_LIMIT:
+            out.append(("tilted", f"tilted {tilt:.0f} deg (limit {TILT_LIMIT:g})"))
     if support is None:
         gap = b.bottom - desk_top
         if abs(gap) > HEIGHT_LIMIT:

@@ -148,7 +148,13 @@ def _object_geoms(body, o, friction: float, mujoco, hollow_ok: bool) -> None:
         body.add_geom(type=G.mjGEOM_CYLINDER, size=[r, h / 2, 0], mass=m, **kw)
     elif p.type == "cylinder":  # lying along the body's x
         length, r = p.dimensions
-        body.add_geom(type=G.mjGEOM_CYLINDER, size=[r, length / 2, 0],
+        # a writing tool (a marker) is a capsule of its length, round-ended as it is: MuJoCo's capsule-box collider
+        # gives a finger pad two contacts along it (a line contact, which holds the tool against turning in the
+        # grasp as a real pad does), where a cylinder gets one point whose soft torsional friction creeps: a
+        # marker held by its end and turned upright (deskorg.robot.steps) pivoted 12 deg in the fingers
+        capsule = bool(o.extra.get("writing")) and length > 4 * r
+        body.add_geom(type=G.mjGEOM_CAPSULE if capsule else G.mjGEOM_CYLINDER,
+                      size=[r, length / 2 - r if capsule else length / 2, 0],
                       quat=[math.cos(math.pi / 4), 0, math.sin(math.pi / 4), 0], mass=m, **kw)
     else:
         lx, ly, lz = p.dimensions

@@ -179,12 +179,13 @@ DRIVE_WEIGHT = 0.05
 
 
 def choose_stops(prof, desk: Desk, pick: tuple[float, float, float], place: tuple[float, float, float],
-                 previous: int | None = None) -> tuple[int, int] | None:
+                 previous: int | None = None, place_prof=None) -> tuple[int, int] | None:
     """``(pick stop, place stop)`` indices into :func:`stops` for a step from TCP ``pick`` to TCP ``place`` (desk
     frame) by the mobile robot ``prof`` (see the module docstring), or ``None`` when no stop reaches one of them.
-    Equal indices: no drive while holding.  ``previous``: where the base stands before the step."""
+    Equal indices: no drive while holding.  ``previous``: where the base stands before the step.  ``place_prof``: the
+    place TCP's reach limits when they differ (an upright grasp's level hand)."""
     st = stops(desk, prof.base)
-    mp, mq = _reach_mask(st, prof, pick), _reach_mask(st, prof, place)
+    mp, mq = _reach_mask(st, prof, pick), _reach_mask(st, place_prof or prof, place)
     if not mp.any() or not mq.any():
         return None
     # how far each end is from the middle of the reach ring: an arm stretched flat near its outer reach, or folded

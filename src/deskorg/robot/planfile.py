@@ -216,10 +216,12 @@ def _motion_record(rec: Mapping[str, Any], plan: Plan, fr: "_Frame") -> dict[str
                                 "accelerations": [round(float(x), 6) for x in a]}
                                for t, q, v, a in zip(tr.times, tr.positions, tr.velocities, tr.accelerations)])
             if sg["type"] == "linear":
-                x, y, z, yaw = sg["goal"]
-                # the planned tool pose (fingers closing along ``yaw``: the TCP frame's y), and where the exported
-                # joints put the real arm's panda_hand_tcp (its forward kinematics at the move's last point)
-                out["target_tcp"] = fr.record(Pose(x, y, z), tool_down_quaternion(yaw + math.pi / 2))
+                x, y, z, yaw = sg["goal"][:4]
+                # the planned tool pose (fingers closing along ``yaw``: the TCP frame's y; an upright step's level
+                # hand: its quaternion x, y, z, w after that), and where the exported joints put the real arm's
+                # panda_hand_tcp (its forward kinematics at the move's last point)
+                quat = tuple(sg["goal"][4:]) if len(sg["goal"]) == 8 else tool_down_quaternion(yaw + math.pi / 2)
+                out["target_tcp"] = fr.record(Pose(x, y, z), quat)
                 out["goal_tcp"] = fr.record(*tcp_in_desk(arms[arm].base, [round(float(v), 6)
                                                                           for v in tr.positions[-1]]))
         elif sg["type"] == "gripper":
@@ -554,8 +556,9 @@ def plan_from_dict(raw: Any, file: str = "<plan>") -> Plan:
         grasp = rs.get("grasp")
         turn = grasp.get("turn", 0.0) if isinstance(grasp, Mapping) else 0.0
         gkind = grasp.get("kind", "top") if isinstance(grasp, Mapping) else "top"
-        if gkind not in ("top", "rim"):
-            problems.append(Problem(file, None, f"{what}.grasp.kind {_show(gkind)} is not 'top' or 'rim'", None, oid))
+        if gkind not in ("top", "rim", "upright"):
+            problems.append(Problem(file, None, f"{what}.grasp.kind {_show(gkind)} is not 'top', 'rim' or 'upright'",
+                                    None, oid))
         if not (_num(turn) and abs(turn) <= math.pi + 1e-4):
             problems.append(Problem(file, None, f"{what}.grasp.turn {_show(turn)} is not an angle in [-pi, pi]",
                                     None, oid))

@@ -37,13 +37,18 @@ import numpy as np
 
 from ..core.annotation import is_in
 from ..core.domain import DeskObject, Scene
-from ..core.geometry import bounds, centre, overlap_area
+from ..core.geometry import bounds, centre, footprint, overlap_area
 from ..core.scenefile import Problem
 from ..errors import InputError, PlanError
 from .poses import Pose
 from .profiles import (
     DEFAULT_HEIGHT,
     DEFAULT_MASS,
+    HAND_HALF_WIDTH,
+    HAND_MARGIN,
+    RIM_WALL,
+    UPRIGHT_MAX_Z,
+    WRIST_RADIUS,
     RobotProfile,
     arm_for,
     finger_blockers,
@@ -51,9 +56,13 @@ from .profiles import (
     grasp_for,
     grasp_problem,
     height,
+    lying_tool,
     mass,
+    primitive,
     reaches,
     tcp_xy,
+    upright_heights,
+    upright_problem,
 )
 
 __all__ = ["DEFAULT_HEIGHT", "DEFAULT_MASS", "Plan", "PlanError", "PlanStep", "Planner", "Pose", "StepCheck",
@@ -91,7 +100,9 @@ class PlanStep:
     #: with a robot: the grasp's turn (rad) from the default top-down grasp across the narrower side
     #: (:func:`~deskorg.robot.profiles.grasp_candidates`), the same at pick and place
     grasp_turn: float = 0.0
-    #: with a robot: ``"top"`` (the fingers either side of the object) or ``"rim"`` (either side of an open cup's wall)
+    #: with a robot: ``"top"`` (the fingers either side of the object), ``"rim"`` (either side of an open cup's wall) or
+    #: ``"upright"`` (across a lying writing tool near one end, the hand then turned level so that the tool hangs
+    #: straight down, lowered into its cup and let go: :mod:`deskorg.robot.steps`)
     grasp_kind: str = "top"
     #: with a mobile robot: where its base stands (``base_link`` in the desk frame, :mod:`deskorg.robot.mobile`) for
     #: the pick and for the place; two poses: it drives while holding
@@ -599,7 +610,11 @@ class _Run:
         cup = self.cur[s.object]
         hollow = not any(k != s.object and is_in(v, cup) for k, v in self.cur.items())
         held = None
-        for g in grasp_candidates(before[s.object], prof, hollow):
+        cands = grasp_candidates(before[s.object], prof, hollow)
+        if self.stands_up(s, before[s.object]):
+            # a writing tool IN a cup: by either end, to stand it upright (no top-down set-down puts it in)
+            cands = [grasp_for(before[s.object], prof, t, "upright") for t in (0.0, math.pi)]
+        for g in cands:
             t = replace(s, grasp_turn=g.turn, grasp_kind=g.kind)
             c = self.check_at(before, zs, t)
             if c.feasible:
@@ -610,6 +625,26 @@ class _Run:
                 held = (t, c)  # one the hand holds with room, though no single arm reaches both ends
         assert first is not None
         return held or first
+
+    def stands_up(self, s: PlanStep, o: DeskObject) -> bool:
+        """Whether step ``s`` takes a lying writing tool ``o`` IN a cup (it is then stood upright in it)."""
+        return s.kind == "goal" and bool(self.inside[s.object]) and lying_tool(o)
+
+    def upright_place(self, before: Mapping[str, DeskObject], zs: Mapping[str, float],
+                      s: PlanStep) -> tuple[float, float, float, str | None]:
+        """An upright step's level TCP heights (:func:`~deskorg.robot.profiles.upright_heights`) over its cup, and
+        why it cannot be done (``None``: it can)."""
+        o = before[s.object]
+        cup_id = min(self.inside[s.object], key=lambda c: primitive(self.tgt[c]).length)
+        cup = before[cup_id]
+        top = zs[cup_id] + height(cup) / 2
+        floor = zs[cup_id] - height(cup) / 2 + RIM_WALL
+        standing = [floor + primitive(self.cur[k]).length for k, v in before.items()
+                    if k not in (s.object, cup_id) and is_in(v, cup) and lying_tool(self.cur[k])]
+        over, release, out = upright_heights(o, top, floor, max(standing, default=0.0))
+        # the simulator builds a cup that holds something at the start as a solid (as for a rim grasp)
+        hollow = not any(k != cup_id and is_in(v, self.cur[cup_id]) for k, v in self.cur.items())
+        return over, release, out, upright_problem(o, cup, over, release, top, hollow)
 
     def check(self, n: int, s: PlanStep) -> StepCheck:
         """The robot's verdict on step ``n`` (0-based), against the desk as it is before that step."""
@@ -628,21 +663,34 @@ class _Run:
         zp = s.pick.z - height(o) / 2 + g.tcp_height
         zq = s.place.z - height(o) / 2 + g.tcp_height
         tcp_pick, tcp_place = (*tcp_xy(s.pick.x, s.pick.y, g), zp), (*tcp_xy(s.place.x, s.place.y, gp), zq)
+        upright = s.grasp_kind == "upright"
+        reach_place = prof
+        if upright:  # the level hand over the cup's centre, the tool hanging below it (UPRIGHT_MAX_Z its reach)
+            over, release, _, insert_up = self.upright_place(before, zs, s)
+            tcp_place = (s.place.x, s.place.y, over)
+            reach_place = replace(prof, max_height=UPRIGHT_MAX_Z)
         base = None
         if prof.base is not None:
             from .mobile import choose_stops, stops
 
-            ij = choose_stops(prof, self.current.desk, tcp_pick, tcp_place, self.stop)
+            ij = choose_stops(prof, self.current.desk, tcp_pick, tcp_place, self.stop, place_prof=reach_place)
             arm = None if ij is None else prof.arms[0].name
             if ij is not None:
                 bases = stops(self.current.desk, prof.base).bases
                 base = (bases[ij[0]], bases[ij[1]])
         else:
-            chosen = arm_for(prof, tcp_pick, tcp_place)
+            chosen = arm_for(prof, tcp_pick, tcp_place, place_prof=reach_place)
             arm = None if chosen is None else chosen.name
         others = [v for k, v in before.items() if k != s.object]
         tops = {k: zk + height(before[k]) / 2 for k, zk in zs.items()}
         pick_b = finger_blockers(o, (s.pick.x, s.pick.y), others, prof, zp, tops, s.grasp_turn, s.grasp_kind)
+        if upright:
+            from shapely.geometry import Point
+
+            # the level hand over the cup: what stands taller than its lowest part within its reach
+            place_b = [k for k, v in before.items() if k != s.object and tops[k] > release - HAND_HALF_WIDTH
+                       - HAND_MARGIN and footprint(v).distance(Point(s.place.x, s.place.y)) < WRIST_RADIUS]
+            return StepCheck(arm, grasp_problem(o, prof, g), tuple(pick_b), tuple(place_b), insert_up, base)
         place_b = finger_blockers(placed, (s.place.x, s.place.y), others, prof, zq, tops, s.grasp_turn, s.grasp_kind)
         insert = None
         if s.kind == "goal" and self.inside[s.object] and o.extra.get("writing"):

@@ -226,10 +226,14 @@ class Grasp:
     force: float
     turn: float = 0.0
     across: float = 0.0
-    #: ``"top"``: the fingers either side of the object; ``"rim"``: either side of an open cup's wall, one inside
+    #: ``"top"``: the fingers either side of the object; ``"rim"``: either side of an open cup's wall, one inside;
+    #: ``"upright"``: across a lying writing tool near one end, to stand it upright in a cup (:func:`grasp_for`)
     kind: str = "top"
     #: the TCP's distance (m) from the object's centre along ``axis_yaw`` (a rim grasp's: to the middle of the wall)
     offset: float = 0.0
+    #: the TCP's distance (m) from the object's centre along its long side, at ``axis_yaw - pi/2`` (an upright
+    #: grasp's: to the end it is held by)
+    along: float = 0.0
 
 
 def _round(p: Primitive) -> bool:
@@ -250,7 +254,57 @@ def rim_graspable(o: DeskObject) -> bool:
 
 def tcp_xy(x: float, y: float, g: Grasp) -> tuple[float, float]:
     """Where the TCP goes in the plane for grasp ``g`` of an object centred at ``(x, y)``."""
-    return x + g.offset * math.cos(g.axis_yaw), y + g.offset * math.sin(g.axis_yaw)
+    c, s = math.cos(g.axis_yaw), math.sin(g.axis_yaw)
+    return x + g.offset * c + g.along * s, y + g.offset * s - g.along * c
+
+
+#: an upright grasp (a writing tool stood in a cup) holds the tool this far (m) from its end: the ~18 mm pads on it
+UPRIGHT_END = 0.015
+#: what the level hand keeps clear of (m): the hand's lowest part (HAND_HALF_WIDTH below its TCP) above the cup's rim
+#: and what stands in it, and the hanging tool's bottom above the rim as it comes over the cup
+UPRIGHT_CLEARANCE = 0.015
+#: the level TCP (the hand turned a quarter turn about its closing axis, pointing across the arm's reach) is asked
+#: to go at most this high above the arm's base (m): mink IK on the MJCF solves it over the whole top-down reach ring
+#: up to 0.30 m (tests/robot/test_upright.py re-checks the corners)
+UPRIGHT_MAX_Z = 0.30
+#: the tool's bottom is let go at least this far (m) above the cup's floor
+UPRIGHT_DROP = 0.005
+
+
+def lying_tool(o: DeskObject) -> bool:
+    """Whether ``o`` is a writing tool lying on the desk (its footprint at least 3x as long as wide)."""
+    p = primitive(o)
+    return bool(o.extra.get("writing")) and p.length >= 3 * p.width
+
+
+def upright_heights(tool: DeskObject, cup_top: float, cup_floor: float, standing_top: float = 0.0,
+                    ) -> tuple[float, float, float]:
+    """``(over, release, out)``: the level TCP's heights (desk frame) to stand the lying writing ``tool`` upright in a
+    cup whose rim is at ``cup_top`` and floor at ``cup_floor``, what already stands in it reaching ``standing_top``:
+    ``over`` the cup (the tool hanging below the fingers clears the rim), where the fingers let it go (the hand above
+    the rim and what stands in the cup, the tool's bottom inside the cup, at least UPRIGHT_DROP above its floor),
+    and ``out``: where the open hand has risen clear of the tool's top, standing."""
+    length = primitive(tool).length
+    hang = length - UPRIGHT_END  # below the TCP
+    above = max(cup_top, standing_top) + HAND_HALF_WIDTH + UPRIGHT_CLEARANCE
+    release = max(above, cup_floor + UPRIGHT_DROP + hang)
+    over = max(release, cup_top + UPRIGHT_CLEARANCE + hang)
+    return over, release, max(over, cup_floor + length + 2 * UPRIGHT_CLEARANCE)
+
+
+def upright_problem(tool: DeskObject, cup: DeskObject, over: float, release: float, cup_top: float,
+                    hollow: bool) -> str | None:
+    """Why the hand cannot stand ``tool`` upright in ``cup`` (:func:`upright_heights`' ``over`` and ``release``);
+    ``None`` when it can."""
+    p, c = primitive(tool), primitive(cup)
+    name = f"writing tool IN {cup.id}: "
+    if not (hollow and c.type == "cylinder" and c.axis == "z"):
+        return name + "the cup is not open (something rests IN it from the start: the simulator builds it solid)"
+    if p.width + 0.01 > 2 * (c.dimensions[1] - RIM_WALL):
+        return name + f"{p.width * 1000:.0f} mm thick, the cup's opening is {2 * (c.dimensions[1] - RIM_WALL) * 1000:.0f} mm"
+    if release - (p.length - UPRIGHT_END) > cup_top - 0.01:
+        return name + f"{p.length * 1000:.0f} mm long: let go over the rim, it would not drop in"
+    return None
 
 
 def grasp_for(o: DeskObject, prof: RobotProfile, turn: float = 0.0, kind: str = "top") -> Grasp:
@@ -261,6 +315,11 @@ def grasp_for(o: DeskObject, prof: RobotProfile, turn: float = 0.0, kind: str = 
     (``turn`` from the default one) leaves the centre, one finger inside, the TCP over the middle of the wall."""
     p = primitive(o)
     axis = wrap_angle(p.yaw + math.pi / 2 + turn)  # across the long side, turned
+    if kind == "upright":
+        # across a lying writing tool near the end at axis - pi/2 (turn pi: the other end), to stand it upright
+        g = grasp_for(o, prof)
+        return replace(g, axis_yaw=axis, turn=round(turn, 6), kind="upright",
+                       along=round(max(0.0, p.length / 2 - UPRIGHT_END), 6))
     if kind == "rim":
         r = p.dimensions[1]
         force = min(RIM_FORCE, max(prof.min_force, squeeze_needed(o)))
@@ -336,11 +395,13 @@ def reaches(arm: Arm, prof: RobotProfile, x: float, y: float, z: float) -> bool:
     return prof.min_reach <= r <= prof.reach and z - arm.base.z <= prof.max_height
 
 
-def arm_for(prof: RobotProfile, pick: tuple[float, float, float], place: tuple[float, float, float]) -> Arm | None:
+def arm_for(prof: RobotProfile, pick: tuple[float, float, float], place: tuple[float, float, float],
+            place_prof: RobotProfile | None = None) -> Arm | None:
     """The arm that does a step from TCP ``pick`` to TCP ``place`` (desk frame): of the arms that reach both,
     the one whose base is nearest the farther end (so that two arms split the desk between them and neither
-    stretches across into the other's half); ``None`` when no arm reaches both."""
-    able = [a for a in prof.arms if reaches(a, prof, *pick) and reaches(a, prof, *place)]
+    stretches across into the other's half); ``None`` when no arm reaches both.  ``place_prof``: the reach limits
+    of the place's TCP when they differ (a level hand's, an upright grasp's)."""
+    able = [a for a in prof.arms if reaches(a, prof, *pick) and reaches(a, place_prof or prof, *place)]
     return min(able, key=lambda a: max(math.hypot(pick[0] - a.base.x, pick[1] - a.base.y),
                                        math.hypot(place[0] - a.base.x, place[1] - a.base.y)), default=None)
 

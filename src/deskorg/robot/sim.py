@@ -35,7 +35,7 @@ from ..core.domain import Scene
 from ..core.files import atomic_write_bytes
 from ..core.geometry import bounds, centre
 from ..errors import InputError
-from .judge import ERROR_LIMIT, TILT_LIMIT, Body, Solid, centres_and_tilts, rest_problems
+from .judge import ERROR_LIMIT, TILT_LIMIT, Body, Solid, centres_and_tilts, rest_problems  # noqa: F401 (TILT_LIMIT: re-exported)
 from .mjutil import gl_backend, import_mujoco
 from .planner import Plan, resting_heights
 from .profiles import RobotProfile, height, mass
@@ -93,8 +93,8 @@ class SimResult:
         """Every object where the goal wants it in 3-D (:func:`judge_final`: within ``limit`` in the plane, upright,
         resting on the desk or IN what the goal puts it in), the goal complete (naming every object of the desk),
         its relations exact, and every step ``ok``."""
+        # the tilt is judged with the rest (object_problems): a pen standing IN its cup is upright there, not tilted
         return (self.max_error <= self.limit and self.relations_match and not self.goal_missing
-                and all(t <= TILT_LIMIT for oid, t in self.tilt_deg.items() if oid in self.errors)
                 and not any(self.object_problems.values())
                 and all(s.outcome == "ok" for s in self.step_outcomes))
 

@@ -22,18 +22,31 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
 
 from ..core.annotation import is_in
+from .collision import HELD_COS
 from .controller import JOINT_SPEED, ArmController
 from .ik import CARRY_MARGIN, CTRL_DT, IK_LIMIT, ArmIK, DryRun, tool_target
 from .judge import rest_problems
+from .mjcf import CUP_WALL
 from .motion import NoRoute, plan_route, time_parameterise
 from .planner import APPROACH_HEIGHT, Plan
-from .profiles import Grasp, RobotProfile, arm_for, grasp_for, grasp_problem, height, primitive, tcp_xy
+from .profiles import (
+    UPRIGHT_MAX_Z,
+    Grasp,
+    RobotProfile,
+    arm_for,
+    grasp_for,
+    grasp_problem,
+    height,
+    primitive,
+    tcp_xy,
+    upright_heights,
+)
 
 #: whether a transit or carry that cannot go straight is routed in joint space (the benchmark turns it off for
 #: its straight-only baseline)
@@ -54,6 +67,9 @@ OUTCOMES = ("too_wide", "too_flat", "too_heavy", "unreachable", "blocked", "miss
 STEP_SETTLE = 20
 SLIP_LIMIT = 0.005
 PLACE_LIMIT = 0.02
+#: an upright step lowers its tool at least this far (m) inside the cup's wall (what the servos lag, a tool held
+#: off-centre by the pick's noise)
+UPRIGHT_WALL = 0.012
 #: how far (m) beside a blocked move's middle, in turn, a detour through one point is tried (ArmIK-solved, level)
 DETOURS = (0.08, -0.08, 0.14, -0.14, 0.20, -0.20)
 #: the planned moves of a step, by name (the dry run's order: down to the pick and back up, across, down)
@@ -247,11 +263,23 @@ class StepExecutor:
         return None
 
     def plan_motion(self, n: int, arm: str, s, ik: "ArmIK", travel: float, pick, place, yaws, held_at,
-                    allowed) -> StepMotion:
+                    allowed, upright: "tuple[float, float, float] | None" = None) -> StepMotion:
         """The step's whole motion at carry height ``travel``, planned and collision-checked before anything runs:
-        the pick leg (either twin of the top-down grasp), the place leg carrying the object, the retreat."""
+        the pick leg (either twin of the top-down grasp), the place leg carrying the object, the retreat.
+
+        ``upright`` (a writing tool stood in a cup: its grasp's ``over``, ``release`` and ``out`` heights,
+        :func:`~deskorg.robot.profiles.upright_heights`): the pick by the twin that has the held end on the hand's x
+        side; the carry turns the hand level (pointing across the arm's reach, where mink solves it over the whole
+        ring), so that the tool hangs straight down, to over the cup; straight down to ``release``; the retreat
+        straight up to ``out``, level (the next move turns it top-down)."""
         mink = self.ctl.mink
         (px, py, zp), (qx, qy, zq) = pick, place
+        level = None
+        if upright is not None:
+            from .ik import tool_level
+
+            bx, by = float(ik.model.body_pos[1][0]), float(ik.model.body_pos[1][1])
+            level = math.atan2(qy - by, qx - bx) + math.pi / 2
 
         def at(x, y, z, yw):
             return tool_target(mink, x, y, z, yw)
@@ -267,7 +295,9 @@ class StepExecutor:
         rot = ik.tcp().rotation().as_matrix()
         fail = ("unreachable", "no grasp twin solves", 0.0)
         pick_run = None
-        for y1 in twins(yaws[0], math.atan2(float(rot[1, 1]), float(rot[0, 1]))):
+        pick_yaws = twins(yaws[0], math.atan2(float(rot[1, 1]), float(rot[0, 1]))) if upright is None else \
+            [yaws[0] + math.pi]  # the hand's x towards the held end: turned level, the tool hangs below the fingers
+        for y1 in pick_yaws:
             moves = down(px, py, zp, y1) + [(at(px, py, min(travel, zp + NEAR), y1), SLOW), (at(px, py, travel, y1), SPEED)]
             pick_run, info = self._leg(n, arm, ik, moves, MOVE_NAMES[:5], ignore={s.object})
             if pick_run is not None:
@@ -291,7 +321,36 @@ class StepExecutor:
                 ik.cfg.update(q0)
                 return StepMotion(False, travel, outcome="blocked", why=f"{why} (carry {travel * 1000:.0f} mm up)")
             self._base_at(ik, drive[-1])
+            if upright is not None:  # the level hand points across the reach of the arm where it now stands
+                bx, by = float(ik.model.body_pos[1][0]), float(ik.model.body_pos[1][1])
+                level = math.atan2(qy - by, qx - bx) + math.pi / 2
+        checker = self.ctl.checker
         try:
+            if upright is not None:
+                # the tool held by its end swings down as the hand turns level: no tilt limit on this load (no cup to
+                # pour out, a line contact along the pads holds it), the collision check still covers it
+                checker.held_cos, checker.held_desk = -1.0, True
+                over, release, out = upright
+                lv = [(tool_level(mink, qx, qy, over, level), SPEED),
+                      (tool_level(mink, qx, qy, release + NEAR, level), SPEED),
+                      (tool_level(mink, qx, qy, release, level), SLOW)]
+                # nor may it touch the cup: it goes in 12 mm clear of the wall (into_cup)
+                place_run, info2 = self._leg(n, arm, ik, lv, MOVE_NAMES[5:8], held=held_at(y1), ignore={s.object},
+                                             allowed=allowed - set(self.inside.get(s.object, ())))
+                if place_run is None:
+                    return StepMotion(False, travel, outcome=info2[0],
+                                      why=f"{info2[1]} (standing it upright)", ik_miss=info2[2])
+                y2 = level - math.pi / 2  # top-down again, the hand's x along where it pointed
+                ik.cfg.update(place_run.ends[-1])
+                # straight up, level, clear of the standing tool's top; the next move (a transit, or the move home,
+                # planned with the tool standing in the cup) turns the hand top-down again (turned here, checked
+                # against the tool where it lay before, the open fingers knocked it over in the cup)
+                back = [(tool_level(mink, qx, qy, release + NEAR, level), SLOW),
+                        (tool_level(mink, qx, qy, out, level), SPEED)]
+                retreat = ik.dry_run(back, IK_LIMIT)
+                hit = None if retreat.worst > IK_LIMIT else checker.first_hit(arm, retreat.joints, ignore={s.object})
+                return self._upright_motion(travel, y1, y2, pick_run, place_run, retreat, hit, routed, info2,
+                                            (px, py, zp), (qx, qy), upright, level, back)
             place_run, fail = None, ("unreachable", "no grasp twin solves", 0.0)
             for y2 in twins(yaws[1], y1):
                 place_run, info2 = self._leg(n, arm, ik, down(qx, qy, zq, y2), MOVE_NAMES[5:8], held=held_at(y1),
@@ -308,6 +367,7 @@ class StepExecutor:
                                                                                   ignore={s.object})
         finally:
             ik.cfg.update(q0)
+            checker.held_cos, checker.held_desk = HELD_COS, False
             if drive is not None:
                 self._base_at(ik, drive[0])
         if retreat.worst > IK_LIMIT:
@@ -324,7 +384,33 @@ class StepExecutor:
         return StepMotion(True, travel, y1, y2, pick_run + place_run, retreat, routed, names=MOVE_NAMES,
                           targets=targets)
 
-    def base_stops(self, s, pick, place):
+    def _upright_motion(self, travel, y1, y2, pick_run, place_run, retreat, hit, routed, info2, pick, cxy, upright,
+                        level, back) -> StepMotion:
+        """An upright step's :class:`StepMotion` (see :meth:`plan_motion`): its moves' TCP goals carry the level
+        hand's orientation (x, y, z, closing yaw, then the quaternion x, y, z, w)."""
+        if retreat.worst > IK_LIMIT:
+            return StepMotion(False, travel, outcome="unreachable", ik_miss=retreat.worst,
+                              why=f"IK cannot follow the retreat from the cup: misses by {retreat.worst * 1000:.1f} mm")
+        if hit is not None:
+            return StepMotion(False, travel, outcome="blocked",
+                              why=f"on the {MOVE_NAMES[8 + hit[0]]}, {hit[1]} (standing it upright)")
+        routed += ("carry",) if info2 else ()
+        (px, py, zp), (qx, qy) = pick, cxy
+        over, release, out = upright
+        up_p = min(travel, zp + NEAR)
+
+        def q(tf):
+            w, x, y, z = (float(v) for v in tf.rotation().wxyz)
+            return (x, y, z, w)
+
+        lv = q(back[0][0])
+        targets = ((px, py, travel, y1), (px, py, up_p, y1), (px, py, zp, y1), (px, py, up_p, y1),
+                   (px, py, travel, y1), (qx, qy, over, y2, *lv), (qx, qy, release + NEAR, y2, *lv),
+                   (qx, qy, release, y2, *lv), (qx, qy, release + NEAR, y2, *lv), (qx, qy, out, y2, *lv))
+        return StepMotion(True, travel, y1, y2, pick_run + place_run, retreat, routed, names=MOVE_NAMES,
+                          targets=targets)
+
+    def base_stops(self, s, pick, place, place_prof=None):
         """A mobile base's ``(pick stop, place stop)`` for step ``s`` (base_link poses): the plan's (its verdict's),
         else the planner's choice (:func:`deskorg.robot.mobile.choose_stops`) from the stop the last step left it at;
         ``None`` when no stop reaches the step's ends."""
@@ -336,7 +422,7 @@ class StepExecutor:
                         + abs(math.remainder(bases[i].yaw - p.yaw, 2 * math.pi))) for p in s.base]
             self.stop = near[1]
             return bases[near[0]], bases[near[1]]
-        ij = choose_stops(self.robot, self.plan.current.desk, pick, place, self.stop)
+        ij = choose_stops(self.robot, self.plan.current.desk, pick, place, self.stop, place_prof=place_prof)
         if ij is None:
             return None
         self.stop = ij[1]
@@ -442,11 +528,16 @@ class StepExecutor:
         # the planner's choice (profiles.arm_for; a mobile base's stops, mobile.choose_stops), so that the verdict in
         # the plan is about the arm that moves from where it stands
         stops = None
+        support = self.support_of(s.object, s)
+        upright = self.upright_heights(s.object, support) if s.grasp_kind == "upright" else None
+        place_tcp, place_prof = (s.place.x + qox, s.place.y + qoy, zq), robot
+        if upright is not None:  # the level hand over the cup's centre (profiles.UPRIGHT_MAX_Z its reach)
+            place_tcp, place_prof = (s.place.x, s.place.y, upright[0]), replace(robot, max_height=UPRIGHT_MAX_Z)
         if robot.base is not None:
-            stops = self.base_stops(s, (s.pick.x + ox, s.pick.y + oy, zp), (s.place.x + qox, s.place.y + qoy, zq))
+            stops = self.base_stops(s, (s.pick.x + ox, s.pick.y + oy, zp), place_tcp, place_prof)
             arm = None if stops is None else robot.arms[0].name
         else:
-            chosen = arm_for(robot, (s.pick.x + ox, s.pick.y + oy, zp), (s.place.x + qox, s.place.y + qoy, zq))
+            chosen = arm_for(robot, (s.pick.x + ox, s.pick.y + oy, zp), place_tcp, place_prof)
             arm = None if chosen is None else chosen.name
         bad = grasp_problem(o, robot, g)
         if bad is not None:  # what the hand cannot hold is its own outcome, reachable or not
@@ -454,7 +545,6 @@ class StepExecutor:
         if arm is None:
             return StepOutcome(n, s.object, None, "unreachable", detail="no arm reaches both ends" if robot.base is None
                                else "no base stop reaches its pick and its place")
-        support = self.support_of(s.object, s)
         # what it stands on now (or holds) and what it goes IN are not neighbours it may not touch
         allowed = {k for k, v in self.state.items() if k != s.object and (is_in(o, v) or is_in(v, o))}
         allowed |= set(self.inside.get(s.object, ())) if s.kind == "goal" else set()
@@ -477,6 +567,8 @@ class StepExecutor:
         dx, dy = self.rng.normal(0.0, self.pick_noise, 2) if self.pick_noise > 0 else (0.0, 0.0)
         px, py = s.pick.x + ox + dx, s.pick.y + oy + dy
         qx, qy = s.place.x + qox + dx, s.place.y + qoy + dy
+        if upright is not None:
+            qx, qy = self.into_cup(s.object, support, (s.place.x, s.place.y))
         # what the hand holds over the carry: the object at its pose relative to the grasp pose
         obj_now = ctl.w.body(s.object)
 
@@ -485,7 +577,32 @@ class StepExecutor:
             rot = tf.rotation().as_matrix()
             return (s.object, rot.T @ (obj_now.pos - tf.translation()), rot.T @ obj_now.rot)
 
-        return _Job(arm, g, gp, (px, py, zp), (qx, qy, zq), support, allowed, held_at, height(o), stops)
+        return _Job(arm, g, gp, (px, py, zp), (qx, qy, zq), support, allowed, held_at, height(o), stops, upright)
+
+    def into_cup(self, oid: str, cup: str, goal: tuple[float, float]) -> tuple[float, float]:
+        """Where an upright step lowers its tool: its goal spot, drawn in towards the axis of the cup as it stands in
+        the world (a cup carried there by its rim lands within 2 cm of its goal) until the tool keeps UPRIGHT_WALL
+        off the cup's inner wall."""
+        b = self.ctl.w.body(cup)
+        tool = self.plan.current.objects[self.plan.current.ids.index(oid)]
+        room = max(0.0, b.solid.half[0] - b.solid.wall - primitive(tool).width / 2 - UPRIGHT_WALL)
+        dx, dy = goal[0] - float(b.pos[0]), goal[1] - float(b.pos[1])
+        off = math.hypot(dx, dy)
+        k = 1.0 if off <= room else room / off
+        return float(b.pos[0]) + dx * k, float(b.pos[1]) + dy * k
+
+    def upright_heights(self, oid: str, cup: str | None) -> "tuple[float, float, float] | None":
+        """An upright step's level TCP heights (:func:`~deskorg.robot.profiles.upright_heights`) over ``cup`` as it
+        stands in the simulated world, what already stands in it included."""
+        if cup is None:
+            return None
+        b = self.ctl.w.body(cup)
+        floor = b.bottom + CUP_WALL
+        r = b.solid.half[0]
+        standing = [self.ctl.w.body(k).top for k in self.ctl.w.bid if k not in (oid, cup)
+                    and math.hypot(*(self.ctl.where(k)[:2] - b.pos[:2])) < r]
+        return upright_heights(self.plan.current.objects[self.plan.current.ids.index(oid)], b.top, floor,
+                               max(standing, default=0.0))
 
     def _plan(self, n, s, job: "_Job") -> StepMotion:
         """The step's motion at the carry heights tried in turn: the plan's, then (when the plan raised it to
@@ -508,7 +625,7 @@ class StepExecutor:
         motion = None
         for travel in travels:
             motion = self.plan_motion(n, job.arm, s, ik, travel, (px, py, zp), (qx, qy, zq + 0.002),
-                                      (g.axis_yaw, job.gp.axis_yaw), job.held_at, job.allowed)
+                                      (g.axis_yaw, job.gp.axis_yaw), job.held_at, job.allowed, job.upright)
             if motion.ok:
                 break
         self.plan_s = time.perf_counter() - t_plan
@@ -548,12 +665,16 @@ class StepExecutor:
         else:
             if self.drive_plan is not None:  # drive while holding, the arm still (checked with the motion)
                 self._drive(arm, self.drive_plan)
-            ctl.go(arm, (qx, qy, travel), yaw_place, SPEED, settle=False, planned=planned)
-            ctl.go(arm, (qx, qy, min(travel, zq + 0.002 + NEAR)), yaw_place, SPEED, planned=planned)
+            # an upright step: the carry turns the hand level over the cup, the set-down lowers the tool into it
+            over, down, low = job.upright or (travel, min(travel, zq + 0.002 + NEAR), zq + 0.002)
+            if job.upright is not None:
+                down, low = job.upright[1] + NEAR, job.upright[1]
+            ctl.go(arm, (qx, qy, over), yaw_place, SPEED, settle=False, planned=planned)
+            ctl.go(arm, (qx, qy, down), yaw_place, SPEED, planned=planned)
             # slip is the load's shift in the hand over the carry, measured before the set-down, where the
             # desk pushing the object up into the fingers is not slip (a bad set-down shows in the final error)
             slip = float(np.linalg.norm(ctl.in_hand(arm, s.object) - rel0))
-            ik_err = max(ik_err, ctl.go(arm, (qx, qy, zq + 0.002), yaw_place, SLOW, planned=planned))
+            ik_err = max(ik_err, ctl.go(arm, (qx, qy, low), yaw_place, SLOW, planned=planned))
             if slip > 0.05:
                 problems.append(("dropped", f"shifted {slip * 1000:.0f} mm in the hand on the way"))
             elif slip > SLIP_LIMIT:
@@ -562,8 +683,9 @@ class StepExecutor:
         ctl.fingers(arm, g.opening, OPEN_TIME)
         if not any(c == "missed" for c, _ in problems):
             # the planned retreat, checked with the rest before the step began (a missed grasp is already up)
-            ctl.go(arm, (qx, qy, zq + 0.002 + NEAR), yaw_place, SLOW, settle=False, planned=retreat)
-            ctl.go(arm, (qx, qy, travel), yaw_place, SPEED, settle=False, planned=retreat)
+            back = [zq + 0.002 + NEAR, travel] if job.upright is None else [job.upright[1] + NEAR, job.upright[2]]
+            for z_back, v in zip(back, (SLOW, SPEED)):
+                ctl.go(arm, (qx, qy, z_back), yaw_place, v, settle=False, planned=retreat)
         ctl.physics(STEP_SETTLE)
         return self._judge(n, s, job, problems, slip, ik_err, tracking)
 
@@ -618,6 +740,8 @@ class _Job:
     height: float
     #: a mobile base: where it stands for the pick and for the place (base_link poses; equal: no drive while holding)
     stops: tuple | None = None
+    #: an upright step (a writing tool stood in its cup): the level TCP's over, release and out heights
+    upright: "tuple[float, float, float] | None" = None
 
 
 def motion_record(arm: str, m: StepMotion, homes, oid: str, g, allowed, starts=None) -> dict:
