@@ -582,14 +582,25 @@ class StepExecutor:
     def into_cup(self, oid: str, cup: str, goal: tuple[float, float]) -> tuple[float, float]:
         """Where an upright step lowers its tool: its goal spot, drawn in towards the axis of the cup as it stands in
         the world (a cup carried there by its rim lands within 2 cm of its goal) until the tool keeps UPRIGHT_WALL
-        off the cup's inner wall."""
+        off the cup's inner wall; with something already standing in the cup, of that spot and the points of the
+        circle the tool may reach, the one farthest from what stands there."""
         b = self.ctl.w.body(cup)
         tool = self.plan.current.objects[self.plan.current.ids.index(oid)]
         room = max(0.0, b.solid.half[0] - b.solid.wall - primitive(tool).width / 2 - UPRIGHT_WALL)
-        dx, dy = goal[0] - float(b.pos[0]), goal[1] - float(b.pos[1])
+        cx, cy = float(b.pos[0]), float(b.pos[1])
+        dx, dy = goal[0] - cx, goal[1] - cy
         off = math.hypot(dx, dy)
         k = 1.0 if off <= room else room / off
-        return float(b.pos[0]) + dx * k, float(b.pos[1]) + dy * k
+        spot = (cx + dx * k, cy + dy * k)
+        # what already stands in the cup (a tool leaning on its rim): the spot, or one on the circle the tool may
+        # reach, farthest from those
+        there = [self.ctl.where(k2)[:2] for k2 in self.ctl.w.bid if k2 not in (oid, cup)
+                 and math.hypot(*(self.ctl.where(k2)[:2] - b.pos[:2])) < b.solid.half[0]]
+        if not there:
+            return spot
+        cands = [spot] + [(cx + room * math.cos(a), cy + room * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 16,
+                                                                                                   endpoint=False)]
+        return max(cands, key=lambda p: min(math.hypot(p[0] - q[0], p[1] - q[1]) for q in there))
 
     def upright_heights(self, oid: str, cup: str | None) -> "tuple[float, float, float] | None":
         """An upright step's level TCP heights (:func:`~deskorg.robot.profiles.upright_heights`) over ``cup`` as it
