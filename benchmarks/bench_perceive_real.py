@@ -99,12 +99,18 @@ def score(reported, truth):
     for i, (box, _) in enumerate(reported):
         if i in used_r:
             continue
-        flagged = [a for a in truth if "flag" in a and inside(box, a["bbox"]) >= 0.5]
-        if any(a["flag"] == "cable" for a in flagged):
-            cable += 1
-        if not any(a["flag"] == "ignore" for a in flagged) or any(a["flag"] == "cable" for a in flagged):
-            false += 1
+        is_false, is_cable = unmatched_verdict(box, truth)
+        false += is_false
+        cable += is_cable
     return len(used_a), len(objs) - len(used_a), false, cable, matched
+
+
+def unmatched_verdict(box, truth) -> tuple[bool, bool]:
+    """For a reported box that found nothing: (false, a cable): it is false unless at least half of it lies
+    inside an ``ignore`` box, and always when at least half lies inside a ``cable`` box."""
+    flagged = [a for a in truth if "flag" in a and inside(box, a["bbox"]) >= 0.5]
+    is_cable = any(a["flag"] == "cable" for a in flagged)
+    return is_cable or not any(a["flag"] == "ignore" for a in flagged), is_cable
 
 
 #: confidence bins of the calibration tables
@@ -194,6 +200,7 @@ def main() -> int:
               f"{'centre err':>10} {'area err':>9} {'colour':>7} {'s':>6}  note")
         tot = {s: np.zeros(5) for s in ("train", "test")}
         calib: list[tuple[float, bool]] = []
+        scores: list[tuple[float, bool]] = []
         for im in images:
             truth = [a for a in ann["annotations"] if a["image_id"] == im["id"]]
             scene, err, secs = run_photo(path, im, auto)
@@ -206,6 +213,9 @@ def main() -> int:
             col = [(r[1].color == a["color"]) for r, a in matched if "color" in a]
             calib += [(r[1].extra["confidence"].get("color", 0.0), r[1].color == a["color"])
                       for r, a in matched if "color" in a]
+            hit = {id(r[1]) for r, _ in matched}
+            scores += [(o.extra.get("score", 1.0), id(o) in hit or not unmatched_verdict(b, truth)[0])
+                       for b, o in reported]
             tot[im["split"]] += (found, missed, false, cable, len(reported))
             note = err or ", ".join(f"{cat[a['category_id']]}" for a in truth if "flag" not in a
                                     and not any(a is b for _, b in matched))
@@ -221,6 +231,9 @@ def main() -> int:
                   f"({fa / max(rep, 1):.0%}) of reported, cables reported {int(ca)}")
         print("  colour confidence calibration (found objects with an annotated colour):")
         print(calibration_table(calib))
+        print("  object score calibration (every reported object; right: it found an annotated object or lies "
+              "on an ignored one):")
+        print(calibration_table(scores))
         if auto:
             f, m, fa, ca, rep = tot["train"] + tot["test"]
             what = "train photos" if n.quick else "all photos"

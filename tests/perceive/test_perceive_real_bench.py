@@ -63,3 +63,20 @@ def test_score_counts_found_missed_false_cables_and_ignores(bench):
     found, missed, false, cable, matched = bench.score(reported, truth)
     assert (found, missed, false, cable) == (1, 1, 2, 1)
     assert matched[0][1] is truth[0]
+
+
+def test_unmatched_verdict_false_unless_on_an_ignored_box_and_always_on_a_cable(bench):
+    truth = [{"bbox": [100, 0, 40, 5], "flag": "cable"}, {"bbox": [0, 100, 30, 30], "flag": "ignore"},
+             {"bbox": [100, 100, 30, 30], "flag": "ignore"}, {"bbox": [110, 100, 30, 5], "flag": "cable"}]
+    assert bench.unmatched_verdict([105, 0, 20, 4], truth) == (True, True)
+    assert bench.unmatched_verdict([5, 105, 10, 10], truth) == (False, False)
+    assert bench.unmatched_verdict([300, 300, 10, 10], truth) == (True, False)
+    assert bench.unmatched_verdict([112, 100, 20, 4], truth) == (True, True)  # a cable over an ignored thing
+
+
+def test_calibration_table_bins_and_shares(bench):
+    table = bench.calibration_table([(0.1, False), (0.5, True), (0.8, True), (0.95, True), (1.0, False)])
+    lines = table.splitlines()
+    assert len(lines) == 3
+    assert "2 answers, 50% right" in lines[0] and "1 answers, 100% right" in lines[1]
+    assert "2 answers, 50% right" in lines[2]
