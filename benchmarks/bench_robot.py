@@ -255,6 +255,40 @@ def run_picks(seed: int):
     return out, time.perf_counter() - t, len(plan.current.objects), export_check(plan, r)
 
 
+def video_ratio() -> None:
+    """``deskorg simulate-robot`` of a 2-step plan (two cans, ``--robot panda``) as a user runs it, whole processes,
+    without and then with ``--video`` (480 x 320, 10 fps): wall and CPU seconds (the process and its children: the
+    encoder), and the wall ratio against the issue's 3x."""
+    import resource
+    import subprocess
+    import tempfile
+
+    from deskorg.robot.planfile import write_plan
+
+    cat = {o.id: o for o in load_catalogue()}
+    a, b = instance(cat["soda-can-red"], "a", x=0.1, y=0.0), instance(cat["soda-can-blue"], "b", x=0.2, y=-0.1)
+    cur = Scene(scene="video", desk=DESK, objects=(a, b))
+    plan = make_plan(cur, cur.with_objects([a.moved(-0.1, 0.08), b.moved(-0.2, -0.05)]), robot=robot_profile("panda", DESK))
+    out = {}
+    with tempfile.TemporaryDirectory() as d:
+        write_plan(plan, Path(d) / "plan.json")
+        for name, extra in (("without", []), ("with", ["--video", str(Path(d) / "run.mp4")])):
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "deskorg", "simulate-robot", str(Path(d) / "plan.json"), "--robot",
+                            "panda", *extra], check=False, capture_output=True)
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            out[name] = (time.perf_counter() - t, r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime)
+        size = (Path(d) / "run.mp4").stat().st_size if (Path(d) / "run.mp4").exists() else 0
+    ratio = out["with"][0] / out["without"][0]
+    print(f"simulate-robot --video (a 2-step plan, 480 x 320 at 10 fps, {size / 1e6:.1f} MB): wall {out['with'][0]:.1f} s "
+          f"against {out['without'][0]:.1f} s without = {ratio:.2f}x (target <= 3x); CPU {out['with'][1]:.1f} s against "
+          f"{out['without'][1]:.1f} s = {out['with'][1] / max(out['without'][1], 1e-9):.2f}x; load {os.getloadavg()[0]:.1f}",
+          flush=True)
+    TARGETS.check("simulate-robot --video within 3x of the run without it (wall)", size > 0 and ratio <= 3.0,
+                  f"{ratio:.2f}x")
+
+
 def seven_objects(seeds) -> None:
     """Wall time of whole 7-object desks (7 steps each, randomised as the picks), one at a time in this process
     (MuJoCo steps on one core), against the issue's 30 s target."""
@@ -950,6 +984,8 @@ def main(argv=None) -> int:
     ap.add_argument("--mobile", type=int, default=100,
                     help="steps of study desks simulated with panda-mobile (whole desks, at least this many steps)")
     ap.add_argument("--compare-ompl", action="store_true", help="time OMPL's RRTConnect on the route problems too")
+    ap.add_argument("--no-video", dest="video", action="store_false",
+                    help="skip timing simulate-robot with and without --video")
     args = quick_args(ap, "4 picks, 1 demo, 1 pair run, 1 desk, 5 hard scenes").parse_args(argv)
     if args.quick:
         args.picks, args.demos, args.pair, args.desks, args.hard, args.coverage, args.route = 4, 1, 1, 1, 5, 10, 2
@@ -1015,6 +1051,8 @@ def main(argv=None) -> int:
     if mobile:
         report_mobile(mobile, mcpu, t_mobile, args.mobile)
     seven_objects(range(args.desks))
+    if args.video:
+        video_ratio()
     if not args.skip_ideal:
         ideal_backend(args.quick, np.random.default_rng(0))
     return TARGETS.exit_code()

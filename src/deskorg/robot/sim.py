@@ -269,7 +269,11 @@ def build_mjcf(plan: Plan) -> str:
 
 
 class _Frames:
-    """Collects frames at a fixed rate of simulated time from MuJoCo's renderer, or by deskorg.render."""
+    """Collects frames at a fixed rate of simulated time from MuJoCo's renderer, or by deskorg.render.
+
+    With MuJoCo's renderer the frames are drawn on a thread of their own (:class:`_RenderThread`), overlapping the
+    physics: a frame due copies the pose (qpos, mocap, time) and the physics goes on while the thread draws it and
+    hands it to the sink, in order."""
 
     def __init__(self, mujoco, model, data, plan: Plan, fps: int, size: tuple[int, int], body_ids, sink=None,
                  robot: RobotProfile | None = None):
@@ -284,19 +288,17 @@ class _Frames:
             return
         w, h = size
         fallback = "deskorg.render top-down, one frame per step (no MuJoCo GL backend"
+        self.cam = camera(mujoco, plan.current.desk, robot, w / h)
         if gl_backend() is None:
             self.kind = fallback + ")"
         else:
             try:
                 # no multisampling: on a CPU rasteriser it doubles a frame's cost (0.11 s against 0.05 s, measured)
                 model.vis.quality.offsamples = 0
-                self.renderer = mujoco.Renderer(model, height=h, width=w)
+                self.renderer = _RenderThread(mujoco, model, (w, h), self.cam, self._emit)
                 self.kind = f"mujoco ({gl_backend()})"
             except Exception as e:  # the GL backend failed after all
                 self.kind = f"{fallback}: {type(e).__name__})"
-        self.cam = camera(mujoco, plan.current.desk, robot, w / h)
-        rf = mujoco.mjtRndFlag
-        self._off = (rf.mjRND_SHADOW, rf.mjRND_REFLECTION, rf.mjRND_SKYBOX)
 
     def tick(self, force: bool = False) -> None:
         """Take a frame if one is due (MuJoCo renderer), or when ``force`` (either)."""
@@ -304,12 +306,7 @@ class _Frames:
             return
         if self.renderer is not None:
             if force or self.data.time + 1e-9 >= self.next_t:
-                self.renderer.update_scene(self.data, camera=self.cam)
-                # no shadow map, reflections or skybox: offscreen on a CPU (EGL's software rasteriser) they cost
-                # 8x a frame (1.79 s against 0.21 s at 480 x 320, measured at load 12)
-                for flag in self._off:
-                    self.renderer.scene.flags[flag] = False
-                self._emit(self.renderer.render().copy())
+                self.renderer.draw(self.data)
                 self.next_t += 1.0 / self.fps
         elif force:
             self._emit(self._topdown())
@@ -336,12 +333,7 @@ class _Frames:
         view.  Empty without a MuJoCo renderer."""
         if self.renderer is None:
             return []
-        self.renderer.enable_segmentation_rendering()
-        try:
-            self.renderer.update_scene(self.data, camera=self.cam)
-            seg = self.renderer.render()
-        finally:
-            self.renderer.disable_segmentation_rendering()
+        seg = self.renderer.draw(self.data, segmentation=True)
         geoms = seg[..., 0][seg[..., 1] == int(self.mujoco.mjtObj.mjOBJ_GEOM)]
         seen = set(self.model.geom_bodyid[np.unique(geoms[geoms >= 0])].tolist())
         return [oid for oid, b in self.body_ids.items() if b not in seen]
@@ -349,6 +341,107 @@ class _Frames:
     def close(self) -> None:
         if self.renderer is not None:
             self.renderer.close()
+
+
+class _RenderThread:
+    """MuJoCo's offscreen renderer on a thread of its own (its GL context is made there): :meth:`draw` queues the
+    world's pose and returns at once (a segmentation render waits for its image); the thread poses its own copy of
+    the model's data (kinematics only), draws it without shadows, reflections or skybox and passes each frame to
+    ``emit`` in order.  The queue is short, so the physics never runs more than a few frames ahead and memory stays
+    bounded; an error on the thread is raised by the next :meth:`draw` or :meth:`close`."""
+
+    #: frames the physics may run ahead of the drawing
+    AHEAD = 4
+
+    def __init__(self, mujoco, model, size: tuple[int, int], cam, emit):
+        import queue
+        import threading
+
+        self.mujoco, self.model, self.cam, self.emit = mujoco, model, cam, emit
+        self.jobs: "queue.Queue" = queue.Queue(maxsize=self.AHEAD)
+        self.error: BaseException | None = None
+        ready: "queue.Queue" = queue.Queue()
+        self.thread = threading.Thread(target=self._run, args=(size, ready), daemon=True, name="mujoco-render")
+        self.thread.start()
+        made = ready.get()
+        if isinstance(made, BaseException):  # the GL context could not be made
+            self.thread.join()
+            raise made
+
+    def _run(self, size, ready) -> None:
+        mj = self.mujoco
+        try:
+            w, h = size
+            renderer = mj.Renderer(self.model, height=h, width=w)
+        except BaseException as e:  # reported to the constructor
+            ready.put(e)
+            return
+        ready.put(None)
+        data = mj.MjData(self.model)
+        rf = mj.mjtRndFlag
+        # no shadow map, reflections or skybox: offscreen on a CPU (EGL's software rasteriser) they cost 8x a frame
+        # (1.79 s against 0.21 s at 480 x 320, measured at load 12)
+        off = (rf.mjRND_SHADOW, rf.mjRND_REFLECTION, rf.mjRND_SKYBOX)
+        try:
+            while True:
+                job = self.jobs.get()
+                if job is None:
+                    return
+                qpos, mocap_pos, mocap_quat, t, answer = job
+                if self.error is not None:
+                    if answer is not None:
+                        answer.put(None)
+                    continue
+                try:
+                    data.qpos[:], data.time = qpos, t
+                    data.mocap_pos[:], data.mocap_quat[:] = mocap_pos, mocap_quat
+                    mj.mj_kinematics(self.model, data)
+                    mj.mj_camlight(self.model, data)
+                    if answer is not None:
+                        renderer.enable_segmentation_rendering()
+                    try:
+                        renderer.update_scene(data, camera=self.cam)
+                        for flag in off:
+                            renderer.scene.flags[flag] = False
+                        image = renderer.render().copy()
+                    finally:
+                        if answer is not None:
+                            renderer.disable_segmentation_rendering()
+                    if answer is not None:
+                        answer.put(image)
+                    else:
+                        self.emit(image)
+                except BaseException as e:  # kept for the caller; later jobs are dropped
+                    self.error = e
+                    if answer is not None:
+                        answer.put(None)
+        finally:
+            renderer.close()
+
+    def _raise(self) -> None:
+        if self.error is not None:
+            e, self.error = self.error, None
+            raise e
+
+    def draw(self, data, segmentation: bool = False):
+        """Queue a frame of ``data``'s pose; ``segmentation``: a segmentation render, waited for and returned."""
+        import queue
+
+        self._raise()
+        answer = queue.Queue() if segmentation else None
+        self.jobs.put((data.qpos.copy(), data.mocap_pos.copy(), data.mocap_quat.copy(), float(data.time), answer))
+        if answer is None:
+            return None
+        image = answer.get()
+        self._raise()
+        return image
+
+    def close(self) -> None:
+        """Draw what is queued, stop the thread and release its GL context; raises what went wrong on it."""
+        if self.thread.is_alive():
+            self.jobs.put(None)
+            self.thread.join()
+        self._raise()
 
 
 def camera(mujoco, desk, robot: RobotProfile | None, aspect: float = 1.5):
@@ -363,6 +456,11 @@ def camera(mujoco, desk, robot: RobotProfile | None, aspect: float = 1.5):
     cam.azimuth, cam.elevation = 90.0, -70.0
     pts = [(sx * desk.width / 2, sy * desk.depth / 2) for sx in (-1, 1) for sy in (-1, 1)]
     pts += [(arm.base.x, arm.base.y) for arm in (robot.arms if robot is not None else ())]
+    if robot is not None and robot.base is not None:
+        from .mobile import stops
+
+        # a mobile base drives around the desk: every stop it may drive to in view, so the camera keeps it whole
+        pts += [(b.x, b.y) for b in stops(desk, robot.base).bases]
     across = max(abs(x) for x, _ in pts) + (0.1 if robot is not None else 0.0)
     # back far enough that the desk's near edge, nearer the camera than the middle, stays in view too
     az = math.radians(cam.azimuth)
@@ -560,8 +658,10 @@ class VideoWriter:
             # H.264 wants one even frame size: every frame is fitted to the first's, rounded up to even.
             h, w = f.shape[:2]
             self._shape = (h + h % 2, w + w % 2)
+            # x264's fastest preset: a simulation's video is a record, and at the default preset the encoder's
+            # CPU was a fifth of the run's
             self._writer = iio2.get_writer(self.tmp, fps=self.fps, codec="libx264", macro_block_size=1,
-                                           ffmpeg_log_level="error")
+                                           ffmpeg_log_level="error", output_params=["-preset", "ultrafast"])
         h, w = self._shape
         f = f[:h, :w]
         self._writer.append_data(np.pad(f, ((0, h - f.shape[0]), (0, w - f.shape[1]), (0, 0)), mode="edge"))
