@@ -38,7 +38,9 @@ smoke run).  Every figure is measured in this run:
   the target is >= 95% by one robot;
 * panda-mobile (``--mobile N``): the study desks ``panda-mobile`` executes whole (the coverage's goals from new messy
   starts) until N steps, simulated: outcomes, false oks, the planner's CPU per step (target median <= 0.2 s);
-* ideal backend: planning latency (against annotating the goal) and simulated seconds per wall second.
+* ideal backend: planning latency (against annotating the goal) and simulated seconds per wall second;
+* ``--video`` (skip with ``--no-video``): ``deskorg simulate-robot`` of a 2-step plan as whole processes, with and
+  without ``--video``, measured in the same run: the wall ratio against the issue's 3x (CPU beside it).
 
 The picks' targets (motion planning's median among them), the false oks (picks, demo, hard set), the route-around
 case, the 7-object desks' 30 s and IK's 5 ms are checked: a miss prints ``MISSED:`` and the

@@ -159,3 +159,49 @@ def test_the_video_camera_keeps_the_whole_desk_in_view_and_the_last_frame_hides_
         result = robotsim.simulate_plan(one_can_plan(), robot=PANDA, fps=1, size=(160, 120))
         if result.renderer.startswith("mujoco"):
             assert result.report()["last_frame_hides"] == []
+
+
+def test_the_video_camera_keeps_every_stop_of_a_mobile_base_in_view():
+    import numpy as np
+
+    from deskorg.robot.mobile import stops
+
+    prof = robot_profile("panda-mobile", DESK)
+    cam = robotsim.camera(mujoco, DESK, prof, 480 / 320)
+    az, el = math.radians(cam.azimuth), math.radians(cam.elevation)
+    fwd = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+    eye = np.asarray(cam.lookat) - cam.distance * fwd
+    right = np.cross(fwd, [0, 0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    half_v = math.radians(45 / 2)
+    half_h = math.atan(math.tan(half_v) * 1.5)
+    for b in stops(DESK, prof.base).bases:  # wherever the base drives, it stays in the picture
+        v = np.array([b.x, b.y, 0.0]) - eye
+        assert abs(math.atan2(v @ right, v @ fwd)) < half_h and abs(math.atan2(v @ up, v @ fwd)) < half_v, b
+
+
+def test_frames_are_drawn_on_their_own_thread_in_order_and_its_failure_is_raised():
+    from deskorg.errors import RobotError
+
+    if robotsim.gl_backend() is None:  # pragma: no cover - no offscreen GL here
+        pytest.skip("no MuJoCo GL backend")
+    model = mujoco.MjModel.from_xml_string("<mujoco><worldbody><body><freejoint/><geom size='.05'/></body>"
+                                           "</worldbody></mujoco>")
+    data = mujoco.MjData(model)
+    got = []
+    cam = mujoco.MjvCamera()
+    r = robotsim._RenderThread(mujoco, model, (64, 48), cam, lambda f: got.append((f.shape, len(got))))
+    for k in range(6):
+        data.qpos[2] = 0.1 * k
+        r.draw(data)
+    r.close()
+    assert got == [((48, 64, 3), k) for k in range(6)]
+
+    def broken(frame):
+        raise OSError("disk full")
+
+    r = robotsim._RenderThread(mujoco, model, (64, 48), cam, broken)
+    r.draw(data)
+    with pytest.raises(RobotError, match="drawing a video frame failed: OSError: disk full"):
+        r.close()

@@ -34,7 +34,7 @@ from ..core.annotation import annotate_relations as relations
 from ..core.domain import Scene
 from ..core.files import atomic_write_bytes
 from ..core.geometry import bounds, centre
-from ..errors import InputError
+from ..errors import InputError, RobotError
 from .judge import ERROR_LIMIT, TILT_LIMIT, Body, Solid, centres_and_tilts, rest_problems  # noqa: F401 (TILT_LIMIT: re-exported)
 from .mjutil import gl_backend, import_mujoco
 from .planner import Plan, resting_heights
@@ -354,9 +354,20 @@ class _RenderThread:
     AHEAD = 4
 
     def __init__(self, mujoco, model, size: tuple[int, int], cam, emit):
+        import copy
         import queue
         import threading
 
+        # the arms drawn by their collision meshes (MJCF group 3, 2,300 triangles an arm, what the physics touches),
+        # not their visual ones (group 0, 134,000): on a CPU rasteriser a frame costs 7 ms CPU against 26 (480 x 320,
+        # measured); on a copy of the model, so the physics' own is untouched
+        model = copy.deepcopy(model)
+        arm = np.array(["/" in model.body(b).name for b in range(model.nbody)])[model.geom_bodyid]
+        mesh = model.geom_type == mujoco.mjtGeom.mjGEOM_MESH
+        model.geom_group[arm & mesh & (model.geom_group == 0)] = 2
+        model.geom_rgba[arm & (model.geom_group == 3)] = (0.9, 0.9, 0.92, 1.0)
+        self.option = mujoco.MjvOption()
+        self.option.geomgroup[:] = (1, 0, 0, 1, 0, 0)
         self.mujoco, self.model, self.cam, self.emit = mujoco, model, cam, emit
         self.jobs: "queue.Queue" = queue.Queue(maxsize=self.AHEAD)
         self.error: BaseException | None = None
@@ -366,7 +377,7 @@ class _RenderThread:
         made = ready.get()
         if isinstance(made, BaseException):  # the GL context could not be made
             self.thread.join()
-            raise made
+            raise RobotError(f"MuJoCo's renderer could not start: {type(made).__name__}: {made}") from made
 
     def _run(self, size, ready) -> None:
         mj = self.mujoco
@@ -400,7 +411,7 @@ class _RenderThread:
                     if answer is not None:
                         renderer.enable_segmentation_rendering()
                     try:
-                        renderer.update_scene(data, camera=self.cam)
+                        renderer.update_scene(data, camera=self.cam, scene_option=self.option)
                         for flag in off:
                             renderer.scene.flags[flag] = False
                         image = renderer.render().copy()
@@ -421,7 +432,7 @@ class _RenderThread:
     def _raise(self) -> None:
         if self.error is not None:
             e, self.error = self.error, None
-            raise e
+            raise RobotError(f"drawing a video frame failed: {type(e).__name__}: {e}") from e
 
     def draw(self, data, segmentation: bool = False):
         """Queue a frame of ``data``'s pose; ``segmentation``: a segmentation render, waited for and returned."""
