@@ -223,6 +223,11 @@ def test_cache_files_are_what_numpy_save_writes_and_numpy_load_reads(tmp_path):
         assert _read_vector(cache._path("a")) is None
     np.save(cache._path("a"), np.asfortranarray(np.arange(4, dtype=np.float32)), allow_pickle=False)
     assert np.array_equal(_read_vector(cache._path("a")), np.arange(4, dtype=np.float32))
+    long = np.arange(100_000, dtype=np.float32)  # longer than one read
+    np.save(cache._path("a"), long, allow_pickle=False)
+    assert np.array_equal(_read_vector(cache._path("a")), long)
+    cache._path("a").write_bytes(b"")
+    assert _read_vector(cache._path("a")) is None and _read_vector(tmp_path) is None  # empty file, a folder
 
 
 @given(st.text(alphabet=st.characters(max_codepoint=127), max_size=40))

@@ -63,17 +63,32 @@ def _header(n: int) -> bytes:
     return buf.getvalue()[:len(buf.getvalue()) - 4 * n]
 
 
+def _read_bytes(path: str | os.PathLike) -> bytes | None:
+    """The whole file, by ``os.read`` (half the cost of ``open().read()`` for a 1.7 kB entry), or ``None``."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_BINARY", 0))
+    except OSError:
+        return None
+    try:
+        chunks = []
+        while chunk := os.read(fd, 1 << 16):
+            chunks.append(chunk)
+    except OSError:
+        return None
+    finally:
+        os.close(fd)
+    return chunks[0] if len(chunks) == 1 else b"".join(chunks)
+
+
 def _read_vector(path: str | os.PathLike) -> np.ndarray | None:
     """The float32 vector in the ``.npy`` file ``path``, or ``None`` for a missing or unreadable one.
 
     A file as :meth:`EmbeddingCache.put_many` writes it (numpy's exact header for a 1-d float32 array) is
-    read in one ``read`` and checked byte for byte against that header; any other goes through
+    read whole and checked byte for byte against that header; any other goes through
     :func:`numpy.load` (parsing the header was most of a cached run's 510 reads).
     """
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except OSError:
+    data = _read_bytes(path)
+    if data is None:
         return None
     if len(data) > 10 and data[:6] == b"\x93NUMPY" and data[6] == 1:
         start = 10 + int.from_bytes(data[8:10], "little")
