@@ -21,6 +21,7 @@ def test_the_command_map_matches_the_commands_the_modules_define():
         assert short_help(name, 1000) == cmd.get_short_help_str(1000), name
 
 
+# The private helper modules (cli._common, cli._numbers) serve every command, so they do not count as loaded.
 def _run(code: str) -> str:
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
 
@@ -28,7 +29,7 @@ def _run(code: str) -> str:
 def test_help_lists_every_command_and_imports_none():
     out = _run("import sys\nfrom deskorg.cli import main\n"
                "try:\n    main(['--help'], prog_name='deskorg')\nexcept SystemExit:\n    pass\n"
-               "print(sorted(m for m in sys.modules if m.startswith('deskorg.cli.') and m != 'deskorg.cli._common'))\n"
+               "print(sorted(m for m in sys.modules if m.startswith('deskorg.cli.') and not m.rpartition('.')[2].startswith('_')))\n"
                "print([m for m in ('sklearn', 'scipy', 'matplotlib', 'rich.progress') if m in sys.modules])")
     *text, loaded, heavy = out.strip().splitlines()
     rows = text[text.index("Commands:") + 1:]
@@ -48,7 +49,7 @@ def test_a_command_loads_only_its_module(tmp_path):
     assert main.get_command(ctx, "no-such-command") is None
     out = _run("import sys, click\nfrom deskorg.cli import main\n"
                "main.get_command(click.Context(main), 'annotate')\n"
-               "print(sorted(m for m in sys.modules if m.startswith('deskorg.cli.') and m != 'deskorg.cli._common'))")
+               "print(sorted(m for m in sys.modules if m.startswith('deskorg.cli.') and not m.rpartition('.')[2].startswith('_')))")
     assert out.strip() == "['deskorg.cli.foundation']"
 
 
