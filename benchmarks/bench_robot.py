@@ -171,7 +171,7 @@ def pick_scene(seed: int, k: int = 4):
     return None
 
 
-def export_check(plan, r) -> dict:
+def export_check(plan, r, pushes_only: bool = False) -> dict:
     """The simulated run's motion as ``simulate-robot --trajectories`` exports it, replayed on the real Panda's
     kinematics (deskorg.robot.franka.fk, franka_description's chain): per straight tool move, how far its last point
     puts panda_hand_tcp from the move's planned pose (mm, deg); per exported point, the largest share of the
@@ -184,10 +184,20 @@ def export_check(plan, r) -> dict:
     bases = {a.name: a.base for a in plan.robot.arms}
     out = {"linear": 0, "pos_mm": 0.0, "ang_deg": 0.0, "points": 0, "outside": 0, "share": [0.0, 0.0, 0.0, 0.0]}
     span = franka.UPPER - franka.LOWER
-    for st in data["steps"]:
+    for st, ps in zip(data["steps"], plan.steps):
+        if pushes_only and not ps.push:
+            continue
+        leg = 0
         for sg in st.get("motion", {}).get("segments", []):
+            if sg["type"] == "restore_touch":
+                leg += 1
             if sg["type"] not in ("joint", "linear"):
                 continue
+            if ps.push and ps.push[min(leg, len(ps.push) - 1)].base is not None:
+                # a mobile base stands still at the leg's stop while it pushes: the arm's base is where it carries it
+                from deskorg.robot.mobile import arm_pose
+
+                bases = {sg["arm"]: arm_pose(ps.push[min(leg, len(ps.push) - 1)].base)}
             q = np.array([p["positions"] for p in sg["points"]])
             v = np.array([p["velocities"] for p in sg["points"]])
             a = np.array([p["accelerations"] for p in sg["points"]])
@@ -223,13 +233,13 @@ def _merge_exports(parts) -> dict:
     return out
 
 
-def report_export(parts) -> None:
+def report_export(parts, label: str = "exported motion") -> None:
     e = _merge_exports(parts)
-    print(f"exported motion on the real Panda's kinematics (franka_description): {e['linear']} straight tool moves, "
+    print(f"{label} on the real Panda's kinematics (franka_description): {e['linear']} straight tool moves, "
           f"worst end {e['pos_mm']:.3f} mm / {e['ang_deg']:.3f} deg from the planned pose (target <= 1 mm, 1 deg); "
           f"{e['points']} points, {e['outside']} outside the datasheet limits; largest share of the position, "
           f"velocity, acceleration, jerk limits " + " / ".join(f"{x:.2f}" for x in e["share"]))
-    TARGETS.check("exported motion: every straight move within 1 mm and 1 deg of its goal on the real Panda, every "
+    TARGETS.check(f"{label}: every straight move within 1 mm and 1 deg of its goal on the real Panda, every "
                   "point inside the datasheet limits",
                   e["linear"] > 0 and e["pos_mm"] <= 1.0 and e["ang_deg"] <= 1.0 and e["outside"] == 0,
                   f"{e['pos_mm']:.3f} mm, {e['ang_deg']:.3f} deg, {e['outside']}/{e['points']} outside")
@@ -376,8 +386,9 @@ def _execute(plan):
     r = simulate_plan(plan, robot=plan.robot)
     lies = {int(x.split()[1].rstrip(":")) for x in false_oks(plan, r)}
     wall = time.perf_counter() - t
+    mobile = plan.robot.base is not None
     return ([dict(s.to_dict(), false_ok=s.step in lies, kind=st.kind) for s, st in zip(r.step_outcomes, plan.steps)],
-            max(r.errors.values()), r.ok, wall, r.relations_match, export_check(plan, r))
+            max(r.errors.values()), r.ok, wall, r.relations_match, export_check(plan, r, pushes_only=mobile))
 
 
 def run_pair(seed: int):
@@ -793,6 +804,7 @@ def coverage(n_desks: int, rng) -> None:
         prof = robot_profile(name, DESK)
         total = ok = handovers = both = 0
         why: dict[str, int] = {}
+        pushed: dict[str, int] = {}
         t = time.perf_counter()
         for goal, cur in starts:
             if cur is None:
@@ -809,8 +821,13 @@ def coverage(n_desks: int, rng) -> None:
             for i, st in enumerate(steps):
                 legs = run.legs(i, st)
                 total += 1
-                ok += all(x.check.feasible for x in legs)
-                handovers += len(legs) > 1
+                feasible = all(x.check.feasible for x in legs)
+                ok += feasible
+                handovers += any(x.kind == "handover" for x in legs)
+                if feasible and any(x.push for x in legs):
+                    how = ("push" if len(legs) == 1 else "push clear, then pick" if legs[0].push
+                           else "set down beside, then push in")
+                    pushed[how] = pushed.get(how, 0) + 1
                 o = run.history[i][st.object]
                 both += bool(handover_arms(prof, o, st)) or all(x.check.reachable for x in legs)
                 for r in dict.fromkeys(r for x in legs for r in x.check.reasons()):
@@ -821,6 +838,9 @@ def coverage(n_desks: int, rng) -> None:
         print(f"coverage, {name}: {ok}/{total} steps of {len(starts)} study desks executable = {100 * share:.1f}% ({handovers} by a hand-over); "
               "not: " + ", ".join(f"{k} {v}" for k, v in sorted(why.items(), key=lambda kv: -kv[1])[:6])
               + f" ({time.perf_counter() - t:.0f} s)", flush=True)
+        if pushed:
+            print(f"  of which by pushes (deskorg.robot.push), {name}: "
+                  + ", ".join(f"{k} {v}" for k, v in sorted(pushed.items(), key=lambda kv: -kv[1])), flush=True)
         if name == "panda-pair":
             print(f"  reach ceiling, {name}: {both}/{total} steps = {100 * both / max(total, 1):.1f}% have a pick some arm "
                   f"reaches and a place some arm reaches (what hand-overs can make of them at best); "
@@ -862,13 +882,33 @@ def mobile_plans(n_desks: int, n_steps: int, rng):
     return plans, cpu
 
 
+def step_kind(st) -> str:
+    """What a plan step does, for the report: ``push`` (deskorg.robot.push), ``stage`` (set down beside its place,
+    or pushed clear, before the push or pick that finishes the move), ``pick-place``."""
+    if st.push:
+        return "push" if st.kind != "stage" else "push clear (stage)"
+    return "set down beside (stage)" if st.kind == "stage" else "pick-place"
+
+
 def report_mobile(results, cpu, seconds: float, wanted: int) -> None:
     steps = [s for r in results for s in r[0]]
     drives = sum(bool(s["drive"]) for s in steps)
+    kinds: dict[str, list[int]] = {}
+    for s in steps:
+        k = kinds.setdefault(s["step_kind"], [0, 0, 0])
+        k[0] += s["outcome"] == "ok"
+        k[1] += s["outcome"] != "ok"
+        k[2] += bool(s["false_ok"])
+
     print(f"panda-mobile on study desks it executes whole: {len(results)} desks, {len(steps)} steps "
           f"({drives} driving while holding); {sum(r[2] for r in results)}/{len(results)} desks ok end to end; "
           f"planner CPU per step median {pct(cpu, 50):.3f} s (target <= 0.2 s); {seconds:.0f} s in all")
     report_steps(steps, "  panda-mobile steps")
+    print("  by step kind (ok / not ok / reported ok but failing the 3-D check): "
+          + "; ".join(f"{k} {v[0]}/{v[1]}/{v[2]}" for k, v in sorted(kinds.items())))
+    pushed = [r[5] for r in results if r[5]["points"]]
+    if pushed:
+        report_export(pushed, "push steps' exported motion (each leg from its base stop)")
     ok = sum(s["outcome"] == "ok" for s in steps)
     lies = sum(s["false_ok"] for s in steps)
     TARGETS.check("panda-mobile study desks: >= 95% of the simulated steps ok", ok >= 0.95 * len(steps),
@@ -885,7 +925,8 @@ def run_mobile(plan):
         return None
     # which steps drove while holding (the plan's two base poses differ)
     for s, st in zip(out[0], plan.steps):
-        s["drive"] = st.base is not None and st.base[0] != st.base[1]
+        s["drive"] = st.base is not None and st.base[0] != st.base[1] and not st.push
+        s["step_kind"] = step_kind(st)
     return out
 
 

@@ -274,11 +274,12 @@ def test_cli_plan_robot_panda_mobile_writes_each_steps_base_and_refuses_what_the
     data = json.loads(out.read_text())
     jsonschema.validate(data, SCHEMA)
     assert [s["base"]["drive_while_holding"] for s in data["steps"]] == [True, False]
-    # a notebook is too wide for the hand wherever the base stands: refused, naming it, nothing written
+    # a notebook is too wide for the hand wherever the base stands, and turned in its goal no push takes it there:
+    # refused, naming it, nothing written
     book = DeskObject(id="nb", name="notebook", color="blue", shape="rectangle", size="large", weight="heavy",
                       rigidity="soft", utility=5, x=0.3, y=0.1, w=0.15, d=0.2, h=0.015, mass=0.4)
     write_scenes([Scene("s", (book,), DESK)], tmp_path / "cur.jsonl")
-    write_scenes([Scene("s", (book.moved(-0.3, 0.1),), DESK)], tmp_path / "goal.jsonl")
+    write_scenes([Scene("s", (replace(book.moved(-0.3, 0.1), w=0.2, d=0.15),), DESK)], tmp_path / "goal.jsonl")
     out.unlink()
     r = CliRunner().invoke(main, args)
     assert r.exit_code == 2 and "object nb" in r.output and "too_wide: 150 mm" in r.output

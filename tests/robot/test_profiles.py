@@ -108,7 +108,8 @@ def test_the_hand_keeps_clear_of_taller_neighbours_beside_it():
 def test_plan_with_a_robot_refuses_what_it_cannot_do_naming_the_objects():
     cur = Scene(scene="s", desk=DESK, objects=(item("notebook", "book", 0.1, 0.0),
                                                item("soda-can-red", "can", -0.1, 0.0), item("stapler", "st", 0.3, 0.0)))
-    goal = cur.with_objects([cur.objects[0].moved(0.1, 0.2), cur.objects[1].moved(0.75, 0.4),
+    # the book turned a quarter turn in its goal: no push turns it (deskorg.robot.push), so it stays too wide
+    goal = cur.with_objects([_turned(cur.objects[0], 0.1, 0.2), cur.objects[1].moved(0.75, 0.4),
                              cur.objects[2].moved(0.3, 0.0)])
     with pytest.raises(PlanError) as e:
         make_plan(cur, goal, robot=PANDA)
@@ -147,16 +148,25 @@ def test_buffer_spots_are_reachable_with_finger_room():
     assert PANDA.min_reach <= math.hypot(s.place.x - arm.base.x, s.place.y - arm.base.y) <= PANDA.reach
 
 
-def _one_move(tmp_path, name: str, oid: str):
-    """Write a one-object current desk and its goal (the object moved) to tmp_path; the plan's path."""
+def _turned(o, x: float, y: float):
+    """``o`` (a w x d box) at ``(x, y)`` turned a quarter turn."""
+    from dataclasses import replace
+
+    return replace(o.moved(x, y), w=o.d, d=o.w)
+
+
+def _one_move(tmp_path, name: str, oid: str, turn: bool = False):
+    """Write a one-object current desk and its goal (the object moved; ``turn``: and turned a quarter turn) to
+    tmp_path; the plan's path."""
     cur = Scene(scene="s", desk=DESK, objects=(item(name, oid, 0.1, 0.0),))
     write_scenes([cur], tmp_path / "cur.jsonl")
-    write_scenes([cur.with_objects([cur.objects[0].moved(-0.1, 0.1)])], tmp_path / "goal.jsonl")
+    o = cur.objects[0]
+    write_scenes([cur.with_objects([_turned(o, -0.1, 0.1) if turn else o.moved(-0.1, 0.1)])], tmp_path / "goal.jsonl")
     return tmp_path / "plan.json"
 
 
 def test_cli_plan_robot_refuses_with_a_clear_message(tmp_path):
-    out = _one_move(tmp_path, "notebook", "nb")
+    out = _one_move(tmp_path, "notebook", "nb", turn=True)
     r = CliRunner().invoke(main, ["plan", "--current", str(tmp_path / "cur.jsonl"), "--goal",
                                   str(tmp_path / "goal.jsonl"), "--robot", "panda", "-o", str(out)])
     assert r.exit_code == 2, r.output

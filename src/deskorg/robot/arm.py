@@ -26,6 +26,7 @@ from .mjcf import build_world
 from .mjutil import import_mujoco
 from .planner import Plan
 from .profiles import RobotProfile
+from .push_exec import run_push
 from .registry import arm_mjcf
 from .steps import StepExecutor, StepOutcome
 
@@ -97,7 +98,8 @@ def run_arm(plan: Plan, robot: RobotProfile, friction: dict[str, float] | None =
     outcomes: list[StepOutcome] = []
     t_wall = time.perf_counter()
     for n, s in enumerate(plan.steps, start=1):
-        outcomes.append(steps.run(n, s))
+        # a push (deskorg.robot.push) runs by its own executor, judged the same way
+        outcomes.append(run_push(steps, n, s) if s.push is not None else steps.run(n, s))
         if on_step is not None:
             on_step(n, len(plan.steps))
     # park the arms out of the way (nothing hidden under a hand in the last frame) and let the desk settle

@@ -40,7 +40,8 @@ from .poses import Pose, wrap_angle
 from .registry import MOUNT_OFFSET
 
 __all__ = ["ARM_MOUNT", "MobileBase", "Stops", "along", "arm_pose", "base_clear", "base_footprint", "base_for_arm",
-           "choose_stops", "drive_path", "drive_time", "profile_at", "segment_time", "segment_fraction", "stops"]
+           "choose_stops", "drive_path", "drive_time", "profile_at", "reach_mask", "ring_distance", "segment_time",
+           "segment_fraction", "stops"]
 
 #: the arm's base (panda_link0) this far (m) ahead of the base's centre, at the front of the base
 ARM_MOUNT = 0.32
@@ -350,3 +351,14 @@ def drive_time(mb: MobileBase, path: list[Pose]) -> float:
 def profile_at(prof, stop: Pose):
     """``prof`` (a mobile profile) with its arm where the base at ``stop`` carries it."""
     return prof.with_mount([arm_pose(stop)])
+
+
+def reach_mask(st: Stops, prof, tcp: tuple[float, float, float]) -> np.ndarray:
+    """Per stop of ``st``, whether the arm there reaches a top-down TCP at ``tcp`` (desk frame) by ``prof``'s reach
+    model (a push's legs are checked point by point with it, deskorg.robot.push)."""
+    return _reach_mask(st, prof, tcp)
+
+
+def ring_distance(st: Stops, a, b) -> np.ndarray:
+    """The drive distance (m) along the rectangle of stops between arc positions ``a`` and ``b``, the shorter way."""
+    return _ring_dist(st, a, b)

@@ -60,7 +60,7 @@ PLAN_FORMAT = "deskorg-plan"
 PLAN_VERSION = 3
 READ_VERSIONS = (1, 2, 3)
 #: a step's kinds: to its goal, set aside on a buffer spot, set down on a hand-over spot for the other arm
-STEP_KINDS = ("goal", "buffer", "handover")
+STEP_KINDS = ("goal", "buffer", "handover", "stage")
 #: the desk slab's thickness (m) in its collision object
 DESK_THICKNESS = 0.03
 #: the Franka Grasp action's closing speed (m/s) and its width tolerances (m) either way
@@ -299,7 +299,17 @@ def plan_to_dict(plan: Plan, motions: Mapping[int, Mapping[str, Any]] | None = N
             "support": {"pick": sup_pick, "place": sup_place},
             "allowed_touch": touch,
         }
-        if plan.robot is not None:
+        if plan.robot is not None and s.push is not None:
+            # v3: a push (deskorg.robot.push): its straight legs instead of a grasp
+            rec["action"] = "push"
+            rec["push"] = {"legs": [_push_leg_record(leg, fr) for leg in s.push]}
+            c = s.check
+            if c is not None:
+                rec["arm"] = c.arm
+                rec["verdict"] = {"feasible": c.feasible, "reachable": c.reachable, "graspable": True,
+                                  "finger_clearance": not (c.pick_blockers or c.place_blockers),
+                                  "reasons": c.reasons()}
+        elif plan.robot is not None:
             prof = plan.robot
             g = grasp_for(o, prof, s.grasp_turn, s.grasp_kind)
             gp = grasp_for(placed, prof, s.grasp_turn, s.grasp_kind)
@@ -449,6 +459,111 @@ def _scene_in(raw: Any, key: str, file: str, problems: list[Problem]) -> Any:
         return None
 
 
+def _push_leg_record(leg, fr: "_Frame") -> dict[str, Any]:
+    """One push leg (:class:`deskorg.robot.push.PushLeg`, desk frame) as the plan file's record, in the file's
+    frame: the object's centre from ``start`` to ``end``, the push's heading, the fingers' closing axis and opening,
+    where they first touch it, and the TCP poses where the hand comes down, where the push ends and where it lifts."""
+
+    def pt(p):
+        q = fr.pose(Pose(p[0], p[1], p[2] if len(p) == 3 else 0.0))
+        return [round(q.x, 6), round(q.y, 6)] + ([round(q.z, 6)] if len(p) == 3 else [])
+
+    def tcp(p):
+        return fr.record(Pose(*p), tool_down_quaternion(leg.axis_yaw - math.pi / 2))
+
+    out = {"start": pt(leg.start), "end": pt(leg.end), "direction": round(wrap_angle(leg.direction + fr.yaw), 6),
+           "axis_yaw": round(wrap_angle(leg.axis_yaw + fr.yaw), 6), "opening": round(leg.opening, 6),
+           "contact": pt(leg.contact), "approach_tcp": tcp(leg.approach), "end_tcp": tcp(leg.tcp_end),
+           "retreat_tcp": tcp(leg.retreat), "arm": leg.arm}
+    if leg.base is not None:
+        out["base"] = {"frame_id": fr.frame_id, "pose": fr.v1(leg.base), "pose_record": fr.record(leg.base)}
+    return out
+
+
+def _push_in(raw: Any, what: str, file: str, problems: list[Problem], oid: str, desk_pose, robot, current):
+    """A step's push legs (desk frame) from its ``push`` record, or ``None`` when it has none; each leg's numbers
+    checked, each starting where the last ended."""
+    from .push import PushLeg
+
+    if raw is None:
+        return None
+    legs_raw = raw.get("legs") if isinstance(raw, Mapping) else None
+    if not isinstance(legs_raw, list) or not legs_raw:
+        problems.append(Problem(file, None, f"{what}.push is {_show(raw)}, expected {{legs: [...]}} with at least "
+                                            "one leg", None, oid))
+        return None
+    to_desk = (lambda p: base_to_desk(p, desk_pose)) if desk_pose is not None else (lambda p: p)
+    yaw0 = desk_pose.yaw if desk_pose is not None else 0.0
+    stroke = robot.stroke if robot is not None else 0.08
+    out = []
+    for k, lr in enumerate(legs_raw):
+        w = f"{what}.push.legs[{k}]"
+        if not isinstance(lr, Mapping):
+            problems.append(Problem(file, None, f"{w} is not an object", None, oid))
+            return None
+        vals = {}
+        for key, n in (("start", 2), ("end", 2), ("contact", 3)):
+            v = lr.get(key)
+            if not (isinstance(v, list) and len(v) == n and all(_num(c) for c in v)):
+                problems.append(Problem(file, None, f"{w}.{key} {_show(v)} is not {n} numbers", None, oid))
+                return None
+            vals[key] = v
+        for key in ("direction", "axis_yaw"):
+            v = lr.get(key)
+            if not (_num(v) and abs(v) <= math.pi + 1e-4):
+                problems.append(Problem(file, None, f"{w}.{key} {_show(v)} is not an angle in [-pi, pi]", None, oid))
+                return None
+            vals[key] = float(v)
+        op = lr.get("opening")
+        if not (_num(op) and 0 <= op <= stroke + 1e-9):
+            problems.append(Problem(file, None, f"{w}.opening {_show(op)} is not a width in [0, {stroke:g}] m", None,
+                                    oid))
+            return None
+        tcps = []
+        for key in ("approach_tcp", "end_tcp", "retreat_tcp"):
+            pos = lr.get(key, {}).get("position") if isinstance(lr.get(key), Mapping) else None
+            if not (isinstance(pos, list) and len(pos) == 3 and all(_num(c) for c in pos)):
+                problems.append(Problem(file, None, f"{w}.{key}.position {_show(pos)} is not [x, y, z]", None, oid))
+                return None
+            p = to_desk(Pose(*map(float, pos)))
+            tcps.append((p.x, p.y, p.z))
+        arm = lr.get("arm")
+        if robot is not None and arm not in [a.name for a in robot.arms]:
+            problems.append(Problem(file, None, f"{w}.arm {_show(arm)} is not one of the robot's arms", None, oid))
+            return None
+        base = None
+        if lr.get("base") is not None:
+            b = lr["base"].get("pose") if isinstance(lr["base"], Mapping) else None
+            base = _pose_in(b, f"{w}.base.pose", file, problems, oid)
+            if base is None:
+                return None
+            base = to_desk(base)
+            if robot is None or robot.base is None:
+                problems.append(Problem(file, None, f"{w}.base is given, but the plan's robot has no mobile base",
+                                        None, oid))
+                return None
+            from .mobile import stops
+
+            near = [c for c in stops(current.desk, robot.base).bases
+                    if math.hypot(c.x - base.x, c.y - base.y) <= 1e-5 and abs(wrap_angle(c.yaw - base.yaw)) <= 1e-5]
+            if not near:
+                problems.append(Problem(file, None, f"{w}.base ({base.x:g}, {base.y:g}, yaw {base.yaw:g}) is not a "
+                                                    f"stop of {robot.name}, expected one (docs/plan.md, Mobile base)",
+                                        None, oid))
+                return None
+            base = near[0]
+        s_, e_, c_ = (to_desk(Pose(*vals["start"], 0.0)), to_desk(Pose(*vals["end"], 0.0)),
+                      to_desk(Pose(*vals["contact"])))
+        out.append(PushLeg((s_.x, s_.y), (e_.x, e_.y), wrap_angle(vals["direction"] - yaw0),
+                           wrap_angle(vals["axis_yaw"] - yaw0), float(op), (c_.x, c_.y, c_.z), *tcps, str(arm), base))
+    for k, (a, b) in enumerate(zip(out, out[1:])):
+        if math.hypot(a.end[0] - b.start[0], a.end[1] - b.start[1]) > 1e-4:
+            problems.append(Problem(file, None, f"{what}.push.legs[{k + 1}].start does not continue from the leg "
+                                                "before it, expected its end", None, oid))
+            return None
+    return tuple(out)
+
+
 def _base_in(raw: Any, what: str, file: str, problems: list[Problem], oid: str, robot, current):
     """A step's mobile-base poses ``(pick, place)`` (the file's frame), or ``None`` (no ``base``); each must be one of
     the stops around the desk (deskorg.robot.mobile.stops), where the base is known to keep clear of it."""
@@ -563,6 +678,29 @@ def plan_from_dict(raw: Any, file: str = "<plan>") -> Plan:
             problems.append(Problem(file, None, f"{what}.grasp.turn {_show(turn)} is not an angle in [-pi, pi]",
                                     None, oid))
         if len(problems) > n:
+            continue
+        action = rs.get("action", "pick_place")
+        if action not in ("pick_place", "push"):
+            problems.append(Problem(file, None, f"{what}.action {_show(action)} is not 'pick_place' or 'push'", None,
+                                    oid))
+            continue
+        push = _push_in(rs.get("push"), what, file, problems, oid, desk_pose, robot, current) \
+            if action == "push" else None
+        if action == "push" and push is None and len(problems) == n:
+            problems.append(Problem(file, None, f"{what}.action is 'push' but it has no push record", None, oid))
+        if len(problems) > n:
+            continue
+        if push is not None:
+            pk, pl = base_to_desk(pick, desk_pose) if desk_pose is not None else pick, \
+                base_to_desk(place, desk_pose) if desk_pose is not None else place
+            if math.hypot(push[0].start[0] - pk.x, push[0].start[1] - pk.y) > 1e-4 or \
+                    math.hypot(push[-1].end[0] - pl.x, push[-1].end[1] - pl.y) > 1e-4:
+                problems.append(Problem(file, None, f"{what}.push.legs do not run from the step's pick to its place",
+                                        None, oid))
+                continue
+            bases = (push[0].base, push[-1].base)
+            steps.append(PlanStep(oid, pk, pl, float(appr), kind, base=None if bases[0] is None else bases,
+                                  push=push))
             continue
         base = _base_in(rs.get("base"), what, file, problems, oid, robot, current)
         if len(problems) > n:

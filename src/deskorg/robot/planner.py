@@ -107,6 +107,8 @@ class PlanStep:
     #: with a mobile robot: where its base stands (``base_link`` in the desk frame, :mod:`deskorg.robot.mobile`) for
     #: the pick and for the place; two poses: it drives while holding
     base: "tuple[Pose, Pose] | None" = None
+    #: a push instead of a pick-and-place (:mod:`deskorg.robot.push`): its straight legs, in order
+    push: "tuple | None" = None
 
 
 @dataclass(frozen=True)
@@ -572,6 +574,17 @@ class _Run:
         assert prof is not None
         before, zs = self.history[n], self.z_history[n]
         s, c = self.graspable(before, zs, s)
+        if not c.feasible and c.reachable and c.insert_problem is None:
+            from .push import push_legs
+
+            pushed = push_legs(self, s, c, before, zs)  # a push where the hand cannot pick or place (issue 31)
+            if pushed is not None:
+                last = pushed[-1].check.base
+                if last is not None:
+                    from .mobile import stops
+
+                    self.stop = stops(self.current.desk, prof.base).bases.index(last[1])
+                return pushed
         if c.base is not None:  # a mobile base drives on from where this step leaves it
             from .mobile import stops
 
@@ -655,6 +668,11 @@ class _Run:
         heights)."""
         prof = self.p.robot
         assert prof is not None
+        if s.push is not None:
+            from .push import check_push
+
+            arm, blockers, why = check_push(self, before, zs, s)
+            return StepCheck(arm, None, place_blockers=blockers, insert_problem=why, base=s.base)
         o = before[s.object]
         placed = self.tgt[s.object].moved(s.place.x, s.place.y) if s.kind == "goal" else \
             self.cur[s.object].moved(s.place.x, s.place.y)

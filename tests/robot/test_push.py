@@ -1,0 +1,273 @@
+"""Pushes (robot/push.py, robot/push_exec.py): the push planner's geometry, the planner's use of pushes where the
+hand cannot pick or place, the plan file's push records, and the simulator's judging of a push."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import jsonschema
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from deskorg.core.catalogue import instance, load_catalogue
+from deskorg.core.domain import Desk, Scene
+from deskorg.core.geometry import footprint
+from deskorg.errors import PlanError
+from deskorg.robot import push as P
+from deskorg.robot.planfile import plan_from_dict, plan_to_dict
+from deskorg.robot.planner import make_plan, step_problems, with_verdicts
+from deskorg.robot.profiles import HAND_BOTTOM, finger_blockers, friction, height, robot_profile
+from tests.helpers import ARM_MISSING, box, robot_arm
+
+DESK = Desk(1.6, 0.9)
+CAT = {o.id: o for o in load_catalogue()}
+MOBILE = robot_profile("panda-mobile", DESK)
+PANDA = robot_profile("panda", DESK)
+SCHEMA = json.loads((Path(__file__).resolve().parents[2] / "docs" / "plan.schema.json").read_text())
+
+
+def item(name, oid, x, y):
+    return instance(CAT[name], oid, x=x, y=y)
+
+
+def _tops(objs):
+    return {o.id: height(o) for o in objs}
+
+
+# --- the push planner's geometry ------------------------------------------------------------
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(0.03, 0.25), st.floats(0.03, 0.25), st.floats(0.005, 0.045),
+       st.floats(-0.5, 0.5), st.floats(-0.3, 0.3), st.floats(-0.5, 0.5), st.floats(-0.3, 0.3))
+def test_push_legs_chain_along_the_object_s_axes_and_touch_its_back_face(w, d, h, x0, y0, x1, y1):
+    o = box("o", x0, y0, w=w, d=d, h=h)
+    if friction(o) * P.push_height(o, MOBILE) > P.TIP_SHARE * min(w, d) / 2:
+        # pushed low on its side it would tip over its narrower base: no leg across that side
+        across = P.plan_leg(o, (x0, y0), (x0, y0) if w < d else (x0, y0 + 0.1), [], {}, MOBILE, DESK, None)
+        assert w < d or across[0] is None
+        assume(False)
+    legs, blockers = P.push_path(o, (x0, y0), (x1, y1), [], {}, MOBILE, DESK, None)
+    if math.hypot(x1 - x0, y1 - y0) < 1e-6:
+        assert legs is None
+        return
+    assert legs is not None and blockers == []
+    at = (x0, y0)
+    for leg in legs:
+        assert leg.start == pytest.approx(at, abs=1e-9)
+        ux, uy = math.cos(leg.direction), math.sin(leg.direction)
+        # along one of the box's own axes (square to a face): the pusher does not turn it
+        assert min(abs(ux), abs(uy)) < 1e-6
+        assert (leg.end[0] - leg.start[0]) * ux + (leg.end[1] - leg.start[1]) * uy == pytest.approx(leg.length)
+        half = (w if abs(ux) > 0.5 else d) / 2
+        # the first touch lies on the back face, in line with the TCP, and the hand comes down STANDOFF behind it
+        cx, cy, cz = leg.contact
+        assert (leg.start[0] - cx) * ux + (leg.start[1] - cy) * uy == pytest.approx(half, abs=1e-9)
+        ax, ay, az = leg.approach
+        behind = (cx - ax) * ux + (cy - ay) * uy - P.STANDOFF  # the pusher's face ahead of the TCP
+        assert min(abs(behind - f) for f in (P.PAD_HALF, P.FINGER_HALF, P.PAD_OUT, P.FINGER_OUT)) < 1e-6
+        assert abs((cx - ax) * uy - (cy - ay) * ux) < 1e-9  # in line with the TCP
+        assert az == cz == pytest.approx(P.push_height(o, MOBILE))
+        # the hand's bottom passes over the object's top; the pads stay inside the face across the push
+        assert height(o) <= az + HAND_BOTTOM
+        across = d if abs(ux) > 0.5 else w
+        assert leg.opening <= max(0.0, across - 2 * P.FINGER_OUT) + 1e-9 and leg.opening <= MOBILE.stroke
+        # every TCP along the leg within the chosen stop's reach ring
+        from deskorg.robot.mobile import arm_pose
+
+        arm = arm_pose(leg.base)
+        for px, py, _ in (leg.approach, leg.tcp_end, leg.retreat):
+            assert MOBILE.min_reach - 1e-9 <= math.hypot(px - arm.x, py - arm.y) <= MOBILE.reach + 1e-9
+        at = leg.end
+    assert at == pytest.approx((x1, y1), abs=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(-0.35, 0.35), st.floats(0.01, 0.15))
+def test_a_push_path_keeps_the_object_clear_of_what_stands_in_the_straight_way(x_wall, h_wall):
+    # a wall across the straight way from the left to the right: the path goes round it, never through it
+    book = box("book", -0.55, 0.0, w=0.15, d=0.2, h=0.015)
+    wall = box("wall", x_wall, 0.0, w=0.04, d=0.3, h=h_wall)
+    straight, blk, _ = P.plan_leg(book, (-0.55, 0.0), (0.55, 0.0), [wall], _tops([wall]), MOBILE, DESK, None)
+    assert straight is None and "wall" in blk
+    legs, _ = P.push_path(book, (-0.55, 0.0), (0.55, 0.0), [wall], _tops([wall]), MOBILE, DESK, None)
+    assert legs is not None and len(legs) >= 2
+    wf = footprint(wall)
+    for leg in legs:
+        swept = footprint(book.moved(*leg.start)).union(footprint(book.moved(*leg.end))).convex_hull
+        assert swept.distance(wf) >= P.SWEEP_CLEARANCE - 1e-9
+        fingers = P._strip(leg.approach[:2], leg.retreat[:2], leg.opening / 2 + P.FINGER_OUT, P.FINGER_HALF,
+                           P.FINGER_HALF)
+        assert fingers.distance(wf) >= P.FINGER_MARGIN - 1e-9 or abs(math.cos(leg.axis_yaw - leg.direction)) > 0.5
+
+
+def test_what_cannot_be_pushed_says_why():
+    tall = item("soda-can-red", "can", 0.0, 0.0)
+    z = {"can": height(tall) / 2}
+    assert "hand's bottom" in P.push_problem(tall, "can", {"can": tall}, z, MOBILE)
+    book = item("notebook", "book", 0.0, 0.0)
+    eraser = item("eraser-cube", "er", 0.0, 0.0)
+    state = {"book": book, "er": eraser}
+    assert P.push_problem(book, "book", state, {"book": 0.0075, "er": 0.04}, MOBILE) == "something is in or on it"
+    # a lying cylinder only end-on: across its axis it would roll
+    marker = item("marker-red", "mk", 0.0, 0.0)
+    assert P.push_problem(marker, "mk", {"mk": marker}, {"mk": 0.01}, MOBILE) is None
+    across, _, _ = P.plan_leg(marker, (0.0, 0.0), (0.0, 0.1), [], {}, MOBILE, DESK, None)
+    along, _, _ = P.plan_leg(marker, (0.0, 0.0), (0.1, 0.0), [], {}, MOBILE, DESK, None)
+    assert across is None and along is not None and along.opening == 0.0
+
+
+# --- the planner's use of pushes ---------------------------------------------------------------
+
+def test_a_notebook_too_wide_for_the_hand_is_pushed_to_its_goal():
+    book = item("notebook", "book", -0.4, 0.1)
+    can = item("soda-can-red", "can", 0.0, 0.1)  # tall, in the straight way
+    cur = Scene("s", (book, can), DESK)
+    goal = Scene("s", (book.moved(0.4, 0.1), can), DESK)
+    with pytest.raises(PlanError, match="too_wide"):  # v1's verdict: the hand cannot hold it
+        make_plan(cur, replace(goal, objects=(replace(book.moved(0.4, 0.1), w=0.2, d=0.15), can)), robot=MOBILE)
+    plan = make_plan(cur, goal, robot=MOBILE)
+    (s,) = plan.steps
+    assert s.push is not None and s.check.feasible and s.kind == "goal"
+    assert s.push[0].start == pytest.approx((-0.4, 0.1)) and s.push[-1].end == pytest.approx((0.4, 0.1))
+    assert len(s.push) >= 2  # round the can, not through it
+    assert step_problems(cur, goal, plan.steps) == []
+
+
+def _pocket():
+    """Three low boxes round a pocket at (0, -0.033), 3 cm clear of a 4 cm cube on three sides (open towards -x):
+    no grasp of the cube there has finger room (the fingers reach ~6 cm out along their closing axis)."""
+    return (box("a", 0.0, 0.05, w=0.1, d=0.066, h=0.03), box("b", 0.0, -0.116, w=0.1, d=0.066, h=0.03),
+            box("c", 0.083, -0.033, w=0.066, d=0.3, h=0.03))
+
+
+def test_no_finger_room_at_the_place_is_set_down_beside_then_pushed_in():
+    a, b, c = _pocket()
+    cube = box("cube", 0.3, 0.3, w=0.04, d=0.04, h=0.04)
+    cur = Scene("s", (a, b, c, cube), DESK)
+    goal = Scene("s", (a, b, c, cube.moved(0.0, -0.033)), DESK)
+    for turn in (0.0, math.pi / 2):
+        assert finger_blockers(cube, (0.0, -0.033), [a, b, c], MOBILE, turn=turn)
+    plan = make_plan(cur, goal, robot=MOBILE)
+    stage, push = plan.steps
+    assert stage.kind == "stage" and stage.push is None and stage.check.feasible
+    assert push.push is not None and push.kind == "goal" and push.check.feasible
+    assert push.push[0].start == pytest.approx((stage.place.x, stage.place.y))
+    assert push.push[-1].end == pytest.approx((0.0, -0.033))
+    assert stage.place.x < -0.02  # beside the pocket's open side, pushed in from there
+    assert step_problems(cur, goal, plan.steps) == []
+
+
+def test_no_finger_room_at_the_pick_is_pushed_clear_then_picked():
+    # a 10 x 4 cm bar between two low boxes 3 cm off its long sides: its one grasp (across it) has no finger room
+    a, b, _ = _pocket()
+    bar = box("bar", 0.0, -0.033, w=0.1, d=0.04, h=0.04)
+    assert finger_blockers(bar, (0.0, -0.033), [a, b], MOBILE)
+    cur = Scene("s", (a, b, bar), DESK)
+    goal = Scene("s", (a, b, bar.moved(-0.4, 0.3)), DESK)
+    plan = make_plan(cur, goal, robot=MOBILE)
+    clear, pick = plan.steps
+    assert clear.kind == "stage" and clear.push is not None and clear.check.feasible
+    assert pick.push is None and pick.check.feasible
+    assert (pick.pick.x, pick.pick.y) == pytest.approx(clear.push[-1].end)
+    assert all(abs(math.sin(leg.direction)) < 1e-9 for leg in clear.push)  # out along its length
+    assert not finger_blockers(bar, (pick.pick.x, pick.pick.y), [a, b], MOBILE)
+    assert step_problems(cur, goal, plan.steps) == []
+
+
+# --- the plan file ------------------------------------------------------------------------------
+
+def _pushed_plan():
+    book = item("notebook", "book", -0.4, 0.1)
+    can = item("soda-can-red", "can", 0.0, 0.1)
+    cur = Scene("s", (book, can), DESK)
+    return make_plan(cur, Scene("s", (book.moved(0.4, 0.1), can), DESK), robot=MOBILE)
+
+
+def test_a_push_step_validates_against_the_schema_and_reads_back_with_its_legs():
+    plan = _pushed_plan()
+    data = json.loads(json.dumps(plan_to_dict(plan)))
+    jsonschema.validate(data, SCHEMA)
+    rec = data["steps"][0]
+    assert rec["action"] == "push" and "grasp" not in rec and len(rec["push"]["legs"]) == len(plan.steps[0].push)
+    back = plan_from_dict(data)
+    assert len(back.steps[0].push) == len(plan.steps[0].push)
+    for a, b in zip(back.steps[0].push, plan.steps[0].push):
+        assert a.base == b.base and a.arm == b.arm and a.opening == pytest.approx(b.opening, abs=1e-6)
+        for f in ("start", "end", "contact", "approach", "tcp_end", "retreat"):
+            assert getattr(a, f) == pytest.approx(getattr(b, f), abs=2e-6), f
+        assert a.direction == pytest.approx(b.direction, abs=2e-6)
+    assert with_verdicts(back, back.robot).steps[0].check.feasible
+
+
+@pytest.mark.parametrize("path, value, message", [
+    (("push", "legs", 0, "opening"), 0.5, r"steps\[0\].push.legs\[0\].opening 0.5 is not a width"),
+    (("push", "legs", 0, "direction"), 7.0, r"steps\[0\].push.legs\[0\].direction 7.0 is not an angle"),
+    (("action",), "shove", r'steps\[0\].action "shove" is not'),
+    (("push", "legs", 0, "start"), [0.0], r"steps\[0\].push.legs\[0\].start \[0.0\] is not 2 numbers"),
+])
+def test_a_bad_push_record_is_refused_by_the_schema_and_the_reader_naming_it(path, value, message):
+    data = json.loads(json.dumps(plan_to_dict(_pushed_plan())))
+    rec = data["steps"][0]
+    for k in path[:-1]:
+        rec = rec[k]
+    rec[path[-1]] = value
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(data, SCHEMA)
+    with pytest.raises(PlanError, match=message):
+        plan_from_dict(data)
+
+
+def test_push_legs_that_do_not_chain_are_refused():
+    data = json.loads(json.dumps(plan_to_dict(_pushed_plan())))
+    legs = data["steps"][0]["push"]["legs"]
+    assert len(legs) >= 2
+    legs[1]["start"] = [legs[1]["start"][0] + 0.05, legs[1]["start"][1]]
+    with pytest.raises(PlanError, match=r"push.legs\[1\].start does not continue"):
+        plan_from_dict(data)
+
+
+# --- the simulation ---------------------------------------------------------------------------
+
+def _one_push(dx=0.2):
+    book = item("notebook", "book", -0.1, 0.0)
+    cur = Scene("s", (book,), DESK)
+    return make_plan(cur, Scene("s", (book.moved(-0.1 + dx, 0.0),), DESK), robot=PANDA)
+
+
+@pytest.mark.slow
+def test_the_simulated_fingers_push_a_notebook_to_its_goal_and_it_is_judged_there():
+    if robot_arm() is None:
+        pytest.skip(ARM_MISSING)
+    from deskorg.robot.sim import simulate_plan
+
+    plan = _one_push()
+    (s,) = plan.steps
+    assert s.push is not None
+    r = simulate_plan(plan, robot=PANDA)
+    (out,) = r.step_outcomes
+    assert out.outcome == "ok", out.detail
+    # MuJoCo's own body moved by contact 20 cm along x, ending within 2 cm of the goal
+    assert out.error_m < 0.02 and r.max_error < 0.02
+    # the exported motion: straight moves down, along the push, back and up; no grasp, attach or detach
+    names = [sg["name"] for sg in r.motions[1]["segments"]]
+    assert "push" in names and "attach" not in names and "grasp" not in names
+
+
+@pytest.mark.slow
+def test_a_push_that_stops_short_is_judged_where_the_object_is_not_where_the_plan_says():
+    if robot_arm() is None:
+        pytest.skip(ARM_MISSING)
+    from deskorg.robot.sim import simulate_plan
+
+    plan = _one_push(0.2)
+    (s,) = plan.steps
+    # the legs push 20 cm, the step claims 26: the judge must find it 6 cm short (no teleport to the place)
+    short = replace(s, place=replace(s.place, x=s.place.x + 0.06))
+    plan = replace(plan, steps=(short,))
+    r = simulate_plan(plan, robot=PANDA)
+    (out,) = r.step_outcomes
+    assert out.outcome == "misplaced" and out.error_m == pytest.approx(0.06, abs=0.015)
