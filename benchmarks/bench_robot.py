@@ -302,9 +302,9 @@ def video_ratio() -> None:
 
 
 def seven_objects(seeds) -> None:
-    """Wall time of whole 7-object desks (7 steps each, randomised as the picks), one at a time in this process
+    """Wall time of whole 7-object desks (7 moves each, randomised as the picks), one at a time in this process
     (MuJoCo steps on one core), against the issue's 30 s target."""
-    walls, oks, sims = [], 0, 0.0
+    walls, oks, sims, n_steps = [], 0, 0.0, 0
     load = os.getloadavg()[0]
     for seed in seeds:
         made = pick_scene(50_000 + seed, k=7)
@@ -316,13 +316,14 @@ def seven_objects(seeds) -> None:
                           random_state=seed)
         walls.append(time.perf_counter() - t)
         oks += sum(s.outcome == "ok" for s in r.step_outcomes)
+        n_steps += len(r.step_outcomes)  # 7 moves, a crowded one as two (a push clear or a set-down beside)
         sims += r.sim_time
     if not walls:
         return
     w = statistics.median(walls)
     print(f"7-object desks: {len(walls)} desks, wall per desk median {w:.1f} s, max {max(walls):.1f} s "
           f"(target <= 30 s; median / target = {w / 30:.2f}); {sims / len(walls):.0f} simulated s per desk; "
-          f"{oks}/{7 * len(walls)} steps ok; load average {load:.1f} -> {os.getloadavg()[0]:.1f}", flush=True)
+          f"{oks}/{n_steps} steps ok; load average {load:.1f} -> {os.getloadavg()[0]:.1f}", flush=True)
     TARGETS.check("7-object desk wall per desk median <= 30 s", w <= 30, f"{w:.1f} s")
 
 

@@ -255,6 +255,17 @@ def test_the_simulated_fingers_push_a_notebook_to_its_goal_and_it_is_judged_ther
     # the exported motion: straight moves down, along the push, back and up; no grasp, attach or detach
     names = [sg["name"] for sg in r.motions[1]["segments"]]
     assert "push" in names and "attach" not in names and "grasp" not in names
+    # as --trajectories writes it: valid, in the real Panda's joints, each straight move ending where it was planned
+    # (forward kinematics of franka_description's chain) within 1 mm and 1 deg
+    data = json.loads(json.dumps(plan_to_dict(with_verdicts(plan, PANDA), r.motions)))
+    jsonschema.validate(data, SCHEMA)
+    linear = [sg for sg in data["steps"][0]["motion"]["segments"] if sg["type"] == "linear"]
+    assert [sg["name"] for sg in linear] == ["transit", "descent", "touch down", "push", "back off", "lift"]
+    for sg in linear:
+        tgt, got = sg["target_tcp"], sg["goal_tcp"]
+        assert math.dist(tgt["position"], got["position"]) < 0.001
+        dot = min(1.0, abs(sum(a * b for a, b in zip(tgt["orientation"], got["orientation"]))))
+        assert math.degrees(2 * math.acos(dot)) < 1.0
 
 
 @pytest.mark.slow

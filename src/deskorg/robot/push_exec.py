@@ -61,15 +61,9 @@ def run_push(ex: StepExecutor, n: int, s) -> StepOutcome:
 def _run_push(ex: StepExecutor, n: int, s) -> StepOutcome:
     ctl, robot, mink = ex.ctl, ex.robot, ex.ctl.mink
     arm = s.push[0].arm
-    ctl.watch(s.object, ())
-    ctl.log.clear()
-    ex.starts = {a: [float(v) for v in ctl.w.data.ctrl[ctl.w.act[a]]] for a in ctl.iks}
-    for other in ctl.iks:
-        if other != arm and not ctl.parked[other]:
-            why = ctl.home(other, park=True)
-            if why is not None:
-                return StepOutcome(n, s.object, arm, "blocked", detail=f"the {other} arm is in the way: {why}",
-                                   problems=["blocked"])
+    out = ex.start_step(n, s, arm, ())  # it stands on the desk with nothing in or on it: it may touch nothing
+    if out is not None:
+        return out
     ex.base_touched = []
     ik = ctl.iks[arm]
     o = ex.state[s.object]

@@ -548,16 +548,9 @@ class StepExecutor:
         # what it stands on now (or holds) and what it goes IN are not neighbours it may not touch
         allowed = {k for k, v in self.state.items() if k != s.object and (is_in(o, v) or is_in(v, o))}
         allowed |= set(self.inside.get(s.object, ())) if s.kind == "goal" else set()
-        ctl.watch(s.object, allowed)
-        ctl.log.clear()
-        # every arm's joint targets as the step begins: where its exported motion starts
-        self.starts = {a: [float(v) for v in ctl.w.data.ctrl[ctl.w.act[a]]] for a in ctl.iks}
-        for other in ctl.iks:
-            if other != arm and not ctl.parked[other]:
-                why = ctl.home(other, park=True)
-                if why is not None:
-                    return StepOutcome(n, s.object, arm, "blocked", detail=f"the {other} arm is in the way and "
-                                       f"cannot move off: {why}", problems=["blocked"])
+        out = self.start_step(n, s, arm, allowed)
+        if out is not None:
+            return out
         self.base_touched = []
         if stops is not None:
             why = self.drive_to(arm, stops[0])
@@ -614,6 +607,22 @@ class StepExecutor:
                     and math.hypot(*(self.ctl.where(k)[:2] - b.pos[:2])) < r]
         return upright_heights(self.plan.current.objects[self.plan.current.ids.index(oid)], b.top, floor,
                                max(standing, default=0.0))
+
+    def start_step(self, n: int, s, arm: str, allowed) -> "StepOutcome | None":
+        """Begin step ``n`` (``s``) with ``arm``: watch the neighbours (``allowed``: what its object may touch),
+        keep every arm's joint targets (where its exported motion starts), park the other arms; a ``blocked``
+        outcome when one of them cannot move off (also used by pushes, deskorg.robot.push_exec)."""
+        ctl = self.ctl
+        ctl.watch(s.object, allowed)
+        ctl.log.clear()
+        self.starts = {a: [float(v) for v in ctl.w.data.ctrl[ctl.w.act[a]]] for a in ctl.iks}
+        for other in ctl.iks:
+            if other != arm and not ctl.parked[other]:
+                why = ctl.home(other, park=True)
+                if why is not None:
+                    return StepOutcome(n, s.object, arm, "blocked", detail=f"the {other} arm is in the way and "
+                                       f"cannot move off: {why}", problems=["blocked"])
+        return None
 
     def _plan(self, n, s, job: "_Job") -> StepMotion:
         """The step's motion at the carry heights tried in turn: the plan's, then (when the plan raised it to
