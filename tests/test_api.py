@@ -1,6 +1,8 @@
 """The public API: `__all__` lists exactly the public names `deskorg` and each subpackage expose, the front door
 stays small, old names still work (with a warning), and nothing shadows a module."""
 
+import __future__
+
 import importlib
 import json
 import pkgutil
@@ -13,7 +15,8 @@ import pytest
 
 import deskorg
 
-SUBPACKAGES = ("core", "datasets", "organize", "mln", "models", "experiments", "render", "perceive", "robot")
+SUBPACKAGES = ("core", "datasets", "organize", "semantic", "mln", "models", "experiments", "render", "perceive", "robot",
+               "web")
 
 
 def _modules_after(code: str) -> list[str]:
@@ -25,7 +28,8 @@ def _modules_after(code: str) -> list[str]:
 
 def _defined_public_names(module) -> set[str]:
     """The names ``module`` defines (eagerly, or lazily through its ``_LAZY`` map), without submodules."""
-    eager = {n for n, v in vars(module).items() if not n.startswith("_") and not isinstance(v, types.ModuleType)}
+    eager = {n for n, v in vars(module).items() if not n.startswith("_") and not isinstance(v, types.ModuleType)
+             and not isinstance(v, __future__._Feature)}  # `from __future__ import annotations` binds a name
     return eager | set(getattr(module, "_LAZY", {}))
 
 
@@ -46,6 +50,8 @@ def test_the_front_door_is_small():
 def test_each_subpackage_all_matches_its_public_names(name):
     if name == "perceive":
         pytest.importorskip("cv2")
+    if name == "web":
+        pytest.importorskip("fastapi")
     pkg = importlib.import_module(f"deskorg.{name}")
     assert sorted(pkg.__all__) == sorted(set(pkg.__all__)), "a name twice"
     with warnings.catch_warnings():

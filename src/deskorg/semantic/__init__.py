@@ -13,9 +13,9 @@ Loaded lazily: ``import deskorg.semantic`` costs nothing until a name is used.
 
 from __future__ import annotations
 
-import importlib
+from .._deprecated import lazy as _lazy
 
-_EXPORTS = {
+_MODULES = {
     "MiniLMEncoder": "encoder", "get_encoder": "encoder", "find_weights": "encoder", "Weights": "encoder",
     "EmbeddingCache": "cache", "default_cache_dir": "cache",
     "WordPieceTokenizer": "tokenizer",
@@ -26,15 +26,12 @@ _EXPORTS = {
     "PLACE_LEARNERS": "registry", "make_place_learner": "registry", "place_learner_class": "registry",
     "attributes": "attributes", "stated": "attributes", "known": "attributes",
 }
+# the house's lazy pattern (deskorg._deprecated.lazy), which tests/test_api.py checks against __all__
+_LAZY = {name: f"{__name__}.{module}" for name, module in _MODULES.items()}
 
 __all__ = ["PLACE_LEARNERS", "CombinedPlacer", "EmbeddingCache", "ExplainedPlacer", "ForestPlacer", "MiniLMEncoder",
            "NearestPlacer", "PlaceLearner", "PrototypePlacer", "Rule", "RulePlacer", "SafetensorsError",
            "TransductivePlacer", "Weights", "WordPieceTokenizer", "apply_rules", "attributes", "default_cache_dir",
            "find_weights", "get_encoder", "known", "make_place_learner", "place_learner_class", "read_safetensors",
            "stated"]
-
-
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__, __dir__ = _lazy(__name__, _LAZY, __all__)
