@@ -20,6 +20,7 @@ def _wide_window(monkeypatch):
     import deskorg.web.sqlite as dbmod
 
     monkeypatch.setattr(dbmod, "GROUP_WINDOW", 60.0)
+    monkeypatch.setattr(dbmod, "HEARTBEAT_FRESH", 0.0)  # every probe commits its heartbeat (tested below)
 
 
 def _db(tmp_path) -> Database:
@@ -239,3 +240,32 @@ def test_the_health_probe_does_not_wait_for_a_long_write_queued_behind_it(tmp_pa
     # (joining the group, it would have waited for the long write's commit)
     assert at["ok"] and at["probe"] < at["long"] - 1.0, at
     assert _stored(db) == {1, 2} and 1 in out[1]
+
+
+def test_a_recent_commit_stands_for_the_heartbeat_and_a_failed_one_does_not(tmp_path, monkeypatch):
+    import deskorg.web.sqlite as dbmod
+
+    monkeypatch.setattr(dbmod, "HEARTBEAT_FRESH", 30.0)
+    db = _db(tmp_path)  # its table's creation committed just now
+    commits = _commits(db)
+    assert [db.health() for _ in range(20)] == [None] * 20 and commits == []  # no fsync per probe
+    assert "MiB of room left" in db.health(min_free=1 << 62)  # the free space is still measured each time
+    other = sqlite3.connect(db.path, isolation_level=None)
+    other.execute("BEGIN EXCLUSIVE")  # another process holding SQLite's write lock still shows
+    try:
+        assert "lock" in db.health(timeout=0.2)
+    finally:
+        other.rollback()
+        other.close()
+    assert commits == []
+    db._committed = None  # as after a failed commit: the next probe writes its heartbeat again
+    assert db.health() is None and commits == ["COMMIT"]
+    assert db.health() is None and commits == ["COMMIT"]  # which then stands for the next ones
+    monkeypatch.setattr(db, "HEARTBEAT", "INSERT INTO missing_table VALUES (?)")
+    monkeypatch.setattr(dbmod, "HEARTBEAT_FRESH", 0.0)  # too old: the probe writes, and its failure shows
+    assert "missing_table" in db.health()
+    monkeypatch.setattr(dbmod, "HEARTBEAT_FRESH", 30.0)
+    with pytest.raises(DatabaseError):
+        with db.write() as conn:  # a write whose commit fails (a deferred foreign key): no proof any more
+            conn.execute("INSERT INTO t (k, ref) VALUES (5, 99)")
+    assert db._committed is None and "missing_table" in db.health()

@@ -36,6 +36,10 @@ GROUP_WINDOW = 0.010
 #: size limit when one is set (``max_bytes``); a participant's save is about a kilobyte, an invite of
 #: hundreds of people to a large study some megabytes
 MIN_FREE = 16 << 20
+#: seconds for which a successful commit (a participant's save, or an earlier probe's heartbeat) stands for
+#: the health check's own: under load, probes then neither fsync nor cut a group commit short; an idle
+#: server's probes (the usual every few seconds) still each commit a heartbeat
+HEARTBEAT_FRESH = 1.0
 
 
 class FairLock:
@@ -163,6 +167,7 @@ class Store:
         self._local = threading.local()
         self._wconn: tuple[sqlite3.Connection, int | None] | None = None  # see _writer
         self._open: _Group | None = None  # the group transaction being filled (see write)
+        self._committed: float | None = None  # time.monotonic() of the last commit, None after a failed one
 
     def connect(self, timeout: float | None = None) -> sqlite3.Connection:
         """A new connection in autocommit mode (we issue BEGIN/COMMIT), rows as :class:`sqlite3.Row`, foreign
@@ -335,6 +340,7 @@ class Store:
         finally:
             if error is not None:
                 group.error = family_error(self.path, error)
+            self._committed = time.monotonic() if error is None else None
             self._open = None
             group.done.set()
 
@@ -361,13 +367,19 @@ class Store:
 
         The heartbeat joins the group it finds open and commits it at once, without waiting for the
         writers queued behind it (a probe behind which a long researcher write queued would otherwise wait
-        for that write too).
+        for that write too).  A commit of this store in the last :data:`HEARTBEAT_FRESH` seconds, with no
+        failed one since, stands for the heartbeat: the probe then still takes the write lock (this
+        server's, then SQLite's: ``BEGIN IMMEDIATE`` and a rollback when no group is open) and measures the
+        free space, but writes nothing and leaves an open group to its writers, so it costs no fsync.
         """
         timeout = self.timeout if timeout is None else timeout
         if not self.ping():
             return "the database does not answer a read"
         if not self._write_lock.acquire(timeout=timeout):
             return f"another write of this server held the database over {timeout:g} s"
+        last = self._committed
+        if last is not None and time.monotonic() - last < HEARTBEAT_FRESH:
+            return self._lock_probe(timeout, min_free)
         group = None
         try:
             group = self._group(timeout)
@@ -391,6 +403,33 @@ class Store:
                 self._end_turn(group, commit=True)
         if group is not None and group.error is not None:
             return str(group.error)
+        return self._short_of_room(room, min_free)
+
+    def _lock_probe(self, timeout: float, min_free: int) -> str | None:
+        """:meth:`health` after a fresh commit, the write lock held: SQLite's lock and the free space, no write."""
+        group = self._open  # handed over by a writer: its writers' commit is theirs, as without the probe
+        conn = None
+        try:
+            if group is None:
+                conn = self._writer()
+                conn.execute(f"PRAGMA busy_timeout = {int(timeout * 1000)}")
+                conn.execute("BEGIN IMMEDIATE")  # another process's lock shows here, as it would to a write
+                conn.execute("ROLLBACK")  # nothing written: nothing to fsync
+            else:
+                conn = group.conn
+            room = self._room(conn)
+        except sqlite3.Error as e:
+            if group is None and conn is not None and conn.in_transaction:
+                conn.rollback()
+            return str(family_error(self.path, e, "the health check"))
+        finally:
+            self._end_turn(group)  # none: let go; a group: hand it on, or commit it as its last writer would
+        if group is not None and group.error is not None:
+            return str(group.error)
+        return self._short_of_room(room, min_free)
+
+    @staticmethod
+    def _short_of_room(room: int, min_free: int) -> str | None:
         if room < min_free:
             return (f"the database has {room / 2**20:.1f} MiB of room left on its disk or under its size limit "
                     f"(expected at least {min_free / 2**20:.0f} MiB)")
