@@ -68,7 +68,7 @@ def test_subpackages_are_light_to_import():
     assert [m for m in ('cv2', 'mujoco', 'scipy', 'sklearn', 'matplotlib') if m in loaded] == []
     from deskorg.models import ForestOrganizer  # no longer an ImportError
 
-    assert ForestOrganizer().get_params()["n_estimators"] > 0
+    assert ForestOrganizer().get_params()["n_estimators"] == "auto"
 
 
 def test_old_front_door_names_still_work_for_one_release_with_a_warning():

@@ -34,7 +34,7 @@ def catalogue_scenes(k: int, n: int, seed: int = 0) -> list[Scene]:
 
 
 def test_compiled_trees_predict_exactly_what_scikit_learn_does(study):
-    m = ForestOrganizer(modalities="HUV", random_state=3, smoothing=0.0).fit(study[:60])
+    m = ForestOrganizer(modalities="HUV", n_estimators=20, random_state=3, smoothing=0.0).fit(study[:60])
     x = np.vstack([F.fixed_quad_rows(F.encode_objects(s, "HUV")) for s in study[:60]])
     y = np.concatenate([[QUAD_INDEX[s.relations.quad[o]] for o in s.ids] for s in study[:60]])
     rf = RandomForestClassifier(n_estimators=20, random_state=3).fit(x, y)
@@ -42,7 +42,7 @@ def test_compiled_trees_predict_exactly_what_scikit_learn_does(study):
     np.testing.assert_allclose(m.quad_trees_.predict_proba(test)[:, rf.classes_], rf.predict_proba(test), atol=1e-12)
     # smoothing: every leaf is mixed with the uniform distribution, so the forest's mean is too
     a = 0.25
-    sm = ForestOrganizer(modalities="HUV", random_state=3, smoothing=a).fit(study[:60])
+    sm = ForestOrganizer(modalities="HUV", n_estimators=20, random_state=3, smoothing=a).fit(study[:60])
     prior = np.full(4, 0.25)
     raw = np.zeros((len(test), 4))
     raw[:, rf.classes_] = rf.predict_proba(test)
@@ -213,3 +213,23 @@ def test_decode_scenes_reports_conflicts_and_agrees_with_predict(study):
 def test_smoothing_must_be_a_weight(study, bad):
     with pytest.raises(ValueError, match=r"smoothing .*expected a weight in \[0, 1\)"):
         ForestOrganizer(smoothing=bad).fit(study[:5])
+
+
+def test_auto_grows_100_trees_on_study_sized_data_and_fewer_where_the_file_bound_needs(study, tmp_path):
+    from deskorg.models import forest
+    from deskorg.models.persistence import MAX_MODEL_BYTES
+    from deskorg.models.persistence import load_model, save_model
+
+    assert forest.AUTO_BYTES == MAX_MODEL_BYTES // 3
+    assert [forest.auto_trees(7 * n, 42 * n) for n in (30, 330, 2_010, 20_010, 10**6)] == [100, 100, 30, 21, 20]
+    one = [s for s in study if s.person == "p01"]
+    m = ForestOrganizer().fit(one)
+    assert m.get_params()["n_estimators"] == "auto" and m.n_estimators_ == 100 == len(m.rel_trees_.roots)
+    save_model(m, tmp_path / "m.model")
+    back = load_model(tmp_path / "m.model")
+    assert back.n_estimators_ == 100 and back.get_params()["n_estimators"] == "auto"
+    assert back.predict(one[:3]) == m.predict(one[:3])
+    m20 = ForestOrganizer(n_estimators=20).fit(one)  # a number is grown as given: the study's 20
+    assert m20.n_estimators_ == 20 == len(m20.quad_trees_.roots)
+    with pytest.raises(ValueError, match="n_estimators"):
+        ForestOrganizer(n_estimators="many").fit(one)

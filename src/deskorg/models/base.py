@@ -51,7 +51,7 @@ QUAD_SLACK_PARAM = [Constraint("a number from 0 to 1", lambda v: isinstance(v, (
 MODALITIES = Constraint("a string of S, H, U, V", lambda v: isinstance(v, str))
 #: a seed numpy takes (its legacy generators stop at 2**32 - 1)
 SEED = [integer(0, 2**32 - 1), NONE]
-#: the most trees a forest may grow (the default is 20; a forest of 10,000 takes hours and gigabytes)
+#: the most trees a forest may grow (the default, "auto", grows at most 100; 10,000 take hours and gigabytes)
 MAX_TREES = 10_000
 
 

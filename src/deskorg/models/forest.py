@@ -1,8 +1,8 @@
 """Random-forest organizers: the study's fixed-K ``forest`` and the permutation-invariant ``forest-anyk``.
 
-Both train two scikit-learn random forests (20 trees, Gini, fully grown, as in
-the study): one predicts each object's quadrant, the other each ordered
-pair's relation.  Their probabilities (:class:`deskorg.core.domain.RelationProbs`)
+Both train two scikit-learn random forests (Gini, fully grown, as in the study; 100 trees on
+study-sized data, see :func:`auto_trees`; ``n_estimators=20`` is the study's own): one predicts
+each object's quadrant, the other each ordered pair's relation.  Their probabilities (:class:`deskorg.core.domain.RelationProbs`)
 go through a decoder (:mod:`deskorg.organize.decoding`, ``decode="joint"`` or
 ``"study"``) to consistent relations, and through :mod:`deskorg.organize.layouts` to
 positions.
@@ -83,6 +83,32 @@ def max_nodes(n_rows: int) -> int:
 def node_bytes(n_classes: int) -> int:
     """Bytes a node takes in the model file: left, right, feature (int32), threshold and class values (float64)."""
     return 3 * 4 + 8 + 8 * n_classes
+
+
+#: ``n_estimators="auto"`` (the default) grows this many trees per forest where the data allows:
+#: scikit-learn's own default, and what nested cross-validation chose on the bundled study data (HUV,
+#: tailored: 100 trees in 20 of 30 outer folds, 50 in 10, 20 in none, each choice made on the outer
+#: fold's training scenes alone; ``python benchmarks/bench_references.py --choose-trees``).  The study's
+#: 20 trees scored 3.5-5.5 points below it after joint decoding (bench_references), the decoder
+#: gaining from the better-estimated probabilities more than the argmax does.
+AUTO_TREES = 100
+#: ... and never fewer than this (the study's 20)
+MIN_AUTO_TREES = 20
+#: ... nor more than fit this worst-case model size (:func:`max_nodes`): a third of the model file's bound,
+#: which keeps 20,010 scenes of 7 objects at about the 20 trees whose fit was measured (issue 24: a 225 MB
+#: model, 2.6 GiB peak) instead of a model the file could not hold
+AUTO_BYTES = (1 << 30) // 3
+
+
+def forest_bytes(n_trees: int, quad_rows: int, rel_rows: int) -> int:
+    """The most bytes ``n_trees`` trees per forest take on ``quad_rows`` object rows and ``rel_rows`` pair rows."""
+    return n_trees * (max_nodes(quad_rows) * node_bytes(len(QUADRANTS)) + max_nodes(rel_rows) * node_bytes(len(RELATIONS)))
+
+
+def auto_trees(quad_rows: int, rel_rows: int) -> int:
+    """The trees per forest ``n_estimators="auto"`` grows: :data:`AUTO_TREES`, fewer where their worst-case size
+    would pass :data:`AUTO_BYTES`, never fewer than :data:`MIN_AUTO_TREES`."""
+    return max(MIN_AUTO_TREES, min(AUTO_TREES, AUTO_BYTES // max(1, forest_bytes(1, quad_rows, rel_rows))))
 
 
 class TreeEnsemble:
@@ -203,12 +229,12 @@ class _ForestOrganizer(DecodingOrganizer):
     """
 
     _name = "forest"
-    _parameter_constraints = {"modalities": [MODALITIES], "n_estimators": [integer(1, MAX_TREES)],
+    _parameter_constraints = {"modalities": [MODALITIES], "n_estimators": [integer(1, MAX_TREES), one_of("auto")],
                               "decode": [one_of(*DECODERS)], "random_state": SEED, "smoothing": [WEIGHT],
                               "quad_slack": QUAD_SLACK_PARAM}
     provides = DecodingOrganizer.provides | {TREES}
 
-    def __init__(self, modalities: str = "HUV", n_estimators: int = 20, decode: str = "joint",
+    def __init__(self, modalities: str = "HUV", n_estimators: int | str = "auto", decode: str = "joint",
                  random_state: int | None = 0, smoothing: float = SMOOTHING, quad_slack: float = QUAD_SLACK):
         self.modalities = modalities
         self.n_estimators = n_estimators
@@ -249,7 +275,9 @@ class _ForestOrganizer(DecodingOrganizer):
         self._check_fit_k(data)
         # checked before any row is encoded or tree grown: a model too large to save is refused now, not after
         # minutes of work (the rows are one per object and one per ordered pair)
-        self._check_size(len(data), sum(s.k for s in data), sum(s.k * (s.k - 1) for s in data))
+        quad_rows, rel_rows = sum(s.k for s in data), sum(s.k * (s.k - 1) for s in data)
+        trees = auto_trees(quad_rows, rel_rows) if self.n_estimators == "auto" else int(self.n_estimators)
+        self._check_size(len(data), quad_rows, rel_rows, trees)
         self.semantic_ = None
         if "S" in mods:  # the names' embeddings, reduced by PCA fitted on the training objects' names
             from ..semantic.modality import SemanticReducer
@@ -268,14 +296,15 @@ class _ForestOrganizer(DecodingOrganizer):
             raise InputError(f"{self._name}.fit: every scene has one object, so there are no pairs to learn from")
         rs = self.random_state
         xq_all = np.vstack(xq)
-        quad = RandomForestClassifier(n_estimators=self.n_estimators, criterion="gini", max_depth=None,
+        quad = RandomForestClassifier(n_estimators=trees, criterion="gini", max_depth=None,
                                       min_samples_leaf=leaf_rows(xq_all.shape[0]),
                                       random_state=rs).fit(xq_all, np.concatenate(yq))
-        rel = RandomForestClassifier(n_estimators=self.n_estimators, criterion="gini", max_depth=None,
+        rel = RandomForestClassifier(n_estimators=trees, criterion="gini", max_depth=None,
                                      min_samples_leaf=leaf_rows(xr_all.shape[0]),
                                      random_state=rs).fit(xr_all, np.concatenate([np.asarray(v, int) for v in yr]))
         self.quad_trees_ = TreeEnsemble.from_forest(quad, len(QUADRANTS), float(self.smoothing))
         self.rel_trees_ = TreeEnsemble.from_forest(rel, len(RELATIONS), float(self.smoothing))
+        self.n_estimators_ = trees
         self.fingerprint_ = F.fingerprint(data)
         self.places_ = places
         self.n_scenes_ = len(data)
@@ -283,15 +312,14 @@ class _ForestOrganizer(DecodingOrganizer):
         self.rel_feature_names_ = self._feature_names(pair=True)
         return self
 
-    def _check_size(self, n_scenes: int, quad_rows: int, rel_rows: int) -> None:
+    def _check_size(self, n_scenes: int, quad_rows: int, rel_rows: int, trees: int) -> None:
         """Refuse (:class:`InputError`) a fit whose trees could exceed the model file's bound, before it starts."""
         from .persistence import MAX_MODEL_BYTES
 
-        most = self.n_estimators * (max_nodes(quad_rows) * node_bytes(len(QUADRANTS))
-                                    + max_nodes(rel_rows) * node_bytes(len(RELATIONS)))
+        most = forest_bytes(trees, quad_rows, rel_rows)
         if most > MAX_MODEL_BYTES:
-            fit = max(1, int(self.n_estimators * MAX_MODEL_BYTES / most))
-            raise InputError(f"{self._name}: {self.n_estimators} trees on {n_scenes:,} scenes could make a model of "
+            fit = max(1, int(trees * MAX_MODEL_BYTES / most))
+            raise InputError(f"{self._name}: {trees} trees on {n_scenes:,} scenes could make a model of "
                              f"up to {most / 1e6:,.0f} MB, more than the {MAX_MODEL_BYTES / 1e6:,.0f} MB a model "
                              f"file may hold; use at most n_estimators={fit} or fewer scenes")
 
@@ -362,6 +390,7 @@ class _ForestOrganizer(DecodingOrganizer):
                              f"the encoding ({nq}/{nr})")
         self.quad_trees_ = TreeEnsemble.from_arrays(arrays, "quad", nq, len(QUADRANTS))
         self.rel_trees_ = TreeEnsemble.from_arrays(arrays, "rel", nr, len(RELATIONS))
+        self.n_estimators_ = len(self.rel_trees_.roots)
         for what, t in (("quad", self.quad_trees_), ("rel", self.rel_trees_)):
             split = t.feature >= 0
             # a NaN threshold sends every input right; an all-zero leaf predicts no class at all
@@ -396,11 +425,12 @@ class ForestOrganizer(_ForestOrganizer):
     (:class:`AnyKForestOrganizer`) handles any K.
 
     Parameters: ``modalities`` (any of H, U, V), ``n_estimators`` (trees per
-    forest, 20 as in the study), ``decode`` (one of
+    forest: ``"auto"``, 100 where the data allows (:func:`auto_trees`); 20 is the study's), ``decode`` (one of
     :data:`~deskorg.organize.decoding.DECODERS`), ``random_state``, ``smoothing``
     (the uniform distribution's weight in the probabilities, :data:`SMOOTHING`; 0 gives the
     study's raw leaf frequencies), ``quad_slack`` (the joint decoder's quadrant budget,
-    :data:`~deskorg.organize.decoding.QUAD_SLACK`: 0 keeps the argmax quadrants).  Learned: ``k_``, ``modalities_``, ``quad_trees_``,
+    :data:`~deskorg.organize.decoding.QUAD_SLACK`: 0 keeps the argmax quadrants).  Learned: ``k_``, ``modalities_``,
+    ``n_estimators_`` (the trees grown per forest), ``quad_trees_``,
     ``rel_trees_``, ``feature_names_``, ``rel_feature_names_``,
     ``fingerprint_``, ``n_scenes_``.
     """
