@@ -217,8 +217,7 @@ def test_smoothing_must_be_a_weight(study, bad):
 
 def test_auto_grows_100_trees_on_study_sized_data_and_fewer_where_the_file_bound_needs(study, tmp_path):
     from deskorg.models import forest
-    from deskorg.models.persistence import MAX_MODEL_BYTES
-    from deskorg.models.persistence import load_model, save_model
+    from deskorg.models.persistence import MAX_MODEL_BYTES, load_model, save_model
 
     assert forest.AUTO_BYTES == MAX_MODEL_BYTES // 3
     assert [forest.auto_trees(7 * n, 42 * n) for n in (30, 330, 2_010, 20_010, 10**6)] == [100, 100, 30, 21, 20]
