@@ -282,3 +282,28 @@ def test_a_push_that_stops_short_is_judged_where_the_object_is_not_where_the_pla
     r = simulate_plan(plan, robot=PANDA)
     (out,) = r.step_outcomes
     assert out.outcome == "misplaced" and out.error_m == pytest.approx(0.06, abs=0.015)
+
+
+def test_cli_plan_writes_a_notebook_s_push_and_reads_it_back(tmp_path):
+    from click.testing import CliRunner
+
+    from deskorg.cli import main
+    from deskorg.core.scenefile import write_scenes
+
+    book = item("notebook", "nb", 0.3, 0.1)
+    write_scenes([Scene("s", (book,), DESK)], tmp_path / "cur.jsonl")
+    write_scenes([Scene("s", (book.moved(-0.3, 0.1),), DESK)], tmp_path / "goal.jsonl")
+    out = tmp_path / "plan.json"
+    r = CliRunner().invoke(main, ["plan", "--current", str(tmp_path / "cur.jsonl"), "--goal",
+                                  str(tmp_path / "goal.jsonl"), "--robot", "panda-mobile", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    data = json.loads(out.read_text())
+    jsonschema.validate(data, SCHEMA)
+    (step,) = data["steps"]
+    assert step["action"] == "push" and step["verdict"]["feasible"]
+    legs = step["push"]["legs"]
+    assert legs[0]["start"] == [0.3, 0.1] and legs[-1]["end"] == [-0.3, 0.1]
+    from deskorg.robot.planfile import read_plan
+
+    back = read_plan(out)
+    assert with_verdicts(back, back.robot).steps[0].check.feasible
