@@ -55,8 +55,9 @@ def timed(fn, repeat=1):
     return best, out
 
 
-def plain_fit(scenes, mods):
-    """The baseline: two bare scikit-learn forests on pre-encoded rows (encoding not timed)."""
+def fixed_rows(scenes, mods):
+    """The forest's fixed-K training rows and labels of annotated ``scenes``: (quad rows, quad labels, pair
+    rows, pair labels), as :class:`deskorg.models.forest.ForestOrganizer` encodes them."""
     xq, yq, xr, yr = [], [], [], []
     for s in scenes:
         e = F.encode_objects(s, mods)
@@ -65,7 +66,12 @@ def plain_fit(scenes, mods):
         xr.append(F.fixed_pair_rows(e))
         pi, pj = F.ordered_pairs(s.k)
         yr += [REL_INDEX[s.relations.dir[(s.ids[a], s.ids[b])]] for a, b in zip(pi, pj)]
-    xq, xr = np.vstack(xq), np.vstack(xr)
+    return np.vstack(xq), yq, np.vstack(xr), yr
+
+
+def plain_fit(scenes, mods):
+    """The baseline: two bare scikit-learn forests on pre-encoded rows (encoding not timed)."""
+    xq, yq, xr, yr = fixed_rows(scenes, mods)
 
     def fit():
         RandomForestClassifier(20, random_state=0).fit(xq, yq)

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from deskorg.core.domain import QUAD_INDEX, QUADRANTS, REL_INDEX, RELATIONS, RelationProbs
+from deskorg.core.domain import QUADRANTS, RELATIONS, RelationProbs
 from deskorg.datasets.simulate import simulate_synthetic
 from deskorg.datasets.study import load_study
 from deskorg.experiments.run import run_experiment
@@ -47,6 +47,7 @@ from deskorg.models.registry import make_model
 from deskorg.organize.decoding import QUAD_SLACK
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_organize import fixed_rows  # noqa: E402
 from targets import Targets, load, quick_args  # noqa: E402
 
 #: how far (accuracy, absolute) the default may fall below a reference before the target is missed: the
@@ -82,17 +83,10 @@ class SklearnReference(DecodingOrganizer):
     def fit(self, scenes, y=None):
         mods = self.checked_modalities()
         data = truth_scenes(as_scenes(scenes, "reference.fit"), "reference.fit")
-        xq, yq, xr, yr = [], [], [], []
-        for s in data:
-            e = F.encode_objects(s, mods)
-            xq.append(F.fixed_quad_rows(e))
-            yq += [QUAD_INDEX[s.relations.quad[o]] for o in s.ids]
-            xr.append(F.fixed_pair_rows(e))
-            pi, pj = F.ordered_pairs(s.k)
-            yr += [REL_INDEX[s.relations.dir[(s.ids[a], s.ids[b])]] for a, b in zip(pi, pj)]
+        xq, yq, xr, yr = fixed_rows(data, mods)
         self.modalities_ = mods
-        self.quad_ = self._classifier().fit(np.vstack(xq), yq)
-        self.rel_ = self._classifier().fit(np.vstack(xr), yr)
+        self.quad_ = self._classifier().fit(xq, yq)
+        self.rel_ = self._classifier().fit(xr, yr)
         self.n_scenes_ = len(data)
         return self
 
