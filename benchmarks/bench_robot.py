@@ -644,31 +644,6 @@ def report_route(routed: list[dict], straight: list[dict]) -> None:
                   f"{ok}/{n - down}")
 
 
-def _ompl_route(ob, og, ou, q0, q1, hit, lo, hi, resolution: float, seed: int, time_limit: float):
-    """OMPL's RRTConnect + simplifySolution between ``q0`` and ``q1``, edges checked every ``resolution`` rad
-    (as a share of the space's extent, OMPL's setting), seeded: the waypoints, or None when unsolved."""
-    ou.RNG.setSeed(seed)
-    sp = ob.RealVectorStateSpace(7)
-    bounds = ob.RealVectorBounds(7)
-    for i in range(7):
-        bounds.setLow(i, float(lo[i]))
-        bounds.setHigh(i, float(hi[i]))
-    sp.setBounds(bounds)
-    sp.setLongestValidSegmentFraction(resolution / sp.getMaximumExtent())
-    ss = og.SimpleSetup(sp)
-    ss.setStateValidityChecker(lambda s: hit(np.array([s[i] for i in range(7)])) is None)
-    start, goal = sp.allocState(), sp.allocState()
-    for i in range(7):
-        start[i], goal[i] = float(q0[i]), float(q1[i])
-    ss.setStartAndGoalStates(start, goal)
-    ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
-    if not ss.solve(time_limit):
-        return None
-    ss.simplifySolution()
-    path = ss.getSolutionPath()
-    return [np.array([path.getState(k)[i] for i in range(7)]) for k in range(path.getStateCount())]
-
-
 def compare_ompl(seeds) -> None:
     """Our RRT-Connect against OMPL's (``ompl`` from PyPI, when installed) on the same routing problems (every
     joint-space route the executor asked for in the route scenes, captured), the same collision check, in CPU
@@ -676,8 +651,6 @@ def compare_ompl(seeds) -> None:
     checked every motion.RESOLUTION rad (searched again at RESOLUTION when that fails: what plan_route does), and
     both searching at RESOLUTION throughout.  Collision checks and waypoints after shortcutting / simplifying."""
     try:
-        from ompl import base as ob
-        from ompl import geometric as og
         from ompl import util as ou
     except ImportError:
         print("ompl comparison: skipped (pip install ompl to run it)")
@@ -715,9 +688,10 @@ def compare_ompl(seeds) -> None:
             return None
 
     def theirs(q0, q1, hit, lo, hi, coarse):
-        way = _ompl_route(ob, og, ou, q0, q1, hit, lo, hi, coarse, 1, motion.TIME_LIMIT)
+        # OMPL as plan_route runs it (motion._ompl_search: RRTConnect, an exact solution only, simplified)
+        way = motion._ompl_search(q0, q1, hit, lo, hi, 1, motion.TIME_LIMIT, coarse)
         if coarse > motion.RESOLUTION and not fine_ok(way, hit):
-            way = _ompl_route(ob, og, ou, q0, q1, hit, lo, hi, motion.RESOLUTION, 1, motion.TIME_LIMIT)
+            way = motion._ompl_search(q0, q1, hit, lo, hi, 1, motion.TIME_LIMIT, motion.RESOLUTION)
         return way
 
     rows = {}

@@ -62,3 +62,37 @@ def test_a_move_that_does_not_move_is_one_point_at_rest():
     q = np.tile(np.array(franka.READY), (4, 1))
     tr = timing.retime(q, curve=True, start=franka.READY)
     assert len(tr.times) == 1 and tr.duration == 0.0 and not np.any(tr.velocities)
+
+
+def test_a_move_home_lasts_in_the_simulation_what_its_export_is_timed_by():
+    """One count of control ticks (motion.substeps) for what the controller plays and what the export times: a park
+    move's smoothstep peaks above JOINT_SPEED, and was played one target per tick while the export split those
+    ticks (the exported home and park moves lasted 58% longer than simulated)."""
+    from tests.helpers import ARM_MISSING, robot_arm
+
+    if robot_arm() is None:  # pragma: no cover - the robot extra is not installed
+        pytest.skip(ARM_MISSING)
+    import mink
+
+    from deskorg.core.domain import Desk, Scene
+    from deskorg.robot.controller import JOINT_SPEED, ArmController
+    from deskorg.robot.ik import CTRL_DT, ArmIK
+    from deskorg.robot.mjcf import build_world
+    from deskorg.robot.motion import tick_times
+    from deskorg.robot.profiles import robot_profile
+    from deskorg.robot.sim import import_mujoco
+
+    mj = import_mujoco()
+    prof = robot_profile("panda", Desk(1.6, 0.9))
+    w = build_world(mj, Scene(scene="s", desk=Desk(1.6, 0.9), objects=()), prof, {}, {})
+    arm = prof.arms[0]
+    ik = ArmIK(mj, mink, arm)
+    w.data.qpos[w.qadr[arm.name]] = w.data.ctrl[w.act[arm.name]] = ik.ready
+    ctl = ArmController(w, {arm.name: ik}, mink)
+    start, t0 = np.array(w.data.ctrl[w.act[arm.name]]), w.data.time
+    assert ctl.home(arm.name, park=True) is None
+    (_, _, _, path), = ctl.log
+    played = w.data.time - t0 - 0.2  # less the settle after it
+    assert played == pytest.approx(float(tick_times(path, dt=CTRL_DT, vmax=JOINT_SPEED, start=start)[-1]), abs=1e-6)
+    # and no joint target moved faster than JOINT_SPEED on the way (the smoothstep's peak split)
+    assert played > len(path) * CTRL_DT

@@ -10,7 +10,7 @@ import numpy as np
 from .collision import PathChecker
 from .ik import CTRL_DT, ArmIK, DryRun, tool_target
 from .mjcf import World
-from .motion import NoRoute, plan_route, time_parameterise
+from .motion import NoRoute, plan_route, substeps, time_parameterise
 
 #: a waypoint counts as reached within this (m)
 REACHED = 0.002
@@ -89,29 +89,35 @@ class ArmController:
     def go(self, arm: str, p, yaw: float, speed: float, settle: bool = True, planned: "DryRun | None" = None) -> float:
         """Move the TCP in a straight line to p; returns the IK error at p (kinematic copy).  ``planned``: the
         dry run of this very move (its first move is played back, then dropped from it), else IK solves live."""
-        ik, d, act = self.iks[arm], self.w.data, self.w.act[arm]
+        ik = self.iks[arm]
         target = tool_target(self.mink, *p, yaw)
-        last = np.array(d.ctrl[act])
         if planned is not None:
             qs, ik_error, end = planned.joints.pop(0), planned.errors.pop(0), planned.ends.pop(0)
             ik.cfg.update(end)
         else:
             qs, ik_error = ik.path(target, speed), None
-        for q in qs:
-            # The servos follow at most ~0.9 rad/s (force limit over joint damping) and a straight tool line can
-            # need a fast swing of the redundant joints: split such a tick so that no joint target moves faster
-            # than JOINT_SPEED, else the arm lags off the line (and lands a finger on the object)
-            k = max(1, int(math.ceil(float(np.max(np.abs(q - last))) / (JOINT_SPEED * CTRL_DT))))
-            for j in range(1, k + 1):
-                d.ctrl[act] = last + (q - last) * (j / k)
-                self.physics()
-            last = q
+        self.play(arm, qs)
         if settle:
             for _ in range(100):
                 if np.linalg.norm(self.tcp(arm) - np.asarray(p)) < REACHED:
                     break
                 self.physics()
         return ik.error(target) if ik_error is None else ik_error
+
+    def play(self, arm: str, qs) -> None:
+        """Play joint targets ``qs`` (one per control tick) on ``arm``: the servos follow at most ~0.9 rad/s (force
+        limit over joint damping) and a straight tool line can need a fast swing of the redundant joints, so a tick
+        whose targets would move a joint faster than JOINT_SPEED is split (:func:`~deskorg.robot.motion.substeps`,
+        the count the export times the move by), else the arm lags off the line (and lands a finger on the
+        object)."""
+        d, act = self.w.data, self.w.act[arm]
+        last = np.array(d.ctrl[act])
+        for q in qs:
+            k = substeps(q, last, dt=CTRL_DT, vmax=JOINT_SPEED)
+            for j in range(1, k + 1):
+                d.ctrl[act] = last + (q - last) * (j / k)
+                self.physics()
+            last = q
 
     def _joint_path(self, arm: str, q1) -> list[np.ndarray]:
         """Joint targets, one per control tick, from the arm's current target to ``q1`` (smoothstep, JOINT_SPEED)."""
@@ -136,9 +142,7 @@ class ArmController:
                 return f"{'parking' if park else 'going back to ready'}: {hit[1]}; no joint-space route: {e}"
             path = list(time_parameterise(way, vmax=JOINT_SPEED, dt=CTRL_DT).positions[1:])
         self.log.append((arm, "park" if park else "ready", hit is not None, path))
-        for q in path:
-            d.ctrl[act] = q
-            self.physics()
+        self.play(arm, path)  # as every move, and as exported (its smoothstep peaks faster than JOINT_SPEED)
         self.physics(int(0.2 / CTRL_DT))
         ik.set_arm(q1)
         self.parked[arm] = park

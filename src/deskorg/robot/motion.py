@@ -321,6 +321,13 @@ def time_parameterise(waypoints: Sequence[np.ndarray], *, vmax: float | Sequence
     return Trajectory(np.array(times), np.array(pos), np.array(vel))
 
 
+def substeps(q: np.ndarray, last: np.ndarray, *, dt: float, vmax: float) -> int:
+    """Into how many control ticks of ``dt`` the simulated controller splits the move of its joint targets from
+    ``last`` to ``q``, so that no joint target moves faster than ``vmax`` (the one count the controller plays,
+    :meth:`deskorg.robot.controller.ArmController.play`, and the export times, :func:`tick_times`)."""
+    return max(1, int(math.ceil(float(np.max(np.abs(np.asarray(q, dtype=float) - last))) / (vmax * dt) - 1e-9)))
+
+
 def tick_times(ticks: Sequence[np.ndarray], *, dt: float, vmax: float, start: np.ndarray | None = None) -> np.ndarray:
     """When each joint target of ``ticks`` (one per control tick) is reached as the simulated controller plays
     them (:meth:`deskorg.robot.controller.ArmController.go`): one tick of ``dt`` each, split into as many ticks as keep
@@ -329,7 +336,7 @@ def tick_times(ticks: Sequence[np.ndarray], *, dt: float, vmax: float, start: np
     t, out = 0.0, []
     for q in ticks:
         q = np.asarray(q, dtype=float)
-        t += dt * max(1, int(math.ceil(float(np.max(np.abs(q - last))) / (vmax * dt) - 1e-9)))
+        t += dt * substeps(q, last, dt=dt, vmax=vmax)
         out.append(t)
         last = q
     return np.array(out)
