@@ -237,6 +237,27 @@ def test_the_simulated_base_drives_while_holding_and_every_step_is_judged_ok(mon
         # no faster than the base's limits allow
         assert seconds >= drive_time(MB, path) - 0.011
     assert drives[1][0][0] == plan.steps[0].base[0] and drives[1][0][-1] == plan.steps[0].base[1]
+    # --trajectories exports each drive as a timed base segment: where the simulated base drove, within its limits,
+    # lasting what the simulation took, the drive while holding between the lift and the carry
+    data = json.loads(json.dumps(plan_to_dict(plan, r.motions)))
+    jsonschema.validate(data, SCHEMA)
+    exported = [(sg, names) for st in data["steps"] for names in [[x["name"] for x in st["motion"]["segments"]]]
+                for sg in st["motion"]["segments"] if sg["type"] == "base"]
+    assert len(exported) == 3
+    for (sg, names), (path, _q, seconds, _t) in zip(exported, drives):
+        pts = sg["base_points"]
+        assert sg["frame_id"] == "desk" and sg["child_frame_id"] == MB.frame_id
+        assert pts[0]["pose"][:2] == pytest.approx([path[0].x, path[0].y], abs=1e-6)
+        assert pts[-1]["pose"] == pytest.approx([path[-1].x, path[-1].y, math.remainder(path[-1].yaw, 2 * math.pi)],
+                                                abs=1e-6)
+        assert sg["duration"] == pytest.approx(drive_time(MB, path), abs=1e-3) and sg["duration"] <= seconds + 1e-6
+        t = [p["time_from_start"] for p in pts]
+        assert all(b > a for a, b in zip(t, t[1:]))
+        for p in pts:
+            vx, vy, w = p["velocity"]
+            assert math.hypot(vx, vy) <= MB.speed + 1e-6 and abs(w) <= MB.yaw_speed + 1e-6
+    holding = exported[1][1]
+    assert holding.index("drive while holding") == holding.index("carry") - 1
 
 
 def test_the_planner_s_fingers_are_the_simulated_fingers():

@@ -180,6 +180,42 @@ def tcp_in_desk(base: Pose, q_real) -> tuple[Pose, tuple[float, float, float, fl
     return Pose(base.x + p[0], base.y + p[1], base.z + p[2]), matrix_quaternion(r)
 
 
+def _base_drive(path, prof, fr: "_Frame") -> dict[str, Any]:
+    """A mobile base's drive along ``path`` (base_link poses, desk frame) as the simulator drives it
+    (:func:`deskorg.robot.mobile.segment_time`: each stretch rest to rest within the base's speed, acceleration, turn
+    rate and turn acceleration), sampled every EXPORT_DT s and at each stop: ``base_points`` with
+    ``time_from_start``, ``pose`` (``[x, y, yaw]`` of base_link in the file's frame) and ``velocity``
+    (``[vx, vy, yaw rate]``, central differences, zero at the stops)."""
+    from .mobile import along, segment_fraction, segment_time
+    from .timing import EXPORT_DT
+
+    mb = prof.base
+    t0, times, poses = 0.0, [0.0], [path[0]]
+    for a, b in zip(path, path[1:]):
+        total = segment_time(mb, a, b)
+        n = max(1, int(math.ceil(total / EXPORT_DT - 1e-9)))
+        for k in range(1, n + 1):
+            t = total * k / n
+            times.append(t0 + t)
+            poses.append(along(a, b, segment_fraction(mb, a, b, t)))
+        t0 += total
+    xyz = [fr.pose(p) for p in poses]
+    q = np.array([[p.x, p.y, p.yaw] for p in xyz])
+    q[:, 2] = np.unwrap(q[:, 2])
+    t = np.array(times)
+    v = np.zeros_like(q)
+    if len(q) > 2:
+        v[1:-1] = (q[2:] - q[:-2]) / (t[2:] - t[:-2])[:, None]
+    stops = {round(x, 9) for x in np.cumsum([0.0] + [segment_time(mb, a, b) for a, b in zip(path, path[1:])])}
+    for i, ti in enumerate(t):
+        if round(ti, 9) in stops:
+            v[i] = 0.0
+    return {"frame_id": fr.frame_id, "child_frame_id": mb.frame_id, "duration": round(float(t[-1]), 4),
+            "base_points": [{"time_from_start": round(float(ti), 4),
+                             "pose": [round(float(x), 6) for x in (qi[0], qi[1], wrap_angle(float(qi[2])))],
+                             "velocity": [round(float(x), 6) for x in vi]} for ti, qi, vi in zip(t, q, v)]}
+
+
 def _motion_record(rec: Mapping[str, Any], plan: Plan, fr: "_Frame") -> dict[str, Any]:
     """A step's validated motion (:func:`deskorg.robot.steps.motion_record`, desk frame, the simulated model's
     joints) as the plan file's ``motion`` record (docs/plan.md): the real Panda's joints (franka_description's
@@ -224,6 +260,8 @@ def _motion_record(rec: Mapping[str, Any], plan: Plan, fr: "_Frame") -> dict[str
                 out["target_tcp"] = fr.record(Pose(x, y, z), quat)
                 out["goal_tcp"] = fr.record(*tcp_in_desk(arms[arm].base, [round(float(v), 6)
                                                                           for v in tr.positions[-1]]))
+        elif sg["type"] == "base":
+            out.update(_base_drive(sg["path"], plan.robot, fr))
         elif sg["type"] == "gripper":
             out["width"] = round(float(sg["width"]), 6)
             if "force" in sg:  # franka_msgs/action/Grasp; an opening is a franka_msgs/action/Move

@@ -469,6 +469,7 @@ class StepExecutor:
         if why is not None:
             return f"the planned drive collides: {why}"
         self._drive(arm, path)
+        self.drives["before"] = path
         return None
 
     def support_of(self, oid: str, s) -> str | None:
@@ -509,8 +510,10 @@ class StepExecutor:
             return StepOutcome(n, s.object, job.arm, "blocked", detail="the planned path collides: " + motion.why,
                                problems=["blocked"])
         self.motion = motion
+        if self.drive_plan is not None:
+            self.drives["holding"] = self.drive_plan
         self.records[n] = motion_record(job.arm, motion, self.ctl.log, s.object, job.g, sorted(job.allowed),
-                                        self.starts)
+                                        self.starts, self.drives)
         return self._execute(n, s, job, motion)
 
     def _begin(self, n, s, o, placed) -> "_Job | StepOutcome":
@@ -552,6 +555,7 @@ class StepExecutor:
         if out is not None:
             return out
         self.base_touched = []
+        self.drives = {}  # this step's drives for the export: "before" (to the pick stop), "holding"
         if stops is not None:
             why = self.drive_to(arm, stops[0])
             if why is not None:
@@ -764,13 +768,16 @@ class _Job:
     upright: "tuple[float, float, float] | None" = None
 
 
-def motion_record(arm: str, m: StepMotion, homes, oid: str, g, allowed, starts=None) -> dict:
+def motion_record(arm: str, m: StepMotion, homes, oid: str, g, allowed, starts=None, drives=None) -> dict:
     """A step's validated motion as the simulator runs it, in the desk frame, for export
     (:func:`deskorg.robot.planfile.plan_to_dict`): ``segments`` in order, each a joint move (``type`` ``joint``:
     joint targets per control tick, routed or a joint-space move home), a straight tool move (``linear``: the same,
     plus its TCP goal ``(x, y, z, closing yaw)``), a gripper command, or an event on the object (``allow_touch``
     before the hand goes down beside it, ``attach`` once grasped, ``detach`` once let go, ``restore_touch`` after the
-    retreat); ``starts``: each arm's joint targets as the step began (where its first move starts)."""
+    retreat); ``starts``: each arm's joint targets as the step began (where its first move starts); ``drives``: a
+    mobile base's drives (``"before"``: to the pick's stop, the arm parked, after the moves home; ``"holding"``:
+    to the place's stop, after the lift), each a ``base`` segment with the stops it drives through (``path``:
+    base_link poses in the desk frame)."""
     assert m.run is not None and m.retreat is not None
     segs: list[dict] = [{"name": name, "type": "joint", "arm": a, "routed": routed, "ticks": list(ticks)}
                         for a, name, routed, ticks in homes]
@@ -783,11 +790,18 @@ def motion_record(arm: str, m: StepMotion, homes, oid: str, g, allowed, starts=N
                 "ticks": list(ticks), "goal": goal}
 
     touch = {"objects": [oid] + [k for k in allowed if k != oid], "arm": arm}
+    drives = drives or {}
+
+    def drive(name, key):
+        path = drives.get(key)
+        return [] if path is None else [{"name": name, "type": "base", "arm": arm, "path": list(path)}]
+
+    segs += drive("drive", "before")
     segs += [move(0), {"name": "open", "type": "gripper", "arm": arm, "width": g.opening},
              {"name": "allow_touch", "type": "allow_touch", **touch}, move(1), move(2),
              {"name": "grasp", "type": "gripper", "arm": arm, "width": g.width, "force": g.force},
              {"name": "attach", "type": "attach", "arm": arm, "object": oid},
-             move(3), move(4), move(5), move(6), move(7),
+             move(3), move(4), *drive("drive while holding", "holding"), move(5), move(6), move(7),
              {"name": "open", "type": "gripper", "arm": arm, "width": g.opening},
              {"name": "detach", "type": "detach", "arm": arm, "object": oid}, move(8), move(9),
              {"name": "restore_touch", "type": "restore_touch", **touch}]
