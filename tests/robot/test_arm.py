@@ -135,12 +135,10 @@ def test_cli_simulate_robot_panda_reports_outcomes_and_never_leaves_partial_fram
     assert [x.name for x in mine.iterdir()] == ["keep.txt"]
 
 
-@pytest.mark.parametrize("name", ["panda", "panda-pair"])
-def test_the_video_camera_keeps_the_whole_desk_in_view_and_the_last_frame_hides_nothing(name):
+def _view(cam, aspect: float = 1.5):
+    """The camera's eye and ``in_view(x, y)``: whether that desk point lies inside its field of view."""
     import numpy as np
 
-    prof = robot_profile(name, DESK)
-    cam = robotsim.camera(mujoco, DESK, prof, 480 / 320)
     az, el = math.radians(cam.azimuth), math.radians(cam.elevation)
     fwd = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
     eye = np.asarray(cam.lookat) - cam.distance * fwd
@@ -148,11 +146,25 @@ def test_the_video_camera_keeps_the_whole_desk_in_view_and_the_last_frame_hides_
     right /= np.linalg.norm(right)
     up = np.cross(right, fwd)
     half_v = math.radians(45 / 2)
-    half_h = math.atan(math.tan(half_v) * 1.5)
+    half_h = math.atan(math.tan(half_v) * aspect)
+
+    def in_view(x, y):
+        v = np.array([x, y, 0.0]) - eye
+        return abs(math.atan2(v @ right, v @ fwd)) < half_h and abs(math.atan2(v @ up, v @ fwd)) < half_v
+
+    return eye, in_view
+
+
+@pytest.mark.parametrize("name", ["panda", "panda-pair"])
+def test_the_video_camera_keeps_the_whole_desk_in_view_and_the_last_frame_hides_nothing(name):
+    import numpy as np
+
+    prof = robot_profile(name, DESK)
+    cam = robotsim.camera(mujoco, DESK, prof, 480 / 320)
+    eye, in_view = _view(cam)
     for x in (-DESK.width / 2, DESK.width / 2):
         for y in (-DESK.depth / 2, DESK.depth / 2):
-            v = np.array([x, y, 0.0]) - eye
-            assert abs(math.atan2(v @ right, v @ fwd)) < half_h and abs(math.atan2(v @ up, v @ fwd)) < half_v
+            assert in_view(x, y)
     for a in prof.arms:  # looking past the arms, not over them: no base stands between the camera and the desk
         assert np.linalg.norm(np.array([a.base.x, a.base.y, 0]) - eye) > cam.distance * 0.8
     if name == "panda":
@@ -162,23 +174,12 @@ def test_the_video_camera_keeps_the_whole_desk_in_view_and_the_last_frame_hides_
 
 
 def test_the_video_camera_keeps_every_stop_of_a_mobile_base_in_view():
-    import numpy as np
-
     from deskorg.robot.mobile import stops
 
     prof = robot_profile("panda-mobile", DESK)
-    cam = robotsim.camera(mujoco, DESK, prof, 480 / 320)
-    az, el = math.radians(cam.azimuth), math.radians(cam.elevation)
-    fwd = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
-    eye = np.asarray(cam.lookat) - cam.distance * fwd
-    right = np.cross(fwd, [0, 0, 1.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, fwd)
-    half_v = math.radians(45 / 2)
-    half_h = math.atan(math.tan(half_v) * 1.5)
+    _, in_view = _view(robotsim.camera(mujoco, DESK, prof, 480 / 320))
     for b in stops(DESK, prof.base).bases:  # wherever the base drives, it stays in the picture
-        v = np.array([b.x, b.y, 0.0]) - eye
-        assert abs(math.atan2(v @ right, v @ fwd)) < half_h and abs(math.atan2(v @ up, v @ fwd)) < half_v, b
+        assert in_view(b.x, b.y), b
 
 
 def test_frames_are_drawn_on_their_own_thread_in_order_and_its_failure_is_raised():

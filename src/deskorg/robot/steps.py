@@ -370,12 +370,9 @@ class StepExecutor:
             checker.held_cos, checker.held_desk = HELD_COS, False
             if drive is not None:
                 self._base_at(ik, drive[0])
-        if retreat.worst > IK_LIMIT:
-            return StepMotion(False, travel, outcome="unreachable", ik_miss=retreat.worst,
-                              why=f"IK cannot follow the retreat: misses by {retreat.worst * 1000:.1f} mm")
-        if hit is not None:
-            return StepMotion(False, travel, outcome="blocked",
-                              why=f"on the {MOVE_NAMES[8 + hit[0]]}, {hit[1]} (carry {travel * 1000:.0f} mm up)")
+        refused = _retreat_refused(travel, retreat, hit, "", f"carry {travel * 1000:.0f} mm up")
+        if refused is not None:
+            return refused
         routed += ("carry",) if info2 else ()
         up_p, up_q = min(travel, zp + NEAR), min(travel, zq + NEAR)
         targets = ((px, py, travel, y1), (px, py, up_p, y1), (px, py, zp, y1), (px, py, up_p, y1), (px, py, travel, y1),
@@ -388,12 +385,9 @@ class StepExecutor:
                         level, back) -> StepMotion:
         """An upright step's :class:`StepMotion` (see :meth:`plan_motion`): its moves' TCP goals carry the level
         hand's orientation (x, y, z, closing yaw, then the quaternion x, y, z, w)."""
-        if retreat.worst > IK_LIMIT:
-            return StepMotion(False, travel, outcome="unreachable", ik_miss=retreat.worst,
-                              why=f"IK cannot follow the retreat from the cup: misses by {retreat.worst * 1000:.1f} mm")
-        if hit is not None:
-            return StepMotion(False, travel, outcome="blocked",
-                              why=f"on the {MOVE_NAMES[8 + hit[0]]}, {hit[1]} (standing it upright)")
+        refused = _retreat_refused(travel, retreat, hit, " from the cup", "standing it upright")
+        if refused is not None:
+            return refused
         routed += ("carry",) if info2 else ()
         (px, py, zp), (qx, qy) = pick, cxy
         over, release, out = upright
@@ -745,6 +739,16 @@ class StepExecutor:
         detail = "; ".join(f"{c}: {t}" for c, t in problems)
         return StepOutcome(n, s.object, job.arm, result, slip, err, knocked, ik_err, detail, tracking,
                            [c for c, _ in problems])
+
+
+def _retreat_refused(travel: float, retreat: DryRun, hit, where: str, how: str) -> "StepMotion | None":
+    """The refusal of a step whose retreat IK cannot follow or whose retreat ``hit`` something (``None``: neither)."""
+    if retreat.worst > IK_LIMIT:
+        return StepMotion(False, travel, outcome="unreachable", ik_miss=retreat.worst,
+                          why=f"IK cannot follow the retreat{where}: misses by {retreat.worst * 1000:.1f} mm")
+    if hit is not None:
+        return StepMotion(False, travel, outcome="blocked", why=f"on the {MOVE_NAMES[8 + hit[0]]}, {hit[1]} ({how})")
+    return None
 
 
 @dataclass(frozen=True)
