@@ -160,6 +160,8 @@ class StepExecutor:
         self.stop: int | None = None
         self.drive_plan: list | None = None
         self.base_touched: list[str] = []
+        #: a mobile base's drives in the step being run, for its export (motion_record's ``drives``)
+        self.drives: dict = {}
         if robot.base is not None:
             from .mobile import base_for_arm, stops
 
