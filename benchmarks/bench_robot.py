@@ -38,6 +38,8 @@ smoke run).  Every figure is measured in this run:
   the target is >= 95% by one robot;
 * panda-mobile (``--mobile N``): the study desks ``panda-mobile`` executes whole (the coverage's goals from new messy
   starts) until N steps, simulated: outcomes, false oks, the planner's CPU per step (target median <= 0.2 s);
+* upright (``--upright N``): the coverage's steps that stand a writing tool upright IN a cup, each simulated alone
+  on the desk as the planner has it before that step: outcomes and false oks;
 * ideal backend: planning latency (against annotating the goal) and simulated seconds per wall second;
 * ``--video`` (skip with ``--no-video``): ``deskorg simulate-robot`` of a 2-step plan as whole processes, with and
   without ``--video``, measured in the same run: the wall ratio against the issue's 3x (CPU beside it).
@@ -829,6 +831,65 @@ def coverage(n_desks: int, rng) -> None:
           f"(bases at {best[1][0]:+.2f}, {best[1][1]:+.2f} and {best[2][0]:+.2f}, {best[2][1]:+.2f})", flush=True)
 
 
+def upright_plans(n_desks: int, rng, most: int):
+    """The coverage's steps that stand a writing tool upright IN a cup (the same study desks and messy starts), each
+    as a one-step plan on the desk as the planner has it just before that step (the steps before it may include
+    refused ones, which a plan of the whole desk could not simulate): ``(scene, plan)`` for at most ``most`` of
+    those the planner calls feasible whose cup holds nothing yet (the simulator builds a cup holding something at
+    the start as a solid), and how many it refused."""
+    from deskorg.core.annotation import is_in
+    from deskorg.datasets import load_study
+    from deskorg.robot.planner import Plan, Planner, _Run
+
+    study = load_study()
+    desks = study[:: max(1, len(study) // n_desks)][:n_desks]
+    prof = robot_profile("panda-mobile", DESK)
+    out, refused = [], 0
+    for goal in desks:
+        cur = messy_start(goal, rng)
+        if cur is None:
+            continue
+        run = _Run(Planner(robot=prof), cur, goal, ("current", "goal"))
+        try:
+            steps = run.steps()
+        except PlanError:
+            continue
+        for k, st in enumerate(steps):
+            leg = run.legs(k, st)[0]
+            if leg.grasp_kind != "upright":
+                continue
+            before = run.history[k]
+            cup = run.inside[st.object][0]
+            if not leg.check.feasible:
+                refused += 1
+            elif not any(is_in(v, before[cup]) for kk, v in before.items() if kk != cup) and len(out) < most:
+                out.append((goal.scene, Plan(cur.with_objects(list(before.values())), goal, (replace(leg, base=None),),
+                                             robot=prof)))
+    return out, refused
+
+
+def run_upright(item):
+    scene, plan = item
+    r = simulate_plan(plan, robot=plan.robot)
+    (st,) = r.step_outcomes
+    return scene, st.outcome, st.detail, bool(false_oks(plan, r))
+
+
+def report_upright(results, refused: int) -> None:
+    ok = sum(o == "ok" for _, o, _, _ in results)
+    lies = sum(f for *_, f in results)
+    by = {}
+    for _, o, _, _ in results:
+        by[o] = by.get(o, 0) + 1
+    print(f"writing tools stood upright IN a cup (panda-mobile, the coverage's desks, each step alone on the desk as "
+          f"planned before it): {ok}/{len(results)} ok (" + ", ".join(f"{k} {v}" for k, v in sorted(by.items()))
+          + f"); {refused} such steps refused by the planner", flush=True)
+    for scene, o, detail, _ in results:
+        if o != "ok":
+            print(f"  {scene}: {o}: {detail[:160]}")
+    TARGETS.check("upright steps: no step reported ok fails the final 3-D check", lies == 0, f"{lies}")
+
+
 def mobile_plans(n_desks: int, n_steps: int, rng):
     """Plans of the coverage's study desks (the same goals and messy starts as :func:`coverage`) that ``panda-mobile``
     executes whole (every step feasible), then the same goals from further messy starts, until they hold
@@ -1002,12 +1063,14 @@ def main(argv=None) -> int:
     ap.add_argument("--mobile", type=int, default=100,
                     help="steps of study desks simulated with panda-mobile (whole desks, at least this many steps)")
     ap.add_argument("--compare-ompl", action="store_true", help="time OMPL's RRTConnect on the route problems too")
+    ap.add_argument("--upright", type=int, default=100,
+                    help="at most this many of the coverage's writing-tool-into-a-cup steps simulated")
     ap.add_argument("--no-video", dest="video", action="store_false",
                     help="skip timing simulate-robot with and without --video")
     args = quick_args(ap, "4 picks, 1 demo, 1 pair run, 1 desk, 5 hard scenes").parse_args(argv)
     if args.quick:
         args.picks, args.demos, args.pair, args.desks, args.hard, args.coverage, args.route = 4, 1, 1, 1, 5, 10, 2
-        args.mobile = 5
+        args.mobile, args.upright = 5, 3
     coverage(args.coverage, np.random.default_rng(0))
     mplans, mcpu = mobile_plans(max(args.coverage, 1), args.mobile, np.random.default_rng(1)) if args.mobile > 0 \
         else ([], [])
@@ -1043,6 +1106,9 @@ def main(argv=None) -> int:
         t_mobile = time.perf_counter()
         mobile = [r for r in pool.map(run_mobile, mplans) if r is not None]
         t_mobile = time.perf_counter() - t_mobile
+        uplans, urefused = upright_plans(max(args.coverage, 1), np.random.default_rng(0), args.upright) \
+            if args.upright > 0 else ([], 0)
+        upright = pool.map(run_upright, uplans)
     if routed:
         report_route(routed, straight)
     exports += [r[5] for r in demo] + [r[4] for r in pair]
@@ -1068,6 +1134,8 @@ def main(argv=None) -> int:
         report_steps(psteps, "  panda-pair steps")
     if mobile:
         report_mobile(mobile, mcpu, t_mobile, args.mobile)
+    if upright:
+        report_upright(upright, urefused)
     seven_objects(range(args.desks))
     if args.video:
         video_ratio()
