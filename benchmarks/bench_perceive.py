@@ -22,7 +22,7 @@ import numpy as np
 
 from deskorg.core.geometry import quadrant
 from deskorg.perceive import perceive
-from deskorg.perceive.synth import synth_photo
+from deskorg.perceive.synth import synth_photo, synth_room_photo
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from targets import Targets, quick_args  # noqa: E402
@@ -82,7 +82,65 @@ def main() -> int:
                 sel = [right for c, right in pairs if lo <= c < hi]
                 cells.append(f"{len(sel)}; {np.mean(sel):.0%}" if sel else "0; -")
             print(f"    {a:<6} " + " | ".join(cells))
+    room(n.photos // 3 * 4 or 8)
     return Targets().exit_code()
+
+
+def _iou(a, b) -> float:
+    iw = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    ih = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    return iw * ih / max(a[2] * a[3] + b[2] * b[3] - iw * ih, 1e-9)
+
+
+def room(photos: int) -> None:
+    """Desks covering 25-60% of the frame beside a wall, a floor and a chair (synth_room_photo, seeds 1000..):
+    objects found (box IoU >= 0.5, one to one) and false (a report that finds none and does not lie on an
+    object cut by the frame or hidden by the chair), with the desk found automatically."""
+    import warnings
+
+    from deskorg.errors import PerceptionError
+    from deskorg.perceive import desk_view
+
+    found = total = false = reported = 0
+    hows: dict[str, int] = {}
+    for seed in range(1000, 1000 + photos):
+        r = synth_room_photo(6, seed=seed)
+        total += len(r.boxes)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                s = perceive(r.image, r.scene.desk, None)
+        except PerceptionError:
+            hows["no objects"] = hows.get("no objects", 0) + 1
+            continue
+        info = s.extra["perception"]
+        hows[info["desk"]] = hows.get(info["desk"], 0) + 1
+        view = desk_view(np.asarray(info["corners"], float), s.desk, info["px_per_m"])
+        boxes = []
+        for o in s.objects:
+            pts = view.desk_to_image(o.polygon)
+            (x0, y0), (x1, y1) = pts.min(axis=0), pts.max(axis=0)
+            boxes.append((x0, y0, x1 - x0, y1 - y0))
+        pairs = sorted(((_iou(b, t), i, j) for i, b in enumerate(boxes) for j, t in enumerate(r.boxes)), reverse=True)
+        ur, ut = set(), set()
+        for v, i, j in pairs:
+            if v >= 0.5 and i not in ur and j not in ut:
+                ur.add(i)
+                ut.add(j)
+        found += len(ut)
+        reported += len(boxes)
+        false += sum(1 for i, b in enumerate(boxes) if i not in ur
+                     and not any(_iou(b, h) > 0 and _inside(b, h) >= 0.5 for h in r.hidden))
+    print(f"desk among other surfaces ({photos} drawn photos, desk 25-60% of the frame, found automatically): "
+          f"found {found}/{total} ({found / max(total, 1):.0%}), false {false}/{reported} "
+          f"({false / max(reported, 1):.0%}) of reported; desk taken as: "
+          + ", ".join(f"{k} {v}" for k, v in sorted(hows.items())))
+
+
+def _inside(a, b) -> float:
+    iw = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    ih = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    return iw * ih / max(a[2] * a[3], 1e-9)
 
 
 if __name__ == "__main__":

@@ -82,7 +82,8 @@ def perceive(photo, desk_size, desk_corners, detections, categories, min_score, 
     low = sum(bool(o.extra.get("low_confidence")) for o in scene.objects)
     how = scene.extra["perception"]["desk"]
     corners = {"given": "desk corners given", "found": "desk corners found",
-               "bounded": "desk bounded by the photo's edge", "frame": "desk taken as the whole photo"}[how]
+               "bounded": "desk bounded by the photo's edge", "frame": "desk taken as the whole photo",
+               "region": "desk found as a region among other surfaces"}[how]
     names = "" if scene.extra["perception"]["detector"] == "coco" else "; no names (use --detections for them)"
     info(f"{plural(scene.k, 'object')} ({low} with a low-confidence attribute), {corners}{names}"
          + (f" -> {output}" if output != "-" else "") + (f", overlay -> {overlay}" if overlay else ""))

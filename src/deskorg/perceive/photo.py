@@ -40,6 +40,7 @@ from .homography import (
     parse_corners,
 )
 from .labels import place_labels
+from .region import desk_region
 from .segment import SegmentParams, lab_float, segment_scored
 
 __all__ = [
@@ -242,7 +243,9 @@ def perceive(image: Any, desk: Desk, corners=None, *, detections: Any = None, sc
     outline polygon; ``extra`` holds per-attribute ``confidence`` and the
     ``low_confidence`` list.  Without ``corners`` the desk is found, or bounded
     by the photo's edges where it runs past them, or taken to fill the frame
-    (:func:`locate_desk`; a warning says which).  ``px_per_m``: the top-down
+    (:func:`locate_desk`), or, where the frame holds a wall, a floor or a chair beside it, chosen among
+    them as a region (:func:`~deskorg.perceive.region.desk_region`; ``perception.desk`` is ``"region"``
+    and only that region is searched); a warning says which.  ``px_per_m``: the top-down
     view's resolution, by default the photo's own (:func:`view_resolution`).
     The built-in segmenter names no object (``object 1``, ...; the scene's
     ``perception.names`` says so); COCO detections with categories do.  Every
@@ -264,6 +267,7 @@ def perceive(image: Any, desk: Desk, corners=None, *, detections: Any = None, sc
     how, notes = "given", []
     if found:
         corners, how, notes = locate_desk(img, source=name)
+    px_per_m_given = px_per_m
     if px_per_m is None:
         px_per_m = view_resolution(corners, desk)
     view = desk_view(corners, desk, px_per_m, image_shape=img.shape)
@@ -272,8 +276,32 @@ def perceive(image: Any, desk: Desk, corners=None, *, detections: Any = None, sc
 
     skipped: list[dict] = []
     items: list[tuple[np.ndarray, str | None, dict]] = []
+    region = None
+    if found and how in ("frame", "bounded") and dets is None:
+        # the frame may hold a wall, a floor or a chair beside the desk: find the desk's region among them.
+        # A quadrilateral cut by the photo's edge that holds under half of that region is another surface
+        # (a plain wall is as uniform as a desk): the frame and the region replace it.
+        r = desk_region(img)
+        if r is not None and how == "bounded":
+            quad = np.zeros(img.shape[:2], np.uint8)
+            cv2.fillPoly(quad, [np.round(corners).astype(np.int32)], 1)
+            if (quad[r.hull] > 0).mean() < 0.5:
+                h, w = img.shape[:2]
+                corners = np.array([(0, h - 1), (w - 1, h - 1), (w - 1, 0), (0, 0)], dtype=float)
+                how, notes = "frame", []
+                if px_per_m_given is None:
+                    px_per_m = view_resolution(corners, desk)
+                view = desk_view(corners, desk, px_per_m, image_shape=img.shape)
+                top = view.rectify(img)
+                lab = lab_float(top)
+        if r is not None and how == "frame":
+            region = tuple(view.rectify(q.astype(np.uint8) * 255, cv2.INTER_NEAREST, mask=True) > 127
+                           for q in (r.hull, r.surface))
+            notes.append(f"the desk was taken to be the region covering {r.share:.0%} of the photo (a wall, "
+                         "floor or chair beside it is not searched for objects); give --desk-corners if it is not")
+            how = "region"
     if dets is None:
-        for m, score in segment_scored(top, px_per_m, segment_params):
+        for m, score in segment_scored(top, px_per_m, segment_params, region):
             items.append((m, None, {"score": round(score, 4)}))
     else:
         min_px = segment_params.min_area * px_per_m ** 2

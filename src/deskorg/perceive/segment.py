@@ -99,10 +99,14 @@ def _design(h: int, w: int, ys: np.ndarray, xs: np.ndarray) -> np.ndarray:
     return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=1)
 
 
-def desk_model(lab: np.ndarray, iterations: int = 3, step: int = 4) -> np.ndarray:
-    """The desk's colour field (same shape as ``lab``): a robust quadratic fit per channel."""
+def desk_model(lab: np.ndarray, iterations: int = 3, step: int = 4, surface: np.ndarray | None = None) -> np.ndarray:
+    """The desk's colour field (same shape as ``lab``): a robust quadratic fit per channel, to the pixels of
+    ``surface`` (bool, where the desk's own colour is: :func:`~deskorg.perceive.region.desk_region`) when
+    given, else to the whole view."""
     h, w = lab.shape[:2]
     ys, xs = np.mgrid[0:h:step, 0:w:step]
+    if surface is not None and surface[ys, xs].sum() >= 50:
+        ys, xs = ys[surface[ys, xs]], xs[surface[ys, xs]]
     ys, xs = ys.ravel().astype(np.float64), xs.ravel().astype(np.float64)
     samples = lab[ys.astype(int), xs.astype(int)].astype(np.float64)
     a = _design(h, w, ys, xs)
@@ -134,7 +138,8 @@ def foreground(top_bgr: np.ndarray, px_per_m: float, params: SegmentParams = Seg
     return _foreground(lab, desk_model(lab), px_per_m, params)
 
 
-def spread_distance(lab: np.ndarray, bg: np.ndarray, samples: int = 50_000, seed: int = 0) -> np.ndarray:
+def spread_distance(lab: np.ndarray, bg: np.ndarray, samples: int = 50_000, seed: int = 0,
+                    surface: np.ndarray | None = None) -> np.ndarray:
     """Each pixel's squared Mahalanobis distance from the desk field ``bg``, in the desk's own spread.
 
     The covariance of ``lab - bg`` is estimated robustly from a seeded sample
@@ -147,7 +152,8 @@ def spread_distance(lab: np.ndarray, bg: np.ndarray, samples: int = 50_000, seed
     # (dark objects are caught by dark_ratio all the same).
     r[:, 0] = np.where(r[:, 0] < 0, r[:, 0] * SHADOW_WEIGHT, r[:, 0])
     rng = np.random.default_rng(seed)
-    s = r[rng.choice(len(r), min(len(r), samples), replace=False)].astype(np.float64)
+    pool = np.flatnonzero(surface) if surface is not None and surface.sum() >= 50 else np.arange(len(r))
+    s = r[rng.choice(pool, min(len(pool), samples), replace=False)].astype(np.float64)
     keep = np.ones(len(s), bool)
     mu = np.median(s, axis=0)
     inv = np.eye(3)
@@ -275,7 +281,7 @@ def _grow_along_axes(mask: np.ndarray, far: np.ndarray, min_px: float, min_reach
 
 
 def _foreground(lab: np.ndarray, bg: np.ndarray, px_per_m: float, params: SegmentParams,
-                d2: np.ndarray | None = None) -> np.ndarray:
+                d2: np.ndarray | None = None, hull: np.ndarray | None = None) -> np.ndarray:
     d_ab = np.hypot(lab[..., 1] - bg[..., 1], lab[..., 2] - bg[..., 2])
     fg = (d_ab > params.chroma_delta) | (lab[..., 0] < params.dark_ratio * bg[..., 0]) \
         | (lab[..., 0] > bg[..., 0] + params.bright_delta)
@@ -283,6 +289,8 @@ def _foreground(lab: np.ndarray, bg: np.ndarray, px_per_m: float, params: Segmen
         if d2 is None:
             d2 = spread_distance(lab, bg)
         fg |= d2 > params.spread
+    if hull is not None:
+        fg &= hull  # outside the desk's region: a wall, the floor, a chair
     mask = _clean(fg.astype(np.uint8) * 255, px_per_m, params)
     if d2 is not None and 0 < params.grow < params.spread:
         # Hysteresis along an axis: an elongated part (a pen's dark grip) grows into connected pixels only
@@ -451,17 +459,20 @@ def segment(top_bgr: np.ndarray, px_per_m: float, params: SegmentParams = Segmen
     return [m for m, _ in segment_scored(top_bgr, px_per_m, params)]
 
 
-def segment_scored(top_bgr: np.ndarray, px_per_m: float,
-                   params: SegmentParams = SegmentParams()) -> list[tuple[np.ndarray, float]]:
+def segment_scored(top_bgr: np.ndarray, px_per_m: float, params: SegmentParams = SegmentParams(),
+                   region: tuple[np.ndarray, np.ndarray] | None = None) -> list[tuple[np.ndarray, float]]:
     """The objects on a plain desk, each with its score: the share of its pixels outside the desk's own
     colour spread (1.0 for all where ``spread`` is 0).  Objects scored under ``params.min_score`` are
     not reported: a patch found by the absolute rules alone (a knot, grain paler than the rest) lies
-    within the spread of the desk's own colours, while an object's pixels lie outside it."""
+    within the spread of the desk's own colours, while an object's pixels lie outside it.  ``region``:
+    ``(hull, surface)`` boolean masks of the view (:func:`~deskorg.perceive.region.desk_region`, rectified):
+    objects are looked for inside ``hull`` only and the desk's colours are learnt from ``surface``."""
     lab = lab_float(_smooth(top_bgr, px_per_m))
-    bg = desk_model(lab)
-    d2 = spread_distance(lab, bg) if params.spread > 0 else None
+    hull, surface = region if region is not None else (None, None)
+    bg = desk_model(lab, surface=surface)
+    d2 = spread_distance(lab, bg, surface=surface) if params.spread > 0 else None
     out = []
-    for m in components(_foreground(lab, bg, px_per_m, params, d2), px_per_m, params, lab, bg):
+    for m in components(_foreground(lab, bg, px_per_m, params, d2, hull), px_per_m, params, lab, bg):
         score = float(np.mean(d2[m] > params.spread)) if d2 is not None else 1.0
         if score >= params.min_score:
             out.append((m, score))

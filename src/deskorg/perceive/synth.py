@@ -218,3 +218,94 @@ def synth_photo(n_objects: int = 8, seed: int = 0, *, desk: Desk = Desk(1.6, 0.9
             extra={"variant": variant, "area": area}))
     scene = Scene(scene=f"synth-{seed}", objects=tuple(objects), desk=desk)
     return SynthPhoto(image=img, corners=corners, scene=scene)
+
+
+@dataclass(frozen=True)
+class RoomPhoto:
+    """A drawn photo of a desk among other surfaces: ``image`` (BGR uint8), the desk's ``corners`` in it
+    (they may lie outside the frame: the desk runs past the photo there), the true ``scene``, each true
+    object's ``boxes`` in the photo ([x, y, w, h] pixels, in the scene's order; objects the chair hides
+    are left out of both) and the share of the frame the desk covers (``desk_share``)."""
+
+    image: np.ndarray
+    corners: np.ndarray
+    scene: Scene
+    boxes: tuple[tuple[float, float, float, float], ...]
+    desk_share: float
+    hidden: tuple[tuple[float, float, float, float], ...] = ()  # boxes of objects cut by the frame or the chair
+
+
+#: (B, G, R) of the surfaces round a desk: walls (plain, often light), floors and chairs
+WALLS = ((205, 210, 215), (170, 190, 200), (225, 225, 222), (150, 160, 150), (120, 140, 170))
+FLOORS = ((60, 55, 50), (90, 110, 130), (140, 140, 135), (45, 60, 85), (170, 175, 180))
+CHAIRS = ((35, 35, 38), (60, 45, 40), (40, 40, 120), (110, 80, 50))
+#: desk tops: light and dark wood, grey and white laminate (B, G, R)
+DESKS = ((120, 150, 175), (70, 100, 140), (150, 160, 165), (110, 135, 160), (200, 205, 205), (60, 80, 105))
+
+
+def synth_room_photo(n_objects: int = 6, seed: int = 0, *, desk_share: float | None = None, width: int = 1000,
+                     height: int = 750, noise: float = 3.0) -> RoomPhoto:
+    """A photo of a desk that fills only part of the frame, beside a wall, a floor and a chair of other
+    colours, with its near edge (and often a side) running past the photo: the case where the desk is not
+    bounded by corners in view.  ``desk_share`` (0.1-0.9; default drawn in 0.25-0.6) is the share of the
+    frame the desk covers.  Reproducible from ``seed``."""
+    rng = np.random.default_rng(seed + 7919)
+    share = float(rng.uniform(0.25, 0.6)) if desk_share is None else float(desk_share)
+    if not 0.1 <= share <= 0.9:
+        raise InputError(f"desk_share = {desk_share!r}: expected a share of the frame in 0.1..0.9")
+    desk_bgr = DESKS[rng.integers(len(DESKS))]
+    p = synth_photo(n_objects, seed, width=width, height=height, perspective=rng.uniform(0.0, 0.6),
+                    noise=0.0, blur=0.0, desk_color=desk_bgr)
+    # the room: a wall above, a floor below it, a chair at the near edge
+    yy, xx = np.mgrid[0:height, 0:width].astype(np.float32)
+    wall, floor, chair = (np.array(c[rng.integers(len(c))], np.float32) for c in (WALLS, FLOORS, CHAIRS))
+    wall_y = rng.uniform(0.15, 0.45) * height
+    tex = cv2.GaussianBlur(rng.normal(0, 0.06, (height, width)).astype(np.float32), (0, 0), 2)
+    room = np.where((yy < wall_y)[..., None], wall * (1 - 0.15 * yy / height)[..., None],
+                    floor * (1 + tex)[..., None])
+    # the desk: scaled so that it covers `share` of the frame, its far edge near the wall, the near edge past
+    # the photo's bottom, shifted sideways (often past a side)
+    quad = p.corners.astype(np.float64)
+    area = cv2.contourArea(quad.astype(np.float32))
+    k = math.sqrt(share * width * height / area)
+    far_y = wall_y + rng.uniform(-0.05, 0.1) * height
+    for _ in range(3):  # the frame cuts the desk: grow k until the part in view covers `share`
+        top = quad[:, 1].min()
+        dx = rng.uniform(-0.3, 0.3) * width
+        a = np.array([[k, 0, width / 2 + dx - k * width / 2], [0, k, far_y - k * top]])
+        corners = np.hstack([quad, np.ones((4, 1))]) @ a.T
+        m = np.zeros((height, width), np.uint8)
+        cv2.fillPoly(m, [np.round(corners).astype(np.int32)], 1)
+        seen = m.mean()
+        if seen >= 0.9 * share:
+            break
+        k *= math.sqrt(share / max(seen, 1e-3))
+    warped = cv2.warpAffine(p.image, a, (width, height), flags=cv2.INTER_AREA if k < 1 else cv2.INTER_LINEAR)
+    img = np.where(m[..., None] > 0, warped.astype(np.float32), room)
+    # the chair: a dark rounded seat at the bottom edge, over the desk's near part or beside it
+    cx, cy = rng.uniform(0.15, 0.85) * width, height * rng.uniform(0.95, 1.1)
+    ax_, ay_ = rng.uniform(0.12, 0.2) * width, rng.uniform(0.12, 0.22) * height
+    seat = (((xx - cx) / ax_) ** 2 + ((yy - cy) / ay_) ** 2) < 1
+    img = np.where(seat[..., None], chair * (1 + tex)[..., None], img)
+    img = cv2.GaussianBlur(img, (0, 0), 1.0) + rng.normal(0, noise, img.shape)
+    img = np.clip(img, 0, 255).astype(np.uint8)
+    # the truth, as seen: each object's box through the desk's homography, then the affine
+    d = p.scene.desk
+    hmg = cv2.getPerspectiveTransform(
+        np.float32([(-d.width / 2, -d.depth / 2), (d.width / 2, -d.depth / 2), (d.width / 2, d.depth / 2),
+                    (-d.width / 2, d.depth / 2)]), corners.astype(np.float32))
+    objects, boxes, hidden = [], [], []
+    for o in p.scene.objects:
+        pts = cv2.perspectiveTransform(np.asarray(o.polygon, np.float32)[None], hmg)[0]
+        x0, y0 = pts.min(axis=0)
+        x1, y1 = pts.max(axis=0)
+        ix = np.clip(np.round(pts).astype(int), 0, [width - 1, height - 1])
+        if x0 < 0 or y0 < 0 or x1 > width - 1 or y1 > height - 1 or seat[ix[:, 1], ix[:, 0]].any():
+            hidden.append((float(x0), float(y0), float(x1 - x0), float(y1 - y0)))
+            continue  # cut by the frame or under the chair: not in view as a whole
+        objects.append(o)
+        boxes.append((float(x0), float(y0), float(x1 - x0), float(y1 - y0)))
+    scene = Scene(scene=f"room-{seed}", objects=tuple(objects), desk=d)
+    seen = float(np.mean((m > 0) & ~seat))
+    return RoomPhoto(image=img, corners=corners, scene=scene, boxes=tuple(boxes), desk_share=seen,
+                     hidden=tuple(hidden))

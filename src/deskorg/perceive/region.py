@@ -1,0 +1,135 @@
+"""The desk among other surfaces: which large region of a photo is the desk.
+
+Where no desk outline is found (:func:`~deskorg.perceive.homography.locate_desk` takes the photo's frame),
+the frame may hold a wall, a floor or a chair beside the desk.  :func:`desk_region` splits a small copy of
+the photo into large regions of one colour (k-means in CIELAB after a blur that smooths wood grain away,
+clusters closer than ``MERGE_DELTA`` merged, then connected pieces) and chooses the one that best explains
+a support surface: the region whose convex hull it fills, together with the compact things lying inside
+that hull (objects), the most.  Its score is
+
+    share of the frame covered by (region + compact pieces inside its hull)  x  fill of the hull by them
+
+so a wall above the desk (no objects, but a clean hull) loses to a desk of about its size holding
+objects, a floor wrapped round the desk loses (its hull holds the desk: not a compact piece), and a chair
+loses by size.  The chosen hull bounds where objects may be; the region's own pixels start the desk's
+colour model.  Every threshold was chosen on drawn photos of desks among other surfaces
+(:func:`~deskorg.perceive.synth.synth_room_photo`) and the 8 ``train`` photos, never on held-out ones.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+__all__ = ["DeskRegion", "desk_region"]
+
+#: the long side (pixels) of the copy the regions are found on: surfaces need no more
+REGION_SIDE = 160
+#: k-means clusters, and clusters whose centres are closer than MERGE_DELTA CIELAB units merge
+CLUSTERS, MERGE_DELTA = 6, 14.0
+#: a region smaller than this share of the frame is not a desk candidate
+MIN_REGION = 0.1
+#: a piece inside a region's hull counts as an object (compact, on the desk) when smaller than this share
+#: of the frame
+MAX_OBJECT = 0.12
+#: ... and one at least MIN_OBJECT of the frame counts towards the region's objects (each OBJECT_WEIGHT, at
+#: most MAX_COUNT of them): a desk holds things, a wall or a floor seldom does
+MIN_OBJECT, OBJECT_WEIGHT, MAX_COUNT = 0.001, 0.5, 6
+#: small pixels (of REGION_SIDE) the hull is drawn in by
+HULL_MARGIN = 2
+#: a hull covering more of the frame than this is the whole frame: the desk fills the photo, nothing changes
+FILLS_FRAME = 0.9
+
+
+@dataclass(frozen=True)
+class DeskRegion:
+    """The desk's region in a photo: ``hull`` (bool, the photo's size: where objects may lie), ``surface``
+    (bool: the desk-coloured pixels), the share of the frame the hull covers and the chosen score."""
+
+    hull: np.ndarray
+    surface: np.ndarray
+    share: float
+    score: float
+
+
+def _regions(lab: np.ndarray) -> np.ndarray:
+    """A label map (int32) of large one-colour regions of a small blurred CIELAB image."""
+    h, w = lab.shape[:2]
+    px = lab.reshape(-1, 3).astype(np.float32)
+    cv2.setRNGSeed(0)
+    _, lab_ids, centres = cv2.kmeans(px, CLUSTERS, None, (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.5),
+                                     2, cv2.KMEANS_PP_CENTERS)
+    # merge near clusters (grain, shading): union-find on centre distance
+    parent = list(range(CLUSTERS))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for i in range(CLUSTERS):
+        for j in range(i + 1, CLUSTERS):
+            if np.linalg.norm(centres[i] - centres[j]) < MERGE_DELTA:
+                parent[root(j)] = root(i)
+    ids = np.array([root(i) for i in range(CLUSTERS)], np.uint8)[lab_ids.ravel()].reshape(h, w)
+    return cv2.medianBlur(ids, 5)
+
+
+def desk_region(image: np.ndarray) -> DeskRegion | None:
+    """The region of ``image`` (BGR) that is the desk, or ``None`` where the desk fills the frame (its hull
+    would cover over ``FILLS_FRAME`` of it) or no region is large enough."""
+    h, w = image.shape[:2]
+    s = REGION_SIDE / max(h, w)
+    small = cv2.resize(image, (max(8, round(w * s)), max(8, round(h * s))), interpolation=cv2.INTER_AREA)
+    sh, sw = small.shape[:2]
+    small = cv2.GaussianBlur(small, (0, 0), 1.5)
+    lab = cv2.cvtColor(small.astype(np.float32) / 255.0, cv2.COLOR_BGR2LAB)
+    ids = _regions(lab)
+    total = float(sh * sw)
+    candidates = []
+    for k in np.unique(ids):
+        n, cc, st, _ = cv2.connectedComponentsWithStats((ids == k).astype(np.uint8), connectivity=4)
+        for j in range(1, n):
+            if st[j, cv2.CC_STAT_AREA] < MIN_REGION * total:
+                continue
+            region = (cc == j).astype(np.uint8)
+            cs, _ = cv2.findContours(region, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            hull = np.zeros((sh, sw), np.uint8)
+            cv2.fillPoly(hull, [cv2.convexHull(np.vstack(cs))], 1)
+            candidates.append((k, j, region, hull))
+    if candidates:
+        # the largest surface in view reaching across the photo: the desk fills it (a laptop, a plank's
+        # shade or a strip of wall in view does not make it smaller)
+        largest = max(candidates, key=lambda c: int(c[2].sum()))
+        if largest[3].mean() > FILLS_FRAME:
+            return None
+    best = None
+    for k, j, region, hull in candidates:
+        rest = (hull > 0) & (region == 0)
+        m, pc, pst, _ = cv2.connectedComponentsWithStats(rest.astype(np.uint8), connectivity=8)
+        # a piece of the hull touching the photo's edge is not wholly in view: a chair, the floor in a
+        # notch, a desk the photo cuts off; it is neither an object nor where objects are looked for
+        edge = np.zeros(m, bool)
+        edge[1:] = ((pst[1:, cv2.CC_STAT_LEFT] == 0) | (pst[1:, cv2.CC_STAT_TOP] == 0)
+                    | (pst[1:, cv2.CC_STAT_LEFT] + pst[1:, cv2.CC_STAT_WIDTH] == sw)
+                    | (pst[1:, cv2.CC_STAT_TOP] + pst[1:, cv2.CC_STAT_HEIGHT] == sh))
+        sizes = pst[1:, cv2.CC_STAT_AREA]
+        small = sizes[~edge[1:] & (sizes <= MAX_OBJECT * total)]
+        count = int(np.sum(small >= MIN_OBJECT * total))
+        explained = float(region.sum() + small.sum())
+        score = explained / total * explained / max(float(hull.sum()), 1.0) * (1 + OBJECT_WEIGHT * min(count, MAX_COUNT))
+        if best is None or score > best[0]:
+            best = (score, hull & ~edge[pc], region, float(hull.mean()))
+    if best is None:
+        return None
+    score, hull, region, spans = best
+    if spans > FILLS_FRAME:  # the chosen region spans the photo: the desk fills it
+        return None
+    share = float(hull.mean())  # the hull's share, without the pieces cut off
+    # the desk's own edge (a bevel, a blend with the wall) and the blocky outline of the small copy are not
+    # objects: the hull is drawn in by HULL_MARGIN small pixels, the surface likewise
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * HULL_MARGIN + 1, 2 * HULL_MARGIN + 1))
+    up = lambda m: cv2.resize(cv2.erode(m.astype(np.float32), k), (w, h), interpolation=cv2.INTER_LINEAR) > 0.5  # noqa: E731
+    return DeskRegion(hull=up(hull), surface=up(region), share=share, score=score)

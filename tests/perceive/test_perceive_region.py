@@ -1,0 +1,97 @@
+"""The desk among other surfaces (deskorg.perceive.region): a wall, a floor or a chair beside a desk that
+fills only part of the frame is not taken for the desk, and is not searched for objects."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+cv2 = pytest.importorskip("cv2")
+
+from deskorg.core.domain import Desk  # noqa: E402
+from deskorg.errors import InputError  # noqa: E402
+from deskorg.perceive import perceive  # noqa: E402
+from deskorg.perceive.region import desk_region  # noqa: E402
+from deskorg.perceive.synth import synth_photo, synth_room_photo  # noqa: E402
+
+
+def _hand_drawn(wall_share: float = 0.65, seed: int = 0) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Drawn here, not by the generator: a plain light wall over the top ``wall_share`` of the frame (larger
+    than the desk), a grained dark desk below it with four discs and bars on it, a black chair at the
+    bottom-left.  Returns the image and the objects' centres."""
+    rng = np.random.default_rng(seed)
+    h, w = 600, 800
+    img = np.empty((h, w, 3), np.float32)
+    top = int(wall_share * h)
+    img[:top] = (215, 220, 222)
+    yy = np.arange(h - top, dtype=np.float32)[:, None]
+    grain = 1 + 0.06 * np.sin(yy / 4.0 + 3 * np.sin(np.arange(w)[None, :] / 70.0))
+    img[top:] = np.array((60, 90, 130), np.float32) * grain[..., None]
+    centres = [(150, top + 60), (330, top + 120), (520, top + 70), (680, top + 130)]
+    colours = [(40, 40, 200), (200, 120, 40), (40, 200, 230), (60, 170, 40)]
+    for (x, y), c in zip(centres[:2], colours[:2]):
+        cv2.circle(img, (x, y), 28, c, -1, cv2.LINE_AA)
+    for (x, y), c in zip(centres[2:], colours[2:]):
+        cv2.rectangle(img, (x - 50, y - 16), (x + 50, y + 16), c, -1, cv2.LINE_AA)
+    cv2.ellipse(img, (90, h + 20), (90, 60), 0, 0, 360, (30, 30, 32), -1, cv2.LINE_AA)
+    img += rng.normal(0, 2.5, img.shape)
+    return np.clip(cv2.GaussianBlur(img, (0, 0), 1.0), 0, 255).astype(np.uint8), centres
+
+
+def test_a_desk_smaller_than_the_wall_above_it_is_chosen():
+    img, centres = _hand_drawn(0.65)
+    r = desk_region(img)
+    assert r is not None
+    # the desk covers the bottom 35%: its hull lies there, and holds every object
+    ys = np.nonzero(r.hull.any(axis=1))[0]
+    assert ys.min() > 0.6 * img.shape[0]
+    assert all(r.hull[y, x] for x, y in centres)
+    assert 0.25 < r.share < 0.4
+    assert not r.surface[: int(0.6 * img.shape[0])].any()
+
+
+def test_a_desk_filling_the_frame_has_no_region():
+    p = synth_photo(6, seed=3)
+    h, w = p.image.shape[:2]
+    assert desk_region(p.image[int(0.15 * h):int(0.9 * h), int(0.12 * w):int(0.88 * w)]) is None
+
+
+def test_perceive_reads_only_the_desk_beside_a_wall():
+    img, centres = _hand_drawn(0.6, seed=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = perceive(img, Desk(1.6, 1.2))
+    info = s.extra["perception"]
+    assert info["desk"] == "region"
+    assert s.k == len(centres)
+    assert sorted(o.color for o in s.objects) == ["blue", "green", "red", "yellow"]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 3, 5])
+def test_drawn_room_photos_are_read_on_the_desk(seed):
+    r = synth_room_photo(6, seed=seed)
+    assert 0.2 < r.desk_share < 0.65
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = perceive(r.image, r.scene.desk)
+    assert s.extra["perception"]["desk"] == "region"
+    # every reported object lies on the desk: its centre, drawn back, inside the desk's true outline
+    from deskorg.perceive import desk_view
+
+    info = s.extra["perception"]
+    view = desk_view(np.asarray(info["corners"], float), s.desk, info["px_per_m"])
+    quad = np.round(r.corners).astype(np.float32)
+    for o in s.objects:
+        x, y = view.desk_to_image([(o.x, o.y)])[0]
+        assert cv2.pointPolygonTest(quad, (float(x), float(y)), False) >= 0
+    assert s.k >= len(r.boxes)
+
+
+def test_room_photos_are_reproducible_and_checked():
+    a, b = synth_room_photo(4, seed=5), synth_room_photo(4, seed=5)
+    assert np.array_equal(a.image, b.image) and a.boxes == b.boxes
+    assert not np.array_equal(a.image, synth_room_photo(4, seed=6).image)
+    with pytest.raises(InputError, match="desk_share"):
+        synth_room_photo(4, desk_share=0.95)
