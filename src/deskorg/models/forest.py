@@ -89,8 +89,9 @@ def node_bytes(n_classes: int) -> int:
 #: scikit-learn's own default, and what nested cross-validation chose on the bundled study data (HUV,
 #: tailored: 100 trees in 20 of 30 outer folds, 50 in 10, 20 in none, each choice made on the outer
 #: fold's training scenes alone; ``python benchmarks/bench_references.py --choose-trees``).  The study's
-#: 20 trees scored 3.5-5.5 points below it after joint decoding (bench_references), the decoder
-#: gaining from the better-estimated probabilities more than the argmax does.
+#: 20 trees scored 1.4 / 1.8 / 4.1 points (V / HV / HUV) below it after joint decoding on the bundled data,
+#: tailored (``python benchmarks/bench_references.py``), the decoder gaining from the better-estimated
+#: probabilities more than the argmax does (0.3-1.2 points).
 AUTO_TREES = 100
 #: ... and never fewer than this (the study's 20)
 MIN_AUTO_TREES = 20
