@@ -6,7 +6,9 @@ objects to the truth by nearest centre, and prints colour / shape / size
 accuracy, objects found, the largest and mean position error, wrong
 quadrants and the footprint area's relative error, and a calibration table: per attribute and
 confidence bin, how many answers and the share right.  Speed: seconds per photo, against the baseline of drawing the
-photo itself (measured in the same run), as a ratio.  No targets (it exits 0
+photo itself (measured in the same run), as a ratio.  Then desks among other surfaces
+(:func:`room`: drawn desks covering 25-60% of the frame beside a wall, a floor and a chair, seeds 1000 on,
+4 per 3 photos above): objects found and false with the desk found automatically.  No targets (it exits 0
 unless it fails); ``--quick``: 5 photos.
 """
 
@@ -25,6 +27,8 @@ from deskorg.perceive import perceive
 from deskorg.perceive.synth import synth_photo, synth_room_photo
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_perceive_real import inside as _inside  # noqa: E402
+from bench_perceive_real import iou as _iou  # noqa: E402
 from targets import Targets, quick_args  # noqa: E402
 
 #: confidence bins of the calibration table
@@ -86,12 +90,6 @@ def main() -> int:
     return Targets().exit_code()
 
 
-def _iou(a, b) -> float:
-    iw = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
-    ih = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
-    return iw * ih / max(a[2] * a[3] + b[2] * b[3] - iw * ih, 1e-9)
-
-
 def room(photos: int) -> None:
     """Desks covering 25-60% of the frame beside a wall, a floor and a chair (synth_room_photo, seeds 1000..):
     objects found (box IoU >= 0.5, one to one) and false (a report that finds none and does not lie on an
@@ -136,12 +134,3 @@ def room(photos: int) -> None:
           f"({false / max(reported, 1):.0%}) of reported; desk taken as: "
           + ", ".join(f"{k} {v}" for k, v in sorted(hows.items())))
 
-
-def _inside(a, b) -> float:
-    iw = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
-    ih = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
-    return iw * ih / max(a[2] * a[3], 1e-9)
-
-
-if __name__ == "__main__":
-    sys.exit(main())
