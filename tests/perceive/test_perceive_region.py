@@ -95,3 +95,19 @@ def test_room_photos_are_reproducible_and_checked():
     assert not np.array_equal(a.image, synth_room_photo(4, seed=6).image)
     with pytest.raises(InputError, match="desk_share"):
         synth_room_photo(4, desk_share=0.95)
+
+
+def test_the_cli_says_the_desk_was_chosen_as_a_region(tmp_path):
+    from click.testing import CliRunner
+
+    from deskorg.cli import main
+    from deskorg.core.scenefile import read_scenes
+
+    img, centres = _hand_drawn(0.6, seed=2)
+    cv2.imwrite(str(tmp_path / "room.png"), img)
+    r = CliRunner().invoke(main, ["perceive", str(tmp_path / "room.png"), "--desk-size", "1.6x1.2", "-o",
+                                  str(tmp_path / "s.jsonl")])
+    assert r.exit_code == 0, r.output
+    assert "region among other surfaces" in r.output and "the desk was taken to be the region" in r.output
+    (scene,) = read_scenes(tmp_path / "s.jsonl")
+    assert scene.extra["perception"]["desk"] == "region" and scene.k == len(centres)
