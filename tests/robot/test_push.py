@@ -284,6 +284,19 @@ def test_a_push_that_stops_short_is_judged_where_the_object_is_not_where_the_pla
     assert out.outcome == "misplaced" and out.error_m == pytest.approx(0.06, abs=0.015)
 
 
+@pytest.mark.parametrize("name, turn, expected", [
+    ("marker-red", 90.0, 90.0),  # a lying marker turned across its place is turned, not symmetric
+    ("marker-red", 180.0, 0.0),  # end for end it lies as planned
+    ("soda-can-red", 30.0, 0.0),  # an upright can is round: its spin is no turn
+    ("notebook", 90.0, 90.0),
+])
+def test_a_push_s_turn_is_judged_up_to_the_object_s_own_symmetry(name, turn, expected):
+    from deskorg.robot.push_exec import turn_deg
+
+    o = item(name, "o", 0.0, 0.0)
+    assert turn_deg(o, 0.3, 0.3 + math.radians(turn)) == pytest.approx(expected, abs=1e-6)
+
+
 def test_cli_plan_writes_a_notebook_s_push_and_reads_it_back(tmp_path):
     from click.testing import CliRunner
 

@@ -32,7 +32,7 @@ from .steps import (
     StepOutcome,
 )
 
-__all__ = ["PUSH_SPEED", "TURN_LIMIT", "push_record", "run_push"]
+__all__ = ["PUSH_SPEED", "TURN_LIMIT", "push_record", "run_push", "turn_deg"]
 
 #: the tool's speed (m/s) while pushing: slow, so the push stays quasi-static (friction, not momentum, moves it)
 PUSH_SPEED = 0.05
@@ -118,7 +118,7 @@ def _run_push(ex: StepExecutor, n: int, s) -> StepOutcome:
     ex.records[n] = push_record(arm, legs_rec, s.object, travel, ex.starts)
     body = ctl.w.body(s.object)
     problems = rest_problems(body, (s.place.x, s.place.y), None, "desk", limit=PLACE_LIMIT)
-    turned = abs(math.degrees(math.remainder(_yaw(body.rot) - yaw0, math.pi / 2 if _square(o) else math.pi)))
+    turned = turn_deg(o, yaw0, _yaw(body.rot))
     if turned > TURN_LIMIT:
         problems.append(("misplaced", f"turned {turned:.0f} deg about the vertical (limit {TURN_LIMIT:g})"))
     if ik_err > IK_LIMIT:
@@ -141,11 +141,17 @@ def _run_push(ex: StepExecutor, n: int, s) -> StepOutcome:
                        [f"push leg {i + 1} transit" for i, r in enumerate(legs_rec) if r[3]])
 
 
-def _square(o) -> bool:
+def turn_deg(o, yaw0: float, yaw1: float) -> float:
+    """How far (degrees) ``o`` turned about the vertical from body yaw ``yaw0`` to ``yaw1``, up to its footprint's
+    symmetry: none for an upright cylinder (round), a quarter turn for a square box, a half turn otherwise (a lying
+    cylinder, a marker, is symmetric only end for end: turned 90 deg it lies across its place)."""
     from .profiles import primitive
 
     p = primitive(o)
-    return abs(p.length - p.width) < 1e-6 or p.type == "cylinder"
+    if p.type == "cylinder" and p.axis == "z":
+        return 0.0
+    period = math.pi / 2 if p.type == "box" and abs(p.length - p.width) < 1e-6 else math.pi
+    return abs(math.degrees(math.remainder(yaw1 - yaw0, period)))
 
 
 def push_record(arm: str, legs, oid: str, travel: float, starts) -> dict:
