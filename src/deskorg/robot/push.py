@@ -14,12 +14,13 @@ cannot do without a second kinematic mode (and the object would still have to co
 along the desk is one straight tool move per leg that the same IK, collision check and export follow.
 
 **The pusher.**  The hand comes down top-down behind the object (:data:`STANDOFF` behind its face), the fingers open
-to :func:`pusher_opening` across the push direction (two pads against a flat face, or cradling a round one), the TCP
+to the :func:`pusher`'s opening across the push direction (two pads against a flat face, or cradling a round one), the TCP
 at :func:`push_height`; it pushes straight along one of the object's own axes (a flat pusher square to a face keeps a
 box from turning: quasi-static pushing with a line contact is stable), stops, backs off :data:`BACK_OFF` and lifts.
 Only objects low enough for the hand's bottom to pass over them (:data:`~deskorg.robot.profiles.HAND_BOTTOM` above
-the TCP), that do not tip at the push height, are not lying cylinders (they roll), stand on the desk with nothing in
-or on them and keep their footprint (a push does not turn them) are pushed (:func:`push_problem`).
+the TCP), that do not tip at the push height, stand on the desk with nothing in or on them (:func:`push_problem`)
+and keep their footprint (:func:`same_footprint`: a push does not turn them) are pushed; a lying cylinder only end-on
+(:func:`_direction_ok`: pushed across its axis it rolls).
 
 **Feasibility**, in the same 2-D model as the pick-and-place verdicts: per leg, the object's footprint swept along
 the leg keeps :data:`SWEEP_CLEARANCE` from every other object; the fingers' footprint swept from the standoff to the
