@@ -109,6 +109,14 @@ def test_the_judge_takes_a_pen_standing_or_leaning_in_its_cup_as_in_it_and_one_a
     assert [k for k, _ in rest_problems(_pen(0.0, bottom=0.0), (0.0, 0.0), None)] == ["tilted"]
 
 
+def test_a_pen_lying_in_a_tray_is_still_held_to_its_target():
+    # a hollow box (a tray, 30 x 20 cm, 3 cm deep), not a cup: the pen lies in it 6 cm from where it should
+    tray = Body(Solid("box", (0.15, 0.10, 0.015), 2, True, 0.004), np.array([0.0, 0.0, 0.015]), np.eye(3))
+    pen = Body(Solid("cylinder", (0.01, 0.065), 0), np.array([0.06, 0.0, 0.014]), np.eye(3))
+    assert [k for k, _ in rest_problems(pen, (0.0, 0.0), tray, "tray")] == ["misplaced"]
+    assert rest_problems(replace(pen, pos=np.array([0.005, 0.0, 0.014])), (0.0, 0.0), tray, "tray") == []
+
+
 def test_the_plan_file_states_an_upright_grasp_and_reads_it_back():
     cur, goal = into_cup()
     data = json.loads(json.dumps(plan_to_dict(make_plan(cur, goal, robot=PANDA))))

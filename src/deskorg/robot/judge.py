@@ -138,7 +138,9 @@ def rest_problems(b: Body, target_xy: tuple[float, float], support: Body | None,
     out: list[tuple[str, str]] = []
     err = math.hypot(float(b.pos[0]) - target_xy[0], float(b.pos[1]) - target_xy[1])
     axis = long_axis(b.solid)
-    standing = support is not None and support.solid.hollow and axis is not None
+    # a cup (an upright hollow cylinder), not any open container: a pen lying in a tray is still held to its target
+    standing = (support is not None and support.solid.hollow and support.solid.kind == "cylinder"
+                and support.solid.axis == 2 and axis is not None)
     # a long thing standing IN a cup is where it should be when it is inside the cup (below): leaning on the rim, a
     # 13 cm pen's centre lies up to ~3 cm off the cup's axis
     if err > limit and not standing:
