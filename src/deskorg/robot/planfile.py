@@ -185,7 +185,7 @@ def _base_drive(path, prof, fr: "_Frame") -> dict[str, Any]:
     (:func:`deskorg.robot.mobile.segment_time`: each stretch rest to rest within the base's speed, acceleration, turn
     rate and turn acceleration), sampled every EXPORT_DT s and at each stop: ``base_points`` with
     ``time_from_start``, ``pose`` (``[x, y, yaw]`` of base_link in the file's frame) and ``velocity``
-    (``[vx, vy, yaw rate]``, central differences, zero at the stops)."""
+    (``[vx, vy, yaw rate]`` along the file frame's axes, not base_link's: central differences, zero at the stops)."""
     from .mobile import along, segment_fraction, segment_time
     from .timing import EXPORT_DT
 
