@@ -214,6 +214,9 @@ def test_a_model_file_of_10000_members_is_refused_in_one_short_line(tmp_path):
     (["perceive", "x.png", "--desk-size", "1_6x0.9", "-o", "{tmp}/s.jsonl"], "--desk-size '1_6x0.9'"),
     (["simulate-robot", "{tmp}/plan.json", "--size", "480x3_20", "--frames", "{tmp}/f"], "--size '480x3_20'"),
     (["simulate-robot", "{tmp}/plan.json", "--size", "0x320", "--frames", "{tmp}/f"], "--size '0x320'"),
+    # a WxH with an empty part is not two numbers (6793b7c refused these; skipping blank parts took them)
+    (["simulate-robot", "{tmp}/plan.json", "--size", "480xx320", "--frames", "{tmp}/f"], "--size '480xx320'"),
+    (["perceive", "x.png", "--desk-size", "1.6xx0.9", "-o", "{tmp}/s.jsonl"], "--desk-size '1.6xx0.9'"),
     # click's own integer and float options read 1_0 as 10 too (cli._common.plain_number_options)
     (["simulate", "synthetic", "--scenes", "1_0", "-o", "{tmp}/s.jsonl"], "'--scenes': '1_0'"),
     (["simulate", "study", "--participants", "1_1", "-o", "{tmp}/s.jsonl"], "'--participants': '1_1'"),

@@ -11,12 +11,13 @@ from ..errors import InputError
 
 
 def plain_numbers(text: str, error: str, *, kind: type = float, sep: str = ",", count: int | None = None) -> tuple:
-    """The numbers in ``text`` between ``sep`` (blank parts skipped), each read by ``kind`` (``int`` or
-    ``float``), or :class:`~deskorg.errors.InputError` with the message ``error`` for a part that is not a
-    number, for ``count`` parts (when given) not being there, and for an underscore anywhere: ``int()`` and
-    ``float()`` read ``1_0`` as 10, so a typo for 1.0 would silently become ten times it."""
+    """The numbers in ``text`` between ``sep`` (blank parts skipped in a list; with ``count`` every part must be a
+    number, so ``1.6xx0.9`` is refused), each read by ``kind`` (``int`` or ``float``), or
+    :class:`~deskorg.errors.InputError` with the message ``error`` for a part that is not a number, for ``count``
+    parts (when given) not being there, and for an underscore anywhere: ``int()`` and ``float()`` read ``1_0`` as
+    10, so a typo for 1.0 would silently become ten times it."""
     try:
-        out = tuple(kind(p) for p in text.split(sep) if p.strip())
+        out = tuple(kind(p) for p in text.split(sep) if count is not None or p.strip())
     except ValueError:
         out = None
     if out is None or "_" in text or (count is not None and len(out) != count):
