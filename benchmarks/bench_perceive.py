@@ -134,3 +134,6 @@ def room(photos: int) -> None:
           f"({false / max(reported, 1):.0%}) of reported; desk taken as: "
           + ", ".join(f"{k} {v}" for k, v in sorted(hows.items())))
 
+
+if __name__ == "__main__":
+    sys.exit(main())

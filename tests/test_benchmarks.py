@@ -48,6 +48,10 @@ def _calls(path: Path) -> set[str]:
     return names
 
 
+def _names(node: ast.AST) -> set[str]:
+    return {n.id for n in ast.walk(node) if isinstance(n, ast.Name)}
+
+
 def test_every_benchmark_follows_the_convention():
     scripts = sorted(BENCH.glob("bench_*.py"))
     assert len(scripts) >= 10
@@ -58,6 +62,11 @@ def test_every_benchmark_follows_the_convention():
         assert "exit_code" in calls, f"{s.name} does not return Targets.exit_code()"
         assert "'MISSED'" not in s.read_text() and '"MISSED"' not in s.read_text(), \
             f"{s.name} prints its own MISSED verdict instead of Targets.check"
+        # run.py runs each script as __main__: one whose guard is gone measures nothing and still says "ok"
+        # (bench_perceive lost its guard when room() was added after main)
+        tree = ast.parse(s.read_text())
+        assert any(isinstance(n, ast.If) and "__main__" in ast.unparse(n.test) and "main" in _names(n)
+                   for n in tree.body), f"{s.name} has no `if __name__ == \"__main__\"` block calling main()"
 
 
 def _runner_with(tmp_path, check: str) -> None:
