@@ -269,6 +269,31 @@ def test_the_simulated_fingers_push_a_notebook_to_its_goal_and_it_is_judged_ther
 
 
 @pytest.mark.slow
+def test_a_mobile_push_exports_the_base_s_drive_to_each_leg_s_stop():
+    if robot_arm() is None:
+        pytest.skip(ARM_MISSING)
+    from deskorg.robot.sim import simulate_plan
+
+    book = item("notebook", "book", -0.55, 0.0)
+    cur = Scene("s", (book,), DESK)
+    plan = make_plan(cur, Scene("s", (book.moved(0.55, 0.0),), DESK), robot=MOBILE)
+    (s,) = plan.steps
+    stops = [leg.base for leg in s.push]
+    assert len(set(stops)) == 2  # two legs, two stops: the base drives between them
+    r = simulate_plan(plan, robot=MOBILE)
+    assert r.step_outcomes[0].outcome == "ok", r.step_outcomes[0].detail
+    data = json.loads(json.dumps(plan_to_dict(with_verdicts(plan, MOBILE), r.motions)))
+    jsonschema.validate(data, SCHEMA)
+    segs = data["steps"][0]["motion"]["segments"]
+    # each leg's transit is preceded by the drive to its stop (a replay without them pushes from the wrong place)
+    drives = [sg for sg, nxt in zip(segs, segs[1:]) if sg["type"] == "base" and nxt["name"] == "transit"]
+    assert len(drives) == len(stops) == sum(sg["type"] == "base" for sg in segs)
+    for sg, stop in zip(drives, stops):
+        assert sg["base_points"][-1]["pose"] == pytest.approx([stop.x, stop.y, math.remainder(stop.yaw, 2 * math.pi)],
+                                                              abs=1e-6)
+
+
+@pytest.mark.slow
 def test_a_push_that_stops_short_is_judged_where_the_object_is_not_where_the_plan_says():
     if robot_arm() is None:
         pytest.skip(ARM_MISSING)

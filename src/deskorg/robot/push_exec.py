@@ -75,6 +75,7 @@ def _run_push(ex: StepExecutor, n: int, s) -> StepOutcome:
     legs_rec = []
     ik_err = 0.0
     for k, leg in enumerate(s.push):
+        ex.drives = {}  # this leg's drive to its stop, for the export
         if leg.base is not None:
             why = ex.drive_to(arm, leg.base)
             if why is not None:
@@ -104,7 +105,7 @@ def _run_push(ex: StepExecutor, n: int, s) -> StepOutcome:
         targets = [(ax, ay, travel, yw), (ax, ay, min(travel, az + NEAR), yw), (ax, ay, az, yw), (ex_, ey, ez, yw),
                    (bx, by, bz, yw), (bx, by, travel, yw)]
         # the moves as planned (playing them back below consumes the dry run)
-        legs_rec.append((list(ctl.log), [list(j) for j in run.joints], targets, info, leg))
+        legs_rec.append((list(ctl.log), [list(j) for j in run.joints], targets, info, leg, ex.drives.get("before")))
         ctl.log.clear()
         ctl.squeeze(arm, robot.force)  # the fingers hold their opening against the push
         ik_err = max(ik_err, ctl.go(arm, (ax, ay, travel), yw, SPEED, settle=False, planned=run))
@@ -159,11 +160,14 @@ def push_record(arm: str, legs, oid: str, travel: float, starts) -> dict:
     pick-and-place's (the same segment types): per leg, the joint-space moves home that ran before it (a drive's
     parking), the transit (``joint`` when routed), the fingers opened to the leg's opening, ``allow_touch`` of the
     pushed object, the straight moves down, along the push, back and up, ``restore_touch``; no attach or detach
-    (the hand never holds it)."""
+    (the hand never holds it).  A mobile base's drive to a leg's stop (after the moves home that parked the arm,
+    before the transit) is a ``base`` segment, as a pick-and-place's."""
     segs: list[dict] = []
-    for homes, joints, targets, routed, leg in legs:
+    for homes, joints, targets, routed, leg, drive in legs:
         segs += [{"name": name, "type": "joint", "arm": a, "routed": r, "ticks": list(ticks)}
                  for a, name, r, ticks in homes]
+        if drive is not None:
+            segs.append({"name": "drive", "type": "base", "arm": arm, "path": list(drive)})
         for i, (name, goal, ticks) in enumerate(zip(LEG_NAMES, targets, joints)):
             joint = i == 0 and bool(routed)
             segs.append({"name": name, "type": "joint" if joint else "linear", "arm": arm, "routed": joint,
