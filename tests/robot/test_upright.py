@@ -117,6 +117,15 @@ def test_a_pen_lying_in_a_tray_is_still_held_to_its_target():
     assert rest_problems(replace(pen, pos=np.array([0.005, 0.0, 0.014])), (0.0, 0.0), tray, "tray") == []
 
 
+def test_a_short_thing_lying_on_a_cup_s_floor_is_judged_as_set_down():
+    # a 6 cm USB stick (long and thin, but shorter than the cup's 82 mm inside) lying flat in the cup: in it, not
+    # "leaning 90 deg"; 5 cm off its target it is misplaced
+    cup = _cup()
+    stick = Body(Solid("box", (0.03, 0.01, 0.005)), np.array([0.0, 0.0, 0.009]), np.eye(3))
+    assert rest_problems(stick, (0.0, 0.0), cup, "cup") == []
+    assert [k for k, _ in rest_problems(stick, (0.05, 0.0), cup, "cup")] == ["misplaced"]
+
+
 def test_the_plan_file_states_an_upright_grasp_and_reads_it_back():
     cur, goal = into_cup()
     data = json.loads(json.dumps(plan_to_dict(make_plan(cur, goal, robot=PANDA))))

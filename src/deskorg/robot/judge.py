@@ -140,7 +140,10 @@ def rest_problems(b: Body, target_xy: tuple[float, float], support: Body | None,
     axis = long_axis(b.solid)
     # a cup (an upright hollow cylinder), not any open container: a pen lying in a tray is still held to its target
     standing = (support is not None and support.solid.hollow and support.solid.kind == "cylinder"
-                and support.solid.axis == 2 and axis is not None)
+                and support.solid.axis == 2 and axis is not None
+                # too long to lie in it (a pen); a shorter thing (a USB stick) may lie on the cup's floor as set down
+                and 2 * (b.solid.half[1] if b.solid.kind == "cylinder" else b.solid.half[axis])
+                > 2 * (support.solid.half[0] - support.solid.wall))
     # a long thing standing IN a cup is where it should be when it is inside the cup (below): leaning on the rim, a
     # 13 cm pen's centre lies up to ~3 cm off the cup's axis
     if err > limit and not standing:
