@@ -221,6 +221,24 @@ def test_a_bad_push_record_is_refused_by_the_schema_and_the_reader_naming_it(pat
         plan_from_dict(data)
 
 
+@pytest.mark.parametrize("key, edit, message", [
+    ("approach_tcp", lambda leg: leg["approach_tcp"]["position"].__setitem__(2, leg["approach_tcp"]["position"][2] - 0.02),
+     "approach_tcp"),
+    ("end_tcp", lambda leg: leg["end_tcp"]["position"].__setitem__(0, leg["end_tcp"]["position"][0] + 0.05), "end_tcp"),
+    ("opening", lambda leg: leg.__setitem__("opening", 0.0 if leg["opening"] > 0.01 else 0.05), "opening"),
+    ("axis_yaw", lambda leg: leg.__setitem__("axis_yaw", math.remainder(leg["axis_yaw"] + 0.5, 2 * math.pi)), "axis_yaw"),
+])
+def test_a_push_leg_whose_hand_poses_are_not_the_pushers_is_refused(key, edit, message):
+    # what the hand runs (its TCP poses, closing axis, opening) is re-planned from the leg's start and end on
+    # verifying: a file whose end_tcp pushes 5 cm past the place, or whose approach is 2 cm into the desk, is refused
+    data = json.loads(json.dumps(plan_to_dict(_pushed_plan())))
+    edit(data["steps"][0]["push"]["legs"][0])
+    jsonschema.validate(data, SCHEMA)
+    back = plan_from_dict(data)
+    check = with_verdicts(back, back.robot).steps[0].check
+    assert not check.feasible and f"push leg's {message}" in " ".join(check.reasons())
+
+
 def test_push_legs_that_do_not_chain_are_refused():
     data = json.loads(json.dumps(plan_to_dict(_pushed_plan())))
     legs = data["steps"][0]["push"]["legs"]

@@ -723,7 +723,27 @@ def check_push(run, before: Mapping[str, DeskObject], zs: Mapping[str, float], s
         blockers += [b for b in blk if b not in blockers]
         if got is None and not blk:
             arm = None
+        if got is not None:
+            why = why or _leg_differs(leg, got)
         at = leg.end
     if math.hypot(at[0] - s.place.x, at[1] - s.place.y) > 1e-4:
         why = why or "the push legs do not end at the step's place"
     return arm, tuple(blockers), None if why is None else f"push: {why}"
+
+
+def _leg_differs(leg: PushLeg, planned: PushLeg) -> str | None:
+    """How ``leg`` (as given, e.g. read from a plan file) differs from the leg the push planner gives for its start
+    and end (``planned``): the pusher's closing axis (either twin), opening, contact and TCP poses are what the hand
+    runs, so they must be the planner's, not only its start and end; ``None`` when they agree."""
+    if abs(math.remainder(leg.direction - planned.direction, 2 * math.pi)) > 1e-4:
+        return f"a push leg's direction {leg.direction:.4f} is not its start-to-end heading {planned.direction:.4f}"
+    if abs(math.remainder(leg.axis_yaw - planned.axis_yaw, math.pi)) > 1e-4:
+        return f"a push leg's axis_yaw {leg.axis_yaw:.4f} is not the pusher's {planned.axis_yaw:.4f}"
+    if abs(leg.opening - planned.opening) > 1e-5:
+        return f"a push leg's opening {leg.opening:.4f} m is not the pusher's {planned.opening:.4f} m"
+    for name, a, b in (("contact", leg.contact, planned.contact), ("approach_tcp", leg.approach, planned.approach),
+                       ("end_tcp", leg.tcp_end, planned.tcp_end), ("retreat_tcp", leg.retreat, planned.retreat)):
+        if math.dist(a, b) > 1e-4:
+            return (f"a push leg's {name} ({', '.join(f'{v:.4f}' for v in a)}) is not the pusher's "
+                    f"({', '.join(f'{v:.4f}' for v in b)})")
+    return None
