@@ -257,6 +257,11 @@ def test_the_simulated_base_drives_while_holding_and_every_step_is_judged_ok(mon
             vx, vy, w = p["velocity"]
             assert math.hypot(vx, vy) <= MB.speed + 1e-6 and abs(w) <= MB.yaw_speed + 1e-6
     holding = exported[1][1]
+    # the real arm's goal_tcp, by forward kinematics from where the base stood for that move, is at its target
+    for step in data["steps"]:
+        for sg in step["motion"]["segments"]:
+            if sg["type"] == "linear":
+                assert math.dist(sg["target_tcp"]["position"], sg["goal_tcp"]["position"]) < 0.001, sg["name"]
     assert holding.index("drive while holding") == holding.index("carry") - 1
 
 

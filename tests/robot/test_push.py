@@ -309,6 +309,11 @@ def test_a_mobile_push_exports_the_base_s_drive_to_each_leg_s_stop():
     for sg, stop in zip(drives, stops):
         assert sg["base_points"][-1]["pose"] == pytest.approx([stop.x, stop.y, math.remainder(stop.yaw, 2 * math.pi)],
                                                               abs=1e-6)
+    # each straight move's goal_tcp is the real arm's forward kinematics from where the base stands, at its target
+    # (from the profile's default mount it was 20-35 cm off)
+    for sg in segs:
+        if sg["type"] == "linear":
+            assert math.dist(sg["target_tcp"]["position"], sg["goal_tcp"]["position"]) < 0.001, sg["name"]
 
 
 @pytest.mark.slow

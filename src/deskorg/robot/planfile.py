@@ -233,6 +233,13 @@ def _motion_record(rec: Mapping[str, Any], plan: Plan, fr: "_Frame") -> dict[str
     segments = []
     # each arm's joint targets before the step, then after each of its moves (simulated and real convention)
     last = {a: np.asarray(q, dtype=float) for a, q in rec.get("starts", {}).items()}
+    # where each arm's base stands (desk frame): a mobile base's arm where the base stood as the step began, then
+    # where each drive took it (its goal_tcp is the real arm's forward kinematics from there)
+    from .mobile import arm_pose
+
+    mount = {a: arms[a].base for a in arms}
+    if rec.get("base_start") is not None:
+        mount = {a: arm_pose(rec["base_start"]) for a in arms}
     for sg in rec["segments"]:
         arm = sg["arm"]
         p = prefix[arm]
@@ -258,10 +265,10 @@ def _motion_record(rec: Mapping[str, Any], plan: Plan, fr: "_Frame") -> dict[str
                 # panda_hand_tcp (its forward kinematics at the move's last point)
                 quat = tuple(sg["goal"][4:]) if len(sg["goal"]) == 8 else tool_down_quaternion(yaw + math.pi / 2)
                 out["target_tcp"] = fr.record(Pose(x, y, z), quat)
-                out["goal_tcp"] = fr.record(*tcp_in_desk(arms[arm].base, [round(float(v), 6)
-                                                                          for v in tr.positions[-1]]))
+                out["goal_tcp"] = fr.record(*tcp_in_desk(mount[arm], [round(float(v), 6) for v in tr.positions[-1]]))
         elif sg["type"] == "base":
             out.update(_base_drive(sg["path"], plan.robot, fr))
+            mount = {a: arm_pose(sg["path"][-1]) for a in arms}
         elif sg["type"] == "gripper":
             out["width"] = round(float(sg["width"]), 6)
             if "force" in sg:  # franka_msgs/action/Grasp; an opening is a franka_msgs/action/Move

@@ -117,6 +117,7 @@ def _run_push(ex: StepExecutor, n: int, s) -> StepOutcome:
         ctl.go(arm, (bx, by, travel), yw, SPEED, settle=False, planned=run)
     ctl.physics(STEP_SETTLE)
     ex.records[n] = push_record(arm, legs_rec, s.object, travel, ex.starts)
+    ex.records[n]["base_start"] = ex.base_start
     body = ctl.w.body(s.object)
     problems = rest_problems(body, (s.place.x, s.place.y), None, "desk", limit=PLACE_LIMIT)
     turned = turn_deg(o, yaw0, _yaw(body.rot))

@@ -162,6 +162,8 @@ class StepExecutor:
         self.base_touched: list[str] = []
         #: a mobile base's drives in the step being run, for its export (motion_record's ``drives``)
         self.drives: dict = {}
+        #: a mobile base's pose as the step being run began (start_step)
+        self.base_start = None
         if robot.base is not None:
             from .mobile import base_for_arm, stops
 
@@ -510,6 +512,7 @@ class StepExecutor:
             self.drives["holding"] = self.drive_plan
         self.records[n] = motion_record(job.arm, motion, self.ctl.log, s.object, job.g, sorted(job.allowed),
                                         self.starts, self.drives)
+        self.records[n]["base_start"] = self.base_start
         return self._execute(n, s, job, motion)
 
     def _begin(self, n, s, o, placed) -> "_Job | StepOutcome":
@@ -616,6 +619,8 @@ class StepExecutor:
         ctl.watch(s.object, allowed)
         ctl.log.clear()
         self.starts = {a: [float(v) for v in ctl.w.data.ctrl[ctl.w.act[a]]] for a in ctl.iks}
+        #: a mobile base's pose as the step begins (where its arm's first moves are exported from)
+        self.base_start = self._base_now() if self.robot.base is not None else None
         for other in ctl.iks:
             if other != arm and not ctl.parked[other]:
                 why = ctl.home(other, park=True)
