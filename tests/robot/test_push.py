@@ -345,6 +345,49 @@ def test_a_push_s_turn_is_judged_up_to_the_object_s_own_symmetry(name, turn, exp
     assert turn_deg(o, 0.3, 0.3 + math.radians(turn)) == pytest.approx(expected, abs=1e-6)
 
 
+def _at_goal(plan, turn_deg=0.0, turned=()):
+    """Each object's body (as the arm simulator builds it, its frame along its own axes) resting at its goal,
+    those in ``turned`` turned ``turn_deg`` about the vertical."""
+    import numpy as np
+
+    from deskorg.robot.judge import Body
+    from deskorg.robot.mjcf import solid_for
+    from deskorg.robot.profiles import primitive
+
+    out = {}
+    for o in plan.goal.objects:
+        a = primitive(o).yaw + (math.radians(turn_deg) if o.id in turned else 0.0)
+        rot = np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]])
+        p = primitive(o)
+        out[o.id] = Body(solid_for(o, False), np.array([p.x, p.y, height(o) / 2]), rot)
+    return out
+
+
+@pytest.mark.parametrize("turn, turned", [(30.0, True), (-12.0, True), (8.0, False), (180.0, False)])
+def test_the_final_judge_finds_a_pushed_notebook_that_ends_turned_from_its_goal(turn, turned):
+    # the step judge measured the push's turn itself; the final 3-D judge (bench_robot's false-ok count) did not
+    from deskorg.robot.sim import judge_final
+
+    plan = _one_push()
+    assert plan.steps[0].push is not None
+    found = judge_final(plan, _at_goal(plan, turn, {"book"}), turns=True)["book"]
+    assert [c for c, _ in found] == (["misplaced"] if turned else [])
+    if turned:
+        assert f"turned {abs(turn):.0f} deg" in found[0][1]
+    # the ideal gripper's bodies are not built along the objects' axes: no turn judged there
+    assert judge_final(plan, _at_goal(plan, turn, {"book"}))["book"] == []
+
+
+def test_the_final_judge_leaves_a_picked_object_s_heading_alone():
+    phone = item("cellphone", "phone", -0.1, 0.0)
+    cur = Scene("s", (phone,), DESK)
+    plan = make_plan(cur, Scene("s", (phone.moved(0.05, 0.05),), DESK), robot=PANDA)
+    assert plan.steps and all(s.push is None for s in plan.steps)
+    from deskorg.robot.sim import judge_final
+
+    assert judge_final(plan, _at_goal(plan, 30.0, {"phone"}), turns=True)["phone"] == []
+
+
 def test_cli_plan_writes_a_notebook_s_push_and_reads_it_back(tmp_path):
     from click.testing import CliRunner
 

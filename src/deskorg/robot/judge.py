@@ -30,6 +30,8 @@ ERROR_LIMIT = 0.02
 TILT_LIMIT = 20.0
 #: a resting object's bottom this far (m) from the top that should hold it up is not resting on it
 HEIGHT_LIMIT = 0.005
+#: a pushed object turned more than this (degrees) about the vertical is misplaced (a push does not mean to turn it)
+TURN_LIMIT = 10.0
 
 
 @dataclass(frozen=True)
@@ -173,6 +175,24 @@ def rest_problems(b: Body, target_xy: tuple[float, float], support: Body | None,
             out.append(("not_contained", f"not resting on {support_name}: its bottom is {gap * 1000:+.0f} mm from "
                                          f"that one's top" + ("" if on_top else ", its centre beside it")))
     return out
+
+
+def body_yaw(rot: np.ndarray) -> float:
+    """The yaw (rad) of a body's x axis in the desk plane (``rot``: its 3x3 rotation, body to world)."""
+    return math.atan2(float(rot[1, 0]), float(rot[0, 0]))
+
+
+def turn_deg(o, yaw0: float, yaw1: float) -> float:
+    """How far (degrees) ``o`` (a desk object) turned about the vertical from body yaw ``yaw0`` to ``yaw1``, up to
+    its footprint's symmetry: none for an upright cylinder (round), a quarter turn for a square box, a half turn
+    otherwise (a lying cylinder, a marker, is symmetric only end for end: turned 90 deg it lies across its place)."""
+    from .profiles import primitive
+
+    p = primitive(o)
+    if p.type == "cylinder" and p.axis == "z":
+        return 0.0
+    period = math.pi / 2 if p.type == "box" and abs(p.length - p.width) < 1e-6 else math.pi
+    return abs(math.degrees(math.remainder(yaw1 - yaw0, period)))
 
 
 def centres_and_tilts(bodies: dict[str, Body]) -> tuple[dict[str, tuple[float, float, float]], dict[str, float]]:

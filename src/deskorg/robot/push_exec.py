@@ -15,10 +15,8 @@ from __future__ import annotations
 import math
 import time
 
-import numpy as np
-
 from .ik import CARRY_MARGIN, IK_LIMIT, tool_target
-from .judge import rest_problems
+from .judge import TURN_LIMIT, body_yaw, rest_problems, turn_deg
 from .steps import (
     KNOCK_LIMIT,
     NEAR,
@@ -36,14 +34,8 @@ __all__ = ["PUSH_SPEED", "TURN_LIMIT", "push_record", "run_push", "turn_deg"]
 
 #: the tool's speed (m/s) while pushing: slow, so the push stays quasi-static (friction, not momentum, moves it)
 PUSH_SPEED = 0.05
-#: a pushed object turned more than this (degrees) about the vertical is misplaced
-TURN_LIMIT = 10.0
 #: the moves of one push leg, by name
 LEG_NAMES = ("transit", "descent", "touch down", "push", "back off", "lift")
-
-
-def _yaw(rot: np.ndarray) -> float:
-    return math.atan2(float(rot[1, 0]), float(rot[0, 0]))
 
 
 def run_push(ex: StepExecutor, n: int, s) -> StepOutcome:
@@ -70,7 +62,7 @@ def _run_push(ex: StepExecutor, n: int, s) -> StepOutcome:
     # over everything on the desk, as a carry: the plan's approach height above the push height, plus the margin
     z_push = s.push[0].approach[2]
     travel = z_push + s.approach + CARRY_MARGIN
-    yaw0 = _yaw(ctl.w.body(s.object).rot)
+    yaw0 = body_yaw(ctl.w.body(s.object).rot)
     plan_s = plan_cpu = 0.0
     legs_rec = []
     ik_err = 0.0
@@ -120,7 +112,7 @@ def _run_push(ex: StepExecutor, n: int, s) -> StepOutcome:
     ex.records[n]["base_start"] = ex.base_start
     body = ctl.w.body(s.object)
     problems = rest_problems(body, (s.place.x, s.place.y), None, "desk", limit=PLACE_LIMIT)
-    turned = turn_deg(o, yaw0, _yaw(body.rot))
+    turned = turn_deg(o, yaw0, body_yaw(body.rot))
     if turned > TURN_LIMIT:
         problems.append(("misplaced", f"turned {turned:.0f} deg about the vertical (limit {TURN_LIMIT:g})"))
     if ik_err > IK_LIMIT:
@@ -141,19 +133,6 @@ def _run_push(ex: StepExecutor, n: int, s) -> StepOutcome:
     return StepOutcome(n, s.object, arm, result, None, err, knocked, ik_err, "; ".join(f"{c}: {t}" for c, t in problems),
                        None, [c for c, _ in problems], plan_s, plan_cpu,
                        [f"push leg {i + 1} transit" for i, r in enumerate(legs_rec) if r[3]])
-
-
-def turn_deg(o, yaw0: float, yaw1: float) -> float:
-    """How far (degrees) ``o`` turned about the vertical from body yaw ``yaw0`` to ``yaw1``, up to its footprint's
-    symmetry: none for an upright cylinder (round), a quarter turn for a square box, a half turn otherwise (a lying
-    cylinder, a marker, is symmetric only end for end: turned 90 deg it lies across its place)."""
-    from .profiles import primitive
-
-    p = primitive(o)
-    if p.type == "cylinder" and p.axis == "z":
-        return 0.0
-    period = math.pi / 2 if p.type == "box" and abs(p.length - p.width) < 1e-6 else math.pi
-    return abs(math.degrees(math.remainder(yaw1 - yaw0, period)))
 
 
 def push_record(arm: str, legs, oid: str, travel: float, starts) -> dict:

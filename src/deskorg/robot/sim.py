@@ -35,7 +35,17 @@ from ..core.domain import Scene
 from ..core.files import atomic_write_bytes
 from ..core.geometry import bounds, centre
 from ..errors import InputError, RobotError
-from .judge import ERROR_LIMIT, TILT_LIMIT, Body, Solid, centres_and_tilts, rest_problems  # noqa: F401 (TILT_LIMIT: re-exported)
+from .judge import (  # noqa: F401 (TILT_LIMIT: re-exported)
+    ERROR_LIMIT,
+    TILT_LIMIT,
+    TURN_LIMIT,
+    Body,
+    Solid,
+    body_yaw,
+    centres_and_tilts,
+    rest_problems,
+    turn_deg,
+)
 from .mjutil import gl_backend, import_mujoco
 from .planner import Plan, resting_heights
 from .profiles import RobotProfile, height, mass
@@ -180,15 +190,23 @@ def whole_goal(plan: Plan) -> tuple[Scene, tuple[str, ...]]:
     return whole, missing
 
 
-def judge_final(plan: Plan, bodies: dict[str, Body], limit: float = ERROR_LIMIT) -> dict[str, list[tuple[str, str]]]:
+def judge_final(plan: Plan, bodies: dict[str, Body], limit: float = ERROR_LIMIT,
+                turns: bool = False) -> dict[str, list[tuple[str, str]]]:
     """Per object of the desk, every way its final pose (``bodies``) fails the 3-D check of
     :func:`deskorg.robot.judge.rest_problems` against the whole goal (:func:`whole_goal`): at its goal in the plane,
-    upright, resting IN the innermost object the goal puts it in, else on the desk."""
+    upright, resting IN the innermost object the goal puts it in, else on the desk.  With ``turns`` (``bodies``' frames
+    are the objects' own axes, as the arm simulator builds them): an object whose last step pushes it (a push does not
+    turn it; the planner pushes only an object whose goal footprint is its own) turned more than
+    :data:`~deskorg.robot.judge.TURN_LIMIT` from its goal's heading is ``misplaced``, judged from the goal, not from
+    the step's own measure of the turn."""
     from .planner import goal_containers
+    from .profiles import primitive
 
     whole, _ = whole_goal(plan)
     inside = goal_containers(whole)
     area = {o.id: bounds(o) for o in whole.objects}
+    last = {s.object: s for s in plan.steps}
+    pushed = {oid for oid, s in last.items() if s.push} if turns else set()
 
     def size(k):
         x0, y0, x1, y1 = area[k]
@@ -199,6 +217,11 @@ def judge_final(plan: Plan, bodies: dict[str, Body], limit: float = ERROR_LIMIT)
         sup = min(inside[o.id], key=size) if inside[o.id] else None
         out[o.id] = rest_problems(bodies[o.id], centre(o), None if sup is None else bodies[sup], sup or "desk",
                                   limit=limit)
+        if o.id in pushed:
+            turned = turn_deg(o, primitive(o).yaw, body_yaw(bodies[o.id].rot))
+            if turned > TURN_LIMIT:
+                out[o.id].append(("misplaced", f"turned {turned:.0f} deg about the vertical from its goal's heading "
+                                               f"(limit {TURN_LIMIT:g})"))
     return out
 
 
@@ -211,7 +234,7 @@ def _ideal_solid(o) -> Solid:
     return Solid("box", (w / 2, d / 2, h / 2))
 
 
-def _verdict(plan: Plan, final, bodies, limit: float):
+def _verdict(plan: Plan, final, bodies, limit: float, turns: bool = False):
     """``(errors, relations match, mismatches, object problems, goal missing)`` of a simulated end state."""
     whole, missing = whole_goal(plan)
     errors = {o.id: math.hypot(final[o.id][0] - centre(o)[0], final[o.id][1] - centre(o)[1]) for o in whole.objects}
@@ -219,7 +242,7 @@ def _verdict(plan: Plan, final, bodies, limit: float):
     # boundaries: an object set down on a quadrant line may land a micrometre on either side of it
     bad, within = relation_changes(whole, final_scene(whole, final), plan.tolerance)
     mism = stated_problems(plan.goal) + bad
-    return errors, not mism, mism, judge_final(plan, bodies, limit), missing, within
+    return errors, not mism, mism, judge_final(plan, bodies, limit, turns), missing, within
 
 
 def build_mjcf(plan: Plan) -> str:
@@ -619,7 +642,7 @@ def _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, r
         holder[0].tick(force=True)
         hidden = holder[0].hidden()
         holder[0].close()
-    errors, match, mism, problems, missing, within = _verdict(plan, run.final, run.bodies, limit)
+    errors, match, mism, problems, missing, within = _verdict(plan, run.final, run.bodies, limit, turns=True)
     f = holder[0] if holder else None
     return SimResult(plan, run.final, run.tilt_deg, errors, match, mism, run.sim_time,
                      f.frames if f else [], f.kind if f else "none", limit, f.count if f else 0, robot.name,
