@@ -70,6 +70,8 @@ class SegmentParams:
     grow: float = 16.0  # spread distance to which a sure object grows into connected pixels; 0 turns it off
     split: bool = True  # touching objects of different colours are split (:func:`split_by_colour`)
     min_score: float = 0.25  # an object with a smaller share of its pixels outside the desk's spread is dropped
+    necks: bool = True  # touching compact objects of one colour are cut at the neck between them (touching.py)
+    strokes: bool = True  # pens of one colour lying against each other are split into straight strokes
 
     def __post_init__(self) -> None:
         for name in ("chroma_delta", "dark_ratio", "bright_delta", "min_area", "close", "merge", "border", "spread",
@@ -77,8 +79,9 @@ class SegmentParams:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
                 raise InputError(f"SegmentParams.{name} = {v!r}: expected a finite number >= 0")
-        if not isinstance(self.split, bool):
-            raise InputError(f"SegmentParams.split = {self.split!r}: expected True or False")
+        for name in ("split", "necks", "strokes"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(f"SegmentParams.{name} = {getattr(self, name)!r}: expected True or False")
 
 
 #: how much a darkening counts in the spread distance (a shadow darkens; see :func:`spread_distance`)
@@ -428,6 +431,17 @@ def split_by_colour(m: np.ndarray, lab: np.ndarray, px_per_m: float, min_px: flo
     return out
 
 
+def _by_shape(m: np.ndarray, px_per_m: float, min_px: float, params: SegmentParams) -> list[np.ndarray]:
+    """One object's mask as the objects of one colour pressed into it: cut at necks, then into strokes
+    (:mod:`deskorg.perceive.touching`)."""
+    from .touching import split_at_necks, split_strokes
+
+    pieces = split_at_necks(m, px_per_m, min_px) if params.necks else [m]
+    if params.strokes:
+        pieces = [s for q in pieces for s in split_strokes(q, px_per_m, min_px)]
+    return pieces
+
+
 def components(mask: np.ndarray, px_per_m: float, params: SegmentParams = SegmentParams(),
                lab: np.ndarray | None = None, bg: np.ndarray | None = None) -> list[np.ndarray]:
     """One filled boolean mask per object (outer contours, holes filled), largest first.
@@ -448,9 +462,11 @@ def components(mask: np.ndarray, px_per_m: float, params: SegmentParams = Segmen
             continue  # a large thing along the desk's edge is the floor, a wall, a chair: not on the desk
         m = np.zeros(mask.shape, np.uint8)
         cv2.drawContours(m, [c], -1, 255, thickness=cv2.FILLED)
-        m = _closed(m > 0, px_per_m, params.close)
-        for q in (split_by_colour(m, lab, px_per_m, min_px) if lab is not None and params.split else [m]):
-            out.append(refine(q, lab, bg) if lab is not None and bg is not None else q)
+        # told apart by shape before each is closed: a closing fills the notch between two pens in a V
+        for p in _by_shape(m > 0, px_per_m, min_px, params):
+            p = _closed(p, px_per_m, params.close)
+            for q in (split_by_colour(p, lab, px_per_m, min_px) if lab is not None and params.split else [p]):
+                out.append(refine(q, lab, bg) if lab is not None and bg is not None else q)
     return out
 
 

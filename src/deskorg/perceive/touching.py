@@ -1,0 +1,209 @@
+"""Touching objects of one colour, told apart by their shape alone (the built-in segmenter's last stage).
+
+Two kinds of touching are common on a desk and leave a mark in the outline that colour cannot:
+
+* **A neck** (:func:`split_at_necks`): two compact things pressed together (two mugs, a mouse against a
+  phone) are one blob whose width narrows between them.  In the distance transform (each pixel's distance
+  to the outline) each thing is a peak and the neck a low saddle; the blob is cut by a watershed from the
+  peaks when the saddle is at most ``NECK_RATIO`` of both peaks and each peak is at least
+  ``NECK_MIN_RADIUS`` (a mug's handle, a scissors' finger loop or a mouse's cable stub is no peak of its
+  own).
+* **Strokes** (:func:`split_strokes`): pens lying against each other in a V, a T or an X are a thin blob
+  whose middle line (its skeleton) is two or more straight strokes meeting at an angle.  Straight lines
+  are fitted to the skeleton one after the other (seeded RANSAC, then a least-squares refit); where two or
+  more strokes each at least ``STROKE_MIN`` long and ``STROKE_ANGLE`` apart explain the skeleton, each
+  pixel goes to the nearest stroke.  A single pen, with its clip, is one stroke.
+
+Each split is kept only where every piece is at least ``min_px`` pixels and as convex as a single object
+(solidity ``SOLID``): a split that leaves a ragged piece was cutting one object.  The constants were chosen
+on drawn desks (tests/perceive/test_perceive_touching.py) and checked on the ``train`` real photos, where
+no object is split by them.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+#: a neck is at most this share of the distance-transform peak on each side of it
+NECK_RATIO = 0.65
+#: metres: a peak is an object's when it lies this far inside the outline (a 4 cm wide object)
+NECK_MIN_RADIUS = 0.02
+#: metres: a blob is thin (strokes are looked for) when no pixel lies further than this inside it (an 18 mm pen)
+STROKE_HALF_WIDTH = 0.009
+#: metres: a stroke is at least this long; skeleton pixels within STROKE_TOL of a line belong to it
+STROKE_MIN, STROKE_TOL = 0.05, 0.003
+#: degrees: strokes closer in direction than this and on one line are one stroke (a pen crossed by another)
+STROKE_ANGLE = 20.0
+#: share of the skeleton the strokes must explain
+STROKE_COVER = 0.85
+#: each piece of a split is at least this convex (area over its convex hull's)
+SOLID = 0.8
+
+
+def _window(m: np.ndarray, pad: int = 2):
+    ys, xs = np.nonzero(m)
+    y0, x0 = max(int(ys.min()) - pad, 0), max(int(xs.min()) - pad, 0)
+    y1, x1 = min(int(ys.max()) + pad + 1, m.shape[0]), min(int(xs.max()) + pad + 1, m.shape[1])
+    return y0, y1, x0, x1
+
+
+def _solidity(m: np.ndarray) -> float:
+    cs, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not cs:
+        return 0.0
+    c = max(cs, key=cv2.contourArea)
+    return float(cv2.contourArea(c) / max(cv2.contourArea(cv2.convexHull(c)), 1e-9))
+
+
+def _largest(m: np.ndarray) -> np.ndarray:
+    n, cc, st, _ = cv2.connectedComponentsWithStats(m.astype(np.uint8), connectivity=8)
+    if n < 2:
+        return m.astype(bool)
+    return cc == 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
+
+
+def _kept(pieces: list[np.ndarray], min_px: float) -> bool:
+    return len(pieces) >= 2 and all(p.sum() >= min_px and _solidity(p) >= SOLID for p in pieces)
+
+
+def _placed(pieces: list[np.ndarray], shape, y0: int, x0: int) -> list[np.ndarray]:
+    out = []
+    for p in pieces:
+        full = np.zeros(shape, bool)
+        full[y0:y0 + p.shape[0], x0:x0 + p.shape[1]] = p
+        out.append(full)
+    return out
+
+
+def split_at_necks(m: np.ndarray, px_per_m: float, min_px: float) -> list[np.ndarray]:
+    """``m`` (bool mask) as one mask per compact thing pressed into it (see the module docstring), or
+    ``[m]``.  The distance transform is cut at falling levels ``t``; the first level at which two or more
+    of its pieces peak at ``t / NECK_RATIO`` or more (and at ``NECK_MIN_RADIUS`` or more) gives the
+    watershed's seeds, so the saddle between any two seeds is at most ``NECK_RATIO`` of either peak."""
+    from skimage.segmentation import watershed
+
+    y0, y1, x0, x1 = _window(m)
+    win = m[y0:y1, x0:x1].astype(np.uint8)
+    dt = cv2.distanceTransform(win, cv2.DIST_L2, 5)
+    r_min = NECK_MIN_RADIUS * px_per_m
+    peak = float(dt.max())
+    if peak < r_min:
+        return [m]
+    cores = None
+    for t in np.linspace(NECK_RATIO * peak, NECK_RATIO * r_min, 10):
+        n, cc = cv2.connectedComponents((dt > t).astype(np.uint8), connectivity=8)
+        if n < 3:
+            continue
+        peaks = np.zeros(n)
+        np.maximum.at(peaks, cc.ravel(), dt.ravel())
+        ok = [i for i in range(1, n) if peaks[i] >= max(t / NECK_RATIO, r_min)]
+        if len(ok) >= 2:
+            cores = (cc, ok)
+            break
+    if cores is None:
+        return [m]
+    cc, ok = cores
+    markers = np.zeros(cc.shape, np.int32)
+    for k, i in enumerate(ok, 1):
+        markers[cc == i] = k
+    labels = watershed(-dt, markers, mask=win > 0)
+    pieces = [_largest(labels == k) for k in range(1, len(ok) + 1)]
+    if not _kept(pieces, min_px):
+        return [m]
+    return _placed(pieces, m.shape, y0, x0)
+
+
+def _fit_strokes(pts: np.ndarray, length_px: float, tol_px: float, max_strokes: int = 4):
+    """Straight strokes (centre, unit direction, start, end along it) fitted one after the other to the
+    skeleton points ``pts`` (x, y), each the longest unbroken run of points near a line."""
+    rng = np.random.default_rng(0)
+    rest, strokes = pts, []
+    while len(rest) >= length_px and len(strokes) < max_strokes:
+        best = None
+        for _ in range(120):
+            i, j = rng.integers(len(rest), size=2)
+            d = rest[j] - rest[i]
+            norm = float(np.hypot(*d))
+            if norm < length_px / 3:
+                continue
+            normal = np.array([-d[1], d[0]]) / norm
+            inl = np.abs((rest - rest[i]) @ normal) < tol_px
+            if best is None or inl.sum() > best.sum():
+                best = inl
+        if best is None or best.sum() < length_px / 2:
+            break
+        seg = rest[best]
+        c = seg.mean(axis=0)
+        _, vecs = np.linalg.eigh(np.cov((seg - c).T))
+        u = vecs[:, -1]
+        s = np.sort((seg - c) @ u)
+        # the longest run without a gap: a second pen parallel further along is not this stroke
+        breaks = np.flatnonzero(np.diff(s) > 3 * tol_px)
+        starts = np.concatenate([[0], breaks + 1])
+        ends = np.concatenate([breaks, [len(s) - 1]])
+        k = int(np.argmax(s[ends] - s[starts]))
+        a, b = float(s[starts[k]]), float(s[ends[k]])
+        if b - a < length_px:
+            break
+        strokes.append((c, u, a, b))
+        rest = rest[_segment_distance(rest, (c, u, a, b)) >= 1.5 * tol_px]
+    return strokes, rest
+
+
+def _segment_distance(p: np.ndarray, stroke) -> np.ndarray:
+    c, u, a, b = stroke
+    rel = p - c
+    along = np.clip(rel @ u, a, b)
+    return np.hypot(*(rel - along[:, None] * u).T)
+
+
+def _merged(strokes: list, tol_px: float) -> list:
+    """Strokes on one line (the halves of a pen that another crosses) as one; strokes closer in direction
+    than ``STROKE_ANGLE`` but on other lines stay apart (two pens side by side)."""
+    out: list = []
+    for c, u, a, b in strokes:
+        for k, (c2, u2, a2, b2) in enumerate(out):
+            angle = np.degrees(np.arccos(min(abs(float(u @ u2)), 1.0)))
+            off = abs(float((c - c2) @ np.array([-u2[1], u2[0]])))
+            if angle < STROKE_ANGLE and off < 2 * tol_px:
+                ends = [float((c + t * u - c2) @ u2) for t in (a, b)]
+                out[k] = (c2, u2, min(a2, *ends), max(b2, *ends))
+                break
+        else:
+            out.append((c, u, a, b))
+    return out
+
+
+def split_strokes(m: np.ndarray, px_per_m: float, min_px: float) -> list[np.ndarray]:
+    """``m`` (bool mask) as one mask per straight stroke where it is a thin blob of two or more strokes
+    meeting at an angle (pens against each other: see the module docstring), or ``[m]``."""
+    from skimage.morphology import skeletonize
+
+    y0, y1, x0, x1 = _window(m)
+    win = m[y0:y1, x0:x1]
+    length_px = STROKE_MIN * px_per_m
+    skel = skeletonize(win)
+    if skel.sum() < 1.6 * length_px:
+        return [m]
+    # thin: half as wide as a pen along its middle line (where strokes cross or meet, the blob is wider)
+    dt = cv2.distanceTransform(win.astype(np.uint8), cv2.DIST_L2, 5)
+    if np.median(dt[skel]) > STROKE_HALF_WIDTH * px_per_m:
+        return [m]
+    pts = np.argwhere(skel)[:, ::-1].astype(np.float64)
+    tol_px = max(2.0, STROKE_TOL * px_per_m)
+    strokes, rest = _fit_strokes(pts, length_px, tol_px)
+    strokes = _merged(strokes, tol_px)
+    if len(strokes) < 2 or len(rest) > (1 - STROKE_COVER) * len(pts):
+        return [m]
+    ys, xs = np.nonzero(win)
+    p = np.stack([xs, ys], axis=1).astype(np.float64)
+    nearest = np.argmin(np.stack([_segment_distance(p, s) for s in strokes]), axis=0)
+    pieces = []
+    for k in range(len(strokes)):
+        q = np.zeros(win.shape, bool)
+        q[ys[nearest == k], xs[nearest == k]] = True
+        pieces.append(_largest(q))
+    if not _kept(pieces, min_px):
+        return [m]
+    return _placed(pieces, m.shape, y0, x0)
