@@ -183,7 +183,7 @@ print(json.dumps({"seconds": min(runs), "cpu": min(cpu), "decode": t_decode, "ob
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    n = quick_args(ap, "the 8 train photos only").parse_args()
+    n = quick_args(ap, "the train photos only").parse_args()
     path = photo_dir()
     print(f"perceive-real: {load()}")
     if path is None:
