@@ -94,3 +94,18 @@ def test_the_splits_leave_a_lone_object_as_it_is():
     cv2.circle(m, (150, 150), 60, 1, cv2.FILLED)
     assert len(split_at_necks(m > 0, 1000.0, 500)) == 1
     assert len(split_strokes(m > 0, 1000.0, 500)) == 1
+
+
+def test_an_object_held_by_a_hand_from_the_photos_edge_is_found_the_arm_is_not():
+    img = np.full((500, 800, 3), 150, np.uint8)  # a grey desk filling the view
+    img = np.clip(img + np.random.default_rng(5).normal(0, 2, img.shape), 0, 255).astype(np.uint8)
+    skin = (120, 150, 205)
+    cv2.rectangle(img, (560, 330), (799, 499), skin, cv2.FILLED)  # an arm from the near-right corner ...
+    cv2.circle(img, (520, 320), 55, skin, cv2.FILLED)  # ... its hand
+    arm_only = segment(img.copy(), 1000.0)
+    cv2.rectangle(img, (470, 150), (510, 270), (40, 160, 60), cv2.FILLED)  # a green box held in it
+    masks = segment(img, 1000.0)
+    assert arm_only == []  # the arm alone is no object (a large piece along the frame)
+    assert len(masks) == 1 and masks[0][200, 490] and not masks[0][400, 700]
+    assert masks[0].sum() < 50 * 130
+    assert segment(img, 1000.0, SegmentParams(split=False)) == []  # without the split: dropped with the arm

@@ -442,6 +442,30 @@ def _by_shape(m: np.ndarray, px_per_m: float, min_px: float, params: SegmentPara
     return pieces
 
 
+#: an object that came away from a large piece along the frame touches the frame with at most this share of
+#: its outline
+FRAME_TOUCH = 0.05
+
+
+def _outline(m: np.ndarray) -> np.ndarray:
+    cs, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    return max(cs, key=cv2.contourArea) if cs else np.zeros((1, 1, 2), np.int32)
+
+
+def _along_frame(c: np.ndarray, edge: int, h: int, w: int) -> float:
+    """The share of outline ``c`` that runs along the view's edge (within ``edge`` pixels)."""
+    p = c.reshape(-1, 2)
+    return float(np.mean((p[:, 0] <= edge) | (p[:, 1] <= edge) | (p[:, 0] >= w - 1 - edge) | (p[:, 1] >= h - 1 - edge)))
+
+
+def _away_from_frame(m: np.ndarray, px_per_m: float, min_px: float, params: SegmentParams,
+                     lab: np.ndarray | None) -> list[np.ndarray]:
+    """A large piece along the frame split by colour (where on): its pieces, or none.  Not at necks: a
+    hand at the end of an arm is a neck's peak of the arm's own colour, not an object."""
+    pieces = split_by_colour(m, lab, px_per_m, min_px) if lab is not None and params.split else [m]
+    return pieces if len(pieces) > 1 else []
+
+
 def components(mask: np.ndarray, px_per_m: float, params: SegmentParams = SegmentParams(),
                lab: np.ndarray | None = None, bg: np.ndarray | None = None) -> list[np.ndarray]:
     """One filled boolean mask per object (outer contours, holes filled), largest first.
@@ -456,14 +480,17 @@ def components(mask: np.ndarray, px_per_m: float, params: SegmentParams = Segmen
     for c in sorted(contours, key=cv2.contourArea, reverse=True):
         if cv2.contourArea(c) < min_px:
             continue
-        p = c.reshape(-1, 2)
-        along = np.mean((p[:, 0] <= edge) | (p[:, 1] <= edge) | (p[:, 0] >= w - 1 - edge) | (p[:, 1] >= h - 1 - edge))
-        if along > MAX_EDGE_SHARE and cv2.contourArea(c) > MAX_EDGE_AREA * h * w:
-            continue  # a large thing along the desk's edge is the floor, a wall, a chair: not on the desk
         m = np.zeros(mask.shape, np.uint8)
         cv2.drawContours(m, [c], -1, 255, thickness=cv2.FILLED)
+        wholes = [m > 0]
+        if _along_frame(c, edge, h, w) > MAX_EDGE_SHARE and cv2.contourArea(c) > MAX_EDGE_AREA * h * w:
+            # a large thing along the desk's edge is the floor, a wall, a chair, an arm: not on the desk; an
+            # object pressed against it (scissors in a hand) is what comes away from it by colour and lies in
+            # view
+            wholes = [q for q in _away_from_frame(m > 0, px_per_m, min_px, params, lab)
+                      if _along_frame(_outline(q), edge, h, w) <= FRAME_TOUCH and q.sum() <= MAX_EDGE_AREA * h * w]
         # told apart by shape before each is closed: a closing fills the notch between two pens in a V
-        for p in _by_shape(m > 0, px_per_m, min_px, params):
+        for p in (s for whole in wholes for s in _by_shape(whole, px_per_m, min_px, params)):
             p = _closed(p, px_per_m, params.close)
             for q in (split_by_colour(p, lab, px_per_m, min_px) if lab is not None and params.split else [p]):
                 out.append(refine(q, lab, bg) if lab is not None and bg is not None else q)
