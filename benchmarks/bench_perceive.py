@@ -8,8 +8,10 @@ quadrants and the footprint area's relative error, and a calibration table: per 
 confidence bin, how many answers and the share right.  Speed: seconds per photo, against the baseline of drawing the
 photo itself (measured in the same run), as a ratio.  Then desks among other surfaces
 (:func:`room`: drawn desks covering 25-60% of the frame beside a wall, a floor and a chair, seeds 1000 on,
-4 per 3 photos above): objects found and false with the desk found automatically.  No targets (it exits 0
-unless it fails); ``--quick``: 5 photos.
+4 per 3 photos above): objects found and false with the desk found automatically.  Then touching objects of
+one colour (:func:`touching`: pens in a V, a T or an X and round things side by side, ``synth_touching_photo``,
+seeds 1000 on, as many as the photos above): found and false with the split by shape and without it.  No
+targets (it exits 0 unless it fails); ``--quick``: 5 photos.
 """
 
 from __future__ import annotations
@@ -87,7 +89,53 @@ def main() -> int:
                 cells.append(f"{len(sel)}; {np.mean(sel):.0%}" if sel else "0; -")
             print(f"    {a:<6} " + " | ".join(cells))
     room(n.photos // 3 * 4 or 8)
+    touching(n.photos)
     return Targets().exit_code()
+
+
+def _boxes(scene) -> list[tuple[float, float, float, float]]:
+    """Each perceived object's box [x, y, w, h] in the photo (its outline drawn back)."""
+    from deskorg.perceive import desk_view
+
+    info = scene.extra["perception"]
+    view = desk_view(np.asarray(info["corners"], float), scene.desk, info["px_per_m"])
+    out = []
+    for o in scene.objects:
+        pts = view.desk_to_image(o.polygon)
+        (x0, y0), (x1, y1) = pts.min(axis=0), pts.max(axis=0)
+        out.append((float(x0), float(y0), float(x1 - x0), float(y1 - y0)))
+    return out
+
+
+def _matched(boxes, truth) -> tuple[set[int], set[int]]:
+    """The reported and true boxes matched one to one at IoU >= 0.5, best first."""
+    pairs = sorted(((_iou(b, t), i, j) for i, b in enumerate(boxes) for j, t in enumerate(truth)), reverse=True)
+    ur: set[int] = set()
+    ut: set[int] = set()
+    for v, i, j in pairs:
+        if v >= 0.5 and i not in ur and j not in ut:
+            ur.add(i)
+            ut.add(j)
+    return ur, ut
+
+
+def touching(photos: int) -> None:
+    """Touching objects of one colour (synth_touching_photo, seeds 1000..): found (box IoU >= 0.5, one to one)
+    and false, with the given corners, with the split by shape (the default) and without it."""
+    from deskorg.perceive import SegmentParams
+    from deskorg.perceive.synth import synth_touching_photo
+
+    shots = [synth_touching_photo(seed) for seed in range(1000, 1000 + photos)]
+    for label, params in (("split by shape", SegmentParams()),
+                          ("without it", SegmentParams(necks=False, strokes=False))):
+        found = total = false = reported = 0
+        for r in shots:
+            boxes = _boxes(perceive(r.image, r.desk, r.corners, segment_params=params))
+            ur, ut = _matched(boxes, r.boxes)
+            found, total = found + len(ut), total + len(r.boxes)
+            false, reported = false + len(boxes) - len(ur), reported + len(boxes)
+        print(f"touching objects of one colour ({photos} drawn photos, 6 objects each), {label}: found "
+              f"{found}/{total} ({found / max(total, 1):.0%}), false {false}/{reported} ({false / max(reported, 1):.0%})")
 
 
 def room(photos: int) -> None:
@@ -97,7 +145,6 @@ def room(photos: int) -> None:
     import warnings
 
     from deskorg.errors import PerceptionError
-    from deskorg.perceive import desk_view
 
     found = total = false = reported = 0
     hows: dict[str, int] = {}
@@ -113,18 +160,8 @@ def room(photos: int) -> None:
             continue
         info = s.extra["perception"]
         hows[info["desk"]] = hows.get(info["desk"], 0) + 1
-        view = desk_view(np.asarray(info["corners"], float), s.desk, info["px_per_m"])
-        boxes = []
-        for o in s.objects:
-            pts = view.desk_to_image(o.polygon)
-            (x0, y0), (x1, y1) = pts.min(axis=0), pts.max(axis=0)
-            boxes.append((x0, y0, x1 - x0, y1 - y0))
-        pairs = sorted(((_iou(b, t), i, j) for i, b in enumerate(boxes) for j, t in enumerate(r.boxes)), reverse=True)
-        ur, ut = set(), set()
-        for v, i, j in pairs:
-            if v >= 0.5 and i not in ur and j not in ut:
-                ur.add(i)
-                ut.add(j)
+        boxes = _boxes(s)
+        ur, ut = _matched(boxes, r.boxes)
         found += len(ut)
         reported += len(boxes)
         false += sum(1 for i, b in enumerate(boxes) if i not in ur

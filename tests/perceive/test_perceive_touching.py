@@ -109,3 +109,13 @@ def test_an_object_held_by_a_hand_from_the_photos_edge_is_found_the_arm_is_not()
     assert len(masks) == 1 and masks[0][200, 490] and not masks[0][400, 700]
     assert masks[0].sum() < 50 * 130
     assert segment(img, 1000.0, SegmentParams(split=False)) == []  # without the split: dropped with the arm
+
+
+def test_the_drawn_touching_photos_are_reproducible_and_their_boxes_lie_in_view():
+    from deskorg.perceive.synth import synth_touching_photo
+
+    a, b = synth_touching_photo(3), synth_touching_photo(3)
+    assert np.array_equal(a.image, b.image) and a.boxes == b.boxes and len(a.boxes) == 6
+    h, w = a.image.shape[:2]
+    assert all(0 <= x and 0 <= y and x + bw <= w and y + bh <= h for x, y, bw, bh in a.boxes)
+    assert not np.array_equal(a.image, synth_touching_photo(4).image)

@@ -309,3 +309,78 @@ def synth_room_photo(n_objects: int = 6, seed: int = 0, *, desk_share: float | N
     seen = float(np.mean((m > 0) & ~seat))
     return RoomPhoto(image=img, corners=corners, scene=scene, boxes=tuple(boxes), desk_share=seen,
                      hidden=tuple(hidden))
+
+
+@dataclass(frozen=True)
+class TouchingPhoto:
+    """A drawn top-down photo of objects of one colour pressed against each other: ``image`` (BGR uint8),
+    the desk's ``corners`` (the frame), the ``desk`` and each object's box ``[x, y, w, h]`` in pixels."""
+
+    image: np.ndarray
+    corners: np.ndarray
+    desk: Desk
+    boxes: tuple[tuple[float, float, float, float], ...]
+
+
+#: (B, G, R) of the pens and round things drawn by :func:`synth_touching_photo`
+TOUCHING_COLOURS = ((35, 32, 30), (170, 80, 30), (40, 35, 190), (60, 150, 50))
+
+
+def synth_touching_photo(seed: int = 0, *, width: int = 800, height: int = 500, noise: float = 2.5) -> TouchingPhoto:
+    """A desk seen straight from above (1000 px/m) holding three groups of touching objects of one colour
+    each: two pens in a V, a T or an X, or two round things (a mug and a roll of tape) side by side, a few
+    millimetres apart; under a light gradient, with soft shadows, wood grain and noise.  The case the split
+    by shape (:mod:`deskorg.perceive.touching`) is for.  Reproducible from ``seed``."""
+    rng = np.random.default_rng(seed + 104729)
+    yy, xx = np.mgrid[0:height, 0:width].astype(np.float32)
+    base = np.array(DESKS[rng.integers(len(DESKS))], np.float32)
+    grain = 0.04 * np.sin((yy + 6 * np.sin(xx / rng.uniform(90, 160))) / rng.uniform(5, 9))
+    img = base[None, None, :] * (1 + grain)[..., None]
+    objects = np.zeros((height, width), np.uint8)
+    boxes = []
+    cells = [(int(width * (i + 0.5) / 3), int(height / 2)) for i in range(3)]
+    for cx, cy in cells:
+        colour = np.array(TOUCHING_COLOURS[rng.integers(len(TOUCHING_COLOURS))], np.float32)
+        kind = rng.choice(["V", "T", "X", "discs"])
+        cx, cy = cx + int(rng.integers(-20, 21)), cy + int(rng.integers(-40, 41))
+        parts = []
+        if kind == "discs":
+            r1, r2 = int(rng.integers(30, 46)), int(rng.integers(22, 34))
+            t = rng.uniform(0, np.pi)
+            gap = float(rng.uniform(1, 4))
+            for (px, py, r) in ((cx, cy, r1), (cx + (r1 + r2 + gap) * math.cos(t), cy + (r1 + r2 + gap) * math.sin(t), r2)):
+                m = np.zeros((height, width), np.uint8)
+                cv2.circle(m, (int(round(px)), int(round(py))), r, 255, cv2.FILLED, cv2.LINE_AA)
+                parts.append(m)
+        else:
+            length, w = float(rng.uniform(120, 150)), int(rng.integers(9, 13))
+            a1 = rng.uniform(0, np.pi)
+            a2 = a1 + rng.choice([-1, 1]) * rng.uniform(np.radians(35), np.radians(90))
+            d1, d2 = np.array([math.cos(a1), math.sin(a1)]), np.array([math.cos(a2), math.sin(a2)])
+            c = np.array([cx, cy], float)
+            if kind == "V":  # end to end
+                segs = [(c, c + length * d1), (c, c + length * d2)]
+            elif kind == "T":  # one's end on the other's side
+                segs = [(c - length / 2 * d1, c + length / 2 * d1), (c + w / 2 * d2, c + length * d2)]
+            else:  # one across the other
+                segs = [(c - length / 2 * d1, c + length / 2 * d1), (c - length / 2 * d2, c + length / 2 * d2)]
+            for p, q in segs:
+                m = np.zeros((height, width), np.uint8)
+                cv2.line(m, tuple(int(round(v)) for v in p), tuple(int(round(v)) for v in q), 255, w, cv2.LINE_AA)
+                parts.append(m)
+        for m in parts:
+            ys, xs = np.nonzero(m > 127)
+            boxes.append((float(xs.min()), float(ys.min()), float(xs.max() - xs.min() + 1), float(ys.max() - ys.min() + 1)))
+            a = (m.astype(np.float32) / 255)[..., None]
+            shade = colour * rng.uniform(0.9, 1.1)
+            img = img * (1 - a) + shade[None, None, :] * a
+            objects = np.maximum(objects, m)
+    allm = objects.astype(np.float32) / 255
+    dx, dy = rng.uniform(-8, 8, 2)
+    soft = cv2.GaussianBlur(cv2.warpAffine(allm, np.float32([[1, 0, dx], [0, 1, dy]]), (width, height)), (0, 0), 6)
+    gx, gy = rng.uniform(-0.2, 0.2, 2)
+    illum = (1.0 + gx * (xx / width - 0.5) + gy * (yy / height - 0.5)) * (1 - 0.25 * soft * (1 - allm))
+    img = cv2.GaussianBlur(img * illum[..., None], (0, 0), 0.8) + rng.normal(0, noise, img.shape)
+    img = np.clip(img, 0, 255).astype(np.uint8)
+    corners = np.array([(0, height - 1), (width - 1, height - 1), (width - 1, 0), (0, 0)], float)
+    return TouchingPhoto(image=img, corners=corners, desk=Desk(width / 1000.0, height / 1000.0), boxes=tuple(boxes))

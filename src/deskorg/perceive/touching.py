@@ -16,14 +16,16 @@ Two kinds of touching are common on a desk and leave a mark in the outline that 
 
 Each split is kept only where every piece is at least ``min_px`` pixels and as convex as a single object
 (solidity ``SOLID``): a split that leaves a ragged piece was cutting one object.  The constants were chosen
-on drawn desks (tests/perceive/test_perceive_touching.py) and checked on the ``train`` real photos, where
-no object is split by them.
+on drawn desks (tests/perceive/test_perceive_touching.py, ``synth_touching_photo`` seeds 0-19) and checked
+on the ``train`` real photos, where they change one thing (a hand, an ignored box, comes out in two).
 """
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
+
+__all__ = ["split_at_necks", "split_strokes"]
 
 #: a neck is at most this share of the distance-transform peak on each side of it
 NECK_RATIO = 0.65
@@ -119,7 +121,9 @@ def _fit_strokes(pts: np.ndarray, length_px: float, tol_px: float, max_strokes: 
     skeleton points ``pts`` (x, y), each the longest unbroken run of points near a line."""
     rng = np.random.default_rng(0)
     rest, strokes = pts, []
-    while len(rest) >= length_px and len(strokes) < max_strokes:
+    # a stroke may be mostly explained already where it crosses or meets others (a T's bar, cut by the
+    # skeleton's junction into two halves): a few points left suffice to look for it
+    while len(rest) >= length_px / 3 and len(strokes) < max_strokes:
         best = None
         for _ in range(120):
             i, j = rng.integers(len(rest), size=2)
@@ -131,13 +135,16 @@ def _fit_strokes(pts: np.ndarray, length_px: float, tol_px: float, max_strokes: 
             inl = np.abs((rest - rest[i]) @ normal) < tol_px
             if best is None or inl.sum() > best.sum():
                 best = inl
-        if best is None or best.sum() < length_px / 2:
+        if best is None or best.sum() < length_px / 3:
             break
         seg = rest[best]
         c = seg.mean(axis=0)
         _, vecs = np.linalg.eigh(np.cov((seg - c).T))
         u = vecs[:, -1]
-        s = np.sort((seg - c) @ u)
+        # its extent over every skeleton point on the line, those of strokes fitted before included: a pen
+        # crossed by another runs on through the crossing
+        on = np.abs((pts - c) @ np.array([-u[1], u[0]])) < tol_px
+        s = np.sort((pts[on] - c) @ u)
         # the longest run without a gap: a second pen parallel further along is not this stroke
         breaks = np.flatnonzero(np.diff(s) > 3 * tol_px)
         starts = np.concatenate([[0], breaks + 1])
@@ -198,11 +205,16 @@ def split_strokes(m: np.ndarray, px_per_m: float, min_px: float) -> list[np.ndar
         return [m]
     ys, xs = np.nonzero(win)
     p = np.stack([xs, ys], axis=1).astype(np.float64)
-    nearest = np.argmin(np.stack([_segment_distance(p, s) for s in strokes]), axis=0)
+    dist = np.stack([_segment_distance(p, s) for s in strokes])
+    nearest = np.argmin(dist, axis=0)
+    # where pens cross, the crossing is both pens': each keeps its own band (its half-width, from the
+    # skeleton) so that a pen crossed by another stays one piece
+    half = 1.2 * float(np.median(dt[skel])) + 1.0
     pieces = []
     for k in range(len(strokes)):
         q = np.zeros(win.shape, bool)
-        q[ys[nearest == k], xs[nearest == k]] = True
+        own = (nearest == k) | (dist[k] <= half)
+        q[ys[own], xs[own]] = True
         pieces.append(_largest(q))
     if not _kept(pieces, min_px):
         return [m]
