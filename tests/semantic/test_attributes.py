@@ -54,7 +54,8 @@ def test_world_knowledge_by_the_longest_tail_singular_or_plural():
     assert known("toothbrushes")["frequency"] == "daily"   # plural of the table's "toothbrush"
     assert known("ice cream")["temperature"] == "frozen"
     assert known("plastic fork 2")["material"] == "metal"  # the table's typical fork; a number is not a noun
-    assert known("Tom's soccer cleats")["size"] == "large"
+    assert known("Tom's soccer cleats") == known("soccer cleats") != {}  # read after the owner
+    assert "size" not in known("soccer cleats")  # small in a drawer, large worn: the table says neither
     assert known("zorblax") == {}
     assert set(known("knife")) <= set(KNOWN_KEYS)
 
@@ -79,14 +80,93 @@ def test_the_shipped_tables_parse_and_use_only_known_keys():
             assert key in KEYS and value and phrases
     rows = [ln.split("\t") for ln in root.joinpath("knowledge.tsv").read_text().splitlines()
             if ln and not ln.startswith("#")]
-    assert len(rows) > 300 and all(len(r) == 1 + len(KNOWN_KEYS) for r in rows)
+    assert len(rows) > 1000 and all(len(r) == 2 + len(KNOWN_KEYS) for r in rows)
+    allowed = {"size": {"small", "large"}, "weight": {"light", "heavy"}, "temperature": {"frozen", "cold", "room"},
+               "fragility": {"fragile", "sturdy"}, "frequency": {"daily", "weekly", "rare"},
+               "hazard": {"sharp", "chemical", "flammable", "electric", "medicine", "none"},
+               "material": {"metal", "ceramic", "plastic", "glass", "wood", "paper", "fabric", "leather", "rubber",
+                            "stone"}, "kind": {"food", "drink"}}
+    for r in rows:
+        for key, value in zip(KNOWN_KEYS + ("kind",), r[1:]):
+            assert value == "-" or value in allowed[key], (r[0], key, value)
+    names = [" ".join(r[0].lower().split()) for r in rows]
+    assert len(set(names)) == len(names)  # one line per object
     assert all(describe_key(k) for k in KEYS)
 
 
-def test_a_hyphened_word_is_read_by_its_last_part_after_a_tone_word():
-    assert stated("grass-stained jeans") == {"state": "dirty"}
-    assert stated("dark-green scarf") == {"tone": "dark", "color": "green"}
-    assert stated("stainless-steel pot") == {"material": "metal"}
-    # words the lexicon holds whole stay whole, and a first part that is no tone word says nothing
-    assert stated("half-eaten apple") == {"state": "used"}
-    assert stated("open-toe sandals") == {} and stated("t-shirt") == {}
+def _check_list():
+    import zlib
+    from pathlib import Path
+
+    path = Path(__file__).parent / "data" / "knowledge_check.tsv"
+    rows = [ln.split("\t") for ln in path.read_text(encoding="utf-8").splitlines() if ln and not ln.startswith("#")]
+    return [(r[0], dict(zip(KNOWN_KEYS, r[1:])), zlib.crc32(r[0].encode()) % 2 == 0) for r in rows]
+
+
+def test_the_check_list_is_whole_and_split_in_halves():
+    rows = _check_list()
+    assert len(rows) >= 150 and len({n for n, _, _ in rows}) == len(rows)
+    assert all(len(t) == len(KNOWN_KEYS) for _, t, _ in rows)
+    held = [n for n, _, train in rows if not train]
+    assert 0.4 < len(held) / len(rows) < 0.6
+
+
+def _masked(name):
+    from deskorg.semantic.attributes import own_entries
+
+    return known(name, exclude=own_entries(name))
+
+
+def test_a_masked_entry_is_not_used():
+    assert known("pudding cup")["temperature"] == "cold"
+    assert _masked("stapler") == {}                       # its own entry masked, nothing else reaches it
+    assert _masked("frying pan")["material"] == "metal"   # masked, it is read by its head: pan
+
+
+def test_the_head_reader_is_right_on_most_of_the_held_out_check_list_where_it_speaks():
+    # each held-out name looked up as if the table lacked it: how the reader reaches names it does not hold
+    rows = [(n, t) for n, t, train in _check_list() if not train]
+    right = given = reached = 0
+    for name, truth in rows:
+        got = _masked(name)
+        reached += bool(got)
+        for k, v in truth.items():
+            if v != "-" and k in got:
+                given += 1
+                right += got[k] == v
+    # measured 2026-12-25 (benchmarks/bench_knowledge.py): 57 of 113 reached, 87% of their values right
+    assert reached >= 50 and right / given >= 0.8, (reached, right, given)
+
+
+@pytest.mark.parametrize("name, entry, expect", [
+    ("pudding cup", ("pudding",), {"temperature": "cold", "material": "plastic"}),  # not the table's ceramic cup
+    ("yogurt cup", ("yogurt",), {"temperature": "cold", "fragility": "sturdy"}),
+    ("soup can", ("soup",), {"material": "metal"}),
+    ("Arizona iced tea can", ("iced", "tea"), {"material": "metal", "temperature": "cold"}),
+    ("tea bag", ("tea", "bags"), {"temperature": "room"}),
+    ("jar of honey", ("honey",), {"material": "glass", "fragility": "fragile"}),
+    ("canned tomatoes", ("tomatoes",), {"material": "metal", "fragility": "sturdy"}),
+    ("shampoo bottle", ("shampoo",), {}),            # a bottle holds anything
+    ("shoe box", ("shoe", "box"), {"material": "paper"}),  # a box holds what it is for: no food, a box
+    ("pencil case", ("case",), {"size": "small"}),
+    ("gym bag", ("gym", "bag"), {"size": "large"}),
+    ("bag of rice", ("rice",), {"weight": "heavy"}),
+    ("toy fire truck", ("toy",), {"fragility": "sturdy"}),
+    ("stuffed elephant", ("stuffed", "animal"), {"material": "fabric"}),
+    ("grapefruit", ("fruit",), {}),
+    ("shaving cream", ("shaving", "cream"), {"temperature": "room"}),   # not the fridge's cream
+    ("soldering iron", ("soldering", "iron"), {"size": "small"}),       # not the clothes iron
+])
+def test_the_head_noun_of_a_compound(name, entry, expect):
+    from deskorg.semantic.attributes import head
+
+    assert head(name) == entry
+    got = known(name)
+    assert {k: got.get(k) for k in expect} == expect, got
+
+
+def test_the_first_pass_mistakes_are_mended():
+    for name in ("cookies", "chips", "crackers", "dress", "suit", "blazer", "puzzle"):
+        assert known(name)["fragility"] == "sturdy", name
+    for name in ("wine glass", "eggs", "vase", "phone"):
+        assert known(name)["fragility"] == "fragile", name

@@ -89,14 +89,14 @@ def test_nested_leave_one_out_scores_only_the_examples(encoder):
 def test_the_neighbours_option_fills_knowledge_the_table_lacks(encoder):
     from deskorg.semantic.attributes import known
 
-    assert known("kitchen shears") == {}
+    assert known("machete") == {}
     est = ExplainedPlacer(encoder=encoder, neighbours=0.3, knowledge=("hazard",))
-    est.fit(["scissors", "pencil"], ["high shelf", "desk"], unlabeled=["kitchen shears"])
+    est.fit(["scissors", "pencil"], ["high shelf", "desk"], unlabeled=["machete"])
     assert est.ctx_.A[0]["hazard"] == "sharp"
     from deskorg.semantic.evidence import _fill_from_neighbours
 
     A = [{}]
-    _fill_from_neighbours(A, ["kitchen shears"], est)
+    _fill_from_neighbours(A, ["machete"], est)
     assert A[0].get("hazard") == "sharp"  # the nearest entry is a sharp one (scissors, a knife ...)
 
 

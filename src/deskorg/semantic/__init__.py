@@ -8,7 +8,8 @@ Loaded lazily: ``import deskorg.semantic`` costs nothing until a name is used.
 - :class:`WordPieceTokenizer` - BERT's uncased tokeniser.
 - place learners (:class:`PlaceLearner`, the protocol; :class:`ExplainedPlacer`, the default, and the
   embedding learners of :mod:`.places`), by name in :data:`PLACE_LEARNERS` (:func:`make_place_learner`).
-- :func:`attributes`, :func:`stated`, :func:`known` - what a name states, and the world knowledge.
+- :func:`attributes`, :func:`stated`, :func:`known`, :func:`head` - what a name states, and the world knowledge;
+  :func:`infer_many` - the knowledge of names the table does not reach, from its entries nearest in meaning.
 """
 
 from __future__ import annotations
@@ -24,7 +25,8 @@ _MODULES = {
                              "ForestPlacer", "RulePlacer", "CombinedPlacer")},
     "ExplainedPlacer": "evidence", "Rule": "evidence", "apply_rules": "evidence",
     "PLACE_LEARNERS": "registry", "make_place_learner": "registry", "place_learner_class": "registry",
-    "attributes": "attributes", "stated": "attributes", "known": "attributes",
+    "attributes": "attributes", "stated": "attributes", "known": "attributes", "head": "attributes",
+    "infer_many": "knowledge",
 }
 # the house's lazy pattern (deskorg._deprecated.lazy), which tests/test_api.py checks against __all__
 _LAZY = {name: f"{__name__}.{module}" for name, module in _MODULES.items()}
@@ -32,6 +34,6 @@ _LAZY = {name: f"{__name__}.{module}" for name, module in _MODULES.items()}
 __all__ = ["PLACE_LEARNERS", "CombinedPlacer", "EmbeddingCache", "ExplainedPlacer", "ForestPlacer", "MiniLMEncoder",
            "NearestPlacer", "PlaceLearner", "PrototypePlacer", "Rule", "RulePlacer", "SafetensorsError",
            "TransductivePlacer", "Weights", "WordPieceTokenizer", "apply_rules", "attributes", "default_cache_dir",
-           "find_weights", "get_encoder", "known", "make_place_learner", "place_learner_class", "read_safetensors",
-           "stated"]
+           "find_weights", "get_encoder", "head", "infer_many", "known", "make_place_learner", "place_learner_class",
+           "read_safetensors", "stated"]
 __getattr__, __dir__ = _lazy(__name__, _LAZY, __all__)

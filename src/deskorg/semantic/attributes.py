@@ -23,7 +23,8 @@ import re
 from collections.abc import Mapping, Sequence
 from importlib import resources
 
-__all__ = ["KEYS", "KNOWN_KEYS", "STATED_KEYS", "attributes", "describe_key", "knowledge_table", "known", "stated"]
+__all__ = ["KEYS", "KNOWN_KEYS", "STATED_KEYS", "attributes", "describe_key", "head", "knowledge_table", "known", "own_entries",
+           "stated"]
 
 #: keys a name can state (the lexicon's, plus ``owner``)
 STATED_KEYS = ("color", "tone", "material", "size", "weight", "state", "packaging", "temperature", "owner")
@@ -73,14 +74,27 @@ def _lexicon() -> tuple[dict[tuple[str, ...], list[tuple[str, str]]], int]:
 
 @functools.lru_cache(maxsize=1)
 def _knowledge() -> dict[tuple[str, ...], dict[str, str]]:
+    return _read_knowledge()[0]
+
+
+@functools.lru_cache(maxsize=1)
+def _read_knowledge() -> tuple[dict[tuple[str, ...], dict[str, str]], frozenset, frozenset]:
+    """The table (name -> its known values), the names of food and drink, and of drink (its ``kind`` column)."""
     text = resources.files("deskorg").joinpath("data/knowledge.tsv").read_text(encoding="utf-8")
     out: dict[tuple[str, ...], dict[str, str]] = {}
+    edible, drinks = set(), set()
     for line in text.splitlines():
         if not line.strip() or line.startswith("#"):
             continue
         name, *values = line.split("\t")
-        out.setdefault(tuple(_tokens(name)), {k: v for k, v in zip(KNOWN_KEYS, values) if v != "-"})
-    return out
+        key = tuple(_tokens(name))
+        out.setdefault(key, {k: v for k, v in zip(KNOWN_KEYS, values) if v != "-"})
+        kind = values[len(KNOWN_KEYS):len(KNOWN_KEYS) + 1]
+        if kind in (["food"], ["drink"]):
+            edible.add(key)
+        if kind == ["drink"]:
+            drinks.add(key)
+    return out, frozenset(edible), frozenset(drinks)
 
 
 def stated(name: str) -> dict[str, str]:
@@ -102,8 +116,12 @@ def stated(name: str) -> dict[str, str]:
         for n in range(min(longest, len(words) - i), 0, -1):
             hits = table.get(tuple(words[i:i + n]))
             if hits:
+                # one colour word that ends the name is its noun, not its colour ("sour cream", "Dijon
+                # mustard", "orange"); "cherry red" and "blue pen" still state one
+                noun = n == 1 and i + 1 == len(words)
                 for key, value in hits:
-                    out.setdefault(key, value)
+                    if not (noun and key in ("color", "tone")):
+                        out.setdefault(key, value)
                 i += n
                 break
         else:
@@ -134,20 +152,118 @@ def _variants(words: tuple[str, ...]) -> list[tuple[str, ...]]:
     return [words[:-1] + (f,) for f in forms]
 
 
+def own_entries(name: str) -> frozenset[tuple[str, ...]]:
+    """The table keys that would be ``name`` itself, singular or plural (``known(name, exclude=...)`` then
+    reads it as a name the table lacks: how the check list measures the reader)."""
+    return frozenset(_variants(tuple(_tokens(name))))
+
+
 def knowledge_table() -> dict[str, dict[str, str]]:
     """The world-knowledge table: object name -> its known attributes (a copy)."""
     return {" ".join(k): dict(v) for k, v in _knowledge().items()}
 
 
-def known(name: str) -> dict[str, str]:
-    """What the world-knowledge table says of the object ``name`` (empty when it holds no tail of it)."""
+#: words for what things come in, with what the container changes (a can is metal, a jar glass and breakable):
+#: after a food or drink the thing is the food (``pudding cup`` is pudding, ``soup can`` soup, ``tea bag`` tea);
+#: the second set holds anything (``shampoo bottle`` is shampoo) while the first holds what it is for (a
+#: ``shoe box`` and a ``pencil case`` stay a box and a case)
+_METAL, _GLASS = {"material": "metal", "fragility": "sturdy"}, {"material": "glass", "fragility": "fragile"}
+_PLASTIC, _PAPER = {"material": "plastic", "fragility": "sturdy"}, {"material": "paper", "fragility": "sturdy"}
+_CONTAINERS = {"cup": _PLASTIC, "cups": _PLASTIC, "box": _PAPER, "boxes": _PAPER, "bag": {}, "bags": {},
+               "pack": {}, "packs": {}, "container": {}, "bar": {}, "bars": {}, "stick": {}, "sticks": {},
+               "cube": {}, "cubes": {}, "slice": {}, "slices": {}, "loaf": {}}
+_HOLDS_ANY = {"can": _METAL, "cans": _METAL, "tin": _METAL, "tins": _METAL, "jar": _GLASS, "jars": _GLASS,
+              "bottle": {}, "bottles": {}, "tube": {}, "tubes": {}, "tub": _PLASTIC, "carton": _PAPER,
+              "cartons": _PAPER, "packet": {}, "packets": {}, "pouch": {}, "sachet": {}, "spray": {}, "jug": {}}
+#: containers that hold food but not drink: a ``pudding cup`` is pudding, a ``tea cup`` a cup
+_FOOD_ONLY = {"cup", "cups"}
+_CONTAINERS.update(_HOLDS_ANY)
+#: packaging words before a food (``canned tomatoes``): what they change, as the container after it would
+_PACKED = {"canned": "can", "tinned": "tin", "jarred": "jar", "boxed": "box", "bottled": "bottle"}
+#: a first word that says what class a name its tail does not reach belongs to (``toy fire truck``)
+_CLASS_WORDS = {"toy": ("toy",), "stuffed": ("stuffed", "animal"), "plush": ("stuffed", "animal")}
+
+
+def _tail(words: tuple[str, ...], exclude=frozenset()) -> tuple[tuple[str, ...], tuple[str, ...]] | None:
+    """The longest tail of ``words`` the table holds, singular or plural: (the words before it, its key)."""
     table = _knowledge()
-    words = tuple(w for w in _tokens(name) if not w.endswith("'s") and not w.endswith("'") and not w.isdigit())
     for start in range(len(words)):
-        for v in _variants(words[start:]) if words[start:] else ():
-            if v in table:
-                return dict(table[v])
-    return {}
+        for v in _variants(words[start:]):
+            if v in table and v not in exclude:
+                return words[:start], v
+    return None
+
+
+def _joined_tail(word: str, exclude=frozenset()) -> tuple[str, ...] | None:
+    """A closed compound's last part the table holds (``grapefruit`` -> fruit, ``bedsheets`` -> sheets):
+    at least four letters after at least three."""
+    table = _knowledge()
+    for i in range(3, len(word) - 3):
+        for v in _variants((word[i:],)):
+            if v in table and v not in exclude:
+                return v
+    return None
+
+
+def head(name: str) -> tuple[str, ...]:
+    """The table entry whose knowledge ``name`` takes (empty when none): its longest tail the table holds,
+    singular or plural (``stainless steel pot`` -> pot); food or drink before a container word the table
+    does not hold with it (``pudding cup`` -> pudding, ``Arizona iced tea can`` -> iced tea); the last part
+    of a closed compound (``grapefruit`` -> fruit); a class word (``toy fire truck`` -> toy)."""
+    return _head(_noun_words(name))[0]
+
+
+def _noun_words(name: str) -> tuple[str, ...]:
+    # a possessive stays (a tail starts after an owner's "Tom's", and "chef's knife" is an entry); a number goes
+    return tuple(w for w in _tokens(name) if not w.isdigit())
+
+
+def _head(words: tuple[str, ...], exclude=frozenset()) -> tuple[tuple[str, ...], dict[str, str]]:
+    """(the entry, what the packaging changes) for the noun words ``words``, never one of ``exclude``."""
+    _, edible, drinks = _read_knowledge()
+    if "of" in words[1:-1]:
+        # "jar of honey", "box of tissues": the thing after "of", changed by a food's container
+        i = words.index("of")
+        entry, change = _head(words[i + 1:], exclude)
+        if entry and words[i - 1] in {**_HOLDS_ANY, "box": 1, "boxes": 1} and entry in edible:
+            change = dict(_CONTAINERS[words[i - 1]])  # a cup of tea is in no plastic cup
+        if entry:
+            return entry, change
+    change: dict[str, str] = {}
+    for w in words[:-1]:
+        if w in _PACKED:
+            change = dict(_CONTAINERS[_PACKED[w]])
+    found = _tail(words, exclude)
+    # a container word, alone or as the tail found: what it holds decides if that is food or drink
+    if words and words[-1] in _CONTAINERS and (found is None or found[0] == words[:-1]):
+        inner = _tail(words[:-1], exclude)
+        if words[-1] in _FOOD_ONLY and inner is not None and inner[1] in drinks:
+            inner = None
+        if inner is not None and (found is None or inner[1] in edible or words[-1] in _HOLDS_ANY):
+            return inner[1], (dict(_CONTAINERS[words[-1]]) if inner[1] in edible or words[-1] in _HOLDS_ANY else {})
+    if found is not None:
+        return found[1], change if found[1] in edible else {}
+    if words:
+        joined = _joined_tail(words[-1], exclude)
+        if joined is not None:
+            return joined, {}
+        for w in words[:-1]:
+            if w in _CLASS_WORDS:
+                return _CLASS_WORDS[w], {}
+    return (), {}
+
+
+def known(name: str, *, exclude: frozenset = frozenset()) -> dict[str, str]:
+    """What the world-knowledge table says of the object ``name`` (empty when it reaches no entry): the
+    entry :func:`head` finds, with what a food's container or packaging word changes (a ``soup can`` is
+    metal, a ``jar of honey`` is honey in glass, ``canned tomatoes`` metal and sturdy).  ``exclude``: entries
+    (tuples of words) not to use, to measure how the table reaches a name it lacks."""
+    entry, change = _head(_noun_words(name), frozenset(exclude))
+    if not entry:
+        return {}
+    out = dict(_knowledge()[entry])
+    out.update(change)
+    return out
 
 
 def attributes(obj, *, knowledge: bool | Sequence[str] = True) -> dict[str, str]:
