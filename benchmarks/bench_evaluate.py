@@ -75,7 +75,9 @@ def main(argv: list[str]) -> int:
                   f"{wall:.1f} s")
     fit_s = r.run["fit_seconds"]
     pred_s = sum(t["predict_seconds"] for t in r.run["timings"])
-    print(f"  inside the fits: fit {fit_s:.1f} s, predict {pred_s:.1f} s (summed over workers)")
+    print(f"  inside the fits: fit {fit_s:.1f} s, predict {pred_s:.1f} s wall; {r.run['cpu_seconds']:.1f} s CPU "
+          f"(fit + predict, summed over workers: /{os.cpu_count()} cores = {r.run['cpu_seconds'] / os.cpu_count():.1f} s "
+          f"on an idle machine); load average now {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
     print("  accuracy (mean over person x fold, 95% CI):")
     for model in models:
         cells = []

@@ -194,8 +194,11 @@ def test_a_forest_too_large_to_save_is_refused_before_it_is_trained(monkeypatch)
     calls = []
     import sklearn.ensemble
 
+    import deskorg.models.forest as forest
+
     monkeypatch.setattr(sklearn.ensemble.RandomForestClassifier, "fit",
                         lambda self, *a, **k: calls.append(1) or self)
+    monkeypatch.setattr(forest, "grow_forest", lambda *a, **k: calls.append(1))  # the trees are grown here
     monkeypatch.setattr(persistence, "MAX_MODEL_BYTES", 10_000_000)
     with pytest.raises(DeskorgError, match=r"forest: 200 trees on 330 scenes could make a model of up to "
                                            r"[\d,]+ MB, more than the 10 MB a model file may hold; use at most "

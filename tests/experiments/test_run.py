@@ -299,6 +299,9 @@ def test_results_files(study, tmp_path):
                 "n"} <= set(a)
     assert all({"a", "b", "t", "dof", "p"} <= set(t) for t in d["tests"])
     assert len(d["run"]["timings"]) == len(d["folds"])
+    # each fit's CPU (fit + predict in its worker) is kept beside the wall times, and summed
+    assert all(t["cpu_seconds"] > 0 for t in d["run"]["timings"])
+    assert d["run"]["cpu_seconds"] == pytest.approx(sum(t["cpu_seconds"] for t in d["run"]["timings"]))
     rows = (tmp_path / "results.csv").read_text().splitlines()
     assert len(rows) == 1 + len(r.folds) + len(r.skipped)
     assert "fit_seconds" in rows[0].split(",")

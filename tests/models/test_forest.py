@@ -232,3 +232,29 @@ def test_auto_grows_100_trees_on_study_sized_data_and_fewer_where_the_file_bound
     assert m20.n_estimators_ == 20 == len(m20.quad_trees_.roots)
     with pytest.raises(ValueError, match="n_estimators"):
         ForestOrganizer(n_estimators="many").fit(one)
+
+
+def _same_ensemble(a, b) -> bool:
+    from deskorg.models.forest import TreeEnsemble
+
+    return all(np.array_equal(getattr(a, f), getattr(b, f)) for f in TreeEnsemble.FIELDS)
+
+
+@pytest.mark.parametrize("leaf", [1, 3])
+def test_grown_forest_is_scikit_learns_random_forest_node_for_node(study, leaf, monkeypatch):
+    import deskorg.models.forest as forest
+    from deskorg.models.forest import TreeEnsemble, grow_forest
+
+    pi, pj = F.ordered_pairs(7)
+    x = np.vstack([F.fixed_pair_rows(F.encode_objects(s, "HUV")) for s in study[:40]])
+    y = np.concatenate([[RELATIONS.index(s.relations.dir[(s.ids[a], s.ids[b])]) for a, b in zip(pi, pj)]
+                        for s in study[:40]])
+    rf = RandomForestClassifier(n_estimators=15, min_samples_leaf=leaf, random_state=11).fit(x, y)
+    want = TreeEnsemble.from_forest(rf, len(RELATIONS), 0.01)
+    got = grow_forest(x, y, 15, leaf, 11, len(RELATIONS), 0.01)
+    assert _same_ensemble(got, want)
+    other = grow_forest(x, y, 15, leaf, 12, len(RELATIONS), 0.01)  # the seed matters: not a constant forest
+    assert not _same_ensemble(other, want)
+    # where this scikit-learn's builder is not there (or takes other arguments), the forest itself is grown
+    monkeypatch.setattr(forest, "_tree_builder", lambda: None)
+    assert _same_ensemble(grow_forest(x, y, 15, leaf, 11, len(RELATIONS), 0.01), want)

@@ -177,11 +177,13 @@ def _run_job(job: _Job, train: list[Scene], test: list[Scene], prototype) -> lis
                 "noise": job.noise, "fold": job.fold}
         try:
             model = _build(job.model, prototype, mods, job.random_state)
+            c0 = time.process_time()  # this worker's CPU: on a loaded machine wall time says little
             t0 = time.perf_counter()
             model.fit(train)
             t1 = time.perf_counter()
             preds, independent, conflicts, resolved = _predict(model, blind)
             t2 = time.perf_counter()
+            cpu = time.process_time() - c0
             tal = score_scenes(test, preds)
             ind = score_scenes(test, independent)
         except CONDITION_ERRORS as e:  # recorded and reported, see the module docstring
@@ -194,7 +196,8 @@ def _run_job(job: _Job, train: list[Scene], test: list[Scene], prototype) -> lis
                     "exact": tal.exact, "independent_accuracy": ind.accuracy,
                     "independent_quad_accuracy": ind.quad_accuracy, "independent_rel_accuracy": ind.rel_accuracy,
                     "conflicts": conflicts, "resolved": resolved,
-                    "random_state": job.random_state, "fit_seconds": t1 - t0, "predict_seconds": t2 - t1})
+                    "random_state": job.random_state, "fit_seconds": t1 - t0, "predict_seconds": t2 - t1,
+                    "cpu_seconds": cpu})
     return out
 
 
@@ -437,7 +440,8 @@ def _split_records(done: list[list[dict]]) -> tuple[list[dict], list[dict], list
                 skipped.append(r)
             else:
                 fold_recs.append({k: r[k] for k in FOLD_FIELDS})
-                timings.append({"fit_seconds": r["fit_seconds"], "predict_seconds": r["predict_seconds"]})
+                timings.append({"fit_seconds": r["fit_seconds"], "predict_seconds": r["predict_seconds"],
+                                "cpu_seconds": r["cpu_seconds"]})
     if not fold_recs:
         first = skipped[0] if skipped else {"error": "the grid is empty"}
         raise UnsupportedConditionError(f"every fit failed; the first: {first['model']} {first['modalities']}: {first['error']}"
@@ -501,7 +505,8 @@ def run_experiment(scenes: Sequence[Scene] | None, protocol: str | Sequence[str]
               "ci": "t-based 95% interval over fold accuracies", "test": "Welch's t-test, two-sided"}
     run = {"backend": backend, "n_jobs": n_jobs, "scheduler": scheduler if backend == "dask" else None,
            "seconds": seconds, "fits": len(fold_recs) + len(skipped),
-           "fit_seconds": sum(t["fit_seconds"] for t in timings), "timings": timings}
+           "fit_seconds": sum(t["fit_seconds"] for t in timings),
+           "cpu_seconds": sum(t["cpu_seconds"] for t in timings), "timings": timings}
     return Results(config=config, folds=fold_recs, aggregates=aggregate_folds(fold_recs),
                    tests=welch_tests(fold_recs, comps, scoring), skipped=skipped, run=run, version=version())
 

@@ -112,6 +112,73 @@ def auto_trees(quad_rows: int, rel_rows: int) -> int:
     return max(MIN_AUTO_TREES, min(AUTO_TREES, AUTO_BYTES // max(1, forest_bytes(1, quad_rows, rel_rows))))
 
 
+def _tree_builder():
+    """scikit-learn's tree builder and its bootstrap draw, or None where this scikit-learn does not offer them
+    as :func:`grow_forest` calls them (then it grows a ``RandomForestClassifier``)."""
+    try:
+        import inspect
+
+        from sklearn.ensemble._forest import _generate_sample_indices
+        from sklearn.tree._criterion import Gini
+        from sklearn.tree._splitter import BestSplitter
+        from sklearn.tree._tree import DepthFirstTreeBuilder, Tree
+
+        takes_weight = "sample_weight" in inspect.signature(_generate_sample_indices).parameters
+    except (ImportError, TypeError, ValueError):
+        return None
+    return Gini, BestSplitter, DepthFirstTreeBuilder, Tree, _generate_sample_indices, takes_weight
+
+
+def grow_forest(x: np.ndarray, y: np.ndarray, n_trees: int, min_samples_leaf: int, random_state,
+                n_classes: int, smoothing: float = 0.0) -> "TreeEnsemble":
+    """Exactly ``RandomForestClassifier(n_trees, min_samples_leaf=min_samples_leaf, random_state=random_state)``
+    fitted on ``x``, ``y`` (integer labels in ``range(n_classes)``), compiled to a :class:`TreeEnsemble`.
+
+    The trees are grown by scikit-learn's own builder, splitter and Gini criterion with the seeds and bootstrap
+    draws the forest would use, so the node arrays are the forest's (tested against it); what is skipped is the
+    forest's per-tree Python work (cloning an estimator and re-validating the same targets, about 3 ms a tree,
+    more than growing one on the study's few hundred rows).  Falls back to the forest itself where the builder's
+    interface differs (``TypeError``/``ImportError``), so a scikit-learn release that moved it still fits.
+    """
+    from sklearn.ensemble import RandomForestClassifier
+    from sklearn.utils import check_random_state
+
+    x = np.ascontiguousarray(x, dtype=np.float32)
+    y = np.asarray(y)
+    parts = _tree_builder()
+    if parts is not None:
+        Gini, BestSplitter, DepthFirstTreeBuilder, Tree, draw, takes_weight = parts
+        classes, encoded = np.unique(y, return_inverse=True)
+        yy = np.ascontiguousarray(encoded.reshape(-1, 1), dtype=np.float64)
+        counts = np.array([len(classes)], dtype=np.intp)
+        n, n_features = x.shape
+        max_features = max(1, int(np.sqrt(n_features)))  # the classifier's "sqrt"
+        seeds = check_random_state(random_state)
+        try:
+            trees = []
+            for _ in range(int(n_trees)):
+                seed = seeds.randint(np.iinfo(np.int32).max)  # what the forest gives each tree
+                state = np.random.RandomState(seed)
+                if takes_weight:  # the bootstrap draw of this scikit-learn's _generate_sample_indices, unweighted
+                    idx = state.randint(0, n, n)
+                    state.seed(seed)  # the splitter starts from the tree's seed too
+                else:
+                    idx = draw(seed, n, n)
+                weight = np.bincount(idx, minlength=n).astype(np.float64)
+                splitter = BestSplitter(Gini(1, counts), max_features, min_samples_leaf, 0.0, state, None)
+                tree = Tree(n_features, counts, 1)
+                DepthFirstTreeBuilder(splitter, max(2, 2 * min_samples_leaf), min_samples_leaf, 0.0,
+                                      np.iinfo(np.int32).max, 0.0).build(tree, x, yy, weight, None)
+                trees.append(tree)
+        except TypeError:
+            parts = None
+        else:
+            return TreeEnsemble.from_trees(trees, classes, n_features, n_classes, smoothing)
+    forest = RandomForestClassifier(n_estimators=int(n_trees), criterion="gini", max_depth=None,
+                                    min_samples_leaf=min_samples_leaf, random_state=random_state).fit(x, y)
+    return TreeEnsemble.from_forest(forest, n_classes, smoothing)
+
+
 class TreeEnsemble:
     """A fitted forest as node arrays; ``predict_proba`` averages the trees' leaf distributions.
 
@@ -138,10 +205,15 @@ class TreeEnsemble:
         label no tree saw keeps a little probability instead of exactly 0; mixed after the trees'
         mean, so equal probabilities stay exactly equal and the argmax is the plain forest's.
         """
-        classes = np.asarray(forest.classes_, dtype=int)
+        return cls.from_trees([est.tree_ for est in forest.estimators_], forest.classes_, forest.n_features_in_,
+                              n_classes, smoothing)
+
+    @classmethod
+    def from_trees(cls, trees, classes, n_features: int, n_classes: int, smoothing: float = 0.0) -> "TreeEnsemble":
+        """Compile scikit-learn ``Tree`` objects whose class columns are the integer labels ``classes``."""
+        classes = np.asarray(classes, dtype=int)
         parts, offset, roots = [], 0, []
-        for est in forest.estimators_:
-            t = est.tree_
+        for t in trees:
             n = t.node_count
             left = np.where(t.children_left >= 0, t.children_left + offset, -1)
             right = np.where(t.children_right >= 0, t.children_right + offset, -1)
@@ -154,7 +226,7 @@ class TreeEnsemble:
             offset += n
         cat = [np.concatenate([p[i] for p in parts]) for i in range(5)]
         return cls(np.asarray(roots, dtype=np.int64), cat[0].astype(np.int64), cat[1].astype(np.int64),
-                   cat[2], cat[3], cat[4], forest.n_features_in_, smoothing)
+                   cat[2], cat[3], cat[4], n_features, smoothing)
 
     def predict_proba(self, x: np.ndarray) -> np.ndarray:
         """(n, n_classes) mean leaf distribution over the trees for rows ``x`` (n, n_features)."""
@@ -263,8 +335,6 @@ class _ForestOrganizer(DecodingOrganizer):
     # -- fitting ------------------------------------------------------------------------------------
     def fit(self, scenes: Sequence[Scene], y=None) -> "_ForestOrganizer":
         """Learn quadrants and relations from placed, annotated ``scenes`` (``y`` is ignored)."""
-        from sklearn.ensemble import RandomForestClassifier  # only training needs scikit-learn
-
         mods = self.checked_modalities()
         data = as_scenes(scenes, f"{self._name}.fit")
         if not data:
@@ -291,20 +361,17 @@ class _ForestOrganizer(DecodingOrganizer):
             yq.append([QUAD_INDEX[s.relations.quad[o]] for o in s.ids])
             pi, pj = F.ordered_pairs(s.k)
             xr.append(self._pair_rows(e))
-            yr.append([REL_INDEX[s.relations.dir[(s.ids[a], s.ids[b])]] for a, b in zip(pi, pj)])
+            ids = s.ids  # a property that builds its tuple on every read
+            yr.append([REL_INDEX[s.relations.dir[(ids[a], ids[b])]] for a, b in zip(pi, pj)])
         xr_all = np.vstack(xr)
         if xr_all.shape[0] == 0:
             raise InputError(f"{self._name}.fit: every scene has one object, so there are no pairs to learn from")
-        rs = self.random_state
         xq_all = np.vstack(xq)
-        quad = RandomForestClassifier(n_estimators=trees, criterion="gini", max_depth=None,
-                                      min_samples_leaf=leaf_rows(xq_all.shape[0]),
-                                      random_state=rs).fit(xq_all, np.concatenate(yq))
-        rel = RandomForestClassifier(n_estimators=trees, criterion="gini", max_depth=None,
-                                     min_samples_leaf=leaf_rows(xr_all.shape[0]),
-                                     random_state=rs).fit(xr_all, np.concatenate([np.asarray(v, int) for v in yr]))
-        self.quad_trees_ = TreeEnsemble.from_forest(quad, len(QUADRANTS), float(self.smoothing))
-        self.rel_trees_ = TreeEnsemble.from_forest(rel, len(RELATIONS), float(self.smoothing))
+        yr_all = np.concatenate([np.asarray(v, int) for v in yr])
+        self.quad_trees_ = grow_forest(xq_all, np.concatenate(yq), trees, leaf_rows(xq_all.shape[0]),
+                                       self.random_state, len(QUADRANTS), float(self.smoothing))
+        self.rel_trees_ = grow_forest(xr_all, yr_all, trees, leaf_rows(xr_all.shape[0]), self.random_state,
+                                      len(RELATIONS), float(self.smoothing))
         self.n_estimators_ = trees
         self.fingerprint_ = F.fingerprint(data)
         self.places_ = places
