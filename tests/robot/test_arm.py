@@ -70,6 +70,43 @@ def test_the_reach_the_profile_promises_solves_to_a_millimetre(bearing):
             assert math.degrees(math.acos(min(1.0, -tool_z[2]))) <= 1.0
 
 
+def _off_line(ik, ticks, a, b) -> float:
+    """The farthest the TCP gets (m) from the segment a-b over ``ticks`` (the kinematic copy's postures)."""
+    worst = 0.0
+    d = b - a
+    for q in ticks:
+        ik.set_arm(q)
+        p = ik.tcp().translation()
+        u = min(1.0, max(0.0, float((p - a) @ d / (d @ d))))
+        worst = max(worst, float(((p - (a + u * d)) ** 2).sum() ** 0.5))
+    return worst
+
+
+@pytest.mark.parametrize("turn", [0, 90, -90, 180])
+def test_a_straight_move_that_turns_the_hand_stays_on_its_line(turn):
+    # SE3.interpolate is a screw motion: a 0.53 m transit turning the hand a quarter turn bowed 108 mm off its
+    # line, exported as a straight move; every tick must now lie on the line (the knots' chords, < 1 mm)
+    ik = robotik.ArmIK(mujoco, mink, PANDA.arms[0])
+    start = ik.tcp()
+    rot = start.rotation().as_matrix()
+    goal = robotik.tool_target(mink, 0.449, -0.363, 0.245, math.atan2(rot[1, 1], rot[0, 1]) + math.radians(turn))
+    a, b = start.translation().copy(), goal.translation().copy()
+    ticks = list(ik.path(goal, robotsteps.SPEED))
+    assert ik.error(goal) <= 0.001
+    assert _off_line(ik, ticks, a, b) < 0.001
+    assert ik.stray == 0.0
+
+
+def test_a_sideways_stray_on_a_move_across_counts_against_the_limit():
+    # the knot where the hand stands 3 cm beside the line of a move across: before, only its sinking counted
+    ik = robotik.ArmIK(mujoco, mink, PANDA.arms[0])
+    here = ik.tcp()
+    p = here.translation().copy()
+    a, b = p + [-0.2, 0.03, 0.0], p + [0.2, 0.03, 0.0]
+    assert ik._stray(here, False, a, b) == pytest.approx(0.03, abs=1e-6)
+    assert ik._stray(here, False, a - [0, 0.025, 0], b - [0, 0.025, 0]) == 0.0  # 5 mm beside it: within the limit
+
+
 def test_a_panda_picks_a_can_by_friction_and_sets_it_down_at_its_goal():
     plan = one_can_plan()
     result = robotsim.simulate_plan(plan, robot=PANDA)

@@ -130,9 +130,20 @@ def test_the_carry_is_routed_around_a_lamp_the_straight_carry_cannot_clear(lamp_
     assert step.approach > 0.7  # the plan's carry: over the lamp
     (out,) = r.step_outcomes
     assert out.outcome == "ok", out.to_dict()
-    assert "carry" in out.routed
+    # the straight transit from the ready pose passes the lamp too (its wrist would hit it): both are routed
+    assert out.routed == ["transit", "carry"]
     assert r.errors["can"] < 0.005 and r.errors["lamp"] < 1e-3
     assert out.slip_m < steps.SLIP_LIMIT
+
+
+@arm_only
+def test_with_straight_moves_only_the_lamp_is_in_the_way(monkeypatch):
+    # a straight move is straight now: SE3.interpolate's screw motion bowed the "straight" transit and carry round
+    # the lamp, and this step came out ok with no route at all
+    plan, prof = lamp_plan()
+    monkeypatch.setattr(steps, "ROUTE", False)
+    (out,) = robotsim.simulate_plan(plan, robot=prof).step_outcomes
+    assert out.outcome == "blocked" and "would hit lamp" in out.detail, out.to_dict()
 
 
 @arm_only
@@ -152,9 +163,9 @@ def test_the_validated_motion_is_exported_timed_with_its_gripper_and_attach_even
     (back,) = read_plan(path).steps  # additive: the reader takes the file as the plan it was
     assert back.object == "can" and math.dist(back.place.to_dict().values(), plan.steps[0].place.to_dict().values()) < 1e-5
     m = data["steps"][0]["motion"]
-    assert m["outcome"] == "ok" and m["routed"] == ["carry"]
+    assert m["outcome"] == "ok" and m["routed"] == ["transit", "carry"]
     names = [(sg["name"], sg["type"]) for sg in m["segments"]]
-    assert names == [("transit", "linear"), ("open", "gripper"), ("allow_touch", "allow_touch"),
+    assert names == [("transit", "joint"), ("open", "gripper"), ("allow_touch", "allow_touch"),
                      ("descent", "linear"), ("grasp", "linear"), ("grasp", "gripper"), ("attach", "attach"),
                      ("lift", "linear"), ("lift", "linear"), ("carry", "joint"), ("descent to the place", "linear"),
                      ("set-down", "linear"), ("open", "gripper"), ("detach", "detach"), ("retreat", "linear"),

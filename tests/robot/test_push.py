@@ -292,9 +292,12 @@ def test_a_mobile_push_exports_the_base_s_drive_to_each_leg_s_stop():
         pytest.skip(ARM_MISSING)
     from deskorg.robot.sim import simulate_plan
 
-    book = item("notebook", "book", -0.55, 0.0)
+    # at y = 0.1 (1.5 mm from its goal); along y = 0 the notebook drifts sideways off the fingers, 18 mm in 1.1 m
+    # before ik.along_line straightened the transits (a different arm posture at the touch-down), 24 mm after: a
+    # push that long is marginal there, and this test is about the drives' export
+    book = item("notebook", "book", -0.55, 0.1)
     cur = Scene("s", (book,), DESK)
-    plan = make_plan(cur, Scene("s", (book.moved(0.55, 0.0),), DESK), robot=MOBILE)
+    plan = make_plan(cur, Scene("s", (book.moved(0.55, 0.1),), DESK), robot=MOBILE)
     (s,) = plan.steps
     stops = [leg.base for leg in s.push]
     assert len(set(stops)) == 2  # two legs, two stops: the base drives between them

@@ -134,9 +134,9 @@ class ArmIK:
         vertical = math.hypot(float(a[0] - b[0]), float(a[1] - b[1])) < IK_LIMIT
         knots = [self.cfg.q[:7].copy()]
         for j in range(1, k + 1):
-            waypoint = start.interpolate(target, j / k)
+            waypoint = along_line(self.mink, start, target, j / k)
             knots.append(self.solve(waypoint))
-            self.stray = max(self.stray, self._stray(waypoint, vertical))
+            self.stray = max(self.stray, self._stray(waypoint, vertical, a, b))
         for i in range(1, n + 1):
             u = i / n
             # zero speed at both ends, so the load is not jerked out of the fingers
@@ -146,20 +146,26 @@ class ArmIK:
         for _ in range(3):
             yield self.solve(target)
 
-    def _stray(self, waypoint, vertical: bool) -> float:
-        """How far the solution strays off ``waypoint``, as it counts against STRAY_LIMIT: in full on a vertical
-        move (down to or up from an object, beside its neighbours); on any other (the carry and the moves
-        between, at or above the carry height, CARRY_MARGIN above the planner's clearance over everything) only
-        the sinking of the hand and what it holds (the TCP's drop plus its tilt over STRAY_LEVER) beyond what that
-        margin absorbs: a sideways stray up there touches nothing."""
+    def _stray(self, waypoint, vertical: bool, a, b) -> float:
+        """How far the solution strays off ``waypoint`` (on the line from ``a`` to ``b``), as it counts against
+        STRAY_LIMIT: in full on a vertical move (down to or up from an object, beside its neighbours); on any other
+        (the carry and the moves between, at or above the carry height, CARRY_MARGIN above the planner's clearance
+        over everything) its sideways distance from the line in the plane (the move is exported as straight: a real
+        arm replaying the line must sweep what was checked), and the sinking of the hand and what it holds (the
+        TCP's drop plus its tilt over STRAY_LEVER) beyond what that margin absorbs."""
         if vertical:
             return self.error(waypoint)
         tf = self.tcp()
-        drop = float(waypoint.translation()[2] - tf.translation()[2])
+        p = tf.translation()
+        drop = float(waypoint.translation()[2] - p[2])
+        d = (b - a)[:2] / float(np.hypot(*(b - a)[:2]))
+        side = abs(float(d[0] * (p[1] - a[1]) - d[1] * (p[0] - a[0])))
         # the tilt off the waypoint's own tool axis (top-down for every move but a stood-up writing tool's)
         axis = tf.rotation().as_matrix()[:, 2] @ waypoint.rotation().as_matrix()[:, 2]
         tilt = math.acos(max(-1.0, min(1.0, float(axis))))
-        return max(0.0, max(0.0, drop) + STRAY_LEVER * math.sin(tilt) - (CARRY_MARGIN - STRAY_LIMIT))
+        sink = max(0.0, max(0.0, drop) + STRAY_LEVER * math.sin(tilt) - (CARRY_MARGIN - STRAY_LIMIT))
+        # within the limit a sideways stray counts as nothing (the sinking alone decides), as before
+        return max(sink, side if side > STRAY_LIMIT else 0.0)
 
     def dry_run(self, moves, give_up: float = math.inf) -> "DryRun":
         """``moves`` ((target, speed) pairs) solved exactly as the controller would solve them live (IK is
@@ -210,6 +216,15 @@ class DryRun:
     def __add__(self, other: "DryRun") -> "DryRun":
         return DryRun(self.joints + other.joints, self.errors + other.errors, self.ends + other.ends,
                       self.strays + other.strays)
+
+
+def along_line(mink, start, target, u: float):
+    """The pose ``u`` (0..1) of the way from SE3 ``start`` to ``target`` on the straight line between their
+    positions, the orientation turned as far (slerp).  Not ``SE3.interpolate``: that is a screw motion, whose
+    position sweeps an arc when the hand turns about the vertical (a carry turning the wrist a quarter turn bowed
+    ~0.1 m off its line)."""
+    a, b = start.translation(), target.translation()
+    return mink.SE3.from_rotation_and_translation(start.rotation().interpolate(target.rotation(), u), a + (b - a) * u)
 
 
 def _axis_turn(a, b) -> float:
