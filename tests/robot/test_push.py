@@ -208,6 +208,7 @@ def test_a_push_step_validates_against_the_schema_and_reads_back_with_its_legs()
     (("push", "legs", 0, "direction"), 7.0, r"steps\[0\].push.legs\[0\].direction 7.0 is not an angle"),
     (("action",), "shove", r'steps\[0\].action "shove" is not'),
     (("push", "legs", 0, "start"), [0.0], r"steps\[0\].push.legs\[0\].start \[0.0\] is not 2 numbers"),
+    (("kind",), "handover", r'steps\[0\].kind "handover" is not a push\'s'),
 ])
 def test_a_bad_push_record_is_refused_by_the_schema_and_the_reader_naming_it(path, value, message):
     data = json.loads(json.dumps(plan_to_dict(_pushed_plan())))

@@ -109,6 +109,16 @@ def test_the_judge_takes_a_pen_standing_or_leaning_in_its_cup_as_in_it_and_one_a
     assert [k for k, _ in rest_problems(_pen(0.0, bottom=0.0), (0.0, 0.0), None)] == ["tilted"]
 
 
+def test_a_pen_standing_in_its_cup_is_reported_tilted_by_its_lean_not_by_lying():
+    from deskorg.robot.judge import tilt_deg
+
+    cup = _cup()
+    # the report's (and the CLI's) tilt: 20 deg off the vertical standing in the cup; it said 70 (off lying flat)
+    assert tilt_deg(_pen(20.0), cup) == pytest.approx(20.0, abs=1e-6)
+    assert _pen(20.0).tilt_deg() == pytest.approx(70.0, abs=1e-6)
+    assert tilt_deg(_pen(90.0, bottom=0.0), None) == pytest.approx(0.0, abs=1e-6)  # lying on the desk
+
+
 def test_a_pen_lying_in_a_tray_is_still_held_to_its_target():
     # a hollow box (a tray, 30 x 20 cm, 3 cm deep), not a cup: the pen lies in it 6 cm from where it should
     tray = Body(Solid("box", (0.15, 0.10, 0.015), 2, True, 0.004), np.array([0.0, 0.0, 0.015]), np.eye(3))
@@ -132,6 +142,15 @@ def test_the_plan_file_states_an_upright_grasp_and_reads_it_back():
     jsonschema.validate(data, SCHEMA)
     assert data["steps"][0]["grasp"]["kind"] == "upright"
     assert plan_from_dict(data).steps[0].grasp_kind == "upright"
+    # place_tcp is where the level hand lets the tool go (it was the top-down pose over the cup, a pose the hand
+    # never takes): over the tool's goal at the planner's release height, the TCP's x up (the tool hangs below)
+    plan = make_plan(cur, goal, robot=PANDA)
+    (s,) = plan.steps
+    rel = data["steps"][0]["grasp"]["place_tcp"]
+    assert rel["position"] == pytest.approx([s.place.x, s.place.y, s.check.release], abs=1e-6)
+    assert s.check.release > goal.objects[0].h  # above the cup's rim
+    x, y, z, w = rel["orientation"]
+    assert 2 * (x * z - w * y) == pytest.approx(1.0, abs=1e-6)
 
 
 @pytest.mark.slow
@@ -174,6 +193,8 @@ def test_the_simulated_panda_stands_it_in_the_cup_and_its_motion_replays_on_the_
     (out,) = r.step_outcomes
     assert out.outcome == "ok", out.detail
     assert r.ok and r.relations_match and r.object_problems == {"cup": [], "t": []}
+    # its lean in the cup, as the report and the CLI say it (they said ~70 deg, off lying flat)
+    assert r.tilt_deg["t"] < 30 and {o["id"]: o["tilt_deg"] for o in r.report()["objects"]}["t"] < 30
     # MuJoCo's own state: the tool's bottom inside the cup, its long axis near vertical
     sim = r.final["t"]
     assert math.hypot(sim[0] - goal.objects[0].x, sim[1] - goal.objects[0].y) < 0.04
@@ -188,6 +209,13 @@ def test_the_simulated_panda_stands_it_in_the_cup_and_its_motion_replays_on_the_
         assert math.dist(tgt["position"], (where.x, where.y, where.z)) < 0.001, s["name"]
         dot = min(1.0, abs(sum(a * b for a, b in zip(tgt["orientation"], quat))))
         assert 2 * math.degrees(math.acos(dot)) < 1.0, s["name"]
+    # the plan file's place_tcp is the release the simulated hand ran (its set-down's target, drawn in to the cup's
+    # axis as the cup stands: within 2 cm and 5 deg)
+    rel = plan_to_dict(plan)["steps"][0]["grasp"]["place_tcp"]
+    setdown = level[-1]["target_tcp"]
+    assert math.dist(rel["position"], setdown["position"]) < 0.02
+    dot = min(1.0, abs(sum(a * b for a, b in zip(rel["orientation"], setdown["orientation"]))))
+    assert 2 * math.degrees(math.acos(dot)) < 5.0
     # the level moves point the tool axis sideways: x up, so the tool hangs below the fingers
     tgt = level[-1]["target_tcp"]["orientation"]
     x, y, z, w = tgt

@@ -133,26 +133,41 @@ def lean_limit(cup: Body) -> float:
 LEAN_MARGIN = 3.0
 
 
+def stands_in(b: Body, support: Body | None) -> bool:
+    """Whether ``b`` is judged as standing IN ``support``: a long thin thing (:func:`long_axis`) too long to lie in
+    a cup (an upright hollow cylinder; not any open container: a pen lying in a tray lies)."""
+    axis = long_axis(b.solid)
+    return (support is not None and support.solid.hollow and support.solid.kind == "cylinder"
+            and support.solid.axis == 2 and axis is not None
+            # too long to lie in it (a pen); a shorter thing (a USB stick) may lie on the cup's floor as set down
+            and 2 * (b.solid.half[1] if b.solid.kind == "cylinder" else b.solid.half[axis])
+            > 2 * (support.solid.half[0] - support.solid.wall))
+
+
+def tilt_deg(b: Body, support: Body | None) -> float:
+    """How far (degrees) ``b`` leans from how it should rest on ``support`` (``None``: the desk): standing IN it
+    (:func:`stands_in`), its long axis off the vertical; else :meth:`Body.tilt_deg` (a pen lying on the desk: its
+    axis out of the desk plane)."""
+    if stands_in(b, support):
+        axis = long_axis(b.solid)
+        return math.degrees(math.acos(min(1.0, abs(float(b.rot[2, axis])))))
+    return b.tilt_deg()
+
+
 def rest_problems(b: Body, target_xy: tuple[float, float], support: Body | None, support_name: str = "desk",
                   limit: float = ERROR_LIMIT, desk_top: float = 0.0) -> list[tuple[str, str]]:
     """Every way ``b`` does not rest as wanted: at ``target_xy`` (within ``limit``), upright, held up by
     ``support`` (``None``: the desk, its top at ``desk_top``) as the module docstring says."""
     out: list[tuple[str, str]] = []
     err = math.hypot(float(b.pos[0]) - target_xy[0], float(b.pos[1]) - target_xy[1])
-    axis = long_axis(b.solid)
-    # a cup (an upright hollow cylinder), not any open container: a pen lying in a tray is still held to its target
-    standing = (support is not None and support.solid.hollow and support.solid.kind == "cylinder"
-                and support.solid.axis == 2 and axis is not None
-                # too long to lie in it (a pen); a shorter thing (a USB stick) may lie on the cup's floor as set down
-                and 2 * (b.solid.half[1] if b.solid.kind == "cylinder" else b.solid.half[axis])
-                > 2 * (support.solid.half[0] - support.solid.wall))
+    standing = stands_in(b, support)
     # a long thing standing IN a cup is where it should be when it is inside the cup (below): leaning on the rim, a
     # 13 cm pen's centre lies up to ~3 cm off the cup's axis
     if err > limit and not standing:
         out.append(("misplaced", f"{err * 1000:.1f} mm from its target in the plane (limit {limit * 1000:g} mm)"))
     if standing:
         # a long thing IN a cup (a pen in a pen cup) stands in it, leaning on the rim at most as the cup lets it
-        lean = math.degrees(math.acos(min(1.0, abs(float(b.rot[2, axis])))))
+        lean = tilt_deg(b, support)
         if lean > lean_limit(support):
             out.append(("tilted", f"leans {lean:.0f} deg off upright IN {support_name} (the cup lets it lean "
                                   f"{lean_limit(support):.0f})"))

@@ -61,6 +61,8 @@ PLAN_VERSION = 3
 READ_VERSIONS = (1, 2, 3)
 #: a step's kinds: to its goal, set aside on a buffer spot, set down on a hand-over spot for the other arm
 STEP_KINDS = ("goal", "buffer", "handover", "stage")
+#: the kinds of step a push may be (deskorg.robot.push: to the goal, a buffer spot or a stage spot)
+PUSH_KINDS = ("goal", "buffer", "stage")
 #: the desk slab's thickness (m) in its collision object
 DESK_THICKNESS = 0.03
 #: the Franka Grasp action's closing speed (m/s) and its width tolerances (m) either way
@@ -178,6 +180,23 @@ def tcp_in_desk(base: Pose, q_real) -> tuple[Pose, tuple[float, float, float, fl
     p = [sum(rz[i][k] * float(t[k, 3]) for k in range(3)) for i in range(3)]
     r = [[sum(rz[i][k] * float(t[k, j]) for k in range(3)) for j in range(3)] for i in range(3)]
     return Pose(base.x + p[0], base.y + p[1], base.z + p[2]), matrix_quaternion(r)
+
+
+def _upright_release(plan: Plan, s) -> tuple[Pose, tuple[float, float, float, float]]:
+    """An upright step's release pose (desk frame): the level TCP over the tool's goal at the release height, its z
+    axis across the reach of the arm where it stands for the place (deskorg.robot.steps' plan_motion, the tool then
+    hanging straight down below the fingers, the TCP's x up), and its orientation ``(x, y, z, w)``."""
+    from .mobile import arm_pose
+
+    assert plan.robot is not None and s.check is not None and s.check.release is not None
+    arm = next(a for a in plan.robot.arms if a.name == s.check.arm).base
+    if s.check.base is not None:
+        arm = arm_pose(s.check.base[1])
+    a = math.atan2(s.place.y - arm.y, s.place.x - arm.x) + math.pi / 2
+    z = np.array([math.cos(a), math.sin(a), 0.0])
+    x = np.array([0.0, 0.0, 1.0])
+    rot = np.stack([x, np.cross(z, x), z], axis=1)
+    return Pose(s.place.x, s.place.y, s.check.release), matrix_quaternion(rot.tolist())
 
 
 def _base_drive(path, prof, fr: "_Frame") -> dict[str, Any]:
@@ -362,9 +381,12 @@ def plan_to_dict(plan: Plan, motions: Mapping[int, Mapping[str, Any]] | None = N
             tcp_pick = Pose(*tcp_xy(s.pick.x, s.pick.y, g), s.pick.z - height(o) / 2 + g.tcp_height)
             tcp_place = Pose(*tcp_xy(s.place.x, s.place.y, gp), s.place.z - height(o) / 2 + g.tcp_height)
             ax = (math.cos(g.axis_yaw), math.sin(g.axis_yaw), 0.0)
+            place_q = tool_down_quaternion(gp.axis_yaw - math.pi / 2)
+            if g.kind == "upright" and s.check is not None and s.check.release is not None and s.check.arm:
+                tcp_place, place_q = _upright_release(plan, s)
             rec["grasp"] = {
                 "pick_tcp": fr.record(tcp_pick, tool_down_quaternion(g.axis_yaw - math.pi / 2)),
-                "place_tcp": fr.record(tcp_place, tool_down_quaternion(gp.axis_yaw - math.pi / 2)),
+                "place_tcp": fr.record(tcp_place, place_q),
                 "axis": fr.vector(ax), "pre_grasp_opening": round(g.opening, 6), "width": round(g.width, 6),
                 "force": g.force,
                 # v3: the object keeps its pose in the hand; the wrist turns by this about the tool's z between
@@ -728,6 +750,11 @@ def plan_from_dict(raw: Any, file: str = "<plan>") -> Plan:
         if action not in ("pick_place", "push"):
             problems.append(Problem(file, None, f"{what}.action {_show(action)} is not 'pick_place' or 'push'", None,
                                     oid))
+            continue
+        if action == "push" and kind not in PUSH_KINDS:
+            problems.append(Problem(file, None, f"{what}.kind {_show(kind)} is not a push's: one of "
+                                                f"{', '.join(repr(k) for k in PUSH_KINDS)} (a hand-over is a "
+                                                "pick-and-place)", None, oid))
             continue
         push = _push_in(rs.get("push"), what, file, problems, oid, desk_pose, robot, current) \
             if action == "push" else None

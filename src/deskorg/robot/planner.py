@@ -124,6 +124,9 @@ class StepCheck:
     #: a mobile robot's base poses (``base_link`` in the desk frame, :mod:`deskorg.robot.mobile`): where it stands
     #: for the pick and for the place (the same pose: no drive while holding); ``None`` for fixed arms or unreachable
     base: "tuple[Pose, Pose] | None" = None
+    #: an upright step (a writing tool stood in its cup): the level TCP's height (desk frame) where the fingers let
+    #: the tool go (:func:`~deskorg.robot.profiles.upright_heights`' ``release``)
+    release: float | None = None
 
     @property
     def reachable(self) -> bool:
@@ -708,7 +711,8 @@ class _Run:
             # the level hand over the cup: what stands taller than its lowest part within its reach
             place_b = [k for k, v in before.items() if k != s.object and tops[k] > release - HAND_HALF_WIDTH
                        - HAND_MARGIN and footprint(v).distance(Point(s.place.x, s.place.y)) < WRIST_RADIUS]
-            return StepCheck(arm, grasp_problem(o, prof, g), tuple(pick_b), tuple(place_b), insert_up, base)
+            return StepCheck(arm, grasp_problem(o, prof, g), tuple(pick_b), tuple(place_b), insert_up, base,
+                             release=release)
         place_b = finger_blockers(placed, (s.place.x, s.place.y), others, prof, zq, tops, s.grasp_turn, s.grasp_kind)
         insert = None
         if s.kind == "goal" and self.inside[s.object] and o.extra.get("writing"):

@@ -46,6 +46,7 @@ from .judge import (  # noqa: F401 (TILT_LIMIT: re-exported)
     rest_problems,
     turn_deg,
 )
+from .judge import tilt_deg as judge_tilt
 from .mjutil import gl_backend, import_mujoco
 from .planner import Plan, resting_heights
 from .profiles import RobotProfile, height, mass
@@ -190,6 +191,29 @@ def whole_goal(plan: Plan) -> tuple[Scene, tuple[str, ...]]:
     return whole, missing
 
 
+def supports(plan: Plan) -> dict[str, str | None]:
+    """Per object of the whole goal (:func:`whole_goal`), the innermost object the goal puts it IN (``None``: the
+    desk): what its final pose is judged resting on."""
+    from .planner import goal_containers
+
+    whole, _ = whole_goal(plan)
+    inside = goal_containers(whole)
+    area = {o.id: bounds(o) for o in whole.objects}
+
+    def size(k):
+        x0, y0, x1, y1 = area[k]
+        return (x1 - x0) * (y1 - y0)
+
+    return {o.id: min(inside[o.id], key=size) if inside[o.id] else None for o in whole.objects}
+
+
+def judged_tilts(plan: Plan, bodies: dict[str, Body]) -> dict[str, float]:
+    """Each object's tilt (degrees) as :func:`judge_final` judges it (:func:`deskorg.robot.judge.tilt_deg`: a pen
+    standing IN its cup leans off the vertical, not off lying)."""
+    sup = supports(plan)
+    return {oid: judge_tilt(b, bodies[sup[oid]] if sup.get(oid) else None) for oid, b in bodies.items()}
+
+
 def judge_final(plan: Plan, bodies: dict[str, Body], limit: float = ERROR_LIMIT,
                 turns: bool = False) -> dict[str, list[tuple[str, str]]]:
     """Per object of the desk, every way its final pose (``bodies``) fails the 3-D check of
@@ -199,22 +223,15 @@ def judge_final(plan: Plan, bodies: dict[str, Body], limit: float = ERROR_LIMIT,
     turn it; the planner pushes only an object whose goal footprint is its own) turned more than
     :data:`~deskorg.robot.judge.TURN_LIMIT` from its goal's heading is ``misplaced``, judged from the goal, not from
     the step's own measure of the turn."""
-    from .planner import goal_containers
     from .profiles import primitive
 
     whole, _ = whole_goal(plan)
-    inside = goal_containers(whole)
-    area = {o.id: bounds(o) for o in whole.objects}
+    under = supports(plan)
     last = {s.object: s for s in plan.steps}
     pushed = {oid for oid, s in last.items() if s.push} if turns else set()
-
-    def size(k):
-        x0, y0, x1, y1 = area[k]
-        return (x1 - x0) * (y1 - y0)
-
     out = {}
     for o in whole.objects:
-        sup = min(inside[o.id], key=size) if inside[o.id] else None
+        sup = under[o.id]
         out[o.id] = rest_problems(bodies[o.id], centre(o), None if sup is None else bodies[sup], sup or "desk",
                                   limit=limit)
         if o.id in pushed:
@@ -610,7 +627,8 @@ def simulate_plan(plan: Plan, fps: int = 0, size: tuple[int, int] = (480, 320), 
 
     bodies = {o.id: Body(_ideal_solid(o), data.xpos[bid[o.id]].copy(), data.xmat[bid[o.id]].reshape(3, 3).copy())
               for o in plan.current.objects}
-    final, tilt = centres_and_tilts(bodies)
+    final, _ = centres_and_tilts(bodies)
+    tilt = judged_tilts(plan, bodies)
     errors, match, mism, problems, missing, within = _verdict(plan, final, bodies, limit)
     return SimResult(plan, final, tilt, errors, match, mism, float(data.time), frames.frames, frames.kind, limit,
                      frames.count, object_problems=problems, goal_missing=missing, within_tolerance=within)
@@ -644,7 +662,7 @@ def _simulate_arm(plan, robot, fps, size, limit, friction, masses, pick_noise, r
         holder[0].close()
     errors, match, mism, problems, missing, within = _verdict(plan, run.final, run.bodies, limit, turns=True)
     f = holder[0] if holder else None
-    return SimResult(plan, run.final, run.tilt_deg, errors, match, mism, run.sim_time,
+    return SimResult(plan, run.final, judged_tilts(plan, run.bodies), errors, match, mism, run.sim_time,
                      f.frames if f else [], f.kind if f else "none", limit, f.count if f else 0, robot.name,
                      run.steps, run.wall_time, problems, missing, hidden, run.motions, within)
 
