@@ -32,7 +32,8 @@ smoke run).  Every figure is measured in this run:
 * route-around (``--route N``): a can carried past a 70 cm pole on the arc between pick and place (the
   straight carry runs through it, and over it no top-down hand reaches), executed with routing and, in the
   same run, with straight moves only (the baseline); every scene not refused going down beside the pole must
-  come out ok; ``--compare-ompl`` times OMPL's RRTConnect (``pip install ompl``) on the same routing problems;
+  come out ok, and the baseline never (a straight move stays within 1 cm of its line, so it cannot bow round the
+  pole); ``--compare-ompl`` times OMPL's RRTConnect (``pip install ompl``) on the same routing problems;
 * coverage (``--coverage N``): of N organised study desks from random messy starts, the steps each robot
   (``panda``, ``panda-pair``, ``panda-mobile``) executes by the planner's verdict, and why the rest are refused;
   the target is >= 95% by one robot;
@@ -40,6 +41,12 @@ smoke run).  Every figure is measured in this run:
   starts) until N steps, simulated: outcomes, false oks, the planner's CPU per step (target median <= 0.2 s);
 * upright (``--upright N``): the coverage's steps that stand a writing tool upright IN a cup, each simulated alone
   on the desk as the planner has it before that step: outcomes and false oks;
+* exported motion: every simulated step of every section and profile exported as ``simulate-robot
+  --trajectories`` writes it and replayed from the file alone (:func:`replay_export`; a mobile base where the file's
+  drives take it) on franka_description's own kinematics and limits (``--franka-description PATH`` or
+  ``$DESKORG_FRANKA_DESCRIPTION``, a checkout or bare git directory of it; else deskorg.robot.franka's
+  transcription): per profile, each straight move's end against its target (<= 1 mm, 1 deg), its points' distance
+  from its line (<= 1 cm), every point inside the datasheet limits;
 * ideal backend: planning latency (against annotating the goal) and simulated seconds per wall second;
 * ``--video`` (skip with ``--no-video``): ``deskorg simulate-robot`` of a 2-step plan as whole processes, with and
   without ``--video``, measured in the same run: the wall ratio against the issue's 3x (CPU beside it).
@@ -173,78 +180,209 @@ def pick_scene(seed: int, k: int = 4):
     return None
 
 
-def export_check(plan, r, pushes_only: bool = False) -> dict:
-    """The simulated run's motion as ``simulate-robot --trajectories`` exports it, replayed on the real Panda's
-    kinematics (deskorg.robot.franka.fk, franka_description's chain): per straight tool move, how far its last point
-    puts panda_hand_tcp from the move's planned pose (mm, deg); per exported point, the largest share of the
-    datasheet's position, velocity, acceleration and jerk limits (jerk between consecutive points)."""
-    from deskorg.robot import franka
-    from deskorg.robot.planfile import plan_to_dict, tcp_in_desk
-    from deskorg.robot.planner import with_verdicts
+class Chain:
+    """A real Panda's forward kinematics (``panda_link0`` to ``panda_hand_tcp``) and position and velocity limits:
+    franka_description's own, read from a checkout or a bare git directory of it (``robots/fer/kinematics.yaml``,
+    ``robots/fer/joint_limits.yaml``, ``end_effectors/franka_hand/franka_hand_arguments.xacro``), else (``source``
+    ``None``) deskorg.robot.franka's transcription of them."""
 
-    data = plan_to_dict(with_verdicts(plan, plan.robot), r.motions)
-    bases = {a.name: a.base for a in plan.robot.arms}
-    out = {"linear": 0, "pos_mm": 0.0, "ang_deg": 0.0, "points": 0, "outside": 0, "share": [0.0, 0.0, 0.0, 0.0]}
-    span = franka.UPPER - franka.LOWER
-    for st, ps in zip(data["steps"], plan.steps):
-        if pushes_only and not ps.push:
-            continue
-        leg = 0
+    def __init__(self, source: str | None = None):
+        from deskorg.robot import franka
+
+        self.source = source
+        self.accel, self.jerk = franka.ACCELERATION, franka.JERK  # libfranka's, not in franka_description
+        if source is None:
+            self.fk, self.lower, self.upper, self.velocity = franka.fk, franka.LOWER, franka.UPPER, franka.VELOCITY
+            return
+        import yaml
+
+        kin = yaml.safe_load(self._read("robots/fer/kinematics.yaml"))
+        lim = yaml.safe_load(self._read("robots/fer/joint_limits.yaml"))
+        xacro = self._read("end_effectors/franka_hand/franka_hand_arguments.xacro")
+        self.lower = np.array([float(lim[f"joint{i}"]["limit"]["lower"]) for i in range(1, 8)])
+        self.upper = np.array([float(lim[f"joint{i}"]["limit"]["upper"]) for i in range(1, 8)])
+        self.velocity = np.array([float(lim[f"joint{i}"]["limit"]["velocity"]) for i in range(1, 8)])
+        joints = [_origin([k[f] for f in ("x", "y", "z")], [k[f] for f in ("roll", "pitch", "yaw")])
+                  for k in (kin[f"joint{i}"]["kinematic"] for i in range(1, 9))]
+        hand = _origin(_xacro_arg(xacro, "xyz_ee"), _xacro_arg(xacro, "rpy_ee"))
+        tcp = _origin(_xacro_arg(xacro, "tcp_xyz"), _xacro_arg(xacro, "tcp_rpy"))
+
+        def fk(q):
+            t = np.eye(4)
+            for qi, origin in zip(np.asarray(q, dtype=float), joints[:7]):
+                t = t @ origin @ _origin((0, 0, 0), (0, 0, float(qi)))
+            return t @ joints[7] @ hand @ tcp
+
+        self.fk = fk
+
+    def _read(self, path: str) -> str:
+        root = Path(self.source)
+        if (root / path).is_file():
+            return (root / path).read_text()
+        import subprocess
+
+        return subprocess.run(["git", "--git-dir", str(root), "show", f"HEAD:{path}"], check=True,
+                              capture_output=True, text=True).stdout
+
+
+def _origin(xyz, rpy) -> np.ndarray:
+    """A URDF ``<origin xyz rpy>`` as a 4x4 transform (fixed-axis roll, pitch, yaw: R = Rz Ry Rx)."""
+    r, p, y = (float(v) for v in rpy)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    t = np.eye(4)
+    t[:3, :3] = [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                 [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                 [-sp, cp * sr, cp * cr]]
+    t[:3, 3] = [float(v) for v in xyz]
+    return t
+
+
+def _xacro_arg(text: str, name: str) -> list[float]:
+    """The default of xacro argument ``name`` (three numbers; ``${...}`` of numbers and ``pi`` evaluated)."""
+    import re
+
+    m = re.search(rf'<xacro:arg\s+name="{name}"\s+default=\s*"([^"]*)"', text)
+    if m is None:
+        raise ValueError(f"franka_description: no xacro:arg {name}")
+    out = []
+    for tok in m.group(1).split():
+        expr = tok[2:-1] if tok.startswith("${") and tok.endswith("}") else tok
+        if not re.fullmatch(r"[0-9.eE+\-*/() ]*(pi)?[0-9.eE+\-*/() ]*", expr):
+            raise ValueError(f"franka_description: xacro:arg {name}: cannot read {tok!r}")
+        out.append(float(eval(expr, {"__builtins__": {}}, {"pi": math.pi})))  # noqa: S307 (digits and pi only)
+    return out
+
+
+def _pose_matrix(rec) -> np.ndarray:
+    """A plan file's pose record (``position``, ``orientation`` x, y, z, w) as a 4x4 transform."""
+    x, y, z, w = rec["orientation"]
+    t = np.eye(4)
+    t[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                 [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                 [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    t[:3, 3] = rec["position"]
+    return t
+
+
+def _off_line(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """The largest distance (m) of ``pts`` from the segment ``a``-``b``."""
+    d = b - a
+    u = np.clip((pts - a) @ d / max(float(d @ d), 1e-12), 0.0, 1.0)
+    return float(np.max(np.linalg.norm(pts - (a + u[:, None] * d), axis=1)))
+
+
+def _planar(x: float, y: float, yaw: float) -> np.ndarray:
+    t = np.eye(4)
+    t[:2, :2] = [[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]]
+    t[:2, 3] = [x, y]
+    return t
+
+
+def replay_export(data: dict, chain: "Chain") -> dict:
+    """A plan file with motion (``simulate-robot --trajectories``, desk frame) replayed as a real consumer would, from
+    the file alone: each arm stands where the file says (a fixed arm at its ``base_pose``; a mobile base's arm at the
+    ``tf_tree``'s mount on ``base_link``, which starts where the tree puts it and goes where each ``base`` segment's last
+    point takes it), and ``chain`` (franka_description's kinematics) says where the last point of each straight tool
+    move puts ``panda_hand_tcp``.  Per step in order, every ``joint`` and ``linear`` segment: the worst distance (mm)
+    and angle (deg) of a straight move's end from its ``target_tcp``; per exported point, the largest share of the
+    position, velocity, acceleration and jerk limits (jerk between consecutive points) and how many points are
+    outside them."""
+    if data.get("frame") != "desk":
+        raise ValueError("replay_export reads a plan file written in the desk frame (no --desk-pose)")
+    robot = data["robot"]
+    tree = {(e["parent"], e["child"]): e["pose"] for e in data.get("tf_tree") or []}
+    arm_frame = {a["name"]: a["frame_id"] for a in robot["arms"]}
+    if robot.get("base"):
+        bl = robot["base"]["frame_id"]
+        base = _pose_matrix(tree[("desk", bl)])
+        mount = {a: _pose_matrix(tree[(bl, f)]) for a, f in arm_frame.items()}
+    else:
+        fixed = {a["name"]: _pose_matrix(a["base_pose"]) for a in robot["arms"]}
+    out = {"linear": 0, "pos_mm": 0.0, "ang_deg": 0.0, "points": 0, "outside": 0, "share": [0.0, 0.0, 0.0, 0.0],
+           "line_mm": 0.0}
+    span = chain.upper - chain.lower
+    for st in data["steps"]:
         for sg in st.get("motion", {}).get("segments", []):
-            if sg["type"] == "restore_touch":
-                leg += 1
+            if sg["type"] == "base":
+                base = _planar(*sg["base_points"][-1]["pose"])
+                continue
             if sg["type"] not in ("joint", "linear"):
                 continue
-            if ps.push and ps.push[min(leg, len(ps.push) - 1)].base is not None:
-                # a mobile base stands still at the leg's stop while it pushes: the arm's base is where it carries it
-                from deskorg.robot.mobile import arm_pose
-
-                bases = {sg["arm"]: arm_pose(ps.push[min(leg, len(ps.push) - 1)].base)}
             q = np.array([p["positions"] for p in sg["points"]])
             v = np.array([p["velocities"] for p in sg["points"]])
             a = np.array([p["accelerations"] for p in sg["points"]])
             t = np.array([p["time_from_start"] for p in sg["points"]])
             j = np.diff(a, axis=0) / np.diff(t)[:, None] if len(t) > 1 else np.zeros((1, 7))
             # position: how far inside (0 at the middle of the range, 1 at a limit)
-            shares = [np.max(np.abs(q - (franka.UPPER + franka.LOWER) / 2) / (span / 2)),
-                      np.max(np.abs(v) / franka.VELOCITY), np.max(np.abs(a) / franka.ACCELERATION),
-                      np.max(np.abs(j) / franka.JERK)]
+            shares = [np.max(np.abs(q - (chain.upper + chain.lower) / 2) / (span / 2)),
+                      np.max(np.abs(v) / chain.velocity), np.max(np.abs(a) / chain.accel),
+                      np.max(np.abs(j) / chain.jerk)]
             out["share"] = [max(x, float(y)) for x, y in zip(out["share"], shares)]
             out["points"] += len(q)
-            bad = (np.any(q < franka.LOWER - 1e-9, axis=1) | np.any(q > franka.UPPER + 1e-9, axis=1)
-                   | np.any(np.abs(v) > franka.VELOCITY, axis=1) | np.any(np.abs(a) > franka.ACCELERATION, axis=1))
-            out["outside"] += int(np.sum(bad)) + int(np.sum(np.any(np.abs(j) > franka.JERK, axis=1)))
+            bad = (np.any(q < chain.lower - 1e-9, axis=1) | np.any(q > chain.upper + 1e-9, axis=1)
+                   | np.any(np.abs(v) > chain.velocity, axis=1) | np.any(np.abs(a) > chain.accel, axis=1))
+            out["outside"] += int(np.sum(bad)) + int(np.sum(np.any(np.abs(j) > chain.jerk, axis=1)))
             if sg["type"] == "linear":
-                # replayed from the desk frame's plan (no --desk-pose): the target is in the desk frame
-                where, quat = tcp_in_desk(bases[sg["arm"]], q[-1])
-                tgt = sg["target_tcp"]
+                arm = base @ mount[sg["arm"]] if robot.get("base") else fixed[sg["arm"]]
+                got = arm @ chain.fk(q[-1])
+                want = _pose_matrix(sg["target_tcp"])
                 out["linear"] += 1
-                out["pos_mm"] = max(out["pos_mm"], 1e3 * math.dist(tgt["position"], (where.x, where.y, where.z)))
-                dot = min(1.0, abs(sum(x * y for x, y in zip(tgt["orientation"], quat))))
-                out["ang_deg"] = max(out["ang_deg"], 2 * math.degrees(math.acos(dot)))
+                out["pos_mm"] = max(out["pos_mm"], 1e3 * float(np.linalg.norm(got[:3, 3] - want[:3, 3])))
+                # a straight move is one: every exported point's TCP on the line from where it starts to its target
+                tcp = np.array([(arm @ chain.fk(qi))[:3, 3] for qi in q])
+                out["line_mm"] = max(out["line_mm"], 1e3 * _off_line(tcp, tcp[0], want[:3, 3]))
+                c = (np.trace(want[:3, :3].T @ got[:3, :3]) - 1) / 2
+                out["ang_deg"] = max(out["ang_deg"], math.degrees(math.acos(max(-1.0, min(1.0, c)))))
     return out
 
 
+#: the kinematics the export is replayed on (main sets it from --franka-description before the workers fork)
+CHAIN: Chain | None = None
+
+
+def export_check(plan, r, robot=None) -> dict:
+    """The simulated run's motion as ``simulate-robot --trajectories`` exports it, replayed on the real Panda
+    (:func:`replay_export` with :data:`CHAIN`): every step of every profile, a mobile base where the file's drives
+    take it.  ``robot``: the profile that ran it (default the plan's)."""
+    from deskorg.robot.planfile import plan_to_dict
+    from deskorg.robot.planner import with_verdicts
+
+    robot = robot or plan.robot
+    data = plan_to_dict(with_verdicts(replace(plan, robot=robot), robot), r.motions)
+    return dict(replay_export(data, CHAIN or Chain()), profile=robot.name)
+
+
 def _merge_exports(parts) -> dict:
-    out = {"linear": 0, "pos_mm": 0.0, "ang_deg": 0.0, "points": 0, "outside": 0, "share": [0.0, 0.0, 0.0, 0.0]}
+    out = {"linear": 0, "pos_mm": 0.0, "ang_deg": 0.0, "points": 0, "outside": 0, "share": [0.0, 0.0, 0.0, 0.0],
+           "line_mm": 0.0}
     for p in parts:
         for k in ("linear", "points", "outside"):
             out[k] += p[k]
-        out["pos_mm"], out["ang_deg"] = max(out["pos_mm"], p["pos_mm"]), max(out["ang_deg"], p["ang_deg"])
+        for k in ("pos_mm", "ang_deg", "line_mm"):
+            out[k] = max(out[k], p[k])
         out["share"] = [max(x, y) for x, y in zip(out["share"], p["share"])]
     return out
 
 
-def report_export(parts, label: str = "exported motion") -> None:
+def report_export(parts) -> None:
+    """Per profile and in all: the exported motion replayed on the real Panda (:func:`replay_export`)."""
+    source = "franka_description's own files at " + CHAIN.source if CHAIN is not None and CHAIN.source else \
+        "deskorg.robot.franka's transcription of franka_description (--franka-description PATH reads its own files)"
+    print(f"exported motion (every simulated step, every profile) replayed from the file alone on {source}:")
+    for prof in sorted({p["profile"] for p in parts}):
+        e = _merge_exports(p for p in parts if p["profile"] == prof)
+        print(f"  {prof}: {e['linear']} straight tool moves, worst end {e['pos_mm']:.3f} mm / {e['ang_deg']:.3f} deg "
+              f"from the planned pose, worst {e['line_mm']:.1f} mm off its line; {e['points']} points, {e['outside']} outside the datasheet limits; largest "
+              f"share of the position, velocity, acceleration, jerk limits " + " / ".join(f"{x:.2f}" for x in e["share"]))
     e = _merge_exports(parts)
-    print(f"{label} on the real Panda's kinematics (franka_description): {e['linear']} straight tool moves, "
-          f"worst end {e['pos_mm']:.3f} mm / {e['ang_deg']:.3f} deg from the planned pose (target <= 1 mm, 1 deg); "
-          f"{e['points']} points, {e['outside']} outside the datasheet limits; largest share of the position, "
-          f"velocity, acceleration, jerk limits " + " / ".join(f"{x:.2f}" for x in e["share"]))
-    TARGETS.check(f"{label}: every straight move within 1 mm and 1 deg of its goal on the real Panda, every "
+    print(f"  all: {e['linear']} straight tool moves, worst end {e['pos_mm']:.3f} mm / {e['ang_deg']:.3f} deg (target "
+          f"<= 1 mm, 1 deg), worst {e['line_mm']:.1f} mm off its line; {e['points']} points, {e['outside']} outside")
+    TARGETS.check("exported motion: every straight move within 1 mm and 1 deg of its goal on the real Panda, every "
                   "point inside the datasheet limits",
                   e["linear"] > 0 and e["pos_mm"] <= 1.0 and e["ang_deg"] <= 1.0 and e["outside"] == 0,
                   f"{e['pos_mm']:.3f} mm, {e['ang_deg']:.3f} deg, {e['outside']}/{e['points']} outside")
+    TARGETS.check("exported motion: every straight move's points within 1 cm of its line on the real Panda (what "
+                  "replaying the line would sweep is what was checked)", e["line_mm"] <= 10.0, f"{e['line_mm']:.1f} mm")
 
 
 def run_picks(seed: int):
@@ -389,9 +527,8 @@ def _execute(plan):
     r = simulate_plan(plan, robot=plan.robot)
     lies = {int(x.split()[1].rstrip(":")) for x in false_oks(plan, r)}
     wall = time.perf_counter() - t
-    mobile = plan.robot.base is not None
     return ([dict(s.to_dict(), false_ok=s.step in lies, kind=st.kind) for s, st in zip(r.step_outcomes, plan.steps)],
-            max(r.errors.values()), r.ok, wall, r.relations_match, export_check(plan, r, pushes_only=mobile))
+            max(r.errors.values()), r.ok, wall, r.relations_match, export_check(plan, r))
 
 
 def run_pair(seed: int):
@@ -525,9 +662,10 @@ def hard_scene(seed: int):
 def run_hard(seed: int):
     kind, plan, masses, refused = hard_scene(seed)
     if plan is None:
-        return kind, [], [], refused
-    r = simulate_plan(plan, robot=robot_profile("panda", DESK), masses=masses, random_state=seed)
-    return kind, [s.to_dict() for s in r.step_outcomes], false_oks(plan, r), None
+        return kind, [], [], refused, None
+    prof = robot_profile("panda", DESK)
+    r = simulate_plan(plan, robot=prof, masses=masses, random_state=seed)
+    return kind, [s.to_dict() for s in r.step_outcomes], false_oks(plan, r), None, export_check(plan, r, prof)
 
 
 def report_hard(results) -> int:
@@ -536,7 +674,7 @@ def report_hard(results) -> int:
     for kind in HARD:
         rs = [r for r in results if r[0] == kind]
         counts: dict[str, int] = {}
-        for _, steps, _, _ in rs:
+        for _, steps, _, _, _ in rs:
             for st in steps:
                 counts[st["outcome"]] = counts.get(st["outcome"], 0) + 1
         refused = [r[3] for r in rs if r[3]]
@@ -622,7 +760,7 @@ def run_route(args):
         r = simulate_plan(plan, robot=plan.robot)
     finally:
         steps.ROUTE = True
-    return r.step_outcomes[0].to_dict()
+    return dict(r.step_outcomes[0].to_dict(), export=export_check(plan, r))
 
 
 def report_route(routed: list[dict], straight: list[dict]) -> None:
@@ -644,6 +782,10 @@ def report_route(routed: list[dict], straight: list[dict]) -> None:
               f"{bad[0]['detail'][:160]}")
     TARGETS.check("route-around: every pole scene not refused going down beside the pole is ok", ok == n - down,
                   f"{ok}/{n - down}")
+    # the case tests routing only where the straight carry cannot pass: a "straight" carry that bowed round the
+    # pole (SE3 screw interpolation, up to 0.2 m off its line) once made the baseline ok
+    TARGETS.check("route-around: the straight-only baseline is never ok (the pole stands in the straight way)",
+                  base == 0, f"{base}/{len(straight)}")
 
 
 def compare_ompl(seeds) -> None:
@@ -872,19 +1014,19 @@ def run_upright(item):
     scene, plan = item
     r = simulate_plan(plan, robot=plan.robot)
     (st,) = r.step_outcomes
-    return scene, st.outcome, st.detail, bool(false_oks(plan, r))
+    return scene, st.outcome, st.detail, bool(false_oks(plan, r)), export_check(plan, r)
 
 
 def report_upright(results, refused: int) -> None:
-    ok = sum(o == "ok" for _, o, _, _ in results)
-    lies = sum(f for *_, f in results)
+    ok = sum(o == "ok" for _, o, _, _, _ in results)
+    lies = sum(f for _, _, _, f, _ in results)
     by = {}
-    for _, o, _, _ in results:
+    for _, o, _, _, _ in results:
         by[o] = by.get(o, 0) + 1
     print(f"writing tools stood upright IN a cup (panda-mobile, the coverage's desks, each step alone on the desk as "
           f"planned before it): {ok}/{len(results)} ok (" + ", ".join(f"{k} {v}" for k, v in sorted(by.items()))
           + f"); {refused} such steps refused by the planner", flush=True)
-    for scene, o, detail, _ in results:
+    for scene, o, detail, _, _ in results:
         if o != "ok":
             print(f"  {scene}: {o}: {detail[:160]}")
     TARGETS.check("upright steps: no step reported ok fails the final 3-D check", lies == 0, f"{lies}")
@@ -942,9 +1084,6 @@ def report_mobile(results, cpu, seconds: float, wanted: int) -> None:
     report_steps(steps, "  panda-mobile steps")
     print("  by step kind (ok / not ok / reported ok but failing the 3-D check): "
           + "; ".join(f"{k} {v[0]}/{v[1]}/{v[2]}" for k, v in sorted(kinds.items())))
-    pushed = [r[5] for r in results if r[5]["points"]]
-    if pushed:
-        report_export(pushed, "push steps' exported motion (each leg from its base stop)")
     ok = sum(s["outcome"] == "ok" for s in steps)
     lies = sum(s["false_ok"] for s in steps)
     TARGETS.check("panda-mobile study desks: >= 95% of the simulated steps ok", ok >= 0.95 * len(steps),
@@ -1049,25 +1188,49 @@ def report_demo(demo: list, seconds: float) -> None:
     print(f"  {seconds:.0f} s in all", flush=True)
 
 
+def _count_from(low: int):
+    """An argparse type: a whole number >= ``low`` (a negative count is refused, not silently run as none)."""
+
+    def count(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            n = None
+        if n is None or n < low:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= {low}")
+        return n
+
+    return count
+
+
+_count = _count_from(0)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--picks", type=int, default=200, help="randomised picks (in scenes of 4)")
-    ap.add_argument("--demos", type=int, default=100, help="5-can demo runs from random starts")
-    ap.add_argument("--workers", type=int, default=2, help="processes")
-    ap.add_argument("--desks", type=int, default=5, help="7-object desks timed one at a time")
-    ap.add_argument("--pair", type=int, default=10, help="panda-pair runs of 5 cans")
+    ap.add_argument("--picks", type=_count, default=200, help="randomised picks (in scenes of 4)")
+    ap.add_argument("--demos", type=_count, default=100, help="5-can demo runs from random starts")
+    ap.add_argument("--workers", type=_count_from(1), default=2, help="processes")
+    ap.add_argument("--desks", type=_count, default=5, help="7-object desks timed one at a time")
+    ap.add_argument("--pair", type=_count, default=10, help="panda-pair runs of 5 cans")
     ap.add_argument("--skip-ideal", action="store_true", help="skip the ideal-backend section")
-    ap.add_argument("--hard", type=int, default=25, help="scenes of the hard set (cycling through its kinds)")
-    ap.add_argument("--coverage", type=int, default=90, help="organised study desks for the coverage count")
-    ap.add_argument("--route", type=int, default=10, help="scenes of the route-around case (a pole in the way)")
-    ap.add_argument("--mobile", type=int, default=100,
+    ap.add_argument("--hard", type=_count, default=25, help="scenes of the hard set (cycling through its kinds)")
+    ap.add_argument("--coverage", type=_count, default=90, help="organised study desks for the coverage count")
+    ap.add_argument("--route", type=_count, default=10, help="scenes of the route-around case (a pole in the way)")
+    ap.add_argument("--mobile", type=_count, default=100,
                     help="steps of study desks simulated with panda-mobile (whole desks, at least this many steps)")
     ap.add_argument("--compare-ompl", action="store_true", help="time OMPL's RRTConnect on the route problems too")
-    ap.add_argument("--upright", type=int, default=100,
+    ap.add_argument("--upright", type=_count, default=100,
                     help="at most this many of the coverage's writing-tool-into-a-cup steps simulated")
     ap.add_argument("--no-video", dest="video", action="store_false",
                     help="skip timing simulate-robot with and without --video")
+    ap.add_argument("--franka-description", default=os.environ.get("DESKORG_FRANKA_DESCRIPTION"),
+                    help="a franka_description checkout (or bare git directory): the exported motion is replayed on "
+                         "its own kinematics and limits (default: $DESKORG_FRANKA_DESCRIPTION, else deskorg's "
+                         "transcription)")
     args = quick_args(ap, "4 picks, 1 demo, 1 pair run, 1 desk, 5 hard scenes").parse_args(argv)
+    global CHAIN
+    CHAIN = Chain(args.franka_description)  # before the workers fork: they replay on it
     if args.quick:
         args.picks, args.demos, args.pair, args.desks, args.hard, args.coverage, args.route = 4, 1, 1, 1, 5, 10, 2
         args.mobile, args.upright = 5, 3
@@ -1111,7 +1274,8 @@ def main(argv=None) -> int:
         upright = pool.map(run_upright, uplans)
     if routed:
         report_route(routed, straight)
-    exports += [r[5] for r in demo] + [r[4] for r in pair]
+    exports += [r[5] for r in demo] + [r[4] for r in pair] + [r[5] for r in mobile] + [r[4] for r in upright]
+    exports += [r[4] for r in hard if r[4] is not None] + [r["export"] for r in routed + straight]
     if exports:
         report_export(exports)
     if args.compare_ompl:
