@@ -4,10 +4,12 @@ The check list (``tests/semantic/data/knowledge_check.tsv``) holds 220 everyday 
 kitchens, garages, labs, wardrobes, bathrooms and children's rooms with the true value of each knowledge
 field, written by hand before the table was changed and not taken from TidyBot's unseen objects or the
 blind attribute set.  Its train half (``zlib.crc32`` of the name even) is for choosing; the held-out half
-is only scored.  For each half it prints how many names the table knows (coverage), and per field the
-share right of the names with a true value (a name the table does not know counts as wrong) and of
-those the table gives a value for (precision); the same with the nearest-entry fallback in meaning
-(``deskorg.semantic.knowledge.infer``) at its shipped threshold.
+is only scored.  Each name is read as the placer reads it (the table, then what the name states: ``frozen
+lasagna`` is frozen).  For each half it prints how many names the table reaches (coverage), and per field
+the share right of the names with a true value (a name not reached counts as wrong) and of those given a
+value (precision): the table as shipped; then with each name's own entry masked (the same engineer wrote
+the list and then the table, so only masked does the list measure names the table lacks); then masked
+with the nearest-entries fallback (``deskorg.semantic.knowledge.infer_many``) at its shipped settings.
 
 Targets (issue 30, this benchmark's own), on the held-out half with the fallback: coverage >= 90% and the
 precision of every field but frequency >= 80% (the table must be right where it speaks, not only speak
@@ -28,7 +30,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from targets import Targets, load, quick_args
 
-from deskorg.semantic.attributes import KNOWN_KEYS, known, own_entries
+from deskorg.semantic.attributes import KNOWN_KEYS, known, own_entries, stated
 
 CHECK = Path(__file__).resolve().parents[1] / "tests" / "semantic" / "data" / "knowledge_check.tsv"
 TARGET_COVERAGE, TARGET_PRECISION = 0.90, 0.80
@@ -46,9 +48,17 @@ def read_check(path: Path = CHECK) -> list[tuple[str, dict[str, str], bool]]:
     return out
 
 
+def read(name: str, exclude=frozenset()) -> dict[str, str]:
+    """The knowledge fields a placer reads of ``name`` (``attributes``' order: the table, then what the name
+    states wins: ``frozen lasagna`` is frozen, ``rubber gloves`` rubber), the table without ``exclude``."""
+    out = known(name, exclude=exclude)
+    out.update({k: v for k, v in stated(name).items() if k in KNOWN_KEYS})
+    return out
+
+
 def masked(name: str) -> dict[str, str]:
-    """What the table says of ``name`` as if it lacked ``name``'s own entry (singular or plural)."""
-    return known(name, exclude=own_entries(name))
+    """:func:`read` as if the table lacked ``name``'s own entry (singular or plural)."""
+    return read(name, own_entries(name))
 
 
 def score(rows, lookup) -> dict:
@@ -125,8 +135,8 @@ def main(argv=None) -> int:
     held = [r for r in rows if not r[2]]
     t = Targets()
     print(f"check list: {len(rows)} objects, {len(train)} train, {len(held)} held out")
-    report("the table as shipped, train half", score(train, known))
-    report("the table as shipped, held-out half", score(held, known))
+    report("the table as shipped, train half", score(train, read))
+    report("the table as shipped, held-out half", score(held, read))
     print("each name looked up as if the table lacked it (its own entry masked): the head reader's reach")
     report("table, train half", score(train, masked), args.field)
     s_held = score(held, masked)
@@ -140,7 +150,7 @@ def main(argv=None) -> int:
         def with_fallback(part):
             names = [r[0] for r in part]
             inferred = infer_many(names, exclude=[own_entries(n) for n in names])
-            return score(part, lambda n: inferred[n])
+            return score(part, lambda n: {**inferred[n], **masked(n)})
         report("table + nearest in meaning, train half", with_fallback(train))
         final = with_fallback(held)
         report("table + nearest in meaning, held-out half", final)

@@ -134,7 +134,7 @@ def test_the_head_reader_is_right_on_most_of_the_held_out_check_list_where_it_sp
             if v != "-" and k in got:
                 given += 1
                 right += got[k] == v
-    # measured 2026-12-25 (benchmarks/bench_knowledge.py): 57 of 113 reached, 87% of their values right
+    # measured 2026-12-25 (benchmarks/bench_knowledge.py): 58 of 113 reached, 87% of their values right
     assert reached >= 50 and right / given >= 0.8, (reached, right, given)
 
 
@@ -170,3 +170,17 @@ def test_the_first_pass_mistakes_are_mended():
         assert known(name)["fragility"] == "sturdy", name
     for name in ("wine glass", "eggs", "vase", "phone"):
         assert known(name)["fragility"] == "fragile", name
+
+
+@pytest.mark.parametrize("name, temperature", [
+    ("fridge", "cold"), ("mini fridge", "cold"), ("chest freezer", "frozen"), ("cooler", "cold"),
+    ("fridge magnet", None), ("freezer bags", None), ("frozen peas", "frozen"),
+])
+def test_a_cold_place_says_so_by_its_last_word(name, temperature):
+    assert stated(name).get("temperature") == temperature
+
+
+def test_a_colour_word_ending_the_name_is_its_noun():
+    assert stated("sour cream") == {} and stated("Dijon mustard") == {} and stated("orange") == {}
+    assert stated("cherry red mug") == {"color": "red"} and stated("navy folder")["color"] == "blue"
+    assert "state" not in stated("sour candy")  # sour is a taste, not spoiled

@@ -45,6 +45,9 @@ _TONE_WORDS = {"light": "light", "pale": "light", "bright": "light", "dark": "da
 _FAMILY = {"mom", "mum", "mother", "dad", "father", "grandma", "grandpa", "sister", "brother", "husband", "wife",
            "son", "daughter", "baby", "kid", "kids", "guest", "guests", "roommate", "partner", "boss", "my", "his",
            "her", "their", "our", "your", "child", "children", "teacher", "student"}
+#: the last words of places that keep things cold or frozen
+_COLD_PLACES = {"fridge": "cold", "refrigerator": "cold", "fridges": "cold", "cooler": "cold", "freezer": "frozen",
+                "freezers": "frozen"}
 _TOKEN = re.compile(r"[a-z0-9]+(?:[-'][a-z0-9]+)*'?")
 _POSSESSIVE = re.compile(r"\b([A-Za-z]+)(?:'s|')(?=\s)")
 
@@ -130,6 +133,10 @@ def stated(name: str) -> dict[str, str]:
                 if any(k == "color" for k, _ in nxt):
                     out.setdefault("tone", _TONE_WORDS[words[i]])
             i += 1
+    # a place that keeps things cold or frozen, said by the name's last word (``mini fridge``, ``chest
+    # freezer``); a ``fridge magnet`` or a ``freezer bag`` ends in another noun and says nothing
+    if words and words[-1] in _COLD_PLACES:
+        out.setdefault("temperature", _COLD_PLACES[words[-1]])
     for m in _POSSESSIVE.finditer(name.replace("\u2019", "'") + " "):
         who = m.group(1)
         if who[0].isupper() or who.lower() in _FAMILY:
@@ -196,9 +203,9 @@ def _tail(words: tuple[str, ...], exclude=frozenset()) -> tuple[tuple[str, ...],
 
 def _joined_tail(word: str, exclude=frozenset()) -> tuple[str, ...] | None:
     """A closed compound's last part the table holds (``grapefruit`` -> fruit, ``bedsheets`` -> sheets):
-    at least four letters after at least three."""
+    at least five letters after at least three (four would read ``cufflinks`` as ink)."""
     table = _knowledge()
-    for i in range(3, len(word) - 3):
+    for i in range(3, len(word) - 4):
         for v in _variants((word[i:],)):
             if v in table and v not in exclude:
                 return v
@@ -209,7 +216,7 @@ def head(name: str) -> tuple[str, ...]:
     """The table entry whose knowledge ``name`` takes (empty when none): its longest tail the table holds,
     singular or plural (``stainless steel pot`` -> pot); food or drink before a container word the table
     does not hold with it (``pudding cup`` -> pudding, ``Arizona iced tea can`` -> iced tea); the last part
-    of a closed compound (``grapefruit`` -> fruit); a class word (``toy fire truck`` -> toy)."""
+    of a closed compound (``grapefruit`` -> fruit, five letters at least); a class word (``toy fire truck`` -> toy)."""
     return _head(_noun_words(name))[0]
 
 

@@ -30,7 +30,7 @@ THRESHOLD = 0.4
 #: how many of the nearest entries vote
 K = 9
 #: the fields the neighbours give: those right >= 80% of the time on the train half's names the table does
-#: not reach (size 75%, hazard 75%, frequency 70%, material 59% were not)
+#: not reach (size 71%, hazard 76%, frequency 71%, material 55% were not)
 INFERRED_KEYS = ("weight", "temperature", "fragility")
 
 
