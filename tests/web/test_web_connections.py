@@ -364,18 +364,44 @@ def test_transfer_encoding_with_content_length_is_refused_and_the_connection_clo
 def test_concurrent_health_probes_share_one_check(app):
     from concurrent.futures import ThreadPoolExecutor
 
-    db = app.state.db
+    db, health = app.state.db, app.state.health
+    health.deadline = 30.0  # what is shared is under test here, not how fast a loaded machine answers
     calls = []
     real = db.health
 
     def counted(*a, **k):
         calls.append(1)
-        time.sleep(0.2)  # a slow disk: probes arriving meanwhile wait for this check, not a new one each
+        end = time.monotonic() + 20
+        while health.waiting < 30 and time.monotonic() < end:  # a slow disk: held until every probe waits
+            time.sleep(0.01)
         return real(*a, **k)
 
     db.health = counted
     with Running(app, Limits()) as srv:
         with ThreadPoolExecutor(30) as pool:
-            codes = list(pool.map(lambda _: httpx.get(srv.url + "/healthz", timeout=10).status_code, range(30)))
+            codes = list(pool.map(lambda _: httpx.get(srv.url + "/healthz", timeout=40).status_code, range(30)))
     assert codes == [200] * 30
-    assert 1 <= len(calls) < 15, len(calls)  # far fewer heartbeat writes than probes
+    assert len(calls) == 1  # one heartbeat write for 30 probes
+
+
+def test_a_probe_while_an_overrunning_check_still_runs_waits_for_it_not_a_second_check(app):
+    db, health = app.state.db, app.state.health
+    calls, release = [], threading.Event()
+    real = db.health
+
+    def stuck(*a, **k):
+        calls.append(1)
+        release.wait(20)  # a disk stalled in fsync
+        return real(*a, **k)
+
+    db.health = stuck
+    with Running(app, Limits()) as srv:
+        first = httpx.get(srv.url + "/healthz", timeout=10)
+        assert first.status_code == 503 and "did not finish within" in first.json()["error"]
+        assert "Retry-After" in first.headers
+        second = httpx.get(srv.url + "/healthz", timeout=10)
+        # the old check was abandoned at its deadline and the next probe started another behind it
+        assert second.status_code == 503 and len(calls) == 1 and health.running
+        release.set()
+        assert _eventually(lambda: not health.running)
+        assert httpx.get(srv.url + "/healthz", timeout=10).status_code == 200 and len(calls) == 2

@@ -6,7 +6,7 @@ dependencies), :mod:`.participant_pages` and :mod:`.admin_pages` (the routers).
 The database (:mod:`.db`), the placement rules (:mod:`.rules`), the survey
 (:mod:`.survey`), the export (:mod:`.export`) and the token policy
 (:mod:`.auth`) work without it, as do the server settings (:mod:`.serve`, uvicorn
-only) and the security headers every answer carries (:mod:`.headers`), so that ``deskorg study export`` needs no web
+only) and the security headers every answer carries (:mod:`.headers`) and the shared health check (:mod:`.health`), so that ``deskorg study export`` needs no web
 extra.  See ``docs/study-app.md``.
 """
 

@@ -24,8 +24,6 @@ import re
 from pathlib import Path
 from typing import Callable
 
-import anyio
-import anyio.to_thread
 import jinja2
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -40,6 +38,7 @@ from .auth import FailureLimiter, check_admin_token, token_mark
 from .db import Database, DatabaseBusy, DatabaseFull
 from .deps import SESSION_COOKIE, Refused, Site, message
 from .headers import RETRY_AFTER, SECURITY_HEADERS
+from .health import SharedCheck
 from .sqlite import MIN_FREE
 
 HERE = Path(__file__).parent
@@ -254,31 +253,17 @@ def create_app(db_path: str | Path, admin_token: str | None = None, *, organizer
                           for e in exc.errors())
         return JSONResponse({"error": f"the request is not valid ({where[:300]})"}, status_code=422)
 
-    health_threads = anyio.CapacityLimiter(2)  # its own threads: a thread pool full of waiting writers
-    # must not delay the health check
-
-    checking: dict[str, asyncio.Task] = {}  # the health check in flight: probes arriving meanwhile share it
-
-    async def check_health() -> str | None:
-        try:
-            with anyio.fail_after(2 * HEALTH_WAIT):
-                return await anyio.to_thread.run_sync(lambda: db.health(HEALTH_WAIT, min_free),
-                                                      limiter=health_threads, abandon_on_cancel=True)
-        except TimeoutError:
-            return f"the database did not take a write within {2 * HEALTH_WAIT:g} s"
-        finally:
-            checking.pop("now", None)
+    # one check in flight, shared by the probes arriving meanwhile; each waits at most 2 * HEALTH_WAIT
+    health = app.state.health = SharedCheck(lambda: db.health(HEALTH_WAIT, min_free), 2 * HEALTH_WAIT)
 
     @app.get("/healthz")
     async def healthz():
         """200 when the database answers, takes a write (committed) and has room; else 503 saying why.
 
         Probes that arrive while a check runs share its answer (one heartbeat write, however many
-        monitors poll at once); one arriving after it starts the next."""
-        task = checking.get("now")
-        if task is None:
-            task = checking["now"] = asyncio.ensure_future(check_health())
-        why = await asyncio.shield(task)
+        monitors poll at once), each waiting at most 2 * HEALTH_WAIT from its arrival; one arriving after
+        it starts the next (see :class:`deskorg.web.health.SharedCheck`)."""
+        why = await health.probe()
         if why is None:
             return JSONResponse({"status": "ok"})
         return JSONResponse({"status": "unavailable", "error": why}, status_code=503,
