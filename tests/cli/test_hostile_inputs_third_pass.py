@@ -94,6 +94,15 @@ def test_a_number_with_an_underscore_is_refused_not_read_as_digits(tmp_path, mas
     assert not (tmp_path / "h.jsonl").exists()
 
 
+@pytest.mark.parametrize("mass", ["\u0660.4", "0.\uff14"])
+def test_a_number_with_non_ascii_digits_is_refused_not_read_as_digits(tmp_path, mass):
+    csv = tmp_path / "m.csv"  # float() reads Arabic-Indic and full-width digits as ASCII ones
+    csv.write_text(f"id,mass_kg\no1,{mass}\n", encoding="utf-8")
+    r = _run("haptics", csv, "-o", tmp_path / "h.jsonl")
+    _refused(r, f"{csv}:2", f"mass_kg '{mass}'", "non-ASCII character")
+    assert not (tmp_path / "h.jsonl").exists()
+
+
 # ------------------------------------------------------------------------------ -o naming an input
 def _model(scenes, tmp_path):
     m = tmp_path / "m.model"
@@ -222,6 +231,9 @@ def test_a_model_file_of_10000_members_is_refused_in_one_short_line(tmp_path):
     (["simulate", "study", "--participants", "1_1", "-o", "{tmp}/s.jsonl"], "'--participants': '1_1'"),
     (["simulate", "synthetic", "--noise", "0_05", "-o", "{tmp}/s.jsonl"], "'--noise': '0_05'"),
     (["power", "--alpha", "0_05", "-o", "{tmp}/p"], "'--alpha': '0_05'"),
+    # and Arabic-Indic or full-width digits as ASCII ones
+    (["simulate", "synthetic", "--scenes", "\u0661\u0660", "-o", "{tmp}/s.jsonl"], "non-ASCII character"),
+    (["power", "--participants", "3,\uff16", "-o", "{tmp}/p"], "U+FF16"),
 ])
 def test_options_with_underscored_or_repeated_numbers_are_refused_at_once(tmp_path, args, named):
     t0 = time.perf_counter()
@@ -271,3 +283,22 @@ def test_plain_number_options_keep_ranges_and_help():
     for opt in ("--n", "--p", "--i", "--f"):
         r = CliRunner().invoke(cmd, [opt, "1_0"])
         assert r.exit_code == 2 and "underscore" in r.output, (opt, r.output)
+        r = CliRunner().invoke(cmd, [opt, "\u0661"])  # int() and float() read it as 1
+        assert r.exit_code == 2 and "U+0661" in r.output, (opt, r.output)
+
+
+def test_plain_number_options_reach_each_part_of_a_tuple_option():
+    import click
+
+    from deskorg.cli._common import plain_number_options
+
+    cmd = click.Command("c", params=[click.Option(["--at"], type=(float, int, str))],
+                        callback=lambda at: click.echo(repr(at)))
+    before = CliRunner().invoke(cmd, ["--help"]).output
+    plain_number_options(plain_number_options(cmd))
+    assert CliRunner().invoke(cmd, ["--help"]).output == before
+    r = CliRunner().invoke(cmd, ["--at", "0.5", "3", "a_b"])  # a text part may hold an underscore
+    assert r.exit_code == 0 and "(0.5, 3, 'a_b')" in r.output, r.output
+    for bad in (["0_5", "3", "x"], ["0.5", "1_0", "x"], ["0.5", "\u0663", "x"]):
+        r = CliRunner().invoke(cmd, ["--at", *bad])
+        assert r.exit_code == 2 and "not a plain number" in r.output, (bad, r.output)

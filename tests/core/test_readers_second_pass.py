@@ -218,10 +218,22 @@ def test_annotate_round_trips_a_name_with_a_line_separator(tmp_path):
     assert [o.name for o in read_scenes(tmp_path / "again.jsonl")[0].objects] == [o.name for o in objs]
 
 
+@pytest.mark.parametrize("ch", ["\u2028", "\x85", "\x0c"])
+def test_a_scene_id_or_person_with_a_rare_line_break_is_refused_naming_it(tmp_path, ch):
+    # str.splitlines and Unicode-aware editors break the id there; JSON, CSV and terminals do not
+    for key in ("scene", "person"):
+        raw = json.loads(_scene_line())
+        raw[key] = f"desk{ch}one"
+        p = tmp_path / "s.jsonl"
+        p.write_text(json.dumps(raw) + "\n", encoding="utf-8")
+        with pytest.raises(SceneFileError, match=rf"{p}:1.*{key} .* contains the control character U\+{ord(ch):04X}"):
+            read_scenes(p)
+
+
 # any Unicode but lone surrogates (which no UTF-8 file can hold); ids without whitespace, and ids, scene ids
-# and people without control characters (a NUL, a right-to-left override), as the format says
+# and people without control characters (a NUL, a right-to-left override, a line separator), as the format says
 _TEXT = st.text(st.characters(blacklist_categories=("Cs",)), min_size=1, max_size=12)
-_NAME = st.text(st.characters(blacklist_categories=("Cs", "Cc", "Cf")), min_size=1, max_size=12)
+_NAME = st.text(st.characters(blacklist_categories=("Cs", "Cc", "Cf", "Zl", "Zp")), min_size=1, max_size=12)
 _ID = _NAME.filter(lambda s: not any(c.isspace() for c in s))
 
 

@@ -13,9 +13,17 @@ def test_controls_formatting_surrogates_and_the_replacement_mark_are_hidden(ch):
     assert control_character(f"a{ch}b") == f"U+{ord(ch):04X}"
 
 
-@pytest.mark.parametrize("ch", ["\t", "\n", "\r", "\x85", "\u2028", "\u2029"])
+@pytest.mark.parametrize("ch", ["\t", "\n", "\r"])
 def test_whitespace_counts_only_when_asked(ch):
     assert hidden_characters(f"a{ch}b") == [] and control_character(f"a{ch}b") is None
+    assert hidden_characters(f"a{ch}b", whitespace=False) == [ch]
+
+
+@pytest.mark.parametrize("ch", ["\x85", "\u2028", "\u2029", "\x0b", "\x0c", "\x1c", "\x1f"])
+def test_line_breaks_only_some_tools_see_always_count(ch):
+    # Python calls them whitespace, but an id holding one is one line in JSON or CSV and two in an editor
+    assert ch.isspace()
+    assert hidden_characters(f"a{ch}b") == [ch] and control_character(f"a{ch}b") == f"U+{ord(ch):04X}"
     assert hidden_characters(f"a{ch}b", whitespace=False) == [ch]
 
 

@@ -67,6 +67,10 @@ def test_perceive_finds_the_corners_itself_and_writes_stdout(photo):
     (["{photo}", "--desk-size", "1.6x0.9", "--desk-corners", "10,700;2000,700;900,50;100,50"],
      "near-right corner (2000, 700) is outside the 1000x750 image"),
     (["{photo}", "--desk-size", "1.6x0.9", "--detections", "{dets}"], "does not match the photo's [750, 1000]"),
+    # int() reads an Arabic-Indic one as 1: the id is taken as typed, a string no detection has
+    (["{photo}", "--desk-size", "1.6x0.9", "--detections", "{dets}", "--image-id", "\u0661"],
+     "no detection has image_id '\u0661'"),
+    (["{photo}", "--desk-size", "\uff11.6x0.9"], "non-ASCII character '\uff11' (U+FF11)"),
 ])
 def test_bad_inputs_exit_2_with_a_message_and_write_nothing(photo, args, message):
     d, _, _ = photo

@@ -15,7 +15,7 @@ from .._deprecated import REMOVED_IN
 from ..core.reading import InputWarning
 from ..errors import DeskorgError, InputError, SceneFileError
 from . import QUIET, set_quiet
-from ._numbers import plain_number_options, plain_numbers  # noqa: F401 - the commands' one spelling
+from ._numbers import plain_int, plain_number_options, plain_numbers  # noqa: F401 - the commands' one spelling
 
 T = TypeVar("T")
 err_console = Console(stderr=True)

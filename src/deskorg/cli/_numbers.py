@@ -1,5 +1,6 @@
 """Numbers on the command line, read as written: ``int()`` and ``float()`` (and so click's number types) read
-``1_0`` as 10, so a typo for 1.0 would silently become ten times it.  Apart from ``cli._common`` (which
+``1_0`` as 10, and Arabic-Indic or full-width digits as ASCII ones, so a typo for 1.0 would silently become ten
+times it (:func:`deskorg.core.reading.number_text_problem`, the readers' check too).  Apart from ``cli._common`` (which
 re-exports both) because the command group applies :func:`plain_number_options` itself and ``_common``
 imports the group."""
 
@@ -7,6 +8,7 @@ from __future__ import annotations
 
 import click
 
+from ..core.reading import number_text_problem
 from ..errors import InputError
 
 
@@ -14,21 +16,30 @@ def plain_numbers(text: str, error: str, *, kind: type = float, sep: str = ",", 
     """The numbers in ``text`` between ``sep`` (blank parts skipped in a list; with ``count`` every part must be a
     number, so ``1.6xx0.9`` is refused), each read by ``kind`` (``int`` or ``float``), or
     :class:`~deskorg.errors.InputError` with the message ``error`` for a part that is not a number, for ``count``
-    parts (when given) not being there, and for an underscore anywhere: ``int()`` and ``float()`` read ``1_0`` as
-    10, so a typo for 1.0 would silently become ten times it."""
+    parts (when given) not being there, and for an underscore or a non-ASCII character anywhere (the reason is
+    added to ``error``): ``int()`` reads ``1_0`` and ``\u0661\u0660`` as 10."""
+    why = number_text_problem(text)
+    if why:
+        raise InputError(f"{error} ({why})")
     try:
         out = tuple(kind(p) for p in text.split(sep) if count is not None or p.strip())
     except ValueError:
         out = None
-    if out is None or "_" in text or (count is not None and len(out) != count):
+    if out is None or (count is not None and len(out) != count):
         raise InputError(error)
     return out
 
 
+def plain_int(text: str) -> int | None:
+    """``text`` as an integer when it is one written in ASCII digits (an optional minus sign), else None: for an
+    option that takes an integer id or a name (``int("\u0661")`` is 1, and ``"\u0661".isdigit()`` is true)."""
+    return int(text) if text.isascii() and text.lstrip("-").isdigit() and text.count("-") <= 1 else None
+
+
 def _refuse_underscore(ptype: click.ParamType, value, param, ctx) -> None:
-    if isinstance(value, str) and "_" in value:
-        ptype.fail(f"{value!r} is not a plain number: it has an underscore, which Python reads as a digit "
-                   "separator (1_0 as 10); expected digits only, e.g. 10 or 0.5", param, ctx)
+    why = number_text_problem(value) if isinstance(value, str) else None
+    if why:
+        ptype.fail(f"{value!r} is not a plain number: {why}; expected digits only, e.g. 10 or 0.5", param, ctx)
 
 
 class _PlainInt(click.types.IntParamType):
@@ -55,24 +66,36 @@ class _PlainFloatRange(click.FloatRange):
         return super().convert(value, param, ctx)
 
 
+_PLAIN = (_PlainInt, _PlainFloat, _PlainIntRange, _PlainFloatRange)
+
+
+def _plain_type(t: click.ParamType) -> click.ParamType:
+    if isinstance(t, _PLAIN):
+        return t
+    if type(t) is click.IntRange:
+        return _PlainIntRange(t.min, t.max, t.min_open, t.max_open, t.clamp)
+    if type(t) is click.FloatRange:
+        return _PlainFloatRange(t.min, t.max, t.min_open, t.max_open, t.clamp)
+    if type(t) is click.types.IntParamType:
+        return _PlainInt()
+    if type(t) is click.types.FloatParamType:
+        return _PlainFloat()
+    if type(t) is click.Tuple:  # type=(float, float): each part is read by its own type
+        parts = [_plain_type(x) for x in t.types]
+        if any(a is not b for a, b in zip(parts, t.types)):
+            return click.Tuple(parts)
+    return t
+
+
 def plain_number_options(cmd: click.Command) -> click.Command:
-    """``cmd`` (and, for a group, each of its commands) with every integer and float option refusing a value
-    with an underscore, as :func:`plain_numbers` does (click reads ``--scenes 1_0`` as 10); ranges, help and
-    metavars unchanged.  Idempotent: the CLI applies it to each command it looks up."""
+    """``cmd`` (and, for a group, each of its commands) with every integer and float option (and each such part
+    of a tuple option) refusing a value with an underscore or a non-ASCII character, as :func:`plain_numbers`
+    does (click reads ``--scenes 1_0`` as 10); ranges, help and metavars unchanged.  Idempotent: the CLI
+    applies it to each command it looks up."""
     if isinstance(cmd, click.Group):
         for sub in cmd.commands.values():
             plain_number_options(sub)
         return cmd
     for p in cmd.params:
-        t = p.type
-        if isinstance(t, (_PlainInt, _PlainFloat, _PlainIntRange, _PlainFloatRange)):
-            continue
-        if type(t) is click.IntRange:
-            p.type = _PlainIntRange(t.min, t.max, t.min_open, t.max_open, t.clamp)
-        elif type(t) is click.FloatRange:
-            p.type = _PlainFloatRange(t.min, t.max, t.min_open, t.max_open, t.clamp)
-        elif type(t) is click.types.IntParamType:
-            p.type = _PlainInt()
-        elif type(t) is click.types.FloatParamType:
-            p.type = _PlainFloat()
+        p.type = _plain_type(p.type)
     return cmd

@@ -15,6 +15,7 @@ from ._common import (
     desk_size_option,
     friendly_errors,
     info,
+    plain_int,
     plural,
     refuse_empty,
     refuse_input_as_output,
@@ -70,8 +71,8 @@ def perceive(photo, desk_size, desk_corners, detections, categories, min_score, 
     except ModuleNotFoundError as e:
         raise MissingExtraError("deskorg perceive", "vision", e.name) from None
 
-    if image_id is not None and image_id.lstrip("-").isdigit():
-        image_id = int(image_id)
+    if image_id is not None and plain_int(image_id) is not None:  # COCO ids are integers; some exporters' strings
+        image_id = plain_int(image_id)
     scene = perceive_mod.perceive(photo, desk, desk_corners, detections=detections, scene_id=scene_id,
                                   size_threshold=size_threshold, min_score=min_score, categories=cats,
                                   image_id=image_id)

@@ -246,18 +246,25 @@ def listed(items: Iterable[Any], limit: int = MAX_LISTED, width: int = 80) -> st
     return ", ".join(shown) + (f" ... and {rest:,} more" if rest else "")
 
 
+#: the whitespace every tool shows alike; the other controls and separators Python counts as whitespace (vertical
+#: tab, form feed, U+001C-U+001F, U+0085, U+2028, U+2029) break a line in some tools (str.splitlines, Unicode-aware
+#: editors) and not in others (JSON, CSV, most terminals), so an id holding one reads differently in each
+PLAIN_WHITESPACE = frozenset("\t\n\r")
+
+
 def hidden_characters(text: str, *, whitespace: bool = True) -> list[str]:
     """The characters of ``text`` that hide, reorder or garble what it shows, each once, in order of first
     appearance: controls (NUL, escape, DEL, C1), invisible formatting (a right-to-left override, a zero-width
     space), line and paragraph separators, lone surrogates (which no UTF-8 file can hold) and U+FFFD (the
-    mark of bytes that were not valid UTF-8).  Whitespace (tab, newline, ...) counts only when
-    ``whitespace`` is False.  The one definition for the readers and the study app."""
+    mark of bytes that were not valid UTF-8).  Tab, newline and carriage return count only when
+    ``whitespace`` is False; the rarer line breaks (U+0085, U+2028, U+2029, vertical tab, form feed, U+001C-
+    U+001F) always count (:data:`PLAIN_WHITESPACE`).  The one definition for the readers and the study app."""
     import unicodedata
 
     out: dict[str, None] = {}
     for c in text:
         if c not in out and (c == "\ufffd" or unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp", "Cs")) \
-                and not (whitespace and c.isspace()):
+                and not (whitespace and c in PLAIN_WHITESPACE):
             out[c] = None
     return list(out)
 
@@ -268,6 +275,19 @@ def control_character(text: str) -> str | None:
     terminal or exporter shows or keeps the same way."""
     bad = hidden_characters(text)
     return f"U+{ord(bad[0]):04X}" if bad else None
+
+
+def number_text_problem(text: str) -> str | None:
+    """Why ``text`` is not a number written plainly (None when it may be one; whether it parses is the
+    caller's): ``int()`` and ``float()`` read ``1_0`` as 10 and ``\u0661\u0660`` (Arabic-Indic digits) or
+    full-width digits as 10 too, so a typo or a pasted digit would silently become another value.  The
+    one check for the readers' number cells and the CLI's number options."""
+    if "_" in text:
+        return "it has an underscore, which Python reads as a digit separator (1_0 as 10)"
+    bad = next((c for c in text if not c.isascii()), None)
+    if bad is not None:
+        return f"it has the non-ASCII character {bad!r} (U+{ord(bad):04X}), which Python may read as a digit"
+    return None
 
 
 #: JSON integers longer than this are refused: 10**300 still fits a float (a double reaches ~1.8e308),

@@ -31,7 +31,7 @@ from dataclasses import dataclass, replace
 from typing import Iterable, Mapping
 
 from ..core.domain import DeskObject, Scene
-from ..core.reading import control_character, listed, read_text
+from ..core.reading import control_character, listed, number_text_problem, read_text
 from ..core.scenefile import Problem, SceneFileError
 from ..errors import InputError
 from .confidence import LOW_CONFIDENCE
@@ -107,8 +107,9 @@ def _number(v: str, col: str, positive: bool, bad) -> float | None:
     v = v.strip()
     if not v:
         return None
-    if "_" in v:  # Python's float() reads 0_4 as 4.0: a typo for 0.4 must not become ten times the mass
-        bad(f"{col} {v!r} is not a plain number (an underscore), expected digits with a decimal point, e.g. 0.4")
+    why = number_text_problem(v)  # float() reads 0_4 as 4.0: a typo for 0.4 must not become ten times the mass
+    if why:
+        bad(f"{col} {v!r} is not a plain number ({why}), expected digits with a decimal point, e.g. 0.4")
         return None
     try:
         x = float(v)
