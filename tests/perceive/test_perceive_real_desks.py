@@ -173,7 +173,8 @@ def test_touching_objects_of_different_colours_are_split_a_two_coloured_pen_is_n
     assert len(masks) == 3, [m.sum() for m in masks]
     cube = [m for m in masks if m[175, 325]]
     assert len(cube) == 1 and not cube[0][300, 356] and cube[0].sum() < 60 * 60
-    assert len(segment(img, 1000.0, SegmentParams(split=False))) == 2  # without the split: one blob
+    assert len(segment(img, 1000.0, SegmentParams(split=False, strokes=False))) == 2  # without either split: one blob
+    assert len(segment(img, 1000.0, SegmentParams(split=False))) == 3  # the pen is also a limb off the cube
 
 
 def test_a_patch_within_the_desks_own_spread_is_not_reported():

@@ -119,3 +119,23 @@ def test_the_drawn_touching_photos_are_reproducible_and_their_boxes_lie_in_view(
     h, w = a.image.shape[:2]
     assert all(0 <= x and 0 <= y and x + bw <= w and y + bh <= h for x, y, bw, bh in a.boxes)
     assert not np.array_equal(a.image, synth_touching_photo(4).image)
+
+
+def test_a_pen_against_a_book_of_its_colour_is_its_own_object():
+    img = _desk()
+    cv2.rectangle(img, (200, 150), (380, 380), DARK, cv2.FILLED)  # a dark book, 18 x 23 cm
+    _bar(img, (380, 260), (520, 200))  # a pen touching its side, 15 cm
+    masks = segment(img, 1000.0)
+    assert len(masks) == 2, [int(m.sum()) for m in masks]
+    pen = _holding(masks, 470, 221)
+    assert len(pen) == 1 and not pen[0][260, 300] and pen[0].sum() < 20 * 160
+    assert len(segment(img, 1000.0, SegmentParams(strokes=False))) == 1
+
+
+def test_a_scissors_blade_and_a_mugs_handle_are_no_limbs():
+    img = _desk()
+    cv2.circle(img, (200, 250), 45, DARK, cv2.FILLED)  # a mug ...
+    cv2.ellipse(img, (262, 250), (26, 20), 0, 0, 360, DARK, 8)  # ... its handle
+    cv2.ellipse(img, (500, 250), (30, 22), 0, 0, 360, DARK, cv2.FILLED)  # scissors' handles ...
+    cv2.fillPoly(img, [np.array([(525, 238), (640, 248), (525, 262)])], DARK)  # ... a blade tapering to a point
+    assert len(segment(img, 1000.0)) == 2

@@ -432,13 +432,13 @@ def split_by_colour(m: np.ndarray, lab: np.ndarray, px_per_m: float, min_px: flo
 
 
 def _by_shape(m: np.ndarray, px_per_m: float, min_px: float, params: SegmentParams) -> list[np.ndarray]:
-    """One object's mask as the objects of one colour pressed into it: cut at necks, then into strokes
-    (:mod:`deskorg.perceive.touching`)."""
-    from .touching import split_at_necks, split_strokes
+    """One object's mask as the objects of one colour pressed into it: cut at necks, pen-like limbs off a
+    body, then strokes (:mod:`deskorg.perceive.touching`)."""
+    from .touching import split_at_necks, split_limbs, split_strokes
 
     pieces = split_at_necks(m, px_per_m, min_px) if params.necks else [m]
     if params.strokes:
-        pieces = [s for q in pieces for s in split_strokes(q, px_per_m, min_px)]
+        pieces = [s for q in pieces for r in split_limbs(q, px_per_m, min_px) for s in split_strokes(r, px_per_m, min_px)]
     return pieces
 
 

@@ -328,8 +328,8 @@ TOUCHING_COLOURS = ((35, 32, 30), (170, 80, 30), (40, 35, 190), (60, 150, 50))
 
 def synth_touching_photo(seed: int = 0, *, width: int = 800, height: int = 500, noise: float = 2.5) -> TouchingPhoto:
     """A desk seen straight from above (1000 px/m) holding three groups of touching objects of one colour
-    each: two pens in a V, a T or an X, or two round things (a mug and a roll of tape) side by side, a few
-    millimetres apart; under a light gradient, with soft shadows, wood grain and noise.  The case the split
+    each: two pens in a V, a T or an X, two round things (a mug and a roll of tape) side by side a few
+    millimetres apart, or a pen against the side of a box or a mug; under a light gradient, with soft shadows, wood grain and noise.  The case the split
     by shape (:mod:`deskorg.perceive.touching`) is for.  Reproducible from ``seed``."""
     rng = np.random.default_rng(seed + 104729)
     yy, xx = np.mgrid[0:height, 0:width].astype(np.float32)
@@ -341,7 +341,7 @@ def synth_touching_photo(seed: int = 0, *, width: int = 800, height: int = 500, 
     cells = [(int(width * (i + 0.5) / 3), int(height / 2)) for i in range(3)]
     for cx, cy in cells:
         colour = np.array(TOUCHING_COLOURS[rng.integers(len(TOUCHING_COLOURS))], np.float32)
-        kind = rng.choice(["V", "T", "X", "discs"])
+        kind = rng.choice(["V", "T", "X", "discs", "against"])
         cx, cy = cx + int(rng.integers(-20, 21)), cy + int(rng.integers(-40, 41))
         parts = []
         if kind == "discs":
@@ -352,6 +352,27 @@ def synth_touching_photo(seed: int = 0, *, width: int = 800, height: int = 500, 
                 m = np.zeros((height, width), np.uint8)
                 cv2.circle(m, (int(round(px)), int(round(py))), r, 255, cv2.FILLED, cv2.LINE_AA)
                 parts.append(m)
+        elif kind == "against":  # a pen against the side of a box or a mug
+            m = np.zeros((height, width), np.uint8)
+            t = rng.uniform(0, 2 * np.pi)
+            if rng.random() < 0.5:
+                r = int(rng.integers(32, 46))
+                cv2.circle(m, (cx, cy), r, 255, cv2.FILLED, cv2.LINE_AA)
+                reach = r
+            else:
+                bw, bh = float(rng.uniform(60, 100)), float(rng.uniform(60, 100))
+                box = cv2.boxPoints(((cx, cy), (bw, bh), float(np.degrees(t))))
+                cv2.fillPoly(m, [np.round(box * 16).astype(np.int32)], 255, cv2.LINE_AA, shift=4)
+                reach = bw / 2
+            parts.append(m)
+            length, w = float(rng.uniform(110, 150)), int(rng.integers(9, 13))
+            d = np.array([math.cos(t), math.sin(t)])
+            a2 = t + rng.uniform(-0.6, 0.6)
+            p0 = np.array([cx, cy], float) + (reach + w / 2) * d
+            q0 = p0 + length * np.array([math.cos(a2), math.sin(a2)])
+            pen = np.zeros((height, width), np.uint8)
+            cv2.line(pen, tuple(int(round(v)) for v in p0), tuple(int(round(v)) for v in q0), 255, w, cv2.LINE_AA)
+            parts.append(pen)
         else:
             length, w = float(rng.uniform(120, 150)), int(rng.integers(9, 13))
             a1 = rng.uniform(0, np.pi)

@@ -8,6 +8,11 @@ Two kinds of touching are common on a desk and leave a mark in the outline that 
   peaks when the saddle is at most ``NECK_RATIO`` of both peaks and each peak is at least
   ``NECK_MIN_RADIUS`` (a mug's handle, a scissors' finger loop or a mouse's cable stub is no peak of its
   own).
+* **A limb** (:func:`split_limbs`): a pen against something wider (a laptop, a book, a mug) is a straight
+  limb of a pen's even width sticking out of a compact body.  What an opening ``2 * LIMB_RADIUS`` wide
+  removes from the blob is its thin parts; a thin part that is one straight stroke at least ``LIMB_MIN``
+  long, as wide along its length as at its middle (a scissors' blades taper, a mug's handle bends), is an
+  object of its own.
 * **Strokes** (:func:`split_strokes`): pens lying against each other in a V, a T or an X are a thin blob
   whose middle line (its skeleton) is two or more straight strokes meeting at an angle.  Straight lines
   are fitted to the skeleton one after the other (seeded RANSAC, then a least-squares refit); where two or
@@ -25,7 +30,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["split_at_necks", "split_strokes"]
+__all__ = ["split_at_necks", "split_limbs", "split_strokes"]
 
 #: a neck is at most this share of the distance-transform peak on each side of it
 NECK_RATIO = 0.65
@@ -37,6 +42,14 @@ STROKE_HALF_WIDTH = 0.009
 STROKE_MIN, STROKE_TOL = 0.05, 0.003
 #: degrees: strokes closer in direction than this and on one line are one stroke (a pen crossed by another)
 STROKE_ANGLE = 20.0
+#: metres: a limb is what an opening with a disc of this radius removes (a body is wider than 2.4 cm) ...
+LIMB_RADIUS = 0.012
+#: ... and it is a pen when one straight stroke at least this long, its width along its length (1 cm in
+#: from each end) nowhere under LIMB_EVEN of its median
+LIMB_MIN, LIMB_EVEN = 0.07, 0.6
+#: metres: the body the limbs stick out of lies at least this far inside its outline somewhere (3.6 cm
+#: wide: where two pens meet in a V the opening leaves a smaller knot, which is no body)
+LIMB_BODY = 0.018
 #: share of the skeleton the strokes must explain
 STROKE_COVER = 0.85
 #: each piece of a split is at least this convex (area over its convex hull's)
@@ -116,9 +129,11 @@ def split_at_necks(m: np.ndarray, px_per_m: float, min_px: float) -> list[np.nda
     return _placed(pieces, m.shape, y0, x0)
 
 
-def _fit_strokes(pts: np.ndarray, length_px: float, tol_px: float, max_strokes: int = 4):
+def _fit_strokes(pts: np.ndarray, length_px: float, tol_px: float, max_strokes: int = 4, gap_px: float = 0.0):
     """Straight strokes (centre, unit direction, start, end along it) fitted one after the other to the
-    skeleton points ``pts`` (x, y), each the longest unbroken run of points near a line."""
+    skeleton points ``pts`` (x, y), each the longest run of points near a line broken by no gap over
+    ``gap_px`` (at least 3 ``tol_px``: where another pen crosses, the skeleton leaves the line for about
+    that pen's width)."""
     rng = np.random.default_rng(0)
     rest, strokes = pts, []
     # a stroke may be mostly explained already where it crosses or meets others (a T's bar, cut by the
@@ -146,7 +161,7 @@ def _fit_strokes(pts: np.ndarray, length_px: float, tol_px: float, max_strokes: 
         on = np.abs((pts - c) @ np.array([-u[1], u[0]])) < tol_px
         s = np.sort((pts[on] - c) @ u)
         # the longest run without a gap: a second pen parallel further along is not this stroke
-        breaks = np.flatnonzero(np.diff(s) > 3 * tol_px)
+        breaks = np.flatnonzero(np.diff(s) > max(3 * tol_px, gap_px))
         starts = np.concatenate([[0], breaks + 1])
         ends = np.concatenate([breaks, [len(s) - 1]])
         k = int(np.argmax(s[ends] - s[starts]))
@@ -199,7 +214,8 @@ def split_strokes(m: np.ndarray, px_per_m: float, min_px: float) -> list[np.ndar
         return [m]
     pts = np.argwhere(skel)[:, ::-1].astype(np.float64)
     tol_px = max(2.0, STROKE_TOL * px_per_m)
-    strokes, rest = _fit_strokes(pts, length_px, tol_px)
+    width = 2 * float(np.median(dt[skel]))
+    strokes, rest = _fit_strokes(pts, length_px, tol_px, gap_px=3 * tol_px + width)
     strokes = _merged(strokes, tol_px)
     if len(strokes) < 2 or len(rest) > (1 - STROKE_COVER) * len(pts):
         return [m]
@@ -217,5 +233,51 @@ def split_strokes(m: np.ndarray, px_per_m: float, min_px: float) -> list[np.ndar
         q[ys[own], xs[own]] = True
         pieces.append(_largest(q))
     if not _kept(pieces, min_px):
+        return [m]
+    return _placed(pieces, m.shape, y0, x0)
+
+
+def _pen_like(limb: np.ndarray, px_per_m: float) -> bool:
+    """Whether a thin part is a pen: one straight stroke at least ``LIMB_MIN`` long, of an even width."""
+    from skimage.morphology import skeletonize
+
+    skel = skeletonize(limb)
+    length_px = LIMB_MIN * px_per_m
+    if skel.sum() < 0.8 * length_px:
+        return False
+    dt = cv2.distanceTransform(limb.astype(np.uint8), cv2.DIST_L2, 5)
+    if np.median(dt[skel]) > STROKE_HALF_WIDTH * px_per_m:
+        return False
+    pts = np.argwhere(skel)[:, ::-1].astype(np.float64)
+    tol_px = max(2.0, STROKE_TOL * px_per_m)
+    strokes, rest = _fit_strokes(pts, length_px, tol_px, max_strokes=1)
+    if len(strokes) != 1 or len(rest) > (1 - STROKE_COVER) * len(pts):
+        return False
+    c, u, a, b = strokes[0]
+    along = (pts - c) @ u
+    inner = (along > a + 0.01 * px_per_m) & (along < b - 0.01 * px_per_m)
+    widths = dt[pts[inner, 1].astype(int), pts[inner, 0].astype(int)]
+    return bool(len(widths) and widths.min() >= LIMB_EVEN * np.median(widths))
+
+
+def split_limbs(m: np.ndarray, px_per_m: float, min_px: float) -> list[np.ndarray]:
+    """``m`` (bool mask) as its compact body and each pen-like limb sticking out of it (see the module
+    docstring), or ``[m]``."""
+    y0, y1, x0, x1 = _window(m, pad=int(LIMB_RADIUS * px_per_m) + 2)
+    win = m[y0:y1, x0:x1].astype(np.uint8)
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * int(LIMB_RADIUS * px_per_m) + 1,) * 2)
+    body = cv2.morphologyEx(win, cv2.MORPH_OPEN, k)
+    if body.sum() < min_px or cv2.distanceTransform(body, cv2.DIST_L2, 5).max() < LIMB_BODY * px_per_m:
+        return [m]  # all thin: pens alone or against each other (strokes), where they meet no body
+    # what the opening removed, off the body's edge: the thin parts
+    thin = (win > 0) & (cv2.dilate(body, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))) == 0)
+    n, cc, st, _ = cv2.connectedComponentsWithStats(thin.astype(np.uint8), connectivity=8)
+    limbs = [cc == i for i in range(1, n) if st[i, cv2.CC_STAT_AREA] >= min_px / 2 and _pen_like(cc == i, px_per_m)]
+    if not limbs:
+        return [m]
+    rest = (win > 0) & ~np.any(limbs, axis=0)
+    main = _largest(cv2.morphologyEx(rest.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)))
+    pieces = [main, *limbs]
+    if main.sum() < min_px or any(_solidity(q) < SOLID for q in limbs):
         return [m]
     return _placed(pieces, m.shape, y0, x0)
