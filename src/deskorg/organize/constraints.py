@@ -13,7 +13,7 @@ import math
 from typing import Mapping, Sequence
 
 import numpy as np
-from scipy.optimize import LinearConstraint, linprog
+from scipy.optimize import LinearConstraint
 from scipy.sparse import coo_matrix
 
 from .._deprecated import renamed as _renamed
@@ -27,6 +27,7 @@ from ..core.domain import (
     opposite,
 )
 from ..core.packing import quadrant_region
+from ._lp import solve as solve_lp
 
 #: degrees kept clear of each sector boundary, so that floating-point annotation is unambiguous
 ANGLE_MARGIN = 1.0
@@ -321,7 +322,8 @@ class Geometry:
 
     def _lp(self, quad, pairs, members, free_t: bool):
         """The realisability LP: maximise the common clearance t (added to every sector clearance and
-        separation); returns (linprog result or None without constraints, row owners, members)."""
+        separation); returns (:class:`~deskorg.organize._lp.LPResult`, linprog's answer, or None without
+        constraints; row owners; members)."""
         ids = tuple(members)
         k = len(ids)
         col = {i: n for n, i in enumerate(ids)}
@@ -351,9 +353,8 @@ class Geometry:
         b_ub = rows[:, 5]
         c = np.zeros(2 * k + 1)
         c[T] = -1.0
-        bnds = xb + yb + [(None if free_t else 0.0, MAX_SLACK)]
-        res = linprog(c, A_ub=a_ub, b_ub=b_ub, bounds=bnds, method="highs")
-        return res, owner, ids
+        bnds = np.array(xb + yb + [(-np.inf if free_t else 0.0, MAX_SLACK)], dtype=float)
+        return solve_lp(c, a_ub, b_ub, bnds[:, 0], bnds[:, 1]), owner, ids
 
     def _lp_rows(self, a: str, b: str, o: tuple[str, str], inside: Mapping[str, str]) -> np.ndarray:
         """The LP's rows for option ``o`` of (a, b): each (coefficients on x_a, x_b, y_a, y_b, t; bound)
@@ -425,7 +426,7 @@ class Geometry:
             return sorted(pairs)
         if res.x[-1] >= -1e-9:
             return None
-        marg = np.abs(res.ineqlin.marginals)
+        marg = np.abs(res.marginals)
         return sorted({owner[n] for n in np.flatnonzero(marg > 1e-9)})
 
     def _box_rows(self, quad, i: str, inside: Mapping[str, str]) -> np.ndarray:
