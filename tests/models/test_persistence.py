@@ -151,6 +151,16 @@ def test_nan_thresholds_and_all_zero_leaves_are_refused(saved, corrupt, msg):
         persistence.load_model(saved)
 
 
+def test_forests_of_different_tree_counts_are_refused_naming_file_and_field(saved):
+    meta_text, arr = _parts(saved)
+    arrays = _arrays(arr)
+    n = len(arrays["quad_roots"])
+    arrays["quad_roots"] = arrays["quad_roots"][:n - 1]  # still a valid forest: its last tree dropped
+    _write(saved, meta_text, _npz(arrays))
+    with pytest.raises(ValueError, match=rf"{saved.name}.*quad_roots holds {n - 1} trees but rel_roots {n}"):
+        persistence.load_model(saved)
+
+
 def test_save_refuses_a_model_load_would_refuse(tmp_path, study, monkeypatch):
     m = make_model("forest", modalities="V").fit(study[:30])
     monkeypatch.setattr(persistence, "MAX_MODEL_BYTES", 1000)

@@ -458,7 +458,11 @@ class _ForestOrganizer(DecodingOrganizer):
                              f"the encoding ({nq}/{nr})")
         self.quad_trees_ = TreeEnsemble.from_arrays(arrays, "quad", nq, len(QUADRANTS))
         self.rel_trees_ = TreeEnsemble.from_arrays(arrays, "rel", nr, len(RELATIONS))
-        self.n_estimators_ = len(self.rel_trees_.roots)
+        nq, nr = len(self.quad_trees_.roots), len(self.rel_trees_.roots)
+        if nq != nr:  # both forests are grown with one n_estimators: a file that differs was not written by fit
+            raise InputError(f"array quad_roots holds {nq} trees but rel_roots {nr}; the quadrant and relation "
+                             "forests of one model have the same number of trees")
+        self.n_estimators_ = nr
         for what, t in (("quad", self.quad_trees_), ("rel", self.rel_trees_)):
             split = t.feature >= 0
             # a NaN threshold sends every input right; an all-zero leaf predicts no class at all
