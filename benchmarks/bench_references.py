@@ -191,6 +191,62 @@ def nested_trees(groups: dict, protocol: str, args) -> None:
               flush=True)
 
 
+def consistency_price(groups: dict, protocol: str, args) -> None:
+    """Why the default cannot reach the independent argmax where the quadrant classifiers are weak: per modality set,
+    on the default forest's test-fold probabilities (the same folds and seeds as :func:`run_all`), the share of the
+    metric's groundings right for
+
+    * ``argmax``: each classifier's argmax (the study's scoring; not a desk), realised and *expected* under the
+      model's own probabilities (sum of the top probabilities);
+    * ``best desk``: the consistent, realisable desk of the highest expected score (``decode(..., quad_slack=inf)``,
+      proven optimal in the share shown): no decoder of these probabilities expects more, since every desk's
+      expected score is at most this one's;
+    * ``default``: the default decoder (realised, expected);
+    * ``oracle dirs``: the default's desk with every forced pair (one the argmax calls NONE in one argmax quadrant)
+      given the truth's direction where the truth has one: an upper bound on any better choice of directions.
+
+    ``price`` = argmax expected - best desk expected, what consistency costs *in the model's own expectation*.  Uses
+    test answers only to score and for the oracle bound, never to choose anything."""
+    import math
+
+    from deskorg.core.metrics import score_scenes
+    from deskorg.experiments.run import derive_seed, kfold_indices
+    from deskorg.organize.decoding import argmax_relations, decode
+
+    print("  mods | argmax real / exp | best desk real / exp (optimal) | default real / exp | oracle dirs | price")
+    for mods in args.modalities.split(","):
+        truth, probs = [], []
+        for key, scenes in groups.items():
+            for f, test in enumerate(kfold_indices(len(scenes), 5, args.seed, protocol, key)):
+                train = [scenes[i] for i in np.setdiff1d(np.arange(len(scenes)), test)]
+                held = [scenes[i] for i in test]
+                rs = derive_seed(args.seed, "model", protocol, f"person:{key}" if protocol == "tailored" else "all",
+                                 f, "forest")
+                m = make_model("forest", modalities=mods, random_state=rs).fit(train)
+                truth += held
+                probs += m.predict_proba([s.unplaced() for s in held])
+        n = sum(s.k + s.k * (s.k - 1) // 2 for s in truth)
+        exp_arg = sum(float(p.quad.max(axis=1).sum()) + sum(float(p.dir[i, j].max()) for i in range(s.k)
+                                                           for j in range(i + 1, s.k)) for p, s in zip(probs, truth))
+        arg = [argmax_relations(p) for p in probs]
+        best = [decode(p, s.unplaced(), "joint", quad_slack=math.inf) for p, s in zip(probs, truth)]
+        dflt = [decode(p, s.unplaced(), "joint") for p, s in zip(probs, truth)]
+        oracle = []
+        for s, a, d in zip(truth, arg, dflt):
+            rel = dict(d.relations.dir)
+            for (x, y), r in d.relations.dir.items():
+                if a.dir[(x, y)] == "NONE" and r != "NONE" and s.relations.dir[(x, y)] != "NONE":
+                    rel[(x, y)] = s.relations.dir[(x, y)]
+            oracle.append(type(d.relations)(quad=d.relations.quad, dir=rel))
+        acc = {name: score_scenes(truth, r).accuracy for name, r in
+               (("arg", arg), ("best", [b.relations for b in best]), ("dflt", [d.relations for d in dflt]),
+                ("oracle", oracle))}
+        e_best, e_dflt = sum(b.expected for b in best) / n, sum(d.expected for d in dflt) / n
+        print(f"  {mods:>4} | {acc['arg']:6.1%} / {exp_arg / n:6.1%} | {acc['best']:6.1%} / {e_best:6.1%} "
+              f"({sum(b.optimal for b in best)}/{len(best)}) | {acc['dflt']:6.1%} / {e_dflt:6.1%} | "
+              f"{acc['oracle']:6.1%} | {100 * (exp_arg / n - e_best):4.1f} pt", flush=True)
+
+
 def main(argv):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--modalities", default="V,HV,HUV", help="comma-separated modality sets (default V,HV,HUV)")
@@ -199,12 +255,27 @@ def main(argv):
     ap.add_argument("--jobs", type=int, default=1, help="processes for the grid (default 1)")
     ap.add_argument("--choose-trees", action="store_true",
                     help="only the nested cross-validation that chooses the forest's n_estimators (slow)")
+    ap.add_argument("--price", default=None, metavar="DATA",
+                    help="only the consistency price of the default forest (consistency_price) on DATA: study, "
+                         "or a population of foreign_people.py (seat, weight, priority); tailored")
     args = quick_args(ap, "3 people, one synthetic noise level, no MLN").parse_args(argv)
     print(f"references at equal settings ({load()})")
     targets = Targets()
     t0, c0 = time.perf_counter(), time.process_time()
     study = load_study()
     people = 3 if args.quick else None
+    if args.price:
+        if args.price == "study":
+            data = study
+        else:
+            from foreign_people import foreign_people
+
+            data = foreign_people(args.price, people=3 if args.quick else 6)
+        keep = sorted({s.person for s in data})[:people]
+        print(f"consistency price, default forest, tailored 5-fold CV, {args.price}, {len(keep)} people")
+        consistency_price({p: [s for s in data if s.person == p] for p in keep}, "tailored", args)
+        print(f"{time.perf_counter() - t0:.0f} s wall, {time.process_time() - c0:.0f} s CPU ({load()})")
+        return 0
     if args.choose_trees:
         keep = sorted({s.person for s in study})[:people or 6]  # six people: the nested grid is slow
         print(f"nested CV for n_estimators among {TREE_CANDIDATES} (rule: fewest within {RULE_MARGIN:.1%} of the "
