@@ -184,3 +184,24 @@ def test_a_colour_word_ending_the_name_is_its_noun():
     assert stated("sour cream") == {} and stated("Dijon mustard") == {} and stated("orange") == {}
     assert stated("cherry red mug") == {"color": "red"} and stated("navy folder")["color"] == "blue"
     assert "state" not in stated("sour candy")  # sour is a taste, not spoiled
+
+
+def test_any_text_reads_without_error_and_gives_only_table_values():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from deskorg.semantic.attributes import head, knowledge_table
+
+    values = {k: {v.get(k) for v in knowledge_table().values()} for k in KNOWN_KEYS}
+    words = st.sampled_from(["cup", "of", "bag", "canned", "toy", "pudding", "tea", "box", "shoe", "Tom's", "2",
+                             "jar", "honey", "fridge", "-", "x", "stuffed", "soup", "can", "grapefruit"])
+
+    @settings(max_examples=300, deadline=None)
+    @given(st.lists(words, max_size=6).map(" ".join) | st.text(max_size=40))
+    def check(name):
+        got = known(name)
+        assert all(k in KNOWN_KEYS and v in values[k] for k, v in got.items())
+        assert isinstance(head(name), tuple)
+        stated(name)
+
+    check()
