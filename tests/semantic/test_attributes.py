@@ -205,3 +205,16 @@ def test_any_text_reads_without_error_and_gives_only_table_values():
         stated(name)
 
     check()
+
+
+@pytest.mark.parametrize("name, expected", [
+    ("fragile shelf", {"fragility": "fragile"}), ("sharps bin", {"hazard": "sharp"}),
+    ("medicine cabinet", {"hazard": "medicine"}), ("chemicals cabinet", {"hazard": "chemical"}),
+    ("daily use tray", {"frequency": "daily"}), ("rarely used items", {"frequency": "rare"}),
+    ("electric kettle", {"hazard": "electric"}), ("prescription glasses", {}),
+])
+def test_a_name_can_state_fragility_hazard_and_frequency(name, expected):
+    assert stated(name) == expected
+    # what the name states wins over the table's value
+    assert attributes(name).get(next(iter(expected), "hazard")) == (expected or known(name)).get(
+        next(iter(expected), "hazard"))

@@ -27,7 +27,8 @@ __all__ = ["KEYS", "KNOWN_KEYS", "STATED_KEYS", "attributes", "describe_key", "h
            "stated"]
 
 #: keys a name can state (the lexicon's, plus ``owner``)
-STATED_KEYS = ("color", "tone", "material", "size", "weight", "state", "packaging", "temperature", "owner")
+STATED_KEYS = ("color", "tone", "material", "size", "weight", "state", "packaging", "temperature", "owner",
+               "fragility", "hazard", "frequency")
 #: keys of the world-knowledge table
 KNOWN_KEYS = ("size", "weight", "temperature", "fragility", "hazard", "frequency", "material")
 #: every key, in the order explanations are tried (a tie goes to the earlier key)
