@@ -98,6 +98,19 @@ def _pen(lean_deg: float, bottom: float = 0.004, x: float = 0.0):
     return replace(b, pos=b.pos + np.array([0, 0, bottom - b.bottom]))
 
 
+def test_one_set_down_description_gives_the_planner_and_the_executor_the_same_heights():
+    from deskorg.robot.steps import NEAR, SetDown
+
+    # top-down: from the carry height down to the set-down and back up to it
+    over, fast, low, back = SetDown(False, 0.05).heights(0.3)
+    assert (over, fast, low, *back) == pytest.approx((0.3, 0.05 + NEAR, 0.05, 0.05 + NEAR, 0.3))
+    assert SetDown(False, 0.28).heights(0.3)[1] == 0.3  # the fast stretch never starts above the carry
+    # level over a cup: over it, down to the release, back up to out
+    over, fast, low, back = SetDown(True, 0.05, 0.32, 0.25, 0.36).heights(0.3)
+    assert (over, fast, low, *back) == pytest.approx((0.32, 0.25 + NEAR, 0.25, 0.25 + NEAR, 0.36))
+    assert SetDown(True, 0.05).how(0.3) == "standing it upright" and SetDown(False, 0.05).how(0.3) == "carry 300 mm up"
+
+
 def test_the_judge_takes_a_pen_standing_or_leaning_in_its_cup_as_in_it_and_one_across_the_rim_as_not():
     cup = _cup()
     assert 35 < lean_limit(cup) < 45

@@ -267,23 +267,15 @@ class StepExecutor:
         return None
 
     def plan_motion(self, n: int, arm: str, s, ik: "ArmIK", travel: float, pick, place, yaws, held_at,
-                    allowed, upright: "tuple[float, float, float] | None" = None) -> StepMotion:
+                    allowed, hand: "SetDown | None" = None) -> StepMotion:
         """The step's whole motion at carry height ``travel``, planned and collision-checked before anything runs:
-        the pick leg (either twin of the top-down grasp), the place leg carrying the object, the retreat.
-
-        ``upright`` (a writing tool stood in a cup: its grasp's ``over``, ``release`` and ``out`` heights,
-        :func:`~deskorg.robot.profiles.upright_heights`): the pick by the twin that has the held end on the hand's x
-        side; the carry turns the hand level (pointing across the arm's reach, where mink solves it over the whole
-        ring), so that the tool hangs straight down, to over the cup; straight down to ``release``; the retreat
-        straight up to ``out``, level (the next move turns it top-down)."""
+        the pick leg (either twin of the top-down grasp), the place leg carrying the object, the retreat, the place
+        side as ``hand`` (:class:`SetDown`, default top-down at ``place``'s height) says: top-down, either twin of the
+        place grasp; or level over a cup (a writing tool stood upright in it), the pick then by the twin that has the
+        held end on the hand's x side."""
         mink = self.ctl.mink
         (px, py, zp), (qx, qy, zq) = pick, place
-        level = None
-        if upright is not None:
-            from .ik import tool_level
-
-            bx, by = float(ik.model.body_pos[1][0]), float(ik.model.body_pos[1][1])
-            level = math.atan2(qy - by, qx - bx) + math.pi / 2
+        hand = hand or SetDown(False, zq)
 
         def at(x, y, z, yw):
             return tool_target(mink, x, y, z, yw)
@@ -299,8 +291,7 @@ class StepExecutor:
         rot = ik.tcp().rotation().as_matrix()
         fail = ("unreachable", "no grasp twin solves", 0.0)
         pick_run = None
-        pick_yaws = twins(yaws[0], math.atan2(float(rot[1, 1]), float(rot[0, 1]))) if upright is None else \
-            [yaws[0] + math.pi]  # the hand's x towards the held end: turned level, the tool hangs below the fingers
+        pick_yaws = [yaws[0] + math.pi] if hand.level else twins(yaws[0], math.atan2(float(rot[1, 1]), float(rot[0, 1])))
         for y1 in pick_yaws:
             moves = down(px, py, zp, y1) + [(at(px, py, min(travel, zp + NEAR), y1), SLOW), (at(px, py, travel, y1), SPEED)]
             pick_run, info = self._leg(n, arm, ik, moves, MOVE_NAMES[:5], ignore={s.object})
@@ -325,86 +316,47 @@ class StepExecutor:
                 ik.cfg.update(q0)
                 return StepMotion(False, travel, outcome="blocked", why=f"{why} (carry {travel * 1000:.0f} mm up)")
             self._base_at(ik, drive[-1])
-            if upright is not None:  # the level hand points across the reach of the arm where it now stands
-                bx, by = float(ik.model.body_pos[1][0]), float(ik.model.body_pos[1][1])
-                level = math.atan2(qy - by, qx - bx) + math.pi / 2
         checker = self.ctl.checker
+        over, low_fast, low, back_h = hand.heights(travel)
         try:
-            if upright is not None:
+            if hand.level:
                 # the tool held by its end swings down as the hand turns level: no tilt limit on this load (no cup to
-                # pour out, a line contact along the pads holds it), the collision check still covers it
+                # pour out, a line contact along the pads holds it), the collision check still covers it; nor may it
+                # touch the cup: it goes in 12 mm clear of the wall (into_cup)
                 checker.held_cos, checker.held_desk = -1.0, True
-                over, release, out = upright
-                lv = [(tool_level(mink, qx, qy, over, level), SPEED),
-                      (tool_level(mink, qx, qy, release + NEAR, level), SPEED),
-                      (tool_level(mink, qx, qy, release, level), SLOW)]
-                # nor may it touch the cup: it goes in 12 mm clear of the wall (into_cup)
-                place_run, info2 = self._leg(n, arm, ik, lv, MOVE_NAMES[5:8], held=held_at(y1), ignore={s.object},
-                                             allowed=allowed - set(self.inside.get(s.object, ())))
-                if place_run is None:
-                    return StepMotion(False, travel, outcome=info2[0],
-                                      why=f"{info2[1]} (standing it upright)", ik_miss=info2[2])
-                y2 = level - math.pi / 2  # top-down again, the hand's x along where it pointed
-                ik.cfg.update(place_run.ends[-1])
-                # straight up, level, clear of the standing tool's top; the next move (a transit, or the move home,
-                # planned with the tool standing in the cup) turns the hand top-down again (turned here, checked
-                # against the tool where it lay before, the open fingers knocked it over in the cup)
-                back = [(tool_level(mink, qx, qy, release + NEAR, level), SLOW),
-                        (tool_level(mink, qx, qy, out, level), SPEED)]
-                retreat = ik.dry_run(back, IK_LIMIT)
-                hit = None if retreat.worst > IK_LIMIT else checker.first_hit(arm, retreat.joints, ignore={s.object})
-                return self._upright_motion(travel, y1, y2, pick_run, place_run, retreat, hit, routed, info2,
-                                            (px, py, zp), (qx, qy), upright, level, back)
+                allowed = allowed - set(self.inside.get(s.object, ()))
             place_run, fail = None, ("unreachable", "no grasp twin solves", 0.0)
-            for y2 in twins(yaws[1], y1):
-                place_run, info2 = self._leg(n, arm, ik, down(qx, qy, zq, y2), MOVE_NAMES[5:8], held=held_at(y1),
-                                             ignore={s.object}, allowed=allowed)
+            for y2, pose in hand.options(mink, ik, qx, qy, twins(yaws[1], y1)):
+                lv = [(pose(qx, qy, over), SPEED), (pose(qx, qy, low_fast), SPEED), (pose(qx, qy, low), SLOW)]
+                place_run, info2 = self._leg(n, arm, ik, lv, MOVE_NAMES[5:8], held=held_at(y1), ignore={s.object},
+                                             allowed=allowed)
                 if place_run is not None:
                     break
                 fail = info2 if fail[0] == "unreachable" else fail
             if place_run is None:
-                return StepMotion(False, travel, outcome=fail[0],
-                                  why=f"{fail[1]} (carry {travel * 1000:.0f} mm up)", ik_miss=fail[2])
+                return StepMotion(False, travel, outcome=fail[0], why=f"{fail[1]} ({hand.how(travel)})",
+                                  ik_miss=fail[2])
             ik.cfg.update(place_run.ends[-1])
-            retreat = ik.dry_run([(at(qx, qy, zq + NEAR, y2), SLOW), (at(qx, qy, travel, y2), SPEED)], IK_LIMIT)
-            hit = None if retreat.worst > IK_LIMIT else self.ctl.checker.first_hit(arm, retreat.joints,
-                                                                                  ignore={s.object})
+            # straight up clear of what it set down (a standing tool's top: level, the next move, a transit or the
+            # move home planned with the tool standing in the cup, turns the hand top-down again; turned here,
+            # checked against the tool where it lay before, the open fingers knocked it over in the cup)
+            back = [(pose(qx, qy, back_h[0]), SLOW), (pose(qx, qy, back_h[1]), SPEED)]
+            retreat = ik.dry_run(back, IK_LIMIT)
+            hit = None if retreat.worst > IK_LIMIT else checker.first_hit(arm, retreat.joints, ignore={s.object})
         finally:
             ik.cfg.update(q0)
             checker.held_cos, checker.held_desk = HELD_COS, False
             if drive is not None:
                 self._base_at(ik, drive[0])
-        refused = _retreat_refused(travel, retreat, hit, "", f"carry {travel * 1000:.0f} mm up")
+        refused = _retreat_refused(travel, retreat, hit, " from the cup" if hand.level else "", hand.how(travel))
         if refused is not None:
             return refused
         routed += ("carry",) if info2 else ()
-        up_p, up_q = min(travel, zp + NEAR), min(travel, zq + NEAR)
-        targets = ((px, py, travel, y1), (px, py, up_p, y1), (px, py, zp, y1), (px, py, up_p, y1), (px, py, travel, y1),
-                   (qx, qy, travel, y2), (qx, qy, up_q, y2), (qx, qy, zq, y2), (qx, qy, zq + NEAR, y2),
-                   (qx, qy, travel, y2))
-        return StepMotion(True, travel, y1, y2, pick_run + place_run, retreat, routed, names=MOVE_NAMES,
-                          targets=targets)
-
-    def _upright_motion(self, travel, y1, y2, pick_run, place_run, retreat, hit, routed, info2, pick, cxy, upright,
-                        level, back) -> StepMotion:
-        """An upright step's :class:`StepMotion` (see :meth:`plan_motion`): its moves' TCP goals carry the level
-        hand's orientation (x, y, z, closing yaw, then the quaternion x, y, z, w)."""
-        refused = _retreat_refused(travel, retreat, hit, " from the cup", "standing it upright")
-        if refused is not None:
-            return refused
-        routed += ("carry",) if info2 else ()
-        (px, py, zp), (qx, qy) = pick, cxy
-        over, release, out = upright
         up_p = min(travel, zp + NEAR)
-
-        def q(tf):
-            w, x, y, z = (float(v) for v in tf.rotation().wxyz)
-            return (x, y, z, w)
-
-        lv = q(back[0][0])
-        targets = ((px, py, travel, y1), (px, py, up_p, y1), (px, py, zp, y1), (px, py, up_p, y1),
-                   (px, py, travel, y1), (qx, qy, over, y2, *lv), (qx, qy, release + NEAR, y2, *lv),
-                   (qx, qy, release, y2, *lv), (qx, qy, release + NEAR, y2, *lv), (qx, qy, out, y2, *lv))
+        # an upright step's goals carry the level hand's orientation (x, y, z, closing yaw, then x, y, z, w)
+        quat = _quaternion(back[0][0]) if hand.level else ()
+        targets = ((px, py, travel, y1), (px, py, up_p, y1), (px, py, zp, y1), (px, py, up_p, y1), (px, py, travel, y1),
+                   *((qx, qy, z, y2, *quat) for z in (over, low_fast, low, *back_h)))
         return StepMotion(True, travel, y1, y2, pick_run + place_run, retreat, routed, names=MOVE_NAMES,
                           targets=targets)
 
@@ -650,7 +602,7 @@ class StepExecutor:
         motion = None
         for travel in travels:
             motion = self.plan_motion(n, job.arm, s, ik, travel, (px, py, zp), (qx, qy, zq + 0.002),
-                                      (g.axis_yaw, job.gp.axis_yaw), job.held_at, job.allowed, job.upright)
+                                      (g.axis_yaw, job.gp.axis_yaw), job.held_at, job.allowed, job.hand)
             if motion.ok:
                 break
         self.plan_s = time.perf_counter() - t_plan
@@ -661,7 +613,7 @@ class StepExecutor:
     def _execute(self, n, s, job: "_Job", motion: StepMotion) -> StepOutcome:
         """Play the checked motion: down to the grasp, squeeze, lift, carry, set down, let go, retreat; then judge."""
         ctl, arm, g = self.ctl, job.arm, job.g
-        (px, py, zp), (qx, qy, zq) = job.pick, job.place
+        (px, py, zp), (qx, qy, _) = job.pick, job.place
         travel, yaw, yaw_place, planned, retreat = (motion.travel, motion.yaw, motion.yaw_place, motion.run,
                                                     motion.retreat)
         ik_err = ctl.go(arm, (px, py, travel), yaw, SPEED, settle=False, planned=planned)
@@ -690,10 +642,8 @@ class StepExecutor:
         else:
             if self.drive_plan is not None:  # drive while holding, the arm still (checked with the motion)
                 self._drive(arm, self.drive_plan)
-            # an upright step: the carry turns the hand level over the cup, the set-down lowers the tool into it
-            over, down, low = job.upright or (travel, min(travel, zq + 0.002 + NEAR), zq + 0.002)
-            if job.upright is not None:
-                down, low = job.upright[1] + NEAR, job.upright[1]
+            # top-down, or an upright step's level hand over the cup lowering the tool into it (SetDown)
+            over, down, low, back = job.hand.heights(travel)
             ctl.go(arm, (qx, qy, over), yaw_place, SPEED, settle=False, planned=planned)
             ctl.go(arm, (qx, qy, down), yaw_place, SPEED, planned=planned)
             # slip is the load's shift in the hand over the carry, measured before the set-down, where the
@@ -708,7 +658,6 @@ class StepExecutor:
         ctl.fingers(arm, g.opening, OPEN_TIME)
         if not any(c == "missed" for c, _ in problems):
             # the planned retreat, checked with the rest before the step began (a missed grasp is already up)
-            back = [zq + 0.002 + NEAR, travel] if job.upright is None else [job.upright[1] + NEAR, job.upright[2]]
             for z_back, v in zip(back, (SLOW, SPEED)):
                 ctl.go(arm, (qx, qy, z_back), yaw_place, v, settle=False, planned=retreat)
         ctl.physics(STEP_SETTLE)
@@ -777,6 +726,58 @@ class _Job:
     stops: tuple | None = None
     #: an upright step (a writing tool stood in its cup): the level TCP's over, release and out heights
     upright: "tuple[float, float, float] | None" = None
+
+    @property
+    def hand(self) -> "SetDown":
+        """How the hand sets the object down (:class:`SetDown`): top-down at the place's TCP height (2 mm above
+        its rest), or level over the cup."""
+        if self.upright is None:
+            return SetDown(False, self.place[2] + 0.002)
+        return SetDown(True, self.place[2] + 0.002, *self.upright)
+
+
+@dataclass(frozen=True)
+class SetDown:
+    """How the hand sets a step's object down, one description for the planner (:meth:`StepExecutor.plan_motion`)
+    and the executor alike, for either grasp kind.  ``level`` false: top-down at the place grasp's closing yaw
+    (either twin), from the carry height straight down to ``zq`` and back up to it.  ``level`` (an upright step, a
+    writing tool stood IN its cup, :func:`~deskorg.robot.profiles.upright_heights`): the hand turned level over the
+    cup, its z across the reach of the arm where it then stands, so that the tool held by its end hangs straight
+    down; over the cup at ``over``, down to ``release``, back up to ``out``, level."""
+
+    level: bool
+    zq: float
+    over: float = 0.0
+    release: float = 0.0
+    out: float = 0.0
+
+    def heights(self, travel: float) -> tuple[float, float, float, tuple[float, float]]:
+        """``(over, fast, low, (back slow, back fast))``: the TCP's heights where the carry ends, the fast stretch
+        down ends, the set-down (or release) and the retreat's two."""
+        if not self.level:
+            return travel, min(travel, self.zq + NEAR), self.zq, (self.zq + NEAR, travel)
+        return self.over, self.release + NEAR, self.release, (self.release + NEAR, self.out)
+
+    def options(self, mink, ik: "ArmIK", x: float, y: float, yaws) -> list:
+        """The hand's orientations at the place, tried in turn: ``(closing yaw, pose(x, y, z))``: top-down, each of
+        ``yaws`` (the place grasp's twins); level, the one pointing across the reach of ``ik``'s arm where it
+        stands now (mink solves it over the whole ring there), its closing yaw the top-down one it turns back to."""
+        from .ik import tool_level
+
+        if not self.level:
+            return [(yw, lambda px, py, z, yw=yw: tool_target(mink, px, py, z, yw)) for yw in yaws]
+        bx, by = float(ik.model.body_pos[1][0]), float(ik.model.body_pos[1][1])
+        level = math.atan2(y - by, x - bx) + math.pi / 2
+        return [(level - math.pi / 2, lambda px, py, z: tool_level(mink, px, py, z, level))]
+
+    def how(self, travel: float) -> str:
+        return "standing it upright" if self.level else f"carry {travel * 1000:.0f} mm up"
+
+
+def _quaternion(tf) -> tuple[float, float, float, float]:
+    """An SE3's orientation ``(x, y, z, w)``."""
+    w, x, y, z = (float(v) for v in tf.rotation().wxyz)
+    return (x, y, z, w)
 
 
 def motion_record(arm: str, m: StepMotion, homes, oid: str, g, allowed, starts=None, drives=None) -> dict:
