@@ -4,10 +4,10 @@ and its counts refused when negative."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import os
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -23,12 +23,11 @@ DESCRIPTION = os.environ.get("DESKORG_FRANKA_DESCRIPTION")
 
 @pytest.fixture(scope="module")
 def bench():
-    sys.path.insert(0, str(BENCH))
-    try:
-        import bench_robot
-    finally:
-        sys.path.remove(str(BENCH))
-    return bench_robot
+    # loaded from its file (it puts benchmarks/ on sys.path itself, for its targets module)
+    spec = importlib.util.spec_from_file_location("bench_robot", BENCH / "bench_robot.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 @pytest.mark.parametrize("flag", ["--upright", "--mobile", "--picks", "--route"])
