@@ -94,6 +94,16 @@ def test_the_shipped_tables_parse_and_use_only_known_keys():
     assert all(describe_key(k) for k in KEYS)
 
 
+def test_a_hyphened_word_is_read_by_its_last_part_after_a_tone_word():
+    # (dropped by f57566a's rewrite of this file; the behaviour stayed, the test is restored)
+    assert stated("grass-stained jeans") == {"state": "dirty"}
+    assert stated("dark-green scarf") == {"tone": "dark", "color": "green"}
+    assert stated("stainless-steel pot") == {"material": "metal"}
+    # words the lexicon holds whole stay whole, and a first part that is no tone word says nothing
+    assert stated("half-eaten apple") == {"state": "used"}
+    assert stated("open-toe sandals") == {} and stated("t-shirt") == {}
+
+
 def _check_list():
     import zlib
     from pathlib import Path
