@@ -251,8 +251,13 @@ def test_grown_forest_is_scikit_learns_random_forest_node_for_node(study, leaf, 
                         for s in study[:40]])
     rf = RandomForestClassifier(n_estimators=15, min_samples_leaf=leaf, random_state=11).fit(x, y)
     want = TreeEnsemble.from_forest(rf, len(RELATIONS), 0.01)
+    fitted = []  # the builder itself must have grown them: the fallback below would equal the forest anyway
+    real_fit = RandomForestClassifier.fit
+    monkeypatch.setattr(RandomForestClassifier, "fit",
+                        lambda self, *a, **k: fitted.append(1) or real_fit(self, *a, **k))
     got = grow_forest(x, y, 15, leaf, 11, len(RELATIONS), 0.01)
     assert _same_ensemble(got, want)
+    assert forest._tree_builder() is not None and not fitted  # this scikit-learn's builder, not the fallback
     other = grow_forest(x, y, 15, leaf, 12, len(RELATIONS), 0.01)  # the seed matters: not a constant forest
     assert not _same_ensemble(other, want)
     # where this scikit-learn's builder is not there (or takes other arguments), the forest itself is grown
