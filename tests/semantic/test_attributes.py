@@ -91,6 +91,10 @@ def test_the_shipped_tables_parse_and_use_only_known_keys():
             assert value == "-" or value in allowed[key], (r[0], key, value)
     names = [" ".join(r[0].lower().split()) for r in rows]
     assert len(set(names)) == len(names)  # one line per object
+    from deskorg.semantic.attributes import _knowledge, _tokens
+
+    table = _knowledge()  # read by a fast path for plain names: the keys are what the tokeniser makes
+    assert len(table) == len(rows) and all(tuple(_tokens(r[0])) in table for r in rows)
     assert all(describe_key(k) for k in KEYS)
 
 

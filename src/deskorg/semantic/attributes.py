@@ -49,6 +49,7 @@ _FAMILY = {"mom", "mum", "mother", "dad", "father", "grandma", "grandpa", "siste
 #: the last words of places that keep things cold or frozen
 _COLD_PLACES = {"fridge": "cold", "refrigerator": "cold", "fridges": "cold", "cooler": "cold", "freezer": "frozen",
                 "freezers": "frozen"}
+_PLAIN = re.compile(r"[a-z0-9]+(?: [a-z0-9]+)*")
 _TOKEN = re.compile(r"[a-z0-9]+(?:[-'][a-z0-9]+)*'?")
 _POSSESSIVE = re.compile(r"\b([A-Za-z]+)(?:'s|')(?=\s)")
 
@@ -87,17 +88,20 @@ def _read_knowledge() -> tuple[dict[tuple[str, ...], dict[str, str]], frozenset,
     text = resources.files("deskorg").joinpath("data/knowledge.tsv").read_text(encoding="utf-8")
     out: dict[tuple[str, ...], dict[str, str]] = {}
     edible, drinks = set(), set()
+    n = len(KNOWN_KEYS)
     for line in text.splitlines():
-        if not line.strip() or line.startswith("#"):
+        if not line or line[0] == "#":
             continue
         name, *values = line.split("\t")
-        key = tuple(_tokens(name))
-        out.setdefault(key, {k: v for k, v in zip(KNOWN_KEYS, values) if v != "-"})
-        kind = values[len(KNOWN_KEYS):len(KNOWN_KEYS) + 1]
-        if kind in (["food"], ["drink"]):
+        # most names are plain lower-case words, which split as the tokeniser would (a cold start reads all)
+        key = tuple(name.split()) if _PLAIN.fullmatch(name) else tuple(_tokens(name))
+        if key not in out:
+            out[key] = {k: v for k, v in zip(KNOWN_KEYS, values) if v != "-"}
+        kind = values[n] if len(values) > n else "-"
+        if kind == "food" or kind == "drink":
             edible.add(key)
-        if kind == ["drink"]:
-            drinks.add(key)
+            if kind == "drink":
+                drinks.add(key)
     return out, frozenset(edible), frozenset(drinks)
 
 
