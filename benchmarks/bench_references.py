@@ -202,6 +202,7 @@ def consistency_price(groups: dict, protocol: str, args) -> None:
       proven optimal in the share shown): no decoder of these probabilities expects more, since every desk's
       expected score is at most this one's;
     * ``default``: the default decoder (realised, expected);
+    * ``0.02`` / ``0.05``: the joint decoder with those quadrant budgets (realised);
     * ``oracle dirs``: the default's desk with every forced pair (one the argmax calls NONE in one argmax quadrant)
       given the truth's direction where the truth has one: an upper bound on any better choice of directions.
 
@@ -213,7 +214,8 @@ def consistency_price(groups: dict, protocol: str, args) -> None:
     from deskorg.experiments.run import derive_seed, kfold_indices
     from deskorg.organize.decoding import argmax_relations, decode
 
-    print("  mods | argmax real / exp | best desk real / exp (optimal) | default real / exp | oracle dirs | price")
+    print("  mods | argmax real / exp | best desk real / exp (optimal) | default real / exp | 0.02 / 0.05 | "
+          "oracle dirs | price")
     for mods in args.modalities.split(","):
         truth, probs = [], []
         for key, scenes in groups.items():
@@ -231,6 +233,8 @@ def consistency_price(groups: dict, protocol: str, args) -> None:
         arg = [argmax_relations(p) for p in probs]
         best = [decode(p, s.unplaced(), "joint", quad_slack=math.inf) for p, s in zip(probs, truth)]
         dflt = [decode(p, s.unplaced(), "joint") for p, s in zip(probs, truth)]
+        budgets = [score_scenes(truth, [decode(p, s.unplaced(), "joint", quad_slack=b).relations
+                                        for p, s in zip(probs, truth)]).accuracy for b in (0.02, 0.05)]
         oracle = []
         for s, a, d in zip(truth, arg, dflt):
             rel = dict(d.relations.dir)
@@ -244,6 +248,7 @@ def consistency_price(groups: dict, protocol: str, args) -> None:
         e_best, e_dflt = sum(b.expected for b in best) / n, sum(d.expected for d in dflt) / n
         print(f"  {mods:>4} | {acc['arg']:6.1%} / {exp_arg / n:6.1%} | {acc['best']:6.1%} / {e_best:6.1%} "
               f"({sum(b.optimal for b in best)}/{len(best)}) | {acc['dflt']:6.1%} / {e_dflt:6.1%} | "
+              f"{budgets[0]:6.1%} / {budgets[1]:6.1%} | "
               f"{acc['oracle']:6.1%} | {100 * (exp_arg / n - e_best):4.1f} pt", flush=True)
 
 
