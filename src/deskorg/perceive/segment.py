@@ -37,8 +37,9 @@ view) running along the view's edge (over ``MAX_EDGE_SHARE`` of its outline): th
 chair where the desk fills the photo.  Each outline is then moved to
 half contrast between the desk and the object (:func:`refine`), so that
 blurred edges do not inflate the area.  Touching objects of different colours are split
-(:func:`split_by_colour`, ``split``); touching objects of one colour stay one component: for cluttered
-desks use an instance detector (COCO input).
+(:func:`split_by_colour`, ``split``); touching objects of one colour are told apart by shape where they
+can be (a neck, a pen-like limb, straight strokes: :mod:`deskorg.perceive.touching`, ``necks`` and
+``strokes``), else stay one component: for cluttered desks use an instance detector (COCO input).
 
 The thresholds were chosen on the 8 ``train`` photos of ``benchmarks/data/real-desks`` (and checked on
 the drawn photos of ``deskorg.perceive.synth``), never on the held-out ones.
@@ -52,6 +53,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
+from .outline import solidity as _solidity
 
 
 @dataclass(frozen=True)
@@ -367,15 +369,6 @@ SPLIT_DELTA, SPLIT_SHARED = 30.0, 0.4
 SPLIT_SOLID = 0.85
 #: metres: a split piece is what survives an opening this wide
 SPLIT_OPEN = 0.006
-
-
-def _solidity(m: np.ndarray) -> float:
-    """Area over the area of the convex hull of a mask's largest outline."""
-    cs, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    if not cs:
-        return 1.0
-    c = max(cs, key=cv2.contourArea)
-    return float(cv2.contourArea(c) / max(cv2.contourArea(cv2.convexHull(c)), 1e-9))
 
 
 def split_by_colour(m: np.ndarray, lab: np.ndarray, px_per_m: float, min_px: float, depth: int = 2) -> list[np.ndarray]:

@@ -30,6 +30,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from .outline import solidity as _solidity
+
 __all__ = ["split_at_necks", "split_limbs", "split_strokes"]
 
 #: a neck is at most this share of the distance-transform peak on each side of it
@@ -61,14 +63,6 @@ def _window(m: np.ndarray, pad: int = 2):
     y0, x0 = max(int(ys.min()) - pad, 0), max(int(xs.min()) - pad, 0)
     y1, x1 = min(int(ys.max()) + pad + 1, m.shape[0]), min(int(xs.max()) + pad + 1, m.shape[1])
     return y0, y1, x0, x1
-
-
-def _solidity(m: np.ndarray) -> float:
-    cs, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    if not cs:
-        return 0.0
-    c = max(cs, key=cv2.contourArea)
-    return float(cv2.contourArea(c) / max(cv2.contourArea(cv2.convexHull(c)), 1e-9))
 
 
 def _largest(m: np.ndarray) -> np.ndarray:
