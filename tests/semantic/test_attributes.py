@@ -148,8 +148,8 @@ def test_the_head_reader_is_right_on_most_of_the_held_out_check_list_where_it_sp
             if v != "-" and k in got:
                 given += 1
                 right += got[k] == v
-    # measured 2026-12-25 (benchmarks/bench_knowledge.py): 58 of 113 reached, 87% of their values right
-    assert reached >= 50 and right / given >= 0.8, (reached, right, given)
+    # measured 2026-12-25 (benchmarks/bench_knowledge.py): 73 of 113 reached, 87% of their values right
+    assert reached >= 65 and right / given >= 0.8, (reached, right, given)
 
 
 @pytest.mark.parametrize("name, entry, expect", [
@@ -232,3 +232,13 @@ def test_a_name_can_state_fragility_hazard_and_frequency(name, expected):
     # what the name states wins over the table's value
     assert attributes(name).get(next(iter(expected), "hazard")) == (expected or known(name)).get(
         next(iter(expected), "hazard"))
+
+
+def test_a_head_the_table_lacks_takes_what_its_family_shares():
+    from deskorg.semantic.attributes import head
+
+    # no "console" entry: game console, video game console ... agree
+    assert head("retro console") == () and known("retro console")["hazard"] == "electric"
+    got = known("bubble gun")  # glue, nail, heat, nerf and water guns: small, but no shared hazard
+    assert got["size"] == "small" and "hazard" not in got
+    assert known("zorblax gizmo") == {}  # no family

@@ -26,7 +26,7 @@ def test_a_name_the_table_lacks_takes_its_nearest_entries_vote(encoder, name, ke
 def test_by_default_the_neighbours_give_only_the_fields_they_were_right_on(encoder):
     got = infer_many(["machete", "glockenspiel"], encoder=encoder)
     assert got["machete"] and all(set(v) <= set(INFERRED_KEYS) for v in got.values())
-    assert "hazard" not in INFERRED_KEYS and "fragility" in INFERRED_KEYS
+    assert "material" not in INFERRED_KEYS and "fragility" in INFERRED_KEYS
 
 
 def test_nothing_near_enough_gives_nothing(encoder):

@@ -270,11 +270,46 @@ def known(name: str, *, exclude: frozenset = frozenset()) -> dict[str, str]:
     entry :func:`head` finds, with what a food's container or packaging word changes (a ``soup can`` is
     metal, a ``jar of honey`` is honey in glass, ``canned tomatoes`` metal and sturdy).  ``exclude``: entries
     (tuples of words) not to use, to measure how the table reaches a name it lacks."""
-    entry, change = _head(_noun_words(name), frozenset(exclude))
+    words = _noun_words(name)
+    entry, change = _head(words, frozenset(exclude))
     if not entry:
-        return {}
+        return _family(words, frozenset(exclude)) if words else {}
     out = dict(_knowledge()[entry])
     out.update(change)
+    return out
+
+
+@functools.lru_cache(maxsize=1)
+def _families() -> dict[str, list[tuple[str, ...]]]:
+    """last word -> the entries of two words or more that end in it (``cutter``: box cutter, pizza cutter)."""
+    out: dict[str, list[tuple[str, ...]]] = {}
+    for key in _knowledge():
+        if len(key) > 1:
+            out.setdefault(key[-1], []).append(key)
+    return out
+
+
+def _family(words: tuple[str, ...], exclude: frozenset) -> dict[str, str]:
+    """For a name whose head the table lacks (``gaming console``): the values that at least two thirds of
+    the entries ending in its last word share (``game console``, ``video game console``), two entries at
+    least; a field they disagree on is left unknown (``water gun``: glue, nail, heat and nerf guns agree
+    on small, not on a hazard)."""
+    fam = _families()
+    members = [k for v in _variants(words[-1:]) for k in fam.get(v[0], ()) if k not in exclude]
+    if len(members) < 2:
+        return {}
+    table = _knowledge()
+    out = {}
+    for key in KNOWN_KEYS:
+        votes: dict[str, int] = {}
+        for m in members:
+            v = table[m].get(key)
+            if v is not None:
+                votes[v] = votes.get(v, 0) + 1
+        if votes:
+            best = max(sorted(votes), key=votes.__getitem__)
+            if 3 * votes[best] >= 2 * len(members):
+                out[key] = best
     return out
 
 

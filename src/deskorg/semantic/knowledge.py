@@ -30,8 +30,9 @@ THRESHOLD = 0.4
 #: how many of the nearest entries vote
 K = 9
 #: the fields the neighbours give: those right >= 80% of the time on the train half's names the table does
-#: not reach (size 71%, hazard 76%, frequency 71%, material 55% were not)
-INFERRED_KEYS = ("weight", "temperature", "fragility")
+#: not reach (28 of them: weight 85%, temperature 96%, fragility 93%, hazard 82%; size 63%, frequency 72% and
+#: material 48% were not)
+INFERRED_KEYS = ("weight", "temperature", "fragility", "hazard")
 
 
 @functools.lru_cache(maxsize=1)
