@@ -302,3 +302,10 @@ def test_plain_number_options_reach_each_part_of_a_tuple_option():
     for bad in (["0_5", "3", "x"], ["0.5", "1_0", "x"], ["0.5", "\u0663", "x"]):
         r = CliRunner().invoke(cmd, ["--at", *bad])
         assert r.exit_code == 2 and "not a plain number" in r.output, (bad, r.output)
+
+
+def test_evaluate_people_of_other_digits_names_them_not_a_traceback(tmp_path):
+    # '\u00b2'.isdigit() is true and int() raised a bare ValueError: a count is ASCII digits, else people's ids
+    r = _run("evaluate", "--people", "\u00b2", "-o", tmp_path / "ev")
+    _refused(r, "\u00b2 not in the data")
+    assert not (tmp_path / "ev").exists()

@@ -35,3 +35,12 @@ def test_plain_text_has_none(text):
 def test_each_once_in_order_of_first_appearance():
     assert hidden_characters("\u202ex\x00y\u202e\x00") == ["\u202e", "\x00"]
     assert control_character("x\u200by\x00") == "U+200B"
+
+
+@pytest.mark.parametrize("text, value", [("12", 12), ("-3", -3), ("0", 0), ("\u0661", None), ("\u00b2", None),
+                                         ("--3", None), ("3-", None), ("-", None), ("", None), (" 3", None),
+                                         ("1_0", None)])
+def test_plain_int_reads_ascii_digits_only(text, value):
+    from deskorg.core.reading import plain_int
+
+    assert plain_int(text) == value

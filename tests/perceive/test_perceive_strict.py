@@ -55,3 +55,20 @@ def test_perceive_without_the_vision_extra_names_it(tmp_path):
     (tmp_path / "p.png").write_bytes(b"")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120).stdout
     assert out.startswith("2\n") and "pip install 'deskorg[vision]'" in out and "Traceback" not in out
+
+
+@pytest.mark.parametrize("key", ["\u00b2", "\u0663"])
+def test_a_category_key_of_other_digits_is_refused_naming_it(tmp_path, key):
+    # '\u00b2'.isdigit() is true and int() raised a bare ValueError; int('\u0663') read it as category 3
+    from deskorg.perceive.coco import read_categories
+
+    f = tmp_path / "cats.json"
+    f.write_text(json.dumps({key: "bottle", "3": "cup"}), encoding="utf-8")
+    with pytest.raises(DetectionError, match=rf"cats.json: entry '{key}'.*expected an integer id"):
+        read_categories(f)
+    assert read_categories(_write(tmp_path / "ok.json", {" 3 ": "cup", "-1": "x"})) == {3: "cup", -1: "x"}
+
+
+def _write(path, obj):
+    path.write_text(json.dumps(obj), encoding="utf-8")
+    return path

@@ -42,6 +42,9 @@ def test_parse_corners_reads_the_documented_order():
     ("1,2;3,4;5,6", "3 points"),
     ("100,700;900,690;800,100;200", "far-left corner '200'"),
     ("100,700;900,690;x,100;200,110", "far-right corner 'x,100'"),
+    # float() reads these as 690 and 800: a typo or a pasted digit would move a corner unseen
+    ("100,700;900,6_90;800,100;200,110", "near-right corner '900,6_90'"),
+    ("100,700;900,690;\u0668\u0660\u0660,100;200,110", "far-right corner"),
 ])
 def test_parse_corners_errors_name_the_bad_part(text, words):
     with pytest.raises(CornerError, match=words):

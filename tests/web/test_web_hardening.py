@@ -90,6 +90,12 @@ def asgi_post(app, path: str, chunks: int, chunk: bytes, headers=()) -> tuple[in
 # --- 1. body size --------------------------------------------------------------------------
 
 
+def test_a_content_length_of_other_digits_is_refused_not_a_crash(app):
+    # '\u00b2' (latin-1 0xb2, as a header decodes) is str.isdigit() but int() refuses it; '\u0663' is not latin-1
+    status, pulled = asgi_post(app, "/admin/login", 1, b"x", [(b"content-length", b"\xb2")])
+    assert status == 413 and pulled == 0
+
+
 def test_a_chunked_body_is_cut_off_at_the_limit_and_logout_reads_nothing_unauthenticated(app):
     adm = client(app)
     sid = create_study(adm)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import click
 
-from ..core.reading import number_text_problem
+from ..core.reading import number_text_problem, plain_int  # noqa: F401 - plain_int: the commands' spelling
 from ..errors import InputError
 
 
@@ -28,12 +28,6 @@ def plain_numbers(text: str, error: str, *, kind: type = float, sep: str = ",", 
     if out is None or (count is not None and len(out) != count):
         raise InputError(error)
     return out
-
-
-def plain_int(text: str) -> int | None:
-    """``text`` as an integer when it is one written in ASCII digits (an optional minus sign), else None: for an
-    option that takes an integer id or a name (``int("\u0661")`` is 1, and ``"\u0661".isdigit()`` is true)."""
-    return int(text) if text.isascii() and text.lstrip("-").isdigit() and text.count("-") <= 1 else None
 
 
 def _refuse_underscore(ptype: click.ParamType, value, param, ctx) -> None:

@@ -51,7 +51,7 @@ def _people(spec: str | None):
     if spec is None:
         return None
     spec = spec.strip()
-    if spec.isdigit():
+    if spec.isascii() and spec.isdigit():  # a count; '\u00b2'.isdigit() too, and int() refuses it
         return int(spec)
     return [p.strip() for p in spec.split(",") if p.strip()]
 

@@ -40,7 +40,7 @@ def _one_blas_thread():
     except ImportError:  # threadpoolctl comes with scikit-learn; without it, the default threading
         return nullcontext()
     n = os.environ.get("DESKORG_THREADS", "1")
-    return threadpool_limits(limits=int(n) if n.isdigit() and int(n) > 0 else 1, user_api="blas")
+    return threadpool_limits(limits=int(n) if n.isascii() and n.isdigit() and int(n) > 0 else 1, user_api="blas")
 
 
 @main.command()

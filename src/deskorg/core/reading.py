@@ -290,6 +290,13 @@ def number_text_problem(text: str) -> str | None:
     return None
 
 
+def plain_int(text: str) -> int | None:
+    """``text`` as an integer when it is one written in ASCII digits (an optional leading minus), else None: for a
+    field that takes an integer id or else a name (``"\u0661".isdigit()`` and ``"\u00b2".isdigit()`` are true;
+    ``int()`` reads the first as 1 and refuses the second with a ValueError)."""
+    return int(text) if text.isascii() and text.lstrip("-").isdigit() and text.count("-") <= 1 else None
+
+
 #: JSON integers longer than this are refused: 10**300 still fits a float (a double reaches ~1.8e308),
 #: and Python refuses to convert integers over 4,300 digits at all
 MAX_INT_DIGITS = 300

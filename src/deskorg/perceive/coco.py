@@ -25,7 +25,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ..core.reading import load_json, read_text
+from ..core.reading import load_json, plain_int, read_text
 from ..errors import (
     DetectionError,  # noqa: F401  (re-exported: defined in deskorg.errors)
     InputError,
@@ -176,10 +176,10 @@ def read_categories(path: str | os.PathLike) -> dict[int | str, str]:
         return out
     if isinstance(data, dict) and data:
         for k, v in data.items():
-            if not isinstance(v, str) or not k.strip().lstrip("-").isdigit():
+            if not isinstance(v, str) or plain_int(k.strip()) is None:
                 raise DetectionError([f"{name}: entry {k!r}: {json.dumps(v)[:40]}, expected an integer id mapped "
                                       "to a name string, e.g. {\"44\": \"bottle\"}"])
-            out[int(k)] = v
+            out[plain_int(k.strip())] = v
         return out
     raise DetectionError([f"{name}: expected a COCO file with 'categories' or a JSON object of id -> name"])
 
@@ -221,7 +221,7 @@ def load_detections(source: Any, image_hw: tuple[int, int], *, min_score: float 
         for k, v in categories.items():
             if not _is_id(k) or not isinstance(v, str):
                 raise DetectionError([f"categories: {k!r} -> {v!r} is not an integer id mapped to a name"])
-            cats[int(k) if isinstance(k, str) and k.strip().lstrip("-").isdigit() else k] = v
+            cats[plain_int(k.strip()) if isinstance(k, str) and plain_int(k.strip()) is not None else k] = v
 
     problems: list[str] = []
     ids = []

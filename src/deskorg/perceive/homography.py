@@ -18,6 +18,7 @@ import cv2
 import numpy as np
 
 from ..core.domain import Desk
+from ..core.reading import number_text_problem
 from ..errors import CornerError, PerceptionError  # noqa: F401  (re-exported: defined in deskorg.errors)
 
 CORNER_ORDER = ("near-left", "near-right", "far-right", "far-left")
@@ -33,7 +34,8 @@ def parse_corners(text: str) -> np.ndarray:
     for name, p in zip(CORNER_ORDER, parts):
         xy = p.split(",")
         try:
-            pt = (float(xy[0]), float(xy[1])) if len(xy) == 2 else None
+            # float() reads 6_2 as 62 and Arabic-Indic digits as ASCII ones: a typo must not move a corner
+            pt = (float(xy[0]), float(xy[1])) if len(xy) == 2 and not number_text_problem(p) else None
         except ValueError:
             pt = None
         if pt is None:

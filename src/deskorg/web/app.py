@@ -113,7 +113,7 @@ class Guard:
             await send(msg)
 
         size = headers.get("content-length")
-        if size is not None and (not size.isdigit() or int(size) > self.max_body):
+        if size is not None and (not (size.isascii() and size.isdigit()) or int(size) > self.max_body):
             return await _too_large(scope, receive, send_guarded, self.max_body)
         seen = 0
         body_done = False
