@@ -58,6 +58,15 @@ def test_a_route_is_the_same_for_its_seed_whatever_ran_before_it(planner):
     assert all(motion.edge_hit(hit, a, b) is None for a, b in zip(first, first[1:]))
 
 
+def test_our_search_s_budget_is_cpu_time_not_what_the_wall_clock_lost_to_other_processes(monkeypatch):
+    # the machine busy elsewhere: 10 s of wall time pass between two tree growths; the route is the seed's
+    clock = iter(range(0, 10_000_000, 10))
+    monkeypatch.setattr(motion.time, "perf_counter", lambda: float(next(clock)))
+    hit = discs((0.0, 0.0))
+    way = motion.plan_route([-0.8, 0.0], [0.8, 0.0], hit, low=LOW, high=HIGH, seed=1, planner="ours")
+    assert np.allclose(way[-1], [0.8, 0.0])
+
+
 def test_no_route_is_refused_with_the_reason():
     with pytest.raises(motion.NoRoute, match="goal configuration itself is in collision: the disc"):
         motion.plan_route([-0.8, 0.0], [0.0, 0.1], discs((0.0, 0.0)), low=LOW, high=HIGH)

@@ -96,3 +96,19 @@ def test_a_move_home_lasts_in_the_simulation_what_its_export_is_timed_by():
     assert played == pytest.approx(float(tick_times(path, dt=CTRL_DT, vmax=JOINT_SPEED, start=start)[-1]), abs=1e-6)
     # and no joint target moved faster than JOINT_SPEED on the way (the smoothstep's peak split)
     assert played > len(path) * CTRL_DT
+
+
+def test_every_exported_point_of_a_curve_is_within_the_limits_not_only_the_checked_profile():
+    # the limits were checked every 1 ms of the profile; an exported sample between two such checks reached 1.025x
+    # the acceleration limit on this curve (the 150th of bench-like random ones; bench_robot found one at 1.01x)
+    from scipy.interpolate import CubicSpline
+
+    rng = np.random.default_rng(0)
+    for _ in range(150):
+        n = rng.integers(3, 8)
+        ctrl = rng.uniform(-0.6, 0.6, (n, 7)).cumsum(axis=0) * rng.uniform(0.05, 0.5)
+    ticks = CubicSpline(np.linspace(0, 1, n), ctrl)(np.linspace(0, 1, 200))
+    tr = timing.retime(ticks, curve=True)
+    assert np.max(np.abs(tr.accelerations) / franka.ACCELERATION) <= 1.0
+    assert np.max(np.abs(tr.velocities) / franka.VELOCITY) <= 1.0
+    assert np.allclose(tr.positions[-1], ticks[-1]) and np.allclose(tr.positions[0], ticks[0])

@@ -143,6 +143,24 @@ def _time_piece(pts: np.ndarray, min_duration: float) -> tuple[_Path, object, fl
     return path, traj, k, (rv / k, ra / k ** 2, rj / k ** 3)
 
 
+def _samples(path: "_Path", traj, k: float, p: np.ndarray, t0: float) -> tuple[float, list]:
+    """A piece's duration stretched by ``k`` and its exported samples ``(time, position, velocity, acceleration)``
+    every EXPORT_DT s from ``t0`` and at its end (there at rest, at the piece's last point)."""
+    dur = traj.duration * k
+    n = max(1, int(math.ceil(dur / EXPORT_DT - 1e-9)))
+    zero = np.zeros(p.shape[1])
+    out = []
+    for i in range(1, n + 1):
+        u = min(dur, i * EXPORT_DT) if i < n else dur
+        s, sd, sdd = (x[0] for x in traj.at_time(u / k))
+        s = min(max(s, 0.0), path.length)
+        qq, q1, q2, _ = path.at(np.array([s]))
+        sd, sdd = sd / k, sdd / k ** 2
+        out.append((t0 + u, p[-1] if i == n else qq[0], zero if i == n else q1[0] * sd,
+                    zero if i == n else q2[0] * sd * sd + q1[0] * sdd))
+    return dur, out
+
+
 def retime(ticks: Sequence[Sequence[float]], *, curve: bool, min_duration: float = 0.0,
            start: Sequence[float] | None = None) -> Timed:
     """The move through ``ticks`` (real joint positions, one row per simulated control tick) from ``start`` (the
@@ -169,17 +187,20 @@ def retime(ticks: Sequence[Sequence[float]], *, curve: bool, min_duration: float
         share = float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))) / total
         path, traj, k, pk = _time_piece(p, min_duration * share)
         peak = [max(x, y) for x, y in zip(peak, pk)]
-        dur = traj.duration * k
-        n = max(1, int(math.ceil(dur / EXPORT_DT - 1e-9)))
-        for i in range(1, n + 1):
-            u = min(dur, i * EXPORT_DT) if i < n else dur
-            s, sd, sdd = (x[0] for x in traj.at_time(u / k))
-            s = min(max(s, 0.0), path.length)
-            qq, q1, q2, _ = path.at(np.array([s]))
-            sd, sdd = sd / k, sdd / k ** 2
-            times.append(t0 + u)
-            pos.append(p[-1] if i == n else qq[0])
-            vel.append(zero[0] if i == n else q1[0] * sd)
-            acc.append(zero[0] if i == n else q2[0] * sd * sd + q1[0] * sdd)
+        while True:
+            dur, samples = _samples(path, traj, k, p, t0)
+            # the limits were checked every CHECK_DT s of the profile; an exported sample between two of those may
+            # lie a little beyond one (1.01x the acceleration limit, 1 of 108,662 points in bench_robot): stretch
+            # until every exported point is within every limit too
+            over = max(float(np.max(np.abs([v for _, _, v, _ in samples]) / franka.VELOCITY)),
+                       math.sqrt(float(np.max(np.abs([a for _, _, _, a in samples]) / franka.ACCELERATION))))
+            if over <= 1.0:
+                break
+            k *= over * (1 + 1e-6)
+        for t, qq, v, a in samples:
+            times.append(t)
+            pos.append(qq)
+            vel.append(v)
+            acc.append(a)
         t0 += dur
     return Timed(np.array(times), np.array(pos), np.array(vel), np.array(acc), tuple(peak))
