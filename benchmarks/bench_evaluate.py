@@ -8,6 +8,9 @@ the accuracies per modality set, and the MLN grid's time when "mln" is registere
 
 The forest runs with its default decoder; ``--decode joint|study`` picks one.
 
+The grid's CPU (fit + predict, summed over the workers, ``run_experiment``'s ``cpu_seconds``) is printed beside
+its wall time: divided by the cores, it is what the grid takes on an idle machine, less process start-up.
+
 The MLN grid is timed on --mln-people people (default 1, to keep the run short) and scaled to 11.  The load average is printed: on a shared machine
 the wall times are only as good as the share of the cores the run got.
 
