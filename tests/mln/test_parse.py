@@ -93,6 +93,8 @@ BASE = "t = {A, B}\ns = {X, Y}\np(t)\nq(t, s!)\n"
     ("  #include other.mln\n", 5, 3, "directive #include is not supported"),
     ("1 p(?x).\n", 5, 8, "either a weight or a final '.'"),
     ("1 EXIST ?y (q(?x, ?y))\n", 5, 3, "quantifier EXIST is not supported"),
+    # a weight in Arabic-Indic digits was read as 1.5 (the tokenizer's \d took any decimal digit)
+    ("\u0661.5 p(?x)\n", 5, 1, "unexpected character"),
 ])
 def test_mln_errors_name_file_line_column(body, line, col, words):
     with pytest.raises(MLNParseError) as e:
@@ -156,3 +158,14 @@ def test_the_old_database_name_still_works_with_a_warning():
 
     with pytest.warns(DeprecationWarning, match="deskorg.mln.Database is now deskorg.mln.Evidence"):
         assert deskorg.mln.Database is Evidence
+
+
+def test_a_constant_in_other_digits_is_quoted_and_reads_back():
+    from deskorg.mln.export import pracmln_constant
+    from deskorg.mln.syntax import Const
+
+    assert Const("12").text() == "12" and Const("-3.5").text() == "-3.5"
+    assert Const("\u0661\u0662").text() == '"\u0661\u0662"'  # bare, the tokenizer no longer takes it as a number
+    mln = parse_mln(BASE.replace("{X, Y}", "{X, " + Const("\u0661\u0662").text() + "}") + "1 q(?x, X)\n", "c.mln")
+    assert "\u0661\u0662" in mln.domains["s"]
+    assert pracmln_constant("12") == "12" and pracmln_constant("\u0661\u0662") != "\u0661\u0662"

@@ -55,7 +55,7 @@ def pracmln_constant(c: str) -> str:
     constants that differ in the case of their first letter (``o1`` and ``O1``) can meet; the writers refuse
     those, naming both.
     """
-    if re.fullmatch(r"-?\d+", c):
+    if re.fullmatch(r"-?[0-9]+", c):  # ASCII: pracmln reads no other digits
         return c
     if _PLAIN.fullmatch(c) and "--" not in c:
         return c[0].upper() + c[1:]

@@ -73,7 +73,7 @@ _TOKEN_RE = re.compile(r"""
     (?P<ws>[ \t\r]+)
   | (?P<equiv><=>) | (?P<implies>=>) | (?P<neq>=/=) | (?P<eq>=)
   | (?P<plusvar>\+\?[A-Za-z_][A-Za-z0-9_]*) | (?P<var>\?[A-Za-z_][A-Za-z0-9_]*)
-  | (?P<num>[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?(?![A-Za-z_]))
+  | (?P<num>[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?(?![A-Za-z_]))  # ASCII digits: \d takes Arabic-Indic ones too
   | (?P<ident>[A-Za-z_0-9][A-Za-z0-9_'\-]*)
   | (?P<str>"(?:[^"\\]|\\.)*")
   | (?P<sym>[()\{\},!^.*])

@@ -15,8 +15,8 @@ from ..errors import InputError
 
 #: a constant or name written bare (anything else is quoted)
 IDENT_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_'\-]*")
-#: a number constant
-NUM_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+#: a number constant, in ASCII digits as the tokenizer reads one (``\d`` takes Arabic-Indic digits too)
+NUM_RE = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 
 
 # ---------------------------------------------------------------------------------------- formula AST
