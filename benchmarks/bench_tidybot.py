@@ -245,24 +245,33 @@ EXPLAINED_GRID = [
     {"absent": ("color", "owner", "state", "size", "material")},
     # the table's size, weight, ... only where no place is named for one (the last stop's behaviour)
     {"named_knowledge": False},
+    # the per-person choice's own leave-one-out leaving the held-out example's place light (before this stop)
+    {"loo": "plain"},
 ]
+
+#: the protocols the grid is scored under: "plain" leave-one-out (the held-out example's place one example
+#: light) and "matched" (that place kept at the others' weight, as every place is when new objects are placed)
+PROTOCOLS = ("plain", "matched")
 
 
 def loo_explained(scenarios, encoder) -> None:
-    """The explained placer's defaults: nested leave-one-out on the SEEN placements (answers never used)."""
+    """The explained placer's defaults: nested leave-one-out on the SEEN placements (answers never used), under
+    each protocol of :data:`PROTOCOLS`; the default must be the best row (a tie goes to the earlier row)."""
     from deskorg.semantic.evidence import ExplainedPlacer, apply_rules, loo_accuracy
 
-    print("The explained placer: nested leave-one-out on the SEEN placements only (each seen object placed by "
-          "the placer fitted on its scenario's other seen objects, the explanation chosen on those alone)")
     scenes = [([o for o, _ in s.seen], [r for _, r in s.seen], s.unseen_objects, s.receptacles) for s in scenarios]
-    best = None
-    for g in EXPLAINED_GRID:
-        h, n, chosen = loo_accuracy(scenes, ExplainedPlacer(encoder=encoder, **g))
-        if best is None or h > best[0]:
-            best = (h, g)
-        print(f"  {str(g) if g else 'the default':40s} seen LOO {h}/{n} = {h / n:.1%}   chosen: " +
-              ", ".join(f"{k} {v}" for k, v in sorted(chosen.items(), key=lambda kv: -kv[1])))
-    print(f"  best: {best[1] or 'the default'}" + ("" if not best[1] else "  (NOT the package default: update it)"))
+    for protocol in PROTOCOLS:
+        print(f"The explained placer: nested leave-one-out on the SEEN placements only, protocol {protocol!r} (each "
+              "seen object placed by the placer fitted on its scenario's other seen objects, the explanation chosen "
+              "on those alone" + ("; its place kept at the weight of the others" if protocol == "matched" else "") + ")")
+        best = None
+        for g in EXPLAINED_GRID:
+            h, n, chosen = loo_accuracy(scenes, ExplainedPlacer(encoder=encoder, **g), protocol)
+            if best is None or h > best[0]:
+                best = (h, g)
+            print(f"  {str(g) if g else 'the default':40s} seen LOO {h}/{n} = {h / n:.1%}   chosen: " +
+                  ", ".join(f"{k} {v}" for k, v in sorted(chosen.items(), key=lambda kv: -kv[1])))
+        print(f"  best: {best[1] or 'the default'}" + ("" if not best[1] else "  (NOT the package default: update it)"))
     # the printed rules alone, applied to the seen objects they were read from
     hits = n = 0
     for X, y, unlabeled, places in scenes:
@@ -274,6 +283,29 @@ def loo_explained(scenarios, encoder) -> None:
           f"the seen objects where their examples say")
     knowledge_coverage(scenarios, encoder)
     loo_bias(scenarios, encoder)
+    seen_misses(scenarios, encoder)
+
+
+def seen_misses(scenarios, encoder) -> None:
+    """Where the default fails on the SEEN placements (matched protocol), per tag and by what decided: the
+    failure analysis that may be read (the unseen placements' failures are never printed)."""
+    from deskorg.semantic.evidence import KIND, ExplainedPlacer, loo_accuracy
+
+    scenes = [([o for o, _ in s.seen], [r for _, r in s.seen], s.unseen_objects, s.receptacles) for s in scenarios]
+    misses: list = []
+    loo_accuracy(scenes, ExplainedPlacer(encoder=encoder), "matched", misses)
+    per_tag, total = collections.Counter(), collections.Counter()
+    for s in scenarios:
+        for t in s.tags:
+            total[t] += len(s.seen)
+    by_key = collections.Counter()
+    for k, _, _, key in misses:
+        by_key[key or KIND] += 1
+        for t in scenarios[k].tags:
+            per_tag[t] += 1
+    print("  the default's seen misses (matched protocol), per tag: " +
+          ", ".join(f"{t} {total[t] - per_tag[t]}/{total[t]} = {1 - per_tag[t] / total[t]:.1%}" for t in sorted(total)) +
+          "; decided by: " + ", ".join(f"{k} {v}" for k, v in by_key.most_common()))
 
 
 def loo_bias(scenarios, encoder) -> None:
@@ -281,8 +313,9 @@ def loo_bias(scenarios, encoder) -> None:
     example short, and the held-out name is among the scene's unlabeled names (the transductive prototypes
     and the centring take it in).  The default placed each held-out seen example four ways (answers of the
     unseen placements never used): with or without its name among the unlabeled, and with every other place
-    one example short too (its last example dropped) or not."""
-    from deskorg.semantic.evidence import ExplainedPlacer
+    one example short too (its last example dropped) or not; then the matched protocol (its place kept at the
+    others' weight) for the default and its two embedding members alone."""
+    from deskorg.semantic.evidence import ExplainedPlacer, loo_accuracy
 
     print("  how far the seen leave-one-out flatters (the default; each held-out seen example placed by the placer "
           "fitted on the others):")
@@ -303,6 +336,14 @@ def loo_bias(scenarios, encoder) -> None:
                     n += 1
             print(f"    {'every place one short' if short else 'its place alone one short'}, held-out name "
                   f"{'among' if with_self else 'not among'} the unlabeled: {hits}/{n} = {hits / n:.1%}")
+    scenes = [([o for o, _ in s.seen], [r for _, r in s.seen], s.unseen_objects, s.receptacles) for s in scenarios]
+    for label, g in (("the default", {}), ("transductive member alone", {"weights": (1, 0, 0, 0)}),
+                     ("prototype member alone", {"weights": (0, 1, 0, 0)})):
+        row = []
+        for protocol in PROTOCOLS:
+            h, n, _ = loo_accuracy(scenes, ExplainedPlacer(encoder=encoder, **g), protocol)
+            row.append(f"{protocol} {h}/{n} = {h / n:.1%}")
+        print(f"    {label:28s} " + ", ".join(row))
 
 
 def knowledge_coverage(scenarios, encoder) -> None:

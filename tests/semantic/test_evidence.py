@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from deskorg.errors import InvalidParameterError
 from deskorg.semantic.evidence import ExplainedPlacer, apply_rules, loo_accuracy
 
 COLOUR = (["red stapler", "red notebook", "blue stapler", "blue mug", "red mug", "blue notebook"],
@@ -84,6 +85,39 @@ def test_nested_leave_one_out_scores_only_the_examples(encoder):
     hits, total, chosen = loo_accuracy([(X, y, ["blue pen"], None)], ExplainedPlacer(encoder=encoder))
     assert total == len(X) and 0 <= hits <= total and sum(chosen.values()) == total
     assert hits == total  # each example by the colour of the others
+
+
+@pytest.mark.parametrize("loo", ["plain", "matched"])
+def test_the_matched_protocol_keeps_the_held_out_place_at_full_weight_and_records_each_miss(encoder, loo):
+    X, y = KIND
+    scenes = [(X, y, ["pear", "doll"], None)]
+    for protocol in ("plain", "matched"):
+        misses: list = []
+        hits, total, _ = loo_accuracy(scenes, ExplainedPlacer(encoder=encoder, loo=loo), protocol, misses)
+        assert total == len(X) and len(misses) == total - hits
+        assert all(0 <= i < len(X) and place != y[i] for _, i, place, _ in misses)
+    with pytest.raises(InvalidParameterError, match="protocol"):
+        loo_accuracy(scenes, ExplainedPlacer(encoder=encoder), "random")
+    with pytest.raises(InvalidParameterError, match="loo"):
+        ExplainedPlacer(encoder=encoder, loo="random").fit(X, y)
+
+
+def test_the_development_scenarios_are_placed_as_their_rules_say(encoder):
+    # written before they were scored (tests/semantic/data/dev_scenarios.yml): people who sort by colour,
+    # owner, state or material across kinds, mixtures, and people who sort by kind though names state colours
+    from pathlib import Path
+
+    from deskorg.semantic.tidybot import read_scenarios
+
+    scenarios = read_scenarios(Path(__file__).parent / "data" / "dev_scenarios.yml")
+    assert len(scenarios) >= 12
+    for s in scenarios:
+        X, y = [o for o, _ in s.seen], [r for _, r in s.seen]
+        for unlabeled in (s.unseen_objects, ()):
+            est = ExplainedPlacer(encoder=encoder).fit(X, y, unlabeled=unlabeled, places=s.receptacles)
+            assert list(est.predict(list(s.unseen_objects))) == list(s.answers), (s.index, s.tags, est.explanation_)
+            if "kind-control" in s.tags:
+                assert est.key_ is None, (s.index, est.explanation_)
 
 
 def test_the_neighbours_option_fills_knowledge_the_table_lacks(encoder):

@@ -111,3 +111,31 @@ def test_parameters_follow_sklearn_and_bad_ones_are_named(encoder):
         est.fit(SEEN, PLACES[:-1])
     with pytest.raises(InvalidParameterError, match="one weight per member"):
         CombinedPlacer(encoder=encoder, weights=(1.0,)).fit(SEEN, PLACES)
+
+
+def test_a_leave_one_out_fold_keeps_the_held_out_place_at_the_others_weight():
+    # no encoder: unit vectors by hand; place 0 has one example left of its two, place 1 both of its two
+    rng = np.random.default_rng(3)
+    Z = rng.normal(size=(3, 8))
+    Z /= np.linalg.norm(Z, axis=1, keepdims=True)
+    yi = np.array([0, 1, 1])
+    est = TransductivePlacer(iters=0)
+    est.classes_ = np.array(["a", "b"])
+    est._fit(None, Z, yi, np.zeros((0, 8)))
+    plain = est.prototypes_.copy()
+    est._fit(None, Z, yi, np.zeros((0, 8)), full=np.array([1, 2]))  # nothing short: the same
+    assert np.allclose(est.prototypes_, plain)
+    # with a scene's objects to pull them, the short place is pulled no harder than a full one of the same length
+    U = rng.normal(size=(4, 8))
+    U /= np.linalg.norm(U, axis=1, keepdims=True)
+    short = TransductivePlacer(iters=1, assign_temperature=1e6)  # every object half to each place
+    short.classes_ = est.classes_
+    short._fit(None, Z, yi, U, full=np.array([2, 2]))
+    own_b = Z[1] + Z[2]
+    own_a = Z[0] * np.linalg.norm(own_b)  # scaled to the full place's length
+    expect = np.stack([own_a, own_b]) + short.weight * 0.5 * U.sum(0)
+    assert np.allclose(short.prototypes_, expect / np.linalg.norm(expect, axis=1, keepdims=True), atol=1e-6)
+    light = TransductivePlacer(iters=1, assign_temperature=1e6)
+    light.classes_ = est.classes_
+    light._fit(None, Z, yi, U)
+    assert not np.allclose(light.prototypes_[0], short.prototypes_[0])

@@ -11,7 +11,10 @@
   ``name_weight`` of an example.
 
 For one person it tries the embedding alone and the embedding times each attribute's evidence (raised to
-``strength``), and keeps the one with the most of its own examples right by leave-one-out.  An attribute
+``strength``), and keeps the one with the most of its own examples right by leave-one-out, in folds that
+mimic placing a new object (``loo="matched"``: the held-out example's place keeps the weight of the others,
+as no place is an example short when new objects come, and the held-out name is among the objects to place
+only when the scene has some).  An attribute
 must be ahead of the embedding alone by ``margin`` examples (``knowledge_margin`` more for one only the
 world knowledge gives: fragility, hazard, frequency); on a tie (``ties="pure"``) it wins only when it
 explains every example by itself (each has a value, each value is in one place).  ``explanation_`` says it in words (``"sorts by colour"``), ``key_`` is the attribute
@@ -165,6 +168,7 @@ class ExplainedPlacer(PlaceLearner):
         "absent": [Constraint(f"a sequence of keys a name states ({', '.join(STATED_KEYS)})",
                               lambda v: isinstance(v, (list, tuple)) and all(k in STATED_KEYS for k in v))],
         "unknown": [one_of("kind", "open")], "support": [integer(1, 1000)], "named_knowledge": BOOL,
+        "loo": [one_of("plain", "matched")],
         "templates": TEMPLATES_PARAM, "encoder": ENCODER}
 
     def __init__(self, *, weights: Sequence[float] = DEFAULT_WEIGHTS, strength: float = 2.0,
@@ -172,8 +176,8 @@ class ExplainedPlacer(PlaceLearner):
                  name_mix: float = 0.1, rule_center: str = "examples",
                  knowledge: bool | Sequence[str] = DEFAULT_KNOWLEDGE, knowledge_margin: int = 1,
                  ties: str = "pure", neighbours: float | None = None, keys: Sequence[str] = KEYS,
-                 absent: Sequence[str] = ABSENT_KEYS, unknown: str = "open", support: int = 2, named_knowledge: bool = True, templates: Sequence[str] = TEMPLATES,
-                 encoder=None):
+                 absent: Sequence[str] = ABSENT_KEYS, unknown: str = "open", support: int = 2, named_knowledge: bool = True, loo: str = "matched",
+                 templates: Sequence[str] = TEMPLATES, encoder=None):
         self.weights = weights
         self.strength = strength
         self.name_weight = name_weight
@@ -191,6 +195,7 @@ class ExplainedPlacer(PlaceLearner):
         self.unknown = unknown
         self.support = support
         self.named_knowledge = named_knowledge
+        self.loo = loo
         self.templates = templates
         self.encoder = encoder
 
@@ -291,9 +296,11 @@ def _fill_from_neighbours(A: list[dict], names: list[str], params) -> None:
 
 # -- the evidence ---------------------------------------------------------------------------------------
 
-def _embedding(ctx: _Context, train: np.ndarray, Q: tuple, U: np.ndarray, params) -> np.ndarray:
+def _embedding(ctx: _Context, train: np.ndarray, Q: tuple, U: np.ndarray, params, full=None) -> np.ndarray:
     """(q, places) probabilities from the embedding learners fitted on the examples ``train``; ``Q`` holds the
-    queries centred on the scene and centred as the rule member's space is."""
+    queries centred on the scene and centred as the rule member's space is; ``full`` (per place, optional) each
+    place's count of examples in the whole scene, for a leave-one-out fold that keeps every place at its weight
+    (:meth:`~deskorg.semantic.places.TransductivePlacer._fit`)."""
     Q, Qr = Q
     P = len(ctx.places)
     yt = ctx.y[train]
@@ -306,7 +313,11 @@ def _embedding(ctx: _Context, train: np.ndarray, Q: tuple, U: np.ndarray, params
             est = ctx.members[member]
             est.classes_ = np.array([ctx.places[j] for j in have])
             rule = member == "rule"
-            est._fit([ctx.X[i] for i in train], (ctx.Zr if rule else ctx.Z)[train], np.searchsorted(have, yt), U)
+            args = ([ctx.X[i] for i in train], (ctx.Zr if rule else ctx.Z)[train], np.searchsorted(have, yt), U)
+            if full is not None and member == "transductive":
+                est._fit(*args, full=full[have])
+            else:
+                est._fit(*args)
             out[:, have] += w * est._proba([None] * len(Q), Qr if rule else Q)
         out /= max(sum(params.weights), 1e-12)
     if params.name_mix and len(have):
@@ -398,12 +409,20 @@ class _Counts:
         return out / out.sum(1, keepdims=True)
 
 
-def _probs(ctx, train, Q, QA, key, params, U) -> np.ndarray:
-    p = _embedding(ctx, train, Q, U, params)
+def _probs(ctx, train, Q, QA, key, params, U, full=None) -> np.ndarray:
+    p = _embedding(ctx, train, Q, U, params, full)
     if key is not None:
         values = [_value(a, key, params) for a in QA]
         p = p * _Counts(ctx, train, key, params).evidence(values, params) ** params.strength
     return p / np.maximum(p.sum(1, keepdims=True), 1e-300)
+
+
+def _fold_unlabeled(ctx: _Context, i: int, loo: str) -> np.ndarray:
+    """The unlabeled objects of the fold holding example ``i`` out: it is among them, as an object to place is
+    among the scene's; "matched" leaves it out when the scene has none (each object placed alone)."""
+    if loo == "matched" and not len(ctx.U):
+        return ctx.U
+    return np.vstack([ctx.Z[i:i + 1], ctx.U])
 
 
 def _choose(ctx: _Context, params, train: np.ndarray | None = None) -> dict:
@@ -413,12 +432,13 @@ def _choose(ctx: _Context, params, train: np.ndarray | None = None) -> dict:
     counts = {k: c for k in params.keys if (c := _Counts(ctx, train, k, params)).candidate(params.support)}
     hits = {k: 0 for k in [None, *counts]}
     ll = {k: 0.0 for k in hits}
+    full = np.bincount(ctx.y[train], minlength=len(ctx.places)) if params.loo == "matched" else None
     for i in train:
         rest = train[train != i]
         if not len(rest):
             continue
-        U = np.vstack([ctx.Z[i:i + 1], ctx.U])
-        emb = _embedding(ctx, rest, (ctx.Z[i:i + 1], ctx.Zr[i:i + 1]), U, params)[0]
+        U = _fold_unlabeled(ctx, i, params.loo)
+        emb = _embedding(ctx, rest, (ctx.Z[i:i + 1], ctx.Zr[i:i + 1]), U, params, full)[0]
         truth = ctx.y[i]
         for k in hits:
             p = emb
@@ -542,22 +562,32 @@ def apply_rules(rules: Sequence[Rule], objects: Sequence, *, encoder=None,
     return [str(p) for p in out]
 
 
-def loo_accuracy(scenes: Sequence[tuple], params: ExplainedPlacer) -> tuple[int, int, dict]:
+def loo_accuracy(scenes: Sequence[tuple], params: ExplainedPlacer, protocol: str = "plain",
+                 misses: list | None = None) -> tuple[int, int, dict]:
     """Nested leave-one-out on the examples of ``scenes`` (``(X, y, unlabeled, places)``): each example placed
-    by the placer fitted on the scene's other examples, its explanation chosen on those alone.  Returns
-    ``(hits, total, {explanation key: times chosen})``; nothing but the examples is scored."""
+    by the placer fitted on the scene's other examples, its explanation chosen on those alone.  ``protocol``
+    "plain" leaves the held-out example's place one example light; "matched" keeps it at the weight of the
+    others (:meth:`~deskorg.semantic.places.TransductivePlacer._fit`), as every place is when new objects
+    are placed.  Returns ``(hits, total, {explanation key: times chosen})``; nothing but the examples is
+    scored.  ``misses`` (a list) gets ``(scene index, example index, place predicted, key)`` of each miss."""
+    if protocol not in ("plain", "matched"):
+        raise InvalidParameterError(f"protocol {protocol!r} is not 'plain' or 'matched'")
     hits = total = 0
     chosen: dict = {}
     params.check_params()
-    for X, y, unlabeled, places in scenes:
+    for s, (X, y, unlabeled, places) in enumerate(scenes):
         ctx = params._context(list(X), [str(p) for p in y], list(unlabeled), places)
         every = np.arange(len(ctx.X))
+        full = np.bincount(ctx.y, minlength=len(ctx.places)) if protocol == "matched" else None
         for i in every:
             rest = every[every != i]
             key, _ = _select(ctx, params, rest)
             chosen[key or KIND] = chosen.get(key or KIND, 0) + 1
             p = _probs(ctx, rest, (ctx.Z[i:i + 1], ctx.Zr[i:i + 1]), [ctx.A[i]], key, params,
-                       np.vstack([ctx.Z[i:i + 1], ctx.U]))
-            hits += int(p[0].argmax() == ctx.y[i])
+                       _fold_unlabeled(ctx, i, protocol), full)
+            got = int(p[0].argmax())
+            hits += int(got == ctx.y[i])
             total += 1
+            if misses is not None and got != ctx.y[i]:
+                misses.append((s, int(i), ctx.places[got], key))
     return hits, total, chosen

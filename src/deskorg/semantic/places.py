@@ -277,9 +277,23 @@ class TransductivePlacer(PlaceLearner):
         self.weight = weight
         self.assign_temperature = assign_temperature
 
-    def _fit(self, X, Z, yi, U):
+    def _fit(self, X, Z, yi, U, full=None):
+        # ``full`` (optional, per place): how many examples each place has in the whole scene.  A leave-one-out
+        # fold holds one out, so its place's sum is lighter and the unlabeled objects (the held-out one among
+        # them) pull it harder than any place is pulled when new objects are placed; a place short of its
+        # count is scaled to the mean length of the others' sums (by count when every place is short)
         k = len(self.classes_)
         own = np.stack([Z[yi == j].sum(0) for j in range(k)])
+        if full is not None:
+            counts = np.bincount(yi, minlength=k).astype(own.dtype)
+            full = np.asarray(full, dtype=own.dtype)
+            short = counts < full
+            if short.any():
+                norms = np.sqrt(np.einsum("ij,ij->i", own, own))
+                if short.all():
+                    own = own * (full / np.maximum(counts, 1))[:, None]
+                else:
+                    own[short] *= (norms[~short].mean() / np.maximum(norms[short], 1e-12))[:, None]
         P = unit(own)
         for _ in range(self.iters if len(U) else 0):
             q = softmax(U @ P.T, self.assign_temperature)
