@@ -234,7 +234,7 @@ EXPLAINED_GRID = [
     {}, {"strength": 0.0}, {"strength": 1.0}, {"strength": 4.0}, {"margin": 1}, {"ties": "kind"}, {"ties": "likelihood"},
     {"name_weight": 0.0}, {"name_mix": 0.0}, {"name_mix": 0.05}, {"name_mix": 0.2}, {"name_mix": 0.35},
     {"rule_center": "scene"}, {"knowledge": False}, {"knowledge": True}, {"knowledge_margin": 0},
-    {"knowledge_margin": 2}, {"neighbours": 0.5}, {"neighbours": 0.6}, {"neighbours": 0.7},
+    {"knowledge_margin": 1}, {"neighbours": 0.5}, {"neighbours": 0.6}, {"neighbours": 0.7},
     {"weights": (0.75, 0, 0, 0.25)}, {"weights": (0.25, 0, 0, 0.75)}, {"weights": (0.5, 0.25, 0, 0.25)},
     {"weights": (0.5, 0, 0.25, 0.25)}, {"strength": 3.0}, {"smoothing": 0.05}, {"smoothing": 0.3},
     {"empty_scale": 0.25}, {"name_weight": 2.0},
@@ -243,8 +243,8 @@ EXPLAINED_GRID = [
     {"absent": ()}, {"unknown": "kind"}, {"support": 1}, {"absent": (), "unknown": "kind", "support": 1},
     {"support": 3}, {"absent": ("color", "tone", "owner", "state")},
     {"absent": ("color", "owner", "state", "size", "material")},
-    # the table's size, weight, ... only where no place is named for one (the last stop's behaviour)
-    {"named_knowledge": False},
+    # the table's size, weight, ... also where a place is named for one (the last stop's default)
+    {"named_knowledge": True},
     # the per-person choice's own leave-one-out leaving the held-out example's place light (before this stop)
     {"loo": "plain"},
 ]

@@ -201,10 +201,10 @@ def test_a_place_named_for_a_size_reads_the_size_the_world_knows(encoder):
     y = ["large shelf", "large shelf", "small drawer", "small drawer", "large shelf", "small drawer"]
     objects, expected = ["stapler", "laptop", "thumbtack", "lamp"], ["small drawer", "large shelf", "small drawer",
                                                                      "large shelf"]
-    est = ExplainedPlacer(encoder=encoder).fit(X, y, unlabeled=objects)
+    est = ExplainedPlacer(encoder=encoder, named_knowledge=True).fit(X, y, unlabeled=objects)
     assert est.key_ == "size" and "size" in est.knowledge_
     assert list(est.predict(objects)) == expected
     assert apply_rules(est.rules_, X, encoder=encoder) == y and apply_rules(est.rules_, objects, encoder=encoder) == expected
     # unnamed places read only the default keys of the table, and the kind alone misplaces the stapler
-    off = ExplainedPlacer(encoder=encoder, named_knowledge=False).fit(X, y, unlabeled=objects)
+    off = ExplainedPlacer(encoder=encoder).fit(X, y, unlabeled=objects)  # the default since the table's second pass
     assert "size" not in off.knowledge_ and list(off.predict(objects)) != expected

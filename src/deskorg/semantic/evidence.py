@@ -174,9 +174,9 @@ class ExplainedPlacer(PlaceLearner):
     def __init__(self, *, weights: Sequence[float] = DEFAULT_WEIGHTS, strength: float = 2.0,
                  name_weight: float = 1.0, smoothing: float = 0.1, margin: int = 0, empty_scale: float = 0.5,
                  name_mix: float = 0.1, rule_center: str = "examples",
-                 knowledge: bool | Sequence[str] = DEFAULT_KNOWLEDGE, knowledge_margin: int = 1,
+                 knowledge: bool | Sequence[str] = DEFAULT_KNOWLEDGE, knowledge_margin: int = 2,
                  ties: str = "pure", neighbours: float | None = None, keys: Sequence[str] = KEYS,
-                 absent: Sequence[str] = ABSENT_KEYS, unknown: str = "open", support: int = 2, named_knowledge: bool = True, loo: str = "matched",
+                 absent: Sequence[str] = ABSENT_KEYS, unknown: str = "open", support: int = 2, named_knowledge: bool = False, loo: str = "matched",
                  templates: Sequence[str] = TEMPLATES, encoder=None):
         self.weights = weights
         self.strength = strength
