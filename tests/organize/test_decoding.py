@@ -345,6 +345,17 @@ def test_two_object_fast_path_agrees_with_the_lp(wa, da, wb, db, upright, option
     assert _pairs.geometry_cuts(geo, quad, local, members=members) == fast
 
 
+def test_an_object_filling_its_quadrant_has_a_centre_range_not_an_empty_one():
+    # 0.09375 + 0.25 / 2 exceeds 0.21875 - 0.25 / 2 by a rounding: the LP's bounds were lb > ub, which scipy
+    # 1.11-1.14's HiGHS called infeasible (hypothesis found it at the declared minimum scipy 1.11.1)
+    scene = Scene("s", (box("a", 0, 0, w=0.5, d=0.25), box("b", 0, 0, w=0.25, d=0.5)), Desk(1.0, 0.375))
+    geo = Geometry(scene)
+    for i in ("a", "b"):
+        for lo, hi in geo._centre_box({"a": 1, "b": 1}, i, {}):
+            assert lo <= hi, (i, lo, hi)
+    assert geo.conflict({"a": 1, "b": 1}, {("a", "b"): ("IN", "NONE")}, ("a", "b")) is None
+
+
 def test_two_object_fast_path_decides_clear_cases():
     scene = Scene("s", (box("a", 0, 0, w=0.06, d=0.11), box("b", 0, 0, w=0.06, d=0.11)), STUDY_DESK)
     geo = Geometry(scene)
