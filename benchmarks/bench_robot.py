@@ -1096,6 +1096,9 @@ def report_mobile(results, cpu, seconds: float, wanted: int) -> None:
     report_steps(steps, "  panda-mobile steps")
     print("  by step kind (ok / not ok / reported ok but failing the 3-D check): "
           + "; ".join(f"{k} {v[0]}/{v[1]}/{v[2]}" for k, v in sorted(kinds.items())))
+    for s in steps:
+        if s["outcome"] != "ok":
+            print(f"  not ok: step {s['step']} {s['object']} ({s['step_kind']}): {s['detail'][:160]}")
     ok = sum(s["outcome"] == "ok" for s in steps)
     lies = sum(s["false_ok"] for s in steps)
     TARGETS.check("panda-mobile study desks: >= 95% of the simulated steps ok", ok >= 0.95 * len(steps),
