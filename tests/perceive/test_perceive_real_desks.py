@@ -215,3 +215,33 @@ def test_the_scene_says_the_builtin_segmenter_names_nothing():
 def test_a_drawn_desk_too_small_for_its_objects_is_an_input_error():
     with pytest.raises(InputError, match="n_objects 40: could not place that many objects apart on a 0.3 x 0.2 m"):
         synth_photo(40, seed=0, desk=Desk(0.3, 0.2))
+
+
+def test_the_desks_spread_is_learnt_from_the_desk_not_from_sheets_covering_a_third_of_it(monkeypatch):
+    import deskorg.perceive.segment as seg
+
+    rng = np.random.default_rng(4)
+    img = np.full((400, 600, 3), (90, 130, 170), np.float64) + rng.normal(0, 3, (400, 600, 3))
+    img[:, :200] += 40  # white-ish sheets over a third of a wooden desk
+    lab = lab_float(np.clip(img, 0, 255).astype(np.uint8))
+    bg = desk_model(lab)
+    d2 = spread_distance(lab, bg)
+    assert np.median(d2[:, 300:]) < 5 and np.median(d2[:, :200]) > 35  # the sheets lie outside it
+    monkeypatch.setattr(seg, "SPREAD_START", 0.75)  # a start taking the sheets in: they pass for desk
+    assert np.median(spread_distance(lab, bg)[:, :200]) < 35
+
+
+def test_a_sheet_cut_off_by_one_side_of_the_frame_is_an_object_a_strip_along_two_sides_is_not(monkeypatch):
+    import deskorg.perceive.segment as seg
+
+    rng = np.random.default_rng(3)
+    img = np.full((500, 800, 3), (95, 140, 185), np.float64)  # wood filling the view, 0.8 x 0.5 m
+    img += 10 * np.sin(np.arange(800) / 9.0)[None, :, None]
+    img = np.clip(img + rng.normal(0, 4, img.shape), 0, 255).astype(np.uint8)
+    cv2.rectangle(img, (300, 250), (560, 499), (238, 240, 242), cv2.FILLED)  # a sheet running off the near edge
+    cv2.rectangle(img, (690, 120), (799, 499), (60, 62, 66), cv2.FILLED)  # the floor beside the desk: two sides
+    masks = segment(img, 1000.0)
+    assert len(masks) == 1 and masks[0][400, 430] and not masks[0][300, 740]
+    assert 0.8 * 261 * 250 < masks[0].sum() < 1.1 * 261 * 250
+    monkeypatch.setattr(seg, "RECT_FILL", 9.0)  # every large piece along the frame dropped, as before
+    assert segment(img, 1000.0) == []

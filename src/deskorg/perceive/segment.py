@@ -34,15 +34,17 @@ a ring that would otherwise cut a notch; closing each object alone does not merg
 beside it), holes (highlights, printed labels) are filled, and connected components smaller than
 ``min_area`` m^2 (default 5 cm^2) are dropped, and so is a large piece (over ``MAX_EDGE_AREA`` of the
 view) running along the view's edge (over ``MAX_EDGE_SHARE`` of its outline): the floor, a wall or a
-chair where the desk fills the photo.  Each outline is then moved to
+chair where the desk fills the photo, unless it touches one side of the view only and fills its
+minimum-area rectangle (``RECT_FILL``): a sheet, a laptop or a keyboard the photo cuts off.  Each outline is then moved to
 half contrast between the desk and the object (:func:`refine`), so that
 blurred edges do not inflate the area.  Touching objects of different colours are split
 (:func:`split_by_colour`, ``split``); touching objects of one colour are told apart by shape where they
 can be (a neck, a pen-like limb, straight strokes: :mod:`deskorg.perceive.touching`, ``necks`` and
 ``strokes``), else stay one component: for cluttered desks use an instance detector (COCO input).
 
-The thresholds were chosen on the 8 ``train`` photos of ``benchmarks/data/real-desks`` (and checked on
-the drawn photos of ``deskorg.perceive.synth``), never on the held-out ones.
+The thresholds were chosen on the ``train`` photos of ``benchmarks/data/real-desks`` (8 at first, 28
+since stop 37: ``SPREAD_START`` and ``RECT_FILL``) and checked on the drawn photos of
+``deskorg.perceive.synth``, never on the held-out ones.
 """
 
 from __future__ import annotations
@@ -86,6 +88,10 @@ class SegmentParams:
                 raise InputError(f"SegmentParams.{name} = {getattr(self, name)!r}: expected True or False")
 
 
+#: the desk's spread is first estimated from this share of sampled pixels, the closest to the desk's field:
+#: objects may cover up to half of a desk seen whole (sheets of paper, a laptop), and a start that takes
+#: them in widens the spread until they pass for desk
+SPREAD_START = 0.6
 #: how much a darkening counts in the spread distance (a shadow darkens; see :func:`spread_distance`)
 SHADOW_WEIGHT = 0.5
 #: a component with more of its outline than this along the view's edge, and larger than MAX_EDGE_AREA of the
@@ -166,7 +172,7 @@ def spread_distance(lab: np.ndarray, bg: np.ndarray, samples: int = 50_000, seed
         cov = np.cov((s[keep] - mu).T) + np.eye(3) * 0.5
         inv = np.linalg.inv(cov)
         d = np.einsum("ij,jk,ik->i", s - mu, inv, s - mu)
-        keep = d < (np.quantile(d, 0.75) if i == 0 else 11.34)
+        keep = d < (np.quantile(d, SPREAD_START) if i == 0 else 11.34)
         mu = s[keep].mean(axis=0)
     x = r - mu.astype(np.float32)
     return np.einsum("ij,jk,ik->i", x, inv.astype(np.float32), x).reshape(lab.shape[:2])
@@ -438,6 +444,20 @@ def _by_shape(m: np.ndarray, px_per_m: float, min_px: float, params: SegmentPara
 #: an object that came away from a large piece along the frame touches the frame with at most this share of
 #: its outline
 FRAME_TOUCH = 0.05
+#: a large piece along one side of the frame only that fills at least this share of its minimum-area
+#: rectangle is an object the photo cuts off (a sheet, a laptop, a keyboard): a chair's seat or an arm is
+#: rounder or tapered, and a strip of floor or wall beside the desk runs along two sides or more
+RECT_FILL = 0.88
+
+
+def _cut_off_object(c: np.ndarray, edge: int, h: int, w: int) -> bool:
+    """Whether outline ``c``, touching the view's edge, is a rectangular thing one side of the frame cuts
+    off."""
+    p = c.reshape(-1, 2)
+    sides = int(p[:, 0].min() <= edge) + int(p[:, 1].min() <= edge) + int(p[:, 0].max() >= w - 1 - edge) \
+        + int(p[:, 1].max() >= h - 1 - edge)
+    (_, _), (rw, rh), _ = cv2.minAreaRect(c)
+    return sides == 1 and cv2.contourArea(c) >= RECT_FILL * rw * rh
 
 
 def _outline(m: np.ndarray) -> np.ndarray:
@@ -476,7 +496,8 @@ def components(mask: np.ndarray, px_per_m: float, params: SegmentParams = Segmen
         m = np.zeros(mask.shape, np.uint8)
         cv2.drawContours(m, [c], -1, 255, thickness=cv2.FILLED)
         wholes = [m > 0]
-        if _along_frame(c, edge, h, w) > MAX_EDGE_SHARE and cv2.contourArea(c) > MAX_EDGE_AREA * h * w:
+        if (_along_frame(c, edge, h, w) > MAX_EDGE_SHARE and cv2.contourArea(c) > MAX_EDGE_AREA * h * w
+                and not _cut_off_object(c, edge, h, w)):
             # a large thing along the desk's edge is the floor, a wall, a chair, an arm: not on the desk; an
             # object pressed against it (scissors in a hand) is what comes away from it by colour and lies in
             # view
