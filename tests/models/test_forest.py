@@ -263,3 +263,34 @@ def test_grown_forest_is_scikit_learns_random_forest_node_for_node(study, leaf, 
     # where this scikit-learn's builder is not there (or takes other arguments), the forest itself is grown
     monkeypatch.setattr(forest, "_tree_builder", lambda: None)
     assert _same_ensemble(grow_forest(x, y, 15, leaf, 11, len(RELATIONS), 0.01), want)
+
+
+def test_grown_forest_builds_trees_that_take_category_counts(study, monkeypatch):
+    # scikit-learn 1.10's Tree also takes each feature's category count: the builder retries with -1 for every
+    # feature (none is categorical) instead of falling back to the slower forest
+    import deskorg.models.forest as forest
+    from deskorg.models.forest import TreeEnsemble, grow_forest
+
+    parts = forest._tree_builder()
+    real_tree = parts[3]
+    seen = []
+
+    def tree_1_10(n_features, counts, n_outputs, *rest):
+        if len(rest) != 1:
+            raise TypeError("Tree() takes exactly 4 positional arguments (3 given)")
+        seen.append(rest[0])
+        return real_tree(n_features, counts, n_outputs)
+
+    monkeypatch.setattr(forest, "_tree_builder", lambda: parts[:3] + (tree_1_10,) + parts[4:])
+    pi, pj = F.ordered_pairs(7)
+    x = np.vstack([F.fixed_pair_rows(F.encode_objects(s, "HUV")) for s in study[:20]])
+    y = np.concatenate([[RELATIONS.index(s.relations.dir[(s.ids[a], s.ids[b])]) for a, b in zip(pi, pj)]
+                        for s in study[:20]])
+    want = TreeEnsemble.from_forest(RandomForestClassifier(n_estimators=5, random_state=3).fit(x, y),
+                                    len(RELATIONS), 0.0)
+    fitted = []
+    real_fit = RandomForestClassifier.fit
+    monkeypatch.setattr(RandomForestClassifier, "fit",
+                        lambda self, *a, **k: fitted.append(1) or real_fit(self, *a, **k))
+    assert _same_ensemble(grow_forest(x, y, 5, 1, 3, len(RELATIONS), 0.0), want) and not fitted
+    assert len(seen) == 5 and all(c.dtype == np.intp and c.shape == (x.shape[1],) and (c == -1).all() for c in seen)

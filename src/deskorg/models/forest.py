@@ -129,6 +129,16 @@ def _tree_builder():
     return Gini, BestSplitter, DepthFirstTreeBuilder, Tree, _generate_sample_indices, takes_weight
 
 
+def _new_tree(Tree, n_features: int, counts: np.ndarray):
+    """An empty single-output classification tree of this scikit-learn."""
+    try:
+        return Tree(n_features, counts, 1)
+    except TypeError:
+        # scikit-learn 1.10 (the lock's release on Python >= 3.12) also takes each feature's category count,
+        # -1 for a feature that is not categorical, as its own DecisionTreeClassifier passes for ours
+        return Tree(n_features, counts, 1, np.full(n_features, -1, dtype=np.intp))
+
+
 def grow_forest(x: np.ndarray, y: np.ndarray, n_trees: int, min_samples_leaf: int, random_state,
                 n_classes: int, smoothing: float = 0.0) -> "TreeEnsemble":
     """Exactly ``RandomForestClassifier(n_trees, min_samples_leaf=min_samples_leaf, random_state=random_state)``
@@ -166,7 +176,7 @@ def grow_forest(x: np.ndarray, y: np.ndarray, n_trees: int, min_samples_leaf: in
                     idx = draw(seed, n, n)
                 weight = np.bincount(idx, minlength=n).astype(np.float64)
                 splitter = BestSplitter(Gini(1, counts), max_features, min_samples_leaf, 0.0, state, None)
-                tree = Tree(n_features, counts, 1)
+                tree = _new_tree(Tree, n_features, counts)
                 DepthFirstTreeBuilder(splitter, max(2, 2 * min_samples_leaf), min_samples_leaf, 0.0,
                                       np.iinfo(np.int32).max, 0.0).build(tree, x, yy, weight, None)
                 trees.append(tree)
