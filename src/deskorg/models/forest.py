@@ -15,6 +15,7 @@ one did.  Features: :mod:`deskorg.models.features`.
 
 from __future__ import annotations
 
+import functools
 from typing import Sequence
 
 import numpy as np
@@ -112,6 +113,7 @@ def auto_trees(quad_rows: int, rel_rows: int) -> int:
     return max(MIN_AUTO_TREES, min(AUTO_TREES, AUTO_BYTES // max(1, forest_bytes(1, quad_rows, rel_rows))))
 
 
+@functools.lru_cache(maxsize=1)
 def _tree_builder():
     """scikit-learn's tree builder and its bootstrap draw, or None where this scikit-learn does not offer them
     as :func:`grow_forest` calls them (then it grows a ``RandomForestClassifier``)."""
@@ -181,7 +183,7 @@ def grow_forest(x: np.ndarray, y: np.ndarray, n_trees: int, min_samples_leaf: in
                                       np.iinfo(np.int32).max, 0.0).build(tree, x, yy, weight, None)
                 trees.append(tree)
         except TypeError:
-            parts = None
+            pass  # this scikit-learn's builder takes other arguments: the forest itself is grown below
         else:
             return TreeEnsemble.from_trees(trees, classes, n_features, n_classes, smoothing)
     forest = RandomForestClassifier(n_estimators=int(n_trees), criterion="gini", max_depth=None,
