@@ -140,6 +140,31 @@ def test_upright_footprint_used_in_container():
     assert annotate_relations(out) == r
 
 
+def test_an_object_filling_its_quadrant_gets_a_centre_range_not_a_reversed_one(monkeypatch):
+    # On a 0.33 m wide desk quadrant 1 spans x in [0.02, 0.145]; a box exactly that wide gave the MILP the x
+    # bounds (x0 + w/2, x1 - w/2), reversed by 1.4e-17, which scipy 1.11-1.14's HiGHS calls infeasible (the
+    # twin of Geometry._centre_box's bug)
+    desk = Desk(0.33, 0.6)
+    x0, _, x1, _ = quadrant_region(desk, 1, MARGIN)
+    assert x0 + (x1 - x0) / 2 > x1 - (x1 - x0) / 2  # the rounding this test is about
+    scene = Scene("s", (box("a", 0, 0, w=x1 - x0, d=0.05).unplaced(), box("b", 0, 0, w=0.05, d=0.05).unplaced()), desk)
+    r = Relations(quad={"a": 1, "b": 1}, dir={("a", "b"): "N", ("b", "a"): "S"})
+    import deskorg.organize.layouts as layouts
+
+    seen = []
+
+    def spy(*args, bounds, **kwargs):
+        seen.append(bounds)
+        return milp(*args, bounds=bounds, **kwargs)
+
+    milp = layouts.milp
+    monkeypatch.setattr(layouts, "milp", spy)
+    out = layout(scene, r)
+    assert seen and all(np.all(b.lb <= b.ub) for b in seen)
+    assert annotate_relations(out) == r
+    _check_geometry(out, r)
+
+
 def test_missing_footprint_named():
     scene = Scene("s", (box("a", 0, 0).unplaced(), replace(box("b", 0, 0), w=None).unplaced()), STUDY_DESK)
     r = Relations(quad={"a": 1, "b": 3}, dir={("a", "b"): "NONE", ("b", "a"): "NONE"})

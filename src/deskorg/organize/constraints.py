@@ -233,10 +233,11 @@ def footprint_size(o: DeskObject, contained: bool) -> tuple[float, float]:
     return (float(o.w), float(o.d)) if o.w is not None and o.d is not None else (0.0, 0.0)
 
 
-def _span(lo: float, hi: float, size: float) -> tuple[float, float]:
-    """The range a centre may take for a ``size`` wide footprint inside [lo, hi]: a single point when it fills it
-    (``lo + size / 2`` can exceed ``hi - size / 2`` by a rounding, bounds no LP solver need accept: scipy 1.11-1.14's
-    HiGHS called such an LP infeasible)."""
+def centre_span(lo: float, hi: float, size: float) -> tuple[float, float]:
+    """The range a centre may take for a ``size`` wide footprint inside [lo, hi], never reversed: a single point
+    when it fills it (``lo + size / 2`` can exceed ``hi - size / 2`` by a rounding, bounds no LP solver need
+    accept: scipy 1.11-1.14's HiGHS called such an LP infeasible).  The decoder's LP and the layout's MILP both
+    take their centre bounds from here."""
     a, b = lo + size / 2, hi - size / 2
     return (a, b) if a <= b else ((lo + hi) / 2, (lo + hi) / 2)
 
@@ -286,7 +287,7 @@ class Geometry:
         w, d = footprint_size(self.objects[i], i in inside)
         # an object too big for a quadrant is treated as fitting here; the layout will name it
         w, d = min(w, x1 - x0), min(d, y1 - y0)
-        return _span(x0, x1, w), _span(y0, y1, d)
+        return centre_span(x0, x1, w), centre_span(y0, y1, d)
 
     def pair_realisable(self, quad, a: str, b: str, option: tuple[str, str]) -> bool | None:
         """Whether two objects alone can take ``option`` (the LP's verdict), or ``None`` when too close to call.

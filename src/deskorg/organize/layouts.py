@@ -55,6 +55,7 @@ from .constraints import (
     MAX_SLACK,
     SIDES,
     Rows,
+    centre_span,
     containers,
     in_footprint,
     preferred_side,
@@ -95,8 +96,8 @@ def _solve_quadrant(scene: Scene, q: int, members: list[str], rel: Relations, in
     for m in members:
         w, d = size[m]
         i = col[m]
-        lo[i], hi[i] = x0 + w / 2, x1 - w / 2
-        lo[n + i], hi[n + i] = y0 + d / 2, y1 - d / 2
+        lo[i], hi[i] = centre_span(x0, x1, w)
+        lo[n + i], hi[n + i] = centre_span(y0, y1, d)
     lo[T], hi[T] = 0.0, MAX_SLACK
     rows = Rows()
     side_rows: list[tuple[list[tuple[int, float]], float, float]] = []  # (coefs without binary, rhs, big-M)
