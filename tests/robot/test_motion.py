@@ -67,6 +67,39 @@ def test_our_search_s_budget_is_cpu_time_not_what_the_wall_clock_lost_to_other_p
     assert np.allclose(way[-1], [0.8, 0.0])
 
 
+def test_work_on_another_thread_such_as_rendering_a_video_does_not_eat_the_search_s_budget():
+    # --video draws frames on a thread of its own; the budget was the process's CPU time, so every second the
+    # renderer ran came off the search's.  Here a thread hashes (hashlib lets go of the GIL, as MuJoCo's renderer
+    # does) while the search faces a wall it cannot pass: it must still get its whole budget of its own CPU
+    import hashlib
+    import threading
+    import time
+
+    wall = lambda q: "the wall" if abs(q[0]) < 0.1 else None  # noqa: E731
+    stop, busy = threading.Event(), []
+
+    def render():
+        c0, data = time.thread_time(), b"x" * (1 << 20)
+        while not stop.is_set():
+            hashlib.sha256(data).digest()
+        busy.append(time.thread_time() - c0)
+
+    other = threading.Thread(target=render, daemon=True)
+    other.start()
+    limit = 0.4
+    try:
+        c0 = time.thread_time()
+        with pytest.raises(motion.NoRoute, match=r"no collision-free route found in 0.4 s CPU"):
+            motion.plan_route([-0.8, 0.0], [0.8, 0.0], wall, low=LOW, high=HIGH, max_iters=10**6, time_limit=limit,
+                              planner="ours")
+        spent = time.thread_time() - c0
+    finally:
+        stop.set()
+        other.join()
+    assert busy[0] > 0.05  # the other thread did work meanwhile (else this test shows nothing)
+    assert spent >= limit
+
+
 def test_no_route_is_refused_with_the_reason():
     with pytest.raises(motion.NoRoute, match="goal configuration itself is in collision: the disc"):
         motion.plan_route([-0.8, 0.0], [0.0, 0.1], discs((0.0, 0.0)), low=LOW, high=HIGH)

@@ -126,8 +126,9 @@ def plan_route(q0: Sequence[float], q1: Sequence[float], hit: Hit, *, low: Seque
     RRTConnect and path simplifier, the default when ``ompl`` is installed: faster at equal settings, see
     :data:`PLANNER`) or ``"ours"``; OMPL's route is held to the same edge check, and ours searches when OMPL finds
     none that passes.  Deterministic for a ``seed``.  Raises :class:`NoRoute` saying why when there is none: an end
-    in collision (no route can help), or the search exhausted ``max_iters`` growths or ``time_limit`` CPU seconds (OMPL's
-    share of it: wall seconds, its own clock)."""
+    in collision (no route can help), or the search exhausted ``max_iters`` growths or ``time_limit`` CPU seconds of the
+    calling thread (other threads' work, such as rendering a video, does not count; OMPL's share of it: wall
+    seconds, its own clock)."""
     a, b = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
     lo, hi = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
     for name, q in (("start", a), ("goal", b)):
@@ -139,9 +140,10 @@ def plan_route(q0: Sequence[float], q1: Sequence[float], hit: Hit, *, low: Seque
     if edge_hit(hit, a, b, resolution) is None:
         return [a, b]
     t0 = time.perf_counter()
-    # our search's budget is CPU seconds: a wall-clock one made a route found at low load fail at load 13 (1298
-    # growths in 5 s) and the outcome depend on what else the machine ran, not on the seed
-    c0 = time.process_time()
+    # our search's budget is this thread's CPU seconds: a wall-clock one made a route found at low load fail at load
+    # 13 (1298 growths in 5 s) and the outcome depend on what else the machine ran, not on the seed; the whole
+    # process's CPU (process_time) also counted --video's render thread drawing frames meanwhile
+    c0 = time.thread_time()
 
     def free(way) -> bool:
         return way is not None and all(edge_hit(hit, p, q, resolution) is None for p, q in zip(way, way[1:]))
@@ -214,13 +216,13 @@ def _ompl_search(a, b, hit: Hit, lo, hi, seed: int, time_limit: float, resolutio
 def _search(a, b, hit: Hit, lo, hi, seed: int, max_iters: int, clock: tuple[float, float], resolution: float,
             step: float, shortcuts: int) -> list[np.ndarray]:
     """RRT-Connect from ``a`` to ``b`` with edges checked at ``resolution``, then shortcut (see plan_route);
-    ``clock``: (the process's CPU time when the whole search began, its limit in CPU seconds)."""
+    ``clock``: (the calling thread's CPU time when the whole search began, its limit in CPU seconds)."""
     rng = np.random.default_rng(seed)
     t0, time_limit = clock
     ta, tb = _Tree(a, max_iters + 2), _Tree(b, max_iters + 2)
     swapped = False
     for it in range(max_iters):
-        if time.process_time() - t0 > time_limit:
+        if time.thread_time() - t0 > time_limit:
             raise NoRoute(f"no collision-free route found in {time_limit:g} s CPU ({it} tree growths)")
         # a goal bias keeps the common case (one detour around one obstacle) short
         u = rng.random()
