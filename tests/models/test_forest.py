@@ -279,7 +279,10 @@ def test_grown_forest_builds_trees_that_take_category_counts(study, monkeypatch)
         if len(rest) != 1:
             raise TypeError("Tree() takes exactly 4 positional arguments (3 given)")
         seen.append(rest[0])
-        return real_tree(n_features, counts, n_outputs)
+        try:
+            return real_tree(n_features, counts, n_outputs)  # a release before 1.10 under the 1.10-shaped check
+        except TypeError:
+            return real_tree(n_features, counts, n_outputs, *rest)  # 1.10 itself
 
     monkeypatch.setattr(forest, "_tree_builder", lambda: parts[:3] + (tree_1_10,) + parts[4:])
     pi, pj = F.ordered_pairs(7)
