@@ -208,3 +208,36 @@ def test_a_place_named_for_a_size_reads_the_size_the_world_knows(encoder):
     # unnamed places read only the default keys of the table, and the kind alone misplaces the stapler
     off = ExplainedPlacer(encoder=encoder).fit(X, y, unlabeled=objects)  # the default since the table's second pass
     assert "size" not in off.knowledge_ and list(off.predict(objects)) != expected
+
+
+@pytest.mark.parametrize("params", [{}, {"loo": "plain"}, {"empty_scale": 0.25, "name_mix": 0.0}])
+@pytest.mark.parametrize("unlabeled", [["pear", "blue pen", "stuffed rabbit"], []])
+def test_the_folds_computed_together_give_every_number_the_folds_one_by_one_give(encoder, params, unlabeled):
+    # the leave-one-out's folds at once (stacked products, each fold's own shapes) must be the fold-by-fold
+    # computation to the bit: nothing the per-person choice scores may move with the speed-up
+    import numpy as np
+
+    from deskorg.semantic import evidence
+
+    X = [*COLOUR[0], "green lamp", "yellow duck", "pink sock"]
+    y = [*COLOUR[1], "shelf", "shelf", "bin"]  # the bin has one example: its fold goes one by one
+    est = ExplainedPlacer(encoder=encoder, **params)
+    ctx = est._context(X, y, unlabeled, ["red tray", "blue tray", "shelf", "bin", "empty crate"])
+    train = np.arange(len(X))
+    full = np.bincount(ctx.y, minlength=len(ctx.places)) if est.loo == "matched" else None
+    together = train[np.bincount(ctx.y)[ctx.y] >= 2]
+    assert len(together) == len(X) - 1
+    got = evidence._fold_embeddings(ctx, train, together, est, full)
+    want = np.stack([evidence._embedding(ctx, train[train != i], (ctx.Z[i:i + 1], ctx.Zr[i:i + 1]),
+                                         evidence._fold_unlabeled(ctx, i, est.loo), est, full)[0] for i in together])
+    assert got.shape == want.shape and np.array_equal(got, want)
+    assert evidence._fold_embeddings(ctx, train, train, est, full) is None  # the bin's fold would empty it
+    # and the whole choice is the same as with every fold one by one
+    fast = evidence._choose(ctx, est)
+    slow_fn = evidence._fold_embeddings
+    try:
+        evidence._fold_embeddings = lambda *a, **k: None
+        slow = evidence._choose(ctx, est)
+    finally:
+        evidence._fold_embeddings = slow_fn
+    assert fast == slow and len(fast) >= 2

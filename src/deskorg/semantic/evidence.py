@@ -340,6 +340,101 @@ def _embedding(ctx: _Context, train: np.ndarray, Q: tuple, U: np.ndarray, params
     return out
 
 
+def _softmax_last(s: np.ndarray, temperature: float) -> np.ndarray:
+    """:func:`~deskorg.semantic.places.softmax` over the last axis of a stack (the same operations per row)."""
+    z = s / temperature
+    z = z - z.max(-1, keepdims=True)
+    p = np.exp(z)
+    return p / p.sum(-1, keepdims=True)
+
+
+#: the members :func:`_fold_embeddings` computes for all folds at once; another member's weight makes it fold by fold
+_STACKED = ("transductive", "rule")
+
+
+def _fold_embeddings(ctx: _Context, train: np.ndarray, folds: np.ndarray, params, full=None) -> np.ndarray | None:
+    """``(len(folds), places)``: row f is ``_embedding(ctx, train without folds[f], (Z, Zr)[folds[f]], fold's
+    unlabeled, params, full)[0]``, every fold at once.  Each fold differs from ``train`` only in its held-out
+    example's place, so the others' sums, words and prototypes are computed once, and the stacked products keep
+    each fold's own shapes (a (1, d) query, the fold's (m, d) unlabeled), so every number is the one the fold by
+    fold computation gives.  ``None`` where that does not hold (a held-out example alone in its place, one place
+    only, or a member other than the transductive and the rule): the caller then goes fold by fold."""
+    if not len(folds) or any(w and m not in _STACKED for w, m in zip(params.weights, MEMBERS)):
+        return None
+    yt = ctx.y[train]
+    have = np.unique(yt)
+    k = len(have)
+    counts = np.bincount(yt, minlength=len(ctx.places))
+    truth = ctx.y[folds]
+    if k < 2 or (counts[truth] < 2).any():  # a fold with one place left, or a place it empties
+        return None
+    F, P, Z, Zr = len(folds), len(ctx.places), ctx.Z, ctx.Zr
+    col = np.searchsorted(have, truth)           # the held-out place's column among ``have``
+    # each fold's examples of its held-out place, the held-out one left out (in train's order)
+    others = [train[(yt == t) & (train != i)] for i, t in zip(folds, truth)]
+    U = ctx.U
+    Q = Z[folds][:, None, :]                     # (F, 1, d): each fold's query, as the fold's (1, d)
+    out = np.zeros((F, P))
+    for w, member in zip(params.weights, MEMBERS):
+        if not w:
+            continue
+        est = ctx.members[member]
+        if member == "transductive":
+            own1 = np.stack([Z[train][yt == j].sum(0) for j in have])
+            own = np.repeat(own1[None], F, 0)
+            for f, rows in enumerate(others):
+                own[f, col[f]] = Z[rows].sum(0)
+            if full is not None:
+                fk = np.asarray(full[have], dtype=own.dtype)
+                fold_counts = np.repeat(counts[have].astype(own.dtype)[None], F, 0)
+                fold_counts[np.arange(F), col] -= 1
+                short = fold_counts < fk
+                if short.any():
+                    # the fold's one short place (its held-out one) scaled to the mean length of the others'
+                    norms1 = np.sqrt(np.einsum("ij,ij->i", own1, own1))
+                    rows = own[np.arange(F), col]
+                    norms_t = np.sqrt(np.einsum("ij,ij->i", rows, rows))
+                    rest_norms = np.stack([np.delete(norms1, c) for c in col])
+                    scale = rest_norms.mean(1) / np.maximum(norms_t, 1e-12)
+                    own[np.arange(F), col] = rows * scale[:, None]
+            Pt = unit(own)
+            if len(U) or params.loo != "matched":
+                Uf = np.empty((F, len(U) + 1, Z.shape[1]), dtype=Z.dtype)
+                Uf[:, 0], Uf[:, 1:] = Z[folds], U
+                for _ in range(est.iters):
+                    q = _softmax_last(Uf @ Pt.transpose(0, 2, 1), est.assign_temperature)
+                    Pt = unit(own + est.weight * (q.transpose(0, 2, 1) @ Uf))
+            proba = _softmax_last((Q @ Pt.transpose(0, 2, 1))[:, 0], est.temperature)
+        else:
+            _, W = est._centred_vocabulary()
+            words1 = [est._place_words(ctx.Zr[train][yt == j]) for j in have]
+            words = np.repeat(np.array(words1)[None], F, 0)
+            for f, rows in enumerate(others):
+                words[f, col[f]] = est._place_words(Zr[rows])
+            S = (Zr[folds][:, None, :] @ W.T)[:, 0]
+            scores = S[np.arange(F)[:, None, None], words].max(-1)
+            proba = _softmax_last(scores, est.temperature)
+        out[:, have] += w * proba
+    out /= max(sum(params.weights), 1e-12)
+    if params.name_mix:
+        out = (1 - params.name_mix) * out
+        out[:, have] += params.name_mix * _softmax_last((Q @ ctx.R[have].T)[:, 0], 0.05)
+    empty = np.setdiff1d(np.arange(P), have)
+    if len(empty) and params.empty_scale > 0:
+        protos1 = np.zeros((P, Z.shape[1]))
+        for j in have:
+            protos1[j] = Z[train][yt == j].mean(0)
+        protos1[empty] = ctx.R[empty]
+        protos = np.repeat(protos1[None], F, 0)
+        for f, rows in enumerate(others):
+            protos[f, truth[f]] = Z[rows].mean(0)
+        pe = _softmax_last((Q @ unit(protos).transpose(0, 2, 1))[:, 0], 0.05)[:, empty]
+        pe = params.empty_scale * pe
+        out = out * (1 - pe.sum(1, keepdims=True))
+        out[:, empty] = pe
+    return out
+
+
 #: the value of a key that a thing's name does not state, for the keys in ``absent`` ("other things")
 ABSENT = ""
 
@@ -433,12 +528,18 @@ def _choose(ctx: _Context, params, train: np.ndarray | None = None) -> dict:
     hits = {k: 0 for k in [None, *counts]}
     ll = {k: 0.0 for k in hits}
     full = np.bincount(ctx.y[train], minlength=len(ctx.places)) if params.loo == "matched" else None
-    for i in train:
-        rest = train[train != i]
-        if not len(rest):
-            continue
-        U = _fold_unlabeled(ctx, i, params.loo)
-        emb = _embedding(ctx, rest, (ctx.Z[i:i + 1], ctx.Zr[i:i + 1]), U, params, full)[0]
+    folds = train if len(train) > 1 else train[:0]
+    # every fold whose held-out example leaves its place another example at once; the others one by one
+    counts_ = np.bincount(ctx.y[train], minlength=len(ctx.places))
+    together = folds[counts_[ctx.y[folds]] >= 2]
+    stacked = _fold_embeddings(ctx, train, together, params, full)
+    row = {int(i): f for f, i in enumerate(together)} if stacked is not None else {}
+    for i in folds:
+        if int(i) in row:
+            emb = stacked[row[int(i)]]
+        else:
+            U = _fold_unlabeled(ctx, i, params.loo)
+            emb = _embedding(ctx, train[train != i], (ctx.Z[i:i + 1], ctx.Zr[i:i + 1]), U, params, full)[0]
         truth = ctx.y[i]
         for k in hits:
             p = emb

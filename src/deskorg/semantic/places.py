@@ -388,25 +388,31 @@ class RulePlacer(PlaceLearner):
         self.vocabulary = vocabulary
         self.word_template = word_template
 
-    def _fit(self, X, Z, yi, U):
+    def _centred_vocabulary(self) -> tuple[list[str], np.ndarray]:
+        """The vocabulary and its vectors centred on ``mean_`` (kept while ``mean_`` is the same object)."""
         words = list(self.vocabulary) if self.vocabulary is not None else load_vocabulary()
         memo = getattr(self, "_centred_words", None)
-        if memo is not None and memo[0] is self.mean_ and memo[1] == words:
-            W, known = memo[2], memo[3]  # leave-one-out refits with the same centre: the words' vectors are the same
-        else:
+        if memo is None or memo[0] is not self.mean_ or memo[1] != words:
+            # leave-one-out refits with the same centre: the words' vectors are the same
             W = self._transform(word_vectors(tuple(words), self.encoder, self.word_template))
-            known = {}
-            self._centred_words = (self.mean_, words, W, known)
-        chosen = []
-        for j in range(len(self.classes_)):
-            rows = Z[yi == j]
-            # a place's words depend only on its examples' vectors: the leave-one-out folds that keep all of a
-            # place's examples ask for the same words again (the same bytes give the same words)
-            key = (self.n_words, rows.shape, rows.dtype.str, rows.tobytes())
-            if key not in known:
-                centre = unit(rows.mean(0))
-                known[key] = [int(i) for i in np.argsort(-(W @ centre), kind="stable")[:self.n_words]]
-            chosen.append(list(known[key]))
+            self._centred_words = memo = (self.mean_, words, W, {})
+        return words, memo[2]
+
+    def _place_words(self, rows: np.ndarray) -> list[int]:
+        """The indices of the ``n_words`` vocabulary words nearest the mean of one place's example vectors
+        ``rows``; call :meth:`_centred_vocabulary` first."""
+        W, known = self._centred_words[2], self._centred_words[3]
+        # a place's words depend only on its examples' vectors: the leave-one-out folds that keep all of a
+        # place's examples ask for the same words again (the same bytes give the same words)
+        key = (self.n_words, rows.shape, rows.dtype.str, rows.tobytes())
+        if key not in known:
+            centre = unit(rows.mean(0))
+            known[key] = [int(i) for i in np.argsort(-(W @ centre), kind="stable")[:self.n_words]]
+        return list(known[key])
+
+    def _fit(self, X, Z, yi, U):
+        words, W = self._centred_vocabulary()
+        chosen = [self._place_words(Z[yi == j]) for j in range(len(self.classes_))]
         self.word_vectors_ = W
         self.word_index_ = chosen
         self.rules_ = {str(c): [words[i] for i in chosen[j]] for j, c in enumerate(self.classes_)}
