@@ -247,6 +247,9 @@ EXPLAINED_GRID = [
     {"named_knowledge": True},
     # the per-person choice's own leave-one-out leaving the held-out example's place light (before this stop)
     {"loo": "plain"},
+    # the table's typical colour and formality (read where the name states none): neither, or one of them
+    {"knowledge": ("fragility", "hazard", "frequency")}, {"knowledge": ("fragility", "hazard", "frequency", "color")},
+    {"knowledge": ("fragility", "hazard", "frequency", "formality")},
 ]
 
 #: the protocols the grid is scored under: "plain" leave-one-out (the held-out example's place one example

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from deskorg.semantic.attributes import KEYS, KNOWN_KEYS, attributes, describe_key, known, stated
+from deskorg.semantic.attributes import KEYS, KNOWN_KEYS, TABLE_KEYS, attributes, describe_key, known, stated
 
 
 @pytest.mark.parametrize("name, expected", [
@@ -80,14 +80,16 @@ def test_the_shipped_tables_parse_and_use_only_known_keys():
             assert key in KEYS and value and phrases
     rows = [ln.split("\t") for ln in root.joinpath("knowledge.tsv").read_text().splitlines()
             if ln and not ln.startswith("#")]
-    assert len(rows) > 1000 and all(len(r) == 2 + len(KNOWN_KEYS) for r in rows)
+    assert len(rows) > 1000 and all(len(r) == 2 + len(TABLE_KEYS) for r in rows)
     allowed = {"size": {"small", "large"}, "weight": {"light", "heavy"}, "temperature": {"frozen", "cold", "room"},
                "fragility": {"fragile", "sturdy"}, "frequency": {"daily", "weekly", "rare"},
                "hazard": {"sharp", "chemical", "flammable", "electric", "medicine", "none"},
                "material": {"metal", "ceramic", "plastic", "glass", "wood", "paper", "fabric", "leather", "rubber",
-                            "stone"}, "kind": {"food", "drink"}}
+                            "stone"}, "kind": {"food", "drink"},
+               "color": {"red", "pink", "orange", "yellow", "green", "blue", "purple", "brown", "beige", "white",
+                         "black", "grey", "clear"}, "formality": {"formal", "casual"}}
     for r in rows:
-        for key, value in zip(KNOWN_KEYS + ("kind",), r[1:]):
+        for key, value in zip(KNOWN_KEYS + ("kind",) + TABLE_KEYS[len(KNOWN_KEYS):], r[1:]):
             assert value == "-" or value in allowed[key], (r[0], key, value)
     names = [" ".join(r[0].lower().split()) for r in rows]
     assert len(set(names)) == len(names)  # one line per object
@@ -206,7 +208,7 @@ def test_any_text_reads_without_error_and_gives_only_table_values():
 
     from deskorg.semantic.attributes import head, knowledge_table
 
-    values = {k: {v.get(k) for v in knowledge_table().values()} for k in KNOWN_KEYS}
+    values = {k: {v.get(k) for v in knowledge_table().values()} for k in TABLE_KEYS}
     words = st.sampled_from(["cup", "of", "bag", "canned", "toy", "pudding", "tea", "box", "shoe", "Tom's", "2",
                              "jar", "honey", "fridge", "-", "x", "stuffed", "soup", "can", "grapefruit"])
 
@@ -214,7 +216,7 @@ def test_any_text_reads_without_error_and_gives_only_table_values():
     @given(st.lists(words, max_size=6).map(" ".join) | st.text(max_size=40))
     def check(name):
         got = known(name)
-        assert all(k in KNOWN_KEYS and v in values[k] for k, v in got.items())
+        assert all(k in TABLE_KEYS and v in values[k] for k, v in got.items())
         assert isinstance(head(name), tuple)
         stated(name)
 
@@ -242,3 +244,33 @@ def test_a_head_the_table_lacks_takes_what_its_family_shares():
     got = known("bubble gun")  # glue, nail, heat, nerf and water guns: small, but no shared hazard
     assert got["size"] == "small" and "hazard" not in got
     assert known("zorblax gizmo") == {}  # no family
+
+
+def test_a_typical_colour_is_the_entry_s_own_and_a_stated_colour_wins():
+    # a banana is yellow and coal black though the names say no colour; a plural reaches a singular (strawberry)
+    assert attributes("banana")["color"] == "yellow" and attributes("coal")["color"] == "black"
+    assert attributes("strawberry")["color"] == "red" and attributes("orange")["color"] == "orange"
+    # words the lexicon reads or an owner's may stand before it; another word makes another thing
+    assert attributes("large banana")["color"] == "yellow" and attributes("Tom's carrots")["color"] == "orange"
+    assert "color" not in known("chocolate milk") and "color" not in known("canned tomatoes")
+    assert attributes("blue banana")["color"] == "blue"
+    # the placer reads it only among the knowledge keys it is given
+    assert "color" not in attributes("banana", knowledge=("fragility",))
+
+
+def test_formality_is_known_for_garments_and_stated_by_a_place_s_name():
+    assert known("dress pants")["formality"] == "formal" and known("blazer")["formality"] == "formal"
+    assert known("hoodie")["formality"] == "casual" and known("ripped jeans")["formality"] == "casual"
+    assert "formality" not in known("shirt")  # a shirt may be either
+    assert stated("casual basket") == {"formality": "casual"} and stated("formal wear rack")["formality"] == "formal"
+
+
+def test_a_compound_does_not_take_its_head_s_material_where_the_table_s_compounds_of_it_disagree():
+    from deskorg.semantic.attributes import _knowledge, _material_varies
+
+    table = _knowledge()
+    pots = [k for k in table if len(k) > 1 and k[-1] == "pot" and "material" in table[k]]
+    assert len(pots) >= 2
+    varies = _material_varies(("pot",), table[("pot",)]["material"], frozenset())
+    assert varies == (3 * sum(table[k]["material"] == table[("pot",)]["material"] for k in pots) < 2 * len(pots))
+    assert known("pot")["material"] == table[("pot",)]["material"]  # the entry itself keeps its own

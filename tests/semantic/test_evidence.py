@@ -241,3 +241,27 @@ def test_the_folds_computed_together_give_every_number_the_folds_one_by_one_give
     finally:
         evidence._fold_embeddings = slow_fn
     assert fast == slow and len(fast) >= 2
+
+
+def test_the_knowledge_development_scenarios_read_typical_colours_and_formality(encoder):
+    # written before the keys were built (tests/semantic/data/dev_knowledge_scenarios.yml): colour sorters whose
+    # things' names state no colour (a banana), formality sorters, and kind-sorting controls beside them
+    from pathlib import Path
+
+    from deskorg.semantic.tidybot import read_scenarios
+
+    scenarios = read_scenarios(Path(__file__).parent / "data" / "dev_knowledge_scenarios.yml")
+    assert len(scenarios) >= 10
+    hits = {(): 0, "alone": 0}
+    for s in scenarios:
+        X, y = [o for o, _ in s.seen], [r for _, r in s.seen]
+        for mode, unlabeled in (((), s.unseen_objects), ("alone", ())):
+            est = ExplainedPlacer(encoder=encoder).fit(X, y, unlabeled=unlabeled, places=s.receptacles)
+            hits[mode] += sum(a == b for a, b in zip(est.predict(list(s.unseen_objects)), s.answers))
+            if "kind-control" in s.tags:
+                assert est.key_ is None, (s.index, est.explanation_)
+            elif mode == () and "colour" in s.tags:
+                assert est.key_ == "color", (s.index, est.explanation_)
+    total = sum(len(s.answers) for s in scenarios)
+    # without the table's typical colour and formality (the last default) these were 53 and 51 of 62
+    assert hits[()] >= total - 1 and hits["alone"] >= total - 4, hits

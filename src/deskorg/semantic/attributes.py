@@ -23,22 +23,29 @@ import re
 from collections.abc import Mapping, Sequence
 from importlib import resources
 
-__all__ = ["KEYS", "KNOWN_KEYS", "STATED_KEYS", "attributes", "describe_key", "head", "knowledge_table", "known", "own_entries",
+__all__ = ["KEYS", "KNOWN_KEYS", "STATED_KEYS", "TABLE_KEYS", "TYPICAL_KEYS", "attributes", "describe_key", "head", "knowledge_table", "known", "own_entries",
            "stated"]
 
 #: keys a name can state (the lexicon's, plus ``owner``)
 STATED_KEYS = ("color", "tone", "material", "size", "weight", "state", "packaging", "temperature", "owner",
-               "fragility", "hazard", "frequency")
-#: keys of the world-knowledge table
+               "fragility", "hazard", "frequency", "formality")
+#: keys of the world-knowledge table (the check list's fields)
 KNOWN_KEYS = ("size", "weight", "temperature", "fragility", "hazard", "frequency", "material")
+#: the table's last two columns: a typical colour (a banana is yellow; only where nearly every one of a kind has
+#: it, and only for a name that is the entry itself: ``chocolate milk`` is no white thing) and how formal a
+#: garment is (formal or casual)
+TYPICAL_KEYS = ("color", "formality")
+#: every key the table gives
+TABLE_KEYS = KNOWN_KEYS + TYPICAL_KEYS
 #: every key, in the order explanations are tried (a tie goes to the earlier key)
 KEYS = ("color", "tone", "material", "size", "weight", "owner", "state", "packaging", "temperature",
-        "fragility", "hazard", "frequency", "shape", "rigidity", "utility")
+        "fragility", "hazard", "frequency", "formality", "shape", "rigidity", "utility")
 
 _WORDS = {"color": "colour", "tone": "light or dark colour", "material": "material", "size": "size",
           "weight": "weight", "owner": "owner", "state": "state (clean, used, new, spare, broken, ...)",
           "packaging": "packaging", "temperature": "temperature (frozen, cold, room)", "fragility": "fragility",
-          "hazard": "hazard", "frequency": "how often it is used", "shape": "shape", "rigidity": "rigidity",
+          "hazard": "hazard", "frequency": "how often it is used",
+          "formality": "how formal it is (formal or casual)", "shape": "shape", "rigidity": "rigidity",
           "utility": "utility"}
 #: words before a colour that make it light or dark
 _TONE_WORDS = {"light": "light", "pale": "light", "bright": "light", "dark": "dark", "deep": "dark"}
@@ -97,6 +104,7 @@ def _read_knowledge() -> tuple[dict[tuple[str, ...], dict[str, str]], frozenset,
         key = tuple(name.split()) if _PLAIN.fullmatch(name) else tuple(_tokens(name))
         if key not in out:
             out[key] = {k: v for k, v in zip(KNOWN_KEYS, values) if v != "-"}
+            out[key].update({k: v for k, v in zip(TYPICAL_KEYS, values[n + 1:]) if v != "-"})
         kind = values[n] if len(values) > n else "-"
         if kind == "food" or kind == "drink":
             edible.add(key)
@@ -153,6 +161,8 @@ def stated(name: str) -> dict[str, str]:
 def _variants(words: tuple[str, ...]) -> list[tuple[str, ...]]:
     last = words[-1]
     forms = [last]
+    if len(last) > 2 and last[-1] == "y" and last[-2] not in "aeiou":
+        forms.append(last[:-1] + "ies")  # a strawberry is the table's strawberries
     if last.endswith("ies"):
         forms.append(last[:-3] + "y")
     if last.endswith("es"):
@@ -276,7 +286,34 @@ def known(name: str, *, exclude: frozenset = frozenset()) -> dict[str, str]:
         return _family(words, frozenset(exclude)) if words else {}
     out = dict(_knowledge()[entry])
     out.update(change)
+    whole = _is_entry(words, entry)
+    if "color" in out and (change or not whole):
+        # a typical colour is the entry's own: a food in its package, a ``chocolate milk`` or a ``wild rice`` has
+        # another (a word the lexicon reads, ``large``, ``frozen``, an owner's, may stand before it)
+        del out["color"]
+    if "material" in out and "material" not in change and not whole and _material_varies(entry, out["material"],
+                                                                                         frozenset(exclude)):
+        del out["material"]
     return out
+
+
+def _is_entry(words: tuple[str, ...], entry: tuple[str, ...]) -> bool:
+    """Whether ``words`` are ``entry`` (singular or plural) after words the lexicon reads or an owner's."""
+    tail = words[len(words) - len(entry):]
+    if len(entry) > len(words) or not (tail == entry or tail in _variants(entry) or entry in _variants(tail)):
+        return False
+    table = _lexicon()[0]
+    return all((w,) in table or w.endswith(("'s", "'")) for w in words[:len(words) - len(entry)])
+
+
+def _material_varies(entry: tuple[str, ...], value: str, exclude: frozenset) -> bool:
+    """Whether the table's compounds of ``entry``'s last word (``flower pot``, ``stock pot``) disagree with its
+    material ``value``: fewer than two thirds of those that give one (two at least) share it.  Then a compound the
+    table lacks does not take the head's material (a ``flower pot`` is no metal pot)."""
+    table = _knowledge()
+    members = [k for v in _variants(entry[-1:]) for k in _families().get(v[0], ()) if k not in exclude]
+    values = [table[m]["material"] for m in members if "material" in table[m]]
+    return len(values) >= 2 and 3 * values.count(value) < 2 * len(values)
 
 
 @functools.lru_cache(maxsize=1)

@@ -35,7 +35,7 @@ import numpy as np
 from deskorg.core.params import NONE, Constraint, integer, number, one_of, positive_number
 from deskorg.errors import InvalidParameterError
 
-from .attributes import KEYS, KNOWN_KEYS, STATED_KEYS, attributes, describe_key, knowledge_table, stated
+from .attributes import KEYS, STATED_KEYS, TABLE_KEYS, attributes, describe_key, knowledge_table, stated
 from .places import (
     BOOL,
     DEFAULT_WEIGHTS,
@@ -54,15 +54,18 @@ from .places import object_name as _name
 
 __all__ = ["ExplainedPlacer", "Rule", "apply_rules"]
 
-#: keys only the world knowledge gives (a name hardly ever states them)
+#: keys only the world knowledge gives (a name hardly ever states them); formality, which the table gives too,
+#: needs no margin: garments sort by it or by kind, and the development scenarios lost 3 of 62 with one
 _SILENT = ("fragility", "hazard", "frequency")
 #: the kind explanation's name (``key_`` is None for it)
 KIND = "kind"
 #: the keys for which a thing whose name states no value has a value of its own, "none stated" (the
 #: "other things" of a mixture: "blue things in the tray, the other office supplies in the drawer")
 ABSENT_KEYS = ("color", "owner", "state")
-#: the knowledge-table keys the placer reads by default (chosen by leave-one-out: docs/semantic.md)
-DEFAULT_KNOWLEDGE = ("fragility", "hazard", "frequency")
+#: the knowledge-table keys the placer reads by default (chosen by leave-one-out on TidyBot's seen placements and,
+#: where those tie, on the development scenarios: docs/semantic.md); colour and formality are the table's typical
+#: ones, read where the name states none (a banana is yellow, dress pants formal)
+DEFAULT_KNOWLEDGE = ("fragility", "hazard", "frequency", "color", "formality")
 
 
 @dataclass(frozen=True)
@@ -159,8 +162,8 @@ class ExplainedPlacer(PlaceLearner):
         "strength": [number(0, 100)], "name_weight": [number(0, 100)], "smoothing": [positive_number()],
         "margin": [integer(0, 1000)], "empty_scale": [number(0, 1)], "name_mix": [number(0, 1)],
         "rule_center": [one_of("scene", "examples")],
-        "knowledge": [BOOL[0], Constraint(f"a sequence of keys of the knowledge table ({', '.join(KNOWN_KEYS)})",
-                                          lambda v: isinstance(v, (list, tuple)) and all(k in KNOWN_KEYS for k in v))],
+        "knowledge": [BOOL[0], Constraint(f"a sequence of keys of the knowledge table ({', '.join(TABLE_KEYS)})",
+                                          lambda v: isinstance(v, (list, tuple)) and all(k in TABLE_KEYS for k in v))],
         "knowledge_margin": [integer(0, 1000)], "ties": [one_of("kind", "likelihood", "pure")],
         "neighbours": [NONE, number(0, 1)],
         "keys": [Constraint(f"a sequence of attribute keys ({', '.join(KEYS)})",
@@ -266,9 +269,9 @@ def _knowledge_keys(knowledge, places: Sequence[str], named: bool) -> tuple[str,
     """The knowledge-table keys read: ``knowledge`` (True: all, False: none), and with ``named`` each key a
     place's name states a value of (``small hamper``: size), so the table's size counts where a place is
     named for one."""
-    keys = KNOWN_KEYS if knowledge is True else tuple(knowledge or ())
+    keys = TABLE_KEYS if knowledge is True else tuple(knowledge or ())
     if named:
-        keys += tuple(k for k in KNOWN_KEYS if k not in keys and any(k in stated(p) for p in places))
+        keys += tuple(k for k in TABLE_KEYS if k not in keys and any(k in stated(p) for p in places))
     return keys
 
 
@@ -285,7 +288,7 @@ def _fill_from_neighbours(A: list[dict], names: list[str], params) -> None:
     W = word_vectors(entries, params.encoder, "{}")
     Q = embed_names([names[i] for i in silent], encoder=params.encoder, templates=("{}",))
     sims = Q @ W.T
-    keys = KNOWN_KEYS if params.knowledge is True else tuple(params.knowledge)
+    keys = TABLE_KEYS if params.knowledge is True else tuple(params.knowledge)
     for r, i in enumerate(silent):
         j = int(sims[r].argmax())
         if sims[r, j] >= params.neighbours:
