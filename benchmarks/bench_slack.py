@@ -16,6 +16,12 @@ pairs the default changed against the argmax (and who was right).  The exit
 status is 1 if some budget meets the guarantee in more conditions than the
 default (a ``MISSED:`` line).  ``--data study,seat`` limits the data sets.  About 10 minutes on two
 busy cores; ``--quick``: the bundled study alone, the forest at HUV.
+
+``--development``: the fresh development data the budget 0.01 was judged on (stop 37; docs/decoding.md, "The
+default budget is 0"): people no benchmark or earlier choice used, from deskorg's simulator (populations
+utility-first and vision-only; issue 20 used "study") and the three foreign populations, all at data seed
+:data:`DEV_SEED`, 3 people each; the forest at every modality set; budgets 0, 0.01 and 0.02; each condition's
+misses named.  About 8 minutes on two busy cores.
 """
 
 from __future__ import annotations
@@ -35,12 +41,15 @@ from foreign_people import POPULATIONS, foreign_people  # noqa: E402
 from targets import Targets, quick_args  # noqa: E402
 
 from deskorg import load_study  # noqa: E402
+from deskorg.core.domain import MODALITY_SETS  # noqa: E402
 from deskorg.core.metrics import score_scenes  # noqa: E402
+from deskorg.datasets.simulate import simulate_study  # noqa: E402
 from deskorg.models.registry import make_model  # noqa: E402
 from deskorg.organize.decoding import QUAD_SLACK, argmax_relations, decode  # noqa: E402
 
 SLACKS = (0.0, 0.02, 0.05, 0.1, math.inf)
-LABELS = ["study"] + [f"joint {s:g}" for s in SLACKS]  # the decoders compared, in print order
+#: --development: its budgets, and the seed of its data (used by no other benchmark or choice)
+DEV_SLACKS, DEV_SEED = (0.0, 0.01, 0.02), 404
 TOL_ACC, TOL_QUAD = 0.005, 0.01
 FOLDS, PEOPLE = 3, 3
 
@@ -58,9 +67,21 @@ def folds(n: int):
     return [(np.setdiff1d(order, part), part) for part in np.array_split(order, FOLDS)]
 
 
-def condition(scenes, protocol, model, mods):
+def labels(slacks) -> list[str]:
+    """The decoders compared, in print order."""
+    return ["study"] + [f"joint {s:g}" for s in slacks]
+
+
+def development_data() -> dict[str, list]:
+    """--development's data sets: fresh people of five populations (3 x 30 scenes x 7 objects each)."""
+    data = {f"sim-{p}": simulate_study(3, 30, 7, seed=DEV_SEED, population=p) for p in ("utility-first", "vision-only")}
+    data.update({p: foreign_people(p, people=PEOPLE, seed=DEV_SEED) for p in POPULATIONS})
+    return data
+
+
+def condition(scenes, protocol, model, mods, slacks=SLACKS):
     """{decoder label: Tally} and the independent Tally, every decoder on the same probabilities."""
-    preds = {lab: [] for lab in LABELS}
+    preds = {lab: [] for lab in labels(slacks)}
     ind, truth = [], []
     for g in groups(scenes, protocol):
         for train, test in folds(len(g)):
@@ -70,7 +91,7 @@ def condition(scenes, protocol, model, mods):
             truth += [g[i] for i in test]
             ind += [argmax_relations(p) for p in probs]
             preds["study"] += [decode(p, s, "study").relations for p, s in zip(probs, blind)]
-            for slack in SLACKS:
+            for slack in slacks:
                 preds[f"joint {slack:g}"] += [decode(p, s, "joint", quad_slack=slack).relations
                                               for p, s in zip(probs, blind)]
     changed = _changes(truth, ind, preds[f"joint {QUAD_SLACK:g}"])
@@ -108,47 +129,63 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=None,
                     help="data sets, comma-separated: study, " + ", ".join(POPULATIONS) + " (default all)")
+    ap.add_argument("--development", action="store_true",
+                    help=f"the fresh development data (seed {DEV_SEED}), the forest at every modality set, budgets "
+                         + ", ".join(f"{s:g}" for s in DEV_SLACKS))
     args = quick_args(ap, "the bundled study alone, the forest at HUV").parse_args()
+    if args.development and (args.data or args.quick):
+        ap.error("--development runs its own data sets: without --data or --quick")
     names = (args.data or ("study" if args.quick else ",".join(("study",) + POPULATIONS))).split(",")
     models, modsets = (("forest",), ("HUV",)) if args.quick else (("forest", "mln"), ("V", "HUV"))
     unknown = set(names) - {"study", *POPULATIONS}
     if unknown:
         ap.error(f"unknown data set(s) {', '.join(sorted(unknown))}; expected study, {', '.join(POPULATIONS)}")
-    data = {n: load_study() if n == "study" else foreign_people(n, people=PEOPLE) for n in names}
+    slacks = SLACKS
+    if args.development:
+        data, models, modsets, slacks = development_data(), ("forest",), MODALITY_SETS, DEV_SLACKS
+    else:
+        data = {n: load_study() if n == "study" else foreign_people(n, people=PEOPLE) for n in names}
+    labs = labels(slacks)
     default = f"joint {QUAD_SLACK:g}"
     print(f"combined/quadrant accuracy; {FOLDS} folds, {PEOPLE} people; the default budget is {QUAD_SLACK:g}")
-    print(f"{'data':>8} {'protocol':>11} {'model':>6} {'mods':>4} | {'independent':>11} | "
-          + " | ".join(f"{lab:>11}" for lab in LABELS))
+    print(f"{'data':>17} {'protocol':>11} {'model':>6} {'mods':>4} | {'independent':>11} | "
+          + " | ".join(f"{lab:>11}" for lab in labs))
     rows = []
     contained: dict[str, int] = {}  # objects put IN a container, per decoder and in the truth
     changes: Counter = Counter()  # what the default changed against the argmax
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for name, scenes in data.items():
         for protocol in ("tailored", "generalized"):
             for model in models:
                 for mods in modsets:
-                    got, ind, ins, changed = condition(scenes, protocol, model, mods)
+                    got, ind, ins, changed = condition(scenes, protocol, model, mods, slacks)
                     changes.update(changed)
-                    rows.append((got, ind))
+                    rows.append((got, ind, f"{name} {protocol} {model} {mods}"))
                     for lab, n in ins.items():
                         contained[lab] = contained.get(lab, 0) + n
-                    print(f"{name:>8} {protocol:>11} {model:>6} {mods:>4} | {ind.accuracy:.3f}/{ind.quad_accuracy:.3f} | "
-                          + " | ".join(f"{got[lab].accuracy:.3f}/{got[lab].quad_accuracy:.3f}" for lab in LABELS),
+                    print(f"{name:>17} {protocol:>11} {model:>6} {mods:>4} | {ind.accuracy:.3f}/{ind.quad_accuracy:.3f} | "
+                          + " | ".join(f"{got[lab].accuracy:.3f}/{got[lab].quad_accuracy:.3f}" for lab in labs),
                           flush=True)
-    print(f"\n({time.perf_counter() - t0:.0f} s)")
+    print(f"\n({time.perf_counter() - t0:.0f} s wall, {time.process_time() - c0:.0f} s CPU)")
     print(f"{'decoder':>11} | {'meet':>9} | {'mean diff':>9} {'quad diff':>9} {'worst':>6}  (points vs independent)")
     meets = {}
-    for lab in LABELS:
-        d = [100 * (g[lab].accuracy - i.accuracy) for g, i in rows]
-        dq = [100 * (g[lab].quad_accuracy - i.quad_accuracy) for g, i in rows]
-        d_st = [100 * (g[lab].accuracy - g["study"].accuracy) for g, _ in rows]
+    misses = {}
+    for lab in labs:
+        d = [100 * (g[lab].accuracy - i.accuracy) for g, i, _ in rows]
+        dq = [100 * (g[lab].quad_accuracy - i.quad_accuracy) for g, i, _ in rows]
+        d_st = [100 * (g[lab].accuracy - g["study"].accuracy) for g, _, _ in rows]
         # the guarantee as decided (issue 20; bench_guarantee.py): against the study decoder, quadrants
         # against the argmax
-        meets[lab] = sum(a >= -100 * TOL_ACC - 1e-9 and q >= -100 * TOL_QUAD - 1e-9 for a, q in zip(d_st, dq))
+        ok = [a >= -100 * TOL_ACC - 1e-9 and q >= -100 * TOL_QUAD - 1e-9 for a, q in zip(d_st, dq)]
+        meets[lab] = sum(ok)
+        misses[lab] = [f"{row[2]} ({a:+.1f} vs study, {q:+.1f} quadrants)"
+                       for row, a, q, good in zip(rows, d_st, dq, ok) if not good]
         print(f"{lab:>11} | {meets[lab]:>3} of {len(rows):<2} | {sum(d) / len(d):+9.2f} {sum(dq) / len(dq):+9.2f} "
               f"{min(d):+6.1f}{'  <- default' if lab == default else ''}")
+    for lab in labs[1:]:
+        print(f"{lab} misses the guarantee in: {'; '.join(misses[lab]) or 'none'}")
     # the simple *consistent* reference: the study's own procedure, which also returns a desk
-    vs_study = [100 * (g[default].accuracy - g["study"].accuracy) for g, _ in rows]
+    vs_study = [100 * (g[default].accuracy - g["study"].accuracy) for g, _, _ in rows]
     print(f"default vs the study's procedure: >= study - {100 * TOL_ACC:g} point in "
           f"{sum(v >= -100 * TOL_ACC - 1e-9 for v in vs_study)} of {len(rows)} conditions "
           f"(mean {sum(vs_study) / len(vs_study):+.2f}, worst {min(vs_study):+.1f} points)")
@@ -159,7 +196,7 @@ def main() -> int:
         print(f"pairs the default changed against the argmax, {kind}: {n} (argmax right "
               f"{changes[kind, 'argmax right']}, decoded right {changes[kind, 'decoded right']}, "
               f"both wrong {changes[kind, 'both wrong']})")
-    best = max(meets.values())
+    best = max(meets[lab] for lab in labs[1:])  # the budgets; the study decoder meets it by definition
     print(f"default {default}: meets the guarantee in {meets.get(default, 0)} conditions; the best budget here: {best}")
     targets = Targets()
     targets.check(f"no budget meets the guarantee in more conditions than the default {default}",
