@@ -179,6 +179,38 @@ def test_the_carry_is_routed_around_a_lamp_the_straight_carry_cannot_clear(lamp_
 
 
 @arm_only
+def test_a_step_s_planning_cpu_is_its_own_thread_s_not_what_other_threads_ran_meanwhile():
+    # plan_cpu_s was the process's CPU time: with threads hashing beside it (as --video's renderer draws) a step
+    # reported 3.3 s of planning CPU while the thread that planned used 1.4 s for the whole simulation
+    import hashlib
+    import threading
+    import time
+
+    plan, prof = lamp_plan()
+    stop, busy = threading.Event(), []
+
+    def render():
+        c0, data = time.thread_time(), b"x" * (1 << 20)
+        while not stop.is_set():
+            hashlib.sha256(data).digest()
+        busy.append(time.thread_time() - c0)
+
+    others = [threading.Thread(target=render, daemon=True) for _ in range(2)]
+    for t in others:
+        t.start()
+    try:
+        c0 = time.thread_time()
+        (out,) = robotsim.simulate_plan(plan, robot=prof).step_outcomes
+        spent = time.thread_time() - c0
+    finally:
+        stop.set()
+        for t in others:
+            t.join()
+    assert sum(busy) > spent  # the other threads did more work than this one meanwhile
+    assert out.outcome == "ok" and 0 < out.plan_cpu_s <= spent
+
+
+@arm_only
 def test_with_straight_moves_only_the_lamp_is_in_the_way(monkeypatch):
     # a straight move is straight now: SE3.interpolate's screw motion bowed the "straight" transit and carry round
     # the lamp, and this step came out ok with no route at all

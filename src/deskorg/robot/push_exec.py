@@ -77,7 +77,7 @@ def _run_push(ex: StepExecutor, n: int, s) -> StepOutcome:
         (ax, ay, az), (ex_, ey, ez), (bx, by, bz) = leg.approach, leg.tcp_end, leg.retreat
         rot = ik.tcp().rotation().as_matrix()
         near = math.atan2(float(rot[1, 1]), float(rot[0, 1]))
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0, c0 = time.perf_counter(), time.thread_time()  # the planning thread's CPU, as steps.plan_cpu_s
         run = None
         why = ("unreachable", "no grasp twin solves", 0.0)
         for yw in sorted((leg.axis_yaw, leg.axis_yaw + math.pi), key=lambda y: abs(math.remainder(y - near, 2 * math.pi))):
@@ -89,7 +89,7 @@ def _run_push(ex: StepExecutor, n: int, s) -> StepOutcome:
                 break
             why = info if why[0] == "unreachable" else why
         plan_s += time.perf_counter() - t0
-        plan_cpu += time.process_time() - c0
+        plan_cpu += time.thread_time() - c0
         if run is None:
             return StepOutcome(n, s.object, arm, why[0], ik_error_m=why[2],
                                detail=f"push leg {k + 1}: {why[1]}", problems=[why[0]], plan_s=plan_s,

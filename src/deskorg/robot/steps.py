@@ -96,7 +96,8 @@ class StepOutcome:
     problems: list[str] = field(default_factory=list)
     #: wall seconds spent planning the step's motion (IK dry runs and their collision checks; None: not planned)
     plan_s: float | None = None
-    #: CPU seconds of the same (what the planning costs, whatever else the machine runs)
+    #: CPU seconds of the same on the planning thread (what the planning costs, whatever else the machine or another
+    #: thread, such as --video's renderer, runs)
     plan_cpu_s: float | None = None
     #: the moves routed in joint space around an obstacle (``transit``, ``carry``) rather than straight
     routed: list[str] = field(default_factory=list)
@@ -598,7 +599,7 @@ class StepExecutor:
             from .base_sim import path_between
 
             self.drive_plan = path_between(self.plan.current.desk, self.robot.base, *job.stops)
-        t_plan, c_plan = time.perf_counter(), time.process_time()
+        t_plan, c_plan = time.perf_counter(), time.thread_time()  # this thread's: not the renderer's meanwhile
         motion = None
         for travel in travels:
             motion = self.plan_motion(n, job.arm, s, ik, travel, (px, py, zp), (qx, qy, zq + 0.002),
@@ -606,7 +607,7 @@ class StepExecutor:
             if motion.ok:
                 break
         self.plan_s = time.perf_counter() - t_plan
-        self.plan_cpu_s = time.process_time() - c_plan
+        self.plan_cpu_s = time.thread_time() - c_plan
         assert motion is not None
         return motion
 
