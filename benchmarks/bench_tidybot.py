@@ -250,6 +250,9 @@ EXPLAINED_GRID = [
     # the table's typical colour and formality (read where the name states none): neither, or one of them
     {"knowledge": ("fragility", "hazard", "frequency")}, {"knowledge": ("fragility", "hazard", "frequency", "color")},
     {"knowledge": ("fragility", "hazard", "frequency", "formality")},
+    # a tie won only by a key every example states (the last default), not also by one that explains the places it
+    # speaks of
+    {"ties": "pure"},
 ]
 
 #: the protocols the grid is scored under: "plain" leave-one-out (the held-out example's place one example

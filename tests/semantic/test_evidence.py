@@ -265,3 +265,17 @@ def test_the_knowledge_development_scenarios_read_typical_colours_and_formality(
     total = sum(len(s.answers) for s in scenarios)
     # without the table's typical colour and formality (the last default) these were 53 and 51 of 62
     assert hits[()] >= total - 1 and hits["alone"] >= total - 4, hits
+
+
+def test_a_tie_goes_to_a_key_that_explains_the_places_it_speaks_of(encoder):
+    # formal clothes in the garment bag, casual ones in the drawer, books (no formality) on the shelf: formality and
+    # kind tie on the examples; the key explains every place it names, so it wins ("dress pants" is the issue's
+    # "dress pants -> the casual basket"); asking every example to have a value (the last default) leaves it kind
+    X = ["suit", "blazer", "jeans", "hoodie", "novel", "cookbook"]
+    y = ["garment bag", "garment bag", "drawer", "drawer", "shelf", "shelf"]
+    new = ["dress pants", "sweatpants", "atlas"]
+    est = ExplainedPlacer(encoder=encoder).fit(X, y, unlabeled=new)
+    assert est.key_ == "formality" and est.scores_["formality"][0] == est.scores_[None][0]
+    assert list(est.predict(new)) == ["garment bag", "drawer", "shelf"]
+    assert est.describe()["garment bag"].startswith("formal things")
+    assert ExplainedPlacer(encoder=encoder, ties="pure").fit(X, y, unlabeled=new).key_ is None

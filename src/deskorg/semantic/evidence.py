@@ -16,8 +16,10 @@ mimic placing a new object (``loo="matched"``: the held-out example's place keep
 as no place is an example short when new objects come, and the held-out name is among the objects to place
 only when the scene has some).  An attribute
 must be ahead of the embedding alone by ``margin`` examples (``knowledge_margin`` more for one only the
-world knowledge gives: fragility, hazard, frequency); on a tie (``ties="pure"``) it wins only when it
-explains every example by itself (each has a value, each value is in one place).  ``explanation_`` says it in words (``"sorts by colour"``), ``key_`` is the attribute
+world knowledge gives: fragility, hazard, frequency); on a tie (``ties="stated"``) it wins only when it
+explains the examples by itself (each value is in one place, and each has a value, or, for a key a name can
+state, each example of the places those values are in: ``light`` things in one hamper, ``dark`` in the other,
+the rest by kind; ``ties="pure"`` asks every example to have one).  ``explanation_`` says it in words (``"sorts by colour"``), ``key_`` is the attribute
 (``None`` for kind), and ``rules_`` each place's rule in the examples' own words; the rules are what the
 placer applies: :func:`apply_rules` places objects with the rules alone.
 
@@ -164,7 +166,7 @@ class ExplainedPlacer(PlaceLearner):
         "rule_center": [one_of("scene", "examples")],
         "knowledge": [BOOL[0], Constraint(f"a sequence of keys of the knowledge table ({', '.join(TABLE_KEYS)})",
                                           lambda v: isinstance(v, (list, tuple)) and all(k in TABLE_KEYS for k in v))],
-        "knowledge_margin": [integer(0, 1000)], "ties": [one_of("kind", "likelihood", "pure")],
+        "knowledge_margin": [integer(0, 1000)], "ties": [one_of("kind", "likelihood", "pure", "stated")],
         "neighbours": [NONE, number(0, 1)],
         "keys": [Constraint(f"a sequence of attribute keys ({', '.join(KEYS)})",
                             lambda v: isinstance(v, (list, tuple)) and all(k in KEYS for k in v))],
@@ -178,7 +180,7 @@ class ExplainedPlacer(PlaceLearner):
                  name_weight: float = 1.0, smoothing: float = 0.1, margin: int = 0, empty_scale: float = 0.5,
                  name_mix: float = 0.1, rule_center: str = "examples",
                  knowledge: bool | Sequence[str] = DEFAULT_KNOWLEDGE, knowledge_margin: int = 2,
-                 ties: str = "pure", neighbours: float | None = None, keys: Sequence[str] = KEYS,
+                 ties: str = "stated", neighbours: float | None = None, keys: Sequence[str] = KEYS,
                  absent: Sequence[str] = ABSENT_KEYS, unknown: str = "open", support: int = 2, named_knowledge: bool = False, loo: str = "matched",
                  templates: Sequence[str] = TEMPLATES, encoder=None):
         self.weights = weights
@@ -559,13 +561,25 @@ def _choose(ctx: _Context, params, train: np.ndarray | None = None) -> dict:
 
 
 def _pure(ctx: _Context, train: np.ndarray, key: str, params) -> bool:
-    """Whether every example of ``train`` has a value of ``key`` and each value is in one place only."""
+    """Whether every example of ``train`` has a value of ``key`` and each value is in one place only; with
+    ``params.ties == "stated"`` also where only some have one (not for a key only the world knowledge gives), if
+    each value is in one place, at least two places hold them and every example of those places has one (the key
+    explains the places it speaks of)."""
     where: dict[str, int] = {}
+    valued = set()
     for i in train:
         v = _value(ctx.A[i], key, params)
-        if v is None or where.setdefault(v, int(ctx.y[i])) != ctx.y[i]:
+        if v is None:
+            if params.ties != "stated" or key in _SILENT:
+                return False
+            continue
+        if where.setdefault(v, int(ctx.y[i])) != ctx.y[i]:
             return False
-    return True
+        valued.add(int(i))
+    if len(valued) == len(train):
+        return True
+    places = set(where.values())
+    return len(places) >= 2 and all(int(i) in valued for i in train if int(ctx.y[i]) in places)
 
 
 def _best(scores: dict, params, pure=()):
@@ -577,7 +591,7 @@ def _best(scores: dict, params, pure=()):
         need = base[0] + params.margin + (params.knowledge_margin if k in _SILENT else 0)
         if k is None or s[0] < need:
             continue
-        if s[0] == need and not ((params.ties == "likelihood" and s[1] > base[1]) or (params.ties == "pure" and k in pure)):
+        if s[0] == need and not ((params.ties == "likelihood" and s[1] > base[1]) or (params.ties in ("pure", "stated") and k in pure)):
             continue
         if s > best_key:
             best, best_key = k, s
