@@ -43,7 +43,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from targets import Targets, load, quick_args
 
-from deskorg.semantic.encoder import MiniLMEncoder
+from deskorg.semantic.encoder import ENCODER_ENV, ENCODERS, MiniLMEncoder, encoder_name, make_encoder
 from deskorg.semantic.places import TEMPLATES, embed_names, load_vocabulary
 from deskorg.semantic.tidybot import METHODS, benchmark_scenarios, tidy
 
@@ -121,6 +121,16 @@ def loo_member(scenarios, encoder, member, params):
     return hits, n
 
 
+def _encoder_arg(value: str) -> str:
+    """``--encoder``'s value as an encoder's full name; argparse shows the choices for a bad one."""
+    from deskorg.errors import InputError
+
+    try:
+        return encoder_name(value)
+    except InputError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def main(argv: list[str]) -> int:
     import shutil
 
@@ -138,20 +148,25 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--timing-only", action="store_true",
                     help="only the timing targets (cold start, per scenario uncached and cached, peak RSS), as the "
                          "CLI runs; with --quick on 12 scenarios")
+    ap.add_argument("--encoder", default=None, metavar="NAME", type=_encoder_arg,
+                    help=f"the sentence encoder ({', '.join(ENCODERS)}; default ${ENCODER_ENV} or the first); the "
+                         "CLI timings run `deskorg` with it too")
     ap.add_argument("--instructions", action="store_true",
                     help="with the timings, count instructions under callgrind where perf cannot (about 30 s of CPU)")
     args = ap.parse_args(argv)
     quick = args.quick
     targets = Targets()
+    name = encoder_name(args.encoder)
+    USER_ENV[ENCODER_ENV] = name  # the timed `deskorg tidy` processes embed with the same encoder
     scenarios = benchmark_scenarios()
     if quick:
         scenarios = scenarios[:16]
     n_total = sum(len(s.unseen_objects) for s in scenarios)
     print(f"TidyBot: {len(scenarios)} scenarios{' (--quick)' if quick else ''}, {n_total} unseen placements; "
-          f"{load()}")
+          f"{load()}; encoder {name}")
     cache_dir = Path(tempfile.mkdtemp(prefix="deskorg-bench-tidybot-"))
     try:
-        encoder = MiniLMEncoder(cache=cache_dir)
+        encoder = make_encoder(name, cache=cache_dir)
         if args.timing_only:
             timings(scenarios, encoder, cache_dir, targets, quick, args.instructions)
             return targets.exit_code()
@@ -504,10 +519,10 @@ def timings(scenarios, encoder, cache_dir, targets, quick, instructions=False) -
     # encoded) and cached (its memory), for the default method and the prototype; the vocabulary is encoded
     # once per process, by the warm-up call
     sample = scenarios[:6] if quick else scenarios[:12]
-    tidy(scenarios[:1], encoder=MiniLMEncoder(encoder.weights, cache=cache_dir / "warm-up"))
+    tidy(scenarios[:1], encoder=type(encoder)(encoder.weights, cache=cache_dir / "warm-up"))
     print(f"\n{load()}")
     for m in (METHODS[0], "prototype"):
-        fresh = MiniLMEncoder(encoder.weights, cache=cache_dir / f"fresh-{m}")
+        fresh = type(encoder)(encoder.weights, cache=cache_dir / f"fresh-{m}")
         took, cpu = {}, {}
         for label in ("uncached", "cached"):
             t0, c0 = time.perf_counter(), time.process_time()
@@ -519,7 +534,8 @@ def timings(scenarios, encoder, cache_dir, targets, quick, instructions=False) -
               f"scenarios; the {len(load_vocabulary())}-word vocabulary encoded before): uncached "
               f"{took['uncached'] * 1000:.0f} ms (CPU {cpu['uncached'] * 1000:.0f} ms), cached in memory "
               f"{took['cached'] * 1000:.1f} ms (CPU {cpu['cached'] * 1000:.1f} ms)")
-    encoding_baseline(sample, encoder)
+    if type(encoder) is MiniLMEncoder:  # the baseline is MiniLM's first forward pass
+        encoding_baseline(sample, encoder)
     src = Path(__file__).resolve().parents[1] / "src" / "deskorg" / "data" / "tidybot" / "scenarios.yml"
     folder = cache_dir / "cli"
     folder.mkdir()

@@ -226,7 +226,7 @@ def cli_timings(scenarios_yml: Path, folder: Path, targets, *, user_env: dict, q
           f"{unc_wall * 1000:.0f} ms wall, {unc_cpu * 1000:.0f} ms CPU")
     print(f"  per scenario cached (the same {n}, less the first alone, per repeat): {cached_wall * 1000:.1f} ms "
           f"wall, {cached_cpu * 1000:.1f} ms CPU")
-    _floor_of_encoding(scenarios_yml, n, unc_cpu)
+    _floor_of_encoding(scenarios_yml, n, unc_cpu, user_env.get("DESKORG_ENCODER"))
     print(f"  peak RSS of these processes: {max(rss):.0f} MB (tidy from an empty cache {t_one.rss_mb:.0f} MB for one "
           f"scenario, {t_many.rss_mb:.0f} MB for {n}; cached {max(r.rss_mb for r in cold + many_c):.0f} MB; place "
           f"cached {max(r.rss_mb for r in plc):.0f} MB); {load()}")
@@ -257,11 +257,11 @@ def cli_timings(scenarios_yml: Path, folder: Path, targets, *, user_env: dict, q
     targets.check(f"peak RSS <= {target_rss} MB", max(rss) <= target_rss, f"{max(rss):.0f} MB")
 
 
-def _floor_of_encoding(scenarios_yml: Path, n: int, unc_cpu: float) -> None:
+def _floor_of_encoding(scenarios_yml: Path, n: int, unc_cpu: float, encoder: str | None = None) -> None:
     """The uncached scenarios' arithmetic floor: the tokens of the texts the CLI encoded for them (every
     template of every distinct name and place, less the first scenario's) times the multiply-adds per token,
     at the matrix-product rate measured here."""
-    from deskorg.semantic.encoder import MiniLMEncoder
+    from deskorg.semantic.encoder import encoder_name, make_encoder
     from deskorg.semantic.places import TEMPLATES
     from deskorg.semantic.tidybot import parse_scenarios
 
@@ -269,11 +269,13 @@ def _floor_of_encoding(scenarios_yml: Path, n: int, unc_cpu: float) -> None:
     names = lambda s: [o for o, _ in s.seen] + list(s.unseen_objects) + list(s.receptacles)
     first = {t.format(x) for t in TEMPLATES for x in names(scen[0])}
     texts = {t.format(x) for s in scen[1:] for t in TEMPLATES for x in names(s)} - first
-    tok = MiniLMEncoder(cache=None).tokenizer
+    tok = make_encoder(encoder, cache=None).tokenizer
     tokens = sum(len(tok.encode(t)) for t in texts)
     rate = sgemm_rate()
-    floor = tokens * macs_per_token() / rate / (n - 1)
+    # all-mpnet-base-v2: 12 layers 768 wide, feed-forward 3072 (8x MiniLM's arithmetic per token)
+    macs = macs_per_token(12, 768, 3072) if encoder_name(encoder) == "all-mpnet-base-v2" else macs_per_token()
+    floor = tokens * macs / rate / (n - 1)
     print(f"  the uncached scenarios' arithmetic: {len(texts) / (n - 1):.0f} texts, {tokens / (n - 1):.0f} tokens per "
-          f"scenario x {macs_per_token() / 1e6:.1f} M multiply-adds per token at {rate / 1e9:.1f} G/s (one thread, "
+          f"scenario x {macs / 1e6:.1f} M multiply-adds per token at {rate / 1e9:.1f} G/s (one thread, "
           f"measured now) = {floor * 1000:.0f} ms CPU per scenario at the least; measured {unc_cpu * 1000:.0f} ms "
           f"({unc_cpu / floor:.2f}x that floor)")

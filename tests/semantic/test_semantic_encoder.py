@@ -65,11 +65,11 @@ def test_a_batch_gives_the_same_vectors_as_one_text_at_a_time(encoder):
 def test_the_erf_of_the_gelu_is_within_float32_noise_of_the_exact_one():
     import math
 
-    from deskorg.semantic.encoder import _erf
+    from deskorg.semantic.encoder import erf
 
     x = np.linspace(-7, 7, 20001, dtype=np.float32)
     exact = np.array([math.erf(float(v)) for v in x])
-    got = _erf(x)
+    got = erf(x)
     assert got.dtype == np.float32 and np.abs(got - exact).max() < 1e-6
     assert np.array_equal(x, np.linspace(-7, 7, 20001, dtype=np.float32))  # its argument is left as it was
 

@@ -29,7 +29,9 @@ class SemanticReducer:
         if self.encoder is None:
             from .encoder import get_encoder
 
-            self.encoder = get_encoder()
+            # a loaded model embeds with the encoder that fitted it (its file names it); a new one with the
+            # chosen one ($DESKORG_ENCODER, else the default)
+            self.encoder = get_encoder(name=getattr(self, "encoder_name_", None))
         return self.encoder
 
     def _embed(self, names: Sequence[str]) -> np.ndarray:

@@ -52,12 +52,16 @@ def _ascii_words(text: str) -> list[str]:
 class WordPieceTokenizer:
     """Text -> token ids for an uncased BERT vocabulary (one token per line of ``vocab.txt``)."""
 
-    def __init__(self, vocab: dict[str, int], *, max_length: int = 256, max_chars_per_word: int = 100):
+    def __init__(self, vocab: dict[str, int], *, max_length: int = 256, max_chars_per_word: int = 100,
+                 specials: tuple[str, str, str, str] = ("[CLS]", "[SEP]", "[UNK]", "[PAD]")):
         self.vocab = vocab
         self.max_length = max_length
         self.max_chars_per_word = max_chars_per_word
-        self.cls_id, self.sep_id = vocab["[CLS]"], vocab["[SEP]"]
-        self.unk_id, self.pad_id = vocab["[UNK]"], vocab["[PAD]"]
+        # (first, last, unknown, padding) tokens: BERT's by default; MPNet's vocabulary is BERT's with
+        # RoBERTa's <s> ... </s> around each text and <pad> (tokenizer.json's post-processor)
+        cls, sep, unk, pad = specials
+        self.cls_id, self.sep_id = vocab[cls], vocab[sep]
+        self.unk_id, self.pad_id = vocab[unk], vocab[pad]
         self._word_ids = lru_cache(maxsize=65536)(self._word_ids_uncached)
 
     @classmethod
@@ -132,6 +136,6 @@ class WordPieceTokenizer:
         return ids
 
     def encode(self, text: str) -> list[int]:
-        """``[CLS] ids [SEP]``, the ids truncated so the whole fits ``max_length``."""
+        """``[CLS] ids [SEP]`` (the ``specials``' first two), the ids truncated so the whole fits ``max_length``."""
         ids = self.tokenize_ids(text)[: self.max_length - 2]
         return [self.cls_id, *ids, self.sep_id]
