@@ -31,7 +31,7 @@ import numpy as np
 
 from deskorg.errors import InputError, MissingExtraError
 
-from .encoder import GELU_ROWS, MiniLMEncoder, Weights, gelu, layer_norm, sha256_file
+from .encoder import MiniLMEncoder, Weights, feed_forward, layer_norm, mean_pool, pack, sha256_file, softmax_
 from .tokenizer import WordPieceTokenizer
 
 __all__ = ["MPNET_NAME", "MPNET_PARTS", "MPNET_PIP", "MPNET_WEIGHTS_ENV", "MPNetEncoder", "find_mpnet_weights",
@@ -260,17 +260,9 @@ class MPNetEncoder(MiniLMEncoder):
     def _forward(self, ids: list[list[int]]) -> np.ndarray:
         # as MiniLMEncoder._forward: the dense layers on the batch's real tokens packed into one matrix, only
         # attention on a padded (texts, heads, T, T) view
-        n, T = len(ids), max(len(s) for s in ids)
-        lengths = np.fromiter((len(s) for s in ids), dtype=np.int64, count=n)
-        tok = np.fromiter((t for s in ids for t in s), dtype=np.int64)
-        pos = np.concatenate([np.arange(k) for k in lengths])
-        seq = np.repeat(np.arange(n), lengths)
-        slot = seq * T + pos
+        n, T, lengths, tok, pos, seq, slot, bias = pack(ids)
         x = self._word[tok] + self._pos[pos + _PAD + 1]
         x = layer_norm(x, *self._emb_ln, eps=_EPS)
-        mask = np.zeros((n * T,), dtype=bool)
-        mask[slot] = True
-        bias = np.where(mask.reshape(n, T), np.float32(0), np.finfo(np.float32).min)[:, None, None, :]
         steps = np.arange(T)
         position = self._rel[relative_buckets(steps[None, :] - steps[:, None])].transpose(2, 0, 1)  # (heads, T, T)
         bias = bias + position[None]  # the same for every layer
@@ -286,23 +278,10 @@ class MPNetEncoder(MiniLMEncoder):
             q, k, v = padded.reshape(3, n, T, heads, hd).transpose(0, 1, 3, 2, 4)
             scores = (q * scale) @ k.transpose(0, 1, 3, 2)
             scores += bias
-            scores -= scores.max(-1, keepdims=True)
-            np.exp(scores, out=scores)
-            scores /= scores.sum(-1, keepdims=True)
-            ctx = (scores @ v).transpose(0, 2, 1, 3).reshape(n * T, self.dim)[slot]
+            ctx = (softmax_(scores) @ v).transpose(0, 2, 1, 3).reshape(n * T, self.dim)[slot]
             h = ctx @ o_w.T
             h += o_b
             h += x
             x = layer_norm(h, ln1_w, ln1_b, eps=_EPS)
-            h = x @ i_w.T
-            h += i_b
-            for a in range(0, h.shape[0], GELU_ROWS):
-                gelu(h[a:a + GELU_ROWS])
-            h = h @ f_w.T
-            h += f_b
-            h += x
-            x = layer_norm(h, ln2_w, ln2_b, eps=_EPS)
-        pooled = np.zeros((n, self.dim), dtype=np.float32)
-        np.add.at(pooled, seq, x)
-        pooled /= lengths[:, None].astype(np.float32)
-        return (pooled / np.maximum(np.linalg.norm(pooled, axis=1, keepdims=True), 1e-12)).astype(np.float32)
+            x = layer_norm(feed_forward(x, i_w.T, i_b, f_w.T, f_b), ln2_w, ln2_b, eps=_EPS)
+        return mean_pool(x, seq, lengths)
