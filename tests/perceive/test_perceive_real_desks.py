@@ -245,3 +245,43 @@ def test_a_sheet_cut_off_by_one_side_of_the_frame_is_an_object_a_strip_along_two
     assert 0.8 * 261 * 250 < masks[0].sum() < 1.1 * 261 * 250
     monkeypatch.setattr(seg, "RECT_FILL", 9.0)  # every large piece along the frame dropped, as before
     assert segment(img, 1000.0) == []
+
+
+def _grained_desk_with_sheets() -> np.ndarray:
+    """A wooden desk in CIELAB (its grain changes lightness and chroma together, as pexels_590044's does) with
+    white sheets over its left third and a silver laptop with dark keys in its top right corner."""
+    rng = np.random.default_rng(11)
+    h, w = 300, 600
+    grain = np.sin(np.arange(h)[:, None] / 3.0 + rng.normal(0, 0.3, (h, w)))
+    lab = np.stack([63.0 + 9.0 * grain, 7.0 + 2.0 * grain, 25.0 + 4.0 * grain], axis=2)
+    lab[:, :200] = (95.0, 0.8, -6.0)  # white sheets
+    lab[:120, 420:] = (72.0, -1.0, 0.0)  # a laptop
+    lab[20:100:8, 440:590] = (20.0, 0.0, 0.0)  # its keys
+    return (lab + rng.normal(0, 1.0, lab.shape)).astype(np.float32)
+
+
+def test_the_desk_model_is_fitted_to_the_desks_dominant_mode_not_to_the_sheets_on_it():
+    from deskorg.perceive.segment import dominant_mode
+
+    lab = _grained_desk_with_sheets()
+    bg = desk_model(lab)
+    # under the sheets the field stays the wood's colour: a window round the view's median, widened by the
+    # sheets, took them in and bent the fit white along that side
+    assert bg[:, :200, 2].mean() > 15 and bg[:, :200, 0].mean() < 75, bg[:, :200].mean(axis=(0, 1))
+    keep = dominant_mode(lab.reshape(-1, 3).astype(np.float64))
+    assert keep.reshape(lab.shape[:2])[150:, 300:].mean() > 0.9 and keep.reshape(lab.shape[:2])[:, :200].mean() < 0.01
+
+
+def test_the_dominant_mode_is_the_desk_under_the_middle_of_the_photo_not_a_wall_and_floor_round_it():
+    from deskorg.perceive.segment import MODE_CENTRE_WEIGHT, dominant_mode
+
+    h, w = 300, 400
+    lab = np.zeros((h, w, 3), np.float32)
+    lab[:] = (63.0, -5.0, 4.0)  # a wall and a floor along the frame, 60% of the view
+    lab[90:, 60:340] = (53.0, 5.0, 16.0)  # the desk, 40% of it, under the photo's middle
+    ys, xs = np.mgrid[0:h, 0:w]
+    samples = lab.reshape(-1, 3).astype(np.float64)
+    central = ((np.abs(xs / (w - 1) - 0.5) < 0.3) & (np.abs(ys / (h - 1) - 0.5) < 0.3)).ravel()
+    desk = dominant_mode(samples, 1.0 + MODE_CENTRE_WEIGHT * central).reshape(h, w)
+    assert desk[150, 200] and not desk[20, 200]
+    assert not dominant_mode(samples).reshape(h, w)[150, 200]  # by area alone the wall is the mode

@@ -1,9 +1,10 @@
 """The built-in segmenter: objects on a plain desk, in the rectified top-down view.
 
 The desk is modelled as a smooth field of its colour in CIELAB: a quadratic
-surface in x, y fitted robustly to each of L*, a*, b* (pixels far from the
-fit are left out and the fit repeated), so gradients, vignetting and a broad
-glare belong to the desk.  A pixel is an object's when
+surface in x, y fitted robustly to each of L*, a*, b* (first to the desk's
+dominant mode, :func:`dominant_mode`; then pixels far from the fit are left
+out and the fit repeated), so gradients, vignetting and a broad glare belong
+to the desk.  A pixel is an object's when
 
 * its chroma differs from the desk's: the a*b* distance is over ``chroma_delta`` (default 14), or
 * it is much darker than the desk: L* below ``dark_ratio`` (default 0.55) of the desk's L* there
@@ -110,10 +111,53 @@ def _design(h: int, w: int, ys: np.ndarray, xs: np.ndarray) -> np.ndarray:
     return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=1)
 
 
+#: how far (per channel, in robust standard deviations plus a floor in CIELAB units) a pixel may lie from the
+#: desk's colour and still count as desk while the desk's field is fitted
+KEEP_SIGMAS, KEEP_FLOOR = 3.0, (2.0, 1.0, 1.0)
+#: the desk's dominant mode (:func:`dominant_mode`): k-means clusters of the sampled colours, merged where their
+#: centres are closer than MODE_MERGE CIELAB units with lightness weighted MODE_L_WEIGHT
+MODE_CLUSTERS, MODE_MERGE, MODE_L_WEIGHT = 5, 14.0, 0.5
+#: ... and the largest group wins, a sample in the view's central box (within MODE_CENTRE of the middle, as
+#: shares of the width and height) counting 1 + MODE_CENTRE_WEIGHT: a photo of a desk is taken of the desk, so
+#: a wall and a floor along the frame that together outsize the desk in view are not its mode
+MODE_CENTRE, MODE_CENTRE_WEIGHT = 0.3, 2.0
+
+
+def dominant_mode(samples: np.ndarray, weight: np.ndarray | None = None) -> np.ndarray:
+    """Which of ``samples`` (CIELAB, n x 3) belong to the desk's dominant mode (bool): the largest group of
+    k-means clusters (seeded; each sample counting its ``weight``, 1 by default), clusters merged where their
+    centres are closer than ``MODE_MERGE`` with lightness weighted ``MODE_L_WEIGHT`` (a shadow or a glare
+    changes the desk's lightness more than its chroma), then the samples within ``KEEP_SIGMAS`` robust
+    deviations (plus ``KEEP_FLOOR``) of that group's median, per channel."""
+    px = samples.astype(np.float32)
+    k = min(MODE_CLUSTERS, len(px))
+    cv2.setRNGSeed(0)
+    _, _, cen = cv2.kmeans(px[::max(1, len(px) // 20000)], k, None,
+                           (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.5), 2, cv2.KMEANS_PP_CENTERS)
+    lbl = np.argmin(((px[:, None, :] - cen[None, :, :]) ** 2).sum(axis=2), axis=1)
+    parent = list(range(k))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    wt = np.array([MODE_L_WEIGHT, 1.0, 1.0], np.float32)
+    for i in range(k):
+        for j in range(i + 1, k):
+            if np.linalg.norm((cen[i] - cen[j]) * wt) < MODE_MERGE:
+                parent[root(j)] = root(i)
+    group = np.array([root(i) for i in range(k)])[lbl]
+    mine = group == np.bincount(group, weights=weight).argmax()
+    mu = np.median(samples[mine], axis=0)
+    mad = np.median(np.abs(samples[mine] - mu), axis=0) * 1.4826 + 1e-6
+    return np.all(np.abs(samples - mu) < KEEP_SIGMAS * mad + np.array(KEEP_FLOOR), axis=1)
+
+
 def desk_model(lab: np.ndarray, iterations: int = 3, step: int = 4, surface: np.ndarray | None = None) -> np.ndarray:
     """The desk's colour field (same shape as ``lab``): a robust quadratic fit per channel, to the pixels of
     ``surface`` (bool, where the desk's own colour is: :func:`~deskorg.perceive.region.desk_region`) when
-    given, else to the whole view."""
+    given, else to the whole view.  The first fit is to the desk's dominant mode (:func:`dominant_mode`)."""
     h, w = lab.shape[:2]
     ys, xs = np.mgrid[0:h:step, 0:w:step]
     if surface is not None and surface[ys, xs].sum() >= 50:
@@ -121,22 +165,24 @@ def desk_model(lab: np.ndarray, iterations: int = 3, step: int = 4, surface: np.
     ys, xs = ys.ravel().astype(np.float64), xs.ravel().astype(np.float64)
     samples = lab[ys.astype(int), xs.astype(int)].astype(np.float64)
     a = _design(h, w, ys, xs)
-    # Start from the median colour, not a fit through everything: a dark mug covering a fifth of the
-    # view would drag a first least-squares fit, and its own pixels would then look like desk.
-    res = samples - np.median(samples, axis=0)
-    mad = np.median(np.abs(res), axis=0) * 1.4826 + 1e-6
-    keep = np.all(np.abs(res) < 3.0 * mad + np.array([2.0, 1.0, 1.0]), axis=1)
+    # Start from the dominant mode, not a fit through everything nor the median's window: a dark mug covering
+    # a fifth of the view would drag a first fit, and sheets covering a third of a grained desk widen a
+    # window round the median until they pass for desk (the fit then bends white along their side).
+    central = (np.abs(xs / max(w - 1, 1) - 0.5) < MODE_CENTRE) & (np.abs(ys / max(h - 1, 1) - 0.5) < MODE_CENTRE)
+    keep = dominant_mode(samples, 1.0 + MODE_CENTRE_WEIGHT * central)
     if keep.sum() < 50:
         keep = np.ones(len(ys), bool)
+    floor = np.array(KEEP_FLOOR)
     coef = None
     for _ in range(iterations):
         coef, *_ = np.linalg.lstsq(a[keep], samples[keep], rcond=None)
         res = samples - a @ coef
         # Robust scale per channel from the median absolute deviation of the kept pixels.
         mad = np.median(np.abs(res[keep]), axis=0) * 1.4826 + 1e-6
-        keep = np.all(np.abs(res) < 3.0 * mad + np.array([2.0, 1.0, 1.0]), axis=1)
-        if keep.sum() < 50:
+        new = np.all(np.abs(res) < KEEP_SIGMAS * mad + floor, axis=1)
+        if new.sum() < 50:
             break
+        keep = new
     u = (np.arange(w, dtype=np.float32) / max(w - 1, 1) - 0.5)[None, :, None]
     v = (np.arange(h, dtype=np.float32) / max(h - 1, 1) - 0.5)[:, None, None]
     c = coef.astype(np.float32)
