@@ -235,3 +235,28 @@ def test_the_tidybot_benchmark_takes_an_encoder_by_name():
     r = subprocess.run([sys.executable, str(bench), "--encoder=glove", "--timing-only"], capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 2 and "encoder 'glove' is not a known sentence encoder" in r.stderr, r.stderr
+
+
+def test_the_cli_embeds_with_the_encoder_the_environment_names(tmp_path):
+    # as a user would: DESKORG_ENCODER=mpnet deskorg tidy ... (a small model of the architecture stands in for
+    # the 438 MB one); a name it does not know is refused before anything is written
+    import subprocess
+
+    model = _tiny_model(tmp_path / "m")
+    scen = tmp_path / "s.yml"
+    scen.write_text("- seen_objects: [blue pen, red pen, coffee mug, tea cup]\n"
+                    "  seen_placements: [[blue pen, pen cup], [red pen, pen cup], [coffee mug, shelf], [tea cup, shelf]]\n"
+                    "  unseen_objects: [green pen, water glass]\n  receptacles: [pen cup, shelf]\n", encoding="utf-8")
+    env = {**os.environ, "DESKORG_ENCODER": "mpnet", MPNET_WEIGHTS_ENV: str(model), "DESKORG_CACHE_DIR": str(tmp_path)}
+    out = tmp_path / "out.json"
+    r = subprocess.run([sys.executable, "-m", "deskorg", "tidy", str(scen), "-o", str(out)], env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(out.read_text())
+    assert got["encoder"] == {"name": "all-mpnet-base-v2",
+                              "weights_sha256": hashlib.sha256((model / "model.safetensors").read_bytes()).hexdigest()}
+    assert [p["object"] for p in got["scenarios"][0]["predictions"]] == ["green pen", "water glass"]
+    bad = subprocess.run([sys.executable, "-m", "deskorg", "tidy", str(scen), "-o", str(tmp_path / "no.json")],
+                         env={**env, "DESKORG_ENCODER": "bogus"}, capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "DESKORG_ENCODER='bogus' is not a known sentence encoder" in bad.stderr
+    assert not (tmp_path / "no.json").exists()
