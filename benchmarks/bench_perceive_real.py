@@ -18,7 +18,8 @@ accuracy where a colour was annotated, and the seconds per photo.  Totals come f
 Targets (on all photos, automatic desk): >= 80% of annotated objects found, <= 10% of reported objects
 false, no cable reported.  Speed and memory: one photo scaled to 12 megapixels is read in a child process
 held to one thread (with its annotated corners, scaled): <= 2 s per photo and peak RSS <= 1 GB; decoding the same JPEG alone is the baseline
-(ratio).  ``--quick``: the train photos only.
+(ratio).  ``--quick``: the train photos only, and the 12 MP timing on a train photo (vigitia_laptop_top, the
+desk found).
 """
 
 from __future__ import annotations
@@ -148,9 +149,10 @@ def run_photo(path: Path, im: dict, auto: bool):
     return scene, err, time.perf_counter() - t
 
 
-def twelve_mp(path: Path, corners: str) -> dict:
-    """Seconds and peak RSS of reading one photo scaled to 12 MP (its annotated corners scaled with it), the
-    best of two runs, in a child process on one thread."""
+def twelve_mp(path: Path, im: dict) -> dict:
+    """Seconds and peak RSS of reading photo ``im`` (an ``images`` entry) scaled to 12 MP (its annotated
+    corners scaled with it; without corners the desk is found), the best of two runs, in a child process on
+    one thread."""
     code = r"""
 import os, sys, time, resource, json, tempfile
 import cv2
@@ -158,27 +160,40 @@ cv2.setNumThreads(1)
 from deskorg.core.domain import Desk
 from deskorg.perceive import perceive
 src = sys.argv[1]
-img = cv2.resize(cv2.imread(src), (4000, 3000), interpolation=cv2.INTER_CUBIC)
+img = cv2.imread(src)
+f = 4000 / img.shape[1]
+img = cv2.resize(img, (4000, 3000), interpolation=cv2.INTER_CUBIC)
 tmp = os.path.join(tempfile.mkdtemp(), "desk12mp.jpg")
 cv2.imwrite(tmp, img, [cv2.IMWRITE_JPEG_QUALITY, 90])
 del img
 t = time.perf_counter(); cv2.imread(tmp); t_decode = time.perf_counter() - t
 import warnings
 warnings.simplefilter("ignore")
-corners = ";".join(f"{2 * float(x):g},{2 * float(y):g}" for x, y in (p.split(",") for p in sys.argv[3].split(";")))
+corners = ";".join(f"{f * float(x):g},{f * float(y):g}" for x, y in (p.split(",") for p in sys.argv[3].split(";"))) \
+    if sys.argv[3] else None
+desk = Desk(float(sys.argv[4]), float(sys.argv[5]))
 runs, cpu = [], []
 for _ in range(int(sys.argv[2])):
     t, c = time.perf_counter(), time.process_time()
-    s = perceive(tmp, Desk(1.4, 0.75), corners)
+    s = perceive(tmp, desk, corners)
     runs.append(time.perf_counter() - t); cpu.append(time.process_time() - c)
 print(json.dumps({"seconds": min(runs), "cpu": min(cpu), "decode": t_decode, "objects": s.k,
                   "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 """
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-    out = subprocess.run([sys.executable, "-c", code, str(path / "vigitia_desk_top.jpg"), "2", corners],
-                         env=env,
-                         capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", code, str(path / im["file_name"]), "2", im["desk_corners"] or "",
+                          *(str(v) for v in im["desk_size_m"])], env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def timing_photo(images: list[dict], quick: bool) -> dict:
+    """The photo the 12 MP timing reads: the cluttered home-office desk with its corners (a held-out photo),
+    or with ``quick``, which reads the train photos only, a train photo of that desk's wood that the desk
+    fills (found automatically): nothing of a held-out photo is read while developing."""
+    name = "vigitia_laptop_top.jpg" if quick else "vigitia_desk_top.jpg"
+    im = next(im for im in images if im["file_name"] == name)
+    assert not quick or im["split"] == "train", name
+    return im
 
 
 def main() -> int:
@@ -242,8 +257,9 @@ def main() -> int:
             targets.check(f"<= {FALSE_MAX:.0%} of reported objects false", fa / max(rep, 1) <= FALSE_MAX,
                           f"{fa / max(rep, 1):.1%} of {int(rep)}")
             targets.check("no cable reported as an object", ca == 0, f"{int(ca)}")
-    r = twelve_mp(path, next(im["desk_corners"] for im in ann["images"] if im["file_name"] == "vigitia_desk_top.jpg"))
-    print(f"\n12 MP photo (4000 x 3000, vigitia_desk_top scaled), one thread: {r['seconds']:.2f} s per photo "
+    timed = timing_photo(ann["images"], n.quick)
+    r = twelve_mp(path, timed)
+    print(f"\n12 MP photo (4000 x 3000, {timed['file_name'][:-4]} scaled), one thread: {r['seconds']:.2f} s per photo "
           f"(CPU {r['cpu']:.2f} s; {r['objects']} objects); decoding the JPEG alone (baseline) {r['decode']:.2f} s; ratio "
           f"{r['seconds'] / r['decode']:.1f}; peak RSS {r['rss_mb']:.0f} MB")
     targets.check(f"<= {SECONDS_MAX:g} s per 12-megapixel photo on one core", r["seconds"] <= SECONDS_MAX,

@@ -80,3 +80,11 @@ def test_calibration_table_bins_and_shares(bench):
     assert len(lines) == 3
     assert "2 answers, 50% right" in lines[0] and "1 answers, 100% right" in lines[1]
     assert "2 answers, 50% right" in lines[2]
+
+
+def test_the_quick_run_times_a_train_photo_and_the_full_run_the_cluttered_desk(bench):
+    images = json.loads((DATA / "annotations.json").read_text())["images"]
+    quick = bench.timing_photo(images, quick=True)
+    assert quick["split"] == "train" and quick["desk_corners"] is None  # the desk is found, as users' photos
+    full = bench.timing_photo(images, quick=False)
+    assert full["file_name"] == "vigitia_desk_top.jpg" and full["desk_corners"]
