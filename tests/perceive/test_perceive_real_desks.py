@@ -285,3 +285,25 @@ def test_the_dominant_mode_is_the_desk_under_the_middle_of_the_photo_not_a_wall_
     desk = dominant_mode(samples, 1.0 + MODE_CENTRE_WEIGHT * central).reshape(h, w)
     assert desk[150, 200] and not desk[20, 200]
     assert not dominant_mode(samples).reshape(h, w)[150, 200]  # by area alone the wall is the mode
+
+
+def _cherry(img, centre, stem_end, colour=(40, 30, 170)):
+    cv2.line(img, centre, stem_end, (40, 70, 90), 3)  # a stem 3 mm wide: under the thin-structure width
+    cv2.circle(img, centre, 15, colour, cv2.FILLED)  # a cherry, 3 cm across
+    return img
+
+
+def test_a_short_stem_stays_on_its_fruit_a_long_cable_or_a_bridge_does_not(monkeypatch):
+    import deskorg.perceive.segment as seg
+
+    img = _cherry(_board(500, 800), (200, 250), (200 + 30, 250 - 20))  # a stem 2 cm past the fruit, its end free
+    masks = segment(img, 1000.0)
+    assert len(masks) == 1 and masks[0][233, 227]  # the stem's end is the cherry's
+    long = _cherry(_board(500, 800), (200, 250), (200 + 150, 250 - 100))  # an 18 cm line: a cable, not a stem
+    masks = segment(long, 1000.0)
+    assert len(masks) == 1 and np.nonzero(masks[0])[1].max() < 230
+    pair = _cherry(_cherry(_board(500, 800), (200, 250), (240, 250)), (280, 250), (240, 250))  # a thin bridge
+    masks = segment(pair, 1000.0)
+    assert len(masks) == 2 and not any(m[250, 240] for m in masks)  # between two cherries: on neither
+    monkeypatch.setattr(seg, "STUB_MAX", 0.0)
+    assert not segment(img, 1000.0)[0][233, 227]  # without the stage: the cherry alone

@@ -20,6 +20,9 @@ to the desk.  A pixel is an object's when
 The object mask is cleaned by an opening (4 mm); parts thinner than ``thin`` (4 mm, plus the two
 blur radii the smoothing adds on each side: cables, paper edges, grain lines) are dropped unless they
 lie within that of a thicker part (an opening with such a disc, grown back by as much inside the mask).
+Once the objects are found, a thin part that was dropped and ends within ``STUB_MAX`` (3 cm) of the one
+object it touches, with no other object within a merge distance of it, is given back to that object
+(a cherry's stem: a cable runs on to its device or off the desk).
 
 An elongated part (long side over ``GROW_ASPECT`` times its short side: a pen's dark grip) then grows
 into connected pixels over ``grow`` (default 16; hysteresis: the rest of a clear barrel) within its
@@ -241,13 +244,18 @@ def _disc(metres: float, px_per_m: float) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
 
 
-def _clean(mask: np.ndarray, px_per_m: float, params: SegmentParams) -> np.ndarray:
-    """Specks, the band along the desk's edge and thin parts (cables, paper edges) removed from a mask."""
+def _despeckled(mask: np.ndarray, px_per_m: float, params: SegmentParams) -> np.ndarray:
+    """Specks and the band along the desk's edge removed from a mask."""
     mask = mask.copy()
     b = int(round(params.border * px_per_m))
     if b > 0:
         mask[:b], mask[-b:], mask[:, :b], mask[:, -b:] = 0, 0, 0, 0
-    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _disc(0.004, px_per_m))
+    return cv2.morphologyEx(mask, cv2.MORPH_OPEN, _disc(0.004, px_per_m))
+
+
+def _clean(mask: np.ndarray, px_per_m: float, params: SegmentParams) -> np.ndarray:
+    """Specks, the band along the desk's edge and thin parts (cables, paper edges) removed from a mask."""
+    mask = _despeckled(mask, px_per_m, params)
     if params.thin > 0:
         # Cables, paper edges and grain lines vanish in an opening with a `thin` disc; what survives is grown
         # back by as much, inside the mask, so thick objects keep their outlines and a cable keeps only the
@@ -257,6 +265,44 @@ def _clean(mask: np.ndarray, px_per_m: float, params: SegmentParams) -> np.ndarr
         thick = cv2.morphologyEx(mask, cv2.MORPH_OPEN, k)
         mask = cv2.bitwise_and(mask, cv2.dilate(thick, k))
     return mask
+
+
+#: metres: a thin part the thin-structure stage dropped that touches one object and ends within this of it
+#: (its bounding box's diagonal) is that object's (a cherry's stem), not a cable (which runs on to its device
+#: or off the desk); 0 turns it off
+STUB_MAX = 0.03
+
+
+def _with_stubs(thin: np.ndarray, seen: np.ndarray, objects: list[np.ndarray], px_per_m: float) -> list[np.ndarray]:
+    """Each object's mask with the thin parts ``thin`` (bool: what the thin-structure stage dropped) that
+    touch it and end within ``STUB_MAX`` of it, no other object within a merge distance of them (a cherry's
+    stem; a cable runs on to its device or off the desk), joined to it through ``seen`` (the rules' pixels,
+    despeckled) between them."""
+    labels = np.zeros(thin.shape, np.int32)
+    for i, m in enumerate(objects, 1):
+        labels[m] = i
+    n, cc, st, _ = cv2.connectedComponentsWithStats((thin & (labels == 0)).astype(np.uint8), connectivity=8)
+    out = [m.copy() for m in objects]
+    near = _disc(0.025, px_per_m)  # a diameter: 12 mm round each pixel, over the merge distance
+    touch = _disc(0.012, px_per_m)  # 6 mm: the outline was moved to half contrast, inside the rules' pixels
+    pad = near.shape[0]
+    h, w = thin.shape
+    for i in range(1, n):
+        x, y, bw, bh, _ = st[i]
+        if np.hypot(bw, bh) > STUB_MAX * px_per_m:
+            continue
+        y0, y1, x0, x1 = max(y - pad, 0), min(y + bh + pad, h), max(x - pad, 0), min(x + bw + pad, w)
+        stub = (cc[y0:y1, x0:x1] == i).astype(np.uint8)
+        lab = labels[y0:y1, x0:x1]
+        touched = np.unique(lab[cv2.dilate(stub, touch) > 0])
+        around = np.unique(lab[cv2.dilate(stub, near) > 0])
+        if len(touched[touched > 0]) != 1 or len(around[around > 0]) != 1:
+            continue  # on its own (a paper edge, a cable's end), or between two objects
+        j = int(touched.max()) - 1
+        # joined to it through what the rules found between them
+        bridge = (cv2.dilate(stub, touch) > 0) & (cv2.dilate((lab == j + 1).astype(np.uint8), touch) > 0)
+        out[j][y0:y1, x0:x1] |= (stub > 0) | (bridge & seen[y0:y1, x0:x1])
+    return out
 
 
 #: growth (``grow``) runs only from a part at least this elongated (long / short side of its rectangle) ...
@@ -337,17 +383,24 @@ def _grow_along_axes(mask: np.ndarray, far: np.ndarray, min_px: float, min_reach
     return out
 
 
-def _foreground(lab: np.ndarray, bg: np.ndarray, px_per_m: float, params: SegmentParams,
-                d2: np.ndarray | None = None, hull: np.ndarray | None = None) -> np.ndarray:
+def _raw_foreground(lab: np.ndarray, bg: np.ndarray, params: SegmentParams, d2: np.ndarray | None = None,
+                    hull: np.ndarray | None = None) -> np.ndarray:
+    """The pixels (bool) the rules say are an object's, before any cleaning."""
     d_ab = np.hypot(lab[..., 1] - bg[..., 1], lab[..., 2] - bg[..., 2])
     fg = (d_ab > params.chroma_delta) | (lab[..., 0] < params.dark_ratio * bg[..., 0]) \
         | (lab[..., 0] > bg[..., 0] + params.bright_delta)
     if params.spread > 0:
-        if d2 is None:
-            d2 = spread_distance(lab, bg)
-        fg |= d2 > params.spread
+        fg |= (d2 if d2 is not None else spread_distance(lab, bg)) > params.spread
     if hull is not None:
         fg &= hull  # outside the desk's region: a wall, the floor, a chair
+    return fg
+
+
+def _foreground(lab: np.ndarray, bg: np.ndarray, px_per_m: float, params: SegmentParams,
+                d2: np.ndarray | None = None, hull: np.ndarray | None = None) -> np.ndarray:
+    if params.spread > 0 and d2 is None:
+        d2 = spread_distance(lab, bg)
+    fg = _raw_foreground(lab, bg, params, d2, hull)
     mask = _clean(fg.astype(np.uint8) * 255, px_per_m, params)
     if d2 is not None and 0 < params.grow < params.spread:
         # Hysteresis along an axis: an elongated part (a pen's dark grip) grows into connected pixels only
@@ -579,4 +632,11 @@ def segment_scored(top_bgr: np.ndarray, px_per_m: float, params: SegmentParams =
         score = float(np.mean(d2[m] > params.spread)) if d2 is not None else 1.0
         if score >= params.min_score:
             out.append((m, score))
+    if params.thin > 0 and STUB_MAX > 0 and out:
+        raw = _raw_foreground(lab, bg, params, d2, hull).astype(np.uint8) * 255
+        # what the thin-structure stage dropped: cables, paper edges, grain lines, stems
+        seen = _despeckled(raw, px_per_m, params) > 0
+        thin = seen & (_clean(raw, px_per_m, params) == 0)
+        masks = _with_stubs(thin, seen, [m for m, _ in out], px_per_m)
+        out = [(m, s) for m, (_, s) in zip(masks, out)]
     return out
