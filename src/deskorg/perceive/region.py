@@ -54,6 +54,25 @@ class DeskRegion:
     score: float
 
 
+def merged_clusters(centres: np.ndarray, delta: float, weight=(1.0, 1.0, 1.0)) -> np.ndarray:
+    """Each cluster's group (int array, one per row of ``centres``): clusters whose centres are closer than
+    ``delta`` after scaling each channel by ``weight`` are one group, and so on transitively (union-find)."""
+    k = len(centres)
+    parent = list(range(k))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    wt = np.asarray(weight, np.float32)
+    for i in range(k):
+        for j in range(i + 1, k):
+            if np.linalg.norm((centres[i] - centres[j]) * wt) < delta:
+                parent[root(j)] = root(i)
+    return np.array([root(i) for i in range(k)])
+
+
 def _regions(lab: np.ndarray) -> np.ndarray:
     """A label map (int32) of large one-colour regions of a small blurred CIELAB image."""
     h, w = lab.shape[:2]
@@ -61,19 +80,8 @@ def _regions(lab: np.ndarray) -> np.ndarray:
     cv2.setRNGSeed(0)
     _, lab_ids, centres = cv2.kmeans(px, CLUSTERS, None, (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.5),
                                      2, cv2.KMEANS_PP_CENTERS)
-    # merge near clusters (grain, shading): union-find on centre distance
-    parent = list(range(CLUSTERS))
-
-    def root(i: int) -> int:
-        while parent[i] != i:
-            i = parent[i]
-        return i
-
-    for i in range(CLUSTERS):
-        for j in range(i + 1, CLUSTERS):
-            if np.linalg.norm(centres[i] - centres[j]) < MERGE_DELTA:
-                parent[root(j)] = root(i)
-    ids = np.array([root(i) for i in range(CLUSTERS)], np.uint8)[lab_ids.ravel()].reshape(h, w)
+    # merge near clusters (grain, shading)
+    ids = merged_clusters(centres, MERGE_DELTA).astype(np.uint8)[lab_ids.ravel()].reshape(h, w)
     return cv2.medianBlur(ids, 5)
 
 

@@ -60,6 +60,7 @@ import numpy as np
 
 from ..errors import InputError
 from .outline import solidity as _solidity
+from .region import merged_clusters
 
 
 @dataclass(frozen=True)
@@ -138,19 +139,7 @@ def dominant_mode(samples: np.ndarray, weight: np.ndarray | None = None) -> np.n
     _, _, cen = cv2.kmeans(px[::max(1, len(px) // 20000)], k, None,
                            (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.5), 2, cv2.KMEANS_PP_CENTERS)
     lbl = np.argmin(((px[:, None, :] - cen[None, :, :]) ** 2).sum(axis=2), axis=1)
-    parent = list(range(k))
-
-    def root(i: int) -> int:
-        while parent[i] != i:
-            i = parent[i]
-        return i
-
-    wt = np.array([MODE_L_WEIGHT, 1.0, 1.0], np.float32)
-    for i in range(k):
-        for j in range(i + 1, k):
-            if np.linalg.norm((cen[i] - cen[j]) * wt) < MODE_MERGE:
-                parent[root(j)] = root(i)
-    group = np.array([root(i) for i in range(k)])[lbl]
+    group = merged_clusters(cen, MODE_MERGE, (MODE_L_WEIGHT, 1.0, 1.0))[lbl]
     mine = group == np.bincount(group, weights=weight).argmax()
     mu = np.median(samples[mine], axis=0)
     mad = np.median(np.abs(samples[mine] - mu), axis=0) * 1.4826 + 1e-6
