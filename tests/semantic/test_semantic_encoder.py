@@ -235,3 +235,22 @@ def test_the_ascii_fast_path_splits_as_the_normaliser_and_pre_tokeniser_do(text)
     from deskorg.semantic.tokenizer import _ascii_words
 
     assert _ascii_words(text) == WordPieceTokenizer.pre_tokenize(WordPieceTokenizer.normalize(text))
+
+
+def _blas_threads():
+    from threadpoolctl import threadpool_info
+
+    return sorted((i["filepath"], i["num_threads"]) for i in threadpool_info() if i["user_api"] == "blas")
+
+
+@pytest.mark.parametrize("outer", [1, 2])
+def test_encoding_puts_back_the_blas_threads_in_force_before(encoder, outer):
+    # the encoder pins BLAS to one thread while encoding, then restores what was set before it (an outer limit,
+    # not the library's default)
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=outer, user_api="blas"):
+        before = _blas_threads()
+        assert all(n == min(outer, __import__("os").cpu_count() or 1) for _, n in before)
+        encoder.encode([f"a text encoded under an outer limit of {outer} threads"])
+        assert _blas_threads() == before

@@ -178,3 +178,34 @@ def test_alone_places_each_object_without_the_others_names(encoder):
     seen = []
     tidy(scenarios, encoder=encoder, progress=lambda items: (seen.append(len(items)), items)[1])
     assert seen == [2]
+
+
+_LOADED_INSIDE = """
+import os, sys
+import numpy  # the BLAS numpy links is loaded before the limit
+from threadpoolctl import threadpool_info
+from deskorg.cli.tidy import _one_blas_thread
+assert "scipy" not in sys.modules
+before = os.environ.get("OPENBLAS_NUM_THREADS")
+with _one_blas_thread():
+    import scipy.linalg  # scipy's own OpenBLAS, first loaded inside (as scikit-learn loads it for --method forest)
+    inside = sorted((i["filepath"], i["num_threads"]) for i in threadpool_info() if i["user_api"] == "blas")
+print(len(inside), *(n for _, n in inside), before == os.environ.get("OPENBLAS_NUM_THREADS"))
+"""
+
+
+@pytest.mark.skipif((__import__("os").cpu_count() or 1) < 2, reason="one core: every library's default is one thread")
+def test_the_cli_limit_holds_for_a_blas_library_first_loaded_inside_it(tmp_path):
+    # threadpoolctl limits only the libraries already loaded: scipy's OpenBLAS, loaded inside, ran on every core
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS") and k != "DESKORG_THREADS"}
+    r = subprocess.run([sys.executable, "-c", _LOADED_INSIDE], env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    count, *threads, restored = r.stdout.split()
+    if int(count) < 2:
+        pytest.skip("scipy shares numpy's BLAS here: nothing is loaded inside")
+    assert threads == ["1"] * int(count)
+    assert restored == "True"  # the variables are put back as they were

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from contextlib import contextmanager
 
 import click
 
@@ -29,18 +30,39 @@ def _check_output(output: str, inputs: tuple[str, ...]) -> None:
         raise InputError(f"-o {output}: the folder {parent} does not exist (make it first; nothing was written)")
 
 
+#: the variables a BLAS library reads for its thread count when it loads
+_BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS")
+
+
+@contextmanager
 def _one_blas_thread():
     """One BLAS thread while placing (on a busy machine the default threading made it 2-3 times slower, and
-    the benchmark measures it so); ``DESKORG_THREADS`` asks for more."""
-    import os
-    from contextlib import nullcontext
+    the benchmark measures it so); ``DESKORG_THREADS`` asks for more.
 
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # threadpoolctl comes with scikit-learn; without it, the default threading
-        return nullcontext()
+    threadpoolctl limits only the BLAS libraries already loaded; one first loaded inside (scipy's own
+    OpenBLAS, when ``--method forest`` imports scikit-learn) would start on every core, so the variables it
+    reads as it loads say the same while inside (restored after; a library loaded inside keeps the limit).
+    """
+    import os
+
     n = os.environ.get("DESKORG_THREADS", "1")
-    return threadpool_limits(limits=int(n) if n.isascii() and n.isdigit() and int(n) > 0 else 1, user_api="blas")
+    n = int(n) if n.isascii() and n.isdigit() and int(n) > 0 else 1
+    saved = {k: os.environ.get(k) for k in _BLAS_THREAD_VARIABLES}
+    os.environ.update(dict.fromkeys(_BLAS_THREAD_VARIABLES, str(n)))
+    try:
+        try:
+            from threadpoolctl import threadpool_limits
+        except ImportError:  # threadpoolctl comes with scikit-learn; without it, the variables alone
+            yield
+            return
+        with threadpool_limits(limits=n, user_api="blas"):
+            yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 @main.command()
