@@ -254,3 +254,24 @@ def test_encoding_puts_back_the_blas_threads_in_force_before(encoder, outer):
         assert all(n == min(outer, __import__("os").cpu_count() or 1) for _, n in before)
         encoder.encode([f"a text encoded under an outer limit of {outer} threads"])
         assert _blas_threads() == before
+
+
+def test_an_entry_is_read_whole_at_the_single_read_boundary_and_a_cut_one_is_a_miss(tmp_path):
+    # one os.read reads an entry; a file of exactly that many bytes needs the second read to see its end
+    from deskorg.semantic import cache as cache_module
+
+    cache = EmbeddingCache(tmp_path, weights_hash="0" * 64, encoder="x")
+    header = len(cache_module._header(1))
+    for extra in (-1, 0, 1):  # 4 * n + header = the read size - 4, exactly it, + 4 bytes
+        n = (cache_module._READ_SIZE - header) // 4 + extra
+        v = np.arange(n, dtype=np.float32)
+        cache.put_many({"a": v})
+        assert cache._path("a").stat().st_size == header + 4 * n
+        got = cache_module._read_vector(cache._path("a"))
+        assert got is not None and got.tobytes() == v.tobytes()
+    cache.put_many({"b": np.ones(384, np.float32)})
+    whole = cache._path("b").read_bytes()
+    for cut in (len(whole) - 4, len(whole) - 1, header):
+        cache._path("b").write_bytes(whole[:cut])  # a short read or a torn file: the header's shape disagrees
+        assert cache_module._read_vector(cache._path("b")) is None
+        assert EmbeddingCache(tmp_path, weights_hash="0" * 64, encoder="x").get_many(["b"]) == {}

@@ -63,21 +63,33 @@ def _header(n: int) -> bytes:
     return buf.getvalue()[:len(buf.getvalue()) - 4 * n]
 
 
+#: one ``os.read`` of this many bytes reads an entry whole (1,664 bytes for 384 numbers; 3,200 for 768)
+_READ_SIZE = 1 << 16
+
+
 def _read_bytes(path: str | os.PathLike) -> bytes | None:
-    """The whole file, by ``os.read`` (half the cost of ``open().read()`` for a 1.7 kB entry), or ``None``."""
+    """The whole file, by ``os.read`` (half the cost of ``open().read()`` for a 1.7 kB entry), or ``None``.
+
+    An entry is one read: a regular file gives fewer bytes than asked for only at its end, so a second read
+    to see the end is made only for a file of ``_READ_SIZE`` bytes or more (it was a third of the cost).  A
+    short read would in any case give fewer bytes than the header's shape says, which is refused.
+    """
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_BINARY", 0))
     except OSError:
         return None
     try:
-        chunks = []
-        while chunk := os.read(fd, 1 << 16):
+        data = os.read(fd, _READ_SIZE)
+        if len(data) < _READ_SIZE:
+            return data
+        chunks = [data]
+        while chunk := os.read(fd, _READ_SIZE):
             chunks.append(chunk)
     except OSError:
         return None
     finally:
         os.close(fd)
-    return chunks[0] if len(chunks) == 1 else b"".join(chunks)
+    return b"".join(chunks)
 
 
 def _read_vector(path: str | os.PathLike) -> np.ndarray | None:
