@@ -117,6 +117,42 @@ def test_the_forward_pass_is_mpnets_on_a_small_model(tmp_path):
     assert float(a @ b) < 0.999
 
 
+def _rss_file_kb() -> int | None:
+    """This process's resident pages mapped from files (Linux), else None."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("RssFile:"):
+                return int(line.split()[1])
+    except OSError:
+        pass
+    return None
+
+
+def test_released_weights_leave_memory_and_keep_their_values(tmp_path):
+    from deskorg.semantic.safetensors import read_safetensors
+
+    if _rss_file_kb() is None:
+        pytest.skip("no /proc/self/status RssFile here")
+    w = np.random.default_rng(1).standard_normal((2048, 2048)).astype(np.float32)  # 16 MB
+    header = json.dumps({"w": {"dtype": "F32", "shape": [2048, 2048], "data_offsets": [0, w.nbytes]}}).encode()
+    f = tmp_path / "w.safetensors"
+    f.write_bytes(struct.pack("<Q", len(header)) + header + w.tobytes())
+    t = read_safetensors(f)
+    a = t["w"]
+    assert float(a.sum(dtype=np.float64)) == pytest.approx(float(w.sum(dtype=np.float64)))  # every page read
+    touched = _rss_file_kb()
+    t.release(a)
+    assert touched - _rss_file_kb() >= 12 * 1024  # most of the 16 MB no longer resident
+    assert np.array_equal(a, w)  # read again from the page cache, unchanged
+
+
+def test_a_second_pass_after_the_layers_are_released_is_the_same(tmp_path):
+    enc = MPNetEncoder(_tiny_model(tmp_path / "m"), cache=None)
+    texts = ["pen", "blue pens", "a photo of a red cup."]
+    first = enc._encode_uncached(texts)  # releases every layer's pages as it goes
+    assert np.array_equal(enc._encode_uncached(texts), first)
+
+
 def test_missing_tensors_and_bad_directories_are_named(tmp_path, monkeypatch):
     from deskorg.semantic.safetensors import SafetensorsError
 

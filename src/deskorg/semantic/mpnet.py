@@ -217,19 +217,22 @@ class MPNetEncoder(MiniLMEncoder):
 
     The same interface, batching, cache and thread pinning as :class:`~deskorg.semantic.encoder.MiniLMEncoder`.
     The weights stay memory-mapped (no transposed copies: a matrix product with a transposed view costs the
-    same), so the resident weights are the 340 MB of the dense layers once touched.
+    same), and each layer's pages are dropped from the process again once the batch has passed it (the word
+    embeddings' once their rows are read), so of the 340 MB of dense weights one layer's 28 MB is resident at a
+    time; the file stays in the system's page cache, so the next pass maps it again without reading the disk.
     """
 
     name = MPNET_NAME
     dim = 768
     _find_weights = staticmethod(find_mpnet_weights)
-    _LOADED = ("tokenizer", "_word", "_pos", "_emb_ln", "_rel", "_layers", "_heads")
+    _LOADED = ("tokenizer", "_word", "_pos", "_emb_ln", "_rel", "_layers", "_heads", "_mapped")
 
     def _load(self) -> None:
         from .safetensors import read_safetensors
 
         self.tokenizer = WordPieceTokenizer.from_file(self.weights.vocab, max_length=_MAX_LENGTH, specials=_SPECIALS)
         t = read_safetensors(self.weights.safetensors)
+        self._mapped = t
 
         def g(k):
             if k not in t:
@@ -267,6 +270,8 @@ class MPNetEncoder(MiniLMEncoder):
         # attention on a padded (texts, heads, T, T) view
         n, T, lengths, tok, pos, seq, slot, bias = pack(ids)
         x = self._word[tok] + self._pos[pos + _PAD + 1]
+        release = self._mapped.release  # resident: one layer's weights at a time (the class's docstring)
+        release(self._word, self._pos)
         x = layer_norm(x, *self._emb_ln, eps=_EPS)
         steps = np.arange(T)
         position = self._rel[relative_buckets(steps[None, :] - steps[:, None])].transpose(2, 0, 1)  # (heads, T, T)
@@ -289,4 +294,5 @@ class MPNetEncoder(MiniLMEncoder):
             h += x
             x = layer_norm(h, ln1_w, ln1_b, eps=_EPS)
             x = layer_norm(feed_forward(x, i_w.T, i_b, f_w.T, f_b), ln2_w, ln2_b, eps=_EPS)
+            release(q_w, k_w, v_w, o_w, i_w, f_w)
         return mean_pool(x, seq, lengths)
