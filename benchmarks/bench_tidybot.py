@@ -268,6 +268,9 @@ EXPLAINED_GRID = [
     # a tie won only by a key every example states (the last default), not also by one that explains the places it
     # speaks of
     {"ties": "pure"},
+    # the prompt templates: the four averaged (places.TEMPLATES) or the bare name; the default is the encoder's own
+    # (MiniLMEncoder.templates, MPNetEncoder.templates)
+    {"templates": TEMPLATES}, {"templates": ("{}",)},
 ]
 
 #: the protocols the grid is scored under: "plain" leave-one-out (the held-out example's place one example

@@ -311,3 +311,19 @@ def test_the_cli_embeds_with_the_encoder_the_environment_names(tmp_path):
                          env={**env, "DESKORG_ENCODER": "bogus"}, capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "DESKORG_ENCODER='bogus' is not a known sentence encoder" in bad.stderr
     assert not (tmp_path / "no.json").exists()
+
+
+def test_a_placer_without_templates_averages_the_ones_its_encoder_names(tmp_path):
+    from deskorg.semantic.evidence import ExplainedPlacer
+    from deskorg.semantic.places import TEMPLATES, encoder_templates
+
+    enc = MPNetEncoder(_tiny_model(tmp_path / "m"), cache=None)
+    assert encoder_templates(enc) == ("{}",)
+    assert encoder_templates(MiniLMEncoder.__new__(MiniLMEncoder)) == TEMPLATES  # MiniLM names none: the four
+    texts, encode = [], enc.encode
+    enc.encode = lambda batch: (texts.extend(batch), encode(batch))[1]
+    X, y = ["pen", "cup", "blue pen", "red cup"], ["a", "b", "a", "b"]
+    ExplainedPlacer(encoder=enc).fit(X, y)
+    assert "pen" in texts and "a photo of a pen." not in texts
+    ExplainedPlacer(encoder=enc, templates=TEMPLATES).fit(X, y)
+    assert "a photo of a pen." in texts

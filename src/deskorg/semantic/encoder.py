@@ -276,6 +276,9 @@ class MiniLMEncoder:
 
     name = ENCODER_NAME
     dim = 384
+    #: the prompt templates a placer averages with this encoder when its ``templates`` is None (None:
+    #: places.TEMPLATES, the four; chosen on TidyBot's seen placements, docs/semantic.md)
+    templates: tuple[str, ...] | None = None
     #: where the weights come from (a subclass for another model names its own finder)
     _find_weights = staticmethod(find_weights)
 

@@ -44,10 +44,10 @@ from .places import (
     ENCODER,
     MEMBERS,
     PLACERS,
-    TEMPLATES,
     TEMPLATES_PARAM,
     PlaceLearner,
     embed_names,
+    encoder_templates,
     softmax,
     unit,
     word_vectors,
@@ -154,7 +154,8 @@ class ExplainedPlacer(PlaceLearner):
 
     ``fit(X, y, unlabeled=..., places=...)``: ``places`` are every receptacle (those without an example
     are reachable by their name); ``predict``, ``predict_proba`` (columns ``classes_``, every place),
-    ``explanation_``, ``key_``, ``rules_``, :meth:`describe`.
+    ``explanation_``, ``key_``, ``rules_``, :meth:`describe`.  ``templates`` None: the prompt templates chosen
+    for the encoder (:func:`~deskorg.semantic.places.encoder_templates`).
     """
 
     _parameter_constraints = {
@@ -174,7 +175,7 @@ class ExplainedPlacer(PlaceLearner):
                               lambda v: isinstance(v, (list, tuple)) and all(k in STATED_KEYS for k in v))],
         "unknown": [one_of("kind", "open")], "support": [integer(1, 1000)], "named_knowledge": BOOL,
         "loo": [one_of("plain", "matched")],
-        "templates": TEMPLATES_PARAM, "encoder": ENCODER}
+        "templates": [NONE, *TEMPLATES_PARAM], "encoder": ENCODER}
 
     def __init__(self, *, weights: Sequence[float] = DEFAULT_WEIGHTS, strength: float = 2.0,
                  name_weight: float = 1.0, smoothing: float = 0.1, margin: int = 0, empty_scale: float = 0.5,
@@ -182,7 +183,7 @@ class ExplainedPlacer(PlaceLearner):
                  knowledge: bool | Sequence[str] = DEFAULT_KNOWLEDGE, knowledge_margin: int = 2,
                  ties: str = "stated", neighbours: float | None = None, keys: Sequence[str] = KEYS,
                  absent: Sequence[str] = ABSENT_KEYS, unknown: str = "open", support: int = 2, named_knowledge: bool = False, loo: str = "matched",
-                 templates: Sequence[str] = TEMPLATES, encoder=None):
+                 templates: Sequence[str] | None = None, encoder=None):
         self.weights = weights
         self.strength = strength
         self.name_weight = name_weight
@@ -219,7 +220,8 @@ class ExplainedPlacer(PlaceLearner):
         members = {}
         for w, member in zip(self.weights, MEMBERS):
             if w:
-                est = PLACERS[member](encoder=self.encoder, templates=self.templates)
+                est = PLACERS[member](encoder=self.encoder, templates=encoder_templates(self.encoder)
+                                      if self.templates is None else self.templates)
                 est.mean_ = self.rule_mean_ if member == "rule" else self.mean_
                 members[member] = est
         self.knowledge_ = _knowledge_keys(self.knowledge, places, self.named_knowledge)

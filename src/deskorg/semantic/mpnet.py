@@ -224,6 +224,9 @@ class MPNetEncoder(MiniLMEncoder):
 
     name = MPNET_NAME
     dim = 768
+    #: the bare name, not the four templates: on TidyBot's seen placements the explained placer gets 618 of 672
+    #: with it against 611 (matched leave-one-out; plain 640 against 630), from a quarter of the texts
+    templates = ("{}",)
     _find_weights = staticmethod(find_mpnet_weights)
     _LOADED = ("tokenizer", "_word", "_pos", "_emb_ln", "_rel", "_layers", "_heads", "_mapped")
 

@@ -40,6 +40,7 @@ from deskorg.errors import InvalidParameterError
 __all__ = [
     "PLACERS",
     "TEMPLATES",
+    "encoder_templates",
     "CombinedPlacer",
     "ForestPlacer",
     "NearestPlacer",
@@ -71,12 +72,25 @@ def unit(v: np.ndarray) -> np.ndarray:
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
 
 
-def embed_names(names: Sequence[str], *, encoder=None, templates: Sequence[str] = TEMPLATES) -> np.ndarray:
-    """Unit-length S vectors of ``names``: the mean of their embeddings under each template."""
+def encoder_templates(encoder) -> tuple[str, ...]:
+    """The prompt templates chosen for ``encoder`` (its class's ``templates``; :data:`TEMPLATES` where it names
+    none), the default of a placer whose ``templates`` is None."""
     if encoder is None:
         from .encoder import get_encoder
 
         encoder = get_encoder()
+    return tuple(getattr(encoder, "templates", None) or TEMPLATES)
+
+
+def embed_names(names: Sequence[str], *, encoder=None, templates: Sequence[str] | None = TEMPLATES) -> np.ndarray:
+    """Unit-length S vectors of ``names``: the mean of their embeddings under each template (``None``: the
+    encoder's own, :func:`encoder_templates`)."""
+    if encoder is None:
+        from .encoder import get_encoder
+
+        encoder = get_encoder()
+    if templates is None:
+        templates = encoder_templates(encoder)
     names = list(names)
     if not names:
         return np.zeros((0, encoder.dim), dtype=np.float32)
