@@ -6,7 +6,11 @@ plan's height, 2 cm over the lamp, which no top-down hand reaches, and the step 
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import math
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -67,15 +71,10 @@ def test_our_search_s_budget_is_cpu_time_not_what_the_wall_clock_lost_to_other_p
     assert np.allclose(way[-1], [0.8, 0.0])
 
 
-def test_work_on_another_thread_such_as_rendering_a_video_does_not_eat_the_search_s_budget():
-    # --video draws frames on a thread of its own; the budget was the process's CPU time, so every second the
-    # renderer ran came off the search's.  Here a thread hashes (hashlib lets go of the GIL, as MuJoCo's renderer
-    # does) while the search faces a wall it cannot pass: it must still get its whole budget of its own CPU
-    import hashlib
-    import threading
-    import time
-
-    wall = lambda q: "the wall" if abs(q[0]) < 0.1 else None  # noqa: E731
+@contextlib.contextmanager
+def busy_threads(n: int):
+    """``n`` threads hashing 1 MiB blocks while the block runs (hashlib lets go of the GIL, as MuJoCo's renderer
+    does for --video's frames); yields a list that holds each thread's CPU seconds once the block is done."""
     stop, busy = threading.Event(), []
 
     def render():
@@ -84,18 +83,29 @@ def test_work_on_another_thread_such_as_rendering_a_video_does_not_eat_the_searc
             hashlib.sha256(data).digest()
         busy.append(time.thread_time() - c0)
 
-    other = threading.Thread(target=render, daemon=True)
-    other.start()
-    limit = 0.4
+    others = [threading.Thread(target=render, daemon=True) for _ in range(n)]
+    for t in others:
+        t.start()
     try:
+        yield busy
+    finally:
+        stop.set()
+        for t in others:
+            t.join()
+
+
+def test_work_on_another_thread_such_as_rendering_a_video_does_not_eat_the_search_s_budget():
+    # --video draws frames on a thread of its own; the budget was the process's CPU time, so every second the
+    # renderer ran came off the search's.  Here the search faces a wall it cannot pass while another thread
+    # works: it must still get its whole budget of its own CPU
+    wall = lambda q: "the wall" if abs(q[0]) < 0.1 else None  # noqa: E731
+    limit = 0.4
+    with busy_threads(1) as busy:
         c0 = time.thread_time()
         with pytest.raises(motion.NoRoute, match=r"no collision-free route found in 0.4 s CPU"):
             motion.plan_route([-0.8, 0.0], [0.8, 0.0], wall, low=LOW, high=HIGH, max_iters=10**6, time_limit=limit,
                               planner="ours")
         spent = time.thread_time() - c0
-    finally:
-        stop.set()
-        other.join()
     assert busy[0] > 0.05  # the other thread did work meanwhile (else this test shows nothing)
     assert spent >= limit
 
@@ -182,30 +192,11 @@ def test_the_carry_is_routed_around_a_lamp_the_straight_carry_cannot_clear(lamp_
 def test_a_step_s_planning_cpu_is_its_own_thread_s_not_what_other_threads_ran_meanwhile():
     # plan_cpu_s was the process's CPU time: with threads hashing beside it (as --video's renderer draws) a step
     # reported 3.3 s of planning CPU while the thread that planned used 1.4 s for the whole simulation
-    import hashlib
-    import threading
-    import time
-
     plan, prof = lamp_plan()
-    stop, busy = threading.Event(), []
-
-    def render():
-        c0, data = time.thread_time(), b"x" * (1 << 20)
-        while not stop.is_set():
-            hashlib.sha256(data).digest()
-        busy.append(time.thread_time() - c0)
-
-    others = [threading.Thread(target=render, daemon=True) for _ in range(2)]
-    for t in others:
-        t.start()
-    try:
+    with busy_threads(2) as busy:
         c0 = time.thread_time()
         (out,) = robotsim.simulate_plan(plan, robot=prof).step_outcomes
         spent = time.thread_time() - c0
-    finally:
-        stop.set()
-        for t in others:
-            t.join()
     assert sum(busy) > spent  # the other threads did more work than this one meanwhile
     assert out.outcome == "ok" and 0 < out.plan_cpu_s <= spent
 
