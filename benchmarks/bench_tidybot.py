@@ -250,7 +250,7 @@ EXPLAINED_GRID = [
     {"name_weight": 0.0}, {"name_mix": 0.0}, {"name_mix": 0.05}, {"name_mix": 0.2}, {"name_mix": 0.35},
     {"rule_center": "scene"}, {"knowledge": False}, {"knowledge": True}, {"knowledge_margin": 0},
     {"knowledge_margin": 1}, {"neighbours": 0.5}, {"neighbours": 0.6}, {"neighbours": 0.7},
-    {"weights": (0.75, 0, 0, 0.25)}, {"weights": (0.25, 0, 0, 0.75)}, {"weights": (0.5, 0.25, 0, 0.25)},
+    {"weights": (0.75, 0, 0, 0.25)}, {"weights": (0.25, 0, 0, 0.75)}, {"weights": (0.5, 0, 0, 0.5)},
     {"weights": (0.5, 0, 0.25, 0.25)}, {"strength": 3.0}, {"smoothing": 0.05}, {"smoothing": 0.3},
     {"empty_scale": 0.25}, {"name_weight": 2.0},
     # a thing with no value of a key as a value of its own, a value no example has to the places that take
@@ -271,6 +271,10 @@ EXPLAINED_GRID = [
     # the prompt templates: the four averaged (places.TEMPLATES) or the bare name; the default is the encoder's own
     # (MiniLMEncoder.templates, MPNetEncoder.templates)
     {"templates": TEMPLATES}, {"templates": ("{}",)},
+    # the kind part's weights a quarter away from the default (0.5, 0.25, 0, 0.25; before the MPNet default:
+    # (0.5, 0, 0, 0.5), above)
+    {"weights": (0.75, 0.25, 0, 0)}, {"weights": (0.25, 0.5, 0, 0.25)}, {"weights": (0.5, 0.5, 0, 0)},
+    {"weights": (0.25, 0.25, 0, 0.5)}, {"weights": (0.25, 0.25, 0.25, 0.25)}, {"weights": (0.5, 0.25, 0.25, 0)},
 ]
 
 #: the protocols the grid is scored under: "plain" leave-one-out (the held-out example's place one example

@@ -16,6 +16,7 @@ from deskorg.errors import InputError, UnsupportedConditionError
 from deskorg.models.explanations import explain
 from deskorg.models.persistence import load_model, save_model
 from deskorg.models.registry import make_model
+from deskorg.semantic.encoder import encoder_name
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +50,7 @@ def test_a_forest_on_sv_persists_its_encoder_and_weights(scenes, tmp_path):
     with zipfile.ZipFile(path) as z:
         meta = json.loads(z.read("meta.json"))
     text = json.dumps(meta)
-    assert "all-MiniLM-L6-v2" in text and m.semantic_.weights_sha256_ in text
+    assert f'"encoder": "{encoder_name()}"' in text and m.semantic_.weights_sha256_ in text
     reasons = [e.sentence for e in explain(m, top=50)]
     assert any("name embedding direction from" in r for r in reasons), reasons
 
@@ -61,7 +62,7 @@ def test_s_needs_names_and_the_same_weights(scenes):
     with pytest.raises(InputError, match=f"{unnamed.objects[0].id} has no name, which modalities S need"):
         m.predict_proba([unnamed])
     m.semantic_.weights_sha256_ = "0" * 64  # as if trained with other weights
-    with pytest.raises(InputError, match="trained with all-MiniLM-L6-v2 weights 0000"):
+    with pytest.raises(InputError, match=f"trained with {encoder_name()} weights 0000"):
         m.predict_proba(scenes[6:7])
 
 

@@ -9,6 +9,7 @@ from click.testing import CliRunner
 
 from deskorg.cli import main
 from deskorg.errors import SceneFileError
+from deskorg.semantic.encoder import encoder_name
 from deskorg.semantic.tidybot import benchmark_scenarios, parse_scenarios, tidy
 
 GOOD = """\
@@ -73,7 +74,7 @@ def test_the_command_writes_predictions_and_refuses_bad_input(tmp_path, monkeypa
     assert r.exit_code == 0, r.output
     data = json.loads(out.read_text())
     assert data["method"] == "nearest" and data["total"] == 2 and len(data["scenarios"]) == 2
-    assert data["encoder"]["name"] == "all-MiniLM-L6-v2" and len(data["encoder"]["weights_sha256"]) == 64
+    assert data["encoder"]["name"] == encoder_name() and len(data["encoder"]["weights_sha256"]) == 64
     assert "scenario 1: bowl:" in r.output
     src.write_text("- receptacles: [a]\n  seen_placements: [[x, b]]\n  unseen_objects: [y]\n")
     r = CliRunner().invoke(main, ["tidy", str(src), "-o", str(out)])

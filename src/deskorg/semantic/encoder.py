@@ -25,7 +25,7 @@ from deskorg.errors import MissingExtraError
 
 from .tokenizer import WordPieceTokenizer
 
-__all__ = ["ENCODERS", "ENCODER_ALIASES", "ENCODER_ENV", "GELU_ROWS", "WEIGHTS_DIST", "WEIGHTS_ENV", "WEIGHTS_PIP",
+__all__ = ["DEFAULT_ENCODER", "ENCODERS", "ENCODER_ALIASES", "ENCODER_ENV", "GELU_ROWS", "WEIGHTS_DIST", "WEIGHTS_ENV", "WEIGHTS_PIP",
            "MiniLMEncoder", "Weights", "encoder_name", "erf", "feed_forward", "find_weights", "gelu", "get_encoder",
            "layer_norm", "make_encoder", "mean_pool", "pack", "sha256_file", "softmax_"]
 
@@ -417,8 +417,11 @@ class _nothing:
 #: the sentence encoders by name -> "module:Class"; the first is the default.  ``$DESKORG_ENCODER`` (a name or
 #: its short alias) chooses another for everything that embeds names; a model file records the encoder that
 #: fitted it, and loading it uses that one
-ENCODERS: dict[str, str] = {ENCODER_NAME: "deskorg.semantic.encoder:MiniLMEncoder",
-                            "all-mpnet-base-v2": "deskorg.semantic.mpnet:MPNetEncoder"}
+ENCODERS: dict[str, str] = {"all-mpnet-base-v2": "deskorg.semantic.mpnet:MPNetEncoder",
+                            ENCODER_NAME: "deskorg.semantic.encoder:MiniLMEncoder"}
+#: the default (the first of :data:`ENCODERS`): all-mpnet-base-v2 places more of TidyBot's seen placements than
+#: MiniLM (618 against 571 of 672, matched leave-one-out) within the CLI's timing targets (docs/semantic.md)
+DEFAULT_ENCODER = next(iter(ENCODERS))
 ENCODER_ALIASES = {"minilm": ENCODER_NAME, "mpnet": "all-mpnet-base-v2"}
 ENCODER_ENV = "DESKORG_ENCODER"
 
@@ -431,7 +434,7 @@ def encoder_name(name: str | None = None) -> str:
     from_env = name is None and bool(os.environ.get(ENCODER_ENV))
     given = os.environ[ENCODER_ENV] if from_env else name
     if given is None:
-        return ENCODER_NAME
+        return DEFAULT_ENCODER
     full = ENCODER_ALIASES.get(given.strip().lower(), given.strip())
     if full not in ENCODERS:
         where = f"{ENCODER_ENV}={given!r}" if from_env else f"encoder {given!r}"
@@ -453,7 +456,7 @@ _SHARED: dict[tuple, MiniLMEncoder] = {}
 
 def get_encoder(weights: str | os.PathLike | None = None, *, cache=True, name: str | None = None) -> MiniLMEncoder:
     """One encoder per (encoder, weights, cache) per process: loading the weights costs a few hundred ms.
-    ``name`` (else ``$DESKORG_ENCODER``, else all-MiniLM-L6-v2) says which (:data:`ENCODERS`)."""
+    ``name`` (else ``$DESKORG_ENCODER``, else :data:`DEFAULT_ENCODER`) says which (:data:`ENCODERS`)."""
     full = encoder_name(name)
     env = os.environ.get(WEIGHTS_ENV, "") if full == ENCODER_NAME else os.environ.get("DESKORG_MPNET_DIR", "")
     key = (full, str(weights) if weights else env, str(cache))

@@ -3,7 +3,7 @@
 :class:`ExplainedPlacer` weighs two kinds of evidence for each place:
 
 - **kind** (category and function): the embedding learners of :mod:`deskorg.semantic.places` (the
-  transductive prototype and the category-word rule, mixed with :data:`~deskorg.semantic.places.DEFAULT_WEIGHTS`);
+  transductive prototype, the prototype and the category-word rule, mixed with the weights :data:`EXPLAINED_WEIGHTS` names for the encoder);
   a receptacle with no example is reached by its own name's embedding, at ``empty_scale`` of the mass;
 - **an attribute** (:mod:`deskorg.semantic.attributes`: colour, tone, material, size, weight, owner, state,
   packaging, temperature, fragility, hazard, frequency, or the study's attributes an object carries): each
@@ -68,6 +68,20 @@ ABSENT_KEYS = ("color", "owner", "state")
 #: where those tie, on the development scenarios: docs/semantic.md); colour and formality are the table's typical
 #: ones, read where the name states none (a banana is yellow, dress pants formal)
 DEFAULT_KNOWLEDGE = ("fragility", "hazard", "frequency", "color", "formality")
+#: the kind part's members' weights (transductive, prototype, nearest, rule) per encoder, each chosen on TidyBot's
+#: seen placements with that encoder (nested leave-one-out, matched protocol; docs/semantic.md): MPNet 624 of 672
+#: against 618 with MiniLM's 0.5 transductive and 0.5 rule (each object alone 629 against 618); an encoder not
+#: named here gets places.DEFAULT_WEIGHTS
+EXPLAINED_WEIGHTS = {"all-mpnet-base-v2": (0.5, 0.25, 0.0, 0.25), "all-MiniLM-L6-v2": DEFAULT_WEIGHTS}
+
+
+def explained_weights(encoder=None) -> tuple[float, ...]:
+    """The kind part's weights chosen for ``encoder`` (default: the default encoder), :data:`EXPLAINED_WEIGHTS`."""
+    if encoder is None:
+        from .encoder import get_encoder
+
+        encoder = get_encoder()
+    return tuple(EXPLAINED_WEIGHTS.get(encoder.name, DEFAULT_WEIGHTS))
 
 
 @dataclass(frozen=True)
@@ -147,6 +161,7 @@ class _Context:
     members: dict          # the embedding members, one instance each (the rule's word vectors centred once)
     Zr: np.ndarray         # (n, d) the examples centred on the examples alone (the rule member's space)
     mean_r: np.ndarray     # the examples' mean
+    weights: tuple = ()    # the kind part's members' weights (``weights``, else the encoder's)
 
 
 class ExplainedPlacer(PlaceLearner):
@@ -159,7 +174,7 @@ class ExplainedPlacer(PlaceLearner):
     """
 
     _parameter_constraints = {
-        "weights": [Constraint(f"{len(MEMBERS)} numbers >= 0 ({', '.join(MEMBERS)}), not all 0",
+        "weights": [NONE, Constraint(f"{len(MEMBERS)} numbers >= 0 ({', '.join(MEMBERS)}), not all 0",
                                lambda v: isinstance(v, (list, tuple)) and len(v) == len(MEMBERS)
                                and all(number(0).test(w) for w in v) and sum(v) > 0)],
         "strength": [number(0, 100)], "name_weight": [number(0, 100)], "smoothing": [positive_number()],
@@ -177,7 +192,7 @@ class ExplainedPlacer(PlaceLearner):
         "loo": [one_of("plain", "matched")],
         "templates": [NONE, *TEMPLATES_PARAM], "encoder": ENCODER}
 
-    def __init__(self, *, weights: Sequence[float] = DEFAULT_WEIGHTS, strength: float = 2.0,
+    def __init__(self, *, weights: Sequence[float] | None = None, strength: float = 2.0,
                  name_weight: float = 1.0, smoothing: float = 0.1, margin: int = 0, empty_scale: float = 0.5,
                  name_mix: float = 0.1, rule_center: str = "examples",
                  knowledge: bool | Sequence[str] = DEFAULT_KNOWLEDGE, knowledge_margin: int = 2,
@@ -218,7 +233,8 @@ class ExplainedPlacer(PlaceLearner):
         self.rule_mean_ = S[:n].mean(0) if self.rule_center == "examples" else self.mean_
         Z = unit(S - self.mean_)
         members = {}
-        for w, member in zip(self.weights, MEMBERS):
+        weights = tuple(self.weights) if self.weights is not None else explained_weights(self.encoder)
+        for w, member in zip(weights, MEMBERS):
             if w:
                 est = PLACERS[member](encoder=self.encoder, templates=encoder_templates(self.encoder)
                                       if self.templates is None else self.templates)
@@ -230,7 +246,7 @@ class ExplainedPlacer(PlaceLearner):
             _fill_from_neighbours(A, [_name(x) for x in X], self)
         return _Context(places, Z[:n], Z[n:n + m], Z[n + m:], np.array([places.index(p) for p in y]),
                         A, [stated(p) for p in places], list(X),
-                        members, unit(S[:n] - self.rule_mean_), self.rule_mean_)
+                        members, unit(S[:n] - self.rule_mean_), self.rule_mean_, weights)
 
     def fit(self, X: Sequence, y: Sequence[str], *, unlabeled: Sequence = (), places: Sequence[str] | None = None):
         """Learn from objects ``X`` placed at ``y``; ``unlabeled`` are the scene's objects to place (inputs, not
@@ -314,7 +330,7 @@ def _embedding(ctx: _Context, train: np.ndarray, Q: tuple, U: np.ndarray, params
     have = np.unique(yt)
     out = np.zeros((len(Q), P))
     if len(have):
-        for w, member in zip(params.weights, MEMBERS):
+        for w, member in zip(ctx.weights, MEMBERS):
             if not w:
                 continue
             est = ctx.members[member]
@@ -326,7 +342,7 @@ def _embedding(ctx: _Context, train: np.ndarray, Q: tuple, U: np.ndarray, params
             else:
                 est._fit(*args)
             out[:, have] += w * est._proba([None] * len(Q), Qr if rule else Q)
-        out /= max(sum(params.weights), 1e-12)
+        out /= max(sum(ctx.weights), 1e-12)
     if params.name_mix and len(have):
         # every place's own name as evidence too ("fruit bowl", "laundry basket")
         out = (1 - params.name_mix) * out
@@ -366,7 +382,7 @@ def _fold_embeddings(ctx: _Context, train: np.ndarray, folds: np.ndarray, params
     each fold's own shapes (a (1, d) query, the fold's (m, d) unlabeled), so every number is the one the fold by
     fold computation gives.  ``None`` where that does not hold (a held-out example alone in its place, one place
     only, or a member other than the transductive and the rule): the caller then goes fold by fold."""
-    if not len(folds) or any(w and m not in _STACKED for w, m in zip(params.weights, MEMBERS)):
+    if not len(folds) or any(w and m not in _STACKED for w, m in zip(ctx.weights, MEMBERS)):
         return None
     yt = ctx.y[train]
     have = np.unique(yt)
@@ -382,7 +398,7 @@ def _fold_embeddings(ctx: _Context, train: np.ndarray, folds: np.ndarray, params
     U = ctx.U
     Q = Z[folds][:, None, :]                     # (F, 1, d): each fold's query, as the fold's (1, d)
     out = np.zeros((F, P))
-    for w, member in zip(params.weights, MEMBERS):
+    for w, member in zip(ctx.weights, MEMBERS):
         if not w:
             continue
         est = ctx.members[member]
@@ -422,7 +438,7 @@ def _fold_embeddings(ctx: _Context, train: np.ndarray, folds: np.ndarray, params
             scores = S[np.arange(F)[:, None, None], words].max(-1)
             proba = _softmax_last(scores, est.temperature)
         out[:, have] += w * proba
-    out /= max(sum(params.weights), 1e-12)
+    out /= max(sum(ctx.weights), 1e-12)
     if params.name_mix:
         out = (1 - params.name_mix) * out
         out[:, have] += params.name_mix * _softmax_last((Q @ ctx.R[have].T)[:, 0], 0.05)

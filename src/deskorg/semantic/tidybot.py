@@ -209,13 +209,15 @@ def benchmark_scenarios() -> list[Scenario]:
 
 
 def _learner(method: str, encoder, weights):
-    from .places import DEFAULT_WEIGHTS
     from .registry import make_place_learner
 
     if method == "combined":
         return make_place_learner(method, weights=weights, encoder=encoder)
     if method == "explained":
-        return make_place_learner(method, weights=weights if weights is not None else DEFAULT_WEIGHTS, encoder=encoder)
+        from .evidence import explained_weights
+
+        return make_place_learner(method, weights=weights if weights is not None else explained_weights(encoder),
+                                  encoder=encoder)
     return make_place_learner(method, encoder=encoder)
 
 
@@ -247,7 +249,7 @@ def tidy(scenarios: Sequence[Scenario], *, method: str = DEFAULT_PLACE_LEARNER, 
     given; ``"examples"`` chooses them by leave-one-out on the seen placements of all ``scenarios`` together
     (:func:`deskorg.semantic.places.loo_weights`); ``None`` takes
     :data:`~deskorg.semantic.places.DEFAULT_WEIGHTS` (chosen that way on the TidyBot benchmark's seen
-    placements).  The answers are never looked at before scoring.  Each scenario gets ``predictions`` (object, receptacle, confidence and,
+    placements); for ``explained`` the same, with :func:`~deskorg.semantic.evidence.explained_weights` (the encoder's) for ``None``.  The answers are never looked at before scoring.  Each scenario gets ``predictions`` (object, receptacle, confidence and,
     with answers, ``expected``/``correct``), the ``rules`` a :class:`~deskorg.semantic.places.RulePlacer`
     induces per receptacle, and ``correct``/``total`` where answers were given; the top level gets
     ``accuracy``, ``correct``, ``total`` (``None`` without answers).
@@ -275,7 +277,9 @@ def tidy(scenarios: Sequence[Scenario], *, method: str = DEFAULT_PLACE_LEARNER, 
     chosen = None
     if method in ("combined", "explained"):
         if weights is None:
-            chosen = DEFAULT_WEIGHTS
+            from .evidence import explained_weights
+
+            chosen = explained_weights(encoder) if method == "explained" else DEFAULT_WEIGHTS
         elif weights == "examples":
             chosen = loo_weights([([o for o, _ in s.seen], [r for _, r in s.seen], s.unseen_objects)
                                   for s in scenarios], encoder=encoder)[0]
