@@ -210,7 +210,8 @@ def test_a_place_named_for_a_size_reads_the_size_the_world_knows(encoder):
     assert "size" not in off.knowledge_ and list(off.predict(objects)) != expected
 
 
-@pytest.mark.parametrize("params", [{}, {"loo": "plain"}, {"empty_scale": 0.25, "name_mix": 0.0}])
+@pytest.mark.parametrize("params", [{}, {"loo": "plain"}, {"empty_scale": 0.25, "name_mix": 0.0},
+                                    {"weights": (0.5, 0.25, 0.0, 0.25)}])  # the prototype member too (MPNet's)
 @pytest.mark.parametrize("unlabeled", [["pear", "blue pen", "stuffed rabbit"], []])
 def test_the_folds_computed_together_give_every_number_the_folds_one_by_one_give(encoder, params, unlabeled):
     # the leave-one-out's folds at once (stacked products, each fold's own shapes) must be the fold-by-fold

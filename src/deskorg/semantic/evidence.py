@@ -372,7 +372,7 @@ def _softmax_last(s: np.ndarray, temperature: float) -> np.ndarray:
 
 
 #: the members :func:`_fold_embeddings` computes for all folds at once; another member's weight makes it fold by fold
-_STACKED = ("transductive", "rule")
+_STACKED = ("transductive", "prototype", "rule")
 
 
 def _fold_embeddings(ctx: _Context, train: np.ndarray, folds: np.ndarray, params, full=None) -> np.ndarray | None:
@@ -381,7 +381,7 @@ def _fold_embeddings(ctx: _Context, train: np.ndarray, folds: np.ndarray, params
     example's place, so the others' sums, words and prototypes are computed once, and the stacked products keep
     each fold's own shapes (a (1, d) query, the fold's (m, d) unlabeled), so every number is the one the fold by
     fold computation gives.  ``None`` where that does not hold (a held-out example alone in its place, one place
-    only, or a member other than the transductive and the rule): the caller then goes fold by fold."""
+    only, or the nearest member): the caller then goes fold by fold."""
     if not len(folds) or any(w and m not in _STACKED for w, m in zip(ctx.weights, MEMBERS)):
         return None
     yt = ctx.y[train]
@@ -428,6 +428,13 @@ def _fold_embeddings(ctx: _Context, train: np.ndarray, folds: np.ndarray, params
                     q = _softmax_last(Uf @ Pt.transpose(0, 2, 1), est.assign_temperature)
                     Pt = unit(own + est.weight * (q.transpose(0, 2, 1) @ Uf))
             proba = _softmax_last((Q @ Pt.transpose(0, 2, 1))[:, 0], est.temperature)
+        elif member == "prototype":
+            # each place's mean example (PrototypePlacer._fit), the held-out place's without the held-out one
+            mean1 = np.stack([Z[train][yt == j].mean(0) for j in have])
+            means = np.repeat(mean1[None], F, 0)
+            for f, rows in enumerate(others):
+                means[f, col[f]] = Z[rows].mean(0)
+            proba = _softmax_last((Q @ unit(means).transpose(0, 2, 1))[:, 0], est.temperature)
         else:
             _, W = est._centred_vocabulary()
             words1 = [est._place_words(ctx.Zr[train][yt == j]) for j in have]
