@@ -25,7 +25,8 @@ from deskorg.errors import MissingExtraError
 
 from .tokenizer import WordPieceTokenizer
 
-__all__ = ["DEFAULT_ENCODER", "ENCODERS", "ENCODER_ALIASES", "ENCODER_ENV", "GELU_ROWS", "WEIGHTS_DIST", "WEIGHTS_ENV", "WEIGHTS_PIP",
+__all__ = ["DEFAULT_ENCODER", "ENCODERS", "ENCODER_ALIASES", "ENCODER_ENV", "GELU_ROWS", "MPNET_WEIGHTS_ENV", "WEIGHTS_DIST",
+           "WEIGHTS_ENV", "WEIGHTS_PIP",
            "MiniLMEncoder", "Weights", "encoder_name", "erf", "feed_forward", "find_weights", "gelu", "get_encoder",
            "layer_norm", "make_encoder", "mean_pool", "pack", "sha256_file", "softmax_"]
 
@@ -424,6 +425,8 @@ ENCODERS: dict[str, str] = {"all-mpnet-base-v2": "deskorg.semantic.mpnet:MPNetEn
 DEFAULT_ENCODER = next(iter(ENCODERS))
 ENCODER_ALIASES = {"minilm": ENCODER_NAME, "mpnet": "all-mpnet-base-v2"}
 ENCODER_ENV = "DESKORG_ENCODER"
+#: the environment variable naming a directory of MPNet weights (defined here: :mod:`.mpnet` builds on this module)
+MPNET_WEIGHTS_ENV = "DESKORG_MPNET_DIR"
 
 
 def encoder_name(name: str | None = None) -> str:
@@ -458,7 +461,7 @@ def get_encoder(weights: str | os.PathLike | None = None, *, cache=True, name: s
     """One encoder per (encoder, weights, cache) per process: loading the weights costs a few hundred ms.
     ``name`` (else ``$DESKORG_ENCODER``, else :data:`DEFAULT_ENCODER`) says which (:data:`ENCODERS`)."""
     full = encoder_name(name)
-    env = os.environ.get(WEIGHTS_ENV, "") if full == ENCODER_NAME else os.environ.get("DESKORG_MPNET_DIR", "")
+    env = os.environ.get(WEIGHTS_ENV if full == ENCODER_NAME else MPNET_WEIGHTS_ENV, "")
     key = (full, str(weights) if weights else env, str(cache))
     if key not in _SHARED:
         _SHARED[key] = make_encoder(full, weights, cache=cache)

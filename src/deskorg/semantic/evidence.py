@@ -363,14 +363,6 @@ def _embedding(ctx: _Context, train: np.ndarray, Q: tuple, U: np.ndarray, params
     return out
 
 
-def _softmax_last(s: np.ndarray, temperature: float) -> np.ndarray:
-    """:func:`~deskorg.semantic.places.softmax` over the last axis of a stack (the same operations per row)."""
-    z = s / temperature
-    z = z - z.max(-1, keepdims=True)
-    p = np.exp(z)
-    return p / p.sum(-1, keepdims=True)
-
-
 #: the members :func:`_fold_embeddings` computes for all folds at once; another member's weight makes it fold by fold
 _STACKED = ("transductive", "prototype", "rule")
 
@@ -425,16 +417,16 @@ def _fold_embeddings(ctx: _Context, train: np.ndarray, folds: np.ndarray, params
                 Uf = np.empty((F, len(U) + 1, Z.shape[1]), dtype=Z.dtype)
                 Uf[:, 0], Uf[:, 1:] = Z[folds], U
                 for _ in range(est.iters):
-                    q = _softmax_last(Uf @ Pt.transpose(0, 2, 1), est.assign_temperature)
+                    q = softmax(Uf @ Pt.transpose(0, 2, 1), est.assign_temperature)
                     Pt = unit(own + est.weight * (q.transpose(0, 2, 1) @ Uf))
-            proba = _softmax_last((Q @ Pt.transpose(0, 2, 1))[:, 0], est.temperature)
+            proba = softmax((Q @ Pt.transpose(0, 2, 1))[:, 0], est.temperature)
         elif member == "prototype":
             # each place's mean example (PrototypePlacer._fit), the held-out place's without the held-out one
             mean1 = np.stack([Z[train][yt == j].mean(0) for j in have])
             means = np.repeat(mean1[None], F, 0)
             for f, rows in enumerate(others):
                 means[f, col[f]] = Z[rows].mean(0)
-            proba = _softmax_last((Q @ unit(means).transpose(0, 2, 1))[:, 0], est.temperature)
+            proba = softmax((Q @ unit(means).transpose(0, 2, 1))[:, 0], est.temperature)
         else:
             _, W = est._centred_vocabulary()
             words1 = [est._place_words(ctx.Zr[train][yt == j]) for j in have]
@@ -443,12 +435,12 @@ def _fold_embeddings(ctx: _Context, train: np.ndarray, folds: np.ndarray, params
                 words[f, col[f]] = est._place_words(Zr[rows])
             S = (Zr[folds][:, None, :] @ W.T)[:, 0]
             scores = S[np.arange(F)[:, None, None], words].max(-1)
-            proba = _softmax_last(scores, est.temperature)
+            proba = softmax(scores, est.temperature)
         out[:, have] += w * proba
     out /= max(sum(ctx.weights), 1e-12)
     if params.name_mix:
         out = (1 - params.name_mix) * out
-        out[:, have] += params.name_mix * _softmax_last((Q @ ctx.R[have].T)[:, 0], 0.05)
+        out[:, have] += params.name_mix * softmax((Q @ ctx.R[have].T)[:, 0], 0.05)
     empty = np.setdiff1d(np.arange(P), have)
     if len(empty) and params.empty_scale > 0:
         protos1 = np.zeros((P, Z.shape[1]))
@@ -458,7 +450,7 @@ def _fold_embeddings(ctx: _Context, train: np.ndarray, folds: np.ndarray, params
         protos = np.repeat(protos1[None], F, 0)
         for f, rows in enumerate(others):
             protos[f, truth[f]] = Z[rows].mean(0)
-        pe = _softmax_last((Q @ unit(protos).transpose(0, 2, 1))[:, 0], 0.05)[:, empty]
+        pe = softmax((Q @ unit(protos).transpose(0, 2, 1))[:, 0], 0.05)[:, empty]
         pe = params.empty_scale * pe
         out = out * (1 - pe.sum(1, keepdims=True))
         out[:, empty] = pe

@@ -128,11 +128,11 @@ def word_vectors(words: tuple[str, ...], encoder, template: str) -> np.ndarray:
 
 
 def softmax(s: np.ndarray, temperature: float) -> np.ndarray:
-    """Row-wise softmax of ``s / temperature``."""
+    """Softmax of ``s / temperature`` over the last axis (row-wise for a matrix, per row of each matrix of a stack)."""
     z = s / temperature
-    z = z - z.max(1, keepdims=True)
+    z = z - z.max(-1, keepdims=True)
     p = np.exp(z)
-    return p / p.sum(1, keepdims=True)
+    return p / p.sum(-1, keepdims=True)
 
 
 def _is_templates(v) -> bool:
