@@ -107,3 +107,12 @@ def test_forest_explanations_say_the_direction(make_box):
         assert heavy.startswith("heavy objects go to quadrant 3 (front left) more often ("), heavy
     else:
         assert heavy.startswith("light objects go to quadrant 1 (back right) more often ("), heavy
+
+
+def test_a_name_embedding_column_is_named_not_left_blank():
+    from deskorg.models.explanations import _feature_subject
+
+    # S columns carry no '=value': the sentence names the column instead of an empty value ('is , the first')
+    assert _feature_subject("b:S2", True) == "when the second object is high on b:S2, the first"
+    assert _feature_subject("self:S1", False) == "objects scoring high on self:S1"
+    assert _feature_subject("a:color=red", True) == "when the first object is red, it"

@@ -164,9 +164,9 @@ def _feature_subject(name: str, pair: bool) -> str:
             f"of another {'colour' if attr == 'color' else attr}"
     elif attr == "shape":
         thing, plain = f"{value}s", f"a {value}"
-    elif attr:
+    elif value:
         thing, plain = f"{value} objects", value
-    else:  # a semantic column: a direction among the name embeddings
+    else:  # a semantic column (S1, S2 ...: no value): a direction among the name embeddings
         thing, plain = f"objects scoring high on {name}", f"high on {name}"
     if role == "self":
         return thing
