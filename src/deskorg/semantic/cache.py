@@ -19,17 +19,23 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["MEMORY_TEXTS", "BoundedMemory", "EmbeddingCache", "default_cache_dir"]
+__all__ = ["MEMORY_TEXTS", "BoundedMemory", "EmbeddingCache", "default_cache_dir", "user_cache_dir"]
 
 CACHE_ENV = "DESKORG_CACHE_DIR"
 
 
-def default_cache_dir() -> Path:
-    """``$DESKORG_CACHE_DIR``, else ``$XDG_CACHE_HOME/deskorg``, else ``~/.cache/deskorg``."""
-    if os.environ.get(CACHE_ENV):
-        return Path(os.environ[CACHE_ENV])
+def user_cache_dir() -> Path:
+    """The user's cache directory, whatever ``$DESKORG_CACHE_DIR`` says: ``$XDG_CACHE_HOME/deskorg``, else
+    ``~/.cache/deskorg``."""
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     return Path(base) / "deskorg"
+
+
+def default_cache_dir() -> Path:
+    """``$DESKORG_CACHE_DIR``, else :func:`user_cache_dir`."""
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV])
+    return user_cache_dir()
 
 
 #: at most this many embeddings held in memory per cache or encoder (about 1.7 kB each: 85 MB)
