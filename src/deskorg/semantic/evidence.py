@@ -549,11 +549,11 @@ def _choose(ctx: _Context, params, train: np.ndarray | None = None) -> dict:
     counts = {k: c for k in params.keys if (c := _Counts(ctx, train, k, params)).candidate(params.support)}
     hits = {k: 0 for k in [None, *counts]}
     ll = {k: 0.0 for k in hits}
-    full = np.bincount(ctx.y[train], minlength=len(ctx.places)) if params.loo == "matched" else None
+    per_place = np.bincount(ctx.y[train], minlength=len(ctx.places))
+    full = per_place if params.loo == "matched" else None
     folds = train if len(train) > 1 else train[:0]
     # every fold whose held-out example leaves its place another example at once; the others one by one
-    counts_ = np.bincount(ctx.y[train], minlength=len(ctx.places))
-    together = folds[counts_[ctx.y[folds]] >= 2]
+    together = folds[per_place[ctx.y[folds]] >= 2]
     stacked = _fold_embeddings(ctx, train, together, params, full)
     row = {int(i): f for f, i in enumerate(together)} if stacked is not None else {}
     for i in folds:
