@@ -43,6 +43,26 @@ def test_a_box_splits_a_merged_blob():
     assert len(fuse([(blob, 0.9)], [], blob, PX)) == 1
 
 
+def test_a_box_trims_a_segment_a_little_larger_than_it():
+    # a cube with a pen pressed against it: one segment whose box is too loose to match the cube's (IoU 0.4),
+    # though the cube's box holds most of it; the box's part is the cube, the pen stays an object
+    cube, pen = rect(100, 100, 140, 140), rect(140, 115, 200, 125)
+    out = fuse([(cube | pen, 0.9)], [box(100, 100, 140, 140, label="cup")], cube | pen, PX)
+    assert len(out) == 2
+    mug = next(o for o in out if o.name == "mug")
+    assert mug.how == "split" and np.allclose(bbox(mug.mask), (100, 100, 140, 140), atol=1)
+    rest = next(o for o in out if o is not mug)
+    assert rest.name is None and bbox(rest.mask)[0] >= 140 and abs(int(rest.mask.sum()) - int(pen.sum())) < 100
+    # a stub too thin and small to be an object (a cable's end) is cut off the cube
+    stub = rect(140, 118, 200, 122)
+    (mug,) = fuse([(cube | stub, 0.9)], [box(100, 100, 140, 140, label="cup")], cube | stub, PX)
+    assert mug.name == "mug" and np.allclose(bbox(mug.mask), (100, 100, 140, 140), atol=1)
+    # a box the segment matches (IoU 0.5 or more) names it and leaves its outline as it is
+    nub = rect(140, 115, 160, 125)
+    (mug,) = fuse([(cube | nub, 0.9)], [box(100, 100, 140, 140, label="cup")], cube | nub, PX)
+    assert mug.how == "matched" and mug.mask.sum() == (cube | nub).sum()
+
+
 def test_a_box_adds_an_object_the_segmenter_did_not_report():
     fg = rect(50, 50, 150, 120) | rect(400, 200, 460, 260)  # the second piece was not reported (a large piece...)
     seg = [(rect(50, 50, 150, 120), 0.9)]

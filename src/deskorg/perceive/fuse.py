@@ -15,7 +15,9 @@ the homography) is set against the segments, most confident first:
   union matches it better than any single one are one object, from ``merge_score`` (a laptop's keys and screen);
 * **split**: a segment much larger than the box (the box holds under ``split_share`` of it) that fills
   most of the box (``split_fill``) is cut: the box's part becomes the detection's object, the rest stays
-  (a mug pressed against a notebook of its colour);
+  (a mug pressed against a notebook of its colour); so is one only a little larger, whose box is too loose
+  to match the detection's (IoU under ``match_iou``) while its part in the box matches it: a pen's end or a
+  cable's stub fused to a cube comes off (as an object of its own where it is one);
 * **added** / **grown**: a box no segment explains becomes an object by itself where it scores ``box_score``
   and ``edges`` of its pixels are edges (:func:`edge_map`; a cable's, running out of the box, do not count):
   its footprint is the box (a disc for a round class), with the one segment inside it that fills less than
@@ -293,14 +295,18 @@ def fuse(segments: list[tuple[np.ndarray, float]], boxes: list[ViewBox], foregro
             objs[i] = FusedObject(o.mask, name if name is not None else o.name, "matched", {**o.extra, **det})
             used[i] = True
             continue
-        big = [s for s in free if s[1] < params.split_share and s[2] >= params.split_fill]
+        # a segment that fills the box and runs well out of it is the box's object and more: much larger
+        # (the box holds under split_share of it), another object pressed against it; a little larger (its
+        # box too loose to match), a pen's end or a cable's stub fused to it
+        big = [s for s in free if s[2] >= params.split_fill and (s[1] < params.split_share or s[3] < params.match_iou)]
         if big:
             i = max(big, key=lambda s: s[2])[0]
             o = objs[i]
             part = _largest(o.mask & bm, min_px)
             rest = _pieces(cv2.morphologyEx((o.mask & ~bm).astype(np.uint8), cv2.MORPH_OPEN,
                                             cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))) > 0, min_px)
-            if part is not None and rest:
+            much = next(s for s in big if s[0] == i)[1] < params.split_share
+            if part is not None and (rest if much else _iou(_bbox(part), bb) >= params.match_iou):
                 del objs[i], used[i]
                 objs += [FusedObject(r, o.name, "segment", dict(o.extra)) for r in rest]
                 used += [False] * len(rest)
