@@ -23,7 +23,9 @@ Targets (on all photos, automatic desk): >= 80% of annotated objects found, <= 1
 false, no cable reported.  Speed and memory: one photo scaled to 12 megapixels is read in a child process
 held to one thread (with its annotated corners, scaled): <= 2 s per photo and peak RSS <= 1 GB; decoding the same JPEG alone is the baseline
 (ratio).  ``--reencode Q``: each photo is saved again as a JPEG at quality Q before it is read (the same desks
-with other compression noise; a stable method's figures barely move).  ``--quick``: the train photos only, and the 12 MP timing on a train photo (vigitia_laptop_top, the
+with other compression noise; a stable method's figures barely move).  ``--stability``: only a table of each
+photo read five ways (as fetched, saved again at qualities 75, 85 and 95, scaled to 80%), desk found, with the
+mean and worst totals: judge a change on all five, not on the exact bytes.  ``--quick``: the train photos only, and the 12 MP timing on a train photo (vigitia_laptop_top, the
 desk found).
 """
 
@@ -148,7 +150,63 @@ def reencoded(file: Path, quality: int) -> np.ndarray:
     return cv2.imdecode(data, cv2.IMREAD_COLOR)
 
 
-def run_photo(path: Path, im: dict, auto: bool, detector: str = "auto", reencode: int | None = None):
+#: the readings of ``--stability``: the fetched bytes, saved again as JPEGs at three qualities, scaled to 80%
+READINGS = ("bytes", "q75", "q85", "q95", "s80")
+
+
+def read_as(file: Path, reading: str) -> tuple[np.ndarray | str, float]:
+    """Photo ``file`` as ``reading`` (:data:`READINGS`: ``bytes`` as fetched, ``qN`` saved again as a JPEG at
+    quality N, ``sN`` scaled to N%) and the scale its annotated boxes take."""
+    import cv2
+
+    if reading == "bytes":
+        return str(file), 1.0
+    if reading.startswith("q"):
+        return reencoded(file, int(reading[1:])), 1.0
+    f = int(reading[1:]) / 100
+    return cv2.resize(cv2.imread(str(file)), None, fx=f, fy=f, interpolation=cv2.INTER_AREA), f
+
+
+def _stability_row(args) -> tuple[str, str, tuple[int, int, int, int, int]]:
+    """found, missed, false, cable, reported for one (photo, reading), desk found or bounded."""
+    path, im, truth, detector, reading = args
+    image, f = read_as(path / im["file_name"], reading)
+    truth = [{**a, "bbox": [v * f for v in a["bbox"]]} for a in truth]
+    scene, _, _ = run_photo(path, im, True, detector, image=image)
+    found, missed, false, cable, _ = score(boxes_of(scene) if scene is not None else [], truth)
+    return im["file_name"], reading, (found, missed, false, cable, len(boxes_of(scene)) if scene is not None else 0)
+
+
+def stability(path: Path, images: list[dict], ann: dict, detector: str, jobs: int) -> None:
+    """Each photo read as each of :data:`READINGS` (desk found or bounded): found / annotated and false per
+    photo (``*`` where the readings disagree), the totals per reading, their mean and the worst."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    work = [(path, im, [a for a in ann["annotations"] if a["image_id"] == im["id"]], detector, r)
+            for im in images for r in READINGS]
+    with ProcessPoolExecutor(max(1, jobs)) as pool:
+        rows = list(pool.map(_stability_row, work))
+    table: dict[str, dict[str, tuple]] = {}
+    for name, reading, v in rows:
+        table.setdefault(name, {})[reading] = v
+    print(f"\n== stability: each photo read {len(READINGS)} ways (desk found or bounded; found / annotated, false) ==")
+    print(f"{'photo':<28}" + "".join(f"{r:>10}" for r in READINGS))
+    for name, d in table.items():
+        cells = [f"{d[r][0]}/{d[r][0] + d[r][1]},{d[r][2]}" for r in READINGS]
+        same = len({(d[r][0], d[r][2]) for r in READINGS}) == 1
+        print(f"{name:<28}" + "".join(f"{c:>10}" for c in cells) + ("" if same else "  *"))
+    tot = {r: np.sum([d[r] for d in table.values()], axis=0) for r in READINGS}
+    print(f"{'total':<28}" + "".join(f"{f'{t[0]}/{t[0] + t[1]},{t[2]}':>10}" for t in tot.values()))
+    found = [t[0] / max(t[0] + t[1], 1) for t in tot.values()]
+    false = [t[2] / max(t[4], 1) for t in tot.values()]
+    moved = sum(len({(d[r][0], d[r][2]) for r in READINGS}) > 1 for d in table.values())
+    print(f"  found: mean {np.mean(found):.1%}, worst {min(found):.1%}; false: mean {np.mean(false):.1%}, worst "
+          f"{max(false):.1%}; photos whose figures move: {moved} of {len(table)}; cables reported "
+          f"{int(sum(t[3] for t in tot.values()))}")
+
+
+def run_photo(path: Path, im: dict, auto: bool, detector: str = "auto", reencode: int | None = None,
+              image: np.ndarray | str | None = None):
     from deskorg.core.domain import Desk
     from deskorg.errors import DeskorgError
     from deskorg.perceive import perceive
@@ -156,7 +214,8 @@ def run_photo(path: Path, im: dict, auto: bool, detector: str = "auto", reencode
     desk = Desk(*im["desk_size_m"])
     corners = None if auto or not im["desk_corners"] else im["desk_corners"]
     photo = path / im["file_name"]
-    image = str(photo) if reencode is None else reencoded(photo, reencode)
+    if image is None:
+        image = str(photo) if reencode is None else reencoded(photo, reencode)
     t = time.perf_counter()
     try:
         import warnings
@@ -225,6 +284,10 @@ def main() -> int:
     ap.add_argument("--reencode", type=int, metavar="Q", choices=range(1, 101),
                     help="read each photo saved again as a JPEG at quality Q (1-100) first: a stable method's "
                          "figures barely move")
+    ap.add_argument("--stability", action="store_true",
+                    help="only the stability pass: each photo read as fetched, saved again at JPEG quality 75, 85 "
+                         "and 95, and scaled to 80%%, desk found (with --quick: the train photos)")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="processes for --stability (default: cores)")
     n = quick_args(ap, "the train photos only").parse_args()
     path = photo_dir()
     print(f"perceive-real: {load()}")
@@ -242,6 +305,9 @@ def main() -> int:
     ann = json.loads((DATA / "annotations.json").read_text())
     cat = {c["id"]: c["name"] for c in ann["categories"]}
     images = [im for im in ann["images"] if not n.quick or im["split"] == "train"]
+    if n.stability:
+        stability(path, images, ann, n.detector, n.jobs)
+        return 0
     targets = Targets()
     for mode, auto in (("annotated corners", False), ("desk found or bounded", True)):
         print(f"\n== {mode} ==")

@@ -88,3 +88,19 @@ def test_the_quick_run_times_a_train_photo_and_the_full_run_the_cluttered_desk(b
     assert quick["split"] == "train" and quick["desk_corners"] is None  # the desk is found, as users' photos
     full = bench.timing_photo(images, quick=False)
     assert full["file_name"] == "vigitia_desk_top.jpg" and full["desk_corners"]
+
+
+def test_the_stability_readings_are_the_same_desk_read_other_ways(bench, tmp_path):
+    cv2 = pytest.importorskip("cv2")
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    img = np.clip(rng.normal(120, 30, (60, 100, 3)), 0, 255).astype(np.uint8)
+    file = tmp_path / "desk.jpg"
+    cv2.imwrite(str(file), img)
+    assert bench.read_as(file, "bytes") == (str(file), 1.0)  # the photo as fetched, read by perceive itself
+    again, f = bench.read_as(file, "q75")
+    assert f == 1.0 and again.shape == img.shape and not np.array_equal(again, cv2.imread(str(file)))
+    small, f = bench.read_as(file, "s80")
+    assert f == 0.8 and small.shape == (48, 80, 3)  # the annotated boxes scale with it
+    assert set(bench.READINGS) == {"bytes", "q75", "q85", "q95", "s80"}

@@ -13,7 +13,8 @@ cv2 = pytest.importorskip("cv2")
 from deskorg.core.domain import Desk  # noqa: E402
 from deskorg.errors import InputError  # noqa: E402
 from deskorg.perceive import perceive  # noqa: E402
-from deskorg.perceive.region import desk_region  # noqa: E402
+from deskorg.perceive.region import desk_region, object_regions  # noqa: E402
+from deskorg.perceive.segment import desk_model, lab_float  # noqa: E402
 from deskorg.perceive.synth import synth_photo, synth_room_photo  # noqa: E402
 
 
@@ -81,6 +82,35 @@ def test_a_printed_sheet_on_a_shaded_desk_is_not_the_desk():
     # counts as objects; the two meet without an edge, so they are one surface, which fills the frame (before
     # that merge the sheet was chosen and nothing beside it was searched: pexels_669615, issue 33)
     assert desk_region(_sheet_on_shaded_desk()) is None
+
+
+def _sheet_at_the_centre() -> np.ndarray:
+    """Drawn here: a dark desk filling the frame and a white sheet over most of its centre, three discs
+    printed on the sheet."""
+    rng = np.random.default_rng(0)
+    img = np.full((600, 900, 3), (60, 58, 56), np.float32)
+    img[90:560, 220:680] = (238, 240, 240)
+    for i, c in enumerate([(200, 120, 40), (40, 60, 210), (40, 190, 220)]):
+        cv2.circle(img, (300 + 150 * i, 300), 40, c, -1, cv2.LINE_AA)
+    img += rng.normal(0, 2.5, img.shape)
+    return np.clip(cv2.GaussianBlur(img, (0, 0), 1.0), 0, 255).astype(np.uint8)
+
+
+def test_a_sheet_a_detector_boxed_is_not_where_the_desk_colour_is_learnt():
+    img = _sheet_at_the_centre()
+    # the sheet fills the view's centre, whose samples count most: alone, the desk's model is the sheet's white
+    lab = lab_float(img)
+    assert desk_model(lab)[20, 20, 0] > 80
+    # a detector's box round the sheet (a "book") makes its region an object's
+    inside = object_regions(img, [(210, 80, 690, 570)])
+    assert inside is not None and inside[95, 225] and inside[300, 250] and not inside[20, 20]
+    assert 0.35 < inside.mean() < 0.45
+    assert desk_model(lab, surface=~inside)[20, 20, 0] < 35  # learnt outside it: the dark desk
+    # no box, or a box where no large region lies (a mug on the desk), changes nothing
+    assert object_regions(img, []) is None
+    assert object_regions(img, [(700, 50, 880, 200)]) is None
+    # a box over most of the frame is no object's (the table itself)
+    assert object_regions(img, [(0, 0, 900, 600)]) is None
 
 
 def test_a_desk_filling_the_frame_has_no_region():

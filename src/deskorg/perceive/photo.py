@@ -29,7 +29,7 @@ from ..errors import ImageError  # noqa: F401  (re-exported: defined in deskorg.
 from . import annotators
 from .annotators import LOW_CONFIDENCE, SIZE_THRESHOLD, Annotation
 from .coco import Detection, load_detections
-from .fuse import FuseParams, ViewBox, box_in_view, edge_map, fuse
+from .fuse import NOT_ON_DESK, FuseParams, ViewBox, box_in_view, edge_map, fuse
 from .homography import (
     CornerError,
     DeskView,
@@ -41,7 +41,7 @@ from .homography import (
     parse_corners,
 )
 from .labels import place_labels
-from .region import desk_region
+from .region import desk_region, object_regions
 from .segment import SegmentParams, lab_float, segment_scored, segmentation
 
 __all__ = [
@@ -263,7 +263,7 @@ def _choose_detector(detector: str) -> tuple[str, str | None]:
 
 
 def _desk_and_view(img: np.ndarray, desk: Desk, corners, name: str, px_per_m: float | None,
-                   search_region: bool = True):
+                   search_region: bool = True, objects=()):
     """The desk in the photo and its top-down view: ``(how, notes, view, top, lab, region)``.  ``corners``
     ``None``: found (:func:`locate_desk`); where the frame may hold a wall, a floor or a chair beside the
     desk (``search_region``), its region is chosen among them (``region``: rectified ``(hull, surface)``
@@ -302,6 +302,12 @@ def _desk_and_view(img: np.ndarray, desk: Desk, corners, name: str, px_per_m: fl
             notes.append(f"the desk was taken to be the region covering {r.share:.0%} of the photo (a wall, "
                          "floor or chair beside it is not searched for objects); give --desk-corners if it is not")
             how = "region"
+    if found and how == "frame" and search_region and objects:
+        # the desk fills the frame: its colours are not learnt from a detected object's large region (a
+        # white sheet at the centre of a dark desk would pass for the desk's dominant colour)
+        inside = object_regions(img, objects)
+        if inside is not None:
+            region = (None, view.rectify((~inside).astype(np.uint8) * 255, cv2.INTER_NEAREST, mask=True) > 127)
     return how, notes, view, top, lab, region
 
 
@@ -349,18 +355,21 @@ def perceive(image: Any, desk: Desk, corners=None, *, detections: Any = None, sc
     if detections is not None:
         dets = load_detections(detections, img.shape[:2], min_score=min_score, categories=categories,
                                image_id=image_id, image_name=os.path.basename(name))
-    how, notes, view, top, lab, region = _desk_and_view(img, desk, corners, name, px_per_m, search_region=dets is None)
+    used, detector_note = _choose_detector(detector) if dets is None else ("coco", None)
+    found_boxes = _nanodet().detect(img, min_score=fuse_params.min_score) if used == "nanodet" else []
+    how, notes, view, top, lab, region = _desk_and_view(
+        img, desk, corners, name, px_per_m, search_region=dets is None,
+        objects=[d.box for d in found_boxes if d.label not in NOT_ON_DESK])
     px_per_m = view.px_per_m
     skipped: list[dict] = []
     items: list[tuple[np.ndarray, str | None, dict]] = []
-    used, detector_note = _choose_detector(detector) if dets is None else ("coco", None)
     if used == "builtin":
         for m, score in segment_scored(top, px_per_m, segment_params, region):
             items.append((m, None, {"score": round(score, 4)}))
     elif used == "nanodet":
         seg = segmentation(top, px_per_m, segment_params, region)
         boxes = [ViewBox(box_in_view(d.box, view.to_top), d.score, d.label, d.class_id)
-                 for d in _nanodet().detect(img, min_score=fuse_params.min_score)]
+                 for d in found_boxes]
         for o in fuse(seg.objects, boxes, seg.foreground, px_per_m, fuse_params, edge_map(top, px_per_m),
                       region[0] if region is not None else None, seg.thin):
             items.append((o.mask, o.name, {**o.extra, "found_by": o.how}))

@@ -15,7 +15,10 @@ objects, a floor wrapped round the desk loses (its hull holds the desk: not a co
 loses by size.  A dark desk under a lamp, cut by k-means into a lighter and a darker region each smaller
 than a white sheet on it (whose print counts as its objects), is one region again by the shading merge, so
 the sheet is not taken for the desk.  The chosen hull bounds where objects may be; the region's own pixels
-start the desk's colour model.  Every threshold was chosen on drawn photos of desks among other surfaces
+start the desk's colour model.  Where the desk fills the frame, :func:`object_regions` says which large
+regions lie in a detected object's box (a white sheet at the centre of a dark desk, which would otherwise
+pass for the desk's dominant colour): the desk's colours are learnt outside them.  Every threshold was
+chosen on drawn photos of desks among other surfaces
 (:func:`~deskorg.perceive.synth.synth_room_photo`) and the 8 ``train`` photos (the shading merge's on all
 28), never on held-out ones.
 """
@@ -27,7 +30,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["DeskRegion", "desk_region"]
+__all__ = ["DeskRegion", "desk_region", "object_regions"]
 
 #: the long side (pixels) of the copy the regions are found on: surfaces need no more
 REGION_SIDE = 160
@@ -48,6 +51,9 @@ MIN_OBJECT, OBJECT_WEIGHT, MAX_COUNT = 0.001, 0.5, 6
 HULL_MARGIN = 2
 #: a hull covering more of the frame than this is the whole frame: the desk fills the photo, nothing changes
 FILLS_FRAME = 0.9
+#: a region with at least BOXED of its pixels inside one detected object's box (a box covering under BOX_MAX
+#: of the frame) is that object (a white sheet on a dark desk), not the desk
+BOXED, BOX_MAX = 0.8, 0.5
 
 
 @dataclass(frozen=True)
@@ -129,28 +135,70 @@ def _shading_merged(ids: np.ndarray, lab: np.ndarray) -> np.ndarray:
     return lut[ids]
 
 
-def desk_region(image: np.ndarray) -> DeskRegion | None:
-    """The region of ``image`` (BGR) that is the desk, or ``None`` where the desk fills the frame (its hull
-    would cover over ``FILLS_FRAME`` of it) or no region is large enough."""
+def _boxed(boxes, s: float, shape) -> list[np.ndarray]:
+    """The small copy's masks of the detected objects' ``boxes`` (photo pixels x0, y0, x1, y1, scaled by
+    ``s``) that cover under ``BOX_MAX`` of it."""
+    sh, sw = shape
+    out = []
+    for x0, y0, x1, y1 in boxes:
+        m = np.zeros((sh, sw), bool)
+        m[max(0, int(y0 * s)):max(0, int(np.ceil(y1 * s))), max(0, int(x0 * s)):max(0, int(np.ceil(x1 * s)))] = True
+        if 0 < m.mean() < BOX_MAX:
+            out.append(m)
+    return out
+
+
+def _large_regions(image: np.ndarray, objects=()):
+    """The small copy's region labels and its regions of at least ``MIN_REGION`` of the frame:
+    ``(ids, [(label, piece, mask uint8, lies in a box), ...])``, ``objects`` being detected objects' boxes
+    in the photo's pixels (a region lies in one where ``BOXED`` of it does)."""
     h, w = image.shape[:2]
     s = REGION_SIDE / max(h, w)
     small = cv2.resize(image, (max(8, round(w * s)), max(8, round(h * s))), interpolation=cv2.INTER_AREA)
     sh, sw = small.shape[:2]
+    boxed = _boxed(objects, sw / w, (sh, sw))
     small = cv2.GaussianBlur(small, (0, 0), 1.5)
-    lab = cv2.cvtColor(small.astype(np.float32) / 255.0, cv2.COLOR_BGR2LAB)
-    ids = _regions(lab)
-    total = float(sh * sw)
-    candidates = []
+    ids = _regions(cv2.cvtColor(small.astype(np.float32) / 255.0, cv2.COLOR_BGR2LAB))
+    out = []
     for k in np.unique(ids):
         n, cc, st, _ = cv2.connectedComponentsWithStats((ids == k).astype(np.uint8), connectivity=4)
         for j in range(1, n):
-            if st[j, cv2.CC_STAT_AREA] < MIN_REGION * total:
-                continue
-            region = (cc == j).astype(np.uint8)
-            cs, _ = cv2.findContours(region, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-            hull = np.zeros((sh, sw), np.uint8)
-            cv2.fillPoly(hull, [cv2.convexHull(np.vstack(cs))], 1)
-            candidates.append((k, j, region, hull))
+            if st[j, cv2.CC_STAT_AREA] >= MIN_REGION * sh * sw:
+                region = (cc == j).astype(np.uint8)
+                out.append((k, j, region, any(b[region > 0].mean() >= BOXED for b in boxed)))
+    return ids, out
+
+
+def object_regions(image: np.ndarray, objects) -> np.ndarray | None:
+    """The large one-colour regions of ``image`` (BGR) that lie in a detected object's box (``objects``:
+    x0, y0, x1, y1, photo pixels): a white sheet at the centre of a dark desk (bool, the photo's size; drawn
+    out by ``HULL_MARGIN`` small pixels), or ``None`` where there is none.  The desk's colours are not
+    learnt from them."""
+    h, w = image.shape[:2]
+    ids, large = _large_regions(image, objects)
+    inside = np.zeros(ids.shape, np.uint8)
+    for _, _, region, in_box in large:
+        if in_box:
+            inside |= region
+    if not inside.any():
+        return None
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * HULL_MARGIN + 1, 2 * HULL_MARGIN + 1))
+    return cv2.resize(cv2.dilate(inside, k).astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR) > 0.5
+
+
+def desk_region(image: np.ndarray) -> DeskRegion | None:
+    """The region of ``image`` (BGR) that is the desk, or ``None`` where the desk fills the frame (its hull
+    would cover over ``FILLS_FRAME`` of it) or no region is large enough."""
+    h, w = image.shape[:2]
+    ids, large = _large_regions(image)
+    sh, sw = ids.shape
+    total = float(sh * sw)
+    candidates = []
+    for k, j, region, _ in large:
+        cs, _ = cv2.findContours(region, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        hull = np.zeros((sh, sw), np.uint8)
+        cv2.fillPoly(hull, [cv2.convexHull(np.vstack(cs))], 1)
+        candidates.append((k, j, region, hull))
     if candidates:
         # the largest surface in view reaching across the photo: the desk fills it (a laptop, a plank's
         # shade or a strip of wall in view does not make it smaller)
