@@ -113,6 +113,29 @@ def test_a_sheet_a_detector_boxed_is_not_where_the_desk_colour_is_learnt():
     assert object_regions(img, [(0, 0, 900, 600)]) is None
 
 
+def test_shades_merge_though_the_lighter_one_rings_bright_cards_on_the_darker():
+    from deskorg.perceive.region import _shading_merged
+
+    # small-copy units: a dark desk whose lightness ramps 28 -> 42 with no edge (k-means cut it at x = 85), and
+    # four white cards on the darker shade, each ringed (2 px) with in-between colour of the lighter shade's
+    # cluster, as the blur leaves it: most of the two shades' border is the cards' edge
+    h, w = 120, 160
+    light = (28 + 14 * np.clip((np.arange(w) - 70) / 30.0, 0, 1))[None, :].repeat(h, 0).astype(np.float32)
+    ids = (np.arange(w)[None, :] >= 85).repeat(h, 0).astype(np.uint8)
+    for y0 in (10, 65):
+        for x0 in (8, 38):
+            light[y0 - 2:y0 + 47, x0 - 2:x0 + 22], ids[y0 - 2:y0 + 47, x0 - 2:x0 + 22] = 42, 1
+            light[y0:y0 + 45, x0:x0 + 20], ids[y0:y0 + 45, x0:x0 + 20] = 92, 2
+    lab = cv2.GaussianBlur(np.stack([light, np.zeros_like(light), np.zeros_like(light)], axis=2), (0, 0), 1.0)
+    out = _shading_merged(ids, lab)
+    assert out[60, 5] == out[60, 150] and out[30, 15] != out[60, 5]  # one desk; the cards stay apart
+    # a real edge between the two (a darker desk on a lighter floor) keeps them apart
+    step = np.where(np.arange(w)[None, :] >= 85, 42.0, 28.0).repeat(h, 0).astype(np.float32)
+    lab2 = cv2.GaussianBlur(np.stack([step, np.zeros_like(step), np.zeros_like(step)], axis=2), (0, 0), 1.0)
+    flat = (np.arange(w)[None, :] >= 85).repeat(h, 0).astype(np.uint8)
+    assert len(np.unique(_shading_merged(flat, lab2))) == 2
+
+
 def test_a_desk_filling_the_frame_has_no_region():
     p = synth_photo(6, seed=3)
     h, w = p.image.shape[:2]

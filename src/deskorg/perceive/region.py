@@ -39,6 +39,9 @@ CLUSTERS, MERGE_DELTA = 6, 14.0
 #: two regions meeting along at least MIN_BORDER small pixels merge where the colour's gradient along their
 #: border is under STEP_SHARE of the distance between their colours (no edge between them: one surface, shaded)
 MIN_BORDER, STEP_SHARE = 20, 0.1
+#: ... counting only the border's pixels over THIRD_CLEAR small pixels from any third region (where the blur
+#: rings a bright thing on a dark desk with in-between colours, the ring's edge is the thing's, not the shades')
+THIRD_CLEAR = 3
 #: a region smaller than this share of the frame is not a desk candidate
 MIN_REGION = 0.1
 #: a piece inside a region's hull counts as an object (compact, on the desk) when smaller than this share
@@ -112,7 +115,10 @@ def _shading_merged(ids: np.ndarray, lab: np.ndarray) -> np.ndarray:
     (a desk and a wall, the floor, a sheet on the desk) the colour steps from one to the other within the
     blur's few pixels, so along their border the colour's gradient is a large share (0.16-0.44) of the
     distance between the regions' colours; along a shading ramp it is a small one (the change spread over
-    ``1 / STEP_SHARE`` small pixels or more).  Regions whose border has no step (transitively) merge."""
+    ``1 / STEP_SHARE`` small pixels or more).  Regions whose border has no step (transitively) merge.  The
+    border is read away from other regions (``THIRD_CLEAR``): where the blur leaves a ring of in-between
+    colours round a white sheet on a dark desk, the ring takes the lighter shade's cluster, and its border
+    with the darker shade is the sheet's edge (on pexels_669615 saved again as a JPEG, most of the border)."""
     gx = cv2.Sobel(lab, cv2.CV_32F, 1, 0, ksize=3) / 8
     gy = cv2.Sobel(lab, cv2.CV_32F, 0, 1, ksize=3) / 8
     grad = np.sqrt((gx ** 2 + gy ** 2).sum(axis=2))
@@ -120,9 +126,15 @@ def _shading_merged(ids: np.ndarray, lab: np.ndarray) -> np.ndarray:
     near = {k: cv2.dilate((ids == k).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0 for k in labels}
     colour = {k: np.median(lab[ids == k], axis=0) for k in labels}
 
+    third = np.ones((2 * THIRD_CLEAR + 1, 2 * THIRD_CLEAR + 1), np.uint8)
+
     def joined(i: int, j: int) -> bool:
         a, b = labels[i], labels[j]
         border = near[a] & near[b]
+        if THIRD_CLEAR > 0:
+            # not where a third region is near: the blur leaves a ring of in-between colours round a bright
+            # thing on a dark desk, of the lighter shade's colour, and its edge is the thing's, not the shades'
+            border = border & (cv2.dilate(((ids != a) & (ids != b)).astype(np.uint8), third) == 0)
         return bool(border.sum() >= MIN_BORDER
                     and np.median(grad[border]) < STEP_SHARE * float(np.linalg.norm(colour[a] - colour[b])))
 
