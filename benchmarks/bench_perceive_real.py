@@ -195,14 +195,19 @@ def stability(path: Path, images: list[dict], ann: dict, detector: str, jobs: in
         cells = [f"{d[r][0]}/{d[r][0] + d[r][1]},{d[r][2]}" for r in READINGS]
         same = len({(d[r][0], d[r][2]) for r in READINGS}) == 1
         print(f"{name:<28}" + "".join(f"{c:>10}" for c in cells) + ("" if same else "  *"))
-    tot = {r: np.sum([d[r] for d in table.values()], axis=0) for r in READINGS}
-    print(f"{'total':<28}" + "".join(f"{f'{t[0]}/{t[0] + t[1]},{t[2]}':>10}" for t in tot.values()))
-    found = [t[0] / max(t[0] + t[1], 1) for t in tot.values()]
-    false = [t[2] / max(t[4], 1) for t in tot.values()]
-    moved = sum(len({(d[r][0], d[r][2]) for r in READINGS}) > 1 for d in table.values())
-    print(f"  found: mean {np.mean(found):.1%}, worst {min(found):.1%}; false: mean {np.mean(false):.1%}, worst "
-          f"{max(false):.1%}; photos whose figures move: {moved} of {len(table)}; cables reported "
-          f"{int(sum(t[3] for t in tot.values()))}")
+    split = {im["file_name"]: im["split"] for im in images}
+    for label, names in (("train", [f for f in table if split[f] == "train"]),
+                         ("test", [f for f in table if split[f] == "test"]), ("all", list(table))):
+        if not names or (label == "all" and len(names) == len([f for f in table if split[f] == "train"])):
+            continue
+        tot = {r: np.sum([table[f][r] for f in names], axis=0) for r in READINGS}
+        print(f"{label + ' total':<28}" + "".join(f"{f'{t[0]}/{t[0] + t[1]},{t[2]}':>10}" for t in tot.values()))
+        found = [t[0] / max(t[0] + t[1], 1) for t in tot.values()]
+        false = [t[2] / max(t[4], 1) for t in tot.values()]
+        moved = sum(len({(table[f][r][0], table[f][r][2]) for r in READINGS}) > 1 for f in names)
+        print(f"  {label}: found mean {np.mean(found):.1%}, worst {min(found):.1%}; false mean {np.mean(false):.1%}, "
+              f"worst {max(false):.1%}; photos whose figures move: {moved} of {len(names)}; cables reported "
+              f"{int(sum(t[3] for t in tot.values()))}")
 
 
 def run_photo(path: Path, im: dict, auto: bool, detector: str = "auto", reencode: int | None = None,
