@@ -205,6 +205,8 @@ def stability(path: Path, images: list[dict], ann: dict, detector: str, jobs: in
         found = [t[0] / max(t[0] + t[1], 1) for t in tot.values()]
         false = [t[2] / max(t[4], 1) for t in tot.values()]
         moved = sum(len({(table[f][r][0], table[f][r][2]) for r in READINGS}) > 1 for f in names)
+        print(f"  {label}: found " + " ".join(f"{v:.1%}" for v in found) + "; false "
+              + " ".join(f"{int(t[2])}/{int(t[4])}" for t in tot.values()))
         print(f"  {label}: found mean {np.mean(found):.1%}, worst {min(found):.1%}; false mean {np.mean(false):.1%}, "
               f"worst {max(false):.1%}; photos whose figures move: {moved} of {len(names)}; cables reported "
               f"{int(sum(t[3] for t in tot.values()))}")
