@@ -63,6 +63,33 @@ def test_a_box_trims_a_segment_a_little_larger_than_it():
     assert mug.how == "matched" and mug.mask.sum() == (cube | nub).sum()
 
 
+def test_a_second_box_over_a_found_objects_open_inside_adds_nothing():
+    # glasses' frame (a ring) found and matched; a second, looser box over one lens holds mostly the desk seen
+    # through the ring: the inside of an object already found, not an object of its own
+    ring = rect(100, 100, 200, 200) & ~rect(108, 108, 192, 192)
+    boxes = [box(100, 100, 200, 200, score=0.6, label="kite"), box(120, 120, 215, 215, score=0.5, label="scissors")]
+    (glasses,) = fuse([(ring, 0.9)], boxes, ring, PX)
+    assert glasses.how == "matched" and glasses.mask.sum() == ring.sum()
+    # without the rule (interior 1: off) the second box adds the lens as an object
+    assert len(fuse([(ring, 0.9)], boxes, ring, PX, FuseParams(interior=1.0))) == 2
+    # a box beside the ring, outside its outline, still adds its object
+    out = fuse([(ring, 0.9)], boxes[:1] + [box(260, 100, 330, 170, score=0.5, label="cell phone")], ring, PX)
+    assert sorted(o.how for o in out) == ["added", "matched"]
+
+
+def test_a_faint_segment_no_detection_touched_is_dropped():
+    # mostly within the desk's own colour spread (score 0.3) and confirmed by no box: a sheen, not an object
+    faint, clear = rect(100, 100, 160, 160), rect(300, 100, 360, 160)
+    out = fuse([(faint, 0.3), (clear, 0.9)], [], faint | clear, PX)
+    assert [bbox(o.mask) for o in out] == [bbox(clear)]
+    # a detection that matches it keeps it, named
+    (mouse, _) = sorted(fuse([(faint, 0.3), (clear, 0.9)], [box(100, 100, 160, 160, label="mouse")], faint | clear,
+                             PX), key=lambda o: bbox(o.mask))
+    assert mouse.name == "mouse" and mouse.how == "matched"
+    # keep_score 0 keeps every segment the segmenter reported
+    assert len(fuse([(faint, 0.3), (clear, 0.9)], [], faint | clear, PX, FuseParams(keep_score=0.0))) == 2
+
+
 def test_a_box_adds_an_object_the_segmenter_did_not_report():
     fg = rect(50, 50, 150, 120) | rect(400, 200, 460, 260)  # the second piece was not reported (a large piece...)
     seg = [(rect(50, 50, 150, 120), 0.9)]

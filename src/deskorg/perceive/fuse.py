@@ -24,8 +24,11 @@ the homography) is set against the segments, most confident first:
   ``grow_fill`` of it (a white mug's coffee); a weaker box adds the segmenter's foreground in it (thin parts
   already removed) where that fills ``fill`` of it.
 
-Segments no detection touches stay as the segmenter made them (pens, cubes and sticky notes are not COCO
-classes); they stay unnamed.  A name is the detection's COCO class in desk words (:data:`DESK_NAMES`)
+A box adds nothing where ``interior`` of what it holds beyond the objects found lies inside one of their convex
+hulls (a second, looser box over glasses' lens: the desk seen through an object already found).  Segments no
+detection touches stay as the segmenter made them (pens, cubes and sticky notes are not COCO classes), unnamed,
+where at least ``keep_score`` of their pixels lie off the desk's own colour spread (their segment score): a
+fainter one that nothing confirms is more likely a sheen or a shade of the desk than an object.  A name is the detection's COCO class in desk words (:data:`DESK_NAMES`)
 where that class names a desk object and the detection scores at least ``name_score``; other classes
 (an overhead pen seen as a "knife", a sheet as a "refrigerator") place an object but do not name it.
 Every threshold was chosen on the ``train`` photos of ``benchmarks/data/real-desks`` and the drawn
@@ -102,10 +105,15 @@ class FuseParams:
     absorb: float = 0.1  # ... each inside it and covering this share of it (a smaller one is an object on it)
     min_area: float = 0.0005  # m^2: pieces smaller than this are no object (the segmenter's min_area)
     agnostic_iou: float = 0.6  # boxes of different classes overlapping more are one detection (the best)
+    keep_score: float = 0.5  # a segment no detection touched is kept from this segment score on (the
+    # share of its pixels outside the desk's colour spread; the segmenter keeps its own from min_score 0.25)
+    interior: float = 0.3  # a box adds nothing where this share of what it holds beyond the objects found lies
+    # inside one of their convex hulls (glasses' lenses, scissors' loops: a second box over a found object); 1: off
 
     def __post_init__(self) -> None:
         for name in ("min_score", "name_score", "match_iou", "inside", "split_share", "split_fill", "fill",
-                     "box_score", "grow_fill", "edges", "merge_score", "absorb", "agnostic_iou"):
+                     "box_score", "grow_fill", "edges", "merge_score", "absorb", "agnostic_iou", "interior",
+                     "keep_score"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0 <= v <= 1):
                 raise InputError(f"FuseParams.{name} = {v!r}: expected a number in [0, 1]")
@@ -229,6 +237,23 @@ def _name(box: ViewBox, mask: np.ndarray, params: FuseParams) -> str | None:
     return DESK_NAMES[box.label]
 
 
+def _in_a_hull(free: np.ndarray, masks: list[np.ndarray], share: float) -> bool:
+    """Whether at least ``share`` of ``free``'s pixels lie inside the convex hull of one of ``masks``: the
+    open inside of an object already found (glasses' lenses, scissors' loops), not an object of its own."""
+    n = float(free.sum())
+    if n == 0 or share >= 1:
+        return n == 0 and share < 1
+    for m in masks:
+        cs, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        if not cs:
+            continue
+        hull = np.zeros(m.shape, np.uint8)
+        cv2.fillPoly(hull, [cv2.convexHull(np.vstack(cs))], 1)
+        if float((free & (hull > 0)).sum()) >= share * n:
+            return True
+    return False
+
+
 def _agnostic(boxes: list[ViewBox], iou: float) -> list[ViewBox]:
     """The boxes, best first, without those overlapping a better one by more than ``iou`` whatever their
     classes (a laptop seen as a laptop and as a book is one object)."""
@@ -323,6 +348,9 @@ def fuse(segments: list[tuple[np.ndarray, float]], boxes: list[ViewBox], foregro
             if not any(i == s[0] for s in inside):
                 others |= o.mask
         fg = foreground & bm & ~others
+        if _in_a_hull(bm & ~others, [objs[s[0]].mask for s in stats if not any(s[0] == t[0] for t in inside)],
+                      params.interior):
+            continue  # what the box holds beyond them lies within another object's outline: glasses' lenses
         edgy, share = True, None
         if edges is not None:
             cable = _runs_out(thin_cc, bm, px_per_m)
@@ -352,4 +380,7 @@ def fuse(segments: list[tuple[np.ndarray, float]], boxes: list[ViewBox], foregro
         how = "merged" if len(inside) > 1 else "grown" if inside else "added"
         objs.append(FusedObject(mask, _name(b, mask, params), how, det))
         used.append(True)
+    # a segment no detection touched, with under keep_score of its pixels off the desk's own colour spread, is
+    # more likely a patch of the desk (a dark surface's sheen, an object's reflection) than an object
+    objs = [o for o in objs if o.how != "segment" or o.extra.get("score", 1.0) >= params.keep_score]
     return sorted(objs, key=lambda o: -int(o.mask.sum()))
