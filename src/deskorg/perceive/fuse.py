@@ -28,9 +28,10 @@ A box adds nothing where ``interior`` of what it holds beyond the objects found 
 hulls (a second, looser box over glasses' lens: the desk seen through an object already found).  Segments no
 detection touches stay as the segmenter made them (pens, cubes and sticky notes are not COCO classes), unnamed,
 where at least ``keep_score`` of their pixels lie off the desk's own colour spread (their segment score): a
-fainter one that nothing confirms is more likely a sheen or a shade of the desk than an object.  A name is the detection's COCO class in desk words (:data:`DESK_NAMES`)
-where that class names a desk object and the detection scores at least ``name_score``; other classes
-(an overhead pen seen as a "knife", a sheet as a "refrigerator") place an object but do not name it.
+fainter one that nothing confirms is more likely a sheen or a shade of the desk than an object.  A name is the
+detection's COCO class in desk words (:data:`DESK_NAMES`) where that class names a desk object and the
+detection scores at least ``name_score``; other classes (an overhead pen seen as a "knife", a sheet as a
+"refrigerator") place an object but do not name it.
 Every threshold was chosen on the ``train`` photos of ``benchmarks/data/real-desks`` and the drawn
 photos (docs/perception.md).
 """
@@ -240,9 +241,11 @@ def _name(box: ViewBox, mask: np.ndarray, params: FuseParams) -> str | None:
 def _in_a_hull(free: np.ndarray, masks: list[np.ndarray], share: float) -> bool:
     """Whether at least ``share`` of ``free``'s pixels lie inside the convex hull of one of ``masks``: the
     open inside of an object already found (glasses' lenses, scissors' loops), not an object of its own."""
+    if share >= 1:
+        return False  # off
     n = float(free.sum())
-    if n == 0 or share >= 1:
-        return n == 0 and share < 1
+    if n == 0:
+        return True  # the box holds nothing beyond them
     for m in masks:
         cs, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         if not cs:
