@@ -173,8 +173,9 @@ def _stability_row(args) -> tuple[str, str, tuple[int, int, int, int, int]]:
     image, f = read_as(path / im["file_name"], reading)
     truth = [{**a, "bbox": [v * f for v in a["bbox"]]} for a in truth]
     scene, _, _ = run_photo(path, im, True, detector, image=image)
-    found, missed, false, cable, _ = score(boxes_of(scene) if scene is not None else [], truth)
-    return im["file_name"], reading, (found, missed, false, cable, len(boxes_of(scene)) if scene is not None else 0)
+    reported = boxes_of(scene) if scene is not None else []
+    found, missed, false, cable, _ = score(reported, truth)
+    return im["file_name"], reading, (found, missed, false, cable, len(reported))
 
 
 def stability(path: Path, images: list[dict], ann: dict, detector: str, jobs: int) -> None:
@@ -198,8 +199,8 @@ def stability(path: Path, images: list[dict], ann: dict, detector: str, jobs: in
     split = {im["file_name"]: im["split"] for im in images}
     for label, names in (("train", [f for f in table if split[f] == "train"]),
                          ("test", [f for f in table if split[f] == "test"]), ("all", list(table))):
-        if not names or (label == "all" and len(names) == len([f for f in table if split[f] == "train"])):
-            continue
+        if not names or (label == "all" and len(set(split.values())) == 1):
+            continue  # no photos of this split, or "all" is the one split read
         tot = {r: np.sum([table[f][r] for f in names], axis=0) for r in READINGS}
         print(f"{label + ' total':<28}" + "".join(f"{f'{t[0]}/{t[0] + t[1]},{t[2]}':>10}" for t in tot.values()))
         found = [t[0] / max(t[0] + t[1], 1) for t in tot.values()]
