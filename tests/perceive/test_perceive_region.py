@@ -142,6 +142,26 @@ def test_a_desk_filling_the_frame_has_no_region():
     assert desk_region(p.image[int(0.15 * h):int(0.9 * h), int(0.12 * w):int(0.88 * w)]) is None
 
 
+def test_a_table_the_detector_sees_filling_the_photo_stops_the_region_search():
+    from deskorg.perceive.detector import BoxDetection
+    from deskorg.perceive.photo import TABLE_FILLS, TABLE_SCORE, _desk_and_view, _table_fills
+
+    img, _ = _hand_drawn(0.6, seed=2)
+    h, w = img.shape[:2]
+    table = BoxDetection((0.0, 0.0, w - 1.0, h - 1.0), TABLE_SCORE, "dining table", 60)
+    assert _table_fills([table], (h, w))
+    assert not _table_fills([BoxDetection(table.box, TABLE_SCORE - 0.01, "dining table", 60)], (h, w))
+    assert not _table_fills([BoxDetection(table.box, 0.9, "laptop", 63)], (h, w))
+    small = (0.0, 0.0, w * (TABLE_FILLS ** 0.5) * 0.95, h * (TABLE_FILLS ** 0.5) * 0.95)
+    assert not _table_fills([BoxDetection(small, 0.9, "dining table", 60)], (h, w))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        how, _, _, _, _, region = _desk_and_view(img, Desk(1.6, 1.2), None, "x", None)
+        assert how == "region" and region is not None  # the wall is found beside the desk ...
+        how, _, _, _, _, region = _desk_and_view(img, Desk(1.6, 1.2), None, "x", None, table_fills=True)
+    assert how in ("frame", "bounded") and region is None  # ... unless a table fills the photo
+
+
 def test_perceive_reads_only_the_desk_beside_a_wall():
     img, centres = _hand_drawn(0.6, seed=2)
     with warnings.catch_warnings():

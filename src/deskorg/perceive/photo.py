@@ -262,12 +262,27 @@ def _choose_detector(detector: str) -> tuple[str, str | None]:
     return "nanodet", None
 
 
+#: a "dining table" detection scored TABLE_SCORE or more whose box covers TABLE_FILLS of the photo: the desk fills
+#: the frame, and its region is not chosen among others (where a desk fills the frame under many things, a
+#: closed laptop's lid, compact and holding a phone, outscored the desk: pexels_824197, table 0.46).  Chosen on
+#: the train photos: 0.4 leaves unsplash_firmbee_gcsn (table 0.33, whose region keeps its arms and monitor out)
+TABLE_SCORE, TABLE_FILLS = 0.4, 0.9
+
+
+def _table_fills(boxes, shape) -> bool:
+    """Whether the detector saw a table filling the photo (:data:`TABLE_SCORE`, :data:`TABLE_FILLS`)."""
+    h, w = shape
+    return any(d.label == "dining table" and d.score >= TABLE_SCORE
+               and (d.box[2] - d.box[0]) * (d.box[3] - d.box[1]) >= TABLE_FILLS * w * h for d in boxes)
+
+
 def _desk_and_view(img: np.ndarray, desk: Desk, corners, name: str, px_per_m: float | None,
-                   search_region: bool = True, objects=()):
+                   search_region: bool = True, objects=(), table_fills: bool = False):
     """The desk in the photo and its top-down view: ``(how, notes, view, top, lab, region)``.  ``corners``
     ``None``: found (:func:`locate_desk`); where the frame may hold a wall, a floor or a chair beside the
     desk (``search_region``), its region is chosen among them (``region``: rectified ``(hull, surface)``
-    masks, else ``None``)."""
+    masks, else ``None``), unless ``table_fills`` (the detector saw a table filling the photo:
+    :func:`_table_fills`)."""
     how, notes = "given", []
     found = corners is None
     if found:
@@ -279,7 +294,7 @@ def _desk_and_view(img: np.ndarray, desk: Desk, corners, name: str, px_per_m: fl
     top = view.rectify(img)
     lab = lab_float(top)
     region = None
-    if found and how in ("frame", "bounded") and search_region:
+    if found and how in ("frame", "bounded") and search_region and not table_fills:
         # the frame may hold a wall, a floor or a chair beside the desk: find the desk's region among them.
         # A quadrilateral cut by the photo's edge that holds under half of that region is another surface
         # (a plain wall is as uniform as a desk): the frame and the region replace it.
@@ -359,7 +374,8 @@ def perceive(image: Any, desk: Desk, corners=None, *, detections: Any = None, sc
     found_boxes = _nanodet().detect(img, min_score=fuse_params.min_score) if used == "nanodet" else []
     how, notes, view, top, lab, region = _desk_and_view(
         img, desk, corners, name, px_per_m, search_region=dets is None,
-        objects=[d.box for d in found_boxes if d.label not in NOT_ON_DESK])
+        objects=[d.box for d in found_boxes if d.label not in NOT_ON_DESK],
+        table_fills=_table_fills(found_boxes, img.shape[:2]))
     px_per_m = view.px_per_m
     skipped: list[dict] = []
     items: list[tuple[np.ndarray, str | None, dict]] = []
