@@ -158,7 +158,7 @@ def test_a_table_the_detector_sees_filling_the_photo_stops_the_region_search():
         warnings.simplefilter("ignore")
         how, _, _, _, _, region = _desk_and_view(img, Desk(1.6, 1.2), None, "x", None)
         assert how == "region" and region is not None  # the wall is found beside the desk ...
-        how, _, _, _, _, region = _desk_and_view(img, Desk(1.6, 1.2), None, "x", None, table_fills=True)
+        how, _, _, _, _, region = _desk_and_view(img, Desk(1.6, 1.2), None, "x", None, boxes=[table])
     assert how in ("frame", "bounded") and region is None  # ... unless a table fills the photo
 
 

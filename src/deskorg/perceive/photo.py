@@ -277,12 +277,13 @@ def _table_fills(boxes, shape) -> bool:
 
 
 def _desk_and_view(img: np.ndarray, desk: Desk, corners, name: str, px_per_m: float | None,
-                   search_region: bool = True, objects=(), table_fills: bool = False):
+                   search_region: bool = True, boxes=()):
     """The desk in the photo and its top-down view: ``(how, notes, view, top, lab, region)``.  ``corners``
     ``None``: found (:func:`locate_desk`); where the frame may hold a wall, a floor or a chair beside the
     desk (``search_region``), its region is chosen among them (``region``: rectified ``(hull, surface)``
-    masks, else ``None``), unless ``table_fills`` (the detector saw a table filling the photo:
-    :func:`_table_fills`)."""
+    masks, else ``None``), unless the detector's ``boxes`` (:class:`~deskorg.perceive.detector.BoxDetection`)
+    hold a table filling the photo (:func:`_table_fills`); where the desk fills the frame, the large regions of
+    the desk objects they box are left out of its colours."""
     how, notes = "given", []
     found = corners is None
     if found:
@@ -294,7 +295,7 @@ def _desk_and_view(img: np.ndarray, desk: Desk, corners, name: str, px_per_m: fl
     top = view.rectify(img)
     lab = lab_float(top)
     region = None
-    if found and how in ("frame", "bounded") and search_region and not table_fills:
+    if found and how in ("frame", "bounded") and search_region and not _table_fills(boxes, img.shape[:2]):
         # the frame may hold a wall, a floor or a chair beside the desk: find the desk's region among them.
         # A quadrilateral cut by the photo's edge that holds under half of that region is another surface
         # (a plain wall is as uniform as a desk): the frame and the region replace it.
@@ -317,6 +318,7 @@ def _desk_and_view(img: np.ndarray, desk: Desk, corners, name: str, px_per_m: fl
             notes.append(f"the desk was taken to be the region covering {r.share:.0%} of the photo (a wall, "
                          "floor or chair beside it is not searched for objects); give --desk-corners if it is not")
             how = "region"
+    objects = [d.box for d in boxes if d.label not in NOT_ON_DESK]
     if found and how == "frame" and search_region and objects:
         # the desk fills the frame: its colours are not learnt from a detected object's large region (a
         # white sheet at the centre of a dark desk would pass for the desk's dominant colour)
@@ -373,9 +375,7 @@ def perceive(image: Any, desk: Desk, corners=None, *, detections: Any = None, sc
     used, detector_note = _choose_detector(detector) if dets is None else ("coco", None)
     found_boxes = _nanodet().detect(img, min_score=fuse_params.min_score) if used == "nanodet" else []
     how, notes, view, top, lab, region = _desk_and_view(
-        img, desk, corners, name, px_per_m, search_region=dets is None,
-        objects=[d.box for d in found_boxes if d.label not in NOT_ON_DESK],
-        table_fills=_table_fills(found_boxes, img.shape[:2]))
+        img, desk, corners, name, px_per_m, search_region=dets is None, boxes=found_boxes)
     px_per_m = view.px_per_m
     skipped: list[dict] = []
     items: list[tuple[np.ndarray, str | None, dict]] = []
